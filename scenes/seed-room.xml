@@ -30,7 +30,7 @@
     <bsdf type="diffuse" id="red"><rgb name="reflectance" value="0.75, 0.15, 0.15"/></bsdf>
     <bsdf type="diffuse" id="blue"><rgb name="reflectance" value="0.15, 0.2, 0.75"/></bsdf>
     <bsdf type="diffuse" id="white"><rgb name="reflectance" value="0.8, 0.8, 0.8"/></bsdf>
-    <bsdf type="diffuse" id="floor"><rgb name="reflectance" value="0.75, 0.75, 0.75"/></bsdf>
+    <bsdf type="diffuse" id="floor_grey"><rgb name="reflectance" value="0.75, 0.75, 0.75"/></bsdf>
     <bsdf type="diffuse" id="back"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf>
 
     <!-- Walls are rectangles ([-1,1]^2 at z = 0, normal +z) mapped by exact matrices
@@ -51,7 +51,7 @@
         <transform name="to_world">
             <matrix value="15 0 0 0   0 0 1 -10   0 -30 0 0   0 0 0 1"/>
         </transform>
-        <ref id="floor"/>
+        <ref id="floor_grey"/>
     </shape>
     <shape type="rectangle" id="ceiling">     <!-- y = +10, normal -y -->
         <transform name="to_world">
