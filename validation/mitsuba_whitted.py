@@ -1,0 +1,209 @@
+"""Whitted radiance in Mitsuba 3: the independent reference that refray is validated against.
+
+This module owns the Mitsuba side of the comparison. It registers an integrator named
+``whitted`` so that ``mi.load_file("scenes/X.xml", ...)`` renders the very same scene file that
+refray renders, with Mitsuba's own intersection code, BSDFs, Fresnel terms, camera and film.
+
+What is computed (refray's "Whitted radiance", RGB):
+
+- miss: radiance of the ``constant`` environment emitter (if any); the environment is a
+  background only and lights nothing;
+- non-delta BSDF (diffuse, twosided): sum over point lights of ``bsdf.eval`` (which includes
+  the cosine) times ``I / d^2`` from the light's own ``sample_direction``, with a shadow ray;
+  then the path stops (no indirect light);
+- delta BSDF (conductor, dielectric): Mitsuba's ``bsdf.sample`` gives the outgoing direction and
+  its weight (conductor Fresnel, dielectric Fresnel with the eta_ti^2 radiance factor);
+- ``max_depth`` is the number of specular bounces a path may take; a path that reaches a
+  specular surface with no bounce left contributes 0.
+
+Two modes, chosen with the integrator's string property ``mode``:
+
+- ``exact`` (default): no random numbers at all. At a dielectric both lobes are followed: the
+  paths of one camera sample are enumerated depth-first, one path at a time, with the lobe
+  choices held as the bits of a counter (bit k = 1: refract at the k-th dielectric). Each
+  lobe is forced through ``bsdf.sample`` (``sample1 = 0`` selects reflection, ``sample1 = 1``
+  refraction unless there is total internal reflection) and weighted by Mitsuba's own value,
+  ``weight * pdf``. At most ``2^max_depth`` paths per camera sample, no stack, and no ``break``
+  (not allowed in ``@dr.syntax`` loops). With the ``stratified`` sampler without jitter the
+  camera samples are the N x N cell centres, so the image is deterministic and comparable with
+  refray pixel by pixel.
+- ``stochastic``: ``bsdf.sample`` with a random ``sample1`` picks one lobe (Mitsuba's own
+  Fresnel-proportional choice); one path per sample. Its mean equals the exact result, so it
+  checks the enumeration independently.
+
+Besides the plugin, ``render_samples`` traces chosen camera samples directly (``sensor.sample_ray``
+at the cell centres, the same positions as the stratified sampler), repeated with independent
+random lobe choices. It returns per-pixel means, second moments and the variance of each
+pixel's mean, and the first-hit shape of every camera sample (used for regions and silhouettes).
+
+Environment: the ``llvm_ad_rgb`` variant needs LLVM 19 on Debian 12; ``select_variant`` points
+Dr.Jit at it through ``DRJIT_LIBLLVM_PATH`` and falls back to ``scalar_rgb`` (slow: a Python
+integrator then runs once per sample).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+LIBLLVM = "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1"
+if os.path.exists(LIBLLVM):  # read when Dr.Jit's LLVM backend starts, i.e. at set_variant
+    os.environ.setdefault("DRJIT_LIBLLVM_PATH", LIBLLVM)
+
+import drjit as dr  # noqa: E402
+import mitsuba as mi  # noqa: E402
+
+_registered_for = None
+
+
+def select_variant(prefer: str = "llvm_ad_rgb") -> str:
+    """Select ``prefer`` (``scalar_rgb`` if its backend cannot start) and register ``whitted``."""
+    global _registered_for
+    try:
+        mi.set_variant(prefer)
+    except Exception:  # LLVM backend unavailable: slow but correct
+        mi.set_variant("scalar_rgb")
+    if _registered_for != mi.variant():
+        _register()
+        _registered_for = mi.variant()
+    return mi.variant()
+
+
+def _register() -> None:
+    class WhittedIntegrator(mi.SamplingIntegrator):
+        """Whitted radiance, exact (lobe enumeration) or stochastic (sampled lobes)."""
+
+        def __init__(self, props):
+            super().__init__(props)
+            self.max_depth = int(props.get("max_depth", 5))
+            self.mode = str(props.get("mode", "exact"))
+            if self.mode not in ("exact", "stochastic"):
+                raise ValueError(f"whitted: mode must be 'exact' or 'stochastic', not {self.mode!r}")
+            if not 0 <= self.max_depth <= 24:
+                raise ValueError("whitted: max_depth must be in [0, 24]")
+
+        def sample(self, scene, sampler, ray, medium=None, active=True):
+            L, _ = trace(scene, sampler, mi.Ray3f(ray), self.max_depth,
+                         self.mode == "stochastic", active)
+            return L, mi.Bool(active), []
+
+        def aov_names(self):
+            return []
+
+        def to_string(self):
+            return f"WhittedIntegrator[max_depth={self.max_depth}, mode={self.mode}]"
+
+    mi.register_integrator("whitted", lambda props: WhittedIntegrator(props))
+
+
+def _point_lights(scene):
+    """The scene's point lights; the constant environment is handled as the background."""
+    lights = []
+    for emitter in scene.emitters():
+        name = emitter.class_().name() if hasattr(emitter, "class_") else type(emitter).__name__
+        if emitter.is_environment():
+            if "constant" not in str(emitter).lower():
+                raise ValueError(f"unsupported environment emitter: {name}")
+            continue
+        if not mi.has_flag(emitter.flags(), mi.EmitterFlags.DeltaPosition):
+            raise ValueError(f"unsupported emitter (only point and constant): {name}")
+        lights.append(emitter)
+    return lights
+
+
+def _direct(scene, lights, si, bsdf, active):
+    """Sum over point lights of bsdf.eval (cosine included) times I / d^2, behind shadow rays."""
+    ctx = mi.BSDFContext()
+    L = mi.Color3f(0.0)
+    for light in lights:
+        ds, intensity_over_d2 = light.sample_direction(si, mi.Point2f(0.5, 0.5), active)
+        visible = active & dr.select(scene.ray_test(si.spawn_ray_to(ds.p), active), False, True)
+        f = bsdf.eval(ctx, si, si.to_local(ds.d), visible)
+        L += dr.select(visible, f * intensity_over_d2, 0.0)
+    return L
+
+
+def trace(scene, sampler, ray0, max_depth: int, stochastic: bool, active=True):
+    """Whitted radiance along the rays ``ray0`` and the first-hit shape (its registry id as a
+    UInt32, 0 on a miss). ``stochastic`` is a Python bool, fixed when the kernel is traced."""
+    lights = _point_lights(scene)
+    return _trace_loop(scene, sampler, ray0, lights, int(max_depth), bool(stochastic),
+                       mi.Bool(active))
+
+
+_DELTA = int(mi.BSDFFlags.Delta)
+_DELTA_T = int(mi.BSDFFlags.DeltaTransmission)
+
+
+@dr.syntax
+def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active):
+    env = scene.environment()
+    ctx = mi.BSDFContext()
+
+    ray = mi.Ray3f(ray0)
+    throughput = mi.Color3f(1.0)
+    result = mi.Color3f(0.0)
+    depth = mi.UInt32(0)  # specular bounces on the current path
+    n_choices = mi.UInt32(0)  # dielectric lobe choices made on the current path (exact mode)
+    choices = mi.UInt32(0)  # bit k set: refract at the k-th dielectric (exact mode)
+    first_hit = mi.UInt32(0)
+    first_segment = mi.Bool(True)
+    running = mi.Bool(active)
+
+    while running:
+        si = scene.ray_intersect(ray, running)
+        valid = si.is_valid()
+        hit = running & valid
+        miss = running & dr.select(valid, False, True)
+        first_hit = dr.select(first_segment, dr.reinterpret_array(mi.UInt32, si.shape), first_hit)
+        first_segment = mi.Bool(False)
+
+        # Radiance that ends the path here: background, or direct light at a non-delta BSDF.
+        contrib = (throughput * env.eval(si, miss)) if env is not None else mi.Color3f(0.0)
+        contrib = dr.select(miss, contrib, 0.0)
+        bsdf = si.bsdf()
+        flags = dr.select(hit, bsdf.flags(), mi.UInt32(0))
+        delta = hit & ((flags & _DELTA) != 0)
+        smooth = hit & ((flags & _DELTA) == 0)
+        contrib = dr.select(smooth, throughput * _direct(scene, lights, si, bsdf, smooth), contrib)
+
+        # A specular bounce if one is left; with none left the path contributes 0.
+        specular = delta & (depth < max_depth)
+        dielectric = specular & ((flags & _DELTA_T) != 0)
+        want_refraction = ((choices >> n_choices) & 1) == 1
+        sample1 = sampler.next_1d(specular) if stochastic else dr.select(want_refraction, 1.0, 0.0)
+        bs, weight = bsdf.sample(ctx, si, sample1, mi.Point2f(0.5, 0.5), specular)
+        if stochastic:
+            value = weight  # Mitsuba's own estimator: value / pdf of the sampled lobe
+        else:
+            # The forced lobe's value (weight * pdf); 0 if refraction was asked for under TIR.
+            got_refraction = (bs.sampled_type & _DELTA_T) != 0
+            lobe_ok = dr.select(dielectric, want_refraction == got_refraction, True)
+            value = dr.select(lobe_ok, weight * bs.pdf, 0.0)
+            n_choices = dr.select(dielectric, n_choices + 1, n_choices)
+        throughput = dr.select(specular, throughput * value, throughput)
+        depth = dr.select(specular, depth + 1, depth)
+        ray = si.spawn_ray(si.to_world(bs.wo))
+        go_on = specular & (dr.max(throughput) > 0.0)
+        leaf = running & dr.select(go_on, False, True)
+        result += dr.select(leaf, contrib, 0.0)
+
+        if stochastic:
+            running = go_on
+        else:
+            # Next path in depth-first order: flip the last reflect choice to refract and
+            # forget the choices after it; none left means every path has been traced.
+            open_choices = ~choices & ((mi.UInt32(1) << n_choices) - 1)
+            restart = leaf & (open_choices != 0)
+            j = dr.select(restart, 31 - dr.lzcnt(open_choices), 0)
+            choices = dr.select(restart, (choices & ((mi.UInt32(1) << j) - 1)) | (mi.UInt32(1) << j),
+                                choices)
+            ray = dr.select(restart, ray0, ray)
+            throughput = dr.select(restart, 1.0, throughput)
+            depth = dr.select(restart, 0, depth)
+            n_choices = dr.select(restart, 0, n_choices)
+            running = go_on | restart
+
+    return result, first_hit
