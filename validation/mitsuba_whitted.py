@@ -207,3 +207,107 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active):
             running = go_on | restart
 
     return result, first_hit
+
+
+@dataclass
+class SampleRender:
+    """Per-pixel results of ``render_samples``; arrays are (H, W, 3) unless noted."""
+
+    mean: np.ndarray  # pixel value: mean over the N x N cells and all repetitions
+    second_moment: np.ndarray  # mean over cells and repetitions of the squared radiance
+    var_of_mean: np.ndarray  # variance of `mean` from the lobe choices (0 in exact mode)
+    first_hit: np.ndarray  # (H, W, N*N) int32: scene.shapes() index per camera sample, -1 = miss
+    samples: np.ndarray | None  # (H, W, N*N, 3) radiance per camera sample (exact mode)
+    shape_names: list  # scene.shapes() index -> shape id
+    repetitions: int
+
+
+def shape_names(scene) -> list:
+    """The ``id`` of every shape, in ``scene.shapes()`` order (generated names if absent)."""
+    names = []
+    for i, shape in enumerate(scene.shapes()):
+        sid = shape.id()
+        names.append(sid if sid else f"shape{i}")
+    return names
+
+
+def _shape_registry_ids(scene) -> dict:
+    ids = {}
+    for i, shape in enumerate(scene.shapes()):
+        ids[int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0])] = i
+    return ids
+
+
+def scene_max_depth(scene) -> int:
+    integrator = scene.integrator()
+    if not hasattr(integrator, "max_depth"):
+        raise ValueError("the scene's integrator is not 'whitted'")
+    return integrator.max_depth
+
+
+def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False,
+                   seed: int = 0, max_lanes: int = 1 << 22) -> SampleRender:
+    """Trace the N x N cell-centre camera samples of every pixel ``repetitions`` times.
+
+    The camera positions are exactly those of Mitsuba's ``stratified`` sampler without jitter,
+    ``(x + (i + 0.5)/N, y + (j + 0.5)/N)``, mapped to film coordinates as Mitsuba's
+    ``SamplingIntegrator`` does, and turned into rays by ``sensor.sample_ray``. In stochastic
+    mode each repetition draws its own lobe choices from an ``independent`` sampler; the
+    variance of a pixel's mean is then the sum over its cells of the per-cell sample variance
+    divided by ``repetitions * N^4`` (the cell positions are fixed, not random).
+    """
+    if stochastic and repetitions < 2:
+        raise ValueError("stochastic mode needs at least 2 repetitions for a variance")
+    sensor = scene.sensors()[0]
+    width, height = (int(v) for v in sensor.film().crop_size())
+    max_depth = scene_max_depth(scene)
+    cells = n * n
+    per_row = width * cells * repetitions
+    rows_per_chunk = max(1, min(height, max_lanes // per_row))
+    registry = _shape_registry_ids(scene)
+
+    mean = np.zeros((height, width, 3))
+    second = np.zeros((height, width, 3))
+    var_of_mean = np.zeros((height, width, 3))
+    first_hit = np.full((height, width, cells), -1, dtype=np.int32)
+    samples = None if stochastic else np.zeros((height, width, cells, 3), dtype=np.float32)
+
+    sampler = mi.load_dict({"type": "independent", "sample_count": 1})
+    inv_n = dr.rcp(mi.ScalarFloat(n))
+    scale = mi.ScalarVector2f(1.0 / width, 1.0 / height)
+    for chunk, y0 in enumerate(range(0, height, rows_per_chunk)):
+        rows = min(rows_per_chunk, height - y0)
+        lanes = rows * per_row
+        idx = dr.arange(mi.UInt32, lanes)
+        t = idx // repetitions
+        cell = t % cells
+        pixel = t // cells
+        px = pixel % width
+        py = pixel // width + y0
+        ci = cell % n
+        cj = cell // n
+        offset = (mi.Point2f(mi.Float(ci), mi.Float(cj)) + 0.5) * inv_n
+        position = dr.fma(mi.Point2f(mi.Float(px), mi.Float(py)) + offset, scale, 0.0)
+        sampler.seed(seed * 1000003 + chunk, lanes)
+        ray, ray_weight = sensor.sample_ray(mi.Float(0.0), mi.Float(0.5), position,
+                                            mi.Point2f(0.5, 0.5))
+        L, hit = trace(scene, sampler, ray, max_depth, stochastic)
+        L = L * ray_weight
+        dr.eval(L, hit)
+        Lnp = np.asarray(L, dtype=np.float64)
+        if Lnp.shape[0] == 3 and Lnp.shape[-1] != 3:
+            Lnp = Lnp.T
+        Lnp = Lnp.reshape(rows, width, cells, repetitions, 3)
+        cell_mean = Lnp.mean(axis=3)
+        mean[y0:y0 + rows] = cell_mean.mean(axis=2)
+        second[y0:y0 + rows] = (Lnp ** 2).mean(axis=(2, 3))
+        if stochastic:
+            cell_var = Lnp.var(axis=3, ddof=1)
+            var_of_mean[y0:y0 + rows] = cell_var.sum(axis=2) / (repetitions * cells ** 2)
+        else:
+            samples[y0:y0 + rows] = cell_mean.astype(np.float32)
+        hit_np = np.asarray(hit).reshape(rows, width, cells, repetitions)[..., 0]
+        lut = np.vectorize(lambda r: registry.get(int(r), -1), otypes=[np.int32])
+        first_hit[y0:y0 + rows] = lut(hit_np)
+    return SampleRender(mean, second, var_of_mean, first_hit, samples, shape_names(scene),
+                        repetitions)

@@ -1,0 +1,108 @@
+//! The `perspective` pinhole camera, with Mitsuba 3's conventions.
+//!
+//! Camera space: +z is the viewing direction, +y is up, and +x = up × dir points to the image's
+//! **left** (Mitsuba's `lookat` builds x = normalize(cross(up, dir))). Raster (px, py) spans
+//! [0, W] × [0, H] with row 0 at the top. For the horizontal half-angle tangent `tx`,
+//! the camera-space direction is `(−(2px/W − 1)·tx, (1 − 2py/H)·tx·H/W, 1)`.
+//! Rays start on the near plane (`near_clip`, measured along z) and end at `far_clip`, as
+//! Mitsuba's do.
+
+use glam::{Affine3A, Vec3};
+
+use crate::ray::Ray;
+
+/// Which image extent `fov` spans (Mitsuba's `fov_axis`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FovAxis {
+    X,
+    Y,
+    Diagonal,
+    /// The smaller of the two image extents.
+    Smaller,
+    /// The larger of the two image extents.
+    Larger,
+}
+
+/// A pinhole camera with its film size.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    pub world_from_camera: Affine3A,
+    pub width: u32,
+    pub height: u32,
+    /// tan(fov_x / 2), the horizontal half-angle tangent.
+    pub tan_half_fov_x: f32,
+    pub near_clip: f32,
+    pub far_clip: f32,
+}
+
+impl Camera {
+    /// A camera whose field of view `fov_degrees` spans `axis`.
+    #[must_use]
+    pub fn new(
+        world_from_camera: Affine3A,
+        width: u32,
+        height: u32,
+        fov_degrees: f32,
+        axis: FovAxis,
+        near_clip: f32,
+        far_clip: f32,
+    ) -> Self {
+        let aspect = width as f32 / height as f32;
+        let t = (0.5 * fov_degrees.to_radians()).tan();
+        let tan_half_fov_x = match axis {
+            FovAxis::X => t,
+            FovAxis::Y => t * aspect,
+            FovAxis::Diagonal => t / (1.0 + 1.0 / (aspect * aspect)).sqrt(),
+            FovAxis::Smaller => {
+                if aspect > 1.0 { t * aspect } else { t }
+            }
+            FovAxis::Larger => {
+                if aspect > 1.0 { t } else { t * aspect }
+            }
+        };
+        Self { world_from_camera, width, height, tan_half_fov_x, near_clip, far_clip }
+    }
+
+    /// The primary ray through raster position (`px`, `py`) and its `t_max`.
+    #[must_use]
+    pub fn generate_ray(&self, px: f32, py: f32) -> (Ray, f32) {
+        let tx = self.tan_half_fov_x;
+        let ty = tx * self.height as f32 / self.width as f32;
+        let x = -(2.0 * px / self.width as f32 - 1.0) * tx;
+        let y = (1.0 - 2.0 * py / self.height as f32) * ty;
+        let d_cam = Vec3::new(x, y, 1.0).normalize();
+        let inv_z = 1.0 / d_cam.z;
+        let near_t = self.near_clip * inv_z;
+        let far_t = self.far_clip * inv_z;
+        let o = self.world_from_camera.transform_point3(Vec3::ZERO);
+        let d = self.world_from_camera.transform_vector3(d_cam).normalize();
+        (Ray::new(o + near_t * d, d), far_t - near_t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn looking_down_minus_z() -> Affine3A {
+        // lookat origin 0, target −z, up +y: x = cross(up, dir) = −x_world.
+        Affine3A::from_cols(-Vec3::X.into(), Vec3::Y.into(), (-Vec3::Z).into(), Vec3::ZERO.into())
+    }
+
+    #[test]
+    fn image_right_is_dir_cross_up_and_row_zero_is_top() {
+        let cam = Camera::new(looking_down_minus_z(), 200, 100, 90.0, FovAxis::X, 0.0, 1e4);
+        let (right, _) = cam.generate_ray(200.0, 50.0);
+        assert!((right.d - Vec3::new(1.0, 0.0, -1.0).normalize()).length() < 1e-6, "{:?}", right.d);
+        let (top, _) = cam.generate_ray(100.0, 0.0);
+        assert!(top.d.y > 0.0 && top.d.x.abs() < 1e-7);
+    }
+
+    #[test]
+    fn vertical_fov_spans_the_height() {
+        let cam = Camera::new(looking_down_minus_z(), 300, 100, 60.0, FovAxis::Y, 0.0, 1e4);
+        let (top, _) = cam.generate_ray(150.0, 0.0);
+        let angle = top.d.dot(-Vec3::Z).acos().to_degrees();
+        assert!((angle - 30.0).abs() < 1e-4, "{angle}");
+    }
+}

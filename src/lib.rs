@@ -1,0 +1,28 @@
+//! refray: a physically based Whitted-style reference ray tracer, validated against Mitsuba 3.
+//!
+//! Modules, in the order a ray meets them:
+//! - [`scene`]: the scene data and its Mitsuba 3 XML loader ([`scene::xml`]);
+//! - [`camera`]: primary rays (Mitsuba's `perspective` conventions);
+//! - [`accel`]: the intersector trait and its implementations (brute force, BVH, Embree);
+//! - [`shape`]: robust sphere and triangle tests, surface points with error bounds;
+//! - [`ray`]: rays, error bounds and spawned-ray offsets;
+//! - [`bsdf`], [`fresnel`], [`light`]: what a surface and a light do;
+//! - [`integrator`]: where a ray gets its colour (Whitted radiance);
+//! - [`render`]: pixels, samples, tiles, threads; [`output`]: EXR, PNG and JSON files.
+#![deny(unsafe_code)]
+#![warn(missing_debug_implementations)]
+
+pub mod accel;
+pub mod bsdf;
+pub mod camera;
+#[cfg(feature = "embree")]
+#[allow(unsafe_code)]
+pub mod embree;
+pub mod fresnel;
+pub mod integrator;
+pub mod light;
+pub mod output;
+pub mod ray;
+pub mod render;
+pub mod scene;
+pub mod shape;

@@ -1,0 +1,337 @@
+//! The closed set of geometric primitives — spheres and triangles — and their robust ray tests.
+//!
+//! * **Spheres** are intersected in f64 with the numerically stable quadratic of Haines et al.
+//!   (*Ray Tracing Gems* ch. 7): the discriminant is computed as `r² − |f − (f·d)d|²`, which does
+//!   not cancel for small spheres far from the ray origin, and the two roots come from
+//!   `q = −b − sign(b)·√Δ` as `c/q` and `q`. The hit point is re-projected onto the sphere, so its
+//!   only error is the final rounding to f32.
+//! * **Triangles** use the watertight test of Woop, Benthin & Wald (JCGT 2013): rays cannot slip
+//!   through an edge shared by two triangles, and a conservative bound on the rounding error of
+//!   `t` (as in pbrt-v4) rejects hits that are indistinguishable from `t = 0`.
+//!
+//! A primitive reports only `t` and barycentrics ([`PrimHit`]); the surface point, its error
+//! bound and normals are rebuilt from those by [`Primitive::surface_point`], the same way for
+//! every intersector.
+
+use glam::{DVec3, Vec3};
+
+use crate::ray::{Ray, gamma};
+
+/// An axis-aligned bounding box; `Aabb::EMPTY` is the identity of [`Aabb::union`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aabb {
+    pub min: Vec3,
+    pub max: Vec3,
+}
+
+impl Aabb {
+    pub const EMPTY: Self = Self { min: Vec3::splat(f32::INFINITY), max: Vec3::splat(f32::NEG_INFINITY) };
+
+    #[inline]
+    #[must_use]
+    pub fn union(self, o: Self) -> Self {
+        Self { min: self.min.min(o.min), max: self.max.max(o.max) }
+    }
+
+    #[inline]
+    #[must_use]
+    pub fn grow(self, p: Vec3) -> Self {
+        Self { min: self.min.min(p), max: self.max.max(p) }
+    }
+
+    #[inline]
+    #[must_use]
+    pub fn centroid(&self) -> Vec3 {
+        0.5 * (self.min + self.max)
+    }
+
+    /// Surface area; 0 for an empty box.
+    #[inline]
+    #[must_use]
+    pub fn area(&self) -> f32 {
+        let e = (self.max - self.min).max(Vec3::ZERO);
+        2.0 * (e.x * e.y + e.y * e.z + e.z * e.x)
+    }
+
+    #[inline]
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.min.cmpgt(self.max).any()
+    }
+}
+
+/// A sphere given by its world-space centre and radius (W/o a transform: refray bakes `to_world`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sphere {
+    pub center: Vec3,
+    pub radius: f32,
+}
+
+/// A triangle with world-space vertices; its geometric normal is `(p1 − p0) × (p2 − p0)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Triangle {
+    pub p: [Vec3; 3],
+}
+
+/// One primitive of the scene; the index into `Scene::primitives` is its id.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Primitive {
+    Sphere(Sphere),
+    Triangle(Triangle),
+}
+
+/// What a primitive test reports: the ray parameter and, for triangles, the barycentric weights
+/// `b1`, `b2` of vertices 1 and 2 (the convention of Embree's `u`, `v`); 0 for spheres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PrimHit {
+    pub t: f32,
+    pub b1: f32,
+    pub b2: f32,
+}
+
+/// A point on a surface: position, per-axis rounding-error bound, and the unit geometric normal
+/// (outward for spheres, right-handed winding for triangles; not flipped towards the ray).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfacePoint {
+    pub p: Vec3,
+    pub p_error: Vec3,
+    pub n: Vec3,
+}
+
+impl Sphere {
+    /// The nearest intersection with `t` in `(0, t_max)`.
+    #[inline]
+    #[must_use]
+    pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<PrimHit> {
+        let d = ray.d.as_dvec3();
+        let f = ray.o.as_dvec3() - self.center.as_dvec3();
+        let r = f64::from(self.radius);
+        let a = d.length_squared();
+        let b = -f.dot(d); // half of the textbook b, negated
+        // Distance² from the centre to the ray's line, without cancellation (Haines et al.).
+        let l = f + (b / a) * d;
+        let disc = a * (r * r - l.length_squared());
+        if disc < 0.0 {
+            return None;
+        }
+        let c = f.length_squared() - r * r;
+        let q = b + b.signum() * disc.sqrt();
+        if q == 0.0 {
+            return None; // the ray starts at the centre of a zero-radius sphere
+        }
+        let (t0, t1) = {
+            let (x, y) = (c / q, q / a);
+            if x <= y { (x, y) } else { (y, x) }
+        };
+        let t_max = f64::from(t_max);
+        let t = if t0 > 0.0 { t0 } else { t1 };
+        if t <= 0.0 || t >= t_max {
+            return None;
+        }
+        // Round to f32 without rounding up to t_max or down to 0.
+        let tf = t as f32;
+        if tf <= 0.0 || f64::from(tf) >= t_max {
+            return None;
+        }
+        Some(PrimHit { t: tf, b1: 0.0, b2: 0.0 })
+    }
+
+    /// The hit point re-projected onto the sphere, with the error of rounding it to f32.
+    #[must_use]
+    pub fn surface_point(&self, ray: &Ray, t: f32) -> SurfacePoint {
+        let c = self.center.as_dvec3();
+        let mut p_obj = ray.o.as_dvec3() - c + f64::from(t) * ray.d.as_dvec3();
+        let len = p_obj.length();
+        if len > 0.0 {
+            p_obj *= f64::from(self.radius) / len;
+        } else {
+            p_obj = DVec3::new(0.0, 0.0, f64::from(self.radius));
+        }
+        let p = (c + p_obj).as_vec3();
+        // The f64 point is exact to ~1e-16 relative; rounding to f32 moves each coordinate by at
+        // most half an ulp. gamma(2) leaves a margin for the f64 work.
+        let p_error = gamma(2) * p.abs();
+        let n = (p_obj / f64::from(self.radius)).as_vec3().normalize();
+        SurfacePoint { p, p_error, n }
+    }
+
+    #[must_use]
+    pub fn bounds(&self) -> Aabb {
+        let r = Vec3::splat(self.radius);
+        Aabb { min: self.center - r, max: self.center + r }
+    }
+}
+
+/// Per-ray constants of the watertight triangle test: the axis permutation and the shear that
+/// make the ray direction +z with unit length.
+#[derive(Clone, Copy, Debug)]
+pub struct TriRay {
+    kx: usize,
+    ky: usize,
+    kz: usize,
+    sx: f32,
+    sy: f32,
+    sz: f32,
+}
+
+impl TriRay {
+    #[inline]
+    #[must_use]
+    pub fn new(d: Vec3) -> Self {
+        let a = d.abs();
+        let kz = if a.x > a.y { if a.x > a.z { 0 } else { 2 } } else if a.y > a.z { 1 } else { 2 };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        // Swapping keeps the winding, so the sign of the determinant still means front/back.
+        if d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        Self { kx, ky, kz, sx: d[kx] / d[kz], sy: d[ky] / d[kz], sz: 1.0 / d[kz] }
+    }
+}
+
+impl Triangle {
+    /// The watertight intersection with `t` in `(0, t_max)`; `pre` must come from `ray.d`.
+    #[inline]
+    #[must_use]
+    pub fn intersect(&self, ray: &Ray, pre: &TriRay, t_max: f32) -> Option<PrimHit> {
+        let (kx, ky, kz) = (pre.kx, pre.ky, pre.kz);
+        let a = self.p[0] - ray.o;
+        let b = self.p[1] - ray.o;
+        let c = self.p[2] - ray.o;
+        // Shear and scale the vertices into the ray's frame.
+        let ax = a[kx] - pre.sx * a[kz];
+        let ay = a[ky] - pre.sy * a[kz];
+        let bx = b[kx] - pre.sx * b[kz];
+        let by = b[ky] - pre.sy * b[kz];
+        let cx = c[kx] - pre.sx * c[kz];
+        let cy = c[ky] - pre.sy * c[kz];
+        // Scaled barycentrics (edge functions).
+        let mut u = cx * by - cy * bx;
+        let mut v = ax * cy - ay * cx;
+        let mut w = bx * ay - by * ax;
+        if u == 0.0 || v == 0.0 || w == 0.0 {
+            // On an edge in f32: decide in f64, where the products are exact.
+            let (ax, ay, bx, by, cx, cy) =
+                (f64::from(ax), f64::from(ay), f64::from(bx), f64::from(by), f64::from(cx), f64::from(cy));
+            u = (cx * by - cy * bx) as f32;
+            v = (ax * cy - ay * cx) as f32;
+            w = (bx * ay - by * ax) as f32;
+        }
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            return None;
+        }
+        let det = u + v + w;
+        if det == 0.0 {
+            return None;
+        }
+        let az = pre.sz * a[kz];
+        let bz = pre.sz * b[kz];
+        let cz = pre.sz * c[kz];
+        let t_scaled = u * az + v * bz + w * cz;
+        if det < 0.0 && (t_scaled >= 0.0 || t_scaled < t_max * det) {
+            return None;
+        }
+        if det > 0.0 && (t_scaled <= 0.0 || t_scaled > t_max * det) {
+            return None;
+        }
+        let inv_det = 1.0 / det;
+        let t = t_scaled * inv_det;
+        if t >= t_max {
+            return None;
+        }
+        // Reject t that cannot be told apart from 0 given the rounding above (pbrt-v4).
+        let max_zt = az.abs().max(bz.abs()).max(cz.abs());
+        let max_xt = ax.abs().max(bx.abs()).max(cx.abs());
+        let max_yt = ay.abs().max(by.abs()).max(cy.abs());
+        let delta_z = gamma(3) * max_zt;
+        let delta_x = gamma(5) * (max_xt + max_zt);
+        let delta_y = gamma(5) * (max_yt + max_zt);
+        let delta_e = 2.0 * (gamma(2) * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
+        let max_e = u.abs().max(v.abs()).max(w.abs());
+        let delta_t =
+            3.0 * (gamma(3) * max_e * max_zt + delta_e * max_zt + delta_z * max_e) * inv_det.abs();
+        if t <= delta_t {
+            return None;
+        }
+        Some(PrimHit { t, b1: v * inv_det, b2: w * inv_det })
+    }
+
+    /// The point at barycentrics (`b1`, `b2`), with pbrt's bound γ(7)·Σ|bᵢpᵢ| on its error.
+    #[must_use]
+    pub fn surface_point(&self, b1: f32, b2: f32) -> SurfacePoint {
+        let b0 = (1.0 - b1 - b2).max(0.0);
+        let [p0, p1, p2] = self.p;
+        let p = b0 * p0 + b1 * p1 + b2 * p2;
+        let p_error = gamma(7) * ((b0 * p0).abs() + (b1 * p1).abs() + (b2 * p2).abs());
+        SurfacePoint { p, p_error, n: self.geometric_normal() }
+    }
+
+    /// The unit normal `normalize((p1 − p0) × (p2 − p0))`, as Mitsuba's face normals.
+    #[must_use]
+    pub fn geometric_normal(&self) -> Vec3 {
+        (self.p[1] - self.p[0]).cross(self.p[2] - self.p[0]).normalize()
+    }
+
+    #[must_use]
+    pub fn bounds(&self) -> Aabb {
+        Aabb::EMPTY.grow(self.p[0]).grow(self.p[1]).grow(self.p[2])
+    }
+}
+
+impl Primitive {
+    /// The nearest hit with `t` in `(0, t_max)`; `pre` must be `TriRay::new(ray.d)`.
+    #[inline]
+    #[must_use]
+    pub fn intersect(&self, ray: &Ray, pre: &TriRay, t_max: f32) -> Option<PrimHit> {
+        match self {
+            Primitive::Sphere(s) => s.intersect(ray, t_max),
+            Primitive::Triangle(tri) => tri.intersect(ray, pre, t_max),
+        }
+    }
+
+    /// Rebuilds the surface point of a hit reported for this primitive (by any intersector).
+    #[must_use]
+    pub fn surface_point(&self, ray: &Ray, hit: &PrimHit) -> SurfacePoint {
+        match self {
+            Primitive::Sphere(s) => s.surface_point(ray, hit.t),
+            Primitive::Triangle(tri) => tri.surface_point(hit.b1, hit.b2),
+        }
+    }
+
+    #[must_use]
+    pub fn bounds(&self) -> Aabb {
+        match self {
+            Primitive::Sphere(s) => s.bounds(),
+            Primitive::Triangle(t) => t.bounds(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sphere_hit_from_outside_and_inside() {
+        let s = Sphere { center: Vec3::new(0.0, 0.0, -5.0), radius: 1.0 };
+        let ray = Ray::new(Vec3::ZERO, -Vec3::Z);
+        let h = s.intersect(&ray, f32::INFINITY).unwrap();
+        assert_eq!(h.t, 4.0);
+        let inside = Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::X);
+        assert_eq!(s.intersect(&inside, f32::INFINITY).unwrap().t, 1.0);
+        assert!(s.intersect(&ray, 4.0).is_none(), "t_max is exclusive");
+    }
+
+    #[test]
+    fn triangle_hit_and_barycentrics() {
+        let tri = Triangle { p: [Vec3::new(0.0, 0.0, -1.0), Vec3::new(1.0, 0.0, -1.0), Vec3::new(0.0, 1.0, -1.0)] };
+        let ray = Ray::new(Vec3::new(0.25, 0.5, 0.0), -Vec3::Z);
+        let h = tri.intersect(&ray, &TriRay::new(ray.d), f32::INFINITY).unwrap();
+        assert_eq!(h.t, 1.0);
+        assert!((h.b1 - 0.25).abs() < 1e-6 && (h.b2 - 0.5).abs() < 1e-6);
+        assert_eq!(tri.geometric_normal(), Vec3::Z);
+        let miss = Ray::new(Vec3::new(0.75, 0.5, 0.0), -Vec3::Z);
+        assert!(tri.intersect(&miss, &TriRay::new(miss.d), f32::INFINITY).is_none());
+    }
+}
