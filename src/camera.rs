@@ -86,7 +86,7 @@ mod tests {
 
     fn looking_down_minus_z() -> Affine3A {
         // lookat origin 0, target −z, up +y: x = cross(up, dir) = −x_world.
-        Affine3A::from_cols(-Vec3::X.into(), Vec3::Y.into(), (-Vec3::Z).into(), Vec3::ZERO.into())
+        Affine3A::from_cols((-Vec3::X).into(), Vec3::Y.into(), (-Vec3::Z).into(), Vec3::ZERO.into())
     }
 
     #[test]
