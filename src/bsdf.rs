@@ -18,10 +18,17 @@ pub enum Bsdf {
     /// Lambertian: `reflectance / π`.
     Diffuse { reflectance: Vec3 },
     /// A smooth dielectric interface with exact Fresnel; `eta` = int_ior / ext_ior.
-    Dielectric { eta: f32, specular_reflectance: Vec3, specular_transmittance: Vec3 },
+    Dielectric {
+        eta: f32,
+        specular_reflectance: Vec3,
+        specular_transmittance: Vec3,
+    },
     /// A smooth conductor with complex IOR `eta + i·k` per channel (relative to the exterior).
     /// `eta = None` is Mitsuba's `material="none"`: a perfect mirror (F = 1).
-    Conductor { eta_k: Option<(Vec3, Vec3)>, specular_reflectance: Vec3 },
+    Conductor {
+        eta_k: Option<(Vec3, Vec3)>,
+        specular_reflectance: Vec3,
+    },
     /// Mitsuba's `twosided`: `front` on the normal's side, `back` (about −n) behind it.
     TwoSided { front: Box<Bsdf>, back: Box<Bsdf> },
 }
@@ -43,7 +50,10 @@ pub fn refract(wo: Vec3, n: Vec3, eta: f32) -> Option<(Vec3, f32)> {
     if fr.f >= 1.0 && fr.cos_theta_t == 0.0 {
         return None;
     }
-    Some((refract_with(wo, n, cos_theta_i, fr.cos_theta_t, fr.eta_ti), fr.eta_ti))
+    Some((
+        refract_with(wo, n, cos_theta_i, fr.cos_theta_t, fr.eta_ti),
+        fr.eta_ti,
+    ))
 }
 
 /// The refracted direction given the cosines Fresnel already computed.
@@ -79,12 +89,18 @@ impl Bsdf {
         match self {
             Bsdf::Diffuse { reflectance } => {
                 if cos_o > 0.0 {
-                    Scatter::Diffuse { reflectance: *reflectance, n }
+                    Scatter::Diffuse {
+                        reflectance: *reflectance,
+                        n,
+                    }
                 } else {
                     Scatter::Black
                 }
             }
-            Bsdf::Conductor { eta_k, specular_reflectance } => {
+            Bsdf::Conductor {
+                eta_k,
+                specular_reflectance,
+            } => {
                 if cos_o <= 0.0 {
                     return Scatter::Black;
                 }
@@ -92,10 +108,19 @@ impl Bsdf {
                     Some((eta, k)) => fresnel_conductor(cos_o, *eta, *k),
                     None => Vec3::ONE,
                 };
-                let lobe = SpecularLobe { wi: reflect(wo, n), weight: *specular_reflectance * f };
-                Scatter::Specular { lobes: [Some(lobe), None] }
+                let lobe = SpecularLobe {
+                    wi: reflect(wo, n),
+                    weight: *specular_reflectance * f,
+                };
+                Scatter::Specular {
+                    lobes: [Some(lobe), None],
+                }
             }
-            Bsdf::Dielectric { eta, specular_reflectance, specular_transmittance } => {
+            Bsdf::Dielectric {
+                eta,
+                specular_reflectance,
+                specular_transmittance,
+            } => {
                 let fr = fresnel_dielectric(cos_o, *eta);
                 let r = (fr.f > 0.0).then(|| SpecularLobe {
                     wi: reflect(wo, n),
@@ -123,7 +148,11 @@ impl Bsdf {
 #[must_use]
 pub fn diffuse_eval(reflectance: Vec3, n: Vec3, wi: Vec3) -> Vec3 {
     let cos_i = n.dot(wi);
-    if cos_i > 0.0 { reflectance * (FRAC_1_PI * cos_i) } else { Vec3::ZERO }
+    if cos_i > 0.0 {
+        reflectance * (FRAC_1_PI * cos_i)
+    } else {
+        Vec3::ZERO
+    }
 }
 
 #[cfg(test)]
@@ -132,20 +161,37 @@ mod tests {
 
     #[test]
     fn one_sided_diffuse_is_black_from_behind() {
-        let b = Bsdf::Diffuse { reflectance: Vec3::splat(0.5) };
+        let b = Bsdf::Diffuse {
+            reflectance: Vec3::splat(0.5),
+        };
         assert_eq!(b.scatter(-Vec3::Z, Vec3::Z), Scatter::Black);
-        let two = Bsdf::TwoSided { front: Box::new(b.clone()), back: Box::new(b) };
+        let two = Bsdf::TwoSided {
+            front: Box::new(b.clone()),
+            back: Box::new(b),
+        };
         assert_eq!(
             two.scatter(-Vec3::Z, Vec3::Z),
-            Scatter::Diffuse { reflectance: Vec3::splat(0.5), n: -Vec3::Z }
+            Scatter::Diffuse {
+                reflectance: Vec3::splat(0.5),
+                n: -Vec3::Z
+            }
         );
     }
 
     #[test]
     fn dielectric_lobes_sum_to_one_before_eta_scaling() {
-        let b = Bsdf::Dielectric { eta: 1.5, specular_reflectance: Vec3::ONE, specular_transmittance: Vec3::ONE };
+        let b = Bsdf::Dielectric {
+            eta: 1.5,
+            specular_reflectance: Vec3::ONE,
+            specular_transmittance: Vec3::ONE,
+        };
         let wo = Vec3::new(0.6, 0.0, 0.8);
-        let Scatter::Specular { lobes: [Some(r), Some(t)] } = b.scatter(wo, Vec3::Z) else { panic!() };
+        let Scatter::Specular {
+            lobes: [Some(r), Some(t)],
+        } = b.scatter(wo, Vec3::Z)
+        else {
+            panic!()
+        };
         // Entering glass, the transmitted weight carries 1/η².
         let sum = r.weight.x + t.weight.x * 1.5 * 1.5;
         assert!((sum - 1.0).abs() < 1e-6, "{sum}");

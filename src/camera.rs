@@ -54,13 +54,28 @@ impl Camera {
             FovAxis::Y => t * aspect,
             FovAxis::Diagonal => t / (1.0 + 1.0 / (aspect * aspect)).sqrt(),
             FovAxis::Smaller => {
-                if aspect > 1.0 { t * aspect } else { t }
+                if aspect > 1.0 {
+                    t * aspect
+                } else {
+                    t
+                }
             }
             FovAxis::Larger => {
-                if aspect > 1.0 { t } else { t * aspect }
+                if aspect > 1.0 {
+                    t
+                } else {
+                    t * aspect
+                }
             }
         };
-        Self { world_from_camera, width, height, tan_half_fov_x, near_clip, far_clip }
+        Self {
+            world_from_camera,
+            width,
+            height,
+            tan_half_fov_x,
+            near_clip,
+            far_clip,
+        }
     }
 
     /// The primary ray through raster position (`px`, `py`) and its `t_max`.
@@ -86,14 +101,23 @@ mod tests {
 
     fn looking_down_minus_z() -> Affine3A {
         // lookat origin 0, target −z, up +y: x = cross(up, dir) = −x_world.
-        Affine3A::from_cols((-Vec3::X).into(), Vec3::Y.into(), (-Vec3::Z).into(), Vec3::ZERO.into())
+        Affine3A::from_cols(
+            (-Vec3::X).into(),
+            Vec3::Y.into(),
+            (-Vec3::Z).into(),
+            Vec3::ZERO.into(),
+        )
     }
 
     #[test]
     fn image_right_is_dir_cross_up_and_row_zero_is_top() {
         let cam = Camera::new(looking_down_minus_z(), 200, 100, 90.0, FovAxis::X, 0.0, 1e4);
         let (right, _) = cam.generate_ray(200.0, 50.0);
-        assert!((right.d - Vec3::new(1.0, 0.0, -1.0).normalize()).length() < 1e-6, "{:?}", right.d);
+        assert!(
+            (right.d - Vec3::new(1.0, 0.0, -1.0).normalize()).length() < 1e-6,
+            "{:?}",
+            right.d
+        );
         let (top, _) = cam.generate_ray(100.0, 0.0);
         assert!(top.d.y > 0.0 && top.d.x.abs() < 1e-7);
     }

@@ -27,22 +27,41 @@ pub struct DielectricFresnel {
 #[must_use]
 pub fn fresnel_dielectric(cos_theta_i: f32, eta: f32) -> DielectricFresnel {
     let outside = cos_theta_i >= 0.0;
-    let (eta_it, eta_ti) = if outside { (eta, 1.0 / eta) } else { (1.0 / eta, eta) };
+    let (eta_it, eta_ti) = if outside {
+        (eta, 1.0 / eta)
+    } else {
+        (1.0 / eta, eta)
+    };
     let ci = cos_theta_i.abs();
     // Snell: cos²θt = 1 − η_ti²·sin²θi.
     let cos_t2 = 1.0 - eta_ti * eta_ti * (1.0 - ci * ci).max(0.0);
     if cos_t2 <= 0.0 {
-        return DielectricFresnel { f: 1.0, cos_theta_t: 0.0, eta_it, eta_ti };
+        return DielectricFresnel {
+            f: 1.0,
+            cos_theta_t: 0.0,
+            eta_it,
+            eta_ti,
+        };
     }
     let ct = cos_t2.sqrt();
     if eta == 1.0 {
-        return DielectricFresnel { f: 0.0, cos_theta_t: -cos_theta_i, eta_it, eta_ti };
+        return DielectricFresnel {
+            f: 0.0,
+            cos_theta_t: -cos_theta_i,
+            eta_it,
+            eta_ti,
+        };
     }
     let a_s = (ci - eta_it * ct) / (ci + eta_it * ct);
     let a_p = (ct - eta_it * ci) / (ct + eta_it * ci);
     let f = 0.5 * (a_s * a_s + a_p * a_p);
     let cos_theta_t = if outside { -ct } else { ct };
-    DielectricFresnel { f, cos_theta_t, eta_it, eta_ti }
+    DielectricFresnel {
+        f,
+        cos_theta_t,
+        eta_it,
+        eta_ti,
+    }
 }
 
 /// A complex number, just enough for the conductor Fresnel equations.
@@ -63,7 +82,10 @@ impl Complex {
         Self::new(self.re - o.re, self.im - o.im)
     }
     fn mul(self, o: Self) -> Self {
-        Self::new(self.re * o.re - self.im * o.im, self.re * o.im + self.im * o.re)
+        Self::new(
+            self.re * o.re - self.im * o.im,
+            self.re * o.im + self.im * o.re,
+        )
     }
     fn norm_sqr(self) -> f64 {
         self.re * self.re + self.im * self.im
@@ -118,7 +140,11 @@ pub fn schlick_dielectric(cos_theta_i: f32, eta: f32) -> f32 {
         return 1.0;
     }
     // Use the angle in the less dense medium, where Schlick's curve is meant to be evaluated.
-    let c = if fr.eta_it >= 1.0 { cos_theta_i.abs() } else { fr.cos_theta_t.abs() };
+    let c = if fr.eta_it >= 1.0 {
+        cos_theta_i.abs()
+    } else {
+        fr.cos_theta_t.abs()
+    };
     r0 + (1.0 - r0) * (1.0 - c).powi(5)
 }
 

@@ -1,0 +1,112 @@
+//! Where a ray gets its colour: Whitted-style radiance (DESIGN §1), identical in meaning to the
+//! `whitted` integrator the validation suite registers in Mitsuba 3.
+//!
+//! * A ray that escapes sees the `constant` background (or black).
+//! * At a diffuse surface, the radiance is the sum over point lights of
+//!   `ρ/π · |cos θi| · I / d²` for each unoccluded light, and the path ends there.
+//! * At a conductor or dielectric, every non-zero specular lobe is traced (both reflection and
+//!   refraction at a dielectric: deterministic splitting, no Russian roulette, no clamping).
+//! * `max_depth` bounds the number of specular bounces: a path that would need one more
+//!   contributes 0.
+//!
+//! Secondary rays start at [`offset_ray_origin`], on the side of the geometric normal they leave
+//! through; shadow rays end exactly at the light (`t_max = 1` on the unnormalized direction).
+
+use glam::Vec3;
+
+use crate::accel::Intersector;
+use crate::bsdf::{Scatter, diffuse_eval};
+use crate::ray::{Ray, offset_ray_origin};
+use crate::scene::Scene;
+
+/// Counts of rays cast, by kind.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RayCounts {
+    pub camera: u64,
+    /// Reflected and refracted rays.
+    pub specular: u64,
+    pub shadow: u64,
+}
+
+impl RayCounts {
+    #[must_use]
+    pub fn total(&self) -> u64 {
+        self.camera + self.specular + self.shadow
+    }
+
+    pub fn add(&mut self, o: &RayCounts) {
+        self.camera += o.camera;
+        self.specular += o.specular;
+        self.shadow += o.shadow;
+    }
+}
+
+/// Whitted radiance over one scene and one intersector.
+pub struct Whitted<'a> {
+    pub scene: &'a Scene,
+    pub accel: &'a dyn Intersector,
+}
+
+impl std::fmt::Debug for Whitted<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Whitted")
+            .field("max_depth", &self.scene.max_depth)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Whitted<'_> {
+    /// Radiance along a camera ray with `t` in `(0, t_max)`.
+    #[must_use]
+    pub fn camera_radiance(&self, ray: &Ray, t_max: f32, counts: &mut RayCounts) -> Vec3 {
+        counts.camera += 1;
+        self.radiance(ray, t_max, 0, counts)
+    }
+
+    /// Radiance arriving along `ray` after `depth` specular bounces.
+    fn radiance(&self, ray: &Ray, t_max: f32, depth: u32, counts: &mut RayCounts) -> Vec3 {
+        let Some(hit) = self.accel.intersect(ray, t_max) else {
+            return self.scene.background;
+        };
+        let it = self.scene.interaction(ray, &hit);
+        let wo = -ray.d;
+        match self.scene.bsdf(it.shape).scatter(wo, it.n_shading) {
+            Scatter::Black => Vec3::ZERO,
+            Scatter::Diffuse { reflectance, n } => {
+                let mut l = Vec3::ZERO;
+                for light in &self.scene.lights {
+                    let to_light = light.position - it.p;
+                    let dist2 = to_light.length_squared();
+                    let wi = to_light / dist2.sqrt();
+                    let f = diffuse_eval(reflectance, n, wi);
+                    if f == Vec3::ZERO {
+                        continue;
+                    }
+                    let o = offset_ray_origin(it.p, it.p_error, it.n_geo, wi);
+                    let shadow = Ray::new(o, light.position - o);
+                    counts.shadow += 1;
+                    if !self.accel.occluded(&shadow, 1.0) {
+                        l += f * light.intensity / dist2;
+                    }
+                }
+                l
+            }
+            Scatter::Specular { lobes } => {
+                if depth >= self.scene.max_depth {
+                    return Vec3::ZERO;
+                }
+                let mut l = Vec3::ZERO;
+                for lobe in lobes.into_iter().flatten() {
+                    if lobe.weight == Vec3::ZERO {
+                        continue;
+                    }
+                    let o = offset_ray_origin(it.p, it.p_error, it.n_geo, lobe.wi);
+                    let next = Ray::new(o, lobe.wi);
+                    counts.specular += 1;
+                    l += lobe.weight * self.radiance(&next, f32::INFINITY, depth + 1, counts);
+                }
+                l
+            }
+        }
+    }
+}

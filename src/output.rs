@@ -1,0 +1,107 @@
+//! Files a render writes: the float32 linear-RGB EXR (the reference image), an sRGB PNG preview,
+//! and a JSON sidecar with settings and statistics.
+//!
+//! Every file is written to a hidden temporary beside its destination and renamed into place, so
+//! a failed or interrupted render never leaves a half-written image under the requested name.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use glam::Vec3;
+
+use crate::render::Image;
+
+/// Writes a file through `write(tmp)` and renames `tmp` to `path` only if that succeeded.
+///
+/// # Errors
+/// Whatever `write` or the rename reports; the temporary is removed on failure.
+pub fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&Path) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let name = path
+        .file_name()
+        .with_context(|| format!("{}: not a file name", path.display()))?;
+    let tmp: PathBuf = path.with_file_name(format!(".{}.partial", name.to_string_lossy()));
+    let result = write(&tmp).and_then(|()| {
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("cannot move the output into {}", path.display()))
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Writes `image` as a float32 RGB OpenEXR file.
+///
+/// # Errors
+/// On I/O or encoding failure.
+pub fn write_exr(path: &Path, image: &Image) -> anyhow::Result<()> {
+    write_atomically(path, |tmp| {
+        let w = image.width as usize;
+        exr::prelude::write_rgb_file(tmp, w, image.height as usize, |x, y| {
+            let p = image.pixels[y * w + x];
+            (p.x, p.y, p.z)
+        })
+        .with_context(|| format!("cannot write {}", path.display()))
+    })
+}
+
+/// Reads the RGB channels of an OpenEXR file (any sample type) into an [`Image`].
+///
+/// # Errors
+/// If the file cannot be read or has no RGB(A) layer.
+pub fn read_exr(path: &Path) -> anyhow::Result<Image> {
+    let img = exr::prelude::read_first_rgba_layer_from_file(
+        path,
+        |resolution, _| Image {
+            width: resolution.width() as u32,
+            height: resolution.height() as u32,
+            pixels: vec![Vec3::ZERO; resolution.width() * resolution.height()],
+        },
+        |img: &mut Image, pos: exr::math::Vec2<usize>, (r, g, b, _a): (f32, f32, f32, f32)| {
+            let w = img.width as usize;
+            img.pixels[pos.y() * w + pos.x()] = Vec3::new(r, g, b);
+        },
+    )
+    .with_context(|| format!("cannot read {} as an RGB OpenEXR image", path.display()))?;
+    Ok(img.layer_data.channel_data.pixels)
+}
+
+/// The sRGB transfer function of a linear value in [0, 1].
+#[must_use]
+pub fn srgb_encode(v: f32) -> f32 {
+    if v <= 0.003_130_8 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// Writes an 8-bit sRGB PNG preview: linear values clamped to [0, 1], no tone mapping.
+///
+/// # Errors
+/// On I/O or encoding failure.
+pub fn write_png(path: &Path, image: &Image) -> anyhow::Result<()> {
+    let to8 = |v: f32| (srgb_encode(v.clamp(0.0, 1.0)) * 255.0 + 0.5) as u8;
+    let png = image::RgbImage::from_fn(image.width, image.height, |x, y| {
+        let p = image.get(x, y);
+        image::Rgb([to8(p.x), to8(p.y), to8(p.z)])
+    });
+    write_atomically(path, |tmp| {
+        png.save_with_format(tmp, image::ImageFormat::Png)
+            .with_context(|| format!("cannot write {}", path.display()))
+    })
+}
+
+/// Writes `value` as pretty-printed JSON.
+///
+/// # Errors
+/// On I/O failure.
+pub fn write_json(path: &Path, value: &serde_json::Value) -> anyhow::Result<()> {
+    write_atomically(path, |tmp| {
+        let text = serde_json::to_string_pretty(value)? + "\n";
+        std::fs::write(tmp, text).with_context(|| format!("cannot write {}", path.display()))
+    })
+}

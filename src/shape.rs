@@ -25,18 +25,27 @@ pub struct Aabb {
 }
 
 impl Aabb {
-    pub const EMPTY: Self = Self { min: Vec3::splat(f32::INFINITY), max: Vec3::splat(f32::NEG_INFINITY) };
+    pub const EMPTY: Self = Self {
+        min: Vec3::splat(f32::INFINITY),
+        max: Vec3::splat(f32::NEG_INFINITY),
+    };
 
     #[inline]
     #[must_use]
     pub fn union(self, o: Self) -> Self {
-        Self { min: self.min.min(o.min), max: self.max.max(o.max) }
+        Self {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
     }
 
     #[inline]
     #[must_use]
     pub fn grow(self, p: Vec3) -> Self {
-        Self { min: self.min.min(p), max: self.max.max(p) }
+        Self {
+            min: self.min.min(p),
+            max: self.max.max(p),
+        }
     }
 
     #[inline]
@@ -133,7 +142,11 @@ impl Sphere {
         if tf <= 0.0 || f64::from(tf) >= t_max {
             return None;
         }
-        Some(PrimHit { t: tf, b1: 0.0, b2: 0.0 })
+        Some(PrimHit {
+            t: tf,
+            b1: 0.0,
+            b2: 0.0,
+        })
     }
 
     /// The hit point re-projected onto the sphere, with the error of rounding it to f32.
@@ -158,7 +171,10 @@ impl Sphere {
     #[must_use]
     pub fn bounds(&self) -> Aabb {
         let r = Vec3::splat(self.radius);
-        Aabb { min: self.center - r, max: self.center + r }
+        Aabb {
+            min: self.center - r,
+            max: self.center + r,
+        }
     }
 }
 
@@ -179,14 +195,27 @@ impl TriRay {
     #[must_use]
     pub fn new(d: Vec3) -> Self {
         let a = d.abs();
-        let kz = if a.x > a.y { if a.x > a.z { 0 } else { 2 } } else if a.y > a.z { 1 } else { 2 };
+        let kz = if a.x > a.y {
+            if a.x > a.z { 0 } else { 2 }
+        } else if a.y > a.z {
+            1
+        } else {
+            2
+        };
         let mut kx = (kz + 1) % 3;
         let mut ky = (kx + 1) % 3;
         // Swapping keeps the winding, so the sign of the determinant still means front/back.
         if d[kz] < 0.0 {
             std::mem::swap(&mut kx, &mut ky);
         }
-        Self { kx, ky, kz, sx: d[kx] / d[kz], sy: d[ky] / d[kz], sz: 1.0 / d[kz] }
+        Self {
+            kx,
+            ky,
+            kz,
+            sx: d[kx] / d[kz],
+            sy: d[ky] / d[kz],
+            sz: 1.0 / d[kz],
+        }
     }
 }
 
@@ -212,8 +241,14 @@ impl Triangle {
         let mut w = bx * ay - by * ax;
         if u == 0.0 || v == 0.0 || w == 0.0 {
             // On an edge in f32: decide in f64, where the products are exact.
-            let (ax, ay, bx, by, cx, cy) =
-                (f64::from(ax), f64::from(ay), f64::from(bx), f64::from(by), f64::from(cx), f64::from(cy));
+            let (ax, ay, bx, by, cx, cy) = (
+                f64::from(ax),
+                f64::from(ay),
+                f64::from(bx),
+                f64::from(by),
+                f64::from(cx),
+                f64::from(cy),
+            );
             u = (cx * by - cy * bx) as f32;
             v = (ax * cy - ay * cx) as f32;
             w = (bx * ay - by * ax) as f32;
@@ -254,7 +289,11 @@ impl Triangle {
         if t <= delta_t {
             return None;
         }
-        Some(PrimHit { t, b1: v * inv_det, b2: w * inv_det })
+        Some(PrimHit {
+            t,
+            b1: v * inv_det,
+            b2: w * inv_det,
+        })
     }
 
     /// The point at barycentrics (`b1`, `b2`), with pbrt's bound γ(7)·Σ|bᵢpᵢ| on its error.
@@ -264,13 +303,19 @@ impl Triangle {
         let [p0, p1, p2] = self.p;
         let p = b0 * p0 + b1 * p1 + b2 * p2;
         let p_error = gamma(7) * ((b0 * p0).abs() + (b1 * p1).abs() + (b2 * p2).abs());
-        SurfacePoint { p, p_error, n: self.geometric_normal() }
+        SurfacePoint {
+            p,
+            p_error,
+            n: self.geometric_normal(),
+        }
     }
 
     /// The unit normal `normalize((p1 − p0) × (p2 − p0))`, as Mitsuba's face normals.
     #[must_use]
     pub fn geometric_normal(&self) -> Vec3 {
-        (self.p[1] - self.p[0]).cross(self.p[2] - self.p[0]).normalize()
+        (self.p[1] - self.p[0])
+            .cross(self.p[2] - self.p[0])
+            .normalize()
     }
 
     #[must_use]
@@ -314,7 +359,10 @@ mod tests {
 
     #[test]
     fn sphere_hit_from_outside_and_inside() {
-        let s = Sphere { center: Vec3::new(0.0, 0.0, -5.0), radius: 1.0 };
+        let s = Sphere {
+            center: Vec3::new(0.0, 0.0, -5.0),
+            radius: 1.0,
+        };
         let ray = Ray::new(Vec3::ZERO, -Vec3::Z);
         let h = s.intersect(&ray, f32::INFINITY).unwrap();
         assert_eq!(h.t, 4.0);
@@ -325,13 +373,24 @@ mod tests {
 
     #[test]
     fn triangle_hit_and_barycentrics() {
-        let tri = Triangle { p: [Vec3::new(0.0, 0.0, -1.0), Vec3::new(1.0, 0.0, -1.0), Vec3::new(0.0, 1.0, -1.0)] };
+        let tri = Triangle {
+            p: [
+                Vec3::new(0.0, 0.0, -1.0),
+                Vec3::new(1.0, 0.0, -1.0),
+                Vec3::new(0.0, 1.0, -1.0),
+            ],
+        };
         let ray = Ray::new(Vec3::new(0.25, 0.5, 0.0), -Vec3::Z);
-        let h = tri.intersect(&ray, &TriRay::new(ray.d), f32::INFINITY).unwrap();
+        let h = tri
+            .intersect(&ray, &TriRay::new(ray.d), f32::INFINITY)
+            .unwrap();
         assert_eq!(h.t, 1.0);
         assert!((h.b1 - 0.25).abs() < 1e-6 && (h.b2 - 0.5).abs() < 1e-6);
         assert_eq!(tri.geometric_normal(), Vec3::Z);
         let miss = Ray::new(Vec3::new(0.75, 0.5, 0.0), -Vec3::Z);
-        assert!(tri.intersect(&miss, &TriRay::new(miss.d), f32::INFINITY).is_none());
+        assert!(
+            tri.intersect(&miss, &TriRay::new(miss.d), f32::INFINITY)
+                .is_none()
+        );
     }
 }

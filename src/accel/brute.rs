@@ -13,7 +13,9 @@ pub struct Brute {
 impl Brute {
     #[must_use]
     pub fn new(prims: &[Primitive]) -> Self {
-        Self { prims: prims.to_vec() }
+        Self {
+            prims: prims.to_vec(),
+        }
     }
 }
 
@@ -25,7 +27,10 @@ impl Intersector for Brute {
         for (i, prim) in self.prims.iter().enumerate() {
             if let Some(hit) = prim.intersect(ray, &pre, t_max) {
                 t_max = hit.t;
-                best = Some(Hit { prim: i as u32, hit });
+                best = Some(Hit {
+                    prim: i as u32,
+                    hit,
+                });
             }
         }
         best
@@ -33,6 +38,8 @@ impl Intersector for Brute {
 
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
         let pre = TriRay::new(ray.d);
-        self.prims.iter().any(|p| p.intersect(ray, &pre, t_max).is_some())
+        self.prims
+            .iter()
+            .any(|p| p.intersect(ray, &pre, t_max).is_some())
     }
 }

@@ -13,7 +13,9 @@ pub struct Bvh {
 impl Bvh {
     #[must_use]
     pub fn new(prims: &[Primitive]) -> Self {
-        Self { inner: Brute::new(prims) }
+        Self {
+            inner: Brute::new(prims),
+        }
     }
 }
 

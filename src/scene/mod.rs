@@ -87,7 +87,13 @@ impl Scene {
             n_geo = -n_geo;
             n_shading = -n_shading;
         }
-        Interaction { p: sp.p, p_error: sp.p_error, n_geo, n_shading, shape: shape_id }
+        Interaction {
+            p: sp.p,
+            p_error: sp.p_error,
+            n_geo,
+            n_shading,
+            shape: shape_id,
+        }
     }
 
     /// The BSDF of a shape.
