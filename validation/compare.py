@@ -1,0 +1,196 @@
+"""Decisions of refray's validation: does a test image agree with the Mitsuba 3 reference?
+
+This module owns the tolerances and the statistical tests; it knows nothing of renderers or
+files. Images are float arrays of shape (H, W, 3), linear RGB radiance.
+
+Exact mode (both images use the same N x N cell-centre camera samples and deterministic lobe
+enumeration, so they differ only by floating-point rounding):
+
+    |a - b| <= REL * max(|a|, |b|) + ABS * S          per pixel and channel
+
+- REL = 1e-4. Both renderers work in float32 (unit roundoff u = 2^-24 = 6e-8). A Whitted path
+  of up to max_depth + 1 = 6 segments performs a few hundred roundings (intersection, normal,
+  normalisations, Fresnel, inverse-square falloff); added linearly that is ~200 u = 1.2e-5.
+  The shading is a smooth function of the hit point, whose two independent computations differ
+  by a few u relative to the scene's coordinates; its condition number (grazing cosines,
+  Fresnel near the critical angle, lens-like refraction) we bound by 8: 8 * 1.2e-5 = 1e-4.
+- ABS = 1e-5, S = the image's 99.9th percentile of the largest channel (its bright level).
+  Factors that go to zero (cos theta at a terminator, 1 - F next to total internal reflection)
+  are differences of O(1) numbers, so their absolute error is ~100 u = 6e-6 < 1e-5 times the
+  radiance the same point would have without the vanishing factor, which S bounds.
+- Silhouettes: a camera sample that grazes an edge (seen directly, reflected or refracted)
+  may hit one object in one renderer and the neighbouring one in the other. Such a flip moves
+  a pixel by at most (largest sample radiance nearby) / N^2. An outlier within that bound is a
+  *flip*; at most FLIP_FRACTION = 0.2 % of the pixels may be flips. Any other outlier fails.
+
+Stochastic mode (the reference is a mean over random lobe choices at the same camera samples,
+with a known variance of that mean):
+
+- per-pixel z = (a - mean) / sqrt(var + tol^2), with tol the exact-mode tolerance (so pixels
+  whose reference has no variance are held to the exact tolerance); Sidak correction over all
+  pixel-channel tests at family-wise alpha = 0.01: |z| <= Phi^-1(1 - alpha_i / 2),
+  alpha_i = 1 - 0.99^(1/n). Zero failing pixels are allowed (Mitsuba's own render tests allow
+  0.25 %, which lets a glass IOR of 1.52 pass for 1.5).
+- per-region: regions are the pixels whose camera samples all first hit the same shape
+  (background = all miss); mixed pixels form the region 'edges'. For each region and channel
+  the summed difference must satisfy |sum(a - mean)| <= z_r * sqrt(sum var) + sum tol, with a
+  Sidak-corrected z_r over all region-channel tests. A small bias spread over a region (a
+  wrong IOR, a missing eta^2) adds up linearly while the noise grows as the square root.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from statistics import NormalDist
+
+import numpy as np
+
+REL = 1e-4
+ABS = 1e-5
+FLIP_FRACTION = 0.002
+ALPHA = 0.01
+
+
+def image_scale(reference: np.ndarray) -> float:
+    """The bright level S of an image: 99.9th percentile of the per-pixel largest channel."""
+    s = float(np.percentile(reference.max(axis=2), 99.9))
+    return s if s > 0 else 1.0
+
+
+def tolerance(a: np.ndarray, b: np.ndarray, scale: float) -> np.ndarray:
+    return REL * np.maximum(np.abs(a), np.abs(b)) + ABS * scale
+
+
+def sidak_z(n_tests: int, alpha: float = ALPHA) -> float:
+    """Two-sided critical |z| for n independent tests at family-wise level alpha."""
+    alpha_i = 1.0 - (1.0 - alpha) ** (1.0 / max(n_tests, 1))
+    return NormalDist().inv_cdf(1.0 - alpha_i / 2.0)
+
+
+def _neighbourhood_max(x: np.ndarray) -> np.ndarray:
+    """Max over each pixel's 3x3 neighbourhood (edges clamped) of an (H, W) array."""
+    p = np.pad(x, 1, mode="edge")
+    h, w = x.shape
+    return np.max([p[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=0)
+
+
+@dataclass
+class ExactResult:
+    passed: bool
+    pixels: int
+    outliers: int  # pixels with any channel over tolerance
+    flips: int  # outliers explained by one flipped sample
+    failures: int  # outliers that are not flips
+    flip_limit: int
+    max_abs_diff: float
+    max_ratio: float  # largest |a - b| / tol
+    scale: float
+    outlier_list: list = field(default_factory=list)  # (y, x, a, b, kind) of the worst ones
+    ratio: np.ndarray | None = None  # (H, W) |a - b| / tol, for the heat map
+    flip_mask: np.ndarray | None = None
+
+    def summary(self) -> dict:
+        keys = ("passed", "pixels", "outliers", "flips", "failures", "flip_limit",
+                "max_abs_diff", "max_ratio", "scale", "outlier_list")
+        return {k: getattr(self, k) for k in keys}
+
+
+def compare_exact(test: np.ndarray, reference: np.ndarray, samples: np.ndarray,
+                  max_listed: int = 20) -> ExactResult:
+    """Exact-mode verdict; ``samples`` is the reference's (H, W, N*N, 3) per-sample radiance."""
+    scale = image_scale(reference)
+    tol = tolerance(test, reference, scale)
+    diff = np.abs(test - reference)
+    ratio_c = np.where(np.isfinite(diff), diff / tol, np.inf)
+    ratio = ratio_c.max(axis=2)
+    outlier = ratio > 1.0
+    cells = samples.shape[2]
+    brightest = _neighbourhood_max(samples.max(axis=(2, 3)))
+    flip_bound = brightest[..., None] / cells + tol
+    flip = outlier & np.all(diff <= flip_bound, axis=2)
+    failure = outlier & ~flip
+    limit = int(FLIP_FRACTION * outlier.size)
+    passed = bool(failure.sum() == 0 and flip.sum() <= limit and np.isfinite(test).all())
+    order = np.argsort(ratio.ravel())[::-1][:max_listed]
+    listed = []
+    for idx in order:
+        y, x = divmod(int(idx), ratio.shape[1])
+        if not outlier[y, x]:
+            break
+        listed.append({"y": y, "x": x, "test": test[y, x].tolist(),
+                       "reference": reference[y, x].tolist(),
+                       "kind": "flip" if flip[y, x] else "failure",
+                       "ratio": float(ratio[y, x])})
+    return ExactResult(passed, int(outlier.size), int(outlier.sum()), int(flip.sum()),
+                       int(failure.sum()), limit, float(np.nanmax(diff)),
+                       float(np.max(ratio)), scale, listed, ratio, flip)
+
+
+def regions_of(first_hit: np.ndarray, names: list) -> tuple[np.ndarray, list]:
+    """Region label per pixel from the per-sample first hits: shape index if all samples agree,
+    len(names) for 'background' (all miss), len(names) + 1 for 'edges' (mixed)."""
+    lo, hi = first_hit.min(axis=2), first_hit.max(axis=2)
+    label = np.where(lo == hi, lo, len(names) + 1)
+    label = np.where((lo == hi) & (lo < 0), len(names), label)
+    return label, list(names) + ["background", "edges"]
+
+
+@dataclass
+class StochasticResult:
+    passed: bool
+    pixel_tests: int
+    z_crit_pixel: float
+    failing_pixels: int  # excluding known exact-mode flips
+    flip_pixels_skipped: int
+    max_abs_z: float
+    region_z_crit: float
+    regions: list  # dicts: name, pixels, failing_pixels, z (per channel), passed
+    weak_rule_passed: bool  # Mitsuba's own rule: >= 99.75 % of pixels pass
+    z: np.ndarray | None = None  # (H, W) signed z of the channel with the largest |z|
+
+    def summary(self) -> dict:
+        keys = ("passed", "pixel_tests", "z_crit_pixel", "failing_pixels", "flip_pixels_skipped",
+                "max_abs_z", "region_z_crit", "regions", "weak_rule_passed")
+        return {k: getattr(self, k) for k in keys}
+
+
+def compare_stochastic(test: np.ndarray, mean: np.ndarray, var_of_mean: np.ndarray,
+                       labels: np.ndarray, region_names: list,
+                       flip_mask: np.ndarray | None = None) -> StochasticResult:
+    """Stochastic-mode verdict for ``test`` against a reference mean with known variance."""
+    scale = image_scale(mean)
+    tol = tolerance(test, mean, scale)
+    diff = test - mean
+    sigma = np.sqrt(var_of_mean + tol ** 2)
+    z = diff / sigma
+    n_tests = z.size
+    zc = sidak_z(n_tests)
+    abs_z = np.abs(z).max(axis=2)
+    failing = abs_z > zc
+    flips = flip_mask if flip_mask is not None else np.zeros(failing.shape, bool)
+    failing_counted = failing & ~flips
+    worst = np.take_along_axis(z, np.abs(z).argmax(axis=2)[..., None], axis=2)[..., 0]
+
+    # Mitsuba's own per-pixel rule, for comparison only (alpha 0.01 Sidak, 99.75 % must pass).
+    weak = bool((~failing).mean() >= 0.9975)
+
+    present = [r for r in range(len(region_names)) if np.any(labels == r)]
+    zr = sidak_z(3 * len(present))
+    regions, all_ok = [], True
+    for r in present:
+        m = labels == r
+        d = diff[m].sum(axis=0)
+        v = var_of_mean[m].sum(axis=0)
+        t = tol[m].sum(axis=0)
+        excess = np.maximum(np.abs(d) - t, 0.0)
+        zreg = np.where(v > 0, excess / np.sqrt(np.maximum(v, 1e-300)), np.where(excess > 0, np.inf, 0.0))
+        n_fail = int((failing_counted & m).sum())
+        ok = bool(np.all(zreg <= zr) and n_fail == 0)
+        all_ok &= ok
+        regions.append({"name": region_names[r], "pixels": int(m.sum()),
+                        "failing_pixels": n_fail, "bias_z": [float(x) for x in zreg],
+                        "mean_diff": [float(x) for x in d / m.sum()], "passed": ok})
+    passed = bool(all_ok and failing_counted.sum() == 0 and np.isfinite(test).all())
+    return StochasticResult(passed, n_tests, zc, int(failing_counted.sum()),
+                            int((failing & flips).sum()), float(np.abs(z).max()), zr,
+                            regions, weak, worst)

@@ -1,0 +1,125 @@
+"""The validation report: tone-mapped PNGs, an HTML page and a JSON summary.
+
+This module owns presentation only. Radiance images are shown with one exposure per scene
+(the Mitsuba image's bright level maps to 0.9), clamped and encoded with the sRGB transfer
+function, so refray and Mitsuba look identical exactly when they agree. The difference heat
+map shows log10(|delta| / tolerance) of the worst channel from -3 to +1: anything brighter
+than the middle of the scale is an outlier. The z-map shows z / z_crit from -1 (blue) to +1
+(red), the per-pixel stochastic test.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def srgb(linear: np.ndarray) -> np.ndarray:
+    x = np.clip(linear, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def save_radiance(path: Path, image: np.ndarray, scale: float) -> None:
+    plt.imsave(path, srgb(image * (0.9 / scale)))
+
+
+def save_heat(path: Path, ratio: np.ndarray) -> None:
+    v = np.log10(np.maximum(ratio, 1e-12))
+    plt.imsave(path, np.clip(v, -3, 1), cmap="magma", vmin=-3, vmax=1)
+
+
+def save_z(path: Path, z: np.ndarray, z_crit: float) -> None:
+    plt.imsave(path, np.clip(z / z_crit, -1, 1), cmap="coolwarm", vmin=-1, vmax=1)
+
+
+_CSS = """
+body { font-family: sans-serif; margin: 1.5em; }
+table { border-collapse: collapse; margin: 0.5em 0; }
+td, th { border: 1px solid #bbb; padding: 2px 8px; font-size: 90%; text-align: left; }
+.pass { color: #070; font-weight: bold; } .fail { color: #b00; font-weight: bold; }
+figure { display: inline-block; margin: 4px; } figcaption { font-size: 85%; }
+img { width: 300px; image-rendering: pixelated; border: 1px solid #888; }
+"""
+
+
+def _verdict(ok) -> str:
+    if ok is None:
+        return '<span class="fail">NOT RUN</span>'
+    return '<span class="pass">PASS</span>' if ok else '<span class="fail">FAIL</span>'
+
+
+def write_html(out_dir: Path, summary: dict) -> Path:
+    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>refray validation"
+             f"</title><style>{_CSS}</style></head><body>",
+             "<h1>refray vs Mitsuba 3: validation report</h1>",
+             f"<p>Mode <b>{html.escape(summary['mode'])}</b>, Mitsuba {summary['mitsuba']} "
+             f"({summary['variant']}), total {summary['seconds']:.1f} s. "
+             f"Verdict: {_verdict(summary['passed'])}</p>",
+             f"<p>{html.escape(summary['tolerance'])}</p>"]
+    parts.append("<table><tr><th>scene</th><th>size</th><th>verdict</th></tr>")
+    for s in summary["scenes"]:
+        parts.append(f"<tr><td><a href='#{s['name']}'>{s['name']}</a></td>"
+                     f"<td>{s['width']}x{s['height']}, spp {s['spp']}</td>"
+                     f"<td>{_verdict(s['passed'])}</td></tr>")
+    parts.append("</table>")
+    if summary.get("mutations"):
+        parts.append(mutation_table_html(summary["mutations"]))
+    for s in summary["scenes"]:
+        parts.append(f"<h2 id='{s['name']}'>{s['name']} {_verdict(s['passed'])}</h2>")
+        parts.append(f"<p>{html.escape(s.get('purpose', ''))}</p>")
+        for caption, key in (("refray", "refray_png"), ("Mitsuba 3 (exact)", "mitsuba_png"),
+                             ("log10 |Δ| / tol (exact)", "heat_png"),
+                             ("z / z_crit (stochastic)", "z_png")):
+            if s.get(key):
+                parts.append(f"<figure><img src='{s[key]}'><figcaption>{caption}"
+                             f"</figcaption></figure>")
+        parts.append("<table><tr><th>check</th><th>verdict</th><th>numbers</th></tr>")
+        for c in s["checks"]:
+            parts.append(f"<tr><td>{html.escape(c['name'])}</td><td>{_verdict(c['passed'])}"
+                         f"</td><td>{html.escape(c['detail'])}</td></tr>")
+        parts.append("</table>")
+        outliers = [o for c in s["checks"] for o in c.get("outliers", [])]
+        if outliers:
+            parts.append("<details><summary>largest outliers</summary><table><tr><th>check"
+                         "</th><th>pixel (x, y)</th><th>test</th><th>reference</th><th>kind"
+                         "</th><th>|Δ|/tol</th></tr>")
+            for o in outliers:
+                fmt = lambda v: ", ".join(f"{x:.6g}" for x in v)  # noqa: E731
+                parts.append(f"<tr><td>{html.escape(o['check'])}</td><td>({o['x']}, {o['y']})"
+                             f"</td><td>{fmt(o['test'])}</td><td>{fmt(o['reference'])}</td>"
+                             f"<td>{o['kind']}</td><td>{o['ratio']:.3g}</td></tr>")
+            parts.append("</table></details>")
+    parts.append("</body></html>")
+    path = out_dir / "index.html"
+    path.write_text("\n".join(parts))
+    return path
+
+
+def mutation_table_html(mutations: dict) -> str:
+    rows = ["<h2>Mutations: deliberate errors validation must catch</h2>",
+            f"<p>Candidate renderer: {html.escape(mutations['candidate'])}. "
+            "'caught' = some scene fails validation. The last column applies Mitsuba's own "
+            "render-test rule (99.75 % of pixels pass a Šidák z-test) for comparison.</p>",
+            "<table><tr><th>mutation</th><th>how</th><th>caught</th><th>caught by (scene: test)"
+            "</th><th>Mitsuba's 99.75 % rule alone</th></tr>"]
+    for m in mutations["results"]:
+        by = "; ".join(f"{s}: {t}" for s, t in m["caught_by"]) or "-"
+        weak = {True: "caught", False: "missed", None: "n/a"}[m["weak_rule_caught"]]
+        rows.append(f"<tr><td>{html.escape(m['name'])}</td><td>{html.escape(m['how'])}</td>"
+                    f"<td>{_verdict(m['caught']).replace('PASS', 'CAUGHT').replace('FAIL', 'MISSED')}"
+                    f"</td><td>{html.escape(by)}</td><td>{weak}</td></tr>")
+    rows.append("</table>")
+    return "\n".join(rows)
+
+
+def write_json(out_dir: Path, summary: dict) -> Path:
+    path = out_dir / "summary.json"
+    path.write_text(json.dumps(summary, indent=1, default=float))
+    return path
