@@ -1,1 +1,72 @@
-fn main() {}
+//! Renders the seed room (960×640, 16 spp) with each intersector, alternating runs so machine
+//! noise hits them alike, and prints the median wall time and Mrays/s of each.
+//!
+//! `cargo bench --bench render [-- --runs N --threads T --spp S --scene FILE]`
+//! (add `--features embree` to include Embree).
+
+use std::path::PathBuf;
+
+use refray::accel::{self, AccelKind};
+use refray::render::{RenderSettings, render};
+use refray::scene::xml;
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+fn main() -> anyhow::Result<()> {
+    let mut runs = 5usize;
+    let mut threads: Option<usize> = None;
+    let mut spp = 16u32;
+    let mut scene_path = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/seed-room.xml"));
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--runs" => runs = args.next().expect("--runs N").parse()?,
+            "--threads" => threads = Some(args.next().expect("--threads T").parse()?),
+            "--spp" => spp = args.next().expect("--spp S").parse()?,
+            "--scene" => scene_path = args.next().expect("--scene FILE").into(),
+            _ => {} // cargo bench passes --bench
+        }
+    }
+    let scene = xml::load_file(&scene_path, &[])?;
+    let mut kinds = vec![AccelKind::Brute, AccelKind::Bvh];
+    if cfg!(feature = "embree") {
+        kinds.push(AccelKind::Embree);
+    }
+    let accels: Vec<_> = kinds.iter().map(|&k| accel::build(k, &scene.primitives)).collect::<Result<_, _>>()?;
+    let settings = RenderSettings {
+        samples_per_axis: xml::samples_per_axis(spp),
+        threads,
+        progress: false,
+        window: None,
+    };
+    let mut times = vec![Vec::new(); kinds.len()];
+    let mut mrays = vec![Vec::new(); kinds.len()];
+    let mut nthreads = 0;
+    for _ in 0..runs {
+        for (i, a) in accels.iter().enumerate() {
+            let (_, stats) = render(&scene, a.as_ref(), &settings)?;
+            times[i].push(stats.render_seconds);
+            mrays[i].push(stats.mrays_per_second);
+            nthreads = stats.threads;
+        }
+    }
+    println!(
+        "{}: {}×{}, {} spp, {} threads, median of {runs} alternating runs",
+        scene_path.file_name().unwrap_or_default().to_string_lossy(),
+        scene.camera.width,
+        scene.camera.height,
+        settings.samples_per_axis.pow(2),
+        nthreads
+    );
+    println!("{:<8} {:>10} {:>10}", "accel", "seconds", "Mrays/s");
+    let base = median(&mut times[0].clone());
+    for (i, k) in kinds.iter().enumerate() {
+        let t = median(&mut times[i]);
+        println!("{:<8} {:>10.3} {:>10.2}   ({:.2}× brute)", format!("{k:?}").to_lowercase(), t, median(&mut mrays[i]), base / t);
+    }
+    Ok(())
+}

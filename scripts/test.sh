@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Runs all of refray's tests. On a fresh Debian 12 machine with Rust it first installs what is
+# missing (Embree 3 for the cross-checks; LLVM 19 and a Python venv with Mitsuba 3 for the
+# validation), so a second run only tests.
+#
+#   scripts/test.sh           property tests + Embree cross-checks + Mitsuba validation (quick)
+#   scripts/test.sh --full    the same with the full-resolution validation
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+mode=--quick
+[[ "${1:-}" == "--full" ]] && mode=--full
+
+missing=()
+dpkg -s libembree-dev >/dev/null 2>&1 || missing+=(libembree-dev)
+if ((${#missing[@]})); then
+    echo "== installing ${missing[*]}"
+    apt-get update -q
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${missing[@]}"
+fi
+scripts/setup-validation.sh
+
+echo "== cargo test (with Embree)"
+cargo test --features embree
+
+echo "== Mitsuba 3 validation ($mode)"
+cargo build --release --features embree
+.venv/bin/python validation/validate.py "$mode"

@@ -1,0 +1,313 @@
+"""Validate refray against Mitsuba 3: the same XML, two renderers, a verdict for every pixel.
+
+This module owns the validation run: which scenes, at which settings, which checks, and the
+exit code. Each scene is rendered by refray's CLI and by Mitsuba with the ``whitted``
+integrator of ``mitsuba_whitted`` (same file, same ``spp``/``width``/``height`` overrides);
+``compare`` decides, ``report`` writes validation/report/index.html and summary.json.
+
+Checks per scene (thresholds and their derivation: see ``compare``):
+
+1. mitsuba-film-vs-trace: Mitsuba's own render loop (stratified sampler without jitter, box
+   filter) against tracing the N x N cell centres directly. Confirms that the camera samples
+   are where refray puts them.
+2. mitsuba-exact-vs-stochastic (stochastic scenes): the lobe enumeration against Mitsuba's own
+   Fresnel-weighted lobe sampling at the same camera samples, per pixel and per region.
+3. analytic (diffuse-plane only): Mitsuba against the closed form rho/pi * I * cos / d^2 with the
+   camera model of DESIGN.md, computed in numpy.
+4. refray-exact: refray against Mitsuba exact, per pixel, with the silhouette-flip allowance.
+5. refray-stochastic (stochastic scenes): refray against Mitsuba's stochastic mean.
+
+Modes: ``--quick`` (150x100, 4 spp; stochastic checks on two scenes) for CI and the README's
+test command; ``--full`` (each scene's own defaults; stochastic checks on every scene).
+``--mitsuba-only`` skips refray (checks 1-3 only). ``--mutations`` also runs the mutation suite
+(``mutations``). Exit status 0 only if every check passes.
+
+Usage:  .venv/bin/python validation/validate.py --quick [scene names or paths...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import compare  # noqa: E402
+import mitsuba_whitted as mw  # noqa: E402
+import render  # noqa: E402
+import report  # noqa: E402
+
+SCENES_DIR = render.REPO / "scenes"
+QUICK = {"width": 150, "height": 100, "spp": 4}
+QUICK_STOCHASTIC = ("glass-sphere-stripes", "inside-glass")
+REPETITIONS = 256
+
+
+def resolve_scenes(names: list) -> list:
+    if not names:
+        return sorted(SCENES_DIR.glob("*.xml"))
+    out = []
+    for n in names:
+        p = Path(n)
+        if not p.suffix:
+            p = SCENES_DIR / f"{n}.xml"
+        if not p.exists():
+            raise SystemExit(f"no such scene: {n}")
+        out.append(p.resolve())
+    return out
+
+
+def scene_purpose(path: Path) -> str:
+    m = re.match(r"\s*<!--(.*?)-->", path.read_text(), re.S)
+    return m.group(1).strip() if m else ""
+
+
+def settings_for(path: Path, quick: bool) -> dict:
+    d = render.scene_defaults(path)
+    if quick:
+        return dict(QUICK)
+    return {"width": int(d["width"]), "height": int(d["height"]), "spp": int(d["spp"])}
+
+
+def samples_per_axis(spp: int) -> int:
+    n = int(round(spp ** 0.5))
+    if n * n != spp:
+        raise SystemExit(f"spp must be a square (N x N cell centres), got {spp}")
+    return n
+
+
+# --- the analytic check -------------------------------------------------------------------
+
+def _floats(s: str) -> np.ndarray:
+    return np.array([float(x) for x in re.split(r"[,\s]+", s.strip()) if x])
+
+
+def analytic_diffuse_plane(path: Path, width: int, height: int, n: int) -> np.ndarray:
+    """Closed-form image of a scene with one diffuse rectangle and point lights (no occluders),
+    using DESIGN.md's camera model: d ~ right*(2px/W - 1)*t + up*(1 - 2py/H)*t*H/W + dir,
+    t = tan(fov_x / 2) (fov_axis x); float64 throughout."""
+    root = ET.parse(path).getroot()
+    sensor = root.find("sensor")
+    look = sensor.find("transform/lookat")
+    origin, target, up = (_floats(look.get(k)) for k in ("origin", "target", "up"))
+    fov = float(sensor.find("float[@name='fov']").get("value"))
+    axis_el = sensor.find("string[@name='fov_axis']")
+    axis = axis_el.get("value") if axis_el is not None else "x"
+    forward = (target - origin) / np.linalg.norm(target - origin)
+    left = np.cross(up, forward)
+    left /= np.linalg.norm(left)
+    cam_up = np.cross(forward, left)
+    right = -left
+    t = np.tan(np.radians(fov) / 2)
+    tx = t if axis == "x" else t * width / height
+    ty = tx * height / width
+    shape = root.find("shape[@type='rectangle']")
+    m = _floats(shape.find("transform/matrix").get("value")).reshape(4, 4)
+    p0 = m[:3, 3]
+    normal = np.cross(m[:3, 0], m[:3, 1])
+    normal /= np.linalg.norm(normal)
+    rho = _floats(shape.find("bsdf/rgb[@name='reflectance']").get("value"))
+    lights = [(_floats(",".join(e.find("point").get(k) for k in "xyz")),
+               _floats(e.find("rgb[@name='intensity']").get("value")))
+              for e in root.findall("emitter[@type='point']")]
+
+    off = (np.arange(n) + 0.5) / n
+    px = (np.arange(width)[:, None] + off[None, :]).ravel()  # (W*n,)
+    py = (np.arange(height)[:, None] + off[None, :]).ravel()
+    X, Y = np.meshgrid(px, py)  # (H*n, W*n)
+    d = (right[None, None] * ((2 * X / width - 1) * tx)[..., None]
+         + cam_up[None, None] * ((1 - 2 * Y / height) * ty)[..., None] + forward[None, None])
+    d /= np.linalg.norm(d, axis=2, keepdims=True)
+    tt = ((p0 - origin) @ normal) / (d @ normal)
+    hit = origin + tt[..., None] * d
+    L = np.zeros(hit.shape)
+    for pos, intensity in lights:
+        to_l = pos - hit
+        dist2 = (to_l ** 2).sum(axis=2)
+        cos = np.maximum((to_l @ normal) / np.sqrt(dist2), 0.0)
+        L += (rho / np.pi) * intensity * (cos / dist2)[..., None]
+    L = np.where((tt > 0)[..., None], L, 0.0)
+    return L.reshape(height, n, width, n, 3).mean(axis=(1, 3))
+
+
+# --- one scene ----------------------------------------------------------------------------
+
+def check_exact(name, test, reference, samples):
+    r = compare.compare_exact(test, reference, samples)
+    detail = (f"{r.outliers} outliers of {r.pixels} px ({r.flips} silhouette flips, limit "
+              f"{r.flip_limit}; {r.failures} failures); max |Δ| {r.max_abs_diff:.3g}, "
+              f"max |Δ|/tol {r.max_ratio:.3g}, S = {r.scale:.4g}")
+    outliers = [dict(o, check=name) for o in r.outlier_list]
+    return {"name": name, "passed": r.passed, "detail": detail, "outliers": outliers,
+            "numbers": r.summary()}, r
+
+
+def check_stochastic(name, test, st, labels, region_names, flip_mask=None):
+    r = compare.compare_stochastic(test, st.mean, st.var_of_mean, labels, region_names,
+                                   flip_mask)
+    bad = [g["name"] for g in r.regions if not g["passed"]]
+    worst = max(r.regions, key=lambda g: max(g["bias_z"]))
+    detail = (f"{r.failing_pixels} failing px ({r.pixel_tests} tests, |z| <= "
+              f"{r.z_crit_pixel:.2f}; max |z| {r.max_abs_z:.2f}; {r.flip_pixels_skipped} flip "
+              f"px skipped); regions: {len(r.regions)}, bias z_crit {r.region_z_crit:.2f}, worst "
+              f"{worst['name']} {max(worst['bias_z']):.2f}"
+              + (f"; FAILING regions: {', '.join(bad)}" if bad else "")
+              + f"; Mitsuba's 99.75 % rule: {'pass' if r.weak_rule_passed else 'fail'}")
+    return {"name": name, "passed": r.passed, "detail": detail, "numbers": r.summary()}, r
+
+
+class MitsubaReference:
+    """Everything Mitsuba computes for one scene at one setting (reused by the mutations)."""
+
+    def __init__(self, path: Path, params: dict, stochastic: bool, repetitions: int):
+        n = samples_per_axis(params["spp"])
+        self.path, self.params, self.n = path, params, n
+        t0 = time.perf_counter()
+        scene = render.load_mitsuba(path, params)
+        self.film = render.render_mitsuba_film(scene)
+        self.exact = mw.render_samples(scene, n)
+        self.labels, self.region_names = compare.regions_of(self.exact.first_hit,
+                                                            self.exact.shape_names)
+        self.stochastic = (mw.render_samples(scene, n, repetitions, stochastic=True, seed=1)
+                           if stochastic else None)
+        self.seconds = time.perf_counter() - t0
+
+
+def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path | None,
+                   out_dir: Path, repetitions: int) -> dict:
+    name = path.stem
+    t0 = time.perf_counter()
+    ref = MitsubaReference(path, params, stochastic, repetitions)
+    checks = []
+    c, _ = check_exact("mitsuba-film-vs-trace", ref.film, ref.exact.mean, ref.exact.samples)
+    checks.append(c)
+    if ref.stochastic is not None:
+        c, _ = check_stochastic("mitsuba-exact-vs-stochastic", ref.exact.mean, ref.stochastic,
+                                ref.labels, ref.region_names)
+        checks.append(c)
+    if name == "diffuse-plane":
+        closed = analytic_diffuse_plane(path, params["width"], params["height"], ref.n)
+        c, _ = check_exact("analytic-vs-mitsuba", closed, ref.film, ref.exact.samples)
+        checks.append(c)
+
+    entry = {"name": name, "purpose": scene_purpose(path), **params,
+             "mitsuba_seconds": ref.seconds}
+    scale = compare.image_scale(ref.film)
+    img_dir = out_dir / "img"
+    img_dir.mkdir(parents=True, exist_ok=True)
+    report.save_radiance(img_dir / f"{name}-mitsuba.png", ref.film, scale)
+    entry["mitsuba_png"] = f"img/{name}-mitsuba.png"
+
+    if refray_bin is not None:
+        try:
+            test, secs = render.render_refray(refray_bin, path, out_dir / "exr" / f"{name}.exr",
+                                              params)
+            entry["refray_seconds"] = secs
+        except Exception as e:  # a crash or a missing CLI is a failed check, with its message
+            checks.append({"name": "refray-exact", "passed": False, "detail": str(e)})
+            test = None
+        if test is not None and test.shape != ref.film.shape:
+            checks.append({"name": "refray-exact", "passed": False,
+                           "detail": f"image shape {test.shape} != {ref.film.shape}"})
+            test = None
+        if test is not None:
+            c, r = check_exact("refray-exact", test, ref.film, ref.exact.samples)
+            checks.append(c)
+            report.save_radiance(img_dir / f"{name}-refray.png", test, scale)
+            report.save_heat(img_dir / f"{name}-heat.png", r.ratio)
+            entry["refray_png"] = f"img/{name}-refray.png"
+            entry["heat_png"] = f"img/{name}-heat.png"
+            if ref.stochastic is not None:
+                c, rs = check_stochastic("refray-stochastic", test, ref.stochastic, ref.labels,
+                                         ref.region_names, r.flip_mask)
+                checks.append(c)
+                report.save_z(img_dir / f"{name}-z.png", rs.z, rs.z_crit_pixel)
+                entry["z_png"] = f"img/{name}-z.png"
+    if "heat_png" not in entry:  # no refray image: show Mitsuba's own consistency instead
+        r = compare.compare_exact(ref.film, ref.exact.mean, ref.exact.samples)
+        report.save_heat(img_dir / f"{name}-heat.png", r.ratio)
+        entry["heat_png"] = f"img/{name}-heat.png"
+        if ref.stochastic is not None:
+            rs = compare.compare_stochastic(ref.exact.mean, ref.stochastic.mean,
+                                            ref.stochastic.var_of_mean, ref.labels,
+                                            ref.region_names)
+            report.save_z(img_dir / f"{name}-z.png", rs.z, rs.z_crit_pixel)
+            entry["z_png"] = f"img/{name}-z.png"
+    entry["checks"] = checks
+    entry["passed"] = all(c["passed"] for c in checks)
+    entry["seconds"] = time.perf_counter() - t0
+    return entry
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="Validate refray against Mitsuba 3.")
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--quick", action="store_true", help="150x100, 4 spp (default)")
+    mode.add_argument("--full", action="store_true", help="each scene's own defaults")
+    ap.add_argument("--mitsuba-only", action="store_true", help="skip refray (checks 1-3)")
+    ap.add_argument("--refray", type=Path, default=render.DEFAULT_REFRAY)
+    ap.add_argument("--out", type=Path, default=render.REPO / "validation" / "report")
+    ap.add_argument("--repetitions", type=int, default=REPETITIONS,
+                    help="random lobe choices per camera sample in stochastic checks")
+    ap.add_argument("--stochastic", default=None,
+                    help="comma-separated scenes with stochastic checks ('all' / 'none')")
+    ap.add_argument("--mutations", action="store_true", help="also run the mutation suite")
+    ap.add_argument("scenes", nargs="*")
+    args = ap.parse_args(argv)
+    quick = not args.full
+
+    variant = mw.select_variant()
+    scenes = resolve_scenes(args.scenes)
+    if args.stochastic is None:
+        stoch = set(QUICK_STOCHASTIC) if quick else {p.stem for p in scenes}
+    elif args.stochastic == "all":
+        stoch = {p.stem for p in scenes}
+    elif args.stochastic == "none":
+        stoch = set()
+    else:
+        stoch = set(args.stochastic.split(","))
+    refray_bin = None if args.mitsuba_only else args.refray
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    t0 = time.perf_counter()
+    entries = []
+    for path in scenes:
+        params = settings_for(path, quick)
+        e = validate_scene(path, params, path.stem in stoch, refray_bin, args.out,
+                           args.repetitions)
+        entries.append(e)
+        print(f"{'PASS' if e['passed'] else 'FAIL'} {e['name']} ({e['seconds']:.1f} s)")
+        for c in e["checks"]:
+            print(f"   {'ok  ' if c['passed'] else 'FAIL'} {c['name']}: {c['detail']}")
+        sys.stdout.flush()
+
+    summary = {"mode": "quick" if quick else "full", "mitsuba": mw.mi.__version__,
+               "variant": variant, "scenes": entries,
+               "tolerance": (f"exact: |Δ| <= {compare.REL:g}·max(|a|,|b|) + {compare.ABS:g}·S "
+                             f"(S = 99.9th percentile of the image), silhouette flips <= "
+                             f"{compare.FLIP_FRACTION:.1%} of pixels; stochastic: Šidák "
+                             f"α = {compare.ALPHA} per pixel and per region, "
+                             f"{args.repetitions} lobe samples per camera sample")}
+    if args.mutations:
+        import mutations
+        summary["mutations"] = mutations.run_suite(refray_bin, quick, args.out,
+                                                   args.repetitions)
+    summary["seconds"] = time.perf_counter() - t0
+    summary["passed"] = all(e["passed"] for e in entries) and (
+        not args.mutations or summary["mutations"]["all_caught"])
+    report.write_json(args.out, summary)
+    page = report.write_html(args.out, summary)
+    n_pass = sum(e["passed"] for e in entries)
+    print(f"validation: {n_pass} passed, {len(entries) - n_pass} failed "
+          f"({summary['seconds']:.1f} s); report: {page}")
+    return 0 if summary["passed"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
