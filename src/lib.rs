@@ -13,8 +13,10 @@
 #![warn(missing_debug_implementations)]
 
 pub mod accel;
+pub mod assemble;
 pub mod bsdf;
 pub mod camera;
+pub mod compare;
 #[cfg(feature = "embree")]
 #[allow(unsafe_code)]
 pub mod embree;

@@ -8,8 +8,10 @@ use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 
 use refray::accel::{self, AccelKind};
+use refray::assemble::{self, Tile};
+use refray::compare::{self, Tolerance};
 use refray::output;
-use refray::render::{self, RenderSettings};
+use refray::render::{self, RenderSettings, Window};
 use refray::scene::xml;
 
 #[derive(Parser, Debug)]
@@ -28,6 +30,60 @@ enum Command {
     /// Render a Mitsuba 3 XML scene to a float32 linear-RGB EXR, with an sRGB PNG preview and a
     /// JSON sidecar (settings and statistics) beside it.
     Render(RenderArgs),
+    /// Compare a test image against a reference EXR: error metrics, a false-colour difference
+    /// PNG, JSON, and an exit code from thresholds (0 pass, 1 a threshold exceeded, 2 error).
+    Compare(CompareArgs),
+    /// Assemble crop-window tiles (`render --crop`) into the full image, checking that they
+    /// cover it exactly once.
+    Merge(MergeArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct CompareArgs {
+    /// The image under test (EXR).
+    test: PathBuf,
+    /// The reference image (EXR).
+    reference: PathBuf,
+    /// Write a false-colour map of |test − reference| here (PNG).
+    #[arg(long)]
+    diff: Option<PathBuf>,
+    /// Write the metrics and the verdict here (JSON).
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Per-pixel absolute tolerance for `fraction_over`.
+    #[arg(long, default_value_t = 1e-3)]
+    tolerance_abs: f64,
+    /// Per-pixel relative tolerance for `fraction_over`.
+    #[arg(long, default_value_t = 1e-2)]
+    tolerance_rel: f64,
+    /// Fail if the relative MSE exceeds this.
+    #[arg(long)]
+    max_rel_mse: Option<f64>,
+    /// Fail if the RMSE exceeds this.
+    #[arg(long)]
+    max_rmse: Option<f64>,
+    /// Fail if the mean absolute error exceeds this.
+    #[arg(long)]
+    max_mae: Option<f64>,
+    /// Fail if any channel of any pixel differs by more than this.
+    #[arg(long)]
+    max_abs: Option<f64>,
+    /// Fail if more than this fraction of pixels is outside the per-pixel tolerance.
+    #[arg(long)]
+    max_fraction_over: Option<f64>,
+    /// Fail if the PSNR (dB) is below this.
+    #[arg(long)]
+    min_psnr: Option<f64>,
+}
+
+#[derive(clap::Args, Debug)]
+struct MergeArgs {
+    /// The tiles (EXR files written by `render --crop`).
+    #[arg(required = true)]
+    tiles: Vec<PathBuf>,
+    /// The assembled image (EXR; a PNG preview is written beside it).
+    #[arg(short, long)]
+    output: PathBuf,
 }
 
 #[derive(clap::Args, Debug)]
@@ -50,6 +106,10 @@ struct RenderArgs {
     /// Worker threads (default: all cores). The image is identical for every count.
     #[arg(long)]
     threads: Option<usize>,
+    /// Render only the pixels [x, x+w) × [y, y+h) of the image, e.g. `--crop 0,0,480,320`;
+    /// the tile is bit-identical to that part of the full render (see `refray merge`).
+    #[arg(long, value_name = "X,Y,W,H", value_parser = parse_window)]
+    crop: Option<Window>,
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
@@ -58,14 +118,33 @@ struct RenderArgs {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Render(args) => render_command(&args),
+        Command::Render(args) => render_command(&args).map(|()| ExitCode::SUCCESS),
+        Command::Compare(args) => compare_command(&args),
+        Command::Merge(args) => merge_command(&args).map(|()| ExitCode::SUCCESS),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            ExitCode::from(2)
         }
+    }
+}
+
+fn parse_window(s: &str) -> Result<Window, String> {
+    let v: Vec<u32> = s
+        .split(',')
+        .map(|p| p.trim().parse::<u32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("{s:?}: expected X,Y,W,H as four non-negative integers"))?;
+    match v[..] {
+        [x, y, width, height] if width > 0 && height > 0 => Ok(Window {
+            x,
+            y,
+            width,
+            height,
+        }),
+        _ => Err(format!("{s:?}: expected X,Y,W,H with W and H at least 1")),
     }
 }
 
@@ -122,15 +201,36 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
     let accel = accel::build(args.accel, &scene.primitives)?;
     let build_seconds = t_build.elapsed().as_secs_f64();
 
+    let full = (scene.camera.width, scene.camera.height);
+    if let Some(w) = args.crop {
+        let fits = |a: u32, b: u32, n: u32| u64::from(a) + u64::from(b) <= u64::from(n);
+        if !fits(w.x, w.width, full.0) || !fits(w.y, w.height, full.1) {
+            bail!(
+                "--crop {},{},{},{} reaches outside the {}×{} image",
+                w.x,
+                w.y,
+                w.width,
+                w.height,
+                full.0,
+                full.1
+            );
+        }
+    }
     let settings = RenderSettings {
         samples_per_axis,
         threads: args.threads,
         progress: !args.quiet,
-        window: None,
+        window: args.crop,
     };
     let (image, stats) = render::render(&scene, accel.as_ref(), &settings)?;
 
-    output::write_exr(&out, &image)?;
+    let window = args.crop.unwrap_or(Window {
+        x: 0,
+        y: 0,
+        width: full.0,
+        height: full.1,
+    });
+    output::write_exr_window(&out, &image, window, full)?;
     let png = out.with_extension("png");
     output::write_png(&png, &image)?;
     let json = out.with_extension("json");
@@ -139,8 +239,9 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
         "output": out.display().to_string(),
         "refray_version": env!("CARGO_PKG_VERSION"),
         "settings": {
-            "width": image.width,
-            "height": image.height,
+            "width": full.0,
+            "height": full.1,
+            "crop": args.crop,
             "samples_per_axis": samples_per_axis,
             "spp": samples_per_axis * samples_per_axis,
             "max_depth": scene.max_depth,
@@ -192,4 +293,107 @@ fn print_summary(
         png.display(),
         json.display()
     );
+}
+
+fn compare_command(args: &CompareArgs) -> anyhow::Result<ExitCode> {
+    let test = output::read_exr(&args.test)?;
+    let reference = output::read_exr(&args.reference)?;
+    let tolerance = Tolerance {
+        abs: args.tolerance_abs,
+        rel: args.tolerance_rel,
+    };
+    let m = compare::compare(&test, &reference, tolerance).map_err(|e| {
+        anyhow::anyhow!(
+            "{} vs {}: {e}",
+            args.test.display(),
+            args.reference.display()
+        )
+    })?;
+    let checks = [
+        ("rel_mse", m.rel_mse, args.max_rel_mse, true),
+        ("rmse", m.rmse, args.max_rmse, true),
+        ("mae", m.mae, args.max_mae, true),
+        ("max_abs", m.max_abs, args.max_abs, true),
+        (
+            "fraction_over",
+            m.fraction_over,
+            args.max_fraction_over,
+            true,
+        ),
+        ("psnr", m.psnr, args.min_psnr, false),
+    ];
+    let failed: Vec<String> = checks
+        .iter()
+        .filter_map(|&(name, value, limit, is_max)| {
+            let limit = limit?;
+            let bad = if is_max { value > limit } else { value < limit };
+            bad.then(|| {
+                format!(
+                    "{name} = {value:.6e} {} {limit:e}",
+                    if is_max { ">" } else { "<" }
+                )
+            })
+        })
+        .collect();
+    println!(
+        "mae {:.6e}  rmse {:.6e}  rel_mse {:.6e}  psnr {:.2} dB  max_abs {:.6e} at ({}, {})  \
+         over tolerance {} px ({:.4}%)",
+        m.mae,
+        m.rmse,
+        m.rel_mse,
+        m.psnr,
+        m.max_abs,
+        m.max_abs_at.0,
+        m.max_abs_at.1,
+        m.pixels_over,
+        100.0 * m.fraction_over
+    );
+    if let Some(diff) = &args.diff {
+        let scale = args.max_abs.unwrap_or(m.max_abs);
+        output::write_png(diff, &compare::difference_image(&test, &reference, scale))?;
+    }
+    if let Some(json) = &args.json {
+        let v = serde_json::json!({
+            "test": args.test.display().to_string(),
+            "reference": args.reference.display().to_string(),
+            "metrics": m,
+            "failed": failed,
+            "pass": failed.is_empty(),
+        });
+        output::write_json(json, &v)?;
+    }
+    if failed.is_empty() {
+        println!("pass");
+        Ok(ExitCode::SUCCESS)
+    } else {
+        println!("FAIL: {}", failed.join("; "));
+        Ok(ExitCode::from(1))
+    }
+}
+
+fn merge_command(args: &MergeArgs) -> anyhow::Result<()> {
+    let tiles = args
+        .tiles
+        .iter()
+        .map(|p| {
+            let (image, window, full) = output::read_exr_window(p)?;
+            Ok(Tile {
+                name: p.display().to_string(),
+                image,
+                window,
+                full,
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let image = assemble::merge(&tiles).map_err(anyhow::Error::msg)?;
+    output::write_exr(&args.output, &image)?;
+    output::write_png(&args.output.with_extension("png"), &image)?;
+    eprintln!(
+        "merged {} tiles into {} ({}×{})",
+        tiles.len(),
+        args.output.display(),
+        image.width,
+        image.height
+    );
+    Ok(())
 }

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use glam::Vec3;
 
-use crate::render::Image;
+use crate::render::{Image, Window};
 
 /// Writes a file through `write(tmp)` and renames `tmp` to `path` only if that succeeded.
 ///
@@ -38,13 +38,41 @@ pub fn write_atomically(
 /// # Errors
 /// On I/O or encoding failure.
 pub fn write_exr(path: &Path, image: &Image) -> anyhow::Result<()> {
+    let whole = Window {
+        x: 0,
+        y: 0,
+        width: image.width,
+        height: image.height,
+    };
+    write_exr_window(path, image, whole, (image.width, image.height))
+}
+
+/// Writes `image` as the part `window` of a `full` = (width, height) image: the EXR's data
+/// window is `window` and its display window the full image, as pbrt writes crops.
+///
+/// # Errors
+/// On I/O or encoding failure.
+pub fn write_exr_window(
+    path: &Path,
+    image: &Image,
+    window: Window,
+    full: (u32, u32),
+) -> anyhow::Result<()> {
+    use exr::prelude::*;
+    let w = image.width as usize;
+    let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
+        let p = image.pixels[y * w + x];
+        (p.x, p.y, p.z)
+    });
+    let mut exr_image = exr::image::Image::from_channels((w, image.height as usize), channels);
+    exr_image.layer_data.attributes.layer_position = Vec2(window.x as i32, window.y as i32);
+    exr_image.attributes.display_window =
+        IntegerBounds::new((0, 0), (full.0 as usize, full.1 as usize));
     write_atomically(path, |tmp| {
-        let w = image.width as usize;
-        exr::prelude::write_rgb_file(tmp, w, image.height as usize, |x, y| {
-            let p = image.pixels[y * w + x];
-            (p.x, p.y, p.z)
-        })
-        .with_context(|| format!("cannot write {}", path.display()))
+        exr_image
+            .write()
+            .to_file(tmp)
+            .with_context(|| format!("cannot write {}", path.display()))
     })
 }
 
@@ -53,6 +81,16 @@ pub fn write_exr(path: &Path, image: &Image) -> anyhow::Result<()> {
 /// # Errors
 /// If the file cannot be read or has no RGB(A) layer.
 pub fn read_exr(path: &Path) -> anyhow::Result<Image> {
+    Ok(read_exr_window(path)?.0)
+}
+
+/// Reads an OpenEXR file with its placement: the data window (relative to the display window's
+/// origin) and the display window's size.
+///
+/// # Errors
+/// If the file cannot be read, has no RGB(A) layer, or its data window lies outside the display
+/// window.
+pub fn read_exr_window(path: &Path) -> anyhow::Result<(Image, Window, (u32, u32))> {
     let img = exr::prelude::read_first_rgba_layer_from_file(
         path,
         |resolution, _| Image {
@@ -66,7 +104,31 @@ pub fn read_exr(path: &Path) -> anyhow::Result<Image> {
         },
     )
     .with_context(|| format!("cannot read {} as an RGB OpenEXR image", path.display()))?;
-    Ok(img.layer_data.channel_data.pixels)
+    let display = img.attributes.display_window;
+    let pos = img.layer_data.attributes.layer_position;
+    let data = img.layer_data.channel_data.pixels;
+    let (dx, dy) = (
+        pos.x() - display.position.x(),
+        pos.y() - display.position.y(),
+    );
+    let full = (display.size.width() as u32, display.size.height() as u32);
+    if dx < 0 || dy < 0 || dx as u32 + data.width > full.0 || dy as u32 + data.height > full.1 {
+        anyhow::bail!(
+            "{}: data window {}×{} at ({dx}, {dy}) lies outside the {}×{} display window",
+            path.display(),
+            data.width,
+            data.height,
+            full.0,
+            full.1
+        );
+    }
+    let window = Window {
+        x: dx as u32,
+        y: dy as u32,
+        width: data.width,
+        height: data.height,
+    };
+    Ok((data, window, full))
 }
 
 /// The sRGB transfer function of a linear value in [0, 1].

@@ -220,6 +220,8 @@ class SampleRender:
     samples: np.ndarray | None  # (H, W, N*N, 3) radiance per camera sample (exact mode)
     shape_names: list  # scene.shapes() index -> shape id
     repetitions: int
+    max_sample: np.ndarray  # (H, W) largest |radiance| of any single path of the pixel
+    samples_per_pixel: int  # N*N * repetitions
 
 
 def shape_names(scene) -> list:
@@ -270,6 +272,7 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
     second = np.zeros((height, width, 3))
     var_of_mean = np.zeros((height, width, 3))
     first_hit = np.full((height, width, cells), -1, dtype=np.int32)
+    max_sample = np.zeros((height, width))
     samples = None if stochastic else np.zeros((height, width, cells, 3), dtype=np.float32)
 
     sampler = mi.load_dict({"type": "independent", "sample_count": 1})
@@ -301,6 +304,7 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
         cell_mean = Lnp.mean(axis=3)
         mean[y0:y0 + rows] = cell_mean.mean(axis=2)
         second[y0:y0 + rows] = (Lnp ** 2).mean(axis=(2, 3))
+        max_sample[y0:y0 + rows] = np.abs(Lnp).max(axis=(2, 3, 4))
         if stochastic:
             cell_var = Lnp.var(axis=3, ddof=1)
             var_of_mean[y0:y0 + rows] = cell_var.sum(axis=2) / (repetitions * cells ** 2)
@@ -310,4 +314,4 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
         lut = np.vectorize(lambda r: registry.get(int(r), -1), otypes=[np.int32])
         first_hit[y0:y0 + rows] = lut(hit_np)
     return SampleRender(mean, second, var_of_mean, first_hit, samples, shape_names(scene),
-                        repetitions)
+                        repetitions, max_sample, cells * repetitions)

@@ -1,0 +1,256 @@
+//! Image comparison for renderer variants tested against refray's references: error metrics,
+//! a false-colour difference image, and pass/fail thresholds.
+//!
+//! Metrics are over all pixels and the three channels of linear RGB:
+//! - `mae`: mean |t − r|; `rmse`: √mean (t − r)²; `max_abs`: max |t − r|;
+//! - `rel_mse`: mean (t − r)² / (r² + 0.01), the relative MSE of Rousselle et al. (the 0.01
+//!   keeps black reference pixels from dominating);
+//! - `psnr`: 10·log₁₀(peak² / MSE) with `peak` the reference's largest value (∞ when equal);
+//! - `fraction_over`: the fraction of pixels where any channel differs by more than
+//!   `tolerance_abs + tolerance_rel·|r|`.
+
+use glam::Vec3;
+
+use crate::render::Image;
+
+/// The denominator offset of the relative MSE.
+pub const REL_MSE_EPSILON: f64 = 0.01;
+
+/// Per-pixel tolerance used by `fraction_over`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Tolerance {
+    pub abs: f64,
+    pub rel: f64,
+}
+
+/// The metrics of one comparison.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Metrics {
+    pub mae: f64,
+    pub rmse: f64,
+    pub rel_mse: f64,
+    pub psnr: f64,
+    pub max_abs: f64,
+    /// Where `max_abs` occurs (x, y).
+    pub max_abs_at: (u32, u32),
+    pub fraction_over: f64,
+    pub pixels_over: u64,
+    pub tolerance: Tolerance,
+}
+
+/// Why two images cannot be compared.
+#[derive(Debug, PartialEq)]
+pub enum CompareError {
+    SizeMismatch {
+        test: (u32, u32),
+        reference: (u32, u32),
+    },
+    NonFinite {
+        which: &'static str,
+        x: u32,
+        y: u32,
+        channel: char,
+        value: f32,
+    },
+}
+
+impl std::fmt::Display for CompareError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CompareError::SizeMismatch { test, reference } => write!(
+                f,
+                "image sizes differ: test is {}×{}, reference is {}×{}",
+                test.0, test.1, reference.0, reference.1
+            ),
+            CompareError::NonFinite {
+                which,
+                x,
+                y,
+                channel,
+                value,
+            } => {
+                write!(
+                    f,
+                    "{which} image has a non-finite value {value} at pixel ({x}, {y}), channel {channel}"
+                )
+            }
+        }
+    }
+}
+
+impl std::error::Error for CompareError {}
+
+/// The first NaN or infinite value in `img`, if any.
+fn check_finite(img: &Image, which: &'static str) -> Result<(), CompareError> {
+    for (i, p) in img.pixels.iter().enumerate() {
+        for (c, &v) in p.to_array().iter().enumerate() {
+            if !v.is_finite() {
+                let (x, y) = (i as u32 % img.width, i as u32 / img.width);
+                return Err(CompareError::NonFinite {
+                    which,
+                    x,
+                    y,
+                    channel: ['R', 'G', 'B'][c],
+                    value: v,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Compares `test` against `reference`.
+///
+/// # Errors
+/// If the sizes differ or either image holds NaN or ±∞ (the location is reported).
+pub fn compare(
+    test: &Image,
+    reference: &Image,
+    tolerance: Tolerance,
+) -> Result<Metrics, CompareError> {
+    if (test.width, test.height) != (reference.width, reference.height) {
+        return Err(CompareError::SizeMismatch {
+            test: (test.width, test.height),
+            reference: (reference.width, reference.height),
+        });
+    }
+    check_finite(test, "test")?;
+    check_finite(reference, "reference")?;
+    let (mut sum_abs, mut sum_sq, mut sum_rel) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut max_abs, mut max_at, mut over, mut peak) = (0.0f64, (0, 0), 0u64, 0.0f64);
+    for (i, (t, r)) in test.pixels.iter().zip(&reference.pixels).enumerate() {
+        let mut pixel_over = false;
+        for c in 0..3 {
+            let (tv, rv) = (f64::from(t[c]), f64::from(r[c]));
+            let d = tv - rv;
+            sum_abs += d.abs();
+            sum_sq += d * d;
+            sum_rel += d * d / (rv * rv + REL_MSE_EPSILON);
+            peak = peak.max(rv.abs());
+            if d.abs() > max_abs {
+                max_abs = d.abs();
+                max_at = (i as u32 % test.width, i as u32 / test.width);
+            }
+            pixel_over |= d.abs() > tolerance.abs + tolerance.rel * rv.abs();
+        }
+        over += u64::from(pixel_over);
+    }
+    let n = (test.pixels.len() * 3).max(1) as f64;
+    let mse = sum_sq / n;
+    let psnr = if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        10.0 * (peak.max(1e-30).powi(2) / mse).log10()
+    };
+    Ok(Metrics {
+        mae: sum_abs / n,
+        rmse: mse.sqrt(),
+        rel_mse: sum_rel / n,
+        psnr,
+        max_abs,
+        max_abs_at: max_at,
+        fraction_over: over as f64 / test.pixels.len().max(1) as f64,
+        pixels_over: over,
+        tolerance,
+    })
+}
+
+/// A false-colour map of the per-pixel largest channel difference |t − r|, scaled so that
+/// `scale` (e.g. the tolerance or the maximum error) is the top of the colour ramp
+/// (black → blue → magenta → yellow → white); returned as linear RGB in [0, 1].
+#[must_use]
+pub fn difference_image(test: &Image, reference: &Image, scale: f64) -> Image {
+    let ramp = [
+        Vec3::new(0.0, 0.0, 0.0),
+        Vec3::new(0.05, 0.05, 0.6),
+        Vec3::new(0.7, 0.05, 0.6),
+        Vec3::new(1.0, 0.8, 0.05),
+        Vec3::new(1.0, 1.0, 1.0),
+    ];
+    let pixels = test
+        .pixels
+        .iter()
+        .zip(&reference.pixels)
+        .map(|(t, r)| {
+            let d = f64::from((*t - *r).abs().max_element());
+            let x = if scale > 0.0 {
+                (d / scale).clamp(0.0, 1.0) as f32
+            } else {
+                0.0
+            };
+            let s = x * (ramp.len() - 1) as f32;
+            let i = (s as usize).min(ramp.len() - 2);
+            let c = ramp[i].lerp(ramp[i + 1], s - i as f32);
+            // The ramp is designed in display values; linearize for the sRGB encoder.
+            c.powf(2.2)
+        })
+        .collect();
+    Image {
+        width: test.width,
+        height: test.height,
+        pixels,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn img(vals: &[f32]) -> Image {
+        Image {
+            width: vals.len() as u32,
+            height: 1,
+            pixels: vals.iter().map(|&v| Vec3::splat(v)).collect(),
+        }
+    }
+
+    #[test]
+    fn metrics_of_a_known_difference() {
+        let tol = Tolerance {
+            abs: 0.05,
+            rel: 0.0,
+        };
+        let m = compare(
+            &img(&[1.0, 0.5, 0.0, 0.0]),
+            &img(&[1.0, 0.4, 0.0, 0.0]),
+            tol,
+        )
+        .unwrap();
+        assert!((m.mae - 0.025).abs() < 1e-7);
+        assert!((m.rmse - (0.01f64 / 4.0).sqrt()).abs() < 1e-7);
+        assert!((m.rel_mse - 0.01 / (0.16 + 0.01) / 4.0).abs() < 1e-6);
+        assert!((m.max_abs - 0.1).abs() < 1e-6 && m.max_abs_at == (1, 0));
+        assert_eq!(m.pixels_over, 1);
+        assert!((m.psnr - 10.0 * (1.0f64 / 0.0025).log10()).abs() < 1e-4);
+    }
+
+    #[test]
+    fn identical_images_have_infinite_psnr() {
+        let m = compare(
+            &img(&[0.3, 0.2]),
+            &img(&[0.3, 0.2]),
+            Tolerance { abs: 0.0, rel: 0.0 },
+        )
+        .unwrap();
+        assert_eq!((m.mae, m.pixels_over, m.psnr), (0.0, 0, f64::INFINITY));
+    }
+
+    #[test]
+    fn mismatches_and_nan_are_errors_that_say_where() {
+        let tol = Tolerance { abs: 0.0, rel: 0.0 };
+        assert!(matches!(
+            compare(&img(&[1.0]), &img(&[1.0, 2.0]), tol),
+            Err(CompareError::SizeMismatch { .. })
+        ));
+        let e = compare(&img(&[1.0, f32::NAN]), &img(&[1.0, 2.0]), tol).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "test image has a non-finite value NaN at pixel (1, 0), channel R"
+        );
+        let e = compare(&img(&[1.0, 2.0]), &img(&[f32::INFINITY, 2.0]), tol).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("reference image has a non-finite value inf at pixel (0, 0)")
+        );
+    }
+}
