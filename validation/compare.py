@@ -31,11 +31,12 @@ with a known variance of that mean):
   floor for rare outcomes a finite run may not have seen: n paths per pixel, M the largest
   |radiance| of one path in the pixel's 3x3 neighbourhood; one unseen path of that size moves
   the mean by M/n. (Seen: inside a glass sphere 0.2 % of the paths are cut off by max_depth;
-  a pixel whose 1024 paths all escape has a sample variance of exactly 0.) Where the test
-  value a exceeds the reference mean, var is scaled by a / mean: radiance is non-negative and
-  often two-valued (a rare path of radiance M, else ~0), where var ~ M * mean / n, so a run that
-  happened to see too few rare paths also underestimates its own variance; scaling to the
-  variance the null hypothesis (true mean = a) implies keeps the test calibrated. Sidak correction over all
+  a pixel whose 1024 paths all escape has a sample variance of exactly 0.) Radiance is often
+  two-valued (a rare path of radiance ~M, else ~0, or the reverse), where var ~ M^2 q / n with
+  q the rare fraction, so a run that happened to see too few rare paths also underestimates
+  its own variance. var is therefore scaled by max(1, a / mean, (M - a) / (M - mean)): the
+  variance that the null hypothesis (true mean = a) implies for such a distribution.
+  Sidak correction over all
   pixel-channel tests at family-wise alpha = 0.01: |z| <= Phi^-1(1 - alpha_i / 2),
   alpha_i = 1 - 0.99^(1/n). Zero failing pixels are allowed (Mitsuba's own render tests allow
   0.25 %, which lets a glass IOR of 1.52 pass for 1.5).
@@ -162,21 +163,23 @@ class StochasticResult:
         return {k: getattr(self, k) for k in keys}
 
 
-def rare_outcome_floor(max_sample: np.ndarray, samples_per_pixel: int) -> np.ndarray:
-    """(M/n)^2 per pixel, M = largest single-path |radiance| in the 3x3 neighbourhood."""
-    return (_neighbourhood_max(max_sample) / samples_per_pixel)[..., None] ** 2
-
-
 def compare_stochastic(test: np.ndarray, mean: np.ndarray, var_of_mean: np.ndarray,
+                       max_sample: np.ndarray, samples_per_pixel: int,
                        labels: np.ndarray, region_names: list,
                        flip_mask: np.ndarray | None = None) -> StochasticResult:
     """Stochastic-mode verdict for ``test`` against a reference mean; ``var_of_mean`` is the
-    variance of that mean, including the rare-outcome floor."""
+    sample variance of that mean, ``max_sample`` the largest single-path |radiance| per pixel
+    over ``samples_per_pixel`` paths."""
     scale = image_scale(mean)
     tol = tolerance(test, mean, scale)
     diff = test - mean
-    null_scale = np.where(mean > 0, np.maximum(test / np.where(mean > 0, mean, 1.0), 1.0), 1.0)
-    var_of_mean = var_of_mean * null_scale
+    M = _neighbourhood_max(max_sample)[..., None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(mean > 0, test / mean, 1.0)
+        down = np.where(M > mean, (M - test) / (M - mean), 1.0)
+    null_scale = np.maximum(1.0, np.maximum(np.nan_to_num(up, nan=1.0, posinf=1.0),
+                                            np.nan_to_num(down, nan=1.0, posinf=1.0)))
+    var_of_mean = var_of_mean * null_scale + (M / samples_per_pixel) ** 2
     sigma = np.sqrt(var_of_mean + tol ** 2)
     z = diff / sigma
     n_tests = z.size

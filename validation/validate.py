@@ -149,8 +149,8 @@ def check_exact(name, test, reference, samples):
 
 
 def check_stochastic(name, test, st, labels, region_names, flip_mask=None):
-    var = st.var_of_mean + compare.rare_outcome_floor(st.max_sample, st.samples_per_pixel)
-    r = compare.compare_stochastic(test, st.mean, var, labels, region_names, flip_mask)
+    r = compare.compare_stochastic(test, st.mean, st.var_of_mean, st.max_sample,
+                                   st.samples_per_pixel, labels, region_names, flip_mask)
     bad = [g["name"] for g in r.regions if not g["passed"]]
     worst = max(r.regions, key=lambda g: max(g["bias_z"]))
     detail = (f"{r.failing_pixels} failing px ({r.pixel_tests} tests, |z| <= "
@@ -235,8 +235,8 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
         entry["heat_png"] = f"img/{name}-heat.png"
         if ref.stochastic is not None:
             st = ref.stochastic
-            var = st.var_of_mean + compare.rare_outcome_floor(st.max_sample, st.samples_per_pixel)
-            rs = compare.compare_stochastic(ref.exact.mean, st.mean, var, ref.labels,
+            rs = compare.compare_stochastic(ref.exact.mean, st.mean, st.var_of_mean,
+                                            st.max_sample, st.samples_per_pixel, ref.labels,
                                             ref.region_names)
             report.save_z(img_dir / f"{name}-z.png", rs.z, rs.z_crit_pixel)
             entry["z_png"] = f"img/{name}-z.png"
