@@ -10,7 +10,10 @@
 use glam::Vec3;
 use std::f32::consts::FRAC_1_PI;
 
-use crate::fresnel::{fresnel_conductor, fresnel_dielectric};
+use crate::fresnel::{
+    fresnel_conductor, fresnel_dielectric, schlick_conductor, schlick_dielectric,
+};
+use crate::methods::FresnelMethod;
 
 /// A BSDF with its parameters in linear RGB.
 #[derive(Clone, Debug, PartialEq)]
@@ -82,9 +85,10 @@ pub enum Scatter {
 }
 
 impl Bsdf {
-    /// How light scatters towards `wo` at a point with unit shading normal `n`.
+    /// How light scatters towards `wo` at a point with unit shading normal `n`, with the exact
+    /// Fresnel equations unless `fresnel` asks for Schlick's approximation.
     #[must_use]
-    pub fn scatter(&self, wo: Vec3, n: Vec3) -> Scatter {
+    pub fn scatter(&self, wo: Vec3, n: Vec3, fresnel: FresnelMethod) -> Scatter {
         let cos_o = wo.dot(n);
         match self {
             Bsdf::Diffuse { reflectance } => {
@@ -104,9 +108,10 @@ impl Bsdf {
                 if cos_o <= 0.0 {
                     return Scatter::Black;
                 }
-                let f = match eta_k {
-                    Some((eta, k)) => fresnel_conductor(cos_o, *eta, *k),
-                    None => Vec3::ONE,
+                let f = match (eta_k, fresnel) {
+                    (Some((eta, k)), FresnelMethod::Exact) => fresnel_conductor(cos_o, *eta, *k),
+                    (Some((eta, k)), FresnelMethod::Schlick) => schlick_conductor(cos_o, *eta, *k),
+                    (None, _) => Vec3::ONE,
                 };
                 let lobe = SpecularLobe {
                     wi: reflect(wo, n),
@@ -121,7 +126,10 @@ impl Bsdf {
                 specular_reflectance,
                 specular_transmittance,
             } => {
-                let fr = fresnel_dielectric(cos_o, *eta);
+                let mut fr = fresnel_dielectric(cos_o, *eta);
+                if fresnel == FresnelMethod::Schlick {
+                    fr.f = schlick_dielectric(cos_o, *eta);
+                }
                 let r = (fr.f > 0.0).then(|| SpecularLobe {
                     wi: reflect(wo, n),
                     weight: *specular_reflectance * fr.f,
@@ -134,9 +142,9 @@ impl Bsdf {
             }
             Bsdf::TwoSided { front, back } => {
                 if cos_o >= 0.0 {
-                    front.scatter(wo, n)
+                    front.scatter(wo, n, fresnel)
                 } else {
-                    back.scatter(wo, -n)
+                    back.scatter(wo, -n, fresnel)
                 }
             }
         }
@@ -164,13 +172,16 @@ mod tests {
         let b = Bsdf::Diffuse {
             reflectance: Vec3::splat(0.5),
         };
-        assert_eq!(b.scatter(-Vec3::Z, Vec3::Z), Scatter::Black);
+        assert_eq!(
+            b.scatter(-Vec3::Z, Vec3::Z, FresnelMethod::Exact),
+            Scatter::Black
+        );
         let two = Bsdf::TwoSided {
             front: Box::new(b.clone()),
             back: Box::new(b),
         };
         assert_eq!(
-            two.scatter(-Vec3::Z, Vec3::Z),
+            two.scatter(-Vec3::Z, Vec3::Z, FresnelMethod::Exact),
             Scatter::Diffuse {
                 reflectance: Vec3::splat(0.5),
                 n: -Vec3::Z
@@ -188,7 +199,7 @@ mod tests {
         let wo = Vec3::new(0.6, 0.0, 0.8);
         let Scatter::Specular {
             lobes: [Some(r), Some(t)],
-        } = b.scatter(wo, Vec3::Z)
+        } = b.scatter(wo, Vec3::Z, FresnelMethod::Exact)
         else {
             panic!()
         };

@@ -15,9 +15,11 @@
 use glam::Vec3;
 
 use crate::accel::Intersector;
-use crate::bsdf::{Scatter, diffuse_eval};
+use crate::bsdf::{Bsdf, Scatter, diffuse_eval};
+use crate::methods::{Methods, Mutation, OffsetMethod};
 use crate::ray::{Ray, offset_ray_origin};
-use crate::scene::Scene;
+use crate::scene::{Interaction, Scene};
+use crate::shape::Aabb;
 
 /// Counts of rays cast, by kind.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
@@ -45,6 +47,9 @@ impl RayCounts {
 pub struct Whitted<'a> {
     pub scene: &'a Scene,
     pub accel: &'a dyn Intersector,
+    methods: Methods,
+    /// The distance of a fixed or scene-relative ray offset; unused for the error-bound offset.
+    fixed_offset: f32,
 }
 
 impl std::fmt::Debug for Whitted<'_> {
@@ -55,7 +60,45 @@ impl std::fmt::Debug for Whitted<'_> {
     }
 }
 
-impl Whitted<'_> {
+impl<'a> Whitted<'a> {
+    #[must_use]
+    pub fn new(scene: &'a Scene, accel: &'a dyn Intersector, methods: Methods) -> Self {
+        let fixed_offset = match methods.offset {
+            OffsetMethod::ErrorBound => 0.0,
+            OffsetMethod::Fixed(eps) => eps,
+            OffsetMethod::SceneRelative(fraction) => {
+                let b = scene
+                    .primitives
+                    .iter()
+                    .fold(Aabb::EMPTY, |b, p| b.union(p.bounds()));
+                if b.is_empty() {
+                    fraction
+                } else {
+                    fraction * (b.max - b.min).length()
+                }
+            }
+        };
+        Self {
+            scene,
+            accel,
+            methods,
+            fixed_offset,
+        }
+    }
+
+    /// The origin of a ray leaving the surface at `it` in direction `w` (the one place the
+    /// offset method is chosen).
+    #[inline]
+    fn spawn_origin(&self, it: &Interaction, w: Vec3) -> Vec3 {
+        match self.methods.offset {
+            OffsetMethod::ErrorBound => offset_ray_origin(it.p, it.p_error, it.n_geo, w),
+            _ => {
+                let side = if w.dot(it.n_geo) < 0.0 { -1.0 } else { 1.0 };
+                it.p + (side * self.fixed_offset) * it.n_geo
+            }
+        }
+    }
+
     /// Radiance along a camera ray with `t` in `(0, t_max)`.
     #[must_use]
     pub fn camera_radiance(&self, ray: &Ray, t_max: f32, counts: &mut RayCounts) -> Vec3 {
@@ -70,7 +113,12 @@ impl Whitted<'_> {
         };
         let it = self.scene.interaction(ray, &hit);
         let wo = -ray.d;
-        match self.scene.bsdf(it.shape).scatter(wo, it.n_shading) {
+        let bsdf = self.scene.bsdf(it.shape);
+        let mut scatter = bsdf.scatter(wo, it.n_shading, self.methods.fresnel);
+        if let Some(m) = self.methods.mutation {
+            scatter = mutate(m, bsdf, wo, it.n_shading, scatter);
+        }
+        match scatter {
             Scatter::Black => Vec3::ZERO,
             Scatter::Diffuse { reflectance, n } => {
                 let mut l = Vec3::ZERO;
@@ -82,11 +130,15 @@ impl Whitted<'_> {
                     if f == Vec3::ZERO {
                         continue;
                     }
-                    let o = offset_ray_origin(it.p, it.p_error, it.n_geo, wi);
+                    let o = self.spawn_origin(&it, wi);
                     let shadow = Ray::new(o, light.position - o);
                     counts.shadow += 1;
                     if !self.accel.occluded(&shadow, 1.0) {
-                        l += f * light.intensity / dist2;
+                        let falloff = match self.methods.mutation {
+                            Some(Mutation::InverseDistanceFalloff) => dist2.sqrt(),
+                            _ => dist2,
+                        };
+                        l += f * light.intensity / falloff;
                     }
                 }
                 l
@@ -100,7 +152,7 @@ impl Whitted<'_> {
                     if lobe.weight == Vec3::ZERO {
                         continue;
                     }
-                    let o = offset_ray_origin(it.p, it.p_error, it.n_geo, lobe.wi);
+                    let o = self.spawn_origin(&it, lobe.wi);
                     let next = Ray::new(o, lobe.wi);
                     counts.specular += 1;
                     l += lobe.weight * self.radiance(&next, f32::INFINITY, depth + 1, counts);
@@ -108,5 +160,28 @@ impl Whitted<'_> {
                 l
             }
         }
+    }
+}
+
+/// Applies a deliberate error (validation mutation tests only) to what a dielectric does.
+fn mutate(m: Mutation, bsdf: &Bsdf, wo: Vec3, n: Vec3, scatter: Scatter) -> Scatter {
+    let Bsdf::Dielectric { eta, .. } = bsdf else {
+        return scatter;
+    };
+    match (m, scatter) {
+        (Mutation::OneSidedDielectric, _) if wo.dot(n) < 0.0 => Scatter::Black,
+        (
+            Mutation::NoEta2,
+            Scatter::Specular {
+                lobes: [r, Some(mut t)],
+            },
+        ) => {
+            let eta_ti = if wo.dot(n) >= 0.0 { 1.0 / eta } else { *eta };
+            t.weight /= eta_ti * eta_ti;
+            Scatter::Specular {
+                lobes: [r, Some(t)],
+            }
+        }
+        _ => scatter,
     }
 }

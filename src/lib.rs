@@ -23,6 +23,7 @@ pub mod embree;
 pub mod fresnel;
 pub mod integrator;
 pub mod light;
+pub mod methods;
 pub mod output;
 pub mod ray;
 pub mod render;

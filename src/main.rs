@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 use refray::accel::{self, AccelKind};
 use refray::assemble::{self, Tile};
 use refray::compare::{self, Tolerance};
+use refray::methods::{FresnelMethod, Methods, Mutation, OffsetMethod};
 use refray::output;
 use refray::render::{self, RenderSettings, Window};
 use refray::scene::xml;
@@ -110,6 +111,17 @@ struct RenderArgs {
     /// the tile is bit-identical to that part of the full render (see `refray merge`).
     #[arg(long, value_name = "X,Y,W,H", value_parser = parse_window)]
     crop: Option<Window>,
+    /// Ray-origin offset: `error-bound` (default: past the hit point's rounding-error bound),
+    /// `fixed[:EPS]` (a fixed distance, 1e-3 by default) or `scene:FRACTION` (of the scene's
+    /// bounding-box diagonal). The alternatives exist to show where they fail.
+    #[arg(long, value_name = "METHOD", default_value = "error-bound", value_parser = OffsetMethod::parse)]
+    offset: OffsetMethod,
+    /// Fresnel reflectance: exact (default) or Schlick's approximation (for comparison only).
+    #[arg(long, value_enum, default_value = "exact")]
+    fresnel: FresnelMethod,
+    /// A deliberate error, for the validation suite's mutation tests only.
+    #[arg(long, value_enum, hide = true)]
+    mutate: Option<Mutation>,
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
@@ -216,11 +228,22 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
             );
         }
     }
+    let methods = Methods {
+        offset: args.offset,
+        fresnel: args.fresnel,
+        mutation: args.mutate,
+    };
+    if let Some(m) = methods.mutation {
+        eprintln!(
+            "warning: rendering with the deliberate error {m:?} (--mutate is for validation tests only)"
+        );
+    }
     let settings = RenderSettings {
         samples_per_axis,
         threads: args.threads,
         progress: !args.quiet,
         window: args.crop,
+        methods,
     };
     let (image, stats) = render::render(&scene, accel.as_ref(), &settings)?;
 
@@ -242,6 +265,7 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
             "width": full.0,
             "height": full.1,
             "crop": args.crop,
+            "methods": methods,
             "samples_per_axis": samples_per_axis,
             "spp": samples_per_axis * samples_per_axis,
             "max_depth": scene.max_depth,

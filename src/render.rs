@@ -13,6 +13,7 @@ use rayon::prelude::*;
 
 use crate::accel::Intersector;
 use crate::integrator::{RayCounts, Whitted};
+use crate::methods::Methods;
 use crate::scene::Scene;
 
 /// Edge length of the square tiles the image is split into for parallel work.
@@ -38,6 +39,8 @@ pub struct RenderSettings {
     pub progress: bool,
     /// Render only this part of the image (crop window); `None` is the full image.
     pub window: Option<Window>,
+    /// Method variants; the default is the robust, exact set.
+    pub methods: Methods,
 }
 
 /// A linear RGB float image, row 0 at the top.
@@ -103,7 +106,7 @@ pub fn render(
         ProgressBar::hidden()
     };
 
-    let whitted = Whitted { scene, accel };
+    let whitted = Whitted::new(scene, accel, settings.methods);
     let n = settings.samples_per_axis.max(1);
     let start = Instant::now();
     let tiles: Vec<(Vec<Vec3>, RayCounts)> = pool.install(|| {

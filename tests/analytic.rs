@@ -56,6 +56,7 @@ fn settings(n: u32) -> RenderSettings {
         threads: Some(2),
         progress: false,
         window: None,
+        methods: Default::default(),
     }
 }
 

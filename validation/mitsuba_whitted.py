@@ -79,6 +79,10 @@ def _register() -> None:
             super().__init__(props)
             self.max_depth = int(props.get("max_depth", 5))
             self.mode = str(props.get("mode", "exact"))
+            # Deliberate errors for the mutation suite only (see validation/mutations.py).
+            self.mutation = str(props.get("mutation", "none"))
+            if self.mutation not in MUTATIONS:
+                raise ValueError(f"whitted: unknown mutation {self.mutation!r}")
             if self.mode not in ("exact", "stochastic"):
                 raise ValueError(f"whitted: mode must be 'exact' or 'stochastic', not {self.mode!r}")
             if not 0 <= self.max_depth <= 24:
@@ -86,7 +90,7 @@ def _register() -> None:
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
             L, _ = trace(scene, sampler, mi.Ray3f(ray), self.max_depth,
-                         self.mode == "stochastic", active)
+                         self.mode == "stochastic", active, self.mutation)
             return L, mi.Bool(active), []
 
         def aov_names(self):
@@ -113,7 +117,10 @@ def _point_lights(scene):
     return lights
 
 
-def _direct(scene, lights, si, bsdf, active):
+MUTATIONS = ("none", "falloff_1_over_d", "no_eta2", "one_sided_dielectric", "schlick")
+
+
+def _direct(scene, lights, si, bsdf, active, mutation="none"):
     """Sum over point lights of bsdf.eval (cosine included) times I / d^2, behind shadow rays."""
     ctx = mi.BSDFContext()
     L = mi.Color3f(0.0)
@@ -121,16 +128,40 @@ def _direct(scene, lights, si, bsdf, active):
         ds, intensity_over_d2 = light.sample_direction(si, mi.Point2f(0.5, 0.5), active)
         visible = active & dr.select(scene.ray_test(si.spawn_ray_to(ds.p), active), False, True)
         f = bsdf.eval(ctx, si, si.to_local(ds.d), visible)
+        if mutation == "falloff_1_over_d":
+            intensity_over_d2 = intensity_over_d2 * ds.dist
         L += dr.select(visible, f * intensity_over_d2, 0.0)
     return L
 
 
-def trace(scene, sampler, ray0, max_depth: int, stochastic: bool, active=True):
+def trace(scene, sampler, ray0, max_depth: int, stochastic: bool, active=True,
+          mutation: str = "none"):
     """Whitted radiance along the rays ``ray0`` and the first-hit shape (its registry id as a
-    UInt32, 0 on a miss). ``stochastic`` is a Python bool, fixed when the kernel is traced."""
+    UInt32, 0 on a miss). ``stochastic`` is a Python bool, fixed when the kernel is traced;
+    ``mutation`` (exact mode only) is a deliberate error for the mutation suite."""
+    if mutation != "none" and stochastic:
+        raise ValueError("mutations are implemented in exact mode only")
     lights = _point_lights(scene)
     return _trace_loop(scene, sampler, ray0, lights, int(max_depth), bool(stochastic),
-                       mi.Bool(active))
+                       mi.Bool(active), mutation)
+
+
+def _mutate_dielectric(mutation, bsdf, ctx, si, dielectric, want_refraction, value):
+    """The forced-lobe value of a dielectric with a deliberate error (mutation suite only)."""
+    cos_i = mi.Frame3f.cos_theta(si.wi)
+    if mutation == "one_sided_dielectric":  # black when hit from inside
+        return dr.select(dielectric & (cos_i < 0), 0.0, value)
+    probe, _ = bsdf.sample(ctx, si, 1.0, mi.Point2f(0.5, 0.5), dielectric)
+    refracts = dielectric & ((probe.sampled_type & _DELTA_T) != 0)  # False under TIR
+    eta_it = dr.select(refracts, probe.eta, 1.0)
+    if mutation == "no_eta2":  # drop the eta_ti^2 radiance factor of refraction
+        return dr.select(refracts & want_refraction, value * dr.square(eta_it), value)
+    if mutation == "schlick":  # Schlick's approximation with the incident-side cosine
+        f0 = dr.square((eta_it - 1.0) / (eta_it + 1.0))
+        f = f0 + (1.0 - f0) * dr.power(1.0 - dr.abs(cos_i), 5)
+        schlick = mi.Color3f(dr.select(want_refraction, (1.0 - f) / dr.square(eta_it), f))
+        return dr.select(refracts, schlick, value)
+    return value
 
 
 _DELTA = int(mi.BSDFFlags.Delta)
@@ -138,7 +169,7 @@ _DELTA_T = int(mi.BSDFFlags.DeltaTransmission)
 
 
 @dr.syntax
-def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active):
+def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mutation):
     env = scene.environment()
     ctx = mi.BSDFContext()
 
@@ -167,7 +198,8 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active):
         flags = dr.select(hit, bsdf.flags(), mi.UInt32(0))
         delta = hit & ((flags & _DELTA) != 0)
         smooth = hit & ((flags & _DELTA) == 0)
-        contrib = dr.select(smooth, throughput * _direct(scene, lights, si, bsdf, smooth), contrib)
+        contrib = dr.select(smooth, throughput * _direct(scene, lights, si, bsdf, smooth, mutation),
+                            contrib)
 
         # A specular bounce if one is left; with none left the path contributes 0.
         specular = delta & (depth < max_depth)
@@ -182,6 +214,9 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active):
             got_refraction = (bs.sampled_type & _DELTA_T) != 0
             lobe_ok = dr.select(dielectric, want_refraction == got_refraction, True)
             value = dr.select(lobe_ok, weight * bs.pdf, 0.0)
+            if mutation not in ("none", "falloff_1_over_d"):
+                value = _mutate_dielectric(mutation, bsdf, ctx, si, dielectric, want_refraction,
+                                           value)
             n_choices = dr.select(dielectric, n_choices + 1, n_choices)
         throughput = dr.select(specular, throughput * value, throughput)
         depth = dr.select(specular, depth + 1, depth)
