@@ -198,8 +198,8 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
         flags = dr.select(hit, bsdf.flags(), mi.UInt32(0))
         delta = hit & ((flags & _DELTA) != 0)
         smooth = hit & ((flags & _DELTA) == 0)
-        contrib = dr.select(smooth, throughput * _direct(scene, lights, si, bsdf, smooth, mutation),
-                            contrib)
+        direct = _direct(scene, lights, si, bsdf, smooth, mutation)
+        contrib = dr.select(smooth, throughput * direct, contrib)
 
         # A specular bounce if one is left; with none left the path contributes 0.
         specular = delta & (depth < max_depth)
@@ -207,17 +207,15 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
         want_refraction = ((choices >> n_choices) & 1) == 1
         sample1 = sampler.next_1d(specular) if stochastic else dr.select(want_refraction, 1.0, 0.0)
         bs, weight = bsdf.sample(ctx, si, sample1, mi.Point2f(0.5, 0.5), specular)
-        if stochastic:
-            value = weight  # Mitsuba's own estimator: value / pdf of the sampled lobe
-        else:
-            # The forced lobe's value (weight * pdf); 0 if refraction was asked for under TIR.
-            got_refraction = (bs.sampled_type & _DELTA_T) != 0
-            lobe_ok = dr.select(dielectric, want_refraction == got_refraction, True)
-            value = dr.select(lobe_ok, weight * bs.pdf, 0.0)
-            if mutation not in ("none", "falloff_1_over_d"):
-                value = _mutate_dielectric(mutation, bsdf, ctx, si, dielectric, want_refraction,
-                                           value)
-            n_choices = dr.select(dielectric, n_choices + 1, n_choices)
+        # Exact mode: the forced lobe's value (weight * pdf), 0 if refraction was asked for
+        # under TIR. Stochastic mode: Mitsuba's own estimator, value / pdf of the sampled lobe.
+        got_refraction = (bs.sampled_type & _DELTA_T) != 0
+        lobe_ok = dr.select(dielectric, want_refraction == got_refraction, True)
+        forced = dr.select(lobe_ok, weight * bs.pdf, 0.0)
+        forced = (forced if mutation in ("none", "falloff_1_over_d") else
+                  _mutate_dielectric(mutation, bsdf, ctx, si, dielectric, want_refraction, forced))
+        value = weight if stochastic else forced
+        n_choices = n_choices if stochastic else dr.select(dielectric, n_choices + 1, n_choices)
         throughput = dr.select(specular, throughput * value, throughput)
         depth = dr.select(specular, depth + 1, depth)
         ray = si.spawn_ray(si.to_world(bs.wo))

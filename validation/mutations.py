@@ -1,0 +1,161 @@
+"""Proof that validation can fail: deliberate errors, each of which must be caught.
+
+This module owns the mutation suite. A mutation is applied to a *candidate* renderer and the
+candidate's image is judged by the same checks as a normal run (``compare``: exact per pixel,
+stochastic per pixel and per region) against the unmutated Mitsuba reference. A mutation is
+caught when at least one of its scenes fails. The table also shows whether Mitsuba's own
+render-test rule (99.75 % of pixels pass a Sidak z-test) alone would have caught it.
+
+How each error is made, without touching a renderer's normal code paths:
+
+- scene edits (any candidate): ``glass_eta_1.52`` (every dielectric int_ior 1.5 -> 1.52),
+  ``fov_wrong_axis`` (the fov measured on the other image axis), ``swap_eta_k`` (conductor
+  eta and k exchanged);
+- an image edit (any candidate): ``shift_1px`` (the image moved one pixel to the right);
+- a test-only switch: ``schlick`` (Schlick's approximation, with the incident-side cosine, for
+  dielectric Fresnel), ``no_eta2`` (no eta_ti^2 factor on refraction), ``one_sided_dielectric``
+  (a dielectric hit from inside is black), ``falloff_1_over_d`` (point lights fall off as 1/d).
+  For refray the switch is the environment variable ``REFRAY_MUTATION=<name>``; for the
+  Mitsuba candidate it is the ``whitted`` integrator's ``mutation`` property.
+
+The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
+power before refray exists).
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+
+import compare
+import mitsuba_whitted as mw
+import render
+
+SCENES_DIR = render.REPO / "scenes"
+
+# name -> (kind, how, scenes)
+MUTATIONS = {
+    "glass_eta_1.52": ("scene", "dielectric int_ior 1.5 -> 1.52",
+                       ["glass-sphere-stripes", "glass-torus"]),
+    "fov_wrong_axis": ("scene", "fov_axis swapped (x <-> y)",
+                       ["seed-room", "glass-sphere-stripes"]),
+    "swap_eta_k": ("scene", "conductor eta and k exchanged", ["conductors-grazing"]),
+    "shift_1px": ("image", "image moved right by one pixel", ["seed-room", "diffuse-plane"]),
+    "schlick": ("switch", "Schlick Fresnel for dielectrics",
+                ["glass-sphere-stripes", "tir-prism"]),
+    "no_eta2": ("switch", "no eta_ti^2 on refraction", ["inside-glass"]),
+    "one_sided_dielectric": ("switch", "dielectric black from inside",
+                             ["glass-sphere-stripes", "inside-glass"]),
+    "falloff_1_over_d": ("switch", "point lights fall off as 1/d",
+                         ["diffuse-plane", "seed-room"]),
+}
+
+
+def edit_scene(text: str, mutation: str) -> str:
+    if mutation == "glass_eta_1.52":
+        return re.sub(r'(<float name="int_ior" value=")1\.5(")', r"\g<1>1.52\2", text)
+    if mutation == "fov_wrong_axis":
+        if 'name="fov_axis"' in text:
+            return re.sub(r'(name="fov_axis" value=")([xy])(")',
+                          lambda m: m.group(1) + ("y" if m.group(2) == "x" else "x") + m.group(3),
+                          text)
+        return text.replace('<float name="fov"', '<string name="fov_axis" value="y"/>\n'
+                            '        <float name="fov"', 1)
+    if mutation == "swap_eta_k":
+        text = re.sub(r'<rgb name="eta"', '<rgb name="SWAP_k"', text)
+        text = re.sub(r'<rgb name="k"', '<rgb name="eta"', text)
+        return text.replace('<rgb name="SWAP_k"', '<rgb name="k"')
+    raise ValueError(mutation)
+
+
+def add_integrator_mutation(text: str, mutation: str) -> str:
+    return text.replace('<integrator type="whitted">',
+                        f'<integrator type="whitted">\n        <string name="mutation" '
+                        f'value="{mutation}"/>', 1)
+
+
+def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, work: Path):
+    kind = MUTATIONS[mutation][0]
+    text = render.absolutise_paths(scene.read_text(), scene.parent)
+    work.mkdir(parents=True, exist_ok=True)
+    if refray_bin is not None:
+        env = None
+        if kind == "scene":
+            text = edit_scene(text, mutation)
+        elif kind == "switch":
+            env = {"REFRAY_MUTATION": mutation}
+        path = work / f"{scene.stem}-{mutation}.xml"
+        path.write_text(text)
+        img, _ = render.render_refray(refray_bin, path, work / f"{scene.stem}-{mutation}.exr",
+                                      params, env)
+    else:
+        if kind == "scene":
+            text = edit_scene(text, mutation)
+        elif kind == "switch":
+            text = add_integrator_mutation(text, mutation)
+        if kind == "image":
+            img = ref.film.copy()
+        else:
+            path = work / f"{scene.stem}-{mutation}.xml"
+            path.write_text(text)
+            img = render.render_mitsuba_film(render.load_mitsuba(path, params))
+    if kind == "image":
+        img = np.roll(img, 1, axis=1)
+        img[:, 0] = 0.0
+    return img
+
+
+def run_suite(refray_bin, quick: bool, out_dir: Path, repetitions: int) -> dict:
+    import validate  # the scene settings and the Mitsuba reference live there
+
+    t0 = time.perf_counter()
+    refs = {}
+    results = []
+    for mutation, (kind, how, scenes) in MUTATIONS.items():
+        caught_by, weak_caught = [], False
+        for name in scenes:
+            scene = SCENES_DIR / f"{name}.xml"
+            params = validate.settings_for(scene, quick)
+            if name not in refs:
+                refs[name] = validate.MitsubaReference(scene, params, True, repetitions)
+            ref = refs[name]
+            try:
+                img = candidate_image(mutation, scene, params, ref, refray_bin,
+                                      out_dir / "mutants")
+            except Exception as e:  # a candidate that cannot render at all is caught too
+                caught_by.append((name, f"render failed: {str(e)[:200]}"))
+                continue
+            ex = compare.compare_exact(img, ref.film, ref.exact.samples)
+            st = ref.stochastic
+            sr = compare.compare_stochastic(img, st.mean, st.var_of_mean, st.max_sample,
+                                            st.samples_per_pixel, ref.labels,
+                                            ref.region_names, ex.flip_mask)
+            tests = []
+            if not ex.passed:
+                tests.append(f"exact ({ex.failures} failing px, {ex.flips} flips)")
+            if not sr.passed:
+                bad = [g["name"] for g in sr.regions if not g["passed"]]
+                tests.append(f"stochastic ({sr.failing_pixels} failing px; regions "
+                             f"{', '.join(bad) or '-'})")
+            if tests:
+                caught_by.append((name, " + ".join(tests)))
+            weak_caught |= not sr.weak_rule_passed
+        results.append({"name": mutation, "how": how, "kind": kind,
+                        "caught": bool(caught_by), "caught_by": caught_by,
+                        "weak_rule_caught": weak_caught})
+        print(f"mutation {mutation}: {'caught' if caught_by else 'MISSED'} "
+              f"{'; '.join(f'{s}: {t}' for s, t in caught_by)}")
+    return {"candidate": "refray" if refray_bin is not None else "Mitsuba (self-test)",
+            "results": results, "all_caught": all(r["caught"] for r in results),
+            "seconds": time.perf_counter() - t0}
+
+
+if __name__ == "__main__":
+    import sys
+
+    import validate
+
+    sys.exit(validate.main(sys.argv[1:] + ["--mutations"]))
