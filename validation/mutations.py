@@ -15,8 +15,9 @@ How each error is made, without touching a renderer's normal code paths:
 - a test-only switch: ``schlick`` (Schlick's approximation, with the incident-side cosine, for
   dielectric Fresnel), ``no_eta2`` (no eta_ti^2 factor on refraction), ``one_sided_dielectric``
   (a dielectric hit from inside is black), ``falloff_1_over_d`` (point lights fall off as 1/d).
-  For refray the switch is the environment variable ``REFRAY_MUTATION=<name>``; for the
-  Mitsuba candidate it is the ``whitted`` integrator's ``mutation`` property.
+  For refray the switch is a hidden CLI option (``REFRAY_ARGS`` below: ``--fresnel schlick``,
+  ``--mutate no-eta2`` ...); for the Mitsuba candidate it is the ``whitted`` integrator's
+  ``mutation`` property.
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
 power before refray exists).
@@ -54,6 +55,14 @@ MUTATIONS = {
 }
 
 
+REFRAY_ARGS = {
+    "schlick": ("--fresnel", "schlick"),
+    "no_eta2": ("--mutate", "no-eta2"),
+    "one_sided_dielectric": ("--mutate", "one-sided-dielectric"),
+    "falloff_1_over_d": ("--mutate", "inverse-distance-falloff"),
+}
+
+
 def edit_scene(text: str, mutation: str) -> str:
     if mutation == "glass_eta_1.52":
         return re.sub(r'(<float name="int_ior" value=")1\.5(")', r"\g<1>1.52\2", text)
@@ -82,15 +91,12 @@ def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, w
     text = render.absolutise_paths(scene.read_text(), scene.parent)
     work.mkdir(parents=True, exist_ok=True)
     if refray_bin is not None:
-        env = None
         if kind == "scene":
             text = edit_scene(text, mutation)
-        elif kind == "switch":
-            env = {"REFRAY_MUTATION": mutation}
         path = work / f"{scene.stem}-{mutation}.xml"
         path.write_text(text)
         img, _ = render.render_refray(refray_bin, path, work / f"{scene.stem}-{mutation}.exr",
-                                      params, env)
+                                      params, extra_args=REFRAY_ARGS.get(mutation, ()))
     else:
         if kind == "scene":
             text = edit_scene(text, mutation)

@@ -48,9 +48,9 @@ def read_exr(path: Path) -> np.ndarray:
 
 
 def render_refray(binary: Path, scene: Path, out_exr: Path, params: dict,
-                  env: dict | None = None) -> tuple[np.ndarray, float]:
+                  env: dict | None = None, extra_args: tuple = ()) -> tuple[np.ndarray, float]:
     """Render with refray's CLI; returns the image and the wall-clock time in seconds."""
-    cmd = [str(binary), "render", str(scene), "-o", str(out_exr)]
+    cmd = [str(binary), "render", str(scene), "-o", str(out_exr), *extra_args]
     for key, value in params.items():
         if key == "spp":
             cmd += ["--spp", str(value)]
