@@ -22,6 +22,7 @@ pub mod compare;
 pub mod embree;
 pub mod fresnel;
 pub mod integrator;
+pub mod job;
 pub mod light;
 pub mod methods;
 pub mod output;

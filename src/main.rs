@@ -1,19 +1,18 @@
 //! The `refray` command line: render a Mitsuba 3 XML scene to EXR + PNG + JSON.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 
-use refray::accel::{self, AccelKind};
+use refray::accel::AccelKind;
 use refray::assemble::{self, Tile};
 use refray::compare::{self, Tolerance};
+use refray::job::{self, RenderJob};
 use refray::methods::{FresnelMethod, Methods, Mutation, OffsetMethod};
 use refray::output;
-use refray::render::{self, RenderSettings, Window};
-use refray::scene::xml;
+use refray::render::Window;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -170,33 +169,7 @@ fn parse_defines(defs: &[String]) -> anyhow::Result<Vec<(String, String)>> {
 }
 
 fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
-    let defines = parse_defines(&args.define)?;
-    if args.threads == Some(0) {
-        bail!("--threads must be at least 1");
-    }
-    let t_load = Instant::now();
-    let scene = xml::load_file(&args.scene, &defines)?;
-    let load_seconds = t_load.elapsed().as_secs_f64();
-
-    let mut notes = scene.notes.clone();
-    let samples_per_axis = match args.spp {
-        Some(0) => bail!("--spp must be at least 1"),
-        Some(spp) => {
-            let n = xml::samples_per_axis(spp);
-            if n * n != spp {
-                notes.push(format!("--spp {spp} rounded up to {} = {n}×{n}", n * n));
-            }
-            n
-        }
-        None => scene.samples_per_axis,
-    };
-    if !args.quiet {
-        for note in &notes {
-            eprintln!("note: {note}");
-        }
-    }
-
-    let out = match &args.output {
+    let output = match &args.output {
         Some(p) => p.clone(),
         None => PathBuf::from(
             args.scene
@@ -205,118 +178,23 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
         )
         .with_extension("exr"),
     };
-    if out.extension().is_none_or(|e| e != "exr") {
-        bail!("{}: the output must be an .exr file", out.display());
-    }
-
-    let t_build = Instant::now();
-    let accel = accel::build(args.accel, &scene.primitives)?;
-    let build_seconds = t_build.elapsed().as_secs_f64();
-
-    let full = (scene.camera.width, scene.camera.height);
-    if let Some(w) = args.crop {
-        let fits = |a: u32, b: u32, n: u32| u64::from(a) + u64::from(b) <= u64::from(n);
-        if !fits(w.x, w.width, full.0) || !fits(w.y, w.height, full.1) {
-            bail!(
-                "--crop {},{},{},{} reaches outside the {}×{} image",
-                w.x,
-                w.y,
-                w.width,
-                w.height,
-                full.0,
-                full.1
-            );
-        }
-    }
-    let methods = Methods {
-        offset: args.offset,
-        fresnel: args.fresnel,
-        mutation: args.mutate,
-    };
-    if let Some(m) = methods.mutation {
-        eprintln!(
-            "warning: rendering with the deliberate error {m:?} (--mutate is for validation tests only)"
-        );
-    }
-    let settings = RenderSettings {
-        samples_per_axis,
+    let job = RenderJob {
+        scene: args.scene.clone(),
+        output,
+        defines: parse_defines(&args.define)?,
+        spp: args.spp,
+        accel: args.accel,
         threads: args.threads,
-        progress: !args.quiet,
-        window: args.crop,
-        methods,
-    };
-    let (image, stats) = render::render(&scene, accel.as_ref(), &settings)?;
-
-    let window = args.crop.unwrap_or(Window {
-        x: 0,
-        y: 0,
-        width: full.0,
-        height: full.1,
-    });
-    output::write_exr_window(&out, &image, window, full)?;
-    let png = out.with_extension("png");
-    output::write_png(&png, &image)?;
-    let json = out.with_extension("json");
-    let sidecar = serde_json::json!({
-        "scene": args.scene.display().to_string(),
-        "output": out.display().to_string(),
-        "refray_version": env!("CARGO_PKG_VERSION"),
-        "settings": {
-            "width": full.0,
-            "height": full.1,
-            "crop": args.crop,
-            "methods": methods,
-            "samples_per_axis": samples_per_axis,
-            "spp": samples_per_axis * samples_per_axis,
-            "max_depth": scene.max_depth,
-            "accel": args.accel,
-            "threads": stats.threads,
-            "defines": defines.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>(),
+        crop: args.crop,
+        methods: Methods {
+            offset: args.offset,
+            fresnel: args.fresnel,
+            mutation: args.mutate,
         },
-        "primitives": scene.primitives.len(),
-        "notes": notes,
-        "load_seconds": load_seconds,
-        "build_seconds": build_seconds,
-        "stats": stats,
-    });
-    output::write_json(&json, &sidecar)?;
-
-    if !args.quiet {
-        print_summary(&out, &png, &json, &image, samples_per_axis, &stats);
-    }
+        quiet: args.quiet,
+    };
+    job::run(&job)?;
     Ok(())
-}
-
-fn print_summary(
-    out: &Path,
-    png: &Path,
-    json: &Path,
-    image: &render::Image,
-    n: u32,
-    stats: &render::RenderStats,
-) {
-    let r = &stats.rays;
-    let m = |v: u64| v as f64 / 1e6;
-    eprintln!(
-        "rendered {}×{} at {} spp ({n}×{n}) in {:.2} s on {} threads: {:.2} M rays \
-         (camera {:.2} M, specular {:.2} M, shadow {:.2} M), {:.1} Mrays/s",
-        image.width,
-        image.height,
-        n * n,
-        stats.render_seconds,
-        stats.threads,
-        m(r.total()),
-        m(r.camera),
-        m(r.specular),
-        m(r.shadow),
-        stats.mrays_per_second
-    );
-    eprintln!(
-        "wrote {}, {}, {}",
-        out.display(),
-        png.display(),
-        json.display()
-    );
 }
 
 fn compare_command(args: &CompareArgs) -> anyhow::Result<ExitCode> {

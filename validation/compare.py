@@ -19,9 +19,11 @@ enumeration, so they differ only by floating-point rounding):
   are differences of O(1) numbers, so their absolute error is ~100 u = 6e-6 < 1e-5 times the
   radiance the same point would have without the vanishing factor, which S bounds.
 - Silhouettes: a camera sample that grazes an edge (seen directly, reflected or refracted)
-  may hit one object in one renderer and the neighbouring one in the other. Such a flip moves
-  a pixel by at most (largest sample radiance nearby) / N^2. An outlier within that bound is a
-  *flip*; at most FLIP_FRACTION = 0.2 % of the pixels may be flips. Any other outlier fails.
+  may hit one object in one renderer and the neighbouring one in the other. Such a flip
+  replaces one of the pixel's N^2 samples by a value that a neighbouring sample has, so it
+  moves the pixel by at most (max - min of the sample values in the pixel's 3x3 neighbourhood,
+  per channel) / N^2. An outlier within that bound is a *flip*; at most FLIP_FRACTION = 0.2 %
+  of the pixels may be flips. Any other outlier fails.
 
 Stochastic mode (the reference is a mean over random lobe choices at the same camera samples,
 with a known variance of that mean):
@@ -76,11 +78,17 @@ def sidak_z(n_tests: int, alpha: float = ALPHA) -> float:
     return NormalDist().inv_cdf(1.0 - alpha_i / 2.0)
 
 
+def _neighbourhood(x: np.ndarray, reduce) -> np.ndarray:
+    """``reduce`` (np.max or np.min) over each pixel's 3x3 neighbourhood, edges clamped;
+    ``x`` has shape (H, W) or (H, W, C)."""
+    pad = ((1, 1), (1, 1)) + ((0, 0),) * (x.ndim - 2)
+    p = np.pad(x, pad, mode="edge")
+    h, w = x.shape[:2]
+    return reduce([p[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=0)
+
+
 def _neighbourhood_max(x: np.ndarray) -> np.ndarray:
-    """Max over each pixel's 3x3 neighbourhood (edges clamped) of an (H, W) array."""
-    p = np.pad(x, 1, mode="edge")
-    h, w = x.shape
-    return np.max([p[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=0)
+    return _neighbourhood(x, np.max)
 
 
 @dataclass
@@ -114,8 +122,9 @@ def compare_exact(test: np.ndarray, reference: np.ndarray, samples: np.ndarray,
     ratio = ratio_c.max(axis=2)
     outlier = ratio > 1.0
     cells = samples.shape[2]
-    brightest = _neighbourhood_max(samples.max(axis=(2, 3)))
-    flip_bound = brightest[..., None] / cells + tol
+    spread = _neighbourhood(samples.max(axis=2), np.max) - _neighbourhood(samples.min(axis=2),
+                                                                           np.min)
+    flip_bound = spread / cells + tol
     flip = outlier & np.all(diff <= flip_bound, axis=2)
     failure = outlier & ~flip
     limit = int(FLIP_FRACTION * outlier.size)

@@ -1,0 +1,169 @@
+//! One render from a scene file to its output files (EXR, PNG preview, JSON sidecar): what
+//! `refray render` and `refray references` run.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::bail;
+
+use crate::accel::{self, AccelKind};
+use crate::methods::Methods;
+use crate::output;
+use crate::render::{self, RenderSettings, RenderStats, Window};
+use crate::scene::xml;
+
+/// Everything one render needs besides the scene file's contents.
+#[derive(Clone, Debug)]
+pub struct RenderJob {
+    pub scene: PathBuf,
+    /// The EXR to write; the PNG and JSON go beside it.
+    pub output: PathBuf,
+    /// `-D name=value` overrides of the scene's `<default>`s.
+    pub defines: Vec<(String, String)>,
+    /// Samples per pixel overriding the sampler's `sample_count` (rounded up to a square).
+    pub spp: Option<u32>,
+    pub accel: AccelKind,
+    pub threads: Option<usize>,
+    pub crop: Option<Window>,
+    pub methods: Methods,
+    /// No progress bar, notes or summary on stderr.
+    pub quiet: bool,
+}
+
+/// What a finished job wrote and measured.
+#[derive(Clone, Debug)]
+pub struct JobReport {
+    pub stats: RenderStats,
+    /// The JSON sidecar, as written.
+    pub sidecar: serde_json::Value,
+}
+
+/// Loads, renders and writes one job.
+///
+/// # Errors
+/// A scene error (file, line, what is wrong), bad settings, or an I/O failure; no output file
+/// is left behind by a failed job.
+pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
+    if job.threads == Some(0) {
+        bail!("--threads must be at least 1");
+    }
+    if job.output.extension().is_none_or(|e| e != "exr") {
+        bail!("{}: the output must be an .exr file", job.output.display());
+    }
+    let t_load = Instant::now();
+    let scene = xml::load_file(&job.scene, &job.defines)?;
+    let load_seconds = t_load.elapsed().as_secs_f64();
+
+    let mut notes = scene.notes.clone();
+    let samples_per_axis = match job.spp {
+        Some(0) => bail!("--spp must be at least 1"),
+        Some(spp) => {
+            let n = xml::samples_per_axis(spp);
+            if n * n != spp {
+                notes.push(format!("--spp {spp} rounded up to {} = {n}×{n}", n * n));
+            }
+            n
+        }
+        None => scene.samples_per_axis,
+    };
+    let full = (scene.camera.width, scene.camera.height);
+    let window = job.crop.unwrap_or(Window {
+        x: 0,
+        y: 0,
+        width: full.0,
+        height: full.1,
+    });
+    let fits = |a: u32, b: u32, n: u32| u64::from(a) + u64::from(b) <= u64::from(n);
+    if !fits(window.x, window.width, full.0) || !fits(window.y, window.height, full.1) {
+        bail!(
+            "--crop {},{},{},{} reaches outside the {}×{} image",
+            window.x,
+            window.y,
+            window.width,
+            window.height,
+            full.0,
+            full.1
+        );
+    }
+    if !job.quiet {
+        for note in &notes {
+            eprintln!("note: {note}");
+        }
+        if let Some(m) = job.methods.mutation {
+            eprintln!(
+                "warning: rendering with the deliberate error {m:?} (for validation tests only)"
+            );
+        }
+    }
+
+    let t_build = Instant::now();
+    let accel = accel::build(job.accel, &scene.primitives)?;
+    let build_seconds = t_build.elapsed().as_secs_f64();
+
+    let settings = RenderSettings {
+        samples_per_axis,
+        threads: job.threads,
+        progress: !job.quiet,
+        window: job.crop,
+        methods: job.methods,
+    };
+    let (image, stats) = render::render(&scene, accel.as_ref(), &settings)?;
+
+    let out = &job.output;
+    output::write_exr_window(out, &image, window, full)?;
+    let png = out.with_extension("png");
+    output::write_png(&png, &image)?;
+    let json = out.with_extension("json");
+    let sidecar = serde_json::json!({
+        "scene": job.scene.display().to_string(),
+        "output": out.display().to_string(),
+        "refray_version": env!("CARGO_PKG_VERSION"),
+        "settings": {
+            "width": full.0,
+            "height": full.1,
+            "crop": job.crop,
+            "samples_per_axis": samples_per_axis,
+            "spp": samples_per_axis * samples_per_axis,
+            "max_depth": scene.max_depth,
+            "accel": job.accel,
+            "threads": stats.threads,
+            "methods": job.methods,
+            "defines": job.defines.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>(),
+        },
+        "primitives": scene.primitives.len(),
+        "notes": notes,
+        "load_seconds": load_seconds,
+        "build_seconds": build_seconds,
+        "stats": stats,
+    });
+    output::write_json(&json, &sidecar)?;
+    if !job.quiet {
+        print_summary(out, &png, &json, window, samples_per_axis, &stats);
+    }
+    Ok(JobReport { stats, sidecar })
+}
+
+fn print_summary(out: &Path, png: &Path, json: &Path, window: Window, n: u32, stats: &RenderStats) {
+    let r = &stats.rays;
+    let m = |v: u64| v as f64 / 1e6;
+    eprintln!(
+        "rendered {}×{} at {} spp ({n}×{n}) in {:.2} s on {} threads: {:.2} M rays \
+         (camera {:.2} M, specular {:.2} M, shadow {:.2} M), {:.1} Mrays/s",
+        window.width,
+        window.height,
+        n * n,
+        stats.render_seconds,
+        stats.threads,
+        m(r.total()),
+        m(r.camera),
+        m(r.specular),
+        m(r.shadow),
+        stats.mrays_per_second
+    );
+    eprintln!(
+        "wrote {}, {}, {}",
+        out.display(),
+        png.display(),
+        json.display()
+    );
+}
