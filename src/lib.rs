@@ -27,6 +27,7 @@ pub mod light;
 pub mod methods;
 pub mod output;
 pub mod ray;
+pub mod references;
 pub mod render;
 pub mod scene;
 pub mod shape;

@@ -12,6 +12,7 @@ use refray::compare::{self, Tolerance};
 use refray::job::{self, RenderJob};
 use refray::methods::{FresnelMethod, Methods, Mutation, OffsetMethod};
 use refray::output;
+use refray::references::{self, ReferenceOptions};
 use refray::render::Window;
 
 #[derive(Parser, Debug)]
@@ -36,6 +37,32 @@ enum Command {
     /// Assemble crop-window tiles (`render --crop`) into the full image, checking that they
     /// cover it exactly once.
     Merge(MergeArgs),
+    /// Render every scene of a folder into reference images with a manifest (scene hashes,
+    /// settings, version, commit, time, validation verdict); only what changed is re-rendered.
+    References(ReferencesArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ReferencesArgs {
+    /// The folder of scene files.
+    #[arg(long, default_value = "scenes")]
+    scenes: PathBuf,
+    /// Where the references and manifest.json go.
+    #[arg(short, long, default_value = "references")]
+    output: PathBuf,
+    /// Samples per pixel (default: each scene's own sample_count).
+    #[arg(long)]
+    spp: Option<u32>,
+    #[arg(long, value_enum, default_value = "bvh")]
+    accel: AccelKind,
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Re-render every scene, even those that are up to date.
+    #[arg(long)]
+    force: bool,
+    /// The validation summary to take verdicts from.
+    #[arg(long, default_value = "validation/report/summary.json")]
+    validation: PathBuf,
 }
 
 #[derive(clap::Args, Debug)]
@@ -132,6 +159,19 @@ fn main() -> ExitCode {
         Command::Render(args) => render_command(&args).map(|()| ExitCode::SUCCESS),
         Command::Compare(args) => compare_command(&args),
         Command::Merge(args) => merge_command(&args).map(|()| ExitCode::SUCCESS),
+        Command::References(args) => references::update(&ReferenceOptions {
+            scenes_dir: args.scenes,
+            out_dir: args.output,
+            spp: args.spp,
+            accel: args.accel,
+            threads: args.threads,
+            force: args.force,
+            validation_summary: args.validation,
+        })
+        .map(|done| {
+            eprintln!("{} scene(s) rendered", done.len());
+            ExitCode::SUCCESS
+        }),
     };
     match result {
         Ok(code) => code,
