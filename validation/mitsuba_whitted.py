@@ -142,8 +142,48 @@ def trace(scene, sampler, ray0, max_depth: int, stochastic: bool, active=True,
     if mutation != "none" and stochastic:
         raise ValueError("mutations are implemented in exact mode only")
     lights = _point_lights(scene)
+    if not dr.is_jit_v(mi.Float):  # scalar fallback: one sample at a time, plain recursion
+        if mutation != "none":
+            raise ValueError("mutations need a JIT (llvm) variant")
+        if not active:
+            return mi.Color3f(0.0), 0
+        return _trace_scalar(scene, sampler, ray0, lights, int(max_depth), bool(stochastic)), 0
     return _trace_loop(scene, sampler, ray0, lights, int(max_depth), bool(stochastic),
                        mi.Bool(active), mutation)
+
+
+def _trace_scalar(scene, sampler, ray, lights, bounces_left, stochastic):
+    """The same Whitted radiance for scalar variants, where masks are Python bools and
+    ``si.bsdf()`` must not be called on a miss: the enumeration is plain recursion."""
+    si = scene.ray_intersect(ray)
+    if not si.is_valid():
+        env = scene.environment()
+        return env.eval(si) if env is not None else mi.Color3f(0.0)
+    bsdf = si.bsdf()
+    flags = int(bsdf.flags())
+    if not flags & _DELTA:
+        return _direct(scene, lights, si, bsdf, True)
+    if bounces_left == 0:
+        return mi.Color3f(0.0)
+    ctx = mi.BSDFContext()
+    if stochastic or not flags & _DELTA_T:  # one lobe: sampled, or the conductor's only one
+        u = sampler.next_1d() if stochastic else 0.0
+        bs, weight = bsdf.sample(ctx, si, u, mi.Point2f(0.5, 0.5))
+        if dr.max(weight) <= 0.0:
+            return mi.Color3f(0.0)
+        value = weight if stochastic else weight * bs.pdf
+        return value * _trace_scalar(scene, sampler, si.spawn_ray(si.to_world(bs.wo)), lights,
+                                     bounces_left - 1, stochastic)
+    total = mi.Color3f(0.0)
+    for want_refraction, u in ((False, 0.0), (True, 1.0)):
+        bs, weight = bsdf.sample(ctx, si, u, mi.Point2f(0.5, 0.5))
+        if bool(int(bs.sampled_type) & _DELTA_T) != want_refraction:
+            continue  # refraction asked for under total internal reflection
+        value = weight * bs.pdf
+        if dr.max(value) > 0.0:
+            total += value * _trace_scalar(scene, sampler, si.spawn_ray(si.to_world(bs.wo)),
+                                           lights, bounces_left - 1, stochastic)
+    return total
 
 
 def _mutate_dielectric(mutation, bsdf, ctx, si, dielectric, want_refraction, value):
