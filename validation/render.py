@@ -57,6 +57,7 @@ def render_refray(binary: Path, scene: Path, out_exr: Path, params: dict,
         else:
             cmd += ["-D", f"{key}={value}"]
     out_exr.parent.mkdir(parents=True, exist_ok=True)
+    out_exr.unlink(missing_ok=True)  # never judge a stale image
     full_env = dict(os.environ, **(env or {}))
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, env=full_env)
@@ -64,6 +65,8 @@ def render_refray(binary: Path, scene: Path, out_exr: Path, params: dict,
     if proc.returncode != 0:
         raise RuntimeError(f"refray failed ({proc.returncode}): {' '.join(cmd)}\n"
                            f"{proc.stderr.strip()[-2000:]}")
+    if not out_exr.exists():
+        raise RuntimeError(f"refray exited 0 but wrote no {out_exr.name}: {' '.join(cmd)}")
     return read_exr(out_exr), seconds
 
 
