@@ -114,7 +114,7 @@ def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, w
     return img
 
 
-def run_suite(refray_bin, quick: bool, out_dir: Path, repetitions: int) -> dict:
+def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> dict:
     import validate  # the scene settings and the Mitsuba reference live there
 
     t0 = time.perf_counter()
@@ -126,7 +126,7 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, repetitions: int) -> dict:
             scene = SCENES_DIR / f"{name}.xml"
             params = validate.settings_for(scene, quick)
             if name not in refs:
-                refs[name] = validate.MitsubaReference(scene, params, True, repetitions)
+                refs[name] = validate.MitsubaReference(scene, params, True, paths_per_pixel)
             ref = refs[name]
             try:
                 img = candidate_image(mutation, scene, params, ref, refray_bin,

@@ -46,7 +46,7 @@ import report  # noqa: E402
 SCENES_DIR = render.REPO / "scenes"
 QUICK = {"width": 150, "height": 100, "spp": 4}
 QUICK_STOCHASTIC = ("glass-sphere-stripes", "inside-glass")
-REPETITIONS = 256
+PATHS_PER_PIXEL = 1024  # stochastic: random lobe choices per pixel, over all its N*N cells
 
 
 def resolve_scenes(names: list) -> list:
@@ -165,7 +165,7 @@ def check_stochastic(name, test, st, labels, region_names, flip_mask=None):
 class MitsubaReference:
     """Everything Mitsuba computes for one scene at one setting (reused by the mutations)."""
 
-    def __init__(self, path: Path, params: dict, stochastic: bool, repetitions: int):
+    def __init__(self, path: Path, params: dict, stochastic: bool, paths_per_pixel: int):
         n = samples_per_axis(params["spp"])
         self.path, self.params, self.n = path, params, n
         t0 = time.perf_counter()
@@ -174,16 +174,17 @@ class MitsubaReference:
         self.exact = mw.render_samples(scene, n)
         self.labels, self.region_names = compare.regions_of(self.exact.first_hit,
                                                             self.exact.shape_names)
+        repetitions = max(2, paths_per_pixel // (n * n))
         self.stochastic = (mw.render_samples(scene, n, repetitions, stochastic=True, seed=1)
                            if stochastic else None)
         self.seconds = time.perf_counter() - t0
 
 
 def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path | None,
-                   out_dir: Path, repetitions: int) -> dict:
+                   out_dir: Path, paths_per_pixel: int) -> dict:
     name = path.stem
     t0 = time.perf_counter()
-    ref = MitsubaReference(path, params, stochastic, repetitions)
+    ref = MitsubaReference(path, params, stochastic, paths_per_pixel)
     checks = []
     c, _ = check_exact("mitsuba-film-vs-trace", ref.film, ref.exact.mean, ref.exact.samples)
     checks.append(c)
@@ -254,8 +255,8 @@ def main(argv=None) -> int:
     ap.add_argument("--mitsuba-only", action="store_true", help="skip refray (checks 1-3)")
     ap.add_argument("--refray", type=Path, default=render.DEFAULT_REFRAY)
     ap.add_argument("--out", type=Path, default=render.REPO / "validation" / "report")
-    ap.add_argument("--repetitions", type=int, default=REPETITIONS,
-                    help="random lobe choices per camera sample in stochastic checks")
+    ap.add_argument("--paths-per-pixel", type=int, default=PATHS_PER_PIXEL,
+                    help="stochastic checks: paths per pixel (N*N cells x repetitions)")
     ap.add_argument("--stochastic", default=None,
                     help="comma-separated scenes with stochastic checks ('all' / 'none')")
     ap.add_argument("--mutations", action="store_true", help="also run the mutation suite")
@@ -281,7 +282,7 @@ def main(argv=None) -> int:
     for path in scenes:
         params = settings_for(path, quick)
         e = validate_scene(path, params, path.stem in stoch, refray_bin, args.out,
-                           args.repetitions)
+                           args.paths_per_pixel)
         entries.append(e)
         print(f"{'PASS' if e['passed'] else 'FAIL'} {e['name']} ({e['seconds']:.1f} s)")
         for c in e["checks"]:
@@ -294,11 +295,11 @@ def main(argv=None) -> int:
                              f"(S = 99.9th percentile of the image), silhouette flips <= "
                              f"{compare.FLIP_FRACTION:.1%} of pixels; stochastic: Šidák "
                              f"α = {compare.ALPHA} per pixel and per region, "
-                             f"{args.repetitions} lobe samples per camera sample")}
+                             f"{args.paths_per_pixel} random-lobe paths per pixel")}
     if args.mutations:
         import mutations
         summary["mutations"] = mutations.run_suite(refray_bin, quick, args.out,
-                                                   args.repetitions)
+                                                   args.paths_per_pixel)
     summary["seconds"] = time.perf_counter() - t0
     summary["passed"] = all(e["passed"] for e in entries) and (
         not args.mutations or summary["mutations"]["all_caught"])
