@@ -206,7 +206,9 @@ def compare_stochastic(test: np.ndarray, mean: np.ndarray, var_of_mean: np.ndarr
     zr = sidak_z(3 * len(present))
     regions, all_ok = [], True
     for r in present:
-        m = labels == r
+        m = (labels == r) & ~flips  # the exact check's allowed flips are accounted for there
+        if not m.any():
+            continue
         d = diff[m].sum(axis=0)
         v = var_of_mean[m].sum(axis=0)
         t = tol[m].sum(axis=0)
