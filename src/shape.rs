@@ -7,7 +7,8 @@
 //!   only error is the final rounding to f32.
 //! * **Triangles** use the watertight test of Woop, Benthin & Wald (JCGT 2013): rays cannot slip
 //!   through an edge shared by two triangles, and a conservative bound on the rounding error of
-//!   `t` (as in pbrt-v4) rejects hits that are indistinguishable from `t = 0`.
+//!   `t` (pbrt-v4's, made per vertex) rejects hits that are indistinguishable from `t = 0`;
+//!   where f32 cannot tell, the sign of `t` is decided again in f64.
 //!
 //! A primitive reports only `t` and barycentrics ([`PrimHit`]); the surface point, its error
 //! bound and normals are rebuilt from those by [`Primitive::surface_point`], the same way for
@@ -15,7 +16,7 @@
 
 use glam::{DVec3, Vec3};
 
-use crate::ray::{Ray, gamma};
+use crate::ray::{MACHINE_EPSILON, Ray, gamma};
 
 /// An axis-aligned bounding box; `Aabb::EMPTY` is the identity of [`Aabb::union`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -275,25 +276,49 @@ impl Triangle {
         if t >= t_max {
             return None;
         }
-        // Reject t that cannot be told apart from 0 given the rounding above (pbrt-v4).
-        let max_zt = az.abs().max(bz.abs()).max(cz.abs());
-        let max_xt = ax.abs().max(bx.abs()).max(cx.abs());
-        let max_yt = ay.abs().max(by.abs()).max(cy.abs());
-        let delta_z = gamma(3) * max_zt;
-        let delta_x = gamma(5) * (max_xt + max_zt);
-        let delta_y = gamma(5) * (max_yt + max_zt);
-        let delta_e = 2.0 * (gamma(2) * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
-        let max_e = u.abs().max(v.abs()).max(w.abs());
-        let delta_t =
-            3.0 * (gamma(3) * max_e * max_zt + delta_e * max_zt + delta_z * max_e) * inv_det.abs();
-        if t <= delta_t {
-            return None;
-        }
+        // Reject t whose sign the rounding above leaves in doubt; where f32 cannot tell (a large
+        // triangle seen from close by), decide in f64, whose bound is ~1e9 times smaller.
+        let t_scaled_error = t_scaled_error(
+            [ax, bx, cx].map(f64::from),
+            [ay, by, cy].map(f64::from),
+            [az, bz, cz].map(f64::from),
+            [a[kz], b[kz], c[kz]].map(f64::from),
+            [u, v, w].map(f64::from),
+            f64::from(MACHINE_EPSILON),
+        );
+        let t = if f64::from(t_scaled).abs() > t_scaled_error {
+            t
+        } else {
+            self.t_f64(ray, pre).filter(|&t| t < t_max)?
+        };
         Some(PrimHit {
             t,
             b1: v * inv_det,
             b2: w * inv_det,
         })
+    }
+
+    /// The ray parameter of the plane hit, recomputed in f64 with the same axes, if it is
+    /// provably positive; else `None`.
+    #[cold]
+    fn t_f64(&self, ray: &Ray, pre: &TriRay) -> Option<f32> {
+        let (kx, ky, kz) = (pre.kx, pre.ky, pre.kz);
+        let dir = ray.d.as_dvec3();
+        let (sx, sy, sz) = (dir[kx] / dir[kz], dir[ky] / dir[kz], 1.0 / dir[kz]);
+        let p = self.p.map(|p| p.as_dvec3() - ray.o.as_dvec3());
+        let x = p.map(|p| p[kx] - sx * p[kz]);
+        let y = p.map(|p| p[ky] - sy * p[kz]);
+        let z = p.map(|p| sz * p[kz]);
+        let e = [
+            x[2] * y[1] - y[2] * x[1],
+            x[0] * y[2] - y[0] * x[2],
+            x[1] * y[0] - y[1] * x[0],
+        ];
+        let det = e[0] + e[1] + e[2];
+        let t_scaled = e[0] * z[0] + e[1] * z[1] + e[2] * z[2];
+        let error = t_scaled_error(x, y, z, p.map(|p| p[kz]), e, f64::EPSILON * 0.5);
+        let t = (t_scaled / det) as f32;
+        (det != 0.0 && t_scaled * det.signum() > error && t > 0.0).then_some(t)
     }
 
     /// The point at barycentrics (`b1`, `b2`), with pbrt's bound γ(7)·Σ|bᵢpᵢ| on its error.
@@ -322,6 +347,48 @@ impl Triangle {
     pub fn bounds(&self) -> Aabb {
         Aabb::EMPTY.grow(self.p[0]).grow(self.p[1]).grow(self.p[2])
     }
+}
+
+/// A bound on the rounding error of `t_scaled = Σ eᵢ·zᵢ` in [`Triangle::intersect`] and
+/// [`Triangle::t_f64`], from the sheared vertices `(x, y, z)`, their unsheared depths
+/// `p_z = (pᵢ − o)[kz]` and the edge functions `e`, for rounding unit `unit`. Evaluated in f64,
+/// so that the bound itself does not round noticeably.
+///
+/// pbrt-v4 bounds every term with the largest coordinate over all three vertices. For a long
+/// triangle seen near one end that bound exceeds clearly positive t (by 1e10 for a 1e6-long
+/// sliver hit at t = 4e-3, and rays escaped closed meshes), so here each edge function's error
+/// comes from the two vertices it is made of, and each product's from its own factors.
+fn t_scaled_error(
+    x: [f64; 3],
+    y: [f64; 3],
+    z: [f64; 3],
+    p_z: [f64; 3],
+    e: [f64; 3],
+    unit: f64,
+) -> f64 {
+    let g = |n: f64| n * unit / (1.0 - n * unit);
+    let abs = |v: [f64; 3]| v.map(f64::abs);
+    let (x, y, z, p_z, e) = (abs(x), abs(y), abs(z), abs(p_z), abs(e));
+    // x = (p − o)[kx] − sx·(p − o)[kz] with |sx| ≤ 1: five roundings; z = sz·(p − o)[kz]: three.
+    let dx: [f64; 3] = std::array::from_fn(|i| g(5.0) * (x[i] + p_z[i]));
+    let dy: [f64; 3] = std::array::from_fn(|i| g(5.0) * (y[i] + p_z[i]));
+    let dz = z.map(|zi| g(3.0) * zi);
+    // The edge function of vertices j, k is x_k·y_j − y_k·x_j: two products and a difference.
+    let de = |j: usize, k: usize| {
+        g(2.0) * (x[k] * y[j] + y[k] * x[j])
+            + (1.0 + g(2.0))
+                * (dx[k] * y[j]
+                    + x[k] * dy[j]
+                    + dx[k] * dy[j]
+                    + dy[k] * x[j]
+                    + y[k] * dx[j]
+                    + dy[k] * dx[j])
+    };
+    let de = [de(1, 2), de(2, 0), de(0, 1)];
+    (0..3)
+        .map(|i| g(3.0) * e[i] * z[i] + de[i] * z[i] + (e[i] + de[i]) * dz[i])
+        .sum::<f64>()
+        * (1.0 + g(4.0))
 }
 
 impl Primitive {
@@ -392,5 +459,50 @@ mod tests {
             tri.intersect(&miss, &TriRay::new(miss.d), f32::INFINITY)
                 .is_none()
         );
+    }
+
+    #[test]
+    fn long_sliver_hit_near_its_end_is_not_rejected() {
+        // The x = 0 face of a 2 × 926594 × 0.063 box, hit from inside at t = 3.86e-3. pbrt's
+        // max-coordinate bound on the error of t here is 3e7.
+        let (lo, hi) = (
+            Vec3::new(0.0, -463296.97, -0.03139609),
+            Vec3::new(2.0, 463296.97, 0.03139609),
+        );
+        let tri = Triangle {
+            p: [
+                Vec3::new(0.0, lo.y, lo.z),
+                Vec3::new(0.0, hi.y, hi.z),
+                Vec3::new(0.0, lo.y, hi.z),
+            ],
+        };
+        let ray = Ray::new(
+            Vec3::new(0.0006914565, -463296.78, -0.03137438),
+            Vec3::new(-0.17909618, 0.983327, 0.03150637),
+        );
+        let h = tri
+            .intersect(&ray, &TriRay::new(ray.d), f32::INFINITY)
+            .unwrap();
+        assert!((h.t - 3.860811e-3).abs() < 1e-7, "{h:?}");
+    }
+
+    #[test]
+    fn ambiguous_f32_t_is_decided_in_f64() {
+        // f32 gives t = 2.18656 here, with an error bound of 6.2; the exact t is 2.189598.
+        let tri = Triangle {
+            p: [
+                Vec3::new(0.0, -1817.6287, 242.24178),
+                Vec3::new(2.0, -1817.6287, 242.24178),
+                Vec3::new(2.0, 1817.6287, 242.24178),
+            ],
+        };
+        let ray = Ray::new(
+            Vec3::new(1.999999, 839.2063, 241.98108),
+            Vec3::new(-0.23054212, -0.9657509, 0.11906133),
+        );
+        let h = tri
+            .intersect(&ray, &TriRay::new(ray.d), f32::INFINITY)
+            .unwrap();
+        assert!((h.t - 2.189598).abs() < 1e-6, "{h:?}");
     }
 }
