@@ -1,16 +1,19 @@
 //! The `refray` command line: render a Mitsuba 3 XML scene to EXR + PNG + JSON.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 
-use refray::accel::{self, AccelKind};
+use refray::accel::AccelKind;
+use refray::assemble::{self, Tile};
+use refray::compare::{self, Tolerance};
+use refray::job::{self, RenderJob};
+use refray::methods::{FresnelMethod, Methods, Mutation, OffsetMethod};
 use refray::output;
-use refray::render::{self, RenderSettings};
-use refray::scene::xml;
+use refray::references::{self, ReferenceOptions};
+use refray::render::Window;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -28,6 +31,86 @@ enum Command {
     /// Render a Mitsuba 3 XML scene to a float32 linear-RGB EXR, with an sRGB PNG preview and a
     /// JSON sidecar (settings and statistics) beside it.
     Render(RenderArgs),
+    /// Compare a test image against a reference EXR: error metrics, a false-colour difference
+    /// PNG, JSON, and an exit code from thresholds (0 pass, 1 a threshold exceeded, 2 error).
+    Compare(CompareArgs),
+    /// Assemble crop-window tiles (`render --crop`) into the full image, checking that they
+    /// cover it exactly once.
+    Merge(MergeArgs),
+    /// Render every scene of a folder into reference images with a manifest (scene hashes,
+    /// settings, version, commit, time, validation verdict); only what changed is re-rendered.
+    References(ReferencesArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct ReferencesArgs {
+    /// The folder of scene files.
+    #[arg(long, default_value = "scenes")]
+    scenes: PathBuf,
+    /// Where the references and manifest.json go.
+    #[arg(short, long, default_value = "references")]
+    output: PathBuf,
+    /// Samples per pixel (default: each scene's own sample_count).
+    #[arg(long)]
+    spp: Option<u32>,
+    #[arg(long, value_enum, default_value = "bvh")]
+    accel: AccelKind,
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Re-render every scene, even those that are up to date.
+    #[arg(long)]
+    force: bool,
+    /// The validation summary to take verdicts from.
+    #[arg(long, default_value = "validation/report/summary.json")]
+    validation: PathBuf,
+}
+
+#[derive(clap::Args, Debug)]
+struct CompareArgs {
+    /// The image under test (EXR).
+    test: PathBuf,
+    /// The reference image (EXR).
+    reference: PathBuf,
+    /// Write a false-colour map of |test − reference| here (PNG).
+    #[arg(long)]
+    diff: Option<PathBuf>,
+    /// Write the metrics and the verdict here (JSON).
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Per-pixel absolute tolerance for `fraction_over`.
+    #[arg(long, default_value_t = 1e-3)]
+    tolerance_abs: f64,
+    /// Per-pixel relative tolerance for `fraction_over`.
+    #[arg(long, default_value_t = 1e-2)]
+    tolerance_rel: f64,
+    /// Fail if the relative MSE exceeds this.
+    #[arg(long)]
+    max_rel_mse: Option<f64>,
+    /// Fail if the RMSE exceeds this.
+    #[arg(long)]
+    max_rmse: Option<f64>,
+    /// Fail if the mean absolute error exceeds this.
+    #[arg(long)]
+    max_mae: Option<f64>,
+    /// Fail if any channel of any pixel differs by more than this.
+    #[arg(long)]
+    max_abs: Option<f64>,
+    /// Fail if more than this fraction of pixels is outside the per-pixel tolerance.
+    #[arg(long)]
+    max_fraction_over: Option<f64>,
+    /// Fail if the PSNR (dB) is below this.
+    #[arg(long)]
+    min_psnr: Option<f64>,
+}
+
+#[derive(clap::Args, Debug)]
+struct MergeArgs {
+    /// The tiles (EXR files written by `render --crop`).
+    #[arg(required = true)]
+    tiles: Vec<PathBuf>,
+    /// The assembled image (EXR; a PNG preview is written beside it).
+    #[arg(short, long)]
+    output: PathBuf,
 }
 
 #[derive(clap::Args, Debug)]
@@ -50,6 +133,21 @@ struct RenderArgs {
     /// Worker threads (default: all cores). The image is identical for every count.
     #[arg(long)]
     threads: Option<usize>,
+    /// Render only the pixels [x, x+w) × [y, y+h) of the image, e.g. `--crop 0,0,480,320`;
+    /// the tile is bit-identical to that part of the full render (see `refray merge`).
+    #[arg(long, value_name = "X,Y,W,H", value_parser = parse_window)]
+    crop: Option<Window>,
+    /// Ray-origin offset: `error-bound` (default: past the hit point's rounding-error bound),
+    /// `fixed[:EPS]` (a fixed distance, 1e-3 by default) or `scene:FRACTION` (of the scene's
+    /// bounding-box diagonal). The alternatives exist to show where they fail.
+    #[arg(long, value_name = "METHOD", default_value = "error-bound", value_parser = OffsetMethod::parse)]
+    offset: OffsetMethod,
+    /// Fresnel reflectance: exact (default) or Schlick's approximation (for comparison only).
+    #[arg(long, value_enum, default_value = "exact")]
+    fresnel: FresnelMethod,
+    /// A deliberate error, for the validation suite's mutation tests only.
+    #[arg(long, value_enum, hide = true)]
+    mutate: Option<Mutation>,
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
@@ -58,14 +156,46 @@ struct RenderArgs {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Render(args) => render_command(&args),
+        Command::Render(args) => render_command(&args).map(|()| ExitCode::SUCCESS),
+        Command::Compare(args) => compare_command(&args),
+        Command::Merge(args) => merge_command(&args).map(|()| ExitCode::SUCCESS),
+        Command::References(args) => references::update(&ReferenceOptions {
+            scenes_dir: args.scenes,
+            out_dir: args.output,
+            spp: args.spp,
+            accel: args.accel,
+            threads: args.threads,
+            force: args.force,
+            validation_summary: args.validation,
+        })
+        .map(|done| {
+            eprintln!("{} scene(s) rendered", done.len());
+            ExitCode::SUCCESS
+        }),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            ExitCode::from(2)
         }
+    }
+}
+
+fn parse_window(s: &str) -> Result<Window, String> {
+    let v: Vec<u32> = s
+        .split(',')
+        .map(|p| p.trim().parse::<u32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("{s:?}: expected X,Y,W,H as four non-negative integers"))?;
+    match v[..] {
+        [x, y, width, height] if width > 0 && height > 0 => Ok(Window {
+            x,
+            y,
+            width,
+            height,
+        }),
+        _ => Err(format!("{s:?}: expected X,Y,W,H with W and H at least 1")),
     }
 }
 
@@ -79,33 +209,7 @@ fn parse_defines(defs: &[String]) -> anyhow::Result<Vec<(String, String)>> {
 }
 
 fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
-    let defines = parse_defines(&args.define)?;
-    if args.threads == Some(0) {
-        bail!("--threads must be at least 1");
-    }
-    let t_load = Instant::now();
-    let scene = xml::load_file(&args.scene, &defines)?;
-    let load_seconds = t_load.elapsed().as_secs_f64();
-
-    let mut notes = scene.notes.clone();
-    let samples_per_axis = match args.spp {
-        Some(0) => bail!("--spp must be at least 1"),
-        Some(spp) => {
-            let n = xml::samples_per_axis(spp);
-            if n * n != spp {
-                notes.push(format!("--spp {spp} rounded up to {} = {n}×{n}", n * n));
-            }
-            n
-        }
-        None => scene.samples_per_axis,
-    };
-    if !args.quiet {
-        for note in &notes {
-            eprintln!("note: {note}");
-        }
-    }
-
-    let out = match &args.output {
+    let output = match &args.output {
         Some(p) => p.clone(),
         None => PathBuf::from(
             args.scene
@@ -114,82 +218,124 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
         )
         .with_extension("exr"),
     };
-    if out.extension().is_none_or(|e| e != "exr") {
-        bail!("{}: the output must be an .exr file", out.display());
-    }
-
-    let t_build = Instant::now();
-    let accel = accel::build(args.accel, &scene.primitives)?;
-    let build_seconds = t_build.elapsed().as_secs_f64();
-
-    let settings = RenderSettings {
-        samples_per_axis,
+    let job = RenderJob {
+        scene: args.scene.clone(),
+        output,
+        defines: parse_defines(&args.define)?,
+        spp: args.spp,
+        accel: args.accel,
         threads: args.threads,
-        progress: !args.quiet,
-        window: None,
-    };
-    let (image, stats) = render::render(&scene, accel.as_ref(), &settings)?;
-
-    output::write_exr(&out, &image)?;
-    let png = out.with_extension("png");
-    output::write_png(&png, &image)?;
-    let json = out.with_extension("json");
-    let sidecar = serde_json::json!({
-        "scene": args.scene.display().to_string(),
-        "output": out.display().to_string(),
-        "refray_version": env!("CARGO_PKG_VERSION"),
-        "settings": {
-            "width": image.width,
-            "height": image.height,
-            "samples_per_axis": samples_per_axis,
-            "spp": samples_per_axis * samples_per_axis,
-            "max_depth": scene.max_depth,
-            "accel": args.accel,
-            "threads": stats.threads,
-            "defines": defines.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>(),
+        crop: args.crop,
+        methods: Methods {
+            offset: args.offset,
+            fresnel: args.fresnel,
+            mutation: args.mutate,
         },
-        "primitives": scene.primitives.len(),
-        "notes": notes,
-        "load_seconds": load_seconds,
-        "build_seconds": build_seconds,
-        "stats": stats,
-    });
-    output::write_json(&json, &sidecar)?;
-
-    if !args.quiet {
-        print_summary(&out, &png, &json, &image, samples_per_axis, &stats);
-    }
+        quiet: args.quiet,
+    };
+    job::run(&job)?;
     Ok(())
 }
 
-fn print_summary(
-    out: &Path,
-    png: &Path,
-    json: &Path,
-    image: &render::Image,
-    n: u32,
-    stats: &render::RenderStats,
-) {
-    let r = &stats.rays;
-    let m = |v: u64| v as f64 / 1e6;
+fn compare_command(args: &CompareArgs) -> anyhow::Result<ExitCode> {
+    let test = output::read_exr(&args.test)?;
+    let reference = output::read_exr(&args.reference)?;
+    let tolerance = Tolerance {
+        abs: args.tolerance_abs,
+        rel: args.tolerance_rel,
+    };
+    let m = compare::compare(&test, &reference, tolerance).map_err(|e| {
+        anyhow::anyhow!(
+            "{} vs {}: {e}",
+            args.test.display(),
+            args.reference.display()
+        )
+    })?;
+    let checks = [
+        ("rel_mse", m.rel_mse, args.max_rel_mse, true),
+        ("rmse", m.rmse, args.max_rmse, true),
+        ("mae", m.mae, args.max_mae, true),
+        ("max_abs", m.max_abs, args.max_abs, true),
+        (
+            "fraction_over",
+            m.fraction_over,
+            args.max_fraction_over,
+            true,
+        ),
+        ("psnr", m.psnr, args.min_psnr, false),
+    ];
+    let failed: Vec<String> = checks
+        .iter()
+        .filter_map(|&(name, value, limit, is_max)| {
+            let limit = limit?;
+            let bad = if is_max { value > limit } else { value < limit };
+            bad.then(|| {
+                format!(
+                    "{name} = {value:.6e} {} {limit:e}",
+                    if is_max { ">" } else { "<" }
+                )
+            })
+        })
+        .collect();
+    println!(
+        "mae {:.6e}  rmse {:.6e}  rel_mse {:.6e}  psnr {:.2} dB  max_abs {:.6e} at ({}, {})  \
+         over tolerance {} px ({:.4}%)",
+        m.mae,
+        m.rmse,
+        m.rel_mse,
+        m.psnr,
+        m.max_abs,
+        m.max_abs_at.0,
+        m.max_abs_at.1,
+        m.pixels_over,
+        100.0 * m.fraction_over
+    );
+    if let Some(diff) = &args.diff {
+        let scale = args.max_abs.unwrap_or(m.max_abs);
+        output::write_png(diff, &compare::difference_image(&test, &reference, scale))?;
+    }
+    if let Some(json) = &args.json {
+        let v = serde_json::json!({
+            "test": args.test.display().to_string(),
+            "reference": args.reference.display().to_string(),
+            "metrics": m,
+            "failed": failed,
+            "pass": failed.is_empty(),
+        });
+        output::write_json(json, &v)?;
+    }
+    if failed.is_empty() {
+        println!("pass");
+        Ok(ExitCode::SUCCESS)
+    } else {
+        println!("FAIL: {}", failed.join("; "));
+        Ok(ExitCode::from(1))
+    }
+}
+
+fn merge_command(args: &MergeArgs) -> anyhow::Result<()> {
+    let tiles = args
+        .tiles
+        .iter()
+        .map(|p| {
+            let (image, window, full) = output::read_exr_window(p)?;
+            Ok(Tile {
+                name: p.display().to_string(),
+                image,
+                window,
+                full,
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let image = assemble::merge(&tiles).map_err(anyhow::Error::msg)?;
+    output::write_exr(&args.output, &image)?;
+    output::write_png(&args.output.with_extension("png"), &image)?;
     eprintln!(
-        "rendered {}×{} at {} spp ({n}×{n}) in {:.2} s on {} threads: {:.2} M rays \
-         (camera {:.2} M, specular {:.2} M, shadow {:.2} M), {:.1} Mrays/s",
+        "merged {} tiles into {} ({}×{})",
+        tiles.len(),
+        args.output.display(),
         image.width,
-        image.height,
-        n * n,
-        stats.render_seconds,
-        stats.threads,
-        m(r.total()),
-        m(r.camera),
-        m(r.specular),
-        m(r.shadow),
-        stats.mrays_per_second
+        image.height
     );
-    eprintln!(
-        "wrote {}, {}, {}",
-        out.display(),
-        png.display(),
-        json.display()
-    );
+    Ok(())
 }
