@@ -13,14 +13,19 @@ use refray::scene::xml;
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 fn main() -> anyhow::Result<()> {
     let mut runs = 5usize;
     let mut threads: Option<usize> = None;
     let mut spp = 16u32;
-    let mut scene_path = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/seed-room.xml"));
+    let mut scene_path =
+        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/seed-room.xml"));
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -36,7 +41,10 @@ fn main() -> anyhow::Result<()> {
     if cfg!(feature = "embree") {
         kinds.push(AccelKind::Embree);
     }
-    let accels: Vec<_> = kinds.iter().map(|&k| accel::build(k, &scene.primitives)).collect::<Result<_, _>>()?;
+    let accels: Vec<_> = kinds
+        .iter()
+        .map(|&k| accel::build(k, &scene.primitives))
+        .collect::<Result<_, _>>()?;
     let settings = RenderSettings {
         samples_per_axis: xml::samples_per_axis(spp),
         threads,
@@ -66,7 +74,13 @@ fn main() -> anyhow::Result<()> {
     let base = median(&mut times[0].clone());
     for (i, k) in kinds.iter().enumerate() {
         let t = median(&mut times[i]);
-        println!("{:<8} {:>10.3} {:>10.2}   ({:.2}× brute)", format!("{k:?}").to_lowercase(), t, median(&mut mrays[i]), base / t);
+        println!(
+            "{:<8} {:>10.3} {:>10.2}   ({:.2}× brute)",
+            format!("{k:?}").to_lowercase(),
+            t,
+            median(&mut mrays[i]),
+            base / t
+        );
     }
     Ok(())
 }

@@ -15,7 +15,12 @@
 
 use glam::{DVec3, Vec3};
 
-use crate::ray::{Ray, gamma};
+use crate::ray::{Ray, gamma, next_float_down, next_float_up};
+
+/// Widens the triangle test's early `t_max` check: with t = fl(t_scaled · fl(1/det)) and
+/// t_max·det rounded twice, `t_scaled > t_max·det·(1 + 6ε)` implies t ≥ t_max, since
+/// (1 + 6ε)(1 − ε)⁴ > 1 (ε = 2⁻²⁴; 1 + 6ε is exactly representable).
+const EARLY_T_MAX_SLACK: f32 = 1.0 + 3.0 * f32::EPSILON;
 
 /// An axis-aligned bounding box; `Aabb::EMPTY` is the identity of [`Aabb::union`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -169,11 +174,22 @@ impl Sphere {
     }
 
     #[must_use]
+    /// A box that contains the exact sphere: `center ± radius` rounded outwards, since the f32
+    /// sums can round inwards (by up to half an ulp of the centre, which may exceed the radius).
     pub fn bounds(&self) -> Aabb {
         let r = Vec3::splat(self.radius);
+        let (lo, hi) = (self.center - r, self.center + r);
         Aabb {
-            min: self.center - r,
-            max: self.center + r,
+            min: Vec3::new(
+                next_float_down(lo.x),
+                next_float_down(lo.y),
+                next_float_down(lo.z),
+            ),
+            max: Vec3::new(
+                next_float_up(hi.x),
+                next_float_up(hi.y),
+                next_float_up(hi.z),
+            ),
         }
     }
 }
@@ -264,10 +280,15 @@ impl Triangle {
         let bz = pre.sz * b[kz];
         let cz = pre.sz * c[kz];
         let t_scaled = u * az + v * bz + w * cz;
-        if det < 0.0 && (t_scaled >= 0.0 || t_scaled < t_max * det) {
+        // Early out on t_max before the division. It is widened by EARLY_T_MAX_SLACK so that it
+        // never rejects a hit the exact `t >= t_max` test below would keep: which hits are
+        // accepted then depends on the computed t alone, not on the order primitives are tested
+        // in, and every intersector finds the same nearest hit as brute force, bit for bit.
+        let t_max_det = t_max * (det * EARLY_T_MAX_SLACK);
+        if det < 0.0 && (t_scaled >= 0.0 || t_scaled < t_max_det) {
             return None;
         }
-        if det > 0.0 && (t_scaled <= 0.0 || t_scaled > t_max * det) {
+        if det > 0.0 && (t_scaled <= 0.0 || t_scaled > t_max_det) {
             return None;
         }
         let inv_det = 1.0 / det;
@@ -392,5 +413,43 @@ mod tests {
             tri.intersect(&miss, &TriRay::new(miss.d), f32::INFINITY)
                 .is_none()
         );
+    }
+
+    proptest::proptest! {
+        /// A primitive accepts a hit exactly when its computed t is below t_max, so the nearest
+        /// hit over a list does not depend on the order of the tests (brute force vs a BVH).
+        #[test]
+        fn hit_accepted_exactly_below_t_max(
+            scale_exp in -4.0f32..6.0,
+            v in proptest::array::uniform9(-1.0f32..1.0),
+            o in proptest::array::uniform3(-3.0f32..3.0),
+            b in (0.0f32..1.0, 0.0f32..1.0),
+            sphere in proptest::bool::ANY,
+        ) {
+            let s = 10f32.powf(scale_exp);
+            let p = [
+                Vec3::new(v[0], v[1], v[2]) * s,
+                Vec3::new(v[3], v[4], v[5]) * s,
+                Vec3::new(v[6], v[7], v[8]) * s,
+            ];
+            let (b1, b2) = if b.0 + b.1 > 1.0 { (1.0 - b.0, 1.0 - b.1) } else { b };
+            let target = (1.0 - b1 - b2) * p[0] + b1 * p[1] + b2 * p[2];
+            let origin = Vec3::from(o) * s;
+            let Some(d) = (target - origin).try_normalize() else { return Ok(()) };
+            let ray = Ray::new(origin, d);
+            let prim = if sphere {
+                Primitive::Sphere(Sphere { center: p[0], radius: (p[1] - p[0]).length() })
+            } else {
+                Primitive::Triangle(Triangle { p })
+            };
+            let pre = TriRay::new(ray.d);
+            if let Some(h) = prim.intersect(&ray, &pre, f32::INFINITY) {
+                proptest::prop_assert!(prim.intersect(&ray, &pre, h.t).is_none());
+                let up = next_float_up(h.t);
+                proptest::prop_assert_eq!(prim.intersect(&ray, &pre, up), Some(h));
+                proptest::prop_assert_eq!(prim.intersect(&ray, &pre, next_float_up(up)), Some(h));
+                proptest::prop_assert!(prim.intersect(&ray, &pre, next_float_down(h.t)).is_none());
+            }
+        }
     }
 }
