@@ -1,0 +1,221 @@
+//! The BVH against the brute-force reference on random scenes over log-uniform scales.
+//!
+//! Every ray must give the identical `Option<Hit>` (hit/miss, primitive id, and `t` and
+//! barycentrics bit for bit): both apply the same tie rule (the lowest id wins an exact tie in
+//! `t`), so no tolerance is needed. `occluded` must agree with `intersect(...).is_some()`.
+
+use glam::Vec3;
+use proptest::prelude::*;
+use refray::accel::Intersector;
+use refray::accel::brute::Brute;
+use refray::accel::bvh::Bvh;
+use refray::ray::{Ray, offset_ray_origin};
+use refray::shape::{Primitive, Sphere, Triangle};
+
+/// 10^e for e uniform in [lo, hi].
+fn log_uniform(lo: f32, hi: f32) -> impl Strategy<Value = f32> {
+    (lo..hi).prop_map(|e| 10f32.powf(e))
+}
+
+fn unit_cube() -> impl Strategy<Value = Vec3> {
+    proptest::array::uniform3(-1.0f32..1.0).prop_map(Vec3::from)
+}
+
+fn direction() -> impl Strategy<Value = Vec3> {
+    unit_cube().prop_filter_map("zero direction", |v| v.try_normalize())
+}
+
+/// A primitive of size `scale · 10^[-3, 0]` somewhere in the cube of half-size `scale`
+/// around `centre`.
+fn primitive(centre: Vec3, scale: f32) -> impl Strategy<Value = Primitive> {
+    (
+        any::<bool>(),
+        unit_cube(),
+        -3.0f32..0.0,
+        unit_cube(),
+        unit_cube(),
+        unit_cube(),
+    )
+        .prop_map(move |(sphere, c, size_exp, a, b, d)| {
+            let c = centre + c * scale;
+            let size = scale * 10f32.powf(size_exp);
+            if sphere {
+                Primitive::Sphere(Sphere {
+                    center: c,
+                    radius: size,
+                })
+            } else {
+                Primitive::Triangle(Triangle {
+                    p: [c + a * size, c + b * size, c + d * size],
+                })
+            }
+        })
+}
+
+/// A scene: random spheres and triangles, plus exact duplicates (ties in `t`) and a closed
+/// tetrahedron (shared edges), all at one log-uniform scale and offset.
+fn scene() -> impl Strategy<Value = (Vec<Primitive>, Vec3, f32)> {
+    (log_uniform(-4.0, 6.0), unit_cube(), log_uniform(-4.0, 6.0))
+        .prop_flat_map(|(scale, offset_dir, offset)| {
+            let centre = offset_dir * offset;
+            (
+                proptest::collection::vec(primitive(centre, scale), 1..60),
+                proptest::collection::vec(any::<proptest::sample::Index>(), 0..6),
+                Just(centre),
+                Just(scale),
+            )
+        })
+        .prop_map(|(mut prims, dups, centre, scale)| {
+            for d in dups {
+                let p = prims[d.index(prims.len())];
+                prims.push(p);
+            }
+            let v = [
+                Vec3::new(1.0, 1.0, 1.0),
+                Vec3::new(1.0, -1.0, -1.0),
+                Vec3::new(-1.0, 1.0, -1.0),
+                Vec3::new(-1.0, -1.0, 1.0),
+            ]
+            .map(|v| centre + 0.5 * scale * v);
+            for [a, b, c] in [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]] {
+                prims.push(Primitive::Triangle(Triangle {
+                    p: [v[a], v[b], v[c]],
+                }));
+            }
+            (prims, centre, scale)
+        })
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Origin {
+    /// Far outside the scene, aimed at a point inside it.
+    Outside,
+    /// Inside the scene's cube, in a random direction.
+    Inside,
+    /// Spawned from the surface point the `Outside` ray hits, in a random direction.
+    Surface,
+}
+
+fn rays() -> impl Strategy<Value = Vec<(Origin, Vec3, Vec3, Vec3, f32)>> {
+    let origin = prop_oneof![
+        Just(Origin::Outside),
+        Just(Origin::Inside),
+        Just(Origin::Surface)
+    ];
+    // (kind, point a, point b, direction, fraction of the hit distance used as t_max)
+    let t_frac = prop_oneof![3 => Just(f32::INFINITY), 1 => Just(1.0f32), 1 => 0.0f32..2.0];
+    proptest::collection::vec((origin, unit_cube(), unit_cube(), direction(), t_frac), 64)
+}
+
+fn check_ray(bvh: &Bvh, brute: &Brute, ray: &Ray, t_max: f32) -> Result<(), TestCaseError> {
+    let expected = brute.intersect(ray, t_max);
+    let got = bvh.intersect(ray, t_max);
+    let bits = |h: Option<refray::accel::Hit>| {
+        h.map(|h| {
+            (
+                h.prim,
+                h.hit.t.to_bits(),
+                h.hit.b1.to_bits(),
+                h.hit.b2.to_bits(),
+            )
+        })
+    };
+    prop_assert_eq!(bits(got), bits(expected), "ray {:?}, t_max {}", ray, t_max);
+    prop_assert_eq!(
+        bvh.occluded(ray, t_max),
+        expected.is_some(),
+        "occluded, ray {:?}, t_max {}",
+        ray,
+        t_max
+    );
+    prop_assert_eq!(brute.occluded(ray, t_max), expected.is_some());
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+
+    #[test]
+    fn bvh_agrees_with_brute_force((prims, centre, scale) in scene(), rays in rays()) {
+        let bvh = Bvh::new(&prims);
+        let brute = Brute::new(&prims);
+        for (kind, a, b, dir, t_frac) in rays {
+            let inside = centre + a * scale;
+            let target = centre + b * scale;
+            let far = centre + a.normalize_or(Vec3::X) * (20.0 * scale);
+            let aimed = Ray::new(far, (target - far).normalize());
+            let ray = match kind {
+                Origin::Outside => aimed,
+                Origin::Inside => Ray::new(inside, dir),
+                Origin::Surface => {
+                    let Some(hit) = brute.intersect(&aimed, f32::INFINITY) else { continue };
+                    let sp = prims[hit.prim as usize].surface_point(&aimed, &hit.hit);
+                    if !sp.n.is_finite() {
+                        continue; // a degenerate triangle has no normal to offset along
+                    }
+                    Ray::new(offset_ray_origin(sp.p, sp.p_error, sp.n, dir), dir)
+                }
+            };
+            if !(ray.o.is_finite() && ray.d.is_finite()) {
+                continue; // the scene collapsed to a point in f32 (size 1e-4 at 1e6)
+            }
+            // t_max: infinite, exactly the nearest hit's t (exclusive), or a fraction of it.
+            let t_max = match brute.intersect(&ray, f32::INFINITY) {
+                Some(h) if t_frac.is_finite() => h.hit.t * t_frac,
+                _ => f32::INFINITY,
+            };
+            check_ray(&bvh, &brute, &ray, t_max)?;
+        }
+    }
+}
+
+/// Many rays through a closed, finely tessellated mesh (shared edges everywhere).
+#[test]
+fn bvh_agrees_with_brute_force_on_a_mesh() {
+    let n = 40;
+    let p = |i: usize, j: usize| {
+        let (u, v) = (
+            i as f32 / n as f32 * std::f32::consts::TAU,
+            j as f32 / n as f32 * std::f32::consts::TAU,
+        );
+        Vec3::new(
+            (1.0 + 0.4 * v.cos()) * u.cos(),
+            0.4 * v.sin(),
+            (1.0 + 0.4 * v.cos()) * u.sin(),
+        )
+    };
+    let mut prims = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            let (a, b, c, d) = (p(i, j), p(i + 1, j), p(i + 1, j + 1), p(i, j + 1));
+            prims.push(Primitive::Triangle(Triangle { p: [a, b, c] }));
+            prims.push(Primitive::Triangle(Triangle { p: [a, c, d] }));
+        }
+    }
+    let bvh = Bvh::new(&prims);
+    let brute = Brute::new(&prims);
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut rnd = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+    };
+    let mut hits = 0;
+    for _ in 0..20_000 {
+        let o = Vec3::new(rnd(), rnd(), rnd()) * 2.0;
+        let Some(d) = Vec3::new(rnd(), rnd(), rnd()).try_normalize() else {
+            continue;
+        };
+        let ray = Ray::new(o, d);
+        let expected = brute.intersect(&ray, f32::INFINITY);
+        hits += usize::from(expected.is_some());
+        assert_eq!(bvh.intersect(&ray, f32::INFINITY), expected, "ray {ray:?}");
+        assert_eq!(
+            bvh.occluded(&ray, f32::INFINITY),
+            expected.is_some(),
+            "ray {ray:?}"
+        );
+    }
+    assert!(hits > 2_000, "the rays should mostly hit the torus: {hits}");
+}
