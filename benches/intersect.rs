@@ -169,16 +169,31 @@ fn random_rays(lo: Vec3, hi: Vec3, n: usize, seed: u64) -> Vec<Ray> {
         .collect()
 }
 
-/// Median Mrays/s of `intersect` over `rays` and the number of hits.
+/// CPU time the pool's threads have run so far, in seconds (Linux `schedstat`), so a rate can
+/// also be given per CPU-second, which other load on a shared machine barely changes.
+fn pool_cpu_seconds(pool: &rayon::ThreadPool) -> f64 {
+    let ns: Vec<u64> = pool.broadcast(|_| {
+        std::fs::read_to_string("/proc/thread-self/schedstat")
+            .ok()
+            .and_then(|s| s.split_whitespace().next()?.parse().ok())
+            .unwrap_or(0)
+    });
+    ns.iter().sum::<u64>() as f64 * 1e-9
+}
+
+/// Median Mrays/s of `intersect` over `rays` (wall clock, and per CPU-second of the pool's
+/// threads), and the number of hits.
 fn throughput(
     accel: &dyn Intersector,
     rays: &[Ray],
     pool: &rayon::ThreadPool,
     runs: usize,
-) -> (f64, usize) {
+) -> (f64, f64, usize) {
     let mut rates = Vec::new();
+    let mut cpu_rates = Vec::new();
     let mut hits = 0;
     for _ in 0..runs {
+        let cpu = pool_cpu_seconds(pool);
         let start = Instant::now();
         hits = pool.install(|| {
             rays.par_chunks(1024)
@@ -190,8 +205,9 @@ fn throughput(
                 .sum()
         });
         rates.push(rays.len() as f64 / start.elapsed().as_secs_f64() / 1e6);
+        cpu_rates.push(rays.len() as f64 / (pool_cpu_seconds(pool) - cpu) / 1e6);
     }
-    (median(rates), hits)
+    (median(rates), median(cpu_rates), hits)
 }
 
 fn main() {
@@ -223,10 +239,12 @@ fn main() {
                 .expect("thread pool")
         })
         .collect();
-    println!("intersect throughput, median of {runs} runs (Mrays/s; hit fraction in brackets)");
     println!(
-        "{:<34} {:>7} {:>8} {:>16}",
-        "scene / rays", "accel", "threads", "Mrays/s"
+        "intersect throughput, median of {runs} runs: Mrays/s (wall clock), Mrays per CPU-second, hit fraction"
+    );
+    println!(
+        "{:<34} {:>7} {:>8} {:>9} {:>9} {:>6}",
+        "scene / rays", "accel", "threads", "Mrays/s", "per CPU-s", "hits"
     );
 
     let room = seed_room();
@@ -250,10 +268,10 @@ fn main() {
     for (name, rays) in &room_sets {
         for (accel_name, accel) in [("brute", &brute as &dyn Intersector), ("bvh", &bvh)] {
             for (t, pool) in threads.iter().zip(&pools) {
-                let (rate, hits) = throughput(accel, rays, pool, runs);
+                let (rate, cpu_rate, hits) = throughput(accel, rays, pool, runs);
+                let hits = hits as f64 / rays.len() as f64;
                 println!(
-                    "{name:<34} {accel_name:>7} {t:>8} {rate:>9.2} ({:.2})",
-                    hits as f64 / rays.len() as f64
+                    "{name:<34} {accel_name:>7} {t:>8} {rate:>9.2} {cpu_rate:>9.2} {hits:>6.2}"
                 );
             }
         }
@@ -302,11 +320,11 @@ fn main() {
         ];
         for (name, rays) in &sets {
             for (t, pool) in threads.iter().zip(&pools) {
-                let (rate, hits) = throughput(&bvh, rays, pool, runs);
+                let (rate, cpu_rate, hits) = throughput(&bvh, rays, pool, runs);
+                let hits = hits as f64 / rays.len() as f64;
                 println!(
-                    "{name:<34} {:>7} {t:>8} {rate:>9.2} ({:.2})",
-                    "bvh",
-                    hits as f64 / rays.len() as f64
+                    "{name:<34} {:>7} {t:>8} {rate:>9.2} {cpu_rate:>9.2} {hits:>6.2}",
+                    "bvh"
                 );
             }
         }
