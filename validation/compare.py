@@ -19,15 +19,26 @@ enumeration, so they differ only by floating-point rounding):
   are differences of O(1) numbers, so their absolute error is ~100 u = 6e-6 < 1e-5 times the
   radiance the same point would have without the vanishing factor, which S bounds.
 - Silhouettes: a camera sample that grazes an edge (seen directly, reflected or refracted)
-  may hit one object in one renderer and the neighbouring one in the other. Such a flip moves
-  a pixel by at most (largest sample radiance nearby) / N^2. An outlier within that bound is a
-  *flip*; at most FLIP_FRACTION = 0.2 % of the pixels may be flips. Any other outlier fails.
+  may hit one object in one renderer and the neighbouring one in the other. Such a flip
+  replaces one of the pixel's N^2 samples by a value that a neighbouring sample has, so it
+  moves the pixel by at most (max - min of the sample values in the pixel's 3x3 neighbourhood,
+  per channel) / N^2. An outlier within that bound is a *flip*; at most FLIP_FRACTION = 0.2 %
+  of the pixels may be flips. Any other outlier fails.
 
 Stochastic mode (the reference is a mean over random lobe choices at the same camera samples,
 with a known variance of that mean):
 
-- per-pixel z = (a - mean) / sqrt(var + tol^2), with tol the exact-mode tolerance (so pixels
-  whose reference has no variance are held to the exact tolerance); Sidak correction over all
+- per-pixel z = (a - mean) / sqrt(var + (M/n)^2 + tol^2), with tol the exact-mode tolerance
+  (so pixels whose reference has no variance are held to the exact tolerance). (M/n)^2 is a
+  floor for rare outcomes a finite run may not have seen: n paths per pixel, M the largest
+  |radiance| of one path in the pixel's 3x3 neighbourhood; one unseen path of that size moves
+  the mean by M/n. (Seen: inside a glass sphere 0.2 % of the paths are cut off by max_depth;
+  a pixel whose 1024 paths all escape has a sample variance of exactly 0.) Radiance is often
+  two-valued (a rare path of radiance ~M, else ~0, or the reverse), where var ~ M^2 q / n with
+  q the rare fraction, so a run that happened to see too few rare paths also underestimates
+  its own variance. var is therefore scaled by max(1, a / mean, (M - a) / (M - mean)): the
+  variance that the null hypothesis (true mean = a) implies for such a distribution.
+  Sidak correction over all
   pixel-channel tests at family-wise alpha = 0.01: |z| <= Phi^-1(1 - alpha_i / 2),
   alpha_i = 1 - 0.99^(1/n). Zero failing pixels are allowed (Mitsuba's own render tests allow
   0.25 %, which lets a glass IOR of 1.52 pass for 1.5).
@@ -67,11 +78,17 @@ def sidak_z(n_tests: int, alpha: float = ALPHA) -> float:
     return NormalDist().inv_cdf(1.0 - alpha_i / 2.0)
 
 
+def _neighbourhood(x: np.ndarray, reduce) -> np.ndarray:
+    """``reduce`` (np.max or np.min) over each pixel's 3x3 neighbourhood, edges clamped;
+    ``x`` has shape (H, W) or (H, W, C)."""
+    pad = ((1, 1), (1, 1)) + ((0, 0),) * (x.ndim - 2)
+    p = np.pad(x, pad, mode="edge")
+    h, w = x.shape[:2]
+    return reduce([p[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=0)
+
+
 def _neighbourhood_max(x: np.ndarray) -> np.ndarray:
-    """Max over each pixel's 3x3 neighbourhood (edges clamped) of an (H, W) array."""
-    p = np.pad(x, 1, mode="edge")
-    h, w = x.shape
-    return np.max([p[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=0)
+    return _neighbourhood(x, np.max)
 
 
 @dataclass
@@ -105,8 +122,9 @@ def compare_exact(test: np.ndarray, reference: np.ndarray, samples: np.ndarray,
     ratio = ratio_c.max(axis=2)
     outlier = ratio > 1.0
     cells = samples.shape[2]
-    brightest = _neighbourhood_max(samples.max(axis=(2, 3)))
-    flip_bound = brightest[..., None] / cells + tol
+    spread = _neighbourhood(samples.max(axis=2), np.max) - _neighbourhood(samples.min(axis=2),
+                                                                           np.min)
+    flip_bound = spread / cells + tol
     flip = outlier & np.all(diff <= flip_bound, axis=2)
     failure = outlier & ~flip
     limit = int(FLIP_FRACTION * outlier.size)
@@ -155,12 +173,22 @@ class StochasticResult:
 
 
 def compare_stochastic(test: np.ndarray, mean: np.ndarray, var_of_mean: np.ndarray,
+                       max_sample: np.ndarray, samples_per_pixel: int,
                        labels: np.ndarray, region_names: list,
                        flip_mask: np.ndarray | None = None) -> StochasticResult:
-    """Stochastic-mode verdict for ``test`` against a reference mean with known variance."""
+    """Stochastic-mode verdict for ``test`` against a reference mean; ``var_of_mean`` is the
+    sample variance of that mean, ``max_sample`` the largest single-path |radiance| per pixel
+    over ``samples_per_pixel`` paths."""
     scale = image_scale(mean)
     tol = tolerance(test, mean, scale)
     diff = test - mean
+    M = _neighbourhood_max(max_sample)[..., None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(mean > 0, test / mean, 1.0)
+        down = np.where(M > mean, (M - test) / (M - mean), 1.0)
+    null_scale = np.maximum(1.0, np.maximum(np.nan_to_num(up, nan=1.0, posinf=1.0),
+                                            np.nan_to_num(down, nan=1.0, posinf=1.0)))
+    var_of_mean = var_of_mean * null_scale + (M / samples_per_pixel) ** 2
     sigma = np.sqrt(var_of_mean + tol ** 2)
     z = diff / sigma
     n_tests = z.size

@@ -79,6 +79,10 @@ def _register() -> None:
             super().__init__(props)
             self.max_depth = int(props.get("max_depth", 5))
             self.mode = str(props.get("mode", "exact"))
+            # Deliberate errors for the mutation suite only (see validation/mutations.py).
+            self.mutation = str(props.get("mutation", "none"))
+            if self.mutation not in MUTATIONS:
+                raise ValueError(f"whitted: unknown mutation {self.mutation!r}")
             if self.mode not in ("exact", "stochastic"):
                 raise ValueError(f"whitted: mode must be 'exact' or 'stochastic', not {self.mode!r}")
             if not 0 <= self.max_depth <= 24:
@@ -86,7 +90,7 @@ def _register() -> None:
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
             L, _ = trace(scene, sampler, mi.Ray3f(ray), self.max_depth,
-                         self.mode == "stochastic", active)
+                         self.mode == "stochastic", active, self.mutation)
             return L, mi.Bool(active), []
 
         def aov_names(self):
@@ -113,7 +117,10 @@ def _point_lights(scene):
     return lights
 
 
-def _direct(scene, lights, si, bsdf, active):
+MUTATIONS = ("none", "falloff_1_over_d", "no_eta2", "one_sided_dielectric", "schlick")
+
+
+def _direct(scene, lights, si, bsdf, active, mutation="none"):
     """Sum over point lights of bsdf.eval (cosine included) times I / d^2, behind shadow rays."""
     ctx = mi.BSDFContext()
     L = mi.Color3f(0.0)
@@ -121,16 +128,80 @@ def _direct(scene, lights, si, bsdf, active):
         ds, intensity_over_d2 = light.sample_direction(si, mi.Point2f(0.5, 0.5), active)
         visible = active & dr.select(scene.ray_test(si.spawn_ray_to(ds.p), active), False, True)
         f = bsdf.eval(ctx, si, si.to_local(ds.d), visible)
+        if mutation == "falloff_1_over_d":
+            intensity_over_d2 = intensity_over_d2 * ds.dist
         L += dr.select(visible, f * intensity_over_d2, 0.0)
     return L
 
 
-def trace(scene, sampler, ray0, max_depth: int, stochastic: bool, active=True):
+def trace(scene, sampler, ray0, max_depth: int, stochastic: bool, active=True,
+          mutation: str = "none"):
     """Whitted radiance along the rays ``ray0`` and the first-hit shape (its registry id as a
-    UInt32, 0 on a miss). ``stochastic`` is a Python bool, fixed when the kernel is traced."""
+    UInt32, 0 on a miss). ``stochastic`` is a Python bool, fixed when the kernel is traced;
+    ``mutation`` (exact mode only) is a deliberate error for the mutation suite."""
+    if mutation != "none" and stochastic:
+        raise ValueError("mutations are implemented in exact mode only")
     lights = _point_lights(scene)
+    if not dr.is_jit_v(mi.Float):  # scalar fallback: one sample at a time, plain recursion
+        if mutation != "none":
+            raise ValueError("mutations need a JIT (llvm) variant")
+        if not active:
+            return mi.Color3f(0.0), 0
+        return _trace_scalar(scene, sampler, ray0, lights, int(max_depth), bool(stochastic)), 0
     return _trace_loop(scene, sampler, ray0, lights, int(max_depth), bool(stochastic),
-                       mi.Bool(active))
+                       mi.Bool(active), mutation)
+
+
+def _trace_scalar(scene, sampler, ray, lights, bounces_left, stochastic):
+    """The same Whitted radiance for scalar variants, where masks are Python bools and
+    ``si.bsdf()`` must not be called on a miss: the enumeration is plain recursion."""
+    si = scene.ray_intersect(ray)
+    if not si.is_valid():
+        env = scene.environment()
+        return env.eval(si) if env is not None else mi.Color3f(0.0)
+    bsdf = si.bsdf()
+    flags = int(bsdf.flags())
+    if not flags & _DELTA:
+        return _direct(scene, lights, si, bsdf, True)
+    if bounces_left == 0:
+        return mi.Color3f(0.0)
+    ctx = mi.BSDFContext()
+    if stochastic or not flags & _DELTA_T:  # one lobe: sampled, or the conductor's only one
+        u = sampler.next_1d() if stochastic else 0.0
+        bs, weight = bsdf.sample(ctx, si, u, mi.Point2f(0.5, 0.5))
+        if dr.max(weight) <= 0.0:
+            return mi.Color3f(0.0)
+        value = weight if stochastic else weight * bs.pdf
+        return value * _trace_scalar(scene, sampler, si.spawn_ray(si.to_world(bs.wo)), lights,
+                                     bounces_left - 1, stochastic)
+    total = mi.Color3f(0.0)
+    for want_refraction, u in ((False, 0.0), (True, 1.0)):
+        bs, weight = bsdf.sample(ctx, si, u, mi.Point2f(0.5, 0.5))
+        if bool(int(bs.sampled_type) & _DELTA_T) != want_refraction:
+            continue  # refraction asked for under total internal reflection
+        value = weight * bs.pdf
+        if dr.max(value) > 0.0:
+            total += value * _trace_scalar(scene, sampler, si.spawn_ray(si.to_world(bs.wo)),
+                                           lights, bounces_left - 1, stochastic)
+    return total
+
+
+def _mutate_dielectric(mutation, bsdf, ctx, si, dielectric, want_refraction, value):
+    """The forced-lobe value of a dielectric with a deliberate error (mutation suite only)."""
+    cos_i = mi.Frame3f.cos_theta(si.wi)
+    if mutation == "one_sided_dielectric":  # black when hit from inside
+        return dr.select(dielectric & (cos_i < 0), 0.0, value)
+    probe, _ = bsdf.sample(ctx, si, 1.0, mi.Point2f(0.5, 0.5), dielectric)
+    refracts = dielectric & ((probe.sampled_type & _DELTA_T) != 0)  # False under TIR
+    eta_it = dr.select(refracts, probe.eta, 1.0)
+    if mutation == "no_eta2":  # drop the eta_ti^2 radiance factor of refraction
+        return dr.select(refracts & want_refraction, value * dr.square(eta_it), value)
+    if mutation == "schlick":  # Schlick's approximation with the incident-side cosine
+        f0 = dr.square((eta_it - 1.0) / (eta_it + 1.0))
+        f = f0 + (1.0 - f0) * dr.power(1.0 - dr.abs(cos_i), 5)
+        schlick = mi.Color3f(dr.select(want_refraction, (1.0 - f) / dr.square(eta_it), f))
+        return dr.select(refracts, schlick, value)
+    return value
 
 
 _DELTA = int(mi.BSDFFlags.Delta)
@@ -138,7 +209,7 @@ _DELTA_T = int(mi.BSDFFlags.DeltaTransmission)
 
 
 @dr.syntax
-def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active):
+def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mutation):
     env = scene.environment()
     ctx = mi.BSDFContext()
 
@@ -167,7 +238,8 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active):
         flags = dr.select(hit, bsdf.flags(), mi.UInt32(0))
         delta = hit & ((flags & _DELTA) != 0)
         smooth = hit & ((flags & _DELTA) == 0)
-        contrib = dr.select(smooth, throughput * _direct(scene, lights, si, bsdf, smooth), contrib)
+        direct = _direct(scene, lights, si, bsdf, smooth, mutation)
+        contrib = dr.select(smooth, throughput * direct, contrib)
 
         # A specular bounce if one is left; with none left the path contributes 0.
         specular = delta & (depth < max_depth)
@@ -175,14 +247,15 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active):
         want_refraction = ((choices >> n_choices) & 1) == 1
         sample1 = sampler.next_1d(specular) if stochastic else dr.select(want_refraction, 1.0, 0.0)
         bs, weight = bsdf.sample(ctx, si, sample1, mi.Point2f(0.5, 0.5), specular)
-        if stochastic:
-            value = weight  # Mitsuba's own estimator: value / pdf of the sampled lobe
-        else:
-            # The forced lobe's value (weight * pdf); 0 if refraction was asked for under TIR.
-            got_refraction = (bs.sampled_type & _DELTA_T) != 0
-            lobe_ok = dr.select(dielectric, want_refraction == got_refraction, True)
-            value = dr.select(lobe_ok, weight * bs.pdf, 0.0)
-            n_choices = dr.select(dielectric, n_choices + 1, n_choices)
+        # Exact mode: the forced lobe's value (weight * pdf), 0 if refraction was asked for
+        # under TIR. Stochastic mode: Mitsuba's own estimator, value / pdf of the sampled lobe.
+        got_refraction = (bs.sampled_type & _DELTA_T) != 0
+        lobe_ok = dr.select(dielectric, want_refraction == got_refraction, True)
+        forced = dr.select(lobe_ok, weight * bs.pdf, 0.0)
+        forced = (forced if mutation in ("none", "falloff_1_over_d") else
+                  _mutate_dielectric(mutation, bsdf, ctx, si, dielectric, want_refraction, forced))
+        value = weight if stochastic else forced
+        n_choices = n_choices if stochastic else dr.select(dielectric, n_choices + 1, n_choices)
         throughput = dr.select(specular, throughput * value, throughput)
         depth = dr.select(specular, depth + 1, depth)
         ray = si.spawn_ray(si.to_world(bs.wo))
@@ -220,6 +293,8 @@ class SampleRender:
     samples: np.ndarray | None  # (H, W, N*N, 3) radiance per camera sample (exact mode)
     shape_names: list  # scene.shapes() index -> shape id
     repetitions: int
+    max_sample: np.ndarray  # (H, W) largest |radiance| of any single path of the pixel
+    samples_per_pixel: int  # N*N * repetitions
 
 
 def shape_names(scene) -> list:
@@ -270,6 +345,7 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
     second = np.zeros((height, width, 3))
     var_of_mean = np.zeros((height, width, 3))
     first_hit = np.full((height, width, cells), -1, dtype=np.int32)
+    max_sample = np.zeros((height, width))
     samples = None if stochastic else np.zeros((height, width, cells, 3), dtype=np.float32)
 
     sampler = mi.load_dict({"type": "independent", "sample_count": 1})
@@ -301,6 +377,7 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
         cell_mean = Lnp.mean(axis=3)
         mean[y0:y0 + rows] = cell_mean.mean(axis=2)
         second[y0:y0 + rows] = (Lnp ** 2).mean(axis=(2, 3))
+        max_sample[y0:y0 + rows] = np.abs(Lnp).max(axis=(2, 3, 4))
         if stochastic:
             cell_var = Lnp.var(axis=3, ddof=1)
             var_of_mean[y0:y0 + rows] = cell_var.sum(axis=2) / (repetitions * cells ** 2)
@@ -310,4 +387,4 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
         lut = np.vectorize(lambda r: registry.get(int(r), -1), otypes=[np.int32])
         first_hit[y0:y0 + rows] = lut(hit_np)
     return SampleRender(mean, second, var_of_mean, first_hit, samples, shape_names(scene),
-                        repetitions)
+                        repetitions, max_sample, cells * repetitions)
