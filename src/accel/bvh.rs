@@ -258,6 +258,11 @@ fn bin_index(c: f32, lo: f32, scale: f32) -> usize {
     (((c - lo) * scale) as usize).min(BINS - 1)
 }
 
+/// `x > 0` (false for NaN, which a degenerate input's extent could be).
+fn is_positive(x: f32) -> bool {
+    x > 0.0
+}
+
 /// The SAH choice for a node with primitives `ids`, box `bounds` and centroid box `cbounds`.
 fn choose_split(
     input: &BuildInput,
@@ -277,7 +282,7 @@ fn choose_split(
     };
     // The extent can be positive but so small relative to the coordinates that every
     // centroid still lands in one bin; the median split below handles that case too.
-    if !(extent[widest] > 0.0) || depth >= MAX_SAH_DEPTH {
+    if !is_positive(extent[widest]) || depth >= MAX_SAH_DEPTH {
         return if n <= MAX_LEAF {
             Split::Leaf
         } else {
@@ -304,7 +309,7 @@ fn choose_split(
     }
     let mut best: Option<(f32, usize, usize)> = None;
     for a in 0..3 {
-        if !(extent[a] > 0.0) {
+        if !is_positive(extent[a]) {
             continue;
         }
         // Sweep from the right: area · count of bins k+1.. for each split after bin k.
@@ -338,7 +343,7 @@ fn choose_split(
     let area = bounds.area();
     // Compare cost·area with the leaf's n·area (no division, so a zero-area box is fine).
     let split_cost = TRAVERSAL_COST * area + cost;
-    if n <= MAX_LEAF && !(split_cost < n as f32 * area) {
+    if n <= MAX_LEAF && split_cost >= n as f32 * area {
         return Split::Leaf;
     }
     Split::Bin { axis, bin }
