@@ -4,7 +4,13 @@
 //! transforms are baked: primitives hold world-space geometry. Each primitive belongs to one
 //! [`Shape`] (one XML `<shape>`), which names its BSDF and, for meshes, its vertex normals.
 
+pub mod error;
+pub mod ior;
+pub mod obj;
+pub mod transform;
 pub mod xml;
+
+pub use error::{SceneError, SceneErrorKind};
 
 use glam::Vec3;
 
@@ -87,7 +93,13 @@ impl Scene {
             n_geo = -n_geo;
             n_shading = -n_shading;
         }
-        Interaction { p: sp.p, p_error: sp.p_error, n_geo, n_shading, shape: shape_id }
+        Interaction {
+            p: sp.p,
+            p_error: sp.p_error,
+            n_geo,
+            n_shading,
+            shape: shape_id,
+        }
     }
 
     /// The BSDF of a shape.

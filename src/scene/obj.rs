@@ -1,0 +1,261 @@
+//! Wavefront OBJ meshes for the `obj` shape, read with `tobj` and shaded as Mitsuba 3 does.
+//!
+//! Conventions (Mitsuba 3.9.1, `src/shapes/obj.cpp`, `src/render/mesh.cpp`):
+//! - The whole file is one mesh: `o`, `g`, `usemtl` and `mtllib` are ignored, and so are `l`
+//!   (line) and `p` (point) elements and faces with fewer than three corners. Polygons are
+//!   split into fans `(v0, v(i−1), v(i))`.
+//! - A mesh vertex is one distinct `v/vt/vn` triple, so vertex normals are only shared between
+//!   faces that name the same triple.
+//! - Positions are transformed by `to_world`; normals from the file by its inverse transpose,
+//!   then normalised. The geometric normal is the face normal `(p1 − p0) × (p2 − p0)` of the
+//!   *world-space* triangle and is never flipped to agree with the shading normal (so a mirroring
+//!   `to_world` turns face normals but not file normals, exactly as in Mitsuba).
+//! - Without `face_normals` and without normals in the file, vertex normals are computed after
+//!   the transform, as the sum of the adjacent unit face normals weighted by the face's angle at
+//!   the vertex (Thürmer & Wüthrich 1998, Mitsuba's `recompute_vertex_normals`); degenerate
+//!   faces contribute nothing, and a vertex whose sum is zero gets Mitsuba's placeholder (1,0,0).
+//! - `face_normals = true` discards vertex normals and shades with the face normal.
+
+use std::collections::HashMap;
+use std::io::Cursor;
+use std::path::Path;
+
+use glam::{DMat4, DVec3, Vec3};
+
+use super::transform::normal_matrix;
+
+/// The world-space triangles of one OBJ file and, unless face normals are used, their
+/// per-corner unit shading normals.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjMesh {
+    pub triangles: Vec<[Vec3; 3]>,
+    pub vertex_normals: Option<Vec<[Vec3; 3]>>,
+}
+
+/// Why an OBJ file could not be used.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum ObjError {
+    /// The file could not be read.
+    Io(String),
+    /// The file was read but its contents are unusable.
+    Invalid(String),
+}
+
+/// Loads `path` as Mitsuba's `obj` shape with the given `to_world` and `face_normals`.
+pub fn load_obj(path: &Path, to_world: &DMat4, face_normals: bool) -> Result<ObjMesh, ObjError> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| ObjError::Io(format!("cannot read OBJ file {}: {e}", path.display())))?;
+    let text = String::from_utf8_lossy(&bytes);
+    let (filtered, has_file_normals, corner_without_normal) = filter_lines(&text);
+    if has_file_normals && !face_normals && corner_without_normal {
+        return Err(ObjError::Invalid(
+            "some face corners have normals (v//vn) and others do not; give every corner a normal or none"
+                .into(),
+        ));
+    }
+
+    let options = tobj::LoadOptions {
+        single_index: false,
+        triangulate: true,
+        ignore_points: true,
+        ignore_lines: true,
+        ..Default::default()
+    };
+    let (models, _materials) = tobj::load_obj_buf(&mut Cursor::new(filtered), &options, |_| {
+        Err(tobj::LoadError::OpenFileFailed)
+    })
+    .map_err(|e| ObjError::Invalid(format!("cannot parse OBJ file {}: {e}", path.display())))?;
+
+    let n_matrix = normal_matrix(to_world);
+    let mut triangles = Vec::new();
+    // Per corner: the index of its distinct mesh vertex and its normal from the file (if any).
+    let mut corner_vertex = Vec::new();
+    let mut corner_normal = Vec::new();
+    let mut vertex_ids: HashMap<(usize, u32, u32, u32), u32> = HashMap::new();
+    let mut vertex_pos: Vec<Vec3> = Vec::new();
+
+    for (model_index, model) in models.iter().enumerate() {
+        let mesh = &model.mesh;
+        let world: Vec<Vec3> = mesh
+            .positions
+            .chunks_exact(3)
+            .map(|p| {
+                let p = DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+                to_world.transform_point3(p).as_vec3()
+            })
+            .collect();
+        if world.iter().any(|p| !p.is_finite()) {
+            return Err(ObjError::Invalid(
+                "mesh contains invalid (non-finite) vertex positions".into(),
+            ));
+        }
+        let normals: Vec<Vec3> = if face_normals {
+            Vec::new()
+        } else {
+            let mut normals = Vec::with_capacity(mesh.normals.len() / 3);
+            for n in mesh.normals.chunks_exact(3) {
+                let n = DVec3::new(f64::from(n[0]), f64::from(n[1]), f64::from(n[2]));
+                let n = (n_matrix * n).normalize();
+                if !n.is_finite() {
+                    return Err(ObjError::Invalid(
+                        "mesh contains invalid vertex normal data (a zero or non-finite vn)".into(),
+                    ));
+                }
+                normals.push(n.as_vec3());
+            }
+            normals
+        };
+        let index = |list: &[u32], i: usize| list.get(i).copied().unwrap_or(u32::MAX);
+        for tri in 0..mesh.indices.len() / 3 {
+            let mut p = [Vec3::ZERO; 3];
+            for k in 0..3 {
+                let c = 3 * tri + k;
+                let v = mesh.indices[c];
+                let pos = *world
+                    .get(v as usize)
+                    .ok_or_else(|| ObjError::Invalid("face refers to a missing vertex".into()))?;
+                p[k] = pos;
+                let key = (
+                    model_index,
+                    v,
+                    index(&mesh.texcoord_indices, c),
+                    index(&mesh.normal_indices, c),
+                );
+                let next = vertex_pos.len() as u32;
+                let id = *vertex_ids.entry(key).or_insert(next);
+                if id == next {
+                    vertex_pos.push(pos);
+                }
+                corner_vertex.push(id);
+                if !normals.is_empty() {
+                    let n = normals
+                        .get(index(&mesh.normal_indices, c) as usize)
+                        .ok_or_else(|| {
+                            ObjError::Invalid("face refers to a missing normal".into())
+                        })?;
+                    corner_normal.push(*n);
+                }
+            }
+            triangles.push(p);
+        }
+    }
+    if triangles.is_empty() {
+        return Err(ObjError::Invalid(format!(
+            "OBJ file {} has no faces",
+            path.display()
+        )));
+    }
+
+    let vertex_normals = if face_normals {
+        None
+    } else if !corner_normal.is_empty() {
+        Some(
+            corner_normal
+                .chunks_exact(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect(),
+        )
+    } else {
+        let per_vertex = angle_weighted_normals(&vertex_pos, &corner_vertex);
+        Some(
+            corner_vertex
+                .chunks_exact(3)
+                .map(|c| {
+                    [
+                        per_vertex[c[0] as usize],
+                        per_vertex[c[1] as usize],
+                        per_vertex[c[2] as usize],
+                    ]
+                })
+                .collect(),
+        )
+    };
+    Ok(ObjMesh {
+        triangles,
+        vertex_normals,
+    })
+}
+
+/// Drops the lines Mitsuba ignores but `tobj` would act on (objects, groups, materials, line
+/// elements), and reports whether the file has `vn` lines and whether some face corner lacks a
+/// normal index.
+fn filter_lines(text: &str) -> (String, bool, bool) {
+    let mut out = String::with_capacity(text.len());
+    let (mut has_normals, mut corner_without_normal) = (false, false);
+    for line in text.lines() {
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("o" | "g" | "usemtl" | "mtllib" | "l") => continue,
+            Some("vn") => has_normals = true,
+            Some("f") => {
+                corner_without_normal |=
+                    words.any(|w| w.split('/').nth(2).is_none_or(str::is_empty));
+            }
+            _ => {}
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    (out, has_normals, corner_without_normal)
+}
+
+/// The angle between two unit vectors, accurate near 0 and π (Mitsuba's `unit_angle`).
+fn unit_angle(a: DVec3, b: DVec3) -> f64 {
+    if a.dot(b) < 0.0 {
+        std::f64::consts::PI - 2.0 * ((a + b).length() / 2.0).min(1.0).asin()
+    } else {
+        2.0 * ((a - b).length() / 2.0).min(1.0).asin()
+    }
+}
+
+/// Mitsuba's vertex normals: Σ (unit face normal × face angle at the vertex), normalised.
+fn angle_weighted_normals(positions: &[Vec3], corners: &[u32]) -> Vec<Vec3> {
+    let mut sums = vec![DVec3::ZERO; positions.len()];
+    for f in corners.chunks_exact(3) {
+        let v = [0, 1, 2].map(|k| positions[f[k] as usize].as_dvec3());
+        let n = (v[1] - v[0]).cross(v[2] - v[0]);
+        let len2 = n.length_squared();
+        if !(len2 > 0.0) {
+            continue;
+        }
+        let n = n / len2.sqrt();
+        for k in 0..3 {
+            let e1 = (v[(k + 1) % 3] - v[k]).normalize();
+            let e2 = (v[(k + 2) % 3] - v[k]).normalize();
+            sums[f[k] as usize] += n * unit_angle(e1, e2);
+        }
+    }
+    sums.iter()
+        .map(|s| {
+            let len = s.length();
+            if len != 0.0 {
+                (*s / len).as_vec3()
+            } else {
+                Vec3::X
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn right_angle_corner_weights() {
+        // Two faces meet at the origin: a right angle in the xy-plane (normal +z) and a
+        // 45° wedge in the xz-plane (normal +y). The vertex normal weighs them 90 : 45.
+        let p = [Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(1.0, 0.0, 1.0)];
+        let corners = [0, 1, 2, 0, 3, 1];
+        let n = angle_weighted_normals(&p, &corners);
+        let expected = (DVec3::Z * 2.0 + DVec3::Y).normalize().as_vec3();
+        assert!((n[0] - expected).length() < 1e-6, "{:?}", n[0]);
+    }
+
+    #[test]
+    fn filter_drops_groups_and_detects_missing_normals() {
+        let (out, has_n, missing) = filter_lines("g a\nv 0 0 0\nvn 0 0 1\nf 1//1 1 1//1\nl 1 2\n");
+        assert_eq!(out, "v 0 0 0\nvn 0 0 1\nf 1//1 1 1//1\n");
+        assert!(has_n && missing);
+    }
+}
