@@ -1,0 +1,481 @@
+//! Scenes that must load, and what they must load as: the seed room, `-D` overrides, transform
+//! order, rectangle normals, sphere baking, OBJ normals and sample-count rounding.
+
+use std::path::{Path, PathBuf};
+
+use glam::{DMat3, DVec3, Vec3};
+use refray::bsdf::Bsdf;
+use refray::scene::Scene;
+use refray::scene::xml::{load_file, load_str, samples_per_axis};
+use refray::shape::{Primitive, Triangle};
+
+fn seed_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/seed-room.xml")
+}
+
+/// A minimal valid scene around `body`.
+fn scene(body: &str) -> String {
+    format!(
+        r#"<scene version="3.0.0">
+    <integrator type="whitted"/>
+    <sensor type="perspective">
+        <film type="hdrfilm"><rfilter type="box"/></film>
+    </sensor>
+    {body}
+</scene>"#
+    )
+}
+
+fn load(text: &str) -> Scene {
+    load_str(text, Path::new("."), "test.xml", &[]).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn triangle(s: &Scene, i: usize) -> Triangle {
+    match s.primitives[i] {
+        Primitive::Triangle(t) => t,
+        Primitive::Sphere(_) => panic!("primitive {i} is a sphere"),
+    }
+}
+
+fn close(a: Vec3, b: Vec3, tol: f32) -> bool {
+    (a - b).abs().max_element() <= tol
+}
+
+#[test]
+fn seed_room_loads_as_written() {
+    let s = load_file(&seed_path(), &[]).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.primitives.len(), 17);
+    assert_eq!(s.prim_shape.len(), 17);
+    let spheres = s
+        .primitives
+        .iter()
+        .filter(|p| matches!(p, Primitive::Sphere(_)))
+        .count();
+    assert_eq!(spheres, 3);
+    let names: Vec<&str> = s.shapes.iter().map(|sh| sh.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "left_wall",
+            "right_wall",
+            "floor",
+            "ceiling",
+            "back_wall",
+            "glass_sphere",
+            "gold_sphere",
+            "diffuse_sphere",
+            "tetrahedron"
+        ]
+    );
+    // Primitives are contiguous per shape and prim_shape agrees.
+    let firsts: Vec<u32> = s.shapes.iter().map(|sh| sh.first_prim).collect();
+    assert_eq!(firsts, [0, 2, 4, 6, 8, 10, 11, 12, 13]);
+    for (i, &shape) in s.prim_shape.iter().enumerate() {
+        let first = s.shapes[shape as usize].first_prim as usize;
+        let next = s
+            .shapes
+            .get(shape as usize + 1)
+            .map_or(17, |n| n.first_prim as usize);
+        assert!((first..next).contains(&i));
+    }
+
+    // Camera: 960×640, vertical 75° → tan(fov_x/2) = tan(37.5°)·1.5.
+    assert_eq!((s.camera.width, s.camera.height), (960, 640));
+    let expected = (37.5f64.to_radians().tan() * 1.5).atan().to_degrees() * 2.0;
+    let expected = (0.5 * (expected as f32)).to_radians().tan();
+    assert!((s.camera.tan_half_fov_x - expected).abs() < 1e-6);
+    assert_eq!(s.camera.near_clip, 0.01);
+    assert_eq!(s.camera.far_clip, 10000.0);
+    let dir = s.camera.world_from_camera.transform_vector3(Vec3::Z);
+    assert_eq!(dir, -Vec3::Z);
+    assert_eq!(s.samples_per_axis, 4);
+    assert_eq!(s.max_depth, 5);
+    assert!(s.notes.is_empty(), "{:?}", s.notes);
+
+    // Lights and background.
+    assert_eq!(s.lights.len(), 2);
+    assert_eq!(s.lights[0].position, Vec3::new(0.0, 9.0, -25.0));
+    assert_eq!(s.lights[1].position, Vec3::new(0.0, 9.0, -15.0));
+    assert!(s.lights.iter().all(|l| l.intensity == Vec3::splat(250.0)));
+    assert_eq!(s.background, Vec3::ZERO);
+
+    // BSDFs.
+    let bsdf = |name: &str| {
+        s.bsdf(s.shapes.iter().position(|sh| sh.name == name).unwrap() as u32)
+            .clone()
+    };
+    assert_eq!(
+        bsdf("left_wall"),
+        Bsdf::Diffuse {
+            reflectance: Vec3::new(0.75, 0.15, 0.15)
+        }
+    );
+    assert_eq!(
+        bsdf("floor"),
+        Bsdf::Diffuse {
+            reflectance: Vec3::splat(0.75)
+        }
+    );
+    assert_eq!(
+        bsdf("glass_sphere"),
+        Bsdf::Dielectric {
+            eta: 1.5,
+            specular_reflectance: Vec3::ONE,
+            specular_transmittance: Vec3::ONE
+        }
+    );
+    assert_eq!(
+        bsdf("gold_sphere"),
+        Bsdf::Conductor {
+            eta_k: Some((
+                Vec3::new(0.143119, 0.374957, 1.44248),
+                Vec3::new(3.98316, 2.38572, 1.60322)
+            )),
+            specular_reflectance: Vec3::ONE
+        }
+    );
+    assert_eq!(
+        bsdf("tetrahedron"),
+        Bsdf::Diffuse {
+            reflectance: Vec3::new(0.94, 0.75, 0.31)
+        }
+    );
+
+    // Spheres.
+    let Primitive::Sphere(glass) = s.primitives[10] else {
+        panic!()
+    };
+    assert_eq!(
+        (glass.center, glass.radius),
+        (Vec3::new(0.0, -8.0, -15.0), 2.0)
+    );
+
+    // Every wall faces into the room: its normal points towards the room's centre (0, 0, −15).
+    for i in 0..10 {
+        let t = triangle(&s, i);
+        let c = (t.p[0] + t.p[1] + t.p[2]) / 3.0;
+        assert!(
+            t.geometric_normal().dot(Vec3::new(0.0, 0.0, -15.0) - c) > 0.0,
+            "triangle {i}"
+        );
+    }
+    let left = triangle(&s, 0);
+    assert!(close(left.geometric_normal(), Vec3::X, 0.0));
+    assert!(left.p.iter().all(|p| p.x == -15.0));
+
+    // The tetrahedron: face normals (no vertex normals), pointing outwards.
+    let tetra = &s.shapes[8];
+    assert!(tetra.vertex_normals.is_none());
+    let centroid = Vec3::new(2.0 + 7.0 + 2.0 - 3.0, -30.0, -95.0) / 4.0;
+    for i in 13..17 {
+        let t = triangle(&s, i);
+        let c = (t.p[0] + t.p[1] + t.p[2]) / 3.0;
+        assert!(
+            t.geometric_normal().dot(c - centroid) > 0.0,
+            "tetrahedron face {i}"
+        );
+    }
+}
+
+#[test]
+fn defines_override_defaults() {
+    let defines = [
+        ("spp".to_string(), "9".to_string()),
+        ("width".to_string(), "300".to_string()),
+    ];
+    let s = load_file(&seed_path(), &defines).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.samples_per_axis, 3);
+    assert_eq!((s.camera.width, s.camera.height), (300, 640));
+}
+
+#[test]
+fn parameters_substitute_longest_name_first_and_keep_escaped_dollars() {
+    let s = load(&scene(
+        r#"<default name="r" value="0.25"/>
+        <default name="rr" value="9"/>
+        <shape type="sphere" id="a\$r">
+            <bsdf type="diffuse"><rgb name="reflectance" value="$r, $rr, 1"/></bsdf>
+        </shape>"#,
+    ));
+    assert_eq!(
+        s.bsdf(0),
+        &Bsdf::Diffuse {
+            reflectance: Vec3::new(0.25, 9.0, 1.0)
+        }
+    );
+    assert_eq!(s.shapes[0].name, "a$r");
+}
+
+#[test]
+fn transforms_compose_in_document_order() {
+    // M = S(2) · R_z(90°) · T(1, 0, 0): vertex 0 of the rectangle, (−1, −1, 0), goes to
+    // (0, −1, 0), then (1, 0, 0), then (2, 0, 0); vertex 1, (1, −1, 0), to (2, −1, 0), (1, 2, 0),
+    // (2, 4, 0).
+    let s = load(&scene(
+        r#"<shape type="rectangle">
+            <transform name="to_world">
+                <translate x="1"/>
+                <rotate z="1" angle="90"/>
+                <scale value="2"/>
+            </transform>
+        </shape>"#,
+    ));
+    let t0 = triangle(&s, 0); // Mitsuba's face (1, 2, 0)
+    assert!(
+        close(t0.p[2], Vec3::new(2.0, 0.0, 0.0), 1e-6),
+        "{:?}",
+        t0.p[2]
+    );
+    assert!(
+        close(t0.p[0], Vec3::new(2.0, 4.0, 0.0), 1e-6),
+        "{:?}",
+        t0.p[0]
+    );
+    assert!(close(t0.geometric_normal(), Vec3::Z, 1e-6));
+
+    // lookat composes too: a translate after a lookat moves the camera.
+    let s = load(
+        r#"<scene version="3.0.0"><integrator type="whitted"/>
+        <sensor type="perspective">
+            <transform name="to_world">
+                <lookat origin="0, 0, 0" target="1, 0, 0" up="0, 1, 0"/>
+                <translate x="0" y="5" z="0"/>
+            </transform>
+            <film type="hdrfilm"><rfilter type="box"/></film>
+        </sensor></scene>"#,
+    );
+    let w = s.camera.world_from_camera;
+    assert_eq!(w.transform_point3(Vec3::ZERO), Vec3::new(0.0, 5.0, 0.0));
+    assert!(close(w.transform_vector3(Vec3::Z), Vec3::X, 1e-7));
+}
+
+/// Mitsuba's rectangle normal: normalize(M⁻ᵀ·ẑ).
+fn mitsuba_normal(rows: [[f64; 3]; 3]) -> Vec3 {
+    let m = DMat3::from_cols_array_2d(&rows).transpose();
+    (m.inverse().transpose() * DVec3::Z).normalize().as_vec3()
+}
+
+#[test]
+fn rectangle_normals_follow_the_inverse_transpose_even_when_mirrored() {
+    let cases = [
+        [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        [[2.0, 0.5, 0.0], [0.0, 1.0, 0.3], [0.1, 0.0, 3.0]],
+        // Mirrored (det < 0): a winding-only normal would point the other way.
+        [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        [[0.0, 2.0, 0.0], [1.0, 0.0, 0.0], [0.4, 0.0, 1.5]],
+    ];
+    for rows in cases {
+        let m: Vec<String> = rows.iter().flatten().map(|v| v.to_string()).collect();
+        let s = load(&scene(&format!(
+            r#"<shape type="rectangle"><transform name="to_world"><matrix value="{}"/></transform></shape>"#,
+            m.join(" ")
+        )));
+        let expected = mitsuba_normal(rows);
+        let (t0, t1) = (triangle(&s, 0), triangle(&s, 1));
+        for t in [t0, t1] {
+            assert!(
+                close(t.geometric_normal(), expected, 1e-6),
+                "{rows:?}: {:?}",
+                t.geometric_normal()
+            );
+        }
+        // The shared diagonal uses bit-identical vertices in both triangles.
+        let shared = t0.p.iter().filter(|p| t1.p.contains(p)).count();
+        assert_eq!(shared, 2, "{rows:?}");
+        assert!(s.shapes[0].vertex_normals.is_none());
+    }
+}
+
+#[test]
+fn spheres_bake_center_radius_and_to_world() {
+    let s = load(&scene(
+        r#"<shape type="sphere">
+            <point name="center" value="1, 0, 0"/>
+            <float name="radius" value="0.5"/>
+            <transform name="to_world"><rotate y="1" angle="90"/><scale value="4"/><translate z="3"/></transform>
+        </shape>
+        <shape type="sphere">
+            <transform name="to_world"><scale x="-2" y="2" z="2"/></transform>
+        </shape>"#,
+    ));
+    // M = T(0,0,3) · S(4) · R_y(90°) · T(1,0,0) · S(0.5): centre R_y(90°)·(1,0,0) = (0,0,−1) → ×4 → +3.
+    let Primitive::Sphere(a) = s.primitives[0] else {
+        panic!()
+    };
+    assert!(
+        close(a.center, Vec3::new(0.0, 0.0, -1.0), 1e-6),
+        "{:?}",
+        a.center
+    );
+    assert!((a.radius - 2.0).abs() < 1e-6);
+    assert!(!s.shapes[0].flip_normals);
+    // A mirroring transform flips the normals, as Mitsuba's decomposition does.
+    let Primitive::Sphere(b) = s.primitives[1] else {
+        panic!()
+    };
+    assert_eq!((b.center, b.radius), (Vec3::ZERO, 2.0));
+    assert!(s.shapes[1].flip_normals);
+}
+
+#[test]
+fn shapes_without_bsdf_get_mitsubas_default_diffuse_and_refs_are_shared() {
+    let s = load(&scene(
+        r#"<shape type="sphere"/>
+        <shape type="sphere"><ref id="m"/></shape>
+        <shape type="sphere"><ref name="bsdf" id="m"/></shape>
+        <bsdf type="twosided" id="m"><bsdf type="conductor"/></bsdf>"#,
+    ));
+    assert_eq!(
+        s.bsdf(0),
+        &Bsdf::Diffuse {
+            reflectance: Vec3::splat(0.5)
+        }
+    );
+    assert_eq!(s.shapes[1].bsdf, s.shapes[2].bsdf);
+    let mirror = Bsdf::Conductor {
+        eta_k: None,
+        specular_reflectance: Vec3::ONE,
+    };
+    assert_eq!(
+        s.bsdf(1),
+        &Bsdf::TwoSided {
+            front: Box::new(mirror.clone()),
+            back: Box::new(mirror)
+        }
+    );
+}
+
+#[test]
+fn named_iors_and_float_colors() {
+    let s = load(&scene(
+        r#"<shape type="sphere"><bsdf type="dielectric"><string name="int_ior" value="Diamond"/>
+            <string name="ext_ior" value="water"/><float name="specular_transmittance" value="0.5"/></bsdf></shape>
+        <shape type="sphere"><bsdf type="dielectric"/></shape>"#,
+    ));
+    let Bsdf::Dielectric {
+        eta,
+        specular_transmittance,
+        ..
+    } = s.bsdf(0).clone()
+    else {
+        panic!()
+    };
+    assert_eq!(eta, 2.419f32 / 1.333f32);
+    assert_eq!(specular_transmittance, Vec3::splat(0.5));
+    let Bsdf::Dielectric { eta, .. } = s.bsdf(1).clone() else {
+        panic!()
+    };
+    assert_eq!(eta, 1.5046f32 / 1.000277f32);
+}
+
+#[test]
+fn emitters_point_and_constant() {
+    let s = load(&scene(
+        r#"<emitter type="point"><transform name="to_world"><translate x="1" y="2" z="3"/></transform>
+            <float name="intensity" value="7"/></emitter>
+        <emitter type="point"/>
+        <emitter type="constant"><rgb name="radiance" value="0.1, 0.2, 0.3"/></emitter>"#,
+    ));
+    assert_eq!(s.lights[0].position, Vec3::new(1.0, 2.0, 3.0));
+    assert_eq!(s.lights[0].intensity, Vec3::splat(7.0));
+    assert_eq!(
+        (s.lights[1].position, s.lights[1].intensity),
+        (Vec3::ZERO, Vec3::ONE)
+    );
+    assert_eq!(s.background, Vec3::new(0.1, 0.2, 0.3));
+}
+
+#[test]
+fn sample_count_rounds_up_to_a_square_with_a_note() {
+    let s = load(
+        r#"<scene version="3.0.0"><integrator type="whitted"/>
+        <sensor type="perspective">
+            <sampler type="independent"><integer name="sample_count" value="10"/></sampler>
+            <film type="hdrfilm"><rfilter type="box"/></film>
+        </sensor></scene>"#,
+    );
+    assert_eq!(s.samples_per_axis, 4);
+    assert_eq!(samples_per_axis(10), 4);
+    assert_eq!(s.notes.len(), 1);
+    assert!(
+        s.notes[0]
+            .contains("sample_count 10 rounded up to 16 = 4×4, as Mitsuba's stratified sampler"),
+        "{:?}",
+        s.notes
+    );
+    assert!(s.notes[0].starts_with("test.xml:3:13:"), "{:?}", s.notes);
+    // Without a sampler: Mitsuba's independent sampler with 4 samples.
+    assert_eq!(load(&scene("")).samples_per_axis, 2);
+}
+
+#[test]
+fn camera_defaults_follow_mitsuba() {
+    let s = load(&scene(""));
+    assert_eq!((s.camera.width, s.camera.height), (768, 576));
+    // No fov: a 50 mm lens on 36 × 24 mm, along the diagonal.
+    let diag = 2.0 * (43.266615305567875f64 / 100.0).atan();
+    let aspect = 768.0 / 576.0f64;
+    let width = 2.0 * (0.5 * diag).tan() / (1.0 + 1.0 / (aspect * aspect)).sqrt();
+    let x_fov = (2.0 * (0.5 * width).atan()).to_degrees() as f32;
+    assert!((s.camera.tan_half_fov_x - (0.5 * x_fov).to_radians().tan()).abs() < 1e-6);
+    assert_eq!(s.max_depth, 5);
+}
+
+/// A scratch directory for OBJ files, unique per test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("refray-scene-load-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn obj_vertex_normals_are_computed_weighted_and_transformed() {
+    let dir = scratch("normals");
+    // A square pyramid without normals, split into groups (ignored, as by Mitsuba) and a quad base.
+    std::fs::write(
+        dir.join("pyramid.obj"),
+        "v 0 0 1\nv -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\ng sides\nf 1 2 3\nf 1 3 4\ng more\nf 1 4 5\nf 1 5 2\nf 2 5 4 3\n",
+    )
+    .unwrap();
+    // Vertex normals given in the file, under a mirroring transform.
+    std::fs::write(
+        dir.join("flat.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1\n",
+    )
+    .unwrap();
+    let text = scene(
+        r#"<shape type="obj"><string name="filename" value="pyramid.obj"/></shape>
+        <shape type="obj"><string name="filename" value="flat.obj"/>
+            <transform name="to_world"><scale x="-1"/></transform></shape>"#,
+    );
+    let s = load_str(&text, &dir, "test.xml", &[]).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.shapes[0].first_prim, 0);
+    assert_eq!(s.shapes[1].first_prim, 6); // 4 sides + a quad split into 2
+    let normals = s.shapes[0].vertex_normals.as_ref().unwrap();
+    // The apex is shared by four symmetric faces: its normal is +z.
+    assert!(close(normals[0][0], Vec3::Z, 1e-6), "{:?}", normals[0][0]);
+    // A base corner: the base face (normal −z, angle 90°) and two sides (angle θ each).
+    let side_n = DVec3::new(0.0, -1.0, 1.0).normalize(); // face 1 2 3
+    let other_n = DVec3::new(-1.0, 0.0, 1.0).normalize(); // face 1 5 2
+    let e1 = DVec3::new(0.0, 0.0, 1.0) - DVec3::new(-1.0, -1.0, 0.0);
+    let theta = e1.normalize().dot(DVec3::X).acos();
+    let sum = (side_n + other_n) * theta - DVec3::Z * std::f64::consts::FRAC_PI_2;
+    let expected = sum.normalize().as_vec3();
+    assert!(
+        close(normals[0][1], expected, 1e-6),
+        "{:?} vs {expected:?}",
+        normals[0][1]
+    );
+    // The fan of the quad base (2 5 4 3) → (2 5 4), (2 4 3), wound as in the file: normal −z.
+    assert!(close(triangle(&s, 4).geometric_normal(), -Vec3::Z, 1e-6));
+    assert!(close(triangle(&s, 5).geometric_normal(), -Vec3::Z, 1e-6));
+
+    // Mirrored: the face normal turns with the winding, the file normal by M⁻ᵀ stays +z.
+    let flat = triangle(&s, 6);
+    assert!(close(flat.geometric_normal(), -Vec3::Z, 1e-6));
+    assert_eq!(
+        s.shapes[1].vertex_normals.as_ref().unwrap()[0],
+        [Vec3::Z; 3]
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
