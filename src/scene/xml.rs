@@ -959,7 +959,7 @@ impl Builder<'_, '_> {
                 xml,
                 attrs,
                 Kind::InvalidValue,
-                format!("singular transform (determinant {:e}): it flattens space, and normals are undefined", tf::linear(&m).determinant()),
+                format!("singular transform (determinant {}): it flattens space, and normals are undefined", tf::linear(&m).determinant()),
             ));
         }
         Ok(m)

@@ -1,0 +1,552 @@
+//! Bad scene input: each kind gives its own error, with the file, line, element and message.
+
+use std::path::Path;
+
+use refray::scene::xml::{load_file, load_str};
+use refray::scene::{SceneError, SceneErrorKind as Kind};
+
+/// A valid scene around `body`, whose first line is line 6 of the file.
+fn scene(body: &str) -> String {
+    format!(
+        "<scene version=\"3.0.0\">
+    <integrator type=\"whitted\"/>
+    <sensor type=\"perspective\">
+        <film type=\"hdrfilm\"><rfilter type=\"box\"/></film>
+    </sensor>
+{body}
+</scene>
+"
+    )
+}
+
+fn fail(text: &str) -> SceneError {
+    match load_str(text, Path::new("."), "t.xml", &[]) {
+        Ok(_) => panic!("the scene loaded, but should not have:\n{text}"),
+        Err(e) => e,
+    }
+}
+
+/// Asserts the kind, the line and that the message contains `needle`.
+#[track_caller]
+fn check(e: &SceneError, kind: Kind, line: u32, needle: &str) {
+    assert_eq!(e.kind, kind, "{e}");
+    assert_eq!(e.line, line, "{e}");
+    assert!(e.message.contains(needle), "message lacks {needle:?}: {e}");
+    assert_eq!(e.file, "t.xml");
+}
+
+fn sensor_scene(sensor_body: &str) -> String {
+    format!(
+        "<scene version=\"3.0.0\">
+<integrator type=\"whitted\"/>
+<sensor type=\"perspective\">
+{sensor_body}
+</sensor>
+</scene>"
+    )
+}
+
+#[test]
+fn malformed_xml() {
+    let e = fail("<scene version=\"3.0.0\">\n  <shape type=\"sphere\">\n</scene>\n");
+    check(&e, Kind::Xml, 3, "malformed XML");
+    assert!(e.to_string().starts_with("t.xml:3:"), "{e}");
+}
+
+#[test]
+fn unknown_bsdf_type() {
+    let e = fail(&scene("<bsdf type=\"plastic\" id=\"p\"/>"));
+    check(
+        &e,
+        Kind::Unsupported,
+        6,
+        "unsupported BSDF type; refray supports diffuse, twosided, dielectric, conductor",
+    );
+    assert_eq!(
+        e.to_string(),
+        "t.xml:6:1: <bsdf type=\"plastic\" id=\"p\">: unsupported BSDF type; refray supports diffuse, twosided, dielectric, conductor"
+    );
+}
+
+#[test]
+fn area_emitter() {
+    let e = fail(&scene(
+        "<shape type=\"sphere\">\n  <emitter type=\"area\"/>\n</shape>",
+    ));
+    check(&e, Kind::Unsupported, 7, "area emitters");
+    assert_eq!(e.column, 3);
+    assert_eq!(e.element, "<emitter type=\"area\">");
+    // An area emitter attached by reference, or at scene level, is refused too.
+    let e = fail(&scene(
+        "<emitter type=\"area\" id=\"a\"/>\n<shape type=\"sphere\"><ref id=\"a\"/></shape>",
+    ));
+    check(&e, Kind::Unsupported, 6, "area emitters");
+}
+
+#[test]
+fn gaussian_rfilter() {
+    let e = fail(&sensor_scene(
+        "<film type=\"hdrfilm\">\n<rfilter type=\"gaussian\"/>\n</film>",
+    ));
+    check(
+        &e,
+        Kind::Unsupported,
+        5,
+        "reference scenes must say <rfilter type=\"box\"/>",
+    );
+    assert_eq!(e.element, "<rfilter type=\"gaussian\">");
+}
+
+#[test]
+fn missing_rfilter_means_mitsubas_gaussian() {
+    let e = fail(&sensor_scene("<film type=\"hdrfilm\"/>"));
+    check(&e, Kind::Unsupported, 4, "gaussian");
+    let e = fail(&sensor_scene(""));
+    check(&e, Kind::Missing, 3, "no <film>");
+}
+
+#[test]
+fn spectrum_value() {
+    let e = fail(&scene(
+        "<emitter type=\"point\">\n  <spectrum name=\"intensity\" value=\"1\"/>\n</emitter>",
+    ));
+    check(
+        &e,
+        Kind::Unsupported,
+        7,
+        "spectral values are not supported",
+    );
+    let e = fail(&scene(
+        "<emitter type=\"point\">\n  <blackbody name=\"intensity\" temperature=\"3000\"/>\n</emitter>",
+    ));
+    check(
+        &e,
+        Kind::Unsupported,
+        7,
+        "spectral values are not supported",
+    );
+}
+
+#[test]
+fn unknown_property() {
+    let e = fail(&scene(
+        "<bsdf type=\"diffuse\">\n  <float name=\"alpha\" value=\"0.1\"/>\n</bsdf>",
+    ));
+    check(
+        &e,
+        Kind::UnknownProperty,
+        7,
+        "unknown property \"alpha\" of <bsdf type=\"diffuse\">; refray supports: reflectance",
+    );
+    // Also an unknown attribute and an unknown child element.
+    let e = fail(&scene("<shape type=\"sphere\" colour=\"red\"/>"));
+    check(
+        &e,
+        Kind::UnknownProperty,
+        6,
+        "unexpected attribute \"colour\"",
+    );
+    let e = fail(&scene(
+        "<shape type=\"sphere\">\n<sampler type=\"independent\"/>\n</shape>",
+    ));
+    check(&e, Kind::UnknownProperty, 7, "unexpected <sampler");
+}
+
+#[test]
+fn undefined_variable() {
+    let e = fail(&scene(
+        "<shape type=\"sphere\">\n  <float name=\"radius\" value=\"$r\"/>\n</shape>",
+    ));
+    check(&e, Kind::UndefinedVariable, 7, "undefined parameter $r");
+    assert!(e.element.contains("$r"), "{e}");
+    // A <default> after the use does not help (document order).
+    let e = fail(&scene(
+        "<shape type=\"sphere\"><float name=\"radius\" value=\"$r\"/></shape>\n<default name=\"r\" value=\"1\"/>",
+    ));
+    check(&e, Kind::UndefinedVariable, 6, "undefined parameter $r");
+}
+
+#[test]
+fn unused_define_is_refused_as_by_mitsuba() {
+    let defines = [("nope".to_string(), "1".to_string())];
+    let e = load_str(&scene(""), Path::new("."), "t.xml", &defines).unwrap_err();
+    assert_eq!((e.kind, e.line), (Kind::UndefinedVariable, 0));
+    assert!(e.message.contains("-D nope=1 is not used"), "{e}");
+}
+
+#[test]
+fn unknown_ref_id() {
+    let e = fail(&scene(
+        "<shape type=\"sphere\">\n  <ref id=\"nope\"/>\n</shape>",
+    ));
+    check(&e, Kind::UnknownReference, 7, "unknown id \"nope\"");
+    let e = fail(&scene(
+        "<shape type=\"sphere\" id=\"s\"/>\n<shape type=\"sphere\"><ref id=\"s\"/></shape>",
+    ));
+    check(&e, Kind::UnknownReference, 7, "needs a <bsdf>");
+}
+
+#[test]
+fn missing_obj_file() {
+    let e = fail(&scene(
+        "<shape type=\"obj\">\n  <string name=\"filename\" value=\"meshes/missing.obj\"/>\n</shape>",
+    ));
+    check(&e, Kind::Io, 7, "mesh file not found");
+    assert!(e.message.contains("missing.obj"), "{e}");
+    let e = fail(&scene("<shape type=\"obj\"/>"));
+    check(&e, Kind::Missing, 6, "filename");
+}
+
+#[test]
+fn malformed_obj_file() {
+    let dir = std::env::temp_dir().join(format!("refray-scene-errors-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("bad.obj"), "v 0 0 0\nv 1 0 0\nf 1 2 7\n").unwrap();
+    std::fs::write(dir.join("empty.obj"), "# nothing\n").unwrap();
+    let text = scene("<shape type=\"obj\"><string name=\"filename\" value=\"bad.obj\"/></shape>");
+    let e = load_str(&text, &dir, "t.xml", &[]).unwrap_err();
+    assert_eq!((e.kind, e.line), (Kind::Mesh, 6), "{e}");
+    let text = scene("<shape type=\"obj\"><string name=\"filename\" value=\"empty.obj\"/></shape>");
+    let e = load_str(&text, &dir, "t.xml", &[]).unwrap_err();
+    assert!(e.message.contains("no faces"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn negative_radius() {
+    let e = fail(&scene(
+        "<shape type=\"sphere\">\n  <float name=\"radius\" value=\"-1\"/>\n</shape>",
+    ));
+    check(
+        &e,
+        Kind::InvalidValue,
+        7,
+        "radius must be greater than zero",
+    );
+    let e = fail(&scene(
+        "<shape type=\"sphere\"><float name=\"radius\" value=\"0\"/></shape>",
+    ));
+    check(
+        &e,
+        Kind::InvalidValue,
+        6,
+        "radius must be greater than zero",
+    );
+}
+
+#[test]
+fn nan_value() {
+    let e = fail(&scene(
+        "<shape type=\"sphere\">\n  <float name=\"radius\" value=\"NaN\"/>\n</shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "\"NaN\" is not a finite number");
+    let e = fail(&scene(
+        "<emitter type=\"point\"><rgb name=\"intensity\" value=\"1, inf, 1\"/></emitter>",
+    ));
+    check(&e, Kind::InvalidValue, 6, "not a finite number");
+}
+
+#[test]
+fn malformed_numbers() {
+    let e = fail(&scene(
+        "<shape type=\"sphere\"><float name=\"radius\" value=\"1.5.2\"/></shape>",
+    ));
+    check(&e, Kind::InvalidValue, 6, "could not parse \"1.5.2\"");
+    let e = fail(&scene(
+        "<bsdf type=\"diffuse\"><rgb name=\"reflectance\" value=\"1, 2\"/></bsdf>",
+    ));
+    check(&e, Kind::InvalidValue, 6, "one or three values");
+    let e = fail(&sensor_scene(
+        "<film type=\"hdrfilm\"><integer name=\"width\" value=\"64.5\"/><rfilter type=\"box\"/></film>",
+    ));
+    check(&e, Kind::InvalidValue, 4, "as an integer");
+    let e = fail(&scene(
+        "<shape type=\"sphere\"><boolean name=\"flip_normals\" value=\"yes\"/></shape>",
+    ));
+    check(&e, Kind::InvalidValue, 6, "boolean");
+    let e = fail(&scene(
+        "<shape type=\"sphere\"><string name=\"radius\" value=\"1\"/></shape>",
+    ));
+    check(
+        &e,
+        Kind::InvalidValue,
+        6,
+        "\"radius\" must be a <float>, not a <string>",
+    );
+}
+
+#[test]
+fn singular_transform() {
+    let e = fail(&scene(
+        "<shape type=\"rectangle\">\n  <transform name=\"to_world\">\n    <scale x=\"0\"/>\n  </transform>\n</shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "singular transform");
+    let e = fail(&scene(
+        "<shape type=\"rectangle\"><transform name=\"to_world\"><matrix value=\"1 2 3 4 5 6 7 8 9\"/></transform></shape>",
+    ));
+    check(&e, Kind::InvalidValue, 6, "singular transform");
+}
+
+#[test]
+fn bad_transform_operations() {
+    let e = fail(&scene(
+        "<shape type=\"sphere\"><transform name=\"to_world\">\n<rotate angle=\"30\"/></transform></shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "rotation axis cannot be zero");
+    let e = fail(&scene(
+        "<shape type=\"sphere\"><transform name=\"to_world\">\n<matrix value=\"1 0 0\"/></transform></shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "9 or 16 values");
+    let e = fail(&scene(
+        "<shape type=\"sphere\"><transform name=\"to_world\">\n<lookat origin=\"0 0 0\" target=\"0 0 0\"/></transform></shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "invalid lookat");
+    let e = fail(&scene(
+        "<shape type=\"sphere\"><transform name=\"to_world\">\n<skew/></transform></shape>",
+    ));
+    check(
+        &e,
+        Kind::Unsupported,
+        7,
+        "unexpected <skew> inside <transform>",
+    );
+    let e = fail(&scene(
+        "<shape type=\"sphere\">\n<translate x=\"1\"/></shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "inside a <transform>");
+}
+
+#[test]
+fn zero_width() {
+    let e = fail(&sensor_scene(
+        "<film type=\"hdrfilm\">\n<integer name=\"width\" value=\"0\"/>\n<rfilter type=\"box\"/></film>",
+    ));
+    check(&e, Kind::InvalidValue, 5, "width must be at least 1");
+    let e = fail(&sensor_scene(
+        "<film type=\"hdrfilm\">\n<integer name=\"height\" value=\"-4\"/>\n<rfilter type=\"box\"/></film>",
+    ));
+    check(&e, Kind::InvalidValue, 5, "out of range");
+}
+
+#[test]
+fn non_uniform_sphere_scale() {
+    let e = fail(&scene(
+        "<shape type=\"sphere\">\n  <transform name=\"to_world\"><scale x=\"1\" y=\"2\" z=\"1\"/></transform>\n</shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "non-uniform scale or shear");
+}
+
+#[test]
+fn dielectric_in_twosided() {
+    let e = fail(&scene(
+        "<bsdf type=\"twosided\">\n  <bsdf type=\"dielectric\"/>\n</bsdf>",
+    ));
+    check(
+        &e,
+        Kind::Unsupported,
+        7,
+        "a dielectric cannot be nested in twosided",
+    );
+    let e = fail(&scene(
+        "<bsdf type=\"dielectric\" id=\"g\"/>\n<bsdf type=\"twosided\"><bsdf type=\"diffuse\"/>\n<ref id=\"g\"/></bsdf>",
+    ));
+    check(
+        &e,
+        Kind::Unsupported,
+        8,
+        "a dielectric cannot be nested in twosided",
+    );
+    let e = fail(&scene("<bsdf type=\"twosided\"/>"));
+    check(&e, Kind::Missing, 6, "nested");
+}
+
+#[test]
+fn missing_sensor_and_integrator() {
+    let e = fail("<scene version=\"3.0.0\"><integrator type=\"whitted\"/></scene>");
+    check(&e, Kind::Missing, 1, "no <sensor>");
+    let e = fail(
+        "<scene version=\"3.0.0\">\n<sensor type=\"perspective\"><film type=\"hdrfilm\"><rfilter type=\"box\"/></film></sensor></scene>",
+    );
+    check(&e, Kind::Missing, 1, "no <integrator>");
+    let e = fail("<scene><integrator type=\"whitted\"/></scene>");
+    check(&e, Kind::Missing, 1, "\"version\"");
+}
+
+#[test]
+fn only_whitted_with_a_finite_depth() {
+    let e = fail(&scene("").replace(
+        "<integrator type=\"whitted\"/>",
+        "<integrator type=\"path\"/>",
+    ));
+    check(
+        &e,
+        Kind::Unsupported,
+        2,
+        "only <integrator type=\"whitted\">",
+    );
+    let e = fail(&scene("").replace(
+        "<integrator type=\"whitted\"/>",
+        "<integrator type=\"whitted\"><integer name=\"max_depth\" value=\"-1\"/></integrator>",
+    ));
+    check(&e, Kind::InvalidValue, 2, "max_depth must be ≥ 0");
+}
+
+#[test]
+fn camera_values_out_of_range() {
+    let film = "<film type=\"hdrfilm\"><rfilter type=\"box\"/></film>";
+    let e = fail(&sensor_scene(&format!(
+        "<float name=\"fov\" value=\"180\"/>{film}"
+    )));
+    check(&e, Kind::InvalidValue, 4, "fov must lie in (0, 180)");
+    let e = fail(&sensor_scene(&format!(
+        "<float name=\"fov\" value=\"40\"/><string name=\"fov_axis\" value=\"z\"/>{film}"
+    )));
+    check(&e, Kind::InvalidValue, 4, "unknown fov_axis");
+    let e = fail(&sensor_scene(&format!(
+        "<float name=\"near_clip\" value=\"0\"/>{film}"
+    )));
+    check(
+        &e,
+        Kind::InvalidValue,
+        4,
+        "near_clip must be greater than zero",
+    );
+    let e = fail(&sensor_scene(&format!(
+        "<transform name=\"to_world\"><scale value=\"2\"/></transform>{film}"
+    )));
+    check(&e, Kind::InvalidValue, 4, "scale factors");
+    let e = fail(&sensor_scene(&format!(
+        "<string name=\"fov_axis\" value=\"y\"/>{film}"
+    )));
+    check(
+        &e,
+        Kind::UnknownProperty,
+        4,
+        "unknown property \"fov_axis\"",
+    );
+}
+
+#[test]
+fn emitter_conflicts() {
+    let e = fail(&scene(
+        "<emitter type=\"constant\"/>\n<emitter type=\"constant\"/>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "only one environment emitter");
+    let e = fail(&scene(
+        "<emitter type=\"point\"><point name=\"position\" value=\"0\"/>\n<transform name=\"to_world\"/></emitter>",
+    ));
+    check(
+        &e,
+        Kind::InvalidValue,
+        7,
+        "only one of position and to_world",
+    );
+    let e = fail(&scene("<emitter type=\"directional\"/>"));
+    check(&e, Kind::Unsupported, 6, "refray supports point, constant");
+    let e = fail(&scene(
+        "<emitter type=\"point\"><rgb name=\"intensity\" value=\"-1\"/></emitter>",
+    ));
+    check(&e, Kind::InvalidValue, 6, "must not be negative");
+}
+
+#[test]
+fn named_conductor_materials_are_refused() {
+    let e = fail(&scene(
+        "<bsdf type=\"conductor\">\n<string name=\"material\" value=\"Au\"/></bsdf>",
+    ));
+    check(
+        &e,
+        Kind::Unsupported,
+        7,
+        "give <rgb name=\"eta\"> and <rgb name=\"k\">",
+    );
+    let e = fail(&scene(
+        "<bsdf type=\"dielectric\"><string name=\"int_ior\" value=\"glass\"/></bsdf>",
+    ));
+    check(&e, Kind::InvalidValue, 6, "unknown IOR name \"glass\"");
+    assert!(
+        e.message.contains("bk7") && e.message.contains("diamond"),
+        "{e}"
+    );
+}
+
+#[test]
+fn duplicates() {
+    let e = fail(&scene(
+        "<shape type=\"sphere\"><float name=\"radius\" value=\"1\"/>\n<float name=\"radius\" value=\"2\"/></shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "specified multiple times");
+    let e = fail(&scene(
+        "<bsdf type=\"diffuse\" id=\"a\"/>\n<bsdf type=\"diffuse\" id=\"a\"/>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "duplicate id \"a\"");
+    let e = fail(&scene(
+        "<shape type=\"sphere\"><bsdf type=\"diffuse\"/>\n<bsdf type=\"diffuse\"/></shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "only a single BSDF");
+}
+
+#[test]
+fn unsupported_plugins_name_the_supported_set() {
+    let e = fail(&scene("<shape type=\"cube\"/>"));
+    check(
+        &e,
+        Kind::Unsupported,
+        6,
+        "refray supports sphere, rectangle, obj",
+    );
+    let e = fail(&scene(
+        "<bsdf type=\"diffuse\"><texture type=\"bitmap\" name=\"reflectance\"/></bsdf>",
+    ));
+    check(&e, Kind::Unsupported, 6, "textures are not supported");
+    let e = fail(&scene("").replace("type=\"perspective\"", "type=\"thinlens\""));
+    check(&e, Kind::Unsupported, 3, "refray supports perspective");
+    let e = fail(&scene("<include filename=\"other.xml\"/>"));
+    check(&e, Kind::Unsupported, 6, "single file");
+}
+
+#[test]
+fn missing_scene_file() {
+    let e = load_file(Path::new("no/such/scene.xml"), &[]).unwrap_err();
+    assert_eq!((e.kind, e.line), (Kind::Io, 0));
+    assert!(
+        e.to_string()
+            .starts_with("no/such/scene.xml: cannot read the scene file"),
+        "{e}"
+    );
+}
+
+/// No input panics: every truncation of the seed room, and the seed room with one byte changed
+/// in many places, loads or fails with an error.
+#[test]
+fn never_panics_on_damaged_files() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let text = std::fs::read_to_string(dir.join("seed-room.xml")).unwrap();
+    let complete = text.rfind("</scene>").unwrap() + "</scene>".len();
+    let mut cuts = 0;
+    for end in (0..complete)
+        .step_by(7)
+        .filter(|&i| text.is_char_boundary(i))
+    {
+        assert!(
+            load_str(&text[..end], &dir, "seed.xml", &[]).is_err(),
+            "cut at {end}"
+        );
+        cuts += 1;
+    }
+    assert!(cuts > 100);
+    let replacements = ["0", "-", "$", "<", "\"", "e9", "nan", " ", "x"];
+    let mut state = 12345u64;
+    for _ in 0..600 {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let at = (state >> 33) as usize % text.len();
+        if !text.is_char_boundary(at) || !text.is_char_boundary(at + 1) {
+            continue;
+        }
+        let rep = replacements[(state >> 20) as usize % replacements.len()];
+        let damaged = format!("{}{rep}{}", &text[..at], &text[at + 1..]);
+        let _ = load_str(&damaged, &dir, "seed.xml", &[]);
+    }
+}
