@@ -10,7 +10,10 @@
 use glam::Vec3;
 use std::f32::consts::FRAC_1_PI;
 
-use crate::fresnel::{fresnel_conductor, fresnel_dielectric};
+use crate::fresnel::{
+    fresnel_conductor, fresnel_dielectric, schlick_conductor, schlick_dielectric,
+};
+use crate::methods::FresnelMethod;
 
 /// A BSDF with its parameters in linear RGB.
 #[derive(Clone, Debug, PartialEq)]
@@ -18,10 +21,17 @@ pub enum Bsdf {
     /// Lambertian: `reflectance / π`.
     Diffuse { reflectance: Vec3 },
     /// A smooth dielectric interface with exact Fresnel; `eta` = int_ior / ext_ior.
-    Dielectric { eta: f32, specular_reflectance: Vec3, specular_transmittance: Vec3 },
+    Dielectric {
+        eta: f32,
+        specular_reflectance: Vec3,
+        specular_transmittance: Vec3,
+    },
     /// A smooth conductor with complex IOR `eta + i·k` per channel (relative to the exterior).
     /// `eta = None` is Mitsuba's `material="none"`: a perfect mirror (F = 1).
-    Conductor { eta_k: Option<(Vec3, Vec3)>, specular_reflectance: Vec3 },
+    Conductor {
+        eta_k: Option<(Vec3, Vec3)>,
+        specular_reflectance: Vec3,
+    },
     /// Mitsuba's `twosided`: `front` on the normal's side, `back` (about −n) behind it.
     TwoSided { front: Box<Bsdf>, back: Box<Bsdf> },
 }
@@ -43,7 +53,10 @@ pub fn refract(wo: Vec3, n: Vec3, eta: f32) -> Option<(Vec3, f32)> {
     if fr.f >= 1.0 && fr.cos_theta_t == 0.0 {
         return None;
     }
-    Some((refract_with(wo, n, cos_theta_i, fr.cos_theta_t, fr.eta_ti), fr.eta_ti))
+    Some((
+        refract_with(wo, n, cos_theta_i, fr.cos_theta_t, fr.eta_ti),
+        fr.eta_ti,
+    ))
 }
 
 /// The refracted direction given the cosines Fresnel already computed.
@@ -72,31 +85,51 @@ pub enum Scatter {
 }
 
 impl Bsdf {
-    /// How light scatters towards `wo` at a point with unit shading normal `n`.
+    /// How light scatters towards `wo` at a point with unit shading normal `n`, with the exact
+    /// Fresnel equations unless `fresnel` asks for Schlick's approximation.
     #[must_use]
-    pub fn scatter(&self, wo: Vec3, n: Vec3) -> Scatter {
+    pub fn scatter(&self, wo: Vec3, n: Vec3, fresnel: FresnelMethod) -> Scatter {
         let cos_o = wo.dot(n);
         match self {
             Bsdf::Diffuse { reflectance } => {
                 if cos_o > 0.0 {
-                    Scatter::Diffuse { reflectance: *reflectance, n }
+                    Scatter::Diffuse {
+                        reflectance: *reflectance,
+                        n,
+                    }
                 } else {
                     Scatter::Black
                 }
             }
-            Bsdf::Conductor { eta_k, specular_reflectance } => {
+            Bsdf::Conductor {
+                eta_k,
+                specular_reflectance,
+            } => {
                 if cos_o <= 0.0 {
                     return Scatter::Black;
                 }
-                let f = match eta_k {
-                    Some((eta, k)) => fresnel_conductor(cos_o, *eta, *k),
-                    None => Vec3::ONE,
+                let f = match (eta_k, fresnel) {
+                    (Some((eta, k)), FresnelMethod::Exact) => fresnel_conductor(cos_o, *eta, *k),
+                    (Some((eta, k)), FresnelMethod::Schlick) => schlick_conductor(cos_o, *eta, *k),
+                    (None, _) => Vec3::ONE,
                 };
-                let lobe = SpecularLobe { wi: reflect(wo, n), weight: *specular_reflectance * f };
-                Scatter::Specular { lobes: [Some(lobe), None] }
+                let lobe = SpecularLobe {
+                    wi: reflect(wo, n),
+                    weight: *specular_reflectance * f,
+                };
+                Scatter::Specular {
+                    lobes: [Some(lobe), None],
+                }
             }
-            Bsdf::Dielectric { eta, specular_reflectance, specular_transmittance } => {
-                let fr = fresnel_dielectric(cos_o, *eta);
+            Bsdf::Dielectric {
+                eta,
+                specular_reflectance,
+                specular_transmittance,
+            } => {
+                let mut fr = fresnel_dielectric(cos_o, *eta);
+                if fresnel == FresnelMethod::Schlick {
+                    fr.f = schlick_dielectric(cos_o, *eta);
+                }
                 let r = (fr.f > 0.0).then(|| SpecularLobe {
                     wi: reflect(wo, n),
                     weight: *specular_reflectance * fr.f,
@@ -109,9 +142,9 @@ impl Bsdf {
             }
             Bsdf::TwoSided { front, back } => {
                 if cos_o >= 0.0 {
-                    front.scatter(wo, n)
+                    front.scatter(wo, n, fresnel)
                 } else {
-                    back.scatter(wo, -n)
+                    back.scatter(wo, -n, fresnel)
                 }
             }
         }
@@ -123,7 +156,11 @@ impl Bsdf {
 #[must_use]
 pub fn diffuse_eval(reflectance: Vec3, n: Vec3, wi: Vec3) -> Vec3 {
     let cos_i = n.dot(wi);
-    if cos_i > 0.0 { reflectance * (FRAC_1_PI * cos_i) } else { Vec3::ZERO }
+    if cos_i > 0.0 {
+        reflectance * (FRAC_1_PI * cos_i)
+    } else {
+        Vec3::ZERO
+    }
 }
 
 #[cfg(test)]
@@ -132,20 +169,40 @@ mod tests {
 
     #[test]
     fn one_sided_diffuse_is_black_from_behind() {
-        let b = Bsdf::Diffuse { reflectance: Vec3::splat(0.5) };
-        assert_eq!(b.scatter(-Vec3::Z, Vec3::Z), Scatter::Black);
-        let two = Bsdf::TwoSided { front: Box::new(b.clone()), back: Box::new(b) };
+        let b = Bsdf::Diffuse {
+            reflectance: Vec3::splat(0.5),
+        };
         assert_eq!(
-            two.scatter(-Vec3::Z, Vec3::Z),
-            Scatter::Diffuse { reflectance: Vec3::splat(0.5), n: -Vec3::Z }
+            b.scatter(-Vec3::Z, Vec3::Z, FresnelMethod::Exact),
+            Scatter::Black
+        );
+        let two = Bsdf::TwoSided {
+            front: Box::new(b.clone()),
+            back: Box::new(b),
+        };
+        assert_eq!(
+            two.scatter(-Vec3::Z, Vec3::Z, FresnelMethod::Exact),
+            Scatter::Diffuse {
+                reflectance: Vec3::splat(0.5),
+                n: -Vec3::Z
+            }
         );
     }
 
     #[test]
     fn dielectric_lobes_sum_to_one_before_eta_scaling() {
-        let b = Bsdf::Dielectric { eta: 1.5, specular_reflectance: Vec3::ONE, specular_transmittance: Vec3::ONE };
+        let b = Bsdf::Dielectric {
+            eta: 1.5,
+            specular_reflectance: Vec3::ONE,
+            specular_transmittance: Vec3::ONE,
+        };
         let wo = Vec3::new(0.6, 0.0, 0.8);
-        let Scatter::Specular { lobes: [Some(r), Some(t)] } = b.scatter(wo, Vec3::Z) else { panic!() };
+        let Scatter::Specular {
+            lobes: [Some(r), Some(t)],
+        } = b.scatter(wo, Vec3::Z, FresnelMethod::Exact)
+        else {
+            panic!()
+        };
         // Entering glass, the transmitted weight carries 1/η².
         let sum = r.weight.x + t.weight.x * 1.5 * 1.5;
         assert!((sum - 1.0).abs() < 1e-6, "{sum}");

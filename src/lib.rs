@@ -13,16 +13,21 @@
 #![warn(missing_debug_implementations)]
 
 pub mod accel;
+pub mod assemble;
 pub mod bsdf;
 pub mod camera;
+pub mod compare;
 #[cfg(feature = "embree")]
 #[allow(unsafe_code)]
 pub mod embree;
 pub mod fresnel;
 pub mod integrator;
+pub mod job;
 pub mod light;
+pub mod methods;
 pub mod output;
 pub mod ray;
+pub mod references;
 pub mod render;
 pub mod scene;
 pub mod shape;

@@ -59,7 +59,6 @@ pub fn load_obj(path: &Path, to_world: &DMat4, face_normals: bool) -> Result<Obj
         triangulate: true,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let (models, _materials) = tobj::load_obj_buf(&mut Cursor::new(filtered), &options, |_| {
         Err(tobj::LoadError::OpenFileFailed)
@@ -108,13 +107,13 @@ pub fn load_obj(path: &Path, to_world: &DMat4, face_normals: bool) -> Result<Obj
         let index = |list: &[u32], i: usize| list.get(i).copied().unwrap_or(u32::MAX);
         for tri in 0..mesh.indices.len() / 3 {
             let mut p = [Vec3::ZERO; 3];
-            for k in 0..3 {
+            for (k, corner) in p.iter_mut().enumerate() {
                 let c = 3 * tri + k;
                 let v = mesh.indices[c];
                 let pos = *world
                     .get(v as usize)
                     .ok_or_else(|| ObjError::Invalid("face refers to a missing vertex".into()))?;
-                p[k] = pos;
+                *corner = pos;
                 let key = (
                     model_index,
                     v,
@@ -215,7 +214,7 @@ fn angle_weighted_normals(positions: &[Vec3], corners: &[u32]) -> Vec<Vec3> {
         let v = [0, 1, 2].map(|k| positions[f[k] as usize].as_dvec3());
         let n = (v[1] - v[0]).cross(v[2] - v[0]);
         let len2 = n.length_squared();
-        if !(len2 > 0.0) {
+        if len2 <= 0.0 || len2.is_nan() {
             continue;
         }
         let n = n / len2.sqrt();

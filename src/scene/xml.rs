@@ -40,7 +40,8 @@ use std::path::{Path, PathBuf};
 
 use glam::{Affine3A, DMat4, DVec3, Vec3};
 
-use super::error::{SceneError, SceneErrorKind as Kind};
+use super::error::SceneErrorKind as Kind;
+pub use super::error::{SceneError, SceneErrorKind};
 use super::ior::{ior_names, lookup_ior};
 use super::obj::{ObjError, load_obj};
 use super::transform as tf;
@@ -1554,15 +1555,17 @@ impl<'n> Interp<'n> {
         }
         // Accepted and ignored: they cannot change a pinhole image of a static scene.
         let _ = props.float("focus_distance")?;
-        let open = props.float("shutter_open")?.map_or(0.0, |(v, _)| v);
-        if let Some((close, p)) = props.float("shutter_close")? {
-            if close < open {
-                return Err(p.err(
-                    self.file,
-                    Kind::InvalidValue,
-                    "shutter_open must not be later than shutter_close",
-                ));
-            }
+        let open = props.float("shutter_open")?;
+        let close = props.float("shutter_close")?;
+        if close.map_or(0.0, |(v, _)| v) < open.map_or(0.0, |(v, _)| v) {
+            let (loc, desc) = at(close.or(open));
+            return Err(error(
+                self.file,
+                Kind::InvalidValue,
+                loc,
+                desc,
+                "shutter_open must not be later than shutter_close (which defaults to 0)",
+            ));
         }
         props.finish(&[
             "fov",
@@ -1623,14 +1626,14 @@ impl<'n> Interp<'n> {
             ("component_format", &["float16", "float32", "uint32"]),
         ];
         for (name, allowed) in formats {
-            if let Some((s, p)) = props.string(name)? {
-                if !allowed.contains(&s.to_lowercase().as_str()) {
-                    return Err(p.err(
-                        self.file,
-                        Kind::InvalidValue,
-                        format!("{name} must be one of {}, got \"{s}\"", allowed.join(", ")),
-                    ));
-                }
+            if let Some((s, p)) = props.string(name)?
+                && !allowed.contains(&s.to_lowercase().as_str())
+            {
+                return Err(p.err(
+                    self.file,
+                    Kind::InvalidValue,
+                    format!("{name} must be one of {}, got \"{s}\"", allowed.join(", ")),
+                ));
             }
         }
         // A box filter has no border, so sampling the border changes nothing.
@@ -1883,17 +1886,17 @@ impl<'n> Interp<'n> {
                 props.finish(&["allow_transmission"])?;
                 let mut sides = Vec::new();
                 for c in &node.children {
-                    if let Child::Object(n) = c {
-                        if n.tag != "bsdf" {
-                            return Err(n.err(
-                                self.file,
-                                Kind::UnknownProperty,
-                                format!(
-                                    "unexpected {} inside {}; it holds one or two BSDFs",
-                                    n.desc, node.desc
-                                ),
-                            ));
-                        }
+                    if let Child::Object(n) = c
+                        && n.tag != "bsdf"
+                    {
+                        return Err(n.err(
+                            self.file,
+                            Kind::UnknownProperty,
+                            format!(
+                                "unexpected {} inside {}; it holds one or two BSDFs",
+                                n.desc, node.desc
+                            ),
+                        ));
                     }
                     if sides.len() == 2 {
                         let (loc, desc) = match c {
