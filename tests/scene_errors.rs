@@ -550,3 +550,41 @@ fn never_panics_on_damaged_files() {
         let _ = load_str(&damaged, &dir, "seed.xml", &[]);
     }
 }
+
+#[test]
+fn deep_nesting_is_an_error_not_a_stack_overflow() {
+    let depth = 100_000;
+    let text = scene(&format!(
+        "{}{}",
+        "<bsdf type=\"twosided\">".repeat(depth),
+        "</bsdf>".repeat(depth)
+    ));
+    let e = fail(&text);
+    check(&e, Kind::InvalidValue, 6, "nested more than");
+}
+
+/// Damaged OBJ files give errors, never panics.
+#[test]
+fn never_panics_on_damaged_obj_files() {
+    let dir = std::env::temp_dir().join(format!("refray-damaged-obj-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/tetrahedron.obj");
+    let obj = std::fs::read_to_string(root).unwrap()
+        + "vn 0 0 1\nvt 0.5 0.5\nf 1/1/1 2/1/1 3/1/1 4/1/1\n";
+    let text = scene("<shape type=\"obj\"><string name=\"filename\" value=\"m.obj\"/></shape>");
+    let replacements = [
+        "0", "-", "/", "//", " ", "\n", "f", "v", "vn", "1e40", "nan", "-7", "o x\n",
+    ];
+    let mut state = 99u64;
+    for _ in 0..400 {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let at = (state >> 33) as usize % obj.len();
+        let rep = replacements[(state >> 20) as usize % replacements.len()];
+        let damaged = format!("{}{rep}{}", &obj[..at], &obj[at + 1..]);
+        std::fs::write(dir.join("m.obj"), damaged).unwrap();
+        let _ = load_str(&text, &dir, "t.xml", &[]);
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -479,3 +479,18 @@ fn obj_vertex_normals_are_computed_weighted_and_transformed() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn every_shipped_scene_loads() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut count = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "xml") {
+            let s = load_file(&path, &[]).unwrap_or_else(|e| panic!("{e}"));
+            assert!(!s.primitives.is_empty(), "{}", path.display());
+            count += 1;
+        }
+    }
+    assert!(count >= 1);
+}

@@ -56,6 +56,8 @@ type Result<T> = std::result::Result<T, SceneError>;
 const BSDF_TYPES: &str = "diffuse, twosided, dielectric, conductor";
 const SHAPE_TYPES: &str = "sphere, rectangle, obj";
 const EMITTER_TYPES: &str = "point, constant";
+/// The deepest nesting of XML elements the loader reads.
+const MAX_NESTING: usize = 64;
 const SAMPLER_TYPES: [&str; 5] = [
     "stratified",
     "independent",
@@ -534,6 +536,16 @@ impl Builder<'_, '_> {
             "integrator" | "sensor" | "film" | "sampler" | "rfilter" | "shape" | "bsdf"
             | "emitter" => {
                 self.check_attrs(xml, &attrs, &["id", "name"], &["type"])?;
+                // Objects nest a few levels deep (scene, shape, twosided, bsdf); the limit keeps
+                // the recursive readers' stack bounded on hostile input.
+                if xml.ancestors().count() > MAX_NESTING {
+                    return Err(self.err(
+                        xml,
+                        &attrs,
+                        Kind::InvalidValue,
+                        format!("objects are nested more than {MAX_NESTING} levels deep"),
+                    ));
+                }
                 let node = Node {
                     tag: tag.to_string(),
                     plugin: get("type").unwrap_or_default(),
