@@ -4,7 +4,13 @@
 //! transforms are baked: primitives hold world-space geometry. Each primitive belongs to one
 //! [`Shape`] (one XML `<shape>`), which names its BSDF and, for meshes, its vertex normals.
 
+pub mod error;
+pub mod ior;
+pub mod obj;
+pub mod transform;
 pub mod xml;
+
+pub use error::{SceneError, SceneErrorKind};
 
 use glam::Vec3;
 
