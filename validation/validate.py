@@ -289,7 +289,9 @@ def main(argv=None) -> int:
             print(f"   {'ok  ' if c['passed'] else 'FAIL'} {c['name']}: {c['detail']}")
         sys.stdout.flush()
 
-    summary = {"mode": "quick" if quick else "full", "mitsuba": mw.mi.__version__,
+    summary = {"mode": ("quick" if quick else "full") + (", Mitsuba only (refray not run)"
+                                                         if args.mitsuba_only else ""),
+               "mitsuba": mw.mi.__version__,
                "variant": variant, "scenes": entries,
                "tolerance": (f"exact: |Δ| <= {compare.REL:g}·max(|a|,|b|) + {compare.ABS:g}·S "
                              f"(S = 99.9th percentile of the image), silhouette flips <= "
