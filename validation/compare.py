@@ -25,6 +25,15 @@ enumeration, so they differ only by floating-point rounding):
   per channel) / N^2. An outlier within that bound is a *flip*; at most FLIP_FRACTION = 0.2 %
   of the pixels may be flips. Any other outlier fails.
 
+Mitsuba's ray offsets: Mitsuba moves every spawned ray's origin by ~1e-4 scene units along
+the normal (RayEpsilon = 1500 * 2^-24, times 1 + max|p_i|); refray offsets by a bound on the
+hit point's rounding error. The effect on a pixel is linear in the offset and reaches ~1e-3
+relative at grazing refraction, 10-30x the tolerance, so the reference for refray is
+Mitsuba's image extrapolated to a zero offset, L0 = 2 L(1/8) - L(1/4) (L(k): origin offsets
+scaled by k), and |L0 - (2 L(1/4) - L(1/2))|, the change of that extrapolation when the
+offsets are halved, is added to the tolerance as the reference's own uncertainty.
+(Seen: glass sphere at 150x100, 4 spp: 1639 pixels over tolerance against L(1), 43 against L0.)
+
 Stochastic mode (the reference is a mean over random lobe choices at the same camera samples,
 with a known variance of that mean):
 
@@ -113,10 +122,11 @@ class ExactResult:
 
 
 def compare_exact(test: np.ndarray, reference: np.ndarray, samples: np.ndarray,
-                  max_listed: int = 20) -> ExactResult:
-    """Exact-mode verdict; ``samples`` is the reference's (H, W, N*N, 3) per-sample radiance."""
+                  max_listed: int = 20, extra_tol: np.ndarray | float = 0.0) -> ExactResult:
+    """Exact-mode verdict; ``samples`` is the reference's (H, W, N*N, 3) per-sample radiance,
+    ``extra_tol`` a measured uncertainty of the reference itself (added to the tolerance)."""
     scale = image_scale(reference)
-    tol = tolerance(test, reference, scale)
+    tol = tolerance(test, reference, scale) + extra_tol
     diff = np.abs(test - reference)
     ratio_c = np.where(np.isfinite(diff), diff / tol, np.inf)
     ratio = ratio_c.max(axis=2)
@@ -175,12 +185,13 @@ class StochasticResult:
 def compare_stochastic(test: np.ndarray, mean: np.ndarray, var_of_mean: np.ndarray,
                        max_sample: np.ndarray, samples_per_pixel: int,
                        labels: np.ndarray, region_names: list,
-                       flip_mask: np.ndarray | None = None) -> StochasticResult:
+                       flip_mask: np.ndarray | None = None,
+                       extra_tol: np.ndarray | float = 0.0) -> StochasticResult:
     """Stochastic-mode verdict for ``test`` against a reference mean; ``var_of_mean`` is the
     sample variance of that mean, ``max_sample`` the largest single-path |radiance| per pixel
     over ``samples_per_pixel`` paths."""
     scale = image_scale(mean)
-    tol = tolerance(test, mean, scale)
+    tol = tolerance(test, mean, scale) + extra_tol
     diff = test - mean
     M = _neighbourhood_max(max_sample)[..., None]
     with np.errstate(divide="ignore", invalid="ignore"):

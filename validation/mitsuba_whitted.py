@@ -135,21 +135,38 @@ def _direct(scene, lights, si, bsdf, active, mutation="none"):
 
 
 def trace(scene, sampler, ray0, max_depth: int, stochastic: bool, active=True,
-          mutation: str = "none"):
+          mutation: str = "none", offset_scale: float = 1.0):
     """Whitted radiance along the rays ``ray0`` and the first-hit shape (its registry id as a
     UInt32, 0 on a miss). ``stochastic`` is a Python bool, fixed when the kernel is traced;
-    ``mutation`` (exact mode only) is a deliberate error for the mutation suite."""
+    ``mutation`` (exact mode only) is a deliberate error for the mutation suite.
+    ``offset_scale`` scales Mitsuba's ray-origin offset of specular bounces (see
+    ``spawn_scaled``); 1 is Mitsuba's own ``spawn_ray``."""
     if mutation != "none" and stochastic:
         raise ValueError("mutations are implemented in exact mode only")
     lights = _point_lights(scene)
     if not dr.is_jit_v(mi.Float):  # scalar fallback: one sample at a time, plain recursion
-        if mutation != "none":
-            raise ValueError("mutations need a JIT (llvm) variant")
+        if mutation != "none" or offset_scale != 1.0:
+            raise ValueError("mutations and offset scales need a JIT (llvm) variant")
         if not active:
             return mi.Color3f(0.0), 0
         return _trace_scalar(scene, sampler, ray0, lights, int(max_depth), bool(stochastic)), 0
     return _trace_loop(scene, sampler, ray0, lights, int(max_depth), bool(stochastic),
-                       mi.Bool(active), mutation)
+                       mi.Bool(active), mutation, float(offset_scale))
+
+
+def spawn_scaled(si, d, offset_scale: float):
+    """``si.spawn_ray(d)`` with its origin offset scaled by ``offset_scale``.
+
+    Mitsuba moves a spawned ray's origin along the normal by (1 + max|p_i|) * RayEpsilon,
+    RayEpsilon = 1500 * 2^-24 = 8.9e-5: about 1e-4 scene units, far above the hit point's
+    rounding error (refray offsets by a bound on that error instead). At grazing refraction
+    that shift changes a pixel by up to ~1e-3 relative. Rendering with scales 1/2 and 1/4
+    lets validation extrapolate Mitsuba's image to a zero offset (``render_samples``)."""
+    if offset_scale == 1.0:
+        return si.spawn_ray(d)
+    mag = (1.0 + dr.max(dr.abs(si.p))) * (mi.math.RayEpsilon * offset_scale)
+    origin = dr.fma(dr.mulsign(mag, dr.dot(si.n, d)), si.n, si.p)
+    return mi.Ray3f(origin, d, si.time, si.wavelengths)
 
 
 def _trace_scalar(scene, sampler, ray, lights, bounces_left, stochastic):
@@ -209,7 +226,8 @@ _DELTA_T = int(mi.BSDFFlags.DeltaTransmission)
 
 
 @dr.syntax
-def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mutation):
+def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mutation,
+                offset_scale):
     env = scene.environment()
     ctx = mi.BSDFContext()
 
@@ -258,7 +276,7 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
         n_choices = n_choices if stochastic else dr.select(dielectric, n_choices + 1, n_choices)
         throughput = dr.select(specular, throughput * value, throughput)
         depth = dr.select(specular, depth + 1, depth)
-        ray = si.spawn_ray(si.to_world(bs.wo))
+        ray = spawn_scaled(si, si.to_world(bs.wo), offset_scale)
         go_on = specular & (dr.max(throughput) > 0.0)
         leaf = running & dr.select(go_on, False, True)
         result += dr.select(leaf, contrib, 0.0)
@@ -321,7 +339,8 @@ def scene_max_depth(scene) -> int:
 
 
 def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False,
-                   seed: int = 0, max_lanes: int = 1 << 22) -> SampleRender:
+                   seed: int = 0, max_lanes: int = 1 << 22,
+                   offset_scale: float = 1.0) -> SampleRender:
     """Trace the N x N cell-centre camera samples of every pixel ``repetitions`` times.
 
     The camera positions are exactly those of Mitsuba's ``stratified`` sampler without jitter,
@@ -367,7 +386,7 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
         sampler.seed(seed * 1000003 + chunk, lanes)
         ray, ray_weight = sensor.sample_ray(mi.Float(0.0), mi.Float(0.5), position,
                                             mi.Point2f(0.5, 0.5))
-        L, hit = trace(scene, sampler, ray, max_depth, stochastic)
+        L, hit = trace(scene, sampler, ray, max_depth, stochastic, offset_scale=offset_scale)
         L = L * ray_weight
         dr.eval(L, hit)
         Lnp = np.asarray(L, dtype=np.float64)

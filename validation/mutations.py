@@ -134,11 +134,16 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> d
             except Exception as e:  # a candidate that cannot render at all is caught too
                 caught_by.append((name, f"render failed: {str(e)[:200]}"))
                 continue
-            ex = compare.compare_exact(img, ref.film, ref.exact.samples)
+            # refray is judged against the zero-offset reference, Mitsuba against its own.
+            zero = refray_bin is not None
+            target = ref.zero_offset if zero else ref.film
+            extra = ref.offset_uncertainty if zero else 0.0
+            ex = compare.compare_exact(img, target, ref.exact.samples, extra_tol=extra)
             st = ref.stochastic
-            sr = compare.compare_stochastic(img, st.mean, st.var_of_mean, st.max_sample,
+            mean = st.mean + (ref.zero_offset - ref.exact.mean) if zero else st.mean
+            sr = compare.compare_stochastic(img, mean, st.var_of_mean, st.max_sample,
                                             st.samples_per_pixel, ref.labels,
-                                            ref.region_names, ex.flip_mask)
+                                            ref.region_names, ex.flip_mask, extra)
             tests = []
             if not ex.passed:
                 tests.append(f"exact ({ex.failures} failing px, {ex.flips} flips)")

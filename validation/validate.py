@@ -14,8 +14,11 @@ Checks per scene (thresholds and their derivation: see ``compare``):
    Fresnel-weighted lobe sampling at the same camera samples, per pixel and per region.
 3. analytic (diffuse-plane only): Mitsuba against the closed form rho/pi * I * cos / d^2 with the
    camera model of DESIGN.md, computed in numpy.
-4. refray-exact: refray against Mitsuba exact, per pixel, with the silhouette-flip allowance.
-5. refray-stochastic (stochastic scenes): refray against Mitsuba's stochastic mean.
+4. refray-exact: refray against Mitsuba exact extrapolated to a zero ray offset (Mitsuba's
+   fixed ~1e-4 origin offset is the largest difference otherwise; see ``compare``), per
+   pixel, with the silhouette-flip allowance.
+5. refray-stochastic (stochastic scenes): refray against Mitsuba's stochastic mean, moved to a
+   zero ray offset by the same exact-mode correction.
 
 Modes: ``--quick`` (150x100, 4 spp; stochastic checks on two scenes) for CI and the README's
 test command; ``--full`` (each scene's own defaults; stochastic checks on every scene).
@@ -138,8 +141,8 @@ def analytic_diffuse_plane(path: Path, width: int, height: int, n: int) -> np.nd
 
 # --- one scene ----------------------------------------------------------------------------
 
-def check_exact(name, test, reference, samples):
-    r = compare.compare_exact(test, reference, samples)
+def check_exact(name, test, reference, samples, extra_tol=0.0):
+    r = compare.compare_exact(test, reference, samples, extra_tol=extra_tol)
     detail = (f"{r.outliers} outliers of {r.pixels} px ({r.flips} silhouette flips, limit "
               f"{r.flip_limit}; {r.failures} failures); max |Δ| {r.max_abs_diff:.3g}, "
               f"max |Δ|/tol {r.max_ratio:.3g}, S = {r.scale:.4g}")
@@ -148,9 +151,14 @@ def check_exact(name, test, reference, samples):
             "numbers": r.summary()}, r
 
 
-def check_stochastic(name, test, st, labels, region_names, flip_mask=None):
-    r = compare.compare_stochastic(test, st.mean, st.var_of_mean, st.max_sample,
-                                   st.samples_per_pixel, labels, region_names, flip_mask)
+def check_stochastic(name, test, st, labels, region_names, flip_mask=None, ref=None):
+    """``ref`` given: move the stochastic mean to a zero ray offset as for the exact check."""
+    mean, extra = st.mean, 0.0
+    if ref is not None:
+        mean = st.mean + (ref.zero_offset - ref.exact.mean)
+        extra = ref.offset_uncertainty
+    r = compare.compare_stochastic(test, mean, st.var_of_mean, st.max_sample,
+                                   st.samples_per_pixel, labels, region_names, flip_mask, extra)
     bad = [g["name"] for g in r.regions if not g["passed"]]
     worst = max(r.regions, key=lambda g: max(g["bias_z"]))
     detail = (f"{r.failing_pixels} failing px ({r.pixel_tests} tests, |z| <= "
@@ -172,6 +180,12 @@ class MitsubaReference:
         scene = render.load_mitsuba(path, params)
         self.film = render.render_mitsuba_film(scene)
         self.exact = mw.render_samples(scene, n)
+        # Mitsuba's image extrapolated to a zero ray offset, and that estimate's uncertainty
+        # (see compare's module doc).
+        scaled = {k: mw.render_samples(scene, n, offset_scale=k).mean for k in (0.5, 0.25, 0.125)}
+        self.zero_offset = 2 * scaled[0.125] - scaled[0.25]
+        self.offset_uncertainty = np.abs(self.zero_offset - (2 * scaled[0.25] - scaled[0.5]))
+        self.offset_effect = float(np.max(np.abs(self.zero_offset - self.exact.mean)))
         self.labels, self.region_names = compare.regions_of(self.exact.first_hit,
                                                             self.exact.shape_names)
         repetitions = max(2, paths_per_pixel // (n * n))
@@ -198,7 +212,8 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
         checks.append(c)
 
     entry = {"name": name, "purpose": scene_purpose(path), **params,
-             "mitsuba_seconds": ref.seconds}
+             "mitsuba_seconds": ref.seconds,
+             "mitsuba_offset_effect": ref.offset_effect}
     scale = compare.image_scale(ref.film)
     img_dir = out_dir / "img"
     img_dir.mkdir(parents=True, exist_ok=True)
@@ -218,7 +233,8 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
                            "detail": f"image shape {test.shape} != {ref.film.shape}"})
             test = None
         if test is not None:
-            c, r = check_exact("refray-exact", test, ref.film, ref.exact.samples)
+            c, r = check_exact("refray-exact", test, ref.zero_offset, ref.exact.samples,
+                               ref.offset_uncertainty)
             checks.append(c)
             report.save_radiance(img_dir / f"{name}-refray.png", test, scale)
             report.save_heat(img_dir / f"{name}-heat.png", r.ratio)
@@ -226,7 +242,7 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
             entry["heat_png"] = f"img/{name}-heat.png"
             if ref.stochastic is not None:
                 c, rs = check_stochastic("refray-stochastic", test, ref.stochastic, ref.labels,
-                                         ref.region_names, r.flip_mask)
+                                         ref.region_names, r.flip_mask, ref)
                 checks.append(c)
                 report.save_z(img_dir / f"{name}-z.png", rs.z, rs.z_crit_pixel)
                 entry["z_png"] = f"img/{name}-z.png"
