@@ -74,6 +74,12 @@ def write_html(out_dir: Path, summary: dict) -> Path:
     for s in summary["scenes"]:
         parts.append(f"<h2 id='{s['name']}'>{s['name']} {_verdict(s['passed'])}</h2>")
         parts.append(f"<p>{html.escape(s.get('purpose', ''))}</p>")
+        if "mitsuba_offset_effect" in s:
+            parts.append(f"<p>Mitsuba's own ray-origin offset moves its image by up to "
+                         f"{s['mitsuba_offset_effect']:.3g} here; refray is compared with the "
+                         f"zero-offset extrapolation. Timings: Mitsuba {s['mitsuba_seconds']:.1f} s"
+                         + (f", refray {s['refray_seconds']:.2f} s" if 'refray_seconds' in s else "")
+                         + ".</p>")
         for caption, key in (("refray", "refray_png"), ("Mitsuba 3 (exact)", "mitsuba_png"),
                              ("log10 |Δ| / tol (exact)", "heat_png"),
                              ("z / z_crit (stochastic)", "z_png")):
