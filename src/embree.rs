@@ -1,0 +1,467 @@
+//! The Embree 3 intersector: a minimal hand-written FFI to `libembree3` and a safe
+//! [`EmbreeScene`] that implements [`Intersector`]. This is the only module with `unsafe`.
+//!
+//! **What it owns.** An [`EmbreeScene`] owns one Embree device, one committed scene
+//! (`RTC_SCENE_FLAG_ROBUST`, build quality high) and a copy of the spheres that the scene's user
+//! geometry reads; it releases the scene and the device on drop. A committed Embree scene may be
+//! queried from any number of threads, so the type is `Send + Sync`.
+//!
+//! **Representation.**
+//! - All triangles form one `RTC_GEOMETRY_TYPE_TRIANGLE` mesh with three unshared vertices per
+//!   triangle, in scene order. Shared edges stay watertight: neighbours carry bit-identical
+//!   vertices, and robust mode uses Embree's Plücker test, whose edge functions are exact
+//!   negations of each other across a shared edge.
+//! - All spheres form one `RTC_GEOMETRY_TYPE_USER` geometry whose callbacks call refray's own
+//!   [`Sphere::intersect`]. Embree's `RTC_GEOMETRY_TYPE_SPHERE_POINT` would be faster to
+//!   traverse, but it solves the textbook quadratic in f32, which loses precision for small
+//!   spheres far from the ray origin (DESIGN §3). With the user geometry, sphere hits are
+//!   bit-identical to the native intersectors', so Embree only changes triangle hits.
+//! - Each geometry keeps a table from Embree's `primID` to refray's primitive index.
+//!
+//! **Hits.** Embree reports `t` and, for triangles, `u`, `v`: the barycentric weights of vertices
+//! 1 and 2, which is refray's `b1`, `b2`. Nothing else is taken from Embree (its normals are
+//! unnormalised and its hit points unbounded): refray rebuilds the hit point, its error bound and
+//! the normals from `(prim, t, b1, b2)` with [`crate::shape::Primitive::surface_point`], so
+//! spawned-ray offsets still come from refray's rounding-error bounds. Embree adds no epsilon of
+//! its own; rays are traced with `tnear = 0` and an all-ones mask, and since Embree accepts
+//! `t ≤ tfar`, `tfar` is the float below `t_max` to keep refray's open interval `(0, t_max)`.
+//!
+//! **Moving to Embree 4** is a change to this module only: link `embree4` instead of `embree3`
+//! (headers in `embree4/`); `rtcIntersect1(scene, &mut rayhit, &mut args)` and
+//! `rtcOccluded1(scene, &mut ray, &mut args)` take `RTCIntersectArguments` /
+//! `RTCOccludedArguments` (flags, feature mask, optional context, filter and intersect callbacks;
+//! `rtcInitIntersectArguments` is again an inline header function to replicate) instead of an
+//! `RTCIntersectContext` as their second argument; user-geometry callbacks receive an
+//! `RTCRayQueryContext*` in place of the context, with the same argument layout otherwise.
+//! `RTCRay`, `RTCHit`, the geometry and buffer calls and the scene flags are unchanged.
+
+use std::ffi::{c_char, c_void};
+use std::ptr;
+
+use anyhow::{Context as _, bail};
+
+use crate::accel::{Hit, Intersector};
+use crate::ray::{Ray, next_float_down, next_float_up};
+use crate::shape::{PrimHit, Primitive, Sphere};
+
+// ---- FFI: the subset of rtcore.h (Embree 3.13) that refray uses --------------------------
+
+type RtcDevice = *mut c_void;
+type RtcScene = *mut c_void;
+type RtcGeometry = *mut c_void;
+
+const RTC_GEOMETRY_TYPE_TRIANGLE: u32 = 0;
+const RTC_GEOMETRY_TYPE_USER: u32 = 120;
+const RTC_BUFFER_TYPE_INDEX: u32 = 0;
+const RTC_BUFFER_TYPE_VERTEX: u32 = 1;
+const RTC_FORMAT_UINT3: u32 = 0x5003;
+const RTC_FORMAT_FLOAT3: u32 = 0x9003;
+const RTC_BUILD_QUALITY_HIGH: u32 = 2;
+const RTC_SCENE_FLAG_ROBUST: u32 = 1 << 2;
+const RTC_INVALID_GEOMETRY_ID: u32 = u32::MAX;
+
+#[repr(C, align(16))]
+#[derive(Clone, Copy, Debug, Default)]
+struct RtcRay {
+    org: [f32; 3],
+    tnear: f32,
+    dir: [f32; 3],
+    time: f32,
+    tfar: f32,
+    mask: u32,
+    id: u32,
+    flags: u32,
+}
+
+#[repr(C, align(16))]
+#[derive(Clone, Copy, Debug, Default)]
+struct RtcHit {
+    ng: [f32; 3],
+    u: f32,
+    v: f32,
+    prim_id: u32,
+    geom_id: u32,
+    /// `RTC_MAX_INSTANCE_LEVEL_COUNT` is 1 in Debian's build.
+    inst_id: [u32; 1],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+struct RtcRayHit {
+    ray: RtcRay,
+    hit: RtcHit,
+}
+
+#[repr(C)]
+#[derive(Debug)]
+struct RtcIntersectContext {
+    flags: u32,
+    filter: *const c_void,
+    inst_id: [u32; 1],
+}
+
+impl RtcIntersectContext {
+    /// `rtcInitIntersectContext`, an inline function of the header: incoherent, no filter.
+    fn new() -> Self {
+        Self { flags: 0, filter: ptr::null(), inst_id: [RTC_INVALID_GEOMETRY_ID] }
+    }
+}
+
+#[repr(C, align(16))]
+#[derive(Debug)]
+struct RtcBounds {
+    lower: [f32; 3],
+    align0: f32,
+    upper: [f32; 3],
+    align1: f32,
+}
+
+#[repr(C)]
+struct RtcBoundsFunctionArguments {
+    geometry_user_ptr: *mut c_void,
+    prim_id: u32,
+    time_step: u32,
+    bounds_o: *mut RtcBounds,
+}
+
+/// The arguments of both the intersect and the occluded callback (`rayhit` is an `RTCRayN*` for
+/// occlusion); with `rtcIntersect1`/`rtcOccluded1` the packet size `n` is 1.
+#[repr(C)]
+struct RtcUserFunctionNArguments {
+    valid: *mut i32,
+    geometry_user_ptr: *mut c_void,
+    prim_id: u32,
+    context: *mut RtcIntersectContext,
+    rayhit: *mut c_void,
+    n: u32,
+    geom_id: u32,
+}
+
+type BoundsFn = unsafe extern "C" fn(*const RtcBoundsFunctionArguments);
+type UserFn = unsafe extern "C" fn(*const RtcUserFunctionNArguments);
+
+#[link(name = "embree3")]
+unsafe extern "C" {
+    fn rtcNewDevice(config: *const c_char) -> RtcDevice;
+    fn rtcReleaseDevice(device: RtcDevice);
+    fn rtcGetDeviceError(device: RtcDevice) -> u32;
+    fn rtcNewScene(device: RtcDevice) -> RtcScene;
+    fn rtcSetSceneFlags(scene: RtcScene, flags: u32);
+    fn rtcSetSceneBuildQuality(scene: RtcScene, quality: u32);
+    fn rtcAttachGeometry(scene: RtcScene, geometry: RtcGeometry) -> u32;
+    fn rtcCommitScene(scene: RtcScene);
+    fn rtcReleaseScene(scene: RtcScene);
+    fn rtcNewGeometry(device: RtcDevice, kind: u32) -> RtcGeometry;
+    fn rtcSetGeometryBuildQuality(geometry: RtcGeometry, quality: u32);
+    fn rtcSetNewGeometryBuffer(
+        geometry: RtcGeometry,
+        kind: u32,
+        slot: u32,
+        format: u32,
+        byte_stride: usize,
+        item_count: usize,
+    ) -> *mut c_void;
+    fn rtcSetGeometryUserPrimitiveCount(geometry: RtcGeometry, count: u32);
+    fn rtcSetGeometryUserData(geometry: RtcGeometry, ptr: *mut c_void);
+    fn rtcSetGeometryBoundsFunction(geometry: RtcGeometry, bounds: BoundsFn, user_ptr: *mut c_void);
+    fn rtcSetGeometryIntersectFunction(geometry: RtcGeometry, intersect: UserFn);
+    fn rtcSetGeometryOccludedFunction(geometry: RtcGeometry, occluded: UserFn);
+    fn rtcCommitGeometry(geometry: RtcGeometry);
+    fn rtcReleaseGeometry(geometry: RtcGeometry);
+    fn rtcIntersect1(scene: RtcScene, context: *mut RtcIntersectContext, rayhit: *mut RtcRayHit);
+    fn rtcOccluded1(scene: RtcScene, context: *mut RtcIntersectContext, ray: *mut RtcRay);
+}
+
+// ---- Sphere user geometry --------------------------------------------------------------------
+
+/// Embree's box for sphere `prim_id`, rounded outwards so it contains the real sphere.
+unsafe extern "C" fn sphere_bounds(args: *const RtcBoundsFunctionArguments) {
+    // SAFETY: Embree passes valid arguments; the user pointer is the `Box<[Sphere]>` of the
+    // `EmbreeScene` that owns this geometry, and `prim_id` < its length.
+    let (args, out) = unsafe { (&*args, &mut *(*args).bounds_o) };
+    let s = unsafe { &*args.geometry_user_ptr.cast::<Sphere>().add(args.prim_id as usize) };
+    let b = s.bounds();
+    out.lower = b.min.to_array().map(next_float_down);
+    out.upper = b.max.to_array().map(next_float_up);
+}
+
+/// The sphere `prim_id` hit by an Embree ray: refray's test on `(0, tfar]` (Embree's interval).
+unsafe fn sphere_hit(args: &RtcUserFunctionNArguments, ray: &RtcRay) -> Option<PrimHit> {
+    // SAFETY: as in `sphere_bounds`.
+    let s = unsafe { &*args.geometry_user_ptr.cast::<Sphere>().add(args.prim_id as usize) };
+    let r = Ray::new(ray.org.into(), ray.dir.into());
+    s.intersect(&r, next_float_up(ray.tfar))
+}
+
+unsafe extern "C" fn sphere_intersect(args: *const RtcUserFunctionNArguments) {
+    // SAFETY: Embree passes valid arguments with n = 1 for rtcIntersect1, so `rayhit` is one
+    // `RTCRayHit` and `valid` one int.
+    let args = unsafe { &*args };
+    debug_assert_eq!(args.n, 1);
+    let rayhit = unsafe { &mut *args.rayhit.cast::<RtcRayHit>() };
+    if unsafe { *args.valid } == 0 {
+        return;
+    }
+    if let Some(h) = unsafe { sphere_hit(args, &rayhit.ray) } {
+        rayhit.ray.tfar = h.t;
+        rayhit.hit = RtcHit {
+            ng: [0.0; 3], // unused: refray rebuilds normals
+            u: 0.0,
+            v: 0.0,
+            prim_id: args.prim_id,
+            geom_id: args.geom_id,
+            inst_id: unsafe { (*args.context).inst_id },
+        };
+    }
+}
+
+unsafe extern "C" fn sphere_occluded(args: *const RtcUserFunctionNArguments) {
+    // SAFETY: as in `sphere_intersect`, with `rayhit` one `RTCRay`.
+    let args = unsafe { &*args };
+    debug_assert_eq!(args.n, 1);
+    let ray = unsafe { &mut *args.rayhit.cast::<RtcRay>() };
+    if unsafe { *args.valid } != 0 && unsafe { sphere_hit(args, ray) }.is_some() {
+        ray.tfar = f32::NEG_INFINITY; // Embree's "occluded" marker
+    }
+}
+
+// ---- The safe scene ------------------------------------------------------------------------
+
+/// An Embree scene over refray's primitives. See the module doc.
+#[derive(Debug)]
+pub struct EmbreeScene {
+    device: RtcDevice,
+    scene: RtcScene,
+    /// Read by the sphere callbacks; must outlive `scene` (released first, in `Drop`).
+    _spheres: Box<[Sphere]>,
+    /// For each Embree geometry id, refray's primitive index of each Embree `primID`.
+    prim_index: Vec<Vec<u32>>,
+}
+
+// SAFETY: a committed Embree scene is immutable and thread-safe to query; the callbacks only
+// read `_spheres`, which is never mutated.
+unsafe impl Send for EmbreeScene {}
+unsafe impl Sync for EmbreeScene {}
+
+impl EmbreeScene {
+    /// Builds and commits a robust, high-quality Embree scene over `prims`.
+    ///
+    /// # Errors
+    /// If Embree cannot create the device or reports an error while building.
+    pub fn new(prims: &[Primitive]) -> anyhow::Result<Self> {
+        let mut triangles = Vec::new();
+        let (mut spheres, mut sphere_index) = (Vec::new(), Vec::new());
+        for (i, p) in prims.iter().enumerate() {
+            let i = u32::try_from(i).context("too many primitives for Embree")?;
+            match p {
+                Primitive::Triangle(t) => triangles.push((i, t)),
+                Primitive::Sphere(s) => {
+                    spheres.push(*s);
+                    sphere_index.push(i);
+                }
+            }
+        }
+        let mut spheres = spheres.into_boxed_slice();
+
+        // SAFETY: plain Embree API use; every handle is checked before use, buffers are written
+        // within the sizes just allocated, and `spheres` outlives the scene (see `Drop`).
+        unsafe {
+            let device = rtcNewDevice(ptr::null());
+            if device.is_null() {
+                bail!("rtcNewDevice failed (is this CPU supported by Embree 3?)");
+            }
+            let scene = rtcNewScene(device);
+            if scene.is_null() {
+                let err = rtcGetDeviceError(device);
+                rtcReleaseDevice(device);
+                bail!("rtcNewScene failed: Embree error {err}");
+            }
+            let mut this = Self { device, scene, _spheres: Box::new([]), prim_index: Vec::new() };
+            rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
+            rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+
+            if !triangles.is_empty() {
+                let n = triangles.len();
+                let geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+                rtcSetGeometryBuildQuality(geom, RTC_BUILD_QUALITY_HIGH);
+                let vb = rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, 3 * n);
+                let ib = rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, n);
+                if vb.is_null() || ib.is_null() {
+                    rtcReleaseGeometry(geom);
+                    bail!("Embree could not allocate {n} triangles: error {}", rtcGetDeviceError(device));
+                }
+                let vb = std::slice::from_raw_parts_mut(vb.cast::<[f32; 3]>(), 3 * n);
+                let ib = std::slice::from_raw_parts_mut(ib.cast::<[u32; 3]>(), n);
+                for (k, (_, t)) in triangles.iter().enumerate() {
+                    for j in 0..3 {
+                        vb[3 * k + j] = t.p[j].to_array();
+                    }
+                    let base = u32::try_from(3 * k).context("too many triangle vertices for Embree")?;
+                    ib[k] = [base, base + 1, base + 2];
+                }
+                this.attach(geom, triangles.iter().map(|&(i, _)| i).collect());
+            }
+            if !spheres.is_empty() {
+                let geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
+                let data = spheres.as_mut_ptr().cast::<c_void>();
+                rtcSetGeometryUserPrimitiveCount(geom, spheres.len() as u32);
+                rtcSetGeometryUserData(geom, data);
+                rtcSetGeometryBoundsFunction(geom, sphere_bounds, ptr::null_mut());
+                rtcSetGeometryIntersectFunction(geom, sphere_intersect);
+                rtcSetGeometryOccludedFunction(geom, sphere_occluded);
+                this._spheres = spheres;
+                this.attach(geom, sphere_index);
+            }
+            rtcCommitScene(scene);
+            let err = rtcGetDeviceError(device);
+            if err != 0 {
+                bail!("Embree failed to build the scene: error {err}");
+            }
+            Ok(this)
+        }
+    }
+
+    /// Commits `geom`, attaches it to the scene (which keeps it alive) and records its ids.
+    unsafe fn attach(&mut self, geom: RtcGeometry, index: Vec<u32>) {
+        // SAFETY: `geom` is a fresh, configured geometry of this device.
+        unsafe {
+            rtcCommitGeometry(geom);
+            let id = rtcAttachGeometry(self.scene, geom) as usize;
+            rtcReleaseGeometry(geom);
+            self.prim_index.resize(self.prim_index.len().max(id + 1), Vec::new());
+            self.prim_index[id] = index;
+        }
+    }
+
+    fn embree_ray(ray: &Ray, t_max: f32) -> RtcRay {
+        RtcRay {
+            org: ray.o.to_array(),
+            tnear: 0.0,
+            dir: ray.d.to_array(),
+            tfar: next_float_down(t_max),
+            mask: u32::MAX,
+            ..RtcRay::default()
+        }
+    }
+}
+
+impl Intersector for EmbreeScene {
+    fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        let mut rayhit = RtcRayHit {
+            ray: Self::embree_ray(ray, t_max),
+            hit: RtcHit { geom_id: RTC_INVALID_GEOMETRY_ID, ..RtcHit::default() },
+        };
+        let mut context = RtcIntersectContext::new();
+        // SAFETY: the scene is committed; both structs are valid and suitably aligned.
+        unsafe { rtcIntersect1(self.scene, &mut context, &mut rayhit) };
+        let h = &rayhit.hit;
+        if h.geom_id == RTC_INVALID_GEOMETRY_ID {
+            return None;
+        }
+        let prim = self.prim_index[h.geom_id as usize][h.prim_id as usize];
+        Some(Hit { prim, hit: PrimHit { t: rayhit.ray.tfar, b1: h.u, b2: h.v } })
+    }
+
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        let mut r = Self::embree_ray(ray, t_max);
+        let mut context = RtcIntersectContext::new();
+        // SAFETY: as in `intersect`.
+        unsafe { rtcOccluded1(self.scene, &mut context, &mut r) };
+        r.tfar == f32::NEG_INFINITY
+    }
+}
+
+impl Drop for EmbreeScene {
+    fn drop(&mut self) {
+        // SAFETY: both handles are owned by `self`, valid, and released exactly once; the
+        // scene goes first, while the spheres its callbacks read are still alive.
+        unsafe {
+            rtcReleaseScene(self.scene);
+            rtcReleaseDevice(self.device);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::mem::{align_of, offset_of, size_of};
+
+    use glam::Vec3;
+
+    use super::*;
+    use crate::shape::Triangle;
+
+    /// Sizes and offsets as laid out by the C compiler for Embree 3.13's headers (x86-64).
+    #[test]
+    fn struct_layouts_match_the_c_headers() {
+        assert_eq!((size_of::<RtcRay>(), align_of::<RtcRay>()), (48, 16));
+        let ray_offsets = [
+            offset_of!(RtcRay, org),
+            offset_of!(RtcRay, tnear),
+            offset_of!(RtcRay, dir),
+            offset_of!(RtcRay, time),
+            offset_of!(RtcRay, tfar),
+            offset_of!(RtcRay, mask),
+            offset_of!(RtcRay, id),
+            offset_of!(RtcRay, flags),
+        ];
+        assert_eq!(ray_offsets, [0, 12, 16, 28, 32, 36, 40, 44]);
+        assert_eq!((size_of::<RtcHit>(), align_of::<RtcHit>()), (32, 16));
+        let hit_offsets = [
+            offset_of!(RtcHit, ng),
+            offset_of!(RtcHit, u),
+            offset_of!(RtcHit, v),
+            offset_of!(RtcHit, prim_id),
+            offset_of!(RtcHit, geom_id),
+            offset_of!(RtcHit, inst_id),
+        ];
+        assert_eq!(hit_offsets, [0, 12, 16, 20, 24, 28]);
+        assert_eq!((size_of::<RtcRayHit>(), align_of::<RtcRayHit>()), (80, 16));
+        assert_eq!(offset_of!(RtcRayHit, hit), 48);
+        assert_eq!(size_of::<RtcIntersectContext>(), 24);
+        assert_eq!(
+            [offset_of!(RtcIntersectContext, filter), offset_of!(RtcIntersectContext, inst_id)],
+            [8, 16]
+        );
+        assert_eq!((size_of::<RtcBounds>(), align_of::<RtcBounds>()), (32, 16));
+        assert_eq!(offset_of!(RtcBounds, upper), 16);
+        assert_eq!(size_of::<RtcBoundsFunctionArguments>(), 24);
+        assert_eq!(
+            [offset_of!(RtcBoundsFunctionArguments, prim_id), offset_of!(RtcBoundsFunctionArguments, bounds_o)],
+            [8, 16]
+        );
+        assert_eq!(size_of::<RtcUserFunctionNArguments>(), 48);
+        let user_offsets = [
+            offset_of!(RtcUserFunctionNArguments, geometry_user_ptr),
+            offset_of!(RtcUserFunctionNArguments, prim_id),
+            offset_of!(RtcUserFunctionNArguments, context),
+            offset_of!(RtcUserFunctionNArguments, rayhit),
+            offset_of!(RtcUserFunctionNArguments, n),
+            offset_of!(RtcUserFunctionNArguments, geom_id),
+        ];
+        assert_eq!(user_offsets, [8, 16, 24, 32, 40, 44]);
+    }
+
+    #[test]
+    fn maps_hits_back_to_primitive_indices() {
+        let tri = Triangle { p: [Vec3::new(-1.0, -1.0, -5.0), Vec3::new(1.0, -1.0, -5.0), Vec3::new(-1.0, 1.0, -5.0)] };
+        let prims = [
+            Primitive::Sphere(Sphere { center: Vec3::new(10.0, 0.0, 0.0), radius: 1.0 }),
+            Primitive::Triangle(tri),
+            Primitive::Sphere(Sphere { center: Vec3::new(0.0, 0.0, -3.0), radius: 0.5 }),
+        ];
+        let scene = EmbreeScene::new(&prims).unwrap();
+        let ray = Ray::new(Vec3::new(-0.6, -0.2, 0.0), -Vec3::Z);
+        let hit = scene.intersect(&ray, f32::INFINITY).unwrap();
+        assert_eq!(hit.prim, 1);
+        assert_eq!(hit.hit.t, 5.0);
+        assert!((hit.hit.b1 - 0.2).abs() < 1e-6 && (hit.hit.b2 - 0.4).abs() < 1e-6);
+        assert!(scene.intersect(&ray, 5.0).is_none(), "t_max is exclusive");
+        assert!(scene.occluded(&ray, 5.5) && !scene.occluded(&ray, 5.0));
+        let centre = Ray::new(Vec3::ZERO, -Vec3::Z);
+        assert_eq!(scene.intersect(&centre, f32::INFINITY).unwrap(), Hit { prim: 2, hit: PrimHit { t: 2.5, b1: 0.0, b2: 0.0 } });
+        let side = Ray::new(Vec3::new(10.0, 0.0, 5.0), -Vec3::Z);
+        assert_eq!(scene.intersect(&side, f32::INFINITY).unwrap().prim, 0);
+        assert!(EmbreeScene::new(&[]).unwrap().intersect(&side, f32::INFINITY).is_none());
+    }
+}
