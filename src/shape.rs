@@ -245,8 +245,11 @@ impl Triangle {
         let max_xt = ax.abs().max(bx.abs()).max(cx.abs());
         let max_yt = ay.abs().max(by.abs()).max(cy.abs());
         let delta_z = gamma(3) * max_zt;
-        let delta_x = gamma(5) * (max_xt + max_zt);
-        let delta_y = gamma(5) * (max_yt + max_zt);
+        // The shear's error scales with the unscaled z (a length, like x and y); pbrt uses the
+        // scaled z here, which is in units of t and inflates the bound by 1/|d| for short rays.
+        let max_z = a[kz].abs().max(b[kz].abs()).max(c[kz].abs());
+        let delta_x = gamma(5) * (max_xt + max_z);
+        let delta_y = gamma(5) * (max_yt + max_z);
         let delta_e = 2.0 * (gamma(2) * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
         let max_e = u.abs().max(v.abs()).max(w.abs());
         let delta_t =
@@ -321,6 +324,29 @@ mod tests {
         let inside = Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::X);
         assert_eq!(s.intersect(&inside, f32::INFINITY).unwrap().t, 1.0);
         assert!(s.intersect(&ray, 4.0).is_none(), "t_max is exclusive");
+    }
+
+    #[test]
+    fn short_grazing_shadow_ray_hits() {
+        // A 2e-4-sized triangle hit at 3° by an unnormalised ray of length 1.7e-4 (a shadow ray
+        // in a small scene): the hit is well inside, at t ≈ 1.00785 (f64).
+        let f = f32::from_bits;
+        let tri = Triangle {
+            p: [
+                Vec3::new(-0.005306193, 0.0073687234, 0.013216347),
+                Vec3::new(-0.005343154, 0.00719061, 0.013516847),
+                Vec3::new(-0.005102484, 0.0073230867, 0.013507208),
+            ],
+        };
+        let o = Vec3::new(f(0xbba3d7c3), f(0x3bf32212), f(0x3c5c4f97));
+        let d = Vec3::new(f(0xb9039ac0), f(0xb8e2a6c0), f(0x38773a00));
+        let ray = Ray::new(o, d);
+        let h = tri.intersect(&ray, &TriRay::new(d), f32::INFINITY).expect("the hit is inside");
+        assert!((h.t - 1.007_854_3).abs() < 1e-5, "{}", h.t);
+        // The same ray with a unit direction hits at the same place.
+        let unit = Ray::new(o, d.normalize());
+        let hu = tri.intersect(&unit, &TriRay::new(unit.d), f32::INFINITY).unwrap();
+        assert!((hu.t / d.length() - h.t).abs() < 1e-4 * h.t);
     }
 
     #[test]
