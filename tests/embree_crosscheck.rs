@@ -1,0 +1,553 @@
+//! Cross-checks the Embree intersector against refray's own primitive tests, ray by ray.
+//!
+//! Each scene gets random rays (origin in the scene's box, uniform direction), camera rays
+//! (a jittered pinhole grid) and, from every hit of those, a secondary ray spawned refray's way
+//! (`offset_ray_origin` at `Primitive::surface_point` of Embree's hit, uniform direction) and a
+//! shadow ray to a random point (unnormalised direction, `t_max` = 1). Every ray is asked
+//! `intersect(ray, ∞)` and `occluded(ray, t_occ)` of both intersectors.
+//!
+//! **Tolerance on t.** Embree (Plücker test, `rcp` of the denominator) and refray (watertight
+//! shear test) compute a triangle's `t` with different float formulas. Both start from the
+//! vertices relative to the ray origin, rounded with an error of about ε·R, R = max |pᵢ − o|;
+//! after that, each computes the exact hit of a plane moved by O(ε·(R + t|d|)) along its normal
+//! and tilted about the triangle, which moves the hit along the ray by that amount over
+//! |cos θ| = |n·d̂|. So |t_embree − t_refray|·|d| ≤ K·ε·(R + t|d|) / |cos θ| with ε = 2⁻²⁴;
+//! counting the roundings of both formulas (about 8 each, plus Embree's refined `rcp`) gives
+//! K = 16. The largest |Δt| seen is about 0.3 of that bound; each test prints its largest ratio. Spheres go through refray's own
+//! sphere test inside Embree, so their `t` must be bit-identical (tolerance 0).
+//!
+//! **Ties.** When the two intersectors report different primitives, the ray is a tie if both
+//! report hits whose `t` agree within the larger of the two primitives' tolerances: the ray
+//! passes where the two primitives meet (a shared edge or vertex, or an intersection curve), and
+//! either answer gives the same point. Otherwise it is a failure.
+//!
+//! **Interval ends.** A hit/miss or occluded/unoccluded disagreement is excused only when the
+//! nearest hit lies within its tolerance of `t_max` (then either answer is right); such rays are
+//! counted as "boundary".
+//!
+//! **Near-origin hits.** refray's triangle test rejects any `t` below its bound on the rounding
+//! error of `t` (pbrt-v4's δt, about 100·ε·R), so a ray that starts within ~1e-5·R of a large
+//! triangle does not see it; Embree does. When Embree's nearest hit is such a triangle, with
+//! `t ≤ 1024·ε·R`, and an f64 evaluation (exact up to ~1e-16) confirms that the ray really hits
+//! it inside at that `t`, the ray is counted as "near-origin" and printed, but is not a failure:
+//! Embree is right and refray is conservative by design.
+//!
+//! **Failure rate.** At most 1e-6 of the queries of a scene may fail (we aim for, and so far see,
+//! zero); every failure is printed with its ray in full precision and as raw bits.
+#![cfg(feature = "embree")]
+
+use glam::Vec3;
+use proptest::prelude::*;
+use refray::accel::{Hit, Intersector, brute::Brute};
+use refray::embree::EmbreeScene;
+use refray::ray::{MACHINE_EPSILON, Ray, gamma, offset_ray_origin};
+use refray::shape::{Aabb, Primitive, Sphere, Triangle, TriRay};
+
+const K_T: f32 = 16.0;
+const MAX_FAILURE_RATE: f64 = 1e-6;
+
+// ---- Random numbers --------------------------------------------------------------------
+
+/// SplitMix64: small, deterministic, good enough for test rays.
+struct Rng(u64);
+
+impl Rng {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    fn f32(&mut self) -> f32 {
+        (self.next_u64() >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+    }
+    fn range(&mut self, lo: f32, hi: f32) -> f32 {
+        lo + (hi - lo) * self.f32()
+    }
+    fn in_box(&mut self, b: &Aabb) -> Vec3 {
+        Vec3::new(self.range(b.min.x, b.max.x), self.range(b.min.y, b.max.y), self.range(b.min.z, b.max.z))
+    }
+    /// Uniform on the unit sphere.
+    fn dir(&mut self) -> Vec3 {
+        let z = self.range(-1.0, 1.0);
+        let phi = self.range(0.0, std::f32::consts::TAU);
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        Vec3::new(r * phi.cos(), r * phi.sin(), z)
+    }
+}
+
+// ---- Scenes ------------------------------------------------------------------------------
+
+fn quad(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> [Primitive; 2] {
+    [Primitive::Triangle(Triangle { p: [a, b, c] }), Primitive::Triangle(Triangle { p: [a, c, d] })]
+}
+
+/// The seed room: six inward-facing walls as triangle pairs, three spheres, a tetrahedron.
+fn seed_room() -> Vec<Primitive> {
+    let (x0, x1, y0, y1, z0, z1) = (-15.0, 15.0, -10.0, 10.0, -30.0, 30.0);
+    let v = |x, y, z| Vec3::new(x, y, z);
+    let mut prims = Vec::new();
+    prims.extend(quad(v(x0, y0, z0), v(x0, y0, z1), v(x0, y1, z1), v(x0, y1, z0))); // left, +x
+    prims.extend(quad(v(x1, y0, z0), v(x1, y1, z0), v(x1, y1, z1), v(x1, y0, z1))); // right, −x
+    prims.extend(quad(v(x0, y0, z0), v(x1, y0, z0), v(x1, y0, z1), v(x0, y0, z1))); // floor, +y
+    prims.extend(quad(v(x0, y1, z0), v(x0, y1, z1), v(x1, y1, z1), v(x1, y1, z0))); // ceiling, −y
+    prims.extend(quad(v(x0, y0, z0), v(x0, y1, z0), v(x1, y1, z0), v(x1, y0, z0))); // back, +z
+    prims.extend(quad(v(x0, y0, z1), v(x1, y0, z1), v(x1, y1, z1), v(x0, y1, z1))); // front, −z
+    for c in [v(0.0, -8.0, -15.0), v(-8.0, -8.0, -20.0), v(8.0, -8.0, -20.0)] {
+        prims.push(Primitive::Sphere(Sphere { center: c, radius: 2.0 }));
+    }
+    let t = [v(2.0, 0.0, -25.0), v(7.0, -10.0, -25.0), v(2.0, -10.0, -20.0), v(-3.0, -10.0, -25.0)];
+    for [a, b, c] in [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]] {
+        prims.push(Primitive::Triangle(Triangle { p: [t[a], t[b], t[c]] }));
+    }
+    prims
+}
+
+/// A closed, bumpy torus of `2·n·m` triangles (R = 10, r = 3, radial noise), vertices shared
+/// bit for bit between neighbouring triangles.
+fn noisy_torus(n: u32, m: u32) -> Vec<Primitive> {
+    let vertex = |i: u32, j: u32| {
+        let (i, j) = (i % n, j % m);
+        let mut h = Rng(u64::from(i) << 32 | u64::from(j));
+        let (u, v) = (i as f32 / n as f32 * std::f32::consts::TAU, j as f32 / m as f32 * std::f32::consts::TAU);
+        let r = 3.0 * (1.0 + 0.05 * (h.f32() - 0.5));
+        Vec3::new((10.0 + r * v.cos()) * u.cos(), r * v.sin(), (10.0 + r * v.cos()) * u.sin())
+    };
+    let mut prims = Vec::with_capacity((2 * n * m) as usize);
+    for i in 0..n {
+        for j in 0..m {
+            prims.extend(quad(vertex(i, j), vertex(i, j + 1), vertex(i + 1, j + 1), vertex(i + 1, j)));
+        }
+    }
+    prims
+}
+
+fn bounds(prims: &[Primitive]) -> Aabb {
+    prims.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()))
+}
+
+// ---- A culling-only reference for big meshes -----------------------------------------------
+
+/// A test-only median-split BVH that only culls: leaves are tested with refray's own
+/// `Primitive::intersect`, boxes are padded and the slab test is conservative, so it answers as
+/// brute force does (checked on a subset of rays) at a fraction of the cost on big meshes.
+struct CullBvh {
+    prims: Vec<Primitive>,
+    order: Vec<u32>,
+    nodes: Vec<Node>,
+}
+
+struct Node {
+    b: Aabb,
+    /// Leaf: `order[start..start + count]`; inner (`count == 0`): children `self + 1`, `start`.
+    start: u32,
+    count: u32,
+}
+
+impl CullBvh {
+    fn new(prims: &[Primitive]) -> Self {
+        let mut order: Vec<u32> = (0..prims.len() as u32).collect();
+        let mut nodes = Vec::new();
+        Self::build(prims, &mut order, 0, &mut nodes);
+        Self { prims: prims.to_vec(), order, nodes }
+    }
+
+    fn build(prims: &[Primitive], ids: &mut [u32], first: u32, nodes: &mut Vec<Node>) {
+        let b = ids.iter().fold(Aabb::EMPTY, |b, &i| b.union(prims[i as usize].bounds()));
+        let pad = 1e-5 * ((b.max - b.min).max_element() + b.min.abs().max(b.max.abs()).max_element());
+        let b = Aabb { min: b.min - Vec3::splat(pad), max: b.max + Vec3::splat(pad) };
+        let me = nodes.len();
+        nodes.push(Node { b, start: first, count: ids.len() as u32 });
+        if ids.len() <= 4 {
+            return;
+        }
+        let c = ids.iter().fold(Aabb::EMPTY, |c, &i| c.grow(prims[i as usize].bounds().centroid()));
+        let axis = (c.max - c.min).max_position();
+        let mid = ids.len() / 2;
+        ids.select_nth_unstable_by(mid, |&a, &b| {
+            let ca = prims[a as usize].bounds().centroid()[axis];
+            ca.total_cmp(&prims[b as usize].bounds().centroid()[axis])
+        });
+        let (left, right) = ids.split_at_mut(mid);
+        Self::build(prims, left, first, nodes);
+        let right_node = nodes.len() as u32;
+        Self::build(prims, right, first + mid as u32, nodes);
+        nodes[me].count = 0;
+        nodes[me].start = right_node;
+    }
+
+    fn slab(b: &Aabb, ray: &Ray, inv_d: Vec3, t_max: f32) -> bool {
+        let (mut t0, mut t1) = (0.0f32, t_max);
+        for i in 0..3 {
+            if inv_d[i].is_infinite() {
+                if ray.o[i] < b.min[i] || ray.o[i] > b.max[i] {
+                    return false;
+                }
+                continue;
+            }
+            let (a, c) = ((b.min[i] - ray.o[i]) * inv_d[i], (b.max[i] - ray.o[i]) * inv_d[i]);
+            t0 = t0.max(a.min(c));
+            t1 = t1.min(a.max(c) * (1.0 + 2.0 * gamma(3)));
+        }
+        t0 <= t1
+    }
+
+    fn traverse(&self, ray: &Ray, mut t_max: f32, any: bool) -> Option<Hit> {
+        let (pre, inv_d) = (TriRay::new(ray.d), ray.d.recip());
+        let mut best = None;
+        let mut stack = vec![0u32];
+        while let Some(n) = stack.pop() {
+            let node = &self.nodes[n as usize];
+            if !Self::slab(&node.b, ray, inv_d, t_max) {
+                continue;
+            }
+            if node.count == 0 {
+                stack.push(node.start);
+                stack.push(n + 1);
+                continue;
+            }
+            for &i in &self.order[node.start as usize..(node.start + node.count) as usize] {
+                if let Some(hit) = self.prims[i as usize].intersect(ray, &pre, t_max) {
+                    t_max = hit.t;
+                    best = Some(Hit { prim: i, hit });
+                    if any {
+                        return best;
+                    }
+                }
+            }
+        }
+        best
+    }
+}
+
+impl Intersector for CullBvh {
+    fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        self.traverse(ray, t_max, false)
+    }
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        self.traverse(ray, t_max, true).is_some()
+    }
+}
+
+/// The ray's hit on `tri` evaluated in f64 — `(t, barycentrics)` if it passes strictly inside.
+/// Vertices relative to the origin are exact, and each product rounds once, so this is exact to
+/// ~1e-15 relative away from edges.
+fn exact_hit(tri: &Triangle, ray: &Ray) -> Option<(f64, [f64; 3])> {
+    let (o, d) = (ray.o.as_dvec3(), ray.d.as_dvec3());
+    let [a, b, c] = tri.p.map(|p| p.as_dvec3() - o);
+    let e = [d.dot(b.cross(c)), d.dot(c.cross(a)), d.dot(a.cross(b))];
+    let inside = e.iter().all(|&x| x > 0.0) || e.iter().all(|&x| x < 0.0);
+    let n = (b - a).cross(c - a);
+    let det = e[0] + e[1] + e[2];
+    inside.then(|| (n.dot(a) / n.dot(d), e.map(|x| x / det)))
+}
+
+// ---- Comparison ------------------------------------------------------------------------------
+
+fn fmt_ray(ray: &Ray) -> String {
+    let bits = |v: Vec3| format!("[{:#010x} {:#010x} {:#010x}]", v.x.to_bits(), v.y.to_bits(), v.z.to_bits());
+    format!("o = {:?} {} d = {:?} {}", ray.o.to_array(), bits(ray.o), ray.d.to_array(), bits(ray.d))
+}
+
+/// The tolerance on `t` of a hit on `prim` at `t` (module doc).
+fn t_tolerance(prim: &Primitive, ray: &Ray, t: f32) -> f32 {
+    match prim {
+        Primitive::Sphere(_) => 0.0,
+        Primitive::Triangle(tri) => {
+            let d_len = ray.d.length();
+            let cos = (tri.geometric_normal().dot(ray.d) / d_len).abs();
+            let reach = tri.p.iter().map(|p| (*p - ray.o).length()).fold(0.0, f32::max);
+            K_T * MACHINE_EPSILON * (reach + t * d_len) / (cos * d_len)
+        }
+    }
+}
+
+#[derive(Debug, Default)]
+struct Report {
+    rays: u64,
+    queries: u64,
+    hits: u64,
+    ties: u64,
+    boundary: u64,
+    near_origin: u64,
+    failures: Vec<String>,
+    /// The largest |Δt| / tolerance seen on same-primitive triangle hits.
+    max_t_ratio: f32,
+}
+
+impl Report {
+    fn fail(&mut self, what: &str, ray: &Ray, detail: String) {
+        let line = format!("{what}: {} ({detail})", fmt_ray(ray));
+        eprintln!("{line}");
+        self.failures.push(line);
+    }
+
+    fn merge(&mut self, o: Report) {
+        self.rays += o.rays;
+        self.queries += o.queries;
+        self.hits += o.hits;
+        self.ties += o.ties;
+        self.boundary += o.boundary;
+        self.near_origin += o.near_origin;
+        self.failures.extend(o.failures);
+        self.max_t_ratio = self.max_t_ratio.max(o.max_t_ratio);
+    }
+
+    fn assert_ok(&self, name: &str) {
+        println!(
+            "{name}: {} rays, {} queries, {} hits, {} ties, {} at interval ends, {} near-origin, {} failures; \
+             max |Δt|/tol = {:.3}",
+            self.rays,
+            self.queries,
+            self.hits,
+            self.ties,
+            self.boundary,
+            self.near_origin,
+            self.failures.len(),
+            self.max_t_ratio
+        );
+        let allowed = (self.queries as f64 * MAX_FAILURE_RATE).floor() as usize;
+        assert!(
+            self.failures.len() <= allowed,
+            "{name}: {} failures in {} queries (allowed {allowed}); each is printed above",
+            self.failures.len(),
+            self.queries,
+        );
+    }
+}
+
+struct Checker<'a> {
+    prims: &'a [Primitive],
+    reference: &'a dyn Intersector,
+    embree: &'a EmbreeScene,
+}
+
+impl Checker<'_> {
+    /// Compares both intersectors on `ray`; returns the Embree hit (or the reference's).
+    fn check(&self, ray: &Ray, t_occ: f32, rep: &mut Report) -> Option<Hit> {
+        rep.rays += 1;
+        rep.queries += 2;
+        let r = self.reference.intersect(ray, f32::INFINITY);
+        let e = self.embree.intersect(ray, f32::INFINITY);
+        let tol = |h: &Hit| t_tolerance(&self.prims[h.prim as usize], ray, h.hit.t);
+        if let Some(eh) = e
+            && r.is_none_or(|rh| rh.prim != eh.prim && rh.hit.t > eh.hit.t + tol(&eh))
+            && self.is_genuine_near_hit(ray, &eh)
+        {
+            rep.near_origin += 1;
+            eprintln!("near-origin (not a failure): {}: Embree hits prim {} at t = {:?}, refray {r:?}", fmt_ray(ray), eh.prim, eh.hit.t);
+            return e;
+        }
+        match (r, e) {
+            (None, None) => {}
+            (Some(h), None) | (None, Some(h)) => {
+                let who = if r.is_some() { "refray" } else { "Embree" };
+                let exact = self.exact(ray, &[Some(h)]);
+                rep.fail("hit/miss", ray, format!("only {who} hits prim {} at t = {:?}{exact}", h.prim, h.hit.t));
+            }
+            (Some(r), Some(e)) => {
+                rep.hits += 1;
+                let dt = (e.hit.t - r.hit.t).abs();
+                if r.prim == e.prim {
+                    let tol = tol(&r);
+                    if dt > tol {
+                        rep.fail("t", ray, format!("prim {}: refray t = {:?}, Embree t = {:?}, tol {tol:e}", r.prim, r.hit.t, e.hit.t));
+                    } else if tol > 0.0 {
+                        rep.max_t_ratio = rep.max_t_ratio.max(dt / tol);
+                    }
+                } else if dt <= tol(&r).max(tol(&e)) {
+                    rep.ties += 1;
+                } else {
+                    rep.fail(
+                        "primitive",
+                        ray,
+                        format!(
+                            "refray prim {} t = {:?}, Embree prim {} t = {:?}{}",
+                            r.prim,
+                            r.hit.t,
+                            e.prim,
+                            e.hit.t,
+                            self.exact(ray, &[Some(r), Some(e)])
+                        ),
+                    );
+                }
+            }
+        }
+        let (ro, eo) = (self.reference.occluded(ray, t_occ), self.embree.occluded(ray, t_occ));
+        if ro != eo {
+            match r {
+                Some(h) if (h.hit.t - t_occ).abs() <= tol(&h) => rep.boundary += 1,
+                _ => rep.fail("occluded", ray, format!("t_max = {t_occ:?}: refray {ro}, Embree {eo}; nearest {r:?}")),
+            }
+        }
+        e.or(r)
+    }
+
+    /// Whether `h` is a triangle hit that refray rejects as indistinguishable from `t = 0` but that
+    /// is real: `t ≤ 1024·ε·R`, and in f64 the ray hits the triangle strictly inside at that `t`.
+    fn is_genuine_near_hit(&self, ray: &Ray, h: &Hit) -> bool {
+        let prim = &self.prims[h.prim as usize];
+        let Primitive::Triangle(tri) = prim else { return false };
+        let reach = tri.p.iter().map(|p| (*p - ray.o).length()).fold(0.0, f32::max);
+        if h.hit.t * ray.d.length() > 1024.0 * MACHINE_EPSILON * reach {
+            return false;
+        }
+        let tol = f64::from(t_tolerance(prim, ray, h.hit.t));
+        exact_hit(tri, ray).is_some_and(|(t, _)| t > 0.0 && (t - f64::from(h.hit.t)).abs() <= tol)
+    }
+
+    /// The f64 verdict on the primitives both intersectors named, for failure reports.
+    fn exact(&self, ray: &Ray, hits: &[Option<Hit>]) -> String {
+        let mut out = String::new();
+        for h in hits.iter().flatten() {
+            if let Primitive::Triangle(tri) = &self.prims[h.prim as usize] {
+                out += &format!("; f64 on prim {}: {:?}", h.prim, exact_hit(tri, ray));
+            }
+        }
+        out
+    }
+
+    /// Checks a primary ray and, if it hits, a spawned ray and a shadow ray from its hit point.
+    fn check_with_secondaries(&self, ray: &Ray, scene_box: &Aabb, rng: &mut Rng, rep: &mut Report) {
+        let t_occ = |rng: &mut Rng, h: Option<Hit>| h.map_or(1e4, |h| h.hit.t * rng.range(0.5, 1.5));
+        let r_near = self.reference.intersect(ray, f32::INFINITY);
+        let Some(hit) = self.check(ray, t_occ(rng, r_near), rep) else { return };
+        let sp = self.prims[hit.prim as usize].surface_point(ray, &hit.hit);
+        let w = rng.dir();
+        let spawned = Ray::new(offset_ray_origin(sp.p, sp.p_error, sp.n, w), w);
+        let near = self.reference.intersect(&spawned, f32::INFINITY);
+        self.check(&spawned, t_occ(rng, near), rep);
+        let light = rng.in_box(scene_box);
+        let o = offset_ray_origin(sp.p, sp.p_error, sp.n, light - sp.p);
+        self.check(&Ray::new(o, light - o), 1.0, rep);
+    }
+
+    /// `n_random` random rays and `n_camera` camera rays from `eye` towards `target`, with their
+    /// secondaries.
+    fn run(&self, seed: u64, n_random: u32, n_camera: u32, eye: Vec3, target: Vec3) -> Report {
+        let mut rng = Rng(seed);
+        let mut rep = Report::default();
+        let b = bounds(self.prims);
+        let pad = 0.1 * (b.max - b.min);
+        let scene_box = Aabb { min: b.min - pad, max: b.max + pad };
+        for _ in 0..n_random {
+            let ray = Ray::new(rng.in_box(&scene_box), rng.dir());
+            self.check_with_secondaries(&ray, &scene_box, &mut rng, &mut rep);
+        }
+        // A 75° pinhole camera, square image, jittered pixel centres.
+        let fwd = (target - eye).normalize();
+        let right = fwd.cross(if fwd.y.abs() < 0.9 { Vec3::Y } else { Vec3::X }).normalize();
+        let up = right.cross(fwd);
+        let side = (n_camera as f32).sqrt().ceil() as u32;
+        let tan = 37.5f32.to_radians().tan();
+        for k in 0..n_camera {
+            let (px, py) = ((k % side) as f32 + rng.f32(), (k / side) as f32 + rng.f32());
+            let (x, y) = ((2.0 * px / side as f32 - 1.0) * tan, (1.0 - 2.0 * py / side as f32) * tan);
+            let ray = Ray::new(eye, (fwd + x * right + y * up).normalize());
+            self.check_with_secondaries(&ray, &scene_box, &mut rng, &mut rep);
+        }
+        rep
+    }
+}
+
+/// Runs `f(seed)` on two threads with different seeds and merges the reports.
+fn on_two_threads(f: impl Fn(u64) -> Report + Sync) -> Report {
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..2).map(|i| s.spawn({ let f = &f; move || f(0x5eed + i) })).collect();
+        let mut rep = Report::default();
+        for h in handles {
+            rep.merge(h.join().unwrap());
+        }
+        rep
+    })
+}
+
+// ---- Tests -----------------------------------------------------------------------------------
+
+#[test]
+fn seed_room_matches_brute_force() {
+    let prims = seed_room();
+    let (brute, embree) = (Brute::new(&prims), EmbreeScene::new(&prims).unwrap());
+    let checker = Checker { prims: &prims, reference: &brute, embree: &embree };
+    let rep = on_two_threads(|seed| checker.run(seed, 200_000, 200_000, Vec3::ZERO, -Vec3::Z));
+    assert!(rep.rays >= 1_000_000);
+    rep.assert_ok("seed room");
+}
+
+#[test]
+fn big_mesh_matches_refray() {
+    let prims = noisy_torus(600, 270); // 324 000 triangles
+    let (cull, embree) = (CullBvh::new(&prims), EmbreeScene::new(&prims).unwrap());
+    // The culling reference is brute force with fewer tests: check that on a subset first.
+    let subset = CullBvhAgreement::measure(&cull, &Brute::new(&prims), 1000);
+    assert_eq!(subset, 0, "the culling reference differs from brute force");
+    let checker = Checker { prims: &prims, reference: &cull, embree: &embree };
+    let eye = Vec3::new(0.0, 12.0, 28.0);
+    let rep = on_two_threads(|seed| checker.run(seed, 200_000, 200_000, eye, Vec3::ZERO));
+    assert!(rep.rays >= 1_000_000);
+    rep.assert_ok("noisy torus, 324k triangles");
+}
+
+/// Counts rays on which the culling BVH and brute force give different answers.
+struct CullBvhAgreement;
+
+impl CullBvhAgreement {
+    fn measure(cull: &CullBvh, brute: &Brute, n: u32) -> u32 {
+        let mut rng = Rng(7);
+        let b = bounds(&cull.prims);
+        let mut bad = 0;
+        for _ in 0..n {
+            let ray = Ray::new(rng.in_box(&b), rng.dir());
+            let (c, r) = (cull.intersect(&ray, f32::INFINITY), brute.intersect(&ray, f32::INFINITY));
+            if c.map(|h| h.hit.t) != r.map(|h| h.hit.t) {
+                eprintln!("culling BVH {c:?} vs brute {r:?}: {}", fmt_ray(&ray));
+                bad += 1;
+            }
+        }
+        bad
+    }
+}
+
+/// A random scene: spheres, quads split into triangle pairs and loose triangles, at a
+/// log-uniform scale and offset.
+fn random_scene(seed: u64, log_scale: f32, log_offset: f32, n: (usize, usize, usize)) -> Vec<Primitive> {
+    let mut rng = Rng(seed);
+    let (scale, offset) = (10f32.powf(log_scale), 10f32.powf(log_offset) * rng.dir());
+    let p = |rng: &mut Rng| offset + scale * Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+    let mut prims = Vec::new();
+    for _ in 0..n.0 {
+        let c = p(&mut rng);
+        prims.push(Primitive::Sphere(Sphere { center: c, radius: scale * rng.range(0.01, 0.5) }));
+    }
+    for _ in 0..n.1 {
+        let (a, b, c) = (p(&mut rng), p(&mut rng), p(&mut rng));
+        prims.extend(quad(a, b, c, a + (c - b)));
+    }
+    for _ in 0..n.2 {
+        prims.push(Primitive::Triangle(Triangle { p: [p(&mut rng), p(&mut rng), p(&mut rng)] }));
+    }
+    prims
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn random_scenes_match_brute_force(
+        seed in any::<u64>(),
+        log_scale in -4.0f32..4.0,
+        log_offset in -3.0f32..3.0,
+        n in (0usize..6, 0usize..8, 0usize..8),
+    ) {
+        let prims = random_scene(seed, log_scale, log_offset + log_scale, n);
+        prop_assume!(!prims.is_empty());
+        let (brute, embree) = (Brute::new(&prims), EmbreeScene::new(&prims).unwrap());
+        let checker = Checker { prims: &prims, reference: &brute, embree: &embree };
+        let b = bounds(&prims);
+        let eye = b.centroid() + 2.0 * (b.max - b.min).length() * Vec3::new(0.3, 0.5, 0.8).normalize();
+        let rep = on_two_threads(|s| checker.run(s ^ seed, 220_000, 220_000, eye, b.centroid()));
+        rep.assert_ok(&format!("random scene (seed {seed:#x}, 10^{log_scale} scale, offset 10^{log_offset} scales, {n:?})"));
+    }
+}
