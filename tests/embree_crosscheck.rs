@@ -25,12 +25,16 @@
 //! nearest hit lies within its tolerance of `t_max` (then either answer is right); such rays are
 //! counted as "boundary".
 //!
-//! **Near-origin hits.** refray's triangle test rejects any `t` below its bound on the rounding
-//! error of `t` (pbrt-v4's δt, about 100·ε·R), so a ray that starts within ~1e-5·R of a large
-//! triangle does not see it; Embree does. When Embree's nearest hit is such a triangle, with
-//! `t ≤ 1024·ε·R`, and an f64 evaluation (exact up to ~1e-16) confirms that the ray really hits
-//! it inside at that `t`, the ray is counted as "near-origin" and printed, but is not a failure:
-//! Embree is right and refray is conservative by design.
+//! **Excused disagreements.** When only one side sees a hit (or sees a nearer, different
+//! primitive), the disputed triangle is evaluated in f64 (exact to ~1e-15), and the ray is
+//! counted as excused, and printed, but not failed, in two cases:
+//! - *edge*: the ray passes within its `t` tolerance (as a distance) of the triangle's boundary.
+//!   Embree's Plücker test accepts edge functions down to −1 ulp of their sum, so it sees a
+//!   triangle's open edges slightly wider than refray's exact-on-edges test; either is right.
+//! - *near-origin*: only Embree sees it, and in f64 the ray hits the triangle strictly inside at
+//!   `t|d| ≤ 1024·ε·R / |cos θ|`: refray's triangle test rejects any `t` below its bound on the
+//!   rounding error of `t` (pbrt-v4's δt, about 100·ε·R / |cos θ|) by design, so a ray that
+//!   starts within ~1e-5·R of a large triangle does not see it; Embree does, and is right.
 //!
 //! **Failure rate.** At most 1e-6 of the queries of a scene may fail (we aim for, and so far see,
 //! zero); every failure is printed with its ray in full precision and as raw bits.
@@ -231,17 +235,28 @@ impl Intersector for CullBvh {
     }
 }
 
-/// The ray's hit on `tri` evaluated in f64 — `(t, barycentrics)` if it passes strictly inside.
-/// Vertices relative to the origin are exact, and each product rounds once, so this is exact to
-/// ~1e-15 relative away from edges.
-fn exact_hit(tri: &Triangle, ray: &Ray) -> Option<(f64, [f64; 3])> {
+/// The ray against `tri`'s plane, evaluated in f64: vertices relative to the origin are exact
+/// and each product rounds once, so this is exact to ~1e-15 relative.
+#[derive(Debug)]
+struct Exact {
+    t: f64,
+    /// Barycentrics of the plane hit.
+    b: [f64; 3],
+    /// Signed distance of the plane hit to each edge line (positive inside), over |d|·t units.
+    edge_dist: [f64; 3],
+}
+
+fn exact_hit(tri: &Triangle, ray: &Ray) -> Exact {
     let (o, d) = (ray.o.as_dvec3(), ray.d.as_dvec3());
     let [a, b, c] = tri.p.map(|p| p.as_dvec3() - o);
     let e = [d.dot(b.cross(c)), d.dot(c.cross(a)), d.dot(a.cross(b))];
-    let inside = e.iter().all(|&x| x > 0.0) || e.iter().all(|&x| x < 0.0);
     let n = (b - a).cross(c - a);
     let det = e[0] + e[1] + e[2];
-    inside.then(|| (n.dot(a) / n.dot(d), e.map(|x| x / det)))
+    let bary = e.map(|x| x / det);
+    // Altitude from vertex i onto the opposite edge: 2·area / |edge|.
+    let edges = [c - b, a - c, b - a];
+    let altitude = |i: usize| n.length() / edges[i].length();
+    Exact { t: n.dot(a) / n.dot(d), b: bary, edge_dist: [0, 1, 2].map(|i| bary[i] * altitude(i)) }
 }
 
 // ---- Comparison ------------------------------------------------------------------------------
@@ -271,7 +286,8 @@ struct Report {
     hits: u64,
     ties: u64,
     boundary: u64,
-    near_origin: u64,
+    /// Disagreements at edges or refray's near-origin rejection (see the module doc).
+    excused: u64,
     failures: Vec<String>,
     /// The largest |Δt| / tolerance seen on same-primitive triangle hits.
     max_t_ratio: f32,
@@ -290,21 +306,21 @@ impl Report {
         self.hits += o.hits;
         self.ties += o.ties;
         self.boundary += o.boundary;
-        self.near_origin += o.near_origin;
+        self.excused += o.excused;
         self.failures.extend(o.failures);
         self.max_t_ratio = self.max_t_ratio.max(o.max_t_ratio);
     }
 
     fn assert_ok(&self, name: &str) {
         println!(
-            "{name}: {} rays, {} queries, {} hits, {} ties, {} at interval ends, {} near-origin, {} failures; \
+            "{name}: {} rays, {} queries, {} hits, {} ties, {} at interval ends, {} excused (edge or near-origin), {} failures; \
              max |Δt|/tol = {:.3}",
             self.rays,
             self.queries,
             self.hits,
             self.ties,
             self.boundary,
-            self.near_origin,
+            self.excused,
             self.failures.len(),
             self.max_t_ratio
         );
@@ -332,21 +348,11 @@ impl Checker<'_> {
         let r = self.reference.intersect(ray, f32::INFINITY);
         let e = self.embree.intersect(ray, f32::INFINITY);
         let tol = |h: &Hit| t_tolerance(&self.prims[h.prim as usize], ray, h.hit.t);
-        if let Some(eh) = e
-            && r.is_none_or(|rh| rh.prim != eh.prim && rh.hit.t > eh.hit.t + tol(&eh))
-            && self.is_genuine_near_hit(ray, &eh)
-        {
-            rep.near_origin += 1;
-            eprintln!("near-origin (not a failure): {}: Embree hits prim {} at t = {:?}, refray {r:?}", fmt_ray(ray), eh.prim, eh.hit.t);
-            return e;
-        }
-        match (r, e) {
-            (None, None) => {}
-            (Some(h), None) | (None, Some(h)) => {
-                let who = if r.is_some() { "refray" } else { "Embree" };
-                let exact = self.exact(ray, &[Some(h)]);
-                rep.fail("hit/miss", ray, format!("only {who} hits prim {} at t = {:?}{exact}", h.prim, h.hit.t));
-            }
+        // The hit that only one side saw: a lone hit, or the nearer of two different primitives.
+        let disputed = match (r, e) {
+            (None, None) => None,
+            (Some(h), None) => Some((h, false)),
+            (None, Some(h)) => Some((h, true)),
             (Some(r), Some(e)) => {
                 rep.hits += 1;
                 let dt = (e.hit.t - r.hit.t).abs();
@@ -357,22 +363,27 @@ impl Checker<'_> {
                     } else if tol > 0.0 {
                         rep.max_t_ratio = rep.max_t_ratio.max(dt / tol);
                     }
+                    None
                 } else if dt <= tol(&r).max(tol(&e)) {
                     rep.ties += 1;
+                    None
+                } else if e.hit.t < r.hit.t {
+                    Some((e, true))
                 } else {
-                    rep.fail(
-                        "primitive",
-                        ray,
-                        format!(
-                            "refray prim {} t = {:?}, Embree prim {} t = {:?}{}",
-                            r.prim,
-                            r.hit.t,
-                            e.prim,
-                            e.hit.t,
-                            self.exact(ray, &[Some(r), Some(e)])
-                        ),
-                    );
+                    Some((r, false))
                 }
+            }
+        };
+        if let Some((h, by_embree)) = disputed {
+            let who = if by_embree { "Embree" } else { "refray" };
+            let detail = format!("only {who} hits prim {} at t = {:?}; refray {r:?}, Embree {e:?}", h.prim, h.hit.t);
+            match self.excuse(ray, &h, by_embree) {
+                Some(why) => {
+                    rep.excused += 1;
+                    eprintln!("{why} (not a failure): {} ({detail})", fmt_ray(ray));
+                    return e.or(r);
+                }
+                None => rep.fail("nearest hit", ray, format!("{detail}{}", self.exact(ray, &[r, e]))),
             }
         }
         let (ro, eo) = (self.reference.occluded(ray, t_occ), self.embree.occluded(ray, t_occ));
@@ -385,17 +396,25 @@ impl Checker<'_> {
         e.or(r)
     }
 
-    /// Whether `h` is a triangle hit that refray rejects as indistinguishable from `t = 0` but that
-    /// is real: `t ≤ 1024·ε·R`, and in f64 the ray hits the triangle strictly inside at that `t`.
-    fn is_genuine_near_hit(&self, ray: &Ray, h: &Hit) -> bool {
+    /// Why a hit that only one intersector reports (first) is excused, if it is: "near-origin"
+    /// (only Embree; in f64 the ray hits strictly inside, at `t|d| ≤ 1024·ε·R / |cos θ|`, where
+    /// refray's δt rejects it by design) or "edge" (the ray passes within its tolerance of the
+    /// triangle's boundary, where either answer is right).
+    fn excuse(&self, ray: &Ray, h: &Hit, by_embree: bool) -> Option<&'static str> {
         let prim = &self.prims[h.prim as usize];
-        let Primitive::Triangle(tri) = prim else { return false };
-        let reach = tri.p.iter().map(|p| (*p - ray.o).length()).fold(0.0, f32::max);
-        if h.hit.t * ray.d.length() > 1024.0 * MACHINE_EPSILON * reach {
-            return false;
-        }
+        let Primitive::Triangle(tri) = prim else { return None };
+        let x = exact_hit(tri, ray);
+        let d_len = f64::from(ray.d.length());
         let tol = f64::from(t_tolerance(prim, ray, h.hit.t));
-        exact_hit(tri, ray).is_some_and(|(t, _)| t > 0.0 && (t - f64::from(h.hit.t)).abs() <= tol)
+        let (min_d, max_neg) = x.edge_dist.iter().fold((f64::INFINITY, 0.0f64), |(m, n), &e| (m.min(e.abs()), n.min(e)));
+        if min_d <= tol * d_len && max_neg >= -tol * d_len {
+            return Some("edge");
+        }
+        let reach = tri.p.iter().map(|p| (*p - ray.o).length()).fold(0.0, f32::max);
+        let cos = (tri.geometric_normal().dot(ray.d) / ray.d.length()).abs();
+        let near = h.hit.t * ray.d.length() <= 1024.0 * MACHINE_EPSILON * reach / cos;
+        let inside = x.b.iter().all(|&b| b > 0.0);
+        (by_embree && near && inside && x.t > 0.0 && (x.t - f64::from(h.hit.t)).abs() <= tol).then_some("near-origin")
     }
 
     /// The f64 verdict on the primitives both intersectors named, for failure reports.
