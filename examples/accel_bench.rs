@@ -1,7 +1,8 @@
 //! Intersector throughput: Mrays/s (closest hit) for brute force, the native BVH and Embree, on
 //! the seed room and on ~100k- and ~1M-triangle meshes, with 1 and 2 threads; medians of runs.
 //!
-//! `cargo run --release --features embree --example accel_bench [runs]` prints a Markdown table.
+//! `cargo run --release --features embree --example accel_bench [runs] [scene filter]` prints a
+//! Markdown table.
 //! Brute force (and anything as slow) traces a shorter prefix of the same rays on big meshes.
 
 use std::time::Instant;
@@ -121,6 +122,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn main() {
     let runs: usize = std::env::args().nth(1).map_or(5, |s| s.parse().expect("runs must be a number"));
+    let only = std::env::args().nth(2).unwrap_or_default();
     let scenes = [
         ("seed room (17 prims)", seed_room(), Vec3::ZERO, -Vec3::Z),
         ("torus 100k tris", noisy_torus(224, 224), Vec3::new(0.0, 12.0, 28.0), Vec3::ZERO),
@@ -129,7 +131,7 @@ fn main() {
     println!("runs per cell: {runs}; Mrays/s, closest hit, camera + random rays (median)\n");
     println!("| scene | intersector | build (ms) | rays | 1 thread | 2 threads |");
     println!("|---|---|---:|---:|---:|---:|");
-    for (name, prims, eye, target) in &scenes {
+    for (name, prims, eye, target) in scenes.iter().filter(|s| s.0.contains(&only)) {
         let all = rays(prims, *eye, *target, 1 << 20);
         for (kind, label) in [(AccelKind::Brute, "brute"), (AccelKind::Bvh, "native BVH"), (AccelKind::Embree, "Embree")] {
             let start = Instant::now();
@@ -141,7 +143,8 @@ fn main() {
             let set = &all[..n];
             let speeds: Vec<f64> =
                 [1, 2].iter().map(|&t| median((0..runs).map(|_| trace(accel.as_ref(), set, t)).collect())).collect();
-            println!("| {name} | {label} | {build_ms:.0} | {n} | {:.2} | {:.2} |", speeds[0], speeds[1]);
+            let fmt = |v: f64| if v < 0.1 { format!("{v:.5}") } else { format!("{v:.2}") };
+            println!("| {name} | {label} | {build_ms:.0} | {n} | {} | {} |", fmt(speeds[0]), fmt(speeds[1]));
         }
     }
 }
