@@ -35,25 +35,72 @@ impl Rng {
 }
 
 fn quad(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> [Primitive; 2] {
-    [Primitive::Triangle(Triangle { p: [a, b, c] }), Primitive::Triangle(Triangle { p: [a, c, d] })]
+    [
+        Primitive::Triangle(Triangle { p: [a, b, c] }),
+        Primitive::Triangle(Triangle { p: [a, c, d] }),
+    ]
 }
 
 fn seed_room() -> Vec<Primitive> {
     let (x0, x1, y0, y1, z0, z1) = (-15.0, 15.0, -10.0, 10.0, -30.0, 30.0);
     let v = Vec3::new;
     let mut prims = Vec::new();
-    prims.extend(quad(v(x0, y0, z0), v(x0, y0, z1), v(x0, y1, z1), v(x0, y1, z0)));
-    prims.extend(quad(v(x1, y0, z0), v(x1, y1, z0), v(x1, y1, z1), v(x1, y0, z1)));
-    prims.extend(quad(v(x0, y0, z0), v(x1, y0, z0), v(x1, y0, z1), v(x0, y0, z1)));
-    prims.extend(quad(v(x0, y1, z0), v(x0, y1, z1), v(x1, y1, z1), v(x1, y1, z0)));
-    prims.extend(quad(v(x0, y0, z0), v(x0, y1, z0), v(x1, y1, z0), v(x1, y0, z0)));
-    prims.extend(quad(v(x0, y0, z1), v(x1, y0, z1), v(x1, y1, z1), v(x0, y1, z1)));
-    for c in [v(0.0, -8.0, -15.0), v(-8.0, -8.0, -20.0), v(8.0, -8.0, -20.0)] {
-        prims.push(Primitive::Sphere(Sphere { center: c, radius: 2.0 }));
+    prims.extend(quad(
+        v(x0, y0, z0),
+        v(x0, y0, z1),
+        v(x0, y1, z1),
+        v(x0, y1, z0),
+    ));
+    prims.extend(quad(
+        v(x1, y0, z0),
+        v(x1, y1, z0),
+        v(x1, y1, z1),
+        v(x1, y0, z1),
+    ));
+    prims.extend(quad(
+        v(x0, y0, z0),
+        v(x1, y0, z0),
+        v(x1, y0, z1),
+        v(x0, y0, z1),
+    ));
+    prims.extend(quad(
+        v(x0, y1, z0),
+        v(x0, y1, z1),
+        v(x1, y1, z1),
+        v(x1, y1, z0),
+    ));
+    prims.extend(quad(
+        v(x0, y0, z0),
+        v(x0, y1, z0),
+        v(x1, y1, z0),
+        v(x1, y0, z0),
+    ));
+    prims.extend(quad(
+        v(x0, y0, z1),
+        v(x1, y0, z1),
+        v(x1, y1, z1),
+        v(x0, y1, z1),
+    ));
+    for c in [
+        v(0.0, -8.0, -15.0),
+        v(-8.0, -8.0, -20.0),
+        v(8.0, -8.0, -20.0),
+    ] {
+        prims.push(Primitive::Sphere(Sphere {
+            center: c,
+            radius: 2.0,
+        }));
     }
-    let t = [v(2.0, 0.0, -25.0), v(7.0, -10.0, -25.0), v(2.0, -10.0, -20.0), v(-3.0, -10.0, -25.0)];
+    let t = [
+        v(2.0, 0.0, -25.0),
+        v(7.0, -10.0, -25.0),
+        v(2.0, -10.0, -20.0),
+        v(-3.0, -10.0, -25.0),
+    ];
     for [a, b, c] in [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]] {
-        prims.push(Primitive::Triangle(Triangle { p: [t[a], t[b], t[c]] }));
+        prims.push(Primitive::Triangle(Triangle {
+            p: [t[a], t[b], t[c]],
+        }));
     }
     prims
 }
@@ -63,13 +110,25 @@ fn noisy_torus(n: u32, m: u32) -> Vec<Primitive> {
     let vertex = |i: u32, j: u32| {
         let (i, j) = (i % n, j % m);
         let r = 3.0 * (1.0 + 0.05 * (Rng(u64::from(i) << 32 | u64::from(j)).next_f32() - 0.5));
-        let (u, v) = (i as f32 / n as f32 * std::f32::consts::TAU, j as f32 / m as f32 * std::f32::consts::TAU);
-        Vec3::new((10.0 + r * v.cos()) * u.cos(), r * v.sin(), (10.0 + r * v.cos()) * u.sin())
+        let (u, v) = (
+            i as f32 / n as f32 * std::f32::consts::TAU,
+            j as f32 / m as f32 * std::f32::consts::TAU,
+        );
+        Vec3::new(
+            (10.0 + r * v.cos()) * u.cos(),
+            r * v.sin(),
+            (10.0 + r * v.cos()) * u.sin(),
+        )
     };
     let mut prims = Vec::with_capacity((2 * n * m) as usize);
     for i in 0..n {
         for j in 0..m {
-            prims.extend(quad(vertex(i, j), vertex(i, j + 1), vertex(i + 1, j + 1), vertex(i + 1, j)));
+            prims.extend(quad(
+                vertex(i, j),
+                vertex(i, j + 1),
+                vertex(i + 1, j + 1),
+                vertex(i + 1, j),
+            ));
         }
     }
     prims
@@ -93,7 +152,11 @@ fn rays(prims: &[Primitive], eye: Vec3, target: Vec3, n: usize) -> Vec<Ray> {
                 let y = (1.0 - 2.0 * ((k / side) as f32 + 0.5) / side as f32) * tan;
                 Ray::new(eye, (fwd + x * right + y * up).normalize())
             } else {
-                let o = Vec3::new(rng.range(b.min.x, b.max.x), rng.range(b.min.y, b.max.y), rng.range(b.min.z, b.max.z));
+                let o = Vec3::new(
+                    rng.range(b.min.x, b.max.x),
+                    rng.range(b.min.y, b.max.y),
+                    rng.range(b.min.z, b.max.z),
+                );
                 Ray::new(o, rng.dir())
             }
         })
@@ -107,7 +170,13 @@ fn trace(accel: &dyn Intersector, rays: &[Ray], threads: usize) -> f64 {
         let chunk = rays.len().div_ceil(threads);
         let handles: Vec<_> = rays
             .chunks(chunk)
-            .map(|c| s.spawn(move || c.iter().filter(|r| accel.intersect(r, f32::INFINITY).is_some()).count()))
+            .map(|c| {
+                s.spawn(move || {
+                    c.iter()
+                        .filter(|r| accel.intersect(r, f32::INFINITY).is_some())
+                        .count()
+                })
+            })
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).sum()
     });
@@ -121,19 +190,35 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
-    let runs: usize = std::env::args().nth(1).map_or(5, |s| s.parse().expect("runs must be a number"));
+    let runs: usize = std::env::args()
+        .nth(1)
+        .map_or(5, |s| s.parse().expect("runs must be a number"));
     let only = std::env::args().nth(2).unwrap_or_default();
     let scenes = [
         ("seed room (17 prims)", seed_room(), Vec3::ZERO, -Vec3::Z),
-        ("torus 100k tris", noisy_torus(224, 224), Vec3::new(0.0, 12.0, 28.0), Vec3::ZERO),
-        ("torus 1M tris", noisy_torus(708, 708), Vec3::new(0.0, 12.0, 28.0), Vec3::ZERO),
+        (
+            "torus 100k tris",
+            noisy_torus(224, 224),
+            Vec3::new(0.0, 12.0, 28.0),
+            Vec3::ZERO,
+        ),
+        (
+            "torus 1M tris",
+            noisy_torus(708, 708),
+            Vec3::new(0.0, 12.0, 28.0),
+            Vec3::ZERO,
+        ),
     ];
     println!("runs per cell: {runs}; Mrays/s, closest hit, camera + random rays (median)\n");
     println!("| scene | intersector | build (ms) | rays | 1 thread | 2 threads |");
     println!("|---|---|---:|---:|---:|---:|");
     for (name, prims, eye, target) in scenes.iter().filter(|s| s.0.contains(&only)) {
         let all = rays(prims, *eye, *target, 1 << 20);
-        for (kind, label) in [(AccelKind::Brute, "brute"), (AccelKind::Bvh, "native BVH"), (AccelKind::Embree, "Embree")] {
+        for (kind, label) in [
+            (AccelKind::Brute, "brute"),
+            (AccelKind::Bvh, "native BVH"),
+            (AccelKind::Embree, "Embree"),
+        ] {
             let start = Instant::now();
             let accel = build(kind, prims).expect("build the intersector");
             let build_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -141,10 +226,22 @@ fn main() {
             let probe = trace(accel.as_ref(), &all[..256], 1);
             let n = ((probe * 1e6 * 0.3) as usize).clamp(256, all.len());
             let set = &all[..n];
-            let speeds: Vec<f64> =
-                [1, 2].iter().map(|&t| median((0..runs).map(|_| trace(accel.as_ref(), set, t)).collect())).collect();
-            let fmt = |v: f64| if v < 0.1 { format!("{v:.5}") } else { format!("{v:.2}") };
-            println!("| {name} | {label} | {build_ms:.0} | {n} | {} | {} |", fmt(speeds[0]), fmt(speeds[1]));
+            let speeds: Vec<f64> = [1, 2]
+                .iter()
+                .map(|&t| median((0..runs).map(|_| trace(accel.as_ref(), set, t)).collect()))
+                .collect();
+            let fmt = |v: f64| {
+                if v < 0.1 {
+                    format!("{v:.5}")
+                } else {
+                    format!("{v:.2}")
+                }
+            };
+            println!(
+                "| {name} | {label} | {build_ms:.0} | {n} | {} | {} |",
+                fmt(speeds[0]),
+                fmt(speeds[1])
+            );
         }
     }
 }

@@ -103,7 +103,11 @@ struct RtcIntersectContext {
 impl RtcIntersectContext {
     /// `rtcInitIntersectContext`, an inline function of the header: incoherent, no filter.
     fn new() -> Self {
-        Self { flags: 0, filter: ptr::null(), inst_id: [RTC_INVALID_GEOMETRY_ID] }
+        Self {
+            flags: 0,
+            filter: ptr::null(),
+            inst_id: [RTC_INVALID_GEOMETRY_ID],
+        }
     }
 }
 
@@ -179,7 +183,12 @@ unsafe extern "C" fn sphere_bounds(args: *const RtcBoundsFunctionArguments) {
     // SAFETY: Embree passes valid arguments; the user pointer is the `Box<[Sphere]>` of the
     // `EmbreeScene` that owns this geometry, and `prim_id` < its length.
     let (args, out) = unsafe { (&*args, &mut *(*args).bounds_o) };
-    let s = unsafe { &*args.geometry_user_ptr.cast::<Sphere>().add(args.prim_id as usize) };
+    let s = unsafe {
+        &*args
+            .geometry_user_ptr
+            .cast::<Sphere>()
+            .add(args.prim_id as usize)
+    };
     let b = s.bounds();
     out.lower = b.min.to_array().map(next_float_down);
     out.upper = b.max.to_array().map(next_float_up);
@@ -188,7 +197,12 @@ unsafe extern "C" fn sphere_bounds(args: *const RtcBoundsFunctionArguments) {
 /// The sphere `prim_id` hit by an Embree ray: refray's test on `(0, tfar]` (Embree's interval).
 unsafe fn sphere_hit(args: &RtcUserFunctionNArguments, ray: &RtcRay) -> Option<PrimHit> {
     // SAFETY: as in `sphere_bounds`.
-    let s = unsafe { &*args.geometry_user_ptr.cast::<Sphere>().add(args.prim_id as usize) };
+    let s = unsafe {
+        &*args
+            .geometry_user_ptr
+            .cast::<Sphere>()
+            .add(args.prim_id as usize)
+    };
     let r = Ray::new(ray.org.into(), ray.dir.into());
     s.intersect(&r, next_float_up(ray.tfar))
 }
@@ -276,7 +290,12 @@ impl EmbreeScene {
                 rtcReleaseDevice(device);
                 bail!("rtcNewScene failed: Embree error {err}");
             }
-            let mut this = Self { device, scene, _spheres: Box::new([]), prim_index: Vec::new() };
+            let mut this = Self {
+                device,
+                scene,
+                _spheres: Box::new([]),
+                prim_index: Vec::new(),
+            };
             rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
             rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
 
@@ -284,11 +303,28 @@ impl EmbreeScene {
                 let n = triangles.len();
                 let geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
                 rtcSetGeometryBuildQuality(geom, RTC_BUILD_QUALITY_HIGH);
-                let vb = rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, 3 * n);
-                let ib = rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, n);
+                let vb = rtcSetNewGeometryBuffer(
+                    geom,
+                    RTC_BUFFER_TYPE_VERTEX,
+                    0,
+                    RTC_FORMAT_FLOAT3,
+                    12,
+                    3 * n,
+                );
+                let ib = rtcSetNewGeometryBuffer(
+                    geom,
+                    RTC_BUFFER_TYPE_INDEX,
+                    0,
+                    RTC_FORMAT_UINT3,
+                    12,
+                    n,
+                );
                 if vb.is_null() || ib.is_null() {
                     rtcReleaseGeometry(geom);
-                    bail!("Embree could not allocate {n} triangles: error {}", rtcGetDeviceError(device));
+                    bail!(
+                        "Embree could not allocate {n} triangles: error {}",
+                        rtcGetDeviceError(device)
+                    );
                 }
                 let vb = std::slice::from_raw_parts_mut(vb.cast::<[f32; 3]>(), 3 * n);
                 let ib = std::slice::from_raw_parts_mut(ib.cast::<[u32; 3]>(), n);
@@ -296,7 +332,8 @@ impl EmbreeScene {
                     for j in 0..3 {
                         vb[3 * k + j] = t.p[j].to_array();
                     }
-                    let base = u32::try_from(3 * k).context("too many triangle vertices for Embree")?;
+                    let base =
+                        u32::try_from(3 * k).context("too many triangle vertices for Embree")?;
                     ib[k] = [base, base + 1, base + 2];
                 }
                 this.attach(geom, triangles.iter().map(|&(i, _)| i).collect());
@@ -328,7 +365,8 @@ impl EmbreeScene {
             rtcCommitGeometry(geom);
             let id = rtcAttachGeometry(self.scene, geom) as usize;
             rtcReleaseGeometry(geom);
-            self.prim_index.resize(self.prim_index.len().max(id + 1), Vec::new());
+            self.prim_index
+                .resize(self.prim_index.len().max(id + 1), Vec::new());
             self.prim_index[id] = index;
         }
     }
@@ -349,7 +387,10 @@ impl Intersector for EmbreeScene {
     fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
         let mut rayhit = RtcRayHit {
             ray: Self::embree_ray(ray, t_max),
-            hit: RtcHit { geom_id: RTC_INVALID_GEOMETRY_ID, ..RtcHit::default() },
+            hit: RtcHit {
+                geom_id: RTC_INVALID_GEOMETRY_ID,
+                ..RtcHit::default()
+            },
         };
         let mut context = RtcIntersectContext::new();
         // SAFETY: the scene is committed; both structs are valid and suitably aligned.
@@ -359,7 +400,14 @@ impl Intersector for EmbreeScene {
             return None;
         }
         let prim = self.prim_index[h.geom_id as usize][h.prim_id as usize];
-        Some(Hit { prim, hit: PrimHit { t: rayhit.ray.tfar, b1: h.u, b2: h.v } })
+        Some(Hit {
+            prim,
+            hit: PrimHit {
+                t: rayhit.ray.tfar,
+                b1: h.u,
+                b2: h.v,
+            },
+        })
     }
 
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
@@ -420,14 +468,20 @@ mod tests {
         assert_eq!(offset_of!(RtcRayHit, hit), 48);
         assert_eq!(size_of::<RtcIntersectContext>(), 24);
         assert_eq!(
-            [offset_of!(RtcIntersectContext, filter), offset_of!(RtcIntersectContext, inst_id)],
+            [
+                offset_of!(RtcIntersectContext, filter),
+                offset_of!(RtcIntersectContext, inst_id)
+            ],
             [8, 16]
         );
         assert_eq!((size_of::<RtcBounds>(), align_of::<RtcBounds>()), (32, 16));
         assert_eq!(offset_of!(RtcBounds, upper), 16);
         assert_eq!(size_of::<RtcBoundsFunctionArguments>(), 24);
         assert_eq!(
-            [offset_of!(RtcBoundsFunctionArguments, prim_id), offset_of!(RtcBoundsFunctionArguments, bounds_o)],
+            [
+                offset_of!(RtcBoundsFunctionArguments, prim_id),
+                offset_of!(RtcBoundsFunctionArguments, bounds_o)
+            ],
             [8, 16]
         );
         assert_eq!(size_of::<RtcUserFunctionNArguments>(), 48);
@@ -444,11 +498,23 @@ mod tests {
 
     #[test]
     fn maps_hits_back_to_primitive_indices() {
-        let tri = Triangle { p: [Vec3::new(-1.0, -1.0, -5.0), Vec3::new(1.0, -1.0, -5.0), Vec3::new(-1.0, 1.0, -5.0)] };
+        let tri = Triangle {
+            p: [
+                Vec3::new(-1.0, -1.0, -5.0),
+                Vec3::new(1.0, -1.0, -5.0),
+                Vec3::new(-1.0, 1.0, -5.0),
+            ],
+        };
         let prims = [
-            Primitive::Sphere(Sphere { center: Vec3::new(10.0, 0.0, 0.0), radius: 1.0 }),
+            Primitive::Sphere(Sphere {
+                center: Vec3::new(10.0, 0.0, 0.0),
+                radius: 1.0,
+            }),
             Primitive::Triangle(tri),
-            Primitive::Sphere(Sphere { center: Vec3::new(0.0, 0.0, -3.0), radius: 0.5 }),
+            Primitive::Sphere(Sphere {
+                center: Vec3::new(0.0, 0.0, -3.0),
+                radius: 0.5,
+            }),
         ];
         let scene = EmbreeScene::new(&prims).unwrap();
         let ray = Ray::new(Vec3::new(-0.6, -0.2, 0.0), -Vec3::Z);
@@ -459,9 +525,24 @@ mod tests {
         assert!(scene.intersect(&ray, 5.0).is_none(), "t_max is exclusive");
         assert!(scene.occluded(&ray, 5.5) && !scene.occluded(&ray, 5.0));
         let centre = Ray::new(Vec3::ZERO, -Vec3::Z);
-        assert_eq!(scene.intersect(&centre, f32::INFINITY).unwrap(), Hit { prim: 2, hit: PrimHit { t: 2.5, b1: 0.0, b2: 0.0 } });
+        assert_eq!(
+            scene.intersect(&centre, f32::INFINITY).unwrap(),
+            Hit {
+                prim: 2,
+                hit: PrimHit {
+                    t: 2.5,
+                    b1: 0.0,
+                    b2: 0.0
+                }
+            }
+        );
         let side = Ray::new(Vec3::new(10.0, 0.0, 5.0), -Vec3::Z);
         assert_eq!(scene.intersect(&side, f32::INFINITY).unwrap().prim, 0);
-        assert!(EmbreeScene::new(&[]).unwrap().intersect(&side, f32::INFINITY).is_none());
+        assert!(
+            EmbreeScene::new(&[])
+                .unwrap()
+                .intersect(&side, f32::INFINITY)
+                .is_none()
+        );
     }
 }

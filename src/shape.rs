@@ -454,11 +454,15 @@ mod tests {
         let o = Vec3::new(f(0xbba3d7c3), f(0x3bf32212), f(0x3c5c4f97));
         let d = Vec3::new(f(0xb9039ac0), f(0xb8e2a6c0), f(0x38773a00));
         let ray = Ray::new(o, d);
-        let h = tri.intersect(&ray, &TriRay::new(d), f32::INFINITY).expect("the hit is inside");
+        let h = tri
+            .intersect(&ray, &TriRay::new(d), f32::INFINITY)
+            .expect("the hit is inside");
         assert!((h.t - 1.007_854_3).abs() < 1e-5, "{}", h.t);
         // The same ray with a unit direction hits at the same place.
         let unit = Ray::new(o, d.normalize());
-        let hu = tri.intersect(&unit, &TriRay::new(unit.d), f32::INFINITY).unwrap();
+        let hu = tri
+            .intersect(&unit, &TriRay::new(unit.d), f32::INFINITY)
+            .unwrap();
         assert!((hu.t / d.length() - h.t).abs() < 1e-4 * h.t);
     }
 

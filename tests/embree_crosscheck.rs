@@ -32,9 +32,9 @@
 //!   Embree's Plücker test accepts edge functions down to −1 ulp of their sum, so it sees a
 //!   triangle's open edges slightly wider than refray's exact-on-edges test; either is right.
 //! - *near-origin*: only Embree sees it, and in f64 the ray hits the triangle strictly inside at
-//!   `t|d| ≤ 1024·ε·R / |cos θ|`: refray's triangle test rejects any `t` below its bound on the
-//!   rounding error of `t` (pbrt-v4's δt, about 100·ε·R / |cos θ|) by design, so a ray that
-//!   starts within ~1e-5·R of a large triangle does not see it; Embree does, and is right.
+//!   `t|d| ≤ 1024·ε·R / |cos θ|`: a `t` that refray's triangle test may reject as not provably
+//!   positive. (With the f64 fallback of that test none are seen; the rule stays so that a
+//!   regression there shows up as a count, with its rays, rather than as Embree failures.)
 //!
 //! **Failure rate.** At most 1e-6 of the queries of a scene may fail (we aim for, and so far see,
 //! zero); every failure is printed with its ray in full precision and as raw bits.
@@ -45,7 +45,7 @@ use proptest::prelude::*;
 use refray::accel::{Hit, Intersector, brute::Brute};
 use refray::embree::EmbreeScene;
 use refray::ray::{MACHINE_EPSILON, Ray, gamma, offset_ray_origin};
-use refray::shape::{Aabb, Primitive, Sphere, Triangle, TriRay};
+use refray::shape::{Aabb, Primitive, Sphere, TriRay, Triangle};
 
 const K_T: f32 = 16.0;
 const MAX_FAILURE_RATE: f64 = 1e-6;
@@ -71,7 +71,11 @@ impl Rng {
         lo + (hi - lo) * self.f32()
     }
     fn in_box(&mut self, b: &Aabb) -> Vec3 {
-        Vec3::new(self.range(b.min.x, b.max.x), self.range(b.min.y, b.max.y), self.range(b.min.z, b.max.z))
+        Vec3::new(
+            self.range(b.min.x, b.max.x),
+            self.range(b.min.y, b.max.y),
+            self.range(b.min.z, b.max.z),
+        )
     }
     /// Uniform on the unit sphere.
     fn dir(&mut self) -> Vec3 {
@@ -85,7 +89,10 @@ impl Rng {
 // ---- Scenes ------------------------------------------------------------------------------
 
 fn quad(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> [Primitive; 2] {
-    [Primitive::Triangle(Triangle { p: [a, b, c] }), Primitive::Triangle(Triangle { p: [a, c, d] })]
+    [
+        Primitive::Triangle(Triangle { p: [a, b, c] }),
+        Primitive::Triangle(Triangle { p: [a, c, d] }),
+    ]
 }
 
 /// The seed room: six inward-facing walls as triangle pairs, three spheres, a tetrahedron.
@@ -93,18 +100,62 @@ fn seed_room() -> Vec<Primitive> {
     let (x0, x1, y0, y1, z0, z1) = (-15.0, 15.0, -10.0, 10.0, -30.0, 30.0);
     let v = |x, y, z| Vec3::new(x, y, z);
     let mut prims = Vec::new();
-    prims.extend(quad(v(x0, y0, z0), v(x0, y0, z1), v(x0, y1, z1), v(x0, y1, z0))); // left, +x
-    prims.extend(quad(v(x1, y0, z0), v(x1, y1, z0), v(x1, y1, z1), v(x1, y0, z1))); // right, −x
-    prims.extend(quad(v(x0, y0, z0), v(x1, y0, z0), v(x1, y0, z1), v(x0, y0, z1))); // floor, +y
-    prims.extend(quad(v(x0, y1, z0), v(x0, y1, z1), v(x1, y1, z1), v(x1, y1, z0))); // ceiling, −y
-    prims.extend(quad(v(x0, y0, z0), v(x0, y1, z0), v(x1, y1, z0), v(x1, y0, z0))); // back, +z
-    prims.extend(quad(v(x0, y0, z1), v(x1, y0, z1), v(x1, y1, z1), v(x0, y1, z1))); // front, −z
-    for c in [v(0.0, -8.0, -15.0), v(-8.0, -8.0, -20.0), v(8.0, -8.0, -20.0)] {
-        prims.push(Primitive::Sphere(Sphere { center: c, radius: 2.0 }));
+    prims.extend(quad(
+        v(x0, y0, z0),
+        v(x0, y0, z1),
+        v(x0, y1, z1),
+        v(x0, y1, z0),
+    )); // left, +x
+    prims.extend(quad(
+        v(x1, y0, z0),
+        v(x1, y1, z0),
+        v(x1, y1, z1),
+        v(x1, y0, z1),
+    )); // right, −x
+    prims.extend(quad(
+        v(x0, y0, z0),
+        v(x1, y0, z0),
+        v(x1, y0, z1),
+        v(x0, y0, z1),
+    )); // floor, +y
+    prims.extend(quad(
+        v(x0, y1, z0),
+        v(x0, y1, z1),
+        v(x1, y1, z1),
+        v(x1, y1, z0),
+    )); // ceiling, −y
+    prims.extend(quad(
+        v(x0, y0, z0),
+        v(x0, y1, z0),
+        v(x1, y1, z0),
+        v(x1, y0, z0),
+    )); // back, +z
+    prims.extend(quad(
+        v(x0, y0, z1),
+        v(x1, y0, z1),
+        v(x1, y1, z1),
+        v(x0, y1, z1),
+    )); // front, −z
+    for c in [
+        v(0.0, -8.0, -15.0),
+        v(-8.0, -8.0, -20.0),
+        v(8.0, -8.0, -20.0),
+    ] {
+        prims.push(Primitive::Sphere(Sphere {
+            center: c,
+            radius: 2.0,
+        }));
     }
-    let t = [v(2.0, 0.0, -25.0), v(7.0, -10.0, -25.0), v(2.0, -10.0, -20.0), v(-3.0, -10.0, -25.0)];
+    let t = [
+        v(2.0, 0.0, -25.0),
+        v(7.0, -10.0, -25.0),
+        v(2.0, -10.0, -20.0),
+        v(-3.0, -10.0, -25.0),
+    ];
     for [a, b, c] in [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]] {
-        prims.push(Primitive::Triangle(Triangle { p: [t[a], t[b], t[c]] }));
+        prims.push(Primitive::Triangle(Triangle {
+            p: [t[a], t[b], t[c]],
+        }));
     }
     prims
 }
@@ -115,14 +166,26 @@ fn noisy_torus(n: u32, m: u32) -> Vec<Primitive> {
     let vertex = |i: u32, j: u32| {
         let (i, j) = (i % n, j % m);
         let mut h = Rng(u64::from(i) << 32 | u64::from(j));
-        let (u, v) = (i as f32 / n as f32 * std::f32::consts::TAU, j as f32 / m as f32 * std::f32::consts::TAU);
+        let (u, v) = (
+            i as f32 / n as f32 * std::f32::consts::TAU,
+            j as f32 / m as f32 * std::f32::consts::TAU,
+        );
         let r = 3.0 * (1.0 + 0.05 * (h.f32() - 0.5));
-        Vec3::new((10.0 + r * v.cos()) * u.cos(), r * v.sin(), (10.0 + r * v.cos()) * u.sin())
+        Vec3::new(
+            (10.0 + r * v.cos()) * u.cos(),
+            r * v.sin(),
+            (10.0 + r * v.cos()) * u.sin(),
+        )
     };
     let mut prims = Vec::with_capacity((2 * n * m) as usize);
     for i in 0..n {
         for j in 0..m {
-            prims.extend(quad(vertex(i, j), vertex(i, j + 1), vertex(i + 1, j + 1), vertex(i + 1, j)));
+            prims.extend(quad(
+                vertex(i, j),
+                vertex(i, j + 1),
+                vertex(i + 1, j + 1),
+                vertex(i + 1, j),
+            ));
         }
     }
     prims
@@ -155,19 +218,35 @@ impl CullBvh {
         let mut order: Vec<u32> = (0..prims.len() as u32).collect();
         let mut nodes = Vec::new();
         Self::build(prims, &mut order, 0, &mut nodes);
-        Self { prims: prims.to_vec(), order, nodes }
+        Self {
+            prims: prims.to_vec(),
+            order,
+            nodes,
+        }
     }
 
     fn build(prims: &[Primitive], ids: &mut [u32], first: u32, nodes: &mut Vec<Node>) {
-        let b = ids.iter().fold(Aabb::EMPTY, |b, &i| b.union(prims[i as usize].bounds()));
-        let pad = 1e-5 * ((b.max - b.min).max_element() + b.min.abs().max(b.max.abs()).max_element());
-        let b = Aabb { min: b.min - Vec3::splat(pad), max: b.max + Vec3::splat(pad) };
+        let b = ids
+            .iter()
+            .fold(Aabb::EMPTY, |b, &i| b.union(prims[i as usize].bounds()));
+        let pad =
+            1e-5 * ((b.max - b.min).max_element() + b.min.abs().max(b.max.abs()).max_element());
+        let b = Aabb {
+            min: b.min - Vec3::splat(pad),
+            max: b.max + Vec3::splat(pad),
+        };
         let me = nodes.len();
-        nodes.push(Node { b, start: first, count: ids.len() as u32 });
+        nodes.push(Node {
+            b,
+            start: first,
+            count: ids.len() as u32,
+        });
         if ids.len() <= 4 {
             return;
         }
-        let c = ids.iter().fold(Aabb::EMPTY, |c, &i| c.grow(prims[i as usize].bounds().centroid()));
+        let c = ids.iter().fold(Aabb::EMPTY, |c, &i| {
+            c.grow(prims[i as usize].bounds().centroid())
+        });
         let axis = (c.max - c.min).max_position();
         let mid = ids.len() / 2;
         ids.select_nth_unstable_by(mid, |&a, &b| {
@@ -191,7 +270,10 @@ impl CullBvh {
                 }
                 continue;
             }
-            let (a, c) = ((b.min[i] - ray.o[i]) * inv_d[i], (b.max[i] - ray.o[i]) * inv_d[i]);
+            let (a, c) = (
+                (b.min[i] - ray.o[i]) * inv_d[i],
+                (b.max[i] - ray.o[i]) * inv_d[i],
+            );
             t0 = t0.max(a.min(c));
             t1 = t1.min(a.max(c) * (1.0 + 2.0 * gamma(3)));
         }
@@ -256,14 +338,31 @@ fn exact_hit(tri: &Triangle, ray: &Ray) -> Exact {
     // Altitude from vertex i onto the opposite edge: 2·area / |edge|.
     let edges = [c - b, a - c, b - a];
     let altitude = |i: usize| n.length() / edges[i].length();
-    Exact { t: n.dot(a) / n.dot(d), b: bary, edge_dist: [0, 1, 2].map(|i| bary[i] * altitude(i)) }
+    Exact {
+        t: n.dot(a) / n.dot(d),
+        b: bary,
+        edge_dist: [0, 1, 2].map(|i| bary[i] * altitude(i)),
+    }
 }
 
 // ---- Comparison ------------------------------------------------------------------------------
 
 fn fmt_ray(ray: &Ray) -> String {
-    let bits = |v: Vec3| format!("[{:#010x} {:#010x} {:#010x}]", v.x.to_bits(), v.y.to_bits(), v.z.to_bits());
-    format!("o = {:?} {} d = {:?} {}", ray.o.to_array(), bits(ray.o), ray.d.to_array(), bits(ray.d))
+    let bits = |v: Vec3| {
+        format!(
+            "[{:#010x} {:#010x} {:#010x}]",
+            v.x.to_bits(),
+            v.y.to_bits(),
+            v.z.to_bits()
+        )
+    };
+    format!(
+        "o = {:?} {} d = {:?} {}",
+        ray.o.to_array(),
+        bits(ray.o),
+        ray.d.to_array(),
+        bits(ray.d)
+    )
 }
 
 /// The tolerance on `t` of a hit on `prim` at `t` (module doc).
@@ -273,7 +372,11 @@ fn t_tolerance(prim: &Primitive, ray: &Ray, t: f32) -> f32 {
         Primitive::Triangle(tri) => {
             let d_len = ray.d.length();
             let cos = (tri.geometric_normal().dot(ray.d) / d_len).abs();
-            let reach = tri.p.iter().map(|p| (*p - ray.o).length()).fold(0.0, f32::max);
+            let reach = tri
+                .p
+                .iter()
+                .map(|p| (*p - ray.o).length())
+                .fold(0.0, f32::max);
             K_T * MACHINE_EPSILON * (reach + t * d_len) / (cos * d_len)
         }
     }
@@ -359,7 +462,14 @@ impl Checker<'_> {
                 if r.prim == e.prim {
                     let tol = tol(&r);
                     if dt > tol {
-                        rep.fail("t", ray, format!("prim {}: refray t = {:?}, Embree t = {:?}, tol {tol:e}", r.prim, r.hit.t, e.hit.t));
+                        rep.fail(
+                            "t",
+                            ray,
+                            format!(
+                                "prim {}: refray t = {:?}, Embree t = {:?}, tol {tol:e}",
+                                r.prim, r.hit.t, e.hit.t
+                            ),
+                        );
                     } else if tol > 0.0 {
                         rep.max_t_ratio = rep.max_t_ratio.max(dt / tol);
                     }
@@ -376,21 +486,35 @@ impl Checker<'_> {
         };
         if let Some((h, by_embree)) = disputed {
             let who = if by_embree { "Embree" } else { "refray" };
-            let detail = format!("only {who} hits prim {} at t = {:?}; refray {r:?}, Embree {e:?}", h.prim, h.hit.t);
+            let detail = format!(
+                "only {who} hits prim {} at t = {:?}; refray {r:?}, Embree {e:?}",
+                h.prim, h.hit.t
+            );
             match self.excuse(ray, &h, by_embree) {
                 Some(why) => {
                     rep.excused += 1;
                     eprintln!("{why} (not a failure): {} ({detail})", fmt_ray(ray));
                     return e.or(r);
                 }
-                None => rep.fail("nearest hit", ray, format!("{detail}{}", self.exact(ray, &[r, e]))),
+                None => rep.fail(
+                    "nearest hit",
+                    ray,
+                    format!("{detail}{}", self.exact(ray, &[r, e])),
+                ),
             }
         }
-        let (ro, eo) = (self.reference.occluded(ray, t_occ), self.embree.occluded(ray, t_occ));
+        let (ro, eo) = (
+            self.reference.occluded(ray, t_occ),
+            self.embree.occluded(ray, t_occ),
+        );
         if ro != eo {
             match r {
                 Some(h) if (h.hit.t - t_occ).abs() <= tol(&h) => rep.boundary += 1,
-                _ => rep.fail("occluded", ray, format!("t_max = {t_occ:?}: refray {ro}, Embree {eo}; nearest {r:?}")),
+                _ => rep.fail(
+                    "occluded",
+                    ray,
+                    format!("t_max = {t_occ:?}: refray {ro}, Embree {eo}; nearest {r:?}"),
+                ),
             }
         }
         e.or(r)
@@ -402,19 +526,31 @@ impl Checker<'_> {
     /// triangle's boundary, where either answer is right).
     fn excuse(&self, ray: &Ray, h: &Hit, by_embree: bool) -> Option<&'static str> {
         let prim = &self.prims[h.prim as usize];
-        let Primitive::Triangle(tri) = prim else { return None };
+        let Primitive::Triangle(tri) = prim else {
+            return None;
+        };
         let x = exact_hit(tri, ray);
         let d_len = f64::from(ray.d.length());
         let tol = f64::from(t_tolerance(prim, ray, h.hit.t));
-        let (min_d, max_neg) = x.edge_dist.iter().fold((f64::INFINITY, 0.0f64), |(m, n), &e| (m.min(e.abs()), n.min(e)));
+        let (min_d, max_neg) = x
+            .edge_dist
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(m, n), &e| {
+                (m.min(e.abs()), n.min(e))
+            });
         if min_d <= tol * d_len && max_neg >= -tol * d_len {
             return Some("edge");
         }
-        let reach = tri.p.iter().map(|p| (*p - ray.o).length()).fold(0.0, f32::max);
+        let reach = tri
+            .p
+            .iter()
+            .map(|p| (*p - ray.o).length())
+            .fold(0.0, f32::max);
         let cos = (tri.geometric_normal().dot(ray.d) / ray.d.length()).abs();
         let near = h.hit.t * ray.d.length() <= 1024.0 * MACHINE_EPSILON * reach / cos;
         let inside = x.b.iter().all(|&b| b > 0.0);
-        (by_embree && near && inside && x.t > 0.0 && (x.t - f64::from(h.hit.t)).abs() <= tol).then_some("near-origin")
+        (by_embree && near && inside && x.t > 0.0 && (x.t - f64::from(h.hit.t)).abs() <= tol)
+            .then_some("near-origin")
     }
 
     /// The f64 verdict on the primitives both intersectors named, for failure reports.
@@ -430,9 +566,12 @@ impl Checker<'_> {
 
     /// Checks a primary ray and, if it hits, a spawned ray and a shadow ray from its hit point.
     fn check_with_secondaries(&self, ray: &Ray, scene_box: &Aabb, rng: &mut Rng, rep: &mut Report) {
-        let t_occ = |rng: &mut Rng, h: Option<Hit>| h.map_or(1e4, |h| h.hit.t * rng.range(0.5, 1.5));
+        let t_occ =
+            |rng: &mut Rng, h: Option<Hit>| h.map_or(1e4, |h| h.hit.t * rng.range(0.5, 1.5));
         let r_near = self.reference.intersect(ray, f32::INFINITY);
-        let Some(hit) = self.check(ray, t_occ(rng, r_near), rep) else { return };
+        let Some(hit) = self.check(ray, t_occ(rng, r_near), rep) else {
+            return;
+        };
         let sp = self.prims[hit.prim as usize].surface_point(ray, &hit.hit);
         let w = rng.dir();
         let spawned = Ray::new(offset_ray_origin(sp.p, sp.p_error, sp.n, w), w);
@@ -450,20 +589,28 @@ impl Checker<'_> {
         let mut rep = Report::default();
         let b = bounds(self.prims);
         let pad = 0.1 * (b.max - b.min);
-        let scene_box = Aabb { min: b.min - pad, max: b.max + pad };
+        let scene_box = Aabb {
+            min: b.min - pad,
+            max: b.max + pad,
+        };
         for _ in 0..n_random {
             let ray = Ray::new(rng.in_box(&scene_box), rng.dir());
             self.check_with_secondaries(&ray, &scene_box, &mut rng, &mut rep);
         }
         // A 75° pinhole camera, square image, jittered pixel centres.
         let fwd = (target - eye).normalize();
-        let right = fwd.cross(if fwd.y.abs() < 0.9 { Vec3::Y } else { Vec3::X }).normalize();
+        let right = fwd
+            .cross(if fwd.y.abs() < 0.9 { Vec3::Y } else { Vec3::X })
+            .normalize();
         let up = right.cross(fwd);
         let side = (n_camera as f32).sqrt().ceil() as u32;
         let tan = 37.5f32.to_radians().tan();
         for k in 0..n_camera {
             let (px, py) = ((k % side) as f32 + rng.f32(), (k / side) as f32 + rng.f32());
-            let (x, y) = ((2.0 * px / side as f32 - 1.0) * tan, (1.0 - 2.0 * py / side as f32) * tan);
+            let (x, y) = (
+                (2.0 * px / side as f32 - 1.0) * tan,
+                (1.0 - 2.0 * py / side as f32) * tan,
+            );
             let ray = Ray::new(eye, (fwd + x * right + y * up).normalize());
             self.check_with_secondaries(&ray, &scene_box, &mut rng, &mut rep);
         }
@@ -474,7 +621,14 @@ impl Checker<'_> {
 /// Runs `f(seed)` on two threads with different seeds and merges the reports.
 fn on_two_threads(f: impl Fn(u64) -> Report + Sync) -> Report {
     std::thread::scope(|s| {
-        let handles: Vec<_> = (0..2).map(|i| s.spawn({ let f = &f; move || f(0x5eed + i) })).collect();
+        let handles: Vec<_> = (0..2)
+            .map(|i| {
+                s.spawn({
+                    let f = &f;
+                    move || f(0x5eed + i)
+                })
+            })
+            .collect();
         let mut rep = Report::default();
         for h in handles {
             rep.merge(h.join().unwrap());
@@ -489,7 +643,11 @@ fn on_two_threads(f: impl Fn(u64) -> Report + Sync) -> Report {
 fn seed_room_matches_brute_force() {
     let prims = seed_room();
     let (brute, embree) = (Brute::new(&prims), EmbreeScene::new(&prims).unwrap());
-    let checker = Checker { prims: &prims, reference: &brute, embree: &embree };
+    let checker = Checker {
+        prims: &prims,
+        reference: &brute,
+        embree: &embree,
+    };
     let rep = on_two_threads(|seed| checker.run(seed, 200_000, 200_000, Vec3::ZERO, -Vec3::Z));
     assert!(rep.rays >= 1_000_000);
     rep.assert_ok("seed room");
@@ -502,7 +660,11 @@ fn big_mesh_matches_refray() {
     // The culling reference is brute force with fewer tests: check that on a subset first.
     let subset = CullBvhAgreement::measure(&cull, &Brute::new(&prims), 1000);
     assert_eq!(subset, 0, "the culling reference differs from brute force");
-    let checker = Checker { prims: &prims, reference: &cull, embree: &embree };
+    let checker = Checker {
+        prims: &prims,
+        reference: &cull,
+        embree: &embree,
+    };
     let eye = Vec3::new(0.0, 12.0, 28.0);
     let rep = on_two_threads(|seed| checker.run(seed, 200_000, 200_000, eye, Vec3::ZERO));
     assert!(rep.rays >= 1_000_000);
@@ -519,7 +681,10 @@ impl CullBvhAgreement {
         let mut bad = 0;
         for _ in 0..n {
             let ray = Ray::new(rng.in_box(&b), rng.dir());
-            let (c, r) = (cull.intersect(&ray, f32::INFINITY), brute.intersect(&ray, f32::INFINITY));
+            let (c, r) = (
+                cull.intersect(&ray, f32::INFINITY),
+                brute.intersect(&ray, f32::INFINITY),
+            );
             if c.map(|h| h.hit.t) != r.map(|h| h.hit.t) {
                 eprintln!("culling BVH {c:?} vs brute {r:?}: {}", fmt_ray(&ray));
                 bad += 1;
@@ -531,21 +696,39 @@ impl CullBvhAgreement {
 
 /// A random scene: spheres, quads split into triangle pairs and loose triangles, at a
 /// log-uniform scale and offset.
-fn random_scene(seed: u64, log_scale: f32, log_offset: f32, n: (usize, usize, usize)) -> Vec<Primitive> {
+fn random_scene(
+    seed: u64,
+    log_scale: f32,
+    log_offset: f32,
+    n: (usize, usize, usize),
+) -> Vec<Primitive> {
     let mut rng = Rng(seed);
     let (scale, offset) = (10f32.powf(log_scale), 10f32.powf(log_offset) * rng.dir());
-    let p = |rng: &mut Rng| offset + scale * Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+    let p = |rng: &mut Rng| {
+        offset
+            + scale
+                * Vec3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                )
+    };
     let mut prims = Vec::new();
     for _ in 0..n.0 {
         let c = p(&mut rng);
-        prims.push(Primitive::Sphere(Sphere { center: c, radius: scale * rng.range(0.01, 0.5) }));
+        prims.push(Primitive::Sphere(Sphere {
+            center: c,
+            radius: scale * rng.range(0.01, 0.5),
+        }));
     }
     for _ in 0..n.1 {
         let (a, b, c) = (p(&mut rng), p(&mut rng), p(&mut rng));
         prims.extend(quad(a, b, c, a + (c - b)));
     }
     for _ in 0..n.2 {
-        prims.push(Primitive::Triangle(Triangle { p: [p(&mut rng), p(&mut rng), p(&mut rng)] }));
+        prims.push(Primitive::Triangle(Triangle {
+            p: [p(&mut rng), p(&mut rng), p(&mut rng)],
+        }));
     }
     prims
 }
