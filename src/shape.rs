@@ -460,6 +460,34 @@ mod tests {
     }
 
     #[test]
+    fn short_grazing_shadow_ray_hits() {
+        // A 2e-4-sized triangle hit at 3° by an unnormalised ray of length 1.7e-4 (a shadow ray
+        // in a small scene): the hit is well inside, at t ≈ 1.00785 (f64). pbrt-v4's bound on
+        // the error of t, which mixes the scaled z (units of t) with x and y (lengths), rejects it.
+        let f = f32::from_bits;
+        let tri = Triangle {
+            p: [
+                Vec3::new(-0.005306193, 0.0073687234, 0.013216347),
+                Vec3::new(-0.005343154, 0.00719061, 0.013516847),
+                Vec3::new(-0.005102484, 0.0073230867, 0.013507208),
+            ],
+        };
+        let o = Vec3::new(f(0xbba3d7c3), f(0x3bf32212), f(0x3c5c4f97));
+        let d = Vec3::new(f(0xb9039ac0), f(0xb8e2a6c0), f(0x38773a00));
+        let ray = Ray::new(o, d);
+        let h = tri
+            .intersect(&ray, &TriRay::new(d), f32::INFINITY)
+            .expect("the hit is inside");
+        assert!((h.t - 1.007_854_3).abs() < 1e-5, "{}", h.t);
+        // The same ray with a unit direction hits at the same place.
+        let unit = Ray::new(o, d.normalize());
+        let hu = tri
+            .intersect(&unit, &TriRay::new(unit.d), f32::INFINITY)
+            .unwrap();
+        assert!((hu.t / d.length() - h.t).abs() < 1e-4 * h.t);
+    }
+
+    #[test]
     fn triangle_hit_and_barycentrics() {
         let tri = Triangle {
             p: [
