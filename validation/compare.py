@@ -39,18 +39,20 @@ offsets are halved, is added to the tolerance as the reference's own uncertainty
 Stochastic mode (the reference is a mean over random lobe choices at the same camera samples,
 with a known variance of that mean):
 
-- per-pixel z = (a - mean) / sqrt(var + (M/n)^2 + tol^2), with tol the exact-mode tolerance
-  (so pixels whose reference has no variance are held to the exact tolerance). (M/n)^2 is a
-  floor for rare outcomes a finite run may not have seen: n paths per pixel, M the largest
-  |radiance| of one path in the pixel's 3x3 neighbourhood; one unseen path of that size moves
-  the mean by M/n. (Seen: inside a glass sphere 0.2 % of the paths are cut off by max_depth;
-  a pixel whose 1024 paths all escape has a sample variance of exactly 0.) Radiance is often
-  two-valued (a rare path of radiance ~M, else ~0, or the reverse), where var ~ M^2 q / n with
+- per-pixel z = (a - mean) / sqrt(var + floor + tol^2), with tol the exact-mode tolerance
+  (so pixels whose reference has no variance are held to the exact tolerance). The floor is
+  for rare outcomes a finite run may not have seen: each of the pixel's C cells has R paths,
+  and an outcome that none of them showed may still have a probability up to 3/R (the 95 %
+  'rule of three'); with a deviation up to M (the largest |radiance| of one path in the 3x3
+  neighbourhood) it adds 3 M^2 / R^2 to the variance of that cell's mean, so
+  floor = 3 M^2 / (R^2 C). (Seen: inside a glass sphere 4 % of the paths of some cells are cut
+  off by max_depth; 7 of 8 such cells showed none of them in 64 paths, a sample variance of
+  exactly 0 and z = -8.7 for a correct pixel; 800 000 paths put it at z = -1.1.) Also,
+  radiance is often two-valued (a rare path of radiance ~M, else ~0, or the reverse), where var ~ M^2 q / n with
   q the rare fraction, so a run that happened to see too few rare paths also underestimates
   its own variance. var is therefore scaled by max(1, a / mean, (M - a) / (M - mean)): the
   variance that the null hypothesis (true mean = a) implies for such a distribution.
-  Sidak correction over all
-  pixel-channel tests at family-wise alpha = 0.01: |z| <= Phi^-1(1 - alpha_i / 2),
+  Sidak correction over all pixel-channel tests at family-wise alpha = 0.01: |z| <= Phi^-1(1 - alpha_i / 2),
   alpha_i = 1 - 0.99^(1/n). Zero failing pixels are allowed (Mitsuba's own render tests allow
   0.25 %, which lets a glass IOR of 1.52 pass for 1.5).
 - per-region: regions are the pixels whose camera samples all first hit the same shape
@@ -185,13 +187,13 @@ class StochasticResult:
 
 
 def compare_stochastic(test: np.ndarray, mean: np.ndarray, var_of_mean: np.ndarray,
-                       max_sample: np.ndarray, samples_per_pixel: int,
+                       max_sample: np.ndarray, repetitions: int, cells: int,
                        labels: np.ndarray, region_names: list,
                        flip_mask: np.ndarray | None = None,
                        extra_tol: np.ndarray | float = 0.0) -> StochasticResult:
     """Stochastic-mode verdict for ``test`` against a reference mean; ``var_of_mean`` is the
     sample variance of that mean, ``max_sample`` the largest single-path |radiance| per pixel
-    over ``samples_per_pixel`` paths."""
+    over its ``cells`` cells of ``repetitions`` paths each."""
     scale = image_scale(mean)
     tol = tolerance(test, mean, scale) + extra_tol
     diff = test - mean
@@ -201,7 +203,7 @@ def compare_stochastic(test: np.ndarray, mean: np.ndarray, var_of_mean: np.ndarr
         down = np.where(M > mean, (M - test) / (M - mean), 1.0)
     null_scale = np.maximum(1.0, np.maximum(np.nan_to_num(up, nan=1.0, posinf=1.0),
                                             np.nan_to_num(down, nan=1.0, posinf=1.0)))
-    var_of_mean = var_of_mean * null_scale + (M / samples_per_pixel) ** 2
+    var_of_mean = var_of_mean * null_scale + 3.0 * M ** 2 / (repetitions ** 2 * cells)
     sigma = np.sqrt(var_of_mean + tol ** 2)
     z = diff / sigma
     n_tests = z.size

@@ -142,7 +142,7 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> d
             st = ref.stochastic
             mean = st.mean + (ref.zero_offset - ref.exact.mean) if zero else st.mean
             sr = compare.compare_stochastic(img, mean, st.var_of_mean, st.max_sample,
-                                            st.samples_per_pixel, ref.labels,
+                                            st.repetitions, st.first_hit.shape[2], ref.labels,
                                             ref.region_names, ex.flip_mask, extra)
             tests = []
             if not ex.passed:

@@ -158,7 +158,7 @@ def check_stochastic(name, test, st, labels, region_names, flip_mask=None, ref=N
         mean = st.mean + (ref.zero_offset - ref.exact.mean)
         extra = ref.offset_uncertainty
     r = compare.compare_stochastic(test, mean, st.var_of_mean, st.max_sample,
-                                   st.samples_per_pixel, labels, region_names, flip_mask, extra)
+                                   st.repetitions, st.first_hit.shape[2], labels, region_names, flip_mask, extra)
     bad = [g["name"] for g in r.regions if not g["passed"]]
     worst = max(r.regions, key=lambda g: max(g["bias_z"]))
     detail = (f"{r.failing_pixels} failing px ({r.pixel_tests} tests, |z| <= "
@@ -253,7 +253,7 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
         if ref.stochastic is not None:
             st = ref.stochastic
             rs = compare.compare_stochastic(ref.exact.mean, st.mean, st.var_of_mean,
-                                            st.max_sample, st.samples_per_pixel, ref.labels,
+                                            st.max_sample, st.repetitions, st.first_hit.shape[2], ref.labels,
                                             ref.region_names)
             report.save_z(img_dir / f"{name}-z.png", rs.z, rs.z_crit_pixel)
             entry["z_png"] = f"img/{name}-z.png"
