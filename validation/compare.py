@@ -31,10 +31,13 @@ Mitsuba's ray offsets: Mitsuba moves every spawned ray's origin by ~1e-4 scene u
 the normal (RayEpsilon = 1500 * 2^-24, times 1 + max|p_i|); refray offsets by a bound on the
 hit point's rounding error. The effect on a pixel is linear in the offset and reaches ~1e-3
 relative at grazing refraction, 10-30x the tolerance, so the reference for refray is
-Mitsuba's image extrapolated to a zero offset, L0 = 2 L(1/8) - L(1/4) (L(k): origin offsets
-scaled by k), and |L0 - (2 L(1/4) - L(1/2))|, the change of that extrapolation when the
-offsets are halved, is added to the tolerance as the reference's own uncertainty.
-(Seen: glass sphere at 150x100, 4 spp: 1639 pixels over tolerance against L(1), 43 against L0.)
+Mitsuba's image extrapolated to a zero offset, L0 = 2 L(1/32) - L(1/16) (L(k): origin offsets
+scaled by k; 1/32 still leaves ~47 ulps, above the hit point's rounding error), and
+|L0 - (2 L(1/16) - L(1/8))|, the change of that extrapolation when the offsets are doubled,
+is added to the tolerance as the reference's own uncertainty. Edges that the offset moves
+remain as flips, fewer for smaller k. (Seen: glass sphere, 150x100, 4 spp: 1639 pixels over
+tolerance against L(1), 43 against 2 L(1/8) - L(1/4); 480x320, 16 spp: 316 flips with
+(1/4, 1/8), 223 with (1/16, 1/32).)
 
 Stochastic mode (the reference is a mean over random lobe choices at the same camera samples,
 with a known variance of that mean):

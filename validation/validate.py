@@ -49,6 +49,7 @@ import report  # noqa: E402
 SCENES_DIR = render.REPO / "scenes"
 QUICK = {"width": 150, "height": 100, "spp": 4}
 QUICK_STOCHASTIC = ("glass-sphere-stripes", "inside-glass")
+OFFSET_SCALES = (1 / 8, 1 / 16, 1 / 32)  # Mitsuba ray-offset scales for the extrapolation
 PATHS_PER_PIXEL = 1024  # stochastic: random lobe choices per pixel, over all its N*N cells
 
 
@@ -182,9 +183,10 @@ class MitsubaReference:
         self.exact = mw.render_samples(scene, n)
         # Mitsuba's image extrapolated to a zero ray offset, and that estimate's uncertainty
         # (see compare's module doc).
-        scaled = {k: mw.render_samples(scene, n, offset_scale=k).mean for k in (0.5, 0.25, 0.125)}
-        self.zero_offset = 2 * scaled[0.125] - scaled[0.25]
-        self.offset_uncertainty = np.abs(self.zero_offset - (2 * scaled[0.25] - scaled[0.5]))
+        k1, k2, k3 = OFFSET_SCALES
+        scaled = {k: mw.render_samples(scene, n, offset_scale=k).mean for k in OFFSET_SCALES}
+        self.zero_offset = 2 * scaled[k3] - scaled[k2]
+        self.offset_uncertainty = np.abs(self.zero_offset - (2 * scaled[k2] - scaled[k1]))
         self.offset_effect = float(np.max(np.abs(self.zero_offset - self.exact.mean)))
         self.labels, self.region_names = compare.regions_of(self.exact.first_hit,
                                                             self.exact.shape_names)
