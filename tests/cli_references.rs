@@ -1,0 +1,229 @@
+//! The `references`, `compare` and `merge` subcommands, run through the built binary.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn refray(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_refray"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("refray runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("refray-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("scenes/meshes")).unwrap();
+    dir
+}
+
+/// A small diffuse plane with a mesh file, so that a change of the mesh is seen too.
+fn write_scene(dir: &Path, reflectance: &str) {
+    let xml = format!(
+        r#"<scene version="3.0.0">
+    <integrator type="whitted"/>
+    <sensor type="perspective">
+        <float name="fov" value="60"/>
+        <transform name="to_world"><lookat origin="0, 0, 0" target="0, 0, -1" up="0, 1, 0"/></transform>
+        <sampler type="stratified"><integer name="sample_count" value="4"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="24"/><integer name="height" value="16"/>
+            <rfilter type="box"/></film>
+    </sensor>
+    <shape type="obj">
+        <string name="filename" value="meshes/quad.obj"/>
+        <bsdf type="diffuse"><rgb name="reflectance" value="{reflectance}"/></bsdf>
+    </shape>
+    <emitter type="point"><point name="position" x="0" y="1" z="-2"/><float name="intensity" value="10"/></emitter>
+</scene>"#
+    );
+    std::fs::write(dir.join("scenes/plane.xml"), xml).unwrap();
+}
+
+fn write_mesh(dir: &Path, z: f32) {
+    let obj = format!("v -5 -5 {z}\nv 5 -5 {z}\nv 5 5 {z}\nv -5 5 {z}\nf 1 2 3\nf 1 3 4\n");
+    std::fs::write(dir.join("scenes/meshes/quad.obj"), obj).unwrap();
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn references_render_only_what_changed() {
+    let dir = scratch("refs");
+    write_scene(&dir, "0.5, 0.5, 0.5");
+    write_mesh(&dir, -4.0);
+    let first = refray(&["references", "--threads", "2"], &dir);
+    assert!(first.status.success(), "{}", stderr(&first));
+    assert!(
+        stderr(&first).contains("plane: rendering"),
+        "{}",
+        stderr(&first)
+    );
+    let manifest: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("references/manifest.json")).unwrap(),
+    )
+    .unwrap();
+    let entry = &manifest["scenes"]["plane"];
+    assert_eq!(entry["exr"], "plane.exr");
+    assert_eq!(entry["validation"]["verdict"], "not validated");
+    assert_eq!(
+        entry["inputs"].as_array().unwrap().len(),
+        2,
+        "the scene and its mesh: {entry}"
+    );
+    assert!(dir.join("references/plane.exr").exists());
+
+    let again = refray(&["references"], &dir);
+    assert!(
+        stderr(&again).contains("plane: up to date"),
+        "{}",
+        stderr(&again)
+    );
+
+    write_mesh(&dir, -3.0); // only the mesh changes
+    let changed = refray(&["references"], &dir);
+    assert!(
+        stderr(&changed).contains("plane: rendering"),
+        "{}",
+        stderr(&changed)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn compare_exit_codes_follow_the_thresholds() {
+    let dir = scratch("compare");
+    write_mesh(&dir, -4.0);
+    write_scene(&dir, "0.5, 0.5, 0.5");
+    assert!(
+        refray(&["render", "scenes/plane.xml", "-o", "a.exr", "-q"], &dir)
+            .status
+            .success()
+    );
+    write_scene(&dir, "0.5, 0.5, 0.55");
+    assert!(
+        refray(&["render", "scenes/plane.xml", "-o", "b.exr", "-q"], &dir)
+            .status
+            .success()
+    );
+
+    let same = refray(&["compare", "a.exr", "a.exr", "--max-abs", "0"], &dir);
+    assert_eq!(same.status.code(), Some(0), "{}", stderr(&same));
+    let differ = refray(
+        &[
+            "compare",
+            "b.exr",
+            "a.exr",
+            "--max-rel-mse",
+            "1e-6",
+            "--diff",
+            "d.png",
+            "--json",
+            "m.json",
+        ],
+        &dir,
+    );
+    assert_eq!(differ.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&differ.stdout).contains("FAIL: rel_mse"));
+    assert!(dir.join("d.png").exists());
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("m.json")).unwrap()).unwrap();
+    assert_eq!(m["pass"], false);
+    assert!(m["metrics"]["max_abs"].as_f64().unwrap() > 0.0);
+    let loose = refray(&["compare", "b.exr", "a.exr", "--max-rel-mse", "1"], &dir);
+    assert_eq!(loose.status.code(), Some(0));
+
+    // A crop is a different size from the full image: an error, exit 2.
+    assert!(
+        refray(
+            &[
+                "render",
+                "scenes/plane.xml",
+                "-o",
+                "c.exr",
+                "-q",
+                "--crop",
+                "0,0,8,8"
+            ],
+            &dir
+        )
+        .status
+        .success()
+    );
+    let size = refray(&["compare", "c.exr", "a.exr"], &dir);
+    assert_eq!(size.status.code(), Some(2));
+    assert!(
+        stderr(&size).contains("image sizes differ: test is 8×8, reference is 24×16"),
+        "{}",
+        stderr(&size)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn merge_rejects_gaps_and_rebuilds_the_full_image() {
+    let dir = scratch("merge");
+    write_mesh(&dir, -4.0);
+    write_scene(&dir, "0.5, 0.5, 0.5");
+    assert!(
+        refray(
+            &["render", "scenes/plane.xml", "-o", "full.exr", "-q"],
+            &dir
+        )
+        .status
+        .success()
+    );
+    for (name, crop) in [("t0.exr", "0,0,24,9"), ("t1.exr", "0,9,24,7")] {
+        assert!(
+            refray(
+                &[
+                    "render",
+                    "scenes/plane.xml",
+                    "-o",
+                    name,
+                    "-q",
+                    "--crop",
+                    crop
+                ],
+                &dir
+            )
+            .status
+            .success()
+        );
+    }
+    let gap = refray(&["merge", "t0.exr", "-o", "m.exr"], &dir);
+    assert_eq!(gap.status.code(), Some(2));
+    assert!(stderr(&gap).contains("uncovered"), "{}", stderr(&gap));
+    assert!(!dir.join("m.exr").exists());
+    assert!(
+        refray(&["merge", "t0.exr", "t1.exr", "-o", "m.exr"], &dir)
+            .status
+            .success()
+    );
+    let exact = refray(&["compare", "m.exr", "full.exr", "--max-abs", "0"], &dir);
+    assert_eq!(
+        exact.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&exact.stdout)
+    );
+    let outside = refray(
+        &[
+            "render",
+            "scenes/plane.xml",
+            "-o",
+            "x.exr",
+            "-q",
+            "--crop",
+            "20,0,8,8",
+        ],
+        &dir,
+    );
+    assert!(
+        !outside.status.success() && stderr(&outside).contains("reaches outside the 24×16 image")
+    );
+    assert!(!dir.join("x.exr").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
