@@ -35,6 +35,12 @@ Besides the plugin, ``render_samples`` traces chosen camera samples directly (``
 at the cell centres, the same positions as the stratified sampler), repeated with independent
 random lobe choices. It returns per-pixel means, second moments and the variance of each
 pixel's mean, and the first-hit shape of every camera sample (used for regions and silhouettes).
+It can also scale Mitsuba's ray-origin offset (``offset_scale``, see ``spawn_scaled``), which
+validation uses to extrapolate Mitsuba's image to a zero offset.
+
+Test-only: the string property ``mutation`` (exact mode, JIT variants) makes the integrator
+wrong on purpose, for the mutation suite: ``falloff_1_over_d``, ``no_eta2``,
+``one_sided_dielectric``, ``schlick``. ``none`` (the default) is the only normal setting.
 
 Environment: the ``llvm_ad_rgb`` variant needs LLVM 19 on Debian 12; ``select_variant`` points
 Dr.Jit at it through ``DRJIT_LIBLLVM_PATH`` and falls back to ``scalar_rgb`` (slow: a Python
