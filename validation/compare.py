@@ -20,11 +20,12 @@ enumeration, so they differ only by floating-point rounding):
   radiance the same point would have without the vanishing factor, which S bounds.
 - Silhouettes: a camera sample that grazes an edge (seen directly, reflected or refracted)
   may hit one object in one renderer and the neighbouring one in the other. Such a flip
-  replaces one of the pixel's N^2 samples by the value of a point next to what a neighbouring
-  sample sees, so it moves the pixel by at most 2 * (max - min of the sample values in the
-  pixel's 3x3 neighbourhood, per channel) / N^2 (the factor 2: that point's value may lie
-  beyond the neighbours' range by as much as the range again; seen: a stripe edge through a
-  prism, 1.02 x the range). An outlier within that bound is a *flip*; at most FLIP_FRACTION = 0.2 %
+  replaces a sample's value by that of a point next to what a neighbouring sample sees. A
+  straight edge can lie along a whole row or column of the N x N sample grid and flip all N
+  of them at once (seen: a stripe edge refracted by the prism onto the column x + 1.5/N),
+  so a flip moves the pixel by at most N * 2 * (max - min of the sample values in the
+  pixel's 3x3 neighbourhood, per channel) / N^2; the factor 2: that point's value may lie
+  beyond the neighbours' range by as much as the range again (seen: 1.02 x the range). An outlier within that bound is a *flip*; at most FLIP_FRACTION = 0.2 %
   of the pixels may be flips. Any other outlier fails.
 
 Mitsuba's ray offsets: Mitsuba moves every spawned ray's origin by ~1e-4 scene units along
@@ -141,7 +142,7 @@ def compare_exact(test: np.ndarray, reference: np.ndarray, samples: np.ndarray,
     cells = samples.shape[2]
     spread = _neighbourhood(samples.max(axis=2), np.max) - _neighbourhood(samples.min(axis=2),
                                                                            np.min)
-    flip_bound = 2.0 * spread / cells + tol
+    flip_bound = 2.0 * spread / np.sqrt(cells) + tol  # N = sqrt(cells) samples per row
     flip = outlier & np.all(diff <= flip_bound, axis=2)
     failure = outlier & ~flip
     limit = int(FLIP_FRACTION * outlier.size)
