@@ -1,7 +1,11 @@
 //! Cross-checks the Embree intersector against refray's own primitive tests, ray by ray.
 //!
+//! Scenes: the seed room as loaded from `scenes/seed-room.xml`, a generated 324k-triangle torus,
+//! and random proptest scenes. The reference is brute force, or for the torus the native
+//! [`Bvh`], which answers bit for bit as brute force does (tests/bvh.rs; spot-checked here).
+//!
 //! Each scene gets random rays (origin in the scene's box, uniform direction), camera rays
-//! (a jittered pinhole grid) and, from every hit of those, a secondary ray spawned refray's way
+//! (a jittered grid through the scene's own camera, or a pinhole) and, from every hit of those, a secondary ray spawned refray's way
 //! (`offset_ray_origin` at `Primitive::surface_point` of Embree's hit, uniform direction) and a
 //! shadow ray to a random point (unnormalised direction, `t_max` = 1). Every ray is asked
 //! `intersect(ray, ∞)` and `occluded(ray, t_occ)` of both intersectors.
@@ -13,8 +17,9 @@
 //! and tilted about the triangle, which moves the hit along the ray by that amount over
 //! |cos θ| = |n·d̂|. So |t_embree − t_refray|·|d| ≤ K·ε·(R + t|d|) / |cos θ| with ε = 2⁻²⁴;
 //! counting the roundings of both formulas (about 8 each, plus Embree's refined `rcp`) gives
-//! K = 16. The largest |Δt| seen is about 0.3 of that bound; each test prints its largest ratio. Spheres go through refray's own
-//! sphere test inside Embree, so their `t` must be bit-identical (tolerance 0).
+//! K = 16. The largest |Δt| seen is about 0.3 of that bound; each test prints its largest ratio.
+//! Spheres go through refray's own sphere test inside Embree, so their `t` must be bit-identical
+//! (tolerance 0).
 //!
 //! **Ties.** When the two intersectors report different primitives, the ray is a tie if both
 //! report hits whose `t` agree within the larger of the two primitives' tolerances: the ray
@@ -40,15 +45,25 @@
 //! zero); every failure is printed with its ray in full precision and as raw bits.
 #![cfg(feature = "embree")]
 
+use std::path::Path;
+
 use glam::Vec3;
 use proptest::prelude::*;
-use refray::accel::{Hit, Intersector, brute::Brute};
+use refray::accel::{Hit, Intersector, brute::Brute, bvh::Bvh};
 use refray::embree::EmbreeScene;
-use refray::ray::{MACHINE_EPSILON, Ray, gamma, offset_ray_origin};
-use refray::shape::{Aabb, Primitive, Sphere, TriRay, Triangle};
+use refray::ray::{MACHINE_EPSILON, Ray, offset_ray_origin};
+use refray::scene::Scene;
+use refray::scene::xml::load_file;
+use refray::shape::{Aabb, Primitive, Sphere, Triangle};
 
 const K_T: f32 = 16.0;
 const MAX_FAILURE_RATE: f64 = 1e-6;
+/// Primary rays per thread (two threads) of each kind, random and camera; each primary that
+/// hits adds a spawned and a shadow ray.
+const N_RANDOM: u32 = 200_000;
+const N_CAMERA: u32 = 200_000;
+/// Every scene is checked with at least this many rays.
+const MIN_RAYS: u64 = 1_000_000;
 
 // ---- Random numbers --------------------------------------------------------------------
 
@@ -95,69 +110,10 @@ fn quad(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> [Primitive; 2] {
     ]
 }
 
-/// The seed room: six inward-facing walls as triangle pairs, three spheres, a tetrahedron.
-fn seed_room() -> Vec<Primitive> {
-    let (x0, x1, y0, y1, z0, z1) = (-15.0, 15.0, -10.0, 10.0, -30.0, 30.0);
-    let v = |x, y, z| Vec3::new(x, y, z);
-    let mut prims = Vec::new();
-    prims.extend(quad(
-        v(x0, y0, z0),
-        v(x0, y0, z1),
-        v(x0, y1, z1),
-        v(x0, y1, z0),
-    )); // left, +x
-    prims.extend(quad(
-        v(x1, y0, z0),
-        v(x1, y1, z0),
-        v(x1, y1, z1),
-        v(x1, y0, z1),
-    )); // right, −x
-    prims.extend(quad(
-        v(x0, y0, z0),
-        v(x1, y0, z0),
-        v(x1, y0, z1),
-        v(x0, y0, z1),
-    )); // floor, +y
-    prims.extend(quad(
-        v(x0, y1, z0),
-        v(x0, y1, z1),
-        v(x1, y1, z1),
-        v(x1, y1, z0),
-    )); // ceiling, −y
-    prims.extend(quad(
-        v(x0, y0, z0),
-        v(x0, y1, z0),
-        v(x1, y1, z0),
-        v(x1, y0, z0),
-    )); // back, +z
-    prims.extend(quad(
-        v(x0, y0, z1),
-        v(x1, y0, z1),
-        v(x1, y1, z1),
-        v(x0, y1, z1),
-    )); // front, −z
-    for c in [
-        v(0.0, -8.0, -15.0),
-        v(-8.0, -8.0, -20.0),
-        v(8.0, -8.0, -20.0),
-    ] {
-        prims.push(Primitive::Sphere(Sphere {
-            center: c,
-            radius: 2.0,
-        }));
-    }
-    let t = [
-        v(2.0, 0.0, -25.0),
-        v(7.0, -10.0, -25.0),
-        v(2.0, -10.0, -20.0),
-        v(-3.0, -10.0, -25.0),
-    ];
-    for [a, b, c] in [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]] {
-        prims.push(Primitive::Triangle(Triangle {
-            p: [t[a], t[b], t[c]],
-        }));
-    }
-    prims
+/// The seed room exactly as the renderer sees it: `scenes/seed-room.xml` through the loader.
+fn seed_room() -> Scene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/seed-room.xml");
+    load_file(&path, &[]).expect("load scenes/seed-room.xml")
 }
 
 /// A closed, bumpy torus of `2·n·m` triangles (R = 10, r = 3, radial noise), vertices shared
@@ -193,128 +149,6 @@ fn noisy_torus(n: u32, m: u32) -> Vec<Primitive> {
 
 fn bounds(prims: &[Primitive]) -> Aabb {
     prims.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()))
-}
-
-// ---- A culling-only reference for big meshes -----------------------------------------------
-
-/// A test-only median-split BVH that only culls: leaves are tested with refray's own
-/// `Primitive::intersect`, boxes are padded and the slab test is conservative, so it answers as
-/// brute force does (checked on a subset of rays) at a fraction of the cost on big meshes.
-struct CullBvh {
-    prims: Vec<Primitive>,
-    order: Vec<u32>,
-    nodes: Vec<Node>,
-}
-
-struct Node {
-    b: Aabb,
-    /// Leaf: `order[start..start + count]`; inner (`count == 0`): children `self + 1`, `start`.
-    start: u32,
-    count: u32,
-}
-
-impl CullBvh {
-    fn new(prims: &[Primitive]) -> Self {
-        let mut order: Vec<u32> = (0..prims.len() as u32).collect();
-        let mut nodes = Vec::new();
-        Self::build(prims, &mut order, 0, &mut nodes);
-        Self {
-            prims: prims.to_vec(),
-            order,
-            nodes,
-        }
-    }
-
-    fn build(prims: &[Primitive], ids: &mut [u32], first: u32, nodes: &mut Vec<Node>) {
-        let b = ids
-            .iter()
-            .fold(Aabb::EMPTY, |b, &i| b.union(prims[i as usize].bounds()));
-        let pad =
-            1e-5 * ((b.max - b.min).max_element() + b.min.abs().max(b.max.abs()).max_element());
-        let b = Aabb {
-            min: b.min - Vec3::splat(pad),
-            max: b.max + Vec3::splat(pad),
-        };
-        let me = nodes.len();
-        nodes.push(Node {
-            b,
-            start: first,
-            count: ids.len() as u32,
-        });
-        if ids.len() <= 4 {
-            return;
-        }
-        let c = ids.iter().fold(Aabb::EMPTY, |c, &i| {
-            c.grow(prims[i as usize].bounds().centroid())
-        });
-        let axis = (c.max - c.min).max_position();
-        let mid = ids.len() / 2;
-        ids.select_nth_unstable_by(mid, |&a, &b| {
-            let ca = prims[a as usize].bounds().centroid()[axis];
-            ca.total_cmp(&prims[b as usize].bounds().centroid()[axis])
-        });
-        let (left, right) = ids.split_at_mut(mid);
-        Self::build(prims, left, first, nodes);
-        let right_node = nodes.len() as u32;
-        Self::build(prims, right, first + mid as u32, nodes);
-        nodes[me].count = 0;
-        nodes[me].start = right_node;
-    }
-
-    fn slab(b: &Aabb, ray: &Ray, inv_d: Vec3, t_max: f32) -> bool {
-        let (mut t0, mut t1) = (0.0f32, t_max);
-        for i in 0..3 {
-            if inv_d[i].is_infinite() {
-                if ray.o[i] < b.min[i] || ray.o[i] > b.max[i] {
-                    return false;
-                }
-                continue;
-            }
-            let (a, c) = (
-                (b.min[i] - ray.o[i]) * inv_d[i],
-                (b.max[i] - ray.o[i]) * inv_d[i],
-            );
-            t0 = t0.max(a.min(c));
-            t1 = t1.min(a.max(c) * (1.0 + 2.0 * gamma(3)));
-        }
-        t0 <= t1
-    }
-
-    fn traverse(&self, ray: &Ray, mut t_max: f32, any: bool) -> Option<Hit> {
-        let (pre, inv_d) = (TriRay::new(ray.d), ray.d.recip());
-        let mut best = None;
-        let mut stack = vec![0u32];
-        while let Some(n) = stack.pop() {
-            let node = &self.nodes[n as usize];
-            if !Self::slab(&node.b, ray, inv_d, t_max) {
-                continue;
-            }
-            if node.count == 0 {
-                stack.push(node.start);
-                stack.push(n + 1);
-                continue;
-            }
-            for &i in &self.order[node.start as usize..(node.start + node.count) as usize] {
-                if let Some(hit) = self.prims[i as usize].intersect(ray, &pre, t_max) {
-                    t_max = hit.t;
-                    best = Some(Hit { prim: i, hit });
-                    if any {
-                        return best;
-                    }
-                }
-            }
-        }
-        best
-    }
-}
-
-impl Intersector for CullBvh {
-    fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
-        self.traverse(ray, t_max, false)
-    }
-    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
-        self.traverse(ray, t_max, true).is_some()
-    }
 }
 
 /// The ray against `tri`'s plane, evaluated in f64: vertices relative to the origin are exact
@@ -385,6 +219,10 @@ fn t_tolerance(prim: &Primitive, ray: &Ray, t: f32) -> f32 {
 #[derive(Debug, Default)]
 struct Report {
     rays: u64,
+    /// Primary rays by kind, and the spawned and shadow rays from their hits (all in `rays`).
+    random: u64,
+    camera: u64,
+    secondary: u64,
     queries: u64,
     hits: u64,
     ties: u64,
@@ -405,6 +243,9 @@ impl Report {
 
     fn merge(&mut self, o: Report) {
         self.rays += o.rays;
+        self.random += o.random;
+        self.camera += o.camera;
+        self.secondary += o.secondary;
         self.queries += o.queries;
         self.hits += o.hits;
         self.ties += o.ties;
@@ -416,9 +257,12 @@ impl Report {
 
     fn assert_ok(&self, name: &str) {
         println!(
-            "{name}: {} rays, {} queries, {} hits, {} ties, {} at interval ends, {} excused (edge or near-origin), {} failures; \
+            "{name}: {} rays ({} random, {} camera, {} secondary), {} queries, {} hits, {} ties, {} at interval ends, {} excused (edge or near-origin), {} failures; \
              max |Δt|/tol = {:.3}",
             self.rays,
+            self.random,
+            self.camera,
+            self.secondary,
             self.queries,
             self.hits,
             self.ties,
@@ -427,6 +271,7 @@ impl Report {
             self.failures.len(),
             self.max_t_ratio
         );
+        assert!(self.rays >= MIN_RAYS, "{name}: only {} rays", self.rays);
         let allowed = (self.queries as f64 * MAX_FAILURE_RATE).floor() as usize;
         assert!(
             self.failures.len() <= allowed,
@@ -580,11 +425,19 @@ impl Checker<'_> {
         let light = rng.in_box(scene_box);
         let o = offset_ray_origin(sp.p, sp.p_error, sp.n, light - sp.p);
         self.check(&Ray::new(o, light - o), 1.0, rep);
+        rep.secondary += 2;
     }
 
-    /// `n_random` random rays and `n_camera` camera rays from `eye` towards `target`, with their
-    /// secondaries.
-    fn run(&self, seed: u64, n_random: u32, n_camera: u32, eye: Vec3, target: Vec3) -> Report {
+    /// `n_random` random rays and `n_camera` camera rays, with their secondaries; `camera(u, v)`
+    /// is the ray through (u, v) of the unit square (image coordinates, row 0 on top), sampled
+    /// on a jittered grid.
+    fn run(
+        &self,
+        seed: u64,
+        n_random: u32,
+        n_camera: u32,
+        camera: &(dyn Fn(f32, f32) -> Ray + Sync),
+    ) -> Report {
         let mut rng = Rng(seed);
         let mut rep = Report::default();
         let b = bounds(self.prims);
@@ -595,26 +448,31 @@ impl Checker<'_> {
         };
         for _ in 0..n_random {
             let ray = Ray::new(rng.in_box(&scene_box), rng.dir());
+            rep.random += 1;
             self.check_with_secondaries(&ray, &scene_box, &mut rng, &mut rep);
         }
-        // A 75° pinhole camera, square image, jittered pixel centres.
-        let fwd = (target - eye).normalize();
-        let right = fwd
-            .cross(if fwd.y.abs() < 0.9 { Vec3::Y } else { Vec3::X })
-            .normalize();
-        let up = right.cross(fwd);
         let side = (n_camera as f32).sqrt().ceil() as u32;
-        let tan = 37.5f32.to_radians().tan();
         for k in 0..n_camera {
-            let (px, py) = ((k % side) as f32 + rng.f32(), (k / side) as f32 + rng.f32());
-            let (x, y) = (
-                (2.0 * px / side as f32 - 1.0) * tan,
-                (1.0 - 2.0 * py / side as f32) * tan,
-            );
-            let ray = Ray::new(eye, (fwd + x * right + y * up).normalize());
-            self.check_with_secondaries(&ray, &scene_box, &mut rng, &mut rep);
+            let u = ((k % side) as f32 + rng.f32()) / side as f32;
+            let v = ((k / side) as f32 + rng.f32()) / side as f32;
+            rep.camera += 1;
+            self.check_with_secondaries(&camera(u, v), &scene_box, &mut rng, &mut rep);
         }
         rep
+    }
+}
+
+/// A 75° pinhole camera with a square image, from `eye` towards `target`.
+fn pinhole(eye: Vec3, target: Vec3) -> impl Fn(f32, f32) -> Ray + Sync {
+    let fwd = (target - eye).normalize();
+    let right = fwd
+        .cross(if fwd.y.abs() < 0.9 { Vec3::Y } else { Vec3::X })
+        .normalize();
+    let up = right.cross(fwd);
+    let tan = 37.5f32.to_radians().tan();
+    move |u, v| {
+        let (x, y) = ((2.0 * u - 1.0) * tan, (1.0 - 2.0 * v) * tan);
+        Ray::new(eye, (fwd + x * right + y * up).normalize())
     }
 }
 
@@ -641,57 +499,48 @@ fn on_two_threads(f: impl Fn(u64) -> Report + Sync) -> Report {
 
 #[test]
 fn seed_room_matches_brute_force() {
-    let prims = seed_room();
-    let (brute, embree) = (Brute::new(&prims), EmbreeScene::new(&prims).unwrap());
+    let scene = seed_room();
+    let prims = &scene.primitives;
+    let (brute, embree) = (Brute::new(prims), EmbreeScene::new(prims).unwrap());
     let checker = Checker {
-        prims: &prims,
+        prims,
         reference: &brute,
         embree: &embree,
     };
-    let rep = on_two_threads(|seed| checker.run(seed, 200_000, 200_000, Vec3::ZERO, -Vec3::Z));
-    assert!(rep.rays >= 1_000_000);
+    // The scene's own camera, over its whole image.
+    let cam = &scene.camera;
+    let (w, h) = (cam.width as f32, cam.height as f32);
+    let camera = |u: f32, v: f32| cam.generate_ray(u * w, v * h).0;
+    let rep = on_two_threads(|seed| checker.run(seed, N_RANDOM, N_CAMERA, &camera));
     rep.assert_ok("seed room");
 }
 
 #[test]
 fn big_mesh_matches_refray() {
     let prims = noisy_torus(600, 270); // 324 000 triangles
-    let (cull, embree) = (CullBvh::new(&prims), EmbreeScene::new(&prims).unwrap());
-    // The culling reference is brute force with fewer tests: check that on a subset first.
-    let subset = CullBvhAgreement::measure(&cull, &Brute::new(&prims), 1000);
-    assert_eq!(subset, 0, "the culling reference differs from brute force");
+    // The native BVH answers exactly as brute force does (tests/bvh.rs); check a few rays
+    // against brute force anyway, since everything below relies on it.
+    let (bvh, embree) = (Bvh::new(&prims), EmbreeScene::new(&prims).unwrap());
+    let brute = Brute::new(&prims);
+    let mut rng = Rng(7);
+    let b = bounds(&prims);
+    for _ in 0..200 {
+        let ray = Ray::new(rng.in_box(&b), rng.dir());
+        assert_eq!(
+            bvh.intersect(&ray, f32::INFINITY),
+            brute.intersect(&ray, f32::INFINITY),
+            "BVH and brute force differ on {}",
+            fmt_ray(&ray)
+        );
+    }
     let checker = Checker {
         prims: &prims,
-        reference: &cull,
+        reference: &bvh,
         embree: &embree,
     };
-    let eye = Vec3::new(0.0, 12.0, 28.0);
-    let rep = on_two_threads(|seed| checker.run(seed, 200_000, 200_000, eye, Vec3::ZERO));
-    assert!(rep.rays >= 1_000_000);
+    let camera = pinhole(Vec3::new(0.0, 12.0, 28.0), Vec3::ZERO);
+    let rep = on_two_threads(|seed| checker.run(seed, N_RANDOM, N_CAMERA, &camera));
     rep.assert_ok("noisy torus, 324k triangles");
-}
-
-/// Counts rays on which the culling BVH and brute force give different answers.
-struct CullBvhAgreement;
-
-impl CullBvhAgreement {
-    fn measure(cull: &CullBvh, brute: &Brute, n: u32) -> u32 {
-        let mut rng = Rng(7);
-        let b = bounds(&cull.prims);
-        let mut bad = 0;
-        for _ in 0..n {
-            let ray = Ray::new(rng.in_box(&b), rng.dir());
-            let (c, r) = (
-                cull.intersect(&ray, f32::INFINITY),
-                brute.intersect(&ray, f32::INFINITY),
-            );
-            if c.map(|h| h.hit.t) != r.map(|h| h.hit.t) {
-                eprintln!("culling BVH {c:?} vs brute {r:?}: {}", fmt_ray(&ray));
-                bad += 1;
-            }
-        }
-        bad
-    }
 }
 
 /// A random scene: spheres, quads split into triangle pairs and loose triangles, at a
@@ -749,7 +598,9 @@ proptest! {
         let checker = Checker { prims: &prims, reference: &brute, embree: &embree };
         let b = bounds(&prims);
         let eye = b.centroid() + 2.0 * (b.max - b.min).length() * Vec3::new(0.3, 0.5, 0.8).normalize();
-        let rep = on_two_threads(|s| checker.run(s ^ seed, 220_000, 220_000, eye, b.centroid()));
+        let camera = pinhole(eye, b.centroid());
+        // Sparse scenes may have few secondaries: 4 × 250 000 primaries reach MIN_RAYS alone.
+        let rep = on_two_threads(|s| checker.run(s ^ seed, 250_000, 250_000, &camera));
         rep.assert_ok(&format!("random scene (seed {seed:#x}, 10^{log_scale} scale, offset 10^{log_offset} scales, {n:?})"));
     }
 }
