@@ -23,8 +23,14 @@
 //! unnormalised and its hit points unbounded): refray rebuilds the hit point, its error bound and
 //! the normals from `(prim, t, b1, b2)` with [`crate::shape::Primitive::surface_point`], so
 //! spawned-ray offsets still come from refray's rounding-error bounds. Embree adds no epsilon of
-//! its own; rays are traced with `tnear = 0` and an all-ones mask, and since Embree accepts
-//! `t ≤ tfar`, `tfar` is the float below `t_max` to keep refray's open interval `(0, t_max)`.
+//! its own, and it accepts hits with `tnear ≤ t ≤ tfar` (a closed interval), so to keep refray's
+//! open interval `(0, t_max)` rays are traced with `tnear` = the smallest normal float and
+//! `tfar` = the float below `t_max`, and an all-ones mask. `tnear = 0` would be wrong: a ray
+//! spawned from a triangle whose plane is exact in floats (e.g. `x = 0`, where the hit point's
+//! error bound is zero and `offset_ray_origin` does not move the origin) starts exactly on that
+//! plane, and Embree would report the triangle itself at `t = 0` (or `−0`), trapping the path.
+//! (No computed `t` below `f32::MIN_POSITIVE` is a real hit: refray's own triangle test rejects
+//! any `t` that is not provably positive, and the sphere test runs inside the callbacks.)
 //!
 //! **Moving to Embree 4** is a change to this module only: link `embree4` instead of `embree3`
 //! (headers in `embree4/`); `rtcIntersect1(scene, &mut rayhit, &mut args)` and
@@ -374,7 +380,7 @@ impl EmbreeScene {
     fn embree_ray(ray: &Ray, t_max: f32) -> RtcRay {
         RtcRay {
             org: ray.o.to_array(),
-            tnear: 0.0,
+            tnear: f32::MIN_POSITIVE,
             dir: ray.d.to_array(),
             tfar: next_float_down(t_max),
             mask: u32::MAX,
@@ -536,6 +542,12 @@ mod tests {
                 }
             }
         );
+        // A ray starting exactly on a triangle's plane does not hit it at t = 0 (or −0).
+        for d in [Vec3::new(0.3, 0.1, 1.0), Vec3::new(0.3, 0.1, -1.0)] {
+            let on_plane = Ray::new(Vec3::new(-0.9, -0.9, -5.0), d);
+            assert!(scene.intersect(&on_plane, f32::INFINITY).is_none(), "{d}");
+            assert!(!scene.occluded(&on_plane, f32::INFINITY), "{d}");
+        }
         let side = Ray::new(Vec3::new(10.0, 0.0, 5.0), -Vec3::Z);
         assert_eq!(scene.intersect(&side, f32::INFINITY).unwrap().prim, 0);
         assert!(

@@ -1,8 +1,9 @@
 //! Cross-checks the Embree intersector against refray's own primitive tests, ray by ray.
 //!
 //! Scenes: the seed room as loaded from `scenes/seed-room.xml`, a generated 324k-triangle torus,
-//! and random proptest scenes. The reference is brute force, or for the torus the native
-//! [`Bvh`], which answers bit for bit as brute force does (tests/bvh.rs; spot-checked here).
+//! random proptest scenes (each ≥ 1M rays), and every other scene of `scenes/` (~0.3M rays
+//! each). The reference is brute force, or for the torus and the scene files the native [`Bvh`],
+//! which answers bit for bit as brute force does (tests/bvh.rs; spot-checked here).
 //!
 //! Each scene gets random rays (origin in the scene's box, uniform direction), camera rays
 //! (a jittered grid through the scene's own camera, or a pinhole) and, from every hit of those, a secondary ray spawned refray's way
@@ -112,8 +113,21 @@ fn quad(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> [Primitive; 2] {
 
 /// The seed room exactly as the renderer sees it: `scenes/seed-room.xml` through the loader.
 fn seed_room() -> Scene {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/seed-room.xml");
-    load_file(&path, &[]).expect("load scenes/seed-room.xml")
+    load_scene("seed-room.xml")
+}
+
+fn load_scene(name: &str) -> Scene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenes")
+        .join(name);
+    load_file(&path, &[]).unwrap_or_else(|e| panic!("load scenes/{name}: {e}"))
+}
+
+/// The ray through (u, v) of `scene`'s image (`u`, `v` in [0, 1]).
+fn scene_camera(scene: &Scene) -> impl Fn(f32, f32) -> Ray + Sync + '_ {
+    let cam = &scene.camera;
+    let (w, h) = (cam.width as f32, cam.height as f32);
+    move |u, v| cam.generate_ray(u * w, v * h).0
 }
 
 /// A closed, bumpy torus of `2·n·m` triangles (R = 10, r = 3, radial noise), vertices shared
@@ -255,9 +269,10 @@ impl Report {
         self.max_t_ratio = self.max_t_ratio.max(o.max_t_ratio);
     }
 
-    fn assert_ok(&self, name: &str) {
+    fn print(&self, name: &str) {
         println!(
-            "{name}: {} rays ({} random, {} camera, {} secondary), {} queries, {} hits, {} ties, {} at interval ends, {} excused (edge or near-origin), {} failures; \
+            "{name}: {} rays ({} random, {} camera, {} secondary), {} queries, {} hits, {} ties, \
+             {} at interval ends, {} excused (edge or near-origin), {} failures; \
              max |Δt|/tol = {:.3}",
             self.rays,
             self.random,
@@ -271,11 +286,19 @@ impl Report {
             self.failures.len(),
             self.max_t_ratio
         );
+    }
+
+    fn within_failure_rate(&self) -> bool {
+        self.failures.len() as f64 <= (self.queries as f64 * MAX_FAILURE_RATE).floor()
+    }
+
+    /// Prints the summary; asserts at least [`MIN_RAYS`] rays and the failure rate.
+    fn assert_ok(&self, name: &str) {
+        self.print(name);
         assert!(self.rays >= MIN_RAYS, "{name}: only {} rays", self.rays);
-        let allowed = (self.queries as f64 * MAX_FAILURE_RATE).floor() as usize;
         assert!(
-            self.failures.len() <= allowed,
-            "{name}: {} failures in {} queries (allowed {allowed}); each is printed above",
+            self.within_failure_rate(),
+            "{name}: {} failures in {} queries (allowed rate {MAX_FAILURE_RATE:e}); each is printed above",
             self.failures.len(),
             self.queries,
         );
@@ -508,11 +531,45 @@ fn seed_room_matches_brute_force() {
         embree: &embree,
     };
     // The scene's own camera, over its whole image.
-    let cam = &scene.camera;
-    let (w, h) = (cam.width as f32, cam.height as f32);
-    let camera = |u: f32, v: f32| cam.generate_ray(u * w, v * h).0;
+    let camera = scene_camera(&scene);
     let rep = on_two_threads(|seed| checker.run(seed, N_RANDOM, N_CAMERA, &camera));
     rep.assert_ok("seed room");
+}
+
+/// Every other scene of `scenes/`, with fewer rays each (about 0.3M): they hold what the seed
+/// room and the torus lack, e.g. faces in planes that are exact in floats (`x = 0` in
+/// tir-prism), where a spawned ray starts exactly on the plane it leaves.
+#[test]
+fn every_scene_file_matches_the_bvh() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .expect("read scenes/")
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".xml") && n != "seed-room.xml")
+        .collect();
+    names.sort();
+    assert!(names.len() >= 5, "scenes/ holds only {names:?}");
+    let mut failed = Vec::new();
+    for name in &names {
+        let scene = load_scene(name);
+        let prims = &scene.primitives;
+        let (bvh, embree) = (Bvh::new(prims), EmbreeScene::new(prims).unwrap());
+        let checker = Checker {
+            prims,
+            reference: &bvh,
+            embree: &embree,
+        };
+        let camera = scene_camera(&scene);
+        let rep = on_two_threads(|seed| checker.run(seed, 30_000, 30_000, &camera));
+        rep.print(name);
+        if !rep.within_failure_rate() {
+            failed.push(name);
+        }
+    }
+    assert!(
+        failed.is_empty(),
+        "too many failures in {failed:?}; each is printed above"
+    );
 }
 
 #[test]
