@@ -110,9 +110,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     let (image, stats) = render::render(&scene, accel.as_ref(), &settings)?;
 
     let out = &job.output;
-    output::write_exr_window(out, &image, window, full)?;
     let png = out.with_extension("png");
-    output::write_png(&png, &image)?;
     let json = out.with_extension("json");
     let sidecar = serde_json::json!({
         "scene": job.scene.display().to_string(),
@@ -136,7 +134,21 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         "build_seconds": build_seconds,
         "stats": stats,
     });
-    output::write_json(&json, &sidecar)?;
+    // Each file is written atomically; if a later one fails, the earlier ones go too, so that a
+    // failed job leaves no output behind.
+    let files: [(&Path, &dyn Fn() -> anyhow::Result<()>); 3] = [
+        (out, &|| output::write_exr_window(out, &image, window, full)),
+        (&png, &|| output::write_png(&png, &image)),
+        (&json, &|| output::write_json(&json, &sidecar)),
+    ];
+    for (k, (_, write)) in files.iter().enumerate() {
+        if let Err(e) = write() {
+            for (path, _) in &files[..k] {
+                let _ = std::fs::remove_file(path);
+            }
+            return Err(e);
+        }
+    }
     if !job.quiet {
         print_summary(out, &png, &json, window, samples_per_axis, &stats);
     }
