@@ -1,16 +1,27 @@
 //! Intersector throughput: Mrays/s (closest hit) for brute force, the native BVH and Embree, on
-//! the seed room and on ~100k- and ~1M-triangle meshes, with 1 and 2 threads; medians of runs.
+//! the seed room (`scenes/seed-room.xml`) and on ~100k- and ~1M-triangle meshes, with 1 and 2
+//! threads; medians of several runs.
 //!
 //! `cargo run --release --features embree --example accel_bench [runs] [scene filter]` prints a
 //! Markdown table.
-//! Brute force (and anything as slow) traces a shorter prefix of the same rays on big meshes.
+//!
+//! The machine this runs on may be shared, so each run times every intersector and thread count
+//! back to back (brute, BVH, Embree; 1 thread, then 2), and the ratio BVH/Embree is taken within
+//! each run before its median is reported: a slow spell then hits all columns alike. The load
+//! average is printed before and after each scene.
+//!
+//! Each intersector traces a prefix of the same ray list, sized to about 0.3 s per pass on one
+//! thread. Brute force is skipped on meshes above [`BRUTE_MAX_PRIMS`] primitives (on 1M triangles
+//! it manages a few hundred rays per second, too few to time).
 
+use std::path::Path;
 use std::time::Instant;
 
 use glam::Vec3;
 use refray::accel::{AccelKind, Intersector, build};
 use refray::ray::Ray;
-use refray::shape::{Aabb, Primitive, Sphere, Triangle};
+use refray::scene::xml::load_file;
+use refray::shape::{Aabb, Primitive, Triangle};
 
 /// SplitMix64.
 struct Rng(u64);
@@ -39,70 +50,6 @@ fn quad(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> [Primitive; 2] {
         Primitive::Triangle(Triangle { p: [a, b, c] }),
         Primitive::Triangle(Triangle { p: [a, c, d] }),
     ]
-}
-
-fn seed_room() -> Vec<Primitive> {
-    let (x0, x1, y0, y1, z0, z1) = (-15.0, 15.0, -10.0, 10.0, -30.0, 30.0);
-    let v = Vec3::new;
-    let mut prims = Vec::new();
-    prims.extend(quad(
-        v(x0, y0, z0),
-        v(x0, y0, z1),
-        v(x0, y1, z1),
-        v(x0, y1, z0),
-    ));
-    prims.extend(quad(
-        v(x1, y0, z0),
-        v(x1, y1, z0),
-        v(x1, y1, z1),
-        v(x1, y0, z1),
-    ));
-    prims.extend(quad(
-        v(x0, y0, z0),
-        v(x1, y0, z0),
-        v(x1, y0, z1),
-        v(x0, y0, z1),
-    ));
-    prims.extend(quad(
-        v(x0, y1, z0),
-        v(x0, y1, z1),
-        v(x1, y1, z1),
-        v(x1, y1, z0),
-    ));
-    prims.extend(quad(
-        v(x0, y0, z0),
-        v(x0, y1, z0),
-        v(x1, y1, z0),
-        v(x1, y0, z0),
-    ));
-    prims.extend(quad(
-        v(x0, y0, z1),
-        v(x1, y0, z1),
-        v(x1, y1, z1),
-        v(x0, y1, z1),
-    ));
-    for c in [
-        v(0.0, -8.0, -15.0),
-        v(-8.0, -8.0, -20.0),
-        v(8.0, -8.0, -20.0),
-    ] {
-        prims.push(Primitive::Sphere(Sphere {
-            center: c,
-            radius: 2.0,
-        }));
-    }
-    let t = [
-        v(2.0, 0.0, -25.0),
-        v(7.0, -10.0, -25.0),
-        v(2.0, -10.0, -20.0),
-        v(-3.0, -10.0, -25.0),
-    ];
-    for [a, b, c] in [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]] {
-        prims.push(Primitive::Triangle(Triangle {
-            p: [t[a], t[b], t[c]],
-        }));
-    }
-    prims
 }
 
 /// A bumpy torus (R = 10, r = 3) of `2·n·m` triangles.
@@ -163,6 +110,9 @@ fn rays(prims: &[Primitive], eye: Vec3, target: Vec3, n: usize) -> Vec<Ray> {
         .collect()
 }
 
+/// Brute force is not timed on scenes with more primitives than this.
+const BRUTE_MAX_PRIMS: usize = 200_000;
+
 /// Mrays/s of one pass over `rays` on `threads` threads.
 fn trace(accel: &dyn Intersector, rays: &[Ray], threads: usize) -> f64 {
     let start = Instant::now();
@@ -186,7 +136,38 @@ fn trace(accel: &dyn Intersector, rays: &[Ray], threads: usize) -> f64 {
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// The 1-, 5- and 15-minute load averages, where the system reports them.
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg").map_or_else(
+        |_| "n/a".to_string(),
+        |s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "),
+    )
+}
+
+fn fmt(v: f64) -> String {
+    if v < 0.1 {
+        format!("{v:.5}")
+    } else {
+        format!("{v:.2}")
+    }
+}
+
+/// One intersector of one scene: its label, build time and ray count, and the speeds of every
+/// run on 1 and 2 threads.
+struct Column {
+    label: &'static str,
+    accel: Box<dyn Intersector>,
+    build_ms: f64,
+    n: usize,
+    speeds: [Vec<f64>; 2],
 }
 
 fn main() {
@@ -194,8 +175,15 @@ fn main() {
         .nth(1)
         .map_or(5, |s| s.parse().expect("runs must be a number"));
     let only = std::env::args().nth(2).unwrap_or_default();
+    let room = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/seed-room.xml");
+    let room = load_file(&room, &[]).expect("load scenes/seed-room.xml");
     let scenes = [
-        ("seed room (17 prims)", seed_room(), Vec3::ZERO, -Vec3::Z),
+        (
+            "seed room (17 prims)",
+            room.primitives,
+            Vec3::ZERO,
+            -Vec3::Z,
+        ),
         (
             "torus 100k tris",
             noisy_torus(224, 224),
@@ -209,39 +197,91 @@ fn main() {
             Vec3::ZERO,
         ),
     ];
-    println!("runs per cell: {runs}; Mrays/s, closest hit, camera + random rays (median)\n");
-    println!("| scene | intersector | build (ms) | rays | 1 thread | 2 threads |");
-    println!("|---|---|---:|---:|---:|---:|");
+    println!(
+        "runs per cell: {runs}; Mrays/s, closest hit, camera + random rays (median); \
+         BVH/Embree: median of the per-run ratios\n"
+    );
+    let mut table = vec![
+        "| scene | intersector | build (ms) | rays | 1 thread | 2 threads | BVH/Embree 1 t | BVH/Embree 2 t |".to_string(),
+        "|---|---|---:|---:|---:|---:|---:|---:|".to_string(),
+    ];
     for (name, prims, eye, target) in scenes.iter().filter(|s| s.0.contains(&only)) {
+        eprintln!("{name}: load average before {}", load_average());
         let all = rays(prims, *eye, *target, 1 << 20);
+        let mut columns = Vec::new();
         for (kind, label) in [
             (AccelKind::Brute, "brute"),
             (AccelKind::Bvh, "native BVH"),
             (AccelKind::Embree, "Embree"),
         ] {
+            if kind == AccelKind::Brute && prims.len() > BRUTE_MAX_PRIMS {
+                table.push(format!(
+                    "| {name} | brute | – | – | skipped | skipped | | |"
+                ));
+                continue;
+            }
             let start = Instant::now();
             let accel = build(kind, prims).expect("build the intersector");
             let build_ms = start.elapsed().as_secs_f64() * 1e3;
-            // Probe the speed on a few rays, then size the set to about 0.3 s per pass.
-            let probe = trace(accel.as_ref(), &all[..256], 1);
-            let n = ((probe * 1e6 * 0.3) as usize).clamp(256, all.len());
-            let set = &all[..n];
-            let speeds: Vec<f64> = [1, 2]
-                .iter()
-                .map(|&t| median((0..runs).map(|_| trace(accel.as_ref(), set, t)).collect()))
-                .collect();
-            let fmt = |v: f64| {
-                if v < 0.1 {
-                    format!("{v:.5}")
-                } else {
-                    format!("{v:.2}")
+            // Probe the speed on growing prefixes until a pass takes 50 ms, then size the set
+            // to about 0.3 s per pass.
+            let mut probe = 256;
+            let speed = loop {
+                let speed = trace(accel.as_ref(), &all[..probe], 1);
+                if probe as f64 / (speed * 1e6) >= 0.05 || probe == all.len() {
+                    break speed;
                 }
+                probe = (probe * 4).min(all.len());
             };
-            println!(
-                "| {name} | {label} | {build_ms:.0} | {n} | {} | {} |",
-                fmt(speeds[0]),
-                fmt(speeds[1])
-            );
+            let n = ((speed * 1e6 * 0.3) as usize).clamp(256, all.len());
+            columns.push(Column {
+                label,
+                accel,
+                build_ms,
+                n,
+                speeds: [Vec::new(), Vec::new()],
+            });
         }
+        for _ in 0..runs {
+            for (t, threads) in [1, 2].into_iter().enumerate() {
+                for c in &mut columns {
+                    let speed = trace(c.accel.as_ref(), &all[..c.n], threads);
+                    c.speeds[t].push(speed);
+                }
+            }
+        }
+        let speeds_of = |label: &str| columns.iter().find(|c| c.label == label).map(|c| &c.speeds);
+        let ratio = |t: usize| match (speeds_of("native BVH"), speeds_of("Embree")) {
+            (Some(b), Some(e)) => {
+                let r: Vec<f64> = b[t].iter().zip(&e[t]).map(|(b, e)| b / e).collect();
+                format!("{:.2}", median(r))
+            }
+            _ => String::new(),
+        };
+        for c in &columns {
+            let ratios = if c.label == "native BVH" {
+                (ratio(0), ratio(1))
+            } else {
+                Default::default()
+            };
+            table.push(format!(
+                "| {name} | {} | {:.0} | {} | {} | {} | {} | {} |",
+                c.label,
+                c.build_ms,
+                c.n,
+                fmt(median(c.speeds[0].clone())),
+                fmt(median(c.speeds[1].clone())),
+                ratios.0,
+                ratios.1
+            ));
+        }
+        eprintln!("{name}: load average after {}", load_average());
     }
+    for line in &table {
+        println!("{line}");
+    }
+    println!(
+        "\nbrute force is skipped on meshes above {BRUTE_MAX_PRIMS} primitives: it traces too few \
+         rays per second there to be timed"
+    );
 }
