@@ -10,9 +10,11 @@
 //! each run before its median is reported: a slow spell then hits all columns alike. The load
 //! average is printed before and after each scene.
 //!
-//! Each intersector traces a prefix of the same ray list, sized to about 0.3 s per pass on one
-//! thread. Brute force is skipped on meshes above [`BRUTE_MAX_PRIMS`] primitives (on 1M triangles
-//! it manages a few hundred rays per second, too few to time).
+//! The BVH and Embree trace the same 2²⁰ rays per pass; brute force traces a prefix of them,
+//! sized to about 0.3 s per pass on one thread (on the 100k mesh, a few hundred rays from the
+//! top of the camera grid and random rays: its speed hardly depends on the ray). It is skipped
+//! on meshes above [`BRUTE_MAX_PRIMS`] primitives (on 1M triangles it manages a few hundred rays
+//! per second, too few to time).
 
 use std::path::Path;
 use std::time::Instant;
@@ -223,17 +225,22 @@ fn main() {
             let start = Instant::now();
             let accel = build(kind, prims).expect("build the intersector");
             let build_ms = start.elapsed().as_secs_f64() * 1e3;
-            // Probe the speed on growing prefixes until a pass takes 50 ms, then size the set
-            // to about 0.3 s per pass.
-            let mut probe = 256;
-            let speed = loop {
-                let speed = trace(accel.as_ref(), &all[..probe], 1);
-                if probe as f64 / (speed * 1e6) >= 0.05 || probe == all.len() {
-                    break speed;
-                }
-                probe = (probe * 4).min(all.len());
+            // The BVH and Embree trace every ray, so their ratio compares the same rays; brute
+            // force traces a prefix sized to about 0.3 s per pass on one thread, by a probe on
+            // growing prefixes until a pass takes 50 ms.
+            let n = if kind == AccelKind::Brute {
+                let mut probe = 256;
+                let speed = loop {
+                    let speed = trace(accel.as_ref(), &all[..probe], 1);
+                    if probe as f64 / (speed * 1e6) >= 0.05 || probe == all.len() {
+                        break speed;
+                    }
+                    probe = (probe * 4).min(all.len());
+                };
+                ((speed * 1e6 * 0.3) as usize).clamp(256, all.len())
+            } else {
+                all.len()
             };
-            let n = ((speed * 1e6 * 0.3) as usize).clamp(256, all.len());
             columns.push(Column {
                 label,
                 accel,
