@@ -20,37 +20,43 @@ enumeration, so they differ only by floating-point rounding):
   radiance the same point would have without the vanishing factor, which S bounds.
 - Silhouettes: a camera sample that grazes an edge (seen directly, reflected or refracted)
   may hit one object in one renderer and the neighbouring one in the other. Such a flip
-  replaces one of the pixel's N^2 samples by the value of a point next to what a neighbouring
-  sample sees, so it moves the pixel by at most 2 * (max - min of the sample values in the
-  pixel's 3x3 neighbourhood, per channel) / N^2 (the factor 2: that point's value may lie
-  beyond the neighbours' range by as much as the range again; seen: a stripe edge through a
-  prism, 1.02 x the range). An outlier within that bound is a *flip*; at most FLIP_FRACTION = 0.2 %
+  replaces a sample's value by that of a point next to what a neighbouring sample sees. A
+  straight edge can lie along a whole row or column of the N x N sample grid and flip all N
+  of them at once (seen: a stripe edge refracted by the prism onto the column x + 1.5/N),
+  so a flip moves the pixel by at most N * 2 * (max - min of the sample values in the
+  pixel's 3x3 neighbourhood, per channel) / N^2; the factor 2: that point's value may lie
+  beyond the neighbours' range by as much as the range again (seen: 1.02 x the range). An outlier within that bound is a *flip*; at most FLIP_FRACTION = 0.2 %
   of the pixels may be flips. Any other outlier fails.
 
 Mitsuba's ray offsets: Mitsuba moves every spawned ray's origin by ~1e-4 scene units along
 the normal (RayEpsilon = 1500 * 2^-24, times 1 + max|p_i|); refray offsets by a bound on the
 hit point's rounding error. The effect on a pixel is linear in the offset and reaches ~1e-3
 relative at grazing refraction, 10-30x the tolerance, so the reference for refray is
-Mitsuba's image extrapolated to a zero offset, L0 = 2 L(1/8) - L(1/4) (L(k): origin offsets
-scaled by k), and |L0 - (2 L(1/4) - L(1/2))|, the change of that extrapolation when the
-offsets are halved, is added to the tolerance as the reference's own uncertainty.
-(Seen: glass sphere at 150x100, 4 spp: 1639 pixels over tolerance against L(1), 43 against L0.)
+Mitsuba's image extrapolated to a zero offset, L0 = 2 L(1/32) - L(1/16) (L(k): origin offsets
+scaled by k; 1/32 still leaves ~47 ulps, above the hit point's rounding error), and
+|L0 - (2 L(1/16) - L(1/8))|, the change of that extrapolation when the offsets are doubled,
+is added to the tolerance as the reference's own uncertainty. Edges that the offset moves
+remain as flips, fewer for smaller k. (Seen: glass sphere, 150x100, 4 spp: 1639 pixels over
+tolerance against L(1), 43 against 2 L(1/8) - L(1/4); 480x320, 16 spp: 316 flips with
+(1/4, 1/8), 223 with (1/16, 1/32).)
 
 Stochastic mode (the reference is a mean over random lobe choices at the same camera samples,
 with a known variance of that mean):
 
-- per-pixel z = (a - mean) / sqrt(var + (M/n)^2 + tol^2), with tol the exact-mode tolerance
-  (so pixels whose reference has no variance are held to the exact tolerance). (M/n)^2 is a
-  floor for rare outcomes a finite run may not have seen: n paths per pixel, M the largest
-  |radiance| of one path in the pixel's 3x3 neighbourhood; one unseen path of that size moves
-  the mean by M/n. (Seen: inside a glass sphere 0.2 % of the paths are cut off by max_depth;
-  a pixel whose 1024 paths all escape has a sample variance of exactly 0.) Radiance is often
-  two-valued (a rare path of radiance ~M, else ~0, or the reverse), where var ~ M^2 q / n with
+- per-pixel z = (a - mean) / sqrt(var + floor + tol^2), with tol the exact-mode tolerance
+  (so pixels whose reference has no variance are held to the exact tolerance). The floor is
+  for rare outcomes a finite run may not have seen: each of the pixel's C cells has R paths,
+  and an outcome that none of them showed may still have a probability up to 3/R (the 95 %
+  'rule of three'); with a deviation up to M (the largest |radiance| of one path in the 3x3
+  neighbourhood) it adds 3 M^2 / R^2 to the variance of that cell's mean, so
+  floor = 3 M^2 / (R^2 C). (Seen: inside a glass sphere 4 % of the paths of some cells are cut
+  off by max_depth; 7 of 8 such cells showed none of them in 64 paths, a sample variance of
+  exactly 0 and z = -8.7 for a correct pixel; 800 000 paths put it at z = -1.1.) Also,
+  radiance is often two-valued (a rare path of radiance ~M, else ~0, or the reverse), where var ~ M^2 q / n with
   q the rare fraction, so a run that happened to see too few rare paths also underestimates
   its own variance. var is therefore scaled by max(1, a / mean, (M - a) / (M - mean)): the
   variance that the null hypothesis (true mean = a) implies for such a distribution.
-  Sidak correction over all
-  pixel-channel tests at family-wise alpha = 0.01: |z| <= Phi^-1(1 - alpha_i / 2),
+  Sidak correction over all pixel-channel tests at family-wise alpha = 0.01: |z| <= Phi^-1(1 - alpha_i / 2),
   alpha_i = 1 - 0.99^(1/n). Zero failing pixels are allowed (Mitsuba's own render tests allow
   0.25 %, which lets a glass IOR of 1.52 pass for 1.5).
 - per-region: regions are the pixels whose camera samples all first hit the same shape
@@ -136,7 +142,7 @@ def compare_exact(test: np.ndarray, reference: np.ndarray, samples: np.ndarray,
     cells = samples.shape[2]
     spread = _neighbourhood(samples.max(axis=2), np.max) - _neighbourhood(samples.min(axis=2),
                                                                            np.min)
-    flip_bound = 2.0 * spread / cells + tol
+    flip_bound = 2.0 * spread / np.sqrt(cells) + tol  # N = sqrt(cells) samples per row
     flip = outlier & np.all(diff <= flip_bound, axis=2)
     failure = outlier & ~flip
     limit = int(FLIP_FRACTION * outlier.size)
@@ -185,13 +191,13 @@ class StochasticResult:
 
 
 def compare_stochastic(test: np.ndarray, mean: np.ndarray, var_of_mean: np.ndarray,
-                       max_sample: np.ndarray, samples_per_pixel: int,
+                       max_sample: np.ndarray, repetitions: int, cells: int,
                        labels: np.ndarray, region_names: list,
                        flip_mask: np.ndarray | None = None,
                        extra_tol: np.ndarray | float = 0.0) -> StochasticResult:
     """Stochastic-mode verdict for ``test`` against a reference mean; ``var_of_mean`` is the
     sample variance of that mean, ``max_sample`` the largest single-path |radiance| per pixel
-    over ``samples_per_pixel`` paths."""
+    over its ``cells`` cells of ``repetitions`` paths each."""
     scale = image_scale(mean)
     tol = tolerance(test, mean, scale) + extra_tol
     diff = test - mean
@@ -201,7 +207,7 @@ def compare_stochastic(test: np.ndarray, mean: np.ndarray, var_of_mean: np.ndarr
         down = np.where(M > mean, (M - test) / (M - mean), 1.0)
     null_scale = np.maximum(1.0, np.maximum(np.nan_to_num(up, nan=1.0, posinf=1.0),
                                             np.nan_to_num(down, nan=1.0, posinf=1.0)))
-    var_of_mean = var_of_mean * null_scale + (M / samples_per_pixel) ** 2
+    var_of_mean = var_of_mean * null_scale + 3.0 * M ** 2 / (repetitions ** 2 * cells)
     sigma = np.sqrt(var_of_mean + tol ** 2)
     z = diff / sigma
     n_tests = z.size
