@@ -3,13 +3,14 @@
 # missing (Embree 3 for the cross-checks; LLVM 19 and a Python venv with Mitsuba 3 for the
 # validation), so a second run only tests.
 #
-#   scripts/test.sh           property tests + Embree cross-checks + Mitsuba validation (quick)
-#   scripts/test.sh --full    the same with the full-resolution validation
+#   scripts/test.sh           property tests, Embree cross-checks, Mitsuba validation at the
+#                             quick resolution with the mutation suite (a few minutes)
+#   scripts/test.sh --full    the same with the full-resolution validation (about 10 minutes)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-mode=--quick
-[[ "${1:-}" == "--full" ]] && mode=--full
+mode=(--quick --mutations)
+[[ "${1:-}" == "--full" ]] && mode=(--full)
 
 missing=()
 dpkg -s libembree-dev >/dev/null 2>&1 || missing+=(libembree-dev)
@@ -18,11 +19,11 @@ if ((${#missing[@]})); then
     apt-get update -q
     DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${missing[@]}"
 fi
-scripts/setup-validation.sh
+bash scripts/setup-validation.sh
 
 echo "== cargo test (with Embree)"
 cargo test --features embree
 
-echo "== Mitsuba 3 validation ($mode)"
+echo "== Mitsuba 3 validation (${mode[*]})"
 cargo build --release --features embree
-.venv/bin/python validation/validate.py "$mode"
+.venv/bin/python validation/validate.py "${mode[@]}"
