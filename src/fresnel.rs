@@ -32,9 +32,12 @@ pub fn fresnel_dielectric(cos_theta_i: f32, eta: f32) -> DielectricFresnel {
     } else {
         (1.0 / eta, eta)
     };
-    let ci = cos_theta_i.abs();
-    // Snell: cos²θt = 1 − η_ti²·sin²θi.
-    let cos_t2 = 1.0 - eta_ti * eta_ti * (1.0 - ci * ci).max(0.0);
+    // Evaluated in f64: near the critical angle cos²θt = 1 − η_ti²·sin²θi cancels, and f32 would
+    // lose most of its digits there (an error of ~1e-5 in F at 41.8° for glass).
+    let ci = f64::from(cos_theta_i.abs());
+    let e = f64::from(eta);
+    let (e_it, e_ti) = if outside { (e, 1.0 / e) } else { (1.0 / e, e) };
+    let cos_t2 = 1.0 - e_ti * e_ti * (1.0 - ci * ci).max(0.0);
     if cos_t2 <= 0.0 {
         return DielectricFresnel {
             f: 1.0,
@@ -44,17 +47,10 @@ pub fn fresnel_dielectric(cos_theta_i: f32, eta: f32) -> DielectricFresnel {
         };
     }
     let ct = cos_t2.sqrt();
-    if eta == 1.0 {
-        return DielectricFresnel {
-            f: 0.0,
-            cos_theta_t: -cos_theta_i,
-            eta_it,
-            eta_ti,
-        };
-    }
-    let a_s = (ci - eta_it * ct) / (ci + eta_it * ct);
-    let a_p = (ct - eta_it * ci) / (ct + eta_it * ci);
-    let f = 0.5 * (a_s * a_s + a_p * a_p);
+    let a_s = (ci - e_it * ct) / (ci + e_it * ct);
+    let a_p = (ct - e_it * ci) / (ct + e_it * ci);
+    let f = (0.5 * (a_s * a_s + a_p * a_p)) as f32;
+    let ct = ct as f32;
     let cos_theta_t = if outside { -ct } else { ct };
     DielectricFresnel {
         f,
