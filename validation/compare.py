@@ -40,6 +40,37 @@ remain as flips, fewer for smaller k. (Seen: glass sphere, 150x100, 4 spp: 1639 
 tolerance against L(1), 43 against 2 L(1/8) - L(1/4); 480x320, 16 spp: 316 flips with
 (1/4, 1/8), 223 with (1/16, 1/32).)
 
+Ill-conditioned samples: the extrapolation assumes that each camera sample's value is a smooth
+(linear) function of the offset scale on [0, 1/8]. A path that meets a surface at a grazing
+angle can make a discrete choice on the sign of a tiny quantity, and then its value jumps at
+some small scale k* instead. (Seen: glass-torus, 300x200, raster (108.5, 60.5): the camera ray
+hits a triangle whose geometric normal faces it while the interpolated shading normal faces
+away, so it is treated as inside and totally reflected five times; at the fifth hit the
+reflected direction has wi . n_geo = -3.0e-4 at k = 1/32 and +1.1e-4 at k = 1/256, i.e. the
+ray stays inside the torus, ending black at max_depth, for k >= 1/64 and leaves it towards the
+lit wall for k <= 1/128. refray, whose offset is ~2e-7 units, about k = 1/700 here, exits;
+Mitsuba at k <= 1/128 then agrees with refray to 2e-5 relative, but the extrapolation from
+1/16 and 1/32 says black.) Such a sample's zero-offset value is not determined by the
+extrapolation, and a difference in the last bits of either renderer could flip it as well.
+``offset_conditioning`` detects them from Mitsuba alone: it renders again at smaller scales
+(validate's CONDITIONING_SCALES, 1/128 and 1/256; 1/256 is ~6 ulps of the coordinates, the
+smallest power of two at which no scene's image changes wholesale: at 1/512 and 1/1024 the
+offset falls below Mitsuba's own sphere hit-point error, and 1145 and 12152 of the 15000
+pixels of inside-glass at 150x100 change) and marks a sample
+*ill-conditioned* when its value there departs from the linear prediction
+L0 + (k/k3) (L(k3) - L0) by more than the exact tolerance (plus its extrapolation
+uncertainty). An outlier pixel with ill-conditioned samples is *unstable* (not a failure) if
+its value lies in the interval that Mitsuba's own values span: the reference plus, per
+ill-conditioned sample, any deviation between 0 and the ones seen at the conditioning scales
+(averaged over the pixel's samples), widened by the tolerance. So every unstable outlier
+coincides with a pixel that Mitsuba itself showed to be unstable, and differs from the
+reference only as much as Mitsuba's own renders do. The pixels with an ill-conditioned sample
+are counted; more than UNSTABLE_FRACTION = 1 % of the image fails the check (the scene would
+then not be fit for an exact comparison). Other outliers are flips or failures as above.
+(Camera samples displaced by 1e-4 px do not flip that sample: wi . n_geo moves by only 2e-5;
+they mark 1148 pixels of glass-torus at 480x320, 16 spp as unstable and explain 51 of its
+outliers, against 590 and 201 for the offset scales.)
+
 Stochastic mode (the reference is a mean over random lobe choices at the same camera samples,
 with a known variance of that mean):
 
@@ -76,6 +107,7 @@ import numpy as np
 REL = 1e-4
 ABS = 1e-5
 FLIP_FRACTION = 0.002
+UNSTABLE_FRACTION = 0.01
 ALPHA = 0.01
 
 
@@ -109,30 +141,69 @@ def _neighbourhood_max(x: np.ndarray) -> np.ndarray:
 
 
 @dataclass
+class Conditioning:
+    """Per pixel, what Mitsuba's ill-conditioned samples allow (see the module doc)."""
+
+    lo: np.ndarray  # (H, W, 3) mean over the pixel's samples of min(0, deviations) (<= 0)
+    hi: np.ndarray  # (H, W, 3) the same with max (>= 0)
+    mask: np.ndarray  # (H, W) bool: the pixel has an ill-conditioned sample
+    ill_samples: int
+
+
+def offset_conditioning(zero: np.ndarray, base: np.ndarray, base_scale: float,
+                        probes: dict, uncertainty: np.ndarray, scale: float) -> Conditioning:
+    """Ill-conditioned samples from renders at small offset scales. ``zero`` is the per-sample
+    zero-offset extrapolation, ``base`` the per-sample render at ``base_scale`` it was made
+    from, ``probes`` maps a smaller scale to its per-sample render, ``uncertainty`` is the
+    per-sample extrapolation uncertainty; arrays (H, W, N*N, 3); ``scale`` is S."""
+    lo = np.zeros(zero.shape, np.float32)
+    hi = np.zeros(zero.shape, np.float32)
+    ill = np.zeros(zero.shape[:3], bool)
+    for k, value in probes.items():
+        pred = zero + (k / base_scale) * (base - zero)
+        dev = value - pred
+        bad = np.any(np.abs(dev) > tolerance(value, pred, scale) + uncertainty, axis=3)
+        dev = np.where(bad[..., None], dev, 0.0)
+        np.minimum(lo, dev, out=lo, casting="unsafe")
+        np.maximum(hi, dev, out=hi, casting="unsafe")
+        ill |= bad
+    return Conditioning(lo.mean(axis=2, dtype=np.float64), hi.mean(axis=2, dtype=np.float64),
+                        ill.any(axis=2), int(ill.sum()))
+
+
+@dataclass
 class ExactResult:
     passed: bool
     pixels: int
     outliers: int  # pixels with any channel over tolerance
     flips: int  # outliers explained by one flipped sample
-    failures: int  # outliers that are not flips
+    failures: int  # outliers that are neither unstable nor flips
     flip_limit: int
+    unstable: int  # outliers explained by Mitsuba's ill-conditioned samples
+    unstable_pixels: int  # pixels with an ill-conditioned sample in the reference
+    unstable_limit: int
     max_abs_diff: float
     max_ratio: float  # largest |a - b| / tol
     scale: float
     outlier_list: list = field(default_factory=list)  # (y, x, a, b, kind) of the worst ones
     ratio: np.ndarray | None = None  # (H, W) |a - b| / tol, for the heat map
     flip_mask: np.ndarray | None = None
+    unstable_mask: np.ndarray | None = None  # the unstable outliers
+    conditioning_mask: np.ndarray | None = None  # the reference's ill-conditioned pixels
 
     def summary(self) -> dict:
-        keys = ("passed", "pixels", "outliers", "flips", "failures", "flip_limit",
-                "max_abs_diff", "max_ratio", "scale", "outlier_list")
+        keys = ("passed", "pixels", "outliers", "flips", "failures", "flip_limit", "unstable",
+                "unstable_pixels", "unstable_limit", "max_abs_diff", "max_ratio", "scale",
+                "outlier_list")
         return {k: getattr(self, k) for k in keys}
 
 
 def compare_exact(test: np.ndarray, reference: np.ndarray, samples: np.ndarray,
-                  max_listed: int = 20, extra_tol: np.ndarray | float = 0.0) -> ExactResult:
+                  max_listed: int = 20, extra_tol: np.ndarray | float = 0.0,
+                  conditioning: Conditioning | None = None) -> ExactResult:
     """Exact-mode verdict; ``samples`` is the reference's (H, W, N*N, 3) per-sample radiance,
-    ``extra_tol`` a measured uncertainty of the reference itself (added to the tolerance)."""
+    ``extra_tol`` a measured uncertainty of the reference itself (added to the tolerance),
+    ``conditioning`` the reference's ill-conditioned samples (``offset_conditioning``)."""
     scale = image_scale(reference)
     tol = tolerance(test, reference, scale) + extra_tol
     diff = np.abs(test - reference)
@@ -143,10 +214,20 @@ def compare_exact(test: np.ndarray, reference: np.ndarray, samples: np.ndarray,
     spread = _neighbourhood(samples.max(axis=2), np.max) - _neighbourhood(samples.min(axis=2),
                                                                            np.min)
     flip_bound = 2.0 * spread / np.sqrt(cells) + tol  # N = sqrt(cells) samples per row
-    flip = outlier & np.all(diff <= flip_bound, axis=2)
-    failure = outlier & ~flip
+    if conditioning is not None:
+        cmask = conditioning.mask
+        inside = ((test >= reference + conditioning.lo - tol)
+                  & (test <= reference + conditioning.hi + tol))
+        unstable = outlier & cmask & np.all(inside, axis=2)
+    else:
+        cmask = np.zeros(outlier.shape, bool)
+        unstable = np.zeros(outlier.shape, bool)
+    flip = outlier & ~unstable & np.all(diff <= flip_bound, axis=2)
+    failure = outlier & ~unstable & ~flip
     limit = int(FLIP_FRACTION * outlier.size)
-    passed = bool(failure.sum() == 0 and flip.sum() <= limit and np.isfinite(test).all())
+    unstable_limit = int(UNSTABLE_FRACTION * outlier.size)
+    passed = bool(failure.sum() == 0 and flip.sum() <= limit
+                  and cmask.sum() <= unstable_limit and np.isfinite(test).all())
     order = np.argsort(ratio.ravel())[::-1][:max_listed]
     listed = []
     for idx in order:
@@ -155,11 +236,13 @@ def compare_exact(test: np.ndarray, reference: np.ndarray, samples: np.ndarray,
             break
         listed.append({"y": y, "x": x, "test": test[y, x].tolist(),
                        "reference": reference[y, x].tolist(),
-                       "kind": "flip" if flip[y, x] else "failure",
+                       "kind": ("unstable" if unstable[y, x] else
+                                "flip" if flip[y, x] else "failure"),
                        "ratio": float(ratio[y, x])})
     return ExactResult(passed, int(outlier.size), int(outlier.sum()), int(flip.sum()),
-                       int(failure.sum()), limit, float(np.nanmax(diff)),
-                       float(np.max(ratio)), scale, listed, ratio, flip)
+                       int(failure.sum()), limit, int(unstable.sum()), int(cmask.sum()),
+                       unstable_limit, float(np.nanmax(diff)), float(np.max(ratio)), scale,
+                       listed, ratio, flip, unstable, cmask)
 
 
 def regions_of(first_hit: np.ndarray, names: list) -> tuple[np.ndarray, list]:

@@ -346,7 +346,8 @@ def scene_max_depth(scene) -> int:
 
 def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False,
                    seed: int = 0, max_lanes: int = 1 << 22,
-                   offset_scale: float = 1.0) -> SampleRender:
+                   offset_scale: float = 1.0,
+                   displacement: tuple = (0.0, 0.0)) -> SampleRender:
     """Trace the N x N cell-centre camera samples of every pixel ``repetitions`` times.
 
     The camera positions are exactly those of Mitsuba's ``stratified`` sampler without jitter,
@@ -388,7 +389,10 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
         ci = cell % n
         cj = cell // n
         offset = (mi.Point2f(mi.Float(ci), mi.Float(cj)) + 0.5) * inv_n
-        position = dr.fma(mi.Point2f(mi.Float(px), mi.Float(py)) + offset, scale, 0.0)
+        position = mi.Point2f(mi.Float(px), mi.Float(py)) + offset
+        if displacement != (0.0, 0.0):
+            position += mi.ScalarVector2f(displacement)
+        position = dr.fma(position, scale, 0.0)
         sampler.seed(seed * 1000003 + chunk, lanes)
         ray, ray_weight = sensor.sample_ray(mi.Float(0.0), mi.Float(0.5), position,
                                             mi.Point2f(0.5, 0.5))

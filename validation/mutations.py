@@ -138,15 +138,18 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> d
             zero = refray_bin is not None
             target = ref.zero_offset if zero else ref.film
             extra = ref.offset_uncertainty if zero else 0.0
-            ex = compare.compare_exact(img, target, ref.exact.samples, extra_tol=extra)
+            ex = compare.compare_exact(img, target, ref.exact.samples, extra_tol=extra,
+                                       conditioning=ref.conditioning if zero else None)
             st = ref.stochastic
             mean = st.mean + (ref.zero_offset - ref.exact.mean) if zero else st.mean
             sr = compare.compare_stochastic(img, mean, st.var_of_mean, st.max_sample,
                                             st.repetitions, st.first_hit.shape[2], ref.labels,
-                                            ref.region_names, ex.flip_mask, extra)
+                                            ref.region_names, ex.flip_mask | ex.unstable_mask,
+                                            extra)
             tests = []
             if not ex.passed:
-                tests.append(f"exact ({ex.failures} failing px, {ex.flips} flips)")
+                tests.append(f"exact ({ex.failures} failing px, {ex.flips} flips, "
+                             f"{ex.unstable} unstable)")
             if not sr.passed:
                 bad = [g["name"] for g in sr.regions if not g["passed"]]
                 tests.append(f"stochastic ({sr.failing_pixels} failing px; regions "

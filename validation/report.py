@@ -4,7 +4,9 @@ This module owns presentation only. Radiance images are shown with one exposure 
 (the Mitsuba image's bright level maps to 0.9), clamped and encoded with the sRGB transfer
 function, so refray and Mitsuba look identical exactly when they agree. The difference heat
 map shows log10(|delta| / tolerance) of the worst channel from -3 to +1: anything brighter
-than the middle of the scale is an outlier. The z-map shows z / z_crit from -1 (blue) to +1
+than the middle of the scale is an outlier. The class map shows how each outlier is counted
+(unstable, silhouette flip, failure) over the pixels where Mitsuba's own samples are
+ill-conditioned. The z-map shows z / z_crit from -1 (blue) to +1
 (red), the per-pixel stochastic test.
 """
 
@@ -35,6 +37,19 @@ def save_heat(path: Path, ratio: np.ndarray) -> None:
     plt.imsave(path, np.clip(v, -3, 1), cmap="magma", vmin=-3, vmax=1)
 
 
+def save_classes(path: Path, r) -> None:
+    """The exact check's pixel classes: black = within tolerance, dark grey = Mitsuba's
+    ill-conditioned pixels, cyan = unstable outliers, yellow = silhouette flips, red =
+    failures (``r`` is a ``compare.ExactResult``)."""
+    h, w = r.ratio.shape
+    img = np.zeros((h, w, 3))
+    img[r.conditioning_mask] = (0.35, 0.35, 0.35)
+    img[r.unstable_mask] = (0.0, 0.9, 0.9)
+    img[r.flip_mask] = (1.0, 0.85, 0.0)
+    img[(r.ratio > 1.0) & ~r.flip_mask & ~r.unstable_mask] = (1.0, 0.0, 0.0)
+    plt.imsave(path, img)
+
+
 def save_z(path: Path, z: np.ndarray, z_crit: float) -> None:
     plt.imsave(path, np.clip(z / z_crit, -1, 1), cmap="coolwarm", vmin=-1, vmax=1)
 
@@ -44,7 +59,7 @@ body { font-family: sans-serif; margin: 1.5em; }
 table { border-collapse: collapse; margin: 0.5em 0; }
 td, th { border: 1px solid #bbb; padding: 2px 8px; font-size: 90%; text-align: left; }
 .pass { color: #070; font-weight: bold; } .fail { color: #b00; font-weight: bold; }
-figure { display: inline-block; margin: 4px; } figcaption { font-size: 85%; }
+figure { display: inline-block; margin: 4px; } figcaption { font-size: 85%; max-width: 300px; }
 img { width: 300px; image-rendering: pixelated; border: 1px solid #888; }
 """
 
@@ -82,6 +97,8 @@ def write_html(out_dir: Path, summary: dict) -> Path:
                          + ".</p>")
         for caption, key in (("refray", "refray_png"), ("Mitsuba 3 (exact)", "mitsuba_png"),
                              ("log10 |Δ| / tol (exact)", "heat_png"),
+                             ("outliers: unstable (cyan) / flip (yellow) / failure (red); "
+                              "grey: Mitsuba ill-conditioned", "classes_png"),
                              ("z / z_crit (stochastic)", "z_png")):
             if s.get(key):
                 parts.append(f"<figure><img src='{s[key]}'><figcaption>{caption}"

@@ -16,7 +16,9 @@ Checks per scene (thresholds and their derivation: see ``compare``):
    camera model of DESIGN.md, computed in numpy.
 4. refray-exact: refray against Mitsuba exact extrapolated to a zero ray offset (Mitsuba's
    fixed ~1e-4 origin offset is the largest difference otherwise; see ``compare``), per
-   pixel, with the silhouette-flip allowance.
+   pixel, with the silhouette-flip allowance; outliers at samples that Mitsuba itself shows
+   to be ill-conditioned (their value jumps at a smaller offset scale) are counted as
+   unstable, each within Mitsuba's own values (see ``compare``).
 5. refray-stochastic (stochastic scenes): refray against Mitsuba's stochastic mean, moved to a
    zero ray offset by the same exact-mode correction.
 
@@ -50,6 +52,7 @@ SCENES_DIR = render.REPO / "scenes"
 QUICK = {"width": 150, "height": 100, "spp": 4}
 QUICK_STOCHASTIC = ("glass-sphere-stripes", "inside-glass")
 OFFSET_SCALES = (1 / 8, 1 / 16, 1 / 32)  # Mitsuba ray-offset scales for the extrapolation
+CONDITIONING_SCALES = (1 / 128, 1 / 256)  # smaller scales: ill-conditioned samples (compare)
 PATHS_PER_PIXEL = 1024  # stochastic: random lobe choices per pixel, over all its N*N cells
 
 
@@ -142,10 +145,13 @@ def analytic_diffuse_plane(path: Path, width: int, height: int, n: int) -> np.nd
 
 # --- one scene ----------------------------------------------------------------------------
 
-def check_exact(name, test, reference, samples, extra_tol=0.0):
-    r = compare.compare_exact(test, reference, samples, extra_tol=extra_tol)
-    detail = (f"{r.outliers} outliers of {r.pixels} px ({r.flips} silhouette flips, limit "
-              f"{r.flip_limit}; {r.failures} failures); max |Δ| {r.max_abs_diff:.3g}, "
+def check_exact(name, test, reference, samples, extra_tol=0.0, conditioning=None):
+    r = compare.compare_exact(test, reference, samples, extra_tol=extra_tol,
+                              conditioning=conditioning)
+    unstable = (f"{r.unstable} unstable (Mitsuba ill-conditioned px: {r.unstable_pixels}, "
+                f"limit {r.unstable_limit}); " if conditioning is not None else "")
+    detail = (f"{r.outliers} outliers of {r.pixels} px ({unstable}{r.flips} silhouette flips, "
+              f"limit {r.flip_limit}; {r.failures} failures); max |Δ| {r.max_abs_diff:.3g}, "
               f"max |Δ|/tol {r.max_ratio:.3g}, S = {r.scale:.4g}")
     outliers = [dict(o, check=name) for o in r.outlier_list]
     return {"name": name, "passed": r.passed, "detail": detail, "outliers": outliers,
@@ -163,8 +169,8 @@ def check_stochastic(name, test, st, labels, region_names, flip_mask=None, ref=N
     bad = [g["name"] for g in r.regions if not g["passed"]]
     worst = max(r.regions, key=lambda g: max(g["bias_z"]))
     detail = (f"{r.failing_pixels} failing px ({r.pixel_tests} tests, |z| <= "
-              f"{r.z_crit_pixel:.2f}; max |z| {r.max_abs_z:.2f}; {r.flip_pixels_skipped} flip "
-              f"px skipped); regions: {len(r.regions)}, bias z_crit {r.region_z_crit:.2f}, worst "
+              f"{r.z_crit_pixel:.2f}; max |z| {r.max_abs_z:.2f}; {r.flip_pixels_skipped} "
+              f"flip/unstable px skipped); regions: {len(r.regions)}, bias z_crit {r.region_z_crit:.2f}, worst "
               f"{worst['name']} {max(worst['bias_z']):.2f}"
               + (f"; FAILING regions: {', '.join(bad)}" if bad else "")
               + f"; Mitsuba's 99.75 % rule: {'pass' if r.weak_rule_passed else 'fail'}")
@@ -183,11 +189,20 @@ class MitsubaReference:
         self.exact = mw.render_samples(scene, n)
         # Mitsuba's image extrapolated to a zero ray offset, and that estimate's uncertainty
         # (see compare's module doc).
+        # Per sample first, for the conditioning test; the pixel values are their means.
         k1, k2, k3 = OFFSET_SCALES
-        scaled = {k: mw.render_samples(scene, n, offset_scale=k).mean for k in OFFSET_SCALES}
-        self.zero_offset = 2 * scaled[k3] - scaled[k2]
-        self.offset_uncertainty = np.abs(self.zero_offset - (2 * scaled[k2] - scaled[k1]))
+        scaled = {k: mw.render_samples(scene, n, offset_scale=k).samples for k in OFFSET_SCALES}
+        zero = 2 * scaled[k3].astype(np.float64) - scaled[k2]
+        uncertainty = np.abs(zero - (2 * scaled[k2].astype(np.float64) - scaled[k1]))
+        self.zero_offset = zero.mean(axis=2)
+        self.offset_uncertainty = uncertainty.mean(axis=2)
         self.offset_effect = float(np.max(np.abs(self.zero_offset - self.exact.mean)))
+        # Samples whose value is not a smooth function of the offset (compare's module doc).
+        probes = {k: mw.render_samples(scene, n, offset_scale=k).samples
+                  for k in CONDITIONING_SCALES}
+        self.conditioning = compare.offset_conditioning(
+            zero, scaled[k3], k3, probes, uncertainty, compare.image_scale(self.zero_offset))
+        del scaled, zero, uncertainty, probes
         self.labels, self.region_names = compare.regions_of(self.exact.first_hit,
                                                             self.exact.shape_names)
         repetitions = max(2, paths_per_pixel // (n * n))
@@ -236,15 +251,17 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
             test = None
         if test is not None:
             c, r = check_exact("refray-exact", test, ref.zero_offset, ref.exact.samples,
-                               ref.offset_uncertainty)
+                               ref.offset_uncertainty, ref.conditioning)
             checks.append(c)
             report.save_radiance(img_dir / f"{name}-refray.png", test, scale)
             report.save_heat(img_dir / f"{name}-heat.png", r.ratio)
+            report.save_classes(img_dir / f"{name}-classes.png", r)
             entry["refray_png"] = f"img/{name}-refray.png"
             entry["heat_png"] = f"img/{name}-heat.png"
+            entry["classes_png"] = f"img/{name}-classes.png"
             if ref.stochastic is not None:
                 c, rs = check_stochastic("refray-stochastic", test, ref.stochastic, ref.labels,
-                                         ref.region_names, r.flip_mask, ref)
+                                         ref.region_names, r.flip_mask | r.unstable_mask, ref)
                 checks.append(c)
                 report.save_z(img_dir / f"{name}-z.png", rs.z, rs.z_crit_pixel)
                 entry["z_png"] = f"img/{name}-z.png"
@@ -313,7 +330,11 @@ def main(argv=None) -> int:
                "variant": variant, "scenes": entries,
                "tolerance": (f"exact: |Δ| <= {compare.REL:g}·max(|a|,|b|) + {compare.ABS:g}·S "
                              f"(S = 99.9th percentile of the image), silhouette flips <= "
-                             f"{compare.FLIP_FRACTION:.1%} of pixels; stochastic: Šidák "
+                             f"{compare.FLIP_FRACTION:.1%} of pixels; unstable outliers within "
+                             f"Mitsuba's own values at offset scales "
+                             f"{', '.join(f'1/{round(1 / k)}' for k in CONDITIONING_SCALES)}, "
+                             f"ill-conditioned pixels <= {compare.UNSTABLE_FRACTION:.0%}; "
+                             f"stochastic: Šidák "
                              f"α = {compare.ALPHA} per pixel and per region, "
                              f"{args.paths_per_pixel} random-lobe paths per pixel")}
     if args.mutations:
