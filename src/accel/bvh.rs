@@ -1,5 +1,6 @@
 //! The native bounding volume hierarchy: a binary BVH over the scene's primitives, built with
-//! the binned surface area heuristic and flattened into depth-first 32-byte nodes.
+//! the binned surface area heuristic, then collapsed into a 4-wide tree whose nodes hold their
+//! children's boxes side by side, so that one node visit tests four boxes in SIMD lanes.
 //!
 //! This module owns the tree, its build and its traversal; the primitive tests themselves are
 //! [`Primitive::intersect`], called unchanged, so a hit's `t` and barycentrics are bit-identical
@@ -13,19 +14,22 @@
 //! coinciding centroids (or a tree deeper than [`MAX_SAH_DEPTH`]) are split at the object
 //! median, ordered by centroid then by id, which bounds the depth and so the traversal stack.
 //! Large subtrees are built in parallel with `rayon::join`; each split depends only on the
-//! primitives, so the node array is identical for every run and thread count.
+//! primitives, so the tree is identical for every run and thread count.
 //!
-//! Nodes are stored depth-first: an interior node's first child follows it, and it stores the
-//! index of the second. Leaves index a contiguous run of a reordered copy of the primitives,
-//! next to their original ids, which is what [`Hit::prim`] reports.
+//! The binary tree is then collapsed into 4-wide nodes (as Embree's BVH4 does): starting from
+//! a binary node's two children, the interior child of largest surface area is replaced by its
+//! own two children until there are four, or only leaves are left. Leaves index a contiguous
+//! run of a reordered copy of the primitives, next to their original ids, which is what
+//! [`Hit::prim`] reports.
 //!
 //! # Traversal
-//! Depth-first with a fixed-size stack, the near child first by the sign of the ray direction
-//! along the node's split axis, and `t_max` shrinking as hits are found. The ray–box test is
-//! the slab test with precomputed reciprocal directions, made robust as by Ize ("Robust BVH Ray
-//! Traversal", JCGT 2013): each box's exit distance is multiplied by 1 + 2γ(3), so rounding never
-//! culls a box the ray really passes through. Slabs the ray lies in exactly (0·∞ = NaN) are
-//! ignored rather than culled.
+//! Depth-first with an explicit stack. At each node the ray is tested against the four child
+//! boxes at once; for the nearest hit, the children it enters are pushed far to near by entry
+//! distance, and an entry is dropped when popped if it starts beyond the nearest hit found
+//! since. The ray–box test is the slab test with precomputed reciprocal directions, made robust
+//! as by Ize ("Robust BVH Ray Traversal", JCGT 2013): each box's exit distance is multiplied by
+//! 1 + 2γ(3), so rounding never culls a box the ray really passes through. Slabs the ray lies in
+//! exactly (0·∞ = NaN) are ignored rather than culled.
 //!
 //! # Agreement with brute force
 //! A primitive test accepts a hit exactly when its computed `t` is below `t_max` (see
@@ -38,7 +42,7 @@
 use super::{Hit, Intersector};
 use crate::ray::{Ray, gamma, next_float_up};
 use crate::shape::{Aabb, PrimHit, Primitive, TriRay};
-use glam::Vec3;
+use glam::{BVec4A, Vec3, Vec4};
 
 /// Number of SAH bins per axis.
 const BINS: usize = 16;
@@ -48,17 +52,18 @@ const MAX_LEAF: usize = 8;
 const TRAVERSAL_COST: f32 = 1.0;
 /// Below this depth nodes are split by SAH; deeper ones at the object median.
 const MAX_SAH_DEPTH: usize = 64;
-/// Traversal stack size: at least the deepest possible tree (median splits halve the count).
-const STACK_SIZE: usize = MAX_SAH_DEPTH + 40;
+/// A bound on the depth of the binary tree (median splits below [`MAX_SAH_DEPTH`] halve the
+/// count, and there are fewer than 2³² primitives).
+const MAX_DEPTH: usize = MAX_SAH_DEPTH + 40;
 /// Subtrees with more primitives than this are built in parallel.
 const PARALLEL_MIN_PRIMS: usize = 16 * 1024;
 /// Ize's factor on a box's exit distance: covers the rounding of `(b − o) · (1/d)`.
 const EXIT_SLACK: f32 = 1.0 + 2.0 * gamma(3);
 
-/// One node of the flattened tree: 32 bytes, two per cache line.
+/// One node of the binary build tree: 32 bytes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Node {
-    /// `[min, max]` of the node's box, indexed by `[is_negative(d[axis])][axis]` in traversal.
+    /// `[min, max]` of the node's box.
     bounds: [[f32; 3]; 2],
     /// Leaf: index of the first primitive; interior: index of the second child.
     offset: u32,
@@ -89,10 +94,55 @@ impl Node {
     }
 }
 
+/// A reference to a child of a [`Node4`], in one `u32`: an interior node's index, or a leaf's
+/// first primitive and count, tagged by [`LEAF_BIT`].
+type ChildRef = u32;
+/// Set in a [`ChildRef`] that is a leaf; bits 28–30 hold the count − 1, bits 0–27 the first
+/// primitive.
+const LEAF_BIT: u32 = 1 << 31;
+const LEAF_COUNT_SHIFT: u32 = 28;
+const LEAF_FIRST_MASK: u32 = (1 << LEAF_COUNT_SHIFT) - 1;
+const _: () = assert!(MAX_LEAF <= 8, "a leaf's count − 1 must fit in 3 bits");
+
+fn leaf_ref(first: u32, count: u16) -> ChildRef {
+    debug_assert!((1..=MAX_LEAF as u16).contains(&count) && first <= LEAF_FIRST_MASK);
+    LEAF_BIT | (u32::from(count) - 1) << LEAF_COUNT_SHIFT | first
+}
+
+/// The primitive range of a leaf reference.
+#[inline(always)]
+fn leaf_range(r: ChildRef) -> std::ops::Range<usize> {
+    let first = (r & LEAF_FIRST_MASK) as usize;
+    let count = ((r >> LEAF_COUNT_SHIFT) & 7) as usize + 1;
+    first..first + count
+}
+
+/// One node of the 4-wide tree: the boxes of up to four children, one per SIMD lane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
+struct Node4 {
+    /// `bounds[0][axis]` holds the children's minima along `axis`, `bounds[1][axis]` their
+    /// maxima; unused lanes hold an empty box.
+    bounds: [[Vec4; 3]; 2],
+    child: [ChildRef; 4],
+    /// Bit `k` is set if lane `k` holds a child.
+    valid: u32,
+}
+
+const _: () = assert!(size_of::<Node4>() == 128);
+
 /// The native BVH over a fixed list of primitives.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Bvh {
-    nodes: Vec<Node>,
+    nodes: Vec<Node4>,
+    /// The root: an interior node, or a leaf if the tree is a single leaf; `None` if empty.
+    root: Option<ChildRef>,
+    /// The most stack entries a traversal can need: three per level below the root.
+    stack_needed: usize,
+    /// Leaves of the 4-wide tree.
+    leaf_count: usize,
+    /// Depth of the 4-wide tree, leaves included.
+    depth: usize,
     /// The primitives in leaf order.
     prims: Vec<Primitive>,
     /// `ids[i]` is the index in the input list of `prims[i]`.
@@ -109,48 +159,124 @@ impl Bvh {
     /// Builds the tree over `prims`; `Hit::prim` will be an index into `prims`.
     ///
     /// # Panics
-    /// If there are 2³² or more primitives.
+    /// If there are 2²⁸ or more primitives (a leaf reference holds the index of its first).
     #[must_use]
     pub fn new(prims: &[Primitive]) -> Self {
         assert!(
-            u32::try_from(prims.len()).is_ok(),
-            "a BVH holds fewer than 2^32 primitives"
+            prims.len() <= LEAF_FIRST_MASK as usize,
+            "a BVH holds fewer than 2^28 primitives"
         );
         let bounds: Vec<Aabb> = prims.iter().map(Primitive::bounds).collect();
         let centroids = bounds.iter().map(Aabb::centroid).collect();
         let input = BuildInput { bounds, centroids };
         let mut ids: Vec<u32> = (0..prims.len() as u32).collect();
-        let nodes = if prims.is_empty() {
+        let binary = if prims.is_empty() {
             Vec::new()
         } else {
             build_subtree(&input, &mut ids, 0, 0)
         };
+        let mut wide = Collapse {
+            binary: &binary,
+            nodes: Vec::with_capacity(binary.len() / 3 + 1),
+            leaf_count: 0,
+        };
+        let (root, depth) = if binary.is_empty() {
+            (None, 0)
+        } else {
+            let (r, d) = wide.child(0);
+            (Some(r), d)
+        };
+        debug_assert!(depth <= MAX_DEPTH);
         let prims = ids.iter().map(|&i| prims[i as usize]).collect();
-        Self { nodes, prims, ids }
+        Self {
+            stack_needed: 3 * depth.saturating_sub(1) + 1,
+            leaf_count: wide.leaf_count,
+            nodes: wide.nodes,
+            root,
+            depth,
+            prims,
+            ids,
+        }
     }
 
-    /// Number of nodes (interior and leaves).
+    /// Number of nodes of the 4-wide tree (interior and leaves).
     #[must_use]
     pub fn node_count(&self) -> usize {
-        self.nodes.len()
+        self.nodes.len() + self.leaf_count
     }
 
-    /// The depth of the tree (a single leaf has depth 1; an empty tree 0).
+    /// The depth of the 4-wide tree (a single leaf has depth 1; an empty tree 0).
     #[must_use]
     pub fn depth(&self) -> usize {
-        fn depth_of(nodes: &[Node], i: usize) -> usize {
-            let n = &nodes[i];
-            if n.count > 0 {
-                1
-            } else {
-                1 + depth_of(nodes, i + 1).max(depth_of(nodes, n.offset as usize))
+        self.depth
+    }
+}
+
+/// Collapses the binary tree into 4-wide nodes.
+struct Collapse<'a> {
+    binary: &'a [Node],
+    nodes: Vec<Node4>,
+    leaf_count: usize,
+}
+
+impl Collapse<'_> {
+    /// The reference to binary node `i` as a child, and the depth of its subtree.
+    fn child(&mut self, i: usize) -> (ChildRef, usize) {
+        let n = &self.binary[i];
+        if n.count > 0 {
+            self.leaf_count += 1;
+            return (leaf_ref(n.offset, n.count), 1);
+        }
+        // Open the interior child of largest area until there are four children.
+        let mut kids = vec![i + 1, n.offset as usize];
+        while kids.len() < 4 {
+            let area = |k: usize| {
+                let b = &self.binary[k];
+                Aabb {
+                    min: b.bounds[0].into(),
+                    max: b.bounds[1].into(),
+                }
+                .area()
+            };
+            let Some((pos, _)) = kids
+                .iter()
+                .enumerate()
+                .filter(|&(_, &k)| self.binary[k].count == 0)
+                .fold(None, |best: Option<(usize, f32)>, (pos, &k)| {
+                    let a = area(k);
+                    if best.is_none_or(|(_, ba)| a > ba) {
+                        Some((pos, a))
+                    } else {
+                        best
+                    }
+                })
+            else {
+                break;
+            };
+            let k = kids[pos];
+            kids[pos] = k + 1;
+            kids.insert(pos + 1, self.binary[k].offset as usize);
+        }
+        let me = self.nodes.len();
+        self.nodes.push(Node4 {
+            bounds: [[Vec4::INFINITY; 3], [Vec4::NEG_INFINITY; 3]],
+            child: [0; 4],
+            valid: 0,
+        });
+        let mut depth = 0;
+        for (lane, &k) in kids.iter().enumerate() {
+            let (r, d) = self.child(k);
+            depth = depth.max(d);
+            let node = &mut self.nodes[me];
+            node.child[lane] = r;
+            node.valid |= 1 << lane;
+            for axis in 0..3 {
+                for side in 0..2 {
+                    node.bounds[side][axis][lane] = self.binary[k].bounds[side][axis];
+                }
             }
         }
-        if self.nodes.is_empty() {
-            0
-        } else {
-            depth_of(&self.nodes, 0)
-        }
+        (me as ChildRef, depth + 1)
     }
 }
 
@@ -363,21 +489,21 @@ fn partition(ids: &mut [u32], left: impl Fn(u32) -> bool) -> usize {
     i
 }
 
-/// A ray prepared for slab tests.
+/// A ray prepared for slab tests against the four boxes of a [`Node4`].
 struct RayBoxes {
-    o: [f32; 3],
-    inv_d: [f32; 3],
+    o: [Vec4; 3],
+    inv_d: [Vec4; 3],
     /// 1 where the direction is negative (sign bit set, so −0 counts): the box's max is entered.
     neg: [usize; 3],
 }
 
 impl RayBoxes {
-    #[inline]
+    #[inline(always)]
     fn new(ray: &Ray) -> Self {
         let inv = Vec3::ONE / ray.d;
         Self {
-            o: ray.o.into(),
-            inv_d: inv.into(),
+            o: [ray.o.x, ray.o.y, ray.o.z].map(Vec4::splat),
+            inv_d: [inv.x, inv.y, inv.z].map(Vec4::splat),
             neg: [
                 usize::from(inv.x.is_sign_negative()),
                 usize::from(inv.y.is_sign_negative()),
@@ -386,108 +512,147 @@ impl RayBoxes {
         }
     }
 
-    /// Whether the ray meets the box of `node` at some t in [0, t_max], conservatively.
+    /// The lanes of `node` whose box the ray meets at some t in [0, t_max], conservatively, as
+    /// a bit mask, and each lane's entry distance.
     #[inline(always)]
-    fn hits(&self, node: &Node, t_max: f32) -> bool {
-        let mut t0 = 0.0f32;
-        let mut t1 = f32::INFINITY;
+    fn hits(&self, node: &Node4, t_max: f32) -> (u32, Vec4) {
+        let mut t0 = Vec4::ZERO;
+        let mut t1 = Vec4::INFINITY;
         for a in 0..3 {
-            let t_in = (node.bounds[self.neg[a]][a] - self.o[a]) * self.inv_d[a];
-            let t_out = (node.bounds[1 - self.neg[a]][a] - self.o[a]) * self.inv_d[a];
+            let near = self.neg[a] & 1;
+            let t_in = (node.bounds[near][a] - self.o[a]) * self.inv_d[a];
+            let t_out = (node.bounds[near ^ 1][a] - self.o[a]) * self.inv_d[a];
             // Written so that NaN (the ray lies in a slab plane) leaves t0, t1 unchanged.
-            t0 = if t_in > t0 { t_in } else { t0 };
-            t1 = if t_out < t1 { t_out } else { t1 };
+            t0 = Vec4::select(t_in.cmpgt(t0), t_in, t0);
+            t1 = Vec4::select(t_out.cmplt(t1), t_out, t1);
         }
         let t1 = t1 * EXIT_SLACK;
-        t0 <= if t1 < t_max { t1 } else { t_max }
+        let t_max = Vec4::splat(t_max);
+        let limit = Vec4::select(t1.cmplt(t_max), t1, t_max);
+        let inside: BVec4A = t0.cmple(limit);
+        (inside.bitmask() & node.valid, t0)
     }
 }
 
-impl Intersector for Bvh {
-    fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
-        if self.nodes.is_empty() {
-            return None;
+/// A traversal stack entry: a child and the distance at which the ray enters its box.
+type Entry = (ChildRef, f32);
+
+impl Bvh {
+    /// Runs `f` with a zeroed traversal stack big enough for this tree: on the call stack for
+    /// the common depths, so that small scenes do not pay for clearing a deep one.
+    #[inline(always)]
+    fn with_stack<R>(&self, f: impl FnOnce(&mut [Entry]) -> R) -> R {
+        if self.stack_needed <= 16 {
+            f(&mut [(0, 0.0); 16])
+        } else if self.stack_needed <= 64 {
+            f(&mut [(0, 0.0); 64])
+        } else {
+            f(&mut vec![(0, 0.0); self.stack_needed])
         }
+    }
+
+    #[inline(always)]
+    fn intersect_with(
+        &self,
+        root: ChildRef,
+        ray: &Ray,
+        t_max: f32,
+        stack: &mut [Entry],
+    ) -> Option<Hit> {
         let pre = TriRay::new(ray.d);
         let rb = RayBoxes::new(ray);
         let mut best: Option<PrimHit> = None;
         // The best t so far, one ulp above it, and its primitive id. While there is no hit,
         // best_id = 0 makes every primitive use the exclusive t_max.
         let (mut best_t, mut best_t_up, mut best_id) = (t_max, t_max, 0u32);
-        let mut stack = [0u32; STACK_SIZE];
-        let mut sp = 0;
-        let mut i = 0usize;
-        loop {
-            let node = &self.nodes[i];
-            if rb.hits(node, best_t) {
-                if node.count > 0 {
-                    let range = node.offset as usize..node.offset as usize + node.count as usize;
-                    for (prim, &id) in self.prims[range.clone()].iter().zip(&self.ids[range]) {
-                        // A lower id wins an exact tie, as in brute force.
-                        let tm = if id < best_id { best_t_up } else { best_t };
-                        if let Some(h) = prim.intersect(ray, &pre, tm) {
-                            best = Some(h);
-                            (best_t, best_t_up, best_id) = (h.t, next_float_up(h.t), id);
-                        }
-                    }
-                } else {
-                    let (near, far) = if rb.neg[node.axis as usize] == 1 {
-                        (node.offset, i as u32 + 1)
-                    } else {
-                        (i as u32 + 1, node.offset)
-                    };
-                    stack[sp] = far;
-                    sp += 1;
-                    i = near as usize;
-                    continue;
-                }
-            }
-            if sp == 0 {
-                break;
-            }
+        stack[0] = (root, 0.0);
+        let mut sp = 1;
+        while sp > 0 {
             sp -= 1;
-            i = stack[sp] as usize;
+            let (r, t_enter) = stack[sp];
+            if t_enter > best_t {
+                continue; // a nearer hit was found since the box was tested
+            }
+            if r & LEAF_BIT != 0 {
+                let range = leaf_range(r);
+                for (prim, &id) in self.prims[range.clone()].iter().zip(&self.ids[range]) {
+                    // A lower id wins an exact tie, as in brute force.
+                    let tm = if id < best_id { best_t_up } else { best_t };
+                    if let Some(h) = prim.intersect(ray, &pre, tm) {
+                        best = Some(h);
+                        (best_t, best_t_up, best_id) = (h.t, next_float_up(h.t), id);
+                    }
+                }
+                continue;
+            }
+            let node = &self.nodes[r as usize];
+            let (mut mask, t0) = rb.hits(node, best_t);
+            let t0: [f32; 4] = t0.into();
+            // Push the children far to near, so the nearest is popped first.
+            let base = sp;
+            while mask != 0 {
+                let lane = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let e = (node.child[lane], t0[lane]);
+                let mut j = sp;
+                while j > base && stack[j - 1].1 < e.1 {
+                    stack[j] = stack[j - 1];
+                    j -= 1;
+                }
+                stack[j] = e;
+                sp += 1;
+            }
         }
         best.map(|hit| Hit { prim: best_id, hit })
     }
 
-    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
-        if self.nodes.is_empty() {
-            return false;
-        }
+    #[inline(always)]
+    fn occluded_with(&self, root: ChildRef, ray: &Ray, t_max: f32, stack: &mut [ChildRef]) -> bool {
         let pre = TriRay::new(ray.d);
         let rb = RayBoxes::new(ray);
-        let mut stack = [0u32; STACK_SIZE];
-        let mut sp = 0;
-        let mut i = 0usize;
-        loop {
-            let node = &self.nodes[i];
-            if rb.hits(node, t_max) {
-                if node.count > 0 {
-                    let range = node.offset as usize..node.offset as usize + node.count as usize;
-                    if self.prims[range]
-                        .iter()
-                        .any(|p| p.intersect(ray, &pre, t_max).is_some())
-                    {
-                        return true;
-                    }
-                } else {
-                    let (near, far) = if rb.neg[node.axis as usize] == 1 {
-                        (node.offset, i as u32 + 1)
-                    } else {
-                        (i as u32 + 1, node.offset)
-                    };
-                    stack[sp] = far;
-                    sp += 1;
-                    i = near as usize;
-                    continue;
-                }
-            }
-            if sp == 0 {
-                return false;
-            }
+        stack[0] = root;
+        let mut sp = 1;
+        while sp > 0 {
             sp -= 1;
-            i = stack[sp] as usize;
+            let r = stack[sp];
+            if r & LEAF_BIT != 0 {
+                if self.prims[leaf_range(r)]
+                    .iter()
+                    .any(|p| p.intersect(ray, &pre, t_max).is_some())
+                {
+                    return true;
+                }
+                continue;
+            }
+            let node = &self.nodes[r as usize];
+            let (mut mask, _) = rb.hits(node, t_max);
+            while mask != 0 {
+                let lane = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                stack[sp] = node.child[lane];
+                sp += 1;
+            }
+        }
+        false
+    }
+}
+
+impl Intersector for Bvh {
+    fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        let root = self.root?;
+        self.with_stack(|stack| self.intersect_with(root, ray, t_max, stack))
+    }
+
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        let Some(root) = self.root else {
+            return false;
+        };
+        if self.stack_needed <= 16 {
+            self.occluded_with(root, ray, t_max, &mut [0; 16])
+        } else if self.stack_needed <= 64 {
+            self.occluded_with(root, ray, t_max, &mut [0; 64])
+        } else {
+            self.occluded_with(root, ray, t_max, &mut vec![0; self.stack_needed])
         }
     }
 }
@@ -517,8 +682,9 @@ mod tests {
     }
 
     #[test]
-    fn node_is_32_bytes() {
+    fn node_sizes() {
         assert_eq!(size_of::<Node>(), 32);
+        assert_eq!(size_of::<Node4>(), 128);
     }
 
     #[test]
@@ -614,7 +780,7 @@ mod tests {
         let mut ids = reference.ids.clone();
         ids.sort_unstable();
         assert!(ids.iter().enumerate().all(|(i, &id)| id as usize == i));
-        assert!(reference.depth() < STACK_SIZE);
+        assert!(reference.depth() <= MAX_DEPTH);
     }
 
     #[test]
