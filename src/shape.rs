@@ -238,13 +238,14 @@ impl TriRay {
 
 impl Triangle {
     /// The watertight intersection with `t` in `(0, t_max)`; `pre` must come from `ray.d`.
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn intersect(&self, ray: &Ray, pre: &TriRay, t_max: f32) -> Option<PrimHit> {
         let (kx, ky, kz) = (pre.kx, pre.ky, pre.kz);
-        let a = self.p[0] - ray.o;
-        let b = self.p[1] - ray.o;
-        let c = self.p[2] - ray.o;
+        // Arrays, so that the per-ray axes index memory rather than branch per coordinate.
+        let a = (self.p[0] - ray.o).to_array();
+        let b = (self.p[1] - ray.o).to_array();
+        let c = (self.p[2] - ray.o).to_array();
         // Shear and scale the vertices into the ray's frame.
         let ax = a[kx] - pre.sx * a[kz];
         let ay = a[ky] - pre.sy * a[kz];
@@ -298,16 +299,22 @@ impl Triangle {
             return None;
         }
         // Reject t whose sign the rounding above leaves in doubt; where f32 cannot tell (a large
-        // triangle seen from close by), decide in f64, whose bound is ~1e9 times smaller.
-        let t_scaled_error = t_scaled_error(
-            [ax, bx, cx].map(f64::from),
-            [ay, by, cy].map(f64::from),
-            [az, bz, cz].map(f64::from),
-            [a[kz], b[kz], c[kz]].map(f64::from),
-            [u, v, w].map(f64::from),
-            f64::from(MACHINE_EPSILON),
-        );
-        let t = if f64::from(t_scaled).abs() > t_scaled_error {
+        // triangle seen from close by), decide in f64, whose bound is ~1e9 times smaller. The
+        // cheap bound certifies the common case without changing any decision.
+        let (x, y, z) = ([ax, bx, cx], [ay, by, cy], [az, bz, cz]);
+        let (p_z, e) = ([a[kz], b[kz], c[kz]], [u, v, w]);
+        let t_scaled_abs = f64::from(t_scaled).abs();
+        let certain = t_scaled_abs > t_scaled_error_cheap(x, y, z, p_z, e);
+        let t = if certain
+            || t_scaled_abs
+                > t_scaled_error(
+                    x.map(f64::from),
+                    y.map(f64::from),
+                    z.map(f64::from),
+                    p_z.map(f64::from),
+                    e.map(f64::from),
+                    f64::from(MACHINE_EPSILON),
+                ) {
             t
         } else {
             self.t_f64(ray, pre).filter(|&t| t < t_max)?
@@ -412,9 +419,33 @@ fn t_scaled_error(
         * (1.0 + g(4.0))
 }
 
+/// 1 + 2⁻⁴⁰: covers the f64 rounding of [`t_scaled_error`] and [`t_scaled_error_cheap`].
+const CHEAP_BOUND_SLACK: f64 = 1.0 + 1.0 / (1u64 << 40) as f64;
+
+/// An upper bound on what [`t_scaled_error`] computes for f32 inputs (rounding unit
+/// [`MACHINE_EPSILON`]), from the largest magnitudes alone: each term of that bound grows with
+/// the magnitudes, so replacing every `|xᵢ|`, `|yᵢ|`, `|zᵢ|`, `|p_zᵢ|` by its maximum over the
+/// vertices (and Σ|eᵢ| kept) can only increase it. The maxima are exact in f32; the rest is
+/// evaluated in f64 like [`t_scaled_error`], and [`CHEAP_BOUND_SLACK`] covers the rounding
+/// of both evaluations (about 2⁻⁴⁸ each). So `|t_scaled| >` this implies `|t_scaled| >`
+/// [`t_scaled_error`]: the same decision, at a fraction of the cost. Infinite or NaN inputs make
+/// the comparison false, which falls back to the full bound.
+#[inline(always)]
+fn t_scaled_error_cheap(x: [f32; 3], y: [f32; 3], z: [f32; 3], p_z: [f32; 3], e: [f32; 3]) -> f64 {
+    let max = |v: [f32; 3]| f64::from(v[0].abs().max(v[1].abs()).max(v[2].abs()));
+    let (x, y, z, p) = (max(x), max(y), max(z), max(p_z));
+    let s = f64::from(e[0].abs()) + f64::from(e[1].abs()) + f64::from(e[2].abs());
+    let unit = f64::from(MACHINE_EPSILON);
+    let g = |n: f64| n * unit / (1.0 - n * unit);
+    let (dx, dy, dz) = (g(5.0) * (x + p), g(5.0) * (y + p), g(3.0) * z);
+    let de = g(2.0) * (2.0 * x * y) + (1.0 + g(2.0)) * (2.0 * (dx * y + x * dy + dx * dy));
+    let sum = g(3.0) * z * s + 3.0 * de * z + dz * (s + 3.0 * de);
+    sum * (1.0 + g(4.0)) * CHEAP_BOUND_SLACK
+}
+
 impl Primitive {
     /// The nearest hit with `t` in `(0, t_max)`; `pre` must be `TriRay::new(ray.d)`.
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn intersect(&self, ray: &Ray, pre: &TriRay, t_max: f32) -> Option<PrimHit> {
         match self {
@@ -556,6 +587,27 @@ mod tests {
     }
 
     proptest::proptest! {
+        /// The cheap bound on the error of `t_scaled` is never below the full one, over
+        /// magnitudes from 1e-30 to 1e30 and mixed signs.
+        #[test]
+        fn cheap_t_error_bound_is_an_upper_bound(
+            m in proptest::array::uniform15(-1.0f32..1.0),
+            exp in proptest::array::uniform15(-30.0f32..30.0),
+        ) {
+            let v: [f32; 15] = std::array::from_fn(|i| m[i] * 10f32.powf(exp[i]));
+            let part = |k: usize| [v[3 * k], v[3 * k + 1], v[3 * k + 2]];
+            let (x, y, z, p_z, e) = (part(0), part(1), part(2), part(3), part(4));
+            let full = t_scaled_error(
+                x.map(f64::from),
+                y.map(f64::from),
+                z.map(f64::from),
+                p_z.map(f64::from),
+                e.map(f64::from),
+                f64::from(MACHINE_EPSILON),
+            );
+            proptest::prop_assert!(t_scaled_error_cheap(x, y, z, p_z, e) >= full);
+        }
+
         /// A primitive accepts a hit exactly when its computed t is below t_max, so the nearest
         /// hit over a list does not depend on the order of the tests (brute force vs a BVH).
         #[test]
