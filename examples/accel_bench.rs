@@ -2,7 +2,8 @@
 //! the seed room and on ~100k- and ~1M-triangle meshes, with 1 and 2 threads; medians of runs.
 //!
 //! `cargo run --release --features embree --example accel_bench [runs] [scene filter]` prints a
-//! Markdown table.
+//! Markdown table; each cell is Mrays/s of wall time, and in brackets Mrays per CPU-second of the
+//! tracing threads, which other load on a shared machine barely changes.
 //! Brute force (and anything as slow) traces a shorter prefix of the same rays on big meshes.
 
 use std::time::Instant;
@@ -163,25 +164,41 @@ fn rays(prims: &[Primitive], eye: Vec3, target: Vec3, n: usize) -> Vec<Ray> {
         .collect()
 }
 
-/// Mrays/s of one pass over `rays` on `threads` threads.
-fn trace(accel: &dyn Intersector, rays: &[Ray], threads: usize) -> f64 {
+/// CPU time this thread has run so far, in seconds (Linux `schedstat`; 0 elsewhere).
+fn thread_cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<u64>().ok())
+        .map_or(0.0, |ns| ns as f64 * 1e-9)
+}
+
+/// Mrays/s of one pass over `rays` on `threads` threads: per second of wall time, and per
+/// CPU-second of the tracing threads (which other load on a shared machine barely changes).
+fn trace(accel: &dyn Intersector, rays: &[Ray], threads: usize) -> (f64, f64) {
     let start = Instant::now();
-    let hits: usize = std::thread::scope(|s| {
+    let (hits, cpu): (usize, f64) = std::thread::scope(|s| {
         let chunk = rays.len().div_ceil(threads);
         let handles: Vec<_> = rays
             .chunks(chunk)
             .map(|c| {
                 s.spawn(move || {
-                    c.iter()
+                    let cpu = thread_cpu_seconds();
+                    let hits = c
+                        .iter()
                         .filter(|r| accel.intersect(r, f32::INFINITY).is_some())
-                        .count()
+                        .count();
+                    (hits, thread_cpu_seconds() - cpu)
                 })
             })
             .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).sum()
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap())
+            .fold((0, 0.0), |(h, c), (dh, dc)| (h + dh, c + dc))
     });
     std::hint::black_box(hits);
-    rays.len() as f64 / start.elapsed().as_secs_f64() / 1e6
+    let mrays = rays.len() as f64 / 1e6;
+    (mrays / start.elapsed().as_secs_f64(), mrays / cpu)
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -209,7 +226,10 @@ fn main() {
             Vec3::ZERO,
         ),
     ];
-    println!("runs per cell: {runs}; Mrays/s, closest hit, camera + random rays (median)\n");
+    println!(
+        "runs per cell: {runs}; Mrays/s, closest hit, camera + random rays (median); \
+         in brackets: Mrays per CPU-second of the tracing threads\n"
+    );
     println!("| scene | intersector | build (ms) | rays | 1 thread | 2 threads |");
     println!("|---|---|---:|---:|---:|---:|");
     for (name, prims, eye, target) in scenes.iter().filter(|s| s.0.contains(&only)) {
@@ -222,21 +242,32 @@ fn main() {
             let start = Instant::now();
             let accel = build(kind, prims).expect("build the intersector");
             let build_ms = start.elapsed().as_secs_f64() * 1e3;
-            // Probe the speed on a few rays, then size the set to about 0.3 s per pass.
-            let probe = trace(accel.as_ref(), &all[..256], 1);
-            let n = ((probe * 1e6 * 0.3) as usize).clamp(256, all.len());
+            // Probe the speed on a few rays (more if they are fast: the first ones also warm
+            // the caches up), then size the set to about 0.5 s per pass.
+            let mut probe = trace(accel.as_ref(), &all[..256], 1).0;
+            let mut fewest = 256;
+            if probe > 0.01 {
+                probe = trace(accel.as_ref(), &all[..16_384], 1).0;
+                fewest = 1 << 18;
+            }
+            let n = ((probe * 1e6 * 0.5) as usize).clamp(fewest, all.len());
             let set = &all[..n];
-            let speeds: Vec<f64> = [1, 2]
+            let speeds: Vec<(f64, f64)> = [1, 2]
                 .iter()
-                .map(|&t| median((0..runs).map(|_| trace(accel.as_ref(), set, t)).collect()))
+                .map(|&t| {
+                    let (wall, cpu): (Vec<f64>, Vec<f64>) =
+                        (0..runs).map(|_| trace(accel.as_ref(), set, t)).unzip();
+                    (median(wall), median(cpu))
+                })
                 .collect();
-            let fmt = |v: f64| {
+            let num = |v: f64| {
                 if v < 0.1 {
                     format!("{v:.5}")
                 } else {
                     format!("{v:.2}")
                 }
             };
+            let fmt = |(wall, cpu): (f64, f64)| format!("{} ({})", num(wall), num(cpu));
             println!(
                 "| {name} | {label} | {build_ms:.0} | {n} | {} | {} |",
                 fmt(speeds[0]),
