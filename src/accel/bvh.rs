@@ -156,6 +156,9 @@ struct BuildInput {
 }
 
 impl Bvh {
+    /// The largest number of primitives a BVH can hold.
+    pub const MAX_PRIMITIVES: usize = LEAF_FIRST_MASK as usize;
+
     /// Builds the tree over `prims`; `Hit::prim` will be an index into `prims`.
     ///
     /// # Panics

@@ -44,11 +44,19 @@ pub enum AccelKind {
 /// Builds the chosen intersector over `prims`.
 ///
 /// # Errors
-/// If `kind` is [`AccelKind::Embree`] and this build has no Embree support, or Embree fails.
+/// If `kind` is [`AccelKind::Embree`] and this build has no Embree support, or Embree fails;
+/// if the scene has more primitives than the native BVH can hold.
 pub fn build(
     kind: AccelKind,
     prims: &[crate::shape::Primitive],
 ) -> anyhow::Result<Box<dyn Intersector>> {
+    if kind == AccelKind::Bvh && prims.len() > bvh::Bvh::MAX_PRIMITIVES {
+        anyhow::bail!(
+            "the scene has {} primitives; the native BVH holds at most {} (try --accel embree)",
+            prims.len(),
+            bvh::Bvh::MAX_PRIMITIVES
+        );
+    }
     Ok(match kind {
         AccelKind::Brute => Box::new(brute::Brute::new(prims)),
         AccelKind::Bvh => Box::new(bvh::Bvh::new(prims)),
