@@ -14,16 +14,7 @@ use refray::accel::brute::Brute;
 use refray::accel::bvh::Bvh;
 use refray::ray::Ray;
 use refray::shape::{Primitive, Sphere, Triangle};
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
+use refray::testing::median;
 
 /// xorshift64*: a fixed, dependency-free stream of uniform numbers in [0, 1).
 struct Rng(u64);
@@ -207,7 +198,7 @@ fn throughput(
         rates.push(rays.len() as f64 / start.elapsed().as_secs_f64() / 1e6);
         cpu_rates.push(rays.len() as f64 / (pool_cpu_seconds(pool) - cpu) / 1e6);
     }
-    (median(rates), median(cpu_rates), hits)
+    (median(&mut rates), median(&mut cpu_rates), hits)
 }
 
 fn main() {
@@ -282,7 +273,7 @@ fn main() {
         let mesh = torus(n);
         let label = format!("torus {}k tris", mesh.len() / 1000);
         for (t, pool) in threads.iter().zip(&pools) {
-            let times: Vec<f64> = (0..3)
+            let mut times: Vec<f64> = (0..3)
                 .map(|_| {
                     let start = Instant::now();
                     let b = pool.install(|| Bvh::new(&mesh));
@@ -290,7 +281,7 @@ fn main() {
                     start.elapsed().as_secs_f64()
                 })
                 .collect();
-            let s = median(times);
+            let s = median(&mut times);
             println!(
                 "{label:<34} build {t} threads: {:.3} s ({:.1} M tris/s)",
                 s,

@@ -9,16 +9,7 @@ use std::path::PathBuf;
 use refray::accel::{self, AccelKind};
 use refray::render::{RenderSettings, render};
 use refray::scene::xml;
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
+use refray::testing::median;
 
 fn main() -> anyhow::Result<()> {
     let mut runs = 5usize;

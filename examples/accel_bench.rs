@@ -23,7 +23,8 @@ use glam::Vec3;
 use refray::accel::{AccelKind, Intersector, build};
 use refray::ray::Ray;
 use refray::scene::xml::load_file;
-use refray::shape::{Aabb, Primitive, Triangle};
+use refray::shape::{Aabb, Primitive};
+use refray::testing::{median, noisy_torus};
 
 /// SplitMix64.
 struct Rng(u64);
@@ -45,42 +46,6 @@ impl Rng {
         let r = (1.0 - z * z).max(0.0).sqrt();
         Vec3::new(r * phi.cos(), r * phi.sin(), z)
     }
-}
-
-fn quad(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> [Primitive; 2] {
-    [
-        Primitive::Triangle(Triangle { p: [a, b, c] }),
-        Primitive::Triangle(Triangle { p: [a, c, d] }),
-    ]
-}
-
-/// A bumpy torus (R = 10, r = 3) of `2·n·m` triangles.
-fn noisy_torus(n: u32, m: u32) -> Vec<Primitive> {
-    let vertex = |i: u32, j: u32| {
-        let (i, j) = (i % n, j % m);
-        let r = 3.0 * (1.0 + 0.05 * (Rng(u64::from(i) << 32 | u64::from(j)).next_f32() - 0.5));
-        let (u, v) = (
-            i as f32 / n as f32 * std::f32::consts::TAU,
-            j as f32 / m as f32 * std::f32::consts::TAU,
-        );
-        Vec3::new(
-            (10.0 + r * v.cos()) * u.cos(),
-            r * v.sin(),
-            (10.0 + r * v.cos()) * u.sin(),
-        )
-    };
-    let mut prims = Vec::with_capacity((2 * n * m) as usize);
-    for i in 0..n {
-        for j in 0..m {
-            prims.extend(quad(
-                vertex(i, j),
-                vertex(i, j + 1),
-                vertex(i + 1, j + 1),
-                vertex(i + 1, j),
-            ));
-        }
-    }
-    prims
 }
 
 /// Camera rays (a 75° pinhole grid from `eye` towards `target`) and random rays (origin in the
@@ -134,16 +99,6 @@ fn trace(accel: &dyn Intersector, rays: &[Ray], threads: usize) -> f64 {
     });
     std::hint::black_box(hits);
     rays.len() as f64 / start.elapsed().as_secs_f64() / 1e6
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
 }
 
 /// The 1-, 5- and 15-minute load averages, where the system reports them.
@@ -260,8 +215,8 @@ fn main() {
         let speeds_of = |label: &str| columns.iter().find(|c| c.label == label).map(|c| &c.speeds);
         let ratio = |t: usize| match (speeds_of("native BVH"), speeds_of("Embree")) {
             (Some(b), Some(e)) => {
-                let r: Vec<f64> = b[t].iter().zip(&e[t]).map(|(b, e)| b / e).collect();
-                format!("{:.2}", median(r))
+                let mut r: Vec<f64> = b[t].iter().zip(&e[t]).map(|(b, e)| b / e).collect();
+                format!("{:.2}", median(&mut r))
             }
             _ => String::new(),
         };
@@ -276,8 +231,8 @@ fn main() {
                 c.label,
                 c.build_ms,
                 c.n,
-                fmt(median(c.speeds[0].clone())),
-                fmt(median(c.speeds[1].clone())),
+                fmt(median(&mut c.speeds[0].clone())),
+                fmt(median(&mut c.speeds[1].clone())),
                 ratios.0,
                 ratios.1
             ));

@@ -31,3 +31,4 @@ pub mod references;
 pub mod render;
 pub mod scene;
 pub mod shape;
+pub mod testing;

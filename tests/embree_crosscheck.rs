@@ -56,6 +56,7 @@ use refray::ray::{MACHINE_EPSILON, Ray, offset_ray_origin};
 use refray::scene::Scene;
 use refray::scene::xml::load_file;
 use refray::shape::{Aabb, Primitive, Sphere, Triangle};
+use refray::testing::{noisy_torus, quad};
 
 const K_T: f32 = 16.0;
 const MAX_FAILURE_RATE: f64 = 1e-6;
@@ -104,13 +105,6 @@ impl Rng {
 
 // ---- Scenes ------------------------------------------------------------------------------
 
-fn quad(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> [Primitive; 2] {
-    [
-        Primitive::Triangle(Triangle { p: [a, b, c] }),
-        Primitive::Triangle(Triangle { p: [a, c, d] }),
-    ]
-}
-
 /// The seed room exactly as the renderer sees it: `scenes/seed-room.xml` through the loader.
 fn seed_room() -> Scene {
     load_scene("seed-room.xml")
@@ -128,37 +122,6 @@ fn scene_camera(scene: &Scene) -> impl Fn(f32, f32) -> Ray + Sync + '_ {
     let cam = &scene.camera;
     let (w, h) = (cam.width as f32, cam.height as f32);
     move |u, v| cam.generate_ray(u * w, v * h).0
-}
-
-/// A closed, bumpy torus of `2·n·m` triangles (R = 10, r = 3, radial noise), vertices shared
-/// bit for bit between neighbouring triangles.
-fn noisy_torus(n: u32, m: u32) -> Vec<Primitive> {
-    let vertex = |i: u32, j: u32| {
-        let (i, j) = (i % n, j % m);
-        let mut h = Rng(u64::from(i) << 32 | u64::from(j));
-        let (u, v) = (
-            i as f32 / n as f32 * std::f32::consts::TAU,
-            j as f32 / m as f32 * std::f32::consts::TAU,
-        );
-        let r = 3.0 * (1.0 + 0.05 * (h.f32() - 0.5));
-        Vec3::new(
-            (10.0 + r * v.cos()) * u.cos(),
-            r * v.sin(),
-            (10.0 + r * v.cos()) * u.sin(),
-        )
-    };
-    let mut prims = Vec::with_capacity((2 * n * m) as usize);
-    for i in 0..n {
-        for j in 0..m {
-            prims.extend(quad(
-                vertex(i, j),
-                vertex(i, j + 1),
-                vertex(i + 1, j + 1),
-                vertex(i + 1, j),
-            ));
-        }
-    }
-    prims
 }
 
 fn bounds(prims: &[Primitive]) -> Aabb {
