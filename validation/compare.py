@@ -69,7 +69,7 @@ are counted; more than UNSTABLE_FRACTION = 1 % of the image fails the check (the
 then not be fit for an exact comparison). Other outliers are flips or failures as above.
 (Camera samples displaced by 1e-4 px do not flip that sample: wi . n_geo moves by only 2e-5;
 they mark 1148 pixels of glass-torus at 480x320, 16 spp as unstable and explain 51 of its
-outliers, against 590 and 201 for the offset scales.)
+outliers, against 444 and 195 for the offset scales 1/128 and 1/256.)
 
 Stochastic mode (the reference is a mean over random lobe choices at the same camera samples,
 with a known variance of that mean):

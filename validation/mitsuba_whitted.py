@@ -356,6 +356,7 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
     mode each repetition draws its own lobe choices from an ``independent`` sampler; the
     variance of a pixel's mean is then the sum over its cells of the per-cell sample variance
     divided by ``repetitions * N^4`` (the cell positions are fixed, not random).
+    ``displacement`` (raster pixels) moves every camera sample, for conditioning studies.
     """
     if stochastic and repetitions < 2:
         raise ValueError("stochastic mode needs at least 2 repetitions for a variance")
