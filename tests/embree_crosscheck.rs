@@ -37,10 +37,13 @@
 //! - *edge*: the ray passes within its `t` tolerance (as a distance) of the triangle's boundary.
 //!   Embree's Plücker test accepts edge functions down to −1 ulp of their sum, so it sees a
 //!   triangle's open edges slightly wider than refray's exact-on-edges test; either is right.
-//! - *near-origin*: only Embree sees it, and in f64 the ray hits the triangle strictly inside at
-//!   `t|d| ≤ 1024·ε·R / |cos θ|`: a `t` that refray's triangle test may reject as not provably
-//!   positive. (With the f64 fallback of that test none are seen; the rule stays so that a
-//!   regression there shows up as a count, with its rays, rather than as Embree failures.)
+//! - *near-origin*: only Embree sees it, at `t|d| ≤ 1024·ε·R / |cos θ|`, and in f64 the ray's
+//!   line crosses the triangle strictly inside at a `t` within Embree's tolerance of Embree's:
+//!   either a `t > 0` that refray's test may reject as not provably positive (with the f64
+//!   fallback of that test none are seen), or a `t ≤ 0`, the plane just behind a ray spawned
+//!   a few ulps off it, which Embree reports because it accepts `t` on its rounded value alone
+//!   (seen on large-coordinate scenes, e.g. the regression case below: Embree's
+//!   self-intersections, refray is right).
 //!
 //! **Failure rate.** At most 1e-6 of the queries of a scene may fail (we aim for, and so far see,
 //! zero); every failure is printed with its ray in full precision and as raw bits.
@@ -352,8 +355,8 @@ impl Checker<'_> {
     }
 
     /// Why a hit that only one intersector reports (first) is excused, if it is: "near-origin"
-    /// (only Embree; in f64 the ray hits strictly inside, at `t|d| ≤ 1024·ε·R / |cos θ|`, where
-    /// refray's δt rejects it by design) or "edge" (the ray passes within its tolerance of the
+    /// (only Embree; at `t|d| ≤ 1024·ε·R / |cos θ|`, and in f64 the line crosses the triangle
+    /// strictly inside within tolerance of Embree's `t`, which may be ≤ 0: see the module doc) or "edge" (the ray passes within its tolerance of the
     /// triangle's boundary, where either answer is right).
     fn excuse(&self, ray: &Ray, h: &Hit, by_embree: bool) -> Option<&'static str> {
         let prim = &self.prims[h.prim as usize];
@@ -380,7 +383,9 @@ impl Checker<'_> {
         let cos = (tri.geometric_normal().dot(ray.d) / ray.d.length()).abs();
         let near = h.hit.t * ray.d.length() <= 1024.0 * MACHINE_EPSILON * reach / cos;
         let inside = x.b.iter().all(|&b| b > 0.0);
-        (by_embree && near && inside && x.t > 0.0 && (x.t - f64::from(h.hit.t)).abs() <= tol)
+        // The exact t may be ≤ 0 too: a ray spawned a few ulps off a plane, which Embree's f32 t
+        // (accepted on its rounded value alone) can put in front of the origin.
+        (by_embree && near && inside && (x.t - f64::from(h.hit.t)).abs() <= tol)
             .then_some("near-origin")
     }
 
@@ -602,6 +607,35 @@ fn random_scene(
     prims
 }
 
+/// Checks one random scene with at least [`MIN_RAYS`] rays.
+fn check_random_scene(seed: u64, log_scale: f32, log_offset: f32, n: (usize, usize, usize)) {
+    let prims = random_scene(seed, log_scale, log_offset + log_scale, n);
+    if prims.is_empty() {
+        return;
+    }
+    let (brute, embree) = (Brute::new(&prims), EmbreeScene::new(&prims).unwrap());
+    let checker = Checker {
+        prims: &prims,
+        reference: &brute,
+        embree: &embree,
+    };
+    let b = bounds(&prims);
+    let eye = b.centroid() + 2.0 * (b.max - b.min).length() * Vec3::new(0.3, 0.5, 0.8).normalize();
+    let camera = pinhole(eye, b.centroid());
+    // Sparse scenes may have few secondaries: 4 × 250 000 primaries reach MIN_RAYS alone.
+    let rep = on_two_threads(|s| checker.run(s ^ seed, 250_000, 250_000, &camera));
+    rep.assert_ok(&format!(
+        "random scene (seed {seed:#x}, 10^{log_scale} scale, offset 10^{log_offset} scales, {n:?})"
+    ));
+}
+
+/// Quads at coordinates ~5000 whose spawned rays Embree sees re-hit their own plane at a
+/// `t` whose exact value is negative (51 such rays in 2.3M queries).
+#[test]
+fn random_scene_with_embree_self_intersections() {
+    check_random_scene(0x56dc_44e2_d426_0b4, 3.721_748, -2.099_814_4, (3, 5, 0));
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 12, failure_persistence: None, ..ProptestConfig::default() })]
 
@@ -612,15 +646,7 @@ proptest! {
         log_offset in -3.0f32..3.0,
         n in (0usize..6, 0usize..8, 0usize..8),
     ) {
-        let prims = random_scene(seed, log_scale, log_offset + log_scale, n);
-        prop_assume!(!prims.is_empty());
-        let (brute, embree) = (Brute::new(&prims), EmbreeScene::new(&prims).unwrap());
-        let checker = Checker { prims: &prims, reference: &brute, embree: &embree };
-        let b = bounds(&prims);
-        let eye = b.centroid() + 2.0 * (b.max - b.min).length() * Vec3::new(0.3, 0.5, 0.8).normalize();
-        let camera = pinhole(eye, b.centroid());
-        // Sparse scenes may have few secondaries: 4 × 250 000 primaries reach MIN_RAYS alone.
-        let rep = on_two_threads(|s| checker.run(s ^ seed, 250_000, 250_000, &camera));
-        rep.assert_ok(&format!("random scene (seed {seed:#x}, 10^{log_scale} scale, offset 10^{log_offset} scales, {n:?})"));
+        prop_assume!(n != (0, 0, 0));
+        check_random_scene(seed, log_scale, log_offset, n);
     }
 }
