@@ -279,6 +279,11 @@ impl EmbreeScene {
                     spheres.push(*s);
                     sphere_index.push(i);
                 }
+                Primitive::QuadraticSphere(_) | Primitive::MollerTrumboreTriangle(_) => {
+                    bail!(
+                        "the Embree backend uses only refray's robust sphere test and its own triangle test"
+                    )
+                }
             }
         }
         let mut spheres = spheres.into_boxed_slice();

@@ -97,7 +97,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     }
 
     let t_build = Instant::now();
-    let accel = accel::build(job.accel, &scene.primitives)?;
+    let accel = accel::build_with(job.accel, &scene.primitives, job.methods.primitives)?;
     let build_seconds = t_build.elapsed().as_secs_f64();
 
     let settings = RenderSettings {

@@ -10,7 +10,9 @@ use refray::accel::AccelKind;
 use refray::assemble::{self, Tile};
 use refray::compare::{self, Tolerance};
 use refray::job::{self, RenderJob};
-use refray::methods::{FresnelMethod, Methods, Mutation, OffsetMethod};
+use refray::methods::{
+    FresnelMethod, Methods, Mutation, OffsetMethod, PrimitiveMethods, SphereMethod, TriangleMethod,
+};
 use refray::output;
 use refray::references::{self, ReferenceOptions};
 use refray::render::Window;
@@ -142,6 +144,14 @@ struct RenderArgs {
     /// bounding-box diagonal). The alternatives exist to show where they fail.
     #[arg(long, value_name = "METHOD", default_value = "error-bound", value_parser = OffsetMethod::parse)]
     offset: OffsetMethod,
+    /// Sphere intersection: robust (default: Haines et al.'s stable quadratic in f64) or the
+    /// textbook f32 quadratic (for comparison only; native intersectors only).
+    #[arg(long, value_enum, default_value = "robust")]
+    sphere: SphereMethod,
+    /// Triangle intersection: watertight (default: Woop, Benthin & Wald) or Möller–Trumbore
+    /// (for comparison only; native intersectors only).
+    #[arg(long, value_enum, default_value = "watertight")]
+    triangle: TriangleMethod,
     /// Fresnel reflectance: exact (default) or Schlick's approximation (for comparison only).
     #[arg(long, value_enum, default_value = "exact")]
     fresnel: FresnelMethod,
@@ -228,6 +238,10 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
         crop: args.crop,
         methods: Methods {
             offset: args.offset,
+            primitives: PrimitiveMethods {
+                sphere: args.sphere,
+                triangle: args.triangle,
+            },
             fresnel: args.fresnel,
             mutation: args.mutate,
         },

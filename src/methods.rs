@@ -1,5 +1,5 @@
 //! The classic alternatives refray can be asked for, to chart where each method fails
-//! (`--offset`, `--fresnel`), and the deliberate errors the validation suite uses to prove it
+//! (`--offset`, `--sphere`, `--triangle`, `--fresnel`), and the deliberate errors the validation suite uses to prove it
 //! catches mistakes (`--mutate`). The defaults are the robust, exact methods; every alternative
 //! is switched in exactly one place.
 
@@ -15,6 +15,38 @@ pub enum OffsetMethod {
     Fixed(f32),
     /// A fixed fraction of the scene's bounding-box diagonal along the geometric normal.
     SceneRelative(f32),
+}
+
+/// How rays are intersected with spheres.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SphereMethod {
+    /// Haines et al.'s stable quadratic in f64 (see [`crate::shape`]).
+    #[default]
+    Robust,
+    /// The textbook quadratic in f32: `b² − 4ac` and `(−b ± √Δ) / 2a`, which cancels for
+    /// spheres that are small or far away (for comparison only).
+    Quadratic,
+}
+
+/// How rays are intersected with triangles.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TriangleMethod {
+    /// Woop, Benthin & Wald's watertight test with a conservative `t` error bound.
+    #[default]
+    Watertight,
+    /// Möller & Trumbore's test in f32, which can let rays slip through an edge shared by two
+    /// triangles (for comparison only).
+    MollerTrumbore,
+}
+
+/// The primitive tests of one render. Applied by [`crate::accel::build_with`], the one place
+/// where a primitive's test is chosen.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct PrimitiveMethods {
+    pub sphere: SphereMethod,
+    pub triangle: TriangleMethod,
 }
 
 /// Which Fresnel reflectance dielectrics and conductors use.
@@ -45,6 +77,8 @@ pub enum Mutation {
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Methods {
     pub offset: OffsetMethod,
+    #[serde(flatten)]
+    pub primitives: PrimitiveMethods,
     pub fresnel: FresnelMethod,
     pub mutation: Option<Mutation>,
 }

@@ -10,12 +10,19 @@
 //!   `t` (pbrt-v4's, made per vertex) rejects hits that are indistinguishable from `t = 0`;
 //!   where f32 cannot tell, the sign of `t` is decided again in f64.
 //!
+//! For charting where methods fail, two classic tests are offered as well, each as its own
+//! [`Primitive`] variant chosen when the intersector is built ([`crate::methods`]): the
+//! textbook f32 quadratic for spheres ([`Sphere::intersect_quadratic`]) and Möller & Trumbore's
+//! triangle test ([`Triangle::intersect_moller_trumbore`]). They change only how `t` (and the
+//! barycentrics) are found; surface points are rebuilt the same way.
+//!
 //! A primitive reports only `t` and barycentrics ([`PrimHit`]); the surface point, its error
 //! bound and normals are rebuilt from those by [`Primitive::surface_point`], the same way for
 //! every intersector.
 
 use glam::{DVec3, Vec3};
 
+use crate::methods::{PrimitiveMethods, SphereMethod, TriangleMethod};
 use crate::ray::{MACHINE_EPSILON, Ray, gamma, next_float_down, next_float_up};
 
 /// Widens the triangle test's early `t_max` check: with t = fl(t_scaled · fl(1/det)) and
@@ -93,6 +100,10 @@ pub struct Triangle {
 pub enum Primitive {
     Sphere(Sphere),
     Triangle(Triangle),
+    /// A sphere intersected with the textbook quadratic (comparison only).
+    QuadraticSphere(Sphere),
+    /// A triangle intersected with Möller–Trumbore (comparison only).
+    MollerTrumboreTriangle(Triangle),
 }
 
 /// What a primitive test reports: the ray parameter and, for triangles, the barycentric weights
@@ -150,6 +161,30 @@ impl Sphere {
         }
         Some(PrimHit {
             t: tf,
+            b1: 0.0,
+            b2: 0.0,
+        })
+    }
+
+    /// The nearest intersection with `t` in `(0, t_max)` by the textbook quadratic in f32:
+    /// `a = d·d`, `b = 2 f·d`, `c = f·f − r²`, `t = (−b ∓ √(b² − 4ac)) / 2a`. Both `b² − 4ac` and
+    /// `−b + √Δ` cancel when the sphere is small against its distance, which is what this method
+    /// is kept to show.
+    #[must_use]
+    pub fn intersect_quadratic(&self, ray: &Ray, t_max: f32) -> Option<PrimHit> {
+        let f = ray.o - self.center;
+        let a = ray.d.dot(ray.d);
+        let b = 2.0 * f.dot(ray.d);
+        let c = f.dot(f) - self.radius * self.radius;
+        let disc = b * b - 4.0 * a * c;
+        if disc < 0.0 {
+            return None;
+        }
+        let root = disc.sqrt();
+        let (t0, t1) = ((-b - root) / (2.0 * a), (-b + root) / (2.0 * a));
+        let t = if t0 > 0.0 { t0 } else { t1 };
+        (t > 0.0 && t < t_max).then_some(PrimHit {
+            t,
             b1: 0.0,
             b2: 0.0,
         })
@@ -326,6 +361,35 @@ impl Triangle {
         })
     }
 
+    /// Möller & Trumbore's test ("Fast, minimum storage ray/triangle intersection", 1997) in
+    /// f32, with `t` in `(0, t_max)`. Each triangle's edge tests are rounded on their own, so
+    /// a ray through an edge shared by two triangles can miss both. Parallel rays are rejected
+    /// only at `det = 0`: the paper's `|det| < 1e-6` would cull every triangle smaller than
+    /// about 1e-3 outright, whatever the ray.
+    #[must_use]
+    pub fn intersect_moller_trumbore(&self, ray: &Ray, t_max: f32) -> Option<PrimHit> {
+        let e1 = self.p[1] - self.p[0];
+        let e2 = self.p[2] - self.p[0];
+        let pv = ray.d.cross(e2);
+        let det = e1.dot(pv);
+        if det == 0.0 {
+            return None;
+        }
+        let inv_det = 1.0 / det;
+        let tv = ray.o - self.p[0];
+        let u = tv.dot(pv) * inv_det;
+        if !(0.0..=1.0).contains(&u) {
+            return None;
+        }
+        let qv = tv.cross(e1);
+        let v = ray.d.dot(qv) * inv_det;
+        if v < 0.0 || u + v > 1.0 {
+            return None;
+        }
+        let t = e2.dot(qv) * inv_det;
+        (t > 0.0 && t < t_max).then_some(PrimHit { t, b1: u, b2: v })
+    }
+
     /// The ray parameter of the plane hit, recomputed in f64 with the same axes, if it is
     /// provably positive; else `None`.
     #[cold]
@@ -451,6 +515,8 @@ impl Primitive {
         match self {
             Primitive::Sphere(s) => s.intersect(ray, t_max),
             Primitive::Triangle(tri) => tri.intersect(ray, pre, t_max),
+            Primitive::QuadraticSphere(s) => s.intersect_quadratic(ray, t_max),
+            Primitive::MollerTrumboreTriangle(tri) => tri.intersect_moller_trumbore(ray, t_max),
         }
     }
 
@@ -458,16 +524,32 @@ impl Primitive {
     #[must_use]
     pub fn surface_point(&self, ray: &Ray, hit: &PrimHit) -> SurfacePoint {
         match self {
-            Primitive::Sphere(s) => s.surface_point(ray, hit.t),
-            Primitive::Triangle(tri) => tri.surface_point(hit.b1, hit.b2),
+            Primitive::Sphere(s) | Primitive::QuadraticSphere(s) => s.surface_point(ray, hit.t),
+            Primitive::Triangle(tri) | Primitive::MollerTrumboreTriangle(tri) => {
+                tri.surface_point(hit.b1, hit.b2)
+            }
         }
     }
 
     #[must_use]
     pub fn bounds(&self) -> Aabb {
         match self {
-            Primitive::Sphere(s) => s.bounds(),
-            Primitive::Triangle(t) => t.bounds(),
+            Primitive::Sphere(s) | Primitive::QuadraticSphere(s) => s.bounds(),
+            Primitive::Triangle(t) | Primitive::MollerTrumboreTriangle(t) => t.bounds(),
+        }
+    }
+
+    /// This primitive with the tests `methods` asks for.
+    #[must_use]
+    pub fn with_methods(self, methods: PrimitiveMethods) -> Self {
+        use Primitive::{MollerTrumboreTriangle, QuadraticSphere, Sphere, Triangle};
+        match (self, methods.sphere, methods.triangle) {
+            (Sphere(s) | QuadraticSphere(s), SphereMethod::Robust, _) => Sphere(s),
+            (Sphere(s) | QuadraticSphere(s), SphereMethod::Quadratic, _) => QuadraticSphere(s),
+            (Triangle(t) | MollerTrumboreTriangle(t), _, TriangleMethod::Watertight) => Triangle(t),
+            (Triangle(t) | MollerTrumboreTriangle(t), _, TriangleMethod::MollerTrumbore) => {
+                MollerTrumboreTriangle(t)
+            }
         }
     }
 }
@@ -584,6 +666,77 @@ mod tests {
             .intersect(&ray, &TriRay::new(ray.d), f32::INFINITY)
             .unwrap();
         assert!((h.t - 2.189598).abs() < 1e-6, "{h:?}");
+    }
+
+    #[test]
+    fn classic_tests_agree_with_the_robust_ones_on_easy_rays() {
+        let s = Sphere {
+            center: Vec3::new(0.3, -0.2, -5.0),
+            radius: 1.5,
+        };
+        let tri = Triangle {
+            p: [
+                Vec3::new(-1.0, -1.0, -3.0),
+                Vec3::new(2.0, -1.0, -3.5),
+                Vec3::new(0.0, 2.0, -2.5),
+            ],
+        };
+        let pre_o = Vec3::new(0.1, 0.05, 0.0);
+        for (dx, dy) in [(0.0, 0.0), (0.1, 0.05), (-0.08, 0.12), (0.02, -0.1)] {
+            let ray = Ray::new(pre_o, Vec3::new(dx, dy, -1.0).normalize());
+            let pre = TriRay::new(ray.d);
+            let (a, b) = (s.intersect(&ray, 1e4), s.intersect_quadratic(&ray, 1e4));
+            let (a, b) = (a.unwrap(), b.unwrap());
+            assert!((a.t - b.t).abs() <= 1e-5 * a.t, "{a:?} {b:?}");
+            let (a, b) = (
+                tri.intersect(&ray, &pre, 1e4).unwrap(),
+                tri.intersect_moller_trumbore(&ray, 1e4).unwrap(),
+            );
+            assert!((a.t - b.t).abs() <= 1e-5 * a.t, "{a:?} {b:?}");
+            assert!((a.b1 - b.b1).abs() < 1e-5 && (a.b2 - b.b2).abs() < 1e-5);
+        }
+        // Misses agree too, and t_max is exclusive for both.
+        let away = Ray::new(pre_o, Vec3::Z);
+        assert!(s.intersect_quadratic(&away, 1e4).is_none());
+        assert!(tri.intersect_moller_trumbore(&away, 1e4).is_none());
+        let at = Ray::new(Vec3::ZERO, Vec3::new(0.0, 0.0, -1.0));
+        let t = tri.intersect(&at, &TriRay::new(at.d), 1e4).unwrap().t;
+        assert!(tri.intersect_moller_trumbore(&at, t * 0.5).is_none());
+    }
+
+    #[test]
+    fn textbook_quadratic_loses_a_small_sphere_far_away() {
+        // A sphere of radius 1e-2 at distance 1e4: b² and 4ac agree in their leading ~12
+        // digits, beyond f32's 7, so the textbook discriminant is noise. The robust test hits
+        // it through the centre.
+        let s = Sphere {
+            center: Vec3::new(0.0, 0.0, -1e4),
+            radius: 1e-2,
+        };
+        let ray = Ray::new(Vec3::new(0.003, 0.0, 0.0), Vec3::new(0.0, 0.0, -1.0));
+        let robust = s.intersect(&ray, f32::INFINITY).unwrap();
+        assert!((robust.t - (1e4 - 0.00954)).abs() < 1e-3, "{robust:?}");
+        let textbook = s.intersect_quadratic(&ray, f32::INFINITY);
+        assert!(
+            textbook.is_none_or(|h| (h.t - robust.t).abs() > 1e-3),
+            "{textbook:?}"
+        );
+    }
+
+    #[test]
+    fn methods_swap_only_the_test() {
+        let s = Primitive::Sphere(Sphere {
+            center: Vec3::ZERO,
+            radius: 1.0,
+        });
+        let classic = PrimitiveMethods {
+            sphere: SphereMethod::Quadratic,
+            triangle: TriangleMethod::MollerTrumbore,
+        };
+        let q = s.with_methods(classic);
+        assert!(matches!(q, Primitive::QuadraticSphere(_)));
+        assert_eq!(q.with_methods(PrimitiveMethods::default()), s);
+        assert_eq!(q.bounds(), s.bounds());
     }
 
     proptest::proptest! {

@@ -126,3 +126,57 @@ fn accel_embree_renders_and_reports_its_speed() {
     assert!(sidecar.contains("\"accel\": \"embree\""), "{sidecar}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn classic_primitive_tests_are_recorded_and_refused_for_embree() {
+    let dir = scratch_dir("methods");
+    let out = dir.join("seed.exr");
+    let args = |extra: &[&'static str]| {
+        let mut a = vec![
+            "render",
+            "scenes/seed-room.xml",
+            "-D",
+            "width=24",
+            "-D",
+            "height=16",
+            "--spp",
+            "1",
+            "-q",
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        a.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let run = |a: Vec<String>| refray(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let ok = run(args(&[
+        "--sphere",
+        "quadratic",
+        "--triangle",
+        "moller-trumbore",
+    ]));
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let sidecar = std::fs::read_to_string(dir.join("seed.json")).unwrap();
+    assert!(sidecar.contains("\"sphere\": \"quadratic\""), "{sidecar}");
+    assert!(
+        sidecar.contains("\"triangle\": \"moller-trumbore\""),
+        "{sidecar}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+    std::fs::create_dir_all(&dir).unwrap();
+    let refused = run(args(&[
+        "--triangle",
+        "moller-trumbore",
+        "--accel",
+        "embree",
+    ]));
+    assert_eq!(refused.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(stderr.contains("need a native intersector"), "{stderr}");
+    assert!(listing(&dir).is_empty(), "{:?}", listing(&dir));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -9,6 +9,7 @@
 pub mod brute;
 pub mod bvh;
 
+use crate::methods::PrimitiveMethods;
 use crate::ray::Ray;
 use crate::shape::PrimHit;
 
@@ -41,12 +42,48 @@ pub enum AccelKind {
     Embree,
 }
 
-/// Builds the chosen intersector over `prims`.
+/// Builds the chosen intersector over `prims` with refray's robust primitive tests.
 ///
 /// # Errors
-/// If `kind` is [`AccelKind::Embree`] and this build has no Embree support, or Embree fails;
-/// if the scene has more primitives than the native BVH can hold.
+/// As [`build_with`].
 pub fn build(
+    kind: AccelKind,
+    prims: &[crate::shape::Primitive],
+) -> anyhow::Result<Box<dyn Intersector>> {
+    build_with(kind, prims, PrimitiveMethods::default())
+}
+
+/// Builds the chosen intersector over `prims`, intersecting them with the tests `methods` asks
+/// for: the one place where the sphere and triangle methods are switched. Primitive ids and
+/// surface points are those of `prims` whatever the methods.
+///
+/// # Errors
+/// If `kind` is [`AccelKind::Embree`] and this build has no Embree support, Embree fails, or
+/// `methods` asks Embree for other tests than its own triangle test and refray's robust sphere
+/// test; if the scene has more primitives than the native BVH can hold.
+pub fn build_with(
+    kind: AccelKind,
+    prims: &[crate::shape::Primitive],
+    methods: PrimitiveMethods,
+) -> anyhow::Result<Box<dyn Intersector>> {
+    if kind == AccelKind::Embree && methods != PrimitiveMethods::default() {
+        anyhow::bail!(
+            "--sphere and --triangle alternatives need a native intersector (--accel bvh or brute): \
+             Embree intersects triangles its own way"
+        );
+    }
+    let swapped: Vec<_>;
+    let prims = if methods == PrimitiveMethods::default() {
+        prims
+    } else {
+        swapped = prims.iter().map(|p| p.with_methods(methods)).collect();
+        &swapped
+    };
+    build_robust(kind, prims)
+}
+
+/// Builds the chosen intersector over `prims` as they are.
+fn build_robust(
     kind: AccelKind,
     prims: &[crate::shape::Primitive],
 ) -> anyhow::Result<Box<dyn Intersector>> {
