@@ -182,8 +182,8 @@ fn fmt_ray(ray: &Ray) -> String {
 /// The tolerance on `t` of a hit on `prim` at `t` (module doc).
 fn t_tolerance(prim: &Primitive, ray: &Ray, t: f32) -> f32 {
     match prim {
-        Primitive::Sphere(_) => 0.0,
-        Primitive::Triangle(tri) => {
+        Primitive::Sphere(_) | Primitive::QuadraticSphere(_) => 0.0,
+        Primitive::Triangle(tri) | Primitive::MollerTrumboreTriangle(tri) => {
             let d_len = ray.d.length();
             let cos = (tri.geometric_normal().dot(ray.d) / d_len).abs();
             let reach = tri
@@ -633,7 +633,7 @@ fn check_random_scene(seed: u64, log_scale: f32, log_offset: f32, n: (usize, usi
 /// `t` whose exact value is negative (51 such rays in 2.3M queries).
 #[test]
 fn random_scene_with_embree_self_intersections() {
-    check_random_scene(0x56dc_44e2_d426_0b4, 3.721_748, -2.099_814_4, (3, 5, 0));
+    check_random_scene(0x056d_c44e_2d42_60b4, 3.721_748, -2.099_814_4, (3, 5, 0));
 }
 
 proptest! {

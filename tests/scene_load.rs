@@ -33,7 +33,7 @@ fn load(text: &str) -> Scene {
 fn triangle(s: &Scene, i: usize) -> Triangle {
     match s.primitives[i] {
         Primitive::Triangle(t) => t,
-        Primitive::Sphere(_) => panic!("primitive {i} is a sphere"),
+        other => panic!("primitive {i} is {other:?}"),
     }
 }
 
