@@ -1,0 +1,830 @@
+//! The XML syntax of a scene file, before any plugin semantics: the element tree with `$name`
+//! substitution applied, typed properties (`integer float boolean string rgb point vector`,
+//! transforms composed in document order) and `id`/`<ref>` bookkeeping. Every item keeps its
+//! file location and its text as written, for error messages; what the properties mean is
+//! [`super`]'s.
+
+use std::collections::HashMap;
+
+use glam::{DMat4, DVec3};
+
+use super::Result;
+use super::tf;
+use crate::scene::error::SceneError;
+use crate::scene::error::SceneErrorKind as Kind;
+
+/// The deepest nesting of XML elements the loader reads.
+const MAX_NESTING: usize = 64;
+
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Loc {
+    pub(super) line: u32,
+    pub(super) column: u32,
+}
+
+/// A parameter for `$name` substitution; `key` includes the `$`.
+#[derive(Debug)]
+pub(super) struct Param {
+    pub(super) key: String,
+    pub(super) value: String,
+    pub(super) used: bool,
+}
+
+#[derive(Debug)]
+pub(super) enum Value {
+    Int(i64),
+    Float(f64),
+    Bool(bool),
+    Str(String),
+    Rgb(DVec3),
+    Vec3(DVec3),
+    Transform(DMat4),
+}
+
+/// A property element (`<float name=... value=...>`, `<transform name=...>`, ...).
+#[derive(Debug)]
+pub(super) struct Prop {
+    pub(super) name: String,
+    /// The element name: float, integer, rgb, point, ...
+    pub(super) tag: String,
+    pub(super) value: Value,
+    pub(super) loc: Loc,
+    /// The element as written (after substitution), for messages.
+    pub(super) desc: String,
+}
+
+/// An object element (`<bsdf>`, `<shape>`, ...) or the `<scene>`.
+#[derive(Debug)]
+pub(super) struct Node {
+    pub(super) tag: String,
+    /// The `type` attribute; empty for the scene.
+    pub(super) plugin: String,
+    pub(super) id: Option<String>,
+    pub(super) name: Option<String>,
+    pub(super) loc: Loc,
+    pub(super) desc: String,
+    pub(super) props: Vec<Prop>,
+    pub(super) children: Vec<Child>,
+}
+
+#[derive(Debug)]
+pub(super) struct RefNode {
+    pub(super) id: String,
+    pub(super) name: Option<String>,
+    pub(super) loc: Loc,
+    pub(super) desc: String,
+}
+
+#[derive(Debug)]
+pub(super) enum Child {
+    Object(Node),
+    Ref(RefNode),
+}
+
+pub(super) fn error(
+    file: &str,
+    kind: Kind,
+    loc: Loc,
+    element: &str,
+    message: impl Into<String>,
+) -> SceneError {
+    SceneError {
+        kind,
+        file: file.to_string(),
+        line: loc.line,
+        column: loc.column,
+        element: element.to_string(),
+        message: message.into(),
+    }
+}
+
+impl Node {
+    pub(super) fn err(&self, file: &str, kind: Kind, message: impl Into<String>) -> SceneError {
+        error(file, kind, self.loc, &self.desc, message)
+    }
+}
+
+impl Prop {
+    pub(super) fn err(&self, file: &str, kind: Kind, message: impl Into<String>) -> SceneError {
+        error(file, kind, self.loc, &self.desc, message)
+    }
+}
+
+impl RefNode {
+    pub(super) fn err(&self, file: &str, kind: Kind, message: impl Into<String>) -> SceneError {
+        error(file, kind, self.loc, &self.desc, message)
+    }
+}
+
+fn describe(tag: &str, attrs: &[(String, String)]) -> String {
+    let mut s = format!("<{tag}");
+    for (k, v) in attrs {
+        s.push_str(&format!(" {k}=\"{v}\""));
+    }
+    s.push('>');
+    s
+}
+
+/// Splits a list of numbers as Mitsuba's `tokenize` (commas and whitespace).
+fn tokens(s: &str) -> Vec<&str> {
+    s.split(|c: char| c == ',' || c.is_whitespace())
+        .filter(|t| !t.is_empty())
+        .collect()
+}
+
+/// Parses a finite float, or says what is wrong with the text.
+pub(super) fn parse_float(s: &str) -> std::result::Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(format!(
+            "\"{s}\" is not a finite number; refray needs finite values"
+        )),
+        Err(_) => Err(format!(
+            "could not parse \"{s}\" as a floating-point number"
+        )),
+    }
+}
+
+pub(super) struct Builder<'a, 'input> {
+    pub(super) file: &'a str,
+    pub(super) doc: &'a roxmltree::Document<'input>,
+    /// Sorted by decreasing key length, as Mitsuba substitutes.
+    pub(super) params: Vec<Param>,
+    pub(super) notes: Vec<String>,
+    pub(super) ids: HashMap<String, Loc>,
+}
+
+impl Builder<'_, '_> {
+    pub(super) fn loc(&self, node: roxmltree::Node) -> Loc {
+        let pos = self.doc.text_pos_at(node.range().start);
+        Loc {
+            line: pos.row,
+            column: pos.col,
+        }
+    }
+
+    pub(super) fn err(
+        &self,
+        node: roxmltree::Node,
+        attrs: &[(String, String)],
+        kind: Kind,
+        msg: impl Into<String>,
+    ) -> SceneError {
+        error(
+            self.file,
+            kind,
+            self.loc(node),
+            &describe(node.tag_name().name(), attrs),
+            msg,
+        )
+    }
+
+    /// Replaces `$name`s in `value` as Mitsuba does; `Err` carries an undefined name.
+    pub(super) fn substitute(&mut self, value: &str) -> std::result::Result<String, String> {
+        if !value.contains('$') {
+            return Ok(value.to_string());
+        }
+        let mut s = value.to_string();
+        for p in &mut self.params {
+            let mut pos = 0;
+            while let Some(off) = s[pos..].find(&p.key) {
+                let at = pos + off;
+                if at > 0 && s.as_bytes()[at - 1] == b'\\' {
+                    pos = at + p.key.len();
+                    continue;
+                }
+                s.replace_range(at..at + p.key.len(), &p.value);
+                p.used = true;
+                pos = at + p.value.len();
+            }
+        }
+        let mut pos = 0;
+        while let Some(off) = s[pos..].find('$') {
+            let at = pos + off;
+            if at > 0 && s.as_bytes()[at - 1] == b'\\' {
+                pos = at + 1;
+                continue;
+            }
+            let name: String = s[at + 1..]
+                .chars()
+                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                .collect();
+            return Err(name);
+        }
+        Ok(s.replace("\\$", "$"))
+    }
+
+    /// The element's attributes after substitution.
+    pub(super) fn attrs(&mut self, node: roxmltree::Node) -> Result<Vec<(String, String)>> {
+        let raw: Vec<(String, String)> = node
+            .attributes()
+            .map(|a| (a.name().to_string(), a.value().to_string()))
+            .collect();
+        let mut out = Vec::with_capacity(raw.len());
+        for (k, v) in &raw {
+            match self.substitute(v) {
+                Ok(s) => out.push((k.clone(), s)),
+                Err(name) => {
+                    return Err(self.err(
+                        node,
+                        &raw,
+                        Kind::UndefinedVariable,
+                        format!(
+                            "undefined parameter ${name}: define it with <default name=\"{name}\" value=\"...\"/> \
+                             before this element, or on the command line with -D {name}=..."
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Mitsuba's `check_attributes`: no attribute outside `allowed`, all of `required` present.
+    pub(super) fn check_attrs(
+        &self,
+        node: roxmltree::Node,
+        attrs: &[(String, String)],
+        allowed: &[&str],
+        required: &[&str],
+    ) -> Result<()> {
+        let tag = node.tag_name().name();
+        for (k, _) in attrs {
+            if !allowed.contains(&k.as_str()) && !required.contains(&k.as_str()) {
+                return Err(self.err(
+                    node,
+                    attrs,
+                    Kind::UnknownProperty,
+                    format!(
+                        "unexpected attribute \"{k}\" in <{tag}>; it takes {}",
+                        join_names(required, allowed)
+                    ),
+                ));
+            }
+        }
+        for r in required {
+            if !attrs.iter().any(|(k, _)| k == r) {
+                return Err(self.err(
+                    node,
+                    attrs,
+                    Kind::Missing,
+                    format!("<{tag}> needs a \"{r}\" attribute"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    pub(super) fn no_element_children(
+        &self,
+        node: roxmltree::Node,
+        attrs: &[(String, String)],
+    ) -> Result<()> {
+        if let Some(c) = node.children().find(|c| c.is_element()) {
+            return Err(self.err(
+                node,
+                attrs,
+                Kind::UnknownProperty,
+                format!(
+                    "<{}> cannot occur inside a property element",
+                    c.tag_name().name()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    pub(super) fn root(&mut self) -> Result<Node> {
+        let xml = self.doc.root_element();
+        let attrs = self.attrs(xml)?;
+        let tag = xml.tag_name().name();
+        if tag != "scene" {
+            return Err(self.err(
+                xml,
+                &attrs,
+                Kind::Unsupported,
+                "the root element must be <scene version=\"3.x.y\">",
+            ));
+        }
+        self.check_attrs(xml, &attrs, &["type", "id", "name"], &["version"])?;
+        let version = &attrs
+            .iter()
+            .find(|(k, _)| k == "version")
+            .map(|(_, v)| v.clone())
+            .unwrap_or_default();
+        let parts: Vec<&str> = version.trim().split('.').collect();
+        let numbers: Option<Vec<u32>> = parts.iter().map(|p| p.parse().ok()).collect();
+        match numbers {
+            Some(n) if (1..=3).contains(&n.len()) => {
+                if n[0] < 2 {
+                    return Err(self.err(
+                        xml,
+                        &attrs,
+                        Kind::Unsupported,
+                        format!(
+                            "scene version {version} is a Mitsuba 0.x file (camelCase names); \
+                             refray reads Mitsuba 2 and 3 files (version 2.0.0 or later)"
+                        ),
+                    ));
+                }
+            }
+            _ => {
+                return Err(self.err(
+                    xml,
+                    &attrs,
+                    Kind::InvalidValue,
+                    format!("invalid version number \"{version}\""),
+                ));
+            }
+        }
+        let mut node = Node {
+            tag: "scene".into(),
+            plugin: String::new(),
+            id: None,
+            name: None,
+            loc: self.loc(xml),
+            desc: describe(tag, &attrs),
+            props: Vec::new(),
+            children: Vec::new(),
+        };
+        for c in xml.children().filter(|c| c.is_element()) {
+            self.element(c, &mut node)?;
+        }
+        Ok(node)
+    }
+
+    /// Adds one child element of `parent` (an object, a property, a reference or a default).
+    pub(super) fn element(&mut self, xml: roxmltree::Node, parent: &mut Node) -> Result<()> {
+        let attrs = self.attrs(xml)?;
+        let tag = xml.tag_name().name();
+        let get = |k: &str| attrs.iter().find(|(a, _)| a == k).map(|(_, v)| v.clone());
+        match tag {
+            "integrator" | "sensor" | "film" | "sampler" | "rfilter" | "shape" | "bsdf"
+            | "emitter" => {
+                self.check_attrs(xml, &attrs, &["id", "name"], &["type"])?;
+                // Objects nest a few levels deep (scene, shape, twosided, bsdf); the limit keeps
+                // the recursive readers' stack bounded on hostile input.
+                if xml.ancestors().count() > MAX_NESTING {
+                    return Err(self.err(
+                        xml,
+                        &attrs,
+                        Kind::InvalidValue,
+                        format!("objects are nested more than {MAX_NESTING} levels deep"),
+                    ));
+                }
+                let node = Node {
+                    tag: tag.to_string(),
+                    plugin: get("type").unwrap_or_default(),
+                    id: get("id"),
+                    name: get("name"),
+                    loc: self.loc(xml),
+                    desc: describe(tag, &attrs),
+                    props: Vec::new(),
+                    children: Vec::new(),
+                };
+                if let Some(id) = &node.id {
+                    if let Some(prev) = self.ids.get(id) {
+                        return Err(self.err(
+                            xml,
+                            &attrs,
+                            Kind::InvalidValue,
+                            format!("duplicate id \"{id}\" (first used at line {})", prev.line),
+                        ));
+                    }
+                    self.ids.insert(id.clone(), node.loc);
+                }
+                if let Some(name) = &node.name {
+                    self.check_unique(xml, &attrs, parent, name)?;
+                }
+                let mut node = node;
+                for c in xml.children().filter(|c| c.is_element()) {
+                    self.element(c, &mut node)?;
+                }
+                parent.children.push(Child::Object(node));
+            }
+            "scene" => {
+                return Err(self.err(
+                    xml,
+                    &attrs,
+                    Kind::Unsupported,
+                    "<scene> can only be the root element",
+                ));
+            }
+            "texture" => {
+                return Err(self.err(
+                    xml,
+                    &attrs,
+                    Kind::Unsupported,
+                    "textures are not supported; give the value as <rgb> or <float>",
+                ));
+            }
+            "spectrum" | "blackbody" => {
+                return Err(self.err(
+                    xml,
+                    &attrs,
+                    Kind::Unsupported,
+                    "spectral values are not supported (refray renders in RGB, and Mitsuba's RGB \
+                     variants convert spectra); give the value as <rgb name=\"...\" value=\"r, g, b\"> or <float>",
+                ));
+            }
+            "medium" | "phase" | "volume" => {
+                return Err(self.err(
+                    xml,
+                    &attrs,
+                    Kind::Unsupported,
+                    format!("participating media (<{tag}>) are not supported by refray's Whitted renderer"),
+                ));
+            }
+            "include" | "path" | "alias" => {
+                return Err(self.err(
+                    xml,
+                    &attrs,
+                    Kind::Unsupported,
+                    format!("<{tag}> is not supported; refray reads a scene from a single file"),
+                ));
+            }
+            "translate" | "rotate" | "scale" | "lookat" | "matrix" => {
+                return Err(self.err(
+                    xml,
+                    &attrs,
+                    Kind::InvalidValue,
+                    format!("<{tag}> can only appear inside a <transform>"),
+                ));
+            }
+            "default" => {
+                self.check_attrs(xml, &attrs, &[], &["name", "value"])?;
+                self.no_element_children(xml, &attrs)?;
+                let name = get("name").unwrap_or_default();
+                if name.is_empty() {
+                    return Err(self.err(
+                        xml,
+                        &attrs,
+                        Kind::InvalidValue,
+                        "<default>: name must be non-empty",
+                    ));
+                }
+                let key = format!("${name}");
+                if !self.params.iter().any(|p| p.key == key) {
+                    let param = Param {
+                        key,
+                        value: get("value").unwrap_or_default(),
+                        used: true,
+                    };
+                    let at = self
+                        .params
+                        .iter()
+                        .position(|p| p.key.len() < param.key.len())
+                        .unwrap_or(self.params.len());
+                    self.params.insert(at, param);
+                }
+            }
+            "ref" => {
+                self.check_attrs(xml, &attrs, &["name"], &["id"])?;
+                self.no_element_children(xml, &attrs)?;
+                let name = get("name");
+                if let Some(name) = &name {
+                    self.check_unique(xml, &attrs, parent, name)?;
+                }
+                parent.children.push(Child::Ref(RefNode {
+                    id: get("id").unwrap_or_default(),
+                    name,
+                    loc: self.loc(xml),
+                    desc: describe(tag, &attrs),
+                }));
+            }
+            "float" | "integer" | "boolean" | "string" | "rgb" | "point" | "vector"
+            | "transform" => {
+                let value = self.property(xml, &attrs, tag)?;
+                let name = get("name").unwrap_or_default();
+                self.check_unique(xml, &attrs, parent, &name)?;
+                parent.props.push(Prop {
+                    name,
+                    tag: tag.to_string(),
+                    value,
+                    loc: self.loc(xml),
+                    desc: describe(tag, &attrs),
+                });
+            }
+            _ => {
+                return Err(self.err(
+                    xml,
+                    &attrs,
+                    Kind::Unsupported,
+                    format!(
+                        "unknown element <{tag}>; refray reads integrator, sensor, film, sampler, rfilter, \
+                         shape, bsdf, emitter, default, ref and the properties integer, float, boolean, \
+                         string, rgb, point, vector, transform"
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Mitsuba: a property name may occur once per object.
+    pub(super) fn check_unique(
+        &self,
+        xml: roxmltree::Node,
+        attrs: &[(String, String)],
+        parent: &Node,
+        name: &str,
+    ) -> Result<()> {
+        let prev = parent
+            .props
+            .iter()
+            .find(|p| p.name == name)
+            .map(|p| p.loc)
+            .or_else(|| {
+                parent.children.iter().find_map(|c| match c {
+                    Child::Object(n) if n.name.as_deref() == Some(name) => Some(n.loc),
+                    Child::Ref(r) if r.name.as_deref() == Some(name) => Some(r.loc),
+                    _ => None,
+                })
+            });
+        match prev {
+            Some(loc) => Err(self.err(
+                xml,
+                attrs,
+                Kind::InvalidValue,
+                format!(
+                    "property \"{name}\" was specified multiple times (first at line {})",
+                    loc.line
+                ),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    pub(super) fn property(
+        &mut self,
+        xml: roxmltree::Node,
+        attrs: &[(String, String)],
+        tag: &str,
+    ) -> Result<Value> {
+        let get = |k: &str| attrs.iter().find(|(a, _)| a == k).map(|(_, v)| v.as_str());
+        let invalid = |msg: String| self.err(xml, attrs, Kind::InvalidValue, msg);
+        if tag == "transform" {
+            self.check_attrs(xml, attrs, &[], &["name"])?;
+            return self.transform(xml, attrs).map(Value::Transform);
+        }
+        self.no_element_children(xml, attrs)?;
+        match tag {
+            "point" | "vector" => {
+                self.check_attrs(xml, attrs, &["value", "x", "y", "z"], &["name"])?;
+                let v = self.xyz(xml, attrs, None)?;
+                Ok(Value::Vec3(v))
+            }
+            _ => {
+                self.check_attrs(xml, attrs, &[], &["name", "value"])?;
+                let value = get("value").unwrap_or_default();
+                match tag {
+                    "float" => parse_float(value).map(Value::Float).map_err(invalid),
+                    "integer" => {
+                        value.trim().parse::<i64>().map(Value::Int).map_err(|_| {
+                            invalid(format!("could not parse \"{value}\" as an integer"))
+                        })
+                    }
+                    "boolean" => match value.trim().to_lowercase().as_str() {
+                        "true" => Ok(Value::Bool(true)),
+                        "false" => Ok(Value::Bool(false)),
+                        _ => Err(invalid(format!(
+                            "could not parse \"{value}\" as a boolean: must be \"true\" or \"false\""
+                        ))),
+                    },
+                    "string" => Ok(Value::Str(value.to_string())),
+                    "rgb" => {
+                        let t = tokens(value);
+                        if t.len() != 1 && t.len() != 3 {
+                            return Err(invalid(format!(
+                                "<rgb> needs one or three values, got {}",
+                                t.len()
+                            )));
+                        }
+                        let v: Vec<f64> = t
+                            .iter()
+                            .map(|s| parse_float(s))
+                            .collect::<std::result::Result<_, _>>()
+                            .map_err(invalid)?;
+                        Ok(Value::Rgb(if v.len() == 1 {
+                            DVec3::splat(v[0])
+                        } else {
+                            DVec3::new(v[0], v[1], v[2])
+                        }))
+                    }
+                    _ => unreachable!("property tags are matched by the caller"),
+                }
+            }
+        }
+    }
+
+    /// x, y, z attributes (or `value` with one or three numbers, which Mitsuba expands to them).
+    /// `default` = None makes all three required (points and vectors).
+    pub(super) fn xyz(
+        &self,
+        xml: roxmltree::Node,
+        attrs: &[(String, String)],
+        default: Option<f64>,
+    ) -> Result<DVec3> {
+        let get = |k: &str| attrs.iter().find(|(a, _)| a == k).map(|(_, v)| v.as_str());
+        let invalid = |msg: String| self.err(xml, attrs, Kind::InvalidValue, msg);
+        let mut c: [Option<f64>; 3] = [None; 3];
+        if let Some(value) = get("value") {
+            if get("x").is_some() || get("y").is_some() || get("z").is_some() {
+                return Err(invalid(
+                    "cannot mix \"value\" and \"x\"/\"y\"/\"z\" attributes".into(),
+                ));
+            }
+            let t = tokens(value);
+            let v: Vec<f64> = t
+                .iter()
+                .map(|s| parse_float(s))
+                .collect::<std::result::Result<_, _>>()
+                .map_err(invalid)?;
+            match v.len() {
+                1 => c = [Some(v[0]); 3],
+                3 => c = [Some(v[0]), Some(v[1]), Some(v[2])],
+                n => {
+                    return Err(invalid(format!(
+                        "\"value\" must hold 1 or 3 numbers, got {n}"
+                    )));
+                }
+            }
+        } else {
+            for (i, k) in ["x", "y", "z"].iter().enumerate() {
+                if let Some(s) = get(k) {
+                    c[i] = Some(parse_float(s).map_err(invalid)?);
+                }
+            }
+        }
+        let mut out = [0.0; 3];
+        for (i, k) in ["x", "y", "z"].iter().enumerate() {
+            out[i] = match (c[i], default) {
+                (Some(v), _) => v,
+                (None, Some(d)) => d,
+                (None, None) => {
+                    return Err(self.err(
+                        xml,
+                        attrs,
+                        Kind::Missing,
+                        format!(
+                            "<{}> needs \"{k}\" (or value=\"x, y, z\")",
+                            xml.tag_name().name()
+                        ),
+                    ));
+                }
+            };
+        }
+        Ok(DVec3::from_array(out))
+    }
+
+    /// A `<transform>`: its operations composed in document order, each after the previous.
+    pub(super) fn transform(
+        &mut self,
+        xml: roxmltree::Node,
+        attrs: &[(String, String)],
+    ) -> Result<DMat4> {
+        let mut m = DMat4::IDENTITY;
+        for op in xml.children().filter(|c| c.is_element()) {
+            let a = self.attrs(op)?;
+            self.no_element_children(op, &a)?;
+            let get = |k: &str| a.iter().find(|(n, _)| n == k).map(|(_, v)| v.as_str());
+            let invalid = |msg: String| self.err(op, &a, Kind::InvalidValue, msg);
+            let vec3 = |s: &str| -> Result<DVec3> {
+                let t = tokens(s);
+                if t.len() != 3 {
+                    return Err(invalid(format!(
+                        "expected 3 values in \"{s}\", got {}",
+                        t.len()
+                    )));
+                }
+                let v: Vec<f64> = t
+                    .iter()
+                    .map(|s| parse_float(s))
+                    .collect::<std::result::Result<_, _>>()
+                    .map_err(invalid)?;
+                Ok(DVec3::new(v[0], v[1], v[2]))
+            };
+            let tag = op.tag_name().name();
+            let step = match tag {
+                "translate" => {
+                    self.check_attrs(op, &a, &["value", "x", "y", "z"], &[])?;
+                    tf::translate(self.xyz(op, &a, Some(0.0))?)
+                }
+                "scale" => {
+                    self.check_attrs(op, &a, &["value", "x", "y", "z"], &[])?;
+                    tf::scale(self.xyz(op, &a, Some(1.0))?)
+                }
+                "rotate" => {
+                    self.check_attrs(op, &a, &["value", "x", "y", "z"], &["angle"])?;
+                    let axis = self.xyz(op, &a, Some(0.0))?;
+                    if axis == DVec3::ZERO {
+                        return Err(invalid("rotation axis cannot be zero".into()));
+                    }
+                    let angle = parse_float(get("angle").unwrap_or_default()).map_err(invalid)?;
+                    if (axis.length() - 1.0).abs() > 1e-6 {
+                        let loc = self.loc(op);
+                        self.notes.push(format!(
+                            "{}:{}:{}: rotation axis ({}, {}, {}) is not unit length; Mitsuba uses it as \
+                             given (the matrix is then not a rotation), and so does refray",
+                            self.file, loc.line, loc.column, axis.x, axis.y, axis.z
+                        ));
+                    }
+                    tf::rotate(axis, angle)
+                }
+                "lookat" => {
+                    self.check_attrs(op, &a, &["up"], &["origin", "target"])?;
+                    let origin = vec3(get("origin").unwrap_or_default())?;
+                    let target = vec3(get("target").unwrap_or_default())?;
+                    let up = match get("up") {
+                        Some(s) if !s.trim().is_empty() => vec3(s)?,
+                        _ => DVec3::ZERO,
+                    };
+                    tf::look_at(origin, target, up).ok_or_else(|| {
+                        invalid("invalid lookat transformation: target equals origin, or up is parallel to the viewing direction".into())
+                    })?
+                }
+                "matrix" => {
+                    self.check_attrs(op, &a, &[], &["value"])?;
+                    let t = tokens(get("value").unwrap_or_default());
+                    if t.len() != 16 && t.len() != 9 {
+                        return Err(invalid(format!(
+                            "matrix must have 9 or 16 values, got {}",
+                            t.len()
+                        )));
+                    }
+                    let v: Vec<f64> = t
+                        .iter()
+                        .map(|s| parse_float(s))
+                        .collect::<std::result::Result<_, _>>()
+                        .map_err(invalid)?;
+                    let n = if v.len() == 16 { 4 } else { 3 };
+                    let mut rows = [
+                        [0.0, 0.0, 0.0, 0.0],
+                        [0.0, 0.0, 0.0, 0.0],
+                        [0.0, 0.0, 0.0, 0.0],
+                        [0.0, 0.0, 0.0, 1.0],
+                    ];
+                    rows[0][0] = 1.0;
+                    rows[1][1] = 1.0;
+                    rows[2][2] = 1.0;
+                    for i in 0..n {
+                        for j in 0..n {
+                            rows[i][j] = v[i * n + j];
+                        }
+                    }
+                    let m = tf::from_rows4(rows);
+                    if !tf::is_affine(&m) {
+                        return Err(invalid("the last row of a matrix must be 0 0 0 1 (projective transforms are not supported)".into()));
+                    }
+                    m
+                }
+                _ => {
+                    return Err(self.err(
+                        op,
+                        &a,
+                        Kind::Unsupported,
+                        format!("unexpected <{tag}> inside <transform>; it takes translate, rotate, scale, lookat, matrix"),
+                    ));
+                }
+            };
+            m = step * m;
+        }
+        if !m.is_finite() {
+            return Err(self.err(
+                xml,
+                attrs,
+                Kind::InvalidValue,
+                "the transform is not finite",
+            ));
+        }
+        if tf::is_singular(&m) {
+            return Err(self.err(
+                xml,
+                attrs,
+                Kind::InvalidValue,
+                format!("singular transform (determinant {}): it flattens space, and normals are undefined", tf::linear(&m).determinant()),
+            ));
+        }
+        Ok(m)
+    }
+}
+
+fn join_names(required: &[&str], allowed: &[&str]) -> String {
+    let names: Vec<&str> = required.iter().chain(allowed).copied().collect();
+    if names.is_empty() {
+        "no attributes".into()
+    } else {
+        names.join(", ")
+    }
+}
+
+pub(super) fn collect_ids<'n>(node: &'n Node, ids: &mut HashMap<String, &'n Node>) {
+    for c in &node.children {
+        if let Child::Object(n) = c {
+            if let Some(id) = &n.id {
+                ids.insert(id.clone(), n);
+            }
+            collect_ids(n, ids);
+        }
+    }
+}
