@@ -416,10 +416,20 @@ impl Triangle {
     /// The point at barycentrics (`b1`, `b2`), with pbrt's bound γ(7)·Σ|bᵢpᵢ| on its error.
     #[must_use]
     pub fn surface_point(&self, b1: f32, b2: f32) -> SurfacePoint {
-        let b0 = (1.0 - b1 - b2).max(0.0);
-        let [p0, p1, p2] = self.p;
-        let p = b0 * p0 + b1 * p1 + b2 * p2;
-        let p_error = gamma(7) * ((b0 * p0).abs() + (b1 * p1).abs() + (b2 * p2).abs());
+        // Interpolated in f64 with weights that sum to one, so the point lies in the triangle's
+        // plane up to the f64 rounding, and its only sizeable error is the final rounding to
+        // f32: half an ulp per coordinate, where an f32 interpolation would be off by
+        // γ(7)·Σ|bᵢpᵢ| (several ulps), which far from the origin pushes spawned rays by a
+        // visible fraction of small objects.
+        let (b1, b2) = (f64::from(b1), f64::from(b2));
+        let b0 = 1.0 - b1 - b2;
+        let [p0, p1, p2] = self.p.map(|p| p.as_dvec3());
+        let p64 = b0 * p0 + b1 * p1 + b2 * p2;
+        let p = p64.as_vec3();
+        // |fl32(p64) − p64| ≤ ε|p64| ≤ γ(1)|p|, and the f64 sum (b0 included) is within
+        // 6u·Σ|bᵢpᵢ| (u = 2⁻⁵³) of the exact affine combination; γ(2) and 8u leave a margin.
+        let sum = (b0 * p0).abs() + (b1 * p1).abs() + (b2 * p2).abs();
+        let p_error = gamma(2) * p.abs() + (8.0 * f64::EPSILON * 0.5 * sum).as_vec3();
         SurfacePoint {
             p,
             p_error,
@@ -459,8 +469,27 @@ fn t_scaled_error(
     unit: f64,
 ) -> f64 {
     let g = |n: f64| n * unit / (1.0 - n * unit);
+    let (de, dz) = sheared_errors(x, y, z, p_z, unit);
+    let (z, e) = (z.map(f64::abs), e.map(f64::abs));
+    (0..3)
+        .map(|i| g(3.0) * e[i] * z[i] + de[i] * z[i] + (e[i] + de[i]) * dz[i])
+        .sum::<f64>()
+        * (1.0 + g(4.0))
+}
+
+/// Bounds on the rounding errors of the edge functions `eᵢ` and of the depths `zᵢ` of
+/// [`Triangle::intersect`], from the sheared vertices and unsheared depths (see
+/// [`t_scaled_error`]).
+fn sheared_errors(
+    x: [f64; 3],
+    y: [f64; 3],
+    z: [f64; 3],
+    p_z: [f64; 3],
+    unit: f64,
+) -> ([f64; 3], [f64; 3]) {
+    let g = |n: f64| n * unit / (1.0 - n * unit);
     let abs = |v: [f64; 3]| v.map(f64::abs);
-    let (x, y, z, p_z, e) = (abs(x), abs(y), abs(z), abs(p_z), abs(e));
+    let (x, y, z, p_z) = (abs(x), abs(y), abs(z), abs(p_z));
     // x = (p − o)[kx] − sx·(p − o)[kz] with |sx| ≤ 1: five roundings; z = sz·(p − o)[kz]: three.
     let dx: [f64; 3] = std::array::from_fn(|i| g(5.0) * (x[i] + p_z[i]));
     let dy: [f64; 3] = std::array::from_fn(|i| g(5.0) * (y[i] + p_z[i]));
@@ -476,11 +505,44 @@ fn t_scaled_error(
                     + y[k] * dx[j]
                     + dy[k] * dx[j])
     };
-    let de = [de(1, 2), de(2, 0), de(0, 1)];
-    (0..3)
-        .map(|i| g(3.0) * e[i] * z[i] + de[i] * z[i] + (e[i] + de[i]) * dz[i])
-        .sum::<f64>()
-        * (1.0 + g(4.0))
+    ([de(1, 2), de(2, 0), de(0, 1)], dz)
+}
+
+impl Triangle {
+    /// A conservative bound on `|t − t_exact|` for the `t` that [`Triangle::intersect`] reports
+    /// on `ray` (`t_exact` the exact ray parameter of the plane of the f32 vertices), for tests
+    /// and diagnostics: the error of `t_scaled` and of `det = Σ eᵢ` carried through the
+    /// division, evaluated in f64. `None` if the ray is parallel to the plane.
+    #[must_use]
+    pub fn t_error_bound(&self, ray: &Ray) -> Option<f64> {
+        let pre = TriRay::new(ray.d);
+        let (kx, ky, kz) = (pre.kx, pre.ky, pre.kz);
+        let a = self.p.map(|p| (p - ray.o).to_array().map(f64::from));
+        let (sx, sy, sz) = (f64::from(pre.sx), f64::from(pre.sy), f64::from(pre.sz));
+        let x = a.map(|a| a[kx] - sx * a[kz]);
+        let y = a.map(|a| a[ky] - sy * a[kz]);
+        let z = a.map(|a| sz * a[kz]);
+        let p_z = a.map(|a| a[kz]);
+        let e = [
+            x[2] * y[1] - y[2] * x[1],
+            x[0] * y[2] - y[0] * x[2],
+            x[1] * y[0] - y[1] * x[0],
+        ];
+        let unit = f64::from(MACHINE_EPSILON);
+        let g = |n: f64| n * unit / (1.0 - n * unit);
+        let det: f64 = e.iter().sum();
+        let (de, _) = sheared_errors(x, y, z, p_z, unit);
+        let det_error = de.iter().sum::<f64>() + g(2.0) * e.iter().map(|v| v.abs()).sum::<f64>();
+        let t_scaled: f64 = (0..3).map(|i| e[i] * z[i]).sum();
+        let ts_error = t_scaled_error(x, y, z, p_z, e, unit);
+        let low = det.abs() - det_error;
+        if low <= 0.0 {
+            return None;
+        }
+        // t = fl(t_scaled · fl(1/det)): |t − t̂| ≤ (δts + |t̂|·δdet) / (|det| − δdet) + γ(2)·|t|.
+        let t = t_scaled / det;
+        Some((ts_error + t.abs() * det_error) / low + g(3.0) * t.abs())
+    }
 }
 
 /// 1 + 2⁻⁴⁰: covers the f64 rounding of [`t_scaled_error`] and [`t_scaled_error_cheap`].
@@ -759,6 +821,43 @@ mod tests {
                 f64::from(MACHINE_EPSILON),
             );
             proptest::prop_assert!(t_scaled_error_cheap(x, y, z, p_z, e) >= full);
+        }
+
+        /// The reported t is within `t_error_bound` of the t of the plane of the f32 vertices,
+        /// computed in f64 from a point of the plane (exact to ~1e-15 relative), over scales,
+        /// offsets from the origin and grazing angles.
+        #[test]
+        fn triangle_t_within_its_error_bound(
+            scale_exp in -4.0f32..6.0,
+            offset_exp in -2.0f32..4.0,
+            v in proptest::array::uniform9(-1.0f32..1.0),
+            o in proptest::array::uniform3(-3.0f32..3.0),
+            b in (0.0f32..1.0, 0.0f32..1.0),
+        ) {
+            let s = 10f32.powf(scale_exp);
+            let shift = Vec3::new(0.48, 0.6, 0.64) * s * 10f32.powf(offset_exp);
+            let p = [
+                Vec3::new(v[0], v[1], v[2]) * s + shift,
+                Vec3::new(v[3], v[4], v[5]) * s + shift,
+                Vec3::new(v[6], v[7], v[8]) * s + shift,
+            ];
+            let tri = Triangle { p };
+            let (b1, b2) = if b.0 + b.1 > 1.0 { (1.0 - b.0, 1.0 - b.1) } else { b };
+            let target = (1.0 - b1 - b2) * p[0] + b1 * p[1] + b2 * p[2];
+            let origin = Vec3::from(o) * s + shift;
+            let Some(d) = (target - origin).try_normalize() else { return Ok(()) };
+            let ray = Ray::new(origin, d);
+            let Some(h) = tri.intersect(&ray, &TriRay::new(ray.d), f32::INFINITY) else {
+                return Ok(());
+            };
+            let Some(bound) = tri.t_error_bound(&ray) else { return Ok(()) };
+            let [a, b, c] = p.map(|q| q.as_dvec3());
+            let n = (b - a).cross(c - a);
+            let t64 = n.dot(a - ray.o.as_dvec3()) / n.dot(ray.d.as_dvec3());
+            proptest::prop_assert!(
+                (f64::from(h.t) - t64).abs() <= bound + 1e-12 * t64.abs(),
+                "t = {}, f64 {t64}, bound {bound:e}", h.t
+            );
         }
 
         /// A primitive accepts a hit exactly when its computed t is below t_max, so the nearest

@@ -12,15 +12,19 @@
 //! `intersect(ray, ∞)` and `occluded(ray, t_occ)` of both intersectors.
 //!
 //! **Tolerance on t.** Embree (Plücker test, `rcp` of the denominator) and refray (watertight
-//! shear test) compute a triangle's `t` with different float formulas. Both start from the
-//! vertices relative to the ray origin, rounded with an error of about ε·R, R = max |pᵢ − o|;
-//! after that, each computes the exact hit of a plane moved by O(ε·(R + t|d|)) along its normal
-//! and tilted about the triangle, which moves the hit along the ray by that amount over
-//! |cos θ| = |n·d̂|. So |t_embree − t_refray|·|d| ≤ K·ε·(R + t|d|) / |cos θ| with ε = 2⁻²⁴;
-//! counting the roundings of both formulas (about 8 each, plus Embree's refined `rcp`) gives
-//! K = 16. The largest |Δt| seen is about 0.3 of that bound; each test prints its largest ratio.
-//! Spheres go through refray's own sphere test inside Embree, so their `t` must be bit-identical
-//! (tolerance 0).
+//! shear test) compute a triangle's `t` with different float formulas. refray's error has a
+//! conservative bound ([`Triangle::t_error_bound`]: the rounding of the sheared vertices, the
+//! edge functions and `t_scaled`, carried through the division), and every hit both report on
+//! the same triangle checks refray's `t` against the f64 `t` within that bound. Embree's error is
+//! estimated: both start from the vertices relative to the ray origin, rounded with an error of
+//! about ε·R, R = max |pᵢ − o|; after that, each computes the exact hit of a plane moved by
+//! O(ε·(R + t|d|)) along its normal and tilted about the triangle, which moves the hit along the
+//! ray by that amount over |cos θ| = |n·d̂|. So |t_embree − t|·|d| ≤ K·ε·(R + t|d|) / |cos θ|
+//! with ε = 2⁻²⁴, K = 16 for Embree's roundings. The two `t` must agree within the sum of both
+//! (refray's bound is often the larger: at grazing incidence on a large triangle refray's `t`
+//! was seen 24·ε·R/|cos θ| from the f64 one, inside its bound, while Embree's was closer); each
+//! test prints its largest |Δt| over the tolerance. Spheres go through refray's own sphere test
+//! inside Embree, so their `t` must be bit-identical (tolerance 0).
 //!
 //! **Ties.** When the two intersectors report different primitives, the ray is a tie if both
 //! report hits whose `t` agree within the larger of the two primitives' tolerances: the ray
@@ -184,16 +188,22 @@ fn t_tolerance(prim: &Primitive, ray: &Ray, t: f32) -> f32 {
     match prim {
         Primitive::Sphere(_) | Primitive::QuadraticSphere(_) => 0.0,
         Primitive::Triangle(tri) | Primitive::MollerTrumboreTriangle(tri) => {
-            let d_len = ray.d.length();
-            let cos = (tri.geometric_normal().dot(ray.d) / d_len).abs();
-            let reach = tri
-                .p
-                .iter()
-                .map(|p| (*p - ray.o).length())
-                .fold(0.0, f32::max);
-            K_T * MACHINE_EPSILON * (reach + t * d_len) / (cos * d_len)
+            let refray = tri.t_error_bound(ray).map_or(f32::INFINITY, |b| b as f32);
+            refray + embree_t_error(tri, ray, t)
         }
     }
+}
+
+/// The estimate of Embree's error in `t` (see the module doc).
+fn embree_t_error(tri: &Triangle, ray: &Ray, t: f32) -> f32 {
+    let d_len = ray.d.length();
+    let cos = (tri.geometric_normal().dot(ray.d) / d_len).abs();
+    let reach = tri
+        .p
+        .iter()
+        .map(|p| (*p - ray.o).length())
+        .fold(0.0, f32::max);
+    K_T * MACHINE_EPSILON * (reach + t * d_len) / (cos * d_len)
 }
 
 #[derive(Debug, Default)]
@@ -294,14 +304,18 @@ impl Checker<'_> {
                 rep.hits += 1;
                 let dt = (e.hit.t - r.hit.t).abs();
                 if r.prim == e.prim {
+                    self.check_t_bound(ray, &r, rep);
                     let tol = tol(&r);
                     if dt > tol {
                         rep.fail(
                             "t",
                             ray,
                             format!(
-                                "prim {}: refray t = {:?}, Embree t = {:?}, tol {tol:e}",
-                                r.prim, r.hit.t, e.hit.t
+                                "prim {}: refray t = {:?}, Embree t = {:?}, tol {tol:e}{}",
+                                r.prim,
+                                r.hit.t,
+                                e.hit.t,
+                                self.exact(ray, &[Some(r)])
                             ),
                         );
                     } else if tol > 0.0 {
@@ -352,6 +366,28 @@ impl Checker<'_> {
             }
         }
         e.or(r)
+    }
+
+    /// refray's `t` on a triangle lies within its own error bound of the f64 `t`.
+    fn check_t_bound(&self, ray: &Ray, h: &Hit, rep: &mut Report) {
+        let Primitive::Triangle(tri) = &self.prims[h.prim as usize] else {
+            return;
+        };
+        let (Some(bound), x) = (tri.t_error_bound(ray), exact_hit(tri, ray)) else {
+            return;
+        };
+        // The f64 evaluation of the exact t is itself within ~1e-15 relative of the truth.
+        let slack = 1e-12 * x.t.abs();
+        if (f64::from(h.hit.t) - x.t).abs() > bound + slack {
+            rep.fail(
+                "t bound",
+                ray,
+                format!(
+                    "prim {}: refray t = {:?}, f64 t = {:?}, bound {bound:e}",
+                    h.prim, h.hit.t, x.t
+                ),
+            );
+        }
     }
 
     /// Why a hit that only one intersector reports (first) is excused, if it is: "near-origin"
@@ -649,4 +685,11 @@ proptest! {
         prop_assume!(n != (0, 0, 0));
         check_random_scene(seed, log_scale, log_offset, n);
     }
+}
+
+/// Large triangles seen at grazing angles from ~1500 units off the origin: refray's `t` is 2×
+/// further from the f64 `t` than the estimate of Embree's error (within its own bound).
+#[test]
+fn random_scene_with_grazing_large_triangles() {
+    check_random_scene(0x459a_6549_16ee_00ca, 1.689_282_2, 1.476_416_2, (0, 2, 4));
 }
