@@ -1,9 +1,13 @@
 //! Procedural geometry and small helpers shared by the tests, benchmarks and examples: a
-//! reproducible bumpy torus mesh of any size, and the median used to report timings.
+//! reproducible bumpy torus mesh of any size and a bumpy icosphere (both closed), moving a mesh
+//! by a scale and a translation, rays from inside a closed mesh aimed at its vertices and
+//! shared edges (where a non-watertight triangle test lets rays escape), and the median used to
+//! report timings.
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 
-use crate::shape::{Primitive, Triangle};
+use crate::ray::Ray;
+use crate::shape::{Primitive, Sphere, Triangle};
 
 /// SplitMix64: a tiny deterministic hash/generator, so generated meshes are identical
 /// everywhere.
@@ -55,6 +59,250 @@ pub fn noisy_torus(n: u32, m: u32) -> Vec<Primitive> {
         }
     }
     prims
+}
+
+/// A deterministic stream of random numbers (SplitMix64), identical on every platform.
+#[derive(Clone, Debug)]
+pub struct Rng(u64);
+
+impl Rng {
+    #[must_use]
+    pub fn new(seed: u64) -> Self {
+        Self(splitmix(seed))
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        splitmix(self.0)
+    }
+
+    /// Uniform in `[0, 1)` with 53 random bits.
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in `0..n` (`n > 0`; the modulo bias is below 2⁻³² for the sizes used here).
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % n as u64) as usize
+    }
+
+    /// A uniformly distributed unit vector.
+    pub fn unit_vector(&mut self) -> DVec3 {
+        let z = 2.0 * self.next_f64() - 1.0;
+        let phi = std::f64::consts::TAU * self.next_f64();
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        DVec3::new(r * phi.cos(), r * phi.sin(), z)
+    }
+}
+
+/// A closed bumpy icosphere of radius 1 ± 2.5 % per vertex: an icosahedron whose faces are
+/// split `4^subdivisions` times, `20·4^subdivisions` triangles. Every vertex is computed once
+/// and shared bit for bit by the triangles around it.
+#[must_use]
+pub fn noisy_icosphere(subdivisions: u32) -> Vec<Primitive> {
+    let g = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut verts: Vec<DVec3> = [
+        (-1.0, g, 0.0),
+        (1.0, g, 0.0),
+        (-1.0, -g, 0.0),
+        (1.0, -g, 0.0),
+        (0.0, -1.0, g),
+        (0.0, 1.0, g),
+        (0.0, -1.0, -g),
+        (0.0, 1.0, -g),
+        (g, 0.0, -1.0),
+        (g, 0.0, 1.0),
+        (-g, 0.0, -1.0),
+        (-g, 0.0, 1.0),
+    ]
+    .iter()
+    .map(|&(x, y, z)| DVec3::new(x, y, z).normalize())
+    .collect();
+    let mut faces: Vec<[usize; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..subdivisions {
+        let mut midpoints = std::collections::HashMap::new();
+        let mut mid = |a: usize, b: usize, verts: &mut Vec<DVec3>| {
+            *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                verts.push((verts[a] + verts[b]).normalize());
+                verts.len() - 1
+            })
+        };
+        faces = faces
+            .iter()
+            .flat_map(|&[a, b, c]| {
+                let (ab, bc, ca) = (
+                    mid(a, b, &mut verts),
+                    mid(b, c, &mut verts),
+                    mid(c, a, &mut verts),
+                );
+                [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+            })
+            .collect();
+    }
+    let points: Vec<Vec3> = verts
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let noise = (splitmix(i as u64) >> 40) as f64 / (1u64 << 24) as f64;
+            (*v * (1.0 + 0.05 * (noise - 0.5))).as_vec3()
+        })
+        .collect();
+    faces
+        .iter()
+        .map(|f| {
+            Primitive::Triangle(Triangle {
+                p: f.map(|i| points[i]),
+            })
+        })
+        .collect()
+}
+
+/// A uniform scale about the origin followed by a translation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Placement {
+    pub scale: f64,
+    pub translation: DVec3,
+}
+
+impl Placement {
+    /// The local point `p` moved, in f64.
+    #[must_use]
+    pub fn apply(self, p: DVec3) -> DVec3 {
+        p * self.scale + self.translation
+    }
+}
+
+/// Every vertex moved by `place` in f64 and rounded once to f32, so vertices that were shared
+/// bit for bit still are. Spheres are moved the same way.
+#[must_use]
+pub fn transformed(prims: &[Primitive], place: Placement) -> Vec<Primitive> {
+    let scale = place.scale;
+    let map = |p: Vec3| place.apply(p.as_dvec3()).as_vec3();
+    let sphere = |s: Sphere| Sphere {
+        center: map(s.center),
+        radius: (f64::from(s.radius) * scale) as f32,
+    };
+    prims
+        .iter()
+        .map(|prim| match *prim {
+            Primitive::Triangle(t) => Primitive::Triangle(Triangle { p: t.p.map(map) }),
+            Primitive::MollerTrumboreTriangle(t) => {
+                Primitive::MollerTrumboreTriangle(Triangle { p: t.p.map(map) })
+            }
+            Primitive::Sphere(s) => Primitive::Sphere(sphere(s)),
+            Primitive::QuadraticSphere(s) => Primitive::QuadraticSphere(sphere(s)),
+        })
+        .collect()
+}
+
+/// Where a probe ray from inside a closed mesh is aimed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Aim {
+    /// A uniformly random direction.
+    Uniform,
+    /// Exactly at a vertex of the mesh (as rounded to f32 in world space).
+    Vertex,
+    /// At a random point of a triangle edge (every edge of a closed mesh is shared).
+    Edge,
+}
+
+/// A closed mesh to shoot probe rays from: its triangles in local coordinates and how to pick a
+/// point strictly inside it near a given surface point.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ClosedMesh {
+    /// [`noisy_torus`]`(n, m)`: origins within 0.4·r of the tube's core circle, near the target.
+    Torus { n: u32, m: u32 },
+    /// [`noisy_icosphere`]`(subdivisions)`: origins within 0.5 of the centre.
+    Icosphere { subdivisions: u32 },
+}
+
+impl ClosedMesh {
+    #[must_use]
+    pub fn triangles(self) -> Vec<Primitive> {
+        match self {
+            Self::Torus { n, m } => noisy_torus(n, m),
+            Self::Icosphere { subdivisions } => noisy_icosphere(subdivisions),
+        }
+    }
+
+    /// A local point strictly inside the mesh, near the local surface point `near` for the
+    /// torus (so that a ray from it to `near` stays within the tube).
+    fn interior(self, near: DVec3, rng: &mut Rng) -> DVec3 {
+        let ball = |rng: &mut Rng, radius: f64| rng.unit_vector() * radius * rng.next_f64().cbrt();
+        match self {
+            Self::Torus { .. } => {
+                let (x, z) = (near.x, near.z);
+                let len = x.hypot(z).max(1e-9);
+                DVec3::new(10.0 * x / len, 0.0, 10.0 * z / len) + ball(rng, 0.4 * 3.0 * 0.975)
+            }
+            Self::Icosphere { .. } => ball(rng, 0.5),
+        }
+    }
+}
+
+/// `count` rays from strictly inside `mesh` (moved by `place`, like [`transformed`]), each starting at a point inside the closed surface, so in exact arithmetic
+/// every one of them hits it. `local` and `world` are the mesh's triangles before and after the
+/// move (as from [`ClosedMesh::triangles`] and [`transformed`]). Deterministic in `seed`.
+#[must_use]
+pub fn probe_rays(
+    mesh: ClosedMesh,
+    local: &[Primitive],
+    world: &[Primitive],
+    place: Placement,
+    aim: Aim,
+    count: usize,
+    seed: u64,
+) -> Vec<Ray> {
+    let tri = |p: &Primitive| match p {
+        Primitive::Triangle(t) | Primitive::MollerTrumboreTriangle(t) => *t,
+        _ => panic!("probe_rays takes triangle meshes"),
+    };
+    let mut rng = Rng::new(seed);
+    let mut rays = Vec::with_capacity(count);
+    while rays.len() < count {
+        let i = rng.below(local.len());
+        let (lt, wt) = (tri(&local[i]), tri(&world[i]));
+        let k = rng.below(3);
+        let f = rng.next_f64();
+        let lp = lt.p[k].as_dvec3() * (1.0 - f) + lt.p[(k + 1) % 3].as_dvec3() * f;
+        let o = place.apply(mesh.interior(lp, &mut rng)).as_vec3();
+        let target = match aim {
+            Aim::Vertex => wt.p[k],
+            // The edge point in world f32, as a renderer would compute it: within rounding of
+            // the edge, on either side.
+            Aim::Edge | Aim::Uniform => wt.p[k] + f as f32 * (wt.p[(k + 1) % 3] - wt.p[k]),
+        };
+        let d = if aim == Aim::Uniform {
+            rng.unit_vector().as_vec3()
+        } else {
+            target - o
+        };
+        if let Some(d) = d.try_normalize() {
+            rays.push(Ray::new(o, d));
+        }
+    }
+    rays
 }
 
 /// The median of `v` (the mean of the middle two for an even count); NaN for an empty slice.
