@@ -410,6 +410,8 @@ def _kind(r: dict) -> str:
 
 
 def findings(rows: list[dict], census: list[dict]) -> dict:
+    """One line per method: where the default is off the exact image (and how much of that the
+    f32-rounded input explains), and where each variant is worse than the default."""
     out = {}
     for label, _ in VARIANTS:
         parts = []
@@ -418,21 +420,35 @@ def findings(rows: list[dict], census: list[dict]) -> dict:
             for sw, unit in (("scale", "scale"), ("translation", "translation")):
                 sel = [r for r in rows if r["scene"] == scene and r["variant"] == label
                        and r["sweep"] == sw]
-                where = _ranges([(r["exponent"], r["wrong_pct"]) for r in sel], unit)
+                if label == "default":
+                    where = _ranges([(r["exponent"], r["wrong_pct"]) for r in sel], unit)
+                    if where:
+                        bad = [r for r in sel if r["wrong_pct"] > BREAK_PERCENT]
+                        vals = " / ".join(f"{r['wrong_pct']:.1f}" for r in bad)
+                        exps = " / ".join(f"1e{r['exponent']}" for r in bad)
+                        bits.append(f"{vals} % wrong at {unit} {exps}" + (
+                            " (the f32-rounded input alone: " + " / ".join(
+                                f"{r['quantized_input_wrong_pct']:.1f}" for r in bad) + " %)"
+                            if "quantized_input_wrong_pct" in bad[0] else ""))
+                    continue
+                where = _ranges([(r["exponent"], excess(rows, r)) for r in sel], unit)
                 if where:
-                    w = max(sel, key=lambda r: r["wrong_pct"])
-                    vs_q = ""
-                    if "vs_quantized_wrong_pct" in w:
-                        vs_q = (f"; {w['vs_quantized_wrong_pct']:.1f} % against the scene as "
-                                f"f32 holds it, which alone is {w['quantized_input_wrong_pct']:.1f}"
-                                " % off")
-                    bits.append(f"wrong pixels > {BREAK_PERCENT:g} % at {where} (worst "
-                                f"{w['wrong_pct']:.1f} % at {unit} 1e{w['exponent']}, "
-                                f"{_kind(w)}{vs_q})")
+                    w = max(sel, key=lambda r: excess(rows, r))
+                    bits.append(f"{where} (worst {w['wrong_pct']:.1f} % wrong, default "
+                                f"{default_of(rows, w)['wrong_pct']:.1f} %, at {unit} "
+                                f"1e{w['exponent']}; {_kind(w)})")
             sel = [r for r in rows if r["scene"] == scene and r["variant"] == label]
-            if not bits:
-                bits.append(f"≤ {max(r['wrong_pct'] for r in sel):.2f} % wrong pixels "
-                            "everywhere")
+            if not bits and label == "default":
+                bits.append(f"≤ {max(r['wrong_pct'] for r in sel):.2f} % wrong pixels at every "
+                            "scale and translation")
+            elif not bits and label == "quadratic sphere" and 'type="sphere"' not in (
+                    REPO / "scenes" / f"{scene}.xml").read_text():
+                bits.append("no spheres")
+            elif not bits:
+                bits.append(f"never more than {BREAK_PERCENT:g} % worse than the default (at "
+                            f"most +{max(excess(rows, r) for r in sel):.2f} %)")
+            elif label != "default":
+                bits[0] = f"> {BREAK_PERCENT:g} % more wrong pixels than the default at " + bits[0]
             parts.append(f"{scene}: " + "; ".join(bits))
         out[label] = f"{label}: " + " | ".join(parts)
     if census:
@@ -448,13 +464,13 @@ def findings(rows: list[dict], census: list[dict]) -> dict:
         mt = [per_million("moller_trumbore", a) for a in ("uniform", "vertex", "edge")]
         out["Möller–Trumbore (census)"] = (
             "Möller–Trumbore: escapes per million rays: "
-            f"{mt[0][2]:.0f} uniform, {mt[1][2]:.0f} aimed at vertices, "
+            f"{mt[0][2]:.1f} uniform, {mt[1][2]:.0f} aimed at vertices, "
             f"{mt[2][2]:.0f} aimed at shared edges")
         if any(r["embree"] is not None for r in census):
             em = [per_million("embree", a) for a in ("uniform", "vertex", "edge")]
             out["Embree"] = (
                 "Embree 3 (robust mode): escapes per million rays: "
-                f"{em[0][2]:.0f} uniform, {em[1][2]:.0f} aimed at vertices, "
+                f"{em[0][2]:.1f} uniform, {em[1][2]:.0f} aimed at vertices, "
                 f"{em[2][2]:.0f} aimed at shared edges")
     return out
 
@@ -477,7 +493,13 @@ def plot_sweeps(rows: list[dict], path: Path) -> None:
                 ax.plot([r["exponent"] for r in sel], [r["wrong_pct"] for r in sel],
                         marker="os^v<>"[i], lw=2.5 if label == "default" else 1.2,
                         color="k" if label == "default" else None, label=label,
-                        ms=4, alpha=0.9)
+                        ms=4, alpha=0.9, zorder=5 if label == "default" else 2)
+            if sw == "translation":
+                sel = [r for r in rows if r["scene"] == scene and r["variant"] == "default"
+                       and r["sweep"] == sw and "quantized_input_wrong_pct" in r]
+                ax.plot([r["exponent"] for r in sel],
+                        [r["quantized_input_wrong_pct"] for r in sel], color="grey", ls="--",
+                        lw=1.5, label="the f32-rounded input alone (exact methods)")
             ax.set_yscale("symlog", linthresh=0.1)
             ax.set_ylim(0, 100)
             ax.axhline(BREAK_PERCENT, color="grey", lw=0.6, ls=":")
@@ -486,11 +508,23 @@ def plot_sweeps(rows: list[dict], path: Path) -> None:
             ax.set_ylabel("wrong pixels (%)")
             ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
+    axes[1, 1].legend(fontsize=8)
     fig.suptitle("Stability atlas: pixels off the untransformed reference by > 1 % "
                  "(+1e-3 of the bright level)", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def default_of(rows: list[dict], r: dict) -> dict:
+    """The default variant's row at the same scene and setting as ``r``."""
+    return next(d for d in rows if d["scene"] == r["scene"] and d["name"] == r["name"]
+                and d["variant"] == "default")
+
+
+def excess(rows: list[dict], r: dict) -> float:
+    """How many more pixels (percentage points) ``r`` gets wrong than the default does."""
+    return r["wrong_pct"] - default_of(rows, r)["wrong_pct"]
 
 
 def plot_strip(rows: list[dict], path: Path) -> list[dict]:
@@ -503,8 +537,8 @@ def plot_strip(rows: list[dict], path: Path) -> list[dict]:
     picks = []
     for label, _ in VARIANTS[1:]:
         sel = [r for r in rows if r["variant"] == label]
-        w = max(sel, key=lambda r: r["wrong_pct"])
-        if w["wrong_pct"] > BREAK_PERCENT:
+        w = max(sel, key=lambda r: excess(rows, r))
+        if excess(rows, w) > BREAK_PERCENT:
             picks.append(w)
     for name in ("s1e-3", "t1e5"):
         picks += [r for r in rows if r["variant"] == "fixed offset 1e-3" and r["name"] == name
@@ -521,15 +555,16 @@ def plot_strip(rows: list[dict], path: Path) -> list[dict]:
     for i, p in enumerate(unique):
         ref = read_exr(WORK / p["scene"] / "reference.exr")
         s = float(np.percentile(ref, 99.9))
+        show = 0.9 / float(np.percentile(ref, 98))  # the seed room's lights would hide the room
         img = read_exr(REPO / p["exr"])
         default = next(r for r in rows if r["scene"] == p["scene"] and r["name"] == p["name"]
                        and r["variant"] == "default")
         dimg = read_exr(REPO / default["exr"])
         where = (f"scale 1e{p['exponent']}" if p["sweep"] == "scale"
                  else f"translated 1e{p['exponent']}")
-        panels = ((srgb(ref * 0.9 / s), f"{p['scene']}: reference"),
-                  (srgb(img * 0.9 / s), f"{p['variant']}, {where}: {p['wrong_pct']:.1f} %"),
-                  (srgb(dimg * 0.9 / s), f"default, {where}: {default['wrong_pct']:.2f} %"),
+        panels = ((srgb(ref * show), f"{p['scene']}: reference"),
+                  (srgb(img * show), f"{p['variant']}, {where}: {p['wrong_pct']:.1f} %"),
+                  (srgb(dimg * show), f"default, {where}: {default['wrong_pct']:.2f} %"),
                   (wrong_map(img, ref, s), "wrong: orange darker, cyan brighter"))
         for ax, (im, title) in zip(axes[i], panels):
             ax.imshow(im, interpolation="nearest")
@@ -550,7 +585,7 @@ def plot_watertight(census: list[dict], path: Path) -> None:
         methods.append(("embree", "Embree 3 (robust)"))
     aims = ("uniform", "vertex", "edge")
     meshes = sorted({r["mesh"] for r in census}, reverse=True)
-    fig, axes = plt.subplots(1, len(meshes), figsize=(13, 4), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(1, len(meshes), figsize=(13, 4.8), squeeze=False, sharey=True)
     for ax, mesh in zip(axes[0], meshes):
         sel = [r for r in census if r["mesh"] == mesh]
         places = list(dict.fromkeys((r["scale"], r["translation"]) for r in sel))
@@ -573,10 +608,10 @@ def plot_watertight(census: list[dict], path: Path) -> None:
                      "rays per placement", fontsize=9)
         ax.set_ylabel("escapes per million rays")
         ax.grid(alpha=0.3, axis="y")
-    axes[0][0].legend(fontsize=7, ncol=3)
-    fig.suptitle("Rays from inside closed meshes that hit nothing (bars at the floor: none)",
-                 fontsize=10)
-    fig.tight_layout()
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, ncol=len(methods), loc="lower center")
+    fig.suptitle("Rays from inside closed meshes that hit nothing (no bar: none)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
@@ -600,16 +635,26 @@ def sweep_table_html(rows: list[dict], scene: str, sweep_name: str) -> str:
     sel = [r for r in rows if r["scene"] == scene and r["sweep"] == sweep_name]
     exps = list(dict.fromkeys(r["exponent"] for r in sel))
     head = "".join(f"<th>1e{k}</th>" for k in exps)
-    out = [f"<h3>{scene}: {sweep_name}</h3><p>wrong pixels % (darker / brighter)</p>"
+    out = [f"<h3>{scene}: {sweep_name}</h3><p>wrong pixels % (darker / brighter); for "
+           "translations also against the scene as f32 holds it once translated (moved back "
+           "to the origin and rendered with the default methods), and that scene's own "
+           "difference from the exact one</p>"
            f"<table><tr><th>variant</th>{head}</tr>"]
     for label, _ in VARIANTS:
         cells = []
         for k in exps:
             r = next(r for r in sel if r["variant"] == label and r["exponent"] == k)
             style = " style='background:#fdd'" if r["wrong_pct"] > BREAK_PERCENT else ""
+            vs_q = (f"<br><small>vs f32 input {r['vs_quantized_wrong_pct']:.2f}</small>"
+                    if "vs_quantized_wrong_pct" in r else "")
             cells.append(f"<td{style}>{r['wrong_pct']:.2f}<br><small>{r['darker_pct']:.2f} / "
-                         f"{r['brighter_pct']:.2f}</small></td>")
+                         f"{r['brighter_pct']:.2f}</small>{vs_q}</td>")
         out.append(f"<tr><td>{html.escape(label)}</td>{''.join(cells)}</tr>")
+    if sweep_name == "translation":
+        cells = "".join(
+            f"<td>{r.get('quantized_input_wrong_pct', 0.0):.2f}</td>"
+            for k in exps for r in sel if r["variant"] == "default" and r["exponent"] == k)
+        out.append(f"<tr><td>f32-rounded input alone</td>{cells}</tr>")
     out.append("</table>")
     return "\n".join(out)
 
@@ -650,6 +695,8 @@ def main(argv=None) -> int:
                     help="smaller images and fewer watertightness rays (about 1 minute)")
     ap.add_argument("--no-watertight", action="store_true")
     ap.add_argument("--no-fresnel", action="store_true")
+    ap.add_argument("--replot", action="store_true",
+                    help="redo tables, plots and findings from the last run's atlas.json")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     if not REFRAY.exists():
@@ -658,12 +705,19 @@ def main(argv=None) -> int:
         return 2
     size, spp, rays = ((120, 80), 1, 500_000) if a.quick else ((240, 160), 4, 4_000_000)
     OUT.mkdir(parents=True, exist_ok=True)
-    rows = sweep(size, spp)
-    census = [] if a.no_watertight else watertight(rays)
-    fresnel_ok = None
-    if not a.no_fresnel:
-        import fresnel_curves
-        fresnel_ok = fresnel_curves.main() == 0
+    if a.replot:
+        last = json.loads((OUT / "atlas.json").read_text())
+        rows, census, fresnel_ok = last["sweep"], last["watertight"], last[
+            "fresnel_agrees_with_mitsuba"]
+        size, spp, a.quick = (last["width"], last["height"]), last["spp"], last["quick"]
+        rays, t0 = last["watertight_rays_per_placement"], t0 - last["seconds"]
+    else:
+        rows = sweep(size, spp)
+        census = [] if a.no_watertight else watertight(rays)
+        fresnel_ok = None
+        if not a.no_fresnel:
+            import fresnel_curves
+            fresnel_ok = fresnel_curves.main() == 0
     write_tables(rows, census)
     plot_sweeps(rows, OUT / "sweeps.png")
     strip = plot_strip(rows, OUT / "strip.png")
