@@ -119,10 +119,29 @@ def write_html(out_dir: Path, summary: dict) -> Path:
                              f"</td><td>{fmt(o['test'])}</td><td>{fmt(o['reference'])}</td>"
                              f"<td>{o['kind']}</td><td>{o['ratio']:.3g}</td></tr>")
             parts.append("</table></details>")
+    parts.append(atlas_section_html(out_dir))
     parts.append("</body></html>")
     path = out_dir / "index.html"
     path.write_text("\n".join(parts))
     return path
+
+
+def atlas_section_html(out_dir: Path) -> str:
+    """A "Stability atlas" section (findings and plots) if ``validation/atlas.py`` has written
+    ``atlas/atlas.json`` beside this report; empty otherwise."""
+    path = out_dir / "atlas" / "atlas.json"
+    if not path.exists():
+        return ""
+    atlas = json.loads(path.read_text())
+    rows = ["<h2 id='atlas'>Stability atlas</h2>",
+            f"<p>{html.escape(atlas['method'])} Full page: <a href='atlas/index.html'>"
+            "atlas/index.html</a>.</p><ul>"]
+    rows += [f"<li>{html.escape(line)}</li>" for line in atlas["findings"].values()]
+    rows.append("</ul>")
+    for png in ("sweeps.png", "watertight.png", "fresnel.png"):
+        if (out_dir / "atlas" / png).exists():
+            rows.append(f"<p><img src='atlas/{png}' style='width:100%;max-width:1200px'></p>")
+    return "\n".join(rows)
 
 
 def mutation_table_html(mutations: dict) -> str:
