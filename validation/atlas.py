@@ -20,7 +20,8 @@ page, and ``atlas.json`` with a one-line finding per method):
    several scales and translations and counts those that escape, per triangle test.
 3. **Fresnel.** ``fresnel_curves.py`` (Schlick vs exact, checked against Mitsuba).
 
-Usage:  .venv/bin/python validation/atlas.py [--quick]   (about 4 minutes; --quick about 1)
+Usage:  .venv/bin/python validation/atlas.py [--quick] [--replot]
+(about 3.5 minutes on 2 cores; --quick about 20 seconds)
 Needs ``cargo build --release`` first (the script renders with target/release/refray).
 """
 
@@ -692,7 +693,7 @@ def write_html(summary: dict, rows: list[dict], census: list[dict]) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true",
-                    help="smaller images and fewer watertightness rays (about 1 minute)")
+                    help="smaller images and fewer watertightness rays (about 20 seconds)")
     ap.add_argument("--no-watertight", action="store_true")
     ap.add_argument("--no-fresnel", action="store_true")
     ap.add_argument("--replot", action="store_true",
@@ -711,13 +712,17 @@ def main(argv=None) -> int:
             "fresnel_agrees_with_mitsuba"]
         size, spp, a.quick = (last["width"], last["height"]), last["spp"], last["quick"]
         rays, t0 = last["watertight_rays_per_placement"], t0 - last["seconds"]
+        parts = last.get("part_seconds", {})
     else:
         rows = sweep(size, spp)
+        parts = {"sweep": time.perf_counter() - t0}
         census = [] if a.no_watertight else watertight(rays)
+        parts["watertight"] = time.perf_counter() - t0 - sum(parts.values())
         fresnel_ok = None
         if not a.no_fresnel:
             import fresnel_curves
             fresnel_ok = fresnel_curves.main() == 0
+        parts["fresnel"] = time.perf_counter() - t0 - sum(parts.values())
     write_tables(rows, census)
     plot_sweeps(rows, OUT / "sweeps.png")
     strip = plot_strip(rows, OUT / "strip.png")
@@ -743,11 +748,12 @@ def main(argv=None) -> int:
                    f"reference's 99.9th percentile)."),
         "findings": lines, "strip": strip, "fresnel_agrees_with_mitsuba": fresnel_ok,
         "sweep": rows, "watertight": census,
-        "seconds": time.perf_counter() - t0}
+        "part_seconds": parts, "seconds": time.perf_counter() - t0}
     write_html(summary, rows, census)
     (OUT / "atlas.json").write_text(json.dumps(summary, indent=1, default=float))
     print("\n".join(lines.values()))
-    print(f"atlas: {OUT.relative_to(REPO)}/index.html in {summary['seconds']:.0f} s")
+    print(f"atlas: {OUT.relative_to(REPO)}/index.html in {summary['seconds']:.0f} s ("
+          + ", ".join(f"{k} {v:.0f} s" for k, v in parts.items()) + ")")
     return 0
 
 
