@@ -21,7 +21,7 @@ page, and ``atlas.json`` with a one-line finding per method):
 3. **Fresnel.** ``fresnel_curves.py`` (Schlick vs exact, checked against Mitsuba).
 
 Usage:  .venv/bin/python validation/atlas.py [--quick] [--replot]
-(about 3.5 minutes on 2 cores; --quick about 20 seconds)
+(2 to 3.5 minutes on 2 cores, depending on load; --quick 15 to 20 seconds)
 Needs ``cargo build --release`` first (the script renders with target/release/refray).
 """
 
