@@ -500,7 +500,7 @@ def plot_sweeps(rows: list[dict], path: Path) -> None:
                        and r["sweep"] == sw and "quantized_input_wrong_pct" in r]
                 ax.plot([r["exponent"] for r in sel],
                         [r["quantized_input_wrong_pct"] for r in sel], color="grey", ls="--",
-                        lw=1.5, label="the f32-rounded input alone (exact methods)")
+                        lw=1.5, label="the f32-rounded input alone (rendered at the origin)")
             ax.set_yscale("symlog", linthresh=0.1)
             ax.set_ylim(0, 100)
             ax.axhline(BREAK_PERCENT, color="grey", lw=0.6, ls=":")
@@ -561,11 +561,16 @@ def plot_strip(rows: list[dict], path: Path) -> list[dict]:
         default = next(r for r in rows if r["scene"] == p["scene"] and r["name"] == p["name"]
                        and r["variant"] == "default")
         dimg = read_exr(REPO / default["exr"])
+        if p["variant"] == "default" and "quantized_input_wrong_pct" in p:
+            qimg = read_exr(WORK / p["scene"] / p["name"] / "quantized" / "scene.exr")
         where = (f"scale 1e{p['exponent']}" if p["sweep"] == "scale"
                  else f"translated 1e{p['exponent']}")
         panels = ((srgb(ref * show), f"{p['scene']}: reference"),
                   (srgb(img * show), f"{p['variant']}, {where}: {p['wrong_pct']:.1f} %"),
-                  (srgb(dimg * show), f"default, {where}: {default['wrong_pct']:.2f} %"),
+                  (srgb(dimg * show), f"default, {where}: {default['wrong_pct']:.2f} %")
+                  if p["variant"] != "default" or "quantized_input_wrong_pct" not in p else
+                  (srgb(qimg * show), f"f32-rounded input, at the origin: "
+                                      f"{p['quantized_input_wrong_pct']:.1f} %"),
                   (wrong_map(img, ref, s), "wrong: orange darker, cyan brighter"))
         for ax, (im, title) in zip(axes[i], panels):
             ax.imshow(im, interpolation="nearest")
