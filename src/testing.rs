@@ -322,12 +322,23 @@ mod tests {
     use super::*;
 
     #[test]
+    fn icosphere_is_closed_and_sized() {
+        let t = noisy_icosphere(2);
+        assert_eq!(t.len(), 320);
+        assert!(is_closed(&t));
+    }
+
+    #[test]
     fn torus_is_closed_and_sized() {
         let t = noisy_torus(8, 6);
         assert_eq!(t.len(), 96);
-        // Every edge of a closed mesh is used by exactly two triangles.
+        assert!(is_closed(&t));
+    }
+
+    /// Every edge of a closed mesh is used by exactly two triangles.
+    fn is_closed(t: &[Primitive]) -> bool {
         let mut edges = std::collections::HashMap::new();
-        for p in &t {
+        for p in t {
             let Primitive::Triangle(tri) = p else {
                 unreachable!()
             };
@@ -341,7 +352,7 @@ mod tests {
                     .or_insert(0) += 1;
             }
         }
-        assert!(edges.values().all(|&c| c == 2));
+        edges.values().all(|&c| c == 2)
     }
 
     #[test]
