@@ -21,7 +21,7 @@ use crate::ray::{MACHINE_EPSILON, Ray, gamma, next_float_down, next_float_up};
 /// Widens the triangle test's early `t_max` check: with t = fl(t_scaled · fl(1/det)) and
 /// t_max·det rounded twice, `t_scaled > t_max·det·(1 + 6ε)` implies t ≥ t_max, since
 /// (1 + 6ε)(1 − ε)⁴ > 1 (ε = 2⁻²⁴; 1 + 6ε is exactly representable).
-const EARLY_T_MAX_SLACK: f32 = 1.0 + 3.0 * f32::EPSILON;
+pub(crate) const EARLY_T_MAX_SLACK: f32 = 1.0 + 3.0 * f32::EPSILON;
 
 /// An axis-aligned bounding box; `Aabb::EMPTY` is the identity of [`Aabb::union`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -233,6 +233,20 @@ impl TriRay {
             sy: d[ky] / d[kz],
             sz: 1.0 / d[kz],
         }
+    }
+
+    /// The axes `[kx, ky, kz]`: `kz` is the direction's largest component.
+    #[inline]
+    #[must_use]
+    pub fn axes(&self) -> [usize; 3] {
+        [self.kx, self.ky, self.kz]
+    }
+
+    /// The shear and scale `[sx, sy, sz]`.
+    #[inline]
+    #[must_use]
+    pub fn shear(&self) -> [f32; 3] {
+        [self.sx, self.sy, self.sz]
     }
 }
 

@@ -39,6 +39,7 @@
 //! (and it never culls a box whose entry distance equals the best `t`). So `intersect` returns
 //! the same `Hit` as [`super::brute::Brute`] on every ray.
 
+use super::packed::{PackRay, TriPack};
 use super::{Hit, Intersector};
 use crate::ray::{Ray, gamma, next_float_up};
 use crate::shape::{Aabb, PrimHit, Primitive, TriRay};
@@ -48,8 +49,14 @@ use glam::{BVec4A, Vec3, Vec4};
 const BINS: usize = 16;
 /// The most primitives a leaf may hold (larger nodes are always split).
 const MAX_LEAF: usize = 8;
-/// SAH cost of visiting a node, relative to one primitive test.
+/// SAH cost of visiting a node, relative to testing one pack of four triangles.
 const TRAVERSAL_COST: f32 = 1.0;
+
+/// The SAH cost of testing `n` primitives: the number of packs they fill.
+#[inline]
+fn packs_cost(n: u32) -> f32 {
+    n.div_ceil(4) as f32
+}
 /// Below this depth nodes are split by SAH; deeper ones at the object median.
 const MAX_SAH_DEPTH: usize = 64;
 /// A bound on the depth of the binary tree (median splits below [`MAX_SAH_DEPTH`] halve the
@@ -95,10 +102,11 @@ impl Node {
 }
 
 /// A reference to a child of a [`Node4`], in one `u32`: an interior node's index, or a leaf's
-/// first primitive and count, tagged by [`LEAF_BIT`].
+/// first pack and primitive count, tagged by [`LEAF_BIT`].
 type ChildRef = u32;
 /// Set in a [`ChildRef`] that is a leaf; bits 28–30 hold the count − 1, bits 0–27 the first
-/// primitive.
+/// [`TriPack`]. The leaf's primitives are the first `count` lanes of its `count.div_ceil(4)`
+/// consecutive packs; lane `l` of pack `j` is primitive slot `4j + l`.
 const LEAF_BIT: u32 = 1 << 31;
 const LEAF_COUNT_SHIFT: u32 = 28;
 const LEAF_FIRST_MASK: u32 = (1 << LEAF_COUNT_SHIFT) - 1;
@@ -109,12 +117,18 @@ fn leaf_ref(first: u32, count: u16) -> ChildRef {
     LEAF_BIT | (u32::from(count) - 1) << LEAF_COUNT_SHIFT | first
 }
 
-/// The primitive range of a leaf reference.
+/// The first pack and the primitive count of a leaf reference.
 #[inline(always)]
-fn leaf_range(r: ChildRef) -> std::ops::Range<usize> {
+fn leaf_parts(r: ChildRef) -> (usize, usize) {
     let first = (r & LEAF_FIRST_MASK) as usize;
     let count = ((r >> LEAF_COUNT_SHIFT) & 7) as usize + 1;
-    first..first + count
+    (first, count)
+}
+
+/// The lanes of a leaf's pack `j` (of a leaf with `count` primitives) that hold primitives.
+#[inline(always)]
+fn pack_lanes(count: usize, j: usize) -> u32 {
+    (1u32 << (count - 4 * j).min(4)) - 1
 }
 
 /// One node of the 4-wide tree: the boxes of up to four children, one per SIMD lane.
@@ -143,7 +157,9 @@ pub struct Bvh {
     leaf_count: usize,
     /// Depth of the 4-wide tree, leaves included.
     depth: usize,
-    /// The primitives in leaf order.
+    /// The leaves' triangles, four to a pack.
+    packs: Vec<TriPack>,
+    /// The primitives by slot (`4 × pack + lane`); slots past a leaf's count repeat its first.
     prims: Vec<Primitive>,
     /// `ids[i]` is the index in the input list of `prims[i]`.
     ids: Vec<u32>,
@@ -180,8 +196,13 @@ impl Bvh {
         };
         let mut wide = Collapse {
             binary: &binary,
+            input: prims,
+            order: &ids,
             nodes: Vec::with_capacity(binary.len() / 3 + 1),
             leaf_count: 0,
+            packs: Vec::with_capacity(prims.len() / 2),
+            prims: Vec::with_capacity(prims.len() * 2),
+            ids: Vec::with_capacity(prims.len() * 2),
         };
         let (root, depth) = if binary.is_empty() {
             (None, 0)
@@ -190,15 +211,15 @@ impl Bvh {
             (Some(r), d)
         };
         debug_assert!(depth <= MAX_DEPTH);
-        let prims = ids.iter().map(|&i| prims[i as usize]).collect();
         Self {
             stack_needed: 3 * depth.saturating_sub(1) + 1,
             leaf_count: wide.leaf_count,
             nodes: wide.nodes,
             root,
             depth,
-            prims,
-            ids,
+            packs: wide.packs,
+            prims: wide.prims,
+            ids: wide.ids,
         }
     }
 
@@ -215,20 +236,42 @@ impl Bvh {
     }
 }
 
-/// Collapses the binary tree into 4-wide nodes.
+/// Collapses the binary tree into 4-wide nodes and packs its leaves.
 struct Collapse<'a> {
     binary: &'a [Node],
+    /// The input primitives, and their ids in leaf order.
+    input: &'a [Primitive],
+    order: &'a [u32],
     nodes: Vec<Node4>,
     leaf_count: usize,
+    packs: Vec<TriPack>,
+    prims: Vec<Primitive>,
+    ids: Vec<u32>,
 }
 
 impl Collapse<'_> {
+    /// Packs the leaf over `order[first..first + count]`; returns its reference.
+    fn leaf(&mut self, first: usize, count: usize) -> ChildRef {
+        self.leaf_count += 1;
+        let pack = self.packs.len();
+        let ids = &self.order[first..first + count];
+        for chunk in ids.chunks(4) {
+            let lanes = chunk.iter().map(|&i| &self.input[i as usize]);
+            self.packs.push(TriPack::new(lanes));
+            for lane in 0..4 {
+                let id = chunk.get(lane).unwrap_or(&chunk[0]);
+                self.prims.push(self.input[*id as usize]);
+                self.ids.push(*id);
+            }
+        }
+        leaf_ref(pack as u32, count as u16)
+    }
+
     /// The reference to binary node `i` as a child, and the depth of its subtree.
     fn child(&mut self, i: usize) -> (ChildRef, usize) {
         let n = &self.binary[i];
         if n.count > 0 {
-            self.leaf_count += 1;
-            return (leaf_ref(n.offset, n.count), 1);
+            return (self.leaf(n.offset as usize, usize::from(n.count)), 1);
         }
         // Open the interior child of largest area until there are four children.
         let mut kids = vec![i + 1, n.offset as usize];
@@ -447,7 +490,11 @@ fn choose_split(
         for k in (1..BINS).rev() {
             rb = rb.union(boxes[a][k]);
             rn += counts[a][k];
-            right_cost[k - 1] = if rn > 0 { rb.area() * rn as f32 } else { 0.0 };
+            right_cost[k - 1] = if rn > 0 {
+                rb.area() * packs_cost(rn)
+            } else {
+                0.0
+            };
         }
         let (mut lb, mut ln) = (Aabb::EMPTY, 0u32);
         for k in 0..BINS - 1 {
@@ -456,7 +503,7 @@ fn choose_split(
             if ln == 0 || ln as usize == n {
                 continue;
             }
-            let cost = lb.area() * ln as f32 + right_cost[k];
+            let cost = lb.area() * packs_cost(ln) + right_cost[k];
             if best.is_none_or(|(c, _, _)| cost < c) {
                 best = Some((cost, a, k));
             }
@@ -472,7 +519,7 @@ fn choose_split(
     let area = bounds.area();
     // Compare cost·area with the leaf's n·area (no division, so a zero-area box is fine).
     let split_cost = TRAVERSAL_COST * area + cost;
-    if n <= MAX_LEAF && split_cost >= n as f32 * area {
+    if n <= MAX_LEAF && split_cost >= packs_cost(n as u32) * area {
         return Split::Leaf;
     }
     Split::Bin { axis, bin }
@@ -563,6 +610,7 @@ impl Bvh {
         stack: &mut [Entry],
     ) -> Option<Hit> {
         let pre = TriRay::new(ray.d);
+        let pr = PackRay::new(ray, &pre);
         let rb = RayBoxes::new(ray);
         let mut best: Option<PrimHit> = None;
         // The best t so far, one ulp above it, and its primitive id. While there is no hit,
@@ -577,13 +625,22 @@ impl Bvh {
                 continue; // a nearer hit was found since the box was tested
             }
             if r & LEAF_BIT != 0 {
-                let range = leaf_range(r);
-                for (prim, &id) in self.prims[range.clone()].iter().zip(&self.ids[range]) {
-                    // A lower id wins an exact tie, as in brute force.
-                    let tm = if id < best_id { best_t_up } else { best_t };
-                    if let Some(h) = prim.intersect(ray, &pre, tm) {
-                        best = Some(h);
-                        (best_t, best_t_up, best_id) = (h.t, next_float_up(h.t), id);
+                let (first, count) = leaf_parts(r);
+                for j in 0..count.div_ceil(4) {
+                    // The pack filters with the larger of the two t_max below; the scalar test
+                    // of each candidate decides.
+                    let pack = first + j;
+                    let mut m = self.packs[pack].candidates(&pr, best_t_up) & pack_lanes(count, j);
+                    while m != 0 {
+                        let slot = 4 * pack + m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        let id = self.ids[slot];
+                        // A lower id wins an exact tie, as in brute force.
+                        let tm = if id < best_id { best_t_up } else { best_t };
+                        if let Some(h) = self.prims[slot].intersect(ray, &pre, tm) {
+                            best = Some(h);
+                            (best_t, best_t_up, best_id) = (h.t, next_float_up(h.t), id);
+                        }
                     }
                 }
                 continue;
@@ -612,6 +669,7 @@ impl Bvh {
     #[inline(always)]
     fn occluded_with(&self, root: ChildRef, ray: &Ray, t_max: f32, stack: &mut [ChildRef]) -> bool {
         let pre = TriRay::new(ray.d);
+        let pr = PackRay::new(ray, &pre);
         let rb = RayBoxes::new(ray);
         stack[0] = root;
         let mut sp = 1;
@@ -619,11 +677,17 @@ impl Bvh {
             sp -= 1;
             let r = stack[sp];
             if r & LEAF_BIT != 0 {
-                if self.prims[leaf_range(r)]
-                    .iter()
-                    .any(|p| p.intersect(ray, &pre, t_max).is_some())
-                {
-                    return true;
+                let (first, count) = leaf_parts(r);
+                for j in 0..count.div_ceil(4) {
+                    let pack = first + j;
+                    let mut m = self.packs[pack].candidates(&pr, t_max) & pack_lanes(count, j);
+                    while m != 0 {
+                        let slot = 4 * pack + m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        if self.prims[slot].intersect(ray, &pre, t_max).is_some() {
+                            return true;
+                        }
+                    }
                 }
                 continue;
             }
@@ -779,9 +843,28 @@ mod tests {
             let bvh = pool.install(|| Bvh::new(&prims));
             assert!(bvh == reference, "different tree with {threads} threads");
         }
-        // Every primitive appears once.
-        let mut ids = reference.ids.clone();
+        // Every primitive appears once in the leaves, and each pack lane holds its slot's.
+        let mut ids = Vec::new();
+        for node in &reference.nodes {
+            for lane in 0..4 {
+                let r = node.child[lane];
+                if node.valid & (1 << lane) != 0 && r & LEAF_BIT != 0 {
+                    let (first, count) = leaf_parts(r);
+                    for k in 0..count {
+                        let slot = 4 * first + k;
+                        ids.push(reference.ids[slot]);
+                        assert_eq!(reference.prims[slot], prims[reference.ids[slot] as usize]);
+                    }
+                    for j in 0..count.div_ceil(4) {
+                        let lanes = (4 * j..(4 * j + 4).min(count))
+                            .map(|k| &reference.prims[4 * first + k]);
+                        assert!(reference.packs[first + j] == TriPack::new(lanes));
+                    }
+                }
+            }
+        }
         ids.sort_unstable();
+        assert_eq!(ids.len(), prims.len());
         assert!(ids.iter().enumerate().all(|(i, &id)| id as usize == i));
         assert!(reference.depth() <= MAX_DEPTH);
     }

@@ -8,6 +8,7 @@
 
 pub mod brute;
 pub mod bvh;
+mod packed;
 
 use crate::ray::Ray;
 use crate::shape::PrimHit;

@@ -1,0 +1,272 @@
+//! Four triangles side by side (structure of arrays), tested at once in SIMD lanes as a filter
+//! in front of the scalar [`Triangle::intersect`].
+//!
+//! [`TriPack::candidates`] evaluates, in each lane, exactly the f32 operations of the scalar
+//! watertight test up to its early `t_max` check — the same operations on the same operands in
+//! the same order, and Rust never fuses or reorders floating-point operations, so every lane
+//! computes the scalar test's values bit for bit. A lane is dropped only where the scalar test
+//! certainly rejects: mixed edge-function signs, a zero determinant, or `t_scaled` on the wrong
+//! side of 0 or beyond `t_max·det`. Every other lane is a candidate: its primitive is then
+//! intersected by the scalar [`Primitive::intersect`], which alone produces hits. So the packed
+//! path reports exactly what the scalar one does; it only skips tests whose answer is known
+//! to be "no hit".
+//!
+//! Lanes that need the scalar test's rare paths are always candidates: an edge function that is
+//! exactly 0 (decided again in f64 there), and any NaN (every comparison is false, so nothing
+//! rejects). Lanes holding anything but a watertight [`Primitive::Triangle`] are filled with
+//! NaN, so they are always candidates and go through the scalar test of their own kind.
+
+use glam::{BVec4A, Vec4};
+
+use crate::ray::Ray;
+use crate::shape::{EARLY_T_MAX_SLACK, Primitive, TriRay, Triangle};
+
+/// Up to four triangles: `p[vertex][axis]` holds that coordinate of each lane's triangle.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(16))]
+pub(super) struct TriPack {
+    p: [[Vec4; 3]; 3],
+}
+
+const _: () = assert!(size_of::<TriPack>() == 144);
+
+impl PartialEq for TriPack {
+    /// Bitwise, so that packs holding NaN lanes compare equal to their copies.
+    fn eq(&self, o: &Self) -> bool {
+        let bits = |p: &Self| p.p.map(|v| v.map(|a| a.to_array().map(f32::to_bits)));
+        bits(self) == bits(o)
+    }
+}
+
+/// A ray prepared for [`TriPack::candidates`]: its origin and the watertight test's shear,
+/// splatted, with the permuted axes.
+pub(super) struct PackRay {
+    k: [usize; 3],
+    o: [Vec4; 3],
+    s: [Vec4; 3],
+}
+
+impl PackRay {
+    #[inline(always)]
+    pub(super) fn new(ray: &Ray, pre: &TriRay) -> Self {
+        Self {
+            k: pre.axes(),
+            o: ray.o.to_array().map(Vec4::splat),
+            s: pre.shear().map(Vec4::splat),
+        }
+    }
+}
+
+impl TriPack {
+    /// Packs `lanes` (at most four); a lane that is not a watertight triangle, or is missing,
+    /// is NaN.
+    pub(super) fn new<'a>(lanes: impl IntoIterator<Item = &'a Primitive>) -> Self {
+        let mut p = [[Vec4::NAN; 3]; 3];
+        for (lane, prim) in lanes.into_iter().enumerate() {
+            assert!(lane < 4, "a pack holds four primitives");
+            if let Primitive::Triangle(Triangle { p: v }) = prim {
+                for (vertex, pv) in v.iter().enumerate() {
+                    for axis in 0..3 {
+                        p[vertex][axis][lane] = pv[axis];
+                    }
+                }
+            }
+        }
+        Self { p }
+    }
+
+    /// The lanes (bit `k` for lane `k`) whose scalar test with this `t_max` might report a hit;
+    /// every other lane's certainly reports none. The scalar test is monotone in `t_max`, so a
+    /// lane dropped here is also rejected for any smaller `t_max`.
+    #[inline(always)]
+    pub(super) fn candidates(&self, r: &PackRay, t_max: f32) -> u32 {
+        let [kx, ky, kz] = r.k;
+        let [sx, sy, sz] = r.s;
+        // Vertex coordinates relative to the origin, as `(p − o).to_array()[k]` in the scalar.
+        let rel = |v: usize| {
+            let p = &self.p[v];
+            (p[kx] - r.o[kx], p[ky] - r.o[ky], p[kz] - r.o[kz])
+        };
+        let (a, b, c) = (rel(0), rel(1), rel(2));
+        let ax = a.0 - sx * a.2;
+        let ay = a.1 - sy * a.2;
+        let bx = b.0 - sx * b.2;
+        let by = b.1 - sy * b.2;
+        let cx = c.0 - sx * c.2;
+        let cy = c.1 - sy * c.2;
+        let u = cx * by - cy * bx;
+        let v = ax * cy - ay * cx;
+        let w = bx * ay - by * ax;
+        let zero = Vec4::ZERO;
+        let on_edge = u.cmpeq(zero) | v.cmpeq(zero) | w.cmpeq(zero);
+        let mixed = (u.cmplt(zero) | v.cmplt(zero) | w.cmplt(zero))
+            & (u.cmpgt(zero) | v.cmpgt(zero) | w.cmpgt(zero));
+        let det = u + v + w;
+        let az = sz * a.2;
+        let bz = sz * b.2;
+        let cz = sz * c.2;
+        let t_scaled = u * az + v * bz + w * cz;
+        let t_max_det = Vec4::splat(t_max) * (det * Vec4::splat(EARLY_T_MAX_SLACK));
+        let behind_or_beyond_neg =
+            det.cmplt(zero) & (t_scaled.cmpge(zero) | t_scaled.cmplt(t_max_det));
+        let behind_or_beyond_pos =
+            det.cmpgt(zero) & (t_scaled.cmple(zero) | t_scaled.cmpgt(t_max_det));
+        let reject: BVec4A =
+            (mixed | det.cmpeq(zero) | behind_or_beyond_neg | behind_or_beyond_pos) & !on_edge;
+        !reject.bitmask() & 0xf
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shape::Sphere;
+    use glam::Vec3;
+    use proptest::prelude::*;
+
+    /// Checks every lane of a pack of `prims` against the scalar test: a lane the pack drops
+    /// must be rejected by the scalar test, for `t_max` and for smaller `t_max`.
+    fn check(prims: &[Primitive], ray: &Ray, t_max: f32) -> Result<(), TestCaseError> {
+        let pre = TriRay::new(ray.d);
+        let pack = TriPack::new(prims);
+        let m = pack.candidates(&PackRay::new(ray, &pre), t_max);
+        for (lane, prim) in prims.iter().enumerate() {
+            if m & (1 << lane) == 0 {
+                for tm in [t_max, crate::ray::next_float_down(t_max), 0.5 * t_max] {
+                    let hit = prim.intersect(ray, &pre, tm);
+                    prop_assert!(
+                        hit.is_none(),
+                        "lane {lane} dropped: {prim:?} {ray:?} {hit:?}"
+                    );
+                }
+            }
+        }
+        // Missing lanes are NaN, so always candidates (the caller masks them).
+        prop_assert_eq!(m >> prims.len(), (1 << (4 - prims.len())) - 1);
+        Ok(())
+    }
+
+    fn point() -> impl Strategy<Value = Vec3> {
+        proptest::array::uniform3(-1.0f32..1.0).prop_map(Vec3::from)
+    }
+
+    /// A triangle at scale 10^e around `c`: random, degenerate (two or three equal vertices,
+    /// collinear) or axis-aligned.
+    fn triangle(c: Vec3, scale: f32) -> impl Strategy<Value = Primitive> {
+        (0u8..6, point(), point(), point(), -3.0f32..0.0).prop_map(move |(kind, a, b, d, e)| {
+            let s = scale * 10f32.powf(e);
+            let (a, b, d) = (c + a * s, c + b * s, c + d * s);
+            let p = match kind {
+                0 => [a, a, b],
+                1 => [a, a, a],
+                2 => [a, b, a + 0.5 * (b - a)],
+                3 => [a, Vec3::new(b.x, a.y, b.z), Vec3::new(d.x, a.y, d.z)],
+                _ => [a, b, d],
+            };
+            Primitive::Triangle(Triangle { p })
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(20_000))]
+
+        /// Random triangles and rays at scales 1e-4 to 1e6, aimed at a vertex, an edge point,
+        /// an interior point or anywhere.
+        #[test]
+        fn dropped_lanes_are_scalar_misses(
+            scale_exp in -4.0f32..6.0,
+            offset in point(),
+            offset_exp in -4.0f32..6.0,
+            tris in proptest::collection::vec(triangle(Vec3::ZERO, 1.0), 1..=4),
+            sphere_lane in proptest::option::of(0usize..4),
+            aim in (0u8..4, 0usize..4, 0.0f32..1.0, 0.0f32..1.0),
+            o in point(),
+            dir in point(),
+            t_frac in prop_oneof![Just(f32::INFINITY), Just(1.0f32), 0.0f32..2.0],
+        ) {
+            let s = 10f32.powf(scale_exp);
+            let c = offset * 10f32.powf(offset_exp);
+            let mut prims: Vec<Primitive> = tris
+                .into_iter()
+                .map(|p| match p {
+                    Primitive::Triangle(t) => Primitive::Triangle(Triangle {
+                        p: t.p.map(|v| c + v * s),
+                    }),
+                    p => p,
+                })
+                .collect();
+            if let Some(l) = sphere_lane.filter(|&l| l < prims.len()) {
+                prims[l] = Primitive::Sphere(Sphere { center: c, radius: s });
+            }
+            let (kind, which, f, g) = aim;
+            let Primitive::Triangle(t) = prims[which % prims.len()] else { return Ok(()) };
+            let target = match kind {
+                0 => t.p[which % 3],
+                1 => t.p[0] + f * (t.p[1] - t.p[0]),
+                2 => (1.0 - f - g).max(0.0) * t.p[0] + f * t.p[1] + g * t.p[2],
+                _ => c + dir * s,
+            };
+            let origin = c + o * (3.0 * s);
+            let d = match (target - origin).try_normalize() {
+                Some(d) if kind < 3 => d,
+                _ => match dir.try_normalize() { Some(d) => d, None => return Ok(()) },
+            };
+            let ray = Ray::new(origin, d);
+            let pre = TriRay::new(d);
+            let t_max = match prims[which % prims.len()].intersect(&ray, &pre, f32::INFINITY) {
+                Some(h) if t_frac.is_finite() => h.t * t_frac,
+                _ => f32::INFINITY,
+            };
+            check(&prims, &ray, t_max)?;
+        }
+
+        /// Rays along the shared edges and through the shared vertex of a fan of triangles.
+        #[test]
+        fn rays_through_shared_edges_and_vertices(
+            scale_exp in -4.0f32..6.0,
+            fan in proptest::array::uniform4(point()),
+            centre in point(),
+            o in point(),
+            f in 0.0f32..1.0,
+            edge in 0usize..4,
+        ) {
+            let s = 10f32.powf(scale_exp);
+            let hub = centre * s;
+            let rim = fan.map(|v| hub + v * s);
+            let prims: Vec<Primitive> = (0..4)
+                .map(|i| Primitive::Triangle(Triangle { p: [hub, rim[i], rim[(i + 1) % 4]] }))
+                .collect();
+            let origin = hub + o * (3.0 * s);
+            for target in [hub, hub + f * (rim[edge] - hub), rim[edge]] {
+                if let Some(d) = (target - origin).try_normalize() {
+                    let ray = Ray::new(origin, d);
+                    check(&prims, &ray, f32::INFINITY)?;
+                    check(&prims, &ray, (target - origin).length())?;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn non_triangles_and_missing_lanes_are_always_candidates() {
+        let sphere = Primitive::Sphere(Sphere {
+            center: Vec3::new(0.0, 0.0, 5.0),
+            radius: 1.0,
+        });
+        let tri = Primitive::Triangle(Triangle {
+            p: [
+                Vec3::new(10.0, 10.0, 1.0),
+                Vec3::new(11.0, 10.0, 1.0),
+                Vec3::new(10.0, 11.0, 1.0),
+            ],
+        });
+        let ray = Ray::new(Vec3::ZERO, Vec3::Z);
+        let pre = TriRay::new(ray.d);
+        let pack = TriPack::new(&[sphere, tri]);
+        // The sphere and the two missing lanes are candidates; the triangle is missed.
+        assert_eq!(
+            pack.candidates(&PackRay::new(&ray, &pre), f32::INFINITY),
+            0b1101
+        );
+    }
+}
