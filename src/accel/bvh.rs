@@ -572,15 +572,54 @@ impl RayBoxes {
             let near = self.neg[a] & 1;
             let t_in = (node.bounds[near][a] - self.o[a]) * self.inv_d[a];
             let t_out = (node.bounds[near ^ 1][a] - self.o[a]) * self.inv_d[a];
-            // Written so that NaN (the ray lies in a slab plane) leaves t0, t1 unchanged.
-            t0 = Vec4::select(t_in.cmpgt(t0), t_in, t0);
-            t1 = Vec4::select(t_out.cmplt(t1), t_out, t1);
+            // NaN (the ray lies in a slab plane) leaves t0, t1 unchanged.
+            t0 = max_or_second(t_in, t0);
+            t1 = min_or_second(t_out, t1);
         }
         let t1 = t1 * EXIT_SLACK;
-        let t_max = Vec4::splat(t_max);
-        let limit = Vec4::select(t1.cmplt(t_max), t1, t_max);
+        let limit = min_or_second(t1, Vec4::splat(t_max));
         let inside: BVec4A = t0.cmple(limit);
         (inside.bitmask() & node.valid, t0)
+    }
+}
+
+/// `a > b ? a : b` per lane: `b` where either is NaN. SSE's `maxps` is exactly this.
+#[inline(always)]
+fn max_or_second(a: Vec4, b: Vec4) -> Vec4 {
+    #[cfg(all(
+        any(target_arch = "x86", target_arch = "x86_64"),
+        target_feature = "sse2"
+    ))]
+    {
+        // glam's SSE2 `max` is `_mm_max_ps(a, b)`; its scalar fallback is `f32::max`, which
+        // also returns `b` for a NaN `a` (and `b` is never NaN here).
+        a.max(b)
+    }
+    #[cfg(not(all(
+        any(target_arch = "x86", target_arch = "x86_64"),
+        target_feature = "sse2"
+    )))]
+    {
+        Vec4::select(a.cmpgt(b), a, b)
+    }
+}
+
+/// `a < b ? a : b` per lane: `b` where either is NaN. SSE's `minps` is exactly this.
+#[inline(always)]
+fn min_or_second(a: Vec4, b: Vec4) -> Vec4 {
+    #[cfg(all(
+        any(target_arch = "x86", target_arch = "x86_64"),
+        target_feature = "sse2"
+    ))]
+    {
+        a.min(b)
+    }
+    #[cfg(not(all(
+        any(target_arch = "x86", target_arch = "x86_64"),
+        target_feature = "sse2"
+    )))]
+    {
+        Vec4::select(a.cmplt(b), a, b)
     }
 }
 
