@@ -39,7 +39,7 @@
 //! (and it never culls a box whose entry distance equals the best `t`). So `intersect` returns
 //! the same `Hit` as [`super::brute::Brute`] on every ray.
 
-use super::packed::{PackRay, TriPack};
+use super::packed::{Lane, PackRay, TriPack};
 use super::{Hit, Intersector};
 use crate::ray::{Ray, gamma, next_float_up};
 use crate::shape::{Aabb, PrimHit, Primitive, TriRay};
@@ -106,7 +106,7 @@ impl Node {
 type ChildRef = u32;
 /// Set in a [`ChildRef`] that is a leaf; bits 28–30 hold the count − 1, bits 0–27 the first
 /// [`TriPack`]. The leaf's primitives are the first `count` lanes of its `count.div_ceil(4)`
-/// consecutive packs; lane `l` of pack `j` is primitive slot `4j + l`.
+/// consecutive packs.
 const LEAF_BIT: u32 = 1 << 31;
 const LEAF_COUNT_SHIFT: u32 = 28;
 const LEAF_FIRST_MASK: u32 = (1 << LEAF_COUNT_SHIFT) - 1;
@@ -157,12 +157,10 @@ pub struct Bvh {
     leaf_count: usize,
     /// Depth of the 4-wide tree, leaves included.
     depth: usize,
-    /// The leaves' triangles, four to a pack.
+    /// The leaves' primitives, four to a pack, with their ids.
     packs: Vec<TriPack>,
-    /// The primitives by slot (`4 × pack + lane`); slots past a leaf's count repeat its first.
+    /// The input primitives, for the lanes that are not triangles.
     prims: Vec<Primitive>,
-    /// `ids[i]` is the index in the input list of `prims[i]`.
-    ids: Vec<u32>,
 }
 
 /// Per-primitive build inputs, indexed by primitive id.
@@ -201,8 +199,6 @@ impl Bvh {
             nodes: Vec::with_capacity(binary.len() / 3 + 1),
             leaf_count: 0,
             packs: Vec::with_capacity(prims.len() / 2),
-            prims: Vec::with_capacity(prims.len() * 2),
-            ids: Vec::with_capacity(prims.len() * 2),
         };
         let (root, depth) = if binary.is_empty() {
             (None, 0)
@@ -218,8 +214,7 @@ impl Bvh {
             root,
             depth,
             packs: wide.packs,
-            prims: wide.prims,
-            ids: wide.ids,
+            prims: prims.to_vec(),
         }
     }
 
@@ -245,8 +240,6 @@ struct Collapse<'a> {
     nodes: Vec<Node4>,
     leaf_count: usize,
     packs: Vec<TriPack>,
-    prims: Vec<Primitive>,
-    ids: Vec<u32>,
 }
 
 impl Collapse<'_> {
@@ -256,13 +249,8 @@ impl Collapse<'_> {
         let pack = self.packs.len();
         let ids = &self.order[first..first + count];
         for chunk in ids.chunks(4) {
-            let lanes = chunk.iter().map(|&i| &self.input[i as usize]);
+            let lanes = chunk.iter().map(|&i| (i, &self.input[i as usize]));
             self.packs.push(TriPack::new(lanes));
-            for lane in 0..4 {
-                let id = chunk.get(lane).unwrap_or(&chunk[0]);
-                self.prims.push(self.input[*id as usize]);
-                self.ids.push(*id);
-            }
         }
         leaf_ref(pack as u32, count as u16)
     }
@@ -668,15 +656,19 @@ impl Bvh {
                 for j in 0..count.div_ceil(4) {
                     // The pack filters with the larger of the two t_max below; the scalar test
                     // of each candidate decides.
-                    let pack = first + j;
-                    let mut m = self.packs[pack].candidates(&pr, best_t_up) & pack_lanes(count, j);
+                    let pack = &self.packs[first + j];
+                    let mut m = pack.candidates(&pr, best_t_up) & pack_lanes(count, j);
                     while m != 0 {
-                        let slot = 4 * pack + m.trailing_zeros() as usize;
+                        let lane = m.trailing_zeros() as usize;
                         m &= m - 1;
-                        let id = self.ids[slot];
+                        let id = pack.id(lane);
                         // A lower id wins an exact tie, as in brute force.
                         let tm = if id < best_id { best_t_up } else { best_t };
-                        if let Some(h) = self.prims[slot].intersect(ray, &pre, tm) {
+                        let hit = match pack.lane(lane) {
+                            Lane::Triangle(tri) => tri.intersect(ray, &pre, tm),
+                            Lane::Other => self.prims[id as usize].intersect(ray, &pre, tm),
+                        };
+                        if let Some(h) = hit {
                             best = Some(h);
                             (best_t, best_t_up, best_id) = (h.t, next_float_up(h.t), id);
                         }
@@ -718,12 +710,18 @@ impl Bvh {
             if r & LEAF_BIT != 0 {
                 let (first, count) = leaf_parts(r);
                 for j in 0..count.div_ceil(4) {
-                    let pack = first + j;
-                    let mut m = self.packs[pack].candidates(&pr, t_max) & pack_lanes(count, j);
+                    let pack = &self.packs[first + j];
+                    let mut m = pack.candidates(&pr, t_max) & pack_lanes(count, j);
                     while m != 0 {
-                        let slot = 4 * pack + m.trailing_zeros() as usize;
+                        let lane = m.trailing_zeros() as usize;
                         m &= m - 1;
-                        if self.prims[slot].intersect(ray, &pre, t_max).is_some() {
+                        let hit = match pack.lane(lane) {
+                            Lane::Triangle(tri) => tri.intersect(ray, &pre, t_max),
+                            Lane::Other => {
+                                self.prims[pack.id(lane) as usize].intersect(ray, &pre, t_max)
+                            }
+                        };
+                        if hit.is_some() {
                             return true;
                         }
                     }
@@ -890,14 +888,15 @@ mod tests {
                 if node.valid & (1 << lane) != 0 && r & LEAF_BIT != 0 {
                     let (first, count) = leaf_parts(r);
                     for k in 0..count {
-                        let slot = 4 * first + k;
-                        ids.push(reference.ids[slot]);
-                        assert_eq!(reference.prims[slot], prims[reference.ids[slot] as usize]);
+                        ids.push(reference.packs[first + k / 4].id(k % 4));
                     }
                     for j in 0..count.div_ceil(4) {
-                        let lanes = (4 * j..(4 * j + 4).min(count))
-                            .map(|k| &reference.prims[4 * first + k]);
-                        assert!(reference.packs[first + j] == TriPack::new(lanes));
+                        let pack = &reference.packs[first + j];
+                        let lanes = (4 * j..(4 * j + 4).min(count)).map(|k| {
+                            let id = pack.id(k % 4);
+                            (id, &prims[id as usize])
+                        });
+                        assert!(*pack == TriPack::new(lanes));
                     }
                 }
             }

@@ -14,7 +14,9 @@
 //! Lanes that need the scalar test's rare paths are always candidates: an edge function that is
 //! exactly 0 (decided again in f64 there), and any NaN (every comparison is false, so nothing
 //! rejects). Lanes holding anything but a watertight [`Primitive::Triangle`] are filled with
-//! NaN, so they are always candidates and go through the scalar test of their own kind.
+//! NaN, so they are always candidates, and are marked to go through the scalar test of their
+//! own kind. A triangle lane's candidate is tested as the [`Triangle`] rebuilt from the lane,
+//! whose vertices are the original's bit for bit, so a leaf's primitives need no other memory.
 
 use glam::{BVec4A, Vec4};
 
@@ -26,15 +28,27 @@ use crate::shape::{EARLY_T_MAX_SLACK, Primitive, TriRay, Triangle};
 #[repr(C, align(16))]
 pub(super) struct TriPack {
     p: [[Vec4; 3]; 3],
+    /// Each lane's primitive id, with [`OTHER_KIND`] set if it is not a triangle lane.
+    ids: [u32; 4],
 }
 
-const _: () = assert!(size_of::<TriPack>() == 144);
+const _: () = assert!(size_of::<TriPack>() == 160);
+
+/// Set in [`TriPack::ids`] for a lane whose primitive is not a watertight triangle.
+const OTHER_KIND: u32 = 1 << 31;
+
+/// What a lane holds.
+pub(super) enum Lane {
+    Triangle(Triangle),
+    /// Another kind of primitive: the scalar test of the primitive with this id decides.
+    Other,
+}
 
 impl PartialEq for TriPack {
     /// Bitwise, so that packs holding NaN lanes compare equal to their copies.
     fn eq(&self, o: &Self) -> bool {
         let bits = |p: &Self| p.p.map(|v| v.map(|a| a.to_array().map(f32::to_bits)));
-        bits(self) == bits(o)
+        bits(self) == bits(o) && self.ids == o.ids
     }
 }
 
@@ -58,21 +72,51 @@ impl PackRay {
 }
 
 impl TriPack {
-    /// Packs `lanes` (at most four); a lane that is not a watertight triangle, or is missing,
-    /// is NaN.
-    pub(super) fn new<'a>(lanes: impl IntoIterator<Item = &'a Primitive>) -> Self {
+    /// Packs `lanes`, (id, primitive) pairs with ids below 2³¹ (at most four); a lane that is
+    /// not a watertight triangle, or is missing, is NaN. Missing lanes repeat the first id.
+    pub(super) fn new<'a>(lanes: impl IntoIterator<Item = (u32, &'a Primitive)>) -> Self {
         let mut p = [[Vec4::NAN; 3]; 3];
-        for (lane, prim) in lanes.into_iter().enumerate() {
-            assert!(lane < 4, "a pack holds four primitives");
+        let mut ids = [u32::MAX; 4];
+        for (lane, (id, prim)) in lanes.into_iter().enumerate() {
+            assert!(
+                lane < 4 && id < OTHER_KIND,
+                "a pack holds four primitives, ids < 2^31"
+            );
+            ids[lane] = id;
             if let Primitive::Triangle(Triangle { p: v }) = prim {
                 for (vertex, pv) in v.iter().enumerate() {
                     for axis in 0..3 {
                         p[vertex][axis][lane] = pv[axis];
                     }
                 }
+            } else {
+                ids[lane] |= OTHER_KIND;
             }
         }
-        Self { p }
+        let first = ids[0];
+        Self {
+            p,
+            ids: ids.map(|id| if id == u32::MAX { first } else { id }),
+        }
+    }
+
+    /// The primitive id of `lane`.
+    #[inline(always)]
+    pub(super) fn id(&self, lane: usize) -> u32 {
+        self.ids[lane] & !OTHER_KIND
+    }
+
+    /// What `lane` holds: a triangle (the original, bit for bit) or another primitive.
+    #[inline(always)]
+    pub(super) fn lane(&self, lane: usize) -> Lane {
+        if self.ids[lane] & OTHER_KIND != 0 {
+            return Lane::Other;
+        }
+        let v =
+            |k: usize| glam::Vec3::new(self.p[k][0][lane], self.p[k][1][lane], self.p[k][2][lane]);
+        Lane::Triangle(Triangle {
+            p: [v(0), v(1), v(2)],
+        })
     }
 
     /// The lanes (bit `k` for lane `k`) whose scalar test with this `t_max` might report a hit;
@@ -128,9 +172,23 @@ mod tests {
     /// must be rejected by the scalar test, for `t_max` and for smaller `t_max`.
     fn check(prims: &[Primitive], ray: &Ray, t_max: f32) -> Result<(), TestCaseError> {
         let pre = TriRay::new(ray.d);
-        let pack = TriPack::new(prims);
+        let pack = TriPack::new((0..).zip(prims));
         let m = pack.candidates(&PackRay::new(ray, &pre), t_max);
         for (lane, prim) in prims.iter().enumerate() {
+            // The lane gives back the primitive, and the same scalar answers.
+            prop_assert_eq!(pack.id(lane), lane as u32);
+            match (pack.lane(lane), prim) {
+                (Lane::Triangle(t), Primitive::Triangle(p)) => {
+                    prop_assert_eq!(
+                        t.p.map(|v| v.to_array().map(f32::to_bits)),
+                        p.p.map(|v| v.to_array().map(f32::to_bits))
+                    );
+                }
+                (Lane::Other, Primitive::Triangle(_)) | (Lane::Triangle(_), _) => {
+                    prop_assert!(false, "lane {} of the wrong kind", lane);
+                }
+                (Lane::Other, _) => {}
+            }
             if m & (1 << lane) == 0 {
                 for tm in [t_max, crate::ray::next_float_down(t_max), 0.5 * t_max] {
                     let hit = prim.intersect(ray, &pre, tm);
@@ -262,7 +320,12 @@ mod tests {
         });
         let ray = Ray::new(Vec3::ZERO, Vec3::Z);
         let pre = TriRay::new(ray.d);
-        let pack = TriPack::new(&[sphere, tri]);
+        let pack = TriPack::new([(7, &sphere), (3, &tri)]);
+        assert!(matches!(pack.lane(0), Lane::Other) && matches!(pack.lane(1), Lane::Triangle(_)));
+        assert_eq!(
+            [pack.id(0), pack.id(1), pack.id(2), pack.id(3)],
+            [7, 3, 7, 7]
+        );
         // The sphere and the two missing lanes are candidates; the triangle is missed.
         assert_eq!(
             pack.candidates(&PackRay::new(&ray, &pre), f32::INFINITY),
