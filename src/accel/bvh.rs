@@ -49,13 +49,36 @@ use glam::{BVec4A, Vec3, Vec4};
 const BINS: usize = 16;
 /// The most primitives a leaf may hold (larger nodes are always split).
 const MAX_LEAF: usize = 8;
-/// SAH cost of visiting a node, relative to testing one pack of four triangles.
+/// SAH cost of visiting a node, relative to testing one pack of four triangles (or one other
+/// primitive).
 const TRAVERSAL_COST: f32 = 1.0;
 
-/// The SAH cost of testing `n` primitives: the number of packs they fill.
+/// A set of primitives for the SAH, counted as triangles (low 32 bits) and others (high 32
+/// bits), so that sums of counts are sums of `u64`s.
+type Counts = u64;
+const ONE_TRIANGLE: Counts = 1;
+const ONE_OTHER: Counts = 1 << 32;
+
+/// The counts of one primitive.
+fn counts_of(p: &Primitive) -> Counts {
+    if matches!(p, Primitive::Triangle(_)) {
+        ONE_TRIANGLE
+    } else {
+        ONE_OTHER
+    }
+}
+
+/// The SAH cost of testing primitives with `counts`: the packs their triangles fill, plus one
+/// per other primitive (tested alone by its scalar test).
 #[inline]
-fn packs_cost(n: u32) -> f32 {
-    n.div_ceil(4) as f32
+fn test_cost(counts: Counts) -> f32 {
+    (counts & 0xffff_ffff).div_ceil(4) as f32 + (counts >> 32) as f32
+}
+
+/// The number of primitives in `counts`.
+#[inline]
+fn total(counts: Counts) -> u64 {
+    (counts & 0xffff_ffff) + (counts >> 32)
 }
 /// Below this depth nodes are split by SAH; deeper ones at the object median.
 const MAX_SAH_DEPTH: usize = 64;
@@ -167,6 +190,7 @@ pub struct Bvh {
 struct BuildInput {
     bounds: Vec<Aabb>,
     centroids: Vec<Vec3>,
+    counts: Vec<Counts>,
 }
 
 impl Bvh {
@@ -185,7 +209,12 @@ impl Bvh {
         );
         let bounds: Vec<Aabb> = prims.iter().map(Primitive::bounds).collect();
         let centroids = bounds.iter().map(Aabb::centroid).collect();
-        let input = BuildInput { bounds, centroids };
+        let counts = prims.iter().map(counts_of).collect();
+        let input = BuildInput {
+            bounds,
+            centroids,
+            counts,
+        };
         let mut ids: Vec<u32> = (0..prims.len() as u32).collect();
         let binary = if prims.is_empty() {
             Vec::new()
@@ -247,7 +276,9 @@ impl Collapse<'_> {
     fn leaf(&mut self, first: usize, count: usize) -> ChildRef {
         self.leaf_count += 1;
         let pack = self.packs.len();
-        let ids = &self.order[first..first + count];
+        // Triangles first, so that they share packs.
+        let mut ids = self.order[first..first + count].to_vec();
+        ids.sort_by_key(|&i| counts_of(&self.input[i as usize]) != ONE_TRIANGLE);
         for chunk in ids.chunks(4) {
             let lanes = chunk.iter().map(|&i| (i, &self.input[i as usize]));
             self.packs.push(TriPack::new(lanes));
@@ -449,7 +480,8 @@ fn choose_split(
             Split::Median { axis: widest }
         };
     }
-    let mut counts = [[0u32; BINS]; 3];
+    let mut counts = [[0 as Counts; BINS]; 3];
+    let mut all = 0;
     let mut boxes = [[Aabb::EMPTY; BINS]; 3];
     let scale = [
         bin_scale(cbounds, 0),
@@ -459,10 +491,12 @@ fn choose_split(
     for &i in ids {
         let c = input.centroids[i as usize];
         let b = input.bounds[i as usize];
+        let w = input.counts[i as usize];
+        all += w;
         for a in 0..3 {
             if extent[a] > 0.0 {
                 let k = bin_index(c[a], cbounds.min[a], scale[a]);
-                counts[a][k] += 1;
+                counts[a][k] += w;
                 boxes[a][k] = boxes[a][k].union(b);
             }
         }
@@ -474,24 +508,24 @@ fn choose_split(
         }
         // Sweep from the right: area · count of bins k+1.. for each split after bin k.
         let mut right_cost = [0.0f32; BINS];
-        let (mut rb, mut rn) = (Aabb::EMPTY, 0u32);
+        let (mut rb, mut rn) = (Aabb::EMPTY, 0);
         for k in (1..BINS).rev() {
             rb = rb.union(boxes[a][k]);
             rn += counts[a][k];
             right_cost[k - 1] = if rn > 0 {
-                rb.area() * packs_cost(rn)
+                rb.area() * test_cost(rn)
             } else {
                 0.0
             };
         }
-        let (mut lb, mut ln) = (Aabb::EMPTY, 0u32);
+        let (mut lb, mut ln) = (Aabb::EMPTY, 0);
         for k in 0..BINS - 1 {
             lb = lb.union(boxes[a][k]);
             ln += counts[a][k];
-            if ln == 0 || ln as usize == n {
+            if ln == 0 || total(ln) as usize == n {
                 continue;
             }
-            let cost = lb.area() * packs_cost(ln) + right_cost[k];
+            let cost = lb.area() * test_cost(ln) + right_cost[k];
             if best.is_none_or(|(c, _, _)| cost < c) {
                 best = Some((cost, a, k));
             }
@@ -507,7 +541,7 @@ fn choose_split(
     let area = bounds.area();
     // Compare cost·area with the leaf's n·area (no division, so a zero-area box is fine).
     let split_cost = TRAVERSAL_COST * area + cost;
-    if n <= MAX_LEAF && split_cost >= packs_cost(n as u32) * area {
+    if n <= MAX_LEAF && split_cost >= test_cost(all) * area {
         return Split::Leaf;
     }
     Split::Bin { axis, bin }

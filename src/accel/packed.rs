@@ -124,6 +124,9 @@ impl TriPack {
     /// lane dropped here is also rejected for any smaller `t_max`.
     #[inline(always)]
     pub(super) fn candidates(&self, r: &PackRay, t_max: f32) -> u32 {
+        if self.ids[0] & OTHER_KIND != 0 && self.ids[3] & OTHER_KIND != 0 {
+            return 0xf; // no triangle lane to filter (the BVH puts triangles first)
+        }
         let [kx, ky, kz] = r.k;
         let [sx, sy, sz] = r.s;
         // Vertex coordinates relative to the origin, as `(p − o).to_array()[k]` in the scalar.
@@ -320,16 +323,17 @@ mod tests {
         });
         let ray = Ray::new(Vec3::ZERO, Vec3::Z);
         let pre = TriRay::new(ray.d);
-        let pack = TriPack::new([(7, &sphere), (3, &tri)]);
-        assert!(matches!(pack.lane(0), Lane::Other) && matches!(pack.lane(1), Lane::Triangle(_)));
+        let pack = TriPack::new([(3, &tri), (7, &sphere)]);
+        assert!(matches!(pack.lane(0), Lane::Triangle(_)) && matches!(pack.lane(1), Lane::Other));
         assert_eq!(
             [pack.id(0), pack.id(1), pack.id(2), pack.id(3)],
-            [7, 3, 7, 7]
+            [3, 7, 3, 3]
         );
         // The sphere and the two missing lanes are candidates; the triangle is missed.
-        assert_eq!(
-            pack.candidates(&PackRay::new(&ray, &pre), f32::INFINITY),
-            0b1101
-        );
+        let pr = PackRay::new(&ray, &pre);
+        assert_eq!(pack.candidates(&pr, f32::INFINITY), 0b1110);
+        // A pack of other primitives only is all candidates.
+        let others = TriPack::new([(7, &sphere), (8, &sphere)]);
+        assert_eq!(others.candidates(&pr, f32::INFINITY), 0b1111);
     }
 }
