@@ -677,16 +677,40 @@ impl Bvh {
         // The best t so far, one ulp above it, and its primitive id. While there is no hit,
         // best_id = 0 makes every primitive use the exclusive t_max.
         let (mut best_t, mut best_t_up, mut best_id) = (t_max, t_max, 0u32);
-        stack[0] = (root, 0.0);
-        let mut sp = 1;
-        while sp > 0 {
-            sp -= 1;
-            let (r, t_enter) = stack[sp];
-            if t_enter > best_t {
-                continue; // a nearer hit was found since the box was tested
-            }
-            if r & LEAF_BIT != 0 {
-                let (first, count) = leaf_parts(r);
+        let (mut cur, mut sp) = (root, 0);
+        loop {
+            if cur & LEAF_BIT == 0 {
+                let node = &self.nodes[cur as usize];
+                let (mask, t0) = rb.hits(node, best_t);
+                if mask != 0 {
+                    let rest = mask & (mask - 1);
+                    if rest == 0 {
+                        // One child entered: go straight down.
+                        cur = node.child[mask.trailing_zeros() as usize];
+                        continue;
+                    }
+                    // Push the children far to near, then go down into the nearest.
+                    let t0: [f32; 4] = t0.into();
+                    let base = sp;
+                    let mut mask = mask;
+                    while mask != 0 {
+                        let lane = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        let e = (node.child[lane], t0[lane]);
+                        let mut j = sp;
+                        while j > base && stack[j - 1].1 < e.1 {
+                            stack[j] = stack[j - 1];
+                            j -= 1;
+                        }
+                        stack[j] = e;
+                        sp += 1;
+                    }
+                    sp -= 1;
+                    cur = stack[sp].0;
+                    continue;
+                }
+            } else {
+                let (first, count) = leaf_parts(cur);
                 for j in 0..count.div_ceil(4) {
                     // The pack filters with the larger of the two t_max below; the scalar test
                     // of each candidate decides.
@@ -708,27 +732,20 @@ impl Bvh {
                         }
                     }
                 }
-                continue;
             }
-            let node = &self.nodes[r as usize];
-            let (mut mask, t0) = rb.hits(node, best_t);
-            let t0: [f32; 4] = t0.into();
-            // Push the children far to near, so the nearest is popped first.
-            let base = sp;
-            while mask != 0 {
-                let lane = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                let e = (node.child[lane], t0[lane]);
-                let mut j = sp;
-                while j > base && stack[j - 1].1 < e.1 {
-                    stack[j] = stack[j - 1];
-                    j -= 1;
+            // Pop the nearest pending child, skipping those a nearer hit found since has culled.
+            loop {
+                if sp == 0 {
+                    return best.map(|hit| Hit { prim: best_id, hit });
                 }
-                stack[j] = e;
-                sp += 1;
+                sp -= 1;
+                let (r, t_enter) = stack[sp];
+                if t_enter <= best_t {
+                    cur = r;
+                    break;
+                }
             }
         }
-        best.map(|hit| Hit { prim: best_id, hit })
     }
 
     #[inline(always)]
@@ -736,13 +753,24 @@ impl Bvh {
         let pre = TriRay::new(ray.d);
         let pr = PackRay::new(ray, &pre);
         let rb = RayBoxes::new(ray);
-        stack[0] = root;
-        let mut sp = 1;
-        while sp > 0 {
-            sp -= 1;
-            let r = stack[sp];
-            if r & LEAF_BIT != 0 {
-                let (first, count) = leaf_parts(r);
+        let (mut cur, mut sp) = (root, 0);
+        loop {
+            if cur & LEAF_BIT == 0 {
+                let node = &self.nodes[cur as usize];
+                let (mut mask, _) = rb.hits(node, t_max);
+                if mask != 0 {
+                    // Go down into the first child entered; push the others.
+                    cur = node.child[mask.trailing_zeros() as usize];
+                    mask &= mask - 1;
+                    while mask != 0 {
+                        stack[sp] = node.child[mask.trailing_zeros() as usize];
+                        sp += 1;
+                        mask &= mask - 1;
+                    }
+                    continue;
+                }
+            } else {
+                let (first, count) = leaf_parts(cur);
                 for j in 0..count.div_ceil(4) {
                     let pack = &self.packs[first + j];
                     let mut m = pack.candidates(&pr, t_max) & pack_lanes(count, j);
@@ -760,18 +788,13 @@ impl Bvh {
                         }
                     }
                 }
-                continue;
             }
-            let node = &self.nodes[r as usize];
-            let (mut mask, _) = rb.hits(node, t_max);
-            while mask != 0 {
-                let lane = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                stack[sp] = node.child[lane];
-                sp += 1;
+            if sp == 0 {
+                return false;
             }
+            sp -= 1;
+            cur = stack[sp];
         }
-        false
     }
 }
 
