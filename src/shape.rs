@@ -445,7 +445,13 @@ const CHEAP_BOUND_SLACK: f64 = 1.0 + 1.0 / (1u64 << 40) as f64;
 /// [`t_scaled_error`]: the same decision, at a fraction of the cost. Infinite or NaN inputs make
 /// the comparison false, which falls back to the full bound.
 #[inline(always)]
-fn t_scaled_error_cheap(x: [f32; 3], y: [f32; 3], z: [f32; 3], p_z: [f32; 3], e: [f32; 3]) -> f64 {
+pub(crate) fn t_scaled_error_cheap(
+    x: [f32; 3],
+    y: [f32; 3],
+    z: [f32; 3],
+    p_z: [f32; 3],
+    e: [f32; 3],
+) -> f64 {
     let max = |v: [f32; 3]| f64::from(v[0].abs().max(v[1].abs()).max(v[2].abs()));
     let (x, y, z, p) = (max(x), max(y), max(z), max(p_z));
     let s = f64::from(e[0].abs()) + f64::from(e[1].abs()) + f64::from(e[2].abs());

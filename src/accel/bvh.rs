@@ -39,7 +39,7 @@
 //! (and it never culls a box whose entry distance equals the best `t`). So `intersect` returns
 //! the same `Hit` as [`super::brute::Brute`] on every ray.
 
-use super::packed::{Lane, PackRay, TriPack};
+use super::packed::{Finish, Lane, LaneValues, PackRay, TriPack};
 use super::{Hit, Intersector};
 use crate::ray::{Ray, gamma, next_float_up};
 use crate::shape::{Aabb, PrimHit, Primitive, TriRay};
@@ -662,6 +662,84 @@ impl Bvh {
         }
     }
 
+    /// The scalar test's answer for a candidate `lane` of `pack`, whose lane values are
+    /// `values` (`None` if the pack holds no triangles).
+    #[inline(always)]
+    fn test_lane(
+        &self,
+        pack: &TriPack,
+        values: Option<&LaneValues>,
+        lane: usize,
+        ray: &Ray,
+        pre: &TriRay,
+        t_max: f32,
+    ) -> Option<PrimHit> {
+        match (pack.lane(lane), values) {
+            (Lane::Triangle(tri), Some(values)) => match values.finish(lane, t_max) {
+                Finish::Hit(h) => Some(h),
+                Finish::Miss => None,
+                Finish::Scalar => tri.intersect(ray, pre, t_max),
+            },
+            (Lane::Triangle(tri), None) => tri.intersect(ray, pre, t_max),
+            (Lane::Other, _) => self.prims[pack.id(lane) as usize].intersect(ray, pre, t_max),
+        }
+    }
+
+    /// Tests the candidate lanes `m` of `pack` in lane order, keeping the nearest hit in
+    /// `best` (a lower id wins an exact tie, as in brute force). Out of line: few packs have
+    /// candidates.
+    #[inline(never)]
+    fn candidates(
+        &self,
+        pack: &TriPack,
+        mut m: u32,
+        ray: &Ray,
+        pre: &TriRay,
+        pr: &PackRay,
+        t_max: f32,
+        best: &mut Option<Hit>,
+    ) {
+        let values = (!pack.all_other()).then(|| pack.values(pr));
+        while m != 0 {
+            let lane = m.trailing_zeros() as usize;
+            m &= m - 1;
+            let id = pack.id(lane);
+            let tm = match best {
+                Some(b) if id < b.prim => next_float_up(b.hit.t),
+                Some(b) => b.hit.t,
+                None => t_max,
+            };
+            if let Some(h) = self.test_lane(pack, values.as_ref(), lane, ray, pre, tm) {
+                *best = Some(Hit { prim: id, hit: h });
+            }
+        }
+    }
+
+    /// Whether any candidate lane `m` of `pack` is hit with `t` below `t_max`.
+    #[inline(never)]
+    fn any_candidate_hit(
+        &self,
+        pack: &TriPack,
+        mut m: u32,
+        ray: &Ray,
+        pre: &TriRay,
+        pr: &PackRay,
+        t_max: f32,
+    ) -> bool {
+        let values = (!pack.all_other()).then(|| pack.values(pr));
+        while m != 0 {
+            let lane = m.trailing_zeros() as usize;
+            m &= m - 1;
+            if self
+                .test_lane(pack, values.as_ref(), lane, ray, pre, t_max)
+                .is_some()
+            {
+                return true;
+            }
+        }
+        false
+    }
+
     #[inline(always)]
     fn intersect_with(
         &self,
@@ -673,10 +751,10 @@ impl Bvh {
         let pre = TriRay::new(ray.d);
         let pr = PackRay::new(ray, &pre);
         let rb = RayBoxes::new(ray);
-        let mut best: Option<PrimHit> = None;
-        // The best t so far, one ulp above it, and its primitive id. While there is no hit,
-        // best_id = 0 makes every primitive use the exclusive t_max.
-        let (mut best_t, mut best_t_up, mut best_id) = (t_max, t_max, 0u32);
+        let mut best: Option<Hit> = None;
+        // The best t so far and one ulp above it (the packs filter with the latter); while
+        // there is no hit, both are t_max.
+        let (mut best_t, mut best_t_up) = (t_max, t_max);
         let (mut cur, mut sp) = (root, 0);
         loop {
             if cur & LEAF_BIT == 0 {
@@ -715,20 +793,16 @@ impl Bvh {
                     // The pack filters with the larger of the two t_max below; the scalar test
                     // of each candidate decides.
                     let pack = &self.packs[first + j];
-                    let mut m = pack.candidates(&pr, best_t_up) & pack_lanes(count, j);
-                    while m != 0 {
-                        let lane = m.trailing_zeros() as usize;
-                        m &= m - 1;
-                        let id = pack.id(lane);
-                        // A lower id wins an exact tie, as in brute force.
-                        let tm = if id < best_id { best_t_up } else { best_t };
-                        let hit = match pack.lane(lane) {
-                            Lane::Triangle(tri) => tri.intersect(ray, &pre, tm),
-                            Lane::Other => self.prims[id as usize].intersect(ray, &pre, tm),
-                        };
-                        if let Some(h) = hit {
-                            best = Some(h);
-                            (best_t, best_t_up, best_id) = (h.t, next_float_up(h.t), id);
+                    let lanes = pack_lanes(count, j);
+                    let m = if pack.all_other() {
+                        lanes
+                    } else {
+                        pack.candidates(&pr, best_t_up) & lanes
+                    };
+                    if m != 0 {
+                        self.candidates(pack, m, ray, &pre, &pr, t_max, &mut best);
+                        if let Some(h) = best {
+                            (best_t, best_t_up) = (h.hit.t, next_float_up(h.hit.t));
                         }
                     }
                 }
@@ -736,7 +810,7 @@ impl Bvh {
             // Pop the nearest pending child, skipping those a nearer hit found since has culled.
             loop {
                 if sp == 0 {
-                    return best.map(|hit| Hit { prim: best_id, hit });
+                    return best;
                 }
                 sp -= 1;
                 let (r, t_enter) = stack[sp];
@@ -773,19 +847,14 @@ impl Bvh {
                 let (first, count) = leaf_parts(cur);
                 for j in 0..count.div_ceil(4) {
                     let pack = &self.packs[first + j];
-                    let mut m = pack.candidates(&pr, t_max) & pack_lanes(count, j);
-                    while m != 0 {
-                        let lane = m.trailing_zeros() as usize;
-                        m &= m - 1;
-                        let hit = match pack.lane(lane) {
-                            Lane::Triangle(tri) => tri.intersect(ray, &pre, t_max),
-                            Lane::Other => {
-                                self.prims[pack.id(lane) as usize].intersect(ray, &pre, t_max)
-                            }
-                        };
-                        if hit.is_some() {
-                            return true;
-                        }
+                    let lanes = pack_lanes(count, j);
+                    let m = if pack.all_other() {
+                        lanes
+                    } else {
+                        pack.candidates(&pr, t_max) & lanes
+                    };
+                    if m != 0 && self.any_candidate_hit(pack, m, ray, &pre, &pr, t_max) {
+                        return true;
                     }
                 }
             }

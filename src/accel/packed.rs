@@ -1,27 +1,28 @@
-//! Four triangles side by side (structure of arrays), tested at once in SIMD lanes as a filter
-//! in front of the scalar [`Triangle::intersect`].
+//! Four triangles side by side (structure of arrays), tested at once in SIMD lanes by the
+//! arithmetic of the scalar [`Triangle::intersect`].
 //!
 //! [`TriPack::candidates`] evaluates, in each lane, exactly the f32 operations of the scalar
 //! watertight test up to its early `t_max` check — the same operations on the same operands in
 //! the same order, and Rust never fuses or reorders floating-point operations, so every lane
 //! computes the scalar test's values bit for bit. A lane is dropped only where the scalar test
 //! certainly rejects: mixed edge-function signs, a zero determinant, or `t_scaled` on the wrong
-//! side of 0 or beyond `t_max·det`. Every other lane is a candidate: its primitive is then
-//! intersected by the scalar [`Primitive::intersect`], which alone produces hits. So the packed
-//! path reports exactly what the scalar one does; it only skips tests whose answer is known
-//! to be "no hit".
+//! side of 0 or beyond `t_max·det`. The few candidates left are finished by
+//! [`LaneValues::finish`], which replays the rest of the scalar test on the lane's values (the
+//! division, the exact `t_max` check and the cheap bound that certifies the sign of `t`), so a
+//! hit's `t` and barycentrics are the scalar test's, bit for bit.
 //!
-//! Lanes that need the scalar test's rare paths are always candidates: an edge function that is
-//! exactly 0 (decided again in f64 there), and any NaN (every comparison is false, so nothing
-//! rejects). Lanes holding anything but a watertight [`Primitive::Triangle`] are filled with
-//! NaN, so they are always candidates, and are marked to go through the scalar test of their
-//! own kind. A triangle lane's candidate is tested as the [`Triangle`] rebuilt from the lane,
-//! whose vertices are the original's bit for bit, so a leaf's primitives need no other memory.
+//! Lanes that need the scalar test's rare paths are always candidates and are handed to the
+//! scalar test itself: an edge function that is exactly 0 (decided again in f64 there), a sign
+//! of `t` the cheap bound cannot certify (the full bound, then f64), and any NaN (every
+//! comparison is false, so nothing rejects). Lanes holding anything but a watertight
+//! [`Primitive::Triangle`] are filled with NaN and marked to go through the scalar test of
+//! their own kind. A triangle lane's scalar test runs on the [`Triangle`] rebuilt from the
+//! lane, whose vertices are the original's bit for bit, so a leaf needs no other memory.
 
 use glam::{BVec4A, Vec4};
 
 use crate::ray::Ray;
-use crate::shape::{EARLY_T_MAX_SLACK, Primitive, TriRay, Triangle};
+use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, Primitive, TriRay, Triangle, t_scaled_error_cheap};
 
 /// Up to four triangles: `p[vertex][axis]` holds that coordinate of each lane's triangle.
 #[derive(Clone, Copy, Debug)]
@@ -100,6 +101,13 @@ impl TriPack {
         }
     }
 
+    /// Whether no lane holds a triangle (then [`TriPack::candidates`] has nothing to filter). Packs
+    /// are filled triangles first, so this is whether lane 0 holds another primitive.
+    #[inline(always)]
+    pub(super) fn all_other(&self) -> bool {
+        self.ids[0] & OTHER_KIND != 0
+    }
+
     /// The primitive id of `lane`.
     #[inline(always)]
     pub(super) fn id(&self, lane: usize) -> u32 {
@@ -124,9 +132,19 @@ impl TriPack {
     /// lane dropped here is also rejected for any smaller `t_max`.
     #[inline(always)]
     pub(super) fn candidates(&self, r: &PackRay, t_max: f32) -> u32 {
-        if self.ids[0] & OTHER_KIND != 0 && self.ids[3] & OTHER_KIND != 0 {
-            return 0xf; // no triangle lane to filter (the BVH puts triangles first)
-        }
+        self.eval(r).candidates(t_max)
+    }
+
+    /// Each lane's values of the scalar test, to finish candidates with
+    /// [`LaneValues::finish`]. Out of line: only packs with candidates need them, and the
+    /// filter then keeps nothing but its mask.
+    #[inline(never)]
+    pub(super) fn values(&self, r: &PackRay) -> LaneValues {
+        self.eval(r)
+    }
+
+    #[inline(always)]
+    fn eval(&self, r: &PackRay) -> LaneValues {
         let [kx, ky, kz] = r.k;
         let [sx, sy, sz] = r.s;
         // Vertex coordinates relative to the origin, as `(p − o).to_array()[k]` in the scalar.
@@ -144,15 +162,59 @@ impl TriPack {
         let u = cx * by - cy * bx;
         let v = ax * cy - ay * cx;
         let w = bx * ay - by * ax;
-        let zero = Vec4::ZERO;
-        let on_edge = u.cmpeq(zero) | v.cmpeq(zero) | w.cmpeq(zero);
-        let mixed = (u.cmplt(zero) | v.cmplt(zero) | w.cmplt(zero))
-            & (u.cmpgt(zero) | v.cmpgt(zero) | w.cmpgt(zero));
         let det = u + v + w;
         let az = sz * a.2;
         let bz = sz * b.2;
         let cz = sz * c.2;
         let t_scaled = u * az + v * bz + w * cz;
+        LaneValues {
+            x: [ax, bx, cx],
+            y: [ay, by, cy],
+            z: [az, bz, cz],
+            p_z: [a.2, b.2, c.2],
+            e: [u, v, w],
+            det,
+            t_scaled,
+        }
+    }
+}
+
+/// The values of the scalar watertight test in each lane of a [`TriPack`], bit for bit: the
+/// sheared vertices `x`, `y`, `z`, the depths `p_z`, the edge functions `e`, `det` and
+/// `t_scaled`.
+pub(super) struct LaneValues {
+    x: [Vec4; 3],
+    y: [Vec4; 3],
+    z: [Vec4; 3],
+    p_z: [Vec4; 3],
+    e: [Vec4; 3],
+    det: Vec4,
+    t_scaled: Vec4,
+}
+
+/// The answer of [`LaneValues::finish`].
+#[derive(Debug, PartialEq)]
+pub(super) enum Finish {
+    /// The scalar test's hit.
+    Hit(PrimHit),
+    /// The scalar test reports no hit.
+    Miss,
+    /// The scalar test takes a path not replayed here (an edge function exactly 0, NaN, or a
+    /// sign of `t` that needs the full error bound or f64): run it.
+    Scalar,
+}
+
+impl LaneValues {
+    /// The lanes the scalar test with `t_max` does not certainly reject (see
+    /// [`TriPack::candidates`]): its rejections up to the early `t_max` check, on its values,
+    /// except where an edge function is 0.
+    #[inline(always)]
+    fn candidates(&self, t_max: f32) -> u32 {
+        let ([u, v, w], det, t_scaled) = (self.e, self.det, self.t_scaled);
+        let zero = Vec4::ZERO;
+        let on_edge = u.cmpeq(zero) | v.cmpeq(zero) | w.cmpeq(zero);
+        let mixed = (u.cmplt(zero) | v.cmplt(zero) | w.cmplt(zero))
+            & (u.cmpgt(zero) | v.cmpgt(zero) | w.cmpgt(zero));
         let t_max_det = Vec4::splat(t_max) * (det * Vec4::splat(EARLY_T_MAX_SLACK));
         let behind_or_beyond_neg =
             det.cmplt(zero) & (t_scaled.cmpge(zero) | t_scaled.cmplt(t_max_det));
@@ -161,6 +223,48 @@ impl TriPack {
         let reject: BVec4A =
             (mixed | det.cmpeq(zero) | behind_or_beyond_neg | behind_or_beyond_pos) & !on_edge;
         !reject.bitmask() & 0xf
+    }
+
+    /// The rest of the scalar test for `lane` with `t_max`, from its values: the same f32
+    /// operations in the same order, and the same cheap bound on the error of `t_scaled`.
+    #[inline(always)]
+    pub(super) fn finish(&self, lane: usize, t_max: f32) -> Finish {
+        let at = |v: &[Vec4; 3]| [v[0][lane], v[1][lane], v[2][lane]];
+        let e = at(&self.e);
+        let [u, v, w] = e;
+        if u == 0.0 || v == 0.0 || w == 0.0 {
+            return Finish::Scalar;
+        }
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            return Finish::Miss;
+        }
+        let det = self.det[lane];
+        if det == 0.0 {
+            return Finish::Miss;
+        }
+        let t_scaled = self.t_scaled[lane];
+        let t_max_det = t_max * (det * EARLY_T_MAX_SLACK);
+        if det < 0.0 && (t_scaled >= 0.0 || t_scaled < t_max_det) {
+            return Finish::Miss;
+        }
+        if det > 0.0 && (t_scaled <= 0.0 || t_scaled > t_max_det) {
+            return Finish::Miss;
+        }
+        let inv_det = 1.0 / det;
+        let t = t_scaled * inv_det;
+        if t >= t_max {
+            return Finish::Miss;
+        }
+        let bound = t_scaled_error_cheap(at(&self.x), at(&self.y), at(&self.z), at(&self.p_z), e);
+        if f64::from(t_scaled).abs() > bound {
+            Finish::Hit(PrimHit {
+                t,
+                b1: v * inv_det,
+                b2: w * inv_det,
+            })
+        } else {
+            Finish::Scalar
+        }
     }
 }
 
@@ -172,33 +276,44 @@ mod tests {
     use proptest::prelude::*;
 
     /// Checks every lane of a pack of `prims` against the scalar test: a lane the pack drops
-    /// must be rejected by the scalar test, for `t_max` and for smaller `t_max`.
+    /// must be rejected by the scalar test, for `t_max` and for smaller `t_max`, and a
+    /// candidate's finished answer must be the scalar one, bit for bit.
     fn check(prims: &[Primitive], ray: &Ray, t_max: f32) -> Result<(), TestCaseError> {
         let pre = TriRay::new(ray.d);
         let pack = TriPack::new((0..).zip(prims));
-        let m = pack.candidates(&PackRay::new(ray, &pre), t_max);
+        let pr = PackRay::new(ray, &pre);
+        let (m, values) = (pack.candidates(&pr, t_max), pack.values(&pr));
+        let bits = |h: Option<PrimHit>| h.map(|h| [h.t, h.b1, h.b2].map(f32::to_bits));
         for (lane, prim) in prims.iter().enumerate() {
-            // The lane gives back the primitive, and the same scalar answers.
+            // The lane gives back the primitive.
             prop_assert_eq!(pack.id(lane), lane as u32);
             match (pack.lane(lane), prim) {
                 (Lane::Triangle(t), Primitive::Triangle(p)) => {
-                    prop_assert_eq!(
-                        t.p.map(|v| v.to_array().map(f32::to_bits)),
-                        p.p.map(|v| v.to_array().map(f32::to_bits))
-                    );
+                    let b = |p: [Vec3; 3]| p.map(|v| v.to_array().map(f32::to_bits));
+                    prop_assert_eq!(b(t.p), b(p.p));
                 }
                 (Lane::Other, Primitive::Triangle(_)) | (Lane::Triangle(_), _) => {
                     prop_assert!(false, "lane {} of the wrong kind", lane);
                 }
                 (Lane::Other, _) => {}
             }
+            let smaller = [t_max, crate::ray::next_float_down(t_max), 0.5 * t_max];
             if m & (1 << lane) == 0 {
-                for tm in [t_max, crate::ray::next_float_down(t_max), 0.5 * t_max] {
+                for tm in smaller {
                     let hit = prim.intersect(ray, &pre, tm);
                     prop_assert!(
                         hit.is_none(),
                         "lane {lane} dropped: {prim:?} {ray:?} {hit:?}"
                     );
+                }
+            } else if let Lane::Triangle(_) = pack.lane(lane) {
+                for tm in smaller {
+                    let scalar = prim.intersect(ray, &pre, tm);
+                    match values.finish(lane, tm) {
+                        Finish::Hit(h) => prop_assert_eq!(bits(Some(h)), bits(scalar)),
+                        Finish::Miss => prop_assert!(scalar.is_none()),
+                        Finish::Scalar => {}
+                    }
                 }
             }
         }
@@ -309,7 +424,7 @@ mod tests {
     }
 
     #[test]
-    fn non_triangles_and_missing_lanes_are_always_candidates() {
+    fn non_triangles_and_missing_lanes_are_candidates() {
         let sphere = Primitive::Sphere(Sphere {
             center: Vec3::new(0.0, 0.0, 5.0),
             radius: 1.0,
@@ -332,8 +447,10 @@ mod tests {
         // The sphere and the two missing lanes are candidates; the triangle is missed.
         let pr = PackRay::new(&ray, &pre);
         assert_eq!(pack.candidates(&pr, f32::INFINITY), 0b1110);
-        // A pack of other primitives only is all candidates.
+        assert!(!pack.all_other());
+        // A pack of other primitives only is all NaN lanes.
         let others = TriPack::new([(7, &sphere), (8, &sphere)]);
+        assert!(others.all_other());
         assert_eq!(others.candidates(&pr, f32::INFINITY), 0b1111);
     }
 }
