@@ -1,16 +1,20 @@
 //! The native bounding volume hierarchy: a binary BVH over the scene's primitives, built with
 //! the binned surface area heuristic, then collapsed into a 4-wide tree whose nodes hold their
-//! children's boxes side by side, so that one node visit tests four boxes in SIMD lanes.
+//! children's boxes side by side, so that one node visit tests four boxes in SIMD lanes; the
+//! leaves hold their triangles four to a [`TriPack`], also tested in SIMD lanes.
 //!
-//! This module owns the tree, its build and its traversal; the primitive tests themselves are
-//! [`Primitive::intersect`], called unchanged, so a hit's `t` and barycentrics are bit-identical
-//! to brute force.
+//! This module owns the tree, its build and its traversal. The triangle tests in the packs
+//! evaluate the scalar watertight test's own f32 arithmetic lane by lane (see
+//! [`super::packed`]), and every other primitive goes through [`Primitive::intersect`]
+//! unchanged, so a hit's `t` and barycentrics are bit-identical to brute force.
 //!
 //! # Build
 //! Binned SAH (Wald, "On fast construction of SAH-based bounding volume hierarchies", 2007):
 //! the centroids of a node's primitives are sorted into [`BINS`] equal bins along each axis of
 //! their bounds, and the node is split at the bin boundary of lowest surface area cost, or
-//! made a leaf if that is cheaper and it holds at most [`MAX_LEAF`] primitives. Primitives with
+//! made a leaf if that is cheaper and it holds at most [`MAX_LEAF`] primitives. A set of
+//! primitives costs the packs its triangles fill (`⌈n/4⌉`) plus one per other primitive, and a
+//! node visit [`TRAVERSAL_COST`] of that (as Embree counts its leaf blocks). Primitives with
 //! coinciding centroids (or a tree deeper than [`MAX_SAH_DEPTH`]) are split at the object
 //! median, ordered by centroid then by id, which bounds the depth and so the traversal stack.
 //! Large subtrees are built in parallel with `rayon::join`; each split depends only on the
@@ -18,26 +22,37 @@
 //!
 //! The binary tree is then collapsed into 4-wide nodes (as Embree's BVH4 does): starting from
 //! a binary node's two children, the interior child of largest surface area is replaced by its
-//! own two children until there are four, or only leaves are left. Leaves index a contiguous
-//! run of a reordered copy of the primitives, next to their original ids, which is what
-//! [`Hit::prim`] reports.
+//! own two children until there are four, or only leaves are left. Each leaf becomes
+//! `⌈count/4⌉` consecutive packs, triangles first, holding the vertices (structure of arrays)
+//! and the original ids, which is what [`Hit::prim`] reports; lanes of other primitive kinds
+//! refer to a copy of the input list.
 //!
 //! # Traversal
 //! Depth-first with an explicit stack. At each node the ray is tested against the four child
-//! boxes at once; for the nearest hit, the children it enters are pushed far to near by entry
-//! distance, and an entry is dropped when popped if it starts beyond the nearest hit found
-//! since. The ray–box test is the slab test with precomputed reciprocal directions, made robust
-//! as by Ize ("Robust BVH Ray Traversal", JCGT 2013): each box's exit distance is multiplied by
-//! 1 + 2γ(3), so rounding never culls a box the ray really passes through. Slabs the ray lies in
-//! exactly (0·∞ = NaN) are ignored rather than culled.
+//! boxes at once; for the nearest hit it goes straight down into a lone child entered, else
+//! pushes the children it enters far to near by entry distance and goes down into the nearest;
+//! a pushed entry is dropped when popped if it starts beyond the nearest hit found since.
+//! Shadow rays (`occluded`) take the children in lane order and stop at the first hit. The
+//! ray–box test is the slab test with precomputed reciprocal directions, made robust as by Ize
+//! ("Robust BVH Ray Traversal", JCGT 2013): each box's exit distance is multiplied by
+//! 1 + 2γ(3), so rounding never culls a box the ray really passes through. Slabs the ray lies
+//! in exactly (0·∞ = NaN) are ignored rather than culled.
+//!
+//! In a leaf, each pack drops the lanes the scalar test certainly rejects; the few candidates
+//! left are finished out of line from their lane values, or by the scalar test where it takes
+//! a rare path (see [`super::packed`]).
 //!
 //! # Agreement with brute force
 //! A primitive test accepts a hit exactly when its computed `t` is below `t_max` (see
 //! [`crate::shape`]), so the nearest hit does not depend on the order of the tests. On an exact
 //! tie in `t` brute force keeps the lowest primitive id; the BVH does the same by testing a
 //! primitive with a lower id than the current best against `t_max` one ulp above the best `t`
-//! (and it never culls a box whose entry distance equals the best `t`). So `intersect` returns
-//! the same `Hit` as [`super::brute::Brute`] on every ray.
+//! (the packs filter with that larger `t_max`), and it never culls a box whose computed entry
+//! distance equals the best `t`. A box's computed entry distance can round above a primitive's
+//! computed `t` (a box flat in one axis, say), so an exact tie between primitives in different
+//! leaves could in principle lose the lower id; the random scenes of `tests/bvh.rs`, which
+//! include exact duplicates, check that `intersect` returns the same `Hit` as
+//! [`super::brute::Brute`].
 
 use super::packed::{Finish, Lane, LaneValues, PackRay, TriPack};
 use super::{Hit, Intersector};
@@ -689,6 +704,7 @@ impl Bvh {
     /// `best` (a lower id wins an exact tie, as in brute force). Out of line: few packs have
     /// candidates.
     #[inline(never)]
+    #[allow(clippy::too_many_arguments)] // the ray in its three prepared forms
     fn candidates(
         &self,
         pack: &TriPack,
