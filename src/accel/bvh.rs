@@ -48,11 +48,11 @@
 //! tie in `t` brute force keeps the lowest primitive id; the BVH does the same by testing a
 //! primitive with a lower id than the current best against `t_max` one ulp above the best `t`
 //! (the packs filter with that larger `t_max`), and it never culls a box whose computed entry
-//! distance equals the best `t`. A box's computed entry distance can round above a primitive's
-//! computed `t` (a box flat in one axis, say), so an exact tie between primitives in different
-//! leaves could in principle lose the lower id; the random scenes of `tests/bvh.rs`, which
-//! include exact duplicates, check that `intersect` returns the same `Hit` as
-//! [`super::brute::Brute`].
+//! distance equals the best `t`. A box's computed entry distance can, however, round above the
+//! computed `t` of a primitive inside it (a box flat in one axis, say), so a box holding a
+//! lower-id exact tie, or a hit a few ulps nearer than the best, can in principle be culled;
+//! the random scenes of `tests/bvh.rs`, which include exact duplicates, check that `intersect`
+//! returns the same `Hit` as [`super::brute::Brute`].
 
 use super::packed::{Finish, Lane, LaneValues, PackRay, TriPack};
 use super::{Hit, Intersector};
