@@ -28,7 +28,7 @@ use crate::ray::{MACHINE_EPSILON, Ray, gamma, next_float_down, next_float_up};
 /// Widens the triangle test's early `t_max` check: with t = fl(t_scaled · fl(1/det)) and
 /// t_max·det rounded twice, `t_scaled > t_max·det·(1 + 6ε)` implies t ≥ t_max, since
 /// (1 + 6ε)(1 − ε)⁴ > 1 (ε = 2⁻²⁴; 1 + 6ε is exactly representable).
-const EARLY_T_MAX_SLACK: f32 = 1.0 + 3.0 * f32::EPSILON;
+pub(crate) const EARLY_T_MAX_SLACK: f32 = 1.0 + 3.0 * f32::EPSILON;
 
 /// An axis-aligned bounding box; `Aabb::EMPTY` is the identity of [`Aabb::union`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -268,6 +268,20 @@ impl TriRay {
             sy: d[ky] / d[kz],
             sz: 1.0 / d[kz],
         }
+    }
+
+    /// The axes `[kx, ky, kz]`: `kz` is the direction's largest component.
+    #[inline]
+    #[must_use]
+    pub fn axes(&self) -> [usize; 3] {
+        [self.kx, self.ky, self.kz]
+    }
+
+    /// The shear and scale `[sx, sy, sz]`.
+    #[inline]
+    #[must_use]
+    pub fn shear(&self) -> [f32; 3] {
+        [self.sx, self.sy, self.sz]
     }
 }
 
@@ -557,7 +571,13 @@ const CHEAP_BOUND_SLACK: f64 = 1.0 + 1.0 / (1u64 << 40) as f64;
 /// [`t_scaled_error`]: the same decision, at a fraction of the cost. Infinite or NaN inputs make
 /// the comparison false, which falls back to the full bound.
 #[inline(always)]
-fn t_scaled_error_cheap(x: [f32; 3], y: [f32; 3], z: [f32; 3], p_z: [f32; 3], e: [f32; 3]) -> f64 {
+pub(crate) fn t_scaled_error_cheap(
+    x: [f32; 3],
+    y: [f32; 3],
+    z: [f32; 3],
+    p_z: [f32; 3],
+    e: [f32; 3],
+) -> f64 {
     let max = |v: [f32; 3]| f64::from(v[0].abs().max(v[1].abs()).max(v[2].abs()));
     let (x, y, z, p) = (max(x), max(y), max(z), max(p_z));
     let s = f64::from(e[0].abs()) + f64::from(e[1].abs()) + f64::from(e[2].abs());

@@ -1,16 +1,20 @@
 //! The native bounding volume hierarchy: a binary BVH over the scene's primitives, built with
 //! the binned surface area heuristic, then collapsed into a 4-wide tree whose nodes hold their
-//! children's boxes side by side, so that one node visit tests four boxes in SIMD lanes.
+//! children's boxes side by side, so that one node visit tests four boxes in SIMD lanes; the
+//! leaves hold their triangles four to a [`TriPack`], also tested in SIMD lanes.
 //!
-//! This module owns the tree, its build and its traversal; the primitive tests themselves are
-//! [`Primitive::intersect`], called unchanged, so a hit's `t` and barycentrics are bit-identical
-//! to brute force.
+//! This module owns the tree, its build and its traversal. The triangle tests in the packs
+//! evaluate the scalar watertight test's own f32 arithmetic lane by lane (see
+//! [`super::packed`]), and every other primitive goes through [`Primitive::intersect`]
+//! unchanged, so a hit's `t` and barycentrics are bit-identical to brute force.
 //!
 //! # Build
 //! Binned SAH (Wald, "On fast construction of SAH-based bounding volume hierarchies", 2007):
 //! the centroids of a node's primitives are sorted into [`BINS`] equal bins along each axis of
 //! their bounds, and the node is split at the bin boundary of lowest surface area cost, or
-//! made a leaf if that is cheaper and it holds at most [`MAX_LEAF`] primitives. Primitives with
+//! made a leaf if that is cheaper and it holds at most [`MAX_LEAF`] primitives. A set of
+//! primitives costs the packs its triangles fill (`⌈n/4⌉`) plus one per other primitive, and a
+//! node visit [`TRAVERSAL_COST`] of that (as Embree counts its leaf blocks). Primitives with
 //! coinciding centroids (or a tree deeper than [`MAX_SAH_DEPTH`]) are split at the object
 //! median, ordered by centroid then by id, which bounds the depth and so the traversal stack.
 //! Large subtrees are built in parallel with `rayon::join`; each split depends only on the
@@ -18,27 +22,39 @@
 //!
 //! The binary tree is then collapsed into 4-wide nodes (as Embree's BVH4 does): starting from
 //! a binary node's two children, the interior child of largest surface area is replaced by its
-//! own two children until there are four, or only leaves are left. Leaves index a contiguous
-//! run of a reordered copy of the primitives, next to their original ids, which is what
-//! [`Hit::prim`] reports.
+//! own two children until there are four, or only leaves are left. Each leaf becomes
+//! `⌈count/4⌉` consecutive packs, triangles first, holding the vertices (structure of arrays)
+//! and the original ids, which is what [`Hit::prim`] reports; lanes of other primitive kinds
+//! refer to a copy of the input list.
 //!
 //! # Traversal
 //! Depth-first with an explicit stack. At each node the ray is tested against the four child
-//! boxes at once; for the nearest hit, the children it enters are pushed far to near by entry
-//! distance, and an entry is dropped when popped if it starts beyond the nearest hit found
-//! since. The ray–box test is the slab test with precomputed reciprocal directions, made robust
-//! as by Ize ("Robust BVH Ray Traversal", JCGT 2013): each box's exit distance is multiplied by
-//! 1 + 2γ(3), so rounding never culls a box the ray really passes through. Slabs the ray lies in
-//! exactly (0·∞ = NaN) are ignored rather than culled.
+//! boxes at once; for the nearest hit it goes straight down into a lone child entered, else
+//! pushes the children it enters far to near by entry distance and goes down into the nearest;
+//! a pushed entry is dropped when popped if it starts beyond the nearest hit found since.
+//! Shadow rays (`occluded`) take the children in lane order and stop at the first hit. The
+//! ray–box test is the slab test with precomputed reciprocal directions, made robust as by Ize
+//! ("Robust BVH Ray Traversal", JCGT 2013): each box's exit distance is multiplied by
+//! 1 + 2γ(3), so rounding never culls a box the ray really passes through. Slabs the ray lies
+//! in exactly (0·∞ = NaN) are ignored rather than culled.
+//!
+//! In a leaf, each pack drops the lanes the scalar test certainly rejects; the few candidates
+//! left are finished out of line from their lane values, or by the scalar test where it takes
+//! a rare path (see [`super::packed`]).
 //!
 //! # Agreement with brute force
 //! A primitive test accepts a hit exactly when its computed `t` is below `t_max` (see
 //! [`crate::shape`]), so the nearest hit does not depend on the order of the tests. On an exact
 //! tie in `t` brute force keeps the lowest primitive id; the BVH does the same by testing a
 //! primitive with a lower id than the current best against `t_max` one ulp above the best `t`
-//! (and it never culls a box whose entry distance equals the best `t`). So `intersect` returns
-//! the same `Hit` as [`super::brute::Brute`] on every ray.
+//! (the packs filter with that larger `t_max`), and it never culls a box whose computed entry
+//! distance equals the best `t`. A box's computed entry distance can, however, round above the
+//! computed `t` of a primitive inside it (a box flat in one axis, say), so a box holding a
+//! lower-id exact tie, or a hit a few ulps nearer than the best, can in principle be culled;
+//! the random scenes of `tests/bvh.rs`, which include exact duplicates, check that `intersect`
+//! returns the same `Hit` as [`super::brute::Brute`].
 
+use super::packed::{Finish, Lane, LaneValues, PackRay, TriPack};
 use super::{Hit, Intersector};
 use crate::ray::{Ray, gamma, next_float_up};
 use crate::shape::{Aabb, PrimHit, Primitive, TriRay};
@@ -48,8 +64,37 @@ use glam::{BVec4A, Vec3, Vec4};
 const BINS: usize = 16;
 /// The most primitives a leaf may hold (larger nodes are always split).
 const MAX_LEAF: usize = 8;
-/// SAH cost of visiting a node, relative to one primitive test.
+/// SAH cost of visiting a node, relative to testing one pack of four triangles (or one other
+/// primitive).
 const TRAVERSAL_COST: f32 = 1.0;
+
+/// A set of primitives for the SAH, counted as triangles (low 32 bits) and others (high 32
+/// bits), so that sums of counts are sums of `u64`s.
+type Counts = u64;
+const ONE_TRIANGLE: Counts = 1;
+const ONE_OTHER: Counts = 1 << 32;
+
+/// The counts of one primitive.
+fn counts_of(p: &Primitive) -> Counts {
+    if matches!(p, Primitive::Triangle(_)) {
+        ONE_TRIANGLE
+    } else {
+        ONE_OTHER
+    }
+}
+
+/// The SAH cost of testing primitives with `counts`: the packs their triangles fill, plus one
+/// per other primitive (tested alone by its scalar test).
+#[inline]
+fn test_cost(counts: Counts) -> f32 {
+    (counts & 0xffff_ffff).div_ceil(4) as f32 + (counts >> 32) as f32
+}
+
+/// The number of primitives in `counts`.
+#[inline]
+fn total(counts: Counts) -> u64 {
+    (counts & 0xffff_ffff) + (counts >> 32)
+}
 /// Below this depth nodes are split by SAH; deeper ones at the object median.
 const MAX_SAH_DEPTH: usize = 64;
 /// A bound on the depth of the binary tree (median splits below [`MAX_SAH_DEPTH`] halve the
@@ -95,10 +140,11 @@ impl Node {
 }
 
 /// A reference to a child of a [`Node4`], in one `u32`: an interior node's index, or a leaf's
-/// first primitive and count, tagged by [`LEAF_BIT`].
+/// first pack and primitive count, tagged by [`LEAF_BIT`].
 type ChildRef = u32;
 /// Set in a [`ChildRef`] that is a leaf; bits 28–30 hold the count − 1, bits 0–27 the first
-/// primitive.
+/// [`TriPack`]. The leaf's primitives are the first `count` lanes of its `count.div_ceil(4)`
+/// consecutive packs.
 const LEAF_BIT: u32 = 1 << 31;
 const LEAF_COUNT_SHIFT: u32 = 28;
 const LEAF_FIRST_MASK: u32 = (1 << LEAF_COUNT_SHIFT) - 1;
@@ -109,12 +155,18 @@ fn leaf_ref(first: u32, count: u16) -> ChildRef {
     LEAF_BIT | (u32::from(count) - 1) << LEAF_COUNT_SHIFT | first
 }
 
-/// The primitive range of a leaf reference.
+/// The first pack and the primitive count of a leaf reference.
 #[inline(always)]
-fn leaf_range(r: ChildRef) -> std::ops::Range<usize> {
+fn leaf_parts(r: ChildRef) -> (usize, usize) {
     let first = (r & LEAF_FIRST_MASK) as usize;
     let count = ((r >> LEAF_COUNT_SHIFT) & 7) as usize + 1;
-    first..first + count
+    (first, count)
+}
+
+/// The lanes of a leaf's pack `j` (of a leaf with `count` primitives) that hold primitives.
+#[inline(always)]
+fn pack_lanes(count: usize, j: usize) -> u32 {
+    (1u32 << (count - 4 * j).min(4)) - 1
 }
 
 /// One node of the 4-wide tree: the boxes of up to four children, one per SIMD lane.
@@ -143,16 +195,17 @@ pub struct Bvh {
     leaf_count: usize,
     /// Depth of the 4-wide tree, leaves included.
     depth: usize,
-    /// The primitives in leaf order.
+    /// The leaves' primitives, four to a pack, with their ids.
+    packs: Vec<TriPack>,
+    /// The input primitives, for the lanes that are not triangles.
     prims: Vec<Primitive>,
-    /// `ids[i]` is the index in the input list of `prims[i]`.
-    ids: Vec<u32>,
 }
 
 /// Per-primitive build inputs, indexed by primitive id.
 struct BuildInput {
     bounds: Vec<Aabb>,
     centroids: Vec<Vec3>,
+    counts: Vec<Counts>,
 }
 
 impl Bvh {
@@ -171,7 +224,12 @@ impl Bvh {
         );
         let bounds: Vec<Aabb> = prims.iter().map(Primitive::bounds).collect();
         let centroids = bounds.iter().map(Aabb::centroid).collect();
-        let input = BuildInput { bounds, centroids };
+        let counts = prims.iter().map(counts_of).collect();
+        let input = BuildInput {
+            bounds,
+            centroids,
+            counts,
+        };
         let mut ids: Vec<u32> = (0..prims.len() as u32).collect();
         let binary = if prims.is_empty() {
             Vec::new()
@@ -180,8 +238,11 @@ impl Bvh {
         };
         let mut wide = Collapse {
             binary: &binary,
+            input: prims,
+            order: &ids,
             nodes: Vec::with_capacity(binary.len() / 3 + 1),
             leaf_count: 0,
+            packs: Vec::with_capacity(prims.len() / 2),
         };
         let (root, depth) = if binary.is_empty() {
             (None, 0)
@@ -190,15 +251,14 @@ impl Bvh {
             (Some(r), d)
         };
         debug_assert!(depth <= MAX_DEPTH);
-        let prims = ids.iter().map(|&i| prims[i as usize]).collect();
         Self {
             stack_needed: 3 * depth.saturating_sub(1) + 1,
             leaf_count: wide.leaf_count,
             nodes: wide.nodes,
             root,
             depth,
-            prims,
-            ids,
+            packs: wide.packs,
+            prims: prims.to_vec(),
         }
     }
 
@@ -215,20 +275,37 @@ impl Bvh {
     }
 }
 
-/// Collapses the binary tree into 4-wide nodes.
+/// Collapses the binary tree into 4-wide nodes and packs its leaves.
 struct Collapse<'a> {
     binary: &'a [Node],
+    /// The input primitives, and their ids in leaf order.
+    input: &'a [Primitive],
+    order: &'a [u32],
     nodes: Vec<Node4>,
     leaf_count: usize,
+    packs: Vec<TriPack>,
 }
 
 impl Collapse<'_> {
+    /// Packs the leaf over `order[first..first + count]`; returns its reference.
+    fn leaf(&mut self, first: usize, count: usize) -> ChildRef {
+        self.leaf_count += 1;
+        let pack = self.packs.len();
+        // Triangles first, so that they share packs.
+        let mut ids = self.order[first..first + count].to_vec();
+        ids.sort_by_key(|&i| counts_of(&self.input[i as usize]) != ONE_TRIANGLE);
+        for chunk in ids.chunks(4) {
+            let lanes = chunk.iter().map(|&i| (i, &self.input[i as usize]));
+            self.packs.push(TriPack::new(lanes));
+        }
+        leaf_ref(pack as u32, count as u16)
+    }
+
     /// The reference to binary node `i` as a child, and the depth of its subtree.
     fn child(&mut self, i: usize) -> (ChildRef, usize) {
         let n = &self.binary[i];
         if n.count > 0 {
-            self.leaf_count += 1;
-            return (leaf_ref(n.offset, n.count), 1);
+            return (self.leaf(n.offset as usize, usize::from(n.count)), 1);
         }
         // Open the interior child of largest area until there are four children.
         let mut kids = vec![i + 1, n.offset as usize];
@@ -418,7 +495,8 @@ fn choose_split(
             Split::Median { axis: widest }
         };
     }
-    let mut counts = [[0u32; BINS]; 3];
+    let mut counts = [[0 as Counts; BINS]; 3];
+    let mut all = 0;
     let mut boxes = [[Aabb::EMPTY; BINS]; 3];
     let scale = [
         bin_scale(cbounds, 0),
@@ -428,10 +506,12 @@ fn choose_split(
     for &i in ids {
         let c = input.centroids[i as usize];
         let b = input.bounds[i as usize];
+        let w = input.counts[i as usize];
+        all += w;
         for a in 0..3 {
             if extent[a] > 0.0 {
                 let k = bin_index(c[a], cbounds.min[a], scale[a]);
-                counts[a][k] += 1;
+                counts[a][k] += w;
                 boxes[a][k] = boxes[a][k].union(b);
             }
         }
@@ -443,20 +523,24 @@ fn choose_split(
         }
         // Sweep from the right: area · count of bins k+1.. for each split after bin k.
         let mut right_cost = [0.0f32; BINS];
-        let (mut rb, mut rn) = (Aabb::EMPTY, 0u32);
+        let (mut rb, mut rn) = (Aabb::EMPTY, 0);
         for k in (1..BINS).rev() {
             rb = rb.union(boxes[a][k]);
             rn += counts[a][k];
-            right_cost[k - 1] = if rn > 0 { rb.area() * rn as f32 } else { 0.0 };
+            right_cost[k - 1] = if rn > 0 {
+                rb.area() * test_cost(rn)
+            } else {
+                0.0
+            };
         }
-        let (mut lb, mut ln) = (Aabb::EMPTY, 0u32);
+        let (mut lb, mut ln) = (Aabb::EMPTY, 0);
         for k in 0..BINS - 1 {
             lb = lb.union(boxes[a][k]);
             ln += counts[a][k];
-            if ln == 0 || ln as usize == n {
+            if ln == 0 || total(ln) as usize == n {
                 continue;
             }
-            let cost = lb.area() * ln as f32 + right_cost[k];
+            let cost = lb.area() * test_cost(ln) + right_cost[k];
             if best.is_none_or(|(c, _, _)| cost < c) {
                 best = Some((cost, a, k));
             }
@@ -472,7 +556,7 @@ fn choose_split(
     let area = bounds.area();
     // Compare cost·area with the leaf's n·area (no division, so a zero-area box is fine).
     let split_cost = TRAVERSAL_COST * area + cost;
-    if n <= MAX_LEAF && split_cost >= n as f32 * area {
+    if n <= MAX_LEAF && split_cost >= test_cost(all) * area {
         return Split::Leaf;
     }
     Split::Bin { axis, bin }
@@ -525,15 +609,54 @@ impl RayBoxes {
             let near = self.neg[a] & 1;
             let t_in = (node.bounds[near][a] - self.o[a]) * self.inv_d[a];
             let t_out = (node.bounds[near ^ 1][a] - self.o[a]) * self.inv_d[a];
-            // Written so that NaN (the ray lies in a slab plane) leaves t0, t1 unchanged.
-            t0 = Vec4::select(t_in.cmpgt(t0), t_in, t0);
-            t1 = Vec4::select(t_out.cmplt(t1), t_out, t1);
+            // NaN (the ray lies in a slab plane) leaves t0, t1 unchanged.
+            t0 = max_or_second(t_in, t0);
+            t1 = min_or_second(t_out, t1);
         }
         let t1 = t1 * EXIT_SLACK;
-        let t_max = Vec4::splat(t_max);
-        let limit = Vec4::select(t1.cmplt(t_max), t1, t_max);
+        let limit = min_or_second(t1, Vec4::splat(t_max));
         let inside: BVec4A = t0.cmple(limit);
         (inside.bitmask() & node.valid, t0)
+    }
+}
+
+/// `a > b ? a : b` per lane: `b` where either is NaN. SSE's `maxps` is exactly this.
+#[inline(always)]
+fn max_or_second(a: Vec4, b: Vec4) -> Vec4 {
+    #[cfg(all(
+        any(target_arch = "x86", target_arch = "x86_64"),
+        target_feature = "sse2"
+    ))]
+    {
+        // glam's SSE2 `max` is `_mm_max_ps(a, b)`; its scalar fallback is `f32::max`, which
+        // also returns `b` for a NaN `a` (and `b` is never NaN here).
+        a.max(b)
+    }
+    #[cfg(not(all(
+        any(target_arch = "x86", target_arch = "x86_64"),
+        target_feature = "sse2"
+    )))]
+    {
+        Vec4::select(a.cmpgt(b), a, b)
+    }
+}
+
+/// `a < b ? a : b` per lane: `b` where either is NaN. SSE's `minps` is exactly this.
+#[inline(always)]
+fn min_or_second(a: Vec4, b: Vec4) -> Vec4 {
+    #[cfg(all(
+        any(target_arch = "x86", target_arch = "x86_64"),
+        target_feature = "sse2"
+    ))]
+    {
+        a.min(b)
+    }
+    #[cfg(not(all(
+        any(target_arch = "x86", target_arch = "x86_64"),
+        target_feature = "sse2"
+    )))]
+    {
+        Vec4::select(a.cmplt(b), a, b)
     }
 }
 
@@ -554,6 +677,85 @@ impl Bvh {
         }
     }
 
+    /// The scalar test's answer for a candidate `lane` of `pack`, whose lane values are
+    /// `values` (`None` if the pack holds no triangles).
+    #[inline(always)]
+    fn test_lane(
+        &self,
+        pack: &TriPack,
+        values: Option<&LaneValues>,
+        lane: usize,
+        ray: &Ray,
+        pre: &TriRay,
+        t_max: f32,
+    ) -> Option<PrimHit> {
+        match (pack.lane(lane), values) {
+            (Lane::Triangle(tri), Some(values)) => match values.finish(lane, t_max) {
+                Finish::Hit(h) => Some(h),
+                Finish::Miss => None,
+                Finish::Scalar => tri.intersect(ray, pre, t_max),
+            },
+            (Lane::Triangle(tri), None) => tri.intersect(ray, pre, t_max),
+            (Lane::Other, _) => self.prims[pack.id(lane) as usize].intersect(ray, pre, t_max),
+        }
+    }
+
+    /// Tests the candidate lanes `m` of `pack` in lane order, keeping the nearest hit in
+    /// `best` (a lower id wins an exact tie, as in brute force). Out of line: few packs have
+    /// candidates.
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)] // the ray in its three prepared forms
+    fn candidates(
+        &self,
+        pack: &TriPack,
+        mut m: u32,
+        ray: &Ray,
+        pre: &TriRay,
+        pr: &PackRay,
+        t_max: f32,
+        best: &mut Option<Hit>,
+    ) {
+        let values = (!pack.all_other()).then(|| pack.values(pr));
+        while m != 0 {
+            let lane = m.trailing_zeros() as usize;
+            m &= m - 1;
+            let id = pack.id(lane);
+            let tm = match best {
+                Some(b) if id < b.prim => next_float_up(b.hit.t),
+                Some(b) => b.hit.t,
+                None => t_max,
+            };
+            if let Some(h) = self.test_lane(pack, values.as_ref(), lane, ray, pre, tm) {
+                *best = Some(Hit { prim: id, hit: h });
+            }
+        }
+    }
+
+    /// Whether any candidate lane `m` of `pack` is hit with `t` below `t_max`.
+    #[inline(never)]
+    fn any_candidate_hit(
+        &self,
+        pack: &TriPack,
+        mut m: u32,
+        ray: &Ray,
+        pre: &TriRay,
+        pr: &PackRay,
+        t_max: f32,
+    ) -> bool {
+        let values = (!pack.all_other()).then(|| pack.values(pr));
+        while m != 0 {
+            let lane = m.trailing_zeros() as usize;
+            m &= m - 1;
+            if self
+                .test_lane(pack, values.as_ref(), lane, ray, pre, t_max)
+                .is_some()
+            {
+                return true;
+            }
+        }
+        false
+    }
+
     #[inline(always)]
     fn intersect_with(
         &self,
@@ -563,80 +765,121 @@ impl Bvh {
         stack: &mut [Entry],
     ) -> Option<Hit> {
         let pre = TriRay::new(ray.d);
+        let pr = PackRay::new(ray, &pre);
         let rb = RayBoxes::new(ray);
-        let mut best: Option<PrimHit> = None;
-        // The best t so far, one ulp above it, and its primitive id. While there is no hit,
-        // best_id = 0 makes every primitive use the exclusive t_max.
-        let (mut best_t, mut best_t_up, mut best_id) = (t_max, t_max, 0u32);
-        stack[0] = (root, 0.0);
-        let mut sp = 1;
-        while sp > 0 {
-            sp -= 1;
-            let (r, t_enter) = stack[sp];
-            if t_enter > best_t {
-                continue; // a nearer hit was found since the box was tested
-            }
-            if r & LEAF_BIT != 0 {
-                let range = leaf_range(r);
-                for (prim, &id) in self.prims[range.clone()].iter().zip(&self.ids[range]) {
-                    // A lower id wins an exact tie, as in brute force.
-                    let tm = if id < best_id { best_t_up } else { best_t };
-                    if let Some(h) = prim.intersect(ray, &pre, tm) {
-                        best = Some(h);
-                        (best_t, best_t_up, best_id) = (h.t, next_float_up(h.t), id);
+        let mut best: Option<Hit> = None;
+        // The best t so far and one ulp above it (the packs filter with the latter); while
+        // there is no hit, both are t_max.
+        let (mut best_t, mut best_t_up) = (t_max, t_max);
+        let (mut cur, mut sp) = (root, 0);
+        loop {
+            if cur & LEAF_BIT == 0 {
+                let node = &self.nodes[cur as usize];
+                let (mask, t0) = rb.hits(node, best_t);
+                if mask != 0 {
+                    let rest = mask & (mask - 1);
+                    if rest == 0 {
+                        // One child entered: go straight down.
+                        cur = node.child[mask.trailing_zeros() as usize];
+                        continue;
+                    }
+                    // Push the children far to near, then go down into the nearest.
+                    let t0: [f32; 4] = t0.into();
+                    let base = sp;
+                    let mut mask = mask;
+                    while mask != 0 {
+                        let lane = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        let e = (node.child[lane], t0[lane]);
+                        let mut j = sp;
+                        while j > base && stack[j - 1].1 < e.1 {
+                            stack[j] = stack[j - 1];
+                            j -= 1;
+                        }
+                        stack[j] = e;
+                        sp += 1;
+                    }
+                    sp -= 1;
+                    cur = stack[sp].0;
+                    continue;
+                }
+            } else {
+                let (first, count) = leaf_parts(cur);
+                for j in 0..count.div_ceil(4) {
+                    // The pack filters with the larger of the two t_max below; the scalar test
+                    // of each candidate decides.
+                    let pack = &self.packs[first + j];
+                    let lanes = pack_lanes(count, j);
+                    let m = if pack.all_other() {
+                        lanes
+                    } else {
+                        pack.candidates(&pr, best_t_up) & lanes
+                    };
+                    if m != 0 {
+                        self.candidates(pack, m, ray, &pre, &pr, t_max, &mut best);
+                        if let Some(h) = best {
+                            (best_t, best_t_up) = (h.hit.t, next_float_up(h.hit.t));
+                        }
                     }
                 }
-                continue;
             }
-            let node = &self.nodes[r as usize];
-            let (mut mask, t0) = rb.hits(node, best_t);
-            let t0: [f32; 4] = t0.into();
-            // Push the children far to near, so the nearest is popped first.
-            let base = sp;
-            while mask != 0 {
-                let lane = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                let e = (node.child[lane], t0[lane]);
-                let mut j = sp;
-                while j > base && stack[j - 1].1 < e.1 {
-                    stack[j] = stack[j - 1];
-                    j -= 1;
+            // Pop the nearest pending child, skipping those a nearer hit found since has culled.
+            loop {
+                if sp == 0 {
+                    return best;
                 }
-                stack[j] = e;
-                sp += 1;
+                sp -= 1;
+                let (r, t_enter) = stack[sp];
+                if t_enter <= best_t {
+                    cur = r;
+                    break;
+                }
             }
         }
-        best.map(|hit| Hit { prim: best_id, hit })
     }
 
     #[inline(always)]
     fn occluded_with(&self, root: ChildRef, ray: &Ray, t_max: f32, stack: &mut [ChildRef]) -> bool {
         let pre = TriRay::new(ray.d);
+        let pr = PackRay::new(ray, &pre);
         let rb = RayBoxes::new(ray);
-        stack[0] = root;
-        let mut sp = 1;
-        while sp > 0 {
-            sp -= 1;
-            let r = stack[sp];
-            if r & LEAF_BIT != 0 {
-                if self.prims[leaf_range(r)]
-                    .iter()
-                    .any(|p| p.intersect(ray, &pre, t_max).is_some())
-                {
-                    return true;
+        let (mut cur, mut sp) = (root, 0);
+        loop {
+            if cur & LEAF_BIT == 0 {
+                let node = &self.nodes[cur as usize];
+                let (mut mask, _) = rb.hits(node, t_max);
+                if mask != 0 {
+                    // Go down into the first child entered; push the others.
+                    cur = node.child[mask.trailing_zeros() as usize];
+                    mask &= mask - 1;
+                    while mask != 0 {
+                        stack[sp] = node.child[mask.trailing_zeros() as usize];
+                        sp += 1;
+                        mask &= mask - 1;
+                    }
+                    continue;
                 }
-                continue;
+            } else {
+                let (first, count) = leaf_parts(cur);
+                for j in 0..count.div_ceil(4) {
+                    let pack = &self.packs[first + j];
+                    let lanes = pack_lanes(count, j);
+                    let m = if pack.all_other() {
+                        lanes
+                    } else {
+                        pack.candidates(&pr, t_max) & lanes
+                    };
+                    if m != 0 && self.any_candidate_hit(pack, m, ray, &pre, &pr, t_max) {
+                        return true;
+                    }
+                }
             }
-            let node = &self.nodes[r as usize];
-            let (mut mask, _) = rb.hits(node, t_max);
-            while mask != 0 {
-                let lane = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                stack[sp] = node.child[lane];
-                sp += 1;
+            if sp == 0 {
+                return false;
             }
+            sp -= 1;
+            cur = stack[sp];
         }
-        false
     }
 }
 
@@ -779,9 +1022,29 @@ mod tests {
             let bvh = pool.install(|| Bvh::new(&prims));
             assert!(bvh == reference, "different tree with {threads} threads");
         }
-        // Every primitive appears once.
-        let mut ids = reference.ids.clone();
+        // Every primitive appears once in the leaves, and each pack lane holds its slot's.
+        let mut ids = Vec::new();
+        for node in &reference.nodes {
+            for lane in 0..4 {
+                let r = node.child[lane];
+                if node.valid & (1 << lane) != 0 && r & LEAF_BIT != 0 {
+                    let (first, count) = leaf_parts(r);
+                    for k in 0..count {
+                        ids.push(reference.packs[first + k / 4].id(k % 4));
+                    }
+                    for j in 0..count.div_ceil(4) {
+                        let pack = &reference.packs[first + j];
+                        let lanes = (4 * j..(4 * j + 4).min(count)).map(|k| {
+                            let id = pack.id(k % 4);
+                            (id, &prims[id as usize])
+                        });
+                        assert!(*pack == TriPack::new(lanes));
+                    }
+                }
+            }
+        }
         ids.sort_unstable();
+        assert_eq!(ids.len(), prims.len());
         assert!(ids.iter().enumerate().all(|(i, &id)| id as usize == i));
         assert!(reference.depth() <= MAX_DEPTH);
     }
