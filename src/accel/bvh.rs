@@ -47,11 +47,14 @@
 //! [`crate::shape`]), so the nearest hit does not depend on the order of the tests. On an exact
 //! tie in `t` brute force keeps the lowest primitive id; the BVH does the same by testing a
 //! primitive with a lower id than the current best against `t_max` one ulp above the best `t`
-//! (the packs filter with that larger `t_max`), and it never culls a box whose computed entry
-//! distance equals the best `t`. A box's computed entry distance can, however, round above the
-//! computed `t` of a primitive inside it (a box flat in one axis, say), so a box holding a
-//! lower-id exact tie, or a hit a few ulps nearer than the best, can in principle be culled;
-//! the random scenes of `tests/bvh.rs`, which include exact duplicates, check that `intersect`
+//! (the packs filter with that larger `t_max`), and it culls a box only when its computed entry
+//! distance exceeds the best `t` by more than the entry's own rounding (a factor 1 + 2γ(3), as
+//! Ize widens the exit), so rounding of the box test alone never drops a lower-id exact tie or
+//! a hit a few ulps nearer. (With 4-primitive leaves, culling at the unwidened best `t` did drop
+//! such a tie in a flat box; `tests/bvh.proptest-regressions` keeps that case.) What remains is
+//! a primitive whose computed `t` lies below its box's true entry by more than that factor, i.e.
+//! a `t` error larger than ~1e-7 relative; none is seen in the random scenes of `tests/bvh.rs`,
+//! which include exact duplicates and check that `intersect`
 //! returns the same `Hit` as [`super::brute::Brute`].
 
 use super::packed::{Finish, Lane, LaneValues, PackRay, TriPack};
@@ -63,10 +66,10 @@ use glam::{BVec4A, Vec3, Vec4};
 /// Number of SAH bins per axis.
 const BINS: usize = 16;
 /// The most primitives a leaf may hold (larger nodes are always split).
-const MAX_LEAF: usize = 8;
+const MAX_LEAF: usize = 4;
 /// SAH cost of visiting a node, relative to testing one pack of four triangles (or one other
 /// primitive).
-const TRAVERSAL_COST: f32 = 1.0;
+const TRAVERSAL_COST: f32 = 0.5;
 
 /// A set of primitives for the SAH, counted as triangles (low 32 bits) and others (high 32
 /// bits), so that sums of counts are sums of `u64`s.
@@ -613,8 +616,10 @@ impl RayBoxes {
             t0 = max_or_second(t_in, t0);
             t1 = min_or_second(t_out, t1);
         }
-        let t1 = t1 * EXIT_SLACK;
-        let limit = min_or_second(t1, Vec4::splat(t_max));
+        // The entry distance t0 may round above the true one as the exit may round below it
+        // (Ize), so both the exit and t_max are widened: a box is culled only if the ray
+        // certainly enters it beyond t_max or after leaving it.
+        let limit = min_or_second(t1, Vec4::splat(t_max)) * EXIT_SLACK;
         let inside: BVec4A = t0.cmple(limit);
         (inside.bitmask() & node.valid, t0)
     }
@@ -830,7 +835,7 @@ impl Bvh {
                 }
                 sp -= 1;
                 let (r, t_enter) = stack[sp];
-                if t_enter <= best_t {
+                if t_enter <= best_t * EXIT_SLACK {
                     cur = r;
                     break;
                 }
