@@ -32,10 +32,15 @@ Times: refray's is ``render_seconds`` of its JSON sidecar (tracing and shading o
 cores; not scene loading, the BVH build, or writing files; those, and the process's
 wall-clock time, are in the CSV). Mitsuba's is the wall-clock time of ``mi.render`` plus the
 copy of the image to numpy, in this process, with the scene already loaded. Each Mitsuba
-setting is rendered once first (``first call``: Python tracing of the kernel plus LLVM
-compilation, or a load from Dr.Jit's kernel cache) and then again; the chart's time is the
-median of the later (``warm``) renders, and the first-call time is in the CSV and plotted as a
-hollow marker. Renders are interleaved: every round renders every setting once, in a shuffled
+setting is rendered once first (``first call``: Python tracing of the kernel, code generation
+and LLVM compilation, unless Dr.Jit finds the kernel in its on-disk cache, which earlier runs
+on the machine fill; Dr.Jit's kernel history of that call, compile times and disk-cache hits,
+is kept in the JSON) and then again; the chart's time is the median of the later (``warm``)
+renders, and the first-call time is in the CSV and plotted as a hollow marker. Because that
+cache usually holds the kernels already, the cost of compiling them is measured separately:
+``--jit-probe`` renders the seed room twice per mode in a child process whose Dr.Jit
+kernel cache is empty (HOME pointed at a new temporary directory, which is where Dr.Jit keeps
+it), and its times and compile times are in the JSON. Renders are interleaved: every round renders every setting once, in a shuffled
 order, so load from other work on the machine falls on all of them alike; settings whose
 first render took under TINY_SECONDS get 5 timed renders, under CHEAP_SECONDS 3 (the time is
 their median), the others 1. Mitsuba's
@@ -57,6 +62,7 @@ import re
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -71,7 +77,7 @@ from validate import OFFSET_SCALES  # noqa: E402
 REPO = render.REPO
 OUT = REPO / "validation" / "report" / "atlas"
 WORK = REPO / "validation" / "out" / "speed_accuracy"
-CHEAP_SECONDS = 2.5  # first render under this: 3 timed renders (median), else 1
+CHEAP_SECONDS = 12.0  # first render under this: 3 timed renders (median), else 1
 TINY_SECONDS = 0.5  # first render under this: 5 timed renders
 ACCELS = ("bvh", "brute", "embree")
 
@@ -232,11 +238,28 @@ def refray_setting(binary, path, params, n, accel, fresnel, work) -> Setting:
 def mitsuba_setting(scene, spp, n, integrator=None) -> Setting:
     mi = mw.mi
 
+    dr = mw.dr
+
     def run(round_index):
+        first = round_index == 0
+        if first:  # what the first call compiles (kept off for the timed renders)
+            dr.set_flag(dr.JitFlag.KernelHistory, True)
+            dr.kernel_history()
         t0 = time.perf_counter()
         img = mi.render(scene, spp=spp, integrator=integrator, seed=round_index)
         image = np.array(img, dtype=np.float64)[..., :3]
-        return image, time.perf_counter() - t0, {}
+        seconds = time.perf_counter() - t0
+        extra = {}
+        if first:
+            jit = [k for k in dr.kernel_history() if k.get("type") == dr.KernelType.JIT]
+            dr.set_flag(dr.JitFlag.KernelHistory, False)
+            extra = {"kernels": len(jit),
+                     "compiled": sum(1 for k in jit if not k.get("cache_hit")),
+                     "from_disk_cache": sum(1 for k in jit if k.get("cache_disk")),
+                     "codegen_ms": sum(k.get("codegen_time", 0.0) for k in jit),
+                     "backend_compile_ms": sum(k.get("backend_time", 0.0) for k in jit),
+                     "execution_ms": sum(k.get("execution_time", 0.0) for k in jit)}
+        return image, seconds, extra
 
     return Setting("mitsuba", "stochastic" if integrator is not None else "exact", "",
                    n, spp, run)
@@ -293,6 +316,47 @@ def run_scene(name: str, cfg: dict, binary: Path, log) -> dict:
     return {"name": name, "settings": cfg, "reference": ref, "runs": settings,
             "seconds": time.perf_counter() - t0 + ref["seconds"],
             "load_before": load_before, "load_after": load_average()}
+
+
+def jit_probe(width: int, height: int, spp: int) -> dict:
+    """In this process (meant to start with an empty kernel cache): each Mitsuba mode's first
+    and second render of the seed room, with Dr.Jit's compile times of the first."""
+    mi, dr = mw.mi, mw.dr
+    path = REPO / "scenes" / "seed-room.xml"
+    params = {"width": width, "height": height, "spp": 1}
+    out = {"width": width, "height": height, "spp": spp}
+    for mode in ("exact", "stochastic"):
+        if mode == "exact":
+            scene, integrator = render.load_mitsuba(path, params), None
+        else:
+            scene = stochastic_scene(path, params)
+            integrator = mi.load_dict({"type": "whitted", "mode": "stochastic",
+                                       "max_depth": mw.scene_max_depth(scene)})
+        times, jit = [], None
+        for i in range(2):
+            dr.set_flag(dr.JitFlag.KernelHistory, i == 0)
+            dr.kernel_history()
+            t0 = time.perf_counter()
+            np.array(mi.render(scene, spp=spp, integrator=integrator, seed=i))
+            times.append(time.perf_counter() - t0)
+            if i == 0:
+                k = [k for k in dr.kernel_history() if k.get("type") == dr.KernelType.JIT]
+                jit = {"kernels": len(k), "compiled": sum(1 for x in k if not x.get("cache_hit")),
+                       "codegen_ms": sum(x.get("codegen_time", 0.0) for x in k),
+                       "backend_compile_ms": sum(x.get("backend_time", 0.0) for x in k)}
+        out[mode] = {"first_seconds": times[0], "second_seconds": times[1], **jit}
+    return out
+
+
+def run_jit_probe(width: int, height: int, spp: int) -> dict:
+    """``jit_probe`` in a child process with an empty Dr.Jit kernel cache."""
+    with tempfile.TemporaryDirectory(prefix="drjit-cold-") as home:
+        proc = subprocess.run(
+            [sys.executable, __file__, "--jit-probe", f"{width},{height},{spp}"],
+            capture_output=True, text=True, env=dict(os.environ, HOME=home))
+        if proc.returncode != 0:
+            return {"error": proc.stderr.strip()[-500:]}
+        return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 # --- findings -----------------------------------------------------------------------------
@@ -377,15 +441,20 @@ def findings(scene: dict) -> dict:
         out[f"refray_convergence_order_{metric}"] = p
     schlick = curve(runs, "refray", "schlick", "bvh")
     out["schlick_rmse_at_max_n"] = schlick[-1].error("rmse")
+    out["schlick_rmse_step"] = schlick[-1].error("rmse") / schlick[-2].error("rmse")
     out["exact_rmse_at_max_n"] = bvh[-1].error("rmse")
+    out["max_n"] = bvh[-1].n
     return out
 
 
 def faster(ratio: float, bound: str = "") -> str:
-    """'R× faster' for a time ratio other/refray >= 1, else '1/R× slower'."""
+    """The time ratio other / refray in words: 'R× faster than', '1/R× slower than' or
+    'about as fast as' (within 10 %)."""
+    if not bound and 1 / 1.1 < ratio < 1.1:
+        return f"about as fast ({ratio:.2f}×) as"
     if ratio >= 1:
-        return f"{bound}{ratio:.1f}× faster"
-    return f"{1 / ratio:.1f}× slower"
+        return f"{bound}{ratio:.1f}× faster than"
+    return f"{1 / ratio:.1f}× slower than"
 
 
 def headline(name: str, f: dict) -> list[str]:
@@ -401,15 +470,35 @@ def headline(name: str, f: dict) -> list[str]:
                 continue
             bound = "≥ " if row[f"note_{metric}"].startswith("refray's N = 1") else ""
             lines.append(f"{name}: at the {label} of Mitsuba stochastic {row['mitsuba_spp']} spp "
-                         f"({row[metric]:.3g}, {row['mitsuba_seconds']:.2f} s), refray (bvh) is "
-                         f"{faster(r, bound)} ({row[f'refray_seconds_at_{metric}']:.3f} s)")
+                         f"({row[metric]:.3g}), refray (bvh) is {faster(r, bound)} Mitsuba "
+                         f"({row[f'refray_seconds_at_{metric}']:.3f} s vs "
+                         f"{row['mitsuba_seconds']:.2f} s)")
     eq = f["vs_mitsuba_exact_equal_n"]
     if eq:
         top = eq[-1]
         lines.append(f"{name}: at equal N = {top['n']} (the same camera samples and paths), "
-                     f"refray (bvh) is {faster(top['speed_ratio_warm'])} than Mitsuba exact "
+                     f"refray (bvh) is {faster(top['speed_ratio_warm'])} Mitsuba exact "
                      f"({top['refray_seconds']:.2f} s vs {top['mitsuba_seconds']:.2f} s warm, "
                      f"{top['mitsuba_first_call_seconds']:.2f} s first call)")
+        lines.append(f"{name}: ray offsets: at N = {top['n']} Mitsuba exact's RMSE is "
+                     f"{top['mitsuba_rmse']:.3g} against refray's {top['refray_rmse']:.3g} with "
+                     f"the same samples; their difference, from Mitsuba's ~1e-4 ray offset (the "
+                     f"reference has none), is {top['mitsuba_minus_refray_rmse']:.2g} RMSE, "
+                     f"against Mitsuba stochastic's smallest RMSE here, "
+                     f"{min(r['rmse'] for r in f['vs_mitsuba_stochastic']):.2g}")
+    own = f["reference_own_rmse_estimate"]
+    if own:
+        lines.append(f"{name}: reference's own RMSE ≈ {own:.2g} (fit N^-"
+                     f"{f['refray_convergence_order_rmse']:.2f}); refray's RMSE at N = "
+                     f"{f['max_n']} is {f['exact_rmse_at_max_n']:.2g}, "
+                     f"{f['exact_rmse_at_max_n'] / own:.1f}x that "
+                     + ("(its curve flattens there)" if f['exact_rmse_at_max_n'] < 2 * own
+                        else "(not yet flattening)"))
+    flat = f["schlick_rmse_step"] > 0.8
+    lines.append(f"{name}: Schlick's Fresnel: RMSE {f['schlick_rmse_at_max_n']:.2g} at N = "
+                 f"{f['max_n']} (exact Fresnel {f['exact_rmse_at_max_n']:.2g}), "
+                 f"{f['schlick_rmse_step']:.2f}x its value at N = {f['max_n'] // 2}"
+                 + (": its error floor" if flat else ""))
     return lines
 
 
@@ -425,7 +514,7 @@ STYLE = {  # (renderer, variant, accel) -> matplotlib style
 }
 
 
-def plot(scenes: list, path: Path, mode: str) -> None:
+def plot(scenes: list, path: Path, mode: str, note: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -460,17 +549,18 @@ def plot(scenes: list, path: Path, mode: str) -> None:
             floor = f[f"reference_own_{metric}_estimate"]
             if floor:
                 ax.axhline(floor, color="0.45", ls="--", lw=1)
-                ax.text(ax.get_xlim()[0], floor, f"  reference's own error (est., N={cfg['ref_n']})",
-                        fontsize=7, color="0.35", va="bottom")
+                ax.text(0.99, floor, f"reference's own error (estimated, N={cfg['ref_n']})",
+                        transform=ax.get_yaxis_transform(), fontsize=7, color="0.35",
+                        va="bottom", ha="right")
             eq = f["vs_mitsuba_exact_equal_n"]
             if eq and metric == "rmse":
                 off = eq[-1]["mitsuba_minus_refray_rmse"]
                 ax.axhline(off, color="#d35400", ls=":", lw=1)
-                ax.text(ax.get_xlim()[1], off, f"Mitsuba exact − refray at equal N={eq[-1]['n']} "
-                        "(Mitsuba's 1e-4 ray offset)  ", fontsize=7, color="#d35400",
-                        va="bottom", ha="right")
+                ax.text(0.01, off, f"Mitsuba exact − refray at equal N={eq[-1]['n']} "
+                        "(Mitsuba's 1e-4 ray offset)", transform=ax.get_yaxis_transform(),
+                        fontsize=7, color="#d35400", va="top", ha="left")
             ax.plot([], [], ls="none", marker="^", mfc="none", mec="0.3",
-                    label="Mitsuba first call (incl. JIT)")
+                    label="Mitsuba, first call in the process")
             ax.set_xscale("log")
             ax.set_yscale("log")
             ax.set_xlabel("render time (s), same machine, same run")
@@ -497,15 +587,16 @@ def plot(scenes: list, path: Path, mode: str) -> None:
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8.5, frameon=False)
     la = scenes[0]["load_before"]
-    fig.suptitle(f"refray vs Mitsuba 3: speed against accuracy ({mode} run; 2 threads each; "
-                 f"load average {la['1min']:.1f} at start)", fontsize=12)
-    fig.tight_layout(rect=(0, 0.055 / len(scenes), 1, 0.97))
+    fig.suptitle(f"refray vs Mitsuba 3: speed against accuracy ({mode} run; "
+                 f"{os.cpu_count()} threads each; load average {la['1min']:.1f} at start)\n"
+                 f"Mitsuba: warm renders (filled); {note}", fontsize=11)
+    fig.tight_layout(rect=(0, 0.055 / len(scenes), 1, 1 - 0.06 / len(scenes)))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def setting_row(scene, s: Setting) -> dict:
-    ex = s.extra[-1] if s.extra else {}
+    ex = s.extra[-1] if s.renderer == "refray" else {}
     med = (lambda k: statistics.median(e[k] for e in s.extra)) if ex else None
     return {"scene": scene["name"], "width": scene["settings"]["width"],
             "height": scene["settings"]["height"], "renderer": s.renderer,
@@ -522,8 +613,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Render time against error, refray and Mitsuba.")
     ap.add_argument("--quick", action="store_true", help="small images, fewer settings")
     ap.add_argument("--refray", type=Path, default=render.DEFAULT_REFRAY)
+    ap.add_argument("--jit-probe", metavar="W,H,SPP", help=argparse.SUPPRESS)
     ap.add_argument("scenes", nargs="*", help="subset of: " + ", ".join(FULL))
     args = ap.parse_args(argv)
+    if args.jit_probe:
+        mw.select_variant()
+        w, h, spp = (int(x) for x in args.jit_probe.split(","))
+        print(json.dumps(jit_probe(w, h, spp)))
+        return 0
     config = QUICK if args.quick else FULL
     names = args.scenes or list(config)
     t_start = time.perf_counter()
@@ -537,6 +634,16 @@ def main(argv=None) -> int:
     load_start = load_average()
     log(f"load average at start: {load_start['1min']:.2f} {load_start['5min']:.2f} "
         f"{load_start['15min']:.2f}")
+    probe_size = (160, 107, 16)
+    jit = run_jit_probe(*probe_size)
+    if "error" in jit:
+        log(f"JIT probe failed: {jit['error']}")
+    else:
+        log(f"Mitsuba with an empty kernel cache, seed room {probe_size[0]}x{probe_size[1]}, "
+            f"{probe_size[2]} spp: " + "; ".join(
+                f"{m} first render {jit[m]['first_seconds']:.2f} s (LLVM compile "
+                f"{jit[m]['backend_compile_ms'] / 1e3:.2f} s), second {jit[m]['second_seconds']:.2f} s"
+                for m in ("exact", "stochastic")))
     scenes = []
     for name in names:
         if name not in config:
@@ -545,9 +652,27 @@ def main(argv=None) -> int:
         scene["findings"] = findings(scene)
         scenes.append(scene)
 
+    lines = [line for sc in scenes for line in headline(sc["name"], sc["findings"])]
+    extra_first = [s.first_call - s.seconds() for sc in scenes for s in sc["runs"]
+                   if s.renderer == "mitsuba"]
+    compiled = sum(s.extra[0].get("compiled", 0) for sc in scenes for s in sc["runs"]
+                   if s.renderer == "mitsuba")
+    cached = (f"in this run a first call took {statistics.median(extra_first):+.2f} s (median) "
+              "more than a warm render" + (" (no kernel compiled: all from Dr.Jit's cache)"
+                                           if compiled == 0 else
+                                           f" ({compiled} kernels compiled)"))
+    if "error" in jit:
+        jit_note = "Mitsuba: " + cached
+    else:
+        jit_note = (f"with an empty kernel cache, Mitsuba's first render compiles for "
+                    f"{jit['exact']['backend_compile_ms'] / 1e3:.2f} s (exact) / "
+                    f"{jit['stochastic']['backend_compile_ms'] / 1e3:.2f} s (stochastic); "
+                    + cached)
+    lines.append(jit_note)
+
     OUT.mkdir(parents=True, exist_ok=True)
     mode = "quick" if args.quick else "full"
-    plot(scenes, OUT / "speed_accuracy.png", mode)
+    plot(scenes, OUT / "speed_accuracy.png", mode, jit_note)
     rows = [setting_row(sc, s) for sc in scenes for s in sc["runs"]]
     with open(OUT / "speed_accuracy.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -555,7 +680,6 @@ def main(argv=None) -> int:
         for r in rows:
             w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
 
-    lines = [line for sc in scenes for line in headline(sc["name"], sc["findings"])]
     summary = {
         "mode": mode, "mitsuba": mw.mi.__version__, "variant": variant,
         "cores": os.cpu_count(), "load_start": load_start, "load_end": load_average(),
@@ -571,11 +695,14 @@ def main(argv=None) -> int:
                   "(2 L(1/32) - L(1/16)); rmse over pixels and channels, rel_mse = "
                   "mean (Δ²/(ref²+0.01))"),
         "findings": lines,
+        "jit_cold_cache": jit,
         "scenes": [{"name": sc["name"], **sc["settings"],
                     "reference": {k: v for k, v in sc["reference"].items() if k != "image"},
                     "seconds": sc["seconds"], "load_before": sc["load_before"],
                     "load_after": sc["load_after"], "findings": sc["findings"],
-                    "runs": [setting_row(sc, s) for s in sc["runs"]]} for sc in scenes],
+                    "runs": [dict(setting_row(sc, s), **({"first_call_jit": s.extra[0]}
+                                                        if s.renderer == "mitsuba" else {}))
+                             for s in sc["runs"]]} for sc in scenes],
     }
     (OUT / "speed_accuracy.json").write_text(json.dumps(summary, indent=1))
 
