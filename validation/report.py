@@ -119,6 +119,7 @@ def write_html(out_dir: Path, summary: dict) -> Path:
                              f"</td><td>{fmt(o['test'])}</td><td>{fmt(o['reference'])}</td>"
                              f"<td>{o['kind']}</td><td>{o['ratio']:.3g}</td></tr>")
             parts.append("</table></details>")
+    parts.append(speed_accuracy_html(out_dir))
     parts.append("</body></html>")
     path = out_dir / "index.html"
     path.write_text("\n".join(parts))
@@ -139,6 +140,36 @@ def mutation_table_html(mutations: dict) -> str:
                     f"<td>{_verdict(m['caught']).replace('PASS', 'CAUGHT').replace('FAIL', 'MISSED')}"
                     f"</td><td>{html.escape(by)}</td><td>{weak}</td></tr>")
     rows.append("</table>")
+    return "\n".join(rows)
+
+
+def speed_accuracy_html(out_dir: Path) -> str:
+    """The speed-accuracy chart with its findings and table, if ``validation/speed_accuracy.py``
+    has written atlas/speed_accuracy.png and .json; otherwise nothing."""
+    png, js = out_dir / "atlas" / "speed_accuracy.png", out_dir / "atlas" / "speed_accuracy.json"
+    if not (png.exists() and js.exists()):
+        return ""
+    data = json.loads(js.read_text())
+    rows = [f"<h2 id='speed-accuracy'>Speed against accuracy ({html.escape(data['mode'])} run, "
+            f"load average {data['load_start']['1min']:.1f})</h2>",
+            "<p><a href='atlas/speed_accuracy.png'><img src='atlas/speed_accuracy.png' "
+            "style='width: 100%; max-width: 1100px'></a></p>",
+            f"<p>{html.escape(data['timing'])} Error: {html.escape(data['error'])}.</p><ul>"]
+    rows += [f"<li>{html.escape(line)}</li>" for line in data["findings"]]
+    rows.append("</ul><details><summary>every setting (atlas/speed_accuracy.csv)</summary>"
+                "<table><tr><th>scene</th><th>renderer</th><th>variant</th><th>accel</th>"
+                "<th>N</th><th>spp</th><th>s</th><th>first call s</th><th>RMSE</th>"
+                "<th>rel. MSE</th><th>Mrays/s</th></tr>")
+    num = lambda v, f: "" if v in ("", None) else format(v, f)  # noqa: E731
+    for sc in data["scenes"]:
+        for r in sc["runs"]:
+            rows.append(f"<tr><td>{sc['name']}</td><td>{r['renderer']}</td><td>{r['variant']}"
+                        f"</td><td>{r['accel']}</td><td>{r['n']}</td><td>{r['spp']}</td>"
+                        f"<td>{num(r['seconds'], '.3f')}</td>"
+                        f"<td>{num(r['first_call_seconds'], '.3f')}</td>"
+                        f"<td>{num(r['rmse'], '.3g')}</td><td>{num(r['rel_mse'], '.3g')}</td>"
+                        f"<td>{num(r['mrays_per_s'], '.1f')}</td></tr>")
+    rows.append("</table></details>")
     return "\n".join(rows)
 
 

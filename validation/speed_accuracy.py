@@ -19,7 +19,8 @@ Conventions (the validation suite's, reused rather than restated):
 - Errors as refray's ``compare``: RMSE over all pixels and channels, and relative MSE,
   the mean over pixels and channels of (test - ref)^2 / (ref^2 + 0.01).
 - Output files as fresnel_curves.py: one PNG, one CSV, one JSON in validation/report/atlas,
-  findings printed; report.py adds the PNG, table and findings to index.html if they exist.
+  findings printed; report.py adds the PNG, table and findings to index.html if they exist
+  (and this script rewrites index.html from summary.json if validate.py has written one).
 
 Curves: refray exact at N = 1, 2, 4, 8, 16 (spp = N^2) with each intersector (bvh, brute,
 embree; brute only up to N = 2 on the 4096-triangle torus, where it is ~60x slower), refray
@@ -705,6 +706,10 @@ def main(argv=None) -> int:
                              for s in sc["runs"]]} for sc in scenes],
     }
     (OUT / "speed_accuracy.json").write_text(json.dumps(summary, indent=1))
+    validation_summary = OUT.parent / "summary.json"
+    if validation_summary.exists():  # index.html gets the chart's section (report.py)
+        import report
+        report.write_html(OUT.parent, json.loads(validation_summary.read_text()))
 
     log("")
     log(f"{'scene':<12} {'renderer':<8} {'variant':<10} {'accel':<6} {'N':>3} {'spp':>5} "
