@@ -41,10 +41,12 @@ renders, and the first-call time is in the CSV and plotted as a hollow marker. B
 cache usually holds the kernels already, the cost of compiling them is measured separately:
 ``--jit-probe`` renders the seed room twice per mode in a child process whose Dr.Jit
 kernel cache is empty (HOME pointed at a new temporary directory, which is where Dr.Jit keeps
-it), and its times and compile times are in the JSON. Renders are interleaved: every round renders every setting once, in a shuffled
+it), and its times and compile times are in the JSON. refray's first render is likewise kept out of its median, so both renderers are timed in the
+same rounds. Renders are interleaved: every round renders every setting once, in a shuffled
 order, so load from other work on the machine falls on all of them alike; settings whose
 first render took under TINY_SECONDS get 5 timed renders, under CHEAP_SECONDS 3 (the time is
-their median), the others 1. Mitsuba's
+their median), the others 1. The JSON also gives every ratio computed from the fastest timed
+render of each setting instead of the median (on a shared machine the least disturbed one). Mitsuba's
 stochastic renders use a new seed each time; their error is the median over those renders.
 
 Usage:  .venv/bin/python validation/speed_accuracy.py [--quick] [--refray PATH]
@@ -178,7 +180,7 @@ class Setting:
         self.renderer, self.variant, self.accel, self.n, self.spp = (renderer, variant, accel,
                                                                      n, spp)
         self.run = run  # (round) -> (image, seconds, extra dict)
-        self.first_call = None  # Mitsuba: the first render's time (not in the median)
+        self.first_call = None  # the first render's time (not in the median)
         self.times, self.rmse, self.rel_mse, self.extra = [], [], [], []
         self.image = None
 
@@ -193,14 +195,14 @@ class Setting:
         return f"Mitsuba {self.variant}"
 
     def wants_more(self) -> bool:
-        first = self.first_call if self.first_call is not None else self.times[0]
+        first = self.first_call
         need = 5 if first < TINY_SECONDS else 3 if first < CHEAP_SECONDS else 1
         return len(self.times) < need
 
     def render(self, round_index: int, ref: np.ndarray):
         image, seconds, extra = self.run(round_index)
         rmse, rel = errors(image, ref)
-        if self.renderer == "mitsuba" and self.first_call is None:
+        if self.first_call is None:
             self.first_call = seconds
         else:
             self.times.append(seconds)
@@ -210,8 +212,8 @@ class Setting:
         if self.image is None:
             self.image = image
 
-    def seconds(self) -> float:
-        return statistics.median(self.times)
+    def seconds(self, fastest: bool = False) -> float:
+        return min(self.times) if fastest else statistics.median(self.times)
 
     def error(self, metric: str) -> float:
         return statistics.median(self.rmse if metric == "rmse" else self.rel_mse)
@@ -369,13 +371,13 @@ def curve(runs, renderer, variant, accel=""):
     return pts
 
 
-def time_at_error(pts, metric: str, target: float):
+def time_at_error(pts, metric: str, target: float, fastest: bool = False):
     """Time of a deterministic curve at ``target`` error, interpolating log time against log
     error on its decreasing part. Returns (seconds, note): note is '' inside the curve,
     'above' if target is larger than the curve's first error (the cheapest run is already
     better; its time is returned, so a ratio is a lower bound), 'below' if the curve never
     gets that low (None)."""
-    t = [p.seconds() for p in pts]
+    t = [p.seconds(fastest) for p in pts]
     e = [p.error(metric) for p in pts]
     keep = 1  # the prefix on which the error keeps falling
     while keep < len(e) and e[keep] < e[keep - 1]:
@@ -417,6 +419,9 @@ def findings(scene: dict) -> dict:
             row[metric] = target
             row[f"refray_seconds_at_{metric}"] = t
             row[f"speed_ratio_{metric}"] = None if t is None else m.seconds() / t
+            t_fast, _ = time_at_error(bvh, metric, target, fastest=True)
+            row[f"speed_ratio_{metric}_fastest_renders"] = (
+                None if t_fast is None else m.seconds(True) / t_fast)
             row[f"note_{metric}"] = {"": "interpolated",
                                      "above": "refray's N = 1 is already more accurate: "
                                               "ratio is a lower bound",
@@ -431,6 +436,7 @@ def findings(scene: dict) -> dict:
             "n": m.n, "refray_seconds": r.seconds(), "mitsuba_seconds": m.seconds(),
             "mitsuba_first_call_seconds": m.first_call,
             "speed_ratio_warm": m.seconds() / r.seconds(),
+            "speed_ratio_fastest_renders": m.seconds(True) / r.seconds(True),
             "speed_ratio_first_call": m.first_call / r.seconds(),
             "refray_rmse": r.error("rmse"), "mitsuba_rmse": m.error("rmse"),
             # Same camera samples: what is left is Mitsuba's ray offset (and rounding).
@@ -470,17 +476,20 @@ def headline(name: str, f: dict) -> list[str]:
                              f"stochastic at {row['mitsuba_spp']} spp")
                 continue
             bound = "≥ " if row[f"note_{metric}"].startswith("refray's N = 1") else ""
+            fast = row[f"speed_ratio_{metric}_fastest_renders"]
             lines.append(f"{name}: at the {label} of Mitsuba stochastic {row['mitsuba_spp']} spp "
                          f"({row[metric]:.3g}), refray (bvh) is {faster(r, bound)} Mitsuba "
                          f"({row[f'refray_seconds_at_{metric}']:.3f} s vs "
-                         f"{row['mitsuba_seconds']:.2f} s)")
+                         f"{row['mitsuba_seconds']:.2f} s; from the fastest renders: "
+                         f"{faster(fast, bound).rsplit(' ', 1)[0]})")
     eq = f["vs_mitsuba_exact_equal_n"]
     if eq:
         top = eq[-1]
         lines.append(f"{name}: at equal N = {top['n']} (the same camera samples and paths), "
                      f"refray (bvh) is {faster(top['speed_ratio_warm'])} Mitsuba exact "
                      f"({top['refray_seconds']:.2f} s vs {top['mitsuba_seconds']:.2f} s warm, "
-                     f"{top['mitsuba_first_call_seconds']:.2f} s first call)")
+                     f"{top['mitsuba_first_call_seconds']:.2f} s first call; from the fastest "
+                     f"renders: {faster(top['speed_ratio_fastest_renders']).rsplit(' ', 1)[0]})")
         lines.append(f"{name}: ray offsets: at N = {top['n']} Mitsuba exact's RMSE is "
                      f"{top['mitsuba_rmse']:.3g} against refray's {top['refray_rmse']:.3g} with "
                      f"the same samples; their difference, from Mitsuba's ~1e-4 ray offset (the "
@@ -533,8 +542,7 @@ def plot(scenes: list, path: Path, mode: str, note: str) -> None:
                     continue
                 t = [p.seconds() for p in pts]
                 e = [p.error(metric) for p in pts]
-                label = (f"{pts[0].label}" + (", warm" if key[0] == "mitsuba" else ""))
-                ax.plot(t, e, label=label, **style)
+                ax.plot(t, e, label=pts[0].label, **style)
                 if key[0] == "mitsuba":
                     ax.plot([p.first_call for p in pts], e, ls="none", marker=style["marker"],
                             mfc="none", mec=style["color"], ms=style["ms"], alpha=0.6)
@@ -561,7 +569,7 @@ def plot(scenes: list, path: Path, mode: str, note: str) -> None:
                         "(Mitsuba's 1e-4 ray offset)", transform=ax.get_yaxis_transform(),
                         fontsize=7, color="#d35400", va="top", ha="left")
             ax.plot([], [], ls="none", marker="^", mfc="none", mec="0.3",
-                    label="Mitsuba, first call in the process")
+                    label="Mitsuba, first render in the process")
             ax.set_xscale("log")
             ax.set_yscale("log")
             ax.set_xlabel("render time (s), same machine, same run")
@@ -577,10 +585,10 @@ def plot(scenes: list, path: Path, mode: str, note: str) -> None:
                     if ratio is not None:
                         bound = "≥" if "lower bound" in r["note_rmse"] else ""
                         text.append(f"at the error of Mitsuba stochastic {r['mitsuba_spp']} "
-                                    f"spp: refray (bvh) {faster(ratio, bound)}")
+                                    f"spp: refray (bvh) {faster(ratio, bound)} Mitsuba")
                 if eq:
                     text.append(f"at equal N={eq[-1]['n']}: refray (bvh) "
-                                f"{faster(eq[-1]['speed_ratio_warm'])} than Mitsuba exact")
+                                f"{faster(eq[-1]['speed_ratio_warm'])} Mitsuba exact")
                 if text:
                     ax.text(0.98, 0.97, "\n".join(text), transform=ax.transAxes, ha="right",
                             va="top", fontsize=8.5,
@@ -590,7 +598,8 @@ def plot(scenes: list, path: Path, mode: str, note: str) -> None:
     la = scenes[0]["load_before"]
     fig.suptitle(f"refray vs Mitsuba 3: speed against accuracy ({mode} run; "
                  f"{os.cpu_count()} threads each; load average {la['1min']:.1f} at start)\n"
-                 f"Mitsuba: warm renders (filled); {note}", fontsize=11)
+                 f"times: median of the renders after the first (hollow: Mitsuba's first); "
+                 f"{note}", fontsize=10.5)
     fig.tight_layout(rect=(0, 0.055 / len(scenes), 1, 1 - 0.06 / len(scenes)))
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -655,7 +664,7 @@ def main(argv=None) -> int:
 
     lines = [line for sc in scenes for line in headline(sc["name"], sc["findings"])]
     extra_first = [s.first_call - s.seconds() for sc in scenes for s in sc["runs"]
-                   if s.renderer == "mitsuba"]
+                   if s.renderer == "mitsuba"]  # first render's extra time
     compiled = sum(s.extra[0].get("compiled", 0) for sc in scenes for s in sc["runs"]
                    if s.renderer == "mitsuba")
     cached = (f"in this run a first call took {statistics.median(extra_first):+.2f} s (median) "
@@ -673,7 +682,11 @@ def main(argv=None) -> int:
 
     OUT.mkdir(parents=True, exist_ok=True)
     mode = "quick" if args.quick else "full"
-    plot(scenes, OUT / "speed_accuracy.png", mode, jit_note)
+    chart_note = ("Mitsuba's JIT compile with an empty kernel cache: "
+                  f"{jit['exact']['backend_compile_ms'] / 1e3:.2f} s (exact), "
+                  f"{jit['stochastic']['backend_compile_ms'] / 1e3:.2f} s (stochastic)"
+                  if "error" not in jit else "")
+    plot(scenes, OUT / "speed_accuracy.png", mode, chart_note)
     rows = [setting_row(sc, s) for sc in scenes for s in sc["runs"]]
     with open(OUT / "speed_accuracy.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -687,9 +700,10 @@ def main(argv=None) -> int:
         "seconds": time.perf_counter() - t_start,
         "timing": ("refray: render_seconds from its JSON sidecar (tracing + shading, all "
                    "cores; excludes scene load, BVH build, file output). Mitsuba: wall-clock "
-                   "of mi.render + copy to numpy, scene loaded; 'seconds' = median of warm "
-                   "renders after a first call, 'first_call_seconds' = that first call "
-                   "(kernel tracing + JIT compile or kernel-cache load). Interleaved rounds; "
+                   "of mi.render + copy to numpy, scene loaded. Both: 'seconds' = median of the "
+                   "renders after the first, 'first_call_seconds' = that first render (for "
+                   "Mitsuba: kernel tracing + JIT compile or Dr.Jit kernel-cache load). "
+                   "Interleaved rounds in shuffled order; "
                    f"median of 5 timed renders if the first took < {TINY_SECONDS} s, of 3 if "
                    f"< {CHEAP_SECONDS} s, else 1 timed render."),
         "error": ("against Mitsuba exact at the reference N, extrapolated to a zero ray offset "
