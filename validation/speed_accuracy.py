@@ -589,7 +589,9 @@ def plot(scenes: list, path: Path, mode: str, note: str) -> None:
                 if eq:
                     text.append(f"at equal N={eq[-1]['n']}: refray (bvh) "
                                 f"{faster(eq[-1]['speed_ratio_warm'])} Mitsuba exact")
-                if text:
+                if text:  # headroom above the curves for the box
+                    lo, hi = ax.get_ylim()
+                    ax.set_ylim(lo, hi * 5)
                     ax.text(0.98, 0.97, "\n".join(text), transform=ax.transAxes, ha="right",
                             va="top", fontsize=8.5,
                             bbox=dict(boxstyle="round", fc="white", ec="0.7"))
