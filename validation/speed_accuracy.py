@@ -50,7 +50,8 @@ render of each setting instead of the median (on a shared machine the least dist
 stochastic renders use a new seed each time; their error is the median over those renders.
 
 Usage:  .venv/bin/python validation/speed_accuracy.py [--quick] [--refray PATH]
-        (--quick: smaller images, N <= 8, Mitsuba stochastic <= 256 spp; about 2 minutes)
+        (full: 8-10 minutes on 2 cores; --quick: smaller images, N <= 8, Mitsuba
+        stochastic <= 256 spp, about 1 minute)
 """
 
 from __future__ import annotations
