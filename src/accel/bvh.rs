@@ -69,7 +69,7 @@ const BINS: usize = 16;
 const MAX_LEAF: usize = 4;
 /// SAH cost of visiting a node, relative to testing one pack of four triangles (or one other
 /// primitive).
-const TRAVERSAL_COST: f32 = 0.5;
+const TRAVERSAL_COST: f32 = 1.0;
 
 /// A set of primitives for the SAH, counted as triangles (low 32 bits) and others (high 32
 /// bits), so that sums of counts are sums of `u64`s.
