@@ -1,21 +1,21 @@
 //! The native bounding volume hierarchy: a binary BVH over the scene's primitives, built with
 //! the binned surface area heuristic, then collapsed into a 4-wide tree whose nodes hold their
 //! children's boxes side by side, so that one node visit tests four boxes in SIMD lanes; the
-//! leaves hold their triangles four to a [`TriPack`], also tested in SIMD lanes.
+//! leaves hold their triangles four to a `TriPack`, also tested in SIMD lanes.
 //!
 //! This module owns the tree, its build and its traversal. The triangle tests in the packs
 //! evaluate the scalar watertight test's own f32 arithmetic lane by lane (see
-//! [`super::packed`]), and every other primitive goes through [`Primitive::intersect`]
+//! `super::packed`), and every other primitive goes through [`Primitive::intersect`]
 //! unchanged, so a hit's `t` and barycentrics are bit-identical to brute force.
 //!
 //! # Build
 //! Binned SAH (Wald, "On fast construction of SAH-based bounding volume hierarchies", 2007):
-//! the centroids of a node's primitives are sorted into [`BINS`] equal bins along each axis of
+//! the centroids of a node's primitives are sorted into `BINS` equal bins along each axis of
 //! their bounds, and the node is split at the bin boundary of lowest surface area cost, or
-//! made a leaf if that is cheaper and it holds at most [`MAX_LEAF`] primitives. A set of
+//! made a leaf if that is cheaper and it holds at most `MAX_LEAF` primitives. A set of
 //! primitives costs the packs its triangles fill (`⌈n/4⌉`) plus one per other primitive, and a
-//! node visit [`TRAVERSAL_COST`] of that (as Embree counts its leaf blocks). Primitives with
-//! coinciding centroids (or a tree deeper than [`MAX_SAH_DEPTH`]) are split at the object
+//! node visit `TRAVERSAL_COST` of that (as Embree counts its leaf blocks). Primitives with
+//! coinciding centroids (or a tree deeper than `MAX_SAH_DEPTH`) are split at the object
 //! median, ordered by centroid then by id, which bounds the depth and so the traversal stack.
 //! Large subtrees are built in parallel with `rayon::join`; each split depends only on the
 //! primitives, so the tree is identical for every run and thread count.
@@ -40,7 +40,7 @@
 //!
 //! In a leaf, each pack drops the lanes the scalar test certainly rejects; the few candidates
 //! left are finished out of line from their lane values, or by the scalar test where it takes
-//! a rare path (see [`super::packed`]).
+//! a rare path (see `super::packed`).
 //!
 //! # Agreement with brute force
 //! A primitive test accepts a hit exactly when its computed `t` is below `t_max` (see
