@@ -713,14 +713,13 @@ impl Bvh {
     fn candidates(
         &self,
         pack: &TriPack,
+        values: Option<&LaneValues>,
         mut m: u32,
         ray: &Ray,
         pre: &TriRay,
-        pr: &PackRay,
         t_max: f32,
         best: &mut Option<Hit>,
     ) {
-        let values = (!pack.all_other()).then(|| pack.values(pr));
         while m != 0 {
             let lane = m.trailing_zeros() as usize;
             m &= m - 1;
@@ -730,7 +729,7 @@ impl Bvh {
                 Some(b) => b.hit.t,
                 None => t_max,
             };
-            if let Some(h) = self.test_lane(pack, values.as_ref(), lane, ray, pre, tm) {
+            if let Some(h) = self.test_lane(pack, values, lane, ray, pre, tm) {
                 *best = Some(Hit { prim: id, hit: h });
             }
         }
@@ -815,13 +814,12 @@ impl Bvh {
                     // of each candidate decides.
                     let pack = &self.packs[first + j];
                     let lanes = pack_lanes(count, j);
-                    let m = if pack.all_other() {
-                        lanes
-                    } else {
-                        pack.candidates(&pr, best_t_up) & lanes
-                    };
+                    let values = (!pack.all_other()).then(|| pack.eval(&pr));
+                    let m = values
+                        .as_ref()
+                        .map_or(lanes, |v| v.candidates(best_t_up) & lanes);
                     if m != 0 {
-                        self.candidates(pack, m, ray, &pre, &pr, t_max, &mut best);
+                        self.candidates(pack, values.as_ref(), m, ray, &pre, t_max, &mut best);
                         if let Some(h) = best {
                             (best_t, best_t_up) = (h.hit.t, next_float_up(h.hit.t));
                         }

@@ -143,8 +143,10 @@ impl TriPack {
         self.eval(r)
     }
 
+    /// Each lane's values of the scalar test, in line (for callers that filter with
+    /// [`LaneValues::candidates`] and finish from the same values).
     #[inline(always)]
-    fn eval(&self, r: &PackRay) -> LaneValues {
+    pub(super) fn eval(&self, r: &PackRay) -> LaneValues {
         let [kx, ky, kz] = r.k;
         let [sx, sy, sz] = r.s;
         // Vertex coordinates relative to the origin, as `(p − o).to_array()[k]` in the scalar.
@@ -209,7 +211,7 @@ impl LaneValues {
     /// [`TriPack::candidates`]): its rejections up to the early `t_max` check, on its values,
     /// except where an edge function is 0.
     #[inline(always)]
-    fn candidates(&self, t_max: f32) -> u32 {
+    pub(super) fn candidates(&self, t_max: f32) -> u32 {
         let ([u, v, w], det, t_scaled) = (self.e, self.det, self.t_scaled);
         let zero = Vec4::ZERO;
         let on_edge = u.cmpeq(zero) | v.cmpeq(zero) | w.cmpeq(zero);
