@@ -95,11 +95,11 @@ impl Rng {
     }
 }
 
-/// A closed bumpy icosphere of radius 1 ± 2.5 % per vertex: an icosahedron whose faces are
-/// split `4^subdivisions` times, `20·4^subdivisions` triangles. Every vertex is computed once
-/// and shared bit for bit by the triangles around it.
+/// An icosphere of unit radius: the icosahedron with each triangle split `levels` times,
+/// vertices projected onto the sphere. Returns the shared vertices and index triples,
+/// `20·4^levels` faces.
 #[must_use]
-pub fn noisy_icosphere(subdivisions: u32) -> Vec<Primitive> {
+pub fn icosphere(levels: u32) -> (Vec<DVec3>, Vec<[usize; 3]>) {
     let g = (1.0 + 5f64.sqrt()) / 2.0;
     let mut verts: Vec<DVec3> = [
         (-1.0, g, 0.0),
@@ -140,7 +140,7 @@ pub fn noisy_icosphere(subdivisions: u32) -> Vec<Primitive> {
         [8, 6, 7],
         [9, 8, 1],
     ];
-    for _ in 0..subdivisions {
+    for _ in 0..levels {
         let mut midpoints = std::collections::HashMap::new();
         let mut mid = |a: usize, b: usize, verts: &mut Vec<DVec3>| {
             *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
@@ -148,18 +148,26 @@ pub fn noisy_icosphere(subdivisions: u32) -> Vec<Primitive> {
                 verts.len() - 1
             })
         };
-        faces = faces
-            .iter()
-            .flat_map(|&[a, b, c]| {
-                let (ab, bc, ca) = (
-                    mid(a, b, &mut verts),
-                    mid(b, c, &mut verts),
-                    mid(c, a, &mut verts),
-                );
-                [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
-            })
-            .collect();
+        let mut next = Vec::with_capacity(faces.len() * 4);
+        for [a, b, c] in faces {
+            let (ab, bc, ca) = (
+                mid(a, b, &mut verts),
+                mid(b, c, &mut verts),
+                mid(c, a, &mut verts),
+            );
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        faces = next;
     }
+    (verts, faces)
+}
+
+/// A closed bumpy icosphere of radius 1 ± 2.5 % per vertex: [`icosphere`] with each vertex
+/// moved along its radius, `20·4^subdivisions` triangles. Every vertex is computed once and
+/// shared bit for bit by the triangles around it.
+#[must_use]
+pub fn noisy_icosphere(subdivisions: u32) -> Vec<Primitive> {
+    let (verts, faces) = icosphere(subdivisions);
     let points: Vec<Vec3> = verts
         .iter()
         .enumerate()
