@@ -41,7 +41,6 @@ fn main() -> anyhow::Result<()> {
         threads,
         progress: false,
         window: None,
-        methods: Default::default(),
     };
     let mut times = vec![Vec::new(); kinds.len()];
     let mut mrays = vec![Vec::new(); kinds.len()];

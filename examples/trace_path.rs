@@ -7,7 +7,7 @@
 use glam::Vec3;
 use refray::accel::{self, AccelKind, Intersector};
 use refray::bsdf::Scatter;
-use refray::methods::FresnelMethod;
+use refray::fresnel::Exact;
 use refray::ray::{Ray, offset_ray_origin};
 use refray::scene::{Scene, xml};
 
@@ -33,10 +33,7 @@ fn trace(scene: &Scene, accel: &dyn Intersector, ray: Ray, t_max: f32, depth: u3
         -ray.d.dot(it.n_geo),
         -ray.d.dot(it.n_shading)
     );
-    match scene
-        .bsdf(it.shape)
-        .scatter(-ray.d, it.n_shading, FresnelMethod::Exact)
-    {
+    match scene.bsdf(it.shape).scatter(-ray.d, it.n_shading, &Exact) {
         Scatter::Black => println!("{pad}black"),
         Scatter::Diffuse { .. } => println!("{pad}diffuse (weight {weight})"),
         Scatter::Specular { lobes } => {

@@ -65,7 +65,7 @@ fn main() -> anyhow::Result<()> {
             };
             let mut tests: Vec<Box<dyn Intersector>> = vec![
                 accel::build(AccelKind::Bvh, &world)?,
-                accel::build_with(AccelKind::Bvh, &world, mt)?,
+                accel::build_native(AccelKind::Bvh, &world, mt)?,
             ];
             if cfg!(feature = "embree") {
                 tests.push(accel::build(AccelKind::Embree, &world)?);

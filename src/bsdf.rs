@@ -10,10 +10,7 @@
 use glam::Vec3;
 use std::f32::consts::FRAC_1_PI;
 
-use crate::fresnel::{
-    fresnel_conductor, fresnel_dielectric, schlick_conductor, schlick_dielectric,
-};
-use crate::methods::FresnelMethod;
+use crate::fresnel::{FresnelModel, fresnel_dielectric};
 
 /// A BSDF with its parameters in linear RGB.
 #[derive(Clone, Debug, PartialEq)]
@@ -85,10 +82,10 @@ pub enum Scatter {
 }
 
 impl Bsdf {
-    /// How light scatters towards `wo` at a point with unit shading normal `n`, with the exact
-    /// Fresnel equations unless `fresnel` asks for Schlick's approximation.
+    /// How light scatters towards `wo` at a point with unit shading normal `n`, with the Fresnel
+    /// reflectance of `fresnel` (refray's is [`crate::fresnel::Exact`]).
     #[must_use]
-    pub fn scatter(&self, wo: Vec3, n: Vec3, fresnel: FresnelMethod) -> Scatter {
+    pub fn scatter(&self, wo: Vec3, n: Vec3, fresnel: &impl FresnelModel) -> Scatter {
         let cos_o = wo.dot(n);
         match self {
             Bsdf::Diffuse { reflectance } => {
@@ -108,10 +105,9 @@ impl Bsdf {
                 if cos_o <= 0.0 {
                     return Scatter::Black;
                 }
-                let f = match (eta_k, fresnel) {
-                    (Some((eta, k)), FresnelMethod::Exact) => fresnel_conductor(cos_o, *eta, *k),
-                    (Some((eta, k)), FresnelMethod::Schlick) => schlick_conductor(cos_o, *eta, *k),
-                    (None, _) => Vec3::ONE,
+                let f = match eta_k {
+                    Some((eta, k)) => fresnel.conductor(cos_o, *eta, *k),
+                    None => Vec3::ONE,
                 };
                 let lobe = SpecularLobe {
                     wi: reflect(wo, n),
@@ -126,10 +122,7 @@ impl Bsdf {
                 specular_reflectance,
                 specular_transmittance,
             } => {
-                let mut fr = fresnel_dielectric(cos_o, *eta);
-                if fresnel == FresnelMethod::Schlick {
-                    fr.f = schlick_dielectric(cos_o, *eta);
-                }
+                let fr = fresnel.dielectric(cos_o, *eta);
                 let r = (fr.f > 0.0).then(|| SpecularLobe {
                     wi: reflect(wo, n),
                     weight: *specular_reflectance * fr.f,
@@ -166,22 +159,20 @@ pub fn diffuse_eval(reflectance: Vec3, n: Vec3, wi: Vec3) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fresnel::Exact;
 
     #[test]
     fn one_sided_diffuse_is_black_from_behind() {
         let b = Bsdf::Diffuse {
             reflectance: Vec3::splat(0.5),
         };
-        assert_eq!(
-            b.scatter(-Vec3::Z, Vec3::Z, FresnelMethod::Exact),
-            Scatter::Black
-        );
+        assert_eq!(b.scatter(-Vec3::Z, Vec3::Z, &Exact), Scatter::Black);
         let two = Bsdf::TwoSided {
             front: Box::new(b.clone()),
             back: Box::new(b),
         };
         assert_eq!(
-            two.scatter(-Vec3::Z, Vec3::Z, FresnelMethod::Exact),
+            two.scatter(-Vec3::Z, Vec3::Z, &Exact),
             Scatter::Diffuse {
                 reflectance: Vec3::splat(0.5),
                 n: -Vec3::Z
@@ -199,7 +190,7 @@ mod tests {
         let wo = Vec3::new(0.6, 0.0, 0.8);
         let Scatter::Specular {
             lobes: [Some(r), Some(t)],
-        } = b.scatter(wo, Vec3::Z, FresnelMethod::Exact)
+        } = b.scatter(wo, Vec3::Z, &Exact)
         else {
             panic!()
         };

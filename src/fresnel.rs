@@ -4,8 +4,39 @@
 //! Conventions (as Mitsuba's `fresnel`): `cos_theta_i` is measured against the surface normal,
 //! positive on the side the normal points to ("outside"); `eta` is the relative IOR
 //! interior / exterior. All values are unpolarized reflectances in [0, 1].
+//!
+//! BSDFs ask a [`FresnelModel`] for their reflectance: [`Exact`] is refray's (zero-sized, so a
+//! default render calls the exact formulas directly); the comparison model that can also answer
+//! with Schlick's approximation is [`crate::methods::FresnelMethod`].
 
 use glam::Vec3;
+
+/// Which Fresnel reflectance a BSDF evaluates (see the module doc).
+pub trait FresnelModel {
+    /// Reflectance, refracted cosine and IOR ratios of a dielectric interface, as
+    /// [`fresnel_dielectric`].
+    fn dielectric(&self, cos_theta_i: f32, eta: f32) -> DielectricFresnel;
+
+    /// Per-channel reflectance of a conductor with complex IOR `eta + i·k`, as
+    /// [`fresnel_conductor`].
+    fn conductor(&self, cos_theta_i: f32, eta: Vec3, k: Vec3) -> Vec3;
+}
+
+/// The exact Fresnel equations: refray's model.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Exact;
+
+impl FresnelModel for Exact {
+    #[inline(always)]
+    fn dielectric(&self, cos_theta_i: f32, eta: f32) -> DielectricFresnel {
+        fresnel_dielectric(cos_theta_i, eta)
+    }
+
+    #[inline(always)]
+    fn conductor(&self, cos_theta_i: f32, eta: Vec3, k: Vec3) -> Vec3 {
+        fresnel_conductor(cos_theta_i, eta, k)
+    }
+}
 
 /// The result of [`fresnel_dielectric`].
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -9,17 +9,17 @@
 //! * `max_depth` bounds the number of specular bounces: a path that would need one more
 //!   contributes 0.
 //!
-//! Secondary rays start at [`offset_ray_origin`], on the side of the geometric normal they leave
-//! through; shadow rays end exactly at the light (`t_max = 1` on the unnormalized direction).
+//! Secondary rays start where the [`Policy`] says — for refray's own, [`Robust`], at
+//! [`offset_ray_origin`], on the side of the geometric normal they leave through; shadow rays end
+//! exactly at the light (`t_max = 1` on the unnormalized direction).
 
 use glam::Vec3;
 
 use crate::accel::Intersector;
 use crate::bsdf::{Bsdf, Scatter, diffuse_eval};
-use crate::methods::{Methods, Mutation, OffsetMethod};
+use crate::fresnel::{Exact, FresnelModel};
 use crate::ray::{Ray, offset_ray_origin};
 use crate::scene::{Interaction, Scene};
-use crate::shape::Aabb;
 
 /// Counts of rays cast, by kind.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
@@ -43,16 +43,60 @@ impl RayCounts {
     }
 }
 
-/// Whitted radiance over one scene and one intersector.
-pub struct Whitted<'a> {
-    pub scene: &'a Scene,
-    pub accel: &'a dyn Intersector,
-    methods: Methods,
-    /// The distance of a fixed or scene-relative ray offset; unused for the error-bound offset.
-    fixed_offset: f32,
+/// The method choices the integrator leaves open: where a spawned ray starts, which Fresnel
+/// reflectance BSDFs use, how a point light falls off with distance. [`Robust`] is refray's
+/// own; [`crate::methods::Variants`] picks the classic alternatives at run time for the atlas.
+/// The integrator is generic over its policy, so a default render is compiled with the robust
+/// methods inlined and no branch on the variants.
+pub trait Policy: Sync {
+    type Fresnel: FresnelModel;
+
+    /// The Fresnel model BSDFs evaluate.
+    fn fresnel(&self) -> &Self::Fresnel;
+
+    /// The origin of a ray leaving the surface at `it` in direction `w`.
+    fn spawn_origin(&self, it: &Interaction, w: Vec3) -> Vec3;
+
+    /// The divisor of a point light's intensity at squared distance `dist2`.
+    #[inline(always)]
+    fn falloff(&self, dist2: f32) -> f32 {
+        dist2
+    }
+
+    /// What `bsdf` does towards `wo` about the shading normal `n`.
+    #[inline(always)]
+    fn scatter(&self, bsdf: &Bsdf, wo: Vec3, n: Vec3) -> Scatter {
+        bsdf.scatter(wo, n, self.fresnel())
+    }
 }
 
-impl std::fmt::Debug for Whitted<'_> {
+/// refray's transport policy: rays spawned past the hit point's rounding-error bound
+/// ([`offset_ray_origin`]), exact Fresnel, inverse-square falloff.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Robust;
+
+impl Policy for Robust {
+    type Fresnel = Exact;
+
+    #[inline(always)]
+    fn fresnel(&self) -> &Exact {
+        &Exact
+    }
+
+    #[inline(always)]
+    fn spawn_origin(&self, it: &Interaction, w: Vec3) -> Vec3 {
+        offset_ray_origin(it.p, it.p_error, it.n_geo, w)
+    }
+}
+
+/// Whitted radiance over one scene and one intersector, with the methods of policy `P`.
+pub struct Whitted<'a, P: Policy = Robust> {
+    pub scene: &'a Scene,
+    pub accel: &'a dyn Intersector,
+    policy: P,
+}
+
+impl<P: Policy> std::fmt::Debug for Whitted<'_, P> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Whitted")
             .field("max_depth", &self.scene.max_depth)
@@ -60,42 +104,13 @@ impl std::fmt::Debug for Whitted<'_> {
     }
 }
 
-impl<'a> Whitted<'a> {
+impl<'a, P: Policy> Whitted<'a, P> {
     #[must_use]
-    pub fn new(scene: &'a Scene, accel: &'a dyn Intersector, methods: Methods) -> Self {
-        let fixed_offset = match methods.offset {
-            OffsetMethod::ErrorBound => 0.0,
-            OffsetMethod::Fixed(eps) => eps,
-            OffsetMethod::SceneRelative(fraction) => {
-                let b = scene
-                    .primitives
-                    .iter()
-                    .fold(Aabb::EMPTY, |b, p| b.union(p.bounds()));
-                if b.is_empty() {
-                    fraction
-                } else {
-                    fraction * (b.max - b.min).length()
-                }
-            }
-        };
+    pub fn new(scene: &'a Scene, accel: &'a dyn Intersector, policy: P) -> Self {
         Self {
             scene,
             accel,
-            methods,
-            fixed_offset,
-        }
-    }
-
-    /// The origin of a ray leaving the surface at `it` in direction `w` (the one place the
-    /// offset method is chosen).
-    #[inline]
-    fn spawn_origin(&self, it: &Interaction, w: Vec3) -> Vec3 {
-        match self.methods.offset {
-            OffsetMethod::ErrorBound => offset_ray_origin(it.p, it.p_error, it.n_geo, w),
-            _ => {
-                let side = if w.dot(it.n_geo) < 0.0 { -1.0 } else { 1.0 };
-                it.p + (side * self.fixed_offset) * it.n_geo
-            }
+            policy,
         }
     }
 
@@ -114,11 +129,7 @@ impl<'a> Whitted<'a> {
         let it = self.scene.interaction(ray, &hit);
         let wo = -ray.d;
         let bsdf = self.scene.bsdf(it.shape);
-        let mut scatter = bsdf.scatter(wo, it.n_shading, self.methods.fresnel);
-        if let Some(m) = self.methods.mutation {
-            scatter = mutate(m, bsdf, wo, it.n_shading, scatter);
-        }
-        match scatter {
+        match self.policy.scatter(bsdf, wo, it.n_shading) {
             Scatter::Black => Vec3::ZERO,
             Scatter::Diffuse { reflectance, n } => {
                 let mut l = Vec3::ZERO;
@@ -130,15 +141,11 @@ impl<'a> Whitted<'a> {
                     if f == Vec3::ZERO {
                         continue;
                     }
-                    let o = self.spawn_origin(&it, wi);
+                    let o = self.policy.spawn_origin(&it, wi);
                     let shadow = Ray::new(o, light.position - o);
                     counts.shadow += 1;
                     if !self.accel.occluded(&shadow, 1.0) {
-                        let falloff = match self.methods.mutation {
-                            Some(Mutation::InverseDistanceFalloff) => dist2.sqrt(),
-                            _ => dist2,
-                        };
-                        l += f * light.intensity / falloff;
+                        l += f * light.intensity / self.policy.falloff(dist2);
                     }
                 }
                 l
@@ -152,7 +159,7 @@ impl<'a> Whitted<'a> {
                     if lobe.weight == Vec3::ZERO {
                         continue;
                     }
-                    let o = self.spawn_origin(&it, lobe.wi);
+                    let o = self.policy.spawn_origin(&it, lobe.wi);
                     let next = Ray::new(o, lobe.wi);
                     counts.specular += 1;
                     l += lobe.weight * self.radiance(&next, f32::INFINITY, depth + 1, counts);
@@ -160,28 +167,5 @@ impl<'a> Whitted<'a> {
                 l
             }
         }
-    }
-}
-
-/// Applies a deliberate error (validation mutation tests only) to what a dielectric does.
-fn mutate(m: Mutation, bsdf: &Bsdf, wo: Vec3, n: Vec3, scatter: Scatter) -> Scatter {
-    let Bsdf::Dielectric { eta, .. } = bsdf else {
-        return scatter;
-    };
-    match (m, scatter) {
-        (Mutation::OneSidedDielectric, _) if wo.dot(n) < 0.0 => Scatter::Black,
-        (
-            Mutation::NoEta2,
-            Scatter::Specular {
-                lobes: [r, Some(mut t)],
-            },
-        ) => {
-            let eta_ti = if wo.dot(n) >= 0.0 { 1.0 / eta } else { *eta };
-            t.weight /= eta_ti * eta_ti;
-            Scatter::Specular {
-                lobes: [r, Some(t)],
-            }
-        }
-        _ => scatter,
     }
 }

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::bail;
 
-use crate::accel::{self, AccelKind};
+use crate::accel::AccelKind;
 use crate::methods::Methods;
 use crate::output;
 use crate::render::{self, RenderSettings, RenderStats, Window};
@@ -89,6 +89,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         for note in &notes {
             eprintln!("note: {note}");
         }
+        #[cfg(feature = "mutations")]
         if let Some(m) = job.methods.mutation {
             eprintln!(
                 "warning: rendering with the deliberate error {m:?} (for validation tests only)"
@@ -97,7 +98,9 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     }
 
     let t_build = Instant::now();
-    let accel = accel::build_with(job.accel, &scene.primitives, job.methods.primitives)?;
+    let accel = job
+        .methods
+        .build_intersector(job.accel, &scene.primitives)?;
     let build_seconds = t_build.elapsed().as_secs_f64();
 
     let settings = RenderSettings {
@@ -105,9 +108,11 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         threads: job.threads,
         progress: !job.quiet,
         window: job.crop,
-        methods: job.methods,
     };
-    let (image, stats) = render::render(&scene, accel.as_ref(), &settings)?;
+    let (image, stats) = match job.methods.policy(&scene) {
+        None => render::render(&scene, accel.as_ref(), &settings)?,
+        Some(variants) => render::render_with(&scene, accel.as_ref(), &settings, variants)?,
+    };
 
     let out = &job.output;
     let png = out.with_extension("png");

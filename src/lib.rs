@@ -17,9 +17,6 @@ pub mod assemble;
 pub mod bsdf;
 pub mod camera;
 pub mod compare;
-#[cfg(feature = "embree")]
-#[allow(unsafe_code)]
-pub mod embree;
 pub mod fresnel;
 pub mod integrator;
 pub mod job;

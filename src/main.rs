@@ -10,8 +10,10 @@ use refray::accel::AccelKind;
 use refray::assemble::{self, Tile};
 use refray::compare::{self, Tolerance};
 use refray::job::{self, RenderJob};
+#[cfg(feature = "mutations")]
+use refray::methods::Mutation;
 use refray::methods::{
-    FresnelMethod, Methods, Mutation, OffsetMethod, PrimitiveMethods, SphereMethod, TriangleMethod,
+    FresnelMethod, Methods, OffsetMethod, PrimitiveMethods, SphereMethod, TriangleMethod,
 };
 use refray::output;
 use refray::references::{self, ReferenceOptions};
@@ -155,8 +157,10 @@ struct RenderArgs {
     /// Fresnel reflectance: exact (default) or Schlick's approximation (for comparison only).
     #[arg(long, value_enum, default_value = "exact")]
     fresnel: FresnelMethod,
-    /// A deliberate error, for the validation suite's mutation tests only.
-    #[arg(long, value_enum, hide = true)]
+    /// A deliberate error, for the validation suite's mutation tests only (builds with the
+    /// `mutations` feature only).
+    #[cfg(feature = "mutations")]
+    #[arg(long, value_enum)]
     mutate: Option<Mutation>,
     /// No progress bar and no summary.
     #[arg(short, long)]
@@ -243,6 +247,7 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
                 triangle: args.triangle,
             },
             fresnel: args.fresnel,
+            #[cfg(feature = "mutations")]
             mutation: args.mutate,
         },
         quiet: args.quiet,

@@ -1,7 +1,26 @@
-//! The classic alternatives refray can be asked for, to chart where each method fails
-//! (`--offset`, `--sphere`, `--triangle`, `--fresnel`), and the deliberate errors the validation suite uses to prove it
-//! catches mistakes (`--mutate`). The defaults are the robust, exact methods; every alternative
-//! is switched in exactly one place.
+//! The one seam for method variants: the classic alternatives refray can be asked for, to chart
+//! where each method fails (`--offset`, `--sphere`, `--triangle`, `--fresnel`), and, in builds
+//! with the `mutations` feature only, the deliberate errors the validation suite uses to prove it
+//! catches mistakes (`--mutate`).
+//!
+//! The defaults are the robust, exact methods, and a default render never sees this module's
+//! types on its hot path: [`Methods::build_intersector`] injects the chosen primitive tests where
+//! the intersector is built ([`crate::accel::RobustTests`] unless a classic test is asked for),
+//! and [`Methods::policy`] hands the integrator its transport policy as one small type
+//! ([`crate::integrator::Robust`], zero-sized, unless an alternative is asked for; then
+//! [`Variants`]). Nothing below this module imports it; the job ([`crate::job`]) applies it.
+
+use glam::Vec3;
+
+use crate::accel::{self, AccelKind, Intersector, PrimitiveTests};
+use crate::fresnel::{
+    DielectricFresnel, FresnelModel, fresnel_conductor, fresnel_dielectric, schlick_conductor,
+    schlick_dielectric,
+};
+use crate::integrator::Policy;
+use crate::ray::{Ray, offset_ray_origin};
+use crate::scene::{Interaction, Scene};
+use crate::shape::{Aabb, PrimHit, Primitive, TriRay};
 
 /// How a secondary ray's origin is moved off the surface it starts on.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
@@ -41,12 +60,27 @@ pub enum TriangleMethod {
     MollerTrumbore,
 }
 
-/// The primitive tests of one render. Applied by [`crate::accel::build_with`], the one place
-/// where a primitive's test is chosen.
+/// The primitive tests of one render; as [`PrimitiveTests`], the classic ones where asked for.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct PrimitiveMethods {
     pub sphere: SphereMethod,
     pub triangle: TriangleMethod,
+}
+
+impl PrimitiveTests for PrimitiveMethods {
+    // The packed lanes replay the watertight test only; every other test sees each triangle.
+    const PACK_TRIANGLES: bool = false;
+
+    #[inline]
+    fn intersect(&self, prim: &Primitive, ray: &Ray, pre: &TriRay, t_max: f32) -> Option<PrimHit> {
+        match (prim, self.sphere, self.triangle) {
+            (Primitive::Sphere(s), SphereMethod::Quadratic, _) => s.intersect_quadratic(ray, t_max),
+            (Primitive::Triangle(t), _, TriangleMethod::MollerTrumbore) => {
+                t.intersect_moller_trumbore(ray, t_max)
+            }
+            _ => prim.intersect(ray, pre, t_max),
+        }
+    }
 }
 
 /// Which Fresnel reflectance dielectrics and conductors use.
@@ -60,17 +94,41 @@ pub enum FresnelMethod {
     Schlick,
 }
 
+impl FresnelModel for FresnelMethod {
+    fn dielectric(&self, cos_theta_i: f32, eta: f32) -> DielectricFresnel {
+        let mut fr = fresnel_dielectric(cos_theta_i, eta);
+        if *self == Self::Schlick {
+            // Only the reflectance is approximated; the refracted direction stays Snell's.
+            fr.f = schlick_dielectric(cos_theta_i, eta);
+        }
+        fr
+    }
+
+    fn conductor(&self, cos_theta_i: f32, eta: Vec3, k: Vec3) -> Vec3 {
+        match self {
+            Self::Exact => fresnel_conductor(cos_theta_i, eta, k),
+            Self::Schlick => schlick_conductor(cos_theta_i, eta, k),
+        }
+    }
+}
+
 /// A deliberate error, for the validation suite's mutation tests only: each makes refray wrong
-/// in one known way so the suite can show that it notices. Never set in normal use.
+/// in one known way so the suite can show that it notices. The names are the suite's own.
+#[cfg(feature = "mutations")]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
 pub enum Mutation {
     /// Radiance refracted through a dielectric is not scaled by η_ti².
+    #[value(name = "no_eta2")]
+    #[serde(rename = "no_eta2")]
     NoEta2,
     /// Dielectrics are black when hit from behind their normal, like a one-sided BSDF.
+    #[value(name = "one_sided_dielectric")]
+    #[serde(rename = "one_sided_dielectric")]
     OneSidedDielectric,
     /// Point lights fall off as 1/d instead of 1/d².
-    InverseDistanceFalloff,
+    #[value(name = "falloff_1_over_d")]
+    #[serde(rename = "falloff_1_over_d")]
+    Falloff1OverD,
 }
 
 /// The method choices of one render.
@@ -80,7 +138,147 @@ pub struct Methods {
     #[serde(flatten)]
     pub primitives: PrimitiveMethods,
     pub fresnel: FresnelMethod,
+    #[cfg(feature = "mutations")]
     pub mutation: Option<Mutation>,
+}
+
+impl Methods {
+    /// Builds the chosen intersector over `prims` with the primitive tests these methods ask
+    /// for: the one place where the sphere and triangle tests are switched. Primitive ids and
+    /// surface points are those of `prims` whatever the tests.
+    ///
+    /// # Errors
+    /// As [`accel::build`]; and if a classic test is asked of Embree, which intersects
+    /// triangles its own way.
+    pub fn build_intersector(
+        &self,
+        kind: AccelKind,
+        prims: &[Primitive],
+    ) -> anyhow::Result<Box<dyn Intersector>> {
+        if self.primitives == PrimitiveMethods::default() {
+            return accel::build(kind, prims);
+        }
+        if kind == AccelKind::Embree {
+            anyhow::bail!(
+                "--sphere and --triangle alternatives need a native intersector (--accel bvh or \
+                 brute): Embree intersects triangles its own way"
+            );
+        }
+        accel::build_native(kind, prims, self.primitives)
+    }
+
+    /// The integrator's transport policy for `scene`: `None` for refray's own
+    /// ([`crate::integrator::Robust`]), else the [`Variants`] these methods ask for.
+    #[must_use]
+    pub fn policy(&self, scene: &Scene) -> Option<Variants> {
+        (*self
+            != Self {
+                primitives: self.primitives,
+                ..Self::default()
+            })
+        .then(|| Variants::new(*self, scene))
+    }
+}
+
+/// A transport policy that picks the offset, Fresnel and (with `mutations`) deliberate errors
+/// at run time: the atlas's and the validation suite's, never a default render's.
+#[derive(Clone, Copy, Debug)]
+pub struct Variants {
+    methods: Methods,
+    /// The distance of a fixed or scene-relative ray offset; unused for the error-bound offset.
+    fixed_offset: f32,
+}
+
+impl Variants {
+    /// The policy of `methods` for `scene` (a scene-relative offset is scaled by its bounds).
+    #[must_use]
+    pub fn new(methods: Methods, scene: &Scene) -> Self {
+        let fixed_offset = match methods.offset {
+            OffsetMethod::ErrorBound => 0.0,
+            OffsetMethod::Fixed(eps) => eps,
+            OffsetMethod::SceneRelative(fraction) => {
+                let b = scene
+                    .primitives
+                    .iter()
+                    .fold(Aabb::EMPTY, |b, p| b.union(p.bounds()));
+                if b.is_empty() {
+                    fraction
+                } else {
+                    fraction * (b.max - b.min).length()
+                }
+            }
+        };
+        Self {
+            methods,
+            fixed_offset,
+        }
+    }
+}
+
+impl Policy for Variants {
+    type Fresnel = FresnelMethod;
+
+    fn fresnel(&self) -> &FresnelMethod {
+        &self.methods.fresnel
+    }
+
+    fn spawn_origin(&self, it: &Interaction, w: Vec3) -> Vec3 {
+        match self.methods.offset {
+            OffsetMethod::ErrorBound => offset_ray_origin(it.p, it.p_error, it.n_geo, w),
+            OffsetMethod::Fixed(_) | OffsetMethod::SceneRelative(_) => {
+                let side = if w.dot(it.n_geo) < 0.0 { -1.0 } else { 1.0 };
+                it.p + (side * self.fixed_offset) * it.n_geo
+            }
+        }
+    }
+
+    #[cfg(feature = "mutations")]
+    fn falloff(&self, dist2: f32) -> f32 {
+        match self.methods.mutation {
+            Some(Mutation::Falloff1OverD) => dist2.sqrt(),
+            _ => dist2,
+        }
+    }
+
+    #[cfg(feature = "mutations")]
+    fn scatter(&self, bsdf: &crate::bsdf::Bsdf, wo: Vec3, n: Vec3) -> crate::bsdf::Scatter {
+        let scatter = bsdf.scatter(wo, n, self.fresnel());
+        match self.methods.mutation {
+            Some(m) => mutate(m, bsdf, wo, n, scatter),
+            None => scatter,
+        }
+    }
+}
+
+/// Applies a deliberate error to what a dielectric does.
+#[cfg(feature = "mutations")]
+fn mutate(
+    m: Mutation,
+    bsdf: &crate::bsdf::Bsdf,
+    wo: Vec3,
+    n: Vec3,
+    scatter: crate::bsdf::Scatter,
+) -> crate::bsdf::Scatter {
+    use crate::bsdf::{Bsdf, Scatter};
+    let Bsdf::Dielectric { eta, .. } = bsdf else {
+        return scatter;
+    };
+    match (m, scatter) {
+        (Mutation::OneSidedDielectric, _) if wo.dot(n) < 0.0 => Scatter::Black,
+        (
+            Mutation::NoEta2,
+            Scatter::Specular {
+                lobes: [r, Some(mut t)],
+            },
+        ) => {
+            let eta_ti = if wo.dot(n) >= 0.0 { 1.0 / eta } else { *eta };
+            t.weight /= eta_ti * eta_ti;
+            Scatter::Specular {
+                lobes: [r, Some(t)],
+            }
+        }
+        _ => scatter,
+    }
 }
 
 impl OffsetMethod {
@@ -131,5 +329,77 @@ mod tests {
                 .contains("expected error-bound")
         );
         assert!(OffsetMethod::parse("epsilon").is_err());
+    }
+
+    #[test]
+    fn classic_tests_swap_only_the_test() {
+        use crate::shape::{Sphere, Triangle};
+        let classic = PrimitiveMethods {
+            sphere: SphereMethod::Quadratic,
+            triangle: TriangleMethod::MollerTrumbore,
+        };
+        let s = Primitive::Sphere(Sphere {
+            center: Vec3::new(0.0, 0.0, -5.0),
+            radius: 1.0,
+        });
+        let tri = Primitive::Triangle(Triangle {
+            p: [
+                Vec3::new(-1.0, -1.0, -3.0),
+                Vec3::new(1.0, -1.0, -3.0),
+                Vec3::new(0.0, 1.0, -3.0),
+            ],
+        });
+        let ray = Ray::new(Vec3::new(0.1, 0.0, 0.0), -Vec3::Z);
+        let pre = TriRay::new(ray.d);
+        for p in [s, tri] {
+            let robust = p.intersect(&ray, &pre, f32::INFINITY).unwrap();
+            let hit = classic.intersect(&p, &ray, &pre, f32::INFINITY).unwrap();
+            assert!(
+                (hit.t - robust.t).abs() < 1e-5,
+                "{p:?}: {hit:?} vs {robust:?}"
+            );
+        }
+        let robust = PrimitiveMethods::default();
+        assert_eq!(
+            robust.intersect(&s, &ray, &pre, f32::INFINITY),
+            s.intersect(&ray, &pre, f32::INFINITY)
+        );
+    }
+
+    #[test]
+    fn default_methods_take_the_robust_policy() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/diffuse-plane.xml");
+        let scene = crate::scene::xml::load_file(std::path::Path::new(path), &[]).unwrap();
+        assert!(Methods::default().policy(&scene).is_none());
+        let classic_tests_only = Methods {
+            primitives: PrimitiveMethods {
+                sphere: SphereMethod::Quadratic,
+                triangle: TriangleMethod::Watertight,
+            },
+            ..Methods::default()
+        };
+        assert!(classic_tests_only.policy(&scene).is_none());
+        let schlick = Methods {
+            fresnel: FresnelMethod::Schlick,
+            ..Methods::default()
+        };
+        assert!(schlick.policy(&scene).is_some());
+    }
+
+    /// One vocabulary: `--mutate` takes, and the sidecar records, the suite's own names.
+    #[cfg(feature = "mutations")]
+    #[test]
+    fn mutation_names_are_the_suites() {
+        use clap::ValueEnum;
+        let suite = include_str!("../validation/mutations.py");
+        for m in Mutation::value_variants() {
+            let value = m.to_possible_value().unwrap();
+            let name = value.get_name();
+            assert!(
+                suite.contains(&format!("\"{name}\"")),
+                "{name} is not a mutation of validation/mutations.py"
+            );
+            assert_eq!(serde_json::to_value(m).unwrap(), name);
+        }
     }
 }

@@ -12,8 +12,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use crate::accel::Intersector;
-use crate::integrator::{RayCounts, Whitted};
-use crate::methods::Methods;
+use crate::integrator::{Policy, RayCounts, Robust, Whitted};
 use crate::scene::Scene;
 
 /// Edge length of the square tiles the image is split into for parallel work.
@@ -39,8 +38,6 @@ pub struct RenderSettings {
     pub progress: bool,
     /// Render only this part of the image (crop window); `None` is the full image.
     pub window: Option<Window>,
-    /// Method variants; the default is the robust, exact set.
-    pub methods: Methods,
 }
 
 /// A linear RGB float image, row 0 at the top.
@@ -70,7 +67,7 @@ pub struct RenderStats {
     pub threads: usize,
 }
 
-/// Renders `scene` through `accel`.
+/// Renders `scene` through `accel` with refray's own methods.
 ///
 /// # Errors
 /// If the thread pool cannot be created.
@@ -78,6 +75,19 @@ pub fn render(
     scene: &Scene,
     accel: &dyn Intersector,
     settings: &RenderSettings,
+) -> anyhow::Result<(Image, RenderStats)> {
+    render_with(scene, accel, settings, Robust)
+}
+
+/// Renders `scene` through `accel` with the transport policy `policy`.
+///
+/// # Errors
+/// If the thread pool cannot be created.
+pub fn render_with<P: Policy>(
+    scene: &Scene,
+    accel: &dyn Intersector,
+    settings: &RenderSettings,
+    policy: P,
 ) -> anyhow::Result<(Image, RenderStats)> {
     let cam = &scene.camera;
     let window = settings.window.unwrap_or(Window {
@@ -106,7 +116,7 @@ pub fn render(
         ProgressBar::hidden()
     };
 
-    let whitted = Whitted::new(scene, accel, settings.methods);
+    let whitted = Whitted::new(scene, accel, policy);
     let n = settings.samples_per_axis.max(1);
     let start = Instant::now();
     let tiles: Vec<(Vec<Vec3>, RayCounts)> = pool.install(|| {
@@ -163,7 +173,13 @@ pub fn render(
 }
 
 /// The box-filtered mean radiance of pixel (x, y) over N×N cell-centre samples.
-fn pixel(whitted: &Whitted<'_>, x: u32, y: u32, n: u32, counts: &mut RayCounts) -> Vec3 {
+fn pixel<P: Policy>(
+    whitted: &Whitted<'_, P>,
+    x: u32,
+    y: u32,
+    n: u32,
+    counts: &mut RayCounts,
+) -> Vec3 {
     let inv_n = 1.0 / n as f32;
     let mut sum = glam::DVec3::ZERO;
     for j in 0..n {

@@ -10,11 +10,12 @@
 //!   `t` (pbrt-v4's, made per vertex) rejects hits that are indistinguishable from `t = 0`;
 //!   where f32 cannot tell, the sign of `t` is decided again in f64.
 //!
-//! For charting where methods fail, two classic tests are offered as well, each as its own
-//! [`Primitive`] variant chosen when the intersector is built ([`crate::methods`]): the
-//! textbook f32 quadratic for spheres ([`Sphere::intersect_quadratic`]) and Möller & Trumbore's
-//! triangle test ([`Triangle::intersect_moller_trumbore`]). They change only how `t` (and the
-//! barycentrics) are found; surface points are rebuilt the same way.
+//! For charting where methods fail, two classic tests are offered as well: the textbook f32
+//! quadratic for spheres ([`Sphere::intersect_quadratic`]) and Möller & Trumbore's triangle test
+//! ([`Triangle::intersect_moller_trumbore`]). [`Primitive`] is the geometry alone; which test an
+//! intersector runs is injected where it is built ([`crate::accel::PrimitiveTests`]). The classic
+//! tests change only how `t` (and the barycentrics) are found; surface points are rebuilt the
+//! same way.
 //!
 //! A primitive reports only `t` and barycentrics ([`PrimHit`]); the surface point, its error
 //! bound and normals are rebuilt from those by [`Primitive::surface_point`], the same way for
@@ -22,7 +23,6 @@
 
 use glam::{DVec3, Vec3};
 
-use crate::methods::{PrimitiveMethods, SphereMethod, TriangleMethod};
 use crate::ray::{MACHINE_EPSILON, Ray, gamma, next_float_down, next_float_up};
 
 /// Widens the triangle test's early `t_max` check: with t = fl(t_scaled · fl(1/det)) and
@@ -100,10 +100,6 @@ pub struct Triangle {
 pub enum Primitive {
     Sphere(Sphere),
     Triangle(Triangle),
-    /// A sphere intersected with the textbook quadratic (comparison only).
-    QuadraticSphere(Sphere),
-    /// A triangle intersected with Möller–Trumbore (comparison only).
-    MollerTrumboreTriangle(Triangle),
 }
 
 /// What a primitive test reports: the ray parameter and, for triangles, the barycentric weights
@@ -597,8 +593,6 @@ impl Primitive {
         match self {
             Primitive::Sphere(s) => s.intersect(ray, t_max),
             Primitive::Triangle(tri) => tri.intersect(ray, pre, t_max),
-            Primitive::QuadraticSphere(s) => s.intersect_quadratic(ray, t_max),
-            Primitive::MollerTrumboreTriangle(tri) => tri.intersect_moller_trumbore(ray, t_max),
         }
     }
 
@@ -606,32 +600,16 @@ impl Primitive {
     #[must_use]
     pub fn surface_point(&self, ray: &Ray, hit: &PrimHit) -> SurfacePoint {
         match self {
-            Primitive::Sphere(s) | Primitive::QuadraticSphere(s) => s.surface_point(ray, hit.t),
-            Primitive::Triangle(tri) | Primitive::MollerTrumboreTriangle(tri) => {
-                tri.surface_point(hit.b1, hit.b2)
-            }
+            Primitive::Sphere(s) => s.surface_point(ray, hit.t),
+            Primitive::Triangle(tri) => tri.surface_point(hit.b1, hit.b2),
         }
     }
 
     #[must_use]
     pub fn bounds(&self) -> Aabb {
         match self {
-            Primitive::Sphere(s) | Primitive::QuadraticSphere(s) => s.bounds(),
-            Primitive::Triangle(t) | Primitive::MollerTrumboreTriangle(t) => t.bounds(),
-        }
-    }
-
-    /// This primitive with the tests `methods` asks for.
-    #[must_use]
-    pub fn with_methods(self, methods: PrimitiveMethods) -> Self {
-        use Primitive::{MollerTrumboreTriangle, QuadraticSphere, Sphere, Triangle};
-        match (self, methods.sphere, methods.triangle) {
-            (Sphere(s) | QuadraticSphere(s), SphereMethod::Robust, _) => Sphere(s),
-            (Sphere(s) | QuadraticSphere(s), SphereMethod::Quadratic, _) => QuadraticSphere(s),
-            (Triangle(t) | MollerTrumboreTriangle(t), _, TriangleMethod::Watertight) => Triangle(t),
-            (Triangle(t) | MollerTrumboreTriangle(t), _, TriangleMethod::MollerTrumbore) => {
-                MollerTrumboreTriangle(t)
-            }
+            Primitive::Sphere(s) => s.bounds(),
+            Primitive::Triangle(t) => t.bounds(),
         }
     }
 }
@@ -803,22 +781,6 @@ mod tests {
             textbook.is_none_or(|h| (h.t - robust.t).abs() > 1e-3),
             "{textbook:?}"
         );
-    }
-
-    #[test]
-    fn methods_swap_only_the_test() {
-        let s = Primitive::Sphere(Sphere {
-            center: Vec3::ZERO,
-            radius: 1.0,
-        });
-        let classic = PrimitiveMethods {
-            sphere: SphereMethod::Quadratic,
-            triangle: TriangleMethod::MollerTrumbore,
-        };
-        let q = s.with_methods(classic);
-        assert!(matches!(q, Primitive::QuadraticSphere(_)));
-        assert_eq!(q.with_methods(PrimitiveMethods::default()), s);
-        assert_eq!(q.bounds(), s.bounds());
     }
 
     proptest::proptest! {

@@ -215,11 +215,7 @@ pub fn transformed(prims: &[Primitive], place: Placement) -> Vec<Primitive> {
         .iter()
         .map(|prim| match *prim {
             Primitive::Triangle(t) => Primitive::Triangle(Triangle { p: t.p.map(map) }),
-            Primitive::MollerTrumboreTriangle(t) => {
-                Primitive::MollerTrumboreTriangle(Triangle { p: t.p.map(map) })
-            }
             Primitive::Sphere(s) => Primitive::Sphere(sphere(s)),
-            Primitive::QuadraticSphere(s) => Primitive::QuadraticSphere(sphere(s)),
         })
         .collect()
 }
@@ -283,7 +279,7 @@ pub fn probe_rays(
     seed: u64,
 ) -> Vec<Ray> {
     let tri = |p: &Primitive| match p {
-        Primitive::Triangle(t) | Primitive::MollerTrumboreTriangle(t) => *t,
+        Primitive::Triangle(t) => *t,
         _ => panic!("probe_rays takes triangle meshes"),
     };
     let mut rng = Rng::new(seed);

@@ -56,7 +56,6 @@ fn settings(n: u32) -> RenderSettings {
         threads: Some(2),
         progress: false,
         window: None,
-        methods: Default::default(),
     }
 }
 

@@ -9,6 +9,7 @@ use proptest::prelude::*;
 use refray::accel::Intersector;
 use refray::accel::brute::Brute;
 use refray::accel::bvh::Bvh;
+use refray::methods::{PrimitiveMethods, SphereMethod, TriangleMethod};
 use refray::ray::{Ray, offset_ray_origin};
 use refray::shape::{Primitive, Sphere, Triangle};
 
@@ -107,7 +108,12 @@ fn rays() -> impl Strategy<Value = Vec<(Origin, Vec3, Vec3, Vec3, f32)>> {
     proptest::collection::vec((origin, unit_cube(), unit_cube(), direction(), t_frac), 64)
 }
 
-fn check_ray(bvh: &Bvh, brute: &Brute, ray: &Ray, t_max: f32) -> Result<(), TestCaseError> {
+fn check_ray(
+    bvh: &dyn Intersector,
+    brute: &dyn Intersector,
+    ray: &Ray,
+    t_max: f32,
+) -> Result<(), TestCaseError> {
     let expected = brute.intersect(ray, t_max);
     let got = bvh.intersect(ray, t_max);
     let bits = |h: Option<refray::accel::Hit>| {
@@ -139,6 +145,12 @@ proptest! {
     fn bvh_agrees_with_brute_force((prims, centre, scale) in scene(), rays in rays()) {
         let bvh = Bvh::new(&prims);
         let brute = Brute::new(&prims);
+        let classic = PrimitiveMethods {
+            sphere: SphereMethod::Quadratic,
+            triangle: TriangleMethod::MollerTrumbore,
+        };
+        let classic_bvh = Bvh::with_tests(&prims, classic);
+        let classic_brute = Brute::with_tests(&prims, classic);
         for (kind, a, b, dir, t_frac) in rays {
             let inside = centre + a * scale;
             let target = centre + b * scale;
@@ -165,6 +177,12 @@ proptest! {
                 _ => f32::INFINITY,
             };
             check_ray(&bvh, &brute, &ray, t_max)?;
+            // The classic tests, injected into both, give the same answers through the BVH too.
+            let t_max = match classic_brute.intersect(&ray, f32::INFINITY) {
+                Some(h) if t_frac.is_finite() => h.hit.t * t_frac,
+                _ => f32::INFINITY,
+            };
+            check_ray(&classic_bvh, &classic_brute, &ray, t_max)?;
         }
     }
 }

@@ -180,3 +180,28 @@ fn classic_primitive_tests_are_recorded_and_refused_for_embree() {
     assert!(listing(&dir).is_empty(), "{:?}", listing(&dir));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// What ships is what is validated: only a build with the `mutations` feature knows the
+/// deliberate errors of the validation suite.
+#[cfg(not(feature = "mutations"))]
+#[test]
+fn a_default_build_refuses_mutations() {
+    let dir = scratch_dir("no-mutate");
+    let out = dir.join("seed.exr");
+    let run = refray(&[
+        "render",
+        "scenes/diffuse-plane.xml",
+        "-D",
+        "width=8",
+        "-D",
+        "height=8",
+        "--mutate",
+        "no_eta2",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "stderr: {stderr}");
+    assert!(stderr.contains("--mutate"), "{stderr}");
+    assert!(listing(&dir).is_empty());
+}

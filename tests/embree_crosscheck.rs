@@ -57,8 +57,8 @@ use std::path::Path;
 
 use glam::Vec3;
 use proptest::prelude::*;
+use refray::accel::embree::EmbreeScene;
 use refray::accel::{Hit, Intersector, brute::Brute, bvh::Bvh};
-use refray::embree::EmbreeScene;
 use refray::ray::{MACHINE_EPSILON, Ray, offset_ray_origin};
 use refray::scene::Scene;
 use refray::scene::xml::load_file;
@@ -186,8 +186,8 @@ fn fmt_ray(ray: &Ray) -> String {
 /// The tolerance on `t` of a hit on `prim` at `t` (module doc).
 fn t_tolerance(prim: &Primitive, ray: &Ray, t: f32) -> f32 {
     match prim {
-        Primitive::Sphere(_) | Primitive::QuadraticSphere(_) => 0.0,
-        Primitive::Triangle(tri) | Primitive::MollerTrumboreTriangle(tri) => {
+        Primitive::Sphere(_) => 0.0,
+        Primitive::Triangle(tri) => {
             let refray = tri.t_error_bound(ray).map_or(f32::INFINITY, |b| b as f32);
             refray + embree_t_error(tri, ray, t)
         }

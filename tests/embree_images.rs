@@ -27,8 +27,8 @@ use std::path::{Path, PathBuf};
 use refray::accel::Intersector;
 use refray::accel::brute::Brute;
 use refray::accel::bvh::Bvh;
+use refray::accel::embree::EmbreeScene;
 use refray::compare::{Tolerance, compare};
-use refray::embree::EmbreeScene;
 use refray::ray::MACHINE_EPSILON;
 use refray::render::{Image, RenderSettings, render};
 use refray::scene::Scene;
@@ -60,7 +60,6 @@ fn render_with(scene: &Scene, accel: &dyn Intersector) -> Image {
         threads: None,
         progress: false,
         window: None,
-        methods: Default::default(),
     };
     render(scene, accel, &settings).expect("render").0
 }

@@ -9,11 +9,11 @@ use std::f64::consts::TAU;
 use glam::{DVec3, Vec3};
 use proptest::prelude::*;
 use refray::bsdf::{Bsdf, Scatter, refract};
+use refray::fresnel::Exact;
 use refray::fresnel::{
     fresnel_conductor, fresnel_conductor_scalar, fresnel_dielectric, schlick_conductor,
     schlick_dielectric,
 };
-use refray::methods::FresnelMethod;
 
 /// The f32 rounding unit (half an ulp of 1).
 const EPS: f64 = f32::EPSILON as f64 * 0.5;
@@ -208,7 +208,7 @@ proptest! {
             specular_transmittance: Vec3::ONE,
         };
         prop_assume!(wo.dot(n) != 0.0);
-        let Scatter::Specular { lobes: [r, t] } = bsdf.scatter(wo, n, FresnelMethod::Exact) else {
+        let Scatter::Specular { lobes: [r, t] } = bsdf.scatter(wo, n, &Exact) else {
             return Err(TestCaseError::fail("a dielectric scatters specularly"));
         };
         let (eta_i, eta_t) = iors(wo, n, eta);

@@ -89,7 +89,6 @@ fn merged_crops_equal_the_full_render_bitwise() {
         threads: Some(2),
         progress: false,
         window,
-        methods: Default::default(),
     };
     let (full, _) = render(&scene, accel.as_ref(), &settings(None)).unwrap();
     assert!(

@@ -23,7 +23,7 @@ fn no_ray_escapes_the_watertight_test_through_shared_edges() {
         };
         let world = transformed(&local, place);
         let watertight = accel::build(AccelKind::Bvh, &world).unwrap();
-        let classic = accel::build_with(AccelKind::Bvh, &world, mt).unwrap();
+        let classic = accel::build_native(AccelKind::Bvh, &world, mt).unwrap();
         for aim in [Aim::Edge, Aim::Vertex] {
             let rays = probe_rays(mesh, &local, &world, place, aim, 50_000, 7);
             let escapes = |acc: &dyn accel::Intersector| {

@@ -12,12 +12,14 @@ How each error is made, without touching a renderer's normal code paths:
   ``fov_wrong_axis`` (the fov measured on the other image axis), ``swap_eta_k`` (conductor
   eta and k exchanged);
 - an image edit (any candidate): ``shift_1px`` (the image moved one pixel to the right);
-- a test-only switch: ``schlick`` (Schlick's approximation, with the incident-side cosine, for
-  dielectric Fresnel), ``no_eta2`` (no eta_ti^2 factor on refraction), ``one_sided_dielectric``
-  (a dielectric hit from inside is black), ``falloff_1_over_d`` (point lights fall off as 1/d).
-  For refray the switch is a hidden CLI option (``REFRAY_ARGS`` below: ``--fresnel schlick``,
-  ``--mutate no-eta2`` ...); for the Mitsuba candidate it is the ``whitted`` integrator's
-  ``mutation`` property.
+- a switch: ``schlick`` (Schlick's approximation for Fresnel: refray's product option
+  ``--fresnel schlick``), and three deliberate errors that exist only in a refray built with the
+  ``mutations`` cargo feature (``--mutate NAME``, with these very names): ``no_eta2`` (no
+  eta_ti^2 factor on refraction), ``one_sided_dielectric`` (a dielectric hit from inside is
+  black), ``falloff_1_over_d`` (point lights fall off as 1/d). A default build refuses
+  ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
+  builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
+  integrator's ``mutation`` property.
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
 power before refray exists).
@@ -26,6 +28,7 @@ power before refray exists).
 from __future__ import annotations
 
 import re
+import subprocess
 import time
 from pathlib import Path
 
@@ -55,12 +58,22 @@ MUTATIONS = {
 }
 
 
+# The deliberate errors of refray's `mutations` feature: `--mutate NAME` takes these names.
+MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d")
+
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),
-    "no_eta2": ("--mutate", "no-eta2"),
-    "one_sided_dielectric": ("--mutate", "one-sided-dielectric"),
-    "falloff_1_over_d": ("--mutate", "inverse-distance-falloff"),
+    **{name: ("--mutate", name) for name in MUTANT_SWITCHES},
 }
+
+
+def mutant_binary() -> Path:
+    """refray built with the ``mutations`` feature, in a target directory of its own so that
+    the binary being validated (and shipped) is never replaced by one that accepts --mutate."""
+    target = render.REPO / "target" / "mutations"
+    subprocess.run(["cargo", "build", "--quiet", "--release", "--features", "mutations",
+                    "--target-dir", str(target)], cwd=render.REPO, check=True)
+    return target / "release" / "refray"
 
 
 def edit_scene(text: str, mutation: str) -> str:
@@ -86,7 +99,8 @@ def add_integrator_mutation(text: str, mutation: str) -> str:
                         f'value="{mutation}"/>', 1)
 
 
-def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, work: Path):
+def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, work: Path,
+                    mutant_bin=None):
     kind = MUTATIONS[mutation][0]
     text = render.absolutise_paths(scene.read_text(), scene.parent)
     work.mkdir(parents=True, exist_ok=True)
@@ -95,7 +109,8 @@ def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, w
             text = edit_scene(text, mutation)
         path = work / f"{scene.stem}-{mutation}.xml"
         path.write_text(text)
-        img, _ = render.render_refray(refray_bin, path, work / f"{scene.stem}-{mutation}.exr",
+        binary = mutant_bin if mutation in MUTANT_SWITCHES else refray_bin
+        img, _ = render.render_refray(binary, path, work / f"{scene.stem}-{mutation}.exr",
                                       params, extra_args=REFRAY_ARGS.get(mutation, ()))
     else:
         if kind == "scene":
@@ -118,6 +133,7 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> d
     import validate  # the scene settings and the Mitsuba reference live there
 
     t0 = time.perf_counter()
+    mutant_bin = mutant_binary() if refray_bin is not None else None
     refs = {}
     results = []
     for mutation, (kind, how, scenes) in MUTATIONS.items():
@@ -130,7 +146,7 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> d
             ref = refs[name]
             try:
                 img = candidate_image(mutation, scene, params, ref, refray_bin,
-                                      out_dir / "mutants")
+                                      out_dir / "mutants", mutant_bin)
             except Exception as e:  # a candidate that cannot render at all is caught too
                 caught_by.append((name, f"render failed: {str(e)[:200]}"))
                 continue

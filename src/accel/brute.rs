@@ -1,31 +1,43 @@
 //! The reference intersector: every ray is tested against every primitive.
 
-use super::{Hit, Intersector};
+use super::{Hit, Intersector, PrimitiveTests, RobustTests};
 use crate::ray::Ray;
 use crate::shape::{Primitive, TriRay};
 
-/// Brute force over a copy of the primitive list. O(n) per ray; the ground truth for the others.
+/// Brute force over a copy of the primitive list, with the primitive tests `T`. O(n) per ray;
+/// the ground truth for the others.
 #[derive(Debug)]
-pub struct Brute {
+pub struct Brute<T = RobustTests> {
     prims: Vec<Primitive>,
+    tests: T,
 }
 
 impl Brute {
+    /// Brute force with refray's robust tests.
     #[must_use]
     pub fn new(prims: &[Primitive]) -> Self {
+        Self::with_tests(prims, RobustTests)
+    }
+}
+
+impl<T: PrimitiveTests> Brute<T> {
+    /// Brute force with the primitive tests `tests`.
+    #[must_use]
+    pub fn with_tests(prims: &[Primitive], tests: T) -> Self {
         Self {
             prims: prims.to_vec(),
+            tests,
         }
     }
 }
 
-impl Intersector for Brute {
+impl<T: PrimitiveTests> Intersector for Brute<T> {
     fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
         let pre = TriRay::new(ray.d);
         let mut best: Option<Hit> = None;
         let mut t_max = t_max;
         for (i, prim) in self.prims.iter().enumerate() {
-            if let Some(hit) = prim.intersect(ray, &pre, t_max) {
+            if let Some(hit) = self.tests.intersect(prim, ray, &pre, t_max) {
                 t_max = hit.t;
                 best = Some(Hit {
                     prim: i as u32,
@@ -40,6 +52,6 @@ impl Intersector for Brute {
         let pre = TriRay::new(ray.d);
         self.prims
             .iter()
-            .any(|p| p.intersect(ray, &pre, t_max).is_some())
+            .any(|p| self.tests.intersect(p, ray, &pre, t_max).is_some())
     }
 }

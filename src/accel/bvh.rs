@@ -58,7 +58,7 @@
 //! returns the same `Hit` as [`super::brute::Brute`].
 
 use super::packed::{Finish, Lane, LaneValues, PackRay, TriPack};
-use super::{Hit, Intersector};
+use super::{Hit, Intersector, PrimitiveTests, RobustTests};
 use crate::ray::{Ray, gamma, next_float_up};
 use crate::shape::{Aabb, PrimHit, Primitive, TriRay};
 use glam::{BVec4A, Vec3, Vec4};
@@ -77,9 +77,9 @@ type Counts = u64;
 const ONE_TRIANGLE: Counts = 1;
 const ONE_OTHER: Counts = 1 << 32;
 
-/// The counts of one primitive.
-fn counts_of(p: &Primitive) -> Counts {
-    if matches!(p, Primitive::Triangle(_)) {
+/// The counts of one primitive; triangles count as such only if they go into packs.
+fn counts_of(p: &Primitive, pack_triangles: bool) -> Counts {
+    if pack_triangles && matches!(p, Primitive::Triangle(_)) {
         ONE_TRIANGLE
     } else {
         ONE_OTHER
@@ -188,7 +188,7 @@ const _: () = assert!(size_of::<Node4>() == 128);
 
 /// The native BVH over a fixed list of primitives.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Bvh {
+pub struct Bvh<T = RobustTests> {
     nodes: Vec<Node4>,
     /// The root: an interior node, or a leaf if the tree is a single leaf; `None` if empty.
     root: Option<ChildRef>,
@@ -202,6 +202,8 @@ pub struct Bvh {
     packs: Vec<TriPack>,
     /// The input primitives, for the lanes that are not triangles.
     prims: Vec<Primitive>,
+    /// The primitive tests of the lanes that are not packed triangles.
+    tests: T,
 }
 
 /// Per-primitive build inputs, indexed by primitive id.
@@ -215,19 +217,35 @@ impl Bvh {
     /// The largest number of primitives a BVH can hold.
     pub const MAX_PRIMITIVES: usize = LEAF_FIRST_MASK as usize;
 
-    /// Builds the tree over `prims`; `Hit::prim` will be an index into `prims`.
+    /// Builds the tree over `prims` with refray's robust tests; `Hit::prim` will be an index
+    /// into `prims`.
     ///
     /// # Panics
     /// If there are 2²⁸ or more primitives (a leaf reference holds the index of its first).
     #[must_use]
     pub fn new(prims: &[Primitive]) -> Self {
+        Self::with_tests(prims, RobustTests)
+    }
+}
+
+impl<T: PrimitiveTests> Bvh<T> {
+    /// Builds the tree over `prims`, to be tested with `tests`; `Hit::prim` will be an index
+    /// into `prims`.
+    ///
+    /// # Panics
+    /// If there are 2²⁸ or more primitives (a leaf reference holds the index of its first).
+    #[must_use]
+    pub fn with_tests(prims: &[Primitive], tests: T) -> Self {
         assert!(
             prims.len() <= LEAF_FIRST_MASK as usize,
             "a BVH holds fewer than 2^28 primitives"
         );
         let bounds: Vec<Aabb> = prims.iter().map(Primitive::bounds).collect();
         let centroids = bounds.iter().map(Aabb::centroid).collect();
-        let counts = prims.iter().map(counts_of).collect();
+        let counts = prims
+            .iter()
+            .map(|p| counts_of(p, T::PACK_TRIANGLES))
+            .collect();
         let input = BuildInput {
             bounds,
             centroids,
@@ -246,6 +264,7 @@ impl Bvh {
             nodes: Vec::with_capacity(binary.len() / 3 + 1),
             leaf_count: 0,
             packs: Vec::with_capacity(prims.len() / 2),
+            pack_triangles: T::PACK_TRIANGLES,
         };
         let (root, depth) = if binary.is_empty() {
             (None, 0)
@@ -262,6 +281,7 @@ impl Bvh {
             depth,
             packs: wide.packs,
             prims: prims.to_vec(),
+            tests,
         }
     }
 
@@ -287,6 +307,8 @@ struct Collapse<'a> {
     nodes: Vec<Node4>,
     leaf_count: usize,
     packs: Vec<TriPack>,
+    /// Whether triangles go into the packs' SIMD lanes (else every lane is another primitive).
+    pack_triangles: bool,
 }
 
 impl Collapse<'_> {
@@ -296,9 +318,13 @@ impl Collapse<'_> {
         let pack = self.packs.len();
         // Triangles first, so that they share packs.
         let mut ids = self.order[first..first + count].to_vec();
-        ids.sort_by_key(|&i| counts_of(&self.input[i as usize]) != ONE_TRIANGLE);
+        let packed = self.pack_triangles;
+        ids.sort_by_key(|&i| counts_of(&self.input[i as usize], packed) != ONE_TRIANGLE);
         for chunk in ids.chunks(4) {
-            let lanes = chunk.iter().map(|&i| (i, &self.input[i as usize]));
+            let lanes = chunk.iter().map(|&i| match &self.input[i as usize] {
+                Primitive::Triangle(t) if packed => (i, Some(t)),
+                _ => (i, None),
+            });
             self.packs.push(TriPack::new(lanes));
         }
         leaf_ref(pack as u32, count as u16)
@@ -668,7 +694,7 @@ fn min_or_second(a: Vec4, b: Vec4) -> Vec4 {
 /// A traversal stack entry: a child and the distance at which the ray enters its box.
 type Entry = (ChildRef, f32);
 
-impl Bvh {
+impl<T: PrimitiveTests> Bvh<T> {
     /// Runs `f` with a zeroed traversal stack big enough for this tree: on the call stack for
     /// the common depths, so that small scenes do not pay for clearing a deep one.
     #[inline(always)]
@@ -701,7 +727,10 @@ impl Bvh {
                 Finish::Scalar => tri.intersect(ray, pre, t_max),
             },
             (Lane::Triangle(tri), None) => tri.intersect(ray, pre, t_max),
-            (Lane::Other, _) => self.prims[pack.id(lane) as usize].intersect(ray, pre, t_max),
+            (Lane::Other, _) => {
+                let prim = &self.prims[pack.id(lane) as usize];
+                self.tests.intersect(prim, ray, pre, t_max)
+            }
         }
     }
 
@@ -886,7 +915,7 @@ impl Bvh {
     }
 }
 
-impl Intersector for Bvh {
+impl<T: PrimitiveTests> Intersector for Bvh<T> {
     fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
         let root = self.root?;
         self.with_stack(|stack| self.intersect_with(root, ray, t_max, stack))
@@ -1039,7 +1068,10 @@ mod tests {
                         let pack = &reference.packs[first + j];
                         let lanes = (4 * j..(4 * j + 4).min(count)).map(|k| {
                             let id = pack.id(k % 4);
-                            (id, &prims[id as usize])
+                            match &prims[id as usize] {
+                                Primitive::Triangle(t) => (id, Some(t)),
+                                Primitive::Sphere(_) => (id, None),
+                            }
                         });
                         assert!(*pack == TriPack::new(lanes));
                     }

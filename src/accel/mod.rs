@@ -1,6 +1,8 @@
 //! Ray–scene intersection behind one small trait, with interchangeable implementations:
 //! a brute-force reference loop ([`brute`]), a native BVH ([`bvh`]) and, behind the `embree`
-//! feature, Embree 3 (`embree`).
+//! feature, Embree 3 (`embree`, the crate's only `unsafe` code). The native intersectors run the
+//! primitive tests they are built with ([`PrimitiveTests`]); Embree runs its own triangle test
+//! and refray's robust sphere test.
 //!
 //! Every implementation answers in terms of the scene's primitive ids and [`PrimHit`]s, and the
 //! surface point is rebuilt from those by [`crate::shape::Primitive::surface_point`], so hit
@@ -8,11 +10,13 @@
 
 pub mod brute;
 pub mod bvh;
+#[cfg(feature = "embree")]
+#[allow(unsafe_code)]
+pub mod embree;
 mod packed;
 
-use crate::methods::PrimitiveMethods;
 use crate::ray::Ray;
-use crate::shape::PrimHit;
+use crate::shape::{PrimHit, Primitive, TriRay};
 
 /// The nearest hit along a ray: which primitive, and where on it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -31,6 +35,32 @@ pub trait Intersector: Send + Sync {
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool;
 }
 
+/// The ray–primitive tests a native intersector runs, injected where it is built: refray's
+/// robust tests ([`RobustTests`]) or, to chart where methods fail, classic ones
+/// ([`crate::methods::PrimitiveMethods`]). The intersectors are generic over them, so the
+/// default build calls the robust tests directly.
+pub trait PrimitiveTests: Send + Sync + 'static {
+    /// Whether the BVH may filter triangles four at a time in SIMD lanes, which replay the
+    /// watertight test's own arithmetic (so only for tests whose triangle test is that one).
+    const PACK_TRIANGLES: bool;
+
+    /// The nearest hit on `prim` with `t` in `(0, t_max)`; `pre` must be `TriRay::new(ray.d)`.
+    fn intersect(&self, prim: &Primitive, ray: &Ray, pre: &TriRay, t_max: f32) -> Option<PrimHit>;
+}
+
+/// refray's robust primitive tests ([`Primitive::intersect`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RobustTests;
+
+impl PrimitiveTests for RobustTests {
+    const PACK_TRIANGLES: bool = true;
+
+    #[inline(always)]
+    fn intersect(&self, prim: &Primitive, ray: &Ray, pre: &TriRay, t_max: f32) -> Option<PrimHit> {
+        prim.intersect(ray, pre, t_max)
+    }
+}
+
 /// Which intersector to build.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -46,69 +76,49 @@ pub enum AccelKind {
 /// Builds the chosen intersector over `prims` with refray's robust primitive tests.
 ///
 /// # Errors
-/// As [`build_with`].
-pub fn build(
-    kind: AccelKind,
-    prims: &[crate::shape::Primitive],
-) -> anyhow::Result<Box<dyn Intersector>> {
-    build_with(kind, prims, PrimitiveMethods::default())
+/// If `kind` is [`AccelKind::Embree`] and this build has no Embree support or Embree fails; if
+/// the scene has more primitives than the native BVH can hold.
+pub fn build(kind: AccelKind, prims: &[Primitive]) -> anyhow::Result<Box<dyn Intersector>> {
+    match kind {
+        AccelKind::Embree => build_embree(prims),
+        AccelKind::Brute | AccelKind::Bvh => build_native(kind, prims, RobustTests),
+    }
 }
 
-/// Builds the chosen intersector over `prims`, intersecting them with the tests `methods` asks
-/// for: the one place where the sphere and triangle methods are switched. Primitive ids and
-/// surface points are those of `prims` whatever the methods.
+/// Builds the native intersector `kind` over `prims`, testing primitives with `tests`.
+/// Primitive ids and surface points are those of `prims` whatever the tests.
 ///
 /// # Errors
-/// If `kind` is [`AccelKind::Embree`] and this build has no Embree support, Embree fails, or
-/// `methods` asks Embree for other tests than its own triangle test and refray's robust sphere
-/// test; if the scene has more primitives than the native BVH can hold.
-pub fn build_with(
+/// If `kind` is not a native intersector, or the scene has more primitives than the native
+/// BVH can hold.
+pub fn build_native<T: PrimitiveTests>(
     kind: AccelKind,
-    prims: &[crate::shape::Primitive],
-    methods: PrimitiveMethods,
+    prims: &[Primitive],
+    tests: T,
 ) -> anyhow::Result<Box<dyn Intersector>> {
-    if kind == AccelKind::Embree && methods != PrimitiveMethods::default() {
-        anyhow::bail!(
-            "--sphere and --triangle alternatives need a native intersector (--accel bvh or brute): \
-             Embree intersects triangles its own way"
-        );
-    }
-    let swapped: Vec<_>;
-    let prims = if methods == PrimitiveMethods::default() {
-        prims
-    } else {
-        swapped = prims.iter().map(|p| p.with_methods(methods)).collect();
-        &swapped
-    };
-    build_robust(kind, prims)
-}
-
-/// Builds the chosen intersector over `prims` as they are.
-fn build_robust(
-    kind: AccelKind,
-    prims: &[crate::shape::Primitive],
-) -> anyhow::Result<Box<dyn Intersector>> {
-    if kind == AccelKind::Bvh && prims.len() > bvh::Bvh::MAX_PRIMITIVES {
-        anyhow::bail!(
-            "the scene has {} primitives; the native BVH holds at most {} (try --accel embree)",
-            prims.len(),
-            bvh::Bvh::MAX_PRIMITIVES
-        );
-    }
     Ok(match kind {
-        AccelKind::Brute => Box::new(brute::Brute::new(prims)),
-        AccelKind::Bvh => Box::new(bvh::Bvh::new(prims)),
-        AccelKind::Embree => build_embree(prims)?,
+        AccelKind::Brute => Box::new(brute::Brute::with_tests(prims, tests)),
+        AccelKind::Bvh => {
+            if prims.len() > bvh::Bvh::MAX_PRIMITIVES {
+                anyhow::bail!(
+                    "the scene has {} primitives; the native BVH holds at most {} (try --accel embree)",
+                    prims.len(),
+                    bvh::Bvh::MAX_PRIMITIVES
+                );
+            }
+            Box::new(bvh::Bvh::with_tests(prims, tests))
+        }
+        AccelKind::Embree => anyhow::bail!("Embree is not a native intersector"),
     })
 }
 
 #[cfg(feature = "embree")]
-fn build_embree(prims: &[crate::shape::Primitive]) -> anyhow::Result<Box<dyn Intersector>> {
-    Ok(Box::new(crate::embree::EmbreeScene::new(prims)?))
+fn build_embree(prims: &[Primitive]) -> anyhow::Result<Box<dyn Intersector>> {
+    Ok(Box::new(embree::EmbreeScene::new(prims)?))
 }
 
 #[cfg(not(feature = "embree"))]
-fn build_embree(_prims: &[crate::shape::Primitive]) -> anyhow::Result<Box<dyn Intersector>> {
+fn build_embree(_prims: &[Primitive]) -> anyhow::Result<Box<dyn Intersector>> {
     anyhow::bail!(
         "this refray was built without Embree support; rebuild with `cargo build --release --features embree` \
          (needs Debian's libembree-dev), or use --accel bvh"

@@ -22,7 +22,7 @@
 use glam::{BVec4A, Vec4};
 
 use crate::ray::Ray;
-use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, Primitive, TriRay, Triangle, t_scaled_error_cheap};
+use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, TriRay, Triangle, t_scaled_error_cheap};
 
 /// Up to four triangles: `p[vertex][axis]` holds that coordinate of each lane's triangle.
 #[derive(Clone, Copy, Debug)]
@@ -73,9 +73,10 @@ impl PackRay {
 }
 
 impl TriPack {
-    /// Packs `lanes`, (id, primitive) pairs with ids below 2³¹ (at most four); a lane that is
-    /// not a watertight triangle, or is missing, is NaN. Missing lanes repeat the first id.
-    pub(super) fn new<'a>(lanes: impl IntoIterator<Item = (u32, &'a Primitive)>) -> Self {
+    /// Packs `lanes`, (id, triangle) pairs with ids below 2³¹ (at most four); a lane without a
+    /// triangle (another primitive, or a triangle its tests do not let into a pack) or a
+    /// missing lane is NaN. Missing lanes repeat the first id.
+    pub(super) fn new<'a>(lanes: impl IntoIterator<Item = (u32, Option<&'a Triangle>)>) -> Self {
         let mut p = [[Vec4::NAN; 3]; 3];
         let mut ids = [u32::MAX; 4];
         for (lane, (id, prim)) in lanes.into_iter().enumerate() {
@@ -84,7 +85,7 @@ impl TriPack {
                 "a pack holds four primitives, ids < 2^31"
             );
             ids[lane] = id;
-            if let Primitive::Triangle(Triangle { p: v }) = prim {
+            if let Some(Triangle { p: v }) = prim {
                 for (vertex, pv) in v.iter().enumerate() {
                     for axis in 0..3 {
                         p[vertex][axis][lane] = pv[axis];
@@ -273,16 +274,24 @@ impl LaneValues {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::shape::Sphere;
+    use crate::shape::{Primitive, Sphere};
     use glam::Vec3;
     use proptest::prelude::*;
 
     /// Checks every lane of a pack of `prims` against the scalar test: a lane the pack drops
     /// must be rejected by the scalar test, for `t_max` and for smaller `t_max`, and a
     /// candidate's finished answer must be the scalar one, bit for bit.
+    /// What a BVH with refray's tests puts into a lane for `p`.
+    fn lane_of(p: &Primitive) -> Option<&Triangle> {
+        match p {
+            Primitive::Triangle(t) => Some(t),
+            Primitive::Sphere(_) => None,
+        }
+    }
+
     fn check(prims: &[Primitive], ray: &Ray, t_max: f32) -> Result<(), TestCaseError> {
         let pre = TriRay::new(ray.d);
-        let pack = TriPack::new((0..).zip(prims));
+        let pack = TriPack::new((0..).zip(prims.iter().map(lane_of)));
         let pr = PackRay::new(ray, &pre);
         let (m, values) = (pack.candidates(&pr, t_max), pack.values(&pr));
         let bits = |h: Option<PrimHit>| h.map(|h| [h.t, h.b1, h.b2].map(f32::to_bits));
@@ -440,7 +449,7 @@ mod tests {
         });
         let ray = Ray::new(Vec3::ZERO, Vec3::Z);
         let pre = TriRay::new(ray.d);
-        let pack = TriPack::new([(3, &tri), (7, &sphere)]);
+        let pack = TriPack::new([(3, lane_of(&tri)), (7, lane_of(&sphere))]);
         assert!(matches!(pack.lane(0), Lane::Triangle(_)) && matches!(pack.lane(1), Lane::Other));
         assert_eq!(
             [pack.id(0), pack.id(1), pack.id(2), pack.id(3)],
@@ -451,7 +460,7 @@ mod tests {
         assert_eq!(pack.candidates(&pr, f32::INFINITY), 0b1110);
         assert!(!pack.all_other());
         // A pack of other primitives only is all NaN lanes.
-        let others = TriPack::new([(7, &sphere), (8, &sphere)]);
+        let others = TriPack::new([(7, lane_of(&sphere)), (8, lane_of(&sphere))]);
         assert!(others.all_other());
         assert_eq!(others.candidates(&pr, f32::INFINITY), 0b1111);
     }

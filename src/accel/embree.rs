@@ -279,40 +279,44 @@ impl EmbreeScene {
                     spheres.push(*s);
                     sphere_index.push(i);
                 }
-                Primitive::QuadraticSphere(_) | Primitive::MollerTrumboreTriangle(_) => {
-                    bail!(
-                        "the Embree backend uses only refray's robust sphere test and its own triangle test"
-                    )
-                }
             }
         }
         let mut spheres = spheres.into_boxed_slice();
 
-        // SAFETY: plain Embree API use; every handle is checked before use, buffers are written
-        // within the sizes just allocated, and `spheres` outlives the scene (see `Drop`).
-        unsafe {
-            let device = rtcNewDevice(ptr::null());
-            if device.is_null() {
-                bail!("rtcNewDevice failed (is this CPU supported by Embree 3?)");
-            }
-            let scene = rtcNewScene(device);
-            if scene.is_null() {
+        // SAFETY: a plain constructor; a null config asks for the defaults.
+        let device = unsafe { rtcNewDevice(ptr::null()) };
+        if device.is_null() {
+            bail!("rtcNewDevice failed (is this CPU supported by Embree 3?)");
+        }
+        // SAFETY: `device` is valid (checked above).
+        let scene = unsafe { rtcNewScene(device) };
+        if scene.is_null() {
+            // SAFETY: `device` is valid and released once, here.
+            let err = unsafe {
                 let err = rtcGetDeviceError(device);
                 rtcReleaseDevice(device);
-                bail!("rtcNewScene failed: Embree error {err}");
-            }
-            let mut this = Self {
-                device,
-                scene,
-                _spheres: Box::new([]),
-                prim_index: Vec::new(),
+                err
             };
+            bail!("rtcNewScene failed: Embree error {err}");
+        }
+        // From here on `Drop` releases the scene and the device, on every error path too.
+        let mut this = Self {
+            device,
+            scene,
+            _spheres: Box::new([]),
+            prim_index: Vec::new(),
+        };
+        // SAFETY: `scene` is valid and not yet committed.
+        unsafe {
             rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
             rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+        }
 
-            if !triangles.is_empty() {
-                let n = triangles.len();
-                let geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+        if !triangles.is_empty() {
+            let n = triangles.len();
+            let geom = this.new_geometry(RTC_GEOMETRY_TYPE_TRIANGLE)?;
+            // SAFETY: `geom` is a valid triangle geometry; each buffer is checked below.
+            let (vb, ib) = unsafe {
                 rtcSetGeometryBuildQuality(geom, RTC_BUILD_QUALITY_HIGH);
                 let vb = rtcSetNewGeometryBuffer(
                     geom,
@@ -330,56 +334,85 @@ impl EmbreeScene {
                     12,
                     n,
                 );
-                if vb.is_null() || ib.is_null() {
+                (vb, ib)
+            };
+            if vb.is_null() || ib.is_null() {
+                // SAFETY: `geom` is ours and released once; the device is valid.
+                let err = unsafe {
                     rtcReleaseGeometry(geom);
-                    bail!(
-                        "Embree could not allocate {n} triangles: error {}",
-                        rtcGetDeviceError(device)
-                    );
-                }
-                let vb = std::slice::from_raw_parts_mut(vb.cast::<[f32; 3]>(), 3 * n);
-                let ib = std::slice::from_raw_parts_mut(ib.cast::<[u32; 3]>(), n);
-                for (k, (_, t)) in triangles.iter().enumerate() {
-                    for j in 0..3 {
-                        vb[3 * k + j] = t.p[j].to_array();
-                    }
-                    let base =
-                        u32::try_from(3 * k).context("too many triangle vertices for Embree")?;
-                    ib[k] = [base, base + 1, base + 2];
-                }
-                this.attach(geom, triangles.iter().map(|&(i, _)| i).collect());
+                    rtcGetDeviceError(device)
+                };
+                bail!("Embree could not allocate {n} triangles: error {err}");
             }
-            if !spheres.is_empty() {
-                let geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
-                let data = spheres.as_mut_ptr().cast::<c_void>();
-                rtcSetGeometryUserPrimitiveCount(geom, spheres.len() as u32);
+            // SAFETY: Embree allocated `3n` float3 vertices and `n` uint3 triangles (checked
+            // non-null), 16-byte aligned, owned by `geom`, which nothing else touches yet.
+            let (vb, ib) = unsafe {
+                (
+                    std::slice::from_raw_parts_mut(vb.cast::<[f32; 3]>(), 3 * n),
+                    std::slice::from_raw_parts_mut(ib.cast::<[u32; 3]>(), n),
+                )
+            };
+            for (k, (_, t)) in triangles.iter().enumerate() {
+                for j in 0..3 {
+                    vb[3 * k + j] = t.p[j].to_array();
+                }
+                let base = u32::try_from(3 * k).context("too many triangle vertices for Embree")?;
+                ib[k] = [base, base + 1, base + 2];
+            }
+            this.attach(geom, triangles.iter().map(|&(i, _)| i).collect());
+        }
+        if !spheres.is_empty() {
+            let geom = this.new_geometry(RTC_GEOMETRY_TYPE_USER)?;
+            let count = u32::try_from(spheres.len()).context("too many spheres for Embree")?;
+            let data = spheres.as_mut_ptr().cast::<c_void>();
+            // SAFETY: `geom` is a valid user geometry; `data` points at the spheres, which
+            // `this` keeps alive (and unmoved: a boxed slice) until the scene is released.
+            unsafe {
+                rtcSetGeometryUserPrimitiveCount(geom, count);
                 rtcSetGeometryUserData(geom, data);
                 rtcSetGeometryBoundsFunction(geom, sphere_bounds, ptr::null_mut());
                 rtcSetGeometryIntersectFunction(geom, sphere_intersect);
                 rtcSetGeometryOccludedFunction(geom, sphere_occluded);
-                this._spheres = spheres;
-                this.attach(geom, sphere_index);
             }
-            rtcCommitScene(scene);
-            let err = rtcGetDeviceError(device);
-            if err != 0 {
-                bail!("Embree failed to build the scene: error {err}");
-            }
-            Ok(this)
+            this._spheres = spheres;
+            this.attach(geom, sphere_index);
         }
+        // SAFETY: `scene` is valid; every attached geometry is committed.
+        let err = unsafe {
+            rtcCommitScene(scene);
+            rtcGetDeviceError(device)
+        };
+        if err != 0 {
+            bail!("Embree failed to build the scene: error {err}");
+        }
+        Ok(this)
     }
 
-    /// Commits `geom`, attaches it to the scene (which keeps it alive) and records its ids.
-    unsafe fn attach(&mut self, geom: RtcGeometry, index: Vec<u32>) {
-        // SAFETY: `geom` is a fresh, configured geometry of this device.
-        unsafe {
-            rtcCommitGeometry(geom);
-            let id = rtcAttachGeometry(self.scene, geom) as usize;
-            rtcReleaseGeometry(geom);
-            self.prim_index
-                .resize(self.prim_index.len().max(id + 1), Vec::new());
-            self.prim_index[id] = index;
+    /// A new geometry of `kind` on this scene's device.
+    fn new_geometry(&self, kind: u32) -> anyhow::Result<RtcGeometry> {
+        // SAFETY: the device is valid for the lifetime of `self`.
+        let geom = unsafe { rtcNewGeometry(self.device, kind) };
+        if geom.is_null() {
+            // SAFETY: as above.
+            let err = unsafe { rtcGetDeviceError(self.device) };
+            bail!("rtcNewGeometry failed: Embree error {err}");
         }
+        Ok(geom)
+    }
+
+    /// Commits `geom` (a valid, configured geometry of this device), attaches it to the scene
+    /// (which keeps it alive) and records its ids.
+    fn attach(&mut self, geom: RtcGeometry, index: Vec<u32>) {
+        // SAFETY: `geom` and the scene are valid; the scene takes its own reference to `geom`.
+        let id = unsafe {
+            rtcCommitGeometry(geom);
+            let id = rtcAttachGeometry(self.scene, geom);
+            rtcReleaseGeometry(geom);
+            id
+        } as usize;
+        self.prim_index
+            .resize(self.prim_index.len().max(id + 1), Vec::new());
+        self.prim_index[id] = index;
     }
 
     fn embree_ray(ray: &Ray, t_max: f32) -> RtcRay {
