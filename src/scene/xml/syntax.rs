@@ -9,12 +9,17 @@ use std::collections::HashMap;
 use glam::{DMat4, DVec3};
 
 use super::Result;
+use super::defaults;
 use super::tf;
 use crate::scene::error::SceneError;
 use crate::scene::error::SceneErrorKind as Kind;
 
 /// The deepest nesting of XML elements the loader reads.
 const MAX_NESTING: usize = 64;
+
+/// How far a rotation axis's length may be from 1 before refray notes that it is not a unit
+/// vector (the rotation is computed from the axis as given either way).
+const UNIT_AXIS_TOLERANCE: f64 = 1e-6;
 
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Loc {
@@ -116,6 +121,16 @@ impl RefNode {
     }
 }
 
+impl Child {
+    /// Where the child element is and how it is written, for errors.
+    pub(super) fn loc_desc(&self) -> (Loc, &str) {
+        match self {
+            Child::Object(n) => (n.loc, &n.desc),
+            Child::Ref(r) => (r.loc, &r.desc),
+        }
+    }
+}
+
 fn describe(tag: &str, attrs: &[(String, String)]) -> String {
     let mut s = format!("<{tag}");
     for (k, v) in attrs {
@@ -123,13 +138,6 @@ fn describe(tag: &str, attrs: &[(String, String)]) -> String {
     }
     s.push('>');
     s
-}
-
-/// Splits a list of numbers as Mitsuba's `tokenize` (commas and whitespace).
-fn tokens(s: &str) -> Vec<&str> {
-    s.split(|c: char| c == ',' || c.is_whitespace())
-        .filter(|t| !t.is_empty())
-        .collect()
 }
 
 /// Parses a finite float, or says what is wrong with the text.
@@ -142,6 +150,35 @@ pub(super) fn parse_float(s: &str) -> std::result::Result<f64, String> {
         Err(_) => Err(format!(
             "could not parse \"{s}\" as a floating-point number"
         )),
+    }
+}
+
+/// A list of numbers as Mitsuba writes them (`"1, 2 3"`), split at commas and whitespace as its
+/// `tokenize` does. Every list-valued attribute (`rgb`, `point`/`vector` `value`, `lookat`,
+/// `matrix`, `translate`/`scale`/`rotate` `value`) is read through it. The count is known before
+/// the numbers are parsed, so a reader can refuse a wrong count before a malformed number.
+pub(super) struct FloatList<'s> {
+    tokens: Vec<&'s str>,
+}
+
+impl<'s> FloatList<'s> {
+    pub(super) fn new(text: &'s str) -> Self {
+        Self {
+            tokens: text
+                .split(|c: char| c == ',' || c.is_whitespace())
+                .filter(|t| !t.is_empty())
+                .collect(),
+        }
+    }
+
+    /// How many numbers the text holds.
+    pub(super) fn len(&self) -> usize {
+        self.tokens.len()
+    }
+
+    /// The numbers, each finite, or what is wrong with the first one that is not.
+    pub(super) fn parse(&self) -> std::result::Result<Vec<f64>, String> {
+        self.tokens.iter().map(|t| parse_float(t)).collect()
     }
 }
 
@@ -593,18 +630,14 @@ impl Builder<'_, '_> {
                     },
                     "string" => Ok(Value::Str(value.to_string())),
                     "rgb" => {
-                        let t = tokens(value);
-                        if t.len() != 1 && t.len() != 3 {
+                        let list = FloatList::new(value);
+                        if list.len() != 1 && list.len() != 3 {
                             return Err(invalid(format!(
                                 "<rgb> needs one or three values, got {}",
-                                t.len()
+                                list.len()
                             )));
                         }
-                        let v: Vec<f64> = t
-                            .iter()
-                            .map(|s| parse_float(s))
-                            .collect::<std::result::Result<_, _>>()
-                            .map_err(invalid)?;
+                        let v = list.parse().map_err(invalid)?;
                         Ok(Value::Rgb(if v.len() == 1 {
                             DVec3::splat(v[0])
                         } else {
@@ -634,12 +667,7 @@ impl Builder<'_, '_> {
                     "cannot mix \"value\" and \"x\"/\"y\"/\"z\" attributes".into(),
                 ));
             }
-            let t = tokens(value);
-            let v: Vec<f64> = t
-                .iter()
-                .map(|s| parse_float(s))
-                .collect::<std::result::Result<_, _>>()
-                .map_err(invalid)?;
+            let v = FloatList::new(value).parse().map_err(invalid)?;
             match v.len() {
                 1 => c = [Some(v[0]); 3],
                 3 => c = [Some(v[0]), Some(v[1]), Some(v[2])],
@@ -690,38 +718,34 @@ impl Builder<'_, '_> {
             let get = |k: &str| a.iter().find(|(n, _)| n == k).map(|(_, v)| v.as_str());
             let invalid = |msg: String| self.err(op, &a, Kind::InvalidValue, msg);
             let vec3 = |s: &str| -> Result<DVec3> {
-                let t = tokens(s);
-                if t.len() != 3 {
+                let list = FloatList::new(s);
+                if list.len() != 3 {
                     return Err(invalid(format!(
                         "expected 3 values in \"{s}\", got {}",
-                        t.len()
+                        list.len()
                     )));
                 }
-                let v: Vec<f64> = t
-                    .iter()
-                    .map(|s| parse_float(s))
-                    .collect::<std::result::Result<_, _>>()
-                    .map_err(invalid)?;
+                let v = list.parse().map_err(invalid)?;
                 Ok(DVec3::new(v[0], v[1], v[2]))
             };
             let tag = op.tag_name().name();
             let step = match tag {
                 "translate" => {
                     self.check_attrs(op, &a, &["value", "x", "y", "z"], &[])?;
-                    tf::translate(self.xyz(op, &a, Some(0.0))?)
+                    tf::translate(self.xyz(op, &a, Some(defaults::TRANSLATE_COMPONENT))?)
                 }
                 "scale" => {
                     self.check_attrs(op, &a, &["value", "x", "y", "z"], &[])?;
-                    tf::scale(self.xyz(op, &a, Some(1.0))?)
+                    tf::scale(self.xyz(op, &a, Some(defaults::SCALE_COMPONENT))?)
                 }
                 "rotate" => {
                     self.check_attrs(op, &a, &["value", "x", "y", "z"], &["angle"])?;
-                    let axis = self.xyz(op, &a, Some(0.0))?;
+                    let axis = self.xyz(op, &a, Some(defaults::ROTATE_AXIS_COMPONENT))?;
                     if axis == DVec3::ZERO {
                         return Err(invalid("rotation axis cannot be zero".into()));
                     }
                     let angle = parse_float(get("angle").unwrap_or_default()).map_err(invalid)?;
-                    if (axis.length() - 1.0).abs() > 1e-6 {
+                    if (axis.length() - 1.0).abs() > UNIT_AXIS_TOLERANCE {
                         let loc = self.loc(op);
                         self.notes.push(format!(
                             "{}:{}:{}: rotation axis ({}, {}, {}) is not unit length; Mitsuba uses it as \
@@ -745,18 +769,14 @@ impl Builder<'_, '_> {
                 }
                 "matrix" => {
                     self.check_attrs(op, &a, &[], &["value"])?;
-                    let t = tokens(get("value").unwrap_or_default());
-                    if t.len() != 16 && t.len() != 9 {
+                    let list = FloatList::new(get("value").unwrap_or_default());
+                    if list.len() != 16 && list.len() != 9 {
                         return Err(invalid(format!(
                             "matrix must have 9 or 16 values, got {}",
-                            t.len()
+                            list.len()
                         )));
                     }
-                    let v: Vec<f64> = t
-                        .iter()
-                        .map(|s| parse_float(s))
-                        .collect::<std::result::Result<_, _>>()
-                        .map_err(invalid)?;
+                    let v = list.parse().map_err(invalid)?;
                     let n = if v.len() == 16 { 4 } else { 3 };
                     let mut rows = [
                         [0.0, 0.0, 0.0, 0.0],

@@ -1,0 +1,107 @@
+//! The values a property takes when the scene file leaves it out, all in one place.
+//!
+//! refray's defaults are Mitsuba 3.9.1's, so that a file renders the same scene in both; each
+//! constant names the Mitsuba plugin (or base class) whose constructor sets it. The one
+//! exception is the `whitted` integrator, which Mitsuba does not ship: its default is the one of
+//! the integrator registered for validation (`validation/mitsuba_whitted.py`).
+
+use glam::{DVec3, Vec3};
+
+use crate::camera::FovAxis;
+
+// ---------------------------------------------------------------------------------------------
+// Transforms (Mitsuba's XML parser, `src/core/parser.cpp`).
+
+/// A component `<translate>` leaves out: no offset along that axis.
+pub const TRANSLATE_COMPONENT: f64 = 0.0;
+/// A component `<scale>` leaves out: that axis is not scaled.
+pub const SCALE_COMPONENT: f64 = 1.0;
+/// A component of the `<rotate>` axis that is left out.
+pub const ROTATE_AXIS_COMPONENT: f64 = 0.0;
+
+// ---------------------------------------------------------------------------------------------
+// Sensor, film, sampler.
+
+/// Film width in pixels: Mitsuba's `Film` base class gives an `hdrfilm` 768 × 576.
+pub const FILM_WIDTH: u32 = 768;
+/// Film height in pixels (see [`FILM_WIDTH`]).
+pub const FILM_HEIGHT: u32 = 576;
+
+/// Samples per pixel: the `Sampler` base class reads `sample_count` with this default, and a
+/// sensor without a `<sampler>` gets an `independent` sampler set to the same count.
+pub const SAMPLE_COUNT: u32 = 4;
+
+/// The axis `fov` is measured along: `x`, as the sensors' shared field-of-view parsing reads
+/// `fov_axis`.
+pub const FOV_AXIS: FovAxis = FovAxis::X;
+
+/// Without `fov`, Mitsuba's sensors read `focal_length` with this default (a "normal" lens).
+pub const FOCAL_LENGTH: &str = "50mm";
+/// The frame a focal length refers to: Mitsuba converts it to a field of view on a 36 × 24 mm
+/// (35 mm film) frame, measured along the frame's diagonal. Width in millimetres.
+pub const FOCAL_FRAME_WIDTH_MM: f64 = 36.0;
+/// Height in millimetres of the frame of [`FOCAL_FRAME_WIDTH_MM`].
+pub const FOCAL_FRAME_HEIGHT_MM: f64 = 24.0;
+/// The axis a field of view derived from a focal length is measured along.
+pub const FOCAL_FOV_AXIS: FovAxis = FovAxis::Diagonal;
+
+/// Distance to the near clipping plane: the `ProjectiveCamera` base of `perspective`.
+pub const NEAR_CLIP: f64 = 1e-2;
+/// Distance to the far clipping plane: the `ProjectiveCamera` base of `perspective`.
+pub const FAR_CLIP: f64 = 1e4;
+
+/// When the shutter opens: the `Sensor` base class.
+pub const SHUTTER_OPEN: f64 = 0.0;
+/// When the shutter closes: the `Sensor` base class (so that by default it is open for no time).
+pub const SHUTTER_CLOSE: f64 = 0.0;
+
+// ---------------------------------------------------------------------------------------------
+// Integrator.
+
+/// Specular bounces per path of the `whitted` integrator: not a Mitsuba plugin, the default of
+/// the one refray is validated with (`validation/mitsuba_whitted.py`).
+pub const WHITTED_MAX_DEPTH: u32 = 5;
+
+// ---------------------------------------------------------------------------------------------
+// Shapes.
+
+/// Mitsuba's `flip_normals`, read by `sphere` and by the `Mesh` base of `rectangle` and `obj`.
+pub const FLIP_NORMALS: bool = false;
+/// `face_normals` of the `Mesh` base (of `obj`): off, so vertex normals are interpolated.
+pub const FACE_NORMALS: bool = false;
+/// Centre of a `sphere` in object space.
+pub const SPHERE_CENTER: DVec3 = DVec3::ZERO;
+/// Radius of a `sphere`: the unit sphere.
+pub const SPHERE_RADIUS: f64 = 1.0;
+
+// ---------------------------------------------------------------------------------------------
+// BSDFs.
+
+/// Albedo of `diffuse`; also the BSDF Mitsuba gives a shape that has none.
+pub const DIFFUSE_REFLECTANCE: f32 = 0.5;
+/// `specular_reflectance` of `dielectric` and `conductor`: no tint.
+pub const SPECULAR_REFLECTANCE: f32 = 1.0;
+/// `specular_transmittance` of `dielectric`: no tint.
+pub const SPECULAR_TRANSMITTANCE: f32 = 1.0;
+/// Interior IOR of `dielectric`, a name in Mitsuba's IOR table (BK7 glass, 1.5046).
+pub const DIELECTRIC_INT_IOR: &str = "bk7";
+/// Exterior IOR of `dielectric`, a name in Mitsuba's IOR table (air, 1.000277).
+pub const DIELECTRIC_EXT_IOR: &str = "air";
+/// Real part of a `conductor`'s IOR when only `k` is given (or `material="none"`).
+pub const CONDUCTOR_ETA: Vec3 = Vec3::ZERO;
+/// Imaginary part of a `conductor`'s IOR when only `eta` is given; with [`CONDUCTOR_ETA`] it
+/// makes the perfect mirror of `material="none"`.
+pub const CONDUCTOR_K: Vec3 = Vec3::ONE;
+/// `twosided`'s `allow_transmission`: nesting a transmissive BSDF is refused.
+pub const TWOSIDED_ALLOW_TRANSMISSION: bool = false;
+
+// ---------------------------------------------------------------------------------------------
+// Emitters.
+
+/// Radiant intensity (W/sr) of a `point` emitter.
+pub const POINT_INTENSITY: f32 = 1.0;
+/// Where a `point` emitter without `position` or `to_world` sits: the translation of an
+/// identity `to_world`.
+pub const POINT_POSITION: DVec3 = DVec3::ZERO;
+/// Radiance of the `constant` environment emitter.
+pub const CONSTANT_RADIANCE: f32 = 1.0;

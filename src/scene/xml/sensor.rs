@@ -1,0 +1,466 @@
+//! The `<sensor>` family and what it holds: the `perspective` camera, its `hdrfilm` film with
+//! the reconstruction filter (`<rfilter>`), and its `<sampler>`.
+//!
+//! Mitsuba 3.9.1 conventions followed (its `Sensor`/`ProjectiveCamera` base classes, the
+//! `perspective`, `hdrfilm` and sampler plugins; defaults in [`defaults`]):
+//! - **Field of view**: `fov` along `fov_axis` (x, y, diagonal, smaller, larger), converted in
+//!   f64 to the horizontal field of view, which the camera stores as f32. Without `fov`, a
+//!   `focal_length` (`"<x>mm"`, 50 mm by default) on a 36 × 24 mm frame, along the diagonal.
+//!   Giving both is an error.
+//! - **Clipping and shutter**: `near_clip` > 0, `near_clip` < `far_clip`, `shutter_open` ≤
+//!   `shutter_close`, checked as Mitsuba does. `to_world` must not scale (Mitsuba refuses it
+//!   too). `focus_distance` and the shutter times are accepted and ignored: they cannot change
+//!   a pinhole image of a static scene.
+//! - **Film**: `hdrfilm` `width` × `height` (768 × 576 by default); the output formats are
+//!   checked against Mitsuba's lists and ignored (refray writes float32 RGB). A missing sensor
+//!   film is refused, since Mitsuba's default film filters with a gaussian.
+//! - **Filter**: only `box` (the mean over each pixel); Mitsuba's default is a gaussian, so a
+//!   film without `<rfilter>` is refused rather than rendered differently.
+//! - **Sampling**: N×N cell-centre samples with N = ⌈√sample_count⌉, as Mitsuba's `stratified`
+//!   sampler rounds; a rounded count is reported in [`Scene::notes`](crate::scene::Scene::notes).
+//!   Every sampler type is accepted, with its own properties type-checked and ignored (`seed`,
+//!   `jitter`, `strength`). A sensor without a sampler gets Mitsuba's default sampler, an
+//!   `independent` one with 4 samples.
+
+use glam::{Affine3A, DMat4};
+
+use super::defaults;
+use super::props::Props;
+use super::syntax::{Child, Loc, Node, Prop, error, parse_float};
+use super::{Interp, Result, tf};
+use crate::camera::{Camera, FovAxis};
+use crate::scene::error::SceneErrorKind as Kind;
+
+/// What a sensor describes.
+pub(super) struct SensorOut {
+    pub(super) camera: Camera,
+    pub(super) samples_per_axis: u32,
+}
+
+/// Samples per pixel along each axis for a requested `sample_count`: the smallest N with
+/// N² ≥ `sample_count`, as Mitsuba's `stratified` sampler rounds (at least 1).
+#[must_use]
+pub fn samples_per_axis(sample_count: u32) -> u32 {
+    let n = sample_count.isqrt();
+    if u64::from(n) * u64::from(n) < u64::from(sample_count) {
+        n + 1
+    } else {
+        n.max(1)
+    }
+}
+
+/// `perspective`: a pinhole camera, with its film and sampler.
+pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<SensorOut> {
+    let mut film: Option<&Node> = None;
+    let mut sampler: Option<&Node> = None;
+    for c in &node.children {
+        match c {
+            Child::Object(c) if c.tag == "film" || c.tag == "sampler" => {
+                let slot = if c.tag == "film" {
+                    &mut film
+                } else {
+                    &mut sampler
+                };
+                if slot.is_some() {
+                    return Err(c.err(
+                        ld.file,
+                        Kind::InvalidValue,
+                        format!("only one <{}> can be specified per sensor", c.tag),
+                    ));
+                }
+                *slot = Some(c);
+            }
+            Child::Object(c) => {
+                return Err(c.err(
+                    ld.file,
+                    Kind::UnknownProperty,
+                    format!(
+                        "unexpected {} inside {}; a sensor holds a film and a sampler",
+                        c.desc, node.desc
+                    ),
+                ));
+            }
+            Child::Ref(r) => {
+                return Err(r.err(
+                    ld.file,
+                    Kind::Unsupported,
+                    "references inside a <sensor> are not supported",
+                ));
+            }
+        }
+    }
+    let Some(film) = film else {
+        return Err(node.err(
+            ld.file,
+            Kind::Missing,
+            "the sensor has no <film>; Mitsuba's default film uses a gaussian filter — give \
+             <film type=\"hdrfilm\"> with <rfilter type=\"box\"/>",
+        ));
+    };
+    let (width, height) = ld.film(film)?;
+    let samples_per_axis = match sampler {
+        Some(s) => ld.sampler(s)?,
+        None => samples_per_axis(defaults::SAMPLE_COUNT),
+    };
+
+    let mut props = Props::new(ld.file, node);
+    let aspect = f64::from(width) / f64::from(height);
+    let (fov, axis) = if let Some((fov, p)) = props.get::<f64>("fov")? {
+        if props.has("focal_length") {
+            return Err(p.err(
+                ld.file,
+                Kind::InvalidValue,
+                "specify either a focal length (focal_length) or a field of view (fov), not both",
+            ));
+        }
+        if !(fov > 0.0 && fov < 180.0) {
+            return Err(p.err(
+                ld.file,
+                Kind::InvalidValue,
+                format!("fov must lie in (0, 180) degrees, got {fov}"),
+            ));
+        }
+        let axis = match props.get::<&str>("fov_axis")? {
+            None => defaults::FOV_AXIS,
+            Some((s, p)) => match s.to_lowercase().as_str() {
+                "x" => FovAxis::X,
+                "y" => FovAxis::Y,
+                "diagonal" => FovAxis::Diagonal,
+                "smaller" => FovAxis::Smaller,
+                "larger" => FovAxis::Larger,
+                _ => {
+                    return Err(p.err(
+                        ld.file,
+                        Kind::InvalidValue,
+                        format!("unknown fov_axis \"{s}\"; it must be one of x, y, diagonal, smaller, larger"),
+                    ));
+                }
+            },
+        };
+        (fov, axis)
+    } else {
+        let (text, prop) = match props.get::<&str>("focal_length")? {
+            Some((s, p)) => (s, Some(p)),
+            None => (defaults::FOCAL_LENGTH, None),
+        };
+        let number = text.strip_suffix("mm").unwrap_or(text);
+        let f = match parse_float(number) {
+            Ok(f) if f > 0.0 => f,
+            _ => {
+                let msg = format!(
+                    "could not parse the focal length \"{text}\"; it must be of the form <x>mm with x > 0"
+                );
+                return Err(match prop {
+                    Some(p) => p.err(ld.file, Kind::InvalidValue, msg),
+                    None => node.err(ld.file, Kind::InvalidValue, msg),
+                });
+            }
+        };
+        let frame_diagonal = (defaults::FOCAL_FRAME_WIDTH_MM * defaults::FOCAL_FRAME_WIDTH_MM
+            + defaults::FOCAL_FRAME_HEIGHT_MM * defaults::FOCAL_FRAME_HEIGHT_MM)
+            .sqrt();
+        (
+            2.0 * (frame_diagonal / (2.0 * f)).atan().to_degrees(),
+            defaults::FOCAL_FOV_AXIS,
+        )
+    };
+    // Mitsuba converts to the horizontal field of view in f64 and stores it as f32.
+    let x_fov = x_fov_degrees(fov, axis, aspect);
+    if !(x_fov > 0.0 && x_fov < 180.0) {
+        return Err(node.err(
+            ld.file,
+            Kind::InvalidValue,
+            format!("the horizontal field of view must lie in (0, 180) degrees, got {x_fov}"),
+        ));
+    }
+
+    let to_world = match props.get::<DMat4>("to_world")? {
+        None => DMat4::IDENTITY,
+        Some((m, p)) => {
+            if tf::has_scale(&m) {
+                return Err(p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    "scale factors in the camera-to-world transformation are not allowed (Mitsuba refuses them too)",
+                ));
+            }
+            m
+        }
+    };
+    let near_clip = props.get::<f64>("near_clip")?;
+    let far_clip = props.get::<f64>("far_clip")?;
+    let near = near_clip.map_or(defaults::NEAR_CLIP, |(v, _)| v);
+    let far = far_clip.map_or(defaults::FAR_CLIP, |(v, _)| v);
+    // Where to point an error about a value: its property, or the sensor if defaulted.
+    let at = |p: Option<(f64, &'n Prop)>| -> (Loc, &'n str) {
+        p.map_or((node.loc, node.desc.as_str()), |(_, p)| {
+            (p.loc, p.desc.as_str())
+        })
+    };
+    if near <= 0.0 {
+        let (loc, desc) = at(near_clip);
+        return Err(error(
+            ld.file,
+            Kind::InvalidValue,
+            loc,
+            desc,
+            format!("near_clip must be greater than zero, got {near}"),
+        ));
+    }
+    if near >= far {
+        let (loc, desc) = at(far_clip.or(near_clip));
+        return Err(error(
+            ld.file,
+            Kind::InvalidValue,
+            loc,
+            desc,
+            format!("near_clip ({near}) must be smaller than far_clip ({far})"),
+        ));
+    }
+    // Accepted and ignored: they cannot change a pinhole image of a static scene.
+    let _ = props.get::<f64>("focus_distance")?;
+    let open = props.get::<f64>("shutter_open")?;
+    let close = props.get::<f64>("shutter_close")?;
+    if close.map_or(defaults::SHUTTER_CLOSE, |(v, _)| v)
+        < open.map_or(defaults::SHUTTER_OPEN, |(v, _)| v)
+    {
+        let (loc, desc) = at(close.or(open));
+        return Err(error(
+            ld.file,
+            Kind::InvalidValue,
+            loc,
+            desc,
+            "shutter_open must not be later than shutter_close (which defaults to 0)",
+        ));
+    }
+    props.finish(&[
+        "fov",
+        "fov_axis",
+        "focal_length",
+        "to_world",
+        "near_clip",
+        "far_clip",
+        "focus_distance",
+        "shutter_open",
+        "shutter_close",
+    ])?;
+
+    let camera = Camera::new(
+        Affine3A::from_mat4(to_world.as_mat4()),
+        width,
+        height,
+        x_fov as f32,
+        FovAxis::X,
+        near as f32,
+        far as f32,
+    );
+    Ok(SensorOut {
+        camera,
+        samples_per_axis,
+    })
+}
+
+/// `hdrfilm`: the image size in pixels (width, height), after checking its filter.
+pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<(u32, u32)> {
+    let mut props = Props::new(ld.file, node);
+    let mut size = [defaults::FILM_WIDTH, defaults::FILM_HEIGHT];
+    for (i, name) in ["width", "height"].into_iter().enumerate() {
+        if let Some((v, p)) = props.get::<u32>(name)? {
+            if v == 0 {
+                return Err(p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    format!("the film {name} must be at least 1"),
+                ));
+            }
+            size[i] = v;
+        }
+    }
+    // Output formats: accepted (refray always writes float32 RGB) but checked as Mitsuba does.
+    let formats: [(&str, &[&str]); 3] = [
+        ("file_format", &["openexr", "exr", "rgbe", "pfm"]),
+        (
+            "pixel_format",
+            &["luminance", "luminance_alpha", "rgb", "rgba", "xyz", "xyza"],
+        ),
+        ("component_format", &["float16", "float32", "uint32"]),
+    ];
+    for (name, allowed) in formats {
+        if let Some((s, p)) = props.get::<&str>(name)?
+            && !allowed.contains(&s.to_lowercase().as_str())
+        {
+            return Err(p.err(
+                ld.file,
+                Kind::InvalidValue,
+                format!("{name} must be one of {}, got \"{s}\"", allowed.join(", ")),
+            ));
+        }
+    }
+    // A box filter has no border, so sampling the border changes nothing.
+    let _ = props.get::<bool>("sample_border")?;
+    props.finish(&[
+        "width",
+        "height",
+        "file_format",
+        "pixel_format",
+        "component_format",
+        "sample_border",
+    ])?;
+
+    let mut rfilter = None;
+    for c in &node.children {
+        match c {
+            Child::Object(c) if c.tag == "rfilter" => {
+                if rfilter.is_some() {
+                    return Err(c.err(
+                        ld.file,
+                        Kind::InvalidValue,
+                        "a film can only have one reconstruction filter",
+                    ));
+                }
+                rfilter = Some(c);
+            }
+            Child::Object(c) => {
+                return Err(c.err(
+                    ld.file,
+                    Kind::UnknownProperty,
+                    format!(
+                        "unexpected {} inside {}; a film holds an <rfilter>",
+                        c.desc, node.desc
+                    ),
+                ));
+            }
+            Child::Ref(r) => {
+                return Err(r.err(
+                    ld.file,
+                    Kind::Unsupported,
+                    "references inside a <film> are not supported",
+                ));
+            }
+        }
+    }
+    let Some(rfilter) = rfilter else {
+        return Err(node.err(
+            ld.file,
+            Kind::Unsupported,
+            "the film has no <rfilter>, and Mitsuba's hdrfilm then uses a gaussian filter; \
+             reference scenes must say <rfilter type=\"box\"/>",
+        ));
+    };
+    ld.rfilter(rfilter)?;
+    Ok((size[0], size[1]))
+}
+
+/// `box`: the mean over each pixel, which is what refray's N×N cell-centre samples estimate.
+pub(super) fn box_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<()> {
+    Props::new(ld.file, node).finish(&[])?;
+    ld.no_children(node)
+}
+
+/// Any of Mitsuba's samplers: samples per pixel along each axis. refray places N×N
+/// deterministic cell-centre samples whatever the type; each type's own properties are
+/// type-checked and ignored.
+pub(super) fn sampler<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<u32> {
+    let mut props = Props::new(ld.file, node);
+    let count = match props.get::<u32>("sample_count")? {
+        None => defaults::SAMPLE_COUNT,
+        Some((0, p)) => {
+            return Err(p.err(
+                ld.file,
+                Kind::InvalidValue,
+                "sample_count must be at least 1",
+            ));
+        }
+        Some((v, _)) => v,
+    };
+    // Accepted and ignored: refray's samples are deterministic cell centres.
+    let _ = props.get::<u32>("seed")?;
+    let mut supported = vec!["sample_count", "seed"];
+    if matches!(
+        node.plugin.as_str(),
+        "stratified" | "multijitter" | "orthogonal"
+    ) {
+        let _ = props.get::<bool>("jitter")?;
+        supported.push("jitter");
+    }
+    if node.plugin == "orthogonal" {
+        let _ = props.get::<i64>("strength")?;
+        supported.push("strength");
+    }
+    props.finish(&supported)?;
+    ld.no_children(node)?;
+    let n = samples_per_axis(count);
+    if u64::from(n) * u64::from(n) != u64::from(count) {
+        ld.notes.push(format!(
+            "{}:{}:{}: sample_count {count} rounded up to {} = {n}×{n}, as Mitsuba's stratified sampler",
+            ld.file,
+            node.loc.line,
+            node.loc.column,
+            u64::from(n) * u64::from(n)
+        ));
+    }
+    Ok(n)
+}
+
+/// Mitsuba's `parse_fov`: the horizontal field of view, in degrees, for `fov` along `axis`.
+fn x_fov_degrees(fov: f64, axis: FovAxis, aspect: f64) -> f64 {
+    let axis = match axis {
+        FovAxis::Smaller => {
+            if aspect > 1.0 {
+                FovAxis::Y
+            } else {
+                FovAxis::X
+            }
+        }
+        FovAxis::Larger => {
+            if aspect > 1.0 {
+                FovAxis::X
+            } else {
+                FovAxis::Y
+            }
+        }
+        a => a,
+    };
+    let half = (0.5 * fov).to_radians().tan();
+    match axis {
+        FovAxis::Y => (2.0 * (half * aspect).atan()).to_degrees(),
+        FovAxis::Diagonal => {
+            let width = 2.0 * half / (1.0 + 1.0 / (aspect * aspect)).sqrt();
+            (2.0 * (0.5 * width).atan()).to_degrees()
+        }
+        _ => fov,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn samples_per_axis_rounds_up_to_a_square() {
+        let cases = [
+            (0, 1),
+            (1, 1),
+            (2, 2),
+            (4, 2),
+            (5, 3),
+            (9, 3),
+            (10, 4),
+            (16, 4),
+            (17, 5),
+            (u32::MAX, 65536),
+        ];
+        for (count, n) in cases {
+            assert_eq!(samples_per_axis(count), n, "{count}");
+        }
+    }
+
+    #[test]
+    fn x_fov_conversions_match_mitsuba() {
+        assert_eq!(x_fov_degrees(40.0, FovAxis::X, 1.5), 40.0);
+        let y = x_fov_degrees(90.0, FovAxis::Y, 2.0);
+        assert!((y - 2.0 * 2.0f64.atan().to_degrees()).abs() < 1e-12);
+        assert_eq!(x_fov_degrees(90.0, FovAxis::Smaller, 2.0), y);
+        assert_eq!(x_fov_degrees(90.0, FovAxis::Larger, 2.0), 90.0);
+    }
+}
