@@ -6,8 +6,8 @@
 //!   `position` or the translation of `to_world` (giving both is an error), else the origin.
 //! - **constant**: `radiance` 1, seen by every ray that escapes the scene; at most one per scene.
 //!
-//! Area emitters (an emitter inside a shape) are refused where they appear: in the shape
-//! reader and in the scene-level registration.
+//! Area emitters are refused wherever they appear: nested in a shape ([`super::shapes`]),
+//! referenced from one, or as `type="area"` at scene level (the registration in [`super`]).
 
 use glam::{DMat4, DVec3, Vec3};
 

@@ -3,13 +3,14 @@
 //! This module owns the reading of scene files and the refusal — with file, line, column,
 //! element and the supported alternatives — of everything refray does not render. It is split
 //! by what each part knows:
-//! - [`syntax`] turns the text into a tree of located elements and typed property values
+//! - `syntax` turns the text into a tree of located elements and typed property values
 //!   (`$name` substitution, `<default>`, transforms, the one parser of number lists);
-//! - [`props`] reads an object's properties as Rust types ([`Props::get`]) and refuses the
-//!   ones a plugin does not read;
-//! - [`defaults`] holds every value a property takes when the file leaves it out;
-//! - one file per plugin family gives the elements their meaning: [`integrator`], [`sensor`]
-//!   (with film, filter and sampler), [`shapes`], [`bsdfs`] and [`emitters`];
+//! - `props` reads an object's properties as Rust types (`props.get::<f64>("radius")`) and
+//!   refuses the ones a plugin does not read;
+//! - `defaults` holds every value a property takes when the file leaves it out, with where
+//!   Mitsuba defines it;
+//! - one file per plugin family gives the elements their meaning: `integrator`, `sensor`
+//!   (with film, filter and sampler), `shapes`, `bsdfs` and `emitters`;
 //! - this file is the driver: it loads a file or a string, walks the scene's top level,
 //!   resolves `id`s and `<ref>`s, and holds the **registration point** of each family — the
 //!   one `match` on the plugin type that dispatches to the family's function, next to the list
@@ -17,19 +18,21 @@
 //!
 //! Adding a plugin to a family: write its function in the family's file (same signature as
 //! its siblings) and add one arm to the family's match below, with its name in the list
-//! beside it. The test `every_listed_plugin_is_registered` checks the two agree.
+//! beside it. The test `every_listed_plugin_is_registered` checks that every listed type is
+//! dispatched and that an unknown one is refused.
 //!
 //! [`transform`](super::transform) holds the transform math, [`obj`](super::obj) the meshes,
 //! [`ior`](super::ior) the named IORs and [`error`](super::error) the error type.
 //!
-//! Mitsuba 3.9.1 conventions followed by the driver (from `src/core/parser.cpp` and
+//! Mitsuba 3.9.1 conventions followed by the driver (from its `src/core/parser.cpp` and
 //! `src/render/scene.cpp`):
-//! - **Scene level** holds one integrator, one sensor (refray renders one), BSDFs to be
-//!   referenced, shapes and emitters; a `<ref>` there has no effect and is refused.
-//! - **References**: a `<ref id>` names an object anywhere in the file; a BSDF is read once
-//!   however often it is referenced, and a BSDF that contains itself is an error.
-//! - **Parameters**: definitions given to the loader (the command line's `-D`) take precedence
-//!   over `<default>`; a `-D` definition the file never uses is an error.
+//! - **Scene level** holds at most one integrator and one environment emitter, as Mitsuba's
+//!   scene requires; refray also renders exactly one sensor. BSDFs may stand there to be
+//!   referenced; a `<ref>` there has no effect and is refused.
+//! - **References**: a `<ref id>` names an object anywhere in the file; refray reads a BSDF
+//!   once however often it is referenced, and refuses one that contains itself.
+//! - **Parameters**: a `-D` definition the file never uses is an error (Mitsuba's parser
+//!   reports unused parameters; refray refuses them, as Mitsuba does at its Error level).
 //!
 //! refray refuses, rather than approximates: filters other than `box` (Mitsuba's default is
 //! gaussian), spectral values, textures, area emitters, and BSDF, shape, emitter, sensor and
@@ -582,61 +585,49 @@ mod tests {
 
     const FILM: &str = "<film type=\"hdrfilm\"><rfilter type=\"box\"/></film>";
 
+    /// A scene holding one plugin of the given type.
+    type SceneWith = fn(&str) -> String;
+
     #[test]
     fn every_listed_plugin_is_registered() {
-        let cases: Vec<(&[&str], Box<dyn Fn(&str) -> String>)> = vec![
-            (
-                &["whitted"],
-                Box::new(|t| {
-                    format!(
-                        "<scene version=\"3.0.0\"><integrator type=\"{t}\"/>\
+        // Each family's types, with a scene that holds one plugin of a given type.
+        let cases: [(&[&str], SceneWith); 8] = [
+            (&["whitted"], |t| {
+                format!(
+                    "<scene version=\"3.0.0\"><integrator type=\"{t}\"/>\
                          <sensor type=\"perspective\">{FILM}</sensor></scene>"
-                    )
-                }),
-            ),
-            (
-                &SENSOR_TYPES,
-                Box::new(|t| {
-                    format!(
-                        "<scene version=\"3.0.0\"><integrator type=\"whitted\"/>\
+                )
+            }),
+            (&SENSOR_TYPES, |t| {
+                format!(
+                    "<scene version=\"3.0.0\"><integrator type=\"whitted\"/>\
                          <sensor type=\"{t}\">{FILM}</sensor></scene>"
-                    )
-                }),
-            ),
-            (
-                &FILM_TYPES,
-                Box::new(|t| {
-                    scene_with(
-                        &format!("<film type=\"{t}\"><rfilter type=\"box\"/></film>"),
-                        "",
-                    )
-                }),
-            ),
-            (
-                &["box"],
-                Box::new(|t| {
-                    scene_with(
-                        &format!("<film type=\"hdrfilm\"><rfilter type=\"{t}\"/></film>"),
-                        "",
-                    )
-                }),
-            ),
-            (
-                &SAMPLER_TYPES,
-                Box::new(|t| scene_with(&format!("{FILM}<sampler type=\"{t}\"/>"), "")),
-            ),
-            (
-                &SHAPE_TYPES,
-                Box::new(|t| scene_with(FILM, &format!("<shape type=\"{t}\"/>"))),
-            ),
-            (
-                &BSDF_TYPES,
-                Box::new(|t| scene_with(FILM, &format!("<bsdf type=\"{t}\"/>"))),
-            ),
-            (
-                &EMITTER_TYPES,
-                Box::new(|t| scene_with(FILM, &format!("<emitter type=\"{t}\"/>"))),
-            ),
+                )
+            }),
+            (&FILM_TYPES, |t| {
+                scene_with(
+                    &format!("<film type=\"{t}\"><rfilter type=\"box\"/></film>"),
+                    "",
+                )
+            }),
+            (&["box"], |t| {
+                scene_with(
+                    &format!("<film type=\"hdrfilm\"><rfilter type=\"{t}\"/></film>"),
+                    "",
+                )
+            }),
+            (&SAMPLER_TYPES, |t| {
+                scene_with(&format!("{FILM}<sampler type=\"{t}\"/>"), "")
+            }),
+            (&SHAPE_TYPES, |t| {
+                scene_with(FILM, &format!("<shape type=\"{t}\"/>"))
+            }),
+            (&BSDF_TYPES, |t| {
+                scene_with(FILM, &format!("<bsdf type=\"{t}\"/>"))
+            }),
+            (&EMITTER_TYPES, |t| {
+                scene_with(FILM, &format!("<emitter type=\"{t}\"/>"))
+            }),
         ];
         for (types, scene) in &cases {
             for t in *types {

@@ -1,8 +1,23 @@
 //! The XML syntax of a scene file, before any plugin semantics: the element tree with `$name`
 //! substitution applied, typed properties (`integer float boolean string rgb point vector`,
 //! transforms composed in document order) and `id`/`<ref>` bookkeeping. Every item keeps its
-//! file location and its text as written, for error messages; what the properties mean is
-//! [`super`]'s.
+//! file location and its text as written, for error messages; what the properties mean is the
+//! plugin families' (see [`super`]).
+//!
+//! Mitsuba 3.9.1 conventions followed (from its `src/core/parser.cpp`):
+//! - **Parameters**: `$name` is replaced in every attribute value, longest names first; a
+//!   `\$` stays a literal `$`. Definitions given to the loader (the command line's `-D`) take
+//!   precedence over `<default>`, which only defines a name not yet defined, in document order.
+//!   An undefined `$name` is an error.
+//! - **Properties** are unique per object (a property name or a child's `name`); `id`s are
+//!   unique in the file.
+//! - **Values**: numbers are finite f64; lists of numbers are separated by commas and/or
+//!   whitespace ([`FloatList`]). `<point>`/`<vector>` take `x, y, z` or `value="x, y, z"` (one
+//!   value is replicated); `<rgb>` takes one or three values.
+//! - **Transforms**: `translate scale rotate lookat matrix` (3×3 or affine 4×4), each applied
+//!   after the previous; components left out of `translate`/`scale`/`rotate` take the values in
+//!   [`defaults`]. A non-finite or singular result is an error.
+//! - Textures, spectra, media, `<include>` and the like are refused where they appear.
 
 use std::collections::HashMap;
 
