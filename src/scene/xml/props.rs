@@ -35,7 +35,7 @@ pub(super) enum Mismatch {
 
 /// A type a property can be read as, with the XML elements that give it.
 pub(super) trait PropType<'n>: Sized {
-    /// The elements accepted, as an error names them ("a <float>").
+    /// The elements accepted, as an error names them (`"a <float>"`).
     const EXPECTED: &'static str;
     /// The value, or why this element cannot give one.
     fn from_value(value: &'n Value) -> std::result::Result<Self, Mismatch>;

@@ -12,15 +12,16 @@
 //!   too). `focus_distance` and the shutter times are accepted and ignored: they cannot change
 //!   a pinhole image of a static scene.
 //! - **Film**: `hdrfilm` `width` × `height` (768 × 576 by default); the output formats are
-//!   checked against Mitsuba's lists and ignored (refray writes float32 RGB). A missing sensor
-//!   film is refused, since Mitsuba's default film filters with a gaussian.
+//!   checked against Mitsuba's lists and ignored (refray writes float32 RGB). A sensor without
+//!   a film is refused, since Mitsuba's default film filters with a gaussian.
 //! - **Filter**: only `box` (the mean over each pixel); Mitsuba's default is a gaussian, so a
 //!   film without `<rfilter>` is refused rather than rendered differently.
 //! - **Sampling**: N×N cell-centre samples with N = ⌈√sample_count⌉, as Mitsuba's `stratified`
-//!   sampler rounds; a rounded count is reported in [`Scene::notes`](crate::scene::Scene::notes).
-//!   Every sampler type is accepted, with its own properties type-checked and ignored (`seed`,
-//!   `jitter`, `strength`). A sensor without a sampler gets Mitsuba's default sampler, an
-//!   `independent` one with 4 samples.
+//!   sampler rounds; a rounded count is reported in
+//!   [`Scene::notes`](crate::scene::Scene::notes).
+//!   Mitsuba's sampler types are accepted, their own properties (`seed`, `jitter`,
+//!   `strength`) type-checked and ignored. A sensor without a sampler gets Mitsuba's default
+//!   sampler, an `independent` one with 4 samples.
 
 use glam::{Affine3A, DMat4};
 
