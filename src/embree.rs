@@ -14,7 +14,7 @@
 //! - All spheres form one `RTC_GEOMETRY_TYPE_USER` geometry whose callbacks call refray's own
 //!   [`Sphere::intersect`]. Embree's `RTC_GEOMETRY_TYPE_SPHERE_POINT` would be faster to
 //!   traverse, but it solves the textbook quadratic in f32, which loses precision for small
-//!   spheres far from the ray origin (DESIGN §3). With the user geometry, sphere hits are
+//!   spheres far from the ray origin (`docs/design.md` §3). With the user geometry, sphere hits are
 //!   bit-identical to the native intersectors', so Embree only changes triangle hits.
 //! - Each geometry keeps a table from Embree's `primID` to refray's primitive index.
 //!

@@ -1,4 +1,4 @@
-//! Where a ray gets its colour: Whitted-style radiance (DESIGN §1), identical in meaning to the
+//! Where a ray gets its colour: Whitted-style radiance (`docs/design.md` §1), identical in meaning to the
 //! `whitted` integrator the validation suite registers in Mitsuba 3.
 //!
 //! * A ray that escapes sees the `constant` background (or black).

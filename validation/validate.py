@@ -13,7 +13,7 @@ Checks per scene (thresholds and their derivation: see ``compare``):
 2. mitsuba-exact-vs-stochastic (stochastic scenes): the lobe enumeration against Mitsuba's own
    Fresnel-weighted lobe sampling at the same camera samples, per pixel and per region.
 3. analytic (diffuse-plane only): Mitsuba against the closed form rho/pi * I * cos / d^2 with the
-   camera model of DESIGN.md, computed in numpy.
+   camera model of docs/design.md §2, computed in numpy.
 4. refray-exact: refray against Mitsuba exact extrapolated to a zero ray offset (Mitsuba's
    fixed ~1e-4 origin offset is the largest difference otherwise; see ``compare``), per
    pixel, with the silhouette-flip allowance; outliers at samples that Mitsuba itself shows
@@ -97,7 +97,7 @@ def _floats(s: str) -> np.ndarray:
 
 def analytic_diffuse_plane(path: Path, width: int, height: int, n: int) -> np.ndarray:
     """Closed-form image of a scene with one diffuse rectangle and point lights (no occluders),
-    using DESIGN.md's camera model: d ~ right*(2px/W - 1)*t + up*(1 - 2py/H)*t*H/W + dir,
+    using the camera model of docs/design.md §2: d ~ right*(2px/W - 1)*t + up*(1 - 2py/H)*t*H/W + dir,
     t = tan(fov_x / 2) (fov_axis x); float64 throughout."""
     root = ET.parse(path).getroot()
     sensor = root.find("sensor")

@@ -43,7 +43,7 @@ pub struct Scene {
     pub camera: Camera,
     /// Samples per pixel along each axis: N×N cell-centre samples.
     pub samples_per_axis: u32,
-    /// The largest number of specular bounces on a path (DESIGN §1).
+    /// The largest number of specular bounces on a path (`docs/design.md` §1).
     pub max_depth: u32,
     pub primitives: Vec<Primitive>,
     /// The shape of each primitive (index into `shapes`).
