@@ -3,12 +3,18 @@
 //! Modules, in the order a ray meets them:
 //! - [`scene`]: the scene data and its Mitsuba 3 XML loader ([`scene::xml`]);
 //! - [`camera`]: primary rays (Mitsuba's `perspective` conventions);
-//! - [`accel`]: the intersector trait and its implementations (brute force, BVH, Embree);
+//! - [`accel`]: the intersector trait and its implementations (brute force, BVH, and Embree
+//!   behind the `embree` feature);
 //! - [`shape`]: robust sphere and triangle tests, surface points with error bounds;
 //! - [`ray`]: rays, error bounds and spawned-ray offsets;
 //! - [`bsdf`], [`fresnel`], [`light`]: what a surface and a light do;
 //! - [`integrator`]: where a ray gets its colour (Whitted radiance);
 //! - [`render`]: pixels, samples, tiles, threads; [`output`]: EXR, PNG and JSON files.
+//!
+//! Around them: [`job`] (one render from a scene file to its files), [`compare`] (image metrics
+//! and thresholds), [`assemble`] (merging crop tiles), [`references`] (the reference image set),
+//! [`testing`] (procedural meshes and helpers for tests and benchmarks), and the method variants
+//! and validation-only mutations. The design is in `docs/design.md`.
 #![deny(unsafe_code)]
 #![warn(missing_debug_implementations)]
 
