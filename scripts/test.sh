@@ -3,9 +3,9 @@
 # missing (Embree 3 for the cross-checks; LLVM 19 and a Python venv with Mitsuba 3 for the
 # validation), so a second run only tests.
 #
-#   scripts/test.sh           property tests, Embree cross-checks, Mitsuba validation at the
-#                             quick resolution with the mutation suite (a few minutes)
-#   scripts/test.sh --full    the same with the full-resolution validation (about 10 minutes)
+#   scripts/test.sh           formatting, clippy, the tests without and with Embree, Mitsuba
+#                             validation at the quick resolution with the mutation suite
+#   scripts/test.sh --full    the same with the full-resolution validation
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -19,7 +19,22 @@ if ((${#missing[@]})); then
     apt-get update -q
     DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${missing[@]}"
 fi
+if command -v rustup >/dev/null 2>&1; then
+    installed=$(rustup component list --installed)
+    for c in rustfmt clippy; do
+        grep -q "^$c" <<<"$installed" || rustup component add "$c"
+    done
+fi
 bash scripts/setup-validation.sh
+
+echo "== cargo fmt --check"
+cargo fmt --check
+
+echo "== cargo clippy (all targets, with Embree)"
+cargo clippy --all-targets --features embree -- -D warnings
+
+echo "== cargo test (without Embree)"
+cargo test
 
 echo "== cargo test (with Embree)"
 cargo test --features embree
