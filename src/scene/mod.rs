@@ -6,6 +6,7 @@
 
 pub mod error;
 pub mod ior;
+pub mod mesh;
 pub mod obj;
 pub mod transform;
 pub mod xml;
