@@ -126,3 +126,9 @@ pub(crate) fn read_file(path: &std::path::Path, format: MeshFormat) -> Result<Ve
         )
     })
 }
+
+// The tests install a counting allocator (the one `unsafe` use) to check that lying counts in
+// damaged files cost no large allocation.
+#[cfg(test)]
+#[allow(unsafe_code)]
+mod tests;

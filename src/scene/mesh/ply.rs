@@ -368,6 +368,10 @@ trait Source {
     fn read(&mut self, ty: ScalarType) -> Result<Num, String>;
     /// Where the next value starts (or, after a failed read, where the failure was).
     fn location(&self) -> Location;
+    /// Where the next value starts: for ASCII, past any whitespace and line breaks.
+    fn mark(&mut self) -> Location {
+        self.location()
+    }
     fn remaining(&self) -> usize;
     /// The fewest bytes one value of `ty` can take.
     fn min_size(&self, ty: ScalarType) -> usize;
@@ -456,7 +460,7 @@ struct Ascii<'a> {
 }
 
 impl<'a> Ascii<'a> {
-    fn next_token(&mut self) -> Option<&'a [u8]> {
+    fn skip_space(&mut self) {
         while let Some(&b) = self.data.get(self.pos) {
             if !b.is_ascii_whitespace() && b != 0x0b {
                 break;
@@ -466,6 +470,10 @@ impl<'a> Ascii<'a> {
             }
             self.pos += 1;
         }
+    }
+
+    fn next_token(&mut self) -> Option<&'a [u8]> {
+        self.skip_space();
         let start = self.pos;
         while let Some(&b) = self.data.get(self.pos) {
             if b.is_ascii_whitespace() || b == 0x0b {
@@ -510,6 +518,11 @@ impl Source for Ascii<'_> {
 
     fn location(&self) -> Location {
         Location::Line(self.line)
+    }
+
+    fn mark(&mut self) -> Location {
+        self.skip_space();
+        self.location()
     }
 
     fn remaining(&self) -> usize {
@@ -871,6 +884,7 @@ fn read_body<S: Source>(src: &mut S, header: &Header) -> Result<Mesh, MeshError>
         .find(|e| e.name == "vertex")
         .map_or(0, |e| e.count);
     for el in &header.elements {
+        src.mark();
         check_count(src, el)?;
         match el.name.as_str() {
             "vertex" => read_vertices(src, el, &mut mesh)?,
@@ -991,7 +1005,7 @@ fn read_vertices<S: Source>(src: &mut S, el: &Element, mesh: &mut Mesh) -> Resul
     let mut values = vec![0.0; el.props.len()];
     let mut unused = Vec::new();
     for record in 0..el.count {
-        let start = src.location();
+        let start = src.mark();
         read_record(src, el, record, &mut values, None, &mut unused)?;
         let p = plan.position.map(|i| values[i]);
         if !p.iter().all(|v| v.is_finite()) {
@@ -1062,7 +1076,7 @@ fn read_faces<S: Source>(
     let mut polygons = 0u64;
     let index_name = &el.props[plan.indices].name;
     for record in 0..el.count {
-        let start = src.location();
+        let start = src.mark();
         read_record(src, el, record, &mut values, Some(plan.indices), &mut list)?;
         let fail = |m: String| {
             err(
