@@ -725,7 +725,8 @@ fn group_attributes(
     }
     if !ignored.is_empty() {
         notes.push(format!(
-            "{prefix_kind}properties not used, as Mitsuba does not use them: {}",
+            "properties of element \"{}\" not used, as Mitsuba does not use them: {}",
+            prefix_kind.trim_end_matches('_'),
             ignored.join(", ")
         ));
     }
