@@ -22,37 +22,16 @@ use std::time::Instant;
 use glam::Vec3;
 use refray::accel::{AccelKind, Intersector, build};
 use refray::ray::Ray;
+use refray::render::cell_centre;
 use refray::scene::xml::load_file;
 use refray::shape::{Aabb, Primitive};
-use refray::testing::{median, noisy_torus};
-
-/// SplitMix64.
-struct Rng(u64);
-
-impl Rng {
-    fn next_f32(&mut self) -> f32 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
-    }
-    fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.next_f32()
-    }
-    fn dir(&mut self) -> Vec3 {
-        let z = self.range(-1.0, 1.0);
-        let phi = self.range(0.0, std::f32::consts::TAU);
-        let r = (1.0 - z * z).max(0.0).sqrt();
-        Vec3::new(r * phi.cos(), r * phi.sin(), z)
-    }
-}
+use refray::testing::{Rng, median, noisy_torus};
 
 /// Camera rays (a 75° pinhole grid from `eye` towards `target`) and random rays (origin in the
 /// scene's box, uniform direction), interleaved.
 fn rays(prims: &[Primitive], eye: Vec3, target: Vec3, n: usize) -> Vec<Ray> {
     let b = prims.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()));
-    let mut rng = Rng(1);
+    let mut rng = Rng::new(1);
     let fwd = (target - eye).normalize();
     let right = fwd.cross(Vec3::Y).normalize();
     let up = right.cross(fwd);
@@ -62,16 +41,12 @@ fn rays(prims: &[Primitive], eye: Vec3, target: Vec3, n: usize) -> Vec<Ray> {
         .map(|k| {
             if k % 2 == 0 {
                 let k = k / 2;
-                let x = (2.0 * ((k % side) as f32 + 0.5) / side as f32 - 1.0) * tan;
-                let y = (1.0 - 2.0 * ((k / side) as f32 + 0.5) / side as f32) * tan;
+                let (px, py) = cell_centre((k % side) as u32, (k / side) as u32, 0, 0, 1);
+                let x = (2.0 * px / side as f32 - 1.0) * tan;
+                let y = (1.0 - 2.0 * py / side as f32) * tan;
                 Ray::new(eye, (fwd + x * right + y * up).normalize())
             } else {
-                let o = Vec3::new(
-                    rng.range(b.min.x, b.max.x),
-                    rng.range(b.min.y, b.max.y),
-                    rng.range(b.min.z, b.max.z),
-                );
-                Ray::new(o, rng.dir())
+                Ray::new(rng.in_box(&b), rng.unit_vector().as_vec3())
             }
         })
         .collect()

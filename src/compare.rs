@@ -3,8 +3,9 @@
 //!
 //! Metrics are over all pixels and the three channels of linear RGB:
 //! - `mae`: mean |t − r|; `rmse`: √mean (t − r)²; `max_abs`: max |t − r|;
-//! - `rel_mse`: mean (t − r)² / (r² + 0.01), the relative MSE of Rousselle et al. (the 0.01
-//!   keeps black reference pixels from dominating);
+//! - `rel_mse`: mean (t − r)² / (r² + c), the relative MSE of Rousselle et al., with the offset
+//!   c = [`rel_mse_offset`] (defined in `conventions.json`, which the Python scripts read too)
+//!   keeping black reference pixels from dominating;
 //! - `psnr`: 10·log₁₀(peak² / MSE) with `peak` the reference's largest value (∞ when equal);
 //! - `fraction_over`: the fraction of pixels where any channel differs by more than
 //!   `tolerance_abs + tolerance_rel·|r|`.
@@ -13,8 +14,11 @@ use glam::Vec3;
 
 use crate::render::Image;
 
-/// The denominator offset of the relative MSE.
-pub const REL_MSE_EPSILON: f64 = 0.01;
+/// The denominator offset of the relative MSE (defined in `conventions.json`).
+#[must_use]
+pub fn rel_mse_offset() -> f64 {
+    crate::conventions::get().rel_mse_offset
+}
 
 /// Per-pixel tolerance used by `fraction_over`.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -118,6 +122,7 @@ pub fn compare(
     check_finite(reference, "reference")?;
     let (mut sum_abs, mut sum_sq, mut sum_rel) = (0.0f64, 0.0f64, 0.0f64);
     let (mut max_abs, mut max_at, mut over, mut peak) = (0.0f64, (0, 0), 0u64, 0.0f64);
+    let offset = rel_mse_offset();
     for (i, (t, r)) in test.pixels.iter().zip(&reference.pixels).enumerate() {
         let mut pixel_over = false;
         for c in 0..3 {
@@ -125,7 +130,7 @@ pub fn compare(
             let d = tv - rv;
             sum_abs += d.abs();
             sum_sq += d * d;
-            sum_rel += d * d / (rv * rv + REL_MSE_EPSILON);
+            sum_rel += d * d / (rv * rv + offset);
             peak = peak.max(rv.abs());
             if d.abs() > max_abs {
                 max_abs = d.abs();
@@ -194,6 +199,8 @@ pub fn difference_image(test: &Image, reference: &Image, scale: f64) -> Image {
 
 #[cfg(test)]
 mod tests {
+    use approx::assert_abs_diff_eq;
+
     use super::*;
 
     fn img(vals: &[f32]) -> Image {
@@ -216,12 +223,19 @@ mod tests {
             tol,
         )
         .unwrap();
-        assert!((m.mae - 0.025).abs() < 1e-7);
-        assert!((m.rmse - (0.01f64 / 4.0).sqrt()).abs() < 1e-7);
-        assert!((m.rel_mse - 0.01 / (0.16 + 0.01) / 4.0).abs() < 1e-6);
-        assert!((m.max_abs - 0.1).abs() < 1e-6 && m.max_abs_at == (1, 0));
+        // One pixel of four differs by 0.1 in every channel, against a reference of 0.4.
+        let d2 = 0.1f64 * 0.1;
+        assert_abs_diff_eq!(m.mae, 0.1 / 4.0, epsilon = 1e-7);
+        assert_abs_diff_eq!(m.rmse, (d2 / 4.0).sqrt(), epsilon = 1e-7);
+        assert_abs_diff_eq!(
+            m.rel_mse,
+            d2 / (0.4 * 0.4 + rel_mse_offset()) / 4.0,
+            epsilon = 1e-6
+        );
+        assert_abs_diff_eq!(m.max_abs, 0.1, epsilon = 1e-6);
+        assert_eq!(m.max_abs_at, (1, 0));
         assert_eq!(m.pixels_over, 1);
-        assert!((m.psnr - 10.0 * (1.0f64 / 0.0025).log10()).abs() < 1e-4);
+        assert_abs_diff_eq!(m.psnr, 10.0 * (1.0 / (d2 / 4.0)).log10(), epsilon = 1e-4);
     }
 
     #[test]

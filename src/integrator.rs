@@ -22,7 +22,7 @@ use crate::scene::{Interaction, Scene};
 use crate::shape::Aabb;
 
 /// Counts of rays cast, by kind.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct RayCounts {
     pub camera: u64,
     /// Reflected and refracted rays.

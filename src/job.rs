@@ -8,7 +8,7 @@ use anyhow::bail;
 
 use crate::accel::{self, AccelKind};
 use crate::methods::Methods;
-use crate::output;
+use crate::output::{self, Sidecar, SidecarSettings};
 use crate::render::{self, RenderSettings, RenderStats, Window};
 use crate::scene::xml;
 
@@ -35,7 +35,7 @@ pub struct RenderJob {
 pub struct JobReport {
     pub stats: RenderStats,
     /// The JSON sidecar, as written.
-    pub sidecar: serde_json::Value,
+    pub sidecar: Sidecar,
 }
 
 /// Loads, renders and writes one job.
@@ -112,28 +112,33 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     let out = &job.output;
     let png = out.with_extension("png");
     let json = out.with_extension("json");
-    let sidecar = serde_json::json!({
-        "scene": job.scene.display().to_string(),
-        "output": out.display().to_string(),
-        "refray_version": env!("CARGO_PKG_VERSION"),
-        "settings": {
-            "width": full.0,
-            "height": full.1,
-            "crop": job.crop,
-            "samples_per_axis": samples_per_axis,
-            "spp": samples_per_axis * samples_per_axis,
-            "max_depth": scene.max_depth,
-            "accel": job.accel,
-            "threads": stats.threads,
-            "methods": job.methods,
-            "defines": job.defines.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>(),
+    let sidecar = Sidecar {
+        schema_version: crate::conventions::get().schema_version.render_sidecar,
+        scene: job.scene.display().to_string(),
+        output: out.display().to_string(),
+        refray_version: env!("CARGO_PKG_VERSION").into(),
+        settings: SidecarSettings {
+            width: full.0,
+            height: full.1,
+            crop: job.crop,
+            samples_per_axis,
+            spp: samples_per_axis * samples_per_axis,
+            max_depth: scene.max_depth,
+            accel: serde_json::to_value(job.accel)?,
+            threads: stats.threads,
+            methods: serde_json::to_value(job.methods)?,
+            defines: job
+                .defines
+                .iter()
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect(),
         },
-        "primitives": scene.primitives.len(),
-        "notes": notes,
-        "load_seconds": load_seconds,
-        "build_seconds": build_seconds,
-        "stats": stats,
-    });
+        primitives: scene.primitives.len(),
+        notes,
+        load_seconds,
+        build_seconds,
+        stats,
+    };
     // Each file is written atomically; if a later one fails, the earlier ones go too, so that a
     // failed job leaves no output behind.
     let files: [(&Path, &dyn Fn() -> anyhow::Result<()>); 3] = [

@@ -8,7 +8,8 @@
 //! - [`ray`]: rays, error bounds and spawned-ray offsets;
 //! - [`bsdf`], [`fresnel`], [`light`]: what a surface and a light do;
 //! - [`integrator`]: where a ray gets its colour (Whitted radiance);
-//! - [`render`]: pixels, samples, tiles, threads; [`output`]: EXR, PNG and JSON files.
+//! - [`render`]: pixels, samples, tiles, threads; [`output`]: EXR, PNG and JSON files;
+//! - [`conventions`]: quantities shared with the Python validation (`conventions.json`).
 #![deny(unsafe_code)]
 #![warn(missing_debug_implementations)]
 
@@ -17,6 +18,7 @@ pub mod assemble;
 pub mod bsdf;
 pub mod camera;
 pub mod compare;
+pub mod conventions;
 #[cfg(feature = "embree")]
 #[allow(unsafe_code)]
 pub mod embree;

@@ -8,8 +8,45 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use glam::Vec3;
+use serde::{Deserialize, Serialize};
 
-use crate::render::{Image, Window};
+use crate::render::{Image, RenderStats, Window};
+
+/// The JSON sidecar of a render (`OUT.json`), read by the validation scripts and by
+/// `refray references`. Its `schema_version` is `conventions.json`'s `render_sidecar`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Sidecar {
+    pub schema_version: u32,
+    pub scene: String,
+    pub output: String,
+    pub refray_version: String,
+    pub settings: SidecarSettings,
+    /// Primitives in the scene (triangles and spheres).
+    pub primitives: usize,
+    pub notes: Vec<String>,
+    pub load_seconds: f64,
+    pub build_seconds: f64,
+    pub stats: RenderStats,
+}
+
+/// How a render was made.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SidecarSettings {
+    /// The full image size; a crop renders part of it.
+    pub width: u32,
+    pub height: u32,
+    pub crop: Option<Window>,
+    pub samples_per_axis: u32,
+    pub spp: u32,
+    pub max_depth: u32,
+    /// The intersector's and the method variants' own serialisations: those types belong to
+    /// their modules, which change them independently of this file's schema.
+    pub accel: serde_json::Value,
+    pub threads: usize,
+    pub methods: serde_json::Value,
+    /// `-D name=value` overrides, as given.
+    pub defines: Vec<String>,
+}
 
 /// Writes a file through `write(tmp)` and renames `tmp` to `path` only if that succeeded.
 ///
@@ -161,9 +198,44 @@ pub fn write_png(path: &Path, image: &Image) -> anyhow::Result<()> {
 ///
 /// # Errors
 /// On I/O failure.
-pub fn write_json(path: &Path, value: &serde_json::Value) -> anyhow::Result<()> {
+pub fn write_json(path: &Path, value: &impl Serialize) -> anyhow::Result<()> {
     write_atomically(path, |tmp| {
         let text = serde_json::to_string_pretty(value)? + "\n";
         std::fs::write(tmp, text).with_context(|| format!("cannot write {}", path.display()))
+    })
+}
+
+/// Reads a JSON file that carries a `schema_version`, refusing any version but `expected` and
+/// any content that does not fit `T`; every error names the file.
+///
+/// # Errors
+/// If the file cannot be read, is not JSON, has another `schema_version` or does not fit `T`.
+pub fn read_versioned_json<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    expected: u32,
+) -> anyhow::Result<T> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not valid JSON", path.display()))?;
+    match value
+        .get("schema_version")
+        .and_then(serde_json::Value::as_u64)
+    {
+        Some(v) if v == u64::from(expected) => {}
+        Some(v) => anyhow::bail!(
+            "{}: schema_version {v}, but this refray reads version {expected}",
+            path.display()
+        ),
+        None => anyhow::bail!(
+            "{}: no schema_version (this refray reads version {expected})",
+            path.display()
+        ),
+    }
+    serde_json::from_value(value).with_context(|| {
+        format!(
+            "{}: does not match schema version {expected}",
+            path.display()
+        )
     })
 }

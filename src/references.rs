@@ -6,17 +6,94 @@
 //! and refray's version, and its EXR is still there. The manifest also records the git commit
 //! (when run inside a git checkout), the render time, and the Mitsuba validation verdict from
 //! `validation/report/summary.json` if that report covers the scene.
+//!
+//! Both files carry a `schema_version` (`conventions.json`); a manifest or summary of another
+//! version, or one that is not what its version says, is an error naming the file, never
+//! silently taken for "nothing rendered yet" or "not validated".
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::accel::AccelKind;
+use crate::conventions;
 use crate::job::{self, RenderJob};
 use crate::methods::Methods;
+use crate::output::{self, SidecarSettings};
+
+/// `manifest.json`: one entry per scene, by the scene file's stem.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Manifest {
+    pub schema_version: u32,
+    pub scenes: BTreeMap<String, ManifestEntry>,
+}
+
+/// One reference image and what it was rendered from.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ManifestEntry {
+    pub scene: String,
+    /// SHA-256 over the inputs, the settings and refray's version (the module doc).
+    pub hash: String,
+    pub inputs: Vec<InputFile>,
+    /// The EXR, relative to the manifest's folder.
+    pub exr: String,
+    pub settings: SidecarSettings,
+    pub refray_version: String,
+    pub commit: String,
+    pub render_seconds: f64,
+    pub validation: Verdict,
+}
+
+/// A file the scene was rendered from.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct InputFile {
+    pub path: String,
+    pub sha256: String,
+}
+
+/// What the Mitsuba validation said about a scene (`verdict`: pass, fail or not validated).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Verdict {
+    pub verdict: String,
+    /// The validation run's mode and the size it checked, when it covered the scene.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mode: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub width: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub height: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spp: Option<u32>,
+}
+
+/// The part of `validation/report/summary.json` (written by `validation/validate.py`) that
+/// verdicts are taken from; its other fields are ignored.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ValidationSummary {
+    pub schema_version: u32,
+    pub mode: String,
+    pub scenes: Vec<ValidatedScene>,
+}
+
+/// One scene of a validation run.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ValidatedScene {
+    pub name: String,
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    pub checks: Vec<ValidationCheck>,
+}
+
+/// One check of a validated scene.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ValidationCheck {
+    pub name: String,
+    pub passed: bool,
+}
 
 /// What to render and where.
 #[derive(Clone, Debug)]
@@ -54,11 +131,12 @@ pub fn scene_inputs(scene: &Path) -> anyhow::Result<Vec<PathBuf>> {
     Ok(files)
 }
 
+fn hex(digest: &[u8]) -> String {
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
 fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
+    hex(&Sha256::digest(bytes))
 }
 
 fn git_commit() -> String {
@@ -81,25 +159,59 @@ fn git_commit() -> String {
 }
 
 /// The validation verdict for scene `name` from a validation summary, if it covers the scene.
-fn verdict(summary: Option<&Value>, name: &str) -> Value {
-    let Some(scenes) = summary.and_then(|s| s["scenes"].as_array()) else {
-        return json!({"verdict": "not validated"});
+fn verdict(summary: Option<&ValidationSummary>, name: &str) -> Verdict {
+    let not_validated = Verdict {
+        verdict: "not validated".into(),
+        mode: None,
+        width: None,
+        height: None,
+        spp: None,
     };
-    match scenes.iter().find(|s| s["name"] == name) {
+    let Some(summary) = summary else {
+        return not_validated;
+    };
+    match summary.scenes.iter().find(|s| s.name == name) {
         Some(s) => {
-            let checks = s["checks"].as_array().cloned().unwrap_or_default();
-            let has_refray = checks
-                .iter()
-                .any(|c| c["name"].as_str().is_some_and(|n| n.starts_with("refray")));
-            let passed = has_refray && checks.iter().all(|c| c["passed"] == true);
-            json!({
-                "verdict": if passed { "pass" } else { "fail" },
-                "mode": summary.and_then(|v| v["mode"].as_str()),
-                "width": s["width"], "height": s["height"], "spp": s["spp"],
-            })
+            // A summary of Mitsuba's self-checks alone has no refray check: not a pass.
+            let has_refray = s.checks.iter().any(|c| c.name.starts_with("refray"));
+            let passed = has_refray && s.checks.iter().all(|c| c.passed);
+            Verdict {
+                verdict: if passed { "pass" } else { "fail" }.into(),
+                mode: Some(summary.mode.clone()),
+                width: Some(s.width),
+                height: Some(s.height),
+                spp: Some(s.spp),
+            }
         }
-        None => json!({"verdict": "not validated"}),
+        None => not_validated,
     }
+}
+
+/// The manifest in `path`; an empty one if there is no such file.
+///
+/// # Errors
+/// If the file exists but cannot be read, is not JSON, or is not a manifest of this version.
+pub fn read_manifest(path: &Path) -> anyhow::Result<Manifest> {
+    let version = conventions::get().schema_version.reference_manifest;
+    if !path.exists() {
+        return Ok(Manifest {
+            schema_version: version,
+            scenes: BTreeMap::new(),
+        });
+    }
+    output::read_versioned_json(path, version)
+}
+
+/// The validation summary in `path`, if there is one.
+///
+/// # Errors
+/// If the file exists but is not a validation summary of this version.
+pub fn read_validation_summary(path: &Path) -> anyhow::Result<Option<ValidationSummary>> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    let version = conventions::get().schema_version.validation_summary;
+    output::read_versioned_json(path, version).map(Some)
 }
 
 /// Renders what is out of date; returns the names of the scenes rendered.
@@ -110,16 +222,8 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
     std::fs::create_dir_all(&opts.out_dir)
         .with_context(|| format!("cannot create {}", opts.out_dir.display()))?;
     let manifest_path = opts.out_dir.join("manifest.json");
-    let mut entries: BTreeMap<String, Value> = match std::fs::read_to_string(&manifest_path) {
-        Ok(text) => serde_json::from_str::<Value>(&text)
-            .ok()
-            .and_then(|v| serde_json::from_value(v["scenes"].clone()).ok())
-            .unwrap_or_default(),
-        Err(_) => BTreeMap::new(),
-    };
-    let summary: Option<Value> = std::fs::read_to_string(&opts.validation_summary)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
+    let mut manifest = read_manifest(&manifest_path)?;
+    let summary = read_validation_summary(&opts.validation_summary)?;
     let mut scenes: Vec<PathBuf> = std::fs::read_dir(&opts.scenes_dir)
         .with_context(|| format!("cannot list {}", opts.scenes_dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -127,7 +231,8 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
         .collect();
     scenes.sort();
     let commit = git_commit();
-    let settings = json!({ "spp": opts.spp });
+    // What the hash covers besides the files: the settings that change the image.
+    let settings = serde_json::json!({ "spp": opts.spp });
 
     let mut rendered = Vec::new();
     for scene in &scenes {
@@ -142,24 +247,20 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
                 .with_context(|| format!("{}: cannot read {}", scene.display(), file.display()))?;
             hasher.update(file.file_name().unwrap_or_default().as_encoded_bytes());
             hasher.update(&bytes);
-            inputs.push(json!({"path": file.display().to_string(), "sha256": sha256_hex(&bytes)}));
+            inputs.push(InputFile {
+                path: file.display().to_string(),
+                sha256: sha256_hex(&bytes),
+            });
         }
         hasher.update(settings.to_string());
         hasher.update(env!("CARGO_PKG_VERSION"));
-        let hash: String = hasher
-            .finalize()
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect();
+        let hash = hex(&hasher.finalize());
         let exr = opts.out_dir.join(format!("{name}.exr"));
-        let up_to_date = entries
-            .get(&name)
-            .is_some_and(|e| e["hash"] == hash.as_str())
-            && exr.exists();
+        let up_to_date = manifest.scenes.get(&name).is_some_and(|e| e.hash == hash) && exr.exists();
         if up_to_date && !opts.force {
             // The verdict may have changed since; refresh it without rendering.
-            if let Some(e) = entries.get_mut(&name) {
-                e["validation"] = verdict(summary.as_ref(), &name);
+            if let Some(e) = manifest.scenes.get_mut(&name) {
+                e.validation = verdict(summary.as_ref(), &name);
             }
             eprintln!("{name}: up to date");
             continue;
@@ -177,23 +278,23 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
             quiet: false,
         };
         let report = job::run(&job)?;
-        entries.insert(
+        manifest.scenes.insert(
             name.clone(),
-            json!({
-                "scene": scene.display().to_string(),
-                "hash": hash,
-                "inputs": inputs,
-                "exr": format!("{name}.exr"),
-                "settings": report.sidecar["settings"],
-                "refray_version": env!("CARGO_PKG_VERSION"),
-                "commit": commit,
-                "render_seconds": report.stats.render_seconds,
-                "validation": verdict(summary.as_ref(), &name),
-            }),
+            ManifestEntry {
+                scene: scene.display().to_string(),
+                hash,
+                inputs,
+                exr: format!("{name}.exr"),
+                settings: report.sidecar.settings,
+                refray_version: env!("CARGO_PKG_VERSION").into(),
+                commit: commit.clone(),
+                render_seconds: report.stats.render_seconds,
+                validation: verdict(summary.as_ref(), &name),
+            },
         );
-        crate::output::write_json(&manifest_path, &json!({ "scenes": entries }))?;
+        output::write_json(&manifest_path, &manifest)?;
         rendered.push(name);
     }
-    crate::output::write_json(&manifest_path, &json!({ "scenes": entries }))?;
+    output::write_json(&manifest_path, &manifest)?;
     Ok(rendered)
 }

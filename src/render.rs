@@ -20,7 +20,7 @@ use crate::scene::Scene;
 const TILE: u32 = 16;
 
 /// A pixel rectangle `[x, x + width) × [y, y + height)` of the full image.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Window {
     pub x: u32,
     pub y: u32,
@@ -60,7 +60,7 @@ impl Image {
 }
 
 /// What a render measured.
-#[derive(Clone, Copy, Debug, serde::Serialize)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub struct RenderStats {
     pub rays: RayCounts,
     /// Wall time of the pixel loop alone, in seconds.
@@ -162,14 +162,25 @@ pub fn render(
     ))
 }
 
+/// The raster position of camera sample (i, j) of pixel (x, y) with N×N samples:
+/// `(x + (i + ½)/N, y + (j + ½)/N)`, computed in f32 as `x + (i + ½)·(1/N)`, the operations of
+/// Mitsuba's non-jittered stratified sampler (`validation/mitsuba_whitted.py` traces the same
+/// positions; the validation's exact check fails if the two ever differ).
+#[must_use]
+pub fn cell_centre(x: u32, y: u32, i: u32, j: u32, n: u32) -> (f32, f32) {
+    let inv_n = 1.0 / n as f32;
+    (
+        x as f32 + (i as f32 + 0.5) * inv_n,
+        y as f32 + (j as f32 + 0.5) * inv_n,
+    )
+}
+
 /// The box-filtered mean radiance of pixel (x, y) over N×N cell-centre samples.
 fn pixel(whitted: &Whitted<'_>, x: u32, y: u32, n: u32, counts: &mut RayCounts) -> Vec3 {
-    let inv_n = 1.0 / n as f32;
     let mut sum = glam::DVec3::ZERO;
     for j in 0..n {
         for i in 0..n {
-            let px = x as f32 + (i as f32 + 0.5) * inv_n;
-            let py = y as f32 + (j as f32 + 0.5) * inv_n;
+            let (px, py) = cell_centre(x, y, i, j, n);
             let (ray, t_max) = whitted.scene.camera.generate_ray(px, py);
             sum += whitted.camera_radiance(&ray, t_max, counts).as_dvec3();
         }

@@ -1,13 +1,14 @@
 //! Procedural geometry and small helpers shared by the tests, benchmarks and examples: a
 //! reproducible bumpy torus mesh of any size and a bumpy icosphere (both closed), moving a mesh
 //! by a scale and a translation, rays from inside a closed mesh aimed at its vertices and
-//! shared edges (where a non-watertight triangle test lets rays escape), and the median used to
-//! report timings.
+//! shared edges (where a non-watertight triangle test lets rays escape), the deterministic
+//! random numbers all of them draw from, and the median used to report timings. (Helpers only
+//! the integration tests need, such as proptest strategies, are in `tests/common`.)
 
 use glam::{DVec3, Vec3};
 
 use crate::ray::Ray;
-use crate::shape::{Primitive, Sphere, Triangle};
+use crate::shape::{Aabb, Primitive, Sphere, Triangle};
 
 /// SplitMix64: a tiny deterministic hash/generator, so generated meshes are identical
 /// everywhere.
@@ -81,18 +82,50 @@ impl Rng {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
 
+    /// Uniform in `[0, 1)` with 24 random bits: every value exact in f32.
+    pub fn next_f32(&mut self) -> f32 {
+        const BITS: u32 = f32::MANTISSA_DIGITS;
+        (self.next_u64() >> (64 - BITS)) as f32 / (1u64 << BITS) as f32
+    }
+
+    /// Uniform in `[lo, hi)`, in f32.
+    pub fn range_f32(&mut self, lo: f32, hi: f32) -> f32 {
+        lo + (hi - lo) * self.next_f32()
+    }
+
     /// Uniform in `0..n` (`n > 0`; the modulo bias is below 2⁻³² for the sizes used here).
     pub fn below(&mut self, n: usize) -> usize {
         (self.next_u64() % n as u64) as usize
+    }
+
+    /// `exp(uniform(ln lo, ln hi))`: every decade between `lo` and `hi` equally likely.
+    pub fn log_uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        (lo.ln() + self.next_f64() * (hi.ln() - lo.ln())).exp()
+    }
+
+    /// A uniform point of the box `b`, in f32.
+    pub fn in_box(&mut self, b: &Aabb) -> Vec3 {
+        Vec3::new(
+            self.range_f32(b.min.x, b.max.x),
+            self.range_f32(b.min.y, b.max.y),
+            self.range_f32(b.min.z, b.max.z),
+        )
     }
 
     /// A uniformly distributed unit vector.
     pub fn unit_vector(&mut self) -> DVec3 {
         let z = 2.0 * self.next_f64() - 1.0;
         let phi = std::f64::consts::TAU * self.next_f64();
-        let r = (1.0 - z * z).max(0.0).sqrt();
-        DVec3::new(r * phi.cos(), r * phi.sin(), z)
+        unit_vector_at(z, phi)
     }
+}
+
+/// The unit vector at height `z` ∈ [−1, 1] and azimuth `phi`: uniform on the sphere for `z`
+/// and `phi` uniform (Archimedes' hat-box theorem).
+#[must_use]
+pub fn unit_vector_at(z: f64, phi: f64) -> DVec3 {
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    DVec3::new(r * phi.cos(), r * phi.sin(), z)
 }
 
 /// An icosphere of unit radius: the icosahedron with each triangle split `levels` times,

@@ -5,7 +5,7 @@ use refray::accel::{self, AccelKind};
 use refray::bsdf::Bsdf;
 use refray::camera::{Camera, FovAxis};
 use refray::light::PointLight;
-use refray::render::{RenderSettings, render};
+use refray::render::{RenderSettings, cell_centre, render};
 use refray::scene::{Scene, Shape};
 use refray::shape::{Primitive, Sphere, Triangle};
 use std::f32::consts::PI;
@@ -147,8 +147,10 @@ fn lit_plane_matches_closed_form() {
     let mut worst = 0.0f64;
     for y in 0..h {
         for x in 0..w {
-            let sx = (2.0 * (f64::from(x) + 0.5) / f64::from(w) - 1.0) * tx;
-            let sy = (1.0 - 2.0 * (f64::from(y) + 0.5) / f64::from(h)) * ty;
+            // The one camera sample of a pixel at 1 spp.
+            let (px, py) = cell_centre(x, y, 0, 0, 1);
+            let sx = (2.0 * f64::from(px) / f64::from(w) - 1.0) * tx;
+            let sy = (1.0 - 2.0 * f64::from(py) / f64::from(h)) * ty;
             // d = right·sx + up·sy + dir, with right = +x, up = −z, dir = −y; hit y = 0 at t = 10.
             let hit = glam::DVec3::new(10.0 * sx, 0.0, -10.0 * sy);
             let to_l = light.position.as_dvec3() - hit;

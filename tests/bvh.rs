@@ -4,6 +4,8 @@
 //! barycentrics bit for bit): both apply the same tie rule (the lowest id wins an exact tie in
 //! `t`), so no tolerance is needed. `occluded` must agree with `intersect(...).is_some()`.
 
+mod common;
+
 use glam::Vec3;
 use proptest::prelude::*;
 use refray::accel::Intersector;
@@ -12,9 +14,9 @@ use refray::accel::bvh::Bvh;
 use refray::ray::{Ray, offset_ray_origin};
 use refray::shape::{Primitive, Sphere, Triangle};
 
-/// 10^e for e uniform in [lo, hi].
-fn log_uniform(lo: f32, hi: f32) -> impl Strategy<Value = f32> {
-    (lo..hi).prop_map(|e| 10f32.powf(e))
+/// A log-uniform scale 1e-4 … 1e6, in f32.
+fn log_uniform_scale() -> impl Strategy<Value = f32> {
+    common::log_uniform(1e-4, 1e6).prop_map(|v| v as f32)
 }
 
 fn unit_cube() -> impl Strategy<Value = Vec3> {
@@ -55,7 +57,7 @@ fn primitive(centre: Vec3, scale: f32) -> impl Strategy<Value = Primitive> {
 /// A scene: random spheres and triangles, plus exact duplicates (ties in `t`) and a closed
 /// tetrahedron (shared edges), all at one log-uniform scale and offset.
 fn scene() -> impl Strategy<Value = (Vec<Primitive>, Vec3, f32)> {
-    (log_uniform(-4.0, 6.0), unit_cube(), log_uniform(-4.0, 6.0))
+    (log_uniform_scale(), unit_cube(), log_uniform_scale())
         .prop_flat_map(|(scale, offset_dir, offset)| {
             let centre = offset_dir * offset;
             (

@@ -1,16 +1,12 @@
 //! The `refray render` command line, run as a separate process: exit codes, messages, and that a
 //! failed render leaves no output file behind.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 use std::process::{Command, Output};
 
-/// A fresh, empty directory for one test.
-fn scratch_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("refray-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use common::scratch_dir;
 
 fn refray(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_refray"))

@@ -1,5 +1,7 @@
 //! The `references`, `compare` and `merge` subcommands, run through the built binary.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -11,9 +13,9 @@ fn refray(args: &[&str], dir: &Path) -> Output {
         .expect("refray runs")
 }
 
+/// A fresh scratch directory with a `scenes/meshes` folder.
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("refray-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = common::scratch_dir(name);
     std::fs::create_dir_all(dir.join("scenes/meshes")).unwrap();
     dir
 }
@@ -45,15 +47,21 @@ fn write_mesh(dir: &Path, z: f32) {
     std::fs::write(dir.join("scenes/meshes/quad.obj"), obj).unwrap();
 }
 
+/// A scratch directory holding the grey plane scene and its mesh.
+fn plane_dir(name: &str) -> PathBuf {
+    let dir = scratch(name);
+    write_scene(&dir, "0.5, 0.5, 0.5");
+    write_mesh(&dir, -4.0);
+    dir
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 #[test]
 fn references_render_only_what_changed() {
-    let dir = scratch("refs");
-    write_scene(&dir, "0.5, 0.5, 0.5");
-    write_mesh(&dir, -4.0);
+    let dir = plane_dir("refs");
     let first = refray(&["references", "--threads", "2"], &dir);
     assert!(first.status.success(), "{}", stderr(&first));
     assert!(
@@ -225,5 +233,74 @@ fn merge_rejects_gaps_and_rebuilds_the_full_image() {
         !outside.status.success() && stderr(&outside).contains("reaches outside the 24×16 image")
     );
     assert!(!dir.join("x.exr").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A manifest that cannot be read as this version's is an error that names it: before schema
+/// versions, such a manifest was silently dropped and every reference rendered again.
+#[test]
+fn a_corrupt_or_foreign_manifest_is_a_loud_error() {
+    let dir = plane_dir("bad-manifest");
+    std::fs::create_dir_all(dir.join("references")).unwrap();
+    let manifest = dir.join("references/manifest.json");
+    let version = refray::conventions::get().schema_version.reference_manifest;
+    for (text, says) in [
+        ("{\"scenes\": {", "not valid JSON"),
+        ("{\"scenes\": {}}", "no schema_version"),
+        (
+            "{\"schema_version\": 999, \"scenes\": {}}",
+            "schema_version 999",
+        ),
+        (
+            &format!("{{\"schema_version\": {version}, \"scenes\": {{\"plane\": 3}}}}"),
+            "does not match",
+        ),
+    ] {
+        std::fs::write(&manifest, text).unwrap();
+        let run = refray(&["references"], &dir);
+        let err = stderr(&run);
+        assert!(!run.status.success(), "{text}: {err}");
+        assert!(
+            err.contains("manifest.json") && err.contains(says),
+            "{text}: {err}"
+        );
+        assert!(
+            !dir.join("references/plane.exr").exists(),
+            "{text}: nothing rendered"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Verdicts come from a validation summary of the current schema; another version is refused.
+#[test]
+fn validation_verdicts_need_the_summary_schema() {
+    let dir = plane_dir("summary");
+    let version = refray::conventions::get().schema_version.validation_summary;
+    let summary = |v: u32| {
+        format!(
+            r#"{{"schema_version": {v}, "mode": "quick", "scenes": [{{"name": "plane",
+            "width": 24, "height": 16, "spp": 4, "checks": [{{"name": "refray-exact",
+            "passed": true, "detail": "ignored"}}]}}]}}"#
+        )
+    };
+    std::fs::write(dir.join("summary.json"), summary(version + 1)).unwrap();
+    let refused = refray(&["references", "--validation", "summary.json"], &dir);
+    assert!(!refused.status.success());
+    assert!(
+        stderr(&refused).contains("summary.json")
+            && stderr(&refused).contains(&format!("schema_version {}", version + 1)),
+        "{}",
+        stderr(&refused)
+    );
+    std::fs::write(dir.join("summary.json"), summary(version)).unwrap();
+    let run = refray(&["references", "--validation", "summary.json"], &dir);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let manifest: refray::references::Manifest = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("references/manifest.json")).unwrap(),
+    )
+    .unwrap();
+    let v = &manifest.scenes["plane"].validation;
+    assert_eq!((v.verdict.as_str(), v.width), ("pass", Some(24)));
     std::fs::remove_dir_all(&dir).unwrap();
 }

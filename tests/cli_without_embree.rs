@@ -2,13 +2,13 @@
 //! non-zero exit, before anything is rendered or written.
 #![cfg(not(feature = "embree"))]
 
+mod common;
+
 use std::process::Command;
 
 #[test]
 fn accel_embree_without_the_feature_is_a_clear_error() {
-    let dir = std::env::temp_dir().join(format!("refray-cli-no-embree-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::scratch_dir("no-embree");
     let out = dir.join("e.exr");
     let run = Command::new(env!("CARGO_BIN_EXE_refray"))
         .args(["render", "scenes/seed-room.xml", "-o"])

@@ -53,6 +53,8 @@
 //! zero); every failure is printed with its ray in full precision and as raw bits.
 #![cfg(feature = "embree")]
 
+mod common;
+
 use std::path::Path;
 
 use glam::Vec3;
@@ -65,6 +67,8 @@ use refray::scene::xml::load_file;
 use refray::shape::{Aabb, Primitive, Sphere, Triangle};
 use refray::testing::{noisy_torus, quad};
 
+use common::Rng;
+
 const K_T: f32 = 16.0;
 const MAX_FAILURE_RATE: f64 = 1e-6;
 /// Primary rays per thread (two threads) of each kind, random and camera; each primary that
@@ -75,40 +79,6 @@ const N_CAMERA: u32 = 200_000;
 const MIN_RAYS: u64 = 1_000_000;
 
 // ---- Random numbers --------------------------------------------------------------------
-
-/// SplitMix64: small, deterministic, good enough for test rays.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn f32(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
-    }
-    fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.f32()
-    }
-    fn in_box(&mut self, b: &Aabb) -> Vec3 {
-        Vec3::new(
-            self.range(b.min.x, b.max.x),
-            self.range(b.min.y, b.max.y),
-            self.range(b.min.z, b.max.z),
-        )
-    }
-    /// Uniform on the unit sphere.
-    fn dir(&mut self) -> Vec3 {
-        let z = self.range(-1.0, 1.0);
-        let phi = self.range(0.0, std::f32::consts::TAU);
-        let r = (1.0 - z * z).max(0.0).sqrt();
-        Vec3::new(r * phi.cos(), r * phi.sin(), z)
-    }
-}
 
 // ---- Scenes ------------------------------------------------------------------------------
 
@@ -439,13 +409,13 @@ impl Checker<'_> {
     /// Checks a primary ray and, if it hits, a spawned ray and a shadow ray from its hit point.
     fn check_with_secondaries(&self, ray: &Ray, scene_box: &Aabb, rng: &mut Rng, rep: &mut Report) {
         let t_occ =
-            |rng: &mut Rng, h: Option<Hit>| h.map_or(1e4, |h| h.hit.t * rng.range(0.5, 1.5));
+            |rng: &mut Rng, h: Option<Hit>| h.map_or(1e4, |h| h.hit.t * rng.range_f32(0.5, 1.5));
         let r_near = self.reference.intersect(ray, f32::INFINITY);
         let Some(hit) = self.check(ray, t_occ(rng, r_near), rep) else {
             return;
         };
         let sp = self.prims[hit.prim as usize].surface_point(ray, &hit.hit);
-        let w = rng.dir();
+        let w = rng.unit_vector().as_vec3();
         let spawned = Ray::new(offset_ray_origin(sp.p, sp.p_error, sp.n, w), w);
         let near = self.reference.intersect(&spawned, f32::INFINITY);
         self.check(&spawned, t_occ(rng, near), rep);
@@ -465,7 +435,7 @@ impl Checker<'_> {
         n_camera: u32,
         camera: &(dyn Fn(f32, f32) -> Ray + Sync),
     ) -> Report {
-        let mut rng = Rng(seed);
+        let mut rng = Rng::new(seed);
         let mut rep = Report::default();
         let b = bounds(self.prims);
         let pad = 0.1 * (b.max - b.min);
@@ -474,14 +444,14 @@ impl Checker<'_> {
             max: b.max + pad,
         };
         for _ in 0..n_random {
-            let ray = Ray::new(rng.in_box(&scene_box), rng.dir());
+            let ray = Ray::new(rng.in_box(&scene_box), rng.unit_vector().as_vec3());
             rep.random += 1;
             self.check_with_secondaries(&ray, &scene_box, &mut rng, &mut rep);
         }
         let side = (n_camera as f32).sqrt().ceil() as u32;
         for k in 0..n_camera {
-            let u = ((k % side) as f32 + rng.f32()) / side as f32;
-            let v = ((k / side) as f32 + rng.f32()) / side as f32;
+            let u = ((k % side) as f32 + rng.next_f32()) / side as f32;
+            let v = ((k / side) as f32 + rng.next_f32()) / side as f32;
             rep.camera += 1;
             self.check_with_secondaries(&camera(u, v), &scene_box, &mut rng, &mut rep);
         }
@@ -583,10 +553,10 @@ fn big_mesh_matches_refray() {
     // against brute force anyway, since everything below relies on it.
     let (bvh, embree) = (Bvh::new(&prims), EmbreeScene::new(&prims).unwrap());
     let brute = Brute::new(&prims);
-    let mut rng = Rng(7);
+    let mut rng = Rng::new(7);
     let b = bounds(&prims);
     for _ in 0..200 {
-        let ray = Ray::new(rng.in_box(&b), rng.dir());
+        let ray = Ray::new(rng.in_box(&b), rng.unit_vector().as_vec3());
         assert_eq!(
             bvh.intersect(&ray, f32::INFINITY),
             brute.intersect(&ray, f32::INFINITY),
@@ -612,15 +582,18 @@ fn random_scene(
     log_offset: f32,
     n: (usize, usize, usize),
 ) -> Vec<Primitive> {
-    let mut rng = Rng(seed);
-    let (scale, offset) = (10f32.powf(log_scale), 10f32.powf(log_offset) * rng.dir());
+    let mut rng = Rng::new(seed);
+    let (scale, offset) = (
+        10f32.powf(log_scale),
+        10f32.powf(log_offset) * rng.unit_vector().as_vec3(),
+    );
     let p = |rng: &mut Rng| {
         offset
             + scale
                 * Vec3::new(
-                    rng.range(-1.0, 1.0),
-                    rng.range(-1.0, 1.0),
-                    rng.range(-1.0, 1.0),
+                    rng.range_f32(-1.0, 1.0),
+                    rng.range_f32(-1.0, 1.0),
+                    rng.range_f32(-1.0, 1.0),
                 )
     };
     let mut prims = Vec::new();
@@ -628,7 +601,7 @@ fn random_scene(
         let c = p(&mut rng);
         prims.push(Primitive::Sphere(Sphere {
             center: c,
-            radius: scale * rng.range(0.01, 0.5),
+            radius: scale * rng.range_f32(0.01, 0.5),
         }));
     }
     for _ in 0..n.1 {

@@ -4,6 +4,8 @@
 //! difference is the library's own rounding (or a bug), never the test's rounding of the scene.
 //! Bounds are stated in units of the f32 rounding unit `EPS` = 2⁻²⁴.
 
+mod common;
+
 use std::f64::consts::TAU;
 
 use glam::{DVec3, Vec3};
@@ -12,6 +14,8 @@ use refray::ray::{Ray, offset_ray_origin};
 use refray::shape::{PrimHit, Primitive, Sphere, SurfacePoint, TriRay, Triangle};
 use refray::testing::icosphere;
 
+use common::{Rng, log_uniform, unit_vector};
+
 /// The f32 rounding unit (half an ulp of 1).
 const EPS: f64 = f32::EPSILON as f64 * 0.5;
 /// The f64 rounding unit.
@@ -19,19 +23,6 @@ const EPS64: f64 = f64::EPSILON * 0.5;
 
 // ---------------------------------------------------------------------------------------------
 // Strategies and helpers
-
-/// `exp(uniform(ln lo, ln hi))`: every decade between `lo` and `hi` equally likely.
-fn log_uniform(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
-    (lo.ln()..hi.ln()).prop_map(f64::exp)
-}
-
-/// A uniformly distributed unit vector.
-fn unit_vector() -> impl Strategy<Value = DVec3> {
-    (-1.0f64..1.0, 0.0..TAU).prop_map(|(z, phi)| {
-        let r = (1.0 - z * z).max(0.0).sqrt();
-        DVec3::new(r * phi.cos(), r * phi.sin(), z)
-    })
-}
 
 /// A point at a log-uniform distance 1e-4 … 1e6 from the origin, in a uniform direction.
 fn position() -> impl Strategy<Value = DVec3> {
@@ -550,32 +541,6 @@ proptest! {
 // ---------------------------------------------------------------------------------------------
 // Watertightness
 
-/// A deterministic generator (SplitMix64) for the large non-proptest sweeps.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn log_uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        (lo.ln() + self.uniform() * (hi.ln() - lo.ln())).exp()
-    }
-    fn unit_vector(&mut self) -> DVec3 {
-        let z = 2.0 * self.uniform() - 1.0;
-        let phi = TAU * self.uniform();
-        let r = (1.0 - z * z).sqrt();
-        DVec3::new(r * phi.cos(), r * phi.sin(), z)
-    }
-}
-
 /// The distinct edges of an indexed mesh.
 fn edges(faces: &[[usize; 3]]) -> Vec<(usize, usize)> {
     let mut e: Vec<(usize, usize)> = faces
@@ -642,7 +607,7 @@ fn count_escapes(
     let scale = rng.log_uniform(1e-4, 1e6);
     // The position is at most 1e5 radii away, so that rounding the vertices to f32 (by up to
     // 6e-3 radii) leaves a closed mesh around its centre; at 1e7 radii they round together.
-    let center = if rng.uniform() < 0.25 {
+    let center = if rng.next_f64() < 0.25 {
         DVec3::ZERO
     } else {
         rng.unit_vector() * rng.log_uniform(1e-4, 1e6).min(1e5 * scale)
@@ -667,13 +632,13 @@ fn count_escapes(
         let o = if k % 2 == 0 {
             center
         } else {
-            (d(center) + rng.unit_vector() * (0.5 * scale * rng.uniform())).as_vec3()
+            (d(center) + rng.unit_vector() * (0.5 * scale * rng.next_f64())).as_vec3()
         };
         let target = if k % 4 < 2 {
             verts[(rng.next_u64() % verts.len() as u64) as usize]
         } else {
             let (a, b) = edges[(rng.next_u64() % edges.len() as u64) as usize];
-            let s = rng.uniform() as f32;
+            let s = rng.next_f64() as f32;
             verts[a] + s * (verts[b] - verts[a])
         };
         let dir = target - o;
@@ -693,7 +658,7 @@ fn count_escapes(
 fn icosphere_is_watertight_at_vertices_and_edges() {
     let mesh = icosphere(2);
     assert_eq!(mesh.1.len(), 320);
-    let mut rng = Rng(0x5EED_0001);
+    let mut rng = Rng::new(0x5EED_0001);
     let (meshes, rays) = (100, 1_000);
     let escapes: usize = (0..meshes)
         .map(|_| count_escapes(&mut rng, &mesh, rays))
@@ -707,7 +672,7 @@ fn icosphere_is_watertight_at_vertices_and_edges() {
 fn split_cube_is_watertight_at_vertices_and_edges() {
     let mesh = split_cube(4);
     assert_eq!(mesh.1.len(), 6 * 4 * 4 * 2);
-    let mut rng = Rng(0x5EED_0002);
+    let mut rng = Rng::new(0x5EED_0002);
     let (meshes, rays) = (100, 1_000);
     let escapes: usize = (0..meshes)
         .map(|_| count_escapes(&mut rng, &mesh, rays))

@@ -4,6 +4,8 @@
 //!
 //! References are written out here in f64, in formulations different from the library's.
 
+mod common;
+
 use std::f64::consts::TAU;
 
 use glam::{DVec3, Vec3};
@@ -19,12 +21,7 @@ use refray::methods::FresnelMethod;
 const EPS: f64 = f32::EPSILON as f64 * 0.5;
 
 fn unit_vector() -> impl Strategy<Value = Vec3> {
-    (-1.0f64..1.0, 0.0..TAU).prop_map(|(z, phi)| {
-        let r = (1.0 - z * z).max(0.0).sqrt();
-        DVec3::new(r * phi.cos(), r * phi.sin(), z)
-            .normalize()
-            .as_vec3()
-    })
+    common::unit_vector().prop_map(|v| v.normalize().as_vec3())
 }
 
 fn d(v: Vec3) -> DVec3 {
@@ -312,17 +309,14 @@ fn conductor_reference(cos_i: f64, eta: f64, k: f64) -> f64 {
     0.5 * (rs + rp)
 }
 
-/// RGB eta and k (relative to vacuum) of three metals.
-const GOLD: ([f32; 3], [f32; 3]) = ([0.143119, 0.374957, 1.44248], [3.98316, 2.38572, 1.60322]);
-const ALUMINIUM: ([f32; 3], [f32; 3]) = ([1.65746, 0.880369, 0.521229], [9.22387, 6.26952, 4.837]);
-const CHROMIUM: ([f32; 3], [f32; 3]) = ([4.36968, 2.9167, 1.6547], [5.20643, 4.23136, 3.75495]);
-
 #[test]
 fn conductor_matches_the_a2_b2_formulation() {
-    for (name, (eta, k)) in [("Au", GOLD), ("Al", ALUMINIUM), ("Cr", CHROMIUM)] {
+    let metals = refray::conventions::get().conductors;
+    for (name, metal) in metals.all() {
+        let (eta, k) = (metal.eta(), metal.k());
         for degrees in [0.0f64, 45.0, 80.0] {
             let cos_i = degrees.to_radians().cos() as f32;
-            let ours = fresnel_conductor(cos_i, Vec3::from(eta), Vec3::from(k));
+            let ours = fresnel_conductor(cos_i, eta, k);
             for ch in 0..3 {
                 let (e, kk) = (f64::from(eta[ch]), f64::from(k[ch]));
                 let reference = conductor_reference(f64::from(cos_i), e, kk);
@@ -342,7 +336,7 @@ fn conductor_matches_the_a2_b2_formulation() {
         }
     }
     // A few values written out, so that a change of formula in both places is noticed too.
-    let gold_normal = fresnel_conductor(1.0, Vec3::from(GOLD.0), Vec3::from(GOLD.1));
+    let gold_normal = fresnel_conductor(1.0, metals.gold.eta(), metals.gold.k());
     assert!(
         (gold_normal - Vec3::new(0.966_663, 0.802_190, 0.324_051))
             .abs()
@@ -373,7 +367,8 @@ fn schlick_errs_by_the_documented_amounts() {
     assert!((0.20..0.26).contains(&relative), "glass at 55°: {relative}");
 
     // Chromium at grazing angles: errs by more than 0.2 at 80°, at most 0.27 anywhere.
-    let (eta, k) = (Vec3::from(CHROMIUM.0), Vec3::from(CHROMIUM.1));
+    let chromium = refray::conventions::get().conductors.chromium;
+    let (eta, k) = (chromium.eta(), chromium.k());
     let error = |degrees: f64| {
         let cos_i = degrees.to_radians().cos() as f32;
         (schlick_conductor(cos_i, eta, k) - fresnel_conductor(cos_i, eta, k))

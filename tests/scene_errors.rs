@@ -1,5 +1,7 @@
 //! Bad scene input: each kind gives its own error, with the file, line, element and message.
 
+mod common;
+
 use std::path::Path;
 
 use refray::scene::xml::{load_file, load_str};
@@ -199,8 +201,7 @@ fn missing_obj_file() {
 
 #[test]
 fn malformed_obj_file() {
-    let dir = std::env::temp_dir().join(format!("refray-scene-errors-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::scratch_dir("malformed-obj");
     std::fs::write(dir.join("bad.obj"), "v 0 0 0\nv 1 0 0\nf 1 2 7\n").unwrap();
     std::fs::write(dir.join("empty.obj"), "# nothing\n").unwrap();
     let text = scene("<shape type=\"obj\"><string name=\"filename\" value=\"bad.obj\"/></shape>");
@@ -566,8 +567,7 @@ fn deep_nesting_is_an_error_not_a_stack_overflow() {
 /// Damaged OBJ files give errors, never panics.
 #[test]
 fn never_panics_on_damaged_obj_files() {
-    let dir = std::env::temp_dir().join(format!("refray-damaged-obj-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::scratch_dir("damaged-obj");
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/tetrahedron.obj");
     let obj = std::fs::read_to_string(root).unwrap()
         + "vn 0 0 1\nvt 0.5 0.5\nf 1/1/1 2/1/1 3/1/1 4/1/1\n";

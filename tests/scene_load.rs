@@ -1,6 +1,8 @@
 //! Scenes that must load, and what they must load as: the seed room, `-D` overrides, transform
 //! order, rectangle normals, sphere baking, OBJ normals and sample-count rounding.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use glam::{DMat3, DVec3, Vec3};
@@ -128,8 +130,8 @@ fn seed_room_loads_as_written() {
         bsdf("gold_sphere"),
         Bsdf::Conductor {
             eta_k: Some((
-                Vec3::new(0.143119, 0.374957, 1.44248),
-                Vec3::new(3.98316, 2.38572, 1.60322)
+                refray::conventions::get().conductors.gold.eta(),
+                refray::conventions::get().conductors.gold.k()
             )),
             specular_reflectance: Vec3::ONE
         }
@@ -421,16 +423,46 @@ fn camera_defaults_follow_mitsuba() {
     assert_eq!(s.max_depth, 5);
 }
 
-/// A scratch directory for OBJ files, unique per test.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("refray-scene-load-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// Every metal of the scene files has the η and k of `conventions.json`, which the Fresnel
+/// tests, `examples/fresnel_curves.rs` and `validation/fresnel_curves.py` use; a metal sphere is
+/// named after its metal (`gold_sphere`).
+#[test]
+fn scene_metals_are_the_conventions_metals() {
+    let metals = refray::conventions::get().conductors.all();
+    let mut seen = 0;
+    for entry in std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "xml") {
+            continue;
+        }
+        let s = load_file(&path, &[]).unwrap_or_else(|e| panic!("{e}"));
+        for shape in &s.shapes {
+            let Bsdf::Conductor {
+                eta_k: Some((eta, k)),
+                ..
+            } = s.bsdfs[shape.bsdf as usize]
+            else {
+                continue;
+            };
+            let (name, metal) = metals
+                .iter()
+                .find(|(name, _)| shape.name.starts_with(name))
+                .unwrap_or_else(|| panic!("{}: {} is no known metal", path.display(), shape.name));
+            assert_eq!(
+                (eta, k),
+                (metal.eta(), metal.k()),
+                "{}: {name}",
+                path.display()
+            );
+            seen += 1;
+        }
+    }
+    assert!(seen >= metals.len(), "every metal is in a scene");
 }
 
 #[test]
 fn obj_vertex_normals_are_computed_weighted_and_transformed() {
-    let dir = scratch("normals");
+    let dir = common::scratch_dir("normals");
     // A square pyramid without normals, split into groups (ignored, as by Mitsuba) and a quad base.
     std::fs::write(
         dir.join("pyramid.obj"),

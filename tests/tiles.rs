@@ -1,5 +1,7 @@
 //! Crop windows render exactly the pixels of the full image, and merged tiles equal it bitwise.
 
+mod common;
+
 use glam::{Affine3A, Vec3};
 use refray::accel::{self, AccelKind};
 use refray::assemble::{Tile, merge};
@@ -97,8 +99,7 @@ fn merged_crops_equal_the_full_render_bitwise() {
         "the lit matte sphere must show"
     );
 
-    let dir = std::env::temp_dir().join(format!("refray-tiles-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::scratch_dir("tiles");
     // Uneven tiles that do not line up with the renderer's internal 16-pixel tiles.
     let windows = [
         Window {

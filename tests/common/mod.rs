@@ -1,0 +1,35 @@
+//! Helpers shared by the integration tests (each test crate includes this with `mod common;`):
+//! the deterministic random numbers of [`refray::testing`], proptest strategies built on the
+//! same samplers, and scratch directories.
+//!
+//! Each test crate uses only part of this module.
+#![allow(dead_code, unused_imports)]
+
+use std::path::PathBuf;
+
+use glam::DVec3;
+use proptest::prelude::*;
+pub use refray::testing::{Rng, unit_vector_at};
+
+/// A uniformly distributed unit vector (the sampler of [`Rng::unit_vector`]).
+pub fn unit_vector() -> impl Strategy<Value = DVec3> {
+    (-1.0f64..1.0, 0.0..std::f64::consts::TAU).prop_map(|(z, phi)| unit_vector_at(z, phi))
+}
+
+/// `exp(uniform(ln lo, ln hi))`: every decade between `lo` and `hi` equally likely (the sampler
+/// of [`Rng::log_uniform`]).
+pub fn log_uniform(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
+    (lo.ln()..hi.ln()).prop_map(f64::exp)
+}
+
+/// A fresh, empty directory for one test, unique to the test crate, `name` and this process.
+pub fn scratch_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "refray-{}-{name}-{}",
+        env!("CARGO_CRATE_NAME"),
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
