@@ -24,6 +24,9 @@ bash scripts/setup-validation.sh
 echo "== cargo test (with Embree)"
 cargo test --features embree
 
+echo "== validation modules: no import cycle"
+.venv/bin/python validation/check_imports.py >/dev/null
+
 echo "== Mitsuba 3 validation (${mode[*]})"
 cargo build --release --features embree
 .venv/bin/python validation/validate.py "${mode[@]}"

@@ -13,7 +13,8 @@ page, and ``atlas.json`` with a one-line finding per method):
    default render of the untransformed scene (the image the validation suite checks against
    Mitsuba). Each transformed scene is rendered with the default methods and with variants
    that each change one method; a pixel is wrong where any channel has
-   |delta| > 1e-2 * ref + 1e-3 * S (S = the reference's 99.9th percentile), *darker* (acne,
+   |delta| > 1e-2 * ref + 1e-3 * S (S = the reference's bright level, ``compare.image_scale``,
+   as in the validation's tolerances), *darker* (acne,
    lost light: self-shadowing, missing hits) or *brighter* (leaks: light or background seen
    through geometry) by the sign of its worst channel; RMSE is relative to S.
 2. **Watertightness.** ``examples/watertight.rs`` shoots rays from inside closed meshes at
@@ -41,10 +42,16 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import compare  # noqa: E402
+import reference  # noqa: E402
+from reference import read_exr  # noqa: E402
+
+REPO = reference.REPO
 OUT = REPO / "validation" / "report" / "atlas"
 WORK = REPO / "validation" / "out" / "atlas"
-REFRAY = REPO / "target" / "release" / "refray"
+REFRAY = reference.DEFAULT_REFRAY
 SCENES = ("seed-room", "glass-torus")
 # A unit vector in f64 (0.48² + 0.6² + 0.64² = 1), oblique to every axis.
 DIRECTION = np.array([0.48, 0.6, 0.64])
@@ -253,24 +260,10 @@ def settings() -> list[dict]:
 # ---------------------------------------------------------------------------------------------
 # Rendering and judging
 
-def read_exr(path: Path) -> np.ndarray:
-    os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1")
-    import mitsuba as mi
-    if mi.variant() is None:
-        mi.set_variant("scalar_rgb")
-    return np.array(mi.Bitmap(str(path)), dtype=np.float64)[..., :3]
-
-
 def render(scene: Path, out: Path, size: tuple, spp: int, args=()) -> float:
-    cmd = [str(REFRAY), "render", str(scene), "-o", str(out), "--spp", str(spp),
-           "-D", f"width={size[0]}", "-D", f"height={size[1]}", *args]
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.unlink(missing_ok=True)
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0 or not out.exists():
-        raise RuntimeError(f"refray failed: {' '.join(cmd)}\n{proc.stderr[-2000:]}")
-    return time.perf_counter() - t0
+    """refray's render of ``scene`` at ``size`` and ``spp``; its wall-clock time in seconds."""
+    params = {"spp": spp, "width": size[0], "height": size[1]}
+    return reference.run_refray(REFRAY, scene, out, params, extra_args=tuple(args))
 
 
 def judge(img: np.ndarray, ref: np.ndarray, s: float) -> dict:
@@ -309,7 +302,7 @@ def sweep(size, spp) -> list[dict]:
         ref_path = WORK / scene / "reference.exr"
         render(src, ref_path, size, spp)
         ref = read_exr(ref_path)
-        s = float(np.percentile(ref, 99.9))
+        s = compare.image_scale(ref)
         for st in settings():
             xml = WORK / scene / st["name"] / "scene.xml"
             absolute = WORK / scene / st["name"] / "absolute.xml"
@@ -555,7 +548,7 @@ def plot_strip(rows: list[dict], path: Path) -> list[dict]:
     fig, axes = plt.subplots(len(unique), 4, figsize=(12, 2.1 * len(unique)), squeeze=False)
     for i, p in enumerate(unique):
         ref = read_exr(WORK / p["scene"] / "reference.exr")
-        s = float(np.percentile(ref, 99.9))
+        s = compare.image_scale(ref)
         show = 0.9 / float(np.percentile(ref, 98))  # the seed room's lights would hide the room
         img = read_exr(REPO / p["exr"])
         default = next(r for r in rows if r["scene"] == p["scene"] and r["name"] == p["name"]
@@ -750,7 +743,8 @@ def main(argv=None) -> int:
                    f"1e6 and translated by 1e0 … 1e5 along (0.48, 0.6, 0.64); reference: the "
                    f"default render of the untransformed scene; a pixel is wrong where any "
                    f"channel is off by more than {REL_TOL:g}·ref + {ABS_TOL:g}·S (S = the "
-                   f"reference's 99.9th percentile)."),
+                   f"reference's bright level, its {compare.BRIGHT_PERCENTILE:g}th percentile of the "
+                   f"per-pixel largest channel)."),
         "findings": lines, "strip": strip, "fresnel_agrees_with_mitsuba": fresnel_ok,
         "sweep": rows, "watertight": census,
         "part_seconds": parts, "seconds": time.perf_counter() - t0}

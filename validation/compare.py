@@ -111,9 +111,18 @@ UNSTABLE_FRACTION = 0.01
 ALPHA = 0.01
 
 
+BRIGHT_PERCENTILE = 99.9
+
+
 def image_scale(reference: np.ndarray) -> float:
-    """The bright level S of an image: 99.9th percentile of the per-pixel largest channel."""
-    s = float(np.percentile(reference.max(axis=2), 99.9))
+    """The bright level S of an image: the BRIGHT_PERCENTILE-th percentile of the per-pixel
+    largest channel (1 for a black image). Every tolerance that scales with "how bright the
+    image is" uses this one definition (the atlas too). Per pixel, not over the channel values
+    pooled: S stands for the radiance a point would have without a vanishing factor, so a
+    saturated pixel (1, 0, 0) counts as bright, where pooling would let its dark channels pull
+    S down by hue; the 99.9th percentile, not the maximum, so a few lights or highlights seen
+    directly do not set it."""
+    s = float(np.percentile(reference.max(axis=2), BRIGHT_PERCENTILE))
     return s if s > 0 else 1.0
 
 

@@ -2,7 +2,8 @@
 
 Plots refray's exact and Schlick reflectance (printed by ``examples/fresnel_curves.rs``) for
 glass and diamond (from outside and from inside, where total internal reflection starts at the
-critical angle) and for the RGB gold, aluminium and chromium of the validation scenes, checks
+critical angle) and for the RGB gold, aluminium and chromium of the validation scenes (their
+eta and k from conventions.json, as refray's example takes them), checks
 refray's exact values against Mitsuba's own ``mi.fresnel`` / ``mi.fresnel_conductor`` (an
 independent implementation; they must agree to 1e-5), and writes
 validation/report/atlas/fresnel.png, fresnel.csv and fresnel.json with a one-line finding per
@@ -16,14 +17,17 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import reference  # noqa: E402
+
+REPO = reference.REPO
 OUT = REPO / "validation" / "report" / "atlas"
 AGREEMENT = 1e-5
 
@@ -37,12 +41,9 @@ def refray_table() -> list[dict]:
 
 def mitsuba_exact(rows: list[dict]) -> np.ndarray:
     """Mitsuba's exact reflectance for every row (scalar_rgb: plain floats)."""
-    os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1")
-    import mitsuba as mi
+    mi = reference.mw.mi
     mi.set_variant("scalar_rgb")
-    conductors = {"gold": ((0.143119, 0.374957, 1.44248), (3.98316, 2.38572, 1.60322)),
-                  "aluminium": ((1.65746, 0.880369, 0.521229), (9.22387, 6.26952, 4.837)),
-                  "chromium": ((4.36968, 2.9167, 1.6547), (5.20643, 4.23136, 3.75495))}
+    conductors = reference.CONDUCTORS
     dielectrics = {"glass": 1.5, "diamond": 2.417}
     out = []
     for r in rows:

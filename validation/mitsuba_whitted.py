@@ -344,6 +344,14 @@ def scene_max_depth(scene) -> int:
     return integrator.max_depth
 
 
+def cell_centre(pixel, cell, inv_n):
+    """Raster coordinate of camera sample ``cell`` (0..N-1) of ``pixel`` along one axis (or
+    both, for 2-vectors): ``pixel + (cell + 0.5) * (1/N)``, the operations of refray's
+    ``render::cell_centre``, in the type of the arguments (Dr.Jit float32 here, numpy float64
+    for the analytic check)."""
+    return pixel + (cell + 0.5) * inv_n
+
+
 def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False,
                    seed: int = 0, max_lanes: int = 1 << 22,
                    offset_scale: float = 1.0,
@@ -389,8 +397,8 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
         py = pixel // width + y0
         ci = cell % n
         cj = cell // n
-        offset = (mi.Point2f(mi.Float(ci), mi.Float(cj)) + 0.5) * inv_n
-        position = mi.Point2f(mi.Float(px), mi.Float(py)) + offset
+        position = cell_centre(mi.Point2f(mi.Float(px), mi.Float(py)),
+                               mi.Point2f(mi.Float(ci), mi.Float(cj)), inv_n)
         if displacement != (0.0, 0.0):
             position += mi.ScalarVector2f(displacement)
         position = dr.fma(position, scale, 0.0)

@@ -20,7 +20,7 @@ How each error is made, without touching a renderer's normal code paths:
   ``mutation`` property.
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
-power before refray exists).
+power before refray exists). Run it with ``validate.py --mutations``.
 """
 
 from __future__ import annotations
@@ -32,10 +32,8 @@ from pathlib import Path
 import numpy as np
 
 import compare
-import mitsuba_whitted as mw
-import render
-
-SCENES_DIR = render.REPO / "scenes"
+import reference
+from reference import SCENES_DIR
 
 # name -> (kind, how, scenes)
 MUTATIONS = {
@@ -88,14 +86,14 @@ def add_integrator_mutation(text: str, mutation: str) -> str:
 
 def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, work: Path):
     kind = MUTATIONS[mutation][0]
-    text = render.absolutise_paths(scene.read_text(), scene.parent)
+    text = reference.absolutise_paths(scene.read_text(), scene.parent)
     work.mkdir(parents=True, exist_ok=True)
     if refray_bin is not None:
         if kind == "scene":
             text = edit_scene(text, mutation)
         path = work / f"{scene.stem}-{mutation}.xml"
         path.write_text(text)
-        img, _ = render.render_refray(refray_bin, path, work / f"{scene.stem}-{mutation}.exr",
+        img, _ = reference.render_refray(refray_bin, path, work / f"{scene.stem}-{mutation}.exr",
                                       params, extra_args=REFRAY_ARGS.get(mutation, ()))
     else:
         if kind == "scene":
@@ -107,7 +105,7 @@ def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, w
         else:
             path = work / f"{scene.stem}-{mutation}.xml"
             path.write_text(text)
-            img = render.render_mitsuba_film(render.load_mitsuba(path, params))
+            img = reference.render_mitsuba_film(reference.load_mitsuba(path, params))
     if kind == "image":
         img = np.roll(img, 1, axis=1)
         img[:, 0] = 0.0
@@ -115,8 +113,6 @@ def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, w
 
 
 def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> dict:
-    import validate  # the scene settings and the Mitsuba reference live there
-
     t0 = time.perf_counter()
     refs = {}
     results = []
@@ -124,9 +120,9 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> d
         caught_by, weak_caught = [], False
         for name in scenes:
             scene = SCENES_DIR / f"{name}.xml"
-            params = validate.settings_for(scene, quick)
+            params = reference.settings_for(scene, quick)
             if name not in refs:
-                refs[name] = validate.MitsubaReference(scene, params, True, paths_per_pixel)
+                refs[name] = reference.MitsubaReference(scene, params, True, paths_per_pixel)
             ref = refs[name]
             try:
                 img = candidate_image(mutation, scene, params, ref, refray_bin,
@@ -166,10 +162,3 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> d
             "results": results, "all_caught": all(r["caught"] for r in results),
             "seconds": time.perf_counter() - t0}
 
-
-if __name__ == "__main__":
-    import sys
-
-    import validate
-
-    sys.exit(validate.main(sys.argv[1:] + ["--mutations"]))

@@ -6,8 +6,8 @@ on the same machine, and its image is compared with one converged reference.
 
 Conventions (the validation suite's, reused rather than restated):
 
-- Renderers are run as ``render`` runs them: refray's CLI on the scene file with ``--spp``
-  and ``-D width/height`` (``render.render_refray``); Mitsuba through ``mi.load_file`` of the
+- Renderers are run as ``reference`` runs them: refray's CLI on the scene file with ``--spp``
+  and ``-D width/height`` (``reference.render_refray``); Mitsuba through ``mi.load_file`` of the
   same XML with the ``whitted`` integrator of ``mitsuba_whitted``, rendered by ``mi.render``.
 - Reference: Mitsuba's exact mode (the N x N cell centres, both dielectric lobes enumerated,
   checked by validate.py) at a high N, extrapolated to a zero ray offset as validate.py does
@@ -17,7 +17,8 @@ Conventions (the validation suite's, reused rather than restated):
   of ``mitsuba_whitted.render_samples`` would not fit at N = 32) and is checked against
   ``render_samples`` at N = 2 in every run.
 - Errors as refray's ``compare``: RMSE over all pixels and channels, and relative MSE,
-  the mean over pixels and channels of (test - ref)^2 / (ref^2 + 0.01).
+  the mean over pixels and channels of (test - ref)^2 / (ref^2 + c), c the offset of
+  conventions.json (``reference.rel_mse``).
 - Output files as fresnel_curves.py: one PNG, one CSV, one JSON in validation/report/atlas,
   findings printed; report.py adds the PNG, table and findings to index.html if they exist
   (and this script rewrites index.html from summary.json if validate.py has written one).
@@ -75,10 +76,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import mitsuba_whitted as mw  # noqa: E402
-import render  # noqa: E402
-from validate import OFFSET_SCALES  # noqa: E402
+import reference  # noqa: E402
+from reference import OFFSET_SCALES  # noqa: E402
 
-REPO = render.REPO
+REPO = reference.REPO
 OUT = REPO / "validation" / "report" / "atlas"
 WORK = REPO / "validation" / "out" / "speed_accuracy"
 CHEAP_SECONDS = 12.0  # first render under this: 3 timed renders (median), else 1
@@ -111,8 +112,7 @@ def load_average() -> dict:
 
 def errors(image: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
     """(RMSE, relative MSE) over all pixels and channels, as refray's ``compare``."""
-    d2 = (image - ref) ** 2
-    return float(np.sqrt(d2.mean())), float((d2 / (ref ** 2 + 1e-2)).mean())
+    return float(np.sqrt(((image - ref) ** 2).mean())), reference.rel_mse(image, ref)
 
 
 # --- the reference ------------------------------------------------------------------------
@@ -139,8 +139,9 @@ def cell_centre_means(scene, n: int, offset_scale: float, max_lanes: int = 1 << 
         pixel = idx // cells
         px = pixel % width
         py = pixel // width + y0
-        offset = (mi.Point2f(mi.Float(cell % n), mi.Float(cell // n)) + 0.5) * inv_n
-        position = dr.fma(mi.Point2f(mi.Float(px), mi.Float(py)) + offset, scale, 0.0)
+        position = mw.cell_centre(mi.Point2f(mi.Float(px), mi.Float(py)),
+                                  mi.Point2f(mi.Float(cell % n), mi.Float(cell // n)), inv_n)
+        position = dr.fma(position, scale, 0.0)
         sampler.seed(0, lanes)
         ray, ray_weight = sensor.sample_ray(mi.Float(0.0), mi.Float(0.5), position,
                                             mi.Point2f(0.5, 0.5))
@@ -164,8 +165,7 @@ def make_reference(scene, n: int) -> dict:
     if self_check > 1e-6 * max(float(np.max(np.abs(check))), 1.0):
         raise SystemExit(f"reference tracer disagrees with render_samples: {self_check:.3g}")
     scaled = {k: cell_centre_means(scene, n, k) for k in OFFSET_SCALES}
-    zero = 2 * scaled[k3] - scaled[k2]
-    uncertainty = np.abs(zero - (2 * scaled[k2] - scaled[k1]))
+    zero, uncertainty = reference.zero_offset(scaled)
     return {"image": zero, "n": n, "seconds": time.perf_counter() - t0,
             "offset_scales": [k1, k2, k3],
             "extrapolation_uncertainty_rmse": float(np.sqrt((uncertainty ** 2).mean())),
@@ -224,10 +224,10 @@ def refray_setting(binary, path, params, n, accel, fresnel, work) -> Setting:
     exr = work / f"{path.stem}-{accel}-{fresnel}-n{n}.exr"
 
     def run(_round):
-        image, wall = render.render_refray(
+        image, wall = reference.render_refray(
             binary, path, exr, dict(params, spp=n * n),
             extra_args=("--accel", accel, "--fresnel", fresnel, "-q"))
-        side = json.loads(exr.with_suffix(".json").read_text())
+        side = reference.read_sidecar(exr)
         stats = side["stats"]
         if side["settings"]["samples_per_axis"] != n:
             raise SystemExit(f"refray rendered N = {side['settings']['samples_per_axis']}, not {n}")
@@ -271,7 +271,7 @@ def mitsuba_setting(scene, spp, n, integrator=None) -> Setting:
 
 def stochastic_scene(path: Path, params: dict):
     """The scene with an ``independent`` sampler in place of its stratified one."""
-    text = render.absolutise_paths(path.read_text(), path.parent)
+    text = reference.absolutise_paths(path.read_text(), path.parent)
     text, count = re.subn(r"<sampler\b.*?</sampler>",
                           '<sampler type="independent"><integer name="sample_count" '
                           'value="$spp"/></sampler>', text, flags=re.S)
@@ -284,7 +284,7 @@ def run_scene(name: str, cfg: dict, binary: Path, log) -> dict:
     path = REPO / "scenes" / f"{name}.xml"
     params = {"width": cfg["width"], "height": cfg["height"]}
     load_before = load_average()
-    scene = render.load_mitsuba(path, dict(params, spp=1))
+    scene = reference.load_mitsuba(path, dict(params, spp=1))
     log(f"{name} {cfg['width']}x{cfg['height']}: reference, Mitsuba exact N = {cfg['ref_n']} "
         f"at offset scales {', '.join(f'1/{round(1 / k)}' for k in OFFSET_SCALES)} ...")
     ref = make_reference(scene, cfg["ref_n"])
@@ -331,7 +331,7 @@ def jit_probe(width: int, height: int, spp: int) -> dict:
     out = {"width": width, "height": height, "spp": spp}
     for mode in ("exact", "stochastic"):
         if mode == "exact":
-            scene, integrator = render.load_mitsuba(path, params), None
+            scene, integrator = reference.load_mitsuba(path, params), None
         else:
             scene = stochastic_scene(path, params)
             integrator = mi.load_dict({"type": "whitted", "mode": "stochastic",
@@ -536,7 +536,7 @@ def plot(scenes: list, path: Path, mode: str, note: str) -> None:
         cfg = scene["settings"]
         for ax, metric, short, ylabel in (
                 (row[0], "rmse", "RMSE", "RMSE (radiance)"),
-                (row[1], "rel_mse", "relative MSE", "relative MSE  mean Δ²/(ref²+0.01)")):
+                (row[1], "rel_mse", "relative MSE", f"relative MSE  mean Δ²/(ref²+{reference.REL_MSE_OFFSET:g})")):
             for key, style in STYLE.items():
                 pts = curve(scene["runs"], *key)
                 if not pts:
@@ -625,7 +625,7 @@ def setting_row(scene, s: Setting) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Render time against error, refray and Mitsuba.")
     ap.add_argument("--quick", action="store_true", help="small images, fewer settings")
-    ap.add_argument("--refray", type=Path, default=render.DEFAULT_REFRAY)
+    ap.add_argument("--refray", type=Path, default=reference.DEFAULT_REFRAY)
     ap.add_argument("--jit-probe", metavar="W,H,SPP", help=argparse.SUPPRESS)
     ap.add_argument("scenes", nargs="*", help="subset of: " + ", ".join(FULL))
     args = ap.parse_args(argv)
@@ -711,7 +711,7 @@ def main(argv=None) -> int:
                    f"< {CHEAP_SECONDS} s, else 1 timed render."),
         "error": ("against Mitsuba exact at the reference N, extrapolated to a zero ray offset "
                   "(2 L(1/32) - L(1/16)); rmse over pixels and channels, rel_mse = "
-                  "mean (Δ²/(ref²+0.01))"),
+                  f"mean (Δ²/(ref²+{reference.REL_MSE_OFFSET:g}))"),
         "findings": lines,
         "jit_cold_cache": jit,
         "scenes": [{"name": sc["name"], **sc["settings"],
@@ -726,7 +726,8 @@ def main(argv=None) -> int:
     validation_summary = OUT.parent / "summary.json"
     if validation_summary.exists():  # index.html gets the chart's section (report.py)
         import report
-        report.write_html(OUT.parent, json.loads(validation_summary.read_text()))
+        report.write_html(OUT.parent,
+                          reference.read_versioned_json(validation_summary, "validation_summary"))
 
     log("")
     log(f"{'scene':<12} {'renderer':<8} {'variant':<10} {'accel':<6} {'N':>3} {'spp':>5} "

@@ -45,14 +45,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import compare  # noqa: E402
 import mitsuba_whitted as mw  # noqa: E402
-import render  # noqa: E402
+import mutations  # noqa: E402
+import reference  # noqa: E402
 import report  # noqa: E402
+from reference import CONDITIONING_SCALES, SCENES_DIR  # noqa: E402
 
-SCENES_DIR = render.REPO / "scenes"
-QUICK = {"width": 150, "height": 100, "spp": 4}
 QUICK_STOCHASTIC = ("glass-sphere-stripes", "inside-glass")
-OFFSET_SCALES = (1 / 8, 1 / 16, 1 / 32)  # Mitsuba ray-offset scales for the extrapolation
-CONDITIONING_SCALES = (1 / 128, 1 / 256)  # smaller scales: ill-conditioned samples (compare)
 PATHS_PER_PIXEL = 1024  # stochastic: random lobe choices per pixel, over all its N*N cells
 
 
@@ -73,20 +71,6 @@ def resolve_scenes(names: list) -> list:
 def scene_purpose(path: Path) -> str:
     m = re.match(r"\s*<!--(.*?)-->", path.read_text(), re.S)
     return m.group(1).strip() if m else ""
-
-
-def settings_for(path: Path, quick: bool) -> dict:
-    d = render.scene_defaults(path)
-    if quick:
-        return dict(QUICK)
-    return {"width": int(d["width"]), "height": int(d["height"]), "spp": int(d["spp"])}
-
-
-def samples_per_axis(spp: int) -> int:
-    n = int(round(spp ** 0.5))
-    if n * n != spp:
-        raise SystemExit(f"spp must be a square (N x N cell centres), got {spp}")
-    return n
 
 
 # --- the analytic check -------------------------------------------------------------------
@@ -124,9 +108,9 @@ def analytic_diffuse_plane(path: Path, width: int, height: int, n: int) -> np.nd
                _floats(e.find("rgb[@name='intensity']").get("value")))
               for e in root.findall("emitter[@type='point']")]
 
-    off = (np.arange(n) + 0.5) / n
-    px = (np.arange(width)[:, None] + off[None, :]).ravel()  # (W*n,)
-    py = (np.arange(height)[:, None] + off[None, :]).ravel()
+    cells = np.arange(n)[None, :]
+    px = mw.cell_centre(np.arange(width)[:, None], cells, 1 / n).ravel()  # (W*n,)
+    py = mw.cell_centre(np.arange(height)[:, None], cells, 1 / n).ravel()
     X, Y = np.meshgrid(px, py)  # (H*n, W*n)
     d = (right[None, None] * ((2 * X / width - 1) * tx)[..., None]
          + cam_up[None, None] * ((1 - 2 * Y / height) * ty)[..., None] + forward[None, None])
@@ -177,45 +161,11 @@ def check_stochastic(name, test, st, labels, region_names, flip_mask=None, ref=N
     return {"name": name, "passed": r.passed, "detail": detail, "numbers": r.summary()}, r
 
 
-class MitsubaReference:
-    """Everything Mitsuba computes for one scene at one setting (reused by the mutations)."""
-
-    def __init__(self, path: Path, params: dict, stochastic: bool, paths_per_pixel: int):
-        n = samples_per_axis(params["spp"])
-        self.path, self.params, self.n = path, params, n
-        t0 = time.perf_counter()
-        scene = render.load_mitsuba(path, params)
-        self.film = render.render_mitsuba_film(scene)
-        self.exact = mw.render_samples(scene, n)
-        # Mitsuba's image extrapolated to a zero ray offset, and that estimate's uncertainty
-        # (see compare's module doc).
-        # Per sample first, for the conditioning test; the pixel values are their means.
-        k1, k2, k3 = OFFSET_SCALES
-        scaled = {k: mw.render_samples(scene, n, offset_scale=k).samples for k in OFFSET_SCALES}
-        zero = 2 * scaled[k3].astype(np.float64) - scaled[k2]
-        uncertainty = np.abs(zero - (2 * scaled[k2].astype(np.float64) - scaled[k1]))
-        self.zero_offset = zero.mean(axis=2)
-        self.offset_uncertainty = uncertainty.mean(axis=2)
-        self.offset_effect = float(np.max(np.abs(self.zero_offset - self.exact.mean)))
-        # Samples whose value is not a smooth function of the offset (compare's module doc).
-        probes = {k: mw.render_samples(scene, n, offset_scale=k).samples
-                  for k in CONDITIONING_SCALES}
-        self.conditioning = compare.offset_conditioning(
-            zero, scaled[k3], k3, probes, uncertainty, compare.image_scale(self.zero_offset))
-        del scaled, zero, uncertainty, probes
-        self.labels, self.region_names = compare.regions_of(self.exact.first_hit,
-                                                            self.exact.shape_names)
-        repetitions = max(2, paths_per_pixel // (n * n))
-        self.stochastic = (mw.render_samples(scene, n, repetitions, stochastic=True, seed=1)
-                           if stochastic else None)
-        self.seconds = time.perf_counter() - t0
-
-
 def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path | None,
                    out_dir: Path, paths_per_pixel: int) -> dict:
     name = path.stem
     t0 = time.perf_counter()
-    ref = MitsubaReference(path, params, stochastic, paths_per_pixel)
+    ref = reference.MitsubaReference(path, params, stochastic, paths_per_pixel)
     checks = []
     c, _ = check_exact("mitsuba-film-vs-trace", ref.film, ref.exact.mean, ref.exact.samples)
     checks.append(c)
@@ -239,7 +189,7 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
 
     if refray_bin is not None:
         try:
-            test, secs = render.render_refray(refray_bin, path, out_dir / "exr" / f"{name}.exr",
+            test, secs = reference.render_refray(refray_bin, path, out_dir / "exr" / f"{name}.exr",
                                               params)
             entry["refray_seconds"] = secs
         except Exception as e:  # a crash or a missing CLI is a failed check, with its message
@@ -288,8 +238,8 @@ def main(argv=None) -> int:
     mode.add_argument("--quick", action="store_true", help="150x100, 4 spp (default)")
     mode.add_argument("--full", action="store_true", help="each scene's own defaults")
     ap.add_argument("--mitsuba-only", action="store_true", help="skip refray (checks 1-3)")
-    ap.add_argument("--refray", type=Path, default=render.DEFAULT_REFRAY)
-    ap.add_argument("--out", type=Path, default=render.REPO / "validation" / "report")
+    ap.add_argument("--refray", type=Path, default=reference.DEFAULT_REFRAY)
+    ap.add_argument("--out", type=Path, default=reference.REPO / "validation" / "report")
     ap.add_argument("--paths-per-pixel", type=int, default=PATHS_PER_PIXEL,
                     help="stochastic checks: paths per pixel (N*N cells x repetitions)")
     ap.add_argument("--stochastic", default=None,
@@ -315,7 +265,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     entries = []
     for path in scenes:
-        params = settings_for(path, quick)
+        params = reference.settings_for(path, quick)
         e = validate_scene(path, params, path.stem in stoch, refray_bin, args.out,
                            args.paths_per_pixel)
         entries.append(e)
@@ -324,12 +274,14 @@ def main(argv=None) -> int:
             print(f"   {'ok  ' if c['passed'] else 'FAIL'} {c['name']}: {c['detail']}")
         sys.stdout.flush()
 
-    summary = {"mode": ("quick" if quick else "full") + (", Mitsuba only (refray not run)"
+    summary = {"schema_version": reference.SCHEMA_VERSION["validation_summary"],
+               "mode": ("quick" if quick else "full") + (", Mitsuba only (refray not run)"
                                                          if args.mitsuba_only else ""),
                "mitsuba": mw.mi.__version__,
                "variant": variant, "scenes": entries,
                "tolerance": (f"exact: |Δ| <= {compare.REL:g}·max(|a|,|b|) + {compare.ABS:g}·S "
-                             f"(S = 99.9th percentile of the image), silhouette flips <= "
+                             f"(S = {compare.BRIGHT_PERCENTILE:g}th percentile of the image's per-pixel "
+                             f"largest channel), silhouette flips <= "
                              f"{compare.FLIP_FRACTION:.1%} of pixels; unstable outliers within "
                              f"Mitsuba's own values at offset scales "
                              f"{', '.join(f'1/{round(1 / k)}' for k in CONDITIONING_SCALES)}, "
@@ -338,7 +290,6 @@ def main(argv=None) -> int:
                              f"α = {compare.ALPHA} per pixel and per region, "
                              f"{args.paths_per_pixel} random-lobe paths per pixel")}
     if args.mutations:
-        import mutations
         summary["mutations"] = mutations.run_suite(refray_bin, quick, args.out,
                                                    args.paths_per_pixel)
     summary["seconds"] = time.perf_counter() - t0

@@ -1,0 +1,194 @@
+"""What every validation script shares: the two renderers, their images and the reference.
+
+This module owns how refray's command line and Mitsuba are invoked and how their images are
+read: refray writes float32 linear RGB OpenEXR (``refray render SCENE -o OUT.exr --spp N
+-D width=W -D height=H``), which is read back with Mitsuba's own ``Bitmap``; Mitsuba renders
+the same XML through ``mi.load_file`` with the same ``$spp``/``$width``/``$height`` values.
+Scene copies made for mutations get absolute mesh paths, so they can live anywhere.
+
+It also owns the Mitsuba reference of a scene (``MitsubaReference``: the exact image
+extrapolated to a zero ray offset, see ``compare``), the settings validation renders at, and
+the quantities shared with refray's Rust side, read from ``conventions.json`` at the
+repository root (the relative-MSE offset, the metals' eta and k, the JSON schema versions).
+Mitsuba itself is imported through ``mitsuba_whitted``, which points Dr.Jit at LLVM first.
+
+Layering: ``compare`` and ``mitsuba_whitted`` import no other validation module, this one
+imports only those two, and the scripts (validate, mutations, atlas, speed_accuracy,
+fresnel_curves) import this one, never each other (except validate running mutations).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+import compare
+import mitsuba_whitted as mw
+
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT_REFRAY = REPO / "target" / "release" / "refray"
+SCENES_DIR = REPO / "scenes"
+
+CONVENTIONS_PATH = REPO / "conventions.json"
+CONVENTIONS = json.loads(CONVENTIONS_PATH.read_text())
+REL_MSE_OFFSET = CONVENTIONS["rel_mse_offset"]
+SCHEMA_VERSION = CONVENTIONS["schema_version"]  # by file kind: render_sidecar, ...
+CONDUCTORS = {name: (tuple(m["eta"]), tuple(m["k"]))
+              for name, m in CONVENTIONS["conductors"].items() if name != "why"}
+
+QUICK = {"width": 150, "height": 100, "spp": 4}
+OFFSET_SCALES = (1 / 8, 1 / 16, 1 / 32)  # Mitsuba ray-offset scales for the extrapolation
+CONDITIONING_SCALES = (1 / 128, 1 / 256)  # smaller scales: ill-conditioned samples (compare)
+
+
+def read_versioned_json(path: Path, kind: str) -> dict:
+    """A JSON file exchanged with refray, refused unless its ``schema_version`` is this
+    checkout's for ``kind`` (a key of conventions.json's ``schema_version``)."""
+    data = json.loads(Path(path).read_text())
+    expected = SCHEMA_VERSION[kind]
+    found = data.get("schema_version") if isinstance(data, dict) else None
+    if found != expected:
+        raise ValueError(f"{path}: schema_version {found}, but this checkout reads {kind} "
+                         f"version {expected}")
+    return data
+
+
+def read_sidecar(exr: Path) -> dict:
+    """The JSON sidecar refray writes beside ``exr``."""
+    return read_versioned_json(Path(exr).with_suffix(".json"), "render_sidecar")
+
+
+def rel_mse(image: np.ndarray, ref: np.ndarray) -> float:
+    """Relative MSE over all pixels and channels, as refray's ``compare``."""
+    return float(((image - ref) ** 2 / (ref ** 2 + REL_MSE_OFFSET)).mean())
+
+
+def scene_defaults(path: Path) -> dict:
+    """The scene's ``<default name=... value=...>`` parameters."""
+    text = Path(path).read_text()
+    return dict(re.findall(r'<default\s+name="(\w+)"\s+value="([^"]*)"\s*/>', text))
+
+
+def load_mitsuba(path: Path, params: dict):
+    mi = mw.mi
+    return mi.load_file(str(path), **{k: str(v) for k, v in params.items()})
+
+
+def render_mitsuba_film(scene) -> np.ndarray:
+    """Mitsuba's own render loop (sampler, film, box filter) with the scene's integrator."""
+    img = mw.mi.render(scene)
+    return np.array(img, dtype=np.float64)[..., :3]
+
+
+def read_exr(path: Path) -> np.ndarray:
+    """A float32 RGB(A) EXR as float64 RGB."""
+    if mw.mi.variant() is None:  # Bitmap needs a variant; reading needs no JIT backend
+        mw.mi.set_variant("scalar_rgb")
+    bmp = mw.mi.Bitmap(str(path))
+    if bmp.component_format() != mw.mi.Struct.Type.Float32:
+        raise ValueError(f"{path}: expected float32 EXR, found {bmp.component_format()}")
+    return np.array(bmp, dtype=np.float64)[..., :3]
+
+
+def run_refray(binary: Path, scene: Path, out_exr: Path, params: dict,
+               env: dict | None = None, extra_args: tuple = ()) -> float:
+    """Render with refray's CLI; returns the wall-clock time in seconds."""
+    cmd = [str(binary), "render", str(scene), "-o", str(out_exr), *extra_args]
+    for key, value in params.items():
+        if key == "spp":
+            cmd += ["--spp", str(value)]
+        else:
+            cmd += ["-D", f"{key}={value}"]
+    out_exr.parent.mkdir(parents=True, exist_ok=True)
+    out_exr.unlink(missing_ok=True)  # never judge a stale image
+    full_env = dict(os.environ, **(env or {}))
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=full_env)
+    seconds = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"refray failed ({proc.returncode}): {' '.join(cmd)}\n"
+                           f"{proc.stderr.strip()[-2000:]}")
+    if not out_exr.exists():
+        raise RuntimeError(f"refray exited 0 but wrote no {out_exr.name}: {' '.join(cmd)}")
+    return seconds
+
+
+def render_refray(binary: Path, scene: Path, out_exr: Path, params: dict,
+                  env: dict | None = None, extra_args: tuple = ()) -> tuple[np.ndarray, float]:
+    """Render with refray's CLI; returns the image and the wall-clock time in seconds."""
+    seconds = run_refray(binary, scene, out_exr, params, env, extra_args)
+    return read_exr(out_exr), seconds
+
+
+def absolutise_paths(xml_text: str, scene_dir: Path) -> str:
+    """Make relative ``filename`` values absolute, so a scene copy can live elsewhere."""
+    def fix(m):
+        value = m.group(2)
+        if not os.path.isabs(value):
+            value = str((scene_dir / value).resolve())
+        return f'{m.group(1)}"{value}"'
+    return re.sub(r'(<string\s+name="filename"\s+value=)"([^"]*)"', fix, xml_text)
+
+
+# --- the settings and the Mitsuba reference -----------------------------------------------
+
+def settings_for(path: Path, quick: bool) -> dict:
+    """Width, height and spp of a validation run: QUICK, or the scene's own defaults."""
+    d = scene_defaults(path)
+    if quick:
+        return dict(QUICK)
+    return {"width": int(d["width"]), "height": int(d["height"]), "spp": int(d["spp"])}
+
+
+def samples_per_axis(spp: int) -> int:
+    n = int(round(spp ** 0.5))
+    if n * n != spp:
+        raise SystemExit(f"spp must be a square (N x N cell centres), got {spp}")
+    return n
+
+
+def zero_offset(scaled: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Mitsuba's renders at the OFFSET_SCALES (``scaled[k]``) extrapolated linearly to a zero
+    ray offset, L0 = 2 L(k3) - L(k2), and that estimate's uncertainty, the change of the
+    extrapolation when the offsets are doubled (see ``compare``'s module doc)."""
+    k1, k2, k3 = OFFSET_SCALES
+    zero = 2 * scaled[k3].astype(np.float64) - scaled[k2]
+    uncertainty = np.abs(zero - (2 * scaled[k2].astype(np.float64) - scaled[k1]))
+    return zero, uncertainty
+
+
+class MitsubaReference:
+    """Everything Mitsuba computes for one scene at one setting (reused by the mutations)."""
+
+    def __init__(self, path: Path, params: dict, stochastic: bool, paths_per_pixel: int):
+        n = samples_per_axis(params["spp"])
+        self.path, self.params, self.n = path, params, n
+        t0 = time.perf_counter()
+        scene = load_mitsuba(path, params)
+        self.film = render_mitsuba_film(scene)
+        self.exact = mw.render_samples(scene, n)
+        # Per sample first, for the conditioning test; the pixel values are their means.
+        scaled = {k: mw.render_samples(scene, n, offset_scale=k).samples for k in OFFSET_SCALES}
+        zero, uncertainty = zero_offset(scaled)
+        self.zero_offset = zero.mean(axis=2)
+        self.offset_uncertainty = uncertainty.mean(axis=2)
+        self.offset_effect = float(np.max(np.abs(self.zero_offset - self.exact.mean)))
+        # Samples whose value is not a smooth function of the offset (compare's module doc).
+        probes = {k: mw.render_samples(scene, n, offset_scale=k).samples
+                  for k in CONDITIONING_SCALES}
+        k3 = OFFSET_SCALES[-1]
+        self.conditioning = compare.offset_conditioning(
+            zero, scaled[k3], k3, probes, uncertainty, compare.image_scale(self.zero_offset))
+        del scaled, zero, uncertainty, probes
+        self.labels, self.region_names = compare.regions_of(self.exact.first_hit,
+                                                            self.exact.shape_names)
+        repetitions = max(2, paths_per_pixel // (n * n))
+        self.stochastic = (mw.render_samples(scene, n, repetitions, stochastic=True, seed=1)
+                           if stochastic else None)
+        self.seconds = time.perf_counter() - t0
