@@ -22,7 +22,7 @@ use crate::ray::{Ray, offset_ray_origin};
 use crate::scene::{Interaction, Scene};
 
 /// Counts of rays cast, by kind.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct RayCounts {
     pub camera: u64,
     /// Reflected and refracted rays.

@@ -9,7 +9,8 @@
 //! - [`ray`]: rays, error bounds and spawned-ray offsets;
 //! - [`bsdf`], [`fresnel`], [`light`]: what a surface and a light do;
 //! - [`integrator`]: where a ray gets its colour (Whitted radiance);
-//! - [`render`]: pixels, samples, tiles, threads; [`output`]: EXR, PNG and JSON files.
+//! - [`render`]: pixels, samples, tiles, threads; [`output`]: EXR, PNG and JSON files;
+//! - [`conventions`]: quantities shared with the Python validation (`conventions.json`).
 //!
 //! Around them: [`job`] (one render from a scene file to its files), [`compare`] (image metrics
 //! and thresholds), [`assemble`] (merging crop tiles), [`references`] (the reference image set),
@@ -23,6 +24,7 @@ pub mod assemble;
 pub mod bsdf;
 pub mod camera;
 pub mod compare;
+pub mod conventions;
 pub mod fresnel;
 pub mod integrator;
 pub mod job;

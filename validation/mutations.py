@@ -22,7 +22,7 @@ How each error is made, without touching a renderer's normal code paths:
   integrator's ``mutation`` property.
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
-power before refray exists).
+power before refray exists). Run it with ``validate.py --mutations``.
 """
 
 from __future__ import annotations
@@ -35,10 +35,8 @@ from pathlib import Path
 import numpy as np
 
 import compare
-import mitsuba_whitted as mw
-import render
-
-SCENES_DIR = render.REPO / "scenes"
+import reference
+from reference import SCENES_DIR
 
 # name -> (kind, how, scenes)
 MUTATIONS = {
@@ -70,9 +68,9 @@ REFRAY_ARGS = {
 def mutant_binary() -> Path:
     """refray built with the ``mutations`` feature, in a target directory of its own so that
     the binary being validated (and shipped) is never replaced by one that accepts --mutate."""
-    target = render.REPO / "target" / "mutations"
+    target = reference.REPO / "target" / "mutations"
     subprocess.run(["cargo", "build", "--quiet", "--release", "--features", "mutations",
-                    "--target-dir", str(target)], cwd=render.REPO, check=True)
+                    "--target-dir", str(target)], cwd=reference.REPO, check=True)
     return target / "release" / "refray"
 
 
@@ -102,7 +100,7 @@ def add_integrator_mutation(text: str, mutation: str) -> str:
 def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, work: Path,
                     mutant_bin=None):
     kind = MUTATIONS[mutation][0]
-    text = render.absolutise_paths(scene.read_text(), scene.parent)
+    text = reference.absolutise_paths(scene.read_text(), scene.parent)
     work.mkdir(parents=True, exist_ok=True)
     if refray_bin is not None:
         if kind == "scene":
@@ -110,7 +108,7 @@ def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, w
         path = work / f"{scene.stem}-{mutation}.xml"
         path.write_text(text)
         binary = mutant_bin if mutation in MUTANT_SWITCHES else refray_bin
-        img, _ = render.render_refray(binary, path, work / f"{scene.stem}-{mutation}.exr",
+        img, _ = reference.render_refray(binary, path, work / f"{scene.stem}-{mutation}.exr",
                                       params, extra_args=REFRAY_ARGS.get(mutation, ()))
     else:
         if kind == "scene":
@@ -122,7 +120,7 @@ def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, w
         else:
             path = work / f"{scene.stem}-{mutation}.xml"
             path.write_text(text)
-            img = render.render_mitsuba_film(render.load_mitsuba(path, params))
+            img = reference.render_mitsuba_film(reference.load_mitsuba(path, params))
     if kind == "image":
         img = np.roll(img, 1, axis=1)
         img[:, 0] = 0.0
@@ -130,8 +128,6 @@ def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, w
 
 
 def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> dict:
-    import validate  # the scene settings and the Mitsuba reference live there
-
     t0 = time.perf_counter()
     mutant_bin = mutant_binary() if refray_bin is not None else None
     refs = {}
@@ -140,9 +136,9 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> d
         caught_by, weak_caught = [], False
         for name in scenes:
             scene = SCENES_DIR / f"{name}.xml"
-            params = validate.settings_for(scene, quick)
+            params = reference.settings_for(scene, quick)
             if name not in refs:
-                refs[name] = validate.MitsubaReference(scene, params, True, paths_per_pixel)
+                refs[name] = reference.MitsubaReference(scene, params, True, paths_per_pixel)
             ref = refs[name]
             try:
                 img = candidate_image(mutation, scene, params, ref, refray_bin,
@@ -182,10 +178,3 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> d
             "results": results, "all_caught": all(r["caught"] for r in results),
             "seconds": time.perf_counter() - t0}
 
-
-if __name__ == "__main__":
-    import sys
-
-    import validate
-
-    sys.exit(validate.main(sys.argv[1:] + ["--mutations"]))
