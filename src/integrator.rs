@@ -90,16 +90,23 @@ impl Policy for Robust {
 }
 
 /// Whitted radiance over one scene and one intersector, with the methods of policy `P`.
+#[derive(Clone)]
 pub struct Whitted<'a, P: Policy = Robust> {
     pub scene: &'a Scene,
     pub accel: &'a dyn Intersector,
     policy: P,
+    /// No specular ray is cast once the `counts` passed in reach this many rays in total, so a
+    /// path tree that splits at every dielectric stays bounded; the caller sees the count reach
+    /// the cap and refuses the result ([`crate::budget`]).
+    ray_cap: u64,
+    /// The scene's `max_depth`, or a smaller one while the work is estimated.
+    max_depth: u32,
 }
 
 impl<P: Policy> std::fmt::Debug for Whitted<'_, P> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Whitted")
-            .field("max_depth", &self.scene.max_depth)
+            .field("max_depth", &self.max_depth)
             .finish_non_exhaustive()
     }
 }
@@ -111,7 +118,21 @@ impl<'a, P: Policy> Whitted<'a, P> {
             scene,
             accel,
             policy,
+            ray_cap: u64::MAX,
+            max_depth: scene.max_depth,
         }
+    }
+
+    /// The same integrator, tracing at most `max_depth` specular bounces instead of the scene's.
+    #[must_use]
+    pub fn with_max_depth(self, max_depth: u32) -> Self {
+        Self { max_depth, ..self }
+    }
+
+    /// The same integrator, casting no specular ray once its counts reach `ray_cap` rays.
+    #[must_use]
+    pub fn with_ray_cap(self, ray_cap: u64) -> Self {
+        Self { ray_cap, ..self }
     }
 
     /// Radiance along a camera ray with `t` in `(0, t_max)`.
@@ -151,7 +172,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 l
             }
             Scatter::Specular { lobes } => {
-                if depth >= self.scene.max_depth {
+                if depth >= self.max_depth || counts.total() >= self.ray_cap {
                     return Vec3::ZERO;
                 }
                 let mut l = Vec3::ZERO;

@@ -7,6 +7,8 @@ use std::time::Instant;
 use anyhow::bail;
 
 use crate::accel::AccelKind;
+use crate::integrator::Robust;
+use crate::limits;
 use crate::methods::Methods;
 use crate::output::{self, Sidecar, SidecarSettings};
 use crate::render::{self, RenderSettings, RenderStats, Window};
@@ -28,6 +30,12 @@ pub struct RenderJob {
     pub methods: Methods,
     /// No progress bar, notes or summary on stderr.
     pub quiet: bool,
+    /// The most pixels the render (the film or its crop) may have
+    /// ([`limits::DEFAULT_MAX_PIXELS`] by default, at most [`limits::MAX_PIXELS`]).
+    pub max_pixels: u64,
+    /// The most rays the render may cast, estimated before and counted during it
+    /// ([`limits::DEFAULT_MAX_RAYS`] by default).
+    pub max_rays: u64,
 }
 
 /// What a finished job wrote and measured.
@@ -44,8 +52,23 @@ pub struct JobReport {
 /// A scene error (file, line, what is wrong), bad settings, or an I/O failure; no output file
 /// is left behind by a failed job.
 pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
-    if job.threads == Some(0) {
-        bail!("--threads must be at least 1");
+    match job.threads {
+        Some(0) => bail!("--threads must be at least 1"),
+        Some(t) if t > limits::MAX_THREADS => {
+            bail!(
+                "--threads {t}: refray runs at most {} threads",
+                limits::MAX_THREADS
+            )
+        }
+        _ => {}
+    }
+    if job.max_pixels > limits::MAX_PIXELS {
+        bail!(
+            "--max-pixels {}: refray renders at most {} pixels at once (pixel indices are 32-bit); \
+             split the image with --crop",
+            job.max_pixels,
+            limits::MAX_PIXELS
+        );
     }
     if job.output.extension().is_none_or(|e| e != "exr") {
         bail!("{}: the output must be an .exr file", job.output.display());
@@ -57,6 +80,10 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     let mut notes = scene.notes.clone();
     let samples_per_axis = match job.spp {
         Some(0) => bail!("--spp must be at least 1"),
+        Some(spp) if spp > limits::MAX_SAMPLES_PER_PIXEL => bail!(
+            "--spp {spp}: refray takes at most {} samples per pixel",
+            limits::MAX_SAMPLES_PER_PIXEL
+        ),
         Some(spp) => {
             let n = xml::samples_per_axis(spp);
             if n * n != spp {
@@ -85,6 +112,17 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
             full.1
         );
     }
+    let pixels = u64::from(window.width) * u64::from(window.height);
+    if pixels > job.max_pixels {
+        bail!(
+            "refusing to render {}×{} = {pixels} pixels, more than the limit of {} \
+             (raise it with --max-pixels N, up to {}, or render tiles with --crop)",
+            window.width,
+            window.height,
+            job.max_pixels,
+            limits::MAX_PIXELS
+        );
+    }
     if !job.quiet {
         for note in &notes {
             eprintln!("note: {note}");
@@ -109,10 +147,24 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         progress: !job.quiet,
         window: job.crop,
     };
-    let (image, stats) = match job.methods.policy(&scene) {
-        None => render::render(&scene, accel.as_ref(), &settings)?,
-        Some(variants) => render::render_with(&scene, accel.as_ref(), &settings, variants)?,
+    let (image, stats, estimate) = match job.methods.policy(&scene) {
+        None => render::render_budgeted(&scene, accel.as_ref(), &settings, Robust, job.max_rays)?,
+        Some(variants) => {
+            render::render_budgeted(&scene, accel.as_ref(), &settings, variants, job.max_rays)?
+        }
     };
+    if let Some(k) = image.pixels.iter().position(|p| !p.is_finite()) {
+        let (x, y) = (k as u32 % image.width, k as u32 / image.width);
+        bail!(
+            "pixel ({}, {}) is {} (not finite), and {} pixel(s) in all; refray writes no image \
+             with non-finite values. The scene's values overflow the f32 arithmetic refray \
+             renders in (e.g. an intensity or a distance near 3.4e38)",
+            window.x + x,
+            window.y + y,
+            image.pixels[k],
+            image.pixels.iter().filter(|p| !p.is_finite()).count()
+        );
+    }
 
     let out = &job.output;
     let png = out.with_extension("png");
@@ -143,6 +195,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         load_seconds,
         build_seconds,
         stats,
+        work_estimate: Some(estimate),
     };
     // Each file is written atomically; if a later one fails, the earlier ones go too, so that a
     // failed job leaves no output behind.

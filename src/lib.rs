@@ -22,6 +22,7 @@
 pub mod accel;
 pub mod assemble;
 pub mod bsdf;
+pub mod budget;
 pub mod camera;
 pub mod compare;
 pub mod conventions;
@@ -29,6 +30,7 @@ pub mod fresnel;
 pub mod integrator;
 pub mod job;
 pub mod light;
+pub mod limits;
 pub mod methods;
 pub mod output;
 pub mod ray;

@@ -10,6 +10,7 @@ use refray::accel::AccelKind;
 use refray::assemble::{self, Tile};
 use refray::compare::{self, Tolerance};
 use refray::job::{self, RenderJob};
+use refray::limits;
 #[cfg(feature = "mutations")]
 use refray::methods::Mutation;
 use refray::methods::{
@@ -162,6 +163,12 @@ struct RenderArgs {
     #[cfg(feature = "mutations")]
     #[arg(long, value_enum)]
     mutate: Option<Mutation>,
+    /// Refuse a render (the film, or its --crop window) of more pixels than this.
+    #[arg(long, value_name = "N", default_value_t = limits::DEFAULT_MAX_PIXELS)]
+    max_pixels: u64,
+    /// Refuse a render estimated to cast more rays than this, and stop one that reaches it.
+    #[arg(long, value_name = "N", default_value_t = limits::DEFAULT_MAX_RAYS)]
+    max_rays: u64,
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
@@ -251,6 +258,8 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
             mutation: args.mutate,
         },
         quiet: args.quiet,
+        max_pixels: args.max_pixels,
+        max_rays: args.max_rays,
     };
     job::run(&job)?;
     Ok(())

@@ -10,6 +10,7 @@ use anyhow::Context;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
+use crate::budget::WorkEstimate;
 use crate::render::{Image, RenderStats, Window};
 
 /// The JSON sidecar of a render (`OUT.json`), read by the validation scripts and by
@@ -27,6 +28,10 @@ pub struct Sidecar {
     pub load_seconds: f64,
     pub build_seconds: f64,
     pub stats: RenderStats,
+    /// The work estimated before the render started ([`crate::budget`]); absent in sidecars
+    /// written before refray estimated it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub work_estimate: Option<WorkEstimate>,
 }
 
 /// How a render was made.

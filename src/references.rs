@@ -276,6 +276,8 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
             crop: None,
             methods: Methods::default(),
             quiet: false,
+            max_pixels: crate::limits::DEFAULT_MAX_PIXELS,
+            max_rays: crate::limits::DEFAULT_MAX_RAYS,
         };
         let report = job::run(&job)?;
         manifest.scenes.insert(

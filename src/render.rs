@@ -5,6 +5,7 @@
 //! filter with its non-jittered stratified sampler. Each pixel depends on nothing but its own
 //! samples, so the image is bit-identical for every thread count and tile order.
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use glam::Vec3;
@@ -12,7 +13,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use crate::accel::Intersector;
+use crate::budget::{self, WorkEstimate};
 use crate::integrator::{Policy, RayCounts, Robust, Whitted};
+use crate::limits;
 use crate::scene::Scene;
 
 /// Edge length of the square tiles the image is split into for parallel work.
@@ -79,16 +82,36 @@ pub fn render(
     render_with(scene, accel, settings, Robust)
 }
 
-/// Renders `scene` through `accel` with the transport policy `policy`.
+/// Renders `scene` through `accel` with the transport policy `policy`, casting at most
+/// [`limits::DEFAULT_MAX_RAYS`] rays.
 ///
 /// # Errors
-/// If the thread pool cannot be created.
-pub fn render_with<P: Policy>(
+/// As [`render_budgeted`].
+pub fn render_with<P: Policy + Clone>(
     scene: &Scene,
     accel: &dyn Intersector,
     settings: &RenderSettings,
     policy: P,
 ) -> anyhow::Result<(Image, RenderStats)> {
+    let (image, stats, _) =
+        render_budgeted(scene, accel, settings, policy, limits::DEFAULT_MAX_RAYS)?;
+    Ok((image, stats))
+}
+
+/// Renders `scene` through `accel` with the transport policy `policy`, if the work estimated
+/// before it starts ([`budget::estimate`]) is at most `max_rays` rays; the render itself stops
+/// once it has cast `max_rays` (give or take one pixel per thread) and then fails.
+///
+/// # Errors
+/// If the estimate or the render exceeds `max_rays`, or the thread pool cannot be created
+/// ([`thread_pool`]).
+pub fn render_budgeted<P: Policy + Clone>(
+    scene: &Scene,
+    accel: &dyn Intersector,
+    settings: &RenderSettings,
+    policy: P,
+    max_rays: u64,
+) -> anyhow::Result<(Image, RenderStats, WorkEstimate)> {
     let cam = &scene.camera;
     let window = settings.window.unwrap_or(Window {
         x: 0,
@@ -96,10 +119,20 @@ pub fn render_with<P: Policy>(
         width: cam.width,
         height: cam.height,
     });
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(settings.threads.unwrap_or(0))
-        .build()?;
+    let pool = thread_pool(settings.threads, scene.max_depth)?;
     let threads = pool.current_num_threads();
+    let whitted = Whitted::new(scene, accel, policy).with_ray_cap(max_rays);
+    let n = settings.samples_per_axis.max(1);
+    let estimate = pool.install(|| budget::estimate(&whitted, scene.max_depth, window, n, threads));
+    if estimate.projected_rays > max_rays {
+        anyhow::bail!(
+            "refusing to render: {}, more than the limit of {:.3e} rays; lower max_depth \
+             (a dielectric splits every path in two at each bounce), the samples or the image \
+             size, or raise the limit with --max-rays N",
+            estimate.describe(),
+            max_rays as f64
+        );
+    }
 
     let tiles_x = window.width.div_ceil(TILE);
     let tiles_y = window.height.div_ceil(TILE);
@@ -116,8 +149,8 @@ pub fn render_with<P: Policy>(
         ProgressBar::hidden()
     };
 
-    let whitted = Whitted::new(scene, accel, policy);
-    let n = settings.samples_per_axis.max(1);
+    // Rays cast by all tiles so far; a tile stops once it reaches `max_rays`.
+    let spent = AtomicU64::new(0);
     let start = Instant::now();
     let tiles: Vec<(Vec<Vec3>, RayCounts)> = pool.install(|| {
         (0..tiles_x * tiles_y)
@@ -131,7 +164,12 @@ pub fn render_with<P: Policy>(
                 let mut out = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
                 for y in y0..y1 {
                     for x in x0..x1 {
+                        if spent.load(Ordering::Relaxed) >= max_rays {
+                            return (out, counts);
+                        }
+                        let before = counts.total();
                         out.push(pixel(&whitted, x, y, n, &mut counts));
+                        spent.fetch_add(counts.total() - before, Ordering::Relaxed);
                     }
                 }
                 progress.inc(1);
@@ -141,6 +179,15 @@ pub fn render_with<P: Policy>(
     });
     let render_seconds = start.elapsed().as_secs_f64();
     progress.finish_and_clear();
+    let spent = spent.into_inner();
+    if spent >= max_rays {
+        anyhow::bail!(
+            "the render stopped after {:.3e} rays, its limit (--max-rays {max_rays}); the \
+             estimate before it was {}",
+            spent as f64,
+            estimate.describe()
+        );
+    }
 
     let mut pixels = vec![Vec3::ZERO; (window.width * window.height) as usize];
     let mut rays = RayCounts::default();
@@ -169,7 +216,36 @@ pub fn render_with<P: Policy>(
             pixels,
         },
         stats,
+        estimate,
     ))
+}
+
+/// The worker threads of a render: `threads` of them (`None`: one per core), each with a stack
+/// deep enough for paths of `max_depth` specular bounces ([`limits::stack_bytes`]), since the
+/// integrator recurses once per bounce.
+///
+/// # Errors
+/// If `threads` exceeds [`limits::MAX_THREADS`], `max_depth` exceeds [`limits::MAX_DEPTH`], or
+/// the threads cannot be started.
+pub fn thread_pool(threads: Option<usize>, max_depth: u32) -> anyhow::Result<rayon::ThreadPool> {
+    if let Some(t) = threads
+        && t > limits::MAX_THREADS
+    {
+        anyhow::bail!(
+            "--threads {t}: refray runs at most {} threads",
+            limits::MAX_THREADS
+        );
+    }
+    if max_depth > limits::MAX_DEPTH {
+        anyhow::bail!(
+            "max_depth {max_depth} exceeds refray's limit of {}",
+            limits::MAX_DEPTH
+        );
+    }
+    Ok(rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .stack_size(limits::stack_bytes(max_depth))
+        .build()?)
 }
 
 /// The raster position of camera sample (i, j) of pixel (x, y) with N×N samples:

@@ -43,7 +43,7 @@ pub enum ObjError {
 
 /// Loads `path` as Mitsuba's `obj` shape with the given `to_world` and `face_normals`.
 pub fn load_obj(path: &Path, to_world: &DMat4, face_normals: bool) -> Result<ObjMesh, ObjError> {
-    let bytes = std::fs::read(path)
+    let bytes = crate::limits::read_bounded(path, crate::limits::MAX_MESH_FILE_BYTES)
         .map_err(|e| ObjError::Io(format!("cannot read OBJ file {}: {e}", path.display())))?;
     let text = String::from_utf8_lossy(&bytes);
     let (filtered, has_file_normals, corner_without_normal) = filter_lines(&text);

@@ -118,7 +118,7 @@ impl std::error::Error for MeshError {}
 
 /// Reads a whole file for one of the readers, as a [`MeshError`] at [`Location::File`].
 pub(crate) fn read_file(path: &std::path::Path, format: MeshFormat) -> Result<Vec<u8>, MeshError> {
-    std::fs::read(path).map_err(|e| {
+    crate::limits::read_bounded(path, crate::limits::MAX_MESH_FILE_BYTES).map_err(|e| {
         MeshError::new(
             format,
             Location::File,

@@ -11,6 +11,7 @@ use super::defaults;
 use super::props::Props;
 use super::syntax::Node;
 use super::{Interp, Result};
+use crate::limits;
 use crate::scene::error::SceneErrorKind as Kind;
 
 /// `whitted`: the largest number of specular bounces on a path.
@@ -26,13 +27,19 @@ pub(super) fn whitted<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<u32> {
                     format!("max_depth must be ≥ 0 (got {v}); refray needs a finite number of specular bounces, not Mitsuba's −1"),
                 ));
             }
-            u32::try_from(v).map_err(|_| {
-                p.err(
-                    ld.file,
-                    Kind::InvalidValue,
-                    format!("max_depth {v} is too large"),
-                )
-            })?
+            match u32::try_from(v) {
+                Ok(depth) if depth <= limits::MAX_DEPTH => depth,
+                _ => {
+                    return Err(p.err(
+                        ld.file,
+                        Kind::InvalidValue,
+                        format!(
+                            "max_depth {v} exceeds refray's limit of {} specular bounces",
+                            limits::MAX_DEPTH
+                        ),
+                    ));
+                }
+            }
         }
     };
     props.finish(&["max_depth"])?;

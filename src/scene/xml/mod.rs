@@ -48,6 +48,7 @@ use super::error::SceneErrorKind as Kind;
 pub use super::error::{SceneError, SceneErrorKind};
 use super::transform as tf;
 use crate::bsdf::Bsdf;
+use crate::limits;
 
 mod bsdfs;
 mod defaults;
@@ -72,14 +73,15 @@ type Result<T> = std::result::Result<T, SceneError>;
 /// Relative mesh paths are resolved against the file's directory.
 pub fn load_file(path: &Path, defines: &[(String, String)]) -> Result<Scene> {
     let name = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| SceneError {
-        kind: Kind::Io,
-        file: name.clone(),
-        line: 0,
-        column: 0,
-        element: String::new(),
-        message: format!("cannot read the scene file: {e}"),
-    })?;
+    let bytes =
+        limits::read_bounded(path, limits::MAX_SCENE_FILE_BYTES).map_err(|e| SceneError {
+            kind: Kind::Io,
+            file: name.clone(),
+            line: 0,
+            column: 0,
+            element: String::new(),
+            message: format!("cannot read the scene file: {e}"),
+        })?;
     let text = String::from_utf8(bytes).map_err(|_| SceneError {
         kind: Kind::Io,
         file: name.clone(),
@@ -152,6 +154,8 @@ pub fn load_str(
         params,
         notes: Vec::new(),
         ids: HashMap::new(),
+        lines: syntax::LineIndex::new(text),
+        substituted_growth: 0,
     };
     let root = builder.root()?;
     if let Some(p) = builder.params.iter().find(|p| !p.used) {

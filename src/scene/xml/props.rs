@@ -8,6 +8,8 @@
 //! - An `<integer>` is accepted where a float is expected, not the reverse; a `<float>` (or an
 //!   `<integer>`) is accepted where a colour is expected, for all three channels.
 //! - A value of the wrong element type is refused, naming the elements that would do.
+//! - refray's own rule: every number must stay finite once converted to f32, the precision it
+//!   renders in (Mitsuba would turn 1e39 into ∞ silently).
 
 use glam::{DMat4, DVec3, Vec3};
 
@@ -39,6 +41,24 @@ pub(super) trait PropType<'n>: Sized {
     const EXPECTED: &'static str;
     /// The value, or why this element cannot give one.
     fn from_value(value: &'n Value) -> std::result::Result<Self, Mismatch>;
+
+    /// The numbers of the value, for the check that each stays finite in f32 ([`fits_f32`]).
+    fn numbers(&self) -> Vec<f64> {
+        Vec::new()
+    }
+}
+
+/// Whether every number of a value is finite once converted to f32, the precision refray
+/// renders in; the parser already refused non-finite f64. A value finite in f64 but beyond
+/// f32's range (1e39) would turn into ∞ and NaN in the render.
+fn fits_f32(numbers: &[f64]) -> std::result::Result<(), Mismatch> {
+    match numbers.iter().find(|v| !(**v as f32).is_finite()) {
+        None => Ok(()),
+        Some(v) => Err(Mismatch::OutOfRange(format!(
+            "{v:e} does not fit in f32, the precision refray renders in (magnitudes up to {:e})",
+            f32::MAX
+        ))),
+    }
 }
 
 /// An RGB colour, given as `<rgb>` or as a `<float>` (or `<integer>`) for all three channels.
@@ -60,6 +80,9 @@ impl PropType<'_> for f64 {
             Value::Int(v) => Ok(v as f64),
             _ => Err(Mismatch::WrongType),
         }
+    }
+    fn numbers(&self) -> Vec<f64> {
+        vec![*self]
     }
 }
 
@@ -112,6 +135,9 @@ impl PropType<'_> for DVec3 {
             _ => Err(Mismatch::WrongType),
         }
     }
+    fn numbers(&self) -> Vec<f64> {
+        self.to_array().to_vec()
+    }
 }
 
 impl PropType<'_> for DMat4 {
@@ -121,6 +147,9 @@ impl PropType<'_> for DMat4 {
             Value::Transform(m) => Ok(m),
             _ => Err(Mismatch::WrongType),
         }
+    }
+    fn numbers(&self) -> Vec<f64> {
+        self.to_cols_array().to_vec()
     }
 }
 
@@ -134,14 +163,17 @@ impl PropType<'_> for Rgb {
             _ => Err(Mismatch::WrongType),
         }
     }
+    fn numbers(&self) -> Vec<f64> {
+        self.0.to_array().to_vec()
+    }
 }
 
 impl<'n> PropType<'n> for IorSpec<'n> {
     const EXPECTED: &'static str = "a <float> or a <string> naming a material";
     fn from_value(value: &'n Value) -> std::result::Result<Self, Mismatch> {
         match value {
-            Value::Float(v) => Ok(IorSpec::Index(*v as f32)),
-            Value::Int(v) => Ok(IorSpec::Index(*v as f32)),
+            Value::Float(v) => fits_f32(&[*v]).map(|()| IorSpec::Index(*v as f32)),
+            Value::Int(v) => fits_f32(&[*v as f64]).map(|()| IorSpec::Index(*v as f32)),
             Value::Str(s) => Ok(IorSpec::Named(s.as_str())),
             _ => Err(Mismatch::WrongType),
         }
@@ -174,7 +206,7 @@ impl<'n> Props<'n> {
         let Some(p) = self.take(name) else {
             return Ok(None);
         };
-        match T::from_value(&p.value) {
+        match T::from_value(&p.value).and_then(|v| fits_f32(&v.numbers()).map(|()| v)) {
             Ok(v) => Ok(Some((v, p))),
             Err(Mismatch::WrongType) => Err(p.err(
                 self.file,

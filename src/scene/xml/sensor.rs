@@ -30,6 +30,7 @@ use super::props::Props;
 use super::syntax::{Child, Loc, Node, Prop, error, parse_float};
 use super::{Interp, Result, tf};
 use crate::camera::{Camera, FovAxis};
+use crate::limits;
 use crate::scene::error::SceneErrorKind as Kind;
 
 /// What a sensor describes.
@@ -274,6 +275,16 @@ pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<(u32, u
                     format!("the film {name} must be at least 1"),
                 ));
             }
+            if v > limits::MAX_FILM_SIDE {
+                return Err(p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    format!(
+                        "the film {name} {v} exceeds refray's limit of {} pixels",
+                        limits::MAX_FILM_SIDE
+                    ),
+                ));
+            }
             size[i] = v;
         }
     }
@@ -370,6 +381,16 @@ pub(super) fn sampler<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<u32> {
                 ld.file,
                 Kind::InvalidValue,
                 "sample_count must be at least 1",
+            ));
+        }
+        Some((v, p)) if v > limits::MAX_SAMPLES_PER_PIXEL => {
+            return Err(p.err(
+                ld.file,
+                Kind::InvalidValue,
+                format!(
+                    "sample_count {v}: refray takes at most {} samples per pixel",
+                    limits::MAX_SAMPLES_PER_PIXEL
+                ),
             ));
         }
         Some((v, _)) => v,

@@ -19,6 +19,7 @@
 //!   [`defaults`]. A non-finite or singular result is an error.
 //! - Textures, spectra, media, `<include>` and the like are refused where they appear.
 
+use std::cell::Cell;
 use std::collections::HashMap;
 
 use glam::{DMat4, DVec3};
@@ -26,6 +27,7 @@ use glam::{DMat4, DVec3};
 use super::Result;
 use super::defaults;
 use super::tf;
+use crate::limits;
 use crate::scene::error::SceneError;
 use crate::scene::error::SceneErrorKind as Kind;
 
@@ -40,6 +42,15 @@ const UNIT_AXIS_TOLERANCE: f64 = 1e-6;
 pub(super) struct Loc {
     pub(super) line: u32,
     pub(super) column: u32,
+}
+
+/// Why an attribute value could not be substituted.
+pub(super) enum Unsubstituted {
+    /// A `$name` with no definition.
+    Undefined(String),
+    /// The value would grow past [`limits::MAX_SUBSTITUTED_BYTES`], or all values together
+    /// past [`limits::MAX_SUBSTITUTION_GROWTH`].
+    TooLong,
 }
 
 /// A parameter for `$name` substitution; `key` includes the `$`.
@@ -197,6 +208,50 @@ impl<'s> FloatList<'s> {
     }
 }
 
+/// Line and column of byte offsets in a text, as roxmltree's `text_pos_at` counts them (1-based;
+/// lines end at `\n`; a column counts characters), in O(log lines) instead of a scan from the
+/// start of the text for every element, which made loading quadratic in the file's length.
+pub(super) struct LineIndex<'t> {
+    text: &'t str,
+    /// Byte offset of the first character of each line.
+    starts: Vec<usize>,
+    /// The last offset asked for and its column: elements are asked for in document order, so
+    /// the next column on the same line is counted from there (a file on one line stays linear).
+    last: Cell<(usize, u32)>,
+}
+
+impl<'t> LineIndex<'t> {
+    pub(super) fn new(text: &'t str) -> Self {
+        let starts = std::iter::once(0)
+            .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+            .collect();
+        Self {
+            text,
+            starts,
+            last: Cell::new((0, 1)),
+        }
+    }
+
+    /// The line and column of byte offset `at` (a character boundary).
+    pub(super) fn loc(&self, at: usize) -> Loc {
+        let at = at.min(self.text.len());
+        let line = self.starts.partition_point(|&s| s <= at);
+        let start = self.starts[line - 1];
+        let (last_at, last_column) = self.last.get();
+        let (from, column) = if (start..=at).contains(&last_at) {
+            (last_at, last_column)
+        } else {
+            (start, 1)
+        };
+        let column = column + self.text[from..at].chars().count() as u32;
+        self.last.set((at, column));
+        Loc {
+            line: line as u32,
+            column,
+        }
+    }
+}
+
 pub(super) struct Builder<'a, 'input> {
     pub(super) file: &'a str,
     pub(super) doc: &'a roxmltree::Document<'input>,
@@ -204,15 +259,15 @@ pub(super) struct Builder<'a, 'input> {
     pub(super) params: Vec<Param>,
     pub(super) notes: Vec<String>,
     pub(super) ids: HashMap<String, Loc>,
+    /// Where each line starts, for element locations.
+    pub(super) lines: LineIndex<'a>,
+    /// Bytes `$name` substitution has added to the file's attribute values so far.
+    pub(super) substituted_growth: usize,
 }
 
 impl Builder<'_, '_> {
     pub(super) fn loc(&self, node: roxmltree::Node) -> Loc {
-        let pos = self.doc.text_pos_at(node.range().start);
-        Loc {
-            line: pos.row,
-            column: pos.col,
-        }
+        self.lines.loc(node.range().start)
     }
 
     pub(super) fn err(
@@ -231,8 +286,8 @@ impl Builder<'_, '_> {
         )
     }
 
-    /// Replaces `$name`s in `value` as Mitsuba does; `Err` carries an undefined name.
-    pub(super) fn substitute(&mut self, value: &str) -> std::result::Result<String, String> {
+    /// Replaces `$name`s in `value` as Mitsuba does.
+    pub(super) fn substitute(&mut self, value: &str) -> std::result::Result<String, Unsubstituted> {
         if !value.contains('$') {
             return Ok(value.to_string());
         }
@@ -244,6 +299,12 @@ impl Builder<'_, '_> {
                 if at > 0 && s.as_bytes()[at - 1] == b'\\' {
                     pos = at + p.key.len();
                     continue;
+                }
+                self.substituted_growth += p.value.len().saturating_sub(p.key.len());
+                if s.len() - p.key.len() + p.value.len() > limits::MAX_SUBSTITUTED_BYTES
+                    || self.substituted_growth > limits::MAX_SUBSTITUTION_GROWTH
+                {
+                    return Err(Unsubstituted::TooLong);
                 }
                 s.replace_range(at..at + p.key.len(), &p.value);
                 p.used = true;
@@ -261,7 +322,7 @@ impl Builder<'_, '_> {
                 .chars()
                 .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
                 .collect();
-            return Err(name);
+            return Err(Unsubstituted::Undefined(name));
         }
         Ok(s.replace("\\$", "$"))
     }
@@ -276,7 +337,22 @@ impl Builder<'_, '_> {
         for (k, v) in &raw {
             match self.substitute(v) {
                 Ok(s) => out.push((k.clone(), s)),
-                Err(name) => {
+                Err(Unsubstituted::TooLong) => {
+                    return Err(self.err(
+                        node,
+                        &raw,
+                        Kind::InvalidValue,
+                        format!(
+                            "attribute \"{k}\": substituting its $parameters makes it longer \
+                             than {} bytes, or all substituted values together longer than {} \
+                             (parameters defined by repeating earlier ones grow exponentially); \
+                             refray allows at most that",
+                            limits::MAX_SUBSTITUTED_BYTES,
+                            limits::MAX_SUBSTITUTION_GROWTH
+                        ),
+                    ));
+                }
+                Err(Unsubstituted::Undefined(name)) => {
                     return Err(self.err(
                         node,
                         &raw,
