@@ -100,7 +100,7 @@ pub fn render_with<P: Policy + Clone>(
 
 /// Renders `scene` through `accel` with the transport policy `policy`, if the work estimated
 /// before it starts ([`budget::estimate`]) is at most `max_rays` rays; the render itself stops
-/// once it has cast `max_rays` (give or take one pixel per thread) and then fails.
+/// once it has cast more than `max_rays` (give or take one pixel per thread) and then fails.
 ///
 /// # Errors
 /// If the estimate or the render exceeds `max_rays`, or the thread pool cannot be created
@@ -121,7 +121,8 @@ pub fn render_budgeted<P: Policy + Clone>(
     });
     let pool = thread_pool(settings.threads, scene.max_depth)?;
     let threads = pool.current_num_threads();
-    let whitted = Whitted::new(scene, accel, policy).with_ray_cap(max_rays);
+    // A render may cast `max_rays` rays; the integrator stops at the first one past that.
+    let whitted = Whitted::new(scene, accel, policy).with_ray_cap(max_rays.saturating_add(1));
     let n = settings.samples_per_axis.max(1);
     let estimate = pool.install(|| budget::estimate(&whitted, scene.max_depth, window, n, threads));
     if estimate.projected_rays > max_rays {
@@ -149,7 +150,7 @@ pub fn render_budgeted<P: Policy + Clone>(
         ProgressBar::hidden()
     };
 
-    // Rays cast by all tiles so far; a tile stops once it reaches `max_rays`.
+    // Rays cast by all tiles so far; a tile stops once they exceed `max_rays`.
     let spent = AtomicU64::new(0);
     let start = Instant::now();
     let tiles: Vec<(Vec<Vec3>, RayCounts)> = pool.install(|| {
@@ -164,7 +165,7 @@ pub fn render_budgeted<P: Policy + Clone>(
                 let mut out = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
                 for y in y0..y1 {
                     for x in x0..x1 {
-                        if spent.load(Ordering::Relaxed) >= max_rays {
+                        if spent.load(Ordering::Relaxed) > max_rays {
                             return (out, counts);
                         }
                         let before = counts.total();
@@ -180,7 +181,7 @@ pub fn render_budgeted<P: Policy + Clone>(
     let render_seconds = start.elapsed().as_secs_f64();
     progress.finish_and_clear();
     let spent = spent.into_inner();
-    if spent >= max_rays {
+    if spent > max_rays {
         anyhow::bail!(
             "the render stopped after {:.3e} rays, its limit (--max-rays {max_rays}); the \
              estimate before it was {}",

@@ -62,8 +62,21 @@ pub(super) fn dielectric<'n>(
         "specular_transmittance",
     ])?;
     ld.no_children(node)?;
+    let eta = int_ior / ext_ior;
+    // Each IOR fits f32, but their ratio can leave it (1e30 / 1e-30), and refraction divides
+    // by it: refuse what would render as ∞ or 0 rather than as glass.
+    if !eta.is_normal() {
+        return Err(node.err(
+            ld.file,
+            Kind::InvalidValue,
+            format!(
+                "int_ior / ext_ior = {int_ior:e} / {ext_ior:e} = {eta:e} leaves f32's normal range \
+                 (about 1.2e-38 to 3.4e38), the precision refray renders in"
+            ),
+        ));
+    }
     Ok(Bsdf::Dielectric {
-        eta: int_ior / ext_ior,
+        eta,
         specular_reflectance,
         specular_transmittance,
     })

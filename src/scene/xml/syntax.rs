@@ -939,3 +939,25 @@ pub(super) fn collect_ids<'n>(node: &'n Node, ids: &mut HashMap<String, &'n Node
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::LineIndex;
+
+    /// The index gives roxmltree's own line and column for every element, in document order
+    /// and out of it, across multi-byte characters, CRLF line ends and a long single line.
+    #[test]
+    fn line_index_agrees_with_roxmltree() {
+        let text = "<a>\r\n  <b x=\"é\"/><c/>\n\n\t<d>ü<e/></d><f/>  <g/>\n</a>";
+        let doc = roxmltree::Document::parse(text).unwrap();
+        let index = LineIndex::new(text);
+        let nodes: Vec<_> = doc.descendants().filter(|n| n.is_element()).collect();
+        let order = (0..nodes.len()).chain((0..nodes.len()).rev());
+        for k in order {
+            let at = nodes[k].range().start;
+            let want = doc.text_pos_at(at);
+            let got = index.loc(at);
+            assert_eq!((got.line, got.column), (want.row, want.col), "element {k}");
+        }
+    }
+}

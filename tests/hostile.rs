@@ -1,0 +1,516 @@
+//! Hostile input: every resource a scene or a flag can ask for is bounded, and refused with a
+//! clear error before it is spent; nothing non-finite reaches an image. Each test is one class
+//! of input that used to abort, hang, overflow or write a wrong image with exit code 0.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+use common::scratch_dir;
+use refray::accel::brute::Brute;
+use refray::integrator::{RayCounts, Robust, Whitted};
+use refray::limits;
+use refray::scene::xml;
+
+fn refray(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_refray"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run refray")
+}
+
+/// A scene: `max_depth`, a `size`² film at 1 spp, a camera at the origin looking down −z (into
+/// what `body` puts around it), and one point light.
+fn scene(max_depth: u32, size: u32, body: &str) -> String {
+    format!(
+        r#"<scene version="3.0.0">
+    <integrator type="whitted"><integer name="max_depth" value="{max_depth}"/></integrator>
+    <sensor type="perspective">
+        <float name="fov" value="60"/>
+        <transform name="to_world"><lookat origin="0, 0, 0" target="0.3, 0.2, -1" up="0, 1, 0"/></transform>
+        <sampler type="stratified"><integer name="sample_count" value="1"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="{size}"/><integer name="height" value="{size}"/><rfilter type="box"/></film>
+    </sensor>
+{body}
+    <emitter type="point"><point name="position" value="0, 1, 0"/><rgb name="intensity" value="1"/></emitter>
+</scene>
+"#
+    )
+}
+
+/// A closed mirror: a sphere of radius 3 about the camera, its normals turned inwards, so that
+/// every camera ray bounces until `max_depth`.
+const MIRROR_SPHERE: &str = r#"    <shape type="sphere">
+        <float name="radius" value="3"/>
+        <boolean name="flip_normals" value="true"/>
+        <bsdf type="conductor"><string name="material" value="none"/></bsdf>
+    </shape>"#;
+
+/// A glass sphere in front of the camera, inside [`MIRROR_SPHERE`]: every path that meets it
+/// splits in two.
+const GLASS_IN_MIRRORS: &str = r#"    <shape type="sphere">
+        <float name="radius" value="3"/>
+        <boolean name="flip_normals" value="true"/>
+        <bsdf type="conductor"><string name="material" value="none"/></bsdf>
+    </shape>
+    <shape type="sphere">
+        <point name="center" value="0.3, 0.2, -1.5"/>
+        <float name="radius" value="0.5"/>
+        <bsdf type="dielectric"/>
+    </shape>"#;
+
+/// Writes `text` as `name` in a fresh directory and renders it with `extra` arguments; returns
+/// the run, its stderr and the directory.
+fn render(test: &str, text: &str, extra: &[&str]) -> (Output, String, std::path::PathBuf) {
+    let dir = scratch_dir(test);
+    let path = dir.join("scene.xml");
+    std::fs::write(&path, text).unwrap();
+    let out = dir.join("out.exr");
+    let mut args = vec![
+        "render",
+        path.to_str().unwrap(),
+        "-q",
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let run = refray(&args);
+    let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
+    (run, stderr, dir)
+}
+
+/// Asserts that the run failed with exit code 2, an error containing every one of `needles`,
+/// and no output beside the scene.
+fn assert_refused(run: &Output, stderr: &str, dir: &Path, needles: &[&str]) {
+    assert_eq!(run.status.code(), Some(2), "stderr: {stderr}");
+    for needle in needles {
+        assert!(stderr.contains(needle), "{needle:?} not in: {stderr}");
+    }
+    let mut files: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    assert_eq!(files, ["scene.xml"], "a refused render writes nothing");
+}
+
+fn sidecar(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("out.json")).unwrap()).unwrap()
+}
+
+// 1. Recursion -------------------------------------------------------------------------------
+
+/// One bounce is one level of recursion: 5000 of them overflowed the 2 MiB default stack and
+/// aborted the process. The render threads' stacks are now sized from `max_depth`.
+#[test]
+fn a_closed_mirror_at_depth_5000_renders() {
+    let (run, stderr, dir) = render("mirror-5000", &scene(5000, 4, MIRROR_SPHERE), &[]);
+    assert_eq!(run.status.code(), Some(0), "stderr: {stderr}");
+    let json = sidecar(&dir);
+    // 16 camera rays, each bouncing 5000 times.
+    assert_eq!(json["stats"]["rays"]["specular"], 16 * 5000);
+    assert_eq!(json["work_estimate"]["projected_rays"], 16 * 5001);
+    assert_eq!(json["work_estimate"]["extrapolated"], false);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn max_depth_past_the_limit_is_refused_at_its_line() {
+    let depth = limits::MAX_DEPTH + 1;
+    let (run, stderr, dir) = render("depth-limit", &scene(depth, 4, MIRROR_SPHERE), &[]);
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &[
+            "scene.xml:2:",
+            &format!(
+                "max_depth {depth} exceeds refray's limit of {}",
+                limits::MAX_DEPTH
+            ),
+        ],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+// 2. Exponential work ------------------------------------------------------------------------
+
+/// Glass inside mirrors at depth 64 asks for about 10¹² rays at 32² pixels; it ran for hours.
+/// It is now refused before rendering, with the estimate and the flag that overrides.
+#[test]
+fn glass_inside_mirrors_is_refused_with_the_estimate() {
+    let start = Instant::now();
+    let (run, stderr, dir) = render("glass-mirrors", &scene(64, 32, GLASS_IN_MIRRORS), &[]);
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &[
+            "refusing to render: about ",
+            "extrapolated to max_depth",
+            "projected time",
+            "more than the limit of 1.000e11 rays",
+            "--max-rays N",
+        ],
+    );
+    assert!(
+        start.elapsed() < Duration::from_secs(60),
+        "the estimate took {:?}",
+        start.elapsed()
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The estimate of a scene whose subset fits its budget is exact for that subset, and
+/// `--max-rays` refuses a render whose estimate is larger.
+#[test]
+fn max_rays_refuses_a_render_estimated_to_exceed_it() {
+    let text = scene(100, 4, MIRROR_SPHERE);
+    let (run, stderr, dir) = render("max-rays", &text, &["--max-rays", "1000"]);
+    // 16 samples × 101 rays = 1616.
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &["about 1.616e3 rays", "more than the limit of 1.000e3 rays"],
+    );
+    let (run, stderr, dir) = render("max-rays-enough", &text, &["--max-rays", "1616"]);
+    assert_eq!(run.status.code(), Some(0), "stderr: {stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The cap the render itself runs under: once the rays counted reach it, no specular ray is
+/// cast, so even a path tree of 2⁶⁴ rays ends (the render then fails; the CLI test above shows
+/// the estimate refusing first).
+#[test]
+fn the_ray_cap_bounds_a_path_tree_that_splits_at_every_bounce() {
+    let scene = xml::load_str(
+        &scene(64, 1, GLASS_IN_MIRRORS),
+        Path::new("."),
+        "glass.xml",
+        &[],
+    )
+    .unwrap();
+    let accel = Brute::new(&scene.primitives);
+    let cap = 100_000;
+    let whitted = Whitted::new(&scene, &accel, Robust).with_ray_cap(cap);
+    let (ray, t_max) = scene.camera.generate_ray(0.5, 0.5);
+    let mut counts = RayCounts::default();
+    let _ = whitted.camera_radiance(&ray, t_max, &mut counts);
+    // Past the cap, each of the at most 64 open levels casts the one ray already counted.
+    assert!((cap..=cap + 2 * 64).contains(&counts.total()), "{counts:?}");
+}
+
+// 3. Sizes -----------------------------------------------------------------------------------
+
+/// A film side whose square overflows `u32` panicked; a side past the limit is a scene error.
+#[test]
+fn a_film_side_past_the_limit_is_refused_at_its_line() {
+    let text = scene(5, 1, MIRROR_SPHERE).replace(
+        r#"<integer name="width" value="1""#,
+        r#"<integer name="width" value="1048592""#,
+    );
+    let (run, stderr, dir) = render("film-side", &text, &[]);
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &[
+            "scene.xml:7:",
+            "the film width 1048592 exceeds refray's limit of 65536 pixels",
+        ],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// 60000² = 3.6 G pixels silently started rendering. It is refused unless `--max-pixels`
+/// allows it; a crop of such a film is as cheap as its own pixels.
+#[test]
+fn too_many_pixels_are_refused_unless_allowed_and_a_crop_counts_its_own() {
+    let text = scene(5, 60000, MIRROR_SPHERE);
+    let (run, stderr, dir) = render("pixels", &text, &[]);
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &[
+            "60000×60000 = 3600000000 pixels",
+            "--max-pixels N",
+            "--crop",
+        ],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+    let (run, stderr, dir) = render("pixels-crop", &text, &["--crop", "100,200,4,4"]);
+    assert_eq!(run.status.code(), Some(0), "stderr: {stderr}");
+    let (run, stderr, dir2) = render(
+        "pixels-low",
+        &scene(5, 8, MIRROR_SPHERE),
+        &["--max-pixels", "63"],
+    );
+    assert_refused(
+        &run,
+        &stderr,
+        &dir2,
+        &["8×8 = 64 pixels, more than the limit of 63"],
+    );
+    let (run, stderr, dir3) = render("pixels-max", &text, &["--max-pixels", "4294967296"]);
+    assert_refused(
+        &run,
+        &stderr,
+        &dir3,
+        &["--max-pixels 4294967296", "at most 4294967295"],
+    );
+    for d in [dir, dir2, dir3] {
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
+
+/// `--spp 4294967295` hung behind a wrong note (its square overflowed), `--threads 100000`
+/// hung starting threads, and a `sample_count` past the limit is refused at its line.
+#[test]
+fn samples_and_threads_past_their_limits_are_refused() {
+    let text = scene(5, 4, MIRROR_SPHERE);
+    let (run, stderr, dir) = render("spp", &text, &["--spp", "4294967295"]);
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &["--spp 4294967295: refray takes at most 65536"],
+    );
+    let (run, stderr, dir) = render("spp-max", &text, &["--spp", "65536", "--crop", "0,0,1,1"]);
+    assert_eq!(run.status.code(), Some(0), "stderr: {stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+    let (run, stderr, dir) = render("threads", &text, &["--threads", "100000"]);
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &["--threads 100000: refray runs at most 256 threads"],
+    );
+    let counted = text.replace(
+        r#"<integer name="sample_count" value="1"/>"#,
+        r#"<integer name="sample_count" value="65537"/>"#,
+    );
+    let (run, stderr, dir) = render("sample-count", &counted, &[]);
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &[
+            "scene.xml:6:",
+            "sample_count 65537: refray takes at most 65536 samples per pixel",
+        ],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+// 4. Loader ----------------------------------------------------------------------------------
+
+/// `$a$a` defaults double at every step; 40 steps would be a terabyte. Refused at the step
+/// that passes 1 MiB.
+#[test]
+fn defaults_that_grow_exponentially_are_refused() {
+    let mut text =
+        String::from("<scene version=\"3.0.0\">\n<default name=\"a0\" value=\"xxxxxxxx\"/>\n");
+    for i in 1..40 {
+        text += &format!(
+            "<default name=\"a{i}\" value=\"$a{}$a{}\"/>\n",
+            i - 1,
+            i - 1
+        );
+    }
+    text += "</scene>\n";
+    let start = Instant::now();
+    let (run, stderr, dir) = render("defaults", &text, &[]);
+    // a17 is 2²⁰ bytes, a18 would be twice that; it is on line 20.
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &["scene.xml:20:1", "longer than 1048576 bytes"],
+    );
+    assert!(start.elapsed() < Duration::from_secs(30));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// One long value used in many places grows linearly per use but without bound in all; the
+/// whole file's substitutions are bounded too.
+#[test]
+fn a_long_default_used_many_times_is_refused() {
+    let long = "x".repeat(1 << 19);
+    let mut text = format!("<scene version=\"3.0.0\">\n<default name=\"a\" value=\"{long}\"/>\n");
+    for _ in 0..200 {
+        text += "<default name=\"b\" value=\"$a\"/>\n";
+    }
+    text += "</scene>\n";
+    let (run, stderr, dir) = render("defaults-many", &text, &[]);
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &["all substituted values together longer than 67108864"],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Reading `/dev/zero` as a scene never ended; it is refused after the file-size limit.
+#[test]
+fn an_endless_file_is_refused() {
+    let dir = scratch_dir("dev-zero");
+    let out = dir.join("out.exr");
+    let run = refray(&["render", "/dev/zero", "-q", "-o", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("/dev/zero: cannot read the scene file: it is not a regular file")
+            && stderr.contains("at most 256 MiB"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Each element's location was found by scanning the text from its start, so loading was
+/// quadratic: 2k spheres 0.4 s, 20k over 20 s. Ten times the spheres must now take about ten
+/// times as long (quadratic: a hundred; measured before the fix: over fifty); the two sizes are
+/// loaded in turn, three times each, and the fastest of each compared, with elements on
+/// separate lines and on one. (Below 2k elements everything fits in cache and is faster.)
+#[test]
+fn loading_is_linear_in_the_number_of_elements() {
+    let sphere = r#"<shape type="sphere"><point name="center" x="0" y="0" z="-5"/><float name="radius" value="0.2"/><bsdf type="diffuse"/></shape>"#;
+    let text = |n: usize, sep: &str| {
+        let body: Vec<&str> = std::iter::repeat_n(sphere, n).collect();
+        scene(5, 4, &body.join(sep))
+    };
+    let load = |text: &str| {
+        let t = Instant::now();
+        xml::load_str(text, Path::new("."), "spheres.xml", &[]).unwrap();
+        t.elapsed().as_secs_f64()
+    };
+    for sep in ["\n", " "] {
+        let (small, large) = (text(2000, sep), text(20_000, sep));
+        let (mut t_small, mut t_large) = (f64::INFINITY, f64::INFINITY);
+        for _ in 0..3 {
+            t_small = t_small.min(load(&small));
+            t_large = t_large.min(load(&large));
+        }
+        assert!(
+            t_large < 30.0 * t_small,
+            "2k elements {t_small:.4} s, 20k {t_large:.4} s (separated by {sep:?})"
+        );
+    }
+}
+
+// 5. Values ----------------------------------------------------------------------------------
+
+/// Numbers finite in f64 but not in f32 gave ∞, NaN or black images with exit code 0; each is
+/// refused at its line, whatever the property.
+#[test]
+fn numbers_that_overflow_f32_are_refused_at_their_line() {
+    let cases = [
+        (
+            r#"<rgb name="intensity" value="1"/>"#,
+            r#"<rgb name="intensity" value="1e39"/>"#,
+            "\"intensity\" = 1e39",
+        ),
+        (
+            r#"<point name="position" value="0, 1, 0"/>"#,
+            r#"<point name="position" value="0, 1e39, 0"/>"#,
+            "\"position\" = 1e39",
+        ),
+        (
+            r#"<float name="radius" value="0.5"/>"#,
+            r#"<float name="radius" value="-1e39"/>"#,
+            "\"radius\" = -1e39",
+        ),
+        (
+            r#"<bsdf type="dielectric"/>"#,
+            r#"<bsdf type="dielectric"><float name="int_ior" value="1e39"/></bsdf>"#,
+            "\"int_ior\" = 1e39",
+        ),
+        (
+            r#"<bsdf type="dielectric"/>"#,
+            r#"<bsdf type="dielectric"><rgb name="specular_reflectance" value="0.5, 1e39, 0.5"/></bsdf>"#,
+            "\"specular_reflectance\" = 1e39",
+        ),
+        (
+            r#"<boolean name="flip_normals" value="true"/>"#,
+            r#"<boolean name="flip_normals" value="true"/><transform name="to_world"><matrix value="1e39 0 0 0 0 1e39 0 0 0 0 1e39 0 0 0 0 1"/></transform>"#,
+            "\"to_world\" = 1e39",
+        ),
+    ];
+    for (k, (from, to, needle)) in cases.iter().enumerate() {
+        let text = scene(5, 4, GLASS_IN_MIRRORS).replacen(from, to, 1);
+        assert_ne!(
+            text,
+            scene(5, 4, GLASS_IN_MIRRORS),
+            "case {k} changed nothing"
+        );
+        let (run, stderr, dir) = render(&format!("f32-{k}"), &text, &[]);
+        assert_refused(
+            &run,
+            &stderr,
+            &dir,
+            &["scene.xml:", needle, "does not fit in f32"],
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+    let constant = scene(
+        5,
+        4,
+        r#"    <emitter type="constant"><rgb name="radiance" value="1e39"/></emitter>"#,
+    );
+    let (run, stderr, dir) = render("f32-radiance", &constant, &[]);
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &["\"radiance\" = 1e39", "does not fit in f32"],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Two IORs that each fit f32 but whose ratio does not (1e30 / 1e-30) are refused too.
+#[test]
+fn an_ior_ratio_outside_f32_is_refused() {
+    let text = scene(5, 4, GLASS_IN_MIRRORS).replace(
+        r#"<bsdf type="dielectric"/>"#,
+        r#"<bsdf type="dielectric"><float name="int_ior" value="1e30"/><float name="ext_ior" value="1e-30"/></bsdf>"#,
+    );
+    let (run, stderr, dir) = render("ior-ratio", &text, &[]);
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &["int_ior / ext_ior = 1e30 / 1e-30 = inf"],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Every input fits f32, but a light of 3e38 W/sr a quarter unit from a white wall gives ∞:
+/// the render fails naming the first such pixel instead of writing the image.
+#[test]
+fn a_render_with_a_non_finite_pixel_fails_naming_it() {
+    let text = r#"<scene version="3.0.0">
+    <integrator type="whitted"/>
+    <sensor type="perspective">
+        <float name="fov" value="40"/>
+        <transform name="to_world"><lookat origin="0, 0, 3" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <sampler type="stratified"><integer name="sample_count" value="1"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/><rfilter type="box"/></film>
+    </sensor>
+    <shape type="rectangle"><bsdf type="diffuse"><rgb name="reflectance" value="1"/></bsdf></shape>
+    <emitter type="point"><point name="position" value="0, 0, 0.25"/><rgb name="intensity" value="3e38"/></emitter>
+</scene>
+"#;
+    let (run, stderr, dir) = render("non-finite", text, &[]);
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &["pixel (3, 3) is [inf, inf, inf] (not finite)"],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
