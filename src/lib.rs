@@ -12,7 +12,8 @@
 //! - [`render`]: pixels, samples, tiles, threads; [`output`]: EXR, PNG and JSON files;
 //! - [`conventions`]: quantities shared with the Python validation (`conventions.json`).
 //!
-//! Around them: [`job`] (one render from a scene file to its files), [`compare`] (image metrics
+//! Around them: [`job`] (one render from a scene file to its files), [`limits`] (every bound on
+//! what an input may cost) and [`budget`] (the work estimated before a render), [`compare`] (image metrics
 //! and thresholds), [`assemble`] (merging crop tiles), [`references`] (the reference image set),
 //! [`testing`] (procedural meshes and helpers for tests and benchmarks), and the method variants
 //! and validation-only mutations. The design is in `docs/design.md`.
