@@ -9,11 +9,12 @@ mod common;
 use glam::Vec3;
 use proptest::prelude::*;
 use refray::accel::Intersector;
+use refray::accel::PrimitiveTests;
 use refray::accel::brute::Brute;
 use refray::accel::bvh::Bvh;
 use refray::methods::{PrimitiveMethods, SphereMethod, TriangleMethod};
 use refray::ray::{Ray, offset_ray_origin};
-use refray::shape::{Primitive, Sphere, Triangle};
+use refray::shape::{Primitive, Sphere, TriRay, Triangle};
 
 /// A log-uniform scale 1e-4 … 1e6, in f32.
 fn log_uniform_scale() -> impl Strategy<Value = f32> {
@@ -179,12 +180,15 @@ proptest! {
                 _ => f32::INFINITY,
             };
             check_ray(&bvh, &brute, &ray, t_max)?;
-            // The classic tests, injected into both, give the same answers through the BVH too.
-            let t_max = match classic_brute.intersect(&ray, f32::INFINITY) {
-                Some(h) if t_frac.is_finite() => h.hit.t * t_frac,
-                _ => f32::INFINITY,
-            };
-            check_ray(&classic_bvh, &classic_brute, &ray, t_max)?;
+            // The classic tests, injected into the BVH: their t can lie outside the primitive's
+            // box, so the BVH may cull a nearer classic hit than brute force finds, but every
+            // hit it reports is the classic test's own answer for that primitive.
+            if let Some(h) = classic_bvh.intersect(&ray, t_max) {
+                let again = classic.intersect(&prims[h.prim as usize], &ray, &TriRay::new(ray.d), t_max);
+                prop_assert_eq!(again.map(|a| a.t.to_bits()), Some(h.hit.t.to_bits()));
+                let nearest = classic_brute.intersect(&ray, t_max).map(|b| b.hit.t);
+                prop_assert!(nearest.is_some_and(|t| t <= h.hit.t), "{:?} vs {:?}", nearest, h);
+            }
         }
     }
 }
