@@ -3,7 +3,8 @@
 //!
 //! * A ray that escapes sees the `constant` background (or black).
 //! * At a diffuse surface, the radiance is the sum over point lights of
-//!   `ρ/π · |cos θi| · I / d²` for each unoccluded light, and the path ends there.
+//!   `ρ/π · cos θi · I / d²` for each unoccluded light on the side the surface is seen from
+//!   (cos θi ≤ 0 gives 0), and the path ends there.
 //! * At a conductor or dielectric, every non-zero specular lobe is traced (both reflection and
 //!   refraction at a dielectric: deterministic splitting, no Russian roulette, no clamping).
 //! * `max_depth` bounds the number of specular bounces: a path that would need one more
