@@ -39,6 +39,10 @@ cargo test
 echo "== cargo test (with Embree)"
 cargo test --features embree
 
+echo "== the validation-only mutations (their names are the suite's)"
+cargo clippy --lib --features mutations -- -D warnings
+cargo test --features mutations --lib methods::
+
 echo "== validation modules: no import cycle"
 .venv/bin/python validation/check_imports.py >/dev/null
 
