@@ -2,8 +2,8 @@
 //! [`EmbreeScene`] that implements [`Intersector`]. This is the only module with `unsafe`.
 //!
 //! **What it owns.** An [`EmbreeScene`] owns one Embree device, one committed scene
-//! (`RTC_SCENE_FLAG_ROBUST`, build quality high) and a copy of the spheres that the scene's user
-//! geometry reads; it releases the scene and the device on drop. A committed Embree scene may be
+//! (`RTC_SCENE_FLAG_ROBUST`, build quality high) and copies of the spheres and triangles that the
+//! callbacks read; it releases the scene and the device on drop. A committed Embree scene may be
 //! queried from any number of threads, so the type is `Send + Sync`.
 //!
 //! **Representation.**
@@ -15,22 +15,47 @@
 //!   [`Sphere::intersect`]. Embree's `RTC_GEOMETRY_TYPE_SPHERE_POINT` would be faster to
 //!   traverse, but it solves the textbook quadratic in f32, which loses precision for small
 //!   spheres far from the ray origin (`docs/design.md` §3). With the user geometry, sphere hits are
-//!   bit-identical to the native intersectors', so Embree only changes triangle hits.
+//!   bit-identical to the native intersectors'.
+//! - The triangle mesh has intersection and occlusion filter callbacks (below), so Embree's own
+//!   triangle test only proposes candidates and refray's decides.
 //! - Each geometry keeps a table from Embree's `primID` to refray's primitive index.
 //!
-//! **Hits.** Embree reports `t` and, for triangles, `u`, `v`: the barycentric weights of vertices
-//! 1 and 2, which is refray's `b1`, `b2`. Nothing else is taken from Embree (its normals are
-//! unnormalised and its hit points unbounded): refray rebuilds the hit point, its error bound and
-//! the normals from `(prim, t, b1, b2)` with [`crate::shape::Primitive::surface_point`], so
-//! spawned-ray offsets still come from refray's rounding-error bounds. Embree adds no epsilon of
-//! its own, and it accepts hits with `tnear ≤ t ≤ tfar` (a closed interval), so to keep refray's
-//! open interval `(0, t_max)` rays are traced with `tnear` = the smallest normal float and
-//! `tfar` = the float below `t_max`, and an all-ones mask. `tnear = 0` would be wrong: a ray
-//! spawned from a triangle whose plane is exact in floats (e.g. `x = 0`, where the hit point's
-//! error bound is zero and `offset_ray_origin` does not move the origin) starts exactly on that
-//! plane, and Embree would report the triangle itself at `t = 0` (or `−0`), trapping the path.
-//! (No computed `t` below `f32::MIN_POSITIVE` is a real hit: refray's own triangle test rejects
-//! any `t` that is not provably positive, and the sphere test runs inside the callbacks.)
+//! **Self-hits, and why every triangle candidate is re-tested.** Embree computes a triangle's
+//! `t` in f32 as `(n·(p₀ − o)) / (n·d)` with no bound on its error and no guarantee of its
+//! sign. For a ray spawned from a large tilted triangle far from the hit point (a floor in
+//! millimetres, a ramp, a big panel), the rounding of `n` and `p₀ − o` is about ε·R, R the
+//! distance to the farthest vertex, while refray moves the origin off the surface by only the
+//! bound on the hit point's own error, about ε·|p|; when R ≫ |p| Embree re-reports the surface
+//! the ray leaves at a small positive `t` whose exact value is negative: shadow acne and dark
+//! speckles in mirrors (15 % of the pixels of `scenes/mm-floor-grazing.xml` before this filter).
+//! So the filter runs refray's watertight [`Triangle::intersect`] on every candidate, with the
+//! query's own `t_max`, and rejects what it rejects (`t` not provably in `(0, t_max)`, or a
+//! ray outside the triangle by refray's exact-on-edges rule); Embree then goes on to the next
+//! candidate. A hit Embree reports is therefore always one refray's own intersectors accept.
+//!
+//! **Hits carry refray's numbers.** For a triangle, the reported `t`, `b1`, `b2` are those of
+//! refray's test in the filter (stored in the per-query context), not Embree's: they are the
+//! very values the native intersectors report for that triangle, so the surface point, its
+//! error bound and the normals are bit-identical to the native ones, and the `t` has refray's
+//! error bound ([`Triangle::t_error_bound`]), which Embree's lacks. What remains Embree's is
+//! which candidate wins: Embree orders candidates by its own `t`, so where two triangles meet
+//! within their `t` errors it may pick the other one (either gives the same point), and where
+//! Embree's test misses a triangle refray's would hit (a ray through an edge, which Embree's
+//! Plücker test and refray's place differently by an ulp, or a hit whose Embree `t` falls
+//! outside `[tnear, tfar]`) the next candidate is reported. Sphere hits come from refray's test
+//! in the user geometry. Nothing else is taken from Embree (its normals are unnormalised and its
+//! hit points unbounded): refray rebuilds the hit point, its error bound and the normals from
+//! `(prim, t, b1, b2)` with [`crate::shape::Primitive::surface_point`], so spawned-ray offsets
+//! still come from refray's rounding-error bounds. Embree adds no epsilon of its own and
+//! accepts hits with `tnear ≤ t ≤ tfar` (a closed interval); rays are traced with `tnear` = the
+//! smallest normal float, `tfar` = the float below `t_max` and an all-ones mask. `tnear` only
+//! saves filter calls: a ray spawned from a plane that is exact in floats (e.g. `x = 0`, where
+//! the hit point's error bound is zero and `offset_ray_origin` does not move the origin) starts
+//! exactly on it, and Embree would propose the triangle itself at `t = 0` (or `−0`), which the
+//! filter would reject anyway.
+//!
+//! **Cost.** One watertight test per candidate Embree proposes (most rays see one or two): a
+//! few per cent of Embree's closest-hit throughput (`examples/accel_bench.rs`).
 //!
 //! **Moving to Embree 4** is a change to this module only: link `embree4` instead of `embree3`
 //! (headers in `embree4/`); `rtcIntersect1(scene, &mut rayhit, &mut args)` and
@@ -38,7 +63,9 @@
 //! `RTCOccludedArguments` (flags, feature mask, optional context, filter and intersect callbacks;
 //! `rtcInitIntersectArguments` is again an inline header function to replicate) instead of an
 //! `RTCIntersectContext` as their second argument; user-geometry callbacks receive an
-//! `RTCRayQueryContext*` in place of the context, with the same argument layout otherwise.
+//! `RTCRayQueryContext*` in place of the context, with the same argument layout otherwise, and
+//! so do the filter callbacks (the per-query data then extends an `RTCRayQueryContext` passed
+//! in the arguments' `context`).
 //! `RTCRay`, `RTCHit`, the geometry and buffer calls and the scene flags are unchanged.
 
 use std::ffi::{c_char, c_void};
@@ -48,7 +75,7 @@ use anyhow::{Context as _, bail};
 
 use crate::accel::{Hit, Intersector};
 use crate::ray::{Ray, next_float_down, next_float_up};
-use crate::shape::{PrimHit, Primitive, Sphere};
+use crate::shape::{PrimHit, Primitive, Sphere, TriRay, Triangle};
 
 // ---- FFI: the subset of rtcore.h (Embree 3.13) that refray uses --------------------------
 
@@ -65,6 +92,7 @@ const RTC_FORMAT_FLOAT3: u32 = 0x9003;
 const RTC_BUILD_QUALITY_HIGH: u32 = 2;
 const RTC_SCENE_FLAG_ROBUST: u32 = 1 << 2;
 const RTC_INVALID_GEOMETRY_ID: u32 = u32::MAX;
+const RTC_DEVICE_PROPERTY_FILTER_FUNCTION_SUPPORTED: u32 = 66;
 
 #[repr(C, align(16))]
 #[derive(Clone, Copy, Debug, Default)]
@@ -147,14 +175,29 @@ struct RtcUserFunctionNArguments {
     geom_id: u32,
 }
 
+/// The arguments of a filter callback. `ray` and `hit` are an `RTCRayN*` / `RTCHitN*`; with
+/// `rtcIntersect1`/`rtcOccluded1` `n` is 1, and an `RTCHitN` of one ray is laid out as an
+/// `RTCHit` (but not necessarily 16-byte aligned).
+#[repr(C)]
+struct RtcFilterFunctionNArguments {
+    valid: *mut i32,
+    geometry_user_ptr: *mut c_void,
+    context: *mut RtcIntersectContext,
+    ray: *mut c_void,
+    hit: *mut c_void,
+    n: u32,
+}
+
 type BoundsFn = unsafe extern "C" fn(*const RtcBoundsFunctionArguments);
 type UserFn = unsafe extern "C" fn(*const RtcUserFunctionNArguments);
+type FilterFn = unsafe extern "C" fn(*const RtcFilterFunctionNArguments);
 
 #[link(name = "embree3")]
 unsafe extern "C" {
     fn rtcNewDevice(config: *const c_char) -> RtcDevice;
     fn rtcReleaseDevice(device: RtcDevice);
     fn rtcGetDeviceError(device: RtcDevice) -> u32;
+    fn rtcGetDeviceProperty(device: RtcDevice, property: u32) -> isize;
     fn rtcNewScene(device: RtcDevice) -> RtcScene;
     fn rtcSetSceneFlags(scene: RtcScene, flags: u32);
     fn rtcSetSceneBuildQuality(scene: RtcScene, quality: u32);
@@ -176,6 +219,8 @@ unsafe extern "C" {
     fn rtcSetGeometryBoundsFunction(geometry: RtcGeometry, bounds: BoundsFn, user_ptr: *mut c_void);
     fn rtcSetGeometryIntersectFunction(geometry: RtcGeometry, intersect: UserFn);
     fn rtcSetGeometryOccludedFunction(geometry: RtcGeometry, occluded: UserFn);
+    fn rtcSetGeometryIntersectFilterFunction(geometry: RtcGeometry, filter: FilterFn);
+    fn rtcSetGeometryOccludedFilterFunction(geometry: RtcGeometry, filter: FilterFn);
     fn rtcCommitGeometry(geometry: RtcGeometry);
     fn rtcReleaseGeometry(geometry: RtcGeometry);
     fn rtcIntersect1(scene: RtcScene, context: *mut RtcIntersectContext, rayhit: *mut RtcRayHit);
@@ -245,6 +290,69 @@ unsafe extern "C" fn sphere_occluded(args: *const RtcUserFunctionNArguments) {
     }
 }
 
+// ---- Triangle filter ---------------------------------------------------------------------
+
+/// The context of one query: Embree's context first (Embree hands the filters a pointer to it,
+/// which is a pointer to this struct), then what the triangle filter needs to re-test a
+/// candidate exactly as refray's own intersectors would, and what it found.
+#[repr(C)]
+struct QueryContext {
+    rtc: RtcIntersectContext,
+    ray: Ray,
+    pre: TriRay,
+    /// The query's own `t_max` (Embree's `tfar` shrinks as hits are accepted).
+    t_max: f32,
+    /// refray's hit on the last triangle the filter accepted, with its Embree `primID`.
+    accepted: Option<(u32, PrimHit)>,
+}
+
+impl QueryContext {
+    fn new(ray: &Ray, t_max: f32) -> Self {
+        Self {
+            rtc: RtcIntersectContext::new(),
+            ray: *ray,
+            pre: TriRay::new(ray.d),
+            t_max,
+            accepted: None,
+        }
+    }
+}
+
+/// The filter of both triangle queries: Embree found a candidate with its own test; keep it only
+/// if refray's watertight test hits the same triangle with `t` in `(0, t_max)`. A rejected
+/// candidate makes Embree go on to the next one.
+unsafe extern "C" fn triangle_filter(args: *const RtcFilterFunctionNArguments) {
+    // SAFETY: Embree passes valid arguments with n = 1 (`rtcIntersect1`/`rtcOccluded1`), so
+    // `valid` is one int and `hit` one (possibly unaligned) `RTCHit`; `context` is the
+    // `rtc` field at offset 0 of the `QueryContext` that `intersect`/`occluded` passed, alive and
+    // not otherwise accessed during the query; the user pointer is the `Box<[Triangle]>` of
+    // the `EmbreeScene` that owns this geometry, indexed by `primID`.
+    let args = unsafe { &*args };
+    debug_assert_eq!(args.n, 1);
+    if unsafe { *args.valid } == 0 {
+        return;
+    }
+    let prim_id = unsafe {
+        args.hit
+            .cast::<u8>()
+            .add(std::mem::offset_of!(RtcHit, prim_id))
+            .cast::<u32>()
+            .read_unaligned()
+    };
+    let query = unsafe { &mut *args.context.cast::<QueryContext>() };
+    let tri = unsafe {
+        &*args
+            .geometry_user_ptr
+            .cast::<Triangle>()
+            .add(prim_id as usize)
+    };
+    match tri.intersect(&query.ray, &query.pre, query.t_max) {
+        Some(hit) => query.accepted = Some((prim_id, hit)),
+        // SAFETY: as above.
+        None => unsafe { *args.valid = 0 },
+    }
+}
+
 // ---- The safe scene ------------------------------------------------------------------------
 
 /// An Embree scene over refray's primitives. See the module doc.
@@ -254,12 +362,17 @@ pub struct EmbreeScene {
     scene: RtcScene,
     /// Read by the sphere callbacks; must outlive `scene` (released first, in `Drop`).
     _spheres: Box<[Sphere]>,
+    /// Read by the triangle filter, in Embree's `primID` order; must outlive `scene` too.
+    _triangles: Box<[Triangle]>,
     /// For each Embree geometry id, refray's primitive index of each Embree `primID`.
     prim_index: Vec<Vec<u32>>,
+    /// The Embree geometry id of the triangle mesh, if there is one.
+    triangle_geom_id: Option<u32>,
 }
 
 // SAFETY: a committed Embree scene is immutable and thread-safe to query; the callbacks only
-// read `_spheres`, which is never mutated.
+// read `_spheres` and `_triangles`, which are never mutated, and write only to the per-query
+// context on the calling thread's stack.
 unsafe impl Send for EmbreeScene {}
 unsafe impl Sync for EmbreeScene {}
 
@@ -304,8 +417,19 @@ impl EmbreeScene {
             device,
             scene,
             _spheres: Box::new([]),
+            _triangles: Box::new([]),
             prim_index: Vec::new(),
+            triangle_geom_id: None,
         };
+        // SAFETY: `device` is valid.
+        let filters =
+            unsafe { rtcGetDeviceProperty(device, RTC_DEVICE_PROPERTY_FILTER_FUNCTION_SUPPORTED) };
+        if filters == 0 {
+            bail!(
+                "this Embree 3 library was built without filter functions (EMBREE_FILTER_FUNCTION), \
+                 which refray needs to reject Embree's self-hits; use --accel bvh"
+            );
+        }
         // SAFETY: `scene` is valid and not yet committed.
         unsafe {
             rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
@@ -359,7 +483,18 @@ impl EmbreeScene {
                 let base = u32::try_from(3 * k).context("too many triangle vertices for Embree")?;
                 ib[k] = [base, base + 1, base + 2];
             }
-            this.attach(geom, triangles.iter().map(|&(i, _)| i).collect());
+            let mut copies: Box<[Triangle]> = triangles.iter().map(|&(_, t)| *t).collect();
+            let data = copies.as_mut_ptr().cast::<c_void>();
+            // SAFETY: `geom` is a valid triangle geometry; `data` points at the triangles, which
+            // `this` keeps alive (and unmoved: a boxed slice) until the scene is released.
+            unsafe {
+                rtcSetGeometryUserData(geom, data);
+                rtcSetGeometryIntersectFilterFunction(geom, triangle_filter);
+                rtcSetGeometryOccludedFilterFunction(geom, triangle_filter);
+            }
+            this._triangles = copies;
+            let id = this.attach(geom, triangles.iter().map(|&(i, _)| i).collect());
+            this.triangle_geom_id = Some(id);
         }
         if !spheres.is_empty() {
             let geom = this.new_geometry(RTC_GEOMETRY_TYPE_USER)?;
@@ -401,18 +536,20 @@ impl EmbreeScene {
     }
 
     /// Commits `geom` (a valid, configured geometry of this device), attaches it to the scene
-    /// (which keeps it alive) and records its ids.
-    fn attach(&mut self, geom: RtcGeometry, index: Vec<u32>) {
+    /// (which keeps it alive), records its primitive ids and returns its geometry id.
+    fn attach(&mut self, geom: RtcGeometry, index: Vec<u32>) -> u32 {
         // SAFETY: `geom` and the scene are valid; the scene takes its own reference to `geom`.
         let id = unsafe {
             rtcCommitGeometry(geom);
             let id = rtcAttachGeometry(self.scene, geom);
             rtcReleaseGeometry(geom);
             id
-        } as usize;
+        };
+        let slot = id as usize;
         self.prim_index
-            .resize(self.prim_index.len().max(id + 1), Vec::new());
-        self.prim_index[id] = index;
+            .resize(self.prim_index.len().max(slot + 1), Vec::new());
+        self.prim_index[slot] = index;
+        id
     }
 
     fn embree_ray(ray: &Ray, t_max: f32) -> RtcRay {
@@ -436,29 +573,39 @@ impl Intersector for EmbreeScene {
                 ..RtcHit::default()
             },
         };
-        let mut context = RtcIntersectContext::new();
-        // SAFETY: the scene is committed; both structs are valid and suitably aligned.
-        unsafe { rtcIntersect1(self.scene, &mut context, &mut rayhit) };
+        let mut query = QueryContext::new(ray, t_max);
+        let context: *mut QueryContext = &mut query;
+        // SAFETY: the scene is committed; the structs are valid and suitably aligned, and the
+        // context pointer covers the whole `QueryContext`, which the filter writes to.
+        unsafe { rtcIntersect1(self.scene, context.cast(), &mut rayhit) };
         let h = &rayhit.hit;
         if h.geom_id == RTC_INVALID_GEOMETRY_ID {
             return None;
         }
         let prim = self.prim_index[h.geom_id as usize][h.prim_id as usize];
-        Some(Hit {
-            prim,
-            hit: PrimHit {
+        let hit = match self.triangle_geom_id {
+            Some(id) if id == h.geom_id => {
+                // Embree commits each hit the filter accepts, and later ones only if nearer, so
+                // the reported triangle is the one accepted last.
+                let accepted = query.accepted.filter(|&(p, _)| p == h.prim_id);
+                debug_assert!(accepted.is_some(), "the reported triangle was not accepted");
+                accepted?.1
+            }
+            _ => PrimHit {
                 t: rayhit.ray.tfar,
                 b1: h.u,
                 b2: h.v,
             },
-        })
+        };
+        Some(Hit { prim, hit })
     }
 
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
         let mut r = Self::embree_ray(ray, t_max);
-        let mut context = RtcIntersectContext::new();
+        let mut query = QueryContext::new(ray, t_max);
+        let context: *mut QueryContext = &mut query;
         // SAFETY: as in `intersect`.
-        unsafe { rtcOccluded1(self.scene, &mut context, &mut r) };
+        unsafe { rtcOccluded1(self.scene, context.cast(), &mut r) };
         r.tfar == f32::NEG_INFINITY
     }
 }
@@ -540,6 +687,54 @@ mod tests {
         assert_eq!(user_offsets, [8, 16, 24, 32, 40, 44]);
     }
 
+    /// Rays spawned refray's way from a large tilted quad in millimetres (a sloped 40 m floor,
+    /// hit points ~2 m from the origin) towards a light just above it: nothing else is in the
+    /// scene, so every hit or occlusion would be the quad re-reporting itself. Without the
+    /// triangle filter Embree does so for about 4 % of these rays.
+    #[test]
+    fn rays_leaving_a_large_tilted_quad_do_not_hit_it_again() {
+        let (slope, half) = (0.14f32, 20_000.0f32);
+        let corner = |x: f32, z: f32| Vec3::new(x, -1500.0 + slope * z + 0.05 * x, z);
+        let prims = crate::testing::quad(
+            corner(-half, -half),
+            corner(half, -half),
+            corner(half, half),
+            corner(-half, half),
+        );
+        let scene = EmbreeScene::new(&prims).unwrap();
+        let mut rng = crate::testing::Rng::new(3);
+        let eye = Vec3::new(300.0, 200.0, 3000.0);
+        let light = Vec3::new(1200.0, -1900.0, -4500.0);
+        let (mut spawned, mut self_hits) = (0, 0);
+        for _ in 0..20_000 {
+            let target = Vec3::new(
+                rng.range_f32(-3000.0, 3000.0),
+                -1500.0,
+                rng.range_f32(-9000.0, 2000.0),
+            );
+            let ray = Ray::new(eye, target - eye);
+            let Some(hit) = scene.intersect(&ray, f32::INFINITY) else {
+                continue;
+            };
+            let sp = prims[hit.prim as usize].surface_point(&ray, &hit.hit);
+            for w in [light - sp.p, sp.p - light] {
+                let o = crate::ray::offset_ray_origin(sp.p, sp.p_error, sp.n, w);
+                let leaving = Ray::new(o, w);
+                spawned += 1;
+                if scene.intersect(&leaving, f32::INFINITY).is_some()
+                    || scene.occluded(&leaving, 1.0)
+                {
+                    self_hits += 1;
+                }
+            }
+        }
+        assert!(spawned > 10_000, "only {spawned} spawned rays");
+        assert_eq!(
+            self_hits, 0,
+            "{self_hits} of {spawned} spawned rays hit the quad again"
+        );
+    }
+
     #[test]
     fn maps_hits_back_to_primitive_indices() {
         let tri = Triangle {
@@ -564,7 +759,12 @@ mod tests {
         let ray = Ray::new(Vec3::new(-0.6, -0.2, 0.0), -Vec3::Z);
         let hit = scene.intersect(&ray, f32::INFINITY).unwrap();
         assert_eq!(hit.prim, 1);
-        assert_eq!(hit.hit.t, 5.0);
+        // refray's own numbers (its t = t_scaled·(1/det) is an ulp above Embree's 5.0 here).
+        assert_eq!(
+            Some(hit.hit),
+            tri.intersect(&ray, &TriRay::new(ray.d), f32::INFINITY)
+        );
+        assert!((hit.hit.t - 5.0).abs() <= 5.0 * f32::EPSILON);
         assert!((hit.hit.b1 - 0.2).abs() < 1e-6 && (hit.hit.b2 - 0.4).abs() < 1e-6);
         assert!(scene.intersect(&ray, 5.0).is_none(), "t_max is exclusive");
         assert!(scene.occluded(&ray, 5.5) && !scene.occluded(&ray, 5.0));
