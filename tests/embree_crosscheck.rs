@@ -1,56 +1,56 @@
 //! Cross-checks the Embree intersector against refray's own primitive tests, ray by ray.
 //!
-//! Scenes: the seed room as loaded from `scenes/seed-room.xml`, a generated 324k-triangle torus,
-//! random proptest scenes (each ≥ 1M rays), and every other scene of `scenes/` (~0.3M rays
-//! each). The reference is brute force, or for the torus and the scene files the native [`Bvh`],
-//! which answers bit for bit as brute force does (tests/bvh.rs; spot-checked here).
+//! Scenes: the seed room as loaded from `scenes/seed-room.xml`, the millimetre floor of
+//! `scenes/mm-floor-grazing.xml`, a generated 324k-triangle torus, generated millimetre scenes
+//! (large tilted quads and meshes far from the origin), random proptest scenes (each ≥ 1M
+//! rays), and every other scene of `scenes/` (~0.3M rays each). The reference is brute force,
+//! or for the larger scenes the native [`Bvh`], which answers bit for bit as brute force does
+//! (tests/bvh.rs; spot-checked here).
 //!
 //! Each scene gets random rays (origin in the scene's box, uniform direction), camera rays
-//! (a jittered grid through the scene's own camera, or a pinhole) and, from every hit of those, a secondary ray spawned refray's way
-//! (`offset_ray_origin` at `Primitive::surface_point` of Embree's hit, uniform direction) and a
-//! shadow ray to a random point (unnormalised direction, `t_max` = 1). Every ray is asked
-//! `intersect(ray, ∞)` and `occluded(ray, t_occ)` of both intersectors.
+//! (a jittered grid through the scene's own camera, or a pinhole) and, from every hit of those,
+//! a secondary ray spawned refray's way (`offset_ray_origin` at `Primitive::surface_point` of
+//! Embree's hit, uniform direction) and a shadow ray to a random point (unnormalised
+//! direction, `t_max` = 1). Every ray is asked `intersect(ray, ∞)` and `occluded(ray, t_occ)` of
+//! both intersectors.
 //!
-//! **Tolerance on t.** Embree (Plücker test, `rcp` of the denominator) and refray (watertight
-//! shear test) compute a triangle's `t` with different float formulas. refray's error has a
-//! conservative bound ([`Triangle::t_error_bound`]: the rounding of the sheared vertices, the
-//! edge functions and `t_scaled`, carried through the division), and every hit both report on
-//! the same triangle checks refray's `t` against the f64 `t` within that bound. Embree's error is
-//! estimated: both start from the vertices relative to the ray origin, rounded with an error of
-//! about ε·R, R = max |pᵢ − o|; after that, each computes the exact hit of a plane moved by
-//! O(ε·(R + t|d|)) along its normal and tilted about the triangle, which moves the hit along the
-//! ray by that amount over |cos θ| = |n·d̂|. So |t_embree − t|·|d| ≤ K·ε·(R + t|d|) / |cos θ|
-//! with ε = 2⁻²⁴, K = 16 for Embree's roundings. The two `t` must agree within the sum of both
-//! (refray's bound is often the larger: at grazing incidence on a large triangle refray's `t`
-//! was seen 24·ε·R/|cos θ| from the f64 one, inside its bound, while Embree's was closer); each
-//! test prints its largest |Δt| over the tolerance. Spheres go through refray's own sphere test
-//! inside Embree, so their `t` must be bit-identical (tolerance 0).
+//! **What Embree must never do.** Embree re-tests every triangle candidate with refray's own
+//! test and reports refray's `t` and barycentrics (`src/accel/embree.rs`); spheres run refray's
+//! test inside Embree. So every hit Embree reports must be, bit for bit, what refray's test
+//! gives for that primitive and ray, and Embree's nearest hit can never be nearer than refray's,
+//! nor can Embree see an occluder where refray sees none. Any of those is a *violation*, and a
+//! single one fails the test: that is the self-hit (a ray re-reporting the surface it was
+//! spawned from at an f32 `t` whose exact value is ≤ 0) that Embree's unfiltered test produced
+//! on large tilted triangles seen from close by (with the filter disabled, the millimetre scenes
+//! below fail with hundreds of them).
 //!
-//! **Ties.** When the two intersectors report different primitives, the ray is a tie if both
-//! report hits whose `t` agree within the larger of the two primitives' tolerances: the ray
-//! passes where the two primitives meet (a shared edge or vertex, or an intersection curve), and
-//! either answer gives the same point. Otherwise it is a failure.
+//! **What Embree may do.** Embree's test only proposes candidates, so Embree can still *miss*
+//! a hit refray sees, or order two hits differently:
+//! - *Ties*: both report hits on different primitives whose `t` agree within the larger of the
+//!   two primitives' tolerances: the ray passes where the two meet (a shared edge or vertex, or
+//!   an intersection curve), Embree ordered them by its own `t`, and either gives the same point.
+//! - *Edge* (excused, counted and printed): only refray sees the triangle (or sees it nearer than
+//!   Embree's answer), and in f64 (exact to ~1e-15) the ray passes within its `t` tolerance, as a
+//!   distance, of the triangle's boundary. Embree's Plücker test rejects edge functions an ulp
+//!   from where refray's exact-on-edges test puts them, and its rejection comes first.
+//! - *Interval ends*: refray sees an occluder that Embree does not, within the occluder's
+//!   tolerance of `t_max` (Embree proposes only candidates whose own `t` is below `t_max`);
+//!   counted as "boundary".
 //!
-//! **Interval ends.** A hit/miss or occluded/unoccluded disagreement is excused only when the
-//! nearest hit lies within its tolerance of `t_max` (then either answer is right); such rays are
-//! counted as "boundary".
+//! **Tolerance on t** (for ties and interval ends only: hits on the same primitive are
+//! bit-identical). Embree (Plücker test, `rcp` of the denominator) computes a triangle's `t`
+//! with a different float formula from refray's; its error is estimated: both start from the
+//! vertices relative to the ray origin, rounded with an error of about ε·R, R = max |pᵢ − o|;
+//! after that, each computes the exact hit of a plane moved by O(ε·(R + t|d|)) along its
+//! normal and tilted about the triangle, which moves the hit along the ray by that amount over
+//! |cos θ| = |n·d̂|. So |t_embree − t|·|d| ≤ K·ε·(R + t|d|) / |cos θ| with ε = 2⁻²⁴, K = 16 for
+//! Embree's roundings; the tolerance is that plus refray's own conservative bound
+//! ([`Triangle::t_error_bound`]), which every hit both report is checked against (the f64 `t`
+//! must lie within it). Spheres have tolerance 0.
 //!
-//! **Excused disagreements.** When only one side sees a hit (or sees a nearer, different
-//! primitive), the disputed triangle is evaluated in f64 (exact to ~1e-15), and the ray is
-//! counted as excused, and printed, but not failed, in two cases:
-//! - *edge*: the ray passes within its `t` tolerance (as a distance) of the triangle's boundary.
-//!   Embree's Plücker test accepts edge functions down to −1 ulp of their sum, so it sees a
-//!   triangle's open edges slightly wider than refray's exact-on-edges test; either is right.
-//! - *near-origin*: only Embree sees it, at `t|d| ≤ 1024·ε·R / |cos θ|`, and in f64 the ray's
-//!   line crosses the triangle strictly inside at a `t` within Embree's tolerance of Embree's:
-//!   either a `t > 0` that refray's test may reject as not provably positive (with the f64
-//!   fallback of that test none are seen), or a `t ≤ 0`, the plane just behind a ray spawned
-//!   a few ulps off it, which Embree reports because it accepts `t` on its rounded value alone
-//!   (seen on large-coordinate scenes, e.g. the regression case below: Embree's
-//!   self-intersections, refray is right).
-//!
-//! **Failure rate.** At most 1e-6 of the queries of a scene may fail (we aim for, and so far see,
-//! zero); every failure is printed with its ray in full precision and as raw bits.
+//! **Failure rate.** Apart from violations, at most 1e-6 of the queries of a scene may fail (we
+//! aim for, and so far see, zero); every failure is printed with its ray in full precision and
+//! as raw bits.
 #![cfg(feature = "embree")]
 
 mod common;
@@ -64,8 +64,8 @@ use refray::accel::{Hit, Intersector, brute::Brute, bvh::Bvh};
 use refray::ray::{MACHINE_EPSILON, Ray, offset_ray_origin};
 use refray::scene::Scene;
 use refray::scene::xml::load_file;
-use refray::shape::{Aabb, Primitive, Sphere, Triangle};
-use refray::testing::{noisy_torus, quad};
+use refray::shape::{Aabb, Primitive, Sphere, TriRay, Triangle};
+use refray::testing::{Placement, noisy_icosphere, noisy_torus, quad, transformed};
 
 use common::Rng;
 
@@ -110,8 +110,6 @@ fn bounds(prims: &[Primitive]) -> Aabb {
 #[derive(Debug)]
 struct Exact {
     t: f64,
-    /// Barycentrics of the plane hit.
-    b: [f64; 3],
     /// Signed distance of the plane hit to each edge line (positive inside), over |d|·t units.
     edge_dist: [f64; 3],
 }
@@ -128,7 +126,6 @@ fn exact_hit(tri: &Triangle, ray: &Ray) -> Exact {
     let altitude = |i: usize| n.length() / edges[i].length();
     Exact {
         t: n.dot(a) / n.dot(d),
-        b: bary,
         edge_dist: [0, 1, 2].map(|i| bary[i] * altitude(i)),
     }
 }
@@ -187,11 +184,12 @@ struct Report {
     hits: u64,
     ties: u64,
     boundary: u64,
-    /// Disagreements at edges or refray's near-origin rejection (see the module doc).
+    /// Triangles Embree missed at an edge (see the module doc).
     excused: u64,
     failures: Vec<String>,
-    /// The largest |Δt| / tolerance seen on same-primitive triangle hits.
-    max_t_ratio: f32,
+    /// Failures that break what the triangle filter guarantees (an Embree hit or occlusion
+    /// refray's test rejects, a hit nearer than refray's nearest): none are allowed.
+    violations: u64,
 }
 
 impl Report {
@@ -199,6 +197,12 @@ impl Report {
         let line = format!("{what}: {} ({detail})", fmt_ray(ray));
         eprintln!("{line}");
         self.failures.push(line);
+    }
+
+    /// A failure that no rate excuses (see [`Report::violations`]).
+    fn violate(&mut self, what: &str, ray: &Ray, detail: String) {
+        self.violations += 1;
+        self.fail(what, ray, detail);
     }
 
     fn merge(&mut self, o: Report) {
@@ -212,14 +216,14 @@ impl Report {
         self.boundary += o.boundary;
         self.excused += o.excused;
         self.failures.extend(o.failures);
-        self.max_t_ratio = self.max_t_ratio.max(o.max_t_ratio);
+        self.violations += o.violations;
     }
 
     fn print(&self, name: &str) {
         println!(
             "{name}: {} rays ({} random, {} camera, {} secondary), {} queries, {} hits, {} ties, \
-             {} at interval ends, {} excused (edge or near-origin), {} failures; \
-             max |Δt|/tol = {:.3}",
+             {} at interval ends, {} excused (Embree missed a triangle at its edge), {} failures \
+             ({} of them violations)",
             self.rays,
             self.random,
             self.camera,
@@ -230,12 +234,13 @@ impl Report {
             self.boundary,
             self.excused,
             self.failures.len(),
-            self.max_t_ratio
+            self.violations
         );
     }
 
     fn within_failure_rate(&self) -> bool {
-        self.failures.len() as f64 <= (self.queries as f64 * MAX_FAILURE_RATE).floor()
+        self.violations == 0
+            && self.failures.len() as f64 <= (self.queries as f64 * MAX_FAILURE_RATE).floor()
     }
 
     /// Prints the summary; asserts at least [`MIN_RAYS`] rays and the failure rate.
@@ -244,8 +249,10 @@ impl Report {
         assert!(self.rays >= MIN_RAYS, "{name}: only {} rays", self.rays);
         assert!(
             self.within_failure_rate(),
-            "{name}: {} failures in {} queries (allowed rate {MAX_FAILURE_RATE:e}); each is printed above",
+            "{name}: {} failures ({} violations) in {} queries (allowed: no violations, a rate \
+             of {MAX_FAILURE_RATE:e} of other failures); each is printed above",
             self.failures.len(),
+            self.violations,
             self.queries,
         );
     }
@@ -265,75 +272,107 @@ impl Checker<'_> {
         let r = self.reference.intersect(ray, f32::INFINITY);
         let e = self.embree.intersect(ray, f32::INFINITY);
         let tol = |h: &Hit| t_tolerance(&self.prims[h.prim as usize], ray, h.hit.t);
-        // The hit that only one side saw: a lone hit, or the nearer of two different primitives.
-        let disputed = match (r, e) {
+        // Whatever Embree reports is a hit refray's own test makes, bit for bit.
+        if let Some(e) = e {
+            let own =
+                self.prims[e.prim as usize].intersect(ray, &TriRay::new(ray.d), f32::INFINITY);
+            if own != Some(e.hit) {
+                // Which rule Embree broke, for the report: re-reporting the surface the ray
+                // starts on (in f64 the plane is behind the origin, or closer than Embree's `t`
+                // error), a triangle refray's test misses, or refray's hit with other numbers.
+                let what = match (own, &self.prims[e.prim as usize]) {
+                    (None, Primitive::Triangle(tri))
+                        if exact_hit(tri, ray).t <= f64::from(tol(&e)) =>
+                    {
+                        "self-hit"
+                    }
+                    (None, _) => "rejected by refray's test",
+                    (Some(_), _) => "not refray's numbers",
+                };
+                rep.violate(
+                    what,
+                    ray,
+                    format!(
+                        "Embree reports prim {} at {:?}; refray's test on it: {own:?}; refray's \
+                         nearest {r:?}{}",
+                        e.prim,
+                        e.hit,
+                        self.exact(ray, &[Some(e)])
+                    ),
+                );
+                return Some(e);
+            }
+        }
+        // So Embree can only miss what refray sees: the hit refray's nearest when Embree reports
+        // none or a farther primitive.
+        let missed = match (r, e) {
             (None, None) => None,
-            (Some(h), None) => Some((h, false)),
-            (None, Some(h)) => Some((h, true)),
+            (Some(r), None) => Some(r),
+            (None, Some(e)) => {
+                rep.violate(
+                    "nearest hit",
+                    ray,
+                    format!("only Embree hits, and refray's test accepts it: {e:?}"),
+                );
+                None
+            }
             (Some(r), Some(e)) => {
                 rep.hits += 1;
-                let dt = (e.hit.t - r.hit.t).abs();
                 if r.prim == e.prim {
                     self.check_t_bound(ray, &r, rep);
-                    let tol = tol(&r);
-                    if dt > tol {
-                        rep.fail(
-                            "t",
-                            ray,
-                            format!(
-                                "prim {}: refray t = {:?}, Embree t = {:?}, tol {tol:e}{}",
-                                r.prim,
-                                r.hit.t,
-                                e.hit.t,
-                                self.exact(ray, &[Some(r)])
-                            ),
-                        );
-                    } else if tol > 0.0 {
-                        rep.max_t_ratio = rep.max_t_ratio.max(dt / tol);
-                    }
-                    None
-                } else if dt <= tol(&r).max(tol(&e)) {
-                    rep.ties += 1;
                     None
                 } else if e.hit.t < r.hit.t {
-                    Some((e, true))
+                    rep.violate(
+                        "nearest hit",
+                        ray,
+                        format!("Embree's {e:?} is nearer than refray's nearest {r:?}"),
+                    );
+                    None
+                } else if e.hit.t - r.hit.t <= tol(&r).max(tol(&e)) {
+                    rep.ties += 1;
+                    None
                 } else {
-                    Some((r, false))
+                    Some(r)
                 }
             }
         };
-        if let Some((h, by_embree)) = disputed {
-            let who = if by_embree { "Embree" } else { "refray" };
+        if let Some(h) = missed {
             let detail = format!(
-                "only {who} hits prim {} at t = {:?}; refray {r:?}, Embree {e:?}",
+                "only refray hits prim {} at t = {:?}; refray {r:?}, Embree {e:?}",
                 h.prim, h.hit.t
             );
-            match self.excuse(ray, &h, by_embree) {
-                Some(why) => {
-                    rep.excused += 1;
-                    eprintln!("{why} (not a failure): {} ({detail})", fmt_ray(ray));
-                    return e.or(r);
-                }
-                None => rep.fail(
-                    "nearest hit",
-                    ray,
-                    format!("{detail}{}", self.exact(ray, &[r, e])),
-                ),
+            if self.at_edge(ray, &h) {
+                rep.excused += 1;
+                eprintln!("edge (not a failure): {} ({detail})", fmt_ray(ray));
+                return e.or(r);
             }
+            rep.fail(
+                "nearest hit",
+                ray,
+                format!("{detail}{}", self.exact(ray, &[r, e])),
+            );
         }
         let (ro, eo) = (
             self.reference.occluded(ray, t_occ),
             self.embree.occluded(ray, t_occ),
         );
-        if ro != eo {
-            match r {
+        match (ro, eo) {
+            (true, false) => match r {
+                // Embree proposes only candidates whose own t is below t_max.
                 Some(h) if (h.hit.t - t_occ).abs() <= tol(&h) => rep.boundary += 1,
                 _ => rep.fail(
                     "occluded",
                     ray,
-                    format!("t_max = {t_occ:?}: refray {ro}, Embree {eo}; nearest {r:?}"),
+                    format!("t_max = {t_occ:?}: refray occluded, Embree not; nearest {r:?}"),
                 ),
-            }
+            },
+            // Every occluder Embree accepts is one refray's test accepts below t_max.
+            (false, true) => rep.violate(
+                "occluded",
+                ray,
+                format!("t_max = {t_occ:?}: Embree occluded, refray not; nearest {r:?}"),
+            ),
+            _ => {}
         }
         e.or(r)
     }
@@ -360,14 +399,13 @@ impl Checker<'_> {
         }
     }
 
-    /// Why a hit that only one intersector reports (first) is excused, if it is: "near-origin"
-    /// (only Embree; at `t|d| ≤ 1024·ε·R / |cos θ|`, and in f64 the line crosses the triangle
-    /// strictly inside within tolerance of Embree's `t`, which may be ≤ 0: see the module doc) or "edge" (the ray passes within its tolerance of the
-    /// triangle's boundary, where either answer is right).
-    fn excuse(&self, ray: &Ray, h: &Hit, by_embree: bool) -> Option<&'static str> {
+    /// Whether the ray passes within its `t` tolerance (as a distance) of the boundary of the
+    /// triangle hit by `h`, where Embree's Plücker test may place the ray outside while refray's
+    /// places it inside.
+    fn at_edge(&self, ray: &Ray, h: &Hit) -> bool {
         let prim = &self.prims[h.prim as usize];
         let Primitive::Triangle(tri) = prim else {
-            return None;
+            return false;
         };
         let x = exact_hit(tri, ray);
         let d_len = f64::from(ray.d.length());
@@ -378,21 +416,7 @@ impl Checker<'_> {
             .fold((f64::INFINITY, 0.0f64), |(m, n), &e| {
                 (m.min(e.abs()), n.min(e))
             });
-        if min_d <= tol * d_len && max_neg >= -tol * d_len {
-            return Some("edge");
-        }
-        let reach = tri
-            .p
-            .iter()
-            .map(|p| (*p - ray.o).length())
-            .fold(0.0, f32::max);
-        let cos = (tri.geometric_normal().dot(ray.d) / ray.d.length()).abs();
-        let near = h.hit.t * ray.d.length() <= 1024.0 * MACHINE_EPSILON * reach / cos;
-        let inside = x.b.iter().all(|&b| b > 0.0);
-        // The exact t may be ≤ 0 too: a ray spawned a few ulps off a plane, which Embree's f32 t
-        // (accepted on its rounded value alone) can put in front of the origin.
-        (by_embree && near && inside && (x.t - f64::from(h.hit.t)).abs() <= tol)
-            .then_some("near-origin")
+        min_d <= tol * d_len && max_neg >= -tol * d_len
     }
 
     /// The f64 verdict on the primitives both intersectors named, for failure reports.
@@ -546,6 +570,85 @@ fn every_scene_file_matches_the_bvh() {
     );
 }
 
+/// The sloped millimetre floor of `scenes/mm-floor-grazing.xml` (plus its mirror, panel and
+/// tetrahedron) with as many rays as the seed room: before the triangle filter Embree
+/// re-reported the floor for a few per cent of the rays spawned from it.
+#[test]
+fn millimetre_floor_scene_matches_the_bvh() {
+    let scene = load_scene("mm-floor-grazing.xml");
+    let prims = &scene.primitives;
+    let (bvh, embree) = (Bvh::new(prims), EmbreeScene::new(prims).unwrap());
+    let checker = Checker {
+        prims,
+        reference: &bvh,
+        embree: &embree,
+    };
+    let camera = scene_camera(&scene);
+    let rep = on_two_threads(|seed| checker.run(seed, N_RANDOM, N_CAMERA, &camera));
+    rep.assert_ok("mm-floor-grazing");
+}
+
+/// Millimetre geometry: large tilted quads (a floor sloping 8° across 40 m, a 20 m ramp, a
+/// 6 m leaning panel) around a camera 1.5 m above the floor, and meshes 1 m across (a bumpy
+/// icosphere and a torus) standing on it; placed at the origin and again `offset` away.
+fn millimetre_scene(offset: Vec3) -> (Vec<Primitive>, Vec3, Vec3) {
+    let floor_y = |x: f32, z: f32| -1500.0 + 0.14 * z + 0.05 * x;
+    let at = |x: f32, z: f32, h: f32| offset + Vec3::new(x, floor_y(x, z) + h, z);
+    let mut prims = Vec::new();
+    let half = 20_000.0;
+    prims.extend(quad(
+        at(-half, -half, 0.0),
+        at(half, -half, 0.0),
+        at(half, half, 0.0),
+        at(-half, half, 0.0),
+    ));
+    // A ramp rising 30° to the left and a panel leaning back, both reaching into the floor.
+    prims.extend(quad(
+        at(-6000.0, -12_000.0, -300.0),
+        at(-6000.0, 8000.0, -300.0),
+        at(-14_000.0, 8000.0, 4300.0),
+        at(-14_000.0, -12_000.0, 4300.0),
+    ));
+    prims.extend(quad(
+        at(2500.0, -9000.0, -200.0),
+        at(8500.0, -9000.0, -200.0),
+        at(8500.0, -11_500.0, 5200.0),
+        at(2500.0, -11_500.0, 5200.0),
+    ));
+    let place = |prims: Vec<Primitive>, scale: f64, centre: Vec3| {
+        transformed(
+            &prims,
+            Placement {
+                scale,
+                translation: centre.as_dvec3(),
+            },
+        )
+    };
+    prims.extend(place(noisy_icosphere(3), 500.0, at(900.0, -4000.0, 480.0)));
+    prims.extend(place(
+        noisy_torus(48, 24),
+        45.0,
+        at(-1800.0, -7000.0, 200.0),
+    ));
+    (prims, at(300.0, 3000.0, 1500.0), at(600.0, -20_000.0, 0.0))
+}
+
+#[test]
+fn millimetre_tilted_quads_and_meshes_match_the_bvh() {
+    for offset in [Vec3::ZERO, Vec3::new(52_000.0, 3100.0, -87_000.0)] {
+        let (prims, eye, target) = millimetre_scene(offset);
+        let (bvh, embree) = (Bvh::new(&prims), EmbreeScene::new(&prims).unwrap());
+        let checker = Checker {
+            prims: &prims,
+            reference: &bvh,
+            embree: &embree,
+        };
+        let camera = pinhole(eye, target);
+        let rep = on_two_threads(|seed| checker.run(seed, N_RANDOM, N_CAMERA, &camera));
+        rep.assert_ok(&format!("millimetre quads and meshes at {offset}"));
+    }
+}
+
 #[test]
 fn big_mesh_matches_refray() {
     let prims = noisy_torus(600, 270); // 324 000 triangles
@@ -638,8 +741,8 @@ fn check_random_scene(seed: u64, log_scale: f32, log_offset: f32, n: (usize, usi
     ));
 }
 
-/// Quads at coordinates ~5000 whose spawned rays Embree sees re-hit their own plane at a
-/// `t` whose exact value is negative (51 such rays in 2.3M queries).
+/// Quads at coordinates ~5000 whose spawned rays Embree, without its triangle filter, saw re-hit
+/// their own plane at a `t` whose exact value is negative (51 such rays in 2.3M queries).
 #[test]
 fn random_scene_with_embree_self_intersections() {
     check_random_scene(0x056d_c44e_2d42_60b4, 3.721_748, -2.099_814_4, (3, 5, 0));

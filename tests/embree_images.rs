@@ -14,12 +14,17 @@
 //! plus [`ABS_TOL`] for pixels that are black in the BVH render. (The largest seen is about
 //! 1.5e-4, at the grazing mirror; most scenes stay near 1e-6.)
 //!
+//! Since Embree re-tests its triangle candidates with refray's test and reports refray's
+//! `(t, b1, b2)` (`src/accel/embree.rs`), a hit on the same triangle is now bit-identical, and
+//! most pixels are; the tolerance covers the rays where the two still pick different triangles
+//! within their `t` errors (ties at shared edges).
+//!
 //! **Outliers.** A pixel outside that tolerance is an outlier: one of its sample paths met an
 //! edge that the two intersectors see on different sides (a silhouette hit/miss flip, or a
-//! shared edge between different materials). Those need a ray within δ of an edge, so they are
-//! rare; at most [`MAX_OUTLIER_FRACTION`] of a scene's pixels may be outliers (we aim for, and
-//! see, none). When a scene has outliers it is also rendered by brute force, to say which
-//! intersector disagrees with the reference.
+//! shared edge between different materials), or a path that Embree let re-hit the surface it
+//! left (shadow acne: 15 % of the pixels of `scenes/mm-floor-grazing.xml` before the filter).
+//! None is allowed. When a scene has outliers it is also rendered by brute force, to say
+//! which intersector disagrees with the reference.
 #![cfg(feature = "embree")]
 
 use std::path::{Path, PathBuf};
@@ -40,8 +45,6 @@ const K_T: f64 = 16.0;
 const REL_TOL: f64 = 1024.0 * K_T * MACHINE_EPSILON as f64;
 /// Absolute tolerance, for pixels that are (near) black.
 const ABS_TOL: f64 = 1e-7;
-/// The largest fraction of a scene's pixels that may be outside the tolerance.
-const MAX_OUTLIER_FRACTION: f64 = 1e-3;
 
 fn scene_files() -> Vec<PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
@@ -133,12 +136,9 @@ fn every_scene_renders_the_same_through_embree_and_the_bvh() {
                 over(&e)
             );
         }
-        if m.fraction_over > MAX_OUTLIER_FRACTION {
+        if m.pixels_over > 0 {
             failed.push(name.into_owned());
         }
     }
-    assert!(
-        failed.is_empty(),
-        "more than {MAX_OUTLIER_FRACTION:e} of the pixels are outliers in {failed:?}"
-    );
+    assert!(failed.is_empty(), "outliers in {failed:?}; see above");
 }

@@ -54,8 +54,12 @@
 //! exactly on it, and Embree would propose the triangle itself at `t = 0` (or `−0`), which the
 //! filter would reject anyway.
 //!
-//! **Cost.** One watertight test per candidate Embree proposes (most rays see one or two): a
-//! few per cent of Embree's closest-hit throughput (`examples/accel_bench.rs`).
+//! **Cost.** One filter call and one watertight test per candidate Embree proposes, and
+//! Embree's slower filter-aware leaf code: on the 100k-triangle torus of
+//! `examples/accel_bench.rs` the BVH/Embree throughput ratio went from 0.73 to 1.14 (medians of
+//! five runs each, one thread), i.e. Embree lost about a third of its closest-hit throughput
+//! and no longer outruns the native BVH there. Correct images come first; the native BVH remains
+//! the default.
 //!
 //! **Moving to Embree 4** is a change to this module only: link `embree4` instead of `embree3`
 //! (headers in `embree4/`); `rtcIntersect1(scene, &mut rayhit, &mut args)` and
