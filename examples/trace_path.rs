@@ -16,7 +16,7 @@ fn trace(scene: &Scene, accel: &dyn Intersector, ray: Ray, t_max: f32, depth: u3
     let Some(hit) = accel.intersect(&ray, t_max) else {
         println!(
             "{pad}miss -> background {} (weight {weight})",
-            scene.background
+            scene.background.radiance(ray.d)
         );
         return;
     };

@@ -1,9 +1,11 @@
 //! Where a ray gets its colour: Whitted-style radiance (`docs/design.md` §1), identical in meaning to the
 //! `whitted` integrator the validation suite registers in Mitsuba 3.
 //!
-//! * A ray that escapes sees the `constant` background (or black).
-//! * At a diffuse surface, the radiance is the sum over point lights of
-//!   `ρ/π · |cos θi| · I / d²` for each unoccluded light, and the path ends there.
+//! * A ray that escapes sees the background (`constant` or `envmap`, or black).
+//! * At a diffuse surface, the radiance is the sum over the delta lights of
+//!   `ρ/π · |cos θi| · E` for each unoccluded light, `E` the irradiance normal to the direction
+//!   towards it ([`crate::light::Light::incident`]: `I / d²` for point and spot lights), and the
+//!   path ends there.
 //! * At a conductor or dielectric, every non-zero specular lobe is traced (both reflection and
 //!   refraction at a dielectric: deterministic splitting, no Russian roulette, no clamping).
 //! * `max_depth` bounds the number of specular bounces: a path that would need one more
@@ -11,13 +13,15 @@
 //!
 //! Secondary rays start where the [`Policy`] says — for refray's own, [`Robust`], at
 //! [`offset_ray_origin`], on the side of the geometric normal they leave through; shadow rays end
-//! exactly at the light (`t_max = 1` on the unnormalized direction).
+//! exactly at the light (`t_max = 1` on the unnormalized direction), or, for a directional light,
+//! never (`t_max = ∞`).
 
 use glam::Vec3;
 
 use crate::accel::Intersector;
 use crate::bsdf::{Bsdf, Scatter, diffuse_eval};
 use crate::fresnel::{Exact, FresnelModel};
+use crate::light::{Arriving, ShadowEnd, SpotLight};
 use crate::ray::{Ray, offset_ray_origin};
 use crate::scene::{Interaction, Scene};
 
@@ -44,7 +48,8 @@ impl RayCounts {
 }
 
 /// The method choices the integrator leaves open: where a spawned ray starts, which Fresnel
-/// reflectance BSDFs use, how a point light falls off with distance. [`Robust`] is refray's
+/// reflectance BSDFs use, how a point light falls off with distance (and a spot light with
+/// angle). [`Robust`] is refray's
 /// own; [`crate::methods::Variants`] picks the classic alternatives at run time for the atlas.
 /// The integrator is generic over its policy, so a default render is compiled with the robust
 /// methods inlined and no branch on the variants.
@@ -61,6 +66,12 @@ pub trait Policy: Sync {
     #[inline(always)]
     fn falloff(&self, dist2: f32) -> f32 {
         dist2
+    }
+
+    /// A spot light's angular falloff for the light-frame direction `local`.
+    #[inline(always)]
+    fn spot_falloff(&self, spot: &SpotLight, local: Vec3) -> f32 {
+        spot.falloff(local)
     }
 
     /// What `bsdf` does towards `wo` about the shading normal `n`.
@@ -124,7 +135,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
     /// Radiance arriving along `ray` after `depth` specular bounces.
     fn radiance(&self, ray: &Ray, t_max: f32, depth: u32, counts: &mut RayCounts) -> Vec3 {
         let Some(hit) = self.accel.intersect(ray, t_max) else {
-            return self.scene.background;
+            return self.scene.background.radiance(ray.d);
         };
         let it = self.scene.interaction(ray, &hit);
         let wo = -ray.d;
@@ -134,18 +145,27 @@ impl<'a, P: Policy> Whitted<'a, P> {
             Scatter::Diffuse { reflectance, n } => {
                 let mut l = Vec3::ZERO;
                 for light in &self.scene.lights {
-                    let to_light = light.position - it.p;
-                    let dist2 = to_light.length_squared();
-                    let wi = to_light / dist2.sqrt();
-                    let f = diffuse_eval(reflectance, n, wi);
+                    let Some(inc) = light.incident(it.p, |s, d| self.policy.spot_falloff(s, d))
+                    else {
+                        continue;
+                    };
+                    let f = diffuse_eval(reflectance, n, inc.wi);
                     if f == Vec3::ZERO {
                         continue;
                     }
-                    let o = self.policy.spawn_origin(&it, wi);
-                    let shadow = Ray::new(o, light.position - o);
+                    let o = self.policy.spawn_origin(&it, inc.wi);
+                    let (shadow, t_max) = match inc.shadow {
+                        ShadowEnd::At(p) => (Ray::new(o, p - o), 1.0),
+                        ShadowEnd::Infinity => (Ray::new(o, inc.wi), f32::INFINITY),
+                    };
                     counts.shadow += 1;
-                    if !self.accel.occluded(&shadow, 1.0) {
-                        l += f * light.intensity / self.policy.falloff(dist2);
+                    if !self.accel.occluded(&shadow, t_max) {
+                        l += match inc.arriving {
+                            Arriving::Intensity { intensity, dist2 } => {
+                                f * intensity / self.policy.falloff(dist2)
+                            }
+                            Arriving::Irradiance(e) => f * e,
+                        };
                     }
                 }
                 l

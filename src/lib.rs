@@ -7,7 +7,7 @@
 //!   behind the `embree` feature);
 //! - [`shape`]: robust sphere and triangle tests, surface points with error bounds;
 //! - [`ray`]: rays, error bounds and spawned-ray offsets;
-//! - [`bsdf`], [`fresnel`], [`light`]: what a surface and a light do;
+//! - [`bsdf`], [`fresnel`], [`light`], [`envmap`]: what a surface, a light and the background do;
 //! - [`integrator`]: where a ray gets its colour (Whitted radiance);
 //! - [`render`]: pixels, samples, tiles, threads; [`output`]: EXR, PNG and JSON files;
 //! - [`conventions`]: quantities shared with the Python validation (`conventions.json`).
@@ -25,6 +25,7 @@ pub mod bsdf;
 pub mod camera;
 pub mod compare;
 pub mod conventions;
+pub mod envmap;
 pub mod fresnel;
 pub mod integrator;
 pub mod job;

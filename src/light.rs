@@ -1,10 +1,33 @@
-//! Emitters: isotropic point lights and the constant environment.
+//! Emitters: the delta lights that illuminate diffuse surfaces, and the background seen by
+//! escaping rays.
 //!
-//! A `point` emitter's `intensity` is radiant intensity in W/sr per RGB channel (Mitsuba's
-//! convention), so a surface at distance d receives irradiance `I·cos θ / d²`. The `constant`
-//! environment is a background only: it is seen by rays that escape, and lights nothing.
+//! Every light is a delta light, evaluated exactly as Mitsuba 3.9.1's `sample_direction` of the
+//! plugin of the same name evaluates it (one deterministic sample: there is nothing to
+//! sample). [`Light::incident`] answers, for a surface point, the three things the integrator's
+//! light loop needs: the direction towards the light, where the shadow ray ends, and what
+//! arrives.
+//!
+//! * `point` (`point.cpp`): radiant intensity `I` in W/sr; irradiance `I cos θ / d²`, no
+//!   cosine at the light.
+//! * `directional` (`directional.cpp`): irradiance `E` (W/m² normal to the light's direction)
+//!   arriving along `d = world_from_light · ẑ` from infinitely far away. Mitsuba does not
+//!   renormalise `d` when `to_world` scales, and neither does refray.
+//! * `spot` (`spot.cpp`): a point light at the light frame's origin facing `+z`, with
+//!   intensity `I · falloff(θ)`; the falloff is 1 inside `beam_width`, 0 outside
+//!   `cutoff_angle` and, in between, **linear in the angle**, `(cutoff − θ)/(cutoff − beam)`.
+//! * `projector` (`projector.cpp`) with a constant irradiance: a pinhole projecting a square
+//!   image (Mitsuba's aspect of a constant texture is 1) of irradiance `E · scale` onto the
+//!   plane one unit in front of it; a point `x_l` of the light frame inside the frustum
+//!   receives `π · scale · E / (z_l² · cos θ)` (Mitsuba's normalisation), nothing outside.
+//!
+//! The background ([`Background`]) is the `constant` or `envmap` environment: it is seen by
+//! rays that escape the scene and **lights nothing** (`docs/design.md` §1). In Mitsuba an
+//! environment also lights the scene; refray's Whitted radiance, and the validation
+//! integrator, use it as a background only.
 
-use glam::Vec3;
+use glam::{Mat3, Vec3};
+
+use crate::envmap::EnvMap;
 
 /// An isotropic point light.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -12,4 +35,294 @@ pub struct PointLight {
     pub position: Vec3,
     /// Radiant intensity, W/sr.
     pub intensity: Vec3,
+}
+
+/// A light infinitely far away, arriving along one direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DirectionalLight {
+    /// The direction light travels in, `world_from_light · ẑ` (unit unless `to_world` scales).
+    pub direction: Vec3,
+    /// Irradiance normal to `direction`, W/m².
+    pub irradiance: Vec3,
+}
+
+/// A spot light: a point light whose intensity falls off with the angle from its axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpotLight {
+    pub position: Vec3,
+    /// The linear part of the inverse of `to_world`: world directions into the light frame,
+    /// whose `+z` is the spot's axis.
+    pub light_from_world: Mat3,
+    /// Radiant intensity on the axis, W/sr.
+    pub intensity: Vec3,
+    /// `cutoff_angle` in radians.
+    pub cutoff: f32,
+    pub cos_cutoff: f32,
+    pub cos_beam: f32,
+    /// `1 / (cutoff − beam_width)`, radians⁻¹ (infinite when they are equal: a hard edge).
+    pub inv_transition: f32,
+}
+
+/// A projector with a constant image: Mitsuba's `projector` whose `irradiance` is not a texture.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProjectorLight {
+    pub position: Vec3,
+    /// The inverse of `to_world`, linear part: `x_l = light_from_world · (x − position)`.
+    pub light_from_world: Mat3,
+    /// `world_from_light · ẑ`, not renormalised (as in Mitsuba).
+    pub axis: Vec3,
+    /// `cot(fov_x / 2)`: maps `x_l/z_l` to the image's half-width.
+    pub cot_half_fov: f32,
+    /// `π · scale · E`: what arrives at unit depth on the axis.
+    pub pi_scale_irradiance: Vec3,
+}
+
+/// One of the scene's delta lights: a closed set, each evaluated as its Mitsuba plugin.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Light {
+    Point(PointLight),
+    Directional(DirectionalLight),
+    Spot(SpotLight),
+    Projector(ProjectorLight),
+}
+
+impl From<PointLight> for Light {
+    fn from(p: PointLight) -> Self {
+        Light::Point(p)
+    }
+}
+
+/// Where a shadow ray towards a light ends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ShadowEnd {
+    /// At the light's position: the ray goes from the spawned origin to this point, `t_max = 1`.
+    At(Vec3),
+    /// Nowhere: the light is infinitely far away along `wi`, and the shadow ray has
+    /// `t_max = ∞`. Mitsuba ends it at `x + wi · 2 max(R, |x − c|)` (`R`, `c` the scene's
+    /// bounding sphere), which is past every primitive; an unbounded ray is blocked by exactly
+    /// the same primitives and needs no scene bound.
+    Infinity,
+}
+
+/// What arrives at a surface point from one light.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Arriving {
+    /// Radiant intensity (W/sr) from a point at squared distance `dist2`; the irradiance normal
+    /// to `wi` is `intensity / dist2` (the integrator's policy owns the falloff).
+    Intensity { intensity: Vec3, dist2: f32 },
+    /// Irradiance normal to `wi`, W/m², already at the surface.
+    Irradiance(Vec3),
+}
+
+/// A light as seen from one surface point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Incident {
+    /// Direction from the surface point towards the light (unit for every light but a
+    /// directional light whose `to_world` scales).
+    pub wi: Vec3,
+    pub shadow: ShadowEnd,
+    pub arriving: Arriving,
+}
+
+impl Light {
+    /// The light as seen from `p`, or `None` where it sends nothing there (outside a spot's
+    /// cone or a projector's frustum). `spot_falloff` is a spot light's angular falloff for a
+    /// light-frame direction: [`SpotLight::falloff`], unless a test swaps in another.
+    #[inline]
+    #[must_use]
+    pub fn incident(
+        &self,
+        p: Vec3,
+        spot_falloff: impl Fn(&SpotLight, Vec3) -> f32,
+    ) -> Option<Incident> {
+        match self {
+            Light::Point(l) => {
+                let to_light = l.position - p;
+                let dist2 = to_light.length_squared();
+                Some(Incident {
+                    wi: to_light / dist2.sqrt(),
+                    shadow: ShadowEnd::At(l.position),
+                    arriving: Arriving::Intensity {
+                        intensity: l.intensity,
+                        dist2,
+                    },
+                })
+            }
+            Light::Directional(l) => Some(Incident {
+                wi: -l.direction,
+                shadow: ShadowEnd::Infinity,
+                arriving: Arriving::Irradiance(l.irradiance),
+            }),
+            Light::Spot(l) => {
+                let to_light = l.position - p;
+                let dist2 = to_light.length_squared();
+                let wi = to_light / dist2.sqrt();
+                let falloff = spot_falloff(l, l.light_from_world * -wi);
+                if falloff <= 0.0 {
+                    return None;
+                }
+                Some(Incident {
+                    wi,
+                    shadow: ShadowEnd::At(l.position),
+                    arriving: Arriving::Intensity {
+                        intensity: l.intensity * falloff,
+                        dist2,
+                    },
+                })
+            }
+            Light::Projector(l) => {
+                let x_l = l.light_from_world * (p - l.position);
+                if x_l.z <= 0.0 {
+                    return None;
+                }
+                let half = 0.5 * l.cot_half_fov / x_l.z;
+                let (u, v) = (0.5 - half * x_l.x, 0.5 - half * x_l.y);
+                if !((0.0..=1.0).contains(&u) && (0.0..=1.0).contains(&v)) {
+                    return None;
+                }
+                let to_light = l.position - p;
+                let wi = to_light / to_light.length();
+                let cos_theta = -l.axis.dot(wi);
+                Some(Incident {
+                    wi,
+                    shadow: ShadowEnd::At(l.position),
+                    arriving: Arriving::Irradiance(
+                        l.pi_scale_irradiance / (x_l.z * x_l.z * cos_theta),
+                    ),
+                })
+            }
+        }
+    }
+}
+
+impl SpotLight {
+    /// Mitsuba's `falloff_curve` for the light-frame direction `local` (any length).
+    #[inline]
+    #[must_use]
+    pub fn falloff(&self, local: Vec3) -> f32 {
+        let cos_theta = local.normalize().z;
+        if cos_theta <= self.cos_cutoff {
+            0.0
+        } else if cos_theta >= self.cos_beam {
+            1.0
+        } else {
+            (self.cutoff - cos_theta.acos()) * self.inv_transition
+        }
+    }
+}
+
+/// What a ray that escapes the scene sees. It lights nothing (`docs/design.md` §1).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Background {
+    /// The `constant` environment's radiance (zero without an environment emitter).
+    Constant(Vec3),
+    /// The `envmap` environment.
+    EnvMap(Box<EnvMap>),
+}
+
+impl Background {
+    /// The radiance seen along direction `d` (any length).
+    #[inline]
+    #[must_use]
+    pub fn radiance(&self, d: Vec3) -> Vec3 {
+        match self {
+            Background::Constant(l) => *l,
+            Background::EnvMap(env) => env.radiance(d),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    impl Light {
+        fn incident_mitsuba(&self, p: Vec3) -> Option<Incident> {
+            self.incident(p, SpotLight::falloff)
+        }
+    }
+
+    fn spot(cutoff_deg: f32, beam_deg: f32) -> SpotLight {
+        let cutoff = cutoff_deg.to_radians();
+        let beam = beam_deg.to_radians();
+        SpotLight {
+            position: Vec3::ZERO,
+            light_from_world: Mat3::IDENTITY,
+            intensity: Vec3::ONE,
+            cutoff,
+            cos_cutoff: cutoff.cos(),
+            cos_beam: beam.cos(),
+            inv_transition: 1.0 / (cutoff - beam),
+        }
+    }
+
+    fn at_angle(deg: f32) -> Vec3 {
+        let t = deg.to_radians();
+        Vec3::new(t.sin(), 0.0, t.cos())
+    }
+
+    /// Mitsuba's falloff is linear in the angle (checked in Mitsuba: 16° → 0.8, 17.5° → 0.5,
+    /// 20° → 0 for cutoff 20°, beam 15°); a falloff linear in cos θ would give 0.806 at 16°.
+    #[test]
+    fn spot_falloff_is_linear_in_the_angle() {
+        let s = spot(20.0, 15.0);
+        assert_eq!(s.falloff(at_angle(0.0)), 1.0);
+        assert_eq!(s.falloff(at_angle(14.9)), 1.0);
+        assert!((s.falloff(at_angle(16.0)) - 0.8).abs() < 1e-4);
+        assert!((s.falloff(at_angle(17.5)) - 0.5).abs() < 1e-4);
+        assert_eq!(s.falloff(at_angle(20.01)), 0.0);
+        assert_eq!(s.falloff(at_angle(90.0)), 0.0);
+        // Behind the light.
+        assert_eq!(s.falloff(Vec3::new(0.0, 0.0, -1.0)), 0.0);
+    }
+
+    #[test]
+    fn spot_outside_the_cone_sends_nothing() {
+        let s = Light::Spot(spot(20.0, 15.0));
+        // The spot faces +z from the origin: a point at z = 1 on the axis is lit, one at the
+        // side is not.
+        let inc = s.incident_mitsuba(Vec3::new(0.0, 0.0, 2.0)).unwrap();
+        assert_eq!(inc.wi, Vec3::new(0.0, 0.0, -1.0));
+        assert_eq!(
+            inc.arriving,
+            Arriving::Intensity {
+                intensity: Vec3::ONE,
+                dist2: 4.0
+            }
+        );
+        assert!(s.incident_mitsuba(Vec3::new(2.0, 0.0, 1.0)).is_none());
+    }
+
+    #[test]
+    fn directional_light_arrives_from_infinity_against_its_direction() {
+        let d = Light::Directional(DirectionalLight {
+            direction: Vec3::new(0.0, -1.0, 0.0),
+            irradiance: Vec3::splat(2.0),
+        });
+        let inc = d.incident_mitsuba(Vec3::new(5.0, 0.0, 3.0)).unwrap();
+        assert_eq!(inc.wi, Vec3::Y);
+        assert_eq!(inc.shadow, ShadowEnd::Infinity);
+        assert_eq!(inc.arriving, Arriving::Irradiance(Vec3::splat(2.0)));
+    }
+
+    /// On the axis at depth z the projector delivers π·scale·E/z² (cos θ = 1); at the edge of
+    /// its square image (u = 0) still lit, just past it dark.
+    #[test]
+    fn projector_frustum_and_normalisation() {
+        let p = Light::Projector(ProjectorLight {
+            position: Vec3::ZERO,
+            light_from_world: Mat3::IDENTITY,
+            axis: Vec3::Z,
+            cot_half_fov: 1.0, // fov 90°
+            pi_scale_irradiance: Vec3::splat(std::f32::consts::PI),
+        });
+        let inc = p.incident_mitsuba(Vec3::new(0.0, 0.0, 2.0)).unwrap();
+        assert_eq!(
+            inc.arriving,
+            Arriving::Irradiance(Vec3::splat(std::f32::consts::PI / 4.0))
+        );
+        assert!(p.incident_mitsuba(Vec3::new(1.99, 0.0, 2.0)).is_some());
+        assert!(p.incident_mitsuba(Vec3::new(2.01, 0.0, 2.0)).is_none());
+        assert!(p.incident_mitsuba(Vec3::new(0.0, 0.0, -2.0)).is_none());
+    }
 }

@@ -129,6 +129,10 @@ pub enum Mutation {
     #[value(name = "falloff_1_over_d")]
     #[serde(rename = "falloff_1_over_d")]
     Falloff1OverD,
+    /// Spot lights fade linearly in cos θ between beam and cutoff instead of linearly in θ.
+    #[value(name = "spot_falloff_cos")]
+    #[serde(rename = "spot_falloff_cos")]
+    SpotFalloffCos,
 }
 
 /// The method choices of one render.
@@ -237,6 +241,19 @@ impl Policy for Variants {
         match self.methods.mutation {
             Some(Mutation::Falloff1OverD) => dist2.sqrt(),
             _ => dist2,
+        }
+    }
+
+    #[cfg(feature = "mutations")]
+    fn spot_falloff(&self, spot: &crate::light::SpotLight, local: Vec3) -> f32 {
+        let cos_theta = local.normalize().z;
+        match self.methods.mutation {
+            Some(Mutation::SpotFalloffCos)
+                if cos_theta > spot.cos_cutoff && cos_theta < spot.cos_beam =>
+            {
+                (cos_theta - spot.cos_cutoff) / (spot.cos_beam - spot.cos_cutoff)
+            }
+            _ => spot.falloff(local),
         }
     }
 

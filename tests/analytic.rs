@@ -4,7 +4,7 @@ use glam::{Affine3A, Vec3};
 use refray::accel::{self, AccelKind};
 use refray::bsdf::Bsdf;
 use refray::camera::{Camera, FovAxis};
-use refray::light::PointLight;
+use refray::light::{Background, PointLight};
 use refray::render::{RenderSettings, cell_centre, render};
 use refray::scene::{Scene, Shape};
 use refray::shape::{Primitive, Sphere, Triangle};
@@ -44,8 +44,8 @@ fn scene(
             vertex_normals: None,
         }],
         bsdfs: vec![bsdf],
-        lights,
-        background: Vec3::ZERO,
+        lights: lights.into_iter().map(Into::into).collect(),
+        background: Background::Constant(Vec3::ZERO),
         notes: vec![],
     }
 }
@@ -191,7 +191,7 @@ fn images_are_deterministic_across_threads_and_intersectors() {
         false,
         vec![],
     );
-    s.background = Vec3::new(0.2, 0.4, 0.8);
+    s.background = Background::Constant(Vec3::new(0.2, 0.4, 0.8));
     let bvh = accel::build(AccelKind::Bvh, &s.primitives).unwrap();
     let brute = accel::build(AccelKind::Brute, &s.primitives).unwrap();
     let mut one = settings(3);

@@ -110,14 +110,17 @@ fn missing_rfilter_means_mitsubas_gaussian() {
 #[test]
 fn spectrum_value() {
     let e = fail(&scene(
-        "<emitter type=\"point\">\n  <spectrum name=\"intensity\" value=\"1\"/>\n</emitter>",
+        "<emitter type=\"point\">\n  <spectrum name=\"intensity\" filename=\"d65.spd\"/>\n</emitter>",
     ));
-    check(
-        &e,
-        Kind::Unsupported,
-        7,
-        "spectral values are not supported",
-    );
+    check(&e, Kind::Unsupported, 7, "no spectrum files");
+    let e = fail(&scene(
+        "<emitter type=\"point\">\n  <spectrum name=\"intensity\" value=\"500:1\"/>\n</emitter>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "at least two");
+    let e = fail(&scene(
+        "<emitter type=\"point\">\n  <spectrum name=\"intensity\" value=\"600:1, 500:1\"/>\n</emitter>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "strictly increasing");
     let e = fail(&scene(
         "<emitter type=\"point\">\n  <blackbody name=\"intensity\" temperature=\"3000\"/>\n</emitter>",
     ));
@@ -125,8 +128,12 @@ fn spectrum_value() {
         &e,
         Kind::Unsupported,
         7,
-        "spectral values are not supported",
+        "blackbody spectra are not supported",
     );
+    let e = fail(&scene(
+        "<shape type=\"sphere\"><bsdf type=\"diffuse\">\n<spectrum name=\"reflectance\" value=\"-1\"/></bsdf></shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "must not be negative");
 }
 
 #[test]
@@ -451,16 +458,24 @@ fn emitter_conflicts() {
 }
 
 #[test]
-fn named_conductor_materials_are_refused() {
+fn unknown_conductor_materials_are_refused() {
     let e = fail(&scene(
-        "<bsdf type=\"conductor\">\n<string name=\"material\" value=\"Au\"/></bsdf>",
+        "<bsdf type=\"conductor\">\n<string name=\"material\" value=\"gold\"/></bsdf>",
     ));
     check(
         &e,
-        Kind::Unsupported,
+        Kind::InvalidValue,
         7,
-        "give <rgb name=\"eta\"> and <rgb name=\"k\">",
+        "unknown conductor material \"gold\"",
     );
+    assert!(
+        e.message.contains("Au") && e.message.contains("Cu_palik"),
+        "{e}"
+    );
+    let e = fail(&scene(
+        "<bsdf type=\"conductor\">\n<string name=\"material\" value=\"Au\"/><rgb name=\"k\" value=\"1\"/></bsdf>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "either eta/k or material");
     let e = fail(&scene(
         "<bsdf type=\"dielectric\"><string name=\"int_ior\" value=\"glass\"/></bsdf>",
     ));

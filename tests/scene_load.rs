@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use glam::{DMat3, DVec3, Vec3};
 use refray::bsdf::Bsdf;
+use refray::light::{Background, Light, PointLight};
 use refray::scene::Scene;
 use refray::scene::xml::{load_file, load_str, samples_per_axis};
 use refray::shape::{Primitive, Triangle};
@@ -95,11 +96,20 @@ fn seed_room_loads_as_written() {
     assert!(s.notes.is_empty(), "{:?}", s.notes);
 
     // Lights and background.
-    assert_eq!(s.lights.len(), 2);
-    assert_eq!(s.lights[0].position, Vec3::new(0.0, 9.0, -25.0));
-    assert_eq!(s.lights[1].position, Vec3::new(0.0, 9.0, -15.0));
-    assert!(s.lights.iter().all(|l| l.intensity == Vec3::splat(250.0)));
-    assert_eq!(s.background, Vec3::ZERO);
+    assert_eq!(
+        s.lights,
+        [
+            Light::Point(PointLight {
+                position: Vec3::new(0.0, 9.0, -25.0),
+                intensity: Vec3::splat(250.0)
+            }),
+            Light::Point(PointLight {
+                position: Vec3::new(0.0, 9.0, -15.0),
+                intensity: Vec3::splat(250.0)
+            }),
+        ]
+    );
+    assert_eq!(s.background, Background::Constant(Vec3::ZERO));
 
     // BSDFs.
     let bsdf = |name: &str| {
@@ -378,13 +388,20 @@ fn emitters_point_and_constant() {
         <emitter type="point"/>
         <emitter type="constant"><rgb name="radiance" value="0.1, 0.2, 0.3"/></emitter>"#,
     ));
-    assert_eq!(s.lights[0].position, Vec3::new(1.0, 2.0, 3.0));
-    assert_eq!(s.lights[0].intensity, Vec3::splat(7.0));
     assert_eq!(
-        (s.lights[1].position, s.lights[1].intensity),
-        (Vec3::ZERO, Vec3::ONE)
+        s.lights,
+        [
+            Light::Point(PointLight {
+                position: Vec3::new(1.0, 2.0, 3.0),
+                intensity: Vec3::splat(7.0)
+            }),
+            Light::Point(PointLight {
+                position: Vec3::ZERO,
+                intensity: Vec3::ONE
+            }),
+        ]
     );
-    assert_eq!(s.background, Vec3::new(0.1, 0.2, 0.3));
+    assert_eq!(s.background, Background::Constant(Vec3::new(0.1, 0.2, 0.3)));
 }
 
 #[test]

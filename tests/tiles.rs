@@ -7,7 +7,7 @@ use refray::accel::{self, AccelKind};
 use refray::assemble::{Tile, merge};
 use refray::bsdf::Bsdf;
 use refray::camera::{Camera, FovAxis};
-use refray::light::PointLight;
+use refray::light::{Background, PointLight};
 use refray::output;
 use refray::render::{Image, RenderSettings, Window, render};
 use refray::scene::{Scene, Shape};
@@ -65,11 +65,14 @@ fn test_scene() -> Scene {
                 reflectance: Vec3::new(0.7, 0.3, 0.2),
             },
         ],
-        lights: vec![PointLight {
-            position: Vec3::new(0.0, 3.0, -3.0),
-            intensity: Vec3::splat(10.0),
-        }],
-        background: Vec3::new(0.1, 0.2, 0.3),
+        lights: vec![
+            PointLight {
+                position: Vec3::new(0.0, 3.0, -3.0),
+                intensity: Vec3::splat(10.0),
+            }
+            .into(),
+        ],
+        background: Background::Constant(Vec3::new(0.1, 0.2, 0.3)),
         notes: vec![],
     }
 }

@@ -6,11 +6,16 @@ refray renders, with Mitsuba's own intersection code, BSDFs, Fresnel terms, came
 
 What is computed (refray's "Whitted radiance", RGB):
 
-- miss: radiance of the ``constant`` environment emitter (if any); the environment is a
-  background only and lights nothing;
-- non-delta BSDF (diffuse, twosided): sum over point lights of ``bsdf.eval`` (which includes
-  the cosine) times ``I / d^2`` from the light's own ``sample_direction``, with a shadow ray;
-  then the path stops (no indirect light);
+- miss: radiance of the ``constant`` or ``envmap`` environment emitter (if any), Mitsuba's own
+  ``eval``; the environment is a background only and lights nothing (in Mitsuba's own
+  integrators it would also light the scene);
+- non-delta BSDF (diffuse, twosided): sum over the delta lights (``point``, ``spot``,
+  ``projector``, ``directional``) of ``bsdf.eval`` (which includes the cosine) times what the
+  light's own ``sample_direction`` returns (``I / d^2``, the spot's falloff, the projector's
+  irradiance, the directional irradiance), behind a shadow ray to the ``ds.p`` it returns;
+  every light is evaluated once, deterministically (a delta light has nothing to sample), not
+  one light picked at random as Mitsuba's next-event estimation does; then the path stops (no
+  indirect light);
 - delta BSDF (conductor, dielectric): Mitsuba's ``bsdf.sample`` gives the outgoing direction and
   its weight (conductor Fresnel, dielectric Fresnel with the eta_ti^2 radiance factor);
 - ``max_depth`` is the number of specular bounces a path may take; a path that reaches a
@@ -40,7 +45,8 @@ validation uses to extrapolate Mitsuba's image to a zero offset.
 
 Test-only: the string property ``mutation`` (exact mode, JIT variants) makes the integrator
 wrong on purpose, for the mutation suite: ``falloff_1_over_d``, ``no_eta2``,
-``one_sided_dielectric``, ``schlick``. ``none`` (the default) is the only normal setting.
+``one_sided_dielectric``, ``schlick``, ``spot_falloff_cos``. ``none`` (the default) is the
+only normal setting.
 
 Environment: the ``llvm_ad_rgb`` variant needs LLVM 19 on Debian 12; ``select_variant`` points
 Dr.Jit at it through ``DRJIT_LIBLLVM_PATH`` and falls back to ``scalar_rgb`` (slow: a Python
@@ -108,35 +114,64 @@ def _register() -> None:
     mi.register_integrator("whitted", lambda props: WhittedIntegrator(props))
 
 
+# How the supported environments (`constant`, `envmap`) name themselves in `str(emitter)`.
+ENVIRONMENTS = ("constant", "environmentmap")
+
+
 def _point_lights(scene):
-    """The scene's point lights; the constant environment is handled as the background."""
+    """The scene's delta lights (point, spot, projector, directional); the environment
+    (constant or envmap) is handled as the background."""
     lights = []
     for emitter in scene.emitters():
         name = emitter.class_().name() if hasattr(emitter, "class_") else type(emitter).__name__
-        if emitter.is_environment():
-            if "constant" not in str(emitter).lower():
+        if emitter.is_environment() and not mi.has_flag(emitter.flags(),
+                                                        mi.EmitterFlags.DeltaDirection):
+            text = str(emitter).lower()
+            if not any(e in text for e in ENVIRONMENTS):
                 raise ValueError(f"unsupported environment emitter: {name}")
             continue
-        if not mi.has_flag(emitter.flags(), mi.EmitterFlags.DeltaPosition):
-            raise ValueError(f"unsupported emitter (only point and constant): {name}")
+        if not (mi.has_flag(emitter.flags(), mi.EmitterFlags.DeltaPosition)
+                or mi.has_flag(emitter.flags(), mi.EmitterFlags.DeltaDirection)):
+            raise ValueError(f"unsupported emitter (only delta lights and environments): {name}")
         lights.append(emitter)
     return lights
 
 
-MUTATIONS = ("none", "falloff_1_over_d", "no_eta2", "one_sided_dielectric", "schlick")
+MUTATIONS = ("none", "falloff_1_over_d", "no_eta2", "one_sided_dielectric", "schlick",
+             "spot_falloff_cos")
+
+
+def _spot_falloff_cos(light, si, value):
+    """A spot light's value with its falloff made linear in cos(theta) between the beam and the
+    cutoff instead of linear in theta (mutation suite only); other lights unchanged."""
+    if "spot" not in str(light).lower():
+        return value
+    params = mi.traverse(light)
+    cutoff = dr.deg2rad(mi.Float(params["cutoff_angle"]))
+    beam = dr.deg2rad(mi.Float(params["beam_width"]))
+    to_world = params["to_world"]
+    local = dr.normalize(to_world.inverse() @ (si.p - to_world.translation()))
+    cos_t, cos_c, cos_b = local.z, dr.cos(cutoff), dr.cos(beam)
+    in_ramp = (cos_t > cos_c) & (cos_t < cos_b)
+    linear_angle = (cutoff - dr.acos(cos_t)) / (cutoff - beam)
+    linear_cos = (cos_t - cos_c) / (cos_b - cos_c)
+    return dr.select(in_ramp & (linear_angle > 0.0), value * (linear_cos / linear_angle), value)
 
 
 def _direct(scene, lights, si, bsdf, active, mutation="none"):
-    """Sum over point lights of bsdf.eval (cosine included) times I / d^2, behind shadow rays."""
+    """Sum over the delta lights of bsdf.eval (cosine included) times what the light's own
+    ``sample_direction`` says arrives (I / d^2 for a point light), behind shadow rays."""
     ctx = mi.BSDFContext()
     L = mi.Color3f(0.0)
     for light in lights:
-        ds, intensity_over_d2 = light.sample_direction(si, mi.Point2f(0.5, 0.5), active)
+        ds, arriving = light.sample_direction(si, mi.Point2f(0.5, 0.5), active)
         visible = active & dr.select(scene.ray_test(si.spawn_ray_to(ds.p), active), False, True)
         f = bsdf.eval(ctx, si, si.to_local(ds.d), visible)
         if mutation == "falloff_1_over_d":
-            intensity_over_d2 = intensity_over_d2 * ds.dist
-        L += dr.select(visible, f * intensity_over_d2, 0.0)
+            arriving = arriving * ds.dist
+        if mutation == "spot_falloff_cos":
+            arriving = _spot_falloff_cos(light, si, arriving)
+        L += dr.select(visible, f * arriving, 0.0)
     return L
 
 
@@ -276,7 +311,7 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
         got_refraction = (bs.sampled_type & _DELTA_T) != 0
         lobe_ok = dr.select(dielectric, want_refraction == got_refraction, True)
         forced = dr.select(lobe_ok, weight * bs.pdf, 0.0)
-        forced = (forced if mutation in ("none", "falloff_1_over_d") else
+        forced = (forced if mutation in ("none", "falloff_1_over_d", "spot_falloff_cos") else
                   _mutate_dielectric(mutation, bsdf, ctx, si, dielectric, want_refraction, forced))
         value = weight if stochastic else forced
         n_choices = n_choices if stochastic else dr.select(dielectric, n_choices + 1, n_choices)

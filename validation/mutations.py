@@ -16,7 +16,8 @@ How each error is made, without touching a renderer's normal code paths:
   ``--fresnel schlick``), and three deliberate errors that exist only in a refray built with the
   ``mutations`` cargo feature (``--mutate NAME``, with these very names): ``no_eta2`` (no
   eta_ti^2 factor on refraction), ``one_sided_dielectric`` (a dielectric hit from inside is
-  black), ``falloff_1_over_d`` (point lights fall off as 1/d). A default build refuses
+  black), ``falloff_1_over_d`` (point lights fall off as 1/d), ``spot_falloff_cos`` (a spot
+  light fades linearly in cos(theta) between beam and cutoff, not in theta). A default build refuses
   ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
   builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
   integrator's ``mutation`` property.
@@ -53,11 +54,13 @@ MUTATIONS = {
                              ["glass-sphere-stripes", "inside-glass"]),
     "falloff_1_over_d": ("switch", "point lights fall off as 1/d",
                          ["diffuse-plane", "seed-room"]),
+    "spot_falloff_cos": ("switch", "spot falloff linear in cos(theta), not in theta",
+                         ["delta-lights"]),
 }
 
 
 # The deliberate errors of refray's `mutations` feature: `--mutate NAME` takes these names.
-MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d")
+MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d", "spot_falloff_cos")
 
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),

@@ -1,7 +1,18 @@
-//! Named indices of refraction, as Mitsuba 3's table (`include/mitsuba/render/ior.h`).
+//! Named indices of refraction, as Mitsuba 3's tables.
 //!
-//! The values are measurements at ~589 nm between 0 and 20 °C (mostly from Hecht, *Optics*).
-//! Mitsuba stores them as f32 and looks names up case-insensitively; so does refray.
+//! Dielectrics (`include/mitsuba/render/ior.h`): measurements at ~589 nm between 0 and 20 °C
+//! (mostly from Hecht, *Optics*). Mitsuba stores them as f32 and looks names up
+//! case-insensitively; so does refray.
+//!
+//! Conductors (Mitsuba's `data/ior/<name>.{eta,k}.spd`, measured spectra from the Luxpop
+//! database after Palik et al.): Mitsuba's RGB variants reduce each spectrum to RGB with
+//! `spectrum_list_to_srgb`, not D65-weighted and unbounded; refray embeds the results of its
+//! own conversion of the same spectra ([`super::conductor_iors`]). Names are case-sensitive
+//! (they are file names in Mitsuba).
+
+use glam::Vec3;
+
+use super::conductor_iors::CONDUCTOR_IORS;
 
 /// Mitsuba's IOR table, in its order.
 pub const NAMED_IORS: [(&str, f32); 23] = [
@@ -50,9 +61,78 @@ pub fn ior_names() -> String {
         .join(", ")
 }
 
+/// The RGB `(eta, k)` of one of Mitsuba's named conductor materials (case-sensitive), or
+/// `None` if Mitsuba has no data for it.
+#[must_use]
+pub fn conductor_ior(name: &str) -> Option<(Vec3, Vec3)> {
+    CONDUCTOR_IORS
+        .binary_search_by(|(n, _, _)| (*n).cmp(name))
+        .ok()
+        .map(|i| {
+            let (_, eta, k) = CONDUCTOR_IORS[i];
+            (Vec3::from(eta), Vec3::from(k))
+        })
+}
+
+/// The conductor material names, comma-separated, for error messages.
+#[must_use]
+pub fn conductor_names() -> String {
+    CONDUCTOR_IORS
+        .iter()
+        .map(|(n, _, _)| *n)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every material's RGB eta and k equal what Mitsuba 3.9.1 itself uses
+    /// (`tests/fixtures/conductors.json`, read back from Mitsuba by
+    /// `validation/spectrum_fixture.py`), to within f32 rounding of the same sums.
+    #[test]
+    fn conductor_materials_match_mitsuba() {
+        let fixture: serde_json::Value =
+            serde_json::from_str(include_str!("../../tests/fixtures/conductors.json")).unwrap();
+        let rows = fixture["conductors"].as_array().unwrap();
+        assert_eq!(rows.len(), CONDUCTOR_IORS.len());
+        let vec = |v: &serde_json::Value| {
+            let a: Vec<f32> = v
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap() as f32)
+                .collect();
+            Vec3::new(a[0], a[1], a[2])
+        };
+        for row in rows {
+            let name = row["material"].as_str().unwrap();
+            let (eta, k) = conductor_ior(name).unwrap_or_else(|| panic!("{name} missing"));
+            for (got, want, what) in [(eta, vec(&row["eta"]), "eta"), (k, vec(&row["k"]), "k")] {
+                let err = (got - want).abs().max_element();
+                assert!(
+                    err <= 2e-6 * want.abs().max_element().max(1.0),
+                    "{name} {what}: refray {got}, Mitsuba {want}"
+                );
+            }
+        }
+        // Gold at normal incidence is gold-coloured.
+        let (eta, k) = conductor_ior("Au").unwrap();
+        assert!(
+            (eta - Vec3::new(0.143036, 0.375307, 1.442045))
+                .abs()
+                .max_element()
+                < 1e-6
+        );
+        assert!(
+            (k - Vec3::new(3.982997, 2.385556, 1.603359))
+                .abs()
+                .max_element()
+                < 1e-6
+        );
+        assert_eq!(conductor_ior("au"), None);
+    }
 
     #[test]
     fn defaults_of_the_dielectric() {

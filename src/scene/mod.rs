@@ -1,13 +1,17 @@
-//! The scene refray renders: primitives with their shapes and BSDFs, lights, camera and settings.
+//! The scene refray renders: primitives with their shapes and BSDFs, lights, background, camera
+//! and settings.
 //!
 //! A [`Scene`] is plain data, built by the Mitsuba XML loader ([`xml`]) or by hand in tests. All
 //! transforms are baked: primitives hold world-space geometry. Each primitive belongs to one
 //! [`Shape`] (one XML `<shape>`), which names its BSDF and, for meshes, its vertex normals.
 
+pub mod cie_tables;
+pub mod conductor_iors;
 pub mod error;
 pub mod ior;
 pub mod mesh;
 pub mod obj;
+pub mod spectrum;
 pub mod transform;
 pub mod xml;
 
@@ -18,7 +22,7 @@ use glam::Vec3;
 use crate::accel::Hit;
 use crate::bsdf::Bsdf;
 use crate::camera::Camera;
-use crate::light::PointLight;
+use crate::light::{Background, Light};
 use crate::ray::Ray;
 use crate::shape::Primitive;
 
@@ -51,9 +55,10 @@ pub struct Scene {
     pub prim_shape: Vec<u32>,
     pub shapes: Vec<Shape>,
     pub bsdfs: Vec<Bsdf>,
-    pub lights: Vec<PointLight>,
-    /// Radiance of the `constant` environment seen by escaping rays; zero if there is none.
-    pub background: Vec3,
+    pub lights: Vec<Light>,
+    /// What escaping rays see (`constant` or `envmap`; black if there is none). It lights
+    /// nothing.
+    pub background: Background,
     /// Remarks the loader made about the file that are not errors (e.g. a rounded sample count).
     pub notes: Vec<String>,
 }

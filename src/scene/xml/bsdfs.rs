@@ -2,15 +2,16 @@
 //!
 //! Each function reads one plugin's properties into a [`Bsdf`]. Mitsuba 3.9.1 conventions
 //! followed (its plugins of the same names; defaults in [`defaults`]):
-//! - **Colours** are `<rgb>` or `<float>`, non-negative; spectra and textures are refused by
-//!   the syntax.
+//! - **Colours** are `<rgb>`, `<float>` or `<spectrum>` (converted as Mitsuba's RGB variants
+//!   do, [`crate::scene::spectrum`]), non-negative; textures are refused by the syntax.
 //! - **diffuse**: `reflectance` 0.5. A shape without a BSDF gets this same diffuse.
 //! - **dielectric**: `int_ior` bk7 (1.5046) and `ext_ior` air (1.000277) by default, each a
 //!   number or a name from Mitsuba's IOR table ([`crate::scene::ior`]), positive; the relative
 //!   IOR η = int/ext is computed in f32, as Mitsuba does.
 //! - **conductor**: `eta`/`k` as `<rgb>` (`eta` 0 and `k` 1 when only the other is given);
-//!   without either, or with `material="none"`, a perfect mirror. Named materials are spectral
-//!   data and refused.
+//!   without either, or with `material="none"`, a perfect mirror. A named `material` (Mitsuba's
+//!   measured spectra, e.g. `Au`) takes the RGB `eta`, `k` Mitsuba's RGB variants use
+//!   ([`crate::scene::ior::conductor_ior`]).
 //! - **twosided**: one BSDF for both sides, or front and back. Like Mitsuba, nesting a BSDF
 //!   with transmission (a dielectric) is refused unless `allow_transmission` is set.
 
@@ -22,6 +23,7 @@ use super::syntax::{Child, Node, error};
 use super::{Interp, Result};
 use crate::bsdf::Bsdf;
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::ior::{conductor_ior, conductor_names};
 use crate::scene::ior::{ior_names, lookup_ior};
 
 /// `diffuse`: a Lambertian reflector.
@@ -80,33 +82,35 @@ pub(super) fn conductor<'n>(
     let material = props.get::<&str>("material")?;
     let eta = props.get::<Rgb>("eta")?;
     let k = props.get::<Rgb>("k")?;
-    match material {
+    // A named material: Mitsuba's measured spectra, reduced to RGB ([`conductor_ior`]).
+    let named = match material {
         Some((m, p)) if m != "none" => {
-            let msg = if eta.is_some() {
-                "specify either eta/k or material, not both".to_string()
-            } else {
-                format!(
-                    "named conductor materials (\"{m}\") are spectral data that Mitsuba converts to RGB; \
-                     give <rgb name=\"eta\"> and <rgb name=\"k\"> instead (or material=\"none\" for a perfect mirror)"
+            if eta.is_some() || k.is_some() {
+                return Err(p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    "specify either eta/k or material, not both",
+                ));
+            }
+            Some(conductor_ior(m).ok_or_else(|| {
+                p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    format!(
+                        "unknown conductor material \"{m}\" (names are case-sensitive); Mitsuba's are: none, {}",
+                        conductor_names()
+                    ),
                 )
-            };
-            return Err(p.err(
-                ld.file,
-                if eta.is_some() {
-                    Kind::InvalidValue
-                } else {
-                    Kind::Unsupported
-                },
-                msg,
-            ));
+            })?)
         }
-        _ => {}
-    }
+        _ => None,
+    };
     props.finish(&["eta", "k", "material", "specular_reflectance"])?;
     ld.no_children(node)?;
-    let eta_k = match (eta, k) {
-        (None, None) => None,
-        (eta, k) => Some((
+    let eta_k = match (named, eta, k) {
+        (Some(eta_k), _, _) => Some(eta_k),
+        (None, None, None) => None,
+        (None, eta, k) => Some((
             eta.map_or(defaults::CONDUCTOR_ETA, |(Rgb(v), _)| v.as_vec3()),
             k.map_or(defaults::CONDUCTOR_K, |(Rgb(v), _)| v.as_vec3()),
         )),

@@ -105,3 +105,17 @@ pub const POINT_INTENSITY: f32 = 1.0;
 pub const POINT_POSITION: DVec3 = DVec3::ZERO;
 /// Radiance of the `constant` environment emitter.
 pub const CONSTANT_RADIANCE: f32 = 1.0;
+/// Irradiance (W/m²) of a `directional` emitter (`directional.cpp`).
+pub const DIRECTIONAL_IRRADIANCE: f32 = 1.0;
+/// Radiant intensity (W/sr) of a `spot` emitter on its axis (`spot.cpp`).
+pub const SPOT_INTENSITY: f32 = 1.0;
+/// A `spot` emitter's `cutoff_angle`, degrees (`spot.cpp`).
+pub const SPOT_CUTOFF_ANGLE: f64 = 20.0;
+/// A `spot` emitter's `beam_width` as a fraction of its cutoff angle (`spot.cpp`: 3/4).
+pub const SPOT_BEAM_WIDTH_FRACTION: f32 = 0.75;
+/// A `projector`'s constant `irradiance` (`projector.cpp`).
+pub const PROJECTOR_IRRADIANCE: f32 = 1.0;
+/// A `projector`'s `scale` (`projector.cpp`).
+pub const PROJECTOR_SCALE: f64 = 1.0;
+/// An `envmap`'s `scale` (`envmap.cpp`).
+pub const ENVMAP_SCALE: f64 = 1.0;

@@ -1,29 +1,45 @@
-//! The `<emitter>` family at scene level: `point` lights and the `constant` environment.
+//! The `<emitter>` family at scene level: the delta lights `point`, `directional`, `spot` and
+//! `projector`, and the backgrounds `constant` and `envmap`.
 //!
-//! Mitsuba 3.9.1 conventions followed (its `point` and `constant` plugins; defaults in
-//! [`defaults`]):
-//! - **point**: `intensity` (W/sr, `<rgb>` or `<float>`, non-negative) 1; the position is
-//!   `position` or the translation of `to_world` (giving both is an error), else the origin.
-//! - **constant**: `radiance` 1, seen by every ray that escapes the scene; at most one per scene.
+//! Mitsuba 3.9.1 conventions followed (its plugins of the same names, `src/emitters/*.cpp`;
+//! defaults in [`defaults`]). Emitted quantities are `<rgb>`, `<float>` (all channels) or
+//! `<spectrum>` converted as emission ([`crate::scene::spectrum`]), non-negative.
+//! - **point**: `intensity` (W/sr) 1; the position is `position` or the translation of
+//!   `to_world` (giving both is an error), else the origin.
+//! - **directional**: `irradiance` (W/m²) 1; light travels along `direction` (normalised) or
+//!   along `to_world · ẑ` (not renormalised), not both; default `+z`.
+//! - **spot**: `intensity` 1, `cutoff_angle` 20°, `beam_width` ¾ of the cutoff, `to_world`
+//!   (the spot sits at its origin and faces its `+z`). `texture` is refused: refray has no
+//!   bitmap textures.
+//! - **projector**: only a constant `irradiance` (1) — an image needs bitmap textures, which
+//!   refray does not read — so Mitsuba's aspect ratio is 1; `scale` 1, `fov` with `fov_axis`
+//!   (as the perspective sensor), `to_world`. Mitsuba's `focal_length` alternative is refused.
+//! - **constant**: `radiance` 1, seen by every ray that escapes the scene.
+//! - **envmap**: `filename` (EXR, HDR or PNG, relative to the scene file), `scale` 1,
+//!   `to_world`; seen by escaping rays ([`crate::envmap`]).
 //!
-//! Area emitters are refused wherever they appear: nested in a shape ([`super::shapes`]),
-//! referenced from one, or as `type="area"` at scene level (the registration in [`super`]).
+//! The environments are backgrounds: they light nothing (`docs/design.md` §1). At most one per
+//! scene, as in Mitsuba. Area emitters are refused wherever they appear: nested in a shape
+//! ([`super::shapes`]), referenced from one, or as `type="area"` at scene level (the
+//! registration in [`super`]).
 
-use glam::{DMat4, DVec3, Vec3};
+use glam::{DMat3, DMat4, DVec3};
 
 use super::defaults;
 use super::props::Props;
 use super::syntax::Node;
 use super::{Interp, Result};
-use crate::light::PointLight;
+use crate::camera::FovAxis;
+use crate::envmap::{self, EnvMap};
+use crate::light::{Background, DirectionalLight, Light, PointLight, ProjectorLight, SpotLight};
 use crate::scene::error::SceneErrorKind as Kind;
 
 /// The scene's emitters, as the plugins add them in document order.
 #[derive(Default)]
 pub(super) struct SceneEmitters<'n> {
-    pub(super) lights: Vec<PointLight>,
-    /// The environment's radiance, with the element that gave it (to point at a second one).
-    pub(super) environment: Option<(Vec3, &'n Node)>,
+    pub(super) lights: Vec<Light>,
+    /// The environment, with the element that gave it (to point at a second one).
+    pub(super) environment: Option<(Background, &'n Node)>,
 }
 
 /// `point`: an isotropic point light.
@@ -47,22 +63,209 @@ pub(super) fn point<'n>(
         (None, Some((m, _))) => m.w_axis.truncate(),
         (None, None) => defaults::POINT_POSITION,
     };
-    let intensity = props.nonnegative_rgb("intensity", defaults::POINT_INTENSITY)?;
+    let intensity = props.emission_rgb("intensity", defaults::POINT_INTENSITY)?;
     props.finish(&["position", "to_world", "intensity"])?;
     ld.no_children(node)?;
-    out.lights.push(PointLight {
+    out.lights.push(Light::Point(PointLight {
         position: position.as_vec3(),
         intensity,
-    });
+    }));
     Ok(())
 }
 
-/// `constant`: a uniform environment, the radiance of every escaping ray.
-pub(super) fn constant<'n>(
+/// `directional`: light from infinitely far away along one direction.
+pub(super) fn directional<'n>(
     ld: &mut Interp<'n>,
     node: &'n Node,
     out: &mut SceneEmitters<'n>,
 ) -> Result<()> {
+    let mut props = Props::new(ld.file, node);
+    let direction = props.get::<DVec3>("direction")?;
+    let to_world = props.get::<DMat4>("to_world")?;
+    let direction = match (direction, to_world) {
+        (Some(_), Some((_, p))) => {
+            return Err(p.err(
+                ld.file,
+                Kind::InvalidValue,
+                "only one of direction and to_world can be given for a directional emitter",
+            ));
+        }
+        (Some((d, p)), None) => d.try_normalize().ok_or_else(|| {
+            p.err(
+                ld.file,
+                Kind::InvalidValue,
+                "the direction of a directional emitter must not be zero",
+            )
+        })?,
+        // Mitsuba: d = to_world · ẑ, not renormalised.
+        (None, Some((m, p))) => {
+            let d = m.z_axis.truncate();
+            if d == DVec3::ZERO {
+                return Err(p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    "to_world maps the emitter's +z to zero",
+                ));
+            }
+            d
+        }
+        (None, None) => DVec3::Z,
+    };
+    let irradiance = props.emission_rgb("irradiance", defaults::DIRECTIONAL_IRRADIANCE)?;
+    props.finish(&["direction", "to_world", "irradiance"])?;
+    ld.no_children(node)?;
+    out.lights.push(Light::Directional(DirectionalLight {
+        direction: direction.as_vec3(),
+        irradiance,
+    }));
+    Ok(())
+}
+
+/// The linear part of the inverse of an invertible `to_world` (the loader refuses singular
+/// transforms), as f32.
+fn inverse_linear(m: &DMat4) -> glam::Mat3 {
+    DMat3::from_mat4(m.inverse()).as_mat3()
+}
+
+/// `spot`: a point light with a cone of light about its `+z`.
+pub(super) fn spot<'n>(
+    ld: &mut Interp<'n>,
+    node: &'n Node,
+    out: &mut SceneEmitters<'n>,
+) -> Result<()> {
+    let mut props = Props::new(ld.file, node);
+    if let Some(p) = node.props.iter().find(|p| p.name == "texture") {
+        return Err(p.err(
+            ld.file,
+            Kind::Unsupported,
+            "a spot emitter's texture needs bitmap textures, which refray does not read; \
+             give only intensity, cutoff_angle, beam_width and to_world",
+        ));
+    }
+    let intensity = props.emission_rgb("intensity", defaults::SPOT_INTENSITY)?;
+    let (cutoff_deg, cutoff_prop) = match props.get::<f64>("cutoff_angle")? {
+        Some((v, p)) => (v as f32, Some(p)),
+        None => (defaults::SPOT_CUTOFF_ANGLE as f32, None),
+    };
+    if !(cutoff_deg > 0.0 && cutoff_deg <= 180.0) {
+        let msg = format!("cutoff_angle must lie in (0, 180] degrees, got {cutoff_deg}");
+        return Err(match cutoff_prop {
+            Some(p) => p.err(ld.file, Kind::InvalidValue, msg),
+            None => props.node_err(Kind::InvalidValue, msg),
+        });
+    }
+    let beam_deg = match props.get::<f64>("beam_width")? {
+        Some((v, p)) => {
+            let v = v as f32;
+            // Mitsuba asserts beam ≤ cutoff (debug builds only).
+            if !(0.0..=cutoff_deg).contains(&v) {
+                return Err(p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    format!(
+                        "beam_width must lie in [0, cutoff_angle = {cutoff_deg}] degrees, got {v}"
+                    ),
+                ));
+            }
+            v
+        }
+        None => cutoff_deg * defaults::SPOT_BEAM_WIDTH_FRACTION,
+    };
+    let to_world = props
+        .get::<DMat4>("to_world")?
+        .map_or(DMat4::IDENTITY, |(m, _)| m);
+    props.finish(&["intensity", "cutoff_angle", "beam_width", "to_world"])?;
+    ld.no_children(node)?;
+    // As Mitsuba's `update`, in f32.
+    let cutoff = cutoff_deg.to_radians();
+    let beam = beam_deg.to_radians();
+    out.lights.push(Light::Spot(SpotLight {
+        position: to_world.w_axis.truncate().as_vec3(),
+        light_from_world: inverse_linear(&to_world),
+        intensity,
+        cutoff,
+        cos_cutoff: cutoff.cos(),
+        cos_beam: beam.cos(),
+        inv_transition: 1.0 / (cutoff - beam),
+    }));
+    Ok(())
+}
+
+/// `projector` with a constant irradiance: a square frustum of uniform irradiance.
+pub(super) fn projector<'n>(
+    ld: &mut Interp<'n>,
+    node: &'n Node,
+    out: &mut SceneEmitters<'n>,
+) -> Result<()> {
+    let mut props = Props::new(ld.file, node);
+    if let Some(p) = node.props.iter().find(|p| p.name == "focal_length") {
+        return Err(p.err(
+            ld.file,
+            Kind::Unsupported,
+            "refray reads a projector's field of view only as fov (with fov_axis)",
+        ));
+    }
+    let irradiance = props.emission_rgb("irradiance", defaults::PROJECTOR_IRRADIANCE)?;
+    let scale = props.get_or::<f64>("scale", defaults::PROJECTOR_SCALE)?;
+    if !(scale >= 0.0) {
+        return Err(props.node_err(
+            Kind::InvalidValue,
+            format!("scale must not be negative, got {scale}"),
+        ));
+    }
+    let Some((fov, fov_prop)) = props.get::<f64>("fov")? else {
+        return Err(props.node_err(
+            Kind::Missing,
+            "refray needs a projector's field of view as fov (degrees); \
+             Mitsuba's default from a 50 mm focal length is not supported",
+        ));
+    };
+    if !(fov > 0.0 && fov < 180.0) {
+        return Err(fov_prop.err(
+            ld.file,
+            Kind::InvalidValue,
+            format!("fov must lie in (0, 180) degrees, got {fov}"),
+        ));
+    }
+    let axis = match props.get::<&str>("fov_axis")? {
+        None => defaults::FOV_AXIS,
+        Some((s, p)) => match s.to_lowercase().as_str() {
+            "x" => FovAxis::X,
+            "y" => FovAxis::Y,
+            "diagonal" => FovAxis::Diagonal,
+            "smaller" => FovAxis::Smaller,
+            "larger" => FovAxis::Larger,
+            _ => {
+                return Err(p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    format!(
+                        "unknown fov_axis \"{s}\"; it must be one of x, y, diagonal, smaller, larger"
+                    ),
+                ));
+            }
+        },
+    };
+    let to_world = props
+        .get::<DMat4>("to_world")?
+        .map_or(DMat4::IDENTITY, |(m, _)| m);
+    props.finish(&["irradiance", "scale", "fov", "fov_axis", "to_world"])?;
+    ld.no_children(node)?;
+    // A constant image has Mitsuba's resolution 1 × 1: aspect 1.
+    let x_fov = super::sensor::x_fov_degrees(fov, axis, 1.0) as f32;
+    let cot_half_fov = 1.0 / (0.5 * x_fov).to_radians().tan();
+    out.lights.push(Light::Projector(ProjectorLight {
+        position: to_world.w_axis.truncate().as_vec3(),
+        light_from_world: inverse_linear(&to_world),
+        axis: to_world.z_axis.truncate().as_vec3(),
+        cot_half_fov,
+        pi_scale_irradiance: std::f32::consts::PI * scale as f32 * irradiance,
+    }));
+    Ok(())
+}
+
+/// Refuses a second environment emitter.
+fn one_environment(ld: &Interp, node: &Node, out: &SceneEmitters) -> Result<()> {
     if let Some((_, prev)) = out.environment {
         return Err(node.err(
             ld.file,
@@ -73,10 +276,190 @@ pub(super) fn constant<'n>(
             ),
         ));
     }
+    Ok(())
+}
+
+/// `constant`: a uniform environment, the radiance of every escaping ray.
+pub(super) fn constant<'n>(
+    ld: &mut Interp<'n>,
+    node: &'n Node,
+    out: &mut SceneEmitters<'n>,
+) -> Result<()> {
+    one_environment(ld, node, out)?;
     let mut props = Props::new(ld.file, node);
-    let radiance = props.nonnegative_rgb("radiance", defaults::CONSTANT_RADIANCE)?;
+    let radiance = props.emission_rgb("radiance", defaults::CONSTANT_RADIANCE)?;
     props.finish(&["radiance"])?;
     ld.no_children(node)?;
-    out.environment = Some((radiance, node));
+    out.environment = Some((Background::Constant(radiance), node));
     Ok(())
+}
+
+/// `envmap`: a latitude-longitude image of the radiance of escaping rays.
+pub(super) fn envmap<'n>(
+    ld: &mut Interp<'n>,
+    node: &'n Node,
+    out: &mut SceneEmitters<'n>,
+) -> Result<()> {
+    one_environment(ld, node, out)?;
+    let mut props = Props::new(ld.file, node);
+    let Some((filename, file_prop)) = props.get::<&str>("filename")? else {
+        return Err(props.node_err(Kind::Missing, "an envmap needs a filename"));
+    };
+    let scale = props.get_or::<f64>("scale", defaults::ENVMAP_SCALE)?;
+    if !(scale >= 0.0) {
+        return Err(props.node_err(
+            Kind::InvalidValue,
+            format!("scale must not be negative, got {scale}"),
+        ));
+    }
+    let to_world = props
+        .get::<DMat4>("to_world")?
+        .map_or(DMat4::IDENTITY, |(m, _)| m);
+    props.finish(&["filename", "scale", "to_world"])?;
+    ld.no_children(node)?;
+    let path = ld.base_dir.join(filename);
+    let (width, height, texels) = envmap::read_linear_rgb(&path).map_err(|why| {
+        file_prop.err(
+            ld.file,
+            Kind::Io,
+            format!("cannot read the environment map {}: {why}", path.display()),
+        )
+    })?;
+    if let Some(bad) = texels
+        .iter()
+        .find(|t| !t.is_finite() || t.min_element() < 0.0)
+    {
+        return Err(file_prop.err(
+            ld.file,
+            Kind::InvalidValue,
+            format!(
+                "the environment map {} holds a negative or non-finite texel {bad}",
+                path.display()
+            ),
+        ));
+    }
+    let env = EnvMap::new(
+        width,
+        height,
+        texels,
+        scale as f32,
+        inverse_linear(&to_world),
+    )
+    .ok_or_else(|| {
+        file_prop.err(
+            ld.file,
+            Kind::InvalidValue,
+            format!(
+                "the environment map {} is {width} × {height}; refray needs at least {} × {} \
+                     (Mitsuba pads smaller images with black)",
+                path.display(),
+                envmap::MIN_SIZE.0,
+                envmap::MIN_SIZE.1
+            ),
+        )
+    })?;
+    out.environment = Some((Background::EnvMap(Box::new(env)), node));
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3;
+
+    use crate::light::{Background, Light};
+    use crate::scene::xml::load_str;
+
+    fn scene(emitters: &str) -> Result<crate::scene::Scene, crate::scene::SceneError> {
+        let text = format!(
+            r#"<scene version="3.0.0">
+                <integrator type="whitted"/>
+                <sensor type="perspective"><float name="fov" value="40"/>
+                    <film type="hdrfilm"><integer name="width" value="4"/>
+                        <integer name="height" value="4"/><rfilter type="box"/></film></sensor>
+                {emitters}
+            </scene>"#
+        );
+        load_str(&text, std::path::Path::new("."), "test.xml", &[])
+    }
+
+    #[test]
+    fn spot_defaults_are_mitsubas() {
+        let s = scene(r#"<emitter type="spot"/>"#).unwrap();
+        let Light::Spot(l) = s.lights[0] else {
+            panic!("not a spot")
+        };
+        assert!((l.cutoff - 20f32.to_radians()).abs() < 1e-7);
+        assert!((l.cos_beam - 15f32.to_radians().cos()).abs() < 1e-7);
+        assert_eq!(l.intensity, Vec3::ONE);
+    }
+
+    #[test]
+    fn spectral_emission_is_converted_as_emission() {
+        let s = scene(r#"<emitter type="point"><spectrum name="intensity" value="2"/></emitter>"#)
+            .unwrap();
+        let Light::Point(l) = s.lights[0] else {
+            panic!("not a point")
+        };
+        // Mitsuba: 2 · xyz_to_srgb(1, 1, 1).
+        assert!(
+            (l.intensity - 2.0 * Vec3::new(1.204794, 0.948291, 0.908916))
+                .abs()
+                .max_element()
+                < 1e-6
+        );
+    }
+
+    #[test]
+    fn directional_normalises_direction() {
+        let s = scene(
+            r#"<emitter type="directional"><vector name="direction" x="0" y="-2" z="0"/></emitter>"#,
+        )
+        .unwrap();
+        let Light::Directional(l) = s.lights[0] else {
+            panic!("not directional")
+        };
+        assert_eq!(l.direction, Vec3::new(0.0, -1.0, 0.0));
+    }
+
+    #[test]
+    fn refusals_name_the_problem() {
+        let cases = [
+            (
+                r#"<emitter type="spot"><float name="cutoff_angle" value="10"/><float name="beam_width" value="12"/></emitter>"#,
+                "beam_width",
+            ),
+            (
+                r#"<emitter type="spot"><texture name="texture" type="bitmap"/></emitter>"#,
+                "texture",
+            ),
+            (r#"<emitter type="projector"/>"#, "fov"),
+            (
+                r#"<emitter type="projector"><string name="focal_length" value="50mm"/></emitter>"#,
+                "fov",
+            ),
+            (r#"<emitter type="envmap"/>"#, "filename"),
+            (
+                r#"<emitter type="envmap"><string name="filename" value="missing.exr"/></emitter>"#,
+                "missing.exr",
+            ),
+            (
+                r#"<emitter type="constant"/><emitter type="constant"/>"#,
+                "only one environment",
+            ),
+            (
+                r#"<emitter type="directional"><vector name="direction" x="0" y="0" z="0"/></emitter>"#,
+                "zero",
+            ),
+        ];
+        for (xml, want) in cases {
+            let err = scene(xml).err().unwrap_or_else(|| panic!("{xml} loaded"));
+            assert!(err.to_string().contains(want), "{xml}: {err}");
+        }
+    }
+
+    #[test]
+    fn no_environment_is_black() {
+        let s = scene("").unwrap();
+        assert_eq!(s.background, Background::Constant(Vec3::ZERO));
+    }
 }

@@ -35,8 +35,8 @@
 //!   reports unused parameters; refray refuses them, as Mitsuba does at its Error level).
 //!
 //! refray refuses, rather than approximates: filters other than `box` (Mitsuba's default is
-//! gaussian), spectral values, textures, area emitters, and BSDF, shape, emitter, sensor and
-//! integrator types outside the supported set.
+//! gaussian), spectrum files and blackbody spectra, textures, area emitters, and BSDF, shape,
+//! emitter, sensor and integrator types outside the supported set.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -48,6 +48,7 @@ use super::error::SceneErrorKind as Kind;
 pub use super::error::{SceneError, SceneErrorKind};
 use super::transform as tf;
 use crate::bsdf::Bsdf;
+use crate::light::Background;
 
 mod bsdfs;
 mod defaults;
@@ -304,7 +305,9 @@ impl<'n> Interp<'n> {
             shapes,
             bsdfs: std::mem::take(&mut self.bsdfs),
             lights: emitters.lights,
-            background: emitters.environment.map_or(Vec3::ZERO, |(b, _)| b),
+            background: emitters
+                .environment
+                .map_or(Background::Constant(Vec3::ZERO), |(b, _)| b),
             notes: std::mem::take(&mut self.notes),
         })
     }
@@ -423,7 +426,14 @@ const SHAPE_TYPES: [&str; 3] = ["sphere", "rectangle", "obj"];
 /// The `<bsdf>` types.
 const BSDF_TYPES: [&str; 4] = ["diffuse", "twosided", "dielectric", "conductor"];
 /// The scene-level `<emitter>` types.
-const EMITTER_TYPES: [&str; 2] = ["point", "constant"];
+const EMITTER_TYPES: [&str; 6] = [
+    "point",
+    "directional",
+    "spot",
+    "projector",
+    "constant",
+    "envmap",
+];
 
 impl<'n> Interp<'n> {
     /// An `<integrator>`: the largest number of specular bounces on a path.
@@ -538,7 +548,11 @@ impl<'n> Interp<'n> {
     fn emitter(&mut self, node: &'n Node, out: &mut SceneEmitters<'n>) -> Result<()> {
         match node.plugin.as_str() {
             "point" => emitters::point(self, node, out),
+            "directional" => emitters::directional(self, node, out),
+            "spot" => emitters::spot(self, node, out),
+            "projector" => emitters::projector(self, node, out),
             "constant" => emitters::constant(self, node, out),
+            "envmap" => emitters::envmap(self, node, out),
             // Mitsuba's area emitter belongs inside a shape; refused here with its own message.
             "area" => Err(node.err(
                 self.file,

@@ -7,6 +7,10 @@
 //!   level is Error): [`Props::finish`] refuses the first one nobody read.
 //! - An `<integer>` is accepted where a float is expected, not the reverse; a `<float>` (or an
 //!   `<integer>`) is accepted where a colour is expected, for all three channels.
+//! - A `<spectrum>` is accepted where a colour is expected and converted to RGB as Mitsuba's RGB
+//!   variants convert it, which depends on the colour's role ([`SpectrumStyle`]): reflectances
+//!   ([`Props::nonnegative_rgb`]), unbounded values such as a conductor's `eta` and `k` (an
+//!   [`Rgb`] read with [`Props::get`]), and emission ([`Props::emission_rgb`]).
 //! - A value of the wrong element type is refused, naming the elements that would do.
 
 use glam::{DMat4, DVec3, Vec3};
@@ -15,6 +19,7 @@ use super::Result;
 use super::syntax::{Node, Prop, Value};
 use crate::scene::error::SceneError;
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::spectrum::SpectrumStyle;
 
 /// The properties of one object, each to be read at most once; [`Props::finish`] rejects the
 /// ones no one read.
@@ -41,7 +46,9 @@ pub(super) trait PropType<'n>: Sized {
     fn from_value(value: &'n Value) -> std::result::Result<Self, Mismatch>;
 }
 
-/// An RGB colour, given as `<rgb>` or as a `<float>` (or `<integer>`) for all three channels.
+/// An RGB colour, given as `<rgb>`, as a `<float>` (or `<integer>`) for all three channels, or
+/// as a `<spectrum>` converted as Mitsuba's unbounded textures are (D65-weighted, negatives
+/// clamped: [`SpectrumStyle::Unbounded`]).
 pub(super) struct Rgb(pub(super) DVec3);
 
 /// An index of refraction as Mitsuba's `lookup_ior` reads it: a number, or a name from its table.
@@ -125,14 +132,9 @@ impl PropType<'_> for DMat4 {
 }
 
 impl PropType<'_> for Rgb {
-    const EXPECTED: &'static str = "an <rgb> or a <float>";
+    const EXPECTED: &'static str = "an <rgb>, a <float> or a <spectrum>";
     fn from_value(value: &Value) -> std::result::Result<Self, Mismatch> {
-        match *value {
-            Value::Rgb(v) => Ok(Rgb(v)),
-            Value::Float(v) => Ok(Rgb(DVec3::splat(v))),
-            Value::Int(v) => Ok(Rgb(DVec3::splat(v as f64))),
-            _ => Err(Mismatch::WrongType),
-        }
+        colour(value, SpectrumStyle::Unbounded).map(Rgb)
     }
 }
 
@@ -145,6 +147,17 @@ impl<'n> PropType<'n> for IorSpec<'n> {
             Value::Str(s) => Ok(IorSpec::Named(s.as_str())),
             _ => Err(Mismatch::WrongType),
         }
+    }
+}
+
+/// A colour value, a spectrum converted in the role `style`.
+fn colour(value: &Value, style: SpectrumStyle) -> std::result::Result<DVec3, Mismatch> {
+    match value {
+        Value::Rgb(v) => Ok(*v),
+        Value::Float(v) => Ok(DVec3::splat(*v)),
+        Value::Int(v) => Ok(DVec3::splat(*v as f64)),
+        Value::Spectrum(s) => Ok(s.to_rgb(style)),
+        _ => Err(Mismatch::WrongType),
     }
 }
 
@@ -194,11 +207,39 @@ impl<'n> Props<'n> {
         Ok(self.get(name)?.map_or(default, |(v, _)| v))
     }
 
-    /// A non-negative RGB value (reflectances, intensities), `default` for all channels if absent.
+    /// A non-negative RGB reflectance (a spectrum converted as a reflectance), `default` for
+    /// all channels if absent.
     pub(super) fn nonnegative_rgb(&mut self, name: &str, default: f32) -> Result<Vec3> {
-        match self.get::<Rgb>(name)? {
-            None => Ok(Vec3::splat(default)),
-            Some((Rgb(v), p)) => {
+        self.nonnegative_colour(name, default, SpectrumStyle::Reflectance)
+    }
+
+    /// A non-negative RGB emission (radiance, intensity, irradiance; a spectrum converted as
+    /// emission), `default` for all channels if absent.
+    pub(super) fn emission_rgb(&mut self, name: &str, default: f32) -> Result<Vec3> {
+        self.nonnegative_colour(name, default, SpectrumStyle::Emission)
+    }
+
+    fn nonnegative_colour(
+        &mut self,
+        name: &str,
+        default: f32,
+        style: SpectrumStyle,
+    ) -> Result<Vec3> {
+        let Some(p) = self.take(name) else {
+            return Ok(Vec3::splat(default));
+        };
+        match colour(&p.value, style) {
+            Err(_) => Err(p.err(
+                self.file,
+                Kind::InvalidValue,
+                format!(
+                    "\"{}\" must be {}, not a <{}>",
+                    p.name,
+                    Rgb::EXPECTED,
+                    p.tag
+                ),
+            )),
+            Ok(v) => {
                 if v.min_element() < 0.0 {
                     return Err(p.err(
                         self.file,

@@ -404,7 +404,7 @@ pub(super) fn sampler<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<u32> {
 }
 
 /// Mitsuba's `parse_fov`: the horizontal field of view, in degrees, for `fov` along `axis`.
-fn x_fov_degrees(fov: f64, axis: FovAxis, aspect: f64) -> f64 {
+pub(super) fn x_fov_degrees(fov: f64, axis: FovAxis, aspect: f64) -> f64 {
     let axis = match axis {
         FovAxis::Smaller => {
             if aspect > 1.0 {

@@ -1,5 +1,5 @@
 //! The XML syntax of a scene file, before any plugin semantics: the element tree with `$name`
-//! substitution applied, typed properties (`integer float boolean string rgb point vector`,
+//! substitution applied, typed properties (`integer float boolean string rgb spectrum point vector`,
 //! transforms composed in document order) and `id`/`<ref>` bookkeeping. Every item keeps its
 //! file location and its text as written, for error messages; what the properties mean is the
 //! plugin families' (see [`super`]).
@@ -13,11 +13,13 @@
 //!   unique in the file.
 //! - **Values**: numbers are finite f64; lists of numbers are separated by commas and/or
 //!   whitespace ([`FloatList`]). `<point>`/`<vector>` take `x, y, z` or `value="x, y, z"` (one
-//!   value is replicated); `<rgb>` takes one or three values.
+//!   value is replicated); `<rgb>` takes one or three values; `<spectrum value>` one number or
+//!   `wavelength:value` pairs ([`Spectrum::parse`]), kept as given until its reader converts it.
 //! - **Transforms**: `translate scale rotate lookat matrix` (3×3 or affine 4×4), each applied
 //!   after the previous; components left out of `translate`/`scale`/`rotate` take the values in
 //!   [`defaults`]. A non-finite or singular result is an error.
-//! - Textures, spectra, media, `<include>` and the like are refused where they appear.
+//! - Textures, spectrum files and plugins, media, `<include>` and the like are refused where
+//!   they appear.
 
 use std::collections::HashMap;
 
@@ -28,6 +30,7 @@ use super::defaults;
 use super::tf;
 use crate::scene::error::SceneError;
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::spectrum::Spectrum;
 
 /// The deepest nesting of XML elements the loader reads.
 const MAX_NESTING: usize = 64;
@@ -57,6 +60,8 @@ pub(super) enum Value {
     Bool(bool),
     Str(String),
     Rgb(DVec3),
+    /// A `<spectrum value>`, converted to RGB by the property's reader, which knows its role.
+    Spectrum(Spectrum),
     Vec3(DVec3),
     Transform(DMat4),
 }
@@ -470,13 +475,21 @@ impl Builder<'_, '_> {
                     "textures are not supported; give the value as <rgb> or <float>",
                 ));
             }
-            "spectrum" | "blackbody" => {
+            "spectrum" if get("filename").is_some() || get("type").is_some() => {
                 return Err(self.err(
                     xml,
                     &attrs,
                     Kind::Unsupported,
-                    "spectral values are not supported (refray renders in RGB, and Mitsuba's RGB \
-                     variants convert spectra); give the value as <rgb name=\"...\" value=\"r, g, b\"> or <float>",
+                    "refray reads spectra only as <spectrum name=\"...\" value=\"v\"> or \
+                     value=\"wavelength:value, ...\" (no spectrum files or spectrum plugins)",
+                ));
+            }
+            "blackbody" => {
+                return Err(self.err(
+                    xml,
+                    &attrs,
+                    Kind::Unsupported,
+                    "blackbody spectra are not supported; give the value as <spectrum value=\"wavelength:value, ...\">, <rgb> or <float>",
                 ));
             }
             "medium" | "phase" | "volume" => {
@@ -544,8 +557,8 @@ impl Builder<'_, '_> {
                     desc: describe(tag, &attrs),
                 }));
             }
-            "float" | "integer" | "boolean" | "string" | "rgb" | "point" | "vector"
-            | "transform" => {
+            "float" | "integer" | "boolean" | "string" | "rgb" | "spectrum" | "point"
+            | "vector" | "transform" => {
                 let value = self.property(xml, &attrs, tag)?;
                 let name = get("name").unwrap_or_default();
                 self.check_unique(xml, &attrs, parent, &name)?;
@@ -644,6 +657,7 @@ impl Builder<'_, '_> {
                         ))),
                     },
                     "string" => Ok(Value::Str(value.to_string())),
+                    "spectrum" => Spectrum::parse(value).map(Value::Spectrum).map_err(invalid),
                     "rgb" => {
                         let list = FloatList::new(value);
                         if list.len() != 1 && list.len() != 3 {
