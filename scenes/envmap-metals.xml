@@ -31,12 +31,12 @@
         <transform name="to_world"><matrix value="3 0 0 0   0 0 1 0   0 -3 0 0   0 0 0 1"/></transform>
         <bsdf type="diffuse"><spectrum name="reflectance" value="0.6"/></bsdf>
     </shape>
-    <shape type="sphere" id="gold">
+    <shape type="sphere" id="material-Au">
         <point name="center" x="-1.3" y="0.8" z="0"/>
         <float name="radius" value="0.8"/>
         <bsdf type="conductor"><string name="material" value="Au"/></bsdf>
     </shape>
-    <shape type="sphere" id="copper">
+    <shape type="sphere" id="material-Cu">
         <point name="center" x="1.3" y="0.8" z="0"/>
         <float name="radius" value="0.8"/>
         <bsdf type="conductor"><string name="material" value="Cu"/></bsdf>

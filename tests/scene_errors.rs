@@ -449,8 +449,26 @@ fn emitter_conflicts() {
         7,
         "only one of position and to_world",
     );
-    let e = fail(&scene("<emitter type=\"directional\"/>"));
-    check(&e, Kind::Unsupported, 6, "refray supports point, constant");
+    let e = fail(&scene("<emitter type=\"sunsky\"/>"));
+    check(
+        &e,
+        Kind::Unsupported,
+        6,
+        "refray supports point, directional, spot, projector, constant, envmap",
+    );
+    let e = fail(&scene(
+        "<emitter type=\"directional\"><vector name=\"direction\" value=\"0, 0, 1\"/>\n<transform name=\"to_world\"/></emitter>",
+    ));
+    check(
+        &e,
+        Kind::InvalidValue,
+        7,
+        "only one of direction and to_world",
+    );
+    let e = fail(&scene(
+        "<emitter type=\"constant\"/>\n<emitter type=\"envmap\"/>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "only one environment emitter");
     let e = fail(&scene(
         "<emitter type=\"point\"><rgb name=\"intensity\" value=\"-1\"/></emitter>",
     ));

@@ -442,7 +442,8 @@ fn camera_defaults_follow_mitsuba() {
 
 /// Every metal of the scene files has the η and k of `conventions.json`, which the Fresnel
 /// tests, `examples/fresnel_curves.rs` and `validation/fresnel_curves.py` use; a metal sphere is
-/// named after its metal (`gold_sphere`).
+/// named after its metal (`gold_sphere`). A metal given by Mitsuba's material name (`Au`) is
+/// named `material-Au…` and has that material's RGB η and k.
 #[test]
 fn scene_metals_are_the_conventions_metals() {
     let metals = refray::conventions::get().conductors.all();
@@ -461,6 +462,15 @@ fn scene_metals_are_the_conventions_metals() {
             else {
                 continue;
             };
+            // A conductor given by Mitsuba's material name is named `material-<Name>…`.
+            if let Some(rest) = shape.name.strip_prefix("material-") {
+                let material = rest.split(['-', '_']).next().unwrap();
+                let named = refray::scene::ior::conductor_ior(material)
+                    .unwrap_or_else(|| panic!("{}: no material {material}", path.display()));
+                assert_eq!((eta, k), named, "{}: {}", path.display(), shape.name);
+                seen += 1;
+                continue;
+            }
             let (name, metal) = metals
                 .iter()
                 .find(|(name, _)| shape.name.starts_with(name))
