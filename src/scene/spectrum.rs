@@ -27,7 +27,7 @@ pub const CIE_MIN: f64 = 360.0;
 pub const CIE_MAX: f64 = 830.0;
 /// Mitsuba's `MI_CIE_Y_NORMALIZATION`: one over the integral of ȳ, so a unit spectrum has
 /// luminance 1.
-const CIE_Y_NORMALIZATION: f64 = 1.0 / 106.750_259_399_414_062_5;
+const CIE_Y_NORMALIZATION: f64 = 1.0 / 106.750_259_399_414_06;
 /// Mitsuba's `MI_CIE_D65_NORMALIZATION`: one over the integral of D65 · ȳ.
 const CIE_D65_NORMALIZATION: f64 = 1.0 / 98.997_417_518_762_55;
 /// Wavelengths at which a spectrum is integrated.
@@ -35,7 +35,7 @@ const STEPS: usize = 1000;
 
 /// XYZ → linear sRGB (Rec. 709), Mitsuba's `xyz_to_srgb` (its f32 constants).
 const XYZ_TO_SRGB: [[f32; 3]; 3] = [
-    [3.240479, -1.537150, -0.498535],
+    [3.240479, -1.537_15, -0.498535],
     [-0.969256, 1.875991, 0.041556],
     [0.055648, -0.204043, 1.057311],
 ];

@@ -207,7 +207,7 @@ pub(super) fn projector<'n>(
     }
     let irradiance = props.emission_rgb("irradiance", defaults::PROJECTOR_IRRADIANCE)?;
     let scale = props.get_or::<f64>("scale", defaults::PROJECTOR_SCALE)?;
-    if !(scale >= 0.0) {
+    if scale < 0.0 {
         return Err(props.node_err(
             Kind::InvalidValue,
             format!("scale must not be negative, got {scale}"),
@@ -306,7 +306,7 @@ pub(super) fn envmap<'n>(
         return Err(props.node_err(Kind::Missing, "an envmap needs a filename"));
     };
     let scale = props.get_or::<f64>("scale", defaults::ENVMAP_SCALE)?;
-    if !(scale >= 0.0) {
+    if scale < 0.0 {
         return Err(props.node_err(
             Kind::InvalidValue,
             format!("scale must not be negative, got {scale}"),
