@@ -26,6 +26,9 @@ pub struct RenderJob {
     pub threads: Option<usize>,
     pub crop: Option<Window>,
     pub methods: Methods,
+    /// `--whitted`: replace a non-`whitted` integrator by refray's (see
+    /// [`xml::IntegratorPolicy::SubstituteWhitted`]) instead of refusing the scene.
+    pub whitted: bool,
     /// No progress bar, notes or summary on stderr.
     pub quiet: bool,
 }
@@ -51,10 +54,19 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         bail!("{}: the output must be an .exr file", job.output.display());
     }
     let t_load = Instant::now();
-    let scene = xml::load_file(&job.scene, &job.defines)?;
+    let policy = if job.whitted {
+        xml::IntegratorPolicy::SubstituteWhitted
+    } else {
+        xml::IntegratorPolicy::RequireWhitted
+    };
+    let (scene, integrator_substitution) = xml::load_file_with(&job.scene, &job.defines, policy)?;
     let load_seconds = t_load.elapsed().as_secs_f64();
 
     let mut notes = scene.notes.clone();
+    if let Some(s) = &integrator_substitution {
+        // Always on stderr, even with --quiet: the image is not what the file asks for.
+        eprintln!("note: {s}");
+    }
     let samples_per_axis = match job.spp {
         Some(0) => bail!("--spp must be at least 1"),
         Some(spp) => {
@@ -140,6 +152,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         },
         primitives: scene.primitives.len(),
         notes,
+        integrator_substitution,
         load_seconds,
         build_seconds,
         stats,

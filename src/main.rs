@@ -162,6 +162,12 @@ struct RenderArgs {
     #[cfg(feature = "mutations")]
     #[arg(long, value_enum)]
     mutate: Option<Mutation>,
+    /// Render a scene written for another Mitsuba integrator (`path`, `volpath`, `direct`, …,
+    /// or none, Mitsuba's default `path`) with refray's Whitted integrator, keeping its
+    /// max_depth (Mitsuba's path depth D becomes D − 2 specular bounces; −1 becomes 5). The
+    /// substitution is printed and recorded in the JSON sidecar.
+    #[arg(long)]
+    whitted: bool,
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
@@ -250,6 +256,7 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
             #[cfg(feature = "mutations")]
             mutation: args.mutate,
         },
+        whitted: args.whitted,
         quiet: args.quiet,
     };
     job::run(&job)?;

@@ -24,6 +24,10 @@ pub struct Sidecar {
     /// Primitives in the scene (triangles and spheres).
     pub primitives: usize,
     pub notes: Vec<String>,
+    /// The scene's integrator replaced by `whitted` (`refray render --whitted`); absent when
+    /// the scene's own `whitted` integrator was used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub integrator_substitution: Option<crate::scene::xml::IntegratorSubstitution>,
     pub load_seconds: f64,
     pub build_seconds: f64,
     pub stats: RenderStats,

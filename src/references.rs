@@ -275,6 +275,7 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
             threads: opts.threads,
             crop: None,
             methods: Methods::default(),
+            whitted: false,
             quiet: false,
         };
         let report = job::run(&job)?;

@@ -42,6 +42,8 @@ fn scene(
             flip_normals: flip,
             first_prim: 0,
             vertex_normals: None,
+            uv: None,
+            attributes: Vec::new(),
         }],
         bsdfs: vec![bsdf],
         lights,

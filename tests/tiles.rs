@@ -46,6 +46,8 @@ fn test_scene() -> Scene {
                 flip_normals: false,
                 first_prim: 0,
                 vertex_normals: None,
+                uv: None,
+                attributes: Vec::new(),
             },
             Shape {
                 name: "matte".into(),
@@ -53,6 +55,8 @@ fn test_scene() -> Scene {
                 flip_normals: false,
                 first_prim: 1,
                 vertex_normals: None,
+                uv: None,
+                attributes: Vec::new(),
             },
         ],
         bsdfs: vec![

@@ -13,7 +13,7 @@ pub mod xml;
 
 pub use error::{SceneError, SceneErrorKind};
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 use crate::accel::Hit;
 use crate::bsdf::Bsdf;
@@ -36,6 +36,25 @@ pub struct Shape {
     /// Per-triangle vertex normals (unit, world space) for smooth shading, indexed by
     /// `prim − first_prim`; `None` shades with the geometric normal.
     pub vertex_normals: Option<Vec<[Vec3; 3]>>,
+    /// Per-triangle texture coordinates, indexed as `vertex_normals`, for meshes whose file
+    /// has them (`ply`, `serialized`) and for `cube`; `None` otherwise (Mitsuba then uses the
+    /// barycentrics `(b1, b2)`). Read for textures; shading does not use them yet.
+    pub uv: Option<Vec<[Vec2; 3]>>,
+    /// The mesh file's named attributes (`vertex_color`, `face_foo`, …), for Mitsuba's
+    /// `mesh_attribute` texture.
+    pub attributes: Vec<ShapeAttribute>,
+}
+
+/// A named per-vertex or per-face attribute of a mesh, laid out per triangle of its shape.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShapeAttribute {
+    /// Mitsuba's name, with its `vertex_` or `face_` prefix.
+    pub name: String,
+    /// Components per value: 1, 3 or 4.
+    pub dim: usize,
+    /// `vertex_`: `3 · dim` values per triangle (its corners in order); `face_`: `dim` values
+    /// per triangle.
+    pub values: Vec<f32>,
 }
 
 /// Everything needed to render an image.

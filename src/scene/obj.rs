@@ -208,7 +208,7 @@ fn unit_angle(a: DVec3, b: DVec3) -> f64 {
 }
 
 /// Mitsuba's vertex normals: Σ (unit face normal × face angle at the vertex), normalised.
-fn angle_weighted_normals(positions: &[Vec3], corners: &[u32]) -> Vec<Vec3> {
+pub(crate) fn angle_weighted_normals(positions: &[Vec3], corners: &[u32]) -> Vec<Vec3> {
     let mut sums = vec![DVec3::ZERO; positions.len()];
     for f in corners.chunks_exact(3) {
         let v = [0, 1, 2].map(|k| positions[f[k] as usize].as_dvec3());

@@ -69,6 +69,10 @@ pub const WHITTED_MAX_DEPTH: u32 = 5;
 pub const FLIP_NORMALS: bool = false;
 /// `face_normals` of the `Mesh` base (of `obj`): off, so vertex normals are interpolated.
 pub const FACE_NORMALS: bool = false;
+/// `flip_tex_coords` of `ply`: off in Mitsuba 3.9.1 (`ply.cpp`), so v is used as stored.
+pub const PLY_FLIP_TEX_COORDS: bool = false;
+/// `shape_index` of `serialized`: the file's first shape.
+pub const SERIALIZED_SHAPE_INDEX: u32 = 0;
 /// Centre of a `sphere` in object space.
 pub const SPHERE_CENTER: DVec3 = DVec3::ZERO;
 /// Radius of a `sphere`: the unit sphere.

@@ -41,11 +41,14 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+use std::rc::Rc;
+
 use glam::Vec3;
 
 use super::Scene;
 use super::error::SceneErrorKind as Kind;
 pub use super::error::{SceneError, SceneErrorKind};
+use super::mesh::{Mesh, MeshError};
 use super::transform as tf;
 use crate::bsdf::Bsdf;
 
@@ -54,55 +57,82 @@ mod defaults;
 mod emitters;
 mod integrator;
 mod props;
+mod resolver;
 mod sensor;
 mod shapes;
 mod syntax;
 
+pub use integrator::IntegratorSubstitution;
 pub use sensor::samples_per_axis;
 
 use emitters::SceneEmitters;
 use props::Props;
+use resolver::FileResolver;
 use sensor::SensorOut;
 use shapes::{Geometry, ShapeInput};
 use syntax::{Builder, Child, Node, Param, collect_ids, error};
 
 type Result<T> = std::result::Result<T, SceneError>;
 
+/// How the loader treats the scene's `<integrator>`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum IntegratorPolicy {
+    /// Only `whitted` is read; any other integrator is refused (naming `--whitted`).
+    #[default]
+    RequireWhitted,
+    /// Any integrator is replaced by refray's `whitted`, keeping its `max_depth`
+    /// ([`integrator`] says how); the substitution is reported.
+    SubstituteWhitted,
+}
+
 /// Loads a Mitsuba 3 scene file; `defines` are `-D name=value` pairs that override `<default>`s.
-/// Relative mesh paths are resolved against the file's directory.
+/// Relative file names are resolved as Mitsuba resolves them (`resolver`).
 pub fn load_file(path: &Path, defines: &[(String, String)]) -> Result<Scene> {
+    load_file_with(path, defines, IntegratorPolicy::RequireWhitted).map(|(s, _)| s)
+}
+
+/// [`load_file`] with an integrator policy; also returns the integrator substitution made, if
+/// any.
+pub fn load_file_with(
+    path: &Path,
+    defines: &[(String, String)],
+    policy: IntegratorPolicy,
+) -> Result<(Scene, Option<IntegratorSubstitution>)> {
     let name = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| SceneError {
-        kind: Kind::Io,
-        file: name.clone(),
-        line: 0,
-        column: 0,
-        element: String::new(),
-        message: format!("cannot read the scene file: {e}"),
-    })?;
-    let text = String::from_utf8(bytes).map_err(|_| SceneError {
-        kind: Kind::Io,
-        file: name.clone(),
-        line: 0,
-        column: 0,
-        element: String::new(),
-        message: "the scene file is not valid UTF-8".into(),
-    })?;
+    let text = syntax::read_scene_text(path, &name)?;
     let base_dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    load_str(&text, &base_dir, &name, defines)
+    load_str_with(&text, &base_dir, &name, defines, policy)
 }
 
 /// Loads a scene from `text`; `name` is the file name used in errors and `base_dir` the
-/// directory relative mesh paths are resolved against.
+/// directory relative file names are resolved against first.
 pub fn load_str(
     text: &str,
     base_dir: &Path,
     name: &str,
     defines: &[(String, String)],
 ) -> Result<Scene> {
+    load_str_with(
+        text,
+        base_dir,
+        name,
+        defines,
+        IntegratorPolicy::RequireWhitted,
+    )
+    .map(|(s, _)| s)
+}
+
+/// [`load_str`] with an integrator policy (see [`load_file_with`]).
+pub fn load_str_with(
+    text: &str,
+    base_dir: &Path,
+    name: &str,
+    defines: &[(String, String)],
+    policy: IntegratorPolicy,
+) -> Result<(Scene, Option<IntegratorSubstitution>)> {
     let file_error = |kind, message: String| SceneError {
         kind,
         file: name.to_string(),
@@ -111,23 +141,7 @@ pub fn load_str(
         element: String::new(),
         message,
     };
-    let options = roxmltree::ParsingOptions {
-        allow_dtd: true,
-        ..Default::default()
-    };
-    let doc = roxmltree::Document::parse_with_options(text, options).map_err(|e| {
-        let pos = e.pos();
-        let full = e.to_string();
-        let what = full.strip_suffix(&format!(" at {pos}")).unwrap_or(&full);
-        SceneError {
-            kind: Kind::Xml,
-            file: name.to_string(),
-            line: pos.row,
-            column: pos.col,
-            element: String::new(),
-            message: format!("malformed XML: {what}"),
-        }
-    })?;
+    let doc = syntax::parse_document(text, name)?;
 
     let mut params: Vec<Param> = Vec::new();
     for (key, value) in defines {
@@ -146,9 +160,15 @@ pub fn load_str(
     }
     params.sort_by_key(|p| std::cmp::Reverse(p.key.len()));
 
+    let scene_path = base_dir.join(Path::new(name).file_name().unwrap_or_default());
     let mut builder = Builder {
         file: name,
+        origin: None,
         doc: &doc,
+        dir: base_dir.to_path_buf(),
+        resolver: FileResolver::for_scene(base_dir),
+        chain: vec![scene_path.canonicalize().unwrap_or(scene_path)],
+        nesting: 0,
         params,
         notes: Vec::new(),
         ids: HashMap::new(),
@@ -167,18 +187,21 @@ pub fn load_str(
     let mut notes = builder.notes;
     let mut interp = Interp {
         file: name,
-        base_dir,
+        resolver: builder.resolver,
+        policy,
+        substitution: None,
         ids: HashMap::new(),
         bsdf_ids: HashMap::new(),
         bsdfs: Vec::new(),
         default_bsdf: None,
+        meshes: HashMap::new(),
         notes: Vec::new(),
     };
     collect_ids(&root, &mut interp.ids);
     let mut scene = interp.scene(&root)?;
     notes.append(&mut scene.notes);
     scene.notes = notes;
-    Ok(scene)
+    Ok((scene, interp.substitution))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -194,8 +217,12 @@ enum BsdfSlot {
 struct Interp<'n> {
     /// The scene file, for errors.
     file: &'n str,
-    /// The directory relative mesh paths start at.
-    base_dir: &'n Path,
+    /// Resolves the plugins' file names (the scene file's search list after parsing).
+    resolver: FileResolver,
+    /// What to do with a non-`whitted` integrator.
+    policy: IntegratorPolicy,
+    /// The integrator replaced under [`IntegratorPolicy::SubstituteWhitted`].
+    substitution: Option<IntegratorSubstitution>,
     /// Every object with an `id`, for `<ref>`s.
     ids: HashMap<String, &'n Node>,
     /// The BSDFs with an `id` read so far (or being read), by id.
@@ -203,13 +230,16 @@ struct Interp<'n> {
     bsdfs: Vec<Bsdf>,
     /// The diffuse given to shapes without a BSDF, once one needs it.
     default_bsdf: Option<u32>,
+    /// Mesh files read so far, by path and shape index: instances of a group read its
+    /// meshes once.
+    meshes: HashMap<(PathBuf, u32), Rc<Mesh>>,
     notes: Vec<String>,
 }
 
 impl<'n> Interp<'n> {
     fn scene(&mut self, root: &'n Node) -> Result<Scene> {
         Props::new(self.file, root).finish(&[])?;
-        let mut integrator: Option<(u32, &Node)> = None;
+        let mut integrator: Option<&'n Node> = None;
         let mut sensor: Option<(SensorOut, &Node)> = None;
         let mut emitters = SceneEmitters::default();
         let mut shapes = Vec::new();
@@ -229,7 +259,7 @@ impl<'n> Interp<'n> {
             };
             match node.tag.as_str() {
                 "integrator" => {
-                    if let Some((_, prev)) = integrator {
+                    if let Some(prev) = integrator {
                         return Err(node.err(
                             self.file,
                             Kind::InvalidValue,
@@ -239,7 +269,7 @@ impl<'n> Interp<'n> {
                             ),
                         ));
                     }
-                    integrator = Some((self.integrator(node)?, node));
+                    integrator = Some(node);
                 }
                 "sensor" => {
                     if let Some((_, prev)) = &sensor {
@@ -257,9 +287,38 @@ impl<'n> Interp<'n> {
                 "bsdf" => {
                     self.bsdf_index(node)?;
                 }
+                "shape" if node.plugin == "shapegroup" => {
+                    // Rendered only through instances.
+                    shapes::check_group(self, node)?;
+                }
+                "shape" if node.plugin == "instance" => {
+                    let (group, world_from_group) = shapes::instance_of(self, node)?;
+                    let instance = node
+                        .id
+                        .clone()
+                        .unwrap_or_else(|| format!("instance#{}", shapes.len()));
+                    let placement = shapes::Placement {
+                        world_from_group,
+                        instance: &instance,
+                    };
+                    for member in shapes::check_group(self, group)? {
+                        let index = shapes.len() as u32;
+                        let (shape, prims) = shapes::shape(
+                            self,
+                            member,
+                            index,
+                            primitives.len() as u32,
+                            Some(placement),
+                        )?;
+                        prim_shape.extend(std::iter::repeat_n(index, prims.len()));
+                        primitives.extend(prims);
+                        shapes.push(shape);
+                    }
+                }
                 "shape" => {
                     let index = shapes.len() as u32;
-                    let (shape, prims) = shapes::shape(self, node, index, primitives.len() as u32)?;
+                    let (shape, prims) =
+                        shapes::shape(self, node, index, primitives.len() as u32, None)?;
                     prim_shape.extend(std::iter::repeat_n(index, prims.len()));
                     primitives.extend(prims);
                     shapes.push(shape);
@@ -284,11 +343,21 @@ impl<'n> Interp<'n> {
                 what.to_string(),
             )
         };
-        let Some((max_depth, _)) = integrator else {
-            return Err(missing(
-                "the scene has no <integrator>; refray renders <integrator type=\"whitted\"> \
-                 (Mitsuba would default to a path tracer)",
-            ));
+        let max_depth = match (self.policy, integrator) {
+            (_, Some(node)) if node.plugin == "whitted" => self.integrator(node)?,
+            (IntegratorPolicy::RequireWhitted, None) => {
+                return Err(missing(
+                    "the scene has no <integrator>, so Mitsuba renders it with its path tracer; \
+                     refray renders <integrator type=\"whitted\">, or stands in for the path \
+                     tracer with `refray render --whitted`",
+                ));
+            }
+            (IntegratorPolicy::RequireWhitted, Some(node)) => self.integrator(node)?,
+            (IntegratorPolicy::SubstituteWhitted, node) => {
+                let (max_depth, record) = integrator::substitute(self, node)?;
+                self.substitution = Some(record);
+                max_depth
+            }
         };
         let Some((sensor, _)) = sensor else {
             return Err(missing(
@@ -392,6 +461,43 @@ impl<'n> Interp<'n> {
         }
     }
 
+    /// The object a child stands for: itself, or the object its `<ref id>` names (anywhere in
+    /// the scene, included files too, before or after the reference).
+    fn resolve(&self, child: &'n Child) -> Result<&'n Node> {
+        match child {
+            Child::Object(n) => Ok(n),
+            Child::Ref(r) => self.ids.get(&r.id).copied().ok_or_else(|| {
+                r.err(
+                    self.file,
+                    Kind::UnknownReference,
+                    format!(
+                        "unknown id \"{}\": no object in the file has id=\"{}\"",
+                        r.id, r.id
+                    ),
+                )
+            }),
+        }
+    }
+
+    /// The mesh at `path` (shape `index` of it), read by `read` the first time it is asked for.
+    fn mesh(
+        &mut self,
+        path: &Path,
+        index: u32,
+        read: impl FnOnce() -> std::result::Result<Mesh, MeshError>,
+    ) -> std::result::Result<Rc<Mesh>, MeshError> {
+        let key = (path.to_path_buf(), index);
+        if let Some(m) = self.meshes.get(&key) {
+            return Ok(Rc::clone(m));
+        }
+        let mesh = Rc::new(read()?);
+        for note in &mesh.notes {
+            self.notes.push(format!("{}: {note}", path.display()));
+        }
+        self.meshes.insert(key, Rc::clone(&mesh));
+        Ok(mesh)
+    }
+
     /// The index of the BSDF of shapes that have none (added on first use).
     fn default_bsdf(&mut self) -> u32 {
         *self.default_bsdf.get_or_insert_with(|| {
@@ -419,7 +525,16 @@ const SAMPLER_TYPES: [&str; 5] = [
     "ldsampler",
 ];
 /// The `<shape>` types.
-const SHAPE_TYPES: [&str; 3] = ["sphere", "rectangle", "obj"];
+const SHAPE_TYPES: [&str; 8] = [
+    "sphere",
+    "rectangle",
+    "cube",
+    "obj",
+    "ply",
+    "serialized",
+    "shapegroup",
+    "instance",
+];
 /// The `<bsdf>` types.
 const BSDF_TYPES: [&str; 4] = ["diffuse", "twosided", "dielectric", "conductor"];
 /// The scene-level `<emitter>` types.
@@ -433,7 +548,9 @@ impl<'n> Interp<'n> {
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
-                "unsupported integrator type; refray renders only <integrator type=\"whitted\"> (Whitted radiance)",
+                "unsupported integrator type; refray renders only <integrator type=\"whitted\"> \
+                 (Whitted radiance); `refray render --whitted` replaces this integrator by it, \
+                 keeping its max_depth",
             )),
         }
     }
@@ -504,6 +621,15 @@ impl<'n> Interp<'n> {
             "sphere" => shapes::sphere(self, shape),
             "rectangle" => shapes::rectangle(self, shape),
             "obj" => shapes::obj(self, shape),
+            "ply" => shapes::ply(self, shape),
+            "serialized" => shapes::serialized(self, shape),
+            "cube" => shapes::cube(self, shape),
+            // Only at scene level (handled there); here they would be nested in a group.
+            "shapegroup" | "instance" => Err(node.err(
+                self.file,
+                Kind::Unsupported,
+                "a shapegroup or instance can only stand at scene level (Mitsuba refuses nested instancing)",
+            )),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,

@@ -18,15 +18,18 @@
 
 use std::path::{Path, PathBuf};
 
-use glam::{DMat4, DVec3, Vec3};
+use glam::{DMat4, DVec2, DVec3, Vec2, Vec3};
 
 use super::defaults;
 use super::props::Props;
 use super::syntax::{Child, Node, Prop, error};
 use super::{EMITTER_TYPES, Interp, Result, tf};
-use crate::scene::Shape;
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::mesh::{Mesh, MeshError, ply, serialized};
+use crate::scene::obj::angle_weighted_normals;
 use crate::scene::obj::{ObjError, load_obj};
+use crate::scene::transform::normal_matrix;
+use crate::scene::{Shape, ShapeAttribute};
 use crate::shape::{Primitive, Sphere, Triangle};
 
 /// What a shape plugin is given: its element, its properties (`flip_normals` and `to_world`
@@ -35,12 +38,15 @@ pub(super) struct ShapeInput<'n> {
     pub(super) node: &'n Node,
     pub(super) props: Props<'n>,
     pub(super) to_world: Option<(DMat4, &'n Prop)>,
+    /// The `instance`'s `to_world` for a shape of a `shapegroup` (identity otherwise), applied
+    /// after the shape's own.
+    pub(super) world_from_group: DMat4,
 }
 
 impl ShapeInput<'_> {
-    /// The object-to-world transform (identity if not given).
+    /// The object-to-world transform (identity if not given), instance included.
     fn matrix(&self) -> DMat4 {
-        self.to_world.map_or(DMat4::IDENTITY, |(m, _)| m)
+        self.world_from_group * self.to_world.map_or(DMat4::IDENTITY, |(m, _)| m)
     }
 }
 
@@ -49,6 +55,9 @@ pub(super) struct Geometry {
     pub(super) primitives: Vec<Primitive>,
     /// Per-triangle vertex normals for smooth shading, as [`Shape::vertex_normals`].
     pub(super) vertex_normals: Option<Vec<[Vec3; 3]>>,
+    /// Per-triangle texture coordinates, as [`Shape::uv`].
+    pub(super) uv: Option<Vec<[Vec2; 3]>>,
+    pub(super) attributes: Vec<ShapeAttribute>,
     /// Whether the baked transform turns the primitives' normals inside out, so that
     /// `flip_normals` must be toggled to keep Mitsuba's orientation.
     pub(super) mirrored: bool,
@@ -59,9 +68,21 @@ impl Geometry {
         Self {
             primitives,
             vertex_normals: None,
+            uv: None,
+            attributes: Vec::new(),
             mirrored: false,
         }
     }
+}
+
+/// Where a shape is placed: at scene level, or as a member of a `shapegroup` through an
+/// `instance`.
+#[derive(Clone, Copy)]
+pub(super) struct Placement<'a> {
+    /// The instance's `to_world`.
+    pub(super) world_from_group: DMat4,
+    /// The instance's name, appended to the shape's (`member@instance`).
+    pub(super) instance: &'a str,
 }
 
 /// A shape (the `index`-th of the scene) and its primitives, numbered from `first_prim`.
@@ -70,6 +91,7 @@ pub(super) fn shape<'n>(
     node: &'n Node,
     index: u32,
     first_prim: u32,
+    placement: Option<Placement<'_>>,
 ) -> Result<(Shape, Vec<Primitive>)> {
     let mut bsdf = None;
     for c in &node.children {
@@ -122,11 +144,15 @@ pub(super) fn shape<'n>(
         node,
         props,
         to_world,
+        world_from_group: placement.map_or(DMat4::IDENTITY, |p| p.world_from_group),
     })?;
-    let name = node
+    let mut name = node
         .id
         .clone()
         .unwrap_or_else(|| format!("{}#{index}", node.plugin));
+    if let Some(p) = placement {
+        name = format!("{name}@{}", p.instance);
+    }
     Ok((
         Shape {
             name,
@@ -134,6 +160,8 @@ pub(super) fn shape<'n>(
             flip_normals: flip_normals != geometry.mirrored,
             first_prim,
             vertex_normals: geometry.vertex_normals,
+            uv: geometry.uv,
+            attributes: geometry.attributes,
         },
         geometry.primitives,
     ))
@@ -248,21 +276,7 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
         "to_world",
         "flip_tex_coords",
     ])?;
-    let path = if Path::new(filename).is_absolute() {
-        PathBuf::from(filename)
-    } else {
-        ld.base_dir.join(filename)
-    };
-    if !path.is_file() {
-        return Err(fprop.err(
-            ld.file,
-            Kind::Io,
-            format!(
-                "mesh file not found: {} (relative paths start at the scene file's directory)",
-                path.display()
-            ),
-        ));
-    }
+    let path = mesh_path(ld, filename, fprop)?;
     let mesh = load_obj(&path, &m, face_normals).map_err(|e| match e {
         ObjError::Io(msg) => fprop.err(ld.file, Kind::Io, msg),
         ObjError::Invalid(msg) => fprop.err(ld.file, Kind::Mesh, msg),
@@ -274,6 +288,366 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
             .map(|p| Primitive::Triangle(Triangle { p }))
             .collect(),
         vertex_normals: mesh.vertex_normals,
+        uv: None,
+        attributes: Vec::new(),
         mirrored: false,
     })
+}
+
+/// The file a mesh shape's `filename` names, through the scene's search directories.
+fn mesh_path(ld: &Interp<'_>, filename: &str, fprop: &Prop) -> Result<PathBuf> {
+    let path = ld.resolver.resolve(Path::new(filename));
+    if path.is_file() {
+        return Ok(path);
+    }
+    // Mitsuba resolves plugin files with the scene file's search list only, also inside an
+    // included file; say so when the file lies beside the included file.
+    let beside_include = fprop
+        .loc
+        .file
+        .and_then(|f| Path::new(f).parent())
+        .map(|d| d.join(filename))
+        .filter(|p| p.is_file())
+        .map_or(String::new(), |p| {
+            format!(
+                "; {} exists beside the included file, but Mitsuba resolves mesh files against \
+                 the scene file's search path (add a <path> to the scene file)",
+                p.display()
+            )
+        });
+    Err(fprop.err(
+        ld.file,
+        Kind::Io,
+        format!(
+            "mesh file \"{filename}\" not found (searched {}){beside_include}",
+            ld.resolver.describe()
+        ),
+    ))
+}
+
+/// A mesh file's error at the `filename` property that named it.
+fn mesh_error(
+    ld: &Interp<'_>,
+    fprop: &Prop,
+    path: &Path,
+    e: &MeshError,
+) -> crate::scene::SceneError {
+    let kind = if e.at == crate::scene::mesh::Location::File && e.message.starts_with("cannot read")
+    {
+        Kind::Io
+    } else {
+        Kind::Mesh
+    };
+    fprop.err(ld.file, kind, format!("{}: {e}", path.display()))
+}
+
+/// The `filename` a mesh plugin needs.
+fn filename<'n>(
+    ld: &Interp<'_>,
+    shape: &mut ShapeInput<'n>,
+    plugin: &str,
+) -> Result<(&'n str, &'n Prop)> {
+    match shape.props.get::<&str>("filename")? {
+        Some(f) => Ok(f),
+        None => Err(shape.node.err(
+            ld.file,
+            Kind::Missing,
+            format!("a {plugin} shape needs <string name=\"filename\" value=\"...\"/>"),
+        )),
+    }
+}
+
+/// `ply`: a triangle mesh from a Stanford PLY file ([`crate::scene::mesh::ply`] reads it).
+///
+/// Mitsuba 3.9.1 refuses faces that are not triangles; refray splits them into fans (the
+/// split Mitsuba's own OBJ reader makes) and notes that Mitsuba would refuse the file, so that
+/// meshes exported with quads still render, and the render says it has no Mitsuba reference.
+pub(super) fn ply(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geometry> {
+    let m = shape.matrix();
+    let (filename, fprop) = filename(ld, &mut shape, "ply")?;
+    let face_normals = shape.props.get_or("face_normals", defaults::FACE_NORMALS)?;
+    let flip_tex_coords = shape
+        .props
+        .get_or("flip_tex_coords", defaults::PLY_FLIP_TEX_COORDS)?;
+    shape.props.finish(&[
+        "filename",
+        "face_normals",
+        "flip_normals",
+        "flip_tex_coords",
+        "to_world",
+    ])?;
+    let path = mesh_path(ld, filename, fprop)?;
+    let mesh = ld
+        .mesh(&path, 0, || ply::read_ply_file(&path))
+        .map_err(|e| mesh_error(ld, fprop, &path, &e))?;
+    bake_mesh(ld, &mesh, &m, face_normals, flip_tex_coords, fprop)
+}
+
+/// `serialized`: shape `shape_index` of a Mitsuba serialized file
+/// ([`crate::scene::mesh::serialized`] reads it). Its face-normals flag is ignored, as in
+/// Mitsuba 3.9.1: only the `face_normals` property counts. It has no `flip_tex_coords`.
+pub(super) fn serialized(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geometry> {
+    let m = shape.matrix();
+    let (filename, fprop) = filename(ld, &mut shape, "serialized")?;
+    let face_normals = shape.props.get_or("face_normals", defaults::FACE_NORMALS)?;
+    let index = match shape.props.get::<i64>("shape_index")? {
+        None => defaults::SERIALIZED_SHAPE_INDEX,
+        Some((i, p)) => u32::try_from(i).map_err(|_| {
+            p.err(
+                ld.file,
+                Kind::InvalidValue,
+                format!("shape_index must be ≥ 0 (got {i})"),
+            )
+        })?,
+    };
+    shape.props.finish(&[
+        "filename",
+        "shape_index",
+        "face_normals",
+        "flip_normals",
+        "to_world",
+    ])?;
+    let path = mesh_path(ld, filename, fprop)?;
+    let mesh = ld
+        .mesh(&path, index, || {
+            serialized::read_serialized_file(&path, index).map(|s| s.mesh)
+        })
+        .map_err(|e| mesh_error(ld, fprop, &path, &e))?;
+    bake_mesh(ld, &mesh, &m, face_normals, false, fprop)
+}
+
+/// A mesh file's content in world space, as Mitsuba's `Mesh` holds it: positions by
+/// `to_world`, file normals by its inverse transpose and renormalised, missing normals
+/// computed after the transform ([`angle_weighted_normals`]), `face_normals` dropping them,
+/// uv per corner (v flipped by `flip_tex_coords`), attributes laid out per triangle.
+fn bake_mesh(
+    ld: &Interp<'_>,
+    mesh: &Mesh,
+    m: &DMat4,
+    face_normals: bool,
+    flip_tex_coords: bool,
+    fprop: &Prop,
+) -> Result<Geometry> {
+    let invalid = |msg: String| fprop.err(ld.file, Kind::Mesh, msg);
+    if mesh.triangles.is_empty() {
+        return Err(invalid("the mesh has no triangles".into()));
+    }
+    let world: Vec<Vec3> = mesh
+        .positions
+        .iter()
+        .map(|p| m.transform_point3(DVec3::from_array(*p)).as_vec3())
+        .collect();
+    if world.iter().any(|p| !p.is_finite()) {
+        return Err(invalid(
+            "the mesh's world-space positions are not representable in f32".into(),
+        ));
+    }
+    let corners = |t: &[u32; 3]| t.map(|i| i as usize);
+    let primitives = mesh
+        .triangles
+        .iter()
+        .map(|t| {
+            Primitive::Triangle(Triangle {
+                p: corners(t).map(|i| world[i]),
+            })
+        })
+        .collect();
+    let per_vertex: Option<Vec<Vec3>> = if face_normals {
+        None
+    } else if let Some(normals) = &mesh.normals {
+        let nm = normal_matrix(m);
+        let mut out = Vec::with_capacity(normals.len());
+        for n in normals {
+            let n = (nm * Vec3::from_array(*n).as_dvec3()).normalize();
+            if !n.is_finite() {
+                return Err(invalid(
+                    "the mesh has a zero or non-finite vertex normal".into(),
+                ));
+            }
+            out.push(n.as_vec3());
+        }
+        Some(out)
+    } else {
+        let flat: Vec<u32> = mesh.triangles.iter().flatten().copied().collect();
+        Some(angle_weighted_normals(&world, &flat))
+    };
+    let vertex_normals = per_vertex.map(|n| {
+        mesh.triangles
+            .iter()
+            .map(|t| corners(t).map(|i| n[i]))
+            .collect()
+    });
+    let uv = mesh.uvs.as_ref().map(|uvs| {
+        mesh.triangles
+            .iter()
+            .map(|t| {
+                corners(t).map(|i| {
+                    let [u, v] = uvs[i];
+                    if flip_tex_coords {
+                        Vec2::new(u, 1.0 - v)
+                    } else {
+                        Vec2::new(u, v)
+                    }
+                })
+            })
+            .collect()
+    });
+    let attributes = mesh
+        .attributes
+        .iter()
+        .map(|(name, a)| {
+            let values = if name.starts_with("vertex_") {
+                mesh.triangles
+                    .iter()
+                    .flat_map(|t| {
+                        corners(t)
+                            .into_iter()
+                            .flat_map(|i| &a.values[i * a.dim..(i + 1) * a.dim])
+                    })
+                    .copied()
+                    .collect()
+            } else {
+                a.values.clone()
+            };
+            ShapeAttribute {
+                name: name.clone(),
+                dim: a.dim,
+                values,
+            }
+        })
+        .collect();
+    Ok(Geometry {
+        primitives,
+        vertex_normals,
+        uv,
+        attributes,
+        mirrored: false,
+    })
+}
+
+/// One face of Mitsuba's `cube`: its outward normal and the axes along which u and v grow.
+/// Corner (u, v) lies at `n + (2u − 1)·u_axis + (2v − 1)·v_axis`; the corners are taken at
+/// uv (0, 1), (1, 1), (1, 0), (0, 0) and split into triangles (0, 1, 2), (3, 0, 2), which Mitsuba's
+/// vertex and index tables amount to (faces in its order: −Y, +Y, +X, +Z, −X, −Z).
+const CUBE_FACES: [[DVec3; 3]; 6] = [
+    [DVec3::NEG_Y, DVec3::Z, DVec3::X],
+    [DVec3::Y, DVec3::NEG_X, DVec3::NEG_Z],
+    [DVec3::X, DVec3::Y, DVec3::NEG_Z],
+    [DVec3::Z, DVec3::Y, DVec3::X],
+    [DVec3::NEG_X, DVec3::Y, DVec3::Z],
+    [DVec3::NEG_Z, DVec3::NEG_Y, DVec3::X],
+];
+/// The uv of each face's four corners, in Mitsuba's vertex order.
+const CUBE_CORNER_UV: [DVec2; 4] = [
+    DVec2::new(0.0, 1.0),
+    DVec2::new(1.0, 1.0),
+    DVec2::new(1.0, 0.0),
+    DVec2::new(0.0, 0.0),
+];
+/// Each face's two triangles, as indices into its corners.
+const CUBE_FACE_TRIANGLES: [[usize; 3]; 2] = [[0, 1, 2], [3, 0, 2]];
+
+/// `cube`: the 24-vertex, 12-triangle mesh of `[−1, 1]³` with per-face normals (so
+/// `face_normals` changes nothing, and Mitsuba does not read it).
+pub(super) fn cube(ld: &mut Interp<'_>, shape: ShapeInput<'_>) -> Result<Geometry> {
+    let m = shape.matrix();
+    shape.props.finish(&["to_world", "flip_normals"])?;
+    let nm = normal_matrix(&m);
+    let mut primitives = Vec::with_capacity(12);
+    let mut vertex_normals = Vec::with_capacity(12);
+    let mut uv = Vec::with_capacity(12);
+    for [n, u_axis, v_axis] in CUBE_FACES {
+        let corner = |c: DVec2| n + (2.0 * c.x - 1.0) * u_axis + (2.0 * c.y - 1.0) * v_axis;
+        let p = CUBE_CORNER_UV.map(|c| m.transform_point3(corner(c)).as_vec3());
+        if p.iter().any(|v| !v.is_finite()) {
+            return Err(shape.node.err(
+                ld.file,
+                Kind::InvalidValue,
+                "the cube's world vertices are not representable in f32",
+            ));
+        }
+        let normal = (nm * n).normalize().as_vec3();
+        for t in CUBE_FACE_TRIANGLES {
+            primitives.push(Primitive::Triangle(Triangle { p: t.map(|i| p[i]) }));
+            vertex_normals.push([normal; 3]);
+            uv.push(t.map(|i| CUBE_CORNER_UV[i].as_vec2()));
+        }
+    }
+    Ok(Geometry {
+        primitives,
+        vertex_normals: Some(vertex_normals),
+        uv: Some(uv),
+        attributes: Vec::new(),
+        mirrored: false,
+    })
+}
+
+/// Checks a scene-level `shapegroup`: shapes only (inline or by `<ref>`), no nested groups or
+/// instances, no emitters, and no properties (Mitsuba's `shapegroup.cpp`). It renders nothing
+/// itself.
+pub(super) fn check_group<'n>(ld: &Interp<'n>, group: &'n Node) -> Result<Vec<&'n Node>> {
+    Props::new(ld.file, group).finish(&[])?;
+    let mut members = Vec::new();
+    for c in &group.children {
+        let member = ld.resolve(c)?;
+        if member.tag != "shape" {
+            let (loc, desc) = c.loc_desc();
+            return Err(error(
+                ld.file,
+                Kind::InvalidValue,
+                loc,
+                desc,
+                format!("a shapegroup holds shapes only, not {}", member.desc),
+            ));
+        }
+        if matches!(member.plugin.as_str(), "shapegroup" | "instance") {
+            let (loc, desc) = c.loc_desc();
+            return Err(error(
+                ld.file,
+                Kind::Unsupported,
+                loc,
+                desc,
+                "a shapegroup cannot hold a shapegroup or an instance (Mitsuba refuses nested instancing)",
+            ));
+        }
+        members.push(member);
+    }
+    Ok(members)
+}
+
+/// The `shapegroup` an `instance` places (its one child, usually a `<ref>`), and its
+/// `to_world`.
+pub(super) fn instance_of<'n>(ld: &Interp<'n>, node: &'n Node) -> Result<(&'n Node, DMat4)> {
+    let mut props = Props::new(ld.file, node);
+    let to_world = props
+        .get::<DMat4>("to_world")?
+        .map_or(DMat4::IDENTITY, |(m, _)| m);
+    props.finish(&["to_world"])?;
+    let group = match node.children.as_slice() {
+        [c] => {
+            let target = ld.resolve(c)?;
+            if target.tag != "shape" || target.plugin != "shapegroup" {
+                let (loc, desc) = c.loc_desc();
+                return Err(error(
+                    ld.file,
+                    Kind::InvalidValue,
+                    loc,
+                    desc,
+                    format!(
+                        "an instance places a <shape type=\"shapegroup\">, not {}",
+                        target.desc
+                    ),
+                ));
+            }
+            target
+        }
+        _ => {
+            return Err(node.err(
+                ld.file,
+                Kind::Missing,
+                "an instance needs exactly one shapegroup (e.g. <ref id=\"...\"/> to a <shape type=\"shapegroup\" id=\"...\">)",
+            ));
+        }
+    };
+    Ok((group, to_world))
 }

@@ -17,20 +17,30 @@
 //! - **Transforms**: `translate scale rotate lookat matrix` (3×3 or affine 4×4), each applied
 //!   after the previous; components left out of `translate`/`scale`/`rotate` take the values in
 //!   [`defaults`]. A non-finite or singular result is an error.
-//! - Textures, spectra, media, `<include>` and the like are refused where they appear.
+//! - **Files**: `<include filename [name]>` reads another file in place (its `<scene>` root's
+//!   children, or its one root object); `<path value>` adds a search directory
+//!   ([`super::resolver`] has the order). Includes are refused in a cycle or deeper than
+//!   Mitsuba's limit ([`MAX_INCLUDE_DEPTH`]); errors inside an included file name that file.
+//! - Textures, spectra, media, `<alias>` and the like are refused where they appear.
 
 use std::collections::HashMap;
+use std::path::{Path, PathBuf};
 
 use glam::{DMat4, DVec3};
 
 use super::Result;
 use super::defaults;
+use super::resolver::{FileResolver, file_name};
 use super::tf;
 use crate::scene::error::SceneError;
 use crate::scene::error::SceneErrorKind as Kind;
 
 /// The deepest nesting of XML elements the loader reads.
 const MAX_NESTING: usize = 64;
+
+/// Mitsuba's `max_include_depth` (`parser.h`): a file included at this depth (the scene file
+/// is at depth 0) is refused.
+pub(super) const MAX_INCLUDE_DEPTH: usize = 15;
 
 /// How far a rotation axis's length may be from 1 before refray notes that it is not a unit
 /// vector (the rotation is computed from the axis as given either way).
@@ -40,6 +50,8 @@ const UNIT_AXIS_TOLERANCE: f64 = 1e-6;
 pub(super) struct Loc {
     pub(super) line: u32,
     pub(super) column: u32,
+    /// The included file the element is in; `None` for the scene file itself.
+    pub(super) file: Option<&'static str>,
 }
 
 /// A parameter for `$name` substitution; `key` includes the `$`.
@@ -110,7 +122,7 @@ pub(super) fn error(
 ) -> SceneError {
     SceneError {
         kind,
-        file: file.to_string(),
+        file: loc.file.unwrap_or(file).to_string(),
         line: loc.line,
         column: loc.column,
         element: element.to_string(),
@@ -198,8 +210,21 @@ impl<'s> FloatList<'s> {
 }
 
 pub(super) struct Builder<'a, 'input> {
+    /// The file being read, for errors.
     pub(super) file: &'a str,
+    /// `None` for the scene file, the interned name for an included file (see [`Loc::file`]).
+    pub(super) origin: Option<&'static str>,
     pub(super) doc: &'a roxmltree::Document<'input>,
+    /// The directory of the file being read.
+    pub(super) dir: PathBuf,
+    /// The search directories while this file is read; `<path>` prepends to them. The scene
+    /// file's final list resolves the plugins' files.
+    pub(super) resolver: FileResolver,
+    /// The files being read, outermost first (the scene file, then each `<include>`d file):
+    /// refuses include cycles and bounds the depth.
+    pub(super) chain: Vec<PathBuf>,
+    /// How deep in objects of this file the element being read is (0: a child of its root).
+    pub(super) nesting: usize,
     /// Sorted by decreasing key length, as Mitsuba substitutes.
     pub(super) params: Vec<Param>,
     pub(super) notes: Vec<String>,
@@ -212,6 +237,7 @@ impl Builder<'_, '_> {
         Loc {
             line: pos.row,
             column: pos.col,
+            file: self.origin,
         }
     }
 
@@ -359,36 +385,7 @@ impl Builder<'_, '_> {
             ));
         }
         self.check_attrs(xml, &attrs, &["type", "id", "name"], &["version"])?;
-        let version = &attrs
-            .iter()
-            .find(|(k, _)| k == "version")
-            .map(|(_, v)| v.clone())
-            .unwrap_or_default();
-        let parts: Vec<&str> = version.trim().split('.').collect();
-        let numbers: Option<Vec<u32>> = parts.iter().map(|p| p.parse().ok()).collect();
-        match numbers {
-            Some(n) if (1..=3).contains(&n.len()) => {
-                if n[0] < 2 {
-                    return Err(self.err(
-                        xml,
-                        &attrs,
-                        Kind::Unsupported,
-                        format!(
-                            "scene version {version} is a Mitsuba 0.x file (camelCase names); \
-                             refray reads Mitsuba 2 and 3 files (version 2.0.0 or later)"
-                        ),
-                    ));
-                }
-            }
-            _ => {
-                return Err(self.err(
-                    xml,
-                    &attrs,
-                    Kind::InvalidValue,
-                    format!("invalid version number \"{version}\""),
-                ));
-            }
-        }
+        self.check_version(xml, &attrs)?;
         let mut node = Node {
             tag: "scene".into(),
             plugin: String::new(),
@@ -405,6 +402,210 @@ impl Builder<'_, '_> {
         Ok(node)
     }
 
+    /// The root's `version`: Mitsuba 2.x and 3.x files are read as they are (Mitsuba 3.9.1
+    /// renames nothing in them); older files, which Mitsuba upgrades from camelCase names, are
+    /// refused.
+    fn check_version(&self, xml: roxmltree::Node, attrs: &[(String, String)]) -> Result<()> {
+        let Some(version) = attrs.iter().find(|(k, _)| k == "version").map(|(_, v)| v) else {
+            return Err(self.err(
+                xml,
+                attrs,
+                Kind::Missing,
+                format!(
+                    "the root element <{}> needs a \"version\" attribute (e.g. version=\"3.0.0\")",
+                    xml.tag_name().name()
+                ),
+            ));
+        };
+        let parts: Vec<&str> = version.trim().split('.').collect();
+        let numbers: Option<Vec<u32>> = parts.iter().map(|p| p.parse().ok()).collect();
+        match numbers {
+            Some(n) if (1..=3).contains(&n.len()) => {
+                if n[0] < 2 {
+                    return Err(self.err(
+                        xml,
+                        attrs,
+                        Kind::Unsupported,
+                        format!(
+                            "scene version {version} is a Mitsuba 0.x file (camelCase names); \
+                             refray reads Mitsuba 2 and 3 files (version 2.0.0 or later) and does \
+                             not upgrade older ones"
+                        ),
+                    ));
+                }
+                Ok(())
+            }
+            _ => Err(self.err(
+                xml,
+                attrs,
+                Kind::InvalidValue,
+                format!("invalid version number \"{version}\""),
+            )),
+        }
+    }
+
+    /// `<path value>`: a directory put first in the search list (Mitsuba's `Resource` tag).
+    fn path(&mut self, xml: roxmltree::Node, attrs: &[(String, String)]) -> Result<()> {
+        self.check_attrs(xml, attrs, &[], &["value"])?;
+        self.no_element_children(xml, attrs)?;
+        if self.nesting > 0 {
+            return Err(self.err(
+                xml,
+                attrs,
+                Kind::InvalidValue,
+                "<path> can only be a child of the root element",
+            ));
+        }
+        let value = attrs
+            .iter()
+            .find(|(k, _)| k == "value")
+            .map_or("", |(_, v)| v);
+        let given = Path::new(value);
+        // Mitsuba: a relative directory is tried beside the file, then through the resolver.
+        let dir = if given.is_absolute() {
+            given.to_path_buf()
+        } else {
+            let beside = self.dir.join(given);
+            if beside.exists() {
+                beside
+            } else {
+                self.resolver.resolve(given)
+            }
+        };
+        if !dir.is_dir() {
+            return Err(self.err(
+                xml,
+                attrs,
+                Kind::Io,
+                format!(
+                    "<path>: directory \"{value}\" not found (a relative path is tried beside {} \
+                     and then in {})",
+                    self.file,
+                    self.resolver.describe()
+                ),
+            ));
+        }
+        self.resolver.prepend(dir);
+        Ok(())
+    }
+
+    /// `<include filename [name]>`: the file's objects become children of `parent` — all the
+    /// children of a `<scene>` root, or the root object itself (named `name`).
+    fn include(
+        &mut self,
+        xml: roxmltree::Node,
+        attrs: &[(String, String)],
+        parent: &mut Node,
+    ) -> Result<()> {
+        self.check_attrs(xml, attrs, &["name"], &["filename"])?;
+        self.no_element_children(xml, attrs)?;
+        let get = |k: &str| attrs.iter().find(|(a, _)| a == k).map(|(_, v)| v.clone());
+        let filename = get("filename").unwrap_or_default();
+        let name = get("name");
+        let mut resolver = self.resolver.clone();
+        resolver.prepend(self.dir.clone());
+        let path = resolver.resolve(Path::new(&filename));
+        if !path.is_file() {
+            return Err(self.err(
+                xml,
+                attrs,
+                Kind::Io,
+                format!(
+                    "included file \"{filename}\" not found (searched {})",
+                    resolver.describe()
+                ),
+            ));
+        }
+        let canonical = path.canonicalize().unwrap_or_else(|_| path.clone());
+        let chain_text = |chain: &[PathBuf], last: &Path| {
+            let mut names: Vec<String> = chain.iter().map(|p| p.display().to_string()).collect();
+            names.push(last.display().to_string());
+            names.join(" → ")
+        };
+        if self.chain.contains(&canonical) {
+            return Err(self.err(
+                xml,
+                attrs,
+                Kind::InvalidValue,
+                format!("include cycle: {}", chain_text(&self.chain, &canonical)),
+            ));
+        }
+        if self.chain.len() >= MAX_INCLUDE_DEPTH {
+            return Err(self.err(
+                xml,
+                attrs,
+                Kind::InvalidValue,
+                format!(
+                    "includes are nested deeper than Mitsuba's limit of {} files: {}",
+                    MAX_INCLUDE_DEPTH - 1,
+                    chain_text(&self.chain, &canonical)
+                ),
+            ));
+        }
+        let included_name = path.display().to_string();
+        let text = read_scene_text(&path, &included_name)?;
+        let doc = parse_document(&text, &included_name)?;
+        let dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let mut chain = self.chain.clone();
+        chain.push(canonical);
+        let mut sub = Builder {
+            file: &included_name,
+            origin: Some(file_name(&included_name)),
+            doc: &doc,
+            resolver: {
+                // Mitsuba: an included file's relative names start at its own directory, and a
+                // `<path>` inside it lasts while it is read.
+                let mut r = self.resolver.clone();
+                r.prepend(dir.clone());
+                r
+            },
+            dir,
+            chain,
+            nesting: 0,
+            params: std::mem::take(&mut self.params),
+            notes: std::mem::take(&mut self.notes),
+            ids: std::mem::take(&mut self.ids),
+        };
+        let result = sub.included_root(parent, name.as_deref());
+        self.params = std::mem::take(&mut sub.params);
+        self.notes = std::mem::take(&mut sub.notes);
+        self.ids = std::mem::take(&mut sub.ids);
+        result.map_err(|mut e| {
+            let at = self.loc(xml);
+            e.message.push_str(&format!(
+                " (in a file included at {}:{})",
+                self.file, at.line
+            ));
+            e
+        })
+    }
+
+    /// The root element of an included file, added to `parent`.
+    fn included_root(&mut self, parent: &mut Node, name: Option<&str>) -> Result<()> {
+        let xml = self.doc.root_element();
+        let attrs = self.attrs(xml)?;
+        self.check_version(xml, &attrs)?;
+        if xml.tag_name().name() == "scene" {
+            self.check_attrs(xml, &attrs, &["type", "id", "name"], &["version"])?;
+            for c in xml.children().filter(|c| c.is_element()) {
+                self.element(c, parent)?;
+            }
+            return Ok(());
+        }
+        if let Some(name) = name {
+            self.check_unique(xml, &attrs, parent, name)?;
+        }
+        let before = parent.children.len();
+        self.element(xml, parent)?;
+        if let (Some(name), Some(Child::Object(n))) = (name, parent.children.get_mut(before)) {
+            n.name = Some(name.to_string());
+        }
+        Ok(())
+    }
+
     /// Adds one child element of `parent` (an object, a property, a reference or a default).
     pub(super) fn element(&mut self, xml: roxmltree::Node, parent: &mut Node) -> Result<()> {
         let attrs = self.attrs(xml)?;
@@ -413,7 +614,13 @@ impl Builder<'_, '_> {
         match tag {
             "integrator" | "sensor" | "film" | "sampler" | "rfilter" | "shape" | "bsdf"
             | "emitter" => {
-                self.check_attrs(xml, &attrs, &["id", "name"], &["type"])?;
+                // The root object of an included file carries its `version`.
+                let allowed: &[&str] = if xml.parent_element().is_none() {
+                    &["id", "name", "version"]
+                } else {
+                    &["id", "name"]
+                };
+                self.check_attrs(xml, &attrs, allowed, &["type"])?;
                 // Objects nest a few levels deep (scene, shape, twosided, bsdf); the limit keeps
                 // the recursive readers' stack bounded on hostile input.
                 if xml.ancestors().count() > MAX_NESTING {
@@ -449,9 +656,11 @@ impl Builder<'_, '_> {
                     self.check_unique(xml, &attrs, parent, name)?;
                 }
                 let mut node = node;
+                self.nesting += 1;
                 for c in xml.children().filter(|c| c.is_element()) {
                     self.element(c, &mut node)?;
                 }
+                self.nesting -= 1;
                 parent.children.push(Child::Object(node));
             }
             "scene" => {
@@ -487,12 +696,14 @@ impl Builder<'_, '_> {
                     format!("participating media (<{tag}>) are not supported by refray's Whitted renderer"),
                 ));
             }
-            "include" | "path" | "alias" => {
+            "include" => self.include(xml, &attrs, parent)?,
+            "path" => self.path(xml, &attrs)?,
+            "alias" => {
                 return Err(self.err(
                     xml,
                     &attrs,
                     Kind::Unsupported,
-                    format!("<{tag}> is not supported; refray reads a scene from a single file"),
+                    "<alias> is not supported; give the object the id it is referenced by",
                 ));
             }
             "translate" | "rotate" | "scale" | "lookat" | "matrix" => {
@@ -564,8 +775,8 @@ impl Builder<'_, '_> {
                     Kind::Unsupported,
                     format!(
                         "unknown element <{tag}>; refray reads integrator, sensor, film, sampler, rfilter, \
-                         shape, bsdf, emitter, default, ref and the properties integer, float, boolean, \
-                         string, rgb, point, vector, transform"
+                         shape, bsdf, emitter, default, ref, include, path and the properties integer, \
+                         float, boolean, string, rgb, point, vector, transform"
                     ),
                 ));
             }
@@ -765,7 +976,7 @@ impl Builder<'_, '_> {
                         self.notes.push(format!(
                             "{}:{}:{}: rotation axis ({}, {}, {}) is not unit length; Mitsuba uses it as \
                              given (the matrix is then not a rotation), and so does refray",
-                            self.file, loc.line, loc.column, axis.x, axis.y, axis.z
+                            loc.file.unwrap_or(self.file), loc.line, loc.column, axis.x, axis.y, axis.z
                         ));
                     }
                     tf::rotate(axis, angle)
@@ -862,4 +1073,40 @@ pub(super) fn collect_ids<'n>(node: &'n Node, ids: &mut HashMap<String, &'n Node
             collect_ids(n, ids);
         }
     }
+}
+
+/// Reads a scene or included file as UTF-8 text; `name` is how errors name it.
+pub(super) fn read_scene_text(path: &Path, name: &str) -> Result<String> {
+    let file_error = |message: String| SceneError {
+        kind: Kind::Io,
+        file: name.to_string(),
+        line: 0,
+        column: 0,
+        element: String::new(),
+        message,
+    };
+    let bytes =
+        std::fs::read(path).map_err(|e| file_error(format!("cannot read the scene file: {e}")))?;
+    String::from_utf8(bytes).map_err(|_| file_error("the scene file is not valid UTF-8".into()))
+}
+
+/// Parses `text` as XML (a DTD allowed, as Mitsuba's parser allows one); `name` is the file.
+pub(super) fn parse_document<'t>(text: &'t str, name: &str) -> Result<roxmltree::Document<'t>> {
+    let options = roxmltree::ParsingOptions {
+        allow_dtd: true,
+        ..Default::default()
+    };
+    roxmltree::Document::parse_with_options(text, options).map_err(|e| {
+        let pos = e.pos();
+        let full = e.to_string();
+        let what = full.strip_suffix(&format!(" at {pos}")).unwrap_or(&full);
+        SceneError {
+            kind: Kind::Xml,
+            file: name.to_string(),
+            line: pos.row,
+            column: pos.col,
+            element: String::new(),
+            message: format!("malformed XML: {what}"),
+        }
+    })
 }
