@@ -48,6 +48,14 @@ impl ShapeInput<'_> {
     fn matrix(&self) -> DMat4 {
         self.world_from_group * self.to_world.map_or(DMat4::IDENTITY, |(m, _)| m)
     }
+
+    /// The shape's own `to_world` and the instance's, apart.
+    fn matrices(&self) -> (&DMat4, &DMat4) {
+        (
+            self.to_world.as_ref().map_or(&DMat4::IDENTITY, |(m, _)| m),
+            &self.world_from_group,
+        )
+    }
 }
 
 /// What a shape plugin makes: world-space primitives.
@@ -71,6 +79,42 @@ impl Geometry {
             uv: None,
             attributes: Vec::new(),
             mirrored: false,
+        }
+    }
+}
+
+impl Geometry {
+    /// Mitsuba's `instance` transforms a hit's normals by its inverse transpose, so a mirroring
+    /// instance keeps each member's normals pointing the way they point in the group. Baked
+    /// into world space, a mesh's winding normal turns over instead: reverse the winding
+    /// (corners 1 and 2, with their normals, uv and attributes). A rectangle already takes
+    /// its normal from the full transform, and a sphere's own `to_world` alone decides its
+    /// flip.
+    fn unmirror_instance(&mut self, plugin: &str) {
+        match plugin {
+            "rectangle" => {}
+            "sphere" => self.mirrored = !self.mirrored,
+            _ => {
+                for p in &mut self.primitives {
+                    if let Primitive::Triangle(t) = p {
+                        t.p.swap(1, 2);
+                    }
+                }
+                for n in self.vertex_normals.iter_mut().flatten() {
+                    n.swap(1, 2);
+                }
+                for uv in self.uv.iter_mut().flatten() {
+                    uv.swap(1, 2);
+                }
+                for a in &mut self.attributes {
+                    if a.name.starts_with("vertex_") {
+                        for tri in a.values.chunks_exact_mut(3 * a.dim) {
+                            let (first, rest) = tri.split_at_mut(2 * a.dim);
+                            first[a.dim..].swap_with_slice(&mut rest[..a.dim]);
+                        }
+                    }
+                }
+            }
         }
     }
 }
@@ -140,12 +184,16 @@ pub(super) fn shape<'n>(
     let mut props = Props::new(ld.file, node);
     let flip_normals = props.get_or("flip_normals", defaults::FLIP_NORMALS)?;
     let to_world = props.get::<DMat4>("to_world")?;
-    let geometry = ld.shape_plugin(ShapeInput {
+    let world_from_group = placement.map_or(DMat4::IDENTITY, |p| p.world_from_group);
+    let mut geometry = ld.shape_plugin(ShapeInput {
         node,
         props,
         to_world,
-        world_from_group: placement.map_or(DMat4::IDENTITY, |p| p.world_from_group),
+        world_from_group,
     })?;
+    if tf::linear(&world_from_group).determinant() < 0.0 {
+        geometry.unmirror_instance(&node.plugin);
+    }
     let mut name = node
         .id
         .clone()
@@ -363,7 +411,8 @@ fn filename<'n>(
 /// split Mitsuba's own OBJ reader makes) and notes that Mitsuba would refuse the file, so that
 /// meshes exported with quads still render, and the render says it has no Mitsuba reference.
 pub(super) fn ply(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geometry> {
-    let m = shape.matrix();
+    let (own, world_from_group) = shape.matrices();
+    let (own, world_from_group) = (*own, *world_from_group);
     let (filename, fprop) = filename(ld, &mut shape, "ply")?;
     let face_normals = shape.props.get_or("face_normals", defaults::FACE_NORMALS)?;
     let flip_tex_coords = shape
@@ -380,14 +429,22 @@ pub(super) fn ply(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
     let mesh = ld
         .mesh(&path, 0, || ply::read_ply_file(&path))
         .map_err(|e| mesh_error(ld, fprop, &path, &e))?;
-    bake_mesh(ld, &mesh, &m, face_normals, flip_tex_coords, fprop)
+    bake_mesh(
+        ld,
+        &mesh,
+        (&own, &world_from_group),
+        face_normals,
+        flip_tex_coords,
+        fprop,
+    )
 }
 
 /// `serialized`: shape `shape_index` of a Mitsuba serialized file
 /// ([`crate::scene::mesh::serialized`] reads it). Its face-normals flag is ignored, as in
 /// Mitsuba 3.9.1: only the `face_normals` property counts. It has no `flip_tex_coords`.
 pub(super) fn serialized(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geometry> {
-    let m = shape.matrix();
+    let (own, world_from_group) = shape.matrices();
+    let (own, world_from_group) = (*own, *world_from_group);
     let (filename, fprop) = filename(ld, &mut shape, "serialized")?;
     let face_normals = shape.props.get_or("face_normals", defaults::FACE_NORMALS)?;
     let index = match shape.props.get::<i64>("shape_index")? {
@@ -413,7 +470,14 @@ pub(super) fn serialized(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Resu
             serialized::read_serialized_file(&path, index).map(|s| s.mesh)
         })
         .map_err(|e| mesh_error(ld, fprop, &path, &e))?;
-    bake_mesh(ld, &mesh, &m, face_normals, false, fprop)
+    bake_mesh(
+        ld,
+        &mesh,
+        (&own, &world_from_group),
+        face_normals,
+        false,
+        fprop,
+    )
 }
 
 /// A mesh file's content in world space, as Mitsuba's `Mesh` holds it: positions by
@@ -423,12 +487,13 @@ pub(super) fn serialized(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Resu
 fn bake_mesh(
     ld: &Interp<'_>,
     mesh: &Mesh,
-    m: &DMat4,
+    (own, world_from_group): (&DMat4, &DMat4),
     face_normals: bool,
     flip_tex_coords: bool,
     fprop: &Prop,
 ) -> Result<Geometry> {
     let invalid = |msg: String| fprop.err(ld.file, Kind::Mesh, msg);
+    let m = &(*world_from_group * *own);
     if mesh.triangles.is_empty() {
         return Err(invalid("the mesh has no triangles".into()));
     }
@@ -469,7 +534,22 @@ fn bake_mesh(
         Some(out)
     } else {
         let flat: Vec<u32> = mesh.triangles.iter().flatten().copied().collect();
-        Some(angle_weighted_normals(&world, &flat))
+        // Mitsuba computes them in the shape's space (an instance's group space) and the
+        // instance turns them by its inverse transpose; a mirroring instance must not turn
+        // them inside out.
+        let group: Vec<Vec3> = mesh
+            .positions
+            .iter()
+            .map(|p| own.transform_point3(DVec3::from_array(*p)).as_vec3())
+            .collect();
+        let nm = normal_matrix(world_from_group);
+        let computed = angle_weighted_normals(&group, &flat);
+        Some(
+            computed
+                .into_iter()
+                .map(|n| (nm * n.as_dvec3()).normalize().as_vec3())
+                .collect(),
+        )
     };
     let vertex_normals = per_vertex.map(|n| {
         mesh.triangles
