@@ -58,7 +58,7 @@
         </transform>
         <bsdf type="dielectric"><float name="int_ior" value="1.5"/><float name="ext_ior" value="1.0"/></bsdf>
     </shape>
-    <shape type="serialized" id="octahedron">
+    <shape type="serialized" id="gold_octahedron">
         <string name="filename" value="meshes/two-shapes.serialized"/>
         <integer name="shape_index" value="1"/>
         <boolean name="face_normals" value="true"/>
@@ -68,8 +68,8 @@
             <translate x="2.2" y="-0.2" z="0.2"/>
         </transform>
         <bsdf type="conductor">
-            <rgb name="eta" value="0.2, 0.9, 1.1"/>
-            <rgb name="k" value="3.9, 2.4, 2.1"/>
+            <rgb name="eta" value="0.143119, 0.374957, 1.44248"/>
+            <rgb name="k" value="3.98316, 2.38572, 1.60322"/>
         </bsdf>
     </shape>
     <shape type="cube" id="cube">

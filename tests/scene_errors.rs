@@ -489,7 +489,7 @@ fn duplicates() {
 
 #[test]
 fn unsupported_plugins_name_the_supported_set() {
-    let e = fail(&scene("<shape type=\"cube\"/>"));
+    let e = fail(&scene("<shape type=\"disk\"/>"));
     check(
         &e,
         Kind::Unsupported,
@@ -502,8 +502,8 @@ fn unsupported_plugins_name_the_supported_set() {
     check(&e, Kind::Unsupported, 6, "textures are not supported");
     let e = fail(&scene("").replace("type=\"perspective\"", "type=\"thinlens\""));
     check(&e, Kind::Unsupported, 3, "refray supports perspective");
-    let e = fail(&scene("<include filename=\"other.xml\"/>"));
-    check(&e, Kind::Unsupported, 6, "single file");
+    let e = fail(&scene("<alias id=\"a\" as=\"b\"/>"));
+    check(&e, Kind::Unsupported, 6, "<alias> is not supported");
 }
 
 #[test]

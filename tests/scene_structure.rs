@@ -148,7 +148,7 @@ fn bad_paths_are_refused_where_they_are() {
     let (_, r) = load_files("mesh-missing", &[("main.xml", &scene(PLY_SHAPE))]);
     let e = err(r);
     assert_eq!((e.kind, e.line), (Kind::Io, 6), "{e}");
-    assert!(e.message.contains("\"m.ply\" not found"), "{e}");
+    assert!(e.message.contains("not found: \"m.ply\""), "{e}");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -728,4 +728,45 @@ fn without_the_flag_other_integrators_are_refused_naming_it() {
         load_file_with(&dir.join("s.xml"), &[], IntegratorPolicy::SubstituteWhitted).unwrap();
     let sub = sub.unwrap();
     assert!(sub.at.ends_with("s.xml:2"), "{}", sub.at);
+}
+
+#[test]
+fn render_whitted_records_the_substitution_in_the_sidecar_and_on_stderr() {
+    let dir = common::scratch_dir("whitted-cli");
+    let text = integrator_scene(
+        r#"<integrator type="path"><integer name="max_depth" value="4"/></integrator>"#,
+    )
+    .replace(
+        "<film type=\"hdrfilm\">",
+        "<film type=\"hdrfilm\"><integer name=\"width\" value=\"8\"/><integer name=\"height\" value=\"6\"/>",
+    );
+    std::fs::write(dir.join("s.xml"), text).unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["render", "s.xml", "-q", "-o", "out.exr"];
+        args.extend_from_slice(extra);
+        std::process::Command::new(env!("CARGO_BIN_EXE_refray"))
+            .args(&args)
+            .current_dir(&dir)
+            .output()
+            .unwrap()
+    };
+    let refused = run(&[]);
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--whitted"));
+    assert!(!dir.join("out.exr").exists());
+
+    let done = run(&["--whitted"]);
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert!(done.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("integrator path at s.xml:2 replaced by whitted with max_depth 2"),
+        "{stderr}"
+    );
+    let sidecar: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out.json")).unwrap()).unwrap();
+    let sub = &sidecar["integrator_substitution"];
+    assert_eq!(sub["replaced"], "path");
+    assert_eq!(sub["given_max_depth"], 4);
+    assert_eq!(sub["max_depth"], 2);
+    assert_eq!(sidecar["settings"]["max_depth"], 2);
 }

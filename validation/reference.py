@@ -127,13 +127,31 @@ def render_refray(binary: Path, scene: Path, out_exr: Path, params: dict,
 
 
 def absolutise_paths(xml_text: str, scene_dir: Path) -> str:
-    """Make relative ``filename`` values absolute, so a scene copy can live elsewhere."""
-    def fix(m):
-        value = m.group(2)
-        if not os.path.isabs(value):
-            value = str((scene_dir / value).resolve())
-        return f'{m.group(1)}"{value}"'
-    return re.sub(r'(<string\s+name="filename"\s+value=)"([^"]*)"', fix, xml_text)
+    """Make a scene copy that can live elsewhere and still finds its files.
+
+    Relative ``<string name="filename">`` values that exist beside the scene, ``<include
+    filename>`` and ``<path value>`` become absolute, and the scene's own directory is added as
+    the first (lowest-priority) ``<path>``, so that names resolved through the search path
+    (Mitsuba: later ``<path>`` > earlier ``<path>`` > scene directory) still resolve there.
+    """
+    scene_dir = Path(scene_dir).resolve()
+
+    def absolute(value: str, must_exist: bool) -> str:
+        if os.path.isabs(value) or (must_exist and not (scene_dir / value).exists()):
+            return value
+        return str((scene_dir / value).resolve())
+
+    def fix_filename(m):
+        return f'{m.group(1)}"{absolute(m.group(2), True)}"'
+
+    def fix_attr(m):
+        return f'{m.group(1)}"{absolute(m.group(2), False)}"'
+
+    text = re.sub(r'(<string\s+name="filename"\s+value=)"([^"]*)"', fix_filename, xml_text)
+    text = re.sub(r'(<include\s+filename=)"([^"]*)"', fix_attr, text)
+    text = re.sub(r'(<path\s+value=)"([^"]*)"', fix_attr, text)
+    return re.sub(r'(<scene\b[^>]*>)', lambda m: f'{m.group(1)}\n<path value="{scene_dir}"/>',
+                  text, count=1)
 
 
 # --- the settings and the Mitsuba reference -----------------------------------------------

@@ -9,6 +9,7 @@
 //!   refuses the ones a plugin does not read;
 //! - `defaults` holds every value a property takes when the file leaves it out, with where
 //!   Mitsuba defines it;
+//! - `resolver` says where relative file names point (`<path>`, the scene's directory);
 //! - one file per plugin family gives the elements their meaning: `integrator`, `sensor`
 //!   (with film, filter and sampler), `shapes`, `bsdfs` and `emitters`;
 //! - this file is the driver: it loads a file or a string, walks the scene's top level,
@@ -29,8 +30,15 @@
 //! - **Scene level** holds at most one integrator and one environment emitter, as Mitsuba's
 //!   scene requires; refray also renders exactly one sensor. BSDFs may stand there to be
 //!   referenced; a `<ref>` there has no effect and is refused.
-//! - **References**: a `<ref id>` names an object anywhere in the file; refray reads a BSDF
-//!   once however often it is referenced, and refuses one that contains itself.
+//! - **Files**: `<include>` and `<path>` are read by `syntax`, relative names resolved by
+//!   `resolver` (Mitsuba's `FileResolver`); an included file's elements keep its name, so
+//!   errors about them name it.
+//! - **References**: any object may carry an `id`; a `<ref id>` names an object anywhere in
+//!   the scene — included files too, before or after the reference ([`Interp::resolve`]).
+//!   refray reads a BSDF once however often it is referenced, and refuses one that contains
+//!   itself; an `instance` refers to its `shapegroup`.
+//! - **Integrator**: `whitted`, or with [`IntegratorPolicy::SubstituteWhitted`] any other (or
+//!   none, Mitsuba's default `path`) replaced by it ([`integrator`] has the depth mapping).
 //! - **Parameters**: a `-D` definition the file never uses is an error (Mitsuba's parser
 //!   reports unused parameters; refray refuses them, as Mitsuba does at its Error level).
 //!
@@ -528,10 +536,10 @@ const SAMPLER_TYPES: [&str; 5] = [
 const SHAPE_TYPES: [&str; 8] = [
     "sphere",
     "rectangle",
-    "cube",
     "obj",
     "ply",
     "serialized",
+    "cube",
     "shapegroup",
     "instance",
 ];

@@ -54,13 +54,15 @@ impl FileResolver {
             .unwrap_or_else(|| name.to_path_buf())
     }
 
-    /// The directories, highest priority first, for error messages.
+    /// The directories, highest priority first and each once, for error messages.
     pub(super) fn describe(&self) -> String {
-        let dirs: Vec<String> = self
-            .dirs
-            .iter()
-            .map(|d| format!("\"{}\"", d.display()))
-            .collect();
+        let mut dirs: Vec<String> = Vec::new();
+        for d in &self.dirs {
+            let d = format!("\"{}\"", d.display());
+            if !dirs.contains(&d) {
+                dirs.push(d);
+            }
+        }
         dirs.join(", ")
     }
 }

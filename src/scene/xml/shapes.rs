@@ -1,4 +1,5 @@
-//! The `<shape>` family: `sphere`, `rectangle` and `obj` meshes.
+//! The `<shape>` family: `sphere`, `rectangle`, `cube`, the meshes `obj`, `ply` and
+//! `serialized`, and `shapegroup`/`instance`.
 //!
 //! [`shape`] reads what every shape has (its BSDF, `flip_normals`, `to_world`) and hands the
 //! rest to the plugin registered for its type, which bakes `to_world` into world-space
@@ -13,8 +14,50 @@
 //!   (1, 2, 0), (1, 3, 2), so both triangles share the bit-identical diagonal 1–2. Mitsuba
 //!   shades a rectangle with the normal `M⁻ᵀ·ẑ`; when `det M < 0` refray swaps the winding so its
 //!   geometric normal is that normal.
-//! - **obj**: `filename` relative to the scene file's directory; `face_normals` off by default,
-//!   so vertex normals are interpolated ([`crate::scene::obj`] reads the file).
+//! - **Cube**: Mitsuba's 24 vertices and 12 triangles over `[−1, 1]³`, one normal per face (so
+//!   `face_normals` has no effect and is not read) and its per-face uv ([`CUBE_FACES`]).
+//! - **Mesh files** (`obj`, `ply`, `serialized`): `filename` through the scene's search
+//!   directories ([`super::resolver`]: later `<path>`s, then the scene file's directory, then
+//!   the working directory — also for a shape written in an included file, as in Mitsuba).
+//!   Positions by `to_world`, file normals by its inverse transpose, renormalised;
+//!   `face_normals` (off by default) shades with the face normal; without file normals,
+//!   vertex normals are Mitsuba's angle-weighted average of the face normals, computed after
+//!   the transform (a zero sum gives (1, 0, 0)). `ply` keeps uv (`flip_tex_coords`, default
+//!   off, takes v to 1 − v) and its named attributes; `serialized` reads `shape_index` and
+//!   has no `flip_tex_coords`. [`crate::scene::mesh`] and [`crate::scene::obj`] read the
+//!   files; a mesh is read once however many instances use it.
+//! - **PLY polygons**: Mitsuba 3.9.1 refuses faces that are not triangles ("is this a
+//!   triangle mesh?"); refray splits them into fans, the split Mitsuba's own OBJ reader makes,
+//!   and notes that Mitsuba refuses the file. A quad mesh then renders as the same mesh
+//!   written as OBJ renders in Mitsuba, and the note says the file itself has no Mitsuba
+//!   reference.
+//!
+//! # Instancing: flattened
+//! A `shapegroup` (scene level only; shapes only, no nested groups or instances) renders
+//! nothing itself; each `instance` (one shapegroup child, usually a `<ref>`, and `to_world`)
+//! adds every member as a shape of its own, named `member@instance`, with `instance.to_world ·
+//! member.to_world` baked into world-space primitives. Mitsuba transforms an instance's
+//! normals by its inverse transpose, so under a mirroring instance the members' normals keep
+//! their orientation: refray reverses the mesh windings there (and computes missing vertex
+//! normals in group space) to match ([`Geometry::unmirror_instance`]).
+//!
+//! Flattening keeps every intersector (brute force, BVH, Embree) and every hit computation
+//! exactly as for other shapes. Its price grows with instances × triangles. Measured on 2
+//! shared cores (release build, a 9 940-triangle ASCII PLY, 64×64 at 1 spp, native BVH):
+//!
+//! | instances | triangles | peak memory | load | BVH build |
+//! |---:|---:|---:|---:|---:|
+//! | 1 | 9 940 | 11 MB | 0.02 s | 0.02 s |
+//! | 100 | 0.99 M | 249 MB | 0.90 s | 3.3 s |
+//! | 1000 | 9.94 M | 2.5 GB | 5.7 s | 50 s |
+//!
+//! About 250 bytes and 5 µs of build per instanced triangle; a two-level BVH (one per group,
+//! instances as transformed leaves) would hold the 1000 instances in a few MB and build in
+//! milliseconds. Flattening was kept because refray's scenes are reference scenes with a
+//! handful of instances (the published Mitsuba test scenes have at most a few), and a
+//! two-level structure would change the `Intersector` contract of all three backends and move
+//! hit points into instance space, where their error bounds must be rebuilt; it is the
+//! change to make when scenes with millions of instanced triangles matter.
 
 use std::path::{Path, PathBuf};
 
@@ -367,7 +410,7 @@ fn mesh_path(ld: &Interp<'_>, filename: &str, fprop: &Prop) -> Result<PathBuf> {
         ld.file,
         Kind::Io,
         format!(
-            "mesh file \"{filename}\" not found (searched {}){beside_include}",
+            "mesh file not found: \"{filename}\" (searched {}){beside_include}",
             ld.resolver.describe()
         ),
     ))

@@ -536,7 +536,8 @@ impl Builder<'_, '_> {
                 attrs,
                 Kind::InvalidValue,
                 format!(
-                    "includes are nested deeper than Mitsuba's limit of {} files: {}",
+                    "includes are nested deeper than Mitsuba allows ({} files below the scene \
+                     file; its max_include_depth is {MAX_INCLUDE_DEPTH}): {}",
                     MAX_INCLUDE_DEPTH - 1,
                     chain_text(&self.chain, &canonical)
                 ),
