@@ -317,7 +317,7 @@ pub(super) fn envmap<'n>(
         .map_or(DMat4::IDENTITY, |(m, _)| m);
     props.finish(&["filename", "scale", "to_world"])?;
     ld.no_children(node)?;
-    let path = ld.base_dir.join(filename);
+    let path = ld.resolver.resolve(std::path::Path::new(filename));
     let (width, height, texels) = envmap::read_linear_rgb(&path).map_err(|why| {
         file_prop.err(
             ld.file,
