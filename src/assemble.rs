@@ -1,9 +1,11 @@
 //! Assembling crop-window tiles into the full image (`refray merge`), as pbrt's
 //! `imgtool assemble`: every tile must belong to the same full image, tiles must not overlap, and
-//! together they must cover every pixel exactly once.
+//! together they must cover every pixel exactly once. The full image holds at most
+//! [`MAX_PIXELS`] pixels, checked before anything is allocated.
 
 use glam::Vec3;
 
+use crate::output::MAX_PIXELS;
 use crate::render::{Image, Window};
 
 /// One tile: its pixels, where it sits, and the size of the image it belongs to.
@@ -23,9 +25,14 @@ pub struct Tile {
 pub fn merge(tiles: &[Tile]) -> Result<Image, String> {
     let first = tiles.first().ok_or("no tiles given")?;
     let (w, h) = first.full;
-    let mut owner: Vec<Option<usize>> = vec![None; (w * h) as usize];
-    let mut pixels = vec![Vec3::ZERO; (w * h) as usize];
-    for (k, t) in tiles.iter().enumerate() {
+    let count = u64::from(w) * u64::from(h);
+    if count > MAX_PIXELS {
+        return Err(format!(
+            "{} belongs to a {w}×{h} image, more than refray assembles ({MAX_PIXELS} pixels)",
+            first.name
+        ));
+    }
+    for t in tiles {
         if t.full != first.full {
             return Err(format!(
                 "{} belongs to a {}×{} image, but {} to a {}×{} one",
@@ -33,9 +40,23 @@ pub fn merge(tiles: &[Tile]) -> Result<Image, String> {
             ));
         }
         let win = t.window;
+        let inside = u64::from(win.x) + u64::from(win.width) <= u64::from(w)
+            && u64::from(win.y) + u64::from(win.height) <= u64::from(h);
+        if !inside || (t.image.width, t.image.height) != (win.width, win.height) {
+            return Err(format!(
+                "{}: its {}×{} pixels at ({}, {}) do not fit its {w}×{h} image",
+                t.name, t.image.width, t.image.height, win.x, win.y
+            ));
+        }
+    }
+    let mut owner: Vec<Option<usize>> = vec![None; count as usize];
+    let mut pixels = vec![Vec3::ZERO; count as usize];
+    let w = w as usize;
+    for (k, t) in tiles.iter().enumerate() {
+        let win = t.window;
         for y in 0..win.height {
             for x in 0..win.width {
-                let i = ((win.y + y) * w + win.x + x) as usize;
+                let i = (win.y + y) as usize * w + (win.x + x) as usize;
                 if let Some(other) = owner[i] {
                     return Err(format!(
                         "{} and {} overlap at pixel ({}, {})",
@@ -54,12 +75,12 @@ pub fn merge(tiles: &[Tile]) -> Result<Image, String> {
     if let Some(i) = owner.iter().position(Option::is_none) {
         return Err(format!(
             "the tiles leave {missing} pixel(s) uncovered, the first at ({}, {})",
-            i as u32 % w,
-            i as u32 / w
+            i % w,
+            i / w
         ));
     }
     Ok(Image {
-        width: w,
+        width: first.full.0,
         height: h,
         pixels,
     })

@@ -9,10 +9,68 @@
 //! - `psnr`: 10·log₁₀(peak² / MSE) with `peak` the reference's largest value (∞ when equal);
 //! - `fraction_over`: the fraction of pixels where any channel differs by more than
 //!   `tolerance_abs + tolerance_rel·|r|`.
+//!
+//! Images are placed by their EXR windows: crop tiles of one display window are compared where
+//! their data windows overlap ([`overlap`]), and locations are in display coordinates.
 
 use glam::Vec3;
 
-use crate::render::Image;
+use crate::render::{Image, Window};
+
+/// An image as an EXR places it: its pixels, its data window, and the display window's size.
+#[derive(Clone, Copy, Debug)]
+pub struct Placed<'a> {
+    pub image: &'a Image,
+    pub window: Window,
+    pub full: (u32, u32),
+}
+
+/// The parts of `test` and `reference` over their common pixels, and where that lies in the
+/// display window.
+///
+/// # Errors
+/// If the display windows differ in size, or the data windows share no pixel.
+pub fn overlap(test: Placed<'_>, reference: Placed<'_>) -> Result<(Image, Image, Window), String> {
+    if test.full != reference.full {
+        return Err(format!(
+            "image sizes differ: test is {}×{}, reference is {}×{}",
+            test.full.0, test.full.1, reference.full.0, reference.full.1
+        ));
+    }
+    let (a, b) = (test.window, reference.window);
+    let x0 = a.x.max(b.x);
+    let y0 = a.y.max(b.y);
+    let x1 = (u64::from(a.x) + u64::from(a.width)).min(u64::from(b.x) + u64::from(b.width));
+    let y1 = (u64::from(a.y) + u64::from(a.height)).min(u64::from(b.y) + u64::from(b.height));
+    if x1 <= u64::from(x0) || y1 <= u64::from(y0) {
+        return Err(format!(
+            "the images cover different pixels: test {}×{} at ({}, {}), reference {}×{} at ({}, {}) \
+             of the {}×{} image; nothing to compare",
+            a.width, a.height, a.x, a.y, b.width, b.height, b.x, b.y, test.full.0, test.full.1
+        ));
+    }
+    let common = Window {
+        x: x0,
+        y: y0,
+        width: (x1 - u64::from(x0)) as u32,
+        height: (y1 - u64::from(y0)) as u32,
+    };
+    let cut = |p: Placed<'_>| {
+        let pixels = (0..common.height)
+            .flat_map(|y| {
+                (0..common.width)
+                    .map(move |x| (common.x + x - p.window.x, common.y + y - p.window.y))
+            })
+            .map(|(x, y)| p.image.get(x, y))
+            .collect();
+        Image {
+            width: common.width,
+            height: common.height,
+            pixels,
+        }
+    };
+    Ok((cut(test), cut(reference), common))
+}
 
 /// The denominator offset of the relative MSE (defined in `conventions.json`).
 #[must_use]
@@ -162,7 +220,8 @@ pub fn compare(
 
 /// A false-colour map of the per-pixel largest channel difference |t − r|, scaled so that
 /// `scale` (e.g. the tolerance or the maximum error) is the top of the colour ramp
-/// (black → blue → magenta → yellow → white); returned as linear RGB in [0, 1].
+/// (black → blue → magenta → yellow → white); returned as linear RGB in [0, 1]. With a `scale`
+/// of 0 (or below) every differing pixel is white and only equal ones are black.
 #[must_use]
 pub fn difference_image(test: &Image, reference: &Image, scale: f64) -> Image {
     let ramp = [
@@ -180,6 +239,8 @@ pub fn difference_image(test: &Image, reference: &Image, scale: f64) -> Image {
             let d = f64::from((*t - *r).abs().max_element());
             let x = if scale > 0.0 {
                 (d / scale).clamp(0.0, 1.0) as f32
+            } else if d > 0.0 {
+                1.0
             } else {
                 0.0
             };
@@ -236,6 +297,51 @@ mod tests {
         assert_eq!(m.max_abs_at, (1, 0));
         assert_eq!(m.pixels_over, 1);
         assert_abs_diff_eq!(m.psnr, 10.0 * (1.0 / (d2 / 4.0)).log10(), epsilon = 1e-4);
+    }
+
+    #[test]
+    fn a_zero_scale_shows_every_difference() {
+        let d = difference_image(&img(&[1.0, 0.5]), &img(&[1.0, 0.4]), 0.0);
+        assert_eq!(d.pixels[0], Vec3::ZERO);
+        assert_eq!(d.pixels[1], Vec3::ONE);
+    }
+
+    #[test]
+    fn tiles_are_compared_where_they_overlap() {
+        let row = |x: u32, vals: &[f32]| {
+            (
+                img(vals),
+                Window {
+                    x,
+                    y: 0,
+                    width: vals.len() as u32,
+                    height: 1,
+                },
+            )
+        };
+        let (a, wa) = row(0, &[1.0, 2.0, 3.0]);
+        let (b, wb) = row(1, &[2.0, 3.5]);
+        let place = |image, window| Placed {
+            image,
+            window,
+            full: (4, 1),
+        };
+        let (t, r, common) = overlap(place(&a, wa), place(&b, wb)).unwrap();
+        assert_eq!((common.x, common.width), (1, 2));
+        assert_eq!((t.pixels[1].x, r.pixels[1].x), (3.0, 3.5));
+        let (c, wc) = row(3, &[1.0]);
+        let e = overlap(place(&a, wa), place(&c, wc)).unwrap_err();
+        assert!(e.contains("nothing to compare"), "{e}");
+        let other = Placed {
+            image: &c,
+            window: wc,
+            full: (5, 1),
+        };
+        assert!(
+            overlap(place(&a, wa), other)
+                .unwrap_err()
+                .contains("sizes differ")
+        );
     }
 
     #[test]

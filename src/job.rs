@@ -1,5 +1,6 @@
 //! One render from a scene file to its output files (EXR, PNG preview, JSON sidecar): what
-//! `refray render` and `refray references` run.
+//! `refray render` and `refray references` run. The three files are one set
+//! ([`crate::atomic`]): a failed or killed job leaves the previous set or the new one.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -7,8 +8,9 @@ use std::time::Instant;
 use anyhow::bail;
 
 use crate::accel::AccelKind;
+use crate::atomic;
 use crate::methods::Methods;
-use crate::output::{self, Sidecar, SidecarSettings};
+use crate::output::{self, OutputNames, Sidecar, SidecarSettings};
 use crate::render::{self, RenderSettings, RenderStats, Window};
 use crate::scene::xml;
 
@@ -41,15 +43,18 @@ pub struct JobReport {
 /// Loads, renders and writes one job.
 ///
 /// # Errors
-/// A scene error (file, line, what is wrong), bad settings, or an I/O failure; no output file
-/// is left behind by a failed job.
+/// A scene error (file, line, what is wrong), bad settings, an output that would replace an
+/// input, or an I/O failure; a failed job leaves the previous output set as it was.
 pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     if job.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
-    if job.output.extension().is_none_or(|e| e != "exr") {
-        bail!("{}: the output must be an .exr file", job.output.display());
-    }
+    let names = OutputNames::new(&job.output)?;
+    // The scene and every file it names are inputs no output may replace.
+    let mut inputs = vec![job.scene.clone()];
+    inputs.extend(crate::references::scene_inputs(&job.scene, &job.defines).unwrap_or_default());
+    let input_refs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    atomic::refuse_overwrites(&[&names.exr, &names.png, &names.json], &input_refs)?;
     let t_load = Instant::now();
     let scene = xml::load_file(&job.scene, &job.defines)?;
     let load_seconds = t_load.elapsed().as_secs_f64();
@@ -87,11 +92,11 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     }
     if !job.quiet {
         for note in &notes {
-            eprintln!("note: {note}");
+            crate::errln!("note: {note}");
         }
         #[cfg(feature = "mutations")]
         if let Some(m) = job.methods.mutation {
-            eprintln!(
+            crate::errln!(
                 "warning: rendering with the deliberate error {m:?} (for validation tests only)"
             );
         }
@@ -114,13 +119,15 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         Some(variants) => render::render_with(&scene, accel.as_ref(), &settings, variants)?,
     };
 
-    let out = &job.output;
-    let png = out.with_extension("png");
-    let json = out.with_extension("json");
+    let (out, png, json) = (&names.exr, &names.png, &names.json);
+    let exr_bytes = output::encode_exr_window(&image, window, full)?;
+    let png_bytes = output::encode_png(&image)?;
     let sidecar = Sidecar {
         schema_version: crate::conventions::get().schema_version.render_sidecar,
         scene: job.scene.display().to_string(),
         output: out.display().to_string(),
+        exr_sha256: output::sha256_hex(&exr_bytes),
+        png_sha256: output::sha256_hex(&png_bytes),
         refray_version: env!("CARGO_PKG_VERSION").into(),
         settings: SidecarSettings {
             width: full.0,
@@ -144,21 +151,9 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         build_seconds,
         stats,
     };
-    // Each file is written atomically; if a later one fails, the earlier ones go too, so that a
-    // failed job leaves no output behind.
-    let files: [(&Path, &dyn Fn() -> anyhow::Result<()>); 3] = [
-        (out, &|| output::write_exr_window(out, &image, window, full)),
-        (&png, &|| output::write_png(&png, &image)),
-        (&json, &|| output::write_json(&json, &sidecar)),
-    ];
-    for (k, (_, write)) in files.iter().enumerate() {
-        if let Err(e) = write() {
-            for (path, _) in &files[..k] {
-                let _ = std::fs::remove_file(path);
-            }
-            return Err(e);
-        }
-    }
+    // One set: the previous EXR, PNG and JSON stay until all three new ones are in place.
+    let json_bytes = output::encode_json(&sidecar)?;
+    atomic::write_set(&[(out, &exr_bytes), (png, &png_bytes), (json, &json_bytes)])?;
     if !job.quiet {
         print_summary(out, &png, &json, window, samples_per_axis, &stats);
     }
@@ -168,7 +163,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
 fn print_summary(out: &Path, png: &Path, json: &Path, window: Window, n: u32, stats: &RenderStats) {
     let r = &stats.rays;
     let m = |v: u64| v as f64 / 1e6;
-    eprintln!(
+    crate::errln!(
         "rendered {}×{} at {} spp ({n}×{n}) in {:.2} s on {} threads: {:.2} M rays \
          (camera {:.2} M, specular {:.2} M, shadow {:.2} M), {:.1} Mrays/s",
         window.width,
@@ -182,7 +177,7 @@ fn print_summary(out: &Path, png: &Path, json: &Path, window: Window, n: u32, st
         m(r.shadow),
         stats.mrays_per_second
     );
-    eprintln!(
+    crate::errln!(
         "wrote {}, {}, {}",
         out.display(),
         png.display(),

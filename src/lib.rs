@@ -21,9 +21,11 @@
 
 pub mod accel;
 pub mod assemble;
+pub mod atomic;
 pub mod bsdf;
 pub mod camera;
 pub mod compare;
+pub mod console;
 pub mod conventions;
 pub mod fresnel;
 pub mod integrator;

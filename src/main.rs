@@ -1,6 +1,6 @@
 //! The `refray` command line: render a Mitsuba 3 XML scene to EXR + PNG + JSON.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, bail};
@@ -15,9 +15,9 @@ use refray::methods::Mutation;
 use refray::methods::{
     FresnelMethod, Methods, OffsetMethod, PrimitiveMethods, SphereMethod, TriangleMethod,
 };
-use refray::output;
 use refray::references::{self, ReferenceOptions};
 use refray::render::Window;
+use refray::{atomic, output};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -36,7 +36,8 @@ enum Command {
     /// JSON sidecar (settings and statistics) beside it.
     Render(RenderArgs),
     /// Compare a test image against a reference EXR: error metrics, a false-colour difference
-    /// PNG, JSON, and an exit code from thresholds (0 pass, 1 a threshold exceeded, 2 error).
+    /// PNG, JSON, and an exit code from thresholds (0 every given threshold holds, 1 one is
+    /// exceeded, 2 error, 3 no threshold given: metrics only, no verdict).
     Compare(CompareArgs),
     /// Assemble crop-window tiles (`render --crop`) into the full image, checking that they
     /// cover it exactly once.
@@ -82,28 +83,28 @@ struct CompareArgs {
     #[arg(long)]
     json: Option<PathBuf>,
     /// Per-pixel absolute tolerance for `fraction_over`.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = 1e-3, value_parser = parse_threshold)]
     tolerance_abs: f64,
     /// Per-pixel relative tolerance for `fraction_over`.
-    #[arg(long, default_value_t = 1e-2)]
+    #[arg(long, default_value_t = 1e-2, value_parser = parse_threshold)]
     tolerance_rel: f64,
     /// Fail if the relative MSE exceeds this.
-    #[arg(long)]
+    #[arg(long, value_parser = parse_threshold)]
     max_rel_mse: Option<f64>,
     /// Fail if the RMSE exceeds this.
-    #[arg(long)]
+    #[arg(long, value_parser = parse_threshold)]
     max_rmse: Option<f64>,
     /// Fail if the mean absolute error exceeds this.
-    #[arg(long)]
+    #[arg(long, value_parser = parse_threshold)]
     max_mae: Option<f64>,
     /// Fail if any channel of any pixel differs by more than this.
-    #[arg(long)]
+    #[arg(long, value_parser = parse_threshold)]
     max_abs: Option<f64>,
     /// Fail if more than this fraction of pixels is outside the per-pixel tolerance.
-    #[arg(long)]
+    #[arg(long, value_parser = parse_threshold)]
     max_fraction_over: Option<f64>,
     /// Fail if the PSNR (dB) is below this.
-    #[arg(long)]
+    #[arg(long, value_parser = parse_threshold)]
     min_psnr: Option<f64>,
 }
 
@@ -169,6 +170,10 @@ struct RenderArgs {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = atomic::clean_up_on_signals() {
+        refray::errln!("error: {e:#}");
+        return ExitCode::from(2);
+    }
     let result = match cli.command {
         Command::Render(args) => render_command(&args).map(|()| ExitCode::SUCCESS),
         Command::Compare(args) => compare_command(&args),
@@ -183,14 +188,14 @@ fn main() -> ExitCode {
             validation_summary: args.validation,
         })
         .map(|done| {
-            eprintln!("{} scene(s) rendered", done.len());
+            refray::errln!("{} scene(s) rendered", done.len());
             ExitCode::SUCCESS
         }),
     };
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            refray::errln!("error: {e:#}");
             ExitCode::from(2)
         }
     }
@@ -256,20 +261,44 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A threshold or tolerance: any number but NaN (which no comparison could fail or pass).
+fn parse_threshold(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_nan() => Err(format!("{s:?}: NaN is not a threshold")),
+        Ok(v) => Ok(v),
+        Err(_) => Err(format!("{s:?}: expected a number")),
+    }
+}
+
 fn compare_command(args: &CompareArgs) -> anyhow::Result<ExitCode> {
-    let test = output::read_exr(&args.test)?;
-    let reference = output::read_exr(&args.reference)?;
+    let outputs: Vec<&Path> = args
+        .diff
+        .iter()
+        .chain(&args.json)
+        .map(PathBuf::as_path)
+        .collect();
+    atomic::refuse_overwrites(&outputs, &[&args.test, &args.reference])?;
+    let (test, test_window, test_full) = output::read_exr_window(&args.test)?;
+    let (reference, ref_window, ref_full) = output::read_exr_window(&args.reference)?;
+    let placed = |image, window, full| compare::Placed {
+        image,
+        window,
+        full,
+    };
+    let names = || format!("{} vs {}", args.test.display(), args.reference.display());
+    let (test, reference, common) = compare::overlap(
+        placed(&test, test_window, test_full),
+        placed(&reference, ref_window, ref_full),
+    )
+    .map_err(|e| anyhow::anyhow!("{}: {e}", names()))?;
     let tolerance = Tolerance {
         abs: args.tolerance_abs,
         rel: args.tolerance_rel,
     };
-    let m = compare::compare(&test, &reference, tolerance).map_err(|e| {
-        anyhow::anyhow!(
-            "{} vs {}: {e}",
-            args.test.display(),
-            args.reference.display()
-        )
-    })?;
+    let mut m = compare::compare(&test, &reference, tolerance)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", names()))?;
+    // Locations in display coordinates.
+    m.max_abs_at = (m.max_abs_at.0 + common.x, m.max_abs_at.1 + common.y);
     let checks = [
         ("rel_mse", m.rel_mse, args.max_rel_mse, true),
         ("rmse", m.rmse, args.max_rmse, true),
@@ -283,6 +312,7 @@ fn compare_command(args: &CompareArgs) -> anyhow::Result<ExitCode> {
         ),
         ("psnr", m.psnr, args.min_psnr, false),
     ];
+    let given = checks.iter().filter(|c| c.2.is_some()).count();
     let failed: Vec<String> = checks
         .iter()
         .filter_map(|&(name, value, limit, is_max)| {
@@ -296,7 +326,19 @@ fn compare_command(args: &CompareArgs) -> anyhow::Result<ExitCode> {
             })
         })
         .collect();
-    println!(
+    let whole = (common.width, common.height) == test_full;
+    if !whole {
+        refray::outln!(
+            "compared the {}×{} pixels at ({}, {}) that both images cover, of {}×{}",
+            common.width,
+            common.height,
+            common.x,
+            common.y,
+            test_full.0,
+            test_full.1
+        );
+    }
+    refray::outln!(
         "mae {:.6e}  rmse {:.6e}  rel_mse {:.6e}  psnr {:.2} dB  max_abs {:.6e} at ({}, {})  \
          over tolerance {} px ({:.4}%)",
         m.mae,
@@ -309,30 +351,72 @@ fn compare_command(args: &CompareArgs) -> anyhow::Result<ExitCode> {
         m.pixels_over,
         100.0 * m.fraction_over
     );
+    let verdict = match (given, failed.is_empty()) {
+        (0, _) => Verdict::None,
+        (_, true) => Verdict::Pass,
+        (_, false) => Verdict::Fail,
+    };
     if let Some(diff) = &args.diff {
-        let scale = args.max_abs.unwrap_or(m.max_abs);
-        output::write_png(diff, &compare::difference_image(&test, &reference, scale))?;
+        // The ramp tops out at the --max-abs threshold if one above 0 is given, else at the
+        // largest error (and every difference shows when that is 0).
+        let scale = args.max_abs.filter(|s| *s > 0.0).unwrap_or(m.max_abs);
+        let bytes = output::encode_png(&compare::difference_image(&test, &reference, scale))?;
+        atomic::write_file(diff, &bytes)?;
     }
     if let Some(json) = &args.json {
         let v = serde_json::json!({
             "test": args.test.display().to_string(),
             "reference": args.reference.display().to_string(),
+            "compared_window": common,
             "metrics": m,
             "failed": failed,
-            "pass": failed.is_empty(),
+            "pass": match verdict { Verdict::None => None, v => Some(v == Verdict::Pass) },
+            "verdict": verdict.name(),
         });
-        output::write_json(json, &v)?;
+        atomic::write_file(json, &output::encode_json(&v)?)?;
     }
-    if failed.is_empty() {
-        println!("pass");
-        Ok(ExitCode::SUCCESS)
-    } else {
-        println!("FAIL: {}", failed.join("; "));
-        Ok(ExitCode::from(1))
+    Ok(match verdict {
+        Verdict::None => {
+            refray::outln!("no verdict: no threshold given (exit code 3)");
+            ExitCode::from(EXIT_NO_VERDICT)
+        }
+        Verdict::Pass => {
+            refray::outln!("pass");
+            ExitCode::SUCCESS
+        }
+        Verdict::Fail => {
+            refray::outln!("FAIL: {}", failed.join("; "));
+            ExitCode::from(1)
+        }
+    })
+}
+
+/// `compare`'s exit code when no threshold was given: metrics only, neither pass nor fail.
+const EXIT_NO_VERDICT: u8 = 3;
+
+/// What `compare`'s thresholds say.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Verdict {
+    /// No threshold was given.
+    None,
+    Pass,
+    Fail,
+}
+
+impl Verdict {
+    fn name(self) -> &'static str {
+        match self {
+            Verdict::None => "none",
+            Verdict::Pass => "pass",
+            Verdict::Fail => "fail",
+        }
     }
 }
 
 fn merge_command(args: &MergeArgs) -> anyhow::Result<()> {
+    let names = output::OutputNames::new(&args.output)?;
+    let inputs: Vec<&Path> = args.tiles.iter().map(PathBuf::as_path).collect();
+    atomic::refuse_overwrites(&[&names.exr, &names.png], &inputs)?;
     let tiles = args
         .tiles
         .iter()
@@ -347,9 +431,19 @@ fn merge_command(args: &MergeArgs) -> anyhow::Result<()> {
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let image = assemble::merge(&tiles).map_err(anyhow::Error::msg)?;
-    output::write_exr(&args.output, &image)?;
-    output::write_png(&args.output.with_extension("png"), &image)?;
-    eprintln!(
+    let exr = output::encode_exr_window(
+        &image,
+        Window {
+            x: 0,
+            y: 0,
+            width: image.width,
+            height: image.height,
+        },
+        (image.width, image.height),
+    )?;
+    let png = output::encode_png(&image)?;
+    atomic::write_set(&[(&names.exr, &exr), (&names.png, &png)])?;
+    refray::errln!(
         "merged {} tiles into {} ({}×{})",
         tiles.len(),
         args.output.display(),

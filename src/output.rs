@@ -1,8 +1,14 @@
 //! Files a render writes: the float32 linear-RGB EXR (the reference image), an sRGB PNG preview,
 //! and a JSON sidecar with settings and statistics.
 //!
-//! Every file is written to a hidden temporary beside its destination and renamed into place, so
-//! a failed or interrupted render never leaves a half-written image under the requested name.
+//! Files are encoded in memory and written as one set through [`crate::atomic`], so a failed
+//! or interrupted command leaves the previous set or the new one, never a mix. The sidecar
+//! records the SHA-256 of the EXR and PNG it describes ([`Sidecar::exr_sha256`]), so a reader
+//! can check that the three belong together.
+//!
+//! Reading an EXR ([`read_exr_window`]) checks its header against the file before any pixel is
+//! allocated: at most [`MAX_PIXELS`] pixels in the data and display windows, and no more raw
+//! pixel bytes than the file could hold under its compression ([`max_expansion`]).
 
 use std::path::{Path, PathBuf};
 
@@ -10,6 +16,7 @@ use anyhow::Context;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
+use crate::atomic;
 use crate::render::{Image, RenderStats, Window};
 
 /// The JSON sidecar of a render (`OUT.json`), read by the validation scripts and by
@@ -19,6 +26,10 @@ pub struct Sidecar {
     pub schema_version: u32,
     pub scene: String,
     pub output: String,
+    /// SHA-256 (hex) of the EXR and of the PNG this sidecar was written with: a reader that
+    /// finds other hashes has files of different renders (schema version 2).
+    pub exr_sha256: String,
+    pub png_sha256: String,
     pub refray_version: String,
     pub settings: SidecarSettings,
     /// Primitives in the scene (triangles and spheres).
@@ -48,29 +59,45 @@ pub struct SidecarSettings {
     pub defines: Vec<String>,
 }
 
-/// Writes a file through `write(tmp)` and renames `tmp` to `path` only if that succeeded.
-///
-/// # Errors
-/// Whatever `write` or the rename reports; the temporary is removed on failure.
-pub fn write_atomically(
-    path: &Path,
-    write: impl FnOnce(&Path) -> anyhow::Result<()>,
-) -> anyhow::Result<()> {
-    let name = path
-        .file_name()
-        .with_context(|| format!("{}: not a file name", path.display()))?;
-    let tmp: PathBuf = path.with_file_name(format!(".{}.partial", name.to_string_lossy()));
-    let result = write(&tmp).and_then(|()| {
-        std::fs::rename(&tmp, path)
-            .with_context(|| format!("cannot move the output into {}", path.display()))
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+/// The most pixels refray reads or writes in one image (and in one display window): 2²⁸, a
+/// 16384 × 16384 image, 3 GiB as linear RGB in memory.
+pub const MAX_PIXELS: u64 = 1 << 28;
+
+/// The most raw pixel bytes a file of `compressed` bytes can expand to under `compression`: the
+/// bound a header's claims are checked against before anything is allocated. Deflate (ZIP,
+/// PXR24, DWA) expands at most 1032:1; run-length coding 64:1 (two bytes for a run of 128);
+/// B44 at most 32:3 (a flat 4 × 4 block of halves in 3 bytes). PIZ's Huffman code with its
+/// run-length symbols is bounded here at 2048:1, which real images are far below.
+#[must_use]
+pub fn max_expansion(compression: exr::compression::Compression) -> u64 {
+    use exr::compression::Compression;
+    const DEFLATE: u64 = 1032;
+    match compression {
+        Compression::Uncompressed => 1,
+        Compression::RLE => 64,
+        Compression::ZIP1 | Compression::ZIP16 | Compression::DWAA(_) | Compression::DWAB(_) => {
+            DEFLATE
+        }
+        // PXR24 first packs 32-bit floats into 24 bits.
+        Compression::PXR24 => DEFLATE * 4 / 3 + 1,
+        Compression::B44 | Compression::B44A => 11,
+        Compression::PIZ => 2048,
+        #[allow(unreachable_patterns)]
+        _ => 2048,
     }
-    result
 }
 
-/// Writes `image` as a float32 RGB OpenEXR file.
+/// SHA-256 of `bytes`, as lowercase hex.
+#[must_use]
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Writes `image` as a float32 RGB OpenEXR file (atomically, see the module doc).
 ///
 /// # Errors
 /// On I/O or encoding failure.
@@ -95,6 +122,20 @@ pub fn write_exr_window(
     window: Window,
     full: (u32, u32),
 ) -> anyhow::Result<()> {
+    let bytes = encode_exr_window(image, window, full)
+        .with_context(|| format!("cannot encode {}", path.display()))?;
+    atomic::write_file(path, &bytes)
+}
+
+/// The bytes of [`write_exr_window`]'s file.
+///
+/// # Errors
+/// On encoding failure.
+pub fn encode_exr_window(
+    image: &Image,
+    window: Window,
+    full: (u32, u32),
+) -> anyhow::Result<Vec<u8>> {
     use exr::prelude::*;
     let w = image.width as usize;
     let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
@@ -105,12 +146,9 @@ pub fn write_exr_window(
     exr_image.layer_data.attributes.layer_position = Vec2(window.x as i32, window.y as i32);
     exr_image.attributes.display_window =
         IntegerBounds::new((0, 0), (full.0 as usize, full.1 as usize));
-    write_atomically(path, |tmp| {
-        exr_image
-            .write()
-            .to_file(tmp)
-            .with_context(|| format!("cannot write {}", path.display()))
-    })
+    let mut buffer = std::io::Cursor::new(Vec::new());
+    exr_image.write().to_buffered(&mut buffer)?;
+    Ok(buffer.into_inner())
 }
 
 /// Reads the RGB channels of an OpenEXR file (any sample type) into an [`Image`].
@@ -121,13 +159,50 @@ pub fn read_exr(path: &Path) -> anyhow::Result<Image> {
     Ok(read_exr_window(path)?.0)
 }
 
+/// Checks an EXR's headers against its size before anything is decoded (the module doc).
+fn check_exr_header(path: &Path) -> anyhow::Result<()> {
+    let file_bytes = std::fs::metadata(path)
+        .with_context(|| format!("cannot read {}", path.display()))?
+        .len();
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .with_context(|| format!("cannot read {} as an OpenEXR image", path.display()))?;
+    for header in &meta.headers {
+        let (w, h) = (header.layer_size.x() as u64, header.layer_size.y() as u64);
+        let display = header.shared_attributes.display_window.size;
+        let (dw, dh) = (display.x() as u64, display.y() as u64);
+        for (what, w, h) in [("data", w, h), ("display", dw, dh)] {
+            if w.saturating_mul(h) > MAX_PIXELS {
+                anyhow::bail!(
+                    "{}: its {what} window is {w}×{h} pixels, more than refray reads \
+                     ({MAX_PIXELS} pixels)",
+                    path.display()
+                );
+            }
+        }
+        let raw = (w * h).saturating_mul(header.channels.bytes_per_pixel as u64);
+        let room = file_bytes.saturating_mul(max_expansion(header.compression));
+        if raw > room {
+            anyhow::bail!(
+                "{}: the header claims {w}×{h} pixels of {} bytes ({raw} bytes under {:?} \
+                 compression), more than its {file_bytes} bytes can hold: the file is truncated \
+                 or corrupt",
+                path.display(),
+                header.channels.bytes_per_pixel,
+                header.compression
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Reads an OpenEXR file with its placement: the data window (relative to the display window's
 /// origin) and the display window's size.
 ///
 /// # Errors
-/// If the file cannot be read, has no RGB(A) layer, or its data window lies outside the display
-/// window.
+/// If the file cannot be read, claims more pixels than [`MAX_PIXELS`] or than it can hold, has
+/// no RGB(A) layer, or its data window lies outside the display window.
 pub fn read_exr_window(path: &Path) -> anyhow::Result<(Image, Window, (u32, u32))> {
+    check_exr_header(path)?;
     let img = exr::prelude::read_first_rgba_layer_from_file(
         path,
         |resolution, _| Image {
@@ -145,11 +220,15 @@ pub fn read_exr_window(path: &Path) -> anyhow::Result<(Image, Window, (u32, u32)
     let pos = img.layer_data.attributes.layer_position;
     let data = img.layer_data.channel_data.pixels;
     let (dx, dy) = (
-        pos.x() - display.position.x(),
-        pos.y() - display.position.y(),
+        i64::from(pos.x()) - i64::from(display.position.x()),
+        i64::from(pos.y()) - i64::from(display.position.y()),
     );
     let full = (display.size.width() as u32, display.size.height() as u32);
-    if dx < 0 || dy < 0 || dx as u32 + data.width > full.0 || dy as u32 + data.height > full.1 {
+    if dx < 0
+        || dy < 0
+        || dx + i64::from(data.width) > i64::from(full.0)
+        || dy + i64::from(data.height) > i64::from(full.1)
+    {
         anyhow::bail!(
             "{}: data window {}×{} at ({dx}, {dy}) lies outside the {}×{} display window",
             path.display(),
@@ -178,31 +257,73 @@ pub fn srgb_encode(v: f32) -> f32 {
     }
 }
 
-/// Writes an 8-bit sRGB PNG preview: linear values clamped to [0, 1], no tone mapping.
+/// The bytes of an 8-bit sRGB PNG preview: linear values clamped to [0, 1], no tone mapping.
 ///
 /// # Errors
-/// On I/O or encoding failure.
-pub fn write_png(path: &Path, image: &Image) -> anyhow::Result<()> {
+/// On encoding failure.
+pub fn encode_png(image: &Image) -> anyhow::Result<Vec<u8>> {
     let to8 = |v: f32| (srgb_encode(v.clamp(0.0, 1.0)) * 255.0 + 0.5) as u8;
     let png = image::RgbImage::from_fn(image.width, image.height, |x, y| {
         let p = image.get(x, y);
         image::Rgb([to8(p.x), to8(p.y), to8(p.z)])
     });
-    write_atomically(path, |tmp| {
-        png.save_with_format(tmp, image::ImageFormat::Png)
-            .with_context(|| format!("cannot write {}", path.display()))
-    })
+    let mut buffer = std::io::Cursor::new(Vec::new());
+    png.write_to(&mut buffer, image::ImageFormat::Png)?;
+    Ok(buffer.into_inner())
 }
 
-/// Writes `value` as pretty-printed JSON.
+/// Writes [`encode_png`]'s preview to `path` (atomically).
+///
+/// # Errors
+/// On I/O or encoding failure.
+pub fn write_png(path: &Path, image: &Image) -> anyhow::Result<()> {
+    let bytes = encode_png(image).with_context(|| format!("cannot encode {}", path.display()))?;
+    atomic::write_file(path, &bytes)
+}
+
+/// `value` as pretty-printed JSON with a final newline.
+///
+/// # Errors
+/// If `value` cannot be serialised.
+pub fn encode_json(value: &impl Serialize) -> anyhow::Result<Vec<u8>> {
+    Ok((serde_json::to_string_pretty(value)? + "\n").into_bytes())
+}
+
+/// Writes `value` as pretty-printed JSON (atomically).
 ///
 /// # Errors
 /// On I/O failure.
 pub fn write_json(path: &Path, value: &impl Serialize) -> anyhow::Result<()> {
-    write_atomically(path, |tmp| {
-        let text = serde_json::to_string_pretty(value)? + "\n";
-        std::fs::write(tmp, text).with_context(|| format!("cannot write {}", path.display()))
-    })
+    atomic::write_file(path, &encode_json(value)?)
+}
+
+/// The files of one render's output set, named from the EXR: `OUT.exr`, `OUT.png`, `OUT.json`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct OutputNames {
+    pub exr: PathBuf,
+    pub png: PathBuf,
+    pub json: PathBuf,
+}
+
+impl OutputNames {
+    /// The set named by `exr`, which must end in `.exr` (what `render -o` and `merge -o` take).
+    ///
+    /// # Errors
+    /// If `exr` does not name an `.exr` file.
+    pub fn new(exr: &Path) -> anyhow::Result<OutputNames> {
+        let named = exr.file_stem().is_some_and(|s| !s.is_empty() && s != ".");
+        if !named || exr.extension().is_none_or(|e| e != "exr") {
+            anyhow::bail!(
+                "{}: the output must be an .exr file (the .png and .json go beside it)",
+                exr.display()
+            );
+        }
+        Ok(OutputNames {
+            exr: exr.to_path_buf(),
+            png: exr.with_extension("png"),
+            json: exr.with_extension("json"),
+        })
+    }
 }
 
 /// Reads a JSON file that carries a `schema_version`, refusing any version but `expected` and

@@ -110,21 +110,53 @@ pub struct ReferenceOptions {
     pub validation_summary: PathBuf,
 }
 
-/// The files a scene file names through `filename` properties, resolved against its folder.
+/// The files a scene file names through `filename` properties and `<include filename>`,
+/// resolved against its folder, after `$name` substitution from its `<default>`s and `defines`
+/// (as the loader reads them; a DTD is allowed).
 ///
 /// # Errors
 /// If the scene file cannot be read or parsed.
-pub fn scene_inputs(scene: &Path) -> anyhow::Result<Vec<PathBuf>> {
+pub fn scene_inputs(scene: &Path, defines: &[(String, String)]) -> anyhow::Result<Vec<PathBuf>> {
     let text = std::fs::read_to_string(scene)
         .with_context(|| format!("cannot read {}", scene.display()))?;
-    let doc = roxmltree::Document::parse(&text)
+    let options = roxmltree::ParsingOptions {
+        allow_dtd: true,
+        ..roxmltree::ParsingOptions::default()
+    };
+    let doc = roxmltree::Document::parse_with_options(&text, options)
         .with_context(|| format!("{}: malformed XML", scene.display()))?;
+    let mut params: Vec<(String, String)> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("default"))
+        .filter_map(|n| {
+            Some((
+                n.attribute("name")?.to_string(),
+                n.attribute("value")?.to_string(),
+            ))
+        })
+        .filter(|(k, _)| !defines.iter().any(|(d, _)| d == k))
+        .chain(defines.iter().cloned())
+        .collect();
+    // Longest names first, so that `$mesh` does not take the start of `$mesh2`.
+    params.sort_by_key(|(k, _)| std::cmp::Reverse(k.len()));
+    let substitute = |v: &str| {
+        params.iter().fold(v.to_string(), |acc, (k, val)| {
+            acc.replace(&format!("${k}"), val)
+        })
+    };
     let base = scene.parent().unwrap_or(Path::new("."));
     let mut files: Vec<PathBuf> = doc
         .descendants()
-        .filter(|n| n.has_tag_name("string") && n.attribute("name") == Some("filename"))
-        .filter_map(|n| n.attribute("value"))
-        .map(|v| base.join(v))
+        .filter_map(|n| {
+            if n.has_tag_name("string") && n.attribute("name") == Some("filename") {
+                n.attribute("value")
+            } else if n.has_tag_name("include") {
+                n.attribute("filename")
+            } else {
+                None
+            }
+        })
+        .map(|v| base.join(substitute(v)))
         .collect();
     files.sort();
     files.dedup();
@@ -133,10 +165,6 @@ pub fn scene_inputs(scene: &Path) -> anyhow::Result<Vec<PathBuf>> {
 
 fn hex(digest: &[u8]) -> String {
     digest.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-fn sha256_hex(bytes: &[u8]) -> String {
-    hex(&Sha256::digest(bytes))
 }
 
 fn git_commit() -> String {
@@ -230,6 +258,15 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
         .filter(|p| p.extension().is_some_and(|e| e == "xml"))
         .collect();
     scenes.sort();
+    // A scene's sidecar is `NAME.json`, so a scene named like the manifest would replace it.
+    let manifest_stem = manifest_path.file_stem().unwrap_or_default();
+    if let Some(clash) = scenes.iter().find(|s| s.file_stem() == Some(manifest_stem)) {
+        anyhow::bail!(
+            "{}: its reference sidecar would overwrite {}; rename the scene",
+            clash.display(),
+            manifest_path.display()
+        );
+    }
     let commit = git_commit();
     // What the hash covers besides the files: the settings that change the image.
     let settings = serde_json::json!({ "spp": opts.spp });
@@ -242,14 +279,14 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
             .unwrap_or_default();
         let mut hasher = Sha256::new();
         let mut inputs = Vec::new();
-        for file in std::iter::once(scene.clone()).chain(scene_inputs(scene)?) {
+        for file in std::iter::once(scene.clone()).chain(scene_inputs(scene, &[])?) {
             let bytes = std::fs::read(&file)
                 .with_context(|| format!("{}: cannot read {}", scene.display(), file.display()))?;
             hasher.update(file.file_name().unwrap_or_default().as_encoded_bytes());
             hasher.update(&bytes);
             inputs.push(InputFile {
                 path: file.display().to_string(),
-                sha256: sha256_hex(&bytes),
+                sha256: output::sha256_hex(&bytes),
             });
         }
         hasher.update(settings.to_string());
@@ -262,10 +299,10 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
             if let Some(e) = manifest.scenes.get_mut(&name) {
                 e.validation = verdict(summary.as_ref(), &name);
             }
-            eprintln!("{name}: up to date");
+            crate::errln!("{name}: up to date");
             continue;
         }
-        eprintln!("{name}: rendering");
+        crate::errln!("{name}: rendering");
         let job = RenderJob {
             scene: scene.clone(),
             output: exr.clone(),

@@ -143,7 +143,7 @@ fn compare_exit_codes_follow_the_thresholds() {
     let loose = refray(&["compare", "b.exr", "a.exr", "--max-rel-mse", "1"], &dir);
     assert_eq!(loose.status.code(), Some(0));
 
-    // A crop is a different size from the full image: an error, exit 2.
+    // A crop is compared where it lies in the full image: there it is the same, bit for bit.
     assert!(
         refray(
             &[
@@ -160,12 +160,12 @@ fn compare_exit_codes_follow_the_thresholds() {
         .status
         .success()
     );
-    let size = refray(&["compare", "c.exr", "a.exr"], &dir);
-    assert_eq!(size.status.code(), Some(2));
+    let crop = refray(&["compare", "c.exr", "a.exr", "--max-abs", "0"], &dir);
+    let out = String::from_utf8_lossy(&crop.stdout);
+    assert_eq!(crop.status.code(), Some(0), "{out}{}", stderr(&crop));
     assert!(
-        stderr(&size).contains("image sizes differ: test is 8×8, reference is 24×16"),
-        "{}",
-        stderr(&size)
+        out.contains("compared the 8×8 pixels at (0, 0) that both images cover, of 24×16"),
+        "{out}"
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
