@@ -143,7 +143,8 @@ fn compare_exit_codes_follow_the_thresholds() {
     let loose = refray(&["compare", "b.exr", "a.exr", "--max-rel-mse", "1"], &dir);
     assert_eq!(loose.status.code(), Some(0));
 
-    // A crop is compared where it lies in the full image: there it is the same, bit for bit.
+    // A crop (of the scene of b.exr) is compared where it lies in the full image: there it is
+    // the same, bit for bit.
     assert!(
         refray(
             &[
@@ -160,7 +161,7 @@ fn compare_exit_codes_follow_the_thresholds() {
         .status
         .success()
     );
-    let crop = refray(&["compare", "c.exr", "a.exr", "--max-abs", "0"], &dir);
+    let crop = refray(&["compare", "c.exr", "b.exr", "--max-abs", "0"], &dir);
     let out = String::from_utf8_lossy(&crop.stdout);
     assert_eq!(crop.status.code(), Some(0), "{out}{}", stderr(&crop));
     assert!(
