@@ -278,12 +278,17 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
 }
 
 /// Installs a handler thread for SIGTERM, SIGINT and SIGHUP that removes this process's
-/// temporaries (after any commit in progress) and exits with 128 + the signal number.
+/// temporaries (after any commit in progress) and exits with 128 + the signal number; and
+/// makes SIGXFSZ (a write past `ulimit -f`) an ordinary write error.
 ///
 /// # Errors
 /// If the handler cannot be installed.
 pub fn clean_up_on_signals() -> anyhow::Result<()> {
-    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM, SIGXFSZ};
+    // A write past the file-size limit then fails with EFBIG, cleaned up as any failed write,
+    // instead of killing the process.
+    signal_hook::flag::register(SIGXFSZ, std::sync::Arc::default())
+        .context("cannot install the signal handler")?;
     let mut signals = signal_hook::iterator::Signals::new([SIGTERM, SIGINT, SIGHUP])
         .context("cannot install the signal handler")?;
     std::thread::Builder::new()

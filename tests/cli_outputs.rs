@@ -1,0 +1,453 @@
+//! Output sets, inputs and verdicts through the built binary, each command a separate process:
+//! a failed, killed or concurrent render leaves one complete set; no output replaces an input;
+//! hostile EXR headers are refused before anything is allocated; `compare` gives no verdict
+//! without thresholds; closed pipes are quiet.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::Instant;
+
+use common::scratch_dir;
+
+fn refray_in(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_refray"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run refray")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+fn scene_path() -> String {
+    format!("{}/scenes/diffuse-plane.xml", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `render diffuse-plane.xml` at `size`×`size` with `spp`, into `out` (relative to `dir`).
+fn render_args(size: u32, spp: u32, out: &str) -> Vec<String> {
+    [
+        "render".to_string(),
+        scene_path(),
+        "-D".into(),
+        format!("width={size}"),
+        "-D".into(),
+        format!("height={size}"),
+        "--spp".into(),
+        spp.to_string(),
+        "--threads".into(),
+        "1".into(),
+        "-q".into(),
+        "-o".into(),
+        out.into(),
+    ]
+    .to_vec()
+}
+
+fn render(dir: &Path, size: u32, spp: u32, out: &str) -> Output {
+    let args = render_args(size, spp, out);
+    refray_in(dir, &args.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    refray::output::sha256_hex(bytes)
+}
+
+/// The bytes of `x.exr`, `x.png`, `x.json` in `dir` (None for a missing file).
+fn set_bytes(dir: &Path) -> [Option<Vec<u8>>; 3] {
+    ["x.exr", "x.png", "x.json"].map(|n| std::fs::read(dir.join(n)).ok())
+}
+
+/// That `dir` holds exactly one complete set: the three files, whose sidecar names the hashes
+/// of the other two, and nothing else.
+fn assert_consistent_set(dir: &Path, when: &str) {
+    assert_eq!(listing(dir), ["x.exr", "x.json", "x.png"], "{when}");
+    let [exr, png, json] = set_bytes(dir).map(Option::unwrap);
+    let sidecar: serde_json::Value = serde_json::from_slice(&json).unwrap();
+    assert_eq!(
+        sidecar["exr_sha256"],
+        sha256_hex(&exr),
+        "{when}: EXR of another set"
+    );
+    assert_eq!(
+        sidecar["png_sha256"],
+        sha256_hex(&png),
+        "{when}: PNG of another set"
+    );
+}
+
+/// A re-render whose PNG or JSON path is taken by a directory fails before touching the
+/// previous files (today's bug: the new EXR replaced the old one and was then deleted).
+#[test]
+fn a_blocked_re_render_keeps_the_previous_files() {
+    for blocked in ["x.png", "x.json"] {
+        let dir = scratch_dir(&format!("blocked-{blocked}"));
+        assert!(render(&dir, 8, 1, "x.exr").status.success());
+        let before = set_bytes(&dir);
+        std::fs::remove_file(dir.join(blocked)).unwrap();
+        std::fs::create_dir(dir.join(blocked)).unwrap();
+        let run = render(&dir, 12, 1, "x.exr");
+        assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
+        assert!(stderr(&run).contains("is a directory"), "{}", stderr(&run));
+        let after = set_bytes(&dir);
+        for (k, name) in ["x.exr", "x.png", "x.json"].iter().enumerate() {
+            if *name != blocked {
+                assert_eq!(
+                    after[k], before[k],
+                    "{name} changed when {blocked} was blocked"
+                );
+            }
+        }
+        assert_eq!(listing(&dir).len(), 3, "{:?}", listing(&dir));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+/// A file system that refuses the write part-way (here `ulimit -f`, the file-size limit, so
+/// that the EXR fits and the PNG or JSON does not or the EXR itself does not) leaves the
+/// previous set whole and no temporary.
+#[test]
+fn a_write_refused_part_way_keeps_the_previous_set() {
+    let dir = scratch_dir("fsize");
+    assert!(render(&dir, 8, 1, "x.exr").status.success());
+    let before = set_bytes(&dir);
+    // 64×64 RGB float32 is 48 KiB of EXR: a 24 KiB limit refuses it.
+    let args = render_args(64, 1, "x.exr").join(" ");
+    let run = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -f 24 && exec {} {args}",
+            env!("CARGO_BIN_EXE_refray")
+        ))
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
+    assert!(stderr(&run).contains("cannot write"), "{}", stderr(&run));
+    assert_eq!(set_bytes(&dir), before);
+    assert_consistent_set(&dir, "after a refused write");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// SIGTERM at moments spread over a re-render (loading, rendering, writing): each time the
+/// folder holds the previous set or the new one, complete, and no temporary.
+#[test]
+fn a_render_killed_at_any_moment_leaves_one_complete_set() {
+    let dir = scratch_dir("sigterm");
+    assert!(render(&dir, 16, 1, "x.exr").status.success());
+    let args = render_args(400, 4, "x.exr");
+    let spawn = || {
+        Command::new(env!("CARGO_BIN_EXE_refray"))
+            .args(&args)
+            .current_dir(&dir)
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    // How long one re-render takes here.
+    let t0 = Instant::now();
+    assert!(spawn().wait().unwrap().success());
+    let full = t0.elapsed();
+    assert_consistent_set(&dir, "after a whole render");
+    let mut rng = common::Rng::new(20240601);
+    let (mut killed, mut finished) = (0, 0);
+    for i in 0..12 {
+        // Deterministic moments from 0 to 1.1× the render time.
+        let at = full.mul_f64(1.1 * (f64::from(i) + rng.next_f64()) / 12.0);
+        let mut child = spawn();
+        std::thread::sleep(at);
+        let _ = Command::new("kill")
+            .args(["-TERM", &child.id().to_string()])
+            .status();
+        let status = child.wait().unwrap();
+        match status.code() {
+            Some(0) => finished += 1,
+            Some(143) | None => killed += 1,
+            other => panic!("exit {other:?} after SIGTERM at {at:?}"),
+        }
+        assert_consistent_set(&dir, &format!("after SIGTERM at {at:?}"));
+    }
+    assert!(killed > 0, "no render was killed ({finished} finished)");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Two renders of different images to one `-o` at the same time: both succeed and the folder
+/// holds one of the two sets, whole.
+#[test]
+fn concurrent_renders_to_one_output_do_not_mix() {
+    let dir = scratch_dir("concurrent");
+    for round in 0..3 {
+        let children: Vec<_> = [(96, 1), (64, 4)]
+            .iter()
+            .map(|&(size, spp)| {
+                Command::new(env!("CARGO_BIN_EXE_refray"))
+                    .args(render_args(size, spp, "x.exr"))
+                    .current_dir(&dir)
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        for mut c in children {
+            assert!(c.wait().unwrap().success());
+        }
+        assert_consistent_set(&dir, &format!("round {round}"));
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// What a killed writer left (a temporary, even one that is a link) is removed by the next
+/// writer of the set, and a link's target is never written.
+#[test]
+fn leftovers_of_a_killed_writer_are_removed_and_links_not_followed() {
+    let dir = scratch_dir("leftovers");
+    let victim = dir.join("victim.txt");
+    std::fs::write(&victim, "keep").unwrap();
+    std::os::unix::fs::symlink(&victim, dir.join(".x.refray-tmp-1-0-x.exr")).unwrap();
+    std::fs::write(dir.join(".x.refray-old-1-1-x.png"), "stale").unwrap();
+    assert!(render(&dir, 8, 1, "x.exr").status.success());
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
+    assert_eq!(listing(&dir), ["victim.txt", "x.exr", "x.json", "x.png"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn no_output_replaces_an_input() {
+    let dir = scratch_dir("inputs");
+    // A scene file named like the sidecar.
+    let scene = std::fs::read_to_string(scene_path()).unwrap();
+    std::fs::write(dir.join("scene.json"), &scene).unwrap();
+    let run = refray_in(&dir, &["render", "scene.json", "-o", "scene.exr", "-q"]);
+    assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
+    assert!(
+        stderr(&run).contains("is the input scene.json"),
+        "{}",
+        stderr(&run)
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("scene.json")).unwrap(),
+        scene
+    );
+    // The same through a link to the folder.
+    std::os::unix::fs::symlink(&dir, dir.join("alias")).unwrap();
+    let run = refray_in(
+        &dir,
+        &["render", "scene.json", "-o", "alias/scene.exr", "-q"],
+    );
+    assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("scene.json")).unwrap(),
+        scene
+    );
+
+    assert!(render(&dir, 8, 1, "ref.exr").status.success());
+    let reference = std::fs::read(dir.join("ref.exr")).unwrap();
+    std::fs::hard_link(dir.join("ref.exr"), dir.join("same.exr")).unwrap();
+    for diff in ["ref.exr", "same.exr", "./alias/ref.exr"] {
+        let run = refray_in(&dir, &["compare", "ref.exr", "ref.exr", "--diff", diff]);
+        assert_eq!(
+            run.status.code(),
+            Some(2),
+            "--diff {diff}: {}",
+            stderr(&run)
+        );
+        assert!(
+            stderr(&run).contains("refusing to write"),
+            "{}",
+            stderr(&run)
+        );
+    }
+    let run = refray_in(
+        &dir,
+        &["compare", "ref.exr", "ref.exr", "--json", "ref.exr"],
+    );
+    assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
+    assert_eq!(std::fs::read(dir.join("ref.exr")).unwrap(), reference);
+
+    // merge: the same naming rules as render, and never over a tile.
+    for out in ["full.png", "full", "ref.exr"] {
+        let run = refray_in(&dir, &["merge", "ref.exr", "-o", out]);
+        assert_eq!(run.status.code(), Some(2), "-o {out}: {}", stderr(&run));
+    }
+    assert_eq!(std::fs::read(dir.join("ref.exr")).unwrap(), reference);
+    assert!(!dir.join("full.png").exists() && !dir.join("full").exists());
+
+    // references: a scene named like the manifest.
+    let refs = dir.join("refs");
+    std::fs::create_dir_all(refs.join("scenes")).unwrap();
+    std::fs::write(refs.join("scenes/manifest.xml"), &scene).unwrap();
+    let run = refray_in(&refs, &["references", "--scenes", "scenes", "-o", "scenes"]);
+    assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
+    assert!(stderr(&run).contains("would overwrite"), "{}", stderr(&run));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Patches the first `name` box2i attribute of an EXR header to (0, 0) – (w − 1, h − 1).
+fn patch_box(bytes: &mut [u8], name: &str, w: i32, h: i32) {
+    let key = format!("{name}\0box2i\0");
+    let at = bytes
+        .windows(key.len())
+        .position(|win| win == key.as_bytes())
+        .expect("attribute present")
+        + key.len()
+        + 4;
+    for (k, v) in [0i32, 0, w - 1, h - 1].iter().enumerate() {
+        bytes[at + 4 * k..at + 4 * k + 4].copy_from_slice(&v.to_le_bytes());
+    }
+}
+
+/// A small EXR whose header claims a huge image is refused with a message, before any
+/// allocation (today `compare` aborts allocating 120 GB, and 65536² overflows).
+#[test]
+fn huge_header_claims_are_refused_before_allocating() {
+    let dir = scratch_dir("huge");
+    assert!(render(&dir, 64, 1, "small.exr").status.success());
+    let small = std::fs::read(dir.join("small.exr")).unwrap();
+    for (w, h, what) in [
+        (100_000, 100_000, "more than refray reads"),
+        (65_536, 65_536, "more than refray reads"),
+        (4096, 4096, "more than its"),
+    ] {
+        let mut bytes = small.clone();
+        patch_box(&mut bytes, "dataWindow", w, h);
+        patch_box(&mut bytes, "displayWindow", w, h);
+        std::fs::write(dir.join("huge.exr"), &bytes).unwrap();
+        for args in [
+            &["compare", "huge.exr", "small.exr"][..],
+            &["compare", "small.exr", "huge.exr"][..],
+            &["merge", "huge.exr", "-o", "m.exr"][..],
+        ] {
+            let run = refray_in(&dir, args);
+            assert_eq!(
+                run.status.code(),
+                Some(2),
+                "{w}×{h} {args:?}: {}",
+                stderr(&run)
+            );
+            assert!(
+                stderr(&run).contains(what),
+                "{w}×{h} {args:?}: {}",
+                stderr(&run)
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn compare_gives_a_verdict_only_from_thresholds() {
+    let dir = scratch_dir("verdicts");
+    assert!(render(&dir, 8, 1, "a.exr").status.success());
+    // The same size, a different image: another sample count.
+    assert!(render(&dir, 8, 9, "b.exr").status.success());
+    let none = refray_in(&dir, &["compare", "a.exr", "b.exr", "--json", "m.json"]);
+    let out = String::from_utf8_lossy(&none.stdout);
+    assert_eq!(none.status.code(), Some(3), "{out}");
+    assert!(out.contains("no verdict") && !out.contains("pass"), "{out}");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("m.json")).unwrap()).unwrap();
+    assert_eq!(
+        (m["pass"].clone(), m["verdict"].clone()),
+        (serde_json::Value::Null, "none".into())
+    );
+    for nan in ["NaN", "nan"] {
+        let run = refray_in(&dir, &["compare", "a.exr", "b.exr", "--max-rmse", nan]);
+        assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
+        assert!(
+            stderr(&run).contains("NaN is not a threshold"),
+            "{}",
+            stderr(&run)
+        );
+    }
+    // --max-abs 0 scales the diff so that every differing pixel shows.
+    let run = refray_in(
+        &dir,
+        &[
+            "compare",
+            "a.exr",
+            "b.exr",
+            "--max-abs",
+            "0",
+            "--diff",
+            "d.png",
+        ],
+    );
+    assert_eq!(run.status.code(), Some(1));
+    let diff = image_bytes(&dir.join("d.png"));
+    assert!(
+        diff.iter().any(|&v| v > 0),
+        "the diff of differing images is black"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The decoded 8-bit pixels of a PNG.
+fn image_bytes(path: &Path) -> Vec<u8> {
+    image::open(path).unwrap().to_rgb8().into_raw()
+}
+
+/// A closed stdout or a full stderr loses messages but not the outputs or the exit code.
+#[test]
+fn closed_pipes_are_quiet() {
+    let dir = scratch_dir("pipes");
+    assert!(render(&dir, 8, 1, "a.exr").status.success());
+    let mut child = Command::new(env!("CARGO_BIN_EXE_refray"))
+        .args([
+            "compare",
+            "a.exr",
+            "a.exr",
+            "--max-abs",
+            "0",
+            "--json",
+            "m.json",
+        ])
+        .current_dir(&dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert!(stderr(&out).is_empty(), "{}", stderr(&out));
+    assert!(dir.join("m.json").exists());
+    let full = || {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap()
+    };
+    for (args, code) in [
+        (&["compare", "a.exr", "missing.exr"][..], 2),
+        (&["render", "no-such-scene.xml", "-o", "x.exr"][..], 2),
+    ] {
+        let run = Command::new(env!("CARGO_BIN_EXE_refray"))
+            .args(args)
+            .current_dir(&dir)
+            .stderr(full())
+            .stdout(full())
+            .status()
+            .unwrap();
+        assert_eq!(run.code(), Some(code), "{args:?}");
+    }
+    let run = Command::new(env!("CARGO_BIN_EXE_refray"))
+        .args(render_args(8, 1, "r.exr").iter().filter(|a| *a != "-q"))
+        .current_dir(&dir)
+        .stderr(full())
+        .status()
+        .unwrap();
+    assert_eq!(run.code(), Some(0));
+    assert!(dir.join("r.json").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
