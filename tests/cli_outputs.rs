@@ -451,3 +451,65 @@ fn closed_pipes_are_quiet() {
     assert!(dir.join("r.json").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A plane scene whose mesh file name is the parameter `$mesh` (default `quad.obj`), with a
+/// DTD, as Mitsuba reads it.
+fn write_param_scene(dir: &Path) {
+    let xml = r#"<?xml version="1.0"?>
+<!DOCTYPE scene [ <!ENTITY grey "0.5, 0.5, 0.5"> ]>
+<scene version="3.0.0">
+    <default name="mesh" value="quad.obj"/>
+    <integrator type="whitted"/>
+    <sensor type="perspective">
+        <float name="fov" value="60"/>
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/>
+            <rfilter type="box"/></film>
+    </sensor>
+    <shape type="obj">
+        <string name="filename" value="$mesh"/>
+        <bsdf type="diffuse"><rgb name="reflectance" value="&grey;"/></bsdf>
+    </shape>
+    <emitter type="point"><point name="position" x="0" y="1" z="2"/><float name="intensity" value="10"/></emitter>
+</scene>"#;
+    std::fs::write(dir.join("scene.xml"), xml).unwrap();
+}
+
+#[test]
+fn mesh_errors_name_the_line_or_the_directory() {
+    let dir = scratch_dir("obj-errors");
+    write_param_scene(&dir);
+    let faces: String = (0..250).map(|_| "f 1 2 3\n").collect();
+    let obj = format!("v -5 -5 -4\nv 5 -5 -4\nv 5 5 -4\n{faces}f 1 2 9\n");
+    std::fs::write(dir.join("bad.obj"), obj).unwrap();
+    let run = refray_in(&dir, &["render", "scene.xml", "-D", "mesh=bad.obj", "-q"]);
+    assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
+    assert!(
+        stderr(&run).contains("bad.obj:254: face vertex index 9 refers to no vertex"),
+        "{}",
+        stderr(&run)
+    );
+    std::fs::create_dir(dir.join("meshdir.obj")).unwrap();
+    let run = refray_in(&dir, &["render", "scene.xml", "-D", "mesh=meshdir.obj", "-q"]);
+    assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
+    assert!(stderr(&run).contains("is a directory"), "{}", stderr(&run));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `references` takes what `render` takes: a DTD and a `$param` file name, whose file is
+/// hashed (a change of the mesh re-renders).
+#[test]
+fn references_accept_what_render_accepts() {
+    let dir = scratch_dir("refs-params");
+    std::fs::create_dir(dir.join("scenes")).unwrap();
+    write_param_scene(&dir.join("scenes"));
+    let quad = "v -5 -5 -4\nv 5 -5 -4\nv 5 5 -4\nv -5 5 -4\nf 1 2 3\nf 1 3 4\n";
+    std::fs::write(dir.join("scenes/quad.obj"), quad).unwrap();
+    let run = refray_in(&dir, &["references", "--threads", "1"]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let manifest = std::fs::read_to_string(dir.join("references/manifest.json")).unwrap();
+    assert!(manifest.contains("quad.obj"), "{manifest}");
+    std::fs::write(dir.join("scenes/quad.obj"), quad.replace("-4", "-3")).unwrap();
+    let run = refray_in(&dir, &["references", "--threads", "1"]);
+    assert!(stderr(&run).contains("scene: rendering"), "{}", stderr(&run));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

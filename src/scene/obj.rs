@@ -46,6 +46,7 @@ pub fn load_obj(path: &Path, to_world: &DMat4, face_normals: bool) -> Result<Obj
     let bytes = std::fs::read(path)
         .map_err(|e| ObjError::Io(format!("cannot read OBJ file {}: {e}", path.display())))?;
     let text = String::from_utf8_lossy(&bytes);
+    check_lines(&text).map_err(|e| ObjError::Invalid(format!("{}:{e}", path.display())))?;
     let (filtered, has_file_normals, corner_without_normal) = filter_lines(&text);
     if has_file_normals && !face_normals && corner_without_normal {
         return Err(ObjError::Invalid(
@@ -198,6 +199,77 @@ fn filter_lines(text: &str) -> (String, bool, bool) {
     (out, has_normals, corner_without_normal)
 }
 
+/// Checks what `tobj` would report without a line: every `v`/`vn`/`vt` number and every face
+/// index, which must name an existing element (1-based; negative counts back from the last one
+/// read so far). Errors read `LINE: what was wrong`.
+fn check_lines(text: &str) -> Result<(), String> {
+    let count = |tag: &str| {
+        text.lines()
+            .filter(|l| l.split_whitespace().next() == Some(tag))
+            .count()
+    };
+    let totals = [count("v"), count("vt"), count("vn")];
+    let mut seen = [0usize; 3];
+    const KINDS: [&str; 3] = ["vertex", "texture coordinate", "normal"];
+    for (n, line) in text.lines().enumerate() {
+        let line_no = n + 1;
+        let mut words = line.split_whitespace();
+        let tag = words.next();
+        let element = match tag {
+            Some("v") => Some((0, 3)),
+            Some("vt") => Some((1, 1)),
+            Some("vn") => Some((2, 3)),
+            _ => None,
+        };
+        if let Some((kind, needed)) = element {
+            let values: Vec<&str> = words.collect();
+            if values.len() < needed {
+                return Err(format!(
+                    "{line_no}: a {} needs {needed} numbers, found {}",
+                    KINDS[kind],
+                    values.len()
+                ));
+            }
+            if let Some(bad) = values.iter().find(|w| w.parse::<f32>().is_err()) {
+                return Err(format!("{line_no}: {bad:?} is not a number"));
+            }
+            seen[kind] += 1;
+            continue;
+        }
+        if tag != Some("f") {
+            continue;
+        }
+        for corner in words {
+            for (kind, part) in corner.split('/').enumerate() {
+                if kind >= 3 {
+                    return Err(format!(
+                        "{line_no}: face corner {corner:?} has more than v/vt/vn"
+                    ));
+                }
+                if part.is_empty() && kind > 0 {
+                    continue;
+                }
+                let index: i64 = part.parse().map_err(|_| {
+                    format!("{line_no}: face corner {corner:?}: {part:?} is not an index")
+                })?;
+                let ok = match index {
+                    0 => false,
+                    i if i > 0 => i as usize <= totals[kind],
+                    i => i.unsigned_abs() as usize <= seen[kind],
+                };
+                if !ok {
+                    return Err(format!(
+                        "{line_no}: face {} index {index} refers to no {} (the file has {} {}s; \
+                         indices start at 1, negative ones count back from the last read)",
+                        KINDS[kind], KINDS[kind], totals[kind], KINDS[kind]
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The angle between two unit vectors, accurate near 0 and π (Mitsuba's `unit_angle`).
 fn unit_angle(a: DVec3, b: DVec3) -> f64 {
     if a.dot(b) < 0.0 {
@@ -249,6 +321,43 @@ mod tests {
         let n = angle_weighted_normals(&p, &corners);
         let expected = (DVec3::Z * 2.0 + DVec3::Y).normalize().as_vec3();
         assert!((n[0] - expected).length() < 1e-6, "{:?}", n[0]);
+    }
+
+    #[test]
+    fn bad_indices_and_numbers_name_their_line() {
+        let faces: String = (0..250).map(|_| "f 1 2 3\n").collect();
+        let text = format!("v 0 0 0\nv 1 0 0\nv 0 1 0\n{faces}f 1 2 4\n");
+        let e = check_lines(&text).unwrap_err();
+        assert!(
+            e.starts_with("254: face vertex index 4 refers to no vertex (the file has 3"),
+            "{e}"
+        );
+        assert!(
+            check_lines("v 0 0 0\nf -2 1 1\n")
+                .unwrap_err()
+                .starts_with("2: face vertex index -2")
+        );
+        assert!(
+            check_lines("v 0 0 0\nf 0 1 1\n")
+                .unwrap_err()
+                .starts_with("2: face vertex index 0")
+        );
+        assert!(
+            check_lines("v 0 0 0\nvn 0 0 1\nf 1//2 1//1 1//1\n")
+                .unwrap_err()
+                .starts_with("3: face normal index 2")
+        );
+        assert_eq!(
+            check_lines("v 0 zero 0\n").unwrap_err(),
+            "1: \"zero\" is not a number"
+        );
+        assert!(
+            check_lines("v 0 0\n")
+                .unwrap_err()
+                .starts_with("1: a vertex needs 3 numbers")
+        );
+        assert!(check_lines("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2 -1\n").is_err());
+        check_lines("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 -1/-1\nf 1 2 3\n").unwrap();
     }
 
     #[test]

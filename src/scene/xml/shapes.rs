@@ -253,6 +253,13 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
     } else {
         ld.base_dir.join(filename)
     };
+    if path.is_dir() {
+        return Err(fprop.err(
+            ld.file,
+            Kind::Io,
+            format!("{} is a directory, not a mesh file", path.display()),
+        ));
+    }
     if !path.is_file() {
         return Err(fprop.err(
             ld.file,
