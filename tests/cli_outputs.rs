@@ -489,7 +489,10 @@ fn mesh_errors_name_the_line_or_the_directory() {
         stderr(&run)
     );
     std::fs::create_dir(dir.join("meshdir.obj")).unwrap();
-    let run = refray_in(&dir, &["render", "scene.xml", "-D", "mesh=meshdir.obj", "-q"]);
+    let run = refray_in(
+        &dir,
+        &["render", "scene.xml", "-D", "mesh=meshdir.obj", "-q"],
+    );
     assert_eq!(run.status.code(), Some(2), "{}", stderr(&run));
     assert!(stderr(&run).contains("is a directory"), "{}", stderr(&run));
     std::fs::remove_dir_all(&dir).unwrap();
@@ -510,6 +513,10 @@ fn references_accept_what_render_accepts() {
     assert!(manifest.contains("quad.obj"), "{manifest}");
     std::fs::write(dir.join("scenes/quad.obj"), quad.replace("-4", "-3")).unwrap();
     let run = refray_in(&dir, &["references", "--threads", "1"]);
-    assert!(stderr(&run).contains("scene: rendering"), "{}", stderr(&run));
+    assert!(
+        stderr(&run).contains("scene: rendering"),
+        "{}",
+        stderr(&run)
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
