@@ -14,6 +14,8 @@ mode=(--quick --mutations)
 
 missing=()
 dpkg -s libembree-dev >/dev/null 2>&1 || missing+=(libembree-dev)
+# GNU parallel: tests/farm_recipe.rs runs the README's tile recipe with it.
+dpkg -s parallel >/dev/null 2>&1 || missing+=(parallel)
 if ((${#missing[@]})); then
     echo "== installing ${missing[*]}"
     apt-get update -q

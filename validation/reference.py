@@ -19,6 +19,7 @@ fresnel_curves) import this one, never each other (except validate running mutat
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
@@ -60,8 +61,14 @@ def read_versioned_json(path: Path, kind: str) -> dict:
 
 
 def read_sidecar(exr: Path) -> dict:
-    """The JSON sidecar refray writes beside ``exr``."""
-    return read_versioned_json(Path(exr).with_suffix(".json"), "render_sidecar")
+    """The JSON sidecar refray writes beside ``exr``, refused unless it describes that very EXR
+    (its ``exr_sha256``): an EXR and a sidecar of different renders are never taken together."""
+    side = read_versioned_json(Path(exr).with_suffix(".json"), "render_sidecar")
+    digest = hashlib.sha256(Path(exr).read_bytes()).hexdigest()
+    if side.get("exr_sha256") != digest:
+        raise ValueError(f"{exr}: its sidecar describes another EXR (sha256 "
+                         f"{side.get('exr_sha256')}, the file's is {digest})")
+    return side
 
 
 def rel_mse(image: np.ndarray, ref: np.ndarray) -> float:
