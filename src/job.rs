@@ -155,7 +155,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     let json_bytes = output::encode_json(&sidecar)?;
     atomic::write_set(&[(out, &exr_bytes), (png, &png_bytes), (json, &json_bytes)])?;
     if !job.quiet {
-        print_summary(out, &png, &json, window, samples_per_axis, &stats);
+        print_summary(out, png, json, window, samples_per_axis, &stats);
     }
     Ok(JobReport { stats, sidecar })
 }
