@@ -70,8 +70,8 @@ fn a_missing_scene_file_fails_and_writes_nothing() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// When a later output (here the PNG, whose path is taken by a directory) cannot be written,
-/// the EXR already written is removed too.
+/// When an output (here the PNG, whose path is taken by a directory) cannot be written, none
+/// is: the set is refused before anything is written.
 #[test]
 fn a_render_that_fails_to_write_its_outputs_leaves_none_behind() {
     let dir = scratch_dir("blocked-png");
