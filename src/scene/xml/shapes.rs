@@ -391,6 +391,13 @@ fn mesh_path(ld: &Interp<'_>, filename: &str, fprop: &Prop) -> Result<PathBuf> {
     if path.is_file() {
         return Ok(path);
     }
+    if path.is_dir() {
+        return Err(fprop.err(
+            ld.file,
+            Kind::Io,
+            format!("{} is a directory, not a mesh file", path.display()),
+        ));
+    }
     // Mitsuba resolves plugin files with the scene file's search list only, also inside an
     // included file; say so when the file lies beside the included file.
     let beside_include = fprop
