@@ -6,32 +6,89 @@
 //! are black, unless wrapped in `twosided`, which shows the back BSDF about the flipped normal.
 //! `dielectric` is two-sided by nature; `eta` = interior / exterior IOR, interior being the side
 //! the normal points away from.
+//!
+//! Colour parameters are [`Texture`]s, evaluated at the hit's `uv`. The smooth BSDFs beyond the
+//! first three follow Mitsuba 3.9.1's plugins of the same names:
+//! - `plastic`: a Fresnel coat over a diffuse base, one-sided. A delta reflection of weight
+//!   `F(cos θo)·R_s` and the diffuse term `ρ/(1 − Fdr_int)·η⁻²·(1 − F(cos θi))(1 − F(cos θo))
+//!   ·cos θi/π`, with Fdr_int Mitsuba's fit of the diffuse Fresnel reflectance seen from inside
+//!   (`fresnel_diffuse_reflectance(1/η)`); `nonlinear` makes the denominator `1 − ρ·Fdr_int`.
+//! - `thindielectric`: a thin pane, two-sided. With R = F(|cos θo|, η), reflection weighs
+//!   `R′ = 2R/(1 + R)` (the sum over inter-reflections) and light passes straight through
+//!   (`wi = −wo`) with `1 − R′`.
+//! - `blendbsdf`: `(1 − w)·first + w·second`, `w` the weight texture's scalar value clipped to
+//!   [0, 1] (so weight 0 is the first child), for diffuse parts and delta lobes alike.
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use std::f32::consts::FRAC_1_PI;
 
 use crate::fresnel::{FresnelModel, fresnel_dielectric};
+use crate::texture::Texture;
 
 /// A BSDF with its parameters in linear RGB.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Bsdf {
     /// Lambertian: `reflectance / π`.
-    Diffuse { reflectance: Vec3 },
+    Diffuse { reflectance: Texture },
     /// A smooth dielectric interface with exact Fresnel; `eta` = int_ior / ext_ior.
     Dielectric {
         eta: f32,
-        specular_reflectance: Vec3,
-        specular_transmittance: Vec3,
+        specular_reflectance: Texture,
+        specular_transmittance: Texture,
     },
     /// A smooth conductor with complex IOR `eta + i·k` per channel (relative to the exterior).
     /// `eta = None` is Mitsuba's `material="none"`: a perfect mirror (F = 1).
     Conductor {
         eta_k: Option<(Vec3, Vec3)>,
-        specular_reflectance: Vec3,
+        specular_reflectance: Texture,
     },
     /// Mitsuba's `twosided`: `front` on the normal's side, `back` (about −n) behind it.
     TwoSided { front: Box<Bsdf>, back: Box<Bsdf> },
+    /// Mitsuba's smooth `plastic` (module doc); `fdr_int` = Fdr(1/η).
+    Plastic {
+        eta: f32,
+        diffuse_reflectance: Texture,
+        specular_reflectance: Texture,
+        nonlinear: bool,
+        fdr_int: f32,
+    },
+    /// Mitsuba's `thindielectric` (module doc); `eta` = int_ior / ext_ior.
+    ThinDielectric {
+        eta: f32,
+        specular_reflectance: Texture,
+        specular_transmittance: Texture,
+    },
+    /// Mitsuba's `blendbsdf`: `(1 − w)·bsdfs[0] + w·bsdfs[1]`, `w` = `weight`'s scalar value.
+    Blend {
+        weight: Texture,
+        bsdfs: Box<[Bsdf; 2]>,
+    },
 }
+
+/// Mitsuba's fit of the diffuse Fresnel reflectance (the hemispherical average of F) for
+/// relative IOR `eta` (`fresnel_diffuse_reflectance`, after d'Eon & Irving for η < 1 and
+/// Egan & Hilgeman otherwise).
+#[must_use]
+pub fn fresnel_diffuse_reflectance(eta: f32) -> f32 {
+    if eta < 1.0 {
+        -1.4399 * eta * eta + 0.7099 * eta + 0.6681 + 0.0636 / eta
+    } else {
+        const C: [f32; 6] = [0.919_317, -3.4793, 6.753_35, -7.809_89, 4.985_54, -1.368_81];
+        let inv = 1.0 / eta;
+        let mut x = 1.0;
+        let mut sum = 0.0;
+        for c in C {
+            sum += c * x;
+            x *= inv;
+        }
+        sum
+    }
+}
+
+/// The most delta lobes one surface point may have (a blend of two two-lobe BSDFs).
+pub const MAX_LOBES: usize = 4;
+/// The most diffuse parts one surface point may have (a blend of two).
+pub const MAX_DIFFUSE_PARTS: usize = 2;
 
 /// The mirror direction of `wo` about `n`.
 #[inline]
@@ -79,19 +136,105 @@ pub enum Scatter {
     Diffuse { reflectance: Vec3, n: Vec3 },
     /// Up to two delta lobes (reflection, then refraction); zero-weight lobes are omitted.
     Specular { lobes: [Option<SpecularLobe>; 2] },
+    /// Diffuse parts lit by the lights and delta lobes traced, both (plastic, blendbsdf).
+    Mixed {
+        diffuse: [Option<DiffusePart>; MAX_DIFFUSE_PARTS],
+        lobes: [Option<SpecularLobe>; MAX_LOBES],
+    },
+}
+
+/// A diffuse part: `scale · cos θi/π` towards a light at `wi` on `n`'s side, times
+/// `1 − F(cos θi, coat_eta)` when a Fresnel coat covers it (plastic).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DiffusePart {
+    pub scale: Vec3,
+    pub n: Vec3,
+    pub coat_eta: Option<f32>,
+}
+
+impl DiffusePart {
+    /// The BSDF value times the cosine towards `wi`.
+    #[inline]
+    #[must_use]
+    pub fn eval(&self, wi: Vec3, fresnel: &impl FresnelModel) -> Vec3 {
+        let cos_i = self.n.dot(wi);
+        if cos_i <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let coat = self
+            .coat_eta
+            .map_or(1.0, |eta| 1.0 - fresnel.dielectric(cos_i, eta).f);
+        self.scale * (coat * cos_i * FRAC_1_PI)
+    }
+}
+
+/// The sum of the diffuse parts' values towards `wi`.
+#[must_use]
+pub fn diffuse_parts_eval(
+    parts: &[Option<DiffusePart>],
+    wi: Vec3,
+    fresnel: &impl FresnelModel,
+) -> Vec3 {
+    parts
+        .iter()
+        .flatten()
+        .fold(Vec3::ZERO, |acc, p| acc + p.eval(wi, fresnel))
+}
+
+/// A [`Scatter`] taken apart, for combining (blendbsdf): diffuse parts and delta lobes.
+#[derive(Clone, Copy, Debug, Default)]
+struct Parts {
+    diffuse: [Option<DiffusePart>; MAX_DIFFUSE_PARTS],
+    lobes: [Option<SpecularLobe>; MAX_LOBES],
+}
+
+impl Parts {
+    /// Adds `s` scaled by `w`; parts beyond the capacity (refused at load) are dropped.
+    fn add(&mut self, s: Scatter, w: f32) {
+        let mut push_part = |p: DiffusePart| {
+            if let Some(slot) = self.diffuse.iter_mut().find(|d| d.is_none()) {
+                *slot = Some(DiffusePart {
+                    scale: p.scale * w,
+                    ..p
+                });
+            }
+        };
+        let mut lobes_in: [Option<SpecularLobe>; MAX_LOBES] = [None; MAX_LOBES];
+        match s {
+            Scatter::Black => {}
+            Scatter::Diffuse { reflectance, n } => push_part(DiffusePart {
+                scale: reflectance,
+                n,
+                coat_eta: None,
+            }),
+            Scatter::Specular { lobes } => lobes_in[..2].copy_from_slice(&lobes),
+            Scatter::Mixed { diffuse, lobes } => {
+                diffuse.into_iter().flatten().for_each(&mut push_part);
+                lobes_in = lobes;
+            }
+        }
+        for lobe in lobes_in.into_iter().flatten() {
+            if let Some(slot) = self.lobes.iter_mut().find(|l| l.is_none()) {
+                *slot = Some(SpecularLobe {
+                    weight: lobe.weight * w,
+                    ..lobe
+                });
+            }
+        }
+    }
 }
 
 impl Bsdf {
     /// How light scatters towards `wo` at a point with unit shading normal `n`, with the Fresnel
     /// reflectance of `fresnel` (refray's is [`crate::fresnel::Exact`]).
     #[must_use]
-    pub fn scatter(&self, wo: Vec3, n: Vec3, fresnel: &impl FresnelModel) -> Scatter {
+    pub fn scatter(&self, wo: Vec3, n: Vec3, uv: Vec2, fresnel: &impl FresnelModel) -> Scatter {
         let cos_o = wo.dot(n);
         match self {
             Bsdf::Diffuse { reflectance } => {
                 if cos_o > 0.0 {
                     Scatter::Diffuse {
-                        reflectance: *reflectance,
+                        reflectance: reflectance.eval(uv),
                         n,
                     }
                 } else {
@@ -111,7 +254,7 @@ impl Bsdf {
                 };
                 let lobe = SpecularLobe {
                     wi: reflect(wo, n),
-                    weight: *specular_reflectance * f,
+                    weight: specular_reflectance.eval(uv) * f,
                 };
                 Scatter::Specular {
                     lobes: [Some(lobe), None],
@@ -125,20 +268,143 @@ impl Bsdf {
                 let fr = fresnel.dielectric(cos_o, *eta);
                 let r = (fr.f > 0.0).then(|| SpecularLobe {
                     wi: reflect(wo, n),
-                    weight: *specular_reflectance * fr.f,
+                    weight: specular_reflectance.eval(uv) * fr.f,
                 });
                 let t = (fr.f < 1.0).then(|| SpecularLobe {
                     wi: refract_with(wo, n, cos_o, fr.cos_theta_t, fr.eta_ti),
-                    weight: *specular_transmittance * ((1.0 - fr.f) * fr.eta_ti * fr.eta_ti),
+                    weight: specular_transmittance.eval(uv) * ((1.0 - fr.f) * fr.eta_ti * fr.eta_ti),
                 });
                 Scatter::Specular { lobes: [r, t] }
             }
             Bsdf::TwoSided { front, back } => {
                 if cos_o >= 0.0 {
-                    front.scatter(wo, n, fresnel)
+                    front.scatter(wo, n, uv, fresnel)
                 } else {
-                    back.scatter(wo, -n, fresnel)
+                    back.scatter(wo, -n, uv, fresnel)
                 }
+            }
+            Bsdf::Plastic {
+                eta,
+                diffuse_reflectance,
+                specular_reflectance,
+                nonlinear,
+                fdr_int,
+            } => {
+                if cos_o <= 0.0 {
+                    return Scatter::Black;
+                }
+                let f_o = fresnel.dielectric(cos_o, *eta).f;
+                let rho = diffuse_reflectance.eval(uv);
+                let denominator = if *nonlinear {
+                    Vec3::ONE - rho * *fdr_int
+                } else {
+                    Vec3::splat(1.0 - fdr_int)
+                };
+                let scale = rho / denominator * ((1.0 - f_o) / (eta * eta));
+                let mut lobes = [None; MAX_LOBES];
+                lobes[0] = (f_o > 0.0).then(|| SpecularLobe {
+                    wi: reflect(wo, n),
+                    weight: specular_reflectance.eval(uv) * f_o,
+                });
+                Scatter::Mixed {
+                    diffuse: [
+                        Some(DiffusePart {
+                            scale,
+                            n,
+                            coat_eta: Some(*eta),
+                        }),
+                        None,
+                    ],
+                    lobes,
+                }
+            }
+            Bsdf::ThinDielectric {
+                eta,
+                specular_reflectance,
+                specular_transmittance,
+            } => {
+                let r = fresnel.dielectric(cos_o.abs(), *eta).f;
+                // The sum over the pane's inter-reflections, as Mitsuba's thindielectric.
+                let r = r * 2.0 / (1.0 + r);
+                let t = 1.0 - r;
+                let reflected = (r > 0.0).then(|| SpecularLobe {
+                    wi: reflect(wo, n),
+                    weight: specular_reflectance.eval(uv) * r,
+                });
+                let passed = (t > 0.0).then(|| SpecularLobe {
+                    wi: -wo,
+                    weight: specular_transmittance.eval(uv) * t,
+                });
+                Scatter::Specular {
+                    lobes: [reflected, passed],
+                }
+            }
+            Bsdf::Blend { weight, bsdfs } => {
+                let w = weight.eval_1(uv).clamp(0.0, 1.0);
+                // Mitsuba's extremes select one child alone.
+                if w <= 0.0 {
+                    return bsdfs[0].scatter(wo, n, uv, fresnel);
+                }
+                if w >= 1.0 {
+                    return bsdfs[1].scatter(wo, n, uv, fresnel);
+                }
+                let mut parts = Parts::default();
+                parts.add(bsdfs[0].scatter(wo, n, uv, fresnel), 1.0 - w);
+                parts.add(bsdfs[1].scatter(wo, n, uv, fresnel), w);
+                Scatter::Mixed {
+                    diffuse: parts.diffuse,
+                    lobes: parts.lobes,
+                }
+            }
+        }
+    }
+
+    /// The most (diffuse parts, delta lobes) a surface point of this BSDF can have.
+    #[must_use]
+    pub fn capacity_needed(&self) -> (usize, usize) {
+        match self {
+            Bsdf::Diffuse { .. } => (1, 0),
+            Bsdf::Conductor { .. } => (0, 1),
+            Bsdf::Dielectric { .. } | Bsdf::ThinDielectric { .. } => (0, 2),
+            Bsdf::Plastic { .. } => (1, 1),
+            Bsdf::TwoSided { front, back } => {
+                let (f, b) = (front.capacity_needed(), back.capacity_needed());
+                (f.0.max(b.0), f.1.max(b.1))
+            }
+            Bsdf::Blend { bsdfs, .. } => {
+                let (a, b) = (bsdfs[0].capacity_needed(), bsdfs[1].capacity_needed());
+                (a.0 + b.0, a.1 + b.1)
+            }
+        }
+    }
+
+    /// Whether any parameter is a texture that varies over the surface (hits then need uv).
+    #[must_use]
+    pub fn uses_uv(&self) -> bool {
+        match self {
+            Bsdf::Diffuse { reflectance } => reflectance.varies(),
+            Bsdf::Conductor {
+                specular_reflectance,
+                ..
+            } => specular_reflectance.varies(),
+            Bsdf::Dielectric {
+                specular_reflectance,
+                specular_transmittance,
+                ..
+            }
+            | Bsdf::ThinDielectric {
+                specular_reflectance,
+                specular_transmittance,
+                ..
+            } => specular_reflectance.varies() || specular_transmittance.varies(),
+            Bsdf::Plastic {
+                diffuse_reflectance,
+                specular_reflectance,
+                ..
+            } => diffuse_reflectance.varies() || specular_reflectance.varies(),
+            Bsdf::TwoSided { front, back } => front.uses_uv() || back.uses_uv(),
+            Bsdf::Blend { weight, bsdfs } => {
+                weight.varies() || bsdfs[0].uses_uv() || bsdfs[1].uses_uv()
             }
         }
     }
@@ -164,15 +430,15 @@ mod tests {
     #[test]
     fn one_sided_diffuse_is_black_from_behind() {
         let b = Bsdf::Diffuse {
-            reflectance: Vec3::splat(0.5),
+            reflectance: Vec3::splat(0.5).into(),
         };
-        assert_eq!(b.scatter(-Vec3::Z, Vec3::Z, &Exact), Scatter::Black);
+        assert_eq!(b.scatter(-Vec3::Z, Vec3::Z, Vec2::ZERO, &Exact), Scatter::Black);
         let two = Bsdf::TwoSided {
             front: Box::new(b.clone()),
             back: Box::new(b),
         };
         assert_eq!(
-            two.scatter(-Vec3::Z, Vec3::Z, &Exact),
+            two.scatter(-Vec3::Z, Vec3::Z, Vec2::ZERO, &Exact),
             Scatter::Diffuse {
                 reflectance: Vec3::splat(0.5),
                 n: -Vec3::Z
@@ -184,13 +450,13 @@ mod tests {
     fn dielectric_lobes_sum_to_one_before_eta_scaling() {
         let b = Bsdf::Dielectric {
             eta: 1.5,
-            specular_reflectance: Vec3::ONE,
-            specular_transmittance: Vec3::ONE,
+            specular_reflectance: Vec3::ONE.into(),
+            specular_transmittance: Vec3::ONE.into(),
         };
         let wo = Vec3::new(0.6, 0.0, 0.8);
         let Scatter::Specular {
             lobes: [Some(r), Some(t)],
-        } = b.scatter(wo, Vec3::Z, &Exact)
+        } = b.scatter(wo, Vec3::Z, Vec2::ZERO, &Exact)
         else {
             panic!()
         };

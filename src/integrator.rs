@@ -6,6 +6,8 @@
 //!   `ρ/π · |cos θi| · I / d²` for each unoccluded light, and the path ends there.
 //! * At a conductor or dielectric, every non-zero specular lobe is traced (both reflection and
 //!   refraction at a dielectric: deterministic splitting, no Russian roulette, no clamping).
+//! * A BSDF with both (plastic, blendbsdf) does both: its diffuse parts are lit by the point
+//!   lights, and its specular lobes are traced while bounces are left.
 //! * `max_depth` bounds the number of specular bounces: a path that would need one more
 //!   contributes 0.
 //!
@@ -13,10 +15,10 @@
 //! [`offset_ray_origin`], on the side of the geometric normal they leave through; shadow rays end
 //! exactly at the light (`t_max = 1` on the unnormalized direction).
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 use crate::accel::Intersector;
-use crate::bsdf::{Bsdf, Scatter, diffuse_eval};
+use crate::bsdf::{Bsdf, Scatter, diffuse_eval, diffuse_parts_eval};
 use crate::fresnel::{Exact, FresnelModel};
 use crate::ray::{Ray, offset_ray_origin};
 use crate::scene::{Interaction, Scene};
@@ -63,10 +65,10 @@ pub trait Policy: Sync {
         dist2
     }
 
-    /// What `bsdf` does towards `wo` about the shading normal `n`.
+    /// What `bsdf` does towards `wo` about the shading normal `n`, at texture coordinates `uv`.
     #[inline(always)]
-    fn scatter(&self, bsdf: &Bsdf, wo: Vec3, n: Vec3) -> Scatter {
-        bsdf.scatter(wo, n, self.fresnel())
+    fn scatter(&self, bsdf: &Bsdf, wo: Vec3, n: Vec3, uv: Vec2) -> Scatter {
+        bsdf.scatter(wo, n, uv, self.fresnel())
     }
 }
 
@@ -129,7 +131,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
         let it = self.scene.interaction(ray, &hit);
         let wo = -ray.d;
         let bsdf = self.scene.bsdf(it.shape);
-        match self.policy.scatter(bsdf, wo, it.n_shading) {
+        match self.policy.scatter(bsdf, wo, it.n_shading, it.uv) {
             Scatter::Black => Vec3::ZERO,
             Scatter::Diffuse { reflectance, n } => {
                 let mut l = Vec3::ZERO;
@@ -166,6 +168,51 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 }
                 l
             }
+            Scatter::Mixed { diffuse, lobes } => {
+                let mut l = self.direct_light(&it, counts, |wi| {
+                    diffuse_parts_eval(&diffuse, wi, self.policy.fresnel())
+                });
+                if depth >= self.scene.max_depth {
+                    return l;
+                }
+                for lobe in lobes.into_iter().flatten() {
+                    if lobe.weight == Vec3::ZERO {
+                        continue;
+                    }
+                    let o = self.policy.spawn_origin(&it, lobe.wi);
+                    let next = Ray::new(o, lobe.wi);
+                    counts.specular += 1;
+                    l += lobe.weight * self.radiance(&next, f32::INFINITY, depth + 1, counts);
+                }
+                l
+            }
         }
+    }
+
+    /// The light reflected at `it` from every unoccluded point light, `f(wi)` being the BSDF
+    /// value times the cosine towards the light (the diffuse arm's loop, for mixed BSDFs).
+    fn direct_light(
+        &self,
+        it: &Interaction,
+        counts: &mut RayCounts,
+        f: impl Fn(Vec3) -> Vec3,
+    ) -> Vec3 {
+        let mut l = Vec3::ZERO;
+        for light in &self.scene.lights {
+            let to_light = light.position - it.p;
+            let dist2 = to_light.length_squared();
+            let wi = to_light / dist2.sqrt();
+            let f = f(wi);
+            if f == Vec3::ZERO {
+                continue;
+            }
+            let o = self.policy.spawn_origin(it, wi);
+            let shadow = Ray::new(o, light.position - o);
+            counts.shadow += 1;
+            if !self.accel.occluded(&shadow, 1.0) {
+                l += f * light.intensity / self.policy.falloff(dist2);
+            }
+        }
+        l
     }
 }

@@ -7,7 +7,7 @@
 //!   behind the `embree` feature);
 //! - [`shape`]: robust sphere and triangle tests, surface points with error bounds;
 //! - [`ray`]: rays, error bounds and spawned-ray offsets;
-//! - [`bsdf`], [`fresnel`], [`light`]: what a surface and a light do;
+//! - [`bsdf`], [`texture`], [`fresnel`], [`light`]: what a surface and a light do;
 //! - [`integrator`]: where a ray gets its colour (Whitted radiance);
 //! - [`render`]: pixels, samples, tiles, threads; [`output`]: EXR, PNG and JSON files;
 //! - [`conventions`]: quantities shared with the Python validation (`conventions.json`).
@@ -37,3 +37,4 @@ pub mod render;
 pub mod scene;
 pub mod shape;
 pub mod testing;
+pub mod texture;

@@ -129,6 +129,10 @@ pub enum Mutation {
     #[value(name = "falloff_1_over_d")]
     #[serde(rename = "falloff_1_over_d")]
     Falloff1OverD,
+    /// Plastic's diffuse base lacks the 1/(1 − Fdr_int) of light reflected inside the coat.
+    #[value(name = "plastic_no_internal_reflection")]
+    #[serde(rename = "plastic_no_internal_reflection")]
+    PlasticNoInternalReflection,
 }
 
 /// The method choices of one render.
@@ -241,8 +245,14 @@ impl Policy for Variants {
     }
 
     #[cfg(feature = "mutations")]
-    fn scatter(&self, bsdf: &crate::bsdf::Bsdf, wo: Vec3, n: Vec3) -> crate::bsdf::Scatter {
-        let scatter = bsdf.scatter(wo, n, self.fresnel());
+    fn scatter(
+        &self,
+        bsdf: &crate::bsdf::Bsdf,
+        wo: Vec3,
+        n: Vec3,
+        uv: glam::Vec2,
+    ) -> crate::bsdf::Scatter {
+        let scatter = bsdf.scatter(wo, n, uv, self.fresnel());
         match self.methods.mutation {
             Some(m) => mutate(m, bsdf, wo, n, scatter),
             None => scatter,
@@ -260,6 +270,16 @@ fn mutate(
     scatter: crate::bsdf::Scatter,
 ) -> crate::bsdf::Scatter {
     use crate::bsdf::{Bsdf, Scatter};
+    if let (Mutation::PlasticNoInternalReflection, Bsdf::Plastic { fdr_int, .. }) = (m, bsdf) {
+        let Scatter::Mixed { mut diffuse, lobes } = scatter else {
+            return scatter;
+        };
+        // Drop the 1/(1 − Fdr_int) of light reflected back inside the coat.
+        for part in diffuse.iter_mut().flatten() {
+            part.scale *= 1.0 - fdr_int;
+        }
+        return Scatter::Mixed { diffuse, lobes };
+    }
     let Bsdf::Dielectric { eta, .. } = bsdf else {
         return scatter;
     };

@@ -42,6 +42,7 @@ fn scene(
             flip_normals: flip,
             first_prim: 0,
             vertex_normals: None,
+                uv: refray::scene::SurfaceUv::Barycentric,
         }],
         bsdfs: vec![bsdf],
         lights,
@@ -81,7 +82,7 @@ fn furnace_sphere_is_uniform() {
                 center: c,
                 radius: r,
             })],
-            Bsdf::Diffuse { reflectance: rho },
+            Bsdf::Diffuse { reflectance: rho.into() },
             true,
             vec![PointLight {
                 position: c,
@@ -133,7 +134,7 @@ fn lit_plane_matches_closed_form() {
     let s = scene(
         cam,
         prims,
-        Bsdf::Diffuse { reflectance: rho },
+        Bsdf::Diffuse { reflectance: rho.into() },
         false,
         vec![light],
     );
@@ -185,8 +186,8 @@ fn images_are_deterministic_across_threads_and_intersectors() {
         prims,
         Bsdf::Dielectric {
             eta: 1.5,
-            specular_reflectance: Vec3::ONE,
-            specular_transmittance: Vec3::ONE,
+            specular_reflectance: Vec3::ONE.into(),
+            specular_transmittance: Vec3::ONE.into(),
         },
         false,
         vec![],

@@ -201,11 +201,11 @@ proptest! {
     ) {
         let bsdf = Bsdf::Dielectric {
             eta,
-            specular_reflectance: Vec3::ONE,
-            specular_transmittance: Vec3::ONE,
+            specular_reflectance: Vec3::ONE.into(),
+            specular_transmittance: Vec3::ONE.into(),
         };
         prop_assume!(wo.dot(n) != 0.0);
-        let Scatter::Specular { lobes: [r, t] } = bsdf.scatter(wo, n, &Exact) else {
+        let Scatter::Specular { lobes: [r, t] } = bsdf.scatter(wo, n, glam::Vec2::ZERO, &Exact) else {
             return Err(TestCaseError::fail("a dielectric scatters specularly"));
         };
         let (eta_i, eta_t) = iors(wo, n, eta);

@@ -109,21 +109,21 @@ fn seed_room_loads_as_written() {
     assert_eq!(
         bsdf("left_wall"),
         Bsdf::Diffuse {
-            reflectance: Vec3::new(0.75, 0.15, 0.15)
+            reflectance: Vec3::new(0.75, 0.15, 0.15).into()
         }
     );
     assert_eq!(
         bsdf("floor"),
         Bsdf::Diffuse {
-            reflectance: Vec3::splat(0.75)
+            reflectance: Vec3::splat(0.75).into()
         }
     );
     assert_eq!(
         bsdf("glass_sphere"),
         Bsdf::Dielectric {
             eta: 1.5,
-            specular_reflectance: Vec3::ONE,
-            specular_transmittance: Vec3::ONE
+            specular_reflectance: Vec3::ONE.into(),
+            specular_transmittance: Vec3::ONE.into()
         }
     );
     assert_eq!(
@@ -133,13 +133,13 @@ fn seed_room_loads_as_written() {
                 refray::conventions::get().conductors.gold.eta(),
                 refray::conventions::get().conductors.gold.k()
             )),
-            specular_reflectance: Vec3::ONE
+            specular_reflectance: Vec3::ONE.into()
         }
     );
     assert_eq!(
         bsdf("tetrahedron"),
         Bsdf::Diffuse {
-            reflectance: Vec3::new(0.94, 0.75, 0.31)
+            reflectance: Vec3::new(0.94, 0.75, 0.31).into()
         }
     );
 
@@ -194,7 +194,7 @@ fn defines_override_defaults() {
 fn parameters_substitute_longest_name_first_and_keep_escaped_dollars() {
     let s = load(&scene(
         r#"<default name="r" value="0.25"/>
-        <default name="rr" value="9"/>
+        <default name="rr" value="0.5"/>
         <shape type="sphere" id="a\$r">
             <bsdf type="diffuse"><rgb name="reflectance" value="$r, $rr, 1"/></bsdf>
         </shape>"#,
@@ -202,7 +202,7 @@ fn parameters_substitute_longest_name_first_and_keep_escaped_dollars() {
     assert_eq!(
         s.bsdf(0),
         &Bsdf::Diffuse {
-            reflectance: Vec3::new(0.25, 9.0, 1.0)
+            reflectance: Vec3::new(0.25, 0.5, 1.0).into()
         }
     );
     assert_eq!(s.shapes[0].name, "a$r");
@@ -330,13 +330,13 @@ fn shapes_without_bsdf_get_mitsubas_default_diffuse_and_refs_are_shared() {
     assert_eq!(
         s.bsdf(0),
         &Bsdf::Diffuse {
-            reflectance: Vec3::splat(0.5)
+            reflectance: Vec3::splat(0.5).into()
         }
     );
     assert_eq!(s.shapes[1].bsdf, s.shapes[2].bsdf);
     let mirror = Bsdf::Conductor {
         eta_k: None,
-        specular_reflectance: Vec3::ONE,
+        specular_reflectance: Vec3::ONE.into(),
     };
     assert_eq!(
         s.bsdf(1),
@@ -363,7 +363,7 @@ fn named_iors_and_float_colors() {
         panic!()
     };
     assert_eq!(eta, 2.419f32 / 1.333f32);
-    assert_eq!(specular_transmittance, Vec3::splat(0.5));
+    assert_eq!(specular_transmittance, Vec3::splat(0.5).into());
     let Bsdf::Dielectric { eta, .. } = s.bsdf(1).clone() else {
         panic!()
     };

@@ -46,6 +46,7 @@ fn test_scene() -> Scene {
                 flip_normals: false,
                 first_prim: 0,
                 vertex_normals: None,
+                uv: refray::scene::SurfaceUv::Barycentric,
             },
             Shape {
                 name: "matte".into(),
@@ -53,16 +54,17 @@ fn test_scene() -> Scene {
                 flip_normals: false,
                 first_prim: 1,
                 vertex_normals: None,
+                uv: refray::scene::SurfaceUv::Barycentric,
             },
         ],
         bsdfs: vec![
             Bsdf::Dielectric {
                 eta: 1.5,
-                specular_reflectance: Vec3::ONE,
-                specular_transmittance: Vec3::ONE,
+                specular_reflectance: Vec3::ONE.into(),
+                specular_transmittance: Vec3::ONE.into(),
             },
             Bsdf::Diffuse {
-                reflectance: Vec3::new(0.7, 0.3, 0.2),
+                reflectance: Vec3::new(0.7, 0.3, 0.2).into(),
             },
         ],
         lights: vec![PointLight {

@@ -3,6 +3,15 @@
 //! A [`Scene`] is plain data, built by the Mitsuba XML loader ([`xml`]) or by hand in tests. All
 //! transforms are baked: primitives hold world-space geometry. Each primitive belongs to one
 //! [`Shape`] (one XML `<shape>`), which names its BSDF and, for meshes, its vertex normals.
+//!
+//! Surface points carry Mitsuba 3.9.1's uv parameterization ([`SurfaceUv`]) when their BSDF
+//! has a texture that varies (and only then, so untextured scenes pay nothing for it):
+//! - **sphere** (`sphere.cpp`): the direction d of the hit from the centre in the sphere's
+//!   object frame, `u = φ/2π` with `φ = atan2(d_y, d_x)` in [0, 2π), `v = θ/π` with
+//!   `θ = acos(d_z)`; v = 0 at the object's +Z pole;
+//! - **meshes** (`mesh.cpp`): the vertex uvs interpolated with the hit's barycentrics, or the
+//!   barycentrics `(b1, b2)` themselves when the mesh has none; a `rectangle`'s vertex i has
+//!   uv `(i & 1, i >> 1 & 1)`.
 
 pub mod error;
 pub mod ior;
@@ -13,7 +22,7 @@ pub mod xml;
 
 pub use error::{SceneError, SceneErrorKind};
 
-use glam::Vec3;
+use glam::{DMat3, DVec3, Vec2, Vec3};
 
 use crate::accel::Hit;
 use crate::bsdf::Bsdf;
@@ -36,6 +45,48 @@ pub struct Shape {
     /// Per-triangle vertex normals (unit, world space) for smooth shading, indexed by
     /// `prim − first_prim`; `None` shades with the geometric normal.
     pub vertex_normals: Option<Vec<[Vec3; 3]>>,
+    /// How hits on this shape get their uv.
+    pub uv: SurfaceUv,
+}
+
+/// A shape's uv parameterization (module doc).
+#[derive(Clone, Debug, PartialEq)]
+pub enum SurfaceUv {
+    /// A mesh without texture coordinates: uv = (b1, b2), Mitsuba's fallback.
+    Barycentric,
+    /// Per-triangle vertex uvs, indexed by `prim − first_prim`.
+    PerVertex(Vec<[Vec2; 3]>),
+    /// A sphere: spherical coordinates of the hit in the sphere's object frame, whose axes
+    /// are the rows of `object_from_world` (the inverse of `to_world`'s rotation).
+    Sphere { object_from_world: DMat3 },
+}
+
+impl SurfaceUv {
+    /// The uv of a hit at `p` (barycentrics `b1`, `b2` of the shape's `local`-th triangle, or
+    /// a point of the sphere of centre `center`).
+    #[must_use]
+    pub fn eval(&self, local: usize, b1: f32, b2: f32, p: Vec3, center: Vec3) -> Vec2 {
+        match self {
+            SurfaceUv::Barycentric => Vec2::new(b1, b2),
+            SurfaceUv::PerVertex(uvs) => {
+                let [t0, t1, t2] = uvs[local];
+                (1.0 - b1 - b2) * t0 + b1 * t1 + b2 * t2
+            }
+            SurfaceUv::Sphere { object_from_world } => {
+                let d: DVec3 = *object_from_world * (p.as_dvec3() - center.as_dvec3());
+                let d = d.normalize_or(DVec3::Z);
+                let mut phi = d.y.atan2(d.x);
+                if phi < 0.0 {
+                    phi += std::f64::consts::TAU;
+                }
+                let theta = d.z.clamp(-1.0, 1.0).acos();
+                Vec2::new(
+                    (phi / std::f64::consts::TAU) as f32,
+                    (theta / std::f64::consts::PI) as f32,
+                )
+            }
+        }
+    }
 }
 
 /// Everything needed to render an image.
@@ -68,6 +119,8 @@ pub struct Interaction {
     pub n_geo: Vec3,
     /// Unit shading normal (interpolated vertex normal, or `n_geo`).
     pub n_shading: Vec3,
+    /// Mitsuba's uv of the point, when the shape's BSDF has a texture that varies; else 0.
+    pub uv: Vec2,
     /// Index into `Scene::shapes`.
     pub shape: u32,
 }
@@ -94,11 +147,22 @@ impl Scene {
             n_geo = -n_geo;
             n_shading = -n_shading;
         }
+        let uv = if self.bsdfs[shape.bsdf as usize].uses_uv() {
+            let center = match prim {
+                Primitive::Sphere(s) => s.center,
+                Primitive::Triangle(_) => Vec3::ZERO,
+            };
+            let local = (hit.prim - shape.first_prim) as usize;
+            shape.uv.eval(local, hit.hit.b1, hit.hit.b2, sp.p, center)
+        } else {
+            Vec2::ZERO
+        };
         Interaction {
             p: sp.p,
             p_error: sp.p_error,
             n_geo,
             n_shading,
+            uv,
             shape: shape_id,
         }
     }

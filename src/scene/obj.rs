@@ -15,12 +15,15 @@
 //!   the vertex (Thürmer & Wüthrich 1998, Mitsuba's `recompute_vertex_normals`); degenerate
 //!   faces contribute nothing, and a vertex whose sum is zero gets Mitsuba's placeholder (1,0,0).
 //! - `face_normals = true` discards vertex normals and shades with the face normal.
+//! - Texture coordinates (`vt`) are per corner; with `flip_tex_coords` (Mitsuba's default)
+//!   v becomes 1 − v. A file whose faces name `vt` for some corners and not for others is
+//!   refused.
 
 use std::collections::HashMap;
 use std::io::Cursor;
 use std::path::Path;
 
-use glam::{DMat4, DVec3, Vec3};
+use glam::{DMat4, DVec2, DVec3, Vec2, Vec3};
 
 use super::transform::normal_matrix;
 
@@ -30,6 +33,8 @@ use super::transform::normal_matrix;
 pub struct ObjMesh {
     pub triangles: Vec<[Vec3; 3]>,
     pub vertex_normals: Option<Vec<[Vec3; 3]>>,
+    /// Per-corner texture coordinates, when the file has them.
+    pub vertex_uvs: Option<Vec<[Vec2; 3]>>,
 }
 
 /// Why an OBJ file could not be used.
@@ -42,7 +47,12 @@ pub enum ObjError {
 }
 
 /// Loads `path` as Mitsuba's `obj` shape with the given `to_world` and `face_normals`.
-pub fn load_obj(path: &Path, to_world: &DMat4, face_normals: bool) -> Result<ObjMesh, ObjError> {
+pub fn load_obj(
+    path: &Path,
+    to_world: &DMat4,
+    face_normals: bool,
+    flip_tex_coords: bool,
+) -> Result<ObjMesh, ObjError> {
     let bytes = std::fs::read(path)
         .map_err(|e| ObjError::Io(format!("cannot read OBJ file {}: {e}", path.display())))?;
     let text = String::from_utf8_lossy(&bytes);
@@ -70,6 +80,8 @@ pub fn load_obj(path: &Path, to_world: &DMat4, face_normals: bool) -> Result<Obj
     // Per corner: the index of its distinct mesh vertex and its normal from the file (if any).
     let mut corner_vertex = Vec::new();
     let mut corner_normal = Vec::new();
+    let mut corner_uv: Vec<Vec2> = Vec::new();
+    let mut corners_without_uv = 0usize;
     let mut vertex_ids: HashMap<(usize, u32, u32, u32), u32> = HashMap::new();
     let mut vertex_pos: Vec<Vec3> = Vec::new();
 
@@ -134,6 +146,23 @@ pub fn load_obj(path: &Path, to_world: &DMat4, face_normals: bool) -> Result<Obj
                         })?;
                     corner_normal.push(*n);
                 }
+                match mesh.texcoord_indices.get(c) {
+                    Some(&t) => {
+                        let t = t as usize;
+                        let Some(uv) = mesh.texcoords.get(2 * t..2 * t + 2) else {
+                            return Err(ObjError::Invalid(
+                                "face refers to a missing texture coordinate".into(),
+                            ));
+                        };
+                        let v = if flip_tex_coords {
+                            1.0 - f64::from(uv[1])
+                        } else {
+                            f64::from(uv[1])
+                        };
+                        corner_uv.push(DVec2::new(f64::from(uv[0]), v).as_vec2());
+                    }
+                    None => corners_without_uv += 1,
+                }
             }
             triangles.push(p);
         }
@@ -145,6 +174,14 @@ pub fn load_obj(path: &Path, to_world: &DMat4, face_normals: bool) -> Result<Obj
         )));
     }
 
+    if !corner_uv.is_empty() && corners_without_uv > 0 {
+        return Err(ObjError::Invalid(
+            "some face corners have texture coordinates (v/vt) and others do not; give every corner one or none"
+                .into(),
+        ));
+    }
+    let vertex_uvs = (!corner_uv.is_empty())
+        .then(|| corner_uv.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect());
     let vertex_normals = if face_normals {
         None
     } else if !corner_normal.is_empty() {
@@ -172,6 +209,7 @@ pub fn load_obj(path: &Path, to_world: &DMat4, face_normals: bool) -> Result<Obj
     Ok(ObjMesh {
         triangles,
         vertex_normals,
+        vertex_uvs,
     })
 }
 

@@ -1,9 +1,11 @@
-//! The `<bsdf>` family: `diffuse`, `dielectric`, `conductor` and `twosided`.
+//! The `<bsdf>` family: `diffuse`, `dielectric`, `conductor`, `twosided`, `plastic`,
+//! `thindielectric` and `blendbsdf`.
 //!
 //! Each function reads one plugin's properties into a [`Bsdf`]. Mitsuba 3.9.1 conventions
 //! followed (its plugins of the same names; defaults in [`defaults`]):
-//! - **Colours** are `<rgb>` or `<float>`, non-negative; spectra and textures are refused by
-//!   the syntax.
+//! - **Colours** are `<rgb>` or `<float>`, non-negative, or textures
+//!   ([`textures::colour`]); an `<rgb>` reflectance outside [0, 1] is refused, as Mitsuba
+//!   does; spectra are refused by the syntax.
 //! - **diffuse**: `reflectance` 0.5. A shape without a BSDF gets this same diffuse.
 //! - **dielectric**: `int_ior` bk7 (1.5046) and `ext_ior` air (1.000277) by default, each a
 //!   number or a name from Mitsuba's IOR table ([`crate::scene::ior`]), positive; the relative
@@ -13,16 +15,25 @@
 //!   data and refused.
 //! - **twosided**: one BSDF for both sides, or front and back. Like Mitsuba, nesting a BSDF
 //!   with transmission (a dielectric) is refused unless `allow_transmission` is set.
+//! - **plastic**: `int_ior` polypropylene (1.49), `ext_ior` air, `diffuse_reflectance` 0.5,
+//!   `specular_reflectance` 1, `nonlinear` false; Fdr_int = Fdr(1/η) computed once, in f32.
+//! - **thindielectric**: the parameters and defaults of `dielectric`.
+//! - **blendbsdf**: exactly two nested BSDFs and a **required** `weight` (a `<float>` or a
+//!   texture, read as a scalar): Mitsuba's documentation gives it a default of 0.5, but its
+//!   code has none and refuses a blend without one. Nested blends may hold at most
+//!   [`MAX_LOBES`] delta lobes and [`MAX_DIFFUSE_PARTS`] diffuse parts in all.
 
 use glam::Vec3;
 
 use super::defaults;
 use super::props::{IorSpec, Props, Rgb};
 use super::syntax::{Child, Node, error};
+use super::textures::{self, Nested};
 use super::{Interp, Result};
-use crate::bsdf::Bsdf;
+use crate::bsdf::{Bsdf, MAX_DIFFUSE_PARTS, MAX_LOBES, fresnel_diffuse_reflectance};
 use crate::scene::error::SceneErrorKind as Kind;
 use crate::scene::ior::{ior_names, lookup_ior};
+use crate::texture::Texture;
 
 /// `diffuse`: a Lambertian reflector.
 pub(super) fn diffuse<'n>(
@@ -30,16 +41,24 @@ pub(super) fn diffuse<'n>(
     node: &'n Node,
     mut props: Props<'n>,
 ) -> Result<Bsdf> {
-    let reflectance = props.nonnegative_rgb("reflectance", defaults::DIFFUSE_REFLECTANCE)?;
+    let mut nested = Nested::new(node);
+    let reflectance = textures::colour(
+        ld,
+        &mut props,
+        &mut nested,
+        "reflectance",
+        defaults::DIFFUSE_REFLECTANCE,
+        true,
+    )?;
     props.finish(&["reflectance"])?;
-    ld.no_children(node)?;
+    nested.finish(ld)?;
     Ok(Bsdf::Diffuse { reflectance })
 }
 
 /// The BSDF Mitsuba gives a shape that has none: a default `diffuse`.
 pub(super) fn default_diffuse() -> Bsdf {
     Bsdf::Diffuse {
-        reflectance: Vec3::splat(defaults::DIFFUSE_REFLECTANCE),
+        reflectance: Vec3::splat(defaults::DIFFUSE_REFLECTANCE).into(),
     }
 }
 
@@ -49,24 +68,233 @@ pub(super) fn dielectric<'n>(
     node: &'n Node,
     mut props: Props<'n>,
 ) -> Result<Bsdf> {
-    let int_ior = ior(&mut props, "int_ior", defaults::DIELECTRIC_INT_IOR)?;
-    let ext_ior = ior(&mut props, "ext_ior", defaults::DIELECTRIC_EXT_IOR)?;
-    let specular_reflectance =
-        props.nonnegative_rgb("specular_reflectance", defaults::SPECULAR_REFLECTANCE)?;
-    let specular_transmittance =
-        props.nonnegative_rgb("specular_transmittance", defaults::SPECULAR_TRANSMITTANCE)?;
-    props.finish(&[
-        "int_ior",
-        "ext_ior",
-        "specular_reflectance",
-        "specular_transmittance",
-    ])?;
-    ld.no_children(node)?;
+    let (eta, specular_reflectance, specular_transmittance) = dielectric_params(
+        ld,
+        node,
+        &mut props,
+        defaults::DIELECTRIC_INT_IOR,
+        defaults::DIELECTRIC_EXT_IOR,
+    )?;
+    props.finish(&DIELECTRIC_PROPERTIES)?;
     Ok(Bsdf::Dielectric {
-        eta: int_ior / ext_ior,
+        eta,
         specular_reflectance,
         specular_transmittance,
     })
+}
+
+/// The properties of `dielectric` and `thindielectric`.
+const DIELECTRIC_PROPERTIES: [&str; 4] = [
+    "int_ior",
+    "ext_ior",
+    "specular_reflectance",
+    "specular_transmittance",
+];
+
+/// η = int_ior/ext_ior and the two tints of a (thin) dielectric; refuses unused children.
+fn dielectric_params<'n>(
+    ld: &mut Interp<'n>,
+    node: &'n Node,
+    props: &mut Props<'n>,
+    int_default: &str,
+    ext_default: &str,
+) -> Result<(f32, Texture, Texture)> {
+    let int_ior = ior(props, "int_ior", int_default)?;
+    let ext_ior = ior(props, "ext_ior", ext_default)?;
+    let mut nested = Nested::new(node);
+    let specular_reflectance = textures::colour(
+        ld,
+        props,
+        &mut nested,
+        "specular_reflectance",
+        defaults::SPECULAR_REFLECTANCE,
+        true,
+    )?;
+    let specular_transmittance = textures::colour(
+        ld,
+        props,
+        &mut nested,
+        "specular_transmittance",
+        defaults::SPECULAR_TRANSMITTANCE,
+        true,
+    )?;
+    nested.finish(ld)?;
+    Ok((
+        int_ior / ext_ior,
+        specular_reflectance,
+        specular_transmittance,
+    ))
+}
+
+/// `thindielectric`: a thin pane of dielectric, reflecting and passing light straight through.
+pub(super) fn thindielectric<'n>(
+    ld: &mut Interp<'n>,
+    node: &'n Node,
+    mut props: Props<'n>,
+) -> Result<Bsdf> {
+    let (eta, specular_reflectance, specular_transmittance) = dielectric_params(
+        ld,
+        node,
+        &mut props,
+        defaults::THIN_INT_IOR,
+        defaults::THIN_EXT_IOR,
+    )?;
+    props.finish(&DIELECTRIC_PROPERTIES)?;
+    Ok(Bsdf::ThinDielectric {
+        eta,
+        specular_reflectance,
+        specular_transmittance,
+    })
+}
+
+/// `plastic`: a smooth Fresnel coat over a diffuse base.
+pub(super) fn plastic<'n>(
+    ld: &mut Interp<'n>,
+    node: &'n Node,
+    mut props: Props<'n>,
+) -> Result<Bsdf> {
+    let int_ior = ior(&mut props, "int_ior", defaults::PLASTIC_INT_IOR)?;
+    let ext_ior = ior(&mut props, "ext_ior", defaults::PLASTIC_EXT_IOR)?;
+    let nonlinear = props.get_or("nonlinear", defaults::PLASTIC_NONLINEAR)?;
+    let mut nested = Nested::new(node);
+    let diffuse_reflectance = textures::colour(
+        ld,
+        &mut props,
+        &mut nested,
+        "diffuse_reflectance",
+        defaults::PLASTIC_DIFFUSE_REFLECTANCE,
+        true,
+    )?;
+    let specular_reflectance = textures::colour(
+        ld,
+        &mut props,
+        &mut nested,
+        "specular_reflectance",
+        defaults::SPECULAR_REFLECTANCE,
+        true,
+    )?;
+    props.finish(&[
+        "int_ior",
+        "ext_ior",
+        "diffuse_reflectance",
+        "specular_reflectance",
+        "nonlinear",
+    ])?;
+    nested.finish(ld)?;
+    let eta = int_ior / ext_ior;
+    Ok(Bsdf::Plastic {
+        eta,
+        diffuse_reflectance,
+        specular_reflectance,
+        nonlinear,
+        fdr_int: fresnel_diffuse_reflectance(1.0 / eta),
+    })
+}
+
+/// `blendbsdf`: `(1 − weight)·first + weight·second`.
+pub(super) fn blendbsdf<'n>(
+    ld: &mut Interp<'n>,
+    node: &'n Node,
+    mut props: Props<'n>,
+) -> Result<Bsdf> {
+    let mut children = Vec::new();
+    let mut weight_child = None;
+    for c in &node.children {
+        let is_weight = match c {
+            Child::Object(n) => n.tag == "texture",
+            Child::Ref(r) => r.name.as_deref() == Some("weight"),
+        };
+        if is_weight {
+            weight_child = Some(c);
+            continue;
+        }
+        if let Child::Object(n) = c
+            && n.tag != "bsdf"
+        {
+            return Err(n.err(
+                ld.file,
+                Kind::UnknownProperty,
+                format!(
+                    "unexpected {} inside {}; it holds two BSDFs and a weight",
+                    n.desc, node.desc
+                ),
+            ));
+        }
+        if children.len() == 2 {
+            let (loc, desc) = c.loc_desc();
+            return Err(error(
+                ld.file,
+                Kind::InvalidValue,
+                loc,
+                desc,
+                "a blendbsdf holds exactly two nested BSDFs",
+            ));
+        }
+        children.push(ld.bsdf_child(c, node)?);
+    }
+    let weight = match (weight_child, props.get::<f64>("weight")?) {
+        (Some(c), None) => {
+            if let Child::Object(n) = c
+                && n.name.as_deref() != Some("weight")
+            {
+                return Err(n.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    "a texture inside a blendbsdf must be its weight (name=\"weight\")",
+                ));
+            }
+            ld.texture_child(c, node)?
+        }
+        (None, Some((w, _))) => Texture::Constant(Vec3::splat(w as f32)),
+        (Some(c), Some(_)) => {
+            let (loc, desc) = c.loc_desc();
+            return Err(error(
+                ld.file,
+                Kind::InvalidValue,
+                loc,
+                desc,
+                "\"weight\" is given twice (as a property and as a texture)",
+            ));
+        }
+        (None, None) => {
+            return Err(node.err(
+                ld.file,
+                Kind::Missing,
+                "a blendbsdf needs a weight (<float name=\"weight\"> or a texture): Mitsuba's \
+                 code has no default for it, whatever its documentation says",
+            ));
+        }
+    };
+    props.finish(&["weight"])?;
+    let [first, second] = children[..] else {
+        return Err(node.err(
+            ld.file,
+            Kind::Missing,
+            format!(
+                "a blendbsdf needs two nested BSDFs, found {}",
+                children.len()
+            ),
+        ));
+    };
+    let bsdf = Bsdf::Blend {
+        weight,
+        bsdfs: Box::new([
+            ld.bsdfs[first as usize].clone(),
+            ld.bsdfs[second as usize].clone(),
+        ]),
+    };
+    let (parts, lobes) = bsdf.capacity_needed();
+    if parts > MAX_DIFFUSE_PARTS || lobes > MAX_LOBES {
+        return Err(node.err(
+            ld.file,
+            Kind::Unsupported,
+            format!(
+                "this blendbsdf has up to {parts} diffuse parts and {lobes} delta lobes at a \
+                 point; refray evaluates at most {MAX_DIFFUSE_PARTS} and {MAX_LOBES}"
+            ),
+        ));
+    }
+    Ok(bsdf)
 }
 
 /// `conductor`: a smooth metal, reflecting by the Fresnel equations of a complex IOR.
@@ -75,8 +303,15 @@ pub(super) fn conductor<'n>(
     node: &'n Node,
     mut props: Props<'n>,
 ) -> Result<Bsdf> {
-    let specular_reflectance =
-        props.nonnegative_rgb("specular_reflectance", defaults::SPECULAR_REFLECTANCE)?;
+    let mut nested = Nested::new(node);
+    let specular_reflectance = textures::colour(
+        ld,
+        &mut props,
+        &mut nested,
+        "specular_reflectance",
+        defaults::SPECULAR_REFLECTANCE,
+        true,
+    )?;
     let material = props.get::<&str>("material")?;
     let eta = props.get::<Rgb>("eta")?;
     let k = props.get::<Rgb>("k")?;
@@ -103,7 +338,7 @@ pub(super) fn conductor<'n>(
         _ => {}
     }
     props.finish(&["eta", "k", "material", "specular_reflectance"])?;
-    ld.no_children(node)?;
+    nested.finish(ld)?;
     let eta_k = match (eta, k) {
         (None, None) => None,
         (eta, k) => Some((
@@ -183,9 +418,10 @@ pub(super) fn twosided<'n>(
 
 fn has_transmission(b: &Bsdf) -> bool {
     match b {
-        Bsdf::Dielectric { .. } => true,
+        Bsdf::Dielectric { .. } | Bsdf::ThinDielectric { .. } => true,
         Bsdf::TwoSided { front, back } => has_transmission(front) || has_transmission(back),
-        _ => false,
+        Bsdf::Blend { bsdfs, .. } => bsdfs.iter().any(has_transmission),
+        Bsdf::Diffuse { .. } | Bsdf::Conductor { .. } | Bsdf::Plastic { .. } => false,
     }
 }
 

@@ -8,6 +8,7 @@
 use glam::{DVec3, Vec3};
 
 use crate::camera::FovAxis;
+use crate::texture::{Filter, Wrap};
 
 // ---------------------------------------------------------------------------------------------
 // Transforms (Mitsuba's XML parser, `src/core/parser.cpp`).
@@ -69,6 +70,8 @@ pub const WHITTED_MAX_DEPTH: u32 = 5;
 pub const FLIP_NORMALS: bool = false;
 /// `face_normals` of the `Mesh` base (of `obj`): off, so vertex normals are interpolated.
 pub const FACE_NORMALS: bool = false;
+/// `flip_tex_coords` of `obj`: on, OBJ's v axis points up, Mitsuba's down (v ↦ 1 − v).
+pub const FLIP_TEX_COORDS: bool = true;
 /// Centre of a `sphere` in object space.
 pub const SPHERE_CENTER: DVec3 = DVec3::ZERO;
 /// Radius of a `sphere`: the unit sphere.
@@ -94,6 +97,32 @@ pub const CONDUCTOR_ETA: Vec3 = Vec3::ZERO;
 pub const CONDUCTOR_K: Vec3 = Vec3::ONE;
 /// `twosided`'s `allow_transmission`: nesting a transmissive BSDF is refused.
 pub const TWOSIDED_ALLOW_TRANSMISSION: bool = false;
+/// Interior IOR of `plastic`, a name in Mitsuba's IOR table (polypropylene, 1.49).
+pub const PLASTIC_INT_IOR: &str = "polypropylene";
+/// Exterior IOR of `plastic` (air, 1.000277).
+pub const PLASTIC_EXT_IOR: &str = "air";
+/// `diffuse_reflectance` of `plastic`.
+pub const PLASTIC_DIFFUSE_REFLECTANCE: f32 = 0.5;
+/// `plastic`'s `nonlinear`: off, the denominator of the diffuse base is `1 − Fdr_int`.
+pub const PLASTIC_NONLINEAR: bool = false;
+/// Interior IOR of `thindielectric` (BK7 glass, as `dielectric`).
+pub const THIN_INT_IOR: &str = "bk7";
+/// Exterior IOR of `thindielectric` (air).
+pub const THIN_EXT_IOR: &str = "air";
+
+// ---------------------------------------------------------------------------------------------
+// Textures.
+
+/// `bitmap`'s `filter_type`: bilinear.
+pub const BITMAP_FILTER: Filter = Filter::Bilinear;
+/// `bitmap`'s `wrap_mode`: repeat.
+pub const BITMAP_WRAP: Wrap = Wrap::Repeat;
+/// `bitmap`'s `raw`: off, so 8- and 16-bit data is decoded from sRGB.
+pub const BITMAP_RAW: bool = false;
+/// `checkerboard`'s `color0`.
+pub const CHECKERBOARD_COLOR0: f32 = 0.4;
+/// `checkerboard`'s `color1`.
+pub const CHECKERBOARD_COLOR1: f32 = 0.2;
 
 // ---------------------------------------------------------------------------------------------
 // Emitters.

@@ -10,7 +10,7 @@
 //! - `defaults` holds every value a property takes when the file leaves it out, with where
 //!   Mitsuba defines it;
 //! - one file per plugin family gives the elements their meaning: `integrator`, `sensor`
-//!   (with film, filter and sampler), `shapes`, `bsdfs` and `emitters`;
+//!   (with film, filter and sampler), `shapes`, `bsdfs`, `textures` and `emitters`;
 //! - this file is the driver: it loads a file or a string, walks the scene's top level,
 //!   resolves `id`s and `<ref>`s, and holds the **registration point** of each family — the
 //!   one `match` on the plugin type that dispatches to the family's function, next to the list
@@ -33,9 +33,10 @@
 //!   once however often it is referenced, and refuses one that contains itself.
 //! - **Parameters**: a `-D` definition the file never uses is an error (Mitsuba's parser
 //!   reports unused parameters; refray refuses them, as Mitsuba does at its Error level).
+//! - **Textures** may stand at scene level to be referenced from BSDFs; each is read once.
 //!
 //! refray refuses, rather than approximates: filters other than `box` (Mitsuba's default is
-//! gaussian), spectral values, textures, area emitters, and BSDF, shape, emitter, sensor and
+//! gaussian), spectral values, area emitters, and BSDF, texture, shape, emitter, sensor and
 //! integrator types outside the supported set.
 
 use std::collections::HashMap;
@@ -48,6 +49,7 @@ use super::error::SceneErrorKind as Kind;
 pub use super::error::{SceneError, SceneErrorKind};
 use super::transform as tf;
 use crate::bsdf::Bsdf;
+use crate::texture::Texture;
 
 mod bsdfs;
 mod defaults;
@@ -57,6 +59,7 @@ mod props;
 mod sensor;
 mod shapes;
 mod syntax;
+mod textures;
 
 pub use sensor::samples_per_axis;
 
@@ -171,6 +174,7 @@ pub fn load_str(
         ids: HashMap::new(),
         bsdf_ids: HashMap::new(),
         bsdfs: Vec::new(),
+        texture_ids: HashMap::new(),
         default_bsdf: None,
         notes: Vec::new(),
     };
@@ -201,6 +205,8 @@ struct Interp<'n> {
     /// The BSDFs with an `id` read so far (or being read), by id.
     bsdf_ids: HashMap<String, BsdfSlot>,
     bsdfs: Vec<Bsdf>,
+    /// The textures with an `id` read so far, by id.
+    texture_ids: HashMap<String, Texture>,
     /// The diffuse given to shapes without a BSDF, once one needs it.
     default_bsdf: Option<u32>,
     notes: Vec<String>,
@@ -257,6 +263,9 @@ impl<'n> Interp<'n> {
                 "bsdf" => {
                     self.bsdf_index(node)?;
                 }
+                "texture" => {
+                    self.texture_by_id(node)?;
+                }
                 "shape" => {
                     let index = shapes.len() as u32;
                     let (shape, prims) = shapes::shape(self, node, index, primitives.len() as u32)?;
@@ -269,7 +278,7 @@ impl<'n> Interp<'n> {
                     return Err(node.err(
                         self.file,
                         Kind::Unsupported,
-                        format!("<{}> cannot appear at scene level; a scene holds integrator, sensor, bsdf, shape, emitter", node.tag),
+                        format!("<{}> cannot appear at scene level; a scene holds integrator, sensor, bsdf, texture, shape, emitter", node.tag),
                     ));
                 }
             }
@@ -392,6 +401,53 @@ impl<'n> Interp<'n> {
         }
     }
 
+    /// A `<texture>` element, read once per `id` however often it is referenced.
+    fn texture_by_id(&mut self, node: &'n Node) -> Result<Texture> {
+        if let Some(t) = node.id.as_ref().and_then(|id| self.texture_ids.get(id)) {
+            return Ok(t.clone());
+        }
+        let t = self.texture(node)?;
+        if let Some(id) = &node.id {
+            self.texture_ids.insert(id.clone(), t.clone());
+        }
+        Ok(t)
+    }
+
+    /// The texture of a child that must be one (inline or a reference).
+    fn texture_child(&mut self, child: &'n Child, parent: &Node) -> Result<Texture> {
+        match child {
+            Child::Object(n) if n.tag == "texture" => self.texture_by_id(n),
+            Child::Object(n) => Err(n.err(
+                self.file,
+                Kind::InvalidValue,
+                format!("{} inside {} must be a <texture>", n.desc, parent.desc),
+            )),
+            Child::Ref(r) => {
+                let Some(&target) = self.ids.get(&r.id) else {
+                    return Err(r.err(
+                        self.file,
+                        Kind::UnknownReference,
+                        format!(
+                            "unknown id \"{}\": no object in the file has id=\"{}\"",
+                            r.id, r.id
+                        ),
+                    ));
+                };
+                if target.tag != "texture" {
+                    return Err(r.err(
+                        self.file,
+                        Kind::UnknownReference,
+                        format!(
+                            "id \"{}\" names a {}, but this parameter of {} needs a <texture>",
+                            r.id, target.desc, parent.desc
+                        ),
+                    ));
+                }
+                self.texture_by_id(target)
+            }
+        }
+    }
+
     /// The index of the BSDF of shapes that have none (added on first use).
     fn default_bsdf(&mut self) -> u32 {
         *self.default_bsdf.get_or_insert_with(|| {
@@ -421,7 +477,17 @@ const SAMPLER_TYPES: [&str; 5] = [
 /// The `<shape>` types.
 const SHAPE_TYPES: [&str; 3] = ["sphere", "rectangle", "obj"];
 /// The `<bsdf>` types.
-const BSDF_TYPES: [&str; 4] = ["diffuse", "twosided", "dielectric", "conductor"];
+const BSDF_TYPES: [&str; 7] = [
+    "diffuse",
+    "twosided",
+    "dielectric",
+    "conductor",
+    "plastic",
+    "thindielectric",
+    "blendbsdf",
+];
+/// The `<texture>` types.
+const TEXTURE_TYPES: [&str; 2] = ["bitmap", "checkerboard"];
 /// The scene-level `<emitter>` types.
 const EMITTER_TYPES: [&str; 2] = ["point", "constant"];
 
@@ -523,12 +589,40 @@ impl<'n> Interp<'n> {
             "twosided" => bsdfs::twosided(self, node, props),
             "dielectric" => bsdfs::dielectric(self, node, props),
             "conductor" => bsdfs::conductor(self, node, props),
+            "plastic" => bsdfs::plastic(self, node, props),
+            "thindielectric" => bsdfs::thindielectric(self, node, props),
+            "blendbsdf" => bsdfs::blendbsdf(self, node, props),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
                 format!(
                     "unsupported BSDF type; refray supports {}",
                     BSDF_TYPES.join(", ")
+                ),
+            )),
+        }
+    }
+
+    /// A `<texture>` element (use [`Interp::texture_by_id`], which reads each one once).
+    fn texture(&mut self, node: &'n Node) -> Result<Texture> {
+        match node.plugin.as_str() {
+            "bitmap" => textures::bitmap(self, node),
+            "checkerboard" => textures::checkerboard(self, node),
+            "mesh_attribute" => Err(node.err(
+                self.file,
+                Kind::Unsupported,
+                format!(
+                    "mesh_attribute textures are not supported yet (refray's meshes carry no \
+                     attributes); refray supports the textures {}",
+                    TEXTURE_TYPES.join(", ")
+                ),
+            )),
+            _ => Err(node.err(
+                self.file,
+                Kind::Unsupported,
+                format!(
+                    "unsupported texture type; refray supports {}",
+                    TEXTURE_TYPES.join(", ")
                 ),
             )),
         }
@@ -591,7 +685,7 @@ mod tests {
     #[test]
     fn every_listed_plugin_is_registered() {
         // Each family's types, with a scene that holds one plugin of a given type.
-        let cases: [(&[&str], SceneWith); 8] = [
+        let cases: [(&[&str], SceneWith); 9] = [
             (&["whitted"], |t| {
                 format!(
                     "<scene version=\"3.0.0\"><integrator type=\"{t}\"/>\
@@ -627,6 +721,9 @@ mod tests {
             }),
             (&EMITTER_TYPES, |t| {
                 scene_with(FILM, &format!("<emitter type=\"{t}\"/>"))
+            }),
+            (&TEXTURE_TYPES, |t| {
+                scene_with(FILM, &format!("<texture type=\"{t}\"/>"))
             }),
         ];
         for (types, scene) in &cases {

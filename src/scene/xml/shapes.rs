@@ -14,17 +14,21 @@
 //!   shades a rectangle with the normal `M⁻ᵀ·ẑ`; when `det M < 0` refray swaps the winding so its
 //!   geometric normal is that normal.
 //! - **obj**: `filename` relative to the scene file's directory; `face_normals` off by default,
-//!   so vertex normals are interpolated ([`crate::scene::obj`] reads the file).
+//!   so vertex normals are interpolated; `flip_tex_coords` on by default (v ↦ 1 − v)
+//!   ([`crate::scene::obj`] reads the file).
+//! - **uv** ([`SurfaceUv`]): a sphere keeps the inverse of its `to_world`'s linear part for
+//!   its spherical coordinates; a rectangle's corner i has uv `(i & 1, i >> 1 & 1)`; an OBJ
+//!   mesh has its `vt`s, or the hit's barycentrics without them.
 
 use std::path::{Path, PathBuf};
 
-use glam::{DMat4, DVec3, Vec3};
+use glam::{DMat4, DVec3, Vec2, Vec3};
 
 use super::defaults;
 use super::props::Props;
 use super::syntax::{Child, Node, Prop, error};
 use super::{EMITTER_TYPES, Interp, Result, tf};
-use crate::scene::Shape;
+use crate::scene::{Shape, SurfaceUv};
 use crate::scene::error::SceneErrorKind as Kind;
 use crate::scene::obj::{ObjError, load_obj};
 use crate::shape::{Primitive, Sphere, Triangle};
@@ -49,6 +53,8 @@ pub(super) struct Geometry {
     pub(super) primitives: Vec<Primitive>,
     /// Per-triangle vertex normals for smooth shading, as [`Shape::vertex_normals`].
     pub(super) vertex_normals: Option<Vec<[Vec3; 3]>>,
+    /// How hits get their uv, as [`Shape::uv`].
+    pub(super) uv: SurfaceUv,
     /// Whether the baked transform turns the primitives' normals inside out, so that
     /// `flip_normals` must be toggled to keep Mitsuba's orientation.
     pub(super) mirrored: bool,
@@ -59,6 +65,7 @@ impl Geometry {
         Self {
             primitives,
             vertex_normals: None,
+            uv: SurfaceUv::Barycentric,
             mirrored: false,
         }
     }
@@ -134,6 +141,7 @@ pub(super) fn shape<'n>(
             flip_normals: flip_normals != geometry.mirrored,
             first_prim,
             vertex_normals: geometry.vertex_normals,
+            uv: geometry.uv,
         },
         geometry.primitives,
     ))
@@ -192,6 +200,9 @@ pub(super) fn sphere(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<G
     }
     Ok(Geometry {
         mirrored,
+        uv: SurfaceUv::Sphere {
+            object_from_world: tf::linear(&full).inverse(),
+        },
         ..Geometry::flat(vec![Primitive::Sphere(Sphere { center, radius })])
     })
 }
@@ -219,12 +230,16 @@ pub(super) fn rectangle(ld: &mut Interp<'_>, shape: ShapeInput<'_>) -> Result<Ge
     } else {
         [[1, 0, 2], [1, 2, 3]]
     };
-    Ok(Geometry::flat(
-        faces
-            .iter()
-            .map(|f| Primitive::Triangle(Triangle { p: f.map(|i| p[i]) }))
-            .collect(),
-    ))
+    let corner_uv = |i: usize| Vec2::new((i & 1) as f32, (i >> 1 & 1) as f32);
+    Ok(Geometry {
+        uv: SurfaceUv::PerVertex(faces.iter().map(|f| f.map(corner_uv)).collect()),
+        ..Geometry::flat(
+            faces
+                .iter()
+                .map(|f| Primitive::Triangle(Triangle { p: f.map(|i| p[i]) }))
+                .collect(),
+        )
+    })
 }
 
 /// `obj`: a triangle mesh from a Wavefront OBJ file.
@@ -239,8 +254,7 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
         ));
     };
     let face_normals = props.get_or("face_normals", defaults::FACE_NORMALS)?;
-    // Texture coordinates do not matter to refray.
-    let _ = props.get::<bool>("flip_tex_coords")?;
+    let flip_tex_coords = props.get_or("flip_tex_coords", defaults::FLIP_TEX_COORDS)?;
     shape.props.finish(&[
         "filename",
         "face_normals",
@@ -263,7 +277,7 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
             ),
         ));
     }
-    let mesh = load_obj(&path, &m, face_normals).map_err(|e| match e {
+    let mesh = load_obj(&path, &m, face_normals, flip_tex_coords).map_err(|e| match e {
         ObjError::Io(msg) => fprop.err(ld.file, Kind::Io, msg),
         ObjError::Invalid(msg) => fprop.err(ld.file, Kind::Mesh, msg),
     })?;
@@ -274,6 +288,9 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
             .map(|p| Primitive::Triangle(Triangle { p }))
             .collect(),
         vertex_normals: mesh.vertex_normals,
+        uv: mesh
+            .vertex_uvs
+            .map_or(SurfaceUv::Barycentric, SurfaceUv::PerVertex),
         mirrored: false,
     })
 }

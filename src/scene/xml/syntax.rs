@@ -17,7 +17,7 @@
 //! - **Transforms**: `translate scale rotate lookat matrix` (3×3 or affine 4×4), each applied
 //!   after the previous; components left out of `translate`/`scale`/`rotate` take the values in
 //!   [`defaults`]. A non-finite or singular result is an error.
-//! - Textures, spectra, media, `<include>` and the like are refused where they appear.
+//! - Spectra, media, `<include>` and the like are refused where they appear.
 
 use std::collections::HashMap;
 
@@ -412,7 +412,7 @@ impl Builder<'_, '_> {
         let get = |k: &str| attrs.iter().find(|(a, _)| a == k).map(|(_, v)| v.clone());
         match tag {
             "integrator" | "sensor" | "film" | "sampler" | "rfilter" | "shape" | "bsdf"
-            | "emitter" => {
+            | "emitter" | "texture" => {
                 self.check_attrs(xml, &attrs, &["id", "name"], &["type"])?;
                 // Objects nest a few levels deep (scene, shape, twosided, bsdf); the limit keeps
                 // the recursive readers' stack bounded on hostile input.
@@ -460,14 +460,6 @@ impl Builder<'_, '_> {
                     &attrs,
                     Kind::Unsupported,
                     "<scene> can only be the root element",
-                ));
-            }
-            "texture" => {
-                return Err(self.err(
-                    xml,
-                    &attrs,
-                    Kind::Unsupported,
-                    "textures are not supported; give the value as <rgb> or <float>",
                 ));
             }
             "spectrum" | "blackbody" => {
@@ -564,7 +556,7 @@ impl Builder<'_, '_> {
                     Kind::Unsupported,
                     format!(
                         "unknown element <{tag}>; refray reads integrator, sensor, film, sampler, rfilter, \
-                         shape, bsdf, emitter, default, ref and the properties integer, float, boolean, \
+                         shape, bsdf, emitter, texture, default, ref and the properties integer, float, boolean, \
                          string, rgb, point, vector, transform"
                     ),
                 ));

@@ -1,0 +1,435 @@
+//! Textures: what a BSDF parameter is worth at a surface point's uv, as Mitsuba 3.9.1's RGB
+//! variants evaluate its `<texture>` plugins.
+//!
+//! The closed set is [`Texture`]: a constant (an `<rgb>` or `<float>` property), `bitmap`
+//! ([`Bitmap`]) and `checkerboard` ([`Checkerboard`]). Conventions followed, each checked
+//! against Mitsuba itself (its `textures/bitmap.cpp`, `textures/checkerboard.cpp` and Dr.Jit's
+//! `texture.h`):
+//! - **uv** is Mitsuba's surface parameterization ([`crate::scene::SurfaceUv`]), mapped by the
+//!   texture's `to_uv` (an affine map of the plane, `uv' = M·(u, v, 1)`).
+//! - **bitmap**: **v = 0 is the first (top) row of the file**; there is no flip. 8-bit data is
+//!   decoded from sRGB **per texel before** the bilinear blend (unless `raw`), 16-bit data is
+//!   decoded at load and rounded to half precision as Mitsuba stores it, float data (EXR, HDR)
+//!   is linear. Alpha is dropped without premultiplying; one-channel images are broadcast.
+//!   Values are not clamped.
+//! - **Bilinear** lookup: `p = uv·res − ½`, texel `i = ⌊p⌋` and its neighbour blended with
+//!   weights `p − i`, so texel centres sit at `(i + ½)/res`; **nearest**: `i = ⌊uv·res⌋`. The
+//!   wrap mode is applied to each integer texel index.
+//! - **Scalar use** ([`Texture::eval_1`], e.g. a `blendbsdf` weight) is Mitsuba's `eval_1`: the
+//!   mean of a constant's channels, the luminance of an RGB bitmap, and — Mitsuba's quirk,
+//!   reproduced — a checkerboard *inverted* against its colour evaluation.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use glam::{Affine2, Vec2, Vec3};
+
+/// Rec. 709 luminance weights of linear RGB, Mitsuba's `luminance()`.
+const LUMINANCE: Vec3 = Vec3::new(0.212_671, 0.715_160, 0.072_169);
+
+/// The largest image side refray decodes, in texels (checked from the header, before decoding).
+pub const MAX_IMAGE_SIDE: u32 = 1 << 15;
+/// The largest image refray decodes, in texels (2²⁵: 32 Mi texels, 384 MiB as linear f32 RGB).
+pub const MAX_IMAGE_TEXELS: u64 = 1 << 25;
+
+/// A BSDF parameter that may vary over the surface.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Texture {
+    /// The same linear RGB value everywhere.
+    Constant(Vec3),
+    /// An image (`bitmap`).
+    Bitmap(Arc<Bitmap>),
+    /// Two colours in a checkerboard pattern (`checkerboard`).
+    Checkerboard(Box<Checkerboard>),
+}
+
+impl From<Vec3> for Texture {
+    fn from(v: Vec3) -> Self {
+        Texture::Constant(v)
+    }
+}
+
+impl Texture {
+    /// The linear RGB value at `uv`.
+    #[inline]
+    #[must_use]
+    pub fn eval(&self, uv: Vec2) -> Vec3 {
+        match self {
+            Texture::Constant(c) => *c,
+            Texture::Bitmap(b) => b.eval(uv),
+            Texture::Checkerboard(c) => {
+                if c.is_color0(uv) {
+                    c.color0
+                } else {
+                    c.color1
+                }
+            }
+        }
+    }
+
+    /// The scalar value at `uv`, as Mitsuba's `eval_1` (see the module doc).
+    #[must_use]
+    pub fn eval_1(&self, uv: Vec2) -> f32 {
+        let mean = |c: Vec3| (c.x + c.y + c.z) / 3.0;
+        match self {
+            Texture::Constant(c) => mean(*c),
+            Texture::Bitmap(b) => {
+                let v = b.eval(uv);
+                if b.channels == 1 { v.x } else { v.dot(LUMINANCE) }
+            }
+            // Mitsuba's checkerboard `eval_1` selects color0 where `eval` selects color1.
+            Texture::Checkerboard(c) => mean(if c.is_color0(uv) { c.color1 } else { c.color0 }),
+        }
+    }
+
+    /// Whether the value depends on the surface point (so hits must carry their uv).
+    #[must_use]
+    pub fn varies(&self) -> bool {
+        !matches!(self, Texture::Constant(_))
+    }
+
+    /// The constant value, if the texture is one.
+    #[must_use]
+    pub fn constant(&self) -> Option<Vec3> {
+        match self {
+            Texture::Constant(c) => Some(*c),
+            _ => None,
+        }
+    }
+}
+
+/// Mitsuba's `checkerboard`: `color0` where the fractional parts of u′ and v′ are on the same
+/// side of ½ (a value of exactly ½ counting as the lower half), `color1` elsewhere.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checkerboard {
+    pub color0: Vec3,
+    pub color1: Vec3,
+    pub to_uv: Affine2,
+}
+
+impl Checkerboard {
+    fn is_color0(&self, uv: Vec2) -> bool {
+        let p = self.to_uv.transform_point2(uv);
+        let upper = |x: f32| x - x.floor() > 0.5;
+        upper(p.x) == upper(p.y)
+    }
+}
+
+/// How texels are blended (`filter_type`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Filter {
+    Bilinear,
+    Nearest,
+}
+
+/// What a texel index outside the image maps to (`wrap_mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wrap {
+    /// Tiles the image.
+    Repeat,
+    /// Tiles the image, every other copy mirrored.
+    Mirror,
+    /// The nearest edge texel.
+    Clamp,
+}
+
+impl Wrap {
+    /// The texel index in `0..res` that index `i` reads.
+    #[inline]
+    fn apply(self, i: i64, res: u32) -> usize {
+        let res = i64::from(res);
+        let j = match self {
+            Wrap::Repeat => i.rem_euclid(res),
+            Wrap::Mirror => {
+                let p = i.rem_euclid(2 * res);
+                if p >= res { 2 * res - 1 - p } else { p }
+            }
+            Wrap::Clamp => i.clamp(0, res - 1),
+        };
+        j as usize
+    }
+}
+
+/// An image texture: linear texel values, row 0 the file's first row.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bitmap {
+    pub width: u32,
+    pub height: u32,
+    /// 1 (broadcast) or 3.
+    pub channels: u32,
+    /// Row-major linear values, `channels` per texel.
+    pub data: Vec<f32>,
+    pub filter: Filter,
+    pub wrap: Wrap,
+    pub to_uv: Affine2,
+}
+
+/// What a bitmap file holds, once read: its texels and where they came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub channels: u32,
+    pub data: Vec<f32>,
+}
+
+impl Bitmap {
+    #[inline]
+    fn texel(&self, x: usize, y: usize) -> Vec3 {
+        let i = (y * self.width as usize + x) * self.channels as usize;
+        if self.channels == 1 {
+            Vec3::splat(self.data[i])
+        } else {
+            Vec3::new(self.data[i], self.data[i + 1], self.data[i + 2])
+        }
+    }
+
+    /// The value at `uv` (before `to_uv`).
+    #[must_use]
+    pub fn eval(&self, uv: Vec2) -> Vec3 {
+        let uv = self.to_uv.transform_point2(uv);
+        let res = Vec2::new(self.width as f32, self.height as f32);
+        let (wx, wy) = (self.wrap, self.wrap);
+        match self.filter {
+            Filter::Nearest => {
+                let p = (uv * res).floor();
+                self.texel(
+                    wx.apply(p.x as i64, self.width),
+                    wy.apply(p.y as i64, self.height),
+                )
+            }
+            Filter::Bilinear => {
+                let p = uv * res - 0.5;
+                let i = p.floor();
+                let w1 = p - i;
+                let w0 = Vec2::ONE - w1;
+                let (x0, y0) = (i.x as i64, i.y as i64);
+                let x = [wx.apply(x0, self.width), wx.apply(x0 + 1, self.width)];
+                let y = [wy.apply(y0, self.height), wy.apply(y0 + 1, self.height)];
+                let row = |yi: usize| self.texel(x[0], yi) * w0.x + self.texel(x[1], yi) * w1.x;
+                row(y[0]) * w0.y + row(y[1]) * w1.y
+            }
+        }
+    }
+}
+
+/// The exact sRGB transfer curve, encoded value in [0, 1] to linear.
+#[must_use]
+pub fn srgb_to_linear(c: f64) -> f64 {
+    if c <= 0.040_45 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// Reads an image file — PNG, JPEG, Radiance HDR or OpenEXR, recognised by its content, as
+/// Mitsuba does — into linear values: 8- and 16-bit data decoded from sRGB unless `raw`
+/// (16-bit rounded to half precision afterwards), float data as stored. Images larger than
+/// [`MAX_IMAGE_SIDE`] per side or [`MAX_IMAGE_TEXELS`] in all are refused before decoding.
+///
+/// # Errors
+/// A message saying what is wrong with the file (not found, unknown format, too large, …).
+pub fn read_image(path: &Path, raw: bool) -> Result<Image, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let check_size = |w: u32, h: u32| {
+        if w == 0 || h == 0 {
+            return Err(format!("{} has no texels ({w}×{h})", path.display()));
+        }
+        if w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE || u64::from(w) * u64::from(h) > MAX_IMAGE_TEXELS
+        {
+            return Err(format!(
+                "{} is {w}×{h} texels; refray reads images of at most {MAX_IMAGE_SIDE} texels a \
+                 side and {MAX_IMAGE_TEXELS} texels in all",
+                path.display()
+            ));
+        }
+        Ok(())
+    };
+    if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
+        return read_exr(path, &bytes, check_size);
+    }
+    let format = image::guess_format(&bytes).map_err(|_| {
+        format!(
+            "{}: unknown image format; refray reads PNG, JPEG, Radiance HDR and OpenEXR bitmaps",
+            path.display()
+        )
+    })?;
+    if !matches!(
+        format,
+        image::ImageFormat::Png | image::ImageFormat::Jpeg | image::ImageFormat::Hdr
+    ) {
+        return Err(format!(
+            "{}: {format:?} images are not supported; refray reads PNG, JPEG, Radiance HDR and \
+             OpenEXR bitmaps",
+            path.display()
+        ));
+    }
+    let (w, h) = image::ImageReader::with_format(std::io::Cursor::new(&bytes), format)
+        .into_dimensions()
+        .map_err(|e| format!("{}: cannot read the image header: {e}", path.display()))?;
+    check_size(w, h)?;
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_IMAGE_SIDE);
+    limits.max_image_height = Some(MAX_IMAGE_SIDE);
+    let mut reader = image::ImageReader::with_format(std::io::Cursor::new(&bytes), format);
+    reader.limits(limits);
+    let img = reader
+        .decode()
+        .map_err(|e| format!("{}: cannot decode the image: {e}", path.display()))?;
+    Ok(linearise(img, raw))
+}
+
+/// Linear texel values of a decoded PNG, JPEG or HDR image.
+fn linearise(img: image::DynamicImage, raw: bool) -> Image {
+    use image::ColorType as C;
+    let (width, height) = (img.width(), img.height());
+    let color = img.color();
+    let channels = if color.has_color() { 3 } else { 1 };
+    let data = match color {
+        C::L8 | C::La8 | C::Rgb8 | C::Rgba8 => {
+            let lut: Vec<f32> = (0..=255u8)
+                .map(|v| {
+                    let c = f64::from(v) / 255.0;
+                    (if raw { c } else { srgb_to_linear(c) }) as f32
+                })
+                .collect();
+            let bytes = if channels == 1 {
+                img.into_luma8().into_raw()
+            } else {
+                img.into_rgb8().into_raw()
+            };
+            bytes.iter().map(|&v| lut[v as usize]).collect()
+        }
+        C::L16 | C::La16 | C::Rgb16 | C::Rgba16 => {
+            let words = if channels == 1 {
+                img.into_luma16().into_raw()
+            } else {
+                img.into_rgb16().into_raw()
+            };
+            words
+                .iter()
+                .map(|&v| {
+                    let c = f64::from(v) / 65535.0;
+                    let linear = if raw { c } else { srgb_to_linear(c) } as f32;
+                    // Mitsuba stores 16-bit images as half floats.
+                    half::f16::from_f32(linear).to_f32()
+                })
+                .collect()
+        }
+        _ => {
+            if channels == 1 {
+                img.to_luma32f().into_raw()
+            } else {
+                img.to_rgb32f().into_raw()
+            }
+        }
+    };
+    Image {
+        width,
+        height,
+        channels,
+        data,
+    }
+}
+
+/// An OpenEXR image's first RGB(A) layer, linear as stored.
+fn read_exr(
+    path: &Path,
+    bytes: &[u8],
+    check_size: impl Fn(u32, u32) -> Result<(), String>,
+) -> Result<Image, String> {
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
+        .map_err(|e| format!("{}: cannot read the OpenEXR header: {e}", path.display()))?;
+    let Some(header) = meta.headers.first() else {
+        return Err(format!("{}: the OpenEXR file has no layer", path.display()));
+    };
+    let size = header.layer_size;
+    let (w, h) = (
+        u32::try_from(size.width()).unwrap_or(u32::MAX),
+        u32::try_from(size.height()).unwrap_or(u32::MAX),
+    );
+    check_size(w, h)?;
+    let img = exr::prelude::read_first_rgba_layer_from_file(
+        path,
+        |resolution, _| Image {
+            width: resolution.width() as u32,
+            height: resolution.height() as u32,
+            channels: 3,
+            data: vec![0.0; resolution.width() * resolution.height() * 3],
+        },
+        |img: &mut Image, pos: exr::math::Vec2<usize>, (r, g, b, _a): (f32, f32, f32, f32)| {
+            let i = (pos.y() * img.width as usize + pos.x()) * 3;
+            img.data[i..i + 3].copy_from_slice(&[r, g, b]);
+        },
+    )
+    .map_err(|e| {
+        format!(
+            "{}: cannot read an RGB layer from the OpenEXR file: {e}",
+            path.display()
+        )
+    })?;
+    Ok(img.layer_data.channel_data.pixels)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bitmap(width: u32, height: u32, data: Vec<f32>, filter: Filter, wrap: Wrap) -> Bitmap {
+        Bitmap {
+            width,
+            height,
+            channels: 1,
+            data,
+            filter,
+            wrap,
+            to_uv: Affine2::IDENTITY,
+        }
+    }
+
+    #[test]
+    fn bilinear_texel_centres_and_first_row_at_v0() {
+        // 2×2: row 0 (v near 0) = [0, 1], row 1 = [2, 3].
+        let b = bitmap(2, 2, vec![0.0, 1.0, 2.0, 3.0], Filter::Bilinear, Wrap::Clamp);
+        assert_eq!(b.eval(Vec2::new(0.25, 0.25)).x, 0.0);
+        assert_eq!(b.eval(Vec2::new(0.75, 0.75)).x, 3.0);
+        assert_eq!(b.eval(Vec2::new(0.5, 0.5)).x, 1.5);
+        assert_eq!(b.eval(Vec2::new(0.5, 0.25)).x, 0.5);
+    }
+
+    #[test]
+    fn wrap_modes_map_indices_as_dr_jit() {
+        assert_eq!(Wrap::Repeat.apply(-1, 4), 3);
+        assert_eq!(Wrap::Repeat.apply(5, 4), 1);
+        assert_eq!(Wrap::Mirror.apply(-1, 4), 0);
+        assert_eq!(Wrap::Mirror.apply(4, 4), 3);
+        assert_eq!(Wrap::Mirror.apply(9, 4), 1);
+        assert_eq!(Wrap::Clamp.apply(-7, 4), 0);
+        assert_eq!(Wrap::Clamp.apply(7, 4), 3);
+        let b = bitmap(4, 1, vec![0.0, 1.0, 2.0, 3.0], Filter::Nearest, Wrap::Mirror);
+        assert_eq!(b.eval(Vec2::new(1.1, 0.5)).x, 3.0);
+    }
+
+    #[test]
+    fn checkerboard_eval_1_is_inverted_like_mitsuba() {
+        let c = Texture::Checkerboard(Box::new(Checkerboard {
+            color0: Vec3::new(0.8, 0.1, 0.0),
+            color1: Vec3::splat(0.2),
+            to_uv: Affine2::IDENTITY,
+        }));
+        let lower = Vec2::new(0.1, 0.1);
+        assert_eq!(c.eval(lower), Vec3::new(0.8, 0.1, 0.0));
+        assert!((c.eval_1(lower) - 0.2).abs() < 1e-7);
+        assert_eq!(c.eval(Vec2::new(0.7, 0.1)), Vec3::splat(0.2));
+        assert!((c.eval_1(Vec2::new(0.7, 0.1)) - 0.3).abs() < 1e-7);
+        // Exactly ½ counts as the lower half.
+        assert_eq!(c.eval(Vec2::new(0.5, 0.1)), Vec3::new(0.8, 0.1, 0.0));
+    }
+
+    #[test]
+    fn srgb_curve_matches_mitsubas_decoded_grey() {
+        // Mitsuba decodes the 8-bit value 128 to 0.21586.
+        assert!((srgb_to_linear(128.0 / 255.0) - 0.215_861).abs() < 1e-6);
+    }
+}
