@@ -11,8 +11,15 @@ What is computed (refray's "Whitted radiance", RGB):
 - non-delta BSDF (diffuse, twosided): sum over point lights of ``bsdf.eval`` (which includes
   the cosine) times ``I / d^2`` from the light's own ``sample_direction``, with a shadow ray;
   then the path stops (no indirect light);
-- delta BSDF (conductor, dielectric): Mitsuba's ``bsdf.sample`` gives the outgoing direction and
-  its weight (conductor Fresnel, dielectric Fresnel with the eta_ti^2 radiance factor);
+- delta BSDF (conductor, dielectric, thindielectric): Mitsuba's ``bsdf.sample`` gives the
+  outgoing direction and its weight (conductor Fresnel, dielectric Fresnel with the eta_ti^2
+  radiance factor, thindielectric's 2R/(1+R) and its straight-through ``Null`` lobe);
+- a BSDF with both (plastic, blendbsdf): its smooth part is lit as a non-delta BSDF's
+  (``bsdf.eval`` has only the smooth part) and its delta lobes are traced. A blendbsdf's delta
+  lobes are its children's, forced through the *child's* ``sample`` and weighted by
+  ``1 - w`` or ``w`` (``w`` = the weight texture's ``eval_1``, clipped to [0, 1]): Mitsuba's
+  own ``blendbsdf.sample`` mixes a delta lobe's pdf with a smooth lobe's and cannot be used
+  lobe by lobe. Textures are Mitsuba's own (``bsdf.eval`` and ``bsdf.sample`` evaluate them);
 - ``max_depth`` is the number of specular bounces a path may take; a path that reaches a
   specular surface with no bounce left contributes 0.
 
@@ -20,7 +27,8 @@ Two modes, chosen with the integrator's string property ``mode``:
 
 - ``exact`` (default): no random numbers at all. At a dielectric both lobes are followed: the
   paths of one camera sample are enumerated depth-first, one path at a time, with the lobe
-  choices held as the bits of a counter (bit k = 1: refract at the k-th dielectric). Each
+  choices held as the bits of a counter (bit k = 1: refract at the k-th dielectric; a
+  blendbsdf with L delta lobes consumes ceil(log2 L) bits, a choice beyond its lobes gives 0). Each
   lobe is forced through ``bsdf.sample`` (``sample1 = 0`` selects reflection, ``sample1 = 1``
   refraction unless there is total internal reflection) and weighted by Mitsuba's own value,
   ``weight * pdf``. At most ``2^max_depth`` paths per camera sample, no stack, and no ``break``
@@ -123,7 +131,8 @@ def _point_lights(scene):
     return lights
 
 
-MUTATIONS = ("none", "falloff_1_over_d", "no_eta2", "one_sided_dielectric", "schlick")
+MUTATIONS = ("none", "falloff_1_over_d", "no_eta2", "one_sided_dielectric", "schlick",
+             "plastic_no_internal_reflection")
 
 
 def _direct(scene, lights, si, bsdf, active, mutation="none"):
@@ -153,6 +162,10 @@ def trace(scene, sampler, ray0, max_depth: int, stochastic: bool, active=True,
     if not dr.is_jit_v(mi.Float):  # scalar fallback: one sample at a time, plain recursion
         if mutation != "none" or offset_scale != 1.0:
             raise ValueError("mutations and offset scales need a JIT (llvm) variant")
+        for shape in scene.shapes():
+            f = int(shape.bsdf().flags())
+            if (f & _DELTA and f & _SMOOTH) or f & _NULL:
+                raise ValueError("plastic, thindielectric and blendbsdf need a JIT (llvm) variant")
         if not active:
             return mi.Color3f(0.0), 0
         return _trace_scalar(scene, sampler, ray0, lights, int(max_depth), bool(stochastic)), 0
@@ -227,8 +240,97 @@ def _mutate_dielectric(mutation, bsdf, ctx, si, dielectric, want_refraction, val
     return value
 
 
-_DELTA = int(mi.BSDFFlags.Delta)
+def _children(obj) -> dict:
+    """The objects ``obj`` holds, by name (a blendbsdf's ``weight``, ``bsdf_0``, ``bsdf_1``)."""
+
+    class Traversal(mi.TraversalCallback):  # defined here: needs a variant to be set
+        def __init__(self):
+            super().__init__()
+            self.objects = {}
+
+        def put_object(self, name, child, flags):
+            self.objects[name] = child
+
+        def put(self, name, child, flags):
+            self.objects[name] = child
+
+        def put_parameter(self, *args):
+            pass
+
+    cb = Traversal()
+    obj.traverse(cb)
+    return cb.objects
+
+
+def _is(obj, class_name: str) -> bool:
+    return obj.class_name() == class_name if hasattr(obj, "class_name") else False
+
+
+@dataclass
+class _Blend:
+    """A ``blendbsdf`` of the scene, taken apart for lobe enumeration: its weight texture and
+    its delta lobes, each (child index, child BSDF, sample1 forcing the lobe, whether the lobe
+    transmits)."""
+
+    ptr: object
+    weight: object
+    lobes: list
+    bits: int  # lobe-choice bits a vertex of this BSDF consumes in exact mode
+
+
+def _delta_lobes(child) -> list:
+    """The delta lobes of a non-blend BSDF as (sample1, transmits) pairs."""
+    flags = int(child.flags())
+    if not flags & _DELTA:
+        return []
+    if flags & (_DELTA_T | _NULL):
+        return [(0.0, False), (1.0, True)]
+    return [(0.0, False)]
+
+
+def _scene_blends(scene) -> list:
+    """Every blendbsdf a shape of ``scene`` uses directly. Mitsuba's own blendbsdf.sample mixes
+    a delta lobe's pdf with a smooth lobe's, so its weights cannot be used lobe by lobe; its
+    children's can."""
+    blends, seen = [], set()
+    for shape in scene.shapes():
+        bsdf = shape.bsdf()
+        if bsdf is None or not _is(bsdf, "BlendBSDF") or id(bsdf) in seen:
+            continue
+        seen.add(id(bsdf))
+        objs = _children(bsdf)
+        lobes = []
+        for c, key in enumerate(("bsdf_0", "bsdf_1")):
+            child = objs[key]
+            if _is(child, "BlendBSDF"):
+                raise ValueError("whitted: nested blendbsdfs are not supported by the validation")
+            lobes += [(c, child, u, t) for u, t in _delta_lobes(child)]
+        bits = max(0, (len(lobes) - 1).bit_length())
+        blends.append(_Blend(mi.BSDFPtr(bsdf), objs["weight"], lobes, bits))
+    return blends
+
+
+def _scene_plastics(scene) -> list:
+    """(BSDF pointer, 1 - Fdr_int) of every plastic a shape uses directly (mutation suite)."""
+    out = []
+    for shape in scene.shapes():
+        bsdf = shape.bsdf()
+        if bsdf is not None and _is(bsdf, "SmoothPlastic"):
+            eta = float(mi.traverse(bsdf)["eta"])
+            inv = 1.0 / eta
+            fdr_int = -1.4399 * inv * inv + 0.7099 * inv + 0.6681 + 0.0636 / inv
+            out.append((mi.BSDFPtr(bsdf), 1.0 - fdr_int))
+    return out
+
+
+def _same_bsdf(a, b):
+    return dr.reinterpret_array(mi.UInt32, a) == dr.reinterpret_array(mi.UInt32, b)
+
+
+_DELTA = int(mi.BSDFFlags.Delta)  # includes Null (thindielectric's straight-through lobe)
 _DELTA_T = int(mi.BSDFFlags.DeltaTransmission)
+_NULL = int(mi.BSDFFlags.Null)
+_SMOOTH = int(mi.BSDFFlags.Smooth)
 
 
 @dr.syntax
@@ -236,13 +338,15 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
                 offset_scale):
     env = scene.environment()
     ctx = mi.BSDFContext()
+    blends = _scene_blends(scene)
+    plastics = _scene_plastics(scene) if mutation == "plastic_no_internal_reflection" else []
 
     ray = mi.Ray3f(ray0)
     throughput = mi.Color3f(1.0)
     result = mi.Color3f(0.0)
     depth = mi.UInt32(0)  # specular bounces on the current path
-    n_choices = mi.UInt32(0)  # dielectric lobe choices made on the current path (exact mode)
-    choices = mi.UInt32(0)  # bit k set: refract at the k-th dielectric (exact mode)
+    n_choices = mi.UInt32(0)  # lobe-choice bits consumed on the current path (exact mode)
+    choices = mi.UInt32(0)  # bit k set: the other lobe at the k-th choice (exact mode)
     first_hit = mi.UInt32(0)
     first_segment = mi.Bool(True)
     running = mi.Bool(active)
@@ -256,33 +360,76 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
         first_segment = mi.Bool(False)
 
         # Radiance that ends the path here: background, or direct light at a non-delta BSDF.
+        # A BSDF with both parts (plastic, blendbsdf) is lit here and its delta lobes traced;
+        # in exact mode its direct light is counted on the first path through the vertex
+        # only (no lobe choice made at or after it yet).
         contrib = (throughput * env.eval(si, miss)) if env is not None else mi.Color3f(0.0)
         contrib = dr.select(miss, contrib, 0.0)
         bsdf = si.bsdf()
         flags = dr.select(hit, bsdf.flags(), mi.UInt32(0))
         delta = hit & ((flags & _DELTA) != 0)
-        smooth = hit & ((flags & _DELTA) == 0)
-        direct = _direct(scene, lights, si, bsdf, smooth, mutation)
+        has_smooth = hit & ((flags & _SMOOTH) != 0)
+        smooth = has_smooth & ~delta
+        mixed = has_smooth & delta
+        direct = _direct(scene, lights, si, bsdf, has_smooth, mutation)
+        for ptr, factor in plastics:  # mutation: no 1/(1 - Fdr_int) on plastic's base
+            direct = dr.select(_same_bsdf(bsdf, ptr), direct * factor, direct)
         contrib = dr.select(smooth, throughput * direct, contrib)
+        first_visit = mi.Bool(True) if stochastic else (choices >> n_choices) == 0
+        result += dr.select(mixed & first_visit, throughput * direct, 0.0)
 
         # A specular bounce if one is left; with none left the path contributes 0.
         specular = delta & (depth < max_depth)
-        dielectric = specular & ((flags & _DELTA_T) != 0)
-        want_refraction = ((choices >> n_choices) & 1) == 1
-        sample1 = sampler.next_1d(specular) if stochastic else dr.select(want_refraction, 1.0, 0.0)
+        in_blend = mi.Bool(False)
+        for b in blends:
+            in_blend |= _same_bsdf(bsdf, b.ptr)
+        two_lobes = specular & ~in_blend & ((flags & (_DELTA_T | _NULL)) != 0)
+        want_other = ((choices >> n_choices) & 1) == 1
+        sample1 = (sampler.next_1d(specular) if stochastic
+                   else dr.select(two_lobes & want_other, 1.0, 0.0))
         bs, weight = bsdf.sample(ctx, si, sample1, mi.Point2f(0.5, 0.5), specular)
-        # Exact mode: the forced lobe's value (weight * pdf), 0 if refraction was asked for
-        # under TIR. Stochastic mode: Mitsuba's own estimator, value / pdf of the sampled lobe.
-        got_refraction = (bs.sampled_type & _DELTA_T) != 0
-        lobe_ok = dr.select(dielectric, want_refraction == got_refraction, True)
+        # Exact mode: the forced lobe's value (weight * pdf), 0 if the other lobe was asked
+        # for under TIR, or a smooth lobe came back. Stochastic mode: Mitsuba's own estimator,
+        # value / pdf of the sampled lobe, ended where a smooth lobe was sampled.
+        got_delta = (bs.sampled_type & _DELTA) != 0
+        got_other = (bs.sampled_type & (_DELTA_T | _NULL)) != 0
+        lobe_ok = got_delta & dr.select(two_lobes, want_other == got_other, True)
         forced = dr.select(lobe_ok, weight * bs.pdf, 0.0)
-        forced = (forced if mutation in ("none", "falloff_1_over_d") else
-                  _mutate_dielectric(mutation, bsdf, ctx, si, dielectric, want_refraction, forced))
-        value = weight if stochastic else forced
-        n_choices = n_choices if stochastic else dr.select(dielectric, n_choices + 1, n_choices)
+        forced = (forced if mutation in ("none", "falloff_1_over_d",
+                                         "plastic_no_internal_reflection") else
+                  _mutate_dielectric(mutation, bsdf, ctx, si, two_lobes, want_other, forced))
+        value = dr.select(got_delta, weight, 0.0) if stochastic else forced
+        wo = mi.Vector3f(bs.wo)
+        bits_used = dr.select(two_lobes, 1, 0)
+        for b in blends:
+            # The k-th delta lobe of a blend: its child's forced lobe, times (1 - w) or w.
+            at_b = specular & _same_bsdf(bsdf, b.ptr)
+            w = dr.clip(b.weight.eval_1(si, at_b), 0.0, 1.0)
+            n_lobes = len(b.lobes)
+            if stochastic:
+                k = dr.minimum(mi.UInt32(sampler.next_1d(at_b) * n_lobes), n_lobes - 1)
+            else:
+                k = (choices >> n_choices) & ((1 << b.bits) - 1)
+            b_value = mi.Color3f(0.0)
+            b_wo = mi.Vector3f(wo)
+            for lobe_index, (c, child, u, transmits) in enumerate(b.lobes):
+                at_j = at_b & (k == lobe_index)
+                cbs, cweight = child.sample(ctx, si, u, mi.Point2f(0.5, 0.5), at_j)
+                ok = (((cbs.sampled_type & _DELTA) != 0)
+                      & (((cbs.sampled_type & (_DELTA_T | _NULL)) != 0) == transmits))
+                share = (1.0 - w) if c == 0 else w
+                v = dr.select(ok, cweight * cbs.pdf * share, 0.0)
+                if stochastic:
+                    v = v * n_lobes
+                b_value = dr.select(at_j, v, b_value)
+                b_wo = dr.select(at_j, cbs.wo, b_wo)
+            value = dr.select(at_b, b_value, value)
+            wo = dr.select(at_b, b_wo, wo)
+            bits_used = dr.select(at_b, b.bits, bits_used)
+        n_choices = n_choices if stochastic else n_choices + bits_used
         throughput = dr.select(specular, throughput * value, throughput)
         depth = dr.select(specular, depth + 1, depth)
-        ray = spawn_scaled(si, si.to_world(bs.wo), offset_scale)
+        ray = spawn_scaled(si, si.to_world(wo), offset_scale)
         go_on = specular & (dr.max(throughput) > 0.0)
         leaf = running & dr.select(go_on, False, True)
         result += dr.select(leaf, contrib, 0.0)
@@ -290,8 +437,8 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
         if stochastic:
             running = go_on
         else:
-            # Next path in depth-first order: flip the last reflect choice to refract and
-            # forget the choices after it; none left means every path has been traced.
+            # Next path in depth-first order: flip the last unset choice bit and forget the
+            # choices after it; none left means every path has been traced.
             open_choices = ~choices & ((mi.UInt32(1) << n_choices) - 1)
             restart = leaf & (open_choices != 0)
             j = dr.select(restart, 31 - dr.lzcnt(open_choices), 0)

@@ -10,13 +10,16 @@ How each error is made, without touching a renderer's normal code paths:
 
 - scene edits (any candidate): ``glass_eta_1.52`` (every dielectric int_ior 1.5 -> 1.52),
   ``fov_wrong_axis`` (the fov measured on the other image axis), ``swap_eta_k`` (conductor
-  eta and k exchanged);
+  eta and k exchanged), ``bitmap_not_srgb`` (every bitmap read ``raw``: 8-bit data not
+  decoded from sRGB);
 - an image edit (any candidate): ``shift_1px`` (the image moved one pixel to the right);
 - a switch: ``schlick`` (Schlick's approximation for Fresnel: refray's product option
   ``--fresnel schlick``), and three deliberate errors that exist only in a refray built with the
   ``mutations`` cargo feature (``--mutate NAME``, with these very names): ``no_eta2`` (no
   eta_ti^2 factor on refraction), ``one_sided_dielectric`` (a dielectric hit from inside is
-  black), ``falloff_1_over_d`` (point lights fall off as 1/d). A default build refuses
+  black), ``falloff_1_over_d`` (point lights fall off as 1/d),
+  ``plastic_no_internal_reflection`` (plastic's diffuse base without the 1/(1 - Fdr_int) of
+  light reflected back inside the coat). A default build refuses
   ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
   builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
   integrator's ``mutation`` property.
@@ -53,11 +56,16 @@ MUTATIONS = {
                              ["glass-sphere-stripes", "inside-glass"]),
     "falloff_1_over_d": ("switch", "point lights fall off as 1/d",
                          ["diffuse-plane", "seed-room"]),
+    "bitmap_not_srgb": ("scene", "8-bit bitmaps read as linear (raw), not sRGB-decoded",
+                        ["textured-diffuse"]),
+    "plastic_no_internal_reflection": ("switch", "plastic's base without 1/(1 - Fdr_int)",
+                                       ["plastic-spheres"]),
 }
 
 
 # The deliberate errors of refray's `mutations` feature: `--mutate NAME` takes these names.
-MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d")
+MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d",
+                   "plastic_no_internal_reflection")
 
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),
@@ -84,6 +92,9 @@ def edit_scene(text: str, mutation: str) -> str:
                           text)
         return text.replace('<float name="fov"', '<string name="fov_axis" value="y"/>\n'
                             '        <float name="fov"', 1)
+    if mutation == "bitmap_not_srgb":
+        return re.sub(r'(<texture type="bitmap"[^>]*>)',
+                      r'\1<boolean name="raw" value="true"/>', text)
     if mutation == "swap_eta_k":
         text = re.sub(r'<rgb name="eta"', '<rgb name="SWAP_k"', text)
         text = re.sub(r'<rgb name="k"', '<rgb name="eta"', text)
