@@ -272,7 +272,8 @@ impl Bsdf {
                 });
                 let t = (fr.f < 1.0).then(|| SpecularLobe {
                     wi: refract_with(wo, n, cos_o, fr.cos_theta_t, fr.eta_ti),
-                    weight: specular_transmittance.eval(uv) * ((1.0 - fr.f) * fr.eta_ti * fr.eta_ti),
+                    weight: specular_transmittance.eval(uv)
+                        * ((1.0 - fr.f) * fr.eta_ti * fr.eta_ti),
                 });
                 Scatter::Specular { lobes: [r, t] }
             }
@@ -432,7 +433,10 @@ mod tests {
         let b = Bsdf::Diffuse {
             reflectance: Vec3::splat(0.5).into(),
         };
-        assert_eq!(b.scatter(-Vec3::Z, Vec3::Z, Vec2::ZERO, &Exact), Scatter::Black);
+        assert_eq!(
+            b.scatter(-Vec3::Z, Vec3::Z, Vec2::ZERO, &Exact),
+            Scatter::Black
+        );
         let two = Bsdf::TwoSided {
             front: Box::new(b.clone()),
             back: Box::new(b),

@@ -75,7 +75,11 @@ impl Texture {
             Texture::Constant(c) => mean(*c),
             Texture::Bitmap(b) => {
                 let v = b.eval(uv);
-                if b.channels == 1 { v.x } else { v.dot(LUMINANCE) }
+                if b.channels == 1 {
+                    v.x
+                } else {
+                    v.dot(LUMINANCE)
+                }
             }
             // Mitsuba's checkerboard `eval_1` selects color0 where `eval` selects color1.
             Texture::Checkerboard(c) => mean(if c.is_color0(uv) { c.color1 } else { c.color0 }),
@@ -236,7 +240,9 @@ pub fn read_image(path: &Path, raw: bool) -> Result<Image, String> {
         if w == 0 || h == 0 {
             return Err(format!("{} has no texels ({w}×{h})", path.display()));
         }
-        if w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE || u64::from(w) * u64::from(h) > MAX_IMAGE_TEXELS
+        if w > MAX_IMAGE_SIDE
+            || h > MAX_IMAGE_SIDE
+            || u64::from(w) * u64::from(h) > MAX_IMAGE_TEXELS
         {
             return Err(format!(
                 "{} is {w}×{h} texels; refray reads images of at most {MAX_IMAGE_SIDE} texels a \
@@ -391,7 +397,13 @@ mod tests {
     #[test]
     fn bilinear_texel_centres_and_first_row_at_v0() {
         // 2×2: row 0 (v near 0) = [0, 1], row 1 = [2, 3].
-        let b = bitmap(2, 2, vec![0.0, 1.0, 2.0, 3.0], Filter::Bilinear, Wrap::Clamp);
+        let b = bitmap(
+            2,
+            2,
+            vec![0.0, 1.0, 2.0, 3.0],
+            Filter::Bilinear,
+            Wrap::Clamp,
+        );
         assert_eq!(b.eval(Vec2::new(0.25, 0.25)).x, 0.0);
         assert_eq!(b.eval(Vec2::new(0.75, 0.75)).x, 3.0);
         assert_eq!(b.eval(Vec2::new(0.5, 0.5)).x, 1.5);
@@ -407,7 +419,13 @@ mod tests {
         assert_eq!(Wrap::Mirror.apply(9, 4), 1);
         assert_eq!(Wrap::Clamp.apply(-7, 4), 0);
         assert_eq!(Wrap::Clamp.apply(7, 4), 3);
-        let b = bitmap(4, 1, vec![0.0, 1.0, 2.0, 3.0], Filter::Nearest, Wrap::Mirror);
+        let b = bitmap(
+            4,
+            1,
+            vec![0.0, 1.0, 2.0, 3.0],
+            Filter::Nearest,
+            Wrap::Mirror,
+        );
         assert_eq!(b.eval(Vec2::new(1.1, 0.5)).x, 3.0);
     }
 

@@ -42,7 +42,7 @@ fn scene(
             flip_normals: flip,
             first_prim: 0,
             vertex_normals: None,
-                uv: refray::scene::SurfaceUv::Barycentric,
+            uv: refray::scene::SurfaceUv::Barycentric,
         }],
         bsdfs: vec![bsdf],
         lights,
@@ -82,7 +82,9 @@ fn furnace_sphere_is_uniform() {
                 center: c,
                 radius: r,
             })],
-            Bsdf::Diffuse { reflectance: rho.into() },
+            Bsdf::Diffuse {
+                reflectance: rho.into(),
+            },
             true,
             vec![PointLight {
                 position: c,
@@ -134,7 +136,9 @@ fn lit_plane_matches_closed_form() {
     let s = scene(
         cam,
         prims,
-        Bsdf::Diffuse { reflectance: rho.into() },
+        Bsdf::Diffuse {
+            reflectance: rho.into(),
+        },
         false,
         vec![light],
     );

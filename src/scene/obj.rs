@@ -180,8 +180,12 @@ pub fn load_obj(
                 .into(),
         ));
     }
-    let vertex_uvs = (!corner_uv.is_empty())
-        .then(|| corner_uv.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect());
+    let vertex_uvs = (!corner_uv.is_empty()).then(|| {
+        corner_uv
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect()
+    });
     let vertex_normals = if face_normals {
         None
     } else if !corner_normal.is_empty() {

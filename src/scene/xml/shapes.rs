@@ -28,9 +28,9 @@ use super::defaults;
 use super::props::Props;
 use super::syntax::{Child, Node, Prop, error};
 use super::{EMITTER_TYPES, Interp, Result, tf};
-use crate::scene::{Shape, SurfaceUv};
 use crate::scene::error::SceneErrorKind as Kind;
 use crate::scene::obj::{ObjError, load_obj};
+use crate::scene::{Shape, SurfaceUv};
 use crate::shape::{Primitive, Sphere, Triangle};
 
 /// What a shape plugin is given: its element, its properties (`flip_normals` and `to_world`

@@ -141,7 +141,10 @@ fn to_uv(props: &mut Props<'_>) -> Result<Affine2> {
     };
     let m = m.as_mat4();
     Ok(Affine2::from_mat2_translation(
-        Mat2::from_cols(m.x_axis.truncate().truncate(), m.y_axis.truncate().truncate()),
+        Mat2::from_cols(
+            m.x_axis.truncate().truncate(),
+            m.y_axis.truncate().truncate(),
+        ),
         Vec2::new(m.w_axis.x, m.w_axis.y),
     ))
 }

@@ -1,0 +1,229 @@
+//! Textures, uv and the smooth BSDFs added for Mitsuba's real scenes: what the loader makes of
+//! them, the refusals Mitsuba shares, and values checked against Mitsuba 3.9.1 itself (numbers
+//! from its `scalar_rgb` variant: `bsdf.eval`, `bsdf.sample`, `texture.eval`).
+
+use std::path::Path;
+
+use glam::{Vec2, Vec3};
+use refray::bsdf::{Bsdf, Scatter, diffuse_parts_eval};
+use refray::fresnel::Exact;
+use refray::scene::Scene;
+use refray::scene::xml::{SceneErrorKind, load_str};
+use refray::texture::{Texture, read_image, srgb_to_linear};
+
+fn scene(body: &str) -> String {
+    format!(
+        r#"<scene version="3.0.0">
+    <integrator type="whitted"/>
+    <sensor type="perspective">
+        <film type="hdrfilm"><rfilter type="box"/></film>
+    </sensor>
+    {body}
+</scene>"#
+    )
+}
+
+fn scenes_dir() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes")
+}
+
+fn load(body: &str) -> Result<Scene, refray::scene::xml::SceneError> {
+    load_str(&scene(body), &scenes_dir(), "test.xml", &[])
+}
+
+fn close(a: f32, b: f32, tol: f32) -> bool {
+    (a - b).abs() <= tol * b.abs().max(1e-3)
+}
+
+const WO: Vec3 = Vec3::new(0.6, 0.0, 0.8);
+
+#[test]
+fn plastic_matches_mitsuba_eval_and_specular_weight() {
+    let s =
+        load(r#"<bsdf type="plastic" id="p"/><shape type="sphere"><ref id="p"/></shape>"#).unwrap();
+    let Scatter::Mixed { diffuse, lobes } = s.bsdf(0).scatter(WO, Vec3::Z, Vec2::ZERO, &Exact)
+    else {
+        panic!("plastic must have a diffuse part and a lobe")
+    };
+    // Mitsuba: eval(wi = (0.6, 0, 0.8), wo = +Z) = 0.161219; sample's weight·pdf = 0.0425139.
+    let f = diffuse_parts_eval(&diffuse, Vec3::Z, &Exact);
+    assert!(close(f.x, 0.161_219, 2e-5), "{f}");
+    let lobe = lobes[0].unwrap();
+    assert!(close(lobe.weight.x, 0.042_513_9, 2e-5), "{}", lobe.weight);
+    assert_eq!(lobe.wi, Vec3::new(-0.6, 0.0, 0.8));
+    assert!(lobes[1..].iter().all(Option::is_none));
+    // One-sided: black from behind.
+    assert_eq!(
+        s.bsdf(0).scatter(-WO, Vec3::Z, Vec2::ZERO, &Exact),
+        Scatter::Black
+    );
+}
+
+#[test]
+fn thindielectric_matches_mitsuba_lobes() {
+    let s = load(r#"<shape type="rectangle"><bsdf type="thindielectric"/></shape>"#).unwrap();
+    let Scatter::Specular {
+        lobes: [Some(r), Some(t)],
+    } = s.bsdf(0).scatter(WO, Vec3::Z, Vec2::ZERO, &Exact)
+    else {
+        panic!()
+    };
+    // Mitsuba: R' = 0.0851203 (mirror direction), T' = 0.91488 straight through.
+    assert!(close(r.weight.x, 0.085_120_3, 2e-5), "{}", r.weight);
+    assert!(close(t.weight.x, 0.914_88, 2e-5), "{}", t.weight);
+    assert_eq!(t.wi, -WO);
+    // The same from the other side.
+    let Scatter::Specular {
+        lobes: [Some(r2), _],
+    } = s.bsdf(0).scatter(-WO, Vec3::Z, Vec2::ZERO, &Exact)
+    else {
+        panic!()
+    };
+    assert_eq!(r2.weight, r.weight);
+}
+
+#[test]
+fn blend_weight_zero_is_the_first_child_and_mixes_like_mitsuba() {
+    let s = load(
+        r#"<shape type="sphere"><bsdf type="blendbsdf"><float name="weight" value="0.3"/>
+            <bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf></shape>"#,
+    )
+    .unwrap();
+    let Scatter::Mixed { diffuse, lobes } = s.bsdf(0).scatter(WO, Vec3::Z, Vec2::ZERO, &Exact)
+    else {
+        panic!("{:?}", s.bsdf(0))
+    };
+    // Mitsuba: eval = 0.111408 = 0.7 · 0.5/π.
+    let f = diffuse_parts_eval(&diffuse, Vec3::Z, &Exact);
+    assert!(close(f.x, 0.111_408, 2e-5), "{f}");
+    assert_eq!(lobes.iter().flatten().count(), 2);
+    let zero = load(
+        r#"<shape type="sphere"><bsdf type="blendbsdf"><float name="weight" value="-2"/>
+            <bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf></shape>"#,
+    )
+    .unwrap();
+    assert!(matches!(
+        zero.bsdf(0).scatter(WO, Vec3::Z, Vec2::ZERO, &Exact),
+        Scatter::Diffuse { .. }
+    ));
+}
+
+#[test]
+fn blend_without_weight_is_refused_like_mitsuba() {
+    let e = load(
+        r#"<shape type="sphere"><bsdf type="blendbsdf">
+            <bsdf type="diffuse"/><bsdf type="diffuse"/></bsdf></shape>"#,
+    )
+    .unwrap_err();
+    assert_eq!(e.kind, SceneErrorKind::Missing);
+    assert!(e.message.contains("weight"), "{e}");
+    assert_eq!(e.line, 6);
+}
+
+#[test]
+fn rgb_reflectance_above_one_is_refused_like_mitsuba() {
+    let e = load(
+        r#"<shape type="sphere"><bsdf type="diffuse">
+            <rgb name="reflectance" value="1.2, 0.5, 0.5"/></bsdf></shape>"#,
+    )
+    .unwrap_err();
+    assert_eq!(e.kind, SceneErrorKind::InvalidValue);
+    assert!(e.message.contains("[0, 1]"), "{e}");
+    assert_eq!(e.line, 7);
+}
+
+#[test]
+fn textures_nest_or_are_referenced_and_only_textured_shapes_need_uv() {
+    let s = load(
+        r#"<texture type="checkerboard" id="c"><float name="color0" value="0.9"/></texture>
+        <shape type="sphere"><bsdf type="diffuse"><ref name="reflectance" id="c"/></bsdf></shape>
+        <shape type="sphere"><bsdf type="plastic">
+            <texture type="bitmap" name="diffuse_reflectance">
+                <string name="filename" value="textures/tiles.png"/></texture></bsdf></shape>
+        <shape type="sphere"><bsdf type="diffuse"/></shape>"#,
+    )
+    .unwrap();
+    let Bsdf::Diffuse {
+        reflectance: Texture::Checkerboard(c),
+    } = s.bsdf(0)
+    else {
+        panic!("{:?}", s.bsdf(0))
+    };
+    assert_eq!((c.color0, c.color1), (Vec3::splat(0.9), Vec3::splat(0.2)));
+    assert!(s.bsdf(0).uses_uv() && s.bsdf(1).uses_uv() && !s.bsdf(2).uses_uv());
+}
+
+#[test]
+fn mesh_attribute_and_unknown_textures_are_refused_with_the_supported_set() {
+    for t in ["mesh_attribute", "volume_grid"] {
+        let e = load(&format!(
+            r#"<shape type="sphere"><bsdf type="diffuse">
+                <texture type="{t}" name="reflectance"/></bsdf></shape>"#
+        ))
+        .unwrap_err();
+        assert_eq!(e.kind, SceneErrorKind::Unsupported, "{e}");
+        assert!(e.message.contains("bitmap, checkerboard"), "{e}");
+        assert_eq!(e.line, 7);
+    }
+}
+
+#[test]
+fn png_rows_start_at_the_top_and_8_bit_texels_are_srgb_decoded() {
+    // tiles.png (validation/make_textures.py): texel (0, 0) white, (0, 5) = (200, 30, 30).
+    let img = read_image(&scenes_dir().join("textures/tiles.png"), false).unwrap();
+    assert_eq!((img.width, img.height, img.channels), (8, 6, 3));
+    assert_eq!(&img.data[0..3], &[1.0, 1.0, 1.0]);
+    let last_row = (5 * 8) * 3;
+    let want = srgb_to_linear(200.0 / 255.0) as f32;
+    assert_eq!(img.data[last_row], want);
+    let raw = read_image(&scenes_dir().join("textures/tiles.png"), true).unwrap();
+    assert_eq!(raw.data[last_row], (200.0f64 / 255.0) as f32);
+}
+
+#[test]
+fn oversized_images_are_refused_from_the_header() {
+    // A PNG whose header claims 40000 × 1 texels: refused before any decoding.
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut chunk = |kind: &[u8], data: &[u8]| {
+        let mut body = kind.to_vec();
+        body.extend_from_slice(data);
+        let mut crc = flate2::Crc::new();
+        crc.update(&body);
+        png.extend_from_slice(&(data.len() as u32).to_be_bytes());
+        png.extend_from_slice(&body);
+        png.extend_from_slice(&crc.sum().to_be_bytes());
+    };
+    let mut ihdr = 40_000u32.to_be_bytes().to_vec();
+    ihdr.extend_from_slice(&1u32.to_be_bytes());
+    ihdr.extend_from_slice(&[8, 2, 0, 0, 0]);
+    chunk(b"IHDR", &ihdr);
+    chunk(b"IDAT", &[]);
+    chunk(b"IEND", &[]);
+    let dir = std::env::temp_dir().join(format!("refray-tex-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("huge.png");
+    std::fs::write(&path, &png).unwrap();
+    let e = read_image(&path, false).unwrap_err();
+    assert!(e.contains("40000×1") && e.contains("at most"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn sphere_and_rectangle_uv_follow_mitsuba() {
+    // A sphere rotated 90° about z: world +X is object −Y, so u = 0.75, v = 0.5 (Mitsuba).
+    let s = load(
+        r#"<shape type="sphere"><transform name="to_world"><rotate z="1" angle="90"/></transform>
+            <bsdf type="diffuse"><texture type="checkerboard" name="reflectance"/></bsdf></shape>
+        <shape type="rectangle"><bsdf type="diffuse"/></shape>"#,
+    )
+    .unwrap();
+    let uv = s.shapes[0].uv.eval(0, 0.0, 0.0, Vec3::X, Vec3::ZERO);
+    assert!(
+        (uv - Vec2::new(0.75, 0.5)).abs().max_element() < 1e-6,
+        "{uv}"
+    );
+    // The rectangle's corner 3 = (1, 1) has uv (1, 1); its barycentrics in the second face
+    // (1, 3, 2) pick that corner with b1 = 1.
+    let uv = s.shapes[1].uv.eval(1, 1.0, 0.0, Vec3::ZERO, Vec3::ZERO);
+    assert_eq!(uv, Vec2::ONE);
+}
