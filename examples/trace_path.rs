@@ -33,55 +33,67 @@ fn trace(scene: &Scene, accel: &dyn Intersector, ray: Ray, t_max: f32, depth: u3
         -ray.d.dot(it.n_geo),
         -ray.d.dot(it.n_shading)
     );
-    match scene.bsdf(it.shape).scatter(-ray.d, it.n_shading, &Exact) {
-        Scatter::Black => println!("{pad}black"),
-        Scatter::Diffuse { .. } => println!("{pad}diffuse (weight {weight})"),
-        Scatter::Specular { lobes } => {
-            if depth >= scene.max_depth {
-                println!("{pad}max_depth reached");
-                return;
-            }
-            for lobe in lobes.into_iter().flatten() {
-                println!(
-                    "{pad}lobe wi {:?} weight {} wi.n_geo {:.5} wi.n_sh {:.5}",
-                    lobe.wi,
-                    lobe.weight,
-                    lobe.wi.dot(it.n_geo),
-                    lobe.wi.dot(it.n_shading)
-                );
-                let o = offset_ray_origin(it.p, it.p_error, it.n_geo, lobe.wi);
-                if std::env::var_os("TRACE_PROBE").is_some() {
-                    let pre = refray::shape::TriRay::new(lobe.wi);
-                    for (k, prim) in scene.primitives.iter().enumerate() {
-                        if let Some(h) = prim.intersect(&Ray::new(o, lobe.wi), &pre, f32::INFINITY)
-                        {
-                            println!("{pad}  candidate {k} t {:e}", h.t);
-                        }
-                    }
-                    let big = it.p
-                        + it.n_geo
-                            * (1.0 + it.p.abs().max_element())
-                            * 8.9e-5
-                            * lobe.wi.dot(it.n_geo).signum();
-                    for (k, prim) in scene.primitives.iter().enumerate() {
-                        if let Some(h) =
-                            prim.intersect(&Ray::new(big, lobe.wi), &pre, f32::INFINITY)
-                        {
-                            println!("{pad}  with a 1e-4 offset: candidate {k} t {:e}", h.t);
-                        }
-                    }
-                    println!("{pad}  p_error {:?} origin {:?}", it.p_error, o);
-                }
-                trace(
-                    scene,
-                    accel,
-                    Ray::new(o, lobe.wi),
-                    f32::INFINITY,
-                    depth + 1,
-                    weight * lobe.weight,
-                );
-            }
+    let lobes: Vec<_> = match scene
+        .bsdf(it.shape)
+        .scatter(-ray.d, it.n_shading, it.uv, &Exact)
+    {
+        Scatter::Black => {
+            println!("{pad}black");
+            Vec::new()
         }
+        Scatter::Diffuse { .. } => {
+            println!("{pad}diffuse (weight {weight})");
+            Vec::new()
+        }
+        Scatter::Specular { lobes } => lobes.to_vec(),
+        Scatter::Mixed { lobes, .. } => {
+            println!("{pad}diffuse part lit (weight {weight}), then its lobes");
+            lobes.to_vec()
+        }
+    };
+    if lobes.is_empty() {
+        return;
+    }
+    if depth >= scene.max_depth {
+        println!("{pad}max_depth reached");
+        return;
+    }
+    for lobe in lobes.into_iter().flatten() {
+        println!(
+            "{pad}lobe wi {:?} weight {} wi.n_geo {:.5} wi.n_sh {:.5}",
+            lobe.wi,
+            lobe.weight,
+            lobe.wi.dot(it.n_geo),
+            lobe.wi.dot(it.n_shading)
+        );
+        let o = offset_ray_origin(it.p, it.p_error, it.n_geo, lobe.wi);
+        if std::env::var_os("TRACE_PROBE").is_some() {
+            let pre = refray::shape::TriRay::new(lobe.wi);
+            for (k, prim) in scene.primitives.iter().enumerate() {
+                if let Some(h) = prim.intersect(&Ray::new(o, lobe.wi), &pre, f32::INFINITY) {
+                    println!("{pad}  candidate {k} t {:e}", h.t);
+                }
+            }
+            let big = it.p
+                + it.n_geo
+                    * (1.0 + it.p.abs().max_element())
+                    * 8.9e-5
+                    * lobe.wi.dot(it.n_geo).signum();
+            for (k, prim) in scene.primitives.iter().enumerate() {
+                if let Some(h) = prim.intersect(&Ray::new(big, lobe.wi), &pre, f32::INFINITY) {
+                    println!("{pad}  with a 1e-4 offset: candidate {k} t {:e}", h.t);
+                }
+            }
+            println!("{pad}  p_error {:?} origin {:?}", it.p_error, o);
+        }
+        trace(
+            scene,
+            accel,
+            Ray::new(o, lobe.wi),
+            f32::INFINITY,
+            depth + 1,
+            weight * lobe.weight,
+        );
     }
 }
 
