@@ -7,7 +7,8 @@
 //!   behind the `embree` feature);
 //! - [`shape`]: robust sphere and triangle tests, surface points with error bounds;
 //! - [`ray`]: rays, error bounds and spawned-ray offsets;
-//! - [`bsdf`], [`fresnel`], [`light`], [`envmap`]: what a surface, a light and the background do;
+//! - [`bsdf`], [`texture`], [`fresnel`], [`light`], [`envmap`]: what a surface, a light and the
+//!   background do;
 //! - [`integrator`]: where a ray gets its colour (Whitted radiance);
 //! - [`render`]: pixels, samples, tiles, threads; [`output`]: EXR, PNG and JSON files;
 //! - [`conventions`]: quantities shared with the Python validation (`conventions.json`).
@@ -40,3 +41,4 @@ pub mod render;
 pub mod scene;
 pub mod shape;
 pub mod testing;
+pub mod texture;

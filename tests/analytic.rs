@@ -42,7 +42,7 @@ fn scene(
             flip_normals: flip,
             first_prim: 0,
             vertex_normals: None,
-            uv: None,
+            uv: refray::scene::SurfaceUv::Barycentric,
             attributes: Vec::new(),
         }],
         bsdfs: vec![bsdf],
@@ -83,7 +83,9 @@ fn furnace_sphere_is_uniform() {
                 center: c,
                 radius: r,
             })],
-            Bsdf::Diffuse { reflectance: rho },
+            Bsdf::Diffuse {
+                reflectance: rho.into(),
+            },
             true,
             vec![PointLight {
                 position: c,
@@ -135,7 +137,9 @@ fn lit_plane_matches_closed_form() {
     let s = scene(
         cam,
         prims,
-        Bsdf::Diffuse { reflectance: rho },
+        Bsdf::Diffuse {
+            reflectance: rho.into(),
+        },
         false,
         vec![light],
     );
@@ -187,8 +191,8 @@ fn images_are_deterministic_across_threads_and_intersectors() {
         prims,
         Bsdf::Dielectric {
             eta: 1.5,
-            specular_reflectance: Vec3::ONE,
-            specular_transmittance: Vec3::ONE,
+            specular_reflectance: Vec3::ONE.into(),
+            specular_transmittance: Vec3::ONE.into(),
         },
         false,
         vec![],

@@ -11,7 +11,7 @@
 //!   Mitsuba defines it;
 //! - `resolver` says where relative file names point (`<path>`, the scene's directory);
 //! - one file per plugin family gives the elements their meaning: `integrator`, `sensor`
-//!   (with film, filter and sampler), `shapes`, `bsdfs` and `emitters`;
+//!   (with film, filter and sampler), `shapes`, `bsdfs`, `textures` and `emitters`;
 //! - this file is the driver: it loads a file or a string, walks the scene's top level,
 //!   resolves `id`s and `<ref>`s, and holds the **registration point** of each family — the
 //!   one `match` on the plugin type that dispatches to the family's function, next to the list
@@ -41,9 +41,10 @@
 //!   none, Mitsuba's default `path`) replaced by it ([`integrator`] has the depth mapping).
 //! - **Parameters**: a `-D` definition the file never uses is an error (Mitsuba's parser
 //!   reports unused parameters; refray refuses them, as Mitsuba does at its Error level).
+//! - **Textures** may stand at scene level to be referenced from BSDFs; each is read once.
 //!
 //! refray refuses, rather than approximates: filters other than `box` (Mitsuba's default is
-//! gaussian), spectrum files and blackbody spectra, textures, area emitters, and BSDF, shape,
+//! gaussian), spectrum files and blackbody spectra, area emitters, and BSDF, texture, shape,
 //! emitter, sensor and integrator types outside the supported set.
 
 use std::collections::HashMap;
@@ -60,6 +61,7 @@ use super::mesh::{Mesh, MeshError};
 use super::transform as tf;
 use crate::bsdf::Bsdf;
 use crate::light::Background;
+use crate::texture::Texture;
 
 mod bsdfs;
 mod defaults;
@@ -70,6 +72,7 @@ mod resolver;
 mod sensor;
 mod shapes;
 mod syntax;
+mod textures;
 
 pub use integrator::IntegratorSubstitution;
 pub use sensor::samples_per_axis;
@@ -202,6 +205,7 @@ pub fn load_str_with(
         ids: HashMap::new(),
         bsdf_ids: HashMap::new(),
         bsdfs: Vec::new(),
+        texture_ids: HashMap::new(),
         default_bsdf: None,
         meshes: HashMap::new(),
         notes: Vec::new(),
@@ -237,6 +241,8 @@ struct Interp<'n> {
     /// The BSDFs with an `id` read so far (or being read), by id.
     bsdf_ids: HashMap<String, BsdfSlot>,
     bsdfs: Vec<Bsdf>,
+    /// The textures with an `id` read so far, by id.
+    texture_ids: HashMap<String, Texture>,
     /// The diffuse given to shapes without a BSDF, once one needs it.
     default_bsdf: Option<u32>,
     /// Mesh files read so far, by path and shape index: instances of a group read its
@@ -324,6 +330,9 @@ impl<'n> Interp<'n> {
                         shapes.push(shape);
                     }
                 }
+                "texture" => {
+                    self.texture_by_id(node)?;
+                }
                 "shape" => {
                     let index = shapes.len() as u32;
                     let (shape, prims) =
@@ -337,7 +346,7 @@ impl<'n> Interp<'n> {
                     return Err(node.err(
                         self.file,
                         Kind::Unsupported,
-                        format!("<{}> cannot appear at scene level; a scene holds integrator, sensor, bsdf, shape, emitter", node.tag),
+                        format!("<{}> cannot appear at scene level; a scene holds integrator, sensor, bsdf, texture, shape, emitter", node.tag),
                     ));
                 }
             }
@@ -509,6 +518,53 @@ impl<'n> Interp<'n> {
         Ok(mesh)
     }
 
+    /// A `<texture>` element, read once per `id` however often it is referenced.
+    fn texture_by_id(&mut self, node: &'n Node) -> Result<Texture> {
+        if let Some(t) = node.id.as_ref().and_then(|id| self.texture_ids.get(id)) {
+            return Ok(t.clone());
+        }
+        let t = self.texture(node)?;
+        if let Some(id) = &node.id {
+            self.texture_ids.insert(id.clone(), t.clone());
+        }
+        Ok(t)
+    }
+
+    /// The texture of a child that must be one (inline or a reference).
+    fn texture_child(&mut self, child: &'n Child, parent: &Node) -> Result<Texture> {
+        match child {
+            Child::Object(n) if n.tag == "texture" => self.texture_by_id(n),
+            Child::Object(n) => Err(n.err(
+                self.file,
+                Kind::InvalidValue,
+                format!("{} inside {} must be a <texture>", n.desc, parent.desc),
+            )),
+            Child::Ref(r) => {
+                let Some(&target) = self.ids.get(&r.id) else {
+                    return Err(r.err(
+                        self.file,
+                        Kind::UnknownReference,
+                        format!(
+                            "unknown id \"{}\": no object in the file has id=\"{}\"",
+                            r.id, r.id
+                        ),
+                    ));
+                };
+                if target.tag != "texture" {
+                    return Err(r.err(
+                        self.file,
+                        Kind::UnknownReference,
+                        format!(
+                            "id \"{}\" names a {}, but this parameter of {} needs a <texture>",
+                            r.id, target.desc, parent.desc
+                        ),
+                    ));
+                }
+                self.texture_by_id(target)
+            }
+        }
+    }
+
     /// The index of the BSDF of shapes that have none (added on first use).
     fn default_bsdf(&mut self) -> u32 {
         *self.default_bsdf.get_or_insert_with(|| {
@@ -547,7 +603,17 @@ const SHAPE_TYPES: [&str; 8] = [
     "instance",
 ];
 /// The `<bsdf>` types.
-const BSDF_TYPES: [&str; 4] = ["diffuse", "twosided", "dielectric", "conductor"];
+const BSDF_TYPES: [&str; 7] = [
+    "diffuse",
+    "twosided",
+    "dielectric",
+    "conductor",
+    "plastic",
+    "thindielectric",
+    "blendbsdf",
+];
+/// The `<texture>` types.
+const TEXTURE_TYPES: [&str; 2] = ["bitmap", "checkerboard"];
 /// The scene-level `<emitter>` types.
 const EMITTER_TYPES: [&str; 6] = [
     "point",
@@ -667,12 +733,40 @@ impl<'n> Interp<'n> {
             "twosided" => bsdfs::twosided(self, node, props),
             "dielectric" => bsdfs::dielectric(self, node, props),
             "conductor" => bsdfs::conductor(self, node, props),
+            "plastic" => bsdfs::plastic(self, node, props),
+            "thindielectric" => bsdfs::thindielectric(self, node, props),
+            "blendbsdf" => bsdfs::blendbsdf(self, node, props),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
                 format!(
                     "unsupported BSDF type; refray supports {}",
                     BSDF_TYPES.join(", ")
+                ),
+            )),
+        }
+    }
+
+    /// A `<texture>` element (use [`Interp::texture_by_id`], which reads each one once).
+    fn texture(&mut self, node: &'n Node) -> Result<Texture> {
+        match node.plugin.as_str() {
+            "bitmap" => textures::bitmap(self, node),
+            "checkerboard" => textures::checkerboard(self, node),
+            "mesh_attribute" => Err(node.err(
+                self.file,
+                Kind::Unsupported,
+                format!(
+                    "mesh_attribute textures are not supported yet (refray's meshes carry no \
+                     attributes); refray supports the textures {}",
+                    TEXTURE_TYPES.join(", ")
+                ),
+            )),
+            _ => Err(node.err(
+                self.file,
+                Kind::Unsupported,
+                format!(
+                    "unsupported texture type; refray supports {}",
+                    TEXTURE_TYPES.join(", ")
                 ),
             )),
         }
@@ -739,7 +833,7 @@ mod tests {
     #[test]
     fn every_listed_plugin_is_registered() {
         // Each family's types, with a scene that holds one plugin of a given type.
-        let cases: [(&[&str], SceneWith); 8] = [
+        let cases: [(&[&str], SceneWith); 9] = [
             (&["whitted"], |t| {
                 format!(
                     "<scene version=\"3.0.0\"><integrator type=\"{t}\"/>\
@@ -775,6 +869,9 @@ mod tests {
             }),
             (&EMITTER_TYPES, |t| {
                 scene_with(FILM, &format!("<emitter type=\"{t}\"/>"))
+            }),
+            (&TEXTURE_TYPES, |t| {
+                scene_with(FILM, &format!("<texture type=\"{t}\"/>"))
             }),
         ];
         for (types, scene) in &cases {

@@ -181,6 +181,14 @@ impl<'n> Props<'n> {
         self.node.props.iter().any(|p| p.name == name)
     }
 
+    /// Whether the property `name` is given as a `<spectrum>`.
+    pub(super) fn is_spectrum(&self, name: &str) -> bool {
+        self.node
+            .props
+            .iter()
+            .any(|p| p.name == name && p.tag == "spectrum")
+    }
+
     /// The property `name` read as a `T`, with its element (for errors about the value);
     /// `None` if the object does not have it.
     pub(super) fn get<T: PropType<'n>>(&mut self, name: &str) -> Result<Option<(T, &'n Prop)>> {

@@ -31,6 +31,10 @@
 //!   and notes that Mitsuba refuses the file. A quad mesh then renders as the same mesh
 //!   written as OBJ renders in Mitsuba, and the note says the file itself has no Mitsuba
 //!   reference.
+//! - **uv** ([`SurfaceUv`]): a sphere keeps the inverse of its `to_world`'s linear part for
+//!   its spherical coordinates; a rectangle's corner i has uv `(i & 1, i >> 1 & 1)`; an OBJ
+//!   mesh has its `vt`s, or the hit's barycentrics without them.
+
 //!
 //! # Instancing: flattened
 //! A `shapegroup` (scene level only; shapes only, no nested groups or instances) renders
@@ -72,7 +76,7 @@ use crate::scene::mesh::{Mesh, MeshError, ply, serialized};
 use crate::scene::obj::angle_weighted_normals;
 use crate::scene::obj::{ObjError, load_obj};
 use crate::scene::transform::normal_matrix;
-use crate::scene::{Shape, ShapeAttribute};
+use crate::scene::{Shape, ShapeAttribute, SurfaceUv};
 use crate::shape::{Primitive, Sphere, Triangle};
 
 /// What a shape plugin is given: its element, its properties (`flip_normals` and `to_world`
@@ -106,8 +110,8 @@ pub(super) struct Geometry {
     pub(super) primitives: Vec<Primitive>,
     /// Per-triangle vertex normals for smooth shading, as [`Shape::vertex_normals`].
     pub(super) vertex_normals: Option<Vec<[Vec3; 3]>>,
-    /// Per-triangle texture coordinates, as [`Shape::uv`].
-    pub(super) uv: Option<Vec<[Vec2; 3]>>,
+    /// How hits get their uv, as [`Shape::uv`].
+    pub(super) uv: SurfaceUv,
     pub(super) attributes: Vec<ShapeAttribute>,
     /// Whether the baked transform turns the primitives' normals inside out, so that
     /// `flip_normals` must be toggled to keep Mitsuba's orientation.
@@ -119,7 +123,7 @@ impl Geometry {
         Self {
             primitives,
             vertex_normals: None,
-            uv: None,
+            uv: SurfaceUv::Barycentric,
             attributes: Vec::new(),
             mirrored: false,
         }
@@ -146,8 +150,10 @@ impl Geometry {
                 for n in self.vertex_normals.iter_mut().flatten() {
                     n.swap(1, 2);
                 }
-                for uv in self.uv.iter_mut().flatten() {
-                    uv.swap(1, 2);
+                if let SurfaceUv::PerVertex(uvs) = &mut self.uv {
+                    for uv in uvs {
+                        uv.swap(1, 2);
+                    }
                 }
                 for a in &mut self.attributes {
                     if a.name.starts_with("vertex_") {
@@ -311,6 +317,9 @@ pub(super) fn sphere(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<G
     }
     Ok(Geometry {
         mirrored,
+        uv: SurfaceUv::Sphere {
+            object_from_world: tf::linear(&full).inverse(),
+        },
         ..Geometry::flat(vec![Primitive::Sphere(Sphere { center, radius })])
     })
 }
@@ -338,12 +347,16 @@ pub(super) fn rectangle(ld: &mut Interp<'_>, shape: ShapeInput<'_>) -> Result<Ge
     } else {
         [[1, 0, 2], [1, 2, 3]]
     };
-    Ok(Geometry::flat(
-        faces
-            .iter()
-            .map(|f| Primitive::Triangle(Triangle { p: f.map(|i| p[i]) }))
-            .collect(),
-    ))
+    let corner_uv = |i: usize| Vec2::new((i & 1) as f32, (i >> 1 & 1) as f32);
+    Ok(Geometry {
+        uv: SurfaceUv::PerVertex(faces.iter().map(|f| f.map(corner_uv)).collect()),
+        ..Geometry::flat(
+            faces
+                .iter()
+                .map(|f| Primitive::Triangle(Triangle { p: f.map(|i| p[i]) }))
+                .collect(),
+        )
+    })
 }
 
 /// `obj`: a triangle mesh from a Wavefront OBJ file.
@@ -358,8 +371,7 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
         ));
     };
     let face_normals = props.get_or("face_normals", defaults::FACE_NORMALS)?;
-    // Texture coordinates do not matter to refray.
-    let _ = props.get::<bool>("flip_tex_coords")?;
+    let flip_tex_coords = props.get_or("flip_tex_coords", defaults::FLIP_TEX_COORDS)?;
     shape.props.finish(&[
         "filename",
         "face_normals",
@@ -368,7 +380,7 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
         "flip_tex_coords",
     ])?;
     let path = mesh_path(ld, filename, fprop)?;
-    let mesh = load_obj(&path, &m, face_normals).map_err(|e| match e {
+    let mesh = load_obj(&path, &m, face_normals, flip_tex_coords).map_err(|e| match e {
         ObjError::Io(msg) => fprop.err(ld.file, Kind::Io, msg),
         ObjError::Invalid(msg) => fprop.err(ld.file, Kind::Mesh, msg),
     })?;
@@ -379,7 +391,9 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
             .map(|p| Primitive::Triangle(Triangle { p }))
             .collect(),
         vertex_normals: mesh.vertex_normals,
-        uv: None,
+        uv: mesh
+            .vertex_uvs
+            .map_or(SurfaceUv::Barycentric, SurfaceUv::PerVertex),
         attributes: Vec::new(),
         mirrored: false,
     })
@@ -649,7 +663,7 @@ fn bake_mesh(
     Ok(Geometry {
         primitives,
         vertex_normals,
-        uv,
+        uv: uv.map_or(SurfaceUv::Barycentric, SurfaceUv::PerVertex),
         attributes,
         mirrored: false,
     })
@@ -706,7 +720,7 @@ pub(super) fn cube(ld: &mut Interp<'_>, shape: ShapeInput<'_>) -> Result<Geometr
     Ok(Geometry {
         primitives,
         vertex_normals: Some(vertex_normals),
-        uv: Some(uv),
+        uv: SurfaceUv::PerVertex(uv),
         attributes: Vec::new(),
         mirrored: false,
     })

@@ -22,7 +22,7 @@
 //!   children, or its one root object); `<path value>` adds a search directory
 //!   ([`super::resolver`] has the order). Includes are refused in a cycle or deeper than
 //!   Mitsuba's limit ([`MAX_INCLUDE_DEPTH`]); errors inside an included file name that file.
-//! - Textures, spectrum files, media, `<alias>` and the like are refused where they appear.
+//! - Spectrum files, media, `<alias>` and the like are refused where they appear.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -618,7 +618,7 @@ impl Builder<'_, '_> {
         let get = |k: &str| attrs.iter().find(|(a, _)| a == k).map(|(_, v)| v.clone());
         match tag {
             "integrator" | "sensor" | "film" | "sampler" | "rfilter" | "shape" | "bsdf"
-            | "emitter" => {
+            | "emitter" | "texture" => {
                 // The root object of an included file carries its `version`.
                 let allowed: &[&str] = if xml.parent_element().is_none() {
                     &["id", "name", "version"]
@@ -674,14 +674,6 @@ impl Builder<'_, '_> {
                     &attrs,
                     Kind::Unsupported,
                     "<scene> can only be the root element",
-                ));
-            }
-            "texture" => {
-                return Err(self.err(
-                    xml,
-                    &attrs,
-                    Kind::Unsupported,
-                    "textures are not supported; give the value as <rgb> or <float>",
                 ));
             }
             "spectrum" if get("filename").is_some() || get("type").is_some() => {
@@ -788,7 +780,7 @@ impl Builder<'_, '_> {
                     Kind::Unsupported,
                     format!(
                         "unknown element <{tag}>; refray reads integrator, sensor, film, sampler, rfilter, \
-                         shape, bsdf, emitter, default, ref, include, path and the properties integer, \
+                         shape, bsdf, emitter, texture, default, ref, include, path and the properties integer, \
                          float, boolean, string, rgb, point, vector, transform"
                     ),
                 ));
