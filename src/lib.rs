@@ -25,6 +25,7 @@ pub mod bsdf;
 pub mod camera;
 pub mod compare;
 pub mod conventions;
+pub mod filter;
 pub mod fresnel;
 pub mod integrator;
 pub mod job;

@@ -1,9 +1,16 @@
-//! Turning a scene into pixels: N×N cell-centre samples per pixel, box-filtered, in parallel tiles.
+//! Turning a scene into pixels: N×N cell-centre samples per pixel, weighed by the film's
+//! reconstruction filter, in parallel tiles.
 //!
-//! Pixel (x, y) is the mean of the radiance of the camera rays through raster positions
-//! `(x + (i + ½)/N, y + (j + ½)/N)`, i, j ∈ 0..N, summed in a fixed order in f64 — Mitsuba's box
-//! filter with its non-jittered stratified sampler. Each pixel depends on nothing but its own
-//! samples, so the image is bit-identical for every thread count and tile order.
+//! The camera samples are the rays through raster positions `(x + (i + ½)/N, y + (j + ½)/N)`,
+//! i, j ∈ 0..N, of every pixel (x, y) of the film — Mitsuba's non-jittered stratified sampler.
+//! With the box filter a pixel is the mean of its own N² samples. With a wider filter
+//! ([`crate::filter`]) it is `Σ w·L / Σ w` over the samples of the film's pixels within the
+//! filter's reach (Mitsuba's splatting and `develop`); samples outside the film do not exist.
+//! A tile therefore also traces the samples of a border of `reach` pixels around it, clipped to
+//! the film (not to the crop window), and each sample's radiance is computed once per tile.
+//! Either way a pixel's sum runs in f64 over a set of samples and in an order (by row, then
+//! column, of the sample grid) that depend on the pixel alone, so the image is bit-identical
+//! for every thread count, tile size and `--crop` split.
 
 use std::time::Instant;
 
@@ -12,11 +19,16 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use crate::accel::Intersector;
+use crate::filter::Filter;
 use crate::integrator::{Policy, RayCounts, Robust, Whitted};
 use crate::scene::Scene;
 
 /// Edge length of the square tiles the image is split into for parallel work.
 const TILE: u32 = 16;
+/// The tile edge with a filter wider than the box: each tile also traces a border of
+/// `reach` pixels' samples, which with 64-pixel tiles costs 13 % for the default gaussian
+/// (reach 2: (68/64)²) where 16-pixel tiles would cost 56 %.
+const FILTERED_TILE: u32 = 64;
 
 /// A pixel rectangle `[x, x + width) × [y, y + height)` of the full image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -101,8 +113,13 @@ pub fn render_with<P: Policy>(
         .build()?;
     let threads = pool.current_num_threads();
 
-    let tiles_x = window.width.div_ceil(TILE);
-    let tiles_y = window.height.div_ceil(TILE);
+    let filter = scene.filter;
+    let tile_edge = match filter {
+        Filter::Box => TILE,
+        Filter::Gaussian(_) | Filter::Tent(_) => FILTERED_TILE,
+    };
+    let tiles_x = window.width.div_ceil(tile_edge);
+    let tiles_y = window.height.div_ceil(tile_edge);
     let progress = if settings.progress {
         let pb = ProgressBar::new(u64::from(tiles_x * tiles_y));
         pb.set_style(
@@ -123,17 +140,26 @@ pub fn render_with<P: Policy>(
         (0..tiles_x * tiles_y)
             .into_par_iter()
             .map(|tile| {
-                let x0 = window.x + (tile % tiles_x) * TILE;
-                let y0 = window.y + (tile / tiles_x) * TILE;
-                let x1 = (x0 + TILE).min(window.x + window.width);
-                let y1 = (y0 + TILE).min(window.y + window.height);
+                let x0 = window.x + (tile % tiles_x) * tile_edge;
+                let y0 = window.y + (tile / tiles_x) * tile_edge;
+                let x1 = (x0 + tile_edge).min(window.x + window.width);
+                let y1 = (y0 + tile_edge).min(window.y + window.height);
                 let mut counts = RayCounts::default();
-                let mut out = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
-                for y in y0..y1 {
-                    for x in x0..x1 {
-                        out.push(pixel(&whitted, x, y, n, &mut counts));
+                let out = match filter {
+                    Filter::Box => {
+                        let mut out = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+                        for y in y0..y1 {
+                            for x in x0..x1 {
+                                out.push(pixel(&whitted, x, y, n, &mut counts));
+                            }
+                        }
+                        out
                     }
-                }
+                    Filter::Gaussian(_) | Filter::Tent(_) => {
+                        let pixels = Rect { x0, x1, y0, y1 };
+                        filtered_tile(&whitted, &filter, pixels, n, &mut counts)
+                    }
+                };
                 progress.inc(1);
                 (out, counts)
             })
@@ -146,9 +172,9 @@ pub fn render_with<P: Policy>(
     let mut rays = RayCounts::default();
     for (tile, (out, counts)) in tiles.iter().enumerate() {
         let tile = tile as u32;
-        let x0 = (tile % tiles_x) * TILE;
-        let y0 = (tile / tiles_x) * TILE;
-        let w = (x0 + TILE).min(window.width) - x0;
+        let x0 = (tile % tiles_x) * tile_edge;
+        let y0 = (tile / tiles_x) * tile_edge;
+        let w = (x0 + tile_edge).min(window.width) - x0;
         for (k, value) in out.iter().enumerate() {
             let (dx, dy) = (k as u32 % w, k as u32 / w);
             pixels[((y0 + dy) * window.width + x0 + dx) as usize] = *value;
@@ -202,4 +228,95 @@ fn pixel<P: Policy>(
         }
     }
     (sum / f64::from(n * n)).as_vec3()
+}
+
+/// Pixels `[x0, x1) × [y0, y1)` of the full film.
+#[derive(Clone, Copy)]
+struct Rect {
+    x0: u32,
+    x1: u32,
+    y0: u32,
+    y1: u32,
+}
+
+/// The filtered pixels of `tile`, row-major: each `Σ w·L / Σ w` over the samples within the
+/// filter's reach (0 if no sample has weight), the samples traced once for the whole tile.
+fn filtered_tile<P: Policy>(
+    whitted: &Whitted<'_, P>,
+    filter: &Filter,
+    tile: Rect,
+    n: u32,
+    counts: &mut RayCounts,
+) -> Vec<Vec3> {
+    let cam = &whitted.scene.camera;
+    let reach = filter.reach();
+    // The film's pixels whose samples reach the tile.
+    let src = Rect {
+        x0: tile.x0.saturating_sub(reach),
+        x1: tile.x1.saturating_add(reach).min(cam.width),
+        y0: tile.y0.saturating_sub(reach),
+        y1: tile.y1.saturating_add(reach).min(cam.height),
+    };
+    let cols = ((src.x1 - src.x0) * n) as usize;
+    let rows = ((src.y1 - src.y0) * n) as usize;
+    // Sample (column c, row r) of the grid is cell (c % N, r % N) of pixel
+    // (src.x0 + c / N, src.y0 + r / N).
+    let mut radiance = Vec::with_capacity(cols * rows);
+    for r in 0..rows as u32 {
+        for c in 0..cols as u32 {
+            let (sx, sy) = cell_centre(src.x0 + c / n, src.y0 + r / n, c % n, r % n, n);
+            let (ray, t_max) = cam.generate_ray(sx, sy);
+            radiance.push(whitted.camera_radiance(&ray, t_max, counts));
+        }
+    }
+    // Per axis, the weight of each sample column (row) in each pixel column (row) of the tile.
+    let axis_weights = |p0: u32, p1: u32, q0: u32, count: usize| -> Vec<f32> {
+        let mut w = Vec::with_capacity((p1 - p0) as usize * count);
+        for p in p0..p1 {
+            for k in 0..count as u32 {
+                let (s, _) = cell_centre(q0 + k / n, 0, k % n, 0, n);
+                w.push(filter.weight(p, s));
+            }
+        }
+        w
+    };
+    let wx = axis_weights(tile.x0, tile.x1, src.x0, cols);
+    let wy = axis_weights(tile.y0, tile.y1, src.y0, rows);
+    // The sample columns (rows) of the pixels within reach of pixel p: a range of the grid.
+    let span = |p: u32, q0: u32, q1: u32| -> std::ops::Range<usize> {
+        let lo = p.saturating_sub(reach).max(q0) - q0;
+        let hi = p.saturating_add(reach + 1).min(q1) - q0;
+        (lo * n) as usize..(hi * n) as usize
+    };
+
+    let mut out = Vec::with_capacity(((tile.x1 - tile.x0) * (tile.y1 - tile.y0)) as usize);
+    for y in tile.y0..tile.y1 {
+        let wy_row = &wy[(y - tile.y0) as usize * rows..][..rows];
+        for x in tile.x0..tile.x1 {
+            let wx_row = &wx[(x - tile.x0) as usize * cols..][..cols];
+            let mut sum = glam::DVec3::ZERO;
+            let mut weight_sum = 0.0f64;
+            for r in span(y, src.y0, src.y1) {
+                if wy_row[r] == 0.0 {
+                    continue;
+                }
+                let line = &radiance[r * cols..][..cols];
+                for c in span(x, src.x0, src.x1) {
+                    if wx_row[c] == 0.0 {
+                        continue;
+                    }
+                    // The product of two f32 weights is exact in f64.
+                    let w = f64::from(wy_row[r]) * f64::from(wx_row[c]);
+                    sum += line[c].as_dvec3() * w;
+                    weight_sum += w;
+                }
+            }
+            out.push(if weight_sum > 0.0 {
+                (sum / weight_sum).as_vec3()
+            } else {
+                Vec3::ZERO
+            });
+        }
+    }
+    out
 }

@@ -4,6 +4,7 @@ use glam::{Affine3A, Vec3};
 use refray::accel::{self, AccelKind};
 use refray::bsdf::Bsdf;
 use refray::camera::{Camera, FovAxis};
+use refray::filter::Filter;
 use refray::light::PointLight;
 use refray::render::{RenderSettings, cell_centre, render};
 use refray::scene::{Scene, Shape};
@@ -33,6 +34,7 @@ fn scene(
     Scene {
         camera,
         samples_per_axis: 1,
+        filter: Filter::Box,
         max_depth: 5,
         prim_shape: vec![0; n],
         primitives: prims,

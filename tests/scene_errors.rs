@@ -86,25 +86,61 @@ fn area_emitter() {
 }
 
 #[test]
-fn gaussian_rfilter() {
+fn unknown_rfilter_type() {
     let e = fail(&sensor_scene(
-        "<film type=\"hdrfilm\">\n<rfilter type=\"gaussian\"/>\n</film>",
+        "<film type=\"hdrfilm\">\n<rfilter type=\"lanczos\"/>\n</film>",
     ));
     check(
         &e,
         Kind::Unsupported,
         5,
-        "reference scenes must say <rfilter type=\"box\"/>",
+        "refray supports box, gaussian, tent",
     );
-    assert_eq!(e.element, "<rfilter type=\"gaussian\">");
+    assert_eq!(e.element, "<rfilter type=\"lanczos\">");
 }
 
 #[test]
-fn missing_rfilter_means_mitsubas_gaussian() {
-    let e = fail(&sensor_scene("<film type=\"hdrfilm\"/>"));
-    check(&e, Kind::Unsupported, 4, "gaussian");
-    let e = fail(&sensor_scene(""));
-    check(&e, Kind::Missing, 3, "no <film>");
+fn bad_filter_sizes() {
+    let film = |f: &str| sensor_scene(&format!("<film type=\"hdrfilm\">\n{f}\n</film>"));
+    for (filter, kind, needle) in [
+        (
+            "<rfilter type=\"gaussian\"><float name=\"stddev\" value=\"0\"/></rfilter>",
+            Kind::InvalidValue,
+            "stddev must be a positive number",
+        ),
+        (
+            "<rfilter type=\"tent\"><float name=\"radius\" value=\"-1\"/></rfilter>",
+            Kind::InvalidValue,
+            "radius must be a positive number",
+        ),
+        (
+            "<rfilter type=\"gaussian\"><float name=\"stddev\" value=\"9\"/></rfilter>",
+            Kind::Unsupported,
+            "filter radii up to 32 pixels",
+        ),
+        (
+            "<rfilter type=\"tent\"><float name=\"width\" value=\"1\"/></rfilter>",
+            Kind::UnknownProperty,
+            "width",
+        ),
+    ] {
+        let e = fail(&film(filter));
+        check(&e, kind, 5, needle);
+    }
+}
+
+#[test]
+fn sample_border_with_a_wide_filter() {
+    let e = fail(&sensor_scene(
+        "<film type=\"hdrfilm\">\n<boolean name=\"sample_border\" value=\"true\"/>\n</film>",
+    ));
+    check(&e, Kind::Unsupported, 5, "sample_border");
+    // With the box there is no border to sample, as in Mitsuba.
+    let ok = sensor_scene(
+        "<film type=\"hdrfilm\"><boolean name=\"sample_border\" value=\"true\"/>\
+         <rfilter type=\"box\"/></film>",
+    );
+    load_str(&ok, Path::new("."), "t.xml", &[]).unwrap();
 }
 
 #[test]

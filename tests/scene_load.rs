@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use glam::{DMat3, DVec3, Vec3};
 use refray::bsdf::Bsdf;
+use refray::filter::Filter;
 use refray::scene::Scene;
 use refray::scene::xml::{load_file, load_str, samples_per_axis};
 use refray::shape::{Primitive, Triangle};
@@ -525,4 +526,52 @@ fn every_shipped_scene_loads() {
         }
     }
     assert!(count >= 1);
+}
+
+/// A film's filter as Mitsuba reads it: its default is the gaussian (σ = 0.5), also for a
+/// sensor without a film; a radius of exactly ½ is Mitsuba's box special case.
+#[test]
+fn reconstruction_filters_and_their_defaults() {
+    let with_sensor = |body: &str| {
+        format!(
+            r#"<scene version="3.0.0"><integrator type="whitted"/>
+            <sensor type="perspective">{body}</sensor></scene>"#
+        )
+    };
+    let filter = |body: &str| load(&with_sensor(body)).filter;
+    let cases = [
+        (
+            r#"<film type="hdrfilm"><rfilter type="box"/></film>"#,
+            Filter::Box,
+        ),
+        (r#"<film type="hdrfilm"/>"#, Filter::new_gaussian(0.5)),
+        ("", Filter::new_gaussian(0.5)),
+        (
+            r#"<film type="hdrfilm"><rfilter type="gaussian"/></film>"#,
+            Filter::new_gaussian(0.5),
+        ),
+        (
+            r#"<film type="hdrfilm"><rfilter type="gaussian"><float name="stddev" value="0.3"/></rfilter></film>"#,
+            Filter::new_gaussian(0.3),
+        ),
+        (
+            r#"<film type="hdrfilm"><rfilter type="tent"/></film>"#,
+            Filter::new_tent(1.0),
+        ),
+        (
+            r#"<film type="hdrfilm"><rfilter type="tent"><float name="radius" value="1.5"/></rfilter></film>"#,
+            Filter::new_tent(1.5),
+        ),
+        (
+            r#"<film type="hdrfilm"><rfilter type="tent"><float name="radius" value="0.5"/></rfilter></film>"#,
+            Filter::Box,
+        ),
+    ];
+    for (body, want) in cases {
+        assert_eq!(filter(body), want, "{body}");
+    }
+    assert!(matches!(Filter::new_gaussian(0.3), Filter::Gaussian(g) if g.radius == 1.2));
+    // No film: Mitsuba's default size as well.
+    let s = load(&with_sensor(""));
+    assert_eq!((s.camera.width, s.camera.height), (768, 576));
 }

@@ -1,4 +1,6 @@
-//! Crop windows render exactly the pixels of the full image, and merged tiles equal it bitwise.
+//! Crop windows render exactly the pixels of the full image, and merged tiles equal it bitwise,
+//! with the box filter and with the wider gaussian and tent filters (whose pixels also see the
+//! samples of neighbouring pixels, inside and outside a crop window).
 
 mod common;
 
@@ -7,17 +9,18 @@ use refray::accel::{self, AccelKind};
 use refray::assemble::{Tile, merge};
 use refray::bsdf::Bsdf;
 use refray::camera::{Camera, FovAxis};
+use refray::filter::Filter;
 use refray::light::PointLight;
 use refray::output;
 use refray::render::{Image, RenderSettings, Window, render};
 use refray::scene::{Scene, Shape};
 use refray::shape::{Primitive, Sphere};
 
-fn test_scene() -> Scene {
+fn test_scene(filter: Filter, width: u32, height: u32) -> Scene {
     let cam = Camera::new(
         Affine3A::from_translation(Vec3::new(0.0, 0.0, -5.0)),
-        37,
-        23,
+        width,
+        height,
         60.0,
         FovAxis::X,
         1e-2,
@@ -36,6 +39,7 @@ fn test_scene() -> Scene {
     Scene {
         camera: cam,
         samples_per_axis: 2,
+        filter,
         max_depth: 5,
         prim_shape: vec![0, 1],
         primitives: prims,
@@ -82,59 +86,137 @@ fn bits(img: &Image) -> Vec<u32> {
         .collect()
 }
 
-#[test]
-fn merged_crops_equal_the_full_render_bitwise() {
-    let scene = test_scene();
-    let accel = accel::build(AccelKind::Bvh, &scene.primitives).unwrap();
-    let settings = |window| RenderSettings {
-        samples_per_axis: 2,
-        threads: Some(2),
+fn settings(n: u32, threads: usize, window: Option<Window>) -> RenderSettings {
+    RenderSettings {
+        samples_per_axis: n,
+        threads: Some(threads),
         progress: false,
         window,
-    };
-    let (full, _) = render(&scene, accel.as_ref(), &settings(None)).unwrap();
+    }
+}
+
+/// Renders `scene` in the crop `windows`, writes and reads each as an EXR tile, merges them and
+/// checks that the result equals the full render bit for bit; returns the full render.
+fn crops_merge_to_the_full_render(scene: &Scene, n: u32, windows: &[Window], name: &str) -> Image {
+    let accel = accel::build(AccelKind::Bvh, &scene.primitives).unwrap();
+    let size = (scene.camera.width, scene.camera.height);
+    let (full, _) = render(scene, accel.as_ref(), &settings(n, 2, None)).unwrap();
     assert!(
         full.pixels.iter().any(|p| p.x > 0.12),
         "the lit matte sphere must show"
     );
+    let (one_thread, _) = render(scene, accel.as_ref(), &settings(n, 1, None)).unwrap();
+    assert_eq!(bits(&one_thread), bits(&full), "1 vs 2 threads");
 
-    let dir = common::scratch_dir("tiles");
-    // Uneven tiles that do not line up with the renderer's internal 16-pixel tiles.
-    let windows = [
-        Window {
-            x: 0,
-            y: 0,
-            width: 20,
-            height: 9,
-        },
-        Window {
-            x: 20,
-            y: 0,
-            width: 17,
-            height: 9,
-        },
-        Window {
-            x: 0,
-            y: 9,
-            width: 37,
-            height: 14,
-        },
-    ];
+    let dir = common::scratch_dir(name);
     let mut tiles = Vec::new();
     for (i, w) in windows.iter().enumerate() {
-        let (img, _) = render(&scene, accel.as_ref(), &settings(Some(*w))).unwrap();
+        let (img, _) = render(scene, accel.as_ref(), &settings(n, 2, Some(*w))).unwrap();
         let path = dir.join(format!("tile{i}.exr"));
-        output::write_exr_window(&path, &img, *w, (37, 23)).unwrap();
-        let (image, window, size) = output::read_exr_window(&path).unwrap();
-        assert_eq!((window, size), (*w, (37, 23)));
+        output::write_exr_window(&path, &img, *w, size).unwrap();
+        let (image, window, full_size) = output::read_exr_window(&path).unwrap();
+        assert_eq!((window, full_size), (*w, size));
         tiles.push(Tile {
             name: format!("tile{i}"),
             image,
             window,
-            full: size,
+            full: full_size,
         });
     }
     let merged = merge(&tiles).unwrap();
     assert_eq!(bits(&merged), bits(&full));
     std::fs::remove_dir_all(&dir).unwrap();
+    full
+}
+
+fn window(x: u32, y: u32, width: u32, height: u32) -> Window {
+    Window {
+        x,
+        y,
+        width,
+        height,
+    }
+}
+
+#[test]
+fn merged_crops_equal_the_full_render_bitwise() {
+    let scene = test_scene(Filter::Box, 37, 23);
+    // Uneven tiles that do not line up with the renderer's internal 16-pixel tiles.
+    let windows = [
+        window(0, 0, 20, 9),
+        window(20, 0, 17, 9),
+        window(0, 9, 37, 14),
+    ];
+    crops_merge_to_the_full_render(&scene, 2, &windows, "tiles");
+}
+
+#[test]
+fn filtered_crops_equal_the_full_render_bitwise() {
+    // 70 pixels wide: the full render's internal 64-pixel tiles split it at x = 64, the crops
+    // elsewhere; every crop edge has samples of the pixels beyond it within the filter's reach.
+    let windows = [
+        window(0, 0, 20, 9),
+        window(20, 0, 50, 9),
+        window(0, 9, 70, 1),
+        window(0, 10, 33, 13),
+        window(33, 10, 37, 13),
+    ];
+    for (filter, name) in [
+        (Filter::new_gaussian(0.5), "tiles-gaussian"),
+        (Filter::new_tent(1.3), "tiles-tent"),
+    ] {
+        for n in [1, 3] {
+            let scene = test_scene(filter, 70, 23);
+            crops_merge_to_the_full_render(&scene, n, &windows, &format!("{name}-{n}"));
+        }
+    }
+}
+
+/// The filtered film from its definition: with one sample per pixel (at the pixel centre) the
+/// box render holds each sample's radiance, and pixel p of the filtered render must be
+/// `Σ_q w(p − q) L_q / Σ_q w(p − q)` over the film's pixels q with |p − q| ≤ reach per axis.
+#[test]
+fn filtered_pixels_are_normalised_weighted_sums_of_the_samples() {
+    let (width, height) = (40, 23);
+    let accel_for = |s: &Scene| accel::build(AccelKind::Bvh, &s.primitives).unwrap();
+    let box_scene = test_scene(Filter::Box, width, height);
+    let (samples, _) = render(
+        &box_scene,
+        accel_for(&box_scene).as_ref(),
+        &settings(1, 2, None),
+    )
+    .unwrap();
+    for filter in [
+        Filter::new_gaussian(0.5),
+        Filter::new_tent(1.3),
+        Filter::new_gaussian(0.9),
+    ] {
+        let scene = test_scene(filter, width, height);
+        let (img, _) = render(&scene, accel_for(&scene).as_ref(), &settings(1, 2, None)).unwrap();
+        let reach = i64::from(filter.reach());
+        let mut max_rel = 0.0f64;
+        for y in 0..i64::from(height) {
+            for x in 0..i64::from(width) {
+                let (mut sum, mut weights) = (glam::DVec3::ZERO, 0.0);
+                for qy in (y - reach).max(0)..=(y + reach).min(i64::from(height) - 1) {
+                    for qx in (x - reach).max(0)..=(x + reach).min(i64::from(width) - 1) {
+                        let w = f64::from(filter.eval((x - qx) as f32))
+                            * f64::from(filter.eval((y - qy) as f32));
+                        sum += samples.get(qx as u32, qy as u32).as_dvec3() * w;
+                        weights += w;
+                    }
+                }
+                let want = sum / weights;
+                let got = img.get(x as u32, y as u32).as_dvec3();
+                let rel = (got - want).abs().max_element() / want.abs().max_element().max(1e-3);
+                max_rel = max_rel.max(rel);
+            }
+        }
+        assert!(
+            max_rel < 1e-6,
+            "{filter:?}: largest relative difference {max_rel}"
+        );
+        // And the filter did something: the image is not the box render.
+        assert_ne!(bits(&img), bits(&samples), "{filter:?}");
+    }
 }

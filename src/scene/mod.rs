@@ -18,6 +18,7 @@ use glam::Vec3;
 use crate::accel::Hit;
 use crate::bsdf::Bsdf;
 use crate::camera::Camera;
+use crate::filter::Filter;
 use crate::light::PointLight;
 use crate::ray::Ray;
 use crate::shape::Primitive;
@@ -44,6 +45,8 @@ pub struct Scene {
     pub camera: Camera,
     /// Samples per pixel along each axis: N×N cell-centre samples.
     pub samples_per_axis: u32,
+    /// The film's reconstruction filter: how samples are weighed into pixels.
+    pub filter: Filter,
     /// The largest number of specular bounces on a path (`docs/design.md` §1).
     pub max_depth: u32,
     pub primitives: Vec<Primitive>,

@@ -31,6 +31,12 @@ pub const FILM_HEIGHT: u32 = 576;
 /// sensor without a `<sampler>` gets an `independent` sampler set to the same count.
 pub const SAMPLE_COUNT: u32 = 4;
 
+/// Standard deviation in pixels of the `gaussian` filter, which is also the filter of an
+/// `hdrfilm` without `<rfilter>` (Mitsuba's `Film` base class).
+pub const GAUSSIAN_STDDEV: f32 = 0.5;
+/// Radius in pixels of the `tent` filter.
+pub const TENT_RADIUS: f32 = 1.0;
+
 /// The axis `fov` is measured along: `x`, as the sensors' shared field-of-view parsing reads
 /// `fov_axis`.
 pub const FOV_AXIS: FovAxis = FovAxis::X;

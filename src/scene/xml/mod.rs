@@ -48,6 +48,7 @@ use super::error::SceneErrorKind as Kind;
 pub use super::error::{SceneError, SceneErrorKind};
 use super::transform as tf;
 use crate::bsdf::Bsdf;
+use crate::filter::Filter;
 
 mod bsdfs;
 mod defaults;
@@ -298,6 +299,7 @@ impl<'n> Interp<'n> {
         Ok(Scene {
             camera: sensor.camera,
             samples_per_axis: sensor.samples_per_axis,
+            filter: sensor.filter,
             max_depth,
             primitives,
             prim_shape,
@@ -404,12 +406,14 @@ impl<'n> Interp<'n> {
 // ---------------------------------------------------------------------------------------------
 // Registration: one `match` per plugin family, dispatching on the `type` attribute to the
 // family's file. Each list beside a match is what the errors name as supported; the integrator
-// and rfilter families have a single type, which their refusal messages name.
+// family has a single type, which its refusal message names.
 
 /// The `<sensor>` types.
 const SENSOR_TYPES: [&str; 1] = ["perspective"];
 /// The `<film>` types.
 const FILM_TYPES: [&str; 1] = ["hdrfilm"];
+/// The `<rfilter>` types.
+const RFILTER_TYPES: [&str; 3] = ["box", "gaussian", "tent"];
 /// The `<sampler>` types accepted (all of them place refray's N×N cell-centre samples).
 const SAMPLER_TYPES: [&str; 5] = [
     "stratified",
@@ -453,8 +457,8 @@ impl<'n> Interp<'n> {
         }
     }
 
-    /// A sensor's `<film>`: the image size in pixels.
-    fn film(&mut self, node: &'n Node) -> Result<(u32, u32)> {
+    /// A sensor's `<film>`: the image size in pixels and the filter.
+    fn film(&mut self, node: &'n Node) -> Result<sensor::FilmOut> {
         match node.plugin.as_str() {
             "hdrfilm" => sensor::hdrfilm(self, node),
             _ => Err(node.err(
@@ -468,14 +472,19 @@ impl<'n> Interp<'n> {
         }
     }
 
-    /// A film's `<rfilter>`: checked, since refray's pixels are box-filtered.
-    fn rfilter(&mut self, node: &'n Node) -> Result<()> {
+    /// A film's `<rfilter>`: how samples are weighed into pixels.
+    fn rfilter(&mut self, node: &'n Node) -> Result<Filter> {
         match node.plugin.as_str() {
             "box" => sensor::box_filter(self, node),
+            "gaussian" => sensor::gaussian_filter(self, node),
+            "tent" => sensor::tent_filter(self, node),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
-                "refray renders box-filtered pixels (the mean over each pixel); reference scenes must say <rfilter type=\"box\"/>",
+                format!(
+                    "unsupported rfilter type; refray supports {}",
+                    RFILTER_TYPES.join(", ")
+                ),
             )),
         }
     }
@@ -610,7 +619,7 @@ mod tests {
                     "",
                 )
             }),
-            (&["box"], |t| {
+            (&RFILTER_TYPES, |t| {
                 scene_with(
                     &format!("<film type=\"hdrfilm\"><rfilter type=\"{t}\"/></film>"),
                     "",

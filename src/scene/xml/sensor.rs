@@ -13,9 +13,11 @@
 //!   a pinhole image of a static scene.
 //! - **Film**: `hdrfilm` `width` × `height` (768 × 576 by default); the output formats are
 //!   checked against Mitsuba's lists and ignored (refray writes float32 RGB). A sensor without
-//!   a film is refused, since Mitsuba's default film filters with a gaussian.
-//! - **Filter**: only `box` (the mean over each pixel); Mitsuba's default is a gaussian, so a
-//!   film without `<rfilter>` is refused rather than rendered differently.
+//!   a film gets Mitsuba's default one: `hdrfilm` with its defaults.
+//! - **Filter**: `box`, `gaussian` (`stddev`, 0.5 by default) and `tent` (`radius`, 1), read
+//!   into a [`Filter`] ([`crate::filter`] has how each weighs a sample); a film without
+//!   `<rfilter>` gets Mitsuba's default, a gaussian with σ = 0.5. `sample_border` (samples
+//!   outside the film for the pixels near its edge) is refused with a filter wider than the box.
 //! - **Sampling**: N×N cell-centre samples with N = ⌈√sample_count⌉, as Mitsuba's `stratified`
 //!   sampler rounds; a rounded count is reported in
 //!   [`Scene::notes`](crate::scene::Scene::notes).
@@ -30,13 +32,27 @@ use super::props::Props;
 use super::syntax::{Child, Loc, Node, Prop, error, parse_float};
 use super::{Interp, Result, tf};
 use crate::camera::{Camera, FovAxis};
+use crate::filter::Filter;
 use crate::scene::error::SceneErrorKind as Kind;
 
 /// What a sensor describes.
 pub(super) struct SensorOut {
     pub(super) camera: Camera,
     pub(super) samples_per_axis: u32,
+    pub(super) filter: Filter,
 }
+
+/// What a film describes: its size in pixels and its reconstruction filter.
+pub(super) struct FilmOut {
+    pub(super) width: u32,
+    pub(super) height: u32,
+    pub(super) filter: Filter,
+}
+
+/// The widest filter refray accepts, in pixels. Every sample is weighed in each of the
+/// `(2⌈r − ½⌉ + 1)²` pixels around it, and a tile renders a border of that many pixels' samples
+/// twice; wider than this a filter is a blur, not a reconstruction filter.
+pub const MAX_FILTER_RADIUS: f32 = 32.0;
 
 /// Samples per pixel along each axis for a requested `sample_count`: the smallest N with
 /// N² ≥ `sample_count`, as Mitsuba's `stratified` sampler rounds (at least 1).
@@ -90,15 +106,19 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
             }
         }
     }
-    let Some(film) = film else {
-        return Err(node.err(
-            ld.file,
-            Kind::Missing,
-            "the sensor has no <film>; Mitsuba's default film uses a gaussian filter — give \
-             <film type=\"hdrfilm\"> with <rfilter type=\"box\"/>",
-        ));
+    // Without a film, Mitsuba's default: an hdrfilm with its default size and filter.
+    let FilmOut {
+        width,
+        height,
+        filter,
+    } = match film {
+        Some(film) => ld.film(film)?,
+        None => FilmOut {
+            width: defaults::FILM_WIDTH,
+            height: defaults::FILM_HEIGHT,
+            filter: Filter::new_gaussian(defaults::GAUSSIAN_STDDEV),
+        },
     };
-    let (width, height) = ld.film(film)?;
     let samples_per_axis = match sampler {
         Some(s) => ld.sampler(s)?,
         None => samples_per_axis(defaults::SAMPLE_COUNT),
@@ -258,11 +278,12 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
     Ok(SensorOut {
         camera,
         samples_per_axis,
+        filter,
     })
 }
 
-/// `hdrfilm`: the image size in pixels (width, height), after checking its filter.
-pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<(u32, u32)> {
+/// `hdrfilm`: the image size in pixels and the reconstruction filter.
+pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<FilmOut> {
     let mut props = Props::new(ld.file, node);
     let mut size = [defaults::FILM_WIDTH, defaults::FILM_HEIGHT];
     for (i, name) in ["width", "height"].into_iter().enumerate() {
@@ -297,8 +318,7 @@ pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<(u32, u
             ));
         }
     }
-    // A box filter has no border, so sampling the border changes nothing.
-    let _ = props.get::<bool>("sample_border")?;
+    let sample_border = props.get::<bool>("sample_border")?;
     props.finish(&[
         "width",
         "height",
@@ -340,22 +360,91 @@ pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<(u32, u
             }
         }
     }
-    let Some(rfilter) = rfilter else {
-        return Err(node.err(
+    let filter = match rfilter {
+        Some(rfilter) => ld.rfilter(rfilter)?,
+        None => Filter::new_gaussian(defaults::GAUSSIAN_STDDEV),
+    };
+    // A box has no border (Mitsuba's border size is 0), so sampling it changes nothing.
+    if let Some((true, p)) = sample_border
+        && filter != Filter::Box
+    {
+        return Err(p.err(
             ld.file,
             Kind::Unsupported,
-            "the film has no <rfilter>, and Mitsuba's hdrfilm then uses a gaussian filter; \
-             reference scenes must say <rfilter type=\"box\"/>",
+            "sample_border=true (camera samples outside the film) is not supported with a \
+             gaussian or tent filter; refray samples only inside the film, as Mitsuba's default",
         ));
-    };
-    ld.rfilter(rfilter)?;
-    Ok((size[0], size[1]))
+    }
+    Ok(FilmOut {
+        width: size[0],
+        height: size[1],
+        filter,
+    })
 }
 
 /// `box`: the mean over each pixel, which is what refray's N×N cell-centre samples estimate.
-pub(super) fn box_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<()> {
+pub(super) fn box_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Filter> {
     Props::new(ld.file, node).finish(&[])?;
-    ld.no_children(node)
+    ld.no_children(node)?;
+    Ok(Filter::Box)
+}
+
+/// `gaussian`: Mitsuba's windowed Gaussian of standard deviation `stddev`, radius 4σ.
+pub(super) fn gaussian_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Filter> {
+    let mut props = Props::new(ld.file, node);
+    let stddev = filter_size(ld, node, props.get::<f64>("stddev")?, "stddev", 4.0)?
+        .unwrap_or(defaults::GAUSSIAN_STDDEV);
+    props.finish(&["stddev"])?;
+    ld.no_children(node)?;
+    Ok(Filter::new_gaussian(stddev))
+}
+
+/// `tent`: `max(0, 1 − |x|/radius)`.
+pub(super) fn tent_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Filter> {
+    let mut props = Props::new(ld.file, node);
+    let radius = filter_size(ld, node, props.get::<f64>("radius")?, "radius", 1.0)?
+        .unwrap_or(defaults::TENT_RADIUS);
+    props.finish(&["radius"])?;
+    ld.no_children(node)?;
+    Ok(Filter::new_tent(radius))
+}
+
+/// A filter's size parameter `name` as the f32 Mitsuba stores, checked: positive, finite, and a
+/// radius (`radius_per_unit` times the value) of at most [`MAX_FILTER_RADIUS`].
+fn filter_size<'n>(
+    ld: &Interp<'n>,
+    node: &'n Node,
+    value: Option<(f64, &'n Prop)>,
+    name: &str,
+    radius_per_unit: f32,
+) -> Result<Option<f32>> {
+    let Some((v, p)) = value else {
+        return Ok(None);
+    };
+    let v32 = v as f32;
+    if !(v32.is_finite() && v32 > 0.0) {
+        return Err(p.err(
+            ld.file,
+            Kind::InvalidValue,
+            format!(
+                "the {} filter's {name} must be a positive number, got {v}",
+                node.plugin
+            ),
+        ));
+    }
+    if v32 * radius_per_unit > MAX_FILTER_RADIUS {
+        return Err(p.err(
+            ld.file,
+            Kind::Unsupported,
+            format!(
+                "a {} filter with {name} {v} reaches {} pixels; refray supports filter radii up \
+                 to {MAX_FILTER_RADIUS} pixels",
+                node.plugin,
+                v32 * radius_per_unit
+            ),
+        ));
+    }
+    Ok(Some(v32))
 }
 
 /// Any of Mitsuba's samplers: samples per pixel along each axis. refray places N×N
