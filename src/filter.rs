@@ -92,14 +92,20 @@ impl Filter {
         if radius == BOX_RADIUS {
             return Filter::Box;
         }
+        Filter::gaussian_with_radius(stddev, radius)
+    }
+
+    /// Mitsuba's gaussian fit cut off at `radius` instead of 4σ: a deliberate error for the
+    /// validation suite (and the constructor [`Filter::new_gaussian`] builds on).
+    pub(crate) fn gaussian_with_radius(stddev: f32, radius: f32) -> Filter {
         // Scale the fit to σ in f64, round each coefficient to f32, then lower the constant
         // term by the f32 polynomial's value at r, so that it reaches 0 there (as Mitsuba).
-        let inv_var = 1.0 / (f64::from(stddev) * f64::from(stddev));
+        let var = f64::from(stddev) * f64::from(stddev);
         let mut scale = 1.0;
         let mut coeffs = [0.0f32; 10];
         for (c, fit) in coeffs.iter_mut().zip(REMEZ_EXP_HALF) {
             *c = (fit * scale) as f32;
-            scale *= inv_var;
+            scale /= var;
         }
         coeffs[0] -= estrin(radius * radius, &coeffs);
         Filter::Gaussian(Gaussian {

@@ -51,7 +51,12 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         bail!("{}: the output must be an .exr file", job.output.display());
     }
     let t_load = Instant::now();
-    let scene = xml::load_file(&job.scene, &job.defines)?;
+    #[cfg_attr(not(feature = "mutations"), allow(unused_mut))]
+    let mut scene = xml::load_file(&job.scene, &job.defines)?;
+    #[cfg(feature = "mutations")]
+    if let Some(m) = job.methods.mutation {
+        scene.filter = m.filter(scene.filter);
+    }
     let load_seconds = t_load.elapsed().as_secs_f64();
 
     let mut notes = scene.notes.clone();

@@ -129,6 +129,27 @@ pub enum Mutation {
     #[value(name = "falloff_1_over_d")]
     #[serde(rename = "falloff_1_over_d")]
     Falloff1OverD,
+    /// The gaussian filter is cut off at 3σ (a common habit elsewhere) instead of Mitsuba's 4σ.
+    #[value(name = "gaussian_radius_3sigma")]
+    #[serde(rename = "gaussian_radius_3sigma")]
+    GaussianRadius3Sigma,
+}
+
+#[cfg(feature = "mutations")]
+impl Mutation {
+    /// The film's filter under this error.
+    #[must_use]
+    pub fn filter(self, filter: crate::filter::Filter) -> crate::filter::Filter {
+        use crate::filter::Filter;
+        /// The wrong cut-off, in standard deviations.
+        const WRONG_RADIUS_IN_STDDEVS: f32 = 3.0;
+        match (self, filter) {
+            (Mutation::GaussianRadius3Sigma, Filter::Gaussian(g)) => {
+                Filter::gaussian_with_radius(g.stddev, WRONG_RADIUS_IN_STDDEVS * g.stddev)
+            }
+            _ => filter,
+        }
+    }
 }
 
 /// The method choices of one render.

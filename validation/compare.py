@@ -26,7 +26,11 @@ enumeration, so they differ only by floating-point rounding):
   so a flip moves the pixel by at most N * 2 * (max - min of the sample values in the
   pixel's 3x3 neighbourhood, per channel) / N^2; the factor 2: that point's value may lie
   beyond the neighbours' range by as much as the range again (seen: 1.02 x the range). An outlier within that bound is a *flip*; at most FLIP_FRACTION = 0.2 %
-  of the pixels may be flips. Any other outlier fails.
+  of the pixels may be flips. Any other outlier fails. With a gaussian or tent filter a pixel
+  is a weighted mean of the samples of the pixels up to its reach n away: a flipped column
+  of samples then moves it by at most that column's share of the pixel's weights
+  (max_c w_c / sum_c w_c per axis, 1/N for the box) times twice the range of the samples up to
+  n + 1 pixels away.
 
 Mitsuba's ray offsets: Mitsuba moves every spawned ray's origin by ~1e-4 scene units along
 the normal (RayEpsilon = 1500 * 2^-24, times 1 + max|p_i|); refray offsets by a bound on the
@@ -136,13 +140,14 @@ def sidak_z(n_tests: int, alpha: float = ALPHA) -> float:
     return NormalDist().inv_cdf(1.0 - alpha_i / 2.0)
 
 
-def _neighbourhood(x: np.ndarray, reduce) -> np.ndarray:
-    """``reduce`` (np.max or np.min) over each pixel's 3x3 neighbourhood, edges clamped;
-    ``x`` has shape (H, W) or (H, W, C)."""
-    pad = ((1, 1), (1, 1)) + ((0, 0),) * (x.ndim - 2)
+def _neighbourhood(x: np.ndarray, reduce, radius: int = 1) -> np.ndarray:
+    """``reduce`` (np.max or np.min) over each pixel's (2 radius + 1)^2 neighbourhood (3x3 by
+    default), edges clamped; ``x`` has shape (H, W) or (H, W, C)."""
+    pad = ((radius, radius), (radius, radius)) + ((0, 0),) * (x.ndim - 2)
     p = np.pad(x, pad, mode="edge")
     h, w = x.shape[:2]
-    return reduce([p[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=0)
+    side = 2 * radius + 1
+    return reduce([p[dy:dy + h, dx:dx + w] for dy in range(side) for dx in range(side)], axis=0)
 
 
 def _neighbourhood_max(x: np.ndarray) -> np.ndarray:
@@ -160,11 +165,14 @@ class Conditioning:
 
 
 def offset_conditioning(zero: np.ndarray, base: np.ndarray, base_scale: float,
-                        probes: dict, uncertainty: np.ndarray, scale: float) -> Conditioning:
+                        probes: dict, uncertainty: np.ndarray, scale: float,
+                        develop=None) -> Conditioning:
     """Ill-conditioned samples from renders at small offset scales. ``zero`` is the per-sample
     zero-offset extrapolation, ``base`` the per-sample render at ``base_scale`` it was made
     from, ``probes`` maps a smaller scale to its per-sample render, ``uncertainty`` is the
-    per-sample extrapolation uncertainty; arrays (H, W, N*N, 3); ``scale`` is S."""
+    per-sample extrapolation uncertainty; arrays (H, W, N*N, 3); ``scale`` is S. ``develop``
+    (a filtered film's ``pixels`` and ``any``) replaces the mean over each pixel's samples,
+    with a filter's positive weights in place of 1/N^2."""
     lo = np.zeros(zero.shape, np.float32)
     hi = np.zeros(zero.shape, np.float32)
     ill = np.zeros(zero.shape[:3], bool)
@@ -176,6 +184,9 @@ def offset_conditioning(zero: np.ndarray, base: np.ndarray, base_scale: float,
         np.minimum(lo, dev, out=lo, casting="unsafe")
         np.maximum(hi, dev, out=hi, casting="unsafe")
         ill |= bad
+    if develop is not None:
+        return Conditioning(develop.pixels(lo), develop.pixels(hi), develop.any(ill),
+                            int(ill.sum()))
     return Conditioning(lo.mean(axis=2, dtype=np.float64), hi.mean(axis=2, dtype=np.float64),
                         ill.any(axis=2), int(ill.sum()))
 
@@ -209,10 +220,15 @@ class ExactResult:
 
 def compare_exact(test: np.ndarray, reference: np.ndarray, samples: np.ndarray,
                   max_listed: int = 20, extra_tol: np.ndarray | float = 0.0,
-                  conditioning: Conditioning | None = None) -> ExactResult:
+                  conditioning: Conditioning | None = None,
+                  flip_weight: np.ndarray | None = None, reach: int = 0) -> ExactResult:
     """Exact-mode verdict; ``samples`` is the reference's (H, W, N*N, 3) per-sample radiance,
     ``extra_tol`` a measured uncertainty of the reference itself (added to the tolerance),
-    ``conditioning`` the reference's ill-conditioned samples (``offset_conditioning``)."""
+    ``conditioning`` the reference's ill-conditioned samples (``offset_conditioning``).
+    A filtered film (``flip_weight``, ``reach``): a pixel is a weighted mean of the samples of
+    the pixels up to ``reach`` away, a flipped row or column of them moves it by at most its
+    share ``flip_weight`` (H, W) of the pixel (1/N for the box) times twice the sample range of
+    the pixels up to ``reach + 1`` away."""
     scale = image_scale(reference)
     tol = tolerance(test, reference, scale) + extra_tol
     diff = np.abs(test - reference)
@@ -220,9 +236,13 @@ def compare_exact(test: np.ndarray, reference: np.ndarray, samples: np.ndarray,
     ratio = ratio_c.max(axis=2)
     outlier = ratio > 1.0
     cells = samples.shape[2]
-    spread = _neighbourhood(samples.max(axis=2), np.max) - _neighbourhood(samples.min(axis=2),
-                                                                           np.min)
-    flip_bound = 2.0 * spread / np.sqrt(cells) + tol  # N = sqrt(cells) samples per row
+    radius = reach + 1
+    spread = (_neighbourhood(samples.max(axis=2), np.max, radius)
+              - _neighbourhood(samples.min(axis=2), np.min, radius))
+    if flip_weight is None:
+        flip_bound = 2.0 * spread / np.sqrt(cells) + tol  # N = sqrt(cells) samples per row
+    else:
+        flip_bound = 2.0 * spread * flip_weight[..., None] + tol
     if conditioning is not None:
         cmask = conditioning.mask
         inside = ((test >= reference + conditioning.lo - tol)

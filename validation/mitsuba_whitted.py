@@ -31,6 +31,14 @@ Two modes, chosen with the integrator's string property ``mode``:
   Fresnel-proportional choice); one path per sample. Its mean equals the exact result, so it
   checks the enumeration independently.
 
+Pixels from samples (``FilmDevelop``): with the box filter a pixel is the mean of its own
+N x N samples. With a wider filter (``gaussian``, ``tent``) Mitsuba's film splats every sample
+into the pixels p with |p - floor(s)| <= ceil(r - 1/2) per axis, weighted by the filter's own
+``eval(p + 1/2 - s)`` in each axis (the coalesced ``ImageBlock::put`` of the JIT variants), and
+develops a pixel as sum(w L) / sum(w); samples exist only inside the film (``sample_border``
+off). ``FilmDevelop`` computes exactly that from per-sample radiance, with Mitsuba's filter
+evaluating the weights, so the check "mitsuba-film-vs-trace" also confirms the splatting rule.
+
 Besides the plugin, ``render_samples`` traces chosen camera samples directly (``sensor.sample_ray``
 at the cell centres, the same positions as the stratified sampler), repeated with independent
 random lobe choices. It returns per-pixel means, second moments and the variance of each
@@ -306,11 +314,77 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
     return result, first_hit
 
 
+class FilmDevelop:
+    """How the scene's film turns per-sample values (H, W, N*N, ...) into pixels (see the
+    module doc). ``wrong`` replaces the filter by (radius, weight function of numpy offsets),
+    for the mutation suite's Mitsuba self-test only."""
+
+    def __init__(self, scene, n: int, wrong=None):
+        film = scene.sensors()[0].film()
+        self.width, self.height = (int(v) for v in film.crop_size())
+        self.n = n
+        rfilter = film.rfilter()
+        self.name = str(rfilter)
+        self.box = bool(rfilter.is_box_filter()) and wrong is None
+        self.reach = 0
+        if self.box:
+            return
+        if film.sample_border():
+            raise ValueError("sample_border with a wide filter is not supported")
+        if wrong is None:
+            radius = float(rfilter.radius())
+            weigh = lambda x: np.asarray(rfilter.eval(mi.Float(x)), dtype=np.float64)
+        else:
+            radius, weigh = wrong
+        self.reach = int(np.ceil(np.float32(radius) - np.float32(0.5)))
+        self.wx = self._axis(weigh, self.width)
+        self.wy = self._axis(weigh, self.height)
+
+    def _axis(self, weigh, size: int) -> np.ndarray:
+        """(pixels, samples) weights along one axis: sample k is cell k % N of pixel k // N."""
+        n = self.n
+        q = np.repeat(np.arange(size), n).astype(np.float32)
+        c = np.tile(np.arange(n), size).astype(np.float32)
+        s = cell_centre(q, c, np.float32(1) / np.float32(n))  # float32, as the sampler
+        p = np.arange(size).astype(np.float32)[:, None]
+        x = (p + np.float32(0.5)) - s[None, :]
+        inside = np.abs(p - np.floor(s)[None, :]) <= self.reach
+        return np.where(inside, weigh(x.ravel()).reshape(x.shape), 0.0)
+
+    def pixels(self, values: np.ndarray, dtype=None) -> np.ndarray:
+        """Pixel values (H, W, k) of per-sample values (H, W, N*N, k)."""
+        if self.box:
+            return values.mean(axis=2, dtype=dtype)
+        h, w, cells, k = values.shape
+        n = self.n
+        grid = values.reshape(h, w, n, n, k).transpose(0, 2, 1, 3, 4).reshape(h * n, w * n * k)
+        rows = (self.wy @ grid.astype(np.float64)).reshape(h, w * n, k)
+        num = np.einsum("hck,wc->hwk", rows, self.wx)
+        den = np.outer(self.wy.sum(axis=1), self.wx.sum(axis=1))[..., None]
+        return np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+
+    def any(self, mask: np.ndarray) -> np.ndarray:
+        """(H, W): some sample of (H, W, N*N) ``mask`` with a weight in the pixel is set."""
+        if self.box:
+            return mask.any(axis=2)
+        return self.pixels(mask[..., None].astype(np.float64))[..., 0] > 0
+
+    def flip_weight(self) -> np.ndarray | None:
+        """(H, W): the largest share of a pixel that one row or one column of samples has
+        (1/N for the box; ``compare``'s silhouette-flip bound), None for the box."""
+        if self.box:
+            return None
+        ax = (self.wx.max(axis=1) / self.wx.sum(axis=1))[None, :]
+        ay = (self.wy.max(axis=1) / self.wy.sum(axis=1))[:, None]
+        return np.maximum(ax, ay)
+
+
 @dataclass
 class SampleRender:
     """Per-pixel results of ``render_samples``; arrays are (H, W, 3) unless noted."""
 
-    mean: np.ndarray  # pixel value: mean over the N x N cells and all repetitions
+    mean: np.ndarray  # pixel value: the film's filter over the cells (``FilmDevelop``), of the
+    # mean over the repetitions
     second_moment: np.ndarray  # mean over cells and repetitions of the squared radiance
     var_of_mean: np.ndarray  # variance of `mean` from the lobe choices (0 in exact mode)
     first_hit: np.ndarray  # (H, W, N*N) int32: scene.shapes() index per camera sample, -1 = miss
@@ -368,6 +442,10 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
     """
     if stochastic and repetitions < 2:
         raise ValueError("stochastic mode needs at least 2 repetitions for a variance")
+    develop = FilmDevelop(scene, n)
+    if stochastic and not develop.box:
+        raise ValueError(f"stochastic checks are implemented for box-filtered films only, "
+                         f"not {develop.name}")
     sensor = scene.sensors()[0]
     width, height = (int(v) for v in sensor.film().crop_size())
     max_depth = scene_max_depth(scene)
@@ -424,5 +502,7 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
         hit_np = np.asarray(hit).reshape(rows, width, cells, repetitions)[..., 0]
         lut = np.vectorize(lambda r: registry.get(int(r), -1), otypes=[np.int32])
         first_hit[y0:y0 + rows] = lut(hit_np)
+    if not develop.box:  # filtered pixels mix the samples of neighbouring rows
+        mean = develop.pixels(samples)
     return SampleRender(mean, second, var_of_mean, first_hit, samples, shape_names(scene),
                         repetitions, max_sample, cells * repetitions)

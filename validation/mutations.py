@@ -16,10 +16,12 @@ How each error is made, without touching a renderer's normal code paths:
   ``--fresnel schlick``), and three deliberate errors that exist only in a refray built with the
   ``mutations`` cargo feature (``--mutate NAME``, with these very names): ``no_eta2`` (no
   eta_ti^2 factor on refraction), ``one_sided_dielectric`` (a dielectric hit from inside is
-  black), ``falloff_1_over_d`` (point lights fall off as 1/d). A default build refuses
+  black), ``falloff_1_over_d`` (point lights fall off as 1/d), ``gaussian_radius_3sigma``
+  (a film's gaussian filter cut off at 3 sigma instead of Mitsuba's 4). A default build refuses
   ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
   builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
-  integrator's ``mutation`` property.
+  integrator's ``mutation`` property; for the film mutation it is Mitsuba's own samples
+  developed with the wrong filter (``mitsuba_whitted.FilmDevelop``).
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
 power before refray exists). Run it with ``validate.py --mutations``.
@@ -35,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 import compare
+import mitsuba_whitted as mw
 import reference
 from reference import SCENES_DIR
 
@@ -53,11 +56,14 @@ MUTATIONS = {
                              ["glass-sphere-stripes", "inside-glass"]),
     "falloff_1_over_d": ("switch", "point lights fall off as 1/d",
                          ["diffuse-plane", "seed-room"]),
+    "gaussian_radius_3sigma": ("film", "gaussian filter cut off at 3 sigma, not 4",
+                               ["gaussian-film-edges"]),
 }
 
 
 # The deliberate errors of refray's `mutations` feature: `--mutate NAME` takes these names.
-MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d")
+MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d",
+                   "gaussian_radius_3sigma")
 
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),
@@ -117,6 +123,8 @@ def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, w
             text = add_integrator_mutation(text, mutation)
         if kind == "image":
             img = ref.film.copy()
+        elif kind == "film":
+            img = wrong_film(mutation, ref).pixels(ref.exact.samples)
         else:
             path = work / f"{scene.stem}-{mutation}.xml"
             path.write_text(text)
@@ -125,6 +133,19 @@ def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, w
         img = np.roll(img, 1, axis=1)
         img[:, 0] = 0.0
     return img
+
+
+def wrong_film(mutation: str, ref):
+    """The Mitsuba candidate of a film mutation: the scene's filter made wrong."""
+    if mutation != "gaussian_radius_3sigma":
+        raise ValueError(mutation)
+    sigma = float(ref.scene.sensors()[0].film().rfilter().radius()) / 4
+    radius = 3 * sigma
+
+    def weigh(x):
+        g = np.exp(-np.square(x.astype(np.float64)) / (2 * sigma ** 2))
+        return np.where(np.abs(x) <= radius, np.maximum(g - np.exp(-4.5), 0.0), 0.0)
+    return mw.FilmDevelop(ref.scene, ref.n, wrong=(radius, weigh))
 
 
 def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> dict:
@@ -151,17 +172,22 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> d
             target = ref.zero_offset if zero else ref.film
             extra = ref.offset_uncertainty if zero else 0.0
             ex = compare.compare_exact(img, target, ref.exact.samples, extra_tol=extra,
-                                       conditioning=ref.conditioning if zero else None)
+                                       conditioning=ref.conditioning if zero else None,
+                                       **ref.flip_args)
+            tests = []
+            if not ex.passed:
+                tests.append(f"exact ({ex.failures} failing px, {ex.flips} flips, "
+                             f"{ex.unstable} unstable)")
             st = ref.stochastic
+            if st is None:  # a filtered film: exact checks only
+                if tests:
+                    caught_by.append((name, " + ".join(tests)))
+                continue
             mean = st.mean + (ref.zero_offset - ref.exact.mean) if zero else st.mean
             sr = compare.compare_stochastic(img, mean, st.var_of_mean, st.max_sample,
                                             st.repetitions, st.first_hit.shape[2], ref.labels,
                                             ref.region_names, ex.flip_mask | ex.unstable_mask,
                                             extra)
-            tests = []
-            if not ex.passed:
-                tests.append(f"exact ({ex.failures} failing px, {ex.flips} flips, "
-                             f"{ex.unstable} unstable)")
             if not sr.passed:
                 bad = [g["name"] for g in sr.regions if not g["passed"]]
                 tests.append(f"stochastic ({sr.failing_pixels} failing px; regions "

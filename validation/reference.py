@@ -171,24 +171,33 @@ class MitsubaReference:
         self.path, self.params, self.n = path, params, n
         t0 = time.perf_counter()
         scene = load_mitsuba(path, params)
+        self.scene = scene
         self.film = render_mitsuba_film(scene)
+        # The film's filter: pixels from per-sample values (the mean for the box).
+        self.develop = mw.FilmDevelop(scene, n)
         self.exact = mw.render_samples(scene, n)
         # Per sample first, for the conditioning test; the pixel values are their means.
         scaled = {k: mw.render_samples(scene, n, offset_scale=k).samples for k in OFFSET_SCALES}
         zero, uncertainty = zero_offset(scaled)
-        self.zero_offset = zero.mean(axis=2)
-        self.offset_uncertainty = uncertainty.mean(axis=2)
+        self.zero_offset = self.develop.pixels(zero)
+        self.offset_uncertainty = self.develop.pixels(uncertainty)
         self.offset_effect = float(np.max(np.abs(self.zero_offset - self.exact.mean)))
         # Samples whose value is not a smooth function of the offset (compare's module doc).
         probes = {k: mw.render_samples(scene, n, offset_scale=k).samples
                   for k in CONDITIONING_SCALES}
         k3 = OFFSET_SCALES[-1]
         self.conditioning = compare.offset_conditioning(
-            zero, scaled[k3], k3, probes, uncertainty, compare.image_scale(self.zero_offset))
+            zero, scaled[k3], k3, probes, uncertainty, compare.image_scale(self.zero_offset),
+            develop=None if self.develop.box else self.develop)
         del scaled, zero, uncertainty, probes
+        # How far one flipped row or column of samples moves a pixel (compare_exact).
+        self.flip_args = ({} if self.develop.box else
+                          {"flip_weight": self.develop.flip_weight(),
+                           "reach": self.develop.reach})
         self.labels, self.region_names = compare.regions_of(self.exact.first_hit,
                                                             self.exact.shape_names)
         repetitions = max(2, paths_per_pixel // (n * n))
+        # Stochastic checks exist for box-filtered films only (mitsuba_whitted.render_samples).
         self.stochastic = (mw.render_samples(scene, n, repetitions, stochastic=True, seed=1)
-                           if stochastic else None)
+                           if stochastic and self.develop.box else None)
         self.seconds = time.perf_counter() - t0

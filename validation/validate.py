@@ -7,9 +7,10 @@ integrator of ``mitsuba_whitted`` (same file, same ``spp``/``width``/``height`` 
 
 Checks per scene (thresholds and their derivation: see ``compare``):
 
-1. mitsuba-film-vs-trace: Mitsuba's own render loop (stratified sampler without jitter, box
-   filter) against tracing the N x N cell centres directly. Confirms that the camera samples
-   are where refray puts them.
+1. mitsuba-film-vs-trace: Mitsuba's own render loop (stratified sampler without jitter, the
+   scene's filter) against tracing the N x N cell centres directly and weighing them into
+   pixels as ``mitsuba_whitted.FilmDevelop`` (and refray) do. Confirms that the camera samples
+   are where refray puts them, and that a gaussian or tent film splats them as refray does.
 2. mitsuba-exact-vs-stochastic (stochastic scenes): the lobe enumeration against Mitsuba's own
    Fresnel-weighted lobe sampling at the same camera samples, per pixel and per region.
 3. analytic (diffuse-plane only): Mitsuba against the closed form rho/pi * I * cos / d^2 with the
@@ -20,7 +21,8 @@ Checks per scene (thresholds and their derivation: see ``compare``):
    to be ill-conditioned (their value jumps at a smaller offset scale) are counted as
    unstable, each within Mitsuba's own values (see ``compare``).
 5. refray-stochastic (stochastic scenes): refray against Mitsuba's stochastic mean, moved to a
-   zero ray offset by the same exact-mode correction.
+   zero ray offset by the same exact-mode correction. Box-filtered films only: a scene with a
+   gaussian or tent filter gets the exact checks alone.
 
 Modes: ``--quick`` (150x100, 4 spp; stochastic checks on two scenes) for CI and the README's
 test command; ``--full`` (each scene's own defaults; stochastic checks on every scene).
@@ -129,9 +131,10 @@ def analytic_diffuse_plane(path: Path, width: int, height: int, n: int) -> np.nd
 
 # --- one scene ----------------------------------------------------------------------------
 
-def check_exact(name, test, reference, samples, extra_tol=0.0, conditioning=None):
+def check_exact(name, test, reference, samples, extra_tol=0.0, conditioning=None,
+                flip_args=None):
     r = compare.compare_exact(test, reference, samples, extra_tol=extra_tol,
-                              conditioning=conditioning)
+                              conditioning=conditioning, **(flip_args or {}))
     unstable = (f"{r.unstable} unstable (Mitsuba ill-conditioned px: {r.unstable_pixels}, "
                 f"limit {r.unstable_limit}); " if conditioning is not None else "")
     detail = (f"{r.outliers} outliers of {r.pixels} px ({unstable}{r.flips} silhouette flips, "
@@ -167,7 +170,8 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
     t0 = time.perf_counter()
     ref = reference.MitsubaReference(path, params, stochastic, paths_per_pixel)
     checks = []
-    c, _ = check_exact("mitsuba-film-vs-trace", ref.film, ref.exact.mean, ref.exact.samples)
+    c, _ = check_exact("mitsuba-film-vs-trace", ref.film, ref.exact.mean, ref.exact.samples,
+                       flip_args=ref.flip_args)
     checks.append(c)
     if ref.stochastic is not None:
         c, _ = check_stochastic("mitsuba-exact-vs-stochastic", ref.exact.mean, ref.stochastic,
@@ -179,6 +183,7 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
         checks.append(c)
 
     entry = {"name": name, "purpose": scene_purpose(path), **params,
+             "filter": ref.develop.name,
              "mitsuba_seconds": ref.seconds,
              "mitsuba_offset_effect": ref.offset_effect}
     scale = compare.image_scale(ref.film)
@@ -201,7 +206,7 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
             test = None
         if test is not None:
             c, r = check_exact("refray-exact", test, ref.zero_offset, ref.exact.samples,
-                               ref.offset_uncertainty, ref.conditioning)
+                               ref.offset_uncertainty, ref.conditioning, ref.flip_args)
             checks.append(c)
             report.save_radiance(img_dir / f"{name}-refray.png", test, scale)
             report.save_heat(img_dir / f"{name}-heat.png", r.ratio)
@@ -216,7 +221,7 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
                 report.save_z(img_dir / f"{name}-z.png", rs.z, rs.z_crit_pixel)
                 entry["z_png"] = f"img/{name}-z.png"
     if "heat_png" not in entry:  # no refray image: show Mitsuba's own consistency instead
-        r = compare.compare_exact(ref.film, ref.exact.mean, ref.exact.samples)
+        r = compare.compare_exact(ref.film, ref.exact.mean, ref.exact.samples, **ref.flip_args)
         report.save_heat(img_dir / f"{name}-heat.png", r.ratio)
         entry["heat_png"] = f"img/{name}-heat.png"
         if ref.stochastic is not None:
