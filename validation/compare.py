@@ -30,7 +30,11 @@ enumeration, so they differ only by floating-point rounding):
   is a weighted mean of the samples of the pixels up to its reach n away: a flipped column
   of samples then moves it by at most that column's share of the pixel's weights
   (max_c w_c / sum_c w_c per axis, 1/N for the box) times twice the range of the samples up to
-  n + 1 pixels away.
+  n + 1 pixels away. FLIP_FRACTION bounds the share of the image where a sample grazes a
+  silhouette; one such sample lies within the reach of (2n + 1)^2 pixels and can make each of
+  them an outlier, so a filtered film may have (2n + 1)^2 times as many flip pixels. (Seen: the
+  stripes, chrome sphere and hot spot of gaussian-film-edges at 480x320, 16 spp: 70 flip pixels
+  with a box filter, 383 with the gaussian, n = 2.)
 
 Mitsuba's ray offsets: Mitsuba moves every spawned ray's origin by ~1e-4 scene units along
 the normal (RayEpsilon = 1500 * 2^-24, times 1 + max|p_i|); refray offsets by a bound on the
@@ -253,7 +257,9 @@ def compare_exact(test: np.ndarray, reference: np.ndarray, samples: np.ndarray,
         unstable = np.zeros(outlier.shape, bool)
     flip = outlier & ~unstable & np.all(diff <= flip_bound, axis=2)
     failure = outlier & ~unstable & ~flip
-    limit = int(FLIP_FRACTION * outlier.size)
+    # The limit is on grazing samples; with a filter one of them lies within the reach of
+    # (2 reach + 1)^2 pixels, each of which it can make an outlier (module doc).
+    limit = int(FLIP_FRACTION * outlier.size) * (2 * reach + 1) ** 2
     unstable_limit = int(UNSTABLE_FRACTION * outlier.size)
     passed = bool(failure.sum() == 0 and flip.sum() <= limit
                   and cmask.sum() <= unstable_limit and np.isfinite(test).all())
