@@ -64,7 +64,13 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     } else {
         xml::IntegratorPolicy::RequireWhitted
     };
-    let (scene, integrator_substitution) = xml::load_file_with(&job.scene, &job.defines, policy)?;
+    #[cfg_attr(not(feature = "mutations"), allow(unused_mut))]
+    let (mut scene, integrator_substitution) =
+        xml::load_file_with(&job.scene, &job.defines, policy)?;
+    #[cfg(feature = "mutations")]
+    if let Some(m) = job.methods.mutation {
+        scene.filter = m.filter(scene.filter);
+    }
     let load_seconds = t_load.elapsed().as_secs_f64();
 
     let mut notes = scene.notes.clone();

@@ -29,6 +29,7 @@ pub mod compare;
 pub mod console;
 pub mod conventions;
 pub mod envmap;
+pub mod filter;
 pub mod fresnel;
 pub mod integrator;
 pub mod job;

@@ -31,6 +31,7 @@ use glam::{DMat3, DVec3, Vec2, Vec3};
 use crate::accel::Hit;
 use crate::bsdf::Bsdf;
 use crate::camera::Camera;
+use crate::filter::Filter;
 use crate::light::{Background, Light};
 use crate::ray::Ray;
 use crate::shape::Primitive;
@@ -114,6 +115,8 @@ pub struct Scene {
     pub camera: Camera,
     /// Samples per pixel along each axis: N×N cell-centre samples.
     pub samples_per_axis: u32,
+    /// The film's reconstruction filter: how samples are weighed into pixels.
+    pub filter: Filter,
     /// The largest number of specular bounces on a path (`docs/design.md` §1).
     pub max_depth: u32,
     pub primitives: Vec<Primitive>,

@@ -60,6 +60,7 @@ pub use super::error::{SceneError, SceneErrorKind};
 use super::mesh::{Mesh, MeshError};
 use super::transform as tf;
 use crate::bsdf::Bsdf;
+use crate::filter::Filter;
 use crate::light::Background;
 use crate::texture::Texture;
 
@@ -385,6 +386,7 @@ impl<'n> Interp<'n> {
         Ok(Scene {
             camera: sensor.camera,
             samples_per_axis: sensor.samples_per_axis,
+            filter: sensor.filter,
             max_depth,
             primitives,
             prim_shape,
@@ -577,12 +579,14 @@ impl<'n> Interp<'n> {
 // ---------------------------------------------------------------------------------------------
 // Registration: one `match` per plugin family, dispatching on the `type` attribute to the
 // family's file. Each list beside a match is what the errors name as supported; the integrator
-// and rfilter families have a single type, which their refusal messages name.
+// family has a single type, which its refusal message names.
 
 /// The `<sensor>` types.
 const SENSOR_TYPES: [&str; 1] = ["perspective"];
 /// The `<film>` types.
 const FILM_TYPES: [&str; 1] = ["hdrfilm"];
+/// The `<rfilter>` types.
+const RFILTER_TYPES: [&str; 3] = ["box", "gaussian", "tent"];
 /// The `<sampler>` types accepted (all of them place refray's N×N cell-centre samples).
 const SAMPLER_TYPES: [&str; 5] = [
     "stratified",
@@ -654,8 +658,8 @@ impl<'n> Interp<'n> {
         }
     }
 
-    /// A sensor's `<film>`: the image size in pixels.
-    fn film(&mut self, node: &'n Node) -> Result<(u32, u32)> {
+    /// A sensor's `<film>`: the image size in pixels and the filter.
+    fn film(&mut self, node: &'n Node) -> Result<sensor::FilmOut> {
         match node.plugin.as_str() {
             "hdrfilm" => sensor::hdrfilm(self, node),
             _ => Err(node.err(
@@ -669,14 +673,19 @@ impl<'n> Interp<'n> {
         }
     }
 
-    /// A film's `<rfilter>`: checked, since refray's pixels are box-filtered.
-    fn rfilter(&mut self, node: &'n Node) -> Result<()> {
+    /// A film's `<rfilter>`: how samples are weighed into pixels.
+    fn rfilter(&mut self, node: &'n Node) -> Result<Filter> {
         match node.plugin.as_str() {
             "box" => sensor::box_filter(self, node),
+            "gaussian" => sensor::gaussian_filter(self, node),
+            "tent" => sensor::tent_filter(self, node),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
-                "refray renders box-filtered pixels (the mean over each pixel); reference scenes must say <rfilter type=\"box\"/>",
+                format!(
+                    "unsupported rfilter type; refray supports {}",
+                    RFILTER_TYPES.join(", ")
+                ),
             )),
         }
     }
@@ -852,7 +861,7 @@ mod tests {
                     "",
                 )
             }),
-            (&["box"], |t| {
+            (&RFILTER_TYPES, |t| {
                 scene_with(
                     &format!("<film type=\"hdrfilm\"><rfilter type=\"{t}\"/></film>"),
                     "",
