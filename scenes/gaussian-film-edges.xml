@@ -70,12 +70,12 @@
         <transform name="to_world"><matrix value="4 0 0 0   0 0 1 -1   0 -4 0 -0.5   0 0 0 1"/></transform>
         <ref id="floor_grey"/>
     </shape>
-    <shape type="sphere" id="chrome_sphere">
+    <shape type="sphere" id="chromium_sphere">
         <point name="center" x="-0.6" y="-0.35" z="0.2"/>
         <float name="radius" value="0.65"/>
         <bsdf type="conductor">
-            <rgb name="eta" value="3.1071, 3.1812, 2.3230"/>
-            <rgb name="k" value="3.3314, 3.3291, 3.1350"/>
+            <rgb name="eta" value="4.36968, 2.9167, 1.6547"/>
+            <rgb name="k" value="5.20643, 4.23136, 3.75495"/>
         </bsdf>
     </shape>
     <shape type="sphere" id="white_sphere">

@@ -57,16 +57,15 @@ fn malformed_xml() {
 
 #[test]
 fn unknown_bsdf_type() {
-    let e = fail(&scene("<bsdf type=\"plastic\" id=\"p\"/>"));
-    check(
-        &e,
-        Kind::Unsupported,
-        6,
-        "unsupported BSDF type; refray supports diffuse, twosided, dielectric, conductor",
-    );
+    let e = fail(&scene("<bsdf type=\"roughplastic\" id=\"p\"/>"));
+    let supported = "refray supports diffuse, twosided, dielectric, conductor, plastic, \
+                     thindielectric, blendbsdf";
+    check(&e, Kind::Unsupported, 6, supported);
     assert_eq!(
         e.to_string(),
-        "t.xml:6:1: <bsdf type=\"plastic\" id=\"p\">: unsupported BSDF type; refray supports diffuse, twosided, dielectric, conductor"
+        format!(
+            "t.xml:6:1: <bsdf type=\"roughplastic\" id=\"p\">: unsupported BSDF type; {supported}"
+        )
     );
 }
 
@@ -566,9 +565,9 @@ fn unsupported_plugins_name_the_supported_set() {
         "refray supports sphere, rectangle, obj",
     );
     let e = fail(&scene(
-        "<bsdf type=\"diffuse\"><texture type=\"bitmap\" name=\"reflectance\"/></bsdf>",
+        "<bsdf type=\"diffuse\"><texture type=\"mesh_attribute\" name=\"reflectance\"/></bsdf>",
     ));
-    check(&e, Kind::Unsupported, 6, "textures are not supported");
+    check(&e, Kind::Unsupported, 6, "bitmap, checkerboard");
     let e = fail(&scene("").replace("type=\"perspective\"", "type=\"thinlens\""));
     check(&e, Kind::Unsupported, 3, "refray supports perspective");
     let e = fail(&scene("<alias id=\"a\" as=\"b\"/>"));

@@ -462,8 +462,8 @@ fn ply_ascii_and_binary_give_the_same_world_mesh_with_transformed_normals() {
         );
     }
     // uv as stored, or with v flipped; the colour kept as an attribute per corner.
-    assert_eq!(s.shapes[0].uv.as_ref().unwrap()[0][2], Vec2::new(0.0, 0.25));
-    assert_eq!(s.shapes[1].uv.as_ref().unwrap()[0][2], Vec2::new(0.0, 0.75));
+    assert_eq!(s.shapes[0].uv.per_vertex().unwrap()[0][2], Vec2::new(0.0, 0.25));
+    assert_eq!(s.shapes[1].uv.per_vertex().unwrap()[0][2], Vec2::new(0.0, 0.75));
     let color = s.shapes[0]
         .attributes
         .iter()
@@ -582,7 +582,7 @@ fn the_cube_is_mitsubas_outward_24_vertex_mesh() {
     let centre = Vec3::new(5.0, 0.0, 0.0);
     let sh = &s.shapes[0];
     let normals = sh.vertex_normals.as_ref().unwrap();
-    let uv = sh.uv.as_ref().unwrap();
+    let uv = sh.uv.per_vertex().unwrap();
     for (k, tri) in t.iter().enumerate() {
         let n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
         let mid = (tri[0] + tri[1] + tri[2]) / 3.0;

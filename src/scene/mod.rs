@@ -82,6 +82,15 @@ pub enum SurfaceUv {
 }
 
 impl SurfaceUv {
+    /// The per-triangle vertex uvs, if the shape has them.
+    #[must_use]
+    pub fn per_vertex(&self) -> Option<&[[Vec2; 3]]> {
+        match self {
+            SurfaceUv::PerVertex(uvs) => Some(uvs),
+            SurfaceUv::Barycentric | SurfaceUv::Sphere { .. } => None,
+        }
+    }
+
     /// The uv of a hit at `p` (barycentrics `b1`, `b2` of the shape's `local`-th triangle, or
     /// a point of the sphere of centre `center`).
     #[must_use]
