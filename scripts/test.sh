@@ -14,6 +14,8 @@ mode=(--quick --mutations)
 
 missing=()
 dpkg -s libembree-dev >/dev/null 2>&1 || missing+=(libembree-dev)
+# GNU parallel: tests/farm_recipe.rs runs the README's tile recipe with it.
+dpkg -s parallel >/dev/null 2>&1 || missing+=(parallel)
 if ((${#missing[@]})); then
     echo "== installing ${missing[*]}"
     apt-get update -q
@@ -38,6 +40,10 @@ cargo test
 
 echo "== cargo test (with Embree)"
 cargo test --features embree
+
+echo "== the validation-only mutations (their names are the suite's)"
+cargo clippy --lib --features mutations -- -D warnings
+cargo test --features mutations --lib methods::
 
 echo "== validation modules: no import cycle"
 .venv/bin/python validation/check_imports.py >/dev/null

@@ -129,6 +129,35 @@ pub enum Mutation {
     #[value(name = "falloff_1_over_d")]
     #[serde(rename = "falloff_1_over_d")]
     Falloff1OverD,
+    /// Spot lights fade linearly in cos θ between beam and cutoff instead of linearly in θ.
+    #[value(name = "spot_falloff_cos")]
+    #[serde(rename = "spot_falloff_cos")]
+    SpotFalloffCos,
+    /// Plastic's diffuse base lacks the 1/(1 − Fdr_int) of light reflected inside the coat.
+    #[value(name = "plastic_no_internal_reflection")]
+    #[serde(rename = "plastic_no_internal_reflection")]
+    PlasticNoInternalReflection,
+    /// The gaussian filter is cut off at 3σ (a common habit elsewhere) instead of Mitsuba's 4σ.
+    #[value(name = "gaussian_radius_3sigma")]
+    #[serde(rename = "gaussian_radius_3sigma")]
+    GaussianRadius3Sigma,
+}
+
+#[cfg(feature = "mutations")]
+impl Mutation {
+    /// The film's filter under this error.
+    #[must_use]
+    pub fn filter(self, filter: crate::filter::Filter) -> crate::filter::Filter {
+        use crate::filter::Filter;
+        /// The wrong cut-off, in standard deviations.
+        const WRONG_RADIUS_IN_STDDEVS: f32 = 3.0;
+        match (self, filter) {
+            (Mutation::GaussianRadius3Sigma, Filter::Gaussian(g)) => {
+                Filter::gaussian_with_radius(g.stddev, WRONG_RADIUS_IN_STDDEVS * g.stddev)
+            }
+            _ => filter,
+        }
+    }
 }
 
 /// The method choices of one render.
@@ -241,8 +270,27 @@ impl Policy for Variants {
     }
 
     #[cfg(feature = "mutations")]
-    fn scatter(&self, bsdf: &crate::bsdf::Bsdf, wo: Vec3, n: Vec3) -> crate::bsdf::Scatter {
-        let scatter = bsdf.scatter(wo, n, self.fresnel());
+    fn spot_falloff(&self, spot: &crate::light::SpotLight, local: Vec3) -> f32 {
+        let cos_theta = local.normalize().z;
+        match self.methods.mutation {
+            Some(Mutation::SpotFalloffCos)
+                if cos_theta > spot.cos_cutoff && cos_theta < spot.cos_beam =>
+            {
+                (cos_theta - spot.cos_cutoff) / (spot.cos_beam - spot.cos_cutoff)
+            }
+            _ => spot.falloff(local),
+        }
+    }
+
+    #[cfg(feature = "mutations")]
+    fn scatter(
+        &self,
+        bsdf: &crate::bsdf::Bsdf,
+        wo: Vec3,
+        n: Vec3,
+        uv: glam::Vec2,
+    ) -> crate::bsdf::Scatter {
+        let scatter = bsdf.scatter(wo, n, uv, self.fresnel());
         match self.methods.mutation {
             Some(m) => mutate(m, bsdf, wo, n, scatter),
             None => scatter,
@@ -260,6 +308,16 @@ fn mutate(
     scatter: crate::bsdf::Scatter,
 ) -> crate::bsdf::Scatter {
     use crate::bsdf::{Bsdf, Scatter};
+    if let (Mutation::PlasticNoInternalReflection, Bsdf::Plastic { fdr_int, .. }) = (m, bsdf) {
+        let Scatter::Mixed { mut diffuse, lobes } = scatter else {
+            return scatter;
+        };
+        // Drop the 1/(1 − Fdr_int) of light reflected back inside the coat.
+        for part in diffuse.iter_mut().flatten() {
+            part.scale *= 1.0 - fdr_int;
+        }
+        return Scatter::Mixed { diffuse, lobes };
+    }
     let Bsdf::Dielectric { eta, .. } = bsdf else {
         return scatter;
     };

@@ -4,7 +4,8 @@ use glam::{Affine3A, Vec3};
 use refray::accel::{self, AccelKind};
 use refray::bsdf::Bsdf;
 use refray::camera::{Camera, FovAxis};
-use refray::light::PointLight;
+use refray::filter::Filter;
+use refray::light::{Background, PointLight};
 use refray::render::{RenderSettings, cell_centre, render};
 use refray::scene::{Scene, Shape};
 use refray::shape::{Primitive, Sphere, Triangle};
@@ -33,6 +34,7 @@ fn scene(
     Scene {
         camera,
         samples_per_axis: 1,
+        filter: Filter::Box,
         max_depth: 5,
         prim_shape: vec![0; n],
         primitives: prims,
@@ -42,10 +44,12 @@ fn scene(
             flip_normals: flip,
             first_prim: 0,
             vertex_normals: None,
+            uv: refray::scene::SurfaceUv::Barycentric,
+            attributes: Vec::new(),
         }],
         bsdfs: vec![bsdf],
-        lights,
-        background: Vec3::ZERO,
+        lights: lights.into_iter().map(Into::into).collect(),
+        background: Background::Constant(Vec3::ZERO),
         notes: vec![],
     }
 }
@@ -81,7 +85,9 @@ fn furnace_sphere_is_uniform() {
                 center: c,
                 radius: r,
             })],
-            Bsdf::Diffuse { reflectance: rho },
+            Bsdf::Diffuse {
+                reflectance: rho.into(),
+            },
             true,
             vec![PointLight {
                 position: c,
@@ -133,7 +139,9 @@ fn lit_plane_matches_closed_form() {
     let s = scene(
         cam,
         prims,
-        Bsdf::Diffuse { reflectance: rho },
+        Bsdf::Diffuse {
+            reflectance: rho.into(),
+        },
         false,
         vec![light],
     );
@@ -185,13 +193,13 @@ fn images_are_deterministic_across_threads_and_intersectors() {
         prims,
         Bsdf::Dielectric {
             eta: 1.5,
-            specular_reflectance: Vec3::ONE,
-            specular_transmittance: Vec3::ONE,
+            specular_reflectance: Vec3::ONE.into(),
+            specular_transmittance: Vec3::ONE.into(),
         },
         false,
         vec![],
     );
-    s.background = Vec3::new(0.2, 0.4, 0.8);
+    s.background = Background::Constant(Vec3::new(0.2, 0.4, 0.8));
     let bvh = accel::build(AccelKind::Bvh, &s.primitives).unwrap();
     let brute = accel::build(AccelKind::Brute, &s.primitives).unwrap();
     let mut one = settings(3);

@@ -57,16 +57,15 @@ fn malformed_xml() {
 
 #[test]
 fn unknown_bsdf_type() {
-    let e = fail(&scene("<bsdf type=\"plastic\" id=\"p\"/>"));
-    check(
-        &e,
-        Kind::Unsupported,
-        6,
-        "unsupported BSDF type; refray supports diffuse, twosided, dielectric, conductor",
-    );
+    let e = fail(&scene("<bsdf type=\"roughplastic\" id=\"p\"/>"));
+    let supported = "refray supports diffuse, twosided, dielectric, conductor, plastic, \
+                     thindielectric, blendbsdf";
+    check(&e, Kind::Unsupported, 6, supported);
     assert_eq!(
         e.to_string(),
-        "t.xml:6:1: <bsdf type=\"plastic\" id=\"p\">: unsupported BSDF type; refray supports diffuse, twosided, dielectric, conductor"
+        format!(
+            "t.xml:6:1: <bsdf type=\"roughplastic\" id=\"p\">: unsupported BSDF type; {supported}"
+        )
     );
 }
 
@@ -86,38 +85,77 @@ fn area_emitter() {
 }
 
 #[test]
-fn gaussian_rfilter() {
+fn unknown_rfilter_type() {
     let e = fail(&sensor_scene(
-        "<film type=\"hdrfilm\">\n<rfilter type=\"gaussian\"/>\n</film>",
+        "<film type=\"hdrfilm\">\n<rfilter type=\"lanczos\"/>\n</film>",
     ));
     check(
         &e,
         Kind::Unsupported,
         5,
-        "reference scenes must say <rfilter type=\"box\"/>",
+        "refray supports box, gaussian, tent",
     );
-    assert_eq!(e.element, "<rfilter type=\"gaussian\">");
+    assert_eq!(e.element, "<rfilter type=\"lanczos\">");
 }
 
 #[test]
-fn missing_rfilter_means_mitsubas_gaussian() {
-    let e = fail(&sensor_scene("<film type=\"hdrfilm\"/>"));
-    check(&e, Kind::Unsupported, 4, "gaussian");
-    let e = fail(&sensor_scene(""));
-    check(&e, Kind::Missing, 3, "no <film>");
+fn bad_filter_sizes() {
+    let film = |f: &str| sensor_scene(&format!("<film type=\"hdrfilm\">\n{f}\n</film>"));
+    for (filter, kind, needle) in [
+        (
+            "<rfilter type=\"gaussian\"><float name=\"stddev\" value=\"0\"/></rfilter>",
+            Kind::InvalidValue,
+            "stddev must be a positive number",
+        ),
+        (
+            "<rfilter type=\"tent\"><float name=\"radius\" value=\"-1\"/></rfilter>",
+            Kind::InvalidValue,
+            "radius must be a positive number",
+        ),
+        (
+            "<rfilter type=\"gaussian\"><float name=\"stddev\" value=\"9\"/></rfilter>",
+            Kind::Unsupported,
+            "filter radii up to 32 pixels",
+        ),
+        (
+            "<rfilter type=\"tent\"><float name=\"width\" value=\"1\"/></rfilter>",
+            Kind::UnknownProperty,
+            "width",
+        ),
+    ] {
+        let e = fail(&film(filter));
+        check(&e, kind, 5, needle);
+    }
+}
+
+#[test]
+fn sample_border_with_a_wide_filter() {
+    let e = fail(&sensor_scene(
+        "<film type=\"hdrfilm\">\n<boolean name=\"sample_border\" value=\"true\"/>\n</film>",
+    ));
+    check(&e, Kind::Unsupported, 5, "sample_border");
+    // With the box there is no border to sample, as in Mitsuba.
+    let ok = sensor_scene(
+        "<film type=\"hdrfilm\"><boolean name=\"sample_border\" value=\"true\"/>\
+         <rfilter type=\"box\"/></film>",
+    );
+    load_str(&ok, Path::new("."), "t.xml", &[]).unwrap();
 }
 
 #[test]
 fn spectrum_value() {
     let e = fail(&scene(
-        "<emitter type=\"point\">\n  <spectrum name=\"intensity\" value=\"1\"/>\n</emitter>",
+        "<emitter type=\"point\">\n  <spectrum name=\"intensity\" filename=\"d65.spd\"/>\n</emitter>",
     ));
-    check(
-        &e,
-        Kind::Unsupported,
-        7,
-        "spectral values are not supported",
-    );
+    check(&e, Kind::Unsupported, 7, "no spectrum files");
+    let e = fail(&scene(
+        "<emitter type=\"point\">\n  <spectrum name=\"intensity\" value=\"500:1\"/>\n</emitter>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "at least two");
+    let e = fail(&scene(
+        "<emitter type=\"point\">\n  <spectrum name=\"intensity\" value=\"600:1, 500:1\"/>\n</emitter>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "strictly increasing");
     let e = fail(&scene(
         "<emitter type=\"point\">\n  <blackbody name=\"intensity\" temperature=\"3000\"/>\n</emitter>",
     ));
@@ -125,8 +163,12 @@ fn spectrum_value() {
         &e,
         Kind::Unsupported,
         7,
-        "spectral values are not supported",
+        "blackbody spectra are not supported",
     );
+    let e = fail(&scene(
+        "<shape type=\"sphere\"><bsdf type=\"diffuse\">\n<spectrum name=\"reflectance\" value=\"-1\"/></bsdf></shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "must not be negative");
 }
 
 #[test]
@@ -442,8 +484,26 @@ fn emitter_conflicts() {
         7,
         "only one of position and to_world",
     );
-    let e = fail(&scene("<emitter type=\"directional\"/>"));
-    check(&e, Kind::Unsupported, 6, "refray supports point, constant");
+    let e = fail(&scene("<emitter type=\"sunsky\"/>"));
+    check(
+        &e,
+        Kind::Unsupported,
+        6,
+        "refray supports point, directional, spot, projector, constant, envmap",
+    );
+    let e = fail(&scene(
+        "<emitter type=\"directional\"><vector name=\"direction\" value=\"0, 0, 1\"/>\n<transform name=\"to_world\"/></emitter>",
+    ));
+    check(
+        &e,
+        Kind::InvalidValue,
+        7,
+        "only one of direction and to_world",
+    );
+    let e = fail(&scene(
+        "<emitter type=\"constant\"/>\n<emitter type=\"envmap\"/>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "only one environment emitter");
     let e = fail(&scene(
         "<emitter type=\"point\"><rgb name=\"intensity\" value=\"-1\"/></emitter>",
     ));
@@ -451,16 +511,24 @@ fn emitter_conflicts() {
 }
 
 #[test]
-fn named_conductor_materials_are_refused() {
+fn unknown_conductor_materials_are_refused() {
     let e = fail(&scene(
-        "<bsdf type=\"conductor\">\n<string name=\"material\" value=\"Au\"/></bsdf>",
+        "<bsdf type=\"conductor\">\n<string name=\"material\" value=\"gold\"/></bsdf>",
     ));
     check(
         &e,
-        Kind::Unsupported,
+        Kind::InvalidValue,
         7,
-        "give <rgb name=\"eta\"> and <rgb name=\"k\">",
+        "unknown conductor material \"gold\"",
     );
+    assert!(
+        e.message.contains("Au") && e.message.contains("Cu_palik"),
+        "{e}"
+    );
+    let e = fail(&scene(
+        "<bsdf type=\"conductor\">\n<string name=\"material\" value=\"Au\"/><rgb name=\"k\" value=\"1\"/></bsdf>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "either eta/k or material");
     let e = fail(&scene(
         "<bsdf type=\"dielectric\"><string name=\"int_ior\" value=\"glass\"/></bsdf>",
     ));
@@ -489,7 +557,7 @@ fn duplicates() {
 
 #[test]
 fn unsupported_plugins_name_the_supported_set() {
-    let e = fail(&scene("<shape type=\"cube\"/>"));
+    let e = fail(&scene("<shape type=\"disk\"/>"));
     check(
         &e,
         Kind::Unsupported,
@@ -497,13 +565,13 @@ fn unsupported_plugins_name_the_supported_set() {
         "refray supports sphere, rectangle, obj",
     );
     let e = fail(&scene(
-        "<bsdf type=\"diffuse\"><texture type=\"bitmap\" name=\"reflectance\"/></bsdf>",
+        "<bsdf type=\"diffuse\"><texture type=\"mesh_attribute\" name=\"reflectance\"/></bsdf>",
     ));
-    check(&e, Kind::Unsupported, 6, "textures are not supported");
+    check(&e, Kind::Unsupported, 6, "bitmap, checkerboard");
     let e = fail(&scene("").replace("type=\"perspective\"", "type=\"thinlens\""));
     check(&e, Kind::Unsupported, 3, "refray supports perspective");
-    let e = fail(&scene("<include filename=\"other.xml\"/>"));
-    check(&e, Kind::Unsupported, 6, "single file");
+    let e = fail(&scene("<alias id=\"a\" as=\"b\"/>"));
+    check(&e, Kind::Unsupported, 6, "<alias> is not supported");
 }
 
 #[test]

@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 
 use glam::{DMat3, DVec3, Vec3};
 use refray::bsdf::Bsdf;
+use refray::filter::Filter;
+use refray::light::{Background, Light, PointLight};
 use refray::scene::Scene;
 use refray::scene::xml::{load_file, load_str, samples_per_axis};
 use refray::shape::{Primitive, Triangle};
@@ -95,11 +97,20 @@ fn seed_room_loads_as_written() {
     assert!(s.notes.is_empty(), "{:?}", s.notes);
 
     // Lights and background.
-    assert_eq!(s.lights.len(), 2);
-    assert_eq!(s.lights[0].position, Vec3::new(0.0, 9.0, -25.0));
-    assert_eq!(s.lights[1].position, Vec3::new(0.0, 9.0, -15.0));
-    assert!(s.lights.iter().all(|l| l.intensity == Vec3::splat(250.0)));
-    assert_eq!(s.background, Vec3::ZERO);
+    assert_eq!(
+        s.lights,
+        [
+            Light::Point(PointLight {
+                position: Vec3::new(0.0, 9.0, -25.0),
+                intensity: Vec3::splat(250.0)
+            }),
+            Light::Point(PointLight {
+                position: Vec3::new(0.0, 9.0, -15.0),
+                intensity: Vec3::splat(250.0)
+            }),
+        ]
+    );
+    assert_eq!(s.background, Background::Constant(Vec3::ZERO));
 
     // BSDFs.
     let bsdf = |name: &str| {
@@ -109,21 +120,21 @@ fn seed_room_loads_as_written() {
     assert_eq!(
         bsdf("left_wall"),
         Bsdf::Diffuse {
-            reflectance: Vec3::new(0.75, 0.15, 0.15)
+            reflectance: Vec3::new(0.75, 0.15, 0.15).into()
         }
     );
     assert_eq!(
         bsdf("floor"),
         Bsdf::Diffuse {
-            reflectance: Vec3::splat(0.75)
+            reflectance: Vec3::splat(0.75).into()
         }
     );
     assert_eq!(
         bsdf("glass_sphere"),
         Bsdf::Dielectric {
             eta: 1.5,
-            specular_reflectance: Vec3::ONE,
-            specular_transmittance: Vec3::ONE
+            specular_reflectance: Vec3::ONE.into(),
+            specular_transmittance: Vec3::ONE.into()
         }
     );
     assert_eq!(
@@ -133,13 +144,13 @@ fn seed_room_loads_as_written() {
                 refray::conventions::get().conductors.gold.eta(),
                 refray::conventions::get().conductors.gold.k()
             )),
-            specular_reflectance: Vec3::ONE
+            specular_reflectance: Vec3::ONE.into()
         }
     );
     assert_eq!(
         bsdf("tetrahedron"),
         Bsdf::Diffuse {
-            reflectance: Vec3::new(0.94, 0.75, 0.31)
+            reflectance: Vec3::new(0.94, 0.75, 0.31).into()
         }
     );
 
@@ -194,7 +205,7 @@ fn defines_override_defaults() {
 fn parameters_substitute_longest_name_first_and_keep_escaped_dollars() {
     let s = load(&scene(
         r#"<default name="r" value="0.25"/>
-        <default name="rr" value="9"/>
+        <default name="rr" value="0.5"/>
         <shape type="sphere" id="a\$r">
             <bsdf type="diffuse"><rgb name="reflectance" value="$r, $rr, 1"/></bsdf>
         </shape>"#,
@@ -202,7 +213,7 @@ fn parameters_substitute_longest_name_first_and_keep_escaped_dollars() {
     assert_eq!(
         s.bsdf(0),
         &Bsdf::Diffuse {
-            reflectance: Vec3::new(0.25, 9.0, 1.0)
+            reflectance: Vec3::new(0.25, 0.5, 1.0).into()
         }
     );
     assert_eq!(s.shapes[0].name, "a$r");
@@ -330,13 +341,13 @@ fn shapes_without_bsdf_get_mitsubas_default_diffuse_and_refs_are_shared() {
     assert_eq!(
         s.bsdf(0),
         &Bsdf::Diffuse {
-            reflectance: Vec3::splat(0.5)
+            reflectance: Vec3::splat(0.5).into()
         }
     );
     assert_eq!(s.shapes[1].bsdf, s.shapes[2].bsdf);
     let mirror = Bsdf::Conductor {
         eta_k: None,
-        specular_reflectance: Vec3::ONE,
+        specular_reflectance: Vec3::ONE.into(),
     };
     assert_eq!(
         s.bsdf(1),
@@ -363,7 +374,7 @@ fn named_iors_and_float_colors() {
         panic!()
     };
     assert_eq!(eta, 2.419f32 / 1.333f32);
-    assert_eq!(specular_transmittance, Vec3::splat(0.5));
+    assert_eq!(specular_transmittance, Vec3::splat(0.5).into());
     let Bsdf::Dielectric { eta, .. } = s.bsdf(1).clone() else {
         panic!()
     };
@@ -378,13 +389,20 @@ fn emitters_point_and_constant() {
         <emitter type="point"/>
         <emitter type="constant"><rgb name="radiance" value="0.1, 0.2, 0.3"/></emitter>"#,
     ));
-    assert_eq!(s.lights[0].position, Vec3::new(1.0, 2.0, 3.0));
-    assert_eq!(s.lights[0].intensity, Vec3::splat(7.0));
     assert_eq!(
-        (s.lights[1].position, s.lights[1].intensity),
-        (Vec3::ZERO, Vec3::ONE)
+        s.lights,
+        [
+            Light::Point(PointLight {
+                position: Vec3::new(1.0, 2.0, 3.0),
+                intensity: Vec3::splat(7.0)
+            }),
+            Light::Point(PointLight {
+                position: Vec3::ZERO,
+                intensity: Vec3::ONE
+            }),
+        ]
     );
-    assert_eq!(s.background, Vec3::new(0.1, 0.2, 0.3));
+    assert_eq!(s.background, Background::Constant(Vec3::new(0.1, 0.2, 0.3)));
 }
 
 #[test]
@@ -425,7 +443,8 @@ fn camera_defaults_follow_mitsuba() {
 
 /// Every metal of the scene files has the η and k of `conventions.json`, which the Fresnel
 /// tests, `examples/fresnel_curves.rs` and `validation/fresnel_curves.py` use; a metal sphere is
-/// named after its metal (`gold_sphere`).
+/// named after its metal (`gold_sphere`). A metal given by Mitsuba's material name (`Au`) is
+/// named `material-Au…` and has that material's RGB η and k.
 #[test]
 fn scene_metals_are_the_conventions_metals() {
     let metals = refray::conventions::get().conductors.all();
@@ -444,6 +463,15 @@ fn scene_metals_are_the_conventions_metals() {
             else {
                 continue;
             };
+            // A conductor given by Mitsuba's material name is named `material-<Name>…`.
+            if let Some(rest) = shape.name.strip_prefix("material-") {
+                let material = rest.split(['-', '_']).next().unwrap();
+                let named = refray::scene::ior::conductor_ior(material)
+                    .unwrap_or_else(|| panic!("{}: no material {material}", path.display()));
+                assert_eq!((eta, k), named, "{}: {}", path.display(), shape.name);
+                seen += 1;
+                continue;
+            }
             let (name, metal) = metals
                 .iter()
                 .find(|(name, _)| shape.name.starts_with(name))
@@ -525,4 +553,52 @@ fn every_shipped_scene_loads() {
         }
     }
     assert!(count >= 1);
+}
+
+/// A film's filter as Mitsuba reads it: its default is the gaussian (σ = 0.5), also for a
+/// sensor without a film; a radius of exactly ½ is Mitsuba's box special case.
+#[test]
+fn reconstruction_filters_and_their_defaults() {
+    let with_sensor = |body: &str| {
+        format!(
+            r#"<scene version="3.0.0"><integrator type="whitted"/>
+            <sensor type="perspective">{body}</sensor></scene>"#
+        )
+    };
+    let filter = |body: &str| load(&with_sensor(body)).filter;
+    let cases = [
+        (
+            r#"<film type="hdrfilm"><rfilter type="box"/></film>"#,
+            Filter::Box,
+        ),
+        (r#"<film type="hdrfilm"/>"#, Filter::new_gaussian(0.5)),
+        ("", Filter::new_gaussian(0.5)),
+        (
+            r#"<film type="hdrfilm"><rfilter type="gaussian"/></film>"#,
+            Filter::new_gaussian(0.5),
+        ),
+        (
+            r#"<film type="hdrfilm"><rfilter type="gaussian"><float name="stddev" value="0.3"/></rfilter></film>"#,
+            Filter::new_gaussian(0.3),
+        ),
+        (
+            r#"<film type="hdrfilm"><rfilter type="tent"/></film>"#,
+            Filter::new_tent(1.0),
+        ),
+        (
+            r#"<film type="hdrfilm"><rfilter type="tent"><float name="radius" value="1.5"/></rfilter></film>"#,
+            Filter::new_tent(1.5),
+        ),
+        (
+            r#"<film type="hdrfilm"><rfilter type="tent"><float name="radius" value="0.5"/></rfilter></film>"#,
+            Filter::Box,
+        ),
+    ];
+    for (body, want) in cases {
+        assert_eq!(filter(body), want, "{body}");
+    }
+    assert!(matches!(Filter::new_gaussian(0.3), Filter::Gaussian(g) if g.radius == 1.2));
+    // No film: Mitsuba's default size as well.
+    let s = load(&with_sensor(""));
+    assert_eq!((s.camera.width, s.camera.height), (768, 576));
 }

@@ -6,13 +6,25 @@ refray renders, with Mitsuba's own intersection code, BSDFs, Fresnel terms, came
 
 What is computed (refray's "Whitted radiance", RGB):
 
-- miss: radiance of the ``constant`` environment emitter (if any); the environment is a
-  background only and lights nothing;
-- non-delta BSDF (diffuse, twosided): sum over point lights of ``bsdf.eval`` (which includes
-  the cosine) times ``I / d^2`` from the light's own ``sample_direction``, with a shadow ray;
-  then the path stops (no indirect light);
-- delta BSDF (conductor, dielectric): Mitsuba's ``bsdf.sample`` gives the outgoing direction and
-  its weight (conductor Fresnel, dielectric Fresnel with the eta_ti^2 radiance factor);
+- miss: radiance of the ``constant`` or ``envmap`` environment emitter (if any), Mitsuba's own
+  ``eval``; the environment is a background only and lights nothing (in Mitsuba's own
+  integrators it would also light the scene);
+- non-delta BSDF (diffuse, twosided): sum over the delta lights (``point``, ``spot``,
+  ``projector``, ``directional``) of ``bsdf.eval`` (which includes the cosine) times what the
+  light's own ``sample_direction`` returns (``I / d^2``, the spot's falloff, the projector's
+  irradiance, the directional irradiance), behind a shadow ray to the ``ds.p`` it returns;
+  every light is evaluated once, deterministically (a delta light has nothing to sample), not
+  one light picked at random as Mitsuba's next-event estimation does; then the path stops (no
+  indirect light);
+- delta BSDF (conductor, dielectric, thindielectric): Mitsuba's ``bsdf.sample`` gives the
+  outgoing direction and its weight (conductor Fresnel, dielectric Fresnel with the eta_ti^2
+  radiance factor, thindielectric's 2R/(1+R) and its straight-through ``Null`` lobe);
+- a BSDF with both (plastic, blendbsdf): its smooth part is lit as a non-delta BSDF's
+  (``bsdf.eval`` has only the smooth part) and its delta lobes are traced. A blendbsdf's delta
+  lobes are its children's, forced through the *child's* ``sample`` and weighted by
+  ``1 - w`` or ``w`` (``w`` = the weight texture's ``eval_1``, clipped to [0, 1]): Mitsuba's
+  own ``blendbsdf.sample`` mixes a delta lobe's pdf with a smooth lobe's and cannot be used
+  lobe by lobe. Textures are Mitsuba's own (``bsdf.eval`` and ``bsdf.sample`` evaluate them);
 - ``max_depth`` is the number of specular bounces a path may take; a path that reaches a
   specular surface with no bounce left contributes 0.
 
@@ -20,7 +32,8 @@ Two modes, chosen with the integrator's string property ``mode``:
 
 - ``exact`` (default): no random numbers at all. At a dielectric both lobes are followed: the
   paths of one camera sample are enumerated depth-first, one path at a time, with the lobe
-  choices held as the bits of a counter (bit k = 1: refract at the k-th dielectric). Each
+  choices held as the bits of a counter (bit k = 1: refract at the k-th dielectric; a
+  blendbsdf with L delta lobes consumes ceil(log2 L) bits, a choice beyond its lobes gives 0). Each
   lobe is forced through ``bsdf.sample`` (``sample1 = 0`` selects reflection, ``sample1 = 1``
   refraction unless there is total internal reflection) and weighted by Mitsuba's own value,
   ``weight * pdf``. At most ``2^max_depth`` paths per camera sample, no stack, and no ``break``
@@ -31,6 +44,14 @@ Two modes, chosen with the integrator's string property ``mode``:
   Fresnel-proportional choice); one path per sample. Its mean equals the exact result, so it
   checks the enumeration independently.
 
+Pixels from samples (``FilmDevelop``): with the box filter a pixel is the mean of its own
+N x N samples. With a wider filter (``gaussian``, ``tent``) Mitsuba's film splats every sample
+into the pixels p with |p - floor(s)| <= ceil(r - 1/2) per axis, weighted by the filter's own
+``eval(p + 1/2 - s)`` in each axis (the coalesced ``ImageBlock::put`` of the JIT variants), and
+develops a pixel as sum(w L) / sum(w); samples exist only inside the film (``sample_border``
+off). ``FilmDevelop`` computes exactly that from per-sample radiance, with Mitsuba's filter
+evaluating the weights, so the check "mitsuba-film-vs-trace" also confirms the splatting rule.
+
 Besides the plugin, ``render_samples`` traces chosen camera samples directly (``sensor.sample_ray``
 at the cell centres, the same positions as the stratified sampler), repeated with independent
 random lobe choices. It returns per-pixel means, second moments and the variance of each
@@ -40,7 +61,8 @@ validation uses to extrapolate Mitsuba's image to a zero offset.
 
 Test-only: the string property ``mutation`` (exact mode, JIT variants) makes the integrator
 wrong on purpose, for the mutation suite: ``falloff_1_over_d``, ``no_eta2``,
-``one_sided_dielectric``, ``schlick``. ``none`` (the default) is the only normal setting.
+``one_sided_dielectric``, ``schlick``, ``spot_falloff_cos``. ``none`` (the default) is the
+only normal setting.
 
 Environment: the ``llvm_ad_rgb`` variant needs LLVM 19 on Debian 12; ``select_variant`` points
 Dr.Jit at it through ``DRJIT_LIBLLVM_PATH`` and falls back to ``scalar_rgb`` (slow: a Python
@@ -108,35 +130,64 @@ def _register() -> None:
     mi.register_integrator("whitted", lambda props: WhittedIntegrator(props))
 
 
+# How the supported environments (`constant`, `envmap`) name themselves in `str(emitter)`.
+ENVIRONMENTS = ("constant", "environmentmap")
+
+
 def _point_lights(scene):
-    """The scene's point lights; the constant environment is handled as the background."""
+    """The scene's delta lights (point, spot, projector, directional); the environment
+    (constant or envmap) is handled as the background."""
     lights = []
     for emitter in scene.emitters():
         name = emitter.class_().name() if hasattr(emitter, "class_") else type(emitter).__name__
-        if emitter.is_environment():
-            if "constant" not in str(emitter).lower():
+        if emitter.is_environment() and not mi.has_flag(emitter.flags(),
+                                                        mi.EmitterFlags.DeltaDirection):
+            text = str(emitter).lower()
+            if not any(e in text for e in ENVIRONMENTS):
                 raise ValueError(f"unsupported environment emitter: {name}")
             continue
-        if not mi.has_flag(emitter.flags(), mi.EmitterFlags.DeltaPosition):
-            raise ValueError(f"unsupported emitter (only point and constant): {name}")
+        if not (mi.has_flag(emitter.flags(), mi.EmitterFlags.DeltaPosition)
+                or mi.has_flag(emitter.flags(), mi.EmitterFlags.DeltaDirection)):
+            raise ValueError(f"unsupported emitter (only delta lights and environments): {name}")
         lights.append(emitter)
     return lights
 
 
-MUTATIONS = ("none", "falloff_1_over_d", "no_eta2", "one_sided_dielectric", "schlick")
+MUTATIONS = ("none", "falloff_1_over_d", "no_eta2", "one_sided_dielectric", "schlick",
+             "spot_falloff_cos", "plastic_no_internal_reflection")
+
+
+def _spot_falloff_cos(light, si, value):
+    """A spot light's value with its falloff made linear in cos(theta) between the beam and the
+    cutoff instead of linear in theta (mutation suite only); other lights unchanged."""
+    if "spot" not in str(light).lower():
+        return value
+    params = mi.traverse(light)
+    cutoff = dr.deg2rad(mi.Float(params["cutoff_angle"]))
+    beam = dr.deg2rad(mi.Float(params["beam_width"]))
+    to_world = params["to_world"]
+    local = dr.normalize(to_world.inverse() @ (si.p - to_world.translation()))
+    cos_t, cos_c, cos_b = local.z, dr.cos(cutoff), dr.cos(beam)
+    in_ramp = (cos_t > cos_c) & (cos_t < cos_b)
+    linear_angle = (cutoff - dr.acos(cos_t)) / (cutoff - beam)
+    linear_cos = (cos_t - cos_c) / (cos_b - cos_c)
+    return dr.select(in_ramp & (linear_angle > 0.0), value * (linear_cos / linear_angle), value)
 
 
 def _direct(scene, lights, si, bsdf, active, mutation="none"):
-    """Sum over point lights of bsdf.eval (cosine included) times I / d^2, behind shadow rays."""
+    """Sum over the delta lights of bsdf.eval (cosine included) times what the light's own
+    ``sample_direction`` says arrives (I / d^2 for a point light), behind shadow rays."""
     ctx = mi.BSDFContext()
     L = mi.Color3f(0.0)
     for light in lights:
-        ds, intensity_over_d2 = light.sample_direction(si, mi.Point2f(0.5, 0.5), active)
+        ds, arriving = light.sample_direction(si, mi.Point2f(0.5, 0.5), active)
         visible = active & dr.select(scene.ray_test(si.spawn_ray_to(ds.p), active), False, True)
         f = bsdf.eval(ctx, si, si.to_local(ds.d), visible)
         if mutation == "falloff_1_over_d":
-            intensity_over_d2 = intensity_over_d2 * ds.dist
-        L += dr.select(visible, f * intensity_over_d2, 0.0)
+            arriving = arriving * ds.dist
+        if mutation == "spot_falloff_cos":
+            arriving = _spot_falloff_cos(light, si, arriving)
+        L += dr.select(visible, f * arriving, 0.0)
     return L
 
 
@@ -153,6 +204,10 @@ def trace(scene, sampler, ray0, max_depth: int, stochastic: bool, active=True,
     if not dr.is_jit_v(mi.Float):  # scalar fallback: one sample at a time, plain recursion
         if mutation != "none" or offset_scale != 1.0:
             raise ValueError("mutations and offset scales need a JIT (llvm) variant")
+        for shape in scene.shapes():
+            f = int(shape.bsdf().flags())
+            if (f & _DELTA and f & _SMOOTH) or f & _NULL:
+                raise ValueError("plastic, thindielectric and blendbsdf need a JIT (llvm) variant")
         if not active:
             return mi.Color3f(0.0), 0
         return _trace_scalar(scene, sampler, ray0, lights, int(max_depth), bool(stochastic)), 0
@@ -227,8 +282,97 @@ def _mutate_dielectric(mutation, bsdf, ctx, si, dielectric, want_refraction, val
     return value
 
 
-_DELTA = int(mi.BSDFFlags.Delta)
+def _children(obj) -> dict:
+    """The objects ``obj`` holds, by name (a blendbsdf's ``weight``, ``bsdf_0``, ``bsdf_1``)."""
+
+    class Traversal(mi.TraversalCallback):  # defined here: needs a variant to be set
+        def __init__(self):
+            super().__init__()
+            self.objects = {}
+
+        def put_object(self, name, child, flags):
+            self.objects[name] = child
+
+        def put(self, name, child, flags):
+            self.objects[name] = child
+
+        def put_parameter(self, *args):
+            pass
+
+    cb = Traversal()
+    obj.traverse(cb)
+    return cb.objects
+
+
+def _is(obj, class_name: str) -> bool:
+    return obj.class_name() == class_name if hasattr(obj, "class_name") else False
+
+
+@dataclass
+class _Blend:
+    """A ``blendbsdf`` of the scene, taken apart for lobe enumeration: its weight texture and
+    its delta lobes, each (child index, child BSDF, sample1 forcing the lobe, whether the lobe
+    transmits)."""
+
+    ptr: object
+    weight: object
+    lobes: list
+    bits: int  # lobe-choice bits a vertex of this BSDF consumes in exact mode
+
+
+def _delta_lobes(child) -> list:
+    """The delta lobes of a non-blend BSDF as (sample1, transmits) pairs."""
+    flags = int(child.flags())
+    if not flags & _DELTA:
+        return []
+    if flags & (_DELTA_T | _NULL):
+        return [(0.0, False), (1.0, True)]
+    return [(0.0, False)]
+
+
+def _scene_blends(scene) -> list:
+    """Every blendbsdf a shape of ``scene`` uses directly. Mitsuba's own blendbsdf.sample mixes
+    a delta lobe's pdf with a smooth lobe's, so its weights cannot be used lobe by lobe; its
+    children's can."""
+    blends, seen = [], set()
+    for shape in scene.shapes():
+        bsdf = shape.bsdf()
+        if bsdf is None or not _is(bsdf, "BlendBSDF") or id(bsdf) in seen:
+            continue
+        seen.add(id(bsdf))
+        objs = _children(bsdf)
+        lobes = []
+        for c, key in enumerate(("bsdf_0", "bsdf_1")):
+            child = objs[key]
+            if _is(child, "BlendBSDF"):
+                raise ValueError("whitted: nested blendbsdfs are not supported by the validation")
+            lobes += [(c, child, u, t) for u, t in _delta_lobes(child)]
+        bits = max(0, (len(lobes) - 1).bit_length())
+        blends.append(_Blend(mi.BSDFPtr(bsdf), objs["weight"], lobes, bits))
+    return blends
+
+
+def _scene_plastics(scene) -> list:
+    """(BSDF pointer, 1 - Fdr_int) of every plastic a shape uses directly (mutation suite)."""
+    out = []
+    for shape in scene.shapes():
+        bsdf = shape.bsdf()
+        if bsdf is not None and _is(bsdf, "SmoothPlastic"):
+            eta = float(mi.traverse(bsdf)["eta"])
+            inv = 1.0 / eta
+            fdr_int = -1.4399 * inv * inv + 0.7099 * inv + 0.6681 + 0.0636 / inv
+            out.append((mi.BSDFPtr(bsdf), 1.0 - fdr_int))
+    return out
+
+
+def _same_bsdf(a, b):
+    return dr.reinterpret_array(mi.UInt32, a) == dr.reinterpret_array(mi.UInt32, b)
+
+
+_DELTA = int(mi.BSDFFlags.Delta)  # includes Null (thindielectric's straight-through lobe)
 _DELTA_T = int(mi.BSDFFlags.DeltaTransmission)
+_NULL = int(mi.BSDFFlags.Null)
+_SMOOTH = int(mi.BSDFFlags.Smooth)
 
 
 @dr.syntax
@@ -236,13 +380,15 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
                 offset_scale):
     env = scene.environment()
     ctx = mi.BSDFContext()
+    blends = _scene_blends(scene)
+    plastics = _scene_plastics(scene) if mutation == "plastic_no_internal_reflection" else []
 
     ray = mi.Ray3f(ray0)
     throughput = mi.Color3f(1.0)
     result = mi.Color3f(0.0)
     depth = mi.UInt32(0)  # specular bounces on the current path
-    n_choices = mi.UInt32(0)  # dielectric lobe choices made on the current path (exact mode)
-    choices = mi.UInt32(0)  # bit k set: refract at the k-th dielectric (exact mode)
+    n_choices = mi.UInt32(0)  # lobe-choice bits consumed on the current path (exact mode)
+    choices = mi.UInt32(0)  # bit k set: the other lobe at the k-th choice (exact mode)
     first_hit = mi.UInt32(0)
     first_segment = mi.Bool(True)
     running = mi.Bool(active)
@@ -256,33 +402,76 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
         first_segment = mi.Bool(False)
 
         # Radiance that ends the path here: background, or direct light at a non-delta BSDF.
+        # A BSDF with both parts (plastic, blendbsdf) is lit here and its delta lobes traced;
+        # in exact mode its direct light is counted on the first path through the vertex
+        # only (no lobe choice made at or after it yet).
         contrib = (throughput * env.eval(si, miss)) if env is not None else mi.Color3f(0.0)
         contrib = dr.select(miss, contrib, 0.0)
         bsdf = si.bsdf()
         flags = dr.select(hit, bsdf.flags(), mi.UInt32(0))
         delta = hit & ((flags & _DELTA) != 0)
-        smooth = hit & ((flags & _DELTA) == 0)
-        direct = _direct(scene, lights, si, bsdf, smooth, mutation)
+        has_smooth = hit & ((flags & _SMOOTH) != 0)
+        smooth = has_smooth & ~delta
+        mixed = has_smooth & delta
+        direct = _direct(scene, lights, si, bsdf, has_smooth, mutation)
+        for ptr, factor in plastics:  # mutation: no 1/(1 - Fdr_int) on plastic's base
+            direct = dr.select(_same_bsdf(bsdf, ptr), direct * factor, direct)
         contrib = dr.select(smooth, throughput * direct, contrib)
+        first_visit = mi.Bool(True) if stochastic else (choices >> n_choices) == 0
+        result += dr.select(mixed & first_visit, throughput * direct, 0.0)
 
         # A specular bounce if one is left; with none left the path contributes 0.
         specular = delta & (depth < max_depth)
-        dielectric = specular & ((flags & _DELTA_T) != 0)
-        want_refraction = ((choices >> n_choices) & 1) == 1
-        sample1 = sampler.next_1d(specular) if stochastic else dr.select(want_refraction, 1.0, 0.0)
+        in_blend = mi.Bool(False)
+        for b in blends:
+            in_blend |= _same_bsdf(bsdf, b.ptr)
+        two_lobes = specular & ~in_blend & ((flags & (_DELTA_T | _NULL)) != 0)
+        want_other = ((choices >> n_choices) & 1) == 1
+        sample1 = (sampler.next_1d(specular) if stochastic
+                   else dr.select(two_lobes & want_other, 1.0, 0.0))
         bs, weight = bsdf.sample(ctx, si, sample1, mi.Point2f(0.5, 0.5), specular)
-        # Exact mode: the forced lobe's value (weight * pdf), 0 if refraction was asked for
-        # under TIR. Stochastic mode: Mitsuba's own estimator, value / pdf of the sampled lobe.
-        got_refraction = (bs.sampled_type & _DELTA_T) != 0
-        lobe_ok = dr.select(dielectric, want_refraction == got_refraction, True)
+        # Exact mode: the forced lobe's value (weight * pdf), 0 if the other lobe was asked
+        # for under TIR, or a smooth lobe came back. Stochastic mode: Mitsuba's own estimator,
+        # value / pdf of the sampled lobe, ended where a smooth lobe was sampled.
+        got_delta = (bs.sampled_type & _DELTA) != 0
+        got_other = (bs.sampled_type & (_DELTA_T | _NULL)) != 0
+        lobe_ok = got_delta & dr.select(two_lobes, want_other == got_other, True)
         forced = dr.select(lobe_ok, weight * bs.pdf, 0.0)
-        forced = (forced if mutation in ("none", "falloff_1_over_d") else
-                  _mutate_dielectric(mutation, bsdf, ctx, si, dielectric, want_refraction, forced))
-        value = weight if stochastic else forced
-        n_choices = n_choices if stochastic else dr.select(dielectric, n_choices + 1, n_choices)
+        forced = (forced if mutation in ("none", "falloff_1_over_d",
+                                         "plastic_no_internal_reflection", "spot_falloff_cos") else
+                  _mutate_dielectric(mutation, bsdf, ctx, si, two_lobes, want_other, forced))
+        value = dr.select(got_delta, weight, 0.0) if stochastic else forced
+        wo = mi.Vector3f(bs.wo)
+        bits_used = dr.select(two_lobes, 1, 0)
+        for b in blends:
+            # The k-th delta lobe of a blend: its child's forced lobe, times (1 - w) or w.
+            at_b = specular & _same_bsdf(bsdf, b.ptr)
+            w = dr.clip(b.weight.eval_1(si, at_b), 0.0, 1.0)
+            n_lobes = len(b.lobes)
+            if stochastic:
+                k = dr.minimum(mi.UInt32(sampler.next_1d(at_b) * n_lobes), n_lobes - 1)
+            else:
+                k = (choices >> n_choices) & ((1 << b.bits) - 1)
+            b_value = mi.Color3f(0.0)
+            b_wo = mi.Vector3f(wo)
+            for lobe_index, (c, child, u, transmits) in enumerate(b.lobes):
+                at_j = at_b & (k == lobe_index)
+                cbs, cweight = child.sample(ctx, si, u, mi.Point2f(0.5, 0.5), at_j)
+                ok = (((cbs.sampled_type & _DELTA) != 0)
+                      & (((cbs.sampled_type & (_DELTA_T | _NULL)) != 0) == transmits))
+                share = (1.0 - w) if c == 0 else w
+                v = dr.select(ok, cweight * cbs.pdf * share, 0.0)
+                if stochastic:
+                    v = v * n_lobes
+                b_value = dr.select(at_j, v, b_value)
+                b_wo = dr.select(at_j, cbs.wo, b_wo)
+            value = dr.select(at_b, b_value, value)
+            wo = dr.select(at_b, b_wo, wo)
+            bits_used = dr.select(at_b, b.bits, bits_used)
+        n_choices = n_choices if stochastic else n_choices + bits_used
         throughput = dr.select(specular, throughput * value, throughput)
         depth = dr.select(specular, depth + 1, depth)
-        ray = spawn_scaled(si, si.to_world(bs.wo), offset_scale)
+        ray = spawn_scaled(si, si.to_world(wo), offset_scale)
         go_on = specular & (dr.max(throughput) > 0.0)
         leaf = running & dr.select(go_on, False, True)
         result += dr.select(leaf, contrib, 0.0)
@@ -290,8 +479,8 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
         if stochastic:
             running = go_on
         else:
-            # Next path in depth-first order: flip the last reflect choice to refract and
-            # forget the choices after it; none left means every path has been traced.
+            # Next path in depth-first order: flip the last unset choice bit and forget the
+            # choices after it; none left means every path has been traced.
             open_choices = ~choices & ((mi.UInt32(1) << n_choices) - 1)
             restart = leaf & (open_choices != 0)
             j = dr.select(restart, 31 - dr.lzcnt(open_choices), 0)
@@ -306,11 +495,77 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
     return result, first_hit
 
 
+class FilmDevelop:
+    """How the scene's film turns per-sample values (H, W, N*N, ...) into pixels (see the
+    module doc). ``wrong`` replaces the filter by (radius, weight function of numpy offsets),
+    for the mutation suite's Mitsuba self-test only."""
+
+    def __init__(self, scene, n: int, wrong=None):
+        film = scene.sensors()[0].film()
+        self.width, self.height = (int(v) for v in film.crop_size())
+        self.n = n
+        rfilter = film.rfilter()
+        self.name = str(rfilter)
+        self.box = bool(rfilter.is_box_filter()) and wrong is None
+        self.reach = 0
+        if self.box:
+            return
+        if film.sample_border():
+            raise ValueError("sample_border with a wide filter is not supported")
+        if wrong is None:
+            radius = float(rfilter.radius())
+            weigh = lambda x: np.asarray(rfilter.eval(mi.Float(x)), dtype=np.float64)
+        else:
+            radius, weigh = wrong
+        self.reach = int(np.ceil(np.float32(radius) - np.float32(0.5)))
+        self.wx = self._axis(weigh, self.width)
+        self.wy = self._axis(weigh, self.height)
+
+    def _axis(self, weigh, size: int) -> np.ndarray:
+        """(pixels, samples) weights along one axis: sample k is cell k % N of pixel k // N."""
+        n = self.n
+        q = np.repeat(np.arange(size), n).astype(np.float32)
+        c = np.tile(np.arange(n), size).astype(np.float32)
+        s = cell_centre(q, c, np.float32(1) / np.float32(n))  # float32, as the sampler
+        p = np.arange(size).astype(np.float32)[:, None]
+        x = (p + np.float32(0.5)) - s[None, :]
+        inside = np.abs(p - np.floor(s)[None, :]) <= self.reach
+        return np.where(inside, weigh(x.ravel()).reshape(x.shape), 0.0)
+
+    def pixels(self, values: np.ndarray, dtype=None) -> np.ndarray:
+        """Pixel values (H, W, k) of per-sample values (H, W, N*N, k)."""
+        if self.box:
+            return values.mean(axis=2, dtype=dtype)
+        h, w, cells, k = values.shape
+        n = self.n
+        grid = values.reshape(h, w, n, n, k).transpose(0, 2, 1, 3, 4).reshape(h * n, w * n * k)
+        rows = (self.wy @ grid.astype(np.float64)).reshape(h, w * n, k)
+        num = np.einsum("hck,wc->hwk", rows, self.wx)
+        den = np.outer(self.wy.sum(axis=1), self.wx.sum(axis=1))[..., None]
+        return np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+
+    def any(self, mask: np.ndarray) -> np.ndarray:
+        """(H, W): some sample of (H, W, N*N) ``mask`` with a weight in the pixel is set."""
+        if self.box:
+            return mask.any(axis=2)
+        return self.pixels(mask[..., None].astype(np.float64))[..., 0] > 0
+
+    def flip_weight(self) -> np.ndarray | None:
+        """(H, W): the largest share of a pixel that one row or one column of samples has
+        (1/N for the box; ``compare``'s silhouette-flip bound), None for the box."""
+        if self.box:
+            return None
+        ax = (self.wx.max(axis=1) / self.wx.sum(axis=1))[None, :]
+        ay = (self.wy.max(axis=1) / self.wy.sum(axis=1))[:, None]
+        return np.maximum(ax, ay)
+
+
 @dataclass
 class SampleRender:
     """Per-pixel results of ``render_samples``; arrays are (H, W, 3) unless noted."""
 
-    mean: np.ndarray  # pixel value: mean over the N x N cells and all repetitions
+    mean: np.ndarray  # pixel value: the film's filter over the cells (``FilmDevelop``), of the
+    # mean over the repetitions
     second_moment: np.ndarray  # mean over cells and repetitions of the squared radiance
     var_of_mean: np.ndarray  # variance of `mean` from the lobe choices (0 in exact mode)
     first_hit: np.ndarray  # (H, W, N*N) int32: scene.shapes() index per camera sample, -1 = miss
@@ -368,6 +623,10 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
     """
     if stochastic and repetitions < 2:
         raise ValueError("stochastic mode needs at least 2 repetitions for a variance")
+    develop = FilmDevelop(scene, n)
+    if stochastic and not develop.box:
+        raise ValueError(f"stochastic checks are implemented for box-filtered films only, "
+                         f"not {develop.name}")
     sensor = scene.sensors()[0]
     width, height = (int(v) for v in sensor.film().crop_size())
     max_depth = scene_max_depth(scene)
@@ -424,5 +683,7 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
         hit_np = np.asarray(hit).reshape(rows, width, cells, repetitions)[..., 0]
         lut = np.vectorize(lambda r: registry.get(int(r), -1), otypes=[np.int32])
         first_hit[y0:y0 + rows] = lut(hit_np)
+    if not develop.box:  # filtered pixels mix the samples of neighbouring rows
+        mean = develop.pixels(samples)
     return SampleRender(mean, second, var_of_mean, first_hit, samples, shape_names(scene),
                         repetitions, max_sample, cells * repetitions)

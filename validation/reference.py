@@ -19,6 +19,7 @@ fresnel_curves) import this one, never each other (except validate running mutat
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
@@ -60,8 +61,14 @@ def read_versioned_json(path: Path, kind: str) -> dict:
 
 
 def read_sidecar(exr: Path) -> dict:
-    """The JSON sidecar refray writes beside ``exr``."""
-    return read_versioned_json(Path(exr).with_suffix(".json"), "render_sidecar")
+    """The JSON sidecar refray writes beside ``exr``, refused unless it describes that very EXR
+    (its ``exr_sha256``): an EXR and a sidecar of different renders are never taken together."""
+    side = read_versioned_json(Path(exr).with_suffix(".json"), "render_sidecar")
+    digest = hashlib.sha256(Path(exr).read_bytes()).hexdigest()
+    if side.get("exr_sha256") != digest:
+        raise ValueError(f"{exr}: its sidecar describes another EXR (sha256 "
+                         f"{side.get('exr_sha256')}, the file's is {digest})")
+    return side
 
 
 def rel_mse(image: np.ndarray, ref: np.ndarray) -> float:
@@ -127,13 +134,31 @@ def render_refray(binary: Path, scene: Path, out_exr: Path, params: dict,
 
 
 def absolutise_paths(xml_text: str, scene_dir: Path) -> str:
-    """Make relative ``filename`` values absolute, so a scene copy can live elsewhere."""
-    def fix(m):
-        value = m.group(2)
-        if not os.path.isabs(value):
-            value = str((scene_dir / value).resolve())
-        return f'{m.group(1)}"{value}"'
-    return re.sub(r'(<string\s+name="filename"\s+value=)"([^"]*)"', fix, xml_text)
+    """Make a scene copy that can live elsewhere and still finds its files.
+
+    Relative ``<string name="filename">`` values that exist beside the scene, ``<include
+    filename>`` and ``<path value>`` become absolute, and the scene's own directory is added as
+    the first (lowest-priority) ``<path>``, so that names resolved through the search path
+    (Mitsuba: later ``<path>`` > earlier ``<path>`` > scene directory) still resolve there.
+    """
+    scene_dir = Path(scene_dir).resolve()
+
+    def absolute(value: str, must_exist: bool) -> str:
+        if os.path.isabs(value) or (must_exist and not (scene_dir / value).exists()):
+            return value
+        return str((scene_dir / value).resolve())
+
+    def fix_filename(m):
+        return f'{m.group(1)}"{absolute(m.group(2), True)}"'
+
+    def fix_attr(m):
+        return f'{m.group(1)}"{absolute(m.group(2), False)}"'
+
+    text = re.sub(r'(<string\s+name="filename"\s+value=)"([^"]*)"', fix_filename, xml_text)
+    text = re.sub(r'(<include\s+filename=)"([^"]*)"', fix_attr, text)
+    text = re.sub(r'(<path\s+value=)"([^"]*)"', fix_attr, text)
+    return re.sub(r'(<scene\b[^>]*>)', lambda m: f'{m.group(1)}\n<path value="{scene_dir}"/>',
+                  text, count=1)
 
 
 # --- the settings and the Mitsuba reference -----------------------------------------------
@@ -171,24 +196,33 @@ class MitsubaReference:
         self.path, self.params, self.n = path, params, n
         t0 = time.perf_counter()
         scene = load_mitsuba(path, params)
+        self.scene = scene
         self.film = render_mitsuba_film(scene)
+        # The film's filter: pixels from per-sample values (the mean for the box).
+        self.develop = mw.FilmDevelop(scene, n)
         self.exact = mw.render_samples(scene, n)
         # Per sample first, for the conditioning test; the pixel values are their means.
         scaled = {k: mw.render_samples(scene, n, offset_scale=k).samples for k in OFFSET_SCALES}
         zero, uncertainty = zero_offset(scaled)
-        self.zero_offset = zero.mean(axis=2)
-        self.offset_uncertainty = uncertainty.mean(axis=2)
+        self.zero_offset = self.develop.pixels(zero)
+        self.offset_uncertainty = self.develop.pixels(uncertainty)
         self.offset_effect = float(np.max(np.abs(self.zero_offset - self.exact.mean)))
         # Samples whose value is not a smooth function of the offset (compare's module doc).
         probes = {k: mw.render_samples(scene, n, offset_scale=k).samples
                   for k in CONDITIONING_SCALES}
         k3 = OFFSET_SCALES[-1]
         self.conditioning = compare.offset_conditioning(
-            zero, scaled[k3], k3, probes, uncertainty, compare.image_scale(self.zero_offset))
+            zero, scaled[k3], k3, probes, uncertainty, compare.image_scale(self.zero_offset),
+            develop=None if self.develop.box else self.develop)
         del scaled, zero, uncertainty, probes
+        # How far one flipped row or column of samples moves a pixel (compare_exact).
+        self.flip_args = ({} if self.develop.box else
+                          {"flip_weight": self.develop.flip_weight(),
+                           "reach": self.develop.reach})
         self.labels, self.region_names = compare.regions_of(self.exact.first_hit,
                                                             self.exact.shape_names)
         repetitions = max(2, paths_per_pixel // (n * n))
+        # Stochastic checks exist for box-filtered films only (mitsuba_whitted.render_samples).
         self.stochastic = (mw.render_samples(scene, n, repetitions, stochastic=True, seed=1)
-                           if stochastic else None)
+                           if stochastic and self.develop.box else None)
         self.seconds = time.perf_counter() - t0

@@ -8,6 +8,7 @@
 use glam::{DVec3, Vec3};
 
 use crate::camera::FovAxis;
+use crate::texture::{Filter, Wrap};
 
 // ---------------------------------------------------------------------------------------------
 // Transforms (Mitsuba's XML parser, `src/core/parser.cpp`).
@@ -30,6 +31,12 @@ pub const FILM_HEIGHT: u32 = 576;
 /// Samples per pixel: the `Sampler` base class reads `sample_count` with this default, and a
 /// sensor without a `<sampler>` gets an `independent` sampler set to the same count.
 pub const SAMPLE_COUNT: u32 = 4;
+
+/// Standard deviation in pixels of the `gaussian` filter, which is also the filter of an
+/// `hdrfilm` without `<rfilter>` (Mitsuba's `Film` base class).
+pub const GAUSSIAN_STDDEV: f32 = 0.5;
+/// Radius in pixels of the `tent` filter.
+pub const TENT_RADIUS: f32 = 1.0;
 
 /// The axis `fov` is measured along: `x`, as the sensors' shared field-of-view parsing reads
 /// `fov_axis`.
@@ -69,6 +76,12 @@ pub const WHITTED_MAX_DEPTH: u32 = 5;
 pub const FLIP_NORMALS: bool = false;
 /// `face_normals` of the `Mesh` base (of `obj`): off, so vertex normals are interpolated.
 pub const FACE_NORMALS: bool = false;
+/// `flip_tex_coords` of `ply`: off in Mitsuba 3.9.1 (`ply.cpp`), so v is used as stored.
+pub const PLY_FLIP_TEX_COORDS: bool = false;
+/// `shape_index` of `serialized`: the file's first shape.
+pub const SERIALIZED_SHAPE_INDEX: u32 = 0;
+/// `flip_tex_coords` of `obj`: on, OBJ's v axis points up, Mitsuba's down (v ↦ 1 − v).
+pub const FLIP_TEX_COORDS: bool = true;
 /// Centre of a `sphere` in object space.
 pub const SPHERE_CENTER: DVec3 = DVec3::ZERO;
 /// Radius of a `sphere`: the unit sphere.
@@ -94,6 +107,32 @@ pub const CONDUCTOR_ETA: Vec3 = Vec3::ZERO;
 pub const CONDUCTOR_K: Vec3 = Vec3::ONE;
 /// `twosided`'s `allow_transmission`: nesting a transmissive BSDF is refused.
 pub const TWOSIDED_ALLOW_TRANSMISSION: bool = false;
+/// Interior IOR of `plastic`, a name in Mitsuba's IOR table (polypropylene, 1.49).
+pub const PLASTIC_INT_IOR: &str = "polypropylene";
+/// Exterior IOR of `plastic` (air, 1.000277).
+pub const PLASTIC_EXT_IOR: &str = "air";
+/// `diffuse_reflectance` of `plastic`.
+pub const PLASTIC_DIFFUSE_REFLECTANCE: f32 = 0.5;
+/// `plastic`'s `nonlinear`: off, the denominator of the diffuse base is `1 − Fdr_int`.
+pub const PLASTIC_NONLINEAR: bool = false;
+/// Interior IOR of `thindielectric` (BK7 glass, as `dielectric`).
+pub const THIN_INT_IOR: &str = "bk7";
+/// Exterior IOR of `thindielectric` (air).
+pub const THIN_EXT_IOR: &str = "air";
+
+// ---------------------------------------------------------------------------------------------
+// Textures.
+
+/// `bitmap`'s `filter_type`: bilinear.
+pub const BITMAP_FILTER: Filter = Filter::Bilinear;
+/// `bitmap`'s `wrap_mode`: repeat.
+pub const BITMAP_WRAP: Wrap = Wrap::Repeat;
+/// `bitmap`'s `raw`: off, so 8- and 16-bit data is decoded from sRGB.
+pub const BITMAP_RAW: bool = false;
+/// `checkerboard`'s `color0`.
+pub const CHECKERBOARD_COLOR0: f32 = 0.4;
+/// `checkerboard`'s `color1`.
+pub const CHECKERBOARD_COLOR1: f32 = 0.2;
 
 // ---------------------------------------------------------------------------------------------
 // Emitters.
@@ -105,3 +144,17 @@ pub const POINT_INTENSITY: f32 = 1.0;
 pub const POINT_POSITION: DVec3 = DVec3::ZERO;
 /// Radiance of the `constant` environment emitter.
 pub const CONSTANT_RADIANCE: f32 = 1.0;
+/// Irradiance (W/m²) of a `directional` emitter (`directional.cpp`).
+pub const DIRECTIONAL_IRRADIANCE: f32 = 1.0;
+/// Radiant intensity (W/sr) of a `spot` emitter on its axis (`spot.cpp`).
+pub const SPOT_INTENSITY: f32 = 1.0;
+/// A `spot` emitter's `cutoff_angle`, degrees (`spot.cpp`).
+pub const SPOT_CUTOFF_ANGLE: f64 = 20.0;
+/// A `spot` emitter's `beam_width` as a fraction of its cutoff angle (`spot.cpp`: 3/4).
+pub const SPOT_BEAM_WIDTH_FRACTION: f32 = 0.75;
+/// A `projector`'s constant `irradiance` (`projector.cpp`).
+pub const PROJECTOR_IRRADIANCE: f32 = 1.0;
+/// A `projector`'s `scale` (`projector.cpp`).
+pub const PROJECTOR_SCALE: f64 = 1.0;
+/// An `envmap`'s `scale` (`envmap.cpp`).
+pub const ENVMAP_SCALE: f64 = 1.0;

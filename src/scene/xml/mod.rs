@@ -9,8 +9,9 @@
 //!   refuses the ones a plugin does not read;
 //! - `defaults` holds every value a property takes when the file leaves it out, with where
 //!   Mitsuba defines it;
+//! - `resolver` says where relative file names point (`<path>`, the scene's directory);
 //! - one file per plugin family gives the elements their meaning: `integrator`, `sensor`
-//!   (with film, filter and sampler), `shapes`, `bsdfs` and `emitters`;
+//!   (with film, filter and sampler), `shapes`, `bsdfs`, `textures` and `emitters`;
 //! - this file is the driver: it loads a file or a string, walks the scene's top level,
 //!   resolves `id`s and `<ref>`s, and holds the **registration point** of each family — the
 //!   one `match` on the plugin type that dispatches to the family's function, next to the list
@@ -29,82 +30,122 @@
 //! - **Scene level** holds at most one integrator and one environment emitter, as Mitsuba's
 //!   scene requires; refray also renders exactly one sensor. BSDFs may stand there to be
 //!   referenced; a `<ref>` there has no effect and is refused.
-//! - **References**: a `<ref id>` names an object anywhere in the file; refray reads a BSDF
-//!   once however often it is referenced, and refuses one that contains itself.
+//! - **Files**: `<include>` and `<path>` are read by `syntax`, relative names resolved by
+//!   `resolver` (Mitsuba's `FileResolver`); an included file's elements keep its name, so
+//!   errors about them name it.
+//! - **References**: any object may carry an `id`; a `<ref id>` names an object anywhere in
+//!   the scene — included files too, before or after the reference ([`Interp::resolve`]).
+//!   refray reads a BSDF once however often it is referenced, and refuses one that contains
+//!   itself; an `instance` refers to its `shapegroup`.
+//! - **Integrator**: `whitted`, or with [`IntegratorPolicy::SubstituteWhitted`] any other (or
+//!   none, Mitsuba's default `path`) replaced by it ([`integrator`] has the depth mapping).
 //! - **Parameters**: a `-D` definition the file never uses is an error (Mitsuba's parser
 //!   reports unused parameters; refray refuses them, as Mitsuba does at its Error level).
+//! - **Textures** may stand at scene level to be referenced from BSDFs; each is read once.
 //!
 //! refray refuses, rather than approximates: filters other than `box` (Mitsuba's default is
-//! gaussian), spectral values, textures, area emitters, and BSDF, shape, emitter, sensor and
-//! integrator types outside the supported set.
+//! gaussian), spectrum files and blackbody spectra, area emitters, and BSDF, texture, shape,
+//! emitter, sensor and integrator types outside the supported set.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+
+use std::rc::Rc;
 
 use glam::Vec3;
 
 use super::Scene;
 use super::error::SceneErrorKind as Kind;
 pub use super::error::{SceneError, SceneErrorKind};
+use super::mesh::{Mesh, MeshError};
 use super::transform as tf;
 use crate::bsdf::Bsdf;
-use crate::limits;
+use crate::filter::Filter;
+use crate::light::Background;
+use crate::texture::Texture;
 
 mod bsdfs;
 mod defaults;
 mod emitters;
 mod integrator;
 mod props;
+mod resolver;
 mod sensor;
 mod shapes;
 mod syntax;
+mod textures;
 
+pub use integrator::IntegratorSubstitution;
 pub use sensor::samples_per_axis;
 
 use emitters::SceneEmitters;
 use props::Props;
+use resolver::FileResolver;
 use sensor::SensorOut;
 use shapes::{Geometry, ShapeInput};
 use syntax::{Builder, Child, Node, Param, collect_ids, error};
 
 type Result<T> = std::result::Result<T, SceneError>;
 
+/// How the loader treats the scene's `<integrator>`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum IntegratorPolicy {
+    /// Only `whitted` is read; any other integrator is refused (naming `--whitted`).
+    #[default]
+    RequireWhitted,
+    /// Any integrator is replaced by refray's `whitted`, keeping its `max_depth`
+    /// ([`integrator`] says how); the substitution is reported.
+    SubstituteWhitted,
+}
+
 /// Loads a Mitsuba 3 scene file; `defines` are `-D name=value` pairs that override `<default>`s.
-/// Relative mesh paths are resolved against the file's directory.
+/// Relative file names are resolved as Mitsuba resolves them (`resolver`).
 pub fn load_file(path: &Path, defines: &[(String, String)]) -> Result<Scene> {
+    load_file_with(path, defines, IntegratorPolicy::RequireWhitted).map(|(s, _)| s)
+}
+
+/// [`load_file`] with an integrator policy; also returns the integrator substitution made, if
+/// any.
+pub fn load_file_with(
+    path: &Path,
+    defines: &[(String, String)],
+    policy: IntegratorPolicy,
+) -> Result<(Scene, Option<IntegratorSubstitution>)> {
     let name = path.display().to_string();
-    let bytes =
-        limits::read_bounded(path, limits::MAX_SCENE_FILE_BYTES).map_err(|e| SceneError {
-            kind: Kind::Io,
-            file: name.clone(),
-            line: 0,
-            column: 0,
-            element: String::new(),
-            message: format!("cannot read the scene file: {e}"),
-        })?;
-    let text = String::from_utf8(bytes).map_err(|_| SceneError {
-        kind: Kind::Io,
-        file: name.clone(),
-        line: 0,
-        column: 0,
-        element: String::new(),
-        message: "the scene file is not valid UTF-8".into(),
-    })?;
+    let text = syntax::read_scene_text(path, &name)?;
     let base_dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    load_str(&text, &base_dir, &name, defines)
+    load_str_with(&text, &base_dir, &name, defines, policy)
 }
 
 /// Loads a scene from `text`; `name` is the file name used in errors and `base_dir` the
-/// directory relative mesh paths are resolved against.
+/// directory relative file names are resolved against first.
 pub fn load_str(
     text: &str,
     base_dir: &Path,
     name: &str,
     defines: &[(String, String)],
 ) -> Result<Scene> {
+    load_str_with(
+        text,
+        base_dir,
+        name,
+        defines,
+        IntegratorPolicy::RequireWhitted,
+    )
+    .map(|(s, _)| s)
+}
+
+/// [`load_str`] with an integrator policy (see [`load_file_with`]).
+pub fn load_str_with(
+    text: &str,
+    base_dir: &Path,
+    name: &str,
+    defines: &[(String, String)],
+    policy: IntegratorPolicy,
+) -> Result<(Scene, Option<IntegratorSubstitution>)> {
     let file_error = |kind, message: String| SceneError {
         kind,
         file: name.to_string(),
@@ -113,23 +154,7 @@ pub fn load_str(
         element: String::new(),
         message,
     };
-    let options = roxmltree::ParsingOptions {
-        allow_dtd: true,
-        ..Default::default()
-    };
-    let doc = roxmltree::Document::parse_with_options(text, options).map_err(|e| {
-        let pos = e.pos();
-        let full = e.to_string();
-        let what = full.strip_suffix(&format!(" at {pos}")).unwrap_or(&full);
-        SceneError {
-            kind: Kind::Xml,
-            file: name.to_string(),
-            line: pos.row,
-            column: pos.col,
-            element: String::new(),
-            message: format!("malformed XML: {what}"),
-        }
-    })?;
+    let doc = syntax::parse_document(text, name)?;
 
     let mut params: Vec<Param> = Vec::new();
     for (key, value) in defines {
@@ -148,9 +173,15 @@ pub fn load_str(
     }
     params.sort_by_key(|p| std::cmp::Reverse(p.key.len()));
 
+    let scene_path = base_dir.join(Path::new(name).file_name().unwrap_or_default());
     let mut builder = Builder {
         file: name,
+        origin: None,
         doc: &doc,
+        dir: base_dir.to_path_buf(),
+        resolver: FileResolver::for_scene(base_dir),
+        chain: vec![scene_path.canonicalize().unwrap_or(scene_path)],
+        nesting: 0,
         params,
         notes: Vec::new(),
         ids: HashMap::new(),
@@ -171,18 +202,22 @@ pub fn load_str(
     let mut notes = builder.notes;
     let mut interp = Interp {
         file: name,
-        base_dir,
+        resolver: builder.resolver,
+        policy,
+        substitution: None,
         ids: HashMap::new(),
         bsdf_ids: HashMap::new(),
         bsdfs: Vec::new(),
+        texture_ids: HashMap::new(),
         default_bsdf: None,
+        meshes: HashMap::new(),
         notes: Vec::new(),
     };
     collect_ids(&root, &mut interp.ids);
     let mut scene = interp.scene(&root)?;
     notes.append(&mut scene.notes);
     scene.notes = notes;
-    Ok(scene)
+    Ok((scene, interp.substitution))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -198,22 +233,31 @@ enum BsdfSlot {
 struct Interp<'n> {
     /// The scene file, for errors.
     file: &'n str,
-    /// The directory relative mesh paths start at.
-    base_dir: &'n Path,
+    /// Resolves the plugins' file names (the scene file's search list after parsing).
+    resolver: FileResolver,
+    /// What to do with a non-`whitted` integrator.
+    policy: IntegratorPolicy,
+    /// The integrator replaced under [`IntegratorPolicy::SubstituteWhitted`].
+    substitution: Option<IntegratorSubstitution>,
     /// Every object with an `id`, for `<ref>`s.
     ids: HashMap<String, &'n Node>,
     /// The BSDFs with an `id` read so far (or being read), by id.
     bsdf_ids: HashMap<String, BsdfSlot>,
     bsdfs: Vec<Bsdf>,
+    /// The textures with an `id` read so far, by id.
+    texture_ids: HashMap<String, Texture>,
     /// The diffuse given to shapes without a BSDF, once one needs it.
     default_bsdf: Option<u32>,
+    /// Mesh files read so far, by path and shape index: instances of a group read its
+    /// meshes once.
+    meshes: HashMap<(PathBuf, u32), Rc<Mesh>>,
     notes: Vec<String>,
 }
 
 impl<'n> Interp<'n> {
     fn scene(&mut self, root: &'n Node) -> Result<Scene> {
         Props::new(self.file, root).finish(&[])?;
-        let mut integrator: Option<(u32, &Node)> = None;
+        let mut integrator: Option<&'n Node> = None;
         let mut sensor: Option<(SensorOut, &Node)> = None;
         let mut emitters = SceneEmitters::default();
         let mut shapes = Vec::new();
@@ -233,7 +277,7 @@ impl<'n> Interp<'n> {
             };
             match node.tag.as_str() {
                 "integrator" => {
-                    if let Some((_, prev)) = integrator {
+                    if let Some(prev) = integrator {
                         return Err(node.err(
                             self.file,
                             Kind::InvalidValue,
@@ -243,7 +287,7 @@ impl<'n> Interp<'n> {
                             ),
                         ));
                     }
-                    integrator = Some((self.integrator(node)?, node));
+                    integrator = Some(node);
                 }
                 "sensor" => {
                     if let Some((_, prev)) = &sensor {
@@ -261,9 +305,41 @@ impl<'n> Interp<'n> {
                 "bsdf" => {
                     self.bsdf_index(node)?;
                 }
+                "shape" if node.plugin == "shapegroup" => {
+                    // Rendered only through instances.
+                    shapes::check_group(self, node)?;
+                }
+                "shape" if node.plugin == "instance" => {
+                    let (group, world_from_group) = shapes::instance_of(self, node)?;
+                    let instance = node
+                        .id
+                        .clone()
+                        .unwrap_or_else(|| format!("instance#{}", shapes.len()));
+                    let placement = shapes::Placement {
+                        world_from_group,
+                        instance: &instance,
+                    };
+                    for member in shapes::check_group(self, group)? {
+                        let index = shapes.len() as u32;
+                        let (shape, prims) = shapes::shape(
+                            self,
+                            member,
+                            index,
+                            primitives.len() as u32,
+                            Some(placement),
+                        )?;
+                        prim_shape.extend(std::iter::repeat_n(index, prims.len()));
+                        primitives.extend(prims);
+                        shapes.push(shape);
+                    }
+                }
+                "texture" => {
+                    self.texture_by_id(node)?;
+                }
                 "shape" => {
                     let index = shapes.len() as u32;
-                    let (shape, prims) = shapes::shape(self, node, index, primitives.len() as u32)?;
+                    let (shape, prims) =
+                        shapes::shape(self, node, index, primitives.len() as u32, None)?;
                     prim_shape.extend(std::iter::repeat_n(index, prims.len()));
                     primitives.extend(prims);
                     shapes.push(shape);
@@ -273,7 +349,7 @@ impl<'n> Interp<'n> {
                     return Err(node.err(
                         self.file,
                         Kind::Unsupported,
-                        format!("<{}> cannot appear at scene level; a scene holds integrator, sensor, bsdf, shape, emitter", node.tag),
+                        format!("<{}> cannot appear at scene level; a scene holds integrator, sensor, bsdf, texture, shape, emitter", node.tag),
                     ));
                 }
             }
@@ -288,11 +364,21 @@ impl<'n> Interp<'n> {
                 what.to_string(),
             )
         };
-        let Some((max_depth, _)) = integrator else {
-            return Err(missing(
-                "the scene has no <integrator>; refray renders <integrator type=\"whitted\"> \
-                 (Mitsuba would default to a path tracer)",
-            ));
+        let max_depth = match (self.policy, integrator) {
+            (_, Some(node)) if node.plugin == "whitted" => self.integrator(node)?,
+            (IntegratorPolicy::RequireWhitted, None) => {
+                return Err(missing(
+                    "the scene has no <integrator>, so Mitsuba renders it with its path tracer; \
+                     refray renders <integrator type=\"whitted\">, or stands in for the path \
+                     tracer with `refray render --whitted`",
+                ));
+            }
+            (IntegratorPolicy::RequireWhitted, Some(node)) => self.integrator(node)?,
+            (IntegratorPolicy::SubstituteWhitted, node) => {
+                let (max_depth, record) = integrator::substitute(self, node)?;
+                self.substitution = Some(record);
+                max_depth
+            }
         };
         let Some((sensor, _)) = sensor else {
             return Err(missing(
@@ -302,13 +388,16 @@ impl<'n> Interp<'n> {
         Ok(Scene {
             camera: sensor.camera,
             samples_per_axis: sensor.samples_per_axis,
+            filter: sensor.filter,
             max_depth,
             primitives,
             prim_shape,
             shapes,
             bsdfs: std::mem::take(&mut self.bsdfs),
             lights: emitters.lights,
-            background: emitters.environment.map_or(Vec3::ZERO, |(b, _)| b),
+            background: emitters
+                .environment
+                .map_or(Background::Constant(Vec3::ZERO), |(b, _)| b),
             notes: std::mem::take(&mut self.notes),
         })
     }
@@ -396,6 +485,90 @@ impl<'n> Interp<'n> {
         }
     }
 
+    /// The object a child stands for: itself, or the object its `<ref id>` names (anywhere in
+    /// the scene, included files too, before or after the reference).
+    fn resolve(&self, child: &'n Child) -> Result<&'n Node> {
+        match child {
+            Child::Object(n) => Ok(n),
+            Child::Ref(r) => self.ids.get(&r.id).copied().ok_or_else(|| {
+                r.err(
+                    self.file,
+                    Kind::UnknownReference,
+                    format!(
+                        "unknown id \"{}\": no object in the file has id=\"{}\"",
+                        r.id, r.id
+                    ),
+                )
+            }),
+        }
+    }
+
+    /// The mesh at `path` (shape `index` of it), read by `read` the first time it is asked for.
+    fn mesh(
+        &mut self,
+        path: &Path,
+        index: u32,
+        read: impl FnOnce() -> std::result::Result<Mesh, MeshError>,
+    ) -> std::result::Result<Rc<Mesh>, MeshError> {
+        let key = (path.to_path_buf(), index);
+        if let Some(m) = self.meshes.get(&key) {
+            return Ok(Rc::clone(m));
+        }
+        let mesh = Rc::new(read()?);
+        for note in &mesh.notes {
+            self.notes.push(format!("{}: {note}", path.display()));
+        }
+        self.meshes.insert(key, Rc::clone(&mesh));
+        Ok(mesh)
+    }
+
+    /// A `<texture>` element, read once per `id` however often it is referenced.
+    fn texture_by_id(&mut self, node: &'n Node) -> Result<Texture> {
+        if let Some(t) = node.id.as_ref().and_then(|id| self.texture_ids.get(id)) {
+            return Ok(t.clone());
+        }
+        let t = self.texture(node)?;
+        if let Some(id) = &node.id {
+            self.texture_ids.insert(id.clone(), t.clone());
+        }
+        Ok(t)
+    }
+
+    /// The texture of a child that must be one (inline or a reference).
+    fn texture_child(&mut self, child: &'n Child, parent: &Node) -> Result<Texture> {
+        match child {
+            Child::Object(n) if n.tag == "texture" => self.texture_by_id(n),
+            Child::Object(n) => Err(n.err(
+                self.file,
+                Kind::InvalidValue,
+                format!("{} inside {} must be a <texture>", n.desc, parent.desc),
+            )),
+            Child::Ref(r) => {
+                let Some(&target) = self.ids.get(&r.id) else {
+                    return Err(r.err(
+                        self.file,
+                        Kind::UnknownReference,
+                        format!(
+                            "unknown id \"{}\": no object in the file has id=\"{}\"",
+                            r.id, r.id
+                        ),
+                    ));
+                };
+                if target.tag != "texture" {
+                    return Err(r.err(
+                        self.file,
+                        Kind::UnknownReference,
+                        format!(
+                            "id \"{}\" names a {}, but this parameter of {} needs a <texture>",
+                            r.id, target.desc, parent.desc
+                        ),
+                    ));
+                }
+                self.texture_by_id(target)
+            }
+        }
+    }
+
     /// The index of the BSDF of shapes that have none (added on first use).
     fn default_bsdf(&mut self) -> u32 {
         *self.default_bsdf.get_or_insert_with(|| {
@@ -408,12 +581,14 @@ impl<'n> Interp<'n> {
 // ---------------------------------------------------------------------------------------------
 // Registration: one `match` per plugin family, dispatching on the `type` attribute to the
 // family's file. Each list beside a match is what the errors name as supported; the integrator
-// and rfilter families have a single type, which their refusal messages name.
+// family has a single type, which its refusal message names.
 
 /// The `<sensor>` types.
 const SENSOR_TYPES: [&str; 1] = ["perspective"];
 /// The `<film>` types.
 const FILM_TYPES: [&str; 1] = ["hdrfilm"];
+/// The `<rfilter>` types.
+const RFILTER_TYPES: [&str; 3] = ["box", "gaussian", "tent"];
 /// The `<sampler>` types accepted (all of them place refray's N×N cell-centre samples).
 const SAMPLER_TYPES: [&str; 5] = [
     "stratified",
@@ -423,11 +598,37 @@ const SAMPLER_TYPES: [&str; 5] = [
     "ldsampler",
 ];
 /// The `<shape>` types.
-const SHAPE_TYPES: [&str; 3] = ["sphere", "rectangle", "obj"];
+const SHAPE_TYPES: [&str; 8] = [
+    "sphere",
+    "rectangle",
+    "obj",
+    "ply",
+    "serialized",
+    "cube",
+    "shapegroup",
+    "instance",
+];
 /// The `<bsdf>` types.
-const BSDF_TYPES: [&str; 4] = ["diffuse", "twosided", "dielectric", "conductor"];
+const BSDF_TYPES: [&str; 7] = [
+    "diffuse",
+    "twosided",
+    "dielectric",
+    "conductor",
+    "plastic",
+    "thindielectric",
+    "blendbsdf",
+];
+/// The `<texture>` types.
+const TEXTURE_TYPES: [&str; 2] = ["bitmap", "checkerboard"];
 /// The scene-level `<emitter>` types.
-const EMITTER_TYPES: [&str; 2] = ["point", "constant"];
+const EMITTER_TYPES: [&str; 6] = [
+    "point",
+    "directional",
+    "spot",
+    "projector",
+    "constant",
+    "envmap",
+];
 
 impl<'n> Interp<'n> {
     /// An `<integrator>`: the largest number of specular bounces on a path.
@@ -437,7 +638,9 @@ impl<'n> Interp<'n> {
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
-                "unsupported integrator type; refray renders only <integrator type=\"whitted\"> (Whitted radiance)",
+                "unsupported integrator type; refray renders only <integrator type=\"whitted\"> \
+                 (Whitted radiance); `refray render --whitted` replaces this integrator by it, \
+                 keeping its max_depth",
             )),
         }
     }
@@ -457,8 +660,8 @@ impl<'n> Interp<'n> {
         }
     }
 
-    /// A sensor's `<film>`: the image size in pixels.
-    fn film(&mut self, node: &'n Node) -> Result<(u32, u32)> {
+    /// A sensor's `<film>`: the image size in pixels and the filter.
+    fn film(&mut self, node: &'n Node) -> Result<sensor::FilmOut> {
         match node.plugin.as_str() {
             "hdrfilm" => sensor::hdrfilm(self, node),
             _ => Err(node.err(
@@ -472,14 +675,19 @@ impl<'n> Interp<'n> {
         }
     }
 
-    /// A film's `<rfilter>`: checked, since refray's pixels are box-filtered.
-    fn rfilter(&mut self, node: &'n Node) -> Result<()> {
+    /// A film's `<rfilter>`: how samples are weighed into pixels.
+    fn rfilter(&mut self, node: &'n Node) -> Result<Filter> {
         match node.plugin.as_str() {
             "box" => sensor::box_filter(self, node),
+            "gaussian" => sensor::gaussian_filter(self, node),
+            "tent" => sensor::tent_filter(self, node),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
-                "refray renders box-filtered pixels (the mean over each pixel); reference scenes must say <rfilter type=\"box\"/>",
+                format!(
+                    "unsupported rfilter type; refray supports {}",
+                    RFILTER_TYPES.join(", ")
+                ),
             )),
         }
     }
@@ -508,6 +716,15 @@ impl<'n> Interp<'n> {
             "sphere" => shapes::sphere(self, shape),
             "rectangle" => shapes::rectangle(self, shape),
             "obj" => shapes::obj(self, shape),
+            "ply" => shapes::ply(self, shape),
+            "serialized" => shapes::serialized(self, shape),
+            "cube" => shapes::cube(self, shape),
+            // Only at scene level (handled there); here they would be nested in a group.
+            "shapegroup" | "instance" => Err(node.err(
+                self.file,
+                Kind::Unsupported,
+                "a shapegroup or instance can only stand at scene level (Mitsuba refuses nested instancing)",
+            )),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
@@ -527,6 +744,9 @@ impl<'n> Interp<'n> {
             "twosided" => bsdfs::twosided(self, node, props),
             "dielectric" => bsdfs::dielectric(self, node, props),
             "conductor" => bsdfs::conductor(self, node, props),
+            "plastic" => bsdfs::plastic(self, node, props),
+            "thindielectric" => bsdfs::thindielectric(self, node, props),
+            "blendbsdf" => bsdfs::blendbsdf(self, node, props),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
@@ -538,11 +758,40 @@ impl<'n> Interp<'n> {
         }
     }
 
+    /// A `<texture>` element (use [`Interp::texture_by_id`], which reads each one once).
+    fn texture(&mut self, node: &'n Node) -> Result<Texture> {
+        match node.plugin.as_str() {
+            "bitmap" => textures::bitmap(self, node),
+            "checkerboard" => textures::checkerboard(self, node),
+            "mesh_attribute" => Err(node.err(
+                self.file,
+                Kind::Unsupported,
+                format!(
+                    "mesh_attribute textures are not supported yet (refray's meshes carry no \
+                     attributes); refray supports the textures {}",
+                    TEXTURE_TYPES.join(", ")
+                ),
+            )),
+            _ => Err(node.err(
+                self.file,
+                Kind::Unsupported,
+                format!(
+                    "unsupported texture type; refray supports {}",
+                    TEXTURE_TYPES.join(", ")
+                ),
+            )),
+        }
+    }
+
     /// A scene-level `<emitter>`, added to `out`.
     fn emitter(&mut self, node: &'n Node, out: &mut SceneEmitters<'n>) -> Result<()> {
         match node.plugin.as_str() {
             "point" => emitters::point(self, node, out),
+            "directional" => emitters::directional(self, node, out),
+            "spot" => emitters::spot(self, node, out),
+            "projector" => emitters::projector(self, node, out),
             "constant" => emitters::constant(self, node, out),
+            "envmap" => emitters::envmap(self, node, out),
             // Mitsuba's area emitter belongs inside a shape; refused here with its own message.
             "area" => Err(node.err(
                 self.file,
@@ -595,7 +844,7 @@ mod tests {
     #[test]
     fn every_listed_plugin_is_registered() {
         // Each family's types, with a scene that holds one plugin of a given type.
-        let cases: [(&[&str], SceneWith); 8] = [
+        let cases: [(&[&str], SceneWith); 9] = [
             (&["whitted"], |t| {
                 format!(
                     "<scene version=\"3.0.0\"><integrator type=\"{t}\"/>\
@@ -614,7 +863,7 @@ mod tests {
                     "",
                 )
             }),
-            (&["box"], |t| {
+            (&RFILTER_TYPES, |t| {
                 scene_with(
                     &format!("<film type=\"hdrfilm\"><rfilter type=\"{t}\"/></film>"),
                     "",
@@ -631,6 +880,9 @@ mod tests {
             }),
             (&EMITTER_TYPES, |t| {
                 scene_with(FILM, &format!("<emitter type=\"{t}\"/>"))
+            }),
+            (&TEXTURE_TYPES, |t| {
+                scene_with(FILM, &format!("<texture type=\"{t}\"/>"))
             }),
         ];
         for (types, scene) in &cases {

@@ -1,4 +1,5 @@
-//! The `<shape>` family: `sphere`, `rectangle` and `obj` meshes.
+//! The `<shape>` family: `sphere`, `rectangle`, `cube`, the meshes `obj`, `ply` and
+//! `serialized`, and `shapegroup`/`instance`.
 //!
 //! [`shape`] reads what every shape has (its BSDF, `flip_normals`, `to_world`) and hands the
 //! rest to the plugin registered for its type, which bakes `to_world` into world-space
@@ -13,20 +14,69 @@
 //!   (1, 2, 0), (1, 3, 2), so both triangles share the bit-identical diagonal 1–2. Mitsuba
 //!   shades a rectangle with the normal `M⁻ᵀ·ẑ`; when `det M < 0` refray swaps the winding so its
 //!   geometric normal is that normal.
-//! - **obj**: `filename` relative to the scene file's directory; `face_normals` off by default,
-//!   so vertex normals are interpolated ([`crate::scene::obj`] reads the file).
+//! - **Cube**: Mitsuba's 24 vertices and 12 triangles over `[−1, 1]³`, one normal per face (so
+//!   `face_normals` has no effect and is not read) and its per-face uv ([`CUBE_FACES`]).
+//! - **Mesh files** (`obj`, `ply`, `serialized`): `filename` through the scene's search
+//!   directories ([`super::resolver`]: later `<path>`s, then the scene file's directory, then
+//!   the working directory — also for a shape written in an included file, as in Mitsuba).
+//!   Positions by `to_world`, file normals by its inverse transpose, renormalised;
+//!   `face_normals` (off by default) shades with the face normal; without file normals,
+//!   vertex normals are Mitsuba's angle-weighted average of the face normals, computed after
+//!   the transform (a zero sum gives (1, 0, 0)). `ply` keeps uv (`flip_tex_coords`, default
+//!   off, takes v to 1 − v) and its named attributes; `serialized` reads `shape_index` and
+//!   has no `flip_tex_coords`. [`crate::scene::mesh`] and [`crate::scene::obj`] read the
+//!   files; a mesh is read once however many instances use it.
+//! - **PLY polygons**: Mitsuba 3.9.1 refuses faces that are not triangles ("is this a
+//!   triangle mesh?"); refray splits them into fans, the split Mitsuba's own OBJ reader makes,
+//!   and notes that Mitsuba refuses the file. A quad mesh then renders as the same mesh
+//!   written as OBJ renders in Mitsuba, and the note says the file itself has no Mitsuba
+//!   reference.
+//! - **uv** ([`SurfaceUv`]): a sphere keeps the inverse of its `to_world`'s linear part for
+//!   its spherical coordinates; a rectangle's corner i has uv `(i & 1, i >> 1 & 1)`; an OBJ
+//!   mesh has its `vt`s, or the hit's barycentrics without them.
+
+//!
+//! # Instancing: flattened
+//! A `shapegroup` (scene level only; shapes only, no nested groups or instances) renders
+//! nothing itself; each `instance` (one shapegroup child, usually a `<ref>`, and `to_world`)
+//! adds every member as a shape of its own, named `member@instance`, with `instance.to_world ·
+//! member.to_world` baked into world-space primitives. Mitsuba transforms an instance's
+//! normals by its inverse transpose, so under a mirroring instance the members' normals keep
+//! their orientation: refray reverses the mesh windings there (and computes missing vertex
+//! normals in group space) to match ([`Geometry::unmirror_instance`]).
+//!
+//! Flattening keeps every intersector (brute force, BVH, Embree) and every hit computation
+//! exactly as for other shapes. Its price grows with instances × triangles. Measured on 2
+//! shared cores (release build, a 9 940-triangle ASCII PLY, 64×64 at 1 spp, native BVH):
+//!
+//! | instances | triangles | peak memory | load | BVH build |
+//! |---:|---:|---:|---:|---:|
+//! | 1 | 9 940 | 11 MB | 0.02 s | 0.02 s |
+//! | 100 | 0.99 M | 249 MB | 0.90 s | 3.3 s |
+//! | 1000 | 9.94 M | 2.5 GB | 5.7 s | 50 s |
+//!
+//! About 250 bytes and 5 µs of build per instanced triangle; a two-level BVH (one per group,
+//! instances as transformed leaves) would hold the 1000 instances in a few MB and build in
+//! milliseconds. Flattening was kept because refray's scenes are reference scenes with a
+//! handful of instances (the published Mitsuba test scenes have at most a few), and a
+//! two-level structure would change the `Intersector` contract of all three backends and move
+//! hit points into instance space, where their error bounds must be rebuilt; it is the
+//! change to make when scenes with millions of instanced triangles matter.
 
 use std::path::{Path, PathBuf};
 
-use glam::{DMat4, DVec3, Vec3};
+use glam::{DMat4, DVec2, DVec3, Vec2, Vec3};
 
 use super::defaults;
 use super::props::Props;
 use super::syntax::{Child, Node, Prop, error};
 use super::{EMITTER_TYPES, Interp, Result, tf};
-use crate::scene::Shape;
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::mesh::{Mesh, MeshError, ply, serialized};
+use crate::scene::obj::angle_weighted_normals;
 use crate::scene::obj::{ObjError, load_obj};
+use crate::scene::transform::normal_matrix;
+use crate::scene::{Shape, ShapeAttribute, SurfaceUv};
 use crate::shape::{Primitive, Sphere, Triangle};
 
 /// What a shape plugin is given: its element, its properties (`flip_normals` and `to_world`
@@ -35,12 +85,23 @@ pub(super) struct ShapeInput<'n> {
     pub(super) node: &'n Node,
     pub(super) props: Props<'n>,
     pub(super) to_world: Option<(DMat4, &'n Prop)>,
+    /// The `instance`'s `to_world` for a shape of a `shapegroup` (identity otherwise), applied
+    /// after the shape's own.
+    pub(super) world_from_group: DMat4,
 }
 
 impl ShapeInput<'_> {
-    /// The object-to-world transform (identity if not given).
+    /// The object-to-world transform (identity if not given), instance included.
     fn matrix(&self) -> DMat4 {
-        self.to_world.map_or(DMat4::IDENTITY, |(m, _)| m)
+        self.world_from_group * self.to_world.map_or(DMat4::IDENTITY, |(m, _)| m)
+    }
+
+    /// The shape's own `to_world` and the instance's, apart.
+    fn matrices(&self) -> (&DMat4, &DMat4) {
+        (
+            self.to_world.as_ref().map_or(&DMat4::IDENTITY, |(m, _)| m),
+            &self.world_from_group,
+        )
     }
 }
 
@@ -49,6 +110,9 @@ pub(super) struct Geometry {
     pub(super) primitives: Vec<Primitive>,
     /// Per-triangle vertex normals for smooth shading, as [`Shape::vertex_normals`].
     pub(super) vertex_normals: Option<Vec<[Vec3; 3]>>,
+    /// How hits get their uv, as [`Shape::uv`].
+    pub(super) uv: SurfaceUv,
+    pub(super) attributes: Vec<ShapeAttribute>,
     /// Whether the baked transform turns the primitives' normals inside out, so that
     /// `flip_normals` must be toggled to keep Mitsuba's orientation.
     pub(super) mirrored: bool,
@@ -59,9 +123,59 @@ impl Geometry {
         Self {
             primitives,
             vertex_normals: None,
+            uv: SurfaceUv::Barycentric,
+            attributes: Vec::new(),
             mirrored: false,
         }
     }
+}
+
+impl Geometry {
+    /// Mitsuba's `instance` transforms a hit's normals by its inverse transpose, so a mirroring
+    /// instance keeps each member's normals pointing the way they point in the group. Baked
+    /// into world space, a mesh's winding normal turns over instead: reverse the winding
+    /// (corners 1 and 2, with their normals, uv and attributes). A rectangle already takes
+    /// its normal from the full transform, and a sphere's own `to_world` alone decides its
+    /// flip.
+    fn unmirror_instance(&mut self, plugin: &str) {
+        match plugin {
+            "rectangle" => {}
+            "sphere" => self.mirrored = !self.mirrored,
+            _ => {
+                for p in &mut self.primitives {
+                    if let Primitive::Triangle(t) = p {
+                        t.p.swap(1, 2);
+                    }
+                }
+                for n in self.vertex_normals.iter_mut().flatten() {
+                    n.swap(1, 2);
+                }
+                if let SurfaceUv::PerVertex(uvs) = &mut self.uv {
+                    for uv in uvs {
+                        uv.swap(1, 2);
+                    }
+                }
+                for a in &mut self.attributes {
+                    if a.name.starts_with("vertex_") {
+                        for tri in a.values.chunks_exact_mut(3 * a.dim) {
+                            let (first, rest) = tri.split_at_mut(2 * a.dim);
+                            first[a.dim..].swap_with_slice(&mut rest[..a.dim]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Where a shape is placed: at scene level, or as a member of a `shapegroup` through an
+/// `instance`.
+#[derive(Clone, Copy)]
+pub(super) struct Placement<'a> {
+    /// The instance's `to_world`.
+    pub(super) world_from_group: DMat4,
+    /// The instance's name, appended to the shape's (`member@instance`).
+    pub(super) instance: &'a str,
 }
 
 /// A shape (the `index`-th of the scene) and its primitives, numbered from `first_prim`.
@@ -70,6 +184,7 @@ pub(super) fn shape<'n>(
     node: &'n Node,
     index: u32,
     first_prim: u32,
+    placement: Option<Placement<'_>>,
 ) -> Result<(Shape, Vec<Primitive>)> {
     let mut bsdf = None;
     for c in &node.children {
@@ -118,15 +233,23 @@ pub(super) fn shape<'n>(
     let mut props = Props::new(ld.file, node);
     let flip_normals = props.get_or("flip_normals", defaults::FLIP_NORMALS)?;
     let to_world = props.get::<DMat4>("to_world")?;
-    let geometry = ld.shape_plugin(ShapeInput {
+    let world_from_group = placement.map_or(DMat4::IDENTITY, |p| p.world_from_group);
+    let mut geometry = ld.shape_plugin(ShapeInput {
         node,
         props,
         to_world,
+        world_from_group,
     })?;
-    let name = node
+    if tf::linear(&world_from_group).determinant() < 0.0 {
+        geometry.unmirror_instance(&node.plugin);
+    }
+    let mut name = node
         .id
         .clone()
         .unwrap_or_else(|| format!("{}#{index}", node.plugin));
+    if let Some(p) = placement {
+        name = format!("{name}@{}", p.instance);
+    }
     Ok((
         Shape {
             name,
@@ -134,6 +257,8 @@ pub(super) fn shape<'n>(
             flip_normals: flip_normals != geometry.mirrored,
             first_prim,
             vertex_normals: geometry.vertex_normals,
+            uv: geometry.uv,
+            attributes: geometry.attributes,
         },
         geometry.primitives,
     ))
@@ -192,6 +317,9 @@ pub(super) fn sphere(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<G
     }
     Ok(Geometry {
         mirrored,
+        uv: SurfaceUv::Sphere {
+            object_from_world: tf::linear(&full).inverse(),
+        },
         ..Geometry::flat(vec![Primitive::Sphere(Sphere { center, radius })])
     })
 }
@@ -219,12 +347,16 @@ pub(super) fn rectangle(ld: &mut Interp<'_>, shape: ShapeInput<'_>) -> Result<Ge
     } else {
         [[1, 0, 2], [1, 2, 3]]
     };
-    Ok(Geometry::flat(
-        faces
-            .iter()
-            .map(|f| Primitive::Triangle(Triangle { p: f.map(|i| p[i]) }))
-            .collect(),
-    ))
+    let corner_uv = |i: usize| Vec2::new((i & 1) as f32, (i >> 1 & 1) as f32);
+    Ok(Geometry {
+        uv: SurfaceUv::PerVertex(faces.iter().map(|f| f.map(corner_uv)).collect()),
+        ..Geometry::flat(
+            faces
+                .iter()
+                .map(|f| Primitive::Triangle(Triangle { p: f.map(|i| p[i]) }))
+                .collect(),
+        )
+    })
 }
 
 /// `obj`: a triangle mesh from a Wavefront OBJ file.
@@ -239,8 +371,7 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
         ));
     };
     let face_normals = props.get_or("face_normals", defaults::FACE_NORMALS)?;
-    // Texture coordinates do not matter to refray.
-    let _ = props.get::<bool>("flip_tex_coords")?;
+    let flip_tex_coords = props.get_or("flip_tex_coords", defaults::FLIP_TEX_COORDS)?;
     shape.props.finish(&[
         "filename",
         "face_normals",
@@ -248,22 +379,8 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
         "to_world",
         "flip_tex_coords",
     ])?;
-    let path = if Path::new(filename).is_absolute() {
-        PathBuf::from(filename)
-    } else {
-        ld.base_dir.join(filename)
-    };
-    if !path.is_file() {
-        return Err(fprop.err(
-            ld.file,
-            Kind::Io,
-            format!(
-                "mesh file not found: {} (relative paths start at the scene file's directory)",
-                path.display()
-            ),
-        ));
-    }
-    let mesh = load_obj(&path, &m, face_normals).map_err(|e| match e {
+    let path = mesh_path(ld, filename, fprop)?;
+    let mesh = load_obj(&path, &m, face_normals, flip_tex_coords).map_err(|e| match e {
         ObjError::Io(msg) => fprop.err(ld.file, Kind::Io, msg),
         ObjError::Invalid(msg) => fprop.err(ld.file, Kind::Mesh, msg),
     })?;
@@ -274,6 +391,407 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
             .map(|p| Primitive::Triangle(Triangle { p }))
             .collect(),
         vertex_normals: mesh.vertex_normals,
+        uv: mesh
+            .vertex_uvs
+            .map_or(SurfaceUv::Barycentric, SurfaceUv::PerVertex),
+        attributes: Vec::new(),
         mirrored: false,
     })
+}
+
+/// The file a mesh shape's `filename` names, through the scene's search directories.
+fn mesh_path(ld: &Interp<'_>, filename: &str, fprop: &Prop) -> Result<PathBuf> {
+    let path = ld.resolver.resolve(Path::new(filename));
+    if path.is_file() {
+        return Ok(path);
+    }
+    if path.is_dir() {
+        return Err(fprop.err(
+            ld.file,
+            Kind::Io,
+            format!("{} is a directory, not a mesh file", path.display()),
+        ));
+    }
+    // Mitsuba resolves plugin files with the scene file's search list only, also inside an
+    // included file; say so when the file lies beside the included file.
+    let beside_include = fprop
+        .loc
+        .file
+        .and_then(|f| Path::new(f).parent())
+        .map(|d| d.join(filename))
+        .filter(|p| p.is_file())
+        .map_or(String::new(), |p| {
+            format!(
+                "; {} exists beside the included file, but Mitsuba resolves mesh files against \
+                 the scene file's search path (add a <path> to the scene file)",
+                p.display()
+            )
+        });
+    Err(fprop.err(
+        ld.file,
+        Kind::Io,
+        format!(
+            "mesh file not found: \"{filename}\" (searched {}){beside_include}",
+            ld.resolver.describe()
+        ),
+    ))
+}
+
+/// A mesh file's error at the `filename` property that named it.
+fn mesh_error(
+    ld: &Interp<'_>,
+    fprop: &Prop,
+    path: &Path,
+    e: &MeshError,
+) -> crate::scene::SceneError {
+    let kind = if e.at == crate::scene::mesh::Location::File && e.message.starts_with("cannot read")
+    {
+        Kind::Io
+    } else {
+        Kind::Mesh
+    };
+    fprop.err(ld.file, kind, format!("{}: {e}", path.display()))
+}
+
+/// The `filename` a mesh plugin needs.
+fn filename<'n>(
+    ld: &Interp<'_>,
+    shape: &mut ShapeInput<'n>,
+    plugin: &str,
+) -> Result<(&'n str, &'n Prop)> {
+    match shape.props.get::<&str>("filename")? {
+        Some(f) => Ok(f),
+        None => Err(shape.node.err(
+            ld.file,
+            Kind::Missing,
+            format!("a {plugin} shape needs <string name=\"filename\" value=\"...\"/>"),
+        )),
+    }
+}
+
+/// `ply`: a triangle mesh from a Stanford PLY file ([`crate::scene::mesh::ply`] reads it).
+///
+/// Mitsuba 3.9.1 refuses faces that are not triangles; refray splits them into fans (the
+/// split Mitsuba's own OBJ reader makes) and notes that Mitsuba would refuse the file, so that
+/// meshes exported with quads still render, and the render says it has no Mitsuba reference.
+pub(super) fn ply(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geometry> {
+    let (own, world_from_group) = shape.matrices();
+    let (own, world_from_group) = (*own, *world_from_group);
+    let (filename, fprop) = filename(ld, &mut shape, "ply")?;
+    let face_normals = shape.props.get_or("face_normals", defaults::FACE_NORMALS)?;
+    let flip_tex_coords = shape
+        .props
+        .get_or("flip_tex_coords", defaults::PLY_FLIP_TEX_COORDS)?;
+    shape.props.finish(&[
+        "filename",
+        "face_normals",
+        "flip_normals",
+        "flip_tex_coords",
+        "to_world",
+    ])?;
+    let path = mesh_path(ld, filename, fprop)?;
+    let mesh = ld
+        .mesh(&path, 0, || ply::read_ply_file(&path))
+        .map_err(|e| mesh_error(ld, fprop, &path, &e))?;
+    bake_mesh(
+        ld,
+        &mesh,
+        (&own, &world_from_group),
+        face_normals,
+        flip_tex_coords,
+        fprop,
+    )
+}
+
+/// `serialized`: shape `shape_index` of a Mitsuba serialized file
+/// ([`crate::scene::mesh::serialized`] reads it). Its face-normals flag is ignored, as in
+/// Mitsuba 3.9.1: only the `face_normals` property counts. It has no `flip_tex_coords`.
+pub(super) fn serialized(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geometry> {
+    let (own, world_from_group) = shape.matrices();
+    let (own, world_from_group) = (*own, *world_from_group);
+    let (filename, fprop) = filename(ld, &mut shape, "serialized")?;
+    let face_normals = shape.props.get_or("face_normals", defaults::FACE_NORMALS)?;
+    let index = match shape.props.get::<i64>("shape_index")? {
+        None => defaults::SERIALIZED_SHAPE_INDEX,
+        Some((i, p)) => u32::try_from(i).map_err(|_| {
+            p.err(
+                ld.file,
+                Kind::InvalidValue,
+                format!("shape_index must be ≥ 0 (got {i})"),
+            )
+        })?,
+    };
+    shape.props.finish(&[
+        "filename",
+        "shape_index",
+        "face_normals",
+        "flip_normals",
+        "to_world",
+    ])?;
+    let path = mesh_path(ld, filename, fprop)?;
+    let mesh = ld
+        .mesh(&path, index, || {
+            serialized::read_serialized_file(&path, index).map(|s| s.mesh)
+        })
+        .map_err(|e| mesh_error(ld, fprop, &path, &e))?;
+    bake_mesh(
+        ld,
+        &mesh,
+        (&own, &world_from_group),
+        face_normals,
+        false,
+        fprop,
+    )
+}
+
+/// A mesh file's content in world space, as Mitsuba's `Mesh` holds it: positions by
+/// `to_world`, file normals by its inverse transpose and renormalised, missing normals
+/// computed after the transform ([`angle_weighted_normals`]), `face_normals` dropping them,
+/// uv per corner (v flipped by `flip_tex_coords`), attributes laid out per triangle.
+fn bake_mesh(
+    ld: &Interp<'_>,
+    mesh: &Mesh,
+    (own, world_from_group): (&DMat4, &DMat4),
+    face_normals: bool,
+    flip_tex_coords: bool,
+    fprop: &Prop,
+) -> Result<Geometry> {
+    let invalid = |msg: String| fprop.err(ld.file, Kind::Mesh, msg);
+    let m = &(*world_from_group * *own);
+    if mesh.triangles.is_empty() {
+        return Err(invalid("the mesh has no triangles".into()));
+    }
+    let world: Vec<Vec3> = mesh
+        .positions
+        .iter()
+        .map(|p| m.transform_point3(DVec3::from_array(*p)).as_vec3())
+        .collect();
+    if world.iter().any(|p| !p.is_finite()) {
+        return Err(invalid(
+            "the mesh's world-space positions are not representable in f32".into(),
+        ));
+    }
+    let corners = |t: &[u32; 3]| t.map(|i| i as usize);
+    let primitives = mesh
+        .triangles
+        .iter()
+        .map(|t| {
+            Primitive::Triangle(Triangle {
+                p: corners(t).map(|i| world[i]),
+            })
+        })
+        .collect();
+    let per_vertex: Option<Vec<Vec3>> = if face_normals {
+        None
+    } else if let Some(normals) = &mesh.normals {
+        let nm = normal_matrix(m);
+        let mut out = Vec::with_capacity(normals.len());
+        for n in normals {
+            let n = (nm * Vec3::from_array(*n).as_dvec3()).normalize();
+            if !n.is_finite() {
+                return Err(invalid(
+                    "the mesh has a zero or non-finite vertex normal".into(),
+                ));
+            }
+            out.push(n.as_vec3());
+        }
+        Some(out)
+    } else {
+        let flat: Vec<u32> = mesh.triangles.iter().flatten().copied().collect();
+        // Mitsuba computes them in the shape's space (an instance's group space) and the
+        // instance turns them by its inverse transpose; a mirroring instance must not turn
+        // them inside out.
+        let group: Vec<Vec3> = mesh
+            .positions
+            .iter()
+            .map(|p| own.transform_point3(DVec3::from_array(*p)).as_vec3())
+            .collect();
+        let nm = normal_matrix(world_from_group);
+        let computed = angle_weighted_normals(&group, &flat);
+        Some(
+            computed
+                .into_iter()
+                .map(|n| (nm * n.as_dvec3()).normalize().as_vec3())
+                .collect(),
+        )
+    };
+    let vertex_normals = per_vertex.map(|n| {
+        mesh.triangles
+            .iter()
+            .map(|t| corners(t).map(|i| n[i]))
+            .collect()
+    });
+    let uv = mesh.uvs.as_ref().map(|uvs| {
+        mesh.triangles
+            .iter()
+            .map(|t| {
+                corners(t).map(|i| {
+                    let [u, v] = uvs[i];
+                    if flip_tex_coords {
+                        Vec2::new(u, 1.0 - v)
+                    } else {
+                        Vec2::new(u, v)
+                    }
+                })
+            })
+            .collect()
+    });
+    let attributes = mesh
+        .attributes
+        .iter()
+        .map(|(name, a)| {
+            let values = if name.starts_with("vertex_") {
+                mesh.triangles
+                    .iter()
+                    .flat_map(|t| {
+                        corners(t)
+                            .into_iter()
+                            .flat_map(|i| &a.values[i * a.dim..(i + 1) * a.dim])
+                    })
+                    .copied()
+                    .collect()
+            } else {
+                a.values.clone()
+            };
+            ShapeAttribute {
+                name: name.clone(),
+                dim: a.dim,
+                values,
+            }
+        })
+        .collect();
+    Ok(Geometry {
+        primitives,
+        vertex_normals,
+        uv: uv.map_or(SurfaceUv::Barycentric, SurfaceUv::PerVertex),
+        attributes,
+        mirrored: false,
+    })
+}
+
+/// One face of Mitsuba's `cube`: its outward normal and the axes along which u and v grow.
+/// Corner (u, v) lies at `n + (2u − 1)·u_axis + (2v − 1)·v_axis`; the corners are taken at
+/// uv (0, 1), (1, 1), (1, 0), (0, 0) and split into triangles (0, 1, 2), (3, 0, 2), which Mitsuba's
+/// vertex and index tables amount to (faces in its order: −Y, +Y, +X, +Z, −X, −Z).
+const CUBE_FACES: [[DVec3; 3]; 6] = [
+    [DVec3::NEG_Y, DVec3::Z, DVec3::X],
+    [DVec3::Y, DVec3::NEG_X, DVec3::NEG_Z],
+    [DVec3::X, DVec3::Y, DVec3::NEG_Z],
+    [DVec3::Z, DVec3::Y, DVec3::X],
+    [DVec3::NEG_X, DVec3::Y, DVec3::Z],
+    [DVec3::NEG_Z, DVec3::NEG_Y, DVec3::X],
+];
+/// The uv of each face's four corners, in Mitsuba's vertex order.
+const CUBE_CORNER_UV: [DVec2; 4] = [
+    DVec2::new(0.0, 1.0),
+    DVec2::new(1.0, 1.0),
+    DVec2::new(1.0, 0.0),
+    DVec2::new(0.0, 0.0),
+];
+/// Each face's two triangles, as indices into its corners.
+const CUBE_FACE_TRIANGLES: [[usize; 3]; 2] = [[0, 1, 2], [3, 0, 2]];
+
+/// `cube`: the 24-vertex, 12-triangle mesh of `[−1, 1]³` with per-face normals (so
+/// `face_normals` changes nothing, and Mitsuba does not read it).
+pub(super) fn cube(ld: &mut Interp<'_>, shape: ShapeInput<'_>) -> Result<Geometry> {
+    let m = shape.matrix();
+    shape.props.finish(&["to_world", "flip_normals"])?;
+    let nm = normal_matrix(&m);
+    let mut primitives = Vec::with_capacity(12);
+    let mut vertex_normals = Vec::with_capacity(12);
+    let mut uv = Vec::with_capacity(12);
+    for [n, u_axis, v_axis] in CUBE_FACES {
+        let corner = |c: DVec2| n + (2.0 * c.x - 1.0) * u_axis + (2.0 * c.y - 1.0) * v_axis;
+        let p = CUBE_CORNER_UV.map(|c| m.transform_point3(corner(c)).as_vec3());
+        if p.iter().any(|v| !v.is_finite()) {
+            return Err(shape.node.err(
+                ld.file,
+                Kind::InvalidValue,
+                "the cube's world vertices are not representable in f32",
+            ));
+        }
+        let normal = (nm * n).normalize().as_vec3();
+        for t in CUBE_FACE_TRIANGLES {
+            primitives.push(Primitive::Triangle(Triangle { p: t.map(|i| p[i]) }));
+            vertex_normals.push([normal; 3]);
+            uv.push(t.map(|i| CUBE_CORNER_UV[i].as_vec2()));
+        }
+    }
+    Ok(Geometry {
+        primitives,
+        vertex_normals: Some(vertex_normals),
+        uv: SurfaceUv::PerVertex(uv),
+        attributes: Vec::new(),
+        mirrored: false,
+    })
+}
+
+/// Checks a scene-level `shapegroup`: shapes only (inline or by `<ref>`), no nested groups or
+/// instances, no emitters, and no properties (Mitsuba's `shapegroup.cpp`). It renders nothing
+/// itself.
+pub(super) fn check_group<'n>(ld: &Interp<'n>, group: &'n Node) -> Result<Vec<&'n Node>> {
+    Props::new(ld.file, group).finish(&[])?;
+    let mut members = Vec::new();
+    for c in &group.children {
+        let member = ld.resolve(c)?;
+        if member.tag != "shape" {
+            let (loc, desc) = c.loc_desc();
+            return Err(error(
+                ld.file,
+                Kind::InvalidValue,
+                loc,
+                desc,
+                format!("a shapegroup holds shapes only, not {}", member.desc),
+            ));
+        }
+        if matches!(member.plugin.as_str(), "shapegroup" | "instance") {
+            let (loc, desc) = c.loc_desc();
+            return Err(error(
+                ld.file,
+                Kind::Unsupported,
+                loc,
+                desc,
+                "a shapegroup cannot hold a shapegroup or an instance (Mitsuba refuses nested instancing)",
+            ));
+        }
+        members.push(member);
+    }
+    Ok(members)
+}
+
+/// The `shapegroup` an `instance` places (its one child, usually a `<ref>`), and its
+/// `to_world`.
+pub(super) fn instance_of<'n>(ld: &Interp<'n>, node: &'n Node) -> Result<(&'n Node, DMat4)> {
+    let mut props = Props::new(ld.file, node);
+    let to_world = props
+        .get::<DMat4>("to_world")?
+        .map_or(DMat4::IDENTITY, |(m, _)| m);
+    props.finish(&["to_world"])?;
+    let group = match node.children.as_slice() {
+        [c] => {
+            let target = ld.resolve(c)?;
+            if target.tag != "shape" || target.plugin != "shapegroup" {
+                let (loc, desc) = c.loc_desc();
+                return Err(error(
+                    ld.file,
+                    Kind::InvalidValue,
+                    loc,
+                    desc,
+                    format!(
+                        "an instance places a <shape type=\"shapegroup\">, not {}",
+                        target.desc
+                    ),
+                ));
+            }
+            target
+        }
+        _ => {
+            return Err(node.err(
+                ld.file,
+                Kind::Missing,
+                "an instance needs exactly one shapegroup (e.g. <ref id=\"...\"/> to a <shape type=\"shapegroup\" id=\"...\">)",
+            ));
+        }
+    };
+    Ok((group, to_world))
 }
