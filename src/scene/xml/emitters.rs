@@ -29,7 +29,6 @@ use super::defaults;
 use super::props::Props;
 use super::syntax::Node;
 use super::{Interp, Result};
-use crate::camera::FovAxis;
 use crate::envmap::{self, EnvMap};
 use crate::light::{Background, DirectionalLight, Light, PointLight, ProjectorLight, SpotLight};
 use crate::scene::error::SceneErrorKind as Kind;
@@ -227,25 +226,7 @@ pub(super) fn projector<'n>(
             format!("fov must lie in (0, 180) degrees, got {fov}"),
         ));
     }
-    let axis = match props.get::<&str>("fov_axis")? {
-        None => defaults::FOV_AXIS,
-        Some((s, p)) => match s.to_lowercase().as_str() {
-            "x" => FovAxis::X,
-            "y" => FovAxis::Y,
-            "diagonal" => FovAxis::Diagonal,
-            "smaller" => FovAxis::Smaller,
-            "larger" => FovAxis::Larger,
-            _ => {
-                return Err(p.err(
-                    ld.file,
-                    Kind::InvalidValue,
-                    format!(
-                        "unknown fov_axis \"{s}\"; it must be one of x, y, diagonal, smaller, larger"
-                    ),
-                ));
-            }
-        },
-    };
+    let axis = super::sensor::fov_axis(ld, &mut props)?;
     let to_world = props
         .get::<DMat4>("to_world")?
         .map_or(DMat4::IDENTITY, |(m, _)| m);

@@ -142,23 +142,7 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
                 format!("fov must lie in (0, 180) degrees, got {fov}"),
             ));
         }
-        let axis = match props.get::<&str>("fov_axis")? {
-            None => defaults::FOV_AXIS,
-            Some((s, p)) => match s.to_lowercase().as_str() {
-                "x" => FovAxis::X,
-                "y" => FovAxis::Y,
-                "diagonal" => FovAxis::Diagonal,
-                "smaller" => FovAxis::Smaller,
-                "larger" => FovAxis::Larger,
-                _ => {
-                    return Err(p.err(
-                        ld.file,
-                        Kind::InvalidValue,
-                        format!("unknown fov_axis \"{s}\"; it must be one of x, y, diagonal, smaller, larger"),
-                    ));
-                }
-            },
-        };
+        let axis = fov_axis(ld, &mut props)?;
         (fov, axis)
     } else {
         let (text, prop) = match props.get::<&str>("focal_length")? {
@@ -541,6 +525,29 @@ pub(super) fn x_fov_degrees(fov: f64, axis: FovAxis, aspect: f64) -> f64 {
         }
         _ => fov,
     }
+}
+
+/// The `fov_axis` of a perspective sensor or a projector (Mitsuba's default x).
+pub(super) fn fov_axis(ld: &Interp<'_>, props: &mut Props<'_>) -> Result<FovAxis> {
+    Ok(match props.get::<&str>("fov_axis")? {
+        None => defaults::FOV_AXIS,
+        Some((s, p)) => match s.to_lowercase().as_str() {
+            "x" => FovAxis::X,
+            "y" => FovAxis::Y,
+            "diagonal" => FovAxis::Diagonal,
+            "smaller" => FovAxis::Smaller,
+            "larger" => FovAxis::Larger,
+            _ => {
+                return Err(p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    format!(
+                        "unknown fov_axis \"{s}\"; it must be one of x, y, diagonal, smaller, larger"
+                    ),
+                ));
+            }
+        },
+    })
 }
 
 #[cfg(test)]
