@@ -28,7 +28,7 @@ use glam::Vec3;
 
 use super::defaults;
 use super::props::{IorSpec, Props, Rgb};
-use super::syntax::{Child, Node, error};
+use super::syntax::{Child, Node};
 use super::textures::{self, Nested};
 use super::{Interp, Result};
 use crate::bsdf::{Bsdf, MAX_DIFFUSE_PARTS, MAX_LOBES, fresnel_diffuse_reflectance};
@@ -232,12 +232,9 @@ pub(super) fn blendbsdf<'n>(
             ));
         }
         if children.len() == 2 {
-            let (loc, desc) = c.loc_desc();
-            return Err(error(
+            return Err(c.err(
                 ld.file,
                 Kind::InvalidValue,
-                loc,
-                desc,
                 "a blendbsdf holds exactly two nested BSDFs",
             ));
         }
@@ -258,12 +255,9 @@ pub(super) fn blendbsdf<'n>(
         }
         (None, Some((w, _))) => Texture::Constant(Vec3::splat(w as f32)),
         (Some(c), Some(_)) => {
-            let (loc, desc) = c.loc_desc();
-            return Err(error(
+            return Err(c.err(
                 ld.file,
                 Kind::InvalidValue,
-                loc,
-                desc,
                 "\"weight\" is given twice (as a property and as a texture)",
             ));
         }
@@ -390,12 +384,9 @@ pub(super) fn twosided<'n>(
             ));
         }
         if sides.len() == 2 {
-            let (loc, desc) = c.loc_desc();
-            return Err(error(
+            return Err(c.err(
                 ld.file,
                 Kind::InvalidValue,
-                loc,
-                desc,
                 "at most two nested BSDFs can be specified in a twosided",
             ));
         }
@@ -412,12 +403,9 @@ pub(super) fn twosided<'n>(
     let back = sides.get(1).map_or(front, |s| s.0);
     for &(i, c) in &sides {
         if !allow_transmission && has_transmission(&ld.bsdfs[i as usize]) {
-            let (loc, desc) = c.loc_desc();
-            return Err(error(
-                ld.file,
-                Kind::Unsupported,
-                loc,
-                desc,
+            return Err(c.err(
+ld.file,
+Kind::Unsupported,
                 "a dielectric cannot be nested in twosided (Mitsuba: only materials without a transmission \
                  component can be nested); a dielectric is two-sided already — use it directly",
             ));

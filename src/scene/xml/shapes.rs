@@ -212,12 +212,9 @@ pub(super) fn shape<'n>(
             _ => {
                 let i = ld.bsdf_child(c, node)?;
                 if bsdf.is_some() {
-                    let (loc, desc) = c.loc_desc();
-                    return Err(error(
+                    return Err(c.err(
                         ld.file,
                         Kind::InvalidValue,
-                        loc,
-                        desc,
                         "only a single BSDF can be specified per shape",
                     ));
                 }
@@ -735,22 +732,16 @@ pub(super) fn check_group<'n>(ld: &Interp<'n>, group: &'n Node) -> Result<Vec<&'
     for c in &group.children {
         let member = ld.resolve(c)?;
         if member.tag != "shape" {
-            let (loc, desc) = c.loc_desc();
-            return Err(error(
+            return Err(c.err(
                 ld.file,
                 Kind::InvalidValue,
-                loc,
-                desc,
                 format!("a shapegroup holds shapes only, not {}", member.desc),
             ));
         }
         if matches!(member.plugin.as_str(), "shapegroup" | "instance") {
-            let (loc, desc) = c.loc_desc();
-            return Err(error(
-                ld.file,
-                Kind::Unsupported,
-                loc,
-                desc,
+            return Err(c.err(
+ld.file,
+Kind::Unsupported,
                 "a shapegroup cannot hold a shapegroup or an instance (Mitsuba refuses nested instancing)",
             ));
         }
@@ -771,12 +762,9 @@ pub(super) fn instance_of<'n>(ld: &Interp<'n>, node: &'n Node) -> Result<(&'n No
         [c] => {
             let target = ld.resolve(c)?;
             if target.tag != "shape" || target.plugin != "shapegroup" {
-                let (loc, desc) = c.loc_desc();
-                return Err(error(
+                return Err(c.err(
                     ld.file,
                     Kind::InvalidValue,
-                    loc,
-                    desc,
                     format!(
                         "an instance places a <shape type=\"shapegroup\">, not {}",
                         target.desc

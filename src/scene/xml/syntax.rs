@@ -171,6 +171,12 @@ impl Child {
             Child::Ref(r) => (r.loc, &r.desc),
         }
     }
+
+    /// An error at this child element, in `file` unless the child came from an included one.
+    pub(super) fn err(&self, file: &str, kind: Kind, message: impl Into<String>) -> SceneError {
+        let (loc, desc) = self.loc_desc();
+        error(file, kind, loc, desc, message)
+    }
 }
 
 fn describe(tag: &str, attrs: &[(String, String)]) -> String {

@@ -89,12 +89,9 @@ pub(super) fn colour<'n>(
 ) -> Result<Texture> {
     if let Some(child) = nested.take(name) {
         if props.has(name) {
-            let (loc, desc) = child.loc_desc();
-            return Err(super::syntax::error(
+            return Err(child.err(
                 ld.file,
                 Kind::InvalidValue,
-                loc,
-                desc,
                 format!("\"{name}\" is given twice (as a property and as a texture)"),
             ));
         }
@@ -227,12 +224,9 @@ pub(super) fn checkerboard<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Te
     let to_uv = to_uv(&mut props)?;
     props.finish(&["color0", "color1", "to_uv"])?;
     if let Some(c) = node.children.first() {
-        let (loc, desc) = c.loc_desc();
-        return Err(super::syntax::error(
+        return Err(c.err(
             ld.file,
             Kind::Unsupported,
-            loc,
-            desc,
             "refray's checkerboard takes constant colours (<rgb> or <float>), not nested textures",
         ));
     }
