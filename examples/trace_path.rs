@@ -3,6 +3,7 @@
 //!
 //! `cargo run --release --example trace_path -- SCENE.xml PX PY [NAME=VALUE ...]`
 //! (PX, PY: raster position, e.g. 108.5 60.5 for the centre of pixel (108, 60)).
+//! Points are printed in world coordinates (the scene's anchor added back, in f64).
 
 use glam::Vec3;
 use refray::accel::{self, AccelKind, Intersector};
@@ -27,7 +28,7 @@ fn trace(scene: &Scene, accel: &dyn Intersector, ray: Ray, t_max: f32, depth: u3
         hit.prim,
         shape.name,
         hit.hit.t,
-        it.p,
+        scene.to_world(it.p),
         it.n_geo,
         it.n_shading,
         -ray.d.dot(it.n_geo),
@@ -74,9 +75,10 @@ fn trace(scene: &Scene, accel: &dyn Intersector, ray: Ray, t_max: f32, depth: u3
                     println!("{pad}  candidate {k} t {:e}", h.t);
                 }
             }
+            // Mitsuba's offset grows with the world position.
             let big = it.p
                 + it.n_geo
-                    * (1.0 + it.p.abs().max_element())
+                    * (1.0 + scene.to_world(it.p).abs().max_element() as f32)
                     * 8.9e-5
                     * lobe.wi.dot(it.n_geo).signum();
             for (k, prim) in scene.primitives.iter().enumerate() {
@@ -84,7 +86,11 @@ fn trace(scene: &Scene, accel: &dyn Intersector, ray: Ray, t_max: f32, depth: u3
                     println!("{pad}  with a 1e-4 offset: candidate {k} t {:e}", h.t);
                 }
             }
-            println!("{pad}  p_error {:?} origin {:?}", it.p_error, o);
+            println!(
+                "{pad}  p_error {:?} origin {:?}",
+                it.p_error,
+                scene.to_world(o)
+            );
         }
         trace(
             scene,

@@ -89,7 +89,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     };
     #[cfg_attr(not(feature = "mutations"), allow(unused_mut))]
     let (mut scene, integrator_substitution) =
-        xml::load_file_with(&job.scene, &job.defines, policy)?;
+        xml::load_file_anchored(&job.scene, &job.defines, policy, job.methods.anchor.policy())?;
     #[cfg(feature = "mutations")]
     if let Some(m) = job.methods.mutation {
         scene.filter = m.filter(scene.filter);
@@ -97,6 +97,15 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     let load_seconds = t_load.elapsed().as_secs_f64();
 
     let mut notes = scene.notes.clone();
+    // `+ 0.0` writes −0 as 0.
+    let anchor = (scene.anchor != glam::DVec3::ZERO).then(|| (scene.anchor + 0.0).to_array());
+    if let Some([x, y, z]) = anchor {
+        // One line, even with --quiet: positions in the scene are relative to it.
+        eprintln!(
+            "note: the scene lies far from the origin; refray renders it in coordinates \
+             relative to the anchor ({x}, {y}, {z})"
+        );
+    }
     if let Some(s) = &integrator_substitution {
         // Always on stderr, even with --quiet: the image is not what the file asks for.
         eprintln!("note: {s}");
@@ -216,6 +225,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
                 .collect(),
         },
         primitives: scene.primitives.len(),
+        anchor,
         notes,
         integrator_substitution,
         load_seconds,

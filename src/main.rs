@@ -14,7 +14,7 @@ use refray::limits;
 #[cfg(feature = "mutations")]
 use refray::methods::Mutation;
 use refray::methods::{
-    FresnelMethod, Methods, OffsetMethod, PrimitiveMethods, SphereMethod, TriangleMethod,
+    AnchorMethod, FresnelMethod, Methods, OffsetMethod, PrimitiveMethods, SphereMethod, TriangleMethod,
 };
 use refray::references::{self, ReferenceOptions};
 use refray::render::Window;
@@ -143,6 +143,11 @@ struct RenderArgs {
     /// the tile is bit-identical to that part of the full render (see `refray merge`).
     #[arg(long, value_name = "X,Y,W,H", value_parser = parse_window)]
     crop: Option<Window>,
+    /// Where coordinates are rounded to f32: `auto` (default: relative to the scene's anchor,
+    /// near its geometry) or `off` (in world coordinates, as f32 renderers hold a scene; for
+    /// comparison only).
+    #[arg(long, value_enum, default_value = "auto")]
+    anchor: AnchorMethod,
     /// Ray-origin offset: `error-bound` (default: past the hit point's rounding-error bound),
     /// `fixed[:EPS]` (a fixed distance, 1e-3 by default) or `scene:FRACTION` (of the scene's
     /// bounding-box diagonal). The alternatives exist to show where they fail.
@@ -259,6 +264,7 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
         threads: args.threads,
         crop: args.crop,
         methods: Methods {
+            anchor: args.anchor,
             offset: args.offset,
             primitives: PrimitiveMethods {
                 sphere: args.sphere,

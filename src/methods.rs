@@ -1,5 +1,5 @@
 //! The one seam for method variants: the classic alternatives refray can be asked for, to chart
-//! where each method fails (`--offset`, `--sphere`, `--triangle`, `--fresnel`), and, in builds
+//! where each method fails (`--anchor`, `--offset`, `--sphere`, `--triangle`, `--fresnel`), and, in builds
 //! with the `mutations` feature only, the deliberate errors the validation suite uses to prove it
 //! catches mistakes (`--mutate`).
 //!
@@ -34,6 +34,32 @@ pub enum OffsetMethod {
     Fixed(f32),
     /// A fixed fraction of the scene's bounding-box diagonal along the geometric normal.
     SceneRelative(f32),
+}
+
+/// Where the scene's coordinates are rounded to f32 (`--anchor`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AnchorMethod {
+    /// Relative to the scene's anchor, where the geometry is ([`crate::scene::anchor`]).
+    #[default]
+    Auto,
+    /// In world coordinates, as f32 renderers hold a scene (for comparison only).
+    Off,
+}
+
+impl AnchorMethod {
+    fn is_auto(&self) -> bool {
+        *self == Self::Auto
+    }
+
+    /// The loader's policy.
+    #[must_use]
+    pub fn policy(self) -> crate::scene::anchor::AnchorPolicy {
+        match self {
+            Self::Auto => crate::scene::anchor::AnchorPolicy::Auto,
+            Self::Off => crate::scene::anchor::AnchorPolicy::Off,
+        }
+    }
 }
 
 /// How rays are intersected with spheres.
@@ -163,6 +189,10 @@ impl Mutation {
 /// The method choices of one render.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Methods {
+    /// Whether the loader anchors the scene ([`crate::scene::anchor`]); recorded only when it
+    /// does not.
+    #[serde(skip_serializing_if = "AnchorMethod::is_auto")]
+    pub anchor: AnchorMethod,
     pub offset: OffsetMethod,
     #[serde(flatten)]
     pub primitives: PrimitiveMethods,

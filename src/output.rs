@@ -35,6 +35,10 @@ pub struct Sidecar {
     pub settings: SidecarSettings,
     /// Primitives in the scene (triangles and spheres).
     pub primitives: usize,
+    /// The world point the scene was rendered relative to ([`crate::scene::anchor`]); absent
+    /// when it is the origin.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub anchor: Option<[f64; 3]>,
     pub notes: Vec<String>,
     /// The scene's integrator replaced by `whitted` (`refray render --whitted`); absent when
     /// the scene's own `whitted` integrator was used.

@@ -51,6 +51,7 @@ fn scene(
         lights: lights.into_iter().map(Into::into).collect(),
         background: Background::Constant(Vec3::ZERO),
         notes: vec![],
+        anchor: glam::DVec3::ZERO,
     }
 }
 

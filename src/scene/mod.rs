@@ -2,7 +2,9 @@
 //! and settings.
 //!
 //! A [`Scene`] is plain data, built by the Mitsuba XML loader ([`xml`]) or by hand in tests. All
-//! transforms are baked: primitives hold world-space geometry. Each primitive belongs to one
+//! transforms are baked: primitives, lights and camera hold *local* coordinates, world
+//! coordinates minus the scene's [`anchor`] ([`Scene::anchor`], zero for a scene near the
+//! origin, where local and world coordinates coincide). Each primitive belongs to one
 //! [`Shape`] (one XML `<shape>`), which names its BSDF and, for meshes, its vertex normals.
 //!
 //! Surface points carry Mitsuba 3.9.1's uv parameterization ([`SurfaceUv`]) when their BSDF
@@ -14,6 +16,7 @@
 //!   barycentrics `(b1, b2)` themselves when the mesh has none; a `rectangle`'s vertex i has
 //!   uv `(i & 1, i >> 1 & 1)`.
 
+pub mod anchor;
 pub mod cie_tables;
 pub mod conductor_iors;
 pub mod error;
@@ -139,6 +142,9 @@ pub struct Scene {
     pub background: Background,
     /// Remarks the loader made about the file that are not errors (e.g. a rounded sample count).
     pub notes: Vec<String>,
+    /// The world position of the local origin ([`anchor`]): every position in the scene is
+    /// its world position minus this, computed in f64 before rounding to f32.
+    pub anchor: DVec3,
 }
 
 /// A ray's hit on a surface, with everything shading needs.
@@ -158,6 +164,12 @@ pub struct Interaction {
 }
 
 impl Scene {
+    /// The world position of a local point (in f64, as the anchor was subtracted).
+    #[must_use]
+    pub fn to_world(&self, local: Vec3) -> DVec3 {
+        local.as_dvec3() + self.anchor
+    }
+
     /// The full surface description of a hit returned by an intersector for `ray`.
     #[must_use]
     pub fn interaction(&self, ray: &Ray, hit: &Hit) -> Interaction {

@@ -25,6 +25,7 @@ use std::path::Path;
 
 use glam::{DMat4, DVec2, DVec3, Vec2, Vec3};
 
+use super::anchor::{self, Bounds};
 use super::transform::normal_matrix;
 
 /// The world-space triangles of one OBJ file and, unless face normals are used, their
@@ -86,13 +87,25 @@ pub fn load_obj(
     let mut vertex_ids: HashMap<(usize, u32, u32, u32), u32> = HashMap::new();
     let mut vertex_pos: Vec<Vec3> = Vec::new();
 
+    // The positions are parsed in f64. A file whose coordinates lie near its own origin
+    // (relative to its extent, the anchor's rule) is used at f32 precision, as Mitsuba reads
+    // every OBJ and as refray always did, so such files keep their bits; one far out (a
+    // survey in UTM coordinates) keeps its f64 values for the scene's anchor.
+    let file_bounds = Bounds::of(
+        models
+            .iter()
+            .flat_map(|m| m.mesh.positions.chunks_exact(3))
+            .map(|p| DVec3::new(p[0], p[1], p[2])),
+    );
+    let f32_input = anchor::choose(&file_bounds) == DVec3::ZERO;
+    let read = |v: f64| if f32_input { f64::from(v as f32) } else { v };
     for (model_index, model) in models.iter().enumerate() {
         let mesh = &model.mesh;
         let world: Vec<Vec3> = mesh
             .positions
             .chunks_exact(3)
             .map(|p| {
-                let p = DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+                let p = DVec3::new(read(p[0]), read(p[1]), read(p[2]));
                 to_world.transform_point3(p).as_vec3()
             })
             .collect();
@@ -106,7 +119,8 @@ pub fn load_obj(
         } else {
             let mut normals = Vec::with_capacity(mesh.normals.len() / 3);
             for n in mesh.normals.chunks_exact(3) {
-                let n = DVec3::new(f64::from(n[0]), f64::from(n[1]), f64::from(n[2]));
+                // Directions at f32 precision, as Mitsuba reads them.
+                let n = DVec3::new(n[0], n[1], n[2]).as_vec3().as_dvec3();
                 let n = (n_matrix * n).normalize();
                 if !n.is_finite() {
                     return Err(ObjError::Invalid(
@@ -155,12 +169,9 @@ pub fn load_obj(
                                 "face refers to a missing texture coordinate".into(),
                             ));
                         };
-                        let v = if flip_tex_coords {
-                            1.0 - f64::from(uv[1])
-                        } else {
-                            f64::from(uv[1])
-                        };
-                        corner_uv.push(DVec2::new(f64::from(uv[0]), v).as_vec2());
+                        let (u, v) = (f64::from(uv[0] as f32), f64::from(uv[1] as f32));
+                        let v = if flip_tex_coords { 1.0 - v } else { v };
+                        corner_uv.push(DVec2::new(u, v).as_vec2());
                     }
                     None => corners_without_uv += 1,
                 }
@@ -216,6 +227,33 @@ pub fn load_obj(
         vertex_normals,
         vertex_uvs,
     })
+}
+
+/// The bounding box of every `v` line of an OBJ file, in f64 (empty if the file cannot be
+/// read): what the scene's anchor needs of it before the mesh is built. Unreferenced vertices
+/// count too; the box only has to be near the geometry.
+#[must_use]
+pub fn position_bounds(path: &Path) -> Bounds {
+    let Ok(bytes) = crate::limits::read_bounded(path, crate::limits::MAX_MESH_FILE_BYTES) else {
+        return Bounds::EMPTY;
+    };
+    let mut b = Bounds::EMPTY;
+    for line in bytes.split(|&c| c == b'\n') {
+        let Some(rest) = line.strip_prefix(b"v") else {
+            continue;
+        };
+        if !rest.first().is_some_and(u8::is_ascii_whitespace) {
+            continue;
+        }
+        let Ok(text) = std::str::from_utf8(rest) else {
+            continue;
+        };
+        let mut xyz = text.split_whitespace().map(str::parse::<f64>);
+        if let (Some(Ok(x)), Some(Ok(y)), Some(Ok(z))) = (xyz.next(), xyz.next(), xyz.next()) {
+            b.add(DVec3::new(x, y, z));
+        }
+    }
+    b
 }
 
 /// Drops the lines Mitsuba ignores but `tobj` would act on (objects, groups, materials, line

@@ -18,6 +18,10 @@
 //! - **envmap**: `filename` (EXR, HDR or PNG, relative to the scene file), `scale` 1,
 //!   `to_world`; seen by escaping rays ([`crate::envmap`]).
 //!
+//! Positions and frames (point, spot, projector) are moved to the scene's local coordinates
+//! (`−anchor`, [`crate::scene::anchor`]) in f64 before they are rounded to f32; directions are
+//! not moved.
+//!
 //! The environments are backgrounds: they light nothing (`docs/design.md` §1). At most one per
 //! scene, as in Mitsuba. Area emitters are refused wherever they appear: nested in a shape
 //! ([`super::shapes`]), referenced from one, or as `type="area"` at scene level (the
@@ -66,7 +70,7 @@ pub(super) fn point<'n>(
     props.finish(&["position", "to_world", "intensity"])?;
     ld.no_children(node)?;
     out.lights.push(Light::Point(PointLight {
-        position: position.as_vec3(),
+        position: (position - ld.anchor).as_vec3(),
         intensity,
     }));
     Ok(())
@@ -175,6 +179,7 @@ pub(super) fn spot<'n>(
         .map_or(DMat4::IDENTITY, |(m, _)| m);
     props.finish(&["intensity", "cutoff_angle", "beam_width", "to_world"])?;
     ld.no_children(node)?;
+    let to_world = ld.local_from(to_world);
     // As Mitsuba's `update`, in f32.
     let cutoff = cutoff_deg.to_radians();
     let beam = beam_deg.to_radians();
@@ -232,6 +237,7 @@ pub(super) fn projector<'n>(
         .map_or(DMat4::IDENTITY, |(m, _)| m);
     props.finish(&["irradiance", "scale", "fov", "fov_axis", "to_world"])?;
     ld.no_children(node)?;
+    let to_world = ld.local_from(to_world);
     // A constant image has Mitsuba's resolution 1 × 1: aspect 1.
     let x_fov = super::sensor::x_fov_degrees(fov, axis, 1.0) as f32;
     let cot_half_fov = 1.0 / (0.5 * x_fov).to_radians().tan();

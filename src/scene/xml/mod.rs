@@ -52,9 +52,11 @@ use std::path::{Path, PathBuf};
 
 use std::rc::Rc;
 
-use glam::Vec3;
+use glam::{DMat4, DVec3, Vec3};
 
 use super::Scene;
+use super::anchor;
+pub use super::anchor::AnchorPolicy;
 use super::error::SceneErrorKind as Kind;
 pub use super::error::{SceneError, SceneErrorKind};
 use super::mesh::{Mesh, MeshError};
@@ -111,13 +113,23 @@ pub fn load_file_with(
     defines: &[(String, String)],
     policy: IntegratorPolicy,
 ) -> Result<(Scene, Option<IntegratorSubstitution>)> {
+    load_file_anchored(path, defines, policy, AnchorPolicy::Auto)
+}
+
+/// [`load_file_with`] with an anchor policy ([`crate::scene::anchor`]).
+pub fn load_file_anchored(
+    path: &Path,
+    defines: &[(String, String)],
+    policy: IntegratorPolicy,
+    anchor: AnchorPolicy,
+) -> Result<(Scene, Option<IntegratorSubstitution>)> {
     let name = path.display().to_string();
     let text = syntax::read_scene_text(path, &name)?;
     let base_dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    load_str_with(&text, &base_dir, &name, defines, policy)
+    load_str_anchored(&text, &base_dir, &name, defines, policy, anchor)
 }
 
 /// Loads a scene from `text`; `name` is the file name used in errors and `base_dir` the
@@ -145,6 +157,18 @@ pub fn load_str_with(
     name: &str,
     defines: &[(String, String)],
     policy: IntegratorPolicy,
+) -> Result<(Scene, Option<IntegratorSubstitution>)> {
+    load_str_anchored(text, base_dir, name, defines, policy, AnchorPolicy::Auto)
+}
+
+/// [`load_str_with`] with an anchor policy ([`crate::scene::anchor`]).
+pub fn load_str_anchored(
+    text: &str,
+    base_dir: &Path,
+    name: &str,
+    defines: &[(String, String)],
+    policy: IntegratorPolicy,
+    anchor: AnchorPolicy,
 ) -> Result<(Scene, Option<IntegratorSubstitution>)> {
     let file_error = |kind, message: String| SceneError {
         kind,
@@ -212,6 +236,8 @@ pub fn load_str_with(
         default_bsdf: None,
         meshes: HashMap::new(),
         notes: Vec::new(),
+        anchor_policy: anchor,
+        anchor: DVec3::ZERO,
     };
     collect_ids(&root, &mut interp.ids);
     let mut scene = interp.scene(&root)?;
@@ -249,9 +275,15 @@ struct Interp<'n> {
     /// The diffuse given to shapes without a BSDF, once one needs it.
     default_bsdf: Option<u32>,
     /// Mesh files read so far, by path and shape index: instances of a group read its
-    /// meshes once.
-    meshes: HashMap<(PathBuf, u32), Rc<Mesh>>,
+    /// meshes once, and the bounds pass reads them for the shapes. Whether the file's notes
+    /// have been passed on yet (only the shapes pass passes them on, so they keep their order).
+    meshes: HashMap<(PathBuf, u32), (Rc<Mesh>, bool)>,
     notes: Vec<String>,
+    /// Whether the scene is anchored.
+    anchor_policy: AnchorPolicy,
+    /// The scene's anchor ([`crate::scene::anchor`]), subtracted from every world position;
+    /// chosen before any shape is read.
+    anchor: DVec3,
 }
 
 impl<'n> Interp<'n> {
@@ -263,6 +295,11 @@ impl<'n> Interp<'n> {
         let mut shapes = Vec::new();
         let mut primitives = Vec::new();
         let mut prim_shape = Vec::new();
+
+        // The anchor comes first: every shape, light and the camera are read relative to it.
+        if self.anchor_policy == AnchorPolicy::Auto {
+            self.anchor = anchor::choose(&shapes::scene_bounds(self, root));
+        }
 
         for child in &root.children {
             let node = match child {
@@ -399,7 +436,17 @@ impl<'n> Interp<'n> {
                 .environment
                 .map_or(Background::Constant(Vec3::ZERO), |(b, _)| b),
             notes: std::mem::take(&mut self.notes),
+            anchor: self.anchor,
         })
+    }
+
+    /// `m` followed by the move to local coordinates (`−anchor`, in f64).
+    fn local_from(&self, m: DMat4) -> DMat4 {
+        if self.anchor == DVec3::ZERO {
+            m
+        } else {
+            tf::translate(-self.anchor) * m
+        }
     }
 
     /// Refuses any child element of a plugin that holds none.
@@ -504,21 +551,26 @@ impl<'n> Interp<'n> {
     }
 
     /// The mesh at `path` (shape `index` of it), read by `read` the first time it is asked for.
+    /// Its notes are passed on the first time a shape (not the bounds pass, `note = false`)
+    /// asks for it.
     fn mesh(
         &mut self,
         path: &Path,
         index: u32,
+        note: bool,
         read: impl FnOnce() -> std::result::Result<Mesh, MeshError>,
     ) -> std::result::Result<Rc<Mesh>, MeshError> {
         let key = (path.to_path_buf(), index);
-        if let Some(m) = self.meshes.get(&key) {
-            return Ok(Rc::clone(m));
+        let (mesh, noted) = match self.meshes.get(&key) {
+            Some((m, noted)) => (Rc::clone(m), *noted),
+            None => (Rc::new(read()?), false),
+        };
+        if note && !noted {
+            for n in &mesh.notes {
+                self.notes.push(format!("{}: {n}", path.display()));
+            }
         }
-        let mesh = Rc::new(read()?);
-        for note in &mesh.notes {
-            self.notes.push(format!("{}: {note}", path.display()));
-        }
-        self.meshes.insert(key, Rc::clone(&mesh));
+        self.meshes.insert(key, (Rc::clone(&mesh), noted || note));
         Ok(mesh)
     }
 

@@ -251,8 +251,9 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
         "shutter_close",
     ])?;
 
+    // In local coordinates (`crate::scene::anchor`), rounded to f32 once.
     let camera = Camera::new(
-        Affine3A::from_mat4(to_world.as_mat4()),
+        Affine3A::from_mat4(ld.local_from(to_world).as_mat4()),
         width,
         height,
         x_fov as f32,

@@ -71,6 +71,7 @@ use super::defaults;
 use super::props::Props;
 use super::syntax::{Child, Node, Prop, error};
 use super::{EMITTER_TYPES, Interp, Result, tf};
+use crate::scene::anchor::Bounds;
 use crate::scene::error::SceneErrorKind as Kind;
 use crate::scene::mesh::{Mesh, MeshError, ply, serialized};
 use crate::scene::obj::angle_weighted_normals;
@@ -84,24 +85,26 @@ use crate::shape::{Primitive, Sphere, Triangle};
 pub(super) struct ShapeInput<'n> {
     pub(super) node: &'n Node,
     pub(super) props: Props<'n>,
+    /// As read, for errors; the plugins build from [`ShapeInput::matrix`].
     pub(super) to_world: Option<(DMat4, &'n Prop)>,
-    /// The `instance`'s `to_world` for a shape of a `shapegroup` (identity otherwise), applied
-    /// after the shape's own.
+    /// The shape's own transform: its `to_world` (identity if not given), followed by the move
+    /// to local coordinates (`−anchor`) for a shape at scene level.
+    pub(super) own: DMat4,
+    /// For a shape of a `shapegroup`, the `instance`'s `to_world` followed by the move to local
+    /// coordinates, applied after the shape's own; identity at scene level.
     pub(super) world_from_group: DMat4,
 }
 
 impl ShapeInput<'_> {
-    /// The object-to-world transform (identity if not given), instance included.
+    /// The object-to-local transform, instance and anchor included: what every plugin builds
+    /// its primitives from.
     fn matrix(&self) -> DMat4 {
-        self.world_from_group * self.to_world.map_or(DMat4::IDENTITY, |(m, _)| m)
+        self.world_from_group * self.own
     }
 
-    /// The shape's own `to_world` and the instance's, apart.
+    /// The shape's own transform and the instance's, apart (the anchor in the outer one).
     fn matrices(&self) -> (&DMat4, &DMat4) {
-        (
-            self.to_world.as_ref().map_or(&DMat4::IDENTITY, |(m, _)| m),
-            &self.world_from_group,
-        )
+        (&self.own, &self.world_from_group)
     }
 }
 
@@ -230,11 +233,19 @@ pub(super) fn shape<'n>(
     let mut props = Props::new(ld.file, node);
     let flip_normals = props.get_or("flip_normals", defaults::FLIP_NORMALS)?;
     let to_world = props.get::<DMat4>("to_world")?;
-    let world_from_group = placement.map_or(DMat4::IDENTITY, |p| p.world_from_group);
+    let own = to_world.map_or(DMat4::IDENTITY, |(m, _)| m);
+    // The anchor (`crate::scene::anchor`) is the last transform: after the shape's own at
+    // scene level, after the instance's for a group member (whose missing vertex normals are
+    // computed in group space, which the anchor must not move).
+    let (own, world_from_group) = match placement {
+        None => (ld.local_from(own), DMat4::IDENTITY),
+        Some(p) => (own, ld.local_from(p.world_from_group)),
+    };
     let mut geometry = ld.shape_plugin(ShapeInput {
         node,
         props,
         to_world,
+        own,
         world_from_group,
     })?;
     if tf::linear(&world_from_group).determinant() < 0.0 {
@@ -488,7 +499,7 @@ pub(super) fn ply(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
     ])?;
     let path = mesh_path(ld, filename, fprop)?;
     let mesh = ld
-        .mesh(&path, 0, || ply::read_ply_file(&path))
+        .mesh(&path, 0, true, || ply::read_ply_file(&path))
         .map_err(|e| mesh_error(ld, fprop, &path, &e))?;
     bake_mesh(
         ld,
@@ -527,7 +538,7 @@ pub(super) fn serialized(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Resu
     ])?;
     let path = mesh_path(ld, filename, fprop)?;
     let mesh = ld
-        .mesh(&path, index, || {
+        .mesh(&path, index, true, || {
             serialized::read_serialized_file(&path, index).map(|s| s.mesh)
         })
         .map_err(|e| mesh_error(ld, fprop, &path, &e))?;
@@ -782,4 +793,100 @@ pub(super) fn instance_of<'n>(ld: &Interp<'n>, node: &'n Node) -> Result<(&'n No
         }
     };
     Ok((group, to_world))
+}
+
+// ---------------------------------------------------------------------------------------------
+// The bounds pass: where the scene's geometry lies, in f64, before any shape is built, for the
+// anchor (`crate::scene::anchor`). Best effort: a shape this pass cannot read adds nothing (the
+// shapes pass then reports what is wrong with it); the bounds need not be tight, only near the
+// geometry.
+
+/// The f64 world bounds of every shape the scene renders (instances through their groups).
+pub(super) fn scene_bounds<'n>(ld: &mut Interp<'n>, root: &'n Node) -> Bounds {
+    let mut bounds = Bounds::EMPTY;
+    for child in &root.children {
+        let Child::Object(node) = child else { continue };
+        if node.tag != "shape" || node.plugin == "shapegroup" {
+            continue;
+        }
+        if node.plugin == "instance" {
+            let Ok((group, world_from_group)) = instance_of(ld, node) else {
+                continue;
+            };
+            for c in &group.children {
+                if let Ok(member) = ld.resolve(c) {
+                    bounds.union(&shape_bounds(ld, member, &world_from_group));
+                }
+            }
+        } else {
+            bounds.union(&shape_bounds(ld, node, &DMat4::IDENTITY));
+        }
+    }
+    bounds
+}
+
+/// The world bounds of one shape: a mesh's vertices (the file's bounding box, mapped), a
+/// sphere's box, and for every other plugin its `to_world` applied to `[−1, 1]³`, where
+/// Mitsuba's analytic shapes (rectangle, cube, disk, cylinder) lie in object space.
+fn shape_bounds<'n>(ld: &mut Interp<'n>, node: &'n Node, world_from_group: &DMat4) -> Bounds {
+    let mut props = Props::new(ld.file, node);
+    let own = match props.get::<DMat4>("to_world") {
+        Ok(m) => m.map_or(DMat4::IDENTITY, |(m, _)| m),
+        Err(_) => return Bounds::EMPTY,
+    };
+    let m = *world_from_group * own;
+    let unit = Bounds {
+        lo: DVec3::NEG_ONE,
+        hi: DVec3::ONE,
+    };
+    let file = |props: &mut Props<'n>| -> Option<PathBuf> {
+        let (name, _) = props.get::<&str>("filename").ok()??;
+        let path = ld.resolver.resolve(Path::new(name));
+        path.is_file().then_some(path)
+    };
+    let object = match node.plugin.as_str() {
+        "sphere" => {
+            let c = props
+                .get_or::<DVec3>("center", defaults::SPHERE_CENTER)
+                .unwrap_or(DVec3::ZERO);
+            let r = props
+                .get_or::<f64>("radius", defaults::SPHERE_RADIUS)
+                .unwrap_or(1.0);
+            unit.transformed(&(tf::translate(c) * tf::scale(DVec3::splat(r))))
+        }
+        "obj" => match file(&mut props) {
+            Some(path) => crate::scene::obj::position_bounds(&path),
+            None => Bounds::EMPTY,
+        },
+        "ply" | "serialized" => {
+            let Some(path) = file(&mut props) else {
+                return Bounds::EMPTY;
+            };
+            let index = if node.plugin == "ply" {
+                0
+            } else {
+                match props.get::<i64>("shape_index") {
+                    Ok(None) => defaults::SERIALIZED_SHAPE_INDEX,
+                    Ok(Some((i, _))) => match u32::try_from(i) {
+                        Ok(i) => i,
+                        Err(_) => return Bounds::EMPTY,
+                    },
+                    Err(_) => return Bounds::EMPTY,
+                }
+            };
+            let read = ld.mesh(&path, index, false, || {
+                if index == 0 && node.plugin == "ply" {
+                    ply::read_ply_file(&path)
+                } else {
+                    serialized::read_serialized_file(&path, index).map(|s| s.mesh)
+                }
+            });
+            match read {
+                Ok(mesh) => Bounds::of(mesh.positions.iter().map(|p| DVec3::from_array(*p))),
+                Err(_) => Bounds::EMPTY,
+            }
+        }
+        _ => unit,
+    };
+    object.transformed(&m)
 }
