@@ -3,26 +3,37 @@
 Three parts, written to validation/report/atlas/ (tables as CSV and JSON, PNG plots, an HTML
 page, and ``atlas.json`` with a one-line finding per method):
 
-1. **Scale and translation sweep.** The seed room and the glass-torus mesh scene are scaled
-   about the origin by s = 10^k (k = -4 ... 6) and, at s = 1, translated by 10^j (j = 0 ... 5)
-   along a fixed oblique unit direction. Every position (camera origin and target, sphere
+1. **Scale and translation sweep.** The seed room, the glass-torus mesh scene and the small
+   room (a few metres) are scaled about the origin by s = 10^k (k = -4 ... 6) and, at s = 1,
+   translated by 10^j (j = 0 ... 7) along a fixed oblique unit direction, and to UTM-like
+   coordinates (easting 5e5, northing 5e6). Every position (camera origin and target, sphere
    centres, point lights) is moved, radii and near/far clip distances are scaled, shapes'
    ``to_world`` gets ``<scale>`` and ``<translate>`` appended (they compose in document order,
    each after the previous), and point light intensities are multiplied by s^2, so in exact
    arithmetic every transformed image equals the untransformed one. The reference is refray's
    default render of the untransformed scene (the image the validation suite checks against
-   Mitsuba). Each transformed scene is rendered with the default methods and with variants
-   that each change one method; a pixel is wrong where any channel has
+   Mitsuba). Each transformed scene is rendered with the default methods and with variants:
+   ``f32 world coordinates`` (``--anchor off``: every position rounded to f32 where it lies,
+   as f32 renderers hold a scene, and as refray did before it anchored scenes), and the
+   classic methods, each changing one method from that one: they run in f32 world coordinates
+   too, so that they keep measuring what they are known for (a fixed offset's acne far from the
+   origin, a scene-relative offset's failure under translation). The **Mitsuba** column renders
+   the same translated scenes with Mitsuba 3 (``llvm_ad_rgb``, the validation's Whitted
+   integrator, its own offsets) and judges them against Mitsuba's untranslated render by the
+   same rule. A pixel is wrong where any channel has
    |delta| > 1e-2 * ref + 1e-3 * S (S = the reference's bright level, ``compare.image_scale``,
    as in the validation's tolerances), *darker* (acne,
    lost light: self-shadowing, missing hits) or *brighter* (leaks: light or background seen
-   through geometry) by the sign of its worst channel; RMSE is relative to S.
+   through geometry) by the sign of its worst channel; RMSE is relative to S. Also counted:
+   pixels off by more than 1e-3 relative (any channel, no absolute floor), the translation
+   goal's metric (at most 0.2 % of pixels).
 2. **Watertightness.** ``examples/watertight.rs`` shoots rays from inside closed meshes at
    several scales and translations and counts those that escape, per triangle test.
 3. **Fresnel.** ``fresnel_curves.py`` (Schlick vs exact, checked against Mitsuba).
 
 Usage:  .venv/bin/python validation/atlas.py [--quick] [--replot]
-(2 to 3.5 minutes on 2 cores, depending on load; --quick 15 to 20 seconds)
+(5 to 8 minutes on 2 cores, depending on load; --quick about 1.5 minutes, of which Mitsuba,
+at four translations, about half)
 Needs ``cargo build --release`` first (the script renders with target/release/refray).
 """
 
@@ -52,21 +63,30 @@ REPO = reference.REPO
 OUT = REPO / "validation" / "report" / "atlas"
 WORK = REPO / "validation" / "out" / "atlas"
 REFRAY = reference.DEFAULT_REFRAY
-SCENES = ("seed-room", "glass-torus")
+SCENES = ("seed-room", "glass-torus", "small-room")
 # A unit vector in f64 (0.48² + 0.6² + 0.64² = 1), oblique to every axis.
 DIRECTION = np.array([0.48, 0.6, 0.64])
 SCALE_EXPONENTS = list(range(-4, 7))
-TRANSLATION_EXPONENTS = list(range(0, 6))
-# (label, refray arguments): each changes one method from the defaults.
+TRANSLATION_EXPONENTS = list(range(0, 8))
+# UTM-like coordinates: easting 5e5, northing 5e6 (x, y), as GIS and radio scenes come.
+UTM = np.array([5e5, 5e6, 0.0])
+# (label, refray arguments). The classic methods change one method from "f32 world
+# coordinates" (refray's methods without the anchor), where they are known to fail.
+WORLD = ("--anchor", "off")
 VARIANTS = (
     ("default", ()),
-    ("fixed offset 1e-3", ("--offset", "fixed")),
-    ("scene offset 1e-3", ("--offset", "scene:1e-3")),
-    ("scene offset 1e-5", ("--offset", "scene:1e-5")),
-    ("quadratic sphere", ("--sphere", "quadratic")),
-    ("Möller–Trumbore", ("--triangle", "moller-trumbore")),
+    ("f32 world coordinates", WORLD),
+    ("fixed offset 1e-3", (*WORLD, "--offset", "fixed")),
+    ("scene offset 1e-3", (*WORLD, "--offset", "scene:1e-3")),
+    ("scene offset 1e-5", (*WORLD, "--offset", "scene:1e-5")),
+    ("quadratic sphere", (*WORLD, "--sphere", "quadratic")),
+    ("Möller–Trumbore", (*WORLD, "--triangle", "moller-trumbore")),
 )
+MITSUBA = "Mitsuba 3"
+# Translations Mitsuba renders in --quick (all of them otherwise); "utm" is always included.
+MITSUBA_QUICK_EXPONENTS = (0, 3, 5, 7)
 REL_TOL, ABS_TOL = 1e-2, 1e-3
+GOAL_REL, GOAL_PERCENT = 1e-3, 0.2  # translation goal: <= 0.2 % of pixels beyond 1e-3 relative
 BREAK_PERCENT = 1.0  # a variant "breaks" at a setting where more pixels than this are wrong
 
 
@@ -253,7 +273,12 @@ def settings() -> list[dict]:
     out = [{"sweep": "scale", "exponent": k, "scale": 10.0**k, "distance": 0.0,
             "name": f"s1e{k}"} for k in SCALE_EXPONENTS]
     out += [{"sweep": "translation", "exponent": j, "scale": 1.0, "distance": 10.0**j,
-             "name": f"t1e{j}"} for j in TRANSLATION_EXPONENTS]
+             "t": list(DIRECTION * 10.0**j), "name": f"t1e{j}"} for j in TRANSLATION_EXPONENTS]
+    out += [{"sweep": "utm", "exponent": round(float(np.log10(np.linalg.norm(UTM))), 2),
+             "scale": 1.0, "distance": float(np.linalg.norm(UTM)), "t": list(UTM),
+             "name": "utm"}]
+    for st in out:
+        st.setdefault("t", [0.0, 0.0, 0.0])
     return out
 
 
@@ -275,7 +300,9 @@ def judge(img: np.ndarray, ref: np.ndarray, s: float) -> dict:
     wrong = (ratio > 1).any(-1) | ~finite
     worst = np.take_along_axis(d, ratio.argmax(-1)[..., None], -1)[..., 0]
     n = wrong.size
+    goal_off = (np.abs(d) > GOAL_REL * np.abs(ref)).any(-1) | ~finite
     return {"wrong_pct": 100 * wrong.sum() / n,
+            "off_1e3_pct": 100 * goal_off.sum() / n,
             "darker_pct": 100 * (wrong & (worst < 0)).sum() / n,
             "brighter_pct": 100 * (wrong & (worst > 0)).sum() / n,
             "nonfinite_px": int((~finite).sum()),
@@ -295,6 +322,35 @@ def wrong_map(img: np.ndarray, ref: np.ndarray, s: float) -> np.ndarray:
     return out
 
 
+def mitsuba_render(scene: Path, size: tuple, spp: int) -> np.ndarray:
+    """Mitsuba 3's render of ``scene`` (its film and sampler, the validation's Whitted
+    integrator, its own ray offsets)."""
+    params = {"spp": spp, "width": size[0], "height": size[1]}
+    return reference.render_mitsuba_film(reference.load_mitsuba(scene, params))
+
+
+def mitsuba_sweep(size, spp, quick: bool) -> list[dict]:
+    """Mitsuba on the translated scenes, each against Mitsuba's untranslated render."""
+    import mitsuba_whitted as mw
+    mw.select_variant()
+    rows = []
+    for scene in SCENES:
+        absolute = WORK / scene / "t1e0" / "absolute.xml"
+        ref = mitsuba_render(absolute, size, spp)
+        s = compare.image_scale(ref)
+        for st in settings():
+            if st["sweep"] == "scale" or (quick and st["sweep"] == "translation"
+                                          and st["exponent"] not in MITSUBA_QUICK_EXPONENTS):
+                continue
+            t0 = time.perf_counter()
+            img = mitsuba_render(WORK / scene / st["name"] / "scene.xml", size, spp)
+            rows.append({"scene": scene, **st, "variant": MITSUBA, **judge(img, ref, s),
+                         "seconds": round(time.perf_counter() - t0, 3)})
+            print(f"{scene} {st['name']}: Mitsuba {rows[-1]['wrong_pct']:.2f}% "
+                  f"({rows[-1]['off_1e3_pct']:.2f}% beyond 1e-3)", flush=True)
+    return rows
+
+
 def sweep(size, spp) -> list[dict]:
     rows = []
     for scene in SCENES:
@@ -307,11 +363,11 @@ def sweep(size, spp) -> list[dict]:
             xml = WORK / scene / st["name"] / "scene.xml"
             absolute = WORK / scene / st["name"] / "absolute.xml"
             transformed_scene(src, absolute, 1.0, np.zeros(3))
-            transformed_scene(absolute, xml, st["scale"], DIRECTION * st["distance"])
+            transformed_scene(absolute, xml, st["scale"], np.array(st["t"]))
             qref = None
             if st["distance"] > 0:
                 qxml = WORK / scene / st["name"] / "quantized" / "scene.xml"
-                quantized_scene(absolute, qxml, DIRECTION * st["distance"])
+                quantized_scene(absolute, qxml, np.array(st["t"]))
                 render(qxml, qxml.with_suffix(".exr"), size, spp)
                 qref = read_exr(qxml.with_suffix(".exr"))
                 input_effect = judge(qref, ref, s)
@@ -445,6 +501,8 @@ def findings(rows: list[dict], census: list[dict]) -> dict:
                 bits[0] = f"> {BREAK_PERCENT:g} % more wrong pixels than the default at " + bits[0]
             parts.append(f"{scene}: " + "; ".join(bits))
         out[label] = f"{label}: " + " | ".join(parts)
+    for label in ("default", "f32 world coordinates", MITSUBA):
+        out[f"goal: {label}"] = goal_line(rows, label)
     if census:
         def per_million(key, aim=None):
             sel = [r for r in census if (aim is None or r["aim"] == aim)]
@@ -469,6 +527,32 @@ def findings(rows: list[dict], census: list[dict]) -> dict:
     return out
 
 
+def goal_line(rows: list[dict], label: str) -> str:
+    """Where ``label`` meets the translation goal (at most GOAL_PERCENT % of pixels beyond
+    GOAL_REL relative), per scene: the largest translation it holds to and the UTM point."""
+    parts = []
+    for scene in SCENES:
+        sel = sorted((r for r in rows if r["scene"] == scene and r["variant"] == label
+                      and r["sweep"] == "translation"), key=lambda r: r["exponent"])
+        utm = next((r for r in rows if r["scene"] == scene and r["variant"] == label
+                    and r["sweep"] == "utm"), None)
+        if not sel:
+            continue
+        bad = [r for r in sel if r["off_1e3_pct"] > GOAL_PERCENT]
+        if not bad:
+            where = (f"within it up to 1e{sel[-1]['exponent']} (at most "
+                     f"{max(r['off_1e3_pct'] for r in sel):.2f} %)")
+        else:
+            where = (f"beyond it from 1e{bad[0]['exponent']} ({bad[0]['off_1e3_pct']:.1f} %; "
+                     + ", ".join(f"1e{r['exponent']}: {r['off_1e3_pct']:.1f} %" for r in bad[1:])
+                     + ")").replace("; )", ")")
+        if utm is not None:
+            where += f"; UTM (5e5, 5e6, 0): {utm['off_1e3_pct']:.2f} %"
+        parts.append(f"{scene}: {where}")
+    return (f"{label}, translated (goal: ≤ {GOAL_PERCENT:g} % of pixels beyond "
+            f"{GOAL_REL:g} relative of its own untranslated image): " + " | ".join(parts))
+
+
 # ---------------------------------------------------------------------------------------------
 # Plots and pages
 
@@ -476,7 +560,7 @@ def plot_sweeps(rows: list[dict], path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(2, 2, figsize=(12, 7.5), sharey=True)
+    fig, axes = plt.subplots(2, len(SCENES), figsize=(6 * len(SCENES), 7.5), sharey=True)
     for col, scene in enumerate(SCENES):
         for row, (sw, xlabel) in enumerate((("scale", "log10 scale factor s"),
                                             ("translation", "log10 translation distance"))):
@@ -485,15 +569,30 @@ def plot_sweeps(rows: list[dict], path: Path) -> None:
                 sel = [r for r in rows if r["scene"] == scene and r["variant"] == label
                        and r["sweep"] == sw]
                 ax.plot([r["exponent"] for r in sel], [r["wrong_pct"] for r in sel],
-                        marker="os^v<>"[i], lw=2.5 if label == "default" else 1.2,
+                        marker="os^v<>ph"[i], lw=2.5 if label == "default" else 1.2,
                         color="k" if label == "default" else None, label=label,
                         ms=4, alpha=0.9, zorder=5 if label == "default" else 2)
             if sw == "translation":
+                sel = [r for r in rows if r["scene"] == scene and r["variant"] == MITSUBA
+                       and r["sweep"] == sw]
+                if sel:
+                    ax.plot([r["exponent"] for r in sel], [r["wrong_pct"] for r in sel],
+                            color="crimson", lw=2, ls="-.", marker="D", ms=4, label=MITSUBA)
+                for label, color, marker in (("default", "k", "*"),
+                                             ("f32 world coordinates", "C0", "*"),
+                                             (MITSUBA, "crimson", "*")):
+                    u = [r for r in rows if r["scene"] == scene and r["variant"] == label
+                         and r["sweep"] == "utm"]
+                    if u:
+                        ax.plot([u[0]["exponent"]], [u[0]["wrong_pct"]], marker=marker, ms=11,
+                                color=color, ls="none", mec="w",
+                                label=f"{label} at UTM (5e5, 5e6, 0)")
                 sel = [r for r in rows if r["scene"] == scene and r["variant"] == "default"
                        and r["sweep"] == sw and "quantized_input_wrong_pct" in r]
                 ax.plot([r["exponent"] for r in sel],
                         [r["quantized_input_wrong_pct"] for r in sel], color="grey", ls="--",
-                        lw=1.5, label="the f32-rounded input alone (rendered at the origin)")
+                        lw=1.5, label="the input rounded to f32 in world coordinates alone "
+                                      "(rendered at the origin)")
             ax.set_yscale("symlog", linthresh=0.1)
             ax.set_ylim(0, 100)
             ax.axhline(BREAK_PERCENT, color="grey", lw=0.6, ls=":")
@@ -502,7 +601,7 @@ def plot_sweeps(rows: list[dict], path: Path) -> None:
             ax.set_ylabel("wrong pixels (%)")
             ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
-    axes[1, 1].legend(fontsize=8)
+    axes[1, -1].legend(fontsize=7)
     fig.suptitle("Stability atlas: pixels off the untransformed reference by > 1 % "
                  "(+1e-3 of the bright level)", fontsize=11)
     fig.tight_layout()
@@ -557,6 +656,7 @@ def plot_strip(rows: list[dict], path: Path) -> list[dict]:
         if p["variant"] == "default" and "quantized_input_wrong_pct" in p:
             qimg = read_exr(WORK / p["scene"] / p["name"] / "quantized" / "scene.exr")
         where = (f"scale 1e{p['exponent']}" if p["sweep"] == "scale"
+                 else "at UTM (5e5, 5e6, 0)" if p["sweep"] == "utm"
                  else f"translated 1e{p['exponent']}")
         panels = ((srgb(ref * show), f"{p['scene']}: reference"),
                   (srgb(img * show), f"{p['variant']}, {where}: {p['wrong_pct']:.1f} %"),
@@ -617,7 +717,7 @@ def plot_watertight(census: list[dict], path: Path) -> None:
 
 def write_tables(rows, census) -> None:
     keys = ["scene", "sweep", "exponent", "scale", "distance", "variant", "wrong_pct",
-            "darker_pct", "brighter_pct", "nonfinite_px", "rmse_rel", "seconds"]
+            "darker_pct", "brighter_pct", "off_1e3_pct", "nonfinite_px", "rmse_rel", "seconds"]
     with open(OUT / "sweep.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(keys)
@@ -631,28 +731,37 @@ def write_tables(rows, census) -> None:
 
 
 def sweep_table_html(rows: list[dict], scene: str, sweep_name: str) -> str:
-    sel = [r for r in rows if r["scene"] == scene and r["sweep"] == sweep_name]
-    exps = list(dict.fromkeys(r["exponent"] for r in sel))
-    head = "".join(f"<th>1e{k}</th>" for k in exps)
+    sweeps = ("translation", "utm") if sweep_name == "translation" else (sweep_name,)
+    sel = [r for r in rows if r["scene"] == scene and r["sweep"] in sweeps]
+    exps = list(dict.fromkeys(r["name"] for r in sel if r["variant"] == "default"))
+    head = "".join(f"<th>{k[1:] if k != 'utm' else 'UTM'}</th>" for k in exps)
     out = [f"<h3>{scene}: {sweep_name}</h3><p>wrong pixels % (darker / brighter); for "
            "translations also against the scene as f32 holds it once translated (moved back "
            "to the origin and rendered with the default methods), and that scene's own "
-           "difference from the exact one</p>"
+           "difference from the exact one; in brackets, pixels beyond 1e-3 relative (the "
+           "translation goal: at most 0.2 %)</p>"
            f"<table><tr><th>variant</th>{head}</tr>"]
-    for label, _ in VARIANTS:
+    labels = [label for label, _ in VARIANTS] + (
+        [MITSUBA] if any(r["variant"] == MITSUBA for r in sel) else [])
+    for label in labels:
         cells = []
         for k in exps:
-            r = next(r for r in sel if r["variant"] == label and r["exponent"] == k)
+            r = next((r for r in sel if r["variant"] == label and r["name"] == k), None)
+            if r is None:
+                cells.append("<td>–</td>")
+                continue
             style = " style='background:#fdd'" if r["wrong_pct"] > BREAK_PERCENT else ""
             vs_q = (f"<br><small>vs f32 input {r['vs_quantized_wrong_pct']:.2f}</small>"
                     if "vs_quantized_wrong_pct" in r else "")
+            goal = (f"<br><small>[{r['off_1e3_pct']:.2f}]</small>" if sweep_name ==
+                    "translation" and "off_1e3_pct" in r else "")
             cells.append(f"<td{style}>{r['wrong_pct']:.2f}<br><small>{r['darker_pct']:.2f} / "
-                         f"{r['brighter_pct']:.2f}</small>{vs_q}</td>")
+                         f"{r['brighter_pct']:.2f}</small>{vs_q}{goal}</td>")
         out.append(f"<tr><td>{html.escape(label)}</td>{''.join(cells)}</tr>")
     if sweep_name == "translation":
         cells = "".join(
             f"<td>{r.get('quantized_input_wrong_pct', 0.0):.2f}</td>"
-            for k in exps for r in sel if r["variant"] == "default" and r["exponent"] == k)
+            for k in exps for r in sel if r["variant"] == "default" and r["name"] == k)
         out.append(f"<tr><td>f32-rounded input alone</td>{cells}</tr>")
     out.append("</table>")
     return "\n".join(out)
@@ -694,6 +803,8 @@ def main(argv=None) -> int:
                     help="smaller images and fewer watertightness rays (about 20 seconds)")
     ap.add_argument("--no-watertight", action="store_true")
     ap.add_argument("--no-fresnel", action="store_true")
+    ap.add_argument("--no-mitsuba", action="store_true",
+                    help="skip the Mitsuba column (Mitsuba rendering the translated scenes)")
     ap.add_argument("--replot", action="store_true",
                     help="redo tables, plots and findings from the last run's atlas.json")
     a = ap.parse_args(argv)
@@ -714,6 +825,9 @@ def main(argv=None) -> int:
     else:
         rows = sweep(size, spp)
         parts = {"sweep": time.perf_counter() - t0}
+        if not a.no_mitsuba:
+            rows += mitsuba_sweep(size, spp, a.quick)
+            parts["mitsuba"] = time.perf_counter() - t0 - sum(parts.values())
         census = [] if a.no_watertight else watertight(rays)
         parts["watertight"] = time.perf_counter() - t0 - sum(parts.values())
         fresnel_ok = None
@@ -740,7 +854,8 @@ def main(argv=None) -> int:
         "quick": a.quick, "width": size[0], "height": size[1], "spp": spp,
         "watertight_rays_per_placement": rays if census else 0,
         "method": (f"{len(SCENES)} scenes at {size[0]}×{size[1]}, {spp} spp, scaled by 1e-4 … "
-                   f"1e6 and translated by 1e0 … 1e5 along (0.48, 0.6, 0.64); reference: the "
+                   f"1e6 and translated by 1e0 … 1e7 along (0.48, 0.6, 0.64) and to UTM-like "
+                   f"(5e5, 5e6, 0); reference: the "
                    f"default render of the untransformed scene; a pixel is wrong where any "
                    f"channel is off by more than {REL_TOL:g}·ref + {ABS_TOL:g}·S (S = the "
                    f"reference's bright level, its {compare.BRIGHT_PERCENTILE:g}th percentile of the "

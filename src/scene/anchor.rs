@@ -11,9 +11,10 @@
 //! `to_world` it is given ([`crate::scene::xml`] applies `−A` to it).
 //!
 //! The rule ([`choose`]), with `c` the centre of the bounds and `D` their diagonal:
-//! - `A = 0` when every `|c_i| ≤ D`: the scene is near the origin relative to its extent, f32
-//!   world coordinates are at most about 1.5 × coarser than local ones would be, and the scene
-//!   keeps the bits it has always rendered with;
+//! - `A = 0` when every `|c_i| ≤ 4 D`: the scene is near the origin relative to its extent,
+//!   f32 world coordinates are at most about 5 × coarser than local ones would be (as coarse
+//!   as in any f32 renderer, and as refray's have always been), and the scene keeps the bits
+//!   it has always rendered with;
 //! - otherwise `A_i = g · round(c_i / g)` with `g` the power of two `≥ D`: within `g/2` of the
 //!   centre (local coordinates stay within about `1.5 D` of the local origin), and on a grid,
 //!   so that a scene translated by a multiple of `g` gets the anchor moved by exactly that
@@ -103,6 +104,10 @@ impl Bounds {
     }
 }
 
+/// A scene whose centre lies within this many diagonals of the origin (on every axis) is not
+/// anchored.
+pub const NEAR: f64 = 4.0;
+
 /// The anchor for geometry with these bounds (module doc): zero near the origin, else the
 /// centre rounded to a power-of-two grid at least as coarse as the diagonal.
 #[must_use]
@@ -112,7 +117,9 @@ pub fn choose(bounds: &Bounds) -> DVec3 {
     }
     let centre = 0.5 * bounds.lo + 0.5 * bounds.hi;
     let diagonal = (bounds.hi - bounds.lo).length();
-    if !(centre.is_finite() && diagonal.is_finite()) || centre.abs().max_element() <= diagonal {
+    if !(centre.is_finite() && diagonal.is_finite())
+        || centre.abs().max_element() <= NEAR * diagonal
+    {
         return DVec3::ZERO;
     }
     // A point (zero diagonal) far out: anchor at the point itself, rounded to its own ulp grid.
@@ -139,8 +146,9 @@ mod tests {
     fn near_the_origin_keeps_world_coordinates() {
         assert_eq!(choose(&Bounds::EMPTY), DVec3::ZERO);
         assert_eq!(choose(&boxed([-1.0; 3], [1.0; 3])), DVec3::ZERO);
-        // Not enclosing the origin, but within a diagonal of it.
-        assert_eq!(choose(&boxed([1.0, 0.0, 0.0], [3.0, 1.0, 1.0])), DVec3::ZERO);
+        // Not enclosing the origin, but within four diagonals of it (diagonal √6).
+        assert_eq!(choose(&boxed([8.0, 0.0, 0.0], [10.0, 1.0, 1.0])), DVec3::ZERO);
+        assert_ne!(choose(&boxed([10.0, 0.0, 0.0], [12.0, 1.0, 1.0])), DVec3::ZERO);
     }
 
     #[test]
