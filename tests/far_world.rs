@@ -511,8 +511,13 @@ const TRANSLATIONS: [[f64; 3]; 4] = [
 ];
 
 /// The fraction of pixels of `scene` translated by `t` off the untranslated render by more
-/// than 1e-3 relative, at 96 × 64 and one sample per pixel.
+/// than 1e-3 relative, at 96 × 64 and one sample per pixel (both through the BVH).
 fn image_error(scene: &str, t: DVec3, anchor: AnchorPolicy) -> f64 {
+    image_error_with(scene, t, anchor, AccelKind::Bvh)
+}
+
+/// [`image_error`] with the translated scene rendered through `accel`.
+fn image_error_with(scene: &str, t: DVec3, anchor: AnchorPolicy, accel_kind: AccelKind) -> f64 {
     let text = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("scenes")
@@ -526,12 +531,18 @@ fn image_error(scene: &str, t: DVec3, anchor: AnchorPolicy) -> f64 {
         progress: false,
         window: None,
     };
-    let image = |s: &Scene| {
-        let bvh = accel::build(AccelKind::Bvh, &s.primitives).unwrap();
-        render(s, bvh.as_ref(), &settings).unwrap().0
+    let image = |s: &Scene, kind: AccelKind| {
+        let acc = accel::build(kind, &s.primitives).unwrap();
+        render(s, acc.as_ref(), &settings).unwrap().0
     };
-    let reference = image(&load(&text, &defines, AnchorPolicy::Auto).unwrap());
-    let moved = image(&load(&translated(&text, t), &defines, anchor).unwrap());
+    let reference = image(
+        &load(&text, &defines, AnchorPolicy::Auto).unwrap(),
+        AccelKind::Bvh,
+    );
+    let moved = image(
+        &load(&translated(&text, t), &defines, anchor).unwrap(),
+        accel_kind,
+    );
     let m = compare(
         &moved,
         &reference,
@@ -563,4 +574,17 @@ fn translated_scenes_render_as_at_the_origin() {
 fn without_the_anchor_translated_scenes_break() {
     let f = image_error("small-room", DVec3::from_array(TRANSLATIONS[3]), AnchorPolicy::Off);
     assert!(f > 0.1, "only {:.2} % of pixels off", 100.0 * f);
+}
+
+/// Embree is given local coordinates too: far out it renders as the BVH does at the origin.
+#[cfg(feature = "embree")]
+#[test]
+fn embree_renders_translated_scenes_as_at_the_origin() {
+    for scene in ["glass-torus", "small-room"] {
+        let t = DVec3::from_array(TRANSLATIONS[3]);
+        let f = image_error_with(scene, t, AnchorPolicy::Auto, AccelKind::Embree);
+        assert!(f <= 0.002, "{scene} at {t} through Embree: {:.2} %", 100.0 * f);
+        let f = image_error_with(scene, t, AnchorPolicy::Off, AccelKind::Embree);
+        assert!(f > 0.1, "{scene} at {t} through Embree without the anchor: {:.2} %", 100.0 * f);
+    }
 }
