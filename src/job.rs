@@ -88,8 +88,12 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         xml::IntegratorPolicy::RequireWhitted
     };
     #[cfg_attr(not(feature = "mutations"), allow(unused_mut))]
-    let (mut scene, integrator_substitution) =
-        xml::load_file_anchored(&job.scene, &job.defines, policy, job.methods.anchor.policy())?;
+    let (mut scene, integrator_substitution) = xml::load_file_anchored(
+        &job.scene,
+        &job.defines,
+        policy,
+        job.methods.anchor.policy(),
+    )?;
     #[cfg(feature = "mutations")]
     if let Some(m) = job.methods.mutation {
         scene.filter = m.filter(scene.filter);

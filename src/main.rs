@@ -14,7 +14,8 @@ use refray::limits;
 #[cfg(feature = "mutations")]
 use refray::methods::Mutation;
 use refray::methods::{
-    AnchorMethod, FresnelMethod, Methods, OffsetMethod, PrimitiveMethods, SphereMethod, TriangleMethod,
+    AnchorMethod, FresnelMethod, Methods, OffsetMethod, PrimitiveMethods, SphereMethod,
+    TriangleMethod,
 };
 use refray::references::{self, ReferenceOptions};
 use refray::render::Window;

@@ -55,7 +55,11 @@ fn escape(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-fn child<'a, 'i>(n: roxmltree::Node<'a, 'i>, tag: &str, name: &str) -> Option<roxmltree::Node<'a, 'i>> {
+fn child<'a, 'i>(
+    n: roxmltree::Node<'a, 'i>,
+    tag: &str,
+    name: &str,
+) -> Option<roxmltree::Node<'a, 'i>> {
     n.children()
         .find(|c| c.has_tag_name(tag) && c.attribute("name") == Some(name))
 }
@@ -74,7 +78,9 @@ fn write(node: roxmltree::Node<'_, '_>, t: DVec3, out: &mut String) {
     let ptag = parent.map_or("", |p| p.tag_name().name());
     let moved_point = tag == "point"
         && ((ptag == "shape" && ptype == "sphere" && node.attribute("name") == Some("center"))
-            || (ptag == "emitter" && ptype == "point" && node.attribute("name") == Some("position")));
+            || (ptag == "emitter"
+                && ptype == "point"
+                && node.attribute("name") == Some("position")));
     if moved_point {
         let _ = write!(
             out,
@@ -238,12 +244,19 @@ fn positions(s: &Scene) -> Vec<Vec3> {
 /// The translation, log-uniform in magnitude up to 1e7, along a random direction; `grid`
 /// rounds it to a multiple of 64, where the anchor moves by exactly `t`.
 fn translation() -> impl Strategy<Value = (DVec3, bool)> {
-    (common::log_uniform(1.0, 1e7), common::unit_vector(), any::<bool>()).prop_map(
-        |(m, d, grid)| {
-            let t = d * m;
-            if grid { ((t / 64.0).round() * 64.0, true) } else { (t, false) }
-        },
+    (
+        common::log_uniform(1.0, 1e7),
+        common::unit_vector(),
+        any::<bool>(),
     )
+        .prop_map(|(m, d, grid)| {
+            let t = d * m;
+            if grid {
+                ((t / 64.0).round() * 64.0, true)
+            } else {
+                (t, false)
+            }
+        })
 }
 
 /// Checks (a) for one scene and translation; `Err` says what differs.
@@ -271,7 +284,9 @@ fn local_geometry_matches(text: &str, t: DVec3, anchor: AnchorPolicy) -> Result<
             ));
         }
         if r == DVec3::ZERO && a != b {
-            return Err(format!("t {t} on the anchor's grid: local {b} is not bit-identical to {a}"));
+            return Err(format!(
+                "t {t} on the anchor's grid: local {b} is not bit-identical to {a}"
+            ));
         }
         // Precision follows the scene's extent, not its distance: local coordinates stay small.
         if f64::from(b.abs().max_element()) > 4.0 * extent + 64.0 {
@@ -319,7 +334,10 @@ fn on_the_anchor_grid_local_geometry_is_bit_identical() {
         let u = load(text, &[], AnchorPolicy::Auto).unwrap();
         let moved = load(&translated(text, t), &[], AnchorPolicy::Auto).unwrap();
         assert_eq!(u.anchor, DVec3::ZERO);
-        assert_eq!(moved.anchor, t, "the anchor moves with a translation on its grid");
+        assert_eq!(
+            moved.anchor, t,
+            "the anchor moves with a translation on its grid"
+        );
         assert_eq!(positions(&u), positions(&moved), "t {t}");
     }
 }
@@ -372,7 +390,9 @@ fn rays_match(text: &str, t: DVec3, anchor: AnchorPolicy, exact: bool) -> Result
                         ));
                     }
                     if exact && u.anchor + t == moved.anchor && a != b {
-                        return Err(format!("t {t} on the grid, pixel ({i}, {j}): {a:?} vs {b:?}"));
+                        return Err(format!(
+                            "t {t} on the grid, pixel ({i}, {j}): {a:?} vs {b:?}"
+                        ));
                     }
                     spawn_is_clean(&moved, bt.as_ref(), &rt, &b)?;
                 }
@@ -382,7 +402,9 @@ fn rays_match(text: &str, t: DVec3, anchor: AnchorPolicy, exact: bool) -> Result
     }
     // Silhouettes may flip: a ray within rounding of an edge.
     if flips > 2 + hits / 50 {
-        return Err(format!("t {t}: {flips} rays hit other primitives ({hits} agreed)"));
+        return Err(format!(
+            "t {t}: {flips} rays hit other primitives ({hits} agreed)"
+        ));
     }
     Ok(())
 }
@@ -442,7 +464,9 @@ fn escapes_far_out(t: DVec3, anchor: AnchorPolicy, count: usize) -> usize {
     let mut ids = std::collections::HashMap::new();
     let (mut verts, mut faces) = (String::new(), String::new());
     for p in &local {
-        let Primitive::Triangle(tri) = p else { unreachable!() };
+        let Primitive::Triangle(tri) = p else {
+            unreachable!()
+        };
         let idx: Vec<usize> = tri
             .p
             .iter()
@@ -504,10 +528,10 @@ fn without_the_anchor_rays_escape_far_out() {
 // ---- Images -----------------------------------------------------------------------------------
 
 const TRANSLATIONS: [[f64; 3]; 4] = [
-    [480.0, 600.0, 640.0],       // 1e3 along (0.48, 0.6, 0.64), the atlas's direction
+    [480.0, 600.0, 640.0], // 1e3 along (0.48, 0.6, 0.64), the atlas's direction
     [48_000.0, 60_000.0, 64_000.0], // 1e5
-    [4.8e6, 6e6, 6.4e6],         // 1e7
-    [5e5, 5e6, 0.0],             // UTM-like easting, northing
+    [4.8e6, 6e6, 6.4e6],   // 1e7
+    [5e5, 5e6, 0.0],       // UTM-like easting, northing
 ];
 
 /// The fraction of pixels of `scene` translated by `t` off the untranslated render by more
@@ -572,7 +596,11 @@ fn translated_scenes_render_as_at_the_origin() {
 
 #[test]
 fn without_the_anchor_translated_scenes_break() {
-    let f = image_error("small-room", DVec3::from_array(TRANSLATIONS[3]), AnchorPolicy::Off);
+    let f = image_error(
+        "small-room",
+        DVec3::from_array(TRANSLATIONS[3]),
+        AnchorPolicy::Off,
+    );
     assert!(f > 0.1, "only {:.2} % of pixels off", 100.0 * f);
 }
 
@@ -583,8 +611,16 @@ fn embree_renders_translated_scenes_as_at_the_origin() {
     for scene in ["glass-torus", "small-room"] {
         let t = DVec3::from_array(TRANSLATIONS[3]);
         let f = image_error_with(scene, t, AnchorPolicy::Auto, AccelKind::Embree);
-        assert!(f <= 0.002, "{scene} at {t} through Embree: {:.2} %", 100.0 * f);
+        assert!(
+            f <= 0.002,
+            "{scene} at {t} through Embree: {:.2} %",
+            100.0 * f
+        );
         let f = image_error_with(scene, t, AnchorPolicy::Off, AccelKind::Embree);
-        assert!(f > 0.1, "{scene} at {t} through Embree without the anchor: {:.2} %", 100.0 * f);
+        assert!(
+            f > 0.1,
+            "{scene} at {t} through Embree without the anchor: {:.2} %",
+            100.0 * f
+        );
     }
 }

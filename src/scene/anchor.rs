@@ -147,8 +147,14 @@ mod tests {
         assert_eq!(choose(&Bounds::EMPTY), DVec3::ZERO);
         assert_eq!(choose(&boxed([-1.0; 3], [1.0; 3])), DVec3::ZERO);
         // Not enclosing the origin, but within four diagonals of it (diagonal √6).
-        assert_eq!(choose(&boxed([8.0, 0.0, 0.0], [10.0, 1.0, 1.0])), DVec3::ZERO);
-        assert_ne!(choose(&boxed([10.0, 0.0, 0.0], [12.0, 1.0, 1.0])), DVec3::ZERO);
+        assert_eq!(
+            choose(&boxed([8.0, 0.0, 0.0], [10.0, 1.0, 1.0])),
+            DVec3::ZERO
+        );
+        assert_ne!(
+            choose(&boxed([10.0, 0.0, 0.0], [12.0, 1.0, 1.0])),
+            DVec3::ZERO
+        );
     }
 
     #[test]

@@ -12,7 +12,9 @@
 //! - `resolver` says where relative file names point (`<path>`, the scene's directory);
 //! - one file per plugin family gives the elements their meaning: `integrator`, `sensor`
 //!   (with film, filter and sampler), `shapes`, `bsdfs`, `textures` and `emitters`;
-//! - this file is the driver: it loads a file or a string, walks the scene's top level,
+//! - this file is the driver: it loads a file or a string, chooses the scene's anchor from the
+//!   bounds of its geometry ([`crate::scene::anchor`]; every position is read relative to it,
+//!   [`Interp::local_from`]), walks the scene's top level,
 //!   resolves `id`s and `<ref>`s, and holds the **registration point** of each family — the
 //!   one `match` on the plugin type that dispatches to the family's function, next to the list
 //!   of supported types the errors name.

@@ -2,8 +2,11 @@
 //! `serialized`, and `shapegroup`/`instance`.
 //!
 //! [`shape`] reads what every shape has (its BSDF, `flip_normals`, `to_world`) and hands the
-//! rest to the plugin registered for its type, which bakes `to_world` into world-space
-//! primitives. Mitsuba 3.9.1 conventions followed (its plugins of the same names and their
+//! rest to the plugin registered for its type, which bakes its transform into primitives. That
+//! transform ends with the move to the scene's local coordinates (`−anchor`,
+//! [`crate::scene::anchor`]); a plugin builds from [`ShapeInput::matrix`] (or
+//! [`ShapeInput::matrices`]) and so joins the anchor without knowing of it. [`scene_bounds`]
+//! finds where the geometry lies, in f64, before any shape is built, for the anchor. Mitsuba 3.9.1 conventions followed (its plugins of the same names and their
 //! `Shape`/`Mesh` bases; defaults in [`defaults`]):
 //! - **BSDF**: at most one, inline or by `<ref>`; a shape without one gets a diffuse of
 //!   reflectance 0.5, shared by all such shapes. Area emitters are refused.
