@@ -560,7 +560,7 @@ def plot_sweeps(rows: list[dict], path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(2, len(SCENES), figsize=(6 * len(SCENES), 7.5), sharey=True)
+    fig, axes = plt.subplots(2, len(SCENES), figsize=(6 * len(SCENES), 8.5), sharey=True)
     for col, scene in enumerate(SCENES):
         for row, (sw, xlabel) in enumerate((("scale", "log10 scale factor s"),
                                             ("translation", "log10 translation distance"))):
@@ -600,11 +600,11 @@ def plot_sweeps(rows: list[dict], path: Path) -> None:
             ax.set_xlabel(xlabel)
             ax.set_ylabel("wrong pixels (%)")
             ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8)
-    axes[1, -1].legend(fontsize=7)
+    handles, labels = axes[1, -1].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8)
     fig.suptitle("Stability atlas: pixels off the untransformed reference by > 1 % "
                  "(+1e-3 of the bright level)", fontsize=11)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
