@@ -32,8 +32,9 @@ page, and ``atlas.json`` with a one-line finding per method):
 3. **Fresnel.** ``fresnel_curves.py`` (Schlick vs exact, checked against Mitsuba).
 
 Usage:  .venv/bin/python validation/atlas.py [--quick] [--replot]
-(5 to 8 minutes on 2 cores, depending on load; --quick about 1.5 minutes, of which Mitsuba,
-at four translations, about half)
+(20 minutes on 2 cores under a load average of 12, half of it the watertightness census;
+--quick, with every other scale and the translations 1, 1e3, 1e5, 1e7 and UTM, 1.5 to 3 minutes
+under that load)
 Needs ``cargo build --release`` first (the script renders with target/release/refray).
 """
 
@@ -83,8 +84,8 @@ VARIANTS = (
     ("Möller–Trumbore", (*WORLD, "--triangle", "moller-trumbore")),
 )
 MITSUBA = "Mitsuba 3"
-# Translations Mitsuba renders in --quick (all of them otherwise); "utm" is always included.
-MITSUBA_QUICK_EXPONENTS = (0, 3, 5, 7)
+# The translations of --quick (refray and Mitsuba); "utm" is always included.
+QUICK_TRANSLATION_EXPONENTS = (0, 3, 5, 7)
 REL_TOL, ABS_TOL = 1e-2, 1e-3
 GOAL_REL, GOAL_PERCENT = 1e-3, 0.2  # translation goal: <= 0.2 % of pixels beyond 1e-3 relative
 BREAK_PERCENT = 1.0  # a variant "breaks" at a setting where more pixels than this are wrong
@@ -268,12 +269,15 @@ def quantized_scene(src: Path, dst: Path, t: np.ndarray) -> None:
     tree.write(dst, encoding="unicode")
 
 
-def settings() -> list[dict]:
-    """The sweep: scales about the origin, then translations at scale 1."""
+def settings(quick: bool = False) -> list[dict]:
+    """The sweep: scales about the origin, then translations at scale 1 (``quick``: every
+    other scale and the translations of QUICK_TRANSLATION_EXPONENTS)."""
+    scales = SCALE_EXPONENTS[::2] if quick else SCALE_EXPONENTS
+    shifts = QUICK_TRANSLATION_EXPONENTS if quick else TRANSLATION_EXPONENTS
     out = [{"sweep": "scale", "exponent": k, "scale": 10.0**k, "distance": 0.0,
-            "name": f"s1e{k}"} for k in SCALE_EXPONENTS]
+            "name": f"s1e{k}"} for k in scales]
     out += [{"sweep": "translation", "exponent": j, "scale": 1.0, "distance": 10.0**j,
-             "t": list(DIRECTION * 10.0**j), "name": f"t1e{j}"} for j in TRANSLATION_EXPONENTS]
+             "t": list(DIRECTION * 10.0**j), "name": f"t1e{j}"} for j in shifts]
     out += [{"sweep": "utm", "exponent": round(float(np.log10(np.linalg.norm(UTM))), 2),
              "scale": 1.0, "distance": float(np.linalg.norm(UTM)), "t": list(UTM),
              "name": "utm"}]
@@ -335,12 +339,11 @@ def mitsuba_sweep(size, spp, quick: bool) -> list[dict]:
     mw.select_variant()
     rows = []
     for scene in SCENES:
-        absolute = WORK / scene / "t1e0" / "absolute.xml"
+        absolute = WORK / scene / "s1e0" / "absolute.xml"
         ref = mitsuba_render(absolute, size, spp)
         s = compare.image_scale(ref)
-        for st in settings():
-            if st["sweep"] == "scale" or (quick and st["sweep"] == "translation"
-                                          and st["exponent"] not in MITSUBA_QUICK_EXPONENTS):
+        for st in settings(quick):
+            if st["sweep"] == "scale":
                 continue
             t0 = time.perf_counter()
             img = mitsuba_render(WORK / scene / st["name"] / "scene.xml", size, spp)
@@ -351,7 +354,7 @@ def mitsuba_sweep(size, spp, quick: bool) -> list[dict]:
     return rows
 
 
-def sweep(size, spp) -> list[dict]:
+def sweep(size, spp, quick: bool) -> list[dict]:
     rows = []
     for scene in SCENES:
         src = REPO / "scenes" / f"{scene}.xml"
@@ -359,7 +362,7 @@ def sweep(size, spp) -> list[dict]:
         render(src, ref_path, size, spp)
         ref = read_exr(ref_path)
         s = compare.image_scale(ref)
-        for st in settings():
+        for st in settings(quick):
             xml = WORK / scene / st["name"] / "scene.xml"
             absolute = WORK / scene / st["name"] / "absolute.xml"
             transformed_scene(src, absolute, 1.0, np.zeros(3))
@@ -800,7 +803,7 @@ def write_html(summary: dict, rows: list[dict], census: list[dict]) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true",
-                    help="smaller images and fewer watertightness rays (about 20 seconds)")
+                    help="smaller images, fewer settings and watertightness rays (1.5 to 3 minutes)")
     ap.add_argument("--no-watertight", action="store_true")
     ap.add_argument("--no-fresnel", action="store_true")
     ap.add_argument("--no-mitsuba", action="store_true",
@@ -823,7 +826,7 @@ def main(argv=None) -> int:
         rays, t0 = last["watertight_rays_per_placement"], t0 - last["seconds"]
         parts = last.get("part_seconds", {})
     else:
-        rows = sweep(size, spp)
+        rows = sweep(size, spp, a.quick)
         parts = {"sweep": time.perf_counter() - t0}
         if not a.no_mitsuba:
             rows += mitsuba_sweep(size, spp, a.quick)
