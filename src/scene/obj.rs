@@ -6,6 +6,10 @@
 //!   split into fans `(v0, v(i−1), v(i))`.
 //! - A mesh vertex is one distinct `v/vt/vn` triple, so vertex normals are only shared between
 //!   faces that name the same triple.
+//! - Positions are parsed as f64. A file whose coordinates lie near its own origin (the rule of
+//!   [`super::anchor::choose`]) is used at f32 precision, as Mitsuba (which parses OBJ numbers
+//!   as `float`) and refray always read it; a file far from its origin (survey coordinates)
+//!   keeps its f64 values for the scene's anchor. Normals and texture coordinates are f32.
 //! - Positions are transformed by `to_world`; normals from the file by its inverse transpose,
 //!   then normalised. The geometric normal is the face normal `(p1 − p0) × (p2 − p0)` of the
 //!   *world-space* triangle and is never flipped to agree with the shading normal (so a mirroring

@@ -6,8 +6,9 @@
 //! transform ends with the move to the scene's local coordinates (`−anchor`,
 //! [`crate::scene::anchor`]); a plugin builds from [`ShapeInput::matrix`] (or
 //! [`ShapeInput::matrices`]) and so joins the anchor without knowing of it. [`scene_bounds`]
-//! finds where the geometry lies, in f64, before any shape is built, for the anchor. Mitsuba 3.9.1 conventions followed (its plugins of the same names and their
-//! `Shape`/`Mesh` bases; defaults in [`defaults`]):
+//! finds where the geometry lies, in f64, before any shape is built, for the anchor. Mitsuba
+//! 3.9.1 conventions followed (its plugins of the same names and their `Shape`/`Mesh` bases;
+//! defaults in [`defaults`]):
 //! - **BSDF**: at most one, inline or by `<ref>`; a shape without one gets a diffuse of
 //!   reflectance 0.5, shared by all such shapes. Area emitters are refused.
 //! - **Sphere**: `to_world · translate(center) · scale(radius)` is baked into a world centre
