@@ -7,7 +7,8 @@
 //! `dielectric` is two-sided by nature; `eta` = interior / exterior IOR, interior being the side
 //! the normal points away from.
 //!
-//! Colour parameters are [`Texture`]s, evaluated at the hit's `uv`. The smooth BSDFs beyond the
+//! Colour parameters are [`Texture`]s, evaluated at the hit's [`TexPoint`] (its uv and, on a
+//! mesh, its triangle). The smooth BSDFs beyond the
 //! first three follow Mitsuba 3.9.1's plugins of the same names:
 //! - `plastic`: a Fresnel coat over a diffuse base, one-sided. A delta reflection of weight
 //!   `F(cos θo)·R_s` and the diffuse term `ρ/(1 − Fdr_int)·η⁻²·(1 − F(cos θi))(1 − F(cos θo))
@@ -19,11 +20,11 @@
 //! - `blendbsdf`: `(1 − w)·first + w·second`, `w` the weight texture's scalar value clipped to
 //!   [0, 1] (so weight 0 is the first child), for diffuse parts and delta lobes alike.
 
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 use std::f32::consts::FRAC_1_PI;
 
 use crate::fresnel::{FresnelModel, fresnel_dielectric};
-use crate::texture::Texture;
+use crate::texture::{TexPoint, Texture};
 
 /// A BSDF with its parameters in linear RGB.
 #[derive(Clone, Debug, PartialEq)]
@@ -227,8 +228,19 @@ impl Parts {
 impl Bsdf {
     /// How light scatters towards `wo` at a point with unit shading normal `n`, with the Fresnel
     /// reflectance of `fresnel` (refray's is [`crate::fresnel::Exact`]).
+    /// `at` is where textures are evaluated: a [`TexPoint`], or just a uv.
     #[must_use]
-    pub fn scatter(&self, wo: Vec3, n: Vec3, uv: Vec2, fresnel: &impl FresnelModel) -> Scatter {
+    pub fn scatter<'a>(
+        &self,
+        wo: Vec3,
+        n: Vec3,
+        at: impl Into<TexPoint<'a>>,
+        fresnel: &impl FresnelModel,
+    ) -> Scatter {
+        self.scatter_at(wo, n, at.into(), fresnel)
+    }
+
+    fn scatter_at(&self, wo: Vec3, n: Vec3, uv: TexPoint<'_>, fresnel: &impl FresnelModel) -> Scatter {
         let cos_o = wo.dot(n);
         match self {
             Bsdf::Diffuse { reflectance } => {
@@ -279,9 +291,9 @@ impl Bsdf {
             }
             Bsdf::TwoSided { front, back } => {
                 if cos_o >= 0.0 {
-                    front.scatter(wo, n, uv, fresnel)
+                    front.scatter_at(wo, n, uv, fresnel)
                 } else {
-                    back.scatter(wo, -n, uv, fresnel)
+                    back.scatter_at(wo, -n, uv, fresnel)
                 }
             }
             Bsdf::Plastic {
@@ -344,14 +356,14 @@ impl Bsdf {
                 let w = weight.eval_1(uv).clamp(0.0, 1.0);
                 // Mitsuba's extremes select one child alone.
                 if w <= 0.0 {
-                    return bsdfs[0].scatter(wo, n, uv, fresnel);
+                    return bsdfs[0].scatter_at(wo, n, uv, fresnel);
                 }
                 if w >= 1.0 {
-                    return bsdfs[1].scatter(wo, n, uv, fresnel);
+                    return bsdfs[1].scatter_at(wo, n, uv, fresnel);
                 }
                 let mut parts = Parts::default();
-                parts.add(bsdfs[0].scatter(wo, n, uv, fresnel), 1.0 - w);
-                parts.add(bsdfs[1].scatter(wo, n, uv, fresnel), w);
+                parts.add(bsdfs[0].scatter_at(wo, n, uv, fresnel), 1.0 - w);
+                parts.add(bsdfs[1].scatter_at(wo, n, uv, fresnel), w);
                 Scatter::Mixed {
                     diffuse: parts.diffuse,
                     lobes: parts.lobes,
@@ -380,6 +392,7 @@ impl Bsdf {
     }
 
     /// Whether any parameter is a texture that varies over the surface (hits then need uv).
+    /// The `mesh_attribute` textures among them are listed by [`Bsdf::textures`].
     #[must_use]
     pub fn uses_uv(&self) -> bool {
         match self {
@@ -411,6 +424,50 @@ impl Bsdf {
     }
 }
 
+impl Bsdf {
+    /// Every texture of this BSDF and its children, with whether it is read as a scalar
+    /// (`eval_1`, a blend weight) rather than a colour.
+    pub fn textures<'a>(&'a self, out: &mut Vec<(&'a Texture, bool)>) {
+        match self {
+            Bsdf::Diffuse { reflectance } => out.push((reflectance, false)),
+            Bsdf::Conductor {
+                specular_reflectance,
+                ..
+            } => out.push((specular_reflectance, false)),
+            Bsdf::Dielectric {
+                specular_reflectance,
+                specular_transmittance,
+                ..
+            }
+            | Bsdf::ThinDielectric {
+                specular_reflectance,
+                specular_transmittance,
+                ..
+            } => {
+                out.push((specular_reflectance, false));
+                out.push((specular_transmittance, false));
+            }
+            Bsdf::Plastic {
+                diffuse_reflectance,
+                specular_reflectance,
+                ..
+            } => {
+                out.push((diffuse_reflectance, false));
+                out.push((specular_reflectance, false));
+            }
+            Bsdf::TwoSided { front, back } => {
+                front.textures(out);
+                back.textures(out);
+            }
+            Bsdf::Blend { weight, bsdfs } => {
+                out.push((weight, true));
+                bsdfs[0].textures(out);
+                bsdfs[1].textures(out);
+            }
+        }
+    }
+}
+
 /// The Lambertian BRDF value times the cosine, `ρ/π · cos θi`, for `wi` on `n`'s side; else 0.
 #[inline]
 #[must_use]
@@ -427,6 +484,7 @@ pub fn diffuse_eval(reflectance: Vec3, n: Vec3, wi: Vec3) -> Vec3 {
 mod tests {
     use super::*;
     use crate::fresnel::Exact;
+    use glam::Vec2;
 
     #[test]
     fn one_sided_diffuse_is_black_from_behind() {

@@ -18,14 +18,15 @@
 //! exactly at the light (`t_max = 1` on the unnormalized direction), or, for a directional light,
 //! never (`t_max = ∞`).
 
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 
 use crate::accel::Intersector;
 use crate::bsdf::{Bsdf, Scatter, diffuse_eval, diffuse_parts_eval};
 use crate::fresnel::{Exact, FresnelModel};
-use crate::light::{Arriving, ShadowEnd, SpotLight};
+use crate::light::{Arriving, LightModel, ShadowEnd};
 use crate::ray::{Ray, offset_ray_origin};
 use crate::scene::{Interaction, Scene};
+use crate::texture::TexPoint;
 
 /// Counts of rays cast, by kind.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -51,11 +52,12 @@ impl RayCounts {
 
 /// The method choices the integrator leaves open: where a spawned ray starts, which Fresnel
 /// reflectance BSDFs use, how a point light falls off with distance (and a spot light with
-/// angle). [`Robust`] is refray's
+/// angle, and where a spot's texture and a projector's image are read: the supertrait
+/// [`LightModel`]). [`Robust`] is refray's
 /// own; [`crate::methods::Variants`] picks the classic alternatives at run time for the atlas.
 /// The integrator is generic over its policy, so a default render is compiled with the robust
 /// methods inlined and no branch on the variants.
-pub trait Policy: Sync {
+pub trait Policy: Sync + LightModel {
     type Fresnel: FresnelModel;
 
     /// The Fresnel model BSDFs evaluate.
@@ -70,16 +72,11 @@ pub trait Policy: Sync {
         dist2
     }
 
-    /// A spot light's angular falloff for the light-frame direction `local`.
+    /// What `bsdf` does towards `wo` about the shading normal `n`, its textures evaluated at
+    /// `at`.
     #[inline(always)]
-    fn spot_falloff(&self, spot: &SpotLight, local: Vec3) -> f32 {
-        spot.falloff(local)
-    }
-
-    /// What `bsdf` does towards `wo` about the shading normal `n`, at texture coordinates `uv`.
-    #[inline(always)]
-    fn scatter(&self, bsdf: &Bsdf, wo: Vec3, n: Vec3, uv: Vec2) -> Scatter {
-        bsdf.scatter(wo, n, uv, self.fresnel())
+    fn scatter(&self, bsdf: &Bsdf, wo: Vec3, n: Vec3, at: TexPoint<'_>) -> Scatter {
+        bsdf.scatter(wo, n, at, self.fresnel())
     }
 }
 
@@ -87,6 +84,8 @@ pub trait Policy: Sync {
 /// ([`offset_ray_origin`]), exact Fresnel, inverse-square falloff.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Robust;
+
+impl LightModel for Robust {}
 
 impl Policy for Robust {
     type Fresnel = Exact;
@@ -163,7 +162,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
         let it = self.scene.interaction(ray, &hit);
         let wo = -ray.d;
         let bsdf = self.scene.bsdf(it.shape);
-        match self.policy.scatter(bsdf, wo, it.n_shading, it.uv) {
+        match self.policy.scatter(bsdf, wo, it.n_shading, self.scene.tex_point(&it)) {
             Scatter::Black => Vec3::ZERO,
             Scatter::Diffuse { reflectance, n } => {
                 self.direct_light(&it, counts, |wi| diffuse_eval(reflectance, n, wi))
@@ -215,7 +214,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
     ) -> Vec3 {
         let mut l = Vec3::ZERO;
         for light in &self.scene.lights {
-            let Some(inc) = light.incident(it.p, |s, d| self.policy.spot_falloff(s, d)) else {
+            let Some(inc) = light.incident(it.p, &self.policy) else {
                 continue;
             };
             let f = f(inc.wi);

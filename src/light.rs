@@ -15,19 +15,58 @@
 //! * `spot` (`spot.cpp`): a point light at the light frame's origin facing `+z`, with
 //!   intensity `I · falloff(θ)`; the falloff is 1 inside `beam_width`, 0 outside
 //!   `cutoff_angle` and, in between, **linear in the angle**, `(cutoff − θ)/(cutoff − beam)`.
-//! * `projector` (`projector.cpp`) with a constant irradiance: a pinhole projecting a square
-//!   image (Mitsuba's aspect of a constant texture is 1) of irradiance `E · scale` onto the
-//!   plane one unit in front of it; a point `x_l` of the light frame inside the frustum
-//!   receives `π · scale · E / (z_l² · cos θ)` (Mitsuba's normalisation), nothing outside.
+//!   An optional `texture` multiplies the intensity by its value (`eval`, three channels) at
+//!   `uv = (½ + ½·l_x/(l_z·tan cutoff), ½ + ½·l_y/(l_z·tan cutoff))`, `l` the light-frame
+//!   direction towards the point: the cutoff cone's tangent square fills the image, +x of
+//!   the light frame towards larger u, +y towards larger v (the image's lower rows).
+//! * `projector` (`projector.cpp`): a pinhole projecting an image of irradiance `E · scale`
+//!   onto the plane one unit in front of it, as Mitsuba's perspective camera maps its film:
+//!   `uv = (½ − ½·cot(fov_x/2)·x_l/z_l, ½ − ½·aspect·cot(fov_x/2)·y_l/z_l)`, aspect the
+//!   image's width / height (1 for a constant), so the light frame's +x ("left") goes to
+//!   smaller u and the image's top row (v = 0) to +y. A point `x_l` of the light frame with
+//!   uv in [0, 1]² and `z_l > 0` receives `π · scale · E(uv) / (z_l² · cos θ)` (Mitsuba's
+//!   normalisation; the image itself is not rescaled), nothing outside.
+//!
+//! The choices a validation mutation may replace (the spot's falloff and uv, the projector's
+//! uv) go through [`LightModel`]; [`Mitsuba`] is the model every render uses.
 //!
 //! The background ([`Background`]) is the `constant` or `envmap` environment: it is seen by
 //! rays that escape the scene and **lights nothing** (`docs/design.md` §1). In Mitsuba an
 //! environment also lights the scene; refray's Whitted radiance, and the validation
 //! integrator, use it as a background only.
 
-use glam::{Mat3, Vec3};
+use glam::{Mat3, Vec2, Vec3};
 
 use crate::envmap::EnvMap;
+use crate::texture::Texture;
+
+/// The parts of the lights' evaluation a validation mutation may replace (each defaults to
+/// Mitsuba's own).
+pub trait LightModel {
+    /// A spot light's angular falloff for the light-frame direction `local`.
+    #[inline(always)]
+    fn spot_falloff(&self, spot: &SpotLight, local: Vec3) -> f32 {
+        spot.falloff(local)
+    }
+
+    /// Where a spot light's texture is read for the light-frame direction `local`.
+    #[inline(always)]
+    fn spot_uv(&self, spot: &SpotLight, local: Vec3) -> Vec2 {
+        spot.uv(local)
+    }
+
+    /// Where a projector's image is read for the light-frame point `x_l` (`z_l > 0`).
+    #[inline(always)]
+    fn projector_uv(&self, projector: &ProjectorLight, x_l: Vec3) -> Vec2 {
+        projector.uv(x_l)
+    }
+}
+
+/// Mitsuba 3.9.1's lights, every default of [`LightModel`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Mitsuba;
+
+impl LightModel for Mitsuba {}
 
 /// An isotropic point light.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -47,7 +86,7 @@ pub struct DirectionalLight {
 }
 
 /// A spot light: a point light whose intensity falls off with the angle from its axis.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct SpotLight {
     pub position: Vec3,
     /// The linear part of the inverse of `to_world`: world directions into the light frame,
@@ -61,10 +100,14 @@ pub struct SpotLight {
     pub cos_beam: f32,
     /// `1 / (cutoff − beam_width)`, radians⁻¹ (infinite when they are equal: a hard edge).
     pub inv_transition: f32,
+    /// `tan(cutoff)`: the half-width of the texture's square at unit distance along the axis.
+    pub uv_factor: f32,
+    /// The projected `texture`, if any (it varies: Mitsuba refuses a constant one).
+    pub texture: Option<Texture>,
 }
 
-/// A projector with a constant image: Mitsuba's `projector` whose `irradiance` is not a texture.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A projector: Mitsuba's `projector`, an image of irradiance thrown through a pinhole.
+#[derive(Clone, Debug, PartialEq)]
 pub struct ProjectorLight {
     pub position: Vec3,
     /// The inverse of `to_world`, linear part: `x_l = light_from_world · (x − position)`.
@@ -73,12 +116,16 @@ pub struct ProjectorLight {
     pub axis: Vec3,
     /// `cot(fov_x / 2)`: maps `x_l/z_l` to the image's half-width.
     pub cot_half_fov: f32,
-    /// `π · scale · E`: what arrives at unit depth on the axis.
-    pub pi_scale_irradiance: Vec3,
+    /// The image's width / height (1 for a constant irradiance).
+    pub aspect: f32,
+    /// `π · scale`: the irradiance's factor at unit depth on the axis.
+    pub pi_scale: f32,
+    /// The irradiance `E` (a constant or an image, linear RGB).
+    pub irradiance: Texture,
 }
 
 /// One of the scene's delta lights: a closed set, each evaluated as its Mitsuba plugin.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Light {
     Point(PointLight),
     Directional(DirectionalLight),
@@ -126,15 +173,11 @@ pub struct Incident {
 
 impl Light {
     /// The light as seen from `p`, or `None` where it sends nothing there (outside a spot's
-    /// cone or a projector's frustum). `spot_falloff` is a spot light's angular falloff for a
-    /// light-frame direction: [`SpotLight::falloff`], unless a test swaps in another.
+    /// cone or a projector's frustum), evaluated with `model` ([`Mitsuba`], unless a
+    /// validation mutation swaps in another).
     #[inline]
     #[must_use]
-    pub fn incident(
-        &self,
-        p: Vec3,
-        spot_falloff: impl Fn(&SpotLight, Vec3) -> f32,
-    ) -> Option<Incident> {
+    pub fn incident(&self, p: Vec3, model: &impl LightModel) -> Option<Incident> {
         match self {
             Light::Point(l) => {
                 let to_light = l.position - p;
@@ -157,17 +200,20 @@ impl Light {
                 let to_light = l.position - p;
                 let dist2 = to_light.length_squared();
                 let wi = to_light / dist2.sqrt();
-                let falloff = spot_falloff(l, l.light_from_world * -wi);
+                let local = l.light_from_world * -wi;
+                let falloff = model.spot_falloff(l, local);
                 if falloff <= 0.0 {
                     return None;
                 }
+                let intensity = match &l.texture {
+                    // Mitsuba: intensity · texture, then · falloff / d².
+                    Some(t) => l.intensity * t.eval(model.spot_uv(l, local)) * falloff,
+                    None => l.intensity * falloff,
+                };
                 Some(Incident {
                     wi,
                     shadow: ShadowEnd::At(l.position),
-                    arriving: Arriving::Intensity {
-                        intensity: l.intensity * falloff,
-                        dist2,
-                    },
+                    arriving: Arriving::Intensity { intensity, dist2 },
                 })
             }
             Light::Projector(l) => {
@@ -175,9 +221,8 @@ impl Light {
                 if x_l.z <= 0.0 {
                     return None;
                 }
-                let half = 0.5 * l.cot_half_fov / x_l.z;
-                let (u, v) = (0.5 - half * x_l.x, 0.5 - half * x_l.y);
-                if !((0.0..=1.0).contains(&u) && (0.0..=1.0).contains(&v)) {
+                let uv = model.projector_uv(l, x_l);
+                if !((0.0..=1.0).contains(&uv.x) && (0.0..=1.0).contains(&uv.y)) {
                     return None;
                 }
                 let to_light = l.position - p;
@@ -187,7 +232,7 @@ impl Light {
                     wi,
                     shadow: ShadowEnd::At(l.position),
                     arriving: Arriving::Irradiance(
-                        l.pi_scale_irradiance / (x_l.z * x_l.z * cos_theta),
+                        l.irradiance.eval(uv) * l.pi_scale / (x_l.z * x_l.z * cos_theta),
                     ),
                 })
             }
@@ -195,7 +240,27 @@ impl Light {
     }
 }
 
+impl ProjectorLight {
+    /// Mitsuba's image coordinates of the light-frame point `x_l` (module doc).
+    #[inline]
+    #[must_use]
+    pub fn uv(&self, x_l: Vec3) -> Vec2 {
+        let half = 0.5 * self.cot_half_fov / x_l.z;
+        Vec2::new(0.5 - half * x_l.x, 0.5 - half * self.aspect * x_l.y)
+    }
+}
+
 impl SpotLight {
+    /// Mitsuba's `direction_to_uv` for the light-frame direction `local` (any length).
+    #[inline]
+    #[must_use]
+    pub fn uv(&self, local: Vec3) -> Vec2 {
+        Vec2::new(
+            0.5 + 0.5 * local.x / (local.z * self.uv_factor),
+            0.5 + 0.5 * local.y / (local.z * self.uv_factor),
+        )
+    }
+
     /// Mitsuba's `falloff_curve` for the light-frame direction `local` (any length).
     #[inline]
     #[must_use]
@@ -238,7 +303,7 @@ mod tests {
 
     impl Light {
         fn incident_mitsuba(&self, p: Vec3) -> Option<Incident> {
-            self.incident(p, SpotLight::falloff)
+            self.incident(p, &Mitsuba)
         }
     }
 
@@ -253,6 +318,8 @@ mod tests {
             cos_cutoff: cutoff.cos(),
             cos_beam: beam.cos(),
             inv_transition: 1.0 / (cutoff - beam),
+            uv_factor: cutoff.tan(),
+            texture: None,
         }
     }
 
@@ -314,7 +381,9 @@ mod tests {
             light_from_world: Mat3::IDENTITY,
             axis: Vec3::Z,
             cot_half_fov: 1.0, // fov 90°
-            pi_scale_irradiance: Vec3::splat(std::f32::consts::PI),
+            aspect: 1.0,
+            pi_scale: std::f32::consts::PI,
+            irradiance: Texture::Constant(Vec3::ONE),
         });
         let inc = p.incident_mitsuba(Vec3::new(0.0, 0.0, 2.0)).unwrap();
         assert_eq!(
@@ -324,5 +393,75 @@ mod tests {
         assert!(p.incident_mitsuba(Vec3::new(1.99, 0.0, 2.0)).is_some());
         assert!(p.incident_mitsuba(Vec3::new(2.01, 0.0, 2.0)).is_none());
         assert!(p.incident_mitsuba(Vec3::new(0.0, 0.0, -2.0)).is_none());
+    }
+
+    /// A 2×1 image (left texel 1, right texel 3) on a projector of fov 90°: aspect 2, so the
+    /// frustum is half as tall as wide; the light frame's +x ("left") reads the image's left
+    /// half (u < ½). Derived by hand from Mitsuba's perspective projection.
+    #[test]
+    fn projector_image_aspect_and_orientation() {
+        use crate::texture::{Bitmap, Filter, Wrap};
+        let image = Bitmap {
+            width: 2,
+            height: 1,
+            channels: 1,
+            data: vec![1.0, 3.0],
+            filter: Filter::Nearest,
+            wrap: Wrap::Clamp,
+            to_uv: glam::Affine2::IDENTITY,
+        };
+        let p = Light::Projector(ProjectorLight {
+            position: Vec3::ZERO,
+            light_from_world: Mat3::IDENTITY,
+            axis: Vec3::Z,
+            cot_half_fov: 1.0,
+            aspect: 2.0,
+            pi_scale: 1.0,
+            irradiance: Texture::Bitmap(std::sync::Arc::new(image)),
+        });
+        let e = |x: f32, y: f32| match p.incident_mitsuba(Vec3::new(x, y, 1.0)) {
+            Some(Incident {
+                arriving: Arriving::Irradiance(e),
+                ..
+            }) => Some(e.x),
+            _ => None,
+        };
+        // On the axis z_l = 1, cos θ = 1: the texel itself (u = ½ reads texel 1 with nearest).
+        assert_eq!(e(0.0, 0.0), Some(3.0));
+        // +x is the image's left texel, −x its right one.
+        let cos = |x: f32, y: f32| 1.0 / (1.0 + x * x + y * y).sqrt();
+        assert!((e(0.5, 0.0).unwrap() - 1.0 / cos(0.5, 0.0)).abs() < 1e-6);
+        assert!((e(-0.5, 0.0).unwrap() - 3.0 / cos(-0.5, 0.0)).abs() < 1e-6);
+        // The frustum reaches |x| = 1 but only |y| = ½.
+        assert!(e(0.99, 0.0).is_some() && e(1.01, 0.0).is_none());
+        assert!(e(0.0, 0.49).is_some() && e(0.0, 0.51).is_none());
+    }
+
+    /// Mitsuba's spot uv: the tangent square of the cutoff cone fills the image, the light
+    /// frame's +x towards larger u and +y towards larger v.
+    #[test]
+    fn spot_texture_uv_and_value() {
+        use crate::texture::Checkerboard;
+        let mut s = spot(45.0, 45.0);
+        // color0 on [0, ½]² and (½, 1)², color1 elsewhere.
+        s.texture = Some(Texture::Checkerboard(Box::new(Checkerboard {
+            color0: Vec3::splat(0.25),
+            color1: Vec3::splat(0.75),
+            to_uv: glam::Affine2::IDENTITY,
+        })));
+        let uv = s.uv(Vec3::new(0.5, -0.25, 1.0));
+        assert!((uv - Vec2::new(0.75, 0.375)).abs().max_element() < 1e-6, "{uv}");
+        let l = Light::Spot(s);
+        let intensity = |x: f32, y: f32| match l.incident_mitsuba(Vec3::new(x, y, 1.0)) {
+            Some(Incident {
+                arriving: Arriving::Intensity { intensity, .. },
+                ..
+            }) => intensity.x,
+            _ => f32::NAN,
+        };
+        assert_eq!(intensity(-0.5, -0.5), 0.25); // u, v < ½
+        assert_eq!(intensity(0.5, -0.5), 0.75); // u > ½, v < ½
+        assert_eq!(intensity(-0.5, 0.5), 0.75);
+        assert_eq!(intensity(0.5, 0.5), 0.25);
     }
 }

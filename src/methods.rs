@@ -137,6 +137,19 @@ pub enum Mutation {
     #[value(name = "plastic_no_internal_reflection")]
     #[serde(rename = "plastic_no_internal_reflection")]
     PlasticNoInternalReflection,
+    /// A spot light's texture is read upside down (v ↦ 1 − v).
+    #[value(name = "spot_texture_v_flipped")]
+    #[serde(rename = "spot_texture_v_flipped")]
+    SpotTextureVFlipped,
+    /// A projector's image is read as if it were square (aspect 1), whatever its size.
+    #[value(name = "projector_aspect_ignored")]
+    #[serde(rename = "projector_aspect_ignored")]
+    ProjectorAspectIgnored,
+    /// `mesh_attribute` reads a vertex attribute at each triangle's first corner instead of
+    /// interpolating it.
+    #[value(name = "mesh_attribute_not_interpolated")]
+    #[serde(rename = "mesh_attribute_not_interpolated")]
+    MeshAttributeNotInterpolated,
     /// The gaussian filter is cut off at 3σ (a common habit elsewhere) instead of Mitsuba's 4σ.
     #[value(name = "gaussian_radius_3sigma")]
     #[serde(rename = "gaussian_radius_3sigma")]
@@ -244,6 +257,41 @@ impl Variants {
     }
 }
 
+impl crate::light::LightModel for Variants {
+    #[cfg(feature = "mutations")]
+    fn spot_falloff(&self, spot: &crate::light::SpotLight, local: Vec3) -> f32 {
+        let cos_theta = local.normalize().z;
+        match self.methods.mutation {
+            Some(Mutation::SpotFalloffCos)
+                if cos_theta > spot.cos_cutoff && cos_theta < spot.cos_beam =>
+            {
+                (cos_theta - spot.cos_cutoff) / (spot.cos_beam - spot.cos_cutoff)
+            }
+            _ => spot.falloff(local),
+        }
+    }
+
+    #[cfg(feature = "mutations")]
+    fn spot_uv(&self, spot: &crate::light::SpotLight, local: Vec3) -> glam::Vec2 {
+        let uv = spot.uv(local);
+        match self.methods.mutation {
+            Some(Mutation::SpotTextureVFlipped) => glam::Vec2::new(uv.x, 1.0 - uv.y),
+            _ => uv,
+        }
+    }
+
+    #[cfg(feature = "mutations")]
+    fn projector_uv(&self, projector: &crate::light::ProjectorLight, x_l: Vec3) -> glam::Vec2 {
+        match self.methods.mutation {
+            Some(Mutation::ProjectorAspectIgnored) => {
+                let half = 0.5 * projector.cot_half_fov / x_l.z;
+                glam::Vec2::new(0.5 - half * x_l.x, 0.5 - half * x_l.y)
+            }
+            _ => projector.uv(x_l),
+        }
+    }
+}
+
 impl Policy for Variants {
     type Fresnel = FresnelMethod;
 
@@ -270,27 +318,20 @@ impl Policy for Variants {
     }
 
     #[cfg(feature = "mutations")]
-    fn spot_falloff(&self, spot: &crate::light::SpotLight, local: Vec3) -> f32 {
-        let cos_theta = local.normalize().z;
-        match self.methods.mutation {
-            Some(Mutation::SpotFalloffCos)
-                if cos_theta > spot.cos_cutoff && cos_theta < spot.cos_beam =>
-            {
-                (cos_theta - spot.cos_cutoff) / (spot.cos_beam - spot.cos_cutoff)
-            }
-            _ => spot.falloff(local),
-        }
-    }
-
-    #[cfg(feature = "mutations")]
     fn scatter(
         &self,
         bsdf: &crate::bsdf::Bsdf,
         wo: Vec3,
         n: Vec3,
-        uv: glam::Vec2,
+        mut at: crate::texture::TexPoint<'_>,
     ) -> crate::bsdf::Scatter {
-        let scatter = bsdf.scatter(wo, n, uv, self.fresnel());
+        if let (Some(Mutation::MeshAttributeNotInterpolated), Some(m)) =
+            (self.methods.mutation, at.mesh.as_mut())
+        {
+            // Every attribute read at the triangle's first corner: flat per face.
+            (m.b1, m.b2) = (0.0, 0.0);
+        }
+        let scatter = bsdf.scatter(wo, n, at, self.fresnel());
         match self.methods.mutation {
             Some(m) => mutate(m, bsdf, wo, n, scatter),
             None => scatter,

@@ -2,9 +2,11 @@
 //! variants evaluate its `<texture>` plugins.
 //!
 //! The closed set is [`Texture`]: a constant (an `<rgb>` or `<float>` property), `bitmap`
-//! ([`Bitmap`]) and `checkerboard` ([`Checkerboard`]). Conventions followed, each checked
-//! against Mitsuba itself (its `textures/bitmap.cpp`, `textures/checkerboard.cpp` and Dr.Jit's
-//! `texture.h`):
+//! ([`Bitmap`]), `checkerboard` ([`Checkerboard`]) and `mesh_attribute` ([`MeshAttribute`]).
+//! A texture is evaluated at a [`TexPoint`]: the uv, and on a mesh the triangle and
+//! barycentrics `mesh_attribute` reads. Conventions followed, each checked against Mitsuba
+//! itself (its `textures/bitmap.cpp`, `textures/checkerboard.cpp`,
+//! `textures/mesh_attribute.cpp`, `render/mesh.cpp` and Dr.Jit's `texture.h`):
 //! - **uv** is Mitsuba's surface parameterization ([`crate::scene::SurfaceUv`]), mapped by the
 //!   texture's `to_uv` (an affine map of the plane, `uv' = M·(u, v, 1)`).
 //! - **bitmap**: **v = 0 is the first (top) row of the file**; there is no flip. 8-bit data is
@@ -18,11 +20,20 @@
 //! - **Scalar use** ([`Texture::eval_1`], e.g. a `blendbsdf` weight) is Mitsuba's `eval_1`: the
 //!   mean of a constant's channels, the luminance of an RGB bitmap, and — Mitsuba's quirk,
 //!   reproduced — a checkerboard *inverted* against its colour evaluation.
+//! - **mesh_attribute**: a `vertex_` attribute is interpolated with the hit's barycentrics
+//!   (`b0·v0 + b1·v1 + b2·v2`), a `face_` attribute is the triangle's value; either is
+//!   multiplied by `scale`. A 1-component attribute is broadcast to the three channels, a
+//!   3-component one is used as linear RGB as stored (Mitsuba's RGB variants convert nothing).
+//!   `eval_1` needs a 1-component attribute. The loader refuses every case Mitsuba's LLVM
+//!   variant silently evaluates to 0 (a missing name, 4 components, a 3-component `eval_1`),
+//!   so evaluation can rely on the attribute being there.
 
 use std::path::Path;
 use std::sync::Arc;
 
 use glam::{Affine2, Vec2, Vec3};
+
+use crate::scene::ShapeAttribute;
 
 /// Rec. 709 luminance weights of linear RGB, Mitsuba's `luminance()`.
 const LUMINANCE: Vec3 = Vec3::new(0.212_671, 0.715_160, 0.072_169);
@@ -41,6 +52,79 @@ pub enum Texture {
     Bitmap(Arc<Bitmap>),
     /// Two colours in a checkerboard pattern (`checkerboard`).
     Checkerboard(Box<Checkerboard>),
+    /// A named attribute of the mesh that was hit (`mesh_attribute`).
+    MeshAttribute(Box<MeshAttribute>),
+}
+
+/// Where a texture is evaluated: the surface's uv and, on a mesh, the hit triangle.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TexPoint<'a> {
+    pub uv: Vec2,
+    /// The triangle that was hit, when the surface is a mesh (`mesh_attribute` reads it).
+    pub mesh: Option<MeshPoint<'a>>,
+}
+
+/// A point of a mesh triangle, for `mesh_attribute`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeshPoint<'a> {
+    /// The attributes of the hit shape ([`crate::scene::Shape::attributes`]).
+    pub attributes: &'a [ShapeAttribute],
+    /// The triangle's index within its shape.
+    pub triangle: usize,
+    /// The hit's barycentrics of corners 1 and 2 (corner 0 has `1 − b1 − b2`).
+    pub b1: f32,
+    pub b2: f32,
+}
+
+impl From<Vec2> for TexPoint<'_> {
+    fn from(uv: Vec2) -> Self {
+        TexPoint { uv, mesh: None }
+    }
+}
+
+/// Mitsuba's `mesh_attribute`: the attribute `name` (with its `vertex_` or `face_` prefix) of
+/// the hit mesh, times `scale`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeshAttribute {
+    pub name: String,
+    pub scale: f32,
+}
+
+impl MeshAttribute {
+    /// The attribute's components at `at` (1 or 3 of them, unscaled), or `None` off a mesh
+    /// or on a shape without the attribute (the loader refuses both).
+    fn value(&self, at: TexPoint<'_>) -> Option<([f32; 3], usize)> {
+        let m = at.mesh?;
+        let a = m.attributes.iter().find(|a| a.name == self.name)?;
+        let dim = a.dim.min(3);
+        let mut out = [0.0; 3];
+        if a.name.starts_with("face_") {
+            let v = a.values.get(m.triangle * a.dim..)?;
+            out[..dim].copy_from_slice(&v[..dim]);
+        } else {
+            let v = a.values.get(m.triangle * 3 * a.dim..(m.triangle + 1) * 3 * a.dim)?;
+            let b0 = 1.0 - m.b1 - m.b2;
+            for (c, o) in out.iter_mut().enumerate().take(dim) {
+                *o = b0 * v[c] + m.b1 * v[a.dim + c] + m.b2 * v[2 * a.dim + c];
+            }
+        }
+        Some((out, a.dim))
+    }
+
+    fn eval(&self, at: TexPoint<'_>) -> Vec3 {
+        match self.value(at) {
+            Some(([v, _, _], 1)) => Vec3::splat(v * self.scale),
+            Some((v, 3)) => Vec3::from_array(v) * self.scale,
+            _ => Vec3::ZERO,
+        }
+    }
+
+    fn eval_1(&self, at: TexPoint<'_>) -> f32 {
+        match self.value(at) {
+            Some(([v, _, _], 1)) => v * self.scale,
+            _ => 0.0,
+        }
+    }
 }
 
 impl From<Vec3> for Texture {
@@ -50,13 +134,16 @@ impl From<Vec3> for Texture {
 }
 
 impl Texture {
-    /// The linear RGB value at `uv`.
+    /// The linear RGB value at `at` (a [`TexPoint`], or just a uv).
     #[inline]
     #[must_use]
-    pub fn eval(&self, uv: Vec2) -> Vec3 {
+    pub fn eval<'a>(&self, at: impl Into<TexPoint<'a>>) -> Vec3 {
+        let at = at.into();
+        let uv = at.uv;
         match self {
             Texture::Constant(c) => *c,
             Texture::Bitmap(b) => b.eval(uv),
+            Texture::MeshAttribute(m) => m.eval(at),
             Texture::Checkerboard(c) => {
                 if c.is_color0(uv) {
                     c.color0
@@ -67,12 +154,15 @@ impl Texture {
         }
     }
 
-    /// The scalar value at `uv`, as Mitsuba's `eval_1` (see the module doc).
+    /// The scalar value at `at`, as Mitsuba's `eval_1` (see the module doc).
     #[must_use]
-    pub fn eval_1(&self, uv: Vec2) -> f32 {
+    pub fn eval_1<'a>(&self, at: impl Into<TexPoint<'a>>) -> f32 {
+        let at = at.into();
+        let uv = at.uv;
         let mean = |c: Vec3| (c.x + c.y + c.z) / 3.0;
         match self {
             Texture::Constant(c) => mean(*c),
+            Texture::MeshAttribute(m) => m.eval_1(at),
             Texture::Bitmap(b) => {
                 let v = b.eval(uv);
                 if b.channels == 1 {
@@ -90,6 +180,15 @@ impl Texture {
     #[must_use]
     pub fn varies(&self) -> bool {
         !matches!(self, Texture::Constant(_))
+    }
+
+    /// The `mesh_attribute` texture, if the texture is one.
+    #[must_use]
+    pub fn mesh_attribute(&self) -> Option<&MeshAttribute> {
+        match self {
+            Texture::MeshAttribute(m) => Some(m),
+            _ => None,
+        }
     }
 
     /// The constant value, if the texture is one.
@@ -445,6 +544,55 @@ mod tests {
         assert!((c.eval_1(Vec2::new(0.7, 0.1)) - 0.3).abs() < 1e-7);
         // Exactly ½ counts as the lower half.
         assert_eq!(c.eval(Vec2::new(0.5, 0.1)), Vec3::new(0.8, 0.1, 0.0));
+    }
+
+    /// A vertex attribute is the barycentric blend of its corners, a face attribute the
+    /// triangle's own value, both times `scale`; a 1-component one is broadcast.
+    #[test]
+    fn mesh_attribute_interpolates_vertices_and_holds_faces() {
+        let attributes = [
+            ShapeAttribute {
+                name: "vertex_color".into(),
+                dim: 3,
+                // Triangle 0: red, green, blue corners; triangle 1: all grey.
+                values: vec![
+                    1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, //
+                    0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5,
+                ],
+            },
+            ShapeAttribute {
+                name: "face_gloss".into(),
+                dim: 1,
+                values: vec![0.25, 0.75],
+            },
+        ];
+        let at = |triangle: usize, b1: f32, b2: f32| TexPoint {
+            uv: Vec2::ZERO,
+            mesh: Some(MeshPoint {
+                attributes: &attributes,
+                triangle,
+                b1,
+                b2,
+            }),
+        };
+        let tex = |name: &str, scale: f32| {
+            Texture::MeshAttribute(Box::new(MeshAttribute {
+                name: name.into(),
+                scale,
+            }))
+        };
+        let colour = tex("vertex_color", 2.0);
+        let got = colour.eval(at(0, 0.25, 0.5));
+        assert!((got - Vec3::new(0.5, 0.5, 1.0)).abs().max_element() < 1e-6, "{got}");
+        assert_eq!(colour.eval(at(1, 0.3, 0.3)), Vec3::splat(1.0));
+        let gloss = tex("face_gloss", 1.0);
+        assert_eq!(gloss.eval(at(0, 0.9, 0.05)), Vec3::splat(0.25));
+        assert_eq!(gloss.eval(at(1, 0.0, 0.0)), Vec3::splat(0.75));
+        assert_eq!(gloss.eval_1(at(1, 0.2, 0.2)), 0.75);
+        // Off a mesh (the loader refuses such a scene) it is black, as in Mitsuba's LLVM
+        // variant.
+        assert_eq!(colour.eval(Vec2::ZERO), Vec3::ZERO);
+        assert!(colour.varies());
     }
 
     #[test]

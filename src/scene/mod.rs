@@ -35,6 +35,7 @@ use crate::filter::Filter;
 use crate::light::{Background, Light};
 use crate::ray::Ray;
 use crate::shape::Primitive;
+use crate::texture::{MeshPoint, TexPoint};
 
 /// One `<shape>` of the scene file.
 #[derive(Clone, Debug, PartialEq)]
@@ -155,6 +156,10 @@ pub struct Interaction {
     pub uv: Vec2,
     /// Index into `Scene::shapes`.
     pub shape: u32,
+    /// The primitive's index within its shape (a mesh's triangle) and the hit's barycentrics
+    /// `(b1, b2)` on it, for `mesh_attribute` textures.
+    pub local_prim: u32,
+    pub bary: Vec2,
 }
 
 impl Scene {
@@ -196,6 +201,24 @@ impl Scene {
             n_shading,
             uv,
             shape: shape_id,
+            local_prim: hit.prim - shape.first_prim,
+            bary: Vec2::new(hit.hit.b1, hit.hit.b2),
+        }
+    }
+
+    /// Where the textures of the BSDF at `it` are evaluated: its uv, and on a mesh its
+    /// triangle.
+    #[must_use]
+    pub fn tex_point(&self, it: &Interaction) -> TexPoint<'_> {
+        let shape = &self.shapes[it.shape as usize];
+        TexPoint {
+            uv: it.uv,
+            mesh: (!shape.attributes.is_empty()).then_some(MeshPoint {
+                attributes: &shape.attributes,
+                triangle: it.local_prim as usize,
+                b1: it.bary.x,
+                b2: it.bary.y,
+            }),
         }
     }
 

@@ -133,6 +133,8 @@ pub const BITMAP_RAW: bool = false;
 pub const CHECKERBOARD_COLOR0: f32 = 0.4;
 /// `checkerboard`'s `color1`.
 pub const CHECKERBOARD_COLOR1: f32 = 0.2;
+/// `mesh_attribute`'s `scale` (`mesh_attribute.cpp`).
+pub const MESH_ATTRIBUTE_SCALE: f64 = 1.0;
 
 // ---------------------------------------------------------------------------------------------
 // Emitters.

@@ -8,12 +8,18 @@
 //!   `to_world` (giving both is an error), else the origin.
 //! - **directional**: `irradiance` (W/m²) 1; light travels along `direction` (normalised) or
 //!   along `to_world · ẑ` (not renormalised), not both; default `+z`.
-//! - **spot**: `intensity` 1, `cutoff_angle` 20°, `beam_width` ¾ of the cutoff, `to_world`
-//!   (the spot sits at its origin and faces its `+z`). `texture` is refused: refray has no
-//!   bitmap textures.
-//! - **projector**: only a constant `irradiance` (1) — an image needs bitmap textures, which
-//!   refray does not read — so Mitsuba's aspect ratio is 1; `scale` 1, `fov` with `fov_axis`
-//!   (as the perspective sensor), `to_world`. Mitsuba's `focal_length` alternative is refused.
+//! - **spot**: `intensity` 1 (a constant: Mitsuba refuses a spatially varying one),
+//!   `cutoff_angle` 20°, `beam_width` ¾ of the cutoff, `to_world` (the spot sits at its origin
+//!   and faces its `+z`), `texture` (optional): a `bitmap` or `checkerboard` nested or
+//!   referenced under that name, read as a reflectance texture (Mitsuba's `get_texture`:
+//!   an RGB bitmap's linear values as they are) and multiplying the intensity, which stays as
+//!   given. A constant `texture` is refused, as Mitsuba refuses it ("must be spatially
+//!   varying"), and so is a `mesh_attribute` (a light has no mesh).
+//! - **projector**: `irradiance` 1, a constant or a `bitmap` / `checkerboard` texture (read
+//!   as emission: an image's linear values as they are, not normalised); the image's aspect
+//!   ratio width / height (1 for anything but a bitmap, Mitsuba's resolution of a constant)
+//!   shapes the frustum and converts `fov` along `fov_axis` (as the perspective sensor);
+//!   `scale` 1, `to_world`. Mitsuba's `focal_length` alternative is refused.
 //! - **constant**: `radiance` 1, seen by every ray that escapes the scene.
 //! - **envmap**: `filename` (EXR, HDR or PNG, relative to the scene file), `scale` 1,
 //!   `to_world`; seen by escaping rays ([`crate::envmap`]).
@@ -27,11 +33,13 @@ use glam::{DMat3, DMat4, DVec3};
 
 use super::defaults;
 use super::props::Props;
-use super::syntax::Node;
+use super::syntax::{Child, Node};
+use super::textures::Nested;
 use super::{Interp, Result};
 use crate::envmap::{self, EnvMap};
 use crate::light::{Background, DirectionalLight, Light, PointLight, ProjectorLight, SpotLight};
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::texture::Texture;
 
 /// The scene's emitters, as the plugins add them in document order.
 #[derive(Default)]
@@ -133,14 +141,27 @@ pub(super) fn spot<'n>(
     out: &mut SceneEmitters<'n>,
 ) -> Result<()> {
     let mut props = Props::new(ld.file, node);
+    let mut nested = Nested::new(node);
     if let Some(p) = node.props.iter().find(|p| p.name == "texture") {
         return Err(p.err(
             ld.file,
-            Kind::Unsupported,
-            "a spot emitter's texture needs bitmap textures, which refray does not read; \
-             give only intensity, cutoff_angle, beam_width and to_world",
+            Kind::InvalidValue,
+            "a spot emitter's texture must be spatially varying (Mitsuba: \"The parameter \
+             'texture' must be spatially varying\"); give a bitmap or checkerboard <texture>",
         ));
     }
+    if let Some(child) = nested.take("intensity") {
+        return Err(child.err(
+            ld.file,
+            Kind::InvalidValue,
+            "a spot emitter's intensity cannot be a texture (Mitsuba: \"cannot be spatially \
+             varying\"); give an <rgb>, <float> or <spectrum>, and the pattern as \"texture\"",
+        ));
+    }
+    let texture = match nested.take("texture") {
+        Some(child) => Some(light_texture(ld, child, node, "texture")?),
+        None => None,
+    };
     let intensity = props.emission_rgb("intensity", defaults::SPOT_INTENSITY)?;
     let (cutoff_deg, cutoff_prop) = match props.get::<f64>("cutoff_angle")? {
         Some((v, p)) => (v as f32, Some(p)),
@@ -174,8 +195,8 @@ pub(super) fn spot<'n>(
         .get::<DMat4>("to_world")?
         .map_or(DMat4::IDENTITY, |(m, _)| m);
     props.finish(&["intensity", "cutoff_angle", "beam_width", "to_world"])?;
-    ld.no_children(node)?;
-    // As Mitsuba's `update`, in f32.
+    nested.finish(ld)?;
+    // As Mitsuba's constructor, in f32.
     let cutoff = cutoff_deg.to_radians();
     let beam = beam_deg.to_radians();
     out.lights.push(Light::Spot(SpotLight {
@@ -186,17 +207,43 @@ pub(super) fn spot<'n>(
         cos_cutoff: cutoff.cos(),
         cos_beam: beam.cos(),
         inv_transition: 1.0 / (cutoff - beam),
+        uv_factor: cutoff.tan(),
+        texture,
     }));
     Ok(())
 }
 
-/// `projector` with a constant irradiance: a square frustum of uniform irradiance.
+/// A light's texture parameter `name` (a nested or referenced `<texture>`): one that varies
+/// over its image, and not a `mesh_attribute`.
+fn light_texture<'n>(
+    ld: &mut Interp<'n>,
+    child: &'n Child,
+    node: &'n Node,
+    name: &str,
+) -> Result<Texture> {
+    let texture = ld.texture_child(child, node)?;
+    if texture.mesh_attribute().is_some() {
+        return Err(child.err(
+            ld.file,
+            Kind::Unsupported,
+            format!(
+                "the {name} of {} cannot be a mesh_attribute texture: a light has no mesh; \
+                 give a bitmap or checkerboard",
+                node.desc
+            ),
+        ));
+    }
+    Ok(texture)
+}
+
+/// `projector`: an image (or a constant) of irradiance thrown through a pinhole.
 pub(super) fn projector<'n>(
     ld: &mut Interp<'n>,
     node: &'n Node,
     out: &mut SceneEmitters<'n>,
 ) -> Result<()> {
     let mut props = Props::new(ld.file, node);
+    let mut nested = Nested::new(node);
     if let Some(p) = node.props.iter().find(|p| p.name == "focal_length") {
         return Err(p.err(
             ld.file,
@@ -204,7 +251,26 @@ pub(super) fn projector<'n>(
             "refray reads a projector's field of view only as fov (with fov_axis)",
         ));
     }
-    let irradiance = props.emission_rgb("irradiance", defaults::PROJECTOR_IRRADIANCE)?;
+    let irradiance = match nested.take("irradiance") {
+        Some(child) => {
+            if props.has("irradiance") {
+                return Err(child.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    "\"irradiance\" is given twice (as a property and as a texture)",
+                ));
+            }
+            light_texture(ld, child, node, "irradiance")?
+        }
+        None => Texture::Constant(
+            props.emission_rgb("irradiance", defaults::PROJECTOR_IRRADIANCE)?,
+        ),
+    };
+    // Mitsuba's texture resolution: a bitmap's size, 1 × 1 for anything else.
+    let aspect = match &irradiance {
+        Texture::Bitmap(b) => f64::from(b.width) / f64::from(b.height),
+        _ => 1.0,
+    };
     let scale = props.get_or::<f64>("scale", defaults::PROJECTOR_SCALE)?;
     if scale < 0.0 {
         return Err(props.node_err(
@@ -231,16 +297,17 @@ pub(super) fn projector<'n>(
         .get::<DMat4>("to_world")?
         .map_or(DMat4::IDENTITY, |(m, _)| m);
     props.finish(&["irradiance", "scale", "fov", "fov_axis", "to_world"])?;
-    ld.no_children(node)?;
-    // A constant image has Mitsuba's resolution 1 × 1: aspect 1.
-    let x_fov = super::sensor::x_fov_degrees(fov, axis, 1.0) as f32;
+    nested.finish(ld)?;
+    let x_fov = super::sensor::x_fov_degrees(fov, axis, aspect) as f32;
     let cot_half_fov = 1.0 / (0.5 * x_fov).to_radians().tan();
     out.lights.push(Light::Projector(ProjectorLight {
         position: to_world.w_axis.truncate().as_vec3(),
         light_from_world: inverse_linear(&to_world),
         axis: to_world.z_axis.truncate().as_vec3(),
         cot_half_fov,
-        pi_scale_irradiance: std::f32::consts::PI * scale as f32 * irradiance,
+        aspect: aspect as f32,
+        pi_scale: std::f32::consts::PI * scale as f32,
+        irradiance,
     }));
     Ok(())
 }
@@ -366,7 +433,7 @@ mod tests {
     #[test]
     fn spot_defaults_are_mitsubas() {
         let s = scene(r#"<emitter type="spot"/>"#).unwrap();
-        let Light::Spot(l) = s.lights[0] else {
+        let Light::Spot(l) = &s.lights[0] else {
             panic!("not a spot")
         };
         assert!((l.cutoff - 20f32.to_radians()).abs() < 1e-7);
@@ -378,7 +445,7 @@ mod tests {
     fn spectral_emission_is_converted_as_emission() {
         let s = scene(r#"<emitter type="point"><spectrum name="intensity" value="2"/></emitter>"#)
             .unwrap();
-        let Light::Point(l) = s.lights[0] else {
+        let Light::Point(l) = &s.lights[0] else {
             panic!("not a point")
         };
         // Mitsuba: 2 · xyz_to_srgb(1, 1, 1).
@@ -396,7 +463,7 @@ mod tests {
             r#"<emitter type="directional"><vector name="direction" x="0" y="-2" z="0"/></emitter>"#,
         )
         .unwrap();
-        let Light::Directional(l) = s.lights[0] else {
+        let Light::Directional(l) = &s.lights[0] else {
             panic!("not directional")
         };
         assert_eq!(l.direction, Vec3::new(0.0, -1.0, 0.0));
@@ -411,7 +478,23 @@ mod tests {
             ),
             (
                 r#"<emitter type="spot"><texture name="texture" type="bitmap"/></emitter>"#,
-                "texture",
+                "filename",
+            ),
+            (
+                r#"<emitter type="spot"><rgb name="texture" value="0.5"/></emitter>"#,
+                "spatially varying",
+            ),
+            (
+                r#"<emitter type="spot"><texture name="intensity" type="checkerboard"/></emitter>"#,
+                "cannot be a texture",
+            ),
+            (
+                r#"<emitter type="spot"><texture name="texture" type="mesh_attribute"><string name="name" value="vertex_color"/></texture></emitter>"#,
+                "no mesh",
+            ),
+            (
+                r#"<emitter type="projector"><float name="fov" value="30"/><rgb name="irradiance" value="1"/><texture name="irradiance" type="checkerboard"/></emitter>"#,
+                "twice",
             ),
             (r#"<emitter type="projector"/>"#, "fov"),
             (

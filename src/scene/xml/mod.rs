@@ -619,7 +619,7 @@ const BSDF_TYPES: [&str; 7] = [
     "blendbsdf",
 ];
 /// The `<texture>` types.
-const TEXTURE_TYPES: [&str; 2] = ["bitmap", "checkerboard"];
+const TEXTURE_TYPES: [&str; 3] = ["bitmap", "checkerboard", "mesh_attribute"];
 /// The scene-level `<emitter>` types.
 const EMITTER_TYPES: [&str; 6] = [
     "point",
@@ -763,15 +763,7 @@ impl<'n> Interp<'n> {
         match node.plugin.as_str() {
             "bitmap" => textures::bitmap(self, node),
             "checkerboard" => textures::checkerboard(self, node),
-            "mesh_attribute" => Err(node.err(
-                self.file,
-                Kind::Unsupported,
-                format!(
-                    "mesh_attribute textures are not supported yet (refray's meshes carry no \
-                     attributes); refray supports the textures {}",
-                    TEXTURE_TYPES.join(", ")
-                ),
-            )),
+            "mesh_attribute" => textures::mesh_attribute(self, node),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,

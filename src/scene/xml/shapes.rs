@@ -240,6 +240,7 @@ pub(super) fn shape<'n>(
     if tf::linear(&world_from_group).determinant() < 0.0 {
         geometry.unmirror_instance(&node.plugin);
     }
+    check_mesh_attributes(ld, node, bsdf, &geometry.attributes)?;
     let mut name = node
         .id
         .clone()
@@ -259,6 +260,57 @@ pub(super) fn shape<'n>(
         },
         geometry.primitives,
     ))
+}
+
+/// Refuses a `mesh_attribute` texture of the shape's BSDF that the shape cannot feed: an
+/// attribute it does not carry, one of 4 components, or one of 3 read as a scalar (Mitsuba's
+/// LLVM variants evaluate each of these to 0, its scalar variants throw).
+fn check_mesh_attributes(
+    ld: &Interp<'_>,
+    node: &Node,
+    bsdf: u32,
+    attributes: &[ShapeAttribute],
+) -> Result<()> {
+    let mut textures = Vec::new();
+    ld.bsdfs[bsdf as usize].textures(&mut textures);
+    for (texture, scalar) in textures {
+        let Some(m) = texture.mesh_attribute() else {
+            continue;
+        };
+        let Some(a) = attributes.iter().find(|a| a.name == m.name) else {
+            let carried: Vec<&str> = attributes.iter().map(|a| a.name.as_str()).collect();
+            return Err(node.err(
+                ld.file,
+                Kind::InvalidValue,
+                format!(
+                    "its BSDF reads the mesh attribute \"{}\", which this shape does not carry \
+                     (it carries {}); mesh attributes come from a PLY file's vertex or face \
+                     properties",
+                    m.name,
+                    if carried.is_empty() {
+                        "none".to_owned()
+                    } else {
+                        carried.join(", ")
+                    }
+                ),
+            ));
+        };
+        if a.dim == 4 || (scalar && a.dim != 1) {
+            return Err(node.err(
+                ld.file,
+                Kind::Unsupported,
+                format!(
+                    "its BSDF reads the {}-component mesh attribute \"{}\" as {}; Mitsuba \
+                     evaluates that to 0 (a colour needs 1 or 3 components, a scalar such as a \
+                     blend weight 1)",
+                    a.dim,
+                    m.name,
+                    if scalar { "a scalar" } else { "a colour" }
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// `sphere`: one analytic sphere.

@@ -1,4 +1,4 @@
-//! The `<texture>` family: `bitmap` and `checkerboard`, and the reading of a BSDF's colour
+//! The `<texture>` family: `bitmap`, `checkerboard` and `mesh_attribute`, and the reading of a BSDF's colour
 //! parameters, which may be textures.
 //!
 //! Mitsuba 3.9.1 conventions followed (`textures/bitmap.cpp`, `textures/checkerboard.cpp`,
@@ -13,6 +13,9 @@
 //!   `to_uv`. Images are refused above [`MAX_IMAGE_SIDE`] texels a side or
 //!   [`MAX_IMAGE_TEXELS`] in all, from their header.
 //! - **checkerboard**: `color0` 0.4, `color1` 0.2 (constants: `<rgb>` or `<float>`), `to_uv`.
+//! - **mesh_attribute**: `name` (required; Mitsuba requires it to contain `vertex_` or
+//!   `face_`), `scale` 1. Whether the shapes using it carry the attribute is checked with the
+//!   shapes ([`super::shapes`]).
 //! - `to_uv` is a `<transform>` whose 4×4 matrix is reduced to the affine map of the plane
 //!   `(u, v) ↦ M·(u, v, 1)` Mitsuba takes from it (rows and columns 0, 1 and 3).
 
@@ -27,7 +30,8 @@ use super::syntax::{Child, Node, Prop};
 use super::{Interp, Result};
 use crate::scene::error::SceneErrorKind as Kind;
 use crate::texture::{
-    Bitmap, Checkerboard, Filter, MAX_IMAGE_SIDE, MAX_IMAGE_TEXELS, Texture, Wrap, read_image,
+    Bitmap, Checkerboard, Filter, MAX_IMAGE_SIDE, MAX_IMAGE_TEXELS, MeshAttribute, Texture, Wrap,
+    read_image,
 };
 
 /// The nested objects of a BSDF, each to be used once; [`Nested::finish`] refuses the rest.
@@ -45,7 +49,7 @@ impl<'n> Nested<'n> {
     }
 
     /// The child named `name` (an inline object or a `<ref>`), marked used.
-    fn take(&mut self, name: &str) -> Option<&'n Child> {
+    pub(super) fn take(&mut self, name: &str) -> Option<&'n Child> {
         let i = self.node.children.iter().position(|c| {
             let n = match c {
                 Child::Object(o) => o.name.as_deref(),
@@ -234,5 +238,36 @@ pub(super) fn checkerboard<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Te
         color0,
         color1,
         to_uv,
+    })))
+}
+
+/// `mesh_attribute`: a named attribute of the mesh that is hit.
+pub(super) fn mesh_attribute<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Texture> {
+    let mut props = Props::new(ld.file, node);
+    let Some((name, p)) = props.get::<&str>("name")? else {
+        return Err(node.err(
+            ld.file,
+            Kind::Missing,
+            "a mesh_attribute needs <string name=\"name\" value=\"vertex_...\"/> (or face_...)",
+        ));
+    };
+    // Mitsuba's test: the name contains one of the prefixes (anywhere).
+    if !(name.contains("vertex_") || name.contains("face_")) {
+        return Err(p.err(
+            ld.file,
+            Kind::InvalidValue,
+            format!(
+                "invalid mesh attribute name \"{name}\": it must start with vertex_ or face_ \
+                 (e.g. vertex_color)"
+            ),
+        ));
+    }
+    let name = name.to_owned();
+    let scale = props.get_or::<f64>("scale", defaults::MESH_ATTRIBUTE_SCALE)?;
+    props.finish(&["name", "scale"])?;
+    ld.no_children(node)?;
+    Ok(Texture::MeshAttribute(Box::new(MeshAttribute {
+        name,
+        scale: scale as f32,
     })))
 }
