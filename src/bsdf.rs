@@ -240,7 +240,13 @@ impl Bsdf {
         self.scatter_at(wo, n, at.into(), fresnel)
     }
 
-    fn scatter_at(&self, wo: Vec3, n: Vec3, uv: TexPoint<'_>, fresnel: &impl FresnelModel) -> Scatter {
+    fn scatter_at(
+        &self,
+        wo: Vec3,
+        n: Vec3,
+        uv: TexPoint<'_>,
+        fresnel: &impl FresnelModel,
+    ) -> Scatter {
         let cos_o = wo.dot(n);
         match self {
             Bsdf::Diffuse { reflectance } => {

@@ -162,7 +162,10 @@ impl<'a, P: Policy> Whitted<'a, P> {
         let it = self.scene.interaction(ray, &hit);
         let wo = -ray.d;
         let bsdf = self.scene.bsdf(it.shape);
-        match self.policy.scatter(bsdf, wo, it.n_shading, self.scene.tex_point(&it)) {
+        match self
+            .policy
+            .scatter(bsdf, wo, it.n_shading, self.scene.tex_point(&it))
+        {
             Scatter::Black => Vec3::ZERO,
             Scatter::Diffuse { reflectance, n } => {
                 self.direct_light(&it, counts, |wi| diffuse_eval(reflectance, n, wi))

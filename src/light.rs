@@ -450,7 +450,10 @@ mod tests {
             to_uv: glam::Affine2::IDENTITY,
         })));
         let uv = s.uv(Vec3::new(0.5, -0.25, 1.0));
-        assert!((uv - Vec2::new(0.75, 0.375)).abs().max_element() < 1e-6, "{uv}");
+        assert!(
+            (uv - Vec2::new(0.75, 0.375)).abs().max_element() < 1e-6,
+            "{uv}"
+        );
         let l = Light::Spot(s);
         let intensity = |x: f32, y: f32| match l.incident_mitsuba(Vec3::new(x, y, 1.0)) {
             Some(Incident {

@@ -102,7 +102,9 @@ impl MeshAttribute {
             let v = a.values.get(m.triangle * a.dim..)?;
             out[..dim].copy_from_slice(&v[..dim]);
         } else {
-            let v = a.values.get(m.triangle * 3 * a.dim..(m.triangle + 1) * 3 * a.dim)?;
+            let v = a
+                .values
+                .get(m.triangle * 3 * a.dim..(m.triangle + 1) * 3 * a.dim)?;
             let b0 = 1.0 - m.b1 - m.b2;
             for (c, o) in out.iter_mut().enumerate().take(dim) {
                 *o = b0 * v[c] + m.b1 * v[a.dim + c] + m.b2 * v[2 * a.dim + c];
@@ -583,7 +585,10 @@ mod tests {
         };
         let colour = tex("vertex_color", 2.0);
         let got = colour.eval(at(0, 0.25, 0.5));
-        assert!((got - Vec3::new(0.5, 0.5, 1.0)).abs().max_element() < 1e-6, "{got}");
+        assert!(
+            (got - Vec3::new(0.5, 0.5, 1.0)).abs().max_element() < 1e-6,
+            "{got}"
+        );
         assert_eq!(colour.eval(at(1, 0.3, 0.3)), Vec3::splat(1.0));
         let gloss = tex("face_gloss", 1.0);
         assert_eq!(gloss.eval(at(0, 0.9, 0.05)), Vec3::splat(0.25));

@@ -145,9 +145,23 @@ fn sample_border_with_a_wide_filter() {
 #[test]
 fn spectrum_value() {
     let e = fail(&scene(
-        "<emitter type=\"point\">\n  <spectrum name=\"intensity\" filename=\"d65.spd\"/>\n</emitter>",
+        "<emitter type=\"point\">\n  <spectrum name=\"intensity\" filename=\"missing.spd\"/>\n</emitter>",
     ));
-    check(&e, Kind::Unsupported, 7, "no spectrum files");
+    check(&e, Kind::InvalidValue, 7, "cannot read the spectrum file");
+    let e = fail(&scene(
+        "<emitter type=\"point\">\n  <spectrum name=\"intensity\" filename=\"d65.txt\"/>\n</emitter>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "only from .spd files");
+    let e = fail(&scene(
+        "<emitter type=\"point\">\n  <spectrum name=\"intensity\" type=\"blackbody\">\n\
+         <float name=\"temperature\" value=\"3000\"/></spectrum>\n</emitter>",
+    ));
+    check(
+        &e,
+        Kind::Unsupported,
+        7,
+        "Not implemented for non-spectral modes",
+    );
     let e = fail(&scene(
         "<emitter type=\"point\">\n  <spectrum name=\"intensity\" value=\"500:1\"/>\n</emitter>",
     ));
@@ -159,12 +173,7 @@ fn spectrum_value() {
     let e = fail(&scene(
         "<emitter type=\"point\">\n  <blackbody name=\"intensity\" temperature=\"3000\"/>\n</emitter>",
     ));
-    check(
-        &e,
-        Kind::Unsupported,
-        7,
-        "blackbody spectra are not supported",
-    );
+    check(&e, Kind::Unsupported, 7, "no RGB value");
     let e = fail(&scene(
         "<shape type=\"sphere\"><bsdf type=\"diffuse\">\n<spectrum name=\"reflectance\" value=\"-1\"/></bsdf></shape>",
     ));

@@ -227,3 +227,113 @@ fn sphere_and_rectangle_uv_follow_mitsuba() {
     let uv = s.shapes[1].uv.eval(1, 1.0, 0.0, Vec3::ZERO, Vec3::ZERO);
     assert_eq!(uv, Vec2::ONE);
 }
+
+/// `mesh_attribute` names the attribute of the shape it shades; everything Mitsuba's LLVM
+/// variant would silently evaluate to 0 is refused, with the shape's line.
+#[test]
+fn mesh_attribute_refusals_name_the_problem() {
+    let ply = |bsdf: &str| {
+        format!(
+            r#"<shape type="ply"><string name="filename" value="meshes/attributes.ply"/>
+               {bsdf}</shape>"#
+        )
+    };
+    let attr = |param: &str, name: &str| {
+        format!(
+            r#"<texture type="mesh_attribute" name="{param}"><string name="name" value="{name}"/></texture>"#
+        )
+    };
+    let cases = [
+        (
+            ply(&format!(
+                r#"<bsdf type="diffuse">{}</bsdf>"#,
+                attr("reflectance", "vertex_missing")
+            )),
+            "does not carry",
+        ),
+        (
+            format!(
+                r#"<shape type="sphere"><bsdf type="diffuse">{}</bsdf></shape>"#,
+                attr("reflectance", "vertex_color")
+            ),
+            "carries none",
+        ),
+        (
+            ply(&format!(
+                r#"<bsdf type="blendbsdf">{}<bsdf type="diffuse"/><bsdf type="conductor"/></bsdf>"#,
+                attr("weight", "vertex_color")
+            )),
+            "as a scalar",
+        ),
+        (
+            ply(&format!(
+                r#"<bsdf type="diffuse">{}</bsdf>"#,
+                attr("reflectance", "color")
+            )),
+            "vertex_ or face_",
+        ),
+    ];
+    for (body, want) in cases {
+        let err = load(&body).err().unwrap_or_else(|| panic!("{body} loaded"));
+        let text = err.to_string();
+        assert!(text.contains(want), "{body}: {text}");
+        assert!(text.contains("test.xml:"), "{text}");
+    }
+    // The attributes the sheet does carry load, as a colour and as a blend weight.
+    let s = load(&ply(&format!(
+        r#"<bsdf type="blendbsdf">{}<bsdf type="diffuse">{}</bsdf><bsdf type="conductor"/></bsdf>"#,
+        attr("weight", "face_gloss"),
+        attr("reflectance", "vertex_color")
+    )))
+    .unwrap();
+    assert!(s.bsdf(0).uses_uv());
+    let names: Vec<&str> = s.shapes[0]
+        .attributes
+        .iter()
+        .map(|a| a.name.as_str())
+        .collect();
+    assert_eq!(
+        names,
+        ["vertex_color", "vertex_w", "face_shade_color", "face_gloss"]
+    );
+}
+
+/// `<spectrum filename>` reads a `.spd` file (comments, blank lines, a comment after a pair)
+/// and converts it by role, as Mitsuba's RGB variants do: reflectance and conductor IORs
+/// D65-weighted, emission not. The values are Mitsuba 3.9.1's (`llvm_ad_rgb`,
+/// `mi.traverse` of the loaded scene) for `scenes/spectra/*.spd`.
+#[test]
+fn spectrum_files_convert_by_role_as_mitsuba() {
+    let s = load(
+        r#"<emitter type="point"><spectrum name="intensity" filename="spectra/lamp.spd"/></emitter>
+           <shape type="sphere"><bsdf type="diffuse">
+               <spectrum name="reflectance" filename="spectra/ball.spd"/></bsdf></shape>
+           <shape type="sphere"><bsdf type="conductor">
+               <spectrum name="eta" filename="spectra/ball.spd"/>
+               <spectrum name="k" filename="spectra/lamp.spd"/></bsdf></shape>"#,
+    )
+    .unwrap();
+    let near = |a: Vec3, b: Vec3| (a - b).abs().max_element() <= 2e-5 * b.abs().max_element();
+    let refray::light::Light::Point(lamp) = &s.lights[0] else {
+        panic!("not a point light")
+    };
+    assert!(
+        near(lamp.intensity, Vec3::new(30.9139, 18.9057, 9.72404)),
+        "{}",
+        lamp.intensity
+    );
+    let Bsdf::Diffuse { reflectance } = s.bsdf(0) else {
+        panic!("not diffuse")
+    };
+    let rho = reflectance.constant().unwrap();
+    assert!(near(rho, Vec3::new(0.520738, 0.648264, 0.128881)), "{rho}");
+    let Bsdf::Conductor {
+        eta_k: Some((eta, k)),
+        ..
+    } = s.bsdf(1)
+    else {
+        panic!("not a conductor with eta and k")
+    };
+    assert!(near(*eta, Vec3::new(0.520738, 0.648264, 0.128881)), "{eta}");
+    assert!(near(*k, Vec3::new(26.1529, 19.8394, 10.966)), "{k}");
+}

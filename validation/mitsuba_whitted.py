@@ -61,8 +61,9 @@ validation uses to extrapolate Mitsuba's image to a zero offset.
 
 Test-only: the string property ``mutation`` (exact mode, JIT variants) makes the integrator
 wrong on purpose, for the mutation suite: ``falloff_1_over_d``, ``no_eta2``,
-``one_sided_dielectric``, ``schlick``, ``spot_falloff_cos``. ``none`` (the default) is the
-only normal setting.
+``one_sided_dielectric``, ``schlick``, ``spot_falloff_cos``, ``spot_texture_v_flipped``,
+``projector_aspect_ignored``, ``mesh_attribute_not_interpolated``. ``none`` (the default) is
+the only normal setting.
 
 Environment: the ``llvm_ad_rgb`` variant needs LLVM 19 on Debian 12; ``select_variant`` points
 Dr.Jit at it through ``DRJIT_LIBLLVM_PATH`` and falls back to ``scalar_rgb`` (slow: a Python
@@ -154,7 +155,11 @@ def _point_lights(scene):
 
 
 MUTATIONS = ("none", "falloff_1_over_d", "no_eta2", "one_sided_dielectric", "schlick",
-             "spot_falloff_cos", "plastic_no_internal_reflection")
+             "spot_falloff_cos", "plastic_no_internal_reflection", "spot_texture_v_flipped",
+             "projector_aspect_ignored", "mesh_attribute_not_interpolated")
+# Mutations that change only what a light delivers or what a smooth BSDF reflects of it.
+LIGHT_MUTATIONS = ("falloff_1_over_d", "spot_falloff_cos", "spot_texture_v_flipped",
+                   "projector_aspect_ignored", "mesh_attribute_not_interpolated")
 
 
 def _spot_falloff_cos(light, si, value):
@@ -174,19 +179,78 @@ def _spot_falloff_cos(light, si, value):
     return dr.select(in_ramp & (linear_angle > 0.0), value * (linear_cos / linear_angle), value)
 
 
+def _spot_texture_v_flipped(light, si, ds, value):
+    """A textured spot light's value with its texture read at (u, 1 - v) (mutation suite
+    only): intensity, falloff and 1/d^2 recomputed from the light's own parameters."""
+    if "spot" not in str(light).lower():
+        return value
+    kids = _children(light)
+    texture = kids.get("texture")
+    if texture is None or not texture.is_spatially_varying():
+        return value
+    params = mi.traverse(light)
+    cutoff = dr.deg2rad(mi.Float(params["cutoff_angle"]))
+    beam = dr.deg2rad(mi.Float(params["beam_width"]))
+    to_world = params["to_world"]
+    local = dr.normalize(to_world.inverse() @ (si.p - to_world.translation()))
+    cos_t = local.z
+    falloff = dr.select(cos_t >= dr.cos(beam), 1.0, (cutoff - dr.acos(cos_t)) / (cutoff - beam))
+    falloff = dr.select(cos_t > dr.cos(cutoff), falloff, 0.0)
+    query = dr.zeros(mi.SurfaceInteraction3f)
+    k = 0.5 / (local.z * dr.tan(cutoff))
+    query.uv = mi.Point2f(0.5 + k * local.x, 1.0 - (0.5 + k * local.y))
+    flipped = kids["intensity"].eval(query) * texture.eval(query) * falloff / dr.square(ds.dist)
+    return dr.select(falloff > 0.0, mi.Color3f(flipped), value)
+
+
+def _projector_aspect_ignored(light, si, ds, value):
+    """A projector's value with its image read as if square (mutation suite only): v about
+    the centre scaled back by the image's aspect; the normalisation recomputed."""
+    if "projector" not in str(light).lower():
+        return value
+    texture = _children(light)["irradiance"]
+    res = texture.resolution()
+    aspect = float(res[0]) / float(res[1])
+    params = mi.traverse(light)
+    to_world = params["to_world"]
+    local = to_world.inverse() @ si.p
+    query = dr.zeros(mi.SurfaceInteraction3f)
+    query.uv = mi.Point2f(ds.uv.x, 0.5 + (ds.uv.y - 0.5) / aspect)
+    inside = (dr.all((query.uv >= 0.0) & (query.uv <= 1.0))) & (local.z > 0.0)
+    e = texture.eval(query) * (dr.pi * mi.Float(params["scale"])) / (
+        dr.square(local.z) * -dr.dot(ds.n, ds.d))
+    return dr.select(inside, mi.Color3f(e), 0.0)
+
+
+def _at_first_corner(si, active):
+    """``si`` moved to the first corner of its triangle, so that a ``mesh_attribute`` reads
+    the corner's value instead of interpolating (mutation suite only; Mitsuba computes the
+    barycentrics of an attribute lookup from ``si.p``). Every shape must be a mesh."""
+    mesh = mi.MeshPtr(si.shape)
+    corner = mesh.face_indices(si.prim_index, active)
+    moved = mi.SurfaceInteraction3f(si)
+    moved.p = dr.select(active, mesh.vertex_position(corner.x, active), si.p)
+    return moved
+
+
 def _direct(scene, lights, si, bsdf, active, mutation="none"):
     """Sum over the delta lights of bsdf.eval (cosine included) times what the light's own
     ``sample_direction`` says arrives (I / d^2 for a point light), behind shadow rays."""
     ctx = mi.BSDFContext()
     L = mi.Color3f(0.0)
+    at = _at_first_corner(si, active) if mutation == "mesh_attribute_not_interpolated" else si
     for light in lights:
         ds, arriving = light.sample_direction(si, mi.Point2f(0.5, 0.5), active)
         visible = active & dr.select(scene.ray_test(si.spawn_ray_to(ds.p), active), False, True)
-        f = bsdf.eval(ctx, si, si.to_local(ds.d), visible)
+        f = bsdf.eval(ctx, at, si.to_local(ds.d), visible)
         if mutation == "falloff_1_over_d":
             arriving = arriving * ds.dist
         if mutation == "spot_falloff_cos":
             arriving = _spot_falloff_cos(light, si, arriving)
+        if mutation == "spot_texture_v_flipped":
+            arriving = _spot_texture_v_flipped(light, si, ds, arriving)
+        if mutation == "projector_aspect_ignored":
+            arriving = _projector_aspect_ignored(light, si, ds, arriving)
         L += dr.select(visible, f * arriving, 0.0)
     return L
 
@@ -290,10 +354,10 @@ def _children(obj) -> dict:
             super().__init__()
             self.objects = {}
 
-        def put_object(self, name, child, flags):
+        def put_object(self, name, child, *flags):
             self.objects[name] = child
 
-        def put(self, name, child, flags):
+        def put(self, name, child, *flags):  # Mitsuba may pass a type after the flags
             self.objects[name] = child
 
         def put_parameter(self, *args):
@@ -437,7 +501,7 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
         got_other = (bs.sampled_type & (_DELTA_T | _NULL)) != 0
         lobe_ok = got_delta & dr.select(two_lobes, want_other == got_other, True)
         forced = dr.select(lobe_ok, weight * bs.pdf, 0.0)
-        forced = (forced if mutation in ("none", "falloff_1_over_d",
+        forced = (forced if mutation in ("none", *LIGHT_MUTATIONS,
                                          "plastic_no_internal_reflection", "spot_falloff_cos") else
                   _mutate_dielectric(mutation, bsdf, ctx, si, two_lobes, want_other, forced))
         value = dr.select(got_delta, weight, 0.0) if stochastic else forced

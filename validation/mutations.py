@@ -20,7 +20,10 @@ How each error is made, without touching a renderer's normal code paths:
   black), ``falloff_1_over_d`` (point lights fall off as 1/d), ``spot_falloff_cos`` (a spot
   light fades linearly in cos(theta) between beam and cutoff, not in theta),
   ``plastic_no_internal_reflection`` (plastic's diffuse base without the 1/(1 - Fdr_int) of
-  light reflected back inside the coat), ``gaussian_radius_3sigma`` (a film's gaussian filter
+  light reflected back inside the coat), ``spot_texture_v_flipped`` (a spot light's texture
+  read at v -> 1 - v), ``projector_aspect_ignored`` (a projector's image read as if square),
+  ``mesh_attribute_not_interpolated`` (a vertex attribute read at each triangle's first
+  corner), ``gaussian_radius_3sigma`` (a film's gaussian filter
   cut off at 3 sigma instead of Mitsuba's 4). A default build refuses
   ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
   builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
@@ -66,6 +69,11 @@ MUTATIONS = {
                         ["textured-diffuse"]),
     "plastic_no_internal_reflection": ("switch", "plastic's base without 1/(1 - Fdr_int)",
                                        ["plastic-spheres"]),
+    "spot_texture_v_flipped": ("switch", "spot texture read at (u, 1 - v)", ["light-textures"]),
+    "projector_aspect_ignored": ("switch", "projector image read as square (aspect 1)",
+                                 ["light-textures"]),
+    "mesh_attribute_not_interpolated": ("switch", "vertex attributes flat per triangle",
+                                        ["mesh-attributes"]),
     "gaussian_radius_3sigma": ("film", "gaussian filter cut off at 3 sigma, not 4",
                                ["gaussian-film-edges"]),
 }
@@ -73,7 +81,9 @@ MUTATIONS = {
 
 # The deliberate errors of refray's `mutations` feature: `--mutate NAME` takes these names.
 MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d", "spot_falloff_cos",
-                   "plastic_no_internal_reflection", "gaussian_radius_3sigma")
+                   "plastic_no_internal_reflection", "gaussian_radius_3sigma",
+                   "spot_texture_v_flipped", "projector_aspect_ignored",
+                   "mesh_attribute_not_interpolated")
 
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),

@@ -262,9 +262,9 @@ pub(super) fn projector<'n>(
             }
             light_texture(ld, child, node, "irradiance")?
         }
-        None => Texture::Constant(
-            props.emission_rgb("irradiance", defaults::PROJECTOR_IRRADIANCE)?,
-        ),
+        None => {
+            Texture::Constant(props.emission_rgb("irradiance", defaults::PROJECTOR_IRRADIANCE)?)
+        }
     };
     // Mitsuba's texture resolution: a bitmap's size, 1 × 1 for anything else.
     let aspect = match &irradiance {

@@ -43,8 +43,8 @@
 //!   reports unused parameters; refray refuses them, as Mitsuba does at its Error level).
 //! - **Textures** may stand at scene level to be referenced from BSDFs; each is read once.
 //!
-//! refray refuses, rather than approximates: filters other than `box` (Mitsuba's default is
-//! gaussian), spectrum files and blackbody spectra, area emitters, and BSDF, texture, shape,
+//! refray refuses, rather than approximates: blackbody spectra (which Mitsuba's RGB variants
+//! cannot evaluate either), area emitters, and BSDF, texture, shape,
 //! emitter, sensor and integrator types outside the supported set.
 
 use std::collections::HashMap;

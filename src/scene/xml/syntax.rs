@@ -14,7 +14,10 @@
 //! - **Values**: numbers are finite f64; lists of numbers are separated by commas and/or
 //!   whitespace ([`FloatList`]). `<point>`/`<vector>` take `x, y, z` or `value="x, y, z"` (one
 //!   value is replicated); `<rgb>` takes one or three values; `<spectrum value>` one number or
-//!   `wavelength:value` pairs ([`Spectrum::parse`]), kept as given until its reader converts it.
+//!   `wavelength:value` pairs ([`Spectrum::parse`]), `<spectrum filename>` a `.spd` file read
+//!   when the element is parsed ([`Spectrum::parse_spd`]); either is kept as given until its
+//!   reader converts it. `blackbody` spectra are refused (Mitsuba's RGB variants cannot
+//!   evaluate them).
 //! - **Transforms**: `translate scale rotate lookat matrix` (3×3 or affine 4×4), each applied
 //!   after the previous; components left out of `translate`/`scale`/`rotate` take the values in
 //!   [`defaults`]. A non-finite or singular result is an error.
@@ -764,13 +767,23 @@ impl Builder<'_, '_> {
                     "<scene> can only be the root element",
                 ));
             }
-            "spectrum" if get("filename").is_some() || get("type").is_some() => {
+            "spectrum" if get("type").as_deref() == Some("blackbody") => {
                 return Err(self.err(
                     xml,
                     &attrs,
                     Kind::Unsupported,
-                    "refray reads spectra only as <spectrum name=\"...\" value=\"v\"> or \
-                     value=\"wavelength:value, ...\" (no spectrum files or spectrum plugins)",
+                    "blackbody spectra have no RGB value: Mitsuba's RGB variants load them but \
+                     fail when rendering (\"Not implemented for non-spectral modes\"); give \
+                     the emission as <rgb>, <float> or <spectrum value=\"wavelength:value, ...\">",
+                ));
+            }
+            "spectrum" if get("type").is_some() => {
+                return Err(self.err(
+                    xml,
+                    &attrs,
+                    Kind::Unsupported,
+                    "refray reads spectra as <spectrum name=\"...\" value=\"...\"> or \
+                     filename=\"....spd\" (no spectrum plugins)",
                 ));
             }
             "blackbody" => {
@@ -778,7 +791,9 @@ impl Builder<'_, '_> {
                     xml,
                     &attrs,
                     Kind::Unsupported,
-                    "blackbody spectra are not supported; give the value as <spectrum value=\"wavelength:value, ...\">, <rgb> or <float>",
+                    "<blackbody> is Mitsuba 0.6 syntax, and Mitsuba 3's blackbody spectrum has no \
+                     RGB value (its RGB variants fail when rendering it); give the emission as \
+                     <rgb>, <float> or <spectrum value=\"wavelength:value, ...\">",
                 ));
             }
             "medium" | "phase" | "volume" => {
@@ -877,6 +892,33 @@ impl Builder<'_, '_> {
         Ok(())
     }
 
+    /// A `<spectrum filename>`: resolved now (Mitsuba's parser reads it while parsing, so
+    /// only the `<path>`s before it apply), a `.spd` file of `wavelength value` lines
+    /// ([`Spectrum::parse_spd`]).
+    fn spectrum_file(&self, filename: &str) -> std::result::Result<Spectrum, String> {
+        let path = self.resolver.resolve(Path::new(filename));
+        let spd = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("spd"));
+        if !spd {
+            return Err(format!(
+                "spectrum file \"{filename}\": Mitsuba reads spectra only from .spd files \
+                 (one \"wavelength value\" pair per line)"
+            ));
+        }
+        let bytes = crate::limits::read_bounded(&path, crate::limits::MAX_SCENE_FILE_BYTES)
+            .map_err(|e| {
+                format!(
+                    "cannot read the spectrum file {} (searched {}): {e}",
+                    path.display(),
+                    self.resolver.describe()
+                )
+            })?;
+        let text = String::from_utf8(bytes)
+            .map_err(|_| format!("the spectrum file {} is not text", path.display()))?;
+        Spectrum::parse_spd(&text).map_err(|e| format!("the spectrum file {}: {e}", path.display()))
+    }
+
     /// Mitsuba: a property name may occur once per object.
     pub(super) fn check_unique(
         &self,
@@ -925,6 +967,18 @@ impl Builder<'_, '_> {
         }
         self.no_element_children(xml, attrs)?;
         match tag {
+            "spectrum" if get("filename").is_some() => {
+                self.check_attrs(xml, attrs, &["value"], &["name", "filename"])?;
+                if get("value").is_some() {
+                    return Err(invalid(
+                        "<spectrum> takes either \"value\" or \"filename\", not both".into(),
+                    ));
+                }
+                let filename = get("filename").unwrap_or_default();
+                self.spectrum_file(filename)
+                    .map_err(invalid)
+                    .map(Value::Spectrum)
+            }
             "point" | "vector" => {
                 self.check_attrs(xml, attrs, &["value", "x", "y", "z"], &["name"])?;
                 let v = self.xyz(xml, attrs, None)?;
