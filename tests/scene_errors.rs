@@ -574,9 +574,14 @@ fn unsupported_plugins_name_the_supported_set() {
         "refray supports sphere, rectangle, obj",
     );
     let e = fail(&scene(
-        "<bsdf type=\"diffuse\"><texture type=\"mesh_attribute\" name=\"reflectance\"/></bsdf>",
+        "<bsdf type=\"diffuse\"><texture type=\"volume_grid\" name=\"reflectance\"/></bsdf>",
     ));
-    check(&e, Kind::Unsupported, 6, "bitmap, checkerboard");
+    check(
+        &e,
+        Kind::Unsupported,
+        6,
+        "bitmap, checkerboard, mesh_attribute",
+    );
     let e = fail(&scene("").replace("type=\"perspective\"", "type=\"thinlens\""));
     check(&e, Kind::Unsupported, 3, "refray supports perspective");
     let e = fail(&scene("<alias id=\"a\" as=\"b\"/>"));

@@ -154,15 +154,18 @@ fn textures_nest_or_are_referenced_and_only_textured_shapes_need_uv() {
 }
 
 #[test]
-fn mesh_attribute_and_unknown_textures_are_refused_with_the_supported_set() {
-    for t in ["mesh_attribute", "volume_grid"] {
+fn unknown_textures_are_refused_with_the_supported_set() {
+    for t in ["volume_grid", "mesh_attributes"] {
         let e = load(&format!(
             r#"<shape type="sphere"><bsdf type="diffuse">
                 <texture type="{t}" name="reflectance"/></bsdf></shape>"#
         ))
         .unwrap_err();
         assert_eq!(e.kind, SceneErrorKind::Unsupported, "{e}");
-        assert!(e.message.contains("bitmap, checkerboard"), "{e}");
+        assert!(
+            e.message.contains("bitmap, checkerboard, mesh_attribute"),
+            "{e}"
+        );
         assert_eq!(e.line, 7);
     }
 }

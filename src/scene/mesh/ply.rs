@@ -38,7 +38,10 @@
 //!   property that ends a skipped run.
 //! - Integer-typed scalar properties are converted to float the way Mitsuba's struct converter
 //!   does for fields flagged normalised + gamma (`ply.h:149-153`): divided by the type's maximum
-//!   and mapped from sRGB to linear. This applies to every integer scalar, positions included.
+//!   and mapped from sRGB to linear. This applies to every integer scalar, positions included,
+//!   but `uchar`, which Mitsuba 3.9.1 keeps raw (0 … 255; it warns that colours are expected
+//!   in [0, 1]), so a `uchar` vertex colour used as a reflectance is 255 times too bright there
+//!   and here alike.
 //!   List items (vertex indices) are taken as integers.
 //!
 //! Stricter than Mitsuba: out-of-range vertex indices, faces with fewer than 3 vertices,
@@ -569,10 +572,13 @@ fn srgb_to_linear(v: f64) -> f64 {
 }
 
 /// A scalar property's value as Mitsuba converts it to float: integers are normalised by the
-/// type's maximum and linearised from sRGB (`ply.h:149-153`).
+/// type's maximum and linearised from sRGB (`ply.h:149-153`) — except `uchar`, which Mitsuba
+/// 3.9.1's struct converter leaves as it is (0 … 255: checked in its scalar and LLVM RGB
+/// variants, for positions, texture coordinates and colours alike).
 fn to_float(ty: ScalarType, n: Num) -> f64 {
     match n {
         Num::Float(v) => v,
+        Num::Int(i) if ty == ScalarType::U8 => i as f64,
         Num::Int(i) => srgb_to_linear(i as f64 / ty.int_range().1 as f64),
     }
 }

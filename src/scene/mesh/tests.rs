@@ -461,14 +461,8 @@ fn ply_attributes_are_grouped_as_mitsuba_groups_them() {
         assert_eq!(color.dim, 3);
         assert_eq!(
             color.values[..6],
-            [
-                srgb(1.0),
-                0.0,
-                srgb(128.0 / 255.0),
-                srgb(10.0 / 255.0),
-                srgb(20.0 / 255.0),
-                srgb(30.0 / 255.0)
-            ]
+            // uchar colours stay raw in Mitsuba 3.9.1 (checked with `mi.traverse`).
+            [255.0, 0.0, 128.0, 10.0, 20.0, 30.0]
         );
         let foo = mesh.attribute("vertex_foo").unwrap();
         assert_eq!((foo.dim, &foo.values[3..6]), (3, &[4.0f32, 5.0, 6.0][..]));
@@ -486,17 +480,21 @@ fn ply_attributes_are_grouped_as_mitsuba_groups_them() {
 }
 
 #[test]
-fn ply_integer_positions_are_normalised_like_mitsuba() {
+fn ply_integer_positions_are_converted_like_mitsuba() {
     let file = write_ply(
         Enc::Le,
         &[El {
             name: "vertex",
             props: &["uchar x", "short y", "half z"],
-            records: vec![vec![255.0, 0.0, 0.5]],
+            records: vec![vec![255.0, 16384.0, 0.5]],
         }],
     );
     let mesh = read_ply(&file).unwrap();
-    assert_eq!(mesh.positions, vec![[1.0, 0.0, 0.5]]);
+    // Mitsuba 3.9.1 (scalar_rgb and llvm_ad_rgb, `mi.traverse` of the loaded mesh): a uchar
+    // stays 255, other integers are normalised and sRGB-decoded.
+    let [x, y, z] = mesh.positions[0];
+    assert_eq!((x, z), (255.0, 0.5));
+    assert!((y - f64::from(srgb(16384.0 / 32767.0))).abs() < 1e-6, "{y}");
 }
 
 #[test]

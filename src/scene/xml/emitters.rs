@@ -494,7 +494,7 @@ mod tests {
             ),
             (
                 r#"<emitter type="projector"><float name="fov" value="30"/><rgb name="irradiance" value="1"/><texture name="irradiance" type="checkerboard"/></emitter>"#,
-                "twice",
+                "multiple times",
             ),
             (r#"<emitter type="projector"/>"#, "fov"),
             (
