@@ -11,8 +11,9 @@ What is computed (refray's "Whitted radiance", RGB):
   integrators it would also light the scene);
 - non-delta BSDF (diffuse, twosided): sum over the delta lights (``point``, ``spot``,
   ``projector``, ``directional``) of ``bsdf.eval`` (which includes the cosine) times what the
-  light's own ``sample_direction`` returns (``I / d^2``, the spot's falloff, the projector's
-  irradiance, the directional irradiance), behind a shadow ray to the ``ds.p`` it returns;
+  light's own ``sample_direction`` returns (``I / d^2``, the spot's falloff and texture, the
+  projector's image and normalisation, the directional irradiance; ``mesh_attribute``
+  textures are evaluated by ``bsdf.eval`` itself), behind a shadow ray to the ``ds.p`` it returns;
   every light is evaluated once, deterministically (a delta light has nothing to sample), not
   one light picked at random as Mitsuba's next-event estimation does; then the path stops (no
   indirect light);
