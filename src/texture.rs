@@ -38,6 +38,9 @@ use crate::scene::ShapeAttribute;
 /// Rec. 709 luminance weights of linear RGB, Mitsuba's `luminance()`.
 const LUMINANCE: Vec3 = Vec3::new(0.212_671, 0.715_160, 0.072_169);
 
+/// The image formats [`read_image`] reads (8- and 16-bit ones decoded from sRGB).
+const READABLE: &str = "PNG, JPEG, BMP, TGA, PPM/PGM, Radiance HDR and OpenEXR bitmaps";
+
 /// The largest image side refray decodes, in texels (checked from the header, before decoding).
 pub const MAX_IMAGE_SIDE: u32 = 1 << 15;
 /// The largest image refray decodes, in texels (2²⁵: 32 Mi texels, 384 MiB as linear f32 RGB).
@@ -328,8 +331,9 @@ pub fn srgb_to_linear(c: f64) -> f64 {
     }
 }
 
-/// Reads an image file — PNG, JPEG, Radiance HDR or OpenEXR, recognised by its content, as
-/// Mitsuba does — into linear values: 8- and 16-bit data decoded from sRGB unless `raw`
+/// Reads an image file — PNG, JPEG, BMP, TGA, PPM/PGM, Radiance HDR or OpenEXR, recognised by
+/// its content (TGA, which has no signature, by its extension), as Mitsuba does — into linear
+/// values: 8- and 16-bit data decoded from sRGB unless `raw`
 /// (16-bit rounded to half precision afterwards), float data as stored. Images larger than
 /// [`MAX_IMAGE_SIDE`] per side or [`MAX_IMAGE_TEXELS`] in all are refused before decoding.
 ///
@@ -358,19 +362,30 @@ pub fn read_image(path: &Path, raw: bool) -> Result<Image, String> {
     if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
         return read_exr(path, &bytes, check_size);
     }
-    let format = image::guess_format(&bytes).map_err(|_| {
-        format!(
-            "{}: unknown image format; refray reads PNG, JPEG, Radiance HDR and OpenEXR bitmaps",
-            path.display()
-        )
-    })?;
+    let tga = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("tga"));
+    let format = match image::guess_format(&bytes) {
+        Ok(f) => f,
+        Err(_) if tga => image::ImageFormat::Tga,
+        Err(_) => {
+            return Err(format!(
+                "{}: unknown image format; refray reads {READABLE}",
+                path.display()
+            ));
+        }
+    };
     if !matches!(
         format,
-        image::ImageFormat::Png | image::ImageFormat::Jpeg | image::ImageFormat::Hdr
+        image::ImageFormat::Png
+            | image::ImageFormat::Jpeg
+            | image::ImageFormat::Hdr
+            | image::ImageFormat::Bmp
+            | image::ImageFormat::Tga
+            | image::ImageFormat::Pnm
     ) {
         return Err(format!(
-            "{}: {format:?} images are not supported; refray reads PNG, JPEG, Radiance HDR and \
-             OpenEXR bitmaps",
+            "{}: {format:?} images are not supported; refray reads {READABLE}",
             path.display()
         ));
     }
@@ -389,7 +404,7 @@ pub fn read_image(path: &Path, raw: bool) -> Result<Image, String> {
     Ok(linearise(img, raw))
 }
 
-/// Linear texel values of a decoded PNG, JPEG or HDR image.
+/// Linear texel values of a decoded PNG, JPEG, BMP, TGA, PNM or HDR image.
 fn linearise(img: image::DynamicImage, raw: bool) -> Image {
     use image::ColorType as C;
     let (width, height) = (img.width(), img.height());

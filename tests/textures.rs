@@ -340,3 +340,44 @@ fn spectrum_files_convert_by_role_as_mitsuba() {
     assert!(near(*eta, Vec3::new(0.520738, 0.648264, 0.128881)), "{eta}");
     assert!(near(*k, Vec3::new(26.1529, 19.8394, 10.966)), "{k}");
 }
+
+/// A BMP (one of Mitsuba's 8-bit sRGB formats) reads as a PNG does: rows from the top (BMP
+/// stores them bottom-up), texels sRGB-decoded.
+#[test]
+fn bmp_rows_start_at_the_top_and_are_srgb_decoded() {
+    // 2 × 2, 24-bit, bottom-up: the file's first row is the image's bottom row.
+    let mut bmp = b"BM".to_vec();
+    let pixels: [[u8; 3]; 4] = [[0, 0, 255], [0, 255, 0], [255, 0, 0], [128, 128, 128]];
+    let row_bytes = 8; // 2 × 3 bytes padded to 4
+    let size = 54 + 2 * row_bytes;
+    bmp.extend_from_slice(&(size as u32).to_le_bytes());
+    bmp.extend_from_slice(&[0; 4]);
+    bmp.extend_from_slice(&54u32.to_le_bytes());
+    bmp.extend_from_slice(&40u32.to_le_bytes());
+    bmp.extend_from_slice(&2i32.to_le_bytes());
+    bmp.extend_from_slice(&2i32.to_le_bytes());
+    bmp.extend_from_slice(&1u16.to_le_bytes());
+    bmp.extend_from_slice(&24u16.to_le_bytes());
+    bmp.extend_from_slice(&[0; 4]); // no compression
+    bmp.extend_from_slice(&((2 * row_bytes) as u32).to_le_bytes());
+    bmp.extend_from_slice(&[0; 16]);
+    // Rows bottom-up, each texel as B, G, R: the bottom row is red, green; the top row blue,
+    // grey 128.
+    for row in [&pixels[0..2], &pixels[2..4]] {
+        for p in row {
+            bmp.extend_from_slice(p);
+        }
+        bmp.extend_from_slice(&[0, 0]);
+    }
+    let dir = std::env::temp_dir().join(format!("refray-bmp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("t.bmp");
+    std::fs::write(&path, &bmp).unwrap();
+    let img = read_image(&path, false).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!((img.width, img.height, img.channels), (2, 2, 3));
+    let grey = srgb_to_linear(128.0 / 255.0) as f32;
+    // Top row first: the file's last row.
+    assert_eq!(&img.data[0..6], &[0.0, 0.0, 1.0, grey, grey, grey]);
+    assert_eq!(&img.data[6..12], &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+}
