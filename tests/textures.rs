@@ -154,15 +154,18 @@ fn textures_nest_or_are_referenced_and_only_textured_shapes_need_uv() {
 }
 
 #[test]
-fn mesh_attribute_and_unknown_textures_are_refused_with_the_supported_set() {
-    for t in ["mesh_attribute", "volume_grid"] {
+fn unknown_textures_are_refused_with_the_supported_set() {
+    for t in ["volume_grid", "mesh_attributes"] {
         let e = load(&format!(
             r#"<shape type="sphere"><bsdf type="diffuse">
                 <texture type="{t}" name="reflectance"/></bsdf></shape>"#
         ))
         .unwrap_err();
         assert_eq!(e.kind, SceneErrorKind::Unsupported, "{e}");
-        assert!(e.message.contains("bitmap, checkerboard"), "{e}");
+        assert!(
+            e.message.contains("bitmap, checkerboard, mesh_attribute"),
+            "{e}"
+        );
         assert_eq!(e.line, 7);
     }
 }
@@ -226,4 +229,155 @@ fn sphere_and_rectangle_uv_follow_mitsuba() {
     // (1, 3, 2) pick that corner with b1 = 1.
     let uv = s.shapes[1].uv.eval(1, 1.0, 0.0, Vec3::ZERO, Vec3::ZERO);
     assert_eq!(uv, Vec2::ONE);
+}
+
+/// `mesh_attribute` names the attribute of the shape it shades; everything Mitsuba's LLVM
+/// variant would silently evaluate to 0 is refused, with the shape's line.
+#[test]
+fn mesh_attribute_refusals_name_the_problem() {
+    let ply = |bsdf: &str| {
+        format!(
+            r#"<shape type="ply"><string name="filename" value="meshes/attributes.ply"/>
+               {bsdf}</shape>"#
+        )
+    };
+    let attr = |param: &str, name: &str| {
+        format!(
+            r#"<texture type="mesh_attribute" name="{param}"><string name="name" value="{name}"/></texture>"#
+        )
+    };
+    let cases = [
+        (
+            ply(&format!(
+                r#"<bsdf type="diffuse">{}</bsdf>"#,
+                attr("reflectance", "vertex_missing")
+            )),
+            "does not carry",
+        ),
+        (
+            format!(
+                r#"<shape type="sphere"><bsdf type="diffuse">{}</bsdf></shape>"#,
+                attr("reflectance", "vertex_color")
+            ),
+            "carries none",
+        ),
+        (
+            ply(&format!(
+                r#"<bsdf type="blendbsdf">{}<bsdf type="diffuse"/><bsdf type="conductor"/></bsdf>"#,
+                attr("weight", "vertex_color")
+            )),
+            "as a scalar",
+        ),
+        (
+            ply(&format!(
+                r#"<bsdf type="diffuse">{}</bsdf>"#,
+                attr("reflectance", "color")
+            )),
+            "vertex_ or face_",
+        ),
+    ];
+    for (body, want) in cases {
+        let err = load(&body).err().unwrap_or_else(|| panic!("{body} loaded"));
+        let text = err.to_string();
+        assert!(text.contains(want), "{body}: {text}");
+        assert!(text.contains("test.xml:"), "{text}");
+    }
+    // The attributes the sheet does carry load, as a colour and as a blend weight.
+    let s = load(&ply(&format!(
+        r#"<bsdf type="blendbsdf">{}<bsdf type="diffuse">{}</bsdf><bsdf type="conductor"/></bsdf>"#,
+        attr("weight", "face_gloss"),
+        attr("reflectance", "vertex_color")
+    )))
+    .unwrap();
+    assert!(s.bsdf(0).uses_uv());
+    let names: Vec<&str> = s.shapes[0]
+        .attributes
+        .iter()
+        .map(|a| a.name.as_str())
+        .collect();
+    assert_eq!(
+        names,
+        ["vertex_color", "vertex_w", "face_shade_color", "face_gloss"]
+    );
+}
+
+/// `<spectrum filename>` reads a `.spd` file (comments, blank lines, a comment after a pair)
+/// and converts it by role, as Mitsuba's RGB variants do: reflectance and conductor IORs
+/// D65-weighted, emission not. The values are Mitsuba 3.9.1's (`llvm_ad_rgb`,
+/// `mi.traverse` of the loaded scene) for `scenes/spectra/*.spd`.
+#[test]
+fn spectrum_files_convert_by_role_as_mitsuba() {
+    let s = load(
+        r#"<emitter type="point"><spectrum name="intensity" filename="spectra/lamp.spd"/></emitter>
+           <shape type="sphere"><bsdf type="diffuse">
+               <spectrum name="reflectance" filename="spectra/ball.spd"/></bsdf></shape>
+           <shape type="sphere"><bsdf type="conductor">
+               <spectrum name="eta" filename="spectra/ball.spd"/>
+               <spectrum name="k" filename="spectra/lamp.spd"/></bsdf></shape>"#,
+    )
+    .unwrap();
+    let near = |a: Vec3, b: Vec3| (a - b).abs().max_element() <= 2e-5 * b.abs().max_element();
+    let refray::light::Light::Point(lamp) = &s.lights[0] else {
+        panic!("not a point light")
+    };
+    assert!(
+        near(lamp.intensity, Vec3::new(30.9139, 18.9057, 9.72404)),
+        "{}",
+        lamp.intensity
+    );
+    let Bsdf::Diffuse { reflectance } = s.bsdf(0) else {
+        panic!("not diffuse")
+    };
+    let rho = reflectance.constant().unwrap();
+    assert!(near(rho, Vec3::new(0.520738, 0.648264, 0.128881)), "{rho}");
+    let Bsdf::Conductor {
+        eta_k: Some((eta, k)),
+        ..
+    } = s.bsdf(1)
+    else {
+        panic!("not a conductor with eta and k")
+    };
+    assert!(near(*eta, Vec3::new(0.520738, 0.648264, 0.128881)), "{eta}");
+    assert!(near(*k, Vec3::new(26.1529, 19.8394, 10.966)), "{k}");
+}
+
+/// A BMP (one of Mitsuba's 8-bit sRGB formats) reads as a PNG does: rows from the top (BMP
+/// stores them bottom-up), texels sRGB-decoded.
+#[test]
+fn bmp_rows_start_at_the_top_and_are_srgb_decoded() {
+    // 2 × 2, 24-bit, bottom-up: the file's first row is the image's bottom row.
+    let mut bmp = b"BM".to_vec();
+    let pixels: [[u8; 3]; 4] = [[0, 0, 255], [0, 255, 0], [255, 0, 0], [128, 128, 128]];
+    let row_bytes = 8; // 2 × 3 bytes padded to 4
+    let size = 54 + 2 * row_bytes;
+    bmp.extend_from_slice(&(size as u32).to_le_bytes());
+    bmp.extend_from_slice(&[0; 4]);
+    bmp.extend_from_slice(&54u32.to_le_bytes());
+    bmp.extend_from_slice(&40u32.to_le_bytes());
+    bmp.extend_from_slice(&2i32.to_le_bytes());
+    bmp.extend_from_slice(&2i32.to_le_bytes());
+    bmp.extend_from_slice(&1u16.to_le_bytes());
+    bmp.extend_from_slice(&24u16.to_le_bytes());
+    bmp.extend_from_slice(&[0; 4]); // no compression
+    bmp.extend_from_slice(&((2 * row_bytes) as u32).to_le_bytes());
+    bmp.extend_from_slice(&[0; 16]);
+    // Rows bottom-up, each texel as B, G, R: the bottom row is red, green; the top row blue,
+    // grey 128.
+    for row in [&pixels[0..2], &pixels[2..4]] {
+        for p in row {
+            bmp.extend_from_slice(p);
+        }
+        bmp.extend_from_slice(&[0, 0]);
+    }
+    let dir = std::env::temp_dir().join(format!("refray-bmp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("t.bmp");
+    std::fs::write(&path, &bmp).unwrap();
+    let img = read_image(&path, false).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!((img.width, img.height, img.channels), (2, 2, 3));
+    let grey = srgb_to_linear(128.0 / 255.0) as f32;
+    // Top row first: the file's last row.
+    assert_eq!(&img.data[0..6], &[0.0, 0.0, 1.0, grey, grey, grey]);
+    assert_eq!(&img.data[6..12], &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
 }

@@ -45,8 +45,8 @@
 //!   reports unused parameters; refray refuses them, as Mitsuba does at its Error level).
 //! - **Textures** may stand at scene level to be referenced from BSDFs; each is read once.
 //!
-//! refray refuses, rather than approximates: filters other than `box` (Mitsuba's default is
-//! gaussian), spectrum files and blackbody spectra, area emitters, and BSDF, texture, shape,
+//! refray refuses, rather than approximates: blackbody spectra (which Mitsuba's RGB variants
+//! cannot evaluate either), area emitters, and BSDF, texture, shape,
 //! emitter, sensor and integrator types outside the supported set.
 
 use std::collections::HashMap;
@@ -673,7 +673,7 @@ const BSDF_TYPES: [&str; 7] = [
     "blendbsdf",
 ];
 /// The `<texture>` types.
-const TEXTURE_TYPES: [&str; 2] = ["bitmap", "checkerboard"];
+const TEXTURE_TYPES: [&str; 3] = ["bitmap", "checkerboard", "mesh_attribute"];
 /// The scene-level `<emitter>` types.
 const EMITTER_TYPES: [&str; 6] = [
     "point",
@@ -817,15 +817,7 @@ impl<'n> Interp<'n> {
         match node.plugin.as_str() {
             "bitmap" => textures::bitmap(self, node),
             "checkerboard" => textures::checkerboard(self, node),
-            "mesh_attribute" => Err(node.err(
-                self.file,
-                Kind::Unsupported,
-                format!(
-                    "mesh_attribute textures are not supported yet (refray's meshes carry no \
-                     attributes); refray supports the textures {}",
-                    TEXTURE_TYPES.join(", ")
-                ),
-            )),
+            "mesh_attribute" => textures::mesh_attribute(self, node),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
