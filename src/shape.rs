@@ -239,7 +239,7 @@ pub struct TriRay {
 }
 
 impl TriRay {
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn new(d: Vec3) -> Self {
         let a = d.abs();
@@ -250,8 +250,9 @@ impl TriRay {
         } else {
             2
         };
-        let mut kx = (kz + 1) % 3;
-        let mut ky = (kx + 1) % 3;
+        // (kz + 1) mod 3 and (kz + 2) mod 3, without a division.
+        let mut kx = [1, 2, 0][kz];
+        let mut ky = [2, 0, 1][kz];
         // Swapping keeps the winding, so the sign of the determinant still means front/back.
         if d[kz] < 0.0 {
             std::mem::swap(&mut kx, &mut ky);

@@ -12,7 +12,12 @@
 //! Binned SAH (Wald, "On fast construction of SAH-based bounding volume hierarchies", 2007):
 //! the centroids of a node's primitives are sorted into `BINS` equal bins along each axis of
 //! their bounds, and the node is split at the bin boundary of lowest surface area cost, or
-//! made a leaf if that is cheaper and it holds at most `MAX_LEAF` primitives. A set of
+//! made a leaf if that is cheaper and it holds at most `MAX_LEAF` primitives, unless that split
+//! leaves its two sides in boxes apart along the split axis whose packs cost no more than the
+//! leaf's (the node visit aside): the SAH counts rays from outside the scene's box, but in an
+//! enclosure every ray starts inside, and a room's floor and ceiling in one leaf would give it
+//! the room's box, entered by every ray, where two flat boxes are entered only by the rays that
+//! reach them (in the 4-wide tree the extra binary node rarely costs a visit of its own). A set of
 //! primitives costs the packs its triangles fill (`⌈n/4⌉`) plus one per other primitive, and a
 //! node visit `TRAVERSAL_COST` of that (as Embree counts its leaf blocks). Primitives with
 //! coinciding centroids (or a tree deeper than `MAX_SAH_DEPTH`) are split at the object
@@ -584,11 +589,25 @@ fn choose_split(
     };
     let area = bounds.area();
     // Compare cost·area with the leaf's n·area (no division, so a zero-area box is fine).
+    let leaf_cost = test_cost(all) * area;
     let split_cost = TRAVERSAL_COST * area + cost;
-    if n <= MAX_LEAF && split_cost >= test_cost(all) * area {
+    if n <= MAX_LEAF
+        && split_cost >= leaf_cost
+        && !(cost <= leaf_cost && apart(&boxes[axis], bin, axis))
+    {
         return Split::Leaf;
     }
     Split::Bin { axis, bin }
+}
+
+/// Whether the primitives of bins `0..=bin` and those of the bins above lie in boxes apart
+/// along the axis of `boxes` (neither side empty).
+fn apart(boxes: &[Aabb; BINS], bin: usize, axis: usize) -> bool {
+    let below = boxes[..=bin].iter().fold(Aabb::EMPTY, |b, &o| b.union(o));
+    let above = boxes[bin + 1..]
+        .iter()
+        .fold(Aabb::EMPTY, |b, &o| b.union(o));
+    !below.is_empty() && !above.is_empty() && below.max[axis] < above.min[axis]
 }
 
 /// Moves the ids for which `left` holds to the front; returns how many there are.
@@ -1082,6 +1101,32 @@ mod tests {
         assert_eq!(ids.len(), prims.len());
         assert!(ids.iter().enumerate().all(|(i, &id)| id as usize == i));
         assert!(reference.depth() <= MAX_DEPTH);
+    }
+
+    #[test]
+    fn floor_and_ceiling_of_a_room_get_leaves_of_their_own() {
+        // Two quads 20 apart: the SAH alone keeps the four triangles in one leaf whose box is
+        // the whole room; a ray between them, going sideways, then enters neither flat box.
+        let quad = |y: f32| {
+            let p = |x: f32, z: f32| Vec3::new(x, y, z);
+            [
+                [p(-15.0, -30.0), p(15.0, -30.0), p(15.0, 30.0)],
+                [p(-15.0, -30.0), p(15.0, 30.0), p(-15.0, 30.0)],
+            ]
+            .map(|p| Primitive::Triangle(Triangle { p }))
+        };
+        let prims: Vec<Primitive> = quad(-10.0).into_iter().chain(quad(10.0)).collect();
+        let bvh = Bvh::new(&prims);
+        assert_eq!((bvh.leaf_count, bvh.node_count()), (2, 3));
+        let ray = Ray::new(Vec3::ZERO, Vec3::X);
+        let mask = RayBoxes::new(&ray).hits(&bvh.nodes[0], f32::INFINITY).0;
+        assert_eq!(mask, 0, "a sideways ray enters neither leaf");
+        let up = Ray::new(Vec3::ZERO, Vec3::Y);
+        assert_eq!(
+            bvh.intersect(&up, f32::INFINITY).map(|h| h.hit.t),
+            Some(10.0)
+        );
+        assert!(bvh.occluded(&up, 11.0) && !bvh.occluded(&up, 9.0));
     }
 
     #[test]
