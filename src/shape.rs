@@ -575,8 +575,15 @@ pub(crate) fn t_scaled_error_cheap(
     p_z: [f32; 3],
     e: [f32; 3],
 ) -> f64 {
-    let max = |v: [f32; 3]| f64::from(v[0].abs().max(v[1].abs()).max(v[2].abs()));
-    let (x, y, z, p) = (max(x), max(y), max(z), max(p_z));
+    let max = |v: [f32; 3]| v[0].abs().max(v[1].abs()).max(v[2].abs());
+    t_scaled_error_from_maxima([max(x), max(y), max(z), max(p_z)], e)
+}
+
+/// [`t_scaled_error_cheap`] from the largest magnitudes `[max |xᵢ|, max |yᵢ|, max |zᵢ|,
+/// max |p_zᵢ|]` (however they were found: the maximum of exact magnitudes is exact).
+#[inline(always)]
+pub(crate) fn t_scaled_error_from_maxima(maxima: [f32; 4], e: [f32; 3]) -> f64 {
+    let [x, y, z, p] = maxima.map(f64::from);
     let s = f64::from(e[0].abs()) + f64::from(e[1].abs()) + f64::from(e[2].abs());
     let unit = f64::from(MACHINE_EPSILON);
     let g = |n: f64| n * unit / (1.0 - n * unit);

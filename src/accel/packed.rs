@@ -22,7 +22,7 @@
 use glam::{BVec4A, Vec4};
 
 use crate::ray::Ray;
-use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, TriRay, Triangle, t_scaled_error_cheap};
+use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, TriRay, Triangle, t_scaled_error_from_maxima};
 
 /// Up to four triangles: `p[vertex][axis]` holds that coordinate of each lane's triangle.
 #[derive(Clone, Copy, Debug)]
@@ -228,9 +228,28 @@ impl LaneValues {
         !reject.bitmask() & 0xf
     }
 
+    /// The inputs of the cheap bound for `lane`, `[max |xᵢ|, max |yᵢ|, max |zᵢ|, max |p_zᵢ|]`,
+    /// found in all lanes at once; `None` if any of the lane's sheared vertices or depths is
+    /// not finite. For finite values SSE's `maxps` is `f32::max` (which the scalar bound uses),
+    /// so the maxima are the scalar test's; only NaN is treated otherwise, and such lanes are
+    /// left to the scalar test.
+    #[inline(always)]
+    fn maxima(&self, lane: usize) -> Option<[f32; 4]> {
+        let max = |v: &[Vec4; 3]| v[0].abs().max(v[1].abs()).max(v[2].abs());
+        let sum = |v: &[Vec4; 3]| v[0].abs() + v[1].abs() + v[2].abs();
+        // A NaN or infinite value makes the sum NaN or infinite (as may an overflow, which
+        // only sends a lane to the scalar test).
+        let all = sum(&self.x) + sum(&self.y) + sum(&self.z) + sum(&self.p_z);
+        if !all[lane].is_finite() {
+            return None;
+        }
+        let m = [max(&self.x), max(&self.y), max(&self.z), max(&self.p_z)];
+        Some(m.map(|v| v[lane]))
+    }
+
     /// The rest of the scalar test for `lane` with `t_max`, from its values: the same f32
     /// operations in the same order, and the same cheap bound on the error of `t_scaled`.
-    #[inline(always)]
+    #[inline(never)]
     pub(super) fn finish(&self, lane: usize, t_max: f32) -> Finish {
         let at = |v: &[Vec4; 3]| [v[0][lane], v[1][lane], v[2][lane]];
         let e = at(&self.e);
@@ -258,7 +277,10 @@ impl LaneValues {
         if t >= t_max {
             return Finish::Miss;
         }
-        let bound = t_scaled_error_cheap(at(&self.x), at(&self.y), at(&self.z), at(&self.p_z), e);
+        let Some(maxima) = self.maxima(lane) else {
+            return Finish::Scalar;
+        };
+        let bound = t_scaled_error_from_maxima(maxima, e);
         if f64::from(t_scaled).abs() > bound {
             Finish::Hit(PrimHit {
                 t,
