@@ -891,9 +891,10 @@ impl<T: PrimitiveTests> Bvh<T> {
 
     #[inline(always)]
     fn occluded_with(&self, root: ChildRef, ray: &Ray, t_max: f32, stack: &mut [ChildRef]) -> bool {
-        let pre = TriRay::new(ray.d);
-        let pr = PackRay::new(ray, &pre);
         let rb = RayBoxes::new(ray);
+        // The primitive tests' per-ray constants, made at the first leaf: many shadow rays
+        // enter no leaf at all.
+        let mut prepared: Option<(TriRay, PackRay)> = None;
         let (mut cur, mut sp) = (root, 0);
         loop {
             if cur & LEAF_BIT == 0 {
@@ -912,15 +913,19 @@ impl<T: PrimitiveTests> Bvh<T> {
                 }
             } else {
                 let (first, count) = leaf_parts(cur);
+                let (pre, pr) = &*prepared.get_or_insert_with(|| {
+                    let pre = TriRay::new(ray.d);
+                    (pre, PackRay::new(ray, &pre))
+                });
                 for j in 0..count.div_ceil(4) {
                     let pack = &self.packs[first + j];
                     let lanes = pack_lanes(count, j);
                     let m = if pack.all_other() {
                         lanes
                     } else {
-                        pack.candidates(&pr, t_max) & lanes
+                        pack.candidates(pr, t_max) & lanes
                     };
-                    if m != 0 && self.any_candidate_hit(pack, m, ray, &pre, &pr, t_max) {
+                    if m != 0 && self.any_candidate_hit(pack, m, ray, pre, pr, t_max) {
                         return true;
                     }
                 }
