@@ -21,68 +21,11 @@ use std::time::Instant;
 
 use glam::Vec3;
 use refray::accel::{AccelKind, Intersector, build};
-use refray::ray::Ray;
-use refray::render::cell_centre;
 use refray::scene::xml::load_file;
-use refray::shape::{Aabb, Primitive};
-use refray::testing::{Rng, median, noisy_torus};
-
-/// Camera rays (a 75° pinhole grid from `eye` towards `target`) and random rays (origin in the
-/// scene's box, uniform direction), interleaved.
-fn rays(prims: &[Primitive], eye: Vec3, target: Vec3, n: usize) -> Vec<Ray> {
-    let b = prims.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()));
-    let mut rng = Rng::new(1);
-    let fwd = (target - eye).normalize();
-    let right = fwd.cross(Vec3::Y).normalize();
-    let up = right.cross(fwd);
-    let side = ((n / 2) as f32).sqrt().ceil() as usize;
-    let tan = 37.5f32.to_radians().tan();
-    (0..n)
-        .map(|k| {
-            if k % 2 == 0 {
-                let k = k / 2;
-                let (px, py) = cell_centre((k % side) as u32, (k / side) as u32, 0, 0, 1);
-                let x = (2.0 * px / side as f32 - 1.0) * tan;
-                let y = (1.0 - 2.0 * py / side as f32) * tan;
-                Ray::new(eye, (fwd + x * right + y * up).normalize())
-            } else {
-                Ray::new(rng.in_box(&b), rng.unit_vector().as_vec3())
-            }
-        })
-        .collect()
-}
+use refray::testing::{bench_rays, load_average, median, noisy_torus, trace_rate};
 
 /// Brute force is not timed on scenes with more primitives than this.
 const BRUTE_MAX_PRIMS: usize = 200_000;
-
-/// Mrays/s of one pass over `rays` on `threads` threads.
-fn trace(accel: &dyn Intersector, rays: &[Ray], threads: usize) -> f64 {
-    let start = Instant::now();
-    let hits: usize = std::thread::scope(|s| {
-        let chunk = rays.len().div_ceil(threads);
-        let handles: Vec<_> = rays
-            .chunks(chunk)
-            .map(|c| {
-                s.spawn(move || {
-                    c.iter()
-                        .filter(|r| accel.intersect(r, f32::INFINITY).is_some())
-                        .count()
-                })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).sum()
-    });
-    std::hint::black_box(hits);
-    rays.len() as f64 / start.elapsed().as_secs_f64() / 1e6
-}
-
-/// The 1-, 5- and 15-minute load averages, where the system reports them.
-fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg").map_or_else(
-        |_| "n/a".to_string(),
-        |s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "),
-    )
-}
 
 fn fmt(v: f64) -> String {
     if v < 0.1 {
@@ -139,7 +82,7 @@ fn main() {
     ];
     for (name, prims, eye, target) in scenes.iter().filter(|s| s.0.contains(&only)) {
         eprintln!("{name}: load average before {}", load_average());
-        let all = rays(prims, *eye, *target, 1 << 20);
+        let all = bench_rays(prims, *eye, *target, 1 << 20);
         let mut columns = Vec::new();
         for (kind, label) in [
             (AccelKind::Brute, "brute"),
@@ -161,7 +104,7 @@ fn main() {
             let n = if kind == AccelKind::Brute {
                 let mut probe = 256;
                 let speed = loop {
-                    let speed = trace(accel.as_ref(), &all[..probe], 1);
+                    let speed = trace_rate(accel.as_ref(), &all[..probe], 1);
                     if probe as f64 / (speed * 1e6) >= 0.05 || probe == all.len() {
                         break speed;
                     }
@@ -182,7 +125,7 @@ fn main() {
         for _ in 0..runs {
             for (t, threads) in [1, 2].into_iter().enumerate() {
                 for c in &mut columns {
-                    let speed = trace(c.accel.as_ref(), &all[..c.n], threads);
+                    let speed = trace_rate(c.accel.as_ref(), &all[..c.n], threads);
                     c.speeds[t].push(speed);
                 }
             }

@@ -2,7 +2,8 @@
 //! reproducible bumpy torus mesh of any size and a bumpy icosphere (both closed), moving a mesh
 //! by a scale and a translation, rays from inside a closed mesh aimed at its vertices and
 //! shared edges (where a non-watertight triangle test lets rays escape), the deterministic
-//! random numbers all of them draw from, and the median used to report timings. (Helpers only
+//! random numbers all of them draw from, and what the benchmarks share: their rays, a timed
+//! tracing pass, the median used to report timings and the load average. (Helpers only
 //! the integration tests need, such as proptest strategies, are in `tests/common`.)
 
 use glam::{DVec3, Vec3};
@@ -352,6 +353,68 @@ pub fn median(v: &mut [f64]) -> f64 {
         _ if n % 2 == 1 => v[n / 2],
         _ => 0.5 * (v[n / 2 - 1] + v[n / 2]),
     }
+}
+
+/// Benchmark rays for a mesh: a 75° pinhole grid of camera rays from `eye` towards `target`
+/// interleaved with random rays (origin in the primitives' box, uniform direction), `n` in all.
+#[must_use]
+pub fn bench_rays(prims: &[Primitive], eye: Vec3, target: Vec3, n: usize) -> Vec<Ray> {
+    let b = prims.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()));
+    let mut rng = Rng::new(1);
+    let fwd = (target - eye).normalize();
+    let right = fwd.cross(Vec3::Y).normalize();
+    let up = right.cross(fwd);
+    let side = ((n / 2) as f32).sqrt().ceil() as usize;
+    let tan = 37.5f32.to_radians().tan();
+    (0..n)
+        .map(|k| {
+            if k % 2 == 0 {
+                let k = k / 2;
+                let (px, py) =
+                    crate::render::cell_centre((k % side) as u32, (k / side) as u32, 0, 0, 1);
+                let x = (2.0 * px / side as f32 - 1.0) * tan;
+                let y = (1.0 - 2.0 * py / side as f32) * tan;
+                Ray::new(eye, (fwd + x * right + y * up).normalize())
+            } else {
+                Ray::new(rng.in_box(&b), rng.unit_vector().as_vec3())
+            }
+        })
+        .collect()
+}
+
+/// Closest-hit Mrays/s of one pass over `rays`, split into `threads` contiguous chunks.
+#[must_use]
+pub fn trace_rate(accel: &dyn crate::accel::Intersector, rays: &[Ray], threads: usize) -> f64 {
+    let start = std::time::Instant::now();
+    let hits: usize = std::thread::scope(|s| {
+        let chunk = rays.len().div_ceil(threads.max(1)).max(1);
+        let handles: Vec<_> = rays
+            .chunks(chunk)
+            .map(|c| {
+                s.spawn(move || {
+                    c.iter()
+                        .filter(|r| accel.intersect(r, f32::INFINITY).is_some())
+                        .count()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a tracing thread panicked"))
+            .sum()
+    });
+    std::hint::black_box(hits);
+    rays.len() as f64 / start.elapsed().as_secs_f64() / 1e6
+}
+
+/// The 1-, 5- and 15-minute load averages, where the system reports them (benchmarks print
+/// them, since the machines they run on may be shared).
+#[must_use]
+pub fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg").map_or_else(
+        |_| "n/a".to_string(),
+        |s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "),
+    )
 }
 
 #[cfg(test)]

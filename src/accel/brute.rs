@@ -54,4 +54,8 @@ impl<T: PrimitiveTests> Intersector for Brute<T> {
             .iter()
             .any(|p| self.tests.intersect(p, ray, &pre, t_max).is_some())
     }
+
+    fn memory_bytes(&self) -> usize {
+        size_of_val(self.prims.as_slice())
+    }
 }

@@ -933,6 +933,12 @@ impl<T: PrimitiveTests> Intersector for Bvh<T> {
             self.occluded_with(root, ray, t_max, &mut vec![0; self.stack_needed])
         }
     }
+
+    fn memory_bytes(&self) -> usize {
+        size_of_val(self.nodes.as_slice())
+            + size_of_val(self.packs.as_slice())
+            + size_of_val(self.prims.as_slice())
+    }
 }
 
 #[cfg(test)]
@@ -957,6 +963,27 @@ mod tests {
             }
         }
         prims
+    }
+
+    /// The held bytes are the nodes, the packs and the primitive copy: at least a pack slot
+    /// and a primitive per triangle, and linear in the mesh (no build temporaries).
+    #[test]
+    fn memory_bytes_counts_nodes_packs_and_primitives() {
+        let small = Bvh::new(&grid_mesh(16));
+        let large = Bvh::new(&grid_mesh(64));
+        for (bvh, n) in [(&small, 2 * 16 * 16), (&large, 2 * 64 * 64)] {
+            let floor = n * (size_of::<TriPack>() / 4 + size_of::<Primitive>());
+            assert!(
+                bvh.memory_bytes() >= floor,
+                "{} < {floor}",
+                bvh.memory_bytes()
+            );
+            assert!(
+                bvh.memory_bytes() < 3 * floor,
+                "{} ≥ 3 × {floor}",
+                bvh.memory_bytes()
+            );
+        }
     }
 
     #[test]

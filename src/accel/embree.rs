@@ -74,6 +74,7 @@
 
 use std::ffi::{c_char, c_void};
 use std::ptr;
+use std::sync::atomic::{AtomicIsize, Ordering};
 
 use anyhow::{Context as _, bail};
 
@@ -195,6 +196,7 @@ struct RtcFilterFunctionNArguments {
 type BoundsFn = unsafe extern "C" fn(*const RtcBoundsFunctionArguments);
 type UserFn = unsafe extern "C" fn(*const RtcUserFunctionNArguments);
 type FilterFn = unsafe extern "C" fn(*const RtcFilterFunctionNArguments);
+type MemoryMonitorFn = unsafe extern "C" fn(*mut c_void, isize, bool) -> bool;
 
 #[link(name = "embree3")]
 unsafe extern "C" {
@@ -202,6 +204,11 @@ unsafe extern "C" {
     fn rtcReleaseDevice(device: RtcDevice);
     fn rtcGetDeviceError(device: RtcDevice) -> u32;
     fn rtcGetDeviceProperty(device: RtcDevice, property: u32) -> isize;
+    fn rtcSetDeviceMemoryMonitorFunction(
+        device: RtcDevice,
+        monitor: MemoryMonitorFn,
+        user_ptr: *mut c_void,
+    );
     fn rtcNewScene(device: RtcDevice) -> RtcScene;
     fn rtcSetSceneFlags(scene: RtcScene, flags: u32);
     fn rtcSetSceneBuildQuality(scene: RtcScene, quality: u32);
@@ -229,6 +236,16 @@ unsafe extern "C" {
     fn rtcReleaseGeometry(geometry: RtcGeometry);
     fn rtcIntersect1(scene: RtcScene, context: *mut RtcIntersectContext, rayhit: *mut RtcRayHit);
     fn rtcOccluded1(scene: RtcScene, context: *mut RtcIntersectContext, ray: *mut RtcRay);
+}
+
+/// Embree's memory monitor: adds each allocation's size (positive before it is made) and each
+/// release's (negative after it) to the device's byte counter, and never refuses one.
+unsafe extern "C" fn count_bytes(user_ptr: *mut c_void, bytes: isize, _post: bool) -> bool {
+    // SAFETY: the user pointer is the `Box<AtomicIsize>` of the `EmbreeScene` that owns the
+    // device, which outlives it (the box is dropped after `rtcReleaseDevice`).
+    let counter = unsafe { &*user_ptr.cast::<AtomicIsize>() };
+    counter.fetch_add(bytes, Ordering::Relaxed);
+    true
 }
 
 // ---- Sphere user geometry --------------------------------------------------------------------
@@ -372,6 +389,9 @@ pub struct EmbreeScene {
     prim_index: Vec<Vec<u32>>,
     /// The Embree geometry id of the triangle mesh, if there is one.
     triangle_geom_id: Option<u32>,
+    /// The bytes Embree's device has allocated and not released, by its memory monitor.
+    /// Dropped after the device (fields drop after `Drop::drop`), whose release reports to it.
+    embree_bytes: Box<AtomicIsize>,
 }
 
 // SAFETY: a committed Embree scene is immutable and thread-safe to query; the callbacks only
@@ -416,6 +436,17 @@ impl EmbreeScene {
             };
             bail!("rtcNewScene failed: Embree error {err}");
         }
+        // The scene's allocations happen after this, so the counter sees them all.
+        let embree_bytes = Box::new(AtomicIsize::new(0));
+        // SAFETY: `device` is valid; the counter lives at a fixed address until after the
+        // device is released (see `embree_bytes`).
+        unsafe {
+            rtcSetDeviceMemoryMonitorFunction(
+                device,
+                count_bytes,
+                std::ptr::from_ref(embree_bytes.as_ref()).cast_mut().cast(),
+            );
+        }
         // From here on `Drop` releases the scene and the device, on every error path too.
         let mut this = Self {
             device,
@@ -424,6 +455,7 @@ impl EmbreeScene {
             _triangles: Box::new([]),
             prim_index: Vec::new(),
             triangle_geom_id: None,
+            embree_bytes,
         };
         // SAFETY: `device` is valid.
         let filters =
@@ -612,6 +644,20 @@ impl Intersector for EmbreeScene {
         unsafe { rtcOccluded1(self.scene, context.cast(), &mut r) };
         r.tfar == f32::NEG_INFINITY
     }
+
+    /// Embree's own allocations (its BVH, vertex and index buffers) plus refray's tables for
+    /// the filters and the id mapping.
+    fn memory_bytes(&self) -> usize {
+        let embree = usize::try_from(self.embree_bytes.load(Ordering::Relaxed)).unwrap_or(0);
+        embree
+            + size_of_val(&*self._spheres)
+            + size_of_val(&*self._triangles)
+            + self
+                .prim_index
+                .iter()
+                .map(|ids| size_of_val(ids.as_slice()))
+                .sum::<usize>()
+    }
 }
 
 impl Drop for EmbreeScene {
@@ -736,6 +782,21 @@ mod tests {
         assert_eq!(
             self_hits, 0,
             "{self_hits} of {spawned} spawned rays hit the quad again"
+        );
+    }
+
+    /// Embree's memory monitor sees its vertex and index buffers and its BVH: more than the
+    /// buffers alone, and released with the scene (the count is per device).
+    #[test]
+    fn memory_bytes_include_embrees_own_allocations() {
+        let prims = crate::testing::noisy_torus(32, 32);
+        let scene = EmbreeScene::new(&prims).expect("build");
+        let buffers = prims.len() * (3 * 12 + 12);
+        let tables = prims.len() * (size_of::<Triangle>() + 4);
+        let embree = scene.memory_bytes() - tables;
+        assert!(
+            embree > buffers,
+            "Embree holds {embree} B, its buffers alone {buffers} B"
         );
     }
 

@@ -33,6 +33,10 @@ pub trait Intersector: Send + Sync {
 
     /// Whether any primitive is hit with `t` in `(0, t_max)` (shadow rays).
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool;
+
+    /// The bytes this intersector holds once built: its nodes, its packed or copied primitives
+    /// and its lookup tables (not the caller's primitive list, not build-time temporaries).
+    fn memory_bytes(&self) -> usize;
 }
 
 /// The ray–primitive tests a native intersector runs, injected where it is built: refray's
