@@ -1,6 +1,7 @@
 //! Intersector throughput: Mrays/s (closest hit) for brute force, the native BVH and Embree, on
 //! the seed room (`scenes/seed-room.xml`) and on ~100k- and ~1M-triangle meshes, with 1 and 2
-//! threads; medians of several runs.
+//! threads; medians of several runs, with the bytes each structure holds per primitive
+//! (`Intersector::memory_bytes`).
 //!
 //! `cargo run --release --features embree --example accel_bench [runs] [scene filter]` prints a
 //! Markdown table.
@@ -41,6 +42,7 @@ struct Column {
     label: &'static str,
     accel: Box<dyn Intersector>,
     build_ms: f64,
+    bytes: usize,
     n: usize,
     speeds: [Vec<f64>; 2],
 }
@@ -77,8 +79,8 @@ fn main() {
          BVH/Embree: median of the per-run ratios\n"
     );
     let mut table = vec![
-        "| scene | intersector | build (ms) | rays | 1 thread | 2 threads | BVH/Embree 1 t | BVH/Embree 2 t |".to_string(),
-        "|---|---|---:|---:|---:|---:|---:|---:|".to_string(),
+        "| scene | intersector | build (ms) | bytes/primitive | rays | 1 thread | 2 threads | BVH/Embree 1 t | BVH/Embree 2 t |".to_string(),
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|".to_string(),
     ];
     for (name, prims, eye, target) in scenes.iter().filter(|s| s.0.contains(&only)) {
         eprintln!("{name}: load average before {}", load_average());
@@ -91,7 +93,7 @@ fn main() {
         ] {
             if kind == AccelKind::Brute && prims.len() > BRUTE_MAX_PRIMS {
                 table.push(format!(
-                    "| {name} | brute | – | – | skipped | skipped | | |"
+                    "| {name} | brute | – | – | – | skipped | skipped | | |"
                 ));
                 continue;
             }
@@ -114,10 +116,12 @@ fn main() {
             } else {
                 all.len()
             };
+            let bytes = accel.memory_bytes();
             columns.push(Column {
                 label,
                 accel,
                 build_ms,
+                bytes,
                 n,
                 speeds: [Vec::new(), Vec::new()],
             });
@@ -145,9 +149,10 @@ fn main() {
                 Default::default()
             };
             table.push(format!(
-                "| {name} | {} | {:.0} | {} | {} | {} | {} | {} |",
+                "| {name} | {} | {:.0} | {:.0} | {} | {} | {} | {} | {} |",
                 c.label,
                 c.build_ms,
+                c.bytes as f64 / prims.len() as f64,
                 c.n,
                 fmt(median(&mut c.speeds[0].clone())),
                 fmt(median(&mut c.speeds[1].clone())),
