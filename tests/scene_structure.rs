@@ -359,6 +359,81 @@ fn forward_refs_reach_bsdfs_and_shapegroups() {
     assert_eq!((e.kind, e.line), (Kind::UnknownReference, 6), "{e}");
 }
 
+/// Mitsuba keeps scene-level films, samplers and filters for references: a sensor or film
+/// may name them by id, in any order; anything else referenced there is refused.
+#[test]
+fn sensors_and_films_take_referenced_films_samplers_and_filters() {
+    let text = r#"<scene version="3.0.0">
+    <integrator type="whitted"/>
+    <sensor type="perspective"><ref id="f"/><ref id="s"/></sensor>
+    <sampler type="independent" id="s"><integer name="sample_count" value="9"/></sampler>
+    <film type="hdrfilm" id="f">
+        <integer name="width" value="40"/><integer name="height" value="30"/>
+        <ref id="r"/>
+    </film>
+    <rfilter type="tent" id="r"/>
+</scene>"#;
+    let s = ok(load_str(text, Path::new("."), "t.xml", &[]));
+    assert_eq!((s.camera.width, s.camera.height), (40, 30));
+    assert_eq!(s.samples_per_axis, 3);
+    assert_eq!(s.filter, refray::filter::Filter::new_tent(1.0));
+
+    for (inner, line) in [
+        (r#"<sensor type="perspective"><ref id="b"/></sensor>"#, 3),
+        (
+            r#"<sensor type="perspective"><film type="hdrfilm"><ref id="b"/></film></sensor>"#,
+            3,
+        ),
+    ] {
+        let text = format!(
+            r#"<scene version="3.0.0">
+    <integrator type="whitted"/>
+    {inner}
+    <bsdf type="diffuse" id="b"/>
+</scene>"#
+        );
+        let e = err(load_str(&text, Path::new("."), "t.xml", &[]));
+        assert_eq!((e.kind, e.line), (Kind::UnknownProperty, line), "{e}");
+        assert!(e.message.contains("unexpected <bsdf"), "{e}");
+    }
+    let text = r#"<scene version="3.0.0">
+    <integrator type="whitted"/>
+    <sensor type="perspective"><ref id="s"/><ref id="s"/></sensor>
+    <sampler type="independent" id="s"/>
+</scene>"#;
+    let e = err(load_str(text, Path::new("."), "t.xml", &[]));
+    assert!(e.message.contains("only one <sampler>"), "{e}");
+}
+
+/// `banner` and `compensate` are parameters Mitsuba 3's hdrfilm accepts and ignores.
+#[test]
+fn hdrfilm_ignores_banner_and_compensate_as_mitsuba_does() {
+    let text = r#"<scene version="3.0.0">
+    <integrator type="whitted"/>
+    <sensor type="perspective">
+        <film type="hdrfilm">
+            <boolean name="banner" value="false"/><boolean name="compensate" value="true"/>
+            <rfilter type="box"/>
+        </film>
+    </sensor>
+</scene>"#;
+    let s = ok(load_str(text, Path::new("."), "t.xml", &[]));
+    assert!(
+        s.notes
+            .iter()
+            .any(|n| n.contains("\"compensate\" is ignored")),
+        "{:?}",
+        s.notes
+    );
+    let e = err(load_str(
+        &text.replace("compensate", "compensated"),
+        Path::new("."),
+        "t.xml",
+        &[],
+    ));
+    assert_eq!(e.kind, Kind::UnknownProperty, "{e}");
+}
+
 // ---------------------------------------------------------------------------------------------
 // Meshes
 

@@ -15,6 +15,13 @@ refray's image, so a published scene refray renders is checked against a referen
 refray nor its own validation produced.
 
     .venv/bin/python validation/published.py MITSUBA_DATA [--json OUT.json] [--refray BIN]
+    .venv/bin/python validation/published.py MITSUBA_DATA --all
+
+With ``--all`` it instead tries every scene file of the repository (test, documentation and
+example scenes; XML files whose root is not ``<scene>`` are fragments for ``<include>`` and
+skipped): each must either render (a 16 × 16 crop at 1 spp, so the whole scene is loaded and
+built but little is traced) or be refused cleanly; it prints the count of each and the
+refusals grouped by their cause.
 
 Each scene ends in one of:
 
@@ -121,12 +128,51 @@ def check(binary: Path, scene: Path, work: Path) -> dict:
     return row
 
 
+def refusal_cause(message: str) -> str:
+    """The element a refusal names, e.g. ``<bsdf type="roughconductor">``, for grouping."""
+    m = re.search(r"<(\w+)[^>]*?\btype=\"(\w+)\"", message)
+    return f'<{m.group(1)} type="{m.group(2)}">' if m else message.split(": ", 2)[-1][:80]
+
+
+def try_all(binary: Path, data: Path) -> int:
+    """Every scene file of the repository renders a small crop or is refused cleanly."""
+    scenes = sorted(p for p in data.rglob("*.xml")
+                    if re.search(r"<scene\b", p.read_text(errors="replace")))
+    rendered, refused, crashed = [], {}, []
+    with tempfile.TemporaryDirectory() as tmp:
+        for scene in scenes:
+            out = Path(tmp) / "crop.exr"
+            cmd = [str(binary), "render", str(scene), "--whitted", "--spp", "1",
+                   "--crop", "0,0,16,16", "-o", str(out)]
+            proc = subprocess.run(cmd, capture_output=True, text=True, cwd=scene.parent)
+            last = (proc.stderr.strip().splitlines() or [""])[-1]
+            if proc.returncode == 0:
+                rendered.append(scene)
+            elif proc.returncode in (1, 2) and last.startswith("error:"):
+                refused.setdefault(refusal_cause(last), []).append(scene)
+            else:
+                crashed.append((scene, proc.returncode, last))
+    print(f"{len(scenes)} scene files: {len(rendered)} render, "
+          f"{sum(map(len, refused.values()))} refused, {len(crashed)} crash")
+    for scene in rendered:
+        print(f"  renders  {scene.relative_to(data)}")
+    for cause, files in sorted(refused.items(), key=lambda kv: -len(kv[1])):
+        print(f"  refused  {len(files):3}  {cause}  (e.g. {files[0].relative_to(data)})")
+    for scene, code, last in crashed:
+        print(f"  CRASH    {scene.relative_to(data)}: exit {code}: {last[:200]}")
+    return 1 if crashed else 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("data", type=Path, help="a checkout of Mitsuba's mitsuba-data")
     parser.add_argument("--refray", type=Path, default=ref.DEFAULT_REFRAY)
     parser.add_argument("--json", type=Path, help="write the per-scene rows here")
+    parser.add_argument("--all", action="store_true",
+                        help="try every scene file: renders or is refused cleanly")
     args = parser.parse_args()
+    if args.all:
+        return try_all(args.refray, args.data)
     scenes = sorted(
         s for s in (args.data / "tests" / "scenes").glob("*/*.xml")
         if (s.parent / "refs" / f"{s.stem.rsplit('_', 1)[0]}_ref_rgb.exr").exists()

@@ -14,7 +14,7 @@ Mitsuba itself is imported through ``mitsuba_whitted``, which points Dr.Jit at L
 
 Layering: ``compare`` and ``mitsuba_whitted`` import no other validation module, this one
 imports only those two, and the scripts (validate, mutations, atlas, speed_accuracy,
-fresnel_curves) import this one, never each other (except validate running mutations).
+fresnel_curves, published) import this one, never each other (except validate running mutations).
 """
 
 from __future__ import annotations

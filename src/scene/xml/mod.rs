@@ -345,11 +345,13 @@ impl<'n> Interp<'n> {
                     shapes.push(shape);
                 }
                 "emitter" => self.emitter(node, &mut emitters)?,
+                // Mitsuba's scene ignores these; a sensor or film may refer to them by id.
+                "film" | "sampler" | "rfilter" => {}
                 _ => {
                     return Err(node.err(
                         self.file,
                         Kind::Unsupported,
-                        format!("<{}> cannot appear at scene level; a scene holds integrator, sensor, bsdf, texture, shape, emitter", node.tag),
+                        format!("<{}> cannot appear at scene level; a scene holds integrator, sensor, bsdf, texture, shape, emitter (and films, samplers and filters for references)", node.tag),
                     ));
                 }
             }

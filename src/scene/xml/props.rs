@@ -208,6 +208,12 @@ impl<'n> Props<'n> {
         Some(&self.node.props[i])
     }
 
+    /// Marks the property `name` as read without reading it: a parameter the plugin accepts
+    /// and ignores, whatever its value (Mitsuba's `mark_queried`). Returns whether it was given.
+    pub(super) fn ignore(&mut self, name: &str) -> bool {
+        self.take(name).is_some()
+    }
+
     /// Whether the object has the property, without reading it.
     pub(super) fn has(&self, name: &str) -> bool {
         self.node.props.iter().any(|p| p.name == name)

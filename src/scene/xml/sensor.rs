@@ -29,7 +29,7 @@ use glam::{Affine3A, DMat4};
 
 use super::defaults;
 use super::props::Props;
-use super::syntax::{Child, Loc, Node, Prop, error, parse_float};
+use super::syntax::{Loc, Node, Prop, error, parse_float};
 use super::{Interp, Result, tf};
 use crate::camera::{Camera, FovAxis};
 use crate::filter::Filter;
@@ -71,25 +71,15 @@ pub fn samples_per_axis(sample_count: u32) -> u32 {
 pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<SensorOut> {
     let mut film: Option<&Node> = None;
     let mut sampler: Option<&Node> = None;
-    for c in &node.children {
-        match c {
-            Child::Object(c) if c.tag == "film" || c.tag == "sampler" => {
-                let slot = if c.tag == "film" {
-                    &mut film
-                } else {
-                    &mut sampler
-                };
-                if slot.is_some() {
-                    return Err(c.err(
-                        ld.file,
-                        Kind::InvalidValue,
-                        format!("only one <{}> can be specified per sensor", c.tag),
-                    ));
-                }
-                *slot = Some(c);
-            }
-            Child::Object(c) => {
-                return Err(c.err(
+    for child in &node.children {
+        // A <ref> names a film or sampler declared elsewhere (Mitsuba keeps scene-level ones
+        // for references only).
+        let c = ld.resolve(child)?;
+        let slot = match c.tag.as_str() {
+            "film" => &mut film,
+            "sampler" => &mut sampler,
+            _ => {
+                return Err(child.err(
                     ld.file,
                     Kind::UnknownProperty,
                     format!(
@@ -98,14 +88,15 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
                     ),
                 ));
             }
-            Child::Ref(r) => {
-                return Err(r.err(
-                    ld.file,
-                    Kind::Unsupported,
-                    "references inside a <sensor> are not supported",
-                ));
-            }
+        };
+        if slot.is_some() {
+            return Err(child.err(
+                ld.file,
+                Kind::InvalidValue,
+                format!("only one <{}> can be specified per sensor", c.tag),
+            ));
         }
+        *slot = Some(c);
     }
     // Without a film, Mitsuba's default: an hdrfilm with its default size and filter.
     let FilmOut {
@@ -314,6 +305,17 @@ pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<FilmOut
         }
     }
     let sample_border = props.get::<bool>("sample_border")?;
+    // Mitsuba 3 accepts and ignores both (`hdrfilm.cpp`): there is no banner, and Kahan
+    // compensation was removed (with a warning).
+    props.ignore("banner");
+    if props.ignore("compensate") {
+        ld.notes.push(format!(
+            "{}:{}:{}: \"compensate\" is ignored, as in Mitsuba 3",
+            node.loc.file.unwrap_or(ld.file),
+            node.loc.line,
+            node.loc.column
+        ));
+    }
     props.finish(&[
         "width",
         "height",
@@ -321,39 +323,31 @@ pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<FilmOut
         "pixel_format",
         "component_format",
         "sample_border",
+        "banner",
+        "compensate",
     ])?;
 
     let mut rfilter = None;
-    for c in &node.children {
-        match c {
-            Child::Object(c) if c.tag == "rfilter" => {
-                if rfilter.is_some() {
-                    return Err(c.err(
-                        ld.file,
-                        Kind::InvalidValue,
-                        "a film can only have one reconstruction filter",
-                    ));
-                }
-                rfilter = Some(c);
-            }
-            Child::Object(c) => {
-                return Err(c.err(
-                    ld.file,
-                    Kind::UnknownProperty,
-                    format!(
-                        "unexpected {} inside {}; a film holds an <rfilter>",
-                        c.desc, node.desc
-                    ),
-                ));
-            }
-            Child::Ref(r) => {
-                return Err(r.err(
-                    ld.file,
-                    Kind::Unsupported,
-                    "references inside a <film> are not supported",
-                ));
-            }
+    for child in &node.children {
+        let c = ld.resolve(child)?;
+        if c.tag != "rfilter" {
+            return Err(child.err(
+                ld.file,
+                Kind::UnknownProperty,
+                format!(
+                    "unexpected {} inside {}; a film holds an <rfilter>",
+                    c.desc, node.desc
+                ),
+            ));
         }
+        if rfilter.is_some() {
+            return Err(child.err(
+                ld.file,
+                Kind::InvalidValue,
+                "a film can only have one reconstruction filter",
+            ));
+        }
+        rfilter = Some(c);
     }
     let filter = match rfilter {
         Some(rfilter) => ld.rfilter(rfilter)?,
