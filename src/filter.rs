@@ -1,5 +1,6 @@
 //! Reconstruction filters: the weight a camera sample gets in a pixel, as Mitsuba 3.9.1's
-//! `box`, `gaussian` and `tent` `<rfilter>` plugins and its film's splatting define it.
+//! `box`, `gaussian`, `tent`, `mitchell`, `catmullrom` and `lanczos` `<rfilter>` plugins and
+//! its film's splatting define it.
 //!
 //! Conventions (Mitsuba's `ImageBlock::put` and `hdrfilm::develop`, LLVM variants):
 //! - A sample at raster position `s` (pixels, row 0 at the top) splats into every pixel `p`
@@ -22,7 +23,20 @@
 //!   a 31-step table of the same function, so Mitsuba's own images differ between variants by
 //!   up to those amounts; refray matches the LLVM one.
 //! - `tent` (`radius` r, default 1): `max(0, 1 − |x · (1/r)|)` in f32.
-
+//! - `mitchell` (`B`, `C`, default ⅓, ⅓) and `catmullrom` (B = 0, C = ½): the Mitchell–
+//!   Netravali cubic of radius 2, `(1/6)·((12 − 9B − 6C)|x|³ + (−18 + 12B + 6C)x² + 6 − 2B)`
+//!   below 1 and `(1/6)·((−B − 6C)|x|³ + (6B + 30C)x² + (−12B − 48C)|x| + 8B + 24C)` below 2,
+//!   with its coefficients in f32; `mitchell` evaluates the polynomials with fused
+//!   multiply-adds (Horner), `catmullrom` with separate products and sums, as in Mitsuba.
+//!   The coefficients are rounded to f32 as written; Mitsuba's compiled code fuses some of
+//!   their products and sums, so for B, C that are not small binary fractions the weights
+//!   differ from Mitsuba's by the coefficients' rounding (`catmullrom`'s are exact and its
+//!   weights equal Mitsuba's bit for bit). Both have negative lobes: a pixel's weight sum can be small, and its value is still
+//!   `Σ w·L / Σ w`, as Mitsuba's film divides.
+//! - `lanczos` (`lobes` a, default 3, the radius): `sin(πx)·sin(πx/a) / (πx · πx/a)`, 1 below
+//!   f32's ε and 0 beyond `a`; `π|x|` and the quotient in f32, the sines in f64 rounded to f32
+//!   (Dr.Jit's f32 sine differs by a few ulps, so the weights agree with Mitsuba's to within
+//!   an ulp of the peak weight, not bit for bit).
 /// A film's reconstruction filter.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Filter {
@@ -32,6 +46,24 @@ pub enum Filter {
     Gaussian(Gaussian),
     /// The tent (linear B-spline) `max(0, 1 − |x|/r)`.
     Tent(Tent),
+    /// A Mitchell–Netravali cubic of radius 2 (`mitchell`, `catmullrom`).
+    Cubic(Cubic),
+    /// The Lanczos-windowed sinc with `lobes` lobes (its radius).
+    Lanczos { lobes: f32 },
+}
+
+/// `mitchell` and `catmullrom`: B, C and the f32 coefficients of the two cubic pieces.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cubic {
+    pub b: f32,
+    pub c: f32,
+    /// `x³, x², 1` coefficients on `[0, 1)`.
+    inner: [f32; 3],
+    /// `x³, x², x, 1` coefficients on `[1, 2)`.
+    outer: [f32; 4],
+    /// Horner's scheme with fused multiply-adds (`mitchell`), else plain sums of products
+    /// (`catmullrom`).
+    fused: bool,
 }
 
 /// `gaussian`: σ, the radius 4σ and the f32 polynomial Mitsuba evaluates.
@@ -127,6 +159,26 @@ impl Filter {
         })
     }
 
+    /// `mitchell` with Mitsuba's parameters `B` and `C`.
+    #[must_use]
+    pub fn new_mitchell(b: f32, c: f32) -> Filter {
+        Filter::Cubic(Cubic::new(b, c, true))
+    }
+
+    /// `catmullrom`: the Mitchell–Netravali cubic with B = 0, C = ½.
+    #[must_use]
+    pub fn new_catmull_rom() -> Filter {
+        Filter::Cubic(Cubic::new(0.0, 0.5, false))
+    }
+
+    /// `lanczos` with `lobes` lobes (≥ 1).
+    #[must_use]
+    pub fn new_lanczos(lobes: u32) -> Filter {
+        Filter::Lanczos {
+            lobes: lobes as f32,
+        }
+    }
+
     /// The filter's radius in pixels.
     #[must_use]
     pub fn radius(&self) -> f32 {
@@ -134,6 +186,8 @@ impl Filter {
             Filter::Box => BOX_RADIUS,
             Filter::Gaussian(g) => g.radius,
             Filter::Tent(t) => t.radius,
+            Filter::Cubic(_) => CUBIC_RADIUS,
+            Filter::Lanczos { lobes } => *lobes,
         }
     }
 
@@ -162,6 +216,8 @@ impl Filter {
             }
             Filter::Gaussian(g) => estrin(x * x, &g.coeffs).max(0.0),
             Filter::Tent(t) => (1.0 - (x * t.inv_radius).abs()).max(0.0),
+            Filter::Cubic(c) => c.eval(x),
+            Filter::Lanczos { lobes } => lanczos(x, *lobes),
         }
     }
 
@@ -176,6 +232,61 @@ impl Filter {
         }
         self.eval(((f64::from(p) + 0.5) - f64::from(s)) as f32)
     }
+}
+
+/// The radius of the Mitchell–Netravali cubics.
+const CUBIC_RADIUS: f32 = 2.0;
+
+impl Cubic {
+    fn new(b: f32, c: f32, fused: bool) -> Self {
+        Cubic {
+            b,
+            c,
+            inner: [
+                12.0 - 9.0 * b - 6.0 * c,
+                -18.0 + 12.0 * b + 6.0 * c,
+                6.0 - 2.0 * b,
+            ],
+            outer: [
+                -b - 6.0 * c,
+                6.0 * b + 30.0 * c,
+                -12.0 * b - 48.0 * c,
+                8.0 * b + 24.0 * c,
+            ],
+            fused,
+        }
+    }
+
+    fn eval(&self, x: f32) -> f32 {
+        let x = x.abs();
+        if x >= CUBIC_RADIUS {
+            return 0.0;
+        }
+        let (x2, [i3, i2, i0], [o3, o2, o1, o0]) = (x * x, self.inner, self.outer);
+        let x3 = x2 * x;
+        let p = match (x < 1.0, self.fused) {
+            (true, true) => i3.mul_add(x3, i2.mul_add(x2, i0)),
+            (false, true) => o3.mul_add(x3, o2.mul_add(x2, o1.mul_add(x, o0))),
+            (true, false) => i3 * x3 + i2 * x2 + i0,
+            (false, false) => o3 * x3 + o2 * x2 + o1 * x + o0,
+        };
+        (1.0 / 6.0) * p
+    }
+}
+
+/// `lanczos` (see the module doc).
+fn lanczos(x: f32, lobes: f32) -> f32 {
+    let x = x.abs();
+    if x < f32::EPSILON / 2.0 {
+        return 1.0;
+    }
+    if x > lobes {
+        return 0.0;
+    }
+    let x1 = std::f32::consts::PI * x;
+    let x2 = x1 / lobes;
+    let sin = |v: f32| f64::from(v).sin() as f32;
+    (sin(x1) * sin(x2)) / (x1 * x2)
 }
 
 #[cfg(test)]
@@ -253,6 +364,116 @@ mod tests {
         assert_eq!(f.eval(-2.0), 0.0);
         assert!((f.eval(0.65) - 0.5).abs() < 1e-7);
         assert_eq!(f.eval(0.4), f.eval(-0.4));
+    }
+
+    /// `mi.load_dict({"type": ...}).eval(x)` in llvm_ad_rgb at k/8 for k = 0..=25, then 1/3,
+    /// 2/3, 4/3, 5/3, 2.9, 3.0, 3.1, as bits.
+    fn mitsuba_offsets() -> Vec<f32> {
+        let mut x: Vec<f32> = (0..=25).map(|k| k as f32 / 8.0).collect();
+        x.extend([1.0 / 3.0, 2.0 / 3.0, 4.0 / 3.0, 5.0 / 3.0, 2.9, 3.0, 3.1]);
+        x
+    }
+
+    #[test]
+    fn cubic_weights_are_mitsubas() {
+        let mitsuba: [(Filter, [u32; 33]); 3] = [
+            (
+                Filter::new_mitchell(1.0 / 3.0, 1.0 / 3.0),
+                [
+                    0x3f638e3a, 0x3f5c238f, 0x3f4838e4, 0x3f2b4e3a, 0x3f08e38f, 0x3ec8f1c8,
+                    0x3e831c73, 0x3e0e8e3b, 0x3d638e40, 0x3bae3904, 0xbcc00000, 0xbd1071a1,
+                    0xbd0e38c3, 0xbcd7ffcb, 0xbc71c6d2, 0xbb91c6cc, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+                    0x3f35ba78, 0x3eb0fcd7, 0xbd06d8ea, 0xbcb96a7b, 0, 0, 0,
+                ],
+            ),
+            (
+                Filter::new_mitchell(0.2, 0.4),
+                [
+                    0x3f6eeeef, 0x3f66c888, 0x3f50eeee, 0x3f314888, 0x3f0bbbbb, 0x3ec85ddb,
+                    0x3e7a221b, 0x3df57760, 0x3d08888b, 0xbc82aaa4, 0xbd2ccccc, 0xbd4eaac8,
+                    0xbd3bbbfc, 0xbd08cce0, 0xbc955600, 0xbbb11152, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+                    0x3f3cae76, 0x3eae758f, 0xbd4a4584, 0xbce89cd6, 0, 0, 0,
+                ],
+            ),
+            (
+                Filter::new_catmull_rom(),
+                [
+                    0x3f800000, 0x3f76c000, 0x3f5e0000, 0x3f3a4000, 0x3f100000, 0x3ec78000,
+                    0x3e680000, 0x3dba0000, 0, 0xbd440000, 0xbd900000, 0xbd960000, 0xbd800000,
+                    0xbd340000, 0xbcc00000, 0xbbe00000, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0x3f471c72,
+                    0x3eaaaaab, 0xbd97b400, 0xbd17b456, 0, 0, 0,
+                ],
+            ),
+        ];
+        for (f, bits) in mitsuba {
+            let Filter::Cubic(cubic) = f else {
+                unreachable!()
+            };
+            for (x, want) in mitsuba_offsets().into_iter().zip(bits) {
+                let (got, want) = (f.eval(x), f32::from_bits(want));
+                assert_eq!(f.eval(-x), got);
+                if !cubic.fused {
+                    assert_eq!(got.to_bits(), want.to_bits(), "catmullrom, x {x}");
+                    continue;
+                }
+                // Rounding the coefficients and the Horner steps: a few ε of
+                // (1/6)·Σ|k_i|·|x|^i, the sum of the magnitudes the polynomial adds up.
+                let ax = f64::from(x.abs());
+                let magnitude = if ax < 1.0 {
+                    let [k3, k2, k0] = cubic.inner.map(|k| f64::from(k).abs());
+                    k3 * ax.powi(3) + k2 * ax * ax + k0
+                } else {
+                    let [k3, k2, k1, k0] = cubic.outer.map(|k| f64::from(k).abs());
+                    k3 * ax.powi(3) + k2 * ax * ax + k1 * ax + k0
+                };
+                let bound = 4.0 * f64::from(f32::EPSILON) * magnitude / 6.0;
+                assert!(
+                    (f64::from(got) - f64::from(want)).abs() <= bound,
+                    "{f:?}, x {x}: {got} vs Mitsuba {want} (bound {bound:.2e})"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn lanczos_weights_are_mitsubas_to_an_ulp_of_the_peak() {
+        let mitsuba: [(u32, [u32; 33]); 2] = [
+            (
+                3,
+                [
+                    0x3f800000, 0x3f78c24d, 0x3f63db6f, 0x3f43a36a, 0x3f1ba11c, 0x3ee01344,
+                    0x3e8a5652, 0x3df6dad1, 0xb2c5ae87, 0xbdade698, 0xbe080f57, 0xbe16ccad,
+                    0xbe0a5652, 0xbdd7f00f, 0xbd8ad62b, 0xbcfa6ac4, 0x3245ae87, 0x3ca76acf,
+                    0x3cf5eecb, 0x3cf84862, 0x3cc7349a, 0x3c7f8705, 0x3bf109d8, 0x3af0c3c3,
+                    0x24a25fc8, 0, 0x3f4f6fe2, 0x3ec2ed53, 0xbe1552a3, 0xbdbf2218, 0x3a990538,
+                    0x24a25fc8, 0,
+                ],
+            ),
+            (
+                2,
+                [
+                    0x3f800000, 0x3f77def5, 0x3f609a48, 0x3f3d593b, 0x3f12ba8f, 0x3ecc089f,
+                    0x3e70feb8, 0x3dcb732d, 0xb2982cec, 0xbd76263e, 0xbdad8433, 0xbda89f74,
+                    0xbd826cf1, 0xbd21569f, 0xbc92addc, 0xbb8d02d1, 0xa65f328a, 0, 0, 0, 0, 0, 0,
+                    0, 0, 0, 0x3f4a2b1e, 0x3eaf153f, 0xbdaf153f, 0xbd016349, 0, 0, 0,
+                ],
+            ),
+        ];
+        for (lobes, bits) in mitsuba {
+            let f = Filter::new_lanczos(lobes);
+            assert_eq!((f.radius(), f.reach()), (lobes as f32, lobes));
+            for (x, want) in mitsuba_offsets().into_iter().zip(bits) {
+                let (got, want) = (f.eval(x), f32::from_bits(want));
+                // Dr.Jit's f32 sine and refray's (f64, rounded) differ by a few ulps of the
+                // sines, which the quotient magnifies where the weight is small. What reaches a
+                // pixel is the weight's absolute error against the peak weight 1: it must stay
+                // within an f32 ulp of that peak.
+                assert!(
+                    (got - want).abs() <= f32::EPSILON,
+                    "lanczos {lobes}, x {x}: {got} vs Mitsuba {want}"
+                );
+            }
+        }
     }
 
     #[test]

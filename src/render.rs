@@ -150,7 +150,9 @@ pub fn render_budgeted<P: Policy + Clone>(
     let filter = scene.filter;
     let tile_edge = match filter {
         Filter::Box => TILE,
-        Filter::Gaussian(_) | Filter::Tent(_) => FILTERED_TILE,
+        Filter::Gaussian(_) | Filter::Tent(_) | Filter::Cubic(_) | Filter::Lanczos { .. } => {
+            FILTERED_TILE
+        }
     };
     let tiles_x = window.width.div_ceil(tile_edge);
     let tiles_y = window.height.div_ceil(tile_edge);
@@ -194,7 +196,10 @@ pub fn render_budgeted<P: Policy + Clone>(
                         }
                         out
                     }
-                    Filter::Gaussian(_) | Filter::Tent(_) => {
+                    Filter::Gaussian(_)
+                    | Filter::Tent(_)
+                    | Filter::Cubic(_)
+                    | Filter::Lanczos { .. } => {
                         // The cap is checked per tile here: a filtered tile traces its samples
                         // (and its border's) in one pass.
                         if spent.load(Ordering::Relaxed) > max_rays {

@@ -1,5 +1,5 @@
 //! Crop windows render exactly the pixels of the full image, and merged tiles equal it bitwise,
-//! with the box filter and with the wider gaussian and tent filters (whose pixels also see the
+//! with the box filter and with the wider gaussian, tent, Mitchell and Lanczos filters (whose pixels also see the
 //! samples of neighbouring pixels, inside and outside a crop window).
 
 mod common;
@@ -171,6 +171,8 @@ fn filtered_crops_equal_the_full_render_bitwise() {
     for (filter, name) in [
         (Filter::new_gaussian(0.5), "tiles-gaussian"),
         (Filter::new_tent(1.3), "tiles-tent"),
+        (Filter::new_mitchell(0.2, 0.4), "tiles-mitchell"),
+        (Filter::new_lanczos(3), "tiles-lanczos"),
     ] {
         for n in [1, 3] {
             let scene = test_scene(filter, 70, 23);
@@ -197,6 +199,10 @@ fn filtered_pixels_are_normalised_weighted_sums_of_the_samples() {
         Filter::new_gaussian(0.5),
         Filter::new_tent(1.3),
         Filter::new_gaussian(0.9),
+        // Negative lobes. (Not lanczos or catmullrom: both interpolate, with weights 1 at 0
+        // and 0 at the other whole-pixel offsets of one sample per pixel, so their images
+        // would be the box render.)
+        Filter::new_mitchell(0.2, 0.4),
     ] {
         let scene = test_scene(filter, width, height);
         let (img, _) = render(&scene, accel_for(&scene).as_ref(), &settings(1, 2, None)).unwrap();

@@ -37,6 +37,11 @@ pub const SAMPLE_COUNT: u32 = 4;
 pub const GAUSSIAN_STDDEV: f32 = 0.5;
 /// Radius in pixels of the `tent` filter.
 pub const TENT_RADIUS: f32 = 1.0;
+/// The `mitchell` filter's B and C (`mitchell.cpp`); `catmullrom` fixes B = 0, C = ½.
+pub const MITCHELL_B: f64 = 1.0 / 3.0;
+pub const MITCHELL_C: f64 = 1.0 / 3.0;
+/// The `lanczos` filter's lobes, which are also its radius in pixels.
+pub const LANCZOS_LOBES: u32 = 3;
 
 /// The axis `fov` is measured along: `x`, as the sensors' shared field-of-view parsing reads
 /// `fov_axis`.

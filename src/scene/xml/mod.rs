@@ -590,7 +590,14 @@ const SENSOR_TYPES: [&str; 1] = ["perspective"];
 /// The `<film>` types.
 const FILM_TYPES: [&str; 1] = ["hdrfilm"];
 /// The `<rfilter>` types.
-const RFILTER_TYPES: [&str; 3] = ["box", "gaussian", "tent"];
+const RFILTER_TYPES: [&str; 6] = [
+    "box",
+    "gaussian",
+    "tent",
+    "mitchell",
+    "catmullrom",
+    "lanczos",
+];
 /// The `<sampler>` types accepted (all of them place refray's N×N cell-centre samples).
 const SAMPLER_TYPES: [&str; 5] = [
     "stratified",
@@ -683,6 +690,8 @@ impl<'n> Interp<'n> {
             "box" => sensor::box_filter(self, node),
             "gaussian" => sensor::gaussian_filter(self, node),
             "tent" => sensor::tent_filter(self, node),
+            "mitchell" | "catmullrom" => sensor::cubic_filter(self, node),
+            "lanczos" => sensor::lanczos_filter(self, node),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,

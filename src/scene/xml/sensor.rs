@@ -361,7 +361,7 @@ pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<FilmOut
             ld.file,
             Kind::Unsupported,
             "sample_border=true (camera samples outside the film) is not supported with a \
-             gaussian or tent filter; refray samples only inside the film, as Mitsuba's default",
+             filter wider than the box; refray samples only inside the film, as Mitsuba's default",
         ));
     }
     Ok(FilmOut {
@@ -396,6 +396,45 @@ pub(super) fn tent_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Fil
     props.finish(&["radius"])?;
     ld.no_children(node)?;
     Ok(Filter::new_tent(radius))
+}
+
+/// `mitchell` (`B`, `C`, default ⅓ each) and `catmullrom` (no parameters): the
+/// Mitchell–Netravali cubics of radius 2.
+pub(super) fn cubic_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Filter> {
+    let mut props = Props::new(ld.file, node);
+    let filter = if node.plugin == "catmullrom" {
+        props.finish(&[])?;
+        Filter::new_catmull_rom()
+    } else {
+        let b = props.get_or::<f64>("B", defaults::MITCHELL_B)? as f32;
+        let c = props.get_or::<f64>("C", defaults::MITCHELL_C)? as f32;
+        props.finish(&["B", "C"])?;
+        Filter::new_mitchell(b, c)
+    };
+    ld.no_children(node)?;
+    Ok(filter)
+}
+
+/// `lanczos`: the windowed sinc with `lobes` lobes (default 3), which is also its radius.
+pub(super) fn lanczos_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Filter> {
+    let mut props = Props::new(ld.file, node);
+    let lobes = match props.get::<i64>("lobes")? {
+        None => defaults::LANCZOS_LOBES,
+        Some((v, _)) if (1..=MAX_FILTER_RADIUS as i64).contains(&v) => v as u32,
+        Some((v, p)) => {
+            return Err(p.err(
+                ld.file,
+                Kind::InvalidValue,
+                format!(
+                    "the lanczos filter's lobes must be a whole number from 1 to \
+                     {MAX_FILTER_RADIUS} (its radius in pixels), got {v}"
+                ),
+            ));
+        }
+    };
+    props.finish(&["lobes"])?;
+    ld.no_children(node)?;
+    Ok(Filter::new_lanczos(lobes))
 }
 
 /// A filter's size parameter `name` as the f32 Mitsuba stores, checked: positive, finite, and a
