@@ -792,6 +792,33 @@ fn whitted_substitution_maps_mitsuba_depth_to_specular_bounces() {
     assert!(sub.is_none());
 }
 
+/// A stand-in for Mitsuba's integrator says when the scene's environment would have lit
+/// surfaces there: refray's lights none, so the image differs by design.
+#[test]
+fn whitted_substitution_records_that_the_environment_lights_nothing() {
+    for (emitter, said) in [
+        (r#"<emitter type="constant"/>"#, true),
+        (r#"<emitter type="point"/>"#, false),
+    ] {
+        let text = integrator_scene(r#"<integrator type="path"/>"#)
+            .replace("</scene>", &format!("{emitter}\n</scene>"));
+        let (_, sub) = load_str_with(
+            &text,
+            Path::new("."),
+            "t.xml",
+            &[],
+            IntegratorPolicy::SubstituteWhitted,
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let why = sub.expect("a substitution is recorded").explanation;
+        assert_eq!(
+            why.contains(r#"the <emitter type="constant"> at t.xml:7 is a background only"#),
+            said,
+            "{why}"
+        );
+    }
+}
+
 #[test]
 fn without_the_flag_other_integrators_are_refused_naming_it() {
     for integrator in [r#"<integrator type="path"/>"#, ""] {

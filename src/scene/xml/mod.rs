@@ -377,7 +377,18 @@ impl<'n> Interp<'n> {
             }
             (IntegratorPolicy::RequireWhitted, Some(node)) => self.integrator(node)?,
             (IntegratorPolicy::SubstituteWhitted, node) => {
-                let (max_depth, record) = integrator::substitute(self, node)?;
+                let (max_depth, mut record) = integrator::substitute(self, node)?;
+                // Mitsuba's integrators light surfaces with an environment; refray's does not,
+                // which the record must say, since the image then differs by design.
+                if let Some((_, env)) = &emitters.environment {
+                    record.explanation.push_str(&format!(
+                        "; the {} at {}:{} is a background only and lights no surface, where \
+                         Mitsuba's integrator lights surfaces with it",
+                        env.desc,
+                        env.loc.file.unwrap_or(self.file),
+                        env.loc.line
+                    ));
+                }
                 self.substitution = Some(record);
                 max_depth
             }
