@@ -1,4 +1,5 @@
-//! The `perspective` pinhole camera, with Mitsuba 3's conventions.
+//! The `perspective` pinhole camera and the `orthographic` camera, with Mitsuba 3's
+//! conventions.
 //!
 //! Camera space: +z is the viewing direction, +y is up, and +x = up × dir points to the image's
 //! **left** (Mitsuba's `lookat` builds x = normalize(cross(up, dir))). Raster (px, py) spans
@@ -6,6 +7,12 @@
 //! the camera-space direction is `(−(2px/W − 1)·tx, (1 − 2py/H)·tx·H/W, 1)`.
 //! Rays start on the near plane (`near_clip`, measured along z) and end at `far_clip`, as
 //! Mitsuba's do.
+//!
+//! The orthographic camera (`orthographic.cpp`, `orthographic_projection`) casts parallel rays
+//! along camera `+z` from the camera-space points `(1 − 2px/W, (1 − 2py/H)·H/W, near_clip)`:
+//! x spans `[−1, 1]` across the film (image left at `+1`), y the same scale; `to_world` (which
+//! may scale, setting the view's extent) maps them to the world, the direction is the
+//! normalised `to_world · ẑ`, and a ray ends `far_clip − near_clip` along it.
 
 use glam::{Affine3A, Vec3};
 
@@ -23,16 +30,24 @@ pub enum FovAxis {
     Larger,
 }
 
-/// A pinhole camera with its film size.
+/// A camera with its film size.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Camera {
     pub world_from_camera: Affine3A,
     pub width: u32,
     pub height: u32,
-    /// tan(fov_x / 2), the horizontal half-angle tangent.
-    pub tan_half_fov_x: f32,
+    pub projection: Projection,
     pub near_clip: f32,
     pub far_clip: f32,
+}
+
+/// How camera rays leave the camera (module doc).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Projection {
+    /// A pinhole, with `tan(fov_x / 2)`, the horizontal half-angle tangent.
+    Perspective { tan_half_fov_x: f32 },
+    /// Parallel rays along camera `+z`.
+    Orthographic,
 }
 
 impl Camera {
@@ -72,7 +87,27 @@ impl Camera {
             world_from_camera,
             width,
             height,
-            tan_half_fov_x,
+            projection: Projection::Perspective { tan_half_fov_x },
+            near_clip,
+            far_clip,
+        }
+    }
+
+    /// An orthographic camera: `world_from_camera` maps the camera-space film rectangle (x in
+    /// [−1, 1]) to the world.
+    #[must_use]
+    pub fn orthographic(
+        world_from_camera: Affine3A,
+        width: u32,
+        height: u32,
+        near_clip: f32,
+        far_clip: f32,
+    ) -> Self {
+        Self {
+            world_from_camera,
+            width,
+            height,
+            projection: Projection::Orthographic,
             near_clip,
             far_clip,
         }
@@ -81,7 +116,10 @@ impl Camera {
     /// The primary ray through raster position (`px`, `py`) and its `t_max`.
     #[must_use]
     pub fn generate_ray(&self, px: f32, py: f32) -> (Ray, f32) {
-        let tx = self.tan_half_fov_x;
+        let tx = match self.projection {
+            Projection::Perspective { tan_half_fov_x } => tan_half_fov_x,
+            Projection::Orthographic => return self.parallel_ray(px, py),
+        };
         let ty = tx * self.height as f32 / self.width as f32;
         let x = -(2.0 * px / self.width as f32 - 1.0) * tx;
         let y = (1.0 - 2.0 * py / self.height as f32) * ty;
@@ -92,6 +130,21 @@ impl Camera {
         let o = self.world_from_camera.transform_point3(Vec3::ZERO);
         let d = self.world_from_camera.transform_vector3(d_cam).normalize();
         (Ray::new(o + near_t * d, d), far_t - near_t)
+    }
+
+    /// The orthographic camera's ray through raster position (`px`, `py`).
+    fn parallel_ray(&self, px: f32, py: f32) -> (Ray, f32) {
+        let aspect = self.width as f32 / self.height as f32;
+        let x = 1.0 - 2.0 * px / self.width as f32;
+        let y = (1.0 - 2.0 * py / self.height as f32) / aspect;
+        let o = self
+            .world_from_camera
+            .transform_point3(Vec3::new(x, y, self.near_clip));
+        let d = self
+            .world_from_camera
+            .transform_vector3(Vec3::Z)
+            .normalize();
+        (Ray::new(o, d), self.far_clip - self.near_clip)
     }
 }
 
@@ -120,6 +173,28 @@ mod tests {
         );
         let (top, _) = cam.generate_ray(100.0, 0.0);
         assert!(top.d.y > 0.0 && top.d.x.abs() < 1e-7);
+    }
+
+    #[test]
+    fn orthographic_rays_are_parallel_and_span_the_scaled_film() {
+        // Looking down −z, the film scaled by 2: x in [−2, 2], image right at world +x.
+        let m = looking_down_minus_z() * Affine3A::from_scale(Vec3::new(2.0, 2.0, 1.0));
+        let cam = Camera::orthographic(m, 200, 100, 0.5, 10.5);
+        let (left, t_left) = cam.generate_ray(0.0, 50.0);
+        let (top_right, _) = cam.generate_ray(200.0, 0.0);
+        assert_eq!(left.d, -Vec3::Z);
+        assert_eq!(top_right.d, -Vec3::Z);
+        assert_eq!(t_left, 10.0);
+        assert!(
+            (left.o - Vec3::new(-2.0, 0.0, -0.5)).length() < 1e-6,
+            "{:?}",
+            left.o
+        );
+        assert!(
+            (top_right.o - Vec3::new(2.0, 1.0, -0.5)).length() < 1e-6,
+            "{:?}",
+            top_right.o
+        );
     }
 
     #[test]

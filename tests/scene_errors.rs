@@ -87,15 +87,15 @@ fn area_emitter() {
 #[test]
 fn unknown_rfilter_type() {
     let e = fail(&sensor_scene(
-        "<film type=\"hdrfilm\">\n<rfilter type=\"lanczos\"/>\n</film>",
+        "<film type=\"hdrfilm\">\n<rfilter type=\"blackmanharris\"/>\n</film>",
     ));
     check(
         &e,
         Kind::Unsupported,
         5,
-        "refray supports box, gaussian, tent",
+        "refray supports box, gaussian, tent, mitchell, catmullrom, lanczos",
     );
-    assert_eq!(e.element, "<rfilter type=\"lanczos\">");
+    assert_eq!(e.element, "<rfilter type=\"blackmanharris\">");
 }
 
 #[test]

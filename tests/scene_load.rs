@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use glam::{DMat3, DVec3, Vec3};
 use refray::bsdf::Bsdf;
+use refray::camera::Projection;
 use refray::filter::Filter;
 use refray::light::{Background, Light, PointLight};
 use refray::scene::Scene;
@@ -87,7 +88,10 @@ fn seed_room_loads_as_written() {
     assert_eq!((s.camera.width, s.camera.height), (960, 640));
     let expected = (37.5f64.to_radians().tan() * 1.5).atan().to_degrees() * 2.0;
     let expected = (0.5 * (expected as f32)).to_radians().tan();
-    assert!((s.camera.tan_half_fov_x - expected).abs() < 1e-6);
+    let Projection::Perspective { tan_half_fov_x } = s.camera.projection else {
+        panic!("a perspective camera")
+    };
+    assert!((tan_half_fov_x - expected).abs() < 1e-6);
     assert_eq!(s.camera.near_clip, 0.01);
     assert_eq!(s.camera.far_clip, 10000.0);
     let dir = s.camera.world_from_camera.transform_vector3(Vec3::Z);
@@ -437,7 +441,10 @@ fn camera_defaults_follow_mitsuba() {
     let aspect = 768.0 / 576.0f64;
     let width = 2.0 * (0.5 * diag).tan() / (1.0 + 1.0 / (aspect * aspect)).sqrt();
     let x_fov = (2.0 * (0.5 * width).atan()).to_degrees() as f32;
-    assert!((s.camera.tan_half_fov_x - (0.5 * x_fov).to_radians().tan()).abs() < 1e-6);
+    let Projection::Perspective { tan_half_fov_x } = s.camera.projection else {
+        panic!("a perspective camera")
+    };
+    assert!((tan_half_fov_x - (0.5 * x_fov).to_radians().tan()).abs() < 1e-6);
     assert_eq!(s.max_depth, 5);
 }
 
@@ -601,4 +608,37 @@ fn reconstruction_filters_and_their_defaults() {
     // No film: Mitsuba's default size as well.
     let s = load(&with_sensor(""));
     assert_eq!((s.camera.width, s.camera.height), (768, 576));
+}
+
+/// The orthographic camera's rays for `scenes/orthographic-glass.xml` at 48 × 32, at four
+/// raster positions, as Mitsuba 3.9.1's `sensor.sample_ray` (llvm_ad_rgb) gives them: origin,
+/// direction and `maxt`.
+#[test]
+fn orthographic_rays_are_mitsubas() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/orthographic-glass.xml");
+    let defines = [
+        ("width".into(), "48".into()),
+        ("height".into(), "32".into()),
+    ];
+    let s = load_file(&path, &defines).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        s.camera.projection,
+        refray::camera::Projection::Orthographic
+    );
+    let d = Vec3::new(-0.394_055_22, -0.472_866_24, -0.788_110_44);
+    for ((px, py), o) in [
+        ((0.0, 0.0), [0.696_746_3, 6.525_835_5, 8.101_696]),
+        ((48.0, 32.0), [6.909_198_8, 3.001_298_4, 7.110_192_8]),
+        ((12.25, 7.75), [2.271_201_6, 5.672_236_4, 7.826_628_7]),
+        ((24.0, 16.0), [3.802_972_3, 4.763_567, 7.605_944_6]),
+    ] {
+        let (ray, t_max) = s.camera.generate_ray(px, py);
+        assert!(
+            (ray.o - Vec3::from(o)).length() < 2e-6,
+            "({px}, {py}): {:?}",
+            ray.o
+        );
+        assert!((ray.d - d).length() < 1e-6, "({px}, {py}): {:?}", ray.d);
+        assert_eq!(t_max, 39.5);
+    }
 }

@@ -597,7 +597,7 @@ impl<'n> Interp<'n> {
 // family has a single type, which its refusal message names.
 
 /// The `<sensor>` types.
-const SENSOR_TYPES: [&str; 1] = ["perspective"];
+const SENSOR_TYPES: [&str; 2] = ["perspective", "orthographic"];
 /// The `<film>` types.
 const FILM_TYPES: [&str; 1] = ["hdrfilm"];
 /// The `<rfilter>` types.
@@ -669,6 +669,7 @@ impl<'n> Interp<'n> {
     fn sensor(&mut self, node: &'n Node) -> Result<SensorOut> {
         match node.plugin.as_str() {
             "perspective" => sensor::perspective(self, node),
+            "orthographic" => sensor::orthographic(self, node),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,

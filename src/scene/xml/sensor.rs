@@ -1,5 +1,5 @@
-//! The `<sensor>` family and what it holds: the `perspective` camera, its `hdrfilm` film with
-//! the reconstruction filter (`<rfilter>`), and its `<sampler>`.
+//! The `<sensor>` family and what it holds: the `perspective` and `orthographic` cameras,
+//! their `hdrfilm` film with the reconstruction filter (`<rfilter>`), and their `<sampler>`.
 //!
 //! Mitsuba 3.9.1 conventions followed (its `Sensor`/`ProjectiveCamera` base classes, the
 //! `perspective`, `hdrfilm` and sampler plugins; defaults in [`defaults`]):
@@ -8,8 +8,9 @@
 //!   `focal_length` (`"<x>mm"`, 50 mm by default) on a 36 × 24 mm frame, along the diagonal.
 //!   Giving both is an error.
 //! - **Clipping and shutter**: `near_clip` > 0, `near_clip` < `far_clip`, `shutter_open` ≤
-//!   `shutter_close`, checked as Mitsuba does. `to_world` must not scale (Mitsuba refuses it
-//!   too). `focus_distance` and the shutter times are accepted and ignored: they cannot change
+//!   `shutter_close`, checked as Mitsuba does. A perspective `to_world` must not scale
+//!   (Mitsuba refuses it too); an orthographic one may (its scale sets the view's extent) but
+//!   must not be singular. `focus_distance` and the shutter times are accepted and ignored: they cannot change
 //!   a pinhole image of a static scene.
 //! - **Film**: `hdrfilm` `width` × `height` (768 × 576 by default); the output formats are
 //!   checked against Mitsuba's lists and ignored (refray writes float32 RGB). A sensor without
@@ -67,8 +68,9 @@ pub fn samples_per_axis(sample_count: u32) -> u32 {
     }
 }
 
-/// `perspective`: a pinhole camera, with its film and sampler.
-pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<SensorOut> {
+/// A sensor's `<film>` and `<sampler>` children (or `<ref>`s to them): the film's size and
+/// filter and the samples per axis, with Mitsuba's defaults for what is missing.
+fn film_and_sampler<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<(FilmOut, u32)> {
     let mut film: Option<&Node> = None;
     let mut sampler: Option<&Node> = None;
     for child in &node.children {
@@ -116,6 +118,83 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
         None => samples_per_axis(defaults::SAMPLE_COUNT),
     };
 
+    Ok((
+        FilmOut {
+            width,
+            height,
+            filter,
+        },
+        samples_per_axis,
+    ))
+}
+
+/// The `ProjectiveCamera` and `Sensor` parameters every camera reads: `near_clip` and
+/// `far_clip`, checked as Mitsuba checks them, and the shutter times and `focus_distance`,
+/// accepted and ignored (they cannot change a pinhole image of a static scene).
+fn clip_and_shutter<'n>(
+    ld: &Interp<'n>,
+    node: &'n Node,
+    props: &mut Props<'n>,
+) -> Result<(f64, f64)> {
+    let near_clip = props.get::<f64>("near_clip")?;
+    let far_clip = props.get::<f64>("far_clip")?;
+    let near = near_clip.map_or(defaults::NEAR_CLIP, |(v, _)| v);
+    let far = far_clip.map_or(defaults::FAR_CLIP, |(v, _)| v);
+    // Where to point an error about a value: its property, or the sensor if defaulted.
+    let at = |p: Option<(f64, &'n Prop)>| -> (Loc, &'n str) {
+        p.map_or((node.loc, node.desc.as_str()), |(_, p)| {
+            (p.loc, p.desc.as_str())
+        })
+    };
+    if near <= 0.0 {
+        let (loc, desc) = at(near_clip);
+        return Err(error(
+            ld.file,
+            Kind::InvalidValue,
+            loc,
+            desc,
+            format!("near_clip must be greater than zero, got {near}"),
+        ));
+    }
+    if near >= far {
+        let (loc, desc) = at(far_clip.or(near_clip));
+        return Err(error(
+            ld.file,
+            Kind::InvalidValue,
+            loc,
+            desc,
+            format!("near_clip ({near}) must be smaller than far_clip ({far})"),
+        ));
+    }
+    // Accepted and ignored: they cannot change a pinhole image of a static scene.
+    let _ = props.get::<f64>("focus_distance")?;
+    let open = props.get::<f64>("shutter_open")?;
+    let close = props.get::<f64>("shutter_close")?;
+    if close.map_or(defaults::SHUTTER_CLOSE, |(v, _)| v)
+        < open.map_or(defaults::SHUTTER_OPEN, |(v, _)| v)
+    {
+        let (loc, desc) = at(close.or(open));
+        return Err(error(
+            ld.file,
+            Kind::InvalidValue,
+            loc,
+            desc,
+            "shutter_open must not be later than shutter_close (which defaults to 0)",
+        ));
+    }
+    Ok((near, far))
+}
+
+/// `perspective`: a pinhole camera, with its film and sampler.
+pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<SensorOut> {
+    let (
+        FilmOut {
+            width,
+            height,
+            filter,
+        },
+        samples_per_axis,
+    ) = film_and_sampler(ld, node)?;
     let mut props = Props::new(ld.file, node);
     let aspect = f64::from(width) / f64::from(height);
     let (fov, axis) = if let Some((fov, p)) = props.get::<f64>("fov")? {
@@ -184,52 +263,7 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
             m
         }
     };
-    let near_clip = props.get::<f64>("near_clip")?;
-    let far_clip = props.get::<f64>("far_clip")?;
-    let near = near_clip.map_or(defaults::NEAR_CLIP, |(v, _)| v);
-    let far = far_clip.map_or(defaults::FAR_CLIP, |(v, _)| v);
-    // Where to point an error about a value: its property, or the sensor if defaulted.
-    let at = |p: Option<(f64, &'n Prop)>| -> (Loc, &'n str) {
-        p.map_or((node.loc, node.desc.as_str()), |(_, p)| {
-            (p.loc, p.desc.as_str())
-        })
-    };
-    if near <= 0.0 {
-        let (loc, desc) = at(near_clip);
-        return Err(error(
-            ld.file,
-            Kind::InvalidValue,
-            loc,
-            desc,
-            format!("near_clip must be greater than zero, got {near}"),
-        ));
-    }
-    if near >= far {
-        let (loc, desc) = at(far_clip.or(near_clip));
-        return Err(error(
-            ld.file,
-            Kind::InvalidValue,
-            loc,
-            desc,
-            format!("near_clip ({near}) must be smaller than far_clip ({far})"),
-        ));
-    }
-    // Accepted and ignored: they cannot change a pinhole image of a static scene.
-    let _ = props.get::<f64>("focus_distance")?;
-    let open = props.get::<f64>("shutter_open")?;
-    let close = props.get::<f64>("shutter_close")?;
-    if close.map_or(defaults::SHUTTER_CLOSE, |(v, _)| v)
-        < open.map_or(defaults::SHUTTER_OPEN, |(v, _)| v)
-    {
-        let (loc, desc) = at(close.or(open));
-        return Err(error(
-            ld.file,
-            Kind::InvalidValue,
-            loc,
-            desc,
-            "shutter_open must not be later than shutter_close (which defaults to 0)",
-        ));
-    }
+    let (near, far) = clip_and_shutter(ld, node, &mut props)?;
     props.finish(&[
         "fov",
         "fov_axis",
@@ -248,6 +282,57 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
         height,
         x_fov as f32,
         FovAxis::X,
+        near as f32,
+        far as f32,
+    );
+    Ok(SensorOut {
+        camera,
+        samples_per_axis,
+        filter,
+    })
+}
+
+/// `orthographic`: parallel rays from the camera-space film rectangle, which `to_world` (scale
+/// included) places in the world ([`crate::camera`] has the mapping).
+pub(super) fn orthographic<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<SensorOut> {
+    let (
+        FilmOut {
+            width,
+            height,
+            filter,
+        },
+        samples_per_axis,
+    ) = film_and_sampler(ld, node)?;
+    let mut props = Props::new(ld.file, node);
+    let to_world = match props.get::<DMat4>("to_world")? {
+        None => DMat4::IDENTITY,
+        Some((m, p)) => {
+            // Camera rays need a film of some extent and a direction.
+            let det = m.determinant();
+            if !(det.is_finite() && det != 0.0) {
+                return Err(p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    "the orthographic camera's to_world is singular: it must map the film \
+                     rectangle and the viewing direction to something of nonzero extent",
+                ));
+            }
+            m
+        }
+    };
+    let (near, far) = clip_and_shutter(ld, node, &mut props)?;
+    props.finish(&[
+        "to_world",
+        "near_clip",
+        "far_clip",
+        "focus_distance",
+        "shutter_open",
+        "shutter_close",
+    ])?;
+    let camera = Camera::orthographic(
+        Affine3A::from_mat4(to_world.as_mat4()),
+        width,
+        height,
         near as f32,
         far as f32,
     );
