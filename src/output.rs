@@ -155,6 +155,9 @@ pub fn encode_exr_window(
     exr_image.layer_data.attributes.layer_position = Vec2(window.x as i32, window.y as i32);
     exr_image.attributes.display_window =
         IntegerBounds::new((0, 0), (full.0 as usize, full.1 as usize));
+    // Blocks are compressed in parallel; in increasing order they are also written in a fixed
+    // order, so the same image always gives the same bytes (and the sidecar's hash).
+    exr_image.layer_data.encoding.line_order = LineOrder::Increasing;
     let mut buffer = std::io::Cursor::new(Vec::new());
     exr_image.write().to_buffered(&mut buffer)?;
     Ok(buffer.into_inner())
@@ -368,4 +371,37 @@ pub fn read_versioned_json<T: serde::de::DeserializeOwned>(
             path.display()
         )
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The EXR's bytes depend on the image alone: its blocks are compressed in parallel, and
+    /// written in increasing order whatever order they finish in.
+    #[test]
+    fn the_same_image_encodes_to_the_same_bytes() {
+        let (width, height) = (640u32, 480u32);
+        let pixels = (0..width * height)
+            .map(|i| {
+                let (x, y) = ((i % width) as f32, (i / width) as f32);
+                Vec3::new((0.013 * x).sin(), (0.021 * y).cos(), (x * y).sqrt() * 1e-3)
+            })
+            .collect();
+        let image = Image {
+            width,
+            height,
+            pixels,
+        };
+        let window = Window {
+            x: 0,
+            y: 0,
+            width,
+            height,
+        };
+        let first = encode_exr_window(&image, window, (width, height)).unwrap();
+        for _ in 0..8 {
+            assert!(encode_exr_window(&image, window, (width, height)).unwrap() == first);
+        }
+    }
 }
