@@ -384,11 +384,13 @@ impl<'n> Interp<'n> {
                     shapes.push(shape);
                 }
                 "emitter" => self.emitter(node, &mut emitters)?,
+                // Mitsuba's scene ignores these; a sensor or film may refer to them by id.
+                "film" | "sampler" | "rfilter" => {}
                 _ => {
                     return Err(node.err(
                         self.file,
                         Kind::Unsupported,
-                        format!("<{}> cannot appear at scene level; a scene holds integrator, sensor, bsdf, texture, shape, emitter", node.tag),
+                        format!("<{}> cannot appear at scene level; a scene holds integrator, sensor, bsdf, texture, shape, emitter (and films, samplers and filters for references)", node.tag),
                     ));
                 }
             }
@@ -414,7 +416,18 @@ impl<'n> Interp<'n> {
             }
             (IntegratorPolicy::RequireWhitted, Some(node)) => self.integrator(node)?,
             (IntegratorPolicy::SubstituteWhitted, node) => {
-                let (max_depth, record) = integrator::substitute(self, node)?;
+                let (max_depth, mut record) = integrator::substitute(self, node)?;
+                // Mitsuba's integrators light surfaces with an environment; refray's does not,
+                // which the record must say, since the image then differs by design.
+                if let Some((_, env)) = &emitters.environment {
+                    record.explanation.push_str(&format!(
+                        "; the {} at {}:{} is a background only and lights no surface, where \
+                         Mitsuba's integrator lights surfaces with it",
+                        env.desc,
+                        env.loc.file.unwrap_or(self.file),
+                        env.loc.line
+                    ));
+                }
                 self.substitution = Some(record);
                 max_depth
             }
@@ -638,11 +651,18 @@ impl<'n> Interp<'n> {
 // family has a single type, which its refusal message names.
 
 /// The `<sensor>` types.
-const SENSOR_TYPES: [&str; 1] = ["perspective"];
+const SENSOR_TYPES: [&str; 2] = ["perspective", "orthographic"];
 /// The `<film>` types.
 const FILM_TYPES: [&str; 1] = ["hdrfilm"];
 /// The `<rfilter>` types.
-const RFILTER_TYPES: [&str; 3] = ["box", "gaussian", "tent"];
+const RFILTER_TYPES: [&str; 6] = [
+    "box",
+    "gaussian",
+    "tent",
+    "mitchell",
+    "catmullrom",
+    "lanczos",
+];
 /// The `<sampler>` types accepted (all of them place refray's N×N cell-centre samples).
 const SAMPLER_TYPES: [&str; 5] = [
     "stratified",
@@ -703,6 +723,7 @@ impl<'n> Interp<'n> {
     fn sensor(&mut self, node: &'n Node) -> Result<SensorOut> {
         match node.plugin.as_str() {
             "perspective" => sensor::perspective(self, node),
+            "orthographic" => sensor::orthographic(self, node),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
@@ -735,6 +756,8 @@ impl<'n> Interp<'n> {
             "box" => sensor::box_filter(self, node),
             "gaussian" => sensor::gaussian_filter(self, node),
             "tent" => sensor::tent_filter(self, node),
+            "mitchell" | "catmullrom" => sensor::cubic_filter(self, node),
+            "lanczos" => sensor::lanczos_filter(self, node),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,

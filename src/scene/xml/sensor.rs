@@ -1,5 +1,5 @@
-//! The `<sensor>` family and what it holds: the `perspective` camera, its `hdrfilm` film with
-//! the reconstruction filter (`<rfilter>`), and its `<sampler>`.
+//! The `<sensor>` family and what it holds: the `perspective` and `orthographic` cameras,
+//! their `hdrfilm` film with the reconstruction filter (`<rfilter>`), and their `<sampler>`.
 //!
 //! Mitsuba 3.9.1 conventions followed (its `Sensor`/`ProjectiveCamera` base classes, the
 //! `perspective`, `hdrfilm` and sampler plugins; defaults in [`defaults`]):
@@ -8,8 +8,9 @@
 //!   `focal_length` (`"<x>mm"`, 50 mm by default) on a 36 × 24 mm frame, along the diagonal.
 //!   Giving both is an error.
 //! - **Clipping and shutter**: `near_clip` > 0, `near_clip` < `far_clip`, `shutter_open` ≤
-//!   `shutter_close`, checked as Mitsuba does. `to_world` must not scale (Mitsuba refuses it
-//!   too). `focus_distance` and the shutter times are accepted and ignored: they cannot change
+//!   `shutter_close`, checked as Mitsuba does. A perspective `to_world` must not scale
+//!   (Mitsuba refuses it too); an orthographic one may (its scale sets the view's extent) but
+//!   must not be singular. `focus_distance` and the shutter times are accepted and ignored: they cannot change
 //!   a pinhole image of a static scene.
 //! - **Film**: `hdrfilm` `width` × `height` (768 × 576 by default); the output formats are
 //!   checked against Mitsuba's lists and ignored (refray writes float32 RGB). A sensor without
@@ -29,7 +30,7 @@ use glam::{Affine3A, DMat4};
 
 use super::defaults;
 use super::props::Props;
-use super::syntax::{Child, Loc, Node, Prop, error, parse_float};
+use super::syntax::{Loc, Node, Prop, error, parse_float};
 use super::{Interp, Result, tf};
 use crate::camera::{Camera, FovAxis};
 use crate::filter::Filter;
@@ -67,29 +68,20 @@ pub fn samples_per_axis(sample_count: u32) -> u32 {
     }
 }
 
-/// `perspective`: a pinhole camera, with its film and sampler.
-pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<SensorOut> {
+/// A sensor's `<film>` and `<sampler>` children (or `<ref>`s to them): the film's size and
+/// filter and the samples per axis, with Mitsuba's defaults for what is missing.
+fn film_and_sampler<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<(FilmOut, u32)> {
     let mut film: Option<&Node> = None;
     let mut sampler: Option<&Node> = None;
-    for c in &node.children {
-        match c {
-            Child::Object(c) if c.tag == "film" || c.tag == "sampler" => {
-                let slot = if c.tag == "film" {
-                    &mut film
-                } else {
-                    &mut sampler
-                };
-                if slot.is_some() {
-                    return Err(c.err(
-                        ld.file,
-                        Kind::InvalidValue,
-                        format!("only one <{}> can be specified per sensor", c.tag),
-                    ));
-                }
-                *slot = Some(c);
-            }
-            Child::Object(c) => {
-                return Err(c.err(
+    for child in &node.children {
+        // A <ref> names a film or sampler declared elsewhere (Mitsuba keeps scene-level ones
+        // for references only).
+        let c = ld.resolve(child)?;
+        let slot = match c.tag.as_str() {
+            "film" => &mut film,
+            "sampler" => &mut sampler,
+            _ => {
+                return Err(child.err(
                     ld.file,
                     Kind::UnknownProperty,
                     format!(
@@ -98,14 +90,15 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
                     ),
                 ));
             }
-            Child::Ref(r) => {
-                return Err(r.err(
-                    ld.file,
-                    Kind::Unsupported,
-                    "references inside a <sensor> are not supported",
-                ));
-            }
+        };
+        if slot.is_some() {
+            return Err(child.err(
+                ld.file,
+                Kind::InvalidValue,
+                format!("only one <{}> can be specified per sensor", c.tag),
+            ));
         }
+        *slot = Some(c);
     }
     // Without a film, Mitsuba's default: an hdrfilm with its default size and filter.
     let FilmOut {
@@ -125,6 +118,83 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
         None => samples_per_axis(defaults::SAMPLE_COUNT),
     };
 
+    Ok((
+        FilmOut {
+            width,
+            height,
+            filter,
+        },
+        samples_per_axis,
+    ))
+}
+
+/// The `ProjectiveCamera` and `Sensor` parameters every camera reads: `near_clip` and
+/// `far_clip`, checked as Mitsuba checks them, and the shutter times and `focus_distance`,
+/// accepted and ignored (they cannot change a pinhole image of a static scene).
+fn clip_and_shutter<'n>(
+    ld: &Interp<'n>,
+    node: &'n Node,
+    props: &mut Props<'n>,
+) -> Result<(f64, f64)> {
+    let near_clip = props.get::<f64>("near_clip")?;
+    let far_clip = props.get::<f64>("far_clip")?;
+    let near = near_clip.map_or(defaults::NEAR_CLIP, |(v, _)| v);
+    let far = far_clip.map_or(defaults::FAR_CLIP, |(v, _)| v);
+    // Where to point an error about a value: its property, or the sensor if defaulted.
+    let at = |p: Option<(f64, &'n Prop)>| -> (Loc, &'n str) {
+        p.map_or((node.loc, node.desc.as_str()), |(_, p)| {
+            (p.loc, p.desc.as_str())
+        })
+    };
+    if near <= 0.0 {
+        let (loc, desc) = at(near_clip);
+        return Err(error(
+            ld.file,
+            Kind::InvalidValue,
+            loc,
+            desc,
+            format!("near_clip must be greater than zero, got {near}"),
+        ));
+    }
+    if near >= far {
+        let (loc, desc) = at(far_clip.or(near_clip));
+        return Err(error(
+            ld.file,
+            Kind::InvalidValue,
+            loc,
+            desc,
+            format!("near_clip ({near}) must be smaller than far_clip ({far})"),
+        ));
+    }
+    // Accepted and ignored: they cannot change a pinhole image of a static scene.
+    let _ = props.get::<f64>("focus_distance")?;
+    let open = props.get::<f64>("shutter_open")?;
+    let close = props.get::<f64>("shutter_close")?;
+    if close.map_or(defaults::SHUTTER_CLOSE, |(v, _)| v)
+        < open.map_or(defaults::SHUTTER_OPEN, |(v, _)| v)
+    {
+        let (loc, desc) = at(close.or(open));
+        return Err(error(
+            ld.file,
+            Kind::InvalidValue,
+            loc,
+            desc,
+            "shutter_open must not be later than shutter_close (which defaults to 0)",
+        ));
+    }
+    Ok((near, far))
+}
+
+/// `perspective`: a pinhole camera, with its film and sampler.
+pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<SensorOut> {
+    let (
+        FilmOut {
+            width,
+            height,
+            filter,
+        },
+        samples_per_axis,
+    ) = film_and_sampler(ld, node)?;
     let mut props = Props::new(ld.file, node);
     let aspect = f64::from(width) / f64::from(height);
     let (fov, axis) = if let Some((fov, p)) = props.get::<f64>("fov")? {
@@ -193,52 +263,7 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
             m
         }
     };
-    let near_clip = props.get::<f64>("near_clip")?;
-    let far_clip = props.get::<f64>("far_clip")?;
-    let near = near_clip.map_or(defaults::NEAR_CLIP, |(v, _)| v);
-    let far = far_clip.map_or(defaults::FAR_CLIP, |(v, _)| v);
-    // Where to point an error about a value: its property, or the sensor if defaulted.
-    let at = |p: Option<(f64, &'n Prop)>| -> (Loc, &'n str) {
-        p.map_or((node.loc, node.desc.as_str()), |(_, p)| {
-            (p.loc, p.desc.as_str())
-        })
-    };
-    if near <= 0.0 {
-        let (loc, desc) = at(near_clip);
-        return Err(error(
-            ld.file,
-            Kind::InvalidValue,
-            loc,
-            desc,
-            format!("near_clip must be greater than zero, got {near}"),
-        ));
-    }
-    if near >= far {
-        let (loc, desc) = at(far_clip.or(near_clip));
-        return Err(error(
-            ld.file,
-            Kind::InvalidValue,
-            loc,
-            desc,
-            format!("near_clip ({near}) must be smaller than far_clip ({far})"),
-        ));
-    }
-    // Accepted and ignored: they cannot change a pinhole image of a static scene.
-    let _ = props.get::<f64>("focus_distance")?;
-    let open = props.get::<f64>("shutter_open")?;
-    let close = props.get::<f64>("shutter_close")?;
-    if close.map_or(defaults::SHUTTER_CLOSE, |(v, _)| v)
-        < open.map_or(defaults::SHUTTER_OPEN, |(v, _)| v)
-    {
-        let (loc, desc) = at(close.or(open));
-        return Err(error(
-            ld.file,
-            Kind::InvalidValue,
-            loc,
-            desc,
-            "shutter_open must not be later than shutter_close (which defaults to 0)",
-        ));
-    }
+    let (near, far) = clip_and_shutter(ld, node, &mut props)?;
     props.finish(&[
         "fov",
         "fov_axis",
@@ -258,6 +283,57 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
         height,
         x_fov as f32,
         FovAxis::X,
+        near as f32,
+        far as f32,
+    );
+    Ok(SensorOut {
+        camera,
+        samples_per_axis,
+        filter,
+    })
+}
+
+/// `orthographic`: parallel rays from the camera-space film rectangle, which `to_world` (scale
+/// included) places in the world ([`crate::camera`] has the mapping).
+pub(super) fn orthographic<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<SensorOut> {
+    let (
+        FilmOut {
+            width,
+            height,
+            filter,
+        },
+        samples_per_axis,
+    ) = film_and_sampler(ld, node)?;
+    let mut props = Props::new(ld.file, node);
+    let to_world = match props.get::<DMat4>("to_world")? {
+        None => DMat4::IDENTITY,
+        Some((m, p)) => {
+            // Camera rays need a film of some extent and a direction.
+            let det = m.determinant();
+            if !(det.is_finite() && det != 0.0) {
+                return Err(p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    "the orthographic camera's to_world is singular: it must map the film \
+                     rectangle and the viewing direction to something of nonzero extent",
+                ));
+            }
+            m
+        }
+    };
+    let (near, far) = clip_and_shutter(ld, node, &mut props)?;
+    props.finish(&[
+        "to_world",
+        "near_clip",
+        "far_clip",
+        "focus_distance",
+        "shutter_open",
+        "shutter_close",
+    ])?;
+    let camera = Camera::orthographic(
+        Affine3A::from_mat4(to_world.as_mat4()),
+        width,
+        height,
         near as f32,
         far as f32,
     );
@@ -315,6 +391,17 @@ pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<FilmOut
         }
     }
     let sample_border = props.get::<bool>("sample_border")?;
+    // Mitsuba 3 accepts and ignores both (`hdrfilm.cpp`): there is no banner, and Kahan
+    // compensation was removed (with a warning).
+    props.ignore("banner");
+    if props.ignore("compensate") {
+        ld.notes.push(format!(
+            "{}:{}:{}: \"compensate\" is ignored, as in Mitsuba 3",
+            node.loc.file.unwrap_or(ld.file),
+            node.loc.line,
+            node.loc.column
+        ));
+    }
     props.finish(&[
         "width",
         "height",
@@ -322,39 +409,31 @@ pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<FilmOut
         "pixel_format",
         "component_format",
         "sample_border",
+        "banner",
+        "compensate",
     ])?;
 
     let mut rfilter = None;
-    for c in &node.children {
-        match c {
-            Child::Object(c) if c.tag == "rfilter" => {
-                if rfilter.is_some() {
-                    return Err(c.err(
-                        ld.file,
-                        Kind::InvalidValue,
-                        "a film can only have one reconstruction filter",
-                    ));
-                }
-                rfilter = Some(c);
-            }
-            Child::Object(c) => {
-                return Err(c.err(
-                    ld.file,
-                    Kind::UnknownProperty,
-                    format!(
-                        "unexpected {} inside {}; a film holds an <rfilter>",
-                        c.desc, node.desc
-                    ),
-                ));
-            }
-            Child::Ref(r) => {
-                return Err(r.err(
-                    ld.file,
-                    Kind::Unsupported,
-                    "references inside a <film> are not supported",
-                ));
-            }
+    for child in &node.children {
+        let c = ld.resolve(child)?;
+        if c.tag != "rfilter" {
+            return Err(child.err(
+                ld.file,
+                Kind::UnknownProperty,
+                format!(
+                    "unexpected {} inside {}; a film holds an <rfilter>",
+                    c.desc, node.desc
+                ),
+            ));
         }
+        if rfilter.is_some() {
+            return Err(child.err(
+                ld.file,
+                Kind::InvalidValue,
+                "a film can only have one reconstruction filter",
+            ));
+        }
+        rfilter = Some(c);
     }
     let filter = match rfilter {
         Some(rfilter) => ld.rfilter(rfilter)?,
@@ -368,7 +447,7 @@ pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<FilmOut
             ld.file,
             Kind::Unsupported,
             "sample_border=true (camera samples outside the film) is not supported with a \
-             gaussian or tent filter; refray samples only inside the film, as Mitsuba's default",
+             filter wider than the box; refray samples only inside the film, as Mitsuba's default",
         ));
     }
     Ok(FilmOut {
@@ -403,6 +482,45 @@ pub(super) fn tent_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Fil
     props.finish(&["radius"])?;
     ld.no_children(node)?;
     Ok(Filter::new_tent(radius))
+}
+
+/// `mitchell` (`B`, `C`, default ⅓ each) and `catmullrom` (no parameters): the
+/// Mitchell–Netravali cubics of radius 2.
+pub(super) fn cubic_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Filter> {
+    let mut props = Props::new(ld.file, node);
+    let filter = if node.plugin == "catmullrom" {
+        props.finish(&[])?;
+        Filter::new_catmull_rom()
+    } else {
+        let b = props.get_or::<f64>("B", defaults::MITCHELL_B)? as f32;
+        let c = props.get_or::<f64>("C", defaults::MITCHELL_C)? as f32;
+        props.finish(&["B", "C"])?;
+        Filter::new_mitchell(b, c)
+    };
+    ld.no_children(node)?;
+    Ok(filter)
+}
+
+/// `lanczos`: the windowed sinc with `lobes` lobes (default 3), which is also its radius.
+pub(super) fn lanczos_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Filter> {
+    let mut props = Props::new(ld.file, node);
+    let lobes = match props.get::<i64>("lobes")? {
+        None => defaults::LANCZOS_LOBES,
+        Some((v, _)) if (1..=MAX_FILTER_RADIUS as i64).contains(&v) => v as u32,
+        Some((v, p)) => {
+            return Err(p.err(
+                ld.file,
+                Kind::InvalidValue,
+                format!(
+                    "the lanczos filter's lobes must be a whole number from 1 to \
+                     {MAX_FILTER_RADIUS} (its radius in pixels), got {v}"
+                ),
+            ));
+        }
+    };
+    props.finish(&["lobes"])?;
+    ld.no_children(node)?;
+    Ok(Filter::new_lanczos(lobes))
 }
 
 /// A filter's size parameter `name` as the f32 Mitsuba stores, checked: positive, finite, and a
