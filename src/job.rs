@@ -93,6 +93,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     #[cfg(feature = "mutations")]
     if let Some(m) = job.methods.mutation {
         scene.filter = m.filter(scene.filter);
+        m.geometry(&mut scene);
     }
     let load_seconds = t_load.elapsed().as_secs_f64();
 

@@ -141,6 +141,10 @@ pub enum Mutation {
     #[value(name = "gaussian_radius_3sigma")]
     #[serde(rename = "gaussian_radius_3sigma")]
     GaussianRadius3Sigma,
+    /// Cylinders are closed by a disk at each end (Mitsuba's have no caps).
+    #[value(name = "cylinder_caps")]
+    #[serde(rename = "cylinder_caps")]
+    CylinderCaps,
 }
 
 #[cfg(feature = "mutations")]
@@ -156,6 +160,33 @@ impl Mutation {
                 Filter::gaussian_with_radius(g.stddev, WRONG_RADIUS_IN_STDDEVS * g.stddev)
             }
             _ => filter,
+        }
+    }
+
+    /// The scene's geometry under this error: for [`Mutation::CylinderCaps`], a disk over each
+    /// end of every cylinder (its object frame moved to z = 0 and z = 1), in the cylinder's
+    /// shape, appended after the other primitives.
+    pub fn geometry(self, scene: &mut crate::scene::Scene) {
+        use crate::shape::{Disk, Primitive};
+        use glam::{DAffine3, DVec3};
+        if self != Mutation::CylinderCaps {
+            return;
+        }
+        let mut caps = Vec::new();
+        for (p, &shape) in scene.primitives.iter().zip(&scene.prim_shape) {
+            if let Primitive::Cylinder(c) = p {
+                for z in [0.0, 1.0] {
+                    let m = *c.frame.world_from_object()
+                        * DAffine3::from_translation(DVec3::new(0.0, 0.0, z));
+                    if let Ok(d) = Disk::new(m) {
+                        caps.push((Primitive::Disk(Box::new(d)), shape));
+                    }
+                }
+            }
+        }
+        for (p, shape) in caps {
+            scene.primitives.push(p);
+            scene.prim_shape.push(shape);
         }
     }
 }
@@ -409,7 +440,7 @@ mod tests {
         });
         let ray = Ray::new(Vec3::new(0.1, 0.0, 0.0), -Vec3::Z);
         let pre = TriRay::new(ray.d);
-        for p in [s, tri] {
+        for p in [s.clone(), tri] {
             let robust = p.intersect(&ray, &pre, f32::INFINITY).unwrap();
             let hit = classic.intersect(&p, &ray, &pre, f32::INFINITY).unwrap();
             assert!(

@@ -1,4 +1,5 @@
-//! The closed set of geometric primitives — spheres and triangles — and their robust ray tests.
+//! The closed set of geometric primitives — spheres, triangles, and Mitsuba's analytic disks and
+//! cylinders — and their robust ray tests.
 //!
 //! * **Spheres** are intersected in f64 with the numerically stable quadratic of Haines et al.
 //!   (*Ray Tracing Gems* ch. 7): the discriminant is computed as `r² − |f − (f·d)d|²`, which does
@@ -9,6 +10,9 @@
 //!   through an edge shared by two triangles, and a conservative bound on the rounding error of
 //!   `t` (pbrt-v4's, made per vertex) rejects hits that are indistinguishable from `t = 0`;
 //!   where f32 cannot tell, the sign of `t` is decided again in f64.
+//! * **Disks and cylinders** ([`analytic`]) are unit shapes in an f64 object frame: the ray is
+//!   taken into it in f64, the plane or the stable 2-D quadratic solved there, and the hit point
+//!   re-projected and mapped back, with an error bound that also covers the f64 frame.
 //!
 //! For charting where methods fail, two classic tests are offered as well: the textbook f32
 //! quadratic for spheres ([`Sphere::intersect_quadratic`]) and Möller & Trumbore's triangle test
@@ -20,6 +24,10 @@
 //! A primitive reports only `t` and barycentrics ([`PrimHit`]); the surface point, its error
 //! bound and normals are rebuilt from those by [`Primitive::surface_point`], the same way for
 //! every intersector.
+
+mod analytic;
+
+pub use analytic::{Cylinder, Disk, FrameError, ObjectFrame};
 
 use glam::{DVec3, Vec3};
 
@@ -95,15 +103,19 @@ pub struct Triangle {
     pub p: [Vec3; 3],
 }
 
-/// One primitive of the scene; the index into `Scene::primitives` is its id.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// One primitive of the scene; the index into `Scene::primitives` is its id. Disks and
+/// cylinders are boxed: their f64 frames would make every primitive (mostly triangles) five
+/// times larger.
+#[derive(Clone, Debug, PartialEq)]
 pub enum Primitive {
     Sphere(Sphere),
     Triangle(Triangle),
+    Disk(Box<Disk>),
+    Cylinder(Box<Cylinder>),
 }
 
 /// What a primitive test reports: the ray parameter and, for triangles, the barycentric weights
-/// `b1`, `b2` of vertices 1 and 2 (the convention of Embree's `u`, `v`); 0 for spheres.
+/// `b1`, `b2` of vertices 1 and 2 (the convention of Embree's `u`, `v`); 0 for the other kinds.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PrimHit {
     pub t: f32,
@@ -112,7 +124,8 @@ pub struct PrimHit {
 }
 
 /// A point on a surface: position, per-axis rounding-error bound, and the unit geometric normal
-/// (outward for spheres, right-handed winding for triangles; not flipped towards the ray).
+/// (outward for spheres and cylinders, right-handed winding for triangles, `A⁻ᵀ·ẑ` for disks;
+/// not flipped towards the ray).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SurfacePoint {
     pub p: Vec3,
@@ -593,6 +606,21 @@ impl Primitive {
         match self {
             Primitive::Sphere(s) => s.intersect(ray, t_max),
             Primitive::Triangle(tri) => tri.intersect(ray, pre, t_max),
+            Primitive::Disk(d) => d.intersect(ray, t_max),
+            Primitive::Cylinder(c) => c.intersect(ray, t_max),
+        }
+    }
+
+    /// The nearest hit of a primitive that is not a triangle (which needs no [`TriRay`]);
+    /// `None` for triangles.
+    #[inline]
+    #[must_use]
+    pub fn intersect_analytic(&self, ray: &Ray, t_max: f32) -> Option<PrimHit> {
+        match self {
+            Primitive::Sphere(s) => s.intersect(ray, t_max),
+            Primitive::Triangle(_) => None,
+            Primitive::Disk(d) => d.intersect(ray, t_max),
+            Primitive::Cylinder(c) => c.intersect(ray, t_max),
         }
     }
 
@@ -602,6 +630,8 @@ impl Primitive {
         match self {
             Primitive::Sphere(s) => s.surface_point(ray, hit.t),
             Primitive::Triangle(tri) => tri.surface_point(hit.b1, hit.b2),
+            Primitive::Disk(d) => d.surface_point(ray, hit.t),
+            Primitive::Cylinder(c) => c.surface_point(ray, hit.t),
         }
     }
 
@@ -610,6 +640,8 @@ impl Primitive {
         match self {
             Primitive::Sphere(s) => s.bounds(),
             Primitive::Triangle(t) => t.bounds(),
+            Primitive::Disk(d) => d.bounds(),
+            Primitive::Cylinder(c) => c.bounds(),
         }
     }
 }

@@ -244,11 +244,26 @@ pub fn transformed(prims: &[Primitive], place: Placement) -> Vec<Primitive> {
         center: map(s.center),
         radius: (f64::from(s.radius) * scale) as f32,
     };
+    // Disks and cylinders: the placement composed with their frame, in f64.
+    let frame = |m: &glam::DAffine3| {
+        glam::DAffine3 {
+            matrix3: glam::DMat3::from_diagonal(DVec3::splat(scale)),
+            translation: place.translation,
+        } * *m
+    };
     prims
         .iter()
-        .map(|prim| match *prim {
+        .map(|prim| match prim {
             Primitive::Triangle(t) => Primitive::Triangle(Triangle { p: t.p.map(map) }),
-            Primitive::Sphere(s) => Primitive::Sphere(sphere(s)),
+            Primitive::Sphere(s) => Primitive::Sphere(sphere(*s)),
+            Primitive::Disk(d) => Primitive::Disk(Box::new(
+                crate::shape::Disk::new(frame(d.frame.world_from_object()))
+                    .expect("a placed disk stays well conditioned"),
+            )),
+            Primitive::Cylinder(c) => Primitive::Cylinder(Box::new(
+                crate::shape::Cylinder::new(frame(c.frame.world_from_object()))
+                    .expect("a placed cylinder stays well conditioned"),
+            )),
         })
         .collect()
 }

@@ -1,4 +1,5 @@
-//! The BVH against the brute-force reference on random scenes over log-uniform scales.
+//! The BVH against the brute-force reference on random scenes over log-uniform scales, with
+//! spheres, triangles, disks and cylinders.
 //!
 //! Every ray must give the identical `Option<Hit>` (hit/miss, primitive id, and `t` and
 //! barycentrics bit for bit): both apply the same tie rule (the lowest id wins an exact tie in
@@ -7,6 +8,7 @@
 mod common;
 
 use glam::Vec3;
+use glam::{DAffine3, DMat3};
 use proptest::prelude::*;
 use refray::accel::Intersector;
 use refray::accel::PrimitiveTests;
@@ -14,7 +16,7 @@ use refray::accel::brute::Brute;
 use refray::accel::bvh::Bvh;
 use refray::methods::{PrimitiveMethods, SphereMethod, TriangleMethod};
 use refray::ray::{Ray, offset_ray_origin};
-use refray::shape::{Primitive, Sphere, TriRay, Triangle};
+use refray::shape::{Cylinder, Disk, Primitive, Sphere, TriRay, Triangle};
 
 /// A log-uniform scale 1e-4 … 1e6, in f32.
 fn log_uniform_scale() -> impl Strategy<Value = f32> {
@@ -56,8 +58,43 @@ fn primitive(centre: Vec3, scale: f32) -> impl Strategy<Value = Primitive> {
         })
 }
 
-/// A scene: random spheres and triangles, plus exact duplicates (ties in `t`) and a closed
-/// tetrahedron (shared edges), all at one log-uniform scale and offset.
+/// A disk or cylinder of size `scale · 10^[-3, 0]` in the cube of half-size `scale` around
+/// `centre`: random axes (non-uniform scales and shears), or orthogonal ones.
+fn analytic(centre: Vec3, scale: f32) -> impl Strategy<Value = Option<Primitive>> {
+    (
+        any::<bool>(),
+        any::<bool>(),
+        unit_cube(),
+        -3.0f32..0.0,
+        [direction(), direction(), direction()],
+        proptest::array::uniform3(0.1f64..1.0),
+    )
+        .prop_map(move |(disk, orthogonal, c, size_exp, axes, len)| {
+            let size = f64::from(scale * 10f32.powf(size_exp));
+            let [x, y, z] = axes.map(Vec3::as_dvec3);
+            let (x, y, z) = if orthogonal {
+                let y = x.cross(z).try_normalize()?;
+                (x, y, x.cross(y))
+            } else {
+                (x, y, z)
+            };
+            let m = DAffine3 {
+                matrix3: DMat3::from_cols(x * len[0], y * len[1], z * len[2]) * size,
+                translation: (centre + c * scale).as_dvec3(),
+            };
+            if disk {
+                Disk::new(m).ok().map(|d| Primitive::Disk(Box::new(d)))
+            } else {
+                Cylinder::new(m)
+                    .ok()
+                    .map(|c| Primitive::Cylinder(Box::new(c)))
+            }
+        })
+}
+
+/// A scene: random spheres and triangles, plus exact duplicates (ties in `t`), a closed
+/// tetrahedron (shared edges) and disks and cylinders (one duplicated), all at one log-uniform
+/// scale and offset.
 fn scene() -> impl Strategy<Value = (Vec<Primitive>, Vec3, f32)> {
     (log_uniform_scale(), unit_cube(), log_uniform_scale())
         .prop_flat_map(|(scale, offset_dir, offset)| {
@@ -67,13 +104,17 @@ fn scene() -> impl Strategy<Value = (Vec<Primitive>, Vec3, f32)> {
                 proptest::collection::vec(any::<proptest::sample::Index>(), 0..6),
                 Just(centre),
                 Just(scale),
+                proptest::collection::vec(analytic(centre, scale), 0..8),
             )
         })
-        .prop_map(|(mut prims, dups, centre, scale)| {
+        .prop_map(|(mut prims, dups, centre, scale, analytic)| {
             for d in dups {
-                let p = prims[d.index(prims.len())];
+                let p = prims[d.index(prims.len())].clone();
                 prims.push(p);
             }
+            let analytic: Vec<Primitive> = analytic.into_iter().flatten().collect();
+            prims.extend(analytic.first().cloned());
+            prims.extend(analytic);
             let v = [
                 Vec3::new(1.0, 1.0, 1.0),
                 Vec3::new(1.0, -1.0, -1.0),

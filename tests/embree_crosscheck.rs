@@ -15,8 +15,8 @@
 //! both intersectors.
 //!
 //! **What Embree must never do.** Embree re-tests every triangle candidate with refray's own
-//! test and reports refray's `t` and barycentrics (`src/accel/embree.rs`); spheres run refray's
-//! test inside Embree. So every hit Embree reports must be, bit for bit, what refray's test
+//! test and reports refray's `t` and barycentrics (`src/accel/embree.rs`); spheres, disks and
+//! cylinders run refray's tests inside Embree. So every hit Embree reports must be, bit for bit, what refray's test
 //! gives for that primitive and ray, and Embree's nearest hit can never be nearer than refray's,
 //! nor can Embree see an occluder where refray sees none. Any of those is a *violation*, and a
 //! single one fails the test: that is the self-hit (a ray re-reporting the surface it was
@@ -46,7 +46,7 @@
 //! |cos θ| = |n·d̂|. So |t_embree − t|·|d| ≤ K·ε·(R + t|d|) / |cos θ| with ε = 2⁻²⁴, K = 16 for
 //! Embree's roundings; the tolerance is that plus refray's own conservative bound
 //! ([`Triangle::t_error_bound`]), which every hit both report is checked against (the f64 `t`
-//! must lie within it). Spheres have tolerance 0.
+//! must lie within it). Spheres, disks and cylinders have tolerance 0.
 //!
 //! **Failure rate.** Apart from violations, at most 1e-6 of the queries of a scene may fail (we
 //! aim for, and so far see, zero); every failure is printed with its ray in full precision and
@@ -58,13 +58,14 @@ mod common;
 use std::path::Path;
 
 use glam::Vec3;
+use glam::{DAffine3, DMat3};
 use proptest::prelude::*;
 use refray::accel::embree::EmbreeScene;
 use refray::accel::{Hit, Intersector, brute::Brute, bvh::Bvh};
 use refray::ray::{MACHINE_EPSILON, Ray, offset_ray_origin};
 use refray::scene::Scene;
 use refray::scene::xml::load_file;
-use refray::shape::{Aabb, Primitive, Sphere, TriRay, Triangle};
+use refray::shape::{Aabb, Cylinder, Disk, Primitive, Sphere, TriRay, Triangle};
 use refray::testing::{Placement, noisy_icosphere, noisy_torus, quad, transformed};
 
 use common::Rng;
@@ -153,7 +154,8 @@ fn fmt_ray(ray: &Ray) -> String {
 /// The tolerance on `t` of a hit on `prim` at `t` (module doc).
 fn t_tolerance(prim: &Primitive, ray: &Ray, t: f32) -> f32 {
     match prim {
-        Primitive::Sphere(_) => 0.0,
+        // Refray's own tests run inside Embree: the same numbers, bit for bit.
+        Primitive::Sphere(_) | Primitive::Disk(_) | Primitive::Cylinder(_) => 0.0,
         Primitive::Triangle(tri) => {
             let refray = tri.t_error_bound(ray).map_or(f32::INFINITY, |b| b as f32);
             refray + embree_t_error(tri, ray, t)
@@ -677,13 +679,15 @@ fn big_mesh_matches_refray() {
     rep.assert_ok("noisy torus, 324k triangles");
 }
 
-/// A random scene: spheres, quads split into triangle pairs and loose triangles, at a
+/// A random scene: spheres, quads split into triangle pairs, loose triangles and `analytic`
+/// disks and cylinders (alternating; rotated, non-uniformly scaled, some sheared), at a
 /// log-uniform scale and offset.
 fn random_scene(
     seed: u64,
     log_scale: f32,
     log_offset: f32,
     n: (usize, usize, usize),
+    analytic: usize,
 ) -> Vec<Primitive> {
     let mut rng = Rng::new(seed);
     let (scale, offset) = (
@@ -716,12 +720,39 @@ fn random_scene(
             p: [p(&mut rng), p(&mut rng), p(&mut rng)],
         }));
     }
+    for k in 0..analytic {
+        let axis = |rng: &mut Rng| rng.unit_vector() * f64::from(scale * rng.range_f32(0.02, 0.6));
+        let mut m = DAffine3 {
+            matrix3: DMat3::from_cols(axis(&mut rng), axis(&mut rng), axis(&mut rng)),
+            translation: p(&mut rng).as_dvec3(),
+        };
+        if k % 3 == 0 {
+            // Orthogonal axes: a circular disk or cylinder, the common case.
+            let (x, y, z) = (m.matrix3.x_axis, m.matrix3.y_axis, m.matrix3.z_axis);
+            let y = x.cross(z).normalize() * y.length();
+            let z = x.cross(y).normalize() * z.length();
+            m.matrix3 = DMat3::from_cols(x, y * (x.length() / y.length()), z);
+        }
+        let prim = if k % 2 == 0 {
+            Disk::new(m).map(|d| Primitive::Disk(Box::new(d)))
+        } else {
+            Cylinder::new(m).map(|c| Primitive::Cylinder(Box::new(c)))
+        };
+        // Nearly coplanar random axes can be refused as ill-conditioned: skip those.
+        prims.extend(prim.ok());
+    }
     prims
 }
 
 /// Checks one random scene with at least [`MIN_RAYS`] rays.
-fn check_random_scene(seed: u64, log_scale: f32, log_offset: f32, n: (usize, usize, usize)) {
-    let prims = random_scene(seed, log_scale, log_offset + log_scale, n);
+fn check_random_scene(
+    seed: u64,
+    log_scale: f32,
+    log_offset: f32,
+    n: (usize, usize, usize),
+    analytic: usize,
+) {
+    let prims = random_scene(seed, log_scale, log_offset + log_scale, n, analytic);
     if prims.is_empty() {
         return;
     }
@@ -737,7 +768,8 @@ fn check_random_scene(seed: u64, log_scale: f32, log_offset: f32, n: (usize, usi
     // Sparse scenes may have few secondaries: 4 × 250 000 primaries reach MIN_RAYS alone.
     let rep = on_two_threads(|s| checker.run(s ^ seed, 250_000, 250_000, &camera));
     rep.assert_ok(&format!(
-        "random scene (seed {seed:#x}, 10^{log_scale} scale, offset 10^{log_offset} scales, {n:?})"
+        "random scene (seed {seed:#x}, 10^{log_scale} scale, offset 10^{log_offset} scales, \
+         {n:?}, {analytic} disks and cylinders)"
     ));
 }
 
@@ -745,7 +777,7 @@ fn check_random_scene(seed: u64, log_scale: f32, log_offset: f32, n: (usize, usi
 /// their own plane at a `t` whose exact value is negative (51 such rays in 2.3M queries).
 #[test]
 fn random_scene_with_embree_self_intersections() {
-    check_random_scene(0x056d_c44e_2d42_60b4, 3.721_748, -2.099_814_4, (3, 5, 0));
+    check_random_scene(0x056d_c44e_2d42_60b4, 3.721_748, -2.099_814_4, (3, 5, 0), 0);
 }
 
 proptest! {
@@ -757,9 +789,22 @@ proptest! {
         log_scale in -4.0f32..4.0,
         log_offset in -3.0f32..3.0,
         n in (0usize..6, 0usize..8, 0usize..8),
+        analytic in 0usize..8,
     ) {
-        prop_assume!(n != (0, 0, 0));
-        check_random_scene(seed, log_scale, log_offset, n);
+        prop_assume!(n != (0, 0, 0) || analytic > 0);
+        check_random_scene(seed, log_scale, log_offset, n, analytic);
+    }
+}
+
+/// Disks and cylinders alone, seen from inside and outside at many scales: every Embree answer
+/// must be refray's own.
+#[test]
+fn random_disks_and_cylinders_match_brute_force() {
+    for (i, (log_scale, log_offset)) in [(-3.0, 1.0), (0.0, 0.0), (2.5, 1.5)]
+        .into_iter()
+        .enumerate()
+    {
+        check_random_scene(0x5eed_d15c + i as u64, log_scale, log_offset, (1, 1, 0), 10);
     }
 }
 
@@ -767,5 +812,11 @@ proptest! {
 /// further from the f64 `t` than the estimate of Embree's error (within its own bound).
 #[test]
 fn random_scene_with_grazing_large_triangles() {
-    check_random_scene(0x459a_6549_16ee_00ca, 1.689_282_2, 1.476_416_2, (0, 2, 4));
+    check_random_scene(
+        0x459a_6549_16ee_00ca,
+        1.689_282_2,
+        1.476_416_2,
+        (0, 2, 4),
+        0,
+    );
 }

@@ -35,8 +35,8 @@ fn load(text: &str) -> Scene {
 }
 
 fn triangle(s: &Scene, i: usize) -> Triangle {
-    match s.primitives[i] {
-        Primitive::Triangle(t) => t,
+    match &s.primitives[i] {
+        Primitive::Triangle(t) => *t,
         other => panic!("primitive {i} is {other:?}"),
     }
 }

@@ -21,11 +21,14 @@ How each error is made, without touching a renderer's normal code paths:
   light fades linearly in cos(theta) between beam and cutoff, not in theta),
   ``plastic_no_internal_reflection`` (plastic's diffuse base without the 1/(1 - Fdr_int) of
   light reflected back inside the coat), ``gaussian_radius_3sigma`` (a film's gaussian filter
-  cut off at 3 sigma instead of Mitsuba's 4). A default build refuses
+  cut off at 3 sigma instead of Mitsuba's 4), ``cylinder_caps`` (every cylinder closed by a disk
+  at each end; Mitsuba's cylinders are open). A default build refuses
   ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
   builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
   integrator's ``mutation`` property; for the film mutation it is Mitsuba's own samples
-  developed with the wrong filter (``mitsuba_whitted.FilmDevelop``).
+  developed with the wrong filter (``mitsuba_whitted.FilmDevelop``); for ``cylinder_caps`` it is
+  a scene edit that adds Mitsuba disks over the ends of every cylinder given by ``to_world``
+  alone (``MITSUBA_SCENE_EDITS``).
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
 power before refray exists). Run it with ``validate.py --mutations``.
@@ -68,12 +71,16 @@ MUTATIONS = {
                                        ["plastic-spheres"]),
     "gaussian_radius_3sigma": ("film", "gaussian filter cut off at 3 sigma, not 4",
                                ["gaussian-film-edges"]),
+    "cylinder_caps": ("switch", "cylinders closed by a disk at each end", ["disk-cylinder"]),
 }
 
 
 # The deliberate errors of refray's `mutations` feature: `--mutate NAME` takes these names.
 MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d", "spot_falloff_cos",
-                   "plastic_no_internal_reflection", "gaussian_radius_3sigma")
+                   "plastic_no_internal_reflection", "gaussian_radius_3sigma", "cylinder_caps")
+
+# Switches whose Mitsuba candidate is a scene edit rather than an integrator property.
+MITSUBA_SCENE_EDITS = ("cylinder_caps",)
 
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),
@@ -103,11 +110,32 @@ def edit_scene(text: str, mutation: str) -> str:
     if mutation == "bitmap_not_srgb":
         return re.sub(r'(<texture type="bitmap"[^>]*>)',
                       r'\1<boolean name="raw" value="true"/>', text)
+    if mutation == "cylinder_caps":
+        return add_cylinder_caps(text)
     if mutation == "swap_eta_k":
         text = re.sub(r'<rgb name="eta"', '<rgb name="SWAP_k"', text)
         text = re.sub(r'<rgb name="k"', '<rgb name="eta"', text)
         return text.replace('<rgb name="SWAP_k"', '<rgb name="k"')
     raise ValueError(mutation)
+
+
+def add_cylinder_caps(text: str) -> str:
+    """Mitsuba's side of ``cylinder_caps``: after each ``<shape type="cylinder">`` given by its
+    ``to_world`` alone (default p0, p1, radius: the unit cylinder), two disks with its BSDF, one
+    at each end: the same ``to_world`` after a translation to z = 0 and z = 1."""
+    def caps(m: re.Match) -> str:
+        body = m.group(1)
+        if re.search(r'name="(p0|p1|radius)"', body):
+            return m.group(0)
+        tf = re.search(r'<transform name="to_world">(.*?)</transform>', body, re.S)
+        ops = tf.group(1) if tf else ""
+        rest = re.sub(r'<transform name="to_world">.*?</transform>', "", body, flags=re.S)
+        rest = re.sub(r'\bid="[^"]*"', "", rest)
+        disks = "".join(
+            f'<shape type="disk"><transform name="to_world"><translate z="{z}"/>{ops}'
+            f'</transform>{rest}</shape>' for z in (0, 1))
+        return m.group(0) + disks
+    return re.sub(r'<shape type="cylinder"[^>]*>(.*?)</shape>', caps, text, flags=re.S)
 
 
 def add_integrator_mutation(text: str, mutation: str) -> str:
@@ -130,7 +158,7 @@ def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, w
         img, _ = reference.render_refray(binary, path, work / f"{scene.stem}-{mutation}.exr",
                                       params, extra_args=REFRAY_ARGS.get(mutation, ()))
     else:
-        if kind == "scene":
+        if kind == "scene" or mutation in MITSUBA_SCENE_EDITS:
             text = edit_scene(text, mutation)
         elif kind == "switch":
             text = add_integrator_mutation(text, mutation)
@@ -161,12 +189,19 @@ def wrong_film(mutation: str, ref):
     return mw.FilmDevelop(ref.scene, ref.n, wrong=(radius, weigh))
 
 
-def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int) -> dict:
+def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int,
+              only=None) -> dict:
+    """Runs every mutation, or those named in ``only``."""
+    unknown = set(only or ()) - set(MUTATIONS)
+    if unknown:
+        raise ValueError(f"unknown mutations {sorted(unknown)}; the suite has {list(MUTATIONS)}")
     t0 = time.perf_counter()
     mutant_bin = mutant_binary() if refray_bin is not None else None
     refs = {}
     results = []
     for mutation, (kind, how, scenes) in MUTATIONS.items():
+        if only and mutation not in only:
+            continue
         caught_by, weak_caught = [], False
         for name in scenes:
             scene = SCENES_DIR / f"{name}.xml"

@@ -27,7 +27,8 @@ Checks per scene (thresholds and their derivation: see ``compare``):
 Modes: ``--quick`` (150x100, 4 spp; stochastic checks on two scenes) for CI and the README's
 test command; ``--full`` (each scene's own defaults; stochastic checks on every scene).
 ``--mitsuba-only`` skips refray (checks 1-3 only). ``--mutations`` also runs the mutation suite
-(``mutations``). Exit status 0 only if every check passes.
+(``mutations``), ``--mutation NAME`` (repeatable) only the named ones. Exit status 0 only if every
+check passes.
 
 Usage:  .venv/bin/python validation/validate.py --quick [scene names or paths...]
 """
@@ -250,6 +251,8 @@ def main(argv=None) -> int:
     ap.add_argument("--stochastic", default=None,
                     help="comma-separated scenes with stochastic checks ('all' / 'none')")
     ap.add_argument("--mutations", action="store_true", help="also run the mutation suite")
+    ap.add_argument("--mutation", action="append", default=None, metavar="NAME",
+                    help="with --mutations: run only this mutation (repeatable)")
     ap.add_argument("scenes", nargs="*")
     args = ap.parse_args(argv)
     quick = not args.full
@@ -296,7 +299,7 @@ def main(argv=None) -> int:
                              f"{args.paths_per_pixel} random-lobe paths per pixel")}
     if args.mutations:
         summary["mutations"] = mutations.run_suite(refray_bin, quick, args.out,
-                                                   args.paths_per_pixel)
+                                                   args.paths_per_pixel, only=args.mutation)
     summary["seconds"] = time.perf_counter() - t0
     summary["passed"] = all(e["passed"] for e in entries) and (
         not args.mutations or summary["mutations"]["all_caught"])

@@ -1070,7 +1070,7 @@ mod tests {
                             let id = pack.id(k % 4);
                             match &prims[id as usize] {
                                 Primitive::Triangle(t) => (id, Some(t)),
-                                Primitive::Sphere(_) => (id, None),
+                                _ => (id, None),
                             }
                         });
                         assert!(*pack == TriPack::new(lanes));
@@ -1095,7 +1095,7 @@ mod tests {
                 Vec3::new(1.0, 1.0, -3.0),
             ],
         });
-        let bvh = Bvh::new(&[tri]);
+        let bvh = Bvh::new(std::slice::from_ref(&tri));
         let ray = Ray::new(Vec3::new(1.0, 0.5, 0.0), -Vec3::Z);
         let brute = super::super::brute::Brute::new(&[tri]).intersect(&ray, f32::INFINITY);
         assert_eq!(bvh.intersect(&ray, f32::INFINITY), brute);

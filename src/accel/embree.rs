@@ -11,11 +11,13 @@
 //!   triangle, in scene order. Shared edges stay watertight: neighbours carry bit-identical
 //!   vertices, and robust mode uses Embree's Plücker test, whose edge functions are exact
 //!   negations of each other across a shared edge.
-//! - All spheres form one `RTC_GEOMETRY_TYPE_USER` geometry whose callbacks call refray's own
-//!   [`Sphere::intersect`]. Embree's `RTC_GEOMETRY_TYPE_SPHERE_POINT` would be faster to
-//!   traverse, but it solves the textbook quadratic in f32, which loses precision for small
-//!   spheres far from the ray origin (`docs/design.md` §3). With the user geometry, sphere hits are
-//!   bit-identical to the native intersectors'.
+//! - All spheres, disks and cylinders (the analytic primitives) form one
+//!   `RTC_GEOMETRY_TYPE_USER` geometry whose callbacks call refray's own tests
+//!   ([`Primitive::intersect_analytic`]). Embree's `RTC_GEOMETRY_TYPE_SPHERE_POINT` would be
+//!   faster to traverse, but it solves the textbook quadratic in f32, which loses precision for
+//!   small spheres far from the ray origin (`docs/design.md` §3), and Embree has no disks or
+//!   cylinders of Mitsuba's kind. With the user geometry, their hits are bit-identical to the
+//!   native intersectors'.
 //! - The triangle mesh has intersection and occlusion filter callbacks (below), so Embree's own
 //!   triangle test only proposes candidates and refray's decides.
 //! - Each geometry keeps a table from Embree's `primID` to refray's primitive index.
@@ -42,7 +44,7 @@
 //! within their `t` errors it may pick the other one (either gives the same point), and where
 //! Embree's test misses a triangle refray's would hit (a ray through an edge, which Embree's
 //! Plücker test and refray's place differently by an ulp, or a hit whose Embree `t` falls
-//! outside `[tnear, tfar]`) the next candidate is reported. Sphere hits come from refray's test
+//! outside `[tnear, tfar]`) the next candidate is reported. Sphere, disk and cylinder hits come from refray's tests
 //! in the user geometry. Nothing else is taken from Embree (its normals are unnormalised and its
 //! hit points unbounded): refray rebuilds the hit point, its error bound and the normals from
 //! `(prim, t, b1, b2)` with [`crate::shape::Primitive::surface_point`], so spawned-ray offsets
@@ -79,7 +81,7 @@ use anyhow::{Context as _, bail};
 
 use crate::accel::{Hit, Intersector};
 use crate::ray::{Ray, next_float_down, next_float_up};
-use crate::shape::{PrimHit, Primitive, Sphere, TriRay, Triangle};
+use crate::shape::{PrimHit, Primitive, TriRay, Triangle};
 
 // ---- FFI: the subset of rtcore.h (Embree 3.13) that refray uses --------------------------
 
@@ -231,17 +233,17 @@ unsafe extern "C" {
     fn rtcOccluded1(scene: RtcScene, context: *mut RtcIntersectContext, ray: *mut RtcRay);
 }
 
-// ---- Sphere user geometry --------------------------------------------------------------------
+// ---- Analytic user geometry ------------------------------------------------------------------
 
 /// Embree's box for sphere `prim_id`, rounded outwards so it contains the real sphere.
-unsafe extern "C" fn sphere_bounds(args: *const RtcBoundsFunctionArguments) {
-    // SAFETY: Embree passes valid arguments; the user pointer is the `Box<[Sphere]>` of the
+unsafe extern "C" fn analytic_bounds(args: *const RtcBoundsFunctionArguments) {
+    // SAFETY: Embree passes valid arguments; the user pointer is the `Box<[Primitive]>` of the
     // `EmbreeScene` that owns this geometry, and `prim_id` < its length.
     let (args, out) = unsafe { (&*args, &mut *(*args).bounds_o) };
     let s = unsafe {
         &*args
             .geometry_user_ptr
-            .cast::<Sphere>()
+            .cast::<Primitive>()
             .add(args.prim_id as usize)
     };
     let b = s.bounds();
@@ -249,20 +251,21 @@ unsafe extern "C" fn sphere_bounds(args: *const RtcBoundsFunctionArguments) {
     out.upper = b.max.to_array().map(next_float_up);
 }
 
-/// The sphere `prim_id` hit by an Embree ray: refray's test on `(0, tfar]` (Embree's interval).
-unsafe fn sphere_hit(args: &RtcUserFunctionNArguments, ray: &RtcRay) -> Option<PrimHit> {
-    // SAFETY: as in `sphere_bounds`.
+/// The analytic primitive `prim_id` hit by an Embree ray: refray's test on `(0, tfar]`
+/// (Embree's interval).
+unsafe fn analytic_hit(args: &RtcUserFunctionNArguments, ray: &RtcRay) -> Option<PrimHit> {
+    // SAFETY: as in `analytic_bounds`.
     let s = unsafe {
         &*args
             .geometry_user_ptr
-            .cast::<Sphere>()
+            .cast::<Primitive>()
             .add(args.prim_id as usize)
     };
     let r = Ray::new(ray.org.into(), ray.dir.into());
-    s.intersect(&r, next_float_up(ray.tfar))
+    s.intersect_analytic(&r, next_float_up(ray.tfar))
 }
 
-unsafe extern "C" fn sphere_intersect(args: *const RtcUserFunctionNArguments) {
+unsafe extern "C" fn analytic_intersect(args: *const RtcUserFunctionNArguments) {
     // SAFETY: Embree passes valid arguments with n = 1 for rtcIntersect1, so `rayhit` is one
     // `RTCRayHit` and `valid` one int.
     let args = unsafe { &*args };
@@ -271,7 +274,7 @@ unsafe extern "C" fn sphere_intersect(args: *const RtcUserFunctionNArguments) {
     if unsafe { *args.valid } == 0 {
         return;
     }
-    if let Some(h) = unsafe { sphere_hit(args, &rayhit.ray) } {
+    if let Some(h) = unsafe { analytic_hit(args, &rayhit.ray) } {
         rayhit.ray.tfar = h.t;
         rayhit.hit = RtcHit {
             ng: [0.0; 3], // unused: refray rebuilds normals
@@ -284,12 +287,12 @@ unsafe extern "C" fn sphere_intersect(args: *const RtcUserFunctionNArguments) {
     }
 }
 
-unsafe extern "C" fn sphere_occluded(args: *const RtcUserFunctionNArguments) {
-    // SAFETY: as in `sphere_intersect`, with `rayhit` one `RTCRay`.
+unsafe extern "C" fn analytic_occluded(args: *const RtcUserFunctionNArguments) {
+    // SAFETY: as in `analytic_intersect`, with `rayhit` one `RTCRay`.
     let args = unsafe { &*args };
     debug_assert_eq!(args.n, 1);
     let ray = unsafe { &mut *args.rayhit.cast::<RtcRay>() };
-    if unsafe { *args.valid } != 0 && unsafe { sphere_hit(args, ray) }.is_some() {
+    if unsafe { *args.valid } != 0 && unsafe { analytic_hit(args, ray) }.is_some() {
         ray.tfar = f32::NEG_INFINITY; // Embree's "occluded" marker
     }
 }
@@ -364,8 +367,9 @@ unsafe extern "C" fn triangle_filter(args: *const RtcFilterFunctionNArguments) {
 pub struct EmbreeScene {
     device: RtcDevice,
     scene: RtcScene,
-    /// Read by the sphere callbacks; must outlive `scene` (released first, in `Drop`).
-    _spheres: Box<[Sphere]>,
+    /// The analytic primitives, read by the user-geometry callbacks; must outlive `scene`
+    /// (released first, in `Drop`).
+    _analytic: Box<[Primitive]>,
     /// Read by the triangle filter, in Embree's `primID` order; must outlive `scene` too.
     _triangles: Box<[Triangle]>,
     /// For each Embree geometry id, refray's primitive index of each Embree `primID`.
@@ -375,7 +379,7 @@ pub struct EmbreeScene {
 }
 
 // SAFETY: a committed Embree scene is immutable and thread-safe to query; the callbacks only
-// read `_spheres` and `_triangles`, which are never mutated, and write only to the per-query
+// read `_analytic` and `_triangles`, which are never mutated, and write only to the per-query
 // context on the calling thread's stack.
 unsafe impl Send for EmbreeScene {}
 unsafe impl Sync for EmbreeScene {}
@@ -387,18 +391,18 @@ impl EmbreeScene {
     /// If Embree cannot create the device or reports an error while building.
     pub fn new(prims: &[Primitive]) -> anyhow::Result<Self> {
         let mut triangles = Vec::new();
-        let (mut spheres, mut sphere_index) = (Vec::new(), Vec::new());
+        let (mut analytic, mut analytic_index) = (Vec::new(), Vec::new());
         for (i, p) in prims.iter().enumerate() {
             let i = u32::try_from(i).context("too many primitives for Embree")?;
             match p {
                 Primitive::Triangle(t) => triangles.push((i, t)),
-                Primitive::Sphere(s) => {
-                    spheres.push(*s);
-                    sphere_index.push(i);
+                Primitive::Sphere(_) | Primitive::Disk(_) | Primitive::Cylinder(_) => {
+                    analytic.push(p.clone());
+                    analytic_index.push(i);
                 }
             }
         }
-        let mut spheres = spheres.into_boxed_slice();
+        let mut analytic = analytic.into_boxed_slice();
 
         // SAFETY: a plain constructor; a null config asks for the defaults.
         let device = unsafe { rtcNewDevice(ptr::null()) };
@@ -420,7 +424,7 @@ impl EmbreeScene {
         let mut this = Self {
             device,
             scene,
-            _spheres: Box::new([]),
+            _analytic: Box::new([]),
             _triangles: Box::new([]),
             prim_index: Vec::new(),
             triangle_geom_id: None,
@@ -500,21 +504,22 @@ impl EmbreeScene {
             let id = this.attach(geom, triangles.iter().map(|&(i, _)| i).collect());
             this.triangle_geom_id = Some(id);
         }
-        if !spheres.is_empty() {
+        if !analytic.is_empty() {
             let geom = this.new_geometry(RTC_GEOMETRY_TYPE_USER)?;
-            let count = u32::try_from(spheres.len()).context("too many spheres for Embree")?;
-            let data = spheres.as_mut_ptr().cast::<c_void>();
-            // SAFETY: `geom` is a valid user geometry; `data` points at the spheres, which
+            let count =
+                u32::try_from(analytic.len()).context("too many analytic primitives for Embree")?;
+            let data = analytic.as_mut_ptr().cast::<c_void>();
+            // SAFETY: `geom` is a valid user geometry; `data` points at the primitives, which
             // `this` keeps alive (and unmoved: a boxed slice) until the scene is released.
             unsafe {
                 rtcSetGeometryUserPrimitiveCount(geom, count);
                 rtcSetGeometryUserData(geom, data);
-                rtcSetGeometryBoundsFunction(geom, sphere_bounds, ptr::null_mut());
-                rtcSetGeometryIntersectFunction(geom, sphere_intersect);
-                rtcSetGeometryOccludedFunction(geom, sphere_occluded);
+                rtcSetGeometryBoundsFunction(geom, analytic_bounds, ptr::null_mut());
+                rtcSetGeometryIntersectFunction(geom, analytic_intersect);
+                rtcSetGeometryOccludedFunction(geom, analytic_occluded);
             }
-            this._spheres = spheres;
-            this.attach(geom, sphere_index);
+            this._analytic = analytic;
+            this.attach(geom, analytic_index);
         }
         // SAFETY: `scene` is valid; every attached geometry is committed.
         let err = unsafe {
@@ -617,7 +622,7 @@ impl Intersector for EmbreeScene {
 impl Drop for EmbreeScene {
     fn drop(&mut self) {
         // SAFETY: both handles are owned by `self`, valid, and released exactly once; the
-        // scene goes first, while the spheres its callbacks read are still alive.
+        // scene goes first, while the primitives its callbacks read are still alive.
         unsafe {
             rtcReleaseScene(self.scene);
             rtcReleaseDevice(self.device);
@@ -632,7 +637,7 @@ mod tests {
     use glam::Vec3;
 
     use super::*;
-    use crate::shape::Triangle;
+    use crate::shape::{Sphere, Triangle};
 
     /// Sizes and offsets as laid out by the C compiler for Embree 3.13's headers (x86-64).
     #[test]

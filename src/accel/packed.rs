@@ -285,7 +285,7 @@ mod tests {
     fn lane_of(p: &Primitive) -> Option<&Triangle> {
         match p {
             Primitive::Triangle(t) => Some(t),
-            Primitive::Sphere(_) => None,
+            _ => None,
         }
     }
 

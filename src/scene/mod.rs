@@ -12,7 +12,11 @@
 //!   `θ = acos(d_z)`; v = 0 at the object's +Z pole;
 //! - **meshes** (`mesh.cpp`): the vertex uvs interpolated with the hit's barycentrics, or the
 //!   barycentrics `(b1, b2)` themselves when the mesh has none; a `rectangle`'s vertex i has
-//!   uv `(i & 1, i >> 1 & 1)`.
+//!   uv `(i & 1, i >> 1 & 1)`;
+//! - **disk** (`disk.cpp`): `(r, φ/2π)` of the hit in the disk's object frame;
+//! - **cylinder** (`cylinder.cpp`): `(φ/2π, z)` in its object frame (z = 0 at `p0`, 1 at
+//!   `p1`). Both come from the primitive itself ([`crate::shape::Disk::uv`],
+//!   [`crate::shape::Cylinder::uv`]).
 
 pub mod cie_tables;
 pub mod conductor_iors;
@@ -69,7 +73,8 @@ pub struct ShapeAttribute {
     pub values: Vec<f32>,
 }
 
-/// A shape's uv parameterization (module doc).
+/// A shape's uv parameterization (module doc); disks and cylinders take theirs from the
+/// primitive and carry [`SurfaceUv::Barycentric`] here.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SurfaceUv {
     /// A mesh without texture coordinates: uv = (b1, b2), Mitsuba's fallback.
@@ -180,12 +185,18 @@ impl Scene {
             n_shading = -n_shading;
         }
         let uv = if self.bsdfs[shape.bsdf as usize].uses_uv() {
-            let center = match prim {
-                Primitive::Sphere(s) => s.center,
-                Primitive::Triangle(_) => Vec3::ZERO,
-            };
             let local = (hit.prim - shape.first_prim) as usize;
-            shape.uv.eval(local, hit.hit.b1, hit.hit.b2, sp.p, center)
+            match prim {
+                Primitive::Sphere(s) => shape.uv.eval(local, 0.0, 0.0, sp.p, s.center),
+                Primitive::Triangle(_) => {
+                    shape
+                        .uv
+                        .eval(local, hit.hit.b1, hit.hit.b2, sp.p, Vec3::ZERO)
+                }
+                // Their own parameterizations, whatever the shape's uv says.
+                Primitive::Disk(d) => d.uv(sp.p),
+                Primitive::Cylinder(c) => c.uv(sp.p),
+            }
         } else {
             Vec2::ZERO
         };

@@ -86,6 +86,12 @@ pub const FLIP_TEX_COORDS: bool = true;
 pub const SPHERE_CENTER: DVec3 = DVec3::ZERO;
 /// Radius of a `sphere`: the unit sphere.
 pub const SPHERE_RADIUS: f64 = 1.0;
+/// Start of a `cylinder`'s axis in object space.
+pub const CYLINDER_P0: DVec3 = DVec3::ZERO;
+/// End of a `cylinder`'s axis in object space.
+pub const CYLINDER_P1: DVec3 = DVec3::Z;
+/// Radius of a `cylinder`.
+pub const CYLINDER_RADIUS: f64 = 1.0;
 
 // ---------------------------------------------------------------------------------------------
 // BSDFs.

@@ -598,8 +598,10 @@ const SAMPLER_TYPES: [&str; 5] = [
     "ldsampler",
 ];
 /// The `<shape>` types.
-const SHAPE_TYPES: [&str; 8] = [
+const SHAPE_TYPES: [&str; 10] = [
     "sphere",
+    "disk",
+    "cylinder",
     "rectangle",
     "obj",
     "ply",
@@ -714,6 +716,8 @@ impl<'n> Interp<'n> {
         let node = shape.node;
         match node.plugin.as_str() {
             "sphere" => shapes::sphere(self, shape),
+            "disk" => shapes::disk(self, shape),
+            "cylinder" => shapes::cylinder(self, shape),
             "rectangle" => shapes::rectangle(self, shape),
             "obj" => shapes::obj(self, shape),
             "ply" => shapes::ply(self, shape),

@@ -1,5 +1,5 @@
-//! The `<shape>` family: `sphere`, `rectangle`, `cube`, the meshes `obj`, `ply` and
-//! `serialized`, and `shapegroup`/`instance`.
+//! The `<shape>` family: `sphere`, `disk`, `cylinder`, `rectangle`, `cube`, the meshes `obj`,
+//! `ply` and `serialized`, and `shapegroup`/`instance`.
 //!
 //! [`shape`] reads what every shape has (its BSDF, `flip_normals`, `to_world`) and hands the
 //! rest to the plugin registered for its type, which bakes `to_world` into world-space
@@ -10,6 +10,16 @@
 //! - **Sphere**: `to_world · translate(center) · scale(radius)` is baked into a world centre
 //!   `M·0` and radius `|M·x̂|`; a mirroring transform flips its normals, as Mitsuba's
 //!   decomposition does. A non-uniform scale or shear is refused (Mitsuba only warns).
+//! - **Disk**: the unit disk of the object plane z = 0 placed by the full `to_world` (kept in
+//!   f64, [`crate::shape::Disk`]); normal `M⁻ᵀ·ẑ`; `flip_normals` negates it (Mitsuba's
+//!   `to_world · scale(1, 1, −1)`, which changes nothing else). No other parameters.
+//! - **Cylinder**: `p0` (0, 0, 0), `p1` (0, 0, 1), `radius` 1: the open unit cylinder placed by
+//!   `to_world · translate(p0) · to_frame(d̂) · scale(r, r, |d|)`, `d = p1 − p0`, the frame's
+//!   x and y from Mitsuba's `coordinate_system(d̂)` (which fixes where u = 0 lies); normal
+//!   outward, whatever the sign of `det M` (Mitsuba's cylinder toggles its flip for a mirroring
+//!   transform, which keeps it outward). `p0 = p1` or a zero radius is refused; a negative
+//!   radius is Mitsuba's (the same surface, u turned by a half). Both accept non-uniform scales
+//!   and shears (ellipses, elliptic cylinders), as Mitsuba renders them.
 //! - **Rectangle**: Mitsuba's four vertices `(±1, ±1, 0)` (index bit 0 → x, bit 1 → y) and faces
 //!   (1, 2, 0), (1, 3, 2), so both triangles share the bit-identical diagonal 1–2. Mitsuba
 //!   shades a rectangle with the normal `M⁻ᵀ·ẑ`; when `det M < 0` refray swaps the winding so its
@@ -32,8 +42,9 @@
 //!   written as OBJ renders in Mitsuba, and the note says the file itself has no Mitsuba
 //!   reference.
 //! - **uv** ([`SurfaceUv`]): a sphere keeps the inverse of its `to_world`'s linear part for
-//!   its spherical coordinates; a rectangle's corner i has uv `(i & 1, i >> 1 & 1)`; an OBJ
-//!   mesh has its `vt`s, or the hit's barycentrics without them.
+//!   its spherical coordinates; a disk `(r, φ/2π)` and a cylinder `(φ/2π, z)` take theirs from
+//!   their primitive's object frame; a rectangle's corner i has uv `(i & 1, i >> 1 & 1)`; an
+//!   OBJ mesh has its `vt`s, or the hit's barycentrics without them.
 
 //!
 //! # Instancing: flattened
@@ -65,7 +76,7 @@
 
 use std::path::{Path, PathBuf};
 
-use glam::{DMat4, DVec2, DVec3, Vec2, Vec3};
+use glam::{DAffine3, DMat4, DVec2, DVec3, Vec2, Vec3};
 
 use super::defaults;
 use super::props::Props;
@@ -77,7 +88,7 @@ use crate::scene::obj::angle_weighted_normals;
 use crate::scene::obj::{ObjError, load_obj};
 use crate::scene::transform::normal_matrix;
 use crate::scene::{Shape, ShapeAttribute, SurfaceUv};
-use crate::shape::{Primitive, Sphere, Triangle};
+use crate::shape::{Cylinder, Disk, FrameError, Primitive, Sphere, Triangle};
 
 /// What a shape plugin is given: its element, its properties (`flip_normals` and `to_world`
 /// already read) and its `to_world` with the element that gave it.
@@ -136,10 +147,11 @@ impl Geometry {
     /// into world space, a mesh's winding normal turns over instead: reverse the winding
     /// (corners 1 and 2, with their normals, uv and attributes). A rectangle already takes
     /// its normal from the full transform, and a sphere's own `to_world` alone decides its
-    /// flip.
+    /// flip. Disks and cylinders take their normals from the full transform's inverse
+    /// transpose, which is the instance's rule already.
     fn unmirror_instance(&mut self, plugin: &str) {
         match plugin {
-            "rectangle" => {}
+            "rectangle" | "disk" | "cylinder" => {}
             "sphere" => self.mirrored = !self.mirrored,
             _ => {
                 for p in &mut self.primitives {
@@ -319,6 +331,116 @@ pub(super) fn sphere(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<G
         },
         ..Geometry::flat(vec![Primitive::Sphere(Sphere { center, radius })])
     })
+}
+
+/// An analytic primitive placed by `full`, or the error that names why it cannot be.
+fn analytic<T>(
+    ld: &Interp<'_>,
+    shape: &ShapeInput<'_>,
+    full: &DMat4,
+    make: impl FnOnce(DAffine3) -> std::result::Result<T, FrameError>,
+    prim: impl FnOnce(T) -> Primitive,
+) -> Result<Primitive> {
+    let node = shape.node;
+    let (loc, desc) = shape
+        .to_world
+        .map_or((node.loc, node.desc.as_str()), |(_, p)| {
+            (p.loc, p.desc.as_str())
+        });
+    if !tf::is_affine(full) {
+        return Err(error(
+            ld.file,
+            Kind::InvalidValue,
+            loc,
+            desc,
+            format!(
+                "a {}'s to_world must be affine (last row 0 0 0 1)",
+                node.plugin
+            ),
+        ));
+    }
+    let made = make(DAffine3::from_mat4(*full)).map_err(|e| {
+        error(
+            ld.file,
+            Kind::InvalidValue,
+            loc,
+            desc,
+            format!("{}: {e}", node.plugin),
+        )
+    })?;
+    let p = prim(made);
+    let b = p.bounds();
+    if !(b.min.is_finite() && b.max.is_finite()) {
+        return Err(node.err(
+            ld.file,
+            Kind::InvalidValue,
+            format!(
+                "the {}'s world bounds are not representable in f32",
+                node.plugin
+            ),
+        ));
+    }
+    Ok(p)
+}
+
+/// `disk`: Mitsuba's unit disk of the object plane z = 0, placed by `to_world`.
+pub(super) fn disk(ld: &mut Interp<'_>, shape: ShapeInput<'_>) -> Result<Geometry> {
+    let m = shape.matrix();
+    let disk = analytic(ld, &shape, &m, Disk::new, |d| Primitive::Disk(Box::new(d)))?;
+    shape.props.finish(&["to_world", "flip_normals"])?;
+    Ok(Geometry::flat(vec![disk]))
+}
+
+/// `cylinder`: Mitsuba's open cylinder from `p0` to `p1` of radius `radius`.
+pub(super) fn cylinder(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geometry> {
+    let p0 = shape.props.get::<DVec3>("p0")?;
+    let p1 = shape.props.get::<DVec3>("p1")?;
+    let radius = shape.props.get::<f64>("radius")?;
+    let (a, b) = (
+        p0.map_or(defaults::CYLINDER_P0, |(v, _)| v),
+        p1.map_or(defaults::CYLINDER_P1, |(v, _)| v),
+    );
+    let d = b - a;
+    let length = d.length();
+    if !(length > 0.0 && length.is_finite()) {
+        let (loc, desc) = p1
+            .or(p0)
+            .map_or((shape.node.loc, shape.node.desc.as_str()), |(_, p)| {
+                (p.loc, p.desc.as_str())
+            });
+        return Err(error(
+            ld.file,
+            Kind::InvalidValue,
+            loc,
+            desc,
+            format!("a cylinder needs distinct, finite p0 and p1; got p0 = {a}, p1 = {b}"),
+        ));
+    }
+    let r = match radius {
+        None => defaults::CYLINDER_RADIUS,
+        Some((r, p)) => {
+            if r == 0.0 || !r.is_finite() {
+                return Err(p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    format!("a cylinder's radius must be finite and non-zero, got {r}"),
+                ));
+            }
+            r
+        }
+    };
+    // Mitsuba's to_frame(Frame3f(d̂)): columns s, t, d̂ with (s, t) = coordinate_system(d̂).
+    let n = d / length;
+    let (s, t) = tf::coordinate_system(n);
+    let frame = DMat4::from_cols(s.extend(0.0), t.extend(0.0), n.extend(0.0), glam::DVec4::W);
+    let full = shape.matrix() * tf::translate(a) * frame * tf::scale(DVec3::new(r, r, length));
+    let cylinder = analytic(ld, &shape, &full, Cylinder::new, |c| {
+        Primitive::Cylinder(Box::new(c))
+    })?;
+    shape
+        .props
+        .finish(&["p0", "p1", "radius", "to_world", "flip_normals"])?;
+    Ok(Geometry::flat(vec![cylinder]))
 }
 
 /// `rectangle`: the square `[−1, 1]²` of the plane z = 0, as two triangles.

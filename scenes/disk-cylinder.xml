@@ -1,0 +1,134 @@
+<!-- Analytic disks and cylinders: a checkered disk floor (uv r, phi) under a spot and a point light, an open glass tube seen from outside and into its top, a mirror tube seen into its end, a two-sided checkered tube (uv phi, z), a flipped elliptic tube lit only inside, a flipped disk, a sheared elliptic plastic disk. -->
+<scene version="3.0.0">
+    <default name="spp" value="16"/>
+    <default name="width" value="480"/>
+    <default name="height" value="320"/>
+    <default name="max_depth" value="5"/>
+
+    <integrator type="whitted">
+        <integer name="max_depth" value="$max_depth"/>
+    </integrator>
+
+    <sensor type="perspective">
+        <float name="fov" value="48"/>
+        <transform name="to_world">
+            <lookat origin="0.3, 2.4, 5" target="0, 0.45, 0" up="0, 1, 0"/>
+        </transform>
+        <sampler type="stratified">
+            <integer name="sample_count" value="$spp"/>
+            <boolean name="jitter" value="false"/>
+        </sampler>
+        <film type="hdrfilm">
+            <integer name="width" value="$width"/>
+            <integer name="height" value="$height"/>
+            <rfilter type="box"/>
+        </film>
+    </sensor>
+
+    <!-- A spot straight down whose cutoff and beam edges fall on the disk floor. -->
+    <emitter type="spot">
+        <transform name="to_world">
+            <lookat origin="0.6, 3.5, 1.2" target="0.6, 0, 1.0" up="0, 0, -1"/>
+        </transform>
+        <float name="cutoff_angle" value="28"/>
+        <float name="beam_width" value="18"/>
+        <rgb name="intensity" value="30, 26, 20"/>
+    </emitter>
+    <emitter type="point">
+        <point name="position" x="-2.2" y="3" z="2.5"/>
+        <rgb name="intensity" value="9, 10, 12"/>
+    </emitter>
+    <emitter type="point">
+        <point name="position" x="0.2" y="2.6" z="-0.4"/>
+        <rgb name="intensity" value="3, 3, 3"/>
+    </emitter>
+    <emitter type="constant">
+        <rgb name="radiance" value="0.12, 0.14, 0.18"/>
+    </emitter>
+
+    <!-- The floor: a disk of radius 3.2, checkered in its (r, phi) uv: rings and sectors. -->
+    <shape type="disk" id="floor">
+        <transform name="to_world"><scale value="3.2"/><rotate x="1" angle="-90"/></transform>
+        <bsdf type="diffuse">
+            <texture type="checkerboard" name="reflectance">
+                <rgb name="color0" value="0.75, 0.72, 0.65"/>
+                <rgb name="color1" value="0.25, 0.3, 0.35"/>
+                <transform name="to_uv"><scale x="6" y="12"/></transform>
+            </texture>
+        </bsdf>
+    </shape>
+
+    <!-- An open glass tube given by p0, p1 and radius: seen from outside and, through its top,
+         from inside. -->
+    <shape type="cylinder" id="glass-tube">
+        <point name="p0" x="-1.05" y="0" z="0.1"/>
+        <point name="p1" x="-1.05" y="1.1" z="0.1"/>
+        <float name="radius" value="0.42"/>
+        <bsdf type="dielectric">
+            <float name="int_ior" value="1.5"/>
+            <float name="ext_ior" value="1.0"/>
+        </bsdf>
+    </shape>
+
+    <!-- A two-sided mirror tube lying along z, its near end open towards the camera. -->
+    <shape type="cylinder" id="mirror-tube">
+        <transform name="to_world">
+            <scale x="0.3" y="0.3" z="1.2"/><rotate z="1" angle="30"/><translate x="0.75" y="0.31" z="0.5"/>
+        </transform>
+        <bsdf type="twosided">
+            <bsdf type="conductor">
+                <string name="material" value="none"/>
+            </bsdf>
+        </bsdf>
+    </shape>
+
+    <!-- A two-sided checkered tube in its (phi, z) uv, standing, default p0, p1, radius. -->
+    <shape type="cylinder" id="checker-tube">
+        <transform name="to_world">
+            <scale x="0.38" y="0.38" z="0.95"/><rotate x="1" angle="-90"/><translate x="1.35" y="0" z="-0.9"/>
+        </transform>
+        <bsdf type="twosided">
+            <bsdf type="diffuse">
+                <texture type="checkerboard" name="reflectance">
+                    <rgb name="color0" value="0.85, 0.25, 0.2"/>
+                    <rgb name="color1" value="0.95, 0.9, 0.8"/>
+                    <transform name="to_uv"><scale x="8" y="3"/></transform>
+                </texture>
+            </bsdf>
+        </bsdf>
+    </shape>
+
+    <!-- A flipped elliptic tube (non-uniform scale, normals inward): one-sided diffuse, so its
+         outside is black and its inside, seen through the top, lit. -->
+    <shape type="cylinder" id="flipped-elliptic-tube">
+        <boolean name="flip_normals" value="true"/>
+        <transform name="to_world">
+            <scale x="0.45" y="0.22" z="0.7"/><rotate x="1" angle="-90"/><rotate y="1" angle="25"/><translate x="-0.15" y="0" z="-1.2"/>
+        </transform>
+        <bsdf type="diffuse">
+            <rgb name="reflectance" value="0.3, 0.75, 0.4"/>
+        </bsdf>
+    </shape>
+
+    <!-- A disk whose to_world normal faces away from the camera, flipped back towards it. -->
+    <shape type="disk" id="flipped-disk">
+        <boolean name="flip_normals" value="true"/>
+        <transform name="to_world">
+            <scale value="0.35"/><rotate y="1" angle="180"/><rotate x="1" angle="-15"/><translate x="-1.9" y="0.9" z="-1.4"/>
+        </transform>
+        <bsdf type="diffuse">
+            <rgb name="reflectance" value="0.8, 0.6, 0.2"/>
+        </bsdf>
+    </shape>
+
+    <!-- A sheared, non-uniformly scaled disk (an ellipse), plastic, standing behind the tubes. -->
+    <shape type="disk" id="elliptic-disk">
+        <transform name="to_world">
+            <matrix value="0.9 0.25 0 0.1   0 0.45 0.3 1.15   0.1 0 1 -2.2   0 0 0 1"/>
+        </transform>
+        <bsdf type="plastic">
+            <rgb name="diffuse_reflectance" value="0.2, 0.3, 0.7"/>
+            <float name="int_ior" value="1.5"/>
+        </bsdf>
+    </shape>
+</scene>
