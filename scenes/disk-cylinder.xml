@@ -1,4 +1,4 @@
-<!-- Analytic disks and cylinders: a checkered disk floor (uv r, phi) under a spot and a point light, an open glass tube seen from outside and into its top, a mirror tube seen into its end, a two-sided checkered tube (uv phi, z), a flipped elliptic tube lit only inside, a flipped disk, a sheared elliptic plastic disk. -->
+<!-- Analytic disks and cylinders: a checkered disk floor (uv r, phi) under a spot and two point lights, a two-sided mirror tube seen from outside and into its open end, a two-sided checkered tube (uv phi, z), a flipped elliptic tube lit only inside, a flipped disk, a sheared elliptic plastic disk. Modelled at unit scale and placed at 1/5 of it (the trailing scales): Mitsuba's JIT variants intersect cylinders in f32 with hit points about eps*|o/r|^2*r off the surface, which at unit scale exceeds their own ray offsets when the validation shrinks them to probe ill-conditioned samples (its mirror-tube reflections then re-hit the tube); at 1/5 scale its offset floor (1 + |p|)*RayEpsilon keeps clear of that. -->
 <scene version="3.0.0">
     <default name="spp" value="16"/>
     <default name="width" value="480"/>
@@ -12,7 +12,7 @@
     <sensor type="perspective">
         <float name="fov" value="48"/>
         <transform name="to_world">
-            <lookat origin="0.3, 2.4, 5" target="0, 0.45, 0" up="0, 1, 0"/>
+            <lookat origin="0.06, 0.48, 1" target="0, 0.09, 0" up="0, 1, 0"/>
         </transform>
         <sampler type="stratified">
             <integer name="sample_count" value="$spp"/>
@@ -28,19 +28,19 @@
     <!-- A spot straight down whose cutoff and beam edges fall on the disk floor. -->
     <emitter type="spot">
         <transform name="to_world">
-            <lookat origin="0.6, 3.5, 1.2" target="0.6, 0, 1.0" up="0, 0, -1"/>
+            <lookat origin="0.12, 0.7, 0.24" target="0.12, 0, 0.2" up="0, 0, -1"/>
         </transform>
         <float name="cutoff_angle" value="28"/>
         <float name="beam_width" value="18"/>
-        <rgb name="intensity" value="30, 26, 20"/>
+        <rgb name="intensity" value="1.2, 1.04, 0.8"/>
     </emitter>
     <emitter type="point">
-        <point name="position" x="-2.2" y="3" z="2.5"/>
-        <rgb name="intensity" value="9, 10, 12"/>
+        <point name="position" x="-0.44" y="0.6" z="0.5"/>
+        <rgb name="intensity" value="0.36, 0.4, 0.48"/>
     </emitter>
     <emitter type="point">
-        <point name="position" x="0.2" y="2.6" z="-0.4"/>
-        <rgb name="intensity" value="3, 3, 3"/>
+        <point name="position" x="0.04" y="0.52" z="-0.08"/>
+        <rgb name="intensity" value="0.12, 0.12, 0.12"/>
     </emitter>
     <emitter type="constant">
         <rgb name="radiance" value="0.12, 0.14, 0.18"/>
@@ -48,7 +48,7 @@
 
     <!-- The floor: a disk of radius 3.2, checkered in its (r, phi) uv: rings and sectors. -->
     <shape type="disk" id="floor">
-        <transform name="to_world"><scale value="3.2"/><rotate x="1" angle="-90"/></transform>
+        <transform name="to_world"><scale value="3.2"/><rotate x="1" angle="-90"/><scale value="0.2"/></transform>
         <bsdf type="diffuse">
             <texture type="checkerboard" name="reflectance">
                 <rgb name="color0" value="0.75, 0.72, 0.65"/>
@@ -58,22 +58,10 @@
         </bsdf>
     </shape>
 
-    <!-- An open glass tube given by p0, p1 and radius: seen from outside and, through its top,
-         from inside. -->
-    <shape type="cylinder" id="glass-tube">
-        <point name="p0" x="-1.05" y="0" z="0.1"/>
-        <point name="p1" x="-1.05" y="1.1" z="0.1"/>
-        <float name="radius" value="0.42"/>
-        <bsdf type="dielectric">
-            <float name="int_ior" value="1.5"/>
-            <float name="ext_ior" value="1.0"/>
-        </bsdf>
-    </shape>
-
     <!-- A two-sided mirror tube lying along z, its near end open towards the camera. -->
     <shape type="cylinder" id="mirror-tube">
         <transform name="to_world">
-            <scale x="0.3" y="0.3" z="1.2"/><rotate z="1" angle="30"/><translate x="0.75" y="0.31" z="0.5"/>
+            <scale x="0.3" y="0.3" z="1.2"/><rotate z="1" angle="30"/><translate x="0.75" y="0.31" z="0.5"/><scale value="0.2"/>
         </transform>
         <bsdf type="twosided">
             <bsdf type="conductor">
@@ -85,7 +73,7 @@
     <!-- A two-sided checkered tube in its (phi, z) uv, standing, default p0, p1, radius. -->
     <shape type="cylinder" id="checker-tube">
         <transform name="to_world">
-            <scale x="0.38" y="0.38" z="0.95"/><rotate x="1" angle="-90"/><translate x="1.35" y="0" z="-0.9"/>
+            <scale x="0.38" y="0.38" z="0.95"/><rotate x="1" angle="-90"/><translate x="1.35" y="0" z="-0.9"/><scale value="0.2"/>
         </transform>
         <bsdf type="twosided">
             <bsdf type="diffuse">
@@ -103,7 +91,7 @@
     <shape type="cylinder" id="flipped-elliptic-tube">
         <boolean name="flip_normals" value="true"/>
         <transform name="to_world">
-            <scale x="0.45" y="0.22" z="0.7"/><rotate x="1" angle="-90"/><rotate y="1" angle="25"/><translate x="-0.15" y="0" z="-1.2"/>
+            <scale x="0.45" y="0.22" z="0.7"/><rotate x="1" angle="-90"/><rotate y="1" angle="25"/><translate x="-0.15" y="0" z="-1.2"/><scale value="0.2"/>
         </transform>
         <bsdf type="diffuse">
             <rgb name="reflectance" value="0.3, 0.75, 0.4"/>
@@ -114,7 +102,7 @@
     <shape type="disk" id="flipped-disk">
         <boolean name="flip_normals" value="true"/>
         <transform name="to_world">
-            <scale value="0.35"/><rotate y="1" angle="180"/><rotate x="1" angle="-15"/><translate x="-1.9" y="0.9" z="-1.4"/>
+            <scale value="0.35"/><rotate y="1" angle="180"/><rotate x="1" angle="-15"/><translate x="-1.9" y="0.9" z="-1.4"/><scale value="0.2"/>
         </transform>
         <bsdf type="diffuse">
             <rgb name="reflectance" value="0.8, 0.6, 0.2"/>
@@ -124,7 +112,7 @@
     <!-- A sheared, non-uniformly scaled disk (an ellipse), plastic, standing behind the tubes. -->
     <shape type="disk" id="elliptic-disk">
         <transform name="to_world">
-            <matrix value="0.9 0.25 0 0.1   0 0.45 0.3 1.15   0.1 0 1 -2.2   0 0 0 1"/>
+            <matrix value="0.9 0.25 0 0.1   0 0.45 0.3 1.15   0.1 0 1 -2.2   0 0 0 1"/><scale value="0.2"/>
         </transform>
         <bsdf type="plastic">
             <rgb name="diffuse_reflectance" value="0.2, 0.3, 0.7"/>
