@@ -8,10 +8,10 @@ mod common;
 
 use std::f64::consts::TAU;
 
-use glam::{DVec3, Vec3};
+use glam::{DAffine3, DQuat, DVec3, Vec3};
 use proptest::prelude::*;
 use refray::ray::{Ray, offset_ray_origin};
-use refray::shape::{PrimHit, Primitive, Sphere, SurfacePoint, TriRay, Triangle};
+use refray::shape::{Cylinder, Disk, PrimHit, Primitive, Sphere, SurfacePoint, TriRay, Triangle};
 use refray::testing::icosphere;
 
 use common::{Rng, log_uniform, unit_vector};
@@ -726,6 +726,280 @@ proptest! {
                 t_ref > -err,
                 "reported t = {:e} but the plane is behind: t_ref = {t_ref:e}", h.t
             );
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Disks and cylinders
+
+/// A random frame for a disk or cylinder: a rotation, per-axis scales of `size · 10^[-1, 0]`
+/// (the cylinder's two radial scales equal when `circular`) and a centre at a log-uniform
+/// distance from the origin.
+fn analytic_frame(circular: bool) -> impl Strategy<Value = DAffine3> {
+    (
+        unit_vector(),
+        0.0..TAU,
+        log_uniform(1e-4, 1e5),
+        proptest::array::uniform3(0.1f64..1.0),
+        position(),
+    )
+        .prop_map(move |(axis, angle, size, s, c)| {
+            let scale = if circular {
+                DVec3::new(s[0], s[0], s[2])
+            } else {
+                DVec3::from(s)
+            } * size;
+            DAffine3::from_scale_rotation_translation(scale, DQuat::from_axis_angle(axis, angle), c)
+        })
+}
+
+/// Distance of `p` from the exact surface of a circular cylinder or a disk's plane, in f64.
+fn analytic_distance(prim: &Primitive, p: DVec3) -> f64 {
+    match prim {
+        Primitive::Disk(disk) => {
+            let m = disk.frame.world_from_object();
+            let n = m.matrix3.x_axis.cross(m.matrix3.y_axis).normalize();
+            n.dot(p - m.translation).abs()
+        }
+        Primitive::Cylinder(c) => {
+            let m = c.frame.world_from_object();
+            let (a, r) = (m.matrix3.z_axis.normalize(), m.matrix3.x_axis.length());
+            let v = p - m.translation;
+            ((v - v.dot(a) * a).length() - r).abs()
+        }
+        _ => unreachable!(),
+    }
+}
+
+/// The projection of the error box onto the normal: how far `offset_ray_origin` moves.
+fn normal_reach(sp: &SurfacePoint) -> f64 {
+    d(sp.n.abs()).dot(d(sp.p_error))
+}
+
+/// The f64 roots (t, z) of a ray against the unit cylinder of `frame`, in its object frame,
+/// nearest first (the distance of the line from the axis without cancellation).
+fn cylinder_roots(frame: &DAffine3, ray: &Ray) -> Option<[(f64, f64); 2]> {
+    let inv = frame.matrix3.inverse();
+    let o = inv * (d(ray.o) - frame.translation);
+    let dir = inv * d(ray.d);
+    let a = dir.x * dir.x + dir.y * dir.y;
+    if a == 0.0 {
+        return None;
+    }
+    let tc = -(o.x * dir.x + o.y * dir.y) / a; // closest approach to the axis
+    let (lx, ly) = (o.x + tc * dir.x, o.y + tc * dir.y);
+    let h2 = 1.0 - (lx * lx + ly * ly);
+    if h2 < 0.0 {
+        return None;
+    }
+    let half = (h2 / a).sqrt();
+    let (t0, t1) = (tc - half, tc + half);
+    Some([(t0, o.z + t0 * dir.z), (t1, o.z + t1 * dir.z)])
+}
+
+/// The exact unit normal of the surface at (near) the world point `p`.
+fn analytic_normal(prim: &Primitive, p: DVec3) -> DVec3 {
+    let (m, n_obj) = match prim {
+        Primitive::Disk(disk) => (*disk.frame.world_from_object(), DVec3::Z),
+        Primitive::Cylinder(c) => {
+            let m = *c.frame.world_from_object();
+            let q = m.matrix3.inverse() * (p - m.translation);
+            (m, DVec3::new(q.x, q.y, 0.0))
+        }
+        _ => unreachable!(),
+    };
+    (m.matrix3.inverse().transpose() * n_obj).normalize()
+}
+
+/// A ray origin at `size · 10^[-2, 3]` from a point, in a uniform direction (f32 directions
+/// aimed from farther cannot resolve the shape).
+fn nearby() -> impl Strategy<Value = DVec3> {
+    (unit_vector(), log_uniform(1e-2, 1e3)).prop_map(|(u, s)| u * s)
+}
+
+fn disk_or_cylinder(m: DAffine3, disk: bool) -> Option<Primitive> {
+    if disk {
+        Disk::new(m).ok().map(|d| Primitive::Disk(Box::new(d)))
+    } else {
+        Cylinder::new(m)
+            .ok()
+            .map(|c| Primitive::Cylinder(Box::new(c)))
+    }
+}
+
+/// A point of the unit surface at parameters (φ, s): the disk at radius s, the cylinder at
+/// height s.
+fn unit_surface_point(disk: bool, phi: f64, s: f64) -> DVec3 {
+    if disk {
+        DVec3::new(s * phi.cos(), s * phi.sin(), 0.0)
+    } else {
+        DVec3::new(phi.cos(), phi.sin(), s)
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(10_000))]
+
+    /// Rays from log-uniform distances (inside and outside), aimed at a point of a disk or
+    /// circular cylinder away from its rim: the hit is found, and its point lies within the
+    /// projection of its error box onto the normal of the exact surface.
+    #[test]
+    fn disk_and_cylinder_hits_lie_on_the_surface(
+        m in analytic_frame(true),
+        disk in any::<bool>(),
+        from in nearby(),
+        phi in 0.0..TAU,
+        s in 0.01f64..0.99,
+    ) {
+        let Some(prim) = disk_or_cylinder(m, disk) else { return Ok(()) };
+        let target = m.transform_point3(unit_surface_point(disk, phi, s));
+        let o = (target + from * m.matrix3.x_axis.length()).as_vec3();
+        let dir = (target - d(o)).normalize().as_vec3();
+        prop_assume!(dir.is_finite() && o.is_finite());
+        let ray = Ray::new(o, dir);
+        let Some(hit) = prim.intersect(&ray, &TriRay::new(dir), f32::INFINITY) else {
+            // The aimed point may be hidden behind another part of the cylinder: only a
+            // cylinder may miss, and only if the line's first crossing is elsewhere.
+            // A line aimed at a point of a disk or of a cylinder wall crosses it there (the
+            // nearer crossing of a cylinder's line is taken if it lies within the height):
+            // a miss is allowed only where the f32 ray grazes a cylinder the f64 line misses.
+            prop_assert!(!disk, "missed the disk: o = {o:?}, d = {dir:?}");
+            prop_assert!(
+                cylinder_roots(&m, &ray).is_none(),
+                "missed the cylinder: o = {o:?}, d = {dir:?}"
+            );
+            return Ok(());
+        };
+        let sp = prim.surface_point(&ray, &hit);
+        let off = analytic_distance(&prim, d(sp.p));
+        // (The f64 distance rounds too, by a few u of the coordinates.)
+        let reach = normal_reach(&sp)
+            + 8.0 * EPS64 * (d(sp.p).abs().max_element() + m.translation.abs().max_element());
+        // Within the error box; and where the box is small against the shape (so the surface is
+        // flat across it), within the box's reach along the normal, which is what spawned
+        // rays are offset by.
+        let size = m.matrix3.x_axis.length().min(m.matrix3.y_axis.length());
+        let box_len = d(sp.p_error).length();
+        prop_assert!(off <= box_len + reach, "p = {:?} is {off:e} off the surface ({sp:?})", sp.p);
+        prop_assert!(
+            box_len > 1e-3 * size || off <= reach,
+            "p = {:?} is {off:e} off the surface, the error box reaches {reach:e} ({sp:?})", sp.p
+        );
+        prop_assert!(sp.p_error.is_finite() && (d(sp.n).length() - 1.0).abs() < 1e-6);
+        // t: the f32 rounding of a root of the f64 reference.
+        let t = f64::from(hit.t);
+        let t_ref = match &prim {
+            Primitive::Disk(_) => {
+                let inv = m.matrix3.inverse();
+                let (oo, dd) = (inv * (d(o) - m.translation), inv * d(dir));
+                -oo.z / dd.z
+            }
+            _ => cylinder_roots(&m, &ray)
+                .unwrap()
+                .into_iter()
+                .map(|(t, _)| t)
+                .filter(|&t| t > 0.0)
+                .min_by(|a, b| (a - t).abs().total_cmp(&(b - t).abs()))
+                .unwrap_or(f64::NAN),
+        };
+        let tol = 1e-6 * t_ref.abs() + 8.0 * reach;
+        prop_assert!((t - t_ref).abs() <= tol, "t = {t:e}, reference {t_ref:e}");
+    }
+
+    /// Rays spawned from a disk or cylinder hit (any frame: ellipses, elliptic cylinders,
+    /// shears) at cosines to the normal down to 1e-9, over scales 1e-4 … 1e5 and offsets: a
+    /// disk is never hit again; a ray leaving a cylinder outwards neither; a ray entering it
+    /// hits the far wall exactly when the f64 reference's far root lies within its height.
+    #[test]
+    fn rays_spawned_from_disks_and_cylinders(
+        m in analytic_frame(false),
+        disk in any::<bool>(),
+        from in nearby(),
+        phi in 0.0..TAU,
+        s in 0.01f64..0.99,
+        cos in spawn_cosine(),
+        spin in 0.0..TAU,
+    ) {
+        let Some(prim) = disk_or_cylinder(m, disk) else { return Ok(()) };
+        let target = m.transform_point3(unit_surface_point(disk, phi, s));
+        let o = (target + from * m.matrix3.x_axis.length()).as_vec3();
+        let dir = (target - d(o)).normalize().as_vec3();
+        prop_assume!(dir.is_finite() && o.is_finite());
+        let aimed = Ray::new(o, dir);
+        let Some(hit) = prim.intersect(&aimed, &TriRay::new(dir), f32::INFINITY) else {
+            return Ok(());
+        };
+        let sp = prim.surface_point(&aimed, &hit);
+        let w = direction_at(sp.n, cos, spin);
+        prop_assume!(w.is_finite() && w != Vec3::ZERO);
+        // Leaving or entering as the library decides it (from the rounded normal); a direction
+        // so close to the tangent plane that the exact normal disagrees is neither: skipped.
+        let n_true = analytic_normal(&prim, d(sp.p));
+        if (w.dot(sp.n) >= 0.0) != (d(w).dot(n_true) >= 0.0) {
+            return Ok(());
+        }
+        let o2 = offset_ray_origin(sp.p, sp.p_error, sp.n, w);
+        let ray = Ray::new(o2, w);
+        let again = prim.intersect(&ray, &TriRay::new(w), f32::INFINITY);
+        if disk || w.dot(sp.n) >= 0.0 {
+            prop_assert!(again.is_none(), "spawned ray re-hit at {again:?}: o = {o2:?}, w = {w:?}");
+            return Ok(());
+        }
+        // Into the cylinder (only where it is much larger than the f32 grid, so that it has an
+        // inside): the far root, if it lies within the height (clearly).
+        let size = m.matrix3.x_axis.length().min(m.matrix3.y_axis.length());
+        if d(sp.p_error).length() >= 1e-3 * size {
+            return Ok(());
+        }
+        let Some([(t0, _), (t1, z1)]) = cylinder_roots(&m, &ray) else {
+            return Err(TestCaseError::fail(format!("an entering ray's line misses: o = {o2:?}")));
+        };
+        prop_assert!(t0 <= 0.0, "spawned origin is not inside: near root {t0:e}");
+        if !(1e-6..=1.0 - 1e-6).contains(&z1) {
+            // Out through an open end (or too close to a rim to say): no wall to hit.
+            if !(-1e-6..=1.0 + 1e-6).contains(&z1) {
+                prop_assert!(again.is_none(), "hit beyond the open end: {again:?}");
+            }
+            return Ok(());
+        }
+        let Some(h) = again else {
+            return Err(TestCaseError::fail(format!(
+                "incoming ray escaped: o = {o2:?}, w = {w:?}, far root t = {t1:e}, z = {z1}"
+            )));
+        };
+        let scale = m.matrix3.x_axis.length().max(m.matrix3.y_axis.length());
+        let tol = 1e-6 * t1 + 1e-6 * scale / f64::from(w.length());
+        prop_assert!(
+            (f64::from(h.t) - t1).abs() <= tol,
+            "t = {:e}, far wall at {t1:e} (tolerance {tol:e})", h.t
+        );
+    }
+
+    /// Rays from inside a cylinder (any frame) hit it exactly when their exit lies within its
+    /// height, at the f64 reference's far root.
+    #[test]
+    fn rays_from_inside_a_cylinder_hit_it(
+        m in analytic_frame(false),
+        q in (0.0..TAU, 0.0f64..0.98, 0.02f64..0.98),
+        w in unit_vector(),
+    ) {
+        let Some(prim) = disk_or_cylinder(m, false) else { return Ok(()) };
+        let (phi, r, z) = q;
+        let o = m.transform_point3(DVec3::new(r * phi.cos(), r * phi.sin(), z)).as_vec3();
+        let ray = Ray::new(o, w.as_vec3());
+        let Some([(t0, _), (t1, z1)]) = cylinder_roots(&m, &ray) else { return Ok(()) };
+        // (The f32 origin could round outside a thin cylinder.)
+        prop_assume!(t0 < 0.0 && t1 > 0.0);
+        let hit = prim.intersect(&ray, &TriRay::new(ray.d), f32::INFINITY);
+        if (1e-6..=1.0 - 1e-6).contains(&z1) {
+            let Some(h) = hit else {
+                return Err(TestCaseError::fail(format!("escaped: o = {o:?}, z = {z1}")));
+            };
+            let scale = m.matrix3.x_axis.length().max(m.matrix3.y_axis.length());
+            prop_assert!((f64::from(h.t) - t1).abs() <= 1e-6 * t1 + 1e-6 * scale);
+        } else if !(-1e-6..=1.0 + 1e-6).contains(&z1) {
+            prop_assert!(hit.is_none(), "hit through the open end: {hit:?}");
         }
     }
 }

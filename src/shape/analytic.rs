@@ -488,11 +488,71 @@ mod tests {
     fn singular_and_ill_conditioned_frames_are_refused() {
         let flat = DAffine3::from_scale(DVec3::new(1.0, 1.0, 0.0));
         assert_eq!(Disk::new(flat), Err(FrameError::Singular));
+        // A thin but diagonal frame is well conditioned (each axis scales on its own)...
         let thin = DAffine3::from_scale(DVec3::new(1.0, 1.0, 1e-7));
+        assert!(Cylinder::new(thin).is_ok());
+        // ...nearly dependent axes are not.
+        let mut sheared = DAffine3::IDENTITY;
+        sheared.matrix3.y_axis = DVec3::new(1.0, 1e-7, 0.0);
         assert!(matches!(
-            Cylinder::new(thin),
+            Cylinder::new(sheared),
             Err(FrameError::IllConditioned(_))
         ));
+    }
+
+    /// Points within 1e-7 … 1e-4 of the world origin on a disk and a cylinder 10⁴ across
+    /// centred far from it: there `γ(2)|p|` alone is ~1e-14, below the f64 rounding of the
+    /// frame (~1e-12), and spawned rays leaving at grazing angles must still not re-hit.
+    #[test]
+    fn points_near_the_origin_of_a_far_shape_keep_their_rays_off_it() {
+        let b = DVec3::new(5e3, -3e3, 2e3);
+        let u = b.normalize() * 1e4;
+        let v = b.cross(DVec3::new(0.3, 0.1, 1.0)).normalize() * 1e4;
+        let w = u.cross(v).normalize() * 7e3;
+        // The disk's plane contains the origin; the cylinder's wall passes through it.
+        let disk = Disk::new(DAffine3 {
+            matrix3: DMat3::from_cols(u, v, w),
+            translation: b,
+        })
+        .unwrap();
+        let r = b.length();
+        let cyl = Cylinder::new(DAffine3 {
+            matrix3: DMat3::from_cols(b.normalize() * r, v.normalize() * r, w.normalize() * 1e4),
+            translation: b - w.normalize() * 5e3,
+        })
+        .unwrap();
+        use super::super::Primitive;
+        let prims = [
+            Primitive::Disk(Box::new(disk)),
+            Primitive::Cylinder(Box::new(cyl)),
+        ];
+        let mut rng = crate::testing::Rng::new(7);
+        let mut spawned = 0;
+        for prim in &prims {
+            for _ in 0..20_000 {
+                let target = rng.unit_vector() * rng.log_uniform(1e-7, 1e-4);
+                let o = (target + rng.unit_vector() * 10.0).as_vec3();
+                let ray = Ray::new(o, (target - o.as_dvec3()).normalize().as_vec3());
+                let pre = super::super::TriRay::new(ray.d);
+                let Some(h) = prim.intersect(&ray, &pre, f32::INFINITY) else {
+                    continue;
+                };
+                let sp = prim.surface_point(&ray, &h);
+                if sp.p.length() > 1.0 {
+                    continue; // the far side of the cylinder
+                }
+                for cos in [1e-6f64, 1e-4, 1e-2] {
+                    let t = rng.unit_vector().cross(sp.n.as_dvec3()).normalize();
+                    let dir = (sp.n.as_dvec3() * cos + t * (1.0 - cos * cos).sqrt()).as_vec3();
+                    let o2 = crate::ray::offset_ray_origin(sp.p, sp.p_error, sp.n, dir);
+                    let again = Ray::new(o2, dir);
+                    let pre = super::super::TriRay::new(dir);
+                    assert_eq!(prim.intersect(&again, &pre, f32::INFINITY), None, "{sp:?}");
+                    spawned += 1;
+                }
+            }
+        }
+        assert!(spawned > 10_000, "{spawned}");
     }
 
     #[test]
