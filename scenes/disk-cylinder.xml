@@ -53,7 +53,7 @@
             <texture type="checkerboard" name="reflectance">
                 <rgb name="color0" value="0.75, 0.72, 0.65"/>
                 <rgb name="color1" value="0.25, 0.3, 0.35"/>
-                <transform name="to_uv"><scale x="3" y="12"/></transform>
+                <transform name="to_uv"><scale x="3" y="8"/></transform>
             </texture>
         </bsdf>
     </shape>
@@ -80,7 +80,7 @@
                 <texture type="checkerboard" name="reflectance">
                     <rgb name="color0" value="0.85, 0.25, 0.2"/>
                     <rgb name="color1" value="0.95, 0.9, 0.8"/>
-                    <transform name="to_uv"><scale x="8" y="3"/></transform>
+                    <transform name="to_uv"><scale x="6" y="2"/></transform>
                 </texture>
             </bsdf>
         </bsdf>

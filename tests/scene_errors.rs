@@ -656,3 +656,30 @@ fn never_panics_on_damaged_obj_files() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn bad_disks_and_cylinders() {
+    // p0 = p1: refused at the p1 property's line.
+    let e = fail(&scene(
+        "<shape type=\"cylinder\">\n<point name=\"p0\" x=\"1\" y=\"2\" z=\"3\"/>\n<point name=\"p1\" x=\"1\" y=\"2\" z=\"3\"/>\n</shape>",
+    ));
+    check(&e, Kind::InvalidValue, 8, "distinct");
+    let e = fail(&scene(
+        "<shape type=\"cylinder\">\n<float name=\"radius\" value=\"0\"/>\n</shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "non-zero");
+    // A to_world that flattens the disk, and one too close to singular.
+    let e = fail(&scene(
+        "<shape type=\"disk\">\n<transform name=\"to_world\"><scale z=\"0\"/></transform>\n</shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "singular");
+    let e = fail(&scene(
+        "<shape type=\"cylinder\">\n<transform name=\"to_world\"><matrix value=\"1 1 0 0  0 1e-7 0 0  0 0 1 0  0 0 0 1\"/></transform>\n</shape>",
+    ));
+    check(&e, Kind::InvalidValue, 7, "condition number");
+    // Mitsuba's disk has no radius: an unknown property is refused.
+    let e = fail(&scene(
+        "<shape type=\"disk\">\n<float name=\"radius\" value=\"2\"/>\n</shape>",
+    ));
+    check(&e, Kind::UnknownProperty, 7, "radius");
+}

@@ -602,3 +602,53 @@ fn reconstruction_filters_and_their_defaults() {
     let s = load(&with_sensor(""));
     assert_eq!((s.camera.width, s.camera.height), (768, 576));
 }
+
+/// Mitsuba's `cylinder` from p0, p1, radius (its frame from `coordinate_system(d̂)`) and `disk`
+/// under `to_world` and `flip_normals`: where they are hit, their normals and uv.
+#[test]
+fn disks_and_cylinders_load_as_mitsuba_places_them() {
+    let s = load(&scene(
+        r#"<shape type="cylinder">
+            <point name="p0" x="1" y="0" z="0"/><point name="p1" x="1" y="0" z="2"/>
+            <float name="radius" value="0.5"/>
+        </shape>
+        <shape type="disk">
+            <boolean name="flip_normals" value="true"/>
+            <transform name="to_world"><scale value="2"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+        </shape>"#,
+    ));
+    assert_eq!(s.primitives.len(), 2);
+    let hit_of = |o: Vec3, d: Vec3| {
+        let ray = refray::ray::Ray::new(o, d);
+        let pre = refray::shape::TriRay::new(d);
+        let (i, h) = s
+            .primitives
+            .iter()
+            .enumerate()
+            .filter_map(|(i, p)| p.intersect(&ray, &pre, f32::INFINITY).map(|h| (i, h)))
+            .min_by(|a, b| a.1.t.total_cmp(&b.1.t))
+            .expect("a hit");
+        let hit = refray::accel::Hit { prim: i as u32, hit: h };
+        (i, h.t, s.interaction(&ray, &hit))
+    };
+    // The cylinder from outside: radius 0.5 about x = 1, outward normal.
+    let (i, t, it) = hit_of(Vec3::new(3.0, 0.0, 1.0), -Vec3::X);
+    assert_eq!((i, t), (0, 1.5));
+    assert!(close(it.n_geo, Vec3::X, 1e-6), "{:?}", it.n_geo);
+    let Primitive::Cylinder(c) = &s.primitives[0] else { panic!() };
+    // coordinate_system(ẑ) = (x̂, ŷ): u = 0 towards +x, v = z / |p1 − p0|.
+    assert!((c.uv(it.p) - glam::Vec2::new(0.0, 0.5)).length() < 1e-6);
+    let (_, _, it) = hit_of(Vec3::new(1.0, 3.0, 0.5), -Vec3::Y);
+    assert!((c.uv(it.p) - glam::Vec2::new(0.25, 0.25)).length() < 1e-6);
+    // From inside, through the open end: the inner wall, normal still outward.
+    let (i, _, it) = hit_of(Vec3::new(1.0, 0.0, 1.0), Vec3::Y);
+    assert_eq!(i, 0);
+    assert!(close(it.n_geo, Vec3::Y, 1e-6));
+    // The disk: the plane y = −1, radius 2, normal +y flipped to −y.
+    let (i, t, it) = hit_of(Vec3::new(-1.0, 3.0, 0.0), -Vec3::Y);
+    assert_eq!((i, t), (1, 4.0));
+    assert!(close(it.n_geo, -Vec3::Y, 1e-6), "{:?}", it.n_geo);
+    let Primitive::Disk(d) = &s.primitives[1] else { panic!() };
+    // uv = (r, φ/2π) in the object frame (object y is world −z after the rotation).
+    assert!((d.uv(it.p) - glam::Vec2::new(0.5, 0.5)).length() < 1e-6, "{}", d.uv(it.p));
+}

@@ -274,7 +274,7 @@ impl Disk {
             return None;
         }
         let t = -o.z / d.z;
-        if !(t > 0.0) {
+        if t.is_nan() || t <= 0.0 {
             return None;
         }
         let (x, y) = (o.x + t * d.x, o.y + t * d.y);
@@ -343,7 +343,7 @@ impl Cylinder {
         // Distance² from the axis to the ray's line, without cancellation (as for spheres).
         let (lx, ly) = (o.x + (b / a) * d.x, o.y + (b / a) * d.y);
         let disc = a * (1.0 - (lx * lx + ly * ly));
-        if !(disc >= 0.0) {
+        if disc.is_nan() || disc < 0.0 {
             return None;
         }
         let c = o.x * o.x + o.y * o.y - 1.0;
