@@ -1,4 +1,4 @@
-<!-- Analytic disks and cylinders: a checkered disk floor (uv r, phi) under a spot and two point lights, a two-sided mirror tube seen from outside and into its open end, a two-sided checkered tube (uv phi, z), a flipped elliptic tube lit only inside, a flipped disk, a sheared elliptic plastic disk. Modelled at unit scale and placed at 1/5 of it (the trailing scales): Mitsuba's JIT variants intersect cylinders in f32 with hit points about eps*|o/r|^2*r off the surface, which at unit scale exceeds their own ray offsets when the validation shrinks them to probe ill-conditioned samples (its mirror-tube reflections then re-hit the tube); at 1/5 scale its offset floor (1 + |p|)*RayEpsilon keeps clear of that. -->
+<!-- Analytic disks and cylinders: a checkered disk floor (uv r, phi) under a spot and a point light, a two-sided mirror tube seen from outside and into its open end, a two-sided checkered tube (uv phi, z), a flipped elliptic tube lit only inside, a flipped disk, a sheared elliptic plastic disk. Modelled at unit scale and placed at 1/5 of it (the trailing scales): Mitsuba's JIT variants intersect cylinders in f32 with hit points about eps*|o/r|^2*r off the surface, which at unit scale exceeds their own ray offsets when the validation shrinks them to probe ill-conditioned samples (its mirror-tube reflections then re-hit the tube); at 1/5 scale its offset floor (1 + |p|)*RayEpsilon keeps clear of that. -->
 <scene version="3.0.0">
     <default name="spp" value="16"/>
     <default name="width" value="480"/>
@@ -38,10 +38,6 @@
         <point name="position" x="-0.44" y="0.6" z="0.5"/>
         <rgb name="intensity" value="0.36, 0.4, 0.48"/>
     </emitter>
-    <emitter type="point">
-        <point name="position" x="0.04" y="0.52" z="-0.08"/>
-        <rgb name="intensity" value="0.12, 0.12, 0.12"/>
-    </emitter>
     <emitter type="constant">
         <rgb name="radiance" value="0.12, 0.14, 0.18"/>
     </emitter>
@@ -53,7 +49,7 @@
             <texture type="checkerboard" name="reflectance">
                 <rgb name="color0" value="0.75, 0.72, 0.65"/>
                 <rgb name="color1" value="0.25, 0.3, 0.35"/>
-                <transform name="to_uv"><scale x="3" y="8"/></transform>
+                <transform name="to_uv"><scale x="2" y="8"/></transform>
             </texture>
         </bsdf>
     </shape>
