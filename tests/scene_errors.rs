@@ -557,12 +557,12 @@ fn duplicates() {
 
 #[test]
 fn unsupported_plugins_name_the_supported_set() {
-    let e = fail(&scene("<shape type=\"disk\"/>"));
+    let e = fail(&scene("<shape type=\"sdfgrid\"/>"));
     check(
         &e,
         Kind::Unsupported,
         6,
-        "refray supports sphere, rectangle, obj",
+        "refray supports sphere, disk, cylinder, rectangle, obj",
     );
     let e = fail(&scene(
         "<bsdf type=\"diffuse\"><texture type=\"mesh_attribute\" name=\"reflectance\"/></bsdf>",

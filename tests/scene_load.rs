@@ -628,14 +628,19 @@ fn disks_and_cylinders_load_as_mitsuba_places_them() {
             .filter_map(|(i, p)| p.intersect(&ray, &pre, f32::INFINITY).map(|h| (i, h)))
             .min_by(|a, b| a.1.t.total_cmp(&b.1.t))
             .expect("a hit");
-        let hit = refray::accel::Hit { prim: i as u32, hit: h };
+        let hit = refray::accel::Hit {
+            prim: i as u32,
+            hit: h,
+        };
         (i, h.t, s.interaction(&ray, &hit))
     };
     // The cylinder from outside: radius 0.5 about x = 1, outward normal.
     let (i, t, it) = hit_of(Vec3::new(3.0, 0.0, 1.0), -Vec3::X);
     assert_eq!((i, t), (0, 1.5));
     assert!(close(it.n_geo, Vec3::X, 1e-6), "{:?}", it.n_geo);
-    let Primitive::Cylinder(c) = &s.primitives[0] else { panic!() };
+    let Primitive::Cylinder(c) = &s.primitives[0] else {
+        panic!()
+    };
     // coordinate_system(ẑ) = (x̂, ŷ): u = 0 towards +x, v = z / |p1 − p0|.
     assert!((c.uv(it.p) - glam::Vec2::new(0.0, 0.5)).length() < 1e-6);
     let (_, _, it) = hit_of(Vec3::new(1.0, 3.0, 0.5), -Vec3::Y);
@@ -648,7 +653,13 @@ fn disks_and_cylinders_load_as_mitsuba_places_them() {
     let (i, t, it) = hit_of(Vec3::new(-1.0, 3.0, 0.0), -Vec3::Y);
     assert_eq!((i, t), (1, 4.0));
     assert!(close(it.n_geo, -Vec3::Y, 1e-6), "{:?}", it.n_geo);
-    let Primitive::Disk(d) = &s.primitives[1] else { panic!() };
+    let Primitive::Disk(d) = &s.primitives[1] else {
+        panic!()
+    };
     // uv = (r, φ/2π) in the object frame (object y is world −z after the rotation).
-    assert!((d.uv(it.p) - glam::Vec2::new(0.5, 0.5)).length() < 1e-6, "{}", d.uv(it.p));
+    assert!(
+        (d.uv(it.p) - glam::Vec2::new(0.5, 0.5)).length() < 1e-6,
+        "{}",
+        d.uv(it.p)
+    );
 }
