@@ -577,4 +577,39 @@ mod tests {
             }
         }
     }
+
+    proptest::proptest! {
+        /// A disk or cylinder accepts a hit exactly when its computed t is below t_max (the
+        /// root chosen does not depend on t_max), so the nearest hit over a list does not
+        /// depend on the order of the tests.
+        #[test]
+        fn hit_accepted_exactly_below_t_max(
+            cols in proptest::array::uniform9(-1.0f64..1.0),
+            shift in proptest::array::uniform3(-2.0f64..2.0),
+            o in proptest::array::uniform3(-3.0f32..3.0),
+            d in proptest::array::uniform3(-1.0f32..1.0),
+            disk in proptest::bool::ANY,
+        ) {
+            let m = DAffine3 {
+                matrix3: DMat3::from_cols_array(&cols),
+                translation: DVec3::from(shift),
+            };
+            let prim = if disk {
+                Disk::new(m).map(|d| super::super::Primitive::Disk(Box::new(d)))
+            } else {
+                Cylinder::new(m).map(|c| super::super::Primitive::Cylinder(Box::new(c)))
+            };
+            let (Ok(prim), Some(d)) = (prim, Vec3::from(d).try_normalize()) else {
+                return Ok(());
+            };
+            let ray = Ray::new(Vec3::from(o), d);
+            if let Some(h) = prim.intersect_analytic(&ray, f32::INFINITY) {
+                proptest::prop_assert!(prim.intersect_analytic(&ray, h.t).is_none());
+                let up = next_float_up(h.t);
+                proptest::prop_assert_eq!(prim.intersect_analytic(&ray, up), Some(h));
+                proptest::prop_assert_eq!(prim.intersect_analytic(&ray, 2.0 * up), Some(h));
+                proptest::prop_assert!(prim.intersect_analytic(&ray, next_float_down(h.t)).is_none());
+            }
+        }
+    }
 }
