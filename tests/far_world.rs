@@ -120,11 +120,15 @@ fn write(node: roxmltree::Node<'_, '_>, t: DVec3, out: &mut String) {
     let typ = node.attribute("type").unwrap_or("");
     let moves_frame = (tag == "shape"
         && !(typ == "sphere" && child(node, "transform", "to_world").is_none()))
-        || (tag == "emitter" && typ == "point" && child(node, "point", "position").is_none());
+        || (tag == "emitter" && typ == "point" && child(node, "point", "position").is_none())
+        || (tag == "emitter" && matches!(typ, "spot" | "projector"));
     if tag == "transform"
         && node.attribute("name") == Some("to_world")
         && ptag != "sensor"
-        && (ptag == "shape" || (ptag == "emitter" && ptype == "point"))
+        && (ptag == "shape"
+            || (ptag == "emitter" && matches!(ptype, "point" | "spot" | "projector")))
+        // A `lookat` in it was moved already.
+        && node.children().all(|c| c.tag_name().name() != "lookat")
     {
         let _ = write!(out, "<translate value=\"{}\"/>", fmt(t));
     }
@@ -223,13 +227,18 @@ fn small_scene() -> impl Strategy<Value = String> {
         })
 }
 
-/// Every position of the scene in local coordinates: vertices, sphere centres, lights, camera.
+/// Every position of the scene in local coordinates: vertices, sphere centres, disk and
+/// cylinder origins, lights, camera.
 fn positions(s: &Scene) -> Vec<Vec3> {
     let mut out = Vec::new();
     for p in &s.primitives {
         match p {
             Primitive::Triangle(t) => out.extend(t.p),
             Primitive::Sphere(sp) => out.push(sp.center),
+            Primitive::Disk(d) => out.push(d.frame.world_from_object().translation.as_vec3()),
+            Primitive::Cylinder(c) => {
+                out.push(c.frame.world_from_object().translation.as_vec3());
+            }
         }
     }
     for l in &s.lights {
@@ -581,7 +590,7 @@ fn image_error_with(scene: &str, t: DVec3, anchor: AnchorPolicy, accel_kind: Acc
 
 #[test]
 fn translated_scenes_render_as_at_the_origin() {
-    for scene in ["seed-room", "glass-torus", "small-room"] {
+    for scene in ["seed-room", "glass-torus", "small-room", "disk-cylinder"] {
         for t in TRANSLATIONS {
             let t = DVec3::from_array(t);
             let f = image_error(scene, t, AnchorPolicy::Auto);
