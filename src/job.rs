@@ -87,6 +87,11 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     } else {
         xml::IntegratorPolicy::RequireWhitted
     };
+    #[cfg(feature = "mutations")]
+    crate::scene::spectrum::EMISSION_D65_MUTATION.store(
+        job.methods.mutation == Some(crate::methods::Mutation::SpectrumEmissionD65),
+        std::sync::atomic::Ordering::Relaxed,
+    );
     #[cfg_attr(not(feature = "mutations"), allow(unused_mut))]
     let (mut scene, integrator_substitution) = xml::load_file_anchored(
         &job.scene,

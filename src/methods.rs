@@ -184,6 +184,11 @@ pub enum Mutation {
     #[value(name = "cylinder_caps")]
     #[serde(rename = "cylinder_caps")]
     CylinderCaps,
+    /// Emission spectra (`λ:v` lists and spectrum files on emitters) are converted to RGB with
+    /// the D65 weighting reflectances get, where Mitsuba's RGB variants use none.
+    #[value(name = "spectrum_emission_d65")]
+    #[serde(rename = "spectrum_emission_d65")]
+    SpectrumEmissionD65,
 }
 
 #[cfg(feature = "mutations")]

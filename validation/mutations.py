@@ -25,13 +25,15 @@ How each error is made, without touching a renderer's normal code paths:
   ``mesh_attribute_not_interpolated`` (a vertex attribute read at each triangle's first
   corner), ``gaussian_radius_3sigma`` (a film's gaussian filter
   cut off at 3 sigma instead of Mitsuba's 4), ``cylinder_caps`` (every cylinder closed by a disk
-  at each end; Mitsuba's cylinders are open). A default build refuses
+  at each end; Mitsuba's cylinders are open), ``spectrum_emission_d65`` (emission spectra
+  converted with the D65 weighting reflectances get). A default build refuses
   ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
   builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
   integrator's ``mutation`` property; for the film mutation it is Mitsuba's own samples
   developed with the wrong filter (``mitsuba_whitted.FilmDevelop``); for ``cylinder_caps`` it is
   a scene edit that adds Mitsuba disks over the ends of every cylinder given by ``to_world``
-  alone (``MITSUBA_SCENE_EDITS``).
+  alone, and for ``spectrum_emission_d65`` one that writes each emitter's spectrum as the RGB
+  of its D65-weighted conversion (``MITSUBA_SCENE_EDITS``).
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
 power before refray exists). Run it with ``validate.py --mutations``.
@@ -80,6 +82,8 @@ MUTATIONS = {
     "gaussian_radius_3sigma": ("film", "gaussian filter cut off at 3 sigma, not 4",
                                ["gaussian-film-edges"]),
     "cylinder_caps": ("switch", "cylinders closed by a disk at each end", ["disk-cylinder"]),
+    "spectrum_emission_d65": ("switch", "emission spectra D65-weighted like reflectances",
+                              ["envmap-metals"]),
 }
 
 
@@ -87,10 +91,10 @@ MUTATIONS = {
 MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d", "spot_falloff_cos",
                    "plastic_no_internal_reflection", "gaussian_radius_3sigma",
                    "spot_texture_v_flipped", "projector_aspect_ignored",
-                   "mesh_attribute_not_interpolated", "cylinder_caps")
+                   "mesh_attribute_not_interpolated", "cylinder_caps", "spectrum_emission_d65")
 
 # Switches whose Mitsuba candidate is a scene edit rather than an integrator property.
-MITSUBA_SCENE_EDITS = ("cylinder_caps",)
+MITSUBA_SCENE_EDITS = ("cylinder_caps", "spectrum_emission_d65")
 
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),
@@ -122,11 +126,30 @@ def edit_scene(text: str, mutation: str) -> str:
                       r'\1<boolean name="raw" value="true"/>', text)
     if mutation == "cylinder_caps":
         return add_cylinder_caps(text)
+    if mutation == "spectrum_emission_d65":
+        return emission_spectra_with_d65(text)
     if mutation == "swap_eta_k":
         text = re.sub(r'<rgb name="eta"', '<rgb name="SWAP_k"', text)
         text = re.sub(r'<rgb name="k"', '<rgb name="eta"', text)
         return text.replace('<rgb name="SWAP_k"', '<rgb name="k"')
     raise ValueError(mutation)
+
+
+def emission_spectra_with_d65(text: str) -> str:
+    """Mitsuba's side of ``spectrum_emission_d65``: every ``λ:v`` spectrum inside an
+    ``<emitter>`` replaced by the ``<rgb>`` of its D65-weighted conversion (Mitsuba's own
+    ``spectrum_list_to_srgb``, unbounded), where the emitter would have used none."""
+    mw.select_variant()
+
+    def convert(m: re.Match) -> str:
+        pairs = [p.split(":") for p in m.group(2).split(",")]
+        rgb = mw.mi.spectrum_list_to_srgb([float(w) for w, _ in pairs],
+                                          [float(v) for _, v in pairs], False, True)
+        return f'<rgb name="{m.group(1)}" value="{rgb[0]!r}, {rgb[1]!r}, {rgb[2]!r}"/>'
+
+    def in_emitter(m: re.Match) -> str:
+        return re.sub(r'<spectrum name="(\w+)" value="([^"]*:[^"]*)"\s*/>', convert, m.group(0))
+    return re.sub(r"<emitter\b.*?</emitter>", in_emitter, text, flags=re.S)
 
 
 def add_cylinder_caps(text: str) -> str:

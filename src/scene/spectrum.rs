@@ -173,9 +173,30 @@ impl Spectrum {
             } => match style {
                 SpectrumStyle::Reflectance => spectrum_list_to_rgb(wavelengths, values, true, true),
                 SpectrumStyle::Unbounded => spectrum_list_to_rgb(wavelengths, values, false, true),
-                SpectrumStyle::Emission => spectrum_list_to_rgb(wavelengths, values, false, false),
+                SpectrumStyle::Emission => {
+                    spectrum_list_to_rgb(wavelengths, values, false, emission_d65())
+                }
             },
         }
+    }
+}
+
+/// Whether emission spectra get D65 weighting: never, but in a build with the `mutations`
+/// feature the validation suite's `spectrum_emission_d65` error turns it on for one process
+/// (the loader converts spectra as it reads them, before any render setting is applied).
+#[cfg(feature = "mutations")]
+pub static EMISSION_D65_MUTATION: std::sync::atomic::AtomicBool =
+    std::sync::atomic::AtomicBool::new(false);
+
+#[inline]
+fn emission_d65() -> bool {
+    #[cfg(feature = "mutations")]
+    {
+        EMISSION_D65_MUTATION.load(std::sync::atomic::Ordering::Relaxed)
+    }
+    #[cfg(not(feature = "mutations"))]
+    {
+        false
     }
 }
 
