@@ -390,8 +390,11 @@ fn rays_match(text: &str, t: DVec3, anchor: AnchorPolicy, exact: bool) -> Result
                 (Some(a), Some(b)) if a.prim == b.prim => {
                     hits += 1;
                     let dt = (a.hit.t - b.hit.t).abs();
-                    // Both scenes round the same geometry within an ulp of its extent.
-                    let bound = 64.0 * f32::EPSILON * (extent + a.hit.t);
+                    // Both scenes round the same geometry within an ulp of its extent; moving
+                    // a surface by δ along its normal moves a hit by δ/|cos θ| along the ray,
+                    // so grazing hits may differ more.
+                    let cos = ru.d.dot(u.interaction(&ru, &a).n_geo).abs().max(1e-6);
+                    let bound = 64.0 * f32::EPSILON * (extent / cos + a.hit.t);
                     if dt > bound {
                         return Err(format!(
                             "t {t}, pixel ({i}, {j}): prim {} at t {} vs {} (bound {bound:e})",
