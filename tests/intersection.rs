@@ -372,6 +372,45 @@ fn convex_segment(prims: &[Primitive], o: DVec3, dir: DVec3) -> (f64, f64, usize
     (t_in, t_out, entry)
 }
 
+/// Whether the f32 watertight test may report a hit of `tri` that the exact line misses.
+///
+/// In the test's sheared frame (the ray is the point `(0, 0)`), each edge function
+/// `E = x_k·y_j − y_k·x_j` is evaluated from vertices `(x, y)` that carry the rounding of
+/// `p − o` and of the shear, `|Δx| ≤ γ(4)(|(p − o)_kx| + |(p − o)_kz|)` (`|s_x| ≤ 1`), and then
+/// rounded twice more (`γ(2)`). Returns `None` if the exact line passes through the triangle
+/// (every exact `E` has the sign of `Σ E`, or is 0), `Some(true)` if it misses, but only across
+/// edges whose exact `|E|` is within that error bound (5ε for γ(4), 3ε for γ(2), so the f64
+/// evaluation of the reference is covered too), `Some(false)` if it misses by more.
+fn edges_undecidable_in_f32(tri: &Triangle, ray: &Ray) -> Option<bool> {
+    let [kx, ky, kz] = TriRay::new(ray.d).axes();
+    let dir = d(ray.d);
+    let (sx, sy) = (dir[kx] / dir[kz], dir[ky] / dir[kz]);
+    let a = tri.p.map(|p| d(p) - d(ray.o));
+    let x = a.map(|a| a[kx] - sx * a[kz]);
+    let y = a.map(|a| a[ky] - sy * a[kz]);
+    let dx = a.map(|a| 5.0 * EPS * (a[kx].abs() + a[kz].abs()));
+    let dy = a.map(|a| 5.0 * EPS * (a[ky].abs() + a[kz].abs()));
+    let edge = |j: usize, k: usize| {
+        let value = x[k] * y[j] - y[k] * x[j];
+        let (xk, yj, yk, xj) = (x[k].abs(), y[j].abs(), y[k].abs(), x[j].abs());
+        let error = dx[k] * yj
+            + xk * dy[j]
+            + dx[k] * dy[j]
+            + dy[k] * xj
+            + yk * dx[j]
+            + dy[k] * dx[j]
+            + 3.0 * EPS * ((xk + dx[k]) * (yj + dy[j]) + (yk + dy[k]) * (xj + dx[j]));
+        (value, error)
+    };
+    let e = [edge(1, 2), edge(2, 0), edge(0, 1)];
+    let det: f64 = e.iter().map(|(v, _)| v).sum();
+    let outside: Vec<_> = e.iter().filter(|(v, _)| *v * det < 0.0).collect();
+    if outside.is_empty() {
+        return None;
+    }
+    Some(outside.iter().all(|(v, error)| v.abs() <= *error))
+}
+
 /// Checks rays spawned at `sp` (on primitive `own` of the closed convex mesh) in direction `w`.
 fn check_mesh_spawn(
     prims: &[Primitive],
@@ -393,10 +432,28 @@ fn check_mesh_spawn(
     let ray = Ray::new(o, w);
     let hit = nearest(prims, &ray);
     if outgoing {
-        prop_assert!(
-            hit.is_none(),
-            "outgoing ray re-hit the mesh: {hit:?}, o = {o:?}"
-        );
+        // In exact arithmetic the ray leaves the closed convex mesh for good. Its own face is
+        // never hit again; another face only where the f32 test cannot tell an edge's side.
+        if let Some((i, h)) = hit {
+            prop_assert!(
+                i != own,
+                "outgoing ray re-hit its own triangle at t = {:e}, o = {o:?}",
+                h.t
+            );
+            let Primitive::Triangle(hit_tri) = prims[i] else {
+                unreachable!()
+            };
+            let undecidable = edges_undecidable_in_f32(&hit_tri, &ray);
+            prop_assert!(
+                undecidable == Some(true),
+                "outgoing ray re-hit the mesh: {hit:?}, o = {o:?} (exact line {})",
+                if undecidable.is_none() {
+                    "enters that face"
+                } else {
+                    "misses that face by more than the f32 edge test's rounding"
+                }
+            );
+        }
         return Ok(());
     }
     // The first crossing of the boundary, from the f64 face planes. At an edge or a corner an
