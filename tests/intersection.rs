@@ -432,17 +432,19 @@ fn check_mesh_spawn(
     let ray = Ray::new(o, w);
     let hit = nearest(prims, &ray);
     if outgoing {
-        // In exact arithmetic the ray leaves the closed convex mesh for good. Its own face is
-        // never hit again; another face only where the f32 test cannot tell an edge's side.
+        // In exact arithmetic the ray leaves the closed convex mesh for good. Its own face (or
+        // the other half of it) is never hit again; another face only where the f32 test
+        // cannot tell an edge's side.
         if let Some((i, h)) = hit {
-            prop_assert!(
-                i != own,
-                "outgoing ray re-hit its own triangle at t = {:e}, o = {o:?}",
-                h.t
-            );
             let Primitive::Triangle(hit_tri) = prims[i] else {
                 unreachable!()
             };
+            let coplanar = triangle_normal(&hit_tri).normalize().dot(n_true) > 1.0 - 1e-6;
+            prop_assert!(
+                i != own && !coplanar,
+                "outgoing ray re-hit its own face (prim {i}) at t = {:e}, o = {o:?}",
+                h.t
+            );
             let undecidable = edges_undecidable_in_f32(&hit_tri, &ray);
             prop_assert!(
                 undecidable == Some(true),
@@ -548,7 +550,9 @@ proptest! {
         }
     }
 
-    /// The same for a random tetrahedron, including points within 1e-9 … 1e-2 of an edge.
+    /// The same for a random tetrahedron, including points within 1e-9 … 1e-2 of an edge; an
+    /// outgoing ray may hit a neighbouring face only where the exact line misses it across an
+    /// edge the f32 test cannot decide (`edges_undecidable_in_f32`).
     #[test]
     fn rays_spawned_from_a_tetrahedron(
         (toward, distance) in (unit_vector(), log_uniform(1e-4, 1e6)),
