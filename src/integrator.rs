@@ -66,6 +66,14 @@ pub trait Policy: Sync + LightModel {
     /// The origin of a ray leaving the surface at `it` in direction `w`.
     fn spawn_origin(&self, it: &Interaction, w: Vec3) -> Vec3;
 
+    /// [`Policy::spawn_origin`] for several rays leaving the same `it`, with `cache` (empty at
+    /// first, then kept for `it`) to reuse what they share. The same origin as `spawn_origin`.
+    #[inline(always)]
+    fn spawn_origin_cached(&self, it: &Interaction, w: Vec3, cache: &mut SpawnCache) -> Vec3 {
+        let _ = cache;
+        self.spawn_origin(it, w)
+    }
+
     /// The divisor of a point light's intensity at squared distance `dist2`.
     #[inline(always)]
     fn falloff(&self, dist2: f32) -> f32 {
@@ -79,6 +87,11 @@ pub trait Policy: Sync + LightModel {
         bsdf.scatter(wo, n, at, self.fresnel())
     }
 }
+
+/// Origins already computed for rays leaving one interaction, by side of its geometric normal
+/// (front, back); see [`Policy::spawn_origin_cached`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SpawnCache([Option<Vec3>; 2]);
 
 /// refray's transport policy: rays spawned past the hit point's rounding-error bound
 /// ([`offset_ray_origin`]), exact Fresnel, inverse-square falloff.
@@ -98,6 +111,14 @@ impl Policy for Robust {
     #[inline(always)]
     fn spawn_origin(&self, it: &Interaction, w: Vec3) -> Vec3 {
         offset_ray_origin(it.p, it.p_error, it.n_geo, w)
+    }
+
+    /// [`offset_ray_origin`] depends on `w` only through the side `w.dot(n_geo) < 0`, so rays
+    /// to several lights from one hit share one of two origins.
+    #[inline(always)]
+    fn spawn_origin_cached(&self, it: &Interaction, w: Vec3, cache: &mut SpawnCache) -> Vec3 {
+        let side = usize::from(w.dot(it.n_geo) < 0.0);
+        *cache.0[side].get_or_insert_with(|| offset_ray_origin(it.p, it.p_error, it.n_geo, w))
     }
 }
 
@@ -216,6 +237,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
         f: impl Fn(Vec3) -> Vec3,
     ) -> Vec3 {
         let mut l = Vec3::ZERO;
+        let mut origins = SpawnCache::default();
         for light in &self.scene.lights {
             let Some(inc) = light.incident(it.p, &self.policy) else {
                 continue;
@@ -224,7 +246,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
             if f == Vec3::ZERO {
                 continue;
             }
-            let o = self.policy.spawn_origin(it, inc.wi);
+            let o = self.policy.spawn_origin_cached(it, inc.wi, &mut origins);
             let (shadow, t_max) = match inc.shadow {
                 ShadowEnd::At(p) => (Ray::new(o, p - o), 1.0),
                 ShadowEnd::Infinity => (Ray::new(o, inc.wi), f32::INFINITY),
