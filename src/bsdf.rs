@@ -399,6 +399,7 @@ impl Bsdf {
 
     /// Whether any parameter is a texture that varies over the surface (hits then need uv).
     /// The `mesh_attribute` textures among them are listed by [`Bsdf::textures`].
+    #[inline]
     #[must_use]
     pub fn uses_uv(&self) -> bool {
         match self {

@@ -175,7 +175,7 @@ impl Light {
     /// The light as seen from `p`, or `None` where it sends nothing there (outside a spot's
     /// cone or a projector's frustum), evaluated with `model` ([`Mitsuba`], unless a
     /// validation mutation swaps in another).
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn incident(&self, p: Vec3, model: &impl LightModel) -> Option<Incident> {
         match self {

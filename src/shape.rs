@@ -633,6 +633,7 @@ impl Primitive {
     }
 
     /// Rebuilds the surface point of a hit reported for this primitive (by any intersector).
+    #[inline]
     #[must_use]
     pub fn surface_point(&self, ray: &Ray, hit: &PrimHit) -> SurfacePoint {
         match self {
