@@ -71,35 +71,9 @@ pub fn samples_per_axis(sample_count: u32) -> u32 {
 /// A sensor's `<film>` and `<sampler>` children (or `<ref>`s to them): the film's size and
 /// filter and the samples per axis, with Mitsuba's defaults for what is missing.
 fn film_and_sampler<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<(FilmOut, u32)> {
-    let mut film: Option<&Node> = None;
-    let mut sampler: Option<&Node> = None;
-    for child in &node.children {
-        // A <ref> names a film or sampler declared elsewhere (Mitsuba keeps scene-level ones
-        // for references only).
-        let c = ld.resolve(child)?;
-        let slot = match c.tag.as_str() {
-            "film" => &mut film,
-            "sampler" => &mut sampler,
-            _ => {
-                return Err(child.err(
-                    ld.file,
-                    Kind::UnknownProperty,
-                    format!(
-                        "unexpected {} inside {}; a sensor holds a film and a sampler",
-                        c.desc, node.desc
-                    ),
-                ));
-            }
-        };
-        if slot.is_some() {
-            return Err(child.err(
-                ld.file,
-                Kind::InvalidValue,
-                format!("only one <{}> can be specified per sensor", c.tag),
-            ));
-        }
-        *slot = Some(c);
-    }
+    // A <ref> names a film or sampler declared elsewhere (Mitsuba keeps scene-level ones for
+    // references only).
+    let [film, sampler] = one_of_each(ld, node, ["film", "sampler"], "a film and a sampler")?;
     // Without a film, Mitsuba's default: an hdrfilm with its default size and filter.
     let FilmOut {
         width,
@@ -183,6 +157,39 @@ fn clip_and_shutter<'n>(
         ));
     }
     Ok((near, far))
+}
+
+/// The children of `node` (objects, or `<ref>`s to objects declared elsewhere), at most one of
+/// each tag in `tags`, in that order; any other child is an error naming what `node` holds.
+fn one_of_each<'n, const N: usize>(
+    ld: &Interp<'n>,
+    node: &'n Node,
+    tags: [&str; N],
+    holds: &str,
+) -> Result<[Option<&'n Node>; N]> {
+    let mut found = [None; N];
+    for child in &node.children {
+        let c = ld.resolve(child)?;
+        let Some(k) = tags.iter().position(|t| *t == c.tag) else {
+            return Err(child.err(
+                ld.file,
+                Kind::UnknownProperty,
+                format!(
+                    "unexpected {} inside {}; it holds {holds}",
+                    c.desc, node.desc
+                ),
+            ));
+        };
+        if found[k].is_some() {
+            return Err(child.err(
+                ld.file,
+                Kind::InvalidValue,
+                format!("only one <{}> can be specified per <{}>", c.tag, node.tag),
+            ));
+        }
+        found[k] = Some(c);
+    }
+    Ok(found)
 }
 
 /// `perspective`: a pinhole camera, with its film and sampler.
@@ -413,28 +420,7 @@ pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<FilmOut
         "compensate",
     ])?;
 
-    let mut rfilter = None;
-    for child in &node.children {
-        let c = ld.resolve(child)?;
-        if c.tag != "rfilter" {
-            return Err(child.err(
-                ld.file,
-                Kind::UnknownProperty,
-                format!(
-                    "unexpected {} inside {}; a film holds an <rfilter>",
-                    c.desc, node.desc
-                ),
-            ));
-        }
-        if rfilter.is_some() {
-            return Err(child.err(
-                ld.file,
-                Kind::InvalidValue,
-                "a film can only have one reconstruction filter",
-            ));
-        }
-        rfilter = Some(c);
-    }
+    let [rfilter] = one_of_each(ld, node, ["rfilter"], "an <rfilter>")?;
     let filter = match rfilter {
         Some(rfilter) => ld.rfilter(rfilter)?,
         None => Filter::new_gaussian(defaults::GAUSSIAN_STDDEV),
