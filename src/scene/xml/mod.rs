@@ -512,16 +512,7 @@ impl<'n> Interp<'n> {
         match child {
             Child::Object(n) => self.bsdf_index(n),
             Child::Ref(r) => {
-                let Some(&target) = self.ids.get(&r.id) else {
-                    return Err(r.err(
-                        self.file,
-                        Kind::UnknownReference,
-                        format!(
-                            "unknown id \"{}\": no object in the file has id=\"{}\"",
-                            r.id, r.id
-                        ),
-                    ));
-                };
+                let target = self.resolve(child)?;
                 if target.tag == "emitter" && parent.tag == "shape" {
                     return Err(r.err(
                         self.file,
@@ -611,16 +602,7 @@ impl<'n> Interp<'n> {
                 format!("{} inside {} must be a <texture>", n.desc, parent.desc),
             )),
             Child::Ref(r) => {
-                let Some(&target) = self.ids.get(&r.id) else {
-                    return Err(r.err(
-                        self.file,
-                        Kind::UnknownReference,
-                        format!(
-                            "unknown id \"{}\": no object in the file has id=\"{}\"",
-                            r.id, r.id
-                        ),
-                    ));
-                };
+                let target = self.resolve(child)?;
                 if target.tag != "texture" {
                     return Err(r.err(
                         self.file,
