@@ -20,8 +20,9 @@
 
 use glam::Vec3;
 
+use crate::accel::Hit;
 use crate::accel::Intersector;
-use crate::bsdf::{Bsdf, Scatter, diffuse_eval, diffuse_parts_eval};
+use crate::bsdf::{Bsdf, Scatter, SpecularLobe, diffuse_eval, diffuse_parts_eval};
 use crate::fresnel::{Exact, FresnelModel};
 use crate::light::{Arriving, LightModel, ShadowEnd};
 use crate::ray::{Ray, offset_ray_origin};
@@ -175,70 +176,184 @@ impl<'a, P: Policy> Whitted<'a, P> {
         self.radiance(ray, t_max, 0, counts)
     }
 
+    /// [`Whitted::camera_radiance`] of each of `rays` (with `t_max[i]`) into `out[i]`, the same
+    /// values bit for bit: the camera rays of a batch, and the shadow rays from their hits
+    /// towards each light, are traced together ([`Intersector::intersect_many`],
+    /// [`Intersector::occluded_many`]); specular paths go on one ray at a time. Each pixel value
+    /// is the sum of the same terms in the same order as one ray at a time.
+    pub fn camera_radiance_many(
+        &self,
+        rays: &[Ray],
+        t_max: &[f32],
+        counts: &mut RayCounts,
+        out: &mut [Vec3],
+    ) {
+        let mut batch = Batch::default();
+        for ((rays, t_max), out) in rays
+            .chunks(BATCH)
+            .zip(t_max.chunks(BATCH))
+            .zip(out.chunks_mut(BATCH))
+        {
+            self.camera_batch(rays, t_max, counts, out, &mut batch);
+        }
+    }
+
+    fn camera_batch(
+        &self,
+        rays: &[Ray],
+        t_max: &[f32],
+        counts: &mut RayCounts,
+        out: &mut [Vec3],
+        batch: &mut Batch,
+    ) {
+        let n = rays.len();
+        counts.camera += n as u64;
+        let mut hits = [None; BATCH];
+        self.accel.intersect_many(rays, t_max, &mut hits[..n]);
+        // Every hit's interaction, what its BSDF does, and its lights' terms (light-major, so
+        // that one light's shadow rays are traced side by side).
+        batch.clear(self.scene.lights.len());
+        let mut shaded: [Option<(Interaction, Scatter)>; BATCH] = [None; BATCH];
+        for (lane, (ray, hit)) in rays.iter().zip(&hits[..n]).enumerate() {
+            let Some(hit) = hit else {
+                out[lane] = self.scene.background.radiance(ray.d);
+                continue;
+            };
+            let (it, scatter) = self.shade(ray, hit);
+            match &scatter {
+                Scatter::Diffuse { reflectance, n } => {
+                    self.light_terms(
+                        &it,
+                        |wi| diffuse_eval(*reflectance, *n, wi),
+                        |k, t| {
+                            batch.push(k, lane, t);
+                        },
+                    );
+                }
+                Scatter::Mixed { diffuse, .. } => {
+                    self.light_terms(
+                        &it,
+                        |wi| diffuse_parts_eval(diffuse, wi, self.policy.fresnel()),
+                        |k, t| batch.push(k, lane, t),
+                    );
+                }
+                Scatter::Black | Scatter::Specular { .. } => {}
+            }
+            shaded[lane] = Some((it, scatter));
+        }
+        // One light's shadow rays side by side, lights in order: each lane's terms are then
+        // summed in light order, as one ray at a time sums them.
+        batch.flatten();
+        counts.shadow += batch.rays.len() as u64;
+        self.accel
+            .occluded_many(&batch.rays, &batch.t_max, &mut batch.blocked);
+        let mut direct = [Vec3::ZERO; BATCH];
+        for (&(lane, l), &blocked) in batch.terms.iter().zip(&batch.blocked) {
+            if !blocked {
+                direct[lane] += l;
+            }
+        }
+        for (lane, slot) in shaded[..n].iter().enumerate() {
+            let Some((it, scatter)) = slot else {
+                continue;
+            };
+            out[lane] = self.finish(it, scatter, direct[lane], 0, counts);
+        }
+    }
+
     /// Radiance arriving along `ray` after `depth` specular bounces.
     fn radiance(&self, ray: &Ray, t_max: f32, depth: u32, counts: &mut RayCounts) -> Vec3 {
         let Some(hit) = self.accel.intersect(ray, t_max) else {
             return self.scene.background.radiance(ray.d);
         };
-        let it = self.scene.interaction(ray, &hit);
-        let wo = -ray.d;
-        let bsdf = self.scene.bsdf(it.shape);
-        match self
-            .policy
-            .scatter(bsdf, wo, it.n_shading, self.scene.tex_point(&it))
-        {
-            Scatter::Black => Vec3::ZERO,
+        let (it, scatter) = self.shade(ray, &hit);
+        let direct = match &scatter {
             Scatter::Diffuse { reflectance, n } => {
-                self.direct_light(&it, counts, |wi| diffuse_eval(reflectance, n, wi))
+                self.direct_light(&it, counts, |wi| diffuse_eval(*reflectance, *n, wi))
             }
+            Scatter::Mixed { diffuse, .. } => self.direct_light(&it, counts, |wi| {
+                diffuse_parts_eval(diffuse, wi, self.policy.fresnel())
+            }),
+            Scatter::Black | Scatter::Specular { .. } => Vec3::ZERO,
+        };
+        self.finish(&it, &scatter, direct, depth, counts)
+    }
+
+    /// The surface at `hit` and what its BSDF does towards the ray's origin.
+    #[inline(always)]
+    fn shade(&self, ray: &Ray, hit: &Hit) -> (Interaction, Scatter) {
+        let it = self.scene.interaction(ray, hit);
+        let bsdf = self.scene.bsdf(it.shape);
+        let scatter = self
+            .policy
+            .scatter(bsdf, -ray.d, it.n_shading, self.scene.tex_point(&it));
+        (it, scatter)
+    }
+
+    /// The radiance leaving `it` given `direct`, its lights' unblocked terms summed in light
+    /// order (zero unless the BSDF is diffuse or mixed): for a specular or mixed BSDF, plus
+    /// its lobes traced while bounces are left.
+    #[inline(always)]
+    fn finish(
+        &self,
+        it: &Interaction,
+        scatter: &Scatter,
+        direct: Vec3,
+        depth: u32,
+        counts: &mut RayCounts,
+    ) -> Vec3 {
+        match scatter {
+            Scatter::Black => Vec3::ZERO,
+            Scatter::Diffuse { .. } => direct,
             Scatter::Specular { lobes } => {
                 if depth >= self.max_depth || counts.total() >= self.ray_cap {
                     return Vec3::ZERO;
                 }
-                let mut l = Vec3::ZERO;
-                for lobe in lobes.into_iter().flatten() {
-                    if lobe.weight == Vec3::ZERO {
-                        continue;
-                    }
-                    let o = self.policy.spawn_origin(&it, lobe.wi);
-                    let next = Ray::new(o, lobe.wi);
-                    counts.specular += 1;
-                    l += lobe.weight * self.radiance(&next, f32::INFINITY, depth + 1, counts);
-                }
-                l
+                self.lobes(it, lobes, Vec3::ZERO, depth, counts)
             }
-            Scatter::Mixed { diffuse, lobes } => {
-                let mut l = self.direct_light(&it, counts, |wi| {
-                    diffuse_parts_eval(&diffuse, wi, self.policy.fresnel())
-                });
+            Scatter::Mixed { lobes, .. } => {
                 if depth >= self.scene.max_depth {
-                    return l;
+                    return direct;
                 }
-                for lobe in lobes.into_iter().flatten() {
-                    if lobe.weight == Vec3::ZERO {
-                        continue;
-                    }
-                    let o = self.policy.spawn_origin(&it, lobe.wi);
-                    let next = Ray::new(o, lobe.wi);
-                    counts.specular += 1;
-                    l += lobe.weight * self.radiance(&next, f32::INFINITY, depth + 1, counts);
-                }
-                l
+                self.lobes(it, lobes, direct, depth, counts)
             }
         }
     }
 
-    /// The light reflected at `it` from every unoccluded delta light, `f(wi)` being the BSDF
-    /// value times the cosine towards the light.
-    fn direct_light(
+    /// `l` plus each non-zero lobe's weight times the radiance it brings, in lobe order.
+    #[inline(always)]
+    fn lobes(
         &self,
         it: &Interaction,
+        lobes: &[Option<SpecularLobe>],
+        mut l: Vec3,
+        depth: u32,
         counts: &mut RayCounts,
-        f: impl Fn(Vec3) -> Vec3,
     ) -> Vec3 {
-        let mut l = Vec3::ZERO;
+        for lobe in lobes.iter().flatten() {
+            if lobe.weight == Vec3::ZERO {
+                continue;
+            }
+            let o = self.policy.spawn_origin(it, lobe.wi);
+            let next = Ray::new(o, lobe.wi);
+            counts.specular += 1;
+            l += lobe.weight * self.radiance(&next, f32::INFINITY, depth + 1, counts);
+        }
+        l
+    }
+
+    /// Each delta light's term at `it`, with the shadow ray that decides it: `emit(k, term)`
+    /// for light `k`, in light order, for the lights on the lit side with a non-zero BSDF
+    /// value (`f(wi)`, the BSDF value times the cosine towards the light).
+    #[inline(always)]
+    fn light_terms(
+        &self,
+        it: &Interaction,
+        f: impl Fn(Vec3) -> Vec3,
+        mut emit: impl FnMut(usize, Term),
+    ) {
         let mut origins = SpawnCache::default();
-        for light in &self.scene.lights {
+        for (k, light) in self.scene.lights.iter().enumerate() {
             let Some(inc) = light.incident(it.p, &self.policy) else {
                 continue;
             };
@@ -251,16 +366,85 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 ShadowEnd::At(p) => (Ray::new(o, p - o), 1.0),
                 ShadowEnd::Infinity => (Ray::new(o, inc.wi), f32::INFINITY),
             };
+            let l = match inc.arriving {
+                Arriving::Intensity { intensity, dist2 } => {
+                    f * intensity / self.policy.falloff(dist2)
+                }
+                Arriving::Irradiance(e) => f * e,
+            };
+            emit(k, Term { l, shadow, t_max });
+        }
+    }
+
+    /// The light reflected at `it` from every unoccluded delta light, `f(wi)` being the BSDF
+    /// value times the cosine towards the light.
+    #[inline(always)]
+    fn direct_light(
+        &self,
+        it: &Interaction,
+        counts: &mut RayCounts,
+        f: impl Fn(Vec3) -> Vec3,
+    ) -> Vec3 {
+        let mut l = Vec3::ZERO;
+        self.light_terms(it, f, |_, t| {
             counts.shadow += 1;
-            if !self.accel.occluded(&shadow, t_max) {
-                l += match inc.arriving {
-                    Arriving::Intensity { intensity, dist2 } => {
-                        f * intensity / self.policy.falloff(dist2)
-                    }
-                    Arriving::Irradiance(e) => f * e,
-                };
+            if !self.accel.occluded(&t.shadow, t.t_max) {
+                l += t.l;
+            }
+        });
+        l
+    }
+}
+
+/// Camera rays traced together by [`Whitted::camera_radiance_many`].
+const BATCH: usize = 16;
+
+/// A light's contribution at a hit, added if its shadow ray is not blocked.
+#[derive(Clone, Copy, Debug)]
+struct Term {
+    l: Vec3,
+    shadow: Ray,
+    t_max: f32,
+}
+
+/// The light terms of a batch's hits and their shadow rays.
+#[derive(Debug, Default)]
+struct Batch {
+    /// Per light, `(lane, term)` in lane order.
+    by_light: Vec<Vec<(usize, Term)>>,
+    /// All of them, light by light: each term's lane and value, and its shadow ray.
+    terms: Vec<(usize, Vec3)>,
+    rays: Vec<Ray>,
+    t_max: Vec<f32>,
+    blocked: Vec<bool>,
+}
+
+impl Batch {
+    fn clear(&mut self, lights: usize) {
+        self.by_light.resize_with(lights, Vec::new);
+        for v in &mut self.by_light {
+            v.clear();
+        }
+    }
+
+    #[inline(always)]
+    fn push(&mut self, light: usize, lane: usize, term: Term) {
+        self.by_light[light].push((lane, term));
+    }
+
+    /// Lays the terms out light by light, with room for the shadow rays' answers.
+    fn flatten(&mut self) {
+        self.terms.clear();
+        self.rays.clear();
+        self.t_max.clear();
+        for v in &self.by_light {
+            for &(lane, t) in v {
+                self.terms.push((lane, t.l));
+                self.rays.push(t.shadow);
+                self.t_max.push(t.t_max);
             }
         }
-        l
+        self.blocked.clear();
+        self.blocked.resize(self.rays.len(), false);
     }
 }

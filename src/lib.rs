@@ -10,7 +10,7 @@
 //! - [`bsdf`], [`texture`], [`fresnel`], [`light`], [`envmap`]: what a surface, a light and the
 //!   background do;
 //! - [`integrator`]: where a ray gets its colour (Whitted radiance);
-//! - [`render`]: pixels, samples, tiles, threads; [`output`]: EXR, PNG and JSON files;
+//! - [`render`]: pixels, samples, tiles, threads; [`simd`]: the SIMD level of the packet kernels; [`output`]: EXR, PNG and JSON files;
 //! - [`conventions`]: quantities shared with the Python validation (`conventions.json`).
 //!
 //! Around them: [`job`] (one render from a scene file to its files), [`limits`] (every bound on
@@ -44,5 +44,6 @@ pub mod references;
 pub mod render;
 pub mod scene;
 pub mod shape;
+pub mod simd;
 pub mod testing;
 pub mod texture;

@@ -182,6 +182,10 @@ struct RenderArgs {
     /// substitution is printed and recorded in the JSON sidecar.
     #[arg(long)]
     whitted: bool,
+    /// SIMD level of the packet traversal (default: the best this CPU has). Every level
+    /// gives the same image, bit for bit; this exists to check that.
+    #[arg(long, value_enum)]
+    simd: Option<refray::simd::Level>,
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
@@ -247,6 +251,7 @@ fn parse_defines(defs: &[String]) -> anyhow::Result<Vec<(String, String)>> {
 }
 
 fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
+    refray::simd::force(args.simd)?;
     let output = match &args.output {
         Some(p) => p.clone(),
         None => PathBuf::from(

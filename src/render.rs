@@ -24,6 +24,7 @@ use crate::budget::{self, WorkEstimate};
 use crate::filter::Filter;
 use crate::integrator::{Policy, RayCounts, Robust, Whitted};
 use crate::limits;
+use crate::ray::Ray;
 use crate::scene::Scene;
 
 /// Edge length of the square tiles the image is split into for parallel work.
@@ -184,15 +185,14 @@ pub fn render_budgeted<P: Policy + Clone>(
                 let out = match filter {
                     Filter::Box => {
                         let mut out = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+                        let mut rows = RowBuffers::default();
                         for y in y0..y1 {
-                            for x in x0..x1 {
-                                if spent.load(Ordering::Relaxed) > max_rays {
-                                    return (out, counts);
-                                }
-                                let before = counts.total();
-                                out.push(pixel(&whitted, x, y, n, &mut counts));
-                                spent.fetch_add(counts.total() - before, Ordering::Relaxed);
+                            if spent.load(Ordering::Relaxed) > max_rays {
+                                return (out, counts);
                             }
+                            let before = counts.total();
+                            pixel_row(&whitted, x0..x1, y, n, &mut counts, &mut rows, &mut out);
+                            spent.fetch_add(counts.total() - before, Ordering::Relaxed);
                         }
                         out
                     }
@@ -301,23 +301,61 @@ pub fn cell_centre(x: u32, y: u32, i: u32, j: u32, n: u32) -> (f32, f32) {
     )
 }
 
-/// The box-filtered mean radiance of pixel (x, y) over N×N cell-centre samples.
-fn pixel<P: Policy>(
+/// Camera samples traced together by [`pixel_row`] (a multiple of the integrator's batch).
+const ROW_CHUNK: usize = 256;
+
+/// The buffers [`pixel_row`] reuses from row to row.
+#[derive(Default)]
+struct RowBuffers {
+    rays: Vec<Ray>,
+    t_max: Vec<f32>,
+    radiance: Vec<Vec3>,
+    sums: Vec<glam::DVec3>,
+}
+
+/// Appends to `out` the box-filtered pixels `xs` of row `y`: each the mean radiance of its N×N
+/// cell-centre samples, summed in f64 in sample order (row `j`, then column `i`). The samples
+/// of neighbouring pixels are traced together ([`Whitted::camera_radiance_many`]), up to
+/// [`ROW_CHUNK`] at a time; each pixel's sum is the same as one sample at a time.
+fn pixel_row<P: Policy>(
     whitted: &Whitted<'_, P>,
-    x: u32,
+    xs: std::ops::Range<u32>,
     y: u32,
     n: u32,
     counts: &mut RayCounts,
-) -> Vec3 {
-    let mut sum = glam::DVec3::ZERO;
-    for j in 0..n {
-        for i in 0..n {
-            let (px, py) = cell_centre(x, y, i, j, n);
+    buf: &mut RowBuffers,
+    out: &mut Vec<Vec3>,
+) {
+    let per_pixel = (n * n) as usize;
+    let samples = xs.len() * per_pixel;
+    buf.sums.clear();
+    buf.sums.resize(xs.len(), glam::DVec3::ZERO);
+    let mut s0 = 0;
+    while s0 < samples {
+        let s1 = (s0 + ROW_CHUNK).min(samples);
+        buf.rays.clear();
+        buf.t_max.clear();
+        for s in s0..s1 {
+            let k = (s % per_pixel) as u32;
+            let x = xs.start + (s / per_pixel) as u32;
+            let (px, py) = cell_centre(x, y, k % n, k / n, n);
             let (ray, t_max) = whitted.scene.camera.generate_ray(px, py);
-            sum += whitted.camera_radiance(&ray, t_max, counts).as_dvec3();
+            buf.rays.push(ray);
+            buf.t_max.push(t_max);
         }
+        buf.radiance.clear();
+        buf.radiance.resize(s1 - s0, Vec3::ZERO);
+        whitted.camera_radiance_many(&buf.rays, &buf.t_max, counts, &mut buf.radiance);
+        for (s, l) in (s0..s1).zip(&buf.radiance) {
+            buf.sums[s / per_pixel] += l.as_dvec3();
+        }
+        s0 = s1;
     }
-    (sum / f64::from(n * n)).as_vec3()
+    out.extend(
+        buf.sums
+            .iter()
+            .map(|sum| (*sum / f64::from(n * n)).as_vec3()),
+    );
 }
 
 /// Pixels `[x0, x1) × [y0, y1)` of the full film.
@@ -351,13 +389,19 @@ fn filtered_tile<P: Policy>(
     let rows = ((src.y1 - src.y0) * n) as usize;
     // Sample (column c, row r) of the grid is cell (c % N, r % N) of pixel
     // (src.x0 + c / N, src.y0 + r / N).
-    let mut radiance = Vec::with_capacity(cols * rows);
-    for r in 0..rows as u32 {
+    let mut radiance = vec![Vec3::ZERO; cols * rows];
+    let (mut rays, mut t_maxes) = (Vec::with_capacity(cols), Vec::with_capacity(cols));
+    for (r, line) in radiance.chunks_mut(cols).enumerate() {
+        let r = r as u32;
+        rays.clear();
+        t_maxes.clear();
         for c in 0..cols as u32 {
             let (sx, sy) = cell_centre(src.x0 + c / n, src.y0 + r / n, c % n, r % n, n);
             let (ray, t_max) = cam.generate_ray(sx, sy);
-            radiance.push(whitted.camera_radiance(&ray, t_max, counts));
+            rays.push(ray);
+            t_maxes.push(t_max);
         }
+        whitted.camera_radiance_many(&rays, &t_maxes, counts, line);
     }
     // Per axis, the weight of each sample column (row) in each pixel column (row) of the tile.
     let axis_weights = |p0: u32, p1: u32, q0: u32, count: usize| -> Vec<f32> {

@@ -195,6 +195,7 @@ proptest! {
         };
         let classic_bvh = Bvh::with_tests(&prims, classic);
         let classic_brute = Brute::with_tests(&prims, classic);
+        let mut traced = Vec::new();
         for (kind, a, b, dir, t_frac) in rays {
             let inside = centre + a * scale;
             let target = centre + b * scale;
@@ -221,6 +222,7 @@ proptest! {
                 _ => f32::INFINITY,
             };
             check_ray(&bvh, &brute, &ray, t_max)?;
+            traced.push((ray, t_max));
             // The classic tests, injected into the BVH: their t can lie outside the primitive's
             // box, so the BVH may cull a nearer classic hit than brute force finds, but every
             // hit it reports is the classic test's own answer for that primitive.
@@ -231,7 +233,62 @@ proptest! {
                 prop_assert!(nearest.is_some_and(|t| t <= h.hit.t), "{:?} vs {:?}", nearest, h);
             }
         }
+        // The same rays traced together (in packets that mix every kind of ray above), and
+        // again from one origin with nearby directions (coherent packets).
+        check_many(&bvh, &brute, &traced)?;
+        let o = centre + 20.0 * scale * Vec3::new(0.3, 0.5, 1.0);
+        let coherent: Vec<(Ray, f32)> = traced
+            .iter()
+            .map(|(r, t)| {
+                let aim = (centre + 0.2 * (r.d * scale) - o).normalize();
+                (Ray::new(o, aim), *t)
+            })
+            .collect();
+        check_many(&bvh, &brute, &coherent)?;
     }
+}
+
+/// `intersect_many` and `occluded_many` give brute force's per-ray answers, bit for bit.
+fn check_many(
+    bvh: &dyn Intersector,
+    brute: &dyn Intersector,
+    traced: &[(Ray, f32)],
+) -> Result<(), TestCaseError> {
+    let rays: Vec<Ray> = traced.iter().map(|(r, _)| *r).collect();
+    let t_max: Vec<f32> = traced.iter().map(|(_, t)| *t).collect();
+    let mut hits = vec![None; rays.len()];
+    let mut blocked = vec![false; rays.len()];
+    bvh.intersect_many(&rays, &t_max, &mut hits);
+    bvh.occluded_many(&rays, &t_max, &mut blocked);
+    for (i, (ray, &t)) in rays.iter().zip(&t_max).enumerate() {
+        let expected = brute.intersect(ray, t);
+        let bits = |h: Option<refray::accel::Hit>| {
+            h.map(|h| {
+                (
+                    h.prim,
+                    h.hit.t.to_bits(),
+                    h.hit.b1.to_bits(),
+                    h.hit.b2.to_bits(),
+                )
+            })
+        };
+        prop_assert_eq!(
+            bits(hits[i]),
+            bits(expected),
+            "packet lane {}, ray {:?}, t_max {}",
+            i,
+            ray,
+            t
+        );
+        prop_assert_eq!(
+            blocked[i],
+            expected.is_some(),
+            "occluded packet lane {}, ray {:?}",
+            i,
+            ray
+        );
+    }
+    Ok(())
 }
 
 /// Many rays through a closed, finely tessellated mesh (shared edges everywhere).
@@ -283,4 +340,18 @@ fn bvh_agrees_with_brute_force_on_a_mesh() {
         );
     }
     assert!(hits > 2_000, "the rays should mostly hit the torus: {hits}");
+    // Packets of rays from one origin through a small patch of the mesh: their lanes meet the
+    // same shared edges and vertices.
+    let mut traced = Vec::new();
+    for _ in 0..4_000 {
+        let o = Vec3::new(rnd(), rnd(), rnd()) * 2.0 + Vec3::Y * 3.0;
+        let target = p(3, 5) + Vec3::new(rnd(), rnd(), rnd()) * 0.05;
+        for _ in 0..8 {
+            let jitter = Vec3::new(rnd(), rnd(), rnd()) * 0.02;
+            let ray = Ray::new(o, (target + jitter - o).normalize());
+            traced.push((ray, f32::INFINITY));
+            traced.push((ray, (target - o).length()));
+        }
+    }
+    check_many(&bvh, &brute, &traced).unwrap();
 }

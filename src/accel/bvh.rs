@@ -107,6 +107,37 @@ fn total(counts: Counts) -> u64 {
 const MAX_SAH_DEPTH: usize = 64;
 /// A bound on the depth of the binary tree (median splits below [`MAX_SAH_DEPTH`] halve the
 /// count, and there are fewer than 2³² primitives).
+mod packet;
+
+/// A packet query, compiled for each SIMD level by [`crate::simd::run`].
+struct Packets<'a, T> {
+    bvh: &'a Bvh<T>,
+    root: ChildRef,
+    rays: &'a [Ray],
+    t_max: &'a [f32],
+    out: PacketOut<'a>,
+}
+
+enum PacketOut<'a> {
+    Hits(&'a mut [Option<Hit>]),
+    Blocked(&'a mut [bool]),
+}
+
+impl<T: PrimitiveTests> crate::simd::Kernel for Packets<'_, T> {
+    #[inline(always)]
+    fn run<const W: usize>(self) {
+        match self.out {
+            PacketOut::Hits(out) => self
+                .bvh
+                .intersect_packets::<W>(self.root, self.rays, self.t_max, out),
+            PacketOut::Blocked(out) => {
+                self.bvh
+                    .occluded_packets::<W>(self.root, self.rays, self.t_max, out);
+            }
+        }
+    }
+}
+
 const MAX_DEPTH: usize = MAX_SAH_DEPTH + 40;
 /// Subtrees with more primitives than this are built in parallel.
 const PARALLEL_MIN_PRIMS: usize = 16 * 1024;
@@ -956,6 +987,46 @@ impl<T: PrimitiveTests> Intersector for Bvh<T> {
         } else {
             self.occluded_with(root, ray, t_max, &mut vec![0; self.stack_needed])
         }
+    }
+
+    fn intersect_many(&self, rays: &[Ray], t_max: &[f32], out: &mut [Option<Hit>]) {
+        let Some(root) = self.root else {
+            out.fill(None);
+            return;
+        };
+        if !T::PACK_TRIANGLES {
+            for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
+                *o = self.intersect(ray, t);
+            }
+            return;
+        }
+        crate::simd::run(Packets {
+            bvh: self,
+            root,
+            rays,
+            t_max,
+            out: PacketOut::Hits(out),
+        });
+    }
+
+    fn occluded_many(&self, rays: &[Ray], t_max: &[f32], out: &mut [bool]) {
+        let Some(root) = self.root else {
+            out.fill(false);
+            return;
+        };
+        if !T::PACK_TRIANGLES {
+            for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
+                *o = self.occluded(ray, t);
+            }
+            return;
+        }
+        crate::simd::run(Packets {
+            bvh: self,
+            root,
+            rays,
+            t_max,
+            out: PacketOut::Blocked(out),
+        });
     }
 
     fn memory_bytes(&self) -> usize {

@@ -34,6 +34,23 @@ pub trait Intersector: Send + Sync {
     /// Whether any primitive is hit with `t` in `(0, t_max)` (shadow rays).
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool;
 
+    /// The nearest hits of several rays, `out[i]` for `rays[i]` with `t` in `(0, t_max[i])`:
+    /// exactly [`Intersector::intersect`]'s answers, which an intersector may find for
+    /// coherent rays together (the BVH traces them in packets).
+    fn intersect_many(&self, rays: &[Ray], t_max: &[f32], out: &mut [Option<Hit>]) {
+        for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
+            *o = self.intersect(ray, t);
+        }
+    }
+
+    /// Whether each of several rays is blocked, `out[i]` for `rays[i]` with `t` in
+    /// `(0, t_max[i])`: exactly [`Intersector::occluded`]'s answers.
+    fn occluded_many(&self, rays: &[Ray], t_max: &[f32], out: &mut [bool]) {
+        for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
+            *o = self.occluded(ray, t);
+        }
+    }
+
     /// The bytes this intersector holds once built: its nodes, its packed or copied primitives
     /// and its lookup tables (not the caller's primitive list, not build-time temporaries).
     fn memory_bytes(&self) -> usize;
