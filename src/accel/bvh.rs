@@ -125,14 +125,15 @@ enum PacketOut<'a> {
 
 impl<T: PrimitiveTests> crate::simd::Kernel for Packets<'_, T> {
     #[inline(always)]
-    fn run<const W: usize>(self) {
+    fn run<const W: usize, S: crate::simd::Lanes<W>>(self) {
         match self.out {
-            PacketOut::Hits(out) => self
-                .bvh
-                .intersect_packets::<W>(self.root, self.rays, self.t_max, out),
+            PacketOut::Hits(out) => {
+                self.bvh
+                    .intersect_packets::<W, S>(self.root, self.rays, self.t_max, out);
+            }
             PacketOut::Blocked(out) => {
                 self.bvh
-                    .occluded_packets::<W>(self.root, self.rays, self.t_max, out);
+                    .occluded_packets::<W, S>(self.root, self.rays, self.t_max, out);
             }
         }
     }

@@ -26,152 +26,157 @@ use crate::accel::packed::Lane;
 use crate::accel::{Hit, PrimitiveTests};
 use crate::ray::{Ray, next_float_up};
 use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, TriRay, Triangle};
+use crate::simd::Lanes;
 
 /// A set of lanes: bit `l` for lane `l`.
 type Mask = u32;
 
-/// Up to `W` rays prepared for the slab and triangle tests, structure of arrays.
-struct Packet<const W: usize> {
+/// Up to `W` rays prepared for the slab and triangle tests, one per lane of `S`.
+struct Packet<const W: usize, S: Lanes<W>> {
     /// The lanes holding a ray.
     all: Mask,
-    o: [[f32; W]; 3],
-    inv_d: [[f32; W]; 3],
-    /// All ones where the reciprocal direction's sign bit is set (the box's max is entered),
-    /// else 0.
-    neg: [[u32; W]; 3],
-    /// The watertight test's axes `[kx, ky, kz]` and shear `[sx, sy, sz]` of each lane.
-    k: [[u8; W]; 3],
-    s: [[f32; W]; 3],
+    o: [S::F; 3],
+    inv_d: [S::F; 3],
+    /// The lanes whose reciprocal direction has its sign bit set (the box's max is entered).
+    neg: [S::M; 3],
+    /// For each of the watertight test's axes `kx`, `ky`, `kz`: the lanes where it is x, and
+    /// those where it is y (else z).
+    k_is_x: [S::M; 3],
+    k_is_y: [S::M; 3],
+    /// The shear `[sx, sy, sz]` of each lane.
+    s: [S::F; 3],
     pre: [TriRay; W],
 }
 
-impl<const W: usize> Packet<W> {
+impl<const W: usize, S: Lanes<W>> Packet<W, S> {
     #[inline(always)]
     fn new(rays: &[Ray]) -> Self {
         debug_assert!(!rays.is_empty() && rays.len() <= W);
         let filler = TriRay::new(glam::Vec3::Z);
-        let mut p = Self {
-            all: (1 << rays.len()) - 1,
-            o: [[0.0; W]; 3],
-            inv_d: [[0.0; W]; 3],
-            neg: [[0; W]; 3],
-            k: [[0; W]; 3],
-            s: [[0.0; W]; 3],
-            pre: [filler; W],
-        };
+        let mut o = [[0.0; W]; 3];
+        let mut inv_d = [[0.0; W]; 3];
+        let mut s = [[0.0; W]; 3];
+        let mut neg = [0; 3];
+        let mut k_is = [[0; 3]; 2];
+        let mut pre = [filler; W];
         for (l, ray) in rays.iter().enumerate() {
             // As `RayBoxes::new` and `TriRay::new`.
             let inv = glam::Vec3::ONE / ray.d;
-            let pre = TriRay::new(ray.d);
-            let (k, s) = (pre.axes(), pre.shear());
+            pre[l] = TriRay::new(ray.d);
+            let (k, sh) = (pre[l].axes(), pre[l].shear());
             for a in 0..3 {
-                p.o[a][l] = ray.o[a];
-                p.inv_d[a][l] = inv[a];
-                p.neg[a][l] = if inv[a].is_sign_negative() {
-                    u32::MAX
-                } else {
-                    0
-                };
-                p.k[a][l] = k[a] as u8;
-                p.s[a][l] = s[a];
+                o[a][l] = ray.o[a];
+                inv_d[a][l] = inv[a];
+                s[a][l] = sh[a];
+                neg[a] |= u32::from(inv[a].is_sign_negative()) << l;
+                k_is[0][a] |= u32::from(k[a] == 0) << l;
+                k_is[1][a] |= u32::from(k[a] == 1) << l;
             }
-            p.pre[l] = pre;
         }
-        p
+        // No closures here or below: a closure is a function of its own, compiled without the
+        // caller's target features.
+        Self {
+            all: (1 << rays.len()) - 1,
+            o: [S::load(&o[0]), S::load(&o[1]), S::load(&o[2])],
+            inv_d: [S::load(&inv_d[0]), S::load(&inv_d[1]), S::load(&inv_d[2])],
+            neg: [S::mask(neg[0]), S::mask(neg[1]), S::mask(neg[2])],
+            k_is_x: [
+                S::mask(k_is[0][0]),
+                S::mask(k_is[0][1]),
+                S::mask(k_is[0][2]),
+            ],
+            k_is_y: [
+                S::mask(k_is[1][0]),
+                S::mask(k_is[1][1]),
+                S::mask(k_is[1][2]),
+            ],
+            s: [S::load(&s[0]), S::load(&s[1]), S::load(&s[2])],
+            pre,
+        }
     }
 
-    /// The lanes of `active` whose ray enters child `c` of `node` at some t in
-    /// `[0, t_best]` by the scalar slab test, and each lane's entry distance.
+    /// The lanes of `active` whose ray enters child `c` of a node with boxes `bounds` at some
+    /// t in `[0, t_best]` by the scalar slab test (`RayBoxes::hits`), and each lane's entry
+    /// distance.
     #[inline(always)]
-    fn enters(
-        &self,
-        bounds: &Bounds,
-        c: usize,
-        t_best: &[f32; W],
-        active: Mask,
-    ) -> (Mask, [f32; W]) {
-        let mut t0 = [0.0f32; W];
-        let mut t1 = [f32::INFINITY; W];
+    fn enters(&self, bounds: &Bounds, c: usize, t_best: S::F, active: Mask) -> (Mask, S::F) {
+        let mut t0 = S::splat(0.0);
+        let mut t1 = S::splat(f32::INFINITY);
         for a in 0..3 {
-            let lo = bounds[0][a][c];
-            let hi = bounds[1][a][c];
-            for l in 0..W {
-                // `(near − o) · (1/d)` and `(far − o) · (1/d)` of the scalar test: both planes'
-                // distances, then the lane's choice between them.
-                let t_lo = (lo - self.o[a][l]) * self.inv_d[a][l];
-                let t_hi = (hi - self.o[a][l]) * self.inv_d[a][l];
-                let neg = self.neg[a][l];
-                let t_in = f32::from_bits((t_hi.to_bits() & neg) | (t_lo.to_bits() & !neg));
-                let t_out = f32::from_bits((t_lo.to_bits() & neg) | (t_hi.to_bits() & !neg));
-                // `max_or_second` and `min_or_second`: NaN leaves t0, t1 unchanged.
-                t0[l] = if t_in > t0[l] { t_in } else { t0[l] };
-                t1[l] = if t_out < t1[l] { t_out } else { t1[l] };
-            }
+            // `(near − o) · (1/d)` and `(far − o) · (1/d)`: both planes' distances, then the
+            // lane's choice between them.
+            let t_lo = S::mul(S::sub(S::splat(bounds[0][a][c]), self.o[a]), self.inv_d[a]);
+            let t_hi = S::mul(S::sub(S::splat(bounds[1][a][c]), self.o[a]), self.inv_d[a]);
+            let t_in = S::select(self.neg[a], t_hi, t_lo);
+            let t_out = S::select(self.neg[a], t_lo, t_hi);
+            // NaN (the ray lies in a slab plane) leaves t0, t1 unchanged.
+            t0 = S::max_or_second(t_in, t0);
+            t1 = S::min_or_second(t_out, t1);
         }
-        let mut bits = [0; W];
-        for l in 0..W {
-            let limit = if t1[l] < t_best[l] { t1[l] } else { t_best[l] } * EXIT_SLACK;
-            bits[l] = Mask::from(t0[l] <= limit) << l;
-        }
-        let m = or_all(bits);
-        (m & active, t0)
+        let limit = S::mul(S::min_or_second(t1, t_best), S::splat(EXIT_SLACK));
+        (S::bits(S::le(t0, limit)) & active, t0)
+    }
+
+    /// Vertex `v` of `tri` relative to each lane's origin, in the lane's axes `(kx, ky, kz)`:
+    /// `(p − o).to_array()[k]` of the scalar test.
+    #[inline(always)]
+    fn rel(&self, tri: &Triangle, v: usize) -> (S::F, S::F, S::F) {
+        let p = tri.p[v];
+        let r = [
+            S::sub(S::splat(p.x), self.o[0]),
+            S::sub(S::splat(p.y), self.o[1]),
+            S::sub(S::splat(p.z), self.o[2]),
+        ];
+        (self.pick(&r, 0), self.pick(&r, 1), self.pick(&r, 2))
+    }
+
+    /// `r[k_j]` per lane.
+    #[inline(always)]
+    fn pick(&self, r: &[S::F; 3], j: usize) -> S::F {
+        S::select(self.k_is_x[j], r[0], S::select(self.k_is_y[j], r[1], r[2]))
     }
 
     /// The lanes of `active` for which the scalar watertight test of `tri` with the lane's
     /// `t_max` may report a hit; it certainly reports none for the others (the rejections of
     /// `packed::LaneValues::candidates`, on the same values).
     #[inline(always)]
-    fn triangle_candidates(&self, tri: &Triangle, t_max: &[f32; W], active: Mask) -> Mask {
-        let p = tri.p.map(|v| v.to_array());
-        let mut bits = [0; W];
-        for l in 0..W {
-            // `(p − o).to_array()[k]` of the scalar test, the axes chosen per lane.
-            let pick = |v: [f32; 3], k: u8| {
-                if k == 0 {
-                    v[0]
-                } else if k == 1 {
-                    v[1]
-                } else {
-                    v[2]
-                }
-            };
-            let rel = |v: usize| {
-                let r = [
-                    p[v][0] - self.o[0][l],
-                    p[v][1] - self.o[1][l],
-                    p[v][2] - self.o[2][l],
-                ];
-                (
-                    pick(r, self.k[0][l]),
-                    pick(r, self.k[1][l]),
-                    pick(r, self.k[2][l]),
-                )
-            };
-            let (a, b, c) = (rel(0), rel(1), rel(2));
-            let (sx, sy, sz) = (self.s[0][l], self.s[1][l], self.s[2][l]);
-            let ax = a.0 - sx * a.2;
-            let ay = a.1 - sy * a.2;
-            let bx = b.0 - sx * b.2;
-            let by = b.1 - sy * b.2;
-            let cx = c.0 - sx * c.2;
-            let cy = c.1 - sy * c.2;
-            let u = cx * by - cy * bx;
-            let v = ax * cy - ay * cx;
-            let w = bx * ay - by * ax;
-            let det = u + v + w;
-            let az = sz * a.2;
-            let bz = sz * b.2;
-            let cz = sz * c.2;
-            let t_scaled = u * az + v * bz + w * cz;
-            let on_edge = u == 0.0 || v == 0.0 || w == 0.0;
-            let mixed = (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0);
-            let t_max_det = t_max[l] * (det * EARLY_T_MAX_SLACK);
-            let beyond_neg = det < 0.0 && (t_scaled >= 0.0 || t_scaled < t_max_det);
-            let beyond_pos = det > 0.0 && (t_scaled <= 0.0 || t_scaled > t_max_det);
-            let reject = (mixed || det == 0.0 || beyond_neg || beyond_pos) && !on_edge;
-            bits[l] = Mask::from(!reject) << l;
-        }
-        or_all(bits) & active
+    fn triangle_candidates(&self, tri: &Triangle, t_max: S::F, active: Mask) -> Mask {
+        let zero = S::splat(0.0);
+        let (a, b, c) = (self.rel(tri, 0), self.rel(tri, 1), self.rel(tri, 2));
+        let [sx, sy, sz] = self.s;
+        let ax = S::sub(a.0, S::mul(sx, a.2));
+        let ay = S::sub(a.1, S::mul(sy, a.2));
+        let bx = S::sub(b.0, S::mul(sx, b.2));
+        let by = S::sub(b.1, S::mul(sy, b.2));
+        let cx = S::sub(c.0, S::mul(sx, c.2));
+        let cy = S::sub(c.1, S::mul(sy, c.2));
+        let u = S::sub(S::mul(cx, by), S::mul(cy, bx));
+        let v = S::sub(S::mul(ax, cy), S::mul(ay, cx));
+        let w = S::sub(S::mul(bx, ay), S::mul(by, ax));
+        let det = S::add(S::add(u, v), w);
+        let az = S::mul(sz, a.2);
+        let bz = S::mul(sz, b.2);
+        let cz = S::mul(sz, c.2);
+        let t_scaled = S::add(S::add(S::mul(u, az), S::mul(v, bz)), S::mul(w, cz));
+        let on_edge = S::or(S::or(S::eq(u, zero), S::eq(v, zero)), S::eq(w, zero));
+        let mixed = S::and(
+            S::or(S::or(S::lt(u, zero), S::lt(v, zero)), S::lt(w, zero)),
+            S::or(S::or(S::gt(u, zero), S::gt(v, zero)), S::gt(w, zero)),
+        );
+        let t_max_det = S::mul(t_max, S::mul(det, S::splat(EARLY_T_MAX_SLACK)));
+        let beyond_neg = S::and(
+            S::lt(det, zero),
+            S::or(S::ge(t_scaled, zero), S::lt(t_scaled, t_max_det)),
+        );
+        let beyond_pos = S::and(
+            S::gt(det, zero),
+            S::or(S::le(t_scaled, zero), S::gt(t_scaled, t_max_det)),
+        );
+        let reject = S::or(
+            S::or(S::or(mixed, S::eq(det, zero)), beyond_neg),
+            beyond_pos,
+        );
+        !S::bits(S::and_not(reject, on_edge)) & active
     }
 }
 
@@ -180,13 +185,13 @@ type Bounds = [[[f32; 4]; 3]; 2];
 
 #[inline(always)]
 fn bounds_of(node: &Node4) -> Bounds {
-    node.bounds.map(|b| b.map(|v| v.to_array()))
-}
-
-/// The union of per-lane bits.
-#[inline(always)]
-fn or_all<const W: usize>(bits: [Mask; W]) -> Mask {
-    bits.iter().fold(0, |a, b| a | b)
+    let mut b = [[[0.0; 4]; 3]; 2];
+    for side in 0..2 {
+        for a in 0..3 {
+            b[side][a] = node.bounds[side][a].to_array();
+        }
+    }
+    b
 }
 
 /// A pending subtree of a closest-hit traversal: the lanes that entered its box, and where.
@@ -207,7 +212,7 @@ fn lanes(mut m: Mask) -> impl Iterator<Item = usize> {
 impl<T: PrimitiveTests> Bvh<T> {
     /// [`Bvh::intersect_packet`] over `rays` in packets of `W`.
     #[inline(always)]
-    pub(super) fn intersect_packets<const W: usize>(
+    pub(super) fn intersect_packets<const W: usize, S: Lanes<W>>(
         &self,
         root: ChildRef,
         rays: &[Ray],
@@ -215,13 +220,13 @@ impl<T: PrimitiveTests> Bvh<T> {
         out: &mut [Option<Hit>],
     ) {
         for ((rays, t_max), out) in rays.chunks(W).zip(t_max.chunks(W)).zip(out.chunks_mut(W)) {
-            self.intersect_packet::<W>(root, rays, t_max, out);
+            self.intersect_packet::<W, S>(root, rays, t_max, out);
         }
     }
 
     /// [`Bvh::occluded_packet`] over `rays` in packets of `W`.
     #[inline(always)]
-    pub(super) fn occluded_packets<const W: usize>(
+    pub(super) fn occluded_packets<const W: usize, S: Lanes<W>>(
         &self,
         root: ChildRef,
         rays: &[Ray],
@@ -229,21 +234,21 @@ impl<T: PrimitiveTests> Bvh<T> {
         out: &mut [bool],
     ) {
         for ((rays, t_max), out) in rays.chunks(W).zip(t_max.chunks(W)).zip(out.chunks_mut(W)) {
-            self.occluded_packet::<W>(root, rays, t_max, out);
+            self.occluded_packet::<W, S>(root, rays, t_max, out);
         }
     }
 
     /// The nearest hits of up to `W` rays, `out[l]` for `rays[l]` with `t` in
     /// `(0, t_max[l])`: the scalar [`crate::accel::Intersector::intersect`]'s answers.
     #[inline(always)]
-    pub(super) fn intersect_packet<const W: usize>(
+    pub(super) fn intersect_packet<const W: usize, S: Lanes<W>>(
         &self,
         root: ChildRef,
         rays: &[Ray],
         t_max: &[f32],
         out: &mut [Option<Hit>],
     ) {
-        let p = Packet::<W>::new(rays);
+        let p = Packet::<W, S>::new(rays);
         let mut best: [Option<Hit>; W] = [None; W];
         // Each lane's best t so far and one ulp above it (triangles are filtered with the
         // latter); t_max while there is no hit.
@@ -262,6 +267,7 @@ impl<T: PrimitiveTests> Bvh<T> {
             if cur & LEAF_BIT == 0 {
                 let node = &self.nodes[cur as usize];
                 let bounds = bounds_of(node);
+                let best_t_v = S::load(&best_t);
                 let base = sp;
                 let mut entered = 0;
                 let mut only = (0, 0);
@@ -269,7 +275,8 @@ impl<T: PrimitiveTests> Bvh<T> {
                     if node.valid & (1 << c) == 0 {
                         continue;
                     }
-                    let (m, t0) = p.enters(&bounds, c, &best_t, cur_mask);
+                    let (m, t0) = p.enters(&bounds, c, best_t_v, cur_mask);
+                    let t0 = S::store(t0);
                     if m == 0 {
                         continue;
                     }
@@ -301,9 +308,10 @@ impl<T: PrimitiveTests> Bvh<T> {
                     for q in lanes(pack_lanes(count, j)) {
                         let id = pack.id(q);
                         let (cand, tri) = match pack.lane(q) {
-                            Lane::Triangle(tri) => {
-                                (p.triangle_candidates(&tri, &best_up, cur_mask), Some(tri))
-                            }
+                            Lane::Triangle(tri) => (
+                                p.triangle_candidates(&tri, S::load(&best_up), cur_mask),
+                                Some(tri),
+                            ),
                             Lane::Other => (cur_mask, None),
                         };
                         for l in lanes(cand) {
@@ -340,11 +348,10 @@ impl<T: PrimitiveTests> Bvh<T> {
                 }
                 sp -= 1;
                 let (r, m, t_enter) = stack[sp];
-                let mut bits = [0; W];
-                for l in 0..W {
-                    bits[l] = Mask::from(t_enter[l] <= best_t[l] * EXIT_SLACK) << l;
-                }
-                let keep = or_all(bits);
+                let keep = S::bits(S::le(
+                    S::load(&t_enter),
+                    S::mul(S::load(&best_t), S::splat(EXIT_SLACK)),
+                ));
                 if m & keep != 0 {
                     (cur, cur_mask) = (r, m & keep);
                     break;
@@ -356,16 +363,17 @@ impl<T: PrimitiveTests> Bvh<T> {
     /// Whether each of up to `W` rays is blocked with `t` in `(0, t_max[l])`: the
     /// scalar [`crate::accel::Intersector::occluded`]'s answers.
     #[inline(always)]
-    pub(super) fn occluded_packet<const W: usize>(
+    pub(super) fn occluded_packet<const W: usize, S: Lanes<W>>(
         &self,
         root: ChildRef,
         rays: &[Ray],
         t_max: &[f32],
         out: &mut [bool],
     ) {
-        let p = Packet::<W>::new(rays);
+        let p = Packet::<W, S>::new(rays);
         let mut limit = [0.0f32; W];
         limit[..rays.len()].copy_from_slice(t_max);
+        let limit_v = S::load(&limit);
         let mut blocked: Mask = 0;
         let (mut small, mut heap) = ([(0, 0); 64], Vec::new());
         let stack: &mut [(ChildRef, Mask)] = if self.stack_needed <= small.len() {
@@ -384,7 +392,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                     if node.valid & (1 << c) == 0 {
                         continue;
                     }
-                    let (m, _) = p.enters(&bounds, c, &limit, cur_mask);
+                    let (m, _) = p.enters(&bounds, c, limit_v, cur_mask);
                     if m == 0 {
                         continue;
                     }
@@ -412,7 +420,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                         let id = pack.id(q);
                         let (cand, tri) = match pack.lane(q) {
                             Lane::Triangle(tri) => {
-                                (p.triangle_candidates(&tri, &limit, open), Some(tri))
+                                (p.triangle_candidates(&tri, limit_v, open), Some(tri))
                             }
                             Lane::Other => (open, None),
                         };

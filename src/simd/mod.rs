@@ -1,8 +1,9 @@
 //! The SIMD level of the packet kernels, chosen at run time.
 //!
-//! The packet traversal (`accel::bvh`) is written once, as loops over `W` lanes of plain
-//! arrays, and compiled once per level with that level's instructions enabled: SSE2 (every
-//! x86-64 CPU) with 8 lanes, AVX2 with 8, AVX-512 with 16. [`run`] calls the build for the best
+//! The packet traversal (`accel::bvh`) is written once, generic over [`Lanes`] (`W` f32 lanes
+//! and their masks), and compiled once per level with that level's instructions enabled and its
+//! implementation of the lanes: SSE2 (every x86-64 CPU) with 8 lanes as two halves, AVX2 with
+//! 8, AVX-512 with 16 (on other CPUs, plain arrays of 8). [`run`] calls the build for the best
 //! level the CPU offers, or the one [`force`] picked (the CLI's `--simd`). Each lane performs
 //! the scalar code's IEEE operations in the scalar code's order, and none of these builds fuses
 //! a multiply and an add (Rust never contracts floating-point operations by itself, whatever
@@ -11,6 +12,12 @@
 #![allow(unsafe_code)]
 
 use std::sync::atomic::{AtomicU8, Ordering};
+
+mod lanes;
+
+#[cfg(target_arch = "x86_64")]
+pub use lanes::{Avx2, Avx512, Sse2};
+pub use lanes::{Lanes, Portable};
 
 /// An instruction set the packet kernels are built for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, clap::ValueEnum, serde::Serialize)]
@@ -120,10 +127,10 @@ pub fn name(level: Level) -> &'static str {
     }
 }
 
-/// Code written for `W` lanes, to be compiled at each level by [`run`]. `run` must be
+/// Code written for `W` lanes of `S`, to be compiled at each level by [`run`]. `run` must be
 /// `#[inline(always)]`, so that it is compiled into each level's build.
 pub trait Kernel {
-    fn run<const W: usize>(self);
+    fn run<const W: usize, S: Lanes<W>>(self);
 }
 
 /// Runs `kernel` with the lanes and instructions of [`current`].
@@ -142,21 +149,24 @@ pub fn run<K: Kernel>(kernel: K) {
 
 #[inline(never)]
 fn run_baseline<K: Kernel>(kernel: K) {
-    kernel.run::<8>();
+    #[cfg(target_arch = "x86_64")]
+    kernel.run::<8, Sse2>();
+    #[cfg(not(target_arch = "x86_64"))]
+    kernel.run::<8, Portable>();
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline(never)]
 unsafe fn run_avx2<K: Kernel>(kernel: K) {
-    kernel.run::<8>();
+    kernel.run::<8, Avx2>();
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
 #[inline(never)]
 unsafe fn run_avx512<K: Kernel>(kernel: K) {
-    kernel.run::<16>();
+    kernel.run::<16, Avx512>();
 }
 
 #[cfg(test)]

@@ -1,0 +1,152 @@
+//! Every SIMD level of the packet traversal gives the same bits: the packet answers at each
+//! level the CPU has equal brute force's per-ray answers, and images rendered at each level are
+//! identical (and identical to tracing one ray at a time). Runs in a process of its own, since
+//! the level is process-wide.
+
+use glam::Vec3;
+use refray::accel::brute::Brute;
+use refray::accel::bvh::Bvh;
+use refray::accel::{self, AccelKind, Hit, Intersector};
+use refray::integrator::{RayCounts, Robust, Whitted};
+use refray::ray::Ray;
+use refray::render::{RenderSettings, render};
+use refray::scene::xml;
+use refray::simd::{self, Level};
+use refray::testing::{Rng, noisy_torus};
+
+fn bits(h: Option<Hit>) -> Option<(u32, u32, u32, u32)> {
+    h.map(|h| {
+        (
+            h.prim,
+            h.hit.t.to_bits(),
+            h.hit.b1.to_bits(),
+            h.hit.b2.to_bits(),
+        )
+    })
+}
+
+/// Coherent packets (camera-like) and incoherent ones through a closed mesh with spheres.
+fn rays(rng: &mut Rng) -> (Vec<Ray>, Vec<f32>) {
+    let (mut rays, mut t_max) = (Vec::new(), Vec::new());
+    for k in 0..3000 {
+        let o = Vec3::new(rng.range_f32(-3.0, 3.0), rng.range_f32(-3.0, 3.0), 3.0);
+        let aim = Vec3::new(rng.range_f32(-1.0, 1.0), rng.range_f32(-0.3, 0.3), 0.0);
+        for _ in 0..16 {
+            let d = if k % 4 == 0 {
+                rng.unit_vector().as_vec3()
+            } else {
+                let j = Vec3::new(rng.range_f32(-0.01, 0.01), rng.range_f32(-0.01, 0.01), 0.0);
+                (aim + j - o).normalize()
+            };
+            rays.push(Ray::new(o, d));
+            t_max.push(if k % 3 == 0 {
+                rng.range_f32(0.5, 5.0)
+            } else {
+                f32::INFINITY
+            });
+        }
+    }
+    (rays, t_max)
+}
+
+#[test]
+fn packets_agree_with_brute_force_at_every_level() {
+    let mut prims = noisy_torus(48, 24);
+    for c in [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.2, 0.0)] {
+        prims.push(refray::shape::Primitive::Sphere(refray::shape::Sphere {
+            center: c,
+            radius: 0.3,
+        }));
+    }
+    let bvh = Bvh::new(&prims);
+    let brute = Brute::new(&prims);
+    let (rays, t_max) = rays(&mut Rng::new(7));
+    let expected: Vec<_> = rays
+        .iter()
+        .zip(&t_max)
+        .map(|(r, &t)| brute.intersect(r, t))
+        .collect();
+    assert!(expected.iter().filter(|h| h.is_some()).count() > rays.len() / 10);
+    for level in Level::available() {
+        simd::force(Some(level)).unwrap();
+        let mut hits = vec![None; rays.len()];
+        let mut blocked = vec![false; rays.len()];
+        bvh.intersect_many(&rays, &t_max, &mut hits);
+        bvh.occluded_many(&rays, &t_max, &mut blocked);
+        for (i, e) in expected.iter().enumerate() {
+            assert_eq!(bits(hits[i]), bits(*e), "{level:?}: ray {:?}", rays[i]);
+            assert_eq!(
+                blocked[i],
+                e.is_some(),
+                "{level:?}: occluded, ray {:?}",
+                rays[i]
+            );
+        }
+    }
+    simd::force(None).unwrap();
+}
+
+#[test]
+fn images_are_identical_at_every_level() {
+    for name in [
+        "seed-room",
+        "glass-torus",
+        "mitchell-film-glass",
+        "plastic-spheres",
+    ] {
+        let path = format!("{}/scenes/{name}.xml", env!("CARGO_MANIFEST_DIR"));
+        let defines = [
+            ("width".to_string(), "72".to_string()),
+            ("height".to_string(), "48".to_string()),
+        ];
+        let scene = xml::load_file(std::path::Path::new(&path), &defines).unwrap();
+        let bvh = accel::build(AccelKind::Bvh, &scene.primitives).unwrap();
+        let settings = RenderSettings {
+            samples_per_axis: 2,
+            threads: Some(2),
+            progress: false,
+            window: None,
+        };
+        // One camera ray at a time: no packets at all.
+        let whitted = Whitted::new(&scene, bvh.as_ref(), Robust);
+        let mut counts = RayCounts::default();
+        let single: Vec<Vec3> = (0..16)
+            .map(|k| {
+                let (ray, t_max) = scene.camera.generate_ray(3.5 + k as f32, 20.25);
+                whitted.camera_radiance(&ray, t_max, &mut counts)
+            })
+            .collect();
+        let mut reference = None;
+        for level in Level::available() {
+            simd::force(Some(level)).unwrap();
+            let (image, _) = render(&scene, bvh.as_ref(), &settings).unwrap();
+            let px: Vec<u32> = image
+                .pixels
+                .iter()
+                .flat_map(|p| p.to_array())
+                .map(f32::to_bits)
+                .collect();
+            match &reference {
+                None => reference = Some(px),
+                Some(r) => assert!(
+                    r == &px,
+                    "{name}: {level:?} differs from {:?}",
+                    Level::available()[0]
+                ),
+            }
+            let (rays, t_max): (Vec<Ray>, Vec<f32>) = (0..16)
+                .map(|k| scene.camera.generate_ray(3.5 + k as f32, 20.25))
+                .unzip();
+            let mut out = vec![Vec3::ZERO; 16];
+            whitted.camera_radiance_many(&rays, &t_max, &mut counts, &mut out);
+            for (a, b) in out.iter().zip(&single) {
+                assert_eq!(
+                    a.to_array().map(f32::to_bits),
+                    b.to_array().map(f32::to_bits),
+                    "{name} {level:?}"
+                );
+            }
+        }
+        simd::force(None).unwrap();
+    }
+}
