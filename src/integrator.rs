@@ -22,7 +22,7 @@ use glam::Vec3;
 
 use crate::accel::Hit;
 use crate::accel::Intersector;
-use crate::bsdf::{Bsdf, Scatter, SpecularLobe, diffuse_eval, diffuse_parts_eval};
+use crate::bsdf::{Bsdf, MAX_LOBES, Scatter, SpecularLobe, diffuse_eval, diffuse_parts_eval};
 use crate::fresnel::{Exact, FresnelModel};
 use crate::light::{Arriving, LightModel, ShadowEnd};
 use crate::ray::{Ray, offset_ray_origin};
@@ -177,10 +177,16 @@ impl<'a, P: Policy> Whitted<'a, P> {
     }
 
     /// [`Whitted::camera_radiance`] of each of `rays` (with `t_max[i]`) into `out[i]`, the same
-    /// values bit for bit: the camera rays of a batch, and the shadow rays from their hits
-    /// towards each light, are traced together ([`Intersector::intersect_many`],
-    /// [`Intersector::occluded_many`]); specular paths go on one ray at a time. Each pixel value
-    /// is the sum of the same terms in the same order as one ray at a time.
+    /// values bit for bit, with the rays of each bounce traced together.
+    ///
+    /// The camera rays are taken [`BATCH`] at a time, and their path trees breadth first: all
+    /// rays of one bounce are traced together ([`Intersector::intersect_many`]), then the
+    /// shadow rays from all their hits, one light's side by side
+    /// ([`Intersector::occluded_many`]), then the next bounce's rays. Each vertex's radiance
+    /// is then assembled bottom up from the same terms, in the same order (lights in order,
+    /// then lobes in order), as one ray at a time sums them. A bounce with more than
+    /// [`MAX_WAVE`] rays has the rest traced one path at a time, so the memory stays bounded
+    /// however the paths split.
     pub fn camera_radiance_many(
         &self,
         rays: &[Ray],
@@ -188,76 +194,163 @@ impl<'a, P: Policy> Whitted<'a, P> {
         counts: &mut RayCounts,
         out: &mut [Vec3],
     ) {
-        let mut batch = Batch::default();
+        let mut tree = Tree::default();
         for ((rays, t_max), out) in rays
             .chunks(BATCH)
             .zip(t_max.chunks(BATCH))
             .zip(out.chunks_mut(BATCH))
         {
-            self.camera_batch(rays, t_max, counts, out, &mut batch);
+            counts.camera += rays.len() as u64;
+            tree.start(rays, t_max);
+            self.trace_tree(&mut tree, counts);
+            for (o, v) in out.iter_mut().zip(&tree.vertices) {
+                *o = v.value;
+            }
         }
     }
 
-    fn camera_batch(
+    /// Traces `tree` from its first wave to its last, then sums its vertices bottom up.
+    fn trace_tree(&self, tree: &mut Tree, counts: &mut RayCounts) {
+        let mut wave = 0..tree.vertices.len();
+        let mut depth = 0;
+        while !wave.is_empty() {
+            self.trace_wave(tree, wave.clone(), depth, counts);
+            let next = wave.end..tree.vertices.len();
+            wave = next;
+            depth += 1;
+        }
+        // Bottom up: every child lies after its parent.
+        for i in (0..tree.vertices.len()).rev() {
+            let v = &tree.vertices[i];
+            if let Some((first, weights, base)) = v.children {
+                let mut l = base;
+                for (k, w) in weights.iter().enumerate() {
+                    if let Some(w) = w {
+                        l += *w * tree.vertices[first + k].value;
+                    }
+                }
+                tree.vertices[i].value = l;
+            }
+        }
+    }
+
+    /// One bounce: the vertices `wave` of `tree` (rays after `depth` bounces) get their hits,
+    /// their direct light, and their children in the next wave.
+    fn trace_wave(
         &self,
-        rays: &[Ray],
-        t_max: &[f32],
+        tree: &mut Tree,
+        wave: std::ops::Range<usize>,
+        depth: u32,
         counts: &mut RayCounts,
-        out: &mut [Vec3],
-        batch: &mut Batch,
     ) {
-        let n = rays.len();
-        counts.camera += n as u64;
-        let mut hits = [None; BATCH];
-        self.accel.intersect_many(rays, t_max, &mut hits[..n]);
-        // Every hit's interaction, what its BSDF does, and its lights' terms (light-major, so
-        // that one light's shadow rays are traced side by side).
-        batch.clear(self.scene.lights.len());
-        let mut shaded: [Option<(Interaction, Scatter)>; BATCH] = [None; BATCH];
-        for (lane, (ray, hit)) in rays.iter().zip(&hits[..n]).enumerate() {
-            let Some(hit) = hit else {
-                out[lane] = self.scene.background.radiance(ray.d);
+        tree.rays.clear();
+        tree.t_max.clear();
+        tree.index.clear();
+        for i in wave.clone() {
+            let v = &tree.vertices[i];
+            if !v.done {
+                tree.rays.push(v.ray);
+                tree.t_max.push(v.t_max);
+                tree.index.push(i);
+            }
+        }
+        tree.hits.clear();
+        tree.hits.resize(tree.rays.len(), None);
+        self.accel
+            .intersect_many(&tree.rays, &tree.t_max, &mut tree.hits);
+        tree.lights.clear(self.scene.lights.len());
+        tree.shaded.clear();
+        for (slot, &i) in tree.index.iter().enumerate() {
+            let ray = tree.vertices[i].ray;
+            let Some(hit) = &tree.hits[slot] else {
+                tree.vertices[i].value = self.scene.background.radiance(ray.d);
+                tree.shaded.push(None);
                 continue;
             };
-            let (it, scatter) = self.shade(ray, hit);
+            let (it, scatter) = self.shade(&ray, hit);
+            let batch = &mut tree.lights;
             match &scatter {
-                Scatter::Diffuse { reflectance, n } => {
-                    self.light_terms(
-                        &it,
-                        |wi| diffuse_eval(*reflectance, *n, wi),
-                        |k, t| {
-                            batch.push(k, lane, t);
-                        },
-                    );
-                }
-                Scatter::Mixed { diffuse, .. } => {
-                    self.light_terms(
-                        &it,
-                        |wi| diffuse_parts_eval(diffuse, wi, self.policy.fresnel()),
-                        |k, t| batch.push(k, lane, t),
-                    );
-                }
+                Scatter::Diffuse { reflectance, n } => self.light_terms(
+                    &it,
+                    |wi| diffuse_eval(*reflectance, *n, wi),
+                    |k, t| batch.push(k, i, t),
+                ),
+                Scatter::Mixed { diffuse, .. } => self.light_terms(
+                    &it,
+                    |wi| diffuse_parts_eval(diffuse, wi, self.policy.fresnel()),
+                    |k, t| batch.push(k, i, t),
+                ),
                 Scatter::Black | Scatter::Specular { .. } => {}
             }
-            shaded[lane] = Some((it, scatter));
+            tree.shaded.push(Some((it, scatter)));
         }
-        // One light's shadow rays side by side, lights in order: each lane's terms are then
+        // One light's shadow rays side by side, lights in order: each vertex's terms are then
         // summed in light order, as one ray at a time sums them.
+        let batch = &mut tree.lights;
         batch.flatten();
         counts.shadow += batch.rays.len() as u64;
         self.accel
             .occluded_many(&batch.rays, &batch.t_max, &mut batch.blocked);
-        let mut direct = [Vec3::ZERO; BATCH];
-        for (&(lane, l), &blocked) in batch.terms.iter().zip(&batch.blocked) {
+        for i in wave.clone() {
+            tree.vertices[i].direct = Vec3::ZERO;
+        }
+        for (&(i, l), &blocked) in batch.terms.iter().zip(&batch.blocked) {
             if !blocked {
-                direct[lane] += l;
+                tree.vertices[i].direct += l;
             }
         }
-        for (lane, slot) in shaded[..n].iter().enumerate() {
-            let Some((it, scatter)) = slot else {
+        for slot in 0..tree.index.len() {
+            let i = tree.index[slot];
+            let Some((it, scatter)) = tree.shaded[slot] else {
                 continue;
             };
-            out[lane] = self.finish(it, scatter, direct[lane], 0, counts);
+            let direct = tree.vertices[i].direct;
+            // As `finish`, with the lobes' radiance left to the next wave.
+            let (lobes, base) = match &scatter {
+                Scatter::Black => {
+                    tree.vertices[i].value = Vec3::ZERO;
+                    continue;
+                }
+                Scatter::Diffuse { .. } => {
+                    tree.vertices[i].value = direct;
+                    continue;
+                }
+                Scatter::Specular { lobes } => {
+                    if depth >= self.max_depth || counts.total() >= self.ray_cap {
+                        tree.vertices[i].value = Vec3::ZERO;
+                        continue;
+                    }
+                    (&lobes[..], Vec3::ZERO)
+                }
+                Scatter::Mixed { lobes, .. } => {
+                    if depth >= self.scene.max_depth {
+                        tree.vertices[i].value = direct;
+                        continue;
+                    }
+                    (&lobes[..], direct)
+                }
+            };
+            let first = tree.vertices.len();
+            let mut weights = [None; MAX_CHILDREN];
+            for (k, lobe) in lobes
+                .iter()
+                .flatten()
+                .filter(|lobe| lobe.weight != Vec3::ZERO)
+                .enumerate()
+            {
+                let o = self.policy.spawn_origin(&it, lobe.wi);
+                let next = Ray::new(o, lobe.wi);
+                counts.specular += 1;
+                let mut child = Vertex::new(next, f32::INFINITY);
+                if tree.vertices.len() - wave.end >= MAX_WAVE {
+                    // The next wave is full: this path goes on one ray at a time.
+                    child.value = self.radiance(&next, f32::INFINITY, depth + 1, counts);
+                    child.done = true;
+                }
+                weights[k] = Some(lobe.weight);
+                tree.vertices.push(child);
+            }
+            tree.vertices[i].children = Some((first, weights, base));
         }
     }
 
@@ -396,8 +489,12 @@ impl<'a, P: Policy> Whitted<'a, P> {
     }
 }
 
-/// Camera rays traced together by [`Whitted::camera_radiance_many`].
+/// Camera rays whose path trees are traced together by [`Whitted::camera_radiance_many`].
 const BATCH: usize = 16;
+/// The most rays of one bounce traced together; the paths past it go on one ray at a time.
+const MAX_WAVE: usize = 1024;
+/// The most specular lobes a BSDF has.
+const MAX_CHILDREN: usize = if MAX_LOBES > 2 { MAX_LOBES } else { 2 };
 
 /// A light's contribution at a hit, added if its shadow ray is not blocked.
 #[derive(Clone, Copy, Debug)]
@@ -407,12 +504,62 @@ struct Term {
     t_max: f32,
 }
 
+/// A vertex of a path tree: the ray that reaches it, and, once traced, its radiance.
+#[derive(Clone, Copy, Debug)]
+struct Vertex {
+    ray: Ray,
+    t_max: f32,
+    /// The radiance arriving along `ray` (the background, a surface's direct light, or, once
+    /// the children are summed, everything).
+    value: Vec3,
+    /// The unblocked light terms at the hit, summed in light order.
+    direct: Vec3,
+    /// Traced already (one ray at a time), not by a wave.
+    done: bool,
+    /// The children (first index, the weight of each, in lobe order) and the sum they add to.
+    children: Option<(usize, [Option<Vec3>; MAX_CHILDREN], Vec3)>,
+}
+
+impl Vertex {
+    fn new(ray: Ray, t_max: f32) -> Self {
+        Self {
+            ray,
+            t_max,
+            value: Vec3::ZERO,
+            direct: Vec3::ZERO,
+            done: false,
+            children: None,
+        }
+    }
+}
+
+/// The path trees of one batch of camera rays, breadth first: every child after its parent,
+/// each bounce's vertices side by side (a wave); and the buffers a wave reuses.
+#[derive(Debug, Default)]
+struct Tree {
+    vertices: Vec<Vertex>,
+    rays: Vec<Ray>,
+    t_max: Vec<f32>,
+    index: Vec<usize>,
+    hits: Vec<Option<Hit>>,
+    shaded: Vec<Option<(Interaction, Scatter)>>,
+    lights: Batch,
+}
+
+impl Tree {
+    fn start(&mut self, rays: &[Ray], t_max: &[f32]) {
+        self.vertices.clear();
+        self.vertices
+            .extend(rays.iter().zip(t_max).map(|(r, &t)| Vertex::new(*r, t)));
+    }
+}
+
 /// The light terms of a batch's hits and their shadow rays.
 #[derive(Debug, Default)]
 struct Batch {
-    /// Per light, `(lane, term)` in lane order.
+    /// Per light, `(vertex, term)` in vertex order.
     by_light: Vec<Vec<(usize, Term)>>,
-    /// All of them, light by light: each term's lane and value, and its shadow ray.
+    /// All of them, light by light: each term's vertex and value, and its shadow ray.
     terms: Vec<(usize, Vec3)>,
     rays: Vec<Ray>,
     t_max: Vec<f32>,
@@ -428,8 +575,8 @@ impl Batch {
     }
 
     #[inline(always)]
-    fn push(&mut self, light: usize, lane: usize, term: Term) {
-        self.by_light[light].push((lane, term));
+    fn push(&mut self, light: usize, vertex: usize, term: Term) {
+        self.by_light[light].push((vertex, term));
     }
 
     /// Lays the terms out light by light, with room for the shadow rays' answers.
