@@ -187,14 +187,17 @@ impl<'a, P: Policy> Whitted<'a, P> {
     /// then lobes in order), as one ray at a time sums them. A bounce with more than
     /// [`MAX_WAVE`] rays has the rest traced one path at a time, so the memory stays bounded
     /// however the paths split.
+    ///
+    /// `tree` holds the buffers, kept by the caller from call to call so that they are
+    /// allocated once.
     pub fn camera_radiance_many(
         &self,
         rays: &[Ray],
         t_max: &[f32],
         counts: &mut RayCounts,
         out: &mut [Vec3],
+        tree: &mut PathTrees,
     ) {
-        let mut tree = Tree::default();
         for ((rays, t_max), out) in rays
             .chunks(BATCH)
             .zip(t_max.chunks(BATCH))
@@ -202,7 +205,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
         {
             counts.camera += rays.len() as u64;
             tree.start(rays, t_max);
-            self.trace_tree(&mut tree, counts);
+            self.trace_tree(tree, counts);
             for (o, v) in out.iter_mut().zip(&tree.vertices) {
                 *o = v.value;
             }
@@ -210,7 +213,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
     }
 
     /// Traces `tree` from its first wave to its last, then sums its vertices bottom up.
-    fn trace_tree(&self, tree: &mut Tree, counts: &mut RayCounts) {
+    fn trace_tree(&self, tree: &mut PathTrees, counts: &mut RayCounts) {
         let mut wave = 0..tree.vertices.len();
         let mut depth = 0;
         while !wave.is_empty() {
@@ -219,15 +222,15 @@ impl<'a, P: Policy> Whitted<'a, P> {
             wave = next;
             depth += 1;
         }
-        // Bottom up: every child lies after its parent.
+        // Bottom up: every child lies after its parent. A vertex's value is its direct light
+        // (zero unless diffuse or mixed, as `finish` starts a specular sum), plus each child's
+        // weight times its value, in lobe order.
         for i in (0..tree.vertices.len()).rev() {
-            let v = &tree.vertices[i];
-            if let Some((first, weights, base)) = v.children {
-                let mut l = base;
-                for (k, w) in weights.iter().enumerate() {
-                    if let Some(w) = w {
-                        l += *w * tree.vertices[first + k].value;
-                    }
+            let v = tree.vertices[i];
+            if v.children > 0 {
+                let mut l = v.value;
+                for k in 0..usize::from(v.children) {
+                    l += v.weights[k] * tree.vertices[v.first as usize + k].value;
                 }
                 tree.vertices[i].value = l;
             }
@@ -238,7 +241,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
     /// their direct light, and their children in the next wave.
     fn trace_wave(
         &self,
-        tree: &mut Tree,
+        tree: &mut PathTrees,
         wave: std::ops::Range<usize>,
         depth: u32,
         counts: &mut RayCounts,
@@ -259,98 +262,76 @@ impl<'a, P: Policy> Whitted<'a, P> {
         self.accel
             .intersect_many(&tree.rays, &tree.t_max, &mut tree.hits);
         tree.lights.clear(self.scene.lights.len());
-        tree.shaded.clear();
         for (slot, &i) in tree.index.iter().enumerate() {
             let ray = tree.vertices[i].ray;
             let Some(hit) = &tree.hits[slot] else {
                 tree.vertices[i].value = self.scene.background.radiance(ray.d);
-                tree.shaded.push(None);
                 continue;
             };
             let (it, scatter) = self.shade(&ray, hit);
             let batch = &mut tree.lights;
-            match &scatter {
-                Scatter::Diffuse { reflectance, n } => self.light_terms(
-                    &it,
-                    |wi| diffuse_eval(*reflectance, *n, wi),
-                    |k, t| batch.push(k, i, t),
-                ),
-                Scatter::Mixed { diffuse, .. } => self.light_terms(
-                    &it,
-                    |wi| diffuse_parts_eval(diffuse, wi, self.policy.fresnel()),
-                    |k, t| batch.push(k, i, t),
-                ),
-                Scatter::Black | Scatter::Specular { .. } => {}
+            // As `radiance` and `finish`, with the shadow rays and the lobes' radiance left to
+            // be traced with the rest of the wave and the next.
+            let lobes = match &scatter {
+                Scatter::Black => None,
+                Scatter::Diffuse { reflectance, n } => {
+                    self.light_terms(
+                        &it,
+                        |wi| diffuse_eval(*reflectance, *n, wi),
+                        |k, t| batch.push(k, i, t),
+                    );
+                    None
+                }
+                Scatter::Specular { lobes } => {
+                    (depth < self.max_depth && counts.total() < self.ray_cap).then_some(&lobes[..])
+                }
+                Scatter::Mixed { diffuse, lobes } => {
+                    self.light_terms(
+                        &it,
+                        |wi| diffuse_parts_eval(diffuse, wi, self.policy.fresnel()),
+                        |k, t| batch.push(k, i, t),
+                    );
+                    (depth < self.scene.max_depth).then_some(&lobes[..])
+                }
+            };
+            let Some(lobes) = lobes else {
+                continue;
+            };
+            let first = tree.vertices.len();
+            let mut children = 0;
+            for lobe in lobes.iter().flatten() {
+                if lobe.weight == Vec3::ZERO {
+                    continue;
+                }
+                let o = self.policy.spawn_origin(&it, lobe.wi);
+                let next = Ray::new(o, lobe.wi);
+                counts.specular += 1;
+                let mut child = Vertex::new(next, f32::INFINITY);
+                if first + children - wave.end >= MAX_WAVE {
+                    // The next wave is full: this path goes on one ray at a time.
+                    child.value = self.radiance(&next, f32::INFINITY, depth + 1, counts);
+                    child.done = true;
+                }
+                tree.vertices[i].weights[children] = lobe.weight;
+                tree.vertices.push(child);
+                children += 1;
             }
-            tree.shaded.push(Some((it, scatter)));
+            let v = &mut tree.vertices[i];
+            v.first = first as u32;
+            v.children = children as u8;
         }
         // One light's shadow rays side by side, lights in order: each vertex's terms are then
-        // summed in light order, as one ray at a time sums them.
+        // summed in light order, as one ray at a time sums them (from zero: a vertex's value
+        // is still zero here unless its ray escaped).
         let batch = &mut tree.lights;
         batch.flatten();
         counts.shadow += batch.rays.len() as u64;
         self.accel
             .occluded_many(&batch.rays, &batch.t_max, &mut batch.blocked);
-        for i in wave.clone() {
-            tree.vertices[i].direct = Vec3::ZERO;
-        }
         for (&(i, l), &blocked) in batch.terms.iter().zip(&batch.blocked) {
             if !blocked {
-                tree.vertices[i].direct += l;
+                tree.vertices[i].value += l;
             }
-        }
-        for slot in 0..tree.index.len() {
-            let i = tree.index[slot];
-            let Some((it, scatter)) = tree.shaded[slot] else {
-                continue;
-            };
-            let direct = tree.vertices[i].direct;
-            // As `finish`, with the lobes' radiance left to the next wave.
-            let (lobes, base) = match &scatter {
-                Scatter::Black => {
-                    tree.vertices[i].value = Vec3::ZERO;
-                    continue;
-                }
-                Scatter::Diffuse { .. } => {
-                    tree.vertices[i].value = direct;
-                    continue;
-                }
-                Scatter::Specular { lobes } => {
-                    if depth >= self.max_depth || counts.total() >= self.ray_cap {
-                        tree.vertices[i].value = Vec3::ZERO;
-                        continue;
-                    }
-                    (&lobes[..], Vec3::ZERO)
-                }
-                Scatter::Mixed { lobes, .. } => {
-                    if depth >= self.scene.max_depth {
-                        tree.vertices[i].value = direct;
-                        continue;
-                    }
-                    (&lobes[..], direct)
-                }
-            };
-            let first = tree.vertices.len();
-            let mut weights = [None; MAX_CHILDREN];
-            for (k, lobe) in lobes
-                .iter()
-                .flatten()
-                .filter(|lobe| lobe.weight != Vec3::ZERO)
-                .enumerate()
-            {
-                let o = self.policy.spawn_origin(&it, lobe.wi);
-                let next = Ray::new(o, lobe.wi);
-                counts.specular += 1;
-                let mut child = Vertex::new(next, f32::INFINITY);
-                if tree.vertices.len() - wave.end >= MAX_WAVE {
-                    // The next wave is full: this path goes on one ray at a time.
-                    child.value = self.radiance(&next, f32::INFINITY, depth + 1, counts);
-                    child.done = true;
-                }
-                weights[k] = Some(lobe.weight);
-                tree.vertices.push(child);
-            }
-            tree.vertices[i].children = Some((first, weights, base));
         }
     }
 
@@ -509,15 +490,15 @@ struct Term {
 struct Vertex {
     ray: Ray,
     t_max: f32,
-    /// The radiance arriving along `ray` (the background, a surface's direct light, or, once
-    /// the children are summed, everything).
+    /// The radiance arriving along `ray`: the background, or a surface's direct light, then,
+    /// once the children are summed, everything.
     value: Vec3,
-    /// The unblocked light terms at the hit, summed in light order.
-    direct: Vec3,
     /// Traced already (one ray at a time), not by a wave.
     done: bool,
-    /// The children (first index, the weight of each, in lobe order) and the sum they add to.
-    children: Option<(usize, [Option<Vec3>; MAX_CHILDREN], Vec3)>,
+    /// The children: `children` of them from index `first`, child k with weight `weights[k]`.
+    children: u8,
+    first: u32,
+    weights: [Vec3; MAX_CHILDREN],
 }
 
 impl Vertex {
@@ -526,27 +507,28 @@ impl Vertex {
             ray,
             t_max,
             value: Vec3::ZERO,
-            direct: Vec3::ZERO,
             done: false,
-            children: None,
+            children: 0,
+            first: 0,
+            weights: [Vec3::ZERO; MAX_CHILDREN],
         }
     }
 }
 
 /// The path trees of one batch of camera rays, breadth first: every child after its parent,
-/// each bounce's vertices side by side (a wave); and the buffers a wave reuses.
+/// each bounce's vertices side by side (a wave); and the buffers a wave reuses. Kept from call
+/// to call of [`Whitted::camera_radiance_many`].
 #[derive(Debug, Default)]
-struct Tree {
+pub struct PathTrees {
     vertices: Vec<Vertex>,
     rays: Vec<Ray>,
     t_max: Vec<f32>,
     index: Vec<usize>,
     hits: Vec<Option<Hit>>,
-    shaded: Vec<Option<(Interaction, Scatter)>>,
     lights: Batch,
 }
 
-impl Tree {
+impl PathTrees {
     fn start(&mut self, rays: &[Ray], t_max: &[f32]) {
         self.vertices.clear();
         self.vertices

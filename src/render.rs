@@ -22,7 +22,7 @@ use rayon::prelude::*;
 use crate::accel::Intersector;
 use crate::budget::{self, WorkEstimate};
 use crate::filter::Filter;
-use crate::integrator::{Policy, RayCounts, Robust, Whitted};
+use crate::integrator::{PathTrees, Policy, RayCounts, Robust, Whitted};
 use crate::limits;
 use crate::ray::Ray;
 use crate::scene::Scene;
@@ -311,6 +311,7 @@ struct RowBuffers {
     t_max: Vec<f32>,
     radiance: Vec<Vec3>,
     sums: Vec<glam::DVec3>,
+    trees: PathTrees,
 }
 
 /// Appends to `out` the box-filtered pixels `xs` of row `y`: each the mean radiance of its N×N
@@ -345,7 +346,13 @@ fn pixel_row<P: Policy>(
         }
         buf.radiance.clear();
         buf.radiance.resize(s1 - s0, Vec3::ZERO);
-        whitted.camera_radiance_many(&buf.rays, &buf.t_max, counts, &mut buf.radiance);
+        whitted.camera_radiance_many(
+            &buf.rays,
+            &buf.t_max,
+            counts,
+            &mut buf.radiance,
+            &mut buf.trees,
+        );
         for (s, l) in (s0..s1).zip(&buf.radiance) {
             buf.sums[s / per_pixel] += l.as_dvec3();
         }
@@ -391,6 +398,7 @@ fn filtered_tile<P: Policy>(
     // (src.x0 + c / N, src.y0 + r / N).
     let mut radiance = vec![Vec3::ZERO; cols * rows];
     let (mut rays, mut t_maxes) = (Vec::with_capacity(cols), Vec::with_capacity(cols));
+    let mut trees = PathTrees::default();
     for (r, line) in radiance.chunks_mut(cols).enumerate() {
         let r = r as u32;
         rays.clear();
@@ -401,7 +409,7 @@ fn filtered_tile<P: Policy>(
             rays.push(ray);
             t_maxes.push(t_max);
         }
-        whitted.camera_radiance_many(&rays, &t_maxes, counts, line);
+        whitted.camera_radiance_many(&rays, &t_maxes, counts, line, &mut trees);
     }
     // Per axis, the weight of each sample column (row) in each pixel column (row) of the tile.
     let axis_weights = |p0: u32, p1: u32, q0: u32, count: usize| -> Vec<f32> {

@@ -138,7 +138,13 @@ fn images_are_identical_at_every_level() {
                 .map(|k| scene.camera.generate_ray(3.5 + k as f32, 20.25))
                 .unzip();
             let mut out = vec![Vec3::ZERO; 16];
-            whitted.camera_radiance_many(&rays, &t_max, &mut counts, &mut out);
+            whitted.camera_radiance_many(
+                &rays,
+                &t_max,
+                &mut counts,
+                &mut out,
+                &mut Default::default(),
+            );
             for (a, b) in out.iter().zip(&single) {
                 assert_eq!(
                     a.to_array().map(f32::to_bits),
