@@ -227,6 +227,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
             max_depth: scene.max_depth,
             accel: serde_json::to_value(job.accel)?,
             threads: stats.threads,
+            simd: Some(crate::simd::current()),
             methods: serde_json::to_value(job.methods)?,
             defines: job
                 .defines

@@ -67,6 +67,9 @@ pub struct SidecarSettings {
     /// their modules, which change them independently of this file's schema.
     pub accel: serde_json::Value,
     pub threads: usize,
+    /// The SIMD level of the packet traversal (the image is the same at every level).
+    #[serde(default)]
+    pub simd: Option<crate::simd::Level>,
     pub methods: serde_json::Value,
     /// `-D name=value` overrides, as given.
     pub defines: Vec<String>,

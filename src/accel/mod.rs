@@ -1,6 +1,6 @@
 //! Ray–scene intersection behind one small trait, with interchangeable implementations:
 //! a brute-force reference loop ([`brute`]), a native BVH ([`bvh`]) and, behind the `embree`
-//! feature, Embree 3 (`embree`, the crate's only `unsafe` code). The native intersectors run the
+//! feature, Embree 3 (`embree`, with `crate::simd` the only `unsafe` code). The native intersectors run the
 //! primitive tests they are built with ([`PrimitiveTests`]); Embree runs its own triangle test
 //! and refray's robust sphere test.
 //!

@@ -20,7 +20,18 @@ pub use lanes::{Avx2, Avx512, Sse2};
 pub use lanes::{Lanes, Portable};
 
 /// An instruction set the packet kernels are built for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, clap::ValueEnum, serde::Serialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    PartialOrd,
+    Ord,
+    clap::ValueEnum,
+    serde::Serialize,
+    serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Level {
     /// SSE2 (the x86-64 baseline; on other CPUs, the portable build): 8 lanes.

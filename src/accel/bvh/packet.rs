@@ -21,6 +21,10 @@
 //! node some other lane enters, and its decisions there are still exact, so divergent packets
 //! cost time, never a different answer.
 
+// Index loops throughout: they compile to the same code at every level, with nothing out of
+// line.
+#![allow(clippy::needless_range_loop)]
+
 use super::{Bvh, ChildRef, EXIT_SLACK, LEAF_BIT, Node4, leaf_parts, pack_lanes};
 use crate::accel::packed::Lane;
 use crate::accel::{Hit, PrimitiveTests};
