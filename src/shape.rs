@@ -280,6 +280,21 @@ impl TriRay {
         }
     }
 
+    /// The constants from their parts, as [`TriRay::new`] makes them (for callers that found
+    /// them lane by lane, with the same operations).
+    #[inline(always)]
+    #[must_use]
+    pub(crate) fn from_parts(k: [usize; 3], s: [f32; 3]) -> Self {
+        Self {
+            kx: k[0],
+            ky: k[1],
+            kz: k[2],
+            sx: s[0],
+            sy: s[1],
+            sz: s[2],
+        }
+    }
+
     /// The axes `[kx, ky, kz]`: `kz` is the direction's largest component.
     #[inline]
     #[must_use]

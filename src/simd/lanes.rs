@@ -18,6 +18,9 @@ pub trait Lanes<const W: usize>: Copy {
     fn add(a: Self::F, b: Self::F) -> Self::F;
     fn sub(a: Self::F, b: Self::F) -> Self::F;
     fn mul(a: Self::F, b: Self::F) -> Self::F;
+    fn div(a: Self::F, b: Self::F) -> Self::F;
+    /// `|a|`: the sign bit cleared.
+    fn abs(a: Self::F) -> Self::F;
     fn max_or_second(a: Self::F, b: Self::F) -> Self::F;
     fn min_or_second(a: Self::F, b: Self::F) -> Self::F;
     fn lt(a: Self::F, b: Self::F) -> Self::M;
@@ -33,6 +36,8 @@ pub trait Lanes<const W: usize>: Copy {
     fn select(m: Self::M, a: Self::F, b: Self::F) -> Self::F;
     /// Bit `l` set for each lane `l` of the mask.
     fn bits(m: Self::M) -> u32;
+    /// Bit `l` set for each lane `l` whose sign bit is set (−0 and negative NaNs included).
+    fn sign_bits(a: Self::F) -> u32;
     /// The mask of the lanes whose bit is set.
     fn mask(bits: u32) -> Self::M;
 }
@@ -92,6 +97,14 @@ impl<const W: usize> Lanes<W> for Portable {
         lanewise!(a, b, a * b)
     }
     #[inline(always)]
+    fn div(a: [f32; W], b: [f32; W]) -> [f32; W] {
+        lanewise!(a, b, a / b)
+    }
+    #[inline(always)]
+    fn abs(a: [f32; W]) -> [f32; W] {
+        a.map(f32::abs)
+    }
+    #[inline(always)]
     fn max_or_second(a: [f32; W], b: [f32; W]) -> [f32; W] {
         lanewise!(a, b, if a > b { a } else { b })
     }
@@ -144,6 +157,10 @@ impl<const W: usize> Lanes<W> for Portable {
     #[inline(always)]
     fn bits(m: [bool; W]) -> u32 {
         (0..W).fold(0, |acc, l| acc | (u32::from(m[l]) << l))
+    }
+    #[inline(always)]
+    fn sign_bits(a: [f32; W]) -> u32 {
+        (0..W).fold(0, |acc, l| acc | (u32::from(a[l].is_sign_negative()) << l))
     }
     #[inline(always)]
     fn mask(bits: u32) -> [bool; W] {
@@ -216,6 +233,15 @@ mod x86 {
             halves!(_mm_mul_ps, a, b)
         }
         #[inline(always)]
+        fn div(a: Self::F, b: Self::F) -> Self::F {
+            halves!(_mm_div_ps, a, b)
+        }
+        #[inline(always)]
+        fn abs(a: Self::F) -> Self::F {
+            let m = Self::splat(f32::from_bits(0x7fff_ffff));
+            halves!(_mm_and_ps, a, m)
+        }
+        #[inline(always)]
         fn max_or_second(a: Self::F, b: Self::F) -> Self::F {
             halves!(_mm_max_ps, a, b)
         }
@@ -265,6 +291,10 @@ mod x86 {
             unsafe { (_mm_movemask_ps(m[0]) | _mm_movemask_ps(m[1]) << 4) as u32 }
         }
         #[inline(always)]
+        fn sign_bits(a: Self::F) -> u32 {
+            Self::bits(a)
+        }
+        #[inline(always)]
         fn mask(bits: u32) -> Self::M {
             let lane = |l: u32| if bits & (1 << l) != 0 { -1 } else { 0 };
             unsafe {
@@ -305,6 +335,14 @@ mod x86 {
         #[inline(always)]
         fn mul(a: __m256, b: __m256) -> __m256 {
             unsafe { _mm256_mul_ps(a, b) }
+        }
+        #[inline(always)]
+        fn div(a: __m256, b: __m256) -> __m256 {
+            unsafe { _mm256_div_ps(a, b) }
+        }
+        #[inline(always)]
+        fn abs(a: __m256) -> __m256 {
+            unsafe { _mm256_and_ps(a, _mm256_set1_ps(f32::from_bits(0x7fff_ffff))) }
         }
         #[inline(always)]
         fn max_or_second(a: __m256, b: __m256) -> __m256 {
@@ -356,6 +394,10 @@ mod x86 {
             unsafe { _mm256_movemask_ps(m) as u32 }
         }
         #[inline(always)]
+        fn sign_bits(a: __m256) -> u32 {
+            Self::bits(a)
+        }
+        #[inline(always)]
         fn mask(bits: u32) -> __m256 {
             let lane = |l: u32| if bits & (1 << l) != 0 { -1 } else { 0 };
             unsafe {
@@ -402,6 +444,19 @@ mod x86 {
         #[inline(always)]
         fn mul(a: __m512, b: __m512) -> __m512 {
             unsafe { _mm512_mul_ps(a, b) }
+        }
+        #[inline(always)]
+        fn div(a: __m512, b: __m512) -> __m512 {
+            unsafe { _mm512_div_ps(a, b) }
+        }
+        #[inline(always)]
+        fn abs(a: __m512) -> __m512 {
+            unsafe {
+                _mm512_castsi512_ps(_mm512_and_si512(
+                    _mm512_castps_si512(a),
+                    _mm512_set1_epi32(0x7fff_ffff),
+                ))
+            }
         }
         #[inline(always)]
         fn max_or_second(a: __m512, b: __m512) -> __m512 {
@@ -452,6 +507,10 @@ mod x86 {
         #[inline(always)]
         fn bits(m: __mmask16) -> u32 {
             u32::from(m)
+        }
+        #[inline(always)]
+        fn sign_bits(a: __m512) -> u32 {
+            unsafe { u32::from(_mm512_movepi32_mask(_mm512_castps_si512(a))) }
         }
         #[inline(always)]
         fn mask(bits: u32) -> __mmask16 {

@@ -47,56 +47,92 @@ struct Packet<const W: usize, S: Lanes<W>> {
     /// those where it is y (else z).
     k_is_x: [S::M; 3],
     k_is_y: [S::M; 3],
-    /// The shear `[sx, sy, sz]` of each lane.
+    /// The same as lane bits, `[is x, is y][axis]`.
+    k_bits: [[u32; 3]; 2],
+    /// The shear `[sx, sy, sz]` of each lane, in lanes and as arrays.
     s: [S::F; 3],
-    pre: [TriRay; W],
+    s_lanes: [[f32; W]; 3],
+}
+
+/// `m ? a : b` per lane, for masks.
+#[inline(always)]
+fn mask_select<const W: usize, S: Lanes<W>>(m: S::M, a: S::M, b: S::M) -> S::M {
+    S::or(S::and(m, a), S::and_not(b, m))
 }
 
 impl<const W: usize, S: Lanes<W>> Packet<W, S> {
     #[inline(always)]
     fn new(rays: &[Ray]) -> Self {
         debug_assert!(!rays.is_empty() && rays.len() <= W);
-        let filler = TriRay::new(glam::Vec3::Z);
+        // Unused lanes get the direction +z, which every step below handles like any other.
         let mut o = [[0.0; W]; 3];
-        let mut inv_d = [[0.0; W]; 3];
-        let mut s = [[0.0; W]; 3];
-        let mut neg = [0; 3];
-        let mut k_is = [[0; 3]; 2];
-        let mut pre = [filler; W];
+        let mut d = [[0.0; W]; 3];
+        d[2] = [1.0; W];
         for (l, ray) in rays.iter().enumerate() {
-            // As `RayBoxes::new` and `TriRay::new`.
-            let inv = glam::Vec3::ONE / ray.d;
-            pre[l] = TriRay::new(ray.d);
-            let (k, sh) = (pre[l].axes(), pre[l].shear());
             for a in 0..3 {
                 o[a][l] = ray.o[a];
-                inv_d[a][l] = inv[a];
-                s[a][l] = sh[a];
-                neg[a] |= u32::from(inv[a].is_sign_negative()) << l;
-                k_is[0][a] |= u32::from(k[a] == 0) << l;
-                k_is[1][a] |= u32::from(k[a] == 1) << l;
+                d[a][l] = ray.d[a];
             }
         }
         // No closures here or below: a closure is a function of its own, compiled without the
         // caller's target features.
+        let o = [S::load(&o[0]), S::load(&o[1]), S::load(&o[2])];
+        let d = [S::load(&d[0]), S::load(&d[1]), S::load(&d[2])];
+        let one = S::splat(1.0);
+        let zero = S::splat(0.0);
+        // As `RayBoxes::new`: 1/d and its sign bit.
+        let inv_d = [S::div(one, d[0]), S::div(one, d[1]), S::div(one, d[2])];
+        let neg = [
+            S::mask(S::sign_bits(inv_d[0])),
+            S::mask(S::sign_bits(inv_d[1])),
+            S::mask(S::sign_bits(inv_d[2])),
+        ];
+        // As `TriRay::new`: kz is x if |dx| > |dy| and |dx| > |dz|, else y if |dy| > |dz|,
+        // else z; kx and ky are the next two axes, swapped if d[kz] < 0.
+        let ad = [S::abs(d[0]), S::abs(d[1]), S::abs(d[2])];
+        let x_gt_y = S::gt(ad[0], ad[1]);
+        let z_is_x = S::and(x_gt_y, S::gt(ad[0], ad[2]));
+        let z_is_y = S::and_not(S::gt(ad[1], ad[2]), x_gt_y);
+        let z_is_z = S::and_not(S::mask(u32::MAX), S::or(z_is_x, z_is_y));
+        let dz = S::select(z_is_x, d[0], S::select(z_is_y, d[1], d[2]));
+        let swap = S::lt(dz, zero);
+        // Unswapped, kz = x gives (kx, ky) = (y, z), kz = y gives (z, x), kz = z gives (x, y).
+        let x_is_x = mask_select::<W, S>(swap, z_is_y, z_is_z);
+        let x_is_y = mask_select::<W, S>(swap, z_is_z, z_is_x);
+        let y_is_x = mask_select::<W, S>(swap, z_is_z, z_is_y);
+        let y_is_y = mask_select::<W, S>(swap, z_is_x, z_is_z);
+        let dx = S::select(x_is_x, d[0], S::select(x_is_y, d[1], d[2]));
+        let dy = S::select(y_is_x, d[0], S::select(y_is_y, d[1], d[2]));
+        let s = [S::div(dx, dz), S::div(dy, dz), S::div(one, dz)];
         Self {
             all: (1 << rays.len()) - 1,
-            o: [S::load(&o[0]), S::load(&o[1]), S::load(&o[2])],
-            inv_d: [S::load(&inv_d[0]), S::load(&inv_d[1]), S::load(&inv_d[2])],
-            neg: [S::mask(neg[0]), S::mask(neg[1]), S::mask(neg[2])],
-            k_is_x: [
-                S::mask(k_is[0][0]),
-                S::mask(k_is[0][1]),
-                S::mask(k_is[0][2]),
+            o,
+            inv_d,
+            neg,
+            k_is_x: [x_is_x, y_is_x, z_is_x],
+            k_is_y: [x_is_y, y_is_y, z_is_y],
+            k_bits: [
+                [S::bits(x_is_x), S::bits(y_is_x), S::bits(z_is_x)],
+                [S::bits(x_is_y), S::bits(y_is_y), S::bits(z_is_y)],
             ],
-            k_is_y: [
-                S::mask(k_is[1][0]),
-                S::mask(k_is[1][1]),
-                S::mask(k_is[1][2]),
-            ],
-            s: [S::load(&s[0]), S::load(&s[1]), S::load(&s[2])],
-            pre,
+            s,
+            s_lanes: [S::store(s[0]), S::store(s[1]), S::store(s[2])],
         }
+    }
+
+    /// The watertight test's per-ray constants of lane `l`: [`TriRay::new`]'s, bit for bit.
+    #[inline(always)]
+    fn pre(&self, l: usize) -> TriRay {
+        let mut k = [2; 3];
+        for j in 0..3 {
+            if self.k_bits[0][j] & (1 << l) != 0 {
+                k[j] = 0;
+            } else if self.k_bits[1][j] & (1 << l) != 0 {
+                k[j] = 1;
+            }
+        }
+        let s = [self.s_lanes[0][l], self.s_lanes[1][l], self.s_lanes[2][l]];
+        TriRay::from_parts(k, s)
     }
 
     /// The lanes of `active` whose ray enters child `c` of a node with boxes `bounds` at some
@@ -326,11 +362,11 @@ impl<T: PrimitiveTests> Bvh<T> {
                             };
                             let ray = &rays[l];
                             let hit: Option<PrimHit> = match &tri {
-                                Some(tri) => tri.intersect(ray, &p.pre[l], tm),
+                                Some(tri) => tri.intersect(ray, &p.pre(l), tm),
                                 None => self.tests.intersect(
                                     &self.prims[id as usize],
                                     ray,
-                                    &p.pre[l],
+                                    &p.pre(l),
                                     tm,
                                 ),
                             };
@@ -431,10 +467,10 @@ impl<T: PrimitiveTests> Bvh<T> {
                         for l in lanes(cand) {
                             let ray = &rays[l];
                             let hit = match &tri {
-                                Some(tri) => tri.intersect(ray, &p.pre[l], t_max[l]).is_some(),
+                                Some(tri) => tri.intersect(ray, &p.pre(l), t_max[l]).is_some(),
                                 None => self
                                     .tests
-                                    .intersect(&self.prims[id as usize], ray, &p.pre[l], t_max[l])
+                                    .intersect(&self.prims[id as usize], ray, &p.pre(l), t_max[l])
                                     .is_some(),
                             };
                             if hit {
@@ -461,6 +497,76 @@ impl<T: PrimitiveTests> Bvh<T> {
         }
         for (l, o) in out.iter_mut().enumerate() {
             *o = blocked & (1 << l) != 0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simd::{Level, Portable};
+    use glam::Vec3;
+
+    /// Directions where `TriRay::new`'s branches are decided by ties, zeros and signs.
+    fn directions() -> Vec<Vec3> {
+        let mut d = Vec::new();
+        for x in [-1.0f32, -0.5, -0.0, 0.0, 0.5, 1.0] {
+            for y in [-1.0f32, -0.0, 0.0, 0.5, 1.0] {
+                for z in [-1.0f32, -0.5, -0.0, 0.0, 1.0] {
+                    d.push(Vec3::new(x, y, z));
+                }
+            }
+        }
+        d.push(Vec3::new(f32::INFINITY, 1.0, 0.0));
+        d.push(Vec3::new(1e-30, -1e-30, 1e-30));
+        d
+    }
+
+    fn check<const W: usize, S: Lanes<W>>() {
+        let rays: Vec<Ray> = directions()
+            .into_iter()
+            .map(|d| Ray::new(Vec3::new(0.5, -2.0, 3.0), d))
+            .collect();
+        for chunk in rays.chunks(W) {
+            let p = Packet::<W, S>::new(chunk);
+            let inv_d = [
+                S::store(p.inv_d[0]),
+                S::store(p.inv_d[1]),
+                S::store(p.inv_d[2]),
+            ];
+            let neg = [S::bits(p.neg[0]), S::bits(p.neg[1]), S::bits(p.neg[2])];
+            for (l, ray) in chunk.iter().enumerate() {
+                let (want, got) = (TriRay::new(ray.d), p.pre(l));
+                assert_eq!(want.axes(), got.axes(), "axes of {:?}", ray.d);
+                let bits = |s: [f32; 3]| s.map(f32::to_bits);
+                assert_eq!(
+                    bits(want.shear()),
+                    bits(got.shear()),
+                    "shear of {:?}",
+                    ray.d
+                );
+                let inv = Vec3::ONE / ray.d;
+                for a in 0..3 {
+                    assert_eq!(inv_d[a][l].to_bits(), inv[a].to_bits());
+                    assert_eq!(neg[a] & (1 << l) != 0, inv[a].is_sign_negative());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn lane_constants_are_the_scalar_ones_at_every_level() {
+        check::<8, Portable>();
+        check::<16, Portable>();
+        #[cfg(target_arch = "x86_64")]
+        {
+            check::<8, crate::simd::Sse2>();
+            if Level::Avx2.is_available() {
+                check::<8, crate::simd::Avx2>();
+            }
+            if Level::Avx512.is_available() {
+                check::<16, crate::simd::Avx512>();
+            }
         }
     }
 }
