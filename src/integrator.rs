@@ -323,14 +323,16 @@ impl<'a, P: Policy> Whitted<'a, P> {
         // One light's shadow rays side by side, lights in order: each vertex's terms are then
         // summed in light order, as one ray at a time sums them (from zero: a vertex's value
         // is still zero here unless its ray escaped).
-        let batch = &mut tree.lights;
-        batch.flatten();
-        counts.shadow += batch.rays.len() as u64;
-        self.accel
-            .occluded_many(&batch.rays, &batch.t_max, &mut batch.blocked);
-        for (&(i, l), &blocked) in batch.terms.iter().zip(&batch.blocked) {
-            if !blocked {
-                tree.vertices[i].value += l;
+        for light in &mut tree.lights.by_light {
+            counts.shadow += light.rays.len() as u64;
+            light.blocked.clear();
+            light.blocked.resize(light.rays.len(), false);
+            self.accel
+                .occluded_many(&light.rays, &light.t_max, &mut light.blocked);
+            for k in 0..light.rays.len() {
+                if !light.blocked[k] {
+                    tree.vertices[light.vertex[k] as usize].value += light.l[k];
+                }
             }
         }
     }
@@ -536,13 +538,18 @@ impl PathTrees {
     }
 }
 
-/// The light terms of a batch's hits and their shadow rays.
+/// The light terms of a wave's hits and their shadow rays, light by light.
 #[derive(Debug, Default)]
 struct Batch {
-    /// Per light, `(vertex, term)` in vertex order.
-    by_light: Vec<Vec<(usize, Term)>>,
-    /// All of them, light by light: each term's vertex and value, and its shadow ray.
-    terms: Vec<(usize, Vec3)>,
+    by_light: Vec<LightTerms>,
+}
+
+/// One light's terms at a wave's hits, in vertex order: each term's vertex and value, and its
+/// shadow ray.
+#[derive(Debug, Default)]
+struct LightTerms {
+    vertex: Vec<u32>,
+    l: Vec<Vec3>,
     rays: Vec<Ray>,
     t_max: Vec<f32>,
     blocked: Vec<bool>,
@@ -550,30 +557,21 @@ struct Batch {
 
 impl Batch {
     fn clear(&mut self, lights: usize) {
-        self.by_light.resize_with(lights, Vec::new);
+        self.by_light.resize_with(lights, LightTerms::default);
         for v in &mut self.by_light {
-            v.clear();
+            v.vertex.clear();
+            v.l.clear();
+            v.rays.clear();
+            v.t_max.clear();
         }
     }
 
     #[inline(always)]
     fn push(&mut self, light: usize, vertex: usize, term: Term) {
-        self.by_light[light].push((vertex, term));
-    }
-
-    /// Lays the terms out light by light, with room for the shadow rays' answers.
-    fn flatten(&mut self) {
-        self.terms.clear();
-        self.rays.clear();
-        self.t_max.clear();
-        for v in &self.by_light {
-            for &(lane, t) in v {
-                self.terms.push((lane, t.l));
-                self.rays.push(t.shadow);
-                self.t_max.push(t.t_max);
-            }
-        }
-        self.blocked.clear();
-        self.blocked.resize(self.rays.len(), false);
+        let v = &mut self.by_light[light];
+        v.vertex.push(vertex as u32);
+        v.l.push(term.l);
+        v.rays.push(term.shadow);
+        v.t_max.push(term.t_max);
     }
 }
