@@ -475,7 +475,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
 /// Camera rays whose path trees are traced together by [`Whitted::camera_radiance_many`].
 const BATCH: usize = 16;
 /// The most rays of one bounce traced together; the paths past it go on one ray at a time.
-const MAX_WAVE: usize = 1024;
+const MAX_WAVE: usize = 4096;
 /// The most specular lobes a BSDF has.
 const MAX_CHILDREN: usize = if MAX_LOBES > 2 { MAX_LOBES } else { 2 };
 
