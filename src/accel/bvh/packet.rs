@@ -4,9 +4,12 @@
 //! shadow rays of neighbouring hits towards one light) visit nearly the same nodes, so a node's
 //! boxes and a leaf's triangles are loaded once for the whole packet and tested in all its
 //! lanes at once. What a lane decides is the scalar traversal's decision for that ray, by the
-//! same f32 operations in the same order (lane loops over arrays, which the compiler turns into
-//! vector instructions of whatever width the CPU offers; Rust never fuses or reorders them):
+//! same f32 operations in the same order, on the lanes of [`crate::simd::Lanes`] (8 or 16 wide,
+//! per SIMD level; each operation is one IEEE operation per lane):
 //!
+//! - the per-ray constants are the scalar ones: `1/d` and its sign bit for the slab test, and
+//!   the watertight test's axis permutation and shear made by `TriRay::new`'s comparisons and
+//!   divisions in lanes (`tests` checks them lane by lane at every level);
 //! - a box is entered by a lane exactly when the scalar `RayBoxes::hits` enters it with the
 //!   lane's current nearest `t`, and a pushed entry is dropped for the lanes whose nearest hit
 //!   found since lies before it (as the scalar pop does);
@@ -21,8 +24,8 @@
 //! node some other lane enters, and its decisions there are still exact, so divergent packets
 //! cost time, never a different answer.
 
-// Index loops throughout: they compile to the same code at every level, with nothing out of
-// line.
+// Index loops throughout, and no closures in the kernels: a closure is a function of its own,
+// compiled without the target features of the level it is called from.
 #![allow(clippy::needless_range_loop)]
 
 use super::{Bvh, ChildRef, EXIT_SLACK, LEAF_BIT, Node4, leaf_parts, pack_lanes};
