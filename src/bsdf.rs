@@ -402,6 +402,7 @@ impl Bsdf {
     #[inline]
     #[must_use]
     pub fn uses_uv(&self) -> bool {
+        // The leaves inline, so that a hit on an untextured BSDF pays no call for it.
         match self {
             Bsdf::Diffuse { reflectance } => reflectance.varies(),
             Bsdf::Conductor {
@@ -423,10 +424,19 @@ impl Bsdf {
                 specular_reflectance,
                 ..
             } => diffuse_reflectance.varies() || specular_reflectance.varies(),
+            Bsdf::TwoSided { .. } | Bsdf::Blend { .. } => self.nested_uses_uv(),
+        }
+    }
+
+    /// [`Bsdf::uses_uv`] of a BSDF with children.
+    #[inline(never)]
+    fn nested_uses_uv(&self) -> bool {
+        match self {
             Bsdf::TwoSided { front, back } => front.uses_uv() || back.uses_uv(),
             Bsdf::Blend { weight, bsdfs } => {
                 weight.varies() || bsdfs[0].uses_uv() || bsdfs[1].uses_uv()
             }
+            _ => self.uses_uv(),
         }
     }
 }

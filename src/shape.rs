@@ -453,8 +453,21 @@ impl Triangle {
     }
 
     /// The point at barycentrics (`b1`, `b2`), with pbrt's bound γ(7)·Σ|bᵢpᵢ| on its error.
+    #[inline]
     #[must_use]
     pub fn surface_point(&self, b1: f32, b2: f32) -> SurfacePoint {
+        let (p, p_error) = self.point(b1, b2);
+        SurfacePoint {
+            p,
+            p_error,
+            n: self.geometric_normal(),
+        }
+    }
+
+    /// The position and error bound of [`Triangle::surface_point`], without the normal.
+    #[inline]
+    #[must_use]
+    pub fn point(&self, b1: f32, b2: f32) -> (Vec3, Vec3) {
         // Interpolated in f64 with weights that sum to one, so the point lies in the triangle's
         // plane up to the f64 rounding, and its only sizeable error is the final rounding to
         // f32: half an ulp per coordinate, where an f32 interpolation would be off by
@@ -469,14 +482,11 @@ impl Triangle {
         // 6u·Σ|bᵢpᵢ| (u = 2⁻⁵³) of the exact affine combination; γ(2) and 8u leave a margin.
         let sum = (b0 * p0).abs() + (b1 * p1).abs() + (b2 * p2).abs();
         let p_error = gamma(2) * p.abs() + (8.0 * f64::EPSILON * 0.5 * sum).as_vec3();
-        SurfacePoint {
-            p,
-            p_error,
-            n: self.geometric_normal(),
-        }
+        (p, p_error)
     }
 
     /// The unit normal `normalize((p1 − p0) × (p2 − p0))`, as Mitsuba's face normals.
+    #[inline]
     #[must_use]
     pub fn geometric_normal(&self) -> Vec3 {
         (self.p[1] - self.p[0])

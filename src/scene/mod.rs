@@ -181,16 +181,18 @@ impl Scene {
     }
 
     /// The full surface description of a hit returned by an intersector for `ray`.
+    #[inline]
     #[must_use]
     pub fn interaction(&self, ray: &Ray, hit: &Hit) -> Interaction {
-        let prim = &self.primitives[hit.prim as usize];
-        let sp = prim.surface_point(ray, &hit.hit);
         let shape_id = self.prim_shape[hit.prim as usize];
         let shape = &self.shapes[shape_id as usize];
+        let local = hit.prim - shape.first_prim;
+        let prim = &self.primitives[hit.prim as usize];
+        let (b1, b2) = (hit.hit.b1, hit.hit.b2);
+        let sp = prim.surface_point(ray, &hit.hit);
         let mut n_shading = match &shape.vertex_normals {
             Some(normals) => {
-                let [n0, n1, n2] = normals[(hit.prim - shape.first_prim) as usize];
-                let (b1, b2) = (hit.hit.b1, hit.hit.b2);
+                let [n0, n1, n2] = normals[local as usize];
                 let n = (1.0 - b1 - b2) * n0 + b1 * n1 + b2 * n2;
                 n.try_normalize().unwrap_or(sp.n)
             }
@@ -202,18 +204,7 @@ impl Scene {
             n_shading = -n_shading;
         }
         let uv = if self.bsdfs[shape.bsdf as usize].uses_uv() {
-            let local = (hit.prim - shape.first_prim) as usize;
-            match prim {
-                Primitive::Sphere(s) => shape.uv.eval(local, 0.0, 0.0, sp.p, s.center),
-                Primitive::Triangle(_) => {
-                    shape
-                        .uv
-                        .eval(local, hit.hit.b1, hit.hit.b2, sp.p, Vec3::ZERO)
-                }
-                // Their own parameterizations, whatever the shape's uv says.
-                Primitive::Disk(d) => d.uv(sp.p),
-                Primitive::Cylinder(c) => c.uv(sp.p),
-            }
+            surface_uv(prim, shape, local, b1, b2, sp.p)
         } else {
             Vec2::ZERO
         };
@@ -224,8 +215,8 @@ impl Scene {
             n_shading,
             uv,
             shape: shape_id,
-            local_prim: hit.prim - shape.first_prim,
-            bary: Vec2::new(hit.hit.b1, hit.hit.b2),
+            local_prim: local,
+            bary: Vec2::new(b1, b2),
         }
     }
 
@@ -249,5 +240,19 @@ impl Scene {
     #[must_use]
     pub fn bsdf(&self, shape: u32) -> &Bsdf {
         &self.bsdfs[self.shapes[shape as usize].bsdf as usize]
+    }
+}
+
+/// The uv of a hit at `p` on `prim`, the `local`-th primitive of `shape` (barycentrics `b1`,
+/// `b2` on a triangle); out of line, since only textured BSDFs need it.
+#[inline(never)]
+fn surface_uv(prim: &Primitive, shape: &Shape, local: u32, b1: f32, b2: f32, p: Vec3) -> Vec2 {
+    let local = local as usize;
+    match prim {
+        Primitive::Sphere(s) => shape.uv.eval(local, 0.0, 0.0, p, s.center),
+        Primitive::Triangle(_) => shape.uv.eval(local, b1, b2, p, Vec3::ZERO),
+        // Their own parameterizations, whatever the shape's uv says.
+        Primitive::Disk(d) => d.uv(p),
+        Primitive::Cylinder(c) => c.uv(p),
     }
 }
