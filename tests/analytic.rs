@@ -37,6 +37,7 @@ fn scene(
         filter: Filter::Box,
         max_depth: 5,
         prim_shape: vec![0; n],
+        face_normals: refray::scene::face_normals(&prims),
         primitives: prims,
         shapes: vec![Shape {
             name: "s".into(),

@@ -83,6 +83,7 @@ fn test_scene(filter: Filter, width: u32, height: u32) -> Scene {
         background: Background::Constant(Vec3::new(0.1, 0.2, 0.3)),
         notes: vec![],
         anchor: glam::DVec3::ZERO,
+        face_normals: Vec::new(),
     }
 }
 

@@ -41,7 +41,9 @@ use crate::camera::Camera;
 use crate::filter::Filter;
 use crate::light::{Background, Light};
 use crate::ray::Ray;
-use crate::shape::Primitive;
+use crate::shape::{Primitive, SurfacePoint};
+#[cfg(doc)]
+use crate::shape::Triangle;
 use crate::texture::{MeshPoint, TexPoint};
 
 /// One `<shape>` of the scene file.
@@ -151,6 +153,24 @@ pub struct Scene {
     /// The world position of the local origin ([`anchor`]): every position in the scene is
     /// its world position minus this, computed in f64 before rounding to f32.
     pub anchor: DVec3,
+    /// The unit geometric normal of each triangle ([`Triangle::geometric_normal`], before
+    /// `flip_normals`), indexed like `primitives` (zero for the other kinds), so that a hit
+    /// reads it rather than recomputes it: 12 bytes a primitive ([`face_normals`]). It may be
+    /// shorter than `primitives` (empty in a scene built by hand, or primitives appended
+    /// after it was made): a hit beyond it computes its normal, with the same bits.
+    pub face_normals: Vec<Vec3>,
+}
+
+/// [`Scene::face_normals`] of `primitives`.
+#[must_use]
+pub fn face_normals(primitives: &[Primitive]) -> Vec<Vec3> {
+    primitives
+        .iter()
+        .map(|p| match p {
+            Primitive::Triangle(t) => t.geometric_normal(),
+            _ => Vec3::ZERO,
+        })
+        .collect()
 }
 
 /// A ray's hit on a surface, with everything shading needs.
@@ -189,7 +209,17 @@ impl Scene {
         let local = hit.prim - shape.first_prim;
         let prim = &self.primitives[hit.prim as usize];
         let (b1, b2) = (hit.hit.b1, hit.hit.b2);
-        let sp = prim.surface_point(ray, &hit.hit);
+        let sp = match prim {
+            Primitive::Triangle(tri) => {
+                let (p, p_error) = tri.point(b1, b2);
+                let n = match self.face_normals.get(hit.prim as usize) {
+                    Some(&n) => n,
+                    None => tri.geometric_normal(),
+                };
+                SurfacePoint { p, p_error, n }
+            }
+            _ => prim.surface_point(ray, &hit.hit),
+        };
         let mut n_shading = match &shape.vertex_normals {
             Some(normals) => {
                 let [n0, n1, n2] = normals[local as usize];

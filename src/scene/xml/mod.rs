@@ -438,6 +438,7 @@ impl<'n> Interp<'n> {
             ));
         };
         Ok(Scene {
+            face_normals: super::face_normals(&primitives),
             camera: sensor.camera,
             samples_per_axis: sensor.samples_per_axis,
             filter: sensor.filter,
