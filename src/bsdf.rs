@@ -229,6 +229,7 @@ impl Bsdf {
     /// How light scatters towards `wo` at a point with unit shading normal `n`, with the Fresnel
     /// reflectance of `fresnel` (refray's is [`crate::fresnel::Exact`]).
     /// `at` is where textures are evaluated: a [`TexPoint`], or just a uv.
+    #[inline]
     #[must_use]
     pub fn scatter<'a>(
         &self,
@@ -240,7 +241,25 @@ impl Bsdf {
         self.scatter_at(wo, n, at.into(), fresnel)
     }
 
+    /// [`Bsdf::scatter`]: a diffuse BSDF, the commonest, inline; the others out of line, so
+    /// that a diffuse hit does not pay for the setup of the whole match.
+    #[inline(always)]
     fn scatter_at(
+        &self,
+        wo: Vec3,
+        n: Vec3,
+        uv: TexPoint<'_>,
+        fresnel: &impl FresnelModel,
+    ) -> Scatter {
+        match self {
+            Bsdf::Diffuse { reflectance } => diffuse_scatter(reflectance, wo.dot(n), n, uv),
+            _ => self.scatter_other(wo, n, uv, fresnel),
+        }
+    }
+
+    /// [`Bsdf::scatter_at`] out of line.
+    #[inline(never)]
+    fn scatter_other(
         &self,
         wo: Vec3,
         n: Vec3,
@@ -249,16 +268,7 @@ impl Bsdf {
     ) -> Scatter {
         let cos_o = wo.dot(n);
         match self {
-            Bsdf::Diffuse { reflectance } => {
-                if cos_o > 0.0 {
-                    Scatter::Diffuse {
-                        reflectance: reflectance.eval(uv),
-                        n,
-                    }
-                } else {
-                    Scatter::Black
-                }
-            }
+            Bsdf::Diffuse { reflectance } => diffuse_scatter(reflectance, cos_o, n, uv),
             Bsdf::Conductor {
                 eta_k,
                 specular_reflectance,
@@ -482,6 +492,19 @@ impl Bsdf {
                 bsdfs[1].textures(out);
             }
         }
+    }
+}
+
+/// What a `diffuse` BSDF of `reflectance` does at a point seen at `cos_o` about `n`.
+#[inline(always)]
+fn diffuse_scatter(reflectance: &Texture, cos_o: f32, n: Vec3, uv: TexPoint<'_>) -> Scatter {
+    if cos_o > 0.0 {
+        Scatter::Diffuse {
+            reflectance: reflectance.eval(uv),
+            n,
+        }
+    } else {
+        Scatter::Black
     }
 }
 
