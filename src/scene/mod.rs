@@ -201,7 +201,7 @@ impl Scene {
     }
 
     /// The full surface description of a hit returned by an intersector for `ray`.
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn interaction(&self, ray: &Ray, hit: &Hit) -> Interaction {
         let shape_id = self.prim_shape[hit.prim as usize];
