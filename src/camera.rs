@@ -39,6 +39,11 @@ pub struct Camera {
     pub projection: Projection,
     pub near_clip: f32,
     pub far_clip: f32,
+    /// `world_from_camera · 0` and `tan(fov_x / 2)·H/W`, made once by the constructors, which
+    /// every perspective ray would otherwise recompute (the fields above are not changed
+    /// after construction).
+    origin: Vec3,
+    tan_half_fov_y: f32,
 }
 
 /// How camera rays leave the camera (module doc).
@@ -90,6 +95,8 @@ impl Camera {
             projection: Projection::Perspective { tan_half_fov_x },
             near_clip,
             far_clip,
+            origin: world_from_camera.transform_point3(Vec3::ZERO),
+            tan_half_fov_y: tan_half_fov_x * height as f32 / width as f32,
         }
     }
 
@@ -110,29 +117,33 @@ impl Camera {
             projection: Projection::Orthographic,
             near_clip,
             far_clip,
+            origin: world_from_camera.transform_point3(Vec3::ZERO),
+            tan_half_fov_y: 0.0,
         }
     }
 
     /// The primary ray through raster position (`px`, `py`) and its `t_max`.
+    #[inline]
     #[must_use]
     pub fn generate_ray(&self, px: f32, py: f32) -> (Ray, f32) {
         let tx = match self.projection {
             Projection::Perspective { tan_half_fov_x } => tan_half_fov_x,
             Projection::Orthographic => return self.parallel_ray(px, py),
         };
-        let ty = tx * self.height as f32 / self.width as f32;
+        let ty = self.tan_half_fov_y;
         let x = -(2.0 * px / self.width as f32 - 1.0) * tx;
         let y = (1.0 - 2.0 * py / self.height as f32) * ty;
         let d_cam = Vec3::new(x, y, 1.0).normalize();
         let inv_z = 1.0 / d_cam.z;
         let near_t = self.near_clip * inv_z;
         let far_t = self.far_clip * inv_z;
-        let o = self.world_from_camera.transform_point3(Vec3::ZERO);
+        let o = self.origin;
         let d = self.world_from_camera.transform_vector3(d_cam).normalize();
         (Ray::new(o + near_t * d, d), far_t - near_t)
     }
 
     /// The orthographic camera's ray through raster position (`px`, `py`).
+    #[inline(never)]
     fn parallel_ray(&self, px: f32, py: f32) -> (Ray, f32) {
         let aspect = self.width as f32 / self.height as f32;
         let x = 1.0 - 2.0 * px / self.width as f32;
