@@ -41,9 +41,9 @@ use crate::camera::Camera;
 use crate::filter::Filter;
 use crate::light::{Background, Light};
 use crate::ray::Ray;
-use crate::shape::{Primitive, SurfacePoint};
 #[cfg(doc)]
 use crate::shape::Triangle;
+use crate::shape::{Primitive, SurfacePoint};
 use crate::texture::{MeshPoint, TexPoint};
 
 /// One `<shape>` of the scene file.
