@@ -703,3 +703,50 @@ fn disks_and_cylinders_load_as_mitsuba_places_them() {
         d.uv(it.p)
     );
 }
+
+/// The loader's table of face normals holds each triangle's `geometric_normal`, and a hit
+/// read through it is the hit computed without it, bit for bit (a scene whose table is empty
+/// or short computes the normal per hit).
+#[test]
+fn face_normal_table_gives_the_computed_hit() {
+    let s = load_file(&seed_path(), &[]).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.face_normals.len(), s.primitives.len());
+    let mut without = s.clone();
+    without.face_normals.truncate(5);
+    let bits = |it: &refray::scene::Interaction| {
+        [it.p, it.p_error, it.n_geo, it.n_shading].map(|v| v.to_array().map(f32::to_bits))
+    };
+    let mut triangles = 0;
+    for (i, p) in s.primitives.iter().enumerate() {
+        let Primitive::Triangle(t) = p else {
+            assert_eq!(s.face_normals[i], Vec3::ZERO);
+            continue;
+        };
+        triangles += 1;
+        assert_eq!(
+            s.face_normals[i].to_array(),
+            t.geometric_normal().to_array()
+        );
+        // A ray from the camera's side onto the triangle's centroid, and one onto a corner.
+        for (b1, b2) in [(1.0 / 3.0, 1.0 / 3.0), (0.1, 0.7)] {
+            let target = (1.0 - b1 - b2) * t.p[0] + b1 * t.p[1] + b2 * t.p[2];
+            let o = target + t.geometric_normal() * 0.5;
+            let ray = refray::ray::Ray::new(o, (target - o).normalize());
+            let pre = refray::shape::TriRay::new(ray.d);
+            let h = t
+                .intersect(&ray, &pre, f32::INFINITY)
+                .expect("aimed at the triangle");
+            let hit = refray::accel::Hit {
+                prim: i as u32,
+                hit: h,
+            };
+            let (a, b) = (s.interaction(&ray, &hit), without.interaction(&ray, &hit));
+            assert_eq!(bits(&a), bits(&b), "triangle {i}");
+            assert_eq!(
+                (a.shape, a.local_prim, a.uv, a.bary),
+                (b.shape, b.local_prim, b.uv, b.bary)
+            );
+        }
+    }
+    assert!(triangles > 5, "the truncated table leaves triangles out");
+}
