@@ -119,7 +119,15 @@ impl Policy for Robust {
     #[inline(always)]
     fn spawn_origin_cached(&self, it: &Interaction, w: Vec3, cache: &mut SpawnCache) -> Vec3 {
         let side = usize::from(w.dot(it.n_geo) < 0.0);
-        *cache.0[side].get_or_insert_with(|| offset_ray_origin(it.p, it.p_error, it.n_geo, w))
+        // A match, not `get_or_insert_with`: its closure would not be inlined.
+        match cache.0[side] {
+            Some(o) => o,
+            None => {
+                let o = offset_ray_origin(it.p, it.p_error, it.n_geo, w);
+                cache.0[side] = Some(o);
+                o
+            }
+        }
     }
 }
 
@@ -359,10 +367,8 @@ impl<'a, P: Policy> Whitted<'a, P> {
     #[inline(always)]
     fn shade(&self, ray: &Ray, hit: &Hit) -> (Interaction, Scatter) {
         let it = self.scene.interaction(ray, hit);
-        let bsdf = self.scene.bsdf(it.shape);
-        let scatter = self
-            .policy
-            .scatter(bsdf, -ray.d, it.n_shading, self.scene.tex_point(&it));
+        let (bsdf, at) = self.scene.bsdf_at(&it);
+        let scatter = self.policy.scatter(bsdf, -ray.d, it.n_shading, at);
         (it, scatter)
     }
 

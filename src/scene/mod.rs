@@ -254,7 +254,23 @@ impl Scene {
     /// triangle.
     #[must_use]
     pub fn tex_point(&self, it: &Interaction) -> TexPoint<'_> {
+        self.tex_point_on(&self.shapes[it.shape as usize], it)
+    }
+
+    /// The BSDF of the shape hit at `it` and where its textures are read: [`Scene::bsdf`] and
+    /// [`Scene::tex_point`] with one lookup of the shape.
+    #[inline(always)]
+    #[must_use]
+    pub fn bsdf_at(&self, it: &Interaction) -> (&Bsdf, TexPoint<'_>) {
         let shape = &self.shapes[it.shape as usize];
+        (
+            &self.bsdfs[shape.bsdf as usize],
+            self.tex_point_on(shape, it),
+        )
+    }
+
+    #[inline(always)]
+    fn tex_point_on<'a>(&'a self, shape: &'a Shape, it: &Interaction) -> TexPoint<'a> {
         TexPoint {
             uv: it.uv,
             mesh: (!shape.attributes.is_empty()).then_some(MeshPoint {
