@@ -123,6 +123,34 @@ enum PacketOut<'a> {
     Blocked(&'a mut [bool]),
 }
 
+impl<T: PrimitiveTests> Bvh<T> {
+    /// The packet queries: in packets at the current SIMD level, or one ray at a time for tests
+    /// the packets do not replay (see [`PrimitiveTests::PACK_TRIANGLES`]).
+    fn many(&self, rays: &[Ray], t_max: &[f32], out: PacketOut<'_>) {
+        match (self.root, out) {
+            (None, PacketOut::Hits(out)) => out.fill(None),
+            (None, PacketOut::Blocked(out)) => out.fill(false),
+            (Some(_), PacketOut::Hits(out)) if !T::PACK_TRIANGLES => {
+                for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
+                    *o = self.intersect(ray, t);
+                }
+            }
+            (Some(_), PacketOut::Blocked(out)) if !T::PACK_TRIANGLES => {
+                for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
+                    *o = self.occluded(ray, t);
+                }
+            }
+            (Some(root), out) => crate::simd::run(Packets {
+                bvh: self,
+                root,
+                rays,
+                t_max,
+                out,
+            }),
+        }
+    }
+}
+
 impl<T: PrimitiveTests> crate::simd::Kernel for Packets<'_, T> {
     #[inline(always)]
     fn run<const W: usize, S: crate::simd::Lanes<W>>(self) {
@@ -991,43 +1019,11 @@ impl<T: PrimitiveTests> Intersector for Bvh<T> {
     }
 
     fn intersect_many(&self, rays: &[Ray], t_max: &[f32], out: &mut [Option<Hit>]) {
-        let Some(root) = self.root else {
-            out.fill(None);
-            return;
-        };
-        if !T::PACK_TRIANGLES {
-            for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
-                *o = self.intersect(ray, t);
-            }
-            return;
-        }
-        crate::simd::run(Packets {
-            bvh: self,
-            root,
-            rays,
-            t_max,
-            out: PacketOut::Hits(out),
-        });
+        self.many(rays, t_max, PacketOut::Hits(out));
     }
 
     fn occluded_many(&self, rays: &[Ray], t_max: &[f32], out: &mut [bool]) {
-        let Some(root) = self.root else {
-            out.fill(false);
-            return;
-        };
-        if !T::PACK_TRIANGLES {
-            for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
-                *o = self.occluded(ray, t);
-            }
-            return;
-        }
-        crate::simd::run(Packets {
-            bvh: self,
-            root,
-            rays,
-            t_max,
-            out: PacketOut::Blocked(out),
-        });
+        self.many(rays, t_max, PacketOut::Blocked(out));
     }
 
     fn memory_bytes(&self) -> usize {
