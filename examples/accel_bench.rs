@@ -1,4 +1,7 @@
-//! Intersector throughput: Mrays/s (closest hit) for brute force, the native BVH and Embree, on
+//! Intersector throughput: Mrays/s (closest hit) for brute force, the native BVH (one ray at a
+//! time, and in packets of the SIMD level the CPU has, 64 rays per call: the same rays, the
+//! camera half first, so that its packets are coherent and the random half's are not) and
+//! Embree, on
 //! the seed room (`scenes/seed-room.xml`) and on ~100k- and ~1M-triangle meshes, with 1 and 2
 //! threads; medians of several runs, with the bytes each structure holds per primitive
 //! (`Intersector::memory_bytes`).
@@ -23,7 +26,9 @@ use std::time::Instant;
 use glam::Vec3;
 use refray::accel::{AccelKind, Intersector, build};
 use refray::scene::xml::load_file;
-use refray::testing::{bench_rays, load_average, median, noisy_torus, trace_rate};
+use refray::testing::{
+    bench_rays, load_average, median, noisy_torus, trace_rate, trace_rate_packets,
+};
 
 /// Brute force is not timed on scenes with more primitives than this.
 const BRUTE_MAX_PRIMS: usize = 200_000;
@@ -41,6 +46,8 @@ fn fmt(v: f64) -> String {
 struct Column {
     label: &'static str,
     accel: Box<dyn Intersector>,
+    /// Traced through `intersect_many` (the BVH's packets) rather than one ray at a time.
+    packets: bool,
     build_ms: f64,
     bytes: usize,
     n: usize,
@@ -85,11 +92,20 @@ fn main() {
     for (name, prims, eye, target) in scenes.iter().filter(|s| s.0.contains(&only)) {
         eprintln!("{name}: load average before {}", load_average());
         let all = bench_rays(prims, *eye, *target, 1 << 20);
+        // The same rays for the packets, camera rays (the even ones) first: packets of
+        // neighbouring camera rays, then packets of random rays.
+        let grouped: Vec<_> = all
+            .iter()
+            .step_by(2)
+            .chain(all.iter().skip(1).step_by(2))
+            .copied()
+            .collect();
         let mut columns = Vec::new();
-        for (kind, label) in [
-            (AccelKind::Brute, "brute"),
-            (AccelKind::Bvh, "native BVH"),
-            (AccelKind::Embree, "Embree"),
+        for (kind, label, packets) in [
+            (AccelKind::Brute, "brute", false),
+            (AccelKind::Bvh, "native BVH", false),
+            (AccelKind::Bvh, "native BVH, packets", true),
+            (AccelKind::Embree, "Embree", false),
         ] {
             if kind == AccelKind::Brute && prims.len() > BRUTE_MAX_PRIMS {
                 table.push(format!(
@@ -120,6 +136,7 @@ fn main() {
             columns.push(Column {
                 label,
                 accel,
+                packets,
                 build_ms,
                 bytes,
                 n,
@@ -129,13 +146,17 @@ fn main() {
         for _ in 0..runs {
             for (t, threads) in [1, 2].into_iter().enumerate() {
                 for c in &mut columns {
-                    let speed = trace_rate(c.accel.as_ref(), &all[..c.n], threads);
+                    let speed = if c.packets {
+                        trace_rate_packets(c.accel.as_ref(), &grouped[..c.n], threads)
+                    } else {
+                        trace_rate(c.accel.as_ref(), &all[..c.n], threads)
+                    };
                     c.speeds[t].push(speed);
                 }
             }
         }
         let speeds_of = |label: &str| columns.iter().find(|c| c.label == label).map(|c| &c.speeds);
-        let ratio = |t: usize| match (speeds_of("native BVH"), speeds_of("Embree")) {
+        let ratio = |label: &str, t: usize| match (speeds_of(label), speeds_of("Embree")) {
             (Some(b), Some(e)) => {
                 let mut r: Vec<f64> = b[t].iter().zip(&e[t]).map(|(b, e)| b / e).collect();
                 format!("{:.2}", median(&mut r))
@@ -143,8 +164,8 @@ fn main() {
             _ => String::new(),
         };
         for c in &columns {
-            let ratios = if c.label == "native BVH" {
-                (ratio(0), ratio(1))
+            let ratios = if c.label.starts_with("native BVH") {
+                (ratio(c.label, 0), ratio(c.label, 1))
             } else {
                 Default::default()
             };

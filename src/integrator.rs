@@ -13,6 +13,11 @@
 //! * `max_depth` bounds the number of specular bounces: a path that would need one more
 //!   contributes 0.
 //!
+//! A render traces camera samples together ([`Whitted::camera_radiance_many`]): their path
+//! trees bounce by bounce, each bounce's rays and shadow rays in packets, summed bottom up with
+//! the operations of one ray at a time, so the values are [`Whitted::camera_radiance`]'s bit
+//! for bit.
+//!
 //! Secondary rays start where the [`Policy`] says — for refray's own, [`Robust`], at
 //! [`offset_ray_origin`], on the side of the geometric normal they leave through; shadow rays end
 //! exactly at the light (`t_max = 1` on the unnormalized direction), or, for a directional light,
@@ -197,7 +202,9 @@ impl<'a, P: Policy> Whitted<'a, P> {
     /// however the paths split.
     ///
     /// `tree` holds the buffers, kept by the caller from call to call so that they are
-    /// allocated once.
+    /// allocated once. The ray cap is checked as each wave's vertices are shaded, before that
+    /// wave's shadow rays are counted, so a render that reaches it may cast a few more rays than
+    /// one ray at a time would before stopping; it is refused either way.
     pub fn camera_radiance_many(
         &self,
         rays: &[Ray],

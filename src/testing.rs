@@ -422,6 +422,42 @@ pub fn trace_rate(accel: &dyn crate::accel::Intersector, rays: &[Ray], threads: 
     rays.len() as f64 / start.elapsed().as_secs_f64() / 1e6
 }
 
+/// [`trace_rate`] with the rays traced 64 at a time through
+/// [`crate::accel::Intersector::intersect_many`] (the BVH's packets), in the order given.
+#[must_use]
+pub fn trace_rate_packets(
+    accel: &dyn crate::accel::Intersector,
+    rays: &[Ray],
+    threads: usize,
+) -> f64 {
+    let start = std::time::Instant::now();
+    let hits: usize = std::thread::scope(|s| {
+        let chunk = rays.len().div_ceil(threads.max(1)).max(1);
+        let handles: Vec<_> = rays
+            .chunks(chunk)
+            .map(|c| {
+                s.spawn(move || {
+                    let t_max = [f32::INFINITY; 64];
+                    let mut out = [None; 64];
+                    c.chunks(64)
+                        .map(|rays| {
+                            let out = &mut out[..rays.len()];
+                            accel.intersect_many(rays, &t_max[..rays.len()], out);
+                            out.iter().filter(|h| h.is_some()).count()
+                        })
+                        .sum::<usize>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a tracing thread panicked"))
+            .sum()
+    });
+    std::hint::black_box(hits);
+    rays.len() as f64 / start.elapsed().as_secs_f64() / 1e6
+}
+
 /// The 1-, 5- and 15-minute load averages, where the system reports them (benchmarks print
 /// them, since the machines they run on may be shared).
 #[must_use]
