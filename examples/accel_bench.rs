@@ -1,12 +1,13 @@
 //! Intersector throughput: Mrays/s (closest hit) for brute force, the native BVH (one ray at a
-//! time, and in packets of the SIMD level the CPU has, 64 rays per call: the same rays, the
-//! camera half first, so that its packets are coherent and the random half's are not) and
-//! Embree, on
+//! time, and in packets of the SIMD level the CPU has, 64 rays per call: the same rays, 64
+//! camera rays and 64 random rays by turns, so that the camera rays' packets are coherent and
+//! the random rays' are not) and Embree, on
 //! the seed room (`scenes/seed-room.xml`) and on ~100k- and ~1M-triangle meshes, with 1 and 2
 //! threads; medians of several runs, with the bytes each structure holds per primitive
 //! (`Intersector::memory_bytes`).
 //!
-//! `cargo run --release --features embree --example accel_bench [runs] [scene filter]` prints a
+//! `cargo run --release --features embree --example accel_bench [runs] [scene filter] [camera]`
+//! (`camera`: the camera rays alone, 2¹⁹ of them; a filter of `""` takes every scene) prints a
 //! Markdown table.
 //!
 //! The machine this runs on may be shared, so each run times every intersector and thread count
@@ -59,6 +60,8 @@ fn main() {
         .nth(1)
         .map_or(5, |s| s.parse().expect("runs must be a number"));
     let only = std::env::args().nth(2).unwrap_or_default();
+    // `camera`: trace only the camera rays (the coherent half), 2¹⁹ of them.
+    let camera_only = std::env::args().nth(3).is_some_and(|a| a == "camera");
     let room = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/seed-room.xml");
     let room = load_file(&room, &[]).expect("load scenes/seed-room.xml");
     let scenes = [
@@ -91,15 +94,22 @@ fn main() {
     ];
     for (name, prims, eye, target) in scenes.iter().filter(|s| s.0.contains(&only)) {
         eprintln!("{name}: load average before {}", load_average());
-        let all = bench_rays(prims, *eye, *target, 1 << 20);
-        // The same rays for the packets, camera rays (the even ones) first: packets of
-        // neighbouring camera rays, then packets of random rays.
-        let grouped: Vec<_> = all
-            .iter()
-            .step_by(2)
-            .chain(all.iter().skip(1).step_by(2))
-            .copied()
-            .collect();
+        let mixed = bench_rays(prims, *eye, *target, 1 << 20);
+        // The camera rays are the even ones (neighbours on the image), the random rays the odd.
+        let camera: Vec<_> = mixed.iter().step_by(2).copied().collect();
+        let random: Vec<_> = mixed.iter().skip(1).step_by(2).copied().collect();
+        let all = if camera_only { camera.clone() } else { mixed };
+        // The same rays for the packets, in blocks of 64 camera rays and 64 random rays by
+        // turns, so that every thread gets both kinds.
+        let grouped: Vec<_> = if camera_only {
+            camera
+        } else {
+            camera
+                .chunks(64)
+                .zip(random.chunks(64))
+                .flat_map(|(c, r)| c.iter().chain(r).copied())
+                .collect()
+        };
         let mut columns = Vec::new();
         for (kind, label, packets) in [
             (AccelKind::Brute, "brute", false),
