@@ -238,7 +238,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
             depth += 1;
         }
         // Bottom up: every child lies after its parent. A vertex's value is its direct light
-        // (zero unless diffuse or mixed, as `finish` starts a specular sum), plus each child's
+        // (zero unless diffuse or mixed, as one ray at a time starts a specular sum), plus each child's
         // weight times its value, in lobe order.
         for i in (0..tree.vertices.len()).rev() {
             let v = tree.vertices[i];
@@ -284,31 +284,11 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 continue;
             };
             let (it, scatter) = self.shade(&ray, hit);
+            // As `radiance`, with the shadow rays and the lobes' radiance left to be traced with
+            // the rest of the wave and the next.
             let batch = &mut tree.lights;
-            // As `radiance` and `finish`, with the shadow rays and the lobes' radiance left to
-            // be traced with the rest of the wave and the next.
-            let lobes = match &scatter {
-                Scatter::Black => None,
-                Scatter::Diffuse { reflectance, n } => {
-                    self.light_terms(
-                        &it,
-                        |wi| diffuse_eval(*reflectance, *n, wi),
-                        |k, t| batch.push(k, i, t),
-                    );
-                    None
-                }
-                Scatter::Specular { lobes } => {
-                    (depth < self.max_depth && counts.total() < self.ray_cap).then_some(&lobes[..])
-                }
-                Scatter::Mixed { diffuse, lobes } => {
-                    self.light_terms(
-                        &it,
-                        |wi| diffuse_parts_eval(diffuse, wi, self.policy.fresnel()),
-                        |k, t| batch.push(k, i, t),
-                    );
-                    (depth < self.scene.max_depth).then_some(&lobes[..])
-                }
-            };
+            self.bsdf_terms(&it, &scatter, |k, t| batch.push(k, i, t));
+            let lobes = self.lobes_to_trace(&scatter, depth, counts);
             let Some(lobes) = lobes else {
                 continue;
             };
@@ -358,16 +338,17 @@ impl<'a, P: Policy> Whitted<'a, P> {
             return self.scene.background.radiance(ray.d);
         };
         let (it, scatter) = self.shade(ray, &hit);
-        let direct = match &scatter {
-            Scatter::Diffuse { reflectance, n } => {
-                self.direct_light(&it, counts, |wi| diffuse_eval(*reflectance, *n, wi))
+        let mut direct = Vec3::ZERO;
+        self.bsdf_terms(&it, &scatter, |_, t| {
+            counts.shadow += 1;
+            if !self.accel.occluded(&t.shadow, t.t_max) {
+                direct += t.l;
             }
-            Scatter::Mixed { diffuse, .. } => self.direct_light(&it, counts, |wi| {
-                diffuse_parts_eval(diffuse, wi, self.policy.fresnel())
-            }),
-            Scatter::Black | Scatter::Specular { .. } => Vec3::ZERO,
-        };
-        self.finish(&it, &scatter, direct, depth, counts)
+        });
+        match self.lobes_to_trace(&scatter, depth, counts) {
+            Some(lobes) => self.lobes(&it, lobes, direct, depth, counts),
+            None => direct,
+        }
     }
 
     /// The surface at `hit` and what its BSDF does towards the ray's origin.
@@ -379,33 +360,39 @@ impl<'a, P: Policy> Whitted<'a, P> {
         (it, scatter)
     }
 
-    /// The radiance leaving `it` given `direct`, its lights' unblocked terms summed in light
-    /// order (zero unless the BSDF is diffuse or mixed): for a specular or mixed BSDF, plus
-    /// its lobes traced while bounces are left.
+    /// The lights' terms at `it` for what its BSDF does (`emit(k, term)` for light `k`, as
+    /// [`Whitted::light_terms`]); none unless it is diffuse or mixed.
     #[inline(always)]
-    fn finish(
-        &self,
-        it: &Interaction,
-        scatter: &Scatter,
-        direct: Vec3,
-        depth: u32,
-        counts: &mut RayCounts,
-    ) -> Vec3 {
+    fn bsdf_terms(&self, it: &Interaction, scatter: &Scatter, emit: impl FnMut(usize, Term)) {
         match scatter {
-            Scatter::Black => Vec3::ZERO,
-            Scatter::Diffuse { .. } => direct,
+            Scatter::Diffuse { reflectance, n } => {
+                self.light_terms(it, |wi| diffuse_eval(*reflectance, *n, wi), emit);
+            }
+            Scatter::Mixed { diffuse, .. } => self.light_terms(
+                it,
+                |wi| diffuse_parts_eval(diffuse, wi, self.policy.fresnel()),
+                emit,
+            ),
+            Scatter::Black | Scatter::Specular { .. } => {}
+        }
+    }
+
+    /// The specular lobes to trace from a hit after `depth` bounces: a specular BSDF's while
+    /// bounces and rays are left, a mixed one's while bounces are left, else none. A vertex's
+    /// radiance is its direct light (zero unless diffuse or mixed) plus these lobes' radiance.
+    #[inline(always)]
+    fn lobes_to_trace<'s>(
+        &self,
+        scatter: &'s Scatter,
+        depth: u32,
+        counts: &RayCounts,
+    ) -> Option<&'s [Option<SpecularLobe>]> {
+        match scatter {
+            Scatter::Black | Scatter::Diffuse { .. } => None,
             Scatter::Specular { lobes } => {
-                if depth >= self.max_depth || counts.total() >= self.ray_cap {
-                    return Vec3::ZERO;
-                }
-                self.lobes(it, lobes, Vec3::ZERO, depth, counts)
+                (depth < self.max_depth && counts.total() < self.ray_cap).then_some(&lobes[..])
             }
-            Scatter::Mixed { lobes, .. } => {
-                if depth >= self.scene.max_depth {
-                    return direct;
-                }
-                self.lobes(it, lobes, direct, depth, counts)
-            }
+            Scatter::Mixed { lobes, .. } => (depth < self.scene.max_depth).then_some(&lobes[..]),
         }
     }
 
@@ -463,25 +450,6 @@ impl<'a, P: Policy> Whitted<'a, P> {
             };
             emit(k, Term { l, shadow, t_max });
         }
-    }
-
-    /// The light reflected at `it` from every unoccluded delta light, `f(wi)` being the BSDF
-    /// value times the cosine towards the light.
-    #[inline(always)]
-    fn direct_light(
-        &self,
-        it: &Interaction,
-        counts: &mut RayCounts,
-        f: impl Fn(Vec3) -> Vec3,
-    ) -> Vec3 {
-        let mut l = Vec3::ZERO;
-        self.light_terms(it, f, |_, t| {
-            counts.shadow += 1;
-            if !self.accel.occluded(&t.shadow, t.t_max) {
-                l += t.l;
-            }
-        });
-        l
     }
 }
 

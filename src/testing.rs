@@ -400,26 +400,11 @@ pub fn bench_rays(prims: &[Primitive], eye: Vec3, target: Vec3, n: usize) -> Vec
 /// Closest-hit Mrays/s of one pass over `rays`, split into `threads` contiguous chunks.
 #[must_use]
 pub fn trace_rate(accel: &dyn crate::accel::Intersector, rays: &[Ray], threads: usize) -> f64 {
-    let start = std::time::Instant::now();
-    let hits: usize = std::thread::scope(|s| {
-        let chunk = rays.len().div_ceil(threads.max(1)).max(1);
-        let handles: Vec<_> = rays
-            .chunks(chunk)
-            .map(|c| {
-                s.spawn(move || {
-                    c.iter()
-                        .filter(|r| accel.intersect(r, f32::INFINITY).is_some())
-                        .count()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().expect("a tracing thread panicked"))
-            .sum()
-    });
-    std::hint::black_box(hits);
-    rays.len() as f64 / start.elapsed().as_secs_f64() / 1e6
+    rate_of(rays, threads, |c| {
+        c.iter()
+            .filter(|r| accel.intersect(r, f32::INFINITY).is_some())
+            .count()
+    })
 }
 
 /// [`trace_rate`] with the rays traced 64 at a time through
@@ -430,24 +415,29 @@ pub fn trace_rate_packets(
     rays: &[Ray],
     threads: usize,
 ) -> f64 {
+    rate_of(rays, threads, |c| {
+        let t_max = [f32::INFINITY; 64];
+        let mut out = [None; 64];
+        c.chunks(64)
+            .map(|rays| {
+                let out = &mut out[..rays.len()];
+                accel.intersect_many(rays, &t_max[..rays.len()], out);
+                out.iter().filter(|h| h.is_some()).count()
+            })
+            .sum()
+    })
+}
+
+/// Mrays/s of `trace` (which returns its hit count) run on `threads` contiguous chunks of
+/// `rays` at once.
+fn rate_of(rays: &[Ray], threads: usize, trace: impl Fn(&[Ray]) -> usize + Sync) -> f64 {
     let start = std::time::Instant::now();
+    let trace = &trace;
     let hits: usize = std::thread::scope(|s| {
         let chunk = rays.len().div_ceil(threads.max(1)).max(1);
         let handles: Vec<_> = rays
             .chunks(chunk)
-            .map(|c| {
-                s.spawn(move || {
-                    let t_max = [f32::INFINITY; 64];
-                    let mut out = [None; 64];
-                    c.chunks(64)
-                        .map(|rays| {
-                            let out = &mut out[..rays.len()];
-                            accel.intersect_many(rays, &t_max[..rays.len()], out);
-                            out.iter().filter(|h| h.is_some()).count()
-                        })
-                        .sum::<usize>()
-                })
-            })
+            .map(|c| s.spawn(move || trace(c)))
             .collect();
         handles
             .into_iter()

@@ -152,6 +152,18 @@ fn rays() -> impl Strategy<Value = Vec<(Origin, Vec3, Vec3, Vec3, f32)>> {
     proptest::collection::vec((origin, unit_cube(), unit_cube(), direction(), t_frac), 64)
 }
 
+/// A hit's primitive and the bits of its `t` and barycentrics.
+fn bits(h: Option<refray::accel::Hit>) -> Option<(u32, u32, u32, u32)> {
+    h.map(|h| {
+        (
+            h.prim,
+            h.hit.t.to_bits(),
+            h.hit.b1.to_bits(),
+            h.hit.b2.to_bits(),
+        )
+    })
+}
+
 fn check_ray(
     bvh: &dyn Intersector,
     brute: &dyn Intersector,
@@ -160,16 +172,6 @@ fn check_ray(
 ) -> Result<(), TestCaseError> {
     let expected = brute.intersect(ray, t_max);
     let got = bvh.intersect(ray, t_max);
-    let bits = |h: Option<refray::accel::Hit>| {
-        h.map(|h| {
-            (
-                h.prim,
-                h.hit.t.to_bits(),
-                h.hit.b1.to_bits(),
-                h.hit.b2.to_bits(),
-            )
-        })
-    };
     prop_assert_eq!(bits(got), bits(expected), "ray {:?}, t_max {}", ray, t_max);
     prop_assert_eq!(
         bvh.occluded(ray, t_max),
@@ -262,16 +264,6 @@ fn check_many(
     bvh.occluded_many(&rays, &t_max, &mut blocked);
     for (i, (ray, &t)) in rays.iter().zip(&t_max).enumerate() {
         let expected = brute.intersect(ray, t);
-        let bits = |h: Option<refray::accel::Hit>| {
-            h.map(|h| {
-                (
-                    h.prim,
-                    h.hit.t.to_bits(),
-                    h.hit.b1.to_bits(),
-                    h.hit.b2.to_bits(),
-                )
-            })
-        };
         prop_assert_eq!(
             bits(hits[i]),
             bits(expected),
