@@ -264,13 +264,19 @@ impl<'a, P: Policy> Whitted<'a, P> {
         tree.rays.clear();
         tree.t_max.clear();
         tree.index.clear();
-        for i in wave.clone() {
+        if depth == 0 {
+            tree.index.extend(wave.clone());
+        } else {
+            // Reflected and refracted rays alternate in a wave; grouped by the octant of their
+            // direction, each packet's rays go much the same way. What a ray is traced with
+            // changes no ray's hit, and each vertex is summed from its own terms.
+            sort_by_octant(&tree.vertices, wave.clone(), &mut tree.index);
+        }
+        tree.index.retain(|&i| !tree.vertices[i].done);
+        for &i in &tree.index {
             let v = &tree.vertices[i];
-            if !v.done {
-                tree.rays.push(v.ray);
-                tree.t_max.push(v.t_max);
-                tree.index.push(i);
-            }
+            tree.rays.push(v.ray);
+            tree.t_max.push(v.t_max);
         }
         tree.hits.clear();
         tree.hits.resize(tree.rays.len(), None);
@@ -495,6 +501,33 @@ impl Vertex {
             first: 0,
             weights: [Vec3::ZERO; MAX_CHILDREN],
         }
+    }
+}
+
+/// The octant of `d`: bit `a` set where `d[a]` has its sign bit.
+#[inline(always)]
+fn octant(d: Vec3) -> usize {
+    usize::from(d.x.is_sign_negative())
+        | usize::from(d.y.is_sign_negative()) << 1
+        | usize::from(d.z.is_sign_negative()) << 2
+}
+
+/// The vertices `wave` into `out`, by the octant of their ray's direction, in index order
+/// within an octant (a counting sort).
+fn sort_by_octant(vertices: &[Vertex], wave: std::ops::Range<usize>, out: &mut Vec<usize>) {
+    let mut start = [0usize; 9];
+    for v in &vertices[wave.clone()] {
+        start[octant(v.ray.d) + 1] += 1;
+    }
+    for o in 0..8 {
+        start[o + 1] += start[o];
+    }
+    out.clear();
+    out.resize(wave.len(), 0);
+    for i in wave {
+        let o = octant(vertices[i].ray.d);
+        out[start[o]] = i;
+        start[o] += 1;
     }
 }
 

@@ -115,6 +115,32 @@ impl TriPack {
         self.ids[lane] & !OTHER_KIND
     }
 
+    /// Whether `lane` holds a triangle (else another primitive).
+    #[inline(always)]
+    pub(super) fn is_triangle(&self, lane: usize) -> bool {
+        self.ids[lane] & OTHER_KIND == 0
+    }
+
+    /// Coordinate `axis` of vertex `vertex` of the triangle in `lane`.
+    #[inline(always)]
+    pub(super) fn coord(&self, vertex: usize, axis: usize, lane: usize) -> f32 {
+        self.p[vertex][axis].as_ref()[lane]
+    }
+
+    /// The triangle in `lane` (a triangle lane), the original bit for bit.
+    #[inline(always)]
+    pub(super) fn triangle(&self, lane: usize) -> Triangle {
+        let mut p = [glam::Vec3::ZERO; 3];
+        for (k, v) in p.iter_mut().enumerate() {
+            *v = glam::Vec3::new(
+                self.coord(k, 0, lane),
+                self.coord(k, 1, lane),
+                self.coord(k, 2, lane),
+            );
+        }
+        Triangle { p }
+    }
+
     /// What `lane` holds: a triangle (the original, bit for bit) or another primitive.
     #[inline(always)]
     pub(super) fn lane(&self, lane: usize) -> Lane {

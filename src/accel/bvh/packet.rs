@@ -29,10 +29,10 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::{Bvh, ChildRef, EXIT_SLACK, LEAF_BIT, Node4, leaf_parts, pack_lanes};
-use crate::accel::packed::Lane;
+use crate::accel::packed::TriPack;
 use crate::accel::{Hit, PrimitiveTests};
 use crate::ray::{Ray, next_float_up};
-use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, TriRay, Triangle};
+use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, TriRay};
 use crate::simd::Lanes;
 
 /// A set of lanes: bit `l` for lane `l`.
@@ -126,13 +126,11 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
     /// The watertight test's per-ray constants of lane `l`: [`TriRay::new`]'s, bit for bit.
     #[inline(always)]
     fn pre(&self, l: usize) -> TriRay {
+        // 0 for x, 1 for y, else 2 (a lane's axis is at most one of x and y).
         let mut k = [2; 3];
         for j in 0..3 {
-            if self.k_bits[0][j] & (1 << l) != 0 {
-                k[j] = 0;
-            } else if self.k_bits[1][j] & (1 << l) != 0 {
-                k[j] = 1;
-            }
+            let (x, y) = ((self.k_bits[0][j] >> l) & 1, (self.k_bits[1][j] >> l) & 1);
+            k[j] = (2 - 2 * x - y) as usize;
         }
         let s = [self.s_lanes[0][l], self.s_lanes[1][l], self.s_lanes[2][l]];
         TriRay::from_parts(k, s)
@@ -142,14 +140,15 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
     /// t in `[0, t_best]` by the scalar slab test (`RayBoxes::hits`), and each lane's entry
     /// distance.
     #[inline(always)]
-    fn enters(&self, bounds: &Bounds, c: usize, t_best: S::F, active: Mask) -> (Mask, S::F) {
+    fn enters(&self, node: &Node4, c: usize, t_best: S::F, active: Mask) -> (Mask, S::F) {
         let mut t0 = S::splat(0.0);
         let mut t1 = S::splat(f32::INFINITY);
         for a in 0..3 {
             // `(near − o) · (1/d)` and `(far − o) · (1/d)`: both planes' distances, then the
             // lane's choice between them.
-            let t_lo = S::mul(S::sub(S::splat(bounds[0][a][c]), self.o[a]), self.inv_d[a]);
-            let t_hi = S::mul(S::sub(S::splat(bounds[1][a][c]), self.o[a]), self.inv_d[a]);
+            let (lo, hi) = (node.bounds[0][a].as_ref()[c], node.bounds[1][a].as_ref()[c]);
+            let t_lo = S::mul(S::sub(S::splat(lo), self.o[a]), self.inv_d[a]);
+            let t_hi = S::mul(S::sub(S::splat(hi), self.o[a]), self.inv_d[a]);
             let t_in = S::select(self.neg[a], t_hi, t_lo);
             let t_out = S::select(self.neg[a], t_lo, t_hi);
             // NaN (the ray lies in a slab plane) leaves t0, t1 unchanged.
@@ -163,12 +162,11 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
     /// Vertex `v` of `tri` relative to each lane's origin, in the lane's axes `(kx, ky, kz)`:
     /// `(p − o).to_array()[k]` of the scalar test.
     #[inline(always)]
-    fn rel(&self, tri: &Triangle, v: usize) -> (S::F, S::F, S::F) {
-        let p = tri.p[v];
+    fn rel(&self, pack: &TriPack, q: usize, v: usize) -> (S::F, S::F, S::F) {
         let r = [
-            S::sub(S::splat(p.x), self.o[0]),
-            S::sub(S::splat(p.y), self.o[1]),
-            S::sub(S::splat(p.z), self.o[2]),
+            S::sub(S::splat(pack.coord(v, 0, q)), self.o[0]),
+            S::sub(S::splat(pack.coord(v, 1, q)), self.o[1]),
+            S::sub(S::splat(pack.coord(v, 2, q)), self.o[2]),
         ];
         (self.pick(&r, 0), self.pick(&r, 1), self.pick(&r, 2))
     }
@@ -183,9 +181,13 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
     /// `t_max` may report a hit; it certainly reports none for the others (the rejections of
     /// `packed::LaneValues::candidates`, on the same values).
     #[inline(always)]
-    fn triangle_candidates(&self, tri: &Triangle, t_max: S::F, active: Mask) -> Mask {
+    fn triangle_candidates(&self, pack: &TriPack, q: usize, t_max: S::F, active: Mask) -> Mask {
         let zero = S::splat(0.0);
-        let (a, b, c) = (self.rel(tri, 0), self.rel(tri, 1), self.rel(tri, 2));
+        let (a, b, c) = (
+            self.rel(pack, q, 0),
+            self.rel(pack, q, 1),
+            self.rel(pack, q, 2),
+        );
         let [sx, sy, sz] = self.s;
         let ax = S::sub(a.0, S::mul(sx, a.2));
         let ay = S::sub(a.1, S::mul(sy, a.2));
@@ -221,20 +223,6 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
         );
         !S::bits(S::and_not(reject, on_edge)) & active
     }
-}
-
-/// A node's child boxes, `[min, max][axis][child]`.
-type Bounds = [[[f32; 4]; 3]; 2];
-
-#[inline(always)]
-fn bounds_of(node: &Node4) -> Bounds {
-    let mut b = [[[0.0; 4]; 3]; 2];
-    for side in 0..2 {
-        for a in 0..3 {
-            b[side][a] = node.bounds[side][a].to_array();
-        }
-    }
-    b
 }
 
 /// A pending subtree of a closest-hit traversal: the lanes that entered its box, and where.
@@ -309,7 +297,6 @@ impl<T: PrimitiveTests> Bvh<T> {
         loop {
             if cur & LEAF_BIT == 0 {
                 let node = &self.nodes[cur as usize];
-                let bounds = bounds_of(node);
                 let best_t_v = S::load(&best_t);
                 let base = sp;
                 let mut entered = 0;
@@ -318,7 +305,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                     if node.valid & (1 << c) == 0 {
                         continue;
                     }
-                    let (m, t0) = p.enters(&bounds, c, best_t_v, cur_mask);
+                    let (m, t0) = p.enters(node, c, best_t_v, cur_mask);
                     let t0 = S::store(t0);
                     if m == 0 {
                         continue;
@@ -350,12 +337,18 @@ impl<T: PrimitiveTests> Bvh<T> {
                     let pack = &self.packs[first + j];
                     for q in lanes(pack_lanes(count, j)) {
                         let id = pack.id(q);
-                        let (cand, tri) = match pack.lane(q) {
-                            Lane::Triangle(tri) => (
-                                p.triangle_candidates(&tri, S::load(&best_up), cur_mask),
-                                Some(tri),
-                            ),
-                            Lane::Other => (cur_mask, None),
+                        let (cand, tri) = if pack.is_triangle(q) {
+                            let cand = p.triangle_candidates(pack, q, S::load(&best_up), cur_mask);
+                            (
+                                cand,
+                                if cand != 0 {
+                                    Some(pack.triangle(q))
+                                } else {
+                                    None
+                                },
+                            )
+                        } else {
+                            (cur_mask, None)
                         };
                         for l in lanes(cand) {
                             let tm = match best[l] {
@@ -429,13 +422,12 @@ impl<T: PrimitiveTests> Bvh<T> {
         'traverse: loop {
             if cur & LEAF_BIT == 0 {
                 let node = &self.nodes[cur as usize];
-                let bounds = bounds_of(node);
                 let mut next = None;
                 for c in 0..4 {
                     if node.valid & (1 << c) == 0 {
                         continue;
                     }
-                    let (m, _) = p.enters(&bounds, c, limit_v, cur_mask);
+                    let (m, _) = p.enters(node, c, limit_v, cur_mask);
                     if m == 0 {
                         continue;
                     }
@@ -461,11 +453,18 @@ impl<T: PrimitiveTests> Bvh<T> {
                             break;
                         }
                         let id = pack.id(q);
-                        let (cand, tri) = match pack.lane(q) {
-                            Lane::Triangle(tri) => {
-                                (p.triangle_candidates(&tri, limit_v, open), Some(tri))
-                            }
-                            Lane::Other => (open, None),
+                        let (cand, tri) = if pack.is_triangle(q) {
+                            let cand = p.triangle_candidates(pack, q, limit_v, open);
+                            (
+                                cand,
+                                if cand != 0 {
+                                    Some(pack.triangle(q))
+                                } else {
+                                    None
+                                },
+                            )
+                        } else {
+                            (open, None)
                         };
                         for l in lanes(cand) {
                             let ray = &rays[l];
