@@ -15,11 +15,14 @@
 
 use std::time::Instant;
 
-use crate::integrator::{Policy, RayCounts, Whitted};
+use crate::integrator::{PathTrees, Policy, RayCounts, Whitted};
 use crate::render::{Window, cell_centre};
 
 /// Camera samples the estimate traces at most (spread evenly over the render's samples).
 pub const ESTIMATE_SAMPLES: u64 = 4096;
+
+/// Camera samples the estimate traces together (as a render traces a row's).
+const ESTIMATE_CHUNK: usize = 64;
 
 /// Rays the estimate may cast in one trace of its samples: 2²² ≈ 4 M, a fraction of a second.
 pub const ESTIMATE_RAYS: u64 = 1 << 22;
@@ -113,11 +116,22 @@ pub fn estimate<P: Policy + Clone>(
             .with_max_depth(depth)
             .with_ray_cap(ESTIMATE_RAYS);
         let mut counts = RayCounts::default();
-        for k in 0..traced {
-            let (x, y, i, j) = sample(k);
-            let (px, py) = cell_centre(x, y, i, j, n);
-            let (ray, t_max) = capped.scene.camera.generate_ray(px, py);
-            let _ = capped.camera_radiance(&ray, t_max, &mut counts);
+        // Traced together as a render traces them, a chunk at a time, the budget checked
+        // after each chunk (the ray cap stops a chunk's paths splitting past it).
+        let (mut rays, mut t_maxes, mut out) = (Vec::new(), Vec::new(), Vec::new());
+        let mut trees = PathTrees::default();
+        for first in (0..traced).step_by(ESTIMATE_CHUNK) {
+            rays.clear();
+            t_maxes.clear();
+            for k in first..traced.min(first + ESTIMATE_CHUNK as u64) {
+                let (x, y, i, j) = sample(k);
+                let (px, py) = cell_centre(x, y, i, j, n);
+                let (ray, t_max) = capped.scene.camera.generate_ray(px, py);
+                rays.push(ray);
+                t_maxes.push(t_max);
+            }
+            out.resize(rays.len(), glam::Vec3::ZERO);
+            capped.camera_radiance_many(&rays, &t_maxes, &mut counts, &mut out, &mut trees);
             if counts.total() >= ESTIMATE_RAYS {
                 rays_traced += counts.total();
                 return None;
