@@ -55,6 +55,10 @@ struct Packet<const W: usize, S: Lanes<W>> {
     /// The shear `[sx, sy, sz]` of each lane, in lanes and as arrays.
     s: [S::F; 3],
     s_lanes: [[f32; W]; 3],
+    /// The axes `[kx, ky, kz]` if every ray's are the same (a coherent packet), with the
+    /// origins in that order: then a triangle's vertices need no selection per lane.
+    uniform: Option<[usize; 3]>,
+    o_k: [S::F; 3],
 }
 
 /// `m ? a : b` per lane, for masks.
@@ -107,31 +111,63 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
         let dx = S::select(x_is_x, d[0], S::select(x_is_y, d[1], d[2]));
         let dy = S::select(y_is_x, d[0], S::select(y_is_y, d[1], d[2]));
         let s = [S::div(dx, dz), S::div(dy, dz), S::div(one, dz)];
+        let all: Mask = (1 << rays.len()) - 1;
+        let k_bits = [
+            [S::bits(x_is_x), S::bits(y_is_x), S::bits(z_is_x)],
+            [S::bits(x_is_y), S::bits(y_is_y), S::bits(z_is_y)],
+        ];
+        // The rays' axes, if they agree (checked on the lanes holding a ray).
+        let mut uniform = Some([2; 3]);
+        for j in 0..3 {
+            let (x, y) = (k_bits[0][j] & all, k_bits[1][j] & all);
+            let axis = if x == all {
+                0
+            } else if y == all {
+                1
+            } else if x == 0 && y == 0 {
+                2
+            } else {
+                uniform = None;
+                break;
+            };
+            if let Some(k) = &mut uniform {
+                k[j] = axis;
+            }
+        }
+        let o_k = match uniform {
+            Some(k) => [o[k[0]], o[k[1]], o[k[2]]],
+            None => o,
+        };
         Self {
-            all: (1 << rays.len()) - 1,
+            all,
             o,
             inv_d,
             neg,
             k_is_x: [x_is_x, y_is_x, z_is_x],
             k_is_y: [x_is_y, y_is_y, z_is_y],
-            k_bits: [
-                [S::bits(x_is_x), S::bits(y_is_x), S::bits(z_is_x)],
-                [S::bits(x_is_y), S::bits(y_is_y), S::bits(z_is_y)],
-            ],
+            k_bits,
             s,
             s_lanes: [S::store(s[0]), S::store(s[1]), S::store(s[2])],
+            uniform,
+            o_k,
         }
     }
 
     /// The watertight test's per-ray constants of lane `l`: [`TriRay::new`]'s, bit for bit.
     #[inline(always)]
     fn pre(&self, l: usize) -> TriRay {
-        // 0 for x, 1 for y, else 2 (a lane's axis is at most one of x and y).
-        let mut k = [2; 3];
-        for j in 0..3 {
-            let (x, y) = ((self.k_bits[0][j] >> l) & 1, (self.k_bits[1][j] >> l) & 1);
-            k[j] = (2 - 2 * x - y) as usize;
-        }
+        let k = match self.uniform {
+            Some(k) => k,
+            None => {
+                // 0 for x, 1 for y, else 2 (a lane's axis is at most one of x and y).
+                let mut k = [2; 3];
+                for j in 0..3 {
+                    let (x, y) = ((self.k_bits[0][j] >> l) & 1, (self.k_bits[1][j] >> l) & 1);
+                    k[j] = (2 - 2 * x - y) as usize;
+                }
+                k
+            }
+        };
         let s = [self.s_lanes[0][l], self.s_lanes[1][l], self.s_lanes[2][l]];
         TriRay::from_parts(k, s)
     }
@@ -163,6 +199,14 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
     /// `(p − o).to_array()[k]` of the scalar test.
     #[inline(always)]
     fn rel(&self, pack: &TriPack, q: usize, v: usize) -> (S::F, S::F, S::F) {
+        if let Some(k) = self.uniform {
+            // The same values: the axes chosen before the subtraction instead of after.
+            return (
+                S::sub(S::splat(pack.coord(v, k[0], q)), self.o_k[0]),
+                S::sub(S::splat(pack.coord(v, k[1], q)), self.o_k[1]),
+                S::sub(S::splat(pack.coord(v, k[2], q)), self.o_k[2]),
+            );
+        }
         let r = [
             S::sub(S::splat(pack.coord(v, 0, q)), self.o[0]),
             S::sub(S::splat(pack.coord(v, 1, q)), self.o[1]),
