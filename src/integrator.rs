@@ -148,6 +148,8 @@ pub struct Whitted<'a, P: Policy = Robust> {
     ray_cap: u64,
     /// The scene's `max_depth`, or a smaller one while the work is estimated.
     max_depth: u32,
+    /// The most rays of one bounce [`Whitted::camera_radiance_many`] traces together.
+    max_wave: usize,
 }
 
 impl<P: Policy> std::fmt::Debug for Whitted<'_, P> {
@@ -167,6 +169,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
             policy,
             ray_cap: u64::MAX,
             max_depth: scene.max_depth,
+            max_wave: MAX_WAVE,
         }
     }
 
@@ -180,6 +183,13 @@ impl<'a, P: Policy> Whitted<'a, P> {
     #[must_use]
     pub fn with_ray_cap(self, ray_cap: u64) -> Self {
         Self { ray_cap, ..self }
+    }
+
+    /// The same integrator, tracing at most `max_wave` rays of a bounce together (the rest one
+    /// path at a time, with the same values; [`MAX_WAVE`] by default, smaller to test that).
+    #[must_use]
+    pub fn with_max_wave(self, max_wave: usize) -> Self {
+        Self { max_wave, ..self }
     }
 
     /// Radiance along a camera ray with `t` in `(0, t_max)`.
@@ -265,6 +275,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
         tree.t_max.clear();
         tree.index.clear();
         if depth == 0 {
+            // Camera rays, none traced yet.
             tree.index.extend(wave.clone());
         } else {
             // Reflected and refracted rays alternate in a wave; grouped by the octant of their
@@ -272,13 +283,12 @@ impl<'a, P: Policy> Whitted<'a, P> {
             // changes no ray's hit, and each vertex is summed from its own terms.
             sort_by_octant(&tree.vertices, wave.clone(), &mut tree.index);
         }
-        tree.index.retain(|&i| !tree.vertices[i].done);
         for &i in &tree.index {
             let v = &tree.vertices[i];
             tree.rays.push(v.ray);
             tree.t_max.push(v.t_max);
         }
-        tree.hits.clear();
+        // Every entry is written by the query; only new ones need a value first.
         tree.hits.resize(tree.rays.len(), None);
         self.accel
             .intersect_many(&tree.rays, &tree.t_max, &mut tree.hits);
@@ -308,7 +318,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 let next = Ray::new(o, lobe.wi);
                 counts.specular += 1;
                 let mut child = Vertex::new(next, f32::INFINITY);
-                if first + children - wave.end >= MAX_WAVE {
+                if first + children - wave.end >= self.max_wave {
                     // The next wave is full: this path goes on one ray at a time.
                     child.value = self.radiance(&next, f32::INFINITY, depth + 1, counts);
                     child.done = true;
@@ -326,13 +336,12 @@ impl<'a, P: Policy> Whitted<'a, P> {
         // is still zero here unless its ray escaped).
         for light in &mut tree.lights.by_light {
             counts.shadow += light.rays.len() as u64;
-            light.blocked.clear();
             light.blocked.resize(light.rays.len(), false);
             self.accel
                 .occluded_many(&light.rays, &light.t_max, &mut light.blocked);
-            for k in 0..light.rays.len() {
-                if !light.blocked[k] {
-                    tree.vertices[light.vertex[k] as usize].value += light.l[k];
+            for (&(i, l), &blocked) in light.terms.iter().zip(&light.blocked) {
+                if !blocked {
+                    tree.vertices[i as usize].value += l;
                 }
             }
         }
@@ -512,23 +521,25 @@ fn octant(d: Vec3) -> usize {
         | usize::from(d.z.is_sign_negative()) << 2
 }
 
-/// The vertices `wave` into `out`, by the octant of their ray's direction, in index order
-/// within an octant (a counting sort).
+/// The vertices of `wave` not traced yet into `out`, by the octant of their ray's direction,
+/// in index order within an octant (a counting sort; traced ones go to a ninth group, dropped).
 fn sort_by_octant(vertices: &[Vertex], wave: std::ops::Range<usize>, out: &mut Vec<usize>) {
-    let mut start = [0usize; 9];
+    let group = |v: &Vertex| if v.done { 8 } else { octant(v.ray.d) };
+    let mut start = [0usize; 10];
     for v in &vertices[wave.clone()] {
-        start[octant(v.ray.d) + 1] += 1;
+        start[group(v) + 1] += 1;
     }
-    for o in 0..8 {
-        start[o + 1] += start[o];
+    for g in 0..9 {
+        start[g + 1] += start[g];
     }
     out.clear();
     out.resize(wave.len(), 0);
     for i in wave {
-        let o = octant(vertices[i].ray.d);
-        out[start[o]] = i;
-        start[o] += 1;
+        let g = group(&vertices[i]);
+        out[start[g]] = i;
+        start[g] += 1;
     }
+    out.truncate(start[7]);
 }
 
 /// The path trees of one batch of camera rays, breadth first: every child after its parent,
@@ -562,8 +573,8 @@ struct Batch {
 /// shadow ray.
 #[derive(Debug, Default)]
 struct LightTerms {
-    vertex: Vec<u32>,
-    l: Vec<Vec3>,
+    /// Each term's vertex and value.
+    terms: Vec<(u32, Vec3)>,
     rays: Vec<Ray>,
     t_max: Vec<f32>,
     blocked: Vec<bool>,
@@ -573,8 +584,7 @@ impl Batch {
     fn clear(&mut self, lights: usize) {
         self.by_light.resize_with(lights, LightTerms::default);
         for v in &mut self.by_light {
-            v.vertex.clear();
-            v.l.clear();
+            v.terms.clear();
             v.rays.clear();
             v.t_max.clear();
         }
@@ -583,8 +593,7 @@ impl Batch {
     #[inline(always)]
     fn push(&mut self, light: usize, vertex: usize, term: Term) {
         let v = &mut self.by_light[light];
-        v.vertex.push(vertex as u32);
-        v.l.push(term.l);
+        v.terms.push((vertex as u32, term.l));
         v.rays.push(term.shadow);
         v.t_max.push(term.t_max);
     }

@@ -137,20 +137,28 @@ fn images_are_identical_at_every_level() {
             let (rays, t_max): (Vec<Ray>, Vec<f32>) = (0..16)
                 .map(|k| scene.camera.generate_ray(3.5 + k as f32, 20.25))
                 .unzip();
-            let mut out = vec![Vec3::ZERO; 16];
-            whitted.camera_radiance_many(
-                &rays,
-                &t_max,
-                &mut counts,
-                &mut out,
-                &mut Default::default(),
-            );
-            for (a, b) in out.iter().zip(&single) {
-                assert_eq!(
-                    a.to_array().map(f32::to_bits),
-                    b.to_array().map(f32::to_bits),
-                    "{name} {level:?}"
+            // With waves of the default size, and of 3 rays (the rest of each bounce one path
+            // at a time).
+            for max_wave in [None, Some(3)] {
+                let whitted = match max_wave {
+                    Some(n) => whitted.clone().with_max_wave(n),
+                    None => whitted.clone(),
+                };
+                let mut out = vec![Vec3::ZERO; 16];
+                whitted.camera_radiance_many(
+                    &rays,
+                    &t_max,
+                    &mut counts,
+                    &mut out,
+                    &mut Default::default(),
                 );
+                for (a, b) in out.iter().zip(&single) {
+                    assert_eq!(
+                        a.to_array().map(f32::to_bits),
+                        b.to_array().map(f32::to_bits),
+                        "{name} {level:?}, waves of at most {max_wave:?}"
+                    );
+                }
             }
         }
         simd::force(None).unwrap();
