@@ -238,11 +238,32 @@ impl Bsdf {
         at: impl Into<TexPoint<'a>>,
         fresnel: &impl FresnelModel,
     ) -> Scatter {
-        self.scatter_at(wo, n, at.into(), fresnel)
+        let mut out = Scatter::Black;
+        self.scatter_into(&mut out, wo, n, at.into(), fresnel);
+        out
     }
 
-    /// [`Bsdf::scatter`]: a diffuse BSDF, the commonest, inline; the others out of line, so
-    /// that a diffuse hit does not pay for the setup of the whole match.
+    /// [`Bsdf::scatter`] into `out`: a diffuse BSDF, the commonest, inline; the others out of
+    /// line, so that a diffuse hit does not pay for the setup of the whole match (nor for
+    /// moving the largest variant's bytes, as returning a `Scatter` from either would).
+    #[inline(always)]
+    pub fn scatter_into(
+        &self,
+        out: &mut Scatter,
+        wo: Vec3,
+        n: Vec3,
+        uv: TexPoint<'_>,
+        fresnel: &impl FresnelModel,
+    ) {
+        match self {
+            Bsdf::Diffuse { reflectance } => {
+                *out = diffuse_scatter(reflectance, wo.dot(n), n, uv);
+            }
+            _ => self.scatter_other(out, wo, n, uv, fresnel),
+        }
+    }
+
+    /// [`Bsdf::scatter`] with its texture point given (for the BSDFs made of others).
     #[inline(always)]
     fn scatter_at(
         &self,
@@ -251,15 +272,26 @@ impl Bsdf {
         uv: TexPoint<'_>,
         fresnel: &impl FresnelModel,
     ) -> Scatter {
-        match self {
-            Bsdf::Diffuse { reflectance } => diffuse_scatter(reflectance, wo.dot(n), n, uv),
-            _ => self.scatter_other(wo, n, uv, fresnel),
-        }
+        let mut out = Scatter::Black;
+        self.scatter_into(&mut out, wo, n, uv, fresnel);
+        out
     }
 
-    /// [`Bsdf::scatter_at`] out of line.
+    /// [`Bsdf::scatter_into`] out of line.
     #[inline(never)]
     fn scatter_other(
+        &self,
+        out: &mut Scatter,
+        wo: Vec3,
+        n: Vec3,
+        uv: TexPoint<'_>,
+        fresnel: &impl FresnelModel,
+    ) {
+        *out = self.other_scatter(wo, n, uv, fresnel);
+    }
+
+    #[inline(always)]
+    fn other_scatter(
         &self,
         wo: Vec3,
         n: Vec3,

@@ -87,10 +87,10 @@ pub trait Policy: Sync + LightModel {
     }
 
     /// What `bsdf` does towards `wo` about the shading normal `n`, its textures evaluated at
-    /// `at`.
+    /// `at`, into `out`.
     #[inline(always)]
-    fn scatter(&self, bsdf: &Bsdf, wo: Vec3, n: Vec3, at: TexPoint<'_>) -> Scatter {
-        bsdf.scatter(wo, n, at, self.fresnel())
+    fn scatter(&self, out: &mut Scatter, bsdf: &Bsdf, wo: Vec3, n: Vec3, at: TexPoint<'_>) {
+        bsdf.scatter_into(out, wo, n, at, self.fresnel());
     }
 }
 
@@ -293,13 +293,14 @@ impl<'a, P: Policy> Whitted<'a, P> {
         self.accel
             .intersect_many(&tree.rays, &tree.t_max, &mut tree.hits);
         tree.lights.clear(self.scene.lights.len());
+        let mut scatter = Scatter::Black;
         for (slot, &i) in tree.index.iter().enumerate() {
             let ray = tree.vertices[i].ray;
             let Some(hit) = &tree.hits[slot] else {
                 tree.vertices[i].value = self.scene.background.radiance(ray.d);
                 continue;
             };
-            let (it, scatter) = self.shade(&ray, hit);
+            let it = self.shade(&ray, hit, &mut scatter);
             // As `radiance`, with the shadow rays and the lobes' radiance left to be traced with
             // the rest of the wave and the next.
             let batch = &mut tree.lights;
@@ -352,7 +353,8 @@ impl<'a, P: Policy> Whitted<'a, P> {
         let Some(hit) = self.accel.intersect(ray, t_max) else {
             return self.scene.background.radiance(ray.d);
         };
-        let (it, scatter) = self.shade(ray, &hit);
+        let mut scatter = Scatter::Black;
+        let it = self.shade(ray, &hit, &mut scatter);
         let mut direct = Vec3::ZERO;
         self.bsdf_terms(&it, &scatter, |_, t| {
             counts.shadow += 1;
@@ -366,13 +368,13 @@ impl<'a, P: Policy> Whitted<'a, P> {
         }
     }
 
-    /// The surface at `hit` and what its BSDF does towards the ray's origin.
+    /// The surface at `hit`, and what its BSDF does towards the ray's origin into `scatter`.
     #[inline(always)]
-    fn shade(&self, ray: &Ray, hit: &Hit) -> (Interaction, Scatter) {
+    fn shade(&self, ray: &Ray, hit: &Hit, scatter: &mut Scatter) -> Interaction {
         let it = self.scene.interaction(ray, hit);
         let (bsdf, at) = self.scene.bsdf_at(&it);
-        let scatter = self.policy.scatter(bsdf, -ray.d, it.n_shading, at);
-        (it, scatter)
+        self.policy.scatter(scatter, bsdf, -ray.d, it.n_shading, at);
+        it
     }
 
     /// The lights' terms at `it` for what its BSDF does (`emit(k, term)` for light `k`, as

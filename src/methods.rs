@@ -386,11 +386,12 @@ impl Policy for Variants {
     #[cfg(feature = "mutations")]
     fn scatter(
         &self,
+        out: &mut crate::bsdf::Scatter,
         bsdf: &crate::bsdf::Bsdf,
         wo: Vec3,
         n: Vec3,
         mut at: crate::texture::TexPoint<'_>,
-    ) -> crate::bsdf::Scatter {
+    ) {
         if let (Some(Mutation::MeshAttributeNotInterpolated), Some(m)) =
             (self.methods.mutation, at.mesh.as_mut())
         {
@@ -398,10 +399,10 @@ impl Policy for Variants {
             (m.b1, m.b2) = (0.0, 0.0);
         }
         let scatter = bsdf.scatter(wo, n, at, self.fresnel());
-        match self.methods.mutation {
+        *out = match self.methods.mutation {
             Some(m) => mutate(m, bsdf, wo, n, scatter),
             None => scatter,
-        }
+        };
     }
 }
 
