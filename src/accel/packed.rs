@@ -273,49 +273,67 @@ impl LaneValues {
         Some(m.map(|v| v[lane]))
     }
 
-    /// The rest of the scalar test for `lane` with `t_max`, from its values: the same f32
-    /// operations in the same order, and the same cheap bound on the error of `t_scaled`.
+    /// The rest of the scalar test for `lane` with `t_max`, from its values (see [`finish`]).
     #[inline(never)]
     pub(super) fn finish(&self, lane: usize, t_max: f32) -> Finish {
         let at = |v: &[Vec4; 3]| [v[0][lane], v[1][lane], v[2][lane]];
-        let e = at(&self.e);
-        let [u, v, w] = e;
-        if u == 0.0 || v == 0.0 || w == 0.0 {
-            return Finish::Scalar;
-        }
-        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
-            return Finish::Miss;
-        }
-        let det = self.det[lane];
-        if det == 0.0 {
-            return Finish::Miss;
-        }
-        let t_scaled = self.t_scaled[lane];
-        let t_max_det = t_max * (det * EARLY_T_MAX_SLACK);
-        if det < 0.0 && (t_scaled >= 0.0 || t_scaled < t_max_det) {
-            return Finish::Miss;
-        }
-        if det > 0.0 && (t_scaled <= 0.0 || t_scaled > t_max_det) {
-            return Finish::Miss;
-        }
-        let inv_det = 1.0 / det;
-        let t = t_scaled * inv_det;
-        if t >= t_max {
-            return Finish::Miss;
-        }
-        let Some(maxima) = self.maxima(lane) else {
-            return Finish::Scalar;
-        };
-        let bound = t_scaled_error_from_maxima(maxima, e);
-        if f64::from(t_scaled).abs() > bound {
-            Finish::Hit(PrimHit {
-                t,
-                b1: v * inv_det,
-                b2: w * inv_det,
-            })
-        } else {
-            Finish::Scalar
-        }
+        finish(
+            at(&self.e),
+            self.det[lane],
+            self.t_scaled[lane],
+            t_max,
+            self.maxima(lane),
+        )
+    }
+}
+
+/// The rest of the scalar watertight test with `t_max`, from one ray's and one triangle's values
+/// (the edge functions `e`, `det`, `t_scaled`, and `maxima`, the inputs of the cheap bound as
+/// [`LaneValues::maxima`] finds them, `None` if a value is not finite): the same f32 operations
+/// in the same order, and the same cheap bound on the error of `t_scaled`. (Candidates reach
+/// the bound nearly always, so `maxima` is found before it is known to be needed.)
+#[inline(always)]
+pub(super) fn finish(
+    e: [f32; 3],
+    det: f32,
+    t_scaled: f32,
+    t_max: f32,
+    maxima: Option<[f32; 4]>,
+) -> Finish {
+    let [u, v, w] = e;
+    if u == 0.0 || v == 0.0 || w == 0.0 {
+        return Finish::Scalar;
+    }
+    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+        return Finish::Miss;
+    }
+    if det == 0.0 {
+        return Finish::Miss;
+    }
+    let t_max_det = t_max * (det * EARLY_T_MAX_SLACK);
+    if det < 0.0 && (t_scaled >= 0.0 || t_scaled < t_max_det) {
+        return Finish::Miss;
+    }
+    if det > 0.0 && (t_scaled <= 0.0 || t_scaled > t_max_det) {
+        return Finish::Miss;
+    }
+    let inv_det = 1.0 / det;
+    let t = t_scaled * inv_det;
+    if t >= t_max {
+        return Finish::Miss;
+    }
+    let Some(maxima) = maxima else {
+        return Finish::Scalar;
+    };
+    let bound = t_scaled_error_from_maxima(maxima, e);
+    if f64::from(t_scaled).abs() > bound {
+        Finish::Hit(PrimHit {
+            t,
+            b1: v * inv_det,
+            b2: w * inv_det,
+        })
+    } else {
+        Finish::Scalar
     }
 }
 

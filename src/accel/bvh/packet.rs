@@ -29,7 +29,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::{Bvh, ChildRef, EXIT_SLACK, LEAF_BIT, Node4, leaf_parts, pack_lanes};
-use crate::accel::packed::TriPack;
+use crate::accel::packed::{Finish, TriPack, finish};
 use crate::accel::{Hit, PrimitiveTests};
 use crate::ray::{Ray, next_float_up};
 use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, TriRay};
@@ -221,11 +221,18 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
         S::select(self.k_is_x[j], r[0], S::select(self.k_is_y[j], r[1], r[2]))
     }
 
-    /// The lanes of `active` for which the scalar watertight test of `tri` with the lane's
-    /// `t_max` may report a hit; it certainly reports none for the others (the rejections of
-    /// `packed::LaneValues::candidates`, on the same values).
+    /// The lanes of `active` for which the scalar watertight test of triangle `q` of `pack`
+    /// with the lane's `t_max` may report a hit; it certainly reports none for the others (the
+    /// rejections of `packed::LaneValues::candidates`, on the same values). With them, if there
+    /// are any, the test's values in every lane, to finish the candidates with.
     #[inline(always)]
-    fn triangle_candidates(&self, pack: &TriPack, q: usize, t_max: S::F, active: Mask) -> Mask {
+    fn triangle_candidates(
+        &self,
+        pack: &TriPack,
+        q: usize,
+        t_max: S::F,
+        active: Mask,
+    ) -> (Mask, Option<TriValues<W>>) {
         let zero = S::splat(0.0);
         let (a, b, c) = (
             self.rel(pack, q, 0),
@@ -265,7 +272,58 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
             S::or(S::or(mixed, S::eq(det, zero)), beyond_neg),
             beyond_pos,
         );
-        !S::bits(S::and_not(reject, on_edge)) & active
+        let cand = !S::bits(S::and_not(reject, on_edge)) & active;
+        if cand == 0 {
+            return (0, None);
+        }
+        // The cheap bound's inputs, as `LaneValues::maxima` finds them: the largest magnitudes
+        // (exact, and for finite values `maxps` is `f32::max`), and whether all are finite
+        // (their sum, in the same order).
+        let groups = [[ax, bx, cx], [ay, by, cy], [az, bz, cz], [a.2, b.2, c.2]];
+        let mut maxima = [[0.0; W]; 4];
+        let mut sum = zero;
+        for (g, v) in groups.iter().enumerate() {
+            let m = [S::abs(v[0]), S::abs(v[1]), S::abs(v[2])];
+            maxima[g] = S::store(S::max_or_second(S::max_or_second(m[0], m[1]), m[2]));
+            sum = S::add(sum, S::add(S::add(m[0], m[1]), m[2]));
+        }
+        let values = TriValues {
+            e: [S::store(u), S::store(v), S::store(w)],
+            det: S::store(det),
+            t_scaled: S::store(t_scaled),
+            maxima,
+            finite: S::bits(S::le(sum, S::splat(f32::MAX))),
+        };
+        (cand, Some(values))
+    }
+}
+
+/// The scalar watertight test's values of one triangle in each lane of a packet: the edge
+/// functions, `det`, `t_scaled`, the cheap bound's inputs, and the lanes where they are finite.
+struct TriValues<const W: usize> {
+    e: [[f32; W]; 3],
+    det: [f32; W],
+    t_scaled: [f32; W],
+    maxima: [[f32; W]; 4],
+    finite: Mask,
+}
+
+impl<const W: usize> TriValues<W> {
+    /// The rest of the scalar test in lane `l` with `t_max` ([`finish`]).
+    #[inline(always)]
+    fn finish(&self, l: usize, t_max: f32) -> Finish {
+        let maxima = if self.finite & (1 << l) != 0 {
+            Some([
+                self.maxima[0][l],
+                self.maxima[1][l],
+                self.maxima[2][l],
+                self.maxima[3][l],
+            ])
+        } else {
+            None
+        };
+        let e = [self.e[0][l], self.e[1][l], self.e[2][l]];
+        finish(e, self.det[l], self.t_scaled[l], t_max, maxima)
     }
 }
 
@@ -381,16 +439,8 @@ impl<T: PrimitiveTests> Bvh<T> {
                     let pack = &self.packs[first + j];
                     for q in lanes(pack_lanes(count, j)) {
                         let id = pack.id(q);
-                        let (cand, tri) = if pack.is_triangle(q) {
-                            let cand = p.triangle_candidates(pack, q, S::load(&best_up), cur_mask);
-                            (
-                                cand,
-                                if cand != 0 {
-                                    Some(pack.triangle(q))
-                                } else {
-                                    None
-                                },
-                            )
+                        let (cand, values) = if pack.is_triangle(q) {
+                            p.triangle_candidates(pack, q, S::load(&best_up), cur_mask)
                         } else {
                             (cur_mask, None)
                         };
@@ -401,8 +451,14 @@ impl<T: PrimitiveTests> Bvh<T> {
                                 None => t_max[l],
                             };
                             let ray = &rays[l];
-                            let hit: Option<PrimHit> = match &tri {
-                                Some(tri) => tri.intersect(ray, &p.pre(l), tm),
+                            let hit: Option<PrimHit> = match &values {
+                                Some(values) => match values.finish(l, tm) {
+                                    Finish::Hit(h) => Some(h),
+                                    Finish::Miss => None,
+                                    Finish::Scalar => {
+                                        pack.triangle(q).intersect(ray, &p.pre(l), tm)
+                                    }
+                                },
                                 None => self.tests.intersect(
                                     &self.prims[id as usize],
                                     ray,
@@ -497,23 +553,22 @@ impl<T: PrimitiveTests> Bvh<T> {
                             break;
                         }
                         let id = pack.id(q);
-                        let (cand, tri) = if pack.is_triangle(q) {
-                            let cand = p.triangle_candidates(pack, q, limit_v, open);
-                            (
-                                cand,
-                                if cand != 0 {
-                                    Some(pack.triangle(q))
-                                } else {
-                                    None
-                                },
-                            )
+                        let (cand, values) = if pack.is_triangle(q) {
+                            p.triangle_candidates(pack, q, limit_v, open)
                         } else {
                             (open, None)
                         };
                         for l in lanes(cand) {
                             let ray = &rays[l];
-                            let hit = match &tri {
-                                Some(tri) => tri.intersect(ray, &p.pre(l), t_max[l]).is_some(),
+                            let hit = match &values {
+                                Some(values) => match values.finish(l, t_max[l]) {
+                                    Finish::Hit(_) => true,
+                                    Finish::Miss => false,
+                                    Finish::Scalar => pack
+                                        .triangle(q)
+                                        .intersect(ray, &p.pre(l), t_max[l])
+                                        .is_some(),
+                                },
                                 None => self
                                     .tests
                                     .intersect(&self.prims[id as usize], ray, &p.pre(l), t_max[l])
