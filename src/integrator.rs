@@ -186,7 +186,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
     }
 
     /// The same integrator, tracing at most `max_wave` rays of a bounce together (the rest one
-    /// path at a time, with the same values; [`MAX_WAVE`] by default, smaller to test that).
+    /// path at a time, with the same values; 4096 by default, smaller to test that).
     #[must_use]
     pub fn with_max_wave(self, max_wave: usize) -> Self {
         Self { max_wave, ..self }

@@ -15,8 +15,10 @@
 //!   found since lies before it (as the scalar pop does);
 //! - a triangle is dropped for a lane only where the scalar watertight test certainly rejects
 //!   it (the filter of `super::super::packed`, with the triangle broadcast and the ray's axis
-//!   permutation selected per lane); every candidate left is decided by the scalar
-//!   [`Triangle::intersect`] itself, and every other primitive by its scalar test;
+//!   permutation selected per lane, or once for a packet whose rays share it); every
+//!   candidate left is finished from its lane's values by `packed::finish`, the scalar code
+//!   that finishes a pack's candidates (and by [`Triangle::intersect`] itself where that takes
+//!   a rare path), and every other primitive is decided by its scalar test;
 //! - the nearest hit keeps the lowest id on an exact tie, by the scalar rule.
 //!
 //! So each lane reports the scalar traversal's hit, bit for bit, which is brute force's; the
