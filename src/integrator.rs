@@ -202,13 +202,13 @@ impl<'a, P: Policy> Whitted<'a, P> {
     /// [`Whitted::camera_radiance`] of each of `rays` (with `t_max[i]`) into `out[i]`, the same
     /// values bit for bit, with the rays of each bounce traced together.
     ///
-    /// The camera rays are taken [`BATCH`] at a time, and their path trees breadth first: all
+    /// The camera rays are taken 16 (`BATCH`) at a time, and their path trees breadth first: all
     /// rays of one bounce are traced together ([`Intersector::intersect_many`]), then the
     /// shadow rays from all their hits, one light's side by side
     /// ([`Intersector::occluded_many`]), then the next bounce's rays. Each vertex's radiance
     /// is then assembled bottom up from the same terms, in the same order (lights in order,
     /// then lobes in order), as one ray at a time sums them. A bounce with more than
-    /// [`MAX_WAVE`] rays has the rest traced one path at a time, so the memory stays bounded
+    /// 4096 (`MAX_WAVE`) rays has the rest traced one path at a time, so the memory stays bounded
     /// however the paths split.
     ///
     /// `tree` holds the buffers, kept by the caller from call to call so that they are

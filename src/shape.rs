@@ -10,7 +10,7 @@
 //!   through an edge shared by two triangles, and a conservative bound on the rounding error of
 //!   `t` (pbrt-v4's, made per vertex) rejects hits that are indistinguishable from `t = 0`;
 //!   where f32 cannot tell, the sign of `t` is decided again in f64.
-//! * **Disks and cylinders** ([`analytic`]) are unit shapes in an f64 object frame: the ray is
+//! * **Disks and cylinders** (`analytic`) are unit shapes in an f64 object frame: the ray is
 //!   taken into it in f64, the plane or the stable 2-D quadratic solved there, and the hit point
 //!   re-projected and mapped back, with an error bound that also covers the f64 frame.
 //!

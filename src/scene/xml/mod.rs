@@ -14,7 +14,7 @@
 //!   (with film, filter and sampler), `shapes`, `bsdfs`, `textures` and `emitters`;
 //! - this file is the driver: it loads a file or a string, chooses the scene's anchor from the
 //!   bounds of its geometry ([`crate::scene::anchor`]; every position is read relative to it,
-//!   [`Interp::local_from`]), walks the scene's top level,
+//!   `Interp::local_from`), walks the scene's top level,
 //!   resolves `id`s and `<ref>`s, and holds the **registration point** of each family — the
 //!   one `match` on the plugin type that dispatches to the family's function, next to the list
 //!   of supported types the errors name.
@@ -36,11 +36,11 @@
 //!   `resolver` (Mitsuba's `FileResolver`); an included file's elements keep its name, so
 //!   errors about them name it.
 //! - **References**: any object may carry an `id`; a `<ref id>` names an object anywhere in
-//!   the scene — included files too, before or after the reference ([`Interp::resolve`]).
+//!   the scene — included files too, before or after the reference (`Interp::resolve`).
 //!   refray reads a BSDF once however often it is referenced, and refuses one that contains
 //!   itself; an `instance` refers to its `shapegroup`.
 //! - **Integrator**: `whitted`, or with [`IntegratorPolicy::SubstituteWhitted`] any other (or
-//!   none, Mitsuba's default `path`) replaced by it ([`integrator`] has the depth mapping).
+//!   none, Mitsuba's default `path`) replaced by it (the `integrator` module has the depth mapping).
 //! - **Parameters**: a `-D` definition the file never uses is an error (Mitsuba's parser
 //!   reports unused parameters; refray refuses them, as Mitsuba does at its Error level).
 //! - **Textures** may stand at scene level to be referenced from BSDFs; each is read once.
@@ -98,7 +98,7 @@ pub enum IntegratorPolicy {
     #[default]
     RequireWhitted,
     /// Any integrator is replaced by refray's `whitted`, keeping its `max_depth`
-    /// ([`integrator`] says how); the substitution is reported.
+    /// (the `integrator` module says how); the substitution is reported.
     SubstituteWhitted,
 }
 
