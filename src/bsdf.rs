@@ -238,9 +238,7 @@ impl Bsdf {
         at: impl Into<TexPoint<'a>>,
         fresnel: &impl FresnelModel,
     ) -> Scatter {
-        let mut out = Scatter::Black;
-        self.scatter_into(&mut out, wo, n, at.into(), fresnel);
-        out
+        self.scatter_at(wo, n, at.into(), fresnel)
     }
 
     /// [`Bsdf::scatter`] into `out`: a diffuse BSDF, the commonest, inline; the others out of
@@ -290,6 +288,7 @@ impl Bsdf {
         *out = self.other_scatter(wo, n, uv, fresnel);
     }
 
+    /// What a BSDF other than a plain diffuse one does (the body of [`Bsdf::scatter_other`]).
     #[inline(always)]
     fn other_scatter(
         &self,
