@@ -36,7 +36,8 @@ pub trait Intersector: Send + Sync {
 
     /// The nearest hits of several rays, `out[i]` for `rays[i]` with `t` in `(0, t_max[i])`:
     /// exactly [`Intersector::intersect`]'s answers, which an intersector may find for
-    /// coherent rays together (the BVH traces them in packets).
+    /// coherent rays together (the BVH traces them in packets). Every entry of `out` is
+    /// written, whatever it held (callers reuse the buffer from call to call).
     fn intersect_many(&self, rays: &[Ray], t_max: &[f32], out: &mut [Option<Hit>]) {
         for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
             *o = self.intersect(ray, t);
@@ -44,7 +45,7 @@ pub trait Intersector: Send + Sync {
     }
 
     /// Whether each of several rays is blocked, `out[i]` for `rays[i]` with `t` in
-    /// `(0, t_max[i])`: exactly [`Intersector::occluded`]'s answers.
+    /// `(0, t_max[i])`: exactly [`Intersector::occluded`]'s answers, every entry written.
     fn occluded_many(&self, rays: &[Ray], t_max: &[f32], out: &mut [bool]) {
         for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
             *o = self.occluded(ray, t);
