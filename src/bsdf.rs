@@ -257,7 +257,8 @@ impl Bsdf {
             Bsdf::Diffuse { reflectance } => {
                 *out = diffuse_scatter(reflectance, wo.dot(n), n, uv);
             }
-            _ => self.scatter_other(out, wo, n, uv, fresnel),
+            // Out of line, returned into `out` (only these hits pay for the move).
+            _ => *out = self.scatter_other(wo, n, uv, fresnel),
         }
     }
 
@@ -275,22 +276,9 @@ impl Bsdf {
         out
     }
 
-    /// [`Bsdf::scatter_into`] out of line.
+    /// [`Bsdf::scatter_into`] for every BSDF but a plain diffuse one, out of line.
     #[inline(never)]
     fn scatter_other(
-        &self,
-        out: &mut Scatter,
-        wo: Vec3,
-        n: Vec3,
-        uv: TexPoint<'_>,
-        fresnel: &impl FresnelModel,
-    ) {
-        *out = self.other_scatter(wo, n, uv, fresnel);
-    }
-
-    /// What a BSDF other than a plain diffuse one does (the body of [`Bsdf::scatter_other`]).
-    #[inline(always)]
-    fn other_scatter(
         &self,
         wo: Vec3,
         n: Vec3,
