@@ -178,6 +178,13 @@ fn load(text: &str, defines: &[(&str, &str)], anchor: AnchorPolicy) -> Result<Sc
 
 /// A random small scene: rectangles with dyadic matrices, dyadic spheres, a point light and a
 /// camera, all within a few units of the origin.
+/// Bounds on the boxes the anchor rule sees in a [`small_scene`] (rectangles: `to_world` of
+/// `[−1, 1]³`; spheres: centre ± radius): per axis a rectangle's box reaches at most
+/// |translation| + Σ|linear row| < 2 + (4.5 + 2 + 2), a sphere's 2 + 1, so its centre lies
+/// within `MAX_CENTRE` of the origin and its diagonal is below `MAX_DIAGONAL`.
+const MAX_CENTRE: f64 = 10.5;
+const MAX_DIAGONAL: f64 = 2.0 * MAX_CENTRE * 1.732_050_808;
+
 fn small_scene() -> impl Strategy<Value = String> {
     let d = |lo: i32, hi: i32| (lo..hi).prop_map(|k| f64::from(k) / 64.0);
     let rect = proptest::collection::vec(d(-128, 128), 12);
@@ -298,7 +305,10 @@ fn local_geometry_matches(text: &str, t: DVec3, anchor: AnchorPolicy) -> Result<
             ));
         }
         // Precision follows the scene's extent, not its distance: local coordinates stay small.
-        if f64::from(b.abs().max_element()) > 4.0 * extent + 64.0 {
+        // The anchor rule keeps the translated shapes' box centre c within 4 D of the local
+        // origin (A = 0 when |c_i| ≤ 4 D, else within g/2 < D of A), so a point x + t lies
+        // within 4 D + |x| + |c_untranslated| of it, however far t goes.
+        if f64::from(b.abs().max_element()) > 4.0 * MAX_DIAGONAL + extent + MAX_CENTRE {
             return Err(format!(
                 "t {t}: local coordinate {b} is far from the local origin (extent {extent})"
             ));
