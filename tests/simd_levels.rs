@@ -93,6 +93,8 @@ fn images_are_identical_at_every_level() {
         "glass-torus",
         "mitchell-film-glass",
         "plastic-spheres",
+        "delta-lights",
+        "light-textures",
     ] {
         let path = format!("{}/scenes/{name}.xml", env!("CARGO_MANIFEST_DIR"));
         let defines = [

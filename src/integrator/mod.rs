@@ -29,10 +29,13 @@ use crate::accel::Hit;
 use crate::accel::Intersector;
 use crate::bsdf::{Bsdf, MAX_LOBES, Scatter, SpecularLobe, diffuse_eval, diffuse_parts_eval};
 use crate::fresnel::{Exact, FresnelModel};
-use crate::light::{Arriving, LightModel, ShadowEnd};
+use crate::light::{Arriving, Light, LightModel, ShadowEnd};
 use crate::ray::{Ray, offset_ray_origin};
 use crate::scene::{Interaction, Scene};
 use crate::texture::TexPoint;
+use lanes::DiffuseHits;
+
+mod lanes;
 
 /// Counts of rays cast, by kind.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -65,6 +68,11 @@ impl RayCounts {
 /// methods inlined and no branch on the variants.
 pub trait Policy: Sync + LightModel {
     type Fresnel: FresnelModel;
+
+    /// Whether a wave may make the point lights' terms at its diffuse hits many hits at a time
+    /// ([`lanes::point_terms`]), which computes [`Robust`]'s spawn origin and falloff: true only
+    /// for a policy whose [`Policy::spawn_origin`] and [`Policy::falloff`] are `Robust`'s.
+    const POINT_TERMS_IN_LANES: bool = false;
 
     /// The Fresnel model BSDFs evaluate.
     fn fresnel(&self) -> &Self::Fresnel;
@@ -108,6 +116,8 @@ impl LightModel for Robust {}
 
 impl Policy for Robust {
     type Fresnel = Exact;
+
+    const POINT_TERMS_IN_LANES: bool = true;
 
     #[inline(always)]
     fn fresnel(&self) -> &Exact {
@@ -293,6 +303,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
         self.accel
             .intersect_many(&tree.rays, &tree.t_max, &mut tree.hits);
         tree.lights.clear(self.scene.lights.len());
+        tree.diffuse.clear();
         let mut scatter = Scatter::Black;
         for (slot, &i) in tree.index.iter().enumerate() {
             let ray = tree.vertices[i].ray;
@@ -301,6 +312,13 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 continue;
             };
             let it = self.shade(&ray, hit, &mut scatter);
+            if P::POINT_TERMS_IN_LANES
+                && let Scatter::Diffuse { reflectance, n } = scatter
+            {
+                // Its terms are made with the wave's other diffuse hits, below; its path ends.
+                tree.diffuse.push(i as u32, &it, reflectance, n);
+                continue;
+            }
             // As `radiance`, with the shadow rays and the lobes' radiance left to be traced with
             // the rest of the wave and the next.
             let batch = &mut tree.lights;
@@ -332,6 +350,9 @@ impl<'a, P: Policy> Whitted<'a, P> {
             v.first = first as u32;
             v.children = children as u8;
         }
+        // A vertex has at most one term per light, so which vertex's term comes first in a
+        // light's list changes no sum.
+        self.deferred_terms(&tree.diffuse, &mut tree.lights);
         // One light's shadow rays side by side, lights in order: each vertex's terms are then
         // summed in light order, as one ray at a time sums them (from zero: a vertex's value
         // is still zero here unless its ray escaped).
@@ -447,25 +468,56 @@ impl<'a, P: Policy> Whitted<'a, P> {
     ) {
         let mut origins = SpawnCache::default();
         for (k, light) in self.scene.lights.iter().enumerate() {
-            let Some(inc) = light.incident(it.p, &self.policy) else {
-                continue;
-            };
-            let f = f(inc.wi);
-            if f == Vec3::ZERO {
-                continue;
+            if let Some(term) = self.light_term(light, it, &f, &mut origins) {
+                emit(k, term);
             }
-            let o = self.policy.spawn_origin_cached(it, inc.wi, &mut origins);
-            let (shadow, t_max) = match inc.shadow {
-                ShadowEnd::At(p) => (Ray::new(o, p - o), 1.0),
-                ShadowEnd::Infinity => (Ray::new(o, inc.wi), f32::INFINITY),
-            };
-            let l = match inc.arriving {
-                Arriving::Intensity { intensity, dist2 } => {
-                    f * intensity / self.policy.falloff(dist2)
+        }
+    }
+
+    /// One light's term at `it` for `f` (as [`Whitted::light_terms`]), with `origins` the
+    /// spawn origins computed at `it` so far.
+    #[inline(always)]
+    fn light_term(
+        &self,
+        light: &Light,
+        it: &Interaction,
+        f: impl Fn(Vec3) -> Vec3,
+        origins: &mut SpawnCache,
+    ) -> Option<Term> {
+        let inc = light.incident(it.p, &self.policy)?;
+        let f = f(inc.wi);
+        if f == Vec3::ZERO {
+            return None;
+        }
+        let o = self.policy.spawn_origin_cached(it, inc.wi, origins);
+        let (shadow, t_max) = match inc.shadow {
+            ShadowEnd::At(p) => (Ray::new(o, p - o), 1.0),
+            ShadowEnd::Infinity => (Ray::new(o, inc.wi), f32::INFINITY),
+        };
+        let l = match inc.arriving {
+            Arriving::Intensity { intensity, dist2 } => f * intensity / self.policy.falloff(dist2),
+            Arriving::Irradiance(e) => f * e,
+        };
+        Some(Term { l, shadow, t_max })
+    }
+
+    /// The light terms of the diffuse hits a wave deferred ([`Policy::POINT_TERMS_IN_LANES`]),
+    /// light by light into `batch`: a point light's many hits at a time
+    /// ([`lanes::point_terms`]), any other light's one hit at a time.
+    fn deferred_terms(&self, hits: &DiffuseHits, batch: &mut Batch) {
+        for (light, out) in self.scene.lights.iter().zip(&mut batch.by_light) {
+            match light {
+                Light::Point(point) => lanes::point_terms(point, hits, out),
+                _ => {
+                    for h in hits.iter() {
+                        let f = |wi| diffuse_eval(h.reflectance, h.n, wi);
+                        let mut origins = SpawnCache::default();
+                        if let Some(term) = self.light_term(light, &h.it, f, &mut origins) {
+                            out.push(h.vertex as usize, term);
+                        }
+                    }
                 }
-                Arriving::Irradiance(e) => f * e,
-            };
-            emit(k, Term { l, shadow, t_max });
+            }
         }
     }
 }
@@ -555,6 +607,7 @@ pub struct PathTrees {
     index: Vec<usize>,
     hits: Vec<Option<Hit>>,
     lights: Batch,
+    diffuse: DiffuseHits,
 }
 
 impl PathTrees {
@@ -594,9 +647,15 @@ impl Batch {
 
     #[inline(always)]
     fn push(&mut self, light: usize, vertex: usize, term: Term) {
-        let v = &mut self.by_light[light];
-        v.terms.push((vertex as u32, term.l));
-        v.rays.push(term.shadow);
-        v.t_max.push(term.t_max);
+        self.by_light[light].push(vertex, term);
+    }
+}
+
+impl LightTerms {
+    #[inline(always)]
+    fn push(&mut self, vertex: usize, term: Term) {
+        self.terms.push((vertex as u32, term.l));
+        self.rays.push(term.shadow);
+        self.t_max.push(term.t_max);
     }
 }

@@ -1,0 +1,289 @@
+//! A wave's point-light terms at its diffuse hits, many hits at a time.
+//!
+//! [`point_terms`] computes for one point light, at every diffuse hit of a wave, what
+//! `Whitted::light_terms` computes at one hit under the [`super::Robust`] policy: the direction
+//! and squared distance to the light, the Lambertian value times the cosine, the spawned origin
+//! ([`crate::ray::offset_ray_origin`], its per-axis step to the next float made branch-free
+//! with integer selects) and the shadow ray to the light, and the term `f · I / d²`. It is
+//! written as loops over arrays of [`LANES`] hits with no branch inside, and is compiled inside
+//! the SIMD dispatch ([`crate::simd::run`]), so LLVM turns the loops into vector code at every
+//! level. Each lane performs the scalar code's IEEE operations in the scalar code's order, and
+//! Rust contracts no multiply and add into an FMA, so the values are the scalar ones bit for
+//! bit, whether or not the loops are vectorised.
+
+use glam::Vec3;
+
+use super::LightTerms;
+use crate::light::PointLight;
+use crate::ray::Ray;
+use crate::scene::Interaction;
+use crate::simd::{Kernel, Lanes};
+
+/// Hits computed side by side.
+const LANES: usize = 16;
+
+/// Three coordinates of `LANES` hits.
+type V3 = [[f32; LANES]; 3];
+
+/// [`LANES`] diffuse hits of a wave, coordinate by coordinate, waiting for their light terms:
+/// the surface point, its error bound and geometric normal, and what its BSDF does
+/// (`Scatter::Diffuse`'s reflectance and normal), with the vertex the terms belong to.
+#[derive(Clone, Copy, Debug)]
+struct Block {
+    vertex: [u32; LANES],
+    p: V3,
+    p_error: V3,
+    n_geo: V3,
+    n: V3,
+    reflectance: V3,
+}
+
+/// A wave's diffuse hits in blocks of [`LANES`], in the order they were pushed. The blocks are
+/// kept from wave to wave; the lanes past the last hit hold old values, computed and dropped.
+#[derive(Debug, Default)]
+pub(super) struct DiffuseHits {
+    blocks: Vec<Block>,
+    len: usize,
+}
+
+/// One hit of [`DiffuseHits`], as the lights other than point lights take it.
+pub(super) struct DiffuseHit {
+    pub vertex: u32,
+    /// The surface: position, error bound and geometric normal (all that a light's incidence
+    /// and `Robust`'s spawn origin read), the shading normal `n`, the rest zero.
+    pub it: Interaction,
+    pub reflectance: Vec3,
+    pub n: Vec3,
+}
+
+impl DiffuseHits {
+    pub(super) fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// Adds the diffuse hit at `it` of vertex `vertex`, whose BSDF scatters as
+    /// `Scatter::Diffuse { reflectance, n }`.
+    #[inline(always)]
+    pub(super) fn push(&mut self, vertex: u32, it: &Interaction, reflectance: Vec3, n: Vec3) {
+        let (b, j) = (self.len / LANES, self.len % LANES);
+        if b == self.blocks.len() {
+            self.blocks.push(Block {
+                vertex: [0; LANES],
+                p: [[0.0; LANES]; 3],
+                p_error: [[0.0; LANES]; 3],
+                n_geo: [[0.0; LANES]; 3],
+                n: [[0.0; LANES]; 3],
+                reflectance: [[0.0; LANES]; 3],
+            });
+        }
+        let block = &mut self.blocks[b];
+        block.vertex[j] = vertex;
+        let set = |v: &mut V3, x: Vec3| {
+            v[0][j] = x.x;
+            v[1][j] = x.y;
+            v[2][j] = x.z;
+        };
+        set(&mut block.p, it.p);
+        set(&mut block.p_error, it.p_error);
+        set(&mut block.n_geo, it.n_geo);
+        set(&mut block.n, n);
+        set(&mut block.reflectance, reflectance);
+        self.len += 1;
+    }
+
+    /// The hits one at a time, in order.
+    pub(super) fn iter(&self) -> impl Iterator<Item = DiffuseHit> + '_ {
+        (0..self.len).map(|i| {
+            let (block, j) = (&self.blocks[i / LANES], i % LANES);
+            let get = |v: &V3| Vec3::new(v[0][j], v[1][j], v[2][j]);
+            DiffuseHit {
+                vertex: block.vertex[j],
+                it: Interaction {
+                    p: get(&block.p),
+                    p_error: get(&block.p_error),
+                    n_geo: get(&block.n_geo),
+                    n_shading: get(&block.n),
+                    uv: glam::Vec2::ZERO,
+                    shape: 0,
+                    local_prim: 0,
+                    bary: glam::Vec2::ZERO,
+                },
+                reflectance: get(&block.reflectance),
+                n: get(&block.n),
+            }
+        })
+    }
+
+    /// The blocks with their number of hits.
+    fn blocks(&self) -> impl Iterator<Item = (&Block, usize)> {
+        let full = self.len / LANES;
+        let rest = self.len % LANES;
+        self.blocks[..full]
+            .iter()
+            .map(|b| (b, LANES))
+            .chain((rest > 0).then(|| (&self.blocks[full], rest)))
+    }
+}
+
+/// Appends to `out` the terms of point light `light` at `hits`, in the order of `hits`: for
+/// each hit that the light reaches with a non-zero value, the vertex and `f · I / d²`, and the
+/// shadow ray from the spawned origin to the light (`t_max = 1`).
+pub(super) fn point_terms(light: &PointLight, hits: &DiffuseHits, out: &mut LightTerms) {
+    if hits.len == 0 {
+        return;
+    }
+    crate::simd::run(PointTerms { light, hits, out });
+}
+
+struct PointTerms<'a> {
+    light: &'a PointLight,
+    hits: &'a DiffuseHits,
+    out: &'a mut LightTerms,
+}
+
+impl Kernel for PointTerms<'_> {
+    #[inline(always)]
+    fn run<const W: usize, S: Lanes<W>>(self) {
+        for (block, len) in self.hits.blocks() {
+            point_block(self.light, block, len, self.out);
+        }
+    }
+}
+
+/// [`point_terms`] for the first `len` hits of `block`.
+#[inline(always)]
+fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTerms) {
+    let (p, err, ng, n, rho) = (
+        &block.p,
+        &block.p_error,
+        &block.n_geo,
+        &block.n,
+        &block.reflectance,
+    );
+    let (lp, li) = (light.position.to_array(), light.intensity.to_array());
+    let mut keep = [false; LANES];
+    let mut l: V3 = [[0.0; LANES]; 3];
+    let mut o: V3 = [[0.0; LANES]; 3];
+    let mut d: V3 = [[0.0; LANES]; 3];
+    for j in 0..LANES {
+        // `Light::incident`: wi = (x_l − p) / |x_l − p|.
+        let t = [lp[0] - p[0][j], lp[1] - p[1][j], lp[2] - p[2][j]];
+        let dist2 = (t[0] * t[0] + t[1] * t[1]) + t[2] * t[2];
+        let len = dist2.sqrt();
+        let wi = [t[0] / len, t[1] / len, t[2] / len];
+        // `diffuse_eval`: ρ · (1/π · cos θi) where cos θi > 0, else 0.
+        let cos = (n[0][j] * wi[0] + n[1][j] * wi[1]) + n[2][j] * wi[2];
+        let c = std::f32::consts::FRAC_1_PI * cos;
+        let lit = cos > 0.0;
+        let f = [0, 1, 2].map(|a| if lit { rho[a][j] * c } else { 0.0 });
+        keep[j] = !(f[0] == 0.0 && f[1] == 0.0 && f[2] == 0.0);
+        // `offset_ray_origin(p, p_error, n_geo, wi)`.
+        let g = [ng[0][j], ng[1][j], ng[2][j]];
+        let dist = (g[0].abs() * err[0][j] + g[1].abs() * err[1][j]) + g[2].abs() * err[2][j];
+        let back = (wi[0] * g[0] + wi[1] * g[1]) + wi[2] * g[2] < 0.0;
+        for a in 0..3 {
+            let off = dist * g[a];
+            let off = if back { -off } else { off };
+            o[a][j] = step_away(p[a][j] + off, off);
+            d[a][j] = lp[a] - o[a][j];
+            // The term: f · I / d² (`Robust`'s falloff is d²).
+            l[a][j] = (f[a] * li[a]) / dist2;
+        }
+    }
+    for j in 0..len {
+        if keep[j] {
+            let v3 = |v: &V3| Vec3::new(v[0][j], v[1][j], v[2][j]);
+            out.terms.push((block.vertex[j], v3(&l)));
+            out.rays.push(Ray::new(v3(&o), v3(&d)));
+            out.t_max.push(1.0);
+        }
+    }
+}
+
+/// The sign bit of an f32.
+const SIGN: u32 = 0x8000_0000;
+
+/// `v` moved as [`crate::ray::offset_ray_origin`] moves a coordinate of the offset point:
+/// [`crate::ray::next_float_up`] where `offset > 0`, [`crate::ray::next_float_down`] where
+/// `offset < 0`, else unchanged; the same bits for every input, with selects for branches.
+#[inline(always)]
+pub(super) fn step_away(v: f32, offset: f32) -> f32 {
+    let down = offset < 0.0;
+    let moved = down || offset > 0.0;
+    // next_float_down(v) = −next_float_up(−v): flip the sign, step up, flip it back.
+    let flip = if down { SIGN } else { 0 };
+    let b = v.to_bits() ^ flip;
+    let abs = b & !SIGN;
+    // next_float_up leaves NaN and +∞ as they are, takes ±0 to the least positive float, and
+    // otherwise steps the bits away from zero if positive, towards it if negative.
+    let stays = abs > 0x7f80_0000 || b == 0x7f80_0000;
+    let up = if abs == 0 {
+        1
+    } else if b & SIGN == 0 {
+        b.wrapping_add(1)
+    } else {
+        b.wrapping_sub(1)
+    };
+    let r = if stays { b } else { up } ^ flip;
+    if moved { f32::from_bits(r) } else { v }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ray::{next_float_down, next_float_up};
+
+    fn branchy(v: f32, offset: f32) -> f32 {
+        if offset > 0.0 {
+            next_float_up(v)
+        } else if offset < 0.0 {
+            next_float_down(v)
+        } else {
+            v
+        }
+    }
+
+    #[test]
+    fn step_away_is_next_float_bit_for_bit() {
+        let special = [
+            0.0,
+            -0.0,
+            f32::MIN_POSITIVE,
+            -f32::MIN_POSITIVE,
+            f32::from_bits(1),
+            -f32::from_bits(1),
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+            1.0,
+            -1.0,
+        ];
+        let offsets = [
+            1.0,
+            -1.0,
+            0.0,
+            -0.0,
+            f32::NAN,
+            f32::INFINITY,
+            -f32::INFINITY,
+        ];
+        let mut bits = 0x1234_5678u32;
+        let random = (0..20_000).map(|_| {
+            bits = bits.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            f32::from_bits(bits)
+        });
+        for v in special.into_iter().chain(random) {
+            for off in offsets {
+                assert_eq!(
+                    step_away(v, off).to_bits(),
+                    branchy(v, off).to_bits(),
+                    "v = {v:e} ({:#x}), offset = {off}",
+                    v.to_bits()
+                );
+            }
+        }
+    }
+}
