@@ -142,6 +142,33 @@ impl Camera {
         (Ray::new(o + near_t * d, d), far_t - near_t)
     }
 
+    /// [`Camera::generate_ray`] through each raster position `(px[i], py[i])`, appended to `rays`
+    /// and `t_max`: the same bits, a perspective camera's computed [`LANES`] rays at a time in
+    /// branch-free loops that the SIMD dispatch ([`crate::simd::run`]) compiles into vector code
+    /// (each lane performs `generate_ray`'s IEEE operations in its order; nothing is fused).
+    ///
+    /// # Panics
+    /// If `px` and `py` differ in length.
+    pub fn generate_rays(&self, px: &[f32], py: &[f32], rays: &mut Vec<Ray>, t_max: &mut Vec<f32>) {
+        assert_eq!(px.len(), py.len(), "one py per px");
+        if let Projection::Perspective { tan_half_fov_x } = self.projection {
+            crate::simd::run(PerspectiveRays {
+                camera: self,
+                tx: tan_half_fov_x,
+                px,
+                py,
+                rays,
+                t_max,
+            });
+        } else {
+            for (&x, &y) in px.iter().zip(py) {
+                let (ray, t) = self.generate_ray(x, y);
+                rays.push(ray);
+                t_max.push(t);
+            }
+        }
+    }
+
     /// The orthographic camera's ray through raster position (`px`, `py`).
     #[inline(never)]
     fn parallel_ray(&self, px: f32, py: f32) -> (Ray, f32) {
@@ -156,6 +183,66 @@ impl Camera {
             .transform_vector3(Vec3::Z)
             .normalize();
         (Ray::new(o, d), self.far_clip - self.near_clip)
+    }
+}
+
+/// Camera rays computed side by side by [`Camera::generate_rays`].
+const LANES: usize = 16;
+
+/// [`Camera::generate_rays`] for a perspective camera with `tan(fov_x / 2) = tx`.
+struct PerspectiveRays<'a> {
+    camera: &'a Camera,
+    tx: f32,
+    px: &'a [f32],
+    py: &'a [f32],
+    rays: &'a mut Vec<Ray>,
+    t_max: &'a mut Vec<f32>,
+}
+
+impl crate::simd::Kernel for PerspectiveRays<'_> {
+    #[inline(always)]
+    fn run<const W: usize, S: crate::simd::Lanes<W>>(self) {
+        let cam = self.camera;
+        let (w, h) = (cam.width as f32, cam.height as f32);
+        let (tx, ty) = (self.tx, cam.tan_half_fov_y);
+        let m = cam.world_from_camera.matrix3;
+        let axes = [
+            m.x_axis.to_array(),
+            m.y_axis.to_array(),
+            m.z_axis.to_array(),
+        ];
+        let o = cam.origin.to_array();
+        for (px, py) in self.px.chunks(LANES).zip(self.py.chunks(LANES)) {
+            let n = px.len();
+            // A short chunk repeats its last position in the unused lanes.
+            let at = |v: &[f32], j: usize| v[j.min(n - 1)];
+            let mut ray = [[0.0f32; LANES]; 6];
+            let mut t = [0.0f32; LANES];
+            for j in 0..LANES {
+                // As `generate_ray`, operation by operation.
+                let x = -(2.0 * at(px, j) / w - 1.0) * tx;
+                let y = (1.0 - 2.0 * at(py, j) / h) * ty;
+                let r = 1.0 / ((x * x + y * y) + 1.0 * 1.0).sqrt();
+                let c = [x * r, y * r, 1.0 * r];
+                let inv_z = 1.0 / c[2];
+                let near_t = cam.near_clip * inv_z;
+                let far_t = cam.far_clip * inv_z;
+                let d =
+                    [0, 1, 2].map(|a| (axes[0][a] * c[0] + axes[1][a] * c[1]) + axes[2][a] * c[2]);
+                let r = 1.0 / ((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2]).sqrt();
+                for a in 0..3 {
+                    let da = d[a] * r;
+                    ray[3 + a][j] = da;
+                    ray[a][j] = o[a] + near_t * da;
+                }
+                t[j] = far_t - near_t;
+            }
+            for j in 0..n {
+                let v = |a: usize| Vec3::new(ray[a][j], ray[a + 1][j], ray[a + 2][j]);
+                self.rays.push(Ray::new(v(0), v(3)));
+                self.t_max.push(t[j]);
+            }
+        }
     }
 }
 

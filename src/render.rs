@@ -307,6 +307,8 @@ const ROW_CHUNK: usize = 256;
 /// The buffers [`pixel_row`] reuses from row to row.
 #[derive(Default)]
 struct RowBuffers {
+    px: Vec<f32>,
+    py: Vec<f32>,
     rays: Vec<Ray>,
     t_max: Vec<f32>,
     radiance: Vec<Vec3>,
@@ -336,14 +338,29 @@ fn pixel_row<P: Policy>(
         let s1 = (s0 + ROW_CHUNK).min(samples);
         buf.rays.clear();
         buf.t_max.clear();
-        for s in s0..s1 {
-            let k = (s % per_pixel) as u32;
-            let x = xs.start + (s / per_pixel) as u32;
-            let (px, py) = cell_centre(x, y, k % n, k / n, n);
-            let (ray, t_max) = whitted.scene.camera.generate_ray(px, py);
-            buf.rays.push(ray);
-            buf.t_max.push(t_max);
+        buf.px.clear();
+        buf.py.clear();
+        // Sample s is cell (i, j) of pixel x; counted forward, not divided out per sample.
+        let (mut x, k) = (xs.start + (s0 / per_pixel) as u32, (s0 % per_pixel) as u32);
+        let (mut i, mut j) = (k % n, k / n);
+        for _ in s0..s1 {
+            let (px, py) = cell_centre(x, y, i, j, n);
+            buf.px.push(px);
+            buf.py.push(py);
+            i += 1;
+            if i == n {
+                i = 0;
+                j += 1;
+                if j == n {
+                    j = 0;
+                    x += 1;
+                }
+            }
         }
+        whitted
+            .scene
+            .camera
+            .generate_rays(&buf.px, &buf.py, &mut buf.rays, &mut buf.t_max);
         buf.radiance.clear();
         buf.radiance.resize(s1 - s0, Vec3::ZERO);
         whitted.camera_radiance_many(
@@ -353,8 +370,14 @@ fn pixel_row<P: Policy>(
             &mut buf.radiance,
             &mut buf.trees,
         );
-        for (s, l) in (s0..s1).zip(&buf.radiance) {
-            buf.sums[s / per_pixel] += l.as_dvec3();
+        let (mut pixel, mut cell) = (s0 / per_pixel, s0 % per_pixel);
+        for l in &buf.radiance {
+            buf.sums[pixel] += l.as_dvec3();
+            cell += 1;
+            if cell == per_pixel {
+                cell = 0;
+                pixel += 1;
+            }
         }
         s0 = s1;
     }
@@ -398,17 +421,20 @@ fn filtered_tile<P: Policy>(
     // (src.x0 + c / N, src.y0 + r / N).
     let mut radiance = vec![Vec3::ZERO; cols * rows];
     let (mut rays, mut t_maxes) = (Vec::with_capacity(cols), Vec::with_capacity(cols));
+    let (mut sxs, mut sys) = (Vec::with_capacity(cols), Vec::with_capacity(cols));
     let mut trees = PathTrees::default();
     for (r, line) in radiance.chunks_mut(cols).enumerate() {
         let r = r as u32;
         rays.clear();
         t_maxes.clear();
+        sxs.clear();
+        sys.clear();
         for c in 0..cols as u32 {
             let (sx, sy) = cell_centre(src.x0 + c / n, src.y0 + r / n, c % n, r % n, n);
-            let (ray, t_max) = cam.generate_ray(sx, sy);
-            rays.push(ray);
-            t_maxes.push(t_max);
+            sxs.push(sx);
+            sys.push(sy);
         }
+        cam.generate_rays(&sxs, &sys, &mut rays, &mut t_maxes);
         whitted.camera_radiance_many(&rays, &t_maxes, counts, line, &mut trees);
     }
     // Per axis, the weight of each sample column (row) in each pixel column (row) of the tile.
