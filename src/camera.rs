@@ -215,13 +215,16 @@ impl crate::simd::Kernel for PerspectiveRays<'_> {
         for (px, py) in self.px.chunks(LANES).zip(self.py.chunks(LANES)) {
             let n = px.len();
             // A short chunk repeats its last position in the unused lanes.
-            let at = |v: &[f32], j: usize| v[j.min(n - 1)];
+            let (mut xs, mut ys) = ([0.0f32; LANES], [0.0f32; LANES]);
+            for j in 0..LANES {
+                (xs[j], ys[j]) = (px[j.min(n - 1)], py[j.min(n - 1)]);
+            }
             let mut ray = [[0.0f32; LANES]; 6];
             let mut t = [0.0f32; LANES];
             for j in 0..LANES {
                 // As `generate_ray`, operation by operation.
-                let x = -(2.0 * at(px, j) / w - 1.0) * tx;
-                let y = (1.0 - 2.0 * at(py, j) / h) * ty;
+                let x = -(2.0 * xs[j] / w - 1.0) * tx;
+                let y = (1.0 - 2.0 * ys[j] / h) * ty;
                 let r = 1.0 / ((x * x + y * y) + 1.0 * 1.0).sqrt();
                 let c = [x * r, y * r, 1.0 * r];
                 let inv_z = 1.0 / c[2];

@@ -190,14 +190,23 @@ fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTer
             l[a][j] = (f[a] * li[a]) / dist2;
         }
     }
+    // Compacted without branches: every hit's term is written at the next free place, which
+    // only a kept one takes.
+    let base = out.terms.len();
+    out.terms.resize(base + len, (0, Vec3::ZERO));
+    out.rays
+        .resize(base + len, Ray::new(Vec3::ZERO, Vec3::ZERO));
+    let (terms, rays) = (&mut out.terms[base..], &mut out.rays[base..]);
+    let mut k = 0;
     for j in 0..len {
-        if keep[j] {
-            let v3 = |v: &V3| Vec3::new(v[0][j], v[1][j], v[2][j]);
-            out.terms.push((block.vertex[j], v3(&l)));
-            out.rays.push(Ray::new(v3(&o), v3(&d)));
-            out.t_max.push(1.0);
-        }
+        let v3 = |v: &V3| Vec3::new(v[0][j], v[1][j], v[2][j]);
+        terms[k] = (block.vertex[j], v3(&l));
+        rays[k] = Ray::new(v3(&o), v3(&d));
+        k += usize::from(keep[j]);
     }
+    out.terms.truncate(base + k);
+    out.rays.truncate(base + k);
+    out.t_max.resize(base + k, 1.0);
 }
 
 /// The sign bit of an f32.
