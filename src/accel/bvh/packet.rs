@@ -354,8 +354,17 @@ impl<T: PrimitiveTests> Bvh<T> {
         t_max: &[f32],
         out: &mut [Option<Hit>],
     ) {
+        // One traversal stack for all the packets: on the call stack for the common depths.
+        let (mut small, mut heap);
+        let stack: &mut [Entry<W>] = if self.stack_needed <= 16 {
+            small = [(0, 0, [0.0; W]); 16];
+            &mut small
+        } else {
+            heap = vec![(0, 0, [0.0; W]); self.stack_needed];
+            &mut heap
+        };
         for ((rays, t_max), out) in rays.chunks(W).zip(t_max.chunks(W)).zip(out.chunks_mut(W)) {
-            self.intersect_packet::<W, S>(root, rays, t_max, out);
+            self.intersect_packet::<W, S>(root, rays, t_max, out, stack);
         }
     }
 
@@ -368,8 +377,17 @@ impl<T: PrimitiveTests> Bvh<T> {
         t_max: &[f32],
         out: &mut [bool],
     ) {
+        // One traversal stack for all the packets, as for closest hits.
+        let (mut small, mut heap);
+        let stack: &mut [(ChildRef, Mask)] = if self.stack_needed <= 64 {
+            small = [(0, 0); 64];
+            &mut small
+        } else {
+            heap = vec![(0, 0); self.stack_needed];
+            &mut heap
+        };
         for ((rays, t_max), out) in rays.chunks(W).zip(t_max.chunks(W)).zip(out.chunks_mut(W)) {
-            self.occluded_packet::<W, S>(root, rays, t_max, out);
+            self.occluded_packet::<W, S>(root, rays, t_max, out, stack);
         }
     }
 
@@ -382,6 +400,7 @@ impl<T: PrimitiveTests> Bvh<T> {
         rays: &[Ray],
         t_max: &[f32],
         out: &mut [Option<Hit>],
+        stack: &mut [Entry<W>],
     ) {
         let p = Packet::<W, S>::new(rays);
         let mut best: [Option<Hit>; W] = [None; W];
@@ -390,13 +409,6 @@ impl<T: PrimitiveTests> Bvh<T> {
         let mut best_t = [0.0f32; W];
         best_t[..rays.len()].copy_from_slice(t_max);
         let mut best_up = best_t;
-        let (mut small, mut heap) = ([(0, 0, [0.0; W]); 16], Vec::new());
-        let stack: &mut [Entry<W>] = if self.stack_needed <= small.len() {
-            &mut small
-        } else {
-            heap.resize(self.stack_needed, (0, 0, [0.0; W]));
-            &mut heap
-        };
         let (mut cur, mut cur_mask, mut sp) = (root, p.all, 0);
         loop {
             if cur & LEAF_BIT == 0 {
@@ -507,19 +519,13 @@ impl<T: PrimitiveTests> Bvh<T> {
         rays: &[Ray],
         t_max: &[f32],
         out: &mut [bool],
+        stack: &mut [(ChildRef, Mask)],
     ) {
         let p = Packet::<W, S>::new(rays);
         let mut limit = [0.0f32; W];
         limit[..rays.len()].copy_from_slice(t_max);
         let limit_v = S::load(&limit);
         let mut blocked: Mask = 0;
-        let (mut small, mut heap) = ([(0, 0); 64], Vec::new());
-        let stack: &mut [(ChildRef, Mask)] = if self.stack_needed <= small.len() {
-            &mut small
-        } else {
-            heap.resize(self.stack_needed, (0, 0));
-            &mut heap
-        };
         let (mut cur, mut cur_mask, mut sp) = (root, p.all, 0);
         'traverse: loop {
             if cur & LEAF_BIT == 0 {
