@@ -337,6 +337,71 @@ pub(super) fn finish(
     }
 }
 
+/// [`finish`] in `W` lanes at once: lane `l`'s answer from `e[_][l]`, `det[l]`,
+/// `t_scaled[l]`, `t_max[l]` and `maxima[_][l]` (bit `l` of `finite` set where they are finite,
+/// as `finish` gets `Some(maxima)`). The same decisions and the same bits as `finish` in every
+/// lane, computed in loops without branches, which vectorise (the cheap bound in f64 lanes).
+#[derive(Debug)]
+pub(super) struct LaneFinish<const W: usize> {
+    /// The lanes whose answer is [`Finish::Hit`], with `t`, `b1` and `b2`.
+    pub hit: u32,
+    /// The lanes whose answer is [`Finish::Scalar`]; the others' is [`Finish::Miss`].
+    pub scalar: u32,
+    pub t: [f32; W],
+    pub b1: [f32; W],
+    pub b2: [f32; W],
+}
+
+/// See [`LaneFinish`].
+#[inline(always)]
+pub(super) fn finish_lanes<const W: usize>(
+    e: &[[f32; W]; 3],
+    det: &[f32; W],
+    t_scaled: &[f32; W],
+    t_max: &[f32; W],
+    maxima: &[[f32; W]; 4],
+    finite: u32,
+) -> LaneFinish<W> {
+    let mut out = LaneFinish {
+        hit: 0,
+        scalar: 0,
+        t: [0.0; W],
+        b1: [0.0; W],
+        b2: [0.0; W],
+    };
+    let mut hit = [false; W];
+    let mut scalar = [false; W];
+    for l in 0..W {
+        let [u, v, w] = [e[0][l], e[1][l], e[2][l]];
+        let (det, ts, tm) = (det[l], t_scaled[l], t_max[l]);
+        // `finish`'s tests in its order: an edge function 0 goes to the scalar test before
+        // anything else; then the misses; then non-finite inputs to the scalar test; then the
+        // cheap bound decides between a hit and the scalar test.
+        let edge = u == 0.0 || v == 0.0 || w == 0.0;
+        let mixed = (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0);
+        let t_max_det = tm * (det * EARLY_T_MAX_SLACK);
+        let beyond_neg = det < 0.0 && (ts >= 0.0 || ts < t_max_det);
+        let beyond_pos = det > 0.0 && (ts <= 0.0 || ts > t_max_det);
+        let inv_det = 1.0 / det;
+        let t = ts * inv_det;
+        let miss = mixed || det == 0.0 || beyond_neg || beyond_pos || t >= tm;
+        let m = [maxima[0][l], maxima[1][l], maxima[2][l], maxima[3][l]];
+        let bound = t_scaled_error_from_maxima(m, [u, v, w]);
+        let is_finite = (finite >> l) & 1 != 0;
+        let decided = is_finite && f64::from(ts).abs() > bound;
+        hit[l] = !edge && !miss && decided;
+        scalar[l] = edge || (!miss && !decided);
+        out.t[l] = t;
+        out.b1[l] = v * inv_det;
+        out.b2[l] = w * inv_det;
+    }
+    for l in 0..W {
+        out.hit |= u32::from(hit[l]) << l;
+        out.scalar |= u32::from(scalar[l]) << l;
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -529,5 +594,105 @@ mod tests {
         let others = TriPack::new([(7, lane_of(&sphere)), (8, lane_of(&sphere))]);
         assert!(others.all_other());
         assert_eq!(others.candidates(&pr, f32::INFINITY), 0b1111);
+    }
+}
+
+#[cfg(test)]
+mod lane_finish_tests {
+    use super::*;
+    use crate::testing::Rng;
+
+    /// A value from a mix of magnitudes, signs and special cases.
+    fn value(rng: &mut Rng) -> f32 {
+        let special = [
+            0.0,
+            -0.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            f32::MIN_POSITIVE,
+        ];
+        match rng.below(10) {
+            0 => special[rng.below(special.len())],
+            1..=3 => rng.range_f32(-1.0, 1.0) * 1e-6,
+            _ => rng.range_f32(-2.0, 2.0) * 10f32.powf(rng.range_f32(-3.0, 3.0)),
+        }
+    }
+
+    /// Every lane of `finish_lanes` gives `finish`'s answer, with the hit's bits.
+    #[test]
+    fn finish_lanes_is_finish_in_every_lane() {
+        const W: usize = 16;
+        let mut rng = Rng::new(11);
+        let (mut hits, mut scalars, mut misses) = (0, 0, 0);
+        for _ in 0..4000 {
+            let mut e = [[0.0; W]; 3];
+            let (mut det, mut ts, mut tm) = ([0.0; W], [0.0; W], [0.0; W]);
+            let mut maxima = [[0.0; W]; 4];
+            let mut finite = 0u32;
+            for l in 0..W {
+                // Mostly consistent signs (a hit), sometimes anything.
+                let sign = if rng.below(2) == 0 { 1.0 } else { -1.0 };
+                for k in 0..3 {
+                    e[k][l] = if rng.below(4) == 0 {
+                        value(&mut rng)
+                    } else {
+                        sign * rng.range_f32(1e-3, 1.0)
+                    };
+                }
+                det[l] = if rng.below(8) == 0 {
+                    value(&mut rng)
+                } else {
+                    (e[0][l] + e[1][l]) + e[2][l]
+                };
+                ts[l] = if rng.below(8) == 0 {
+                    value(&mut rng)
+                } else {
+                    det[l] * rng.range_f32(-0.5, 3.0) * 10f32.powf(rng.range_f32(-8.0, 1.0))
+                };
+                tm[l] = if rng.below(6) == 0 {
+                    f32::INFINITY
+                } else {
+                    rng.range_f32(0.0, 4.0)
+                };
+                for m in &mut maxima {
+                    m[l] = value(&mut rng).abs().max(rng.range_f32(0.0, 10.0));
+                }
+                if rng.below(10) != 0 {
+                    finite |= 1 << l;
+                }
+            }
+            let lanes = finish_lanes(&e, &det, &ts, &tm, &maxima, finite);
+            for l in 0..W {
+                let m = (finite >> l & 1 != 0)
+                    .then(|| [maxima[0][l], maxima[1][l], maxima[2][l], maxima[3][l]]);
+                let one = finish([e[0][l], e[1][l], e[2][l]], det[l], ts[l], tm[l], m);
+                let (hit, scalar) = (lanes.hit >> l & 1 != 0, lanes.scalar >> l & 1 != 0);
+                match one {
+                    Finish::Hit(h) => {
+                        hits += 1;
+                        assert!(hit && !scalar, "lane {l}: {one:?}");
+                        let bits = |v: [f32; 3]| v.map(f32::to_bits);
+                        assert_eq!(
+                            bits([lanes.t[l], lanes.b1[l], lanes.b2[l]]),
+                            bits([h.t, h.b1, h.b2])
+                        );
+                    }
+                    Finish::Scalar => {
+                        scalars += 1;
+                        assert!(scalar && !hit, "lane {l}: {one:?}");
+                    }
+                    Finish::Miss => {
+                        misses += 1;
+                        assert!(!scalar && !hit, "lane {l}: {one:?}");
+                    }
+                }
+            }
+        }
+        // Each answer is exercised.
+        assert!(
+            hits > 1000 && scalars > 1000 && misses > 1000,
+            "{hits} {scalars} {misses}"
+        );
     }
 }

@@ -31,7 +31,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::{Bvh, ChildRef, EXIT_SLACK, LEAF_BIT, Node4, leaf_parts, pack_lanes};
-use crate::accel::packed::{Finish, TriPack, finish};
+use crate::accel::packed::{Finish, LaneFinish, TriPack, finish, finish_lanes};
 use crate::accel::{Hit, PrimitiveTests};
 use crate::ray::{Ray, next_float_up};
 use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, TriRay};
@@ -329,6 +329,42 @@ impl<const W: usize> TriValues<W> {
     }
 }
 
+impl<const W: usize> TriValues<W> {
+    /// [`TriValues::finish`] in every lane at once ([`finish_lanes`]), lane `l` with
+    /// `t_max[l]`.
+    #[inline(always)]
+    fn finish_lanes(&self, t_max: &[f32; W]) -> LaneFinish<W> {
+        finish_lanes(
+            &self.e,
+            &self.det,
+            &self.t_scaled,
+            t_max,
+            &self.maxima,
+            self.finite,
+        )
+    }
+}
+
+/// The `t_max` a lane tests primitive `id` with, given its best hit so far (`best`, at
+/// `best_t`, with `best_up` one ulp above): a primitive of lower index than the best one may
+/// replace it at the same t (the scalar traversal's tie rule), the others only nearer.
+#[inline(always)]
+fn filter_t_max(best: &Option<Hit>, best_t: f32, best_up: f32, t_max: f32, id: u32) -> f32 {
+    match best {
+        Some(b) if id < b.prim => best_up,
+        Some(_) => best_t,
+        None => t_max,
+    }
+}
+
+/// Candidates of one triangle (of a packet of `w` rays) from which on its lanes are finished
+/// together ([`TriValues::finish_lanes`]) instead of one at a time: the same answers either
+/// way. (A quarter of the lanes: 2 at 8 lanes was as fast as 3, and at 16 lanes 6 was at
+/// least as fast as 2 or 3, within the noise of a shared machine.)
+const fn lane_finish_min(w: usize) -> u32 {
+    (w / 4) as u32
+}
+
 /// A pending subtree of a closest-hit traversal: the lanes that entered its box, and where.
 type Entry<const W: usize> = (ChildRef, Mask, [f32; W]);
 
@@ -458,12 +494,33 @@ impl<T: PrimitiveTests> Bvh<T> {
                         } else {
                             (cur_mask, None)
                         };
+                        if let Some(values) = &values
+                            && cand.count_ones() >= lane_finish_min(W)
+                        {
+                            let mut tm = [0.0; W];
+                            for l in lanes(cand) {
+                                tm[l] = filter_t_max(&best[l], best_t[l], best_up[l], t_max[l], id);
+                            }
+                            let fin = values.finish_lanes(&tm);
+                            for l in lanes(cand) {
+                                let hit = if fin.hit & (1 << l) != 0 {
+                                    let (t, b1, b2) = (fin.t[l], fin.b1[l], fin.b2[l]);
+                                    Some(PrimHit { t, b1, b2 })
+                                } else if fin.scalar & (1 << l) != 0 {
+                                    pack.triangle(q).intersect(&rays[l], &p.pre(l), tm[l])
+                                } else {
+                                    None
+                                };
+                                if let Some(h) = hit {
+                                    best[l] = Some(Hit { prim: id, hit: h });
+                                    best_t[l] = h.t;
+                                    best_up[l] = next_float_up(h.t);
+                                }
+                            }
+                            continue;
+                        }
                         for l in lanes(cand) {
-                            let tm = match best[l] {
-                                Some(b) if id < b.prim => best_up[l],
-                                Some(_) => best_t[l],
-                                None => t_max[l],
-                            };
+                            let tm = filter_t_max(&best[l], best_t[l], best_up[l], t_max[l], id);
                             let ray = &rays[l];
                             let hit: Option<PrimHit> = match &values {
                                 Some(values) => match values.finish(l, tm) {
@@ -566,6 +623,19 @@ impl<T: PrimitiveTests> Bvh<T> {
                         } else {
                             (open, None)
                         };
+                        if let Some(values) = &values
+                            && cand.count_ones() >= lane_finish_min(W)
+                        {
+                            let fin = values.finish_lanes(&limit);
+                            blocked |= cand & fin.hit;
+                            for l in lanes(cand & fin.scalar) {
+                                let tri = pack.triangle(q);
+                                if tri.intersect(&rays[l], &p.pre(l), t_max[l]).is_some() {
+                                    blocked |= 1 << l;
+                                }
+                            }
+                            continue;
+                        }
                         for l in lanes(cand) {
                             let ray = &rays[l];
                             let hit = match &values {
