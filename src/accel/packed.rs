@@ -633,8 +633,8 @@ mod lane_finish_tests {
             for l in 0..W {
                 // Mostly consistent signs (a hit), sometimes anything.
                 let sign = if rng.below(2) == 0 { 1.0 } else { -1.0 };
-                for k in 0..3 {
-                    e[k][l] = if rng.below(4) == 0 {
+                for ek in &mut e {
+                    ek[l] = if rng.below(4) == 0 {
                         value(&mut rng)
                     } else {
                         sign * rng.range_f32(1e-3, 1.0)
