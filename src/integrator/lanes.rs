@@ -1,4 +1,5 @@
-//! A wave's point-light terms at its diffuse hits, many hits at a time.
+//! A wave's point-light terms at its diffuse hits, and its dielectric hits' lobes, many hits at
+//! a time.
 //!
 //! [`point_terms`] computes for one point light, at every diffuse hit of a wave, what
 //! `Whitted::light_terms` computes at one hit under the [`super::Robust`] policy: the direction
@@ -7,7 +8,11 @@
 //! with integer selects) and the shadow ray to the light, and the term `f · I / d²`. It is
 //! written as loops over arrays of [`LANES`] hits with no branch inside, and is compiled inside
 //! the SIMD dispatch ([`crate::simd::run`]), so LLVM turns the loops into vector code at every
-//! level. Each lane performs the scalar code's IEEE operations in the scalar code's order, and
+//! level. [`dielectric_lobes`] likewise computes, at every dielectric hit of a wave, what
+//! `Bsdf::scatter` and the spawned origins give one hit at a time: the exact Fresnel
+//! reflectance ([`crate::fresnel::fresnel_dielectric`], in f64 lanes), the reflected and
+//! refracted directions and weights, and each lobe's origin.
+//! Each lane performs the scalar code's IEEE operations in the scalar code's order, and
 //! Rust contracts no multiply and add into an FMA, so the values are the scalar ones bit for
 //! bit, whether or not the loops are vectorised.
 
@@ -113,16 +118,16 @@ impl DiffuseHits {
             }
         })
     }
+}
 
-    /// The blocks with their number of hits.
-    fn blocks(&self) -> impl Iterator<Item = (&Block, usize)> {
-        let full = self.len / LANES;
-        let rest = self.len % LANES;
-        self.blocks[..full]
-            .iter()
-            .map(|b| (b, LANES))
-            .chain((rest > 0).then(|| (&self.blocks[full], rest)))
-    }
+/// The blocks that hold the first `len` hits, each with its number of hits (the blocks past
+/// them are left from earlier waves).
+fn in_blocks<B>(blocks: &[B], len: usize) -> impl Iterator<Item = (&B, usize)> {
+    let (full, rest) = (len / LANES, len % LANES);
+    blocks[..full]
+        .iter()
+        .map(|b| (b, LANES))
+        .chain((rest > 0).then(|| (&blocks[full], rest)))
 }
 
 /// Appends to `out` the terms of point light `light` at `hits`, in the order of `hits`: for
@@ -144,7 +149,7 @@ struct PointTerms<'a> {
 impl Kernel for PointTerms<'_> {
     #[inline(always)]
     fn run<const W: usize, S: Lanes<W>>(self) {
-        for (block, len) in self.hits.blocks() {
+        for (block, len) in in_blocks(&self.hits.blocks, self.hits.len) {
             point_block(self.light, block, len, self.out);
         }
     }
@@ -209,6 +214,204 @@ fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTer
     out.t_max.resize(base + k, 1.0);
 }
 
+/// [`LANES`] dielectric hits of a wave, coordinate by coordinate: the surface point, its error
+/// bound and geometric normal, the shading normal `n`, the direction `wo` towards the ray's
+/// origin, the BSDF's `eta` and its reflectance and transmittance there, with the vertex.
+#[derive(Clone, Copy, Debug)]
+struct GlassBlock {
+    vertex: [u32; LANES],
+    p: V3,
+    p_error: V3,
+    n_geo: V3,
+    n: V3,
+    wo: V3,
+    eta: [f32; LANES],
+    reflectance: V3,
+    transmittance: V3,
+}
+
+/// A wave's dielectric hits in blocks of [`LANES`], as [`DiffuseHits`].
+#[derive(Debug, Default)]
+pub(super) struct DielectricHits {
+    blocks: Vec<GlassBlock>,
+    len: usize,
+}
+
+/// The lobes of one dielectric hit: reflection, then refraction, each with its ray (from the
+/// spawned origin) and weight where `valid` has its bit (a lobe that exists, with a non-zero
+/// weight, as the integrator traces it).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct GlassLobes {
+    pub vertex: u32,
+    pub valid: [bool; 2],
+    pub rays: [Ray; 2],
+    pub weights: [Vec3; 2],
+}
+
+impl DielectricHits {
+    pub(super) fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// Adds the hit at `it` of vertex `vertex`, seen from `wo`, on a `dielectric` BSDF with
+    /// `eta` and the given reflectance and transmittance at the hit.
+    #[inline(always)]
+    pub(super) fn push(
+        &mut self,
+        vertex: u32,
+        it: &Interaction,
+        wo: Vec3,
+        eta: f32,
+        reflectance: Vec3,
+        transmittance: Vec3,
+    ) {
+        let (b, j) = (self.len / LANES, self.len % LANES);
+        if b == self.blocks.len() {
+            let zero = [[0.0; LANES]; 3];
+            self.blocks.push(GlassBlock {
+                vertex: [0; LANES],
+                p: zero,
+                p_error: zero,
+                n_geo: zero,
+                n: zero,
+                wo: zero,
+                eta: [1.0; LANES],
+                reflectance: zero,
+                transmittance: zero,
+            });
+        }
+        let block = &mut self.blocks[b];
+        block.vertex[j] = vertex;
+        block.eta[j] = eta;
+        let set = |v: &mut V3, x: Vec3| {
+            v[0][j] = x.x;
+            v[1][j] = x.y;
+            v[2][j] = x.z;
+        };
+        set(&mut block.p, it.p);
+        set(&mut block.p_error, it.p_error);
+        set(&mut block.n_geo, it.n_geo);
+        set(&mut block.n, it.n_shading);
+        set(&mut block.wo, wo);
+        set(&mut block.reflectance, reflectance);
+        set(&mut block.transmittance, transmittance);
+        self.len += 1;
+    }
+
+    pub(super) fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+/// Appends to `out` the lobes of each hit of `hits`, in order: what `Bsdf::scatter` gives for
+/// a `dielectric` BSDF under exact Fresnel, with the rays spawned as [`super::Robust`] spawns
+/// them.
+pub(super) fn dielectric_lobes(hits: &DielectricHits, out: &mut Vec<GlassLobes>) {
+    if hits.is_empty() {
+        return;
+    }
+    crate::simd::run(Lobes { hits, out });
+}
+
+struct Lobes<'a> {
+    hits: &'a DielectricHits,
+    out: &'a mut Vec<GlassLobes>,
+}
+
+impl Kernel for Lobes<'_> {
+    #[inline(always)]
+    fn run<const W: usize, S: Lanes<W>>(self) {
+        for (block, len) in in_blocks(&self.hits.blocks, self.hits.len) {
+            glass_block(block, len, self.out);
+        }
+    }
+}
+
+/// [`dielectric_lobes`] for the first `len` hits of `block`.
+#[inline(always)]
+fn glass_block(block: &GlassBlock, len: usize, out: &mut Vec<GlassLobes>) {
+    let (p, err, ng, n, wo) = (&block.p, &block.p_error, &block.n_geo, &block.n, &block.wo);
+    // Per lobe (reflection, refraction): whether it is traced, direction, weight, origin.
+    let mut valid = [[false; LANES]; 2];
+    let mut wi: [V3; 2] = [[[0.0; LANES]; 3]; 2];
+    let mut weight: [V3; 2] = [[[0.0; LANES]; 3]; 2];
+    let mut origin: [V3; 2] = [[[0.0; LANES]; 3]; 2];
+    for j in 0..LANES {
+        let w = [wo[0][j], wo[1][j], wo[2][j]];
+        let nn = [n[0][j], n[1][j], n[2][j]];
+        let eta = block.eta[j];
+        let cos = (w[0] * nn[0] + w[1] * nn[1]) + w[2] * nn[2];
+        // `fresnel_dielectric(cos, eta)`, its f64 part in f64 lanes.
+        let outside = cos >= 0.0;
+        let inv_eta = 1.0 / eta;
+        let eta_ti = if outside { inv_eta } else { eta };
+        let ci = f64::from(cos.abs());
+        let e = f64::from(eta);
+        let inv_e = 1.0 / e;
+        let (e_it, e_ti) = if outside { (e, inv_e) } else { (inv_e, e) };
+        let cos_t2 = 1.0 - e_ti * e_ti * (1.0 - ci * ci).max(0.0);
+        let tir = cos_t2 <= 0.0;
+        let ct = cos_t2.sqrt();
+        let a_s = (ci - e_it * ct) / (ci + e_it * ct);
+        let a_p = (ct - e_it * ci) / (ct + e_it * ci);
+        let f = if tir {
+            1.0
+        } else {
+            (0.5 * (a_s * a_s + a_p * a_p)) as f32
+        };
+        let ct = ct as f32;
+        let cos_t = if tir {
+            0.0
+        } else if outside {
+            -ct
+        } else {
+            ct
+        };
+        // `reflect(wo, n)` with weight ρ_s · F, and `refract_with(wo, n, cos, cos_t, η_ti)`
+        // with weight τ_s · ((1 − F) · η_ti · η_ti).
+        let two_cos = 2.0 * cos;
+        let scale = (1.0 - f) * eta_ti * eta_ti;
+        let bend = eta_ti * cos + cos_t;
+        let g = [ng[0][j], ng[1][j], ng[2][j]];
+        // `offset_ray_origin`'s distance, the same for both lobes.
+        let dist = (g[0].abs() * err[0][j] + g[1].abs() * err[1][j]) + g[2].abs() * err[2][j];
+        for (k, exists) in [f > 0.0, f < 1.0].into_iter().enumerate() {
+            let mut d = [0.0f32; 3];
+            let mut wt = [0.0f32; 3];
+            for a in 0..3 {
+                d[a] = if k == 0 {
+                    two_cos * nn[a] - w[a]
+                } else {
+                    -eta_ti * w[a] + bend * nn[a]
+                };
+                wt[a] = if k == 0 {
+                    block.reflectance[a][j] * f
+                } else {
+                    block.transmittance[a][j] * scale
+                };
+            }
+            valid[k][j] = exists && !(wt[0] == 0.0 && wt[1] == 0.0 && wt[2] == 0.0);
+            let back = (d[0] * g[0] + d[1] * g[1]) + d[2] * g[2] < 0.0;
+            for a in 0..3 {
+                let off = dist * g[a];
+                let off = if back { -off } else { off };
+                origin[k][a][j] = step_away(p[a][j] + off, off);
+                wi[k][a][j] = d[a];
+                weight[k][a][j] = wt[a];
+            }
+        }
+    }
+    for j in 0..len {
+        let v3 = |v: &V3| Vec3::new(v[0][j], v[1][j], v[2][j]);
+        out.push(GlassLobes {
+            vertex: block.vertex[j],
+            valid: [valid[0][j], valid[1][j]],
+            rays: [0, 1].map(|k| Ray::new(v3(&origin[k]), v3(&wi[k]))),
+            weights: [v3(&weight[0]), v3(&weight[1])],
+        });
+    }
+}
+
 /// The sign bit of an f32.
 const SIGN: u32 = 0x8000_0000;
 
@@ -249,6 +452,83 @@ mod tests {
             next_float_down(v)
         } else {
             v
+        }
+    }
+
+    /// `dielectric_lobes` gives what `Bsdf::scatter` and `offset_ray_origin` give one hit at a
+    /// time, bit for bit, from both sides, at grazing angles, beyond the critical angle and
+    /// for reflectances and transmittances with zero channels (lobes dropped).
+    #[test]
+    fn dielectric_lobes_are_scatter_s() {
+        use crate::bsdf::{Bsdf, Scatter};
+        use crate::fresnel::Exact;
+        use crate::ray::offset_ray_origin;
+        use crate::testing::Rng;
+        use glam::Vec2;
+        let mut rng = Rng::new(3);
+        let mut hits = DielectricHits::default();
+        let mut cases = Vec::new();
+        for round in 0..3 {
+            hits.clear();
+            cases.clear();
+            // A different count each round, so that short blocks and blocks left over from a
+            // longer round are both met.
+            for i in 0..[70usize, 5, 33][round] {
+                let n = rng.unit_vector().as_vec3();
+                let wo = match i % 4 {
+                    // Grazing: nearly perpendicular to n.
+                    0 => (n.any_orthonormal_vector() + n * rng.range_f32(-1e-3, 1e-3)).normalize(),
+                    _ => rng.unit_vector().as_vec3(),
+                };
+                let eta = [1.5, 1.0 / 1.5, 1.0, 2.4, 1.0001][i % 5];
+                let colour = |rng: &mut Rng| {
+                    if rng.below(5) == 0 {
+                        Vec3::ZERO
+                    } else {
+                        Vec3::new(rng.next_f32(), 0.0, rng.next_f32())
+                    }
+                };
+                let (r, t) = (colour(&mut rng), colour(&mut rng));
+                let it = Interaction {
+                    p: Vec3::new(rng.range_f32(-50.0, 50.0), 3.0, rng.range_f32(-1.0, 1.0)),
+                    p_error: Vec3::splat(rng.range_f32(0.0, 1e-5)),
+                    n_geo: (n + rng.unit_vector().as_vec3() * 0.1).normalize(),
+                    n_shading: n,
+                    uv: Vec2::ZERO,
+                    shape: 0,
+                    local_prim: 0,
+                    bary: Vec2::ZERO,
+                };
+                hits.push(i as u32, &it, wo, eta, r, t);
+                cases.push((it, wo, eta, r, t));
+            }
+            let mut out = Vec::new();
+            dielectric_lobes(&hits, &mut out);
+            assert_eq!(out.len(), cases.len());
+            for (k, ((it, wo, eta, r, t), got)) in cases.iter().zip(&out).enumerate() {
+                assert_eq!(got.vertex as usize, k);
+                let bsdf = Bsdf::Dielectric {
+                    eta: *eta,
+                    specular_reflectance: (*r).into(),
+                    specular_transmittance: (*t).into(),
+                };
+                let Scatter::Specular { lobes } =
+                    bsdf.scatter(*wo, it.n_shading, Vec2::ZERO, &Exact)
+                else {
+                    panic!("a dielectric scatters specularly");
+                };
+                for (l, lobe) in lobes.iter().enumerate() {
+                    let traced = lobe.filter(|l| l.weight != Vec3::ZERO);
+                    assert_eq!(got.valid[l], traced.is_some(), "hit {k}, lobe {l}");
+                    if let Some(lobe) = traced {
+                        let o = offset_ray_origin(it.p, it.p_error, it.n_geo, lobe.wi);
+                        let bits = |v: Vec3| v.to_array().map(f32::to_bits);
+                        assert_eq!(bits(got.rays[l].d), bits(lobe.wi), "hit {k}, lobe {l}");
+                        assert_eq!(bits(got.rays[l].o), bits(o), "hit {k}, lobe {l}");
+                        assert_eq!(bits(got.weights[l]), bits(lobe.weight), "hit {k}, lobe {l}");
+                    }
+                }
+            }
         }
     }
 

@@ -33,7 +33,7 @@ use crate::light::{Arriving, Light, LightModel, ShadowEnd};
 use crate::ray::{Ray, offset_ray_origin};
 use crate::scene::{Interaction, Scene};
 use crate::texture::TexPoint;
-use lanes::DiffuseHits;
+use lanes::{DielectricHits, DiffuseHits, GlassLobes};
 
 mod lanes;
 
@@ -69,10 +69,12 @@ impl RayCounts {
 pub trait Policy: Sync + LightModel {
     type Fresnel: FresnelModel;
 
-    /// Whether a wave may make the point lights' terms at its diffuse hits many hits at a time
-    /// ([`lanes::point_terms`]), which computes [`Robust`]'s spawn origin and falloff: true only
-    /// for a policy whose [`Policy::spawn_origin`] and [`Policy::falloff`] are `Robust`'s.
-    const POINT_TERMS_IN_LANES: bool = false;
+    /// Whether a wave may make the point lights' terms at its diffuse hits and the lobes of its
+    /// dielectric hits many hits at a time ([`lanes::point_terms`], [`lanes::dielectric_lobes`]),
+    /// which compute [`Robust`]'s spawn origin and falloff and [`Exact`] Fresnel: true only for
+    /// a policy whose [`Policy::spawn_origin`], [`Policy::falloff`], [`Policy::scatter`] and
+    /// Fresnel model are `Robust`'s.
+    const LANE_KERNELS: bool = false;
 
     /// The Fresnel model BSDFs evaluate.
     fn fresnel(&self) -> &Self::Fresnel;
@@ -117,7 +119,7 @@ impl LightModel for Robust {}
 impl Policy for Robust {
     type Fresnel = Exact;
 
-    const POINT_TERMS_IN_LANES: bool = true;
+    const LANE_KERNELS: bool = true;
 
     #[inline(always)]
     fn fresnel(&self) -> &Exact {
@@ -304,6 +306,16 @@ impl<'a, P: Policy> Whitted<'a, P> {
             .intersect_many(&tree.rays, &tree.t_max, &mut tree.hits);
         tree.lights.clear(self.scene.lights.len());
         tree.diffuse.clear();
+        tree.glass.clear();
+        // Dielectric hits' lobes are made together after the loop, when that cannot change
+        // which vertex the ray cap stops or which child overflows the next wave: when every
+        // vertex of this wave passes the cap check even after all their children, and the
+        // children all fit.
+        let most_children = (tree.index.len() * MAX_CHILDREN) as u64;
+        let defer_glass = P::LANE_KERNELS
+            && depth < self.max_depth
+            && most_children <= self.max_wave as u64
+            && counts.total() + most_children < self.ray_cap;
         let mut scatter = Scatter::Black;
         for (slot, &i) in tree.index.iter().enumerate() {
             let ray = tree.vertices[i].ray;
@@ -311,8 +323,23 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 tree.vertices[i].value = self.scene.background.radiance(ray.d);
                 continue;
             };
-            let it = self.shade(&ray, hit, &mut scatter);
-            if P::POINT_TERMS_IN_LANES
+            // `shade`, with a dielectric hit's scattering left for later when it can be.
+            let it = self.scene.interaction(&ray, hit);
+            let (bsdf, at) = self.scene.bsdf_at(&it);
+            if defer_glass
+                && let Bsdf::Dielectric {
+                    eta,
+                    specular_reflectance: r,
+                    specular_transmittance: t,
+                } = bsdf
+            {
+                let (r, t) = (r.eval(at), t.eval(at));
+                tree.glass.push(i as u32, &it, -ray.d, *eta, r, t);
+                continue;
+            }
+            self.policy
+                .scatter(&mut scatter, bsdf, -ray.d, it.n_shading, at);
+            if P::LANE_KERNELS
                 && let Scatter::Diffuse { reflectance, n } = scatter
             {
                 // Its terms are made with the wave's other diffuse hits, below; its path ends.
@@ -327,28 +354,32 @@ impl<'a, P: Policy> Whitted<'a, P> {
             let Some(lobes) = lobes else {
                 continue;
             };
-            let first = tree.vertices.len();
-            let mut children = 0;
-            for lobe in lobes.iter().flatten() {
-                if lobe.weight == Vec3::ZERO {
-                    continue;
-                }
-                let o = self.policy.spawn_origin(&it, lobe.wi);
-                let next = Ray::new(o, lobe.wi);
-                counts.specular += 1;
-                let mut child = Vertex::new(next, f32::INFINITY);
-                if first + children - wave.end >= self.max_wave {
-                    // The next wave is full: this path goes on one ray at a time.
-                    child.value = self.radiance(&next, f32::INFINITY, depth + 1, counts);
-                    child.done = true;
-                }
-                tree.vertices[i].weights[children] = lobe.weight;
-                tree.vertices.push(child);
-                children += 1;
+            let children = lobes.iter().flatten().filter(|l| l.weight != Vec3::ZERO);
+            let children = children.map(|l| {
+                (
+                    Ray::new(self.policy.spawn_origin(&it, l.wi), l.wi),
+                    l.weight,
+                )
+            });
+            self.add_children(&mut tree.vertices, i, children, wave.end, depth, counts);
+        }
+        if !tree.glass.is_empty() {
+            tree.glass_lobes.clear();
+            lanes::dielectric_lobes(&tree.glass, &mut tree.glass_lobes);
+            for g in &tree.glass_lobes {
+                let children = (0..2)
+                    .filter(|&k| g.valid[k])
+                    .map(|k| (g.rays[k], g.weights[k]));
+                let vertex = g.vertex as usize;
+                self.add_children(
+                    &mut tree.vertices,
+                    vertex,
+                    children,
+                    wave.end,
+                    depth,
+                    counts,
+                );
             }
-            let v = &mut tree.vertices[i];
-            v.first = first as u32;
-            v.children = children as u8;
         }
         // A vertex has at most one term per light, so which vertex's term comes first in a
         // light's list changes no sum.
@@ -367,6 +398,38 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 }
             }
         }
+    }
+
+    /// Appends the children of vertex `i` of a wave ending at `wave_end` (rays after `depth`
+    /// bounces): each ray with its weight, in lobe order. A child that does not fit into the
+    /// next wave ([`Whitted::with_max_wave`]) is traced at once, one ray at a time.
+    #[inline(always)]
+    fn add_children(
+        &self,
+        vertices: &mut Vec<Vertex>,
+        i: usize,
+        children: impl Iterator<Item = (Ray, Vec3)>,
+        wave_end: usize,
+        depth: u32,
+        counts: &mut RayCounts,
+    ) {
+        let first = vertices.len();
+        let mut n = 0;
+        for (next, weight) in children {
+            counts.specular += 1;
+            let mut child = Vertex::new(next, f32::INFINITY);
+            if first + n - wave_end >= self.max_wave {
+                // The next wave is full: this path goes on one ray at a time.
+                child.value = self.radiance(&next, f32::INFINITY, depth + 1, counts);
+                child.done = true;
+            }
+            vertices[i].weights[n] = weight;
+            vertices.push(child);
+            n += 1;
+        }
+        let v = &mut vertices[i];
+        v.first = first as u32;
+        v.children = n as u8;
     }
 
     /// Radiance arriving along `ray` after `depth` specular bounces.
@@ -501,7 +564,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
         Some(Term { l, shadow, t_max })
     }
 
-    /// The light terms of the diffuse hits a wave deferred ([`Policy::POINT_TERMS_IN_LANES`]),
+    /// The light terms of the diffuse hits a wave deferred ([`Policy::LANE_KERNELS`]),
     /// light by light into `batch`: a point light's many hits at a time
     /// ([`lanes::point_terms`]), any other light's one hit at a time.
     fn deferred_terms(&self, hits: &DiffuseHits, batch: &mut Batch) {
@@ -608,6 +671,8 @@ pub struct PathTrees {
     hits: Vec<Option<Hit>>,
     lights: Batch,
     diffuse: DiffuseHits,
+    glass: DielectricHits,
+    glass_lobes: Vec<GlassLobes>,
 }
 
 impl PathTrees {
