@@ -206,20 +206,37 @@ impl Scene {
     pub fn interaction(&self, ray: &Ray, hit: &Hit) -> Interaction {
         let shape_id = self.prim_shape[hit.prim as usize];
         let shape = &self.shapes[shape_id as usize];
-        let local = hit.prim - shape.first_prim;
         let prim = &self.primitives[hit.prim as usize];
-        let (b1, b2) = (hit.hit.b1, hit.hit.b2);
-        let sp = match prim {
+        // The rest is made in each arm (`with_surface`), so that a triangle's point stays in
+        // registers instead of meeting the other primitives' out-of-line result in memory.
+        match prim {
             Primitive::Triangle(tri) => {
-                let (p, p_error) = tri.point(b1, b2);
+                let (p, p_error) = tri.point(hit.hit.b1, hit.hit.b2);
                 let n = match self.face_normals.get(hit.prim as usize) {
                     Some(&n) => n,
                     None => tri.geometric_normal(),
                 };
-                SurfacePoint { p, p_error, n }
+                self.with_surface(hit, shape_id, shape, SurfacePoint { p, p_error, n })
             }
-            _ => prim.surface_point(ray, &hit.hit),
-        };
+            _ => {
+                let sp = prim.surface_point(ray, &hit.hit);
+                self.with_surface(hit, shape_id, shape, sp)
+            }
+        }
+    }
+
+    /// [`Scene::interaction`] from the surface point `sp` of `hit` on shape `shape_id`.
+    #[inline(always)]
+    fn with_surface(
+        &self,
+        hit: &Hit,
+        shape_id: u32,
+        shape: &Shape,
+        sp: SurfacePoint,
+    ) -> Interaction {
+        let local = hit.prim - shape.first_prim;
+        let prim = &self.primitives[hit.prim as usize];
+        let (b1, b2) = (hit.hit.b1, hit.hit.b2);
         let mut n_shading = match &shape.vertex_normals {
             Some(normals) => {
                 let [n0, n1, n2] = normals[local as usize];
@@ -233,11 +250,18 @@ impl Scene {
             n_geo = -n_geo;
             n_shading = -n_shading;
         }
-        let uv = if self.bsdfs[shape.bsdf as usize].uses_uv() {
-            surface_uv(prim, shape, local, b1, b2, sp.p)
+        // Chosen as one 64-bit value: as two floats, the choice is stored in two halves that a
+        // later 8-byte read of the uv cannot take from the store buffer (a stall every hit).
+        let uv_bits = if self.bsdfs[shape.bsdf as usize].uses_uv() {
+            let uv = surface_uv(prim, shape, local, b1, b2, sp.p);
+            u64::from(uv.x.to_bits()) | u64::from(uv.y.to_bits()) << 32
         } else {
-            Vec2::ZERO
+            0
         };
+        let uv = Vec2::new(
+            f32::from_bits(uv_bits as u32),
+            f32::from_bits((uv_bits >> 32) as u32),
+        );
         Interaction {
             p: sp.p,
             p_error: sp.p_error,
