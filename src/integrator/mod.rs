@@ -16,7 +16,9 @@
 //! A render traces camera samples together ([`Whitted::camera_radiance_many`]): their path
 //! trees bounce by bounce, each bounce's rays and shadow rays in packets, summed bottom up with
 //! the operations of one ray at a time, so the values are [`Whitted::camera_radiance`]'s bit
-//! for bit.
+//! for bit. Under the [`Robust`] policy, the point lights' terms at a wave's diffuse hits and
+//! the lobes of its dielectric hits are made 16 hits at a time, in vectorised loops with the
+//! scalar operations (`lanes`).
 //!
 //! Secondary rays start where the [`Policy`] says — for refray's own, [`Robust`], at
 //! [`offset_ray_origin`], on the side of the geometric normal they leave through; shadow rays end
