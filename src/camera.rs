@@ -240,11 +240,9 @@ impl crate::simd::Kernel for PerspectiveRays<'_> {
                 }
                 t[j] = far_t - near_t;
             }
-            for j in 0..n {
-                let v = |a: usize| Vec3::new(ray[a][j], ray[a + 1][j], ray[a + 2][j]);
-                self.rays.push(Ray::new(v(0), v(3)));
-                self.t_max.push(t[j]);
-            }
+            let v = |a: usize, j: usize| Vec3::new(ray[a][j], ray[a + 1][j], ray[a + 2][j]);
+            self.rays.extend((0..n).map(|j| Ray::new(v(0, j), v(3, j))));
+            self.t_max.extend_from_slice(&t[..n]);
         }
     }
 }
