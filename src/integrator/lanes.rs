@@ -30,15 +30,66 @@ const LANES: usize = 16;
 /// Three coordinates of `LANES` hits.
 type V3 = [[f32; LANES]; 3];
 
+/// Sets lane `j` of `v` to `x`.
+#[inline(always)]
+fn set(v: &mut V3, j: usize, x: Vec3) {
+    v[0][j] = x.x;
+    v[1][j] = x.y;
+    v[2][j] = x.z;
+}
+
+/// Lane `j` of `v`.
+#[inline(always)]
+fn get(v: &V3, j: usize) -> Vec3 {
+    Vec3::new(v[0][j], v[1][j], v[2][j])
+}
+
+/// Where rays leave [`LANES`] surface points: each point, its error bound and its geometric
+/// normal (all that `Robust`'s spawn origin reads).
+#[derive(Clone, Copy, Debug)]
+struct Surfaces {
+    p: V3,
+    p_error: V3,
+    n_geo: V3,
+}
+
+impl Surfaces {
+    const ZERO: Self = Self {
+        p: [[0.0; LANES]; 3],
+        p_error: [[0.0; LANES]; 3],
+        n_geo: [[0.0; LANES]; 3],
+    };
+
+    #[inline(always)]
+    fn set(&mut self, j: usize, it: &Interaction) {
+        set(&mut self.p, j, it.p);
+        set(&mut self.p_error, j, it.p_error);
+        set(&mut self.n_geo, j, it.n_geo);
+    }
+
+    /// `offset_ray_origin(p, p_error, n_geo, w)` in lane `j`, its per-axis step to the next
+    /// float made branch-free ([`step_away`]).
+    #[inline(always)]
+    fn spawn(&self, j: usize, w: [f32; 3]) -> [f32; 3] {
+        let (p, err) = (&self.p, &self.p_error);
+        let g = [self.n_geo[0][j], self.n_geo[1][j], self.n_geo[2][j]];
+        let dist = (g[0].abs() * err[0][j] + g[1].abs() * err[1][j]) + g[2].abs() * err[2][j];
+        let back = (w[0] * g[0] + w[1] * g[1]) + w[2] * g[2] < 0.0;
+        [0, 1, 2].map(|a| {
+            let off = dist * g[a];
+            let off = if back { -off } else { off };
+            step_away(p[a][j] + off, off)
+        })
+    }
+}
+
 /// [`LANES`] diffuse hits of a wave, coordinate by coordinate, waiting for their light terms:
 /// the surface point, its error bound and geometric normal, and what its BSDF does
 /// (`Scatter::Diffuse`'s reflectance and normal), with the vertex the terms belong to.
 #[derive(Clone, Copy, Debug)]
 struct Block {
     vertex: [u32; LANES],
-    p: V3,
-    p_error: V3,
-    n_geo: V3,
+    surface: Surfaces,
     n: V3,
     reflectance: V3,
 }
@@ -74,25 +125,16 @@ impl DiffuseHits {
         if b == self.blocks.len() {
             self.blocks.push(Block {
                 vertex: [0; LANES],
-                p: [[0.0; LANES]; 3],
-                p_error: [[0.0; LANES]; 3],
-                n_geo: [[0.0; LANES]; 3],
+                surface: Surfaces::ZERO,
                 n: [[0.0; LANES]; 3],
                 reflectance: [[0.0; LANES]; 3],
             });
         }
         let block = &mut self.blocks[b];
         block.vertex[j] = vertex;
-        let set = |v: &mut V3, x: Vec3| {
-            v[0][j] = x.x;
-            v[1][j] = x.y;
-            v[2][j] = x.z;
-        };
-        set(&mut block.p, it.p);
-        set(&mut block.p_error, it.p_error);
-        set(&mut block.n_geo, it.n_geo);
-        set(&mut block.n, n);
-        set(&mut block.reflectance, reflectance);
+        block.surface.set(j, it);
+        set(&mut block.n, j, n);
+        set(&mut block.reflectance, j, reflectance);
         self.len += 1;
     }
 
@@ -100,21 +142,20 @@ impl DiffuseHits {
     pub(super) fn iter(&self) -> impl Iterator<Item = DiffuseHit> + '_ {
         (0..self.len).map(|i| {
             let (block, j) = (&self.blocks[i / LANES], i % LANES);
-            let get = |v: &V3| Vec3::new(v[0][j], v[1][j], v[2][j]);
             DiffuseHit {
                 vertex: block.vertex[j],
                 it: Interaction {
-                    p: get(&block.p),
-                    p_error: get(&block.p_error),
-                    n_geo: get(&block.n_geo),
-                    n_shading: get(&block.n),
+                    p: get(&block.surface.p, j),
+                    p_error: get(&block.surface.p_error, j),
+                    n_geo: get(&block.surface.n_geo, j),
+                    n_shading: get(&block.n, j),
                     uv: glam::Vec2::ZERO,
                     shape: 0,
                     local_prim: 0,
                     bary: glam::Vec2::ZERO,
                 },
-                reflectance: get(&block.reflectance),
-                n: get(&block.n),
+                reflectance: get(&block.reflectance, j),
+                n: get(&block.n, j),
             }
         })
     }
@@ -158,13 +199,7 @@ impl Kernel for PointTerms<'_> {
 /// [`point_terms`] for the first `len` hits of `block`.
 #[inline(always)]
 fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTerms) {
-    let (p, err, ng, n, rho) = (
-        &block.p,
-        &block.p_error,
-        &block.n_geo,
-        &block.n,
-        &block.reflectance,
-    );
+    let (p, n, rho) = (&block.surface.p, &block.n, &block.reflectance);
     let (lp, li) = (light.position.to_array(), light.intensity.to_array());
     let mut keep = [false; LANES];
     let mut l: V3 = [[0.0; LANES]; 3];
@@ -182,14 +217,9 @@ fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTer
         let lit = cos > 0.0;
         let f = [0, 1, 2].map(|a| if lit { rho[a][j] * c } else { 0.0 });
         keep[j] = !(f[0] == 0.0 && f[1] == 0.0 && f[2] == 0.0);
-        // `offset_ray_origin(p, p_error, n_geo, wi)`.
-        let g = [ng[0][j], ng[1][j], ng[2][j]];
-        let dist = (g[0].abs() * err[0][j] + g[1].abs() * err[1][j]) + g[2].abs() * err[2][j];
-        let back = (wi[0] * g[0] + wi[1] * g[1]) + wi[2] * g[2] < 0.0;
+        let origin = block.surface.spawn(j, wi);
         for a in 0..3 {
-            let off = dist * g[a];
-            let off = if back { -off } else { off };
-            o[a][j] = step_away(p[a][j] + off, off);
+            o[a][j] = origin[a];
             d[a][j] = lp[a] - o[a][j];
             // The term: f · I / d² (`Robust`'s falloff is d²).
             l[a][j] = (f[a] * li[a]) / dist2;
@@ -204,9 +234,8 @@ fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTer
     let (terms, rays) = (&mut out.terms[base..], &mut out.rays[base..]);
     let mut k = 0;
     for j in 0..len {
-        let v3 = |v: &V3| Vec3::new(v[0][j], v[1][j], v[2][j]);
-        terms[k] = (block.vertex[j], v3(&l));
-        rays[k] = Ray::new(v3(&o), v3(&d));
+        terms[k] = (block.vertex[j], get(&l, j));
+        rays[k] = Ray::new(get(&o, j), get(&d, j));
         k += usize::from(keep[j]);
     }
     out.terms.truncate(base + k);
@@ -220,9 +249,7 @@ fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTer
 #[derive(Clone, Copy, Debug)]
 struct GlassBlock {
     vertex: [u32; LANES],
-    p: V3,
-    p_error: V3,
-    n_geo: V3,
+    surface: Surfaces,
     n: V3,
     wo: V3,
     eta: [f32; LANES],
@@ -270,9 +297,7 @@ impl DielectricHits {
             let zero = [[0.0; LANES]; 3];
             self.blocks.push(GlassBlock {
                 vertex: [0; LANES],
-                p: zero,
-                p_error: zero,
-                n_geo: zero,
+                surface: Surfaces::ZERO,
                 n: zero,
                 wo: zero,
                 eta: [1.0; LANES],
@@ -283,18 +308,11 @@ impl DielectricHits {
         let block = &mut self.blocks[b];
         block.vertex[j] = vertex;
         block.eta[j] = eta;
-        let set = |v: &mut V3, x: Vec3| {
-            v[0][j] = x.x;
-            v[1][j] = x.y;
-            v[2][j] = x.z;
-        };
-        set(&mut block.p, it.p);
-        set(&mut block.p_error, it.p_error);
-        set(&mut block.n_geo, it.n_geo);
-        set(&mut block.n, it.n_shading);
-        set(&mut block.wo, wo);
-        set(&mut block.reflectance, reflectance);
-        set(&mut block.transmittance, transmittance);
+        block.surface.set(j, it);
+        set(&mut block.n, j, it.n_shading);
+        set(&mut block.wo, j, wo);
+        set(&mut block.reflectance, j, reflectance);
+        set(&mut block.transmittance, j, transmittance);
         self.len += 1;
     }
 
@@ -330,7 +348,7 @@ impl Kernel for Lobes<'_> {
 /// [`dielectric_lobes`] for the first `len` hits of `block`.
 #[inline(always)]
 fn glass_block(block: &GlassBlock, len: usize, out: &mut Vec<GlassLobes>) {
-    let (p, err, ng, n, wo) = (&block.p, &block.p_error, &block.n_geo, &block.n, &block.wo);
+    let (n, wo) = (&block.n, &block.wo);
     // Per lobe (reflection, refraction): whether it is traced, direction, weight, origin.
     let mut valid = [[false; LANES]; 2];
     let mut wi: [V3; 2] = [[[0.0; LANES]; 3]; 2];
@@ -372,9 +390,6 @@ fn glass_block(block: &GlassBlock, len: usize, out: &mut Vec<GlassLobes>) {
         let two_cos = 2.0 * cos;
         let scale = (1.0 - f) * eta_ti * eta_ti;
         let bend = eta_ti * cos + cos_t;
-        let g = [ng[0][j], ng[1][j], ng[2][j]];
-        // `offset_ray_origin`'s distance, the same for both lobes.
-        let dist = (g[0].abs() * err[0][j] + g[1].abs() * err[1][j]) + g[2].abs() * err[2][j];
         for (k, exists) in [f > 0.0, f < 1.0].into_iter().enumerate() {
             let mut d = [0.0f32; 3];
             let mut wt = [0.0f32; 3];
@@ -391,23 +406,20 @@ fn glass_block(block: &GlassBlock, len: usize, out: &mut Vec<GlassLobes>) {
                 };
             }
             valid[k][j] = exists && !(wt[0] == 0.0 && wt[1] == 0.0 && wt[2] == 0.0);
-            let back = (d[0] * g[0] + d[1] * g[1]) + d[2] * g[2] < 0.0;
+            let o = block.surface.spawn(j, d);
             for a in 0..3 {
-                let off = dist * g[a];
-                let off = if back { -off } else { off };
-                origin[k][a][j] = step_away(p[a][j] + off, off);
+                origin[k][a][j] = o[a];
                 wi[k][a][j] = d[a];
                 weight[k][a][j] = wt[a];
             }
         }
     }
     for j in 0..len {
-        let v3 = |v: &V3| Vec3::new(v[0][j], v[1][j], v[2][j]);
         out.push(GlassLobes {
             vertex: block.vertex[j],
             valid: [valid[0][j], valid[1][j]],
-            rays: [0, 1].map(|k| Ray::new(v3(&origin[k]), v3(&wi[k]))),
-            weights: [v3(&weight[0]), v3(&weight[1])],
+            rays: [0, 1].map(|k| Ray::new(get(&origin[k], j), get(&wi[k], j))),
+            weights: [get(&weight[0], j), get(&weight[1], j)],
         });
     }
 }
