@@ -233,10 +233,10 @@ fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTer
         .resize(base + len, Ray::new(Vec3::ZERO, Vec3::ZERO));
     let (terms, rays) = (&mut out.terms[base..], &mut out.rays[base..]);
     let mut k = 0;
-    for j in 0..len {
-        terms[k] = (block.vertex[j], get(&l, j));
+    for (j, (&vertex, &kept)) in block.vertex[..len].iter().zip(&keep).enumerate() {
+        terms[k] = (vertex, get(&l, j));
         rays[k] = Ray::new(get(&o, j), get(&d, j));
-        k += usize::from(keep[j]);
+        k += usize::from(kept);
     }
     out.terms.truncate(base + k);
     out.rays.truncate(base + k);
@@ -414,9 +414,9 @@ fn glass_block(block: &GlassBlock, len: usize, out: &mut Vec<GlassLobes>) {
             }
         }
     }
-    for j in 0..len {
+    for (j, &vertex) in block.vertex[..len].iter().enumerate() {
         out.push(GlassLobes {
-            vertex: block.vertex[j],
+            vertex,
             valid: [valid[0][j], valid[1][j]],
             rays: [0, 1].map(|k| Ray::new(get(&origin[k], j), get(&wi[k], j))),
             weights: [get(&weight[0], j), get(&weight[1], j)],
