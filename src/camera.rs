@@ -143,7 +143,7 @@ impl Camera {
     }
 
     /// [`Camera::generate_ray`] through each raster position `(px[i], py[i])`, appended to `rays`
-    /// and `t_max`: the same bits, a perspective camera's computed [`LANES`] rays at a time in
+    /// and `t_max`: the same bits, a perspective camera's computed 16 rays at a time in
     /// branch-free loops that the SIMD dispatch ([`crate::simd::run`]) compiles into vector code
     /// (each lane performs `generate_ray`'s IEEE operations in its order; nothing is fused).
     ///

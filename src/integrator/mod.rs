@@ -72,7 +72,7 @@ pub trait Policy: Sync + LightModel {
     type Fresnel: FresnelModel;
 
     /// Whether a wave may make the point lights' terms at its diffuse hits and the lobes of its
-    /// dielectric hits many hits at a time ([`lanes::point_terms`], [`lanes::dielectric_lobes`]),
+    /// dielectric hits many hits at a time (`lanes::point_terms`, `lanes::dielectric_lobes`),
     /// which compute [`Robust`]'s spawn origin and falloff and [`Exact`] Fresnel: true only for
     /// a policy whose [`Policy::spawn_origin`], [`Policy::falloff`], [`Policy::scatter`] and
     /// Fresnel model are `Robust`'s.
