@@ -229,3 +229,55 @@ fn camera_rays_match_one_at_a_time_at_every_level() {
     }
     simd::force(None).unwrap();
 }
+
+/// The lane kernels (point-light terms, dielectric lobes) against the same methods shaded one
+/// hit at a time: `Variants` with refray's default methods never uses the kernels. The waves
+/// give the same values and cast the same rays, also when the ray cap is reached in the middle
+/// of a wave (where a wave makes its dielectric lobes one hit at a time).
+#[test]
+fn lane_kernels_match_shading_one_hit_at_a_time() {
+    use refray::integrator::PathTrees;
+    use refray::methods::{Methods, Variants};
+    for name in [
+        "glass-torus",
+        "seed-room",
+        "delta-lights",
+        "plastic-spheres",
+    ] {
+        let path = format!("{}/scenes/{name}.xml", env!("CARGO_MANIFEST_DIR"));
+        let scene = xml::load_file(std::path::Path::new(&path), &[]).unwrap();
+        let bvh = accel::build(AccelKind::Bvh, &scene.primitives).unwrap();
+        let (w, h) = (scene.camera.width as f32, scene.camera.height as f32);
+        let (rays, t_max): (Vec<Ray>, Vec<f32>) = (0..256)
+            .map(|k| {
+                let (x, y) = ((k % 16) as f32 + 0.5, (k / 16) as f32 + 0.5);
+                scene
+                    .camera
+                    .generate_ray(w * (0.3 + x / 40.0), h * (0.3 + y / 40.0))
+            })
+            .unzip();
+        let run = |cap: u64, lanes: bool| {
+            let mut counts = RayCounts::default();
+            let mut out = vec![Vec3::ZERO; rays.len()];
+            let mut trees = PathTrees::default();
+            if lanes {
+                Whitted::new(&scene, bvh.as_ref(), Robust)
+                    .with_ray_cap(cap)
+                    .camera_radiance_many(&rays, &t_max, &mut counts, &mut out, &mut trees);
+            } else {
+                let policy = Variants::new(Methods::default(), &scene);
+                Whitted::new(&scene, bvh.as_ref(), policy)
+                    .with_ray_cap(cap)
+                    .camera_radiance_many(&rays, &t_max, &mut counts, &mut out, &mut trees);
+            }
+            let bits: Vec<[u32; 3]> = out.iter().map(|v| v.to_array().map(f32::to_bits)).collect();
+            (counts, bits)
+        };
+        let (full, _) = run(u64::MAX, true);
+        for cap in [u64::MAX, full.total() / 2, full.total() / 7] {
+            let (lanes, one) = (run(cap, true), run(cap, false));
+            assert_eq!(lanes.0, one.0, "{name}, cap {cap}: ray counts");
+            assert!(lanes.1 == one.1, "{name}, cap {cap}: values differ");
+        }
+    }
+}
