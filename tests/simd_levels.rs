@@ -87,6 +87,21 @@ fn packets_agree_with_brute_force_at_every_level() {
     simd::force(None).unwrap();
 }
 
+/// Scene `scenes/NAME.xml` with `defines`, and its BVH.
+fn scene_and_bvh(
+    name: &str,
+    defines: &[(&str, &str)],
+) -> (refray::scene::Scene, Box<dyn Intersector>) {
+    let path = format!("{}/scenes/{name}.xml", env!("CARGO_MANIFEST_DIR"));
+    let defines: Vec<(String, String)> = defines
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    let scene = xml::load_file(std::path::Path::new(&path), &defines).unwrap();
+    let bvh = accel::build(AccelKind::Bvh, &scene.primitives).unwrap();
+    (scene, bvh)
+}
+
 #[test]
 fn images_are_identical_at_every_level() {
     for name in [
@@ -97,13 +112,7 @@ fn images_are_identical_at_every_level() {
         "delta-lights",
         "light-textures",
     ] {
-        let path = format!("{}/scenes/{name}.xml", env!("CARGO_MANIFEST_DIR"));
-        let defines = [
-            ("width".to_string(), "72".to_string()),
-            ("height".to_string(), "48".to_string()),
-        ];
-        let scene = xml::load_file(std::path::Path::new(&path), &defines).unwrap();
-        let bvh = accel::build(AccelKind::Bvh, &scene.primitives).unwrap();
+        let (scene, bvh) = scene_and_bvh(name, &[("width", "72"), ("height", "48")]);
         let settings = RenderSettings {
             samples_per_axis: 2,
             threads: Some(2),
@@ -244,9 +253,7 @@ fn lane_kernels_match_shading_one_hit_at_a_time() {
         "delta-lights",
         "plastic-spheres",
     ] {
-        let path = format!("{}/scenes/{name}.xml", env!("CARGO_MANIFEST_DIR"));
-        let scene = xml::load_file(std::path::Path::new(&path), &[]).unwrap();
-        let bvh = accel::build(AccelKind::Bvh, &scene.primitives).unwrap();
+        let (scene, bvh) = scene_and_bvh(name, &[]);
         let (w, h) = (scene.camera.width as f32, scene.camera.height as f32);
         let (rays, t_max): (Vec<Ray>, Vec<f32>) = (0..256)
             .map(|k| {
