@@ -200,6 +200,7 @@ impl Sphere {
     }
 
     /// The hit point re-projected onto the sphere, with the error of rounding it to f32.
+    #[inline]
     #[must_use]
     pub fn surface_point(&self, ray: &Ray, t: f32) -> SurfacePoint {
         let c = self.center.as_dvec3();

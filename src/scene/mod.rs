@@ -218,6 +218,12 @@ impl Scene {
                 };
                 self.with_surface(hit, shape_id, shape, SurfacePoint { p, p_error, n })
             }
+            // Inline too: out of line, the ray's origin is read from the caller's copy in a
+            // way the store buffer cannot forward (a stall every sphere hit).
+            Primitive::Sphere(sphere) => {
+                let sp = sphere.surface_point(ray, hit.hit.t);
+                self.with_surface(hit, shape_id, shape, sp)
+            }
             _ => {
                 let sp = prim.surface_point(ray, &hit.hit);
                 self.with_surface(hit, shape_id, shape, sp)
