@@ -16,6 +16,7 @@
 use std::time::Instant;
 
 use crate::integrator::{PathTrees, Policy, RayCounts, Whitted};
+use crate::ray::RayLanes;
 use crate::render::{Window, cell_centre};
 
 /// Camera samples the estimate traces at most (spread evenly over the render's samples).
@@ -118,7 +119,7 @@ pub fn estimate<P: Policy + Clone>(
         let mut counts = RayCounts::default();
         // Traced together as a render traces them, a chunk at a time, the budget checked
         // after each chunk (the ray cap stops a chunk's paths splitting past it).
-        let (mut rays, mut t_maxes, mut out) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut rays, mut t_maxes, mut out) = (RayLanes::default(), Vec::new(), Vec::new());
         let mut trees = PathTrees::default();
         for first in (0..traced).step_by(ESTIMATE_CHUNK) {
             rays.clear();
@@ -131,7 +132,7 @@ pub fn estimate<P: Policy + Clone>(
                 t_maxes.push(t_max);
             }
             out.resize(rays.len(), glam::Vec3::ZERO);
-            capped.camera_radiance_many(&rays, &t_maxes, &mut counts, &mut out, &mut trees);
+            capped.camera_radiance_many(rays.slice(), &t_maxes, &mut counts, &mut out, &mut trees);
             if counts.total() >= ESTIMATE_RAYS {
                 rays_traced += counts.total();
                 return None;

@@ -16,7 +16,7 @@
 
 use glam::{Affine3A, Vec3};
 
-use crate::ray::Ray;
+use crate::ray::{Ray, RayLanes};
 
 /// Which image extent `fov` spans (Mitsuba's `fov_axis`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -149,7 +149,7 @@ impl Camera {
     ///
     /// # Panics
     /// If `px` and `py` differ in length.
-    pub fn generate_rays(&self, px: &[f32], py: &[f32], rays: &mut Vec<Ray>, t_max: &mut Vec<f32>) {
+    pub fn generate_rays(&self, px: &[f32], py: &[f32], rays: &mut RayLanes, t_max: &mut Vec<f32>) {
         assert_eq!(px.len(), py.len(), "one py per px");
         if let Projection::Perspective { tan_half_fov_x } = self.projection {
             crate::simd::run(PerspectiveRays {
@@ -195,7 +195,7 @@ struct PerspectiveRays<'a> {
     tx: f32,
     px: &'a [f32],
     py: &'a [f32],
-    rays: &'a mut Vec<Ray>,
+    rays: &'a mut RayLanes,
     t_max: &'a mut Vec<f32>,
 }
 
@@ -230,8 +230,10 @@ impl crate::simd::Kernel for PerspectiveRays<'_> {
                 let inv_z = 1.0 / c[2];
                 let near_t = cam.near_clip * inv_z;
                 let far_t = cam.far_clip * inv_z;
-                let d =
-                    [0, 1, 2].map(|a| (axes[0][a] * c[0] + axes[1][a] * c[1]) + axes[2][a] * c[2]);
+                let mut d = [0.0; 3];
+                for a in 0..3 {
+                    d[a] = (axes[0][a] * c[0] + axes[1][a] * c[1]) + axes[2][a] * c[2];
+                }
                 let r = 1.0 / ((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2]).sqrt();
                 for a in 0..3 {
                     let da = d[a] * r;
@@ -240,8 +242,10 @@ impl crate::simd::Kernel for PerspectiveRays<'_> {
                 }
                 t[j] = far_t - near_t;
             }
-            let v = |a: usize, j: usize| Vec3::new(ray[a][j], ray[a + 1][j], ray[a + 2][j]);
-            self.rays.extend((0..n).map(|j| Ray::new(v(0, j), v(3, j))));
+            for a in 0..3 {
+                self.rays.o[a].extend_from_slice(&ray[a][..n]);
+                self.rays.d[a].extend_from_slice(&ray[3 + a][..n]);
+            }
             self.t_max.extend_from_slice(&t[..n]);
         }
     }

@@ -28,6 +28,149 @@ impl Ray {
     }
 }
 
+/// Rays stored coordinate by coordinate: the origins' x, y and z, then the directions', each
+/// in one array. The many-ray queries ([`crate::accel::Intersector::intersect_many`]) read
+/// rays this way, so that a packet's lanes are loaded whole instead of gathered one float at a
+/// time from rays stored one after another.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RayLanes {
+    /// The origins' coordinates: `o[a][i]` is coordinate `a` of ray `i`.
+    pub o: [Vec<f32>; 3],
+    /// The directions' coordinates, as `o`.
+    pub d: [Vec<f32>; 3],
+}
+
+impl RayLanes {
+    /// The number of rays.
+    #[inline]
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.o[0].len()
+    }
+
+    #[inline]
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Removes every ray, keeping the allocations.
+    pub fn clear(&mut self) {
+        self.truncate(0);
+    }
+
+    /// Keeps the first `len` rays.
+    pub fn truncate(&mut self, len: usize) {
+        for v in self.o.iter_mut().chain(&mut self.d) {
+            v.truncate(len);
+        }
+    }
+
+    /// Makes the list `len` rays long, new rays with zero origin and direction.
+    pub fn resize(&mut self, len: usize) {
+        for v in self.o.iter_mut().chain(&mut self.d) {
+            v.resize(len, 0.0);
+        }
+    }
+
+    #[inline(always)]
+    pub fn push(&mut self, ray: Ray) {
+        for a in 0..3 {
+            self.o[a].push(ray.o[a]);
+            self.d[a].push(ray.d[a]);
+        }
+    }
+
+    /// Writes `ray` as ray `i`.
+    #[inline(always)]
+    pub fn set(&mut self, i: usize, ray: Ray) {
+        for a in 0..3 {
+            self.o[a][i] = ray.o[a];
+            self.d[a][i] = ray.d[a];
+        }
+    }
+
+    /// Ray `i`.
+    #[inline(always)]
+    #[must_use]
+    pub fn get(&self, i: usize) -> Ray {
+        self.slice().get(i)
+    }
+
+    /// All the rays, borrowed.
+    #[inline(always)]
+    #[must_use]
+    pub fn slice(&self) -> RaySlice<'_> {
+        RaySlice {
+            o: [&self.o[0], &self.o[1], &self.o[2]],
+            d: [&self.d[0], &self.d[1], &self.d[2]],
+        }
+    }
+}
+
+impl FromIterator<Ray> for RayLanes {
+    fn from_iter<I: IntoIterator<Item = Ray>>(iter: I) -> Self {
+        let mut rays = Self::default();
+        for ray in iter {
+            rays.push(ray);
+        }
+        rays
+    }
+}
+
+/// Borrowed rays coordinate by coordinate, as [`RayLanes`] holds them (all six arrays of
+/// one length).
+#[derive(Clone, Copy, Debug)]
+pub struct RaySlice<'a> {
+    pub o: [&'a [f32]; 3],
+    pub d: [&'a [f32]; 3],
+}
+
+impl<'a> RaySlice<'a> {
+    /// The number of rays.
+    #[inline]
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.o[0].len()
+    }
+
+    #[inline]
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Ray `i`.
+    #[inline(always)]
+    #[must_use]
+    pub fn get(&self, i: usize) -> Ray {
+        Ray::new(
+            Vec3::new(self.o[0][i], self.o[1][i], self.o[2][i]),
+            Vec3::new(self.d[0][i], self.d[1][i], self.d[2][i]),
+        )
+    }
+
+    /// Rays `range`.
+    #[inline(always)]
+    #[must_use]
+    pub fn range(&self, range: std::ops::Range<usize>) -> RaySlice<'a> {
+        let (o, d) = (self.o, self.d);
+        RaySlice {
+            o: [
+                &o[0][range.clone()],
+                &o[1][range.clone()],
+                &o[2][range.clone()],
+            ],
+            d: [&d[0][range.clone()], &d[1][range.clone()], &d[2][range]],
+        }
+    }
+
+    /// The rays in order.
+    pub fn iter(self) -> impl Iterator<Item = Ray> + 'a {
+        (0..self.len()).map(move |i| self.get(i))
+    }
+}
+
 /// Half the distance from 1.0 to the next f32: the relative error of one rounded operation.
 pub const MACHINE_EPSILON: f32 = f32::EPSILON * 0.5;
 
@@ -86,6 +229,38 @@ pub fn offset_ray_origin(p: Vec3, p_error: Vec3, n: Vec3, w: Vec3) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ray_lanes_keep_every_ray_bit_for_bit() {
+        let rays: Vec<Ray> = (0..37)
+            .map(|i| {
+                let f = i as f32;
+                Ray::new(
+                    Vec3::new(f, -0.0, f32::MIN_POSITIVE * f),
+                    Vec3::new(-f, 1e30, f32::from_bits(i)),
+                )
+            })
+            .collect();
+        let mut lanes: RayLanes = rays.iter().copied().collect();
+        let bits = |r: Ray| [r.o.to_array(), r.d.to_array()].map(|v| v.map(f32::to_bits));
+        assert_eq!(lanes.len(), rays.len());
+        for (i, &r) in rays.iter().enumerate() {
+            assert_eq!(bits(lanes.get(i)), bits(r), "ray {i}");
+        }
+        let part = lanes.slice().range(16..32);
+        assert_eq!(part.len(), 16);
+        for (k, r) in part.iter().enumerate() {
+            assert_eq!(bits(r), bits(rays[16 + k]), "ray {} of the range", 16 + k);
+        }
+        lanes.set(3, rays[5]);
+        assert_eq!(bits(lanes.get(3)), bits(rays[5]));
+        lanes.resize(40);
+        assert_eq!(bits(lanes.get(39)), bits(Ray::new(Vec3::ZERO, Vec3::ZERO)));
+        lanes.truncate(2);
+        assert_eq!(lanes.len(), 2);
+        lanes.clear();
+        assert!(lanes.is_empty() && lanes.slice().is_empty());
+    }
 
     #[test]
     fn next_float_steps_one_ulp() {

@@ -24,7 +24,7 @@ use crate::budget::{self, WorkEstimate};
 use crate::filter::Filter;
 use crate::integrator::{PathTrees, Policy, RayCounts, Robust, Whitted};
 use crate::limits;
-use crate::ray::Ray;
+use crate::ray::RayLanes;
 use crate::scene::Scene;
 
 /// Edge length of the square tiles the image is split into for parallel work.
@@ -309,7 +309,7 @@ const ROW_CHUNK: usize = 256;
 struct RowBuffers {
     px: Vec<f32>,
     py: Vec<f32>,
-    rays: Vec<Ray>,
+    rays: RayLanes,
     t_max: Vec<f32>,
     radiance: Vec<Vec3>,
     sums: Vec<glam::DVec3>,
@@ -364,7 +364,7 @@ fn pixel_row<P: Policy>(
         buf.radiance.clear();
         buf.radiance.resize(s1 - s0, Vec3::ZERO);
         whitted.camera_radiance_many(
-            &buf.rays,
+            buf.rays.slice(),
             &buf.t_max,
             counts,
             &mut buf.radiance,
@@ -420,7 +420,7 @@ fn filtered_tile<P: Policy>(
     // Sample (column c, row r) of the grid is cell (c % N, r % N) of pixel
     // (src.x0 + c / N, src.y0 + r / N).
     let mut radiance = vec![Vec3::ZERO; cols * rows];
-    let (mut rays, mut t_maxes) = (Vec::with_capacity(cols), Vec::with_capacity(cols));
+    let (mut rays, mut t_maxes) = (RayLanes::default(), Vec::with_capacity(cols));
     let (mut sxs, mut sys) = (Vec::with_capacity(cols), Vec::with_capacity(cols));
     let mut trees = PathTrees::default();
     for (r, line) in radiance.chunks_mut(cols).enumerate() {
@@ -435,7 +435,7 @@ fn filtered_tile<P: Policy>(
             sys.push(sy);
         }
         cam.generate_rays(&sxs, &sys, &mut rays, &mut t_maxes);
-        whitted.camera_radiance_many(&rays, &t_maxes, counts, line, &mut trees);
+        whitted.camera_radiance_many(rays.slice(), &t_maxes, counts, line, &mut trees);
     }
     // Per axis, the weight of each sample column (row) in each pixel column (row) of the tile.
     let axis_weights = |p0: u32, p1: u32, q0: u32, count: usize| -> Vec<f32> {

@@ -416,10 +416,14 @@ pub fn trace_rate_packets(
     threads: usize,
 ) -> f64 {
     rate_of(rays, threads, |c| {
+        // Coordinate by coordinate, as the query takes them (counted in the time).
+        let lanes: crate::ray::RayLanes = c.iter().copied().collect();
         let t_max = [f32::INFINITY; 64];
         let mut out = [None; 64];
-        c.chunks(64)
-            .map(|rays| {
+        (0..c.len())
+            .step_by(64)
+            .map(|start| {
+                let rays = lanes.slice().range(start..(start + 64).min(c.len()));
                 let out = &mut out[..rays.len()];
                 accel.intersect_many(rays, &t_max[..rays.len()], out);
                 out.iter().filter(|h| h.is_some()).count()

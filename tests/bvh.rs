@@ -15,7 +15,7 @@ use refray::accel::PrimitiveTests;
 use refray::accel::brute::Brute;
 use refray::accel::bvh::Bvh;
 use refray::methods::{PrimitiveMethods, SphereMethod, TriangleMethod};
-use refray::ray::{Ray, offset_ray_origin};
+use refray::ray::{Ray, RayLanes, offset_ray_origin};
 use refray::shape::{Cylinder, Disk, Primitive, Sphere, TriRay, Triangle};
 
 /// A log-uniform scale 1e-4 … 1e6, in f32.
@@ -260,8 +260,9 @@ fn check_many(
     let t_max: Vec<f32> = traced.iter().map(|(_, t)| *t).collect();
     let mut hits = vec![None; rays.len()];
     let mut blocked = vec![false; rays.len()];
-    bvh.intersect_many(&rays, &t_max, &mut hits);
-    bvh.occluded_many(&rays, &t_max, &mut blocked);
+    let lanes: RayLanes = rays.iter().copied().collect();
+    bvh.intersect_many(lanes.slice(), &t_max, &mut hits);
+    bvh.occluded_many(lanes.slice(), &t_max, &mut blocked);
     for (i, (ray, &t)) in rays.iter().zip(&t_max).enumerate() {
         let expected = brute.intersect(ray, t);
         prop_assert_eq!(

@@ -9,7 +9,7 @@ use refray::accel::bvh::Bvh;
 use refray::accel::{self, AccelKind, Hit, Intersector};
 use refray::camera::{Camera, FovAxis};
 use refray::integrator::{RayCounts, Robust, Whitted};
-use refray::ray::Ray;
+use refray::ray::{Ray, RayLanes};
 use refray::render::{RenderSettings, render};
 use refray::scene::xml;
 use refray::simd::{self, Level};
@@ -72,8 +72,9 @@ fn packets_agree_with_brute_force_at_every_level() {
         simd::force(Some(level)).unwrap();
         let mut hits = vec![None; rays.len()];
         let mut blocked = vec![false; rays.len()];
-        bvh.intersect_many(&rays, &t_max, &mut hits);
-        bvh.occluded_many(&rays, &t_max, &mut blocked);
+        let lanes: RayLanes = rays.iter().copied().collect();
+        bvh.intersect_many(lanes.slice(), &t_max, &mut hits);
+        bvh.occluded_many(lanes.slice(), &t_max, &mut blocked);
         for (i, e) in expected.iter().enumerate() {
             assert_eq!(bits(hits[i]), bits(*e), "{level:?}: ray {:?}", rays[i]);
             assert_eq!(
@@ -157,8 +158,9 @@ fn images_are_identical_at_every_level() {
                     None => whitted.clone(),
                 };
                 let mut out = vec![Vec3::ZERO; 16];
+                let lanes: RayLanes = rays.iter().copied().collect();
                 whitted.camera_radiance_many(
-                    &rays,
+                    lanes.slice(),
                     &t_max,
                     &mut counts,
                     &mut out,
@@ -223,13 +225,13 @@ fn camera_rays_match_one_at_a_time_at_every_level() {
         };
         for level in Level::available() {
             simd::force(Some(level)).unwrap();
-            let (mut rays, mut t_max) = (Vec::new(), Vec::new());
+            let (mut rays, mut t_max) = (RayLanes::default(), Vec::new());
             camera.generate_rays(&px, &py, &mut rays, &mut t_max);
             assert_eq!(rays.len(), count);
             for k in 0..count {
                 let (ray, t) = camera.generate_ray(px[k], py[k]);
                 assert_eq!(
-                    bits(&rays[k], t_max[k]),
+                    bits(&rays.get(k), t_max[k]),
                     bits(&ray, t),
                     "case {case}, {level:?}, position {k} of {count}"
                 );
@@ -263,6 +265,8 @@ fn lane_kernels_match_shading_one_hit_at_a_time() {
                     .generate_ray(w * (0.3 + x / 40.0), h * (0.3 + y / 40.0))
             })
             .unzip();
+        let rays: RayLanes = rays.into_iter().collect();
+        let rays = rays.slice();
         let run = |cap: u64, lanes: bool| {
             let mut counts = RayCounts::default();
             let mut out = vec![Vec3::ZERO; rays.len()];
@@ -270,12 +274,12 @@ fn lane_kernels_match_shading_one_hit_at_a_time() {
             if lanes {
                 Whitted::new(&scene, bvh.as_ref(), Robust)
                     .with_ray_cap(cap)
-                    .camera_radiance_many(&rays, &t_max, &mut counts, &mut out, &mut trees);
+                    .camera_radiance_many(rays, &t_max, &mut counts, &mut out, &mut trees);
             } else {
                 let policy = Variants::new(Methods::default(), &scene);
                 Whitted::new(&scene, bvh.as_ref(), policy)
                     .with_ray_cap(cap)
-                    .camera_radiance_many(&rays, &t_max, &mut counts, &mut out, &mut trees);
+                    .camera_radiance_many(rays, &t_max, &mut counts, &mut out, &mut trees);
             }
             let bits: Vec<[u32; 3]> = out.iter().map(|v| v.to_array().map(f32::to_bits)).collect();
             (counts, bits)

@@ -64,7 +64,7 @@
 
 use super::packed::{Finish, Lane, LaneValues, PackRay, TriPack};
 use super::{Hit, Intersector, PrimitiveTests, RobustTests};
-use crate::ray::{Ray, gamma, next_float_up};
+use crate::ray::{Ray, RaySlice, gamma, next_float_up};
 use crate::shape::{Aabb, PrimHit, Primitive, TriRay};
 use glam::{BVec4A, Vec3, Vec4};
 
@@ -113,7 +113,7 @@ mod packet;
 struct Packets<'a, T> {
     bvh: &'a Bvh<T>,
     root: ChildRef,
-    rays: &'a [Ray],
+    rays: RaySlice<'a>,
     t_max: &'a [f32],
     out: PacketOut<'a>,
 }
@@ -126,18 +126,18 @@ enum PacketOut<'a> {
 impl<T: PrimitiveTests> Bvh<T> {
     /// The packet queries: in packets at the current SIMD level, or one ray at a time for tests
     /// the packets do not replay (see [`PrimitiveTests::PACK_TRIANGLES`]).
-    fn many(&self, rays: &[Ray], t_max: &[f32], out: PacketOut<'_>) {
+    fn many(&self, rays: RaySlice<'_>, t_max: &[f32], out: PacketOut<'_>) {
         match (self.root, out) {
             (None, PacketOut::Hits(out)) => out.fill(None),
             (None, PacketOut::Blocked(out)) => out.fill(false),
             (Some(_), PacketOut::Hits(out)) if !T::PACK_TRIANGLES => {
                 for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
-                    *o = self.intersect(ray, t);
+                    *o = self.intersect(&ray, t);
                 }
             }
             (Some(_), PacketOut::Blocked(out)) if !T::PACK_TRIANGLES => {
                 for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
-                    *o = self.occluded(ray, t);
+                    *o = self.occluded(&ray, t);
                 }
             }
             (Some(root), out) => crate::simd::run(Packets {
@@ -1018,11 +1018,11 @@ impl<T: PrimitiveTests> Intersector for Bvh<T> {
         }
     }
 
-    fn intersect_many(&self, rays: &[Ray], t_max: &[f32], out: &mut [Option<Hit>]) {
+    fn intersect_many(&self, rays: RaySlice<'_>, t_max: &[f32], out: &mut [Option<Hit>]) {
         self.many(rays, t_max, PacketOut::Hits(out));
     }
 
-    fn occluded_many(&self, rays: &[Ray], t_max: &[f32], out: &mut [bool]) {
+    fn occluded_many(&self, rays: RaySlice<'_>, t_max: &[f32], out: &mut [bool]) {
         self.many(rays, t_max, PacketOut::Blocked(out));
     }
 

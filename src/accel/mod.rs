@@ -15,7 +15,7 @@ pub mod bvh;
 pub mod embree;
 mod packed;
 
-use crate::ray::Ray;
+use crate::ray::{Ray, RaySlice};
 use crate::shape::{PrimHit, Primitive, TriRay};
 
 /// The nearest hit along a ray: which primitive, and where on it.
@@ -36,19 +36,20 @@ pub trait Intersector: Send + Sync {
 
     /// The nearest hits of several rays, `out[i]` for `rays[i]` with `t` in `(0, t_max[i])`:
     /// exactly [`Intersector::intersect`]'s answers, which an intersector may find for
-    /// coherent rays together (the BVH traces them in packets). Every entry of `out` is
+    /// coherent rays together (the BVH traces them in packets; the rays come coordinate by
+    /// coordinate, [`RaySlice`], so that a packet loads them whole). Every entry of `out` is
     /// written, whatever it held (callers reuse the buffer from call to call).
-    fn intersect_many(&self, rays: &[Ray], t_max: &[f32], out: &mut [Option<Hit>]) {
+    fn intersect_many(&self, rays: RaySlice<'_>, t_max: &[f32], out: &mut [Option<Hit>]) {
         for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
-            *o = self.intersect(ray, t);
+            *o = self.intersect(&ray, t);
         }
     }
 
     /// Whether each of several rays is blocked, `out[i]` for `rays[i]` with `t` in
     /// `(0, t_max[i])`: exactly [`Intersector::occluded`]'s answers, every entry written.
-    fn occluded_many(&self, rays: &[Ray], t_max: &[f32], out: &mut [bool]) {
+    fn occluded_many(&self, rays: RaySlice<'_>, t_max: &[f32], out: &mut [bool]) {
         for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
-            *o = self.occluded(ray, t);
+            *o = self.occluded(&ray, t);
         }
     }
 

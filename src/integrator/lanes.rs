@@ -75,11 +75,15 @@ impl Surfaces {
         let g = [self.n_geo[0][j], self.n_geo[1][j], self.n_geo[2][j]];
         let dist = (g[0].abs() * err[0][j] + g[1].abs() * err[1][j]) + g[2].abs() * err[2][j];
         let back = (w[0] * g[0] + w[1] * g[1]) + w[2] * g[2] < 0.0;
-        [0, 1, 2].map(|a| {
+        // Index loops, not `map`: a closure left out of line is compiled without the
+        // kernel's target features.
+        let mut out = [0.0; 3];
+        for a in 0..3 {
             let off = dist * g[a];
             let off = if back { -off } else { off };
-            step_away(p[a][j] + off, off)
-        })
+            out[a] = step_away(p[a][j] + off, off);
+        }
+        out
     }
 }
 
@@ -215,7 +219,10 @@ fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTer
         let cos = (n[0][j] * wi[0] + n[1][j] * wi[1]) + n[2][j] * wi[2];
         let c = std::f32::consts::FRAC_1_PI * cos;
         let lit = cos > 0.0;
-        let f = [0, 1, 2].map(|a| if lit { rho[a][j] * c } else { 0.0 });
+        let mut f = [0.0; 3];
+        for a in 0..3 {
+            f[a] = if lit { rho[a][j] * c } else { 0.0 };
+        }
         keep[j] = !(f[0] == 0.0 && f[1] == 0.0 && f[2] == 0.0);
         let origin = block.surface.spawn(j, wi);
         for a in 0..3 {
@@ -229,13 +236,17 @@ fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTer
     // only a kept one takes.
     let base = out.terms.len();
     out.terms.resize(base + len, (0, Vec3::ZERO));
-    out.rays
-        .resize(base + len, Ray::new(Vec3::ZERO, Vec3::ZERO));
-    let (terms, rays) = (&mut out.terms[base..], &mut out.rays[base..]);
+    out.rays.resize(base + len);
+    let terms = &mut out.terms[base..];
+    let [ox, oy, oz] = &mut out.rays.o;
+    let [dx, dy, dz] = &mut out.rays.d;
+    let (ox, oy, oz) = (&mut ox[base..], &mut oy[base..], &mut oz[base..]);
+    let (dx, dy, dz) = (&mut dx[base..], &mut dy[base..], &mut dz[base..]);
     let mut k = 0;
     for (j, (&vertex, &kept)) in block.vertex[..len].iter().zip(&keep).enumerate() {
         terms[k] = (vertex, get(&l, j));
-        rays[k] = Ray::new(get(&o, j), get(&d, j));
+        (ox[k], oy[k], oz[k]) = (o[0][j], o[1][j], o[2][j]);
+        (dx[k], dy[k], dz[k]) = (d[0][j], d[1][j], d[2][j]);
         k += usize::from(kept);
     }
     out.terms.truncate(base + k);

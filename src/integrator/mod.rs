@@ -32,7 +32,7 @@ use crate::accel::Intersector;
 use crate::bsdf::{Bsdf, MAX_LOBES, Scatter, SpecularLobe, diffuse_eval, diffuse_parts_eval};
 use crate::fresnel::{Exact, FresnelModel};
 use crate::light::{Arriving, Light, LightModel, ShadowEnd};
-use crate::ray::{Ray, offset_ray_origin};
+use crate::ray::{Ray, RayLanes, RaySlice, offset_ray_origin};
 use crate::scene::{Interaction, Scene};
 use crate::texture::TexPoint;
 use lanes::{DielectricHits, DiffuseHits, GlassLobes};
@@ -231,19 +231,19 @@ impl<'a, P: Policy> Whitted<'a, P> {
     /// one ray at a time would before stopping; it is refused either way.
     pub fn camera_radiance_many(
         &self,
-        rays: &[Ray],
+        rays: RaySlice<'_>,
         t_max: &[f32],
         counts: &mut RayCounts,
         out: &mut [Vec3],
         tree: &mut PathTrees,
     ) {
-        for ((rays, t_max), out) in rays
-            .chunks(BATCH)
+        for ((start, t_max), out) in (0..rays.len())
+            .step_by(BATCH)
             .zip(t_max.chunks(BATCH))
             .zip(out.chunks_mut(BATCH))
         {
-            counts.camera += rays.len() as u64;
-            tree.start(rays, t_max);
+            counts.camera += t_max.len() as u64;
+            tree.start(rays.range(start..start + t_max.len()), t_max);
             self.trace_tree(tree, counts);
             for (o, v) in out.iter_mut().zip(&tree.vertices) {
                 *o = v.value;
@@ -285,27 +285,27 @@ impl<'a, P: Policy> Whitted<'a, P> {
         depth: u32,
         counts: &mut RayCounts,
     ) {
-        tree.rays.clear();
-        tree.t_max.clear();
-        tree.index.clear();
-        if depth == 0 {
-            // Camera rays, none traced yet.
-            tree.index.extend(wave.clone());
-        } else {
+        if depth > 0 {
             // Reflected and refracted rays alternate in a wave; grouped by the octant of their
             // direction, each packet's rays go much the same way. What a ray is traced with
             // changes no ray's hit, and each vertex is summed from its own terms.
             sort_by_octant(&tree.vertices, wave.clone(), &mut tree.index);
-        }
-        for &i in &tree.index {
-            let v = &tree.vertices[i];
-            tree.rays.push(v.ray);
-            tree.t_max.push(v.t_max);
+            let n = tree.index.len();
+            tree.rays.resize(n);
+            tree.t_max.clear();
+            tree.t_max.resize(n, f32::INFINITY);
+            let [ox, oy, oz] = &mut tree.rays.o;
+            let [dx, dy, dz] = &mut tree.rays.d;
+            for (k, &i) in tree.index.iter().enumerate() {
+                let r = tree.vertices[i].ray;
+                (ox[k], oy[k], oz[k]) = (r.o.x, r.o.y, r.o.z);
+                (dx[k], dy[k], dz[k]) = (r.d.x, r.d.y, r.d.z);
+            }
         }
         // Every entry is written by the query; only new ones need a value first.
         tree.hits.resize(tree.rays.len(), None);
         self.accel
-            .intersect_many(&tree.rays, &tree.t_max, &mut tree.hits);
+            .intersect_many(tree.rays.slice(), &tree.t_max, &mut tree.hits);
         tree.lights.clear(self.scene.lights.len());
         tree.diffuse.clear();
         tree.glass.clear();
@@ -320,7 +320,11 @@ impl<'a, P: Policy> Whitted<'a, P> {
             && counts.total() + most_children < self.ray_cap;
         let mut scatter = Scatter::Black;
         for (slot, &i) in tree.index.iter().enumerate() {
-            let ray = tree.vertices[i].ray;
+            let ray = if depth == 0 {
+                tree.rays.get(slot)
+            } else {
+                tree.vertices[i].ray
+            };
             let Some(hit) = &tree.hits[slot] else {
                 tree.vertices[i].value = self.scene.background.radiance(ray.d);
                 continue;
@@ -393,7 +397,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
             counts.shadow += light.rays.len() as u64;
             light.blocked.resize(light.rays.len(), false);
             self.accel
-                .occluded_many(&light.rays, &light.t_max, &mut light.blocked);
+                .occluded_many(light.rays.slice(), &light.t_max, &mut light.blocked);
             for (&(i, l), &blocked) in light.terms.iter().zip(&light.blocked) {
                 if !blocked {
                     tree.vertices[i as usize].value += l;
@@ -419,14 +423,18 @@ impl<'a, P: Policy> Whitted<'a, P> {
         let mut n = 0;
         for (next, weight) in children {
             counts.specular += 1;
-            let mut child = Vertex::new(next, f32::INFINITY);
+            vertices[i].weights[n] = weight;
             if first + n - wave_end >= self.max_wave {
                 // The next wave is full: this path goes on one ray at a time.
-                child.value = self.radiance(&next, f32::INFINITY, depth + 1, counts);
-                child.done = true;
+                let value = self.radiance(&next, f32::INFINITY, depth + 1, counts);
+                vertices.push(Vertex {
+                    value,
+                    done: true,
+                    ..Vertex::new(next)
+                });
+            } else {
+                vertices.push(Vertex::new(next));
             }
-            vertices[i].weights[n] = weight;
-            vertices.push(child);
             n += 1;
         }
         let v = &mut vertices[i];
@@ -605,10 +613,11 @@ struct Term {
 /// A vertex of a path tree: the ray that reaches it, and, once traced, its radiance.
 #[derive(Clone, Copy, Debug)]
 struct Vertex {
+    /// The ray, for the vertices after the first wave (a camera ray stays in the wave's
+    /// `PathTrees::rays`).
     ray: Ray,
-    t_max: f32,
-    /// The radiance arriving along `ray`: the background, or a surface's direct light, then,
-    /// once the children are summed, everything.
+    /// The radiance arriving along the vertex's ray: the background, or a surface's direct
+    /// light, then, once the children are summed, everything.
     value: Vec3,
     /// Traced already (one ray at a time), not by a wave.
     done: bool,
@@ -619,10 +628,9 @@ struct Vertex {
 }
 
 impl Vertex {
-    fn new(ray: Ray, t_max: f32) -> Self {
+    fn new(ray: Ray) -> Self {
         Self {
             ray,
-            t_max,
             value: Vec3::ZERO,
             done: false,
             children: 0,
@@ -667,8 +675,10 @@ fn sort_by_octant(vertices: &[Vertex], wave: std::ops::Range<usize>, out: &mut V
 #[derive(Debug, Default)]
 pub struct PathTrees {
     vertices: Vec<Vertex>,
-    rays: Vec<Ray>,
+    /// The rays of the wave being traced, in the order of `index`, with their `t_max`.
+    rays: RayLanes,
     t_max: Vec<f32>,
+    /// The vertices of the wave being traced, in the order their rays are traced.
     index: Vec<usize>,
     hits: Vec<Option<Hit>>,
     lights: Batch,
@@ -678,10 +688,20 @@ pub struct PathTrees {
 }
 
 impl PathTrees {
-    fn start(&mut self, rays: &[Ray], t_max: &[f32]) {
+    /// The first wave: `rays` with `t_max`, traced in their order.
+    fn start(&mut self, rays: RaySlice<'_>, t_max: &[f32]) {
         self.vertices.clear();
-        self.vertices
-            .extend(rays.iter().zip(t_max).map(|(r, &t)| Vertex::new(*r, t)));
+        let unused = Ray::new(Vec3::ZERO, Vec3::ZERO);
+        self.vertices.resize(rays.len(), Vertex::new(unused));
+        self.index.clear();
+        self.index.extend(0..rays.len());
+        self.rays.clear();
+        for a in 0..3 {
+            self.rays.o[a].extend_from_slice(rays.o[a]);
+            self.rays.d[a].extend_from_slice(rays.d[a]);
+        }
+        self.t_max.clear();
+        self.t_max.extend_from_slice(t_max);
     }
 }
 
@@ -697,7 +717,7 @@ struct Batch {
 struct LightTerms {
     /// Each term's vertex and value.
     terms: Vec<(u32, Vec3)>,
-    rays: Vec<Ray>,
+    rays: RayLanes,
     t_max: Vec<f32>,
     blocked: Vec<bool>,
 }

@@ -33,7 +33,7 @@
 use super::{Bvh, ChildRef, EXIT_SLACK, LEAF_BIT, Node4, leaf_parts, pack_lanes};
 use crate::accel::packed::{Finish, LaneFinish, TriPack, finish, finish_lanes};
 use crate::accel::{Hit, PrimitiveTests};
-use crate::ray::{Ray, next_float_up};
+use crate::ray::{RaySlice, next_float_up};
 use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, TriRay};
 use crate::simd::Lanes;
 
@@ -63,6 +63,12 @@ struct Packet<const W: usize, S: Lanes<W>> {
     o_k: [S::F; 3],
 }
 
+/// A slice of exactly `W` floats as an array.
+#[inline(always)]
+fn lane_array<const W: usize>(v: &[f32]) -> &[f32; W] {
+    v.try_into().expect("a full packet's W lanes")
+}
+
 /// `m ? a : b` per lane, for masks.
 #[inline(always)]
 fn mask_select<const W: usize, S: Lanes<W>>(m: S::M, a: S::M, b: S::M) -> S::M {
@@ -71,22 +77,42 @@ fn mask_select<const W: usize, S: Lanes<W>>(m: S::M, a: S::M, b: S::M) -> S::M {
 
 impl<const W: usize, S: Lanes<W>> Packet<W, S> {
     #[inline(always)]
-    fn new(rays: &[Ray]) -> Self {
+    fn new(rays: RaySlice<'_>) -> Self {
         debug_assert!(!rays.is_empty() && rays.len() <= W);
-        // Unused lanes get the direction +z, which every step below handles like any other.
-        let mut o = [[0.0; W]; 3];
-        let mut d = [[0.0; W]; 3];
-        d[2] = [1.0; W];
-        for (l, ray) in rays.iter().enumerate() {
-            for a in 0..3 {
-                o[a][l] = ray.o[a];
-                d[a][l] = ray.d[a];
-            }
-        }
         // No closures here or below: a closure is a function of its own, compiled without the
         // caller's target features.
-        let o = [S::load(&o[0]), S::load(&o[1]), S::load(&o[2])];
-        let d = [S::load(&d[0]), S::load(&d[1]), S::load(&d[2])];
+        let (o, d) = if rays.len() == W {
+            // A full packet: each coordinate is loaded whole.
+            let mut o = [S::splat(0.0); 3];
+            let mut d = o;
+            for a in 0..3 {
+                o[a] = S::load(lane_array(rays.o[a]));
+                d[a] = S::load(lane_array(rays.d[a]));
+            }
+            (o, d)
+        } else {
+            // Unused lanes get the direction +z, which every step below handles like any
+            // other.
+            let mut oa = [[0.0; W]; 3];
+            let mut da = [[0.0; W]; 3];
+            da[2] = [1.0; W];
+            let (mut o, mut d) = ([S::splat(0.0); 3], [S::splat(0.0); 3]);
+            // Lane by lane (which LLVM keeps in registers), not a copy of the slices (a
+            // call whose stores the loads would wait for).
+            for l in 0..W {
+                if l < rays.len() {
+                    for a in 0..3 {
+                        oa[a][l] = rays.o[a][l];
+                        da[a][l] = rays.d[a][l];
+                    }
+                }
+            }
+            for a in 0..3 {
+                o[a] = S::load(&oa[a]);
+                d[a] = S::load(&da[a]);
+            }
+            (o, d)
+        };
         let one = S::splat(1.0);
         let zero = S::splat(0.0);
         // As `RayBoxes::new`: 1/d and its sign bit.
@@ -386,7 +412,7 @@ impl<T: PrimitiveTests> Bvh<T> {
     pub(super) fn intersect_packets<const W: usize, S: Lanes<W>>(
         &self,
         root: ChildRef,
-        rays: &[Ray],
+        rays: RaySlice<'_>,
         t_max: &[f32],
         out: &mut [Option<Hit>],
     ) {
@@ -399,7 +425,12 @@ impl<T: PrimitiveTests> Bvh<T> {
             heap = vec![(0, 0, [0.0; W]); self.stack_needed];
             &mut heap
         };
-        for ((rays, t_max), out) in rays.chunks(W).zip(t_max.chunks(W)).zip(out.chunks_mut(W)) {
+        for ((start, t_max), out) in (0..rays.len())
+            .step_by(W)
+            .zip(t_max.chunks(W))
+            .zip(out.chunks_mut(W))
+        {
+            let rays = rays.range(start..start + t_max.len());
             self.intersect_packet::<W, S>(root, rays, t_max, out, stack);
         }
     }
@@ -409,7 +440,7 @@ impl<T: PrimitiveTests> Bvh<T> {
     pub(super) fn occluded_packets<const W: usize, S: Lanes<W>>(
         &self,
         root: ChildRef,
-        rays: &[Ray],
+        rays: RaySlice<'_>,
         t_max: &[f32],
         out: &mut [bool],
     ) {
@@ -422,7 +453,12 @@ impl<T: PrimitiveTests> Bvh<T> {
             heap = vec![(0, 0); self.stack_needed];
             &mut heap
         };
-        for ((rays, t_max), out) in rays.chunks(W).zip(t_max.chunks(W)).zip(out.chunks_mut(W)) {
+        for ((start, t_max), out) in (0..rays.len())
+            .step_by(W)
+            .zip(t_max.chunks(W))
+            .zip(out.chunks_mut(W))
+        {
+            let rays = rays.range(start..start + t_max.len());
             self.occluded_packet::<W, S>(root, rays, t_max, out, stack);
         }
     }
@@ -433,7 +469,7 @@ impl<T: PrimitiveTests> Bvh<T> {
     pub(super) fn intersect_packet<const W: usize, S: Lanes<W>>(
         &self,
         root: ChildRef,
-        rays: &[Ray],
+        rays: RaySlice<'_>,
         t_max: &[f32],
         out: &mut [Option<Hit>],
         stack: &mut [Entry<W>],
@@ -507,7 +543,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                                     let (t, b1, b2) = (fin.t[l], fin.b1[l], fin.b2[l]);
                                     Some(PrimHit { t, b1, b2 })
                                 } else if fin.scalar & (1 << l) != 0 {
-                                    pack.triangle(q).intersect(&rays[l], &p.pre(l), tm[l])
+                                    pack.triangle(q).intersect(&rays.get(l), &p.pre(l), tm[l])
                                 } else {
                                     None
                                 };
@@ -521,7 +557,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                         }
                         for l in lanes(cand) {
                             let tm = filter_t_max(&best[l], best_t[l], best_up[l], t_max[l], id);
-                            let ray = &rays[l];
+                            let ray = &rays.get(l);
                             let hit: Option<PrimHit> = match &values {
                                 Some(values) => match values.finish(l, tm) {
                                     Finish::Hit(h) => Some(h),
@@ -573,7 +609,7 @@ impl<T: PrimitiveTests> Bvh<T> {
     pub(super) fn occluded_packet<const W: usize, S: Lanes<W>>(
         &self,
         root: ChildRef,
-        rays: &[Ray],
+        rays: RaySlice<'_>,
         t_max: &[f32],
         out: &mut [bool],
         stack: &mut [(ChildRef, Mask)],
@@ -630,14 +666,14 @@ impl<T: PrimitiveTests> Bvh<T> {
                             blocked |= cand & fin.hit;
                             for l in lanes(cand & fin.scalar) {
                                 let tri = pack.triangle(q);
-                                if tri.intersect(&rays[l], &p.pre(l), t_max[l]).is_some() {
+                                if tri.intersect(&rays.get(l), &p.pre(l), t_max[l]).is_some() {
                                     blocked |= 1 << l;
                                 }
                             }
                             continue;
                         }
                         for l in lanes(cand) {
-                            let ray = &rays[l];
+                            let ray = &rays.get(l);
                             let hit = match &values {
                                 Some(values) => match values.finish(l, t_max[l]) {
                                     Finish::Hit(_) => true,
@@ -683,6 +719,7 @@ impl<T: PrimitiveTests> Bvh<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ray::Ray;
     use crate::simd::{Level, Portable};
     use glam::Vec3;
 
@@ -706,8 +743,9 @@ mod tests {
             .into_iter()
             .map(|d| Ray::new(Vec3::new(0.5, -2.0, 3.0), d))
             .collect();
-        for chunk in rays.chunks(W) {
-            let p = Packet::<W, S>::new(chunk);
+        let lanes: crate::ray::RayLanes = rays.iter().copied().collect();
+        for (start, chunk) in (0..rays.len()).step_by(W).zip(rays.chunks(W)) {
+            let p = Packet::<W, S>::new(lanes.slice().range(start..start + chunk.len()));
             let inv_d = [
                 S::store(p.inv_d[0]),
                 S::store(p.inv_d[1]),
