@@ -66,6 +66,9 @@ pub trait PrimitiveTests: Send + Sync + 'static {
     /// Whether the BVH may filter triangles four at a time in SIMD lanes, which replay the
     /// watertight test's own arithmetic (so only for tests whose triangle test is that one).
     const PACK_TRIANGLES: bool;
+    /// Whether a packet may test spheres in f64 lanes by [`crate::shape::Sphere::intersect`]'s
+    /// own arithmetic (so only for tests whose sphere test is that one).
+    const LANE_SPHERES: bool = false;
 
     /// The nearest hit on `prim` with `t` in `(0, t_max)`; `pre` must be `TriRay::new(ray.d)`.
     fn intersect(&self, prim: &Primitive, ray: &Ray, pre: &TriRay, t_max: f32) -> Option<PrimHit>;
@@ -77,6 +80,7 @@ pub struct RobustTests;
 
 impl PrimitiveTests for RobustTests {
     const PACK_TRIANGLES: bool = true;
+    const LANE_SPHERES: bool = true;
 
     #[inline(always)]
     fn intersect(&self, prim: &Primitive, ray: &Ray, pre: &TriRay, t_max: f32) -> Option<PrimHit> {

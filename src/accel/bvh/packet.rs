@@ -34,7 +34,7 @@ use super::{Bvh, ChildRef, EXIT_SLACK, LEAF_BIT, Node4, leaf_parts, pack_lanes};
 use crate::accel::packed::{Finish, LaneFinish, TriPack, finish, finish_lanes};
 use crate::accel::{Hit, PrimitiveTests};
 use crate::ray::{RaySlice, next_float_up};
-use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, TriRay};
+use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, Primitive, Sphere, TriRay};
 use crate::simd::Lanes;
 
 /// A set of lanes: bit `l` for lane `l`.
@@ -391,6 +391,59 @@ const fn lane_finish_min(w: usize) -> u32 {
     (w / 4) as u32
 }
 
+/// [`Sphere::intersect`] in every lane, lane `l` for ray `l` of `rays` with `t_max[l]`: the
+/// lanes it reports a hit in (any lanes past the rays are unspecified) and each lane's `t`.
+/// The same f64 operations in the same order, in loops over the lanes with no branch, which
+/// LLVM vectorises inside the SIMD dispatch.
+#[inline(always)]
+fn sphere_lanes<const W: usize>(
+    sphere: &Sphere,
+    rays: RaySlice<'_>,
+    t_max: &[f32; W],
+) -> (Mask, [f32; W]) {
+    // Unused lanes repeat the last ray.
+    let (mut o, mut d) = ([[0.0f64; W]; 3], [[0.0f64; W]; 3]);
+    let last = rays.len() - 1;
+    for a in 0..3 {
+        for l in 0..W {
+            o[a][l] = f64::from(rays.o[a][l.min(last)]);
+            d[a][l] = f64::from(rays.d[a][l.min(last)]);
+        }
+    }
+    let c = sphere.center.as_dvec3().to_array();
+    let r = f64::from(sphere.radius);
+    let mut hit = [false; W];
+    let mut t_out = [0.0f32; W];
+    for l in 0..W {
+        let (d, f) = (
+            [d[0][l], d[1][l], d[2][l]],
+            [o[0][l] - c[0], o[1][l] - c[1], o[2][l] - c[2]],
+        );
+        let a = (d[0] * d[0] + d[1] * d[1]) + d[2] * d[2];
+        let b = -((f[0] * d[0] + f[1] * d[1]) + f[2] * d[2]);
+        let s = b / a;
+        let m = [f[0] + s * d[0], f[1] + s * d[1], f[2] + s * d[2]];
+        let disc = a * (r * r - ((m[0] * m[0] + m[1] * m[1]) + m[2] * m[2]));
+        let cc = ((f[0] * f[0] + f[1] * f[1]) + f[2] * f[2]) - r * r;
+        let q = b + b.signum() * disc.sqrt();
+        let (x, y) = (cc / q, q / a);
+        let (t0, t1) = if x <= y { (x, y) } else { (y, x) };
+        let tm = f64::from(t_max[l]);
+        let t = if t0 > 0.0 { t0 } else { t1 };
+        let tf = t as f32;
+        hit[l] = !(disc < 0.0)
+            && q != 0.0
+            && !(t <= 0.0 || t >= tm)
+            && !(tf <= 0.0 || f64::from(tf) >= tm);
+        t_out[l] = tf;
+    }
+    let mut mask = 0;
+    for l in 0..W {
+        mask |= Mask::from(hit[l]) << l;
+    }
+    (mask, t_out)
+}
+
 /// A pending subtree of a closest-hit traversal: the lanes that entered its box, and where.
 type Entry<const W: usize> = (ChildRef, Mask, [f32; W]);
 
@@ -407,6 +460,19 @@ fn lanes(mut m: Mask) -> impl Iterator<Item = usize> {
 }
 
 impl<T: PrimitiveTests> Bvh<T> {
+    /// The sphere a packet tests in lanes ([`sphere_lanes`]), if primitive `id` (not a
+    /// triangle of a pack) is one and the tests allow it.
+    #[inline(always)]
+    fn lane_sphere(&self, is_triangle: bool, id: u32) -> Option<&Sphere> {
+        if is_triangle || !T::LANE_SPHERES {
+            return None;
+        }
+        match &self.prims[id as usize] {
+            Primitive::Sphere(s) => Some(s),
+            _ => None,
+        }
+    }
+
     /// [`Bvh::intersect_packet`] over `rays` in packets of `W`.
     #[inline(always)]
     pub(super) fn intersect_packets<const W: usize, S: Lanes<W>>(
@@ -525,6 +591,24 @@ impl<T: PrimitiveTests> Bvh<T> {
                     let pack = &self.packs[first + j];
                     for q in lanes(pack_lanes(count, j)) {
                         let id = pack.id(q);
+                        if let Some(sphere) = self.lane_sphere(pack.is_triangle(q), id) {
+                            let mut tm = [0.0; W];
+                            for l in lanes(cur_mask) {
+                                tm[l] = filter_t_max(&best[l], best_t[l], best_up[l], t_max[l], id);
+                            }
+                            let (hit, t) = sphere_lanes::<W>(sphere, rays, &tm);
+                            for l in lanes(cur_mask & hit) {
+                                let h = PrimHit {
+                                    t: t[l],
+                                    b1: 0.0,
+                                    b2: 0.0,
+                                };
+                                best[l] = Some(Hit { prim: id, hit: h });
+                                best_t[l] = h.t;
+                                best_up[l] = next_float_up(h.t);
+                            }
+                            continue;
+                        }
                         let (cand, values) = if pack.is_triangle(q) {
                             p.triangle_candidates(pack, q, S::load(&best_up), cur_mask)
                         } else {
@@ -654,6 +738,11 @@ impl<T: PrimitiveTests> Bvh<T> {
                             break;
                         }
                         let id = pack.id(q);
+                        if let Some(sphere) = self.lane_sphere(pack.is_triangle(q), id) {
+                            let (hit, _) = sphere_lanes::<W>(sphere, rays, &limit);
+                            blocked |= open & hit;
+                            continue;
+                        }
                         let (cand, values) = if pack.is_triangle(q) {
                             p.triangle_candidates(pack, q, limit_v, open)
                         } else {
