@@ -431,10 +431,9 @@ fn sphere_lanes<const W: usize>(
         let tm = f64::from(t_max[l]);
         let t = if t0 > 0.0 { t0 } else { t1 };
         let tf = t as f32;
-        hit[l] = !(disc < 0.0)
-            && q != 0.0
-            && !(t <= 0.0 || t >= tm)
-            && !(tf <= 0.0 || f64::from(tf) >= tm);
+        // Every rejection of the scalar test (a NaN rejects nothing, there as here).
+        let miss = disc < 0.0 || q == 0.0 || t <= 0.0 || t >= tm || tf <= 0.0;
+        hit[l] = !(miss || f64::from(tf) >= tm);
         t_out[l] = tf;
     }
     let mut mask = 0;
