@@ -20,8 +20,9 @@ use glam::Vec3;
 
 use super::LightTerms;
 use crate::light::PointLight;
-use crate::ray::Ray;
+use crate::ray::{Ray, gamma};
 use crate::scene::Interaction;
+use crate::shape::Triangle;
 use crate::simd::{Kernel, Lanes};
 
 /// Hits computed side by side.
@@ -96,6 +97,13 @@ struct Block {
     surface: Surfaces,
     n: V3,
     reflectance: V3,
+    /// The hits whose point and error bound are still to be made from `corners` and `bary`
+    /// ([`DiffuseHits::finish_points`]).
+    pending: [bool; LANES],
+    /// A pending hit's triangle, corner by corner (`corners[3 k + a]`: coordinate `a` of
+    /// corner `k`), and its barycentrics (b1, b2).
+    corners: [[f32; LANES]; 9],
+    bary: [[f32; LANES]; 2],
 }
 
 /// A wave's diffuse hits in blocks of [`LANES`], in the order they were pushed. The blocks are
@@ -104,6 +112,53 @@ struct Block {
 pub(super) struct DiffuseHits {
     blocks: Vec<Block>,
     len: usize,
+}
+
+struct TrianglePoints<'a> {
+    hits: &'a mut DiffuseHits,
+}
+
+impl Kernel for TrianglePoints<'_> {
+    #[inline(always)]
+    fn run<const W: usize, S: Lanes<W>>(self) {
+        let blocks = self.hits.len.div_ceil(LANES);
+        for block in &mut self.hits.blocks[..blocks] {
+            if block.pending.contains(&true) {
+                triangle_points(block);
+            }
+        }
+    }
+}
+
+/// [`TrianglePoints`] for one block: every lane computed, the pending ones kept.
+#[inline(always)]
+fn triangle_points(block: &mut Block) {
+    let (c, bary) = (&block.corners, &block.bary);
+    let mut p: V3 = [[0.0; LANES]; 3];
+    let mut err: V3 = [[0.0; LANES]; 3];
+    for j in 0..LANES {
+        // `Triangle::point`: b0 = 1 − b1 − b2, p = b0 p0 + b1 p1 + b2 p2 in f64, rounded to
+        // f32, with the bound γ(2)|p| + 4ε Σ|bᵢpᵢ|.
+        let (b1, b2) = (f64::from(bary[0][j]), f64::from(bary[1][j]));
+        let b0 = 1.0 - b1 - b2;
+        for a in 0..3 {
+            let q0 = b0 * f64::from(c[a][j]);
+            let q1 = b1 * f64::from(c[3 + a][j]);
+            let q2 = b2 * f64::from(c[6 + a][j]);
+            let pa = (q0 + q1 + q2) as f32;
+            let sum = q0.abs() + q1.abs() + q2.abs();
+            p[a][j] = pa;
+            err[a][j] = gamma(2) * pa.abs() + (8.0 * f64::EPSILON * 0.5 * sum) as f32;
+        }
+    }
+    for a in 0..3 {
+        for j in 0..LANES {
+            if block.pending[j] {
+                block.surface.p[a][j] = p[a][j];
+                block.surface.p_error[a][j] = err[a][j];
+            }
+        }
+    }
 }
 
 /// One hit of [`DiffuseHits`], as the lights other than point lights take it.
@@ -125,21 +180,84 @@ impl DiffuseHits {
     /// `Scatter::Diffuse { reflectance, n }`.
     #[inline(always)]
     pub(super) fn push(&mut self, vertex: u32, it: &Interaction, reflectance: Vec3, n: Vec3) {
-        let (b, j) = (self.len / LANES, self.len % LANES);
+        self.push_parts(vertex, [it.p, it.p_error, it.n_geo], reflectance, n);
+    }
+
+    /// [`DiffuseHits::push`] from the interaction's point, error bound and geometric normal.
+    #[inline(always)]
+    pub(super) fn push_parts(
+        &mut self,
+        vertex: u32,
+        [p, p_error, n_geo]: [Vec3; 3],
+        reflectance: Vec3,
+        n: Vec3,
+    ) {
+        let j = self.len % LANES;
+        let block = self.next_lane();
+        block.pending[j] = false;
+        block.vertex[j] = vertex;
+        set(&mut block.surface.p, j, p);
+        set(&mut block.surface.p_error, j, p_error);
+        set(&mut block.surface.n_geo, j, n_geo);
+        set(&mut block.n, j, n);
+        set(&mut block.reflectance, j, reflectance);
+        self.len += 1;
+    }
+
+    /// The block of the next hit, added if need be.
+    #[inline(always)]
+    fn next_lane(&mut self) -> &mut Block {
+        let b = self.len / LANES;
         if b == self.blocks.len() {
             self.blocks.push(Block {
                 vertex: [0; LANES],
                 surface: Surfaces::ZERO,
                 n: [[0.0; LANES]; 3],
                 reflectance: [[0.0; LANES]; 3],
+                pending: [false; LANES],
+                corners: [[0.0; LANES]; 9],
+                bary: [[0.0; LANES]; 2],
             });
         }
-        let block = &mut self.blocks[b];
+        &mut self.blocks[b]
+    }
+
+    /// Adds the diffuse hit of vertex `vertex` at barycentrics (`b1`, `b2`) of `tri`, with its
+    /// geometric normal `n` as the shading normal, whose BSDF scatters as
+    /// `Scatter::Diffuse { reflectance, n }`: as [`DiffuseHits::push`] of its interaction,
+    /// with the point and error bound (`Triangle::point`) left to
+    /// [`DiffuseHits::finish_points`].
+    #[inline(always)]
+    pub(super) fn push_triangle(
+        &mut self,
+        vertex: u32,
+        tri: &Triangle,
+        (b1, b2): (f32, f32),
+        reflectance: Vec3,
+        n: Vec3,
+    ) {
+        let j = self.len % LANES;
+        let block = self.next_lane();
+        block.pending[j] = true;
         block.vertex[j] = vertex;
-        block.surface.set(j, it);
+        for (k, corner) in tri.p.iter().enumerate() {
+            for a in 0..3 {
+                block.corners[3 * k + a][j] = corner[a];
+            }
+        }
+        (block.bary[0][j], block.bary[1][j]) = (b1, b2);
+        set(&mut block.surface.n_geo, j, n);
         set(&mut block.n, j, n);
         set(&mut block.reflectance, j, reflectance);
         self.len += 1;
+    }
+
+    /// Makes the point and error bound of every hit added by [`DiffuseHits::push_triangle`]:
+    /// `Triangle::point`'s f64 operations in its order, 16 hits at a time.
+    pub(super) fn finish_points(&mut self) {
+        if self.len > 0 {
+            crate::simd::run(TrianglePoints { hits: self });
+        }
     }
 
     /// The hits one at a time, in order.

@@ -34,7 +34,8 @@ use crate::fresnel::{Exact, FresnelModel};
 use crate::light::{Arriving, Light, LightModel, ShadowEnd};
 use crate::ray::{Ray, RayLanes, RaySlice, offset_ray_origin};
 use crate::scene::{Interaction, Scene};
-use crate::texture::TexPoint;
+use crate::shape::Primitive;
+use crate::texture::{TexPoint, Texture};
 use lanes::{DielectricHits, DiffuseHits, GlassLobes};
 
 mod lanes;
@@ -164,6 +165,10 @@ pub struct Whitted<'a, P: Policy = Robust> {
     max_depth: u32,
     /// The most rays of one bounce [`Whitted::camera_radiance_many`] traces together.
     max_wave: usize,
+    /// Per shape, for a plain diffuse triangle mesh (a constant reflectance, no vertex
+    /// normals): the reflectance and whether its normals are flipped. A wave shades these
+    /// hits without building their whole interaction ([`Whitted::flat_diffuse`]).
+    flat_diffuse: Vec<Option<(Vec3, bool)>>,
 }
 
 impl<P: Policy> std::fmt::Debug for Whitted<'_, P> {
@@ -184,6 +189,16 @@ impl<'a, P: Policy> Whitted<'a, P> {
             ray_cap: u64::MAX,
             max_depth: scene.max_depth,
             max_wave: MAX_WAVE,
+            flat_diffuse: scene
+                .shapes
+                .iter()
+                .map(|shape| match &scene.bsdfs[shape.bsdf as usize] {
+                    Bsdf::Diffuse {
+                        reflectance: Texture::Constant(rho),
+                    } if shape.vertex_normals.is_none() => Some((*rho, shape.flip_normals)),
+                    _ => None,
+                })
+                .collect(),
         }
     }
 
@@ -329,6 +344,9 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 tree.vertices[i].value = self.scene.background.radiance(ray.d);
                 continue;
             };
+            if P::LANE_KERNELS && self.flat_diffuse(&mut tree.diffuse, i, &ray, hit) {
+                continue;
+            }
             // `shade`, with a dielectric hit's scattering left for later when it can be.
             let it = self.scene.interaction(&ray, hit);
             let (bsdf, at) = self.scene.bsdf_at(&it);
@@ -389,6 +407,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
         }
         // A vertex has at most one term per light, so which vertex's term comes first in a
         // light's list changes no sum.
+        tree.diffuse.finish_points();
         self.deferred_terms(&tree.diffuse, &mut tree.lights);
         // One light's shadow rays side by side, lights in order: each vertex's terms are then
         // summed in light order, as one ray at a time sums them (from zero: a vertex's value
@@ -404,6 +423,33 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 }
             }
         }
+    }
+
+    /// `shade` and the diffuse scattering of the robust policy for a hit on a plain diffuse
+    /// triangle mesh (`flat_diffuse`), with only what its light terms need: the point and its
+    /// error bound (`Triangle::point`, made in lanes with the wave's others), the face normal
+    /// as both normals (negated for flipped normals), and the reflectance. A hit seen from
+    /// behind the normal scatters nothing, as `Bsdf::scatter` says. Whether the hit was such
+    /// a one.
+    #[inline(always)]
+    fn flat_diffuse(&self, diffuse: &mut DiffuseHits, i: usize, ray: &Ray, hit: &Hit) -> bool {
+        let shape = self.scene.prim_shape[hit.prim as usize] as usize;
+        let (Some((reflectance, flip)), Primitive::Triangle(tri)) = (
+            self.flat_diffuse[shape],
+            &self.scene.primitives[hit.prim as usize],
+        ) else {
+            return false;
+        };
+        let n = match self.scene.face_normals.get(hit.prim as usize) {
+            Some(&n) => n,
+            None => tri.geometric_normal(),
+        };
+        let n = if flip { -n } else { n };
+        if (-ray.d).dot(n) > 0.0 {
+            let bary = (hit.hit.b1, hit.hit.b2);
+            diffuse.push_triangle(i as u32, tri, bary, reflectance, n);
+        }
+        true
     }
 
     /// Appends the children of vertex `i` of a wave ending at `wave_end` (rays after `depth`
