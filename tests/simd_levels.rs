@@ -93,15 +93,63 @@ fn scene_and_bvh(
     name: &str,
     defines: &[(&str, &str)],
 ) -> (refray::scene::Scene, Box<dyn Intersector>) {
-    let path = format!("{}/scenes/{name}.xml", env!("CARGO_MANIFEST_DIR"));
+    let path = match name {
+        FLIPPED => {
+            // Written where the tests' build puts its files, per process.
+            let dir = format!("{}/target", env!("CARGO_MANIFEST_DIR"));
+            let path = format!("{dir}/flipped-faces-{}.xml", std::process::id());
+            std::fs::create_dir_all(&dir).unwrap();
+            std::fs::write(&path, FLIPPED_XML).unwrap();
+            path
+        }
+        _ => format!("{}/scenes/{name}.xml", env!("CARGO_MANIFEST_DIR")),
+    };
     let defines: Vec<(String, String)> = defines
         .iter()
         .map(|(k, v)| (k.to_string(), v.to_string()))
         .collect();
     let scene = xml::load_file(std::path::Path::new(&path), &defines).unwrap();
+    if name == FLIPPED {
+        std::fs::remove_file(&path).unwrap();
+    }
     let bvh = accel::build(AccelKind::Bvh, &scene.primitives).unwrap();
     (scene, bvh)
 }
+
+/// The name of a scene of diffuse triangle meshes with flipped normals, seen from both
+/// sides (not among `scenes/`: [`FLIPPED_XML`]).
+const FLIPPED: &str = "flipped-faces";
+const FLIPPED_XML: &str = r#"<scene version="3.0.0">
+    <integrator type="whitted"><integer name="max_depth" value="3"/></integrator>
+    <sensor type="perspective">
+        <float name="fov" value="60"/>
+        <transform name="to_world"><lookat origin="0, 0, 5" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <sampler type="stratified"><integer name="sample_count" value="4"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="32"/><integer name="height" value="24"/></film>
+    </sensor>
+    <bsdf type="diffuse" id="grey"><rgb name="reflectance" value="0.6, 0.5, 0.4"/></bsdf>
+    <!-- Facing the camera only once flipped, and a room: a cube flipped to face inwards. -->
+    <shape type="rectangle">
+        <transform name="to_world"><rotate y="1" angle="180"/><translate x="-1.2"/></transform>
+        <boolean name="flip_normals" value="true"/><ref id="grey"/>
+    </shape>
+    <!-- Seen from behind: no light leaves it. -->
+    <shape type="rectangle">
+        <transform name="to_world"><rotate y="1" angle="160"/><translate x="1.2"/></transform>
+        <ref id="grey"/>
+    </shape>
+    <shape type="cube">
+        <transform name="to_world"><scale value="8"/></transform>
+        <boolean name="flip_normals" value="true"/><ref id="grey"/>
+    </shape>
+    <shape type="sphere">
+        <point name="center" x="0" y="0.6" z="0"/><float name="radius" value="0.4"/>
+        <bsdf type="conductor"/>
+    </shape>
+    <emitter type="point"><point name="position" x="0.5" y="1" z="3"/>
+        <rgb name="intensity" value="10, 10, 10"/></emitter>
+</scene>
+"#;
 
 #[test]
 fn images_are_identical_at_every_level() {
@@ -254,6 +302,7 @@ fn lane_kernels_match_shading_one_hit_at_a_time() {
         "seed-room",
         "delta-lights",
         "plastic-spheres",
+        FLIPPED,
     ] {
         let (scene, bvh) = scene_and_bvh(name, &[]);
         let (w, h) = (scene.camera.width as f32, scene.camera.height as f32);

@@ -596,6 +596,71 @@ mod tests {
         }
     }
 
+    /// `finish_points` gives each hit added by `push_triangle` `Triangle::point`'s point and
+    /// error bound, bit for bit, and leaves those added by `push` as they were: near and far
+    /// from the origin, at corners and edges (barycentrics 0 and 1), in blocks mixing both.
+    #[test]
+    fn triangle_points_are_triangle_point_s() {
+        use crate::testing::Rng;
+        let mut rng = Rng::new(11);
+        let mut hits = DiffuseHits::default();
+        for round in 0..4 {
+            hits.clear();
+            let mut want = Vec::new();
+            for k in 0..(37 + 11 * round) {
+                let scale = [1e-3f32, 1.0, 1e3, 3e6][k % 4];
+                let mut corner = || {
+                    let c = [0, 1, 2].map(|_| (rng.next_f32() - 0.5) * 2.0 * scale);
+                    Vec3::from(c) + Vec3::splat(scale * 0.5 * (round as f32))
+                };
+                let tri = Triangle {
+                    p: [corner(), corner(), corner()],
+                };
+                let (b1, b2) = match k % 5 {
+                    0 => (0.0, 0.0),
+                    1 => (1.0, 0.0),
+                    2 => (0.0, 1.0),
+                    _ => {
+                        let b1 = rng.next_f32();
+                        (b1, rng.next_f32() * (1.0 - b1))
+                    }
+                };
+                let n = Vec3::new(0.0, 0.0, 1.0);
+                if k % 3 == 2 {
+                    // A hit whose surface was made one at a time, kept as given.
+                    let p = Vec3::from([0, 1, 2].map(|_| rng.next_f32()));
+                    let it = Interaction {
+                        p,
+                        p_error: p * 1e-7,
+                        n_geo: n,
+                        n_shading: n,
+                        uv: glam::Vec2::ZERO,
+                        shape: 0,
+                        local_prim: 0,
+                        bary: glam::Vec2::ZERO,
+                    };
+                    hits.push(k as u32, &it, Vec3::ONE, n);
+                    want.push((p, p * 1e-7));
+                } else {
+                    hits.push_triangle(k as u32, &tri, (b1, b2), Vec3::ONE, n);
+                    want.push(tri.point(b1, b2));
+                }
+            }
+            hits.finish_points();
+            let bits = |v: Vec3| v.to_array().map(f32::to_bits);
+            for (k, (h, (p, err))) in hits.iter().zip(&want).enumerate() {
+                assert_eq!(h.vertex, k as u32);
+                assert_eq!(bits(h.it.p), bits(*p), "round {round}, hit {k}: point");
+                assert_eq!(
+                    bits(h.it.p_error),
+                    bits(*err),
+                    "round {round}, hit {k}: bound"
+                );
+            }
+            assert_eq!(hits.iter().count(), want.len());
+        }
+    }
+
     /// `dielectric_lobes` gives what `Bsdf::scatter` and `offset_ray_origin` give one hit at a
     /// time, bit for bit, from both sides, at grazing angles, beyond the critical angle and
     /// for reflectances and transmittances with zero channels (lobes dropped).
