@@ -350,6 +350,19 @@ fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTer
             l[a][j] = (f[a] * li[a]) / dist2;
         }
     }
+    if len == LANES && keep == [true; LANES] {
+        // Every hit of a full block kept (the common case): appended whole.
+        out.terms.reserve(LANES);
+        for j in 0..LANES {
+            out.terms.push((block.vertex[j], get(&l, j)));
+        }
+        for a in 0..3 {
+            out.rays.o[a].extend_from_slice(&o[a]);
+            out.rays.d[a].extend_from_slice(&d[a]);
+        }
+        out.t_max.extend_from_slice(&[1.0; LANES]);
+        return;
+    }
     // Compacted without branches: every hit's term is written at the next free place, which
     // only a kept one takes.
     let base = out.terms.len();

@@ -231,7 +231,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
     /// [`Whitted::camera_radiance`] of each of `rays` (with `t_max[i]`) into `out[i]`, the same
     /// values bit for bit, with the rays of each bounce traced together.
     ///
-    /// The camera rays are taken 16 (`BATCH`) at a time, and their path trees breadth first: all
+    /// The camera rays are taken 64 (`BATCH`) at a time, and their path trees breadth first: all
     /// rays of one bounce are traced together ([`Intersector::intersect_many`]), then the
     /// shadow rays from all their hits, one light's side by side
     /// ([`Intersector::occluded_many`]), then the next bounce's rays. Each vertex's radiance
@@ -642,7 +642,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
 }
 
 /// Camera rays whose path trees are traced together by [`Whitted::camera_radiance_many`].
-const BATCH: usize = 16;
+const BATCH: usize = 64;
 /// The most rays of one bounce traced together; the paths past it go on one ray at a time.
 const MAX_WAVE: usize = 4096;
 /// The most specular lobes a BSDF has.
