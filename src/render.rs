@@ -294,11 +294,13 @@ pub fn thread_pool(threads: Option<usize>, max_depth: u32) -> anyhow::Result<ray
 /// positions; the validation's exact check fails if the two ever differ).
 #[must_use]
 pub fn cell_centre(x: u32, y: u32, i: u32, j: u32, n: u32) -> (f32, f32) {
-    let inv_n = 1.0 / n as f32;
-    (
-        x as f32 + (i as f32 + 0.5) * inv_n,
-        y as f32 + (j as f32 + 0.5) * inv_n,
-    )
+    (x as f32 + cell_offset(i, n), y as f32 + cell_offset(j, n))
+}
+
+/// The offset `(i + ½)·(1/N)` of cell `i` of `n` in its pixel ([`cell_centre`]).
+#[inline]
+fn cell_offset(i: u32, n: u32) -> f32 {
+    (i as f32 + 0.5) * (1.0 / n as f32)
 }
 
 /// Camera samples traced together by [`pixel_row`] (a multiple of the integrator's batch).
@@ -307,6 +309,7 @@ const ROW_CHUNK: usize = 256;
 /// The buffers [`pixel_row`] reuses from row to row.
 #[derive(Default)]
 struct RowBuffers {
+    offsets: Vec<f32>,
     px: Vec<f32>,
     py: Vec<f32>,
     rays: RayLanes,
@@ -333,6 +336,10 @@ fn pixel_row<P: Policy>(
     let samples = xs.len() * per_pixel;
     buf.sums.clear();
     buf.sums.resize(xs.len(), glam::DVec3::ZERO);
+    // `cell_centre`'s offsets, made once: a position is then one addition.
+    buf.offsets.clear();
+    buf.offsets.extend((0..n).map(|i| cell_offset(i, n)));
+    let yf = y as f32;
     let mut s0 = 0;
     while s0 < samples {
         let s1 = (s0 + ROW_CHUNK).min(samples);
@@ -344,9 +351,8 @@ fn pixel_row<P: Policy>(
         let (mut x, k) = (xs.start + (s0 / per_pixel) as u32, (s0 % per_pixel) as u32);
         let (mut i, mut j) = (k % n, k / n);
         for _ in s0..s1 {
-            let (px, py) = cell_centre(x, y, i, j, n);
-            buf.px.push(px);
-            buf.py.push(py);
+            buf.px.push(x as f32 + buf.offsets[i as usize]);
+            buf.py.push(yf + buf.offsets[j as usize]);
             i += 1;
             if i == n {
                 i = 0;

@@ -277,14 +277,14 @@ impl<'a, P: Policy> Whitted<'a, P> {
             depth += 1;
         }
         // Bottom up: every child lies after its parent. A vertex's value is its direct light
-        // (zero unless diffuse or mixed, as one ray at a time starts a specular sum), plus each child's
-        // weight times its value, in lobe order.
+        // (zero unless diffuse or mixed, as one ray at a time starts a specular sum), plus each
+        // child's weight times its value, in lobe order.
         for i in (0..tree.vertices.len()).rev() {
             let v = tree.vertices[i];
             if v.children > 0 {
                 let mut l = v.value;
-                for k in 0..usize::from(v.children) {
-                    l += v.weights[k] * tree.vertices[v.first as usize + k].value;
+                for child in &tree.vertices[v.first as usize..][..usize::from(v.children)] {
+                    l += child.weight * child.value;
                 }
                 tree.vertices[i].value = l;
             }
@@ -469,17 +469,16 @@ impl<'a, P: Policy> Whitted<'a, P> {
         let mut n = 0;
         for (next, weight) in children {
             counts.specular += 1;
-            vertices[i].weights[n] = weight;
             if first + n - wave_end >= self.max_wave {
                 // The next wave is full: this path goes on one ray at a time.
                 let value = self.radiance(&next, f32::INFINITY, depth + 1, counts);
                 vertices.push(Vertex {
                     value,
                     done: true,
-                    ..Vertex::new(next)
+                    ..Vertex::new(next, weight)
                 });
             } else {
-                vertices.push(Vertex::new(next));
+                vertices.push(Vertex::new(next, weight));
             }
             n += 1;
         }
@@ -665,23 +664,25 @@ struct Vertex {
     /// The radiance arriving along the vertex's ray: the background, or a surface's direct
     /// light, then, once the children are summed, everything.
     value: Vec3,
+    /// The weight of this vertex's radiance in its parent's (its lobe's; unused for a camera
+    /// ray's vertex).
+    weight: Vec3,
     /// Traced already (one ray at a time), not by a wave.
     done: bool,
-    /// The children: `children` of them from index `first`, child k with weight `weights[k]`.
+    /// The children: `children` of them from index `first`, in lobe order.
     children: u8,
     first: u32,
-    weights: [Vec3; MAX_CHILDREN],
 }
 
 impl Vertex {
-    fn new(ray: Ray) -> Self {
+    fn new(ray: Ray, weight: Vec3) -> Self {
         Self {
             ray,
             value: Vec3::ZERO,
+            weight,
             done: false,
             children: 0,
             first: 0,
-            weights: [Vec3::ZERO; MAX_CHILDREN],
         }
     }
 }
@@ -738,7 +739,8 @@ impl PathTrees {
     fn start(&mut self, rays: RaySlice<'_>, t_max: &[f32]) {
         self.vertices.clear();
         let unused = Ray::new(Vec3::ZERO, Vec3::ZERO);
-        self.vertices.resize(rays.len(), Vertex::new(unused));
+        self.vertices
+            .resize(rays.len(), Vertex::new(unused, Vec3::ZERO));
         self.index.clear();
         self.index.extend(0..rays.len());
         self.rays.clear();
