@@ -45,13 +45,13 @@ impl RayLanes {
     #[inline]
     #[must_use]
     pub fn len(&self) -> usize {
-        self.o[0].len()
+        self.slice().len()
     }
 
     #[inline]
     #[must_use]
     pub fn is_empty(&self) -> bool {
-        self.len() == 0
+        self.slice().is_empty()
     }
 
     /// Removes every ray, keeping the allocations.

@@ -192,34 +192,9 @@ impl DiffuseHits {
         reflectance: Vec3,
         n: Vec3,
     ) {
-        let j = self.len % LANES;
-        let block = self.next_lane();
-        block.pending[j] = false;
-        block.vertex[j] = vertex;
+        let (block, j) = self.add(vertex, false, [n_geo, n, reflectance]);
         set(&mut block.surface.p, j, p);
         set(&mut block.surface.p_error, j, p_error);
-        set(&mut block.surface.n_geo, j, n_geo);
-        set(&mut block.n, j, n);
-        set(&mut block.reflectance, j, reflectance);
-        self.len += 1;
-    }
-
-    /// The block of the next hit, added if need be.
-    #[inline(always)]
-    fn next_lane(&mut self) -> &mut Block {
-        let b = self.len / LANES;
-        if b == self.blocks.len() {
-            self.blocks.push(Block {
-                vertex: [0; LANES],
-                surface: Surfaces::ZERO,
-                n: [[0.0; LANES]; 3],
-                reflectance: [[0.0; LANES]; 3],
-                pending: [false; LANES],
-                corners: [[0.0; LANES]; 9],
-                bary: [[0.0; LANES]; 2],
-            });
-        }
-        &mut self.blocks[b]
     }
 
     /// Adds the diffuse hit of vertex `vertex` at barycentrics (`b1`, `b2`) of `tri`, with its
@@ -236,20 +211,45 @@ impl DiffuseHits {
         reflectance: Vec3,
         n: Vec3,
     ) {
-        let j = self.len % LANES;
-        let block = self.next_lane();
-        block.pending[j] = true;
-        block.vertex[j] = vertex;
+        let (block, j) = self.add(vertex, true, [n, n, reflectance]);
         for (k, corner) in tri.p.iter().enumerate() {
             for a in 0..3 {
                 block.corners[3 * k + a][j] = corner[a];
             }
         }
         (block.bary[0][j], block.bary[1][j]) = (b1, b2);
-        set(&mut block.surface.n_geo, j, n);
+    }
+
+    /// Starts the next hit (a new block if need be): its vertex, whether its point is still to
+    /// be made, and its geometric normal, shading normal and reflectance; the block and lane
+    /// where the rest goes.
+    #[inline(always)]
+    fn add(
+        &mut self,
+        vertex: u32,
+        pending: bool,
+        [n_geo, n, reflectance]: [Vec3; 3],
+    ) -> (&mut Block, usize) {
+        let (b, j) = (self.len / LANES, self.len % LANES);
+        self.len += 1;
+        if b == self.blocks.len() {
+            self.blocks.push(Block {
+                vertex: [0; LANES],
+                surface: Surfaces::ZERO,
+                n: [[0.0; LANES]; 3],
+                reflectance: [[0.0; LANES]; 3],
+                pending: [false; LANES],
+                corners: [[0.0; LANES]; 9],
+                bary: [[0.0; LANES]; 2],
+            });
+        }
+        let block = &mut self.blocks[b];
+        block.pending[j] = pending;
+        block.vertex[j] = vertex;
+        set(&mut block.surface.n_geo, j, n_geo);
         set(&mut block.n, j, n);
         set(&mut block.reflectance, j, reflectance);
-        self.len += 1;
+        (block, j)
     }
 
     /// Makes the point and error bound of every hit added by [`DiffuseHits::push_triangle`]:
