@@ -81,15 +81,6 @@ impl RayLanes {
         }
     }
 
-    /// Writes `ray` as ray `i`.
-    #[inline(always)]
-    pub fn set(&mut self, i: usize, ray: Ray) {
-        for a in 0..3 {
-            self.o[a][i] = ray.o[a];
-            self.d[a][i] = ray.d[a];
-        }
-    }
-
     /// Ray `i`.
     #[inline(always)]
     #[must_use]
@@ -165,9 +156,40 @@ impl<'a> RaySlice<'a> {
         }
     }
 
+    /// The rays in consecutive runs of `n` (the last one shorter if need be), as
+    /// `slice::chunks`.
+    #[inline]
+    pub fn chunks(self, n: usize) -> RayChunks<'a> {
+        assert!(n > 0, "runs of at least one ray");
+        RayChunks { rest: self, n }
+    }
+
     /// The rays in order.
     pub fn iter(self) -> impl Iterator<Item = Ray> + 'a {
         (0..self.len()).map(move |i| self.get(i))
+    }
+}
+
+/// [`RaySlice::chunks`].
+#[derive(Clone, Copy, Debug)]
+pub struct RayChunks<'a> {
+    rest: RaySlice<'a>,
+    n: usize,
+}
+
+impl<'a> Iterator for RayChunks<'a> {
+    type Item = RaySlice<'a>;
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<RaySlice<'a>> {
+        let len = self.rest.len();
+        if len == 0 {
+            return None;
+        }
+        let k = self.n.min(len);
+        let run = self.rest.range(0..k);
+        self.rest = self.rest.range(k..len);
+        Some(run)
     }
 }
 
@@ -252,8 +274,16 @@ mod tests {
         for (k, r) in part.iter().enumerate() {
             assert_eq!(bits(r), bits(rays[16 + k]), "ray {} of the range", 16 + k);
         }
-        lanes.set(3, rays[5]);
-        assert_eq!(bits(lanes.get(3)), bits(rays[5]));
+        let runs: Vec<usize> = lanes.slice().chunks(16).map(|c| c.len()).collect();
+        assert_eq!(runs, [16, 16, 5]);
+        for (k, r) in lanes
+            .slice()
+            .chunks(16)
+            .flat_map(RaySlice::iter)
+            .enumerate()
+        {
+            assert_eq!(bits(r), bits(rays[k]), "ray {k} of the runs");
+        }
         lanes.resize(40);
         assert_eq!(bits(lanes.get(39)), bits(Ray::new(Vec3::ZERO, Vec3::ZERO)));
         lanes.truncate(2);

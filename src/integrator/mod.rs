@@ -252,13 +252,13 @@ impl<'a, P: Policy> Whitted<'a, P> {
         out: &mut [Vec3],
         tree: &mut PathTrees,
     ) {
-        for ((start, t_max), out) in (0..rays.len())
-            .step_by(BATCH)
+        for ((rays, t_max), out) in rays
+            .chunks(BATCH)
             .zip(t_max.chunks(BATCH))
             .zip(out.chunks_mut(BATCH))
         {
-            counts.camera += t_max.len() as u64;
-            tree.start(rays.range(start..start + t_max.len()), t_max);
+            counts.camera += rays.len() as u64;
+            tree.start(rays, t_max);
             self.trace_tree(tree, counts);
             for (o, v) in out.iter_mut().zip(&tree.vertices) {
                 *o = v.value;
@@ -440,10 +440,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
         ) else {
             return false;
         };
-        let n = match self.scene.face_normals.get(hit.prim as usize) {
-            Some(&n) => n,
-            None => tri.geometric_normal(),
-        };
+        let n = self.scene.face_normal(hit.prim, tri);
         let n = if flip { -n } else { n };
         if (-ray.d).dot(n) > 0.0 {
             let bary = (hit.hit.b1, hit.hit.b2);

@@ -41,9 +41,7 @@ use crate::camera::Camera;
 use crate::filter::Filter;
 use crate::light::{Background, Light};
 use crate::ray::Ray;
-#[cfg(doc)]
-use crate::shape::Triangle;
-use crate::shape::{Primitive, SurfacePoint};
+use crate::shape::{Primitive, SurfacePoint, Triangle};
 use crate::texture::{MeshPoint, TexPoint};
 
 /// One `<shape>` of the scene file.
@@ -212,10 +210,7 @@ impl Scene {
         match prim {
             Primitive::Triangle(tri) => {
                 let (p, p_error) = tri.point(hit.hit.b1, hit.hit.b2);
-                let n = match self.face_normals.get(hit.prim as usize) {
-                    Some(&n) => n,
-                    None => tri.geometric_normal(),
-                };
+                let n = self.face_normal(hit.prim, tri);
                 self.with_surface(hit, shape_id, shape, SurfacePoint { p, p_error, n })
             }
             // Inline too: out of line, the ray's origin is read from the caller's copy in a
@@ -228,6 +223,17 @@ impl Scene {
                 let sp = prim.surface_point(ray, &hit.hit);
                 self.with_surface(hit, shape_id, shape, sp)
             }
+        }
+    }
+
+    /// The unit face normal of triangle `tri`, primitive `prim`: read from
+    /// [`Scene::face_normals`] where it holds one, else computed.
+    #[inline(always)]
+    #[must_use]
+    pub fn face_normal(&self, prim: u32, tri: &Triangle) -> Vec3 {
+        match self.face_normals.get(prim as usize) {
+            Some(&n) => n,
+            None => tri.geometric_normal(),
         }
     }
 

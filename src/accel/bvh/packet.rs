@@ -490,6 +490,7 @@ impl<T: PrimitiveTests> Bvh<T> {
             heap = vec![(0, 0, [0.0; W]); self.stack_needed];
             &mut heap
         };
+        // By index, not `RaySlice::chunks`, which measured 8 % slower on the seed room here.
         for ((start, t_max), out) in (0..rays.len())
             .step_by(W)
             .zip(t_max.chunks(W))
@@ -518,6 +519,7 @@ impl<T: PrimitiveTests> Bvh<T> {
             heap = vec![(0, 0); self.stack_needed];
             &mut heap
         };
+        // By index, not `RaySlice::chunks`, which measured 8 % slower on the seed room here.
         for ((start, t_max), out) in (0..rays.len())
             .step_by(W)
             .zip(t_max.chunks(W))
