@@ -317,12 +317,16 @@ fn bvh_agrees_with_brute_force_on_a_mesh() {
         (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
     };
     let mut hits = 0;
+    let mut random = Vec::new();
     for _ in 0..20_000 {
         let o = Vec3::new(rnd(), rnd(), rnd()) * 2.0;
         let Some(d) = Vec3::new(rnd(), rnd(), rnd()).try_normalize() else {
             continue;
         };
         let ray = Ray::new(o, d);
+        if random.len() < 4_000 {
+            random.push((ray, f32::INFINITY));
+        }
         let expected = brute.intersect(&ray, f32::INFINITY);
         hits += usize::from(expected.is_some());
         assert_eq!(bvh.intersect(&ray, f32::INFINITY), expected, "ray {ray:?}");
@@ -333,6 +337,9 @@ fn bvh_agrees_with_brute_force_on_a_mesh() {
         );
     }
     assert!(hits > 2_000, "the rays should mostly hit the torus: {hits}");
+    // The random rays together: their packets span many octants, so in a tree this big they
+    // are traced one ray at a time.
+    check_many(&bvh, &brute, &random).unwrap();
     // Packets of rays from one origin through a small patch of the mesh: their lanes meet the
     // same shared edges and vertices.
     let mut traced = Vec::new();

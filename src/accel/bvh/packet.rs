@@ -40,6 +40,14 @@ use crate::simd::Lanes;
 /// A set of lanes: bit `l` for lane `l`.
 type Mask = u32;
 
+/// A packet whose directions lie in this many octants or more is traced one ray at a time in a
+/// big tree (see `Bvh::scattered_stack`). A render's packets seldom do: its bounces are grouped
+/// by octant before they are cut into packets (a packet spans two or three octants only where
+/// it joins small groups), camera rays fan out from one point, and a light's shadow rays from
+/// neighbouring hits converge on it. 16 (or 8) random directions almost never fall in fewer
+/// than four octants.
+const SCATTERED_OCTANTS: u32 = 4;
+
 /// Up to `W` rays prepared for the slab and triangle tests, one per lane of `S`.
 struct Packet<const W: usize, S: Lanes<W>> {
     /// The lanes holding a ray.
@@ -61,6 +69,20 @@ struct Packet<const W: usize, S: Lanes<W>> {
     /// origins in that order: then a triangle's vertices need no selection per lane.
     uniform: Option<[usize; 3]>,
     o_k: [S::F; 3],
+}
+
+/// How many octants the directions of `rays` lie in (by the sign bit of each coordinate).
+#[inline(always)]
+fn octants(rays: RaySlice<'_>) -> u32 {
+    let mut seen = 0u8;
+    for l in 0..rays.len() {
+        let mut o = 0;
+        for a in 0..3 {
+            o |= usize::from(rays.d[a][l].is_sign_negative()) << a;
+        }
+        seen |= 1 << o;
+    }
+    seen.count_ones()
 }
 
 /// A slice of exactly `W` floats as an array.
@@ -472,6 +494,22 @@ impl<T: PrimitiveTests> Bvh<T> {
         }
     }
 
+    /// The single-ray traversal's stack for the packets of `W` rays that are traced one ray
+    /// at a time, or an empty one if none are.
+    ///
+    /// Rays that go many ways share few nodes: together, each packet would visit the union
+    /// of their paths. Where that union can be larger than `W` paths apart (the tree has more
+    /// nodes than `W` root-to-leaf paths hold), a packet whose rays span
+    /// [`SCATTERED_OCTANTS`] octants or more is traced one ray at a time instead; in a
+    /// smaller tree the union stays small.
+    fn scattered_stack<E: Copy>(&self, w: usize, zero: E) -> Vec<E> {
+        if self.nodes.len() > w * self.depth {
+            vec![zero; self.stack_needed]
+        } else {
+            Vec::new()
+        }
+    }
+
     /// [`Bvh::intersect_packet`] over `rays` in packets of `W`.
     #[inline(always)]
     pub(super) fn intersect_packets<const W: usize, S: Lanes<W>>(
@@ -490,6 +528,7 @@ impl<T: PrimitiveTests> Bvh<T> {
             heap = vec![(0, 0, [0.0; W]); self.stack_needed];
             &mut heap
         };
+        let mut single = self.scattered_stack(W, (0, 0.0));
         // By index, not `RaySlice::chunks`, which measured 8 % slower on the seed room here.
         for ((start, t_max), out) in (0..rays.len())
             .step_by(W)
@@ -497,7 +536,7 @@ impl<T: PrimitiveTests> Bvh<T> {
             .zip(out.chunks_mut(W))
         {
             let rays = rays.range(start..start + t_max.len());
-            self.intersect_packet::<W, S>(root, rays, t_max, out, stack);
+            self.intersect_packet::<W, S>(root, rays, t_max, out, stack, &mut single);
         }
     }
 
@@ -519,6 +558,7 @@ impl<T: PrimitiveTests> Bvh<T> {
             heap = vec![(0, 0); self.stack_needed];
             &mut heap
         };
+        let mut single = self.scattered_stack(W, 0);
         // By index, not `RaySlice::chunks`, which measured 8 % slower on the seed room here.
         for ((start, t_max), out) in (0..rays.len())
             .step_by(W)
@@ -526,7 +566,7 @@ impl<T: PrimitiveTests> Bvh<T> {
             .zip(out.chunks_mut(W))
         {
             let rays = rays.range(start..start + t_max.len());
-            self.occluded_packet::<W, S>(root, rays, t_max, out, stack);
+            self.occluded_packet::<W, S>(root, rays, t_max, out, stack, &mut single);
         }
     }
 
@@ -540,7 +580,15 @@ impl<T: PrimitiveTests> Bvh<T> {
         t_max: &[f32],
         out: &mut [Option<Hit>],
         stack: &mut [Entry<W>],
+        single: &mut [(ChildRef, f32)],
     ) {
+        if !single.is_empty() && octants(rays) >= SCATTERED_OCTANTS {
+            // Traced one ray at a time (see `Bvh::scattered_stack`).
+            for (l, o) in out.iter_mut().enumerate() {
+                *o = self.intersect_with(root, &rays.get(l), t_max[l], single);
+            }
+            return;
+        }
         let p = Packet::<W, S>::new(rays);
         let mut best: [Option<Hit>; W] = [None; W];
         // Each lane's best t so far and one ulp above it (triangles are filtered with the
@@ -698,7 +746,15 @@ impl<T: PrimitiveTests> Bvh<T> {
         t_max: &[f32],
         out: &mut [bool],
         stack: &mut [(ChildRef, Mask)],
+        single: &mut [ChildRef],
     ) {
+        if !single.is_empty() && octants(rays) >= SCATTERED_OCTANTS {
+            // Traced one ray at a time (see `Bvh::scattered_stack`).
+            for (l, o) in out.iter_mut().enumerate() {
+                *o = self.occluded_with(root, &rays.get(l), t_max[l], single);
+            }
+            return;
+        }
         let p = Packet::<W, S>::new(rays);
         let mut limit = [0.0f32; W];
         limit[..rays.len()].copy_from_slice(t_max);
