@@ -774,6 +774,24 @@ fn min_or_second(a: Vec4, b: Vec4) -> Vec4 {
 type Entry = (ChildRef, f32);
 
 impl<T: PrimitiveTests> Bvh<T> {
+    /// Prefetches what visiting child `r` reads first: an interior node's two cache lines, or
+    /// the first pack of a leaf (three lines). A traversal calls it for the children it
+    /// pushes, so that they are in the cache when it pops them.
+    #[inline(always)]
+    fn prefetch_child(&self, r: ChildRef) {
+        if r & LEAF_BIT == 0 {
+            let node = self.nodes.as_ptr().wrapping_add(r as usize).cast::<u8>();
+            crate::simd::prefetch(node);
+            crate::simd::prefetch(node.wrapping_add(64));
+        } else {
+            let pack = self.packs.as_ptr();
+            let pack = pack.wrapping_add(leaf_parts(r).0).cast::<u8>();
+            for line in 0..size_of::<TriPack>().div_ceil(64) {
+                crate::simd::prefetch(pack.wrapping_add(64 * line));
+            }
+        }
+    }
+
     /// Runs `f` with a zeroed traversal stack big enough for this tree: on the call stack for
     /// the common depths, so that small scenes do not pay for clearing a deep one.
     #[inline(always)]
@@ -903,6 +921,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                         let lane = mask.trailing_zeros() as usize;
                         mask &= mask - 1;
                         let e = (node.child[lane], t0[lane]);
+                        self.prefetch_child(e.0);
                         let mut j = sp;
                         while j > base && stack[j - 1].1 < e.1 {
                             stack[j] = stack[j - 1];
@@ -966,6 +985,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                     mask &= mask - 1;
                     while mask != 0 {
                         stack[sp] = node.child[mask.trailing_zeros() as usize];
+                        self.prefetch_child(stack[sp]);
                         sp += 1;
                         mask &= mask - 1;
                     }

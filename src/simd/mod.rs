@@ -15,6 +15,19 @@ use std::sync::atomic::{AtomicU8, Ordering};
 
 mod lanes;
 
+/// Asks the CPU to bring the cache line holding `p` into its caches, without waiting for it
+/// (a no-op on CPUs other than x86-64). `p` need not point into an allocation.
+#[inline(always)]
+pub fn prefetch(p: *const u8) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch is a hint: it reads no memory the program sees and cannot fault.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.cast());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
 #[cfg(target_arch = "x86_64")]
 pub use lanes::{Avx2, Avx512, Sse2};
 pub use lanes::{Lanes, Portable};

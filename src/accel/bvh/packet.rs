@@ -615,6 +615,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                     }
                     entered += 1;
                     only = (node.child[c], m);
+                    self.prefetch_child(node.child[c]);
                     // Pushed far to near by the entry of the packet's first lane in.
                     let key = t0[m.trailing_zeros() as usize];
                     let mut j = sp;
@@ -778,6 +779,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                         next = Some((node.child[c], m));
                     } else {
                         stack[sp] = (node.child[c], m);
+                        self.prefetch_child(node.child[c]);
                         sp += 1;
                     }
                 }
