@@ -393,15 +393,95 @@ impl<const W: usize> TriValues<W> {
     }
 }
 
-/// The `t_max` a lane tests primitive `id` with, given its best hit so far (`best`, at
-/// `best_t`, with `best_up` one ulp above): a primitive of lower index than the best one may
-/// replace it at the same t (the scalar traversal's tie rule), the others only nearer.
-#[inline(always)]
-fn filter_t_max(best: &Option<Hit>, best_t: f32, best_up: f32, t_max: f32, id: u32) -> f32 {
-    match best {
-        Some(b) if id < b.prim => best_up,
-        Some(_) => best_t,
-        None => t_max,
+/// Each lane's nearest hit so far in a closest-hit packet, lane by lane in arrays so that a
+/// triangle's hits in many lanes are kept together.
+struct Best<const W: usize> {
+    /// The primitive hit, or [`Best::NONE`].
+    prim: [u32; W],
+    /// The hit's `t`, `t_max` while there is none; and one ulp above it (triangles are
+    /// filtered with the latter), also `t_max` while there is none.
+    t: [f32; W],
+    up: [f32; W],
+    b1: [f32; W],
+    b2: [f32; W],
+}
+
+impl<const W: usize> Best<W> {
+    /// No hit yet: above every primitive id.
+    const NONE: u32 = u32::MAX;
+
+    #[inline(always)]
+    fn new(t_max: &[f32]) -> Self {
+        let mut t = [0.0f32; W];
+        t[..t_max.len()].copy_from_slice(t_max);
+        Self {
+            prim: [Self::NONE; W],
+            t,
+            up: t,
+            b1: [0.0; W],
+            b2: [0.0; W],
+        }
+    }
+
+    /// The `t_max` lane `l` tests primitive `id` with: a primitive of lower index than the
+    /// best one may replace it at the same t (the scalar traversal's tie rule), the others
+    /// only nearer; while there is no hit, `t_max` (which `t` and `up` both hold then).
+    #[inline(always)]
+    fn lane_t_max(&self, l: usize, id: u32) -> f32 {
+        if id < self.prim[l] {
+            self.up[l]
+        } else {
+            self.t[l]
+        }
+    }
+
+    /// [`Best::lane_t_max`] in every lane.
+    #[inline(always)]
+    fn t_max(&self, id: u32) -> [f32; W] {
+        let mut tm = [0.0; W];
+        for l in 0..W {
+            tm[l] = self.lane_t_max(l, id);
+        }
+        tm
+    }
+
+    /// A hit of primitive `id` in lane `l`.
+    #[inline(always)]
+    fn set(&mut self, l: usize, id: u32, h: PrimHit) {
+        (self.prim[l], self.t[l], self.b1[l], self.b2[l]) = (id, h.t, h.b1, h.b2);
+        self.up[l] = next_float_up(h.t);
+    }
+
+    /// Hits of primitive `id` in the lanes `m`, lane `l` at `t[l]` with barycentrics
+    /// `(b1[l], b2[l])`. A hit's `t` is positive and finite, so the ulp above it is the next
+    /// bit pattern ([`next_float_up`]'s for such a `t`).
+    #[inline(always)]
+    fn set_lanes(&mut self, m: Mask, id: u32, t: &[f32; W], b1: &[f32; W], b2: &[f32; W]) {
+        for l in 0..W {
+            let on = m >> l & 1 != 0;
+            debug_assert!(!on || (t[l] > 0.0 && t[l].is_finite()));
+            let up = f32::from_bits(t[l].to_bits().wrapping_add(1));
+            self.prim[l] = if on { id } else { self.prim[l] };
+            self.t[l] = if on { t[l] } else { self.t[l] };
+            self.up[l] = if on { up } else { self.up[l] };
+            self.b1[l] = if on { b1[l] } else { self.b1[l] };
+            self.b2[l] = if on { b2[l] } else { self.b2[l] };
+        }
+    }
+
+    /// The hits of the first `out.len()` lanes.
+    #[inline(always)]
+    fn write(&self, out: &mut [Option<Hit>]) {
+        for (l, o) in out.iter_mut().enumerate() {
+            *o = (self.prim[l] != Self::NONE).then_some(Hit {
+                prim: self.prim[l],
+                hit: PrimHit {
+                    t: self.t[l],
+                    b1: self.b1[l],
+                    b2: self.b2[l],
+                },
+            });
+        }
     }
 }
 
@@ -590,17 +670,12 @@ impl<T: PrimitiveTests> Bvh<T> {
             return;
         }
         let p = Packet::<W, S>::new(rays);
-        let mut best: [Option<Hit>; W] = [None; W];
-        // Each lane's best t so far and one ulp above it (triangles are filtered with the
-        // latter); t_max while there is no hit.
-        let mut best_t = [0.0f32; W];
-        best_t[..rays.len()].copy_from_slice(t_max);
-        let mut best_up = best_t;
+        let mut best = Best::<W>::new(t_max);
         let (mut cur, mut cur_mask, mut sp) = (root, p.all, 0);
         loop {
             if cur & LEAF_BIT == 0 {
                 let node = &self.nodes[cur as usize];
-                let best_t_v = S::load(&best_t);
+                let best_t_v = S::load(&best.t);
                 let base = sp;
                 let mut entered = 0;
                 let mut only = (0, 0);
@@ -642,55 +717,32 @@ impl<T: PrimitiveTests> Bvh<T> {
                     for q in lanes(pack_lanes(count, j)) {
                         let id = pack.id(q);
                         if let Some(sphere) = self.lane_sphere(pack.is_triangle(q), id) {
-                            let mut tm = [0.0; W];
-                            for l in lanes(cur_mask) {
-                                tm[l] = filter_t_max(&best[l], best_t[l], best_up[l], t_max[l], id);
-                            }
+                            let tm = best.t_max(id);
                             let (hit, t) = sphere_lanes::<W>(sphere, rays, &tm);
-                            for l in lanes(cur_mask & hit) {
-                                let h = PrimHit {
-                                    t: t[l],
-                                    b1: 0.0,
-                                    b2: 0.0,
-                                };
-                                best[l] = Some(Hit { prim: id, hit: h });
-                                best_t[l] = h.t;
-                                best_up[l] = next_float_up(h.t);
-                            }
+                            best.set_lanes(cur_mask & hit, id, &t, &[0.0; W], &[0.0; W]);
                             continue;
                         }
                         let (cand, values) = if pack.is_triangle(q) {
-                            p.triangle_candidates(pack, q, S::load(&best_up), cur_mask)
+                            p.triangle_candidates(pack, q, S::load(&best.up), cur_mask)
                         } else {
                             (cur_mask, None)
                         };
                         if let Some(values) = &values
                             && cand.count_ones() >= lane_finish_min(W)
                         {
-                            let mut tm = [0.0; W];
-                            for l in lanes(cand) {
-                                tm[l] = filter_t_max(&best[l], best_t[l], best_up[l], t_max[l], id);
-                            }
+                            let tm = best.t_max(id);
                             let fin = values.finish_lanes(&tm);
-                            for l in lanes(cand) {
-                                let hit = if fin.hit & (1 << l) != 0 {
-                                    let (t, b1, b2) = (fin.t[l], fin.b1[l], fin.b2[l]);
-                                    Some(PrimHit { t, b1, b2 })
-                                } else if fin.scalar & (1 << l) != 0 {
-                                    pack.triangle(q).intersect(&rays.get(l), &p.pre(l), tm[l])
-                                } else {
-                                    None
-                                };
-                                if let Some(h) = hit {
-                                    best[l] = Some(Hit { prim: id, hit: h });
-                                    best_t[l] = h.t;
-                                    best_up[l] = next_float_up(h.t);
+                            best.set_lanes(cand & fin.hit, id, &fin.t, &fin.b1, &fin.b2);
+                            for l in lanes(cand & fin.scalar) {
+                                let tri = pack.triangle(q);
+                                if let Some(h) = tri.intersect(&rays.get(l), &p.pre(l), tm[l]) {
+                                    best.set(l, id, h);
                                 }
                             }
                             continue;
                         }
                         for l in lanes(cand) {
-                            let tm = filter_t_max(&best[l], best_t[l], best_up[l], t_max[l], id);
+                            let tm = best.lane_t_max(l, id);
                             let ray = &rays.get(l);
                             let hit: Option<PrimHit> = match &values {
                                 Some(values) => match values.finish(l, tm) {
@@ -708,9 +760,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                                 ),
                             };
                             if let Some(h) = hit {
-                                best[l] = Some(Hit { prim: id, hit: h });
-                                best_t[l] = h.t;
-                                best_up[l] = next_float_up(h.t);
+                                best.set(l, id, h);
                             }
                         }
                     }
@@ -720,14 +770,14 @@ impl<T: PrimitiveTests> Bvh<T> {
             // culled it for.
             loop {
                 if sp == 0 {
-                    out.copy_from_slice(&best[..rays.len()]);
+                    best.write(out);
                     return;
                 }
                 sp -= 1;
                 let (r, m, t_enter) = stack[sp];
                 let keep = S::bits(S::le(
                     S::load(&t_enter),
-                    S::mul(S::load(&best_t), S::splat(EXIT_SLACK)),
+                    S::mul(S::load(&best.t), S::splat(EXIT_SLACK)),
                 ));
                 if m & keep != 0 {
                     (cur, cur_mask) = (r, m & keep);
