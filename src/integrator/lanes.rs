@@ -20,9 +20,9 @@ use glam::Vec3;
 
 use super::LightTerms;
 use crate::light::PointLight;
-use crate::ray::{Ray, gamma};
+use crate::ray::{Ray, RaySlice, gamma};
 use crate::scene::Interaction;
-use crate::shape::Triangle;
+use crate::shape::{Sphere, SurfacePoint, Triangle};
 use crate::simd::{Kernel, Lanes};
 
 /// Hits computed side by side.
@@ -157,6 +157,134 @@ fn triangle_points(block: &mut Block) {
                 block.surface.p[a][j] = p[a][j];
                 block.surface.p_error[a][j] = err[a][j];
             }
+        }
+    }
+}
+
+/// [`LANES`] sphere hits of a wave: each sphere, ray and `t`, and once made, the surface point
+/// ([`SphereHits::finish`]).
+#[derive(Clone, Copy, Debug)]
+struct SphereBlock {
+    centre: V3,
+    radius: [f32; LANES],
+    o: V3,
+    d: V3,
+    t: [f32; LANES],
+    p: V3,
+    p_error: V3,
+    n: V3,
+}
+
+/// A wave's sphere hits in blocks of [`LANES`], in the order they were pushed, whose surface
+/// points ([`Sphere::surface_point`]) are made together in f64 lanes. The blocks are kept from
+/// wave to wave; the lanes past the last hit hold old values, computed and dropped.
+#[derive(Debug, Default)]
+pub(super) struct SphereHits {
+    blocks: Vec<SphereBlock>,
+    len: usize,
+}
+
+impl SphereHits {
+    pub(super) fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// Adds the hit of ray `i` of `rays` on `sphere` at `t`. The ray is read coordinate by
+    /// coordinate from the wave's lanes (a `Ray` made first would be stored piecewise and
+    /// read back by wider loads, a store-forwarding stall).
+    #[inline(always)]
+    pub(super) fn push(&mut self, sphere: &Sphere, rays: RaySlice<'_>, i: usize, t: f32) {
+        let (b, j) = (self.len / LANES, self.len % LANES);
+        self.len += 1;
+        if b == self.blocks.len() {
+            let zero = [[0.0; LANES]; 3];
+            self.blocks.push(SphereBlock {
+                centre: zero,
+                radius: [0.0; LANES],
+                o: zero,
+                d: zero,
+                t: [0.0; LANES],
+                p: zero,
+                p_error: zero,
+                n: zero,
+            });
+        }
+        let block = &mut self.blocks[b];
+        set(&mut block.centre, j, sphere.center);
+        block.radius[j] = sphere.radius;
+        for a in 0..3 {
+            block.o[a][j] = rays.o[a][i];
+            block.d[a][j] = rays.d[a][i];
+        }
+        block.t[j] = t;
+    }
+
+    /// Makes every hit's surface point: `Sphere::surface_point`'s operations in its order,
+    /// 16 hits at a time.
+    pub(super) fn finish(&mut self) {
+        if self.len > 0 {
+            crate::simd::run(SpherePoints { hits: self });
+        }
+    }
+
+    /// The surface point of hit `k`, in push order.
+    #[inline(always)]
+    pub(super) fn point(&self, k: usize) -> SurfacePoint {
+        debug_assert!(k < self.len);
+        let (block, j) = (&self.blocks[k / LANES], k % LANES);
+        SurfacePoint {
+            p: get(&block.p, j),
+            p_error: get(&block.p_error, j),
+            n: get(&block.n, j),
+        }
+    }
+}
+
+/// [`SphereHits::finish`], compiled for each SIMD level.
+struct SpherePoints<'a> {
+    hits: &'a mut SphereHits,
+}
+
+impl Kernel for SpherePoints<'_> {
+    #[inline(always)]
+    fn run<const W: usize, S: Lanes<W>>(self) {
+        let blocks = self.hits.len.div_ceil(LANES);
+        for block in &mut self.hits.blocks[..blocks] {
+            sphere_points(block);
+        }
+    }
+}
+
+/// [`SpherePoints`] for one block, every lane computed. As `Sphere::surface_point`: the point
+/// `(o − c) + t d` relative to the centre in f64, scaled to the radius (`r / |p|`; the pole
+/// `(0, 0, r)` if it is the centre itself), rounded to f32 with the bound `γ(2)|p|`, and the
+/// normal `p / r` rounded to f32 and normalised as `Vec3::normalize` does (`v · (1 / |v|)`,
+/// `|v|² = (x² + y²) + z²`).
+#[inline(always)]
+fn sphere_points(block: &mut SphereBlock) {
+    for j in 0..LANES {
+        let mut c = [0.0f64; 3];
+        let mut q = [0.0f64; 3];
+        let t = f64::from(block.t[j]);
+        for a in 0..3 {
+            c[a] = f64::from(block.centre[a][j]);
+            q[a] = (f64::from(block.o[a][j]) - c[a]) + t * f64::from(block.d[a][j]);
+        }
+        let len = ((q[0] * q[0] + q[1] * q[1]) + q[2] * q[2]).sqrt();
+        let r = f64::from(block.radius[j]);
+        let scale = r / len;
+        let pole = [0.0, 0.0, r];
+        let mut nd = [0.0f32; 3];
+        for a in 0..3 {
+            q[a] = if len > 0.0 { q[a] * scale } else { pole[a] };
+            let p = (c[a] + q[a]) as f32;
+            block.p[a][j] = p;
+            block.p_error[a][j] = gamma(2) * p.abs();
+            nd[a] = (q[a] / r) as f32;
+        }
+        let inv = 1.0 / ((nd[0] * nd[0] + nd[1] * nd[1]) + nd[2] * nd[2]).sqrt();
+        for a in 0..3 {
+            block.n[a][j] = nd[a] * inv;
         }
     }
 }
@@ -597,7 +725,7 @@ pub(super) fn step_away(v: f32, offset: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ray::{next_float_down, next_float_up};
+    use crate::ray::{RayLanes, next_float_down, next_float_up};
 
     fn branchy(v: f32, offset: f32) -> f32 {
         if offset > 0.0 {
@@ -671,6 +799,62 @@ mod tests {
                 );
             }
             assert_eq!(hits.iter().count(), want.len());
+        }
+    }
+
+    /// `SphereHits` makes `Sphere::surface_point`'s points, bounds and normals bit for bit:
+    /// spheres of tiny to huge radii, near and far from the origin, hit from outside and
+    /// inside, at grazing hits, and a "hit" at the centre itself (the pole), in several waves
+    /// of partly filled blocks.
+    #[test]
+    fn sphere_points_are_surface_point_s() {
+        use crate::testing::Rng;
+        let mut rng = Rng::new(5);
+        let mut hits = SphereHits::default();
+        for round in 0..4 {
+            hits.clear();
+            let mut rays = RayLanes::default();
+            let mut cases = Vec::new();
+            for k in 0..(500 + 13 * round) {
+                let radius = [1e-4f32, 0.5, 2.0, 7e3][k % 4];
+                let far = [0.0f32, 1.0, 1e4, 3e6][(k / 4 + round) % 4];
+                let mut unit = || (rng.next_f32() - 0.5) * 2.0;
+                let center = Vec3::new(unit(), unit(), unit()) * far;
+                let sphere = Sphere { center, radius };
+                let d = Vec3::new(unit(), unit(), unit()).normalize();
+                let (o, t) = match k % 5 {
+                    // At the centre: `(o − c) + t d` is exactly zero.
+                    0 => (center - d, 1.0),
+                    // From inside.
+                    1 => (center + 0.3 * radius * d, 0.7 * radius),
+                    _ => {
+                        let o = center - (3.0 + rng.next_f32()) * radius * d;
+                        match sphere.intersect(&Ray::new(o, d), f32::INFINITY) {
+                            Some(h) => (o, h.t),
+                            None => (o, 2.5 * radius),
+                        }
+                    }
+                };
+                let ray = Ray::new(o, d);
+                rays.push(ray);
+                cases.push((sphere, ray, t));
+            }
+            for (i, (sphere, _, t)) in cases.iter().enumerate() {
+                hits.push(sphere, rays.slice(), i, *t);
+            }
+            hits.finish();
+            let bits = |v: Vec3| v.to_array().map(f32::to_bits);
+            for (k, (sphere, ray, t)) in cases.iter().enumerate() {
+                let want = sphere.surface_point(ray, *t);
+                let got = hits.point(k);
+                assert_eq!(bits(got.p), bits(want.p), "round {round}, hit {k}: point");
+                assert_eq!(
+                    bits(got.p_error),
+                    bits(want.p_error),
+                    "round {round}, hit {k}"
+                );
+                assert_eq!(bits(got.n), bits(want.n), "round {round}, hit {k}: normal");
+            }
         }
     }
 

@@ -36,7 +36,7 @@ use crate::ray::{Ray, RayLanes, RaySlice, offset_ray_origin};
 use crate::scene::{Interaction, Scene};
 use crate::shape::Primitive;
 use crate::texture::{TexPoint, Texture};
-use lanes::{DielectricHits, DiffuseHits, GlassLobes};
+use lanes::{DielectricHits, DiffuseHits, GlassLobes, SphereHits};
 
 mod lanes;
 
@@ -333,6 +333,18 @@ impl<'a, P: Policy> Whitted<'a, P> {
             && depth < self.max_depth
             && most_children <= self.max_wave as u64
             && counts.total() + most_children < self.ray_cap;
+        // The sphere hits' surface points, made together; the loop below takes them in order.
+        tree.spheres.clear();
+        for (slot, hit) in tree.hits.iter().enumerate() {
+            if let Some(hit) = hit
+                && let Primitive::Sphere(sphere) = &self.scene.primitives[hit.prim as usize]
+            {
+                tree.spheres
+                    .push(sphere, tree.rays.slice(), slot, hit.hit.t);
+            }
+        }
+        tree.spheres.finish();
+        let mut next_sphere = 0;
         let mut scatter = Scatter::Black;
         for (slot, &i) in tree.index.iter().enumerate() {
             let ray = if depth == 0 {
@@ -348,7 +360,13 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 continue;
             }
             // `shade`, with a dielectric hit's scattering left for later when it can be.
-            let it = self.scene.interaction(&ray, hit);
+            let it = if let Primitive::Sphere(_) = &self.scene.primitives[hit.prim as usize] {
+                next_sphere += 1;
+                self.scene
+                    .interaction_at(hit, tree.spheres.point(next_sphere - 1))
+            } else {
+                self.scene.interaction(&ray, hit)
+            };
             let (bsdf, at) = self.scene.bsdf_at(&it);
             if defer_glass
                 && let Bsdf::Dielectric {
@@ -475,7 +493,12 @@ impl<'a, P: Policy> Whitted<'a, P> {
                     ..Vertex::new(next, weight)
                 });
             } else {
-                vertices.push(Vertex::new(next, weight));
+                // Pushed blank, then written field by field: a whole vertex made first would
+                // be stored piecewise and copied by wider loads, which the store buffer
+                // cannot forward (a stall every child).
+                vertices.push(Vertex::BLANK);
+                let v = vertices.last_mut().expect("just pushed");
+                (v.ray, v.weight) = (next, weight);
             }
             n += 1;
         }
@@ -672,6 +695,19 @@ struct Vertex {
 }
 
 impl Vertex {
+    /// A vertex with no ray (a camera ray's, which stays in `PathTrees::rays`) and no weight.
+    const BLANK: Self = Self {
+        ray: Ray {
+            o: Vec3::ZERO,
+            d: Vec3::ZERO,
+        },
+        value: Vec3::ZERO,
+        weight: Vec3::ZERO,
+        done: false,
+        children: 0,
+        first: 0,
+    };
+
     fn new(ray: Ray, weight: Vec3) -> Self {
         Self {
             ray,
@@ -729,15 +765,14 @@ pub struct PathTrees {
     diffuse: DiffuseHits,
     glass: DielectricHits,
     glass_lobes: Vec<GlassLobes>,
+    spheres: SphereHits,
 }
 
 impl PathTrees {
     /// The first wave: `rays` with `t_max`, traced in their order.
     fn start(&mut self, rays: RaySlice<'_>, t_max: &[f32]) {
         self.vertices.clear();
-        let unused = Ray::new(Vec3::ZERO, Vec3::ZERO);
-        self.vertices
-            .resize(rays.len(), Vertex::new(unused, Vec3::ZERO));
+        self.vertices.resize(rays.len(), Vertex::BLANK);
         self.index.clear();
         self.index.extend(0..rays.len());
         self.rays.clear();

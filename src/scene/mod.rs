@@ -226,6 +226,15 @@ impl Scene {
         }
     }
 
+    /// [`Scene::interaction`] of `hit` from its surface point `sp` (made already, as
+    /// `Primitive::surface_point` makes it).
+    #[inline(always)]
+    #[must_use]
+    pub fn interaction_at(&self, hit: &Hit, sp: SurfacePoint) -> Interaction {
+        let shape_id = self.prim_shape[hit.prim as usize];
+        self.with_surface(hit, shape_id, &self.shapes[shape_id as usize], sp)
+    }
+
     /// The unit face normal of triangle `tri`, primitive `prim`: read from
     /// [`Scene::face_normals`] where it holds one, else computed.
     #[inline(always)]
