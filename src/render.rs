@@ -345,14 +345,15 @@ fn pixel_row<P: Policy>(
         let s1 = (s0 + ROW_CHUNK).min(samples);
         buf.rays.clear();
         buf.t_max.clear();
-        buf.px.clear();
-        buf.py.clear();
+        buf.px.resize(s1 - s0, 0.0);
+        buf.py.resize(s1 - s0, 0.0);
         // Sample s is cell (i, j) of pixel x; counted forward, not divided out per sample.
         let (mut x, k) = (xs.start + (s0 / per_pixel) as u32, (s0 % per_pixel) as u32);
         let (mut i, mut j) = (k % n, k / n);
-        for _ in s0..s1 {
-            buf.px.push(x as f32 + buf.offsets[i as usize]);
-            buf.py.push(yf + buf.offsets[j as usize]);
+        let offsets = &buf.offsets[..];
+        for (px, py) in buf.px.iter_mut().zip(&mut buf.py) {
+            *px = x as f32 + offsets[i as usize];
+            *py = yf + offsets[j as usize];
             i += 1;
             if i == n {
                 i = 0;
@@ -376,14 +377,21 @@ fn pixel_row<P: Policy>(
             &mut buf.radiance,
             &mut buf.trees,
         );
+        // Each pixel's sum is carried in a register while its samples last.
         let (mut pixel, mut cell) = (s0 / per_pixel, s0 % per_pixel);
+        let mut sum = buf.sums[pixel];
         for l in &buf.radiance {
-            buf.sums[pixel] += l.as_dvec3();
+            sum += l.as_dvec3();
             cell += 1;
             if cell == per_pixel {
+                buf.sums[pixel] = sum;
                 cell = 0;
                 pixel += 1;
+                sum = buf.sums.get(pixel).copied().unwrap_or_default();
             }
+        }
+        if cell > 0 {
+            buf.sums[pixel] = sum;
         }
         s0 = s1;
     }

@@ -235,3 +235,39 @@ fn filtered_pixels_are_normalised_weighted_sums_of_the_samples() {
         assert_ne!(bits(&img), bits(&samples), "{filter:?}");
     }
 }
+
+/// A box-filtered pixel is the mean of its N×N cell-centre samples, each traced alone, summed
+/// in f64 in sample order (row j, then column i), bit for bit: with N² samples that do not
+/// divide the renderer's chunks of samples traced together (N = 3), and with more samples than
+/// a chunk, so that pixels span two chunks (N = 17).
+#[test]
+fn box_pixels_are_sums_of_their_samples_in_order() {
+    use refray::integrator::{RayCounts, Robust, Whitted};
+    use refray::render::cell_centre;
+    let (width, height) = (7, 3);
+    let scene = test_scene(Filter::Box, width, height);
+    let accel = accel::build(AccelKind::Bvh, &scene.primitives).unwrap();
+    let whitted = Whitted::new(&scene, accel.as_ref(), Robust);
+    for n in [3, 17] {
+        let (img, _) = render(&scene, accel.as_ref(), &settings(n, 2, None)).unwrap();
+        let mut counts = RayCounts::default();
+        for y in 0..height {
+            for x in 0..width {
+                let mut sum = glam::DVec3::ZERO;
+                for j in 0..n {
+                    for i in 0..n {
+                        let (px, py) = cell_centre(x, y, i, j, n);
+                        let (ray, t_max) = scene.camera.generate_ray(px, py);
+                        sum += whitted.camera_radiance(&ray, t_max, &mut counts).as_dvec3();
+                    }
+                }
+                let want = (sum / f64::from(n * n)).as_vec3();
+                assert_eq!(
+                    img.get(x, y).to_array().map(f32::to_bits),
+                    want.to_array().map(f32::to_bits),
+                    "N = {n}, pixel ({x}, {y})"
+                );
+            }
+        }
+    }
+}
