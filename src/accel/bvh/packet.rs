@@ -160,7 +160,9 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
         let y_is_y = mask_select::<W, S>(swap, z_is_x, z_is_z);
         let dx = S::select(x_is_x, d[0], S::select(x_is_y, d[1], d[2]));
         let dy = S::select(y_is_x, d[0], S::select(y_is_y, d[1], d[2]));
-        let s = [S::div(dx, dz), S::div(dy, dz), S::div(one, dz)];
+        // 1/dz is 1/d of the lane's kz axis, already made: one division fewer.
+        let inv_dz = S::select(z_is_x, inv_d[0], S::select(z_is_y, inv_d[1], inv_d[2]));
+        let s = [S::div(dx, dz), S::div(dy, dz), inv_dz];
         let all: Mask = (1 << rays.len()) - 1;
         let k_bits = [
             [S::bits(x_is_x), S::bits(y_is_x), S::bits(z_is_x)],
