@@ -283,8 +283,8 @@ fn sphere_points(block: &mut SphereBlock) {
             nd[a] = (q[a] / r) as f32;
         }
         let inv = 1.0 / ((nd[0] * nd[0] + nd[1] * nd[1]) + nd[2] * nd[2]).sqrt();
-        for a in 0..3 {
-            block.n[a][j] = nd[a] * inv;
+        for (n, nd) in block.n.iter_mut().zip(nd) {
+            n[j] = nd * inv;
         }
     }
 }
