@@ -395,6 +395,25 @@ impl<const W: usize> TriValues<W> {
     }
 }
 
+/// [`next_float_up`] without a branch, so that it vectorises: the same value for every input
+/// (a NaN's own bits, +∞ itself, −0 stepping like +0). A NaN `t` can be a hit: the scalar
+/// sphere test rejects only by comparisons, which a NaN passes.
+#[inline(always)]
+fn next_float_up_lane(t: f32) -> f32 {
+    let v = if t == 0.0 { 0.0 } else { t };
+    let bits = v.to_bits();
+    let stepped = if v >= 0.0 {
+        bits.wrapping_add(1)
+    } else {
+        bits.wrapping_sub(1)
+    };
+    if t.is_nan() || t == f32::INFINITY {
+        t
+    } else {
+        f32::from_bits(stepped)
+    }
+}
+
 /// Each lane's nearest hit so far in a closest-hit packet, lane by lane in arrays so that a
 /// triangle's hits in many lanes are kept together.
 struct Best<const W: usize> {
@@ -455,14 +474,12 @@ impl<const W: usize> Best<W> {
     }
 
     /// Hits of primitive `id` in the lanes `m`, lane `l` at `t[l]` with barycentrics
-    /// `(b1[l], b2[l])`. A hit's `t` is positive and finite, so the ulp above it is the next
-    /// bit pattern ([`next_float_up`]'s for such a `t`).
+    /// `(b1[l], b2[l])`.
     #[inline(always)]
     fn set_lanes(&mut self, m: Mask, id: u32, t: &[f32; W], b1: &[f32; W], b2: &[f32; W]) {
         for l in 0..W {
             let on = m >> l & 1 != 0;
-            debug_assert!(!on || (t[l] > 0.0 && t[l].is_finite()));
-            let up = f32::from_bits(t[l].to_bits().wrapping_add(1));
+            let up = next_float_up_lane(t[l]);
             self.prim[l] = if on { id } else { self.prim[l] };
             self.t[l] = if on { t[l] } else { self.t[l] };
             self.up[l] = if on { up } else { self.up[l] };
@@ -968,6 +985,39 @@ mod tests {
                     assert_eq!(neg[a] & (1 << l) != 0, inv[a].is_sign_negative());
                 }
             }
+        }
+    }
+
+    #[test]
+    fn next_float_up_lane_is_next_float_up() {
+        let mut specials = vec![
+            0.0f32,
+            -0.0,
+            f32::MIN_POSITIVE,
+            -f32::MIN_POSITIVE,
+            f32::from_bits(1),
+            -f32::from_bits(1),
+            1.0,
+            -1.0,
+            f32::MAX,
+            -f32::MAX,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+            f32::from_bits(0x7fff_ffff),
+            f32::from_bits(0xffff_ffff),
+            f32::from_bits(0x7f80_0001),
+        ];
+        let mut rng = crate::testing::Rng::new(17);
+        specials.extend((0..1000).map(|_| f32::from_bits(rng.next_u64() as u32)));
+        for v in specials {
+            assert_eq!(
+                next_float_up_lane(v).to_bits(),
+                next_float_up(v).to_bits(),
+                "{v:e} ({:#x})",
+                v.to_bits()
+            );
         }
     }
 
