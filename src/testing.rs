@@ -63,6 +63,29 @@ pub fn noisy_torus(n: u32, m: u32) -> Vec<Primitive> {
     prims
 }
 
+/// Floats where bit-level float code breaks first: signed zeros, the smallest subnormal and
+/// normal, ±1, the largest finite, infinities, NaNs of both signs (the default ones and those
+/// with every payload bit set) and a signalling NaN.
+pub const SPECIAL_F32: [f32; 17] = [
+    0.0,
+    -0.0,
+    f32::MIN_POSITIVE,
+    -f32::MIN_POSITIVE,
+    f32::from_bits(1),
+    -f32::from_bits(1),
+    1.0,
+    -1.0,
+    f32::MAX,
+    f32::MIN,
+    f32::INFINITY,
+    f32::NEG_INFINITY,
+    f32::NAN,
+    -f32::NAN,
+    f32::from_bits(0x7fff_ffff),
+    f32::from_bits(0xffff_ffff),
+    f32::from_bits(0x7f80_0001),
+];
+
 /// A deterministic stream of random numbers (SplitMix64), identical on every platform.
 #[derive(Clone, Debug)]
 pub struct Rng(u64);

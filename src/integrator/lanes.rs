@@ -937,22 +937,7 @@ mod tests {
 
     #[test]
     fn step_away_is_next_float_bit_for_bit() {
-        let special = [
-            0.0,
-            -0.0,
-            f32::MIN_POSITIVE,
-            -f32::MIN_POSITIVE,
-            f32::from_bits(1),
-            -f32::from_bits(1),
-            f32::MAX,
-            f32::MIN,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::NAN,
-            -f32::NAN,
-            1.0,
-            -1.0,
-        ];
+        let special = crate::testing::SPECIAL_F32;
         let offsets = [
             1.0,
             -1.0,

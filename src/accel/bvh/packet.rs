@@ -990,25 +990,7 @@ mod tests {
 
     #[test]
     fn next_float_up_lane_is_next_float_up() {
-        let mut specials = vec![
-            0.0f32,
-            -0.0,
-            f32::MIN_POSITIVE,
-            -f32::MIN_POSITIVE,
-            f32::from_bits(1),
-            -f32::from_bits(1),
-            1.0,
-            -1.0,
-            f32::MAX,
-            -f32::MAX,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::NAN,
-            -f32::NAN,
-            f32::from_bits(0x7fff_ffff),
-            f32::from_bits(0xffff_ffff),
-            f32::from_bits(0x7f80_0001),
-        ];
+        let mut specials = crate::testing::SPECIAL_F32.to_vec();
         let mut rng = crate::testing::Rng::new(17);
         specials.extend((0..1000).map(|_| f32::from_bits(rng.next_u64() as u32)));
         for v in specials {
