@@ -344,9 +344,24 @@ impl<'a, P: Policy> Whitted<'a, P> {
             }
         }
         tree.spheres.finish();
+        // The hits on plain diffuse triangle meshes go into the diffuse blocks first, in a
+        // loop of their own; the loop below shades the others (and the misses), in order.
+        tree.rest.clear();
+        if P::LANE_KERNELS {
+            self.flat_diffuse_hits(
+                tree.rays.slice(),
+                &tree.index,
+                &tree.hits,
+                &mut tree.diffuse,
+                &mut tree.rest,
+            );
+        } else {
+            tree.rest.extend(0..tree.index.len() as u32);
+        }
         let mut next_sphere = 0;
         let mut scatter = Scatter::Black;
-        for (slot, &i) in tree.index.iter().enumerate() {
+        for &slot in &tree.rest {
+            let (slot, i) = (slot as usize, tree.index[slot as usize]);
             let ray = if depth == 0 {
                 tree.rays.get(slot)
             } else {
@@ -356,9 +371,6 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 tree.vertices[i].value = self.scene.background.radiance(ray.d);
                 continue;
             };
-            if P::LANE_KERNELS && self.flat_diffuse(&mut tree.diffuse, i, &ray, hit) {
-                continue;
-            }
             // `shade`, with a dielectric hit's scattering left for later when it can be.
             let it = if let Primitive::Sphere(_) = &self.scene.primitives[hit.prim as usize] {
                 next_sphere += 1;
@@ -443,28 +455,40 @@ impl<'a, P: Policy> Whitted<'a, P> {
         }
     }
 
-    /// `shade` and the diffuse scattering of the robust policy for a hit on a plain diffuse
-    /// triangle mesh (`flat_diffuse`), with only what its light terms need: the point and its
-    /// error bound (`Triangle::point`, made in lanes with the wave's others), the face normal
-    /// as both normals (negated for flipped normals), and the reflectance. A hit seen from
-    /// behind the normal scatters nothing, as `Bsdf::scatter` says. Whether the hit was such
-    /// a one.
+    /// `shade` and the diffuse scattering of the robust policy for the wave's hits on plain
+    /// diffuse triangle meshes (`flat_diffuse`), with only what their light terms need: the
+    /// point and its error bound (`Triangle::point`, made in lanes later), the face normal as
+    /// both normals (negated for flipped normals), and the reflectance, into `diffuse`. A hit
+    /// seen from behind the normal scatters nothing, as `Bsdf::scatter` says. The slots of the
+    /// other hits and of the misses go into `rest`, in order.
     #[inline(always)]
-    fn flat_diffuse(&self, diffuse: &mut DiffuseHits, i: usize, ray: &Ray, hit: &Hit) -> bool {
-        let shape = self.scene.prim_shape[hit.prim as usize] as usize;
-        let (Some((reflectance, flip)), Primitive::Triangle(tri)) = (
-            self.flat_diffuse[shape],
-            &self.scene.primitives[hit.prim as usize],
-        ) else {
-            return false;
-        };
-        let n = self.scene.face_normal(hit.prim, tri);
-        let n = if flip { -n } else { n };
-        if (-ray.d).dot(n) > 0.0 {
-            let bary = (hit.hit.b1, hit.hit.b2);
-            diffuse.push_triangle(i as u32, tri, bary, reflectance, n);
+    fn flat_diffuse_hits(
+        &self,
+        rays: RaySlice<'_>,
+        index: &[usize],
+        hits: &[Option<Hit>],
+        diffuse: &mut DiffuseHits,
+        rest: &mut Vec<u32>,
+    ) {
+        for (slot, (hit, &i)) in hits.iter().zip(index).enumerate() {
+            if let Some(hit) = hit {
+                let shape = self.scene.prim_shape[hit.prim as usize] as usize;
+                if let (Some((reflectance, flip)), Primitive::Triangle(tri)) = (
+                    self.flat_diffuse[shape],
+                    &self.scene.primitives[hit.prim as usize],
+                ) {
+                    let n = self.scene.face_normal(hit.prim, tri);
+                    let n = if flip { -n } else { n };
+                    let d = Vec3::new(rays.d[0][slot], rays.d[1][slot], rays.d[2][slot]);
+                    if (-d).dot(n) > 0.0 {
+                        let bary = (hit.hit.b1, hit.hit.b2);
+                        diffuse.push_triangle(i as u32, tri, bary, reflectance, n);
+                    }
+                    continue;
+                }
+            }
+            rest.push(slot as u32);
         }
-        true
     }
 
     /// Appends the children of vertex `i` of a wave ending at `wave_end` (rays after `depth`
@@ -766,6 +790,8 @@ pub struct PathTrees {
     glass: DielectricHits,
     glass_lobes: Vec<GlassLobes>,
     spheres: SphereHits,
+    /// The slots of the wave's hits (and misses) shaded one at a time.
+    rest: Vec<u32>,
 }
 
 impl PathTrees {
