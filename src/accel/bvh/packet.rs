@@ -48,14 +48,20 @@ type Mask = u32;
 /// than four octants.
 const SCATTERED_OCTANTS: u32 = 4;
 
-/// Up to `W` rays prepared for the slab and triangle tests, one per lane of `S`.
+/// Up to `W` rays prepared for the slab test, one per lane of `S`.
 struct Packet<const W: usize, S: Lanes<W>> {
     /// The lanes holding a ray.
     all: Mask,
     o: [S::F; 3],
+    d: [S::F; 3],
     inv_d: [S::F; 3],
     /// The lanes whose reciprocal direction has its sign bit set (the box's max is entered).
     neg: [S::M; 3],
+}
+
+/// The watertight triangle test's per-ray constants of a [`Packet`]'s lanes, made when the
+/// packet first reaches a leaf (most shadow packets never do).
+struct TriLanes<const W: usize, S: Lanes<W>> {
     /// For each of the watertight test's axes `kx`, `ky`, `kz`: the lanes where it is x, and
     /// those where it is y (else z).
     k_is_x: [S::M; 3],
@@ -68,6 +74,7 @@ struct Packet<const W: usize, S: Lanes<W>> {
     /// The axes `[kx, ky, kz]` if every ray's are the same (a coherent packet), with the
     /// origins in that order: then a triangle's vertices need no selection per lane.
     uniform: Option<[usize; 3]>,
+    o: [S::F; 3],
     o_k: [S::F; 3],
 }
 
@@ -136,7 +143,6 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
             (o, d)
         };
         let one = S::splat(1.0);
-        let zero = S::splat(0.0);
         // As `RayBoxes::new`: 1/d and its sign bit.
         let inv_d = [S::div(one, d[0]), S::div(one, d[1]), S::div(one, d[2])];
         let neg = [
@@ -144,84 +150,13 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
             S::mask(S::sign_bits(inv_d[1])),
             S::mask(S::sign_bits(inv_d[2])),
         ];
-        // As `TriRay::new`: kz is x if |dx| > |dy| and |dx| > |dz|, else y if |dy| > |dz|,
-        // else z; kx and ky are the next two axes, swapped if d[kz] < 0.
-        let ad = [S::abs(d[0]), S::abs(d[1]), S::abs(d[2])];
-        let x_gt_y = S::gt(ad[0], ad[1]);
-        let z_is_x = S::and(x_gt_y, S::gt(ad[0], ad[2]));
-        let z_is_y = S::and_not(S::gt(ad[1], ad[2]), x_gt_y);
-        let z_is_z = S::and_not(S::mask(u32::MAX), S::or(z_is_x, z_is_y));
-        let dz = S::select(z_is_x, d[0], S::select(z_is_y, d[1], d[2]));
-        let swap = S::lt(dz, zero);
-        // Unswapped, kz = x gives (kx, ky) = (y, z), kz = y gives (z, x), kz = z gives (x, y).
-        let x_is_x = mask_select::<W, S>(swap, z_is_y, z_is_z);
-        let x_is_y = mask_select::<W, S>(swap, z_is_z, z_is_x);
-        let y_is_x = mask_select::<W, S>(swap, z_is_z, z_is_y);
-        let y_is_y = mask_select::<W, S>(swap, z_is_x, z_is_z);
-        let dx = S::select(x_is_x, d[0], S::select(x_is_y, d[1], d[2]));
-        let dy = S::select(y_is_x, d[0], S::select(y_is_y, d[1], d[2]));
-        // 1/dz is 1/d of the lane's kz axis, already made: one division fewer.
-        let inv_dz = S::select(z_is_x, inv_d[0], S::select(z_is_y, inv_d[1], inv_d[2]));
-        let s = [S::div(dx, dz), S::div(dy, dz), inv_dz];
-        let all: Mask = (1 << rays.len()) - 1;
-        let k_bits = [
-            [S::bits(x_is_x), S::bits(y_is_x), S::bits(z_is_x)],
-            [S::bits(x_is_y), S::bits(y_is_y), S::bits(z_is_y)],
-        ];
-        // The rays' axes, if they agree (checked on the lanes holding a ray).
-        let mut uniform = Some([2; 3]);
-        for j in 0..3 {
-            let (x, y) = (k_bits[0][j] & all, k_bits[1][j] & all);
-            let axis = if x == all {
-                0
-            } else if y == all {
-                1
-            } else if x == 0 && y == 0 {
-                2
-            } else {
-                uniform = None;
-                break;
-            };
-            if let Some(k) = &mut uniform {
-                k[j] = axis;
-            }
-        }
-        let o_k = match uniform {
-            Some(k) => [o[k[0]], o[k[1]], o[k[2]]],
-            None => o,
-        };
         Self {
-            all,
+            all: (1 << rays.len()) - 1,
             o,
+            d,
             inv_d,
             neg,
-            k_is_x: [x_is_x, y_is_x, z_is_x],
-            k_is_y: [x_is_y, y_is_y, z_is_y],
-            k_bits,
-            s,
-            s_lanes: [S::store(s[0]), S::store(s[1]), S::store(s[2])],
-            uniform,
-            o_k,
         }
-    }
-
-    /// The watertight test's per-ray constants of lane `l`: [`TriRay::new`]'s, bit for bit.
-    #[inline(always)]
-    fn pre(&self, l: usize) -> TriRay {
-        let k = match self.uniform {
-            Some(k) => k,
-            None => {
-                // 0 for x, 1 for y, else 2 (a lane's axis is at most one of x and y).
-                let mut k = [2; 3];
-                for j in 0..3 {
-                    let (x, y) = ((self.k_bits[0][j] >> l) & 1, (self.k_bits[1][j] >> l) & 1);
-                    k[j] = (2 - 2 * x - y) as usize;
-                }
-                k
-            }
-        };
-        let s = [self.s_lanes[0][l], self.s_lanes[1][l], self.s_lanes[2][l]];
-        TriRay::from_parts(k, s)
     }
 
     /// The lanes of `active` whose ray enters child `c` of a node with boxes `bounds` at some
@@ -245,6 +180,89 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
         }
         let limit = S::mul(S::min_or_second(t1, t_best), S::splat(EXIT_SLACK));
         (S::bits(S::le(t0, limit)) & active, t0)
+    }
+}
+
+impl<const W: usize, S: Lanes<W>> TriLanes<W, S> {
+    #[inline(always)]
+    fn new(p: &Packet<W, S>) -> Self {
+        let (d, inv_d, all) = (p.d, p.inv_d, p.all);
+        let zero = S::splat(0.0);
+        // As `TriRay::new`: kz is x if |dx| > |dy| and |dx| > |dz|, else y if |dy| > |dz|,
+        // else z; kx and ky are the next two axes, swapped if d[kz] < 0.
+        let ad = [S::abs(d[0]), S::abs(d[1]), S::abs(d[2])];
+        let x_gt_y = S::gt(ad[0], ad[1]);
+        let z_is_x = S::and(x_gt_y, S::gt(ad[0], ad[2]));
+        let z_is_y = S::and_not(S::gt(ad[1], ad[2]), x_gt_y);
+        let z_is_z = S::and_not(S::mask(u32::MAX), S::or(z_is_x, z_is_y));
+        let dz = S::select(z_is_x, d[0], S::select(z_is_y, d[1], d[2]));
+        let swap = S::lt(dz, zero);
+        // Unswapped, kz = x gives (kx, ky) = (y, z), kz = y gives (z, x), kz = z gives (x, y).
+        let x_is_x = mask_select::<W, S>(swap, z_is_y, z_is_z);
+        let x_is_y = mask_select::<W, S>(swap, z_is_z, z_is_x);
+        let y_is_x = mask_select::<W, S>(swap, z_is_z, z_is_y);
+        let y_is_y = mask_select::<W, S>(swap, z_is_x, z_is_z);
+        let dx = S::select(x_is_x, d[0], S::select(x_is_y, d[1], d[2]));
+        let dy = S::select(y_is_x, d[0], S::select(y_is_y, d[1], d[2]));
+        // 1/dz is 1/d of the lane's kz axis, already made: one division fewer.
+        let inv_dz = S::select(z_is_x, inv_d[0], S::select(z_is_y, inv_d[1], inv_d[2]));
+        let s = [S::div(dx, dz), S::div(dy, dz), inv_dz];
+        let k_bits = [
+            [S::bits(x_is_x), S::bits(y_is_x), S::bits(z_is_x)],
+            [S::bits(x_is_y), S::bits(y_is_y), S::bits(z_is_y)],
+        ];
+        // The rays' axes, if they agree (checked on the lanes holding a ray).
+        let mut uniform = Some([2; 3]);
+        for j in 0..3 {
+            let (x, y) = (k_bits[0][j] & all, k_bits[1][j] & all);
+            let axis = if x == all {
+                0
+            } else if y == all {
+                1
+            } else if x == 0 && y == 0 {
+                2
+            } else {
+                uniform = None;
+                break;
+            };
+            if let Some(k) = &mut uniform {
+                k[j] = axis;
+            }
+        }
+        let o = p.o;
+        let o_k = match uniform {
+            Some(k) => [o[k[0]], o[k[1]], o[k[2]]],
+            None => o,
+        };
+        Self {
+            k_is_x: [x_is_x, y_is_x, z_is_x],
+            k_is_y: [x_is_y, y_is_y, z_is_y],
+            k_bits,
+            s,
+            s_lanes: [S::store(s[0]), S::store(s[1]), S::store(s[2])],
+            uniform,
+            o,
+            o_k,
+        }
+    }
+
+    /// The watertight test's per-ray constants of lane `l`: [`TriRay::new`]'s, bit for bit.
+    #[inline(always)]
+    fn pre(&self, l: usize) -> TriRay {
+        let k = match self.uniform {
+            Some(k) => k,
+            None => {
+                // 0 for x, 1 for y, else 2 (a lane's axis is at most one of x and y).
+                let mut k = [2; 3];
+                for j in 0..3 {
+                    let (x, y) = ((self.k_bits[0][j] >> l) & 1, (self.k_bits[1][j] >> l) & 1);
+                    k[j] = (2 - 2 * x - y) as usize;
+                }
+                k
+            }
+        };
+        let s = [self.s_lanes[0][l], self.s_lanes[1][l], self.s_lanes[2][l]];
+        TriRay::from_parts(k, s)
     }
 
     /// Vertex `v` of `tri` relative to each lane's origin, in the lane's axes `(kx, ky, kz)`:
@@ -689,6 +707,7 @@ impl<T: PrimitiveTests> Bvh<T> {
             return;
         }
         let p = Packet::<W, S>::new(rays);
+        let tl = TriLanes::<W, S>::new(&p);
         let mut best = Best::<W>::new(t_max);
         let (mut cur, mut cur_mask, mut sp) = (root, p.all, 0);
         loop {
@@ -742,7 +761,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                             continue;
                         }
                         let (cand, values) = if pack.is_triangle(q) {
-                            p.triangle_candidates(pack, q, S::load(&best.up), cur_mask)
+                            tl.triangle_candidates(pack, q, S::load(&best.up), cur_mask)
                         } else {
                             (cur_mask, None)
                         };
@@ -754,7 +773,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                             best.set_lanes(cand & fin.hit, id, &fin.t, &fin.b1, &fin.b2);
                             for l in lanes(cand & fin.scalar) {
                                 let tri = pack.triangle(q);
-                                if let Some(h) = tri.intersect(&rays.get(l), &p.pre(l), tm[l]) {
+                                if let Some(h) = tri.intersect(&rays.get(l), &tl.pre(l), tm[l]) {
                                     best.set(l, id, h);
                                 }
                             }
@@ -768,13 +787,13 @@ impl<T: PrimitiveTests> Bvh<T> {
                                     Finish::Hit(h) => Some(h),
                                     Finish::Miss => None,
                                     Finish::Scalar => {
-                                        pack.triangle(q).intersect(ray, &p.pre(l), tm)
+                                        pack.triangle(q).intersect(ray, &tl.pre(l), tm)
                                     }
                                 },
                                 None => self.tests.intersect(
                                     &self.prims[id as usize],
                                     ray,
-                                    &p.pre(l),
+                                    &tl.pre(l),
                                     tm,
                                 ),
                             };
@@ -826,6 +845,9 @@ impl<T: PrimitiveTests> Bvh<T> {
             return;
         }
         let p = Packet::<W, S>::new(rays);
+        // The triangle test's constants are made at the first leaf (most shadow packets reach
+        // none).
+        let mut tri_lanes: Option<TriLanes<W, S>> = None;
         let mut limit = [0.0f32; W];
         limit[..rays.len()].copy_from_slice(t_max);
         let limit_v = S::load(&limit);
@@ -858,6 +880,10 @@ impl<T: PrimitiveTests> Bvh<T> {
                 }
             } else {
                 let (first, count) = leaf_parts(cur);
+                if tri_lanes.is_none() {
+                    tri_lanes = Some(TriLanes::new(&p));
+                }
+                let tl = tri_lanes.as_ref().expect("made above");
                 for j in 0..count.div_ceil(4) {
                     let pack = &self.packs[first + j];
                     for q in lanes(pack_lanes(count, j)) {
@@ -872,7 +898,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                             continue;
                         }
                         let (cand, values) = if pack.is_triangle(q) {
-                            p.triangle_candidates(pack, q, limit_v, open)
+                            tl.triangle_candidates(pack, q, limit_v, open)
                         } else {
                             (open, None)
                         };
@@ -883,7 +909,7 @@ impl<T: PrimitiveTests> Bvh<T> {
                             blocked |= cand & fin.hit;
                             for l in lanes(cand & fin.scalar) {
                                 let tri = pack.triangle(q);
-                                if tri.intersect(&rays.get(l), &p.pre(l), t_max[l]).is_some() {
+                                if tri.intersect(&rays.get(l), &tl.pre(l), t_max[l]).is_some() {
                                     blocked |= 1 << l;
                                 }
                             }
@@ -897,12 +923,12 @@ impl<T: PrimitiveTests> Bvh<T> {
                                     Finish::Miss => false,
                                     Finish::Scalar => pack
                                         .triangle(q)
-                                        .intersect(ray, &p.pre(l), t_max[l])
+                                        .intersect(ray, &tl.pre(l), t_max[l])
                                         .is_some(),
                                 },
                                 None => self
                                     .tests
-                                    .intersect(&self.prims[id as usize], ray, &p.pre(l), t_max[l])
+                                    .intersect(&self.prims[id as usize], ray, &tl.pre(l), t_max[l])
                                     .is_some(),
                             };
                             if hit {
@@ -970,7 +996,7 @@ mod tests {
             ];
             let neg = [S::bits(p.neg[0]), S::bits(p.neg[1]), S::bits(p.neg[2])];
             for (l, ray) in chunk.iter().enumerate() {
-                let (want, got) = (TriRay::new(ray.d), p.pre(l));
+                let (want, got) = (TriRay::new(ray.d), TriLanes::new(&p).pre(l));
                 assert_eq!(want.axes(), got.axes(), "axes of {:?}", ray.d);
                 let bits = |s: [f32; 3]| s.map(f32::to_bits);
                 assert_eq!(
