@@ -27,13 +27,18 @@
 //!
 //! The binary tree is then collapsed into 4-wide nodes (as Embree's BVH4 does): starting from
 //! a binary node's two children, the interior child of largest surface area is replaced by its
-//! own two children until there are four, or only leaves are left. Each leaf becomes
+//! own two children until there are four, or only leaves are left. The top level is opened
+//! the same way up to eight children, held in two nodes side by side (`TOP_WIDTH`): in a room
+//! every ray starts inside the box of any node that holds two walls, so four children at the
+//! top put a node on every ray's path that eight leave out. Each leaf becomes
 //! `⌈count/4⌉` consecutive packs, triangles first, holding the vertices (structure of arrays)
 //! and the original ids, which is what [`Hit::prim`] reports; lanes of other primitive kinds
 //! refer to a copy of the input list.
 //!
 //! # Traversal
-//! Depth-first with an explicit stack. At each node the ray is tested against the four child
+//! Depth-first with an explicit stack, from the top level: the children of both its nodes
+//! that the ray enters are pushed (far to near for the nearest hit), and the traversal goes on
+//! from the one taken first. At each node below the ray is tested against the four child
 //! boxes at once; for the nearest hit it goes straight down into a lone child entered, else
 //! pushes the children it enters far to near by entry distance and goes down into the nearest;
 //! a pushed entry is dropped when popped if it starts beyond the nearest hit found since.
@@ -251,12 +256,30 @@ struct Node4 {
 
 const _: () = assert!(size_of::<Node4>() == 128);
 
+impl Node4 {
+    /// No children yet: every lane holds an empty box.
+    const EMPTY: Self = Self {
+        bounds: [[Vec4::INFINITY; 3], [Vec4::NEG_INFINITY; 3]],
+        child: [0; 4],
+        valid: 0,
+    };
+}
+
+/// The most children of the tree's top level (two nodes side by side). Every ray of a room
+/// starts inside the room's box, and so inside the box of any node that holds two of its walls:
+/// with four children at the top, two walls share a node, which every ray then visits. Eight
+/// hold a room's five walls and the things inside side by side.
+const TOP_WIDTH: usize = 8;
+
 /// The native BVH over a fixed list of primitives.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Bvh<T = RobustTests> {
     nodes: Vec<Node4>,
     /// The root: an interior node, or a leaf if the tree is a single leaf; `None` if empty.
     root: Option<ChildRef>,
+    /// Whether the root is a top level of up to [`TOP_WIDTH`] children: the root node and the
+    /// node after it, visited as one.
+    pair: bool,
     /// The most stack entries a traversal can need: three per level below the root.
     stack_needed: usize,
     /// Leaves of the 4-wide tree.
@@ -331,15 +354,24 @@ impl<T: PrimitiveTests> Bvh<T> {
             packs: Vec::with_capacity(prims.len() / 2),
             pack_triangles: T::PACK_TRIANGLES,
         };
-        let (root, depth) = if binary.is_empty() {
-            (None, 0)
+        let (root, pair, depth) = if binary.is_empty() {
+            (None, false, 0)
+        } else if let Some((r, d)) = wide.top(0) {
+            (Some(r), true, d)
         } else {
             let (r, d) = wide.child(0);
-            (Some(r), d)
+            (Some(r), false, d)
         };
         debug_assert!(depth <= MAX_DEPTH);
         Self {
-            stack_needed: 3 * depth.saturating_sub(1) + 1,
+            // Three entries per level below the root, one of them taken at once; seven of a
+            // top level of eight.
+            stack_needed: if pair {
+                7 + 3 * depth.saturating_sub(2) + 1
+            } else {
+                3 * depth.saturating_sub(1) + 1
+            },
+            pair,
             leaf_count: wide.leaf_count,
             nodes: wide.nodes,
             root,
@@ -401,9 +433,38 @@ impl Collapse<'_> {
         if n.count > 0 {
             return (self.leaf(n.offset as usize, usize::from(n.count)), 1);
         }
-        // Open the interior child of largest area until there are four children.
-        let mut kids = vec![i + 1, n.offset as usize];
-        while kids.len() < 4 {
+        let kids = self.open(i, 4);
+        let me = self.nodes.len();
+        self.nodes.push(Node4::EMPTY);
+        let depth = self.fill(me, &kids);
+        (me as ChildRef, depth + 1)
+    }
+
+    /// The top level over binary node `i`, if interior: up to [`TOP_WIDTH`] children in two nodes
+    /// side by side (the root and the node after it), if it has more than four; and the depth
+    /// of the tree.
+    fn top(&mut self, i: usize) -> Option<(ChildRef, usize)> {
+        if self.binary[i].count > 0 {
+            return None;
+        }
+        let kids = self.open(i, TOP_WIDTH);
+        if kids.len() <= 4 {
+            return None;
+        }
+        let me = self.nodes.len();
+        self.nodes.push(Node4::EMPTY);
+        self.nodes.push(Node4::EMPTY);
+        let (first, second) = kids.split_at(4);
+        let depth = self.fill(me, first).max(self.fill(me + 1, second));
+        Some((me as ChildRef, depth + 1))
+    }
+
+    /// The children of interior binary node `i` in a node of `width`: its two children, then
+    /// the interior child of largest area opened into its own two, until there are `width`
+    /// or only leaves are left.
+    fn open(&self, i: usize, width: usize) -> Vec<usize> {
+        let mut kids = vec![i + 1, self.binary[i].offset as usize];
+        while kids.len() < width {
             let area = |k: usize| {
                 let b = &self.binary[k];
                 Aabb {
@@ -431,12 +492,12 @@ impl Collapse<'_> {
             kids[pos] = k + 1;
             kids.insert(pos + 1, self.binary[k].offset as usize);
         }
-        let me = self.nodes.len();
-        self.nodes.push(Node4 {
-            bounds: [[Vec4::INFINITY; 3], [Vec4::NEG_INFINITY; 3]],
-            child: [0; 4],
-            valid: 0,
-        });
+        kids
+    }
+
+    /// Node `me` over the binary nodes `kids` (at most four), their subtrees collapsed below
+    /// it; the largest depth of those subtrees.
+    fn fill(&mut self, me: usize, kids: &[usize]) -> usize {
         let mut depth = 0;
         for (lane, &k) in kids.iter().enumerate() {
             let (r, d) = self.child(k);
@@ -450,7 +511,7 @@ impl Collapse<'_> {
                 }
             }
         }
-        (me as ChildRef, depth + 1)
+        depth
     }
 }
 
@@ -886,6 +947,34 @@ impl<T: PrimitiveTests> Bvh<T> {
         false
     }
 
+    /// Pushes the children of `node` in `mask`, entered at `t0`, onto `stack` above `base`
+    /// (`sp` entries so far), far to near.
+    #[inline(always)]
+    fn push_far_to_near(
+        &self,
+        node: &Node4,
+        mut mask: u32,
+        t0: Vec4,
+        stack: &mut [Entry],
+        sp: &mut usize,
+        base: usize,
+    ) {
+        let t0: [f32; 4] = t0.into();
+        while mask != 0 {
+            let lane = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            let e = (node.child[lane], t0[lane]);
+            self.prefetch_child(e.0);
+            let mut j = *sp;
+            while j > base && stack[j - 1].1 < e.1 {
+                stack[j] = stack[j - 1];
+                j -= 1;
+            }
+            stack[j] = e;
+            *sp += 1;
+        }
+    }
+
     #[inline(always)]
     fn intersect_with(
         &self,
@@ -902,6 +991,19 @@ impl<T: PrimitiveTests> Bvh<T> {
         // there is no hit, both are t_max.
         let (mut best_t, mut best_t_up) = (t_max, t_max);
         let (mut cur, mut sp) = (root, 0);
+        if self.pair {
+            // The top level: both nodes' children entered are pushed, far to near in each;
+            // then the nearest is taken.
+            for node in &self.nodes[root as usize..][..2] {
+                let (mask, t0) = rb.hits(node, best_t);
+                self.push_far_to_near(node, mask, t0, stack, &mut sp, 0);
+            }
+            if sp == 0 {
+                return None;
+            }
+            sp -= 1;
+            cur = stack[sp].0;
+        }
         loop {
             if cur & LEAF_BIT == 0 {
                 let node = &self.nodes[cur as usize];
@@ -914,22 +1016,8 @@ impl<T: PrimitiveTests> Bvh<T> {
                         continue;
                     }
                     // Push the children far to near, then go down into the nearest.
-                    let t0: [f32; 4] = t0.into();
                     let base = sp;
-                    let mut mask = mask;
-                    while mask != 0 {
-                        let lane = mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
-                        let e = (node.child[lane], t0[lane]);
-                        self.prefetch_child(e.0);
-                        let mut j = sp;
-                        while j > base && stack[j - 1].1 < e.1 {
-                            stack[j] = stack[j - 1];
-                            j -= 1;
-                        }
-                        stack[j] = e;
-                        sp += 1;
-                    }
+                    self.push_far_to_near(node, mask, t0, stack, &mut sp, base);
                     sp -= 1;
                     cur = stack[sp].0;
                     continue;
@@ -975,6 +1063,23 @@ impl<T: PrimitiveTests> Bvh<T> {
         // enter no leaf at all.
         let mut prepared: Option<(TriRay, PackRay)> = None;
         let (mut cur, mut sp) = (root, 0);
+        if self.pair {
+            // The top level: both nodes' children entered are pushed; then the last is taken.
+            for node in &self.nodes[root as usize..][..2] {
+                let (mut mask, _) = rb.hits(node, t_max);
+                while mask != 0 {
+                    stack[sp] = node.child[mask.trailing_zeros() as usize];
+                    self.prefetch_child(stack[sp]);
+                    sp += 1;
+                    mask &= mask - 1;
+                }
+            }
+            if sp == 0 {
+                return false;
+            }
+            sp -= 1;
+            cur = stack[sp];
+        }
         loop {
             if cur & LEAF_BIT == 0 {
                 let node = &self.nodes[cur as usize];
@@ -1247,6 +1352,114 @@ mod tests {
             Some(10.0)
         );
         assert!(bvh.occluded(&up, 11.0) && !bvh.occluded(&up, 9.0));
+    }
+
+    /// The seed room's shape: five walls of two triangles each around the origin, and four
+    /// spheres near the floor.
+    fn room() -> Vec<Primitive> {
+        let quad = |c: [Vec3; 4]| {
+            [[c[0], c[1], c[2]], [c[0], c[2], c[3]]].map(|p| Primitive::Triangle(Triangle { p }))
+        };
+        let v = Vec3::new;
+        let mut prims = Vec::new();
+        for x in [-15.0, 15.0] {
+            prims.extend(quad([
+                v(x, -10.0, -30.0),
+                v(x, 10.0, -30.0),
+                v(x, 10.0, 30.0),
+                v(x, -10.0, 30.0),
+            ]));
+        }
+        for y in [-10.0, 10.0] {
+            prims.extend(quad([
+                v(-15.0, y, -30.0),
+                v(15.0, y, -30.0),
+                v(15.0, y, 30.0),
+                v(-15.0, y, 30.0),
+            ]));
+        }
+        prims.extend(quad([
+            v(-15.0, -10.0, -30.0),
+            v(15.0, -10.0, -30.0),
+            v(15.0, 10.0, -30.0),
+            v(-15.0, 10.0, -30.0),
+        ]));
+        for x in [-8.0, -3.0, 3.0, 8.0] {
+            prims.push(Primitive::Sphere(Sphere {
+                center: v(x, -8.0, -20.0),
+                radius: 2.0,
+            }));
+        }
+        prims
+    }
+
+    #[test]
+    fn a_room_has_its_walls_side_by_side_in_the_top_level() {
+        let prims = room();
+        let bvh = Bvh::new(&prims);
+        assert!(bvh.pair, "a top level of two nodes");
+        let root = bvh.root.expect("not empty") as usize;
+        let top = &bvh.nodes[root..root + 2];
+        let children: u32 = top.iter().map(|n| n.valid.count_ones()).sum();
+        assert_eq!(children, 8);
+        // No box of the top level holds a point in the middle of the room: no node there
+        // holds two walls, so no node is visited by every ray from inside.
+        let inside = Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::X);
+        for node in top {
+            for c in 0..4 {
+                if node.valid & (1 << c) != 0 {
+                    let lo = Vec3::new(
+                        node.bounds[0][0][c],
+                        node.bounds[0][1][c],
+                        node.bounds[0][2][c],
+                    );
+                    let hi = Vec3::new(
+                        node.bounds[1][0][c],
+                        node.bounds[1][1][c],
+                        node.bounds[1][2][c],
+                    );
+                    let p = inside.o;
+                    assert!(
+                        !(p.cmpge(lo).all() && p.cmple(hi).all()),
+                        "box {lo} {hi} holds {p}"
+                    );
+                }
+            }
+        }
+        // Rays from inside (towards the walls, or out of the open side), one at a time and in
+        // packets, find brute force's hits.
+        let brute = crate::accel::brute::Brute::new(&prims);
+        let mut rng = crate::testing::Rng::new(5);
+        let rays: Vec<Ray> = (0..2000)
+            .map(|_| {
+                let o = Vec3::new(
+                    rng.range_f32(-14.0, 14.0),
+                    rng.range_f32(-9.0, 9.0),
+                    rng.range_f32(-29.0, 29.0),
+                );
+                let d = Vec3::new(
+                    rng.range_f32(-1.0, 1.0),
+                    rng.range_f32(-1.0, 1.0),
+                    rng.range_f32(-1.0, 1.0),
+                );
+                Ray::new(o, d)
+            })
+            .collect();
+        let lanes: crate::ray::RayLanes = rays.iter().copied().collect();
+        let t_max = vec![f32::INFINITY; rays.len()];
+        let mut hits = vec![None; rays.len()];
+        bvh.intersect_many(lanes.slice(), &t_max, &mut hits);
+        let short = vec![5.0; rays.len()];
+        let mut blocked = vec![false; rays.len()];
+        bvh.occluded_many(lanes.slice(), &short, &mut blocked);
+        for (k, ray) in rays.iter().enumerate() {
+            let want = brute.intersect(ray, f32::INFINITY);
+            assert_eq!(bvh.intersect(ray, f32::INFINITY), want);
+            assert_eq!(hits[k], want, "ray {k} in a packet");
+            let want = brute.occluded(ray, 5.0);
+            assert_eq!(bvh.occluded(ray, 5.0), want);
+            assert_eq!(blocked[k], want, "shadow ray {k} in a packet");
+        }
     }
 
     #[test]

@@ -585,6 +585,27 @@ fn sphere_lanes<const W: usize>(
 /// A pending subtree of a closest-hit traversal: the lanes that entered its box, and where.
 type Entry<const W: usize> = (ChildRef, Mask, [f32; W]);
 
+/// Pops the nearest pending subtree of a closest-hit traversal for the lanes whose nearest hit
+/// so far (`t_best`) has not culled it, dropping those culled for all their lanes; `None` once
+/// the stack is empty.
+#[inline(always)]
+fn pop_nearest<const W: usize, S: Lanes<W>>(
+    stack: &[Entry<W>],
+    sp: &mut usize,
+    t_best: &[f32; W],
+) -> Option<(ChildRef, Mask)> {
+    let limit = S::mul(S::load(t_best), S::splat(EXIT_SLACK));
+    while *sp > 0 {
+        *sp -= 1;
+        let (r, m, t_enter) = stack[*sp];
+        let keep = S::bits(S::le(S::load(&t_enter), limit));
+        if m & keep != 0 {
+            return Some((r, m & keep));
+        }
+    }
+    None
+}
+
 /// Iterates over the lanes of a mask, lowest first.
 #[inline(always)]
 fn lanes(mut m: Mask) -> impl Iterator<Item = usize> {
@@ -687,6 +708,50 @@ impl<T: PrimitiveTests> Bvh<T> {
         }
     }
 
+    /// Pushes the children of `node` that lanes of `active` enter with their nearest hit at
+    /// `t_best` onto `stack` above `base` (`sp` entries so far), far to near by the entry of
+    /// each one's first lane in; the number entered, and the last one with its lanes.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn push_entered<const W: usize, S: Lanes<W>>(
+        &self,
+        p: &Packet<W, S>,
+        node: &Node4,
+        t_best: S::F,
+        active: Mask,
+        stack: &mut [Entry<W>],
+        sp: &mut usize,
+        base: usize,
+    ) -> (u32, (ChildRef, Mask)) {
+        let mut entered = 0;
+        let mut only = (0, 0);
+        for c in 0..4 {
+            if node.valid & (1 << c) == 0 {
+                continue;
+            }
+            let (m, t0) = p.enters(node, c, t_best, active);
+            let t0 = S::store(t0);
+            if m == 0 {
+                continue;
+            }
+            entered += 1;
+            only = (node.child[c], m);
+            self.prefetch_child(node.child[c]);
+            let key = t0[m.trailing_zeros() as usize];
+            let mut j = *sp;
+            while j > base && {
+                let (_, pm, pt) = &stack[j - 1];
+                pt[pm.trailing_zeros() as usize] < key
+            } {
+                stack[j] = stack[j - 1];
+                j -= 1;
+            }
+            stack[j] = (node.child[c], m, t0);
+            *sp += 1;
+        }
+        (entered, only)
+    }
+
     /// The nearest hits of up to `W` rays, `out[l]` for `rays[l]` with `t` in
     /// `(0, t_max[l])`: the scalar [`crate::accel::Intersector::intersect`]'s answers.
     #[inline(always)]
@@ -710,38 +775,28 @@ impl<T: PrimitiveTests> Bvh<T> {
         let tl = TriLanes::<W, S>::new(&p);
         let mut best = Best::<W>::new(t_max);
         let (mut cur, mut cur_mask, mut sp) = (root, p.all, 0);
+        if self.pair {
+            // The top level: both nodes' children entered are pushed, far to near in each;
+            // then the pop below takes the nearest.
+            let best_t_v = S::load(&best.t);
+            for node in &self.nodes[root as usize..][..2] {
+                self.push_entered::<W, S>(&p, node, best_t_v, p.all, stack, &mut sp, 0);
+            }
+            match pop_nearest::<W, S>(stack, &mut sp, &best.t) {
+                Some(next) => (cur, cur_mask) = next,
+                None => {
+                    best.write(out);
+                    return;
+                }
+            }
+        }
         loop {
             if cur & LEAF_BIT == 0 {
                 let node = &self.nodes[cur as usize];
                 let best_t_v = S::load(&best.t);
                 let base = sp;
-                let mut entered = 0;
-                let mut only = (0, 0);
-                for c in 0..4 {
-                    if node.valid & (1 << c) == 0 {
-                        continue;
-                    }
-                    let (m, t0) = p.enters(node, c, best_t_v, cur_mask);
-                    let t0 = S::store(t0);
-                    if m == 0 {
-                        continue;
-                    }
-                    entered += 1;
-                    only = (node.child[c], m);
-                    self.prefetch_child(node.child[c]);
-                    // Pushed far to near by the entry of the packet's first lane in.
-                    let key = t0[m.trailing_zeros() as usize];
-                    let mut j = sp;
-                    while j > base && {
-                        let (_, pm, pt) = &stack[j - 1];
-                        pt[pm.trailing_zeros() as usize] < key
-                    } {
-                        stack[j] = stack[j - 1];
-                        j -= 1;
-                    }
-                    stack[j] = (node.child[c], m, t0);
-                    sp += 1;
-                }
+                let (entered, only) =
+                    self.push_entered::<W, S>(&p, node, best_t_v, cur_mask, stack, &mut sp, base);
                 if entered == 1 {
                     // One child entered: go straight down.
                     sp = base;
@@ -806,20 +861,11 @@ impl<T: PrimitiveTests> Bvh<T> {
             }
             // Pop the nearest pending child, for the lanes a nearer hit found since has not
             // culled it for.
-            loop {
-                if sp == 0 {
+            match pop_nearest::<W, S>(stack, &mut sp, &best.t) {
+                Some(next) => (cur, cur_mask) = next,
+                None => {
                     best.write(out);
                     return;
-                }
-                sp -= 1;
-                let (r, m, t_enter) = stack[sp];
-                let keep = S::bits(S::le(
-                    S::load(&t_enter),
-                    S::mul(S::load(&best.t), S::splat(EXIT_SLACK)),
-                ));
-                if m & keep != 0 {
-                    (cur, cur_mask) = (r, m & keep);
-                    break;
                 }
             }
         }
@@ -853,6 +899,29 @@ impl<T: PrimitiveTests> Bvh<T> {
         let limit_v = S::load(&limit);
         let mut blocked: Mask = 0;
         let (mut cur, mut cur_mask, mut sp) = (root, p.all, 0);
+        if self.pair {
+            // The top level: both nodes' children entered are pushed; then the pop below
+            // takes the last.
+            for node in &self.nodes[root as usize..][..2] {
+                for c in 0..4 {
+                    if node.valid & (1 << c) == 0 {
+                        continue;
+                    }
+                    let (m, _) = p.enters(node, c, limit_v, p.all);
+                    if m != 0 {
+                        stack[sp] = (node.child[c], m);
+                        self.prefetch_child(node.child[c]);
+                        sp += 1;
+                    }
+                }
+            }
+            if sp == 0 {
+                out.fill(false);
+                return;
+            }
+            sp -= 1;
+            (cur, cur_mask) = stack[sp];
+        }
         'traverse: loop {
             if cur & LEAF_BIT == 0 {
                 let node = &self.nodes[cur as usize];
