@@ -176,9 +176,7 @@ pub fn render_budgeted<P: Policy + Clone>(
     let tiles: Vec<(Vec<Vec3>, RayCounts)> = pool.install(|| {
         (0..tiles_x * tiles_y)
             .into_par_iter()
-            // Each worker's buffers are kept from tile to tile: made anew for every tile, they
-            // were allocated, grown and first touched again each time.
-            .map_init(RowBuffers::default, |rows, tile| {
+            .map(|tile| {
                 let x0 = window.x + (tile % tiles_x) * tile_edge;
                 let y0 = window.y + (tile / tiles_x) * tile_edge;
                 let x1 = (x0 + tile_edge).min(window.x + window.width);
@@ -187,12 +185,13 @@ pub fn render_budgeted<P: Policy + Clone>(
                 let out = match filter {
                     Filter::Box => {
                         let mut out = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+                        let mut rows = RowBuffers::default();
                         for y in y0..y1 {
                             if spent.load(Ordering::Relaxed) > max_rays {
                                 return (out, counts);
                             }
                             let before = counts.total();
-                            pixel_row(&whitted, x0..x1, y, n, &mut counts, rows, &mut out);
+                            pixel_row(&whitted, x0..x1, y, n, &mut counts, &mut rows, &mut out);
                             spent.fetch_add(counts.total() - before, Ordering::Relaxed);
                         }
                         out
