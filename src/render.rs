@@ -27,8 +27,13 @@ use crate::limits;
 use crate::ray::RayLanes;
 use crate::scene::Scene;
 
-/// Edge length of the square tiles the image is split into for parallel work.
+/// Edge length of the square tiles the image is split into for parallel work (box filter; see
+/// [`box_tile_edge`]).
 const TILE: u32 = 16;
+/// The fewest box-filtered tiles per thread an image is split into while its tiles can shrink.
+const TILES_PER_THREAD: u32 = 16;
+/// The smallest box-filtered tile edge.
+const MIN_TILE: u32 = 4;
 /// The tile edge with a filter wider than the box: each tile also traces a border of
 /// `reach` pixels' samples, which with 64-pixel tiles costs 13 % for the default gaussian
 /// (reach 2: (68/64)²) where 16-pixel tiles would cost 56 %.
@@ -150,7 +155,7 @@ pub fn render_budgeted<P: Policy + Clone>(
 
     let filter = scene.filter;
     let tile_edge = match filter {
-        Filter::Box => TILE,
+        Filter::Box => box_tile_edge(window, threads),
         Filter::Gaussian(_) | Filter::Tent(_) | Filter::Cubic(_) | Filter::Lanczos { .. } => {
             FILTERED_TILE
         }
@@ -286,6 +291,24 @@ pub fn thread_pool(threads: Option<usize>, max_depth: u32) -> anyhow::Result<ray
         .num_threads(threads.unwrap_or(0))
         .stack_size(limits::stack_bytes(max_depth))
         .build()?)
+}
+
+/// The edge of a box-filtered tile of `window` rendered by `threads` threads: [`TILE`], halved
+/// (down to [`MIN_TILE`]) while the window would have fewer than [`TILES_PER_THREAD`] tiles
+/// per thread. A small image's few tiles differ in cost (a glass object in one, the background
+/// in the next), and a thread that takes the last expensive one works on alone: 60×40 pixels
+/// in 16-pixel tiles are 12 tiles, and two threads rendered the glass torus there only 1.6×
+/// as fast as one. Which pixels a tile holds changes no pixel's value.
+fn box_tile_edge(window: Window, threads: usize) -> u32 {
+    let want = u64::from(TILES_PER_THREAD) * threads as u64;
+    let tiles = |edge: u32| {
+        u64::from(window.width.div_ceil(edge)) * u64::from(window.height.div_ceil(edge))
+    };
+    let mut edge = TILE;
+    while edge > MIN_TILE && tiles(edge) < want {
+        edge /= 2;
+    }
+    edge
 }
 
 /// The raster position of camera sample (i, j) of pixel (x, y) with N×N samples:
@@ -501,4 +524,35 @@ fn filtered_tile<P: Policy>(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn window(width: u32, height: u32) -> Window {
+        Window {
+            x: 0,
+            y: 0,
+            width,
+            height,
+        }
+    }
+
+    #[test]
+    fn small_images_are_split_into_smaller_tiles() {
+        // 960×640 and 320×213 keep 16-pixel tiles (2400 and 280 of them).
+        assert_eq!(box_tile_edge(window(960, 640), 2), 16);
+        assert_eq!(box_tile_edge(window(320, 213), 2), 16);
+        // 160×107 in 16-pixel tiles is 70 tiles: enough for 2 threads, not for 8.
+        assert_eq!(box_tile_edge(window(160, 107), 2), 16);
+        assert_eq!(box_tile_edge(window(160, 107), 8), 8);
+        // 60×40: 12 tiles of 16, 40 of 8.
+        assert_eq!(box_tile_edge(window(60, 40), 1), 8);
+        assert_eq!(box_tile_edge(window(60, 40), 2), 8);
+        assert_eq!(box_tile_edge(window(60, 40), 4), 4);
+        // Never below 4 pixels, however small the image or many the threads.
+        assert_eq!(box_tile_edge(window(1, 1), 64), MIN_TILE);
+        assert_eq!(box_tile_edge(window(5000, 3), 1000), MIN_TILE);
+    }
 }

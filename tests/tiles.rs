@@ -271,3 +271,18 @@ fn box_pixels_are_sums_of_their_samples_in_order() {
         }
     }
 }
+
+#[test]
+fn the_tile_size_follows_the_thread_count_and_the_pixels_do_not() {
+    // 64×40 pixels are split into 8-pixel tiles for 1 or 2 threads and 4-pixel tiles for 4
+    // (each thread gets at least 16 tiles while they can shrink); the image is the same.
+    let scene = test_scene(Filter::Box, 64, 40);
+    let accel = accel::build(AccelKind::Bvh, &scene.primitives).unwrap();
+    let (one, _) = render(&scene, accel.as_ref(), &settings(3, 1, None)).unwrap();
+    let (four, _) = render(&scene, accel.as_ref(), &settings(3, 4, None)).unwrap();
+    assert!(
+        one.pixels.iter().any(|p| p.x > 0.12),
+        "the lit matte sphere must show"
+    );
+    assert_eq!(bits(&one), bits(&four), "1 vs 4 threads");
+}
