@@ -1404,7 +1404,7 @@ mod tests {
         assert_eq!(children, 8);
         // No box of the top level holds a point in the middle of the room: no node there
         // holds two walls, so no node is visited by every ray from inside.
-        let inside = Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::X);
+        let p = Vec3::new(0.0, 0.0, -5.0);
         for node in top {
             for c in 0..4 {
                 if node.valid & (1 << c) != 0 {
@@ -1418,7 +1418,6 @@ mod tests {
                         node.bounds[1][1][c],
                         node.bounds[1][2][c],
                     );
-                    let p = inside.o;
                     assert!(
                         !(p.cmpge(lo).all() && p.cmple(hi).all()),
                         "box {lo} {hi} holds {p}"
