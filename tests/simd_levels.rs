@@ -148,6 +148,9 @@ const FLIPPED_XML: &str = r#"<scene version="3.0.0">
     </shape>
     <emitter type="point"><point name="position" x="0.5" y="1" z="3"/>
         <rgb name="intensity" value="10, 10, 10"/></emitter>
+    <!-- In front of the rectangle seen from behind: it must still send the camera nothing. -->
+    <emitter type="point"><point name="position" x="1.2" y="0" z="-3"/>
+        <rgb name="intensity" value="10, 10, 10"/></emitter>
 </scene>
 "#;
 

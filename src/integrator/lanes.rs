@@ -19,6 +19,7 @@
 use glam::Vec3;
 
 use super::LightTerms;
+use crate::accel::Hit;
 use crate::light::PointLight;
 use crate::ray::{Ray, RaySlice, gamma};
 use crate::scene::Interaction;
@@ -104,6 +105,38 @@ struct Block {
     /// corner `k`), and its barycentrics (b1, b2).
     corners: [[f32; LANES]; 9],
     bary: [[f32; LANES]; 2],
+}
+
+impl Block {
+    const ZERO: Self = Self {
+        vertex: [0; LANES],
+        surface: Surfaces::ZERO,
+        n: [[0.0; LANES]; 3],
+        reflectance: [[0.0; LANES]; 3],
+        pending: [false; LANES],
+        corners: [[0.0; LANES]; 9],
+        bary: [[0.0; LANES]; 2],
+    };
+}
+
+/// The fewest hits on one triangle in a row that `Whitted::flat_diffuse_hits` adds together
+/// ([`DiffuseHits::push_triangle_run`]); shorter runs are added one hit at a time.
+pub(super) const MIN_RUN: usize = 4;
+
+/// Sets lanes `first..` of `block` to a pending triangle hit on the triangle with `corners`,
+/// normal `n` and reflectance `rho` (the per-hit vertex and barycentrics are written apart).
+/// Inlined, so that `first = 0` becomes whole-array stores.
+#[inline(always)]
+fn fill_block(block: &mut Block, corners: &[f32; 9], n: &[f32; 3], rho: &[f32; 3], first: usize) {
+    for (k, &c) in corners.iter().enumerate() {
+        block.corners[k][first..].fill(c);
+    }
+    for a in 0..3 {
+        block.surface.n_geo[a][first..].fill(n[a]);
+        block.n[a][first..].fill(n[a]);
+        block.reflectance[a][first..].fill(rho[a]);
+    }
+    block.pending[first..].fill(true);
 }
 
 /// A wave's diffuse hits in blocks of [`LANES`], in the order they were pushed. The blocks are
@@ -348,6 +381,55 @@ impl DiffuseHits {
         (block.bary[0][j], block.bary[1][j]) = (b1, b2);
     }
 
+    /// [`DiffuseHits::push_triangle`] of each hit of `slots` (all on `tri`) that sees the
+    /// front of `n`, in order: hit `s` of `hits`, of vertex `index[s]`, with the direction of
+    /// ray `s` of `rays`. The triangle's values are written once for each block's lanes.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(super) fn push_triangle_run(
+        &mut self,
+        tri: &Triangle,
+        reflectance: Vec3,
+        n: Vec3,
+        rays: RaySlice<'_>,
+        index: &[usize],
+        hits: &[Option<Hit>],
+        slots: std::ops::Range<usize>,
+    ) {
+        let corners: [f32; 9] = std::array::from_fn(|i| tri.p[i / 3][i % 3]);
+        let normal = n.to_array();
+        let rho = reflectance.to_array();
+        let mut s = slots.start;
+        while s < slots.end {
+            let b = self.len / LANES;
+            if b == self.blocks.len() {
+                self.blocks.push(Block::ZERO);
+            }
+            let block = &mut self.blocks[b];
+            let (first, mut j) = (self.len % LANES, self.len % LANES);
+            while j < LANES && s < slots.end {
+                // `(-d).dot(n) > 0`, as one hit at a time: a hit seen from behind adds nothing
+                // (its lane is written and then taken by the next).
+                let d = Vec3::new(rays.d[0][s], rays.d[1][s], rays.d[2][s]);
+                let (b1, b2) = hits[s]
+                    .as_ref()
+                    .map_or((0.0, 0.0), |h| (h.hit.b1, h.hit.b2));
+                block.vertex[j] = index[s] as u32;
+                (block.bary[0][j], block.bary[1][j]) = (b1, b2);
+                j += usize::from((-d).dot(n) > 0.0);
+                s += 1;
+            }
+            // The lanes from `first` to the block's end: those past `j` are written again
+            // by whatever hit takes them next (or lie past the last hit).
+            if first == 0 {
+                fill_block(block, &corners, &normal, &rho, 0);
+            } else {
+                fill_block(block, &corners, &normal, &rho, first);
+            }
+            self.len = b * LANES + j;
+        }
+    }
+
     /// Starts the next hit (a new block if need be): its vertex, whether its point is still to
     /// be made, and its geometric normal, shading normal and reflectance; the block and lane
     /// where the rest goes.
@@ -361,15 +443,7 @@ impl DiffuseHits {
         let (b, j) = (self.len / LANES, self.len % LANES);
         self.len += 1;
         if b == self.blocks.len() {
-            self.blocks.push(Block {
-                vertex: [0; LANES],
-                surface: Surfaces::ZERO,
-                n: [[0.0; LANES]; 3],
-                reflectance: [[0.0; LANES]; 3],
-                pending: [false; LANES],
-                corners: [[0.0; LANES]; 9],
-                bary: [[0.0; LANES]; 2],
-            });
+            self.blocks.push(Block::ZERO);
         }
         let block = &mut self.blocks[b];
         block.pending[j] = pending;

@@ -36,7 +36,7 @@ use crate::ray::{Ray, RayLanes, RaySlice, offset_ray_origin};
 use crate::scene::{Interaction, Scene};
 use crate::shape::Primitive;
 use crate::texture::{TexPoint, Texture};
-use lanes::{DielectricHits, DiffuseHits, GlassLobes, SphereHits};
+use lanes::{DielectricHits, DiffuseHits, GlassLobes, MIN_RUN, SphereHits};
 
 mod lanes;
 
@@ -461,6 +461,10 @@ impl<'a, P: Policy> Whitted<'a, P> {
     /// both normals (negated for flipped normals), and the reflectance, into `diffuse`. A hit
     /// seen from behind the normal scatters nothing, as `Bsdf::scatter` says. The slots of the
     /// other hits and of the misses go into `rest`, in order.
+    ///
+    /// Neighbouring rays mostly hit the same triangle (a wall seen through a pixel): a run of
+    /// [`MIN_RUN`] hits or more on one triangle is added with its triangle's values written once
+    /// per block ([`DiffuseHits::push_triangle_run`]), the same entries as one at a time.
     #[inline(always)]
     fn flat_diffuse_hits(
         &self,
@@ -470,24 +474,45 @@ impl<'a, P: Policy> Whitted<'a, P> {
         diffuse: &mut DiffuseHits,
         rest: &mut Vec<u32>,
     ) {
-        for (slot, (hit, &i)) in hits.iter().zip(index).enumerate() {
-            if let Some(hit) = hit {
+        let mut slot = 0;
+        while slot < hits.len() {
+            let flat = hits[slot].as_ref().and_then(|hit| {
                 let shape = self.scene.prim_shape[hit.prim as usize] as usize;
-                if let (Some((reflectance, flip)), Primitive::Triangle(tri)) = (
+                match (
                     self.flat_diffuse[shape],
                     &self.scene.primitives[hit.prim as usize],
                 ) {
-                    let n = self.scene.face_normal(hit.prim, tri);
-                    let n = if flip { -n } else { n };
-                    let d = Vec3::new(rays.d[0][slot], rays.d[1][slot], rays.d[2][slot]);
-                    if (-d).dot(n) > 0.0 {
-                        let bary = (hit.hit.b1, hit.hit.b2);
-                        diffuse.push_triangle(i as u32, tri, bary, reflectance, n);
+                    (Some((reflectance, flip)), Primitive::Triangle(tri)) => {
+                        let n = self.scene.face_normal(hit.prim, tri);
+                        Some((hit.prim, tri, reflectance, if flip { -n } else { n }))
                     }
-                    continue;
+                    _ => None,
+                }
+            });
+            let Some((prim, tri, reflectance, n)) = flat else {
+                rest.push(slot as u32);
+                slot += 1;
+                continue;
+            };
+            let mut end = slot + 1;
+            while end < hits.len() && hits[end].as_ref().is_some_and(|h| h.prim == prim) {
+                end += 1;
+            }
+            let run = slot..end;
+            if run.len() >= MIN_RUN {
+                diffuse.push_triangle_run(tri, reflectance, n, rays, index, hits, run);
+            } else {
+                for slot in run {
+                    let d = Vec3::new(rays.d[0][slot], rays.d[1][slot], rays.d[2][slot]);
+                    if (-d).dot(n) > 0.0
+                        && let Some(hit) = &hits[slot]
+                    {
+                        let bary = (hit.hit.b1, hit.hit.b2);
+                        diffuse.push_triangle(index[slot] as u32, tri, bary, reflectance, n);
+                    }
                 }
             }
-            rest.push(slot as u32);
+            slot = end;
         }
     }
 
