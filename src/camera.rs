@@ -216,8 +216,13 @@ impl crate::simd::Kernel for PerspectiveRays<'_> {
             let n = px.len();
             // A short chunk repeats its last position in the unused lanes.
             let (mut xs, mut ys) = ([0.0f32; LANES], [0.0f32; LANES]);
-            for j in 0..LANES {
-                (xs[j], ys[j]) = (px[j.min(n - 1)], py[j.min(n - 1)]);
+            if n == LANES {
+                xs.copy_from_slice(px);
+                ys.copy_from_slice(py);
+            } else {
+                for j in 0..LANES {
+                    (xs[j], ys[j]) = (px[j.min(n - 1)], py[j.min(n - 1)]);
+                }
             }
             let mut ray = [[0.0f32; LANES]; 6];
             let mut t = [0.0f32; LANES];
@@ -242,11 +247,21 @@ impl crate::simd::Kernel for PerspectiveRays<'_> {
                 }
                 t[j] = far_t - near_t;
             }
-            for a in 0..3 {
-                self.rays.o[a].extend_from_slice(&ray[a][..n]);
-                self.rays.d[a].extend_from_slice(&ray[3 + a][..n]);
+            if n == LANES {
+                // Whole arrays: copies of a known size, made in registers (a slice of
+                // another length is a call to `memcpy` each).
+                for a in 0..3 {
+                    self.rays.o[a].extend_from_slice(&ray[a]);
+                    self.rays.d[a].extend_from_slice(&ray[3 + a]);
+                }
+                self.t_max.extend_from_slice(&t);
+            } else {
+                for a in 0..3 {
+                    self.rays.o[a].extend_from_slice(&ray[a][..n]);
+                    self.rays.d[a].extend_from_slice(&ray[3 + a][..n]);
+                }
+                self.t_max.extend_from_slice(&t[..n]);
             }
-            self.t_max.extend_from_slice(&t[..n]);
         }
     }
 }

@@ -333,31 +333,33 @@ impl<'a, P: Policy> Whitted<'a, P> {
             && depth < self.max_depth
             && most_children <= self.max_wave as u64
             && counts.total() + most_children < self.ray_cap;
-        // The sphere hits' surface points, made together; the loop below takes them in order.
-        tree.spheres.clear();
-        for (slot, hit) in tree.hits.iter().enumerate() {
-            if let Some(hit) = hit
-                && let Primitive::Sphere(sphere) = &self.scene.primitives[hit.prim as usize]
-            {
-                tree.spheres
-                    .push(sphere, tree.rays.slice(), slot, hit.hit.t);
-            }
-        }
-        tree.spheres.finish();
         // The hits on plain diffuse triangle meshes go into the diffuse blocks first, in a
         // loop of their own; the loop below shades the others (and the misses), in order.
+        // The sphere hits' surface points are made together before it, which takes them in
+        // order.
         tree.rest.clear();
+        tree.spheres.clear();
         if P::LANE_KERNELS {
             self.flat_diffuse_hits(
                 tree.rays.slice(),
                 &tree.index,
                 &tree.hits,
                 &mut tree.diffuse,
+                &mut tree.spheres,
                 &mut tree.rest,
             );
         } else {
+            for (slot, hit) in tree.hits.iter().enumerate() {
+                if let Some(hit) = hit
+                    && let Primitive::Sphere(sphere) = &self.scene.primitives[hit.prim as usize]
+                {
+                    tree.spheres
+                        .push(sphere, tree.rays.slice(), slot, hit.hit.t);
+                }
+            }
             tree.rest.extend(0..tree.index.len() as u32);
         }
+        tree.spheres.finish();
         let mut next_sphere = 0;
         let mut scatter = Scatter::Black;
         for &slot in &tree.rest {
@@ -460,7 +462,8 @@ impl<'a, P: Policy> Whitted<'a, P> {
     /// point and its error bound (`Triangle::point`, made in lanes later), the face normal as
     /// both normals (negated for flipped normals), and the reflectance, into `diffuse`. A hit
     /// seen from behind the normal scatters nothing, as `Bsdf::scatter` says. The slots of the
-    /// other hits and of the misses go into `rest`, in order.
+    /// other hits and of the misses go into `rest`, in order, and the sphere hits among them
+    /// into `spheres`.
     ///
     /// Neighbouring rays mostly hit the same triangle (a wall seen through a pixel): a run of
     /// [`MIN_RUN`] hits or more on one triangle is added with its triangle's values written once
@@ -472,6 +475,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
         index: &[usize],
         hits: &[Option<Hit>],
         diffuse: &mut DiffuseHits,
+        spheres: &mut SphereHits,
         rest: &mut Vec<u32>,
     ) {
         let mut slot = 0;
@@ -485,6 +489,10 @@ impl<'a, P: Policy> Whitted<'a, P> {
                     (Some((reflectance, flip)), Primitive::Triangle(tri)) => {
                         let n = self.scene.face_normal(hit.prim, tri);
                         Some((hit.prim, tri, reflectance, if flip { -n } else { n }))
+                    }
+                    (_, Primitive::Sphere(sphere)) => {
+                        spheres.push(sphere, rays, slot, hit.hit.t);
+                        None
                     }
                     _ => None,
                 }
