@@ -554,11 +554,9 @@ fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTer
     }
     if len == LANES && keep == [true; LANES] {
         // Every hit of a full block kept (the common case): appended whole.
-        out.terms.reserve(LANES);
-        for j in 0..LANES {
-            out.terms.push((block.vertex[j], get(&l, j)));
-        }
+        out.vertex.extend_from_slice(&block.vertex);
         for a in 0..3 {
+            out.l[a].extend_from_slice(&l[a]);
             out.rays.o[a].extend_from_slice(&o[a]);
             out.rays.d[a].extend_from_slice(&d[a]);
         }
@@ -567,22 +565,31 @@ fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTer
     }
     // Compacted without branches: every hit's term is written at the next free place, which
     // only a kept one takes.
-    let base = out.terms.len();
-    out.terms.resize(base + len, (0, Vec3::ZERO));
+    let base = out.vertex.len();
+    out.vertex.resize(base + len, 0);
+    for v in &mut out.l {
+        v.resize(base + len, 0.0);
+    }
     out.rays.resize(base + len);
-    let terms = &mut out.terms[base..];
+    let vertices = &mut out.vertex[base..];
+    let [lx, ly, lz] = &mut out.l;
+    let (lx, ly, lz) = (&mut lx[base..], &mut ly[base..], &mut lz[base..]);
     let [ox, oy, oz] = &mut out.rays.o;
     let [dx, dy, dz] = &mut out.rays.d;
     let (ox, oy, oz) = (&mut ox[base..], &mut oy[base..], &mut oz[base..]);
     let (dx, dy, dz) = (&mut dx[base..], &mut dy[base..], &mut dz[base..]);
     let mut k = 0;
     for (j, (&vertex, &kept)) in block.vertex[..len].iter().zip(&keep).enumerate() {
-        terms[k] = (vertex, get(&l, j));
+        vertices[k] = vertex;
+        (lx[k], ly[k], lz[k]) = (l[0][j], l[1][j], l[2][j]);
         (ox[k], oy[k], oz[k]) = (o[0][j], o[1][j], o[2][j]);
         (dx[k], dy[k], dz[k]) = (d[0][j], d[1][j], d[2][j]);
         k += usize::from(kept);
     }
-    out.terms.truncate(base + k);
+    out.vertex.truncate(base + k);
+    for v in &mut out.l {
+        v.truncate(base + k);
+    }
     out.rays.truncate(base + k);
     out.t_max.resize(base + k, 1.0);
 }

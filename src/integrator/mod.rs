@@ -449,9 +449,11 @@ impl<'a, P: Policy> Whitted<'a, P> {
             light.blocked.resize(light.rays.len(), false);
             self.accel
                 .occluded_many(light.rays.slice(), &light.t_max, &mut light.blocked);
-            for (&(i, l), &blocked) in light.terms.iter().zip(&light.blocked) {
+            let [lx, ly, lz] = &light.l;
+            let terms = light.vertex.iter().zip(lx).zip(ly).zip(lz);
+            for ((((&i, &x), &y), &z), &blocked) in terms.zip(&light.blocked) {
                 if !blocked {
-                    tree.vertices[i as usize].value += l;
+                    tree.vertices[i as usize].value += Vec3::new(x, y, z);
                 }
             }
         }
@@ -854,8 +856,9 @@ struct Batch {
 /// shadow ray.
 #[derive(Debug, Default)]
 struct LightTerms {
-    /// Each term's vertex and value.
-    terms: Vec<(u32, Vec3)>,
+    /// Each term's vertex, and its value coordinate by coordinate.
+    vertex: Vec<u32>,
+    l: [Vec<f32>; 3],
     rays: RayLanes,
     t_max: Vec<f32>,
     blocked: Vec<bool>,
@@ -865,7 +868,8 @@ impl Batch {
     fn clear(&mut self, lights: usize) {
         self.by_light.resize_with(lights, LightTerms::default);
         for v in &mut self.by_light {
-            v.terms.clear();
+            v.vertex.clear();
+            v.l.iter_mut().for_each(Vec::clear);
             v.rays.clear();
             v.t_max.clear();
         }
@@ -880,7 +884,10 @@ impl Batch {
 impl LightTerms {
     #[inline(always)]
     fn push(&mut self, vertex: usize, term: Term) {
-        self.terms.push((vertex as u32, term.l));
+        self.vertex.push(vertex as u32);
+        for a in 0..3 {
+            self.l[a].push(term.l[a]);
+        }
         self.rays.push(term.shadow);
         self.t_max.push(term.t_max);
     }
