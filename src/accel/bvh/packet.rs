@@ -98,6 +98,20 @@ fn lane_array<const W: usize>(v: &[f32]) -> &[f32; W] {
     v.try_into().expect("a full packet's W lanes")
 }
 
+/// `v` in the first lanes of `W`, zeros after: for a full packet a copy of known size, kept in
+/// registers (a copy of a slice's length is a call to `memcpy`).
+#[inline(always)]
+fn padded<const W: usize>(v: &[f32]) -> [f32; W] {
+    match <&[f32; W]>::try_from(v) {
+        Ok(full) => *full,
+        Err(_) => {
+            let mut out = [0.0; W];
+            out[..v.len()].copy_from_slice(v);
+            out
+        }
+    }
+}
+
 /// `m ? a : b` per lane, for masks.
 #[inline(always)]
 fn mask_select<const W: usize, S: Lanes<W>>(m: S::M, a: S::M, b: S::M) -> S::M {
@@ -451,8 +465,7 @@ impl<const W: usize> Best<W> {
 
     #[inline(always)]
     fn new(t_max: &[f32]) -> Self {
-        let mut t = [0.0f32; W];
-        t[..t_max.len()].copy_from_slice(t_max);
+        let t = padded::<W>(t_max);
         Self {
             prim: [Self::NONE; W],
             t,
@@ -894,8 +907,7 @@ impl<T: PrimitiveTests> Bvh<T> {
         // The triangle test's constants are made at the first leaf (most shadow packets reach
         // none).
         let mut tri_lanes: Option<TriLanes<W, S>> = None;
-        let mut limit = [0.0f32; W];
-        limit[..rays.len()].copy_from_slice(t_max);
+        let limit = padded::<W>(t_max);
         let limit_v = S::load(&limit);
         let mut blocked: Mask = 0;
         let (mut cur, mut cur_mask, mut sp) = (root, p.all, 0);
@@ -916,7 +928,10 @@ impl<T: PrimitiveTests> Bvh<T> {
                 }
             }
             if sp == 0 {
-                out.fill(false);
+                match <&mut [bool; W]>::try_from(&mut *out) {
+                    Ok(out) => *out = [false; W],
+                    Err(_) => out.fill(false),
+                }
                 return;
             }
             sp -= 1;
