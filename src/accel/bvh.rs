@@ -68,7 +68,7 @@
 //! returns the same `Hit` as [`super::brute::Brute`].
 
 use super::packed::{Finish, Lane, LaneValues, PackRay, TriPack};
-use super::{Hit, Intersector, PrimitiveTests, RobustTests};
+use super::{Hit, HitLanes, Intersector, PrimitiveTests, RobustTests};
 use crate::ray::{Ray, RaySlice, gamma, next_float_up};
 use crate::shape::{Aabb, PrimHit, Primitive, TriRay};
 use glam::{BVec4A, Vec3, Vec4};
@@ -125,6 +125,7 @@ struct Packets<'a, T> {
 
 enum PacketOut<'a> {
     Hits(&'a mut [Option<Hit>]),
+    Lanes(&'a mut HitLanes),
     Blocked(&'a mut [bool]),
 }
 
@@ -134,10 +135,16 @@ impl<T: PrimitiveTests> Bvh<T> {
     fn many(&self, rays: RaySlice<'_>, t_max: &[f32], out: PacketOut<'_>) {
         match (self.root, out) {
             (None, PacketOut::Hits(out)) => out.fill(None),
+            (None, PacketOut::Lanes(out)) => out.prim.fill(HitLanes::NONE),
             (None, PacketOut::Blocked(out)) => out.fill(false),
             (Some(_), PacketOut::Hits(out)) if !T::PACK_TRIANGLES => {
                 for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
                     *o = self.intersect(&ray, t);
+                }
+            }
+            (Some(_), PacketOut::Lanes(out)) if !T::PACK_TRIANGLES => {
+                for (i, (ray, &t)) in rays.iter().zip(t_max).enumerate() {
+                    out.set(i, self.intersect(&ray, t));
                 }
             }
             (Some(_), PacketOut::Blocked(out)) if !T::PACK_TRIANGLES => {
@@ -161,6 +168,20 @@ impl<T: PrimitiveTests> crate::simd::Kernel for Packets<'_, T> {
     fn run<const W: usize, S: crate::simd::Lanes<W>>(self) {
         match self.out {
             PacketOut::Hits(out) => {
+                self.bvh.intersect_packets::<W, S>(
+                    self.root,
+                    self.rays,
+                    self.t_max,
+                    packet::HitsOut::Options(out),
+                );
+            }
+            PacketOut::Lanes(out) => {
+                let out = packet::HitsOut::Lanes {
+                    prim: &mut out.prim,
+                    t: &mut out.t,
+                    b1: &mut out.b1,
+                    b2: &mut out.b2,
+                };
                 self.bvh
                     .intersect_packets::<W, S>(self.root, self.rays, self.t_max, out);
             }
@@ -1145,6 +1166,11 @@ impl<T: PrimitiveTests> Intersector for Bvh<T> {
 
     fn intersect_many(&self, rays: RaySlice<'_>, t_max: &[f32], out: &mut [Option<Hit>]) {
         self.many(rays, t_max, PacketOut::Hits(out));
+    }
+
+    fn intersect_lanes(&self, rays: RaySlice<'_>, t_max: &[f32], out: &mut HitLanes) {
+        out.resize(rays.len());
+        self.many(rays, t_max, PacketOut::Lanes(out));
     }
 
     fn occluded_many(&self, rays: RaySlice<'_>, t_max: &[f32], out: &mut [bool]) {

@@ -26,6 +26,69 @@ pub struct Hit {
     pub hit: PrimHit,
 }
 
+/// The nearest hits of many rays, coordinate by coordinate: ray `i` hit primitive `prim[i]`
+/// at `t[i]` with barycentrics `(b1[i], b2[i])` ([`PrimHit`]'s fields), or nothing where
+/// `prim[i]` is [`HitLanes::NONE`] (its other entries are then unspecified). A packet writes its
+/// lanes' hits here whole.
+#[derive(Clone, Debug, Default)]
+pub struct HitLanes {
+    pub prim: Vec<u32>,
+    pub t: Vec<f32>,
+    pub b1: Vec<f32>,
+    pub b2: Vec<f32>,
+}
+
+impl HitLanes {
+    /// No hit (above every primitive id).
+    pub const NONE: u32 = u32::MAX;
+
+    /// Makes room for `len` rays' hits (their values unspecified until written).
+    pub fn resize(&mut self, len: usize) {
+        self.prim.resize(len, Self::NONE);
+        for v in [&mut self.t, &mut self.b1, &mut self.b2] {
+            v.resize(len, 0.0);
+        }
+    }
+
+    #[inline]
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.prim.len()
+    }
+
+    #[inline]
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.prim.is_empty()
+    }
+
+    /// The hit of ray `i`.
+    #[inline(always)]
+    #[must_use]
+    pub fn get(&self, i: usize) -> Option<Hit> {
+        (self.prim[i] != Self::NONE).then(|| Hit {
+            prim: self.prim[i],
+            hit: PrimHit {
+                t: self.t[i],
+                b1: self.b1[i],
+                b2: self.b2[i],
+            },
+        })
+    }
+
+    /// Sets the hit of ray `i`.
+    #[inline(always)]
+    pub fn set(&mut self, i: usize, hit: Option<Hit>) {
+        match hit {
+            Some(h) => {
+                (self.prim[i], self.t[i]) = (h.prim, h.hit.t);
+                (self.b1[i], self.b2[i]) = (h.hit.b1, h.hit.b2);
+            }
+            None => self.prim[i] = Self::NONE,
+        }
+    }
+}
+
 /// A ray–scene intersector over a fixed list of primitives.
 pub trait Intersector: Send + Sync {
     /// The nearest hit with `t` in `(0, t_max)`.
@@ -42,6 +105,21 @@ pub trait Intersector: Send + Sync {
     fn intersect_many(&self, rays: RaySlice<'_>, t_max: &[f32], out: &mut [Option<Hit>]) {
         for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
             *o = self.intersect(&ray, t);
+        }
+    }
+
+    /// [`Intersector::intersect_many`]'s answers into `out`, resized to the rays' number.
+    fn intersect_lanes(&self, rays: RaySlice<'_>, t_max: &[f32], out: &mut HitLanes) {
+        const CHUNK: usize = 64;
+        out.resize(rays.len());
+        let mut hits = [None; CHUNK];
+        for start in (0..rays.len()).step_by(CHUNK) {
+            let end = (start + CHUNK).min(rays.len());
+            let hits = &mut hits[..end - start];
+            self.intersect_many(rays.range(start..end), &t_max[start..end], hits);
+            for (k, &h) in hits.iter().enumerate() {
+                out.set(start + k, h);
+            }
         }
     }
 

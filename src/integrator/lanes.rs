@@ -19,7 +19,7 @@
 use glam::Vec3;
 
 use super::LightTerms;
-use crate::accel::Hit;
+use crate::accel::HitLanes;
 use crate::light::PointLight;
 use crate::ray::{Ray, RaySlice, gamma};
 use crate::scene::Interaction;
@@ -393,7 +393,7 @@ impl DiffuseHits {
         n: Vec3,
         rays: RaySlice<'_>,
         index: &[usize],
-        hits: &[Option<Hit>],
+        hits: &HitLanes,
         slots: std::ops::Range<usize>,
     ) {
         let corners: [f32; 9] = std::array::from_fn(|i| tri.p[i / 3][i % 3]);
@@ -411,11 +411,8 @@ impl DiffuseHits {
                 // `(-d).dot(n) > 0`, as one hit at a time: a hit seen from behind adds nothing
                 // (its lane is written and then taken by the next).
                 let d = Vec3::new(rays.d[0][s], rays.d[1][s], rays.d[2][s]);
-                let (b1, b2) = hits[s]
-                    .as_ref()
-                    .map_or((0.0, 0.0), |h| (h.hit.b1, h.hit.b2));
                 block.vertex[j] = index[s] as u32;
-                (block.bary[0][j], block.bary[1][j]) = (b1, b2);
+                (block.bary[0][j], block.bary[1][j]) = (hits.b1[s], hits.b2[s]);
                 j += usize::from((-d).dot(n) > 0.0);
                 s += 1;
             }

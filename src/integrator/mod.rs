@@ -27,8 +27,7 @@
 
 use glam::Vec3;
 
-use crate::accel::Hit;
-use crate::accel::Intersector;
+use crate::accel::{Hit, HitLanes, Intersector};
 use crate::bsdf::{Bsdf, MAX_LOBES, Scatter, SpecularLobe, diffuse_eval, diffuse_parts_eval};
 use crate::fresnel::{Exact, FresnelModel};
 use crate::light::{Arriving, Light, LightModel, ShadowEnd};
@@ -317,10 +316,8 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 (dx[k], dy[k], dz[k]) = (r.d.x, r.d.y, r.d.z);
             }
         }
-        // Every entry is written by the query; only new ones need a value first.
-        tree.hits.resize(tree.rays.len(), None);
         self.accel
-            .intersect_many(tree.rays.slice(), &tree.t_max, &mut tree.hits);
+            .intersect_lanes(tree.rays.slice(), &tree.t_max, &mut tree.hits);
         tree.lights.clear(self.scene.lights.len());
         tree.diffuse.clear();
         tree.glass.clear();
@@ -349,8 +346,8 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 &mut tree.rest,
             );
         } else {
-            for (slot, hit) in tree.hits.iter().enumerate() {
-                if let Some(hit) = hit
+            for slot in 0..tree.hits.len() {
+                if let Some(hit) = tree.hits.get(slot)
                     && let Primitive::Sphere(sphere) = &self.scene.primitives[hit.prim as usize]
                 {
                     tree.spheres
@@ -369,7 +366,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
             } else {
                 tree.vertices[i].ray
             };
-            let Some(hit) = &tree.hits[slot] else {
+            let Some(hit) = &tree.hits.get(slot) else {
                 tree.vertices[i].value = self.scene.background.radiance(ray.d);
                 continue;
             };
@@ -475,14 +472,14 @@ impl<'a, P: Policy> Whitted<'a, P> {
         &self,
         rays: RaySlice<'_>,
         index: &[usize],
-        hits: &[Option<Hit>],
+        hits: &HitLanes,
         diffuse: &mut DiffuseHits,
         spheres: &mut SphereHits,
         rest: &mut Vec<u32>,
     ) {
         let mut slot = 0;
         while slot < hits.len() {
-            let flat = hits[slot].as_ref().and_then(|hit| {
+            let flat = hits.get(slot).and_then(|hit| {
                 let shape = self.scene.prim_shape[hit.prim as usize] as usize;
                 match (
                     self.flat_diffuse[shape],
@@ -505,7 +502,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 continue;
             };
             let mut end = slot + 1;
-            while end < hits.len() && hits[end].as_ref().is_some_and(|h| h.prim == prim) {
+            while end < hits.len() && hits.prim[end] == prim {
                 end += 1;
             }
             let run = slot..end;
@@ -514,10 +511,8 @@ impl<'a, P: Policy> Whitted<'a, P> {
             } else {
                 for slot in run {
                     let d = Vec3::new(rays.d[0][slot], rays.d[1][slot], rays.d[2][slot]);
-                    if (-d).dot(n) > 0.0
-                        && let Some(hit) = &hits[slot]
-                    {
-                        let bary = (hit.hit.b1, hit.hit.b2);
+                    if (-d).dot(n) > 0.0 {
+                        let bary = (hits.b1[slot], hits.b2[slot]);
                         diffuse.push_triangle(index[slot] as u32, tri, bary, reflectance, n);
                     }
                 }
@@ -819,7 +814,7 @@ pub struct PathTrees {
     t_max: Vec<f32>,
     /// The vertices of the wave being traced, in the order their rays are traced.
     index: Vec<usize>,
-    hits: Vec<Option<Hit>>,
+    hits: HitLanes,
     lights: Batch,
     diffuse: DiffuseHits,
     glass: DielectricHits,

@@ -32,7 +32,7 @@
 
 use super::{Bvh, ChildRef, EXIT_SLACK, LEAF_BIT, Node4, leaf_parts, pack_lanes};
 use crate::accel::packed::{Finish, LaneFinish, TriPack, finish, finish_lanes};
-use crate::accel::{Hit, PrimitiveTests};
+use crate::accel::{Hit, HitLanes, PrimitiveTests};
 use crate::ray::{RaySlice, next_float_up};
 use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, Primitive, Sphere, TriRay};
 use crate::simd::Lanes;
@@ -521,16 +521,82 @@ impl<const W: usize> Best<W> {
 
     /// The hits of the first `out.len()` lanes.
     #[inline(always)]
-    fn write(&self, out: &mut [Option<Hit>]) {
-        for (l, o) in out.iter_mut().enumerate() {
-            *o = (self.prim[l] != Self::NONE).then_some(Hit {
-                prim: self.prim[l],
-                hit: PrimHit {
-                    t: self.t[l],
-                    b1: self.b1[l],
-                    b2: self.b2[l],
-                },
-            });
+    fn write(&self, out: &mut HitsOut<'_>) {
+        match out {
+            HitsOut::Options(out) => {
+                for (l, o) in out.iter_mut().enumerate() {
+                    *o = (self.prim[l] != Self::NONE).then_some(Hit {
+                        prim: self.prim[l],
+                        hit: PrimHit {
+                            t: self.t[l],
+                            b1: self.b1[l],
+                            b2: self.b2[l],
+                        },
+                    });
+                }
+            }
+            // `NONE` is `HitLanes::NONE`: the arrays are the answer as they stand.
+            HitsOut::Lanes { prim, t, b1, b2 } => match (
+                <&mut [u32; W]>::try_from(&mut **prim),
+                <&mut [f32; W]>::try_from(&mut **t),
+                <&mut [f32; W]>::try_from(&mut **b1),
+                <&mut [f32; W]>::try_from(&mut **b2),
+            ) {
+                (Ok(prim), Ok(t), Ok(b1), Ok(b2)) => {
+                    (*prim, *t, *b1, *b2) = (self.prim, self.t, self.b1, self.b2);
+                }
+                _ => {
+                    let n = prim.len();
+                    prim.copy_from_slice(&self.prim[..n]);
+                    t.copy_from_slice(&self.t[..n]);
+                    b1.copy_from_slice(&self.b1[..n]);
+                    b2.copy_from_slice(&self.b2[..n]);
+                }
+            },
+        }
+    }
+}
+
+const _: () = assert!(Best::<1>::NONE == HitLanes::NONE);
+
+/// Where a closest-hit query writes its answers: one `Option<Hit>` per ray, or the
+/// coordinates of [`HitLanes`] (the packet's part of each array).
+pub(super) enum HitsOut<'a> {
+    Options(&'a mut [Option<Hit>]),
+    Lanes {
+        prim: &'a mut [u32],
+        t: &'a mut [f32],
+        b1: &'a mut [f32],
+        b2: &'a mut [f32],
+    },
+}
+
+impl HitsOut<'_> {
+    /// The answers of rays `range`.
+    #[inline(always)]
+    fn part(&mut self, range: std::ops::Range<usize>) -> HitsOut<'_> {
+        match self {
+            HitsOut::Options(out) => HitsOut::Options(&mut out[range]),
+            HitsOut::Lanes { prim, t, b1, b2 } => HitsOut::Lanes {
+                prim: &mut prim[range.clone()],
+                t: &mut t[range.clone()],
+                b1: &mut b1[range.clone()],
+                b2: &mut b2[range],
+            },
+        }
+    }
+
+    /// Sets ray `l`'s answer.
+    #[inline(always)]
+    fn set(&mut self, l: usize, hit: Option<Hit>) {
+        match self {
+            HitsOut::Options(out) => out[l] = hit,
+            HitsOut::Lanes { prim, t, b1, b2 } => match hit {
+                Some(h) => {
+                    (prim[l], t[l], b1[l], b2[l]) = (h.prim, h.hit.t, h.hit.b1, h.hit.b2);
+                }
+                None => prim[l] = HitLanes::NONE,
+            },
         }
     }
 }
@@ -668,7 +734,7 @@ impl<T: PrimitiveTests> Bvh<T> {
         root: ChildRef,
         rays: RaySlice<'_>,
         t_max: &[f32],
-        out: &mut [Option<Hit>],
+        mut out: HitsOut<'_>,
     ) {
         // One traversal stack for all the packets: on the call stack for the common depths.
         let (mut small, mut heap);
@@ -681,13 +747,11 @@ impl<T: PrimitiveTests> Bvh<T> {
         };
         let mut single = self.scattered_stack(W, (0, 0.0));
         // By index, not `RaySlice::chunks`, which measured 8 % slower on the seed room here.
-        for ((start, t_max), out) in (0..rays.len())
-            .step_by(W)
-            .zip(t_max.chunks(W))
-            .zip(out.chunks_mut(W))
-        {
-            let rays = rays.range(start..start + t_max.len());
-            self.intersect_packet::<W, S>(root, rays, t_max, out, stack, &mut single);
+        for (start, t_max) in (0..rays.len()).step_by(W).zip(t_max.chunks(W)) {
+            let range = start..start + t_max.len();
+            let mut out = out.part(range.clone());
+            let rays = rays.range(range);
+            self.intersect_packet::<W, S>(root, rays, t_max, &mut out, stack, &mut single);
         }
     }
 
@@ -773,14 +837,14 @@ impl<T: PrimitiveTests> Bvh<T> {
         root: ChildRef,
         rays: RaySlice<'_>,
         t_max: &[f32],
-        out: &mut [Option<Hit>],
+        out: &mut HitsOut<'_>,
         stack: &mut [Entry<W>],
         single: &mut [(ChildRef, f32)],
     ) {
         if !single.is_empty() && octants(rays) >= SCATTERED_OCTANTS {
             // Traced one ray at a time (see `Bvh::scattered_stack`).
-            for (l, o) in out.iter_mut().enumerate() {
-                *o = self.intersect_with(root, &rays.get(l), t_max[l], single);
+            for l in 0..rays.len() {
+                out.set(l, self.intersect_with(root, &rays.get(l), t_max[l], single));
             }
             return;
         }
