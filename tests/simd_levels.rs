@@ -6,7 +6,7 @@
 use glam::{Affine3A, Quat, Vec3};
 use refray::accel::brute::Brute;
 use refray::accel::bvh::Bvh;
-use refray::accel::{self, AccelKind, Hit, Intersector};
+use refray::accel::{self, AccelKind, Hit, HitLanes, Intersector};
 use refray::camera::{Camera, FovAxis};
 use refray::integrator::{RayCounts, Robust, Whitted};
 use refray::ray::{Ray, RayLanes};
@@ -75,6 +75,24 @@ fn packets_agree_with_brute_force_at_every_level() {
         let lanes: RayLanes = rays.iter().copied().collect();
         bvh.intersect_many(lanes.slice(), &t_max, &mut hits);
         bvh.occluded_many(lanes.slice(), &t_max, &mut blocked);
+        // The same answers coordinate by coordinate, from the BVH's packets and from the
+        // trait's default (brute force's), into buffers that held other answers.
+        // A short last packet too (37 rays).
+        for n in [rays.len(), 37] {
+            let (mut from_bvh, mut from_brute) = (HitLanes::default(), HitLanes::default());
+            for out in [&mut from_bvh, &mut from_brute] {
+                out.resize(n + 5);
+                out.prim.fill(0);
+            }
+            let some = lanes.slice().range(0..n);
+            bvh.intersect_lanes(some, &t_max[..n], &mut from_bvh);
+            brute.intersect_lanes(some, &t_max[..n], &mut from_brute);
+            assert_eq!((from_bvh.len(), from_brute.len()), (n, n));
+            for (i, e) in expected[..n].iter().enumerate() {
+                assert_eq!(bits(from_bvh.get(i)), bits(*e), "{level:?}: lanes, ray {i}");
+                assert_eq!(bits(from_brute.get(i)), bits(*e), "brute's lanes, ray {i}");
+            }
+        }
         for (i, e) in expected.iter().enumerate() {
             assert_eq!(bits(hits[i]), bits(*e), "{level:?}: ray {:?}", rays[i]);
             assert_eq!(
