@@ -332,7 +332,9 @@ const ROW_CHUNK: usize = 256;
 /// The buffers [`pixel_row`] reuses from row to row.
 #[derive(Default)]
 struct RowBuffers {
-    offsets: Vec<f32>,
+    /// Cell `c` of a pixel (row `c / N`, column `c % N`): its centre's offsets in x and in y.
+    cell_x: Vec<f32>,
+    cell_y: Vec<f32>,
     px: Vec<f32>,
     py: Vec<f32>,
     rays: RayLanes,
@@ -359,9 +361,15 @@ fn pixel_row<P: Policy>(
     let samples = xs.len() * per_pixel;
     buf.sums.clear();
     buf.sums.resize(xs.len(), glam::DVec3::ZERO);
-    // `cell_centre`'s offsets, made once: a position is then one addition.
-    buf.offsets.clear();
-    buf.offsets.extend((0..n).map(|i| cell_offset(i, n)));
+    // `cell_centre`'s offsets, made once per cell: a position is then one addition.
+    buf.cell_x.clear();
+    buf.cell_y.clear();
+    for j in 0..n {
+        for i in 0..n {
+            buf.cell_x.push(cell_offset(i, n));
+            buf.cell_y.push(cell_offset(j, n));
+        }
+    }
     let yf = y as f32;
     let mut s0 = 0;
     while s0 < samples {
@@ -370,22 +378,22 @@ fn pixel_row<P: Policy>(
         buf.t_max.clear();
         buf.px.resize(s1 - s0, 0.0);
         buf.py.resize(s1 - s0, 0.0);
-        // Sample s is cell (i, j) of pixel x; counted forward, not divided out per sample.
-        let (mut x, k) = (xs.start + (s0 / per_pixel) as u32, (s0 % per_pixel) as u32);
-        let (mut i, mut j) = (k % n, k / n);
-        let offsets = &buf.offsets[..];
-        for (px, py) in buf.px.iter_mut().zip(&mut buf.py) {
-            *px = x as f32 + offsets[i as usize];
-            *py = yf + offsets[j as usize];
-            i += 1;
-            if i == n {
-                i = 0;
-                j += 1;
-                if j == n {
-                    j = 0;
-                    x += 1;
-                }
+        // Sample s is cell s % N² of pixel s / N²: the chunk's samples pixel by pixel.
+        let (mut x, mut cell) = (xs.start + (s0 / per_pixel) as u32, s0 % per_pixel);
+        let mut k = 0;
+        while k < s1 - s0 {
+            let m = (per_pixel - cell).min(s1 - s0 - k);
+            let xf = x as f32;
+            let (px, py) = (&mut buf.px[k..k + m], &mut buf.py[k..k + m]);
+            let cells = cell..cell + m;
+            for ((px, py), (&dx, &dy)) in px
+                .iter_mut()
+                .zip(py)
+                .zip(buf.cell_x[cells.clone()].iter().zip(&buf.cell_y[cells]))
+            {
+                (*px, *py) = (xf + dx, yf + dy);
             }
+            (k, cell, x) = (k + m, 0, x + 1);
         }
         whitted
             .scene
