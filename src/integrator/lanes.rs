@@ -123,6 +123,45 @@ impl Block {
 /// ([`DiffuseHits::push_triangle_run`]); shorter runs are added one hit at a time.
 pub(super) const MIN_RUN: usize = 4;
 
+/// The vertices and barycentrics of the first [`LANES`] hits of `slots` (hit `s` of `hits`,
+/// vertex `index[s]`, ray `s` of `rays`) if there are that many and every one sees the front
+/// of `n` (`(-d).dot(n) > 0`, as one hit at a time tests it).
+#[inline(always)]
+fn whole_block(
+    rays: RaySlice<'_>,
+    index: &[usize],
+    hits: &HitLanes,
+    slots: std::ops::Range<usize>,
+    n: Vec3,
+) -> Option<WholeBlock> {
+    let end = slots.start.checked_add(LANES).filter(|&e| e <= slots.end)?;
+    let part = slots.start..end;
+    let lanes = |v: &[f32]| -> [f32; LANES] { v[part.clone()].try_into().expect("LANES") };
+    let (dx, dy, dz) = (lanes(rays.d[0]), lanes(rays.d[1]), lanes(rays.d[2]));
+    let mut front = true;
+    for l in 0..LANES {
+        front &= (-Vec3::new(dx[l], dy[l], dz[l])).dot(n) > 0.0;
+    }
+    if !front {
+        return None;
+    }
+    let index: &[usize; LANES] = index[part.clone()].try_into().expect("LANES");
+    let mut vertex = [0; LANES];
+    for l in 0..LANES {
+        vertex[l] = index[l] as u32;
+    }
+    Some(WholeBlock {
+        vertex,
+        bary: [lanes(&hits.b1), lanes(&hits.b2)],
+    })
+}
+
+/// What [`whole_block`] finds: a block's vertices and barycentrics.
+struct WholeBlock {
+    vertex: [u32; LANES],
+    bary: [[f32; LANES]; 2],
+}
+
 /// Sets lanes `first..` of `block` to a pending triangle hit on the triangle with `corners`,
 /// normal `n` and reflectance `rho` (the per-hit vertex and barycentrics are written apart).
 /// Inlined, so that `first = 0` becomes whole-array stores.
@@ -407,6 +446,17 @@ impl DiffuseHits {
             }
             let block = &mut self.blocks[b];
             let (first, mut j) = (self.len % LANES, self.len % LANES);
+            if first == 0
+                && let Some(whole) = whole_block(rays, index, hits, s..slots.end, n)
+            {
+                // A whole block of hits that all see the front: copied as arrays.
+                block.vertex = whole.vertex;
+                block.bary = whole.bary;
+                fill_block(block, &corners, &normal, &rho, 0);
+                self.len += LANES;
+                s += LANES;
+                continue;
+            }
             while j < LANES && s < slots.end {
                 // `(-d).dot(n) > 0`, as one hit at a time: a hit seen from behind adds nothing
                 // (its lane is written and then taken by the next).
