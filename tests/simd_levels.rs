@@ -327,12 +327,16 @@ fn lane_kernels_match_shading_one_hit_at_a_time() {
     ] {
         let (scene, bvh) = scene_and_bvh(name, &[]);
         let (w, h) = (scene.camera.width as f32, scene.camera.height as f32);
-        let (rays, t_max): (Vec<Ray>, Vec<f32>) = (0..256)
-            .map(|k| {
+        // The middle of the image; and a small window, in the flipped-faces scene all on one
+        // triangle of the rectangle seen from behind (whole blocks of hits on it).
+        let (rays, t_max): (Vec<Ray>, Vec<f32>) = [(0.3, 0.3, 0.4), (0.74, 0.35, 0.03)]
+            .into_iter()
+            .flat_map(|(x0, y0, span)| (0..256).map(move |k| (x0, y0, span, k)))
+            .map(|(x0, y0, span, k)| {
                 let (x, y) = ((k % 16) as f32 + 0.5, (k / 16) as f32 + 0.5);
                 scene
                     .camera
-                    .generate_ray(w * (0.3 + x / 40.0), h * (0.3 + y / 40.0))
+                    .generate_ray(w * (x0 + span * x / 16.0), h * (y0 + span * y / 16.0))
             })
             .unzip();
         let rays: RayLanes = rays.into_iter().collect();
