@@ -168,6 +168,18 @@ pub struct Whitted<'a, P: Policy = Robust> {
     /// normals): the reflectance and whether its normals are flipped. A wave shades these
     /// hits without building their whole interaction ([`Whitted::flat_diffuse`]).
     flat_diffuse: Vec<Option<(Vec3, bool)>>,
+    /// Per primitive, whether it is a triangle of such a mesh or a sphere (the two kinds of
+    /// hit [`Whitted::flat_diffuse_hits`] takes), or neither.
+    prim_kind: Vec<PrimKind>,
+}
+
+/// What [`Whitted::flat_diffuse_hits`] does with a hit on a primitive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum PrimKind {
+    /// A triangle of a plain diffuse mesh.
+    Flat,
+    Sphere,
+    Other,
 }
 
 impl<P: Policy> std::fmt::Debug for Whitted<'_, P> {
@@ -181,6 +193,26 @@ impl<P: Policy> std::fmt::Debug for Whitted<'_, P> {
 impl<'a, P: Policy> Whitted<'a, P> {
     #[must_use]
     pub fn new(scene: &'a Scene, accel: &'a dyn Intersector, policy: P) -> Self {
+        let flat_diffuse: Vec<Option<(Vec3, bool)>> = scene
+            .shapes
+            .iter()
+            .map(|shape| match &scene.bsdfs[shape.bsdf as usize] {
+                Bsdf::Diffuse {
+                    reflectance: Texture::Constant(rho),
+                } if shape.vertex_normals.is_none() => Some((*rho, shape.flip_normals)),
+                _ => None,
+            })
+            .collect();
+        let prim_kind = scene
+            .primitives
+            .iter()
+            .zip(&scene.prim_shape)
+            .map(|(prim, &shape)| match prim {
+                Primitive::Triangle(_) if flat_diffuse[shape as usize].is_some() => PrimKind::Flat,
+                Primitive::Sphere(_) => PrimKind::Sphere,
+                _ => PrimKind::Other,
+            })
+            .collect();
         Self {
             scene,
             accel,
@@ -188,16 +220,8 @@ impl<'a, P: Policy> Whitted<'a, P> {
             ray_cap: u64::MAX,
             max_depth: scene.max_depth,
             max_wave: MAX_WAVE,
-            flat_diffuse: scene
-                .shapes
-                .iter()
-                .map(|shape| match &scene.bsdfs[shape.bsdf as usize] {
-                    Bsdf::Diffuse {
-                        reflectance: Texture::Constant(rho),
-                    } if shape.vertex_normals.is_none() => Some((*rho, shape.flip_normals)),
-                    _ => None,
-                })
-                .collect(),
+            flat_diffuse,
+            prim_kind,
         }
     }
 
@@ -479,6 +503,16 @@ impl<'a, P: Policy> Whitted<'a, P> {
     ) {
         let mut slot = 0;
         while slot < hits.len() {
+            // Most hits of a glass or textured mesh are none of these: one small table says so.
+            let kind = match hits.prim[slot] {
+                HitLanes::NONE => PrimKind::Other,
+                prim => self.prim_kind[prim as usize],
+            };
+            if kind == PrimKind::Other {
+                rest.push(slot as u32);
+                slot += 1;
+                continue;
+            }
             let flat = hits.get(slot).and_then(|hit| {
                 let shape = self.scene.prim_shape[hit.prim as usize] as usize;
                 match (
