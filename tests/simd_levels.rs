@@ -164,6 +164,12 @@ const FLIPPED_XML: &str = r#"<scene version="3.0.0">
         <point name="center" x="0" y="0.6" z="0"/><float name="radius" value="0.4"/>
         <bsdf type="conductor"/>
     </shape>
+    <!-- Glass whose normals point inwards: it is entered where a plain sphere is left. -->
+    <shape type="sphere">
+        <point name="center" x="-0.5" y="-0.5" z="0.5"/><float name="radius" value="0.35"/>
+        <boolean name="flip_normals" value="true"/>
+        <bsdf type="dielectric"/>
+    </shape>
     <emitter type="point"><point name="position" x="0.5" y="1" z="3"/>
         <rgb name="intensity" value="10, 10, 10"/></emitter>
     <!-- In front of the rectangle seen from behind: it must still send the camera nothing. -->

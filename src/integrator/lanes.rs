@@ -62,13 +62,6 @@ impl Surfaces {
         n_geo: [[0.0; LANES]; 3],
     };
 
-    #[inline(always)]
-    fn set(&mut self, j: usize, it: &Interaction) {
-        set(&mut self.p, j, it.p);
-        set(&mut self.p_error, j, it.p_error);
-        set(&mut self.n_geo, j, it.n_geo);
-    }
-
     /// `offset_ray_origin(p, p_error, n_geo, w)` in lane `j`, its per-axis step to the next
     /// float made branch-free ([`step_away`]).
     #[inline(always)]
@@ -690,6 +683,32 @@ impl DielectricHits {
         reflectance: Vec3,
         transmittance: Vec3,
     ) {
+        let surface = [it.p, it.p_error, it.n_geo];
+        self.push_parts(
+            vertex,
+            surface,
+            it.n_shading,
+            wo,
+            eta,
+            reflectance,
+            transmittance,
+        );
+    }
+
+    /// [`DielectricHits::push`] from the interaction's point, error bound and geometric normal,
+    /// and its shading normal `n`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(super) fn push_parts(
+        &mut self,
+        vertex: u32,
+        [p, p_error, n_geo]: [Vec3; 3],
+        n: Vec3,
+        wo: Vec3,
+        eta: f32,
+        reflectance: Vec3,
+        transmittance: Vec3,
+    ) {
         let (b, j) = (self.len / LANES, self.len % LANES);
         if b == self.blocks.len() {
             let zero = [[0.0; LANES]; 3];
@@ -706,8 +725,10 @@ impl DielectricHits {
         let block = &mut self.blocks[b];
         block.vertex[j] = vertex;
         block.eta[j] = eta;
-        block.surface.set(j, it);
-        set(&mut block.n, j, it.n_shading);
+        set(&mut block.surface.p, j, p);
+        set(&mut block.surface.p_error, j, p_error);
+        set(&mut block.surface.n_geo, j, n_geo);
+        set(&mut block.n, j, n);
         set(&mut block.wo, j, wo);
         set(&mut block.reflectance, j, reflectance);
         set(&mut block.transmittance, j, transmittance);

@@ -168,6 +168,10 @@ pub struct Whitted<'a, P: Policy = Robust> {
     /// normals): the reflectance and whether its normals are flipped. A wave shades these
     /// hits without building their whole interaction ([`Whitted::flat_diffuse`]).
     flat_diffuse: Vec<Option<(Vec3, bool)>>,
+    /// Per shape, for a plain dielectric (constant reflectance and transmittance, no vertex
+    /// normals): `eta`, the reflectance and transmittance, and whether its normals are flipped.
+    /// A wave defers its sphere hits on these without building their interaction.
+    plain_glass: Vec<Option<(f32, Vec3, Vec3, bool)>>,
     /// Per primitive, whether it is a triangle of such a mesh or a sphere (the two kinds of
     /// hit [`Whitted::flat_diffuse_hits`] takes), or neither.
     prim_kind: Vec<PrimKind>,
@@ -203,6 +207,18 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 _ => None,
             })
             .collect();
+        let plain_glass = scene
+            .shapes
+            .iter()
+            .map(|shape| match &scene.bsdfs[shape.bsdf as usize] {
+                Bsdf::Dielectric {
+                    eta,
+                    specular_reflectance: Texture::Constant(r),
+                    specular_transmittance: Texture::Constant(t),
+                } if shape.vertex_normals.is_none() => Some((*eta, *r, *t, shape.flip_normals)),
+                _ => None,
+            })
+            .collect();
         let prim_kind = scene
             .primitives
             .iter()
@@ -221,6 +237,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
             max_depth: scene.max_depth,
             max_wave: MAX_WAVE,
             flat_diffuse,
+            plain_glass,
             prim_kind,
         }
     }
@@ -397,8 +414,17 @@ impl<'a, P: Policy> Whitted<'a, P> {
             // `shade`, with a dielectric hit's scattering left for later when it can be.
             let it = if let Primitive::Sphere(_) = &self.scene.primitives[hit.prim as usize] {
                 next_sphere += 1;
-                self.scene
-                    .interaction_at(hit, tree.spheres.point(next_sphere - 1))
+                let sp = tree.spheres.point(next_sphere - 1);
+                let shape = self.scene.prim_shape[hit.prim as usize] as usize;
+                if defer_glass && let Some((eta, r, t, flip)) = self.plain_glass[shape] {
+                    // What the interaction and the BSDF would give, without them: the
+                    // sphere's point, its normal as both normals, constant textures.
+                    let n = if flip { -sp.n } else { sp.n };
+                    tree.glass
+                        .push_parts(i as u32, [sp.p, sp.p_error, n], n, -ray.d, eta, r, t);
+                    continue;
+                }
+                self.scene.interaction_at(hit, sp)
             } else {
                 self.scene.interaction(&ray, hit)
             };
