@@ -32,8 +32,8 @@ use crate::bsdf::{Bsdf, MAX_LOBES, Scatter, SpecularLobe, diffuse_eval, diffuse_
 use crate::fresnel::{Exact, FresnelModel};
 use crate::light::{Arriving, Light, LightModel, ShadowEnd};
 use crate::ray::{Ray, RayLanes, RaySlice, offset_ray_origin};
-use crate::scene::{Interaction, Scene};
-use crate::shape::Primitive;
+use crate::scene::{Interaction, Scene, surface_normals};
+use crate::shape::{Primitive, SurfacePoint};
 use crate::texture::{TexPoint, Texture};
 use lanes::{DielectricHits, DiffuseHits, GlassLobes, MIN_RUN, SphereHits};
 
@@ -168,10 +168,10 @@ pub struct Whitted<'a, P: Policy = Robust> {
     /// normals): the reflectance and whether its normals are flipped. A wave shades these
     /// hits without building their whole interaction ([`Whitted::flat_diffuse`]).
     flat_diffuse: Vec<Option<(Vec3, bool)>>,
-    /// Per shape, for a plain dielectric (constant reflectance and transmittance, no vertex
-    /// normals): `eta`, the reflectance and transmittance, and whether its normals are flipped.
-    /// A wave defers its sphere hits on these without building their interaction.
-    plain_glass: Vec<Option<(f32, Vec3, Vec3, bool)>>,
+    /// Per shape, for a plain dielectric (constant reflectance and transmittance): `eta`, the
+    /// reflectance and the transmittance. A wave defers its sphere and triangle hits on these
+    /// without building their interaction.
+    plain_glass: Vec<Option<(f32, Vec3, Vec3)>>,
     /// Per primitive, whether it is a triangle of such a mesh or a sphere (the two kinds of
     /// hit [`Whitted::flat_diffuse_hits`] takes), or neither.
     prim_kind: Vec<PrimKind>,
@@ -215,7 +215,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
                     eta,
                     specular_reflectance: Texture::Constant(r),
                     specular_transmittance: Texture::Constant(t),
-                } if shape.vertex_normals.is_none() => Some((*eta, *r, *t, shape.flip_normals)),
+                } => Some((*eta, *r, *t)),
                 _ => None,
             })
             .collect();
@@ -412,21 +412,38 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 continue;
             };
             // `shade`, with a dielectric hit's scattering left for later when it can be.
-            let it = if let Primitive::Sphere(_) = &self.scene.primitives[hit.prim as usize] {
+            let prim = &self.scene.primitives[hit.prim as usize];
+            let sphere_point = if let Primitive::Sphere(_) = prim {
                 next_sphere += 1;
-                let sp = tree.spheres.point(next_sphere - 1);
-                let shape = self.scene.prim_shape[hit.prim as usize] as usize;
-                if defer_glass && let Some((eta, r, t, flip)) = self.plain_glass[shape] {
-                    // What the interaction and the BSDF would give, without them: the
-                    // sphere's point, its normal as both normals, constant textures.
-                    let n = if flip { -sp.n } else { sp.n };
+                Some(tree.spheres.point(next_sphere - 1))
+            } else {
+                None
+            };
+            let shape_id = self.scene.prim_shape[hit.prim as usize] as usize;
+            if defer_glass && let Some((eta, r, t)) = self.plain_glass[shape_id] {
+                // What the interaction and the BSDF would give, without them: the surface
+                // point, the interaction's normals, the constant textures.
+                let sp = match (sphere_point, prim) {
+                    (Some(sp), _) => Some(sp),
+                    (None, Primitive::Triangle(tri)) => {
+                        let (p, p_error) = tri.point(hit.hit.b1, hit.hit.b2);
+                        let n = self.scene.face_normal(hit.prim, tri);
+                        Some(SurfacePoint { p, p_error, n })
+                    }
+                    _ => None,
+                };
+                if let Some(sp) = sp {
+                    let shape = &self.scene.shapes[shape_id];
+                    let (n_geo, n) = surface_normals(shape, hit, sp.n);
+                    let surface = [sp.p, sp.p_error, n_geo];
                     tree.glass
-                        .push_parts(i as u32, [sp.p, sp.p_error, n], n, -ray.d, eta, r, t);
+                        .push_parts(i as u32, surface, n, -ray.d, eta, r, t);
                     continue;
                 }
-                self.scene.interaction_at(hit, sp)
-            } else {
-                self.scene.interaction(&ray, hit)
+            }
+            let it = match sphere_point {
+                Some(sp) => self.scene.interaction_at(hit, sp),
+                None => self.scene.interaction(&ray, hit),
             };
             let (bsdf, at) = self.scene.bsdf_at(&it);
             if defer_glass

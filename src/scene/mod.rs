@@ -258,19 +258,7 @@ impl Scene {
         let local = hit.prim - shape.first_prim;
         let prim = &self.primitives[hit.prim as usize];
         let (b1, b2) = (hit.hit.b1, hit.hit.b2);
-        let mut n_shading = match &shape.vertex_normals {
-            Some(normals) => {
-                let [n0, n1, n2] = normals[local as usize];
-                let n = (1.0 - b1 - b2) * n0 + b1 * n1 + b2 * n2;
-                n.try_normalize().unwrap_or(sp.n)
-            }
-            None => sp.n,
-        };
-        let mut n_geo = sp.n;
-        if shape.flip_normals {
-            n_geo = -n_geo;
-            n_shading = -n_shading;
-        }
+        let (n_geo, n_shading) = surface_normals(shape, hit, sp.n);
         // Chosen as one 64-bit value: as two floats, the choice is stored in two halves that a
         // later 8-byte read of the uv cannot take from the store buffer (a stall every hit).
         let uv_bits = if self.bsdfs[shape.bsdf as usize].uses_uv() {
@@ -332,6 +320,29 @@ impl Scene {
     pub fn bsdf(&self, shape: u32) -> &Bsdf {
         &self.bsdfs[self.shapes[shape as usize].bsdf as usize]
     }
+}
+
+/// The geometric and shading normals of `hit` on `shape` whose surface point has the normal
+/// `n`, as [`Scene::interaction`] makes them: the shading normal interpolated from the vertex
+/// normals (`n` where they are absent or sum to zero), both negated under `flip_normals`.
+#[inline(always)]
+#[must_use]
+pub fn surface_normals(shape: &Shape, hit: &Hit, n: Vec3) -> (Vec3, Vec3) {
+    let (b1, b2) = (hit.hit.b1, hit.hit.b2);
+    let mut n_shading = match &shape.vertex_normals {
+        Some(normals) => {
+            let [n0, n1, n2] = normals[(hit.prim - shape.first_prim) as usize];
+            let interpolated = (1.0 - b1 - b2) * n0 + b1 * n1 + b2 * n2;
+            interpolated.try_normalize().unwrap_or(n)
+        }
+        None => n,
+    };
+    let mut n_geo = n;
+    if shape.flip_normals {
+        n_geo = -n_geo;
+        n_shading = -n_shading;
+    }
+    (n_geo, n_shading)
 }
 
 /// The uv of a hit at `p` on `prim`, the `local`-th primitive of `shape` (barycentrics `b1`,
