@@ -204,48 +204,89 @@ pub const fn gamma(n: u32) -> f32 {
     ne / (1.0 - ne)
 }
 
-/// The next representable f32 above `v` (towards +∞); `v` itself for +∞ and NaN.
-#[inline]
+/// The sign bit of an f32.
+const SIGN: u32 = 0x8000_0000;
+
+/// The next representable f32 above `v` (towards +∞); `v` itself for +∞ and NaN (its own
+/// bits), the least positive float for ±0.
+///
+/// Written with selects, not branches, so that the lane kernels (`integrator`'s, the BVH
+/// packets') call this very function inside their loops and LLVM still vectorises them.
+#[inline(always)]
 #[must_use]
 pub fn next_float_up(v: f32) -> f32 {
-    if v.is_infinite() && v > 0.0 || v.is_nan() {
-        return v;
-    }
-    let v = if v == -0.0 { 0.0 } else { v };
-    let bits = v.to_bits();
-    let bits = if v >= 0.0 { bits + 1 } else { bits - 1 };
-    f32::from_bits(bits)
+    let b = v.to_bits();
+    let abs = b & !SIGN;
+    let stays = abs > 0x7f80_0000 || b == 0x7f80_0000;
+    let up = if abs == 0 {
+        1
+    } else if b & SIGN == 0 {
+        b.wrapping_add(1)
+    } else {
+        b.wrapping_sub(1)
+    };
+    f32::from_bits(if stays { b } else { up })
 }
 
 /// The next representable f32 below `v` (towards −∞); `v` itself for −∞ and NaN.
-#[inline]
+#[inline(always)]
 #[must_use]
 pub fn next_float_down(v: f32) -> f32 {
     -next_float_up(-v)
+}
+
+/// `v` moved one float away from where it was before `offset` was added: [`next_float_up`]
+/// where `offset > 0`, [`next_float_down`] where `offset < 0`, else `v` (a zero or NaN
+/// offset). Branch-free, as [`next_float_up`].
+#[inline(always)]
+#[must_use]
+pub fn step_away(v: f32, offset: f32) -> f32 {
+    let down = offset < 0.0;
+    // next_float_down(v) = −next_float_up(−v): flip the sign, step up, flip it back.
+    let flip = if down { SIGN } else { 0 };
+    let stepped = next_float_up(f32::from_bits(v.to_bits() ^ flip)).to_bits() ^ flip;
+    if down || offset > 0.0 {
+        f32::from_bits(stepped)
+    } else {
+        v
+    }
 }
 
 /// Moves `p` (with per-axis error bound `p_error`) off its surface along the geometric normal `n`,
 /// to the side `w` points into, so that a ray from the result cannot re-hit the surface at `p`.
 ///
 /// The offset is the projection of the error box onto `n`, and each coordinate is then rounded one
-/// ulp further away from `p`, since the addition itself rounds.
-#[inline]
+/// ulp further away from `p`, since the addition itself rounds. This is [`spawn_point`] on the
+/// vectors' coordinates.
+#[inline(always)]
 #[must_use]
 pub fn offset_ray_origin(p: Vec3, p_error: Vec3, n: Vec3, w: Vec3) -> Vec3 {
-    let dist = n.abs().dot(p_error);
-    let mut offset = dist * n;
-    if w.dot(n) < 0.0 {
-        offset = -offset;
+    Vec3::from(spawn_point(
+        p.to_array(),
+        p_error.to_array(),
+        n.to_array(),
+        w.to_array(),
+    ))
+}
+
+/// [`offset_ray_origin`] on coordinates: the one spawn-origin formula, for one ray at a time
+/// and for the lane kernels, which call it lane by lane. No branch (the side is a select, the
+/// step [`step_away`]), and the dot products are summed as glam's `Vec3::dot` sums them,
+/// `(x + y) + z`.
+#[inline(always)]
+#[must_use]
+pub fn spawn_point(p: [f32; 3], p_error: [f32; 3], n: [f32; 3], w: [f32; 3]) -> [f32; 3] {
+    let dist = (n[0].abs() * p_error[0] + n[1].abs() * p_error[1]) + n[2].abs() * p_error[2];
+    let back = (w[0] * n[0] + w[1] * n[1]) + w[2] * n[2] < 0.0;
+    // Index loops, not `map`: a closure left out of line is compiled without the lane
+    // kernels' target features.
+    let mut out = [0.0; 3];
+    for a in 0..3 {
+        let off = dist * n[a];
+        let off = if back { -off } else { off };
+        out[a] = step_away(p[a] + off, off);
     }
-    let mut po = p + offset;
-    for i in 0..3 {
-        if offset[i] > 0.0 {
-            po[i] = next_float_up(po[i]);
-        } else if offset[i] < 0.0 {
-            po[i] = next_float_down(po[i]);
-        }
-    }
-    po
+    out
 }
 
 #[cfg(test)]
@@ -300,6 +341,47 @@ mod tests {
         assert_eq!(next_float_up(-0.0), f32::from_bits(1));
         assert_eq!(next_float_down(0.0), -f32::from_bits(1));
         assert_eq!(next_float_up(f32::INFINITY), f32::INFINITY);
+    }
+
+    /// The obvious branchy definitions, written out, against the branch-free ones on special
+    /// and random bit patterns, bit for bit (NaN payloads and signs included).
+    #[test]
+    fn branch_free_steps_are_the_branchy_definitions() {
+        fn up(v: f32) -> f32 {
+            if v.is_nan() || v == f32::INFINITY {
+                return v;
+            }
+            let v = if v == 0.0 { 0.0 } else { v };
+            let b = v.to_bits();
+            f32::from_bits(if v >= 0.0 { b + 1 } else { b - 1 })
+        }
+        fn away(v: f32, offset: f32) -> f32 {
+            if offset > 0.0 {
+                up(v)
+            } else if offset < 0.0 {
+                -up(-v)
+            } else {
+                v
+            }
+        }
+        let mut bits = 0x1234_5678u32;
+        let random = (0..50_000).map(|_| {
+            bits = bits.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            f32::from_bits(bits)
+        });
+        let offsets = [1.0, -1.0, 0.0, -0.0, f32::NAN, f32::INFINITY, -f32::INFINITY];
+        for v in crate::testing::SPECIAL_F32.into_iter().chain(random) {
+            assert_eq!(next_float_up(v).to_bits(), up(v).to_bits(), "up {v:e}");
+            assert_eq!(next_float_down(v).to_bits(), (-up(-v)).to_bits(), "down {v:e}");
+            for off in offsets {
+                assert_eq!(
+                    step_away(v, off).to_bits(),
+                    away(v, off).to_bits(),
+                    "v = {v:e} ({:#x}), offset = {off}",
+                    v.to_bits()
+                );
+            }
+        }
     }
 
     #[test]

@@ -4,8 +4,7 @@
 //! [`point_terms`] computes for one point light, at every diffuse hit of a wave, what
 //! `Whitted::light_terms` computes at one hit under the [`super::Robust`] policy: the direction
 //! and squared distance to the light, the Lambertian value times the cosine, the spawned origin
-//! ([`crate::ray::offset_ray_origin`], its per-axis step to the next float made branch-free
-//! with integer selects) and the shadow ray to the light, and the term `f · I / d²`. It is
+//! ([`crate::ray::spawn_point`], the one spawn-origin formula, branch-free) and the shadow ray to the light, and the term `f · I / d²`. It is
 //! written as loops over arrays of [`LANES`] hits with no branch inside, and is compiled inside
 //! the SIMD dispatch ([`crate::simd::run`]), so LLVM turns the loops into vector code at every
 //! level. [`dielectric_lobes`] likewise computes, at every dielectric hit of a wave, what
@@ -21,7 +20,7 @@ use glam::Vec3;
 use super::LightTerms;
 use crate::accel::HitLanes;
 use crate::light::PointLight;
-use crate::ray::{Ray, RaySlice, gamma};
+use crate::ray::{Ray, RaySlice, gamma, spawn_point};
 use crate::scene::Interaction;
 use crate::shape::{Sphere, SurfacePoint, Triangle};
 use crate::simd::{Kernel, Lanes};
@@ -62,23 +61,11 @@ impl Surfaces {
         n_geo: [[0.0; LANES]; 3],
     };
 
-    /// `offset_ray_origin(p, p_error, n_geo, w)` in lane `j`, its per-axis step to the next
-    /// float made branch-free ([`step_away`]).
+    /// [`spawn_point`] (the one spawn-origin formula) in lane `j`.
     #[inline(always)]
     fn spawn(&self, j: usize, w: [f32; 3]) -> [f32; 3] {
-        let (p, err) = (&self.p, &self.p_error);
-        let g = [self.n_geo[0][j], self.n_geo[1][j], self.n_geo[2][j]];
-        let dist = (g[0].abs() * err[0][j] + g[1].abs() * err[1][j]) + g[2].abs() * err[2][j];
-        let back = (w[0] * g[0] + w[1] * g[1]) + w[2] * g[2] < 0.0;
-        // Index loops, not `map`: a closure left out of line is compiled without the
-        // kernel's target features.
-        let mut out = [0.0; 3];
-        for a in 0..3 {
-            let off = dist * g[a];
-            let off = if back { -off } else { off };
-            out[a] = step_away(p[a][j] + off, off);
-        }
-        out
+        let lane = |v: &V3| [v[0][j], v[1][j], v[2][j]];
+        spawn_point(lane(&self.p), lane(&self.p_error), lane(&self.n_geo), w)
     }
 }
 
@@ -843,48 +830,10 @@ fn glass_block(block: &GlassBlock, len: usize, out: &mut Vec<GlassLobes>) {
     }
 }
 
-/// The sign bit of an f32.
-const SIGN: u32 = 0x8000_0000;
-
-/// `v` moved as [`crate::ray::offset_ray_origin`] moves a coordinate of the offset point:
-/// [`crate::ray::next_float_up`] where `offset > 0`, [`crate::ray::next_float_down`] where
-/// `offset < 0`, else unchanged; the same bits for every input, with selects for branches.
-#[inline(always)]
-pub(super) fn step_away(v: f32, offset: f32) -> f32 {
-    let down = offset < 0.0;
-    let moved = down || offset > 0.0;
-    // next_float_down(v) = −next_float_up(−v): flip the sign, step up, flip it back.
-    let flip = if down { SIGN } else { 0 };
-    let b = v.to_bits() ^ flip;
-    let abs = b & !SIGN;
-    // next_float_up leaves NaN and +∞ as they are, takes ±0 to the least positive float, and
-    // otherwise steps the bits away from zero if positive, towards it if negative.
-    let stays = abs > 0x7f80_0000 || b == 0x7f80_0000;
-    let up = if abs == 0 {
-        1
-    } else if b & SIGN == 0 {
-        b.wrapping_add(1)
-    } else {
-        b.wrapping_sub(1)
-    };
-    let r = if stays { b } else { up } ^ flip;
-    if moved { f32::from_bits(r) } else { v }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ray::{RayLanes, next_float_down, next_float_up};
-
-    fn branchy(v: f32, offset: f32) -> f32 {
-        if offset > 0.0 {
-            next_float_up(v)
-        } else if offset < 0.0 {
-            next_float_down(v)
-        } else {
-            v
-        }
-    }
+    use crate::ray::RayLanes;
 
     /// `finish_points` gives each hit added by `push_triangle` `Triangle::point`'s point and
     /// error bound, bit for bit, and leaves those added by `push` as they were: near and far
@@ -1080,35 +1029,6 @@ mod tests {
                         assert_eq!(bits(got.weights[l]), bits(lobe.weight), "hit {k}, lobe {l}");
                     }
                 }
-            }
-        }
-    }
-
-    #[test]
-    fn step_away_is_next_float_bit_for_bit() {
-        let special = crate::testing::SPECIAL_F32;
-        let offsets = [
-            1.0,
-            -1.0,
-            0.0,
-            -0.0,
-            f32::NAN,
-            f32::INFINITY,
-            -f32::INFINITY,
-        ];
-        let mut bits = 0x1234_5678u32;
-        let random = (0..20_000).map(|_| {
-            bits = bits.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            f32::from_bits(bits)
-        });
-        for v in special.into_iter().chain(random) {
-            for off in offsets {
-                assert_eq!(
-                    step_away(v, off).to_bits(),
-                    branchy(v, off).to_bits(),
-                    "v = {v:e} ({:#x}), offset = {off}",
-                    v.to_bits()
-                );
             }
         }
     }

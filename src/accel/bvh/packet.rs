@@ -427,25 +427,6 @@ impl<const W: usize> TriValues<W> {
     }
 }
 
-/// [`next_float_up`] without a branch, so that it vectorises: the same value for every input
-/// (a NaN's own bits, +∞ itself, −0 stepping like +0). A NaN `t` can be a hit: the scalar
-/// sphere test rejects only by comparisons, which a NaN passes.
-#[inline(always)]
-fn next_float_up_lane(t: f32) -> f32 {
-    let v = if t == 0.0 { 0.0 } else { t };
-    let bits = v.to_bits();
-    let stepped = if v >= 0.0 {
-        bits.wrapping_add(1)
-    } else {
-        bits.wrapping_sub(1)
-    };
-    if t.is_nan() || t == f32::INFINITY {
-        t
-    } else {
-        f32::from_bits(stepped)
-    }
-}
-
 /// Each lane's nearest hit so far in a closest-hit packet, lane by lane in arrays so that a
 /// triangle's hits in many lanes are kept together.
 struct Best<const W: usize> {
@@ -510,7 +491,7 @@ impl<const W: usize> Best<W> {
     fn set_lanes(&mut self, m: Mask, id: u32, t: &[f32; W], b1: &[f32; W], b2: &[f32; W]) {
         for l in 0..W {
             let on = m >> l & 1 != 0;
-            let up = next_float_up_lane(t[l]);
+            let up = next_float_up(t[l]);
             self.prim[l] = if on { id } else { self.prim[l] };
             self.t[l] = if on { t[l] } else { self.t[l] };
             self.up[l] = if on { up } else { self.up[l] };
@@ -1159,21 +1140,6 @@ mod tests {
                     assert_eq!(neg[a] & (1 << l) != 0, inv[a].is_sign_negative());
                 }
             }
-        }
-    }
-
-    #[test]
-    fn next_float_up_lane_is_next_float_up() {
-        let mut specials = crate::testing::SPECIAL_F32.to_vec();
-        let mut rng = crate::testing::Rng::new(17);
-        specials.extend((0..1000).map(|_| f32::from_bits(rng.next_u64() as u32)));
-        for v in specials {
-            assert_eq!(
-                next_float_up_lane(v).to_bits(),
-                next_float_up(v).to_bits(),
-                "{v:e} ({:#x})",
-                v.to_bits()
-            );
         }
     }
 
