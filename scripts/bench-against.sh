@@ -8,7 +8,8 @@
 # at its own 960×640, 16 spp) RUNS times (default 5) with each binary, alternating, and prints the
 # median pixel-loop time (`render_seconds` of the sidecar), Mrays/s and the ratio. The images of
 # both builds are compared bit for bit as well: a speed-up that changes pixels is reported.
-# On a shared machine, read the ratio, not the absolute times.
+# On a shared machine, read the ratio, not the absolute times. With BASE_BIN set to a refray
+# binary built from REV, that binary is used and REV is not built again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -21,15 +22,18 @@ extra=("$@")
 
 work=target/bench-against
 mkdir -p "$work"
-base_src="$work/src-$rev"
-rm -rf "$base_src"
-git worktree add --quiet --detach "$base_src" "$rev"
-trap 'git worktree remove --force "$base_src" >/dev/null 2>&1 || true' EXIT
-
-echo "== building $rev and this checkout (release)"
-cargo build --quiet --release --manifest-path "$base_src/Cargo.toml" --target-dir "$work/target"
+base_bin=${BASE_BIN:-}
+if [[ -z "$base_bin" ]]; then
+    base_src="$work/src-$rev"
+    rm -rf "$base_src"
+    git worktree add --quiet --detach "$base_src" "$rev"
+    trap 'git worktree remove --force "$base_src" >/dev/null 2>&1 || true' EXIT
+    echo "== building $rev (release)"
+    cargo build --quiet --release --manifest-path "$base_src/Cargo.toml" --target-dir "$work/target"
+    base_bin="$work/target/release/refray"
+fi
+echo "== building this checkout (release)"
 cargo build --quiet --release
-base_bin="$work/target/release/refray"
 this_bin=target/release/refray
 
 median() { sort -g | awk '{a[NR]=$1} END {print (NR % 2) ? a[(NR+1)/2] : (a[NR/2] + a[NR/2+1]) / 2}'; }

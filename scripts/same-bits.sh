@@ -9,7 +9,8 @@
 # WIDTH×HEIGHT (default 64×48) and SPP samples per pixel (default 16) with REV's binary at its
 # default level, and with this checkout's binary at every level, at one and two threads, and as
 # two crops merged. Every image must equal REV's bit for bit; the script prints each mismatch
-# and exits non-zero if there is one.
+# and exits non-zero if there is one. With BASE_BIN set to a refray binary built from REV, that
+# binary is used and REV is not built again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -20,16 +21,19 @@ spp=${4:-16}
 
 work=target/same-bits
 mkdir -p "$work"
-base_src="$work/src-$rev"
-rm -rf "$base_src"
-git worktree prune
-git worktree add --quiet --detach "$base_src" "$rev"
-trap 'git worktree remove --force "$base_src" >/dev/null 2>&1 || true' EXIT
-
-echo "== building $rev and this checkout (release)"
-cargo build --quiet --release --manifest-path "$base_src/Cargo.toml" --target-dir "$work/target"
+base_bin=${BASE_BIN:-}
+if [[ -z "$base_bin" ]]; then
+    base_src="$work/src-$rev"
+    rm -rf "$base_src"
+    git worktree prune
+    git worktree add --quiet --detach "$base_src" "$rev"
+    trap 'git worktree remove --force "$base_src" >/dev/null 2>&1 || true' EXIT
+    echo "== building $rev (release)"
+    cargo build --quiet --release --manifest-path "$base_src/Cargo.toml" --target-dir "$work/target"
+    base_bin="$work/target/release/refray"
+fi
+echo "== building this checkout (release)"
 cargo build --quiet --release
-base_bin="$work/target/release/refray"
 this_bin=target/release/refray
 levels=$("$this_bin" render --help | sed -n 's/.*possible values: \(.*\)\]/\1/p' | grep -o '[a-z0-9]*' | tr '\n' ' ')
 
