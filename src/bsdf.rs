@@ -144,6 +144,20 @@ pub enum Scatter {
     },
 }
 
+impl Scatter {
+    /// The delta lobes to trace, in lobe order (none for `Black` and `Diffuse`). The integrator
+    /// bounds every lobe by one depth and ray budget, whatever the BSDF that made it.
+    #[inline(always)]
+    #[must_use]
+    pub fn lobes(&self) -> &[Option<SpecularLobe>] {
+        match self {
+            Scatter::Black | Scatter::Diffuse { .. } => &[],
+            Scatter::Specular { lobes } => lobes,
+            Scatter::Mixed { lobes, .. } => lobes,
+        }
+    }
+}
+
 /// A diffuse part: `scale · cos θi/π` towards a light at `wi` on `n`'s side, times
 /// `1 − F(cos θi, coat_eta)` when a Fresnel coat covers it (plastic).
 #[derive(Clone, Copy, Debug, PartialEq)]

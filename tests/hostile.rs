@@ -82,6 +82,46 @@ fn render(test: &str, text: &str, extra: &[&str]) -> (Output, String, std::path:
     (run, stderr, dir)
 }
 
+/// [`render`], killed (and the test failed) if it has not ended after `limit`: for inputs that
+/// used to run for ever.
+fn render_within(
+    test: &str,
+    text: &str,
+    extra: &[&str],
+    limit: Duration,
+) -> (Output, String, std::path::PathBuf) {
+    let dir = scratch_dir(test);
+    let path = dir.join("scene.xml");
+    std::fs::write(&path, text).unwrap();
+    let out = dir.join("out.exr");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_refray"))
+        .args([
+            "render",
+            path.to_str().unwrap(),
+            "-q",
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .args(extra)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run refray");
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{test}: still rendering after {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let run = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
+    (run, stderr, dir)
+}
+
 /// Asserts that the run failed with exit code 2, an error containing every one of `needles`,
 /// and no output beside the scene.
 fn assert_refused(run: &Output, stderr: &str, dir: &Path, needles: &[&str]) {
@@ -202,6 +242,88 @@ fn the_ray_cap_bounds_a_path_tree_that_splits_at_every_bounce() {
     let _ = whitted.camera_radiance(&ray, t_max, &mut counts);
     // Past the cap, each of the at most 64 open levels casts the one ray already counted.
     assert!((cap..=cap + 2 * 64).contains(&counts.total()), "{counts:?}");
+}
+
+/// Every kind of specular lobe is bounded by the one depth and ray budget: a closed sphere of
+/// each lobe-making BSDF around the camera (its normals turned inwards, so that every camera
+/// ray bounces until `max_depth`), at a depth whose rays exceed `--max-rays`, is refused with
+/// the estimate, as the mirror is. A blend's and a plastic's lobes once escaped both the ray
+/// cap and the estimate's depth: two blended glass spheres at depth 40 ran past a minute.
+#[test]
+fn every_lobe_kind_is_bounded_by_the_one_budget() {
+    let kinds = [
+        (
+            "conductor",
+            r#"<bsdf type="conductor"><string name="material" value="none"/></bsdf>"#,
+        ),
+        ("dielectric", r#"<bsdf type="dielectric"/>"#),
+        ("thindielectric", r#"<bsdf type="thindielectric"/>"#),
+        ("plastic", r#"<bsdf type="plastic"/>"#),
+        (
+            "blend-glass",
+            r#"<bsdf type="blendbsdf"><float name="weight" value="0.5"/><bsdf type="dielectric"/><bsdf type="dielectric"/></bsdf>"#,
+        ),
+        (
+            "blend-mirror-diffuse",
+            r#"<bsdf type="blendbsdf"><float name="weight" value="0.3"/><bsdf type="diffuse"/><bsdf type="conductor"><string name="material" value="none"/></bsdf></bsdf>"#,
+        ),
+        (
+            "twosided-plastic",
+            r#"<bsdf type="twosided"><bsdf type="plastic"/></bsdf>"#,
+        ),
+    ];
+    for (name, bsdf) in kinds {
+        let body = format!(
+            r#"    <shape type="sphere">
+        <float name="radius" value="3"/>
+        <boolean name="flip_normals" value="true"/>
+        {bsdf}
+    </shape>"#
+        );
+        let (run, stderr, dir) = render_within(
+            name,
+            &scene(2000, 4, &body),
+            &["--max-rays", "5000"],
+            Duration::from_secs(60),
+        );
+        assert_refused(
+            &run,
+            &stderr,
+            &dir,
+            &[
+                "refusing to render: about ",
+                "more than the limit of 5.000e3 rays",
+            ],
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+/// Two blended glass spheres facing each other at depth 40 (`2⁴⁰` paths a sample): refused
+/// by the estimate, in seconds.
+#[test]
+fn blended_glass_spheres_at_depth_40_are_refused() {
+    let glass = r#"<bsdf type="blendbsdf"><float name="weight" value="0.5"/><bsdf type="dielectric"/><bsdf type="dielectric"/></bsdf>"#;
+    let body = format!(
+        r#"    <shape type="sphere"><point name="center" value="-0.6, 0.2, -2"/><float name="radius" value="0.7"/>{glass}</shape>
+    <shape type="sphere"><point name="center" value="0.9, 0.4, -2.2"/><float name="radius" value="0.7"/>{glass}</shape>"#
+    );
+    let (run, stderr, dir) = render_within(
+        "blend-glass-40",
+        &scene(40, 16, &body),
+        &["--max-rays", "20000"],
+        Duration::from_secs(60),
+    );
+    assert_refused(
+        &run,
+        &stderr,
+        &dir,
+        &[
+            "refusing to render: about ",
+            "more than the limit of 2.000e4 rays",
+        ],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 // 3. Sizes -----------------------------------------------------------------------------------

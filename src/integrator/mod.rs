@@ -34,10 +34,12 @@ use crate::light::{Arriving, Light, LightModel, ShadowEnd};
 use crate::ray::{Ray, RayLanes, RaySlice, offset_ray_origin};
 use crate::scene::{Interaction, Scene, surface_normals};
 use crate::shape::{Primitive, SurfacePoint};
-use crate::texture::{TexPoint, Texture};
+use crate::texture::TexPoint;
 use lanes::{DielectricHits, DiffuseHits, GlassLobes, MIN_RUN, SphereHits};
+use route::{HitRoute, LightRoute, Routes, ShapeRoute};
 
 mod lanes;
+pub mod route;
 
 /// Counts of rays cast, by kind.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -68,15 +70,8 @@ impl RayCounts {
 /// own; [`crate::methods::Variants`] picks the classic alternatives at run time for the atlas.
 /// The integrator is generic over its policy, so a default render is compiled with the robust
 /// methods inlined and no branch on the variants.
-pub trait Policy: Sync + LightModel {
+pub trait Policy: Sync + LightModel + 'static {
     type Fresnel: FresnelModel;
-
-    /// Whether a wave may make the point lights' terms at its diffuse hits and the lobes of its
-    /// dielectric hits many hits at a time (`lanes::point_terms`, `lanes::dielectric_lobes`),
-    /// which compute [`Robust`]'s spawn origin and falloff and [`Exact`] Fresnel: true only for
-    /// a policy whose [`Policy::spawn_origin`], [`Policy::falloff`], [`Policy::scatter`] and
-    /// Fresnel model are `Robust`'s.
-    const LANE_KERNELS: bool = false;
 
     /// The Fresnel model BSDFs evaluate.
     fn fresnel(&self) -> &Self::Fresnel;
@@ -121,8 +116,6 @@ impl LightModel for Robust {}
 impl Policy for Robust {
     type Fresnel = Exact;
 
-    const LANE_KERNELS: bool = true;
-
     #[inline(always)]
     fn fresnel(&self) -> &Exact {
         &Exact
@@ -164,26 +157,8 @@ pub struct Whitted<'a, P: Policy = Robust> {
     max_depth: u32,
     /// The most rays of one bounce [`Whitted::camera_radiance_many`] traces together.
     max_wave: usize,
-    /// Per shape, for a plain diffuse triangle mesh (a constant reflectance, no vertex
-    /// normals): the reflectance and whether its normals are flipped. A wave shades these
-    /// hits without building their whole interaction ([`Whitted::flat_diffuse`]).
-    flat_diffuse: Vec<Option<(Vec3, bool)>>,
-    /// Per shape, for a plain dielectric (constant reflectance and transmittance): `eta`, the
-    /// reflectance and the transmittance. A wave defers its sphere and triangle hits on these
-    /// without building their interaction.
-    plain_glass: Vec<Option<(f32, Vec3, Vec3)>>,
-    /// Per primitive, whether it is a triangle of such a mesh or a sphere (the two kinds of
-    /// hit [`Whitted::flat_diffuse_hits`] takes), or neither.
-    prim_kind: Vec<PrimKind>,
-}
-
-/// What [`Whitted::flat_diffuse_hits`] does with a hit on a primitive.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum PrimKind {
-    /// A triangle of a plain diffuse mesh.
-    Flat,
-    Sphere,
-    Other,
+    /// Which code shades each hit ([`route`]).
+    routes: Routes,
 }
 
 impl<P: Policy> std::fmt::Debug for Whitted<'_, P> {
@@ -197,38 +172,6 @@ impl<P: Policy> std::fmt::Debug for Whitted<'_, P> {
 impl<'a, P: Policy> Whitted<'a, P> {
     #[must_use]
     pub fn new(scene: &'a Scene, accel: &'a dyn Intersector, policy: P) -> Self {
-        let flat_diffuse: Vec<Option<(Vec3, bool)>> = scene
-            .shapes
-            .iter()
-            .map(|shape| match &scene.bsdfs[shape.bsdf as usize] {
-                Bsdf::Diffuse {
-                    reflectance: Texture::Constant(rho),
-                } if shape.vertex_normals.is_none() => Some((*rho, shape.flip_normals)),
-                _ => None,
-            })
-            .collect();
-        let plain_glass = scene
-            .shapes
-            .iter()
-            .map(|shape| match &scene.bsdfs[shape.bsdf as usize] {
-                Bsdf::Dielectric {
-                    eta,
-                    specular_reflectance: Texture::Constant(r),
-                    specular_transmittance: Texture::Constant(t),
-                } => Some((*eta, *r, *t)),
-                _ => None,
-            })
-            .collect();
-        let prim_kind = scene
-            .primitives
-            .iter()
-            .zip(&scene.prim_shape)
-            .map(|(prim, &shape)| match prim {
-                Primitive::Triangle(_) if flat_diffuse[shape as usize].is_some() => PrimKind::Flat,
-                Primitive::Sphere(_) => PrimKind::Sphere,
-                _ => PrimKind::Other,
-            })
-            .collect();
         Self {
             scene,
             accel,
@@ -236,9 +179,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
             ray_cap: u64::MAX,
             max_depth: scene.max_depth,
             max_wave: MAX_WAVE,
-            flat_diffuse,
-            plain_glass,
-            prim_kind,
+            routes: Routes::new::<P>(scene),
         }
     }
 
@@ -367,36 +308,24 @@ impl<'a, P: Policy> Whitted<'a, P> {
         // vertex of this wave passes the cap check even after all their children, and the
         // children all fit.
         let most_children = (tree.index.len() * MAX_CHILDREN) as u64;
-        let defer_glass = P::LANE_KERNELS
+        let defer_glass = self.routes.lanes
             && depth < self.max_depth
             && most_children <= self.max_wave as u64
             && counts.total() + most_children < self.ray_cap;
         // The hits on plain diffuse triangle meshes go into the diffuse blocks first, in a
-        // loop of their own; the loop below shades the others (and the misses), in order.
-        // The sphere hits' surface points are made together before it, which takes them in
-        // order.
+        // loop of their own, which also collects the sphere hits (their surface points are
+        // made together before the loop below, which takes them in order); the loop below
+        // shades the others (and the misses), in order.
         tree.rest.clear();
         tree.spheres.clear();
-        if P::LANE_KERNELS {
-            self.flat_diffuse_hits(
-                tree.rays.slice(),
-                &tree.index,
-                &tree.hits,
-                &mut tree.diffuse,
-                &mut tree.spheres,
-                &mut tree.rest,
-            );
-        } else {
-            for slot in 0..tree.hits.len() {
-                if let Some(hit) = tree.hits.get(slot)
-                    && let Primitive::Sphere(sphere) = &self.scene.primitives[hit.prim as usize]
-                {
-                    tree.spheres
-                        .push(sphere, tree.rays.slice(), slot, hit.hit.t);
-                }
-            }
-            tree.rest.extend(0..tree.index.len() as u32);
-        }
+        self.flat_diffuse_hits(
+            tree.rays.slice(),
+            &tree.index,
+            &tree.hits,
+            &mut tree.diffuse,
+            &mut tree.spheres,
+            &mut tree.rest,
+        );
         tree.spheres.finish();
         let mut next_sphere = 0;
         let mut scatter = Scatter::Black;
@@ -420,7 +349,14 @@ impl<'a, P: Policy> Whitted<'a, P> {
                 None
             };
             let shape_id = self.scene.prim_shape[hit.prim as usize] as usize;
-            if defer_glass && let Some((eta, r, t)) = self.plain_glass[shape_id] {
+            let route = self.routes.shape[shape_id];
+            if defer_glass
+                && let ShapeRoute::PlainGlass {
+                    eta,
+                    reflectance: r,
+                    transmittance: t,
+                } = route
+            {
                 // What the interaction and the BSDF would give, without them: the surface
                 // point, the interaction's normals, the constant textures.
                 let sp = match (sphere_point, prim) {
@@ -447,6 +383,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
             };
             let (bsdf, at) = self.scene.bsdf_at(&it);
             if defer_glass
+                && matches!(route, ShapeRoute::PlainGlass { .. } | ShapeRoute::Glass)
                 && let Bsdf::Dielectric {
                     eta,
                     specular_reflectance: r,
@@ -459,7 +396,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
             }
             self.policy
                 .scatter(&mut scatter, bsdf, -ray.d, it.n_shading, at);
-            if P::LANE_KERNELS
+            if self.routes.lanes
                 && let Scatter::Diffuse { reflectance, n } = scatter
             {
                 // Its terms are made with the wave's other diffuse hits, below; its path ends.
@@ -524,7 +461,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
     }
 
     /// `shade` and the diffuse scattering of the robust policy for the wave's hits on plain
-    /// diffuse triangle meshes (`flat_diffuse`), with only what their light terms need: the
+    /// diffuse triangle meshes ([`HitRoute::FlatDiffuse`]), with only what their light terms need: the
     /// point and its error bound (`Triangle::point`, made in lanes later), the face normal as
     /// both normals (negated for flipped normals), and the reflectance, into `diffuse`. A hit
     /// seen from behind the normal scatters nothing, as `Bsdf::scatter` says. The slots of the
@@ -546,12 +483,12 @@ impl<'a, P: Policy> Whitted<'a, P> {
     ) {
         let mut slot = 0;
         while slot < hits.len() {
-            // Most hits of a glass or textured mesh are none of these: one small table says so.
-            let kind = match hits.prim[slot] {
-                HitLanes::NONE => PrimKind::Other,
-                prim => self.prim_kind[prim as usize],
+            // Most hits of a glass or textured mesh are neither: one small table says so.
+            let route = match hits.prim[slot] {
+                HitLanes::NONE => HitRoute::Other,
+                prim => self.routes.hit[prim as usize],
             };
-            if kind == PrimKind::Other {
+            if route == HitRoute::Other {
                 rest.push(slot as u32);
                 slot += 1;
                 continue;
@@ -559,10 +496,10 @@ impl<'a, P: Policy> Whitted<'a, P> {
             let flat = hits.get(slot).and_then(|hit| {
                 let shape = self.scene.prim_shape[hit.prim as usize] as usize;
                 match (
-                    self.flat_diffuse[shape],
+                    self.routes.shape[shape],
                     &self.scene.primitives[hit.prim as usize],
                 ) {
-                    (Some((reflectance, flip)), Primitive::Triangle(tri)) => {
+                    (ShapeRoute::FlatDiffuse { reflectance, flip }, Primitive::Triangle(tri)) => {
                         let n = self.scene.face_normal(hit.prim, tri);
                         Some((hit.prim, tri, reflectance, if flip { -n } else { n }))
                     }
@@ -684,9 +621,12 @@ impl<'a, P: Policy> Whitted<'a, P> {
         }
     }
 
-    /// The specular lobes to trace from a hit after `depth` bounces: a specular BSDF's while
-    /// bounces and rays are left, a mixed one's while bounces are left, else none. A vertex's
-    /// radiance is its direct light (zero unless diffuse or mixed) plus these lobes' radiance.
+    /// The specular lobes to trace from a hit after `depth` bounces: every BSDF's lobes
+    /// ([`Scatter::lobes`]: a dielectric's or conductor's, a plastic's coat, a blend's
+    /// children's) while bounces and rays are left, else none. The one budget: every lobe kind
+    /// is bounded by the same depth and ray cap, so the work estimate, which traces with a
+    /// smaller depth and a cap of its own, bounds them all. A vertex's radiance is its direct
+    /// light (zero unless diffuse or mixed) plus these lobes' radiance.
     #[inline(always)]
     fn lobes_to_trace<'s>(
         &self,
@@ -694,13 +634,9 @@ impl<'a, P: Policy> Whitted<'a, P> {
         depth: u32,
         counts: &RayCounts,
     ) -> Option<&'s [Option<SpecularLobe>]> {
-        match scatter {
-            Scatter::Black | Scatter::Diffuse { .. } => None,
-            Scatter::Specular { lobes } => {
-                (depth < self.max_depth && counts.total() < self.ray_cap).then_some(&lobes[..])
-            }
-            Scatter::Mixed { lobes, .. } => (depth < self.scene.max_depth).then_some(&lobes[..]),
-        }
+        let lobes = scatter.lobes();
+        (!lobes.is_empty() && depth < self.max_depth && counts.total() < self.ray_cap)
+            .then_some(lobes)
     }
 
     /// `l` plus each non-zero lobe's weight times the radiance it brings, in lobe order.
@@ -770,13 +706,16 @@ impl<'a, P: Policy> Whitted<'a, P> {
         Some(Term { l, shadow, t_max })
     }
 
-    /// The light terms of the diffuse hits a wave deferred ([`Policy::LANE_KERNELS`]),
-    /// light by light into `batch`: a point light's many hits at a time
-    /// ([`lanes::point_terms`]), any other light's one hit at a time.
+    /// The light terms of the diffuse hits a wave deferred (under the lane kernels' policy,
+    /// [`route`]), light by light into `batch`, each by its light's route: a point light's
+    /// many hits at a time ([`lanes::point_terms`]), any other light's one hit at a time.
     fn deferred_terms(&self, hits: &DiffuseHits, batch: &mut Batch) {
-        for (light, out) in self.scene.lights.iter().zip(&mut batch.by_light) {
-            match light {
-                Light::Point(point) => lanes::point_terms(point, hits, out),
+        let lights = self.scene.lights.iter().zip(&self.routes.light);
+        for ((light, &route), out) in lights.zip(&mut batch.by_light) {
+            match (light, route) {
+                (Light::Point(point), LightRoute::PointLanes) => {
+                    lanes::point_terms(point, hits, out);
+                }
                 _ => {
                     for h in hits.iter() {
                         let f = |wi| diffuse_eval(h.reflectance, h.n, wi);
