@@ -60,8 +60,10 @@ struct ReferencesArgs {
     /// Samples per pixel (default: each scene's own sample_count).
     #[arg(long)]
     spp: Option<u32>,
+    /// Intersector, as for `render --accel`.
     #[arg(long, value_enum, default_value = "bvh")]
     accel: AccelKind,
+    /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
     /// Re-render every scene, even those that are up to date.
@@ -122,7 +124,7 @@ struct MergeArgs {
 
 #[derive(clap::Args, Debug)]
 struct RenderArgs {
-    /// The scene file (Mitsuba 3 XML, the subset in the README).
+    /// The scene file (Mitsuba 3 XML; the README lists the supported subset).
     scene: PathBuf,
     /// Output EXR path; the PNG and JSON go beside it. Default: the scene's name with `.exr`,
     /// in the current directory.

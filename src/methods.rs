@@ -40,7 +40,7 @@ pub enum OffsetMethod {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum AnchorMethod {
-    /// Relative to the scene's anchor, where the geometry is ([`crate::scene::anchor`]).
+    /// Relative to the scene's anchor, a point near its geometry.
     #[default]
     Auto,
     /// In world coordinates, as f32 renderers hold a scene (for comparison only).
@@ -66,7 +66,7 @@ impl AnchorMethod {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SphereMethod {
-    /// Haines et al.'s stable quadratic in f64 (see [`crate::shape`]).
+    /// Haines et al.'s stable quadratic in f64.
     #[default]
     Robust,
     /// The textbook quadratic in f32: `b² − 4ac` and `(−b ± √Δ) / 2a`, which cancels for
