@@ -35,7 +35,12 @@ fi
 echo "== building this checkout (release)"
 cargo build --quiet --release
 this_bin=target/release/refray
-levels=$("$this_bin" render --help | sed -n 's/.*possible values: \(.*\)\]/\1/p' | grep -o '[a-z0-9]*' | tr '\n' ' ')
+# The levels `--simd` accepts, as its help lists them ("- sse2: ...").
+levels=$("$this_bin" render --help | awk '
+    /^ *--simd/ { on = 1; next }
+    on && /^ *--/ { on = 0 }
+    on && /^ *- [a-z0-9]+:/ { sub(/^ *- /, ""); sub(/:.*/, ""); print }' | tr '\n' ' ')
+[[ -n "$levels" ]] || { echo "no --simd levels found in render --help" >&2; exit 1; }
 
 out="$work/out"
 rm -rf "$out"
