@@ -46,6 +46,7 @@ out="$work/out"
 rm -rf "$out"
 mkdir -p "$out"
 fail=0
+skipped=""
 half=$((w / 2))
 for scene in scenes/*.xml; do
     name=$(basename "$scene" .xml)
@@ -53,7 +54,7 @@ for scene in scenes/*.xml; do
     "$base_bin" render "$scene" "${args[@]}" -o "$out/$name.base.exr"
     for level in $levels; do
         if ! "$this_bin" render "$scene" "${args[@]}" --simd "$level" -o "$out/$name.$level.exr" 2>"$out/err"; then
-            grep -q 'does not support' "$out/err" && continue
+            grep -q 'does not support' "$out/err" && { skipped+=" $level"; continue; }
             cat "$out/err"
             fail=1
             continue
@@ -66,7 +67,7 @@ for scene in scenes/*.xml; do
     "$this_bin" render "$scene" "${args[@]}" --threads 1 -o "$out/$name.t1.exr"
     "$this_bin" render "$scene" "${args[@]}" --crop "0,0,$half,$h" -o "$out/$name.c0.exr"
     "$this_bin" render "$scene" "${args[@]}" --crop "$half,0,$((w - half)),$h" -o "$out/$name.c1.exr"
-    "$this_bin" merge "$out/$name.c0.exr" "$out/$name.c1.exr" -o "$out/$name.crops.exr" >/dev/null
+    "$this_bin" merge "$out/$name.c0.exr" "$out/$name.c1.exr" -o "$out/$name.crops.exr" >/dev/null 2>&1
     for v in t1 crops; do
         if ! "$this_bin" compare "$out/$name.$v.exr" "$out/$name.base.exr" --max-abs 0 >/dev/null 2>&1; then
             echo "DIFFERENT: $name ($v)"
@@ -79,4 +80,6 @@ if ((fail)); then
     echo "images: DIFFERENT from $rev (see above)"
     exit 1
 fi
-echo "images: all $n scenes bit-identical to $rev at levels: $levels; 1 thread; 2 crops merged"
+tested=" $levels"
+for l in $skipped; do tested=${tested// $l / }; done
+echo "images: all $n scenes bit-identical to $rev at levels:$tested(this CPU lacks:${skipped:- none}); 1 thread; 2 crops merged"
