@@ -33,8 +33,6 @@ use std::sync::Arc;
 
 use glam::{Affine2, Vec2, Vec3};
 
-use crate::scene::ShapeAttribute;
-
 /// Rec. 709 luminance weights of linear RGB, Mitsuba's `luminance()`.
 const LUMINANCE: Vec3 = Vec3::new(0.212_671, 0.715_160, 0.072_169);
 
@@ -65,6 +63,18 @@ pub struct TexPoint<'a> {
     pub uv: Vec2,
     /// The triangle that was hit, when the surface is a mesh (`mesh_attribute` reads it).
     pub mesh: Option<MeshPoint<'a>>,
+}
+
+/// A named per-vertex or per-face attribute of a mesh, laid out per triangle of its shape.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShapeAttribute {
+    /// Mitsuba's name, with its `vertex_` or `face_` prefix.
+    pub name: String,
+    /// Components per value: 1, 3 or 4.
+    pub dim: usize,
+    /// `vertex_`: `3 · dim` values per triangle (its corners in order); `face_`: `dim` values
+    /// per triangle.
+    pub values: Vec<f32>,
 }
 
 /// A point of a mesh triangle, for `mesh_attribute`.

@@ -42,7 +42,7 @@ use crate::filter::Filter;
 use crate::light::{Background, Light};
 use crate::ray::Ray;
 use crate::shape::{Primitive, SurfacePoint, Triangle};
-use crate::texture::{MeshPoint, TexPoint};
+use crate::texture::{MeshPoint, ShapeAttribute, TexPoint};
 
 /// One `<shape>` of the scene file.
 #[derive(Clone, Debug, PartialEq)]
@@ -63,18 +63,6 @@ pub struct Shape {
     /// The mesh file's named attributes (`vertex_color`, `face_foo`, …), for Mitsuba's
     /// `mesh_attribute` texture.
     pub attributes: Vec<ShapeAttribute>,
-}
-
-/// A named per-vertex or per-face attribute of a mesh, laid out per triangle of its shape.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ShapeAttribute {
-    /// Mitsuba's name, with its `vertex_` or `face_` prefix.
-    pub name: String,
-    /// Components per value: 1, 3 or 4.
-    pub dim: usize,
-    /// `vertex_`: `3 · dim` values per triangle (its corners in order); `face_`: `dim` values
-    /// per triangle.
-    pub values: Vec<f32>,
 }
 
 /// A shape's uv parameterization (module doc); disks and cylinders take theirs from the

@@ -92,8 +92,9 @@ use crate::scene::mesh::{Mesh, MeshError, ply, serialized};
 use crate::scene::obj::angle_weighted_normals;
 use crate::scene::obj::{ObjError, load_obj};
 use crate::scene::transform::normal_matrix;
-use crate::scene::{Shape, ShapeAttribute, SurfaceUv};
+use crate::scene::{Shape, SurfaceUv};
 use crate::shape::{Cylinder, Disk, FrameError, Primitive, Sphere, Triangle};
+use crate::texture::ShapeAttribute;
 
 /// What a shape plugin is given: its element, its properties (`flip_normals` and `to_world`
 /// already read) and its `to_world` with the element that gave it.
