@@ -5,8 +5,9 @@
 
 use glam::Vec3;
 
+use crate::film::Window;
 use crate::output::MAX_PIXELS;
-use crate::render::{Image, Window};
+use crate::render::Image;
 
 /// One tile: its pixels, where it sits, and the size of the image it belongs to.
 #[derive(Clone, Debug)]

@@ -15,9 +15,9 @@
 
 use std::time::Instant;
 
+use crate::film::{Window, cell_centre};
 use crate::integrator::{PathTrees, Policy, RayCounts, Whitted};
 use crate::ray::RayLanes;
-use crate::render::{Window, cell_centre};
 
 /// Camera samples the estimate traces at most (spread evenly over the render's samples).
 pub const ESTIMATE_SAMPLES: u64 = 4096;

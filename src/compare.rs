@@ -15,7 +15,8 @@
 
 use glam::Vec3;
 
-use crate::render::{Image, Window};
+use crate::film::Window;
+use crate::render::Image;
 
 /// An image as an EXR places it: its pixels, its data window, and the display window's size.
 #[derive(Clone, Copy, Debug)]

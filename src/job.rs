@@ -12,8 +12,9 @@ use crate::atomic;
 use crate::integrator::Robust;
 use crate::limits;
 use crate::methods::Methods;
+use crate::film::Window;
 use crate::output::{self, OutputNames, Sidecar, SidecarSettings};
-use crate::render::{self, RenderSettings, RenderStats, Window};
+use crate::render::{self, RenderSettings, RenderStats};
 use crate::scene::xml;
 
 /// Everything one render needs besides the scene file's contents.

@@ -10,6 +10,7 @@
 //! - [`bsdf`], [`texture`], [`fresnel`], [`light`], [`envmap`]: what a surface, a light and the
 //!   background do;
 //! - [`integrator`]: where a ray gets its colour (Whitted radiance);
+//! - [`film`]: the pixel grid, its crop windows and where camera samples lie in it;
 //! - [`render`]: pixels, samples, tiles, threads; [`simd`]: the SIMD level of the packet kernels; [`output`]: EXR, PNG and JSON files;
 //! - [`conventions`]: quantities shared with the Python validation (`conventions.json`).
 //!
@@ -31,6 +32,7 @@ pub mod compare;
 pub mod console;
 pub mod conventions;
 pub mod envmap;
+pub mod film;
 pub mod filter;
 pub mod fresnel;
 pub mod integrator;

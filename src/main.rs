@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 use refray::accel::AccelKind;
 use refray::assemble::{self, Tile};
 use refray::compare::{self, Tolerance};
+use refray::film::Window;
 use refray::job::{self, RenderJob};
 use refray::limits;
 #[cfg(feature = "mutations")]
@@ -18,7 +19,6 @@ use refray::methods::{
     TriangleMethod,
 };
 use refray::references::{self, ReferenceOptions};
-use refray::render::Window;
 use refray::{atomic, output};
 
 #[derive(Parser, Debug)]

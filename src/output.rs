@@ -18,7 +18,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::atomic;
 use crate::budget::WorkEstimate;
-use crate::render::{Image, RenderStats, Window};
+use crate::film::Window;
+use crate::render::{Image, RenderStats};
 
 /// The JSON sidecar of a render (`OUT.json`), read by the validation scripts and by
 /// `refray references`. Its `schema_version` is `conventions.json`'s `render_sidecar`.

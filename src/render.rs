@@ -21,6 +21,7 @@ use rayon::prelude::*;
 
 use crate::accel::Intersector;
 use crate::budget::{self, WorkEstimate};
+use crate::film::{Window, cell_centre, cell_offset};
 use crate::filter::Filter;
 use crate::integrator::{PathTrees, Policy, RayCounts, Robust, Whitted};
 use crate::limits;
@@ -38,15 +39,6 @@ const MIN_TILE: u32 = 4;
 /// `reach` pixels' samples, which with 64-pixel tiles costs 13 % for the default gaussian
 /// (reach 2: (68/64)²) where 16-pixel tiles would cost 56 %.
 const FILTERED_TILE: u32 = 64;
-
-/// A pixel rectangle `[x, x + width) × [y, y + height)` of the full image.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct Window {
-    pub x: u32,
-    pub y: u32,
-    pub width: u32,
-    pub height: u32,
-}
 
 /// How to render, beyond what the scene says.
 #[derive(Clone, Debug)]
@@ -309,21 +301,6 @@ fn box_tile_edge(window: Window, threads: usize) -> u32 {
         edge /= 2;
     }
     edge
-}
-
-/// The raster position of camera sample (i, j) of pixel (x, y) with N×N samples:
-/// `(x + (i + ½)/N, y + (j + ½)/N)`, computed in f32 as `x + (i + ½)·(1/N)`, the operations of
-/// Mitsuba's non-jittered stratified sampler (`validation/mitsuba_whitted.py` traces the same
-/// positions; the validation's exact check fails if the two ever differ).
-#[must_use]
-pub fn cell_centre(x: u32, y: u32, i: u32, j: u32, n: u32) -> (f32, f32) {
-    (x as f32 + cell_offset(i, n), y as f32 + cell_offset(j, n))
-}
-
-/// The offset `(i + ½)·(1/N)` of cell `i` of `n` in its pixel ([`cell_centre`]).
-#[inline]
-fn cell_offset(i: u32, n: u32) -> f32 {
-    (i as f32 + 0.5) * (1.0 / n as f32)
 }
 
 /// Camera samples traced together by [`pixel_row`] (a multiple of the integrator's batch).

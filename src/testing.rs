@@ -409,7 +409,7 @@ pub fn bench_rays(prims: &[Primitive], eye: Vec3, target: Vec3, n: usize) -> Vec
             if k % 2 == 0 {
                 let k = k / 2;
                 let (px, py) =
-                    crate::render::cell_centre((k % side) as u32, (k / side) as u32, 0, 0, 1);
+                    crate::film::cell_centre((k % side) as u32, (k / side) as u32, 0, 0, 1);
                 let x = (2.0 * px / side as f32 - 1.0) * tan;
                 let y = (1.0 - 2.0 * py / side as f32) * tan;
                 Ray::new(eye, (fwd + x * right + y * up).normalize())

@@ -171,7 +171,7 @@ fn exr_reader_never_panics() {
         height: 3,
         pixels: (0..15).map(|i| glam::Vec3::splat(i as f32 * 0.1)).collect(),
     };
-    let tile = refray::render::Window {
+    let tile = refray::film::Window {
         x: 2,
         y: 1,
         width: 5,
@@ -181,7 +181,7 @@ fn exr_reader_never_panics() {
         refray::output::encode_exr_window(&image, tile, (8, 6)).unwrap(),
         refray::output::encode_exr_window(
             &image,
-            refray::render::Window { x: 0, y: 0, ..tile },
+            refray::film::Window { x: 0, y: 0, ..tile },
             (5, 3),
         )
         .unwrap(),

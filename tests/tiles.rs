@@ -9,10 +9,11 @@ use refray::accel::{self, AccelKind};
 use refray::assemble::{Tile, merge};
 use refray::bsdf::Bsdf;
 use refray::camera::{Camera, FovAxis};
+use refray::film::Window;
 use refray::filter::Filter;
 use refray::light::{Background, PointLight};
 use refray::output;
-use refray::render::{Image, RenderSettings, Window, render};
+use refray::render::{Image, RenderSettings, render};
 use refray::scene::{Scene, Shape};
 use refray::shape::{Primitive, Sphere};
 
@@ -242,8 +243,8 @@ fn filtered_pixels_are_normalised_weighted_sums_of_the_samples() {
 /// a chunk, so that pixels span two chunks (N = 17).
 #[test]
 fn box_pixels_are_sums_of_their_samples_in_order() {
+    use refray::film::cell_centre;
     use refray::integrator::{RayCounts, Robust, Whitted};
-    use refray::render::cell_centre;
     let (width, height) = (7, 3);
     let scene = test_scene(Filter::Box, width, height);
     let accel = accel::build(AccelKind::Bvh, &scene.primitives).unwrap();

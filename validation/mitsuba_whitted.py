@@ -667,7 +667,7 @@ def scene_max_depth(scene) -> int:
 def cell_centre(pixel, cell, inv_n):
     """Raster coordinate of camera sample ``cell`` (0..N-1) of ``pixel`` along one axis (or
     both, for 2-vectors): ``pixel + (cell + 0.5) * (1/N)``, the operations of refray's
-    ``render::cell_centre``, in the type of the arguments (Dr.Jit float32 here, numpy float64
+    ``film::cell_centre``, in the type of the arguments (Dr.Jit float32 here, numpy float64
     for the analytic check)."""
     return pixel + (cell + 0.5) * inv_n
 
