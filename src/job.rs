@@ -5,14 +5,14 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::bail;
+use anyhow::{Context, bail};
 
 use crate::accel::AccelKind;
 use crate::atomic;
+use crate::film::Window;
 use crate::integrator::Robust;
 use crate::limits;
 use crate::methods::Methods;
-use crate::film::Window;
 use crate::output::{self, OutputNames, Sidecar, SidecarSettings};
 use crate::render::{self, RenderSettings, RenderStats};
 use crate::scene::xml;
@@ -79,7 +79,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     let names = OutputNames::new(&job.output)?;
     // The scene and every file it names are inputs no output may replace.
     let mut inputs = vec![job.scene.clone()];
-    inputs.extend(crate::references::scene_inputs(&job.scene, &job.defines).unwrap_or_default());
+    inputs.extend(scene_inputs(&job.scene, &job.defines).unwrap_or_default());
     let input_refs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
     atomic::refuse_overwrites(&[&names.exr, &names.png, &names.json], &input_refs)?;
     let t_load = Instant::now();
@@ -252,6 +252,61 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         print_summary(out, png, json, window, samples_per_axis, &stats);
     }
     Ok(JobReport { stats, sidecar })
+}
+
+/// The files a scene file names through `filename` properties and `<include filename>`,
+/// resolved against its folder, after `$name` substitution from its `<default>`s and `defines`
+/// (as the loader reads them; a DTD is allowed).
+///
+/// # Errors
+/// If the scene file cannot be read or parsed.
+pub fn scene_inputs(scene: &Path, defines: &[(String, String)]) -> anyhow::Result<Vec<PathBuf>> {
+    let bytes = crate::limits::read_bounded(scene, crate::limits::MAX_SCENE_FILE_BYTES)
+        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", scene.display()))?;
+    let text = String::from_utf8(bytes)
+        .with_context(|| format!("{} is not valid UTF-8", scene.display()))?;
+    let options = roxmltree::ParsingOptions {
+        allow_dtd: true,
+        ..roxmltree::ParsingOptions::default()
+    };
+    let doc = roxmltree::Document::parse_with_options(&text, options)
+        .with_context(|| format!("{}: malformed XML", scene.display()))?;
+    let mut params: Vec<(String, String)> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("default"))
+        .filter_map(|n| {
+            Some((
+                n.attribute("name")?.to_string(),
+                n.attribute("value")?.to_string(),
+            ))
+        })
+        .filter(|(k, _)| !defines.iter().any(|(d, _)| d == k))
+        .chain(defines.iter().cloned())
+        .collect();
+    // Longest names first, so that `$mesh` does not take the start of `$mesh2`.
+    params.sort_by_key(|(k, _)| std::cmp::Reverse(k.len()));
+    let substitute = |v: &str| {
+        params.iter().fold(v.to_string(), |acc, (k, val)| {
+            acc.replace(&format!("${k}"), val)
+        })
+    };
+    let base = scene.parent().unwrap_or(Path::new("."));
+    let mut files: Vec<PathBuf> = doc
+        .descendants()
+        .filter_map(|n| {
+            if n.has_tag_name("string") && n.attribute("name") == Some("filename") {
+                n.attribute("value")
+            } else if n.has_tag_name("include") {
+                n.attribute("filename")
+            } else {
+                None
+            }
+        })
+        .map(|v| base.join(substitute(v)))
+        .collect();
+    files.sort();
+    files.dedup();
+    Ok(files)
 }
 
 fn print_summary(out: &Path, png: &Path, json: &Path, window: Window, n: u32, stats: &RenderStats) {

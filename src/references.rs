@@ -110,61 +110,6 @@ pub struct ReferenceOptions {
     pub validation_summary: PathBuf,
 }
 
-/// The files a scene file names through `filename` properties and `<include filename>`,
-/// resolved against its folder, after `$name` substitution from its `<default>`s and `defines`
-/// (as the loader reads them; a DTD is allowed).
-///
-/// # Errors
-/// If the scene file cannot be read or parsed.
-pub fn scene_inputs(scene: &Path, defines: &[(String, String)]) -> anyhow::Result<Vec<PathBuf>> {
-    let bytes = crate::limits::read_bounded(scene, crate::limits::MAX_SCENE_FILE_BYTES)
-        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", scene.display()))?;
-    let text = String::from_utf8(bytes)
-        .with_context(|| format!("{} is not valid UTF-8", scene.display()))?;
-    let options = roxmltree::ParsingOptions {
-        allow_dtd: true,
-        ..roxmltree::ParsingOptions::default()
-    };
-    let doc = roxmltree::Document::parse_with_options(&text, options)
-        .with_context(|| format!("{}: malformed XML", scene.display()))?;
-    let mut params: Vec<(String, String)> = doc
-        .descendants()
-        .filter(|n| n.has_tag_name("default"))
-        .filter_map(|n| {
-            Some((
-                n.attribute("name")?.to_string(),
-                n.attribute("value")?.to_string(),
-            ))
-        })
-        .filter(|(k, _)| !defines.iter().any(|(d, _)| d == k))
-        .chain(defines.iter().cloned())
-        .collect();
-    // Longest names first, so that `$mesh` does not take the start of `$mesh2`.
-    params.sort_by_key(|(k, _)| std::cmp::Reverse(k.len()));
-    let substitute = |v: &str| {
-        params.iter().fold(v.to_string(), |acc, (k, val)| {
-            acc.replace(&format!("${k}"), val)
-        })
-    };
-    let base = scene.parent().unwrap_or(Path::new("."));
-    let mut files: Vec<PathBuf> = doc
-        .descendants()
-        .filter_map(|n| {
-            if n.has_tag_name("string") && n.attribute("name") == Some("filename") {
-                n.attribute("value")
-            } else if n.has_tag_name("include") {
-                n.attribute("filename")
-            } else {
-                None
-            }
-        })
-        .map(|v| base.join(substitute(v)))
-        .collect();
-    files.sort();
-    files.dedup();
-    Ok(files)
-}
-
 fn hex(digest: &[u8]) -> String {
     digest.iter().map(|b| format!("{b:02x}")).collect()
 }
@@ -281,7 +226,7 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
             .unwrap_or_default();
         let mut hasher = Sha256::new();
         let mut inputs = Vec::new();
-        for file in std::iter::once(scene.clone()).chain(scene_inputs(scene, &[])?) {
+        for file in std::iter::once(scene.clone()).chain(job::scene_inputs(scene, &[])?) {
             let bytes = std::fs::read(&file)
                 .with_context(|| format!("{}: cannot read {}", scene.display(), file.display()))?;
             hasher.update(file.file_name().unwrap_or_default().as_encoded_bytes());
