@@ -121,8 +121,10 @@ fn obj_reader_never_panics() {
     let path = dir.join("m.obj");
     let n = fuzz("obj", &seeds, 2, |bytes| {
         std::fs::write(&path, bytes).unwrap();
-        let _ = refray::scene::obj::load_obj(&path, &DMat4::IDENTITY, false, true);
-        let _ = refray::scene::obj::load_obj(&path, &DMat4::IDENTITY, true, false);
+        let _ =
+            refray::scene::obj::load_obj(&path, (&DMat4::IDENTITY, &DMat4::IDENTITY), false, true);
+        let _ =
+            refray::scene::obj::load_obj(&path, (&DMat4::IDENTITY, &DMat4::IDENTITY), true, false);
     });
     assert!(n > 100, "only {n} cases ran");
     std::fs::remove_dir_all(&dir).unwrap();

@@ -51,10 +51,14 @@ pub enum ObjError {
     Invalid(String),
 }
 
-/// Loads `path` as Mitsuba's `obj` shape with the given `to_world` and `face_normals`.
+/// Loads `path` as Mitsuba's `obj` shape with the given `face_normals`, placed by its own
+/// `to_world` and then, for a member of a shapegroup, its instance's (identity otherwise).
+/// Missing vertex normals are computed where Mitsuba computes them, in the shape's space (a
+/// group's), and turned by the instance's inverse transpose, so that a mirroring instance
+/// does not turn them inside out.
 pub fn load_obj(
     path: &Path,
-    to_world: &DMat4,
+    (own, world_from_group): (&DMat4, &DMat4),
     face_normals: bool,
     flip_tex_coords: bool,
 ) -> Result<ObjMesh, ObjError> {
@@ -81,6 +85,8 @@ pub fn load_obj(
     })
     .map_err(|e| ObjError::Invalid(format!("cannot parse OBJ file {}: {e}", path.display())))?;
 
+    let to_world = &(*world_from_group * *own);
+    let instanced = *world_from_group != DMat4::IDENTITY;
     let n_matrix = normal_matrix(to_world);
     let mut triangles = Vec::new();
     // Per corner: the index of its distinct mesh vertex and its normal from the file (if any).
@@ -90,6 +96,8 @@ pub fn load_obj(
     let mut corners_without_uv = 0usize;
     let mut vertex_ids: HashMap<(usize, u32, u32, u32), u32> = HashMap::new();
     let mut vertex_pos: Vec<Vec3> = Vec::new();
+    // In group space, for the missing normals of an instanced mesh.
+    let mut group_pos: Vec<Vec3> = Vec::new();
 
     // The positions are parsed in f64. A file whose coordinates lie near its own origin
     // (relative to its extent, the anchor's rule) is used at f32 precision, as Mitsuba reads
@@ -105,13 +113,11 @@ pub fn load_obj(
     let read = |v: f64| if f32_input { f64::from(v as f32) } else { v };
     for (model_index, model) in models.iter().enumerate() {
         let mesh = &model.mesh;
+        let file = |p: &[f64]| DVec3::new(read(p[0]), read(p[1]), read(p[2]));
         let world: Vec<Vec3> = mesh
             .positions
             .chunks_exact(3)
-            .map(|p| {
-                let p = DVec3::new(read(p[0]), read(p[1]), read(p[2]));
-                to_world.transform_point3(p).as_vec3()
-            })
+            .map(|p| to_world.transform_point3(file(p)).as_vec3())
             .collect();
         if world.iter().any(|p| !p.is_finite()) {
             return Err(ObjError::Invalid(
@@ -155,6 +161,12 @@ pub fn load_obj(
                 let id = *vertex_ids.entry(key).or_insert(next);
                 if id == next {
                     vertex_pos.push(pos);
+                    if instanced {
+                        let p = mesh.positions.get(3 * v as usize..3 * v as usize + 3);
+                        group_pos.push(
+                            p.map_or(Vec3::ZERO, |p| own.transform_point3(file(p)).as_vec3()),
+                        );
+                    }
                 }
                 corner_vertex.push(id);
                 if !normals.is_empty() {
@@ -212,7 +224,15 @@ pub fn load_obj(
                 .collect(),
         )
     } else {
-        let per_vertex = angle_weighted_normals(&vertex_pos, &corner_vertex);
+        let per_vertex = if instanced {
+            let nm = normal_matrix(world_from_group);
+            angle_weighted_normals(&group_pos, &corner_vertex)
+                .into_iter()
+                .map(|n| (nm * n.as_dvec3()).normalize().as_vec3())
+                .collect()
+        } else {
+            angle_weighted_normals(&vertex_pos, &corner_vertex)
+        };
         Some(
             corner_vertex
                 .chunks_exact(3)

@@ -21,8 +21,10 @@
 //!
 //! Adding a plugin to a family: write its function in the family's file (same signature as
 //! its siblings) and add one arm to the family's match below, with its name in the list
-//! beside it. The test `every_listed_plugin_is_registered` checks that every listed type is
-//! dispatched and that an unknown one is refused.
+//! beside it. Shapes are the exception: their types are the enum `shapes::ShapeType`, whose
+//! `role` decides each type's geometry, anchor bounds and instancing in one arm (the shapes
+//! module doc says how to add one). The test `every_listed_plugin_is_registered` checks that
+//! every listed type is dispatched and that an unknown one is refused.
 //!
 //! [`transform`](super::transform) holds the transform math, [`obj`](super::obj) the meshes,
 //! [`ior`](super::ior) the named IORs and [`error`](super::error) the error type.
@@ -86,7 +88,7 @@ use emitters::SceneEmitters;
 use props::Props;
 use resolver::FileResolver;
 use sensor::SensorOut;
-use shapes::{Geometry, ShapeInput};
+use shapes::{Role, ShapeType};
 use syntax::{Builder, Child, Node, Param, collect_ids, error};
 
 type Result<T> = std::result::Result<T, SceneError>;
@@ -172,6 +174,31 @@ pub fn load_str_anchored(
     policy: IntegratorPolicy,
     anchor: AnchorPolicy,
 ) -> Result<(Scene, Option<IntegratorSubstitution>)> {
+    let (mut scene, mut notes, substitution) = interpret(
+        text,
+        base_dir,
+        name,
+        defines,
+        policy,
+        anchor,
+        |interp, root| interp.scene(root),
+    )?;
+    notes.append(&mut scene.notes);
+    scene.notes = notes;
+    Ok((scene, substitution))
+}
+
+/// Parses `text` and runs `run` on its interpreter and root element: the scene, or in tests a
+/// pass of its own. Returns its result, the parser's notes and the integrator substitution.
+fn interpret<T>(
+    text: &str,
+    base_dir: &Path,
+    name: &str,
+    defines: &[(String, String)],
+    policy: IntegratorPolicy,
+    anchor: AnchorPolicy,
+    run: impl for<'n> FnOnce(&mut Interp<'n>, &'n Node) -> Result<T>,
+) -> Result<(T, Vec<String>, Option<IntegratorSubstitution>)> {
     let file_error = |kind, message: String| SceneError {
         kind,
         file: name.to_string(),
@@ -225,7 +252,7 @@ pub fn load_str_anchored(
             ),
         ));
     }
-    let mut notes = builder.notes;
+    let notes = builder.notes;
     let mut interp = Interp {
         file: name,
         resolver: builder.resolver,
@@ -242,10 +269,8 @@ pub fn load_str_anchored(
         anchor: DVec3::ZERO,
     };
     collect_ids(&root, &mut interp.ids);
-    let mut scene = interp.scene(&root)?;
-    notes.append(&mut scene.notes);
-    scene.notes = notes;
-    Ok((scene, interp.substitution))
+    let out = run(&mut interp, &root)?;
+    Ok((out, notes, interp.substitution))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -344,44 +369,53 @@ impl<'n> Interp<'n> {
                 "bsdf" => {
                     self.bsdf_index(node)?;
                 }
-                "shape" if node.plugin == "shapegroup" => {
-                    // Rendered only through instances.
-                    shapes::check_group(self, node)?;
-                }
-                "shape" if node.plugin == "instance" => {
-                    let (group, world_from_group) = shapes::instance_of(self, node)?;
-                    let instance = node
-                        .id
-                        .clone()
-                        .unwrap_or_else(|| format!("instance#{}", shapes.len()));
-                    let placement = shapes::Placement {
-                        world_from_group,
-                        instance: &instance,
-                    };
-                    for member in shapes::check_group(self, group)? {
+                "shape" => match ShapeType::of(self, node)?.role() {
+                    Role::Surface(plugin) => {
                         let index = shapes.len() as u32;
                         let (shape, prims) = shapes::shape(
                             self,
-                            member,
+                            node,
+                            &plugin,
                             index,
                             primitives.len() as u32,
-                            Some(placement),
+                            None,
                         )?;
                         prim_shape.extend(std::iter::repeat_n(index, prims.len()));
                         primitives.extend(prims);
                         shapes.push(shape);
                     }
-                }
+                    // Rendered only through instances.
+                    Role::Group => {
+                        shapes::check_group(self, node)?;
+                    }
+                    Role::Instance => {
+                        let (group, world_from_group) = shapes::instance_of(self, node)?;
+                        let instance = node
+                            .id
+                            .clone()
+                            .unwrap_or_else(|| format!("instance#{}", shapes.len()));
+                        let placement = shapes::Placement {
+                            world_from_group,
+                            instance: &instance,
+                        };
+                        for (member, plugin) in shapes::check_group(self, group)? {
+                            let index = shapes.len() as u32;
+                            let (shape, prims) = shapes::shape(
+                                self,
+                                member,
+                                &plugin,
+                                index,
+                                primitives.len() as u32,
+                                Some(placement),
+                            )?;
+                            prim_shape.extend(std::iter::repeat_n(index, prims.len()));
+                            primitives.extend(prims);
+                            shapes.push(shape);
+                        }
+                    }
+                },
                 "texture" => {
                     self.texture_by_id(node)?;
-                }
-                "shape" => {
-                    let index = shapes.len() as u32;
-                    let (shape, prims) =
-                        shapes::shape(self, node, index, primitives.len() as u32, None)?;
-                    prim_shape.extend(std::iter::repeat_n(index, prims.len()));
-                    primitives.extend(prims);
-                    shapes.push(shape);
                 }
                 "emitter" => self.emitter(node, &mut emitters)?,
                 // Mitsuba's scene ignores these; a sensor or film may refer to them by id.
@@ -654,19 +688,6 @@ const SAMPLER_TYPES: [&str; 5] = [
     "orthogonal",
     "ldsampler",
 ];
-/// The `<shape>` types.
-const SHAPE_TYPES: [&str; 10] = [
-    "sphere",
-    "disk",
-    "cylinder",
-    "rectangle",
-    "obj",
-    "ply",
-    "serialized",
-    "cube",
-    "shapegroup",
-    "instance",
-];
 /// The `<bsdf>` types.
 const BSDF_TYPES: [&str; 7] = [
     "diffuse",
@@ -766,35 +787,6 @@ impl<'n> Interp<'n> {
                 format!(
                     "unsupported sampler type; refray accepts {} (and always places N×N cell-centre samples)",
                     SAMPLER_TYPES.join(", ")
-                ),
-            )),
-        }
-    }
-
-    /// The geometry of a `<shape>`, whose common part [`shapes::shape`] has read.
-    fn shape_plugin(&mut self, shape: ShapeInput<'n>) -> Result<Geometry> {
-        let node = shape.node;
-        match node.plugin.as_str() {
-            "sphere" => shapes::sphere(self, shape),
-            "disk" => shapes::disk(self, shape),
-            "cylinder" => shapes::cylinder(self, shape),
-            "rectangle" => shapes::rectangle(self, shape),
-            "obj" => shapes::obj(self, shape),
-            "ply" => shapes::ply(self, shape),
-            "serialized" => shapes::serialized(self, shape),
-            "cube" => shapes::cube(self, shape),
-            // Only at scene level (handled there); here they would be nested in a group.
-            "shapegroup" | "instance" => Err(node.err(
-                self.file,
-                Kind::Unsupported,
-                "a shapegroup or instance can only stand at scene level (Mitsuba refuses nested instancing)",
-            )),
-            _ => Err(node.err(
-                self.file,
-                Kind::Unsupported,
-                format!(
-                    "unsupported shape type; refray supports {}",
-                    SHAPE_TYPES.join(", ")
                 ),
             )),
         }
@@ -900,6 +892,7 @@ mod tests {
     #[test]
     fn every_listed_plugin_is_registered() {
         // Each family's types, with a scene that holds one plugin of a given type.
+        let shape_types: Vec<&str> = ShapeType::ALL.iter().map(|t| t.name()).collect();
         let cases: [(&[&str], SceneWith); 9] = [
             (&["whitted"], |t| {
                 format!(
@@ -928,7 +921,7 @@ mod tests {
             (&SAMPLER_TYPES, |t| {
                 scene_with(&format!("{FILM}<sampler type=\"{t}\"/>"), "")
             }),
-            (&SHAPE_TYPES, |t| {
+            (&shape_types, |t| {
                 scene_with(FILM, &format!("<shape type=\"{t}\"/>"))
             }),
             (&BSDF_TYPES, |t| {

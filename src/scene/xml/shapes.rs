@@ -1,8 +1,18 @@
 //! The `<shape>` family: `sphere`, `disk`, `cylinder`, `rectangle`, `cube`, the meshes `obj`,
 //! `ply` and `serialized`, and `shapegroup`/`instance`.
 //!
+//! The `type` attribute is read once into a [`ShapeType`] (an unknown one refused, naming the
+//! supported ones), and [`ShapeType::role`] is the one place per type: for a surface, its
+//! builder, its object-space bounds for the anchor and its rule under a mirroring instance
+//! ([`Instanced`]), together; a shapegroup or an instance is handled by the scene's driver.
+//! Every other decision on the type is an exhaustive `match`, so a new type does not compile
+//! until each is made, and the tests build every surface type to check that its bounds hold
+//! its geometry and that instancing keeps its normals. Adding a shape: a line in
+//! `shape_types!`, an arm in [`ShapeType::role`] with its build and bounds functions (below),
+//! a sample in the tests, and its conventions in this doc.
+//!
 //! [`shape`] reads what every shape has (its BSDF, `flip_normals`, `to_world`) and hands the
-//! rest to the plugin registered for its type, which bakes its transform into primitives. That
+//! rest to its type's builder, which bakes its transform into primitives. That
 //! transform ends with the move to the scene's local coordinates (`−anchor`,
 //! [`crate::scene::anchor`]); a plugin builds from [`ShapeInput::matrix`] (or
 //! [`ShapeInput::matrices`]) and so joins the anchor without knowing of it. [`scene_bounds`]
@@ -58,7 +68,8 @@
 //! member.to_world` baked into world-space primitives. Mitsuba transforms an instance's
 //! normals by its inverse transpose, so under a mirroring instance the members' normals keep
 //! their orientation: refray reverses the mesh windings there (and computes missing vertex
-//! normals in group space) to match ([`Geometry::unmirror_instance`]).
+//! normals in group space, for OBJ, PLY and serialized meshes alike) to match
+//! ([`Geometry::unmirror_instance`], by each type's [`Instanced`] rule).
 //!
 //! Flattening keeps every intersector (brute force, BVH, Embree) and every hit computation
 //! exactly as for other shapes. Its price grows with instances × triangles. Measured on 2
@@ -149,19 +160,137 @@ impl Geometry {
     }
 }
 
+/// The `<shape>` types, each with its name in the file. Every decision that depends on the type
+/// is an exhaustive `match` on it ([`ShapeType::role`] for a surface's geometry, bounds and
+/// instancing together), so a new type does not compile until each is made.
+macro_rules! shape_types {
+    ($($variant:ident = $name:literal),* $(,)?) => {
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        pub(super) enum ShapeType {
+            $($variant),*
+        }
+
+        impl ShapeType {
+            /// Every type, in the order the errors list them.
+            pub(super) const ALL: &[ShapeType] = &[$(ShapeType::$variant),*];
+
+            /// The `type` attribute that names it.
+            pub(super) fn name(self) -> &'static str {
+                match self {
+                    $(ShapeType::$variant => $name),*
+                }
+            }
+        }
+    };
+}
+
+shape_types! {
+    Sphere = "sphere",
+    Disk = "disk",
+    Cylinder = "cylinder",
+    Rectangle = "rectangle",
+    Obj = "obj",
+    Ply = "ply",
+    Serialized = "serialized",
+    Cube = "cube",
+    ShapeGroup = "shapegroup",
+    Instance = "instance",
+}
+
+/// What a shape type is at scene level.
+pub(super) enum Role {
+    /// Geometry of its own: how it is built, bounded and instanced.
+    Surface(SurfacePlugin),
+    /// A `shapegroup`: nothing itself, its members through instances.
+    Group,
+    /// An `instance` of a shapegroup.
+    Instance,
+}
+
+/// Builds a surface's primitives ([`ShapeInput`] has its transform).
+type Build = fn(&mut Interp<'_>, ShapeInput<'_>) -> Result<Geometry>;
+
+/// Where a surface lies in its object space, for the anchor's bounds pass ([`scene_bounds`]),
+/// read leniently from its properties (`None`: nothing known, the shapes pass reports why).
+/// The bounds need not be tight, but must hold the built geometry.
+type ObjectBounds = for<'n> fn(&mut Interp<'n>, &'n Node, &mut Props<'n>) -> Option<Bounds>;
+
+/// How a surface's geometry follows Mitsuba's `instance`, which transforms a hit's normals by
+/// its inverse transpose, so that under a mirroring instance each member's normals point the
+/// way they point in the group ([`Geometry::unmirror_instance`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Instanced {
+    /// The normal comes from the full transform's inverse transpose already (the instance's
+    /// rule): rectangles, disks, cylinders.
+    AsIs,
+    /// The shape's own `to_world` alone decides its flip (a sphere): undo the instance's.
+    ToggleFlip,
+    /// A mesh's winding normal turns over when baked into world space: reverse the winding.
+    ReverseWinding,
+}
+
+/// A surface type's three decisions, made together in [`ShapeType::role`].
+pub(super) struct SurfacePlugin {
+    pub(super) build: Build,
+    pub(super) bounds: ObjectBounds,
+    pub(super) instanced: Instanced,
+}
+
+impl ShapeType {
+    /// The type `node` names, or the error that lists the supported ones.
+    pub(super) fn of(ld: &Interp<'_>, node: &Node) -> Result<Self> {
+        Self::named(&node.plugin).ok_or_else(|| {
+            let names: Vec<&str> = Self::ALL.iter().map(|t| t.name()).collect();
+            node.err(
+                ld.file,
+                Kind::Unsupported,
+                format!(
+                    "unsupported shape type \"{}\"; refray supports {}",
+                    node.plugin,
+                    names.join(", ")
+                ),
+            )
+        })
+    }
+
+    /// The type named `name`, if refray supports it.
+    pub(super) fn named(name: &str) -> Option<Self> {
+        Self::ALL.iter().copied().find(|t| t.name() == name)
+    }
+
+    /// The one place per type: what it is, and for a surface how it is built, where it lies
+    /// before it is built, and how an instance places it.
+    pub(super) fn role(self) -> Role {
+        let surface = |build: Build, bounds: ObjectBounds, instanced| {
+            Role::Surface(SurfacePlugin {
+                build,
+                bounds,
+                instanced,
+            })
+        };
+        match self {
+            Self::Sphere => surface(sphere, sphere_bounds, Instanced::ToggleFlip),
+            Self::Disk => surface(disk, unit_bounds, Instanced::AsIs),
+            Self::Cylinder => surface(cylinder, cylinder_bounds, Instanced::AsIs),
+            Self::Rectangle => surface(rectangle, unit_bounds, Instanced::AsIs),
+            Self::Obj => surface(obj, obj_bounds, Instanced::ReverseWinding),
+            Self::Ply => surface(ply, ply_bounds, Instanced::ReverseWinding),
+            Self::Serialized => surface(serialized, serialized_bounds, Instanced::ReverseWinding),
+            Self::Cube => surface(cube, unit_bounds, Instanced::ReverseWinding),
+            Self::ShapeGroup => Role::Group,
+            Self::Instance => Role::Instance,
+        }
+    }
+}
+
 impl Geometry {
-    /// Mitsuba's `instance` transforms a hit's normals by its inverse transpose, so a mirroring
-    /// instance keeps each member's normals pointing the way they point in the group. Baked
-    /// into world space, a mesh's winding normal turns over instead: reverse the winding
-    /// (corners 1 and 2, with their normals, uv and attributes). A rectangle already takes
-    /// its normal from the full transform, and a sphere's own `to_world` alone decides its
-    /// flip. Disks and cylinders take their normals from the full transform's inverse
-    /// transpose, which is the instance's rule already.
-    fn unmirror_instance(&mut self, plugin: &str) {
-        match plugin {
-            "rectangle" | "disk" | "cylinder" => {}
-            "sphere" => self.mirrored = !self.mirrored,
-            _ => {
+    /// Applies `rule` under a mirroring instance ([`Instanced`]): a mesh reverses its winding
+    /// (corners 1 and 2, with their normals, uv and attributes), a sphere toggles its flip.
+    fn unmirror_instance(&mut self, rule: Instanced) {
+        match rule {
+            Instanced::AsIs => {}
+            Instanced::ToggleFlip => self.mirrored = !self.mirrored,
+            Instanced::ReverseWinding => {
                 for p in &mut self.primitives {
                     if let Primitive::Triangle(t) = p {
                         t.p.swap(1, 2);
@@ -198,10 +327,12 @@ pub(super) struct Placement<'a> {
     pub(super) instance: &'a str,
 }
 
-/// A shape (the `index`-th of the scene) and its primitives, numbered from `first_prim`.
+/// A shape (the `index`-th of the scene) of a surface type, built by its `plugin`, and its
+/// primitives, numbered from `first_prim`.
 pub(super) fn shape<'n>(
     ld: &mut Interp<'n>,
     node: &'n Node,
+    plugin: &SurfacePlugin,
     index: u32,
     first_prim: u32,
     placement: Option<Placement<'_>>,
@@ -258,15 +389,18 @@ pub(super) fn shape<'n>(
         None => (ld.local_from(own), DMat4::IDENTITY),
         Some(p) => (own, ld.local_from(p.world_from_group)),
     };
-    let mut geometry = ld.shape_plugin(ShapeInput {
-        node,
-        props,
-        to_world,
-        own,
-        world_from_group,
-    })?;
+    let mut geometry = (plugin.build)(
+        ld,
+        ShapeInput {
+            node,
+            props,
+            to_world,
+            own,
+            world_from_group,
+        },
+    )?;
     if tf::linear(&world_from_group).determinant() < 0.0 {
-        geometry.unmirror_instance(&node.plugin);
+        geometry.unmirror_instance(plugin.instanced);
     }
     check_mesh_attributes(ld, node, bsdf, &geometry.attributes)?;
     let mut name = node
@@ -548,7 +682,8 @@ pub(super) fn rectangle(ld: &mut Interp<'_>, shape: ShapeInput<'_>) -> Result<Ge
 
 /// `obj`: a triangle mesh from a Wavefront OBJ file.
 pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geometry> {
-    let m = shape.matrix();
+    let (own, world_from_group) = shape.matrices();
+    let (own, world_from_group) = (*own, *world_from_group);
     let props = &mut shape.props;
     let Some((filename, fprop)) = props.get::<&str>("filename")? else {
         return Err(shape.node.err(
@@ -567,7 +702,13 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
         "flip_tex_coords",
     ])?;
     let path = mesh_path(ld, filename, fprop)?;
-    let mesh = load_obj(&path, &m, face_normals, flip_tex_coords).map_err(|e| match e {
+    let mesh = load_obj(
+        &path,
+        (&own, &world_from_group),
+        face_normals,
+        flip_tex_coords,
+    )
+    .map_err(|e| match e {
         ObjError::Io(msg) => fprop.err(ld.file, Kind::Io, msg),
         ObjError::Invalid(msg) => fprop.err(ld.file, Kind::Mesh, msg),
     })?;
@@ -915,8 +1056,11 @@ pub(super) fn cube(ld: &mut Interp<'_>, shape: ShapeInput<'_>) -> Result<Geometr
 
 /// Checks a scene-level `shapegroup`: shapes only (inline or by `<ref>`), no nested groups or
 /// instances, no emitters, and no properties (Mitsuba's `shapegroup.cpp`). It renders nothing
-/// itself.
-pub(super) fn check_group<'n>(ld: &Interp<'n>, group: &'n Node) -> Result<Vec<&'n Node>> {
+/// itself. Its members, each with its surface plugin.
+pub(super) fn check_group<'n>(
+    ld: &Interp<'n>,
+    group: &'n Node,
+) -> Result<Vec<(&'n Node, SurfacePlugin)>> {
     Props::new(ld.file, group).finish(&[])?;
     let mut members = Vec::new();
     for c in &group.children {
@@ -928,14 +1072,16 @@ pub(super) fn check_group<'n>(ld: &Interp<'n>, group: &'n Node) -> Result<Vec<&'
                 format!("a shapegroup holds shapes only, not {}", member.desc),
             ));
         }
-        if matches!(member.plugin.as_str(), "shapegroup" | "instance") {
-            return Err(c.err(
-ld.file,
-Kind::Unsupported,
-                "a shapegroup cannot hold a shapegroup or an instance (Mitsuba refuses nested instancing)",
-            ));
+        match ShapeType::of(ld, member)?.role() {
+            Role::Surface(plugin) => members.push((member, plugin)),
+            Role::Group | Role::Instance => {
+                return Err(c.err(
+                    ld.file,
+                    Kind::Unsupported,
+                    "a shapegroup cannot hold a shapegroup or an instance (Mitsuba refuses nested instancing)",
+                ));
+            }
         }
-        members.push(member);
     }
     Ok(members)
 }
@@ -951,7 +1097,9 @@ pub(super) fn instance_of<'n>(ld: &Interp<'n>, node: &'n Node) -> Result<(&'n No
     let group = match node.children.as_slice() {
         [c] => {
             let target = ld.resolve(c)?;
-            if target.tag != "shape" || target.plugin != "shapegroup" {
+            if target.tag != "shape"
+                || ShapeType::named(&target.plugin) != Some(ShapeType::ShapeGroup)
+            {
                 return Err(c.err(
                     ld.file,
                     Kind::InvalidValue,
@@ -985,101 +1133,355 @@ pub(super) fn scene_bounds<'n>(ld: &mut Interp<'n>, root: &'n Node) -> Bounds {
     let mut bounds = Bounds::EMPTY;
     for child in &root.children {
         let Child::Object(node) = child else { continue };
-        if node.tag != "shape" || node.plugin == "shapegroup" {
+        if node.tag != "shape" {
             continue;
         }
-        if node.plugin == "instance" {
-            let Ok((group, world_from_group)) = instance_of(ld, node) else {
-                continue;
-            };
-            for c in &group.children {
-                if let Ok(member) = ld.resolve(c) {
-                    bounds.union(&shape_bounds(ld, member, &world_from_group));
+        let Some(ty) = ShapeType::named(&node.plugin) else {
+            continue;
+        };
+        match ty.role() {
+            Role::Group => {}
+            Role::Instance => {
+                let Ok((group, world_from_group)) = instance_of(ld, node) else {
+                    continue;
+                };
+                for c in &group.children {
+                    if let Ok(member) = ld.resolve(c) {
+                        bounds.union(&shape_bounds(ld, member, &world_from_group));
+                    }
                 }
             }
-        } else {
-            bounds.union(&shape_bounds(ld, node, &DMat4::IDENTITY));
+            Role::Surface(_) => bounds.union(&shape_bounds(ld, node, &DMat4::IDENTITY)),
         }
     }
     bounds
 }
 
-/// The world bounds of one shape: a mesh's vertices (the file's bounding box, mapped), a
-/// sphere's box, a cylinder's end circles' box, and for every other plugin its `to_world` applied to `[−1, 1]³`, where
-/// Mitsuba's analytic shapes (rectangle, cube, disk, cylinder) lie in object space.
+/// The world bounds of one surface: its plugin's object bounds ([`SurfacePlugin::bounds`])
+/// mapped by its `to_world` (and the instance's); empty for what is not a surface.
 fn shape_bounds<'n>(ld: &mut Interp<'n>, node: &'n Node, world_from_group: &DMat4) -> Bounds {
+    let Some(Role::Surface(plugin)) = ShapeType::named(&node.plugin).map(ShapeType::role) else {
+        return Bounds::EMPTY;
+    };
     let mut props = Props::new(ld.file, node);
     let own = match props.get::<DMat4>("to_world") {
         Ok(m) => m.map_or(DMat4::IDENTITY, |(m, _)| m),
         Err(_) => return Bounds::EMPTY,
     };
     let m = *world_from_group * own;
-    let unit = Bounds {
-        lo: DVec3::NEG_ONE,
-        hi: DVec3::ONE,
+    match (plugin.bounds)(ld, node, &mut props) {
+        Some(object) => object.transformed(&m),
+        None => Bounds::EMPTY,
+    }
+}
+
+/// `[−1, 1]³`, where Mitsuba's rectangle, cube and disk lie in object space.
+const UNIT_BOUNDS: Bounds = Bounds {
+    lo: DVec3::NEG_ONE,
+    hi: DVec3::ONE,
+};
+
+/// Bounds of the rectangle, the cube and the disk: [`UNIT_BOUNDS`].
+fn unit_bounds<'n>(_: &mut Interp<'n>, _: &'n Node, _: &mut Props<'n>) -> Option<Bounds> {
+    Some(UNIT_BOUNDS)
+}
+
+/// A sphere's box: the unit box by `translate(center) · scale(radius)`.
+fn sphere_bounds<'n>(_: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -> Option<Bounds> {
+    let c = props
+        .get_or::<DVec3>("center", defaults::SPHERE_CENTER)
+        .unwrap_or(DVec3::ZERO);
+    let r = props
+        .get_or::<f64>("radius", defaults::SPHERE_RADIUS)
+        .unwrap_or(1.0);
+    Some(UNIT_BOUNDS.transformed(&(tf::translate(c) * tf::scale(DVec3::splat(r)))))
+}
+
+/// A cylinder's box: both end points ± the radius on every axis.
+fn cylinder_bounds<'n>(_: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -> Option<Bounds> {
+    let a = props
+        .get_or::<DVec3>("p0", defaults::CYLINDER_P0)
+        .unwrap_or(defaults::CYLINDER_P0);
+    let b = props
+        .get_or::<DVec3>("p1", defaults::CYLINDER_P1)
+        .unwrap_or(defaults::CYLINDER_P1);
+    let r = props
+        .get_or::<f64>("radius", defaults::CYLINDER_RADIUS)
+        .unwrap_or(defaults::CYLINDER_RADIUS)
+        .abs();
+    Some(Bounds::of([a - r, a + r, b - r, b + r]))
+}
+
+/// The existing file a mesh's `filename` names, through the scene's search directories.
+fn bounds_file<'n>(ld: &Interp<'n>, props: &mut Props<'n>) -> Option<PathBuf> {
+    let (name, _) = props.get::<&str>("filename").ok()??;
+    let path = ld.resolver.resolve(Path::new(name));
+    path.is_file().then_some(path)
+}
+
+/// An OBJ file's positions' box.
+fn obj_bounds<'n>(ld: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -> Option<Bounds> {
+    Some(crate::scene::obj::position_bounds(&bounds_file(ld, props)?))
+}
+
+/// A PLY file's positions' box (the file is read once, for this and for its shape).
+fn ply_bounds<'n>(ld: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -> Option<Bounds> {
+    let path = bounds_file(ld, props)?;
+    let mesh = ld
+        .mesh(&path, 0, false, || ply::read_ply_file(&path))
+        .ok()?;
+    Some(Bounds::of(
+        mesh.positions.iter().map(|p| DVec3::from_array(*p)),
+    ))
+}
+
+/// The box of shape `shape_index` of a serialized file (read once, as for [`ply_bounds`]).
+fn serialized_bounds<'n>(
+    ld: &mut Interp<'n>,
+    _: &'n Node,
+    props: &mut Props<'n>,
+) -> Option<Bounds> {
+    let path = bounds_file(ld, props)?;
+    let index = match props.get::<i64>("shape_index").ok()? {
+        None => defaults::SERIALIZED_SHAPE_INDEX,
+        Some((i, _)) => u32::try_from(i).ok()?,
     };
-    let file = |props: &mut Props<'n>| -> Option<PathBuf> {
-        let (name, _) = props.get::<&str>("filename").ok()??;
-        let path = ld.resolver.resolve(Path::new(name));
-        path.is_file().then_some(path)
-    };
-    let object = match node.plugin.as_str() {
-        "sphere" => {
-            let c = props
-                .get_or::<DVec3>("center", defaults::SPHERE_CENTER)
-                .unwrap_or(DVec3::ZERO);
-            let r = props
-                .get_or::<f64>("radius", defaults::SPHERE_RADIUS)
-                .unwrap_or(1.0);
-            unit.transformed(&(tf::translate(c) * tf::scale(DVec3::splat(r))))
+    let mesh = ld
+        .mesh(&path, index, false, || {
+            serialized::read_serialized_file(&path, index).map(|s| s.mesh)
+        })
+        .ok()?;
+    Some(Bounds::of(
+        mesh.positions.iter().map(|p| DVec3::from_array(*p)),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use glam::{DMat3, DMat4, DQuat, DVec3};
+
+    use super::super::{IntegratorPolicy, interpret, load_str_anchored};
+    use super::{Role, ShapeType, scene_bounds};
+    use crate::accel::Intersector;
+    use crate::accel::brute::Brute;
+    use crate::ray::Ray;
+    use crate::scene::Scene;
+    use crate::scene::anchor::{AnchorPolicy, Bounds};
+    use crate::testing::Rng;
+
+    /// The body of a `<shape>` of each surface type, its meshes from `scenes/meshes`; `None`
+    /// for the types that are not surfaces. A new type must say what it is tested with.
+    fn sample(t: ShapeType) -> Option<&'static str> {
+        match t {
+            ShapeType::Sphere => Some(
+                r#"<point name="center" x="0.2" y="-0.1" z="0.3"/><float name="radius" value="0.7"/>"#,
+            ),
+            ShapeType::Cylinder => Some(
+                r#"<point name="p0" x="0.1" y="0.2" z="-0.5"/><point name="p1" x="-0.3" y="0.1" z="0.8"/><float name="radius" value="0.4"/>"#,
+            ),
+            ShapeType::Disk | ShapeType::Rectangle | ShapeType::Cube => Some(""),
+            ShapeType::Obj => Some(r#"<string name="filename" value="meshes/prism.obj"/>"#),
+            ShapeType::Ply => Some(r#"<string name="filename" value="meshes/blob.ply"/>"#),
+            ShapeType::Serialized => Some(
+                r#"<string name="filename" value="meshes/two-shapes.serialized"/><integer name="shape_index" value="1"/>"#,
+            ),
+            ShapeType::ShapeGroup | ShapeType::Instance => None,
         }
-        "obj" => match file(&mut props) {
-            Some(path) => crate::scene::obj::position_bounds(&path),
-            None => Bounds::EMPTY,
-        },
-        "ply" | "serialized" => {
-            let Some(path) = file(&mut props) else {
-                return Bounds::EMPTY;
-            };
-            let index = if node.plugin == "ply" {
-                0
-            } else {
-                match props.get::<i64>("shape_index") {
-                    Ok(None) => defaults::SERIALIZED_SHAPE_INDEX,
-                    Ok(Some((i, _))) => match u32::try_from(i) {
-                        Ok(i) => i,
-                        Err(_) => return Bounds::EMPTY,
-                    },
-                    Err(_) => return Bounds::EMPTY,
+    }
+
+    fn matrix_xml(m: &DMat4) -> String {
+        let rows = m.transpose().to_cols_array();
+        let values: Vec<String> = rows.iter().map(|v| format!("{v:e}")).collect();
+        format!(
+            r#"<transform name="to_world"><matrix value="{}"/></transform>"#,
+            values.join(" ")
+        )
+    }
+
+    fn scene_text(shapes: &str) -> String {
+        format!(
+            r#"<scene version="3.0.0"><integrator type="whitted"/>
+            <sensor type="perspective"><film type="hdrfilm"><rfilter type="box"/></film></sensor>
+            {shapes}</scene>"#
+        )
+    }
+
+    fn load(text: &str, anchor: AnchorPolicy) -> Scene {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+        load_str_anchored(
+            text,
+            &dir,
+            "t.xml",
+            &[],
+            IntegratorPolicy::RequireWhitted,
+            anchor,
+        )
+        .unwrap_or_else(|e| panic!("{e}\n{text}"))
+        .0
+    }
+
+    /// What the anchor's bounds pass finds for `text`.
+    fn bounds_pass(text: &str) -> Bounds {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+        interpret(
+            text,
+            &dir,
+            "t.xml",
+            &[],
+            IntegratorPolicy::RequireWhitted,
+            AnchorPolicy::Auto,
+            |ld, root| Ok(scene_bounds(ld, root)),
+        )
+        .unwrap()
+        .0
+    }
+
+    /// A rotation, a scale (uniform for a sphere, which refuses others; mirroring when asked)
+    /// and a translation of length about `distance`.
+    fn placement(rng: &mut Rng, t: ShapeType, distance: f64, mirror: bool) -> DMat4 {
+        let axis = rng.unit_vector();
+        let rotation = DQuat::from_axis_angle(axis, 6.0 * rng.next_f64());
+        let s = 0.5 + 1.5 * rng.next_f64();
+        let mut scale = if t == ShapeType::Sphere {
+            DVec3::splat(s)
+        } else {
+            DVec3::new(s, 0.5 + 1.5 * rng.next_f64(), 0.5 + 1.5 * rng.next_f64())
+        };
+        if mirror {
+            scale.x = -scale.x;
+        }
+        let offset = rng.unit_vector() * distance * (1.0 + rng.next_f64());
+        DMat4::from_scale_rotation_translation(scale, rotation, offset)
+    }
+
+    /// Every surface type the loader registers has bounds, for the anchor, that hold its
+    /// built geometry, near the origin and far from it, at scene level and instanced.
+    #[test]
+    fn every_surface_type_is_bounded_for_the_anchor() {
+        let mut rng = Rng::new(7);
+        let mut tested = 0;
+        for &t in ShapeType::ALL {
+            let body = sample(t);
+            assert_eq!(
+                body.is_some(),
+                matches!(t.role(), Role::Surface(_)),
+                "{t:?}: a sample exactly for the surfaces"
+            );
+            let Some(body) = body else { continue };
+            for distance in [0.0, 3.0, 1e5, 3e7] {
+                for instanced in [false, true] {
+                    let own = placement(&mut rng, t, distance, false);
+                    let shape = format!(
+                        r#"<shape type="{}">{body}{}</shape>"#,
+                        t.name(),
+                        matrix_xml(&own)
+                    );
+                    let text = if instanced {
+                        let mirror = rng.next_f64() < 0.5;
+                        let outer = placement(&mut rng, t, distance, mirror);
+                        scene_text(&format!(
+                            r#"<shape type="shapegroup" id="g">{shape}</shape>
+                            <shape type="instance"><ref id="g"/>{}</shape>"#,
+                            matrix_xml(&outer)
+                        ))
+                    } else {
+                        scene_text(&shape)
+                    };
+                    let bounds = bounds_pass(&text);
+                    let scene = load(&text, AnchorPolicy::Auto);
+                    assert!(!scene.primitives.is_empty());
+                    let diagonal = (bounds.hi - bounds.lo).length();
+                    for p in &scene.primitives {
+                        let b = p.bounds();
+                        // f32 local coordinates: rounding relative to the local extent.
+                        let tol =
+                            1e-6 * (diagonal + b.min.abs().max(b.max.abs()).max_element() as f64);
+                        let (lo, hi) = (scene.to_world(b.min), scene.to_world(b.max));
+                        assert!(
+                            (lo - bounds.lo).min_element() >= -tol
+                                && (bounds.hi - hi).min_element() >= -tol,
+                            "{t:?} at {distance} (instanced: {instanced}): primitive {lo}..{hi} \
+                             outside the bounds {}..{}",
+                            bounds.lo,
+                            bounds.hi
+                        );
+                    }
                 }
-            };
-            let read = ld.mesh(&path, index, false, || {
-                if index == 0 && node.plugin == "ply" {
-                    ply::read_ply_file(&path)
-                } else {
-                    serialized::read_serialized_file(&path, index).map(|s| s.mesh)
+            }
+            tested += 1;
+        }
+        assert_eq!(tested, 8);
+    }
+
+    /// Under a mirroring instance, every surface type keeps Mitsuba's rule: a member's normals
+    /// are its group-space normals by the instance's inverse transpose. (Shading normals are
+    /// compared under conformal instances only: refray interpolates vertex normals already
+    /// turned by the instance, which under a non-uniform scale weighs them differently.)
+    #[test]
+    fn every_surface_type_follows_the_instance_rule_for_normals() {
+        let mut rng = Rng::new(11);
+        for &t in ShapeType::ALL {
+            let Some(body) = sample(t) else { continue };
+            for conformal in [true, false, true, false] {
+                let own = placement(&mut rng, t, 0.5, false);
+                let scaled = if conformal { ShapeType::Sphere } else { t };
+                let m = placement(&mut rng, scaled, 2.0, true);
+                let shape = format!(
+                    r#"<shape type="{}">{body}{}</shape>"#,
+                    t.name(),
+                    matrix_xml(&own)
+                );
+                let group = load(&scene_text(&shape), AnchorPolicy::Off);
+                let instanced = load(
+                    &scene_text(&format!(
+                        r#"<shape type="shapegroup" id="g">{shape}</shape>
+                        <shape type="instance"><ref id="g"/>{}</shape>"#,
+                        matrix_xml(&m)
+                    )),
+                    AnchorPolicy::Off,
+                );
+                let (g_accel, i_accel) = (
+                    Brute::new(&group.primitives),
+                    Brute::new(&instanced.primitives),
+                );
+                let normals = DMat3::from_mat4(m).inverse().transpose();
+                let centre = own.transform_point3(DVec3::ZERO);
+                let mut hits = 0;
+                for _ in 0..64 {
+                    let origin = centre + 6.0 * rng.unit_vector();
+                    let target = centre + 0.5 * rng.unit_vector();
+                    let d = (target - origin).normalize();
+                    let g_ray = Ray::new(origin.as_vec3(), d.as_vec3());
+                    let i_ray = Ray::new(
+                        m.transform_point3(origin).as_vec3(),
+                        m.transform_vector3(d).normalize().as_vec3(),
+                    );
+                    let (Some(gh), Some(ih)) = (
+                        g_accel.intersect(&g_ray, f32::INFINITY),
+                        i_accel.intersect(&i_ray, f32::INFINITY),
+                    ) else {
+                        continue;
+                    };
+                    let (gi, ii) = (
+                        group.interaction(&g_ray, &gh),
+                        instanced.interaction(&i_ray, &ih),
+                    );
+                    let shading = [("shading", gi.n_shading, ii.n_shading)];
+                    let checked = if conformal { &shading[..] } else { &[] };
+                    for &(name, g, i) in [("geometric", gi.n_geo, ii.n_geo)].iter().chain(checked) {
+                        let want = (normals * g.as_dvec3()).normalize();
+                        assert!(
+                            want.dot(i.as_dvec3()) > 0.99,
+                            "{t:?}: {name} normal {i} under a mirroring instance, want {want} \
+                             (group space {g})"
+                        );
+                    }
+                    hits += 1;
                 }
-            });
-            match read {
-                Ok(mesh) => Bounds::of(mesh.positions.iter().map(|p| DVec3::from_array(*p))),
-                Err(_) => Bounds::EMPTY,
+                assert!(hits > 8, "{t:?}: only {hits} rays hit");
             }
         }
-        "cylinder" => {
-            // The box of both end circles: each end point ± the radius on every axis.
-            let a = props
-                .get_or::<DVec3>("p0", defaults::CYLINDER_P0)
-                .unwrap_or(defaults::CYLINDER_P0);
-            let b = props
-                .get_or::<DVec3>("p1", defaults::CYLINDER_P1)
-                .unwrap_or(defaults::CYLINDER_P1);
-            let r = props
-                .get_or::<f64>("radius", defaults::CYLINDER_RADIUS)
-                .unwrap_or(defaults::CYLINDER_RADIUS)
-                .abs();
-            Bounds::of([a - r, a + r, b - r, b + r])
-        }
-        _ => unit,
-    };
-    object.transformed(&m)
+    }
 }
