@@ -35,7 +35,7 @@ fi
 echo "== building this checkout (release)"
 cargo build --quiet --release
 this_bin=target/release/refray
-levels=$("$this_bin" render --help | sed -n 's/.*possible values: \(.*\)\]/\1/p' | grep -o '[a-z0-9]*' | tr '\n' ' ')
+levels=$("$this_bin" render -h | grep -e "--simd" | sed -n 's/.*possible values: \(.*\)\]/\1/p' | grep -o '[a-z0-9]*' | tr '\n' ' ')
 
 out="$work/out"
 rm -rf "$out"
