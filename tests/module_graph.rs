@@ -15,6 +15,9 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 
+/// A token and its line.
+type Token = (String, usize);
+
 /// A module path inside the crate (`["scene", "xml", "shapes"]`); empty for the crate root.
 type ModPath = Vec<String>;
 
@@ -164,7 +167,7 @@ struct Reference {
 }
 
 /// Splits code into identifier and `::`, `{`, `}`, `,`, `!` tokens with their lines.
-fn tokens(code: &str) -> Vec<(String, usize)> {
+fn tokens(code: &str) -> Vec<Token> {
     let c: Vec<char> = code.chars().collect();
     let mut out = Vec::new();
     let (mut i, mut line) = (0, 1);
@@ -196,7 +199,7 @@ fn tokens(code: &str) -> Vec<(String, usize)> {
 
 /// The tokens of `t` with every item under `#[cfg(test)]` removed (to its `;` or the end of
 /// its `{ … }` block), and the names of the modules such items declare (`mod x;`).
-fn without_test_items(t: Vec<(String, usize)>) -> (Vec<(String, usize)>, BTreeSet<String>) {
+fn without_test_items(t: Vec<Token>) -> (Vec<Token>, BTreeSet<String>) {
     let is = |i: usize, s: &str| t.get(i).is_some_and(|(x, _)| x == s);
     let mut out = Vec::with_capacity(t.len());
     let mut test_mods = BTreeSet::new();
@@ -243,11 +246,7 @@ fn without_test_items(t: Vec<(String, usize)>) -> (Vec<(String, usize)>, BTreeSe
 
 /// The paths that start at token `at` (`a::b::{c, d::e}` gives `a::b::c` and `a::b::d::e`);
 /// returns them and the index after the path.
-fn paths_at(
-    t: &[(String, usize)],
-    mut at: usize,
-    prefix: Vec<String>,
-) -> (Vec<Vec<String>>, usize) {
+fn paths_at(t: &[Token], mut at: usize, prefix: Vec<String>) -> (Vec<Vec<String>>, usize) {
     let mut path = prefix;
     loop {
         match t.get(at).map(|(s, _)| s.as_str()) {
@@ -283,7 +282,7 @@ fn paths_at(
 
 /// Every path in `code` that may lead into the crate: those starting with `crate`, `super`,
 /// `self` or a name in `children` (a child module of the file's own), and `crate::name!`.
-fn references(t: &[(String, usize)], children: &BTreeSet<String>) -> Vec<Reference> {
+fn references(t: &[Token], children: &BTreeSet<String>) -> Vec<Reference> {
     let mut out = Vec::new();
     let mut i = 0;
     while i < t.len() {
@@ -402,7 +401,7 @@ fn module_graph(src: &Path) -> Graph {
     rust_files(src, &mut files);
     // `main.rs` is the binary, which reaches the library as `refray::`.
     files.retain(|f| f.strip_prefix(src).unwrap() != Path::new("main.rs"));
-    let mut texts: Vec<(PathBuf, ModPath, Vec<(String, usize)>)> = Vec::new();
+    let mut texts: Vec<(PathBuf, ModPath, Vec<Token>)> = Vec::new();
     let mut test_only: BTreeSet<ModPath> = BTreeSet::new();
     for f in &files {
         let module = module_of(src, f);
