@@ -121,8 +121,10 @@ fn obj_reader_never_panics() {
     let path = dir.join("m.obj");
     let n = fuzz("obj", &seeds, 2, |bytes| {
         std::fs::write(&path, bytes).unwrap();
-        let _ = refray::scene::obj::load_obj(&path, &DMat4::IDENTITY, false, true);
-        let _ = refray::scene::obj::load_obj(&path, &DMat4::IDENTITY, true, false);
+        let _ =
+            refray::scene::obj::load_obj(&path, (&DMat4::IDENTITY, &DMat4::IDENTITY), false, true);
+        let _ =
+            refray::scene::obj::load_obj(&path, (&DMat4::IDENTITY, &DMat4::IDENTITY), true, false);
     });
     assert!(n > 100, "only {n} cases ran");
     std::fs::remove_dir_all(&dir).unwrap();
@@ -171,7 +173,7 @@ fn exr_reader_never_panics() {
         height: 3,
         pixels: (0..15).map(|i| glam::Vec3::splat(i as f32 * 0.1)).collect(),
     };
-    let tile = refray::render::Window {
+    let tile = refray::film::Window {
         x: 2,
         y: 1,
         width: 5,
@@ -181,7 +183,7 @@ fn exr_reader_never_panics() {
         refray::output::encode_exr_window(&image, tile, (8, 6)).unwrap(),
         refray::output::encode_exr_window(
             &image,
-            refray::render::Window { x: 0, y: 0, ..tile },
+            refray::film::Window { x: 0, y: 0, ..tile },
             (5, 3),
         )
         .unwrap(),
