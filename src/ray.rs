@@ -26,6 +26,16 @@ impl Ray {
     pub fn at(&self, t: f32) -> Vec3 {
         self.o + t * self.d
     }
+
+    /// Whether every coordinate of the origin and of the direction is finite. A ray that is
+    /// not (a NaN or an infinity anywhere) hits nothing and is blocked by nothing: every
+    /// intersector, at every SIMD level, answers so without testing a primitive
+    /// ([`crate::accel`]).
+    #[inline(always)]
+    #[must_use]
+    pub fn is_finite(&self) -> bool {
+        self.o.is_finite() && self.d.is_finite()
+    }
 }
 
 /// Rays stored coordinate by coordinate: the origins' x, y and z, then the directions', each
@@ -369,10 +379,22 @@ mod tests {
             bits = bits.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             f32::from_bits(bits)
         });
-        let offsets = [1.0, -1.0, 0.0, -0.0, f32::NAN, f32::INFINITY, -f32::INFINITY];
+        let offsets = [
+            1.0,
+            -1.0,
+            0.0,
+            -0.0,
+            f32::NAN,
+            f32::INFINITY,
+            -f32::INFINITY,
+        ];
         for v in crate::testing::SPECIAL_F32.into_iter().chain(random) {
             assert_eq!(next_float_up(v).to_bits(), up(v).to_bits(), "up {v:e}");
-            assert_eq!(next_float_down(v).to_bits(), (-up(-v)).to_bits(), "down {v:e}");
+            assert_eq!(
+                next_float_down(v).to_bits(),
+                (-up(-v)).to_bits(),
+                "down {v:e}"
+            );
             for off in offsets {
                 assert_eq!(
                     step_away(v, off).to_bits(),

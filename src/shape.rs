@@ -146,7 +146,9 @@ impl Sphere {
         // Distance² from the centre to the ray's line, without cancellation (Haines et al.).
         let l = f + (b / a) * d;
         let disc = a * (r * r - l.length_squared());
-        if disc < 0.0 {
+        // Every rejection below is written so that a NaN fails it: a zero direction (a = 0)
+        // makes everything NaN, and misses.
+        if !(disc >= 0.0) {
             return None;
         }
         let c = f.length_squared() - r * r;
@@ -160,12 +162,12 @@ impl Sphere {
         };
         let t_max = f64::from(t_max);
         let t = if t0 > 0.0 { t0 } else { t1 };
-        if t <= 0.0 || t >= t_max {
+        if !(t > 0.0 && t < t_max) {
             return None;
         }
         // Round to f32 without rounding up to t_max or down to 0.
         let tf = t as f32;
-        if tf <= 0.0 || f64::from(tf) >= t_max {
+        if !(tf > 0.0 && f64::from(tf) < t_max) {
             return None;
         }
         Some(PrimHit {
@@ -346,11 +348,15 @@ impl Triangle {
             v = (ax * cy - ay * cx) as f32;
             w = (bx * ay - by * ax) as f32;
         }
-        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+        // Inside (or on the boundary) only if the signs agree, and, where f32 overflowed
+        // (coordinates beyond ~1e19), not at all: these acceptances are written so that a NaN
+        // fails them, and a finite ray never gets a hit whose values are not finite.
+        let inside = (u >= 0.0 && v >= 0.0 && w >= 0.0) || (u <= 0.0 && v <= 0.0 && w <= 0.0);
+        if !inside {
             return None;
         }
         let det = u + v + w;
-        if det == 0.0 {
+        if !(det != 0.0 && det.abs() <= f32::MAX) {
             return None;
         }
         let az = pre.sz * a[kz];

@@ -530,3 +530,167 @@ mod tests {
         assert!(median(&mut []).is_nan());
     }
 }
+
+/// A coordinate for [`special_rays`]: mostly an ordinary value of the scene's size around
+/// `centre`, else zero (either sign), NaN (either sign), ±∞, or a huge or tiny finite value
+/// (1e30 and `f32::MAX` overflow when squared in f32; 1e-30 and subnormals underflow).
+fn special_coordinate(rng: &mut Rng, centre: f32, scale: f32) -> f32 {
+    const SPECIAL: [f32; 12] = [
+        0.0,
+        -0.0,
+        f32::NAN,
+        f32::from_bits(0xffc0_0000), // NaN with the sign bit set
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        1e30,
+        -1e30,
+        f32::MAX,
+        -f32::MAX,
+        1e-30,
+        -1e-42, // subnormal
+    ];
+    if rng.below(3) == 0 {
+        SPECIAL[rng.below(SPECIAL.len())]
+    } else {
+        centre + rng.range_f32(-2.0, 2.0) * scale
+    }
+}
+
+/// `n` rays with `t_max`, for checking what intersectors answer for special rays: each has
+/// one to three coordinates of its origin or direction replaced by a special value (NaN of
+/// either sign, ±∞, ±0, huge or tiny; a direction may be all zeros), the others ordinary
+/// values of size `scale` around `centre` (directions towards the scene). About a fifth are not
+/// finite ([`Ray::is_finite`]); `t_max` is ∞, 1 or a random value.
+#[must_use]
+pub fn special_rays(rng: &mut Rng, centre: Vec3, scale: f32, n: usize) -> Vec<(Ray, f32)> {
+    (0..n)
+        .map(|_| {
+            let mut o = centre + Vec3::new(2.0, 1.5, 1.0) * scale;
+            let target = centre
+                + Vec3::new(
+                    rng.range_f32(-1.0, 1.0),
+                    rng.range_f32(-1.0, 1.0),
+                    rng.range_f32(-1.0, 1.0),
+                ) * scale;
+            let mut d = target - o;
+            if rng.below(8) == 0 {
+                d = Vec3::ZERO;
+            }
+            for _ in 0..=rng.below(3) {
+                let k = rng.below(6);
+                let (v, c) = if k < 3 {
+                    (&mut o[k], centre[k])
+                } else {
+                    (&mut d[k - 3], 0.0)
+                };
+                *v = special_coordinate(rng, c, scale);
+            }
+            let t_max = match rng.below(3) {
+                0 => f32::INFINITY,
+                1 => 1.0,
+                _ => rng.range_f32(0.0, 4.0),
+            };
+            (Ray::new(o, d), t_max)
+        })
+        .collect()
+}
+
+/// Origins farther from the scene than this (in any coordinate) leave it below the resolution
+/// of the tests' arithmetic (a 1e-3 cylinder seen from 1e30 away is lost even in f64), so
+/// intersectors that take different roads (a box test first, or not) may differ there.
+pub const SPECIAL_FAR: f32 = 1e15;
+
+/// Whether an intersector's answers for `rays` (from [`special_rays`]) are the defined ones:
+/// for a ray that is not finite, no hit and not blocked; for a finite ray, a hit with `t` in
+/// `(0, t_max)` (never NaN) and finite barycentrics, and, unless its origin is beyond
+/// [`SPECIAL_FAR`], `reference`'s answer bit for bit (`reference` is brute force or what is
+/// checked against it) and blocked exactly when hit. `hits` and `blocked` are the answers to
+/// check, `hits[i]` and `blocked[i]` for `rays[i]`.
+///
+/// # Errors
+/// A description of the first wrong answer.
+pub fn check_special_answers(
+    rays: &[(Ray, f32)],
+    reference: &dyn crate::accel::Intersector,
+    hits: &[Option<crate::accel::Hit>],
+    blocked: &[bool],
+) -> Result<(), String> {
+    let bits = |h: Option<crate::accel::Hit>| {
+        h.map(|h| {
+            (
+                h.prim,
+                h.hit.t.to_bits(),
+                h.hit.b1.to_bits(),
+                h.hit.b2.to_bits(),
+            )
+        })
+    };
+    for (i, &(ray, t_max)) in rays.iter().enumerate() {
+        if let Some(h) = hits[i]
+            && !(h.hit.t > 0.0 && h.hit.t < t_max && h.hit.b1.is_finite() && h.hit.b2.is_finite())
+        {
+            return Err(format!("ray {i} {ray:?}, t_max {t_max}: {h:?}"));
+        }
+        if ray.is_finite() && ray.o.abs().max_element() > SPECIAL_FAR {
+            continue;
+        }
+        let want = if ray.is_finite() {
+            let want = reference.intersect(&ray, t_max);
+            if let Some(h) = want
+                && !(h.hit.t > 0.0 && h.hit.t < t_max)
+            {
+                return Err(format!(
+                    "ray {i} {ray:?}: the reference reports t = {}",
+                    h.hit.t
+                ));
+            }
+            want
+        } else {
+            None
+        };
+        if bits(hits[i]) != bits(want) {
+            return Err(format!(
+                "ray {i} {ray:?}, t_max {t_max}: {:?}, expected {want:?}",
+                hits[i]
+            ));
+        }
+        if blocked[i] != want.is_some() {
+            return Err(format!(
+                "ray {i} {ray:?}, t_max {t_max}: blocked {}, expected {}",
+                blocked[i],
+                want.is_some()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Checks `accel` on `rays` (from [`special_rays`]) with [`check_special_answers`]: one ray
+/// at a time, and together through `intersect_many`, `intersect_lanes` and `occluded_many`
+/// (in packets, at the current SIMD level, for the BVH).
+///
+/// # Errors
+/// A description of the first wrong answer, and of the query that gave it.
+pub fn check_special_rays(
+    rays: &[(Ray, f32)],
+    accel: &dyn crate::accel::Intersector,
+    reference: &dyn crate::accel::Intersector,
+) -> Result<(), String> {
+    let t_max: Vec<f32> = rays.iter().map(|r| r.1).collect();
+    let single: Vec<_> = rays.iter().map(|(r, t)| accel.intersect(r, *t)).collect();
+    let single_blocked: Vec<_> = rays.iter().map(|(r, t)| accel.occluded(r, *t)).collect();
+    check_special_answers(rays, reference, &single, &single_blocked)
+        .map_err(|e| format!("one at a time: {e}"))?;
+    let lanes: crate::ray::RayLanes = rays.iter().map(|r| r.0).collect();
+    let mut hits = vec![None; rays.len()];
+    let mut blocked = vec![true; rays.len()];
+    accel.intersect_many(lanes.slice(), &t_max, &mut hits);
+    accel.occluded_many(lanes.slice(), &t_max, &mut blocked);
+    check_special_answers(rays, reference, &hits, &blocked).map_err(|e| format!("many: {e}"))?;
+    let mut out = crate::accel::HitLanes::default();
+    out.resize(rays.len());
+    out.prim.fill(0);
+    accel.intersect_lanes(lanes.slice(), &t_max, &mut out);
+    let from_lanes: Vec<_> = (0..rays.len()).map(|i| out.get(i)).collect();
+    check_special_answers(rays, reference, &from_lanes, &blocked).map_err(|e| format!("lanes: {e}"))
+}

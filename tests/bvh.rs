@@ -355,3 +355,45 @@ fn bvh_agrees_with_brute_force_on_a_mesh() {
     }
     check_many(&bvh, &brute, &traced).unwrap();
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+    /// Rays with NaN (of either sign), infinite, zero, huge (overflowing when squared) or tiny
+    /// components, one at a time and in packets (at the SIMD level of the run; scripts/test.sh
+    /// runs this at every level): a ray that is not finite never hits and is never blocked, in
+    /// brute force and the BVH alike, with refray's tests and with the classic ones; a finite
+    /// one gets brute force's answer bit for bit, with a `t` in `(0, t_max)`.
+    #[test]
+    fn special_rays_have_one_answer((prims, centre, scale) in scene(), seed in any::<u64>()) {
+        let mut rng = refray::testing::Rng::new(seed);
+        let rays = refray::testing::special_rays(&mut rng, centre, scale, 96);
+        let bvh = Bvh::new(&prims);
+        let brute = Brute::new(&prims);
+        for accel in [&brute as &dyn Intersector, &bvh] {
+            refray::testing::check_special_rays(&rays, accel, &brute)
+                .map_err(TestCaseError::fail)?;
+        }
+        let classic = PrimitiveMethods {
+            sphere: SphereMethod::Quadratic,
+            triangle: TriangleMethod::MollerTrumbore,
+        };
+        let classic_bvh = Bvh::with_tests(&prims, classic);
+        let classic_brute = Brute::with_tests(&prims, classic);
+        let lanes: RayLanes = rays.iter().map(|r| r.0).collect();
+        let t_max: Vec<f32> = rays.iter().map(|r| r.1).collect();
+        let mut hits = vec![None; rays.len()];
+        classic_bvh.intersect_many(lanes.slice(), &t_max, &mut hits);
+        for (i, (ray, t)) in rays.iter().enumerate() {
+            for accel in [&classic_brute as &dyn Intersector, &classic_bvh] {
+                let h = accel.intersect(ray, *t);
+                if ray.is_finite() {
+                    prop_assert!(h.is_none_or(|h| h.hit.t > 0.0 && h.hit.t < *t), "{ray:?}: {h:?}");
+                } else {
+                    prop_assert!(h.is_none() && !accel.occluded(ray, *t), "{ray:?}: {h:?}");
+                }
+            }
+            prop_assert_eq!(bits(hits[i]), bits(classic_bvh.intersect(ray, *t)));
+        }
+    }
+}

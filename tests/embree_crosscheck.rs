@@ -820,3 +820,44 @@ fn random_scene_with_grazing_large_triangles() {
         0,
     );
 }
+
+/// Rays that are not finite (NaN of either sign, ±∞ in the origin or the direction) miss and
+/// are not blocked with Embree, as with refray's own intersectors, one at a time and through
+/// the many-ray queries; finite special rays (zero, huge, tiny components) get no hit whose `t`
+/// is outside `(0, t_max)` or NaN.
+#[test]
+fn special_rays_have_refrays_answer_with_embree() {
+    let mut prims = refray::testing::noisy_torus(24, 12);
+    prims.push(Primitive::Sphere(Sphere {
+        center: Vec3::new(0.2, 0.1, 0.0),
+        radius: 0.4,
+    }));
+    let embree = EmbreeScene::new(&prims).unwrap();
+    let mut rng = refray::testing::Rng::new(29);
+    let rays = refray::testing::special_rays(&mut rng, Vec3::ZERO, 1.0, 4000);
+    let t_max: Vec<f32> = rays.iter().map(|r| r.1).collect();
+    let lanes: refray::ray::RayLanes = rays.iter().map(|r| r.0).collect();
+    let mut hits = vec![None; rays.len()];
+    let mut blocked = vec![true; rays.len()];
+    embree.intersect_many(lanes.slice(), &t_max, &mut hits);
+    embree.occluded_many(lanes.slice(), &t_max, &mut blocked);
+    let mut out = refray::accel::HitLanes::default();
+    embree.intersect_lanes(lanes.slice(), &t_max, &mut out);
+    let mut finite_hits = 0;
+    for (i, &(ray, t)) in rays.iter().enumerate() {
+        let one = embree.intersect(&ray, t);
+        assert_eq!(one, hits[i], "ray {i}");
+        assert_eq!(one, out.get(i), "ray {i}");
+        assert_eq!(embree.occluded(&ray, t), blocked[i], "ray {i}");
+        if ray.is_finite() {
+            finite_hits += usize::from(one.is_some());
+            assert!(
+                one.is_none_or(|h| h.hit.t > 0.0 && h.hit.t < t),
+                "{ray:?}: {one:?}"
+            );
+        } else {
+            assert!(one.is_none() && !blocked[i], "{ray:?}: {one:?}");
+        }
+    }
+    assert!(finite_hits > 100, "{finite_hits}");
+}

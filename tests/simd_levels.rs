@@ -372,3 +372,36 @@ fn lane_kernels_match_shading_one_hit_at_a_time() {
         }
     }
 }
+
+/// Rays that are not finite (NaN of either sign, ±∞) miss at every level, in packets of every
+/// kind and one at a time, and special finite ones (zero, huge, tiny components) get brute
+/// force's answers bit for bit.
+#[test]
+fn special_rays_have_one_answer_at_every_level() {
+    let mut prims = noisy_torus(24, 12);
+    prims.push(refray::shape::Primitive::Sphere(refray::shape::Sphere {
+        center: Vec3::new(0.2, 0.1, 0.0),
+        radius: 0.4,
+    }));
+    let bvh = Bvh::new(&prims);
+    let brute = Brute::new(&prims);
+    let mut rng = Rng::new(23);
+    // Packets of only non-finite rays, of a mix, and of only finite special ones.
+    let mut rays = refray::testing::special_rays(&mut rng, Vec3::ZERO, 1.0, 4000);
+    let (finite, other): (Vec<(Ray, f32)>, Vec<(Ray, f32)>) =
+        rays.iter().partition(|r| r.0.is_finite());
+    assert!(
+        finite.len() > 400 && other.len() > 400,
+        "{} {}",
+        finite.len(),
+        other.len()
+    );
+    rays.extend(other.iter().copied().take(64));
+    rays.extend(finite.iter().copied().take(64));
+    for level in Level::available() {
+        simd::force(Some(level)).unwrap();
+        refray::testing::check_special_rays(&rays, &bvh, &brute)
+            .unwrap_or_else(|e| panic!("{level:?}: {e}"));
+    }
+    simd::force(None).unwrap();
+}

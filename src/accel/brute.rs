@@ -33,6 +33,9 @@ impl<T: PrimitiveTests> Brute<T> {
 
 impl<T: PrimitiveTests> Intersector for Brute<T> {
     fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        if !ray.is_finite() {
+            return None;
+        }
         let pre = TriRay::new(ray.d);
         let mut best: Option<Hit> = None;
         let mut t_max = t_max;
@@ -49,6 +52,9 @@ impl<T: PrimitiveTests> Intersector for Brute<T> {
     }
 
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        if !ray.is_finite() {
+            return false;
+        }
         let pre = TriRay::new(ray.d);
         self.prims
             .iter()

@@ -1004,6 +1004,9 @@ impl<T: PrimitiveTests> Bvh<T> {
         t_max: f32,
         stack: &mut [Entry],
     ) -> Option<Hit> {
+        if !ray.is_finite() {
+            return None;
+        }
         let pre = TriRay::new(ray.d);
         let pr = PackRay::new(ray, &pre);
         let rb = RayBoxes::new(ray);
@@ -1079,6 +1082,9 @@ impl<T: PrimitiveTests> Bvh<T> {
 
     #[inline(always)]
     fn occluded_with(&self, root: ChildRef, ray: &Ray, t_max: f32, stack: &mut [ChildRef]) -> bool {
+        if !ray.is_finite() {
+            return false;
+        }
         let rb = RayBoxes::new(ray);
         // The primitive tests' per-ray constants, made at the first leaf: many shadow rays
         // enter no leaf at all.

@@ -607,6 +607,10 @@ impl EmbreeScene {
 
 impl Intersector for EmbreeScene {
     fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        // Refray's answer for a ray that is not finite, which Embree does not define.
+        if !ray.is_finite() {
+            return None;
+        }
         let mut rayhit = RtcRayHit {
             ray: Self::embree_ray(ray, t_max),
             hit: RtcHit {
@@ -642,6 +646,9 @@ impl Intersector for EmbreeScene {
     }
 
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        if !ray.is_finite() {
+            return false;
+        }
         let mut r = Self::embree_ray(ray, t_max);
         let mut query = QueryContext::new(ray, t_max);
         let context: *mut QueryContext = &mut query;

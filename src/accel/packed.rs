@@ -304,10 +304,11 @@ pub(super) fn finish(
     if u == 0.0 || v == 0.0 || w == 0.0 {
         return Finish::Scalar;
     }
-    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+    let inside = (u >= 0.0 && v >= 0.0 && w >= 0.0) || (u <= 0.0 && v <= 0.0 && w <= 0.0);
+    if !inside {
         return Finish::Miss;
     }
-    if det == 0.0 {
+    if !(det != 0.0 && det.abs() <= f32::MAX) {
         return Finish::Miss;
     }
     let t_max_det = t_max * (det * EARLY_T_MAX_SLACK);
@@ -378,13 +379,14 @@ pub(super) fn finish_lanes<const W: usize>(
         // anything else; then the misses; then non-finite inputs to the scalar test; then the
         // cheap bound decides between a hit and the scalar test.
         let edge = u == 0.0 || v == 0.0 || w == 0.0;
-        let mixed = (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0);
+        let inside = (u >= 0.0 && v >= 0.0 && w >= 0.0) || (u <= 0.0 && v <= 0.0 && w <= 0.0);
         let t_max_det = tm * (det * EARLY_T_MAX_SLACK);
         let beyond_neg = det < 0.0 && (ts >= 0.0 || ts < t_max_det);
         let beyond_pos = det > 0.0 && (ts <= 0.0 || ts > t_max_det);
         let inv_det = 1.0 / det;
         let t = ts * inv_det;
-        let miss = mixed || det == 0.0 || beyond_neg || beyond_pos || t >= tm;
+        let det_ok = det != 0.0 && det.abs() <= f32::MAX;
+        let miss = !inside || !det_ok || beyond_neg || beyond_pos || t >= tm;
         let m = [maxima[0][l], maxima[1][l], maxima[2][l], maxima[3][l]];
         let bound = t_scaled_error_from_maxima(m, [u, v, w]);
         let is_finite = (finite >> l) & 1 != 0;

@@ -50,7 +50,7 @@ const SCATTERED_OCTANTS: u32 = 4;
 
 /// Up to `W` rays prepared for the slab test, one per lane of `S`.
 struct Packet<const W: usize, S: Lanes<W>> {
-    /// The lanes holding a ray.
+    /// The lanes holding a ray that is finite (the others are never active).
     all: Mask,
     o: [S::F; 3],
     d: [S::F; 3],
@@ -156,6 +156,14 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
             }
             (o, d)
         };
+        // The lanes whose ray is finite (`Ray::is_finite`): the others take part in nothing
+        // and report no hit, as the scalar traversal answers for them.
+        let max = S::splat(f32::MAX);
+        let mut finite = S::mask(u32::MAX);
+        for a in 0..3 {
+            finite = S::and(finite, S::le(S::abs(o[a]), max));
+            finite = S::and(finite, S::le(S::abs(d[a]), max));
+        }
         let one = S::splat(1.0);
         // As `RayBoxes::new`: 1/d and its sign bit.
         let inv_d = [S::div(one, d[0]), S::div(one, d[1]), S::div(one, d[2])];
@@ -165,7 +173,7 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
             S::mask(S::sign_bits(inv_d[2])),
         ];
         Self {
-            all: (1 << rays.len()) - 1,
+            all: ((1 << rays.len()) - 1) & S::bits(finite),
             o,
             d,
             inv_d,
@@ -630,9 +638,8 @@ fn sphere_lanes<const W: usize>(
         let tm = f64::from(t_max[l]);
         let t = if t0 > 0.0 { t0 } else { t1 };
         let tf = t as f32;
-        // Every rejection of the scalar test (a NaN rejects nothing, there as here).
-        let miss = disc < 0.0 || q == 0.0 || t <= 0.0 || t >= tm || tf <= 0.0;
-        hit[l] = !(miss || f64::from(tf) >= tm);
+        // The scalar test's acceptance, which a NaN fails there as here.
+        hit[l] = disc >= 0.0 && q != 0.0 && t > 0.0 && t < tm && tf > 0.0 && f64::from(tf) < tm;
         t_out[l] = tf;
     }
     let mut mask = 0;
@@ -832,6 +839,10 @@ impl<T: PrimitiveTests> Bvh<T> {
         let p = Packet::<W, S>::new(rays);
         let tl = TriLanes::<W, S>::new(&p);
         let mut best = Best::<W>::new(t_max);
+        if p.all == 0 {
+            best.write(out);
+            return;
+        }
         let (mut cur, mut cur_mask, mut sp) = (root, p.all, 0);
         if self.pair {
             // The top level: both nodes' children entered are pushed, far to near in each;
@@ -949,6 +960,10 @@ impl<T: PrimitiveTests> Bvh<T> {
             return;
         }
         let p = Packet::<W, S>::new(rays);
+        if p.all == 0 {
+            out.fill(false);
+            return;
+        }
         // The triangle test's constants are made at the first leaf (most shadow packets reach
         // none).
         let mut tri_lanes: Option<TriLanes<W, S>> = None;
