@@ -41,6 +41,37 @@ cargo test
 echo "== cargo test (with Embree)"
 cargo test --features embree
 
+# The property suite and the image bit tests once per SIMD level of the packet kernels, each
+# run forced to its level by REFRAY_SIMD (child processes included), so that every level is
+# tested on every CPU that has it, not only the best one (the runs above). In release: these
+# are the tests that trace many rays.
+per_level_tests=(--lib --test bvh --test simd_levels --test analytic --test tiles
+    --test intersection --test far_world --test watertight --test embree_crosscheck
+    --test embree_images)
+# The levels this CPU has, by the features `refray::simd::Level::is_available` asks for.
+cpu_flags=$(grep -m1 '^flags' /proc/cpuinfo 2>/dev/null || true)
+has_flags() {
+    [[ $(uname -m) == x86_64 ]] || return 1
+    local f
+    for f in "$@"; do
+        grep -qw "$f" <<<"$cpu_flags" || return 1
+    done
+}
+for level in portable sse2 avx2 avx512; do
+    case $level in
+    portable) available=true ;;
+    sse2) has_flags sse2 && available=true || available=false ;;
+    avx2) has_flags avx2 && available=true || available=false ;;
+    avx512) has_flags avx512f avx512vl avx512bw avx512dq && available=true || available=false ;;
+    esac
+    if $available; then
+        echo "== SIMD level $level: the property suite and image bit tests (release, with Embree)"
+        REFRAY_SIMD=$level cargo test --release --features embree "${per_level_tests[@]}"
+    else
+        echo "== SIMD level $level: skipped, this CPU does not have it"
+    fi
+done
+
 echo "== the validation-only mutations (their names are the suite's)"
 cargo clippy --lib --features mutations -- -D warnings
 cargo test --features mutations --lib methods::

@@ -520,3 +520,58 @@ fn references_accept_what_render_accepts() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `REFRAY_SIMD` sets the SIMD level of a render where `--simd` does not, and the sidecar
+/// records it by its lowercase name; a name that is not a level this CPU has is an error that
+/// lists the allowed ones, never ignored.
+#[test]
+fn refray_simd_sets_the_level_and_the_sidecar_records_it() {
+    let dir = scratch_dir("simd-env");
+    let args = render_args(8, 1, "x.exr");
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let with_env = |value: &str, extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_refray"))
+            .args(&args)
+            .args(extra)
+            .current_dir(&dir)
+            .env("REFRAY_SIMD", value)
+            .output()
+            .expect("run refray")
+    };
+    let recorded = || {
+        let json = std::fs::read(dir.join("x.json")).unwrap();
+        let sidecar: serde_json::Value = serde_json::from_slice(&json).unwrap();
+        sidecar["settings"]["simd"].clone()
+    };
+    let run = with_env("portable", &[]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    assert_eq!(recorded(), "portable");
+    if cfg!(target_arch = "x86_64") {
+        // `--simd` wins over the variable.
+        let run = with_env("portable", &["--simd", "sse2"]);
+        assert!(run.status.success(), "{}", stderr(&run));
+        assert_eq!(recorded(), "sse2");
+    }
+    for bad in ["avx", "Portable", ""] {
+        let run = with_env(bad, &[]);
+        assert!(!run.status.success(), "REFRAY_SIMD={bad} was accepted");
+        assert!(
+            stderr(&run).contains("one of: portable, sse2, avx2, avx512"),
+            "{}",
+            stderr(&run)
+        );
+    }
+    let missing = refray::simd::Level::ALL
+        .into_iter()
+        .find(|l| !l.is_available());
+    if let Some(l) = missing {
+        let run = with_env(refray::simd::name(l), &[]);
+        assert!(!run.status.success());
+        assert!(
+            stderr(&run).contains("does not support it"),
+            "{}",
+            stderr(&run)
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

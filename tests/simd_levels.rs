@@ -68,6 +68,8 @@ fn packets_agree_with_brute_force_at_every_level() {
         .map(|(r, &t)| brute.intersect(r, t))
         .collect();
     assert!(expected.iter().filter(|h| h.is_some()).count() > rays.len() / 10);
+    // The portable build (plain arrays) is a level of its own on every CPU, x86 included.
+    assert_eq!(Level::available()[0], Level::Portable);
     for level in Level::available() {
         simd::force(Some(level)).unwrap();
         let mut hits = vec![None; rays.len()];

@@ -2,9 +2,13 @@
 //!
 //! The packet traversal (`accel::bvh`) is written once, generic over [`Lanes`] (`W` f32 lanes
 //! and their masks), and compiled once per level with that level's instructions enabled and its
-//! implementation of the lanes: SSE2 (every x86-64 CPU) with 8 lanes as two halves, AVX2 with
-//! 8, AVX-512 with 16 (on other CPUs, plain arrays of 8). [`run`] calls the build for the best
-//! level the CPU offers, or the one [`force`] picked (the CLI's `--simd`). Each lane performs
+//! implementation of the lanes: the portable build (plain arrays of 8, no instructions beyond
+//! the target's baseline; the only one on CPUs other than x86-64), SSE2 (every x86-64 CPU)
+//! with 8 lanes as two halves, AVX2 with 8, AVX-512 with 16. [`run`] calls the build for the
+//! level [`current`] returns: the one [`force`] picked (the CLI's `--simd`), else the one the
+//! environment variable `REFRAY_SIMD` names (`portable`, `sse2`, `avx2` or `avx512`; so that a
+//! whole test run, child processes included, runs at one level), else the best the CPU
+//! offers. Each lane performs
 //! the scalar code's IEEE operations in the scalar code's order, and none of these builds fuses
 //! a multiply and an add (Rust never contracts floating-point operations by itself, whatever
 //! the target features), so every level and width gives the same bits; `tests/simd_levels.rs`
@@ -47,7 +51,9 @@ pub use lanes::{Lanes, Portable};
 )]
 #[serde(rename_all = "lowercase")]
 pub enum Level {
-    /// SSE2 (the x86-64 baseline; on other CPUs, the portable build): 8 lanes.
+    /// Plain arrays ([`Portable`]), compiled for the target's baseline: 8 lanes. Every CPU.
+    Portable,
+    /// SSE2 (the x86-64 baseline): 8 lanes.
     Sse2,
     /// AVX2: 8 lanes.
     Avx2,
@@ -57,13 +63,13 @@ pub enum Level {
 
 impl Level {
     /// Every level, lowest first.
-    pub const ALL: [Level; 3] = [Level::Sse2, Level::Avx2, Level::Avx512];
+    pub const ALL: [Level; 4] = [Level::Portable, Level::Sse2, Level::Avx2, Level::Avx512];
 
     /// Rays per packet at this level.
     #[must_use]
     pub fn lanes(self) -> usize {
         match self {
-            Level::Sse2 | Level::Avx2 => 8,
+            Level::Portable | Level::Sse2 | Level::Avx2 => 8,
             Level::Avx512 => 16,
         }
     }
@@ -72,6 +78,8 @@ impl Level {
     #[must_use]
     pub fn is_available(self) -> bool {
         match self {
+            Level::Portable => true,
+            #[cfg(target_arch = "x86_64")]
             Level::Sse2 => true,
             #[cfg(target_arch = "x86_64")]
             Level::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
@@ -83,7 +91,7 @@ impl Level {
                     && std::arch::is_x86_feature_detected!("avx512dq")
             }
             #[cfg(not(target_arch = "x86_64"))]
-            Level::Avx2 | Level::Avx512 => false,
+            Level::Sse2 | Level::Avx2 | Level::Avx512 => false,
         }
     }
 
@@ -96,7 +104,15 @@ impl Level {
     /// The best level this CPU runs.
     #[must_use]
     pub fn best() -> Level {
-        *Self::available().last().expect("SSE2 is always available")
+        *Self::available()
+            .last()
+            .expect("the portable build is always available")
+    }
+
+    /// The level named `name` as the CLI and `REFRAY_SIMD` spell it ([`name`]).
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Level> {
+        Self::ALL.into_iter().find(|&l| self::name(l) == name)
     }
 
     fn from_u8(v: u8) -> Option<Level> {
@@ -107,35 +123,76 @@ impl Level {
 /// The level [`run`] uses, as `Level as u8`; `u8::MAX` until it is first needed.
 static LEVEL: AtomicU8 = AtomicU8::new(u8::MAX);
 
-/// The level the packet kernels run at: the one [`force`] set, else the best available.
+/// The environment variable that sets the level of a whole process (and of the processes it
+/// starts) where nothing [`force`]d one: `portable`, `sse2`, `avx2` or `avx512`.
+pub const ENV: &str = "REFRAY_SIMD";
+
+/// The list of names, for messages.
+fn names(levels: impl IntoIterator<Item = Level>) -> String {
+    levels.into_iter().map(name).collect::<Vec<_>>().join(", ")
+}
+
+/// The level [`ENV`] names, if it is set.
+///
+/// # Errors
+/// If it names no level, or one this CPU does not have.
+pub fn from_env() -> anyhow::Result<Option<Level>> {
+    let Some(value) = std::env::var_os(ENV) else {
+        return Ok(None);
+    };
+    let value = value.to_string_lossy();
+    let Some(level) = Level::from_name(&value) else {
+        anyhow::bail!(
+            "{ENV}={value}: not a SIMD level (one of: {})",
+            names(Level::ALL)
+        );
+    };
+    if !level.is_available() {
+        anyhow::bail!(
+            "{ENV}={value}: this CPU does not support it (available: {})",
+            names(Level::available())
+        );
+    }
+    Ok(Some(level))
+}
+
+/// The level of a process where nothing was forced: [`ENV`]'s, else the best available.
+///
+/// # Errors
+/// As [`from_env`].
+pub fn default_level() -> anyhow::Result<Level> {
+    Ok(from_env()?.unwrap_or_else(Level::best))
+}
+
+/// The level the packet kernels run at: the one [`force`] set, else [`default_level`].
+///
+/// # Panics
+/// If nothing was forced and [`ENV`] is set to a name that is not a level this CPU has (never
+/// silently ignored).
 #[must_use]
 pub fn current() -> Level {
     if let Some(l) = Level::from_u8(LEVEL.load(Ordering::Relaxed)) {
         return l;
     }
-    let best = Level::best();
-    LEVEL.store(best as u8, Ordering::Relaxed);
-    best
+    let level = default_level().unwrap_or_else(|e| panic!("{e}"));
+    LEVEL.store(level as u8, Ordering::Relaxed);
+    level
 }
 
-/// Runs the packet kernels at `level` from now on (`None`: the best available), for the whole
-/// process.
+/// Runs the packet kernels at `level` from now on (`None`: [`default_level`], so [`ENV`]'s
+/// level if it is set), for the whole process.
 ///
 /// # Errors
-/// If this CPU does not have `level`.
+/// If this CPU does not have `level`, or `level` is `None` and [`ENV`] is not valid.
 pub fn force(level: Option<Level>) -> anyhow::Result<()> {
     let level = match level {
         Some(l) if !l.is_available() => anyhow::bail!(
             "--simd {}: this CPU does not support it (available: {})",
             name(l),
-            Level::available()
-                .into_iter()
-                .map(name)
-                .collect::<Vec<_>>()
-                .join(", ")
+            names(Level::available())
         ),
         Some(l) => l,
-        None => Level::best(),
+        None => default_level()?,
     };
     LEVEL.store(level as u8, Ordering::Relaxed);
     Ok(())
@@ -145,6 +202,7 @@ pub fn force(level: Option<Level>) -> anyhow::Result<()> {
 #[must_use]
 pub fn name(level: Level) -> &'static str {
     match level {
+        Level::Portable => "portable",
         Level::Sse2 => "sse2",
         Level::Avx2 => "avx2",
         Level::Avx512 => "avx512",
@@ -160,23 +218,44 @@ pub trait Kernel {
 /// Runs `kernel` with the lanes and instructions of [`current`].
 #[inline(always)]
 pub fn run<K: Kernel>(kernel: K) {
-    match current() {
+    run_at(current(), kernel);
+}
+
+/// Runs `kernel` with the lanes and instructions of `level`, whatever [`current`] is (for
+/// tests that compare levels in one process).
+///
+/// # Panics
+/// If this CPU does not have `level`.
+#[inline(always)]
+pub fn run_at<K: Kernel>(level: Level, kernel: K) {
+    match level {
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: `current` returns only levels whose features this CPU was detected to have.
-        Level::Avx512 => unsafe { run_avx512(kernel) },
+        Level::Avx512 if level.is_available() => {
+            // SAFETY: this CPU was detected to have the level's features.
+            unsafe { run_avx512(kernel) }
+        }
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        Level::Avx2 => unsafe { run_avx2(kernel) },
-        _ => run_baseline(kernel),
+        Level::Avx2 if level.is_available() => {
+            // SAFETY: as above.
+            unsafe { run_avx2(kernel) }
+        }
+        #[cfg(target_arch = "x86_64")]
+        Level::Sse2 => run_sse2(kernel),
+        Level::Portable => run_portable(kernel),
+        #[allow(unreachable_patterns)]
+        _ => panic!("SIMD level {} is not available on this CPU", name(level)),
     }
 }
 
 #[inline(never)]
-fn run_baseline<K: Kernel>(kernel: K) {
-    #[cfg(target_arch = "x86_64")]
-    kernel.run::<8, Sse2>();
-    #[cfg(not(target_arch = "x86_64"))]
+fn run_portable<K: Kernel>(kernel: K) {
     kernel.run::<8, Portable>();
+}
+
+#[cfg(target_arch = "x86_64")]
+#[inline(never)]
+fn run_sse2<K: Kernel>(kernel: K) {
+    kernel.run::<8, Sse2>();
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -199,9 +278,27 @@ mod tests {
 
     #[test]
     fn lanes_match_the_builds() {
+        assert_eq!(Level::Portable.lanes(), 8);
         assert_eq!(Level::Sse2.lanes(), 8);
         assert_eq!(Level::Avx512.lanes(), 16);
-        assert!(Level::Sse2.is_available());
-        assert_eq!(Level::available()[0], Level::Sse2);
+        assert!(Level::Portable.is_available());
+        assert_eq!(Level::available()[0], Level::Portable);
+        #[cfg(target_arch = "x86_64")]
+        assert_eq!(Level::available()[1], Level::Sse2);
+    }
+
+    #[test]
+    fn names_round_trip_and_serialise_lowercase() {
+        for l in Level::ALL {
+            assert_eq!(Level::from_name(name(l)), Some(l));
+            assert_eq!(
+                serde_json::to_string(&l).unwrap(),
+                format!("\"{}\"", name(l))
+            );
+            let back: Level = serde_json::from_str(&format!("\"{}\"", name(l))).unwrap();
+            assert_eq!(back, l);
+        }
+        assert_eq!(Level::from_name("avx"), None);
+        assert_eq!(Level::from_name("Portable"), None);
     }
 }
