@@ -26,6 +26,16 @@ impl Ray {
     pub fn at(&self, t: f32) -> Vec3 {
         self.o + t * self.d
     }
+
+    /// Whether every coordinate of the origin and of the direction is finite. A ray that is
+    /// not (a NaN or an infinity anywhere) hits nothing and is blocked by nothing: every
+    /// intersector, at every SIMD level, answers so without testing a primitive
+    /// ([`crate::accel`]).
+    #[inline(always)]
+    #[must_use]
+    pub fn is_finite(&self) -> bool {
+        self.o.is_finite() && self.d.is_finite()
+    }
 }
 
 /// Rays stored coordinate by coordinate: the origins' x, y and z, then the directions', each
