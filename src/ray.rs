@@ -369,10 +369,22 @@ mod tests {
             bits = bits.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             f32::from_bits(bits)
         });
-        let offsets = [1.0, -1.0, 0.0, -0.0, f32::NAN, f32::INFINITY, -f32::INFINITY];
+        let offsets = [
+            1.0,
+            -1.0,
+            0.0,
+            -0.0,
+            f32::NAN,
+            f32::INFINITY,
+            -f32::INFINITY,
+        ];
         for v in crate::testing::SPECIAL_F32.into_iter().chain(random) {
             assert_eq!(next_float_up(v).to_bits(), up(v).to_bits(), "up {v:e}");
-            assert_eq!(next_float_down(v).to_bits(), (-up(-v)).to_bits(), "down {v:e}");
+            assert_eq!(
+                next_float_down(v).to_bits(),
+                (-up(-v)).to_bits(),
+                "down {v:e}"
+            );
             for off in offsets {
                 assert_eq!(
                     step_away(v, off).to_bits(),

@@ -29,7 +29,7 @@ mod analytic;
 
 pub use analytic::{Cylinder, Disk, FrameError, ObjectFrame};
 
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 
 use crate::ray::{MACHINE_EPSILON, Ray, gamma, next_float_down, next_float_up};
 
@@ -199,24 +199,23 @@ impl Sphere {
         })
     }
 
-    /// The hit point re-projected onto the sphere, with the error of rounding it to f32.
+    /// The hit point re-projected onto the sphere, with the error of rounding it to f32: the
+    /// one formula, [`sphere_point`], on the vectors' coordinates.
     #[inline]
     #[must_use]
     pub fn surface_point(&self, ray: &Ray, t: f32) -> SurfacePoint {
-        let c = self.center.as_dvec3();
-        let mut p_obj = ray.o.as_dvec3() - c + f64::from(t) * ray.d.as_dvec3();
-        let len = p_obj.length();
-        if len > 0.0 {
-            p_obj *= f64::from(self.radius) / len;
-        } else {
-            p_obj = DVec3::new(0.0, 0.0, f64::from(self.radius));
+        let [p, p_error, n] = sphere_point(
+            self.center.to_array(),
+            self.radius,
+            ray.o.to_array(),
+            ray.d.to_array(),
+            t,
+        );
+        SurfacePoint {
+            p: Vec3::from(p),
+            p_error: Vec3::from(p_error),
+            n: Vec3::from(n),
         }
-        let p = (c + p_obj).as_vec3();
-        // The f64 point is exact to ~1e-16 relative; rounding to f32 moves each coordinate by at
-        // most half an ulp. gamma(2) leaves a margin for the f64 work.
-        let p_error = gamma(2) * p.abs();
-        let n = (p_obj / f64::from(self.radius)).as_vec3().normalize();
-        SurfacePoint { p, p_error, n }
     }
 
     #[must_use]
@@ -453,7 +452,7 @@ impl Triangle {
         (det != 0.0 && t_scaled * det.signum() > error && t > 0.0).then_some(t)
     }
 
-    /// The point at barycentrics (`b1`, `b2`), with pbrt's bound γ(7)·Σ|bᵢpᵢ| on its error.
+    /// The point at barycentrics (`b1`, `b2`), with its error bound ([`triangle_point`]).
     #[inline]
     #[must_use]
     pub fn surface_point(&self, b1: f32, b2: f32) -> SurfacePoint {
@@ -465,25 +464,13 @@ impl Triangle {
         }
     }
 
-    /// The position and error bound of [`Triangle::surface_point`], without the normal.
+    /// The position and error bound of [`Triangle::surface_point`], without the normal: the one
+    /// formula, [`triangle_point`], on the corners' coordinates.
     #[inline]
     #[must_use]
     pub fn point(&self, b1: f32, b2: f32) -> (Vec3, Vec3) {
-        // Interpolated in f64 with weights that sum to one, so the point lies in the triangle's
-        // plane up to the f64 rounding, and its only sizeable error is the final rounding to
-        // f32: half an ulp per coordinate, where an f32 interpolation would be off by
-        // γ(7)·Σ|bᵢpᵢ| (several ulps), which far from the origin pushes spawned rays by a
-        // visible fraction of small objects.
-        let (b1, b2) = (f64::from(b1), f64::from(b2));
-        let b0 = 1.0 - b1 - b2;
-        let [p0, p1, p2] = self.p.map(|p| p.as_dvec3());
-        let p64 = b0 * p0 + b1 * p1 + b2 * p2;
-        let p = p64.as_vec3();
-        // |fl32(p64) − p64| ≤ ε|p64| ≤ γ(1)|p|, and the f64 sum (b0 included) is within
-        // 6u·Σ|bᵢpᵢ| (u = 2⁻⁵³) of the exact affine combination; γ(2) and 8u leave a margin.
-        let sum = (b0 * p0).abs() + (b1 * p1).abs() + (b2 * p2).abs();
-        let p_error = gamma(2) * p.abs() + (8.0 * f64::EPSILON * 0.5 * sum).as_vec3();
-        (p, p_error)
+        let (p, p_error) = triangle_point(self.p.map(|c| c.to_array()), b1, b2);
+        (Vec3::from(p), Vec3::from(p_error))
     }
 
     /// The unit normal `normalize((p1 − p0) × (p2 − p0))`, as Mitsuba's face normals.
@@ -499,6 +486,79 @@ impl Triangle {
     pub fn bounds(&self) -> Aabb {
         Aabb::EMPTY.grow(self.p[0]).grow(self.p[1]).grow(self.p[2])
     }
+}
+
+/// [`Sphere::surface_point`] on coordinates: the point, its error bound and the unit normal
+/// where the ray `o + t d` meets the sphere of `center` and `radius`. The one formula, for one
+/// hit at a time and for the lane kernels, which call it lane by lane; no branch (the pole is a
+/// select).
+///
+/// The point relative to the centre, `(o − c) + t d`, is made in f64 and scaled to the radius
+/// (`r / |p|`; the pole `(0, 0, r)` if it is the centre itself), so its only sizeable error is
+/// the final rounding to f32: the bound `γ(2)|p|` leaves a margin for the f64 work. The normal
+/// is `p / r` rounded to f32 and normalised as `Vec3::normalize` does (`v · (1 / |v|)`, with
+/// `|v|² = (x² + y²) + z²`, as glam's `dot`).
+#[inline(always)]
+#[must_use]
+pub fn sphere_point(
+    center: [f32; 3],
+    radius: f32,
+    o: [f32; 3],
+    d: [f32; 3],
+    t: f32,
+) -> [[f32; 3]; 3] {
+    let t = f64::from(t);
+    let mut c = [0.0f64; 3];
+    let mut q = [0.0f64; 3];
+    for a in 0..3 {
+        c[a] = f64::from(center[a]);
+        q[a] = (f64::from(o[a]) - c[a]) + t * f64::from(d[a]);
+    }
+    let len = ((q[0] * q[0] + q[1] * q[1]) + q[2] * q[2]).sqrt();
+    let r = f64::from(radius);
+    let scale = r / len;
+    let pole = [0.0, 0.0, r];
+    let (mut p, mut p_error, mut nd) = ([0.0f32; 3], [0.0f32; 3], [0.0f32; 3]);
+    for a in 0..3 {
+        q[a] = if len > 0.0 { q[a] * scale } else { pole[a] };
+        p[a] = (c[a] + q[a]) as f32;
+        p_error[a] = gamma(2) * p[a].abs();
+        nd[a] = (q[a] / r) as f32;
+    }
+    let inv = 1.0 / ((nd[0] * nd[0] + nd[1] * nd[1]) + nd[2] * nd[2]).sqrt();
+    let mut n = [0.0f32; 3];
+    for a in 0..3 {
+        n[a] = nd[a] * inv;
+    }
+    [p, p_error, n]
+}
+
+/// [`Triangle::point`] on coordinates: the point at barycentrics (`b1`, `b2`) of the triangle
+/// with `corners`, and its error bound. The one formula, for one hit at a time and for the lane
+/// kernels, which call it lane by lane.
+///
+/// Interpolated in f64 with weights that sum to one (`b0 = 1 − b1 − b2`,
+/// `p = (b0 p0 + b1 p1) + b2 p2`), so the point lies in the triangle's plane up to the f64
+/// rounding, and its only sizeable error is the final rounding to f32: half an ulp per
+/// coordinate, where an f32 interpolation would be off by γ(7)·Σ|bᵢpᵢ| (several ulps), which
+/// far from the origin pushes spawned rays by a visible fraction of small objects.
+/// |fl32(p64) − p64| ≤ ε|p64| ≤ γ(1)|p|, and the f64 sum (b0 included) is within 6u·Σ|bᵢpᵢ|
+/// (u = 2⁻⁵³) of the exact affine combination; the bound γ(2)|p| + 8u·Σ|bᵢpᵢ| leaves a margin.
+#[inline(always)]
+#[must_use]
+pub fn triangle_point(corners: [[f32; 3]; 3], b1: f32, b2: f32) -> ([f32; 3], [f32; 3]) {
+    let (b1, b2) = (f64::from(b1), f64::from(b2));
+    let b0 = 1.0 - b1 - b2;
+    let (mut p, mut p_error) = ([0.0f32; 3], [0.0f32; 3]);
+    for a in 0..3 {
+        let q0 = b0 * f64::from(corners[0][a]);
+        let q1 = b1 * f64::from(corners[1][a]);
+        let q2 = b2 * f64::from(corners[2][a]);
+        p[a] = (q0 + q1 + q2) as f32;
+        let sum = q0.abs() + q1.abs() + q2.abs();
+        p_error[a] = gamma(2) * p[a].abs() + (8.0 * f64::EPSILON * 0.5 * sum) as f32;
+    }
+    (p, p_error)
 }
 
 /// A bound on the rounding error of `t_scaled = Σ eᵢ·zᵢ` in [`Triangle::intersect`] and

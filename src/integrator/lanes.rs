@@ -20,9 +20,9 @@ use glam::Vec3;
 use super::LightTerms;
 use crate::accel::HitLanes;
 use crate::light::PointLight;
-use crate::ray::{Ray, RaySlice, gamma, spawn_point};
+use crate::ray::{Ray, RaySlice, spawn_point};
 use crate::scene::Interaction;
-use crate::shape::{Sphere, SurfacePoint, Triangle};
+use crate::shape::{Sphere, SurfacePoint, Triangle, sphere_point, triangle_point};
 use crate::simd::{Kernel, Lanes};
 
 /// Hits computed side by side.
@@ -42,7 +42,14 @@ fn set(v: &mut V3, j: usize, x: Vec3) {
 /// Lane `j` of `v`.
 #[inline(always)]
 fn get(v: &V3, j: usize) -> Vec3 {
-    Vec3::new(v[0][j], v[1][j], v[2][j])
+    Vec3::from(lane(v, j))
+}
+
+/// Lane `j` of `v`, as coordinates (a function, not a closure: a closure left out of line is
+/// compiled without the kernels' target features).
+#[inline(always)]
+fn lane(v: &V3, j: usize) -> [f32; 3] {
+    [v[0][j], v[1][j], v[2][j]]
 }
 
 /// Where rays leave [`LANES`] surface points: each point, its error bound and its geometric
@@ -64,8 +71,12 @@ impl Surfaces {
     /// [`spawn_point`] (the one spawn-origin formula) in lane `j`.
     #[inline(always)]
     fn spawn(&self, j: usize, w: [f32; 3]) -> [f32; 3] {
-        let lane = |v: &V3| [v[0][j], v[1][j], v[2][j]];
-        spawn_point(lane(&self.p), lane(&self.p_error), lane(&self.n_geo), w)
+        spawn_point(
+            lane(&self.p, j),
+            lane(&self.p_error, j),
+            lane(&self.n_geo, j),
+            w,
+        )
     }
 }
 
@@ -182,25 +193,24 @@ impl Kernel for TrianglePoints<'_> {
     }
 }
 
-/// [`TrianglePoints`] for one block: every lane computed, the pending ones kept.
+/// [`TrianglePoints`] for one block: every lane computed ([`triangle_point`], the one
+/// formula), the pending ones kept.
 #[inline(always)]
 fn triangle_points(block: &mut Block) {
     let (c, bary) = (&block.corners, &block.bary);
     let mut p: V3 = [[0.0; LANES]; 3];
     let mut err: V3 = [[0.0; LANES]; 3];
     for j in 0..LANES {
-        // `Triangle::point`: b0 = 1 − b1 − b2, p = b0 p0 + b1 p1 + b2 p2 in f64, rounded to
-        // f32, with the bound γ(2)|p| + 4ε Σ|bᵢpᵢ|.
-        let (b1, b2) = (f64::from(bary[0][j]), f64::from(bary[1][j]));
-        let b0 = 1.0 - b1 - b2;
+        let mut corners = [[0.0f32; 3]; 3];
+        for (k, corner) in corners.iter_mut().enumerate() {
+            for a in 0..3 {
+                corner[a] = c[3 * k + a][j];
+            }
+        }
+        let (pj, ej) = triangle_point(corners, bary[0][j], bary[1][j]);
         for a in 0..3 {
-            let q0 = b0 * f64::from(c[a][j]);
-            let q1 = b1 * f64::from(c[3 + a][j]);
-            let q2 = b2 * f64::from(c[6 + a][j]);
-            let pa = (q0 + q1 + q2) as f32;
-            let sum = q0.abs() + q1.abs() + q2.abs();
-            p[a][j] = pa;
-            err[a][j] = gamma(2) * pa.abs() + (8.0 * f64::EPSILON * 0.5 * sum) as f32;
+            p[a][j] = pj[a];
+            err[a][j] = ej[a];
         }
     }
     for a in 0..3 {
@@ -307,36 +317,21 @@ impl Kernel for SpherePoints<'_> {
     }
 }
 
-/// [`SpherePoints`] for one block, every lane computed. As `Sphere::surface_point`: the point
-/// `(o − c) + t d` relative to the centre in f64, scaled to the radius (`r / |p|`; the pole
-/// `(0, 0, r)` if it is the centre itself), rounded to f32 with the bound `γ(2)|p|`, and the
-/// normal `p / r` rounded to f32 and normalised as `Vec3::normalize` does (`v · (1 / |v|)`,
-/// `|v|² = (x² + y²) + z²`).
+/// [`SpherePoints`] for one block, every lane computed: [`sphere_point`], the one formula.
 #[inline(always)]
 fn sphere_points(block: &mut SphereBlock) {
     for j in 0..LANES {
-        let mut c = [0.0f64; 3];
-        let mut q = [0.0f64; 3];
-        let t = f64::from(block.t[j]);
+        let [p, p_error, n] = sphere_point(
+            lane(&block.centre, j),
+            block.radius[j],
+            lane(&block.o, j),
+            lane(&block.d, j),
+            block.t[j],
+        );
         for a in 0..3 {
-            c[a] = f64::from(block.centre[a][j]);
-            q[a] = (f64::from(block.o[a][j]) - c[a]) + t * f64::from(block.d[a][j]);
-        }
-        let len = ((q[0] * q[0] + q[1] * q[1]) + q[2] * q[2]).sqrt();
-        let r = f64::from(block.radius[j]);
-        let scale = r / len;
-        let pole = [0.0, 0.0, r];
-        let mut nd = [0.0f32; 3];
-        for a in 0..3 {
-            q[a] = if len > 0.0 { q[a] * scale } else { pole[a] };
-            let p = (c[a] + q[a]) as f32;
-            block.p[a][j] = p;
-            block.p_error[a][j] = gamma(2) * p.abs();
-            nd[a] = (q[a] / r) as f32;
-        }
-        let inv = 1.0 / ((nd[0] * nd[0] + nd[1] * nd[1]) + nd[2] * nd[2]).sqrt();
-        for (n, nd) in block.n.iter_mut().zip(nd) {
-            n[j] = nd * inv;
+            block.p[a][j] = p[a];
+            block.p_error[a][j] = p_error[a];
+            block.n[a][j] = n[a];
         }
     }
 }
@@ -835,35 +830,24 @@ mod tests {
     use super::*;
     use crate::ray::RayLanes;
 
-    /// `finish_points` gives each hit added by `push_triangle` `Triangle::point`'s point and
-    /// error bound, bit for bit, and leaves those added by `push` as they were: near and far
-    /// from the origin, at corners and edges (barycentrics 0 and 1), in blocks mixing both.
+    /// `finish_points` gives each hit added by `push_triangle` its own triangle's point and
+    /// error bound (`Triangle::point`) and leaves those added by `push` as they were, in
+    /// blocks mixing both, partly filled, and reused from a longer wave.
     #[test]
-    fn triangle_points_are_triangle_point_s() {
+    fn finish_points_makes_the_pending_points_only() {
         use crate::testing::Rng;
         let mut rng = Rng::new(11);
         let mut hits = DiffuseHits::default();
-        for round in 0..4 {
+        for round in 0..3 {
             hits.clear();
             let mut want = Vec::new();
-            for k in 0..(37 + 11 * round) {
-                let scale = [1e-3f32, 1.0, 1e3, 3e6][k % 4];
-                let mut corner = || {
-                    let c = [0, 1, 2].map(|_| (rng.next_f32() - 0.5) * 2.0 * scale);
-                    Vec3::from(c) + Vec3::splat(scale * 0.5 * (round as f32))
-                };
+            for k in 0..[45, 7, 30][round] {
+                let mut corner = || Vec3::from([0, 1, 2].map(|_| rng.next_f32() - 0.5));
                 let tri = Triangle {
                     p: [corner(), corner(), corner()],
                 };
-                let (b1, b2) = match k % 5 {
-                    0 => (0.0, 0.0),
-                    1 => (1.0, 0.0),
-                    2 => (0.0, 1.0),
-                    _ => {
-                        let b1 = rng.next_f32();
-                        (b1, rng.next_f32() * (1.0 - b1))
-                    }
-                };
+                let b1 = rng.next_f32();
+                let b2 = rng.next_f32() * (1.0 - b1);
                 let n = Vec3::new(0.0, 0.0, 1.0);
                 if k % 3 == 2 {
                     // A hit whose surface was made one at a time, kept as given.
@@ -900,40 +884,28 @@ mod tests {
         }
     }
 
-    /// `SphereHits` makes `Sphere::surface_point`'s points, bounds and normals bit for bit:
-    /// spheres of tiny to huge radii, near and far from the origin, hit from outside and
-    /// inside, at grazing hits, and a "hit" at the centre itself (the pole), in several waves
-    /// of partly filled blocks.
+    /// `SphereHits` gives hit `k` the surface point of its own sphere, ray and `t`
+    /// (`Sphere::surface_point`), in push order, across partly filled blocks and blocks reused
+    /// from a longer wave.
     #[test]
-    fn sphere_points_are_surface_point_s() {
+    fn sphere_hits_keep_push_order() {
         use crate::testing::Rng;
         let mut rng = Rng::new(5);
         let mut hits = SphereHits::default();
-        for round in 0..4 {
+        for round in 0..3 {
             hits.clear();
             let mut rays = RayLanes::default();
             let mut cases = Vec::new();
-            for k in 0..(500 + 13 * round) {
-                let radius = [1e-4f32, 0.5, 2.0, 7e3][k % 4];
-                let far = [0.0f32, 1.0, 1e4, 3e6][(k / 4 + round) % 4];
+            for _ in 0..[40, 9, 21][round] {
                 let mut unit = || (rng.next_f32() - 0.5) * 2.0;
-                let center = Vec3::new(unit(), unit(), unit()) * far;
-                let sphere = Sphere { center, radius };
-                let d = Vec3::new(unit(), unit(), unit()).normalize();
-                let (o, t) = match k % 5 {
-                    // At the centre: `(o − c) + t d` is exactly zero.
-                    0 => (center - d, 1.0),
-                    // From inside.
-                    1 => (center + 0.3 * radius * d, 0.7 * radius),
-                    _ => {
-                        let o = center - (3.0 + rng.next_f32()) * radius * d;
-                        match sphere.intersect(&Ray::new(o, d), f32::INFINITY) {
-                            Some(h) => (o, h.t),
-                            None => (o, 2.5 * radius),
-                        }
-                    }
+                let center = Vec3::new(unit(), unit(), unit()) * 10.0;
+                let sphere = Sphere {
+                    center,
+                    radius: 0.5 + unit().abs(),
                 };
-                let ray = Ray::new(o, d);
+                let d = Vec3::new(unit(), unit(), unit()).normalize();
+                let ray = Ray::new(center - 4.0 * d, d);
+                let t = sphere.intersect(&ray, f32::INFINITY).map_or(3.0, |h| h.t);
                 rays.push(ray);
                 cases.push((sphere, ray, t));
             }
