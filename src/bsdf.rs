@@ -23,7 +23,8 @@
 use glam::Vec3;
 use std::f32::consts::FRAC_1_PI;
 
-use crate::fresnel::{FresnelModel, fresnel_dielectric};
+use crate::fresnel::{DielectricFresnel, FresnelModel, fresnel_dielectric};
+use crate::ray::dot;
 use crate::texture::{TexPoint, Texture};
 
 /// A BSDF with its parameters in linear RGB.
@@ -91,11 +92,24 @@ pub const MAX_LOBES: usize = 4;
 /// The most diffuse parts one surface point may have (a blend of two).
 pub const MAX_DIFFUSE_PARTS: usize = 2;
 
-/// The mirror direction of `wo` about `n`.
+/// The mirror direction of `wo` about `n` ([`reflected`]).
 #[inline]
 #[must_use]
 pub fn reflect(wo: Vec3, n: Vec3) -> Vec3 {
-    2.0 * wo.dot(n) * n - wo
+    Vec3::from(reflected(wo.to_array(), n.to_array()))
+}
+
+/// [`reflect`] on coordinates, `2 (wo · n) n − wo`: the one formula, for one hit at a time and
+/// for the lane kernels.
+#[inline(always)]
+#[must_use]
+pub fn reflected(wo: [f32; 3], n: [f32; 3]) -> [f32; 3] {
+    let two_cos = 2.0 * dot(wo, n);
+    let mut out = [0.0; 3];
+    for a in 0..3 {
+        out[a] = two_cos * n[a] - wo[a];
+    }
+    out
 }
 
 /// The refracted direction of `wo` through an interface with normal `n` and relative IOR `eta`
@@ -114,11 +128,77 @@ pub fn refract(wo: Vec3, n: Vec3, eta: f32) -> Option<(Vec3, f32)> {
     ))
 }
 
-/// The refracted direction given the cosines Fresnel already computed.
+/// The refracted direction given the cosines Fresnel already computed ([`refracted`]).
 #[inline]
 #[must_use]
 pub fn refract_with(wo: Vec3, n: Vec3, cos_theta_i: f32, cos_theta_t: f32, eta_ti: f32) -> Vec3 {
-    -eta_ti * wo + (eta_ti * cos_theta_i + cos_theta_t) * n
+    Vec3::from(refracted(
+        wo.to_array(),
+        n.to_array(),
+        cos_theta_i,
+        cos_theta_t,
+        eta_ti,
+    ))
+}
+
+/// [`refract_with`] on coordinates, `−η_ti wo + (η_ti cos θi + cos θt) n`: the one formula, for
+/// one hit at a time and for the lane kernels.
+#[inline(always)]
+#[must_use]
+pub fn refracted(
+    wo: [f32; 3],
+    n: [f32; 3],
+    cos_theta_i: f32,
+    cos_theta_t: f32,
+    eta_ti: f32,
+) -> [f32; 3] {
+    let bend = eta_ti * cos_theta_i + cos_theta_t;
+    let mut out = [0.0; 3];
+    for a in 0..3 {
+        out[a] = -eta_ti * wo[a] + bend * n[a];
+    }
+    out
+}
+
+/// A smooth dielectric's two lobes on coordinates: reflection, then refraction, each with
+/// whether it exists, its direction and its weight. See [`dielectric_lobes`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DielectricLobes {
+    pub exists: [bool; 2],
+    pub wi: [[f32; 3]; 2],
+    pub weight: [[f32; 3]; 2],
+}
+
+/// The lobes of a smooth dielectric seen from `wo` about `n` (`cos_o = wo · n`), with the
+/// Fresnel parts `fr` of `cos_o` and the reflectance and transmittance there: the reflected
+/// direction with weight `ρ_s · F` where `F > 0`, and the refracted one with weight
+/// `τ_s · ((1 − F) · η_ti · η_ti)` where `F < 1`. The one formula, for `Bsdf::scatter` (with
+/// its Fresnel model's `fr`) and for the lane kernels (with [`fresnel_dielectric`]'s); no
+/// branch, the directions and weights are made whether or not the lobes exist.
+#[inline(always)]
+#[must_use]
+pub fn dielectric_lobes(
+    wo: [f32; 3],
+    n: [f32; 3],
+    cos_o: f32,
+    fr: &DielectricFresnel,
+    reflectance: [f32; 3],
+    transmittance: [f32; 3],
+) -> DielectricLobes {
+    let scale = (1.0 - fr.f) * fr.eta_ti * fr.eta_ti;
+    let mut weight = [[0.0; 3]; 2];
+    for a in 0..3 {
+        weight[0][a] = reflectance[a] * fr.f;
+        weight[1][a] = transmittance[a] * scale;
+    }
+    DielectricLobes {
+        exists: [fr.f > 0.0, fr.f < 1.0],
+        wi: [
+            reflected(wo, n),
+            refracted(wo, n, cos_o, fr.cos_theta_t, fr.eta_ti),
+        ],
+        weight,
+    }
 }
 
 /// A specular direction with its throughput weight (RGB, including Fresnel and η_ti²).
@@ -313,16 +393,23 @@ impl Bsdf {
                 specular_transmittance,
             } => {
                 let fr = fresnel.dielectric(cos_o, *eta);
-                let r = (fr.f > 0.0).then(|| SpecularLobe {
-                    wi: reflect(wo, n),
-                    weight: specular_reflectance.eval(uv) * fr.f,
-                });
-                let t = (fr.f < 1.0).then(|| SpecularLobe {
-                    wi: refract_with(wo, n, cos_o, fr.cos_theta_t, fr.eta_ti),
-                    weight: specular_transmittance.eval(uv)
-                        * ((1.0 - fr.f) * fr.eta_ti * fr.eta_ti),
-                });
-                Scatter::Specular { lobes: [r, t] }
+                let l = dielectric_lobes(
+                    wo.to_array(),
+                    n.to_array(),
+                    cos_o,
+                    &fr,
+                    specular_reflectance.eval(uv).to_array(),
+                    specular_transmittance.eval(uv).to_array(),
+                );
+                let lobe = |k: usize| {
+                    l.exists[k].then(|| SpecularLobe {
+                        wi: Vec3::from(l.wi[k]),
+                        weight: Vec3::from(l.weight[k]),
+                    })
+                };
+                Scatter::Specular {
+                    lobes: [lobe(0), lobe(1)],
+                }
             }
             Bsdf::TwoSided { front, back } => {
                 if cos_o >= 0.0 {

@@ -54,35 +54,45 @@ pub struct DielectricFresnel {
 
 /// Exact unpolarized Fresnel reflectance of a dielectric interface.
 ///
-/// `eta` = interior / exterior IOR, `cos_theta_i` signed as in the module doc.
+/// `eta` = interior / exterior IOR, `cos_theta_i` signed as in the module doc. The one formula,
+/// for one hit at a time ([`Exact`]) and for the lane kernels, which call it lane by lane: no
+/// branch (total internal reflection is a select), so that their loops stay vectorisable.
+#[inline(always)]
 #[must_use]
 pub fn fresnel_dielectric(cos_theta_i: f32, eta: f32) -> DielectricFresnel {
     let outside = cos_theta_i >= 0.0;
+    let inv_eta = 1.0 / eta;
     let (eta_it, eta_ti) = if outside {
-        (eta, 1.0 / eta)
+        (eta, inv_eta)
     } else {
-        (1.0 / eta, eta)
+        (inv_eta, eta)
     };
     // Evaluated in f64: near the critical angle cos²θt = 1 − η_ti²·sin²θi cancels, and f32 would
     // lose most of its digits there (an error of ~1e-5 in F at 41.8° for glass).
     let ci = f64::from(cos_theta_i.abs());
     let e = f64::from(eta);
-    let (e_it, e_ti) = if outside { (e, 1.0 / e) } else { (1.0 / e, e) };
+    let inv_e = 1.0 / e;
+    let (e_it, e_ti) = if outside { (e, inv_e) } else { (inv_e, e) };
     let cos_t2 = 1.0 - e_ti * e_ti * (1.0 - ci * ci).max(0.0);
-    if cos_t2 <= 0.0 {
-        return DielectricFresnel {
-            f: 1.0,
-            cos_theta_t: 0.0,
-            eta_it,
-            eta_ti,
-        };
-    }
+    // Total internal reflection where cos²θt ≤ 0: F = 1 and no refracted ray (the values made
+    // from the square root of a negative number are dropped).
+    let tir = cos_t2 <= 0.0;
     let ct = cos_t2.sqrt();
     let a_s = (ci - e_it * ct) / (ci + e_it * ct);
     let a_p = (ct - e_it * ci) / (ct + e_it * ci);
-    let f = (0.5 * (a_s * a_s + a_p * a_p)) as f32;
+    let f = if tir {
+        1.0
+    } else {
+        (0.5 * (a_s * a_s + a_p * a_p)) as f32
+    };
     let ct = ct as f32;
-    let cos_theta_t = if outside { -ct } else { ct };
+    let cos_theta_t = if tir {
+        0.0
+    } else if outside {
+        -ct
+    } else {
+        ct
+    };
     DielectricFresnel {
         f,
         cos_theta_t,

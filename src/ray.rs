@@ -277,7 +277,7 @@ pub fn offset_ray_origin(p: Vec3, p_error: Vec3, n: Vec3, w: Vec3) -> Vec3 {
 #[must_use]
 pub fn spawn_point(p: [f32; 3], p_error: [f32; 3], n: [f32; 3], w: [f32; 3]) -> [f32; 3] {
     let dist = (n[0].abs() * p_error[0] + n[1].abs() * p_error[1]) + n[2].abs() * p_error[2];
-    let back = (w[0] * n[0] + w[1] * n[1]) + w[2] * n[2] < 0.0;
+    let back = dot(w, n) < 0.0;
     // Index loops, not `map`: a closure left out of line is compiled without the lane
     // kernels' target features.
     let mut out = [0.0; 3];
@@ -287,6 +287,14 @@ pub fn spawn_point(p: [f32; 3], p_error: [f32; 3], n: [f32; 3], w: [f32; 3]) -> 
         out[a] = step_away(p[a] + off, off);
     }
     out
+}
+
+/// The dot product of `a` and `b` summed as glam's `Vec3::dot` sums it, `(x + y) + z`: for the
+/// formulas written on coordinates, which one ray at a time and the lane kernels share.
+#[inline(always)]
+#[must_use]
+pub fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2]
 }
 
 #[cfg(test)]

@@ -20,7 +20,9 @@ use glam::Vec3;
 use super::LightTerms;
 use crate::accel::HitLanes;
 use crate::light::PointLight;
-use crate::ray::{Ray, RaySlice, spawn_point};
+use crate::bsdf;
+use crate::fresnel::fresnel_dielectric;
+use crate::ray::{Ray, RaySlice, dot, spawn_point};
 use crate::scene::Interaction;
 use crate::shape::{Sphere, SurfacePoint, Triangle, sphere_point, triangle_point};
 use crate::simd::{Kernel, Lanes};
@@ -756,57 +758,22 @@ fn glass_block(block: &GlassBlock, len: usize, out: &mut Vec<GlassLobes>) {
     let mut weight: [V3; 2] = [[[0.0; LANES]; 3]; 2];
     let mut origin: [V3; 2] = [[[0.0; LANES]; 3]; 2];
     for j in 0..LANES {
-        let w = [wo[0][j], wo[1][j], wo[2][j]];
-        let nn = [n[0][j], n[1][j], n[2][j]];
-        let eta = block.eta[j];
-        let cos = (w[0] * nn[0] + w[1] * nn[1]) + w[2] * nn[2];
-        // `fresnel_dielectric(cos, eta)`, its f64 part in f64 lanes.
-        let outside = cos >= 0.0;
-        let inv_eta = 1.0 / eta;
-        let eta_ti = if outside { inv_eta } else { eta };
-        let ci = f64::from(cos.abs());
-        let e = f64::from(eta);
-        let inv_e = 1.0 / e;
-        let (e_it, e_ti) = if outside { (e, inv_e) } else { (inv_e, e) };
-        let cos_t2 = 1.0 - e_ti * e_ti * (1.0 - ci * ci).max(0.0);
-        let tir = cos_t2 <= 0.0;
-        let ct = cos_t2.sqrt();
-        let a_s = (ci - e_it * ct) / (ci + e_it * ct);
-        let a_p = (ct - e_it * ci) / (ct + e_it * ci);
-        let f = if tir {
-            1.0
-        } else {
-            (0.5 * (a_s * a_s + a_p * a_p)) as f32
-        };
-        let ct = ct as f32;
-        let cos_t = if tir {
-            0.0
-        } else if outside {
-            -ct
-        } else {
-            ct
-        };
-        // `reflect(wo, n)` with weight ρ_s · F, and `refract_with(wo, n, cos, cos_t, η_ti)`
-        // with weight τ_s · ((1 − F) · η_ti · η_ti).
-        let two_cos = 2.0 * cos;
-        let scale = (1.0 - f) * eta_ti * eta_ti;
-        let bend = eta_ti * cos + cos_t;
-        for (k, exists) in [f > 0.0, f < 1.0].into_iter().enumerate() {
-            let mut d = [0.0f32; 3];
-            let mut wt = [0.0f32; 3];
-            for a in 0..3 {
-                d[a] = if k == 0 {
-                    two_cos * nn[a] - w[a]
-                } else {
-                    -eta_ti * w[a] + bend * nn[a]
-                };
-                wt[a] = if k == 0 {
-                    block.reflectance[a][j] * f
-                } else {
-                    block.transmittance[a][j] * scale
-                };
-            }
-            valid[k][j] = exists && !(wt[0] == 0.0 && wt[1] == 0.0 && wt[2] == 0.0);
+        let (w, nn) = (lane(wo, j), lane(n, j));
+        // `Bsdf::scatter` of a dielectric under exact Fresnel: the one Fresnel formula and the
+        // one lobe formula, in this lane.
+        let cos = dot(w, nn);
+        let fr = fresnel_dielectric(cos, block.eta[j]);
+        let lobes = bsdf::dielectric_lobes(
+            w,
+            nn,
+            cos,
+            &fr,
+            lane(&block.reflectance, j),
+            lane(&block.transmittance, j),
+        );
+        for k in 0..2 {
+            let (d, wt) = (lobes.wi[k], lobes.weight[k]);
+            valid[k][j] = lobes.exists[k] && !(wt[0] == 0.0 && wt[1] == 0.0 && wt[2] == 0.0);
             let o = block.surface.spawn(j, d);
             for a in 0..3 {
                 origin[k][a][j] = o[a];
