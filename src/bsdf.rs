@@ -335,7 +335,7 @@ impl Bsdf {
     ) {
         match self {
             Bsdf::Diffuse { reflectance } => {
-                *out = diffuse_scatter(reflectance, wo.dot(n), n, uv);
+                *out = diffuse_scatter(reflectance, wo, n, uv);
             }
             // Out of line, returned into `out` (only these hits pay for the move).
             _ => *out = self.scatter_other(wo, n, uv, fresnel),
@@ -367,7 +367,7 @@ impl Bsdf {
     ) -> Scatter {
         let cos_o = wo.dot(n);
         match self {
-            Bsdf::Diffuse { reflectance } => diffuse_scatter(reflectance, cos_o, n, uv),
+            Bsdf::Diffuse { reflectance } => diffuse_scatter(reflectance, wo, n, uv),
             Bsdf::Conductor {
                 eta_k,
                 specular_reflectance,
@@ -601,10 +601,19 @@ impl Bsdf {
     }
 }
 
-/// What a `diffuse` BSDF of `reflectance` does at a point seen at `cos_o` about `n`.
+/// Whether a one-sided BSDF about `n` is seen from its front from `wo` (`wo · n > 0`; `wo` is
+/// the negated ray direction): the one test, for `Bsdf::scatter`'s diffuse BSDF and for the
+/// integrator's wave of diffuse hits, lane by lane.
 #[inline(always)]
-fn diffuse_scatter(reflectance: &Texture, cos_o: f32, n: Vec3, uv: TexPoint<'_>) -> Scatter {
-    if cos_o > 0.0 {
+#[must_use]
+pub fn sees_front(wo: [f32; 3], n: [f32; 3]) -> bool {
+    dot(wo, n) > 0.0
+}
+
+/// What a `diffuse` BSDF of `reflectance` does at a point seen from `wo` about `n`.
+#[inline(always)]
+fn diffuse_scatter(reflectance: &Texture, wo: Vec3, n: Vec3, uv: TexPoint<'_>) -> Scatter {
+    if sees_front(wo.to_array(), n.to_array()) {
         Scatter::Diffuse {
             reflectance: reflectance.eval(uv),
             n,
@@ -614,16 +623,27 @@ fn diffuse_scatter(reflectance: &Texture, cos_o: f32, n: Vec3, uv: TexPoint<'_>)
     }
 }
 
-/// The Lambertian BRDF value times the cosine, `ρ/π · cos θi`, for `wi` on `n`'s side; else 0.
+/// The Lambertian BRDF value times the cosine, `ρ/π · cos θi`, for `wi` on `n`'s side; else 0
+/// ([`lambert`]).
 #[inline]
 #[must_use]
 pub fn diffuse_eval(reflectance: Vec3, n: Vec3, wi: Vec3) -> Vec3 {
-    let cos_i = n.dot(wi);
-    if cos_i > 0.0 {
-        reflectance * (FRAC_1_PI * cos_i)
-    } else {
-        Vec3::ZERO
+    Vec3::from(lambert(reflectance.to_array(), n.to_array(), wi.to_array()))
+}
+
+/// [`diffuse_eval`] on coordinates: `ρ · (1/π · cos θi)` where `cos θi = n · wi > 0`, else 0.
+/// The one formula, for one hit at a time and for the lane kernels; the side is a select.
+#[inline(always)]
+#[must_use]
+pub fn lambert(reflectance: [f32; 3], n: [f32; 3], wi: [f32; 3]) -> [f32; 3] {
+    let cos_i = dot(n, wi);
+    let c = FRAC_1_PI * cos_i;
+    let lit = cos_i > 0.0;
+    let mut f = [0.0; 3];
+    for a in 0..3 {
+        f[a] = if lit { reflectance[a] * c } else { 0.0 };
     }
+    f
 }
 
 #[cfg(test)]

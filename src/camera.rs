@@ -16,7 +16,7 @@
 
 use glam::{Affine3A, Vec3};
 
-use crate::ray::{Ray, RayLanes};
+use crate::ray::{Ray, RayLanes, dot};
 
 /// Which image extent `fov` spans (Mitsuba's `fov_axis`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -130,16 +130,25 @@ impl Camera {
             Projection::Perspective { tan_half_fov_x } => tan_half_fov_x,
             Projection::Orthographic => return self.parallel_ray(px, py),
         };
-        let ty = self.tan_half_fov_y;
-        let x = -(2.0 * px / self.width as f32 - 1.0) * tx;
-        let y = (1.0 - 2.0 * py / self.height as f32) * ty;
-        let d_cam = Vec3::new(x, y, 1.0).normalize();
-        let inv_z = 1.0 / d_cam.z;
-        let near_t = self.near_clip * inv_z;
-        let far_t = self.far_clip * inv_z;
-        let o = self.origin;
-        let d = self.world_from_camera.transform_vector3(d_cam).normalize();
-        (Ray::new(o + near_t * d, d), far_t - near_t)
+        let (o, d, t_max) = self.pinhole(tx).ray(px, py);
+        (Ray::new(Vec3::from(o), Vec3::from(d)), t_max)
+    }
+
+    /// What a perspective camera with `tan(fov_x / 2) = tx` needs to make its rays.
+    #[inline(always)]
+    fn pinhole(&self, tx: f32) -> Pinhole {
+        let m = self.world_from_camera.matrix3;
+        Pinhole {
+            film: [self.width as f32, self.height as f32],
+            tan: [tx, self.tan_half_fov_y],
+            axes: [
+                m.x_axis.to_array(),
+                m.y_axis.to_array(),
+                m.z_axis.to_array(),
+            ],
+            origin: self.origin.to_array(),
+            clip: [self.near_clip, self.far_clip],
+        }
     }
 
     /// [`Camera::generate_ray`] through each raster position `(px[i], py[i])`, appended to `rays`
@@ -186,6 +195,55 @@ impl Camera {
     }
 }
 
+/// A perspective camera's constants, as coordinates: the film size, `tan(fov / 2)` across and
+/// up, the columns of `world_from_camera`'s linear part, the pinhole and the clip distances.
+#[derive(Clone, Copy, Debug)]
+struct Pinhole {
+    film: [f32; 2],
+    tan: [f32; 2],
+    axes: [[f32; 3]; 3],
+    origin: [f32; 3],
+    clip: [f32; 2],
+}
+
+impl Pinhole {
+    /// The ray through raster position (`px`, `py`): its origin, direction and `t_max`. The one
+    /// formula, for [`Camera::generate_ray`] and lane by lane for [`Camera::generate_rays`]:
+    /// the camera-space direction `(−(2px/W − 1)·tx, (1 − 2py/H)·ty, 1)` normalised as
+    /// `Vec3::normalize` does (`v · (1 / |v|)`, `|v|² = (x² + y²) + z²`), taken to the world as
+    /// `Affine3A::transform_vector3` does (`(X·x + Y·y) + Z·z`) and normalised again, starting
+    /// at the near plane and ending at the far one (measured along camera z).
+    #[inline(always)]
+    fn ray(&self, px: f32, py: f32) -> ([f32; 3], [f32; 3], f32) {
+        let [w, h] = self.film;
+        let [tx, ty] = self.tan;
+        let x = -(2.0 * px / w - 1.0) * tx;
+        let y = (1.0 - 2.0 * py / h) * ty;
+        let c = normalized([x, y, 1.0]);
+        let inv_z = 1.0 / c[2];
+        let near_t = self.clip[0] * inv_z;
+        let far_t = self.clip[1] * inv_z;
+        let ax = &self.axes;
+        let mut d = [0.0; 3];
+        for a in 0..3 {
+            d[a] = (ax[0][a] * c[0] + ax[1][a] * c[1]) + ax[2][a] * c[2];
+        }
+        let d = normalized(d);
+        let mut o = [0.0; 3];
+        for a in 0..3 {
+            o[a] = self.origin[a] + near_t * d[a];
+        }
+        (o, d, far_t - near_t)
+    }
+}
+
+/// `v` normalised as glam's `Vec3::normalize` does: `v · (1 / √(v · v))`.
+#[inline(always)]
+fn normalized(v: [f32; 3]) -> [f32; 3] {
+    let r = 1.0 / dot(v, v).sqrt();
+    [v[0] * r, v[1] * r, v[2] * r]
+}
+
 /// Camera rays computed side by side by [`Camera::generate_rays`].
 const LANES: usize = 16;
 
@@ -202,16 +260,7 @@ struct PerspectiveRays<'a> {
 impl crate::simd::Kernel for PerspectiveRays<'_> {
     #[inline(always)]
     fn run<const W: usize, S: crate::simd::Lanes<W>>(self) {
-        let cam = self.camera;
-        let (w, h) = (cam.width as f32, cam.height as f32);
-        let (tx, ty) = (self.tx, cam.tan_half_fov_y);
-        let m = cam.world_from_camera.matrix3;
-        let axes = [
-            m.x_axis.to_array(),
-            m.y_axis.to_array(),
-            m.z_axis.to_array(),
-        ];
-        let o = cam.origin.to_array();
+        let pinhole = self.camera.pinhole(self.tx);
         for (px, py) in self.px.chunks(LANES).zip(self.py.chunks(LANES)) {
             let n = px.len();
             // A short chunk repeats its last position in the unused lanes.
@@ -227,25 +276,13 @@ impl crate::simd::Kernel for PerspectiveRays<'_> {
             let mut ray = [[0.0f32; LANES]; 6];
             let mut t = [0.0f32; LANES];
             for j in 0..LANES {
-                // As `generate_ray`, operation by operation.
-                let x = -(2.0 * xs[j] / w - 1.0) * tx;
-                let y = (1.0 - 2.0 * ys[j] / h) * ty;
-                let r = 1.0 / ((x * x + y * y) + 1.0 * 1.0).sqrt();
-                let c = [x * r, y * r, 1.0 * r];
-                let inv_z = 1.0 / c[2];
-                let near_t = cam.near_clip * inv_z;
-                let far_t = cam.far_clip * inv_z;
-                let mut d = [0.0; 3];
+                // `generate_ray`'s one formula, in this lane.
+                let (o, d, t_max) = pinhole.ray(xs[j], ys[j]);
                 for a in 0..3 {
-                    d[a] = (axes[0][a] * c[0] + axes[1][a] * c[1]) + axes[2][a] * c[2];
+                    ray[a][j] = o[a];
+                    ray[3 + a][j] = d[a];
                 }
-                let r = 1.0 / ((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2]).sqrt();
-                for a in 0..3 {
-                    let da = d[a] * r;
-                    ray[3 + a][j] = da;
-                    ray[a][j] = o[a] + near_t * da;
-                }
-                t[j] = far_t - near_t;
+                t[j] = t_max;
             }
             if n == LANES {
                 // Whole arrays: copies of a known size, made in registers (a slice of

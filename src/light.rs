@@ -38,6 +38,7 @@
 use glam::{Mat3, Vec2, Vec3};
 
 use crate::envmap::EnvMap;
+use crate::ray::dot;
 use crate::texture::Texture;
 
 /// The parts of the lights' evaluation a validation mutation may replace (each defaults to
@@ -171,6 +172,38 @@ pub struct Incident {
     pub arriving: Arriving,
 }
 
+/// The unit direction from `p` towards `position` and the squared distance between them:
+/// `t = position − p`, `d² = t · t`, `t / √d²`. The one formula, for [`Light::incident`] and for
+/// the lane kernels, which call it lane by lane.
+#[inline(always)]
+#[must_use]
+pub fn towards(position: [f32; 3], p: [f32; 3]) -> ([f32; 3], f32) {
+    let mut t = [0.0; 3];
+    for a in 0..3 {
+        t[a] = position[a] - p[a];
+    }
+    let dist2 = dot(t, t);
+    let len = dist2.sqrt();
+    let mut wi = [0.0; 3];
+    for a in 0..3 {
+        wi[a] = t[a] / len;
+    }
+    (wi, dist2)
+}
+
+/// The term a light of `intensity` gives a surface whose BSDF value times the cosine is `f`,
+/// at falloff `falloff` (the squared distance, under refray's policy): `f · I / falloff`. The
+/// one formula, for the integrator's light terms and for the lane kernels.
+#[inline(always)]
+#[must_use]
+pub fn intensity_term(f: [f32; 3], intensity: [f32; 3], falloff: f32) -> [f32; 3] {
+    let mut l = [0.0; 3];
+    for a in 0..3 {
+        l[a] = (f[a] * intensity[a]) / falloff;
+    }
+    l
+}
+
 impl Light {
     /// The light as seen from `p`, or `None` where it sends nothing there (outside a spot's
     /// cone or a projector's frustum), evaluated with `model` ([`Mitsuba`], unless a
@@ -180,10 +213,9 @@ impl Light {
     pub fn incident(&self, p: Vec3, model: &impl LightModel) -> Option<Incident> {
         match self {
             Light::Point(l) => {
-                let to_light = l.position - p;
-                let dist2 = to_light.length_squared();
+                let (wi, dist2) = towards(l.position.to_array(), p.to_array());
                 Some(Incident {
-                    wi: to_light / dist2.sqrt(),
+                    wi: Vec3::from(wi),
                     shadow: ShadowEnd::At(l.position),
                     arriving: Arriving::Intensity {
                         intensity: l.intensity,
@@ -197,9 +229,8 @@ impl Light {
                 arriving: Arriving::Irradiance(l.irradiance),
             }),
             Light::Spot(l) => {
-                let to_light = l.position - p;
-                let dist2 = to_light.length_squared();
-                let wi = to_light / dist2.sqrt();
+                let (wi, dist2) = towards(l.position.to_array(), p.to_array());
+                let wi = Vec3::from(wi);
                 let local = l.light_from_world * -wi;
                 let falloff = model.spot_falloff(l, local);
                 if falloff <= 0.0 {
@@ -225,8 +256,7 @@ impl Light {
                 if !((0.0..=1.0).contains(&uv.x) && (0.0..=1.0).contains(&uv.y)) {
                     return None;
                 }
-                let to_light = l.position - p;
-                let wi = to_light / to_light.length();
+                let wi = Vec3::from(towards(l.position.to_array(), p.to_array()).0);
                 let cos_theta = -l.axis.dot(wi);
                 Some(Incident {
                     wi,

@@ -17,11 +17,11 @@
 
 use glam::Vec3;
 
-use super::LightTerms;
+use super::{LightTerms, Policy, Robust};
 use crate::accel::HitLanes;
-use crate::light::PointLight;
 use crate::bsdf;
 use crate::fresnel::fresnel_dielectric;
+use crate::light::{PointLight, intensity_term, towards};
 use crate::ray::{Ray, RaySlice, dot, spawn_point};
 use crate::scene::Interaction;
 use crate::shape::{Sphere, SurfacePoint, Triangle, sphere_point, triangle_point};
@@ -118,7 +118,7 @@ pub(super) const MIN_RUN: usize = 4;
 
 /// The vertices and barycentrics of the first [`LANES`] hits of `slots` (hit `s` of `hits`,
 /// vertex `index[s]`, ray `s` of `rays`) if there are that many and every one sees the front
-/// of `n` (`(-d).dot(n) > 0`, as one hit at a time tests it).
+/// of `n` ([`bsdf::sees_front`], as one hit at a time tests it).
 #[inline(always)]
 fn whole_block(
     rays: RaySlice<'_>,
@@ -131,9 +131,10 @@ fn whole_block(
     let part = slots.start..end;
     let lanes = |v: &[f32]| -> [f32; LANES] { v[part.clone()].try_into().expect("LANES") };
     let (dx, dy, dz) = (lanes(rays.d[0]), lanes(rays.d[1]), lanes(rays.d[2]));
+    let n = n.to_array();
     let mut front = true;
     for l in 0..LANES {
-        front &= (-Vec3::new(dx[l], dy[l], dz[l])).dot(n) > 0.0;
+        front &= bsdf::sees_front([-dx[l], -dy[l], -dz[l]], n);
     }
     if !front {
         return None;
@@ -435,12 +436,12 @@ impl DiffuseHits {
                 continue;
             }
             while j < LANES && s < slots.end {
-                // `(-d).dot(n) > 0`, as one hit at a time: a hit seen from behind adds nothing
+                // `sees_front(−d, n)`, as one hit at a time: a hit seen from behind adds nothing
                 // (its lane is written and then taken by the next).
-                let d = Vec3::new(rays.d[0][s], rays.d[1][s], rays.d[2][s]);
+                let wo = [-rays.d[0][s], -rays.d[1][s], -rays.d[2][s]];
                 block.vertex[j] = index[s] as u32;
                 (block.bary[0][j], block.bary[1][j]) = (hits.b1[s], hits.b2[s]);
-                j += usize::from((-d).dot(n) > 0.0);
+                j += usize::from(bsdf::sees_front(wo, normal));
                 s += 1;
             }
             // The lanes from `first` to the block's end: those past `j` are written again
@@ -554,26 +555,17 @@ fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTer
     let mut o: V3 = [[0.0; LANES]; 3];
     let mut d: V3 = [[0.0; LANES]; 3];
     for j in 0..LANES {
-        // `Light::incident`: wi = (x_l − p) / |x_l − p|.
-        let t = [lp[0] - p[0][j], lp[1] - p[1][j], lp[2] - p[2][j]];
-        let dist2 = (t[0] * t[0] + t[1] * t[1]) + t[2] * t[2];
-        let len = dist2.sqrt();
-        let wi = [t[0] / len, t[1] / len, t[2] / len];
-        // `diffuse_eval`: ρ · (1/π · cos θi) where cos θi > 0, else 0.
-        let cos = (n[0][j] * wi[0] + n[1][j] * wi[1]) + n[2][j] * wi[2];
-        let c = std::f32::consts::FRAC_1_PI * cos;
-        let lit = cos > 0.0;
-        let mut f = [0.0; 3];
-        for a in 0..3 {
-            f[a] = if lit { rho[a][j] * c } else { 0.0 };
-        }
+        // `Light::incident` of a point light, `diffuse_eval` and `Whitted::light_term`'s term
+        // under `Robust`: the one formula of each, in this lane.
+        let (wi, dist2) = towards(lp, lane(p, j));
+        let f = bsdf::lambert(lane(rho, j), lane(n, j), wi);
         keep[j] = !(f[0] == 0.0 && f[1] == 0.0 && f[2] == 0.0);
         let origin = block.surface.spawn(j, wi);
+        let term = intensity_term(f, li, Robust.falloff(dist2));
         for a in 0..3 {
             o[a][j] = origin[a];
             d[a][j] = lp[a] - o[a][j];
-            // The term: f · I / d² (`Robust`'s falloff is d²).
-            l[a][j] = (f[a] * li[a]) / dist2;
+            l[a][j] = term[a];
         }
     }
     if len == LANES && keep == [true; LANES] {

@@ -28,9 +28,11 @@
 use glam::Vec3;
 
 use crate::accel::{Hit, HitLanes, Intersector};
-use crate::bsdf::{Bsdf, MAX_LOBES, Scatter, SpecularLobe, diffuse_eval, diffuse_parts_eval};
+use crate::bsdf::{
+    Bsdf, MAX_LOBES, Scatter, SpecularLobe, diffuse_eval, diffuse_parts_eval, sees_front,
+};
 use crate::fresnel::{Exact, FresnelModel};
-use crate::light::{Arriving, Light, LightModel, ShadowEnd};
+use crate::light::{Arriving, Light, LightModel, ShadowEnd, intensity_term};
 use crate::ray::{Ray, RayLanes, RaySlice, offset_ray_origin};
 use crate::scene::{Interaction, Scene, surface_normals};
 use crate::shape::{Primitive, SurfacePoint};
@@ -588,7 +590,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
             } else {
                 for slot in run {
                     let d = Vec3::new(rays.d[0][slot], rays.d[1][slot], rays.d[2][slot]);
-                    if (-d).dot(n) > 0.0 {
+                    if sees_front((-d).to_array(), n.to_array()) {
                         let bary = (hits.b1[slot], hits.b2[slot]);
                         diffuse.push_triangle(index[slot] as u32, tri, bary, reflectance, n);
                     }
@@ -764,7 +766,11 @@ impl<'a, P: Policy> Whitted<'a, P> {
             ShadowEnd::Infinity => (Ray::new(o, inc.wi), f32::INFINITY),
         };
         let l = match inc.arriving {
-            Arriving::Intensity { intensity, dist2 } => f * intensity / self.policy.falloff(dist2),
+            Arriving::Intensity { intensity, dist2 } => Vec3::from(intensity_term(
+                f.to_array(),
+                intensity.to_array(),
+                self.policy.falloff(dist2),
+            )),
             Arriving::Irradiance(e) => f * e,
         };
         Some(Term { l, shadow, t_max })
