@@ -152,9 +152,10 @@ impl Camera {
     }
 
     /// [`Camera::generate_ray`] through each raster position `(px[i], py[i])`, appended to `rays`
-    /// and `t_max`: the same bits, a perspective camera's computed 16 rays at a time in
-    /// branch-free loops that the SIMD dispatch ([`crate::simd::run`]) compiles into vector code
-    /// (each lane performs `generate_ray`'s IEEE operations in its order; nothing is fused).
+    /// and `t_max`: a perspective camera's computed 16 rays at a time by the one ray formula
+    /// `generate_ray` uses, lane by lane, in branch-free loops that the SIMD dispatch
+    /// ([`crate::simd::run`]) compiles into vector code (nothing is fused, so the bits are the
+    /// same).
     ///
     /// # Panics
     /// If `px` and `py` differ in length.
@@ -358,5 +359,35 @@ mod tests {
         let (top, _) = cam.generate_ray(150.0, 0.0);
         let angle = top.d.dot(-Vec3::Z).acos().to_degrees();
         assert!((angle - 30.0).abs() < 1e-4, "{angle}");
+    }
+
+    /// `generate_rays` appends `generate_ray`'s rays in order, for whole and short chunks of
+    /// positions (the unused lanes of a short one dropped), after rays already there, and for
+    /// an orthographic camera (one ray at a time).
+    #[test]
+    fn generate_rays_appends_generate_ray_s_rays_in_order() {
+        let pose = looking_down_minus_z() * Affine3A::from_translation(Vec3::new(1.0, 2.0, 3.0));
+        let cameras = [
+            Camera::new(pose, 64, 48, 50.0, FovAxis::X, 0.01, 1e3),
+            Camera::orthographic(pose, 64, 48, 0.5, 10.0),
+        ];
+        let bits = |r: Ray, t: f32| {
+            let [o, d] = [r.o, r.d].map(|v| v.to_array().map(f32::to_bits));
+            (o, d, t.to_bits())
+        };
+        for camera in &cameras {
+            for count in [1usize, 15, 16, 17, 40] {
+                let px: Vec<f32> = (0..count).map(|k| (k * 7 % 64) as f32 + 0.25).collect();
+                let py: Vec<f32> = (0..count).map(|k| (k * 5 % 48) as f32 + 0.75).collect();
+                let (mut rays, mut t_max) = (RayLanes::default(), Vec::new());
+                camera.generate_rays(&px[..1], &py[..1], &mut rays, &mut t_max);
+                camera.generate_rays(&px, &py, &mut rays, &mut t_max);
+                assert_eq!((rays.len(), t_max.len()), (count + 1, count + 1));
+                for k in 0..count {
+                    let (ray, t) = camera.generate_ray(px[k], py[k]);
+                    assert_eq!(bits(rays.get(k + 1), t_max[k + 1]), bits(ray, t), "ray {k}");
+                }
+            }
+        }
     }
 }

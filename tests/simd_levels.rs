@@ -3,11 +3,10 @@
 //! identical (and identical to tracing one ray at a time). Runs in a process of its own, since
 //! the level is process-wide.
 
-use glam::{Affine3A, Quat, Vec3};
+use glam::Vec3;
 use refray::accel::brute::Brute;
 use refray::accel::bvh::Bvh;
 use refray::accel::{self, AccelKind, Hit, HitLanes, Intersector};
-use refray::camera::{Camera, FovAxis};
 use refray::integrator::{RayCounts, Robust, Whitted};
 use refray::ray::{Ray, RayLanes};
 use refray::render::{RenderSettings, render};
@@ -252,68 +251,6 @@ fn images_are_identical_at_every_level() {
         }
         simd::force(None).unwrap();
     }
-}
-
-/// `Camera::generate_rays` (many rays, in lanes) gives `generate_ray`'s bits at every level,
-/// for perspective and orthographic cameras of random pose, film and field of view, and any
-/// number of positions (short last chunks included).
-#[test]
-fn camera_rays_match_one_at_a_time_at_every_level() {
-    let mut rng = Rng::new(7);
-    for case in 0..60 {
-        let rotation = Quat::from_axis_angle(
-            rng.unit_vector().as_vec3(),
-            rng.range_f32(0.0, std::f32::consts::TAU),
-        );
-        let scale = if case % 3 == 0 {
-            Vec3::new(rng.range_f32(0.5, 2.0), rng.range_f32(0.5, 2.0), 1.0)
-        } else {
-            Vec3::ONE
-        };
-        let offset = 10f32.powf(rng.range_f32(-3.0, 6.0));
-        let translation = rng.unit_vector().as_vec3() * offset;
-        let pose = Affine3A::from_scale_rotation_translation(scale, rotation, translation);
-        let (width, height) = (1 + rng.below(2000) as u32, 1 + rng.below(2000) as u32);
-        let (near, far) = (rng.range_f32(1e-4, 1.0), rng.range_f32(10.0, 1e5));
-        let camera = if case % 5 == 4 {
-            Camera::orthographic(pose, width, height, near, far)
-        } else {
-            let fov = rng.range_f32(1.0, 170.0);
-            Camera::new(pose, width, height, fov, FovAxis::X, near, far)
-        };
-        let count = 1 + rng.below(70);
-        let (px, py): (Vec<f32>, Vec<f32>) = (0..count)
-            .map(|k| match k % 7 {
-                0 => (0.0, 0.0),
-                1 => (width as f32, height as f32),
-                _ => (
-                    rng.range_f32(0.0, width as f32),
-                    rng.range_f32(0.0, height as f32),
-                ),
-            })
-            .unzip();
-        let bits = |r: &Ray, t: f32| {
-            let mut v: Vec<u32> = r.o.to_array().into_iter().map(f32::to_bits).collect();
-            v.extend(r.d.to_array().map(f32::to_bits));
-            v.push(t.to_bits());
-            v
-        };
-        for level in Level::available() {
-            simd::force(Some(level)).unwrap();
-            let (mut rays, mut t_max) = (RayLanes::default(), Vec::new());
-            camera.generate_rays(&px, &py, &mut rays, &mut t_max);
-            assert_eq!(rays.len(), count);
-            for k in 0..count {
-                let (ray, t) = camera.generate_ray(px[k], py[k]);
-                assert_eq!(
-                    bits(&rays.get(k), t_max[k]),
-                    bits(&ray, t),
-                    "case {case}, {level:?}, position {k} of {count}"
-                );
-            }
-        }
-    }
-    simd::force(None).unwrap();
 }
 
 /// The lane kernels (point-light terms, dielectric lobes) against the same methods shaded one

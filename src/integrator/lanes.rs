@@ -3,17 +3,23 @@
 //!
 //! [`point_terms`] computes for one point light, at every diffuse hit of a wave, what
 //! `Whitted::light_terms` computes at one hit under the [`super::Robust`] policy: the direction
-//! and squared distance to the light, the Lambertian value times the cosine, the spawned origin
-//! ([`crate::ray::spawn_point`], the one spawn-origin formula, branch-free) and the shadow ray to the light, and the term `f · I / d²`. It is
-//! written as loops over arrays of [`LANES`] hits with no branch inside, and is compiled inside
-//! the SIMD dispatch ([`crate::simd::run`]), so LLVM turns the loops into vector code at every
-//! level. [`dielectric_lobes`] likewise computes, at every dielectric hit of a wave, what
-//! `Bsdf::scatter` and the spawned origins give one hit at a time: the exact Fresnel
-//! reflectance ([`crate::fresnel::fresnel_dielectric`], in f64 lanes), the reflected and
-//! refracted directions and weights, and each lobe's origin.
-//! Each lane performs the scalar code's IEEE operations in the scalar code's order, and
-//! Rust contracts no multiply and add into an FMA, so the values are the scalar ones bit for
-//! bit, whether or not the loops are vectorised.
+//! and squared distance to the light ([`crate::light::towards`]), the Lambertian value times the
+//! cosine ([`crate::bsdf::lambert`]), the spawned origin ([`crate::ray::spawn_point`]) and the
+//! shadow ray to the light, and the term `f · I / d²` ([`crate::light::intensity_term`] with
+//! `Robust`'s falloff). [`dielectric_lobes`] likewise computes, at every dielectric hit of a
+//! wave, what `Bsdf::scatter` and the spawned origins give one hit at a time: the exact Fresnel
+//! parts ([`crate::fresnel::fresnel_dielectric`], in f64 lanes), the reflected and refracted
+//! directions and weights ([`crate::bsdf::dielectric_lobes`]), and each lobe's origin. The
+//! triangle and sphere surface points of a wave's hits are made here too
+//! ([`crate::shape::triangle_point`], [`crate::shape::sphere_point`]), and a triangle hit seen
+//! from behind is dropped by [`crate::bsdf::sees_front`].
+//!
+//! Each of those is the one function the scalar code calls, `#[inline(always)]` and without
+//! branches: the kernels are loops over arrays of [`LANES`] hits that call it lane by lane,
+//! compiled inside the SIMD dispatch ([`crate::simd::run`]) so that LLVM turns the loops into
+//! vector code at every level. Rust contracts no multiply and add into an FMA, so the values
+//! are the scalar ones bit for bit, whether or not the loops are vectorised. What is this
+//! module's own is the plumbing: blocks, runs, partial blocks and compaction.
 
 use glam::Vec3;
 
@@ -284,8 +290,8 @@ impl SphereHits {
         block.t[j] = t;
     }
 
-    /// Makes every hit's surface point: `Sphere::surface_point`'s operations in its order,
-    /// 16 hits at a time.
+    /// Makes every hit's surface point ([`sphere_point`], the function `Sphere::surface_point`
+    /// is), 16 hits at a time.
     pub(super) fn finish(&mut self) {
         if self.len > 0 {
             crate::simd::run(SpherePoints { hits: self });
@@ -480,7 +486,7 @@ impl DiffuseHits {
     }
 
     /// Makes the point and error bound of every hit added by [`DiffuseHits::push_triangle`]:
-    /// `Triangle::point`'s f64 operations in its order, 16 hits at a time.
+    /// [`triangle_point`] (the function `Triangle::point` is), 16 hits at a time.
     pub(super) fn finish_points(&mut self) {
         if self.len > 0 {
             crate::simd::run(TrianglePoints { hits: self });
@@ -883,83 +889,6 @@ mod tests {
                     "round {round}, hit {k}"
                 );
                 assert_eq!(bits(got.n), bits(want.n), "round {round}, hit {k}: normal");
-            }
-        }
-    }
-
-    /// `dielectric_lobes` gives what `Bsdf::scatter` and `offset_ray_origin` give one hit at a
-    /// time, bit for bit, from both sides, at grazing angles, beyond the critical angle and
-    /// for reflectances and transmittances with zero channels (lobes dropped).
-    #[test]
-    fn dielectric_lobes_are_scatter_s() {
-        use crate::bsdf::{Bsdf, Scatter};
-        use crate::fresnel::Exact;
-        use crate::ray::offset_ray_origin;
-        use crate::testing::Rng;
-        use glam::Vec2;
-        let mut rng = Rng::new(3);
-        let mut hits = DielectricHits::default();
-        let mut cases = Vec::new();
-        for round in 0..3 {
-            hits.clear();
-            cases.clear();
-            // A different count each round, so that short blocks and blocks left over from a
-            // longer round are both met.
-            for i in 0..[70usize, 5, 33][round] {
-                let n = rng.unit_vector().as_vec3();
-                let wo = match i % 4 {
-                    // Grazing: nearly perpendicular to n.
-                    0 => (n.any_orthonormal_vector() + n * rng.range_f32(-1e-3, 1e-3)).normalize(),
-                    _ => rng.unit_vector().as_vec3(),
-                };
-                let eta = [1.5, 1.0 / 1.5, 1.0, 2.4, 1.0001][i % 5];
-                let colour = |rng: &mut Rng| {
-                    if rng.below(5) == 0 {
-                        Vec3::ZERO
-                    } else {
-                        Vec3::new(rng.next_f32(), 0.0, rng.next_f32())
-                    }
-                };
-                let (r, t) = (colour(&mut rng), colour(&mut rng));
-                let it = Interaction {
-                    p: Vec3::new(rng.range_f32(-50.0, 50.0), 3.0, rng.range_f32(-1.0, 1.0)),
-                    p_error: Vec3::splat(rng.range_f32(0.0, 1e-5)),
-                    n_geo: (n + rng.unit_vector().as_vec3() * 0.1).normalize(),
-                    n_shading: n,
-                    uv: Vec2::ZERO,
-                    shape: 0,
-                    local_prim: 0,
-                    bary: Vec2::ZERO,
-                };
-                hits.push(i as u32, &it, wo, eta, r, t);
-                cases.push((it, wo, eta, r, t));
-            }
-            let mut out = Vec::new();
-            dielectric_lobes(&hits, &mut out);
-            assert_eq!(out.len(), cases.len());
-            for (k, ((it, wo, eta, r, t), got)) in cases.iter().zip(&out).enumerate() {
-                assert_eq!(got.vertex as usize, k);
-                let bsdf = Bsdf::Dielectric {
-                    eta: *eta,
-                    specular_reflectance: (*r).into(),
-                    specular_transmittance: (*t).into(),
-                };
-                let Scatter::Specular { lobes } =
-                    bsdf.scatter(*wo, it.n_shading, Vec2::ZERO, &Exact)
-                else {
-                    panic!("a dielectric scatters specularly");
-                };
-                for (l, lobe) in lobes.iter().enumerate() {
-                    let traced = lobe.filter(|l| l.weight != Vec3::ZERO);
-                    assert_eq!(got.valid[l], traced.is_some(), "hit {k}, lobe {l}");
-                    if let Some(lobe) = traced {
-                        let o = offset_ray_origin(it.p, it.p_error, it.n_geo, lobe.wi);
-                        let bits = |v: Vec3| v.to_array().map(f32::to_bits);
-                        assert_eq!(bits(got.rays[l].d), bits(lobe.wi), "hit {k}, lobe {l}");
-                        assert_eq!(bits(got.rays[l].o), bits(o), "hit {k}, lobe {l}");
-                        assert_eq!(bits(got.weights[l]), bits(lobe.weight), "hit {k}, lobe {l}");
-                    }
-                }
             }
         }
     }
