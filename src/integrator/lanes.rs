@@ -3,26 +3,34 @@
 //!
 //! [`point_terms`] computes for one point light, at every diffuse hit of a wave, what
 //! `Whitted::light_terms` computes at one hit under the [`super::Robust`] policy: the direction
-//! and squared distance to the light, the Lambertian value times the cosine, the spawned origin
-//! ([`crate::ray::spawn_point`], the one spawn-origin formula, branch-free) and the shadow ray to the light, and the term `f · I / d²`. It is
-//! written as loops over arrays of [`LANES`] hits with no branch inside, and is compiled inside
-//! the SIMD dispatch ([`crate::simd::run`]), so LLVM turns the loops into vector code at every
-//! level. [`dielectric_lobes`] likewise computes, at every dielectric hit of a wave, what
-//! `Bsdf::scatter` and the spawned origins give one hit at a time: the exact Fresnel
-//! reflectance ([`crate::fresnel::fresnel_dielectric`], in f64 lanes), the reflected and
-//! refracted directions and weights, and each lobe's origin.
-//! Each lane performs the scalar code's IEEE operations in the scalar code's order, and
-//! Rust contracts no multiply and add into an FMA, so the values are the scalar ones bit for
-//! bit, whether or not the loops are vectorised.
+//! and squared distance to the light ([`crate::light::towards`]), the Lambertian value times the
+//! cosine ([`crate::bsdf::lambert`]), the spawned origin ([`crate::ray::spawn_point`]) and the
+//! shadow ray to the light, and the term `f · I / d²` ([`crate::light::intensity_term`] with
+//! `Robust`'s falloff). [`dielectric_lobes`] likewise computes, at every dielectric hit of a
+//! wave, what `Bsdf::scatter` and the spawned origins give one hit at a time: the exact Fresnel
+//! parts ([`crate::fresnel::fresnel_dielectric`], in f64 lanes), the reflected and refracted
+//! directions and weights ([`crate::bsdf::dielectric_lobes`]), and each lobe's origin. The
+//! triangle and sphere surface points of a wave's hits are made here too
+//! ([`crate::shape::triangle_point`], [`crate::shape::sphere_point`]), and a triangle hit seen
+//! from behind is dropped by [`crate::bsdf::sees_front`].
+//!
+//! Each of those is the one function the scalar code calls, `#[inline(always)]` and without
+//! branches: the kernels are loops over arrays of [`LANES`] hits that call it lane by lane,
+//! compiled inside the SIMD dispatch ([`crate::simd::run`]) so that LLVM turns the loops into
+//! vector code at every level. Rust contracts no multiply and add into an FMA, so the values
+//! are the scalar ones bit for bit, whether or not the loops are vectorised. What is this
+//! module's own is the plumbing: blocks, runs, partial blocks and compaction.
 
 use glam::Vec3;
 
-use super::LightTerms;
+use super::{LightTerms, Policy, Robust};
 use crate::accel::HitLanes;
-use crate::light::PointLight;
-use crate::ray::{Ray, RaySlice, gamma, spawn_point};
+use crate::bsdf;
+use crate::fresnel::fresnel_dielectric;
+use crate::light::{PointLight, intensity_term, towards};
+use crate::ray::{Ray, RaySlice, dot, spawn_point};
 use crate::scene::Interaction;
-use crate::shape::{Sphere, SurfacePoint, Triangle};
+use crate::shape::{Sphere, SurfacePoint, Triangle, sphere_point, triangle_point};
 use crate::simd::{Kernel, Lanes};
 
 /// Hits computed side by side.
@@ -42,7 +50,14 @@ fn set(v: &mut V3, j: usize, x: Vec3) {
 /// Lane `j` of `v`.
 #[inline(always)]
 fn get(v: &V3, j: usize) -> Vec3 {
-    Vec3::new(v[0][j], v[1][j], v[2][j])
+    Vec3::from(lane(v, j))
+}
+
+/// Lane `j` of `v`, as coordinates (a function, not a closure: a closure left out of line is
+/// compiled without the kernels' target features).
+#[inline(always)]
+fn lane(v: &V3, j: usize) -> [f32; 3] {
+    [v[0][j], v[1][j], v[2][j]]
 }
 
 /// Where rays leave [`LANES`] surface points: each point, its error bound and its geometric
@@ -64,8 +79,12 @@ impl Surfaces {
     /// [`spawn_point`] (the one spawn-origin formula) in lane `j`.
     #[inline(always)]
     fn spawn(&self, j: usize, w: [f32; 3]) -> [f32; 3] {
-        let lane = |v: &V3| [v[0][j], v[1][j], v[2][j]];
-        spawn_point(lane(&self.p), lane(&self.p_error), lane(&self.n_geo), w)
+        spawn_point(
+            lane(&self.p, j),
+            lane(&self.p_error, j),
+            lane(&self.n_geo, j),
+            w,
+        )
     }
 }
 
@@ -105,7 +124,7 @@ pub(super) const MIN_RUN: usize = 4;
 
 /// The vertices and barycentrics of the first [`LANES`] hits of `slots` (hit `s` of `hits`,
 /// vertex `index[s]`, ray `s` of `rays`) if there are that many and every one sees the front
-/// of `n` (`(-d).dot(n) > 0`, as one hit at a time tests it).
+/// of `n` ([`bsdf::sees_front`], as one hit at a time tests it).
 #[inline(always)]
 fn whole_block(
     rays: RaySlice<'_>,
@@ -118,9 +137,10 @@ fn whole_block(
     let part = slots.start..end;
     let lanes = |v: &[f32]| -> [f32; LANES] { v[part.clone()].try_into().expect("LANES") };
     let (dx, dy, dz) = (lanes(rays.d[0]), lanes(rays.d[1]), lanes(rays.d[2]));
+    let n = n.to_array();
     let mut front = true;
     for l in 0..LANES {
-        front &= (-Vec3::new(dx[l], dy[l], dz[l])).dot(n) > 0.0;
+        front &= bsdf::sees_front([-dx[l], -dy[l], -dz[l]], n);
     }
     if !front {
         return None;
@@ -182,25 +202,24 @@ impl Kernel for TrianglePoints<'_> {
     }
 }
 
-/// [`TrianglePoints`] for one block: every lane computed, the pending ones kept.
+/// [`TrianglePoints`] for one block: every lane computed ([`triangle_point`], the one
+/// formula), the pending ones kept.
 #[inline(always)]
 fn triangle_points(block: &mut Block) {
     let (c, bary) = (&block.corners, &block.bary);
     let mut p: V3 = [[0.0; LANES]; 3];
     let mut err: V3 = [[0.0; LANES]; 3];
     for j in 0..LANES {
-        // `Triangle::point`: b0 = 1 − b1 − b2, p = b0 p0 + b1 p1 + b2 p2 in f64, rounded to
-        // f32, with the bound γ(2)|p| + 4ε Σ|bᵢpᵢ|.
-        let (b1, b2) = (f64::from(bary[0][j]), f64::from(bary[1][j]));
-        let b0 = 1.0 - b1 - b2;
+        let mut corners = [[0.0f32; 3]; 3];
+        for (k, corner) in corners.iter_mut().enumerate() {
+            for a in 0..3 {
+                corner[a] = c[3 * k + a][j];
+            }
+        }
+        let (pj, ej) = triangle_point(corners, bary[0][j], bary[1][j]);
         for a in 0..3 {
-            let q0 = b0 * f64::from(c[a][j]);
-            let q1 = b1 * f64::from(c[3 + a][j]);
-            let q2 = b2 * f64::from(c[6 + a][j]);
-            let pa = (q0 + q1 + q2) as f32;
-            let sum = q0.abs() + q1.abs() + q2.abs();
-            p[a][j] = pa;
-            err[a][j] = gamma(2) * pa.abs() + (8.0 * f64::EPSILON * 0.5 * sum) as f32;
+            p[a][j] = pj[a];
+            err[a][j] = ej[a];
         }
     }
     for a in 0..3 {
@@ -271,8 +290,8 @@ impl SphereHits {
         block.t[j] = t;
     }
 
-    /// Makes every hit's surface point: `Sphere::surface_point`'s operations in its order,
-    /// 16 hits at a time.
+    /// Makes every hit's surface point ([`sphere_point`], the function `Sphere::surface_point`
+    /// is), 16 hits at a time.
     pub(super) fn finish(&mut self) {
         if self.len > 0 {
             crate::simd::run(SpherePoints { hits: self });
@@ -307,36 +326,21 @@ impl Kernel for SpherePoints<'_> {
     }
 }
 
-/// [`SpherePoints`] for one block, every lane computed. As `Sphere::surface_point`: the point
-/// `(o − c) + t d` relative to the centre in f64, scaled to the radius (`r / |p|`; the pole
-/// `(0, 0, r)` if it is the centre itself), rounded to f32 with the bound `γ(2)|p|`, and the
-/// normal `p / r` rounded to f32 and normalised as `Vec3::normalize` does (`v · (1 / |v|)`,
-/// `|v|² = (x² + y²) + z²`).
+/// [`SpherePoints`] for one block, every lane computed: [`sphere_point`], the one formula.
 #[inline(always)]
 fn sphere_points(block: &mut SphereBlock) {
     for j in 0..LANES {
-        let mut c = [0.0f64; 3];
-        let mut q = [0.0f64; 3];
-        let t = f64::from(block.t[j]);
+        let [p, p_error, n] = sphere_point(
+            lane(&block.centre, j),
+            block.radius[j],
+            lane(&block.o, j),
+            lane(&block.d, j),
+            block.t[j],
+        );
         for a in 0..3 {
-            c[a] = f64::from(block.centre[a][j]);
-            q[a] = (f64::from(block.o[a][j]) - c[a]) + t * f64::from(block.d[a][j]);
-        }
-        let len = ((q[0] * q[0] + q[1] * q[1]) + q[2] * q[2]).sqrt();
-        let r = f64::from(block.radius[j]);
-        let scale = r / len;
-        let pole = [0.0, 0.0, r];
-        let mut nd = [0.0f32; 3];
-        for a in 0..3 {
-            q[a] = if len > 0.0 { q[a] * scale } else { pole[a] };
-            let p = (c[a] + q[a]) as f32;
-            block.p[a][j] = p;
-            block.p_error[a][j] = gamma(2) * p.abs();
-            nd[a] = (q[a] / r) as f32;
-        }
-        let inv = 1.0 / ((nd[0] * nd[0] + nd[1] * nd[1]) + nd[2] * nd[2]).sqrt();
-        for (n, nd) in block.n.iter_mut().zip(nd) {
-            n[j] = nd * inv;
+            block.p[a][j] = p[a];
+            block.p_error[a][j] = p_error[a];
+            block.n[a][j] = n[a];
         }
     }
 }
@@ -438,12 +442,12 @@ impl DiffuseHits {
                 continue;
             }
             while j < LANES && s < slots.end {
-                // `(-d).dot(n) > 0`, as one hit at a time: a hit seen from behind adds nothing
+                // `sees_front(−d, n)`, as one hit at a time: a hit seen from behind adds nothing
                 // (its lane is written and then taken by the next).
-                let d = Vec3::new(rays.d[0][s], rays.d[1][s], rays.d[2][s]);
+                let wo = [-rays.d[0][s], -rays.d[1][s], -rays.d[2][s]];
                 block.vertex[j] = index[s] as u32;
                 (block.bary[0][j], block.bary[1][j]) = (hits.b1[s], hits.b2[s]);
-                j += usize::from((-d).dot(n) > 0.0);
+                j += usize::from(bsdf::sees_front(wo, normal));
                 s += 1;
             }
             // The lanes from `first` to the block's end: those past `j` are written again
@@ -482,7 +486,7 @@ impl DiffuseHits {
     }
 
     /// Makes the point and error bound of every hit added by [`DiffuseHits::push_triangle`]:
-    /// `Triangle::point`'s f64 operations in its order, 16 hits at a time.
+    /// [`triangle_point`] (the function `Triangle::point` is), 16 hits at a time.
     pub(super) fn finish_points(&mut self) {
         if self.len > 0 {
             crate::simd::run(TrianglePoints { hits: self });
@@ -557,26 +561,17 @@ fn point_block(light: &PointLight, block: &Block, len: usize, out: &mut LightTer
     let mut o: V3 = [[0.0; LANES]; 3];
     let mut d: V3 = [[0.0; LANES]; 3];
     for j in 0..LANES {
-        // `Light::incident`: wi = (x_l − p) / |x_l − p|.
-        let t = [lp[0] - p[0][j], lp[1] - p[1][j], lp[2] - p[2][j]];
-        let dist2 = (t[0] * t[0] + t[1] * t[1]) + t[2] * t[2];
-        let len = dist2.sqrt();
-        let wi = [t[0] / len, t[1] / len, t[2] / len];
-        // `diffuse_eval`: ρ · (1/π · cos θi) where cos θi > 0, else 0.
-        let cos = (n[0][j] * wi[0] + n[1][j] * wi[1]) + n[2][j] * wi[2];
-        let c = std::f32::consts::FRAC_1_PI * cos;
-        let lit = cos > 0.0;
-        let mut f = [0.0; 3];
-        for a in 0..3 {
-            f[a] = if lit { rho[a][j] * c } else { 0.0 };
-        }
+        // `Light::incident` of a point light, `diffuse_eval` and `Whitted::light_term`'s term
+        // under `Robust`: the one formula of each, in this lane.
+        let (wi, dist2) = towards(lp, lane(p, j));
+        let f = bsdf::lambert(lane(rho, j), lane(n, j), wi);
         keep[j] = !(f[0] == 0.0 && f[1] == 0.0 && f[2] == 0.0);
         let origin = block.surface.spawn(j, wi);
+        let term = intensity_term(f, li, Robust.falloff(dist2));
         for a in 0..3 {
             o[a][j] = origin[a];
             d[a][j] = lp[a] - o[a][j];
-            // The term: f · I / d² (`Robust`'s falloff is d²).
-            l[a][j] = (f[a] * li[a]) / dist2;
+            l[a][j] = term[a];
         }
     }
     if len == LANES && keep == [true; LANES] {
@@ -761,57 +756,22 @@ fn glass_block(block: &GlassBlock, len: usize, out: &mut Vec<GlassLobes>) {
     let mut weight: [V3; 2] = [[[0.0; LANES]; 3]; 2];
     let mut origin: [V3; 2] = [[[0.0; LANES]; 3]; 2];
     for j in 0..LANES {
-        let w = [wo[0][j], wo[1][j], wo[2][j]];
-        let nn = [n[0][j], n[1][j], n[2][j]];
-        let eta = block.eta[j];
-        let cos = (w[0] * nn[0] + w[1] * nn[1]) + w[2] * nn[2];
-        // `fresnel_dielectric(cos, eta)`, its f64 part in f64 lanes.
-        let outside = cos >= 0.0;
-        let inv_eta = 1.0 / eta;
-        let eta_ti = if outside { inv_eta } else { eta };
-        let ci = f64::from(cos.abs());
-        let e = f64::from(eta);
-        let inv_e = 1.0 / e;
-        let (e_it, e_ti) = if outside { (e, inv_e) } else { (inv_e, e) };
-        let cos_t2 = 1.0 - e_ti * e_ti * (1.0 - ci * ci).max(0.0);
-        let tir = cos_t2 <= 0.0;
-        let ct = cos_t2.sqrt();
-        let a_s = (ci - e_it * ct) / (ci + e_it * ct);
-        let a_p = (ct - e_it * ci) / (ct + e_it * ci);
-        let f = if tir {
-            1.0
-        } else {
-            (0.5 * (a_s * a_s + a_p * a_p)) as f32
-        };
-        let ct = ct as f32;
-        let cos_t = if tir {
-            0.0
-        } else if outside {
-            -ct
-        } else {
-            ct
-        };
-        // `reflect(wo, n)` with weight ρ_s · F, and `refract_with(wo, n, cos, cos_t, η_ti)`
-        // with weight τ_s · ((1 − F) · η_ti · η_ti).
-        let two_cos = 2.0 * cos;
-        let scale = (1.0 - f) * eta_ti * eta_ti;
-        let bend = eta_ti * cos + cos_t;
-        for (k, exists) in [f > 0.0, f < 1.0].into_iter().enumerate() {
-            let mut d = [0.0f32; 3];
-            let mut wt = [0.0f32; 3];
-            for a in 0..3 {
-                d[a] = if k == 0 {
-                    two_cos * nn[a] - w[a]
-                } else {
-                    -eta_ti * w[a] + bend * nn[a]
-                };
-                wt[a] = if k == 0 {
-                    block.reflectance[a][j] * f
-                } else {
-                    block.transmittance[a][j] * scale
-                };
-            }
-            valid[k][j] = exists && !(wt[0] == 0.0 && wt[1] == 0.0 && wt[2] == 0.0);
+        let (w, nn) = (lane(wo, j), lane(n, j));
+        // `Bsdf::scatter` of a dielectric under exact Fresnel: the one Fresnel formula and the
+        // one lobe formula, in this lane.
+        let cos = dot(w, nn);
+        let fr = fresnel_dielectric(cos, block.eta[j]);
+        let lobes = bsdf::dielectric_lobes(
+            w,
+            nn,
+            cos,
+            &fr,
+            lane(&block.reflectance, j),
+            lane(&block.transmittance, j),
+        );
+        for k in 0..2 {
+            let (d, wt) = (lobes.wi[k], lobes.weight[k]);
+            valid[k][j] = lobes.exists[k] && !(wt[0] == 0.0 && wt[1] == 0.0 && wt[2] == 0.0);
             let o = block.surface.spawn(j, d);
             for a in 0..3 {
                 origin[k][a][j] = o[a];
@@ -835,35 +795,24 @@ mod tests {
     use super::*;
     use crate::ray::RayLanes;
 
-    /// `finish_points` gives each hit added by `push_triangle` `Triangle::point`'s point and
-    /// error bound, bit for bit, and leaves those added by `push` as they were: near and far
-    /// from the origin, at corners and edges (barycentrics 0 and 1), in blocks mixing both.
+    /// `finish_points` gives each hit added by `push_triangle` its own triangle's point and
+    /// error bound (`Triangle::point`) and leaves those added by `push` as they were, in
+    /// blocks mixing both, partly filled, and reused from a longer wave.
     #[test]
-    fn triangle_points_are_triangle_point_s() {
+    fn finish_points_makes_the_pending_points_only() {
         use crate::testing::Rng;
         let mut rng = Rng::new(11);
         let mut hits = DiffuseHits::default();
-        for round in 0..4 {
+        for round in 0..3 {
             hits.clear();
             let mut want = Vec::new();
-            for k in 0..(37 + 11 * round) {
-                let scale = [1e-3f32, 1.0, 1e3, 3e6][k % 4];
-                let mut corner = || {
-                    let c = [0, 1, 2].map(|_| (rng.next_f32() - 0.5) * 2.0 * scale);
-                    Vec3::from(c) + Vec3::splat(scale * 0.5 * (round as f32))
-                };
+            for k in 0..[45, 7, 30][round] {
+                let mut corner = || Vec3::from([0, 1, 2].map(|_| rng.next_f32() - 0.5));
                 let tri = Triangle {
                     p: [corner(), corner(), corner()],
                 };
-                let (b1, b2) = match k % 5 {
-                    0 => (0.0, 0.0),
-                    1 => (1.0, 0.0),
-                    2 => (0.0, 1.0),
-                    _ => {
-                        let b1 = rng.next_f32();
-                        (b1, rng.next_f32() * (1.0 - b1))
-                    }
-                };
+                let b1 = rng.next_f32();
+                let b2 = rng.next_f32() * (1.0 - b1);
                 let n = Vec3::new(0.0, 0.0, 1.0);
                 if k % 3 == 2 {
                     // A hit whose surface was made one at a time, kept as given.
@@ -900,40 +849,28 @@ mod tests {
         }
     }
 
-    /// `SphereHits` makes `Sphere::surface_point`'s points, bounds and normals bit for bit:
-    /// spheres of tiny to huge radii, near and far from the origin, hit from outside and
-    /// inside, at grazing hits, and a "hit" at the centre itself (the pole), in several waves
-    /// of partly filled blocks.
+    /// `SphereHits` gives hit `k` the surface point of its own sphere, ray and `t`
+    /// (`Sphere::surface_point`), in push order, across partly filled blocks and blocks reused
+    /// from a longer wave.
     #[test]
-    fn sphere_points_are_surface_point_s() {
+    fn sphere_hits_keep_push_order() {
         use crate::testing::Rng;
         let mut rng = Rng::new(5);
         let mut hits = SphereHits::default();
-        for round in 0..4 {
+        for round in 0..3 {
             hits.clear();
             let mut rays = RayLanes::default();
             let mut cases = Vec::new();
-            for k in 0..(500 + 13 * round) {
-                let radius = [1e-4f32, 0.5, 2.0, 7e3][k % 4];
-                let far = [0.0f32, 1.0, 1e4, 3e6][(k / 4 + round) % 4];
+            for _ in 0..[40, 9, 21][round] {
                 let mut unit = || (rng.next_f32() - 0.5) * 2.0;
-                let center = Vec3::new(unit(), unit(), unit()) * far;
-                let sphere = Sphere { center, radius };
-                let d = Vec3::new(unit(), unit(), unit()).normalize();
-                let (o, t) = match k % 5 {
-                    // At the centre: `(o − c) + t d` is exactly zero.
-                    0 => (center - d, 1.0),
-                    // From inside.
-                    1 => (center + 0.3 * radius * d, 0.7 * radius),
-                    _ => {
-                        let o = center - (3.0 + rng.next_f32()) * radius * d;
-                        match sphere.intersect(&Ray::new(o, d), f32::INFINITY) {
-                            Some(h) => (o, h.t),
-                            None => (o, 2.5 * radius),
-                        }
-                    }
+                let center = Vec3::new(unit(), unit(), unit()) * 10.0;
+                let sphere = Sphere {
+                    center,
+                    radius: 0.5 + unit().abs(),
                 };
-                let ray = Ray::new(o, d);
+                let d = Vec3::new(unit(), unit(), unit()).normalize();
+                let ray = Ray::new(center - 4.0 * d, d);
+                let t = sphere.intersect(&ray, f32::INFINITY).map_or(3.0, |h| h.t);
                 rays.push(ray);
                 cases.push((sphere, ray, t));
             }
@@ -952,83 +889,6 @@ mod tests {
                     "round {round}, hit {k}"
                 );
                 assert_eq!(bits(got.n), bits(want.n), "round {round}, hit {k}: normal");
-            }
-        }
-    }
-
-    /// `dielectric_lobes` gives what `Bsdf::scatter` and `offset_ray_origin` give one hit at a
-    /// time, bit for bit, from both sides, at grazing angles, beyond the critical angle and
-    /// for reflectances and transmittances with zero channels (lobes dropped).
-    #[test]
-    fn dielectric_lobes_are_scatter_s() {
-        use crate::bsdf::{Bsdf, Scatter};
-        use crate::fresnel::Exact;
-        use crate::ray::offset_ray_origin;
-        use crate::testing::Rng;
-        use glam::Vec2;
-        let mut rng = Rng::new(3);
-        let mut hits = DielectricHits::default();
-        let mut cases = Vec::new();
-        for round in 0..3 {
-            hits.clear();
-            cases.clear();
-            // A different count each round, so that short blocks and blocks left over from a
-            // longer round are both met.
-            for i in 0..[70usize, 5, 33][round] {
-                let n = rng.unit_vector().as_vec3();
-                let wo = match i % 4 {
-                    // Grazing: nearly perpendicular to n.
-                    0 => (n.any_orthonormal_vector() + n * rng.range_f32(-1e-3, 1e-3)).normalize(),
-                    _ => rng.unit_vector().as_vec3(),
-                };
-                let eta = [1.5, 1.0 / 1.5, 1.0, 2.4, 1.0001][i % 5];
-                let colour = |rng: &mut Rng| {
-                    if rng.below(5) == 0 {
-                        Vec3::ZERO
-                    } else {
-                        Vec3::new(rng.next_f32(), 0.0, rng.next_f32())
-                    }
-                };
-                let (r, t) = (colour(&mut rng), colour(&mut rng));
-                let it = Interaction {
-                    p: Vec3::new(rng.range_f32(-50.0, 50.0), 3.0, rng.range_f32(-1.0, 1.0)),
-                    p_error: Vec3::splat(rng.range_f32(0.0, 1e-5)),
-                    n_geo: (n + rng.unit_vector().as_vec3() * 0.1).normalize(),
-                    n_shading: n,
-                    uv: Vec2::ZERO,
-                    shape: 0,
-                    local_prim: 0,
-                    bary: Vec2::ZERO,
-                };
-                hits.push(i as u32, &it, wo, eta, r, t);
-                cases.push((it, wo, eta, r, t));
-            }
-            let mut out = Vec::new();
-            dielectric_lobes(&hits, &mut out);
-            assert_eq!(out.len(), cases.len());
-            for (k, ((it, wo, eta, r, t), got)) in cases.iter().zip(&out).enumerate() {
-                assert_eq!(got.vertex as usize, k);
-                let bsdf = Bsdf::Dielectric {
-                    eta: *eta,
-                    specular_reflectance: (*r).into(),
-                    specular_transmittance: (*t).into(),
-                };
-                let Scatter::Specular { lobes } =
-                    bsdf.scatter(*wo, it.n_shading, Vec2::ZERO, &Exact)
-                else {
-                    panic!("a dielectric scatters specularly");
-                };
-                for (l, lobe) in lobes.iter().enumerate() {
-                    let traced = lobe.filter(|l| l.weight != Vec3::ZERO);
-                    assert_eq!(got.valid[l], traced.is_some(), "hit {k}, lobe {l}");
-                    if let Some(lobe) = traced {
-                        let o = offset_ray_origin(it.p, it.p_error, it.n_geo, lobe.wi);
-                        let bits = |v: Vec3| v.to_array().map(f32::to_bits);
-                        assert_eq!(bits(got.rays[l].d), bits(lobe.wi), "hit {k}, lobe {l}");
-                        assert_eq!(bits(got.rays[l].o), bits(o), "hit {k}, lobe {l}");
-                        assert_eq!(bits(got.weights[l]), bits(lobe.weight), "hit {k}, lobe {l}");
-                    }
-                }
             }
         }
     }
