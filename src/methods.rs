@@ -93,10 +93,8 @@ pub struct PrimitiveMethods {
     pub triangle: TriangleMethod,
 }
 
+// Not `RobustTests`, so the BVH runs these primitive by primitive (`accel::replays_robust`).
 impl PrimitiveTests for PrimitiveMethods {
-    // The packed lanes replay the watertight test only; every other test sees each triangle.
-    const PACK_TRIANGLES: bool = false;
-
     #[inline]
     fn intersect(&self, prim: &Primitive, ray: &Ray, pre: &TriRay, t_max: f32) -> Option<PrimHit> {
         match (prim, self.sphere, self.triangle) {

@@ -68,7 +68,7 @@
 //! returns the same `Hit` as [`super::brute::Brute`].
 
 use super::packed::{Finish, Lane, LaneValues, PackRay, TriPack};
-use super::{Hit, HitLanes, Intersector, PrimitiveTests, RobustTests};
+use super::{Hit, HitLanes, Intersector, PrimitiveTests, RobustTests, replays_robust};
 use crate::ray::{Ray, RaySlice, gamma, next_float_up};
 use crate::shape::{Aabb, PrimHit, Primitive, TriRay};
 use glam::{BVec4A, Vec3, Vec4};
@@ -131,23 +131,23 @@ enum PacketOut<'a> {
 
 impl<T: PrimitiveTests> Bvh<T> {
     /// The packet queries: in packets at the current SIMD level, or one ray at a time for tests
-    /// the packets do not replay (see [`PrimitiveTests::PACK_TRIANGLES`]).
+    /// the packets do not replay (see [`super::replays_robust`]).
     fn many(&self, rays: RaySlice<'_>, t_max: &[f32], out: PacketOut<'_>) {
         match (self.root, out) {
             (None, PacketOut::Hits(out)) => out.fill(None),
             (None, PacketOut::Lanes(out)) => out.prim.fill(HitLanes::NONE),
             (None, PacketOut::Blocked(out)) => out.fill(false),
-            (Some(_), PacketOut::Hits(out)) if !T::PACK_TRIANGLES => {
+            (Some(_), PacketOut::Hits(out)) if !replays_robust::<T>() => {
                 for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
                     *o = self.intersect(&ray, t);
                 }
             }
-            (Some(_), PacketOut::Lanes(out)) if !T::PACK_TRIANGLES => {
+            (Some(_), PacketOut::Lanes(out)) if !replays_robust::<T>() => {
                 for (i, (ray, &t)) in rays.iter().zip(t_max).enumerate() {
                     out.set(i, self.intersect(&ray, t));
                 }
             }
-            (Some(_), PacketOut::Blocked(out)) if !T::PACK_TRIANGLES => {
+            (Some(_), PacketOut::Blocked(out)) if !replays_robust::<T>() => {
                 for ((ray, &t), o) in rays.iter().zip(t_max).zip(out) {
                     *o = self.occluded(&ray, t);
                 }
@@ -353,7 +353,7 @@ impl<T: PrimitiveTests> Bvh<T> {
         let centroids = bounds.iter().map(Aabb::centroid).collect();
         let counts = prims
             .iter()
-            .map(|p| counts_of(p, T::PACK_TRIANGLES))
+            .map(|p| counts_of(p, replays_robust::<T>()))
             .collect();
         let input = BuildInput {
             bounds,
@@ -373,7 +373,7 @@ impl<T: PrimitiveTests> Bvh<T> {
             nodes: Vec::with_capacity(binary.len() / 3 + 1),
             leaf_count: 0,
             packs: Vec::with_capacity(prims.len() / 2),
-            pack_triangles: T::PACK_TRIANGLES,
+            pack_triangles: replays_robust::<T>(),
         };
         let (root, pair, depth) = if binary.is_empty() {
             (None, false, 0)

@@ -141,13 +141,6 @@ pub trait Intersector: Send + Sync {
 /// ([`crate::methods::PrimitiveMethods`]). The intersectors are generic over them, so the
 /// default build calls the robust tests directly.
 pub trait PrimitiveTests: Send + Sync + 'static {
-    /// Whether the BVH may filter triangles four at a time in SIMD lanes, which replay the
-    /// watertight test's own arithmetic (so only for tests whose triangle test is that one).
-    const PACK_TRIANGLES: bool;
-    /// Whether a packet may test spheres in f64 lanes by [`crate::shape::Sphere::intersect`]'s
-    /// own arithmetic (so only for tests whose sphere test is that one).
-    const LANE_SPHERES: bool = false;
-
     /// The nearest hit on `prim` with `t` in `(0, t_max)`; `pre` must be `TriRay::new(ray.d)`.
     fn intersect(&self, prim: &Primitive, ray: &Ray, pre: &TriRay, t_max: f32) -> Option<PrimHit>;
 }
@@ -157,13 +150,21 @@ pub trait PrimitiveTests: Send + Sync + 'static {
 pub struct RobustTests;
 
 impl PrimitiveTests for RobustTests {
-    const PACK_TRIANGLES: bool = true;
-    const LANE_SPHERES: bool = true;
-
     #[inline(always)]
     fn intersect(&self, prim: &Primitive, ray: &Ray, pre: &TriRay, t_max: f32) -> Option<PrimHit> {
         prim.intersect(ray, pre, t_max)
     }
+}
+
+/// Whether `T` is [`RobustTests`]: the BVH filters triangles four at a time in SIMD packs and
+/// tests spheres in f64 lanes, both of which replay the robust tests' own arithmetic, for
+/// these tests alone. A type comparison, not a flag a set of tests declares: any other set
+/// (the classic tests of [`crate::methods::PrimitiveMethods`]) is run primitive by primitive
+/// by its own `intersect`, which is always correct.
+#[inline(always)]
+#[must_use]
+pub fn replays_robust<T: PrimitiveTests>() -> bool {
+    std::any::TypeId::of::<T>() == std::any::TypeId::of::<RobustTests>()
 }
 
 /// Which intersector to build.

@@ -32,7 +32,7 @@
 
 use super::{Bvh, ChildRef, EXIT_SLACK, LEAF_BIT, Node4, leaf_parts, pack_lanes};
 use crate::accel::packed::{Finish, LaneFinish, TriPack, finish, finish_lanes};
-use crate::accel::{Hit, HitLanes, PrimitiveTests};
+use crate::accel::{Hit, HitLanes, PrimitiveTests, replays_robust};
 use crate::ray::{RaySlice, next_float_up};
 use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, Primitive, Sphere, TriRay};
 use crate::simd::Lanes;
@@ -690,7 +690,7 @@ impl<T: PrimitiveTests> Bvh<T> {
     /// triangle of a pack) is one and the tests allow it.
     #[inline(always)]
     fn lane_sphere(&self, is_triangle: bool, id: u32) -> Option<&Sphere> {
-        if is_triangle || !T::LANE_SPHERES {
+        if is_triangle || !replays_robust::<T>() {
             return None;
         }
         match &self.prims[id as usize] {
