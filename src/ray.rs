@@ -225,17 +225,19 @@ const SIGN: u32 = 0x8000_0000;
 #[inline(always)]
 #[must_use]
 pub fn next_float_up(v: f32) -> f32 {
-    let b = v.to_bits();
-    let abs = b & !SIGN;
-    let stays = abs > 0x7f80_0000 || b == 0x7f80_0000;
-    let up = if abs == 0 {
-        1
-    } else if b & SIGN == 0 {
+    // −0 steps as +0 does; then one bit pattern up for positive values, down for negative.
+    let z = if v == 0.0 { 0.0 } else { v };
+    let b = z.to_bits();
+    let stepped = if z >= 0.0 {
         b.wrapping_add(1)
     } else {
         b.wrapping_sub(1)
     };
-    f32::from_bits(if stays { b } else { up })
+    if v.is_nan() || v == f32::INFINITY {
+        v
+    } else {
+        f32::from_bits(stepped)
+    }
 }
 
 /// The next representable f32 below `v` (towards −∞); `v` itself for −∞ and NaN.
