@@ -134,44 +134,19 @@ pub struct SurfacePoint {
 }
 
 impl Sphere {
-    /// The nearest intersection with `t` in `(0, t_max)`.
+    /// The nearest intersection with `t` in `(0, t_max)` ([`sphere_hit`]).
     #[inline]
     #[must_use]
     pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<PrimHit> {
-        let d = ray.d.as_dvec3();
-        let f = ray.o.as_dvec3() - self.center.as_dvec3();
-        let r = f64::from(self.radius);
-        let a = d.length_squared();
-        let b = -f.dot(d); // half of the textbook b, negated
-        // Distance² from the centre to the ray's line, without cancellation (Haines et al.).
-        let l = f + (b / a) * d;
-        let disc = a * (r * r - l.length_squared());
-        // Every rejection below is written so that a NaN fails it: a zero direction (a = 0)
-        // makes everything NaN, and misses.
-        if !(disc >= 0.0) {
-            return None;
-        }
-        let c = f.length_squared() - r * r;
-        let q = b + b.signum() * disc.sqrt();
-        if q == 0.0 {
-            return None; // the ray starts at the centre of a zero-radius sphere
-        }
-        let (t0, t1) = {
-            let (x, y) = (c / q, q / a);
-            if x <= y { (x, y) } else { (y, x) }
-        };
-        let t_max = f64::from(t_max);
-        let t = if t0 > 0.0 { t0 } else { t1 };
-        if !(t > 0.0 && t < t_max) {
-            return None;
-        }
-        // Round to f32 without rounding up to t_max or down to 0.
-        let tf = t as f32;
-        if !(tf > 0.0 && f64::from(tf) < t_max) {
-            return None;
-        }
-        Some(PrimHit {
-            t: tf,
+        let (hit, t) = sphere_hit(
+            ray.o.as_dvec3().to_array(),
+            ray.d.as_dvec3().to_array(),
+            self.center.as_dvec3().to_array(),
+            f64::from(self.radius),
+            f64::from(t_max),
+        );
+        hit.then_some(PrimHit {
+            t,
             b1: 0.0,
             b2: 0.0,
         })
@@ -239,6 +214,43 @@ impl Sphere {
             ),
         }
     }
+}
+
+/// `(a₀b₀ + a₁b₁) + a₂b₂`, glam's `DVec3::dot` in its order.
+#[inline(always)]
+fn dot64(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2]
+}
+
+/// The robust sphere test, once for [`Sphere::intersect`] and for the BVH packets' sphere
+/// lanes (which call it lane by lane): for the ray from `o` along `d` (not necessarily unit)
+/// and the sphere of centre `c` and radius `r`, all in f64, whether it is hit with `t` in
+/// `(0, t_max)`, and that `t` in f32 (unspecified where it is not hit).
+///
+/// The stable quadratic of Haines et al. (module doc): `a = d·d`, `b = −f·d` (half the
+/// textbook b, negated) for `f = o − c`; the distance² from the centre to the ray's line as
+/// `|f + (b/a)d|²`, without cancellation; `q = b + sign(b)·√Δ` and the roots `c/q`, `q/a`.
+/// The nearer root in front of the ray is taken, and rounded to f32 without rounding up to
+/// `t_max` or down to 0. No branch (a loop over lanes vectorises), and the answer is one
+/// acceptance that a NaN fails: a zero direction (`a = 0`), a ray starting at the centre of a
+/// zero-radius sphere (`q = 0`) and anything not finite miss.
+#[inline(always)]
+#[must_use]
+pub fn sphere_hit(o: [f64; 3], d: [f64; 3], c: [f64; 3], r: f64, t_max: f64) -> (bool, f32) {
+    let f = [o[0] - c[0], o[1] - c[1], o[2] - c[2]];
+    let a = dot64(d, d);
+    let b = -dot64(f, d);
+    let s = b / a;
+    let l = [f[0] + s * d[0], f[1] + s * d[1], f[2] + s * d[2]];
+    let disc = a * (r * r - dot64(l, l));
+    let cc = dot64(f, f) - r * r;
+    let q = b + b.signum() * disc.sqrt();
+    let (x, y) = (cc / q, q / a);
+    let (t0, t1) = if x <= y { (x, y) } else { (y, x) };
+    let t = if t0 > 0.0 { t0 } else { t1 };
+    let tf = t as f32;
+    let hit = disc >= 0.0 && q != 0.0 && t > 0.0 && t < t_max && tf > 0.0 && f64::from(tf) < t_max;
+    (hit, tf)
 }
 
 /// Per-ray constants of the watertight triangle test: the axis permutation and the shear that

@@ -34,7 +34,7 @@ use super::{Bvh, ChildRef, EXIT_SLACK, LEAF_BIT, Node4, leaf_parts, pack_lanes};
 use crate::accel::packed::{Finish, LaneFinish, TriPack, finish, finish_lanes};
 use crate::accel::{Hit, HitLanes, PrimitiveTests, replays_robust};
 use crate::ray::{RaySlice, next_float_up};
-use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, Primitive, Sphere, TriRay};
+use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, Primitive, Sphere, TriRay, sphere_hit};
 use crate::simd::Lanes;
 
 /// A set of lanes: bit `l` for lane `l`.
@@ -600,8 +600,7 @@ const fn lane_finish_min(w: usize) -> u32 {
 
 /// [`Sphere::intersect`] in every lane, lane `l` for ray `l` of `rays` with `t_max[l]`: the
 /// lanes it reports a hit in (any lanes past the rays are unspecified) and each lane's `t`.
-/// The same f64 operations in the same order, in loops over the lanes with no branch, which
-/// LLVM vectorises inside the SIMD dispatch.
+/// [`sphere_hit`] called lane by lane, which LLVM vectorises inside the SIMD dispatch.
 #[inline(always)]
 fn sphere_lanes<const W: usize>(
     sphere: &Sphere,
@@ -622,25 +621,8 @@ fn sphere_lanes<const W: usize>(
     let mut hit = [false; W];
     let mut t_out = [0.0f32; W];
     for l in 0..W {
-        let (d, f) = (
-            [d[0][l], d[1][l], d[2][l]],
-            [o[0][l] - c[0], o[1][l] - c[1], o[2][l] - c[2]],
-        );
-        let a = (d[0] * d[0] + d[1] * d[1]) + d[2] * d[2];
-        let b = -((f[0] * d[0] + f[1] * d[1]) + f[2] * d[2]);
-        let s = b / a;
-        let m = [f[0] + s * d[0], f[1] + s * d[1], f[2] + s * d[2]];
-        let disc = a * (r * r - ((m[0] * m[0] + m[1] * m[1]) + m[2] * m[2]));
-        let cc = ((f[0] * f[0] + f[1] * f[1]) + f[2] * f[2]) - r * r;
-        let q = b + b.signum() * disc.sqrt();
-        let (x, y) = (cc / q, q / a);
-        let (t0, t1) = if x <= y { (x, y) } else { (y, x) };
-        let tm = f64::from(t_max[l]);
-        let t = if t0 > 0.0 { t0 } else { t1 };
-        let tf = t as f32;
-        // The scalar test's acceptance, which a NaN fails there as here.
-        hit[l] = disc >= 0.0 && q != 0.0 && t > 0.0 && t < tm && tf > 0.0 && f64::from(tf) < tm;
-        t_out[l] = tf;
+        let (o, d) = ([o[0][l], o[1][l], o[2][l]], [d[0][l], d[1][l], d[2][l]]);
+        (hit[l], t_out[l]) = sphere_hit(o, d, c, r, f64::from(t_max[l]));
     }
     let mut mask = 0;
     for l in 0..W {
