@@ -32,6 +32,7 @@ pub use analytic::{Cylinder, Disk, FrameError, ObjectFrame};
 use glam::Vec3;
 
 use crate::ray::{MACHINE_EPSILON, Ray, gamma, next_float_down, next_float_up};
+use crate::simd::{Lanes, Portable};
 
 /// Widens the triangle test's early `t_max` check: with t = fl(t_scaled · fl(1/det)) and
 /// t_max·det rounded twice, `t_scaled > t_max·det·(1 + 6ε)` implies t ≥ t_max, since
@@ -253,6 +254,49 @@ pub fn sphere_hit(o: [f64; 3], d: [f64; 3], c: [f64; 3], r: f64, t_max: f64) -> 
     (hit, tf)
 }
 
+/// The watertight test's per-ray constants of `W` directions at once ([`tri_ray_lanes`]): for
+/// each of the axes `kx`, `ky`, `kz`, the lanes where it is x and those where it is y (else
+/// z), and the shear and scale `[sx, sy, sz]`.
+#[derive(Clone, Copy, Debug)]
+pub struct TriAxes<M, F> {
+    pub is_x: [M; 3],
+    pub is_y: [M; 3],
+    pub s: [F; 3],
+}
+
+/// The watertight test's per-ray constants, once for every width: [`TriRay::new`] is one lane
+/// of it ([`Portable`] arrays of one), and the BVH packets call it on their `W` lanes at the
+/// SIMD level they run at, so both make the same bits.
+///
+/// `kz` is the axis of the largest `|d|` component: x if `|dx| > |dy|` and `|dx| > |dz|`,
+/// else y if `|dy| > |dz|`, else z (so z wins ties with either, and y a tie with x). `kx`, `ky`
+/// are the next two axes cyclically, swapped where `d[kz] < 0`, which keeps the winding, so
+/// the sign of the determinant still tells front from back. The shear is
+/// `[d[kx]/d[kz], d[ky]/d[kz], 1/d[kz]]`. Selects on masks, no branches.
+#[inline(always)]
+#[must_use]
+pub fn tri_ray_lanes<const W: usize, S: Lanes<W>>(d: [S::F; 3]) -> TriAxes<S::M, S::F> {
+    let ad = [S::abs(d[0]), S::abs(d[1]), S::abs(d[2])];
+    let x_gt_y = S::gt(ad[0], ad[1]);
+    let z_is_x = S::and(x_gt_y, S::gt(ad[0], ad[2]));
+    let z_is_y = S::and_not(S::gt(ad[1], ad[2]), x_gt_y);
+    let z_is_z = S::and_not(S::mask(u32::MAX), S::or(z_is_x, z_is_y));
+    let dz = S::select(z_is_x, d[0], S::select(z_is_y, d[1], d[2]));
+    let swap = S::lt(dz, S::splat(0.0));
+    // Unswapped, kz = x gives (kx, ky) = (y, z), kz = y gives (z, x), kz = z gives (x, y).
+    let x_is_x = S::select_mask(swap, z_is_y, z_is_z);
+    let x_is_y = S::select_mask(swap, z_is_z, z_is_x);
+    let y_is_x = S::select_mask(swap, z_is_z, z_is_y);
+    let y_is_y = S::select_mask(swap, z_is_x, z_is_z);
+    let dx = S::select(x_is_x, d[0], S::select(x_is_y, d[1], d[2]));
+    let dy = S::select(y_is_x, d[0], S::select(y_is_y, d[1], d[2]));
+    TriAxes {
+        is_x: [x_is_x, y_is_x, z_is_x],
+        is_y: [x_is_y, y_is_y, z_is_y],
+        s: [S::div(dx, dz), S::div(dy, dz), S::div(S::splat(1.0), dz)],
+    }
+}
+
 /// Per-ray constants of the watertight triangle test: the axis permutation and the shear that
 /// make the ray direction +z with unit length.
 #[derive(Clone, Copy, Debug)]
@@ -269,33 +313,17 @@ impl TriRay {
     #[inline(always)]
     #[must_use]
     pub fn new(d: Vec3) -> Self {
-        let a = d.abs();
-        let kz = if a.x > a.y {
-            if a.x > a.z { 0 } else { 2 }
-        } else if a.y > a.z {
-            1
-        } else {
-            2
-        };
-        // (kz + 1) mod 3 and (kz + 2) mod 3, without a division.
-        let mut kx = [1, 2, 0][kz];
-        let mut ky = [2, 0, 1][kz];
-        // Swapping keeps the winding, so the sign of the determinant still means front/back.
-        if d[kz] < 0.0 {
-            std::mem::swap(&mut kx, &mut ky);
+        // One lane of `tri_ray_lanes`, in plain arrays.
+        let c = tri_ray_lanes::<1, Portable>([[d.x], [d.y], [d.z]]);
+        let mut k = [2; 3];
+        for (j, k) in k.iter_mut().enumerate() {
+            *k = 2 - 2 * usize::from(c.is_x[j][0]) - usize::from(c.is_y[j][0]);
         }
-        Self {
-            kx,
-            ky,
-            kz,
-            sx: d[kx] / d[kz],
-            sy: d[ky] / d[kz],
-            sz: 1.0 / d[kz],
-        }
+        Self::from_parts(k, [c.s[0][0], c.s[1][0], c.s[2][0]])
     }
 
-    /// The constants from their parts, as [`TriRay::new`] makes them (for callers that found
-    /// them lane by lane, with the same operations).
+    /// The constants from their parts (for the packets, which make them with
+    /// [`tri_ray_lanes`] many lanes at a time).
     #[inline(always)]
     #[must_use]
     pub(crate) fn from_parts(k: [usize; 3], s: [f32; 3]) -> Self {

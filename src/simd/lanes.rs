@@ -40,6 +40,12 @@ pub trait Lanes<const W: usize>: Copy {
     fn sign_bits(a: Self::F) -> u32;
     /// The mask of the lanes whose bit is set.
     fn mask(bits: u32) -> Self::M;
+
+    /// `m ? a : b` per lane, on masks.
+    #[inline(always)]
+    fn select_mask(m: Self::M, a: Self::M, b: Self::M) -> Self::M {
+        Self::or(Self::and(m, a), Self::and_not(b, m))
+    }
 }
 
 /// Plain arrays: the portable implementation (CPUs without an x86 build).

@@ -34,7 +34,9 @@ use super::{Bvh, ChildRef, EXIT_SLACK, LEAF_BIT, Node4, leaf_parts, pack_lanes};
 use crate::accel::packed::{Finish, LaneFinish, TriPack, finish, finish_lanes};
 use crate::accel::{Hit, HitLanes, PrimitiveTests, replays_robust};
 use crate::ray::{RaySlice, next_float_up};
-use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, Primitive, Sphere, TriRay, sphere_hit};
+use crate::shape::{
+    EARLY_T_MAX_SLACK, PrimHit, Primitive, Sphere, TriAxes, TriRay, sphere_hit, tri_ray_lanes,
+};
 use crate::simd::Lanes;
 
 /// A set of lanes: bit `l` for lane `l`.
@@ -110,12 +112,6 @@ fn padded<const W: usize>(v: &[f32]) -> [f32; W] {
             out
         }
     }
-}
-
-/// `m ? a : b` per lane, for masks.
-#[inline(always)]
-fn mask_select<const W: usize, S: Lanes<W>>(m: S::M, a: S::M, b: S::M) -> S::M {
-    S::or(S::and(m, a), S::and_not(b, m))
 }
 
 impl<const W: usize, S: Lanes<W>> Packet<W, S> {
@@ -208,30 +204,11 @@ impl<const W: usize, S: Lanes<W>> Packet<W, S> {
 impl<const W: usize, S: Lanes<W>> TriLanes<W, S> {
     #[inline(always)]
     fn new(p: &Packet<W, S>) -> Self {
-        let (d, inv_d, all) = (p.d, p.inv_d, p.all);
-        let zero = S::splat(0.0);
-        // As `TriRay::new`: kz is x if |dx| > |dy| and |dx| > |dz|, else y if |dy| > |dz|,
-        // else z; kx and ky are the next two axes, swapped if d[kz] < 0.
-        let ad = [S::abs(d[0]), S::abs(d[1]), S::abs(d[2])];
-        let x_gt_y = S::gt(ad[0], ad[1]);
-        let z_is_x = S::and(x_gt_y, S::gt(ad[0], ad[2]));
-        let z_is_y = S::and_not(S::gt(ad[1], ad[2]), x_gt_y);
-        let z_is_z = S::and_not(S::mask(u32::MAX), S::or(z_is_x, z_is_y));
-        let dz = S::select(z_is_x, d[0], S::select(z_is_y, d[1], d[2]));
-        let swap = S::lt(dz, zero);
-        // Unswapped, kz = x gives (kx, ky) = (y, z), kz = y gives (z, x), kz = z gives (x, y).
-        let x_is_x = mask_select::<W, S>(swap, z_is_y, z_is_z);
-        let x_is_y = mask_select::<W, S>(swap, z_is_z, z_is_x);
-        let y_is_x = mask_select::<W, S>(swap, z_is_z, z_is_y);
-        let y_is_y = mask_select::<W, S>(swap, z_is_x, z_is_z);
-        let dx = S::select(x_is_x, d[0], S::select(x_is_y, d[1], d[2]));
-        let dy = S::select(y_is_x, d[0], S::select(y_is_y, d[1], d[2]));
-        // 1/dz is 1/d of the lane's kz axis, already made: one division fewer.
-        let inv_dz = S::select(z_is_x, inv_d[0], S::select(z_is_y, inv_d[1], inv_d[2]));
-        let s = [S::div(dx, dz), S::div(dy, dz), inv_dz];
+        let all = p.all;
+        let TriAxes { is_x, is_y, s } = tri_ray_lanes::<W, S>(p.d);
         let k_bits = [
-            [S::bits(x_is_x), S::bits(y_is_x), S::bits(z_is_x)],
-            [S::bits(x_is_y), S::bits(y_is_y), S::bits(z_is_y)],
+            [S::bits(is_x[0]), S::bits(is_x[1]), S::bits(is_x[2])],
+            [S::bits(is_y[0]), S::bits(is_y[1]), S::bits(is_y[2])],
         ];
         // The rays' axes, if they agree (checked on the lanes holding a ray).
         let mut uniform = Some([2; 3]);
@@ -257,8 +234,8 @@ impl<const W: usize, S: Lanes<W>> TriLanes<W, S> {
             None => o,
         };
         Self {
-            k_is_x: [x_is_x, y_is_x, z_is_x],
-            k_is_y: [x_is_y, y_is_y, z_is_y],
+            k_is_x: is_x,
+            k_is_y: is_y,
             k_bits,
             s,
             s_lanes: [S::store(s[0]), S::store(s[1]), S::store(s[2])],
