@@ -485,52 +485,6 @@ pub fn load_average() -> String {
     )
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn icosphere_is_closed_and_sized() {
-        let t = noisy_icosphere(2);
-        assert_eq!(t.len(), 320);
-        assert!(is_closed(&t));
-    }
-
-    #[test]
-    fn torus_is_closed_and_sized() {
-        let t = noisy_torus(8, 6);
-        assert_eq!(t.len(), 96);
-        assert!(is_closed(&t));
-    }
-
-    /// Every edge of a closed mesh is used by exactly two triangles.
-    fn is_closed(t: &[Primitive]) -> bool {
-        let mut edges = std::collections::HashMap::new();
-        for p in t {
-            let Primitive::Triangle(tri) = p else {
-                unreachable!()
-            };
-            for k in 0..3 {
-                let (a, b) = (
-                    tri.p[k].to_array().map(f32::to_bits),
-                    tri.p[(k + 1) % 3].to_array().map(f32::to_bits),
-                );
-                *edges
-                    .entry(if a < b { (a, b) } else { (b, a) })
-                    .or_insert(0) += 1;
-            }
-        }
-        edges.values().all(|&c| c == 2)
-    }
-
-    #[test]
-    fn median_of_odd_and_even_counts() {
-        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), 2.5);
-        assert!(median(&mut []).is_nan());
-    }
-}
-
 /// A coordinate for [`special_rays`]: mostly an ordinary value of the scene's size around
 /// `centre`, else zero (either sign), NaN (either sign), ±∞, or a huge or tiny finite value
 /// (1e30 and `f32::MAX` overflow when squared in f32; 1e-30 and subnormals underflow).
@@ -693,4 +647,50 @@ pub fn check_special_rays(
     accel.intersect_lanes(lanes.slice(), &t_max, &mut out);
     let from_lanes: Vec<_> = (0..rays.len()).map(|i| out.get(i)).collect();
     check_special_answers(rays, reference, &from_lanes, &blocked).map_err(|e| format!("lanes: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn icosphere_is_closed_and_sized() {
+        let t = noisy_icosphere(2);
+        assert_eq!(t.len(), 320);
+        assert!(is_closed(&t));
+    }
+
+    #[test]
+    fn torus_is_closed_and_sized() {
+        let t = noisy_torus(8, 6);
+        assert_eq!(t.len(), 96);
+        assert!(is_closed(&t));
+    }
+
+    /// Every edge of a closed mesh is used by exactly two triangles.
+    fn is_closed(t: &[Primitive]) -> bool {
+        let mut edges = std::collections::HashMap::new();
+        for p in t {
+            let Primitive::Triangle(tri) = p else {
+                unreachable!()
+            };
+            for k in 0..3 {
+                let (a, b) = (
+                    tri.p[k].to_array().map(f32::to_bits),
+                    tri.p[(k + 1) % 3].to_array().map(f32::to_bits),
+                );
+                *edges
+                    .entry(if a < b { (a, b) } else { (b, a) })
+                    .or_insert(0) += 1;
+            }
+        }
+        edges.values().all(|&c| c == 2)
+    }
+
+    #[test]
+    fn median_of_odd_and_even_counts() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert!(median(&mut []).is_nan());
+    }
 }

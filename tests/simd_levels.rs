@@ -327,8 +327,8 @@ fn special_rays_have_one_answer_at_every_level() {
     let mut rng = Rng::new(23);
     // Packets of only non-finite rays, of a mix, and of only finite special ones.
     let mut rays = refray::testing::special_rays(&mut rng, Vec3::ZERO, 1.0, 4000);
-    let (finite, other): (Vec<(Ray, f32)>, Vec<(Ray, f32)>) =
-        rays.iter().partition(|r| r.0.is_finite());
+    type Rays = Vec<(Ray, f32)>;
+    let (finite, other): (Rays, Rays) = rays.iter().partition(|r| r.0.is_finite());
     assert!(
         finite.len() > 400 && other.len() > 400,
         "{} {}",
