@@ -29,10 +29,11 @@ mod analytic;
 
 pub use analytic::{Cylinder, Disk, FrameError, ObjectFrame};
 
-use glam::Vec3;
+use glam::{BVec4A, Vec3, Vec4};
+use std::ops::{Add, BitAnd, BitOr, Mul, Not, Sub};
 
 use crate::ray::{MACHINE_EPSILON, Ray, gamma, next_float_down, next_float_up};
-use crate::simd::{Lanes, Portable};
+use crate::simd::{Lanes, Portable, V, VMask};
 
 /// Widens the triangle test's early `t_max` check: with t = fl(t_scaled · fl(1/det)) and
 /// t_max·det rounded twice, `t_scaled > t_max·det·(1 + 6ε)` implies t ≥ t_max, since
@@ -352,6 +353,199 @@ impl TriRay {
     }
 }
 
+/// What the watertight test's values need of a number type: `+`, `−` and `×`, each one IEEE
+/// operation (on one `f32`, on `f64` for the exact edge functions, on the four lanes of a BVH
+/// pack's `Vec4`, on a packet's lanes as [`crate::simd::V`]), so that every type computes the
+/// scalar test's bits.
+pub trait Ring: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> {}
+impl<T: Copy + Add<Output = T> + Sub<Output = T> + Mul<Output = T>> Ring for T {}
+
+/// A [`Ring`] with the ordered comparisons (false where either side is NaN, as Rust's `<`)
+/// into a mask type with `&`, `|` and `!`: what the BVH's lane filter of the watertight test
+/// needs ([`watertight_may_hit`]).
+pub trait Compare: Ring {
+    type Mask: Copy
+        + BitAnd<Output = Self::Mask>
+        + BitOr<Output = Self::Mask>
+        + Not<Output = Self::Mask>;
+    fn splat(x: f32) -> Self;
+    fn lt(self, o: Self) -> Self::Mask;
+    fn le(self, o: Self) -> Self::Mask;
+    fn gt(self, o: Self) -> Self::Mask;
+    fn ge(self, o: Self) -> Self::Mask;
+    fn eq(self, o: Self) -> Self::Mask;
+}
+
+impl Compare for f32 {
+    type Mask = bool;
+    #[inline(always)]
+    fn splat(x: f32) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> bool {
+        self < o
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> bool {
+        self <= o
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> bool {
+        self > o
+    }
+    #[inline(always)]
+    fn ge(self, o: Self) -> bool {
+        self >= o
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> bool {
+        self == o
+    }
+}
+
+impl Compare for Vec4 {
+    type Mask = BVec4A;
+    #[inline(always)]
+    fn splat(x: f32) -> Self {
+        Vec4::splat(x)
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> BVec4A {
+        self.cmplt(o)
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> BVec4A {
+        self.cmple(o)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> BVec4A {
+        self.cmpgt(o)
+    }
+    #[inline(always)]
+    fn ge(self, o: Self) -> BVec4A {
+        self.cmpge(o)
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> BVec4A {
+        self.cmpeq(o)
+    }
+}
+
+impl<const W: usize, S: Lanes<W>> Compare for V<W, S> {
+    type Mask = VMask<W, S>;
+    #[inline(always)]
+    fn splat(x: f32) -> Self {
+        V(S::splat(x))
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> VMask<W, S> {
+        VMask(S::lt(self.0, o.0))
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> VMask<W, S> {
+        VMask(S::le(self.0, o.0))
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> VMask<W, S> {
+        VMask(S::gt(self.0, o.0))
+    }
+    #[inline(always)]
+    fn ge(self, o: Self) -> VMask<W, S> {
+        VMask(S::ge(self.0, o.0))
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> VMask<W, S> {
+        VMask(S::eq(self.0, o.0))
+    }
+}
+
+/// The watertight test's sheared vertices: `rel[v]` is vertex `v` minus the ray's origin in
+/// the ray's axes `(kx, ky, kz)`, and `x[v] = rel[v][0] − sx·rel[v][2]`,
+/// `y[v] = rel[v][1] − sy·rel[v][2]`. Once for [`Triangle::intersect`], a BVH pack's four
+/// triangles and a packet's lanes.
+#[inline(always)]
+#[must_use]
+pub fn watertight_shear<F: Ring>(rel: [[F; 3]; 3], sx: F, sy: F) -> ([F; 3], [F; 3]) {
+    let x = [
+        rel[0][0] - sx * rel[0][2],
+        rel[1][0] - sx * rel[1][2],
+        rel[2][0] - sx * rel[2][2],
+    ];
+    let y = [
+        rel[0][1] - sy * rel[0][2],
+        rel[1][1] - sy * rel[1][2],
+        rel[2][1] - sy * rel[2][2],
+    ];
+    (x, y)
+}
+
+/// The edge functions (scaled barycentrics) `[u, v, w]` of the sheared vertices `x`, `y`:
+/// `u = cx·by − cy·bx`, `v = ax·cy − ay·cx`, `w = bx·ay − by·ax`.
+#[inline(always)]
+#[must_use]
+pub fn watertight_edges<F: Ring>(x: [F; 3], y: [F; 3]) -> [F; 3] {
+    let ([ax, bx, cx], [ay, by, cy]) = (x, y);
+    [cx * by - cy * bx, ax * cy - ay * cx, bx * ay - by * ax]
+}
+
+/// From the edge functions `e` and the unsheared depths `p_z`: `det = (u + v) + w`, the
+/// scaled depths `z = sz·p_z` and `t_scaled = (u·z₀ + v·z₁) + w·z₂`.
+#[inline(always)]
+#[must_use]
+pub fn watertight_depth<F: Ring>(e: [F; 3], p_z: [F; 3], sz: F) -> (F, [F; 3], F) {
+    let [u, v, w] = e;
+    let det = u + v + w;
+    let z = [sz * p_z[0], sz * p_z[1], sz * p_z[2]];
+    let t_scaled = u * z[0] + v * z[1] + w * z[2];
+    (det, z, t_scaled)
+}
+
+/// The watertight test's rejections before its division that every form of it shares, lane by
+/// lane: edge functions of mixed signs, a zero `det`, or `t_scaled` behind the origin or beyond
+/// `t_max·det` widened by [`EARLY_T_MAX_SLACK`]. That early out never rejects a hit the exact
+/// `t >= t_max` test after the division would keep: which hits are accepted depends on the
+/// computed `t` alone, not on the order primitives are tested in, and every intersector finds
+/// the same nearest hit as brute force, bit for bit. Every comparison is false on a NaN, so a
+/// NaN rejects nothing here; [`watertight_rejects`] adds that.
+#[inline(always)]
+#[must_use]
+pub fn watertight_cut<F: Compare>(e: [F; 3], det: F, t_scaled: F, t_max: F) -> F::Mask {
+    let [u, v, w] = e;
+    let zero = F::splat(0.0);
+    let mixed = (u.lt(zero) | v.lt(zero) | w.lt(zero)) & (u.gt(zero) | v.gt(zero) | w.gt(zero));
+    let t_max_det = t_max * (det * F::splat(EARLY_T_MAX_SLACK));
+    let beyond_neg = det.lt(zero) & (t_scaled.ge(zero) | t_scaled.lt(t_max_det));
+    let beyond_pos = det.gt(zero) & (t_scaled.le(zero) | t_scaled.gt(t_max_det));
+    mixed | det.eq(zero) | beyond_neg | beyond_pos
+}
+
+/// The lanes where the watertight test with `t_max` may report a hit, from its values: all
+/// but those [`watertight_cut`] rejects, and always a lane with an edge function exactly 0 or
+/// a NaN, which the test's rare paths decide. The BVH's filter: a pack's four triangles
+/// against one ray, a triangle against a packet's rays.
+#[inline(always)]
+#[must_use]
+pub fn watertight_may_hit<F: Compare>(e: [F; 3], det: F, t_scaled: F, t_max: F) -> F::Mask {
+    let [u, v, w] = e;
+    let zero = F::splat(0.0);
+    let on_edge = u.eq(zero) | v.eq(zero) | w.eq(zero);
+    !watertight_cut(e, det, t_scaled, t_max) | on_edge
+}
+
+/// Whether the watertight test with `t_max` rejects before its division, on one ray's and one
+/// triangle's values: [`watertight_cut`], and also an edge function that is NaN or a `det`
+/// that is NaN or infinite, so that where f32 overflowed (coordinates beyond ~1e19) a finite
+/// ray never gets a hit whose values are not finite. No branch: [`Triangle::intersect`]
+/// returns on it, and the packets' finish calls it lane by lane.
+#[inline(always)]
+#[must_use]
+pub fn watertight_rejects(e: [f32; 3], det: f32, t_scaled: f32, t_max: f32) -> bool {
+    let [u, v, w] = e;
+    let nan = u.is_nan() | v.is_nan() | w.is_nan();
+    watertight_cut(e, det, t_scaled, t_max) | nan | !det.is_finite()
+}
+
 impl Triangle {
     /// The watertight intersection with `t` in `(0, t_max)`; `pre` must come from `ray.d`.
     #[inline(always)]
@@ -362,57 +556,24 @@ impl Triangle {
         let a = (self.p[0] - ray.o).to_array();
         let b = (self.p[1] - ray.o).to_array();
         let c = (self.p[2] - ray.o).to_array();
-        // Shear and scale the vertices into the ray's frame.
-        let ax = a[kx] - pre.sx * a[kz];
-        let ay = a[ky] - pre.sy * a[kz];
-        let bx = b[kx] - pre.sx * b[kz];
-        let by = b[ky] - pre.sy * b[kz];
-        let cx = c[kx] - pre.sx * c[kz];
-        let cy = c[ky] - pre.sy * c[kz];
-        // Scaled barycentrics (edge functions).
-        let mut u = cx * by - cy * bx;
-        let mut v = ax * cy - ay * cx;
-        let mut w = bx * ay - by * ax;
-        if u == 0.0 || v == 0.0 || w == 0.0 {
+        let rel = [
+            [a[kx], a[ky], a[kz]],
+            [b[kx], b[ky], b[kz]],
+            [c[kx], c[ky], c[kz]],
+        ];
+        let (x, y) = watertight_shear(rel, pre.sx, pre.sy);
+        let mut e = watertight_edges(x, y);
+        if e[0] == 0.0 || e[1] == 0.0 || e[2] == 0.0 {
             // On an edge in f32: decide in f64, where the products are exact.
-            let (ax, ay, bx, by, cx, cy) = (
-                f64::from(ax),
-                f64::from(ay),
-                f64::from(bx),
-                f64::from(by),
-                f64::from(cx),
-                f64::from(cy),
-            );
-            u = (cx * by - cy * bx) as f32;
-            v = (ax * cy - ay * cx) as f32;
-            w = (bx * ay - by * ax) as f32;
+            let e64 = watertight_edges(x.map(f64::from), y.map(f64::from));
+            e = e64.map(|e| e as f32);
         }
-        // Inside (or on the boundary) only if the signs agree, and, where f32 overflowed
-        // (coordinates beyond ~1e19), not at all: these acceptances are written so that a NaN
-        // fails them, and a finite ray never gets a hit whose values are not finite.
-        let inside = (u >= 0.0 && v >= 0.0 && w >= 0.0) || (u <= 0.0 && v <= 0.0 && w <= 0.0);
-        if !inside {
+        let p_z = [a[kz], b[kz], c[kz]];
+        let (det, z, t_scaled) = watertight_depth(e, p_z, pre.sz);
+        if watertight_rejects(e, det, t_scaled, t_max) {
             return None;
         }
-        let det = u + v + w;
-        if !(det != 0.0 && det.abs() <= f32::MAX) {
-            return None;
-        }
-        let az = pre.sz * a[kz];
-        let bz = pre.sz * b[kz];
-        let cz = pre.sz * c[kz];
-        let t_scaled = u * az + v * bz + w * cz;
-        // Early out on t_max before the division. It is widened by EARLY_T_MAX_SLACK so that it
-        // never rejects a hit the exact `t >= t_max` test below would keep: which hits are
-        // accepted then depends on the computed t alone, not on the order primitives are tested
-        // in, and every intersector finds the same nearest hit as brute force, bit for bit.
-        let t_max_det = t_max * (det * EARLY_T_MAX_SLACK);
-        if det < 0.0 && (t_scaled >= 0.0 || t_scaled < t_max_det) {
-            return None;
-        }
-        if det > 0.0 && (t_scaled <= 0.0 || t_scaled > t_max_det) {
-            return None;
-        }
+        let [_, v, w] = e;
         let inv_det = 1.0 / det;
         let t = t_scaled * inv_det;
         if t >= t_max {
@@ -421,8 +582,6 @@ impl Triangle {
         // Reject t whose sign the rounding above leaves in doubt; where f32 cannot tell (a large
         // triangle seen from close by), decide in f64, whose bound is ~1e9 times smaller. The
         // cheap bound certifies the common case without changing any decision.
-        let (x, y, z) = ([ax, bx, cx], [ay, by, cy], [az, bz, cz]);
-        let (p_z, e) = ([a[kz], b[kz], c[kz]], [u, v, w]);
         let t_scaled_abs = f64::from(t_scaled).abs();
         let certain = t_scaled_abs > t_scaled_error_cheap(x, y, z, p_z, e);
         let t = if certain

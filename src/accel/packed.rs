@@ -1,15 +1,17 @@
 //! Four triangles side by side (structure of arrays), tested at once in SIMD lanes by the
 //! arithmetic of the scalar [`Triangle::intersect`].
 //!
-//! [`TriPack::candidates`] evaluates, in each lane, exactly the f32 operations of the scalar
-//! watertight test up to its early `t_max` check — the same operations on the same operands in
-//! the same order, and Rust never fuses or reorders floating-point operations, so every lane
-//! computes the scalar test's values bit for bit. A lane is dropped only where the scalar test
-//! certainly rejects: mixed edge-function signs, a zero determinant, or `t_scaled` on the wrong
-//! side of 0 or beyond `t_max·det`. The few candidates left are finished by
-//! [`LaneValues::finish`], which replays the rest of the scalar test on the lane's values (the
-//! division, the exact `t_max` check and the cheap bound that certifies the sign of `t`), so a
-//! hit's `t` and barycentrics are the scalar test's, bit for bit.
+//! [`TriPack::candidates`] evaluates, in each lane, the scalar watertight test up to its early
+//! `t_max` check by calling the very functions [`Triangle::intersect`] calls
+//! ([`crate::shape::watertight_shear`], `watertight_edges`, `watertight_depth`, generic over the
+//! number type) on glam's `Vec4`, whose operators are one IEEE operation per lane; Rust never
+//! fuses or reorders floating-point operations, so every lane computes the scalar test's values
+//! bit for bit. A lane is dropped only where the scalar test certainly rejects
+//! ([`crate::shape::watertight_may_hit`]): mixed edge-function signs, a zero determinant, or
+//! `t_scaled` on the wrong side of 0 or beyond `t_max·det`. The few candidates left are
+//! finished by [`LaneValues::finish`] ([`finish_lane`], the rest of the scalar test on the
+//! lane's values: the division, the exact `t_max` check and the cheap bound that certifies the
+//! sign of `t`), so a hit's `t` and barycentrics are the scalar test's, bit for bit.
 //!
 //! Lanes that need the scalar test's rare paths are always candidates and are handed to the
 //! scalar test itself: an edge function that is exactly 0 (decided again in f64 there), a sign
@@ -19,10 +21,13 @@
 //! their own kind. A triangle lane's scalar test runs on the [`Triangle`] rebuilt from the
 //! lane, whose vertices are the original's bit for bit, so a leaf needs no other memory.
 
-use glam::{BVec4A, Vec4};
+use glam::Vec4;
 
 use crate::ray::Ray;
-use crate::shape::{EARLY_T_MAX_SLACK, PrimHit, TriRay, Triangle, t_scaled_error_from_maxima};
+use crate::shape::{
+    PrimHit, TriRay, Triangle, t_scaled_error_from_maxima, watertight_depth, watertight_edges,
+    watertight_may_hit, watertight_rejects, watertight_shear,
+};
 
 /// Up to four triangles: `p[vertex][axis]` holds that coordinate of each lane's triangle.
 #[derive(Clone, Copy, Debug)]
@@ -182,26 +187,17 @@ impl TriPack {
             (p[kx] - r.o[kx], p[ky] - r.o[ky], p[kz] - r.o[kz])
         };
         let (a, b, c) = (rel(0), rel(1), rel(2));
-        let ax = a.0 - sx * a.2;
-        let ay = a.1 - sy * a.2;
-        let bx = b.0 - sx * b.2;
-        let by = b.1 - sy * b.2;
-        let cx = c.0 - sx * c.2;
-        let cy = c.1 - sy * c.2;
-        let u = cx * by - cy * bx;
-        let v = ax * cy - ay * cx;
-        let w = bx * ay - by * ax;
-        let det = u + v + w;
-        let az = sz * a.2;
-        let bz = sz * b.2;
-        let cz = sz * c.2;
-        let t_scaled = u * az + v * bz + w * cz;
+        let rel = [[a.0, a.1, a.2], [b.0, b.1, b.2], [c.0, c.1, c.2]];
+        let (x, y) = watertight_shear(rel, sx, sy);
+        let e = watertight_edges(x, y);
+        let p_z = [a.2, b.2, c.2];
+        let (det, z, t_scaled) = watertight_depth(e, p_z, sz);
         LaneValues {
-            x: [ax, bx, cx],
-            y: [ay, by, cy],
-            z: [az, bz, cz],
-            p_z: [a.2, b.2, c.2],
-            e: [u, v, w],
+            x,
+            y,
+            z,
+            p_z,
+            e,
             det,
             t_scaled,
         }
@@ -239,19 +235,7 @@ impl LaneValues {
     /// except where an edge function is 0.
     #[inline(always)]
     pub(super) fn candidates(&self, t_max: f32) -> u32 {
-        let ([u, v, w], det, t_scaled) = (self.e, self.det, self.t_scaled);
-        let zero = Vec4::ZERO;
-        let on_edge = u.cmpeq(zero) | v.cmpeq(zero) | w.cmpeq(zero);
-        let mixed = (u.cmplt(zero) | v.cmplt(zero) | w.cmplt(zero))
-            & (u.cmpgt(zero) | v.cmpgt(zero) | w.cmpgt(zero));
-        let t_max_det = Vec4::splat(t_max) * (det * Vec4::splat(EARLY_T_MAX_SLACK));
-        let behind_or_beyond_neg =
-            det.cmplt(zero) & (t_scaled.cmpge(zero) | t_scaled.cmplt(t_max_det));
-        let behind_or_beyond_pos =
-            det.cmpgt(zero) & (t_scaled.cmple(zero) | t_scaled.cmpgt(t_max_det));
-        let reject: BVec4A =
-            (mixed | det.cmpeq(zero) | behind_or_beyond_neg | behind_or_beyond_pos) & !on_edge;
-        !reject.bitmask() & 0xf
+        watertight_may_hit(self.e, self.det, self.t_scaled, Vec4::splat(t_max)).bitmask()
     }
 
     /// The inputs of the cheap bound for `lane`, `[max |xᵢ|, max |yᵢ|, max |zᵢ|, max |p_zᵢ|]`,
@@ -300,45 +284,50 @@ pub(super) fn finish(
     t_max: f32,
     maxima: Option<[f32; 4]>,
 ) -> Finish {
-    let [u, v, w] = e;
-    if u == 0.0 || v == 0.0 || w == 0.0 {
-        return Finish::Scalar;
-    }
-    let inside = (u >= 0.0 && v >= 0.0 && w >= 0.0) || (u <= 0.0 && v <= 0.0 && w <= 0.0);
-    if !inside {
-        return Finish::Miss;
-    }
-    if !(det != 0.0 && det.abs() <= f32::MAX) {
-        return Finish::Miss;
-    }
-    let t_max_det = t_max * (det * EARLY_T_MAX_SLACK);
-    if det < 0.0 && (t_scaled >= 0.0 || t_scaled < t_max_det) {
-        return Finish::Miss;
-    }
-    if det > 0.0 && (t_scaled <= 0.0 || t_scaled > t_max_det) {
-        return Finish::Miss;
-    }
-    let inv_det = 1.0 / det;
-    let t = t_scaled * inv_det;
-    if t >= t_max {
-        return Finish::Miss;
-    }
-    let Some(maxima) = maxima else {
-        return Finish::Scalar;
-    };
-    let bound = t_scaled_error_from_maxima(maxima, e);
-    if f64::from(t_scaled).abs() > bound {
-        Finish::Hit(PrimHit {
-            t,
-            b1: v * inv_det,
-            b2: w * inv_det,
-        })
-    } else {
+    let (finite, maxima) = (maxima.is_some(), maxima.unwrap_or_default());
+    let (hit, scalar, hit_values) = finish_lane(e, det, t_scaled, t_max, maxima, finite);
+    if hit {
+        Finish::Hit(hit_values)
+    } else if scalar {
         Finish::Scalar
+    } else {
+        Finish::Miss
     }
 }
 
-/// [`finish`] in `W` lanes at once: lane `l`'s answer from `e[_][l]`, `det[l]`,
+/// [`finish`]'s decision without a branch, for one lane: whether it is a hit, whether the
+/// scalar test must decide, and the hit's `t` and barycentrics (meaningful for a hit).
+/// `finite` says whether `maxima` (the cheap bound's inputs) are finite.
+///
+/// In the scalar test's order: an edge function 0 goes to the scalar test before anything
+/// else; then the scalar test's misses ([`watertight_rejects`], then `t ≥ t_max` after the
+/// division); then non-finite inputs to the scalar test; then the cheap bound decides between
+/// a hit and the scalar test.
+#[inline(always)]
+fn finish_lane(
+    e: [f32; 3],
+    det: f32,
+    t_scaled: f32,
+    t_max: f32,
+    maxima: [f32; 4],
+    finite: bool,
+) -> (bool, bool, PrimHit) {
+    let [u, v, w] = e;
+    let edge = u == 0.0 || v == 0.0 || w == 0.0;
+    let inv_det = 1.0 / det;
+    let t = t_scaled * inv_det;
+    let miss = watertight_rejects(e, det, t_scaled, t_max) || t >= t_max;
+    let bound = t_scaled_error_from_maxima(maxima, e);
+    let decided = finite && f64::from(t_scaled).abs() > bound;
+    let hit = PrimHit {
+        t,
+        b1: v * inv_det,
+        b2: w * inv_det,
+    };
+    (!edge && !miss && decided, edge || (!miss && !decided), hit)
+}
+
+/// [`finish`] in `W` lanes at once ([`finish_lane`] lane by lane): lane `l`'s answer from `e[_][l]`, `det[l]`,
 /// `t_scaled[l]`, `t_max[l]` and `maxima[_][l]` (bit `l` of `finite` set where they are finite,
 /// as `finish` gets `Some(maxima)`). The same decisions and the same bits as `finish` in every
 /// lane, computed in loops without branches, which vectorise (the cheap bound in f64 lanes).
@@ -373,29 +362,14 @@ pub(super) fn finish_lanes<const W: usize>(
     let mut hit = [false; W];
     let mut scalar = [false; W];
     for l in 0..W {
-        let [u, v, w] = [e[0][l], e[1][l], e[2][l]];
-        let (det, ts, tm) = (det[l], t_scaled[l], t_max[l]);
-        // `finish`'s tests in its order: an edge function 0 goes to the scalar test before
-        // anything else; then the misses; then non-finite inputs to the scalar test; then the
-        // cheap bound decides between a hit and the scalar test.
-        let edge = u == 0.0 || v == 0.0 || w == 0.0;
-        let inside = (u >= 0.0 && v >= 0.0 && w >= 0.0) || (u <= 0.0 && v <= 0.0 && w <= 0.0);
-        let t_max_det = tm * (det * EARLY_T_MAX_SLACK);
-        let beyond_neg = det < 0.0 && (ts >= 0.0 || ts < t_max_det);
-        let beyond_pos = det > 0.0 && (ts <= 0.0 || ts > t_max_det);
-        let inv_det = 1.0 / det;
-        let t = ts * inv_det;
-        let det_ok = det != 0.0 && det.abs() <= f32::MAX;
-        let miss = !inside || !det_ok || beyond_neg || beyond_pos || t >= tm;
+        let e = [e[0][l], e[1][l], e[2][l]];
         let m = [maxima[0][l], maxima[1][l], maxima[2][l], maxima[3][l]];
-        let bound = t_scaled_error_from_maxima(m, [u, v, w]);
-        let is_finite = (finite >> l) & 1 != 0;
-        let decided = is_finite && f64::from(ts).abs() > bound;
-        hit[l] = !edge && !miss && decided;
-        scalar[l] = edge || (!miss && !decided);
-        out.t[l] = t;
-        out.b1[l] = v * inv_det;
-        out.b2[l] = w * inv_det;
+        let finite = (finite >> l) & 1 != 0;
+        let (h, s, values) = finish_lane(e, det[l], t_scaled[l], t_max[l], m, finite);
+        (hit[l], scalar[l]) = (h, s);
+        out.t[l] = values.t;
+        out.b1[l] = values.b1;
+        out.b2[l] = values.b2;
     }
     for l in 0..W {
         out.hit |= u32::from(hit[l]) << l;

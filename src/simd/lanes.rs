@@ -174,6 +174,64 @@ impl<const W: usize> Lanes<W> for Portable {
     }
 }
 
+/// `W` lanes of `S` with the operators of one f32 (`+`, `−`, `×`), so that a formula written
+/// once over a number type (the watertight test's, in `shape`) runs on a packet's lanes as on
+/// one value. Each operator is the lane operation of the same name.
+pub struct V<const W: usize, S: Lanes<W>>(pub S::F);
+
+/// `W` lanes of `S`'s masks with `&`, `|` and `!`, the comparisons of [`V`].
+pub struct VMask<const W: usize, S: Lanes<W>>(pub S::M);
+
+impl<const W: usize, S: Lanes<W>> Clone for V<W, S> {
+    #[inline(always)]
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<const W: usize, S: Lanes<W>> Copy for V<W, S> {}
+impl<const W: usize, S: Lanes<W>> Clone for VMask<W, S> {
+    #[inline(always)]
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<const W: usize, S: Lanes<W>> Copy for VMask<W, S> {}
+impl<const W: usize, S: Lanes<W>> std::fmt::Debug for V<W, S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(S::store(self.0)).finish()
+    }
+}
+impl<const W: usize, S: Lanes<W>> std::fmt::Debug for VMask<W, S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#x}", S::bits(self.0))
+    }
+}
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $lane:ident, $ty:ident) => {
+        impl<const W: usize, S: Lanes<W>> std::ops::$tr for $ty<W, S> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                $ty(S::$lane(self.0, o.0))
+            }
+        }
+    };
+}
+lane_op!(Add, add, add, V);
+lane_op!(Sub, sub, sub, V);
+lane_op!(Mul, mul, mul, V);
+lane_op!(BitAnd, bitand, and, VMask);
+lane_op!(BitOr, bitor, or, VMask);
+
+impl<const W: usize, S: Lanes<W>> std::ops::Not for VMask<W, S> {
+    type Output = Self;
+    #[inline(always)]
+    fn not(self) -> Self {
+        VMask(S::and_not(S::mask(u32::MAX), self.0))
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 pub use x86::{Avx2, Avx512, Sse2};
 

@@ -34,7 +34,7 @@ pub fn prefetch(p: *const u8) {
 
 #[cfg(target_arch = "x86_64")]
 pub use lanes::{Avx2, Avx512, Sse2};
-pub use lanes::{Lanes, Portable};
+pub use lanes::{Lanes, Portable, V, VMask};
 
 /// An instruction set the packet kernels are built for.
 #[derive(

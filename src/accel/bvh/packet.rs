@@ -35,9 +35,10 @@ use crate::accel::packed::{Finish, LaneFinish, TriPack, finish, finish_lanes};
 use crate::accel::{Hit, HitLanes, PrimitiveTests, replays_robust};
 use crate::ray::{RaySlice, next_float_up};
 use crate::shape::{
-    EARLY_T_MAX_SLACK, PrimHit, Primitive, Sphere, TriAxes, TriRay, sphere_hit, tri_ray_lanes,
+    PrimHit, Primitive, Sphere, TriAxes, TriRay, sphere_hit, tri_ray_lanes, watertight_depth,
+    watertight_edges, watertight_may_hit, watertight_shear,
 };
-use crate::simd::Lanes;
+use crate::simd::{Lanes, V};
 
 /// A set of lanes: bit `l` for lane `l`.
 type Mask = u32;
@@ -308,43 +309,21 @@ impl<const W: usize, S: Lanes<W>> TriLanes<W, S> {
             self.rel(pack, q, 1),
             self.rel(pack, q, 2),
         );
-        let [sx, sy, sz] = self.s;
-        let ax = S::sub(a.0, S::mul(sx, a.2));
-        let ay = S::sub(a.1, S::mul(sy, a.2));
-        let bx = S::sub(b.0, S::mul(sx, b.2));
-        let by = S::sub(b.1, S::mul(sy, b.2));
-        let cx = S::sub(c.0, S::mul(sx, c.2));
-        let cy = S::sub(c.1, S::mul(sy, c.2));
-        let u = S::sub(S::mul(cx, by), S::mul(cy, bx));
-        let v = S::sub(S::mul(ax, cy), S::mul(ay, cx));
-        let w = S::sub(S::mul(bx, ay), S::mul(by, ax));
-        let det = S::add(S::add(u, v), w);
-        let az = S::mul(sz, a.2);
-        let bz = S::mul(sz, b.2);
-        let cz = S::mul(sz, c.2);
-        let t_scaled = S::add(S::add(S::mul(u, az), S::mul(v, bz)), S::mul(w, cz));
-        let on_edge = S::or(S::or(S::eq(u, zero), S::eq(v, zero)), S::eq(w, zero));
-        let mixed = S::and(
-            S::or(S::or(S::lt(u, zero), S::lt(v, zero)), S::lt(w, zero)),
-            S::or(S::or(S::gt(u, zero), S::gt(v, zero)), S::gt(w, zero)),
-        );
-        let t_max_det = S::mul(t_max, S::mul(det, S::splat(EARLY_T_MAX_SLACK)));
-        let beyond_neg = S::and(
-            S::lt(det, zero),
-            S::or(S::ge(t_scaled, zero), S::lt(t_scaled, t_max_det)),
-        );
-        let beyond_pos = S::and(
-            S::gt(det, zero),
-            S::or(S::le(t_scaled, zero), S::gt(t_scaled, t_max_det)),
-        );
-        let reject = S::or(
-            S::or(S::or(mixed, S::eq(det, zero)), beyond_neg),
-            beyond_pos,
-        );
-        let cand = !S::bits(S::and_not(reject, on_edge)) & active;
+        let [sx, sy, sz] = self.s.map(V::<W, S>);
+        let rel = [[a.0, a.1, a.2], [b.0, b.1, b.2], [c.0, c.1, c.2]].map(|r| r.map(V::<W, S>));
+        let (x, y) = watertight_shear(rel, sx, sy);
+        let e = watertight_edges(x, y);
+        let p_z = [rel[0][2], rel[1][2], rel[2][2]];
+        let (det, z, t_scaled) = watertight_depth(e, p_z, sz);
+        let may_hit = watertight_may_hit(e, det, t_scaled, V(t_max));
+        let cand = S::bits(may_hit.0) & active;
         if cand == 0 {
             return (0, None);
         }
+        let ([ax, bx, cx], [ay, by, cy], [az, bz, cz]) =
+            (x.map(|v| v.0), y.map(|v| v.0), z.map(|v| v.0));
+        let [u, v, w] = e.map(|v| v.0);
+        let (det, t_scaled) = (det.0, t_scaled.0);
         // The cheap bound's inputs, as `LaneValues::maxima` finds them: the largest magnitudes
         // (exact, and for finite values `maxps` is `f32::max`), and whether all are finite
         // (their sum, in the same order).
