@@ -824,7 +824,8 @@ fn random_scene_with_grazing_large_triangles() {
 /// Rays that are not finite (NaN of either sign, ±∞ in the origin or the direction) miss and
 /// are not blocked with Embree, as with refray's own intersectors, one at a time and through
 /// the many-ray queries; finite special rays (zero, huge, tiny components) get no hit whose `t`
-/// is outside `(0, t_max)` or NaN.
+/// is outside `(0, t_max)` or NaN, and those with a coordinate beyond Embree's range (1.844e18)
+/// miss and are not blocked, without reaching Embree (which asserts on them).
 #[test]
 fn special_rays_have_refrays_answer_with_embree() {
     let mut prims = refray::testing::noisy_torus(24, 12);
@@ -843,13 +844,17 @@ fn special_rays_have_refrays_answer_with_embree() {
     embree.occluded_many(lanes.slice(), &t_max, &mut blocked);
     let mut out = refray::accel::HitLanes::default();
     embree.intersect_lanes(lanes.slice(), &t_max, &mut out);
-    let mut finite_hits = 0;
+    let (mut finite_hits, mut beyond_range) = (0, 0);
     for (i, &(ray, t)) in rays.iter().enumerate() {
         let one = embree.intersect(&ray, t);
         assert_eq!(one, hits[i], "ray {i}");
         assert_eq!(one, out.get(i), "ray {i}");
         assert_eq!(embree.occluded(&ray, t), blocked[i], "ray {i}");
-        if ray.is_finite() {
+        let beyond = |v: Vec3| v.abs().max_element() > 1.844e18;
+        if ray.is_finite() && (beyond(ray.o) || beyond(ray.d)) {
+            beyond_range += 1;
+            assert!(one.is_none() && !blocked[i], "{ray:?}: {one:?}");
+        } else if ray.is_finite() {
             finite_hits += usize::from(one.is_some());
             assert!(
                 one.is_none_or(|h| h.hit.t > 0.0 && h.hit.t < t),
@@ -860,4 +865,5 @@ fn special_rays_have_refrays_answer_with_embree() {
         }
     }
     assert!(finite_hits > 100, "{finite_hits}");
+    assert!(beyond_range > 100, "{beyond_range}");
 }

@@ -56,6 +56,10 @@
 //! exactly on it, and Embree would propose the triangle itself at `t = 0` (or `−0`), which the
 //! filter would reject anyway.
 //!
+//! **Rays Embree does not define** (a coordinate that is not finite or beyond Embree's
+//! 1.844e18, or a NaN `t_max`) never reach Embree: they miss and are not blocked, as rays that
+//! are not finite do in refray's own intersectors.
+//!
 //! **Cost.** One filter call and one watertight test per candidate Embree proposes, and
 //! Embree's slower filter-aware leaf code: on the 100k-triangle torus of
 //! `examples/accel_bench.rs` the BVH/Embree throughput ratio went from 0.73 to 1.14 (medians of
@@ -79,6 +83,7 @@ use std::ptr;
 use std::sync::atomic::{AtomicIsize, Ordering};
 
 use anyhow::{Context as _, bail};
+use glam::Vec3;
 
 use crate::accel::{Hit, Intersector};
 use crate::ray::{Ray, next_float_down, next_float_up};
@@ -593,26 +598,39 @@ impl EmbreeScene {
         id
     }
 
-    fn embree_ray(ray: &Ray, t_max: f32) -> RtcRay {
-        RtcRay {
+    /// The Embree ray for `ray` with `t_max`, or `None` for a ray Embree does not define: a
+    /// coordinate of the origin or direction that is not finite or whose magnitude exceeds
+    /// [`EMBREE_LARGE`], or a NaN `t_max` (Embree asserts on such rays where it is built with
+    /// assertions, and traces them to no defined answer where it is not). Those get a miss and
+    /// are not blocked: refray's answer for rays that are not finite, and for the finite rays
+    /// beyond Embree's range (which refray's own intersectors do trace) the one answer this
+    /// intersector can give without Embree. A render never makes such rays (its directions are
+    /// unit vectors and its scenes lie far within the range).
+    fn embree_ray(ray: &Ray, t_max: f32) -> Option<RtcRay> {
+        let in_range = |v: Vec3| v.abs().cmple(Vec3::splat(EMBREE_LARGE)).all();
+        if !(in_range(ray.o) && in_range(ray.d)) || t_max.is_nan() {
+            return None;
+        }
+        Some(RtcRay {
             org: ray.o.to_array(),
             tnear: f32::MIN_POSITIVE,
             dir: ray.d.to_array(),
             tfar: next_float_down(t_max),
             mask: u32::MAX,
             ..RtcRay::default()
-        }
+        })
     }
 }
 
+/// The largest magnitude of a ray's coordinates that Embree accepts (its `FLT_LARGE`,
+/// 1.844e18); a NaN is not `<=` it, so the comparison rejects NaNs too.
+const EMBREE_LARGE: f32 = 1.844e18;
+
 impl Intersector for EmbreeScene {
     fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
-        // Refray's answer for a ray that is not finite, which Embree does not define.
-        if !ray.is_finite() {
-            return None;
-        }
+        let embree_ray = Self::embree_ray(ray, t_max)?;
         let mut rayhit = RtcRayHit {
-            ray: Self::embree_ray(ray, t_max),
+            ray: embree_ray,
             hit: RtcHit {
                 geom_id: RTC_INVALID_GEOMETRY_ID,
                 ..RtcHit::default()
@@ -646,10 +664,9 @@ impl Intersector for EmbreeScene {
     }
 
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
-        if !ray.is_finite() {
+        let Some(mut r) = Self::embree_ray(ray, t_max) else {
             return false;
-        }
-        let mut r = Self::embree_ray(ray, t_max);
+        };
         let mut query = QueryContext::new(ray, t_max);
         let context: *mut QueryContext = &mut query;
         // SAFETY: as in `intersect`.
