@@ -575,3 +575,374 @@ fn refray_simd_sets_the_level_and_the_sidecar_records_it() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+// ---------------------------------------------------------------------------------------------
+// Every file a scene is read from is an input, however the loader found it: no output of a
+// render (EXR, PNG preview, JSON sidecar) may replace it.
+
+/// A file of the repository's scenes.
+fn repo_bytes(rel: &str) -> Vec<u8> {
+    std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenes")
+            .join(rel),
+    )
+    .unwrap()
+}
+
+/// Writes `bytes` to `dir/rel`, creating its folders.
+fn put(dir: &Path, rel: &str, bytes: &[u8]) {
+    let path = dir.join(rel);
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(path, bytes).unwrap();
+}
+
+/// An 8×8 scene at 1 spp: `top` (defaults, paths, includes) first, then a camera looking down
+/// −z at `body`, lit by a point light at the camera.
+fn small_scene(top: &str, body: &str) -> String {
+    format!(
+        r#"<scene version="3.0.0">
+{top}
+    <integrator type="whitted"/>
+    <sensor type="perspective">
+        <float name="fov" value="60"/>
+        <sampler type="stratified"><integer name="sample_count" value="1"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/><rfilter type="box"/></film>
+    </sensor>
+{body}
+    <emitter type="point"><point name="position" value="0, 0, 0"/><rgb name="intensity" value="1"/></emitter>
+</scene>
+"#
+    )
+}
+
+/// A plane at z = −3 whose reflectance is the bitmap `filename`.
+fn textured_plane(filename: &str) -> String {
+    format!(
+        r#"    <shape type="rectangle">
+        <transform name="to_world"><scale value="3"/><translate z="-3"/></transform>
+        <bsdf type="diffuse"><texture type="bitmap" name="reflectance"><string name="filename" value="{filename}"/></texture></bsdf>
+    </shape>"#
+    )
+}
+
+/// A mesh shape of type `kind` read from `filename`, in front of the camera.
+fn mesh_shape(kind: &str, filename: &str) -> String {
+    format!(
+        r#"    <shape type="{kind}">
+        <string name="filename" value="{filename}"/>
+        <transform name="to_world"><translate z="-6"/></transform>
+    </shape>"#
+    )
+}
+
+/// A cube in front of the camera.
+fn cube() -> String {
+    mesh_shape("cube", "").replace("<string name=\"filename\" value=\"\"/>", "")
+}
+
+/// A bitmap's content for a file named `*.ext`: an image refray reads whatever the name.
+fn texture_bytes() -> Vec<u8> {
+    repo_bytes("textures/tiles.png")
+}
+
+/// One way a scene finds a file: `setup` writes the scene and its files into a folder for an
+/// input named `*.ext` and returns the render's arguments (scene and `-D`s) and the input's
+/// path relative to the folder (the working directory of the render).
+struct FoundBy {
+    how: &'static str,
+    /// The extensions the input may have (the outputs `stem.exr`, `.png`, `.json` it can meet).
+    exts: &'static [&'static str],
+    setup: fn(&Path, &str) -> (Vec<String>, String),
+}
+
+const EXR_PNG_JSON: &[&str] = &["exr", "png", "json"];
+
+fn scene_arg(dir: &Path, rel: &str, text: &str) -> Vec<String> {
+    put(dir, rel, text.as_bytes());
+    vec![rel.to_string()]
+}
+
+const FOUND_BY: &[FoundBy] = &[
+    FoundBy {
+        how: "the scene file itself",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            let input = format!("scene.{ext}");
+            let args = scene_arg(dir, &input, &small_scene("", &cube()));
+            (args, input)
+        },
+    },
+    FoundBy {
+        how: "a bitmap beside the scene",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            let input = format!("tex.{ext}");
+            put(dir, &input, &texture_bytes());
+            let args = scene_arg(dir, "scene.xml", &small_scene("", &textured_plane(&input)));
+            (args, input)
+        },
+    },
+    FoundBy {
+        how: "a bitmap by its absolute name",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            let input = format!("abs/tex.{ext}");
+            put(dir, &input, &texture_bytes());
+            let name = dir.join(&input).display().to_string();
+            let args = scene_arg(dir, "scene.xml", &small_scene("", &textured_plane(&name)));
+            (args, input)
+        },
+    },
+    FoundBy {
+        how: "a bitmap found through <path>",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            let input = format!("textures/tex.{ext}");
+            put(dir, &input, &texture_bytes());
+            let text = small_scene(
+                r#"    <path value="textures"/>"#,
+                &textured_plane(&format!("tex.{ext}")),
+            );
+            (scene_arg(dir, "scene.xml", &text), input)
+        },
+    },
+    FoundBy {
+        how: "a bitmap named in a file included by an included file",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            let input = format!("textures/tex.{ext}");
+            put(dir, &input, &texture_bytes());
+            put(
+                dir,
+                "parts/a.xml",
+                br#"<scene version="3.0.0"><include filename="b.xml"/></scene>"#,
+            );
+            let b = format!(
+                "<scene version=\"3.0.0\">{}</scene>",
+                textured_plane(&input)
+            );
+            put(dir, "parts/b.xml", b.as_bytes());
+            let text = small_scene(r#"    <include filename="parts/a.xml"/>"#, "");
+            (scene_arg(dir, "scene.xml", &text), input)
+        },
+    },
+    FoundBy {
+        how: "an included file",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            let input = format!("part.{ext}");
+            let part = format!("<scene version=\"3.0.0\">{}</scene>", cube());
+            put(dir, &input, part.as_bytes());
+            let text = small_scene(&format!("    <include filename=\"{input}\"/>"), "");
+            (scene_arg(dir, "scene.xml", &text), input)
+        },
+    },
+    FoundBy {
+        how: "a bitmap named by chained <default>s",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            let input = format!("textures/tex.{ext}");
+            put(dir, &input, &texture_bytes());
+            let top = format!(
+                "    <default name=\"d\" value=\"textures\"/>\n    \
+                 <default name=\"f\" value=\"$d/tex.{ext}\"/>"
+            );
+            let text = small_scene(&top, &textured_plane("$f"));
+            (scene_arg(dir, "scene.xml", &text), input)
+        },
+    },
+    FoundBy {
+        how: "a bitmap named by -D",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            let input = format!("textures/tex.{ext}");
+            put(dir, &input, &texture_bytes());
+            put(dir, "other.png", &texture_bytes());
+            let top = r#"    <default name="f" value="other.png"/>"#;
+            let mut args = scene_arg(dir, "scene.xml", &small_scene(top, &textured_plane("$f")));
+            args.extend(["-D".to_string(), format!("f={input}")]);
+            (args, input)
+        },
+    },
+    FoundBy {
+        how: "a bitmap found in the working directory",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            let input = format!("tex.{ext}");
+            put(dir, &input, &texture_bytes());
+            let text = small_scene("", &textured_plane(&input));
+            (scene_arg(dir, "scenes/scene.xml", &text), input)
+        },
+    },
+    FoundBy {
+        how: "an envmap found through <path>",
+        exts: &["exr", "png"],
+        setup: |dir, ext| {
+            let input = format!("env/sky.{ext}");
+            let bytes = if ext == "exr" {
+                repo_bytes("textures/sky.exr")
+            } else {
+                texture_bytes()
+            };
+            put(dir, &input, &bytes);
+            let body = format!(
+                "    <emitter type=\"envmap\"><string name=\"filename\" value=\"sky.{ext}\"/></emitter>"
+            );
+            let text = small_scene(r#"    <path value="env"/>"#, &body);
+            (scene_arg(dir, "scene.xml", &text), input)
+        },
+    },
+    FoundBy {
+        how: "a spot light's texture named in an included file",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            let input = format!("spot.{ext}");
+            put(dir, &input, &texture_bytes());
+            let lights = format!(
+                "<scene version=\"3.0.0\"><emitter type=\"spot\">\
+                 <texture type=\"bitmap\" name=\"texture\"><string name=\"filename\" value=\"{input}\"/></texture>\
+                 </emitter></scene>"
+            );
+            put(dir, "lights/spot.xml", lights.as_bytes());
+            let text = small_scene(r#"    <include filename="lights/spot.xml"/>"#, &cube());
+            (scene_arg(dir, "scene.xml", &text), input)
+        },
+    },
+    FoundBy {
+        how: "a PLY mesh",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            let input = format!("meshes/m.{ext}");
+            put(dir, &input, &repo_bytes("meshes/blob.ply"));
+            let text = small_scene("", &mesh_shape("ply", &input));
+            (scene_arg(dir, "scene.xml", &text), input)
+        },
+    },
+    FoundBy {
+        how: "an OBJ mesh",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            let input = format!("meshes/m.{ext}");
+            put(dir, &input, &repo_bytes("meshes/prism.obj"));
+            let text = small_scene("", &mesh_shape("obj", &input));
+            (scene_arg(dir, "scene.xml", &text), input)
+        },
+    },
+    FoundBy {
+        how: "a serialized mesh",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            let input = format!("meshes/m.{ext}");
+            put(dir, &input, &repo_bytes("meshes/two-shapes.serialized"));
+            let text = small_scene("", &mesh_shape("serialized", &input));
+            (scene_arg(dir, "scene.xml", &text), input)
+        },
+    },
+    FoundBy {
+        how: "a spectrum file, through a link",
+        exts: EXR_PNG_JSON,
+        setup: |dir, ext| {
+            // The scene names `ball.spd`, a link to the data in `ball.EXT`.
+            let input = format!("spectra/ball.{ext}");
+            put(dir, &input, &repo_bytes("spectra/ball.spd"));
+            std::os::unix::fs::symlink(format!("ball.{ext}"), dir.join("spectra/ball.spd"))
+                .unwrap();
+            let body = r#"    <shape type="sphere"><point name="center" value="0, 0, -4"/>
+        <bsdf type="diffuse"><spectrum name="reflectance" filename="spectra/ball.spd"/></bsdf>
+    </shape>"#;
+            (scene_arg(dir, "scene.xml", &small_scene("", body)), input)
+        },
+    },
+];
+
+/// Every file under `dir` with its bytes (a link: its target), by path relative to `dir`.
+fn tree(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let path = e.unwrap().path();
+            let rel = path.strip_prefix(dir).unwrap().display().to_string();
+            let meta = std::fs::symlink_metadata(&path).unwrap();
+            if meta.is_symlink() {
+                let target = std::fs::read_link(&path).unwrap();
+                out.insert(rel, target.as_os_str().as_encoded_bytes().to_vec());
+            } else if meta.is_dir() {
+                out.insert(rel + "/", Vec::new());
+                todo.push(path);
+            } else {
+                out.insert(rel, std::fs::read(&path).unwrap());
+            }
+        }
+    }
+    out
+}
+
+/// For every way a scene finds a file and every output that can meet it: the scene renders into
+/// a folder of its own, and that sidecar lists the input with its SHA-256; then `render -o` over
+/// the input is refused before anything is written, naming it, and every file stays as it was.
+#[test]
+fn no_output_replaces_an_input_however_it_was_found() {
+    let mut failures = Vec::new();
+    for case in FOUND_BY {
+        for ext in case.exts {
+            let dir = scratch_dir(&format!("found-{ext}-{}", case.how.replace(' ', "-")));
+            let (args, input) = (case.setup)(&dir, ext);
+            let stem = input.strip_suffix(&format!(".{ext}")).unwrap();
+            let out = format!("{stem}.exr");
+            let what = format!("{} ({input}, -o {out})", case.how);
+            std::fs::create_dir(dir.join("out")).unwrap();
+            let bytes = std::fs::read(dir.join(&input)).unwrap();
+
+            let mut elsewhere = vec!["render", "-q", "--threads", "1", "-o", "out/r.exr"];
+            elsewhere.extend(args.iter().map(String::as_str));
+            let run = refray_in(&dir, &elsewhere);
+            if run.status.success() {
+                let sidecar: serde_json::Value =
+                    serde_json::from_slice(&std::fs::read(dir.join("out/r.json")).unwrap())
+                        .unwrap();
+                let want = std::fs::canonicalize(dir.join(&input)).unwrap();
+                let listed = sidecar["inputs"].as_array().is_some_and(|inputs| {
+                    inputs.iter().any(|i| {
+                        let path = dir.join(i["path"].as_str().unwrap_or_default());
+                        std::fs::canonicalize(path).is_ok_and(|p| p == want)
+                            && i["sha256"] == sha256_hex(&bytes)
+                    })
+                });
+                if !listed {
+                    failures.push(format!(
+                        "{what}: the sidecar does not list it: {}",
+                        sidecar["inputs"]
+                    ));
+                }
+            } else {
+                failures.push(format!(
+                    "{what}: the scene does not render: {}",
+                    stderr(&run)
+                ));
+            }
+
+            let before = tree(&dir);
+            let mut over = vec!["render", "-q", "--threads", "1", "-o", &out];
+            over.extend(args.iter().map(String::as_str));
+            let run = refray_in(&dir, &over);
+            let err = stderr(&run);
+            if run.status.code() == Some(0) {
+                failures.push(format!("{what}: rendered over it (rc 0)"));
+            } else if !err.contains("refusing to write") || !err.contains(&format!("{stem}.")) {
+                failures.push(format!("{what}: refused, but not as an input: {err}"));
+            }
+            if tree(&dir) != before {
+                failures.push(format!("{what}: the folder changed"));
+            }
+            std::fs::remove_dir_all(&dir).unwrap();
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} failures:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}

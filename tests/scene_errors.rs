@@ -697,3 +697,119 @@ fn bad_disks_and_cylinders() {
     ));
     check(&e, Kind::UnknownProperty, 7, "radius");
 }
+
+/// A file the scene names that exists but is no file (a directory, a device such as
+/// `/dev/zero`, a link to `/dev/urandom`, a named pipe) is refused as what it is, at the line
+/// that names it, for every kind of file a scene reads, also in an included file; never
+/// reported as missing and never read (a pipe without a writer would block the loader).
+#[test]
+fn a_named_file_that_is_no_file_says_what_it_is() {
+    let dir = common::scratch_dir("not-a-file");
+    // Each kind of reference, with `{}` for the file name, and the extension its files take.
+    let kinds: [(&str, &str); 8] = [
+        ("xml", r#"<include filename="{}"/>"#),
+        (
+            "ply",
+            r#"<shape type="ply"><string name="filename" value="{}"/></shape>"#,
+        ),
+        (
+            "obj",
+            r#"<shape type="obj"><string name="filename" value="{}"/></shape>"#,
+        ),
+        (
+            "serialized",
+            r#"<shape type="serialized"><string name="filename" value="{}"/></shape>"#,
+        ),
+        (
+            "png",
+            r#"<shape type="sphere"><bsdf type="diffuse"><texture type="bitmap" name="reflectance"><string name="filename" value="{}"/></texture></bsdf></shape>"#,
+        ),
+        (
+            "exr",
+            r#"<emitter type="spot"><texture type="bitmap" name="texture"><string name="filename" value="{}"/></texture></emitter>"#,
+        ),
+        (
+            "hdr",
+            r#"<emitter type="envmap"><string name="filename" value="{}"/></emitter>"#,
+        ),
+        (
+            "spd",
+            r#"<emitter type="point"><spectrum name="intensity" filename="{}"/></emitter>"#,
+        ),
+    ];
+    let mut failures = Vec::new();
+    for (ext, element) in kinds {
+        let dir_name = format!("a-folder.{ext}");
+        std::fs::create_dir(dir.join(&dir_name)).unwrap();
+        let zero = format!("zero.{ext}");
+        std::os::unix::fs::symlink("/dev/zero", dir.join(&zero)).unwrap();
+        let random = format!("random.{ext}");
+        std::os::unix::fs::symlink("/dev/urandom", dir.join(&random)).unwrap();
+        let fifo = format!("fifo.{ext}");
+        let made = std::process::Command::new("mkfifo")
+            .arg(dir.join(&fifo))
+            .status()
+            .unwrap();
+        assert!(made.success());
+        let mut targets = vec![
+            (dir_name, "is a directory"),
+            (zero, "is a character device"),
+            (random, "is a character device"),
+            (fifo, "is a named pipe"),
+        ];
+        if ext != "spd" {
+            // A spectrum file must end in .spd, which is checked first.
+            targets.push(("/dev/zero".into(), "is a character device"));
+        }
+        for (target, what) in targets {
+            let reference = element.replace("{}", &target);
+            // Named by the scene at line 6, and by an included file at its line 2.
+            let inner = format!("inner-{ext}-{}.xml", target.replace('/', "-"));
+            std::fs::write(
+                dir.join(&inner),
+                format!("<scene version=\"3.0.0\">\n{reference}\n</scene>\n"),
+            )
+            .unwrap();
+            let inner_path = dir.join(&inner).display().to_string();
+            let places = [
+                (scene(&reference), "t.xml".to_string(), 6),
+                (
+                    scene(&format!("<include filename=\"{inner}\"/>")),
+                    inner_path,
+                    2,
+                ),
+            ];
+            for (text, file, line) in places {
+                let (send, receive) = std::sync::mpsc::channel();
+                let base = dir.clone();
+                std::thread::spawn(move || {
+                    let _ = send.send(load_str(&text, &base, "t.xml", &[]));
+                });
+                let case = format!("{target} named at {file}:{line} ({reference})");
+                match receive.recv_timeout(std::time::Duration::from_secs(20)) {
+                    Err(_) => failures.push(format!("{case}: the loader hangs")),
+                    Ok(Ok(_)) => failures.push(format!("{case}: loaded")),
+                    Ok(Err(e)) => {
+                        let named = e.message.contains(&format!("{target} ("))
+                            || e.message.contains(&format!("{target} is"));
+                        if e.file != file
+                            || e.line != line
+                            || !e.message.contains(what)
+                            || !named
+                            || e.message.contains("not found")
+                        {
+                            failures.push(format!("{case}: {e}"));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} failures:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
