@@ -1,11 +1,17 @@
 //! One render from a scene file to its output files (EXR, PNG preview, JSON sidecar): what
 //! `refray render` and `refray references` run. The three files are one set
 //! ([`crate::atomic`]): a failed or killed job leaves the previous set or the new one.
+//!
+//! No output replaces an input: the loader returns every file it read for the scene
+//! ([`xml::Loaded::inputs`]: the scene file, included files, meshes, bitmaps, environment maps,
+//! spectrum files, wherever they were found), and [`load`] refuses the job if any output is one
+//! of them, before anything is written. The same list, hashed, goes into the sidecar
+//! ([`Sidecar::inputs`]) and `refray references`' manifest.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 
 use crate::accel::AccelKind;
 use crate::atomic;
@@ -13,8 +19,9 @@ use crate::film::Window;
 use crate::integrator::Robust;
 use crate::limits;
 use crate::methods::Methods;
-use crate::output::{self, OutputNames, Sidecar, SidecarSettings};
+use crate::output::{self, InputFile, OutputNames, Sidecar, SidecarSettings};
 use crate::render::{self, RenderSettings, RenderStats};
+use crate::scene::Scene;
 use crate::scene::xml;
 
 /// Everything one render needs besides the scene file's contents.
@@ -52,12 +59,32 @@ pub struct JobReport {
     pub sidecar: Sidecar,
 }
 
-/// Loads, renders and writes one job.
+/// A job's scene, loaded, with the files it was read from: what [`render`] renders.
+#[derive(Clone, Debug)]
+pub struct LoadedJob {
+    scene: Scene,
+    integrator_substitution: Option<xml::IntegratorSubstitution>,
+    names: OutputNames,
+    load_seconds: f64,
+    /// Every file the scene was read from, the scene file first, with its SHA-256.
+    pub inputs: Vec<InputFile>,
+}
+
+/// Loads, renders and writes one job: [`load`], then [`render`].
 ///
 /// # Errors
 /// A scene error (file, line, what is wrong), bad settings, an output that would replace an
 /// input, or an I/O failure; a failed job leaves the previous output set as it was.
 pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
+    render(job, load(job)?)
+}
+
+/// Checks the job's settings, loads its scene and hashes the files it was read from.
+///
+/// # Errors
+/// Bad settings, a scene error, or an output (EXR, PNG, JSON) that is the same file as one the
+/// scene was read from (through any name, link or hard link) or as another output.
+pub fn load(job: &RenderJob) -> anyhow::Result<LoadedJob> {
     match job.threads {
         Some(0) => bail!("--threads must be at least 1"),
         Some(t) if t > limits::MAX_THREADS => {
@@ -77,11 +104,6 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         );
     }
     let names = OutputNames::new(&job.output)?;
-    // The scene and every file it names are inputs no output may replace.
-    let mut inputs = vec![job.scene.clone()];
-    inputs.extend(scene_inputs(&job.scene, &job.defines).unwrap_or_default());
-    let input_refs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
-    atomic::refuse_overwrites(&[&names.exr, &names.png, &names.json], &input_refs)?;
     let t_load = Instant::now();
     let policy = if job.whitted {
         xml::IntegratorPolicy::SubstituteWhitted
@@ -94,7 +116,11 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         std::sync::atomic::Ordering::Relaxed,
     );
     #[cfg_attr(not(feature = "mutations"), allow(unused_mut))]
-    let (mut scene, integrator_substitution) = xml::load_file_anchored(
+    let xml::Loaded {
+        mut scene,
+        substitution: integrator_substitution,
+        inputs,
+    } = xml::load_file_anchored(
         &job.scene,
         &job.defines,
         policy,
@@ -106,7 +132,35 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         m.geometry(&mut scene);
     }
     let load_seconds = t_load.elapsed().as_secs_f64();
+    // Nothing is written yet: every output is checked against every file the loader read.
+    let input_refs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    atomic::refuse_overwrites(&[&names.exr, &names.png, &names.json], &input_refs)?;
+    let inputs = inputs
+        .iter()
+        .map(|p| InputFile::hash(p))
+        .collect::<anyhow::Result<_>>()?;
+    Ok(LoadedJob {
+        scene,
+        integrator_substitution,
+        names,
+        load_seconds,
+        inputs,
+    })
+}
 
+/// Renders a loaded job and writes its output set.
+///
+/// # Errors
+/// Bad settings (`--spp`, `--crop`, the pixel or ray limits), a non-finite pixel, or an I/O
+/// failure; a failed job leaves the previous output set as it was.
+pub fn render(job: &RenderJob, loaded: LoadedJob) -> anyhow::Result<JobReport> {
+    let LoadedJob {
+        scene,
+        integrator_substitution,
+        names,
+        load_seconds,
+        inputs,
+    } = loaded;
     let mut notes = scene.notes.clone();
     // `+ 0.0` writes −0 as 0.
     let anchor = (scene.anchor != glam::DVec3::ZERO).then(|| (scene.anchor + 0.0).to_array());
@@ -236,6 +290,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
                 .map(|(k, v)| format!("{k}={v}"))
                 .collect(),
         },
+        inputs,
         primitives: scene.primitives.len(),
         anchor,
         notes,
@@ -252,61 +307,6 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         print_summary(out, png, json, window, samples_per_axis, &stats);
     }
     Ok(JobReport { stats, sidecar })
-}
-
-/// The files a scene file names through `filename` properties and `<include filename>`,
-/// resolved against its folder, after `$name` substitution from its `<default>`s and `defines`
-/// (as the loader reads them; a DTD is allowed).
-///
-/// # Errors
-/// If the scene file cannot be read or parsed.
-pub fn scene_inputs(scene: &Path, defines: &[(String, String)]) -> anyhow::Result<Vec<PathBuf>> {
-    let bytes = crate::limits::read_bounded(scene, crate::limits::MAX_SCENE_FILE_BYTES)
-        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", scene.display()))?;
-    let text = String::from_utf8(bytes)
-        .with_context(|| format!("{} is not valid UTF-8", scene.display()))?;
-    let options = roxmltree::ParsingOptions {
-        allow_dtd: true,
-        ..roxmltree::ParsingOptions::default()
-    };
-    let doc = roxmltree::Document::parse_with_options(&text, options)
-        .with_context(|| format!("{}: malformed XML", scene.display()))?;
-    let mut params: Vec<(String, String)> = doc
-        .descendants()
-        .filter(|n| n.has_tag_name("default"))
-        .filter_map(|n| {
-            Some((
-                n.attribute("name")?.to_string(),
-                n.attribute("value")?.to_string(),
-            ))
-        })
-        .filter(|(k, _)| !defines.iter().any(|(d, _)| d == k))
-        .chain(defines.iter().cloned())
-        .collect();
-    // Longest names first, so that `$mesh` does not take the start of `$mesh2`.
-    params.sort_by_key(|(k, _)| std::cmp::Reverse(k.len()));
-    let substitute = |v: &str| {
-        params.iter().fold(v.to_string(), |acc, (k, val)| {
-            acc.replace(&format!("${k}"), val)
-        })
-    };
-    let base = scene.parent().unwrap_or(Path::new("."));
-    let mut files: Vec<PathBuf> = doc
-        .descendants()
-        .filter_map(|n| {
-            if n.has_tag_name("string") && n.attribute("name") == Some("filename") {
-                n.attribute("value")
-            } else if n.has_tag_name("include") {
-                n.attribute("filename")
-            } else {
-                None
-            }
-        })
-        .map(|v| base.join(substitute(v)))
-        .collect();
-    files.sort();
-    files.dedup();
-    Ok(files)
 }
 
 fn print_summary(out: &Path, png: &Path, json: &Path, window: Window, n: u32, stats: &RenderStats) {

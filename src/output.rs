@@ -4,7 +4,8 @@
 //! Files are encoded in memory and written as one set through [`crate::atomic`], so a failed
 //! or interrupted command leaves the previous set or the new one, never a mix. The sidecar
 //! records the SHA-256 of the EXR and PNG it describes ([`Sidecar::exr_sha256`]), so a reader
-//! can check that the three belong together.
+//! can check that the three belong together, and every file the scene was read from with its
+//! SHA-256 ([`Sidecar::inputs`]).
 //!
 //! Reading an EXR ([`read_exr_window`]) checks its header against the file before any pixel is
 //! allocated: at most [`MAX_PIXELS`] pixels in the data and display windows, and no more raw
@@ -34,6 +35,11 @@ pub struct Sidecar {
     pub png_sha256: String,
     pub refray_version: String,
     pub settings: SidecarSettings,
+    /// Every file the scene was read from, the scene file first (the loader's list,
+    /// [`crate::scene::xml::Loaded::inputs`]); empty in sidecars written before refray recorded
+    /// them.
+    #[serde(default)]
+    pub inputs: Vec<InputFile>,
     /// Primitives in the scene (triangles and spheres).
     pub primitives: usize,
     /// The world point the scene was rendered relative to ([`crate::scene::anchor`]); absent
@@ -104,14 +110,49 @@ pub fn max_expansion(compression: exr::compression::Compression) -> u64 {
     }
 }
 
+/// A file a render was made from: its name (as the loader found it) and its SHA-256 (hex).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InputFile {
+    pub path: String,
+    /// Absent for a scene file that is no regular file (a pipe), which cannot be read twice.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sha256: Option<String>,
+}
+
+impl InputFile {
+    /// The file at `path` with its SHA-256, read in pieces (a mesh may be gigabytes); a file
+    /// that is no regular file is not opened again.
+    ///
+    /// # Errors
+    /// If the file cannot be read.
+    pub fn hash(path: &Path) -> anyhow::Result<InputFile> {
+        use sha2::Digest;
+        let cannot = || format!("cannot read {}", path.display());
+        let sha256 = if std::fs::metadata(path).with_context(cannot)?.is_file() {
+            let mut file = std::fs::File::open(path).with_context(cannot)?;
+            let mut hasher = sha2::Sha256::new();
+            std::io::copy(&mut file, &mut hasher).with_context(cannot)?;
+            Some(hex(&hasher.finalize()))
+        } else {
+            None
+        };
+        Ok(InputFile {
+            path: path.display().to_string(),
+            sha256,
+        })
+    }
+}
+
+/// `digest` as lowercase hex.
+fn hex(digest: &[u8]) -> String {
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
 /// SHA-256 of `bytes`, as lowercase hex.
 #[must_use]
 pub fn sha256_hex(bytes: &[u8]) -> String {
     use sha2::Digest;
-    sha2::Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
+    hex(&sha2::Sha256::digest(bytes))
 }
 
 /// Writes `image` as a float32 RGB OpenEXR file (atomically, see the module doc).

@@ -1,9 +1,12 @@
 //! `refray references`: renders every scene of a folder at reference quality into an output
 //! folder with a manifest, and re-renders only what changed.
 //!
-//! A scene is up to date when its manifest entry's `hash` equals the SHA-256 over the scene
-//! file, every file it names (`<string name="filename">`, e.g. OBJ meshes), the render settings
-//! and refray's version, and its EXR is still there. The manifest also records the git commit
+//! A scene is up to date when its manifest entry's `hash` equals the SHA-256 over the name and
+//! SHA-256 of every file the loader read for it (the scene file, included files, meshes,
+//! bitmaps, environment maps, spectrum files: [`crate::job::LoadedJob::inputs`], the list the
+//! render's own sidecar records and its outputs are checked against), the render settings and
+//! refray's version, and its EXR is still there; telling needs the scene loaded, not rendered.
+//! No scene's input may be the manifest. The manifest also records the git commit
 //! (when run inside a git checkout), the render time, and the Mitsuba validation verdict from
 //! `validation/report/summary.json` if that report covers the scene.
 //!
@@ -19,10 +22,11 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::accel::AccelKind;
+use crate::atomic;
 use crate::conventions;
 use crate::job::{self, RenderJob};
 use crate::methods::Methods;
-use crate::output::{self, SidecarSettings};
+use crate::output::{self, InputFile, SidecarSettings};
 
 /// `manifest.json`: one entry per scene, by the scene file's stem.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -45,13 +49,6 @@ pub struct ManifestEntry {
     pub commit: String,
     pub render_seconds: f64,
     pub validation: Verdict,
-}
-
-/// A file the scene was rendered from.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct InputFile {
-    pub path: String,
-    pub sha256: String,
 }
 
 /// What the Mitsuba validation said about a scene (`verdict`: pass, fail or not validated).
@@ -224,32 +221,7 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let mut hasher = Sha256::new();
-        let mut inputs = Vec::new();
-        for file in std::iter::once(scene.clone()).chain(job::scene_inputs(scene, &[])?) {
-            let bytes = std::fs::read(&file)
-                .with_context(|| format!("{}: cannot read {}", scene.display(), file.display()))?;
-            hasher.update(file.file_name().unwrap_or_default().as_encoded_bytes());
-            hasher.update(&bytes);
-            inputs.push(InputFile {
-                path: file.display().to_string(),
-                sha256: output::sha256_hex(&bytes),
-            });
-        }
-        hasher.update(settings.to_string());
-        hasher.update(env!("CARGO_PKG_VERSION"));
-        let hash = hex(&hasher.finalize());
         let exr = opts.out_dir.join(format!("{name}.exr"));
-        let up_to_date = manifest.scenes.get(&name).is_some_and(|e| e.hash == hash) && exr.exists();
-        if up_to_date && !opts.force {
-            // The verdict may have changed since; refresh it without rendering.
-            if let Some(e) = manifest.scenes.get_mut(&name) {
-                e.validation = verdict(summary.as_ref(), &name);
-            }
-            crate::errln!("{name}: up to date");
-            continue;
-        }
-        crate::errln!("{name}: rendering");
         let job = RenderJob {
             scene: scene.clone(),
             output: exr.clone(),
@@ -264,13 +236,37 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
             max_pixels: crate::limits::DEFAULT_MAX_PIXELS,
             max_rays: crate::limits::DEFAULT_MAX_RAYS,
         };
-        let report = job::run(&job)?;
+        // The files the loader read for the scene: its outputs were checked against them, and
+        // so is the manifest.
+        let loaded = job::load(&job)?;
+        let input_paths: Vec<&Path> = loaded.inputs.iter().map(|i| Path::new(&i.path)).collect();
+        atomic::refuse_overwrites(&[&manifest_path], &input_paths)?;
+        let mut hasher = Sha256::new();
+        for input in &loaded.inputs {
+            let path = Path::new(&input.path);
+            hasher.update(path.file_name().unwrap_or_default().as_encoded_bytes());
+            hasher.update(input.sha256.as_deref().unwrap_or_default());
+        }
+        hasher.update(settings.to_string());
+        hasher.update(env!("CARGO_PKG_VERSION"));
+        let hash = hex(&hasher.finalize());
+        let up_to_date = manifest.scenes.get(&name).is_some_and(|e| e.hash == hash) && exr.exists();
+        if up_to_date && !opts.force {
+            // The verdict may have changed since; refresh it without rendering.
+            if let Some(e) = manifest.scenes.get_mut(&name) {
+                e.validation = verdict(summary.as_ref(), &name);
+            }
+            crate::errln!("{name}: up to date");
+            continue;
+        }
+        crate::errln!("{name}: rendering");
+        let report = job::render(&job, loaded)?;
         manifest.scenes.insert(
             name.clone(),
             ManifestEntry {
                 scene: scene.display().to_string(),
                 hash,
-                inputs,
+                inputs: report.sidecar.inputs,
                 exr: format!("{name}.exr"),
                 settings: report.sidecar.settings,
                 refray_version: env!("CARGO_PKG_VERSION").into(),

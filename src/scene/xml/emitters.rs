@@ -37,6 +37,7 @@ use glam::{DMat3, DMat4, DVec3};
 
 use super::defaults;
 use super::props::Props;
+use super::resolver::NoFile;
 use super::syntax::{Child, Node};
 use super::textures::Nested;
 use super::{Interp, Result};
@@ -371,7 +372,20 @@ pub(super) fn envmap<'n>(
         .map_or(DMat4::IDENTITY, |(m, _)| m);
     props.finish(&["filename", "scale", "to_world"])?;
     ld.no_children(node)?;
-    let path = ld.resolver.resolve(std::path::Path::new(filename));
+    let path = ld
+        .resolver
+        .find_file(std::path::Path::new(filename))
+        .map_err(|e| match e {
+            NoFile::Missing(_) => file_prop.err(
+                ld.file,
+                Kind::Io,
+                format!(
+                    "environment map \"{filename}\" not found (searched {})",
+                    ld.resolver.describe()
+                ),
+            ),
+            e => file_prop.err(ld.file, Kind::Io, format!("the environment map {e}")),
+        })?;
     let (width, height, texels) = envmap::read_linear_rgb(&path).map_err(|why| {
         file_prop.err(
             ld.file,

@@ -117,23 +117,38 @@ pub fn load_file_with(
     defines: &[(String, String)],
     policy: IntegratorPolicy,
 ) -> Result<(Scene, Option<IntegratorSubstitution>)> {
-    load_file_anchored(path, defines, policy, AnchorPolicy::Auto)
+    load_file_anchored(path, defines, policy, AnchorPolicy::Auto).map(|l| (l.scene, l.substitution))
 }
 
-/// [`load_file_with`] with an anchor policy ([`crate::scene::anchor`]).
+/// A scene as loaded from a file, with what the loader learned besides the scene.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub scene: Scene,
+    /// The integrator replaced under [`IntegratorPolicy::SubstituteWhitted`], if any.
+    pub substitution: Option<IntegratorSubstitution>,
+    /// Every file the loader read: the scene file first, then each included file, mesh,
+    /// bitmap, environment map and spectrum file in the order it was first found, each once,
+    /// named as it was found (`resolver`: relative to the working directory or absolute).
+    pub inputs: Vec<PathBuf>,
+}
+
+/// [`load_file_with`] with an anchor policy ([`crate::scene::anchor`]); also returns every file
+/// read ([`Loaded::inputs`]).
 pub fn load_file_anchored(
     path: &Path,
     defines: &[(String, String)],
     policy: IntegratorPolicy,
     anchor: AnchorPolicy,
-) -> Result<(Scene, Option<IntegratorSubstitution>)> {
+) -> Result<Loaded> {
     let name = path.display().to_string();
     let text = syntax::read_scene_text(path, &name)?;
     let base_dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    load_str_anchored(&text, &base_dir, &name, defines, policy, anchor)
+    let mut loaded = load_text(&text, &base_dir, &name, defines, policy, anchor)?;
+    loaded.inputs.insert(0, path.to_path_buf());
+    Ok(loaded)
 }
 
 /// Loads a scene from `text`; `name` is the file name used in errors and `base_dir` the
@@ -174,7 +189,19 @@ pub fn load_str_anchored(
     policy: IntegratorPolicy,
     anchor: AnchorPolicy,
 ) -> Result<(Scene, Option<IntegratorSubstitution>)> {
-    let (mut scene, mut notes, substitution) = interpret(
+    load_text(text, base_dir, name, defines, policy, anchor).map(|l| (l.scene, l.substitution))
+}
+
+/// The scene in `text` and the files read for it (`text` itself is none of them).
+fn load_text(
+    text: &str,
+    base_dir: &Path,
+    name: &str,
+    defines: &[(String, String)],
+    policy: IntegratorPolicy,
+    anchor: AnchorPolicy,
+) -> Result<Loaded> {
+    let run = interpret(
         text,
         base_dir,
         name,
@@ -183,13 +210,29 @@ pub fn load_str_anchored(
         anchor,
         |interp, root| interp.scene(root),
     )?;
+    let (mut scene, mut notes) = (run.out, run.notes);
     notes.append(&mut scene.notes);
     scene.notes = notes;
-    Ok((scene, substitution))
+    Ok(Loaded {
+        scene,
+        substitution: run.substitution,
+        inputs: run.inputs,
+    })
+}
+
+/// What [`interpret`] returns besides its pass's result.
+struct Interpreted<T> {
+    /// The pass's result.
+    out: T,
+    /// The parser's notes.
+    notes: Vec<String>,
+    substitution: Option<IntegratorSubstitution>,
+    /// Every file the parser and the pass read (`resolver`).
+    inputs: Vec<PathBuf>,
 }
 
 /// Parses `text` and runs `run` on its interpreter and root element: the scene, or in tests a
-/// pass of its own. Returns its result, the parser's notes and the integrator substitution.
+/// pass of its own.
 fn interpret<T>(
     text: &str,
     base_dir: &Path,
@@ -198,7 +241,7 @@ fn interpret<T>(
     policy: IntegratorPolicy,
     anchor: AnchorPolicy,
     run: impl for<'n> FnOnce(&mut Interp<'n>, &'n Node) -> Result<T>,
-) -> Result<(T, Vec<String>, Option<IntegratorSubstitution>)> {
+) -> Result<Interpreted<T>> {
     let file_error = |kind, message: String| SceneError {
         kind,
         file: name.to_string(),
@@ -270,7 +313,12 @@ fn interpret<T>(
     };
     collect_ids(&root, &mut interp.ids);
     let out = run(&mut interp, &root)?;
-    Ok((out, notes, interp.substitution))
+    Ok(Interpreted {
+        out,
+        notes,
+        substitution: interp.substitution,
+        inputs: interp.resolver.found(),
+    })
 }
 
 // ---------------------------------------------------------------------------------------------

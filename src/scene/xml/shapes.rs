@@ -95,6 +95,7 @@ use glam::{DAffine3, DMat4, DVec2, DVec3, Vec2, Vec3};
 
 use super::defaults;
 use super::props::Props;
+use super::resolver::NoFile;
 use super::syntax::{Child, Node, Prop, error};
 use super::{EMITTER_TYPES, Interp, Result, tf};
 use crate::scene::anchor::Bounds;
@@ -729,16 +730,12 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
 
 /// The file a mesh shape's `filename` names, through the scene's search directories.
 fn mesh_path(ld: &Interp<'_>, filename: &str, fprop: &Prop) -> Result<PathBuf> {
-    let path = ld.resolver.resolve(Path::new(filename));
-    if path.is_file() {
-        return Ok(path);
-    }
-    if path.is_dir() {
-        return Err(fprop.err(
-            ld.file,
-            Kind::Io,
-            format!("{} is a directory, not a mesh file", path.display()),
-        ));
+    match ld.resolver.find_file(Path::new(filename)) {
+        Ok(path) => return Ok(path),
+        Err(NoFile::Missing(_)) => {}
+        Err(e) => {
+            return Err(fprop.err(ld.file, Kind::Io, format!("the mesh file {e}")));
+        }
     }
     // Mitsuba resolves plugin files with the scene file's search list only, also inside an
     // included file; say so when the file lies beside the included file.
@@ -1215,8 +1212,7 @@ fn cylinder_bounds<'n>(_: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -
 /// The existing file a mesh's `filename` names, through the scene's search directories.
 fn bounds_file<'n>(ld: &Interp<'n>, props: &mut Props<'n>) -> Option<PathBuf> {
     let (name, _) = props.get::<&str>("filename").ok()??;
-    let path = ld.resolver.resolve(Path::new(name));
-    path.is_file().then_some(path)
+    ld.resolver.find_file(Path::new(name)).ok()
 }
 
 /// An OBJ file's positions' box.
@@ -1335,7 +1331,7 @@ mod tests {
             |ld, root| Ok(scene_bounds(ld, root)),
         )
         .unwrap()
-        .0
+        .out
     }
 
     /// A rotation, a scale (uniform for a sphere, which refuses others; mirroring when asked)

@@ -35,7 +35,7 @@ use glam::{DMat4, DVec3};
 
 use super::Result;
 use super::defaults;
-use super::resolver::{FileResolver, file_name};
+use super::resolver::{FileResolver, NoFile, file_name};
 use super::tf;
 use crate::limits;
 use crate::scene::error::SceneError;
@@ -561,7 +561,7 @@ impl Builder<'_, '_> {
             if beside.exists() {
                 beside
             } else {
-                self.resolver.resolve(given)
+                self.resolver.find_dir(given)
             }
         };
         if !dir.is_dir() {
@@ -596,18 +596,23 @@ impl Builder<'_, '_> {
         let name = get("name");
         let mut resolver = self.resolver.clone();
         resolver.prepend(self.dir.clone());
-        let path = resolver.resolve(Path::new(&filename));
-        if !path.is_file() {
-            return Err(self.err(
-                xml,
-                attrs,
-                Kind::Io,
-                format!(
-                    "included file \"{filename}\" not found (searched {})",
-                    resolver.describe()
-                ),
-            ));
-        }
+        let path = match resolver.find_file(Path::new(&filename)) {
+            Ok(path) => path,
+            Err(NoFile::Missing(_)) => {
+                return Err(self.err(
+                    xml,
+                    attrs,
+                    Kind::Io,
+                    format!(
+                        "included file \"{filename}\" not found (searched {})",
+                        resolver.describe()
+                    ),
+                ));
+            }
+            Err(e) => {
+                return Err(self.err(xml, attrs, Kind::Io, format!("the included file {e}")));
+            }
+        };
         let canonical = path.canonicalize().unwrap_or_else(|_| path.clone());
         let chain_text = |chain: &[PathBuf], last: &Path| {
             let mut names: Vec<String> = chain.iter().map(|p| p.display().to_string()).collect();
@@ -896,8 +901,7 @@ impl Builder<'_, '_> {
     /// only the `<path>`s before it apply), a `.spd` file of `wavelength value` lines
     /// ([`Spectrum::parse_spd`]).
     fn spectrum_file(&self, filename: &str) -> std::result::Result<Spectrum, String> {
-        let path = self.resolver.resolve(Path::new(filename));
-        let spd = path
+        let spd = Path::new(filename)
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("spd"));
         if !spd {
@@ -906,14 +910,18 @@ impl Builder<'_, '_> {
                  (one \"wavelength value\" pair per line)"
             ));
         }
-        let bytes = crate::limits::read_bounded(&path, crate::limits::MAX_SCENE_FILE_BYTES)
-            .map_err(|e| {
-                format!(
-                    "cannot read the spectrum file {} (searched {}): {e}",
-                    path.display(),
+        let path = self
+            .resolver
+            .find_file(Path::new(filename))
+            .map_err(|e| match e {
+                NoFile::Missing(_) => format!(
+                    "cannot read the spectrum file \"{filename}\": not found (searched {})",
                     self.resolver.describe()
-                )
+                ),
+                e => format!("cannot read the spectrum file: {e}"),
             })?;
+        let bytes = crate::limits::read_bounded(&path, crate::limits::MAX_SCENE_FILE_BYTES)
+            .map_err(|e| format!("cannot read the spectrum file {}: {e}", path.display()))?;
         let text = String::from_utf8(bytes)
             .map_err(|_| format!("the spectrum file {} is not text", path.display()))?;
         Spectrum::parse_spd(&text).map_err(|e| format!("the spectrum file {}: {e}", path.display()))

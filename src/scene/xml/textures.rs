@@ -26,6 +26,7 @@ use glam::{Affine2, DMat4, Mat2, Vec2, Vec3};
 
 use super::defaults;
 use super::props::{Props, Rgb};
+use super::resolver::NoFile;
 use super::syntax::{Child, Node, Prop};
 use super::{Interp, Result};
 use crate::scene::error::SceneErrorKind as Kind;
@@ -193,14 +194,21 @@ pub(super) fn bitmap<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Texture>
     let to_uv = to_uv(&mut props)?;
     props.finish(&["filename", "filter_type", "wrap_mode", "raw", "to_uv"])?;
     ld.no_children(node)?;
-    let path = ld.resolver.resolve(Path::new(filename));
-    let image = read_image(&path, raw).map_err(|msg| {
-        fprop.err(
-            ld.file,
-            Kind::Io,
-            format!("{msg} (searched {})", ld.resolver.describe()),
-        )
-    })?;
+    let path = ld
+        .resolver
+        .find_file(Path::new(filename))
+        .map_err(|e| match e {
+            NoFile::Missing(_) => fprop.err(
+                ld.file,
+                Kind::Io,
+                format!(
+                    "bitmap file \"{filename}\" not found (searched {})",
+                    ld.resolver.describe()
+                ),
+            ),
+            e => fprop.err(ld.file, Kind::Io, format!("the bitmap file {e}")),
+        })?;
+    let image = read_image(&path, raw).map_err(|msg| fprop.err(ld.file, Kind::Io, msg))?;
     debug_assert!(u64::from(image.width) * u64::from(image.height) <= MAX_IMAGE_TEXELS);
     debug_assert!(image.width <= MAX_IMAGE_SIDE);
     Ok(Texture::Bitmap(Arc::new(Bitmap {
