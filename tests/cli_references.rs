@@ -305,3 +305,116 @@ fn validation_verdicts_need_the_summary_schema() {
     assert_eq!((v.verdict.as_str(), v.width), ("pass", Some(24)));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The hash covers every file the loader read, however it was found: a bitmap found through a
+/// `<path>` and named in an included file re-renders the scene when it changes, and the
+/// manifest lists the scene, the included file and the bitmap; an input that is the manifest
+/// is refused before anything is rendered.
+#[test]
+fn references_hash_every_file_the_scene_was_read_from() {
+    let dir = scratch("refs-inputs");
+    let texture = |value: u8| {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/textures/tiles.png");
+        let img = image::open(path).unwrap().to_rgb8();
+        let mut img = img.clone();
+        img.get_pixel_mut(0, 0).0 = [value, value, value];
+        img.save(dir.join("scenes/textures/tex.png")).unwrap();
+    };
+    std::fs::create_dir_all(dir.join("scenes/textures")).unwrap();
+    std::fs::create_dir_all(dir.join("scenes/parts")).unwrap();
+    texture(10);
+    // Not a scene of the folder: a part in a folder of its own.
+    std::fs::write(
+        dir.join("scenes/parts/part.xml"),
+        r#"<scene version="3.0.0"><shape type="rectangle">
+        <transform name="to_world"><scale value="3"/><translate z="-3"/></transform>
+        <bsdf type="diffuse"><texture type="bitmap" name="reflectance"><string name="filename" value="tex.png"/></texture></bsdf>
+    </shape></scene>"#,
+    )
+    .unwrap();
+    let scene = |include: &str| {
+        format!(
+            r#"<scene version="3.0.0">
+    <path value="textures"/>
+    <include filename="{include}"/>
+    <integrator type="whitted"/>
+    <sensor type="perspective">
+        <sampler type="stratified"><integer name="sample_count" value="1"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/><rfilter type="box"/></film>
+    </sensor>
+    <emitter type="point"><point name="position" value="0, 0, 0"/><float name="intensity" value="1"/></emitter>
+</scene>"#
+        )
+    };
+    std::fs::write(dir.join("scenes/room.xml"), scene("parts/part.xml")).unwrap();
+    let run = || refray(&["references", "--threads", "1"], &dir);
+    let first = run();
+    assert!(
+        stderr(&first).contains("room: rendering"),
+        "{}",
+        stderr(&first)
+    );
+    let manifest: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("references/manifest.json")).unwrap(),
+    )
+    .unwrap();
+    let inputs: Vec<String> = manifest["scenes"]["room"]["inputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| {
+            let p = std::fs::canonicalize(dir.join(i["path"].as_str().unwrap())).unwrap();
+            p.strip_prefix(std::fs::canonicalize(&dir).unwrap())
+                .unwrap()
+                .display()
+                .to_string()
+        })
+        .collect();
+    assert_eq!(
+        inputs,
+        [
+            "scenes/room.xml",
+            "scenes/parts/part.xml",
+            "scenes/textures/tex.png"
+        ]
+    );
+    let again = run();
+    assert!(
+        stderr(&again).contains("room: up to date"),
+        "{}",
+        stderr(&again)
+    );
+    texture(200);
+    let changed = run();
+    assert!(
+        stderr(&changed).contains("room: rendering"),
+        "{}",
+        stderr(&changed)
+    );
+
+    // A scene that includes the manifest (as XML it would load) is refused, the manifest kept.
+    let before = std::fs::read(dir.join("references/manifest.json")).unwrap();
+    std::fs::write(
+        dir.join("references/manifest.json"),
+        r#"<scene version="3.0.0"/>"#,
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("scenes/room.xml"),
+        scene("../references/manifest.json"),
+    )
+    .unwrap();
+    let refused = run();
+    assert_eq!(refused.status.code(), Some(2), "{}", stderr(&refused));
+    assert!(
+        stderr(&refused).contains("manifest.json"),
+        "{}",
+        stderr(&refused)
+    );
+    assert_eq!(
+        std::fs::read(dir.join("references/manifest.json")).unwrap(),
+        br#"<scene version="3.0.0"/>"#
+    );
+    drop(before);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
