@@ -10,7 +10,8 @@ use std::fmt;
 /// The broad class of a [`SceneError`], for callers that react differently to each.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SceneErrorKind {
-    /// The file could not be read (missing scene file, missing mesh file, not UTF-8).
+    /// The file could not be read (missing scene file, missing mesh file, a name that is a
+    /// directory or a device, not UTF-8).
     Io,
     /// The text is not well-formed XML.
     Xml,

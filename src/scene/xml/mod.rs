@@ -9,7 +9,8 @@
 //!   refuses the ones a plugin does not read;
 //! - `defaults` holds every value a property takes when the file leaves it out, with where
 //!   Mitsuba defines it;
-//! - `resolver` says where relative file names point (`<path>`, the scene's directory);
+//! - `resolver` says where relative file names point (`<path>`, the scene's directory) and
+//!   records every file read, refusing a name that is no regular file;
 //! - one file per plugin family gives the elements their meaning: `integrator`, `sensor`
 //!   (with film, filter and sampler), `shapes`, `bsdfs`, `textures` and `emitters`;
 //! - this file is the driver: it loads a file or a string, chooses the scene's anchor from the
@@ -36,7 +37,8 @@
 //!   referenced; a `<ref>` there has no effect and is refused.
 //! - **Files**: `<include>` and `<path>` are read by `syntax`, relative names resolved by
 //!   `resolver` (Mitsuba's `FileResolver`); an included file's elements keep its name, so
-//!   errors about them name it.
+//!   errors about them name it. Every file read is found through the resolver, and
+//!   [`load_file_anchored`] returns them all ([`Loaded::inputs`]): what no output may replace.
 //! - **References**: any object may carry an `id`; a `<ref id>` names an object anywhere in
 //!   the scene — included files too, before or after the reference (`Interp::resolve`).
 //!   refray reads a BSDF once however often it is referenced, and refuses one that contains
