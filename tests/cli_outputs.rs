@@ -946,3 +946,36 @@ fn no_output_replaces_an_input_however_it_was_found() {
         failures.join("\n")
     );
 }
+
+/// An output name that is a symbolic or hard link to an input found through `<path>` is that
+/// input: refused, and nothing changes.
+#[test]
+fn an_output_that_is_a_link_to_an_input_is_refused() {
+    let dir = scratch_dir("output-links");
+    put(&dir, "textures/tex.png", &texture_bytes());
+    let text = small_scene(
+        r#"    <path value="textures"/>"#,
+        &textured_plane("tex.png"),
+    );
+    put(&dir, "scene.xml", text.as_bytes());
+    std::fs::create_dir(dir.join("links")).unwrap();
+    std::os::unix::fs::symlink("../textures/tex.png", dir.join("links/soft.png")).unwrap();
+    std::fs::hard_link(dir.join("textures/tex.png"), dir.join("links/hard.json")).unwrap();
+    let before = tree(&dir);
+    for out in ["links/soft.exr", "links/hard.exr"] {
+        let run = refray_in(&dir, &["render", "-q", "scene.xml", "-o", out]);
+        assert_eq!(run.status.code(), Some(2), "-o {out}: {}", stderr(&run));
+        assert!(
+            stderr(&run).contains("textures/tex.png"),
+            "-o {out}: {}",
+            stderr(&run)
+        );
+        assert_eq!(tree(&dir), before, "-o {out}");
+    }
+    assert!(
+        refray_in(&dir, &["render", "-q", "scene.xml", "-o", "links/r.exr"])
+            .status
+            .success()
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

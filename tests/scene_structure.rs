@@ -878,3 +878,40 @@ fn render_whitted_records_the_substitution_in_the_sidecar_and_on_stderr() {
     assert_eq!(sub["max_depth"], 2);
     assert_eq!(sidecar["settings"]["max_depth"], 2);
 }
+
+/// The loader returns every file it read, the scene file first and then in the order each was
+/// first found, each once, however it was found: nested includes, a mesh through `<path>`
+/// (read once, for the anchor's bounds and for the shape, and placed by five instances).
+#[test]
+fn the_loader_lists_every_file_it_read() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let loaded = refray::scene::xml::load_file_anchored(
+        &dir.join("instances.xml"),
+        &[],
+        IntegratorPolicy::RequireWhitted,
+        refray::scene::xml::AnchorPolicy::Auto,
+    )
+    .unwrap();
+    let names: Vec<String> = loaded
+        .inputs
+        .iter()
+        .map(|p| {
+            p.canonicalize()
+                .unwrap()
+                .strip_prefix(dir.canonicalize().unwrap())
+                .unwrap()
+                .display()
+                .to_string()
+        })
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "instances.xml",
+            "include/instance-materials.xml",
+            "include/floor.xml",
+            "include/mirror-bsdf.xml",
+            "meshes/blob.ply",
+        ]
+    );
+}

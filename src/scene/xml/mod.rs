@@ -149,6 +149,10 @@ pub fn load_file_anchored(
         _ => PathBuf::from("."),
     };
     let mut loaded = load_text(&text, &base_dir, &name, defines, policy, anchor)?;
+    // The scene file also named by the scene (as a mesh, say) stays one entry.
+    let canonical = |p: &Path| p.canonicalize().unwrap_or_else(|_| p.to_path_buf());
+    let scene_file = canonical(path);
+    loaded.inputs.retain(|p| canonical(p) != scene_file);
     loaded.inputs.insert(0, path.to_path_buf());
     Ok(loaded)
 }
