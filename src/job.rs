@@ -59,9 +59,10 @@ pub struct JobReport {
     pub sidecar: Sidecar,
 }
 
-/// A job's scene, loaded, with the files it was read from: what [`render`] renders.
+/// A job with its scene loaded and the files it was read from: what [`render`] renders.
 #[derive(Clone, Debug)]
 pub struct LoadedJob {
+    job: RenderJob,
     scene: Scene,
     integrator_substitution: Option<xml::IntegratorSubstitution>,
     names: OutputNames,
@@ -76,7 +77,7 @@ pub struct LoadedJob {
 /// A scene error (file, line, what is wrong), bad settings, an output that would replace an
 /// input, or an I/O failure; a failed job leaves the previous output set as it was.
 pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
-    render(job, load(job)?)
+    render(load(job)?)
 }
 
 /// Checks the job's settings, loads its scene and hashes the files it was read from.
@@ -140,6 +141,7 @@ pub fn load(job: &RenderJob) -> anyhow::Result<LoadedJob> {
         .map(|p| InputFile::hash(p))
         .collect::<anyhow::Result<_>>()?;
     Ok(LoadedJob {
+        job: job.clone(),
         scene,
         integrator_substitution,
         names,
@@ -153,8 +155,9 @@ pub fn load(job: &RenderJob) -> anyhow::Result<LoadedJob> {
 /// # Errors
 /// Bad settings (`--spp`, `--crop`, the pixel or ray limits), a non-finite pixel, or an I/O
 /// failure; a failed job leaves the previous output set as it was.
-pub fn render(job: &RenderJob, loaded: LoadedJob) -> anyhow::Result<JobReport> {
+pub fn render(loaded: LoadedJob) -> anyhow::Result<JobReport> {
     let LoadedJob {
+        job,
         scene,
         integrator_substitution,
         names,

@@ -260,7 +260,7 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
             continue;
         }
         crate::errln!("{name}: rendering");
-        let report = job::render(&job, loaded)?;
+        let report = job::render(loaded)?;
         manifest.scenes.insert(
             name.clone(),
             ManifestEntry {
