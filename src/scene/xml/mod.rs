@@ -9,7 +9,8 @@
 //!   refuses the ones a plugin does not read;
 //! - `defaults` holds every value a property takes when the file leaves it out, with where
 //!   Mitsuba defines it;
-//! - `resolver` says where relative file names point (`<path>`, the scene's directory);
+//! - `resolver` says where relative file names point (`<path>`, the scene's directory) and
+//!   records every file read, refusing a name that is no regular file;
 //! - one file per plugin family gives the elements their meaning: `integrator`, `sensor`
 //!   (with film, filter and sampler), `shapes`, `bsdfs`, `textures` and `emitters`;
 //! - this file is the driver: it loads a file or a string, chooses the scene's anchor from the
@@ -36,7 +37,8 @@
 //!   referenced; a `<ref>` there has no effect and is refused.
 //! - **Files**: `<include>` and `<path>` are read by `syntax`, relative names resolved by
 //!   `resolver` (Mitsuba's `FileResolver`); an included file's elements keep its name, so
-//!   errors about them name it.
+//!   errors about them name it. Every file read is found through the resolver, and
+//!   [`load_file_anchored`] returns them all ([`Loaded::inputs`]): what no output may replace.
 //! - **References**: any object may carry an `id`; a `<ref id>` names an object anywhere in
 //!   the scene — included files too, before or after the reference (`Interp::resolve`).
 //!   refray reads a BSDF once however often it is referenced, and refuses one that contains
@@ -117,23 +119,42 @@ pub fn load_file_with(
     defines: &[(String, String)],
     policy: IntegratorPolicy,
 ) -> Result<(Scene, Option<IntegratorSubstitution>)> {
-    load_file_anchored(path, defines, policy, AnchorPolicy::Auto)
+    load_file_anchored(path, defines, policy, AnchorPolicy::Auto).map(|l| (l.scene, l.substitution))
 }
 
-/// [`load_file_with`] with an anchor policy ([`crate::scene::anchor`]).
+/// A scene as loaded from a file, with what the loader learned besides the scene.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub scene: Scene,
+    /// The integrator replaced under [`IntegratorPolicy::SubstituteWhitted`], if any.
+    pub substitution: Option<IntegratorSubstitution>,
+    /// Every file the loader read: the scene file first, then each included file, mesh,
+    /// bitmap, environment map and spectrum file in the order it was first found, each once,
+    /// named as it was found (`resolver`: relative to the working directory or absolute).
+    pub inputs: Vec<PathBuf>,
+}
+
+/// [`load_file_with`] with an anchor policy ([`crate::scene::anchor`]); also returns every file
+/// read ([`Loaded::inputs`]).
 pub fn load_file_anchored(
     path: &Path,
     defines: &[(String, String)],
     policy: IntegratorPolicy,
     anchor: AnchorPolicy,
-) -> Result<(Scene, Option<IntegratorSubstitution>)> {
+) -> Result<Loaded> {
     let name = path.display().to_string();
     let text = syntax::read_scene_text(path, &name)?;
     let base_dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    load_str_anchored(&text, &base_dir, &name, defines, policy, anchor)
+    let mut loaded = load_text(&text, &base_dir, &name, defines, policy, anchor)?;
+    // The scene file also named by the scene (as a mesh, say) stays one entry.
+    let canonical = |p: &Path| p.canonicalize().unwrap_or_else(|_| p.to_path_buf());
+    let scene_file = canonical(path);
+    loaded.inputs.retain(|p| canonical(p) != scene_file);
+    loaded.inputs.insert(0, path.to_path_buf());
+    Ok(loaded)
 }
 
 /// Loads a scene from `text`; `name` is the file name used in errors and `base_dir` the
@@ -174,7 +195,19 @@ pub fn load_str_anchored(
     policy: IntegratorPolicy,
     anchor: AnchorPolicy,
 ) -> Result<(Scene, Option<IntegratorSubstitution>)> {
-    let (mut scene, mut notes, substitution) = interpret(
+    load_text(text, base_dir, name, defines, policy, anchor).map(|l| (l.scene, l.substitution))
+}
+
+/// The scene in `text` and the files read for it (`text` itself is none of them).
+fn load_text(
+    text: &str,
+    base_dir: &Path,
+    name: &str,
+    defines: &[(String, String)],
+    policy: IntegratorPolicy,
+    anchor: AnchorPolicy,
+) -> Result<Loaded> {
+    let run = interpret(
         text,
         base_dir,
         name,
@@ -183,13 +216,29 @@ pub fn load_str_anchored(
         anchor,
         |interp, root| interp.scene(root),
     )?;
+    let (mut scene, mut notes) = (run.out, run.notes);
     notes.append(&mut scene.notes);
     scene.notes = notes;
-    Ok((scene, substitution))
+    Ok(Loaded {
+        scene,
+        substitution: run.substitution,
+        inputs: run.inputs,
+    })
+}
+
+/// What [`interpret`] returns besides its pass's result.
+struct Interpreted<T> {
+    /// The pass's result.
+    out: T,
+    /// The parser's notes.
+    notes: Vec<String>,
+    substitution: Option<IntegratorSubstitution>,
+    /// Every file the parser and the pass read (`resolver`).
+    inputs: Vec<PathBuf>,
 }
 
 /// Parses `text` and runs `run` on its interpreter and root element: the scene, or in tests a
-/// pass of its own. Returns its result, the parser's notes and the integrator substitution.
+/// pass of its own.
 fn interpret<T>(
     text: &str,
     base_dir: &Path,
@@ -198,7 +247,7 @@ fn interpret<T>(
     policy: IntegratorPolicy,
     anchor: AnchorPolicy,
     run: impl for<'n> FnOnce(&mut Interp<'n>, &'n Node) -> Result<T>,
-) -> Result<(T, Vec<String>, Option<IntegratorSubstitution>)> {
+) -> Result<Interpreted<T>> {
     let file_error = |kind, message: String| SceneError {
         kind,
         file: name.to_string(),
@@ -270,7 +319,12 @@ fn interpret<T>(
     };
     collect_ids(&root, &mut interp.ids);
     let out = run(&mut interp, &root)?;
-    Ok((out, notes, interp.substitution))
+    Ok(Interpreted {
+        out,
+        notes,
+        substitution: interp.substitution,
+        inputs: interp.resolver.found(),
+    })
 }
 
 // ---------------------------------------------------------------------------------------------
