@@ -25,7 +25,7 @@
 //!   children, or its one root object); `<path value>` adds a search directory
 //!   ([`super::resolver`] has the order). Includes are refused in a cycle or deeper than
 //!   Mitsuba's limit ([`MAX_INCLUDE_DEPTH`]); errors inside an included file name that file.
-//! - Spectrum files, media, `<alias>` and the like are refused where they appear.
+//! - Media, `<alias>` and the like are refused where they appear.
 
 use std::cell::Cell;
 use std::collections::HashMap;
