@@ -10,12 +10,16 @@
 //!   `y_f = v·(H − 1)`, so row 0 lies exactly at `θ = 0` and row `H − 1` at `θ = π`.
 //! - The result is multiplied by `scale`.
 //! - Images are linear RGB: EXR and Radiance HDR as stored; PNG (8 or 16 bits) decoded from
-//!   sRGB with the exact sRGB curve. Alpha is dropped, grey is broadcast. Mitsuba pads images
-//!   smaller than 2 × 3 with black; such images are refused here.
+//!   sRGB with the exact sRGB curve; the format is recognised by the file's content, and the
+//!   file is checked from its header as a bitmap texture is ([`texture::open_image`]). Alpha
+//!   is dropped, grey is broadcast. Mitsuba pads images smaller than 2 × 3 with black; such
+//!   images are refused here.
 
 use std::path::Path;
 
 use glam::{Mat3, Vec3};
+
+use crate::texture::{self, ImageKind, TexelBudget};
 
 /// Mitsuba pads an environment image to at least this many columns and rows.
 pub const MIN_SIZE: (usize, usize) = (2, 3);
@@ -99,24 +103,33 @@ pub fn srgb_to_linear(c: f64) -> f64 {
     }
 }
 
-/// Reads an image as linear RGB texels (row-major, top row first) with its size. EXR and HDR
-/// are linear; PNG is sRGB-encoded. The error says what went wrong, for the loader to locate.
-pub fn read_linear_rgb(path: &Path) -> Result<(usize, usize, Vec<Vec3>), String> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase)
-        .unwrap_or_default();
-    match ext.as_str() {
-        "exr" => read_exr(path),
-        "hdr" => {
-            let img = image::open(path).map_err(|e| e.to_string())?.into_rgb32f();
+/// Reads an image as linear RGB texels (row-major, top row first) with its size: EXR and HDR
+/// as stored, PNG decoded from sRGB. The file is checked from its header and its texels
+/// claimed from `budget` before it is decoded, as a bitmap texture's ([`texture::open_image`]).
+/// The error says what went wrong, for the loader to locate.
+pub fn read_linear_rgb(
+    path: &Path,
+    budget: &mut TexelBudget,
+) -> Result<(usize, usize, Vec<Vec3>), String> {
+    let file = texture::open_image(path, budget)?;
+    match file.kind {
+        ImageKind::Exr => {
+            let img = file.decode(path, false)?;
+            let texels = img
+                .data
+                .chunks_exact(3)
+                .map(|c| Vec3::new(c[0], c[1], c[2]))
+                .collect();
+            Ok((img.width as usize, img.height as usize, texels))
+        }
+        ImageKind::Raster(image::ImageFormat::Hdr) => {
+            let img = file.decode_raster(path)?.into_rgb32f();
             let (w, h) = (img.width() as usize, img.height() as usize);
             let texels = img.pixels().map(|p| Vec3::from(p.0)).collect();
             Ok((w, h, texels))
         }
-        "png" => {
-            let img = image::open(path).map_err(|e| e.to_string())?;
+        ImageKind::Raster(image::ImageFormat::Png) => {
+            let img = file.decode_raster(path)?;
             let (w, h) = (img.width() as usize, img.height() as usize);
             // 16-bit precision covers 8-bit files exactly.
             let rgb = img.into_rgb16();
@@ -130,35 +143,11 @@ pub fn read_linear_rgb(path: &Path) -> Result<(usize, usize, Vec<Vec3>), String>
                 .collect();
             Ok((w, h, texels))
         }
-        _ => Err(format!(
-            "unsupported image format \"{ext}\"; refray reads environment maps from .exr, .hdr and .png files"
+        ImageKind::Raster(format) => Err(format!(
+            "{format:?} images are not supported here; refray reads environment maps from \
+             OpenEXR, Radiance HDR and PNG files"
         )),
     }
-}
-
-fn read_exr(path: &Path) -> Result<(usize, usize, Vec<Vec3>), String> {
-    use exr::prelude::*;
-    struct Pixels {
-        width: usize,
-        texels: Vec<Vec3>,
-    }
-    let img = read_first_rgba_layer_from_file(
-        path,
-        |res: Vec2<usize>, _| Pixels {
-            width: res.width(),
-            texels: vec![Vec3::ZERO; res.width() * res.height()],
-        },
-        |px: &mut Pixels, pos: Vec2<usize>, (r, g, b, _a): (f32, f32, f32, f32)| {
-            px.texels[pos.y() * px.width + pos.x()] = Vec3::new(r, g, b);
-        },
-    )
-    .map_err(|e| e.to_string())?;
-    let size = img.layer_data.size;
-    Ok((
-        size.width(),
-        size.height(),
-        img.layer_data.channel_data.pixels.texels,
-    ))
 }
 
 #[cfg(test)]

@@ -42,6 +42,9 @@ pub struct RenderJob {
     /// The most rays the render may cast, estimated before and counted during it
     /// ([`limits::DEFAULT_MAX_RAYS`] by default).
     pub max_rays: u64,
+    /// The most primitives and texels the scene may load ([`limits::LoadLimits`], the
+    /// defaults unless raised).
+    pub load_limits: limits::LoadLimits,
 }
 
 /// What a finished job wrote and measured.
@@ -94,11 +97,12 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         std::sync::atomic::Ordering::Relaxed,
     );
     #[cfg_attr(not(feature = "mutations"), allow(unused_mut))]
-    let (mut scene, integrator_substitution) = xml::load_file_anchored(
+    let (mut scene, integrator_substitution) = xml::load_file_limited(
         &job.scene,
         &job.defines,
         policy,
         job.methods.anchor.policy(),
+        &job.load_limits,
     )?;
     #[cfg(feature = "mutations")]
     if let Some(m) = job.methods.mutation {

@@ -6,8 +6,13 @@
 //! - **hard** limits keep refray's own arithmetic and memory sound (an image row index in `u32`,
 //!   one stack frame per specular bounce); nothing overrides them;
 //! - **default** limits guard against an input that is merely far bigger than anyone meant
-//!   (a 3.6-gigapixel film, 10¹⁹ rays); a command-line flag raises them (`--max-pixels`,
-//!   `--max-rays`).
+//!   (a 3.6-gigapixel film, 10¹⁹ rays, 10⁸ instanced triangles); a command-line flag raises
+//!   each (`--max-pixels`, `--max-rays`, and for what a scene loads `--max-primitives`,
+//!   `--max-texels`, `--max-scene-texels`, carried to the loader as [`LoadLimits`]).
+//!
+//! Every count a file declares (vertices, triangles, texels, records) is checked against
+//! these and against what the file can hold before anything is allocated for it, so a small
+//! file that claims, inflates or is instanced to something huge is refused in its header.
 //!
 //! The README's usage section lists them; keep the two in step.
 
@@ -69,6 +74,104 @@ pub const MAX_SCENE_FILE_BYTES: u64 = 256 << 20;
 /// Hard: the longest mesh file read (OBJ, PLY, serialized), in bytes: 4 GiB, tens of millions
 /// of triangles.
 pub const MAX_MESH_FILE_BYTES: u64 = 4 << 30;
+
+/// Hard: the most scene text one load reads: the scene file, every file it includes (each
+/// time it is included) and every spectrum file, together (256 MiB, as for one scene file).
+/// A file included many times is parsed each time, so includes that fan out multiply.
+pub const MAX_SCENE_TEXT_BYTES: u64 = MAX_SCENE_FILE_BYTES;
+
+/// Hard: the most `<include>`s one load follows, counted each time a file is included
+/// (10 000). Ten files each including the next ten times would otherwise be 10¹⁰ parses.
+pub const MAX_INCLUDES: u32 = 10_000;
+
+/// Hard: the longest `<default>` or `-D` parameter name, in bytes. `$name` substitution tries
+/// the names that fit at each `$`, longest first, so this bounds the work per `$`.
+pub const MAX_PARAMETER_NAME_BYTES: usize = 128;
+
+/// Default: the most primitives (triangles, spheres, disks, cylinders) a scene may hold after
+/// instancing, and the most vertices or triangles one mesh file may declare, unless
+/// `--max-primitives` raises it: 2²⁴ ≈ 16.8 M, about 4 GB with the BVH (a flattened triangle
+/// costs about 250 bytes). Counted before a mesh is read into memory and before any instance
+/// is flattened.
+pub const DEFAULT_MAX_PRIMITIVES: u64 = 1 << 24;
+
+/// Hard: the most bytes one shape of a serialized mesh may inflate to, as much as a mesh file
+/// may hold ([`MAX_MESH_FILE_BYTES`]). Its header's counts are checked against this, against
+/// what its compressed bytes can expand to (DEFLATE's 1032:1) and against the primitive
+/// limit before anything is inflated into memory.
+pub const MAX_INFLATED_BYTES: u64 = MAX_MESH_FILE_BYTES;
+
+/// Hard: the most mesh attributes (`vertex_*`, `face_*`) one shape's BSDF may read. Each is
+/// copied to every corner of every triangle (at most 4 floats a corner), so they count with
+/// the triangles.
+pub const MAX_SHAPE_ATTRIBUTES: usize = 4;
+
+/// Hard: the largest image side refray decodes, in texels (a texture or an environment map,
+/// checked from the header before decoding).
+pub const MAX_IMAGE_SIDE: u32 = 1 << 15;
+
+/// Default: the most texels one image file may hold (every part of a multipart EXR counted),
+/// unless `--max-texels` raises it: 2²⁵, 384 MiB as linear f32 RGB.
+pub const DEFAULT_MAX_TEXELS: u64 = 1 << 25;
+
+/// Default: the most texels all the images a scene reads may hold together (each texture or
+/// environment map counted each time it is read), unless `--max-scene-texels` raises it:
+/// 2²⁷, 1.5 GiB as linear f32 RGB.
+pub const DEFAULT_MAX_SCENE_TEXELS: u64 = 1 << 27;
+
+/// The longest image file read when images may hold `max_texels` texels: 16 bytes a texel (an
+/// uncompressed float RGBA EXR) and 1 MiB of header. A device such as `/dev/zero` named as a
+/// texture is refused after that much.
+#[must_use]
+pub fn max_image_file_bytes(max_texels: u64) -> u64 {
+    max_texels.saturating_mul(16).saturating_add(1 << 20)
+}
+
+/// The default limits of one scene load, which the command line raises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LoadLimits {
+    /// [`DEFAULT_MAX_PRIMITIVES`], `--max-primitives`.
+    pub primitives: u64,
+    /// [`DEFAULT_MAX_TEXELS`], `--max-texels`.
+    pub texels: u64,
+    /// [`DEFAULT_MAX_SCENE_TEXELS`], `--max-scene-texels`.
+    pub scene_texels: u64,
+}
+
+impl Default for LoadLimits {
+    fn default() -> Self {
+        Self {
+            primitives: DEFAULT_MAX_PRIMITIVES,
+            texels: DEFAULT_MAX_TEXELS,
+            scene_texels: DEFAULT_MAX_SCENE_TEXELS,
+        }
+    }
+}
+
+/// The most raw pixel bytes an EXR file of `compressed` bytes can expand to under
+/// `compression`: the bound a header's claims are checked against before anything is
+/// allocated. Deflate (ZIP, PXR24, DWA) expands at most 1032:1; run-length coding 64:1 (two
+/// bytes for a run of 128); B44 at most 32:3 (a flat 4 × 4 block of halves in 3 bytes). PIZ's
+/// Huffman code with its run-length symbols is bounded here at 2048:1, which real images are
+/// far below.
+#[must_use]
+pub fn exr_max_expansion(compression: exr::compression::Compression) -> u64 {
+    use exr::compression::Compression;
+    const DEFLATE: u64 = 1032;
+    match compression {
+        Compression::Uncompressed => 1,
+        Compression::RLE => 64,
+        Compression::ZIP1 | Compression::ZIP16 | Compression::DWAA(_) | Compression::DWAB(_) => {
+            DEFLATE
+        }
+        // PXR24 first packs 32-bit floats into 24 bits.
+        Compression::PXR24 => DEFLATE * 4 / 3 + 1,
+        Compression::B44 | Compression::B44A => 11,
+        Compression::PIZ => 2048,
+        #[allow(unreachable_patterns)]
+        _ => 2048,
+    }
+}
 
 /// Hard: the longest attribute value `$name` substitution may produce, in bytes. Defaults may
 /// refer to earlier defaults, so `$a$a` chains double at each step; real values are short.

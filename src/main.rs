@@ -178,6 +178,18 @@ struct RenderArgs {
     /// Refuse a render estimated to cast more rays than this, and stop one that reaches it.
     #[arg(long, value_name = "N", default_value_t = limits::DEFAULT_MAX_RAYS)]
     max_rays: u64,
+    /// Refuse a scene of more primitives than this after instancing, or a mesh file declaring
+    /// more vertices or triangles, before reading or flattening them.
+    #[arg(long, value_name = "N", default_value_t = limits::DEFAULT_MAX_PRIMITIVES)]
+    max_primitives: u64,
+    /// Refuse an image file (texture or environment map) of more texels than this, from its
+    /// header.
+    #[arg(long, value_name = "N", default_value_t = limits::DEFAULT_MAX_TEXELS)]
+    max_texels: u64,
+    /// Refuse images that hold more texels than this together (each counted each time a
+    /// scene reads it), from their headers.
+    #[arg(long, value_name = "N", default_value_t = limits::DEFAULT_MAX_SCENE_TEXELS)]
+    max_scene_texels: u64,
     /// Render a scene written for another Mitsuba integrator (`path`, `volpath`, `direct`, …,
     /// or none, Mitsuba's default `path`) with refray's Whitted integrator, keeping its
     /// max_depth (Mitsuba's path depth D becomes D − 2 specular bounces; −1 becomes 5). The
@@ -286,6 +298,11 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
         quiet: args.quiet,
         max_pixels: args.max_pixels,
         max_rays: args.max_rays,
+        load_limits: limits::LoadLimits {
+            primitives: args.max_primitives,
+            texels: args.max_texels,
+            scene_texels: args.max_scene_texels,
+        },
     };
     job::run(&job)?;
     Ok(())

@@ -8,7 +8,8 @@
 //!
 //! Reading an EXR ([`read_exr_window`]) checks its header against the file before any pixel is
 //! allocated: at most [`MAX_PIXELS`] pixels in the data and display windows, and no more raw
-//! pixel bytes than the file could hold under its compression ([`max_expansion`]).
+//! pixel bytes than the file could hold under its compression
+//! ([`crate::limits::exr_max_expansion`]).
 
 use std::path::{Path, PathBuf};
 
@@ -79,30 +80,6 @@ pub struct SidecarSettings {
 /// The most pixels refray reads or writes in one image (and in one display window): 2²⁸, a
 /// 16384 × 16384 image, 3 GiB as linear RGB in memory.
 pub const MAX_PIXELS: u64 = 1 << 28;
-
-/// The most raw pixel bytes a file of `compressed` bytes can expand to under `compression`: the
-/// bound a header's claims are checked against before anything is allocated. Deflate (ZIP,
-/// PXR24, DWA) expands at most 1032:1; run-length coding 64:1 (two bytes for a run of 128);
-/// B44 at most 32:3 (a flat 4 × 4 block of halves in 3 bytes). PIZ's Huffman code with its
-/// run-length symbols is bounded here at 2048:1, which real images are far below.
-#[must_use]
-pub fn max_expansion(compression: exr::compression::Compression) -> u64 {
-    use exr::compression::Compression;
-    const DEFLATE: u64 = 1032;
-    match compression {
-        Compression::Uncompressed => 1,
-        Compression::RLE => 64,
-        Compression::ZIP1 | Compression::ZIP16 | Compression::DWAA(_) | Compression::DWAB(_) => {
-            DEFLATE
-        }
-        // PXR24 first packs 32-bit floats into 24 bits.
-        Compression::PXR24 => DEFLATE * 4 / 3 + 1,
-        Compression::B44 | Compression::B44A => 11,
-        Compression::PIZ => 2048,
-        #[allow(unreachable_patterns)]
-        _ => 2048,
-    }
-}
 
 /// SHA-256 of `bytes`, as lowercase hex.
 #[must_use]
@@ -200,7 +177,7 @@ fn check_exr_header(path: &Path) -> anyhow::Result<()> {
             }
         }
         let raw = (w * h).saturating_mul(header.channels.bytes_per_pixel as u64);
-        let room = file_bytes.saturating_mul(max_expansion(header.compression));
+        let room = file_bytes.saturating_mul(crate::limits::exr_max_expansion(header.compression));
         if raw > room {
             anyhow::bail!(
                 "{}: the header claims {w}×{h} pixels of {} bytes ({raw} bytes under {:?} \

@@ -263,6 +263,7 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
             quiet: false,
             max_pixels: crate::limits::DEFAULT_MAX_PIXELS,
             max_rays: crate::limits::DEFAULT_MAX_RAYS,
+            load_limits: crate::limits::LoadLimits::default(),
         };
         let report = job::run(&job)?;
         manifest.scenes.insert(

@@ -33,16 +33,15 @@ use std::sync::Arc;
 
 use glam::{Affine2, Vec2, Vec3};
 
+use crate::limits::{self, LoadLimits};
+
 /// Rec. 709 luminance weights of linear RGB, Mitsuba's `luminance()`.
 const LUMINANCE: Vec3 = Vec3::new(0.212_671, 0.715_160, 0.072_169);
 
 /// The image formats [`read_image`] reads (8- and 16-bit ones decoded from sRGB).
 const READABLE: &str = "PNG, JPEG, BMP, TGA, PPM/PGM, Radiance HDR and OpenEXR bitmaps";
 
-/// The largest image side refray decodes, in texels (checked from the header, before decoding).
-pub const MAX_IMAGE_SIDE: u32 = 1 << 15;
-/// The largest image refray decodes, in texels (2²⁵: 32 Mi texels, 384 MiB as linear f32 RGB).
-pub const MAX_IMAGE_TEXELS: u64 = 1 << 25;
+pub use crate::limits::MAX_IMAGE_SIDE;
 
 /// A BSDF parameter that may vary over the surface.
 #[derive(Clone, Debug, PartialEq)]
@@ -341,36 +340,104 @@ pub fn srgb_to_linear(c: f64) -> f64 {
     }
 }
 
-/// Reads an image file — PNG, JPEG, BMP, TGA, PPM/PGM, Radiance HDR or OpenEXR, recognised by
-/// its content (TGA, which has no signature, by its extension), as Mitsuba does — into linear
-/// values: 8- and 16-bit data decoded from sRGB unless `raw`
-/// (16-bit rounded to half precision afterwards), float data as stored. Images larger than
-/// [`MAX_IMAGE_SIDE`] per side or [`MAX_IMAGE_TEXELS`] in all are refused before decoding.
-///
-/// # Errors
-/// A message saying what is wrong with the file (not found, unknown format, too large, …).
-pub fn read_image(path: &Path, raw: bool) -> Result<Image, String> {
-    // An image file is bounded as a mesh file is (a device or pipe never ends).
-    let bytes = crate::limits::read_bounded(path, crate::limits::MAX_MESH_FILE_BYTES)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let check_size = |w: u32, h: u32| {
-        if w == 0 || h == 0 {
-            return Err(format!("{} has no texels ({w}×{h})", path.display()));
+/// The texels a scene's images may still take: [`LoadLimits::texels`] per image file and
+/// [`LoadLimits::scene_texels`] for all of them together. Every texture and environment map is
+/// claimed here from its header ([`open_image`]), before it is decoded.
+#[derive(Clone, Debug)]
+pub struct TexelBudget {
+    per_image: u64,
+    scene: u64,
+    used: u64,
+}
+
+impl TexelBudget {
+    #[must_use]
+    pub fn new(limits: &LoadLimits) -> Self {
+        Self {
+            per_image: limits.texels,
+            scene: limits.scene_texels,
+            used: 0,
         }
-        if w > MAX_IMAGE_SIDE
-            || h > MAX_IMAGE_SIDE
-            || u64::from(w) * u64::from(h) > MAX_IMAGE_TEXELS
+    }
+
+    /// Texels claimed so far.
+    #[must_use]
+    pub fn used(&self) -> u64 {
+        self.used
+    }
+
+    /// Claims `texels` for the image at `path`, `w`×`h` texels (for a multipart EXR, its largest
+    /// part's size and the texels of all its parts), or says which limit it passes.
+    fn claim(&mut self, path: &Path, (w, h): (u64, u64), texels: u64) -> Result<(), String> {
+        let path = path.display();
+        if texels == 0 {
+            return Err(format!("{path} has no texels ({w}×{h})"));
+        }
+        let size = if texels == w * h {
+            format!("{w}×{h} texels")
+        } else {
+            format!("{texels} texels in all its parts (the largest {w}×{h})")
+        };
+        if w > u64::from(MAX_IMAGE_SIDE) || h > u64::from(MAX_IMAGE_SIDE) || texels > self.per_image
         {
             return Err(format!(
-                "{} is {w}×{h} texels; refray reads images of at most {MAX_IMAGE_SIDE} texels a \
-                 side and {MAX_IMAGE_TEXELS} texels in all",
-                path.display()
+                "{path} is {size}; refray reads images of at most {MAX_IMAGE_SIDE} texels a side \
+                 and {} texels in all (--max-texels raises that)",
+                self.per_image
             ));
         }
+        if self.used.saturating_add(texels) > self.scene {
+            return Err(format!(
+                "{path} is {size}, which would bring the scene's images to {} texels, more than \
+                 the limit of {} for all of them (--max-scene-texels raises it)",
+                self.used + texels,
+                self.scene
+            ));
+        }
+        self.used += texels;
         Ok(())
-    };
+    }
+}
+
+/// How an image file is encoded, found from its content.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ImageKind {
+    Exr,
+    /// One of the formats the `image` crate decodes.
+    Raster(image::ImageFormat),
+}
+
+/// An image file read whole and checked from its header, not yet decoded ([`open_image`]).
+#[derive(Clone, Debug)]
+pub struct ImageFile {
+    pub kind: ImageKind,
+    /// The size the header gives (of a multipart EXR, its largest part's).
+    pub width: u32,
+    pub height: u32,
+    bytes: Vec<u8>,
+}
+
+/// Reads the image file at `path` and claims its texels from `budget`, refusing before
+/// anything is decoded: a file longer than [`limits::max_image_file_bytes`] (a device such as
+/// `/dev/zero` after that much), a format refray does not read, a side past
+/// [`MAX_IMAGE_SIDE`], more texels than one image or the scene's images may hold, and an EXR
+/// any part of whose header claims more pixel data than the file can hold. The one check of
+/// both bitmaps and environment maps.
+///
+/// # Errors
+/// A message naming the file and what is wrong (not found, unknown format, too large, …).
+pub fn open_image(path: &Path, budget: &mut TexelBudget) -> Result<ImageFile, String> {
+    let bytes = limits::read_bounded(path, limits::max_image_file_bytes(budget.per_image))
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
-        return read_exr(path, &bytes, check_size);
+        let (w, h, texels) = exr_size(path, &bytes)?;
+        budget.claim(path, (w, h), texels)?;
+        return Ok(ImageFile {
+            kind: ImageKind::Exr,
+            width: w as u32,
+            height: h as u32,
+            bytes,
+        });
     }
     let tga = path
         .extension()
@@ -402,16 +469,125 @@ pub fn read_image(path: &Path, raw: bool) -> Result<Image, String> {
     let (w, h) = image::ImageReader::with_format(std::io::Cursor::new(&bytes), format)
         .into_dimensions()
         .map_err(|e| format!("{}: cannot read the image header: {e}", path.display()))?;
-    check_size(w, h)?;
-    let mut limits = image::Limits::default();
-    limits.max_image_width = Some(MAX_IMAGE_SIDE);
-    limits.max_image_height = Some(MAX_IMAGE_SIDE);
-    let mut reader = image::ImageReader::with_format(std::io::Cursor::new(&bytes), format);
-    reader.limits(limits);
-    let img = reader
-        .decode()
-        .map_err(|e| format!("{}: cannot decode the image: {e}", path.display()))?;
-    Ok(linearise(img, raw))
+    let (w64, h64) = (u64::from(w), u64::from(h));
+    budget.claim(path, (w64, h64), w64 * h64)?;
+    Ok(ImageFile {
+        kind: ImageKind::Raster(format),
+        width: w,
+        height: h,
+        bytes,
+    })
+}
+
+/// The size of an OpenEXR file's largest part (by texels) and its texels in all parts, every
+/// part's header checked first: no side past [`MAX_IMAGE_SIDE`], and no more raw pixel bytes
+/// than the file can hold under the part's compression.
+fn exr_size(path: &Path, bytes: &[u8]) -> Result<(u64, u64, u64), String> {
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
+        .map_err(|e| format!("{}: cannot read the OpenEXR header: {e}", path.display()))?;
+    if meta.headers.is_empty() {
+        return Err(format!("{}: the OpenEXR file has no layer", path.display()));
+    }
+    let mut largest = (0u64, 0u64);
+    let mut texels = 0u64;
+    for (i, header) in meta.headers.iter().enumerate() {
+        let (w, h) = (header.layer_size.x() as u64, header.layer_size.y() as u64);
+        let part = w.saturating_mul(h);
+        let which = if meta.headers.len() == 1 {
+            String::new()
+        } else {
+            format!(" part {i} of {}", meta.headers.len())
+        };
+        if w > u64::from(MAX_IMAGE_SIDE) || h > u64::from(MAX_IMAGE_SIDE) {
+            return Err(format!(
+                "{}:{which} is {w}×{h} texels; refray reads images of at most {MAX_IMAGE_SIDE} \
+                 texels a side",
+                path.display()
+            ));
+        }
+        let raw = part.saturating_mul(header.channels.bytes_per_pixel as u64);
+        let room =
+            (bytes.len() as u64).saturating_mul(limits::exr_max_expansion(header.compression));
+        if raw > room {
+            return Err(format!(
+                "{}:{which} the header claims {w}×{h} texels of {} bytes ({raw} bytes under \
+                 {:?} compression), more than the file's {} bytes can hold: it is truncated or \
+                 corrupt",
+                path.display(),
+                header.channels.bytes_per_pixel,
+                header.compression,
+                bytes.len()
+            ));
+        }
+        if part > largest.0 * largest.1 {
+            largest = (w, h);
+        }
+        texels += part;
+    }
+    Ok((largest.0, largest.1, texels))
+}
+
+impl ImageFile {
+    /// The decoded texels, linear: 8- and 16-bit data decoded from sRGB unless `raw` (16-bit
+    /// rounded to half precision afterwards), float data as stored; an EXR's first RGB(A)
+    /// layer.
+    ///
+    /// # Errors
+    /// If the data cannot be decoded.
+    pub fn decode(self, path: &Path, raw: bool) -> Result<Image, String> {
+        match self.kind {
+            ImageKind::Exr => read_exr(path, &self.bytes),
+            ImageKind::Raster(_) => Ok(linearise(self.decode_raster(path)?, raw)),
+        }
+    }
+
+    /// A PNG, JPEG, BMP, TGA, PNM or HDR image as the `image` crate decodes it.
+    ///
+    /// # Errors
+    /// If the data cannot be decoded, or the file is an EXR.
+    pub fn decode_raster(self, path: &Path) -> Result<image::DynamicImage, String> {
+        let ImageKind::Raster(format) = self.kind else {
+            return Err(format!(
+                "{}: an OpenEXR file is not a raster image",
+                path.display()
+            ));
+        };
+        let mut limits = image::Limits::default();
+        limits.max_image_width = Some(MAX_IMAGE_SIDE);
+        limits.max_image_height = Some(MAX_IMAGE_SIDE);
+        // The header was checked; the decoder may take up to 16 bytes a texel (RGBA f32).
+        limits.max_alloc =
+            Some((u64::from(self.width) * u64::from(self.height)).saturating_mul(16) + (1 << 20));
+        let mut reader = image::ImageReader::with_format(std::io::Cursor::new(&self.bytes), format);
+        reader.limits(limits);
+        reader
+            .decode()
+            .map_err(|e| format!("{}: cannot decode the image: {e}", path.display()))
+    }
+}
+
+/// Reads an image file — PNG, JPEG, BMP, TGA, PPM/PGM, Radiance HDR or OpenEXR, recognised by
+/// its content (TGA, which has no signature, by its extension), as Mitsuba does — into linear
+/// values: 8- and 16-bit data decoded from sRGB unless `raw`
+/// (16-bit rounded to half precision afterwards), float data as stored. The file is checked
+/// from its header and its texels claimed from `budget` first ([`open_image`]).
+///
+/// # Errors
+/// A message saying what is wrong with the file (not found, unknown format, too large, …).
+pub fn read_image_within(
+    path: &Path,
+    raw: bool,
+    budget: &mut TexelBudget,
+) -> Result<Image, String> {
+    open_image(path, budget)?.decode(path, raw)
+}
+
+/// [`read_image_within`] one image under the default limits.
+///
+/// # Errors
+/// As [`read_image_within`].
+pub fn read_image(path: &Path, raw: bool) -> Result<Image, String> {
+    read_image_within(path, raw, &mut TexelBudget::new(&LoadLimits::default()))
 }
 
 /// Linear texel values of a decoded PNG, JPEG, BMP, TGA, PNM or HDR image.
@@ -467,42 +643,35 @@ fn linearise(img: image::DynamicImage, raw: bool) -> Image {
     }
 }
 
-/// An OpenEXR image's first RGB(A) layer, linear as stored.
-fn read_exr(
-    path: &Path,
-    bytes: &[u8],
-    check_size: impl Fn(u32, u32) -> Result<(), String>,
-) -> Result<Image, String> {
-    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
-        .map_err(|e| format!("{}: cannot read the OpenEXR header: {e}", path.display()))?;
-    let Some(header) = meta.headers.first() else {
-        return Err(format!("{}: the OpenEXR file has no layer", path.display()));
-    };
-    let size = header.layer_size;
-    let (w, h) = (
-        u32::try_from(size.width()).unwrap_or(u32::MAX),
-        u32::try_from(size.height()).unwrap_or(u32::MAX),
-    );
-    check_size(w, h)?;
-    let img = exr::prelude::read_first_rgba_layer_from_file(
-        path,
-        |resolution, _| Image {
-            width: resolution.width() as u32,
-            height: resolution.height() as u32,
-            channels: 3,
-            data: vec![0.0; resolution.width() * resolution.height() * 3],
-        },
-        |img: &mut Image, pos: exr::math::Vec2<usize>, (r, g, b, _a): (f32, f32, f32, f32)| {
-            let i = (pos.y() * img.width as usize + pos.x()) * 3;
-            img.data[i..i + 3].copy_from_slice(&[r, g, b]);
-        },
-    )
-    .map_err(|e| {
-        format!(
-            "{}: cannot read an RGB layer from the OpenEXR file: {e}",
-            path.display()
+/// An OpenEXR image's first RGB(A) layer, linear as stored, decoded from the bytes whose
+/// header [`exr_size`] checked.
+fn read_exr(path: &Path, bytes: &[u8]) -> Result<Image, String> {
+    #[allow(clippy::wildcard_imports)]
+    use exr::prelude::traits::*;
+    let img = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .rgba_channels(
+            |resolution, _| Image {
+                width: resolution.width() as u32,
+                height: resolution.height() as u32,
+                channels: 3,
+                data: vec![0.0; resolution.width() * resolution.height() * 3],
+            },
+            |img: &mut Image, pos: exr::math::Vec2<usize>, (r, g, b, _a): (f32, f32, f32, f32)| {
+                let i = (pos.y() * img.width as usize + pos.x()) * 3;
+                img.data[i..i + 3].copy_from_slice(&[r, g, b]);
+            },
         )
-    })?;
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .map_err(|e| {
+            format!(
+                "{}: cannot read an RGB layer from the OpenEXR file: {e}",
+                path.display()
+            )
+        })?;
     Ok(img.layer_data.channel_data.pixels)
 }
 

@@ -295,9 +295,18 @@ fn mesh_attribute_refusals_name_the_problem() {
         .iter()
         .map(|a| a.name.as_str())
         .collect();
-    assert_eq!(
-        names,
-        ["vertex_color", "vertex_w", "face_shade_color", "face_gloss"]
+    // Only the attributes its BSDF reads are copied to the shape's triangles (the sheet also
+    // has vertex_w and face_shade_color, which a refusal names).
+    assert_eq!(names, ["vertex_color", "face_gloss"]);
+    let err = load(&ply(&format!(
+        r#"<bsdf type="diffuse">{}</bsdf>"#,
+        attr("reflectance", "vertex_missing")
+    )))
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("it carries vertex_color, vertex_w, face_shade_color, face_gloss"),
+        "{err}"
     );
 }
 

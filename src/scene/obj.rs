@@ -58,14 +58,37 @@ pub enum ObjError {
 /// does not turn them inside out.
 pub fn load_obj(
     path: &Path,
+    matrices: (&DMat4, &DMat4),
+    face_normals: bool,
+    flip_tex_coords: bool,
+) -> Result<ObjMesh, ObjError> {
+    let max = crate::limits::DEFAULT_MAX_PRIMITIVES;
+    load_obj_within(path, matrices, face_normals, flip_tex_coords, max)
+}
+
+/// [`load_obj`], refusing a file of more than `max_elements` `v` lines or triangles (counted
+/// from its lines, before it is parsed into memory: the scene's primitive limit).
+pub fn load_obj_within(
+    path: &Path,
     (own, world_from_group): (&DMat4, &DMat4),
     face_normals: bool,
     flip_tex_coords: bool,
+    max_elements: u64,
 ) -> Result<ObjMesh, ObjError> {
     let bytes = crate::limits::read_bounded(path, crate::limits::MAX_MESH_FILE_BYTES)
         .map_err(|e| ObjError::Io(format!("cannot read OBJ file {}: {e}", path.display())))?;
     let text = String::from_utf8_lossy(&bytes);
-    check_lines(&text).map_err(|e| ObjError::Invalid(format!("{}:{e}", path.display())))?;
+    let (vertices, triangles) =
+        check_lines(&text).map_err(|e| ObjError::Invalid(format!("{}:{e}", path.display())))?;
+    for (count, what) in [(vertices, "vertices (v lines)"), (triangles, "triangles")] {
+        if count > max_elements {
+            return Err(ObjError::Invalid(format!(
+                "OBJ file {} has {count} {what}, more than the limit of {max_elements} \
+                 (--max-primitives raises it)",
+                path.display()
+            )));
+        }
+    }
     let (filtered, has_file_normals, corner_without_normal) = filter_lines(&text);
     if has_file_normals && !face_normals && corner_without_normal {
         return Err(ObjError::Invalid(
@@ -253,16 +276,22 @@ pub fn load_obj(
     })
 }
 
-/// The bounding box of every `v` line of an OBJ file, in f64 (empty if the file cannot be
-/// read): what the scene's anchor needs of it before the mesh is built. Unreferenced vertices
-/// count too; the box only has to be near the geometry.
+/// The bounding box of every `v` line of an OBJ file, in f64, and the triangles its faces
+/// split into (empty and 0 if the file cannot be read): what the scene's anchor and primitive
+/// count need of it before the mesh is built. Unreferenced vertices count too; the box only has
+/// to be near the geometry.
 #[must_use]
-pub fn position_bounds(path: &Path) -> Bounds {
+pub fn position_bounds(path: &Path) -> (Bounds, u64) {
     let Ok(bytes) = crate::limits::read_bounded(path, crate::limits::MAX_MESH_FILE_BYTES) else {
-        return Bounds::EMPTY;
+        return (Bounds::EMPTY, 0);
     };
     let mut b = Bounds::EMPTY;
+    let mut triangles = 0u64;
     for line in bytes.split(|&c| c == b'\n') {
+        if let Some(corners) = line.strip_prefix(b"f") {
+            triangles += face_triangles(corners);
+            continue;
+        }
         let Some(rest) = line.strip_prefix(b"v") else {
             continue;
         };
@@ -277,7 +306,20 @@ pub fn position_bounds(path: &Path) -> Bounds {
             b.add(DVec3::new(x, y, z));
         }
     }
-    b
+    (b, triangles)
+}
+
+/// The triangles of the face whose line follows `f` (its corners split into a fan, as `tobj`
+/// splits them; fewer than three corners make none, and what is not a face line none).
+fn face_triangles(corners: &[u8]) -> u64 {
+    if !corners.first().is_some_and(u8::is_ascii_whitespace) {
+        return 0;
+    }
+    let n = corners
+        .split(u8::is_ascii_whitespace)
+        .filter(|w| !w.is_empty())
+        .count() as u64;
+    n.saturating_sub(2)
 }
 
 /// Drops the lines Mitsuba ignores but `tobj` would act on (objects, groups, materials, line
@@ -305,8 +347,9 @@ fn filter_lines(text: &str) -> (String, bool, bool) {
 
 /// Checks what `tobj` would report without a line: every `v`/`vn`/`vt` number and every face
 /// index, which must name an existing element (1-based; negative counts back from the last one
-/// read so far). Errors read `LINE: what was wrong`.
-fn check_lines(text: &str) -> Result<(), String> {
+/// read so far). Errors read `LINE: what was wrong`. Returns the number of `v` lines and the
+/// triangles the faces split into.
+fn check_lines(text: &str) -> Result<(u64, u64), String> {
     let count = |tag: &str| {
         text.lines()
             .filter(|l| l.split_whitespace().next() == Some(tag))
@@ -314,6 +357,7 @@ fn check_lines(text: &str) -> Result<(), String> {
     };
     let totals = [count("v"), count("vt"), count("vn")];
     let mut seen = [0usize; 3];
+    let mut triangles = 0u64;
     const KINDS: [&str; 3] = ["vertex", "texture coordinate", "normal"];
     for (n, line) in text.lines().enumerate() {
         let line_no = n + 1;
@@ -343,6 +387,8 @@ fn check_lines(text: &str) -> Result<(), String> {
         if tag != Some("f") {
             continue;
         }
+        let words: Vec<&str> = words.collect();
+        triangles += (words.len() as u64).saturating_sub(2);
         for corner in words {
             for (kind, part) in corner.split('/').enumerate() {
                 if kind >= 3 {
@@ -371,7 +417,7 @@ fn check_lines(text: &str) -> Result<(), String> {
             }
         }
     }
-    Ok(())
+    Ok((totals[0] as u64, triangles))
 }
 
 /// The angle between two unit vectors, accurate near 0 and π (Mitsuba's `unit_angle`).

@@ -10,12 +10,16 @@
 //! knows the shape's properties.
 //!
 //! Both readers take the whole file as a byte slice and never panic: every count read from a file
-//! is checked against the bytes that remain before anything is allocated for it, so a short file
-//! claiming a billion vertices is refused rather than allocated.
+//! is checked against the bytes that remain, and against the primitive limit
+//! ([`ReadLimits::max_elements`]), before anything is allocated for it, so a short file claiming
+//! a billion vertices is refused rather than allocated, and so is a small compressed one that
+//! would inflate to more than a scene may hold. Attributes no texture reads are not kept
+//! ([`ReadLimits::keep_attributes`]).
 
 pub mod ply;
 pub mod serialized;
 
+use std::collections::HashSet;
 use std::fmt;
 
 /// A named per-vertex or per-face attribute, as Mitsuba's `mesh_attribute` texture looks it up
@@ -45,6 +49,49 @@ pub struct Mesh {
     /// Remarks about the file that are not errors: ignored properties, triangulated polygons,
     /// data Mitsuba would discard. The loader may pass them on as scene notes.
     pub notes: Vec<String>,
+    /// The names of the file's attributes that were not kept (no texture reads them,
+    /// [`ReadLimits::keep_attributes`]), for messages.
+    pub skipped_attributes: Vec<String>,
+}
+
+/// What a reader may allocate and keep of one mesh file.
+#[derive(Clone, Copy, Debug)]
+pub struct ReadLimits<'a> {
+    /// The most vertices, and the most triangles, the mesh may have: the scene's primitive
+    /// limit ([`crate::limits::LoadLimits::primitives`]), checked against the counts the file
+    /// declares before anything is read into memory.
+    pub max_elements: u64,
+    /// The attributes to keep, by their full name (`vertex_color`); `None` keeps them all.
+    /// The others are read past and named in [`Mesh::skipped_attributes`].
+    pub keep_attributes: Option<&'a HashSet<String>>,
+}
+
+impl Default for ReadLimits<'_> {
+    fn default() -> Self {
+        Self {
+            max_elements: crate::limits::DEFAULT_MAX_PRIMITIVES,
+            keep_attributes: None,
+        }
+    }
+}
+
+impl ReadLimits<'_> {
+    /// Whether the attribute `name` is kept.
+    pub(crate) fn keeps(&self, name: &str) -> bool {
+        self.keep_attributes.is_none_or(|k| k.contains(name))
+    }
+
+    /// Refuses `count` `what`s (vertices, triangles) past [`ReadLimits::max_elements`].
+    pub(crate) fn check(&self, count: u64, what: &str) -> Result<(), String> {
+        if count > self.max_elements {
+            return Err(format!(
+                "the mesh has {count} {what}, more than the limit of {} (--max-primitives \
+                 raises it)",
+                self.max_elements
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl Mesh {

@@ -48,18 +48,26 @@
 //! non-finite normals or texture coordinates and duplicate property names are errors (Mitsuba
 //! checks only that positions are finite, `ply.cpp:280`).
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::path::Path;
 
-use super::{Attribute, Location, Mesh, MeshError, MeshFormat};
+use super::{Attribute, Location, Mesh, MeshError, MeshFormat, ReadLimits};
 
-/// Reads a PLY file from disk.
-pub fn read_ply_file(path: &Path) -> Result<Mesh, MeshError> {
-    read_ply(&super::read_file(path, MeshFormat::Ply)?)
+/// Reads a PLY file from disk, within `limits`.
+pub fn read_ply_file(path: &Path, limits: &ReadLimits) -> Result<Mesh, MeshError> {
+    read_ply_within(&super::read_file(path, MeshFormat::Ply)?, limits)
 }
 
-/// Reads a PLY file held in memory.
+/// Reads a PLY file held in memory, within the default limits (every attribute kept).
 pub fn read_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
+    read_ply_within(bytes, &ReadLimits::default())
+}
+
+/// Reads a PLY file held in memory, within `limits`: the `vertex` and `face` counts of the
+/// header (and the triangles its polygons split into) at most [`ReadLimits::max_elements`],
+/// checked before anything is allocated for them, and only the attributes
+/// [`ReadLimits::keep_attributes`] names kept.
+pub fn read_ply_within(bytes: &[u8], limits: &ReadLimits) -> Result<Mesh, MeshError> {
     let header = parse_header(bytes)?;
     let body = &bytes[header.data_start..];
     match header.encoding {
@@ -69,7 +77,7 @@ pub fn read_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
                 pos: 0,
                 line: header.data_line,
             };
-            read_body(&mut src, &header)
+            read_body(&mut src, &header, limits)
         }
         Encoding::Binary { big_endian } => {
             let mut src = Binary {
@@ -77,7 +85,7 @@ pub fn read_ply(bytes: &[u8]) -> Result<Mesh, MeshError> {
                 pos: header.data_start,
                 big_endian,
             };
-            read_body(&mut src, &header)
+            read_body(&mut src, &header, limits)
         }
     }
 }
@@ -209,6 +217,8 @@ fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
     let mut ply_seen = false;
     let mut encoding = None;
     let mut elements: Vec<Element> = Vec::new();
+    // The property names of the last element, to refuse a duplicate in constant time.
+    let mut prop_names: HashSet<String> = HashSet::new();
     loop {
         if pos >= bytes.len() {
             let what = if ply_seen {
@@ -295,6 +305,7 @@ fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
                     count,
                     props: Vec::new(),
                 });
+                prop_names.clear();
             }
             "property" => {
                 let Some(element) = elements.last_mut() else {
@@ -324,7 +335,7 @@ fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
                     [ty, name] => (Kind::Scalar(type_of(ty)?), name),
                     _ => return Err(err(at, "expected \"property TYPE NAME\"")),
                 };
-                if element.props.iter().any(|p| p.name == name) {
+                if !prop_names.insert(name.to_string()) {
                     return Err(err(
                         at,
                         format!(
@@ -600,7 +611,13 @@ fn group_attributes(
     reserved: &HashSet<&str>,
     notes: &mut Vec<String>,
 ) -> Result<Vec<(String, Vec<usize>)>, String> {
-    let find = |n: &str| names.iter().position(|(m, list)| !list && m == n);
+    let mut scalars: HashMap<&str, usize> = HashMap::with_capacity(names.len());
+    for (i, (m, list)) in names.iter().enumerate() {
+        if !list {
+            scalars.entry(m.as_str()).or_insert(i);
+        }
+    }
+    let find = |n: &str| scalars.get(n).copied();
     let mut groups = Vec::new();
     if let (Some(r), Some(g), Some(b)) = (find("r"), find("g"), find("b")) {
         let mut idx = vec![r, g, b];
@@ -883,7 +900,11 @@ fn face_plan(el: &Element, notes: &mut Vec<String>) -> Result<FacePlan, String> 
 // ---------------------------------------------------------------------------------------------
 // Element data
 
-fn read_body<S: Source>(src: &mut S, header: &Header) -> Result<Mesh, MeshError> {
+fn read_body<S: Source>(
+    src: &mut S,
+    header: &Header,
+    limits: &ReadLimits,
+) -> Result<Mesh, MeshError> {
     let mut mesh = Mesh::default();
     let vertex_count = header
         .elements
@@ -894,8 +915,17 @@ fn read_body<S: Source>(src: &mut S, header: &Header) -> Result<Mesh, MeshError>
         src.mark();
         check_count(src, el)?;
         match el.name.as_str() {
-            "vertex" => read_vertices(src, el, &mut mesh)?,
-            "face" => read_faces(src, el, vertex_count, &mut mesh)?,
+            "vertex" => {
+                let limit = limits.check(el.count, "vertices");
+                limit.map_err(|m| err(src.location(), format!("element \"vertex\": {m}")))?;
+                read_vertices(src, el, limits, &mut mesh)?;
+            }
+            "face" => {
+                // Each face is at least one triangle.
+                let limit = limits.check(el.count, "faces");
+                limit.map_err(|m| err(src.location(), format!("element \"face\": {m}")))?;
+                read_faces(src, el, vertex_count, limits, &mut mesh)?;
+            }
             _ => skip_element(src, el)?,
         }
     }
@@ -997,8 +1027,14 @@ fn read_record<S: Source>(
     Ok(())
 }
 
-fn read_vertices<S: Source>(src: &mut S, el: &Element, mesh: &mut Mesh) -> Result<(), MeshError> {
-    let plan = vertex_plan(el, &mut mesh.notes).map_err(|m| err(src.location(), m))?;
+fn read_vertices<S: Source>(
+    src: &mut S,
+    el: &Element,
+    limits: &ReadLimits,
+    mesh: &mut Mesh,
+) -> Result<(), MeshError> {
+    let mut plan = vertex_plan(el, &mut mesh.notes).map_err(|m| err(src.location(), m))?;
+    keep_attributes(&mut plan.attributes, limits, mesh);
     // `check_count` bounded `count` by the bytes left, so these allocations are bounded too.
     let count = el.count as usize;
     mesh.positions.reserve_exact(count);
@@ -1052,6 +1088,18 @@ fn read_vertices<S: Source>(src: &mut S, el: &Element, mesh: &mut Mesh) -> Resul
     Ok(())
 }
 
+/// Drops from `plan` the attributes `limits` does not keep, naming them in
+/// [`Mesh::skipped_attributes`]; their values are then read past like unused properties.
+fn keep_attributes(plan: &mut Vec<(String, Vec<usize>)>, limits: &ReadLimits, mesh: &mut Mesh) {
+    plan.retain(|(name, _)| {
+        let keep = limits.keeps(name);
+        if !keep {
+            mesh.skipped_attributes.push(name.clone());
+        }
+        keep
+    });
+}
+
 fn push_attributes(mesh: &mut Mesh, plan: Vec<(String, Vec<usize>)>, values: Vec<Vec<f32>>) {
     for ((name, idx), values) in plan.into_iter().zip(values) {
         mesh.attributes.push((
@@ -1068,9 +1116,11 @@ fn read_faces<S: Source>(
     src: &mut S,
     el: &Element,
     vertex_count: u64,
+    limits: &ReadLimits,
     mesh: &mut Mesh,
 ) -> Result<(), MeshError> {
-    let plan = face_plan(el, &mut mesh.notes).map_err(|m| err(src.location(), m))?;
+    let mut plan = face_plan(el, &mut mesh.notes).map_err(|m| err(src.location(), m))?;
+    keep_attributes(&mut plan.attributes, limits, mesh);
     let count = el.count as usize;
     mesh.triangles.reserve(count);
     let mut attrs: Vec<Vec<f32>> = plan
@@ -1111,6 +1161,10 @@ fn read_faces<S: Source>(
         if corners.len() > 3 {
             polygons += 1;
         }
+        let triangles = mesh.triangles.len() as u64 + corners.len() as u64 - 2;
+        limits
+            .check(triangles, "triangles once its polygons are split")
+            .map_err(fail)?;
         // Fan (v0, v(i−1), v(i)), as Mitsuba's OBJ reader splits polygons.
         for k in 2..corners.len() {
             mesh.triangles

@@ -22,16 +22,19 @@
 //! `shape_index > count`, `serialized.cpp:283`), each shape's header is checked, and
 //! non-finite positions, normals or texture coordinates and out-of-range indices are errors.
 //!
-//! The decompressed size is not known in advance, so counts are first checked against what the
-//! compressed bytes could expand to at most (DEFLATE's limit is about 1032:1) and arrays then
-//! grow only as data actually arrives.
+//! The decompressed size is not known in advance, so the counts in a shape's header are checked
+//! before anything is inflated into memory: each against the primitive limit
+//! ([`ReadLimits::max_elements`]), and the bytes they take against what the compressed bytes
+//! could expand to at most (DEFLATE's limit is about 1032:1) and against
+//! [`crate::limits::MAX_INFLATED_BYTES`]; arrays then grow only as data actually arrives.
 
 use std::io::Read;
 use std::path::Path;
 
 use flate2::read::ZlibDecoder;
 
-use super::{Location, Mesh, MeshError, MeshFormat};
+use super::{Location, Mesh, MeshError, MeshFormat, ReadLimits};
+use crate::limits::MAX_INFLATED_BYTES;
 
 const FORMAT_ID: u16 = 0x041C;
 const HAS_NORMALS: u32 = 0x0001;
@@ -59,11 +62,16 @@ pub struct SerializedShape {
     pub mesh: Mesh,
 }
 
-/// Reads shape `shape_index` of a serialized file from disk.
-pub fn read_serialized_file(path: &Path, shape_index: u32) -> Result<SerializedShape, MeshError> {
-    read_serialized(
+/// Reads shape `shape_index` of a serialized file from disk, within `limits`.
+pub fn read_serialized_file(
+    path: &Path,
+    shape_index: u32,
+    limits: &ReadLimits,
+) -> Result<SerializedShape, MeshError> {
+    read_serialized_within(
         &super::read_file(path, MeshFormat::Serialized)?,
         shape_index,
+        limits,
     )
 }
 
@@ -143,8 +151,17 @@ pub fn serialized_shape_count(bytes: &[u8]) -> Result<u32, MeshError> {
     Ok(offsets.len() as u32)
 }
 
-/// Reads shape `shape_index` of a serialized file held in memory.
+/// Reads shape `shape_index` of a serialized file held in memory, within the default limits.
 pub fn read_serialized(bytes: &[u8], shape_index: u32) -> Result<SerializedShape, MeshError> {
+    read_serialized_within(bytes, shape_index, &ReadLimits::default())
+}
+
+/// Reads shape `shape_index` of a serialized file held in memory, within `limits`.
+pub fn read_serialized_within(
+    bytes: &[u8],
+    shape_index: u32,
+    limits: &ReadLimits,
+) -> Result<SerializedShape, MeshError> {
     let version = header(bytes, 0)?;
     let (start, end) = if shape_index == 0 {
         (0, bytes.len())
@@ -181,9 +198,9 @@ pub fn read_serialized(bytes: &[u8], shape_index: u32) -> Result<SerializedShape
         dec: ZlibDecoder::new(compressed),
         offset: 0,
         shape: shape_index,
-        limit: (compressed.len() as u64).saturating_mul(MAX_INFLATE_RATIO),
+        compressed: compressed.len() as u64,
     };
-    read_shape(&mut z, version)
+    read_shape(&mut z, version, limits)
 }
 
 /// The decompressed stream of one shape, with the offset reached for error messages.
@@ -191,8 +208,8 @@ struct Inflate<'a> {
     dec: ZlibDecoder<&'a [u8]>,
     offset: u64,
     shape: u32,
-    /// The most the compressed bytes can expand to.
-    limit: u64,
+    /// The length of the compressed stream.
+    compressed: u64,
 }
 
 impl Inflate<'_> {
@@ -283,7 +300,11 @@ impl Inflate<'_> {
     }
 }
 
-fn read_shape(z: &mut Inflate, version: u16) -> Result<SerializedShape, MeshError> {
+fn read_shape(
+    z: &mut Inflate,
+    version: u16,
+    limits: &ReadLimits,
+) -> Result<SerializedShape, MeshError> {
     let flags = z.u32("flags")?;
     let mut name = Vec::new();
     if version == 4 {
@@ -315,16 +336,34 @@ fn read_shape(z: &mut Inflate, version: u16) -> Result<SerializedShape, MeshErro
     let need = vertex_count
         .checked_mul(per_vertex)
         .and_then(|v| face_count.checked_mul(12).and_then(|f| v.checked_add(f)));
-    if vertex_count > u64::from(u32::MAX) || need.is_none_or(|n| n > z.limit) {
+    let claims = format!("the shape claims {vertex_count} vertices and {face_count} triangles");
+    let room = z.compressed.saturating_mul(MAX_INFLATE_RATIO);
+    if vertex_count > u64::from(u32::MAX) || need.is_none_or(|n| n > room) {
         return Err(err(
             counts_at,
             format!(
-                "the shape claims {vertex_count} vertices and {face_count} triangles, more \
-                 than the file's compressed data can hold"
+                "{claims}, more than the file's {} bytes of compressed data can hold (they \
+                 inflate to at most {room} bytes)",
+                z.compressed
             ),
         ));
     }
-    // Both counts are now bounded by the compressed size.
+    if let Err(e) = limits
+        .check(vertex_count, "vertices")
+        .and_then(|()| limits.check(face_count, "triangles"))
+    {
+        return Err(err(counts_at, format!("{claims}: {e}")));
+    }
+    if let Some(need) = need.filter(|&n| n > MAX_INFLATED_BYTES) {
+        return Err(err(
+            counts_at,
+            format!(
+                "{claims}, {need} bytes once inflated; refray inflates at most \
+                 {MAX_INFLATED_BYTES} bytes of one shape"
+            ),
+        ));
+    }
+    // Both counts are now bounded by the compressed size and the limits.
     let (nv, nf) = (vertex_count as usize, face_count as usize);
 
     let mut mesh = Mesh::default();

@@ -372,13 +372,14 @@ pub(super) fn envmap<'n>(
     props.finish(&["filename", "scale", "to_world"])?;
     ld.no_children(node)?;
     let path = ld.resolver.resolve(std::path::Path::new(filename));
-    let (width, height, texels) = envmap::read_linear_rgb(&path).map_err(|why| {
-        file_prop.err(
-            ld.file,
-            Kind::Io,
-            format!("cannot read the environment map {}: {why}", path.display()),
-        )
-    })?;
+    let (width, height, texels) =
+        envmap::read_linear_rgb(&path, &mut ld.texels).map_err(|why| {
+            file_prop.err(
+                ld.file,
+                Kind::Io,
+                format!("cannot read the environment map {}: {why}", path.display()),
+            )
+        })?;
     if let Some(bad) = texels
         .iter()
         .find(|t| !t.is_finite() || t.min_element() < 0.0)

@@ -68,7 +68,8 @@ use super::transform as tf;
 use crate::bsdf::Bsdf;
 use crate::filter::Filter;
 use crate::light::Background;
-use crate::texture::Texture;
+use crate::limits::LoadLimits;
+use crate::texture::{TexelBudget, Texture};
 
 mod bsdfs;
 mod defaults;
@@ -127,13 +128,25 @@ pub fn load_file_anchored(
     policy: IntegratorPolicy,
     anchor: AnchorPolicy,
 ) -> Result<(Scene, Option<IntegratorSubstitution>)> {
+    load_file_limited(path, defines, policy, anchor, &LoadLimits::default())
+}
+
+/// [`load_file_anchored`] under `limits` (the command line's `--max-primitives`,
+/// `--max-texels`, `--max-scene-texels`) instead of the defaults.
+pub fn load_file_limited(
+    path: &Path,
+    defines: &[(String, String)],
+    policy: IntegratorPolicy,
+    anchor: AnchorPolicy,
+    limits: &LoadLimits,
+) -> Result<(Scene, Option<IntegratorSubstitution>)> {
     let name = path.display().to_string();
     let text = syntax::read_scene_text(path, &name)?;
     let base_dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    load_str_anchored(&text, &base_dir, &name, defines, policy, anchor)
+    load_str_limited(&text, &base_dir, &name, defines, policy, anchor, limits)
 }
 
 /// Loads a scene from `text`; `name` is the file name used in errors and `base_dir` the
@@ -174,13 +187,33 @@ pub fn load_str_anchored(
     policy: IntegratorPolicy,
     anchor: AnchorPolicy,
 ) -> Result<(Scene, Option<IntegratorSubstitution>)> {
-    let (mut scene, mut notes, substitution) = interpret(
+    load_str_limited(
         text,
         base_dir,
         name,
         defines,
         policy,
         anchor,
+        &LoadLimits::default(),
+    )
+}
+
+/// [`load_str_anchored`] under `limits` (see [`load_file_limited`]).
+pub fn load_str_limited(
+    text: &str,
+    base_dir: &Path,
+    name: &str,
+    defines: &[(String, String)],
+    policy: IntegratorPolicy,
+    anchor: AnchorPolicy,
+    limits: &LoadLimits,
+) -> Result<(Scene, Option<IntegratorSubstitution>)> {
+    let (mut scene, mut notes, substitution) = interpret(
+        text,
+        base_dir,
+        name,
+        defines,
+        (policy, anchor, limits),
         |interp, root| interp.scene(root),
     )?;
     notes.append(&mut scene.notes);
@@ -195,8 +228,7 @@ fn interpret<T>(
     base_dir: &Path,
     name: &str,
     defines: &[(String, String)],
-    policy: IntegratorPolicy,
-    anchor: AnchorPolicy,
+    (policy, anchor, limits): (IntegratorPolicy, AnchorPolicy, &LoadLimits),
     run: impl for<'n> FnOnce(&mut Interp<'n>, &'n Node) -> Result<T>,
 ) -> Result<(T, Vec<String>, Option<IntegratorSubstitution>)> {
     let file_error = |kind, message: String| SceneError {
@@ -267,6 +299,11 @@ fn interpret<T>(
         notes: Vec::new(),
         anchor_policy: anchor,
         anchor: DVec3::ZERO,
+        limits: *limits,
+        texels: TexelBudget::new(limits),
+        primitives: 0,
+        extents: HashMap::new(),
+        mesh_attributes: Rc::new(textures::mesh_attribute_names(&root)),
     };
     collect_ids(&root, &mut interp.ids);
     let out = run(&mut interp, &root)?;
@@ -311,6 +348,19 @@ struct Interp<'n> {
     /// The scene's anchor ([`crate::scene::anchor`]), subtracted from every world position;
     /// chosen before any shape is read.
     anchor: DVec3,
+    /// The limits of this load.
+    limits: LoadLimits,
+    /// The texels the scene's images may still take (every texture and environment map
+    /// claims its own from its header).
+    texels: TexelBudget,
+    /// Primitives built so far; a shape claims its own ([`Interp::claim_primitives`]).
+    primitives: u64,
+    /// The survey pass's reading of each surface element, by its address: read once however
+    /// many instances place it.
+    extents: HashMap<usize, shapes::SurfaceExtent>,
+    /// The attribute names the scene's `mesh_attribute` textures read: the only ones a mesh
+    /// file's reader keeps.
+    mesh_attributes: Rc<std::collections::HashSet<String>>,
 }
 
 impl<'n> Interp<'n> {
@@ -323,10 +373,16 @@ impl<'n> Interp<'n> {
         let mut primitives = Vec::new();
         let mut prim_shape = Vec::new();
 
-        // The anchor comes first: every shape, light and the camera are read relative to it.
+        // The survey comes first: it refuses a scene of too many primitives before any is
+        // built, and gives the anchor, relative to which every shape, light and the camera
+        // are read.
+        let survey = shapes::survey(self, root)?;
         if self.anchor_policy == AnchorPolicy::Auto {
-            self.anchor = anchor::choose(&shapes::scene_bounds(self, root));
+            self.anchor = anchor::choose(&survey.bounds);
         }
+        let capacity = usize::try_from(survey.primitives).unwrap_or(0);
+        primitives.reserve_exact(capacity);
+        prim_shape.reserve_exact(capacity);
 
         for child in &root.children {
             let node = match child {
@@ -488,6 +544,28 @@ impl<'n> Interp<'n> {
             notes: std::mem::take(&mut self.notes),
             anchor: self.anchor,
         })
+    }
+
+    /// Refuses `n` more primitives at `node` when the scene's would pass its limit (the
+    /// survey's count is best effort; this is checked again before a mesh is built).
+    fn room_for_primitives(&self, node: &Node, n: u64) -> Result<()> {
+        let total = self.primitives.saturating_add(n);
+        if total > self.limits.primitives {
+            return Err(shapes::too_many_primitives(
+                self,
+                node,
+                total,
+                format!("this shape adds {n}"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// [`Interp::room_for_primitives`], then counts them.
+    fn claim_primitives(&mut self, node: &Node, n: u64) -> Result<()> {
+        self.room_for_primitives(node, n)?;
+        self.primitives += n;
+        Ok(())
     }
 
     /// `m` followed by the move to local coordinates (`−anchor`, in f64).

@@ -90,6 +90,7 @@
 //! change to make when scenes with millions of instanced triangles matter.
 
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 
 use glam::{DAffine3, DMat4, DVec2, DVec3, Vec2, Vec3};
 
@@ -97,11 +98,12 @@ use super::defaults;
 use super::props::Props;
 use super::syntax::{Child, Node, Prop, error};
 use super::{EMITTER_TYPES, Interp, Result, tf};
+use crate::limits;
 use crate::scene::anchor::Bounds;
 use crate::scene::error::SceneErrorKind as Kind;
-use crate::scene::mesh::{Mesh, MeshError, ply, serialized};
+use crate::scene::mesh::{Mesh, MeshError, ReadLimits, ply, serialized};
 use crate::scene::obj::angle_weighted_normals;
-use crate::scene::obj::{ObjError, load_obj};
+use crate::scene::obj::{ObjError, load_obj_within};
 use crate::scene::transform::normal_matrix;
 use crate::scene::{Shape, SurfaceUv};
 use crate::shape::{Cylinder, Disk, FrameError, Primitive, Sphere, Triangle};
@@ -120,6 +122,9 @@ pub(super) struct ShapeInput<'n> {
     /// For a shape of a `shapegroup`, the `instance`'s `to_world` followed by the move to local
     /// coordinates, applied after the shape's own; identity at scene level.
     pub(super) world_from_group: DMat4,
+    /// The mesh attributes the shape's BSDF reads (at most [`limits::MAX_SHAPE_ATTRIBUTES`]):
+    /// the only ones a mesh copies to its triangles.
+    pub(super) attributes_read: Vec<String>,
 }
 
 impl ShapeInput<'_> {
@@ -143,6 +148,8 @@ pub(super) struct Geometry {
     /// How hits get their uv, as [`Shape::uv`].
     pub(super) uv: SurfaceUv,
     pub(super) attributes: Vec<ShapeAttribute>,
+    /// The names of every attribute the mesh file has, copied or not, for messages.
+    pub(super) attribute_names: Vec<String>,
     /// Whether the baked transform turns the primitives' normals inside out, so that
     /// `flip_normals` must be toggled to keep Mitsuba's orientation.
     pub(super) mirrored: bool,
@@ -155,6 +162,7 @@ impl Geometry {
             vertex_normals: None,
             uv: SurfaceUv::Barycentric,
             attributes: Vec::new(),
+            attribute_names: Vec::new(),
             mirrored: false,
         }
     }
@@ -210,10 +218,24 @@ pub(super) enum Role {
 /// Builds a surface's primitives ([`ShapeInput`] has its transform).
 type Build = fn(&mut Interp<'_>, ShapeInput<'_>) -> Result<Geometry>;
 
-/// Where a surface lies in its object space, for the anchor's bounds pass ([`scene_bounds`]),
-/// read leniently from its properties (`None`: nothing known, the shapes pass reports why).
-/// The bounds need not be tight, but must hold the built geometry.
-type ObjectBounds = for<'n> fn(&mut Interp<'n>, &'n Node, &mut Props<'n>) -> Option<Bounds>;
+/// What the survey pass ([`survey`]) finds of a surface before it is built: where it lies in
+/// its object space and how many primitives it makes.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Extent {
+    /// Need not be tight, but must hold the built geometry.
+    pub(super) bounds: Bounds,
+    pub(super) primitives: u64,
+}
+
+impl Extent {
+    fn new(bounds: Bounds, primitives: u64) -> Option<Self> {
+        Some(Self { bounds, primitives })
+    }
+}
+
+/// A surface's [`Extent`], read leniently from its properties (`None`: nothing known, the
+/// shapes pass reports why).
+type ObjectExtent = for<'n> fn(&mut Interp<'n>, &'n Node, &mut Props<'n>) -> Option<Extent>;
 
 /// How a surface's geometry follows Mitsuba's `instance`, which transforms a hit's normals by
 /// its inverse transpose, so that under a mirroring instance each member's normals point the
@@ -232,7 +254,7 @@ pub(super) enum Instanced {
 /// A surface type's three decisions, made together in [`ShapeType::role`].
 pub(super) struct SurfacePlugin {
     pub(super) build: Build,
-    pub(super) bounds: ObjectBounds,
+    pub(super) extent: ObjectExtent,
     pub(super) instanced: Instanced,
 }
 
@@ -261,22 +283,30 @@ impl ShapeType {
     /// The one place per type: what it is, and for a surface how it is built, where it lies
     /// before it is built, and how an instance places it.
     pub(super) fn role(self) -> Role {
-        let surface = |build: Build, bounds: ObjectBounds, instanced| {
+        let surface = |build: Build, extent: ObjectExtent, instanced| {
             Role::Surface(SurfacePlugin {
                 build,
-                bounds,
+                extent,
                 instanced,
             })
         };
         match self {
-            Self::Sphere => surface(sphere, sphere_bounds, Instanced::ToggleFlip),
-            Self::Disk => surface(disk, unit_bounds, Instanced::AsIs),
-            Self::Cylinder => surface(cylinder, cylinder_bounds, Instanced::AsIs),
-            Self::Rectangle => surface(rectangle, unit_bounds, Instanced::AsIs),
-            Self::Obj => surface(obj, obj_bounds, Instanced::ReverseWinding),
-            Self::Ply => surface(ply, ply_bounds, Instanced::ReverseWinding),
-            Self::Serialized => surface(serialized, serialized_bounds, Instanced::ReverseWinding),
-            Self::Cube => surface(cube, unit_bounds, Instanced::ReverseWinding),
+            Self::Sphere => surface(sphere, sphere_extent, Instanced::ToggleFlip),
+            Self::Disk => surface(disk, |_, _, _| Extent::new(UNIT_BOUNDS, 1), Instanced::AsIs),
+            Self::Cylinder => surface(cylinder, cylinder_extent, Instanced::AsIs),
+            Self::Rectangle => surface(
+                rectangle,
+                |_, _, _| Extent::new(UNIT_BOUNDS, 2),
+                Instanced::AsIs,
+            ),
+            Self::Obj => surface(obj, obj_extent, Instanced::ReverseWinding),
+            Self::Ply => surface(ply, ply_extent, Instanced::ReverseWinding),
+            Self::Serialized => surface(serialized, serialized_extent, Instanced::ReverseWinding),
+            Self::Cube => surface(
+                cube,
+                |_, _, _| Extent::new(UNIT_BOUNDS, 12),
+                Instanced::ReverseWinding,
+            ),
             Self::ShapeGroup => Role::Group,
             Self::Instance => Role::Instance,
         }
@@ -377,6 +407,7 @@ pub(super) fn shape<'n>(
         Some(i) => i,
         None => ld.default_bsdf(),
     };
+    let attributes_read = attributes_read(ld, node, bsdf)?;
 
     let mut props = Props::new(ld.file, node);
     let flip_normals = props.get_or("flip_normals", defaults::FLIP_NORMALS)?;
@@ -397,12 +428,14 @@ pub(super) fn shape<'n>(
             to_world,
             own,
             world_from_group,
+            attributes_read,
         },
     )?;
+    ld.claim_primitives(node, geometry.primitives.len() as u64)?;
     if tf::linear(&world_from_group).determinant() < 0.0 {
         geometry.unmirror_instance(plugin.instanced);
     }
-    check_mesh_attributes(ld, node, bsdf, &geometry.attributes)?;
+    check_mesh_attributes(ld, node, bsdf, &geometry)?;
     let mut name = node
         .id
         .clone()
@@ -431,7 +464,7 @@ fn check_mesh_attributes(
     ld: &Interp<'_>,
     node: &Node,
     bsdf: u32,
-    attributes: &[ShapeAttribute],
+    geometry: &Geometry,
 ) -> Result<()> {
     let mut textures = Vec::new();
     ld.bsdfs[bsdf as usize].textures(&mut textures);
@@ -439,8 +472,12 @@ fn check_mesh_attributes(
         let Some(m) = texture.mesh_attribute() else {
             continue;
         };
-        let Some(a) = attributes.iter().find(|a| a.name == m.name) else {
-            let carried: Vec<&str> = attributes.iter().map(|a| a.name.as_str()).collect();
+        let Some(a) = geometry.attributes.iter().find(|a| a.name == m.name) else {
+            let carried: Vec<&str> = geometry
+                .attribute_names
+                .iter()
+                .map(String::as_str)
+                .collect();
             return Err(node.err(
                 ld.file,
                 Kind::InvalidValue,
@@ -473,6 +510,34 @@ fn check_mesh_attributes(
         }
     }
     Ok(())
+}
+
+/// The distinct mesh attributes the BSDF `bsdf` reads, refused past
+/// [`limits::MAX_SHAPE_ATTRIBUTES`]: each is copied to every corner of the shape's triangles.
+fn attributes_read(ld: &Interp<'_>, node: &Node, bsdf: u32) -> Result<Vec<String>> {
+    let mut textures = Vec::new();
+    ld.bsdfs[bsdf as usize].textures(&mut textures);
+    let mut names: Vec<String> = Vec::new();
+    for (texture, _) in textures {
+        if let Some(m) = texture.mesh_attribute()
+            && !names.contains(&m.name)
+        {
+            if names.len() == limits::MAX_SHAPE_ATTRIBUTES {
+                return Err(node.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    format!(
+                        "its BSDF reads more than {} mesh attributes (each is copied to every \
+                         corner of the shape's triangles); refray reads at most that many per \
+                         shape",
+                        limits::MAX_SHAPE_ATTRIBUTES
+                    ),
+                ));
+            }
+            names.push(m.name.clone());
+        }
+    }
+    Ok(names)
 }
 
 /// `sphere`: one analytic sphere.
@@ -702,11 +767,12 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
         "flip_tex_coords",
     ])?;
     let path = mesh_path(ld, filename, fprop)?;
-    let mesh = load_obj(
+    let mesh = load_obj_within(
         &path,
         (&own, &world_from_group),
         face_normals,
         flip_tex_coords,
+        ld.limits.primitives,
     )
     .map_err(|e| match e {
         ObjError::Io(msg) => fprop.err(ld.file, Kind::Io, msg),
@@ -723,6 +789,7 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
             .vertex_uvs
             .map_or(SurfaceUv::Barycentric, SurfaceUv::PerVertex),
         attributes: Vec::new(),
+        attribute_names: Vec::new(),
         mirrored: false,
     })
 }
@@ -818,16 +885,14 @@ pub(super) fn ply(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
         "to_world",
     ])?;
     let path = mesh_path(ld, filename, fprop)?;
-    let mesh = ld
-        .mesh(&path, 0, true, || ply::read_ply_file(&path))
-        .map_err(|e| mesh_error(ld, fprop, &path, &e))?;
+    let mesh = read_ply(ld, &path, true).map_err(|e| mesh_error(ld, fprop, &path, &e))?;
     bake_mesh(
         ld,
+        shape.node,
         &mesh,
         (&own, &world_from_group),
-        face_normals,
-        flip_tex_coords,
-        fprop,
+        (face_normals, flip_tex_coords),
+        (fprop, &shape.attributes_read),
     )
 }
 
@@ -857,38 +922,70 @@ pub(super) fn serialized(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Resu
         "to_world",
     ])?;
     let path = mesh_path(ld, filename, fprop)?;
-    let mesh = ld
-        .mesh(&path, index, true, || {
-            serialized::read_serialized_file(&path, index).map(|s| s.mesh)
-        })
-        .map_err(|e| mesh_error(ld, fprop, &path, &e))?;
+    let mesh =
+        read_serialized(ld, &path, index, true).map_err(|e| mesh_error(ld, fprop, &path, &e))?;
     bake_mesh(
         ld,
+        shape.node,
         &mesh,
         (&own, &world_from_group),
-        face_normals,
-        false,
-        fprop,
+        (face_normals, false),
+        (fprop, &shape.attributes_read),
     )
+}
+
+/// The PLY file at `path`, read once ([`Interp::mesh`]) within the scene's limits: its counts
+/// at most the primitive limit, only the attributes some texture of the scene reads kept.
+fn read_ply(
+    ld: &mut Interp<'_>,
+    path: &Path,
+    note: bool,
+) -> std::result::Result<Rc<Mesh>, MeshError> {
+    let keep = Rc::clone(&ld.mesh_attributes);
+    let limits = ReadLimits {
+        max_elements: ld.limits.primitives,
+        keep_attributes: Some(&keep),
+    };
+    ld.mesh(path, 0, note, || ply::read_ply_file(path, &limits))
+}
+
+/// Shape `index` of the serialized file at `path`, read once within the scene's limits (as
+/// [`read_ply`]).
+fn read_serialized(
+    ld: &mut Interp<'_>,
+    path: &Path,
+    index: u32,
+    note: bool,
+) -> std::result::Result<Rc<Mesh>, MeshError> {
+    let limits = ReadLimits {
+        max_elements: ld.limits.primitives,
+        keep_attributes: None,
+    };
+    ld.mesh(path, index, note, || {
+        serialized::read_serialized_file(path, index, &limits).map(|s| s.mesh)
+    })
 }
 
 /// A mesh file's content in world space, as Mitsuba's `Mesh` holds it: positions by
 /// `to_world`, file normals by its inverse transpose and renormalised, missing normals
 /// computed after the transform ([`angle_weighted_normals`]), `face_normals` dropping them,
-/// uv per corner (v flipped by `flip_tex_coords`), attributes laid out per triangle.
+/// uv per corner (v flipped by `flip_tex_coords`), the attributes `read` (those the shape's
+/// BSDF reads) laid out per triangle. Its triangles are claimed from the scene's primitive
+/// limit before anything is built.
 fn bake_mesh(
-    ld: &Interp<'_>,
+    ld: &mut Interp<'_>,
+    node: &Node,
     mesh: &Mesh,
     (own, world_from_group): (&DMat4, &DMat4),
-    face_normals: bool,
-    flip_tex_coords: bool,
-    fprop: &Prop,
+    (face_normals, flip_tex_coords): (bool, bool),
+    (fprop, read): (&Prop, &[String]),
 ) -> Result<Geometry> {
     let invalid = |msg: String| fprop.err(ld.file, Kind::Mesh, msg);
     let m = &(*world_from_group * *own);
     if mesh.triangles.is_empty() {
         return Err(invalid("the mesh has no triangles".into()));
     }
+    ld.room_for_primitives(node, mesh.triangles.len() as u64)?;
     let world: Vec<Vec3> = mesh
         .positions
         .iter()
@@ -967,6 +1064,7 @@ fn bake_mesh(
     let attributes = mesh
         .attributes
         .iter()
+        .filter(|(name, _)| read.contains(name))
         .map(|(name, a)| {
             let values = if name.starts_with("vertex_") {
                 mesh.triangles
@@ -988,11 +1086,18 @@ fn bake_mesh(
             }
         })
         .collect();
+    let attribute_names = mesh
+        .attributes
+        .iter()
+        .map(|(name, _)| name.clone())
+        .chain(mesh.skipped_attributes.iter().cloned())
+        .collect();
     Ok(Geometry {
         primitives,
         vertex_normals,
         uv: uv.map_or(SurfaceUv::Barycentric, SurfaceUv::PerVertex),
         attributes,
+        attribute_names,
         mirrored: false,
     })
 }
@@ -1050,6 +1155,7 @@ pub(super) fn cube(ld: &mut Interp<'_>, shape: ShapeInput<'_>) -> Result<Geometr
         vertex_normals: Some(vertex_normals),
         uv: SurfaceUv::PerVertex(uv),
         attributes: Vec::new(),
+        attribute_names: Vec::new(),
         mirrored: false,
     })
 }
@@ -1123,14 +1229,29 @@ pub(super) fn instance_of<'n>(ld: &Interp<'n>, node: &'n Node) -> Result<(&'n No
 }
 
 // ---------------------------------------------------------------------------------------------
-// The bounds pass: where the scene's geometry lies, in f64, before any shape is built, for the
-// anchor (`crate::scene::anchor`). Best effort: a shape this pass cannot read adds nothing (the
-// shapes pass then reports what is wrong with it); the bounds need not be tight, only near the
-// geometry.
+// The survey pass, before any shape is built: where the scene's geometry lies, in f64, for the
+// anchor (`crate::scene::anchor`), and how many primitives it makes, instances included, for
+// the primitive limit. Best effort: a shape this pass cannot read adds no bounds and counts as
+// one primitive (the shapes pass then reports what is wrong with it); the bounds need not be
+// tight, only near the geometry. Each surface element is read once however many instances
+// place it, so the pass costs one step per instanced member, and stops at the limit.
 
-/// The f64 world bounds of every shape the scene renders (instances through their groups).
-pub(super) fn scene_bounds<'n>(ld: &mut Interp<'n>, root: &'n Node) -> Bounds {
-    let mut bounds = Bounds::EMPTY;
+/// What the survey pass found.
+pub(super) struct Survey {
+    /// The f64 world bounds of every shape the scene renders.
+    pub(super) bounds: Bounds,
+    /// The primitives the shapes pass will build (at most the limit).
+    pub(super) primitives: u64,
+}
+
+/// The survey of the scene's shapes (instances through their groups); refuses a scene whose
+/// primitives after instancing pass [`LoadLimits::primitives`](crate::limits::LoadLimits) at
+/// the element that passes it, before any is built.
+pub(super) fn survey<'n>(ld: &mut Interp<'n>, root: &'n Node) -> Result<Survey> {
+    let mut out = Survey {
+        bounds: Bounds::EMPTY,
+        primitives: 0,
+    };
     for child in &root.children {
         let Child::Object(node) = child else { continue };
         if node.tag != "shape" {
@@ -1145,33 +1266,125 @@ pub(super) fn scene_bounds<'n>(ld: &mut Interp<'n>, root: &'n Node) -> Bounds {
                 let Ok((group, world_from_group)) = instance_of(ld, node) else {
                     continue;
                 };
-                for c in &group.children {
-                    if let Ok(member) = ld.resolve(c) {
-                        bounds.union(&shape_bounds(ld, member, &world_from_group));
+                let members: Vec<&'n Node> = group
+                    .children
+                    .iter()
+                    .filter_map(|c| ld.resolve(c).ok())
+                    .collect();
+                let mut added = 0u64;
+                for member in &members {
+                    added = added.saturating_add(surface_extent(ld, member).primitives);
+                }
+                let total = out.primitives.saturating_add(added);
+                if total > ld.limits.primitives {
+                    let group = group.id.as_deref().unwrap_or("?");
+                    return Err(too_many_primitives(
+                        ld,
+                        node,
+                        total,
+                        format!("this instance of shapegroup \"{group}\" adds {added}"),
+                    ));
+                }
+                out.primitives = total;
+                for member in members {
+                    let e = surface_extent(ld, member);
+                    if let Some(b) = e.bounds {
+                        out.bounds
+                            .union(&b.transformed(&(world_from_group * e.own)));
                     }
                 }
             }
-            Role::Surface(_) => bounds.union(&shape_bounds(ld, node, &DMat4::IDENTITY)),
+            Role::Surface(_) => {
+                let e = surface_extent(ld, node);
+                let total = out.primitives.saturating_add(e.primitives);
+                if total > ld.limits.primitives {
+                    let file = Props::new(ld.file, node)
+                        .get::<&str>("filename")
+                        .ok()
+                        .flatten()
+                        .map_or(String::new(), |(f, _)| format!(" of {f}"));
+                    return Err(too_many_primitives(
+                        ld,
+                        node,
+                        total,
+                        format!("this shape{file} adds {}", e.primitives),
+                    ));
+                }
+                out.primitives = total;
+                if let Some(b) = e.bounds {
+                    out.bounds.union(&b.transformed(&e.own));
+                }
+            }
         }
     }
-    bounds
+    Ok(out)
 }
 
-/// The world bounds of one surface: its plugin's object bounds ([`SurfacePlugin::bounds`])
-/// mapped by its `to_world` (and the instance's); empty for what is not a surface.
-fn shape_bounds<'n>(ld: &mut Interp<'n>, node: &'n Node, world_from_group: &DMat4) -> Bounds {
+/// The error of a scene whose primitives pass the limit at `node` (which adds `what`).
+pub(super) fn too_many_primitives(
+    ld: &Interp<'_>,
+    node: &Node,
+    total: u64,
+    what: String,
+) -> crate::scene::SceneError {
+    node.err(
+        ld.file,
+        Kind::InvalidValue,
+        format!(
+            "the scene would hold {total} primitives ({what}), more than the limit of {} \
+             (--max-primitives raises it; instances are flattened, each triangle taking about \
+             250 bytes)",
+            ld.limits.primitives
+        ),
+    )
+}
+
+/// A surface element as the survey sees it: its object-space bounds, its own `to_world` and
+/// its primitives.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct SurfaceExtent {
+    bounds: Option<Bounds>,
+    own: DMat4,
+    primitives: u64,
+}
+
+/// The [`SurfaceExtent`] of `node`, read once per element ([`Interp::extents`]); nothing for
+/// what is not a surface.
+fn surface_extent<'n>(ld: &mut Interp<'n>, node: &'n Node) -> SurfaceExtent {
+    let key = std::ptr::from_ref(node) as usize;
+    if let Some(e) = ld.extents.get(&key) {
+        return *e;
+    }
+    let e = read_extent(ld, node);
+    ld.extents.insert(key, e);
+    e
+}
+
+fn read_extent<'n>(ld: &mut Interp<'n>, node: &'n Node) -> SurfaceExtent {
+    let nothing = SurfaceExtent {
+        bounds: None,
+        own: DMat4::IDENTITY,
+        primitives: 0,
+    };
     let Some(Role::Surface(plugin)) = ShapeType::named(&node.plugin).map(ShapeType::role) else {
-        return Bounds::EMPTY;
+        return nothing;
+    };
+    let unknown = SurfaceExtent {
+        primitives: 1,
+        ..nothing
     };
     let mut props = Props::new(ld.file, node);
     let own = match props.get::<DMat4>("to_world") {
         Ok(m) => m.map_or(DMat4::IDENTITY, |(m, _)| m),
-        Err(_) => return Bounds::EMPTY,
+        Err(_) => return unknown,
     };
-    let m = *world_from_group * own;
-    match (plugin.bounds)(ld, node, &mut props) {
-        Some(object) => object.transformed(&m),
-        None => Bounds::EMPTY,
+    match (plugin.extent)(ld, node, &mut props) {
+        Some(e) => SurfaceExtent {
+            bounds: Some(e.bounds),
+            own,
+            primitives: e.primitives,
+        },
+        None => unknown,
     }
 }
 
@@ -1181,24 +1394,22 @@ const UNIT_BOUNDS: Bounds = Bounds {
     hi: DVec3::ONE,
 };
 
-/// Bounds of the rectangle, the cube and the disk: [`UNIT_BOUNDS`].
-fn unit_bounds<'n>(_: &mut Interp<'n>, _: &'n Node, _: &mut Props<'n>) -> Option<Bounds> {
-    Some(UNIT_BOUNDS)
-}
-
 /// A sphere's box: the unit box by `translate(center) · scale(radius)`.
-fn sphere_bounds<'n>(_: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -> Option<Bounds> {
+fn sphere_extent<'n>(_: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -> Option<Extent> {
     let c = props
         .get_or::<DVec3>("center", defaults::SPHERE_CENTER)
         .unwrap_or(DVec3::ZERO);
     let r = props
         .get_or::<f64>("radius", defaults::SPHERE_RADIUS)
         .unwrap_or(1.0);
-    Some(UNIT_BOUNDS.transformed(&(tf::translate(c) * tf::scale(DVec3::splat(r)))))
+    Extent::new(
+        UNIT_BOUNDS.transformed(&(tf::translate(c) * tf::scale(DVec3::splat(r)))),
+        1,
+    )
 }
 
 /// A cylinder's box: both end points ± the radius on every axis.
-fn cylinder_bounds<'n>(_: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -> Option<Bounds> {
+fn cylinder_extent<'n>(_: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -> Option<Extent> {
     let a = props
         .get_or::<DVec3>("p0", defaults::CYLINDER_P0)
         .unwrap_or(defaults::CYLINDER_P0);
@@ -1209,7 +1420,7 @@ fn cylinder_bounds<'n>(_: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -
         .get_or::<f64>("radius", defaults::CYLINDER_RADIUS)
         .unwrap_or(defaults::CYLINDER_RADIUS)
         .abs();
-    Some(Bounds::of([a - r, a + r, b - r, b + r]))
+    Extent::new(Bounds::of([a - r, a + r, b - r, b + r]), 1)
 }
 
 /// The existing file a mesh's `filename` names, through the scene's search directories.
@@ -1219,41 +1430,41 @@ fn bounds_file<'n>(ld: &Interp<'n>, props: &mut Props<'n>) -> Option<PathBuf> {
     path.is_file().then_some(path)
 }
 
-/// An OBJ file's positions' box.
-fn obj_bounds<'n>(ld: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -> Option<Bounds> {
-    Some(crate::scene::obj::position_bounds(&bounds_file(ld, props)?))
+/// An OBJ file's positions' box and the triangles its faces make.
+fn obj_extent<'n>(ld: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -> Option<Extent> {
+    let (bounds, triangles) = crate::scene::obj::position_bounds(&bounds_file(ld, props)?);
+    Extent::new(bounds, triangles)
 }
 
-/// A PLY file's positions' box (the file is read once, for this and for its shape).
-fn ply_bounds<'n>(ld: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -> Option<Bounds> {
+/// A PLY file's positions' box and triangles (the file is read once, for this and for its
+/// shape).
+fn ply_extent<'n>(ld: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -> Option<Extent> {
     let path = bounds_file(ld, props)?;
-    let mesh = ld
-        .mesh(&path, 0, false, || ply::read_ply_file(&path))
-        .ok()?;
-    Some(Bounds::of(
-        mesh.positions.iter().map(|p| DVec3::from_array(*p)),
-    ))
+    let mesh = read_ply(ld, &path, false).ok()?;
+    mesh_extent(&mesh)
 }
 
-/// The box of shape `shape_index` of a serialized file (read once, as for [`ply_bounds`]).
-fn serialized_bounds<'n>(
+/// The box and triangles of shape `shape_index` of a serialized file (read once, as for
+/// [`ply_extent`]).
+fn serialized_extent<'n>(
     ld: &mut Interp<'n>,
     _: &'n Node,
     props: &mut Props<'n>,
-) -> Option<Bounds> {
+) -> Option<Extent> {
     let path = bounds_file(ld, props)?;
     let index = match props.get::<i64>("shape_index").ok()? {
         None => defaults::SERIALIZED_SHAPE_INDEX,
         Some((i, _)) => u32::try_from(i).ok()?,
     };
-    let mesh = ld
-        .mesh(&path, index, false, || {
-            serialized::read_serialized_file(&path, index).map(|s| s.mesh)
-        })
-        .ok()?;
-    Some(Bounds::of(
-        mesh.positions.iter().map(|p| DVec3::from_array(*p)),
-    ))
+    let mesh = read_serialized(ld, &path, index, false).ok()?;
+    mesh_extent(&mesh)
+}
+
+fn mesh_extent(mesh: &Mesh) -> Option<Extent> {
+    Extent::new(
+        Bounds::of(mesh.positions.iter().map(|p| DVec3::from_array(*p))),
+        mesh.triangles.len() as u64,
+    )
 }
 
 #[cfg(test)]
@@ -1263,7 +1474,7 @@ mod tests {
     use glam::{DMat3, DMat4, DQuat, DVec3};
 
     use super::super::{IntegratorPolicy, interpret, load_str_anchored};
-    use super::{Role, ShapeType, scene_bounds};
+    use super::{Role, ShapeType, survey};
     use crate::accel::Intersector;
     use crate::accel::brute::Brute;
     use crate::ray::Ray;
@@ -1322,17 +1533,20 @@ mod tests {
         .0
     }
 
-    /// What the anchor's bounds pass finds for `text`.
-    fn bounds_pass(text: &str) -> Bounds {
+    /// What the survey pass finds for `text`: the bounds for the anchor, and the primitives.
+    fn survey_pass(text: &str) -> (Bounds, u64) {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
         interpret(
             text,
             &dir,
             "t.xml",
             &[],
-            IntegratorPolicy::RequireWhitted,
-            AnchorPolicy::Auto,
-            |ld, root| Ok(scene_bounds(ld, root)),
+            (
+                IntegratorPolicy::RequireWhitted,
+                AnchorPolicy::Auto,
+                &crate::limits::LoadLimits::default(),
+            ),
+            |ld, root| survey(ld, root).map(|s| (s.bounds, s.primitives)),
         )
         .unwrap()
         .0
@@ -1357,7 +1571,8 @@ mod tests {
     }
 
     /// Every surface type the loader registers has bounds, for the anchor, that hold its
-    /// built geometry, near the origin and far from it, at scene level and instanced.
+    /// built geometry, near the origin and far from it, at scene level and instanced, and the
+    /// survey counts the primitives it builds.
     #[test]
     fn every_surface_type_is_bounded_for_the_anchor() {
         let mut rng = Rng::new(7);
@@ -1389,9 +1604,14 @@ mod tests {
                     } else {
                         scene_text(&shape)
                     };
-                    let bounds = bounds_pass(&text);
+                    let (bounds, primitives) = survey_pass(&text);
                     let scene = load(&text, AnchorPolicy::Auto);
                     assert!(!scene.primitives.is_empty());
+                    assert_eq!(
+                        primitives,
+                        scene.primitives.len() as u64,
+                        "{t:?}: the survey's count"
+                    );
                     let diagonal = (bounds.hi - bounds.lo).length();
                     for p in &scene.primitives {
                         let b = p.bounds();

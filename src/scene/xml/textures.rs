@@ -10,8 +10,9 @@
 //!   (refray refuses a negative one).
 //! - **bitmap**: `filename` (relative to the scene file's directory), `filter_type` bilinear
 //!   (default) or nearest, `wrap_mode` repeat (default), mirror or clamp, `raw` false,
-//!   `to_uv`. Images are refused above [`MAX_IMAGE_SIDE`] texels a side or
-//!   [`MAX_IMAGE_TEXELS`] in all, from their header.
+//!   `to_uv`. Images are refused from their header, before decoding
+//!   ([`crate::texture::open_image`]): above [`MAX_IMAGE_SIDE`] texels a side, or more texels
+//!   than one image or all the scene's images may hold ([`crate::limits::LoadLimits`]).
 //! - **checkerboard**: `color0` 0.4, `color1` 0.2 (constants: `<rgb>` or `<float>`), `to_uv`.
 //! - **mesh_attribute**: `name` (required; Mitsuba requires it to contain `vertex_` or
 //!   `face_`), `scale` 1. Whether the shapes using it carry the attribute is checked with the
@@ -19,6 +20,7 @@
 //! - `to_uv` is a `<transform>` whose 4×4 matrix is reduced to the affine map of the plane
 //!   `(u, v) ↦ M·(u, v, 1)` Mitsuba takes from it (rows and columns 0, 1 and 3).
 
+use std::collections::HashSet;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -26,12 +28,11 @@ use glam::{Affine2, DMat4, Mat2, Vec2, Vec3};
 
 use super::defaults;
 use super::props::{Props, Rgb};
-use super::syntax::{Child, Node, Prop};
+use super::syntax::{Child, Node, Prop, Value};
 use super::{Interp, Result};
 use crate::scene::error::SceneErrorKind as Kind;
 use crate::texture::{
-    Bitmap, Checkerboard, Filter, MAX_IMAGE_SIDE, MAX_IMAGE_TEXELS, MeshAttribute, Texture, Wrap,
-    read_image,
+    Bitmap, Checkerboard, Filter, MAX_IMAGE_SIDE, MeshAttribute, Texture, Wrap, read_image_within,
 };
 
 /// The nested objects of a BSDF, each to be used once; [`Nested::finish`] refuses the rest.
@@ -194,14 +195,14 @@ pub(super) fn bitmap<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Texture>
     props.finish(&["filename", "filter_type", "wrap_mode", "raw", "to_uv"])?;
     ld.no_children(node)?;
     let path = ld.resolver.resolve(Path::new(filename));
-    let image = read_image(&path, raw).map_err(|msg| {
+    let image = read_image_within(&path, raw, &mut ld.texels).map_err(|msg| {
         fprop.err(
             ld.file,
             Kind::Io,
             format!("{msg} (searched {})", ld.resolver.describe()),
         )
     })?;
-    debug_assert!(u64::from(image.width) * u64::from(image.height) <= MAX_IMAGE_TEXELS);
+    debug_assert!(u64::from(image.width) * u64::from(image.height) <= ld.limits.texels);
     debug_assert!(image.width <= MAX_IMAGE_SIDE);
     Ok(Texture::Bitmap(Arc::new(Bitmap {
         width: image.width,
@@ -239,6 +240,27 @@ pub(super) fn checkerboard<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Te
         color1,
         to_uv,
     })))
+}
+
+/// The attribute names of every `mesh_attribute` texture in the scene (its `name` string), at
+/// any depth: what a mesh file's reader keeps of its attributes.
+pub(super) fn mesh_attribute_names(root: &Node) -> HashSet<String> {
+    let mut names = HashSet::new();
+    let mut stack = vec![root];
+    while let Some(node) = stack.pop() {
+        if node.tag == "texture" && node.plugin == "mesh_attribute" {
+            for p in &node.props {
+                if let (true, Value::Str(v)) = (p.name == "name", &p.value) {
+                    names.insert(v.clone());
+                }
+            }
+        }
+        stack.extend(node.children.iter().filter_map(|c| match c {
+            Child::Object(n) => Some(n),
+            Child::Ref(_) => None,
+        }));
+    }
+    names
 }
 
 /// `mesh_attribute`: a named attribute of the mesh that is hit.
