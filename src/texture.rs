@@ -496,11 +496,11 @@ fn exr_size(path: &Path, bytes: &[u8]) -> Result<(u64, u64, u64), String> {
         let which = if meta.headers.len() == 1 {
             String::new()
         } else {
-            format!(" part {i} of {}", meta.headers.len())
+            format!(": part {i} of {}", meta.headers.len())
         };
         if w > u64::from(MAX_IMAGE_SIDE) || h > u64::from(MAX_IMAGE_SIDE) {
             return Err(format!(
-                "{}:{which} is {w}×{h} texels; refray reads images of at most {MAX_IMAGE_SIDE} \
+                "{}{which} is {w}×{h} texels; refray reads images of at most {MAX_IMAGE_SIDE} \
                  texels a side",
                 path.display()
             ));
@@ -510,7 +510,7 @@ fn exr_size(path: &Path, bytes: &[u8]) -> Result<(u64, u64, u64), String> {
             (bytes.len() as u64).saturating_mul(limits::exr_max_expansion(header.compression));
         if raw > room {
             return Err(format!(
-                "{}:{which} the header claims {w}×{h} texels of {} bytes ({raw} bytes under \
+                "{}{which}: the header claims {w}×{h} texels of {} bytes ({raw} bytes under \
                  {:?} compression), more than the file's {} bytes can hold: it is truncated or \
                  corrupt",
                 path.display(),

@@ -145,6 +145,23 @@ pub struct Scene {
     /// shorter than `primitives` (empty in a scene built by hand, or primitives appended
     /// after it was made): a hit beyond it computes its normal, with the same bits.
     pub face_normals: Vec<Vec3>,
+    /// What loading the scene file read and did.
+    pub loaded: LoadTally,
+}
+
+/// What loading a scene read and did, counted as it went: the work of a load, bounded by
+/// [`crate::limits::MAX_SCENE_TEXT_BYTES`] and [`crate::limits::MAX_INCLUDES`], and what
+/// shows that it stays linear in what it reads.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LoadTally {
+    /// Scene text read, in bytes: the scene file, every included file each time it is
+    /// included, every spectrum file.
+    pub bytes: u64,
+    /// `<include>`s followed, each time.
+    pub includes: u32,
+    /// Names looked up while reading the text: `$name` parameters (by substitution and by
+    /// `<default>`) and property names (checked for repeats within their object).
+    pub name_lookups: u64,
 }
 
 /// [`Scene::face_normals`] of `primitives`.

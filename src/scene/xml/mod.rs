@@ -58,13 +58,13 @@ use std::rc::Rc;
 
 use glam::{DMat4, DVec3, Vec3};
 
-use super::Scene;
 use super::anchor;
 pub use super::anchor::AnchorPolicy;
 use super::error::SceneErrorKind as Kind;
 pub use super::error::{SceneError, SceneErrorKind};
 use super::mesh::{Mesh, MeshError};
 use super::transform as tf;
+use super::{LoadTally, Scene};
 use crate::bsdf::Bsdf;
 use crate::filter::Filter;
 use crate::light::Background;
@@ -90,7 +90,7 @@ use props::Props;
 use resolver::FileResolver;
 use sensor::SensorOut;
 use shapes::{Role, ShapeType};
-use syntax::{Builder, Child, Node, Param, collect_ids, error};
+use syntax::{Builder, Child, Node, Params, collect_ids, error};
 
 type Result<T> = std::result::Result<T, SceneError>;
 
@@ -241,7 +241,7 @@ fn interpret<T>(
     };
     let doc = syntax::parse_document(text, name)?;
 
-    let mut params: Vec<Param> = Vec::new();
+    let mut params = Params::default();
     for (key, value) in defines {
         if key.is_empty() {
             return Err(file_error(
@@ -249,14 +249,11 @@ fn interpret<T>(
                 "a -D definition needs a name (-D name=value)".into(),
             ));
         }
-        params.retain(|p| p.key[1..] != **key);
-        params.push(Param {
-            key: format!("${key}"),
-            value: value.clone(),
-            used: false,
-        });
+        if let Some(why) = Params::invalid_name(key) {
+            return Err(file_error(Kind::InvalidValue, format!("-D: {why}")));
+        }
+        params.set(key, value, false);
     }
-    params.sort_by_key(|p| std::cmp::Reverse(p.key.len()));
 
     let scene_path = base_dir.join(Path::new(name).file_name().unwrap_or_default());
     let mut builder = Builder {
@@ -272,19 +269,24 @@ fn interpret<T>(
         ids: HashMap::new(),
         lines: syntax::LineIndex::new(text),
         substituted_growth: 0,
+        tally: LoadTally {
+            bytes: text.len() as u64,
+            ..LoadTally::default()
+        },
+        names: Vec::new(),
     };
     let root = builder.root()?;
-    if let Some(p) = builder.params.iter().find(|p| !p.used) {
+    if let Some(p) = builder.params.unused() {
         return Err(file_error(
             Kind::UndefinedVariable,
             format!(
                 "-D {}={} is not used by the scene (Mitsuba refuses unused parameters too)",
-                &p.key[1..],
-                p.value
+                p.name, p.value
             ),
         ));
     }
     let notes = builder.notes;
+    let tally = builder.tally;
     let mut interp = Interp {
         file: name,
         resolver: builder.resolver,
@@ -304,6 +306,7 @@ fn interpret<T>(
         primitives: 0,
         extents: HashMap::new(),
         mesh_attributes: Rc::new(textures::mesh_attribute_names(&root)),
+        tally,
     };
     collect_ids(&root, &mut interp.ids);
     let out = run(&mut interp, &root)?;
@@ -361,6 +364,8 @@ struct Interp<'n> {
     /// The attribute names the scene's `mesh_attribute` textures read: the only ones a mesh
     /// file's reader keeps.
     mesh_attributes: Rc<std::collections::HashSet<String>>,
+    /// What reading the scene's text took ([`Scene::loaded`]).
+    tally: LoadTally,
 }
 
 impl<'n> Interp<'n> {
@@ -543,6 +548,7 @@ impl<'n> Interp<'n> {
                 .map_or(Background::Constant(Vec3::ZERO), |(b, _)| b),
             notes: std::mem::take(&mut self.notes),
             anchor: self.anchor,
+            loaded: self.tally,
         })
     }
 
@@ -963,6 +969,56 @@ mod tests {
     }
 
     const FILM: &str = "<film type=\"hdrfilm\"><rfilter type=\"box\"/></film>";
+
+    /// What reading `text` took, up to the interpretation of its elements.
+    fn tally(text: &str, defines: &[(String, String)]) -> Result<LoadTally> {
+        let limits = LoadLimits::default();
+        let policies = (
+            IntegratorPolicy::RequireWhitted,
+            AnchorPolicy::Auto,
+            &limits,
+        );
+        interpret(text, Path::new("."), "t.xml", defines, policies, |ld, _| {
+            Ok(ld.tally)
+        })
+        .map(|(t, _, _)| t)
+    }
+
+    /// An object's property names are checked for repeats with one lookup each (a scan of the
+    /// earlier ones made 20 000 properties 2·10⁸ comparisons), a repeat is still refused with
+    /// where it was first given, and parameter names that substitution could not bound are
+    /// refused.
+    #[test]
+    fn names_are_looked_up_not_scanned() {
+        let props: String = (0..20_000)
+            .map(|i| format!("<float name=\"p{i}\" value=\"0\"/>"))
+            .collect();
+        let text = scene_with("", &format!("<bsdf type=\"diffuse\">{props}</bsdf>"));
+        let lookups = tally(&text, &[]).unwrap().name_lookups;
+        assert!(lookups <= 20_100, "{lookups} lookups");
+        let twice = scene_with(
+            "",
+            "<bsdf type=\"diffuse\">\n<float name=\"a\" value=\"0\"/>\n<rgb name=\"a\" value=\"0\"/></bsdf>",
+        );
+        let e = tally(&twice, &[]).unwrap_err();
+        assert!(
+            e.to_string().starts_with("t.xml:6:1:") && e.message.contains("first at line 5"),
+            "{e}"
+        );
+        let long = "n".repeat(crate::limits::MAX_PARAMETER_NAME_BYTES + 1);
+        for bad in ["a$b", long.as_str()] {
+            let text = scene_with("", &format!("<default name=\"{bad}\" value=\"1\"/>"));
+            assert!(
+                tally(&text, &[]).is_err(),
+                "<default name=\"{bad}\"> accepted"
+            );
+            let defines = [(bad.to_owned(), "1".to_owned())];
+            assert!(
+                tally(&scene_with("", ""), &defines).is_err(),
+                "-D {bad} accepted"
+            );
+        }
+    }
 
     /// A scene holding one plugin of the given type.
     type SceneWith = fn(&str) -> String;

@@ -38,6 +38,7 @@ use super::defaults;
 use super::resolver::{FileResolver, file_name};
 use super::tf;
 use crate::limits;
+use crate::scene::LoadTally;
 use crate::scene::error::SceneError;
 use crate::scene::error::SceneErrorKind as Kind;
 use crate::scene::spectrum::Spectrum;
@@ -70,12 +71,87 @@ pub(super) enum Unsubstituted {
     TooLong,
 }
 
-/// A parameter for `$name` substitution; `key` includes the `$`.
+/// A parameter for `$name` substitution.
 #[derive(Debug)]
 pub(super) struct Param {
-    pub(super) key: String,
+    /// Without the `$`.
+    pub(super) name: String,
     pub(super) value: String,
     pub(super) used: bool,
+}
+
+/// The parameters `$name` substitution replaces (`-D` definitions and `<default>`s), by name.
+/// A `$` tries the names that fit after it, longest first, among the lengths some name has
+/// (names are at most [`limits::MAX_PARAMETER_NAME_BYTES`] long and hold no `$`), so that
+/// substituting costs a few lookups per `$` however many parameters there are.
+#[derive(Debug, Default)]
+pub(super) struct Params {
+    /// In the order they were defined.
+    list: Vec<Param>,
+    by_name: HashMap<String, usize>,
+    /// `has_length[n]`: some name is `n` bytes long.
+    has_length: Vec<bool>,
+}
+
+impl Params {
+    /// Why `name` cannot be a parameter's name, if it cannot.
+    pub(super) fn invalid_name(name: &str) -> Option<String> {
+        if name.is_empty() {
+            Some("a parameter name must not be empty".into())
+        } else if name.contains('$') {
+            Some(format!("parameter name \"{name}\" holds a '$'"))
+        } else if name.len() > limits::MAX_PARAMETER_NAME_BYTES {
+            Some(format!(
+                "a parameter name of {} bytes; refray takes names of at most {} bytes",
+                name.len(),
+                limits::MAX_PARAMETER_NAME_BYTES
+            ))
+        } else {
+            None
+        }
+    }
+
+    /// Defines `name` (a valid name) as `value`, replacing an earlier definition.
+    pub(super) fn set(&mut self, name: &str, value: &str, used: bool) {
+        let param = Param {
+            name: name.to_owned(),
+            value: value.to_owned(),
+            used,
+        };
+        if let Some(&i) = self.by_name.get(name) {
+            self.list[i] = param;
+            return;
+        }
+        if self.has_length.len() <= name.len() {
+            self.has_length.resize(name.len() + 1, false);
+        }
+        self.has_length[name.len()] = true;
+        self.by_name.insert(param.name.clone(), self.list.len());
+        self.list.push(param);
+    }
+
+    pub(super) fn contains(&self, name: &str) -> bool {
+        self.by_name.contains_key(name)
+    }
+
+    /// The first parameter, in the order of definition, that no substitution used.
+    pub(super) fn unused(&self) -> Option<&Param> {
+        self.list.iter().find(|p| !p.used)
+    }
+
+    /// The index of the longest parameter whose name `after` (the text after a `$`) starts
+    /// with; `lookups` counts the names tried.
+    fn longest_at(&self, after: &str, lookups: &mut u64) -> Option<usize> {
+        let run = after.find('$').unwrap_or(after.len());
+        let longest = run.min(self.has_length.len().saturating_sub(1));
+        (1..=longest).rev().find_map(|n| {
+            if !self.has_length[n] || !after.is_char_boundary(n) {
+                return None;
+            }
+            *lookups += 1;
+            self.by_name.get(&after[..n]).copied()
+        })
+    }
 }
 
 #[derive(Debug)]
@@ -294,14 +370,19 @@ pub(super) struct Builder<'a, 'input> {
     pub(super) chain: Vec<PathBuf>,
     /// How deep in objects of this file the element being read is (0: a child of its root).
     pub(super) nesting: usize,
-    /// Sorted by decreasing key length, as Mitsuba substitutes.
-    pub(super) params: Vec<Param>,
+    /// The parameters defined so far ([`Builder::substitute`]).
+    pub(super) params: Params,
     pub(super) notes: Vec<String>,
     pub(super) ids: HashMap<String, Loc>,
     /// Where each line starts, for element locations.
     pub(super) lines: LineIndex<'a>,
     /// Bytes `$name` substitution has added to the file's attribute values so far.
     pub(super) substituted_growth: usize,
+    /// What the load has read and done so far, over all files.
+    pub(super) tally: LoadTally,
+    /// The property and child names of each object being read, innermost last, with where
+    /// each was given: a name may occur once per object.
+    pub(super) names: Vec<HashMap<String, Loc>>,
 }
 
 impl Builder<'_, '_> {
@@ -328,45 +409,51 @@ impl Builder<'_, '_> {
         )
     }
 
-    /// Replaces `$name`s in `value` as Mitsuba does.
+    /// Replaces `$name`s in `value` as Mitsuba does: each `$` not escaped as `\$` starts the
+    /// longest parameter name that follows it, which is replaced by its value (and that value
+    /// is not substituted again); `\$` gives `$`.
     pub(super) fn substitute(&mut self, value: &str) -> std::result::Result<String, Unsubstituted> {
         if !value.contains('$') {
             return Ok(value.to_string());
         }
-        let mut s = value.to_string();
-        for p in &mut self.params {
-            let mut pos = 0;
-            while let Some(off) = s[pos..].find(&p.key) {
-                let at = pos + off;
-                if at > 0 && s.as_bytes()[at - 1] == b'\\' {
-                    pos = at + p.key.len();
-                    continue;
-                }
-                self.substituted_growth += p.value.len().saturating_sub(p.key.len());
-                if s.len() - p.key.len() + p.value.len() > limits::MAX_SUBSTITUTED_BYTES
-                    || self.substituted_growth > limits::MAX_SUBSTITUTION_GROWTH
-                {
-                    return Err(Unsubstituted::TooLong);
-                }
-                s.replace_range(at..at + p.key.len(), &p.value);
-                p.used = true;
-                pos = at + p.value.len();
-            }
-        }
-        let mut pos = 0;
-        while let Some(off) = s[pos..].find('$') {
-            let at = pos + off;
-            if at > 0 && s.as_bytes()[at - 1] == b'\\' {
-                pos = at + 1;
+        let bytes = value.as_bytes();
+        let mut out = String::with_capacity(value.len());
+        // `value[copied..at]` is still to be copied to `out`.
+        let mut copied = 0;
+        let mut from = 0;
+        while let Some(off) = value[from..].find('$') {
+            let at = from + off;
+            if at > 0 && bytes[at - 1] == b'\\' {
+                out.push_str(&value[copied..at - 1]);
+                copied = at;
+                from = at + 1;
                 continue;
             }
-            let name: String = s[at + 1..]
-                .chars()
-                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
-                .collect();
-            return Err(Unsubstituted::Undefined(name));
+            let after = &value[at + 1..];
+            let Some(i) = self.params.longest_at(after, &mut self.tally.name_lookups) else {
+                let name: String = after
+                    .chars()
+                    .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                    .collect();
+                return Err(Unsubstituted::Undefined(name));
+            };
+            let p = &mut self.params.list[i];
+            let end = at + 1 + p.name.len();
+            self.substituted_growth += p.value.len().saturating_sub(p.name.len() + 1);
+            if out.len() + (at - copied) + p.value.len() + (value.len() - end)
+                > limits::MAX_SUBSTITUTED_BYTES
+                || self.substituted_growth > limits::MAX_SUBSTITUTION_GROWTH
+            {
+                return Err(Unsubstituted::TooLong);
+            }
+            out.push_str(&value[copied..at]);
+            out.push_str(&p.value);
+            p.used = true;
+            copied = end;
+            from = end;
         }
-        Ok(s.replace("\\$", "$"))
+        out.push_str(&value[copied..]);
+        Ok(out)
     }
 
     /// The element's attributes after substitution.
@@ -488,9 +575,11 @@ impl Builder<'_, '_> {
             props: Vec::new(),
             children: Vec::new(),
         };
+        self.names.push(HashMap::new());
         for c in xml.children().filter(|c| c.is_element()) {
             self.element(c, &mut node)?;
         }
+        self.names.pop();
         Ok(node)
     }
 
@@ -635,8 +724,44 @@ impl Builder<'_, '_> {
                 ),
             ));
         }
+        if self.tally.includes >= limits::MAX_INCLUDES {
+            return Err(self.err(
+                xml,
+                attrs,
+                Kind::InvalidValue,
+                format!(
+                    "this would be include number {} of the load; refray follows at most {} \
+                     includes in all (each time a file is included, so includes that fan out \
+                     multiply)",
+                    self.tally.includes + 1,
+                    limits::MAX_INCLUDES
+                ),
+            ));
+        }
         let included_name = path.display().to_string();
+        let too_much_text = |this: &Self, len: u64| {
+            this.err(
+                xml,
+                attrs,
+                Kind::InvalidValue,
+                format!(
+                    "included file {included_name} is {len} bytes, which would bring the scene \
+                     text read to {} bytes, more than the limit of {} bytes for the scene file \
+                     and every file it includes, each time",
+                    this.tally.bytes + len,
+                    limits::MAX_SCENE_TEXT_BYTES
+                ),
+            )
+        };
+        // A regular file is refused by its length before it is read.
+        let len = std::fs::metadata(&path).map_or(0, |m| m.len());
+        if self.tally.bytes.saturating_add(len) > limits::MAX_SCENE_TEXT_BYTES {
+            return Err(too_much_text(self, len));
+        }
         let text = read_scene_text(&path, &included_name)?;
+        if self.tally.bytes + text.len() as u64 > limits::MAX_SCENE_TEXT_BYTES {
+            return Err(too_much_text(self, text.len() as u64));
+        }
         let doc = parse_document(&text, &included_name)?;
         let dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -663,9 +788,17 @@ impl Builder<'_, '_> {
             ids: std::mem::take(&mut self.ids),
             lines: LineIndex::new(&text),
             substituted_growth: self.substituted_growth,
+            tally: LoadTally {
+                bytes: self.tally.bytes + text.len() as u64,
+                includes: self.tally.includes + 1,
+                ..self.tally
+            },
+            names: std::mem::take(&mut self.names),
         };
         let result = sub.included_root(parent, name.as_deref());
         self.substituted_growth = sub.substituted_growth;
+        self.tally = sub.tally;
+        self.names = std::mem::take(&mut sub.names);
         self.params = std::mem::take(&mut sub.params);
         self.notes = std::mem::take(&mut sub.notes);
         self.ids = std::mem::take(&mut sub.ids);
@@ -697,6 +830,12 @@ impl Builder<'_, '_> {
         let before = parent.children.len();
         self.element(xml, parent)?;
         if let (Some(name), Some(Child::Object(n))) = (name, parent.children.get_mut(before)) {
+            // The include's name replaces the object's own.
+            if let (Some(own), Some(names)) = (&n.name, self.names.last_mut())
+                && own != name
+            {
+                names.remove(own);
+            }
             n.name = Some(name.to_string());
         }
         Ok(())
@@ -753,9 +892,11 @@ impl Builder<'_, '_> {
                 }
                 let mut node = node;
                 self.nesting += 1;
+                self.names.push(HashMap::new());
                 for c in xml.children().filter(|c| c.is_element()) {
                     self.element(c, &mut node)?;
                 }
+                self.names.pop();
                 self.nesting -= 1;
                 parent.children.push(Child::Object(node));
             }
@@ -826,27 +967,18 @@ impl Builder<'_, '_> {
                 self.check_attrs(xml, &attrs, &[], &["name", "value"])?;
                 self.no_element_children(xml, &attrs)?;
                 let name = get("name").unwrap_or_default();
-                if name.is_empty() {
+                if let Some(why) = Params::invalid_name(&name) {
                     return Err(self.err(
                         xml,
                         &attrs,
                         Kind::InvalidValue,
-                        "<default>: name must be non-empty",
+                        format!("<default>: {why}"),
                     ));
                 }
-                let key = format!("${name}");
-                if !self.params.iter().any(|p| p.key == key) {
-                    let param = Param {
-                        key,
-                        value: get("value").unwrap_or_default(),
-                        used: true,
-                    };
-                    let at = self
-                        .params
-                        .iter()
-                        .position(|p| p.key.len() < param.key.len())
-                        .unwrap_or(self.params.len());
-                    self.params.insert(at, param);
+                self.tally.name_lookups += 1;
+                if !self.params.contains(&name) {
+                    self.params
+                        .set(&name, &get("value").unwrap_or_default(), true);
                 }
             }
             "ref" => {
@@ -895,7 +1027,7 @@ impl Builder<'_, '_> {
     /// A `<spectrum filename>`: resolved now (Mitsuba's parser reads it while parsing, so
     /// only the `<path>`s before it apply), a `.spd` file of `wavelength value` lines
     /// ([`Spectrum::parse_spd`]).
-    fn spectrum_file(&self, filename: &str) -> std::result::Result<Spectrum, String> {
+    fn spectrum_file(&mut self, filename: &str) -> std::result::Result<Spectrum, String> {
         let path = self.resolver.resolve(Path::new(filename));
         let spd = path
             .extension()
@@ -914,43 +1046,47 @@ impl Builder<'_, '_> {
                     self.resolver.describe()
                 )
             })?;
+        let total = self.tally.bytes + bytes.len() as u64;
+        if total > limits::MAX_SCENE_TEXT_BYTES {
+            return Err(format!(
+                "the spectrum file {} is {} bytes, which would bring the scene text read to \
+                 {total} bytes, more than the limit of {} bytes",
+                path.display(),
+                bytes.len(),
+                limits::MAX_SCENE_TEXT_BYTES
+            ));
+        }
+        self.tally.bytes = total;
         let text = String::from_utf8(bytes)
             .map_err(|_| format!("the spectrum file {} is not text", path.display()))?;
         Spectrum::parse_spd(&text).map_err(|e| format!("the spectrum file {}: {e}", path.display()))
     }
 
-    /// Mitsuba: a property name may occur once per object.
+    /// Mitsuba: a property name may occur once per object. `parent` is the object being read
+    /// (its names are the innermost of [`Builder::names`]).
     pub(super) fn check_unique(
-        &self,
+        &mut self,
         xml: roxmltree::Node,
         attrs: &[(String, String)],
         parent: &Node,
         name: &str,
     ) -> Result<()> {
-        let prev = parent
-            .props
-            .iter()
-            .find(|p| p.name == name)
-            .map(|p| p.loc)
-            .or_else(|| {
-                parent.children.iter().find_map(|c| match c {
-                    Child::Object(n) if n.name.as_deref() == Some(name) => Some(n.loc),
-                    Child::Ref(r) if r.name.as_deref() == Some(name) => Some(r.loc),
-                    _ => None,
-                })
-            });
-        match prev {
-            Some(loc) => Err(self.err(
-                xml,
-                attrs,
-                Kind::InvalidValue,
-                format!(
-                    "property \"{name}\" was specified multiple times (first at line {})",
-                    loc.line
-                ),
-            )),
-            None => Ok(()),
-        }
+        debug_assert!(!self.names.is_empty(), "{} has no names", parent.desc);
+        self.tally.name_lookups += 1;
+        let loc = self.loc(xml);
+        let Some(names) = self.names.last_mut() else {
+            return Ok(());
+        };
+        let Some(first) = names.get(name).map(|l| l.line) else {
+            names.insert(name.to_string(), loc);
+            return Ok(());
+        };
+        Err(self.err(
+            xml,
+            attrs,
+            Kind::InvalidValue,
+            format!("property \"{name}\" was specified multiple times (first at line {first})"),
+        ))
     }
 
     pub(super) fn property(
@@ -975,8 +1111,8 @@ impl Builder<'_, '_> {
                     ));
                 }
                 let filename = get("filename").unwrap_or_default();
-                self.spectrum_file(filename)
-                    .map_err(invalid)
+                let read = self.spectrum_file(filename);
+                read.map_err(|m| self.err(xml, attrs, Kind::InvalidValue, m))
                     .map(Value::Spectrum)
             }
             "point" | "vector" => {
