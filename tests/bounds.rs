@@ -93,19 +93,27 @@ fn deflate(c: &mut Compress, mut input: &[u8], flush: FlushCompress, out: &mut V
 }
 
 /// A Mitsuba serialized file (version 4) of one shape with `vertices` vertices and `triangles`
-/// triangles, all zero (every triangle is vertex 0 three times). The zeros are deflated one
-/// MiB at a time after a full flush, and that MiB's bytes are repeated: a file of about 1 KB
-/// per MiB it inflates to, the ratio DEFLATE allows at most.
+/// triangles, all zero (every triangle is vertex 0 three times), a valid zlib stream. The
+/// zeros are deflated one MiB at a time after a full flush, and that MiB's bytes are repeated:
+/// a file of about 1 KB per MiB it inflates to, the ratio DEFLATE allows at most.
 fn serialized(vertices: u64, triangles: u64) -> Vec<u8> {
     const MIB: u64 = 1 << 20;
-    let mut c = Compress::new(Compression::best(), true);
-    let mut z = Vec::new();
+    const ADLER: u64 = 65_521;
+    let mut c = Compress::new(Compression::best(), false);
+    let mut z = vec![0x78, 0xda];
     let mut header = 0u32.to_le_bytes().to_vec(); // flags: f32 positions only
     header.push(0); // the shape's name, empty
     header.extend_from_slice(&vertices.to_le_bytes());
     header.extend_from_slice(&triangles.to_le_bytes());
     deflate(&mut c, &header, FlushCompress::Full, &mut z);
     let zeros = 12 * (vertices + triangles);
+    // Adler-32 of the header, then of the zeros: each adds nothing to `a` and `a` to `b`.
+    let (mut a, mut b) = (1u64, 0u64);
+    for &byte in &header {
+        a = (a + u64::from(byte)) % ADLER;
+        b = (b + a) % ADLER;
+    }
+    b = (b + zeros % ADLER * a) % ADLER;
     let chunk = vec![0u8; MIB as usize];
     if zeros >= MIB {
         deflate(&mut c, &chunk, FlushCompress::Full, &mut z);
@@ -121,6 +129,7 @@ fn serialized(vertices: u64, triangles: u64) -> Vec<u8> {
         FlushCompress::Finish,
         &mut z,
     );
+    z.extend_from_slice(&((b << 16 | a) as u32).to_be_bytes());
     let mut file = vec![0x1c, 0x04, 4, 0];
     file.extend_from_slice(&z);
     file.extend_from_slice(&0u64.to_le_bytes()); // shape 0 starts at byte 0
