@@ -435,7 +435,7 @@ mod tests {
             width: 2,
             height: 1,
             channels: 1,
-            data: vec![1.0, 3.0],
+            data: vec![1.0, 3.0].into(),
             filter: Filter::Nearest,
             wrap: Wrap::Clamp,
             to_uv: glam::Affine2::IDENTITY,

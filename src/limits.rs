@@ -114,9 +114,9 @@ pub const MAX_IMAGE_SIDE: u32 = 1 << 15;
 /// unless `--max-texels` raises it: 2²⁵, 384 MiB as linear f32 RGB.
 pub const DEFAULT_MAX_TEXELS: u64 = 1 << 25;
 
-/// Default: the most texels all the images a scene reads may hold together (each texture or
-/// environment map counted each time it is read), unless `--max-scene-texels` raises it:
-/// 2²⁷, 1.5 GiB as linear f32 RGB.
+/// Default: the most texels all the image files a scene reads may hold together (a bitmap
+/// file named by several textures is read and counted once), unless `--max-scene-texels`
+/// raises it: 2²⁷, 1.5 GiB as linear f32 RGB.
 pub const DEFAULT_MAX_SCENE_TEXELS: u64 = 1 << 27;
 
 /// The longest image file read when images may hold `max_texels` texels: 16 bytes a texel (an

@@ -186,8 +186,8 @@ struct RenderArgs {
     /// header.
     #[arg(long, value_name = "N", default_value_t = limits::DEFAULT_MAX_TEXELS)]
     max_texels: u64,
-    /// Refuse images that hold more texels than this together (each counted each time a
-    /// scene reads it), from their headers.
+    /// Refuse a scene whose image files hold more texels than this together, from their
+    /// headers.
     #[arg(long, value_name = "N", default_value_t = limits::DEFAULT_MAX_SCENE_TEXELS)]
     max_scene_texels: u64,
     /// Render a scene written for another Mitsuba integrator (`path`, `volpath`, `direct`, …,

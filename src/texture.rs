@@ -274,8 +274,8 @@ pub struct Bitmap {
     pub height: u32,
     /// 1 (broadcast) or 3.
     pub channels: u32,
-    /// Row-major linear values, `channels` per texel.
-    pub data: Vec<f32>,
+    /// Row-major linear values, `channels` per texel, shared by the bitmaps of one file.
+    pub data: Arc<[f32]>,
     pub filter: Filter,
     pub wrap: Wrap,
     pub to_uv: Affine2,
@@ -684,7 +684,7 @@ mod tests {
             width,
             height,
             channels: 1,
-            data,
+            data: data.into(),
             filter,
             wrap,
             to_uv: Affine2::IDENTITY,

@@ -565,6 +565,34 @@ fn a_bitmap_from_an_endless_device_is_refused_after_its_own_limit() {
 
 // 2. Work in the loader -----------------------------------------------------------------------
 
+/// A file named by many shapes or textures was read (and an OBJ parsed) once for each, and a
+/// serialized file once for each shape index: a large file named often multiplied the work
+/// without multiplying its limits. Each is read once now.
+#[test]
+fn a_file_named_many_times_is_read_once() {
+    let dir = scratch_dir("read-once");
+    std::fs::write(dir.join("mesh.serialized"), serialized(3, 10)).unwrap();
+    std::fs::write(dir.join("tri.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    png(&dir.join("tex.png"), 8);
+    let mut body = String::new();
+    for i in 0..100 {
+        write!(
+            body,
+            r#"{}
+<shape type="obj"><string name="filename" value="tri.obj"/><transform name="to_world"><translate x="{i}"/></transform></shape>
+<shape type="sphere"><bsdf type="diffuse"><texture type="bitmap" name="reflectance"><string name="filename" value="tex.png"/></texture></bsdf></shape>
+"#,
+            serialized_shape("mesh.serialized")
+        )
+        .unwrap();
+    }
+    std::fs::write(dir.join("scene.xml"), scene(&body)).unwrap();
+    let s = xml::load_file(&dir.join("scene.xml"), &[]).unwrap();
+    assert_eq!(s.shapes.len(), 300);
+    assert_eq!(s.loaded.files_read, 3);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// `depth` files, each including the next one ten times, the last empty, and a scene including
 /// the first: 10 + 100 + … + 10^depth includes.
 fn include_tree(dir: &Path, depth: usize) -> PathBuf {

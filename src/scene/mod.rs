@@ -159,6 +159,9 @@ pub struct LoadTally {
     pub bytes: u64,
     /// `<include>`s followed, each time.
     pub includes: u32,
+    /// Files read besides the scene file, each time one is read: included, spectrum, mesh and
+    /// image files (a mesh or image file named by many shapes or textures is read once).
+    pub files_read: u32,
     /// Names looked up while reading the text: `$name` parameters (by substitution and by
     /// `<default>`) and property names (checked for repeats within their object).
     pub name_lookups: u64,

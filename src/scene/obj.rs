@@ -6,6 +6,9 @@
 //!   split into fans `(v0, v(i−1), v(i))`.
 //! - A mesh vertex is one distinct `v/vt/vn` triple, so vertex normals are only shared between
 //!   faces that name the same triple.
+//! - A file is read and parsed once ([`ObjFile`]), however many shapes name it; each bakes
+//!   its own transform. Its `v` lines and triangles are counted from its lines against the
+//!   primitive limit before it is parsed.
 //! - Positions are parsed as f64. A file whose coordinates lie near its own origin (the rule of
 //!   [`super::anchor::choose`]) is used at f32 precision, as Mitsuba (which parses OBJ numbers
 //!   as `float`) and refray always read it; a file far from its origin (survey coordinates)
@@ -66,48 +69,116 @@ pub fn load_obj(
     load_obj_within(path, matrices, face_normals, flip_tex_coords, max)
 }
 
-/// [`load_obj`], refusing a file of more than `max_elements` `v` lines or triangles (counted
-/// from its lines, before it is parsed into memory: the scene's primitive limit).
+/// [`load_obj`], refusing a file of more than `max_elements` `v` lines or triangles
+/// ([`ObjFile::read`]).
 pub fn load_obj_within(
     path: &Path,
-    (own, world_from_group): (&DMat4, &DMat4),
+    matrices: (&DMat4, &DMat4),
     face_normals: bool,
     flip_tex_coords: bool,
     max_elements: u64,
 ) -> Result<ObjMesh, ObjError> {
-    let bytes = crate::limits::read_bounded(path, crate::limits::MAX_MESH_FILE_BYTES)
-        .map_err(|e| ObjError::Io(format!("cannot read OBJ file {}: {e}", path.display())))?;
-    let text = String::from_utf8_lossy(&bytes);
-    let (vertices, triangles) =
-        check_lines(&text).map_err(|e| ObjError::Invalid(format!("{}:{e}", path.display())))?;
-    for (count, what) in [(vertices, "vertices (v lines)"), (triangles, "triangles")] {
-        if count > max_elements {
-            return Err(ObjError::Invalid(format!(
-                "OBJ file {} has {count} {what}, more than the limit of {max_elements} \
-                 (--max-primitives raises it)",
-                path.display()
-            )));
+    ObjFile::read(path, max_elements)?.bake(path, matrices, face_normals, flip_tex_coords)
+}
+
+/// An OBJ file read and parsed, before any transform: what every shape that names it is
+/// built from ([`ObjFile::bake`]), so that a scene reads each file once.
+#[derive(Clone, Debug)]
+pub struct ObjFile {
+    models: Vec<tobj::Model>,
+    has_file_normals: bool,
+    corner_without_normal: bool,
+    /// The box of its positions as written (every `v` line), in f64.
+    pub bounds: Bounds,
+    /// The triangles its faces split into.
+    pub triangles: u64,
+}
+
+impl ObjFile {
+    /// Reads and parses `path`, refusing a file of more than `max_elements` `v` lines or
+    /// triangles (counted from its lines, before it is parsed into memory: the scene's
+    /// primitive limit).
+    ///
+    /// # Errors
+    /// If the file cannot be read, holds invalid lines or is past the limit.
+    pub fn read(path: &Path, max_elements: u64) -> Result<Self, ObjError> {
+        let bytes = crate::limits::read_bounded(path, crate::limits::MAX_MESH_FILE_BYTES)
+            .map_err(|e| ObjError::Io(format!("cannot read OBJ file {}: {e}", path.display())))?;
+        let text = String::from_utf8_lossy(&bytes);
+        let (vertices, triangles) =
+            check_lines(&text).map_err(|e| ObjError::Invalid(format!("{}:{e}", path.display())))?;
+        for (count, what) in [(vertices, "vertices (v lines)"), (triangles, "triangles")] {
+            if count > max_elements {
+                return Err(ObjError::Invalid(format!(
+                    "OBJ file {} has {count} {what}, more than the limit of {max_elements} \
+                     (--max-primitives raises it)",
+                    path.display()
+                )));
+            }
         }
-    }
-    let (filtered, has_file_normals, corner_without_normal) = filter_lines(&text);
-    if has_file_normals && !face_normals && corner_without_normal {
-        return Err(ObjError::Invalid(
-            "some face corners have normals (v//vn) and others do not; give every corner a normal or none"
-                .into(),
-        ));
+        let (filtered, has_file_normals, corner_without_normal) = filter_lines(&text);
+        let options = tobj::LoadOptions {
+            single_index: false,
+            triangulate: true,
+            ignore_points: true,
+            ignore_lines: true,
+        };
+        let (models, _materials) = tobj::load_obj_buf(&mut Cursor::new(filtered), &options, |_| {
+            Err(tobj::LoadError::OpenFileFailed)
+        })
+        .map_err(|e| ObjError::Invalid(format!("cannot parse OBJ file {}: {e}", path.display())))?;
+        let bounds = Bounds::of(
+            models
+                .iter()
+                .flat_map(|m| m.mesh.positions.chunks_exact(3))
+                .map(|p| DVec3::new(p[0], p[1], p[2])),
+        );
+        Ok(Self {
+            models,
+            has_file_normals,
+            corner_without_normal,
+            bounds,
+            triangles,
+        })
     }
 
-    let options = tobj::LoadOptions {
-        single_index: false,
-        triangulate: true,
-        ignore_points: true,
-        ignore_lines: true,
-    };
-    let (models, _materials) = tobj::load_obj_buf(&mut Cursor::new(filtered), &options, |_| {
-        Err(tobj::LoadError::OpenFileFailed)
-    })
-    .map_err(|e| ObjError::Invalid(format!("cannot parse OBJ file {}: {e}", path.display())))?;
+    /// The file as Mitsuba's `obj` shape with the given `face_normals` and
+    /// `flip_tex_coords`, placed by its own `to_world` and then its instance's ([`load_obj`]).
+    ///
+    /// # Errors
+    /// If the file's data cannot make that shape (missing elements, non-finite values, no
+    /// faces).
+    pub fn bake(
+        &self,
+        path: &Path,
+        (own, world_from_group): (&DMat4, &DMat4),
+        face_normals: bool,
+        flip_tex_coords: bool,
+    ) -> Result<ObjMesh, ObjError> {
+        if self.has_file_normals && !face_normals && self.corner_without_normal {
+            return Err(ObjError::Invalid(
+                "some face corners have normals (v//vn) and others do not; give every corner a normal or none"
+                    .into(),
+            ));
+        }
+        let models = &self.models;
+        bake(
+            path,
+            models,
+            (own, world_from_group),
+            face_normals,
+            flip_tex_coords,
+        )
+    }
+}
 
+fn bake(
+    path: &Path,
+    models: &[tobj::Model],
+    (own, world_from_group): (&DMat4, &DMat4),
+    face_normals: bool,
+    flip_tex_coords: bool,
+) -> Result<ObjMesh, ObjError> {
     let to_world = &(*world_from_group * *own);
     let instanced = *world_from_group != DMat4::IDENTITY;
     let n_matrix = normal_matrix(to_world);
@@ -274,52 +345,6 @@ pub fn load_obj_within(
         vertex_normals,
         vertex_uvs,
     })
-}
-
-/// The bounding box of every `v` line of an OBJ file, in f64, and the triangles its faces
-/// split into (empty and 0 if the file cannot be read): what the scene's anchor and primitive
-/// count need of it before the mesh is built. Unreferenced vertices count too; the box only has
-/// to be near the geometry.
-#[must_use]
-pub fn position_bounds(path: &Path) -> (Bounds, u64) {
-    let Ok(bytes) = crate::limits::read_bounded(path, crate::limits::MAX_MESH_FILE_BYTES) else {
-        return (Bounds::EMPTY, 0);
-    };
-    let mut b = Bounds::EMPTY;
-    let mut triangles = 0u64;
-    for line in bytes.split(|&c| c == b'\n') {
-        if let Some(corners) = line.strip_prefix(b"f") {
-            triangles += face_triangles(corners);
-            continue;
-        }
-        let Some(rest) = line.strip_prefix(b"v") else {
-            continue;
-        };
-        if !rest.first().is_some_and(u8::is_ascii_whitespace) {
-            continue;
-        }
-        let Ok(text) = std::str::from_utf8(rest) else {
-            continue;
-        };
-        let mut xyz = text.split_whitespace().map(str::parse::<f64>);
-        if let (Some(Ok(x)), Some(Ok(y)), Some(Ok(z))) = (xyz.next(), xyz.next(), xyz.next()) {
-            b.add(DVec3::new(x, y, z));
-        }
-    }
-    (b, triangles)
-}
-
-/// The triangles of the face whose line follows `f` (its corners split into a fan, as `tobj`
-/// splits them; fewer than three corners make none, and what is not a face line none).
-fn face_triangles(corners: &[u8]) -> u64 {
-    if !corners.first().is_some_and(u8::is_ascii_whitespace) {
-        return 0;
-    }
-    let n = corners
-        .split(u8::is_ascii_whitespace)
-        .filter(|w| !w.is_empty())
-        .count() as u64;
-    n.saturating_sub(2)
 }
 
 /// Drops the lines Mitsuba ignores but `tobj` would act on (objects, groups, materials, line

@@ -372,6 +372,7 @@ pub(super) fn envmap<'n>(
     props.finish(&["filename", "scale", "to_world"])?;
     ld.no_children(node)?;
     let path = ld.resolver.resolve(std::path::Path::new(filename));
+    ld.tally.files_read += 1;
     let (width, height, texels) =
         envmap::read_linear_rgb(&path, &mut ld.texels).map_err(|why| {
             file_prop.err(

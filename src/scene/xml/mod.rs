@@ -12,9 +12,10 @@
 //! - `resolver` says where relative file names point (`<path>`, the scene's directory);
 //! - one file per plugin family gives the elements their meaning: `integrator`, `sensor`
 //!   (with film, filter and sampler), `shapes`, `bsdfs`, `textures` and `emitters`;
-//! - this file is the driver: it loads a file or a string, chooses the scene's anchor from the
-//!   bounds of its geometry ([`crate::scene::anchor`]; every position is read relative to it,
-//!   `Interp::local_from`), walks the scene's top level,
+//! - this file is the driver: it loads a file or a string within its limits
+//!   ([`crate::limits::LoadLimits`]), surveys its geometry before building any (its primitives
+//!   against the limit; its bounds for the scene's anchor, [`crate::scene::anchor`]; every
+//!   position is read relative to it, `Interp::local_from`), walks the scene's top level,
 //!   resolves `id`s and `<ref>`s, and holds the **registration point** of each family — the
 //!   one `match` on the plugin type that dispatches to the family's function, next to the list
 //!   of supported types the errors name.
@@ -305,6 +306,9 @@ fn interpret<T>(
         texels: TexelBudget::new(limits),
         primitives: 0,
         extents: HashMap::new(),
+        serialized_files: HashMap::new(),
+        objs: HashMap::new(),
+        images: HashMap::new(),
         mesh_attributes: Rc::new(textures::mesh_attribute_names(&root)),
         tally,
     };
@@ -361,6 +365,14 @@ struct Interp<'n> {
     /// The survey pass's reading of each surface element, by its address: read once however
     /// many instances place it.
     extents: HashMap<usize, shapes::SurfaceExtent>,
+    /// The serialized files read so far, whole: each is read once however many of its shapes
+    /// the scene names.
+    serialized_files: HashMap<PathBuf, Rc<Vec<u8>>>,
+    /// The OBJ files read so far, parsed, by path.
+    objs: HashMap<PathBuf, Rc<crate::scene::obj::ObjFile>>,
+    /// The bitmaps decoded so far, by path and `raw`: each file is read and its texels claimed
+    /// once however many textures name it.
+    images: HashMap<(PathBuf, bool), textures::SharedImage>,
     /// The attribute names the scene's `mesh_attribute` textures read: the only ones a mesh
     /// file's reader keeps.
     mesh_attributes: Rc<std::collections::HashSet<String>>,

@@ -15,8 +15,9 @@
 //! rest to its type's builder, which bakes its transform into primitives. That
 //! transform ends with the move to the scene's local coordinates (`−anchor`,
 //! [`crate::scene::anchor`]); a plugin builds from [`ShapeInput::matrix`] (or
-//! [`ShapeInput::matrices`]) and so joins the anchor without knowing of it. [`scene_bounds`]
-//! finds where the geometry lies, in f64, before any shape is built, for the anchor. Mitsuba
+//! [`ShapeInput::matrices`]) and so joins the anchor without knowing of it. [`survey`] finds
+//! where the geometry lies, in f64, for the anchor, and counts the primitives it makes,
+//! instances included, against the primitive limit, before any shape is built. Mitsuba
 //! 3.9.1 conventions followed (its plugins of the same names and their `Shape`/`Mesh` bases;
 //! defaults in [`defaults`]):
 //! - **BSDF**: at most one, inline or by `<ref>`; a shape without one gets a diffuse of
@@ -49,7 +50,9 @@
 //!   the transform (a zero sum gives (1, 0, 0)). `ply` keeps uv (`flip_tex_coords`, default
 //!   off, takes v to 1 − v) and its named attributes; `serialized` reads `shape_index` and
 //!   has no `flip_tex_coords`. [`crate::scene::mesh`] and [`crate::scene::obj`] read the
-//!   files; a mesh is read once however many instances use it.
+//!   files; a file is read once however many shapes and instances use it. A shape copies to
+//!   its triangles only the attributes its BSDF reads (at most
+//!   [`limits::MAX_SHAPE_ATTRIBUTES`]); a PLY reader keeps only those some texture reads.
 //! - **PLY polygons**: Mitsuba 3.9.1 refuses faces that are not triangles ("is this a
 //!   triangle mesh?"); refray splits them into fans, the split Mitsuba's own OBJ reader makes,
 //!   and notes that Mitsuba refuses the file. A quad mesh then renders as the same mesh
@@ -72,8 +75,11 @@
 //! ([`Geometry::unmirror_instance`], by each type's [`Instanced`] rule).
 //!
 //! Flattening keeps every intersector (brute force, BVH, Embree) and every hit computation
-//! exactly as for other shapes. Its price grows with instances × triangles. Measured on 2
-//! shared cores (release build, a 9 940-triangle ASCII PLY, 64×64 at 1 spp, native BVH):
+//! exactly as for other shapes. Its price grows with instances × triangles, so the survey
+//! refuses a scene whose primitives after instancing pass the limit
+//! ([`crate::limits::DEFAULT_MAX_PRIMITIVES`], `--max-primitives`) before any is built.
+//! Measured on 2 shared cores (release build, a 9 940-triangle ASCII PLY, 64×64 at 1 spp,
+//! native BVH):
 //!
 //! | instances | triangles | peak memory | load | BVH build |
 //! |---:|---:|---:|---:|---:|
@@ -103,7 +109,7 @@ use crate::scene::anchor::Bounds;
 use crate::scene::error::SceneErrorKind as Kind;
 use crate::scene::mesh::{Mesh, MeshError, ReadLimits, ply, serialized};
 use crate::scene::obj::angle_weighted_normals;
-use crate::scene::obj::{ObjError, load_obj_within};
+use crate::scene::obj::{ObjError, ObjFile};
 use crate::scene::transform::normal_matrix;
 use crate::scene::{Shape, SurfaceUv};
 use crate::shape::{Cylinder, Disk, FrameError, Primitive, Sphere, Triangle};
@@ -767,17 +773,19 @@ pub(super) fn obj(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Result<Geom
         "flip_tex_coords",
     ])?;
     let path = mesh_path(ld, filename, fprop)?;
-    let mesh = load_obj_within(
-        &path,
-        (&own, &world_from_group),
-        face_normals,
-        flip_tex_coords,
-        ld.limits.primitives,
-    )
-    .map_err(|e| match e {
-        ObjError::Io(msg) => fprop.err(ld.file, Kind::Io, msg),
-        ObjError::Invalid(msg) => fprop.err(ld.file, Kind::Mesh, msg),
-    })?;
+    let mesh = read_obj(ld, &path)
+        .and_then(|file| {
+            file.bake(
+                &path,
+                (&own, &world_from_group),
+                face_normals,
+                flip_tex_coords,
+            )
+        })
+        .map_err(|e| match e {
+            ObjError::Io(msg) => fprop.err(ld.file, Kind::Io, msg),
+            ObjError::Invalid(msg) => fprop.err(ld.file, Kind::Mesh, msg),
+        })?;
     Ok(Geometry {
         primitives: mesh
             .triangles
@@ -946,11 +954,14 @@ fn read_ply(
         max_elements: ld.limits.primitives,
         keep_attributes: Some(&keep),
     };
+    if !ld.meshes.contains_key(&(path.to_path_buf(), 0)) {
+        ld.tally.files_read += 1;
+    }
     ld.mesh(path, 0, note, || ply::read_ply_file(path, &limits))
 }
 
 /// Shape `index` of the serialized file at `path`, read once within the scene's limits (as
-/// [`read_ply`]).
+/// [`read_ply`]). The file itself is read once however many of its shapes the scene names.
 fn read_serialized(
     ld: &mut Interp<'_>,
     path: &Path,
@@ -961,9 +972,38 @@ fn read_serialized(
         max_elements: ld.limits.primitives,
         keep_attributes: None,
     };
-    ld.mesh(path, index, note, || {
-        serialized::read_serialized_file(path, index, &limits).map(|s| s.mesh)
-    })
+    if ld.meshes.contains_key(&(path.to_path_buf(), index)) {
+        return ld.mesh(path, index, note, || {
+            unreachable!("a mesh read before is cached")
+        });
+    }
+    let bytes = match ld.serialized_files.get(path) {
+        Some(b) => Rc::clone(b),
+        None => {
+            ld.tally.files_read += 1;
+            let b = Rc::new(crate::scene::mesh::read_file(
+                path,
+                crate::scene::mesh::MeshFormat::Serialized,
+            )?);
+            ld.serialized_files
+                .insert(path.to_path_buf(), Rc::clone(&b));
+            b
+        }
+    };
+    let mesh = serialized::read_serialized_within(&bytes, index, &limits)?.mesh;
+    ld.mesh(path, index, note, || Ok(mesh))
+}
+
+/// The OBJ file at `path`, read and parsed once however many shapes name it (each bakes its
+/// own transform into it), its counts at most the primitive limit.
+fn read_obj(ld: &mut Interp<'_>, path: &Path) -> std::result::Result<Rc<ObjFile>, ObjError> {
+    if let Some(f) = ld.objs.get(path) {
+        return Ok(Rc::clone(f));
+    }
+    ld.tally.files_read += 1;
+    let f = Rc::new(ObjFile::read(path, ld.limits.primitives)?);
+    ld.objs.insert(path.to_path_buf(), Rc::clone(&f));
+    Ok(f)
 }
 
 /// A mesh file's content in world space, as Mitsuba's `Mesh` holds it: positions by
@@ -1430,10 +1470,12 @@ fn bounds_file<'n>(ld: &Interp<'n>, props: &mut Props<'n>) -> Option<PathBuf> {
     path.is_file().then_some(path)
 }
 
-/// An OBJ file's positions' box and the triangles its faces make.
+/// An OBJ file's positions' box and the triangles its faces make (the file is read once, for
+/// this and for its shapes).
 fn obj_extent<'n>(ld: &mut Interp<'n>, _: &'n Node, props: &mut Props<'n>) -> Option<Extent> {
-    let (bounds, triangles) = crate::scene::obj::position_bounds(&bounds_file(ld, props)?);
-    Extent::new(bounds, triangles)
+    let path = bounds_file(ld, props)?;
+    let file = read_obj(ld, &path).ok()?;
+    Extent::new(file.bounds, file.triangles)
 }
 
 /// A PLY file's positions' box and triangles (the file is read once, for this and for its

@@ -5,10 +5,12 @@
 //! plugin families' (see [`super`]).
 //!
 //! Mitsuba 3.9.1 conventions followed (from its `src/core/parser.cpp`):
-//! - **Parameters**: `$name` is replaced in every attribute value, longest names first; a
-//!   `\$` stays a literal `$`. Definitions given to the loader (the command line's `-D`) take
-//!   precedence over `<default>`, which only defines a name not yet defined, in document order.
-//!   An undefined `$name` is an error.
+//! - **Parameters**: `$name` is replaced in every attribute value, longest names first: each
+//!   `$` starts the longest defined name that follows it, and the value put in its place is not
+//!   substituted again; a `\$` stays a literal `$`. Definitions given to the loader (the command
+//!   line's `-D`) take precedence over `<default>`, which only defines a name not yet defined,
+//!   in document order. An undefined `$name` is an error. The parameters are a table by name
+//!   ([`Params`]), so that a `$` costs a few lookups however many parameters there are.
 //! - **Properties** are unique per object (a property name or a child's `name`); `id`s are
 //!   unique in the file.
 //! - **Values**: numbers are finite f64; lists of numbers are separated by commas and/or
@@ -24,7 +26,11 @@
 //! - **Files**: `<include filename [name]>` reads another file in place (its `<scene>` root's
 //!   children, or its one root object); `<path value>` adds a search directory
 //!   ([`super::resolver`] has the order). Includes are refused in a cycle or deeper than
-//!   Mitsuba's limit ([`MAX_INCLUDE_DEPTH`]); errors inside an included file name that file.
+//!   Mitsuba's limit ([`MAX_INCLUDE_DEPTH`]), past [`limits::MAX_INCLUDES`] in one load (each
+//!   time a file is included), and when they would take the scene text read past
+//!   [`limits::MAX_SCENE_TEXT_BYTES`] (refused by the file's length before it is read); errors
+//!   inside an included file name that file. What a load read is tallied
+//!   ([`crate::scene::LoadTally`]).
 //! - Spectrum files, media, `<alias>` and the like are refused where they appear.
 
 use std::cell::Cell;
@@ -791,6 +797,7 @@ impl Builder<'_, '_> {
             tally: LoadTally {
                 bytes: self.tally.bytes + text.len() as u64,
                 includes: self.tally.includes + 1,
+                files_read: self.tally.files_read + 1,
                 ..self.tally
             },
             names: std::mem::take(&mut self.names),
@@ -1057,6 +1064,7 @@ impl Builder<'_, '_> {
             ));
         }
         self.tally.bytes = total;
+        self.tally.files_read += 1;
         let text = String::from_utf8(bytes)
             .map_err(|_| format!("the spectrum file {} is not text", path.display()))?;
         Spectrum::parse_spd(&text).map_err(|e| format!("the spectrum file {}: {e}", path.display()))

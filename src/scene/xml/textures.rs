@@ -155,7 +155,16 @@ fn to_uv(props: &mut Props<'_>) -> Result<Affine2> {
     ))
 }
 
-/// `bitmap`: an image file.
+/// A bitmap file's texels as read once for all the textures that name it.
+#[derive(Clone, Debug)]
+pub(super) struct SharedImage {
+    width: u32,
+    height: u32,
+    channels: u32,
+    data: Arc<[f32]>,
+}
+
+/// `bitmap`: an image file, read once however many textures name it (with the same `raw`).
 pub(super) fn bitmap<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Texture> {
     let mut props = Props::new(ld.file, node);
     let Some((filename, fprop)) = props.get::<&str>("filename")? else {
@@ -195,13 +204,28 @@ pub(super) fn bitmap<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Texture>
     props.finish(&["filename", "filter_type", "wrap_mode", "raw", "to_uv"])?;
     ld.no_children(node)?;
     let path = ld.resolver.resolve(Path::new(filename));
-    let image = read_image_within(&path, raw, &mut ld.texels).map_err(|msg| {
-        fprop.err(
-            ld.file,
-            Kind::Io,
-            format!("{msg} (searched {})", ld.resolver.describe()),
-        )
-    })?;
+    let key = (path, raw);
+    let image = match ld.images.get(&key) {
+        Some(image) => image.clone(),
+        None => {
+            ld.tally.files_read += 1;
+            let image = read_image_within(&key.0, raw, &mut ld.texels).map_err(|msg| {
+                fprop.err(
+                    ld.file,
+                    Kind::Io,
+                    format!("{msg} (searched {})", ld.resolver.describe()),
+                )
+            })?;
+            let image = SharedImage {
+                width: image.width,
+                height: image.height,
+                channels: image.channels,
+                data: image.data.into(),
+            };
+            ld.images.insert(key, image.clone());
+            image
+        }
+    };
     debug_assert!(u64::from(image.width) * u64::from(image.height) <= ld.limits.texels);
     debug_assert!(image.width <= MAX_IMAGE_SIDE);
     Ok(Texture::Bitmap(Arc::new(Bitmap {
