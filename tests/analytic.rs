@@ -54,6 +54,7 @@ fn scene(
         background: Background::Constant(Vec3::ZERO),
         notes: vec![],
         anchor: glam::DVec3::ZERO,
+        loaded: Default::default(),
     }
 }
 

@@ -85,6 +85,7 @@ fn test_scene(filter: Filter, width: u32, height: u32) -> Scene {
         notes: vec![],
         anchor: glam::DVec3::ZERO,
         face_normals: Vec::new(),
+        loaded: Default::default(),
     }
 }
 
