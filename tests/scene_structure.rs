@@ -504,9 +504,10 @@ fn ply_ascii_and_binary_give_the_same_world_mesh_with_transformed_normals() {
     <transform name="to_world"><scale x="2" y="1" z="0.5"/><translate z="1"/></transform></shape>"#
         )
     };
+    let reads_colour = r#"<bsdf type="diffuse"><texture type="mesh_attribute" name="reflectance"><string name="name" value="vertex_color"/></texture></bsdf>"#;
     let text = scene(&format!(
         "{}\n{}\n{}",
-        shape("a.ply", ""),
+        shape("a.ply", reads_colour),
         shape("b.ply", r#"<boolean name="flip_tex_coords" value="true"/>"#),
         shape(
             "a.ply",
@@ -536,7 +537,8 @@ fn ply_ascii_and_binary_give_the_same_world_mesh_with_transformed_normals() {
             "{n:?} vs {expected:?}"
         );
     }
-    // uv as stored, or with v flipped; the colour kept as an attribute per corner.
+    // uv as stored, or with v flipped; the colour, which the first shape's BSDF reads, kept
+    // as an attribute per corner.
     assert_eq!(
         s.shapes[0].uv.per_vertex().unwrap()[0][2],
         Vec2::new(0.0, 0.25)

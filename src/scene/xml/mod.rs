@@ -346,7 +346,7 @@ struct Interp<'n> {
     /// The diffuse given to shapes without a BSDF, once one needs it.
     default_bsdf: Option<u32>,
     /// Mesh files read so far, by path and shape index: instances of a group read its
-    /// meshes once, and the bounds pass reads them for the shapes. Whether the file's notes
+    /// meshes once, and the survey pass reads them for the shapes. Whether the file's notes
     /// have been passed on yet (only the shapes pass passes them on, so they keep their order).
     meshes: HashMap<(PathBuf, u32), (Rc<Mesh>, bool)>,
     notes: Vec<String>,
@@ -688,7 +688,7 @@ impl<'n> Interp<'n> {
     }
 
     /// The mesh at `path` (shape `index` of it), read by `read` the first time it is asked for.
-    /// Its notes are passed on the first time a shape (not the bounds pass, `note = false`)
+    /// Its notes are passed on the first time a shape (not the survey pass, `note = false`)
     /// asks for it.
     fn mesh(
         &mut self,
