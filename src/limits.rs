@@ -84,6 +84,10 @@ pub const MAX_SCENE_TEXT_BYTES: u64 = MAX_SCENE_FILE_BYTES;
 /// (10 000). Ten files each including the next ten times would otherwise be 10¹⁰ parses.
 pub const MAX_INCLUDES: u32 = 10_000;
 
+/// Hard: the most directories `<path>` may put in a scene's search list (each distinct one
+/// once): a relative file name is looked for in each.
+pub const MAX_SEARCH_DIRS: usize = 256;
+
 /// Hard: the longest `<default>` or `-D` parameter name, in bytes. `$name` substitution tries
 /// the names that fit at each `$`, longest first, so this bounds the work per `$`.
 pub const MAX_PARAMETER_NAME_BYTES: usize = 128;

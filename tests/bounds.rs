@@ -654,6 +654,47 @@ fn includes_are_bounded_over_the_whole_load() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// 3000 `<path>`s of one directory made each of 3000 mesh names a search of 3000 directories
+/// (26 s of file-system calls); a directory listed again is moved to the front, a name is
+/// resolved once per search list, and the list holds at most 256 directories.
+#[test]
+fn search_paths_are_bounded_and_each_name_resolved_once() {
+    let dir = scratch_dir("search-paths");
+    std::fs::write(dir.join("tri.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    for i in 0..300 {
+        std::fs::create_dir_all(dir.join(format!("d{i}"))).unwrap();
+    }
+    let shapes = |n: usize| {
+        (0..n)
+            .map(|_| r#"<shape type="obj"><string name="filename" value="tri.obj"/></shape>"#)
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    let same = "<path value=\"d0\"/>\n".repeat(300);
+    std::fs::write(dir.join("scene.xml"), scene(&(same + &shapes(300)))).unwrap();
+    let s = xml::load_file(&dir.join("scene.xml"), &[]).unwrap();
+    assert_eq!(s.shapes.len(), 300);
+    // d0, the scene's directory: two looks, once.
+    assert!(
+        s.loaded.path_lookups <= 4,
+        "{} lookups",
+        s.loaded.path_lookups
+    );
+    let distinct: String = (0..300)
+        .map(|i| format!("<path value=\"d{i}\"/>\n"))
+        .collect();
+    std::fs::write(dir.join("scene.xml"), scene(&(distinct + &shapes(1)))).unwrap();
+    let e = xml::load_file(&dir.join("scene.xml"), &[])
+        .unwrap_err()
+        .to_string();
+    // The scene's directory and the working directory are listed first: d254 is the 257th.
+    assert!(
+        e.contains("scene.xml:263:") && e.contains("refray searches at most 256"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// `n` `<default>`s, each defined as the one before it, the last used by the integrator.
 fn chained_defaults(n: usize) -> String {
     let mut text = String::from("<default name=\"p0\" value=\"3\"/>\n");

@@ -162,6 +162,9 @@ pub struct LoadTally {
     /// Files read besides the scene file, each time one is read: included, spectrum, mesh and
     /// image files (a mesh or image file named by many shapes or textures is read once).
     pub files_read: u32,
+    /// Directories looked in to resolve relative file names (includes, meshes, images,
+    /// spectra), one per directory tried.
+    pub path_lookups: u64,
     /// Names looked up while reading the text: `$name` parameters (by substitution and by
     /// `<default>`) and property names (checked for repeats within their object).
     pub name_lookups: u64,

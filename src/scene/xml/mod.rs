@@ -560,7 +560,10 @@ impl<'n> Interp<'n> {
                 .map_or(Background::Constant(Vec3::ZERO), |(b, _)| b),
             notes: std::mem::take(&mut self.notes),
             anchor: self.anchor,
-            loaded: self.tally,
+            loaded: LoadTally {
+                path_lookups: self.resolver.looks(),
+                ..self.tally
+            },
         })
     }
 

@@ -14,17 +14,27 @@
 //!   final list, so a `<path>` written after a shape still applies to it. `<include>` is
 //!   resolved while parsing, with the including file's directory first.
 //!
+//! A directory already listed is moved to the front rather than listed twice (which finds the
+//! same files), and a name is looked up once per list ([`FileResolver::resolve`] remembers it),
+//! so that resolving costs at most one look per listed directory for each distinct name.
+//!
 //! An included file's locations carry its name ([`file_name`]): names are interned once per
 //! process, so that locations stay `Copy` and every error names the file it is about.
 
-use std::collections::HashSet;
+use std::cell::{Cell, RefCell};
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 use std::sync::{Mutex, OnceLock};
 
 /// Mitsuba's `FileResolver`: directories searched in order for relative names.
 #[derive(Clone, Debug, Default)]
 pub(super) struct FileResolver {
     dirs: Vec<PathBuf>,
+    /// The names resolved with this list of directories, and where they pointed.
+    resolved: RefCell<HashMap<PathBuf, PathBuf>>,
+    /// The directories looked in so far, by this resolver and every clone of it.
+    looks: Rc<Cell<u64>>,
 }
 
 impl FileResolver {
@@ -32,14 +42,33 @@ impl FileResolver {
     pub(super) fn for_scene(scene_dir: &Path) -> Self {
         let mut r = Self {
             dirs: vec![PathBuf::from(".")],
+            resolved: RefCell::default(),
+            looks: Rc::default(),
         };
         r.prepend(scene_dir.to_path_buf());
         r
     }
 
-    /// Puts `dir` before every directory already listed.
+    /// Puts `dir` before every directory already listed (moving it there if it is listed).
     pub(super) fn prepend(&mut self, dir: PathBuf) {
+        self.dirs.retain(|d| *d != dir);
         self.dirs.insert(0, dir);
+        self.resolved.get_mut().clear();
+    }
+
+    /// How many directories are listed.
+    pub(super) fn len(&self) -> usize {
+        self.dirs.len()
+    }
+
+    /// The directories looked in so far to resolve names, by this resolver and its clones.
+    pub(super) fn looks(&self) -> u64 {
+        self.looks.get()
+    }
+
+    /// Whether `dir` is listed.
+    pub(super) fn lists(&self, dir: &Path) -> bool {
+        self.dirs.iter().any(|d| d == dir)
     }
 
     /// The first `dir/name` that exists, or `name` itself if it is absolute or none exists.
@@ -47,11 +76,22 @@ impl FileResolver {
         if name.is_absolute() {
             return name.to_path_buf();
         }
-        self.dirs
+        if let Some(p) = self.resolved.borrow().get(name) {
+            return p.clone();
+        }
+        let p = self
+            .dirs
             .iter()
             .map(|d| d.join(name))
-            .find(|p| p.exists())
-            .unwrap_or_else(|| name.to_path_buf())
+            .find(|p| {
+                self.looks.set(self.looks.get() + 1);
+                p.exists()
+            })
+            .unwrap_or_else(|| name.to_path_buf());
+        self.resolved
+            .borrow_mut()
+            .insert(name.to_path_buf(), p.clone());
+        p
     }
 
     /// The directories, highest priority first and each once, for error messages.

@@ -25,7 +25,7 @@
 //!   [`defaults`]. A non-finite or singular result is an error.
 //! - **Files**: `<include filename [name]>` reads another file in place (its `<scene>` root's
 //!   children, or its one root object); `<path value>` adds a search directory
-//!   ([`super::resolver`] has the order). Includes are refused in a cycle or deeper than
+//!   ([`super::resolver`] has the order; at most [`limits::MAX_SEARCH_DIRS`]). Includes are refused in a cycle or deeper than
 //!   Mitsuba's limit ([`MAX_INCLUDE_DEPTH`]), past [`limits::MAX_INCLUDES`] in one load (each
 //!   time a file is included), and when they would take the scene text read past
 //!   [`limits::MAX_SCENE_TEXT_BYTES`] (refused by the file's length before it is read); errors
@@ -669,6 +669,19 @@ impl Builder<'_, '_> {
                      and then in {})",
                     self.file,
                     self.resolver.describe()
+                ),
+            ));
+        }
+        if !self.resolver.lists(&dir) && self.resolver.len() >= limits::MAX_SEARCH_DIRS {
+            return Err(self.err(
+                xml,
+                attrs,
+                Kind::InvalidValue,
+                format!(
+                    "<path>: the search list already holds {} directories; refray searches at \
+                     most {} (each relative file name is looked for in every one)",
+                    self.resolver.len(),
+                    limits::MAX_SEARCH_DIRS
                 ),
             ));
         }
