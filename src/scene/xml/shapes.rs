@@ -3,12 +3,13 @@
 //!
 //! The `type` attribute is read once into a [`ShapeType`] (an unknown one refused, naming the
 //! supported ones), and [`ShapeType::role`] is the one place per type: for a surface, its
-//! builder, its object-space bounds for the anchor and its rule under a mirroring instance
-//! ([`Instanced`]), together; a shapegroup or an instance is handled by the scene's driver.
-//! Every other decision on the type is an exhaustive `match`, so a new type does not compile
-//! until each is made, and the tests build every surface type to check that its bounds hold
-//! its geometry and that instancing keeps its normals. Adding a shape: a line in
-//! `shape_types!`, an arm in [`ShapeType::role`] with its build and bounds functions (below),
+//! builder, its [`Extent`] for the survey (object-space bounds for the anchor, primitives for
+//! the limit) and its rule under a mirroring instance ([`Instanced`]), together; a shapegroup
+//! or an instance is handled by the scene's driver. Every other decision on the type is an
+//! exhaustive `match`, so a new type does not compile until each is made, and the tests build
+//! every surface type to check that its bounds hold its geometry, that the survey counts its
+//! primitives and that instancing keeps its normals. Adding a shape: a line in
+//! `shape_types!`, an arm in [`ShapeType::role`] with its build and extent functions (below),
 //! a sample in the tests, and its conventions in this doc.
 //!
 //! [`shape`] reads what every shape has (its BSDF, `flip_normals`, `to_world`) and hands the
