@@ -49,6 +49,9 @@ pub struct RenderJob {
     /// The most rays the render may cast, estimated before and counted during it
     /// ([`limits::DEFAULT_MAX_RAYS`] by default).
     pub max_rays: u64,
+    /// The most primitives and texels the scene may load ([`limits::LoadLimits`], the
+    /// defaults unless raised).
+    pub load_limits: limits::LoadLimits,
 }
 
 /// What a finished job wrote and measured.
@@ -121,11 +124,12 @@ pub fn load(job: &RenderJob) -> anyhow::Result<LoadedJob> {
         mut scene,
         substitution: integrator_substitution,
         inputs,
-    } = xml::load_file_anchored(
+    } = xml::load_file_limited(
         &job.scene,
         &job.defines,
         policy,
         job.methods.anchor.policy(),
+        &job.load_limits,
     )?;
     #[cfg(feature = "mutations")]
     if let Some(m) = job.methods.mutation {

@@ -235,6 +235,7 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
             quiet: false,
             max_pixels: crate::limits::DEFAULT_MAX_PIXELS,
             max_rays: crate::limits::DEFAULT_MAX_RAYS,
+            load_limits: crate::limits::LoadLimits::default(),
         };
         // The files the loader read for the scene: its outputs were checked against them, and
         // so is the manifest.

@@ -386,13 +386,15 @@ pub(super) fn envmap<'n>(
             ),
             e => file_prop.err(ld.file, Kind::Io, format!("the environment map {e}")),
         })?;
-    let (width, height, texels) = envmap::read_linear_rgb(&path).map_err(|why| {
-        file_prop.err(
-            ld.file,
-            Kind::Io,
-            format!("cannot read the environment map {}: {why}", path.display()),
-        )
-    })?;
+    ld.tally.files_read += 1;
+    let (width, height, texels) =
+        envmap::read_linear_rgb(&path, &mut ld.texels).map_err(|why| {
+            file_prop.err(
+                ld.file,
+                Kind::Io,
+                format!("cannot read the environment map {}: {why}", path.display()),
+            )
+        })?;
     if let Some(bad) = texels
         .iter()
         .find(|t| !t.is_finite() || t.min_element() < 0.0)

@@ -13,9 +13,10 @@
 //!   records every file read, refusing a name that is no regular file;
 //! - one file per plugin family gives the elements their meaning: `integrator`, `sensor`
 //!   (with film, filter and sampler), `shapes`, `bsdfs`, `textures` and `emitters`;
-//! - this file is the driver: it loads a file or a string, chooses the scene's anchor from the
-//!   bounds of its geometry ([`crate::scene::anchor`]; every position is read relative to it,
-//!   `Interp::local_from`), walks the scene's top level,
+//! - this file is the driver: it loads a file or a string within its limits
+//!   ([`crate::limits::LoadLimits`]), surveys its geometry before building any (its primitives
+//!   against the limit; its bounds for the scene's anchor, [`crate::scene::anchor`]; every
+//!   position is read relative to it, `Interp::local_from`), walks the scene's top level,
 //!   resolves `id`s and `<ref>`s, and holds the **registration point** of each family — the
 //!   one `match` on the plugin type that dispatches to the family's function, next to the list
 //!   of supported types the errors name.
@@ -60,17 +61,18 @@ use std::rc::Rc;
 
 use glam::{DMat4, DVec3, Vec3};
 
-use super::Scene;
 use super::anchor;
 pub use super::anchor::AnchorPolicy;
 use super::error::SceneErrorKind as Kind;
 pub use super::error::{SceneError, SceneErrorKind};
 use super::mesh::{Mesh, MeshError};
 use super::transform as tf;
+use super::{LoadTally, Scene};
 use crate::bsdf::Bsdf;
 use crate::filter::Filter;
 use crate::light::Background;
-use crate::texture::Texture;
+use crate::limits::LoadLimits;
+use crate::texture::{TexelBudget, Texture};
 
 mod bsdfs;
 mod defaults;
@@ -91,7 +93,7 @@ use props::Props;
 use resolver::FileResolver;
 use sensor::SensorOut;
 use shapes::{Role, ShapeType};
-use syntax::{Builder, Child, Node, Param, collect_ids, error};
+use syntax::{Builder, Child, Node, Params, collect_ids, error};
 
 type Result<T> = std::result::Result<T, SceneError>;
 
@@ -142,13 +144,25 @@ pub fn load_file_anchored(
     policy: IntegratorPolicy,
     anchor: AnchorPolicy,
 ) -> Result<Loaded> {
+    load_file_limited(path, defines, policy, anchor, &LoadLimits::default())
+}
+
+/// [`load_file_anchored`] under `limits` (the command line's `--max-primitives`,
+/// `--max-texels`, `--max-scene-texels`) instead of the defaults.
+pub fn load_file_limited(
+    path: &Path,
+    defines: &[(String, String)],
+    policy: IntegratorPolicy,
+    anchor: AnchorPolicy,
+    limits: &LoadLimits,
+) -> Result<Loaded> {
     let name = path.display().to_string();
     let text = syntax::read_scene_text(path, &name)?;
     let base_dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let mut loaded = load_text(&text, &base_dir, &name, defines, policy, anchor)?;
+    let mut loaded = load_text(&text, &base_dir, &name, defines, policy, anchor, limits)?;
     // The scene file also named by the scene (as a mesh, say) stays one entry.
     let canonical = |p: &Path| p.canonicalize().unwrap_or_else(|_| p.to_path_buf());
     let scene_file = canonical(path);
@@ -195,7 +209,29 @@ pub fn load_str_anchored(
     policy: IntegratorPolicy,
     anchor: AnchorPolicy,
 ) -> Result<(Scene, Option<IntegratorSubstitution>)> {
-    load_text(text, base_dir, name, defines, policy, anchor).map(|l| (l.scene, l.substitution))
+    load_str_limited(
+        text,
+        base_dir,
+        name,
+        defines,
+        policy,
+        anchor,
+        &LoadLimits::default(),
+    )
+}
+
+/// [`load_str_anchored`] under `limits` (see [`load_file_limited`]).
+pub fn load_str_limited(
+    text: &str,
+    base_dir: &Path,
+    name: &str,
+    defines: &[(String, String)],
+    policy: IntegratorPolicy,
+    anchor: AnchorPolicy,
+    limits: &LoadLimits,
+) -> Result<(Scene, Option<IntegratorSubstitution>)> {
+    load_text(text, base_dir, name, defines, policy, anchor, limits)
+        .map(|l| (l.scene, l.substitution))
 }
 
 /// The scene in `text` and the files read for it (`text` itself is none of them).
@@ -206,14 +242,14 @@ fn load_text(
     defines: &[(String, String)],
     policy: IntegratorPolicy,
     anchor: AnchorPolicy,
+    limits: &LoadLimits,
 ) -> Result<Loaded> {
     let run = interpret(
         text,
         base_dir,
         name,
         defines,
-        policy,
-        anchor,
+        (policy, anchor, limits),
         |interp, root| interp.scene(root),
     )?;
     let (mut scene, mut notes) = (run.out, run.notes);
@@ -244,8 +280,7 @@ fn interpret<T>(
     base_dir: &Path,
     name: &str,
     defines: &[(String, String)],
-    policy: IntegratorPolicy,
-    anchor: AnchorPolicy,
+    (policy, anchor, limits): (IntegratorPolicy, AnchorPolicy, &LoadLimits),
     run: impl for<'n> FnOnce(&mut Interp<'n>, &'n Node) -> Result<T>,
 ) -> Result<Interpreted<T>> {
     let file_error = |kind, message: String| SceneError {
@@ -258,7 +293,7 @@ fn interpret<T>(
     };
     let doc = syntax::parse_document(text, name)?;
 
-    let mut params: Vec<Param> = Vec::new();
+    let mut params = Params::default();
     for (key, value) in defines {
         if key.is_empty() {
             return Err(file_error(
@@ -266,14 +301,11 @@ fn interpret<T>(
                 "a -D definition needs a name (-D name=value)".into(),
             ));
         }
-        params.retain(|p| p.key[1..] != **key);
-        params.push(Param {
-            key: format!("${key}"),
-            value: value.clone(),
-            used: false,
-        });
+        if let Some(why) = Params::invalid_name(key) {
+            return Err(file_error(Kind::InvalidValue, format!("-D: {why}")));
+        }
+        params.set(key, value, false);
     }
-    params.sort_by_key(|p| std::cmp::Reverse(p.key.len()));
 
     let scene_path = base_dir.join(Path::new(name).file_name().unwrap_or_default());
     let mut builder = Builder {
@@ -289,19 +321,24 @@ fn interpret<T>(
         ids: HashMap::new(),
         lines: syntax::LineIndex::new(text),
         substituted_growth: 0,
+        tally: LoadTally {
+            bytes: text.len() as u64,
+            ..LoadTally::default()
+        },
+        names: Vec::new(),
     };
     let root = builder.root()?;
-    if let Some(p) = builder.params.iter().find(|p| !p.used) {
+    if let Some(p) = builder.params.unused() {
         return Err(file_error(
             Kind::UndefinedVariable,
             format!(
                 "-D {}={} is not used by the scene (Mitsuba refuses unused parameters too)",
-                &p.key[1..],
-                p.value
+                p.name, p.value
             ),
         ));
     }
     let notes = builder.notes;
+    let tally = builder.tally;
     let mut interp = Interp {
         file: name,
         resolver: builder.resolver,
@@ -316,6 +353,15 @@ fn interpret<T>(
         notes: Vec::new(),
         anchor_policy: anchor,
         anchor: DVec3::ZERO,
+        limits: *limits,
+        texels: TexelBudget::new(limits),
+        primitives: 0,
+        extents: HashMap::new(),
+        serialized_files: HashMap::new(),
+        objs: HashMap::new(),
+        images: HashMap::new(),
+        mesh_attributes: Rc::new(textures::mesh_attribute_names(&root)),
+        tally,
     };
     collect_ids(&root, &mut interp.ids);
     let out = run(&mut interp, &root)?;
@@ -356,7 +402,7 @@ struct Interp<'n> {
     /// The diffuse given to shapes without a BSDF, once one needs it.
     default_bsdf: Option<u32>,
     /// Mesh files read so far, by path and shape index: instances of a group read its
-    /// meshes once, and the bounds pass reads them for the shapes. Whether the file's notes
+    /// meshes once, and the survey pass reads them for the shapes. Whether the file's notes
     /// have been passed on yet (only the shapes pass passes them on, so they keep their order).
     meshes: HashMap<(PathBuf, u32), (Rc<Mesh>, bool)>,
     notes: Vec<String>,
@@ -365,6 +411,29 @@ struct Interp<'n> {
     /// The scene's anchor ([`crate::scene::anchor`]), subtracted from every world position;
     /// chosen before any shape is read.
     anchor: DVec3,
+    /// The limits of this load.
+    limits: LoadLimits,
+    /// The texels the scene's images may still take (every texture and environment map
+    /// claims its own from its header).
+    texels: TexelBudget,
+    /// Primitives built so far; a shape claims its own ([`Interp::claim_primitives`]).
+    primitives: u64,
+    /// The survey pass's reading of each surface element, by its address: read once however
+    /// many instances place it.
+    extents: HashMap<usize, shapes::SurfaceExtent>,
+    /// The serialized files read so far, whole: each is read once however many of its shapes
+    /// the scene names.
+    serialized_files: HashMap<PathBuf, Rc<Vec<u8>>>,
+    /// The OBJ files read so far, parsed, by path.
+    objs: HashMap<PathBuf, Rc<crate::scene::obj::ObjFile>>,
+    /// The bitmaps decoded so far, by path and `raw`: each file is read and its texels claimed
+    /// once however many textures name it.
+    images: HashMap<(PathBuf, bool), textures::SharedImage>,
+    /// The attribute names the scene's `mesh_attribute` textures read: the only ones a mesh
+    /// file's reader keeps.
+    mesh_attributes: Rc<std::collections::HashSet<String>>,
+    /// What reading the scene's text took ([`Scene::loaded`]).
+    tally: LoadTally,
 }
 
 impl<'n> Interp<'n> {
@@ -377,10 +446,16 @@ impl<'n> Interp<'n> {
         let mut primitives = Vec::new();
         let mut prim_shape = Vec::new();
 
-        // The anchor comes first: every shape, light and the camera are read relative to it.
+        // The survey comes first: it refuses a scene of too many primitives before any is
+        // built, and gives the anchor, relative to which every shape, light and the camera
+        // are read.
+        let survey = shapes::survey(self, root)?;
         if self.anchor_policy == AnchorPolicy::Auto {
-            self.anchor = anchor::choose(&shapes::scene_bounds(self, root));
+            self.anchor = anchor::choose(&survey.bounds);
         }
+        let capacity = usize::try_from(survey.primitives).unwrap_or(0);
+        primitives.reserve_exact(capacity);
+        prim_shape.reserve_exact(capacity);
 
         for child in &root.children {
             let node = match child {
@@ -541,7 +616,33 @@ impl<'n> Interp<'n> {
                 .map_or(Background::Constant(Vec3::ZERO), |(b, _)| b),
             notes: std::mem::take(&mut self.notes),
             anchor: self.anchor,
+            loaded: LoadTally {
+                path_lookups: self.resolver.looks(),
+                ..self.tally
+            },
         })
+    }
+
+    /// Refuses `n` more primitives at `node` when the scene's would pass its limit (the
+    /// survey's count is best effort; this is checked again before a mesh is built).
+    fn room_for_primitives(&self, node: &Node, n: u64) -> Result<()> {
+        let total = self.primitives.saturating_add(n);
+        if total > self.limits.primitives {
+            return Err(shapes::too_many_primitives(
+                self,
+                node,
+                total,
+                format!("this shape adds {n}"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// [`Interp::room_for_primitives`], then counts them.
+    fn claim_primitives(&mut self, node: &Node, n: u64) -> Result<()> {
+        self.room_for_primitives(node, n)?;
+        self.primitives += n;
+        Ok(())
     }
 
     /// `m` followed by the move to local coordinates (`−anchor`, in f64).
@@ -646,7 +747,7 @@ impl<'n> Interp<'n> {
     }
 
     /// The mesh at `path` (shape `index` of it), read by `read` the first time it is asked for.
-    /// Its notes are passed on the first time a shape (not the bounds pass, `note = false`)
+    /// Its notes are passed on the first time a shape (not the survey pass, `note = false`)
     /// asks for it.
     fn mesh(
         &mut self,
@@ -939,6 +1040,56 @@ mod tests {
     }
 
     const FILM: &str = "<film type=\"hdrfilm\"><rfilter type=\"box\"/></film>";
+
+    /// What reading `text` took, up to the interpretation of its elements.
+    fn tally(text: &str, defines: &[(String, String)]) -> Result<LoadTally> {
+        let limits = LoadLimits::default();
+        let policies = (
+            IntegratorPolicy::RequireWhitted,
+            AnchorPolicy::Auto,
+            &limits,
+        );
+        interpret(text, Path::new("."), "t.xml", defines, policies, |ld, _| {
+            Ok(ld.tally)
+        })
+        .map(|run| run.out)
+    }
+
+    /// An object's property names are checked for repeats with one lookup each (a scan of the
+    /// earlier ones made 20 000 properties 2·10⁸ comparisons), a repeat is still refused with
+    /// where it was first given, and parameter names that substitution could not bound are
+    /// refused.
+    #[test]
+    fn names_are_looked_up_not_scanned() {
+        let props: String = (0..20_000)
+            .map(|i| format!("<float name=\"p{i}\" value=\"0\"/>"))
+            .collect();
+        let text = scene_with("", &format!("<bsdf type=\"diffuse\">{props}</bsdf>"));
+        let lookups = tally(&text, &[]).unwrap().name_lookups;
+        assert!(lookups <= 20_100, "{lookups} lookups");
+        let twice = scene_with(
+            "",
+            "<bsdf type=\"diffuse\">\n<float name=\"a\" value=\"0\"/>\n<rgb name=\"a\" value=\"0\"/></bsdf>",
+        );
+        let e = tally(&twice, &[]).unwrap_err();
+        assert!(
+            e.to_string().starts_with("t.xml:6:1:") && e.message.contains("first at line 5"),
+            "{e}"
+        );
+        let long = "n".repeat(crate::limits::MAX_PARAMETER_NAME_BYTES + 1);
+        for bad in ["a$b", long.as_str()] {
+            let text = scene_with("", &format!("<default name=\"{bad}\" value=\"1\"/>"));
+            assert!(
+                tally(&text, &[]).is_err(),
+                "<default name=\"{bad}\"> accepted"
+            );
+            let defines = [(bad.to_owned(), "1".to_owned())];
+            assert!(
+                tally(&scene_with("", ""), &defines).is_err(),
+                "-D {bad} accepted"
+            );
+        }
+    }
 
     /// A scene holding one plugin of the given type.
     type SceneWith = fn(&str) -> String;
