@@ -21,8 +21,17 @@
 //!   slightly positive (< 2e-5, rounding noise) just beyond `r`, which the splatting rule above includes.
 //!   Mitsuba's CUDA variants use `exp(−x²/2σ²) − exp(−r²/2σ²)` instead, and its scalar variants
 //!   a 31-step table of the same function, so Mitsuba's own images differ between variants by
-//!   up to those amounts; refray matches the LLVM one.
-//! - `tent` (`radius` r, default 1): `max(0, 1 − |x · (1/r)|)` in f32.
+//!   up to those amounts; refray matches the LLVM one. Below σ ≈ 0.00197 the fit's
+//!   coefficients scaled by `σ^−2k` overflow f32 and Mitsuba's weights are all NaN; refray
+//!   then evaluates the unscaled fit in `(x/σ)²` and 0 beyond `r` (the same curve), so that
+//!   such a gaussian keeps its meaning: the sample nearest each pixel's centre, if one is
+//!   within `r`.
+//! - `tent` (`radius` r, default 1): `max(0, 1 − |x · (1/r)|)` in f32; for a subnormal r,
+//!   whose `1/r` overflows, `max(0, 1 − |x|/r)` in f64.
+//! - A filter that gives none of the samples within a pixel's reach any weight (narrower than
+//!   the samples' spacing: a pixel's N×N samples lie `1/2N` and more from its centre if N is
+//!   even) would make every pixel black; [`Filter::weighs_its_samples`] finds it and the
+//!   render refuses it.
 //! - `mitchell` (`B`, `C`, default ⅓, ⅓) and `catmullrom` (B = 0, C = ½): the Mitchell–
 //!   Netravali cubic of radius 2, `(1/6)·((12 − 9B − 6C)|x|³ + (−18 + 12B + 6C)x² + 6 − 2B)`
 //!   below 1 and `(1/6)·((−B − 6C)|x|³ + (6B + 30C)x² + (−12B − 48C)|x| + 8B + 24C)` below 2,
@@ -37,6 +46,9 @@
 //!   f32's ε and 0 beyond `a`; `π|x|` and the quotient in f32, the sines in f64 rounded to f32
 //!   (Dr.Jit's f32 sine differs by a few ulps, so the weights agree with Mitsuba's to within
 //!   an ulp of the peak weight, not bit for bit).
+
+use crate::film::cell_centre;
+
 /// A film's reconstruction filter.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Filter {
@@ -71,8 +83,12 @@ pub struct Cubic {
 pub struct Gaussian {
     pub stddev: f32,
     pub radius: f32,
-    /// Coefficients of the polynomial in `x²`, lowest order first.
+    /// Coefficients of the polynomial in `x²` (in `(x/σ)²` if `in_stddevs`), lowest order
+    /// first.
     coeffs: [f32; REMEZ_EXP_HALF.len()],
+    /// σ is so small that the coefficients scaled to it overflow f32 (see
+    /// [`Filter::gaussian_with_radius`]): the polynomial is the fit's own, in `(x/σ)²`.
+    in_stddevs: bool,
 }
 
 /// `tent`: its radius and the f32 reciprocal Mitsuba multiplies by.
@@ -129,6 +145,11 @@ impl Filter {
 
     /// Mitsuba's gaussian fit cut off at `radius` instead of 4σ: a deliberate error for the
     /// validation suite (and the constructor [`Filter::new_gaussian`] builds on).
+    ///
+    /// Mitsuba scales the fit's coefficients by `σ^−2k`; below σ ≈ 0.00197 the highest ones
+    /// overflow f32 and every weight it computes is NaN. For such σ refray evaluates the same
+    /// fit in `(x/σ)²` (in f64, rounded to f32), which is the filter Mitsuba's coefficients
+    /// describe: nearly 1 at the centre, 0 beyond `r`.
     pub(crate) fn gaussian_with_radius(stddev: f32, radius: f32) -> Filter {
         // Scale the fit to σ in f64, round each coefficient to f32, then lower the constant
         // term by the f32 polynomial's value at r, so that it reaches 0 there (as Mitsuba).
@@ -140,14 +161,27 @@ impl Filter {
             scale /= var;
         }
         coeffs[0] -= estrin(radius * radius, &coeffs);
+        if coeffs.iter().all(|c| c.is_finite()) {
+            return Filter::Gaussian(Gaussian {
+                stddev,
+                radius,
+                coeffs,
+                in_stddevs: false,
+            });
+        }
+        let mut coeffs = REMEZ_EXP_HALF.map(|fit| fit as f32);
+        coeffs[0] -= estrin(Gaussian::squared_stddevs(radius, stddev), &coeffs);
         Filter::Gaussian(Gaussian {
             stddev,
             radius,
             coeffs,
+            in_stddevs: true,
         })
     }
 
-    /// `tent` with radius `radius` (> 0); a box if the radius is ½.
+    /// `tent` with radius `radius` (> 0); a box if the radius is ½. Below `1/f32::MAX` (a
+    /// subnormal radius) Mitsuba's reciprocal `1/r` is infinite and its weights NaN; refray
+    /// then divides by `r` in f64 instead ([`Filter::eval`]).
     #[must_use]
     pub fn new_tent(radius: f32) -> Filter {
         if radius == BOX_RADIUS {
@@ -214,11 +248,32 @@ impl Filter {
                     0.0
                 }
             }
-            Filter::Gaussian(g) => estrin(x * x, &g.coeffs).max(0.0),
-            Filter::Tent(t) => (1.0 - (x * t.inv_radius).abs()).max(0.0),
+            Filter::Gaussian(g) => g.eval(x),
+            Filter::Tent(t) if t.inv_radius.is_finite() => {
+                (1.0 - (x * t.inv_radius).abs()).max(0.0)
+            }
+            Filter::Tent(t) => (1.0 - f64::from(x.abs()) / f64::from(t.radius)).max(0.0) as f32,
             Filter::Cubic(c) => c.eval(x),
             Filter::Lanczos { lobes } => lanczos(x, *lobes),
         }
+    }
+
+    /// Whether a pixel inside the film gets any weight from the N×N samples within its
+    /// reach: the sum of their weights along an axis is not 0. If it is, every such pixel is
+    /// black (`Σ w = 0`) whatever the scene: a filter narrower than the spacing of the
+    /// samples, e.g. a tent of radius 0.1 with 2×2 samples, whose samples all lie 0.25 pixels
+    /// from the centre.
+    #[must_use]
+    pub fn weighs_its_samples(&self, n: u32) -> bool {
+        let reach = self.reach();
+        let mut sum = 0.0f64;
+        for q in 0..=2 * reach {
+            for i in 0..n {
+                let (s, _) = cell_centre(q, 0, i, 0, n);
+                sum += f64::from(self.weight(reach, s));
+            }
+        }
+        sum != 0.0
     }
 
     /// The weight along one axis of a sample at raster coordinate `s` in pixel `p`: 0 outside
@@ -231,6 +286,39 @@ impl Filter {
             return 0.0;
         }
         self.eval(((f64::from(p) + 0.5) - f64::from(s)) as f32)
+    }
+}
+
+impl Gaussian {
+    /// `(a/σ)²` in f64, rounded to f32 (0 for `a` = 0 whatever σ).
+    fn squared_stddevs(a: f32, stddev: f32) -> f32 {
+        let u = f64::from(a) / f64::from(stddev);
+        (u * u) as f32
+    }
+
+    fn eval(&self, x: f32) -> f32 {
+        if !self.in_stddevs {
+            return estrin(x * x, &self.coeffs).max(0.0);
+        }
+        // Beyond r the fit is meaningless (and `(x/σ)²` may be 1e80): the window ends there.
+        if x.abs() > self.radius {
+            return 0.0;
+        }
+        estrin(Gaussian::squared_stddevs(x, self.stddev), &self.coeffs).max(0.0)
+    }
+}
+
+/// The filter as a scene names it, with its parameters: `tent filter (radius 0.1)`.
+impl std::fmt::Display for Filter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Filter::Box => write!(f, "box filter"),
+            Filter::Gaussian(g) => write!(f, "gaussian filter (stddev {})", g.stddev),
+            Filter::Tent(t) => write!(f, "tent filter (radius {})", t.radius),
+            Filter::Cubic(c) if !c.fused => write!(f, "catmullrom filter"),
+            Filter::Cubic(c) => write!(f, "mitchell filter (B {}, C {})", c.b, c.c),
+            Filter::Lanczos { lobes } => write!(f, "lanczos filter ({lobes} lobes)"),
+        }
     }
 }
 
@@ -354,6 +442,51 @@ mod tests {
             let exact = (-f64::from(x * x) / (2.0 * 0.25)).exp();
             assert!((f64::from(f.eval(x)) - exact).abs() < 8e-4, "x {x}");
         }
+    }
+
+    /// Below σ ≈ 0.00197 Mitsuba's scaled coefficients overflow; refray's fit in `(x/σ)²` is
+    /// the same curve: close to the Gaussian within r, 0 beyond, whatever σ.
+    #[test]
+    fn a_tiny_gaussian_is_the_same_curve_in_stddevs() {
+        let Filter::Gaussian(g) = Filter::new_gaussian(0.002) else {
+            unreachable!()
+        };
+        assert!(!g.in_stddevs && g.coeffs.iter().all(|c| c.is_finite()));
+        for stddev in [0.001_96f32, 1e-3, 1e-20, 1e-40, f32::from_bits(1)] {
+            let f = Filter::new_gaussian(stddev);
+            let Filter::Gaussian(g) = f else {
+                unreachable!()
+            };
+            assert!(g.in_stddevs, "σ {stddev}");
+            assert!(
+                (f.eval(0.0) - 0.999_25).abs() < 1e-5,
+                "σ {stddev}: {}",
+                f.eval(0.0)
+            );
+            for k in 0..=40 {
+                // x in standard deviations, as rounded (a subnormal σ has few multiples).
+                let x = k as f32 / 10.0 * stddev;
+                let u = f64::from(x) / f64::from(stddev);
+                let exact = (-u * u / 2.0).exp();
+                assert!(
+                    (f64::from(f.eval(x)) - exact).abs() < 8e-4,
+                    "σ {stddev}, x {x}"
+                );
+            }
+            for x in [f32::from_bits(g.radius.to_bits() + 1), 0.25, 0.5, 2.0] {
+                assert_eq!(f.eval(x), 0.0, "σ {stddev}, x {x}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_subnormal_tent_is_still_a_tent() {
+        let r = 1e-40f32;
+        let f = Filter::new_tent(r);
+        assert_eq!(f.eval(0.0), 1.0);
+        assert!((f.eval(r / 2.0) - 0.5).abs() < 1e-6);
+        assert_eq!(f.eval(r), 0.0);
+        assert_eq!(f.eval(0.25), 0.0);
     }
 
     #[test]

@@ -5,7 +5,10 @@
 //! i, j ∈ 0..N, of every pixel (x, y) of the film — Mitsuba's non-jittered stratified sampler.
 //! With the box filter a pixel is the mean of its own N² samples. With a wider filter
 //! ([`crate::filter`]) it is `Σ w·L / Σ w` over the samples of the film's pixels within the
-//! filter's reach (Mitsuba's splatting and `develop`); samples outside the film do not exist.
+//! filter's reach (Mitsuba's splatting and `develop`, which divides by a negative `Σ w` too and
+//! leaves 0 where it is 0); samples outside the film do not exist. A filter that weighs none
+//! of the samples of a pixel ([`Filter::weighs_its_samples`]) is refused before anything is
+//! traced: its image would be black.
 //! A tile therefore also traces the samples of a border of `reach` pixels around it, clipped to
 //! the film (not to the crop window), and each sample's radiance is computed once per tile.
 //! Either way a pixel's sum runs in f64 over a set of samples and in an order (by row, then
@@ -129,11 +132,20 @@ pub fn render_budgeted<P: Policy + Clone>(
         width: cam.width,
         height: cam.height,
     });
+    let n = settings.samples_per_axis.max(1);
+    if !scene.filter.weighs_its_samples(n) {
+        anyhow::bail!(
+            "refusing to render: the film's {} gives none of the {n}×{n} samples around a \
+             pixel any weight (they lie {} pixels and more from its centre), so every pixel \
+             would be black; widen the filter or use an odd number of samples per axis",
+            scene.filter,
+            nearest_sample_offset(n)
+        );
+    }
     let pool = thread_pool(settings.threads, scene.max_depth)?;
     let threads = pool.current_num_threads();
     // A render may cast `max_rays` rays; the integrator stops at the first one past that.
     let whitted = Whitted::new(scene, accel, policy).with_ray_cap(max_rays.saturating_add(1));
-    let n = settings.samples_per_axis.max(1);
     let estimate = pool.install(|| budget::estimate(&whitted, scene.max_depth, window, n, threads));
     if estimate.projected_rays > max_rays {
         anyhow::bail!(
@@ -410,6 +422,14 @@ fn pixel_row<P: Policy>(
     );
 }
 
+/// How far from a pixel's centre its nearest sample lies along an axis with N×N samples: 0 for
+/// an odd N, `1/2N` for an even one.
+fn nearest_sample_offset(n: u32) -> f32 {
+    (0..n)
+        .map(|i| (0.5 - cell_offset(i, n)).abs())
+        .fold(f32::INFINITY, f32::min)
+}
+
 /// Pixels `[x0, x1) × [y0, y1)` of the full film.
 #[derive(Clone, Copy)]
 struct Rect {
@@ -501,7 +521,8 @@ fn filtered_tile<P: Policy>(
                     weight_sum += w;
                 }
             }
-            out.push(if weight_sum > 0.0 {
+            // A negative sum (negative lobes) divides too, as Mitsuba's `develop`.
+            out.push(if weight_sum != 0.0 {
                 (sum / weight_sum).as_vec3()
             } else {
                 Vec3::ZERO

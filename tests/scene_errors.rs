@@ -105,17 +105,49 @@ fn bad_filter_sizes() {
         (
             "<rfilter type=\"gaussian\"><float name=\"stddev\" value=\"0\"/></rfilter>",
             Kind::InvalidValue,
-            "stddev must be a positive number",
+            "stddev must be from 1e-45 (the smallest positive f32) to 8, got 0",
         ),
         (
             "<rfilter type=\"tent\"><float name=\"radius\" value=\"-1\"/></rfilter>",
             Kind::InvalidValue,
-            "radius must be a positive number",
+            "radius must be from 1e-45 (the smallest positive f32) to 32, got -1",
+        ),
+        // Positive, but 0 in f32 (Mitsuba's radius would be 0).
+        (
+            "<rfilter type=\"gaussian\"><float name=\"stddev\" value=\"1e-50\"/></rfilter>",
+            Kind::InvalidValue,
+            "stddev must be from 1e-45 (the smallest positive f32) to 8, got 1e-50",
+        ),
+        (
+            "<rfilter type=\"tent\"><float name=\"radius\" value=\"5e-46\"/></rfilter>",
+            Kind::InvalidValue,
+            "radius must be from 1e-45 (the smallest positive f32) to 32, got 5e-46",
+        ),
+        (
+            "<rfilter type=\"tent\"><float name=\"radius\" value=\"1e300\"/></rfilter>",
+            Kind::InvalidValue,
+            "\"radius\" = 1e300 does not fit in f32",
+        ),
+        // B and C that fit f32 but whose f32 weights overflow.
+        (
+            "<rfilter type=\"mitchell\"><float name=\"B\" value=\"1e35\"/></rfilter>",
+            Kind::InvalidValue,
+            "B must be from -1e30 to 1e30 (beyond, its weights overflow), got 1e35",
+        ),
+        (
+            "<rfilter type=\"mitchell\"><float name=\"C\" value=\"-1e37\"/></rfilter>",
+            Kind::InvalidValue,
+            "C must be from -1e30 to 1e30 (beyond, its weights overflow), got -1e37",
+        ),
+        (
+            "<rfilter type=\"lanczos\"><integer name=\"lobes\" value=\"0\"/></rfilter>",
+            Kind::InvalidValue,
+            "lobes must be a whole number from 1 to 32",
         ),
         (
             "<rfilter type=\"gaussian\"><float name=\"stddev\" value=\"9\"/></rfilter>",
             Kind::Unsupported,
-            "filter radii up to 32 pixels",
+            "filter radii up to 32 pixels (stddev from 1e-45 to 8)",
         ),
         (
             "<rfilter type=\"tent\"><float name=\"width\" value=\"1\"/></rfilter>",

@@ -30,7 +30,7 @@ use glam::{Affine3A, DMat4};
 
 use super::defaults;
 use super::props::Props;
-use super::syntax::{Loc, Node, Prop, error, parse_float};
+use super::syntax::{Loc, Node, Prop, error, number, parse_float};
 use super::{Interp, Result, tf};
 use crate::camera::{Camera, FovAxis};
 use crate::filter::Filter;
@@ -478,8 +478,10 @@ pub(super) fn cubic_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Fi
         props.finish(&[])?;
         Filter::new_catmull_rom()
     } else {
-        let b = props.get_or::<f64>("B", defaults::MITCHELL_B)? as f32;
-        let c = props.get_or::<f64>("C", defaults::MITCHELL_C)? as f32;
+        let b =
+            mitchell_parameter(ld, props.get::<f64>("B")?)?.unwrap_or(defaults::MITCHELL_B as f32);
+        let c =
+            mitchell_parameter(ld, props.get::<f64>("C")?)?.unwrap_or(defaults::MITCHELL_C as f32);
         props.finish(&["B", "C"])?;
         Filter::new_mitchell(b, c)
     };
@@ -509,8 +511,34 @@ pub(super) fn lanczos_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<
     Ok(Filter::new_lanczos(lobes))
 }
 
-/// A filter's size parameter `name` as the f32 Mitsuba stores, checked: positive, finite, and a
-/// radius (`radius_per_unit` times the value) of at most [`MAX_FILTER_RADIUS`].
+/// The largest magnitude of `mitchell`'s B and C: beyond about 1e36 its f32 coefficients and
+/// weights overflow; the bound is rounded down to a power of ten.
+pub const MAX_MITCHELL_PARAMETER: f64 = 1e30;
+
+/// `mitchell`'s `B` or `C` as the f32 Mitsuba stores, checked to be at most
+/// [`MAX_MITCHELL_PARAMETER`] in magnitude.
+fn mitchell_parameter<'n>(ld: &Interp<'n>, value: Option<(f64, &'n Prop)>) -> Result<Option<f32>> {
+    let Some((v, p)) = value else {
+        return Ok(None);
+    };
+    if v.abs() > MAX_MITCHELL_PARAMETER {
+        return Err(p.err(
+            ld.file,
+            Kind::InvalidValue,
+            format!(
+                "the mitchell filter's {} must be from -{MAX_MITCHELL_PARAMETER:e} to \
+                 {MAX_MITCHELL_PARAMETER:e} (beyond, its weights overflow), got {}",
+                p.name,
+                number(v)
+            ),
+        ));
+    }
+    Ok(Some(v as f32))
+}
+
+/// A filter's size parameter `name` as the f32 Mitsuba stores, checked: positive and not 0 in
+/// f32 (at least f32's smallest subnormal), and a radius (`radius_per_unit` times the value) of
+/// at most [`MAX_FILTER_RADIUS`].
 fn filter_size<'n>(
     ld: &Interp<'n>,
     node: &'n Node,
@@ -522,13 +550,17 @@ fn filter_size<'n>(
         return Ok(None);
     };
     let v32 = v as f32;
+    let largest = MAX_FILTER_RADIUS / radius_per_unit;
     if !(v32.is_finite() && v32 > 0.0) {
         return Err(p.err(
             ld.file,
             Kind::InvalidValue,
             format!(
-                "the {} filter's {name} must be a positive number, got {v}",
-                node.plugin
+                "the {} filter's {name} must be from {:e} (the smallest positive f32) to \
+                 {largest}, got {}",
+                node.plugin,
+                f32::from_bits(1),
+                number(v)
             ),
         ));
     }
@@ -538,9 +570,10 @@ fn filter_size<'n>(
             Kind::Unsupported,
             format!(
                 "a {} filter with {name} {v} reaches {} pixels; refray supports filter radii up \
-                 to {MAX_FILTER_RADIUS} pixels",
+                 to {MAX_FILTER_RADIUS} pixels ({name} from {:e} to {largest})",
                 node.plugin,
-                v32 * radius_per_unit
+                v32 * radius_per_unit,
+                f32::from_bits(1)
             ),
         ));
     }

@@ -191,6 +191,16 @@ fn describe(tag: &str, attrs: &[(String, String)]) -> String {
     s
 }
 
+/// A number for a message, as a person writes it: `0.25`, `32`, but `1e-50` and `1e300` rather
+/// than their fifty zeros.
+pub(super) fn number(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e16).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// Parses a finite float, or says what is wrong with the text.
 pub(super) fn parse_float(s: &str) -> std::result::Result<f64, String> {
     match s.trim().parse::<f64>() {

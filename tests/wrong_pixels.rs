@@ -1,0 +1,167 @@
+//! Wrong pixels without complaint: inputs that rendered black, white or partly black images
+//! with exit code 0. Each now gives the right image, checked against an image made another
+//! way (the box filter's, a constant background), or a clear refusal.
+
+use std::path::Path;
+
+use refray::accel::brute::Brute;
+use refray::render::{Image, RenderSettings, render};
+use refray::scene::Scene;
+use refray::scene::xml::load_str;
+
+/// An 8×8 film with the filter `rfilter` and `spp` samples per pixel, looking at a diffuse
+/// sphere lit by a point light in front of a constant background: every pixel differs from
+/// its neighbours.
+fn scene_text(rfilter: &str, spp: u32, body: &str) -> String {
+    format!(
+        r#"<scene version="3.0.0">
+    <integrator type="whitted"/>
+    <sensor type="perspective">
+        <float name="fov" value="40"/>
+        <transform name="to_world"><lookat origin="0, 0, 4" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <sampler type="stratified"><integer name="sample_count" value="{spp}"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/>
+            {rfilter}
+        </film>
+    </sensor>
+{body}
+</scene>
+"#
+    )
+}
+
+const SPHERE: &str = r#"    <shape type="sphere"><float name="radius" value="1.2"/><bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.5, 0.3"/></bsdf></shape>
+    <emitter type="point"><point name="position" value="2, 2, 3"/><rgb name="intensity" value="20"/></emitter>
+    <emitter type="constant"><rgb name="radiance" value="0.1, 0.2, 0.3"/></emitter>"#;
+
+fn load(text: &str) -> Scene {
+    load_str(text, Path::new("."), "t.xml", &[]).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn render_scene(scene: &Scene) -> anyhow::Result<Image> {
+    let accel = Brute::new(&scene.primitives);
+    let settings = RenderSettings {
+        samples_per_axis: scene.samples_per_axis,
+        threads: Some(1),
+        progress: false,
+        window: None,
+    };
+    render(scene, &accel, &settings).map(|(image, _)| image)
+}
+
+fn bits(image: &Image) -> Vec<[u32; 3]> {
+    image
+        .pixels
+        .iter()
+        .map(|p| p.to_array().map(f32::to_bits))
+        .collect()
+}
+
+fn filter(plugin: &str, param: &str, value: &str) -> String {
+    format!(r#"<rfilter type="{plugin}"><float name="{param}" value="{value}"/></rfilter>"#)
+}
+
+// Filters ------------------------------------------------------------------------------------
+
+/// A gaussian of stddev below 0.00197 (whose coefficients Mitsuba scales past f32, so that
+/// every weight was NaN and the image black) and a tent of subnormal radius (whose `1/r` is
+/// infinite) weigh only a sample at the pixel's centre: at 1 spp (and at 3×3, whose centre
+/// sample is the same ray) each pixel is that sample, the box filter's 1-spp image bit for bit.
+#[test]
+fn filters_narrower_than_a_pixel_keep_the_centre_sample() {
+    let box_image =
+        render_scene(&load(&scene_text(r#"<rfilter type="box"/>"#, 1, SPHERE))).unwrap();
+    let lit = box_image.pixels.iter().filter(|p| p.min_element() > 0.0);
+    assert!(lit.count() >= 32, "most of the box image is not black");
+    let narrow = [
+        ("gaussian", "stddev", "0.05"),
+        ("gaussian", "stddev", "0.002"),
+        ("gaussian", "stddev", "0.00196"),
+        ("gaussian", "stddev", "1e-3"),
+        ("gaussian", "stddev", "1e-20"),
+        ("gaussian", "stddev", "1e-40"),
+        ("gaussian", "stddev", "1.5e-45"),
+        ("tent", "radius", "0.01"),
+        ("tent", "radius", "1e-38"),
+        ("tent", "radius", "1e-40"),
+        ("tent", "radius", "1.5e-45"),
+    ];
+    for spp in [1, 9] {
+        for (plugin, param, value) in narrow {
+            let image = render_scene(&load(&scene_text(
+                &filter(plugin, param, value),
+                spp,
+                SPHERE,
+            )))
+            .unwrap_or_else(|e| panic!("{plugin} {value} at {spp} spp: {e}"));
+            assert_eq!(
+                bits(&image),
+                bits(&box_image),
+                "{plugin} {param} {value} at {spp} spp differs from the box image"
+            );
+        }
+    }
+}
+
+/// With an even number of samples per axis no sample lies at a pixel's centre; a filter
+/// narrower than the distance to the nearest one (1/2N) weighs none of them, and every pixel
+/// was black. The render refuses it, saying why; a filter just wide enough renders.
+#[test]
+fn a_filter_that_weighs_no_sample_is_refused() {
+    for (plugin, param, value, spp) in [
+        ("tent", "radius", "0.25", 4),
+        ("tent", "radius", "0.1", 4),
+        ("tent", "radius", "1e-40", 16),
+        ("gaussian", "stddev", "0.05", 4),
+        ("gaussian", "stddev", "1e-3", 4),
+        ("gaussian", "stddev", "1e-40", 64),
+    ] {
+        let scene = load(&scene_text(&filter(plugin, param, value), spp, SPHERE));
+        let err = render_scene(&scene).expect_err("a black image must be refused");
+        let msg = format!("{err:#}");
+        let n = (spp as f64).sqrt() as u32;
+        for needle in [
+            &format!(
+                "{plugin} filter ({param} {})",
+                value.parse::<f32>().unwrap()
+            ),
+            &format!("none of the {n}×{n} samples"),
+            "every pixel would be black",
+        ] {
+            assert!(msg.contains(needle), "{needle:?} not in: {msg}");
+        }
+    }
+    // A tent of radius 0.3 weighs the four samples 0.25 from the centre alike: the box
+    // filter's 2×2 image, but for the rounding of the weighted mean.
+    let scene = load(&scene_text(&filter("tent", "radius", "0.3"), 4, SPHERE));
+    let image = render_scene(&scene).unwrap();
+    let box_image =
+        render_scene(&load(&scene_text(r#"<rfilter type="box"/>"#, 4, SPHERE))).unwrap();
+    for (p, q) in image.pixels.iter().zip(&box_image.pixels) {
+        assert!(
+            (*p - *q).abs().max_element() <= 1e-6 * q.max_element(),
+            "{p} vs {q}"
+        );
+    }
+}
+
+/// Mitsuba's film divides a pixel's weighted sum by its weight sum whenever that is not 0,
+/// negative too. A mitchell filter with B = 10 has a negative centre lobe: at the film's
+/// edges, where the neighbours' samples are missing, the weight sums are negative, and those
+/// pixels were black. Before a constant background every pixel is the background.
+#[test]
+fn negative_weight_sums_divide_as_mitsubas_film() {
+    let rfilter = r#"<rfilter type="mitchell"><float name="B" value="10"/><float name="C" value="0"/></rfilter>"#;
+    let body =
+        r#"    <emitter type="constant"><rgb name="radiance" value="0.25, 0.5, 0.75"/></emitter>"#;
+    let image = render_scene(&load(&scene_text(rfilter, 1, body))).unwrap();
+    for (i, p) in image.pixels.iter().enumerate() {
+        let want = glam::Vec3::new(0.25, 0.5, 0.75);
+        assert!(
+            (*p - want).abs().max_element() <= 1e-6,
+            "pixel ({}, {}) is {p}, not the background {want}",
+            i % 8,
+            i / 8
+        );
+    }
+}
