@@ -2,8 +2,11 @@
 //! with exit code 0. Each now gives the right image, checked against an image made another
 //! way (the box filter's, a constant background), or a clear refusal.
 
+mod common;
+
 use std::path::Path;
 
+use common::scratch_dir;
 use refray::accel::brute::Brute;
 use refray::render::{Image, RenderSettings, render};
 use refray::scene::Scene;
@@ -164,4 +167,108 @@ fn negative_weight_sums_divide_as_mitsubas_film() {
             i / 8
         );
     }
+}
+
+// Spectra ------------------------------------------------------------------------------------
+
+/// A spectrum whose values, or whose RGB before clipping, are beyond f32 gave ∞ or NaN that
+/// clipping turned into white or black (1e300 white, 1e308 black). Every form of spectrum
+/// (uniform value, `λ:v` list, spectrum file) and `<rgb>` in every role (reflectance, an
+/// unbounded conductor index, emission) is refused at its line, naming the value.
+#[test]
+fn spectra_beyond_f32_are_refused_at_their_line() {
+    let dir = scratch_dir("spectra");
+    std::fs::write(dir.join("huge.spd"), "400 1e300\n700 1e300\n").unwrap();
+    std::fs::write(dir.join("big.spd"), "360 3e38\n830 3e38\n").unwrap();
+    let diffuse =
+        |p: &str| format!(r#"<shape type="sphere"><bsdf type="diffuse">{p}</bsdf></shape>"#);
+    let conductor = |p: &str| {
+        format!(
+            r#"<shape type="sphere"><bsdf type="conductor">{p}<spectrum name="k" value="1"/></bsdf></shape>"#
+        )
+    };
+    let light = |p: &str| {
+        format!(r#"<emitter type="point"><point name="position" value="0, 0, 3"/>{p}</emitter>"#)
+    };
+    let constant = |p: &str| format!(r#"<emitter type="constant">{p}</emitter>"#);
+    let cases: Vec<(String, &str)> = vec![
+        (
+            diffuse(r#"<spectrum name="reflectance" value="1e308"/>"#),
+            "1e308",
+        ),
+        (
+            diffuse(r#"<spectrum name="reflectance" value="1e300"/>"#),
+            "1e300",
+        ),
+        (
+            diffuse(r#"<spectrum name="reflectance" value="400:1e308, 700:1e308"/>"#),
+            "1e308",
+        ),
+        (
+            diffuse(r#"<spectrum name="reflectance" value="400:1e300, 700:1e300"/>"#),
+            "1e300",
+        ),
+        (
+            diffuse(r#"<spectrum name="reflectance" value="400:0.5, 5e40:0.5"/>"#),
+            "5e40",
+        ),
+        (
+            diffuse(r#"<spectrum name="reflectance" filename="huge.spd"/>"#),
+            "1e300",
+        ),
+        (
+            diffuse(r#"<rgb name="reflectance" value="1e300"/>"#),
+            "1e300",
+        ),
+        (
+            conductor(r#"<spectrum name="eta" value="400:1e300, 700:1e300"/>"#),
+            "1e300",
+        ),
+        (conductor(r#"<spectrum name="eta" value="1e39"/>"#), "1e39"),
+        (
+            light(r#"<spectrum name="intensity" value="1e308"/>"#),
+            "1e308",
+        ),
+        (
+            light(r#"<spectrum name="intensity" value="400:1e308, 700:1e308"/>"#),
+            "1e308",
+        ),
+        (light(r#"<rgb name="intensity" value="1e308"/>"#), "1e308"),
+        // Values that fit f32, whose RGB does not: 3e38 · 1.2048 (sRGB's red for a flat
+        // emission spectrum).
+        (
+            light(r#"<spectrum name="intensity" value="3e38"/>"#),
+            "3.61438e38",
+        ),
+        (
+            constant(r#"<spectrum name="radiance" value="360:3e38, 830:3e38"/>"#),
+            "does not fit",
+        ),
+        (
+            constant(r#"<spectrum name="radiance" filename="big.spd"/>"#),
+            "does not fit",
+        ),
+    ];
+    for (body, value) in &cases {
+        let text = scene_text(r#"<rfilter type="box"/>"#, 1, &format!("    {body}"));
+        let err = match load_str(&text, &dir, "t.xml", &[]) {
+            Ok(_) => panic!("loaded: {body}"),
+            Err(e) => e,
+        };
+        let msg = err.to_string();
+        assert_eq!((err.file.as_str(), err.line), ("t.xml", 11), "{msg}");
+        for needle in [*value, "does not fit in f32"] {
+            assert!(msg.contains(needle), "{needle:?} not in: {msg}");
+        }
+    }
+    // Just inside: a flat reflectance of 3e38 clips to white, as in Mitsuba, and a uniform
+    // emission of 1e38 stays finite.
+    for body in [
+        diffuse(r#"<spectrum name="reflectance" value="400:3e38, 700:3e38"/>"#),
+        light(r#"<spectrum name="intensity" value="1e38"/>"#),
+    ] {
+        let text = scene_text(r#"<rfilter type="box"/>"#, 1, &format!("    {body}"));
+        load_str(&text, &dir, "t.xml", &[]).unwrap_or_else(|e| panic!("{body}: {e}"));
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -16,6 +16,10 @@
 //! a unit spectrum has luminance 1, then maps XYZ to linear sRGB (Rec. 709 primaries). The
 //! tables are the CIE's 5 nm data as Mitsuba stores them ([`super::cie_tables`]), interpolated
 //! linearly. The sums are in f64 as in Mitsuba; the result is rounded to f32 (its `Color3f`).
+//!
+//! refray's own rule: a spectrum whose wavelengths or values, or whose RGB before the clipping,
+//! are beyond f32's range is refused ([`Spectrum::to_rgb`]'s error): in f32 it becomes ∞ or
+//! NaN, which clipping would silently turn into white or black.
 
 use glam::DVec3;
 
@@ -152,32 +156,66 @@ impl Spectrum {
     }
 
     /// The RGB value Mitsuba's RGB variants use for this spectrum in the role `style`.
-    #[must_use]
-    pub fn to_rgb(&self, style: SpectrumStyle) -> DVec3 {
-        match self {
+    ///
+    /// # Errors
+    /// If a wavelength or value, or the RGB before Mitsuba clips or clamps it, is beyond f32's
+    /// range (refray's rule for every number: the RGB variants hold them in f32, where such a
+    /// spectrum becomes ∞ or NaN): says which number.
+    pub fn to_rgb(&self, style: SpectrumStyle) -> Result<DVec3, String> {
+        if let Some(v) = self.numbers().find(|v| !(*v as f32).is_finite()) {
+            return Err(format!(
+                "{v:e} does not fit in f32, the precision refray renders in (magnitudes up to \
+                 {:e})",
+                f32::MAX
+            ));
+        }
+        let (rgb, bounded) = match self {
             Spectrum::Uniform(v) => match style {
-                SpectrumStyle::Reflectance | SpectrumStyle::Unbounded => DVec3::splat(*v),
+                SpectrumStyle::Reflectance | SpectrumStyle::Unbounded => {
+                    return Ok(DVec3::splat(*v));
+                }
                 SpectrumStyle::Emission => {
                     let white = uniform_emission_rgb();
                     // Mitsuba: `value * xyz_to_srgb(Color3f(1))`, a Color3f.
-                    DVec3::new(
+                    let rgb = DVec3::new(
                         f64::from((*v as f32) * white[0]),
                         f64::from((*v as f32) * white[1]),
                         f64::from((*v as f32) * white[2]),
-                    )
+                    );
+                    if !rgb.is_finite() {
+                        // The product in f64, to say what it would be.
+                        return Err(rgb_beyond_f32(DVec3::from(white.map(f64::from)) * *v));
+                    }
+                    (rgb, false)
                 }
             },
             Spectrum::List {
                 wavelengths,
                 values,
             } => match style {
-                SpectrumStyle::Reflectance => spectrum_list_to_rgb(wavelengths, values, true, true),
-                SpectrumStyle::Unbounded => spectrum_list_to_rgb(wavelengths, values, false, true),
+                SpectrumStyle::Reflectance => (unclipped_rgb(wavelengths, values, true), true),
+                SpectrumStyle::Unbounded => (unclipped_rgb(wavelengths, values, true), false),
                 SpectrumStyle::Emission => {
-                    spectrum_list_to_rgb(wavelengths, values, false, emission_d65())
+                    (unclipped_rgb(wavelengths, values, emission_d65()), false)
                 }
             },
+        };
+        if !rgb.as_vec3().is_finite() {
+            return Err(rgb_beyond_f32(rgb));
         }
+        Ok(clip(rgb, bounded))
+    }
+
+    /// Every number the spectrum is given as: its value, or its wavelengths and values.
+    fn numbers(&self) -> impl Iterator<Item = f64> + '_ {
+        let (a, b): (&[f64], &[f64]) = match self {
+            Spectrum::Uniform(v) => (std::slice::from_ref(v), &[]),
+            Spectrum::List {
+                wavelengths,
+                values,
+            } => (wavelengths, values),
+        };
+        a.iter().chain(b).copied()
     }
 }
 
@@ -259,6 +297,23 @@ pub fn spectrum_list_to_rgb(
     bounded: bool,
     d65: bool,
 ) -> DVec3 {
+    clip(unclipped_rgb(wavelengths, values, d65), bounded)
+}
+
+/// Why a spectrum whose RGB is `rgb` is refused.
+fn rgb_beyond_f32(rgb: DVec3) -> String {
+    format!(
+        "a spectrum whose RGB, ({:.5e}, {:.5e}, {:.5e}), does not fit in f32, the precision \
+         refray renders in (magnitudes up to {:e})",
+        rgb.x,
+        rgb.y,
+        rgb.z,
+        f32::MAX
+    )
+}
+
+/// [`spectrum_list_to_rgb`] before the RGB is clipped and rounded to f32.
+fn unclipped_rgb(wavelengths: &[f64], values: &[f64], d65: bool) -> DVec3 {
     assert!(
         wavelengths.len() >= 2 && wavelengths.len() == values.len(),
         "a spectrum list needs at least two (wavelength, value) pairs"
@@ -282,7 +337,11 @@ pub fn spectrum_list_to_rgb(
         xyz += cie1931_xyz(w) * v * weight;
     }
     xyz *= (CIE_MAX - CIE_MIN) * CIE_Y_NORMALIZATION / STEPS as f64;
-    let rgb = xyz_to_srgb(xyz);
+    xyz_to_srgb(xyz)
+}
+
+/// An RGB clipped to `[0, 1]` if `bounded`, else with negatives clamped to 0; rounded to f32.
+fn clip(rgb: DVec3, bounded: bool) -> DVec3 {
     let rgb = if bounded {
         rgb.clamp(DVec3::ZERO, DVec3::ONE)
     } else {
@@ -332,7 +391,7 @@ mod tests {
         for case in cases {
             let text = case["value"].as_str().unwrap();
             let s = Spectrum::parse(text).unwrap();
-            let got = s.to_rgb(style(case["style"].as_str().unwrap()));
+            let got = s.to_rgb(style(case["style"].as_str().unwrap())).unwrap();
             let want = rgb(&case["rgb"]);
             let err = (got - want).abs().max_element();
             assert!(
@@ -351,8 +410,11 @@ mod tests {
             assert!((w[c] - want[c]).abs() < 1e-6, "{w:?}");
         }
         let s = Spectrum::Uniform(2.0);
-        assert_eq!(s.to_rgb(SpectrumStyle::Reflectance), DVec3::splat(2.0));
-        assert_eq!(s.to_rgb(SpectrumStyle::Emission).x, f64::from(2.0 * w[0]));
+        assert_eq!(s.to_rgb(SpectrumStyle::Reflectance), Ok(DVec3::splat(2.0)));
+        assert_eq!(
+            s.to_rgb(SpectrumStyle::Emission).unwrap().x,
+            f64::from(2.0 * w[0])
+        );
     }
 
     /// A flat spectrum over the whole range with D65 weighting is (almost) sRGB white: D65 is
@@ -360,9 +422,9 @@ mod tests {
     #[test]
     fn flat_spectrum_white_points() {
         let flat = Spectrum::parse("360:1, 830:1").unwrap();
-        let r = flat.to_rgb(SpectrumStyle::Unbounded);
+        let r = flat.to_rgb(SpectrumStyle::Unbounded).unwrap();
         assert!((r - DVec3::ONE).abs().max_element() < 2e-3, "{r}");
-        let e = flat.to_rgb(SpectrumStyle::Emission);
+        let e = flat.to_rgb(SpectrumStyle::Emission).unwrap();
         let w = uniform_emission_rgb();
         assert!((e.x - f64::from(w[0])).abs() < 5e-3, "{e}");
         assert!(e.x > e.y && e.y > e.z);

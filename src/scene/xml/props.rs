@@ -188,7 +188,7 @@ fn colour(value: &Value, style: SpectrumStyle) -> std::result::Result<DVec3, Mis
         Value::Rgb(v) => Ok(*v),
         Value::Float(v) => Ok(DVec3::splat(*v)),
         Value::Int(v) => Ok(DVec3::splat(*v as f64)),
-        Value::Spectrum(s) => Ok(s.to_rgb(style)),
+        Value::Spectrum(s) => s.to_rgb(style).map_err(Mismatch::OutOfRange),
         _ => Err(Mismatch::WrongType),
     }
 }
@@ -275,7 +275,10 @@ impl<'n> Props<'n> {
             return Ok(Vec3::splat(default));
         };
         match colour(&p.value, style) {
-            Err(_) => Err(p.err(
+            Err(Mismatch::OutOfRange(why)) => {
+                Err(p.err(self.file, Kind::InvalidValue, format!("\"{name}\" = {why}")))
+            }
+            Err(Mismatch::WrongType) => Err(p.err(
                 self.file,
                 Kind::InvalidValue,
                 format!(
