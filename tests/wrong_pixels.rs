@@ -272,3 +272,96 @@ fn spectra_beyond_f32_are_refused_at_their_line() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+// --whitted ----------------------------------------------------------------------------------
+
+/// `--whitted` stands in for the integrator whose radiance is the image: inside Mitsuba's
+/// wrappers (`moment`, `aov`, `stokes`, nested in each other too) that is the innermost one,
+/// and its depth is the one used. `stokes` was not unwrapped: the note said Mitsuba's −1 and
+/// refray's default of 5 bounces, though the nested path tracer says 3 (1 bounce).
+#[test]
+fn whitted_unwraps_every_wrapper_for_the_depth() {
+    use refray::scene::xml::{IntegratorPolicy, load_str_with};
+    let path = |d: i64| {
+        format!(r#"<integrator type="path"><integer name="max_depth" value="{d}"/></integrator>"#)
+    };
+    let wrap = |w: &str, inner: &str| format!(r#"<integrator type="{w}">{inner}</integrator>"#);
+    let cases = [
+        (wrap("stokes", &path(3)), "stokes > path", 1),
+        (wrap("moment", &path(3)), "moment > path", 1),
+        (
+            wrap(
+                "aov",
+                &format!(r#"<string name="aovs" value="d:depth"/>{}"#, path(3)),
+            ),
+            "aov > path",
+            1,
+        ),
+        (
+            wrap("moment", &wrap("stokes", &path(4))),
+            "moment > stokes > path",
+            2,
+        ),
+        (
+            wrap("stokes", &wrap("aov", &wrap("moment", &path(7)))),
+            "stokes > aov > moment > path",
+            5,
+        ),
+        (
+            wrap("stokes", r#"<integrator type="direct"/>"#),
+            "stokes > direct",
+            0,
+        ),
+        (
+            wrap(
+                "stokes",
+                r#"<integrator type="volpath"><integer name="max_depth" value="-1"/></integrator>"#,
+            ),
+            "stokes > volpath",
+            5,
+        ),
+        // refray's own integrator keeps its own depth (not read as Mitsuba's path depth).
+        (
+            wrap(
+                "moment",
+                r#"<integrator type="whitted"><integer name="max_depth" value="3"/></integrator>"#,
+            ),
+            "moment > whitted",
+            3,
+        ),
+    ];
+    for (integrator, replaced, depth) in cases {
+        let text = scene_text(r#"<rfilter type="box"/>"#, 1, SPHERE)
+            .replace(r#"<integrator type="whitted"/>"#, &integrator);
+        let (scene, sub) = load_str_with(
+            &text,
+            Path::new("."),
+            "t.xml",
+            &[],
+            IntegratorPolicy::SubstituteWhitted,
+        )
+        .unwrap_or_else(|e| panic!("{integrator}: {e}"));
+        let sub = sub.expect("a substitution is recorded");
+        assert_eq!(
+            (sub.replaced.as_str(), sub.max_depth, scene.max_depth),
+            (replaced, depth, depth),
+            "{integrator}: {sub}"
+        );
+    }
+    // A wrapper with nothing inside has no radiance to stand in for.
+    for w in ["stokes", "moment", "aov"] {
+        let text = scene_text(r#"<rfilter type="box"/>"#, 1, SPHERE)
+            .replace(r#"<integrator type="whitted"/>"#, &wrap(w, ""));
+        let e = match load_str_with(
+            &text,
+            Path::new("."),
+            "t.xml",
+            &[],
+            IntegratorPolicy::SubstituteWhitted,
+        ) {
+            Ok(_) => panic!("{w} without a nested integrator loaded"),
+            Err(e) => e,
+        };
+        assert!(e.message.contains("without a nested <integrator>"), "{e}");
+    }
+}

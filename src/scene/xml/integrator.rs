@@ -12,9 +12,11 @@
 //! integrator gets Mitsuba's default, `path` with `max_depth = −1`). Without `--whitted` they
 //! are refused, naming the flag; with it, [`substitute`] replaces the integrator by `whitted`
 //! and records an [`IntegratorSubstitution`] (the render's sidecar and stderr show it):
-//! - **Wrappers**: `moment` and `aov` render their first nested `<integrator>` as the image
-//!   (Mitsuba's `moment.cpp`, `aov.cpp`), so that one is substituted; an `aov` without one has
-//!   no radiance to stand in for and is refused.
+//! - **Wrappers** ([`WRAPPERS`]): `moment`, `aov` and `stokes` render their first (`stokes`:
+//!   their one) nested `<integrator>` as the image (Mitsuba's `moment.cpp`, `aov.cpp`,
+//!   `stokes.cpp`), so that one is substituted, however deep the wrappers nest, and its depth
+//!   is the one used; a wrapper without one has no radiance to stand in for and is refused. A
+//!   nested `whitted` keeps its own `max_depth`.
 //! - **Depth**: Mitsuba counts path *vertices* (`path.cpp`: `max_depth = 1` shows only emitters
 //!   seen directly, `2` adds direct light at the first hit, each further unit one more
 //!   bounce). refray's `max_depth` counts specular bounces after which a diffuse hit still
@@ -38,6 +40,9 @@ use crate::scene::error::SceneErrorKind as Kind;
 
 /// Mitsuba's path depth that corresponds to 0 specular bounces: the first hit and its light.
 const MITSUBA_DEPTH_OF_DIRECT_LIGHT: i64 = 2;
+
+/// Mitsuba's integrators whose image is the radiance of their first nested `<integrator>`.
+pub(super) const WRAPPERS: [&str; 3] = ["moment", "aov", "stokes"];
 
 /// The record of a scene integrator replaced by refray's `whitted`.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -153,10 +158,10 @@ pub(super) fn substitute<'n>(
             },
         ));
     };
-    // Unwrap `moment` / `aov` to the integrator whose radiance is the image.
+    // Unwrap `moment` / `aov` / `stokes` to the integrator whose radiance is the image.
     let mut chain = vec![outer.plugin.clone()];
     let mut node = outer;
-    while matches!(node.plugin.as_str(), "moment" | "aov") {
+    while WRAPPERS.contains(&node.plugin.as_str()) {
         let nested = node.children.iter().find_map(|c| match c {
             Child::Object(n) if n.tag == "integrator" => Some(n),
             _ => None,
@@ -178,6 +183,21 @@ pub(super) fn substitute<'n>(
                 ));
             }
         }
+    }
+    let file = node.loc.file.unwrap_or(ld.file);
+    if node.plugin == "whitted" {
+        // refray's own integrator inside a wrapper: its max_depth already counts bounces.
+        let max_depth = whitted(ld, node)?;
+        return Ok((
+            max_depth,
+            IntegratorSubstitution {
+                replaced: chain.join(" > "),
+                at: format!("{file}:{}", node.loc.line),
+                given_max_depth: Some(i64::from(max_depth)),
+                max_depth,
+                explanation: "the nested whitted integrator's own max_depth".into(),
+            },
+        ));
     }
     let given = node
         .props
@@ -209,7 +229,6 @@ pub(super) fn substitute<'n>(
     if !ignored.is_empty() {
         how.push_str(&format!("; ignored: {}", ignored.join(", ")));
     }
-    let file = node.loc.file.unwrap_or(ld.file);
     Ok((
         max_depth,
         IntegratorSubstitution {
