@@ -1,13 +1,38 @@
 //! Assembling crop-window tiles into the full image (`refray merge`), as pbrt's
 //! `imgtool assemble`: every tile must belong to the same full image, tiles must not overlap, and
-//! together they must cover every pixel exactly once. The full image holds at most
-//! [`MAX_PIXELS`] pixels, checked before anything is allocated.
+//! together they must cover every pixel exactly once; no pixel may be NaN or infinite (a render
+//! writes none). The full image holds at most [`MAX_PIXELS`] pixels, checked before anything is
+//! allocated.
+//!
+//! The tiles must also be parts of one render: [`merged_sidecar`] checks that their sidecars
+//! agree on everything but what describes the tile or the run ([`PER_TILE`]: the crop, the
+//! output names and hashes, threads, SIMD level, times and ray counts), i.e. the scene file's
+//! hash and path, the settings (samples, depth, filter, `-D` values, methods, intersector), the
+//! refray version and what the loader made of the scene, and makes the merged set's sidecar.
 
 use glam::Vec3;
+use serde_json::Value;
 
 use crate::film::Window;
-use crate::output::MAX_PIXELS;
+use crate::output::{MAX_PIXELS, Sidecar};
 use crate::render::Image;
+use crate::scene::error::echo;
+
+/// The sidecar fields (JSON paths) that describe one tile or the run that made it, not the
+/// render: tiles of one render may differ in them.
+pub const PER_TILE: [&str; 11] = [
+    "output",
+    "exr_sha256",
+    "png_sha256",
+    "settings.crop",
+    "settings.threads",
+    "settings.simd",
+    "stats",
+    "load_seconds",
+    "build_seconds",
+    "work_estimate",
+    "merged_from",
+];
 
 /// One tile: its pixels, where it sits, and the size of the image it belongs to.
 #[derive(Clone, Debug)]
@@ -50,6 +75,21 @@ pub fn merge(tiles: &[Tile]) -> Result<Image, String> {
             ));
         }
     }
+    for t in tiles {
+        let bad = |p: &&Vec3| !p.is_finite();
+        if let Some(k) = t.image.pixels.iter().position(|p| bad(&p)) {
+            let (x, y) = (k as u32 % t.image.width, k as u32 / t.image.width);
+            return Err(format!(
+                "{}: pixel ({}, {}) of the full image is {} (not finite), and {} pixel(s) of \
+                 the tile in all; refray merges no image with non-finite values",
+                t.name,
+                t.window.x + x,
+                t.window.y + y,
+                t.image.pixels[k],
+                t.image.pixels.iter().filter(bad).count()
+            ));
+        }
+    }
     let mut owner: Vec<Option<usize>> = vec![None; count as usize];
     let mut pixels = vec![Vec3::ZERO; count as usize];
     let w = w as usize;
@@ -85,6 +125,111 @@ pub fn merge(tiles: &[Tile]) -> Result<Image, String> {
         height: h,
         pixels,
     })
+}
+
+/// The sidecar of the set merged from `tiles` (each a tile's name and its sidecar, in the
+/// order given), once they agree on every field but [`PER_TILE`]: the first tile's, for the full
+/// image (no crop), with the tiles' ray counts and times summed, the most threads a tile used,
+/// the SIMD level if all used one, and the tiles' names. The caller fills in the output's name
+/// and hashes.
+///
+/// # Errors
+/// If there are no tiles, or two disagree: names both, the first field that differs and its
+/// two values.
+pub fn merged_sidecar(tiles: &[(String, Sidecar)]) -> Result<Sidecar, String> {
+    let ((first_name, first), rest) = tiles.split_first().ok_or("no tiles given")?;
+    let identity = |s: &Sidecar| -> Result<Value, String> {
+        let mut v = serde_json::to_value(s).map_err(|e| e.to_string())?;
+        for path in PER_TILE {
+            let (parent, key) = match path.rsplit_once('.') {
+                Some((parent, key)) => (v.pointer_mut(&format!("/{parent}")), key),
+                None => (Some(&mut v), path),
+            };
+            if let Some(Value::Object(map)) = parent {
+                map.remove(key);
+            }
+        }
+        Ok(v)
+    };
+    let want = identity(first)?;
+    let mut merged = first.clone();
+    for (name, s) in rest {
+        let got = identity(s)?;
+        if let Some((field, a, b)) = first_difference(&got, &want, "") {
+            return Err(format!(
+                "{name} and {first_name} are not tiles of one render: their {field} differs \
+                 ({} against {}); merge the tiles of one `refray render` command, which differ \
+                 only in --crop (and -o, --threads, --simd)",
+                echo(&a.to_string()),
+                echo(&b.to_string())
+            ));
+        }
+        merged.stats.rays.add(&s.stats.rays);
+        merged.stats.render_seconds += s.stats.render_seconds;
+        merged.stats.threads = merged.stats.threads.max(s.stats.threads);
+        merged.settings.threads = merged.settings.threads.max(s.settings.threads);
+        if merged.settings.simd != s.settings.simd {
+            merged.settings.simd = None;
+        }
+        merged.load_seconds += s.load_seconds;
+        merged.build_seconds += s.build_seconds;
+    }
+    let seconds = merged.stats.render_seconds;
+    merged.stats.mrays_per_second = if seconds > 0.0 {
+        merged.stats.rays.total() as f64 / seconds / 1e6
+    } else {
+        0.0
+    };
+    merged.settings.crop = None;
+    merged.work_estimate = None;
+    merged.merged_from = tiles.iter().map(|(name, _)| name.clone()).collect();
+    Ok(merged)
+}
+
+/// A field one sidecar lacks.
+static NULL: Value = Value::Null;
+
+/// The first place (a JSON path like `settings.max_depth`) where `a` and `b` differ, with the
+/// two values there; fields in document order.
+fn first_difference<'v>(
+    a: &'v Value,
+    b: &'v Value,
+    at: &str,
+) -> Option<(String, &'v Value, &'v Value)> {
+    let field = |k: &str| {
+        if at.is_empty() {
+            k.to_string()
+        } else {
+            format!("{at}.{k}")
+        }
+    };
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            for (k, va) in x {
+                match y.get(k) {
+                    Some(vb) => {
+                        if let Some(d) = first_difference(va, vb, &field(k)) {
+                            return Some(d);
+                        }
+                    }
+                    None => return Some((field(k), va, &NULL)),
+                }
+            }
+            y.iter()
+                .find(|(k, _)| !x.contains_key(*k))
+                .map(|(k, vb)| (field(k), &NULL, vb))
+        }
+        _ if a == b => None,
+        _ => Some((
+            if at.is_empty() {
+                "content".into()
+            } else {
+                at.to_string()
+            },
+            a,
+            b,
+        )),
+    }
 }
 
 #[cfg(test)]
@@ -124,5 +269,16 @@ mod tests {
             merge(&[tile("a", 0, 0, 3, 2)]).unwrap_err(),
             "the tiles leave 2 pixel(s) uncovered, the first at (3, 0)"
         );
+    }
+
+    #[test]
+    fn refuses_non_finite_pixels_naming_tile_and_pixel() {
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            let mut b = tile("b", 3, 0, 1, 2);
+            b.image.pixels[1].z = bad;
+            let e = merge(&[tile("a", 0, 0, 3, 2), b]).unwrap_err();
+            assert!(e.starts_with("b: pixel (3, 1) of the full image is"), "{e}");
+            assert!(e.contains("not finite"), "{e}");
+        }
     }
 }

@@ -212,9 +212,16 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
     let (out, png, json) = (&names.exr, &names.png, &names.json);
     let exr_bytes = output::encode_exr_window(&image, window, full)?;
     let png_bytes = output::encode_png(&image)?;
+    // A pipe cannot be read twice; a regular file is hashed as it is now.
+    let scene_sha256 = if std::fs::metadata(&job.scene).is_ok_and(|m| m.is_file()) {
+        Some(output::file_sha256_hex(&job.scene)?)
+    } else {
+        None
+    };
     let sidecar = Sidecar {
         schema_version: crate::conventions::get().schema_version.render_sidecar,
         scene: job.scene.display().to_string(),
+        scene_sha256,
         output: out.display().to_string(),
         exr_sha256: output::sha256_hex(&exr_bytes),
         png_sha256: output::sha256_hex(&png_bytes),
@@ -226,6 +233,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
             samples_per_axis,
             spp: samples_per_axis * samples_per_axis,
             max_depth: scene.max_depth,
+            filter: Some(scene.filter.to_string()),
             accel: serde_json::to_value(job.accel)?,
             threads: stats.threads,
             simd: Some(crate::simd::current()),
@@ -244,6 +252,7 @@ pub fn run(job: &RenderJob) -> anyhow::Result<JobReport> {
         build_seconds,
         stats,
         work_estimate: Some(estimate),
+        merged_from: Vec::new(),
     };
     // One set: the previous EXR, PNG and JSON stay until all three new ones are in place.
     let json_bytes = output::encode_json(&sidecar)?;

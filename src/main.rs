@@ -114,10 +114,11 @@ struct CompareArgs {
 
 #[derive(clap::Args, Debug)]
 struct MergeArgs {
-    /// The tiles (EXR files written by `render --crop`).
+    /// The tiles (EXR files written by `render --crop`, each with its JSON sidecar beside it;
+    /// the sidecars must agree on everything but the crop, -o, --threads and --simd).
     #[arg(required = true)]
     tiles: Vec<PathBuf>,
-    /// The assembled image (EXR; a PNG preview is written beside it).
+    /// The assembled image (EXR; a PNG preview and a JSON sidecar are written beside it).
     #[arg(short, long)]
     output: PathBuf,
 }
@@ -445,22 +446,36 @@ impl Verdict {
 
 fn merge_command(args: &MergeArgs) -> anyhow::Result<()> {
     let names = output::OutputNames::new(&args.output)?;
-    let inputs: Vec<&Path> = args.tiles.iter().map(PathBuf::as_path).collect();
-    atomic::refuse_overwrites(&[&names.exr, &names.png], &inputs)?;
-    let tiles = args
+    // Each tile's sidecar beside it, named as a render names it.
+    let sidecars: Vec<PathBuf> = args
         .tiles
         .iter()
-        .map(|p| {
-            let (image, window, full) = output::read_exr_window(p)?;
-            Ok(Tile {
-                name: p.display().to_string(),
-                image,
-                window,
-                full,
-            })
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        .map(|p| p.with_extension("json"))
+        .collect();
+    let inputs: Vec<&Path> = args
+        .tiles
+        .iter()
+        .chain(&sidecars)
+        .map(PathBuf::as_path)
+        .collect();
+    atomic::refuse_overwrites(&[&names.exr, &names.png, &names.json], &inputs)?;
+    let schema = refray::conventions::get().schema_version.render_sidecar;
+    let mut tiles = Vec::with_capacity(args.tiles.len());
+    let mut described = Vec::with_capacity(args.tiles.len());
+    for (p, json) in args.tiles.iter().zip(&sidecars) {
+        let (image, window, full) = output::read_exr_window(p)?;
+        let name = p.display().to_string();
+        let sidecar = tile_sidecar(p, json, schema, window, full)?;
+        tiles.push(Tile {
+            name: name.clone(),
+            image,
+            window,
+            full,
+        });
+        described.push((name, sidecar));
+    }
     let image = assemble::merge(&tiles).map_err(anyhow::Error::msg)?;
+    let mut sidecar = assemble::merged_sidecar(&described).map_err(anyhow::Error::msg)?;
     let exr = output::encode_exr_window(
         &image,
         Window {
@@ -472,7 +487,12 @@ fn merge_command(args: &MergeArgs) -> anyhow::Result<()> {
         (image.width, image.height),
     )?;
     let png = output::encode_png(&image)?;
-    atomic::write_set(&[(&names.exr, &exr), (&names.png, &png)])?;
+    sidecar.output = names.exr.display().to_string();
+    sidecar.exr_sha256 = output::sha256_hex(&exr);
+    sidecar.png_sha256 = output::sha256_hex(&png);
+    let json = output::encode_json(&sidecar)?;
+    // One set, as a render's: the EXR, PNG and JSON of an earlier set at -o are all replaced.
+    atomic::write_set(&[(&names.exr, &exr), (&names.png, &png), (&names.json, &json)])?;
     refray::errln!(
         "merged {} tiles into {} ({}×{})",
         tiles.len(),
@@ -481,4 +501,66 @@ fn merge_command(args: &MergeArgs) -> anyhow::Result<()> {
         image.height
     );
     Ok(())
+}
+
+/// The sidecar of the tile `exr`, which must be `json`, of this refray's schema, written with
+/// this very EXR (its `exr_sha256`), and say the tile's place in its image.
+fn tile_sidecar(
+    exr: &Path,
+    json: &Path,
+    schema: u32,
+    window: Window,
+    full: (u32, u32),
+) -> anyhow::Result<output::Sidecar> {
+    if !json.exists() {
+        anyhow::bail!(
+            "{}: no sidecar {} beside it; merge reads each tile's sidecar to check that the \
+             tiles are parts of one render (render the tiles with `refray render --crop`)",
+            exr.display(),
+            json.display()
+        );
+    }
+    let sidecar: output::Sidecar = output::read_versioned_json(json, schema)?;
+    let digest = output::file_sha256_hex(exr)?;
+    if sidecar.exr_sha256 != digest {
+        anyhow::bail!(
+            "{}: its SHA-256 is {digest}, but its sidecar {} describes an EXR whose SHA-256 is \
+             {}: the two are not of one render",
+            exr.display(),
+            json.display(),
+            refray::scene::error::echo(&sidecar.exr_sha256)
+        );
+    }
+    let whole = Window {
+        x: 0,
+        y: 0,
+        width: full.0,
+        height: full.1,
+    };
+    let said = sidecar.settings.crop.unwrap_or(Window {
+        width: sidecar.settings.width,
+        height: sidecar.settings.height,
+        ..whole
+    });
+    if (sidecar.settings.width, sidecar.settings.height) != full || said != window {
+        anyhow::bail!(
+            "{}: the EXR holds the pixels {},{},{},{} of a {}×{} image, but its sidecar {} \
+             says {},{},{},{} of {}×{}",
+            exr.display(),
+            window.x,
+            window.y,
+            window.width,
+            window.height,
+            full.0,
+            full.1,
+            json.display(),
+            said.x,
+            said.y,
+            said.width,
+            said.height,
+            sidecar.settings.width,
+            sidecar.settings.height
+        );
+    }
+    Ok(sidecar)
 }

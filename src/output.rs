@@ -27,6 +27,11 @@ use crate::render::{Image, RenderStats};
 pub struct Sidecar {
     pub schema_version: u32,
     pub scene: String,
+    /// SHA-256 (hex) of the scene file as it was read; absent for a scene that is no regular
+    /// file (a pipe) and in sidecars written before refray recorded it. `refray merge` checks
+    /// that its tiles agree on it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene_sha256: Option<String>,
     pub output: String,
     /// SHA-256 (hex) of the EXR and of the PNG this sidecar was written with: a reader that
     /// finds other hashes has files of different renders (schema version 2).
@@ -49,9 +54,13 @@ pub struct Sidecar {
     pub build_seconds: f64,
     pub stats: RenderStats,
     /// The work estimated before the render started ([`crate::budget`]); absent in sidecars
-    /// written before refray estimated it.
+    /// written before refray estimated it, and in a merged set's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub work_estimate: Option<WorkEstimate>,
+    /// The tiles a `refray merge` assembled this image from, in the order given; absent for a
+    /// render's own sidecar.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub merged_from: Vec<String>,
 }
 
 /// How a render was made.
@@ -64,6 +73,10 @@ pub struct SidecarSettings {
     pub samples_per_axis: u32,
     pub spp: u32,
     pub max_depth: u32,
+    /// The film's reconstruction filter with its parameters (`gaussian filter (stddev 0.5)`);
+    /// absent in sidecars written before refray recorded it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub filter: Option<String>,
     /// The intersector's and the method variants' own serialisations: those types belong to
     /// their modules, which change them independently of this file's schema.
     pub accel: serde_json::Value,
@@ -102,6 +115,24 @@ pub fn max_expansion(compression: exr::compression::Compression) -> u64 {
         #[allow(unreachable_patterns)]
         _ => 2048,
     }
+}
+
+/// SHA-256 of the file at `path`, as lowercase hex, read in pieces (nothing is held whole).
+///
+/// # Errors
+/// If the file cannot be read.
+pub fn file_sha256_hex(path: &Path) -> anyhow::Result<String> {
+    use sha2::Digest;
+    let mut file =
+        std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut hasher = sha2::Sha256::new();
+    std::io::copy(&mut file, &mut hasher)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(hasher
+        .finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect())
 }
 
 /// SHA-256 of `bytes`, as lowercase hex.

@@ -365,3 +365,240 @@ fn whitted_unwraps_every_wrapper_for_the_depth() {
         assert!(e.message.contains("without a nested <integrator>"), "{e}");
     }
 }
+
+// merge --------------------------------------------------------------------------------------
+
+fn refray_in(dir: &Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_refray"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run refray")
+}
+
+#[track_caller]
+fn ok(run: &std::process::Output) {
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+}
+
+fn sha256(path: &Path) -> String {
+    use sha2::Digest;
+    let digest = sha2::Sha256::digest(std::fs::read(path).unwrap());
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The merge scene: its filter in an included file, its depth a `<default>`.
+fn merge_scene(dir: &Path, colour: &str) {
+    let text = scene_text(
+        r#"<include filename="filter.xml"/>"#,
+        4,
+        &SPHERE.replace("0.8, 0.5, 0.3", colour),
+    )
+    .replace(
+        r#"<integrator type="whitted"/>"#,
+        r#"<default name="depth" value="3"/><integrator type="whitted"><integer name="max_depth" value="$depth"/></integrator>"#,
+    );
+    std::fs::write(dir.join("scene.xml"), text).unwrap();
+}
+
+/// Renders the tile `name` (the top or bottom half of the 8×8 image) with `extra` arguments.
+fn tile(dir: &Path, name: &str, top: bool, extra: &[&str]) {
+    let crop = if top { "0,0,8,4" } else { "0,4,8,4" };
+    let mut args = vec!["render", "scene.xml", "-q", "--crop", crop, "-o", name];
+    args.extend_from_slice(extra);
+    ok(&refray_in(dir, &args));
+}
+
+/// Asserts that `merge t0.exr t1.exr -o m.exr` fails naming each of `needles`, and writes
+/// nothing.
+#[track_caller]
+fn merge_refused(dir: &Path, tiles: &[&str], needles: &[&str]) {
+    let mut args = vec!["merge"];
+    args.extend_from_slice(tiles);
+    args.extend_from_slice(&["-o", "m.exr"]);
+    let run = refray_in(dir, &args);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{tiles:?} merged: {stderr}");
+    for needle in needles {
+        assert!(stderr.contains(needle), "{needle:?} not in: {stderr}");
+    }
+    for f in ["m.exr", "m.png", "m.json"] {
+        assert!(!dir.join(f).exists(), "a refused merge wrote {f}");
+    }
+}
+
+/// `merge` read neither sidecars nor pixel values: tiles of different scenes, spp, filters,
+/// `-D` values, versions merged silently, as did NaN and ∞ tiles, and a merge over an earlier
+/// render's set left that render's sidecar beside the new image. Now the tiles' sidecars must
+/// agree on all but the crop, every pixel must be finite, and the merge writes its own sidecar
+/// in the same set.
+#[test]
+fn merge_checks_the_tiles_are_one_render_and_writes_one_set() {
+    let dir = scratch_dir("merge");
+    merge_scene(&dir, "0.8, 0.5, 0.3");
+    std::fs::write(
+        dir.join("filter.xml"),
+        r#"<rfilter version="3.0.0" type="tent"/>"#,
+    )
+    .unwrap();
+    ok(&refray_in(
+        &dir,
+        &["render", "scene.xml", "-q", "-o", "full.exr"],
+    ));
+    tile(&dir, "t0.exr", true, &[]);
+    tile(&dir, "t1.exr", false, &["--threads", "1"]);
+
+    // Each tile against a bottom half that differs in one way.
+    let variants: [(&str, &[&str], &str); 4] = [
+        ("spp.exr", &["--spp", "9"], "samples_per_axis"),
+        ("depth.exr", &["-D", "depth=2"], "defines"),
+        ("brute.exr", &["--accel", "brute"], "accel"),
+        ("offset.exr", &["--offset", "fixed"], "methods"),
+    ];
+    for (name, extra, field) in variants {
+        tile(&dir, name, false, extra);
+        merge_refused(
+            &dir,
+            &["t0.exr", name],
+            &["are not tiles of one render", field],
+        );
+    }
+    // The filter, changed in the included file between the tiles.
+    std::fs::write(
+        dir.join("filter.xml"),
+        r#"<rfilter version="3.0.0" type="gaussian"/>"#,
+    )
+    .unwrap();
+    tile(&dir, "filter.exr", false, &[]);
+    merge_refused(
+        &dir,
+        &["t0.exr", "filter.exr"],
+        &["settings.filter", "tent filter"],
+    );
+    std::fs::write(
+        dir.join("filter.xml"),
+        r#"<rfilter version="3.0.0" type="tent"/>"#,
+    )
+    .unwrap();
+    // The scene file itself edited between the tiles.
+    merge_scene(&dir, "0.2, 0.5, 0.3");
+    tile(&dir, "edited.exr", false, &[]);
+    merge_refused(&dir, &["t0.exr", "edited.exr"], &["scene_sha256"]);
+    merge_scene(&dir, "0.8, 0.5, 0.3");
+    // Another scene file with the same content.
+    std::fs::copy(dir.join("scene.xml"), dir.join("other.xml")).unwrap();
+    ok(&refray_in(
+        &dir,
+        &[
+            "render",
+            "other.xml",
+            "-q",
+            "--crop",
+            "0,4,8,4",
+            "-o",
+            "other.exr",
+        ],
+    ));
+    merge_refused(&dir, &["t0.exr", "other.exr"], &["their scene differs"]);
+
+    // Another refray version's tile.
+    std::fs::copy(dir.join("t1.exr"), dir.join("old.exr")).unwrap();
+    let mut side = json(&dir.join("t1.json"));
+    side["refray_version"] = "0.0.1".into();
+    std::fs::write(dir.join("old.json"), side.to_string()).unwrap();
+    merge_refused(&dir, &["t0.exr", "old.exr"], &["refray_version", "0.0.1"]);
+    // A tile without its sidecar, and one beside another tile's sidecar.
+    std::fs::copy(dir.join("t1.exr"), dir.join("bare.exr")).unwrap();
+    merge_refused(&dir, &["t0.exr", "bare.exr"], &["no sidecar bare.json"]);
+    std::fs::copy(dir.join("spp.json"), dir.join("bare.json")).unwrap();
+    merge_refused(&dir, &["t0.exr", "bare.exr"], &["bare.exr: its SHA-256 is"]);
+    // A sidecar whose crop is not the EXR's.
+    let mut side = json(&dir.join("t1.json"));
+    side["settings"]["crop"]["y"] = 3.into();
+    std::fs::write(dir.join("bare.json"), side.to_string()).unwrap();
+    merge_refused(
+        &dir,
+        &["t0.exr", "bare.exr"],
+        &["its sidecar bare.json says 0,3,8,4"],
+    );
+
+    // NaN and ∞ pixels, in tiles whose sidecars are otherwise consistent.
+    let (image, window, full) = refray::output::read_exr_window(&dir.join("t1.exr")).unwrap();
+    for (k, bad) in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY]
+        .into_iter()
+        .enumerate()
+    {
+        let mut image = image.clone();
+        image.pixels[8 + 5].y = bad; // pixel (5, 1) of the tile, (5, 5) of the image
+        let name = format!("bad{k}.exr");
+        refray::output::write_exr_window(&dir.join(&name), &image, window, full).unwrap();
+        let mut side = json(&dir.join("t1.json"));
+        side["exr_sha256"] = sha256(&dir.join(&name)).into();
+        std::fs::write(dir.join(format!("bad{k}.json")), side.to_string()).unwrap();
+        merge_refused(
+            &dir,
+            &["t0.exr", &name],
+            &[
+                &format!("{name}: pixel (5, 5) of the full image"),
+                "not finite",
+            ],
+        );
+    }
+
+    // A merge over an earlier render's set replaces all three files.
+    ok(&refray_in(
+        &dir,
+        &["render", "scene.xml", "-q", "--spp", "1", "-o", "m.exr"],
+    ));
+    ok(&refray_in(
+        &dir,
+        &["merge", "t0.exr", "t1.exr", "-o", "m.exr"],
+    ));
+    let merged = refray::output::read_exr(&dir.join("m.exr")).unwrap();
+    let whole = refray::output::read_exr(&dir.join("full.exr")).unwrap();
+    assert_eq!(
+        bits(&merged),
+        bits(&whole),
+        "the merged tiles are the full render"
+    );
+    let side = json(&dir.join("m.json"));
+    let full_side = json(&dir.join("full.json"));
+    assert_eq!(
+        side["exr_sha256"].as_str().unwrap(),
+        sha256(&dir.join("m.exr"))
+    );
+    assert_eq!(
+        side["png_sha256"].as_str().unwrap(),
+        sha256(&dir.join("m.png"))
+    );
+    assert_eq!(side["merged_from"], serde_json::json!(["t0.exr", "t1.exr"]));
+    assert_eq!(side["settings"]["crop"], serde_json::Value::Null);
+    for field in ["scene", "scene_sha256", "refray_version"] {
+        assert_eq!(side[field], full_side[field], "{field}");
+    }
+    for field in [
+        "samples_per_axis",
+        "max_depth",
+        "filter",
+        "defines",
+        "width",
+        "height",
+    ] {
+        assert_eq!(
+            side["settings"][field], full_side["settings"][field],
+            "{field}"
+        );
+    }
+    let camera = |s: &serde_json::Value| s["stats"]["rays"]["camera"].as_u64().unwrap();
+    let tiles = camera(&json(&dir.join("t0.json"))) + camera(&json(&dir.join("t1.json")));
+    assert_eq!(camera(&side), tiles, "the tiles' rays add up");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

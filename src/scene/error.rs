@@ -5,7 +5,23 @@
 //! — where refray refuses something a Mitsuba 3 file may hold — what refray supports instead.
 //! It prints as `file:line:column: <element>: message`, the form editors and terminals link to.
 
+use std::borrow::Cow;
 use std::fmt;
+
+/// The most characters of an input value that a message repeats ([`echo`]).
+pub const MAX_ECHOED_CHARS: usize = 100;
+
+/// An input value (an attribute, a token, a name) as a message repeats it: whole if it has at
+/// most [`MAX_ECHOED_CHARS`] characters, else its start, an ellipsis and its length, so that
+/// a 10 MB value gives a readable message, not a 10 MB one. Every message that echoes input
+/// goes through this.
+#[must_use]
+pub fn echo(text: &str) -> Cow<'_, str> {
+    match text.char_indices().nth(MAX_ECHOED_CHARS) {
+        None => Cow::Borrowed(text),
+        Some((cut, _)) => Cow::Owned(format!("{}… ({} bytes in all)", &text[..cut], text.len())),
+    }
+}
 
 /// The broad class of a [`SceneError`], for callers that react differently to each.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
