@@ -4,7 +4,8 @@
 //! Files are encoded in memory and written as one set through [`crate::atomic`], so a failed
 //! or interrupted command leaves the previous set or the new one, never a mix. The sidecar
 //! records the SHA-256 of the EXR and PNG it describes ([`Sidecar::exr_sha256`]), so a reader
-//! can check that the three belong together.
+//! can check that the three belong together, and of the scene file it was rendered from
+//! ([`Sidecar::scene_sha256`]).
 //!
 //! Reading an EXR ([`read_exr_window`]) checks its header against the file before any pixel is
 //! allocated: at most [`MAX_PIXELS`] pixels in the data and display windows, and no more raw
