@@ -248,7 +248,10 @@ fn parse_defines(defs: &[String]) -> anyhow::Result<Vec<(String, String)>> {
     defs.iter()
         .map(|d| match d.split_once('=') {
             Some((k, v)) if !k.is_empty() => Ok((k.to_string(), v.to_string())),
-            _ => bail!("-D {d:?}: expected NAME=VALUE"),
+            _ => bail!(
+                "-D \"{}\": expected NAME=VALUE",
+                refray::scene::error::echo(d)
+            ),
         })
         .collect()
 }

@@ -729,3 +729,77 @@ fn bad_disks_and_cylinders() {
     ));
     check(&e, Kind::UnknownProperty, 7, "radius");
 }
+
+/// A 10 MB attribute value was echoed twice into a 20 MB message. Every message that repeats
+/// input (an attribute's value or name, a type, an id, a file name, a parameter, a tag) cuts
+/// it to a readable length and says how long it was.
+#[test]
+fn long_values_are_cut_in_messages() {
+    let long = "x".repeat(2 << 20);
+    let cases: Vec<String> = [
+        r#"<shape type="sphere"><float name="radius" value="LONG"/></shape>"#,
+        r#"<shape type="sphere"><boolean name="flip_normals" value="LONG"/></shape>"#,
+        r#"<shape type="sphere"><rgb name="radius" value="LONG"/></shape>"#,
+        r#"<shape type="sphere"><point name="center" value="1, LONG"/></shape>"#,
+        r#"<shape type="LONG"/>"#,
+        r#"<emitter type="LONG"/>"#,
+        r#"<shape type="sphere"><float name="LONG" value="1"/></shape>"#,
+        r#"<shape type="sphere" LONG="1"/>"#,
+        r#"<LONG type="sphere"/>"#,
+        r#"<shape type="sphere"><float name="radius" value="$LONG"/></shape>"#,
+        r#"<shape type="sphere"><ref id="LONG"/></shape>"#,
+        r#"<bsdf type="diffuse" id="LONG"/><bsdf type="diffuse" id="LONG"/>"#,
+        r#"<shape type="sphere"><bsdf type="diffuse"><spectrum name="reflectance" value="LONG"/></bsdf></shape>"#,
+        r#"<shape type="sphere"><bsdf type="diffuse"><spectrum name="reflectance" value="400:1, LONG"/></bsdf></shape>"#,
+        r#"<shape type="sphere"><bsdf type="conductor"><string name="material" value="LONG"/></bsdf></shape>"#,
+        r#"<shape type="sphere"><bsdf type="dielectric"><string name="int_ior" value="LONG"/></bsdf></shape>"#,
+        r#"<shape type="sphere"><bsdf type="diffuse"><texture name="reflectance" type="bitmap"><string name="filename" value="a.png"/><string name="wrap_mode" value="LONG"/></texture></bsdf></shape>"#,
+        r#"<shape type="sphere"><bsdf type="diffuse"><texture name="reflectance" type="mesh_attribute"><string name="name" value="LONG"/></texture></bsdf></shape>"#,
+        r#"<shape type="obj"><string name="filename" value="LONG.obj"/></shape>"#,
+        r#"<emitter type="envmap"><string name="filename" value="LONG.exr"/></emitter>"#,
+        r#"<include filename="LONG.xml"/>"#,
+        r#"<path value="LONG"/>"#,
+    ]
+    .iter()
+    .map(|c| scene(&c.replace("LONG", &long)))
+    .chain([
+        format!(r#"<scene version="{long}"/>"#),
+        sensor_scene(&format!(r#"<string name="fov_axis" value="{long}"/>"#)),
+        sensor_scene(&format!(r#"<string name="focal_length" value="{long}"/>"#)),
+        sensor_scene(&format!(
+            r#"<film type="hdrfilm"><string name="pixel_format" value="{long}"/></film>"#
+        )),
+    ])
+    .collect();
+    let mut long_messages = Vec::new();
+    for (k, text) in cases.iter().enumerate() {
+        let shown = fail(text).to_string();
+        if shown.len() >= 2000 || !shown.contains("bytes in all") {
+            long_messages.push(format!(
+                "case {k}: a {}-byte message: {}…",
+                shown.len(),
+                shown.chars().take(200).collect::<String>()
+            ));
+        }
+    }
+    assert!(long_messages.is_empty(), "{}", long_messages.join("\n"));
+}
+
+/// `shape_index` 2³² read "must be ≥ 0 (got 4294967296)": the message gives the range Mitsuba
+/// reads (a 32-bit int), for every value outside it.
+#[test]
+fn shape_index_out_of_range_names_the_range() {
+    for value in ["-1", "2147483648", "4294967296", "9223372036854775807"] {
+        let e = fail(&scene(&format!(
+            "<shape type=\"serialized\"><string name=\"filename\" value=\"m.serialized\"/><integer name=\"shape_index\" value=\"{value}\"/></shape>"
+        )));
+        check(
+            &e,
+            Kind::InvalidValue,
+            6,
+            &format!(
+                "shape_index must be from 0 to 2147483647 (Mitsuba reads it as a 32-bit int), got {value}"
+            ),
+        );
+    }
+}

@@ -4,6 +4,8 @@
 //! the element itself as it appears in the file (`<bsdf type="plastic">`), what was wrong, and
 //! — where refray refuses something a Mitsuba 3 file may hold — what refray supports instead.
 //! It prints as `file:line:column: <element>: message`, the form editors and terminals link to.
+//! Input a message repeats (in the element or the message) is cut to a readable length by
+//! [`echo`].
 
 use std::borrow::Cow;
 use std::fmt;
@@ -21,6 +23,12 @@ pub fn echo(text: &str) -> Cow<'_, str> {
         None => Cow::Borrowed(text),
         Some((cut, _)) => Cow::Owned(format!("{}… ({} bytes in all)", &text[..cut], text.len())),
     }
+}
+
+/// A path named by input, as a message repeats it ([`echo`] of its display form).
+#[must_use]
+pub fn echo_path(path: &std::path::Path) -> String {
+    echo(&path.display().to_string()).into_owned()
 }
 
 /// The broad class of a [`SceneError`], for callers that react differently to each.
@@ -77,3 +85,22 @@ impl fmt::Display for SceneError {
 }
 
 impl std::error::Error for SceneError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn echo_keeps_short_text_and_cuts_long_text_at_a_character() {
+        assert_eq!(echo("radius"), "radius");
+        let exact = "é".repeat(MAX_ECHOED_CHARS);
+        assert_eq!(echo(&exact), exact);
+        let long = "é".repeat(MAX_ECHOED_CHARS + 1);
+        let shown = echo(&long);
+        assert!(shown.starts_with(&exact), "{shown}");
+        assert!(
+            shown.ends_with(&format!("… ({} bytes in all)", long.len())),
+            "{shown}"
+        );
+    }
+}

@@ -30,6 +30,7 @@ use std::path::Path;
 use glam::{DMat4, DVec2, DVec3, Vec2, Vec3};
 
 use super::anchor::{self, Bounds};
+use super::error::echo;
 use super::transform::normal_matrix;
 
 /// The world-space triangles of one OBJ file and, unless face normals are used, their
@@ -335,7 +336,7 @@ fn check_lines(text: &str) -> Result<(), String> {
                 ));
             }
             if let Some(bad) = values.iter().find(|w| w.parse::<f32>().is_err()) {
-                return Err(format!("{line_no}: {bad:?} is not a number"));
+                return Err(format!("{line_no}: \"{}\" is not a number", echo(bad)));
             }
             seen[kind] += 1;
             continue;
@@ -347,14 +348,19 @@ fn check_lines(text: &str) -> Result<(), String> {
             for (kind, part) in corner.split('/').enumerate() {
                 if kind >= 3 {
                     return Err(format!(
-                        "{line_no}: face corner {corner:?} has more than v/vt/vn"
+                        "{line_no}: face corner \"{}\" has more than v/vt/vn",
+                        echo(corner)
                     ));
                 }
                 if part.is_empty() && kind > 0 {
                     continue;
                 }
                 let index: i64 = part.parse().map_err(|_| {
-                    format!("{line_no}: face corner {corner:?}: {part:?} is not an index")
+                    format!(
+                        "{line_no}: face corner \"{}\": \"{}\" is not an index",
+                        echo(corner),
+                        echo(part)
+                    )
                 })?;
                 let ok = match index {
                     0 => false,

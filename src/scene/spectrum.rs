@@ -24,6 +24,7 @@
 use glam::DVec3;
 
 use super::cie_tables::{CIE_D65, CIE_SAMPLES, CIE1931_X, CIE1931_Y, CIE1931_Z};
+use super::error::echo;
 
 /// Shortest wavelength of the CIE tables, nm.
 pub const CIE_MIN: f64 = 360.0;
@@ -81,11 +82,11 @@ impl Spectrum {
         let number = |s: &str| -> Result<f64, String> {
             let v: f64 = s
                 .parse()
-                .map_err(|_| format!("could not parse \"{s}\" as a number"))?;
+                .map_err(|_| format!("could not parse \"{}\" as a number", echo(s)))?;
             if v.is_finite() {
                 Ok(v)
             } else {
-                Err(format!("\"{s}\" is not a finite number"))
+                Err(format!("\"{}\" is not a finite number", echo(s)))
             }
         };
         match tokens.as_slice() {
@@ -97,7 +98,8 @@ impl Spectrum {
                 for t in &tokens {
                     let Some((w, v)) = t.split_once(':').filter(|(_, v)| !v.contains(':')) else {
                         return Err(format!(
-                            "invalid spectrum entry \"{t}\" (expected wavelength:value pairs)"
+                            "invalid spectrum entry \"{}\" (expected wavelength:value pairs)",
+                            echo(t)
                         ));
                     };
                     wavelengths.push(number(w)?);
@@ -122,7 +124,9 @@ impl Spectrum {
                         s.parse::<f64>()
                             .ok()
                             .filter(|x| x.is_finite())
-                            .ok_or_else(|| format!("line {}: \"{s}\" is not a number", i + 1))
+                            .ok_or_else(|| {
+                                format!("line {}: \"{}\" is not a number", i + 1, echo(s))
+                            })
                     };
                     wavelengths.push(parse(w)?);
                     values.push(parse(v)?);

@@ -52,6 +52,7 @@ use std::collections::HashSet;
 use std::path::Path;
 
 use super::{Attribute, Location, Mesh, MeshError, MeshFormat};
+use crate::scene::error::echo;
 
 /// Reads a PLY file from disk.
 pub fn read_ply_file(path: &Path) -> Result<Mesh, MeshError> {
@@ -241,7 +242,7 @@ fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
         if !ply_seen && !matches!(keyword, "ply" | "comment") {
             return Err(err(at, "not a PLY file: it does not start with \"ply\""));
         }
-        let excess = |what: &str| err(at, format!("excess tokens after \"{what}\""));
+        let excess = |what: &str| err(at, format!("excess tokens after \"{}\"", echo(what)));
         match keyword {
             "comment" | "obj_info" => {}
             "ply" => {
@@ -261,12 +262,16 @@ fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
                     Some("ascii") => Encoding::Ascii,
                     Some("binary_little_endian") => Encoding::Binary { big_endian: false },
                     Some("binary_big_endian") => Encoding::Binary { big_endian: true },
-                    Some(other) => return Err(err(at, format!("unknown format \"{other}\""))),
+                    Some(other) => {
+                        return Err(err(at, format!("unknown format \"{}\"", echo(other))));
+                    }
                     None => return Err(err(at, "\"format\" without an encoding")),
                 };
                 match rest.get(1).copied() {
                     Some("1.0") => {}
-                    Some(v) => return Err(err(at, format!("unknown PLY version \"{v}\""))),
+                    Some(v) => {
+                        return Err(err(at, format!("unknown PLY version \"{}\"", echo(v))));
+                    }
                     None => return Err(err(at, "\"format\" without a version")),
                 }
                 if rest.len() > 2 {
@@ -284,11 +289,15 @@ fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
                 let Ok(count) = count.parse::<u64>() else {
                     return Err(err(
                         at,
-                        format!("element \"{name}\": invalid count \"{count}\""),
+                        format!(
+                            "element \"{}\": invalid count \"{}\"",
+                            echo(name),
+                            echo(count)
+                        ),
                     ));
                 };
                 if (name == "vertex" || name == "face") && elements.iter().any(|e| e.name == name) {
-                    return Err(err(at, format!("duplicate element \"{name}\"")));
+                    return Err(err(at, format!("duplicate element \"{}\"", echo(name))));
                 }
                 elements.push(Element {
                     name: name.to_string(),
@@ -301,7 +310,8 @@ fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
                     return Err(err(at, "\"property\" before any \"element\""));
                 };
                 let type_of = |t: &str| {
-                    ScalarType::parse(t).ok_or_else(|| err(at, format!("unknown type \"{t}\"")))
+                    ScalarType::parse(t)
+                        .ok_or_else(|| err(at, format!("unknown type \"{}\"", echo(t))))
                 };
                 let (kind, name) = match rest[..] {
                     ["list", count, item, name] => {
@@ -309,7 +319,10 @@ fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
                         if !count.is_integer() {
                             return Err(err(
                                 at,
-                                format!("list \"{name}\": the count type must be an integer type"),
+                                format!(
+                                    "list \"{}\": the count type must be an integer type",
+                                    echo(name)
+                                ),
                             ));
                         }
                         let item = type_of(item)?;
@@ -328,8 +341,9 @@ fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
                     return Err(err(
                         at,
                         format!(
-                            "element \"{}\": duplicate property \"{name}\"",
-                            element.name
+                            "element \"{}\": duplicate property \"{}\"",
+                            echo(&element.name),
+                            echo(name)
                         ),
                     ));
                 }
@@ -352,7 +366,12 @@ fn parse_header(bytes: &[u8]) -> Result<Header, MeshError> {
                     data_line: line_no + 1,
                 });
             }
-            other => return Err(err(at, format!("unknown header keyword \"{other}\""))),
+            other => {
+                return Err(err(
+                    at,
+                    format!("unknown header keyword \"{}\"", echo(other)),
+                ));
+            }
         }
     }
 }
@@ -636,7 +655,8 @@ fn group_attributes(
         let name = format!("{prefix_kind}{}", run.prefix);
         if run.level != 1 && run.level != 3 {
             notes.push(format!(
-                "attribute \"{name}\" has {} fields, not 1 or 3: ignored, as Mitsuba does",
+                "attribute \"{}\" has {} fields, not 1 or 3: ignored, as Mitsuba does",
+                echo(&name),
                 run.level
             ));
             reset(run);
@@ -647,7 +667,11 @@ fn group_attributes(
             let field = format!("{}_{}", run.prefix, char::from(row[run.category]));
             // Mitsuba's converter fails on a field it cannot find.
             idx.push(find(&field).ok_or_else(|| {
-                format!("attribute \"{name}\" needs property \"{field}\", which is absent")
+                format!(
+                    "attribute \"{}\" needs property \"{}\", which is absent",
+                    echo(&name),
+                    echo(&field)
+                )
             })?);
         }
         let suffix = if run.category == 1 { "_color" } else { "" };
@@ -689,7 +713,9 @@ fn group_attributes(
         }
         if !run.reading && seen.contains(prefix) {
             notes.push(format!(
-                "attribute prefix \"{prefix}\" seen twice: \"{name}\" ignored, as Mitsuba does"
+                "attribute prefix \"{}\" seen twice: \"{}\" ignored, as Mitsuba does",
+                echo(prefix),
+                echo(name)
             ));
             while i < n && names[i].0.starts_with(prefix) {
                 i += 1;
@@ -925,7 +951,7 @@ fn check_count<S: Source>(src: &S, el: &Element) -> Result<(), MeshError> {
             src.location(),
             format!(
                 "element \"{}\" claims {} records, more than the {} bytes left in the file can hold",
-                el.name,
+                echo(&el.name),
                 el.count,
                 src.remaining()
             ),
@@ -937,8 +963,9 @@ fn record_err<S: Source>(src: &S, el: &Element, record: u64, prop: &str, m: Stri
     err(
         src.location(),
         format!(
-            "element \"{}\" #{record}, property \"{prop}\": {m}",
-            el.name
+            "element \"{}\" #{record}, property \"{}\": {m}",
+            echo(&el.name),
+            echo(prop)
         ),
     )
 }

@@ -33,6 +33,7 @@ use super::textures::{self, Nested};
 use super::{Interp, Result};
 use crate::bsdf::{Bsdf, MAX_DIFFUSE_PARTS, MAX_LOBES, fresnel_diffuse_reflectance};
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::error::echo;
 use crate::scene::ior::{conductor_ior, conductor_names};
 use crate::scene::ior::{ior_names, lookup_ior};
 use crate::texture::Texture;
@@ -335,7 +336,8 @@ pub(super) fn conductor<'n>(
                     ld.file,
                     Kind::InvalidValue,
                     format!(
-                        "unknown conductor material \"{m}\" (names are case-sensitive); Mitsuba's are: none, {}",
+                        "unknown conductor material \"{}\" (names are case-sensitive); Mitsuba's are: none, {}",
+                        echo(m),
                         conductor_names()
                     ),
                 )
@@ -442,7 +444,8 @@ fn ior(props: &mut Props<'_>, name: &str, default: &str) -> Result<f32> {
                     props.file,
                     Kind::InvalidValue,
                     format!(
-                        "unknown IOR name \"{s}\"; give a number or one of Mitsuba's names: {}",
+                        "unknown IOR name \"{}\"; give a number or one of Mitsuba's names: {}",
+                        echo(s),
                         ior_names()
                     ),
                 ));

@@ -43,6 +43,7 @@ use super::{Interp, Result};
 use crate::envmap::{self, EnvMap};
 use crate::light::{Background, DirectionalLight, Light, PointLight, ProjectorLight, SpotLight};
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::error::echo_path;
 use crate::texture::Texture;
 
 /// The scene's emitters, as the plugins add them in document order.
@@ -376,7 +377,10 @@ pub(super) fn envmap<'n>(
         file_prop.err(
             ld.file,
             Kind::Io,
-            format!("cannot read the environment map {}: {why}", path.display()),
+            format!(
+                "cannot read the environment map {}: {why}",
+                echo_path(&path)
+            ),
         )
     })?;
     if let Some(bad) = texels
@@ -388,7 +392,7 @@ pub(super) fn envmap<'n>(
             Kind::InvalidValue,
             format!(
                 "the environment map {} holds a negative or non-finite texel {bad}",
-                path.display()
+                echo_path(&path)
             ),
         ));
     }
@@ -406,7 +410,7 @@ pub(super) fn envmap<'n>(
             format!(
                 "the environment map {} is {width} × {height}; refray needs at least {} × {} \
                      (Mitsuba pads smaller images with black)",
-                path.display(),
+                echo_path(&path),
                 envmap::MIN_SIZE.0,
                 envmap::MIN_SIZE.1
             ),

@@ -37,6 +37,7 @@ use super::syntax::{Child, Node, Value};
 use super::{Interp, Result};
 use crate::limits;
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::error::echo;
 
 /// Mitsuba's path depth that corresponds to 0 specular bounces: the first hit and its light.
 const MITSUBA_DEPTH_OF_DIRECT_LIGHT: i64 = 2;
@@ -178,7 +179,7 @@ pub(super) fn substitute<'n>(
                     format!(
                         "a <integrator type=\"{}\"> without a nested <integrator> renders no \
                          radiance, so --whitted has nothing to stand in for",
-                        node.plugin
+                        echo(&node.plugin)
                     ),
                 ));
             }

@@ -62,6 +62,7 @@ use super::Scene;
 use super::anchor;
 pub use super::anchor::AnchorPolicy;
 use super::error::SceneErrorKind as Kind;
+use super::error::echo;
 pub use super::error::{SceneError, SceneErrorKind};
 use super::mesh::{Mesh, MeshError};
 use super::transform as tf;
@@ -247,8 +248,8 @@ fn interpret<T>(
             Kind::UndefinedVariable,
             format!(
                 "-D {}={} is not used by the scene (Mitsuba refuses unused parameters too)",
-                &p.key[1..],
-                p.value
+                echo(&p.key[1..]),
+                echo(&p.value)
             ),
         ));
     }
@@ -529,7 +530,7 @@ impl<'n> Interp<'n> {
                 return Err(node.err(
                     self.file,
                     Kind::InvalidValue,
-                    format!("circular reference: BSDF \"{id}\" contains itself"),
+                    format!("circular reference: BSDF \"{}\" contains itself", echo(id)),
                 ));
             }
             None => {}
@@ -564,7 +565,9 @@ impl<'n> Interp<'n> {
                         Kind::UnknownReference,
                         format!(
                             "id \"{}\" names a {}, but {} needs a <bsdf>",
-                            r.id, target.desc, parent.desc
+                            echo(&r.id),
+                            target.desc,
+                            parent.desc
                         ),
                     ));
                 }
@@ -583,8 +586,8 @@ impl<'n> Interp<'n> {
                     self.file,
                     Kind::UnknownReference,
                     format!(
-                        "unknown id \"{}\": no object in the file has id=\"{}\"",
-                        r.id, r.id
+                        "unknown id \"{}\": no object in the file has that id",
+                        echo(&r.id)
                     ),
                 )
             }),
@@ -644,7 +647,9 @@ impl<'n> Interp<'n> {
                         Kind::UnknownReference,
                         format!(
                             "id \"{}\" names a {}, but this parameter of {} needs a <texture>",
-                            r.id, target.desc, parent.desc
+                            echo(&r.id),
+                            target.desc,
+                            parent.desc
                         ),
                     ));
                 }

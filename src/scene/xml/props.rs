@@ -19,8 +19,8 @@ use glam::{DMat4, DVec3, Vec3};
 
 use super::Result;
 use super::syntax::{Node, Prop, Value};
-use crate::scene::error::SceneError;
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::error::{SceneError, echo};
 use crate::scene::spectrum::SpectrumStyle;
 
 /// The properties of one object, each to be read at most once; [`Props::finish`] rejects the
@@ -327,7 +327,8 @@ impl<'n> Props<'n> {
                 Kind::UnknownProperty,
                 format!(
                     "unknown property \"{}\" of {}; refray supports: {list}",
-                    p.name, self.node.desc
+                    echo(&p.name),
+                    self.node.desc
                 ),
             ));
         }

@@ -36,6 +36,7 @@ use crate::camera::{Camera, FovAxis};
 use crate::filter::Filter;
 use crate::limits;
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::error::echo;
 
 /// What a sensor describes.
 pub(super) struct SensorOut {
@@ -231,7 +232,9 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
             Ok(f) if f > 0.0 => f,
             _ => {
                 let msg = format!(
-                    "could not parse the focal length \"{text}\"; it must be of the form <x>mm with x > 0"
+                    "could not parse the focal length \"{}\"; it must be of the form <x>mm with \
+                     x > 0",
+                    echo(text)
                 );
                 return Err(match prop {
                     Some(p) => p.err(ld.file, Kind::InvalidValue, msg),
@@ -393,7 +396,11 @@ pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<FilmOut
             return Err(p.err(
                 ld.file,
                 Kind::InvalidValue,
-                format!("{name} must be one of {}, got \"{s}\"", allowed.join(", ")),
+                format!(
+                    "{name} must be one of {}, got \"{}\"",
+                    allowed.join(", "),
+                    echo(s)
+                ),
             ));
         }
     }
@@ -680,7 +687,9 @@ pub(super) fn fov_axis(ld: &Interp<'_>, props: &mut Props<'_>) -> Result<FovAxis
                     ld.file,
                     Kind::InvalidValue,
                     format!(
-                        "unknown fov_axis \"{s}\"; it must be one of x, y, diagonal, smaller, larger"
+                        "unknown fov_axis \"{}\"; it must be one of x, y, diagonal, smaller, \
+                         larger",
+                        echo(s)
                     ),
                 ));
             }

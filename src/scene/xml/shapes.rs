@@ -99,6 +99,7 @@ use super::syntax::{Child, Node, Prop, error};
 use super::{EMITTER_TYPES, Interp, Result, tf};
 use crate::scene::anchor::Bounds;
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::error::echo;
 use crate::scene::mesh::{Mesh, MeshError, ply, serialized};
 use crate::scene::obj::angle_weighted_normals;
 use crate::scene::obj::{ObjError, load_obj};
@@ -246,7 +247,7 @@ impl ShapeType {
                 Kind::Unsupported,
                 format!(
                     "unsupported shape type \"{}\"; refray supports {}",
-                    node.plugin,
+                    echo(&node.plugin),
                     names.join(", ")
                 ),
             )
@@ -759,7 +760,8 @@ fn mesh_path(ld: &Interp<'_>, filename: &str, fprop: &Prop) -> Result<PathBuf> {
         ld.file,
         Kind::Io,
         format!(
-            "mesh file not found: \"{filename}\" (searched {}){beside_include}",
+            "mesh file not found: \"{}\" (searched {}){beside_include}",
+            echo(filename),
             ld.resolver.describe()
         ),
     ))
@@ -841,13 +843,18 @@ pub(super) fn serialized(ld: &mut Interp<'_>, mut shape: ShapeInput<'_>) -> Resu
     let face_normals = shape.props.get_or("face_normals", defaults::FACE_NORMALS)?;
     let index = match shape.props.get::<i64>("shape_index")? {
         None => defaults::SERIALIZED_SHAPE_INDEX,
-        Some((i, p)) => u32::try_from(i).map_err(|_| {
-            p.err(
+        // Mitsuba reads it as an `int`.
+        Some((i, _)) if (0..=i64::from(i32::MAX)).contains(&i) => i as u32,
+        Some((i, p)) => {
+            return Err(p.err(
                 ld.file,
                 Kind::InvalidValue,
-                format!("shape_index must be ≥ 0 (got {i})"),
-            )
-        })?,
+                format!(
+                    "shape_index must be from 0 to {} (Mitsuba reads it as a 32-bit int), got {i}",
+                    i32::MAX
+                ),
+            ));
+        }
     };
     shape.props.finish(&[
         "filename",

@@ -38,8 +38,8 @@ use super::defaults;
 use super::resolver::{FileResolver, file_name};
 use super::tf;
 use crate::limits;
-use crate::scene::error::SceneError;
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::error::{SceneError, echo};
 use crate::scene::spectrum::Spectrum;
 
 /// The deepest nesting of XML elements the loader reads.
@@ -182,10 +182,11 @@ impl Child {
     }
 }
 
+/// An element as a message shows it, each name and value cut by [`echo`].
 fn describe(tag: &str, attrs: &[(String, String)]) -> String {
-    let mut s = format!("<{tag}");
+    let mut s = format!("<{}", echo(tag));
     for (k, v) in attrs {
-        s.push_str(&format!(" {k}=\"{v}\""));
+        s.push_str(&format!(" {}=\"{}\"", echo(k), echo(v)));
     }
     s.push('>');
     s
@@ -206,10 +207,12 @@ pub(super) fn parse_float(s: &str) -> std::result::Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
         Ok(_) => Err(format!(
-            "\"{s}\" is not a finite number; refray needs finite values"
+            "\"{}\" is not a finite number; refray needs finite values",
+            echo(s)
         )),
         Err(_) => Err(format!(
-            "could not parse \"{s}\" as a floating-point number"
+            "could not parse \"{}\" as a floating-point number",
+            echo(s)
         )),
     }
 }
@@ -395,16 +398,18 @@ impl Builder<'_, '_> {
                         &raw,
                         Kind::InvalidValue,
                         format!(
-                            "attribute \"{k}\": substituting its $parameters makes it longer \
+                            "attribute \"{}\": substituting its $parameters makes it longer \
                              than {} bytes, or all substituted values together longer than {} \
                              (parameters defined by repeating earlier ones grow exponentially); \
                              refray allows at most that",
+                            echo(k),
                             limits::MAX_SUBSTITUTED_BYTES,
                             limits::MAX_SUBSTITUTION_GROWTH
                         ),
                     ));
                 }
                 Err(Unsubstituted::Undefined(name)) => {
+                    let name = echo(&name);
                     return Err(self.err(
                         node,
                         &raw,
@@ -436,7 +441,9 @@ impl Builder<'_, '_> {
                     attrs,
                     Kind::UnknownProperty,
                     format!(
-                        "unexpected attribute \"{k}\" in <{tag}>; it takes {}",
+                        "unexpected attribute \"{}\" in <{}>; it takes {}",
+                        echo(k),
+                        echo(tag),
                         join_names(required, allowed)
                     ),
                 ));
@@ -448,7 +455,7 @@ impl Builder<'_, '_> {
                     node,
                     attrs,
                     Kind::Missing,
-                    format!("<{tag}> needs a \"{r}\" attribute"),
+                    format!("<{}> needs a \"{r}\" attribute", echo(tag)),
                 ));
             }
         }
@@ -515,7 +522,7 @@ impl Builder<'_, '_> {
                 Kind::Missing,
                 format!(
                     "the root element <{}> needs a \"version\" attribute (e.g. version=\"3.0.0\")",
-                    xml.tag_name().name()
+                    echo(xml.tag_name().name())
                 ),
             ));
         };
@@ -529,9 +536,10 @@ impl Builder<'_, '_> {
                         attrs,
                         Kind::Unsupported,
                         format!(
-                            "scene version {version} is a Mitsuba 0.x file (camelCase names); \
+                            "scene version {} is a Mitsuba 0.x file (camelCase names); \
                              refray reads Mitsuba 2 and 3 files (version 2.0.0 or later) and does \
-                             not upgrade older ones"
+                             not upgrade older ones",
+                            echo(version)
                         ),
                     ));
                 }
@@ -541,7 +549,7 @@ impl Builder<'_, '_> {
                 xml,
                 attrs,
                 Kind::InvalidValue,
-                format!("invalid version number \"{version}\""),
+                format!("invalid version number \"{}\"", echo(version)),
             )),
         }
     }
@@ -580,8 +588,9 @@ impl Builder<'_, '_> {
                 attrs,
                 Kind::Io,
                 format!(
-                    "<path>: directory \"{value}\" not found (a relative path is tried beside {} \
+                    "<path>: directory \"{}\" not found (a relative path is tried beside {} \
                      and then in {})",
+                    echo(value),
                     self.file,
                     self.resolver.describe()
                 ),
@@ -613,7 +622,8 @@ impl Builder<'_, '_> {
                 attrs,
                 Kind::Io,
                 format!(
-                    "included file \"{filename}\" not found (searched {})",
+                    "included file \"{}\" not found (searched {})",
+                    echo(&filename),
                     resolver.describe()
                 ),
             ));
@@ -753,7 +763,11 @@ impl Builder<'_, '_> {
                             xml,
                             &attrs,
                             Kind::InvalidValue,
-                            format!("duplicate id \"{id}\" (first used at line {})", prev.line),
+                            format!(
+                                "duplicate id \"{}\" (first used at line {})",
+                                echo(id),
+                                prev.line
+                            ),
                         ));
                     }
                     self.ids.insert(id.clone(), node.loc);
@@ -892,9 +906,10 @@ impl Builder<'_, '_> {
                     &attrs,
                     Kind::Unsupported,
                     format!(
-                        "unknown element <{tag}>; refray reads integrator, sensor, film, sampler, rfilter, \
+                        "unknown element <{}>; refray reads integrator, sensor, film, sampler, rfilter, \
                          shape, bsdf, emitter, texture, default, ref, include, path and the properties integer, \
-                         float, boolean, string, rgb, point, vector, transform"
+                         float, boolean, string, rgb, point, vector, transform",
+                        echo(tag)
                     ),
                 ));
             }
@@ -912,15 +927,16 @@ impl Builder<'_, '_> {
             .is_some_and(|e| e.eq_ignore_ascii_case("spd"));
         if !spd {
             return Err(format!(
-                "spectrum file \"{filename}\": Mitsuba reads spectra only from .spd files \
-                 (one \"wavelength value\" pair per line)"
+                "spectrum file \"{}\": Mitsuba reads spectra only from .spd files \
+                 (one \"wavelength value\" pair per line)",
+                echo(filename)
             ));
         }
         let bytes = crate::limits::read_bounded(&path, crate::limits::MAX_SCENE_FILE_BYTES)
             .map_err(|e| {
                 format!(
                     "cannot read the spectrum file {} (searched {}): {e}",
-                    path.display(),
+                    echo(&path.display().to_string()),
                     self.resolver.describe()
                 )
             })?;
@@ -955,7 +971,8 @@ impl Builder<'_, '_> {
                 attrs,
                 Kind::InvalidValue,
                 format!(
-                    "property \"{name}\" was specified multiple times (first at line {})",
+                    "property \"{}\" was specified multiple times (first at line {})",
+                    echo(name),
                     loc.line
                 ),
             )),
@@ -999,16 +1016,15 @@ impl Builder<'_, '_> {
                 let value = get("value").unwrap_or_default();
                 match tag {
                     "float" => parse_float(value).map(Value::Float).map_err(invalid),
-                    "integer" => {
-                        value.trim().parse::<i64>().map(Value::Int).map_err(|_| {
-                            invalid(format!("could not parse \"{value}\" as an integer"))
-                        })
-                    }
+                    "integer" => value.trim().parse::<i64>().map(Value::Int).map_err(|_| {
+                        invalid(format!("could not parse \"{}\" as an integer", echo(value)))
+                    }),
                     "boolean" => match value.trim().to_lowercase().as_str() {
                         "true" => Ok(Value::Bool(true)),
                         "false" => Ok(Value::Bool(false)),
                         _ => Err(invalid(format!(
-                            "could not parse \"{value}\" as a boolean: must be \"true\" or \"false\""
+                            "could not parse \"{}\" as a boolean: must be \"true\" or \"false\"",
+                            echo(value)
                         ))),
                     },
                     "string" => Ok(Value::Str(value.to_string())),
@@ -1105,7 +1121,8 @@ impl Builder<'_, '_> {
                 let list = FloatList::new(s);
                 if list.len() != 3 {
                     return Err(invalid(format!(
-                        "expected 3 values in \"{s}\", got {}",
+                        "expected 3 values in \"{}\", got {}",
+                        echo(s),
                         list.len()
                     )));
                 }

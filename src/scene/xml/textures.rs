@@ -29,6 +29,7 @@ use super::props::{Props, Rgb};
 use super::syntax::{Child, Node, Prop};
 use super::{Interp, Result};
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::error::echo;
 use crate::texture::{
     Bitmap, Checkerboard, Filter, MAX_IMAGE_SIDE, MAX_IMAGE_TEXELS, MeshAttribute, Texture, Wrap,
     read_image,
@@ -172,7 +173,10 @@ pub(super) fn bitmap<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Texture>
             return Err(p.err(
                 ld.file,
                 Kind::InvalidValue,
-                format!("unknown filter_type \"{other}\"; Mitsuba's are bilinear, nearest"),
+                format!(
+                    "unknown filter_type \"{}\"; Mitsuba's are bilinear, nearest",
+                    echo(other)
+                ),
             ));
         }
     };
@@ -185,7 +189,10 @@ pub(super) fn bitmap<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Texture>
             return Err(p.err(
                 ld.file,
                 Kind::InvalidValue,
-                format!("unknown wrap_mode \"{other}\"; Mitsuba's are repeat, mirror, clamp"),
+                format!(
+                    "unknown wrap_mode \"{}\"; Mitsuba's are repeat, mirror, clamp",
+                    echo(other)
+                ),
             ));
         }
     };
@@ -257,8 +264,9 @@ pub(super) fn mesh_attribute<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<
             ld.file,
             Kind::InvalidValue,
             format!(
-                "invalid mesh attribute name \"{name}\": it must start with vertex_ or face_ \
-                 (e.g. vertex_color)"
+                "invalid mesh attribute name \"{}\": it must start with vertex_ or face_ \
+                 (e.g. vertex_color)",
+                echo(name)
             ),
         ));
     }
