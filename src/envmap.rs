@@ -10,8 +10,10 @@
 //!   `y_f = v·(H − 1)`, so row 0 lies exactly at `θ = 0` and row `H − 1` at `θ = π`.
 //! - The result is multiplied by `scale`.
 //! - Images are linear RGB: EXR and Radiance HDR as stored; PNG (8 or 16 bits) decoded from
-//!   sRGB with the exact sRGB curve. Alpha is dropped, grey is broadcast. Mitsuba pads images
-//!   smaller than 2 × 3 with black; such images are refused here.
+//!   sRGB with the exact sRGB curve; an EXR of a `Y` channel (with or without `A`) is grey, as
+//!   in Mitsuba. Alpha is dropped, grey is broadcast. A NaN or infinite texel is refused
+//!   naming it, by the check bitmaps share ([`crate::texture::check_texels`]). Mitsuba pads
+//!   images smaller than 2 × 3 with black; such images are refused here.
 
 use std::path::Path;
 
@@ -100,20 +102,35 @@ pub fn srgb_to_linear(c: f64) -> f64 {
 }
 
 /// Reads an image as linear RGB texels (row-major, top row first) with its size. EXR and HDR
-/// are linear; PNG is sRGB-encoded. The error says what went wrong, for the loader to locate.
+/// are linear (EXR read as a bitmap texture is, [`crate::texture::read_image`]: a `Y` layer is
+/// grey); PNG is sRGB-encoded. A NaN or infinite texel is refused, naming it
+/// ([`crate::texture::check_texels`]). The error says what went wrong, for the loader to
+/// locate.
 pub fn read_linear_rgb(path: &Path) -> Result<(usize, usize, Vec<Vec3>), String> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase)
         .unwrap_or_default();
-    match ext.as_str() {
-        "exr" => read_exr(path),
+    let (w, h, texels) = match ext.as_str() {
+        "exr" => {
+            // A bitmap texture's reader: RGB, or a Y layer replicated as grey.
+            let img = crate::texture::read_image(path, false)?;
+            let texels: Vec<Vec3> = if img.channels == 1 {
+                img.data.iter().map(|&y| Vec3::splat(y)).collect()
+            } else {
+                img.data
+                    .chunks_exact(3)
+                    .map(|c| Vec3::new(c[0], c[1], c[2]))
+                    .collect()
+            };
+            (img.width as usize, img.height as usize, texels)
+        }
         "hdr" => {
             let img = image::open(path).map_err(|e| e.to_string())?.into_rgb32f();
             let (w, h) = (img.width() as usize, img.height() as usize);
             let texels = img.pixels().map(|p| Vec3::from(p.0)).collect();
-            Ok((w, h, texels))
+            (w, h, texels)
         }
         "png" => {
             let img = image::open(path).map_err(|e| e.to_string())?;
@@ -128,37 +145,18 @@ pub fn read_linear_rgb(path: &Path) -> Result<(usize, usize, Vec<Vec3>), String>
                     Vec3::new(lin(p.0[0]), lin(p.0[1]), lin(p.0[2]))
                 })
                 .collect();
-            Ok((w, h, texels))
+            (w, h, texels)
         }
-        _ => Err(format!(
-            "unsupported image format \"{ext}\"; refray reads environment maps from .exr, .hdr and .png files"
-        )),
-    }
-}
-
-fn read_exr(path: &Path) -> Result<(usize, usize, Vec<Vec3>), String> {
-    use exr::prelude::*;
-    struct Pixels {
-        width: usize,
-        texels: Vec<Vec3>,
-    }
-    let img = read_first_rgba_layer_from_file(
-        path,
-        |res: Vec2<usize>, _| Pixels {
-            width: res.width(),
-            texels: vec![Vec3::ZERO; res.width() * res.height()],
-        },
-        |px: &mut Pixels, pos: Vec2<usize>, (r, g, b, _a): (f32, f32, f32, f32)| {
-            px.texels[pos.y() * px.width + pos.x()] = Vec3::new(r, g, b);
-        },
-    )
-    .map_err(|e| e.to_string())?;
-    let size = img.layer_data.size;
-    Ok((
-        size.width(),
-        size.height(),
-        img.layer_data.channel_data.pixels.texels,
-    ))
+        _ => {
+            return Err(format!(
+                "unsupported image format \"{}\"; refray reads environment maps from .exr, \
+                 .hdr and .png files",
+                crate::scene::error::echo(&ext)
+            ));
+        }
+    };
+    crate::texture::check_texels(path, w as u32, 3, texels.iter().flat_map(|t| t.to_array()))?;
+    Ok((w, h, texels))
 }
 
 #[cfg(test)]

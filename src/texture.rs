@@ -12,8 +12,10 @@
 //! - **bitmap**: **v = 0 is the first (top) row of the file**; there is no flip. 8-bit data is
 //!   decoded from sRGB **per texel before** the bilinear blend (unless `raw`), 16-bit data is
 //!   decoded at load and rounded to half precision as Mitsuba stores it, float data (EXR, HDR)
-//!   is linear. Alpha is dropped without premultiplying; one-channel images are broadcast.
-//!   Values are not clamped.
+//!   is linear. Alpha is dropped without premultiplying; one-channel images (grey PNGs, and
+//!   OpenEXR files of a `Y` channel, with or without `A`, which Mitsuba reads as its `Y`
+//!   format) are broadcast. Values are not clamped; a NaN or infinite texel is refused when
+//!   the file is read ([`check_texels`], shared with environment maps).
 //! - **Bilinear** lookup: `p = uv·res − ½`, texel `i = ⌊p⌋` and its neighbour blended with
 //!   weights `p − i`, so texel centres sit at `(i + ½)/res`; **nearest**: `i = ⌊uv·res⌋`. The
 //!   wrap mode is applied to each integer texel index.
@@ -32,6 +34,8 @@ use std::path::Path;
 use std::sync::Arc;
 
 use glam::{Affine2, Vec2, Vec3};
+
+use crate::scene::error::echo_path;
 
 /// Rec. 709 luminance weights of linear RGB, Mitsuba's `luminance()`.
 const LUMINANCE: Vec3 = Vec3::new(0.212_671, 0.715_160, 0.072_169);
@@ -352,10 +356,10 @@ pub fn srgb_to_linear(c: f64) -> f64 {
 pub fn read_image(path: &Path, raw: bool) -> Result<Image, String> {
     // An image file is bounded as a mesh file is (a device or pipe never ends).
     let bytes = crate::limits::read_bounded(path, crate::limits::MAX_MESH_FILE_BYTES)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        .map_err(|e| format!("cannot read {}: {e}", echo_path(path)))?;
     let check_size = |w: u32, h: u32| {
         if w == 0 || h == 0 {
-            return Err(format!("{} has no texels ({w}×{h})", path.display()));
+            return Err(format!("{} has no texels ({w}×{h})", echo_path(path)));
         }
         if w > MAX_IMAGE_SIDE
             || h > MAX_IMAGE_SIDE
@@ -364,7 +368,7 @@ pub fn read_image(path: &Path, raw: bool) -> Result<Image, String> {
             return Err(format!(
                 "{} is {w}×{h} texels; refray reads images of at most {MAX_IMAGE_SIDE} texels a \
                  side and {MAX_IMAGE_TEXELS} texels in all",
-                path.display()
+                echo_path(path)
             ));
         }
         Ok(())
@@ -381,7 +385,7 @@ pub fn read_image(path: &Path, raw: bool) -> Result<Image, String> {
         Err(_) => {
             return Err(format!(
                 "{}: unknown image format; refray reads {READABLE}",
-                path.display()
+                echo_path(path)
             ));
         }
     };
@@ -396,12 +400,12 @@ pub fn read_image(path: &Path, raw: bool) -> Result<Image, String> {
     ) {
         return Err(format!(
             "{}: {format:?} images are not supported; refray reads {READABLE}",
-            path.display()
+            echo_path(path)
         ));
     }
     let (w, h) = image::ImageReader::with_format(std::io::Cursor::new(&bytes), format)
         .into_dimensions()
-        .map_err(|e| format!("{}: cannot read the image header: {e}", path.display()))?;
+        .map_err(|e| format!("{}: cannot read the image header: {e}", echo_path(path)))?;
     check_size(w, h)?;
     let mut limits = image::Limits::default();
     limits.max_image_width = Some(MAX_IMAGE_SIDE);
@@ -410,8 +414,41 @@ pub fn read_image(path: &Path, raw: bool) -> Result<Image, String> {
     reader.limits(limits);
     let img = reader
         .decode()
-        .map_err(|e| format!("{}: cannot decode the image: {e}", path.display()))?;
-    Ok(linearise(img, raw))
+        .map_err(|e| format!("{}: cannot decode the image: {e}", echo_path(path)))?;
+    let img = linearise(img, raw);
+    check_texels(path, img.width, img.channels, img.data.iter().copied())?;
+    Ok(img)
+}
+
+/// Refuses an image with a NaN or infinite texel value, naming the file, the texel (x, y, from
+/// the top-left) and the channel: the one check of bitmaps and environment maps, made when
+/// the file is read. `values` are the texels row-major, `channels` values each (1: grey, 3: RGB).
+///
+/// # Errors
+/// The message for the first non-finite value.
+pub fn check_texels(
+    path: &Path,
+    width: u32,
+    channels: u32,
+    values: impl IntoIterator<Item = f32>,
+) -> Result<(), String> {
+    let Some((k, v)) = values.into_iter().enumerate().find(|(_, v)| !v.is_finite()) else {
+        return Ok(());
+    };
+    let (channels, width) = (channels.max(1) as usize, width.max(1) as usize);
+    let (texel, channel) = (k / channels, k % channels);
+    let name = if channels == 1 {
+        "Y"
+    } else {
+        ["R", "G", "B", "A"].get(channel).copied().unwrap_or("?")
+    };
+    Err(format!(
+        "{}: texel ({}, {}) holds {v} in its {name} channel; refray reads images of finite \
+         values only",
+        echo_path(path),
+        texel % width,
+        texel / width
+    ))
 }
 
 /// Linear texel values of a decoded PNG, JPEG, BMP, TGA, PNM or HDR image.
@@ -474,9 +511,12 @@ fn read_exr(
     check_size: impl Fn(u32, u32) -> Result<(), String>,
 ) -> Result<Image, String> {
     let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
-        .map_err(|e| format!("{}: cannot read the OpenEXR header: {e}", path.display()))?;
+        .map_err(|e| format!("{}: cannot read the OpenEXR header: {e}", echo_path(path)))?;
     let Some(header) = meta.headers.first() else {
-        return Err(format!("{}: the OpenEXR file has no layer", path.display()));
+        return Err(format!(
+            "{}: the OpenEXR file has no layer",
+            echo_path(path)
+        ));
     };
     let size = header.layer_size;
     let (w, h) = (
@@ -484,6 +524,11 @@ fn read_exr(
         u32::try_from(size.height()).unwrap_or(u32::MAX),
     );
     check_size(w, h)?;
+    if is_luminance(header) {
+        let img = read_exr_luminance(path, bytes)?;
+        check_texels(path, img.width, img.channels, img.data.iter().copied())?;
+        return Ok(img);
+    }
     let img = exr::prelude::read_first_rgba_layer_from_file(
         path,
         |resolution, _| Image {
@@ -499,10 +544,56 @@ fn read_exr(
     )
     .map_err(|e| {
         format!(
-            "{}: cannot read an RGB layer from the OpenEXR file: {e}",
-            path.display()
+            "{}: cannot read an RGB layer (or a Y layer, as grey) from the OpenEXR file: {e}",
+            echo_path(path)
         )
     })?;
+    let img = img.layer_data.channel_data.pixels;
+    check_texels(path, img.width, img.channels, img.data.iter().copied())?;
+    Ok(img)
+}
+
+/// Whether an OpenEXR part holds luminance only: a `Y` channel, with or without `A` (Mitsuba's
+/// `Y` and `YA` pixel formats; its RGB conversion replicates Y into R, G and B).
+fn is_luminance(header: &exr::meta::header::Header) -> bool {
+    let mut names: Vec<String> = header
+        .channels
+        .list
+        .iter()
+        .map(|c| c.name.to_string())
+        .collect();
+    names.sort();
+    names == ["Y"] || names == ["A", "Y"]
+}
+
+/// An OpenEXR file's first layer with a `Y` channel, as one grey channel (alpha dropped).
+fn read_exr_luminance(path: &Path, bytes: &[u8]) -> Result<Image, String> {
+    use exr::prelude::{ReadChannels, ReadLayers, ReadSpecificChannel, Vec2, read};
+    let img = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .specific_channels()
+        .required("Y")
+        .collect_pixels(
+            |resolution: Vec2<usize>, _| Image {
+                width: resolution.width() as u32,
+                height: resolution.height() as u32,
+                channels: 1,
+                data: vec![0.0; resolution.width() * resolution.height()],
+            },
+            |img: &mut Image, pos: Vec2<usize>, (y,): (f32,)| {
+                img.data[pos.y() * img.width as usize + pos.x()] = y;
+            },
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .map_err(|e| {
+            format!(
+                "{}: cannot read the Y (luminance) layer of the OpenEXR file: {e}",
+                echo_path(path)
+            )
+        })?;
     Ok(img.layer_data.channel_data.pixels)
 }
 

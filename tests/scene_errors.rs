@@ -754,6 +754,7 @@ fn long_values_are_cut_in_messages() {
         r#"<shape type="sphere"><bsdf type="conductor"><string name="material" value="LONG"/></bsdf></shape>"#,
         r#"<shape type="sphere"><bsdf type="dielectric"><string name="int_ior" value="LONG"/></bsdf></shape>"#,
         r#"<shape type="sphere"><bsdf type="diffuse"><texture name="reflectance" type="bitmap"><string name="filename" value="a.png"/><string name="wrap_mode" value="LONG"/></texture></bsdf></shape>"#,
+        r#"<shape type="sphere"><bsdf type="diffuse"><texture name="reflectance" type="bitmap"><string name="filename" value="LONG.png"/></texture></bsdf></shape>"#,
         r#"<shape type="sphere"><bsdf type="diffuse"><texture name="reflectance" type="mesh_attribute"><string name="name" value="LONG"/></texture></bsdf></shape>"#,
         r#"<shape type="obj"><string name="filename" value="LONG.obj"/></shape>"#,
         r#"<emitter type="envmap"><string name="filename" value="LONG.exr"/></emitter>"#,

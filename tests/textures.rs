@@ -381,3 +381,150 @@ fn bmp_rows_start_at_the_top_and_are_srgb_decoded() {
     assert_eq!(&img.data[0..6], &[0.0, 0.0, 1.0, grey, grey, grey]);
     assert_eq!(&img.data[6..12], &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
 }
+
+/// Writes an OpenEXR file of f32 `channels` (named as given), texel (x, y) of channel c being
+/// `value(x, y, c)`.
+fn write_exr(
+    path: &Path,
+    (w, h): (usize, usize),
+    channels: &[&str],
+    value: impl Fn(usize, usize, usize) -> f32,
+) {
+    use exr::prelude::*;
+    let list: SmallVec<[AnyChannel<FlatSamples>; 4]> = channels
+        .iter()
+        .enumerate()
+        .map(|(c, name)| {
+            let samples = (0..w * h).map(|i| value(i % w, i / w, c)).collect();
+            AnyChannel::new(*name, FlatSamples::F32(samples))
+        })
+        .collect();
+    Image::from_channels((w, h), AnyChannels::sort(list))
+        .write()
+        .to_file(path)
+        .unwrap();
+}
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("refray-tex-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Loads `body` (with `FILE` replaced by `file`) from the scratch folder `dir`.
+fn load_in(dir: &Path, body: &str, file: &Path) -> Result<Scene, refray::scene::xml::SceneError> {
+    let body = body.replace("FILE", &file.display().to_string());
+    load_str(&scene(&body), dir, "test.xml", &[])
+}
+
+const BITMAP: &str = r#"<shape type="sphere"><bsdf type="diffuse"><texture name="reflectance" type="bitmap"><string name="filename" value="FILE"/><string name="filter_type" value="nearest"/></texture></bsdf></shape>"#;
+const ENVMAP: &str = r#"<emitter type="envmap"><string name="filename" value="FILE"/></emitter>"#;
+
+fn bitmap_of(s: &Scene) -> Texture {
+    let mut textures = Vec::new();
+    s.bsdf(0).textures(&mut textures);
+    textures[0].0.clone()
+}
+
+fn envmap_texels(s: &Scene) -> Vec<Vec3> {
+    let refray::light::Background::EnvMap(env) = &s.background else {
+        panic!("no envmap")
+    };
+    env.texels.clone()
+}
+
+/// A luminance-only OpenEXR file (a `Y` channel, or `Y` and `A`) was refused ("no RGB
+/// layer"); Mitsuba reads it as its `Y` format and replicates Y into R, G and B. As a bitmap
+/// and as an environment map it is now the grey of its Y channel: the same values as an RGB
+/// file with R = G = B = Y.
+#[test]
+fn a_luminance_exr_is_grey_as_in_mitsuba() {
+    let dir = scratch("luminance");
+    let y = |x: usize, yy: usize| 0.05 + x as f32 * 0.1 + yy as f32 * 0.01;
+    let (w, h) = (4, 3);
+    write_exr(&dir.join("y.exr"), (w, h), &["Y"], |x, yy, _| y(x, yy));
+    write_exr(&dir.join("ya.exr"), (w, h), &["Y", "A"], |x, yy, c| {
+        if c == 0 { y(x, yy) } else { 0.5 }
+    });
+    write_exr(
+        &dir.join("rgb.exr"),
+        (w, h),
+        &["R", "G", "B"],
+        |x, yy, _| y(x, yy),
+    );
+    let img = read_image(&dir.join("y.exr"), false).unwrap();
+    assert_eq!((img.width, img.height, img.channels), (4, 3, 1));
+    assert_eq!(img.data[2 * w + 3], y(3, 2));
+    let rgb = load_in(&dir, BITMAP, &dir.join("rgb.exr")).unwrap();
+    for file in ["y.exr", "ya.exr"] {
+        let grey = load_in(&dir, BITMAP, &dir.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
+        for (u, v) in [(0.1, 0.1), (0.6, 0.5), (0.9, 0.95)] {
+            let at = Vec2::new(u, v);
+            let (g, c) = (bitmap_of(&grey).eval(at), bitmap_of(&rgb).eval(at));
+            assert_eq!(g, c, "{file} at {at}");
+            assert_eq!(g, Vec3::splat(g.x));
+        }
+        let grey = load_in(&dir, ENVMAP, &dir.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
+        let rgb = load_in(&dir, ENVMAP, &dir.join("rgb.exr")).unwrap();
+        assert_eq!(
+            envmap_texels(&grey),
+            envmap_texels(&rgb),
+            "{file} as an envmap"
+        );
+    }
+    // Luminance with other channels is not one of Mitsuba's formats: refused, saying so.
+    write_exr(&dir.join("yz.exr"), (w, h), &["Y", "Z"], |_, _, _| 0.5);
+    let e = load_in(&dir, BITMAP, &dir.join("yz.exr")).unwrap_err();
+    assert!(
+        e.message.contains("cannot read an RGB layer (or a Y layer"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A NaN or infinite texel in a bitmap was not checked at load (an envmap's was, without
+/// naming it): the render failed later with a generic non-finite-pixel error. Both are now
+/// refused at load with the file, the texel and the channel, by one check.
+#[test]
+fn non_finite_texels_are_refused_at_load_naming_the_texel() {
+    let dir = scratch("non-finite");
+    let (w, h) = (4, 3);
+    for (k, bad) in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY]
+        .into_iter()
+        .enumerate()
+    {
+        let rgb = dir.join(format!("rgb{k}.exr"));
+        write_exr(&rgb, (w, h), &["R", "G", "B"], |x, y, c| {
+            if (x, y, c) == (2, 1, 1) { bad } else { 0.5 }
+        });
+        let grey = dir.join(format!("y{k}.exr"));
+        write_exr(&grey, (w, h), &["Y"], |x, y, _| {
+            if (x, y) == (3, 2) { bad } else { 0.5 }
+        });
+        for (file, texel) in [(&rgb, "texel (2, 1)"), (&grey, "texel (3, 2)")] {
+            let channel = if file == &rgb {
+                "G channel"
+            } else {
+                "Y channel"
+            };
+            for body in [BITMAP, ENVMAP] {
+                let e = match load_in(&dir, body, file) {
+                    Ok(_) => panic!("{} with {bad} loaded", file.display()),
+                    Err(e) => e,
+                };
+                let msg = e.to_string();
+                assert_eq!((e.file.as_str(), e.line), ("test.xml", 6), "{msg}");
+                for needle in [
+                    &file.display().to_string(),
+                    texel,
+                    channel,
+                    &bad.to_string(),
+                ] {
+                    assert!(msg.contains(needle), "{needle:?} not in: {msg}");
+                }
+            }
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

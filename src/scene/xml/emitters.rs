@@ -383,16 +383,18 @@ pub(super) fn envmap<'n>(
             ),
         )
     })?;
-    if let Some(bad) = texels
-        .iter()
-        .find(|t| !t.is_finite() || t.min_element() < 0.0)
-    {
+    // Non-finite texels were refused as the file was read, naming them.
+    if let Some(k) = texels.iter().position(|t| t.min_element() < 0.0) {
         return Err(file_prop.err(
             ld.file,
             Kind::InvalidValue,
             format!(
-                "the environment map {} holds a negative or non-finite texel {bad}",
-                echo_path(&path)
+                "the environment map {} holds a negative texel {} at ({}, {}); radiance is \
+                 never negative",
+                echo_path(&path),
+                texels[k],
+                k % width,
+                k / width
             ),
         ));
     }
