@@ -22,7 +22,8 @@
 //!   Mitsuba's CUDA variants use `exp(−x²/2σ²) − exp(−r²/2σ²)` instead, and its scalar variants
 //!   a 31-step table of the same function, so Mitsuba's own images differ between variants by
 //!   up to those amounts; refray matches the LLVM one. Below σ ≈ 0.00197 the fit's
-//!   coefficients scaled by `σ^−2k` overflow f32 and Mitsuba's weights are all NaN; refray
+//!   coefficients scaled by `σ^−2k` overflow f32 (to +∞ and −∞) and Mitsuba's polynomial is
+//!   NaN at every x, so its weights mean nothing; refray
 //!   then evaluates the unscaled fit in `(x/σ)²` and 0 beyond `r` (the same curve), so that
 //!   such a gaussian keeps its meaning: the sample nearest each pixel's centre, if one is
 //!   within `r`.
@@ -147,7 +148,7 @@ impl Filter {
     /// validation suite (and the constructor [`Filter::new_gaussian`] builds on).
     ///
     /// Mitsuba scales the fit's coefficients by `σ^−2k`; below σ ≈ 0.00197 the highest ones
-    /// overflow f32 and every weight it computes is NaN. For such σ refray evaluates the same
+    /// overflow f32 and its polynomial is NaN at every x. For such σ refray evaluates the same
     /// fit in `(x/σ)²` (in f64, rounded to f32), which is the filter Mitsuba's coefficients
     /// describe: nearly 1 at the centre, 0 beyond `r`.
     pub(crate) fn gaussian_with_radius(stddev: f32, radius: f32) -> Filter {
