@@ -10,10 +10,12 @@
 //!   `y_f = v·(H − 1)`, so row 0 lies exactly at `θ = 0` and row `H − 1` at `θ = π`.
 //! - The result is multiplied by `scale`.
 //! - Images are linear RGB: EXR and Radiance HDR as stored; PNG (8 or 16 bits) decoded from
-//!   sRGB with the exact sRGB curve; the format is recognised by the file's content, and the
-//!   file is checked from its header as a bitmap texture is ([`texture::open_image`]). Alpha
-//!   is dropped, grey is broadcast. Mitsuba pads images smaller than 2 × 3 with black; such
-//!   images are refused here.
+//!   sRGB with the exact sRGB curve; an EXR of a `Y` channel (with or without `A`) is grey, as
+//!   in Mitsuba. The format is recognised by the file's content, and the file is read as a
+//!   bitmap texture is: checked from its header ([`texture::open_image`]), an EXR decoded by
+//!   the bitmap reader. Alpha is dropped, grey is broadcast. A NaN or infinite texel is
+//!   refused naming it, by the check bitmaps share ([`texture::check_texels`]). Mitsuba pads
+//!   images smaller than 2 × 3 with black; such images are refused here.
 
 use std::path::Path;
 
@@ -104,29 +106,35 @@ pub fn srgb_to_linear(c: f64) -> f64 {
 }
 
 /// Reads an image as linear RGB texels (row-major, top row first) with its size: EXR and HDR
-/// as stored, PNG decoded from sRGB. The file is checked from its header and its texels
-/// claimed from `budget` before it is decoded, as a bitmap texture's ([`texture::open_image`]).
-/// The error says what went wrong, for the loader to locate.
+/// as stored (an EXR decoded as a bitmap texture's, [`texture::ImageFile::decode`]: a `Y`
+/// layer is grey), PNG decoded from sRGB. The file is checked from its header and its texels
+/// claimed from `budget` before it is decoded, as a bitmap texture's ([`texture::open_image`]);
+/// a NaN or infinite texel is refused, naming it ([`texture::check_texels`]). The error says
+/// what went wrong, for the loader to locate.
 pub fn read_linear_rgb(
     path: &Path,
     budget: &mut TexelBudget,
 ) -> Result<(usize, usize, Vec<Vec3>), String> {
     let file = texture::open_image(path, budget)?;
-    match file.kind {
+    let (w, h, texels) = match file.kind {
         ImageKind::Exr => {
+            // The bitmap reader's texels, checked finite there: RGB, or a Y layer as grey.
             let img = file.decode(path, false)?;
-            let texels = img
-                .data
-                .chunks_exact(3)
-                .map(|c| Vec3::new(c[0], c[1], c[2]))
-                .collect();
-            Ok((img.width as usize, img.height as usize, texels))
+            let texels = if img.channels == 1 {
+                img.data.iter().map(|&y| Vec3::splat(y)).collect()
+            } else {
+                img.data
+                    .chunks_exact(3)
+                    .map(|c| Vec3::new(c[0], c[1], c[2]))
+                    .collect()
+            };
+            return Ok((img.width as usize, img.height as usize, texels));
         }
         ImageKind::Raster(image::ImageFormat::Hdr) => {
             let img = file.decode_raster(path)?.into_rgb32f();
             let (w, h) = (img.width() as usize, img.height() as usize);
-            let texels = img.pixels().map(|p| Vec3::from(p.0)).collect();
-            Ok((w, h, texels))
+            let texels: Vec<Vec3> = img.pixels().map(|p| Vec3::from(p.0)).collect();
+            (w, h, texels)
         }
         ImageKind::Raster(image::ImageFormat::Png) => {
             let img = file.decode_raster(path)?;
@@ -141,13 +149,17 @@ pub fn read_linear_rgb(
                     Vec3::new(lin(p.0[0]), lin(p.0[1]), lin(p.0[2]))
                 })
                 .collect();
-            Ok((w, h, texels))
+            (w, h, texels)
         }
-        ImageKind::Raster(format) => Err(format!(
-            "{format:?} images are not supported here; refray reads environment maps from \
-             OpenEXR, Radiance HDR and PNG files"
-        )),
-    }
+        ImageKind::Raster(format) => {
+            return Err(format!(
+                "{format:?} images are not supported here; refray reads environment maps from \
+                 OpenEXR, Radiance HDR and PNG files"
+            ));
+        }
+    };
+    texture::check_texels(path, w as u32, 3, texels.iter().flat_map(|t| t.to_array()))?;
+    Ok((w, h, texels))
 }
 
 #[cfg(test)]

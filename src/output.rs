@@ -5,7 +5,7 @@
 //! or interrupted command leaves the previous set or the new one, never a mix. The sidecar
 //! records the SHA-256 of the EXR and PNG it describes ([`Sidecar::exr_sha256`]), so a reader
 //! can check that the three belong together, and every file the scene was read from with its
-//! SHA-256 ([`Sidecar::inputs`]).
+//! SHA-256 ([`Sidecar::inputs`]), the scene file's also apart ([`Sidecar::scene_sha256`]).
 //!
 //! Reading an EXR ([`read_exr_window`]) checks its header against the file before any pixel is
 //! allocated: at most [`MAX_PIXELS`] pixels in the data and display windows, and no more raw
@@ -28,7 +28,14 @@ use crate::render::{Image, RenderStats};
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Sidecar {
     pub schema_version: u32,
+    /// The scene file as the command named it. `refray merge` compares tiles' scenes by
+    /// [`Sidecar::scene_sha256`], not by this path ([`crate::assemble::BY_CONTENT`]).
     pub scene: String,
+    /// SHA-256 (hex) of the scene file as it was read; absent for a scene that is no regular
+    /// file (a pipe) and in sidecars written before refray recorded it. `refray merge` checks
+    /// that its tiles agree on it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene_sha256: Option<String>,
     pub output: String,
     /// SHA-256 (hex) of the EXR and of the PNG this sidecar was written with: a reader that
     /// finds other hashes has files of different renders (schema version 2).
@@ -38,7 +45,8 @@ pub struct Sidecar {
     pub settings: SidecarSettings,
     /// Every file the scene was read from, the scene file first (the loader's list,
     /// [`crate::scene::xml::Loaded::inputs`]); empty in sidecars written before refray recorded
-    /// them.
+    /// them. `refray merge` compares tiles' inputs by their SHA-256 values, in this order, not
+    /// by their paths.
     #[serde(default)]
     pub inputs: Vec<InputFile>,
     /// Primitives in the scene (triangles and spheres).
@@ -56,9 +64,13 @@ pub struct Sidecar {
     pub build_seconds: f64,
     pub stats: RenderStats,
     /// The work estimated before the render started ([`crate::budget`]); absent in sidecars
-    /// written before refray estimated it.
+    /// written before refray estimated it, and in a merged set's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub work_estimate: Option<WorkEstimate>,
+    /// The tiles a `refray merge` assembled this image from, in the order given; absent for a
+    /// render's own sidecar.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub merged_from: Vec<String>,
 }
 
 /// How a render was made.
@@ -71,6 +83,10 @@ pub struct SidecarSettings {
     pub samples_per_axis: u32,
     pub spp: u32,
     pub max_depth: u32,
+    /// The film's reconstruction filter with its parameters (`gaussian filter (stddev 0.5)`);
+    /// absent in sidecars written before refray recorded it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub filter: Option<String>,
     /// The intersector's and the method variants' own serialisations: those types belong to
     /// their modules, which change them independently of this file's schema.
     pub accel: serde_json::Value,
@@ -103,13 +119,9 @@ impl InputFile {
     /// # Errors
     /// If the file cannot be read.
     pub fn hash(path: &Path) -> anyhow::Result<InputFile> {
-        use sha2::Digest;
         let cannot = || format!("cannot read {}", path.display());
         let sha256 = if std::fs::metadata(path).with_context(cannot)?.is_file() {
-            let mut file = std::fs::File::open(path).with_context(cannot)?;
-            let mut hasher = sha2::Sha256::new();
-            std::io::copy(&mut file, &mut hasher).with_context(cannot)?;
-            Some(hex(&hasher.finalize()))
+            Some(file_sha256_hex(path)?)
         } else {
             None
         };
@@ -123,6 +135,19 @@ impl InputFile {
 /// `digest` as lowercase hex.
 fn hex(digest: &[u8]) -> String {
     digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// SHA-256 of the file at `path`, as lowercase hex, read in pieces (nothing is held whole).
+///
+/// # Errors
+/// If the file cannot be read.
+pub fn file_sha256_hex(path: &Path) -> anyhow::Result<String> {
+    use sha2::Digest;
+    let cannot = || format!("cannot read {}", path.display());
+    let mut file = std::fs::File::open(path).with_context(cannot)?;
+    let mut hasher = sha2::Sha256::new();
+    std::io::copy(&mut file, &mut hasher).with_context(cannot)?;
+    Ok(hex(&hasher.finalize()))
 }
 
 /// SHA-256 of `bytes`, as lowercase hex.

@@ -12,8 +12,10 @@
 //! - **bitmap**: **v = 0 is the first (top) row of the file**; there is no flip. 8-bit data is
 //!   decoded from sRGB **per texel before** the bilinear blend (unless `raw`), 16-bit data is
 //!   decoded at load and rounded to half precision as Mitsuba stores it, float data (EXR, HDR)
-//!   is linear. Alpha is dropped without premultiplying; one-channel images are broadcast.
-//!   Values are not clamped.
+//!   is linear. Alpha is dropped without premultiplying; one-channel images (grey PNGs, and
+//!   OpenEXR files of a `Y` channel, with or without `A`, which Mitsuba reads as its `Y`
+//!   format) are broadcast. Values are not clamped; a NaN or infinite texel is refused when
+//!   the file is read ([`check_texels`], shared with environment maps).
 //! - **Bilinear** lookup: `p = uv·res − ½`, texel `i = ⌊p⌋` and its neighbour blended with
 //!   weights `p − i`, so texel centres sit at `(i + ½)/res`; **nearest**: `i = ⌊uv·res⌋`. The
 //!   wrap mode is applied to each integer texel index.
@@ -34,6 +36,7 @@ use std::sync::Arc;
 use glam::{Affine2, Vec2, Vec3};
 
 use crate::limits::{self, LoadLimits};
+use crate::scene::error::echo_path;
 
 /// Rec. 709 luminance weights of linear RGB, Mitsuba's `luminance()`.
 const LUMINANCE: Vec3 = Vec3::new(0.212_671, 0.715_160, 0.072_169);
@@ -369,7 +372,7 @@ impl TexelBudget {
     /// Claims `texels` for the image at `path`, `w`×`h` texels (for a multipart EXR, its largest
     /// part's size and the texels of all its parts), or says which limit it passes.
     fn claim(&mut self, path: &Path, (w, h): (u64, u64), texels: u64) -> Result<(), String> {
-        let path = path.display();
+        let path = echo_path(path);
         if texels == 0 {
             return Err(format!("{path} has no texels ({w}×{h})"));
         }
@@ -414,6 +417,8 @@ pub struct ImageFile {
     /// The size the header gives (of a multipart EXR, its largest part's).
     pub width: u32,
     pub height: u32,
+    /// An EXR whose first part holds luminance only ([`is_luminance`]), decoded as grey.
+    luminance: bool,
     bytes: Vec<u8>,
 }
 
@@ -428,14 +433,15 @@ pub struct ImageFile {
 /// A message naming the file and what is wrong (not found, unknown format, too large, …).
 pub fn open_image(path: &Path, budget: &mut TexelBudget) -> Result<ImageFile, String> {
     let bytes = limits::read_bounded(path, limits::max_image_file_bytes(budget.per_image))
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        .map_err(|e| format!("cannot read {}: {e}", echo_path(path)))?;
     if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
-        let (w, h, texels) = exr_size(path, &bytes)?;
+        let (w, h, texels, luminance) = exr_size(path, &bytes)?;
         budget.claim(path, (w, h), texels)?;
         return Ok(ImageFile {
             kind: ImageKind::Exr,
             width: w as u32,
             height: h as u32,
+            luminance,
             bytes,
         });
     }
@@ -448,7 +454,7 @@ pub fn open_image(path: &Path, budget: &mut TexelBudget) -> Result<ImageFile, St
         Err(_) => {
             return Err(format!(
                 "{}: unknown image format; refray reads {READABLE}",
-                path.display()
+                echo_path(path)
             ));
         }
     };
@@ -463,30 +469,35 @@ pub fn open_image(path: &Path, budget: &mut TexelBudget) -> Result<ImageFile, St
     ) {
         return Err(format!(
             "{}: {format:?} images are not supported; refray reads {READABLE}",
-            path.display()
+            echo_path(path)
         ));
     }
     let (w, h) = image::ImageReader::with_format(std::io::Cursor::new(&bytes), format)
         .into_dimensions()
-        .map_err(|e| format!("{}: cannot read the image header: {e}", path.display()))?;
+        .map_err(|e| format!("{}: cannot read the image header: {e}", echo_path(path)))?;
     let (w64, h64) = (u64::from(w), u64::from(h));
     budget.claim(path, (w64, h64), w64 * h64)?;
     Ok(ImageFile {
         kind: ImageKind::Raster(format),
         width: w,
         height: h,
+        luminance: false,
         bytes,
     })
 }
 
-/// The size of an OpenEXR file's largest part (by texels) and its texels in all parts, every
-/// part's header checked first: no side past [`MAX_IMAGE_SIDE`], and no more raw pixel bytes
-/// than the file can hold under the part's compression.
-fn exr_size(path: &Path, bytes: &[u8]) -> Result<(u64, u64, u64), String> {
+/// The size of an OpenEXR file's largest part (by texels), its texels in all parts and whether
+/// its first part holds luminance only ([`is_luminance`]), every part's header checked first:
+/// no side past [`MAX_IMAGE_SIDE`], and no more raw pixel bytes than the file can hold under
+/// the part's compression.
+fn exr_size(path: &Path, bytes: &[u8]) -> Result<(u64, u64, u64, bool), String> {
     let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
-        .map_err(|e| format!("{}: cannot read the OpenEXR header: {e}", path.display()))?;
+        .map_err(|e| format!("{}: cannot read the OpenEXR header: {e}", echo_path(path)))?;
     if meta.headers.is_empty() {
-        return Err(format!("{}: the OpenEXR file has no layer", path.display()));
+        return Err(format!(
+            "{}: the OpenEXR file has no layer",
+            echo_path(path)
+        ));
     }
     let mut largest = (0u64, 0u64);
     let mut texels = 0u64;
@@ -502,7 +513,7 @@ fn exr_size(path: &Path, bytes: &[u8]) -> Result<(u64, u64, u64), String> {
             return Err(format!(
                 "{}{which} is {w}×{h} texels; refray reads images of at most {MAX_IMAGE_SIDE} \
                  texels a side",
-                path.display()
+                echo_path(path)
             ));
         }
         let raw = part.saturating_mul(header.channels.bytes_per_pixel as u64);
@@ -513,7 +524,7 @@ fn exr_size(path: &Path, bytes: &[u8]) -> Result<(u64, u64, u64), String> {
                 "{}{which}: the header claims {w}×{h} texels of {} bytes ({raw} bytes under \
                  {:?} compression), more than the file's {} bytes can hold: it is truncated or \
                  corrupt",
-                path.display(),
+                echo_path(path),
                 header.channels.bytes_per_pixel,
                 header.compression,
                 bytes.len()
@@ -524,21 +535,25 @@ fn exr_size(path: &Path, bytes: &[u8]) -> Result<(u64, u64, u64), String> {
         }
         texels += part;
     }
-    Ok((largest.0, largest.1, texels))
+    Ok((largest.0, largest.1, texels, is_luminance(&meta.headers[0])))
 }
 
 impl ImageFile {
     /// The decoded texels, linear: 8- and 16-bit data decoded from sRGB unless `raw` (16-bit
     /// rounded to half precision afterwards), float data as stored; an EXR's first RGB(A)
-    /// layer.
+    /// layer, or, if its first part holds a `Y` channel (with or without `A`), that channel as
+    /// one grey channel. A NaN or infinite texel is refused ([`check_texels`]).
     ///
     /// # Errors
-    /// If the data cannot be decoded.
+    /// If the data cannot be decoded or holds a value that is not finite.
     pub fn decode(self, path: &Path, raw: bool) -> Result<Image, String> {
-        match self.kind {
-            ImageKind::Exr => read_exr(path, &self.bytes),
-            ImageKind::Raster(_) => Ok(linearise(self.decode_raster(path)?, raw)),
-        }
+        let img = match self.kind {
+            ImageKind::Exr if self.luminance => read_exr_luminance(path, &self.bytes)?,
+            ImageKind::Exr => read_exr(path, &self.bytes)?,
+            ImageKind::Raster(_) => linearise(self.decode_raster(path)?, raw),
+        };
+        check_texels(path, img.width, img.channels, img.data.iter().copied())?;
+        Ok(img)
     }
 
     /// A PNG, JPEG, BMP, TGA, PNM or HDR image as the `image` crate decodes it.
@@ -549,7 +564,7 @@ impl ImageFile {
         let ImageKind::Raster(format) = self.kind else {
             return Err(format!(
                 "{}: an OpenEXR file is not a raster image",
-                path.display()
+                echo_path(path)
             ));
         };
         let mut limits = image::Limits::default();
@@ -562,18 +577,21 @@ impl ImageFile {
         reader.limits(limits);
         reader
             .decode()
-            .map_err(|e| format!("{}: cannot decode the image: {e}", path.display()))
+            .map_err(|e| format!("{}: cannot decode the image: {e}", echo_path(path)))
     }
 }
 
 /// Reads an image file — PNG, JPEG, BMP, TGA, PPM/PGM, Radiance HDR or OpenEXR, recognised by
 /// its content (TGA, which has no signature, by its extension), as Mitsuba does — into linear
 /// values: 8- and 16-bit data decoded from sRGB unless `raw`
-/// (16-bit rounded to half precision afterwards), float data as stored. The file is checked
-/// from its header and its texels claimed from `budget` first ([`open_image`]).
+/// (16-bit rounded to half precision afterwards), float data as stored; an OpenEXR file of a
+/// `Y` channel (with or without `A`) as one grey channel. The file is checked from its header
+/// and its texels claimed from `budget` first ([`open_image`]); a NaN or infinite texel is
+/// refused ([`check_texels`]).
 ///
 /// # Errors
-/// A message saying what is wrong with the file (not found, unknown format, too large, …).
+/// A message saying what is wrong with the file (not found, unknown format, too large, a
+/// texel not finite, …).
 pub fn read_image_within(
     path: &Path,
     raw: bool,
@@ -588,6 +606,37 @@ pub fn read_image_within(
 /// As [`read_image_within`].
 pub fn read_image(path: &Path, raw: bool) -> Result<Image, String> {
     read_image_within(path, raw, &mut TexelBudget::new(&LoadLimits::default()))
+}
+
+/// Refuses an image with a NaN or infinite texel value, naming the file, the texel (x, y, from
+/// the top-left) and the channel: the one check of bitmaps and environment maps, made when
+/// the file is read. `values` are the texels row-major, `channels` values each (1: grey, 3: RGB).
+///
+/// # Errors
+/// The message for the first non-finite value.
+pub fn check_texels(
+    path: &Path,
+    width: u32,
+    channels: u32,
+    values: impl IntoIterator<Item = f32>,
+) -> Result<(), String> {
+    let Some((k, v)) = values.into_iter().enumerate().find(|(_, v)| !v.is_finite()) else {
+        return Ok(());
+    };
+    let (channels, width) = (channels.max(1) as usize, width.max(1) as usize);
+    let (texel, channel) = (k / channels, k % channels);
+    let name = if channels == 1 {
+        "Y"
+    } else {
+        ["R", "G", "B", "A"].get(channel).copied().unwrap_or("?")
+    };
+    Err(format!(
+        "{}: texel ({}, {}) holds {v} in its {name} channel; refray reads images of finite \
+         values only",
+        echo_path(path),
+        texel % width,
+        texel / width
+    ))
 }
 
 /// Linear texel values of a decoded PNG, JPEG, BMP, TGA, PNM or HDR image.
@@ -668,8 +717,53 @@ fn read_exr(path: &Path, bytes: &[u8]) -> Result<Image, String> {
         .from_buffered(std::io::Cursor::new(bytes))
         .map_err(|e| {
             format!(
-                "{}: cannot read an RGB layer from the OpenEXR file: {e}",
-                path.display()
+                "{}: cannot read an RGB layer (or a Y layer, as grey) from the OpenEXR file: {e}",
+                echo_path(path)
+            )
+        })?;
+    Ok(img.layer_data.channel_data.pixels)
+}
+
+/// Whether an OpenEXR part holds luminance only: a `Y` channel, with or without `A` (Mitsuba's
+/// `Y` and `YA` pixel formats; its RGB conversion replicates Y into R, G and B).
+fn is_luminance(header: &exr::meta::header::Header) -> bool {
+    let mut names: Vec<String> = header
+        .channels
+        .list
+        .iter()
+        .map(|c| c.name.to_string())
+        .collect();
+    names.sort();
+    names == ["Y"] || names == ["A", "Y"]
+}
+
+/// An OpenEXR file's first layer with a `Y` channel, as one grey channel (alpha dropped),
+/// decoded from the bytes whose header [`exr_size`] checked.
+fn read_exr_luminance(path: &Path, bytes: &[u8]) -> Result<Image, String> {
+    use exr::prelude::{ReadChannels, ReadLayers, ReadSpecificChannel, Vec2, read};
+    let img = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .specific_channels()
+        .required("Y")
+        .collect_pixels(
+            |resolution: Vec2<usize>, _| Image {
+                width: resolution.width() as u32,
+                height: resolution.height() as u32,
+                channels: 1,
+                data: vec![0.0; resolution.width() * resolution.height()],
+            },
+            |img: &mut Image, pos: Vec2<usize>, (y,): (f32,)| {
+                img.data[pos.y() * img.width as usize + pos.x()] = y;
+            },
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .map_err(|e| {
+            format!(
+                "{}: cannot read the Y (luminance) layer of the OpenEXR file: {e}",
+                echo_path(path)
             )
         })?;
     Ok(img.layer_data.channel_data.pixels)

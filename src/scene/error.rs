@@ -4,8 +4,32 @@
 //! the element itself as it appears in the file (`<bsdf type="plastic">`), what was wrong, and
 //! — where refray refuses something a Mitsuba 3 file may hold — what refray supports instead.
 //! It prints as `file:line:column: <element>: message`, the form editors and terminals link to.
+//! Input a message repeats (in the element or the message) is cut to a readable length by
+//! [`echo`].
 
+use std::borrow::Cow;
 use std::fmt;
+
+/// The most characters of an input value that a message repeats ([`echo`]).
+pub const MAX_ECHOED_CHARS: usize = 100;
+
+/// An input value (an attribute, a token, a name) as a message repeats it: whole if it has at
+/// most [`MAX_ECHOED_CHARS`] characters, else its start, an ellipsis and its length, so that
+/// a 10 MB value gives a readable message, not a 10 MB one. Every message that echoes input
+/// goes through this.
+#[must_use]
+pub fn echo(text: &str) -> Cow<'_, str> {
+    match text.char_indices().nth(MAX_ECHOED_CHARS) {
+        None => Cow::Borrowed(text),
+        Some((cut, _)) => Cow::Owned(format!("{}… ({} bytes in all)", &text[..cut], text.len())),
+    }
+}
+
+/// A path named by input, as a message repeats it ([`echo`] of its display form).
+#[must_use]
+pub fn echo_path(path: &std::path::Path) -> String {
+    echo(&path.display().to_string()).into_owned()
+}
 
 /// The broad class of a [`SceneError`], for callers that react differently to each.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -62,3 +86,22 @@ impl fmt::Display for SceneError {
 }
 
 impl std::error::Error for SceneError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn echo_keeps_short_text_and_cuts_long_text_at_a_character() {
+        assert_eq!(echo("radius"), "radius");
+        let exact = "é".repeat(MAX_ECHOED_CHARS);
+        assert_eq!(echo(&exact), exact);
+        let long = "é".repeat(MAX_ECHOED_CHARS + 1);
+        let shown = echo(&long);
+        assert!(shown.starts_with(&exact), "{shown}");
+        assert!(
+            shown.ends_with(&format!("… ({} bytes in all)", long.len())),
+            "{shown}"
+        );
+    }
+}

@@ -44,6 +44,7 @@ use super::{Interp, Result};
 use crate::envmap::{self, EnvMap};
 use crate::light::{Background, DirectionalLight, Light, PointLight, ProjectorLight, SpotLight};
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::error::{echo, echo_path};
 use crate::texture::Texture;
 
 /// The scene's emitters, as the plugins add them in document order.
@@ -380,7 +381,8 @@ pub(super) fn envmap<'n>(
                 ld.file,
                 Kind::Io,
                 format!(
-                    "environment map \"{filename}\" not found (searched {})",
+                    "environment map \"{}\" not found (searched {})",
+                    echo(filename),
                     ld.resolver.describe()
                 ),
             ),
@@ -392,19 +394,24 @@ pub(super) fn envmap<'n>(
             file_prop.err(
                 ld.file,
                 Kind::Io,
-                format!("cannot read the environment map {}: {why}", path.display()),
+                format!(
+                    "cannot read the environment map {}: {why}",
+                    echo_path(&path)
+                ),
             )
         })?;
-    if let Some(bad) = texels
-        .iter()
-        .find(|t| !t.is_finite() || t.min_element() < 0.0)
-    {
+    // Non-finite texels were refused as the file was read, naming them.
+    if let Some(k) = texels.iter().position(|t| t.min_element() < 0.0) {
         return Err(file_prop.err(
             ld.file,
             Kind::InvalidValue,
             format!(
-                "the environment map {} holds a negative or non-finite texel {bad}",
-                path.display()
+                "the environment map {} holds a negative texel {} at ({}, {}); radiance is \
+                 never negative",
+                echo_path(&path),
+                texels[k],
+                k % width,
+                k / width
             ),
         ));
     }
@@ -422,7 +429,7 @@ pub(super) fn envmap<'n>(
             format!(
                 "the environment map {} is {width} × {height}; refray needs at least {} × {} \
                      (Mitsuba pads smaller images with black)",
-                path.display(),
+                echo_path(&path),
                 envmap::MIN_SIZE.0,
                 envmap::MIN_SIZE.1
             ),

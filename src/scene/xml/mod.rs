@@ -64,6 +64,7 @@ use glam::{DMat4, DVec3, Vec3};
 use super::anchor;
 pub use super::anchor::AnchorPolicy;
 use super::error::SceneErrorKind as Kind;
+use super::error::echo;
 pub use super::error::{SceneError, SceneErrorKind};
 use super::mesh::{Mesh, MeshError};
 use super::transform as tf;
@@ -333,7 +334,8 @@ fn interpret<T>(
             Kind::UndefinedVariable,
             format!(
                 "-D {}={} is not used by the scene (Mitsuba refuses unused parameters too)",
-                p.name, p.value
+                echo(&p.name),
+                echo(&p.value)
             ),
         ));
     }
@@ -684,7 +686,7 @@ impl<'n> Interp<'n> {
                 return Err(node.err(
                     self.file,
                     Kind::InvalidValue,
-                    format!("circular reference: BSDF \"{id}\" contains itself"),
+                    format!("circular reference: BSDF \"{}\" contains itself", echo(id)),
                 ));
             }
             None => {}
@@ -719,7 +721,9 @@ impl<'n> Interp<'n> {
                         Kind::UnknownReference,
                         format!(
                             "id \"{}\" names a {}, but {} needs a <bsdf>",
-                            r.id, target.desc, parent.desc
+                            echo(&r.id),
+                            target.desc,
+                            parent.desc
                         ),
                     ));
                 }
@@ -738,8 +742,8 @@ impl<'n> Interp<'n> {
                     self.file,
                     Kind::UnknownReference,
                     format!(
-                        "unknown id \"{}\": no object in the file has id=\"{}\"",
-                        r.id, r.id
+                        "unknown id \"{}\": no object in the file has that id",
+                        echo(&r.id)
                     ),
                 )
             }),
@@ -799,7 +803,9 @@ impl<'n> Interp<'n> {
                         Kind::UnknownReference,
                         format!(
                             "id \"{}\" names a {}, but this parameter of {} needs a <texture>",
-                            r.id, target.desc, parent.desc
+                            echo(&r.id),
+                            target.desc,
+                            parent.desc
                         ),
                     ));
                 }

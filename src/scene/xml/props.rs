@@ -19,8 +19,8 @@ use glam::{DMat4, DVec3, Vec3};
 
 use super::Result;
 use super::syntax::{Node, Prop, Value};
-use crate::scene::error::SceneError;
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::error::{SceneError, echo};
 use crate::scene::spectrum::SpectrumStyle;
 
 /// The properties of one object, each to be read at most once; [`Props::finish`] rejects the
@@ -188,7 +188,7 @@ fn colour(value: &Value, style: SpectrumStyle) -> std::result::Result<DVec3, Mis
         Value::Rgb(v) => Ok(*v),
         Value::Float(v) => Ok(DVec3::splat(*v)),
         Value::Int(v) => Ok(DVec3::splat(*v as f64)),
-        Value::Spectrum(s) => Ok(s.to_rgb(style)),
+        Value::Spectrum(s) => s.to_rgb(style).map_err(Mismatch::OutOfRange),
         _ => Err(Mismatch::WrongType),
     }
 }
@@ -275,7 +275,10 @@ impl<'n> Props<'n> {
             return Ok(Vec3::splat(default));
         };
         match colour(&p.value, style) {
-            Err(_) => Err(p.err(
+            Err(Mismatch::OutOfRange(why)) => {
+                Err(p.err(self.file, Kind::InvalidValue, format!("\"{name}\" = {why}")))
+            }
+            Err(Mismatch::WrongType) => Err(p.err(
                 self.file,
                 Kind::InvalidValue,
                 format!(
@@ -324,7 +327,8 @@ impl<'n> Props<'n> {
                 Kind::UnknownProperty,
                 format!(
                     "unknown property \"{}\" of {}; refray supports: {list}",
-                    p.name, self.node.desc
+                    echo(&p.name),
+                    self.node.desc
                 ),
             ));
         }

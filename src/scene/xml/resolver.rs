@@ -33,6 +33,8 @@ use std::path::{Path, PathBuf};
 use std::rc::Rc;
 use std::sync::{Mutex, OnceLock};
 
+use crate::scene::error::echo_path;
+
 /// Mitsuba's `FileResolver`: directories searched in order for relative names. Clones share
 /// the record of the files found.
 #[derive(Clone, Debug, Default)]
@@ -70,15 +72,15 @@ pub(super) enum NoFile {
 impl fmt::Display for NoFile {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            NoFile::Missing(path) => write!(f, "{} not found", path.display()),
+            NoFile::Missing(path) => write!(f, "{} not found", echo_path(path)),
             NoFile::NotAFile {
                 path,
                 what,
                 link_to,
             } => {
-                write!(f, "{}", path.display())?;
+                write!(f, "{}", echo_path(path))?;
                 if let Some(target) = link_to {
-                    write!(f, " (a link to {})", target.display())?;
+                    write!(f, " (a link to {})", echo_path(target))?;
                 }
                 write!(f, " is {what}, not a file")
             }

@@ -30,12 +30,13 @@ use glam::{Affine3A, DMat4};
 
 use super::defaults;
 use super::props::Props;
-use super::syntax::{Loc, Node, Prop, error, parse_float};
+use super::syntax::{Loc, Node, Prop, error, number, parse_float};
 use super::{Interp, Result, tf};
 use crate::camera::{Camera, FovAxis};
 use crate::filter::Filter;
 use crate::limits;
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::error::echo;
 
 /// What a sensor describes.
 pub(super) struct SensorOut {
@@ -231,7 +232,9 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
             Ok(f) if f > 0.0 => f,
             _ => {
                 let msg = format!(
-                    "could not parse the focal length \"{text}\"; it must be of the form <x>mm with x > 0"
+                    "could not parse the focal length \"{}\"; it must be of the form <x>mm with \
+                     x > 0",
+                    echo(text)
                 );
                 return Err(match prop {
                     Some(p) => p.err(ld.file, Kind::InvalidValue, msg),
@@ -393,7 +396,11 @@ pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<FilmOut
             return Err(p.err(
                 ld.file,
                 Kind::InvalidValue,
-                format!("{name} must be one of {}, got \"{s}\"", allowed.join(", ")),
+                format!(
+                    "{name} must be one of {}, got \"{}\"",
+                    allowed.join(", "),
+                    echo(s)
+                ),
             ));
         }
     }
@@ -478,8 +485,10 @@ pub(super) fn cubic_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Fi
         props.finish(&[])?;
         Filter::new_catmull_rom()
     } else {
-        let b = props.get_or::<f64>("B", defaults::MITCHELL_B)? as f32;
-        let c = props.get_or::<f64>("C", defaults::MITCHELL_C)? as f32;
+        let b =
+            mitchell_parameter(ld, props.get::<f64>("B")?)?.unwrap_or(defaults::MITCHELL_B as f32);
+        let c =
+            mitchell_parameter(ld, props.get::<f64>("C")?)?.unwrap_or(defaults::MITCHELL_C as f32);
         props.finish(&["B", "C"])?;
         Filter::new_mitchell(b, c)
     };
@@ -509,8 +518,34 @@ pub(super) fn lanczos_filter<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<
     Ok(Filter::new_lanczos(lobes))
 }
 
-/// A filter's size parameter `name` as the f32 Mitsuba stores, checked: positive, finite, and a
-/// radius (`radius_per_unit` times the value) of at most [`MAX_FILTER_RADIUS`].
+/// The largest magnitude of `mitchell`'s B and C: beyond about 1e36 its f32 coefficients and
+/// weights overflow; the bound is rounded down to a power of ten.
+pub const MAX_MITCHELL_PARAMETER: f64 = 1e30;
+
+/// `mitchell`'s `B` or `C` as the f32 Mitsuba stores, checked to be at most
+/// [`MAX_MITCHELL_PARAMETER`] in magnitude.
+fn mitchell_parameter<'n>(ld: &Interp<'n>, value: Option<(f64, &'n Prop)>) -> Result<Option<f32>> {
+    let Some((v, p)) = value else {
+        return Ok(None);
+    };
+    if v.abs() > MAX_MITCHELL_PARAMETER {
+        return Err(p.err(
+            ld.file,
+            Kind::InvalidValue,
+            format!(
+                "the mitchell filter's {} must be from -{MAX_MITCHELL_PARAMETER:e} to \
+                 {MAX_MITCHELL_PARAMETER:e} (beyond, its weights overflow), got {}",
+                p.name,
+                number(v)
+            ),
+        ));
+    }
+    Ok(Some(v as f32))
+}
+
+/// A filter's size parameter `name` as the f32 Mitsuba stores, checked: positive and not 0 in
+/// f32 (at least f32's smallest subnormal), and a radius (`radius_per_unit` times the value) of
+/// at most [`MAX_FILTER_RADIUS`].
 fn filter_size<'n>(
     ld: &Interp<'n>,
     node: &'n Node,
@@ -522,13 +557,17 @@ fn filter_size<'n>(
         return Ok(None);
     };
     let v32 = v as f32;
+    let largest = MAX_FILTER_RADIUS / radius_per_unit;
     if !(v32.is_finite() && v32 > 0.0) {
         return Err(p.err(
             ld.file,
             Kind::InvalidValue,
             format!(
-                "the {} filter's {name} must be a positive number, got {v}",
-                node.plugin
+                "the {} filter's {name} must be from {:e} (the smallest positive f32) to \
+                 {largest}, got {}",
+                node.plugin,
+                f32::from_bits(1),
+                number(v)
             ),
         ));
     }
@@ -538,9 +577,10 @@ fn filter_size<'n>(
             Kind::Unsupported,
             format!(
                 "a {} filter with {name} {v} reaches {} pixels; refray supports filter radii up \
-                 to {MAX_FILTER_RADIUS} pixels",
+                 to {MAX_FILTER_RADIUS} pixels ({name} from {:e} to {largest})",
                 node.plugin,
-                v32 * radius_per_unit
+                v32 * radius_per_unit,
+                f32::from_bits(1)
             ),
         ));
     }
@@ -647,7 +687,9 @@ pub(super) fn fov_axis(ld: &Interp<'_>, props: &mut Props<'_>) -> Result<FovAxis
                     ld.file,
                     Kind::InvalidValue,
                     format!(
-                        "unknown fov_axis \"{s}\"; it must be one of x, y, diagonal, smaller, larger"
+                        "unknown fov_axis \"{}\"; it must be one of x, y, diagonal, smaller, \
+                         larger",
+                        echo(s)
                     ),
                 ));
             }

@@ -45,8 +45,8 @@ use super::resolver::{FileResolver, NoFile, file_name};
 use super::tf;
 use crate::limits;
 use crate::scene::LoadTally;
-use crate::scene::error::SceneError;
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::error::{SceneError, echo, echo_path};
 use crate::scene::spectrum::Spectrum;
 
 /// The deepest nesting of XML elements the loader reads.
@@ -264,13 +264,24 @@ impl Child {
     }
 }
 
+/// An element as a message shows it, each name and value cut by [`echo`].
 fn describe(tag: &str, attrs: &[(String, String)]) -> String {
-    let mut s = format!("<{tag}");
+    let mut s = format!("<{}", echo(tag));
     for (k, v) in attrs {
-        s.push_str(&format!(" {k}=\"{v}\""));
+        s.push_str(&format!(" {}=\"{}\"", echo(k), echo(v)));
     }
     s.push('>');
     s
+}
+
+/// A number for a message, as a person writes it: `0.25`, `32`, but `1e-50` and `1e300` rather
+/// than their fifty zeros.
+pub(super) fn number(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e16).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
 }
 
 /// Parses a finite float, or says what is wrong with the text.
@@ -278,10 +289,12 @@ pub(super) fn parse_float(s: &str) -> std::result::Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
         Ok(_) => Err(format!(
-            "\"{s}\" is not a finite number; refray needs finite values"
+            "\"{}\" is not a finite number; refray needs finite values",
+            echo(s)
         )),
         Err(_) => Err(format!(
-            "could not parse \"{s}\" as a floating-point number"
+            "could not parse \"{}\" as a floating-point number",
+            echo(s)
         )),
     }
 }
@@ -478,16 +491,18 @@ impl Builder<'_, '_> {
                         &raw,
                         Kind::InvalidValue,
                         format!(
-                            "attribute \"{k}\": substituting its $parameters makes it longer \
+                            "attribute \"{}\": substituting its $parameters makes it longer \
                              than {} bytes, or all substituted values together longer than {} \
                              (parameters defined by repeating earlier ones grow exponentially); \
                              refray allows at most that",
+                            echo(k),
                             limits::MAX_SUBSTITUTED_BYTES,
                             limits::MAX_SUBSTITUTION_GROWTH
                         ),
                     ));
                 }
                 Err(Unsubstituted::Undefined(name)) => {
+                    let name = echo(&name);
                     return Err(self.err(
                         node,
                         &raw,
@@ -519,7 +534,9 @@ impl Builder<'_, '_> {
                     attrs,
                     Kind::UnknownProperty,
                     format!(
-                        "unexpected attribute \"{k}\" in <{tag}>; it takes {}",
+                        "unexpected attribute \"{}\" in <{}>; it takes {}",
+                        echo(k),
+                        echo(tag),
                         join_names(required, allowed)
                     ),
                 ));
@@ -531,7 +548,7 @@ impl Builder<'_, '_> {
                     node,
                     attrs,
                     Kind::Missing,
-                    format!("<{tag}> needs a \"{r}\" attribute"),
+                    format!("<{}> needs a \"{r}\" attribute", echo(tag)),
                 ));
             }
         }
@@ -600,7 +617,7 @@ impl Builder<'_, '_> {
                 Kind::Missing,
                 format!(
                     "the root element <{}> needs a \"version\" attribute (e.g. version=\"3.0.0\")",
-                    xml.tag_name().name()
+                    echo(xml.tag_name().name())
                 ),
             ));
         };
@@ -614,9 +631,10 @@ impl Builder<'_, '_> {
                         attrs,
                         Kind::Unsupported,
                         format!(
-                            "scene version {version} is a Mitsuba 0.x file (camelCase names); \
+                            "scene version {} is a Mitsuba 0.x file (camelCase names); \
                              refray reads Mitsuba 2 and 3 files (version 2.0.0 or later) and does \
-                             not upgrade older ones"
+                             not upgrade older ones",
+                            echo(version)
                         ),
                     ));
                 }
@@ -626,7 +644,7 @@ impl Builder<'_, '_> {
                 xml,
                 attrs,
                 Kind::InvalidValue,
-                format!("invalid version number \"{version}\""),
+                format!("invalid version number \"{}\"", echo(version)),
             )),
         }
     }
@@ -665,8 +683,9 @@ impl Builder<'_, '_> {
                 attrs,
                 Kind::Io,
                 format!(
-                    "<path>: directory \"{value}\" not found (a relative path is tried beside {} \
+                    "<path>: directory \"{}\" not found (a relative path is tried beside {} \
                      and then in {})",
+                    echo(value),
                     self.file,
                     self.resolver.describe()
                 ),
@@ -712,7 +731,8 @@ impl Builder<'_, '_> {
                     attrs,
                     Kind::Io,
                     format!(
-                        "included file \"{filename}\" not found (searched {})",
+                        "included file \"{}\" not found (searched {})",
+                        echo(&filename),
                         resolver.describe()
                     ),
                 ));
@@ -907,7 +927,11 @@ impl Builder<'_, '_> {
                             xml,
                             &attrs,
                             Kind::InvalidValue,
-                            format!("duplicate id \"{id}\" (first used at line {})", prev.line),
+                            format!(
+                                "duplicate id \"{}\" (first used at line {})",
+                                echo(id),
+                                prev.line
+                            ),
                         ));
                     }
                     self.ids.insert(id.clone(), node.loc);
@@ -1039,9 +1063,10 @@ impl Builder<'_, '_> {
                     &attrs,
                     Kind::Unsupported,
                     format!(
-                        "unknown element <{tag}>; refray reads integrator, sensor, film, sampler, rfilter, \
+                        "unknown element <{}>; refray reads integrator, sensor, film, sampler, rfilter, \
                          shape, bsdf, emitter, texture, default, ref, include, path and the properties integer, \
-                         float, boolean, string, rgb, point, vector, transform"
+                         float, boolean, string, rgb, point, vector, transform",
+                        echo(tag)
                     ),
                 ));
             }
@@ -1058,8 +1083,9 @@ impl Builder<'_, '_> {
             .is_some_and(|e| e.eq_ignore_ascii_case("spd"));
         if !spd {
             return Err(format!(
-                "spectrum file \"{filename}\": Mitsuba reads spectra only from .spd files \
-                 (one \"wavelength value\" pair per line)"
+                "spectrum file \"{}\": Mitsuba reads spectra only from .spd files \
+                 (one \"wavelength value\" pair per line)",
+                echo(filename)
             ));
         }
         let path = self
@@ -1067,19 +1093,20 @@ impl Builder<'_, '_> {
             .find_file(Path::new(filename))
             .map_err(|e| match e {
                 NoFile::Missing(_) => format!(
-                    "cannot read the spectrum file \"{filename}\": not found (searched {})",
+                    "cannot read the spectrum file \"{}\": not found (searched {})",
+                    echo(filename),
                     self.resolver.describe()
                 ),
                 e => format!("cannot read the spectrum file: {e}"),
             })?;
         let bytes = crate::limits::read_bounded(&path, crate::limits::MAX_SCENE_FILE_BYTES)
-            .map_err(|e| format!("cannot read the spectrum file {}: {e}", path.display()))?;
+            .map_err(|e| format!("cannot read the spectrum file {}: {e}", echo_path(&path)))?;
         let total = self.tally.bytes + bytes.len() as u64;
         if total > limits::MAX_SCENE_TEXT_BYTES {
             return Err(format!(
                 "the spectrum file {} is {} bytes, which would bring the scene text read to \
                  {total} bytes, more than the limit of {} bytes",
-                path.display(),
+                echo_path(&path),
                 bytes.len(),
                 limits::MAX_SCENE_TEXT_BYTES
             ));
@@ -1087,8 +1114,9 @@ impl Builder<'_, '_> {
         self.tally.bytes = total;
         self.tally.files_read += 1;
         let text = String::from_utf8(bytes)
-            .map_err(|_| format!("the spectrum file {} is not text", path.display()))?;
-        Spectrum::parse_spd(&text).map_err(|e| format!("the spectrum file {}: {e}", path.display()))
+            .map_err(|_| format!("the spectrum file {} is not text", echo_path(&path)))?;
+        Spectrum::parse_spd(&text)
+            .map_err(|e| format!("the spectrum file {}: {e}", echo_path(&path)))
     }
 
     /// Mitsuba: a property name may occur once per object. `parent` is the object being read
@@ -1114,7 +1142,10 @@ impl Builder<'_, '_> {
             xml,
             attrs,
             Kind::InvalidValue,
-            format!("property \"{name}\" was specified multiple times (first at line {first})"),
+            format!(
+                "property \"{}\" was specified multiple times (first at line {first})",
+                echo(name)
+            ),
         ))
     }
 
@@ -1154,16 +1185,15 @@ impl Builder<'_, '_> {
                 let value = get("value").unwrap_or_default();
                 match tag {
                     "float" => parse_float(value).map(Value::Float).map_err(invalid),
-                    "integer" => {
-                        value.trim().parse::<i64>().map(Value::Int).map_err(|_| {
-                            invalid(format!("could not parse \"{value}\" as an integer"))
-                        })
-                    }
+                    "integer" => value.trim().parse::<i64>().map(Value::Int).map_err(|_| {
+                        invalid(format!("could not parse \"{}\" as an integer", echo(value)))
+                    }),
                     "boolean" => match value.trim().to_lowercase().as_str() {
                         "true" => Ok(Value::Bool(true)),
                         "false" => Ok(Value::Bool(false)),
                         _ => Err(invalid(format!(
-                            "could not parse \"{value}\" as a boolean: must be \"true\" or \"false\""
+                            "could not parse \"{}\" as a boolean: must be \"true\" or \"false\"",
+                            echo(value)
                         ))),
                     },
                     "string" => Ok(Value::Str(value.to_string())),
@@ -1260,7 +1290,8 @@ impl Builder<'_, '_> {
                 let list = FloatList::new(s);
                 if list.len() != 3 {
                     return Err(invalid(format!(
-                        "expected 3 values in \"{s}\", got {}",
+                        "expected 3 values in \"{}\", got {}",
+                        echo(s),
                         list.len()
                     )));
                 }

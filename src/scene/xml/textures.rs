@@ -32,6 +32,7 @@ use super::resolver::NoFile;
 use super::syntax::{Child, Node, Prop, Value};
 use super::{Interp, Result};
 use crate::scene::error::SceneErrorKind as Kind;
+use crate::scene::error::echo;
 use crate::texture::{
     Bitmap, Checkerboard, Filter, MAX_IMAGE_SIDE, MeshAttribute, Texture, Wrap, read_image_within,
 };
@@ -183,7 +184,10 @@ pub(super) fn bitmap<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Texture>
             return Err(p.err(
                 ld.file,
                 Kind::InvalidValue,
-                format!("unknown filter_type \"{other}\"; Mitsuba's are bilinear, nearest"),
+                format!(
+                    "unknown filter_type \"{}\"; Mitsuba's are bilinear, nearest",
+                    echo(other)
+                ),
             ));
         }
     };
@@ -196,7 +200,10 @@ pub(super) fn bitmap<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Texture>
             return Err(p.err(
                 ld.file,
                 Kind::InvalidValue,
-                format!("unknown wrap_mode \"{other}\"; Mitsuba's are repeat, mirror, clamp"),
+                format!(
+                    "unknown wrap_mode \"{}\"; Mitsuba's are repeat, mirror, clamp",
+                    echo(other)
+                ),
             ));
         }
     };
@@ -212,7 +219,8 @@ pub(super) fn bitmap<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Texture>
                 ld.file,
                 Kind::Io,
                 format!(
-                    "bitmap file \"{filename}\" not found (searched {})",
+                    "bitmap file \"{}\" not found (searched {})",
+                    echo(filename),
                     ld.resolver.describe()
                 ),
             ),
@@ -317,8 +325,9 @@ pub(super) fn mesh_attribute<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<
             ld.file,
             Kind::InvalidValue,
             format!(
-                "invalid mesh attribute name \"{name}\": it must start with vertex_ or face_ \
-                 (e.g. vertex_color)"
+                "invalid mesh attribute name \"{}\": it must start with vertex_ or face_ \
+                 (e.g. vertex_color)",
+                echo(name)
             ),
         ));
     }
