@@ -1096,6 +1096,100 @@ mod tests {
         }
     }
 
+    /// Packets of `W` lanes of `S` against one ray at a time: closest hits (as options and as
+    /// lanes) and occlusion, bit for bit, for coherent rays from a camera-like point (kept in
+    /// packets), with finite `t_max` (shadow-like), and for special rays (NaN, ±∞, huge, tiny,
+    /// zero directions). Run at 16 lanes in plain arrays, this checks on every CPU the packet
+    /// code the AVX-512 level instantiates with the same width.
+    fn packets_match_single_rays<const W: usize, S: Lanes<W>>() {
+        use crate::accel::Intersector;
+        let mut prims = crate::testing::noisy_torus(48, 24);
+        prims.push(Primitive::Sphere(Sphere {
+            center: Vec3::new(0.3, 0.2, 0.1),
+            radius: 3.0,
+        }));
+        let bvh = super::super::Bvh::new(&prims);
+        let root = bvh.root.expect("a tree");
+        let mut rng = crate::testing::Rng::new(16);
+        let eye = Vec3::new(0.4, 30.0, 0.3);
+        let mut rays: Vec<(Ray, f32)> = (0..W * 40)
+            .map(|i| {
+                let (u, v) = ((i % 40) as f32 / 40.0, (i / 40) as f32 / (W as f32));
+                let target = Vec3::new(28.0 * u - 14.0, 0.0, 14.0 - 28.0 * v);
+                let t_max = if i % 3 == 0 {
+                    0.9 + rng.range_f32(0.0, 2.0)
+                } else {
+                    f32::INFINITY
+                };
+                (Ray::new(eye, target - eye), t_max)
+            })
+            .collect();
+        rays.extend(crate::testing::special_rays(
+            &mut rng,
+            Vec3::ZERO,
+            1.0,
+            W * 20,
+        ));
+        let lanes: crate::ray::RayLanes = rays.iter().map(|r| r.0).collect();
+        let t_max: Vec<f32> = rays.iter().map(|r| r.1).collect();
+        let mut hits = vec![None; rays.len()];
+        bvh.intersect_packets::<W, S>(root, lanes.slice(), &t_max, HitsOut::Options(&mut hits));
+        let mut out = crate::accel::HitLanes::default();
+        out.resize(rays.len());
+        bvh.intersect_packets::<W, S>(
+            root,
+            lanes.slice(),
+            &t_max,
+            HitsOut::Lanes {
+                prim: &mut out.prim,
+                t: &mut out.t,
+                b1: &mut out.b1,
+                b2: &mut out.b2,
+            },
+        );
+        let mut blocked = vec![false; rays.len()];
+        bvh.occluded_packets::<W, S>(root, lanes.slice(), &t_max, &mut blocked);
+        let bits = |h: Option<Hit>| {
+            h.map(|h| {
+                (
+                    h.prim,
+                    h.hit.t.to_bits(),
+                    h.hit.b1.to_bits(),
+                    h.hit.b2.to_bits(),
+                )
+            })
+        };
+        let mut hit_count = 0;
+        for (i, &(ray, t)) in rays.iter().enumerate() {
+            let one = bvh.intersect(&ray, t);
+            hit_count += usize::from(one.is_some());
+            assert_eq!(bits(hits[i]), bits(one), "ray {i}: {ray:?}, t_max {t}");
+            assert_eq!(bits(out.get(i)), bits(one), "ray {i} (lanes): {ray:?}");
+            assert_eq!(
+                blocked[i],
+                bvh.occluded(&ray, t),
+                "ray {i} occluded: {ray:?}"
+            );
+        }
+        assert!(hit_count > rays.len() / 4, "{hit_count} of {}", rays.len());
+    }
+
+    #[test]
+    fn packets_match_single_rays_at_every_width() {
+        packets_match_single_rays::<8, Portable>();
+        packets_match_single_rays::<16, Portable>();
+        #[cfg(target_arch = "x86_64")]
+        {
+            packets_match_single_rays::<8, crate::simd::Sse2>();
+            if Level::Avx2.is_available() {
+                packets_match_single_rays::<8, crate::simd::Avx2>();
+            }
+            if Level::Avx512.is_available() {
+                packets_match_single_rays::<16, crate::simd::Avx512>();
+            }
+        }
+    }
+
     #[test]
     fn lane_constants_are_the_scalar_ones_at_every_level() {
         check::<8, Portable>();
