@@ -54,7 +54,7 @@ for scene in scenes/*.xml; do
     "$base_bin" render "$scene" "${args[@]}" -o "$out/$name.base.exr"
     for level in $levels; do
         if ! "$this_bin" render "$scene" "${args[@]}" --simd "$level" -o "$out/$name.$level.exr" 2>"$out/err"; then
-            grep -q 'does not support' "$out/err" && { skipped+=" $level"; continue; }
+            grep -q 'does not support' "$out/err" && { [[ " $skipped " == *" $level "* ]] || skipped+=" $level"; continue; }
             cat "$out/err"
             fail=1
             continue
