@@ -11,7 +11,8 @@
 //! version and what the loader made of the scene, and on the content of every file the scene
 //! was read from, and makes the merged set's sidecar. Paths are not compared ([`BY_CONTENT`]):
 //! a tile rendered from another working directory, or naming the scene by another relative
-//! path, names the same files differently; the files' SHA-256 values are compared instead.
+//! path, names the same files differently; the files' SHA-256 values are compared instead, and
+//! the loader's notes with each file's path replaced by its place in the list of inputs.
 
 use glam::Vec3;
 use serde_json::Value;
@@ -163,6 +164,16 @@ pub fn merged_sidecar(tiles: &[(String, Sidecar)]) -> Result<Sidecar, String> {
                 map.remove(key);
             }
         }
+        // The loader's notes name the files they are about by path: compared with each input's
+        // path in place of its number in the list, so that tiles rendered from other working
+        // directories agree on what the loader made of the same files.
+        if let Some(Value::Array(notes)) = v.get_mut("notes") {
+            for note in notes {
+                if let Value::String(text) = note {
+                    *text = unpathed(text, s);
+                }
+            }
+        }
         Ok(v)
     };
     let want = identity(first)?;
@@ -205,6 +216,24 @@ pub fn merged_sidecar(tiles: &[(String, Sidecar)]) -> Result<Sidecar, String> {
     merged.work_estimate = None;
     merged.merged_from = tiles.iter().map(|(name, _)| name.clone()).collect();
     Ok(merged)
+}
+
+/// `note` with every path of `sidecar`'s inputs replaced by its place in the list, longest
+/// paths first (so that a path that contains another is replaced whole).
+fn unpathed(note: &str, sidecar: &Sidecar) -> String {
+    let mut paths: Vec<(usize, &str)> = sidecar
+        .inputs
+        .iter()
+        .enumerate()
+        .map(|(k, i)| (k, i.path.as_str()))
+        .filter(|(_, p)| !p.is_empty())
+        .collect();
+    paths.sort_by_key(|&(k, p)| (std::cmp::Reverse(p.len()), k));
+    let mut text = note.to_owned();
+    for (k, path) in paths {
+        text = text.replace(path, &format!("<input {}>", k + 1));
+    }
+    text
 }
 
 /// How the files `a` was rendered from differ in content from `b`'s: the first whose SHA-256

@@ -644,3 +644,75 @@ fn merge_checks_the_tiles_are_one_render_and_writes_one_set() {
     assert_eq!(camera(&side), tiles, "the tiles' rays add up");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The loader's notes name files by path (here a PLY's quad split into two triangles): tiles
+/// rendered from two working directories, which name the mesh by two paths, still merge, and
+/// into the full image; tiles whose notes differ in what they say do not.
+#[test]
+fn merge_compares_notes_without_the_paths_they_name() {
+    let dir = scratch_dir("merge-notes");
+    let ply = |vertices: &str| {
+        format!(
+            "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n\
+             property float z\nelement face 1\nproperty list uchar int vertex_indices\n\
+             end_header\n{vertices}4 0 1 2 3\n"
+        )
+    };
+    std::fs::create_dir(dir.join("meshes")).unwrap();
+    std::fs::write(
+        dir.join("meshes/quad.ply"),
+        ply("-1 -1 0\n1 -1 0\n1 1 0\n-1 1 0\n"),
+    )
+    .unwrap();
+    let body = r#"    <shape type="ply"><string name="filename" value="meshes/quad.ply"/><bsdf type="diffuse"/></shape>
+    <emitter type="point"><point name="position" value="0, 0, 3"/><rgb name="intensity" value="20"/></emitter>"#;
+    std::fs::write(
+        dir.join("scene.xml"),
+        scene_text(r#"<rfilter type="tent"/>"#, 4, body),
+    )
+    .unwrap();
+    ok(&refray_in(
+        &dir,
+        &["render", "scene.xml", "-q", "-o", "full.exr"],
+    ));
+    let notes = json(&dir.join("full.json"))["notes"].to_string();
+    assert!(
+        notes.contains("quad.ply"),
+        "no note names the mesh: {notes}"
+    );
+    tile(&dir, "t0.exr", true, &[]);
+    std::fs::create_dir(dir.join("sub")).unwrap();
+    ok(&refray_in(
+        &dir.join("sub"),
+        &[
+            "render",
+            "../scene.xml",
+            "-q",
+            "--crop",
+            "0,4,8,4",
+            "-o",
+            "../t1.exr",
+        ],
+    ));
+    let bottom_notes = json(&dir.join("t1.json"))["notes"].to_string();
+    assert_ne!(notes, bottom_notes, "the two tiles name the mesh alike");
+    ok(&refray_in(
+        &dir,
+        &["merge", "t0.exr", "t1.exr", "-o", "whole.exr"],
+    ));
+    assert_eq!(
+        bits(&refray::output::read_exr(&dir.join("whole.exr")).unwrap()),
+        bits(&refray::output::read_exr(&dir.join("full.exr")).unwrap()),
+    );
+    // A tile whose note says something else about the same file is not one of this render.
+    let mut side = json(&dir.join("t1.json"));
+    let edited = side["notes"][0]
+        .as_str()
+        .unwrap()
+        .replace("quad.ply", "quad.ply (edited)");
+    side["notes"][0] = edited.into();
+    std::fs::copy(dir.join("t1.exr"), dir.join("t2.exr")).unwrap();
+    std::fs::write(dir.join("t2.json"), side.to_string()).unwrap();
+    merge_refused(&dir, &["t0.exr", "t2.exr"], &["notes"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
