@@ -19,12 +19,16 @@
 //!   (`wi = −wo`) with `1 − R′`.
 //! - `blendbsdf`: `(1 − w)·first + w·second`, `w` the weight texture's scalar value clipped to
 //!   [0, 1] (so weight 0 is the first child), for diffuse parts and delta lobes alike.
+//! - `normalmap`: its nested BSDF about the normal `m = 2·texel − 1` the map gives in the
+//!   hit's shading frame `(s, t, n)` ([`normal_map_frame`]); light and lobes count only where
+//!   a direction is on the same side of both normals, weighed by Mitsuba's shadowing term
+//!   ([`Bump`]).
 
 use glam::Vec3;
 use std::f32::consts::FRAC_1_PI;
 
 use crate::fresnel::{DielectricFresnel, FresnelModel, fresnel_dielectric};
-use crate::ray::dot;
+use crate::ray::{coordinate_system, dot};
 use crate::texture::{TexPoint, Texture};
 
 /// A BSDF with its parameters in linear RGB.
@@ -65,6 +69,145 @@ pub enum Bsdf {
         weight: Texture,
         bsdfs: Box<[Bsdf; 2]>,
     },
+    /// Mitsuba's `normalmap` (module doc): `nested` about the normal `normalmap` gives.
+    /// `flip_invalid_normals` mirrors a map normal facing away from the viewer; `shadowing`
+    /// applies the shadowing term (`use_shadowing_function`).
+    NormalMap {
+        normalmap: Texture,
+        nested: Box<Bsdf>,
+        flip_invalid_normals: bool,
+        shadowing: bool,
+    },
+}
+
+/// The shading frame a `normalmap` makes at a hit, in world space: the nested BSDF's normal
+/// `n` and tangents `s`, `t`, and the squared roughness `alpha2` of the shadowing term.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NormalMapFrame {
+    pub n: Vec3,
+    pub s: Vec3,
+    pub t: Vec3,
+    pub alpha2: f32,
+}
+
+/// Mitsuba 3.9.1's `normalmap` frame (`normalmap.cpp`, `frame`) for the map's `texel` at a
+/// point with shading frame `(s, t, n)`, seen from `wo`: `m = 2·texel − 1` in that frame;
+/// under `flip_invalid` it becomes `(−m_x, −m_y, m_z)` when `wo` is not on the same side of
+/// `m` as of `n` (`(wo·n)·(wo_local·m) ≤ 0`); then `m` is normalised, its tangent is
+/// `ŝ = normalize((1, 0, 0) − m·m_x)`, `t̂ = m × ŝ`, and all three go to world space as
+/// `x·s + y·t + z·n`. `alpha2 = min(tan²θ_m / 8, 1)` when `shadowing` (else 0, which makes the
+/// term 1). `None` where the map's normal is zero (Mitsuba's is then NaN and shades nothing).
+#[must_use]
+pub fn normal_map_frame(
+    texel: Vec3,
+    wo: Vec3,
+    [s, t]: [Vec3; 2],
+    n: Vec3,
+    flip_invalid: bool,
+    shadowing: bool,
+) -> Option<NormalMapFrame> {
+    let mut m = map_normal(texel);
+    let wo_local = Vec3::new(wo.dot(s), wo.dot(t), wo.dot(n));
+    if flip_invalid && wo_local.z * wo_local.dot(m) <= 0.0 {
+        m = Vec3::new(-m.x, -m.y, m.z);
+    }
+    let m = m.try_normalize()?;
+    let s_local = (Vec3::X - m * m.x).try_normalize()?;
+    let t_local = m.cross(s_local);
+    let world = |v: Vec3| s * v.x + t * v.y + n * v.z;
+    let alpha2 = if shadowing {
+        (0.125 * tan2_theta(m.z)).min(1.0)
+    } else {
+        0.0
+    };
+    Some(NormalMapFrame {
+        n: world(m),
+        s: world(s_local),
+        t: world(t_local),
+        alpha2,
+    })
+}
+
+/// The normal a normal map's texel encodes: each channel `c ↦ 2c − 1`.
+#[inline]
+#[must_use]
+pub fn map_normal(texel: Vec3) -> Vec3 {
+    texel * 2.0 - Vec3::ONE
+}
+
+/// Mitsuba's `Frame::tan_theta_2` of a unit vector with `cos θ = z`: `max(1 − z², 0) / z²`.
+#[inline]
+#[must_use]
+pub fn tan2_theta(z: f32) -> f32 {
+    (1.0 - z * z).max(0.0) / (z * z)
+}
+
+/// What a `normalmap` does to the light of its nested BSDF (Mitsuba's `eval` and `sample`):
+/// a direction `wi` counts only if it is on the same side of the unperturbed normal `n` as of
+/// the map's `n_map` (`(n·wi)(n_map·wi) > 0`), and is weighed by the shadowing term of Estevez
+/// et al. (`normalmap_helpers.h`), `2 / (1 + √(1 + alpha2·tan²θ))`, θ the angle between `wi`
+/// and `n`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bump {
+    pub n: Vec3,
+    pub n_map: Vec3,
+    pub alpha2: f32,
+}
+
+impl Bump {
+    /// The factor on the nested BSDF's value towards `wi`, `None` where it is 0.
+    #[inline]
+    #[must_use]
+    pub fn factor(&self, wi: Vec3) -> Option<f32> {
+        let cos = self.n.dot(wi);
+        if cos * self.n_map.dot(wi) > 0.0 {
+            Some(2.0 / (1.0 + (1.0 + self.alpha2 * tan2_theta(cos)).sqrt()))
+        } else {
+            None
+        }
+    }
+
+    /// `scatter` (the nested BSDF's, about `n_map`) as the `normalmap` makes it: every diffuse
+    /// part carries this, and every lobe is weighed by [`Bump::factor`] (dropped where 0).
+    #[must_use]
+    pub fn apply(&self, scatter: Scatter) -> Scatter {
+        let lobe = |l: Option<SpecularLobe>| {
+            let l = l?;
+            let g = self.factor(l.wi)?;
+            Some(SpecularLobe {
+                weight: l.weight * g,
+                ..l
+            })
+        };
+        let part = |p: Option<DiffusePart>| {
+            p.map(|p| DiffusePart {
+                bump: Some(*self),
+                ..p
+            })
+        };
+        match scatter {
+            Scatter::Black => Scatter::Black,
+            Scatter::Diffuse { reflectance, n } => Scatter::Mixed {
+                diffuse: [
+                    part(Some(DiffusePart {
+                        scale: reflectance,
+                        n,
+                        coat_eta: None,
+                        bump: None,
+                    })),
+                    None,
+                ],
+                lobes: [None; MAX_LOBES],
+            },
+            Scatter::Specular { lobes } => Scatter::Specular {
+                lobes: lobes.map(lobe),
+            },
+            Scatter::Mixed { diffuse, lobes } => Scatter::Mixed {
+                diffuse: diffuse.map(part),
+                lobes: lobes.map(lobe),
+            },
+        }
+    }
 }
 
 /// Mitsuba's fit of the diffuse Fresnel reflectance (the hemispherical average of F) for
@@ -239,12 +382,14 @@ impl Scatter {
 }
 
 /// A diffuse part: `scale · cos θi/π` towards a light at `wi` on `n`'s side, times
-/// `1 − F(cos θi, coat_eta)` when a Fresnel coat covers it (plastic).
+/// `1 − F(cos θi, coat_eta)` when a Fresnel coat covers it (plastic), and times a normal
+/// map's [`Bump::factor`] when one perturbed `n`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DiffusePart {
     pub scale: Vec3,
     pub n: Vec3,
     pub coat_eta: Option<f32>,
+    pub bump: Option<Bump>,
 }
 
 impl DiffusePart {
@@ -259,7 +404,11 @@ impl DiffusePart {
         let coat = self
             .coat_eta
             .map_or(1.0, |eta| 1.0 - fresnel.dielectric(cos_i, eta).f);
-        self.scale * (coat * cos_i * FRAC_1_PI)
+        let value = self.scale * (coat * cos_i * FRAC_1_PI);
+        match self.bump {
+            None => value,
+            Some(bump) => bump.factor(wi).map_or(Vec3::ZERO, |g| value * g),
+        }
     }
 }
 
@@ -301,6 +450,7 @@ impl Parts {
                 scale: reflectance,
                 n,
                 coat_eta: None,
+                bump: None,
             }),
             Scatter::Specular { lobes } => lobes_in[..2].copy_from_slice(&lobes),
             Scatter::Mixed { diffuse, lobes } => {
@@ -461,6 +611,7 @@ impl Bsdf {
                             scale,
                             n,
                             coat_eta: Some(*eta),
+                            bump: None,
                         }),
                         None,
                     ],
@@ -505,6 +656,39 @@ impl Bsdf {
                     lobes: parts.lobes,
                 }
             }
+            Bsdf::NormalMap {
+                normalmap,
+                nested,
+                flip_invalid_normals,
+                shadowing,
+            } => {
+                // Without tangents (a point made by hand), Mitsuba's basis for a surface with
+                // no dp/du.
+                let tangents = uv.tangents.unwrap_or_else(|| {
+                    let (s, t) = coordinate_system(n.as_dvec3());
+                    [s.as_vec3(), t.as_vec3()]
+                });
+                let Some(frame) = normal_map_frame(
+                    normalmap.eval(uv),
+                    wo,
+                    tangents,
+                    n,
+                    *flip_invalid_normals,
+                    *shadowing,
+                ) else {
+                    return Scatter::Black;
+                };
+                let at = TexPoint {
+                    tangents: Some([frame.s, frame.t]),
+                    ..uv
+                };
+                let bump = Bump {
+                    n,
+                    n_map: frame.n,
+                    alpha2: frame.alpha2,
+                };
+                bump.apply(nested.scatter_at(wo, frame.n, at, fresnel))
+            }
         }
     }
 
@@ -524,6 +708,24 @@ impl Bsdf {
                 let (a, b) = (bsdfs[0].capacity_needed(), bsdfs[1].capacity_needed());
                 (a.0 + b.0, a.1 + b.1)
             }
+            Bsdf::NormalMap { nested, .. } => nested.capacity_needed(),
+        }
+    }
+
+    /// Whether hits need the tangents of their shading frame ([`TexPoint::tangents`]): a
+    /// `normalmap` anywhere in this BSDF.
+    #[inline]
+    #[must_use]
+    pub fn uses_frame(&self) -> bool {
+        match self {
+            Bsdf::NormalMap { .. } => true,
+            Bsdf::TwoSided { front, back } => front.uses_frame() || back.uses_frame(),
+            Bsdf::Blend { bsdfs, .. } => bsdfs[0].uses_frame() || bsdfs[1].uses_frame(),
+            Bsdf::Diffuse { .. }
+            | Bsdf::Dielectric { .. }
+            | Bsdf::Conductor { .. }
+            | Bsdf::Plastic { .. }
+            | Bsdf::ThinDielectric { .. } => false,
         }
     }
 
@@ -554,7 +756,9 @@ impl Bsdf {
                 specular_reflectance,
                 ..
             } => diffuse_reflectance.varies() || specular_reflectance.varies(),
-            Bsdf::TwoSided { .. } | Bsdf::Blend { .. } => self.nested_uses_uv(),
+            Bsdf::TwoSided { .. } | Bsdf::Blend { .. } | Bsdf::NormalMap { .. } => {
+                self.nested_uses_uv()
+            }
         }
     }
 
@@ -566,6 +770,9 @@ impl Bsdf {
             Bsdf::Blend { weight, bsdfs } => {
                 weight.varies() || bsdfs[0].uses_uv() || bsdfs[1].uses_uv()
             }
+            Bsdf::NormalMap {
+                normalmap, nested, ..
+            } => normalmap.varies() || nested.uses_uv(),
             _ => self.uses_uv(),
         }
     }
@@ -610,6 +817,12 @@ impl Bsdf {
                 out.push((weight, true));
                 bsdfs[0].textures(out);
                 bsdfs[1].textures(out);
+            }
+            Bsdf::NormalMap {
+                normalmap, nested, ..
+            } => {
+                out.push((normalmap, false));
+                nested.textures(out);
             }
         }
     }

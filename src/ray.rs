@@ -5,7 +5,20 @@
 //! the geometric normal the ray leaves through (pbrt-v4's `OffsetRayOrigin`; Wächter & Binder,
 //! *Ray Tracing Gems* ch. 6). Intersection routines then only need to accept `t > 0`.
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
+
+/// Duff et al.'s orthonormal basis (s, t) around the unit vector `n` ("Building an Orthonormal
+/// Basis, Revisited", JCGT 2017), with the sign conventions of Mitsuba's `coordinate_system`.
+#[must_use]
+pub fn coordinate_system(n: DVec3) -> (DVec3, DVec3) {
+    let sign = 1.0f64.copysign(n.z);
+    let a = -1.0 / (sign + n.z);
+    let b = n.x * n.y * a;
+    (
+        DVec3::new(n.x * n.x * a * sign + 1.0, b * sign, -n.x * sign),
+        DVec3::new(b, n.y * n.y * a + sign, -n.y),
+    )
+}
 
 /// A ray `o + t·d` for `t` in `(0, t_max)`; `d` is normalized except for shadow rays to a point.
 #[derive(Clone, Copy, Debug, PartialEq)]

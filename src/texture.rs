@@ -59,12 +59,17 @@ pub enum Texture {
     MeshAttribute(Box<MeshAttribute>),
 }
 
-/// Where a texture is evaluated: the surface's uv and, on a mesh, the hit triangle.
+/// Where a texture is evaluated: the surface's uv and, on a mesh, the hit triangle; and, for a
+/// BSDF that perturbs the shading frame (`normalmap`), the frame's tangents.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct TexPoint<'a> {
     pub uv: Vec2,
     /// The triangle that was hit, when the surface is a mesh (`mesh_attribute` reads it).
     pub mesh: Option<MeshPoint<'a>>,
+    /// The unit tangents `(s, t)` of Mitsuba's shading frame at the hit (`s` along the
+    /// surface's `dp/du`, `t = n × s`; `crate::scene::Scene::tex_point`), made only when the
+    /// BSDF reads them ([`crate::bsdf::Bsdf::uses_frame`]).
+    pub tangents: Option<[Vec3; 2]>,
 }
 
 /// A named per-vertex or per-face attribute of a mesh, laid out per triangle of its shape.
@@ -93,7 +98,11 @@ pub struct MeshPoint<'a> {
 
 impl From<Vec2> for TexPoint<'_> {
     fn from(uv: Vec2) -> Self {
-        TexPoint { uv, mesh: None }
+        TexPoint {
+            uv,
+            mesh: None,
+            tangents: None,
+        }
     }
 }
 
@@ -864,6 +873,7 @@ mod tests {
                 b1,
                 b2,
             }),
+            tangents: None,
         };
         let tex = |name: &str, scale: f32| {
             Texture::MeshAttribute(Box::new(MeshAttribute {

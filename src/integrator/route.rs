@@ -160,7 +160,10 @@ fn shape_route(shape: &Shape, bsdf: &Bsdf) -> ShapeRoute {
         | Bsdf::TwoSided { .. }
         | Bsdf::Plastic { .. }
         | Bsdf::ThinDielectric { .. }
-        | Bsdf::Blend { .. } => ShapeRoute::Shaded,
+        | Bsdf::Blend { .. }
+        // A normal map's light is weighed by its own terms (`bsdf::Bump`), which the diffuse
+        // blocks do not make: its `Scatter::Mixed` is lit one hit at a time.
+        | Bsdf::NormalMap { .. } => ShapeRoute::Shaded,
     }
 }
 

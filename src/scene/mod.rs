@@ -42,6 +42,7 @@ use crate::filter::Filter;
 use crate::light::{Background, Light};
 use crate::ray::Ray;
 use crate::shape::{Primitive, SurfacePoint, Triangle};
+use crate::ray::coordinate_system;
 use crate::texture::{MeshPoint, ShapeAttribute, TexPoint};
 
 /// One `<shape>` of the scene file.
@@ -323,6 +324,74 @@ impl Scene {
                 b1: it.bary.x,
                 b2: it.bary.y,
             }),
+            tangents: if self.bsdfs[shape.bsdf as usize].uses_frame() {
+                Some(self.tangents(shape, it))
+            } else {
+                None
+            },
+        }
+    }
+
+    /// The tangents `(s, t)` of Mitsuba's shading frame at `it` (`initialize_sh_frame`):
+    /// `s = normalize(dp_du − n·(n·dp_du))` with `n` the shading normal (after
+    /// `flip_normals`), `coordinate_system(n).0` where `dp_du` is zero, and `t = n × s`.
+    #[inline(never)]
+    #[must_use]
+    pub fn tangents(&self, shape: &Shape, it: &Interaction) -> [Vec3; 2] {
+        let n = it.n_shading;
+        let dp_du = self.dp_du(shape, it);
+        let s = if dp_du == Vec3::ZERO {
+            coordinate_system(n.as_dvec3()).0.as_vec3()
+        } else {
+            (dp_du - n * n.dot(dp_du)).normalize()
+        };
+        [s, n.cross(s)]
+    }
+
+    /// Mitsuba's `dp_du` at `it`, the derivative of the surface point along u:
+    /// - a triangle (`mesh.cpp`): with vertex uvs, `(Δuv₂.v·Δp₁ − Δuv₁.v·Δp₂) / det`,
+    ///   `det = Δuv₁.u·Δuv₂.v − Δuv₁.v·Δuv₂.u` (`Δpₖ = pₖ − p₀`, `Δuvₖ = uvₖ − uv₀`), or
+    ///   `coordinate_system(n_face).0` where `det = 0`; without them `p₁ − p₀`;
+    /// - a sphere (`sphere.cpp`): `2π·M·(−d_y, d_x, 0)`, `d` the hit's direction in the object
+    ///   frame and `M` the sphere's `to_world` (zero at the poles);
+    /// - a disk or a cylinder: [`crate::shape::Disk::dp_du`], [`crate::shape::Cylinder::dp_du`].
+    #[must_use]
+    pub fn dp_du(&self, shape: &Shape, it: &Interaction) -> Vec3 {
+        let local = it.local_prim as usize;
+        match &self.primitives[(shape.first_prim + it.local_prim) as usize] {
+            Primitive::Triangle(tri) => {
+                let [p0, p1, p2] = tri.p;
+                let (dp0, dp1) = (p1 - p0, p2 - p0);
+                match shape.uv.per_vertex() {
+                    None => dp0,
+                    Some(uvs) => {
+                        let [uv0, uv1, uv2] = uvs[local];
+                        let (duv0, duv1) = (uv1 - uv0, uv2 - uv0);
+                        let det = duv0.x * duv1.y - duv0.y * duv1.x;
+                        if det == 0.0 {
+                            coordinate_system(tri.geometric_normal().as_dvec3())
+                                .0
+                                .as_vec3()
+                        } else {
+                            (duv1.y * dp0 - duv0.y * dp1) * (1.0 / det)
+                        }
+                    }
+                }
+            }
+            Primitive::Sphere(sphere) => match &shape.uv {
+                SurfaceUv::Sphere { object_from_world } => {
+                    let d = (*object_from_world * (it.p - sphere.center).as_dvec3())
+                        .normalize_or(DVec3::Z);
+                    // `object_from_world` is M⁻¹ with M = r·R, R orthogonal: M = r²·M⁻ᵀ.
+                    let r2 = f64::from(sphere.radius) * f64::from(sphere.radius);
+                    (object_from_world.transpose() * DVec3::new(-d.y, d.x, 0.0)
+                        * (std::f64::consts::TAU * r2))
+                        .as_vec3()
+                }
+                SurfaceUv::Barycentric | SurfaceUv::PerVertex(_) => Vec3::ZERO,
+            },
+            Primitive::Disk(d) => d.dp_du(it.p),
+            Primitive::Cylinder(c) => c.dp_du(it.p),
         }
     }
 

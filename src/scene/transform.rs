@@ -44,18 +44,7 @@ pub fn rotate(axis: DVec3, angle_degrees: f64) -> DMat4 {
     from_rows4(rows)
 }
 
-/// Duff et al.'s orthonormal basis (s, t) around the unit vector `n` ("Building an Orthonormal
-/// Basis, Revisited", JCGT 2017), with the sign conventions of Mitsuba's `coordinate_system`.
-#[must_use]
-pub fn coordinate_system(n: DVec3) -> (DVec3, DVec3) {
-    let sign = 1.0f64.copysign(n.z);
-    let a = -1.0 / (sign + n.z);
-    let b = n.x * n.y * a;
-    (
-        DVec3::new(n.x * n.x * a * sign + 1.0, b * sign, -n.x * sign),
-        DVec3::new(b, n.y * n.y * a + sign, -n.y),
-    )
-}
+pub use crate::ray::coordinate_system;
 
 /// The camera-to-world matrix of Mitsuba's `lookat`; `None` when it is undefined (target at the
 /// origin, or `up` parallel to the viewing direction).

@@ -305,6 +305,17 @@ impl Disk {
         Vec2::new(q.x.hypot(q.y) as f32, turn(q.y, q.x) as f32)
     }
 
+    /// Mitsuba's `dp_du` at a world point on the disk: `M·(cos φ, sin φ, 0)` (the radial
+    /// direction, `M` the disk's `to_world`), zero at the centre.
+    #[must_use]
+    pub fn dp_du(&self, p: Vec3) -> Vec3 {
+        let q = self.frame.point_to_object(p);
+        let r = q.x.hypot(q.y);
+        let inv_r = if r == 0.0 { 0.0 } else { 1.0 / r };
+        (self.frame.world_from_object.matrix3 * DVec3::new(q.x * inv_r, q.y * inv_r, 0.0))
+            .as_vec3()
+    }
+
     #[must_use]
     pub fn bounds(&self) -> Aabb {
         let m = self.frame.world_from_object;
@@ -390,6 +401,15 @@ impl Cylinder {
     pub fn uv(&self, p: Vec3) -> Vec2 {
         let q = self.frame.point_to_object(p);
         Vec2::new(turn(q.y, q.x) as f32, q.z as f32)
+    }
+
+    /// Mitsuba's `dp_du` at a world point on the cylinder: `2π·M·(−y, x, 0)` of its object
+    /// point, `M` the cylinder's `to_world`.
+    #[must_use]
+    pub fn dp_du(&self, p: Vec3) -> Vec3 {
+        let q = self.frame.point_to_object(p);
+        (self.frame.world_from_object.matrix3 * DVec3::new(-q.y, q.x, 0.0) * std::f64::consts::TAU)
+            .as_vec3()
     }
 
     #[must_use]

@@ -1,5 +1,5 @@
 //! The `<bsdf>` family: `diffuse`, `dielectric`, `conductor`, `twosided`, `plastic`,
-//! `thindielectric` and `blendbsdf`.
+//! `thindielectric`, `blendbsdf` and `normalmap`.
 //!
 //! Each function reads one plugin's properties into a [`Bsdf`]. Mitsuba 3.9.1 conventions
 //! followed (its plugins of the same names; defaults in [`defaults`]):
@@ -19,6 +19,9 @@
 //! - **plastic**: `int_ior` polypropylene (1.49), `ext_ior` air, `diffuse_reflectance` 0.5,
 //!   `specular_reflectance` 1, `nonlinear` false; Fdr_int = Fdr(1/η) computed once, in f32.
 //! - **thindielectric**: the parameters and defaults of `dielectric`.
+//! - **normalmap**: one nested BSDF and a colour `normalmap` (a texture, usually a `raw`
+//!   bitmap; required); `flip_invalid_normals` and `use_shadowing_function` both true by
+//!   default, as in Mitsuba 3.9.1.
 //! - **blendbsdf**: exactly two nested BSDFs and a **required** `weight` (a `<float>` or a
 //!   texture, read as a scalar): Mitsuba's documentation gives it a default of 0.5, but its
 //!   code has none and refuses a blend without one. Nested blends may hold at most
@@ -419,11 +422,93 @@ Kind::Unsupported,
     })
 }
 
+/// `normalmap`: one nested BSDF, shaded about the normal its `normalmap` texture gives in the
+/// hit's shading frame (`crate::bsdf::normal_map_frame`).
+pub(super) fn normalmap<'n>(
+    ld: &mut Interp<'n>,
+    node: &'n Node,
+    mut props: Props<'n>,
+) -> Result<Bsdf> {
+    let flip_invalid_normals = props.get_or(
+        "flip_invalid_normals",
+        defaults::NORMALMAP_FLIP_INVALID_NORMALS,
+    )?;
+    let shadowing = props.get_or(
+        "use_shadowing_function",
+        defaults::NORMALMAP_USE_SHADOWING_FUNCTION,
+    )?;
+    let is_map = |c: &Child| match c {
+        Child::Object(o) => o.name.as_deref() == Some("normalmap"),
+        Child::Ref(r) => r.name.as_deref() == Some("normalmap"),
+    };
+    if !props.has("normalmap") && !node.children.iter().any(is_map) {
+        return Err(node.err(
+            ld.file,
+            Kind::Missing,
+            "a normalmap needs its map: <texture type=\"bitmap\" name=\"normalmap\"> (usually \
+             with <boolean name=\"raw\" value=\"true\"/>), whose colours c encode the normal \
+             2c - 1 in the surface's shading frame",
+        ));
+    }
+    let mut nested = Nested::new(node);
+    let normalmap = textures::colour(ld, &mut props, &mut nested, "normalmap", 0.5, true)?;
+    props.finish(&[
+        "normalmap",
+        "flip_invalid_normals",
+        "use_shadowing_function",
+    ])?;
+    let mut inner = None;
+    for c in node.children.iter().filter(|c| !is_map(c)) {
+        if let Child::Object(n) = c
+            && n.tag != "bsdf"
+        {
+            return Err(n.err(
+                ld.file,
+                Kind::UnknownProperty,
+                format!(
+                    "unexpected {} inside {}; it holds one BSDF and a texture named \"normalmap\"",
+                    n.desc, node.desc
+                ),
+            ));
+        }
+        if inner.is_some() {
+            return Err(c.err(
+                ld.file,
+                Kind::InvalidValue,
+                "a normalmap holds exactly one nested BSDF",
+            ));
+        }
+        inner = Some((ld.bsdf_child(c, node)?, c));
+    }
+    let Some((inner, child)) = inner else {
+        return Err(node.err(
+            ld.file,
+            Kind::Missing,
+            "a normalmap needs the BSDF it perturbs, nested in it",
+        ));
+    };
+    let nested_bsdf = ld.bsdfs[inner as usize].clone();
+    if nested_bsdf.uses_frame() {
+        return Err(child.err(
+            ld.file,
+            Kind::Unsupported,
+            "a normalmap nested (at any depth) in a normalmap is not supported; apply one map",
+        ));
+    }
+    Ok(Bsdf::NormalMap {
+        normalmap,
+        nested: Box::new(nested_bsdf),
+        flip_invalid_normals,
+        shadowing,
+    })
+}
+
 fn has_transmission(b: &Bsdf) -> bool {
     match b {
         Bsdf::Dielectric { .. } | Bsdf::ThinDielectric { .. } => true,
         Bsdf::TwoSided { front, back } => has_transmission(front) || has_transmission(back),
         Bsdf::Blend { bsdfs, .. } => bsdfs.iter().any(has_transmission),
+        Bsdf::NormalMap { nested, .. } => has_transmission(nested),
         Bsdf::Diffuse { .. } | Bsdf::Conductor { .. } | Bsdf::Plastic { .. } => false,
     }
 }

@@ -118,6 +118,10 @@ pub const CONDUCTOR_ETA: Vec3 = Vec3::ZERO;
 pub const CONDUCTOR_K: Vec3 = Vec3::ONE;
 /// `twosided`'s `allow_transmission`: nesting a transmissive BSDF is refused.
 pub const TWOSIDED_ALLOW_TRANSMISSION: bool = false;
+/// `normalmap`'s `flip_invalid_normals`: a map normal facing away from the viewer is mirrored.
+pub const NORMALMAP_FLIP_INVALID_NORMALS: bool = true;
+/// `normalmap`'s `use_shadowing_function`: Estevez et al.'s shadowing term applies.
+pub const NORMALMAP_USE_SHADOWING_FUNCTION: bool = true;
 /// Interior IOR of `plastic`, a name in Mitsuba's IOR table (polypropylene, 1.49).
 pub const PLASTIC_INT_IOR: &str = "polypropylene";
 /// Exterior IOR of `plastic` (air, 1.000277).

@@ -850,7 +850,7 @@ const SAMPLER_TYPES: [&str; 5] = [
     "ldsampler",
 ];
 /// The `<bsdf>` types.
-const BSDF_TYPES: [&str; 7] = [
+const BSDF_TYPES: [&str; 8] = [
     "diffuse",
     "twosided",
     "dielectric",
@@ -858,6 +858,7 @@ const BSDF_TYPES: [&str; 7] = [
     "plastic",
     "thindielectric",
     "blendbsdf",
+    "normalmap",
 ];
 /// The `<texture>` types.
 const TEXTURE_TYPES: [&str; 3] = ["bitmap", "checkerboard", "mesh_attribute"];
@@ -964,6 +965,7 @@ impl<'n> Interp<'n> {
             "plastic" => bsdfs::plastic(self, node, props),
             "thindielectric" => bsdfs::thindielectric(self, node, props),
             "blendbsdf" => bsdfs::blendbsdf(self, node, props),
+            "normalmap" => bsdfs::normalmap(self, node, props),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
