@@ -187,6 +187,15 @@ pub enum Mutation {
     #[value(name = "spectrum_emission_d65")]
     #[serde(rename = "spectrum_emission_d65")]
     SpectrumEmissionD65,
+    /// Normal maps without Mitsuba's shadowing term (as if `use_shadowing_function` were off).
+    #[value(name = "normalmap_no_shadowing")]
+    #[serde(rename = "normalmap_no_shadowing")]
+    NormalmapNoShadowing,
+    /// Normal maps never mirror a map normal that faces away from the viewer (as if
+    /// `flip_invalid_normals` were off).
+    #[value(name = "normalmap_no_flip")]
+    #[serde(rename = "normalmap_no_flip")]
+    NormalmapNoFlip,
 }
 
 #[cfg(feature = "mutations")]
@@ -396,11 +405,49 @@ impl Policy for Variants {
             // Every attribute read at the triangle's first corner: flat per face.
             (m.b1, m.b2) = (0.0, 0.0);
         }
-        let scatter = bsdf.scatter(wo, n, at, self.fresnel());
+        let scatter = match self.methods.mutation {
+            Some(m @ (Mutation::NormalmapNoShadowing | Mutation::NormalmapNoFlip))
+                if bsdf.uses_frame() =>
+            {
+                normal_maps_mutated(bsdf, m).scatter(wo, n, at, self.fresnel())
+            }
+            _ => bsdf.scatter(wo, n, at, self.fresnel()),
+        };
         *out = match self.methods.mutation {
             Some(m) => mutate(m, bsdf, wo, n, scatter),
             None => scatter,
         };
+    }
+}
+
+/// `bsdf` with every normal map's shadowing term or flip turned off by `m`.
+#[cfg(feature = "mutations")]
+fn normal_maps_mutated(bsdf: &crate::bsdf::Bsdf, m: Mutation) -> crate::bsdf::Bsdf {
+    use crate::bsdf::Bsdf;
+    match bsdf {
+        Bsdf::NormalMap {
+            normalmap,
+            nested,
+            flip_invalid_normals,
+            shadowing,
+        } => Bsdf::NormalMap {
+            normalmap: normalmap.clone(),
+            nested: Box::new(normal_maps_mutated(nested, m)),
+            flip_invalid_normals: *flip_invalid_normals && m != Mutation::NormalmapNoFlip,
+            shadowing: *shadowing && m != Mutation::NormalmapNoShadowing,
+        },
+        Bsdf::TwoSided { front, back } => Bsdf::TwoSided {
+            front: Box::new(normal_maps_mutated(front, m)),
+            back: Box::new(normal_maps_mutated(back, m)),
+        },
+        Bsdf::Blend { weight, bsdfs } => Bsdf::Blend {
+            weight: weight.clone(),
+            bsdfs: Box::new([
+                normal_maps_mutated(&bsdfs[0], m),
+                normal_maps_mutated(&bsdfs[1], m),
+            ]),
+        },
+        other => other.clone(),
     }
 }
 

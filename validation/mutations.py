@@ -26,14 +26,17 @@ How each error is made, without touching a renderer's normal code paths:
   corner), ``gaussian_radius_3sigma`` (a film's gaussian filter
   cut off at 3 sigma instead of Mitsuba's 4), ``cylinder_caps`` (every cylinder closed by a disk
   at each end; Mitsuba's cylinders are open), ``spectrum_emission_d65`` (emission spectra
-  converted with the D65 weighting reflectances get). A default build refuses
+  converted with the D65 weighting reflectances get), ``normalmap_no_shadowing`` (normal maps
+  without Mitsuba's shadowing term), ``normalmap_no_flip`` (a normal map's normal facing away
+  from the viewer never mirrored). A default build refuses
   ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
   builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
   integrator's ``mutation`` property; for the film mutation it is Mitsuba's own samples
   developed with the wrong filter (``mitsuba_whitted.FilmDevelop``); for ``cylinder_caps`` it is
   a scene edit that adds Mitsuba disks over the ends of every cylinder given by ``to_world``
-  alone, and for ``spectrum_emission_d65`` one that writes each emitter's spectrum as the RGB
-  of its D65-weighted conversion (``MITSUBA_SCENE_EDITS``).
+  alone, for ``spectrum_emission_d65`` one that writes each emitter's spectrum as the RGB
+  of its D65-weighted conversion, and for the two normal-map ones one that turns the
+  ``normalmap``'s own switch off (``MITSUBA_SCENE_EDITS``).
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
 power before refray exists). Run it with ``validate.py --mutations``.
@@ -84,6 +87,10 @@ MUTATIONS = {
     "cylinder_caps": ("switch", "cylinders closed by a disk at each end", ["disk-cylinder"]),
     "spectrum_emission_d65": ("switch", "emission spectra D65-weighted like reflectances",
                               ["envmap-metals"]),
+    "normalmap_no_shadowing": ("switch", "normal maps without the shadowing term",
+                               ["normalmap"]),
+    "normalmap_no_flip": ("switch", "normal maps never flip a normal facing away",
+                          ["normalmap"]),
 }
 
 
@@ -91,10 +98,12 @@ MUTATIONS = {
 MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d", "spot_falloff_cos",
                    "plastic_no_internal_reflection", "gaussian_radius_3sigma",
                    "spot_texture_v_flipped", "projector_aspect_ignored",
-                   "mesh_attribute_not_interpolated", "cylinder_caps", "spectrum_emission_d65")
+                   "mesh_attribute_not_interpolated", "cylinder_caps", "spectrum_emission_d65",
+                   "normalmap_no_shadowing", "normalmap_no_flip")
 
 # Switches whose Mitsuba candidate is a scene edit rather than an integrator property.
-MITSUBA_SCENE_EDITS = ("cylinder_caps", "spectrum_emission_d65")
+MITSUBA_SCENE_EDITS = ("cylinder_caps", "spectrum_emission_d65", "normalmap_no_shadowing",
+                       "normalmap_no_flip")
 
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),
@@ -128,6 +137,11 @@ def edit_scene(text: str, mutation: str) -> str:
         return add_cylinder_caps(text)
     if mutation == "spectrum_emission_d65":
         return emission_spectra_with_d65(text)
+    if mutation in ("normalmap_no_shadowing", "normalmap_no_flip"):
+        name = ("use_shadowing_function" if mutation == "normalmap_no_shadowing"
+                else "flip_invalid_normals")
+        return text.replace('<bsdf type="normalmap">',
+                            f'<bsdf type="normalmap"><boolean name="{name}" value="false"/>')
     if mutation == "swap_eta_k":
         text = re.sub(r'<rgb name="eta"', '<rgb name="SWAP_k"', text)
         text = re.sub(r'<rgb name="k"', '<rgb name="eta"', text)
