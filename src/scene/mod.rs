@@ -19,6 +19,10 @@
 //! - **cylinder** (`cylinder.cpp`): `(φ/2π, z)` in its object frame (z = 0 at `p0`, 1 at
 //!   `p1`). Both come from the primitive itself ([`crate::shape::Disk::uv`],
 //!   [`crate::shape::Cylinder::uv`]).
+//!
+//! A BSDF with a normal map also needs the tangents of Mitsuba's shading frame at the hit
+//! ([`Scene::tangents`], from each shape's `dp_du`, [`Scene::dp_du`]); they are made, like the
+//! uv, only for such BSDFs, when the hit's texture point is ([`Scene::tex_point`]).
 
 pub mod anchor;
 pub mod cie_tables;
