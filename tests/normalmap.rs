@@ -164,10 +164,18 @@ fn tilted_map_reflects_about_the_tilted_normal() {
         l
     };
     let l = lobe([Vec3::X, Vec3::Y]);
-    assert!((l.wi - Vec3::new(0.96, 0.0, 0.28)).length() < 1e-6, "{}", l.wi);
+    assert!(
+        (l.wi - Vec3::new(0.96, 0.0, 0.28)).length() < 1e-6,
+        "{}",
+        l.wi
+    );
     assert!(close(l.weight.x, 0.850_524), "{}", l.weight);
     let turned = lobe([Vec3::Y, -Vec3::X]);
-    assert!((turned.wi - Vec3::new(0.0, 0.96, 0.28)).length() < 1e-6, "{}", turned.wi);
+    assert!(
+        (turned.wi - Vec3::new(0.0, 0.96, 0.28)).length() < 1e-6,
+        "{}",
+        turned.wi
+    );
 }
 
 /// Mitsuba's `eval` of the tilted map over a 0.5 diffuse seen from above: 0.157612 towards
@@ -192,23 +200,28 @@ fn diffuse_under_a_tilted_map_matches_mitsuba() {
     let two = on_rectangle(&format!(
         r#"<bsdf type="twosided"><bsdf type="normalmap">{TILTED}{GREY}</bsdf></bsdf>"#
     ));
-    let from_below = two.bsdf(0).scatter(-Vec3::Z, Vec3::Z, at_rectangle(), &Exact);
+    let from_below = two
+        .bsdf(0)
+        .scatter(-Vec3::Z, Vec3::Z, at_rectangle(), &Exact);
     for (wi, want) in [
         (Vec3::new(0.6, 0.0, -0.8), 0.157_612),
         (Vec3::new(-0.6, 0.0, -0.8), 0.044_131_3),
     ] {
         let f = diffuse_value(&from_below, wi);
-        assert!(close(f.x, want), "behind, towards {wi}: {f}, Mitsuba {want}");
+        assert!(
+            close(f.x, want),
+            "behind, towards {wi}: {f}, Mitsuba {want}"
+        );
     }
 
     let wo = Vec3::new(-0.9, 0.0, 0.436).normalize();
     let flipped = s.bsdf(0).scatter(wo, Vec3::Z, at_rectangle(), &Exact);
-    for (wi, want) in [
-        (Vec3::Z, 0.127_324),
-        (Vec3::new(-0.6, 0.0, 0.8), 0.157_612),
-    ] {
+    for (wi, want) in [(Vec3::Z, 0.127_324), (Vec3::new(-0.6, 0.0, 0.8), 0.157_612)] {
         let f = diffuse_value(&flipped, wi);
-        assert!(close(f.x, want), "flipped, towards {wi}: {f}, Mitsuba {want}");
+        assert!(
+            close(f.x, want),
+            "flipped, towards {wi}: {f}, Mitsuba {want}"
+        );
     }
     let no_flip = on_rectangle(&format!(
         r#"<bsdf type="normalmap"><boolean name="flip_invalid_normals" value="false"/>{TILTED}{GREY}</bsdf>"#
@@ -227,7 +240,10 @@ fn hits_carry_the_shapes_tangents() {
         let ray = Ray::new(o, d);
         let hit = accel.intersect(&ray, f32::INFINITY).unwrap();
         let it = s.interaction(&ray, &hit);
-        let [ts, tt] = s.tex_point(&it).tangents.expect("a normal map needs tangents");
+        let [ts, tt] = s
+            .tex_point(&it)
+            .tangents
+            .expect("a normal map needs tangents");
         (ts, tt, it.n_shading)
     };
     let map = format!(r#"<bsdf type="normalmap">{TILTED}{GREY}</bsdf>"#);
@@ -237,11 +253,17 @@ fn hits_carry_the_shapes_tangents() {
     ))
     .unwrap();
     let (ts, tt, n) = tangents_at(&s, Vec3::new(0.1, 0.2, 1.0), -Vec3::Z);
-    assert!((ts - Vec3::Y).length() < 1e-6 && (tt - n.cross(ts)).length() < 1e-6, "{ts} {tt}");
+    assert!(
+        (ts - Vec3::Y).length() < 1e-6 && (tt - n.cross(ts)).length() < 1e-6,
+        "{ts} {tt}"
+    );
     // A sphere at its equator on +x: dp/du = 2π·(0, 1, 0)·r, along the parallel.
     let s = load(&format!(r#"<shape type="sphere">{map}</shape>"#)).unwrap();
     let (ts, _, n) = tangents_at(&s, Vec3::new(3.0, 0.0, 0.0), -Vec3::X);
-    assert!((ts - Vec3::Y).length() < 1e-6 && (n - Vec3::X).length() < 1e-6, "{ts}");
+    assert!(
+        (ts - Vec3::Y).length() < 1e-6 && (n - Vec3::X).length() < 1e-6,
+        "{ts}"
+    );
     // A cylinder along z at (0, −1, z): dp/du = 2π·(−y, x, 0) = (2π, 0, 0).
     let s = load(&format!(r#"<shape type="cylinder">{map}</shape>"#)).unwrap();
     let (ts, _, _) = tangents_at(&s, Vec3::new(0.0, -3.0, 0.5), Vec3::Y);
@@ -289,6 +311,9 @@ fn a_flat_map_changes_no_bit() {
             .collect::<Vec<_>>()
     };
     let (a, b) = (image(&plain), image(&flat));
-    assert!(a.iter().any(|&v| f32::from_bits(v) > 0.05), "the scene must show");
+    assert!(
+        a.iter().any(|&v| f32::from_bits(v) > 0.05),
+        "the scene must show"
+    );
     assert_eq!(a, b);
 }

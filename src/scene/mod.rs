@@ -45,8 +45,8 @@ use crate::camera::Camera;
 use crate::filter::Filter;
 use crate::light::{Background, Light};
 use crate::ray::Ray;
-use crate::shape::{Primitive, SurfacePoint, Triangle};
 use crate::ray::coordinate_system;
+use crate::shape::{Primitive, SurfacePoint, Triangle};
 use crate::texture::{MeshPoint, ShapeAttribute, TexPoint};
 
 /// One `<shape>` of the scene file.
@@ -388,7 +388,8 @@ impl Scene {
                         .normalize_or(DVec3::Z);
                     // `object_from_world` is M⁻¹ with M = r·R, R orthogonal: M = r²·M⁻ᵀ.
                     let r2 = f64::from(sphere.radius) * f64::from(sphere.radius);
-                    (object_from_world.transpose() * DVec3::new(-d.y, d.x, 0.0)
+                    (object_from_world.transpose()
+                        * DVec3::new(-d.y, d.x, 0.0)
                         * (std::f64::consts::TAU * r2))
                         .as_vec3()
                 }

@@ -312,8 +312,7 @@ impl Disk {
         let q = self.frame.point_to_object(p);
         let r = q.x.hypot(q.y);
         let inv_r = if r == 0.0 { 0.0 } else { 1.0 / r };
-        (self.frame.world_from_object.matrix3 * DVec3::new(q.x * inv_r, q.y * inv_r, 0.0))
-            .as_vec3()
+        (self.frame.world_from_object.matrix3 * DVec3::new(q.x * inv_r, q.y * inv_r, 0.0)).as_vec3()
     }
 
     #[must_use]
