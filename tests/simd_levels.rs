@@ -188,6 +188,7 @@ fn images_are_identical_at_every_level() {
         "plastic-spheres",
         "delta-lights",
         "light-textures",
+        "normalmap",
     ] {
         let (scene, bvh) = scene_and_bvh(name, &[("width", "72"), ("height", "48")]);
         let settings = RenderSettings {
@@ -268,6 +269,7 @@ fn lane_kernels_match_shading_one_hit_at_a_time() {
         "seed-room",
         "delta-lights",
         "plastic-spheres",
+        "normalmap",
         FLIPPED,
     ] {
         let (scene, bvh) = scene_and_bvh(name, &[]);
