@@ -1,4 +1,4 @@
-<!-- Normal maps (a raw 8-bit PNG of tilted normals): a diffuse floor and cylinder, a mirror wall, a gold and a glass sphere, a plastic disk, a twosided sheet seen from behind and a cube (mesh uv), each shaded about the perturbed normal. -->
+<!-- Normal maps (a raw 8-bit PNG of tilted normals): a diffuse floor and cylinder, a mirror wall, a gold and a glass sphere, a plastic disk, a twosided sheet seen from behind, a cube (mesh uv), a tetrahedron (no uv: barycentric dp/du) and a uv blob with computed normals, each shaded about the perturbed normal. -->
 <scene version="3.0.0">
     <default name="spp" value="4"/>
     <default name="width" value="240"/>
@@ -106,6 +106,23 @@
         <bsdf type="normalmap">
             <ref name="normalmap" id="bumps"/>
             <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.8, 0.3"/></bsdf>
+        </bsdf>
+    </shape>
+    <shape type="obj" id="tetrahedron">
+        <string name="filename" value="meshes/tetrahedron.obj"/>
+        <boolean name="face_normals" value="true"/>
+        <transform name="to_world"><translate x="-2" y="10" z="23.75"/><scale value="0.05"/><rotate y="1" angle="25"/><translate x="0.75" z="1.05"/></transform>
+        <bsdf type="normalmap">
+            <ref name="normalmap" id="bumps"/>
+            <bsdf type="diffuse"><rgb name="reflectance" value="0.9, 0.5, 0.6"/></bsdf>
+        </bsdf>
+    </shape>
+    <shape type="ply" id="uv-blob">
+        <string name="filename" value="meshes/blob.ply"/>
+        <transform name="to_world"><scale value="0.25"/><translate x="-1.2" y="0.25" z="1.2"/></transform>
+        <bsdf type="normalmap">
+            <ref name="normalmap" id="bumps"/>
+            <bsdf type="diffuse"><rgb name="reflectance" value="0.5, 0.8, 0.9"/></bsdf>
         </bsdf>
     </shape>
 </scene>
