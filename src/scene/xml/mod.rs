@@ -85,6 +85,7 @@ mod sensor;
 mod shapes;
 mod syntax;
 mod textures;
+mod upgrade;
 
 pub use integrator::IntegratorSubstitution;
 pub use sensor::samples_per_axis;
@@ -327,6 +328,7 @@ fn interpret<T>(
             ..LoadTally::default()
         },
         names: Vec::new(),
+        upgrade: false,
     };
     let root = builder.root()?;
     if let Some(p) = builder.params.unused() {

@@ -19,8 +19,8 @@ use glam::{DMat4, DVec3, Vec3};
 
 use super::Result;
 use super::syntax::{Node, Prop, Value};
+use crate::scene::error::SceneError;
 use crate::scene::error::SceneErrorKind as Kind;
-use crate::scene::error::{SceneError, echo};
 use crate::scene::spectrum::SpectrumStyle;
 
 /// The properties of one object, each to be read at most once; [`Props::finish`] rejects the
@@ -238,12 +238,17 @@ impl<'n> Props<'n> {
             Err(Mismatch::WrongType) => Err(p.err(
                 self.file,
                 Kind::InvalidValue,
-                format!("\"{}\" must be {}, not a <{}>", p.name, T::EXPECTED, p.tag),
+                format!(
+                    "\"{}\" must be {}, not a <{}>",
+                    p.shown(),
+                    T::EXPECTED,
+                    p.tag
+                ),
             )),
             Err(Mismatch::OutOfRange(why)) => Err(p.err(
                 self.file,
                 Kind::InvalidValue,
-                format!("\"{}\" = {why}", p.name),
+                format!("\"{}\" = {why}", p.shown()),
             )),
         }
     }
@@ -275,15 +280,17 @@ impl<'n> Props<'n> {
             return Ok(Vec3::splat(default));
         };
         match colour(&p.value, style) {
-            Err(Mismatch::OutOfRange(why)) => {
-                Err(p.err(self.file, Kind::InvalidValue, format!("\"{name}\" = {why}")))
-            }
+            Err(Mismatch::OutOfRange(why)) => Err(p.err(
+                self.file,
+                Kind::InvalidValue,
+                format!("\"{}\" = {why}", p.shown()),
+            )),
             Err(Mismatch::WrongType) => Err(p.err(
                 self.file,
                 Kind::InvalidValue,
                 format!(
                     "\"{}\" must be {}, not a <{}>",
-                    p.name,
+                    p.shown(),
                     Rgb::EXPECTED,
                     p.tag
                 ),
@@ -293,14 +300,14 @@ impl<'n> Props<'n> {
                     return Err(p.err(
                         self.file,
                         Kind::InvalidValue,
-                        format!("\"{name}\" = {why}"),
+                        format!("\"{}\" = {why}", p.shown()),
                     ));
                 }
                 if v.min_element() < 0.0 {
                     return Err(p.err(
                         self.file,
                         Kind::InvalidValue,
-                        format!("\"{name}\" must not be negative"),
+                        format!("\"{}\" must not be negative", p.shown()),
                     ));
                 }
                 Ok(v.as_vec3())
@@ -327,7 +334,7 @@ impl<'n> Props<'n> {
                 Kind::UnknownProperty,
                 format!(
                     "unknown property \"{}\" of {}; refray supports: {list}",
-                    echo(&p.name),
+                    p.shown(),
                     self.node.desc
                 ),
             ));

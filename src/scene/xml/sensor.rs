@@ -535,7 +535,7 @@ fn mitchell_parameter<'n>(ld: &Interp<'n>, value: Option<(f64, &'n Prop)>) -> Re
             format!(
                 "the mitchell filter's {} must be from -{MAX_MITCHELL_PARAMETER:e} to \
                  {MAX_MITCHELL_PARAMETER:e} (beyond, its weights overflow), got {}",
-                p.name,
+                p.shown(),
                 number(v)
             ),
         ));

@@ -176,7 +176,11 @@ pub(super) enum Value {
 /// A property element (`<float name=... value=...>`, `<transform name=...>`, ...).
 #[derive(Debug)]
 pub(super) struct Prop {
+    /// The name the plugin reads it by (upgraded, in a file older than version 2.0.0).
     pub(super) name: String,
+    /// The name as written in the file, when the upgrade of an old file changed it
+    /// ([`super::upgrade`]); for `to_uv` made from `uoffset` and the like, the names it was made of.
+    pub(super) written: Option<String>,
     /// The element name: float, integer, rgb, point, ...
     pub(super) tag: String,
     pub(super) value: Value,
@@ -237,6 +241,12 @@ impl Node {
 }
 
 impl Prop {
+    /// The name for a message: `intIOR (int_ior)` when the upgrade of an old file renamed it,
+    /// else the name.
+    pub(super) fn shown(&self) -> String {
+        super::upgrade::shown(&self.name, self.written.as_deref())
+    }
+
     pub(super) fn err(&self, file: &str, kind: Kind, message: impl Into<String>) -> SceneError {
         error(file, kind, self.loc, &self.desc, message)
     }
@@ -402,6 +412,9 @@ pub(super) struct Builder<'a, 'input> {
     /// The property and child names of each object being read, innermost last, with where
     /// each was given: a name may occur once per object.
     pub(super) names: Vec<HashMap<String, Loc>>,
+    /// The file's version is older than 2.0.0: each object read from it is upgraded as
+    /// Mitsuba upgrades it ([`super::upgrade`]). Set by the root's version.
+    pub(super) upgrade: bool,
 }
 
 impl Builder<'_, '_> {
@@ -603,13 +616,15 @@ impl Builder<'_, '_> {
             self.element(c, &mut node)?;
         }
         self.names.pop();
+        if self.upgrade {
+            super::upgrade::upgrade_object(&mut node, self.file)?;
+        }
         Ok(node)
     }
 
-    /// The root's `version`: Mitsuba 2.x and 3.x files are read as they are (Mitsuba 3.9.1
-    /// renames nothing in them); older files, which Mitsuba upgrades from camelCase names, are
-    /// refused.
-    fn check_version(&self, xml: roxmltree::Node, attrs: &[(String, String)]) -> Result<()> {
+    /// The root's `version`, read as Mitsuba 3.9.1 reads it ([`parse_version`]): a file older
+    /// than 2.0.0 is upgraded ([`Builder::upgrade`]), any other is read as it is.
+    fn check_version(&mut self, xml: roxmltree::Node, attrs: &[(String, String)]) -> Result<()> {
         let Some(version) = attrs.iter().find(|(k, _)| k == "version").map(|(_, v)| v) else {
             return Err(self.err(
                 xml,
@@ -621,32 +636,49 @@ impl Builder<'_, '_> {
                 ),
             ));
         };
-        let parts: Vec<&str> = version.trim().split('.').collect();
-        let numbers: Option<Vec<u32>> = parts.iter().map(|p| p.parse().ok()).collect();
-        match numbers {
-            Some(n) if (1..=3).contains(&n.len()) => {
-                if n[0] < 2 {
-                    return Err(self.err(
-                        xml,
-                        attrs,
-                        Kind::Unsupported,
-                        format!(
-                            "scene version {} is a Mitsuba 0.x file (camelCase names); \
-                             refray reads Mitsuba 2 and 3 files (version 2.0.0 or later) and does \
-                             not upgrade older ones",
-                            echo(version)
-                        ),
-                    ));
-                }
-                Ok(())
-            }
-            _ => Err(self.err(
+        let v = parse_version(version).map_err(|why| {
+            self.err(
                 xml,
                 attrs,
                 Kind::InvalidValue,
-                format!("invalid version number \"{}\"", echo(version)),
-            )),
+                format!(
+                    "invalid version number \"{}\": {why}; Mitsuba 3.9.1 reads a version as three \
+                     numbers separated by periods, e.g. version=\"3.0.0\" (or \"0.6.0\" for a \
+                     Mitsuba 0.6 file, which is upgraded)",
+                    echo(version)
+                ),
+            )
+        })?;
+        let loc = self.loc(xml);
+        let at = format!(
+            "{}:{}:{}",
+            loc.file.unwrap_or(self.file),
+            loc.line,
+            loc.column
+        );
+        let [major, minor, patch] = v.numbers;
+        if !v.plain {
+            self.notes.push(format!(
+                "{at}: version \"{}\" is read as {major}.{minor}.{patch}, as Mitsuba 3.9.1 reads \
+                 it (each part up to its first character that is not a digit)",
+                echo(version)
+            ));
         }
+        self.upgrade = v.numbers < [2, 0, 0];
+        if self.upgrade {
+            self.notes.push(format!(
+                "{at}: a version {major}.{minor}.{patch} file (older than 2.0.0): its property \
+                 names are upgraded as Mitsuba 3.9.1 upgrades them (camelCase to snake_case, a \
+                 diffuse BSDF's diffuse_reflectance to reflectance, uoffset/voffset/uscale/vscale \
+                 to to_uv)"
+            ));
+        } else if major > 3 {
+            self.notes.push(format!(
+                "{at}: version {major}.{minor}.{patch} is newer than Mitsuba 3.9.1; the file is \
+                 read as a 3.x file, as Mitsuba 3.9.1 reads it"
+            ));
+        }
+        Ok(())
     }
 
     /// `<path value>`: a directory put first in the search list (Mitsuba's `Resource` tag).
@@ -839,6 +871,7 @@ impl Builder<'_, '_> {
                 ..self.tally
             },
             names: std::mem::take(&mut self.names),
+            upgrade: false,
         };
         let result = sub.included_root(parent, name.as_deref());
         self.substituted_growth = sub.substituted_growth;
@@ -947,6 +980,9 @@ impl Builder<'_, '_> {
                 }
                 self.names.pop();
                 self.nesting -= 1;
+                if self.upgrade {
+                    super::upgrade::upgrade_object(&mut node, self.file)?;
+                }
                 parent.children.push(Child::Object(node));
             }
             "scene" => {
@@ -984,6 +1020,16 @@ impl Builder<'_, '_> {
                     "<blackbody> is Mitsuba 0.6 syntax, and Mitsuba 3's blackbody spectrum has no \
                      RGB value (its RGB variants fail when rendering it); give the emission as \
                      <rgb>, <float> or <spectrum value=\"wavelength:value, ...\">",
+                ));
+            }
+            "srgb" => {
+                return Err(self.err(
+                    xml,
+                    &attrs,
+                    Kind::Unsupported,
+                    "<srgb> is Mitsuba 0.x syntax, which Mitsuba 3.9.1 refuses in files of every \
+                     version (its upgrade of old files renames properties, not elements); write \
+                     <rgb> with linear values (Mitsuba 0.x's <srgb> took gamma-encoded ones)",
                 ));
             }
             "medium" | "phase" | "volume" => {
@@ -1051,6 +1097,7 @@ impl Builder<'_, '_> {
                 self.check_unique(xml, &attrs, parent, &name)?;
                 parent.props.push(Prop {
                     name,
+                    written: None,
                     tag: tag.to_string(),
                     value,
                     loc: self.loc(xml),
@@ -1368,12 +1415,22 @@ impl Builder<'_, '_> {
                     }
                     m
                 }
+                "lookAt" => {
+                    return Err(self.err(
+                        op,
+                        &a,
+                        Kind::Unsupported,
+                        "<lookAt> is Mitsuba 0.x spelling, which Mitsuba 3.9.1 refuses in files of \
+                         every version (its upgrade of old files renames properties, not \
+                         elements); write <lookat>",
+                    ));
+                }
                 _ => {
                     return Err(self.err(
                         op,
                         &a,
                         Kind::Unsupported,
-                        format!("unexpected <{tag}> inside <transform>; it takes translate, rotate, scale, lookat, matrix"),
+                        format!("unexpected <{}> inside <transform>; it takes translate, rotate, scale, lookat, matrix", echo(tag)),
                     ));
                 }
             };
@@ -1397,6 +1454,60 @@ impl Builder<'_, '_> {
         }
         Ok(m)
     }
+}
+
+/// A scene file's version as Mitsuba 3.9.1's `util::Version` reads it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) struct Version {
+    /// Major, minor, patch.
+    pub(super) numbers: [u32; 3],
+    /// The text was three plain numbers `a.b.c` (nothing Mitsuba skips or wraps).
+    pub(super) plain: bool,
+}
+
+/// Mitsuba 3.9.1's version reading (`util::Version`, include/mitsuba/core/util.h): the text split
+/// at spaces and periods, empty parts dropped, must give exactly three parts, each read by
+/// C's `stoul` (leading whitespace, an optional sign, at least one decimal digit; what follows
+/// the digits is ignored; a value past 64 bits is refused; a minus sign negates modulo 2⁶⁴)
+/// and kept modulo 2³² (an `unsigned int`). Returns why the text is no version otherwise.
+pub(super) fn parse_version(text: &str) -> std::result::Result<Version, String> {
+    let parts: Vec<&str> = text.split([' ', '.']).filter(|p| !p.is_empty()).collect();
+    if parts.len() != 3 {
+        return Err(format!(
+            "it has {} part{}",
+            parts.len(),
+            if parts.len() == 1 { "" } else { "s" }
+        ));
+    }
+    let mut numbers = [0u32; 3];
+    let mut plain = true;
+    for (k, part) in parts.iter().enumerate() {
+        let s = part.trim_start_matches(['\t', '\n', '\u{b}', '\u{c}', '\r']);
+        let (negative, s) = match s.as_bytes().first() {
+            Some(b'-') => (true, &s[1..]),
+            Some(b'+') => (false, &s[1..]),
+            _ => (false, s),
+        };
+        let digits = s.bytes().take_while(u8::is_ascii_digit).count();
+        if digits == 0 {
+            return Err(format!("\"{}\" is not a number", echo(part)));
+        }
+        let value: u64 = s[..digits]
+            .parse()
+            .map_err(|_| format!("{} does not fit in 64 bits", echo(&s[..digits])))?;
+        let value = if negative {
+            value.wrapping_neg()
+        } else {
+            value
+        };
+        numbers[k] = value as u32;
+        plain &= digits == part.len() && u64::from(numbers[k]) == value;
+    }
+    let canonical = text.split('.').count() == 3 && text.split('.').all(|p| !p.is_empty());
+    Ok(Version {
+        numbers,
+        plain: plain && canonical,
+    })
 }
 
 fn join_names(required: &[&str], allowed: &[&str]) -> String {
