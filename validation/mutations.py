@@ -11,7 +11,8 @@ How each error is made, without touching a renderer's normal code paths:
 - scene edits (any candidate): ``glass_eta_1.52`` (every dielectric int_ior 1.5 -> 1.52),
   ``fov_wrong_axis`` (the fov measured on the other image axis), ``swap_eta_k`` (conductor
   eta and k exchanged), ``bitmap_not_srgb`` (every bitmap read ``raw``: 8-bit data not
-  decoded from sRGB);
+  decoded from sRGB), ``uv_offset_after_scale`` (a version < 2.0 file's ``uoffset``/``uscale``
+  and the like upgraded into a ``to_uv`` that scales before it offsets);
 - an image edit (any candidate): ``shift_1px`` (the image moved one pixel to the right);
 - a switch: ``schlick`` (Schlick's approximation for Fresnel: refray's product option
   ``--fresnel schlick``), and three deliberate errors that exist only in a refray built with the
@@ -84,6 +85,8 @@ MUTATIONS = {
     "cylinder_caps": ("switch", "cylinders closed by a disk at each end", ["disk-cylinder"]),
     "spectrum_emission_d65": ("switch", "emission spectra D65-weighted like reflectances",
                               ["envmap-metals"]),
+    "uv_offset_after_scale": ("scene", "an old file's uoffset/voffset applied after "
+                              "uscale/vscale in its to_uv", ["old-room"]),
 }
 
 
@@ -128,6 +131,8 @@ def edit_scene(text: str, mutation: str) -> str:
         return add_cylinder_caps(text)
     if mutation == "spectrum_emission_d65":
         return emission_spectra_with_d65(text)
+    if mutation == "uv_offset_after_scale":
+        return uv_offset_after_scale(text)
     if mutation == "swap_eta_k":
         text = re.sub(r'<rgb name="eta"', '<rgb name="SWAP_k"', text)
         text = re.sub(r'<rgb name="k"', '<rgb name="eta"', text)
@@ -150,6 +155,26 @@ def emission_spectra_with_d65(text: str) -> str:
     def in_emitter(m: re.Match) -> str:
         return re.sub(r'<spectrum name="(\w+)" value="([^"]*:[^"]*)"\s*/>', convert, m.group(0))
     return re.sub(r"<emitter\b.*?</emitter>", in_emitter, text, flags=re.S)
+
+
+def uv_offset_after_scale(text: str) -> str:
+    """Each object's old ``uoffset``/``voffset``/``uscale``/``vscale`` (a file older than 2.0.0)
+    written as the ``to_uv`` of the wrong order: scaled first, then offset (Mitsuba's upgrade
+    offsets first)."""
+    uv = re.compile(r'\s*<(?:float|integer) name="([uv](?:offset|scale))" value="([^"]*)"\s*/>')
+
+    def rewrite(m: re.Match) -> str:
+        body = m.group(2)
+        found = dict(uv.findall(body))
+        if not found:
+            return m.group(0)
+        get = lambda k, d: found.get(k, d)  # noqa: E731
+        wrong = (f'<transform name="to_uv"><scale x="{get("uscale", "1")}" '
+                 f'y="{get("vscale", "1")}"/><translate x="{get("uoffset", "0")}" '
+                 f'y="{get("voffset", "0")}"/></transform>')
+        return m.group(1) + uv.sub("", body) + wrong + m.group(3)
+
+    return re.sub(r'(<texture\b[^>]*>)(.*?)(</texture>)', rewrite, text, flags=re.S)
 
 
 def add_cylinder_caps(text: str) -> str:
