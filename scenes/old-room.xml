@@ -83,7 +83,7 @@
             <string name="extIOR" value="air"/>
         </bsdf>
     </shape>
-    <shape type="sphere">
+    <shape type="sphere" id="material-Au-sphere">
         <point name="center" x="0.55" y="0.5" z="-0.6"/>
         <float name="radius" value="0.5"/>
         <bsdf type="conductor">

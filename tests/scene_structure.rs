@@ -325,14 +325,21 @@ fn include_mistakes_are_refused() {
 // ---------------------------------------------------------------------------------------------
 // Versions and references
 
+/// Mitsuba 2 files load as they are; older ones are upgraded (tests/old_scenes.rs has the
+/// rules), so a 0.6.0 file with camelCase names loads and a 3.0.0 one does not.
 #[test]
-fn mitsuba_2_files_load_and_older_ones_are_refused() {
+fn mitsuba_2_files_load_and_older_ones_are_upgraded() {
     let text = scene("").replace("3.0.0", "2.2.1");
     assert!(load_str(&text, Path::new("."), "t.xml", &[]).is_ok());
-    let text = scene("").replace("3.0.0", "0.6.0");
-    let e = load_str(&text, Path::new("."), "t.xml", &[]).unwrap_err();
-    assert_eq!(e.kind, Kind::Unsupported, "{e}");
-    assert!(e.message.contains("does not upgrade"), "{e}");
+    let camel = scene(
+        r#"<shape type="sphere"><transform name="toWorld"><translate x="1"/></transform></shape>"#,
+    );
+    let text = camel.replace("3.0.0", "0.6.0");
+    let s = load_str(&text, Path::new("."), "t.xml", &[]).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.shapes.len(), 1);
+    let e = load_str(&camel, Path::new("."), "t.xml", &[]).unwrap_err();
+    assert_eq!((e.kind, e.line), (Kind::UnknownProperty, 6), "{e}");
+    assert!(e.message.contains("unknown property \"toWorld\""), "{e}");
 }
 
 #[test]
