@@ -4,7 +4,10 @@
 //! element and the supported alternatives — of everything refray does not render. It is split
 //! by what each part knows:
 //! - `syntax` turns the text into a tree of located elements and typed property values
-//!   (`$name` substitution, `<default>`, transforms, the one parser of number lists);
+//!   (`$name` substitution, `<default>`, transforms, the one parser of number lists, the
+//!   root's `version`);
+//! - `upgrade` renames the properties of each object of a file older than version 2.0.0 as
+//!   Mitsuba's parser upgrades them, before any plugin reads them;
 //! - `props` reads an object's properties as Rust types (`props.get::<f64>("radius")`) and
 //!   refuses the ones a plugin does not read;
 //! - `defaults` holds every value a property takes when the file leaves it out, with where

@@ -31,7 +31,11 @@
 //!   [`limits::MAX_SCENE_TEXT_BYTES`] (refused by the file's length before it is read); errors
 //!   inside an included file name that file. What a load read is tallied
 //!   ([`crate::scene::LoadTally`]).
-//! - Media, `<alias>` and the like are refused where they appear.
+//! - **Versions**: the root's `version` is read as Mitsuba's `util::Version` reads it
+//!   ([`parse_version`]); each object of a file older than 2.0.0 is upgraded when it is complete
+//!   ([`super::upgrade`]), an included file by its own version.
+//! - Media, `<alias>` and the like are refused where they appear; so are the Mitsuba 0.x
+//!   elements Mitsuba 3.9.1 refuses in every file (`<lookAt>`, `<srgb>`, `<blackbody>`).
 
 use std::cell::Cell;
 use std::collections::HashMap;

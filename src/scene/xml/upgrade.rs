@@ -17,6 +17,8 @@
 //! Mitsuba), nor are values. A renamed property keeps the name as written ([`Prop::written`]), so
 //! errors say both: `intIOR (int_ior)`.
 
+use std::collections::HashSet;
+
 use glam::DVec3;
 
 use super::Result;
@@ -82,36 +84,61 @@ fn set_child_name(c: &mut Child, name: String) {
     }
 }
 
-/// Renames property `i` to `new` unless the object has that name already (Mitsuba's
-/// `rename_property`).
-fn rename_prop(node: &mut Node, i: usize, new: String) {
-    if has_key(node, &new) {
-        return;
+/// The names an object has (its properties' and its nested objects'), as Mitsuba's
+/// `Properties` keys them: each rename looks the new name up here, so upgrading an object is
+/// linear in its number of names.
+struct Keys(HashSet<String>);
+
+impl Keys {
+    fn of(node: &Node) -> Self {
+        let props = node.props.iter().map(|p| p.name.clone());
+        let children = node
+            .children
+            .iter()
+            .filter_map(|c| child_name(c).map(str::to_owned));
+        Self(props.chain(children).collect())
     }
-    let p = &mut node.props[i];
-    if p.written.is_none() {
-        p.written = Some(std::mem::replace(&mut p.name, new));
-    } else {
-        p.name = new;
+
+    /// Mitsuba's `rename_property`: `old` becomes `new` unless the object has `new` already.
+    fn rename(&mut self, old: &str, new: &str) -> bool {
+        if self.0.contains(new) {
+            return false;
+        }
+        self.0.remove(old);
+        self.0.insert(new.to_owned());
+        true
     }
 }
 
-fn rename_child(node: &mut Node, i: usize, new: String) {
-    if has_key(node, &new) {
+fn rename_prop(node: &mut Node, keys: &mut Keys, i: usize, new: String) {
+    let p = &mut node.props[i];
+    if !keys.rename(&p.name, &new) {
         return;
     }
-    set_child_name(&mut node.children[i], new);
+    let old = std::mem::replace(&mut p.name, new);
+    // The name as written is the first one.
+    p.written.get_or_insert(old);
+}
+
+fn rename_child(node: &mut Node, keys: &mut Keys, i: usize, new: String) {
+    let Some(old) = child_name(&node.children[i]) else {
+        return;
+    };
+    if keys.rename(old, &new) {
+        set_child_name(&mut node.children[i], new);
+    }
 }
 
 /// Applies the upgrade of a version < 2.0.0 file to one object of it (its own properties and
 /// the names of its nested objects; each nested object of such a file is upgraded by its own
 /// call). `file` is the scene file, for errors.
 pub(super) fn upgrade_object(node: &mut Node, file: &str) -> Result<()> {
+    let mut keys = Keys::of(node);
     // 1. camelCase → snake_case, properties first, then nested objects.
     for i in 0..node.props.len() {
         let new = camel_to_snake(&node.props[i].name);
         if new != node.props[i].name {
-            rename_prop(node, i, new);
+            rename_prop(node, &mut keys, i, new);
         }
     }
     for i in 0..node.children.len() {
@@ -120,7 +147,7 @@ pub(super) fn upgrade_object(node: &mut Node, file: &str) -> Result<()> {
         };
         let new = camel_to_snake(old);
         if new != old {
-            rename_child(node, i, new);
+            rename_child(node, &mut keys, i, new);
         }
     }
     // 2. diffuse_reflectance → reflectance, for `diffuse` only.
@@ -130,11 +157,11 @@ pub(super) fn upgrade_object(node: &mut Node, file: &str) -> Result<()> {
             .iter()
             .position(|p| p.name == "diffuse_reflectance")
         {
-            rename_prop(node, i, "reflectance".into());
+            rename_prop(node, &mut keys, i, "reflectance".into());
         } else if let Some(i) = (0..node.children.len())
             .find(|&i| child_name(&node.children[i]) == Some("diffuse_reflectance"))
         {
-            rename_child(node, i, "reflectance".into());
+            rename_child(node, &mut keys, i, "reflectance".into());
         }
     }
     // 3. uoffset, voffset, uscale, vscale → to_uv.
