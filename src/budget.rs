@@ -47,11 +47,13 @@ pub struct WorkEstimate {
 }
 
 impl WorkEstimate {
-    /// The estimate in words, for messages: rays, how they were found, and the projected time.
+    /// The estimate in words, for messages: rays, how they were found (with the rays the
+    /// estimate itself traced), and the projected time.
     #[must_use]
     pub fn describe(&self) -> String {
         format!(
-            "about {:.3e} rays, {} from {} of its {} camera samples; projected time {}",
+            "about {:.3e} rays, {} from {} of its {} camera samples ({} rays traced); \
+             projected time {}",
             self.projected_rays as f64,
             if self.extrapolated {
                 "extrapolated to max_depth"
@@ -60,6 +62,7 @@ impl WorkEstimate {
             },
             self.samples_traced,
             self.samples,
+            self.rays_traced,
             human_seconds(self.projected_seconds)
         )
     }

@@ -82,14 +82,16 @@ fn render(test: &str, text: &str, extra: &[&str]) -> (Output, String, std::path:
     (run, stderr, dir)
 }
 
-/// [`render`], killed (and the test failed) if it has not ended after `limit`: for inputs that
-/// used to run for ever.
-fn render_within(
-    test: &str,
-    text: &str,
-    extra: &[&str],
-    limit: Duration,
-) -> (Output, String, std::path::PathBuf) {
+/// How long [`render_within`] waits before it calls a render hung: a watchdog, so that an input
+/// that runs for ever fails the test instead of blocking the suite, far above what the renders
+/// it guards take on a slow, loaded machine. What these tests check of the work is counted
+/// ([`assert_estimate_bounded`]), not timed.
+const WATCHDOG: Duration = Duration::from_secs(600);
+
+/// [`render`], killed (and the test failed) if it has not ended after [`WATCHDOG`]: for inputs
+/// that used to run for ever.
+fn render_within(test: &str, text: &str, extra: &[&str]) -> (Output, String, std::path::PathBuf) {
+    let limit = WATCHDOG;
     let dir = scratch_dir(test);
     let path = dir.join("scene.xml");
     std::fs::write(&path, text).unwrap();
@@ -178,12 +180,37 @@ fn max_depth_past_the_limit_is_refused_at_its_line() {
 
 // 2. Exponential work ------------------------------------------------------------------------
 
+/// That the estimate a refusal reports in `stderr` stayed within its own budget: at most
+/// [`refray::budget::ESTIMATE_SAMPLES`] samples, traced at depths 1, 2, 4, … below `max_depth`
+/// and at `max_depth`, each trace within [`refray::budget::ESTIMATE_RAYS`] (and the chunk of
+/// samples that crossed it). Counted, so that the check does not depend on the machine's speed.
+fn assert_estimate_bounded(stderr: &str, max_depth: u32) {
+    let number_before = |tail: &str| -> u64 {
+        let head = &stderr[..stderr
+            .find(tail)
+            .unwrap_or_else(|| panic!("{tail:?}: {stderr}"))];
+        head.rsplit(|c: char| !c.is_ascii_digit())
+            .find(|w| !w.is_empty())
+            .and_then(|w| w.parse().ok())
+            .unwrap_or_else(|| panic!("no number before {tail:?}: {stderr}"))
+    };
+    let samples = number_before(" of its ");
+    let rays = number_before(" rays traced)");
+    let traces = u64::from(max_depth.next_power_of_two().trailing_zeros()) + 2;
+    assert!(samples <= refray::budget::ESTIMATE_SAMPLES, "{stderr}");
+    assert!(
+        rays <= 2 * traces * refray::budget::ESTIMATE_RAYS,
+        "{traces} traces: {stderr}"
+    );
+}
+
 /// Glass inside mirrors at depth 64 asks for about 10¹² rays at 32² pixels; it ran for hours.
-/// It is now refused before rendering, with the estimate and the flag that overrides.
+/// It is now refused before rendering, with the estimate and the flag that overrides, after an
+/// estimate that stays within its ray budget.
 #[test]
 fn glass_inside_mirrors_is_refused_with_the_estimate() {
-    let start = Instant::now();
-    let (run, stderr, dir) = render("glass-mirrors", &scene(64, 32, GLASS_IN_MIRRORS), &[]);
+    let text = scene(64, 32, GLASS_IN_MIRRORS);
+    let (run, stderr, dir) = render_within("glass-mirrors", &text, &[]);
     assert_refused(
         &run,
         &stderr,
@@ -196,11 +223,7 @@ fn glass_inside_mirrors_is_refused_with_the_estimate() {
             "--max-rays N",
         ],
     );
-    assert!(
-        start.elapsed() < Duration::from_secs(60),
-        "the estimate took {:?}",
-        start.elapsed()
-    );
+    assert_estimate_bounded(&stderr, 64);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -280,12 +303,8 @@ fn every_lobe_kind_is_bounded_by_the_one_budget() {
         {bsdf}
     </shape>"#
         );
-        let (run, stderr, dir) = render_within(
-            name,
-            &scene(2000, 4, &body),
-            &["--max-rays", "5000"],
-            Duration::from_secs(60),
-        );
+        let text = scene(2000, 4, &body);
+        let (run, stderr, dir) = render_within(name, &text, &["--max-rays", "5000"]);
         assert_refused(
             &run,
             &stderr,
@@ -295,12 +314,13 @@ fn every_lobe_kind_is_bounded_by_the_one_budget() {
                 "more than the limit of 5.000e3 rays",
             ],
         );
+        assert_estimate_bounded(&stderr, 2000);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
 
 /// Two blended glass spheres facing each other at depth 40 (`2⁴⁰` paths a sample): refused
-/// by the estimate, in seconds.
+/// by the estimate, within its ray budget.
 #[test]
 fn blended_glass_spheres_at_depth_40_are_refused() {
     let glass = r#"<bsdf type="blendbsdf"><float name="weight" value="0.5"/><bsdf type="dielectric"/><bsdf type="dielectric"/></bsdf>"#;
@@ -308,12 +328,8 @@ fn blended_glass_spheres_at_depth_40_are_refused() {
         r#"    <shape type="sphere"><point name="center" value="-0.6, 0.2, -2"/><float name="radius" value="0.7"/>{glass}</shape>
     <shape type="sphere"><point name="center" value="0.9, 0.4, -2.2"/><float name="radius" value="0.7"/>{glass}</shape>"#
     );
-    let (run, stderr, dir) = render_within(
-        "blend-glass-40",
-        &scene(40, 16, &body),
-        &["--max-rays", "20000"],
-        Duration::from_secs(60),
-    );
+    let text = scene(40, 16, &body);
+    let (run, stderr, dir) = render_within("blend-glass-40", &text, &["--max-rays", "20000"]);
     assert_refused(
         &run,
         &stderr,
@@ -323,6 +339,7 @@ fn blended_glass_spheres_at_depth_40_are_refused() {
             "more than the limit of 2.000e4 rays",
         ],
     );
+    assert_estimate_bounded(&stderr, 40);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -445,16 +462,15 @@ fn defaults_that_grow_exponentially_are_refused() {
         );
     }
     text += "</scene>\n";
-    let start = Instant::now();
     let (run, stderr, dir) = render("defaults", &text, &[]);
-    // a17 is 2²⁰ bytes, a18 would be twice that; it is on line 20.
+    // a17 is 2²⁰ bytes, a18 would be twice that; it is on line 20: the loader built at most
+    // 2 MiB of values before it stopped.
     assert_refused(
         &run,
         &stderr,
         &dir,
         &["scene.xml:20:1", "longer than 1048576 bytes"],
     );
-    assert!(start.elapsed() < Duration::from_secs(30));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -494,34 +510,132 @@ fn an_endless_file_is_refused() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Each element's location was found by scanning the text from its start, so loading was
-/// quadratic: 2k spheres 0.4 s, 20k over 20 s. Ten times the spheres must now take about ten
-/// times as long (quadratic: a hundred; measured before the fix: over fifty); the two sizes are
-/// loaded in turn, three times each, and the fastest of each compared, with elements on
-/// separate lines and on one. (Below 2k elements everything fits in cache and is faster.)
+/// The counters of [`refray::scene::LoadTally`], by name.
+fn tally_counters(t: &refray::scene::LoadTally) -> [(&'static str, u64); 6] {
+    [
+        ("bytes", t.bytes),
+        ("includes", u64::from(t.includes)),
+        ("files_read", u64::from(t.files_read)),
+        ("path_lookups", t.path_lookups),
+        ("name_lookups", t.name_lookups),
+        ("location_steps", t.location_steps),
+    ]
+}
+
+/// One construct of a scene, `n` times: the scene's text (written as `scene.xml` in `dir`,
+/// beside any file it needs).
+type Construct = fn(&Path, usize) -> String;
+
+/// Each construct that once made loading quadratic, at `n` and `10 n` elements: every counter
+/// of the loader's work ([`refray::scene::LoadTally`]) grows at most elevenfold (quadratic work
+/// would grow a hundredfold), and the counter that sees the construct grows at least fivefold
+/// (it is counted at all). Counted, not timed, so that the machine's speed and load cannot
+/// change the outcome. The history: each element's location was found by scanning the text
+/// from its start (2k spheres 0.4 s, 20k over 20 s); each `$` and `<default>` scanned every
+/// parameter defined before it; every mesh name searched every `<path>` given.
 #[test]
-fn loading_is_linear_in_the_number_of_elements() {
-    let sphere = r#"<shape type="sphere"><point name="center" x="0" y="0" z="-5"/><float name="radius" value="0.2"/><bsdf type="diffuse"/></shape>"#;
-    let text = |n: usize, sep: &str| {
-        let body: Vec<&str> = std::iter::repeat_n(sphere, n).collect();
-        scene(5, 4, &body.join(sep))
-    };
-    let load = |text: &str| {
-        let t = Instant::now();
-        xml::load_str(text, Path::new("."), "spheres.xml", &[]).unwrap();
-        t.elapsed().as_secs_f64()
-    };
-    for sep in ["\n", " "] {
-        let (small, large) = (text(2000, sep), text(20_000, sep));
-        let (mut t_small, mut t_large) = (f64::INFINITY, f64::INFINITY);
-        for _ in 0..3 {
-            t_small = t_small.min(load(&small));
-            t_large = t_large.min(load(&large));
+fn loading_work_is_linear_in_the_number_of_elements() {
+    const SPHERE: &str = r#"<shape type="sphere"><point name="center" x="0" y="0" z="-5"/><float name="radius" value="0.2"/><bsdf type="diffuse"/></shape>"#;
+    fn spheres(n: usize, sep: &str) -> String {
+        scene(5, 4, &vec![SPHERE; n].join(sep))
+    }
+    let constructs: [(&str, &str, usize, Construct); 7] = [
+        (
+            "spheres on separate lines",
+            "location_steps",
+            300,
+            |_, n| spheres(n, "\n"),
+        ),
+        ("spheres on one line", "location_steps", 300, |_, n| {
+            spheres(n, " ")
+        }),
+        ("chained <default>s", "name_lookups", 300, |_, n| {
+            let mut top = String::from("<default name=\"p0\" value=\"3\"/>\n");
+            for i in 1..n {
+                top += &format!("<default name=\"p{i}\" value=\"$p{}\"/>\n", i - 1);
+            }
+            scene(5, 4, "").replacen(
+                "<integrator type=\"whitted\"><integer name=\"max_depth\" value=\"5\"/>",
+                &format!(
+                    "{top}<integrator type=\"whitted\"><integer name=\"max_depth\" value=\"$p{}\"/>",
+                    n - 1
+                ),
+                1,
+            )
+        }),
+        (
+            "one parameter substituted everywhere",
+            "name_lookups",
+            300,
+            |_, n| {
+                let body = vec![SPHERE.replace("\"0.2\"", "\"$r\""); n].join("\n");
+                scene(
+                    5,
+                    4,
+                    &format!("<default name=\"r\" value=\"0.2\"/>\n{body}"),
+                )
+            },
+        ),
+        ("ids and <ref>s", "name_lookups", 300, |_, n| {
+            let mut body = String::new();
+            for i in 0..n {
+                body += &format!("<bsdf type=\"diffuse\" id=\"b{i}\"/>\n");
+            }
+            for i in 0..n {
+                body += &SPHERE.replace("<bsdf type=\"diffuse\"/>", &format!("<ref id=\"b{i}\"/>"));
+                body += "\n";
+            }
+            scene(5, 4, &body)
+        }),
+        ("one file included many times", "includes", 100, |dir, n| {
+            let one = format!("<scene version=\"3.0.0\">{SPHERE}</scene>\n");
+            std::fs::write(dir.join("one.xml"), one).unwrap();
+            scene(5, 4, &"<include filename=\"one.xml\"/>\n".repeat(n))
+        }),
+        (
+            "<path>s and the meshes they resolve",
+            "path_lookups",
+            100,
+            |dir, n| {
+                std::fs::create_dir_all(dir.join("d")).unwrap();
+                let mut body = String::new();
+                for i in 0..n {
+                    let tri = format!("v {i} 0 -5\nv {i}.5 0 -5\nv {i} 1 -5\nf 1 2 3\n");
+                    std::fs::write(dir.join(format!("tri{i}.obj")), tri).unwrap();
+                    // A directory listed again moves to the front (it is listed once); each mesh
+                    // is looked for in it, then found beside the scene.
+                    body += &format!(
+                        "<path value=\"d\"/><shape type=\"obj\"><string name=\"filename\" value=\"tri{i}.obj\"/></shape>\n"
+                    );
+                }
+                scene(5, 4, &body)
+            },
+        ),
+    ];
+    for (k, (what, seen_by, n, text)) in constructs.into_iter().enumerate() {
+        let counted = |n: usize| {
+            let dir = scratch_dir(&format!("linear-{k}-{n}"));
+            let path = dir.join("scene.xml");
+            std::fs::write(&path, text(&dir, n)).unwrap();
+            let s = xml::load_file(&path, &[]).unwrap_or_else(|e| panic!("{what}: {e}"));
+            std::fs::remove_dir_all(&dir).unwrap();
+            tally_counters(&s.loaded)
+        };
+        let (small, large) = (counted(n), counted(10 * n));
+        for ((name, a), (_, b)) in small.into_iter().zip(large) {
+            assert!(
+                b <= 11 * a,
+                "{what}: {name} {a} at {n} elements, {b} at {}",
+                10 * n
+            );
+            if name == seen_by {
+                assert!(
+                    b >= 5 * a && a > 0,
+                    "{what}: {name} {a} at {n} elements, {b} at {} (not counted?)",
+                    10 * n
+                );
+            }
         }
-        assert!(
-            t_large < 30.0 * t_small,
-            "2k elements {t_small:.4} s, 20k {t_large:.4} s (separated by {sep:?})"
-        );
     }
 }
 

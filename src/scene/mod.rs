@@ -166,8 +166,12 @@ pub struct LoadTally {
     /// spectra), one per directory tried.
     pub path_lookups: u64,
     /// Names looked up while reading the text: `$name` parameters (by substitution and by
-    /// `<default>`) and property names (checked for repeats within their object).
+    /// `<default>`), property names (checked for repeats within their object), `id`s
+    /// (checked for repeats in the file) and `<ref>`s (each time one is resolved).
     pub name_lookups: u64,
+    /// The work of finding elements' lines and columns for messages, over all files: one step
+    /// per element located plus one per byte of its line scanned to count its column.
+    pub location_steps: u64,
 }
 
 /// [`Scene::face_normals`] of `primitives`.

@@ -340,7 +340,10 @@ fn interpret<T>(
         ));
     }
     let notes = builder.notes;
-    let tally = builder.tally;
+    let tally = LoadTally {
+        location_steps: builder.tally.location_steps + builder.lines.steps(),
+        ..builder.tally
+    };
     let mut interp = Interp {
         file: name,
         resolver: builder.resolver,
@@ -364,6 +367,7 @@ fn interpret<T>(
         images: HashMap::new(),
         mesh_attributes: Rc::new(textures::mesh_attribute_names(&root)),
         tally,
+        ref_lookups: std::cell::Cell::new(0),
     };
     collect_ids(&root, &mut interp.ids);
     let out = run(&mut interp, &root)?;
@@ -436,6 +440,8 @@ struct Interp<'n> {
     mesh_attributes: Rc<std::collections::HashSet<String>>,
     /// What reading the scene's text took ([`Scene::loaded`]).
     tally: LoadTally,
+    /// `<ref>`s resolved so far (added to [`LoadTally::name_lookups`]).
+    ref_lookups: std::cell::Cell<u64>,
 }
 
 impl<'n> Interp<'n> {
@@ -620,6 +626,7 @@ impl<'n> Interp<'n> {
             anchor: self.anchor,
             loaded: LoadTally {
                 path_lookups: self.resolver.looks(),
+                name_lookups: self.tally.name_lookups + self.ref_lookups.get(),
                 ..self.tally
             },
         })
@@ -737,16 +744,19 @@ impl<'n> Interp<'n> {
     fn resolve(&self, child: &'n Child) -> Result<&'n Node> {
         match child {
             Child::Object(n) => Ok(n),
-            Child::Ref(r) => self.ids.get(&r.id).copied().ok_or_else(|| {
-                r.err(
-                    self.file,
-                    Kind::UnknownReference,
-                    format!(
-                        "unknown id \"{}\": no object in the file has that id",
-                        echo(&r.id)
-                    ),
-                )
-            }),
+            Child::Ref(r) => {
+                self.ref_lookups.set(self.ref_lookups.get() + 1);
+                self.ids.get(&r.id).copied().ok_or_else(|| {
+                    r.err(
+                        self.file,
+                        Kind::UnknownReference,
+                        format!(
+                            "unknown id \"{}\": no object in the file has that id",
+                            echo(&r.id)
+                        ),
+                    )
+                })
+            }
         }
     }
 

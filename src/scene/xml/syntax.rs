@@ -338,6 +338,9 @@ pub(super) struct LineIndex<'t> {
     /// The last offset asked for and its column: elements are asked for in document order, so
     /// the next column on the same line is counted from there (a file on one line stays linear).
     last: Cell<(usize, u32)>,
+    /// The work of the lookups so far: one per lookup plus the bytes scanned to count its
+    /// column ([`LoadTally::location_steps`]).
+    steps: Cell<u64>,
 }
 
 impl<'t> LineIndex<'t> {
@@ -349,7 +352,13 @@ impl<'t> LineIndex<'t> {
             text,
             starts,
             last: Cell::new((0, 1)),
+            steps: Cell::new(0),
         }
+    }
+
+    /// [`LineIndex::steps`] so far.
+    pub(super) fn steps(&self) -> u64 {
+        self.steps.get()
     }
 
     /// The line and column of byte offset `at` (a character boundary).
@@ -365,6 +374,7 @@ impl<'t> LineIndex<'t> {
         };
         let column = column + self.text[from..at].chars().count() as u32;
         self.last.set((at, column));
+        self.steps.set(self.steps.get() + 1 + (at - from) as u64);
         Loc {
             line: line as u32,
             column,
@@ -842,7 +852,10 @@ impl Builder<'_, '_> {
         };
         let result = sub.included_root(parent, name.as_deref());
         self.substituted_growth = sub.substituted_growth;
-        self.tally = sub.tally;
+        self.tally = LoadTally {
+            location_steps: sub.tally.location_steps + sub.lines.steps(),
+            ..sub.tally
+        };
         self.names = std::mem::take(&mut sub.names);
         self.params = std::mem::take(&mut sub.params);
         self.notes = std::mem::take(&mut sub.notes);
@@ -922,6 +935,7 @@ impl Builder<'_, '_> {
                     children: Vec::new(),
                 };
                 if let Some(id) = &node.id {
+                    self.tally.name_lookups += 1;
                     if let Some(prev) = self.ids.get(id) {
                         return Err(self.err(
                             xml,
