@@ -19,12 +19,16 @@
 //! and exits with 128 + the signal number, so a kill leaves the previous set or the new one.
 //! Only an uncatchable kill (SIGKILL, power loss) in the microseconds of step 5 can leave a mixed
 //! set; a reader tells by checking the hashes in the sidecar against the files.
+//!
+//! Stop points ([`stop_point`]): a test names one stage of a command in [`STOP_AT_ENV`]; the
+//! process stops there and says so on stderr, so that the test can signal it at that moment,
+//! whatever the machine's speed, and check what the folder holds afterwards.
 
 use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Mutex, MutexGuard, PoisonError};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Condvar, Mutex, MutexGuard, OnceLock, PoisonError};
 
 use anyhow::{Context, bail};
 
@@ -33,6 +37,63 @@ static PENDING: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
 /// Makes temporary names unique within this process (with the pid, across processes).
 static NEXT_NAME: AtomicU64 = AtomicU64::new(0);
+
+/// The environment variable naming the stage a process stops at ([`stop_point`]); for tests.
+pub const STOP_AT_ENV: &str = "REFRAY_STOP_AT";
+
+/// The stage [`STOP_AT_ENV`] names, read once.
+static STOP_AT: OnceLock<Option<String>> = OnceLock::new();
+
+/// Whether a thread has stopped at the stage already (a stage stops the process once).
+static STOPPED: AtomicBool = AtomicBool::new(false);
+
+/// Set, and waited for, when the signal handler has received a signal: it releases a stop
+/// inside the commit, which the handler waits for.
+static SIGNALLED: (Mutex<bool>, Condvar) = (Mutex::new(false), Condvar::new());
+
+/// Where a command is: if [`STOP_AT_ENV`] names `stage`, the first thread to reach it writes
+/// `refray: stopped at STAGE` to stderr and waits there, for a test to signal the process at
+/// that moment. A stop outside the commit waits for ever (the signal handler exits the
+/// process); a stop inside it (`in_commit`, holding [`PENDING`]) goes on once a signal has
+/// arrived, since the handler waits for the commit. Without the variable, nothing happens.
+///
+/// The stages: `loaded` (the scene read), `tile` (the first tile rendered), `rendered` (the
+/// image complete, before encoding), then in [`write_set`] `locked` (the folder locked and
+/// left-overs removed), `written-K` (the K-th temporary written and synced, from 0),
+/// `renamed-K` (the K-th file renamed into place, inside the commit) and `committed`.
+pub fn stop_point(stage: &str, in_commit: bool) {
+    let Some(at) = STOP_AT.get_or_init(|| std::env::var(STOP_AT_ENV).ok()) else {
+        return;
+    };
+    if at != stage || STOPPED.swap(true, Ordering::SeqCst) {
+        return;
+    }
+    {
+        let mut err = std::io::stderr().lock();
+        let _ = writeln!(err, "refray: stopped at {stage}");
+        let _ = err.flush();
+    }
+    if !in_commit {
+        loop {
+            std::thread::park();
+        }
+    }
+    let (flag, arrived) = &SIGNALLED;
+    let mut signalled = flag.lock().unwrap_or_else(PoisonError::into_inner);
+    while !*signalled {
+        signalled = arrived
+            .wait(signalled)
+            .unwrap_or_else(PoisonError::into_inner);
+    }
+}
+
+/// [`stop_point`] of `stage` followed by `-K`.
+fn stop_point_k(stage: &str, k: usize, in_commit: bool) {
+    if STOP_AT.get().is_some_and(Option::is_none) {
+        return;
+    }
+    stop_point(&format!("{stage}-{k}"), in_commit);
+}
 
 fn pending() -> MutexGuard<'static, Vec<PathBuf>> {
     PENDING.lock().unwrap_or_else(PoisonError::into_inner)
@@ -176,6 +237,7 @@ pub fn write_set(files: &[(&Path, &[u8])]) -> anyhow::Result<()> {
     }
     let _lock = lock(&dir)?;
     remove_stale(&dir, &prefix);
+    stop_point("locked", false);
 
     let mut temps: Vec<PathBuf> = Vec::with_capacity(files.len());
     let written = (|| -> anyhow::Result<()> {
@@ -190,6 +252,7 @@ pub fn write_set(files: &[(&Path, &[u8])]) -> anyhow::Result<()> {
             file.write_all(bytes).with_context(context)?;
             fault(Step::Sync, k).with_context(context)?;
             file.sync_all().with_context(context)?;
+            stop_point_k("written", k, false);
         }
         Ok(())
     })();
@@ -201,7 +264,9 @@ pub fn write_set(files: &[(&Path, &[u8])]) -> anyhow::Result<()> {
         }
         return Err(e);
     }
-    commit(files, &temps, &dir, &prefix)
+    commit(files, &temps, &dir, &prefix)?;
+    stop_point("committed", false);
+    Ok(())
 }
 
 /// Step 5 of the module doc; holds [`PENDING`] throughout so that a signal waits for it.
@@ -243,6 +308,7 @@ fn commit(
                 .and_then(|()| std::fs::rename(tmp, path))
                 .with_context(|| format!("cannot move the new file into {}", path.display()))?;
             renamed += 1;
+            stop_point_k("renamed", k, true);
         }
         fault(Step::SyncDir, 0)
             .and_then(|()| File::open(dir)?.sync_all())
@@ -295,6 +361,9 @@ pub fn clean_up_on_signals() -> anyhow::Result<()> {
         .name("signals".into())
         .spawn(move || {
             if let Some(signal) = signals.forever().next() {
+                // A stop inside the commit goes on, so that the commit ends and frees the list.
+                *SIGNALLED.0.lock().unwrap_or_else(PoisonError::into_inner) = true;
+                SIGNALLED.1.notify_all();
                 let list = pending();
                 for path in list.iter() {
                     let _ = std::fs::remove_file(path);

@@ -168,6 +168,7 @@ pub fn render(loaded: LoadedJob) -> anyhow::Result<JobReport> {
         load_seconds,
         inputs,
     } = loaded;
+    atomic::stop_point("loaded", false);
     let mut notes = scene.notes.clone();
     // `+ 0.0` writes −0 as 0.
     let anchor = (scene.anchor != glam::DVec3::ZERO).then(|| (scene.anchor + 0.0).to_array());
@@ -257,6 +258,7 @@ pub fn render(loaded: LoadedJob) -> anyhow::Result<JobReport> {
             render::render_budgeted(&scene, accel.as_ref(), &settings, variants, job.max_rays)?
         }
     };
+    atomic::stop_point("rendered", false);
     if let Some(k) = image.pixels.iter().position(|p| !p.is_finite()) {
         let (x, y) = (k as u32 % image.width, k as u32 / image.width);
         bail!(

@@ -222,6 +222,7 @@ pub fn render_budgeted<P: Policy + Clone>(
                     }
                 };
                 progress.inc(1);
+                crate::atomic::stop_point("tile", false);
                 (out, counts)
             })
             .collect()

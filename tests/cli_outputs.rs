@@ -7,7 +7,6 @@ mod common;
 
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
-use std::time::Instant;
 
 use common::scratch_dir;
 
@@ -141,45 +140,142 @@ fn a_write_refused_part_way_keeps_the_previous_set() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// SIGTERM at moments spread over a re-render (loading, rendering, writing): each time the
-/// folder holds the previous set or the new one, complete, and no temporary.
+/// The stages a render stops at when `REFRAY_STOP_AT` names them (`refray::atomic::stop_point`),
+/// in order, and whether the new set is in place once a SIGTERM there has been handled (the
+/// handler waits for a commit in progress: a SIGTERM after the first rename leaves the new set).
+const STAGES: [(&str, bool); 11] = [
+    ("loaded", false),
+    ("tile", false),
+    ("rendered", false),
+    ("locked", false),
+    ("written-0", false),
+    ("written-1", false),
+    ("written-2", false),
+    ("renamed-0", true),
+    ("renamed-1", true),
+    ("renamed-2", true),
+    ("committed", true),
+];
+
+/// Starts a re-render into `dir` that stops at `stage` and returns once it has (it says so on
+/// stderr): the moment is an event of the render, not a time.
+fn stopped_at(dir: &Path, args: &[String], stage: &str) -> std::process::Child {
+    use std::io::BufRead;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_refray"))
+        .args(args)
+        .current_dir(dir)
+        .env(refray::atomic::STOP_AT_ENV, stage)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stderr.take().unwrap()).lines();
+    let marker = format!("refray: stopped at {stage}");
+    loop {
+        match lines.next() {
+            Some(Ok(line)) if line == marker => break,
+            Some(Ok(_)) => {}
+            _ => panic!(
+                "the render ended ({:?}) without stopping at {stage}",
+                child.wait()
+            ),
+        }
+    }
+    // Keep the pipe open and drained: the process may write more before it ends.
+    std::thread::spawn(move || for _ in lines {});
+    child
+}
+
+fn signal(child: &std::process::Child, name: &str) {
+    let sent = Command::new("kill")
+        .args([&format!("-{name}"), &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success(), "kill -{name} failed");
+}
+
+/// The SHA-256 of the EXR in `dir`: which render's set it is (the sidecar has timings, which
+/// differ from run to run).
+fn exr_sha(dir: &Path) -> String {
+    sha256_hex(&std::fs::read(dir.join("x.exr")).unwrap())
+}
+
+/// The set in `dir` is whole and is the one whose EXR is `previous` (or, if `new`, another).
+fn assert_set_is(dir: &Path, previous: &str, new: bool, when: &str) {
+    assert_consistent_set(dir, when);
+    assert_eq!(
+        exr_sha(dir) == previous,
+        !new,
+        "{when}: the {} set is not in place",
+        if new { "new" } else { "previous" }
+    );
+}
+
+/// SIGTERM at every stage of a re-render (loading, rendering, each temporary written, each
+/// rename of the commit, after it): each time the folder holds the previous set or, once the
+/// commit has begun, the new one, complete, and no temporary. The process exits with 143, or
+/// with 0 when the signal came during the commit (the handler waits for it, and the render may
+/// end first).
 #[test]
-fn a_render_killed_at_any_moment_leaves_one_complete_set() {
+fn a_render_terminated_at_any_stage_leaves_one_complete_set() {
     let dir = scratch_dir("sigterm");
     assert!(render(&dir, 16, 1, "x.exr").status.success());
-    let args = render_args(400, 4, "x.exr");
-    let spawn = || {
-        Command::new(env!("CARGO_BIN_EXE_refray"))
-            .args(&args)
-            .current_dir(&dir)
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap()
-    };
-    // How long one re-render takes here.
-    let t0 = Instant::now();
-    assert!(spawn().wait().unwrap().success());
-    let full = t0.elapsed();
-    assert_consistent_set(&dir, "after a whole render");
-    let mut rng = common::Rng::new(20240601);
-    let (mut killed, mut finished) = (0, 0);
-    for i in 0..12 {
-        // Deterministic moments from 0 to 1.1× the render time.
-        let at = full.mul_f64(1.1 * (f64::from(i) + rng.next_f64()) / 12.0);
-        let mut child = spawn();
-        std::thread::sleep(at);
-        let _ = Command::new("kill")
-            .args(["-TERM", &child.id().to_string()])
-            .status();
-        let status = child.wait().unwrap();
-        match status.code() {
-            Some(0) => finished += 1,
-            Some(143) | None => killed += 1,
-            other => panic!("exit {other:?} after SIGTERM at {at:?}"),
-        }
-        assert_consistent_set(&dir, &format!("after SIGTERM at {at:?}"));
+    let previous = exr_sha(&dir);
+    let args = render_args(24, 1, "x.exr");
+    for (stage, new) in STAGES {
+        let child = stopped_at(&dir, &args, stage);
+        signal(&child, "TERM");
+        let status = child.wait_with_output().unwrap().status;
+        let in_commit = stage.starts_with("renamed-");
+        assert!(
+            status.code() == Some(143) || (in_commit && status.success()),
+            "{status} after SIGTERM at {stage}"
+        );
+        assert_set_is(&dir, &previous, new, &format!("after SIGTERM at {stage}"));
+        // Back to the previous set for the next stage.
+        assert!(render(&dir, 16, 1, "x.exr").status.success());
+        assert_eq!(exr_sha(&dir), previous);
     }
-    assert!(killed > 0, "no render was killed ({finished} finished)");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// SIGKILL, which no handler sees, at every stage outside the commit: the previous set (or,
+/// after the commit, the new one) is whole; the temporaries left beside it are hidden and are
+/// removed by the next writer of the set. (Inside the commit a SIGKILL can leave a mixed set,
+/// which the sidecar's hashes reveal: `refray::atomic`'s module doc.)
+#[test]
+fn a_render_killed_outside_the_commit_leaves_one_complete_set() {
+    let dir = scratch_dir("sigkill");
+    assert!(render(&dir, 16, 1, "x.exr").status.success());
+    let previous = exr_sha(&dir);
+    let args = render_args(24, 1, "x.exr");
+    for (stage, new) in STAGES {
+        if stage.starts_with("renamed-") {
+            continue;
+        }
+        let child = stopped_at(&dir, &args, stage);
+        signal(&child, "KILL");
+        let status = child.wait_with_output().unwrap().status;
+        assert_eq!(status.code(), None, "{status} after SIGKILL at {stage}");
+        let when = format!("after SIGKILL at {stage}");
+        let (hidden, visible): (Vec<String>, Vec<String>) = listing(&dir)
+            .into_iter()
+            .partition(|n| n.starts_with(".x.refray-tmp-"));
+        // The temporaries written (and the one being written) before the kill.
+        let written = stage
+            .strip_prefix("written-")
+            .map_or(0, |k| 1 + k.parse::<usize>().unwrap());
+        assert_eq!(hidden.len(), written, "{when}: {hidden:?}");
+        assert_eq!(visible, ["x.exr", "x.json", "x.png"], "{when}");
+        let [exr, png, json] = set_bytes(&dir).map(Option::unwrap);
+        let sidecar: serde_json::Value = serde_json::from_slice(&json).unwrap();
+        assert_eq!(sidecar["exr_sha256"], sha256_hex(&exr), "{when}");
+        assert_eq!(sidecar["png_sha256"], sha256_hex(&png), "{when}");
+        assert_eq!(exr_sha(&dir) == previous, !new, "{when}: new set {new}");
+        // The next writer removes what the killed one left.
+        assert!(render(&dir, 16, 1, "x.exr").status.success());
+        assert_consistent_set(&dir, &format!("the render after SIGKILL at {stage}"));
+        assert_eq!(exr_sha(&dir), previous);
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
