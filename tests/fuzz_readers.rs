@@ -5,19 +5,19 @@
 //! the reader returns `Ok` or `Err` without panicking. Allocation is bounded by the readers'
 //! own checks (a count or image size is checked against the bytes present before allocating):
 //! an allocation the machine cannot satisfy aborts this process, failing the test. Each reader
-//! runs a fixed number of cases, stopping early at its time budget (all of them ≤ 60 s).
+//! runs a fixed number of cases ([`CASES`]) from a fixed seed of its own, so that every run
+//! reads the same inputs, however fast the machine is.
 
 mod common;
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
-use std::time::{Duration, Instant};
 
 use common::{Rng, scratch_dir};
 use glam::DMat4;
 
-/// The time budget of one reader's cases.
-const BUDGET: Duration = Duration::from_secs(12);
+/// The cases of one reader (each of the slowest, OBJ and EXR, writes a file: about 12 s in all
+/// on 2 loaded cores).
 const CASES: usize = 3000;
 
 /// Numbers that often sit on a boundary of a reader's arithmetic.
@@ -68,12 +68,11 @@ fn mutate(seed: &[u8], rng: &mut Rng) -> Vec<u8> {
     v
 }
 
-/// Runs `read` on mutations of `seeds`; panics name the case (its bytes are saved beside).
-fn fuzz(name: &str, seeds: &[Vec<u8>], seed: u64, mut read: impl FnMut(&[u8])) -> usize {
+/// Runs `read` on [`CASES`] mutations of `seeds` drawn from `seed`; panics name the case (its
+/// bytes are saved beside).
+fn fuzz(name: &str, seeds: &[Vec<u8>], seed: u64, mut read: impl FnMut(&[u8])) {
     let mut rng = Rng::new(seed);
-    let start = Instant::now();
-    let mut cases = 0;
-    while cases < CASES && start.elapsed() < BUDGET {
+    for cases in 0..CASES {
         let input = mutate(&seeds[cases % seeds.len()], &mut rng);
         if catch_unwind(AssertUnwindSafe(|| read(&input))).is_err() {
             let keep = std::env::temp_dir().join(format!("refray-fuzz-{name}-{cases}"));
@@ -83,9 +82,7 @@ fn fuzz(name: &str, seeds: &[Vec<u8>], seed: u64, mut read: impl FnMut(&[u8])) -
                 keep.display()
             );
         }
-        cases += 1;
     }
-    cases
 }
 
 fn repo(path: &str) -> Vec<u8> {
@@ -102,12 +99,11 @@ fn xml_loader_never_panics() {
             .map(|p| std::fs::read(p).unwrap())
             .collect();
     let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
-    let n = fuzz("xml", &seeds, 1, |bytes| {
+    fuzz("xml", &seeds, 1, |bytes| {
         let text = String::from_utf8_lossy(bytes);
         // Keep images tiny: a mutated width of 10⁹ is the render's limit to check, not the loader's.
         let _ = refray::scene::xml::load_str(&text, &base, "fuzz.xml", &[]);
     });
-    assert!(n > 100, "only {n} cases ran");
 }
 
 #[test]
@@ -119,14 +115,13 @@ fn obj_reader_never_panics() {
         b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf 1/1/1 2/1/1 3/1/1\nf -1 -2 -3\n".to_vec(),
     ];
     let path = dir.join("m.obj");
-    let n = fuzz("obj", &seeds, 2, |bytes| {
+    fuzz("obj", &seeds, 2, |bytes| {
         std::fs::write(&path, bytes).unwrap();
         let _ =
             refray::scene::obj::load_obj(&path, (&DMat4::IDENTITY, &DMat4::IDENTITY), false, true);
         let _ =
             refray::scene::obj::load_obj(&path, (&DMat4::IDENTITY, &DMat4::IDENTITY), true, false);
     });
-    assert!(n > 100, "only {n} cases ran");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -152,17 +147,15 @@ property float nz\nelement face 1\nproperty list uchar uint vertex_indices\nend_
     for i in 0u32..3 {
         binary.extend_from_slice(&i.to_le_bytes());
     }
-    let n = fuzz("ply", &[ascii, binary], 3, |bytes| {
+    fuzz("ply", &[ascii, binary], 3, |bytes| {
         let _ = refray::scene::mesh::ply::read_ply(bytes);
     });
-    assert!(n > 100, "only {n} cases ran");
     // Serialized meshes: the format's header and a zlib stream, mutated.
     let mut ser = vec![0x1C, 0x04, 0x04, 0x00];
     ser.extend_from_slice(&[0x78, 0x9c, 0x03, 0x00, 0x00, 0x00, 0x00, 0x01]);
-    let n = fuzz("serialized", &[ser], 4, |bytes| {
+    fuzz("serialized", &[ser], 4, |bytes| {
         let _ = refray::scene::mesh::serialized::read_serialized(bytes, 0);
     });
-    assert!(n > 100, "only {n} cases ran");
 }
 
 #[test]
@@ -189,7 +182,7 @@ fn exr_reader_never_panics() {
         .unwrap(),
     ];
     let path = dir.join("f.exr");
-    let n = fuzz("exr", &seeds, 5, |bytes| {
+    fuzz("exr", &seeds, 5, |bytes| {
         std::fs::write(&path, bytes).unwrap();
         if let Ok((img, window, full)) = refray::output::read_exr_window(&path) {
             assert_eq!(
@@ -199,6 +192,5 @@ fn exr_reader_never_panics() {
             assert!(u64::from(full.0) * u64::from(full.1) <= refray::output::MAX_PIXELS);
         }
     });
-    assert!(n > 100, "only {n} cases ran");
     std::fs::remove_dir_all(&dir).unwrap();
 }
