@@ -1,7 +1,8 @@
 //! Every SIMD level of the packet traversal gives the same bits: the packet answers at each
 //! level the CPU has equal brute force's per-ray answers, and images rendered at each level are
 //! identical (and identical to tracing one ray at a time). Runs in a process of its own, since
-//! the level is process-wide.
+//! the level is process-wide; within it the tests take turns ([`level_lock`]), so that the level
+//! a test forces is the one its kernels run at, however the test threads are scheduled.
 
 use glam::Vec3;
 use refray::accel::brute::Brute;
@@ -13,6 +14,16 @@ use refray::render::{RenderSettings, render};
 use refray::scene::xml;
 use refray::simd::{self, Level};
 use refray::testing::{Rng, noisy_torus};
+
+/// The SIMD level is process-wide and the tests of this file run on threads of one process:
+/// each holds this lock throughout.
+static LEVEL_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn level_lock() -> std::sync::MutexGuard<'static, ()> {
+    LEVEL_LOCK
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
 
 fn bits(h: Option<Hit>) -> Option<(u32, u32, u32, u32)> {
     h.map(|h| {
@@ -51,6 +62,7 @@ fn rays(rng: &mut Rng) -> (Vec<Ray>, Vec<f32>) {
 
 #[test]
 fn packets_agree_with_brute_force_at_every_level() {
+    let _level = level_lock();
     let mut prims = noisy_torus(48, 24);
     for c in [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.2, 0.0)] {
         prims.push(refray::shape::Primitive::Sphere(refray::shape::Sphere {
@@ -181,6 +193,7 @@ const FLIPPED_XML: &str = r#"<scene version="3.0.0">
 
 #[test]
 fn images_are_identical_at_every_level() {
+    let _level = level_lock();
     for name in [
         "seed-room",
         "glass-torus",
@@ -261,6 +274,9 @@ fn images_are_identical_at_every_level() {
 /// of a wave (where a wave makes its dielectric lobes one hit at a time).
 #[test]
 fn lane_kernels_match_shading_one_hit_at_a_time() {
+    let _level = level_lock();
+    // The default level (`REFRAY_SIMD`'s, or the best), whatever a failed test left forced.
+    simd::force(None).unwrap();
     use refray::integrator::PathTrees;
     use refray::methods::{Methods, Variants};
     for name in [
@@ -317,6 +333,7 @@ fn lane_kernels_match_shading_one_hit_at_a_time() {
 /// force's answers bit for bit.
 #[test]
 fn special_rays_have_one_answer_at_every_level() {
+    let _level = level_lock();
     let mut prims = noisy_torus(24, 12);
     prims.push(refray::shape::Primitive::Sphere(refray::shape::Sphere {
         center: Vec3::new(0.2, 0.1, 0.0),
