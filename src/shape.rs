@@ -1116,6 +1116,8 @@ mod tests {
     }
 
     proptest::proptest! {
+        #![proptest_config(crate::testing::proptest_config(256))]
+
         /// The cheap bound on the error of `t_scaled` is never below the full one, over
         /// magnitudes from 1e-30 to 1e30 and mixed signs.
         #[test]

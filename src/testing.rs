@@ -649,6 +649,51 @@ pub fn check_special_rays(
     check_special_answers(rays, reference, &from_lanes, &blocked).map_err(|e| format!("lanes: {e}"))
 }
 
+/// The seed every property test (proptest) draws its cases from, so that a run of the suite
+/// draws the same cases each time, on every machine; the persisted regressions
+/// (`*.proptest-regressions`, committed) run first either way.
+pub const PROPTEST_SEED: u64 = 0x7265_6672_6179;
+
+/// The seed of the property tests: [`PROPTEST_SEED`], or the number in the environment
+/// variable `PROPTEST_RNG_SEED` (proptest's own name for it) for a search with other cases.
+///
+/// # Panics
+/// If the variable is set but is not a `u64`: a mistyped seed must not silently run the
+/// default cases.
+#[must_use]
+pub fn proptest_seed() -> u64 {
+    from_env("PROPTEST_RNG_SEED").unwrap_or(PROPTEST_SEED)
+}
+
+/// The number of cases of a property test that asks for `cases`: the number in
+/// `PROPTEST_CASES` instead, if set (for a deeper search, with [`proptest_seed`]).
+///
+/// # Panics
+/// As [`proptest_seed`], for a `PROPTEST_CASES` that is not a `u32`.
+#[must_use]
+pub fn proptest_cases(cases: u32) -> u32 {
+    from_env("PROPTEST_CASES").unwrap_or(cases)
+}
+
+fn from_env<T: std::str::FromStr>(name: &str) -> Option<T> {
+    let value = std::env::var(name).ok()?;
+    Some(value.trim().parse().unwrap_or_else(|_| {
+        panic!("{name}={value:?} is not a number of the kind it needs (an unsigned integer)")
+    }))
+}
+
+/// The configuration of refray's own (unit-test) property tests: `cases` cases (or
+/// [`proptest_cases`]) drawn from [`proptest_seed`], failures persisted beside the source.
+#[cfg(test)]
+#[must_use]
+pub(crate) fn proptest_config(cases: u32) -> proptest::test_runner::Config {
+    proptest::test_runner::Config {
+        cases: proptest_cases(cases),
+        rng_seed: proptest::test_runner::RngSeed::Fixed(proptest_seed()),
+        ..proptest::test_runner::Config::default()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -185,7 +185,7 @@ fn check_ray(
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+    #![proptest_config(common::proptest_config(400))]
 
     #[test]
     fn bvh_agrees_with_brute_force((prims, centre, scale) in scene(), rays in rays()) {
@@ -357,7 +357,7 @@ fn bvh_agrees_with_brute_force_on_a_mesh() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+    #![proptest_config(common::proptest_config(200))]
 
     /// Rays with NaN (of either sign), infinite, zero, huge (overflowing when squared) or tiny
     /// components, one at a time and in packets (at the SIMD level of the run; scripts/test.sh

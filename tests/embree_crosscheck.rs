@@ -780,8 +780,12 @@ fn random_scene_with_embree_self_intersections() {
     check_random_scene(0x056d_c44e_2d42_60b4, 3.721_748, -2.099_814_4, (3, 5, 0), 0);
 }
 
+// Random scenes from the fixed seed (`common::proptest_config`). A failure is persisted in
+// `tests/embree_crosscheck.proptest-regressions`, to be committed with the fix, and runs first
+// from then on; the failures found before that file existed are the named tests above, with
+// their parameters written out.
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 12, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(common::proptest_config(12))]
 
     #[test]
     fn random_scenes_match_brute_force(

@@ -318,7 +318,7 @@ fn local_geometry_matches(text: &str, t: DVec3, anchor: AnchorPolicy) -> Result<
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 64, .. ProptestConfig::default() })]
+    #![proptest_config(common::proptest_config(64))]
 
     #[test]
     fn translated_scenes_load_the_same_local_geometry(text in small_scene(), (t, _) in translation()) {
@@ -532,7 +532,7 @@ fn escapes_far_out(t: DVec3, anchor: AnchorPolicy, count: usize) -> usize {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 6, .. ProptestConfig::default() })]
+    #![proptest_config(common::proptest_config(6))]
 
     #[test]
     fn no_ray_escapes_a_closed_mesh_far_out((t, _) in translation()) {

@@ -175,7 +175,7 @@ fn check_sphere_ray(s: &Sphere, ray: &Ray) -> Result<bool, TestCaseError> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(10_000))]
+    #![proptest_config(common::proptest_config(10_000))]
 
     /// Random spheres, ray origins at log-uniform distances from the centre (inside and outside,
     /// small spheres up to 1e10 radii away), unit directions aimed at a point inside the sphere.
@@ -510,7 +510,7 @@ fn spawn_cosine() -> impl Strategy<Value = f64> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(10_000))]
+    #![proptest_config(common::proptest_config(10_000))]
 
     /// A ray leaving a sphere (offset origin, `w·n > 0`) never hits it again; a ray entering
     /// (`w·n < 0`, as refraction does) hits the far side, at the f64 reference distance.
@@ -745,7 +745,7 @@ fn split_cube_is_watertight_at_vertices_and_edges() {
 // The conservative t check
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(10_000))]
+    #![proptest_config(common::proptest_config(10_000))]
 
     /// Rays starting on (or a few ulps off) a triangle's plane, in any direction: a reported hit
     /// has t > 0, and the triangle really is in front of the origin (the f64 plane distance is
@@ -900,7 +900,7 @@ fn unit_surface_point(disk: bool, phi: f64, s: f64) -> DVec3 {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(10_000))]
+    #![proptest_config(common::proptest_config(10_000))]
 
     /// Rays from log-uniform distances (inside and outside), aimed at a point of a disk or
     /// circular cylinder away from its rim: the hit is found, and its point lies within the

@@ -41,7 +41,7 @@ fn iors(wo: Vec3, n: Vec3, eta: f32) -> (f64, f64) {
 // Snell's law
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(10_000))]
+    #![proptest_config(common::proptest_config(10_000))]
 
     /// For random directions on both sides (entering and leaving) and η in [1.0001, 3]: a unit
     /// vector with η_i sin θ_i = η_t sin θ_t, in the plane of incidence, on the other side; and
@@ -167,7 +167,7 @@ fn slope_in_cos_i(ci: f64, ct: f64, eta: f64) -> f64 {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(10_000))]
+    #![proptest_config(common::proptest_config(10_000))]
 
     /// R + T = 1, with T from the transmission amplitudes. Tolerance 1e-6 plus the f32 error of
     /// cos θt near the critical angle: cos²θt = 1 − η²sin²θ carries ~4ε, so cos θt ~2ε / cos θt,

@@ -462,7 +462,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(20_000))]
+        #![proptest_config(crate::testing::proptest_config(20_000))]
 
         /// Random triangles and rays at scales 1e-4 to 1e6, aimed at a vertex, an edge point,
         /// an interior point or anywhere.

@@ -579,6 +579,8 @@ mod tests {
     }
 
     proptest::proptest! {
+        #![proptest_config(crate::testing::proptest_config(256))]
+
         /// A disk or cylinder accepts a hit exactly when its computed t is below t_max (the
         /// root chosen does not depend on t_max), so the nearest hit over a list does not
         /// depend on the order of the tests.

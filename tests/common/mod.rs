@@ -11,6 +11,18 @@ use glam::DVec3;
 use proptest::prelude::*;
 pub use refray::testing::{Rng, unit_vector_at};
 
+/// The configuration of every property test: `cases` cases (or `PROPTEST_CASES`), drawn from
+/// the fixed seed [`refray::testing::PROPTEST_SEED`] (or `PROPTEST_RNG_SEED`), so that each run
+/// draws the same cases; failures are persisted in the test's `.proptest-regressions` file
+/// beside it (committed), whose cases run first.
+pub fn proptest_config(cases: u32) -> ProptestConfig {
+    ProptestConfig {
+        cases: refray::testing::proptest_cases(cases),
+        rng_seed: proptest::test_runner::RngSeed::Fixed(refray::testing::proptest_seed()),
+        ..ProptestConfig::default()
+    }
+}
+
 /// A uniformly distributed unit vector (the sampler of [`Rng::unit_vector`]).
 pub fn unit_vector() -> impl Strategy<Value = DVec3> {
     (-1.0f64..1.0, 0.0..std::f64::consts::TAU).prop_map(|(z, phi)| unit_vector_at(z, phi))

@@ -978,7 +978,7 @@ fn allocation_bound(input_len: usize) -> usize {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
+    #![proptest_config(crate::testing::proptest_config(3000))]
 
     #[test]
     fn damaged_ply_never_panics(
