@@ -37,6 +37,7 @@ pub mod filter;
 pub mod fresnel;
 pub mod integrator;
 pub mod job;
+pub mod jpeg;
 pub mod light;
 pub mod limits;
 pub mod methods;

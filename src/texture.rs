@@ -472,9 +472,15 @@ pub fn open_image(path: &Path, budget: &mut TexelBudget) -> Result<ImageFile, St
             echo_path(path)
         ));
     }
-    let (w, h) = image::ImageReader::with_format(std::io::Cursor::new(&bytes), format)
-        .into_dimensions()
-        .map_err(|e| format!("{}: cannot read the image header: {e}", echo_path(path)))?;
+    let (w, h) = if format == image::ImageFormat::Jpeg {
+        let header = crate::jpeg::header(&bytes)
+            .map_err(|e| format!("{}: cannot read the JPEG file: {e}", echo_path(path)))?;
+        (header.width, header.height)
+    } else {
+        image::ImageReader::with_format(std::io::Cursor::new(&bytes), format)
+            .into_dimensions()
+            .map_err(|e| format!("{}: cannot read the image header: {e}", echo_path(path)))?
+    };
     let (w64, h64) = (u64::from(w), u64::from(h));
     budget.claim(path, (w64, h64), w64 * h64)?;
     Ok(ImageFile {
@@ -556,7 +562,8 @@ impl ImageFile {
         Ok(img)
     }
 
-    /// A PNG, JPEG, BMP, TGA, PNM or HDR image as the `image` crate decodes it.
+    /// A PNG, BMP, TGA, PNM or HDR image as the `image` crate decodes it; a JPEG as Mitsuba
+    /// decodes it ([`crate::jpeg`]: libjpeg-turbo's decoder at its defaults), grey or RGB.
     ///
     /// # Errors
     /// If the data cannot be decoded, or the file is an EXR.
@@ -567,6 +574,9 @@ impl ImageFile {
                 echo_path(path)
             ));
         };
+        if format == image::ImageFormat::Jpeg {
+            return decode_jpeg(path, &self.bytes);
+        }
         let mut limits = image::Limits::default();
         limits.max_image_width = Some(MAX_IMAGE_SIDE);
         limits.max_image_height = Some(MAX_IMAGE_SIDE);
@@ -579,6 +589,22 @@ impl ImageFile {
             .decode()
             .map_err(|e| format!("{}: cannot decode the image: {e}", echo_path(path)))
     }
+}
+
+/// A JPEG file's texels as [`crate::jpeg::decode`] gives them, as an 8-bit grey or RGB image.
+fn decode_jpeg(path: &Path, bytes: &[u8]) -> Result<image::DynamicImage, String> {
+    let cannot = |e: String| format!("{}: cannot decode the JPEG file: {e}", echo_path(path));
+    let d = crate::jpeg::decode(bytes).map_err(cannot)?;
+    let short = || cannot("the decoder gave fewer bytes than its size".to_owned());
+    Ok(if d.channels == 1 {
+        image::DynamicImage::ImageLuma8(
+            image::GrayImage::from_raw(d.width, d.height, d.data).ok_or_else(short)?,
+        )
+    } else {
+        image::DynamicImage::ImageRgb8(
+            image::RgbImage::from_raw(d.width, d.height, d.data).ok_or_else(short)?,
+        )
+    })
 }
 
 /// Reads an image file — PNG, JPEG, BMP, TGA, PPM/PGM, Radiance HDR or OpenEXR, recognised by
