@@ -119,6 +119,11 @@ pub fn load(job: &RenderJob) -> anyhow::Result<LoadedJob> {
         job.methods.mutation == Some(crate::methods::Mutation::SpectrumEmissionD65),
         std::sync::atomic::Ordering::Relaxed,
     );
+    #[cfg(feature = "mutations")]
+    crate::jpeg::DRAFT_DECODE_MUTATION.store(
+        job.methods.mutation == Some(crate::methods::Mutation::JpegDraftDecode),
+        std::sync::atomic::Ordering::Relaxed,
+    );
     #[cfg_attr(not(feature = "mutations"), allow(unused_mut))]
     let xml::Loaded {
         mut scene,

@@ -53,18 +53,24 @@ pub struct Decoded {
     pub data: Vec<u8>,
 }
 
-/// The IDCT the decoder uses: libjpeg's accurate integer one, Mitsuba's (the library default),
-/// unless the validation suite's `jpeg_fast_idct` error asks for the fast, less accurate one.
+/// Whether JPEG files are decoded as a draft (libjpeg's fast integer IDCT, chroma upsampled
+/// by replication): never, but in a build with the `mutations` feature the validation suite's
+/// `jpeg_draft_decode` error turns it on for one process (textures are decoded as the scene
+/// loads, before any render setting is applied).
 #[cfg(feature = "mutations")]
-pub static FAST_IDCT_MUTATION: std::sync::atomic::AtomicBool =
+pub static DRAFT_DECODE_MUTATION: std::sync::atomic::AtomicBool =
     std::sync::atomic::AtomicBool::new(false);
 
-fn dct_method() -> J_DCT_METHOD {
+/// Mitsuba's settings: the library's defaults, stated (the accurate integer IDCT, fancy
+/// upsampling), or the draft of the `jpeg_draft_decode` error.
+fn set_decoding(cinfo: &mut jpeg_decompress_struct) {
+    cinfo.dct_method = J_DCT_METHOD::JDCT_ISLOW;
+    cinfo.do_fancy_upsampling = 1;
     #[cfg(feature = "mutations")]
-    if FAST_IDCT_MUTATION.load(std::sync::atomic::Ordering::Relaxed) {
-        return J_DCT_METHOD::JDCT_IFAST;
+    if DRAFT_DECODE_MUTATION.load(std::sync::atomic::Ordering::Relaxed) {
+        cinfo.dct_method = J_DCT_METHOD::JDCT_IFAST;
+        cinfo.do_fancy_upsampling = 0;
     }
-    J_DCT_METHOD::JDCT_ISLOW
 }
 
 /// The header of the JPEG file held in `bytes`: its size and channels, or why refray does not
@@ -84,7 +90,7 @@ pub fn header(bytes: &[u8]) -> Result<Header, String> {
 pub fn decode(bytes: &[u8]) -> Result<Decoded, String> {
     run(bytes, |cinfo| {
         let h = header_of(cinfo)?;
-        cinfo.dct_method = dct_method();
+        set_decoding(cinfo);
         // SAFETY: `cinfo` holds a header read from the source `run` set up.
         unsafe { mozjpeg_sys::jpeg_start_decompress(cinfo) };
         let (w, ht, c) = (

@@ -187,6 +187,11 @@ pub enum Mutation {
     #[value(name = "spectrum_emission_d65")]
     #[serde(rename = "spectrum_emission_d65")]
     SpectrumEmissionD65,
+    /// JPEG files are decoded as a draft: libjpeg's fast integer IDCT and chroma upsampled by
+    /// replication, where Mitsuba uses the accurate IDCT and fancy upsampling.
+    #[value(name = "jpeg_draft_decode")]
+    #[serde(rename = "jpeg_draft_decode")]
+    JpegDraftDecode,
 }
 
 #[cfg(feature = "mutations")]

@@ -26,14 +26,17 @@ How each error is made, without touching a renderer's normal code paths:
   corner), ``gaussian_radius_3sigma`` (a film's gaussian filter
   cut off at 3 sigma instead of Mitsuba's 4), ``cylinder_caps`` (every cylinder closed by a disk
   at each end; Mitsuba's cylinders are open), ``spectrum_emission_d65`` (emission spectra
-  converted with the D65 weighting reflectances get). A default build refuses
+  converted with the D65 weighting reflectances get), ``jpeg_draft_decode`` (JPEG textures
+  decoded as a draft: libjpeg's fast IDCT, chroma upsampled by replication). A default build refuses
   ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
   builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
   integrator's ``mutation`` property; for the film mutation it is Mitsuba's own samples
   developed with the wrong filter (``mitsuba_whitted.FilmDevelop``); for ``cylinder_caps`` it is
   a scene edit that adds Mitsuba disks over the ends of every cylinder given by ``to_world``
   alone, and for ``spectrum_emission_d65`` one that writes each emitter's spectrum as the RGB
-  of its D65-weighted conversion (``MITSUBA_SCENE_EDITS``).
+  of its D65-weighted conversion, and for ``jpeg_draft_decode`` one that replaces each JPEG
+  bitmap by a PNG of Pillow's draft decoding of it (the same two settings)
+  (``MITSUBA_SCENE_EDITS``).
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
 power before refray exists). Run it with ``validate.py --mutations``.
@@ -84,6 +87,8 @@ MUTATIONS = {
     "cylinder_caps": ("switch", "cylinders closed by a disk at each end", ["disk-cylinder"]),
     "spectrum_emission_d65": ("switch", "emission spectra D65-weighted like reflectances",
                               ["envmap-metals"]),
+    "jpeg_draft_decode": ("switch", "JPEG decoded with the fast IDCT, chroma replicated",
+                          ["jpeg-texture"]),
 }
 
 
@@ -91,10 +96,11 @@ MUTATIONS = {
 MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d", "spot_falloff_cos",
                    "plastic_no_internal_reflection", "gaussian_radius_3sigma",
                    "spot_texture_v_flipped", "projector_aspect_ignored",
-                   "mesh_attribute_not_interpolated", "cylinder_caps", "spectrum_emission_d65")
+                   "mesh_attribute_not_interpolated", "cylinder_caps", "spectrum_emission_d65",
+                   "jpeg_draft_decode")
 
 # Switches whose Mitsuba candidate is a scene edit rather than an integrator property.
-MITSUBA_SCENE_EDITS = ("cylinder_caps", "spectrum_emission_d65")
+MITSUBA_SCENE_EDITS = ("cylinder_caps", "spectrum_emission_d65", "jpeg_draft_decode")
 
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),
@@ -128,11 +134,37 @@ def edit_scene(text: str, mutation: str) -> str:
         return add_cylinder_caps(text)
     if mutation == "spectrum_emission_d65":
         return emission_spectra_with_d65(text)
+    if mutation == "jpeg_draft_decode":
+        return jpeg_bitmaps_as_drafts(text)
     if mutation == "swap_eta_k":
         text = re.sub(r'<rgb name="eta"', '<rgb name="SWAP_k"', text)
         text = re.sub(r'<rgb name="k"', '<rgb name="eta"', text)
         return text.replace('<rgb name="SWAP_k"', '<rgb name="k"')
     raise ValueError(mutation)
+
+
+def jpeg_bitmaps_as_drafts(text: str) -> str:
+    """Mitsuba's side of ``jpeg_draft_decode``: every JPEG a bitmap names (paths absolutised
+    first) replaced by a PNG of Pillow's draft decoding of it, which sets libjpeg's fast IDCT
+    and turns fancy upsampling off, as refray's error does."""
+    import tempfile
+
+    from PIL import Image
+
+    out_dir = Path(tempfile.gettempdir()) / "refray-mutation-jpeg-drafts"
+    out_dir.mkdir(exist_ok=True)
+
+    def draft(m: re.Match) -> str:
+        jpg = Path(m.group(2))
+        png = out_dir / f"{jpg.stem}-draft.png"
+        with Image.open(jpg) as im:
+            im.decoderconfig = (1, 1)  # scale 1, draft: JDCT_IFAST, no fancy upsampling
+            im.load()
+            im.save(png)
+        return f"{m.group(1)}{png}{m.group(3)}"
+
+    return re.sub(r'(<string name="filename" value=")([^"]+\.jpe?g)(")', draft, text,
+                  flags=re.IGNORECASE)
 
 
 def emission_spectra_with_d65(text: str) -> str:
