@@ -80,7 +80,7 @@ fn set_decoding(cinfo: &mut jpeg_decompress_struct) {
 /// # Errors
 /// The reason, in words (without the file's name).
 pub fn header(bytes: &[u8]) -> Result<Header, String> {
-    run(bytes, |cinfo| header_of(cinfo))
+    run(bytes, header_of)
 }
 
 /// Decodes the JPEG file held in `bytes` as Mitsuba does ([module docs](self)).
