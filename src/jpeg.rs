@@ -17,7 +17,7 @@
 //! few percent of bytes (other IDCT roundings and chroma upsampling); this one matches on every
 //! kind tested (baseline, progressive, arithmetic-coded, restart intervals, 4:4:4, 4:2:2,
 //! 4:2:0, 4:4:0, 4:1:1, greyscale, RGB without colour transform, odd sizes;
-//! `tests/textures.rs` checks files of each kind against Mitsuba's own bytes).
+//! `tests/jpeg.rs` checks files of each kind against Mitsuba's own bytes).
 //!
 //! Where refray is stricter: a warning from the library (corrupt or truncated data, which
 //! libjpeg decodes anyway, padding the image) is an error here, naming what the library found,
@@ -83,13 +83,22 @@ pub fn header(bytes: &[u8]) -> Result<Header, String> {
     run(bytes, header_of)
 }
 
-/// Decodes the JPEG file held in `bytes` as Mitsuba does ([module docs](self)).
+/// Decodes the JPEG file held in `bytes` as Mitsuba does ([module docs](self)), refusing
+/// before anything is allocated a file whose header claims more than `max_texels` texels.
 ///
 /// # Errors
-/// As [`header`], and any error or warning the decoder reports on the data.
-pub fn decode(bytes: &[u8]) -> Result<Decoded, String> {
+/// As [`header`], a size past `max_texels`, and any error or warning the decoder reports on
+/// the data.
+pub fn decode(bytes: &[u8], max_texels: u64) -> Result<Decoded, String> {
     run(bytes, |cinfo| {
         let h = header_of(cinfo)?;
+        let texels = u64::from(h.width) * u64::from(h.height);
+        if texels > max_texels {
+            return Err(format!(
+                "the header claims {}×{} texels, more than the {max_texels} allowed",
+                h.width, h.height
+            ));
+        }
         set_decoding(cinfo);
         // SAFETY: `cinfo` holds a header read from the source `run` set up.
         unsafe { mozjpeg_sys::jpeg_start_decompress(cinfo) };

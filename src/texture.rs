@@ -575,7 +575,8 @@ impl ImageFile {
             ));
         };
         if format == image::ImageFormat::Jpeg {
-            return decode_jpeg(path, &self.bytes);
+            let texels = u64::from(self.width) * u64::from(self.height);
+            return decode_jpeg(path, &self.bytes, texels);
         }
         let mut limits = image::Limits::default();
         limits.max_image_width = Some(MAX_IMAGE_SIDE);
@@ -592,9 +593,10 @@ impl ImageFile {
 }
 
 /// A JPEG file's texels as [`crate::jpeg::decode`] gives them, as an 8-bit grey or RGB image.
-fn decode_jpeg(path: &Path, bytes: &[u8]) -> Result<image::DynamicImage, String> {
+/// `texels` is the size its header gave, already claimed from the scene's budget.
+fn decode_jpeg(path: &Path, bytes: &[u8], texels: u64) -> Result<image::DynamicImage, String> {
     let cannot = |e: String| format!("{}: cannot decode the JPEG file: {e}", echo_path(path));
-    let d = crate::jpeg::decode(bytes).map_err(cannot)?;
+    let d = crate::jpeg::decode(bytes, texels).map_err(cannot)?;
     let short = || cannot("the decoder gave fewer bytes than its size".to_owned());
     Ok(if d.channels == 1 {
         image::DynamicImage::ImageLuma8(

@@ -202,3 +202,34 @@ fn exr_reader_never_panics() {
     assert!(n > 100, "only {n} cases ran");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn jpeg_reader_never_panics() {
+    // Seeds: the JPEG fixtures of every kind (baseline, progressive, arithmetic, restart, grey,
+    // CMYK, …). A case either decodes to the size its header gives or is refused.
+    let seeds: Vec<Vec<u8>> = [
+        "baseline-420",
+        "progressive-420",
+        "arithmetic-progressive-444",
+        "restart-420",
+        "grey-progressive",
+        "cmyk",
+    ]
+    .iter()
+    .map(|k| repo(&format!("tests/fixtures/jpeg/{k}.jpg")))
+    .collect();
+    let n = fuzz("jpeg", &seeds, 6, |bytes| {
+        if let Ok(d) = refray::jpeg::decode(bytes, 1 << 16) {
+            let header = refray::jpeg::header(bytes).unwrap();
+            assert_eq!(
+                (d.width, d.height, d.channels),
+                (header.width, header.height, header.channels)
+            );
+            assert_eq!(
+                d.data.len() as u64,
+                u64::from(d.width) * u64::from(d.height) * u64::from(d.channels)
+            );
+        }
+    });
+    assert!(n > 100, "only {n} cases ran");
+}

@@ -62,8 +62,8 @@ fn every_fixture_decodes_to_mitsubas_bytes() {
         let Some((w, h, c, want)) = mitsuba_bytes(&stem) else {
             continue;
         };
-        let got =
-            refray::jpeg::decode(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let got = refray::jpeg::decode(&bytes, 1 << 20)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         assert_eq!(
             (got.width, got.height, got.channels),
             (w, h, c),
@@ -130,5 +130,9 @@ fn truncated_and_corrupt_jpegs_are_refused_naming_the_file() {
     std::fs::write(&header_only, &good[..sos]).unwrap();
     let e = read_image(&header_only, false).unwrap_err();
     assert!(e.contains("header-only.jpg"), "{e}");
+    // More texels than the caller allows (37 × 23 here): refused before decoding.
+    let e = refray::jpeg::decode(&good, 37 * 23 - 1).unwrap_err();
+    assert!(e.contains("37×23") && e.contains("more than"), "{e}");
+    assert!(refray::jpeg::decode(&good, 37 * 23).is_ok());
     std::fs::remove_dir_all(&dir).unwrap();
 }
