@@ -196,6 +196,11 @@ pub enum Mutation {
     #[value(name = "normalmap_no_flip")]
     #[serde(rename = "normalmap_no_flip")]
     NormalmapNoFlip,
+    /// JPEG files are decoded as a draft: libjpeg's fast integer IDCT and chroma upsampled by
+    /// replication, where Mitsuba uses the accurate IDCT and fancy upsampling.
+    #[value(name = "jpeg_draft_decode")]
+    #[serde(rename = "jpeg_draft_decode")]
+    JpegDraftDecode,
 }
 
 #[cfg(feature = "mutations")]

@@ -29,15 +29,18 @@ How each error is made, without touching a renderer's normal code paths:
   at each end; Mitsuba's cylinders are open), ``spectrum_emission_d65`` (emission spectra
   converted with the D65 weighting reflectances get), ``normalmap_no_shadowing`` (normal maps
   without Mitsuba's shadowing term), ``normalmap_no_flip`` (a normal map's normal facing away
-  from the viewer never mirrored). A default build refuses
+  from the viewer never mirrored), ``jpeg_draft_decode`` (JPEG textures decoded as a draft:
+  libjpeg's fast IDCT, chroma upsampled by replication). A default build refuses
   ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
   builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
   integrator's ``mutation`` property; for the film mutation it is Mitsuba's own samples
   developed with the wrong filter (``mitsuba_whitted.FilmDevelop``); for ``cylinder_caps`` it is
   a scene edit that adds Mitsuba disks over the ends of every cylinder given by ``to_world``
   alone, for ``spectrum_emission_d65`` one that writes each emitter's spectrum as the RGB
-  of its D65-weighted conversion, and for the two normal-map ones one that turns the
-  ``normalmap``'s own switch off (``MITSUBA_SCENE_EDITS``).
+  of its D65-weighted conversion, for the two normal-map ones one that turns the
+  ``normalmap``'s own switch off, and for ``jpeg_draft_decode`` one that replaces each JPEG
+  bitmap by a PNG of Pillow's draft decoding of it (the same two settings)
+  (``MITSUBA_SCENE_EDITS``).
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
 power before refray exists). Run it with ``validate.py --mutations``.
@@ -94,6 +97,8 @@ MUTATIONS = {
                           ["normalmap"]),
     "uv_offset_after_scale": ("scene", "an old file's uoffset/voffset applied after "
                               "uscale/vscale in its to_uv", ["old-room"]),
+    "jpeg_draft_decode": ("switch", "JPEG decoded with the fast IDCT, chroma replicated",
+                          ["jpeg-texture"]),
 }
 
 
@@ -102,11 +107,11 @@ MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d", "spot_
                    "plastic_no_internal_reflection", "gaussian_radius_3sigma",
                    "spot_texture_v_flipped", "projector_aspect_ignored",
                    "mesh_attribute_not_interpolated", "cylinder_caps", "spectrum_emission_d65",
-                   "normalmap_no_shadowing", "normalmap_no_flip")
+                   "normalmap_no_shadowing", "normalmap_no_flip", "jpeg_draft_decode")
 
 # Switches whose Mitsuba candidate is a scene edit rather than an integrator property.
 MITSUBA_SCENE_EDITS = ("cylinder_caps", "spectrum_emission_d65", "normalmap_no_shadowing",
-                       "normalmap_no_flip")
+                       "normalmap_no_flip", "jpeg_draft_decode")
 
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),
@@ -147,11 +152,37 @@ def edit_scene(text: str, mutation: str) -> str:
                             f'<bsdf type="normalmap"><boolean name="{name}" value="false"/>')
     if mutation == "uv_offset_after_scale":
         return uv_offset_after_scale(text)
+    if mutation == "jpeg_draft_decode":
+        return jpeg_bitmaps_as_drafts(text)
     if mutation == "swap_eta_k":
         text = re.sub(r'<rgb name="eta"', '<rgb name="SWAP_k"', text)
         text = re.sub(r'<rgb name="k"', '<rgb name="eta"', text)
         return text.replace('<rgb name="SWAP_k"', '<rgb name="k"')
     raise ValueError(mutation)
+
+
+def jpeg_bitmaps_as_drafts(text: str) -> str:
+    """Mitsuba's side of ``jpeg_draft_decode``: every JPEG a bitmap names (paths absolutised
+    first) replaced by a PNG of Pillow's draft decoding of it, which sets libjpeg's fast IDCT
+    and turns fancy upsampling off, as refray's error does."""
+    import tempfile
+
+    from PIL import Image
+
+    out_dir = Path(tempfile.gettempdir()) / "refray-mutation-jpeg-drafts"
+    out_dir.mkdir(exist_ok=True)
+
+    def draft(m: re.Match) -> str:
+        jpg = Path(m.group(2))
+        png = out_dir / f"{jpg.stem}-draft.png"
+        with Image.open(jpg) as im:
+            im.decoderconfig = (1, 1)  # scale 1, draft: JDCT_IFAST, no fancy upsampling
+            im.load()
+            im.save(png)
+        return f"{m.group(1)}{png}{m.group(3)}"
+
+    return re.sub(r'(<string name="filename" value=")([^"]+\.jpe?g)(")', draft, text,
+                  flags=re.IGNORECASE)
 
 
 def emission_spectra_with_d65(text: str) -> str:
