@@ -4,7 +4,11 @@
 //! Camera space: +z is the viewing direction, +y is up, and +x = up × dir points to the image's
 //! **left** (Mitsuba's `lookat` builds x = normalize(cross(up, dir))). Raster (px, py) spans
 //! [0, W] × [0, H] with row 0 at the top. For the horizontal half-angle tangent `tx`,
-//! the camera-space direction is `(−(2px/W − 1)·tx, (1 − 2py/H)·tx·H/W, 1)`.
+//! the camera-space direction is `(−(2u − 1)·tx, (1 − 2v)·tx·H/W, 1)` with
+//! `(u, v) = (px/W + o_x, py/H + o_y)`: the raster position as a fraction of the full film,
+//! shifted by the principal point offset `o` (Mitsuba's `principal_point_offset_x/y`, 0 by
+//! default, a fraction of the full film whatever part of it is rendered: +0.1 in x moves the
+//! image content left by a tenth of the film's width, i.e. adds `−0.2·tx` to x/z).
 //! Rays start on the near plane (`near_clip`, measured along z) and end at `far_clip`, as
 //! Mitsuba's do.
 //!
@@ -44,6 +48,9 @@ pub struct Camera {
     /// after construction).
     origin: Vec3,
     tan_half_fov_y: f32,
+    /// The perspective camera's principal point offset `(o_x, o_y)` (module doc), `[0, 0]`
+    /// unless [`Camera::with_principal_point_offset`] set it.
+    principal_point_offset: [f32; 2],
 }
 
 /// How camera rays leave the camera (module doc).
@@ -97,7 +104,26 @@ impl Camera {
             far_clip,
             origin: world_from_camera.transform_point3(Vec3::ZERO),
             tan_half_fov_y: tan_half_fov_x * height as f32 / width as f32,
+            principal_point_offset: [0.0, 0.0],
         }
+    }
+
+    /// This camera with its image plane shifted by `offset`, fractions of the full film's width
+    /// and height (Mitsuba's `principal_point_offset_x/y`; module doc). Only a perspective
+    /// camera has one (Mitsuba's orthographic camera has no such parameter): an orthographic
+    /// camera is returned unchanged.
+    #[must_use]
+    pub fn with_principal_point_offset(mut self, offset: [f32; 2]) -> Self {
+        if matches!(self.projection, Projection::Perspective { .. }) {
+            self.principal_point_offset = offset;
+        }
+        self
+    }
+
+    /// The principal point offset `(o_x, o_y)`, fractions of the full film (module doc).
+    #[must_use]
+    pub fn principal_point_offset(&self) -> [f32; 2] {
+        self.principal_point_offset
     }
 
     /// An orthographic camera: `world_from_camera` maps the camera-space film rectangle (x in
@@ -119,6 +145,7 @@ impl Camera {
             far_clip,
             origin: world_from_camera.transform_point3(Vec3::ZERO),
             tan_half_fov_y: 0.0,
+            principal_point_offset: [0.0, 0.0],
         }
     }
 
@@ -148,6 +175,7 @@ impl Camera {
             ],
             origin: self.origin.to_array(),
             clip: [self.near_clip, self.far_clip],
+            offset: self.principal_point_offset,
         }
     }
 
@@ -197,7 +225,8 @@ impl Camera {
 }
 
 /// A perspective camera's constants, as coordinates: the film size, `tan(fov / 2)` across and
-/// up, the columns of `world_from_camera`'s linear part, the pinhole and the clip distances.
+/// up, the columns of `world_from_camera`'s linear part, the pinhole, the clip distances and
+/// the principal point offset.
 #[derive(Clone, Copy, Debug)]
 struct Pinhole {
     film: [f32; 2],
@@ -205,12 +234,14 @@ struct Pinhole {
     axes: [[f32; 3]; 3],
     origin: [f32; 3],
     clip: [f32; 2],
+    offset: [f32; 2],
 }
 
 impl Pinhole {
     /// The ray through raster position (`px`, `py`): its origin, direction and `t_max`. The one
     /// formula, for [`Camera::generate_ray`] and lane by lane for [`Camera::generate_rays`]:
-    /// the camera-space direction `(−(2px/W − 1)·tx, (1 − 2py/H)·ty, 1)` normalised as
+    /// with `(u, v) = (px/W + o_x, py/H + o_y)` (`o` the principal point offset), the
+    /// camera-space direction `(−(2u − 1)·tx, (1 − 2v)·ty, 1)` normalised as
     /// `Vec3::normalize` does (`v · (1 / |v|)`, `|v|² = (x² + y²) + z²`), taken to the world as
     /// `Affine3A::transform_vector3` does (`(X·x + Y·y) + Z·z`) and normalised again, starting
     /// at the near plane and ending at the far one (measured along camera z).
@@ -218,8 +249,11 @@ impl Pinhole {
     fn ray(&self, px: f32, py: f32) -> ([f32; 3], [f32; 3], f32) {
         let [w, h] = self.film;
         let [tx, ty] = self.tan;
-        let x = -(2.0 * px / w - 1.0) * tx;
-        let y = (1.0 - 2.0 * py / h) * ty;
+        let [ox, oy] = self.offset;
+        // `2·(px/W + 0)` is `2px/W` bit for bit (doubling is exact), so a zero offset changes
+        // no ray.
+        let x = -(2.0 * (px / w + ox) - 1.0) * tx;
+        let y = (1.0 - 2.0 * (py / h + oy)) * ty;
         let c = normalized([x, y, 1.0]);
         let inv_z = 1.0 / c[2];
         let near_t = self.clip[0] * inv_z;
@@ -351,6 +385,39 @@ mod tests {
             "{:?}",
             top_right.o
         );
+    }
+
+    /// Mitsuba's `principal_point_offset_x = 0.1` moves camera x/z by `−0.2·tan(fov_x/2)` at
+    /// the film's centre (the image content moves left), `_y = 0.1` moves y/z by
+    /// `−0.2·tan(fov_x/2)·H/W`; a zero offset leaves every ray's bits alone, in
+    /// `generate_ray` and `generate_rays` alike.
+    #[test]
+    fn principal_point_offset_shifts_the_image_plane() {
+        let m = Affine3A::IDENTITY;
+        let plain = Camera::new(m, 200, 100, 90.0, FovAxis::X, 0.01, 1e4);
+        let slope = |c: &Camera| {
+            let (r, _) = c.generate_ray(100.0, 50.0);
+            (r.d.x / r.d.z, r.d.y / r.d.z)
+        };
+        let (x, y) = slope(&plain.clone().with_principal_point_offset([0.1, 0.0]));
+        assert!((x + 0.2).abs() < 1e-6 && y.abs() < 1e-6, "{x} {y}");
+        let (x, y) = slope(&plain.clone().with_principal_point_offset([0.0, 0.1]));
+        assert!(x.abs() < 1e-6 && (y + 0.1).abs() < 1e-6, "{x} {y}");
+        let zero = plain.clone().with_principal_point_offset([0.0, 0.0]);
+        let shifted = plain.clone().with_principal_point_offset([0.25, -0.125]);
+        for (px, py) in [(0.5, 0.5), (13.25, 77.75), (199.5, 99.5)] {
+            assert_eq!(zero.generate_ray(px, py), plain.generate_ray(px, py));
+            // The shift is the raster position moved by that fraction of the film.
+            let (a, _) = shifted.generate_ray(px, py);
+            let (b, _) = plain.generate_ray(px + 50.0, py - 12.5);
+            assert!((a.d - b.d).length() < 1e-6, "{:?} {:?}", a.d, b.d);
+            let (mut rays, mut t) = (RayLanes::default(), Vec::new());
+            shifted.generate_rays(&[px], &[py], &mut rays, &mut t);
+            assert_eq!((rays.get(0), t[0]), shifted.generate_ray(px, py));
+        }
+        // An orthographic camera has none.
+        let ortho = Camera::orthographic(m, 20, 10, 0.1, 10.0);
+        assert_eq!(ortho.clone().with_principal_point_offset([0.5, 0.5]), ortho);
     }
 
     #[test]

@@ -7,6 +7,9 @@
 //!   f64 to the horizontal field of view, which the camera stores as f32. Without `fov`, a
 //!   `focal_length` (`"<x>mm"`, 50 mm by default) on a 36 × 24 mm frame, along the diagonal.
 //!   Giving both is an error.
+//! - **Principal point**: `principal_point_offset_x/y` (0) shift a perspective camera's image
+//!   plane by that fraction of the full film ([`crate::camera`]); Mitsuba's `orthographic` has
+//!   no such parameter, and neither does refray's.
 //! - **Clipping and shutter**: `near_clip` > 0, `near_clip` < `far_clip`, `shutter_open` ≤
 //!   `shutter_close`, checked as Mitsuba does. A perspective `to_world` must not scale
 //!   (Mitsuba refuses it too); an orthographic one may (its scale sets the view's extent) but
@@ -274,6 +277,33 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
         }
     };
     let (near, far) = clip_and_shutter(ld, node, &mut props)?;
+    // The image-plane shift, a fraction of the full film (Mitsuba scales it by film size /
+    // crop size in crop coordinates; refray's film is never cropped).
+    let mut offset = [0.0f32; 2];
+    for (o, name) in offset
+        .iter_mut()
+        .zip(["principal_point_offset_x", "principal_point_offset_y"])
+    {
+        if let Some((v, p)) = props.get::<f64>(name)? {
+            let v32 = v as f32;
+            if !v32.is_finite() {
+                return Err(p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    format!(
+                        "{name} must be a finite number (a fraction of the film's {}), got {}",
+                        if name.ends_with('x') {
+                            "width"
+                        } else {
+                            "height"
+                        },
+                        number(v)
+                    ),
+                ));
+            }
+            *o = v32;
+        }
+    }
     props.finish(&[
         "fov",
         "fov_axis",
@@ -284,6 +314,8 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
         "focus_distance",
         "shutter_open",
         "shutter_close",
+        "principal_point_offset_x",
+        "principal_point_offset_y",
     ])?;
 
     // In local coordinates (`crate::scene::anchor`), rounded to f32 once.
@@ -295,7 +327,8 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
         FovAxis::X,
         near as f32,
         far as f32,
-    );
+    )
+    .with_principal_point_offset(offset);
     Ok(SensorOut {
         camera,
         samples_per_axis,
