@@ -20,6 +20,15 @@ pub struct Window {
 #[inline]
 #[must_use]
 pub fn cell_centre(x: u32, y: u32, i: u32, j: u32, n: u32) -> (f32, f32) {
+    cell_centre_at(i64::from(x), i64::from(y), i, j, n)
+}
+
+/// [`cell_centre`] of a pixel anywhere on the film's plane, beyond its edges too (the border
+/// `sample_border` samples): the same f32 operations, so a pixel of the film gets the same
+/// positions from both.
+#[inline]
+#[must_use]
+pub fn cell_centre_at(x: i64, y: i64, i: u32, j: u32, n: u32) -> (f32, f32) {
     (x as f32 + cell_offset(i, n), y as f32 + cell_offset(j, n))
 }
 

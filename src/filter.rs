@@ -8,7 +8,9 @@
 //!   weight `w(p + ½ − s_x) · w(p_y + ½ − s_y)`. A pixel is `Σ w·L / Σ w` over the samples it
 //!   receives, or 0 if `Σ w = 0`.
 //! - Only samples inside the film exist (Mitsuba's `sample_border` off), so pixels near the
-//!   edge see fewer samples; the normalisation makes them the weighted mean of those.
+//!   edge see fewer samples; the normalisation makes them the weighted mean of those. With
+//!   `sample_border` the samples of the pixels up to [`Filter::border_size`] beyond each edge
+//!   exist too, and splat into the film's pixels by the same rule.
 //! - `box` (radius ½) is a special case: each sample goes to pixel `⌊s⌋` with weight 1. Mitsuba
 //!   treats *any* filter of radius exactly ½ as a box (`is_box_filter`), e.g. `tent` with
 //!   `radius` 0.5 or `gaussian` with `stddev` 0.125; [`Filter::new_tent`] and
@@ -235,6 +237,22 @@ impl Filter {
             Filter::Box => 0,
             // Radii are validated finite and positive, far below u32::MAX.
             f => (f.radius() - 0.5).ceil().max(0.0) as u32,
+        }
+    }
+
+    /// Mitsuba's `border_size`, `⌈r − ½ − 2·RayEpsilon⌉` in f32 (`RayEpsilon = 1500·2⁻²⁴`),
+    /// at least 0: how many pixels beyond each edge of the film `sample_border` traces samples
+    /// in (0 for the box and any filter of radius ½). It is [`Filter::reach`] except where
+    /// `r − ½` lies within `2·RayEpsilon` above a whole number, where it is one less.
+    #[must_use]
+    pub fn border_size(&self) -> u32 {
+        /// Mitsuba's `math::RayEpsilon<float>`.
+        const MITSUBA_RAY_EPSILON: f32 = 1500.0 / (1u32 << 24) as f32;
+        match self {
+            Filter::Box => 0,
+            f => (f.radius() - 0.5 - 2.0 * MITSUBA_RAY_EPSILON)
+                .ceil()
+                .max(0.0) as u32,
         }
     }
 
@@ -624,6 +642,20 @@ mod tests {
         assert_eq!(Filter::new_tent(1.3).reach(), 1);
         assert_eq!(Filter::new_tent(1.6).reach(), 2);
         assert_eq!(Filter::new_tent(0.3).reach(), 0);
+    }
+
+    #[test]
+    fn border_size_is_mitsubas() {
+        assert_eq!(Filter::Box.border_size(), 0);
+        assert_eq!(Filter::new_tent(0.5).border_size(), 0);
+        assert_eq!(Filter::new_tent(0.3).border_size(), 0);
+        assert_eq!(Filter::new_tent(1.0).border_size(), 1);
+        assert_eq!(Filter::new_gaussian(0.5).border_size(), 2);
+        assert_eq!(Filter::new_lanczos(3).border_size(), 3);
+        // Just above a whole number of pixels past ½ the border is one less than the reach.
+        let tent = Filter::new_tent(1.5001);
+        assert_eq!((tent.reach(), tent.border_size()), (2, 1));
+        assert_eq!(Filter::new_tent(1.501).border_size(), 2);
     }
 
     #[test]

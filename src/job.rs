@@ -134,6 +134,7 @@ pub fn load(job: &RenderJob) -> anyhow::Result<LoadedJob> {
     #[cfg(feature = "mutations")]
     if let Some(m) = job.methods.mutation {
         scene.filter = m.filter(scene.filter);
+        m.camera_and_film(&mut scene);
         m.geometry(&mut scene);
     }
     let load_seconds = t_load.elapsed().as_secs_f64();

@@ -187,6 +187,14 @@ pub enum Mutation {
     #[value(name = "spectrum_emission_d65")]
     #[serde(rename = "spectrum_emission_d65")]
     SpectrumEmissionD65,
+    /// The perspective camera's principal point offsets are read on the other axis (x ↔ y).
+    #[value(name = "principal_point_axes_swapped")]
+    #[serde(rename = "principal_point_axes_swapped")]
+    PrincipalPointAxesSwapped,
+    /// `sample_border` is ignored: only the film's own samples are traced.
+    #[value(name = "sample_border_dropped")]
+    #[serde(rename = "sample_border_dropped")]
+    SampleBorderDropped,
 }
 
 #[cfg(feature = "mutations")]
@@ -202,6 +210,20 @@ impl Mutation {
                 Filter::gaussian_with_radius(g.stddev, WRONG_RADIUS_IN_STDDEVS * g.stddev)
             }
             _ => filter,
+        }
+    }
+
+    /// The scene's camera and film under this error: [`Mutation::PrincipalPointAxesSwapped`]
+    /// swaps the principal point offset's axes, [`Mutation::SampleBorderDropped`] traces no
+    /// border samples.
+    pub fn camera_and_film(self, scene: &mut crate::scene::Scene) {
+        match self {
+            Mutation::PrincipalPointAxesSwapped => {
+                let [x, y] = scene.camera.principal_point_offset();
+                scene.camera = scene.camera.clone().with_principal_point_offset([y, x]);
+            }
+            Mutation::SampleBorderDropped => scene.sample_border = 0,
+            _ => {}
         }
     }
 

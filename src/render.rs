@@ -6,11 +6,14 @@
 //! With the box filter a pixel is the mean of its own N² samples. With a wider filter
 //! ([`crate::filter`]) it is `Σ w·L / Σ w` over the samples of the film's pixels within the
 //! filter's reach (Mitsuba's splatting and `develop`, which divides by a negative `Σ w` too and
-//! leaves 0 where it is 0); samples outside the film do not exist. A filter that weighs none
+//! leaves 0 where it is 0); samples outside the film do not exist, unless the film says
+//! `sample_border`: then the samples of the filter's border size in pixels beyond each edge
+//! exist too ([`Scene::sample_border`]). A filter that weighs none
 //! of the samples of a pixel ([`Filter::weighs_its_samples`]) is refused before anything is
 //! traced: its image would be black.
 //! A tile therefore also traces the samples of a border of `reach` pixels around it, clipped to
-//! the film (not to the crop window), and each sample's radiance is computed once per tile.
+//! the film and its sampled border (not to the crop window), and each sample's radiance is
+//! computed once per tile.
 //! Either way a pixel's sum runs in f64 over a set of samples and in an order (by row, then
 //! column, of the sample grid) that depend on the pixel alone, so the image is bit-identical
 //! for every thread count, tile size and `--crop` split.
@@ -24,7 +27,7 @@ use rayon::prelude::*;
 
 use crate::accel::Intersector;
 use crate::budget::{self, WorkEstimate};
-use crate::film::{Window, cell_centre, cell_offset};
+use crate::film::{Window, cell_centre_at, cell_offset};
 use crate::filter::Filter;
 use crate::integrator::{PathTrees, Policy, RayCounts, Robust, Whitted};
 use crate::limits;
@@ -441,6 +444,8 @@ struct Rect {
 
 /// The filtered pixels of `tile`, row-major: each `Σ w·L / Σ w` over the samples within the
 /// filter's reach (0 if no sample has weight), the samples traced once for the whole tile.
+/// The samples are those of the film's pixels and of the scene's `sample_border` pixels beyond
+/// each edge of the film (none without Mitsuba's `sample_border`).
 fn filtered_tile<P: Policy>(
     whitted: &Whitted<'_, P>,
     filter: &Filter,
@@ -449,30 +454,41 @@ fn filtered_tile<P: Policy>(
     counts: &mut RayCounts,
 ) -> Vec<Vec3> {
     let cam = &whitted.scene.camera;
-    let reach = filter.reach();
-    // The film's pixels whose samples reach the tile.
-    let src = Rect {
-        x0: tile.x0.saturating_sub(reach),
-        x1: tile.x1.saturating_add(reach).min(cam.width),
-        y0: tile.y0.saturating_sub(reach),
-        y1: tile.y1.saturating_add(reach).min(cam.height),
+    let reach = i64::from(filter.reach());
+    let border = i64::from(whitted.scene.sample_border);
+    // The pixels whose samples reach the tile, on the film and its sampled border: `[q0, q1)`
+    // along each axis, in signed pixel coordinates (the border lies at negative ones too).
+    let source = |p0: u32, p1: u32, size: u32| -> (i64, i64) {
+        (
+            (i64::from(p0) - reach).max(-border),
+            (i64::from(p1) + reach).min(i64::from(size) + border),
+        )
     };
-    let cols = ((src.x1 - src.x0) * n) as usize;
-    let rows = ((src.y1 - src.y0) * n) as usize;
+    let (sx0, sx1) = source(tile.x0, tile.x1, cam.width);
+    let (sy0, sy1) = source(tile.y0, tile.y1, cam.height);
+    let n64 = i64::from(n);
+    let cols = ((sx1 - sx0) * n64) as usize;
+    let rows = ((sy1 - sy0) * n64) as usize;
     // Sample (column c, row r) of the grid is cell (c % N, r % N) of pixel
-    // (src.x0 + c / N, src.y0 + r / N).
+    // (sx0 + c / N, sy0 + r / N).
     let mut radiance = vec![Vec3::ZERO; cols * rows];
     let (mut rays, mut t_maxes) = (RayLanes::default(), Vec::with_capacity(cols));
     let (mut sxs, mut sys) = (Vec::with_capacity(cols), Vec::with_capacity(cols));
     let mut trees = PathTrees::default();
     for (r, line) in radiance.chunks_mut(cols).enumerate() {
-        let r = r as u32;
+        let r = r as i64;
         rays.clear();
         t_maxes.clear();
         sxs.clear();
         sys.clear();
-        for c in 0..cols as u32 {
-            let (sx, sy) = cell_centre(src.x0 + c / n, src.y0 + r / n, c % n, r % n, n);
+        for c in 0..cols as i64 {
+            let (sx, sy) = cell_centre_at(
+                sx0 + c / n64,
+                sy0 + r / n64,
+                (c % n64) as u32,
+                (r % n64) as u32,
+                n,
+            );
             sxs.push(sx);
             sys.push(sy);
         }
@@ -480,23 +496,23 @@ fn filtered_tile<P: Policy>(
         whitted.camera_radiance_many(rays.slice(), &t_maxes, counts, line, &mut trees);
     }
     // Per axis, the weight of each sample column (row) in each pixel column (row) of the tile.
-    let axis_weights = |p0: u32, p1: u32, q0: u32, count: usize| -> Vec<f32> {
+    let axis_weights = |p0: u32, p1: u32, q0: i64, count: usize| -> Vec<f32> {
         let mut w = Vec::with_capacity((p1 - p0) as usize * count);
         for p in p0..p1 {
-            for k in 0..count as u32 {
-                let (s, _) = cell_centre(q0 + k / n, 0, k % n, 0, n);
+            for k in 0..count as i64 {
+                let (s, _) = cell_centre_at(q0 + k / n64, 0, (k % n64) as u32, 0, n);
                 w.push(filter.weight(p, s));
             }
         }
         w
     };
-    let wx = axis_weights(tile.x0, tile.x1, src.x0, cols);
-    let wy = axis_weights(tile.y0, tile.y1, src.y0, rows);
+    let wx = axis_weights(tile.x0, tile.x1, sx0, cols);
+    let wy = axis_weights(tile.y0, tile.y1, sy0, rows);
     // The sample columns (rows) of the pixels within reach of pixel p: a range of the grid.
-    let span = |p: u32, q0: u32, q1: u32| -> std::ops::Range<usize> {
-        let lo = p.saturating_sub(reach).max(q0) - q0;
-        let hi = p.saturating_add(reach + 1).min(q1) - q0;
-        (lo * n) as usize..(hi * n) as usize
+    let span = |p: u32, q0: i64, q1: i64| -> std::ops::Range<usize> {
+        let lo = (i64::from(p) - reach).max(q0) - q0;
+        let hi = (i64::from(p) + reach + 1).min(q1) - q0;
+        (lo * n64) as usize..(hi * n64) as usize
     };
 
     let mut out = Vec::with_capacity(((tile.x1 - tile.x0) * (tile.y1 - tile.y0)) as usize);
@@ -506,12 +522,12 @@ fn filtered_tile<P: Policy>(
             let wx_row = &wx[(x - tile.x0) as usize * cols..][..cols];
             let mut sum = glam::DVec3::ZERO;
             let mut weight_sum = 0.0f64;
-            for r in span(y, src.y0, src.y1) {
+            for r in span(y, sy0, sy1) {
                 if wy_row[r] == 0.0 {
                     continue;
                 }
                 let line = &radiance[r * cols..][..cols];
-                for c in span(x, src.x0, src.x1) {
+                for c in span(x, sx0, sx1) {
                     if wx_row[c] == 0.0 {
                         continue;
                     }

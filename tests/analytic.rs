@@ -36,6 +36,7 @@ fn scene(
         camera,
         samples_per_axis: 1,
         filter: Filter::Box,
+        sample_border: 0,
         max_depth: 5,
         prim_shape: vec![0; n],
         face_normals: refray::scene::face_normals(&prims),

@@ -49,9 +49,12 @@ Pixels from samples (``FilmDevelop``): with the box filter a pixel is the mean o
 N x N samples. With a wider filter (``gaussian``, ``tent``) Mitsuba's film splats every sample
 into the pixels p with |p - floor(s)| <= ceil(r - 1/2) per axis, weighted by the filter's own
 ``eval(p + 1/2 - s)`` in each axis (the coalesced ``ImageBlock::put`` of the JIT variants), and
-develops a pixel as sum(w L) / sum(w); samples exist only inside the film (``sample_border``
-off). ``FilmDevelop`` computes exactly that from per-sample radiance, with Mitsuba's filter
-evaluating the weights, so the check "mitsuba-film-vs-trace" also confirms the splatting rule.
+develops a pixel as sum(w L) / sum(w); samples exist only inside the film unless the film says
+``sample_border``: then the pixels up to the filter's ``border_size()`` beyond each edge of
+the film have their samples too (Mitsuba's render loop widens its grid of pixels by that much
+on each side), and they splat into the film's pixels by the same rule. ``FilmDevelop``
+computes exactly that from per-sample radiance, with Mitsuba's filter evaluating the weights,
+so the check "mitsuba-film-vs-trace" also confirms the splatting rule and the border.
 
 Besides the plugin, ``render_samples`` traces chosen camera samples directly (``sensor.sample_ray``
 at the cell centres, the same positions as the stratified sampler), repeated with independent
@@ -561,9 +564,10 @@ def _trace_loop(scene, sampler, ray0, lights, max_depth, stochastic, active, mut
 
 
 class FilmDevelop:
-    """How the scene's film turns per-sample values (H, W, N*N, ...) into pixels (see the
-    module doc). ``wrong`` replaces the filter by (radius, weight function of numpy offsets),
-    for the mutation suite's Mitsuba self-test only."""
+    """How the scene's film turns per-sample values (H + 2b, W + 2b, N*N, ...) into pixels
+    (see the module doc; ``b`` = ``border``, the sampled border, 0 without ``sample_border``).
+    ``wrong`` replaces the filter by (radius, weight function of numpy offsets), for the
+    mutation suite's Mitsuba self-test only (the samples, border included, stay the film's)."""
 
     def __init__(self, scene, n: int, wrong=None):
         film = scene.sensors()[0].film()
@@ -573,10 +577,9 @@ class FilmDevelop:
         self.name = str(rfilter)
         self.box = bool(rfilter.is_box_filter()) and wrong is None
         self.reach = 0
+        self.border = int(rfilter.border_size()) if film.sample_border() else 0
         if self.box:
             return
-        if film.sample_border():
-            raise ValueError("sample_border with a wide filter is not supported")
         if wrong is None:
             radius = float(rfilter.radius())
             weigh = lambda x: np.asarray(rfilter.eval(mi.Float(x)), dtype=np.float64)
@@ -587,10 +590,12 @@ class FilmDevelop:
         self.wy = self._axis(weigh, self.height)
 
     def _axis(self, weigh, size: int) -> np.ndarray:
-        """(pixels, samples) weights along one axis: sample k is cell k % N of pixel k // N."""
+        """(pixels, samples) weights along one axis: sample k is cell k % N of pixel
+        k // N - border."""
         n = self.n
-        q = np.repeat(np.arange(size), n).astype(np.float32)
-        c = np.tile(np.arange(n), size).astype(np.float32)
+        b = self.border
+        q = np.repeat(np.arange(-b, size + b), n).astype(np.float32)
+        c = np.tile(np.arange(n), size + 2 * b).astype(np.float32)
         s = cell_centre(q, c, np.float32(1) / np.float32(n))  # float32, as the sampler
         p = np.arange(size).astype(np.float32)[:, None]
         x = (p + np.float32(0.5)) - s[None, :]
@@ -598,19 +603,25 @@ class FilmDevelop:
         return np.where(inside, weigh(x.ravel()).reshape(x.shape), 0.0)
 
     def pixels(self, values: np.ndarray, dtype=None) -> np.ndarray:
-        """Pixel values (H, W, k) of per-sample values (H, W, N*N, k)."""
+        """Pixel values (H, W, k) of per-sample values (H + 2b, W + 2b, N*N, k)."""
         if self.box:
             return values.mean(axis=2, dtype=dtype)
         h, w, cells, k = values.shape
         n = self.n
         grid = values.reshape(h, w, n, n, k).transpose(0, 2, 1, 3, 4).reshape(h * n, w * n * k)
-        rows = (self.wy @ grid.astype(np.float64)).reshape(h, w * n, k)
+        rows = (self.wy @ grid.astype(np.float64)).reshape(self.wy.shape[0], w * n, k)
         num = np.einsum("hck,wc->hwk", rows, self.wx)
         den = np.outer(self.wy.sum(axis=1), self.wx.sum(axis=1))[..., None]
         return np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
 
+    def film(self, values: np.ndarray) -> np.ndarray:
+        """The film's own pixels (H, W, ...) of per-sample values (H + 2b, W + 2b, ...)."""
+        b = self.border
+        return values[b:values.shape[0] - b, b:values.shape[1] - b] if b else values
+
     def any(self, mask: np.ndarray) -> np.ndarray:
-        """(H, W): some sample of (H, W, N*N) ``mask`` with a weight in the pixel is set."""
+        """(H, W): some sample of (H + 2b, W + 2b, N*N) ``mask`` with a weight in the pixel
+        is set."""
         if self.box:
             return mask.any(axis=2)
         return self.pixels(mask[..., None].astype(np.float64))[..., 0] > 0
@@ -635,6 +646,8 @@ class SampleRender:
     var_of_mean: np.ndarray  # variance of `mean` from the lobe choices (0 in exact mode)
     first_hit: np.ndarray  # (H, W, N*N) int32: scene.shapes() index per camera sample, -1 = miss
     samples: np.ndarray | None  # (H, W, N*N, 3) radiance per camera sample (exact mode)
+    grid: np.ndarray | None  # (H + 2b, W + 2b, N*N, 3): ``samples`` and those of the film's
+    # sampled border (``FilmDevelop.border``; the same array as ``samples`` without one)
     shape_names: list  # scene.shapes() index -> shape id
     repetitions: int
     max_sample: np.ndarray  # (H, W) largest |radiance| of any single path of the pixel
@@ -693,7 +706,10 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
         raise ValueError(f"stochastic checks are implemented for box-filtered films only, "
                          f"not {develop.name}")
     sensor = scene.sensors()[0]
-    width, height = (int(v) for v in sensor.film().crop_size())
+    film_width, film_height = (int(v) for v in sensor.film().crop_size())
+    # The traced pixels: the film's and its sampled border's, from (-b, -b).
+    b = develop.border
+    width, height = film_width + 2 * b, film_height + 2 * b
     max_depth = scene_max_depth(scene)
     cells = n * n
     per_row = width * cells * repetitions
@@ -709,7 +725,7 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
 
     sampler = mi.load_dict({"type": "independent", "sample_count": 1})
     inv_n = dr.rcp(mi.ScalarFloat(n))
-    scale = mi.ScalarVector2f(1.0 / width, 1.0 / height)
+    scale = mi.ScalarVector2f(1.0 / film_width, 1.0 / film_height)
     for chunk, y0 in enumerate(range(0, height, rows_per_chunk)):
         rows = min(rows_per_chunk, height - y0)
         lanes = rows * per_row
@@ -717,8 +733,8 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
         t = idx // repetitions
         cell = t % cells
         pixel = t // cells
-        px = pixel % width
-        py = pixel // width + y0
+        px = mi.Int32(pixel % width) - b
+        py = mi.Int32(pixel // width + y0) - b
         ci = cell % n
         cj = cell // n
         position = cell_centre(mi.Point2f(mi.Float(px), mi.Float(py)),
@@ -748,7 +764,12 @@ def render_samples(scene, n: int, repetitions: int = 1, stochastic: bool = False
         hit_np = np.asarray(hit).reshape(rows, width, cells, repetitions)[..., 0]
         lut = np.vectorize(lambda r: registry.get(int(r), -1), otypes=[np.int32])
         first_hit[y0:y0 + rows] = lut(hit_np)
+    grid = samples
     if not develop.box:  # filtered pixels mix the samples of neighbouring rows
         mean = develop.pixels(samples)
-    return SampleRender(mean, second, var_of_mean, first_hit, samples, shape_names(scene),
-                        repetitions, max_sample, cells * repetitions)
+    else:
+        mean = develop.film(mean)
+    film = develop.film
+    return SampleRender(mean, film(second), film(var_of_mean), film(first_hit),
+                        None if samples is None else film(samples), grid, shape_names(scene),
+                        repetitions, film(max_sample), cells * repetitions)

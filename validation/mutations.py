@@ -26,14 +26,17 @@ How each error is made, without touching a renderer's normal code paths:
   corner), ``gaussian_radius_3sigma`` (a film's gaussian filter
   cut off at 3 sigma instead of Mitsuba's 4), ``cylinder_caps`` (every cylinder closed by a disk
   at each end; Mitsuba's cylinders are open), ``spectrum_emission_d65`` (emission spectra
-  converted with the D65 weighting reflectances get). A default build refuses
+  converted with the D65 weighting reflectances get), ``principal_point_axes_swapped`` (a
+  camera's principal point offsets read on the other axis), ``sample_border_dropped`` (a film's
+  ``sample_border`` ignored: no samples beyond its edges). A default build refuses
   ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
   builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
   integrator's ``mutation`` property; for the film mutation it is Mitsuba's own samples
   developed with the wrong filter (``mitsuba_whitted.FilmDevelop``); for ``cylinder_caps`` it is
   a scene edit that adds Mitsuba disks over the ends of every cylinder given by ``to_world``
-  alone, and for ``spectrum_emission_d65`` one that writes each emitter's spectrum as the RGB
-  of its D65-weighted conversion (``MITSUBA_SCENE_EDITS``).
+  alone, for ``spectrum_emission_d65`` one that writes each emitter's spectrum as the RGB
+  of its D65-weighted conversion, and for ``principal_point_axes_swapped`` and
+  ``sample_border_dropped`` the same error written into the scene (``MITSUBA_SCENE_EDITS``).
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
 power before refray exists). Run it with ``validate.py --mutations``.
@@ -84,6 +87,10 @@ MUTATIONS = {
     "cylinder_caps": ("switch", "cylinders closed by a disk at each end", ["disk-cylinder"]),
     "spectrum_emission_d65": ("switch", "emission spectra D65-weighted like reflectances",
                               ["envmap-metals"]),
+    "principal_point_axes_swapped": ("switch", "principal point offsets read on the other axis",
+                                     ["principal-point"]),
+    "sample_border_dropped": ("switch", "sample_border ignored: no samples beyond the film",
+                              ["sample-border"]),
 }
 
 
@@ -91,10 +98,12 @@ MUTATIONS = {
 MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d", "spot_falloff_cos",
                    "plastic_no_internal_reflection", "gaussian_radius_3sigma",
                    "spot_texture_v_flipped", "projector_aspect_ignored",
-                   "mesh_attribute_not_interpolated", "cylinder_caps", "spectrum_emission_d65")
+                   "mesh_attribute_not_interpolated", "cylinder_caps", "spectrum_emission_d65",
+                   "principal_point_axes_swapped", "sample_border_dropped")
 
 # Switches whose Mitsuba candidate is a scene edit rather than an integrator property.
-MITSUBA_SCENE_EDITS = ("cylinder_caps", "spectrum_emission_d65")
+MITSUBA_SCENE_EDITS = ("cylinder_caps", "spectrum_emission_d65", "principal_point_axes_swapped",
+                       "sample_border_dropped")
 
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),
@@ -128,6 +137,12 @@ def edit_scene(text: str, mutation: str) -> str:
         return add_cylinder_caps(text)
     if mutation == "spectrum_emission_d65":
         return emission_spectra_with_d65(text)
+    if mutation == "principal_point_axes_swapped":
+        return re.sub(r'name="principal_point_offset_([xy])"',
+                      lambda m: f'name="principal_point_offset_{"y" if m.group(1) == "x" else "x"}"',
+                      text)
+    if mutation == "sample_border_dropped":
+        return re.sub(r'(<boolean name="sample_border" value=")true(")', r"\g<1>false\2", text)
     if mutation == "swap_eta_k":
         text = re.sub(r'<rgb name="eta"', '<rgb name="SWAP_k"', text)
         text = re.sub(r'<rgb name="k"', '<rgb name="eta"', text)
@@ -198,7 +213,7 @@ def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, w
         if kind == "image":
             img = ref.film.copy()
         elif kind == "film":
-            img = wrong_film(mutation, ref).pixels(ref.exact.samples)
+            img = wrong_film(mutation, ref).pixels(ref.exact.grid)
         else:
             path = work / f"{scene.stem}-{mutation}.xml"
             path.write_text(text)

@@ -202,13 +202,14 @@ class MitsubaReference:
         self.develop = mw.FilmDevelop(scene, n)
         self.exact = mw.render_samples(scene, n)
         # Per sample first, for the conditioning test; the pixel values are their means.
-        scaled = {k: mw.render_samples(scene, n, offset_scale=k).samples for k in OFFSET_SCALES}
+        # Whole grids: a film with a sampled border develops its pixels from the border too.
+        scaled = {k: mw.render_samples(scene, n, offset_scale=k).grid for k in OFFSET_SCALES}
         zero, uncertainty = zero_offset(scaled)
         self.zero_offset = self.develop.pixels(zero)
         self.offset_uncertainty = self.develop.pixels(uncertainty)
         self.offset_effect = float(np.max(np.abs(self.zero_offset - self.exact.mean)))
         # Samples whose value is not a smooth function of the offset (compare's module doc).
-        probes = {k: mw.render_samples(scene, n, offset_scale=k).samples
+        probes = {k: mw.render_samples(scene, n, offset_scale=k).grid
                   for k in CONDITIONING_SCALES}
         k3 = OFFSET_SCALES[-1]
         self.conditioning = compare.offset_conditioning(

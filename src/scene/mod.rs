@@ -123,6 +123,10 @@ pub struct Scene {
     pub samples_per_axis: u32,
     /// The film's reconstruction filter: how samples are weighed into pixels.
     pub filter: Filter,
+    /// How many pixels beyond each edge of the film have their samples traced too, for the
+    /// film's pixels within the filter's reach (Mitsuba's `sample_border`: the filter's
+    /// [`Filter::border_size`]; 0 without it, where only the film's own samples exist).
+    pub sample_border: u32,
     /// The largest number of specular bounces on a path (`docs/design.md` §1).
     pub max_depth: u32,
     pub primitives: Vec<Primitive>,

@@ -607,6 +607,7 @@ impl<'n> Interp<'n> {
             camera: sensor.camera,
             samples_per_axis: sensor.samples_per_axis,
             filter: sensor.filter,
+            sample_border: sensor.sample_border,
             max_depth,
             primitives,
             prim_shape,

@@ -20,8 +20,9 @@
 //!   a film gets Mitsuba's default one: `hdrfilm` with its defaults.
 //! - **Filter**: `box`, `gaussian` (`stddev`, 0.5 by default) and `tent` (`radius`, 1), read
 //!   into a [`Filter`] ([`crate::filter`] has how each weighs a sample); a film without
-//!   `<rfilter>` gets Mitsuba's default, a gaussian with σ = 0.5. `sample_border` (samples
-//!   outside the film for the pixels near its edge) is refused with a filter wider than the box.
+//!   `<rfilter>` gets Mitsuba's default, a gaussian with σ = 0.5. `sample_border` (false):
+//!   the samples of the filter's `border_size` pixels beyond each film edge are traced too
+//!   and splat into the film's pixels near the edge ([`crate::filter::Filter::border_size`]).
 //! - **Sampling**: N×N cell-centre samples with N = ⌈√sample_count⌉, as Mitsuba's `stratified`
 //!   sampler rounds; a rounded count is reported in
 //!   [`Scene::notes`](crate::scene::Scene::notes).
@@ -46,6 +47,8 @@ pub(super) struct SensorOut {
     pub(super) camera: Camera,
     pub(super) samples_per_axis: u32,
     pub(super) filter: Filter,
+    /// Mitsuba's `sample_border`: the pixels beyond each film edge whose samples are traced.
+    pub(super) sample_border: u32,
 }
 
 /// What a film describes: its size in pixels and its reconstruction filter.
@@ -53,6 +56,8 @@ pub(super) struct FilmOut {
     pub(super) width: u32,
     pub(super) height: u32,
     pub(super) filter: Filter,
+    /// The filter's border size with `sample_border=true`, else 0.
+    pub(super) sample_border: u32,
 }
 
 /// The widest filter refray accepts, in pixels. Every sample is weighed in each of the
@@ -79,16 +84,13 @@ fn film_and_sampler<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<(FilmOut,
     // references only).
     let [film, sampler] = one_of_each(ld, node, ["film", "sampler"], "a film and a sampler")?;
     // Without a film, Mitsuba's default: an hdrfilm with its default size and filter.
-    let FilmOut {
-        width,
-        height,
-        filter,
-    } = match film {
+    let film = match film {
         Some(film) => ld.film(film)?,
         None => FilmOut {
             width: defaults::FILM_WIDTH,
             height: defaults::FILM_HEIGHT,
             filter: Filter::new_gaussian(defaults::GAUSSIAN_STDDEV),
+            sample_border: 0,
         },
     };
     let samples_per_axis = match sampler {
@@ -96,14 +98,7 @@ fn film_and_sampler<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<(FilmOut,
         None => samples_per_axis(defaults::SAMPLE_COUNT),
     };
 
-    Ok((
-        FilmOut {
-            width,
-            height,
-            filter,
-        },
-        samples_per_axis,
-    ))
+    Ok((film, samples_per_axis))
 }
 
 /// The `ProjectiveCamera` and `Sensor` parameters every camera reads: `near_clip` and
@@ -203,6 +198,7 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
             width,
             height,
             filter,
+            sample_border,
         },
         samples_per_axis,
     ) = film_and_sampler(ld, node)?;
@@ -333,6 +329,7 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
         camera,
         samples_per_axis,
         filter,
+        sample_border,
     })
 }
 
@@ -344,6 +341,7 @@ pub(super) fn orthographic<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Se
             width,
             height,
             filter,
+            sample_border,
         },
         samples_per_axis,
     ) = film_and_sampler(ld, node)?;
@@ -384,6 +382,7 @@ pub(super) fn orthographic<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Se
         camera,
         samples_per_axis,
         filter,
+        sample_border,
     })
 }
 
@@ -465,21 +464,16 @@ pub(super) fn hdrfilm<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<FilmOut
         Some(rfilter) => ld.rfilter(rfilter)?,
         None => Filter::new_gaussian(defaults::GAUSSIAN_STDDEV),
     };
-    // A box has no border (Mitsuba's border size is 0), so sampling it changes nothing.
-    if let Some((true, p)) = sample_border
-        && filter != Filter::Box
-    {
-        return Err(p.err(
-            ld.file,
-            Kind::Unsupported,
-            "sample_border=true (camera samples outside the film) is not supported with a \
-             filter wider than the box; refray samples only inside the film, as Mitsuba's default",
-        ));
-    }
+    // Mitsuba traces the samples of `border_size` more pixels beyond each edge (0 for a box).
+    let sample_border = match sample_border {
+        Some((true, _)) => filter.border_size(),
+        _ => 0,
+    };
     Ok(FilmOut {
         width: size[0],
         height: size[1],
         filter,
+        sample_border,
     })
 }
 
