@@ -192,10 +192,11 @@ struct RenderArgs {
     /// headers.
     #[arg(long, value_name = "N", default_value_t = limits::DEFAULT_MAX_SCENE_TEXELS)]
     max_scene_texels: u64,
-    /// Render a scene written for another Mitsuba integrator (`path`, `volpath`, `direct`, …,
-    /// or none, Mitsuba's default `path`) with refray's Whitted integrator, keeping its
-    /// max_depth (Mitsuba's path depth D becomes D − 2 specular bounces; −1 becomes 5). The
-    /// substitution is printed and recorded in the JSON sidecar.
+    /// Render a scene written for another Mitsuba integrator (`path`, `volpath`, `direct`, …)
+    /// with refray's Whitted integrator, keeping its max_depth (Mitsuba's path depth D becomes
+    /// D − 2 specular bounces; −1 becomes 5); a scene without an integrator (which Mitsuba
+    /// refuses to render) gets whitted's default depth, 5. The substitution is printed and
+    /// recorded in the JSON sidecar.
     #[arg(long)]
     whitted: bool,
     /// SIMD level of the packet traversal (default: the best this CPU has). Every level

@@ -64,7 +64,10 @@ fn unknown_bsdf_type() {
     assert_eq!(
         e.to_string(),
         format!(
-            "t.xml:6:1: <bsdf type=\"roughplastic\" id=\"p\">: unsupported BSDF type; {supported}"
+            "t.xml:6:1: <bsdf type=\"roughplastic\" id=\"p\">: unsupported BSDF type: a rough or \
+             measured BSDF's glossy lobe is an integral over directions that no finite set of \
+             rays computes exactly; replace it by a smooth BSDF (diffuse, conductor, \
+             dielectric, plastic), or render the scene with Mitsuba; {supported}"
         )
     );
 }
@@ -74,14 +77,75 @@ fn area_emitter() {
     let e = fail(&scene(
         "<shape type=\"sphere\">\n  <emitter type=\"area\"/>\n</shape>",
     ));
-    check(&e, Kind::Unsupported, 7, "area emitters");
+    // Why (an integral Whitted transport with delta lights cannot compute) and what to do.
+    check(
+        &e,
+        Kind::Unsupported,
+        7,
+        "unsupported emitter type: an area light",
+    );
+    check(
+        &e,
+        Kind::Unsupported,
+        7,
+        "replace it by a point or spot light",
+    );
     assert_eq!(e.column, 3);
     assert_eq!(e.element, "<emitter type=\"area\">");
-    // An area emitter attached by reference, or at scene level, is refused too.
+    // An area emitter attached by reference, or at scene level, is refused the same way.
     let e = fail(&scene(
         "<emitter type=\"area\" id=\"a\"/>\n<shape type=\"sphere\"><ref id=\"a\"/></shape>",
     ));
-    check(&e, Kind::Unsupported, 6, "area emitters");
+    check(&e, Kind::Unsupported, 6, "an area light's radiance");
+    let e = fail(&scene("<emitter type=\"area\"/>"));
+    check(&e, Kind::Unsupported, 6, "an area light's radiance");
+}
+
+/// A delta light inside a shape is read (`tests/scene_load.rs`); what Mitsuba 3.9.1 does not
+/// make a light of is refused, saying what it does.
+#[test]
+fn emitters_inside_shapes() {
+    let e = fail(&scene(
+        "<shape type=\"sphere\">\n<emitter type=\"point\"/>\n<emitter type=\"spot\"/>\n</shape>",
+    ));
+    check(&e, Kind::InvalidValue, 8, "only a single emitter");
+    let e = fail(&scene(
+        "<shape type=\"sphere\">\n<emitter type=\"constant\"/>\n</shape>",
+    ));
+    check(&e, Kind::Unsupported, 7, "not as the scene's environment");
+    let e = fail(&scene(
+        "<shape type=\"shapegroup\" id=\"g\">\n<shape type=\"sphere\">\n<emitter type=\"point\"/>\n\
+         </shape>\n</shape>\n<shape type=\"instance\"><ref id=\"g\"/></shape>",
+    ));
+    check(&e, Kind::Unsupported, 8, "would light nothing");
+    let e = fail(&scene(
+        "<emitter type=\"point\" id=\"p\"/>\n<shape type=\"sphere\"><ref id=\"p\"/></shape>",
+    ));
+    check(&e, Kind::Unsupported, 7, "only when it is written there");
+}
+
+/// Each kind of refusal says why in one line and what to do instead.
+#[test]
+fn refusals_say_why_and_what_to_do() {
+    let cases = [
+        (
+            "<bsdf type=\"roughconductor\"/>",
+            "replace it by a smooth BSDF",
+        ),
+        ("<bsdf type=\"principled\"/>", "glossy lobe"),
+        ("<bsdf type=\"mask\"/>", "random pass-through"),
+        ("<bsdf type=\"null\"/>", "participating media"),
+        ("<medium type=\"homogeneous\"/>", "remove the medium"),
+        ("<emitter type=\"sunsky\"/>", "use a directional light"),
+        ("<shape type=\"bsplinecurve\"/>", "does not read it yet"),
+    ];
+    for (body, needle) in cases {
+        let e = fail(&scene(body));
+        check(&e, Kind::Unsupported, 6, needle);
+        assert!(!e.message.contains('\n'), "{e}");
+    }
+    let e = fail(&scene("").replace("type=\"perspective\"", "type=\"thinlens\""));
+    check(&e, Kind::Unsupported, 3, "depth of field");
 }
 
 #[test]
@@ -160,18 +224,42 @@ fn bad_filter_sizes() {
     }
 }
 
+/// `principal_point_offset_x/y` must fit in f32, as every float; Mitsuba's orthographic camera
+/// has none.
 #[test]
-fn sample_border_with_a_wide_filter() {
+fn principal_point_offsets() {
     let e = fail(&sensor_scene(
-        "<film type=\"hdrfilm\">\n<boolean name=\"sample_border\" value=\"true\"/>\n</film>",
+        "<float name=\"principal_point_offset_y\" value=\"1e39\"/>",
     ));
-    check(&e, Kind::Unsupported, 5, "sample_border");
-    // With the box there is no border to sample, as in Mitsuba.
-    let ok = sensor_scene(
+    check(&e, Kind::InvalidValue, 4, "does not fit in f32");
+    let e = fail(
+        &sensor_scene("<float name=\"principal_point_offset_x\" value=\"0.1\"/>")
+            .replace("perspective", "orthographic"),
+    );
+    check(&e, Kind::UnknownProperty, 4, "principal_point_offset_x");
+}
+
+/// `sample_border` is read, not refused: the default gaussian (radius 2) samples 2 pixels beyond
+/// each edge, the box none (Mitsuba's border size is 0 for it); a value that is no boolean is
+/// an error.
+#[test]
+fn sample_border_is_read() {
+    let load = |film: &str| load_str(&sensor_scene(film), Path::new("."), "t.xml", &[]);
+    let wide =
+        load("<film type=\"hdrfilm\"><boolean name=\"sample_border\" value=\"true\"/></film>");
+    assert_eq!(wide.unwrap().sample_border, 2);
+    let boxed = load(
         "<film type=\"hdrfilm\"><boolean name=\"sample_border\" value=\"true\"/>\
          <rfilter type=\"box\"/></film>",
     );
-    load_str(&ok, Path::new("."), "t.xml", &[]).unwrap();
+    assert_eq!(boxed.unwrap().sample_border, 0);
+    let off =
+        load("<film type=\"hdrfilm\"><boolean name=\"sample_border\" value=\"false\"/></film>");
+    assert_eq!(off.unwrap().sample_border, 0);
+    let e = fail(&sensor_scene(
+        "<film type=\"hdrfilm\">\n<string name=\"sample_border\" value=\"yes\"/>\n</film>",
+    ));
+    assert_eq!(e.line, 5, "{e}");
 }
 
 #[test]
@@ -452,6 +540,9 @@ fn missing_sensor_and_integrator() {
         "<scene version=\"3.0.0\">\n<sensor type=\"perspective\"><film type=\"hdrfilm\"><rfilter type=\"box\"/></film></sensor></scene>",
     );
     check(&e, Kind::Missing, 1, "no <integrator>");
+    // Mitsuba 3.9.1 refuses it too; the message says so, and names the flag.
+    check(&e, Kind::Missing, 1, "Mitsuba 3.9.1 refuses to render too");
+    check(&e, Kind::Missing, 1, "--whitted");
     let e = fail("<scene><integrator type=\"whitted\"/></scene>");
     check(&e, Kind::Missing, 1, "\"version\"");
 }

@@ -750,3 +750,48 @@ fn face_normal_table_gives_the_computed_hit() {
     }
     assert!(triangles > 5, "the truncated table leaves triangles out");
 }
+
+/// A delta light written inside a shape is what Mitsuba 3.9.1's scene makes of it: one of the
+/// scene's lights, where the shape stands among the scene's elements, placed by its own
+/// `to_world` (not the shape's); the shape keeps its BSDF, or without one gets Mitsuba's black
+/// diffuse (reflectance 0) instead of the default 0.5.
+#[test]
+fn a_delta_light_inside_a_shape_is_a_scene_light() {
+    let spot = r#"<emitter type="spot">
+            <transform name="to_world"><lookat origin="0, 0, 3" target="0, 0, 0"/></transform>
+            <rgb name="intensity" value="7"/>
+        </emitter>"#;
+    let point = r#"<emitter type="point"><point name="position" x="1" y="2" z="3"/></emitter>"#;
+    let sphere = |inner: &str| {
+        format!(
+            r#"<shape type="sphere"><transform name="to_world"><translate x="5"/></transform>{inner}</shape>"#
+        )
+    };
+    let nested = load(&scene(&format!(
+        "{point}{}<shape type=\"rectangle\"/>",
+        sphere(spot)
+    )));
+    let flat = load(&scene(&format!(
+        "{point}{}{spot}<shape type=\"rectangle\"/>",
+        sphere("")
+    )));
+    assert_eq!(nested.lights, flat.lights);
+    assert!(matches!(nested.lights[1], Light::Spot(_)));
+    let black = Bsdf::Diffuse {
+        reflectance: Vec3::ZERO.into(),
+    };
+    assert_eq!(nested.bsdf(0), &black);
+    assert_eq!(nested.bsdf(1), flat.bsdf(1));
+    assert_ne!(flat.bsdf(0), &black);
+    // With a BSDF of its own the shape keeps it.
+    let own = load(&scene(&sphere(&format!(
+        r#"<bsdf type="diffuse"><rgb name="reflectance" value="0.25"/></bsdf>{spot}"#
+    ))));
+    assert_eq!(
+        own.bsdf(0),
+        &Bsdf::Diffuse {
+            reflectance: Vec3::splat(0.25).into()
+        }
+    );
+    assert_eq!(own.lights.len(), 1);
+}

@@ -767,7 +767,7 @@ fn whitted_substitution_maps_mitsuba_depth_to_specular_bounces() {
     assert_eq!(d, 5, "unbounded becomes refray's default");
     let (_, replaced, d) = substitute("").unwrap();
     assert!(
-        replaced.starts_with("path (Mitsuba's default"),
+        replaced.starts_with("none (the scene has no integrator"),
         "{replaced}"
     );
     assert_eq!(d, 5);

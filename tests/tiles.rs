@@ -41,6 +41,7 @@ fn test_scene(filter: Filter, width: u32, height: u32) -> Scene {
         camera: cam,
         samples_per_axis: 2,
         filter,
+        sample_border: 0,
         max_depth: 5,
         prim_shape: vec![0, 1],
         primitives: prims,
@@ -179,10 +180,47 @@ fn filtered_crops_equal_the_full_render_bitwise() {
         (Filter::new_lanczos(3), "tiles-lanczos"),
     ] {
         for n in [1, 3] {
-            let scene = test_scene(filter, 70, 23);
+            let mut scene = test_scene(filter, 70, 23);
             crops_merge_to_the_full_render(&scene, n, &windows, &format!("{name}-{n}"));
+            // With Mitsuba's sample_border a crop at the film's edge also traces the samples
+            // beyond it, and the crops still merge into the full render, bit for bit.
+            scene.sample_border = filter.border_size();
+            crops_merge_to_the_full_render(&scene, n, &windows, &format!("{name}-{n}-border"));
         }
     }
+}
+
+/// `sample_border` changes the pixels within the filter's reach of the film's edges, which
+/// then also weigh the samples beyond the edge, and no other pixel.
+#[test]
+fn sample_border_changes_only_the_pixels_near_the_edges() {
+    let (width, height) = (40, 23);
+    let filter = Filter::new_gaussian(0.5);
+    let mut plain = test_scene(filter, width, height);
+    // The image plane shifted so that the spheres cross the film's edges.
+    plain.camera = plain
+        .camera
+        .clone()
+        .with_principal_point_offset([0.35, 0.3]);
+    let mut bordered = plain.clone();
+    bordered.sample_border = filter.border_size();
+    assert_eq!(bordered.sample_border, 2);
+    let accel = accel::build(AccelKind::Bvh, &plain.primitives).unwrap();
+    let (a, _) = render(&plain, accel.as_ref(), &settings(2, 2, None)).unwrap();
+    let (b, _) = render(&bordered, accel.as_ref(), &settings(2, 2, None)).unwrap();
+    let reach = filter.reach();
+    let mut changed = 0;
+    for y in 0..height {
+        for x in 0..width {
+            let near_edge = x < reach || y < reach || x >= width - reach || y >= height - reach;
+            let same = a.get(x, y).to_array().map(f32::to_bits)
+                == b.get(x, y).to_array().map(f32::to_bits);
+            assert!(near_edge || same, "pixel ({x}, {y}) is not near an edge");
+            changed += usize::from(!same);
+        }
+    }
+    // Where the spheres cross the edges the samples beyond them differ: those pixels change.
+    assert!(changed > 0, "no edge pixel changed");
 }
 
 /// The filtered film from its definition: with one sample per pixel (at the pixel centre) the

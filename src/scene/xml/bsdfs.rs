@@ -65,6 +65,13 @@ pub(super) fn default_diffuse() -> Bsdf {
     }
 }
 
+/// The BSDF Mitsuba gives a shape with an emitter and no BSDF: a diffuse of reflectance 0.
+pub(super) fn black_diffuse() -> Bsdf {
+    Bsdf::Diffuse {
+        reflectance: Vec3::ZERO.into(),
+    }
+}
+
 /// `dielectric`: a smooth interface between two media, reflecting and refracting.
 pub(super) fn dielectric<'n>(
     ld: &mut Interp<'n>,

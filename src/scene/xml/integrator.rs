@@ -8,8 +8,7 @@
 //! specular bounces.
 //!
 //! # Substituting another integrator (`refray render --whitted`)
-//! Published Mitsuba scenes name `path`, `volpath`, `direct`, `prb`, … (and a scene without an
-//! integrator gets Mitsuba's default, `path` with `max_depth = −1`). Without `--whitted` they
+//! Published Mitsuba scenes name `path`, `volpath`, `direct`, `prb`, … Without `--whitted` they
 //! are refused, naming the flag; with it, [`substitute`] replaces the integrator by `whitted`
 //! and records an [`IntegratorSubstitution`] (the render's sidecar and stderr show it):
 //! - **Wrappers** ([`WRAPPERS`]): `moment`, `aov` and `stokes` render their first (`stokes`:
@@ -26,6 +25,10 @@
 //! - **Unbounded** (`max_depth = −1`, Mitsuba's default) becomes refray's default
 //!   [`WHITTED_MAX_DEPTH`](super::defaults::WHITTED_MAX_DEPTH) = 5: every dielectric hit doubles
 //!   the paths refray traces (both lobes are followed), so a deep bound costs 2^depth.
+//! - **No integrator**: Mitsuba 3.9.1 has no default integrator (its scene keeps none, and
+//!   both `mitsuba` and `mi.render` stop with "No integrator specified"), and neither does
+//!   refray without `--whitted`; with it, the scene is rendered with `whitted` at its default
+//!   depth, recorded as replacing no integrator.
 //! - Every other parameter (`rr_depth`, `hide_emitters`, `samples_per_pass`, …) concerns
 //!   Monte Carlo estimation refray does not do, and is ignored; the record lists it.
 
@@ -151,7 +154,9 @@ pub(super) fn substitute<'n>(
         return Ok((
             max_depth,
             IntegratorSubstitution {
-                replaced: "path (Mitsuba's default; the scene has none)".into(),
+                replaced: "none (the scene has no integrator, which Mitsuba 3.9.1 refuses to \
+                           render)"
+                    .into(),
                 at: String::new(),
                 given_max_depth: None,
                 max_depth,

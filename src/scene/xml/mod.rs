@@ -45,14 +45,18 @@
 //!   refray reads a BSDF once however often it is referenced, and refuses one that contains
 //!   itself; an `instance` refers to its `shapegroup`.
 //! - **Integrator**: `whitted`, or with [`IntegratorPolicy::SubstituteWhitted`] any other (or
-//!   none, Mitsuba's default `path`) replaced by it (the `integrator` module has the depth mapping).
+//!   none, which Mitsuba 3.9.1 refuses to render) replaced by it (the `integrator` module has
+//!   the depth mapping).
 //! - **Parameters**: a `-D` definition the file never uses is an error (Mitsuba's parser
 //!   reports unused parameters; refray refuses them, as Mitsuba does at its Error level).
 //! - **Textures** may stand at scene level to be referenced from BSDFs; each is read once.
 //!
 //! refray refuses, rather than approximates: blackbody spectra (which Mitsuba's RGB variants
 //! cannot evaluate either), area emitters, and BSDF, texture, shape,
-//! emitter, sensor and integrator types outside the supported set.
+//! emitter, sensor and integrator types outside the supported set, each plugin Mitsuba has
+//! with the one-line reason of its kind (`refusals`). A delta light written inside a shape is
+//! read as Mitsuba's scene reads it: a scene emitter, placed by its own `to_world`, its shape
+//! black unless it has a BSDF.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -80,6 +84,7 @@ mod defaults;
 mod emitters;
 mod integrator;
 mod props;
+mod refusals;
 mod resolver;
 mod sensor;
 mod shapes;
@@ -351,6 +356,8 @@ fn interpret<T>(
         bsdfs: Vec::new(),
         texture_ids: HashMap::new(),
         default_bsdf: None,
+        default_emitter_bsdf: None,
+        nested_emitters: Vec::new(),
         meshes: HashMap::new(),
         notes: Vec::new(),
         anchor_policy: anchor,
@@ -403,6 +410,11 @@ struct Interp<'n> {
     texture_ids: HashMap<String, Texture>,
     /// The diffuse given to shapes without a BSDF, once one needs it.
     default_bsdf: Option<u32>,
+    /// The black diffuse Mitsuba gives a shape that holds an emitter but no BSDF.
+    default_emitter_bsdf: Option<u32>,
+    /// Delta emitters nested in the shape being read, which Mitsuba adds to the scene's
+    /// emitters after it (their own `to_world`, not the shape's).
+    nested_emitters: Vec<&'n Node>,
     /// Mesh files read so far, by path and shape index: instances of a group read its
     /// meshes once, and the survey pass reads them for the shapes. Whether the file's notes
     /// have been passed on yet (only the shapes pass passes them on, so they keep their order).
@@ -514,6 +526,11 @@ impl<'n> Interp<'n> {
                         prim_shape.extend(std::iter::repeat_n(index, prims.len()));
                         primitives.extend(prims);
                         shapes.push(shape);
+                        // Its emitter joins the scene's, in document order, as Mitsuba's
+                        // scene adds a shape's emitter where the shape is.
+                        for emitter in std::mem::take(&mut self.nested_emitters) {
+                            self.emitter(emitter, &mut emitters)?;
+                        }
                     }
                     // Rendered only through instances.
                     Role::Group => {
@@ -574,9 +591,10 @@ impl<'n> Interp<'n> {
             (_, Some(node)) if node.plugin == "whitted" => self.integrator(node)?,
             (IntegratorPolicy::RequireWhitted, None) => {
                 return Err(missing(
-                    "the scene has no <integrator>, so Mitsuba renders it with its path tracer; \
-                     refray renders <integrator type=\"whitted\">, or stands in for the path \
-                     tracer with `refray render --whitted`",
+                    "the scene has no <integrator>, which Mitsuba 3.9.1 refuses to render too \
+                     (\"No integrator specified\"); add <integrator type=\"whitted\">, or render \
+                     it with `refray render --whitted`, which uses whitted with its default \
+                     max_depth (5)",
                 ));
             }
             (IntegratorPolicy::RequireWhitted, Some(node)) => self.integrator(node)?,
@@ -707,13 +725,16 @@ impl<'n> Interp<'n> {
             Child::Ref(r) => {
                 let target = self.resolve(child)?;
                 if target.tag == "emitter" && parent.tag == "shape" {
+                    // An area light is refused for what it is, wherever it is.
+                    if refusals::reason("emitter", &target.plugin).is_some() {
+                        return self.refuse_emitter(target);
+                    }
                     return Err(r.err(
                         self.file,
                         Kind::Unsupported,
-                        format!(
-                            "area emitters (an emitter attached to a shape) are not supported; refray supports the emitters {} at scene level",
-                            EMITTER_TYPES.join(", ")
-                        ),
+                        "a <ref> to an emitter inside a shape: refray reads an emitter inside a \
+                         shape only when it is written there; write the <emitter> inside the \
+                         <shape>, or at scene level",
                     ));
                 }
                 if target.tag != "bsdf" {
@@ -822,6 +843,15 @@ impl<'n> Interp<'n> {
             self.bsdfs.len() as u32 - 1
         })
     }
+
+    /// The BSDF of a shape that holds an emitter and no BSDF: Mitsuba's `Shape` then makes a
+    /// diffuse of reflectance 0.
+    fn default_emitter_bsdf(&mut self) -> u32 {
+        *self.default_emitter_bsdf.get_or_insert_with(|| {
+            self.bsdfs.push(bsdfs::black_diffuse());
+            self.bsdfs.len() as u32 - 1
+        })
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -895,9 +925,11 @@ impl<'n> Interp<'n> {
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
-                format!(
-                    "unsupported sensor type; refray supports {}",
-                    SENSOR_TYPES.join(", ")
+                refusals::unsupported_type(
+                    "sensor",
+                    &node.plugin,
+                    "sensor",
+                    &SENSOR_TYPES.join(", "),
                 ),
             )),
         }
@@ -910,10 +942,7 @@ impl<'n> Interp<'n> {
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
-                format!(
-                    "unsupported film type; refray supports {}",
-                    FILM_TYPES.join(", ")
-                ),
+                refusals::unsupported_type("film", &node.plugin, "film", &FILM_TYPES.join(", ")),
             )),
         }
     }
@@ -968,10 +997,7 @@ impl<'n> Interp<'n> {
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
-                format!(
-                    "unsupported BSDF type; refray supports {}",
-                    BSDF_TYPES.join(", ")
-                ),
+                refusals::unsupported_type("bsdf", &node.plugin, "BSDF", &BSDF_TYPES.join(", ")),
             )),
         }
     }
@@ -985,9 +1011,11 @@ impl<'n> Interp<'n> {
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
-                format!(
-                    "unsupported texture type; refray supports {}",
-                    TEXTURE_TYPES.join(", ")
+                refusals::unsupported_type(
+                    "texture",
+                    &node.plugin,
+                    "texture",
+                    &TEXTURE_TYPES.join(", "),
                 ),
             )),
         }
@@ -1002,24 +1030,22 @@ impl<'n> Interp<'n> {
             "projector" => emitters::projector(self, node, out),
             "constant" => emitters::constant(self, node, out),
             "envmap" => emitters::envmap(self, node, out),
-            // Mitsuba's area emitter belongs inside a shape; refused here with its own message.
-            "area" => Err(node.err(
-                self.file,
-                Kind::Unsupported,
-                format!(
-                    "area emitters are not supported; refray supports the emitters {}",
-                    EMITTER_TYPES.join(", ")
-                ),
-            )),
-            _ => Err(node.err(
-                self.file,
-                Kind::Unsupported,
-                format!(
-                    "unsupported emitter type; refray supports {}",
-                    EMITTER_TYPES.join(", ")
-                ),
-            )),
+            _ => self.refuse_emitter(node),
         }
+    }
+
+    /// The refusal of an emitter refray does not read (`area` and the rest), with its reason.
+    fn refuse_emitter<T>(&self, node: &'n Node) -> Result<T> {
+        Err(node.err(
+            self.file,
+            Kind::Unsupported,
+            refusals::unsupported_type(
+                "emitter",
+                &node.plugin,
+                "emitter",
+                &EMITTER_TYPES.join(", "),
+            ),
+        ))
     }
 }
 

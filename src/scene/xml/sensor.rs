@@ -275,29 +275,14 @@ pub(super) fn perspective<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Sen
     let (near, far) = clip_and_shutter(ld, node, &mut props)?;
     // The image-plane shift, a fraction of the full film (Mitsuba scales it by film size /
     // crop size in crop coordinates; refray's film is never cropped).
+    // (Every float is checked to be finite in f32 when read.)
     let mut offset = [0.0f32; 2];
     for (o, name) in offset
         .iter_mut()
         .zip(["principal_point_offset_x", "principal_point_offset_y"])
     {
-        if let Some((v, p)) = props.get::<f64>(name)? {
-            let v32 = v as f32;
-            if !v32.is_finite() {
-                return Err(p.err(
-                    ld.file,
-                    Kind::InvalidValue,
-                    format!(
-                        "{name} must be a finite number (a fraction of the film's {}), got {}",
-                        if name.ends_with('x') {
-                            "width"
-                        } else {
-                            "height"
-                        },
-                        number(v)
-                    ),
-                ));
-            }
-            *o = v32;
+        if let Some((v, _)) = props.get::<f64>(name)? {
+            *o = v as f32;
         }
     }
     props.finish(&[

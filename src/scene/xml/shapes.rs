@@ -105,7 +105,7 @@ use super::defaults;
 use super::props::Props;
 use super::resolver::NoFile;
 use super::syntax::{Child, Node, Prop, error};
-use super::{EMITTER_TYPES, Interp, Result, tf};
+use super::{Interp, Result, tf};
 use crate::limits;
 use crate::scene::anchor::Bounds;
 use crate::scene::error::SceneErrorKind as Kind;
@@ -275,10 +275,11 @@ impl ShapeType {
             node.err(
                 ld.file,
                 Kind::Unsupported,
-                format!(
-                    "unsupported shape type \"{}\"; refray supports {}",
-                    echo(&node.plugin),
-                    names.join(", ")
+                super::refusals::unsupported_type(
+                    "shape",
+                    &node.plugin,
+                    "shape",
+                    &names.join(", "),
                 ),
             )
         })
@@ -356,6 +357,49 @@ impl Geometry {
     }
 }
 
+/// An `<emitter>` written inside a `<shape>`. Mitsuba 3.9.1's `Shape` keeps it as the shape's
+/// emitter and its scene adds every scene-level shape's emitter to the scene's emitters: a
+/// delta light (`point`, `spot`, `directional`, `projector`) is then an ordinary light, placed
+/// by its own `to_world` (the shape's does not apply), and it emits nothing from the surface.
+/// Those are queued for the scene ([`Interp`]'s nested emitters). The rest is refused with
+/// what Mitsuba does with them: an `area` emitter as every area light; an environment, which
+/// Mitsuba lists among the emitters but does not make the background; and any emitter of a
+/// `shapegroup`'s shape, which Mitsuba's scene never sees.
+fn nested_emitter<'n>(ld: &mut Interp<'n>, emitter: &'n Node, in_group: bool) -> Result<()> {
+    let env = matches!(emitter.plugin.as_str(), "constant" | "envmap");
+    let delta = matches!(
+        emitter.plugin.as_str(),
+        "point" | "spot" | "directional" | "projector"
+    );
+    if in_group && (delta || env) {
+        return Err(emitter.err(
+            ld.file,
+            Kind::Unsupported,
+            "an emitter inside a shape of a shapegroup: Mitsuba 3.9.1 adds only the emitters of \
+             scene-level shapes to the scene, so this one would light nothing; put the emitter \
+             at scene level",
+        ));
+    }
+    if env {
+        return Err(emitter.err(
+            ld.file,
+            Kind::Unsupported,
+            format!(
+                "a {} emitter inside a shape: Mitsuba 3.9.1 lists it among the scene's emitters \
+                 but not as the scene's environment, so escaping rays would not see it; refray \
+                 reads environments at scene level only",
+                emitter.plugin
+            ),
+        ));
+    }
+    if delta {
+        ld.nested_emitters.push(emitter);
+        return Ok(());
+    }
+    // `area` and unknown types: the scene-level refusals, with their reasons.
+    ld.refuse_emitter(emitter)
+}
+
 /// Where a shape is placed: at scene level, or as a member of a `shapegroup` through an
 /// `instance`.
 #[derive(Clone, Copy)]
@@ -377,17 +421,23 @@ pub(super) fn shape<'n>(
     placement: Option<Placement<'_>>,
 ) -> Result<(Shape, Vec<Primitive>)> {
     let mut bsdf = None;
+    let mut emitter: Option<&Node> = None;
     for c in &node.children {
         match c {
             Child::Object(n) if n.tag == "emitter" => {
-                return Err(n.err(
-                    ld.file,
-                    Kind::Unsupported,
-                    format!(
-                        "area emitters (an <emitter> inside a <shape>) are not supported; refray supports the emitters {} at scene level",
-                        EMITTER_TYPES.join(", ")
-                    ),
-                ));
+                if let Some(first) = emitter {
+                    return Err(n.err(
+                        ld.file,
+                        Kind::InvalidValue,
+                        format!(
+                            "only a single emitter can be specified per shape (the first is at \
+                             line {})",
+                            first.loc.line
+                        ),
+                    ));
+                }
+                nested_emitter(ld, n, placement.is_some())?;
+                emitter = Some(n);
             }
             Child::Object(n) if n.tag != "bsdf" => {
                 return Err(n.err(
@@ -412,9 +462,11 @@ pub(super) fn shape<'n>(
             }
         }
     }
-    let bsdf = match bsdf {
-        Some(i) => i,
-        None => ld.default_bsdf(),
+    let bsdf = match (bsdf, emitter) {
+        (Some(i), _) => i,
+        // Mitsuba's `Shape` gives a shape with an emitter a black diffuse.
+        (None, Some(_)) => ld.default_emitter_bsdf(),
+        (None, None) => ld.default_bsdf(),
     };
     let attributes_read = attributes_read(ld, node, bsdf)?;
 

@@ -991,7 +991,10 @@ impl Builder<'_, '_> {
                     xml,
                     &attrs,
                     Kind::Unsupported,
-                    format!("participating media (<{tag}>) are not supported by refray's Whitted renderer"),
+                    format!(
+                        "participating media (<{tag}>) are not supported: {}",
+                        super::refusals::Reason::Medium.text()
+                    ),
                 ));
             }
             "include" => self.include(xml, &attrs, parent)?,
