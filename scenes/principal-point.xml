@@ -1,8 +1,8 @@
 <!-- A perspective camera whose image plane is shifted (principal_point_offset_x/y, as the mitsuba-blender exporter writes on every camera), with its fov along y: a row of spheres and stripes on a floor, shifted right and down by fractions of the film; box filter. -->
 <scene version="3.0.0">
     <default name="spp" value="16"/>
-    <default name="width" value="480"/>
-    <default name="height" value="320"/>
+    <default name="width" value="360"/>
+    <default name="height" value="240"/>
     <default name="max_depth" value="3"/>
 
     <integrator type="whitted">
