@@ -30,7 +30,9 @@ How each error is made, without touching a renderer's normal code paths:
   converted with the D65 weighting reflectances get), ``normalmap_no_shadowing`` (normal maps
   without Mitsuba's shadowing term), ``normalmap_no_flip`` (a normal map's normal facing away
   from the viewer never mirrored), ``jpeg_draft_decode`` (JPEG textures decoded as a draft:
-  libjpeg's fast IDCT, chroma upsampled by replication). A default build refuses
+  libjpeg's fast IDCT, chroma upsampled by replication), ``principal_point_axes_swapped`` (a
+  camera's principal point offsets read on the other axis), ``sample_border_dropped`` (a film's
+  ``sample_border`` ignored: no samples beyond its edges). A default build refuses
   ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
   builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
   integrator's ``mutation`` property; for the film mutation it is Mitsuba's own samples
@@ -38,9 +40,10 @@ How each error is made, without touching a renderer's normal code paths:
   a scene edit that adds Mitsuba disks over the ends of every cylinder given by ``to_world``
   alone, for ``spectrum_emission_d65`` one that writes each emitter's spectrum as the RGB
   of its D65-weighted conversion, for the two normal-map ones one that turns the
-  ``normalmap``'s own switch off, and for ``jpeg_draft_decode`` one that replaces each JPEG
-  bitmap by a PNG of Pillow's draft decoding of it (the same two settings)
-  (``MITSUBA_SCENE_EDITS``).
+  ``normalmap``'s own switch off, for ``jpeg_draft_decode`` one that replaces each JPEG
+  bitmap by a PNG of Pillow's draft decoding of it (the same two settings), and for
+  ``principal_point_axes_swapped`` and ``sample_border_dropped`` the same error written into
+  the scene (``MITSUBA_SCENE_EDITS``).
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
 power before refray exists). Run it with ``validate.py --mutations``.
@@ -99,6 +102,10 @@ MUTATIONS = {
                               "uscale/vscale in its to_uv", ["old-room"]),
     "jpeg_draft_decode": ("switch", "JPEG decoded with the fast IDCT, chroma replicated",
                           ["jpeg-texture"]),
+    "principal_point_axes_swapped": ("switch", "principal point offsets read on the other axis",
+                                     ["principal-point"]),
+    "sample_border_dropped": ("switch", "sample_border ignored: no samples beyond the film",
+                              ["sample-border"]),
 }
 
 
@@ -107,11 +114,13 @@ MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d", "spot_
                    "plastic_no_internal_reflection", "gaussian_radius_3sigma",
                    "spot_texture_v_flipped", "projector_aspect_ignored",
                    "mesh_attribute_not_interpolated", "cylinder_caps", "spectrum_emission_d65",
-                   "normalmap_no_shadowing", "normalmap_no_flip", "jpeg_draft_decode")
+                   "normalmap_no_shadowing", "normalmap_no_flip", "jpeg_draft_decode",
+                   "principal_point_axes_swapped", "sample_border_dropped")
 
 # Switches whose Mitsuba candidate is a scene edit rather than an integrator property.
 MITSUBA_SCENE_EDITS = ("cylinder_caps", "spectrum_emission_d65", "normalmap_no_shadowing",
-                       "normalmap_no_flip", "jpeg_draft_decode")
+                       "normalmap_no_flip", "jpeg_draft_decode", "principal_point_axes_swapped",
+                       "sample_border_dropped")
 
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),
@@ -154,6 +163,12 @@ def edit_scene(text: str, mutation: str) -> str:
         return uv_offset_after_scale(text)
     if mutation == "jpeg_draft_decode":
         return jpeg_bitmaps_as_drafts(text)
+    if mutation == "principal_point_axes_swapped":
+        return re.sub(r'name="principal_point_offset_([xy])"',
+                      lambda m: f'name="principal_point_offset_{"y" if m.group(1) == "x" else "x"}"',
+                      text)
+    if mutation == "sample_border_dropped":
+        return re.sub(r'(<boolean name="sample_border" value=")true(")', r"\g<1>false\2", text)
     if mutation == "swap_eta_k":
         text = re.sub(r'<rgb name="eta"', '<rgb name="SWAP_k"', text)
         text = re.sub(r'<rgb name="k"', '<rgb name="eta"', text)
@@ -268,7 +283,7 @@ def candidate_image(mutation: str, scene: Path, params: dict, ref, refray_bin, w
         if kind == "image":
             img = ref.film.copy()
         elif kind == "film":
-            img = wrong_film(mutation, ref).pixels(ref.exact.samples)
+            img = wrong_film(mutation, ref).pixels(ref.exact.grid)
         else:
             path = work / f"{scene.stem}-{mutation}.xml"
             path.write_text(text)
