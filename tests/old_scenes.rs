@@ -441,7 +441,7 @@ fn old_area_light_is_refused_for_the_area_light() {
         &e,
         Kind::Unsupported,
         7,
-        &["area emitters", "<emitter type=\"area\">"],
+        &["an area light's radiance", "<emitter type=\"area\">"],
     );
     assert!(!e.message.contains("version"), "{e}");
 }
