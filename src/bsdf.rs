@@ -29,7 +29,7 @@ use std::f32::consts::FRAC_1_PI;
 
 use crate::fresnel::{DielectricFresnel, FresnelModel, fresnel_dielectric};
 use crate::ray::{coordinate_system, dot};
-use crate::texture::{TexPoint, Texture};
+use crate::texture::{SurfaceDerivs, TexPoint, Texture};
 
 /// A BSDF with its parameters in linear RGB.
 #[derive(Clone, Debug, PartialEq)]
@@ -72,12 +72,70 @@ pub enum Bsdf {
     /// Mitsuba's `normalmap` (module doc): `nested` about the normal `normalmap` gives.
     /// `flip_invalid_normals` mirrors a map normal facing away from the viewer; `shadowing`
     /// applies the shadowing term (`use_shadowing_function`).
+    ///
+    /// A `bumpmap` is this same wrapper with the normal made from its height map's gradient
+    /// ([`Perturbation::Bump`]): everything after the perturbed normal is shared.
     NormalMap {
-        normalmap: Texture,
+        map: Perturbation,
         nested: Box<Bsdf>,
         flip_invalid_normals: bool,
         shadowing: bool,
     },
+}
+
+/// Where a [`Bsdf::NormalMap`]'s perturbed normal comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Perturbation {
+    /// `normalmap`: the texture's colour `c` encodes the normal `2c − 1` ([`map_normal`]).
+    Normal(Texture),
+    /// `bumpmap`: the normal of the surface displaced by `height` (its `eval_1_grad` times
+    /// `scale`, [`bump_map_normal`]).
+    Bump { height: Texture, scale: f32 },
+}
+
+impl Perturbation {
+    /// The perturbed normal at `at` in the shading frame `(s, t, n)` of the hit (not
+    /// normalised), or `None` where it has no direction.
+    #[must_use]
+    pub fn local_normal(&self, at: TexPoint<'_>, [s, t]: [Vec3; 2], n: Vec3) -> Option<Vec3> {
+        match self {
+            Perturbation::Normal(map) => Some(map_normal(map.eval(at))),
+            Perturbation::Bump { height, scale } => {
+                let derivs = at.derivs.unwrap_or(SurfaceDerivs {
+                    dp_du: s,
+                    dp_dv: t,
+                    n,
+                    n_geo: n,
+                });
+                bump_map_normal(*scale * height.eval_1_grad(at), derivs, [s, t])
+            }
+        }
+    }
+
+    /// The texture the normal is read from.
+    #[must_use]
+    pub fn texture(&self) -> &Texture {
+        match self {
+            Perturbation::Normal(t) | Perturbation::Bump { height: t, .. } => t,
+        }
+    }
+}
+
+/// Mitsuba 3.9.1's `bumpmap` normal (`bumpmap.cpp`, `frame`) for the height gradient `grad`
+/// (`scale` applied) at a surface with derivatives `d`: each derivative's component along the
+/// shading normal replaced by the gradient, `dp_du′ = dp_du + n(grad.u − n·dp_du)` (likewise
+/// v), `n_b = normalize(dp_du′ × dp_dv′)`, turned towards the geometric normal, and taken to
+/// the shading frame `(s, t, n)`. `None` where the cross product is zero.
+#[must_use]
+pub fn bump_map_normal(grad: glam::Vec2, d: SurfaceDerivs, [s, t]: [Vec3; 2]) -> Option<Vec3> {
+    let n = d.n;
+    let dp_du = n * (grad.x - n.dot(d.dp_du)) + d.dp_du;
+    let dp_dv = n * (grad.y - n.dot(d.dp_dv)) + d.dp_dv;
+    let mut nb = dp_du.cross(dp_dv).try_normalize()?;
+    if d.n_geo.dot(nb) < 0.0 {
+        nb = -nb;
+    }
+    Some(Vec3::new(nb.dot(s), nb.dot(t), nb.dot(n)))
 }
 
 /// The shading frame a `normalmap` makes at a hit, in world space: the nested BSDF's normal
@@ -90,8 +148,9 @@ pub struct NormalMapFrame {
     pub alpha2: f32,
 }
 
-/// Mitsuba 3.9.1's `normalmap` frame (`normalmap.cpp`, `frame`) for the map's `texel` at a
-/// point with shading frame `(s, t, n)`, seen from `wo`: `m = 2·texel − 1` in that frame;
+/// Mitsuba 3.9.1's `normalmap` frame (`normalmap.cpp`, `frame`; `bumpmap.cpp` likewise) for
+/// the perturbed normal `m` (in the shading frame `(s, t, n)`: `2·texel − 1` for a normal map,
+/// [`bump_map_normal`] for a bump map) at a point seen from `wo`;
 /// under `flip_invalid` it becomes `(−m_x, −m_y, m_z)` when `wo` is not on the same side of
 /// `m` as of `n` (`(wo·n)·(wo_local·m) ≤ 0`); then `m` is normalised, its tangent is
 /// `ŝ = normalize((1, 0, 0) − m·m_x)`, `t̂ = m × ŝ`, and all three go to world space as
@@ -99,14 +158,14 @@ pub struct NormalMapFrame {
 /// term 1). `None` where the map's normal is zero (Mitsuba's is then NaN and shades nothing).
 #[must_use]
 pub fn normal_map_frame(
-    texel: Vec3,
+    m: Vec3,
     wo: Vec3,
     [s, t]: [Vec3; 2],
     n: Vec3,
     flip_invalid: bool,
     shadowing: bool,
 ) -> Option<NormalMapFrame> {
-    let mut m = map_normal(texel);
+    let mut m = m;
     let wo_local = Vec3::new(wo.dot(s), wo.dot(t), wo.dot(n));
     if flip_invalid && wo_local.z * wo_local.dot(m) <= 0.0 {
         m = Vec3::new(-m.x, -m.y, m.z);
@@ -657,7 +716,7 @@ impl Bsdf {
                 }
             }
             Bsdf::NormalMap {
-                normalmap,
+                map,
                 nested,
                 flip_invalid_normals,
                 shadowing,
@@ -668,14 +727,15 @@ impl Bsdf {
                     let (s, t) = coordinate_system(n.as_dvec3());
                     [s.as_vec3(), t.as_vec3()]
                 });
-                let Some(frame) = normal_map_frame(
-                    normalmap.eval(uv),
-                    wo,
-                    tangents,
-                    n,
-                    *flip_invalid_normals,
-                    *shadowing,
-                ) else {
+                // The map's normal is in the hit's own frame, whose normal is `n` or, on the
+                // back of a `twosided`, `−n`: read it about the unflipped one.
+                let n_hit = uv.derivs.map_or(n, |d| d.n);
+                let Some(m) = map.local_normal(uv, tangents, n_hit) else {
+                    return Scatter::Black;
+                };
+                let Some(frame) =
+                    normal_map_frame(m, wo, tangents, n, *flip_invalid_normals, *shadowing)
+                else {
                     return Scatter::Black;
                 };
                 let at = TexPoint {
@@ -770,9 +830,7 @@ impl Bsdf {
             Bsdf::Blend { weight, bsdfs } => {
                 weight.varies() || bsdfs[0].uses_uv() || bsdfs[1].uses_uv()
             }
-            Bsdf::NormalMap {
-                normalmap, nested, ..
-            } => normalmap.varies() || nested.uses_uv(),
+            Bsdf::NormalMap { map, nested, .. } => map.texture().varies() || nested.uses_uv(),
             _ => self.uses_uv(),
         }
     }
@@ -818,10 +876,8 @@ impl Bsdf {
                 bsdfs[0].textures(out);
                 bsdfs[1].textures(out);
             }
-            Bsdf::NormalMap {
-                normalmap, nested, ..
-            } => {
-                out.push((normalmap, false));
+            Bsdf::NormalMap { map, nested, .. } => {
+                out.push((map.texture(), matches!(map, Perturbation::Bump { .. })));
                 nested.textures(out);
             }
         }

@@ -196,6 +196,10 @@ pub enum Mutation {
     #[value(name = "normalmap_no_flip")]
     #[serde(rename = "normalmap_no_flip")]
     NormalmapNoFlip,
+    /// Bump maps with their height gradient's sign flipped (as if `scale` were negated).
+    #[value(name = "bumpmap_gradient_flipped")]
+    #[serde(rename = "bumpmap_gradient_flipped")]
+    BumpmapGradientFlipped,
 }
 
 #[cfg(feature = "mutations")]
@@ -406,9 +410,11 @@ impl Policy for Variants {
             (m.b1, m.b2) = (0.0, 0.0);
         }
         let scatter = match self.methods.mutation {
-            Some(m @ (Mutation::NormalmapNoShadowing | Mutation::NormalmapNoFlip))
-                if bsdf.uses_frame() =>
-            {
+            Some(
+                m @ (Mutation::NormalmapNoShadowing
+                | Mutation::NormalmapNoFlip
+                | Mutation::BumpmapGradientFlipped),
+            ) if bsdf.uses_frame() => {
                 normal_maps_mutated(bsdf, m).scatter(wo, n, at, self.fresnel())
             }
             _ => bsdf.scatter(wo, n, at, self.fresnel()),
@@ -420,18 +426,29 @@ impl Policy for Variants {
     }
 }
 
-/// `bsdf` with every normal map's shadowing term or flip turned off by `m`.
+/// `bsdf` with every normal map's shadowing term or flip turned off by `m`, or every bump
+/// map's gradient negated.
 #[cfg(feature = "mutations")]
 fn normal_maps_mutated(bsdf: &crate::bsdf::Bsdf, m: Mutation) -> crate::bsdf::Bsdf {
     use crate::bsdf::Bsdf;
     match bsdf {
         Bsdf::NormalMap {
-            normalmap,
+            map,
             nested,
             flip_invalid_normals,
             shadowing,
         } => Bsdf::NormalMap {
-            normalmap: normalmap.clone(),
+            map: match map {
+                crate::bsdf::Perturbation::Bump { height, scale }
+                    if m == Mutation::BumpmapGradientFlipped =>
+                {
+                    crate::bsdf::Perturbation::Bump {
+                        height: height.clone(),
+                        scale: -scale,
+                    }
+                }
+                other => other.clone(),
+            },
             nested: Box::new(normal_maps_mutated(nested, m)),
             flip_invalid_normals: *flip_invalid_normals && m != Mutation::NormalmapNoFlip,
             shadowing: *shadowing && m != Mutation::NormalmapNoShadowing,

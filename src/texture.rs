@@ -70,6 +70,20 @@ pub struct TexPoint<'a> {
     /// surface's `dp/du`, `t = n × s`; `crate::scene::Scene::tex_point`), made only when the
     /// BSDF reads them ([`crate::bsdf::Bsdf::uses_frame`]).
     pub tangents: Option<[Vec3; 2]>,
+    /// The surface's derivatives and normals at the hit, for a `bumpmap`
+    /// ([`crate::bsdf::bump_map_normal`]); made with the tangents.
+    pub derivs: Option<SurfaceDerivs>,
+}
+
+/// What a `bumpmap` reads of the surface at a hit (Mitsuba's `si.dp_du`, `si.dp_dv`,
+/// `si.sh_frame.n`, `si.n`): the derivatives of the point along u and v (world space, not
+/// normalised) and the unit shading and geometric normals, both after `flip_normals`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SurfaceDerivs {
+    pub dp_du: Vec3,
+    pub dp_dv: Vec3,
+    pub n: Vec3,
+    pub n_geo: Vec3,
 }
 
 /// A named per-vertex or per-face attribute of a mesh, laid out per triangle of its shape.
@@ -102,6 +116,7 @@ impl From<Vec2> for TexPoint<'_> {
             uv,
             mesh: None,
             tangents: None,
+            derivs: None,
         }
     }
 }
@@ -189,16 +204,23 @@ impl Texture {
         match self {
             Texture::Constant(c) => mean(*c),
             Texture::MeshAttribute(m) => m.eval_1(at),
-            Texture::Bitmap(b) => {
-                let v = b.eval(uv);
-                if b.channels == 1 {
-                    v.x
-                } else {
-                    v.dot(LUMINANCE)
-                }
-            }
+            Texture::Bitmap(b) => b.scalar(b.eval(uv)),
             // Mitsuba's checkerboard `eval_1` selects color0 where `eval` selects color1.
             Texture::Checkerboard(c) => mean(if c.is_color0(uv) { c.color1 } else { c.color0 }),
+        }
+    }
+
+    /// The derivative of [`Texture::eval_1`] along u and v at `at`, as Mitsuba's
+    /// `eval_1_grad`: a bitmap's ([`Bitmap::eval_1_grad`]); zero for a constant. Mitsuba has
+    /// no gradient for its other textures (the loader refuses them where one is needed), so
+    /// they give zero too.
+    #[must_use]
+    pub fn eval_1_grad<'a>(&self, at: impl Into<TexPoint<'a>>) -> Vec2 {
+        match self {
+            Texture::Bitmap(b) => b.eval_1_grad(at.into().uv),
+            Texture::Constant(_) | Texture::Checkerboard(_) | Texture::MeshAttribute(_) => {
+                Vec2::ZERO
+            }
         }
     }
 
@@ -317,10 +339,10 @@ impl Bitmap {
     #[must_use]
     pub fn eval(&self, uv: Vec2) -> Vec3 {
         let uv = self.to_uv.transform_point2(uv);
-        let res = Vec2::new(self.width as f32, self.height as f32);
-        let (wx, wy) = (self.wrap, self.wrap);
         match self.filter {
             Filter::Nearest => {
+                let (wx, wy) = (self.wrap, self.wrap);
+                let res = Vec2::new(self.width as f32, self.height as f32);
                 let p = (uv * res).floor();
                 self.texel(
                     wx.apply(p.x as i64, self.width),
@@ -328,17 +350,66 @@ impl Bitmap {
                 )
             }
             Filter::Bilinear => {
-                let p = uv * res - 0.5;
-                let i = p.floor();
-                let w1 = p - i;
-                let w0 = Vec2::ONE - w1;
-                let (x0, y0) = (i.x as i64, i.y as i64);
-                let x = [wx.apply(x0, self.width), wx.apply(x0 + 1, self.width)];
-                let y = [wy.apply(y0, self.height), wy.apply(y0 + 1, self.height)];
-                let row = |yi: usize| self.texel(x[0], yi) * w0.x + self.texel(x[1], yi) * w1.x;
-                row(y[0]) * w0.y + row(y[1]) * w1.y
+                let (w0, w1, [[f00, f10], [f01, f11]]) = self.bilinear_taps(uv);
+                let row = |a: Vec3, b: Vec3| a * w0.x + b * w1.x;
+                row(f00, f10) * w0.y + row(f01, f11) * w1.y
             }
         }
+    }
+
+    /// The bilinear blend's weights `(w0, w1)` and its four texels `[[f00, f10], [f01, f11]]`
+    /// (`f10` one texel along x) at `uv` (after `to_uv`): texel centres at `(i + ½)/res`, the
+    /// wrap mode applied to each integer index.
+    #[inline]
+    fn bilinear_taps(&self, uv: Vec2) -> (Vec2, Vec2, [[Vec3; 2]; 2]) {
+        let res = Vec2::new(self.width as f32, self.height as f32);
+        let p = uv * res - 0.5;
+        let i = p.floor();
+        let w1 = p - i;
+        let w0 = Vec2::ONE - w1;
+        let (x0, y0) = (i.x as i64, i.y as i64);
+        let x = [
+            self.wrap.apply(x0, self.width),
+            self.wrap.apply(x0 + 1, self.width),
+        ];
+        let y = [
+            self.wrap.apply(y0, self.height),
+            self.wrap.apply(y0 + 1, self.height),
+        ];
+        let t = |xi: usize, yi: usize| self.texel(x[xi], y[yi]);
+        (w0, w1, [[t(0, 0), t(1, 0)], [t(0, 1), t(1, 1)]])
+    }
+
+    /// The scalar value of a texel: its one channel, or the luminance of its RGB.
+    #[inline]
+    fn scalar(&self, c: Vec3) -> f32 {
+        if self.channels == 1 {
+            c.x
+        } else {
+            c.dot(LUMINANCE)
+        }
+    }
+
+    /// Mitsuba's `eval_1_grad` (`bitmap.cpp`): the derivative of the scalar value along u and
+    /// v at `uv` (before `to_uv`). Zero with `nearest` filtering; bilinear, the derivative of
+    /// the blend of the four texels' scalar values along each texel axis,
+    /// `(w0.y(f10 − f00) + w1.y(f11 − f01), w0.x(f01 − f00) + w1.x(f11 − f10))`, taken to uv
+    /// through the transpose of `to_uv`'s linear part and then multiplied by the resolution.
+    #[must_use]
+    pub fn eval_1_grad(&self, uv: Vec2) -> Vec2 {
+        if self.filter == Filter::Nearest {
+            return Vec2::ZERO;
+        }
+        let (w0, w1, [[f00, f10], [f01, f11]]) =
+            self.bilinear_taps(self.to_uv.transform_point2(uv));
+        let [f00, f10, f01, f11] = [f00, f10, f01, f11].map(|c| self.scalar(c));
+        let d = Vec2::new(
+            w0.y * (f10 - f00) + w1.y * (f11 - f01),
+            w0.x * (f01 - f00) + w1.x * (f11 - f10),
+        );
+        let m = self.to_uv.matrix2;
+        Vec2::new(m.x_axis.dot(d), m.y_axis.dot(d))
+            * Vec2::new(self.width as f32, self.height as f32)
     }
 }
 

@@ -1,4 +1,5 @@
-"""Writes the normal map the normal-mapped validation scenes read (scenes/textures/).
+"""Writes the normal map and the height map the normal- and bump-mapped validation scenes
+read (scenes/textures/).
 
 Run from the repository root with the validation venv: ``.venv/bin/python
 validation/make_normalmaps.py``. The image is committed; this script says how it was made.
@@ -9,6 +10,10 @@ validation/make_normalmaps.py``. The image is committed; this script says how it
   out or the rows flipped all show), and a few texels lean past 80 degrees, so that the map's
   normal faces away from many viewers (Mitsuba's ``flip_invalid_normals``) and the shadowing
   term is far from 1.
+- ``heights.png``: 16 x 12 texels, 8-bit grey meant to be read ``raw``: smooth hills and
+  dents along both axes (so that u and v swapped, or a gradient of the wrong sign, show),
+  and one step of a whole unit, where the bump map's normal tilts far enough for the flip
+  and the shadowing term to matter.
 """
 
 from pathlib import Path
@@ -34,6 +39,11 @@ def main() -> None:
     n /= np.linalg.norm(n, axis=-1, keepdims=True)
     texels = np.round(255 * (n + 1) / 2).astype(np.uint8)
     mi.Bitmap(texels, mi.Bitmap.PixelFormat.RGB).write(str(OUT / "bumps.png"))
+    hgt = (0.5 + 0.3 * np.sin(2 * np.pi * x / w) * np.cos(2 * np.pi * y / h)
+           + 0.15 * np.sin(2 * np.pi * 2 * y / h))
+    hgt[5:7, 9:12] = 1.0  # a step
+    hgt = np.clip(np.round(255 * hgt), 0, 255).astype(np.uint8)
+    mi.Bitmap(hgt[..., None], mi.Bitmap.PixelFormat.Y).write(str(OUT / "heights.png"))
 
 
 if __name__ == "__main__":

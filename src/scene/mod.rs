@@ -47,7 +47,7 @@ use crate::light::{Background, Light};
 use crate::ray::Ray;
 use crate::ray::coordinate_system;
 use crate::shape::{Primitive, SurfacePoint, Triangle};
-use crate::texture::{MeshPoint, ShapeAttribute, TexPoint};
+use crate::texture::{MeshPoint, ShapeAttribute, SurfaceDerivs, TexPoint};
 
 /// One `<shape>` of the scene file.
 #[derive(Clone, Debug, PartialEq)]
@@ -320,6 +320,12 @@ impl Scene {
 
     #[inline(always)]
     fn tex_point_on<'a>(&'a self, shape: &'a Shape, it: &Interaction) -> TexPoint<'a> {
+        let (tangents, derivs) = if self.bsdfs[shape.bsdf as usize].uses_frame() {
+            let (t, d) = self.frame(shape, it);
+            (Some(t), Some(d))
+        } else {
+            (None, None)
+        };
         TexPoint {
             uv: it.uv,
             mesh: (!shape.attributes.is_empty()).then_some(MeshPoint {
@@ -328,12 +334,24 @@ impl Scene {
                 b1: it.bary.x,
                 b2: it.bary.y,
             }),
-            tangents: if self.bsdfs[shape.bsdf as usize].uses_frame() {
-                Some(self.tangents(shape, it))
-            } else {
-                None
-            },
+            tangents,
+            derivs,
         }
+    }
+
+    /// The tangents `(s, t)` of the shading frame and the surface's derivatives at `it`
+    /// ([`Scene::tangents`], [`Scene::dp_duv`]).
+    #[inline(never)]
+    #[must_use]
+    pub fn frame(&self, shape: &Shape, it: &Interaction) -> ([Vec3; 2], SurfaceDerivs) {
+        let [dp_du, dp_dv] = self.dp_duv(shape, it);
+        let derivs = SurfaceDerivs {
+            dp_du,
+            dp_dv,
+            n: it.n_shading,
+            n_geo: it.n_geo,
+        };
+        (tangents_from(it.n_shading, dp_du), derivs)
     }
 
     /// The tangents `(s, t)` of Mitsuba's shading frame at `it` (`initialize_sh_frame`):
@@ -342,14 +360,7 @@ impl Scene {
     #[inline(never)]
     #[must_use]
     pub fn tangents(&self, shape: &Shape, it: &Interaction) -> [Vec3; 2] {
-        let n = it.n_shading;
-        let dp_du = self.dp_du(shape, it);
-        let s = if dp_du == Vec3::ZERO {
-            coordinate_system(n.as_dvec3()).0.as_vec3()
-        } else {
-            (dp_du - n * n.dot(dp_du)).normalize()
-        };
-        [s, n.cross(s)]
+        tangents_from(it.n_shading, self.dp_du(shape, it))
     }
 
     /// Mitsuba's `dp_du` at `it`, the derivative of the surface point along u:
@@ -361,23 +372,38 @@ impl Scene {
     /// - a disk or a cylinder: [`crate::shape::Disk::dp_du`], [`crate::shape::Cylinder::dp_du`].
     #[must_use]
     pub fn dp_du(&self, shape: &Shape, it: &Interaction) -> Vec3 {
+        self.dp_duv(shape, it)[0]
+    }
+
+    /// Mitsuba's `dp_du` ([`Scene::dp_du`]) and `dp_dv` at `it`, the derivatives of the
+    /// surface point along u and v:
+    /// - a triangle with vertex uvs: `dp_dv = (Δuv₁.u·Δp₂ − Δuv₂.u·Δp₁) / det`, and
+    ///   `coordinate_system(n_face)` for both where `det = 0`; without them `p₂ − p₀`;
+    /// - a sphere: `π·M·(d_z cos φ, d_z sin φ, −ρ)`, `ρ = √(d_x² + d_y²)`, `(cos φ, sin φ) =
+    ///   (d_x, d_y)/ρ`, and `π·M·(1, 0, 0)` at the poles;
+    /// - a disk or a cylinder: [`crate::shape::Disk::dp_dv`], [`crate::shape::Cylinder::dp_dv`].
+    #[must_use]
+    pub fn dp_duv(&self, shape: &Shape, it: &Interaction) -> [Vec3; 2] {
         let local = it.local_prim as usize;
         match &self.primitives[(shape.first_prim + it.local_prim) as usize] {
             Primitive::Triangle(tri) => {
                 let [p0, p1, p2] = tri.p;
                 let (dp0, dp1) = (p1 - p0, p2 - p0);
                 match shape.uv.per_vertex() {
-                    None => dp0,
+                    None => [dp0, dp1],
                     Some(uvs) => {
                         let [uv0, uv1, uv2] = uvs[local];
                         let (duv0, duv1) = (uv1 - uv0, uv2 - uv0);
                         let det = duv0.x * duv1.y - duv0.y * duv1.x;
                         if det == 0.0 {
-                            coordinate_system(tri.geometric_normal().as_dvec3())
-                                .0
-                                .as_vec3()
+                            let (s, t) = coordinate_system(tri.geometric_normal().as_dvec3());
+                            [s.as_vec3(), t.as_vec3()]
                         } else {
-                            (duv1.y * dp0 - duv0.y * dp1) * (1.0 / det)
+                            let inv = 1.0 / det;
+                            [
+                                (duv1.y * dp0 - duv0.y * dp1) * inv,
+                                (duv0.x * dp1 - duv1.x * dp0) * inv,
+                            ]
                         }
                     }
                 }
@@ -388,15 +414,22 @@ impl Scene {
                         .normalize_or(DVec3::Z);
                     // `object_from_world` is M⁻¹ with M = r·R, R orthogonal: M = r²·M⁻ᵀ.
                     let r2 = f64::from(sphere.radius) * f64::from(sphere.radius);
-                    (object_from_world.transpose()
-                        * DVec3::new(-d.y, d.x, 0.0)
-                        * (std::f64::consts::TAU * r2))
-                        .as_vec3()
+                    let m = object_from_world.transpose();
+                    let rho = d.x.hypot(d.y);
+                    let dv = if rho == 0.0 {
+                        DVec3::X
+                    } else {
+                        DVec3::new(d.z * d.x / rho, d.z * d.y / rho, -rho)
+                    };
+                    [
+                        (m * DVec3::new(-d.y, d.x, 0.0) * (std::f64::consts::TAU * r2)).as_vec3(),
+                        (m * dv * (std::f64::consts::PI * r2)).as_vec3(),
+                    ]
                 }
-                SurfaceUv::Barycentric | SurfaceUv::PerVertex(_) => Vec3::ZERO,
+                SurfaceUv::Barycentric | SurfaceUv::PerVertex(_) => [Vec3::ZERO; 2],
             },
-            Primitive::Disk(d) => d.dp_du(it.p),
-            Primitive::Cylinder(c) => c.dp_du(it.p),
+            Primitive::Disk(d) => [d.dp_du(it.p), d.dp_dv(it.p)],
+            Primitive::Cylinder(c) => [c.dp_du(it.p), c.dp_dv(it.p)],
         }
     }
 
@@ -405,6 +438,19 @@ impl Scene {
     pub fn bsdf(&self, shape: u32) -> &Bsdf {
         &self.bsdfs[self.shapes[shape as usize].bsdf as usize]
     }
+}
+
+/// Mitsuba's shading tangents about the unit normal `n` from `dp_du`:
+/// `s = normalize(dp_du − n·(n·dp_du))`, `coordinate_system(n).0` where `dp_du` is zero, and
+/// `t = n × s`.
+#[must_use]
+pub fn tangents_from(n: Vec3, dp_du: Vec3) -> [Vec3; 2] {
+    let s = if dp_du == Vec3::ZERO {
+        coordinate_system(n.as_dvec3()).0.as_vec3()
+    } else {
+        (dp_du - n * n.dot(dp_du)).normalize()
+    };
+    [s, n.cross(s)]
 }
 
 /// The geometric and shading normals of `hit` on `shape` whose surface point has the normal

@@ -315,6 +315,19 @@ impl Disk {
         (self.frame.world_from_object.matrix3 * DVec3::new(q.x * inv_r, q.y * inv_r, 0.0)).as_vec3()
     }
 
+    /// Mitsuba's `dp_dv` at a world point on the disk: `2π·r·M·(−sin φ, cos φ, 0)`, zero at
+    /// the centre.
+    #[must_use]
+    pub fn dp_dv(&self, p: Vec3) -> Vec3 {
+        let q = self.frame.point_to_object(p);
+        let r = q.x.hypot(q.y);
+        let inv_r = if r == 0.0 { 0.0 } else { 1.0 / r };
+        (self.frame.world_from_object.matrix3
+            * DVec3::new(-q.y * inv_r, q.x * inv_r, 0.0)
+            * (std::f64::consts::TAU * r))
+            .as_vec3()
+    }
+
     #[must_use]
     pub fn bounds(&self) -> Aabb {
         let m = self.frame.world_from_object;
@@ -409,6 +422,12 @@ impl Cylinder {
         let q = self.frame.point_to_object(p);
         (self.frame.world_from_object.matrix3 * DVec3::new(-q.y, q.x, 0.0) * std::f64::consts::TAU)
             .as_vec3()
+    }
+
+    /// Mitsuba's `dp_dv` on the cylinder: `M·(0, 0, 1)`, its axis.
+    #[must_use]
+    pub fn dp_dv(&self, _p: Vec3) -> Vec3 {
+        self.frame.world_from_object.matrix3.z_axis.as_vec3()
     }
 
     #[must_use]

@@ -1,5 +1,5 @@
 //! The `<bsdf>` family: `diffuse`, `dielectric`, `conductor`, `twosided`, `plastic`,
-//! `thindielectric`, `blendbsdf` and `normalmap`.
+//! `thindielectric`, `blendbsdf`, `normalmap` and `bumpmap`.
 //!
 //! Each function reads one plugin's properties into a [`Bsdf`]. Mitsuba 3.9.1 conventions
 //! followed (its plugins of the same names; defaults in [`defaults`]):
@@ -22,6 +22,9 @@
 //! - **normalmap**: one nested BSDF and a colour `normalmap` (a texture, usually a `raw`
 //!   bitmap; required); `flip_invalid_normals` and `use_shadowing_function` both true by
 //!   default, as in Mitsuba 3.9.1.
+//! - **bumpmap**: one nested BSDF and one texture of any name, which must be a `bitmap` (the
+//!   only texture with a gradient in Mitsuba 3.9.1); `scale` 1, and the two switches of
+//!   `normalmap` with its defaults.
 //! - **blendbsdf**: exactly two nested BSDFs and a **required** `weight` (a `<float>` or a
 //!   texture, read as a scalar): Mitsuba's documentation gives it a default of 0.5, but its
 //!   code has none and refuses a blend without one. Nested blends may hold at most
@@ -34,7 +37,7 @@ use super::props::{IorSpec, Props, Rgb};
 use super::syntax::{Child, Node};
 use super::textures::{self, Nested};
 use super::{Interp, Result};
-use crate::bsdf::{Bsdf, MAX_DIFFUSE_PARTS, MAX_LOBES, fresnel_diffuse_reflectance};
+use crate::bsdf::{Bsdf, MAX_DIFFUSE_PARTS, MAX_LOBES, Perturbation, fresnel_diffuse_reflectance};
 use crate::scene::error::SceneErrorKind as Kind;
 use crate::scene::error::echo;
 use crate::scene::ior::{conductor_ior, conductor_names};
@@ -492,11 +495,126 @@ pub(super) fn normalmap<'n>(
         return Err(child.err(
             ld.file,
             Kind::Unsupported,
-            "a normalmap nested (at any depth) in a normalmap is not supported; apply one map",
+            "a normalmap or bumpmap nested (at any depth) in a normalmap is not supported; apply \
+             one map",
         ));
     }
     Ok(Bsdf::NormalMap {
-        normalmap,
+        map: Perturbation::Normal(normalmap),
+        nested: Box::new(nested_bsdf),
+        flip_invalid_normals,
+        shadowing,
+    })
+}
+
+/// `bumpmap`: one nested BSDF and one texture (of any name), the BSDF shaded about the
+/// normal the texture's height gradient times `scale` gives (`crate::bsdf::bump_map_normal`).
+/// Mitsuba 3.9.1 has a gradient (`eval_1_grad`) only for `bitmap`, so any other texture is
+/// refused here (Mitsuba fails when it renders).
+pub(super) fn bumpmap<'n>(
+    ld: &mut Interp<'n>,
+    node: &'n Node,
+    mut props: Props<'n>,
+) -> Result<Bsdf> {
+    let flip_invalid_normals = props.get_or(
+        "flip_invalid_normals",
+        defaults::NORMALMAP_FLIP_INVALID_NORMALS,
+    )?;
+    let shadowing = props.get_or(
+        "use_shadowing_function",
+        defaults::NORMALMAP_USE_SHADOWING_FUNCTION,
+    )?;
+    let scale = match props.get::<f64>("scale")? {
+        None => defaults::BUMPMAP_SCALE,
+        Some((v, p)) => {
+            if !v.is_finite() {
+                return Err(p.err(
+                    ld.file,
+                    Kind::InvalidValue,
+                    "a bumpmap's \"scale\" must be a finite number",
+                ));
+            }
+            v as f32
+        }
+    };
+    props.finish(&["flip_invalid_normals", "use_shadowing_function", "scale"])?;
+    let (mut texture, mut inner) = (None, None);
+    for c in &node.children {
+        let target = match c {
+            Child::Object(n) => n,
+            Child::Ref(_) => ld.resolve(c)?,
+        };
+        match target.tag.as_str() {
+            "texture" => {
+                if texture.is_some() {
+                    return Err(c.err(
+                        ld.file,
+                        Kind::InvalidValue,
+                        "a bumpmap holds exactly one texture (its height map)",
+                    ));
+                }
+                let t = ld.texture_child(c, node)?;
+                if !matches!(t, Texture::Bitmap(_)) {
+                    return Err(c.err(
+                        ld.file,
+                        Kind::Unsupported,
+                        format!(
+                            "a bumpmap's height map must be a bitmap, not {}: Mitsuba 3.9.1 has a \
+                             gradient (eval_1_grad) only for bitmap textures",
+                            target.desc
+                        ),
+                    ));
+                }
+                texture = Some(t);
+            }
+            "bsdf" => {
+                if inner.is_some() {
+                    return Err(c.err(
+                        ld.file,
+                        Kind::InvalidValue,
+                        "a bumpmap holds exactly one nested BSDF",
+                    ));
+                }
+                inner = Some((ld.bsdf_child(c, node)?, c));
+            }
+            _ => {
+                return Err(c.err(
+                    ld.file,
+                    Kind::UnknownProperty,
+                    format!(
+                        "unexpected {} inside {}; it holds one BSDF and one texture",
+                        target.desc, node.desc
+                    ),
+                ));
+            }
+        }
+    }
+    let Some(height) = texture else {
+        return Err(node.err(
+            ld.file,
+            Kind::Missing,
+            "a bumpmap needs its height map: a nested <texture type=\"bitmap\"> (usually with \
+             <boolean name=\"raw\" value=\"true\"/>)",
+        ));
+    };
+    let Some((inner, child)) = inner else {
+        return Err(node.err(
+            ld.file,
+            Kind::Missing,
+            "a bumpmap needs the BSDF it perturbs, nested in it",
+        ));
+    };
+    let nested_bsdf = ld.bsdfs[inner as usize].clone();
+    if nested_bsdf.uses_frame() {
+        return Err(child.err(
+            ld.file,
+            Kind::Unsupported,
+            "a bumpmap or normalmap nested (at any depth) in a bumpmap is not supported; apply \
+             one map",
+        ));
+    }
+    Ok(Bsdf::NormalMap {
+        map: Perturbation::Bump { height, scale },
         nested: Box::new(nested_bsdf),
         flip_invalid_normals,
         shadowing,

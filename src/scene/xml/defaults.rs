@@ -122,6 +122,8 @@ pub const TWOSIDED_ALLOW_TRANSMISSION: bool = false;
 pub const NORMALMAP_FLIP_INVALID_NORMALS: bool = true;
 /// `normalmap`'s `use_shadowing_function`: Estevez et al.'s shadowing term applies.
 pub const NORMALMAP_USE_SHADOWING_FUNCTION: bool = true;
+/// `bumpmap`'s `scale`, the factor on its texture's gradient.
+pub const BUMPMAP_SCALE: f32 = 1.0;
 /// Interior IOR of `plastic`, a name in Mitsuba's IOR table (polypropylene, 1.49).
 pub const PLASTIC_INT_IOR: &str = "polypropylene";
 /// Exterior IOR of `plastic` (air, 1.000277).

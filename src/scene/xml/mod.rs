@@ -855,7 +855,7 @@ const SAMPLER_TYPES: [&str; 5] = [
     "ldsampler",
 ];
 /// The `<bsdf>` types.
-const BSDF_TYPES: [&str; 8] = [
+const BSDF_TYPES: [&str; 9] = [
     "diffuse",
     "twosided",
     "dielectric",
@@ -864,6 +864,7 @@ const BSDF_TYPES: [&str; 8] = [
     "thindielectric",
     "blendbsdf",
     "normalmap",
+    "bumpmap",
 ];
 /// The `<texture>` types.
 const TEXTURE_TYPES: [&str; 3] = ["bitmap", "checkerboard", "mesh_attribute"];
@@ -971,6 +972,7 @@ impl<'n> Interp<'n> {
             "thindielectric" => bsdfs::thindielectric(self, node, props),
             "blendbsdf" => bsdfs::blendbsdf(self, node, props),
             "normalmap" => bsdfs::normalmap(self, node, props),
+            "bumpmap" => bsdfs::bumpmap(self, node, props),
             _ => Err(node.err(
                 self.file,
                 Kind::Unsupported,
