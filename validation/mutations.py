@@ -29,15 +29,17 @@ How each error is made, without touching a renderer's normal code paths:
   at each end; Mitsuba's cylinders are open), ``spectrum_emission_d65`` (emission spectra
   converted with the D65 weighting reflectances get), ``normalmap_no_shadowing`` (normal maps
   without Mitsuba's shadowing term), ``normalmap_no_flip`` (a normal map's normal facing away
-  from the viewer never mirrored). A default build refuses
+  from the viewer never mirrored), ``bumpmap_gradient_flipped`` (a bump map's height gradient
+  negated). A default build refuses
   ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
   builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
   integrator's ``mutation`` property; for the film mutation it is Mitsuba's own samples
   developed with the wrong filter (``mitsuba_whitted.FilmDevelop``); for ``cylinder_caps`` it is
   a scene edit that adds Mitsuba disks over the ends of every cylinder given by ``to_world``
   alone, for ``spectrum_emission_d65`` one that writes each emitter's spectrum as the RGB
-  of its D65-weighted conversion, and for the two normal-map ones one that turns the
-  ``normalmap``'s own switch off (``MITSUBA_SCENE_EDITS``).
+  of its D65-weighted conversion, for the two normal-map ones one that turns the
+  ``normalmap``'s own switch off, and for the bump-map one one that negates each ``bumpmap``'s
+  ``scale`` (``MITSUBA_SCENE_EDITS``).
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
 power before refray exists). Run it with ``validate.py --mutations``.
@@ -92,6 +94,8 @@ MUTATIONS = {
                                ["normalmap"]),
     "normalmap_no_flip": ("switch", "normal maps never flip a normal facing away",
                           ["normalmap"]),
+    "bumpmap_gradient_flipped": ("switch", "bump maps with the height gradient negated",
+                                 ["bumpmap"]),
     "uv_offset_after_scale": ("scene", "an old file's uoffset/voffset applied after "
                               "uscale/vscale in its to_uv", ["old-room"]),
 }
@@ -102,11 +106,11 @@ MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d", "spot_
                    "plastic_no_internal_reflection", "gaussian_radius_3sigma",
                    "spot_texture_v_flipped", "projector_aspect_ignored",
                    "mesh_attribute_not_interpolated", "cylinder_caps", "spectrum_emission_d65",
-                   "normalmap_no_shadowing", "normalmap_no_flip")
+                   "normalmap_no_shadowing", "normalmap_no_flip", "bumpmap_gradient_flipped")
 
 # Switches whose Mitsuba candidate is a scene edit rather than an integrator property.
 MITSUBA_SCENE_EDITS = ("cylinder_caps", "spectrum_emission_d65", "normalmap_no_shadowing",
-                       "normalmap_no_flip")
+                       "normalmap_no_flip", "bumpmap_gradient_flipped")
 
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),
@@ -145,6 +149,8 @@ def edit_scene(text: str, mutation: str) -> str:
                 else "flip_invalid_normals")
         return text.replace('<bsdf type="normalmap">',
                             f'<bsdf type="normalmap"><boolean name="{name}" value="false"/>')
+    if mutation == "bumpmap_gradient_flipped":
+        return bump_scales_negated(text)
     if mutation == "uv_offset_after_scale":
         return uv_offset_after_scale(text)
     if mutation == "swap_eta_k":
@@ -152,6 +158,16 @@ def edit_scene(text: str, mutation: str) -> str:
         text = re.sub(r'<rgb name="k"', '<rgb name="eta"', text)
         return text.replace('<rgb name="SWAP_k"', '<rgb name="k"')
     raise ValueError(mutation)
+
+
+def bump_scales_negated(text: str) -> str:
+    """Mitsuba's side of ``bumpmap_gradient_flipped``: every ``bumpmap``'s ``scale`` negated
+    (each bumpmap of a scene it runs on gives its scale first, so none is left at the default)."""
+    edited, count = re.subn(r'(<bsdf type="bumpmap">\s*<float name="scale" value=")([^"]+)(")',
+                            lambda m: f"{m.group(1)}{-float(m.group(2))!r}{m.group(3)}", text)
+    if count != text.count('<bsdf type="bumpmap">'):
+        raise ValueError("bumpmap_gradient_flipped: a bumpmap without a leading scale")
+    return edited
 
 
 def emission_spectra_with_d65(text: str) -> str:
