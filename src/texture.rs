@@ -901,6 +901,55 @@ mod tests {
     }
 
     #[test]
+    fn bilinear_gradient_is_the_derivative_of_the_blend() {
+        // RGB texels (luminance) and a to_uv that scales and shifts (a non-square image) or
+        // also turns (a square one; Mitsuba multiplies by the resolution after the transpose
+        // of to_uv, which is the chain rule only then): the gradient is the derivative of
+        // eval_1 along u and v where the blend is linear between texel centres; nearest
+        // filtering has none.
+        let data =
+            |n: usize| -> Vec<f32> { (0..n * 3).map(|i| ((i * 37) % 11) as f32 / 10.0).collect() };
+        let check = |mut b: Bitmap, to_uv: Affine2| {
+            b.to_uv = to_uv;
+            let t = Texture::Bitmap(Arc::new(b.clone()));
+            let uv = Vec2::new(0.41, 0.37);
+            let g = t.eval_1_grad(uv);
+            let h = 1e-3;
+            let d = |e: Vec2| {
+                f64::from(t.eval_1(uv + e * h) - t.eval_1(uv - e * h)) / (2.0 * f64::from(h))
+            };
+            let (du, dv) = (d(Vec2::X), d(Vec2::Y));
+            assert!(g.length() > 0.5, "{g}");
+            assert!(
+                (f64::from(g.x) - du).abs() < 2e-3 * du.abs().max(1.0),
+                "{g} {du}"
+            );
+            assert!(
+                (f64::from(g.y) - dv).abs() < 2e-3 * dv.abs().max(1.0),
+                "{g} {dv}"
+            );
+            b.filter = Filter::Nearest;
+            assert_eq!(Texture::Bitmap(Arc::new(b)).eval_1_grad(uv), Vec2::ZERO);
+        };
+        let shifted =
+            Affine2::from_scale_angle_translation(Vec2::new(1.5, 0.75), 0.0, Vec2::new(0.1, -0.2));
+        check(
+            bitmap(5, 3, data(15), Filter::Bilinear, Wrap::Repeat),
+            shifted,
+        );
+        let turned =
+            Affine2::from_scale_angle_translation(Vec2::new(1.5, 0.75), 0.3, Vec2::new(0.1, -0.2));
+        check(
+            bitmap(4, 4, data(16), Filter::Bilinear, Wrap::Repeat),
+            turned,
+        );
+        assert_eq!(
+            Texture::Constant(Vec3::ONE).eval_1_grad(Vec2::ZERO),
+            Vec2::ZERO
+        );
+    }
+
+    #[test]
     fn checkerboard_eval_1_is_inverted_like_mitsuba() {
         let c = Texture::Checkerboard(Box::new(Checkerboard {
             color0: Vec3::new(0.8, 0.1, 0.0),
@@ -945,6 +994,7 @@ mod tests {
                 b2,
             }),
             tangents: None,
+            derivs: None,
         };
         let tex = |name: &str, scale: f32| {
             Texture::MeshAttribute(Box::new(MeshAttribute {

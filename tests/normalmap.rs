@@ -48,6 +48,7 @@ fn at_rectangle() -> TexPoint<'static> {
         uv: Vec2::new(0.55, 0.6),
         mesh: None,
         tangents: Some([Vec3::X, Vec3::Y]),
+        derivs: None,
     }
 }
 
