@@ -23,6 +23,8 @@
 //!   hit's shading frame `(s, t, n)` ([`normal_map_frame`]); light and lobes count only where
 //!   a direction is on the same side of both normals, weighed by Mitsuba's shadowing term
 //!   ([`Bump`]).
+//! - `bumpmap`: the same, about the normal of the surface displaced by its height map
+//!   ([`bump_map_normal`], [`Perturbation::Bump`]).
 
 use glam::Vec3;
 use std::f32::consts::FRAC_1_PI;

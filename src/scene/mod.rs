@@ -20,9 +20,10 @@
 //!   `p1`). Both come from the primitive itself ([`crate::shape::Disk::uv`],
 //!   [`crate::shape::Cylinder::uv`]).
 //!
-//! A BSDF with a normal map also needs the tangents of Mitsuba's shading frame at the hit
-//! ([`Scene::tangents`], from each shape's `dp_du`, [`Scene::dp_du`]); they are made, like the
-//! uv, only for such BSDFs, when the hit's texture point is ([`Scene::tex_point`]).
+//! A BSDF with a normal or bump map also needs the tangents of Mitsuba's shading frame at the
+//! hit ([`Scene::tangents`], from each shape's `dp_du`) and, for a bump map, the surface's
+//! derivatives ([`Scene::dp_duv`]); they are made, like the uv, only for such BSDFs, when the
+//! hit's texture point is ([`Scene::tex_point`], [`Scene::frame`]).
 
 pub mod anchor;
 pub mod cie_tables;
