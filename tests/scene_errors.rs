@@ -59,7 +59,7 @@ fn malformed_xml() {
 fn unknown_bsdf_type() {
     let e = fail(&scene("<bsdf type=\"roughplastic\" id=\"p\"/>"));
     let supported = "refray supports diffuse, twosided, dielectric, conductor, plastic, \
-                     thindielectric, blendbsdf, normalmap";
+                     thindielectric, blendbsdf, normalmap, bumpmap";
     check(&e, Kind::Unsupported, 6, supported);
     assert_eq!(
         e.to_string(),

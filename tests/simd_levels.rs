@@ -189,6 +189,7 @@ fn images_are_identical_at_every_level() {
         "delta-lights",
         "light-textures",
         "normalmap",
+        "bumpmap",
     ] {
         let (scene, bvh) = scene_and_bvh(name, &[("width", "72"), ("height", "48")]);
         let settings = RenderSettings {
