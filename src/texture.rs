@@ -70,6 +70,20 @@ pub struct TexPoint<'a> {
     /// surface's `dp/du`, `t = n × s`; `crate::scene::Scene::tex_point`), made only when the
     /// BSDF reads them ([`crate::bsdf::Bsdf::uses_frame`]).
     pub tangents: Option<[Vec3; 2]>,
+    /// The surface's derivatives and normals at the hit, for a `bumpmap`
+    /// ([`crate::bsdf::bump_map_normal`]); made with the tangents.
+    pub derivs: Option<SurfaceDerivs>,
+}
+
+/// What a `bumpmap` reads of the surface at a hit (Mitsuba's `si.dp_du`, `si.dp_dv`,
+/// `si.sh_frame.n`, `si.n`): the derivatives of the point along u and v (world space, not
+/// normalised) and the unit shading and geometric normals, both after `flip_normals`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SurfaceDerivs {
+    pub dp_du: Vec3,
+    pub dp_dv: Vec3,
+    pub n: Vec3,
+    pub n_geo: Vec3,
 }
 
 /// A named per-vertex or per-face attribute of a mesh, laid out per triangle of its shape.
@@ -102,6 +116,7 @@ impl From<Vec2> for TexPoint<'_> {
             uv,
             mesh: None,
             tangents: None,
+            derivs: None,
         }
     }
 }
@@ -189,16 +204,23 @@ impl Texture {
         match self {
             Texture::Constant(c) => mean(*c),
             Texture::MeshAttribute(m) => m.eval_1(at),
-            Texture::Bitmap(b) => {
-                let v = b.eval(uv);
-                if b.channels == 1 {
-                    v.x
-                } else {
-                    v.dot(LUMINANCE)
-                }
-            }
+            Texture::Bitmap(b) => b.scalar(b.eval(uv)),
             // Mitsuba's checkerboard `eval_1` selects color0 where `eval` selects color1.
             Texture::Checkerboard(c) => mean(if c.is_color0(uv) { c.color1 } else { c.color0 }),
+        }
+    }
+
+    /// The derivative of [`Texture::eval_1`] along u and v at `at`, as Mitsuba's
+    /// `eval_1_grad`: a bitmap's ([`Bitmap::eval_1_grad`]); zero for a constant. Mitsuba has
+    /// no gradient for its other textures (the loader refuses them where one is needed), so
+    /// they give zero too.
+    #[must_use]
+    pub fn eval_1_grad<'a>(&self, at: impl Into<TexPoint<'a>>) -> Vec2 {
+        match self {
+            Texture::Bitmap(b) => b.eval_1_grad(at.into().uv),
+            Texture::Constant(_) | Texture::Checkerboard(_) | Texture::MeshAttribute(_) => {
+                Vec2::ZERO
+            }
         }
     }
 
@@ -317,10 +339,10 @@ impl Bitmap {
     #[must_use]
     pub fn eval(&self, uv: Vec2) -> Vec3 {
         let uv = self.to_uv.transform_point2(uv);
-        let res = Vec2::new(self.width as f32, self.height as f32);
-        let (wx, wy) = (self.wrap, self.wrap);
         match self.filter {
             Filter::Nearest => {
+                let (wx, wy) = (self.wrap, self.wrap);
+                let res = Vec2::new(self.width as f32, self.height as f32);
                 let p = (uv * res).floor();
                 self.texel(
                     wx.apply(p.x as i64, self.width),
@@ -328,17 +350,66 @@ impl Bitmap {
                 )
             }
             Filter::Bilinear => {
-                let p = uv * res - 0.5;
-                let i = p.floor();
-                let w1 = p - i;
-                let w0 = Vec2::ONE - w1;
-                let (x0, y0) = (i.x as i64, i.y as i64);
-                let x = [wx.apply(x0, self.width), wx.apply(x0 + 1, self.width)];
-                let y = [wy.apply(y0, self.height), wy.apply(y0 + 1, self.height)];
-                let row = |yi: usize| self.texel(x[0], yi) * w0.x + self.texel(x[1], yi) * w1.x;
-                row(y[0]) * w0.y + row(y[1]) * w1.y
+                let (w0, w1, [[f00, f10], [f01, f11]]) = self.bilinear_taps(uv);
+                let row = |a: Vec3, b: Vec3| a * w0.x + b * w1.x;
+                row(f00, f10) * w0.y + row(f01, f11) * w1.y
             }
         }
+    }
+
+    /// The bilinear blend's weights `(w0, w1)` and its four texels `[[f00, f10], [f01, f11]]`
+    /// (`f10` one texel along x) at `uv` (after `to_uv`): texel centres at `(i + ½)/res`, the
+    /// wrap mode applied to each integer index.
+    #[inline]
+    fn bilinear_taps(&self, uv: Vec2) -> (Vec2, Vec2, [[Vec3; 2]; 2]) {
+        let res = Vec2::new(self.width as f32, self.height as f32);
+        let p = uv * res - 0.5;
+        let i = p.floor();
+        let w1 = p - i;
+        let w0 = Vec2::ONE - w1;
+        let (x0, y0) = (i.x as i64, i.y as i64);
+        let x = [
+            self.wrap.apply(x0, self.width),
+            self.wrap.apply(x0 + 1, self.width),
+        ];
+        let y = [
+            self.wrap.apply(y0, self.height),
+            self.wrap.apply(y0 + 1, self.height),
+        ];
+        let t = |xi: usize, yi: usize| self.texel(x[xi], y[yi]);
+        (w0, w1, [[t(0, 0), t(1, 0)], [t(0, 1), t(1, 1)]])
+    }
+
+    /// The scalar value of a texel: its one channel, or the luminance of its RGB.
+    #[inline]
+    fn scalar(&self, c: Vec3) -> f32 {
+        if self.channels == 1 {
+            c.x
+        } else {
+            c.dot(LUMINANCE)
+        }
+    }
+
+    /// Mitsuba's `eval_1_grad` (`bitmap.cpp`): the derivative of the scalar value along u and
+    /// v at `uv` (before `to_uv`). Zero with `nearest` filtering; bilinear, the derivative of
+    /// the blend of the four texels' scalar values along each texel axis,
+    /// `(w0.y(f10 − f00) + w1.y(f11 − f01), w0.x(f01 − f00) + w1.x(f11 − f10))`, taken to uv
+    /// through the transpose of `to_uv`'s linear part and then multiplied by the resolution.
+    #[must_use]
+    pub fn eval_1_grad(&self, uv: Vec2) -> Vec2 {
+        if self.filter == Filter::Nearest {
+            return Vec2::ZERO;
+        }
+        let (w0, w1, [[f00, f10], [f01, f11]]) =
+            self.bilinear_taps(self.to_uv.transform_point2(uv));
+        let [f00, f10, f01, f11] = [f00, f10, f01, f11].map(|c| self.scalar(c));
+        let d = Vec2::new(
+            w0.y * (f10 - f00) + w1.y * (f11 - f01),
+            w0.x * (f01 - f00) + w1.x * (f11 - f10),
+        );
+        let m = self.to_uv.matrix2;
+        Vec2::new(m.x_axis.dot(d), m.y_axis.dot(d))
+            * Vec2::new(self.width as f32, self.height as f32)
     }
 }
 
@@ -858,6 +929,55 @@ mod tests {
     }
 
     #[test]
+    fn bilinear_gradient_is_the_derivative_of_the_blend() {
+        // RGB texels (luminance) and a to_uv that scales and shifts (a non-square image) or
+        // also turns (a square one; Mitsuba multiplies by the resolution after the transpose
+        // of to_uv, which is the chain rule only then): the gradient is the derivative of
+        // eval_1 along u and v where the blend is linear between texel centres; nearest
+        // filtering has none.
+        let data =
+            |n: usize| -> Vec<f32> { (0..n * 3).map(|i| ((i * 37) % 11) as f32 / 10.0).collect() };
+        let check = |mut b: Bitmap, to_uv: Affine2| {
+            b.to_uv = to_uv;
+            let t = Texture::Bitmap(Arc::new(b.clone()));
+            let uv = Vec2::new(0.41, 0.37);
+            let g = t.eval_1_grad(uv);
+            let h = 1e-3;
+            let d = |e: Vec2| {
+                f64::from(t.eval_1(uv + e * h) - t.eval_1(uv - e * h)) / (2.0 * f64::from(h))
+            };
+            let (du, dv) = (d(Vec2::X), d(Vec2::Y));
+            assert!(g.length() > 0.5, "{g}");
+            assert!(
+                (f64::from(g.x) - du).abs() < 2e-3 * du.abs().max(1.0),
+                "{g} {du}"
+            );
+            assert!(
+                (f64::from(g.y) - dv).abs() < 2e-3 * dv.abs().max(1.0),
+                "{g} {dv}"
+            );
+            b.filter = Filter::Nearest;
+            assert_eq!(Texture::Bitmap(Arc::new(b)).eval_1_grad(uv), Vec2::ZERO);
+        };
+        let shifted =
+            Affine2::from_scale_angle_translation(Vec2::new(1.5, 0.75), 0.0, Vec2::new(0.1, -0.2));
+        check(
+            bitmap(5, 3, data(15), Filter::Bilinear, Wrap::Repeat),
+            shifted,
+        );
+        let turned =
+            Affine2::from_scale_angle_translation(Vec2::new(1.5, 0.75), 0.3, Vec2::new(0.1, -0.2));
+        check(
+            bitmap(4, 4, data(16), Filter::Bilinear, Wrap::Repeat),
+            turned,
+        );
+        assert_eq!(
+            Texture::Constant(Vec3::ONE).eval_1_grad(Vec2::ZERO),
+            Vec2::ZERO
+        );
+    }
+
+    #[test]
     fn checkerboard_eval_1_is_inverted_like_mitsuba() {
         let c = Texture::Checkerboard(Box::new(Checkerboard {
             color0: Vec3::new(0.8, 0.1, 0.0),
@@ -902,6 +1022,7 @@ mod tests {
                 b2,
             }),
             tangents: None,
+            derivs: None,
         };
         let tex = |name: &str, scale: f32| {
             Texture::MeshAttribute(Box::new(MeshAttribute {

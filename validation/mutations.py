@@ -32,7 +32,8 @@ How each error is made, without touching a renderer's normal code paths:
   from the viewer never mirrored), ``jpeg_draft_decode`` (JPEG textures decoded as a draft:
   libjpeg's fast IDCT, chroma upsampled by replication), ``principal_point_axes_swapped`` (a
   camera's principal point offsets read on the other axis), ``sample_border_dropped`` (a film's
-  ``sample_border`` ignored: no samples beyond its edges). A default build refuses
+  ``sample_border`` ignored: no samples beyond its edges), ``bumpmap_gradient_flipped`` (a bump
+  map's height gradient negated). A default build refuses
   ``--mutate``, so the binary that is validated and shipped carries none of them; the suite
   builds its own (``mutant_binary``). For the Mitsuba candidate the switch is the ``whitted``
   integrator's ``mutation`` property; for the film mutation it is Mitsuba's own samples
@@ -43,7 +44,8 @@ How each error is made, without touching a renderer's normal code paths:
   ``normalmap``'s own switch off, for ``jpeg_draft_decode`` one that replaces each JPEG
   bitmap by a PNG of Pillow's draft decoding of it (the same two settings), and for
   ``principal_point_axes_swapped`` and ``sample_border_dropped`` the same error written into
-  the scene (``MITSUBA_SCENE_EDITS``).
+  the scene, and for the bump-map one one that negates each ``bumpmap``'s ``scale``
+  (``MITSUBA_SCENE_EDITS``).
 
 The candidate is refray when its binary is given, else Mitsuba itself (which shows the checks'
 power before refray exists). Run it with ``validate.py --mutations``.
@@ -98,6 +100,8 @@ MUTATIONS = {
                                ["normalmap"]),
     "normalmap_no_flip": ("switch", "normal maps never flip a normal facing away",
                           ["normalmap"]),
+    "bumpmap_gradient_flipped": ("switch", "bump maps with the height gradient negated",
+                                 ["bumpmap"]),
     "uv_offset_after_scale": ("scene", "an old file's uoffset/voffset applied after "
                               "uscale/vscale in its to_uv", ["old-room"]),
     "jpeg_draft_decode": ("switch", "JPEG decoded with the fast IDCT, chroma replicated",
@@ -115,12 +119,13 @@ MUTANT_SWITCHES = ("no_eta2", "one_sided_dielectric", "falloff_1_over_d", "spot_
                    "spot_texture_v_flipped", "projector_aspect_ignored",
                    "mesh_attribute_not_interpolated", "cylinder_caps", "spectrum_emission_d65",
                    "normalmap_no_shadowing", "normalmap_no_flip", "jpeg_draft_decode",
-                   "principal_point_axes_swapped", "sample_border_dropped")
+                   "principal_point_axes_swapped", "sample_border_dropped",
+                   "bumpmap_gradient_flipped")
 
 # Switches whose Mitsuba candidate is a scene edit rather than an integrator property.
 MITSUBA_SCENE_EDITS = ("cylinder_caps", "spectrum_emission_d65", "normalmap_no_shadowing",
                        "normalmap_no_flip", "jpeg_draft_decode", "principal_point_axes_swapped",
-                       "sample_border_dropped")
+                       "sample_border_dropped", "bumpmap_gradient_flipped")
 
 REFRAY_ARGS = {
     "schlick": ("--fresnel", "schlick"),
@@ -159,6 +164,8 @@ def edit_scene(text: str, mutation: str) -> str:
                 else "flip_invalid_normals")
         return text.replace('<bsdf type="normalmap">',
                             f'<bsdf type="normalmap"><boolean name="{name}" value="false"/>')
+    if mutation == "bumpmap_gradient_flipped":
+        return bump_scales_negated(text)
     if mutation == "uv_offset_after_scale":
         return uv_offset_after_scale(text)
     if mutation == "jpeg_draft_decode":
@@ -198,6 +205,16 @@ def jpeg_bitmaps_as_drafts(text: str) -> str:
 
     return re.sub(r'(<string name="filename" value=")([^"]+\.jpe?g)(")', draft, text,
                   flags=re.IGNORECASE)
+
+
+def bump_scales_negated(text: str) -> str:
+    """Mitsuba's side of ``bumpmap_gradient_flipped``: every ``bumpmap``'s ``scale`` negated
+    (each bumpmap of a scene it runs on gives its scale first, so none is left at the default)."""
+    edited, count = re.subn(r'(<bsdf type="bumpmap">\s*<float name="scale" value=")([^"]+)(")',
+                            lambda m: f"{m.group(1)}{-float(m.group(2))!r}{m.group(3)}", text)
+    if count != text.count('<bsdf type="bumpmap">'):
+        raise ValueError("bumpmap_gradient_flipped: a bumpmap without a leading scale")
+    return edited
 
 
 def emission_spectra_with_d65(text: str) -> str:
