@@ -12,7 +12,7 @@
 //! - **bitmap**: **v = 0 is the first (top) row of the file**; there is no flip. 8-bit data is
 //!   decoded from sRGB **per texel before** the bilinear blend (unless `raw`), 16-bit data is
 //!   decoded at load and rounded to half precision as Mitsuba stores it, float data (EXR, HDR)
-//!   is linear. Alpha is dropped without premultiplying; one-channel images (grey PNGs, and
+//!   is linear (a bitmap's `format` changes these roundings: [`Storage`]). Alpha is dropped without premultiplying; one-channel images (grey PNGs, and
 //!   OpenEXR files of a `Y` channel, with or without `A`, which Mitsuba reads as its `Y`
 //!   format) are broadcast. Values are not clamped; a NaN or infinite texel is refused when
 //!   the file is read ([`check_texels`], shared with environment maps).
@@ -633,11 +633,45 @@ impl ImageFile {
     /// # Errors
     /// If the data cannot be decoded or holds a value that is not finite.
     pub fn decode(self, path: &Path, raw: bool) -> Result<Image, String> {
-        let img = match self.kind {
+        self.decode_stored(path, raw, Storage::Auto)
+    }
+
+    /// [`ImageFile::decode`] with the texels kept at the precision `storage` asks for, as a
+    /// `bitmap`'s `format` stores them ([`Storage`]).
+    ///
+    /// # Errors
+    /// As [`ImageFile::decode`], and for a `uint8` storage of an image that is not 8-bit.
+    pub fn decode_stored(self, path: &Path, raw: bool, storage: Storage) -> Result<Image, String> {
+        let exr = matches!(self.kind, ImageKind::Exr);
+        let mut img = match self.kind {
             ImageKind::Exr if self.luminance => read_exr_luminance(path, &self.bytes)?,
             ImageKind::Exr => read_exr(path, &self.bytes)?,
-            ImageKind::Raster(_) => linearise(self.decode_raster(path)?, raw),
+            ImageKind::Raster(_) => {
+                let decoded = self.decode_raster(path)?;
+                let eight_bit = matches!(
+                    decoded.color(),
+                    image::ColorType::L8
+                        | image::ColorType::La8
+                        | image::ColorType::Rgb8
+                        | image::ColorType::Rgba8
+                );
+                if storage == Storage::Uint8 && !eight_bit {
+                    return Err(uint8_refused(path));
+                }
+                linearise(decoded, raw, storage)
+            }
         };
+        match storage {
+            Storage::Uint8 if exr => {
+                return Err(uint8_refused(path));
+            }
+            Storage::Float16 => {
+                for v in &mut img.data {
+                    *v = half::f16::from_f32(*v).to_f32();
+                }
+            }
+            _ => {}
+        }
         check_texels(path, img.width, img.channels, img.data.iter().copied())?;
         Ok(img)
     }
@@ -708,6 +742,19 @@ pub fn read_image_within(
     open_image(path, budget)?.decode(path, raw)
 }
 
+/// [`read_image_within`] with the texels stored as `storage` says ([`Storage`]).
+///
+/// # Errors
+/// As [`read_image_within`], and for a `uint8` storage of an image that is not 8-bit.
+pub fn read_image_stored(
+    path: &Path,
+    raw: bool,
+    storage: Storage,
+    budget: &mut TexelBudget,
+) -> Result<Image, String> {
+    open_image(path, budget)?.decode_stored(path, raw, storage)
+}
+
 /// [`read_image_within`] one image under the default limits.
 ///
 /// # Errors
@@ -747,8 +794,36 @@ pub fn check_texels(
     ))
 }
 
-/// Linear texel values of a decoded PNG, JPEG, BMP, TGA, PNM or HDR image.
-fn linearise(img: image::DynamicImage, raw: bool) -> Image {
+/// How a `bitmap` stores its texels: Mitsuba 3.9.1's `format` (`textures/bitmap.cpp`). The
+/// values refray computes with are f32 in every case; what differs is the rounding applied
+/// when the file is read:
+/// - `Auto` (the default): 8-bit data kept as bytes and decoded from sRGB at each lookup
+///   (refray decodes each byte once, the same values), 16-bit data in half precision, float
+///   data (EXR, HDR) in f32;
+/// - `Variant`: everything in f32, 16-bit data too (not rounded to half);
+/// - `Float16`: everything in half precision, 8-bit data decoded from sRGB first;
+/// - `Uint8`: 8-bit data as `Auto`; an image of more bits, which Mitsuba quantizes to 8, is
+///   refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum Storage {
+    #[default]
+    Auto,
+    Variant,
+    Float16,
+    Uint8,
+}
+
+fn uint8_refused(path: &Path) -> String {
+    format!(
+        "{}: format=\"uint8\" on an image of more than 8 bits a channel: Mitsuba quantizes it \
+         to 8 bits, which refray does not; use format auto, variant or float16",
+        echo_path(path)
+    )
+}
+
+/// Linear texel values of a decoded PNG, JPEG, BMP, TGA, PNM or HDR image, 16-bit data
+/// rounded to half precision unless `storage` is [`Storage::Variant`].
+fn linearise(img: image::DynamicImage, raw: bool, storage: Storage) -> Image {
     use image::ColorType as C;
     let (width, height) = (img.width(), img.height());
     let color = img.color();
@@ -779,8 +854,12 @@ fn linearise(img: image::DynamicImage, raw: bool) -> Image {
                 .map(|&v| {
                     let c = f64::from(v) / 65535.0;
                     let linear = if raw { c } else { srgb_to_linear(c) } as f32;
-                    // Mitsuba stores 16-bit images as half floats.
-                    half::f16::from_f32(linear).to_f32()
+                    // Mitsuba stores 16-bit images as half floats, unless told `variant`.
+                    if storage == Storage::Variant {
+                        linear
+                    } else {
+                        half::f16::from_f32(linear).to_f32()
+                    }
                 })
                 .collect()
         }

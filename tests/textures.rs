@@ -537,3 +537,68 @@ fn non_finite_texels_are_refused_at_load_naming_the_texel() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The texels of the bitmap `file` (under scenes/) stored as `format` says.
+fn stored(file: &str, format: &str) -> Result<Vec<f32>, refray::scene::xml::SceneError> {
+    let body = format!(
+        r#"<shape type="sphere"><bsdf type="diffuse"><texture name="reflectance" type="bitmap"><string name="filename" value="{file}"/><string name="format" value="{format}"/></texture></bsdf></shape>"#
+    );
+    let s = load(&body)?;
+    let Texture::Bitmap(b) = bitmap_of(&s) else {
+        panic!("not a bitmap")
+    };
+    Ok(b.data.to_vec())
+}
+
+fn is_half(v: f32) -> bool {
+    half::f16::from_f32(v).to_f32() == v
+}
+
+/// A bitmap's `format` is Mitsuba's storage precision: `auto` keeps 16-bit data in half
+/// precision and 8-bit data as decoded bytes, `variant` keeps everything in f32 (16-bit data
+/// not rounded), `float16`/`fp16` rounds everything to half after decoding, `uint8` is `auto`
+/// for 8-bit data and refused for more bits; anything else is refused with Mitsuba's set.
+#[test]
+fn bitmap_format_sets_the_precision_texels_are_stored_in() {
+    let auto16 = stored("textures/grey16.png", "auto").unwrap();
+    let variant16 = stored("textures/grey16.png", "variant").unwrap();
+    assert!(auto16.iter().all(|&v| is_half(v)));
+    assert!(variant16.iter().any(|&v| !is_half(v)), "{variant16:?}");
+    for (a, v) in auto16.iter().zip(&variant16) {
+        assert_eq!(*a, half::f16::from_f32(*v).to_f32());
+    }
+    let auto8 = stored("textures/tiles.png", "auto").unwrap();
+    assert_eq!(stored("textures/tiles.png", "uint8").unwrap(), auto8);
+    assert_eq!(stored("textures/tiles.png", "variant").unwrap(), auto8);
+    assert!(auto8.iter().any(|&v| !is_half(v)));
+    let half8 = stored("textures/tiles.png", "fp16").unwrap();
+    assert_eq!(half8, stored("textures/tiles.png", "float16").unwrap());
+    for (h, a) in half8.iter().zip(&auto8) {
+        assert_eq!(*h, half::f16::from_f32(*a).to_f32());
+    }
+    let exr = stored("textures/ramp.exr", "variant").unwrap();
+    let exr_half = stored("textures/ramp.exr", "float16").unwrap();
+    assert!(exr.iter().any(|&v| !is_half(v)));
+    assert!(exr_half.iter().all(|&v| is_half(v)));
+
+    for (file, needle) in [
+        (
+            "textures/grey16.png",
+            "format=\"uint8\" on an image of more than 8 bits",
+        ),
+        (
+            "textures/ramp.exr",
+            "format=\"uint8\" on an image of more than 8 bits",
+        ),
+    ] {
+        let e = stored(file, "uint8").unwrap_err();
+        assert!(e.to_string().contains(needle), "{e}");
+    }
+    let e = stored("textures/tiles.png", "half").unwrap_err();
+    assert_eq!(e.kind, SceneErrorKind::InvalidValue);
+    assert!(
+        e.to_string()
+            .contains("unknown format \"half\"; Mitsuba's are auto, variant, float16"),
+        "{e}"
+    );
+}

@@ -11,7 +11,8 @@ How each error is made, without touching a renderer's normal code paths:
 - scene edits (any candidate): ``glass_eta_1.52`` (every dielectric int_ior 1.5 -> 1.52),
   ``fov_wrong_axis`` (the fov measured on the other image axis), ``swap_eta_k`` (conductor
   eta and k exchanged), ``bitmap_not_srgb`` (every bitmap read ``raw``: 8-bit data not
-  decoded from sRGB), ``uv_offset_after_scale`` (a version < 2.0 file's ``uoffset``/``uscale``
+  decoded from sRGB), ``bitmap_format_ignored`` (every bitmap's ``format`` dropped, so its
+  texels are stored as ``auto``), ``uv_offset_after_scale`` (a version < 2.0 file's ``uoffset``/``uscale``
   and the like upgraded into a ``to_uv`` that scales before it offsets);
 - an image edit (any candidate): ``shift_1px`` (the image moved one pixel to the right);
 - a switch: ``schlick`` (Schlick's approximation for Fresnel: refray's product option
@@ -102,6 +103,8 @@ MUTATIONS = {
                           ["normalmap"]),
     "bumpmap_gradient_flipped": ("switch", "bump maps with the height gradient negated",
                                  ["bumpmap"]),
+    "bitmap_format_ignored": ("scene", "every bitmap's format dropped (auto storage)",
+                              ["bitmap-formats"]),
     "uv_offset_after_scale": ("scene", "an old file's uoffset/voffset applied after "
                               "uscale/vscale in its to_uv", ["old-room"]),
     "jpeg_draft_decode": ("switch", "JPEG decoded with the fast IDCT, chroma replicated",
@@ -166,6 +169,8 @@ def edit_scene(text: str, mutation: str) -> str:
                             f'<bsdf type="normalmap"><boolean name="{name}" value="false"/>')
     if mutation == "bumpmap_gradient_flipped":
         return bump_scales_negated(text)
+    if mutation == "bitmap_format_ignored":
+        return re.sub(r'<string name="format" value="[a-z0-9]+"/>', "", text)
     if mutation == "uv_offset_after_scale":
         return uv_offset_after_scale(text)
     if mutation == "jpeg_draft_decode":

@@ -449,9 +449,9 @@ struct Interp<'n> {
     serialized_files: HashMap<PathBuf, Rc<Vec<u8>>>,
     /// The OBJ files read so far, parsed, by path.
     objs: HashMap<PathBuf, Rc<crate::scene::obj::ObjFile>>,
-    /// The bitmaps decoded so far, by path and `raw`: each file is read and its texels claimed
+    /// The bitmaps decoded so far, by path, `raw` and `format`: each file is read and its texels claimed
     /// once however many textures name it.
-    images: HashMap<(PathBuf, bool), textures::SharedImage>,
+    images: HashMap<(PathBuf, bool, crate::texture::Storage), textures::SharedImage>,
     /// The attribute names the scene's `mesh_attribute` textures read: the only ones a mesh
     /// file's reader keeps.
     mesh_attributes: Rc<std::collections::HashSet<String>>,

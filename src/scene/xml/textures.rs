@@ -34,7 +34,8 @@ use super::{Interp, Result};
 use crate::scene::error::SceneErrorKind as Kind;
 use crate::scene::error::echo;
 use crate::texture::{
-    Bitmap, Checkerboard, Filter, MAX_IMAGE_SIDE, MeshAttribute, Texture, Wrap, read_image_within,
+    Bitmap, Checkerboard, Filter, MAX_IMAGE_SIDE, MeshAttribute, Storage, Texture, Wrap,
+    read_image_stored,
 };
 
 /// The nested objects of a BSDF, each to be used once; [`Nested::finish`] refuses the rest.
@@ -166,7 +167,8 @@ pub(super) struct SharedImage {
     data: Arc<[f32]>,
 }
 
-/// `bitmap`: an image file, read once however many textures name it (with the same `raw`).
+/// `bitmap`: an image file, read once however many textures name it (with the same `raw` and
+/// `format`).
 pub(super) fn bitmap<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Texture> {
     let mut props = Props::new(ld.file, node);
     let Some((filename, fprop)) = props.get::<&str>("filename")? else {
@@ -208,8 +210,33 @@ pub(super) fn bitmap<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Texture>
         }
     };
     let raw = props.get_or("raw", defaults::BITMAP_RAW)?;
+    let storage = match props.get::<&str>("format")? {
+        None => Storage::default(),
+        Some(("auto", _)) => Storage::Auto,
+        Some(("variant", _)) => Storage::Variant,
+        Some(("float16" | "fp16", _)) => Storage::Float16,
+        Some(("uint8", _)) => Storage::Uint8,
+        Some((other, p)) => {
+            return Err(p.err(
+                ld.file,
+                Kind::InvalidValue,
+                format!(
+                    "unknown format \"{}\"; Mitsuba's are auto, variant, float16 (or fp16), \
+                     uint8",
+                    echo(other)
+                ),
+            ));
+        }
+    };
     let to_uv = to_uv(&mut props)?;
-    props.finish(&["filename", "filter_type", "wrap_mode", "raw", "to_uv"])?;
+    props.finish(&[
+        "filename",
+        "filter_type",
+        "wrap_mode",
+        "raw",
+        "format",
+        "to_uv",
+    ])?;
     ld.no_children(node)?;
     let path = ld
         .resolver
@@ -226,12 +253,12 @@ pub(super) fn bitmap<'n>(ld: &mut Interp<'n>, node: &'n Node) -> Result<Texture>
             ),
             e => fprop.err(ld.file, Kind::Io, format!("the bitmap file {e}")),
         })?;
-    let key = (path, raw);
+    let key = (path, raw, storage);
     let image = match ld.images.get(&key) {
         Some(image) => image.clone(),
         None => {
             ld.tally.files_read += 1;
-            let image = read_image_within(&key.0, raw, &mut ld.texels).map_err(|msg| {
+            let image = read_image_stored(&key.0, raw, storage, &mut ld.texels).map_err(|msg| {
                 fprop.err(
                     ld.file,
                     Kind::Io,
