@@ -102,7 +102,7 @@
         </bsdf>
     </shape>
     <shape type="cube" id="cube">
-        <transform name="to_world"><scale value="0.22"/><rotate y="1" angle="30"/><translate x="-0.15" y="0.22" z="1.2"/></transform>
+        <transform name="to_world"><scale value="0.22"/><rotate y="1" angle="30"/><translate x="-0.15" y="0.222" z="1.2"/></transform>
         <bsdf type="normalmap">
             <ref name="normalmap" id="bumps"/>
             <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.8, 0.3"/></bsdf>
@@ -111,7 +111,7 @@
     <shape type="obj" id="tetrahedron">
         <string name="filename" value="meshes/tetrahedron.obj"/>
         <boolean name="face_normals" value="true"/>
-        <transform name="to_world"><translate x="-2" y="10" z="23.75"/><scale value="0.05"/><rotate y="1" angle="25"/><translate x="0.75" z="1.05"/></transform>
+        <transform name="to_world"><translate x="-2" y="10.04" z="23.75"/><scale value="0.05"/><rotate y="1" angle="25"/><translate x="0.75" z="1.05"/></transform>
         <bsdf type="normalmap">
             <ref name="normalmap" id="bumps"/>
             <bsdf type="diffuse"><rgb name="reflectance" value="0.9, 0.5, 0.6"/></bsdf>

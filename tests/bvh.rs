@@ -397,3 +397,46 @@ proptest! {
         }
     }
 }
+
+/// A known gap in the BVH's agreement with brute force (docs/design.md §3, "Agreement with
+/// brute force"): two coincident faces, a large floor triangle (prim 0) and a small triangle
+/// lying in the same plane (the bottom of a tetrahedron standing on it), hit by a ray that
+/// starts 0.01 above them. Both triangle tests compute `t` some 11–13 ulps below the plane's
+/// true distance (the watertight `t` error grows with the vertices' distance from the origin
+/// over `t`), the floor's lower by 2 ulps; the BVH finds the small triangle first and then
+/// culls the floor's box, whose computed entry (the true distance, to an ulp) exceeds the best
+/// `t` by more than the box test's rounding factor. Brute force returns the floor. Fixing it
+/// needs a culling bound that covers every primitive's own `t` error, not only the box's.
+#[test]
+#[ignore = "known gap: the BVH can cull a box holding a coincident face whose t is below the best by more than the box's rounding"]
+fn coincident_faces_give_the_brute_force_hit() {
+    // The normal-map validation scene with its tetrahedron standing exactly on the floor.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let text = std::fs::read_to_string(dir.join("normalmap.xml"))
+        .unwrap()
+        .replace(r#"y="10.04" z="23.75""#, r#"y="10" z="23.75""#);
+    let scene = refray::scene::xml::load_str(&text, &dir, "normalmap.xml", &[]).unwrap();
+    let (bvh, brute) = (Bvh::new(&scene.primitives), Brute::new(&scene.primitives));
+    let ray = |o: [u32; 3], d: [u32; 3]| {
+        Ray::new(
+            Vec3::from_array(o.map(f32::from_bits)),
+            Vec3::from_array(d.map(f32::from_bits)),
+        )
+    };
+    for r in [
+        ray(
+            [0x3f5c_1bec, 0x3c2a_dc8f, 0x3f90_062d],
+            [0xbec6_1864, 0xbf25_24fc, 0x3f28_ae06],
+        ),
+        ray(
+            [0x3f3a_9450, 0x3b24_83e4, 0x3f97_5a2f],
+            [0x3e1b_d120, 0xbea7_aac0, 0xbf6e_ba13],
+        ),
+    ] {
+        assert_eq!(
+            bits(bvh.intersect(&r, f32::INFINITY)),
+            bits(brute.intersect(&r, f32::INFINITY)),
+            "{r:?}"
+        );
+    }
+}

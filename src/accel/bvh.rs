@@ -65,7 +65,11 @@
 //! a primitive whose computed `t` lies below its box's true entry by more than that factor, i.e.
 //! a `t` error larger than ~1e-7 relative; none is seen in the random scenes of `tests/bvh.rs`,
 //! which include exact duplicates and check that `intersect`
-//! returns the same `Hit` as [`super::brute::Brute`].
+//! returns the same `Hit` as [`super::brute::Brute`]. One such case is known: coincident faces
+//! (a small triangle lying on a large one) seen from a ray starting close to them, whose `t`
+//! errors are ~13 ulps; the BVH may then return the other of the two coincident faces
+//! (`tests/bvh.rs`, `coincident_faces_give_the_brute_force_hit`, ignored until the culling
+//! bound covers the primitives' own `t` errors).
 
 use super::packed::{Finish, Lane, LaneValues, PackRay, TriPack};
 use super::{Hit, HitLanes, Intersector, PrimitiveTests, RobustTests, replays_robust};
