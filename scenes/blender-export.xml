@@ -1,4 +1,4 @@
-<!-- A scene as the mitsuba-blender exporter writes one (a Blender scene lit by a point, a spot and a sun light): version 2.1.0, Blender's Z-up world, matrices for every transform, the camera's principal point offsets from a lens shift (0.1, 0.05 at 320 x 180), Cycles' gaussian pixel filter (width 1.5), PLY meshes as Mitsuba's writer writes them, twosided diffuse materials with a JPEG and a PNG texture, a twosided glossy (conductor) and a glass (IOR 1.45). Two things differ from an exported file, for the exact validation: the integrator is whitted (an exported file names path, which the render command's whitted option replaces) and the sampler stratified without jitter (an exported file names independent; refray traces cell centres whatever the sampler). -->
+<!-- A scene as the mitsuba-blender exporter writes one (a Blender scene lit by a point, a spot and a sun light): version 2.1.0, Blender's Z-up world, matrices for every transform, the camera's principal point offsets from a lens shift (0.1, 0.05 at 320 x 180), Cycles' gaussian pixel filter (width 1.5), PLY meshes as Mitsuba's writer writes them, twosided diffuse materials with a JPEG and a PNG texture, a twosided glossy (conductor) and a glass (IOR 1.45), each standing 0.002 above the floor (faces coincident with the floor would make the nearest of two surfaces a matter of rounding). Two things differ from an exported file, for the exact validation: the integrator is whitted (an exported file names path, which the render command's whitted option replaces) and the sampler stratified without jitter (an exported file names independent; refray traces cell centres whatever the sampler). -->
 <scene version="2.1.0">
 	<default name="spp" value="4"/>
 	<default name="width" value="320"/>
@@ -81,7 +81,7 @@
 	<shape type="ply">
 		<string name="filename" value="meshes/exported-cube.ply"/>
 		<transform name="to_world">
-			<matrix value="0.939693 -0.342020 0.000000 0.000000 0.342020 0.939693 0.000000 0.000000 0.000000 0.000000 1.000000 1.000000 0.000000 0.000000 0.000000 1.000000"/>
+			<matrix value="0.939693 -0.342020 0.000000 0.000000 0.342020 0.939693 0.000000 0.000000 0.000000 0.000000 1.000000 1.002000 0.000000 0.000000 0.000000 1.000000"/>
 		</transform>
 		<ref id="mat-Photo" name="bsdf"/>
 	</shape>
@@ -89,14 +89,14 @@
 		<string name="filename" value="meshes/exported-cube.ply"/>
 		<boolean name="face_normals" value="true"/>
 		<transform name="to_world">
-			<matrix value="0.573406 0.401504 0.000000 -1.000000 -0.401504 0.573406 0.000000 -3.400000 0.000000 0.000000 0.700000 0.700000 0.000000 0.000000 0.000000 1.000000"/>
+			<matrix value="0.573406 0.401504 0.000000 -1.000000 -0.401504 0.573406 0.000000 -3.400000 0.000000 0.000000 0.700000 0.702000 0.000000 0.000000 0.000000 1.000000"/>
 		</transform>
 		<ref id="mat-Metal" name="bsdf"/>
 	</shape>
 	<shape type="ply">
 		<string name="filename" value="meshes/exported-cube.ply"/>
 		<transform name="to_world">
-			<matrix value="0.385673 -0.459627 0.000000 2.400000 0.459627 0.385673 0.000000 -1.400000 0.000000 0.000000 0.600000 0.600000 0.000000 0.000000 0.000000 1.000000"/>
+			<matrix value="0.385673 -0.459627 0.000000 2.400000 0.459627 0.385673 0.000000 -1.400000 0.000000 0.000000 0.600000 0.602000 0.000000 0.000000 0.000000 1.000000"/>
 		</transform>
 		<ref id="mat-Glass" name="bsdf"/>
 	</shape>
