@@ -439,14 +439,7 @@ pub(super) fn normalmap<'n>(
     node: &'n Node,
     mut props: Props<'n>,
 ) -> Result<Bsdf> {
-    let flip_invalid_normals = props.get_or(
-        "flip_invalid_normals",
-        defaults::NORMALMAP_FLIP_INVALID_NORMALS,
-    )?;
-    let shadowing = props.get_or(
-        "use_shadowing_function",
-        defaults::NORMALMAP_USE_SHADOWING_FUNCTION,
-    )?;
+    let switches = MapSwitches::read(&mut props)?;
     let is_map = |c: &Child| match c {
         Child::Object(o) => o.name.as_deref() == Some("normalmap"),
         Child::Ref(r) => r.name.as_deref() == Some("normalmap"),
@@ -490,28 +483,13 @@ pub(super) fn normalmap<'n>(
         }
         inner = Some((ld.bsdf_child(c, node)?, c));
     }
-    let Some((inner, child)) = inner else {
-        return Err(node.err(
-            ld.file,
-            Kind::Missing,
-            "a normalmap needs the BSDF it perturbs, nested in it",
-        ));
-    };
-    let nested_bsdf = ld.bsdfs[inner as usize].clone();
-    if nested_bsdf.uses_frame() {
-        return Err(child.err(
-            ld.file,
-            Kind::Unsupported,
-            "a normalmap or bumpmap nested (at any depth) in a normalmap is not supported; apply \
-             one map",
-        ));
-    }
-    Ok(Bsdf::NormalMap {
-        map: Perturbation::Normal(normalmap),
-        nested: Box::new(nested_bsdf),
-        flip_invalid_normals,
-        shadowing,
-    })
+    switches.wrap(
+        ld,
+        node,
+        "normalmap",
+        inner,
+        Perturbation::Normal(normalmap),
+    )
 }
 
 /// `bumpmap`: one nested BSDF and one texture (of any name), the BSDF shaded about the
@@ -523,14 +501,7 @@ pub(super) fn bumpmap<'n>(
     node: &'n Node,
     mut props: Props<'n>,
 ) -> Result<Bsdf> {
-    let flip_invalid_normals = props.get_or(
-        "flip_invalid_normals",
-        defaults::NORMALMAP_FLIP_INVALID_NORMALS,
-    )?;
-    let shadowing = props.get_or(
-        "use_shadowing_function",
-        defaults::NORMALMAP_USE_SHADOWING_FUNCTION,
-    )?;
+    let switches = MapSwitches::read(&mut props)?;
     let scale = match props.get::<f64>("scale")? {
         None => defaults::BUMPMAP_SCALE,
         Some((v, p)) => {
@@ -604,28 +575,70 @@ pub(super) fn bumpmap<'n>(
              <boolean name=\"raw\" value=\"true\"/>)",
         ));
     };
-    let Some((inner, child)) = inner else {
-        return Err(node.err(
-            ld.file,
-            Kind::Missing,
-            "a bumpmap needs the BSDF it perturbs, nested in it",
-        ));
-    };
-    let nested_bsdf = ld.bsdfs[inner as usize].clone();
-    if nested_bsdf.uses_frame() {
-        return Err(child.err(
-            ld.file,
-            Kind::Unsupported,
-            "a bumpmap or normalmap nested (at any depth) in a bumpmap is not supported; apply \
-             one map",
-        ));
+    switches.wrap(
+        ld,
+        node,
+        "bumpmap",
+        inner,
+        Perturbation::Bump { height, scale },
+    )
+}
+
+/// The switches `normalmap` and `bumpmap` share, with Mitsuba's defaults.
+struct MapSwitches {
+    flip_invalid_normals: bool,
+    shadowing: bool,
+}
+
+impl MapSwitches {
+    fn read(props: &mut Props<'_>) -> Result<Self> {
+        Ok(Self {
+            flip_invalid_normals: props.get_or(
+                "flip_invalid_normals",
+                defaults::NORMALMAP_FLIP_INVALID_NORMALS,
+            )?,
+            shadowing: props.get_or(
+                "use_shadowing_function",
+                defaults::NORMALMAP_USE_SHADOWING_FUNCTION,
+            )?,
+        })
     }
-    Ok(Bsdf::NormalMap {
-        map: Perturbation::Bump { height, scale },
-        nested: Box::new(nested_bsdf),
-        flip_invalid_normals,
-        shadowing,
-    })
+
+    /// The `kind` wrapper (`normalmap` or `bumpmap`) of `node` around its one nested BSDF
+    /// `inner` (its index and element), perturbing its normal by `map`.
+    fn wrap(
+        self,
+        ld: &Interp<'_>,
+        node: &Node,
+        kind: &str,
+        inner: Option<(u32, &Child)>,
+        map: Perturbation,
+    ) -> Result<Bsdf> {
+        let Some((inner, child)) = inner else {
+            return Err(node.err(
+                ld.file,
+                Kind::Missing,
+                format!("a {kind} needs the BSDF it perturbs, nested in it"),
+            ));
+        };
+        let nested = ld.bsdfs[inner as usize].clone();
+        if nested.uses_frame() {
+            return Err(child.err(
+                ld.file,
+                Kind::Unsupported,
+                format!(
+                    "a normalmap or bumpmap nested (at any depth) in a {kind} is not supported; \
+                     apply one map"
+                ),
+            ));
+        }
+        Ok(Bsdf::NormalMap {
+            map,
+            nested: Box::new(nested),
+            flip_invalid_normals: self.flip_invalid_normals,
+            shadowing: self.shadowing,
+        })
+    }
 }
 
 fn has_transmission(b: &Bsdf) -> bool {
