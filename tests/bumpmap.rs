@@ -2,14 +2,14 @@
 //! linear height ramp gives (the analytic tilt), and a constant height map changing no bit of
 //! an image of planes.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use glam::{Affine2, Vec2, Vec3};
-use refray::accel::{self, AccelKind};
 use refray::bsdf::{Bsdf, Perturbation, Scatter};
 use refray::fresnel::Exact;
-use refray::render::{RenderSettings, render};
 use refray::scene::Scene;
 use refray::scene::xml::{SceneErrorKind, load_str};
 use refray::texture::{Bitmap, Filter, SurfaceDerivs, TexPoint, Texture, Wrap};
@@ -197,21 +197,7 @@ fn a_constant_height_map_changes_no_bit() {
         }),
     )
     .unwrap();
-    let image = |s: &Scene| {
-        let accel = accel::build(AccelKind::Bvh, &s.primitives).unwrap();
-        let settings = RenderSettings {
-            samples_per_axis: 2,
-            threads: Some(2),
-            progress: false,
-            window: None,
-        };
-        let (img, _) = render(s, accel.as_ref(), &settings).unwrap();
-        img.pixels
-            .iter()
-            .flat_map(|p| p.to_array().map(f32::to_bits))
-            .collect::<Vec<_>>()
-    };
-    let (a, b) = (image(&plain), image(&flat));
+    let (a, b) = (common::image_bits(&plain, 2), common::image_bits(&flat, 2));
     std::fs::remove_dir_all(&dir).ok();
     assert!(
         a.iter().any(|&v| f32::from_bits(v) > 0.05),

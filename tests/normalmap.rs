@@ -3,6 +3,8 @@
 //! `scalar_rgb` variant: `bsdf.eval` and `bsdf.sample` at a `rectangle` hit), and a flat map
 //! changing no bit of an image.
 
+mod common;
+
 use std::path::Path;
 
 use glam::{Vec2, Vec3};
@@ -10,7 +12,6 @@ use refray::accel::{self, AccelKind};
 use refray::bsdf::{Bsdf, Scatter, diffuse_parts_eval};
 use refray::fresnel::Exact;
 use refray::ray::Ray;
-use refray::render::{RenderSettings, render};
 use refray::scene::Scene;
 use refray::scene::xml::{SceneErrorKind, load_str};
 use refray::texture::TexPoint;
@@ -297,21 +298,7 @@ fn a_flat_map_changes_no_bit() {
         format!(r#"<bsdf type="normalmap"><rgb name="normalmap" value="0.5, 0.5, 1"/>{b}</bsdf>"#)
     }))
     .unwrap();
-    let image = |s: &Scene| {
-        let accel = accel::build(AccelKind::Bvh, &s.primitives).unwrap();
-        let settings = RenderSettings {
-            samples_per_axis: 2,
-            threads: Some(2),
-            progress: false,
-            window: None,
-        };
-        let (img, _) = render(s, accel.as_ref(), &settings).unwrap();
-        img.pixels
-            .iter()
-            .flat_map(|p| p.to_array().map(f32::to_bits))
-            .collect::<Vec<_>>()
-    };
-    let (a, b) = (image(&plain), image(&flat));
+    let (a, b) = (common::image_bits(&plain, 2), common::image_bits(&flat, 2));
     assert!(
         a.iter().any(|&v| f32::from_bits(v) > 0.05),
         "the scene must show"

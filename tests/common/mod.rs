@@ -1,6 +1,6 @@
 //! Helpers shared by the integration tests (each test crate includes this with `mod common;`):
 //! the deterministic random numbers of [`refray::testing`], proptest strategies built on the
-//! same samplers, and scratch directories.
+//! same samplers, scratch directories, and an image's bits.
 //!
 //! Each test crate uses only part of this module.
 #![allow(dead_code, unused_imports)]
@@ -44,4 +44,21 @@ pub fn scratch_dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
+}
+
+/// The bits of `scene`'s image rendered through the BVH with `samples_per_axis`² samples a
+/// pixel on two threads, pixel by pixel, channel by channel.
+pub fn image_bits(scene: &refray::scene::Scene, samples_per_axis: u32) -> Vec<u32> {
+    let accel = refray::accel::build(refray::accel::AccelKind::Bvh, &scene.primitives).unwrap();
+    let settings = refray::render::RenderSettings {
+        samples_per_axis,
+        threads: Some(2),
+        progress: false,
+        window: None,
+    };
+    let (img, _) = refray::render::render(scene, accel.as_ref(), &settings).unwrap();
+    img.pixels
+        .iter()
+        .flat_map(|p| p.to_array().map(f32::to_bits))
+        .collect()
 }
