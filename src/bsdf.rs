@@ -189,6 +189,41 @@ pub fn normal_map_frame(
     })
 }
 
+/// A `normalmap`'s or `bumpmap`'s frame at a hit with shading normal `n` seen from `wo`
+/// ([`normal_map_frame`]), and the map's normal in world space before `flip_invalid_normals`
+/// (not normalised); `None` where the map gives no direction.
+fn map_frame(
+    map: &Perturbation,
+    wo: Vec3,
+    n: Vec3,
+    uv: TexPoint<'_>,
+    flip_invalid: bool,
+    shadowing: bool,
+) -> Option<(NormalMapFrame, Vec3)> {
+    // Without tangents (a point made by hand), Mitsuba's basis for a surface with no dp/du.
+    let tangents = uv.tangents.unwrap_or_else(|| {
+        let (s, t) = coordinate_system(n.as_dvec3());
+        [s.as_vec3(), t.as_vec3()]
+    });
+    // The map's normal is in the hit's own frame, whose normal is `n` or, on the back of a
+    // `twosided`, `−n`: read it about the unflipped one.
+    let n_hit = uv.derivs.map_or(n, |d| d.n);
+    let m = map.local_normal(uv, tangents, n_hit)?;
+    let frame = normal_map_frame(m, wo, tangents, n, flip_invalid, shadowing)?;
+    Some((frame, tangents[0] * m.x + tangents[1] * m.y + n * m.z))
+}
+
+/// The normals a normal or bump map decides by at a hit ([`Bsdf::map_normals`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MapNormals {
+    /// The map's normal before `flip_invalid_normals` (unit): `wo` on its side or not decides
+    /// the flip.
+    pub unflipped: Vec3,
+    /// The normal the nested BSDF is shaded about (unit): a lobe or light on its side or not
+    /// decides whether it counts.
+    pub n_map: Vec3,
+}
+
 /// The normal a normal map's texel encodes: each channel `c ↦ 2c − 1`.
 #[inline]
 #[must_use]
@@ -723,20 +758,8 @@ impl Bsdf {
                 flip_invalid_normals,
                 shadowing,
             } => {
-                // Without tangents (a point made by hand), Mitsuba's basis for a surface with
-                // no dp/du.
-                let tangents = uv.tangents.unwrap_or_else(|| {
-                    let (s, t) = coordinate_system(n.as_dvec3());
-                    [s.as_vec3(), t.as_vec3()]
-                });
-                // The map's normal is in the hit's own frame, whose normal is `n` or, on the
-                // back of a `twosided`, `−n`: read it about the unflipped one.
-                let n_hit = uv.derivs.map_or(n, |d| d.n);
-                let Some(m) = map.local_normal(uv, tangents, n_hit) else {
-                    return Scatter::Black;
-                };
-                let Some(frame) =
-                    normal_map_frame(m, wo, tangents, n, *flip_invalid_normals, *shadowing)
+                let Some((frame, _)) =
+                    map_frame(map, wo, n, uv, *flip_invalid_normals, *shadowing)
                 else {
                     return Scatter::Black;
                 };
@@ -751,6 +774,43 @@ impl Bsdf {
                 };
                 bump.apply(nested.scatter_at(wo, frame.n, at, fresnel))
             }
+        }
+    }
+
+    /// The normals the first normal or bump map in this BSDF decides by at a hit with shading
+    /// normal `n` seen from `wo` (a `twosided`'s side as [`Bsdf::scatter_into`] takes it);
+    /// `None` without a map. For the decision margins (`crate::margins`).
+    #[must_use]
+    pub fn map_normals(&self, wo: Vec3, n: Vec3, uv: TexPoint<'_>) -> Option<MapNormals> {
+        match self {
+            Bsdf::NormalMap {
+                map,
+                flip_invalid_normals,
+                shadowing,
+                ..
+            } => {
+                let (frame, unflipped) =
+                    map_frame(map, wo, n, uv, *flip_invalid_normals, *shadowing)?;
+                Some(MapNormals {
+                    unflipped: unflipped.try_normalize()?,
+                    n_map: frame.n,
+                })
+            }
+            Bsdf::TwoSided { front, back } => {
+                if wo.dot(n) >= 0.0 {
+                    front.map_normals(wo, n, uv)
+                } else {
+                    back.map_normals(wo, -n, uv)
+                }
+            }
+            Bsdf::Blend { bsdfs, .. } => bsdfs[0]
+                .map_normals(wo, n, uv)
+                .or_else(|| bsdfs[1].map_normals(wo, n, uv)),
+            Bsdf::Diffuse { .. }
+            | Bsdf::Dielectric { .. }
+            | Bsdf::Conductor { .. }
+            | Bsdf::Plastic { .. }
+            | Bsdf::ThinDielectric { .. } => None,
         }
     }
 

@@ -18,6 +18,7 @@ use crate::atomic;
 use crate::film::Window;
 use crate::integrator::Robust;
 use crate::limits;
+use crate::margins;
 use crate::methods::Methods;
 use crate::output::{self, InputFile, OutputNames, Sidecar, SidecarSettings};
 use crate::render::{self, RenderSettings, RenderStats};
@@ -52,6 +53,9 @@ pub struct RenderJob {
     /// The most primitives and texels the scene may load ([`limits::LoadLimits`], the
     /// defaults unless raised).
     pub load_limits: limits::LoadLimits,
+    /// `--margins`: write the decision-margin map beside RGB ([`crate::margins`]), counting
+    /// the samples with margins below this threshold; `None` writes RGB alone.
+    pub margins: Option<f64>,
 }
 
 /// What a finished job wrote and measured.
@@ -278,8 +282,37 @@ pub fn render(loaded: LoadedJob) -> anyhow::Result<JobReport> {
         );
     }
 
+    let map = match job.margins {
+        None => None,
+        Some(threshold) => {
+            if job.methods.policy(&scene).is_some() {
+                bail!(
+                    "--margins measures refray's own decisions; it cannot be combined with the \
+                     classic methods (--offset, --sphere, --triangle, --fresnel, --anchor off)"
+                );
+            }
+            if !(threshold > 0.0 && threshold.is_finite()) {
+                bail!("--margin-threshold {threshold}: expected a positive number");
+            }
+            let pool = render::thread_pool(job.threads, scene.max_depth)?;
+            let whitted = crate::integrator::Whitted::new(&scene, accel.as_ref(), Robust);
+            let t = Instant::now();
+            let map = margins::margin_map(&whitted, window, samples_per_axis, threshold, &pool);
+            if !job.quiet {
+                crate::errln!(
+                    "margins: {} of {} pixels have a sample with a margin below {threshold:e} \
+                     ({:.2} s)",
+                    map.flagged(),
+                    map.min.len(),
+                    t.elapsed().as_secs_f64()
+                );
+            }
+            Some(map)
+        }
+    };
+
     let (out, png, json) = (&names.exr, &names.png, &names.json);
-    let exr_bytes = output::encode_exr_window(&image, window, full)?;
+    let exr_bytes = output::encode_exr_window_with(&image, window, full, map.as_ref())?;
     let png_bytes = output::encode_png(&image)?;
     // The loader lists the scene file first, hashed with the other inputs (a pipe has none).
     let scene_sha256 = inputs.first().and_then(|i| i.sha256.clone());
@@ -318,6 +351,7 @@ pub fn render(loaded: LoadedJob) -> anyhow::Result<JobReport> {
         build_seconds,
         stats,
         work_estimate: Some(estimate),
+        margins: map.as_ref().map(output::MarginSummary::of),
         merged_from: Vec::new(),
     };
     // One set: the previous EXR, PNG and JSON stay until all three new ones are in place.

@@ -40,6 +40,7 @@ pub mod job;
 pub mod jpeg;
 pub mod light;
 pub mod limits;
+pub mod margins;
 pub mod methods;
 pub mod output;
 pub mod ray;

@@ -270,6 +270,42 @@ impl Light {
     }
 }
 
+impl Light {
+    /// How near `p` lies to an edge where this light's value jumps, for the decision margins
+    /// (`crate::margins`): the angle between the direction from the light to `p` and the
+    /// edge, and `p`'s distance from the light. A spot light's cone has such an edge only when
+    /// `beam_width` equals `cutoff_angle` (else its falloff reaches 0 continuously); a
+    /// projector's frustum always has one. Point and directional lights have none.
+    #[must_use]
+    pub fn hard_edge(&self, p: Vec3) -> Option<(f64, f64)> {
+        match self {
+            Light::Point(_) | Light::Directional(_) => None,
+            Light::Spot(l) => {
+                if l.inv_transition.is_finite() {
+                    return None;
+                }
+                let local = (l.light_from_world.as_dmat3()) * (p - l.position).as_dvec3();
+                let theta = (local.z / local.length()).clamp(-1.0, 1.0).acos();
+                let dist = (p - l.position).as_dvec3().length();
+                Some(((theta - f64::from(l.cutoff)).abs(), dist))
+            }
+            Light::Projector(l) => {
+                let x = l.light_from_world.as_dmat3() * (p - l.position).as_dvec3();
+                if x.z <= 0.0 {
+                    return None;
+                }
+                // The frustum's half-widths in tangent units, and the point's tangents.
+                let half_x = 1.0 / f64::from(l.cot_half_fov);
+                let half_y = half_x / f64::from(l.aspect);
+                let (tx, ty) = (x.x / x.z, x.y / x.z);
+                let gap = (half_x - tx.abs()).abs().min((half_y - ty.abs()).abs());
+                let angle = gap / (1.0 + tx * tx + ty * ty);
+                Some((angle, (p - l.position).as_dvec3().length()))
+            }
+        }
+    }
+}
+
 impl ProjectorLight {
     /// Mitsuba's image coordinates of the light-frame point `x_l` (module doc).
     #[inline]

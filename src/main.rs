@@ -72,6 +72,12 @@ struct ReferencesArgs {
     /// The validation summary to take verdicts from.
     #[arg(long, default_value = "validation/report/summary.json")]
     validation: PathBuf,
+    /// Write each reference's decision-margin map beside its RGB (as `render --margins`).
+    #[arg(long)]
+    margins: bool,
+    /// The threshold the maps count samples below (`render --margin-threshold`).
+    #[arg(long, value_name = "M", default_value_t = refray::margins::DEFAULT_THRESHOLD, value_parser = parse_threshold)]
+    margin_threshold: f64,
 }
 
 #[derive(clap::Args, Debug)]
@@ -203,6 +209,16 @@ struct RenderArgs {
     /// gives the same image, bit for bit; this exists to check that.
     #[arg(long, value_enum)]
     simd: Option<refray::simd::Level>,
+    /// Write the decision-margin map beside RGB in the EXR: channel `margin`, the smallest
+    /// margin of a sample with weight in the pixel (the relative perturbation of the scene
+    /// that could flip one of its decisions; docs/design.md §6), and `low_margin_weight`, the
+    /// share of the pixel's filter weight from samples with margins below the threshold. RGB
+    /// is the same bits either way.
+    #[arg(long)]
+    margins: bool,
+    /// The threshold `low_margin_weight` and the sidecar's count use.
+    #[arg(long, value_name = "M", default_value_t = refray::margins::DEFAULT_THRESHOLD, value_parser = parse_threshold, requires = "margins")]
+    margin_threshold: f64,
     /// No progress bar and no summary.
     #[arg(short, long)]
     quiet: bool,
@@ -226,6 +242,7 @@ fn main() -> ExitCode {
             threads: args.threads,
             force: args.force,
             validation_summary: args.validation,
+            margins: args.margins.then_some(args.margin_threshold),
         })
         .map(|done| {
             refray::errln!("{} scene(s) rendered", done.len());
@@ -309,6 +326,7 @@ fn render_command(args: &RenderArgs) -> anyhow::Result<()> {
             texels: args.max_texels,
             scene_texels: args.max_scene_texels,
         },
+        margins: args.margins.then_some(args.margin_threshold),
     };
     job::run(&job)?;
     Ok(())

@@ -67,11 +67,55 @@ pub struct Sidecar {
     /// written before refray estimated it, and in a merged set's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub work_estimate: Option<WorkEstimate>,
+    /// The decision-margin map written beside RGB (`render --margins`); absent without it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub margins: Option<MarginSummary>,
     /// The tiles a `refray merge` assembled this image from, in the order given; absent for a
     /// render's own sidecar.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub merged_from: Vec<String>,
 }
+
+/// What a render's margin map holds ([`crate::margins`]): the EXR's channels `margin` (per
+/// pixel, the smallest margin of a sample with weight in it) and `low_margin_weight` (the share
+/// of the pixel's filter weight from samples with margins below `threshold`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MarginSummary {
+    /// The unit: margins are relative perturbations of the scene, as fractions of this
+    /// diagonal of its bounding box ([`crate::margins`]).
+    pub unit: String,
+    pub threshold: f64,
+    /// Margins at or above this are written as it.
+    pub cap: f64,
+    /// The scene's bounding-box diagonal (world units) and its largest absolute world
+    /// coordinate: a renderer whose errors grow with the coordinates (offsets proportional to
+    /// `1 + |p|`) errs by about its relative precision times their ratio, in this unit.
+    pub diagonal: f64,
+    pub max_abs_coordinate: f64,
+    /// Pixels with a sample below the threshold, of all the map's pixels.
+    pub flagged_pixels: usize,
+    pub pixels: usize,
+}
+
+impl MarginSummary {
+    #[must_use]
+    pub fn of(map: &crate::margins::MarginMap) -> Self {
+        Self {
+            unit: "relative perturbation of the scene's coordinates (fraction of its bounding-box diagonal) that flips a decision".into(),
+            threshold: map.threshold,
+            cap: crate::margins::CAP,
+            diagonal: map.diagonal,
+            max_abs_coordinate: map.max_abs_coordinate,
+            flagged_pixels: map.flagged(),
+            pixels: map.min.len(),
+        }
+    }
+}
+
+/// The EXR channel of the smallest margin per pixel.
+pub const MARGIN_CHANNEL: &str = "margin";
+/// The EXR channel of the share of filter weight below the threshold.
+pub const LOW_MARGIN_CHANNEL: &str = "low_margin_weight";
 
 /// How a render was made.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -196,22 +240,96 @@ pub fn encode_exr_window(
     window: Window,
     full: (u32, u32),
 ) -> anyhow::Result<Vec<u8>> {
+    encode_exr_window_with(image, window, full, None)
+}
+
+/// [`encode_exr_window`], with the margin map's two channels beside RGB when `map` is given
+/// (the RGB channels are the same values either way).
+///
+/// # Errors
+/// On encoding failure, or a map of another size than the image.
+pub fn encode_exr_window_with(
+    image: &Image,
+    window: Window,
+    full: (u32, u32),
+    map: Option<&crate::margins::MarginMap>,
+) -> anyhow::Result<Vec<u8>> {
     use exr::prelude::*;
     let w = image.width as usize;
-    let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
-        let p = image.pixels[y * w + x];
-        (p.x, p.y, p.z)
-    });
-    let mut exr_image = exr::image::Image::from_channels((w, image.height as usize), channels);
-    exr_image.layer_data.attributes.layer_position = Vec2(window.x as i32, window.y as i32);
-    exr_image.attributes.display_window =
-        IntegerBounds::new((0, 0), (full.0 as usize, full.1 as usize));
+    let size = (w, image.height as usize);
+    let mut buffer = std::io::Cursor::new(Vec::new());
+    let place = |layer: &mut LayerAttributes, attrs: &mut ImageAttributes| {
+        layer.layer_position = Vec2(window.x as i32, window.y as i32);
+        attrs.display_window = IntegerBounds::new((0, 0), (full.0 as usize, full.1 as usize));
+    };
     // Blocks are compressed in parallel; in increasing order they are also written in a fixed
     // order, so the same image always gives the same bytes (and the sidecar's hash).
-    exr_image.layer_data.encoding.line_order = LineOrder::Increasing;
-    let mut buffer = std::io::Cursor::new(Vec::new());
-    exr_image.write().to_buffered(&mut buffer)?;
+    match map {
+        None => {
+            let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
+                let p = image.pixels[y * w + x];
+                (p.x, p.y, p.z)
+            });
+            let mut exr_image = exr::image::Image::from_channels(size, channels);
+            place(&mut exr_image.layer_data.attributes, &mut exr_image.attributes);
+            exr_image.layer_data.encoding.line_order = LineOrder::Increasing;
+            exr_image.write().to_buffered(&mut buffer)?;
+        }
+        Some(map) => {
+            anyhow::ensure!(
+                map.width == image.width && map.height == image.height,
+                "the margin map is {}×{}, the image {}×{}",
+                map.width,
+                map.height,
+                image.width,
+                image.height
+            );
+            let channels = SpecificChannels::build()
+                .with_channel("R")
+                .with_channel("G")
+                .with_channel("B")
+                .with_channel(MARGIN_CHANNEL)
+                .with_channel(LOW_MARGIN_CHANNEL)
+                .with_pixel_fn(|Vec2(x, y): Vec2<usize>| {
+                    let k = y * w + x;
+                    let p = image.pixels[k];
+                    (p.x, p.y, p.z, map.min[k], map.low_weight[k])
+                });
+            let mut exr_image = exr::image::Image::from_channels(size, channels);
+            place(&mut exr_image.layer_data.attributes, &mut exr_image.attributes);
+            exr_image.layer_data.encoding.line_order = LineOrder::Increasing;
+            exr_image.write().to_buffered(&mut buffer)?;
+        }
+    }
     Ok(buffer.into_inner())
+}
+
+/// The values of channel `name` of an OpenEXR file's first layer, row-major (`None` if it has
+/// no such channel).
+///
+/// # Errors
+/// If the file cannot be read as an OpenEXR image.
+pub fn read_exr_channel(path: &Path, name: &str) -> anyhow::Result<Option<Vec<f32>>> {
+    use exr::prelude::*;
+    check_exr_header(path)?;
+    let img = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path)
+        .with_context(|| format!("cannot read {} as an OpenEXR image", path.display()))?;
+    let Some(ch) = img
+        .layer_data
+        .channel_data
+        .list
+        .iter()
+        .find(|c| c.name == Text::from(name))
+    else {
+        return Ok(None);
+    };
+    Ok(Some(ch.sample_data.values_as_f32().collect()))
 }
 
 /// Reads the RGB channels of an OpenEXR file (any sample type) into an [`Image`].

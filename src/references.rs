@@ -105,6 +105,8 @@ pub struct ReferenceOptions {
     pub force: bool,
     /// The validation report to take verdicts from, if it exists.
     pub validation_summary: PathBuf,
+    /// Write each reference's margin map at this threshold ([`crate::margins`]).
+    pub margins: Option<f64>,
 }
 
 fn hex(digest: &[u8]) -> String {
@@ -236,6 +238,7 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
             max_pixels: crate::limits::DEFAULT_MAX_PIXELS,
             max_rays: crate::limits::DEFAULT_MAX_RAYS,
             load_limits: crate::limits::LoadLimits::default(),
+            margins: opts.margins,
         };
         // The files the loader read for the scene: its outputs were checked against them, and
         // so is the manifest.

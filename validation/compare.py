@@ -114,6 +114,22 @@ import numpy as np
 
 REL = 1e-4
 ABS = 1e-5
+# The margin below which refray's map excuses a pixel from the exact check against Mitsuba
+# (the map's unit: the relative perturbation of the scene's coordinates, as a fraction of its
+# bounding-box diagonal D, that can flip one of the pixel's decisions; docs/design.md section
+# 6). Mitsuba's zero-offset reference is extrapolated from renders whose ray origins are offset
+# by up to RayEpsilon / 16 * (1 + |p|) (RayEpsilon = 1500 * 2^-24), so a decision whose margin
+# lies below that, in the map's unit, may come out either way there:
+#     M = TRUST_FACTOR * RayEpsilon / 16 * (1 + P) / D,
+# P the scene's largest absolute coordinate. TRUST_FACTOR = 4 covers the first-order
+# constants of the margins (a factor the perturbation's direction can gain or lose).
+RAY_EPSILON = 1500 * 2.0 ** -24
+TRUST_FACTOR = 4.0
+TRUST_MARGIN = 1e-5  # the default of refray's own map threshold, for reference
+
+
+def mitsuba_trust_margin(diagonal: float, max_abs_coordinate: float) -> float:
+    return TRUST_FACTOR * RAY_EPSILON / 16 * (1 + max_abs_coordinate) / diagonal
 FLIP_FRACTION = 0.002
 UNSTABLE_FRACTION = 0.01
 ALPHA = 0.01
@@ -278,6 +294,57 @@ def compare_exact(test: np.ndarray, reference: np.ndarray, samples: np.ndarray,
                        int(failure.sum()), limit, int(unstable.sum()), int(cmask.sum()),
                        unstable_limit, float(np.nanmax(diff)), float(np.max(ratio)), scale,
                        listed, ratio, flip, unstable, cmask)
+
+
+@dataclass
+class TrustResult:
+    """The exact check with refray's margin map: outliers outside the flagged pixels fail."""
+
+    passed: bool
+    margin: float
+    pixels: int
+    flagged: int  # pixels with a margin below ``margin``
+    outliers: int
+    outliers_flagged: int  # recall = outliers_flagged / outliers
+    failures: int  # outliers outside the flagged pixels, not excused
+    excused: int  # outliers outside them that Mitsuba's own renders show unstable
+    failure_list: list = field(default_factory=list)
+    outlier_margin_max: float = 0.0  # the largest margin of an outlier (recall needs M above)
+    flagged_at: dict = field(default_factory=dict)  # flagged pixels at other margins
+    flagged_mask: np.ndarray | None = None
+
+    def summary(self) -> dict:
+        keys = ("passed", "margin", "pixels", "flagged", "outliers", "outliers_flagged",
+                "failures", "excused", "failure_list", "outlier_margin_max", "flagged_at")
+        return {k: getattr(self, k) for k in keys}
+
+
+def compare_trusted(exact: ExactResult, margins: np.ndarray, test: np.ndarray,
+                    reference: np.ndarray, margin: float = TRUST_MARGIN,
+                    max_listed: int = 20) -> TrustResult:
+    """The exact verdict ``exact`` (its per-pixel ratio to the tolerance) held against the
+    margin map: every outlier must lie in a pixel whose margin is below ``margin``, or be one
+    that Mitsuba's own renders at smaller offsets show to be unstable (``exact``'s unstable
+    pixels: the reference's uncertainty, not a decision of refray's); no flip allowance."""
+    flagged = margins < margin
+    outlier = exact.ratio > 1.0
+    excused = outlier & ~flagged & exact.unstable_mask
+    fail = outlier & ~flagged & ~excused
+    order = np.argsort(np.where(fail, exact.ratio, -1.0).ravel())[::-1][:max_listed]
+    listed = []
+    for idx in order:
+        y, x = divmod(int(idx), exact.ratio.shape[1])
+        if not fail[y, x]:
+            break
+        listed.append({"y": y, "x": x, "test": test[y, x].tolist(),
+                       "reference": reference[y, x].tolist(),
+                       "margin": float(margins[y, x]), "ratio": float(exact.ratio[y, x])})
+    worst = float(margins[outlier].max()) if outlier.any() else 0.0
+    at = {f"{m:g}": int((margins < m).sum()) for m in (1e-8, 1e-7, 1e-6, 1e-5, 1e-4)}
+    return TrustResult(bool(fail.sum() == 0 and np.isfinite(test).all()), margin,
+                       int(outlier.size), int(flagged.sum()), int(outlier.sum()),
+                       int((outlier & flagged).sum()), int(fail.sum()), int(excused.sum()), listed,
+                       worst, at, flagged)
 
 
 def regions_of(first_hit: np.ndarray, names: list) -> tuple[np.ndarray, list]:

@@ -93,14 +93,35 @@ def render_mitsuba_film(scene) -> np.ndarray:
     return np.array(img, dtype=np.float64)[..., :3]
 
 
-def read_exr(path: Path) -> np.ndarray:
-    """A float32 RGB(A) EXR as float64 RGB."""
+def read_exr_channels(path: Path) -> dict:
+    """Every channel of a float32 EXR by name, each (H, W) float64."""
     if mw.mi.variant() is None:  # Bitmap needs a variant; reading needs no JIT backend
         mw.mi.set_variant("scalar_rgb")
     bmp = mw.mi.Bitmap(str(path))
     if bmp.component_format() != mw.mi.Struct.Type.Float32:
         raise ValueError(f"{path}: expected float32 EXR, found {bmp.component_format()}")
-    return np.array(bmp, dtype=np.float64)[..., :3]
+    a = np.array(bmp, dtype=np.float64)
+    if a.ndim == 2:
+        a = a[..., None]
+    names = [bmp.struct_()[i].name for i in range(bmp.channel_count())]
+    return {n: a[..., i] for i, n in enumerate(names)}
+
+
+def read_exr(path: Path) -> np.ndarray:
+    """A float32 RGB(A) EXR as float64 RGB (other channels, such as a margin map, ignored)."""
+    ch = read_exr_channels(path)
+    return np.stack([ch["R"], ch["G"], ch["B"]], axis=-1)
+
+
+MARGIN_CHANNEL = "margin"
+
+
+def read_margins(path: Path) -> np.ndarray:
+    """The (H, W) margin map refray wrote beside RGB (``render --margins``)."""
+    ch = read_exr_channels(path)
+    if MARGIN_CHANNEL not in ch:
+        raise ValueError(f"{path}: no {MARGIN_CHANNEL!r} channel (render with --margins)")
+    return ch[MARGIN_CHANNEL]
 
 
 def run_refray(binary: Path, scene: Path, out_exr: Path, params: dict,

@@ -50,6 +50,15 @@ def save_classes(path: Path, r) -> None:
     plt.imsave(path, img)
 
 
+def save_margins(path: Path, margins: np.ndarray, trust: float) -> None:
+    """refray's margin map: log10 of each pixel's smallest margin (dark = a decision near its
+    boundary), the pixels below ``trust`` outlined in cyan."""
+    v = np.log10(np.maximum(margins, 1e-12))
+    rgb = plt.get_cmap("magma")(np.clip((v + 9.0) / 6.0, 0, 1))[..., :3]
+    rgb[margins < trust] = 0.35 * rgb[margins < trust] + 0.65 * np.array([0.0, 0.9, 0.9])
+    plt.imsave(path, rgb)
+
+
 def save_z(path: Path, z: np.ndarray, z_crit: float) -> None:
     plt.imsave(path, np.clip(z / z_crit, -1, 1), cmap="coolwarm", vmin=-1, vmax=1)
 
@@ -99,6 +108,8 @@ def write_html(out_dir: Path, summary: dict) -> Path:
                              ("log10 |Δ| / tol (exact)", "heat_png"),
                              ("outliers: unstable (cyan) / flip (yellow) / failure (red); "
                               "grey: Mitsuba ill-conditioned", "classes_png"),
+                             ("refray's margin map: log10 margin, 1e-9 (dark) to 1e-3; "
+                              "cyan: below the trust margin", "margins_png"),
                              ("z / z_crit (stochastic)", "z_png")):
             if s.get(key):
                 parts.append(f"<figure><img src='{s[key]}'><figcaption>{caption}"

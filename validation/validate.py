@@ -36,6 +36,7 @@ Usage:  .venv/bin/python validation/validate.py --quick [scene names or paths...
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import sys
 import time
@@ -146,6 +147,20 @@ def check_exact(name, test, reference, samples, extra_tol=0.0, conditioning=None
             "numbers": r.summary()}, r
 
 
+def trust_check(t) -> dict:
+    recall = (f"{t.outliers_flagged} of {t.outliers} outliers flagged" if t.outliers
+              else "no outliers")
+    excused = (f"; {t.excused} unflagged outliers excused as Mitsuba's own unstable pixels"
+               if t.excused else "")
+    detail = (f"{t.failures} outliers outside the map's {t.flagged} flagged px "
+              f"({100 * t.flagged / t.pixels:.2f} % of {t.pixels}, margin < {t.margin:g}); "
+              f"{recall}, the largest outlier margin {t.outlier_margin_max:.2g}; flagged at "
+              + ", ".join(f"{k}: {v}" for k, v in t.flagged_at.items()) + excused)
+    outliers = [dict(o, check="refray-exact-trusted", kind="unflagged") for o in t.failure_list]
+    return {"name": "refray-exact-trusted", "passed": t.passed, "detail": detail,
+            "outliers": outliers, "numbers": t.summary()}
+
+
 def check_stochastic(name, test, st, labels, region_names, flip_mask=None, ref=None):
     """``ref`` given: move the stochastic mean to a zero ray offset as for the exact check."""
     mean, extra = st.mean, 0.0
@@ -195,8 +210,10 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
 
     if refray_bin is not None:
         try:
-            test, secs = reference.render_refray(refray_bin, path, out_dir / "exr" / f"{name}.exr",
-                                              params)
+            exr = out_dir / "exr" / f"{name}.exr"
+            test, secs = reference.render_refray(refray_bin, path, exr, params,
+                                                 extra_args=("--margins",))
+            margins = reference.read_margins(exr)
             entry["refray_seconds"] = secs
         except Exception as e:  # a crash or a missing CLI is a failed check, with its message
             checks.append({"name": "refray-exact", "passed": False, "detail": str(e)})
@@ -209,6 +226,15 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
             c, r = check_exact("refray-exact", test, ref.zero_offset, ref.exact.samples,
                                ref.offset_uncertainty, ref.conditioning, ref.flip_args)
             checks.append(c)
+            side = json.loads(exr.with_suffix(".json").read_text())["margins"]
+            trust = compare.mitsuba_trust_margin(side["diagonal"], side["max_abs_coordinate"])
+            t = compare.compare_trusted(r, margins, test, ref.zero_offset, trust)
+            checks.append(trust_check(t))
+            entry["margins"] = {"flagged": t.flagged, "pixels": t.pixels,
+                                "outliers": t.outliers, "outliers_flagged": t.outliers_flagged,
+                                "margin": t.margin}
+            report.save_margins(img_dir / f"{name}-margins.png", margins, t.margin)
+            entry["margins_png"] = f"img/{name}-margins.png"
             report.save_radiance(img_dir / f"{name}-refray.png", test, scale)
             report.save_heat(img_dir / f"{name}-heat.png", r.ratio)
             report.save_classes(img_dir / f"{name}-classes.png", r)

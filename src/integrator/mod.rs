@@ -65,6 +65,40 @@ impl RayCounts {
     }
 }
 
+/// What watches a path tree being traced ([`Whitted::camera_radiance_observed`]): told of
+/// each decision as one ray at a time makes it, it changes none of them. [`Unobserved`] is
+/// the render's (every call inlines to nothing); `crate::margins` measures how close each
+/// decision came to going the other way.
+pub trait Observer {
+    /// `ray` was traced with `t` in `(0, t_max)`, and `hit` is its nearest hit.
+    fn ray(&mut self, ray: &Ray, t_max: f32, hit: Option<&Hit>);
+    /// `hit` (on `ray`) is the surface `it`, whose BSDF does `scatter` towards the ray's origin.
+    fn surface(&mut self, ray: &Ray, hit: &Hit, it: &Interaction, scatter: &Scatter);
+    /// A shadow ray with `t` in `(0, t_max)` was found `blocked` or not.
+    fn shadow(&mut self, shadow: &Ray, t_max: f32, blocked: bool);
+    /// The path goes on from `it` along `lobe` (its ray is the next [`Observer::ray`]).
+    fn enter(&mut self, it: &Interaction, lobe: &SpecularLobe);
+    /// The lobe last entered is finished.
+    fn leave(&mut self);
+}
+
+/// The render's observer: nothing.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Unobserved;
+
+impl Observer for Unobserved {
+    #[inline(always)]
+    fn ray(&mut self, _: &Ray, _: f32, _: Option<&Hit>) {}
+    #[inline(always)]
+    fn surface(&mut self, _: &Ray, _: &Hit, _: &Interaction, _: &Scatter) {}
+    #[inline(always)]
+    fn shadow(&mut self, _: &Ray, _: f32, _: bool) {}
+    #[inline(always)]
+    fn enter(&mut self, _: &Interaction, _: &SpecularLobe) {}
+    #[inline(always)]
+    fn leave(&mut self) {}
+}
+
 /// The method choices the integrator leaves open: where a spawned ray starts, which Fresnel
 /// reflectance BSDFs use, how a point light falls off with distance (and a spot light with
 /// angle, and where a spot's texture and a projector's image are read: the supertrait
@@ -207,8 +241,21 @@ impl<'a, P: Policy> Whitted<'a, P> {
     /// Radiance along a camera ray with `t` in `(0, t_max)`.
     #[must_use]
     pub fn camera_radiance(&self, ray: &Ray, t_max: f32, counts: &mut RayCounts) -> Vec3 {
+        self.camera_radiance_observed(ray, t_max, counts, &mut Unobserved)
+    }
+
+    /// [`Whitted::camera_radiance`], telling `observer` of every decision its path tree makes
+    /// (each ray's hit, each surface, each shadow ray, each lobe entered and left), in the
+    /// order one ray at a time makes them. The same value: an observer only watches.
+    pub fn camera_radiance_observed<O: Observer>(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        counts: &mut RayCounts,
+        observer: &mut O,
+    ) -> Vec3 {
         counts.camera += 1;
-        self.radiance(ray, t_max, 0, counts)
+        self.radiance(ray, t_max, 0, counts, observer)
     }
 
     /// [`Whitted::camera_radiance`] of each of `rays` (with `t_max[i]`) into `out[i]`, the same
@@ -556,7 +603,8 @@ impl<'a, P: Policy> Whitted<'a, P> {
             counts.specular += 1;
             if first + n - wave_end >= self.max_wave {
                 // The next wave is full: this path goes on one ray at a time.
-                let value = self.radiance(&next, f32::INFINITY, depth + 1, counts);
+                let value =
+                    self.radiance(&next, f32::INFINITY, depth + 1, counts, &mut Unobserved);
                 vertices.push(Vertex {
                     value,
                     done: true,
@@ -577,22 +625,35 @@ impl<'a, P: Policy> Whitted<'a, P> {
         v.children = n as u8;
     }
 
-    /// Radiance arriving along `ray` after `depth` specular bounces.
-    fn radiance(&self, ray: &Ray, t_max: f32, depth: u32, counts: &mut RayCounts) -> Vec3 {
-        let Some(hit) = self.accel.intersect(ray, t_max) else {
+    /// Radiance arriving along `ray` after `depth` specular bounces, each decision told to
+    /// `obs`.
+    fn radiance<O: Observer>(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        depth: u32,
+        counts: &mut RayCounts,
+        obs: &mut O,
+    ) -> Vec3 {
+        let hit = self.accel.intersect(ray, t_max);
+        obs.ray(ray, t_max, hit.as_ref());
+        let Some(hit) = hit else {
             return self.scene.background.radiance(ray.d);
         };
         let mut scatter = Scatter::Black;
         let it = self.shade(ray, &hit, &mut scatter);
+        obs.surface(ray, &hit, &it, &scatter);
         let mut direct = Vec3::ZERO;
         self.bsdf_terms(&it, &scatter, |_, t| {
             counts.shadow += 1;
-            if !self.accel.occluded(&t.shadow, t.t_max) {
+            let blocked = self.accel.occluded(&t.shadow, t.t_max);
+            obs.shadow(&t.shadow, t.t_max, blocked);
+            if !blocked {
                 direct += t.l;
             }
         });
         match self.lobes_to_trace(&scatter, depth, counts) {
-            Some(lobes) => self.lobes(&it, lobes, direct, depth, counts),
+            Some(lobes) => self.lobes(&it, lobes, direct, depth, counts, obs),
             None => direct,
         }
     }
@@ -643,13 +704,14 @@ impl<'a, P: Policy> Whitted<'a, P> {
 
     /// `l` plus each non-zero lobe's weight times the radiance it brings, in lobe order.
     #[inline(always)]
-    fn lobes(
+    fn lobes<O: Observer>(
         &self,
         it: &Interaction,
         lobes: &[Option<SpecularLobe>],
         mut l: Vec3,
         depth: u32,
         counts: &mut RayCounts,
+        obs: &mut O,
     ) -> Vec3 {
         for lobe in lobes.iter().flatten() {
             if lobe.weight == Vec3::ZERO {
@@ -658,7 +720,9 @@ impl<'a, P: Policy> Whitted<'a, P> {
             let o = self.policy.spawn_origin(it, lobe.wi);
             let next = Ray::new(o, lobe.wi);
             counts.specular += 1;
-            l += lobe.weight * self.radiance(&next, f32::INFINITY, depth + 1, counts);
+            obs.enter(it, lobe);
+            l += lobe.weight * self.radiance(&next, f32::INFINITY, depth + 1, counts, obs);
+            obs.leave();
         }
         l
     }
