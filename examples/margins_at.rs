@@ -28,7 +28,11 @@ fn main() -> anyhow::Result<()> {
     let (ray, t_max) = scene.camera.generate_ray(px, py);
     println!("scene diagonal D = {:e}", margins.diagonal());
     for d in margins.decisions(&whitted, &ray, t_max) {
-        let counted = if d.weight >= MIN_WEIGHT { "" } else { "  (not counted: weight below the floor)" };
+        let counted = if d.weight >= MIN_WEIGHT {
+            ""
+        } else {
+            "  (not counted: weight below the floor)"
+        };
         println!(
             "{}{:<15} margin {:.3e}  weight {:.3e}{counted}",
             "  ".repeat(d.depth),
@@ -37,6 +41,9 @@ fn main() -> anyhow::Result<()> {
             d.weight
         );
     }
-    println!("sample margin {:.3e}", margins.sample(&whitted, &ray, t_max));
+    println!(
+        "sample margin {:.3e}",
+        margins.sample(&whitted, &ray, t_max)
+    );
     Ok(())
 }

@@ -758,8 +758,7 @@ impl Bsdf {
                 flip_invalid_normals,
                 shadowing,
             } => {
-                let Some((frame, _)) =
-                    map_frame(map, wo, n, uv, *flip_invalid_normals, *shadowing)
+                let Some((frame, _)) = map_frame(map, wo, n, uv, *flip_invalid_normals, *shadowing)
                 else {
                     return Scatter::Black;
                 };

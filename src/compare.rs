@@ -99,6 +99,9 @@ pub struct Metrics {
     pub fraction_over: f64,
     pub pixels_over: u64,
     pub tolerance: Tolerance,
+    /// Pixels left out of every metric (`compare --trust-margin`: the reference's map says a
+    /// correct renderer may differ there); the metrics are over the others.
+    pub excluded: u64,
 }
 
 /// Why two images cannot be compared.
@@ -171,6 +174,25 @@ pub fn compare(
     reference: &Image,
     tolerance: Tolerance,
 ) -> Result<Metrics, CompareError> {
+    compare_except(test, reference, tolerance, None)
+}
+
+/// [`compare`] over the pixels not marked in `excluded` (row-major, one flag per pixel).
+///
+/// # Errors
+/// As [`compare`]; `excluded` of another length is a size mismatch.
+pub fn compare_except(
+    test: &Image,
+    reference: &Image,
+    tolerance: Tolerance,
+    excluded: Option<&[bool]>,
+) -> Result<Metrics, CompareError> {
+    if excluded.is_some_and(|e| e.len() != reference.pixels.len()) {
+        return Err(CompareError::SizeMismatch {
+            test: (test.width, test.height),
+            reference: (reference.width, reference.height),
+        });
+    }
     if (test.width, test.height) != (reference.width, reference.height) {
         return Err(CompareError::SizeMismatch {
             test: (test.width, test.height),
@@ -182,7 +204,12 @@ pub fn compare(
     let (mut sum_abs, mut sum_sq, mut sum_rel) = (0.0f64, 0.0f64, 0.0f64);
     let (mut max_abs, mut max_at, mut over, mut peak) = (0.0f64, (0, 0), 0u64, 0.0f64);
     let offset = rel_mse_offset();
+    let mut left_out = 0u64;
     for (i, (t, r)) in test.pixels.iter().zip(&reference.pixels).enumerate() {
+        if excluded.is_some_and(|e| e[i]) {
+            left_out += 1;
+            continue;
+        }
         let mut pixel_over = false;
         for c in 0..3 {
             let (tv, rv) = (f64::from(t[c]), f64::from(r[c]));
@@ -199,7 +226,8 @@ pub fn compare(
         }
         over += u64::from(pixel_over);
     }
-    let n = (test.pixels.len() * 3).max(1) as f64;
+    let kept = test.pixels.len() - left_out as usize;
+    let n = (kept * 3).max(1) as f64;
     let mse = sum_sq / n;
     let psnr = if mse == 0.0 {
         f64::INFINITY
@@ -213,9 +241,10 @@ pub fn compare(
         psnr,
         max_abs,
         max_abs_at: max_at,
-        fraction_over: over as f64 / test.pixels.len().max(1) as f64,
+        fraction_over: over as f64 / kept.max(1) as f64,
         pixels_over: over,
         tolerance,
+        excluded: left_out,
     })
 }
 
@@ -225,6 +254,20 @@ pub fn compare(
 /// of 0 (or below) every differing pixel is white and only equal ones are black.
 #[must_use]
 pub fn difference_image(test: &Image, reference: &Image, scale: f64) -> Image {
+    difference_image_except(test, reference, scale, None)
+}
+
+/// The colour [`difference_image_except`] paints the excluded pixels: cyan, outside the ramp.
+pub const EXCLUDED_COLOUR: Vec3 = Vec3::new(0.0, 0.8, 0.8);
+
+/// [`difference_image`], with the pixels marked in `excluded` painted [`EXCLUDED_COLOUR`].
+#[must_use]
+pub fn difference_image_except(
+    test: &Image,
+    reference: &Image,
+    scale: f64,
+    excluded: Option<&[bool]>,
+) -> Image {
     let ramp = [
         Vec3::new(0.0, 0.0, 0.0),
         Vec3::new(0.05, 0.05, 0.6),
@@ -236,7 +279,11 @@ pub fn difference_image(test: &Image, reference: &Image, scale: f64) -> Image {
         .pixels
         .iter()
         .zip(&reference.pixels)
-        .map(|(t, r)| {
+        .enumerate()
+        .map(|(i, (t, r))| {
+            if excluded.is_some_and(|e| e[i]) {
+                return EXCLUDED_COLOUR.powf(2.2);
+            }
             let d = f64::from((*t - *r).abs().max_element());
             let x = if scale > 0.0 {
                 (d / scale).clamp(0.0, 1.0) as f32

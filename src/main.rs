@@ -116,6 +116,11 @@ struct CompareArgs {
     /// Fail if the PSNR (dB) is below this.
     #[arg(long, value_parser = parse_threshold)]
     min_psnr: Option<f64>,
+    /// Leave out of every metric and verdict the pixels whose margin in the reference's map
+    /// (`render --margins`) lies below M: there a correct renderer may decide otherwise. The
+    /// count is reported, and the diff image paints them cyan.
+    #[arg(long, value_name = "M", value_parser = parse_threshold)]
+    trust_margin: Option<f64>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -357,6 +362,7 @@ fn compare_command(args: &CompareArgs) -> anyhow::Result<ExitCode> {
         full,
     };
     let names = || format!("{} vs {}", args.test.display(), args.reference.display());
+    let test_whole = test.clone();
     let (test, reference, common) = compare::overlap(
         placed(&test, test_window, test_full),
         placed(&reference, ref_window, ref_full),
@@ -366,7 +372,37 @@ fn compare_command(args: &CompareArgs) -> anyhow::Result<ExitCode> {
         abs: args.tolerance_abs,
         rel: args.tolerance_rel,
     };
-    let mut m = compare::compare(&test, &reference, tolerance)
+    let excluded = match args.trust_margin {
+        None => None,
+        Some(trust) => {
+            let Some(map) = output::read_exr_channel(&args.reference, output::MARGIN_CHANNEL)?
+            else {
+                bail!(
+                    "--trust-margin: {} has no {:?} channel; render the reference with \
+                     `refray render --margins`",
+                    args.reference.display(),
+                    output::MARGIN_CHANNEL
+                );
+            };
+            let map = refray::render::Image {
+                width: ref_window.width,
+                height: ref_window.height,
+                pixels: map.into_iter().map(glam::Vec3::splat).collect(),
+            };
+            let (_, map, _) = compare::overlap(
+                placed(&test_whole, test_window, test_full),
+                placed(&map, ref_window, ref_full),
+            )
+            .map_err(|e| anyhow::anyhow!("{}: {e}", names()))?;
+            Some(
+                map.pixels
+                    .iter()
+                    .map(|m| f64::from(m.x) < trust)
+                    .collect::<Vec<bool>>(),
+            )
+        }
+    };
+    let mut m = compare::compare_except(&test, &reference, tolerance, excluded.as_deref())
         .map_err(|e| anyhow::anyhow!("{}: {e}", names()))?;
     // Locations in display coordinates.
     m.max_abs_at = (m.max_abs_at.0 + common.x, m.max_abs_at.1 + common.y);
@@ -422,6 +458,14 @@ fn compare_command(args: &CompareArgs) -> anyhow::Result<ExitCode> {
         m.pixels_over,
         100.0 * m.fraction_over
     );
+    if let Some(trust) = args.trust_margin {
+        refray::outln!(
+            "left out {} px whose reference margin is below {trust:e} (cyan in the diff image); \
+             the metrics and the verdict are over the other {} px",
+            m.excluded,
+            u64::from(common.width) * u64::from(common.height) - m.excluded
+        );
+    }
     let verdict = match (given, failed.is_empty()) {
         (0, _) => Verdict::None,
         (_, true) => Verdict::Pass,
@@ -431,7 +475,12 @@ fn compare_command(args: &CompareArgs) -> anyhow::Result<ExitCode> {
         // The ramp tops out at the --max-abs threshold if one above 0 is given, else at the
         // largest error (and every difference shows when that is 0).
         let scale = args.max_abs.filter(|s| *s > 0.0).unwrap_or(m.max_abs);
-        let bytes = output::encode_png(&compare::difference_image(&test, &reference, scale))?;
+        let bytes = output::encode_png(&compare::difference_image_except(
+            &test,
+            &reference,
+            scale,
+            excluded.as_deref(),
+        ))?;
         atomic::write_file(diff, &bytes)?;
     }
     if let Some(json) = &args.json {
@@ -439,6 +488,7 @@ fn compare_command(args: &CompareArgs) -> anyhow::Result<ExitCode> {
             "test": args.test.display().to_string(),
             "reference": args.reference.display().to_string(),
             "compared_window": common,
+            "trust_margin": args.trust_margin,
             "metrics": m,
             "failed": failed,
             "pass": match verdict { Verdict::None => None, v => Some(v == Verdict::Pass) },

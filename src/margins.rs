@@ -206,7 +206,14 @@ impl Line {
         }
         let dir = d / len;
         let (u, v) = crate::ray::coordinate_system(dir);
-        Some(Self { o, d, len, dir, u, v })
+        Some(Self {
+            o,
+            d,
+            len,
+            dir,
+            u,
+            v,
+        })
     }
 
     /// `q` in the plane across the ray through its origin: `(u, v)` coordinates of the lateral
@@ -260,7 +267,8 @@ fn crossing(line: &Line, prim: &Primitive, seamless: [bool; 3]) -> Option<Crossi
             let q = p.map(|q| line.across(q));
             let edge = |a: (f64, f64), b: (f64, f64)| a.0 * b.1 - a.1 * b.0;
             let (e0, e1, e2) = (edge(q[1], q[2]), edge(q[2], q[0]), edge(q[0], q[1]));
-            let inside = (e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0) || (e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0);
+            let inside =
+                (e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0) || (e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0);
             // Edge k runs from corner k to corner k + 1; a seamless one is no boundary.
             let mut lateral = f64::INFINITY;
             for k in 0..3 {
@@ -313,7 +321,11 @@ fn crossing(line: &Line, prim: &Primitive, seamless: [bool; 3]) -> Option<Crossi
             let frame = disk.frame.world_from_object();
             let inv = frame.inverse();
             let (o, d) = (inv.transform_point3(line.o), inv.transform_vector3(line.d));
-            let scale = frame.matrix3.x_axis.length().min(frame.matrix3.y_axis.length());
+            let scale = frame
+                .matrix3
+                .x_axis
+                .length()
+                .min(frame.matrix3.y_axis.length());
             let n = (frame.matrix3.inverse().transpose() * DVec3::Z).normalize();
             let cos = n.dot(line.dir).abs();
             if d.z == 0.0 {
@@ -334,7 +346,11 @@ fn crossing(line: &Line, prim: &Primitive, seamless: [bool; 3]) -> Option<Crossi
             let inv = frame.inverse();
             let (o, d) = (inv.transform_point3(line.o), inv.transform_vector3(line.d));
             let m = frame.matrix3;
-            let scale = m.x_axis.length().min(m.y_axis.length()).min(m.z_axis.length());
+            let scale = m
+                .x_axis
+                .length()
+                .min(m.y_axis.length())
+                .min(m.z_axis.length());
             let (oxy, dxy) = (o.truncate(), d.truncate());
             let a = dxy.length_squared();
             if !(a > 0.0) {
@@ -489,7 +505,7 @@ impl Observer for SampleMargin<'_> {
         // turning the shading normal by the curvature times that; normals (directions) are
         // perturbed by `ρ` themselves, and a triangle's face by its corners' moves (`tilt`).
         let footprint = lateral / cos_geo.max(MIN_COS);
-        let dn_shading = curvature * footprint + 1.0;
+        let mut dn_shading = curvature * footprint + 1.0;
         let dn_geo = curvature * footprint + tilt;
         // The direction of arrival turns with the ray's angular sensitivity and, seen from the
         // vertex, with its origin's shift.
@@ -503,13 +519,40 @@ impl Observer for SampleMargin<'_> {
         let mut n_shade = it.n_shading.as_dvec3();
         if let Some(maps) = bsdf.map_normals(-ray.d.normalize(), it.n_shading, at) {
             let dn = turn + dn_shading;
-            self.note("map flip", dir.dot(maps.unflipped.as_dvec3()).abs().min(1.0).asin() / dn);
+            self.note(
+                "map flip",
+                dir.dot(maps.unflipped.as_dvec3()).abs().min(1.0).asin() / dn,
+            );
             for lobe in scatter.lobes().iter().flatten() {
                 let wi = lobe.wi.as_dvec3().normalize();
-                let gate = wi.dot(maps.n_map.as_dvec3()).abs().min(wi.dot(n_shade).abs());
+                let gate = wi
+                    .dot(maps.n_map.as_dvec3())
+                    .abs()
+                    .min(wi.dot(n_shade).abs());
                 self.note("map side", gate.min(1.0).asin() / dn);
             }
             n_shade = maps.n_map.as_dvec3();
+            // The map bends the normal as a curvature would: its rate of turn along the
+            // surface (a difference over a small uv step), times the footprint.
+            if let Some(derivs) = at.derivs {
+                let step = 1.0 / 1024.0;
+                let turn_along = |du: glam::Vec2, dp: Vec3| {
+                    let moved = crate::texture::TexPoint {
+                        uv: at.uv + du,
+                        ..at
+                    };
+                    let len = f64::from(dp.length()) * f64::from(step);
+                    match bsdf.map_normals(-ray.d.normalize(), it.n_shading, moved) {
+                        Some(m) if len > 0.0 => m.n_map.as_dvec3().angle_between(n_shade) / len,
+                        _ => 0.0,
+                    }
+                };
+                let bend = turn_along(glam::Vec2::new(step, 0.0), derivs.dp_du)
+                    .max(turn_along(glam::Vec2::new(0.0, step), derivs.dp_dv));
+                if bend.is_finite() {
+                    dn_shading += bend * footprint;
+                }
+            }
         }
         // Total internal reflection or refraction.
         let mut eta_ti = 1.0;
@@ -525,7 +568,10 @@ impl Observer for SampleMargin<'_> {
             if eta_ti > 1.0 {
                 let critical = (1.0 / eta_ti).asin();
                 let theta = cos_in.min(1.0).acos();
-                self.note("critical angle", (theta - critical).abs() / (turn + dn_shading));
+                self.note(
+                    "critical angle",
+                    (theta - critical).abs() / (turn + dn_shading),
+                );
             }
         }
         // Hard light edges at lit points.
@@ -827,7 +873,11 @@ impl<'a> Margins<'a> {
             let mut judge = |t: f64, cos: f64, inside: bool| {
                 let length = if is_hit {
                     // The primitive hit: its own boundary, and its distance from the origin.
-                    let depth = if is_from { f64::INFINITY } else { t * line.len * cos };
+                    let depth = if is_from {
+                        f64::INFINITY
+                    } else {
+                        t * line.len * cos
+                    };
                     c.lateral.min(depth)
                 } else if is_from && (t * line.len).abs() <= reach + d * 1e-9 {
                     // The surface the ray leaves, at the origin: its offset decides that.
@@ -873,7 +923,10 @@ fn seamless_neighbours(scene: &Scene, planes: &[Option<(DVec3, f64)>]) -> Vec<[u
     use std::collections::HashMap;
     let mut out = vec![[u32::MAX; 3]; scene.primitives.len()];
     let key = |a: Vec3, b: Vec3| {
-        let (a, b) = (a.to_array().map(f32::to_bits), b.to_array().map(f32::to_bits));
+        let (a, b) = (
+            a.to_array().map(f32::to_bits),
+            b.to_array().map(f32::to_bits),
+        );
         if a <= b { (a, b) } else { (b, a) }
     };
     for (index, shape) in scene.shapes.iter().enumerate() {
@@ -985,7 +1038,11 @@ fn primitive_shape(scene: &Scene, id: u32, prim: &Primitive, diagonal: f64) -> (
         }
         Primitive::Cylinder(cyl) => {
             let m = cyl.frame.world_from_object().matrix3;
-            let r = m.x_axis.length().min(m.y_axis.length()).max(f64::MIN_POSITIVE);
+            let r = m
+                .x_axis
+                .length()
+                .min(m.y_axis.length())
+                .max(f64::MIN_POSITIVE);
             (1.0 / r, 1.0)
         }
     }
@@ -1011,7 +1068,10 @@ impl MarginMap {
     /// Pixels whose smallest margin lies below the threshold.
     #[must_use]
     pub fn flagged(&self) -> usize {
-        self.min.iter().filter(|&&m| f64::from(m) < self.threshold).count()
+        self.min
+            .iter()
+            .filter(|&&m| f64::from(m) < self.threshold)
+            .count()
     }
 }
 
@@ -1098,7 +1158,11 @@ pub fn margin_map(
                 }
             }
             min.push(m);
-            low_weight.push(if total > 0.0 { (low / total) as f32 } else { 0.0 });
+            low_weight.push(if total > 0.0 {
+                (low / total) as f32
+            } else {
+                0.0
+            });
         }
     }
     MarginMap {

@@ -271,7 +271,10 @@ pub fn encode_exr_window_with(
                 (p.x, p.y, p.z)
             });
             let mut exr_image = exr::image::Image::from_channels(size, channels);
-            place(&mut exr_image.layer_data.attributes, &mut exr_image.attributes);
+            place(
+                &mut exr_image.layer_data.attributes,
+                &mut exr_image.attributes,
+            );
             exr_image.layer_data.encoding.line_order = LineOrder::Increasing;
             exr_image.write().to_buffered(&mut buffer)?;
         }
@@ -296,7 +299,10 @@ pub fn encode_exr_window_with(
                     (p.x, p.y, p.z, map.min[k], map.low_weight[k])
                 });
             let mut exr_image = exr::image::Image::from_channels(size, channels);
-            place(&mut exr_image.layer_data.attributes, &mut exr_image.attributes);
+            place(
+                &mut exr_image.layer_data.attributes,
+                &mut exr_image.attributes,
+            );
             exr_image.layer_data.encoding.line_order = LineOrder::Increasing;
             exr_image.write().to_buffered(&mut buffer)?;
         }

@@ -54,6 +54,7 @@ power before refray exists). Run it with ``validate.py --mutations``.
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import time
@@ -329,6 +330,16 @@ def wrong_film(mutation: str, ref):
     return mw.FilmDevelop(ref.scene, ref.n, wrong=(radius, weigh))
 
 
+def clean_margins(refray_bin, scene: Path, params: dict, work: Path):
+    """refray's (unmutated) margin map of ``scene`` and the trust margin the exact check uses
+    with it (``compare.mitsuba_trust_margin``)."""
+    exr = work / f"{scene.stem}-margins.exr"
+    reference.run_refray(refray_bin, scene, exr, params, extra_args=("--margins",))
+    side = json.loads(exr.with_suffix(".json").read_text())["margins"]
+    return (reference.read_margins(exr),
+            compare.mitsuba_trust_margin(side["diagonal"], side["max_abs_coordinate"]))
+
+
 def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int,
               only=None) -> dict:
     """Runs every mutation, or those named in ``only``."""
@@ -338,11 +349,12 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int,
     t0 = time.perf_counter()
     mutant_bin = mutant_binary() if refray_bin is not None else None
     refs = {}
+    maps = {}
     results = []
     for mutation, (kind, how, scenes) in MUTATIONS.items():
         if only and mutation not in only:
             continue
-        caught_by, weak_caught = [], False
+        caught_by, weak_caught, pixel_caught = [], False, False
         for name in scenes:
             scene = SCENES_DIR / f"{name}.xml"
             params = reference.settings_for(scene, quick)
@@ -366,6 +378,16 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int,
             if not ex.passed:
                 tests.append(f"exact ({ex.failures} failing px, {ex.flips} flips, "
                              f"{ex.unstable} unstable)")
+            if zero:
+                # The reference's margin map (refray's own, unmutated): outside it, any
+                # outlier is a failing pixel.
+                if name not in maps:
+                    maps[name] = clean_margins(refray_bin, scene, params, out_dir / "mutants")
+                margins, trust = maps[name]
+                tr = compare.compare_trusted(ex, margins, img, target, trust)
+                if not tr.passed:
+                    tests.append(f"trusted ({tr.failures} failing px outside the map)")
+                    pixel_caught = True
             st = ref.stochastic
             if st is None:  # a filtered film: exact checks only
                 if tests:
@@ -385,6 +407,7 @@ def run_suite(refray_bin, quick: bool, out_dir: Path, paths_per_pixel: int,
             weak_caught |= not sr.weak_rule_passed
         results.append({"name": mutation, "how": how, "kind": kind,
                         "caught": bool(caught_by), "caught_by": caught_by,
+                        "caught_by_failing_pixels": pixel_caught,
                         "weak_rule_caught": weak_caught})
         print(f"mutation {mutation}: {'caught' if caught_by else 'MISSED'} "
               f"{'; '.join(f'{s}: {t}' for s, t in caught_by)}")

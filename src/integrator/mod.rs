@@ -603,8 +603,7 @@ impl<'a, P: Policy> Whitted<'a, P> {
             counts.specular += 1;
             if first + n - wave_end >= self.max_wave {
                 // The next wave is full: this path goes on one ray at a time.
-                let value =
-                    self.radiance(&next, f32::INFINITY, depth + 1, counts, &mut Unobserved);
+                let value = self.radiance(&next, f32::INFINITY, depth + 1, counts, &mut Unobserved);
                 vertices.push(Vertex {
                     value,
                     done: true,
