@@ -455,6 +455,7 @@ pub struct Decision {
 
 impl SampleMargin<'_> {
     fn note(&mut self, kind: &'static str, m: f64) {
+        let m = m.max(0.0);
         let weight = self.weight();
         if let Some(log) = &mut self.log {
             log.push(Decision {
@@ -870,13 +871,20 @@ impl<'a> Margins<'a> {
             };
             let is_from = from == Some(p);
             // The crossings to judge: the first, and for a primitive met twice the second.
-            let mut judge = |t: f64, cos: f64, inside: bool| {
+            // Of a primitive hit, the crossing nearest the hit is the hit; any other is judged
+            // as another primitive's would be.
+            let hit_root = match (is_hit, c.second, t_hit) {
+                (true, Some((t2, _)), Some(th)) if (t2 - th).abs() < (c.t - th).abs() => 1,
+                _ => 0,
+            };
+            let mut judge = |root: usize, t: f64, cos: f64, inside: bool| {
+                let is_hit = is_hit && root == hit_root;
                 let length = if is_hit {
                     // The primitive hit: its own boundary, and its distance from the origin.
                     let depth = if is_from {
                         f64::INFINITY
                     } else {
-                        t * line.len * cos
+                        t.abs() * line.len * cos
                     };
                     c.lateral.min(depth)
                 } else if is_from && (t * line.len).abs() <= reach + d * 1e-9 {
@@ -906,9 +914,9 @@ impl<'a> Margins<'a> {
                     min = m;
                 }
             };
-            judge(c.t, c.cos, c.inside);
+            judge(0, c.t, c.cos, c.inside);
             if let Some((t2, cos2)) = c.second {
-                judge(t2, cos2, true);
+                judge(1, t2, cos2, true);
             }
         });
         if blocked {
