@@ -101,7 +101,9 @@ impl Proximity {
         nodes[node].min = min;
         nodes[node].max = max;
         let extent = cmax - cmin;
-        if order.len() <= LEAF || !(extent.max_element() > 0.0) {
+        if order.len() <= LEAF
+            || extent.max_element().partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+        {
             nodes[node].first = offset;
             nodes[node].count = order.len() as u32;
             return;
@@ -260,7 +262,7 @@ fn crossing(line: &Line, prim: &Primitive, seamless: [bool; 3]) -> Option<Crossi
             let p = tri.p.map(|q| q.as_dvec3());
             let n = (p[1] - p[0]).cross(p[2] - p[0]);
             let nl = n.length();
-            if !(nl > 0.0) {
+            if nl.is_nan() || nl <= 0.0 {
                 return None;
             }
             let n = n / nl;
@@ -353,7 +355,7 @@ fn crossing(line: &Line, prim: &Primitive, seamless: [bool; 3]) -> Option<Crossi
                 .min(m.z_axis.length());
             let (oxy, dxy) = (o.truncate(), d.truncate());
             let a = dxy.length_squared();
-            if !(a > 0.0) {
+            if a.is_nan() || a <= 0.0 {
                 return None;
             }
             let tc = -oxy.dot(dxy) / a;
@@ -652,7 +654,7 @@ fn refraction_eta(bsdf: &Bsdf) -> Option<f32> {
     match bsdf {
         Bsdf::Dielectric { eta, .. } => Some(*eta),
         Bsdf::TwoSided { front, back } => refraction_eta(front).or_else(|| refraction_eta(back)),
-        Bsdf::Blend { bsdfs, .. } => bsdfs.iter().find_map(|b| refraction_eta(b)),
+        Bsdf::Blend { bsdfs, .. } => bsdfs.iter().find_map(refraction_eta),
         Bsdf::NormalMap { nested, .. } => refraction_eta(nested),
         Bsdf::Diffuse { .. }
         | Bsdf::Conductor { .. }

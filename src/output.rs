@@ -331,7 +331,7 @@ pub fn read_exr_channel(path: &Path, name: &str) -> anyhow::Result<Option<Vec<f3
         .channel_data
         .list
         .iter()
-        .find(|c| c.name == Text::from(name))
+        .find(|c| c.name == *name)
     else {
         return Ok(None);
     };

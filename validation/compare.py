@@ -128,6 +128,39 @@ TRUST_FACTOR = 4.0
 TRUST_MARGIN = 1e-5  # the default of refray's own map threshold, for reference
 
 
+# refray's classic methods as variants a user would write, each with the margin matching its
+# precision (the map's unit): the f32 tests err by some tens of roundings of the coordinates,
+# 64 * 2^-24 * (1 + P) / D; a fixed offset moves origins by its distance, 4 * eps / D; Schlick's
+# Fresnel decides nothing differently, its error is in the values, so nothing is excused.
+VARIANTS = {
+    "moller-trumbore": (("--triangle", "moller-trumbore"), "f32"),
+    "f32-quadratic-sphere": (("--sphere", "quadratic"), "f32"),
+    "fixed-offset-1e-4": (("--offset", "fixed:1e-4"), ("offset", 1e-4)),
+    "schlick": (("--fresnel", "schlick"), "none"),
+}
+
+
+def variant_margin(kind, diagonal: float, max_abs_coordinate: float) -> float:
+    if kind == "f32":
+        return 64 * 2.0 ** -24 * (1 + max_abs_coordinate) / diagonal
+    if kind == "none":
+        return 0.0
+    _, eps = kind
+    return 4 * eps / diagonal
+
+
+def classify_variant(test: np.ndarray, ref: np.ndarray, margins: np.ndarray,
+                     margin: float) -> dict:
+    """A variant's pixels against refray's reference: outliers beyond the exact tolerance,
+    those the map excuses at ``margin`` and those it exposes as errors."""
+    scale = image_scale(ref)
+    outlier = np.any(np.abs(test - ref) > tolerance(test, ref, scale), axis=2)
+    flagged = margins < margin
+    return {"margin": margin, "outliers": int(outlier.sum()),
+            "excused": int((outlier & flagged).sum()),
+            "exposed": int((outlier & ~flagged).sum()), "flagged": int(flagged.sum())}
+
+
 def mitsuba_trust_margin(diagonal: float, max_abs_coordinate: float) -> float:
     return TRUST_FACTOR * RAY_EPSILON / 16 * (1 + max_abs_coordinate) / diagonal
 FLIP_FRACTION = 0.002

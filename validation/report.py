@@ -119,6 +119,21 @@ def write_html(out_dir: Path, summary: dict) -> Path:
             parts.append(f"<tr><td>{html.escape(c['name'])}</td><td>{_verdict(c['passed'])}"
                          f"</td><td>{html.escape(c['detail'])}</td></tr>")
         parts.append("</table>")
+        if s.get("variants"):
+            parts.append("<p>refray's classic methods as variants held to refray's image and "
+                         "map: outliers beyond the exact tolerance, those the map excuses at the "
+                         "margin matching the variant's precision, and those it exposes.</p>"
+                         "<table><tr><th>variant</th><th>margin</th><th>outliers</th>"
+                         "<th>excused</th><th>exposed</th></tr>")
+            for vname, v in s["variants"].items():
+                if "error" in v:
+                    parts.append(f"<tr><td>{html.escape(vname)}</td><td colspan=4>"
+                                 f"{html.escape(v['error'])}</td></tr>")
+                    continue
+                parts.append(f"<tr><td>{html.escape(vname)}</td><td>{v['margin']:.2g}</td>"
+                             f"<td>{v['outliers']}</td><td>{v['excused']}</td>"
+                             f"<td>{v['exposed']}</td></tr>")
+            parts.append("</table>")
         outliers = [o for c in s["checks"] for o in c.get("outliers", [])]
         if outliers:
             parts.append("<details><summary>largest outliers</summary><table><tr><th>check"

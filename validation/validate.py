@@ -147,6 +147,22 @@ def check_exact(name, test, reference, samples, extra_tol=0.0, conditioning=None
             "numbers": r.summary()}, r
 
 
+def variants_against(refray_bin, path, params, out_dir, ref, margins, side) -> dict:
+    """refray's classic methods rendered as variants and held to refray's image with its map
+    (``compare.VARIANTS``); not a check: what the map excuses and what it exposes."""
+    out = {}
+    for name, (args, kind) in compare.VARIANTS.items():
+        exr = out_dir / "variants" / f"{path.stem}-{name}.exr"
+        try:
+            img, _ = reference.render_refray(refray_bin, path, exr, params, extra_args=args)
+        except RuntimeError as e:  # e.g. a variant the scene's shapes do not support
+            out[name] = {"error": str(e).splitlines()[-1][:200]}
+            continue
+        m = compare.variant_margin(kind, side["diagonal"], side["max_abs_coordinate"])
+        out[name] = compare.classify_variant(img, ref, margins, m)
+    return out
+
+
 def trust_check(t) -> dict:
     recall = (f"{t.outliers_flagged} of {t.outliers} outliers flagged" if t.outliers
               else "no outliers")
@@ -234,6 +250,8 @@ def validate_scene(path: Path, params: dict, stochastic: bool, refray_bin: Path 
                                 "outliers": t.outliers, "outliers_flagged": t.outliers_flagged,
                                 "margin": t.margin}
             report.save_margins(img_dir / f"{name}-margins.png", margins, t.margin)
+            entry["variants"] = variants_against(refray_bin, path, params, out_dir, test,
+                                                 margins, side)
             entry["margins_png"] = f"img/{name}-margins.png"
             report.save_radiance(img_dir / f"{name}-refray.png", test, scale)
             report.save_heat(img_dir / f"{name}-heat.png", r.ratio)
