@@ -493,14 +493,20 @@ impl Observer for SampleMargin<'_> {
     }
 
     fn surface(&mut self, ray: &Ray, hit: &Hit, it: &Interaction, scatter: &Scatter) {
-        let (sens, _) = self.current();
+        let (sens, from) = self.current();
         let mg = self.margins;
         let d = mg.diagonal;
         let len = ray.d.as_dvec3().length();
         let dir = ray.d.as_dvec3() / len;
         let s = f64::from(hit.hit.t) * len;
-        // How far the ray and the surface may move apart sideways here.
-        let lateral = sens.lateral + sens.angular * s + d;
+        // How far the ray and the surface may move apart sideways here: the surface's own move
+        // is counted once per shape, so a ray crossing a glass body is not charged for its
+        // exit surface moving apart from its entry surface (a shape moves as one).
+        let same_shape = from.is_some_and(|p| {
+            mg.scene.prim_shape[p as usize] == mg.scene.prim_shape[hit.prim as usize]
+        });
+        let own_move = if same_shape { 0.0 } else { d };
+        let lateral = sens.lateral + sens.angular * s + own_move;
         let (curvature, tilt) = mg.shape_of(hit.prim, it);
         let cos_geo = dir.dot(it.n_geo.as_dvec3()).abs();
         let cos_in = dir.dot(it.n_shading.as_dvec3()).abs();
@@ -555,6 +561,22 @@ impl Observer for SampleMargin<'_> {
                 if bend.is_finite() {
                     dn_shading += bend * footprint;
                 }
+            }
+        }
+        // A texture's jump (a nearest-filtered texel's edge, a checkerboard's): how far the
+        // hit must move along the surface to cross it, seen sideways from the ray.
+        if bsdf.uses_uv() {
+            let mut textures = Vec::new();
+            bsdf.textures(&mut textures);
+            let gap = textures
+                .iter()
+                .filter_map(|(t, _)| t.edge_distance(it.uv))
+                .fold(f64::INFINITY, f64::min);
+            if gap.is_finite() {
+                let shape = &mg.scene.shapes[it.shape as usize];
+                let [du, dv] = mg.scene.dp_duv(shape, it);
+                let per_uv = f64::from(du.length().min(dv.length()));
+                self.note("texture edge", gap * per_uv * cos_geo / lateral);
             }
         }
         // Total internal reflection or refraction.

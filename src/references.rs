@@ -215,7 +215,7 @@ pub fn update(opts: &ReferenceOptions) -> anyhow::Result<Vec<String>> {
     }
     let commit = git_commit();
     // What the hash covers besides the files: the settings that change the image.
-    let settings = serde_json::json!({ "spp": opts.spp });
+    let settings = serde_json::json!({ "spp": opts.spp, "margins": opts.margins });
 
     let mut rendered = Vec::new();
     for scene in &scenes {

@@ -230,6 +230,33 @@ impl Texture {
         !matches!(self, Texture::Constant(_))
     }
 
+    /// How far `uv` lies from the nearest place where the value jumps, in uv units (a lower
+    /// bound: the distance after `to_uv` over its linear part's Frobenius norm), for the
+    /// decision margins (`crate::margins`): a `nearest`-filtered bitmap's texel edges, a
+    /// checkerboard's squares. `None` for a value without jumps (constant, bilinear,
+    /// a mesh attribute interpolated or per face: the face is the hit's own decision).
+    #[must_use]
+    pub fn edge_distance(&self, uv: Vec2) -> Option<f64> {
+        let (to_uv, p) = match self {
+            Texture::Bitmap(b) if b.filter == Filter::Nearest => {
+                let res = glam::DVec2::new(f64::from(b.width), f64::from(b.height));
+                (b.to_uv, b.to_uv.transform_point2(uv).as_dvec2() * res)
+            }
+            Texture::Checkerboard(c) => (c.to_uv, c.to_uv.transform_point2(uv).as_dvec2() * 2.0),
+            Texture::Constant(_) | Texture::Bitmap(_) | Texture::MeshAttribute(_) => return None,
+        };
+        // In cells of one texel (or half a square): the distance to the nearest cell edge.
+        let edge = |x: f64| (x - x.round()).abs();
+        let scale = match self {
+            Texture::Bitmap(b) => glam::DVec2::new(f64::from(b.width), f64::from(b.height)),
+            _ => glam::DVec2::splat(2.0),
+        };
+        let in_uv = (edge(p.x) / scale.x).min(edge(p.y) / scale.y);
+        let m = to_uv.matrix2;
+        let norm = f64::from(m.x_axis.length_squared() + m.y_axis.length_squared()).sqrt();
+        (norm > 0.0).then(|| in_uv / norm)
+    }
+
     /// The `mesh_attribute` texture, if the texture is one.
     #[must_use]
     pub fn mesh_attribute(&self) -> Option<&MeshAttribute> {
@@ -959,6 +986,38 @@ fn read_exr_luminance(path: &Path, bytes: &[u8]) -> Result<Image, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn edge_distances_are_those_of_the_jumps() {
+        let nearest = Texture::Bitmap(Arc::new(bitmap(
+            4,
+            4,
+            vec![0.0; 16],
+            Filter::Nearest,
+            Wrap::Repeat,
+        )));
+        // Texel edges at multiples of 1/4: (0.3, 0.55) is 0.05 from one along u, 0.05 along v.
+        let d = nearest.edge_distance(Vec2::new(0.3, 0.55)).unwrap();
+        assert!((d - 0.05 / 2f64.sqrt()).abs() < 1e-6, "{d}");
+        assert!(nearest.edge_distance(Vec2::new(0.5, 0.37)).unwrap() < 1e-7);
+        let bilinear = Texture::Bitmap(Arc::new(bitmap(
+            4,
+            4,
+            vec![0.0; 16],
+            Filter::Bilinear,
+            Wrap::Repeat,
+        )));
+        assert_eq!(bilinear.edge_distance(Vec2::new(0.3, 0.55)), None);
+        let checker = Texture::Checkerboard(Box::new(Checkerboard {
+            color0: Vec3::ZERO,
+            color1: Vec3::ONE,
+            to_uv: Affine2::IDENTITY,
+        }));
+        // Squares change at multiples of 1/2.
+        let d = checker.edge_distance(Vec2::new(0.26, 0.1)).unwrap();
+        assert!((d - 0.01 / 2f64.sqrt()).abs() < 1e-6, "{d}");
+        assert_eq!(Texture::Constant(Vec3::ONE).edge_distance(Vec2::ZERO), None);
+    }
 
     fn bitmap(width: u32, height: u32, data: Vec<f32>, filter: Filter, wrap: Wrap) -> Bitmap {
         Bitmap {

@@ -418,3 +418,30 @@ fn references_hash_every_file_the_scene_was_read_from() {
     drop(before);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn references_write_margin_maps_when_asked_and_re_render_for_them() {
+    let dir = plane_dir("refs-margins");
+    let run = |extra: &[&str]| {
+        let mut args = vec!["references", "--output", "refs"];
+        args.extend_from_slice(extra);
+        let o = refray(&args, &dir);
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    run(&[]);
+    let exr = dir.join("refs/plane.exr");
+    assert!(
+        refray::output::read_exr_channel(&exr, "margin")
+            .unwrap()
+            .is_none()
+    );
+    // Asking for maps is a change of settings: the set is rendered again, with them.
+    let err = run(&["--margins"]);
+    assert!(err.contains("1 scene(s) rendered"), "{err}");
+    let map = refray::output::read_exr_channel(&exr, "margin")
+        .unwrap()
+        .expect("a map");
+    assert_eq!(map.len(), 24 * 16);
+    assert!(map.iter().all(|m| (0.0..=1e-3).contains(m)));
+}
