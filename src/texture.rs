@@ -1013,9 +1013,9 @@ mod tests {
             color1: Vec3::ONE,
             to_uv: Affine2::IDENTITY,
         }));
-        // Squares change at multiples of 1/2.
+        // Squares change at multiples of 1/2: (0.26, 0.1) is 0.24 from one along u, 0.1 along v.
         let d = checker.edge_distance(Vec2::new(0.26, 0.1)).unwrap();
-        assert!((d - 0.01 / 2f64.sqrt()).abs() < 1e-6, "{d}");
+        assert!((d - 0.1 / 2f64.sqrt()).abs() < 1e-6, "{d}");
         assert_eq!(Texture::Constant(Vec3::ONE).edge_distance(Vec2::ZERO), None);
     }
 
