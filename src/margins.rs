@@ -4,8 +4,9 @@
 //!
 //! A render makes discrete decisions whose outcome jumps the radiance: which primitive a ray
 //! hits first (or none), whether a shadow ray is blocked, which side of a surface a ray
-//! arrives from, total internal reflection or refraction, inside or outside a hard-edged spot
-//! cone or a projector's frustum. Rounding decides those that lie close to their boundary, so a
+//! arrives from, total internal reflection or refraction, a normal map's flip and gates, inside
+//! or outside a hard-edged spot cone or a projector's frustum, which texel a `nearest` lookup
+//! takes or which square of a checkerboard. Rounding decides those that lie close to their boundary, so a
 //! correct renderer may take the other branch there. The **margin** of a decision is the
 //! smallest relative perturbation `ρ` of the scene that can flip it: moving the ray's origin and
 //! each surface or light involved by `ρ·D` (`D` the diagonal of the scene's bounding box), to

@@ -7,6 +7,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
+use glam::Vec3;
 use refray::accel::{self, AccelKind};
 use refray::integrator::{RayCounts, Robust, Whitted};
 use refray::margins::{CAP, Margins};
@@ -318,4 +319,116 @@ fn compare_leaves_out_what_the_map_flags_and_says_how_much() {
     let err = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(2));
     assert!(err.contains("--margins"), "{err}");
+}
+
+/// Every position of `scene` (vertices, sphere centres, lights) moved by at most `rho · D`, the
+/// same move for the same position (so meshes stay closed), from a fixed hash.
+fn perturbed(scene: &Scene, rho: f64, diagonal: f64) -> Scene {
+    let step = |p: Vec3| -> Vec3 {
+        let mut h = p.to_array().iter().fold(0x9e37_79b9_7f4a_7c15u64, |h, v| {
+            (h ^ u64::from(v.to_bits())).wrapping_mul(0xbf58_476d_1ce4_e5b9)
+        });
+        let mut unit = || {
+            h ^= h >> 31;
+            h = h.wrapping_mul(0x94d0_49bb_1331_11eb);
+            (h >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let d = glam::DVec3::new(unit(), unit(), unit()) / 3f64.sqrt();
+        (p.as_dvec3() + d * rho * diagonal).as_vec3()
+    };
+    let mut s = scene.clone();
+    for prim in &mut s.primitives {
+        match prim {
+            refray::shape::Primitive::Triangle(t) => t.p = t.p.map(step),
+            refray::shape::Primitive::Sphere(sp) => sp.center = step(sp.center),
+            _ => {}
+        }
+    }
+    s.face_normals = refray::scene::face_normals(&s.primitives);
+    for light in &mut s.lights {
+        match light {
+            refray::light::Light::Point(l) => l.position = step(l.position),
+            refray::light::Light::Spot(l) => l.position = step(l.position),
+            refray::light::Light::Projector(l) => l.position = step(l.position),
+            refray::light::Light::Directional(_) => {}
+        }
+    }
+    s
+}
+
+/// The map is validated by the perturbation it is defined by: every pixel that a move of the
+/// scene's positions by `ρ·D` (ρ at the level of f32 rounding) makes jump — by more than ten
+/// times the exact validation tolerance, which only a decision taken the other way does — has
+/// a margin below a small multiple of `ρ`. (A map that missed a decision would leave such a
+/// pixel unflagged.) Smaller changes are the continuous conditioning of a value (a light's hot
+/// spot seen in a curved mirror, a conductor at grazing), which margins do not measure.
+#[test]
+fn what_a_perturbation_changes_the_map_flags() {
+    let mut total_changed = 0;
+    for name in [
+        "seed-room",
+        "glass-sphere-stripes",
+        "tir-prism",
+        "small-room",
+        "conductors-grazing",
+        "thin-panes",
+    ] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{name}.xml"));
+        let defines = [
+            ("width".into(), "192".into()),
+            ("height".into(), "128".into()),
+        ];
+        let sc = xml::load_file(&path, &defines).unwrap();
+        let diagonal = Margins::new(&sc).diagonal();
+        let bvh = accel::build(AccelKind::Bvh, &sc.primitives).unwrap();
+        let whitted = Whitted::new(&sc, bvh.as_ref(), Robust);
+        let pool = refray::render::thread_pool(Some(2), sc.max_depth).unwrap();
+        let window = refray::film::Window {
+            x: 0,
+            y: 0,
+            width: 192,
+            height: 128,
+        };
+        let map = refray::margins::margin_map(&whitted, window, 2, 1e-5, &pool);
+        let settings = refray::render::RenderSettings {
+            samples_per_axis: 2,
+            threads: Some(2),
+            progress: false,
+            window: None,
+        };
+        let (a, _) = refray::render::render(&sc, bvh.as_ref(), &settings).unwrap();
+        let mut peak: Vec<f32> = a.pixels.iter().map(|p| p.max_element()).collect();
+        peak.sort_by(f32::total_cmp);
+        let bright = f64::from(peak[peak.len() * 999 / 1000]);
+        for rho in [1e-6, 3e-7, 1e-7] {
+            let moved = perturbed(&sc, rho, diagonal);
+            let bvh2 = accel::build(AccelKind::Bvh, &moved.primitives).unwrap();
+            let (b, _) = refray::render::render(&moved, bvh2.as_ref(), &settings).unwrap();
+            let (mut changed, mut unflagged) = (0, Vec::new());
+            for (k, (pa, pb)) in a.pixels.iter().zip(&b.pixels).enumerate() {
+                let over = (0..3).any(|c| {
+                    let (x, y) = (f64::from(pa[c]), f64::from(pb[c]));
+                    (x - y).abs() > 10.0 * (1e-4 * x.abs().max(y.abs()) + 1e-5 * bright)
+                });
+                if over {
+                    changed += 1;
+                    if f64::from(map.min[k]) >= 4.0 * rho {
+                        unflagged.push((k % 192, k / 192, map.min[k], *pa, *pb));
+                    }
+                }
+            }
+            assert!(
+                unflagged.is_empty(),
+                "{name}, ρ = {rho:e}: {} of {changed} changed pixels have margins ≥ 4ρ: {:?}",
+                unflagged.len(),
+                &unflagged[..unflagged.len().min(8)]
+            );
+            eprintln!("{name}, ρ = {rho:e}: {changed} pixels jumped");
+            total_changed += changed;
+        }
+    }
+    assert!(
+        total_changed > 0,
+        "the perturbations changed nothing: no test"
+    );
 }

@@ -20,6 +20,11 @@
 //! the lobes of its dielectric hits are made 16 hits at a time, in vectorised loops with the
 //! scalar operations (`lanes`).
 //!
+//! What a path tree decided can be watched without a second copy of it: an [`Observer`] passed
+//! to [`Whitted::camera_radiance_observed`] is told of every ray's hit, surface, shadow ray and
+//! lobe as the one-ray-at-a-time recursion makes them (`crate::margins` measures their
+//! margins so); the render's [`Unobserved`] compiles to nothing.
+//!
 //! Secondary rays start where the [`Policy`] says — for refray's own, [`Robust`], at
 //! [`offset_ray_origin`], on the side of the geometric normal they leave through; shadow rays end
 //! exactly at the light (`t_max = 1` on the unnormalized direction), or, for a directional light,
