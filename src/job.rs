@@ -297,7 +297,14 @@ pub fn render(loaded: LoadedJob) -> anyhow::Result<JobReport> {
             let pool = render::thread_pool(job.threads, scene.max_depth)?;
             let whitted = crate::integrator::Whitted::new(&scene, accel.as_ref(), Robust);
             let t = Instant::now();
-            let map = margins::margin_map(&whitted, window, samples_per_axis, threshold, &pool);
+            let map = margins::margin_map(
+                &whitted,
+                window,
+                samples_per_axis,
+                threshold,
+                &pool,
+                !job.quiet,
+            );
             if !job.quiet {
                 crate::errln!(
                     "margins: {} of {} pixels have a sample with a margin below {threshold:e} \

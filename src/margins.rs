@@ -1108,8 +1108,13 @@ impl MarginMap {
     }
 }
 
+/// Pixel rows whose samples [`margin_map`] holds at once (with those within the filter's
+/// reach).
+const BAND: u32 = 16;
+
 /// The margin map of `window` with `n`×`n` samples per pixel, the samples weighed by the
-/// scene's filter as the render weighs them, on the render's threads (`pool`).
+/// scene's filter as the render weighs them, on the render's threads (`pool`), with a progress
+/// bar on the terminal if `progress`. The map is the same for every thread count.
 #[must_use]
 pub fn margin_map(
     whitted: &Whitted<'_, Robust>,
@@ -1117,6 +1122,7 @@ pub fn margin_map(
     n: u32,
     threshold: f64,
     pool: &rayon::ThreadPool,
+    progress: bool,
 ) -> MarginMap {
     use rayon::prelude::*;
     let scene = whitted.scene;
@@ -1135,28 +1141,6 @@ pub fn margin_map(
         (i64::from(window.y + window.height) + reach).min(i64::from(cam.height) + border),
     );
     let cols = ((sx1 - sx0) * n64) as usize;
-    let rows = ((sy1 - sy0) * n64) as usize;
-    // Each sample's margin, row by row of the sample grid.
-    let samples: Vec<f32> = pool.install(|| {
-        (0..rows)
-            .into_par_iter()
-            .flat_map_iter(|r| {
-                let r = r as i64;
-                let margins = &margins;
-                (0..cols as i64).map(move |c| {
-                    let (sx, sy) = cell_centre_at(
-                        sx0 + c / n64,
-                        sy0 + r / n64,
-                        (c % n64) as u32,
-                        (r % n64) as u32,
-                        n,
-                    );
-                    let (ray, t_max) = cam.generate_ray(sx, sy);
-                    margins.sample(whitted, &ray, t_max) as f32
-                })
-            })
-            .collect()
-    });
     let weight = |p: u32, q0: i64, k: usize| {
         let k = k as i64;
         let (s, _) = cell_centre_at(q0 + k / n64, 0, (k % n64) as u32, 0, n);
@@ -1164,40 +1148,85 @@ pub fn margin_map(
     };
     let mut min = Vec::with_capacity((window.width * window.height) as usize);
     let mut low_weight = Vec::with_capacity(min.capacity());
-    for y in window.y..window.y + window.height {
-        let rlo = ((i64::from(y) - reach).max(sy0) - sy0) * n64;
-        let rhi = ((i64::from(y) + reach + 1).min(sy1) - sy0) * n64;
-        for x in window.x..window.x + window.width {
-            let clo = ((i64::from(x) - reach).max(sx0) - sx0) * n64;
-            let chi = ((i64::from(x) + reach + 1).min(sx1) - sx0) * n64;
-            let (mut m, mut low, mut total) = (CAP as f32, 0.0f64, 0.0f64);
-            for r in rlo as usize..rhi as usize {
-                let wy = weight(y, sy0, r);
-                if wy == 0.0 {
-                    continue;
-                }
-                for c in clo as usize..chi as usize {
-                    let wx = weight(x, sx0, c);
-                    if wx == 0.0 {
+    let bands = window.height.div_ceil(BAND);
+    let bar = if progress {
+        let pb = indicatif::ProgressBar::new(u64::from(bands));
+        pb.set_style(
+            indicatif::ProgressStyle::with_template(
+                "margins {spinner} [{elapsed_precise}] {wide_bar} {percent:>3}% eta {eta}",
+            )
+            .expect("static template"),
+        );
+        pb
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    // A band of pixel rows at a time, with the sample rows within the filter's reach of it:
+    // memory for a band's samples, whatever the image's size.
+    for band in 0..bands {
+        let by0 = window.y + band * BAND;
+        let by1 = (by0 + BAND).min(window.y + window.height);
+        let qy0 = (i64::from(by0) - reach).max(sy0);
+        let qy1 = (i64::from(by1) + reach).min(sy1);
+        let rows = ((qy1 - qy0) * n64) as usize;
+        // Each sample's margin, row by row of the band's sample grid.
+        let samples: Vec<f32> = pool.install(|| {
+            (0..rows)
+                .into_par_iter()
+                .flat_map_iter(|r| {
+                    let r = r as i64;
+                    let margins = &margins;
+                    (0..cols as i64).map(move |c| {
+                        let (sx, sy) = cell_centre_at(
+                            sx0 + c / n64,
+                            qy0 + r / n64,
+                            (c % n64) as u32,
+                            (r % n64) as u32,
+                            n,
+                        );
+                        let (ray, t_max) = cam.generate_ray(sx, sy);
+                        margins.sample(whitted, &ray, t_max) as f32
+                    })
+                })
+                .collect()
+        });
+        for y in by0..by1 {
+            let rlo = ((i64::from(y) - reach).max(qy0) - qy0) * n64;
+            let rhi = ((i64::from(y) + reach + 1).min(qy1) - qy0) * n64;
+            for x in window.x..window.x + window.width {
+                let clo = ((i64::from(x) - reach).max(sx0) - sx0) * n64;
+                let chi = ((i64::from(x) + reach + 1).min(sx1) - sx0) * n64;
+                let (mut m, mut low, mut total) = (CAP as f32, 0.0f64, 0.0f64);
+                for r in rlo as usize..rhi as usize {
+                    let wy = weight(y, qy0, r);
+                    if wy == 0.0 {
                         continue;
                     }
-                    let w = (f64::from(wx) * f64::from(wy)).abs();
-                    let s = samples[r * cols + c];
-                    m = m.min(s);
-                    total += w;
-                    if f64::from(s) < threshold {
-                        low += w;
+                    for c in clo as usize..chi as usize {
+                        let wx = weight(x, sx0, c);
+                        if wx == 0.0 {
+                            continue;
+                        }
+                        let w = (f64::from(wx) * f64::from(wy)).abs();
+                        let s = samples[r * cols + c];
+                        m = m.min(s);
+                        total += w;
+                        if f64::from(s) < threshold {
+                            low += w;
+                        }
                     }
                 }
+                min.push(m);
+                low_weight.push(if total > 0.0 {
+                    (low / total) as f32
+                } else {
+                    0.0
+                });
             }
-            min.push(m);
-            low_weight.push(if total > 0.0 {
-                (low / total) as f32
-            } else {
-                0.0
-            });
         }
+        bar.inc(1);
     }
+    bar.finish_and_clear();
     MarginMap {
         width: window.width,
         height: window.height,

@@ -389,7 +389,7 @@ fn what_a_perturbation_changes_the_map_flags() {
             width: 192,
             height: 128,
         };
-        let map = refray::margins::margin_map(&whitted, window, 2, 1e-5, &pool);
+        let map = refray::margins::margin_map(&whitted, window, 2, 1e-5, &pool, false);
         let settings = refray::render::RenderSettings {
             samples_per_axis: 2,
             threads: Some(2),
@@ -431,4 +431,44 @@ fn what_a_perturbation_changes_the_map_flags() {
         total_changed > 0,
         "the perturbations changed nothing: no test"
     );
+}
+
+#[test]
+fn a_crop_of_the_map_is_the_map_of_the_crop() {
+    // A filtered film (its samples reach neighbouring pixels) with a sampled border.
+    for name in ["gaussian-film-edges", "sample-border"] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{name}.xml"));
+        let defines = [
+            ("width".into(), "60".into()),
+            ("height".into(), "40".into()),
+        ];
+        let sc = xml::load_file(&path, &defines).unwrap();
+        let bvh = accel::build(AccelKind::Bvh, &sc.primitives).unwrap();
+        let whitted = Whitted::new(&sc, bvh.as_ref(), Robust);
+        let pool = refray::render::thread_pool(Some(2), sc.max_depth).unwrap();
+        let full = refray::film::Window {
+            x: 0,
+            y: 0,
+            width: 60,
+            height: 40,
+        };
+        let crop = refray::film::Window {
+            x: 7,
+            y: 13,
+            width: 41,
+            height: 22,
+        };
+        let a = refray::margins::margin_map(&whitted, full, 2, 1e-5, &pool, false);
+        let b = refray::margins::margin_map(&whitted, crop, 2, 1e-5, &pool, false);
+        for y in 0..crop.height {
+            for x in 0..crop.width {
+                let (i, j) = (
+                    ((crop.y + y) * 60 + crop.x + x) as usize,
+                    (y * crop.width + x) as usize,
+                );
+                assert_eq!(a.min[i].to_bits(), b.min[j].to_bits(), "{name} ({x}, {y})");
+                assert_eq!(a.low_weight[i].to_bits(), b.low_weight[j].to_bits());
+            }
+        }
+    }
 }
