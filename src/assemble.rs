@@ -24,7 +24,7 @@ use crate::scene::error::echo;
 
 /// The sidecar fields (JSON paths) that describe one tile or the run that made it, not the
 /// render: tiles of one render may differ in them.
-pub const PER_TILE: [&str; 11] = [
+pub const PER_TILE: [&str; 13] = [
     "output",
     "exr_sha256",
     "png_sha256",
@@ -36,6 +36,8 @@ pub const PER_TILE: [&str; 11] = [
     "build_seconds",
     "work_estimate",
     "merged_from",
+    "margins.flagged_pixels",
+    "margins.pixels",
 ];
 
 /// The sidecar fields that name files by path, compared by content instead: `scene` (the
@@ -205,6 +207,11 @@ pub fn merged_sidecar(tiles: &[(String, Sidecar)]) -> Result<Sidecar, String> {
         }
         merged.load_seconds += s.load_seconds;
         merged.build_seconds += s.build_seconds;
+        // The margin maps' settings agree (compared above); their counts add up.
+        if let (Some(m), Some(t)) = (&mut merged.margins, &s.margins) {
+            m.flagged_pixels += t.flagged_pixels;
+            m.pixels += t.pixels;
+        }
     }
     let seconds = merged.stats.render_seconds;
     merged.stats.mrays_per_second = if seconds > 0.0 {

@@ -551,11 +551,41 @@ fn merge_command(args: &MergeArgs) -> anyhow::Result<()> {
     atomic::refuse_overwrites(&[&names.exr, &names.png, &names.json], &inputs)?;
     let schema = refray::conventions::get().schema_version.render_sidecar;
     let mut tiles = Vec::with_capacity(args.tiles.len());
+    let mut maps = Vec::with_capacity(args.tiles.len());
     let mut described = Vec::with_capacity(args.tiles.len());
     for (p, json) in args.tiles.iter().zip(&sidecars) {
         let (image, window, full) = output::read_exr_window(p)?;
         let name = p.display().to_string();
         let sidecar = tile_sidecar(p, json, schema, window, full)?;
+        if sidecar.margins.is_some() {
+            // A tile's margin map, its two channels placed as its pixels are.
+            let channel = |c: &str| -> anyhow::Result<Vec<f32>> {
+                output::read_exr_channel(p, c)?.with_context(|| {
+                    format!(
+                        "{name}: its sidecar describes a margin map, but the EXR has no {c:?} \
+                         channel"
+                    )
+                })
+            };
+            let (min, low) = (
+                channel(output::MARGIN_CHANNEL)?,
+                channel(output::LOW_MARGIN_CHANNEL)?,
+            );
+            maps.push(Tile {
+                name: name.clone(),
+                image: refray::render::Image {
+                    width: image.width,
+                    height: image.height,
+                    pixels: min
+                        .iter()
+                        .zip(&low)
+                        .map(|(&m, &l)| glam::Vec3::new(m, l, 0.0))
+                        .collect(),
+                },
+                window,
+                full,
+            });
+        }
         tiles.push(Tile {
             name: name.clone(),
             image,
@@ -566,7 +596,23 @@ fn merge_command(args: &MergeArgs) -> anyhow::Result<()> {
     }
     let image = assemble::merge(&tiles).map_err(anyhow::Error::msg)?;
     let mut sidecar = assemble::merged_sidecar(&described).map_err(anyhow::Error::msg)?;
-    let exr = output::encode_exr_window(
+    // Every tile has a map or none (the sidecars agree on it): the maps merge as the pixels do.
+    let map = match &sidecar.margins {
+        Some(summary) => {
+            let merged = assemble::merge(&maps).map_err(anyhow::Error::msg)?;
+            Some(refray::margins::MarginMap {
+                width: merged.width,
+                height: merged.height,
+                threshold: summary.threshold,
+                diagonal: summary.diagonal,
+                max_abs_coordinate: summary.max_abs_coordinate,
+                min: merged.pixels.iter().map(|p| p.x).collect(),
+                low_weight: merged.pixels.iter().map(|p| p.y).collect(),
+            })
+        }
+        None => None,
+    };
+    let exr = output::encode_exr_window_with(
         &image,
         Window {
             x: 0,
@@ -575,6 +621,7 @@ fn merge_command(args: &MergeArgs) -> anyhow::Result<()> {
             height: image.height,
         },
         (image.width, image.height),
+        map.as_ref(),
     )?;
     let png = output::encode_png(&image)?;
     sidecar.output = names.exr.display().to_string();

@@ -472,3 +472,84 @@ fn a_crop_of_the_map_is_the_map_of_the_crop() {
         }
     }
 }
+
+#[test]
+fn merged_tiles_carry_the_map_of_the_whole() {
+    let dir = common::scratch_dir("merge-map");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/gaussian-film-edges.xml");
+    let scene = scene.to_str().unwrap();
+    let out = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let render = |o: &str, extra: &[&str]| {
+        let mut args = vec![
+            "render",
+            scene,
+            "-o",
+            o,
+            "-D",
+            "width=40",
+            "-D",
+            "height=30",
+        ];
+        args.extend_from_slice(&["--spp", "4", "-q", "--margins"]);
+        args.extend_from_slice(extra);
+        let r = refray(&args);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    };
+    render(&out("whole.exr"), &[]);
+    render(&out("top.exr"), &["--crop", "0,0,40,13"]);
+    render(&out("bottom.exr"), &["--crop", "0,13,40,17"]);
+    let r = refray(&[
+        "merge",
+        &out("top.exr"),
+        &out("bottom.exr"),
+        "-o",
+        &out("merged.exr"),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    for channel in ["margin", "low_margin_weight", "R"] {
+        let read = |p: &str| {
+            refray::output::read_exr_channel(Path::new(p), channel)
+                .unwrap()
+                .unwrap()
+                .iter()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            read(&out("whole.exr")),
+            read(&out("merged.exr")),
+            "{channel}"
+        );
+    }
+    let side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("merged.json")).unwrap()).unwrap();
+    let whole: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("whole.json")).unwrap()).unwrap();
+    assert_eq!(side["margins"], whole["margins"]);
+    // A tile with a map and one without are not tiles of one render.
+    let r = refray(&[
+        "render",
+        scene,
+        "-o",
+        &out("plain.exr"),
+        "-D",
+        "width=40",
+        "-D",
+        "height=30",
+        "--spp",
+        "4",
+        "-q",
+        "--crop",
+        "0,13,40,17",
+    ]);
+    assert!(r.status.success());
+    let r = refray(&[
+        "merge",
+        &out("top.exr"),
+        &out("plain.exr"),
+        "-o",
+        &out("mixed.exr"),
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("margins"));
+}
