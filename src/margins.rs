@@ -706,6 +706,9 @@ pub struct Margins<'a> {
     shape: Vec<(f64, f64)>,
     /// For each triangle, its plane `n·x = w` (`n` unit, in f64); `None` for the others.
     planes: Vec<Option<(DVec3, f64)>>,
+    /// For each primitive, a sphere around it (centre, radius): a ray passing it farther than
+    /// a margin allows is left before its crossing is measured.
+    spheres: Vec<(DVec3, f64)>,
     /// For each triangle, across each edge (corner k to k + 1), the triangle of the same shape
     /// that continues it without a seam (the same corners, vertex normals and uvs there, and
     /// with no vertex normals the same plane within [`SEAM_ANGLE`]), or `u32::MAX`. A ray
@@ -769,6 +772,18 @@ impl<'a> Margins<'a> {
             })
             .collect();
         let neighbours = seamless_neighbours(scene, &planes);
+        let spheres = bounds
+            .iter()
+            .map(|b| {
+                let (lo, hi) = (b.min.as_dvec3(), b.max.as_dvec3());
+                let c = (lo + hi) * 0.5;
+                // Rounded up: the sphere must hold the box.
+                (
+                    c,
+                    (hi - lo).length() * 0.5 * (1.0 + 1e-12) + f64::MIN_POSITIVE,
+                )
+            })
+            .collect();
         Self {
             scene,
             near: Proximity::new(&bounds),
@@ -776,6 +791,7 @@ impl<'a> Margins<'a> {
             max_abs_coordinate,
             shape,
             planes,
+            spheres,
             neighbours,
         }
     }
@@ -875,6 +891,15 @@ impl<'a> Margins<'a> {
             // A plane crossed outside the segment matters only by its distance from the ends
             // (and not at all for a blocked shadow ray): most of the primitives near a ray
             // are left here, before their boundary is measured.
+            if !is_hit && !blocked {
+                // Farther from the line than any margin still to find: no decision here. (A
+                // blocker of a blocked shadow ray lies on the line: not farther.)
+                let (c, r) = self.spheres[p as usize];
+                let apart = (c - line.o).cross(line.dir).length() - r;
+                if apart > 0.0 && apart / gain(t_end) >= min.min(CAP) {
+                    return;
+                }
+            }
             if let (Some((n, w)), false) = (self.planes[p as usize], is_hit) {
                 let denom = n.dot(line.d);
                 if denom != 0.0 {
