@@ -142,3 +142,40 @@ fn every_scene_renders_the_same_through_embree_and_the_bvh() {
     }
     assert!(failed.is_empty(), "outliers in {failed:?}; see above");
 }
+
+/// The margin map is refray's own measurement of its decisions: traced through Embree it is the
+/// same map, bit for bit, as through the BVH (Embree's candidates are re-tested by refray's
+/// test, so every hit is the same).
+#[test]
+fn the_margin_map_is_the_same_through_embree() {
+    for name in ["seed-room", "glass-sphere-stripes", "disk-cylinder"] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/{name}.xml"));
+        let defines = [
+            ("width".into(), "48".into()),
+            ("height".into(), "32".into()),
+        ];
+        let scene = refray::scene::xml::load_file(&path, &defines).unwrap();
+        let pool = refray::render::thread_pool(Some(2), scene.max_depth).unwrap();
+        let window = refray::film::Window {
+            x: 0,
+            y: 0,
+            width: 48,
+            height: 32,
+        };
+        let map = |kind| {
+            let accel = refray::accel::build(kind, &scene.primitives).unwrap();
+            let whitted = refray::integrator::Whitted::new(
+                &scene,
+                accel.as_ref(),
+                refray::integrator::Robust,
+            );
+            let m = refray::margins::margin_map(&whitted, window, 2, 1e-5, &pool, false);
+            m.min.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        };
+        assert_eq!(
+            map(refray::accel::AccelKind::Bvh),
+            map(refray::accel::AccelKind::Embree),
+            "{name}"
+        );
+    }
+}
