@@ -508,14 +508,14 @@ impl Observer for SampleMargin<'_> {
         });
         let own_move = if same_shape { 0.0 } else { d };
         let lateral = sens.lateral + sens.angular * s + own_move;
-        let (curvature, tilt) = mg.shape_of(hit.prim, it);
+        let (curvature, tilt, shading_tilt) = mg.shape_of(hit.prim, it);
         let cos_geo = dir.dot(it.n_geo.as_dvec3()).abs();
         let cos_in = dir.dot(it.n_shading.as_dvec3()).abs();
         // A sideways shift `lateral` moves the hit along the surface by `lateral / cos`,
         // turning the shading normal by the curvature times that; normals (directions) are
-        // perturbed by `ρ` themselves, and a triangle's face by its corners' moves (`tilt`).
+        // perturbed by `ρ` themselves, and a flat triangle's face by its corners' moves.
         let footprint = lateral / cos_geo.max(MIN_COS);
-        let mut dn_shading = curvature * footprint + 1.0;
+        let mut dn_shading = curvature * footprint + shading_tilt;
         let dn_geo = curvature * footprint + tilt;
         // The direction of arrival turns with the ray's angular sensitivity and, seen from the
         // vertex, with its origin's shift.
@@ -700,10 +700,11 @@ pub struct Margins<'a> {
     diagonal: f64,
     /// The largest absolute world coordinate of the scene's bounding box (the anchor added).
     max_abs_coordinate: f64,
-    /// For each primitive, its curvature (0 for flat ones) and how far its geometric normal
-    /// turns per unit `ρ` (a triangle's corners moving by `D` each: `D` over its smallest
-    /// height; 1 for the analytic shapes, whose normals are directions).
-    shape: Vec<(f64, f64)>,
+    /// For each primitive, its curvature (0 for flat ones) and how far its geometric and its
+    /// shading normal turn per unit `ρ` on their own (a triangle's face with its corners moving
+    /// by `D` each: `D` over its smallest height; vertex normals and the analytic shapes'
+    /// normals, directions: 1).
+    shape: Vec<(f64, f64, f64)>,
     /// For each triangle, its plane `n·x = w` (`n` unit, in f64); `None` for the others.
     planes: Vec<Option<(DVec3, f64)>>,
     /// For each primitive, a sphere around it (centre, radius): a ray passing it farther than
@@ -812,7 +813,7 @@ impl<'a> Margins<'a> {
         nb.map(|q| q != u32::MAX && own != 0.0 && side(q) == own)
     }
 
-    fn shape_of(&self, prim: u32, _it: &Interaction) -> (f64, f64) {
+    fn shape_of(&self, prim: u32, _it: &Interaction) -> (f64, f64, f64) {
         self.shape[prim as usize]
     }
 
@@ -1060,12 +1061,13 @@ fn continues(
     true
 }
 
-/// A primitive's curvature and size (`margins::Margins::shape`).
-fn primitive_shape(scene: &Scene, id: u32, prim: &Primitive, diagonal: f64) -> (f64, f64) {
+/// A primitive's curvature and how far its geometric and its shading normal turn per unit `ρ`
+/// of their own (`margins::Margins::shape`).
+fn primitive_shape(scene: &Scene, id: u32, prim: &Primitive, diagonal: f64) -> (f64, f64, f64) {
     match prim {
         Primitive::Sphere(s) => {
             let r = f64::from(s.radius).max(f64::MIN_POSITIVE);
-            (1.0 / r, 1.0)
+            (1.0 / r, 1.0, 1.0)
         }
         Primitive::Triangle(tri) => {
             let p = tri.p.map(|q| q.as_dvec3());
@@ -1088,11 +1090,19 @@ fn primitive_shape(scene: &Scene, id: u32, prim: &Primitive, diagonal: f64) -> (
                     0.0
                 }
             });
-            (curvature, diagonal / height)
+            // A flat face's normal is its corners' (each moved by `D`); vertex normals are
+            // directions of their own.
+            let tilt = diagonal / height;
+            let shading = if shape.vertex_normals.is_some() {
+                1.0
+            } else {
+                tilt
+            };
+            (curvature, tilt, shading)
         }
         Primitive::Disk(disk) => {
             let _ = disk;
-            (0.0, 1.0)
+            (0.0, 1.0, 1.0)
         }
         Primitive::Cylinder(cyl) => {
             let m = cyl.frame.world_from_object().matrix3;
@@ -1101,7 +1111,7 @@ fn primitive_shape(scene: &Scene, id: u32, prim: &Primitive, diagonal: f64) -> (
                 .length()
                 .min(m.y_axis.length())
                 .max(f64::MIN_POSITIVE);
-            (1.0 / r, 1.0)
+            (1.0 / r, 1.0, 1.0)
         }
     }
 }
