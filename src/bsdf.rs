@@ -813,6 +813,24 @@ impl Bsdf {
         }
     }
 
+    /// The index of refraction (`int_ior / ext_ior`) this BSDF decides total internal
+    /// reflection by: the first smooth dielectric in it, if any (for the decision margins).
+    #[must_use]
+    pub fn refraction_eta(&self) -> Option<f32> {
+        match self {
+            Bsdf::Dielectric { eta, .. } => Some(*eta),
+            Bsdf::TwoSided { front, back } => {
+                front.refraction_eta().or_else(|| back.refraction_eta())
+            }
+            Bsdf::Blend { bsdfs, .. } => bsdfs.iter().find_map(Bsdf::refraction_eta),
+            Bsdf::NormalMap { nested, .. } => nested.refraction_eta(),
+            Bsdf::Diffuse { .. }
+            | Bsdf::Conductor { .. }
+            | Bsdf::Plastic { .. }
+            | Bsdf::ThinDielectric { .. } => None,
+        }
+    }
+
     /// The most (diffuse parts, delta lobes) a surface point of this BSDF can have.
     #[must_use]
     pub fn capacity_needed(&self) -> (usize, usize) {

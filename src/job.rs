@@ -250,6 +250,19 @@ pub fn render(loaded: LoadedJob) -> anyhow::Result<JobReport> {
         }
     }
 
+    // A margin map's settings are checked before anything is traced.
+    if let Some(threshold) = job.margins {
+        if job.methods.policy(&scene).is_some() {
+            bail!(
+                "--margins measures refray's own decisions; it cannot be combined with the \
+                 classic methods (--offset, --sphere, --triangle, --fresnel, --anchor off)"
+            );
+        }
+        if !(threshold > 0.0 && threshold.is_finite()) {
+            bail!("--margin-threshold {threshold}: expected a positive number");
+        }
+    }
+
     let t_build = Instant::now();
     let accel = job
         .methods
@@ -285,15 +298,6 @@ pub fn render(loaded: LoadedJob) -> anyhow::Result<JobReport> {
     let map = match job.margins {
         None => None,
         Some(threshold) => {
-            if job.methods.policy(&scene).is_some() {
-                bail!(
-                    "--margins measures refray's own decisions; it cannot be combined with the \
-                     classic methods (--offset, --sphere, --triangle, --fresnel, --anchor off)"
-                );
-            }
-            if !(threshold > 0.0 && threshold.is_finite()) {
-                bail!("--margin-threshold {threshold}: expected a positive number");
-            }
             let pool = render::thread_pool(job.threads, scene.max_depth)?;
             let whitted = crate::integrator::Whitted::new(&scene, accel.as_ref(), Robust);
             let t = Instant::now();

@@ -268,9 +268,7 @@ impl Light {
             }
         }
     }
-}
 
-impl Light {
     /// How near `p` lies to an edge where this light's value jumps, for the decision margins
     /// (`crate::margins`): the angle between the direction from the light to `p` and the
     /// edge, and `p`'s distance from the light. A spot light's cone has such an edge only when

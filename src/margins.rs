@@ -31,10 +31,9 @@
 use glam::{DVec3, Vec3};
 
 use crate::accel::Hit;
-use crate::bsdf::{Bsdf, Scatter, SpecularLobe};
+use crate::bsdf::{Scatter, SpecularLobe};
 use crate::film::{Window, cell_centre_at};
 use crate::integrator::{Observer, RayCounts, Robust, Whitted};
-use crate::light::Light;
 use crate::ray::Ray;
 use crate::scene::{Interaction, Scene};
 use crate::shape::{Aabb, Primitive};
@@ -508,7 +507,7 @@ impl Observer for SampleMargin<'_> {
         });
         let own_move = if same_shape { 0.0 } else { d };
         let lateral = sens.lateral + sens.angular * s + own_move;
-        let (curvature, tilt, shading_tilt) = mg.shape_of(hit.prim, it);
+        let (curvature, tilt, shading_tilt) = mg.shape[hit.prim as usize];
         let cos_geo = dir.dot(it.n_geo.as_dvec3()).abs();
         let cos_in = dir.dot(it.n_shading.as_dvec3()).abs();
         // A sideways shift `lateral` moves the hit along the surface by `lateral / cos`,
@@ -582,7 +581,7 @@ impl Observer for SampleMargin<'_> {
         }
         // Total internal reflection or refraction.
         let mut eta_ti = 1.0;
-        if let Some(eta) = refraction_eta(bsdf) {
+        if let Some(eta) = bsdf.refraction_eta() {
             let cos_in = dir.dot(n_shade).abs();
             let c = dir.dot(n_shade);
             // Arriving from inside (along the normal), the ray goes from η to 1.
@@ -604,7 +603,7 @@ impl Observer for SampleMargin<'_> {
         let lit = matches!(scatter, Scatter::Diffuse { .. } | Scatter::Mixed { .. });
         if lit {
             for light in &mg.scene.lights {
-                if let Some((angle, dist)) = light_edge(light, it.p) {
+                if let Some((angle, dist)) = light.hard_edge(it.p) {
                     let turn_l = (lateral + d) / dist.max(f64::MIN_POSITIVE);
                     self.note("light edge", angle / turn_l);
                 }
@@ -669,27 +668,6 @@ impl Observer for SampleMargin<'_> {
             self.vertices.pop();
         }
     }
-}
-
-/// The index of refraction a BSDF decides total internal reflection by (the first smooth
-/// dielectric in it), if any.
-fn refraction_eta(bsdf: &Bsdf) -> Option<f32> {
-    match bsdf {
-        Bsdf::Dielectric { eta, .. } => Some(*eta),
-        Bsdf::TwoSided { front, back } => refraction_eta(front).or_else(|| refraction_eta(back)),
-        Bsdf::Blend { bsdfs, .. } => bsdfs.iter().find_map(refraction_eta),
-        Bsdf::NormalMap { nested, .. } => refraction_eta(nested),
-        Bsdf::Diffuse { .. }
-        | Bsdf::Conductor { .. }
-        | Bsdf::Plastic { .. }
-        | Bsdf::ThinDielectric { .. } => None,
-    }
-}
-
-/// A light's hard edge seen from `p`: the angle between the direction to `p` and the edge,
-/// and the distance from the light, for the lights whose value jumps there.
-fn light_edge(light: &Light, p: Vec3) -> Option<(f64, f64)> {
-    light.hard_edge(p)
 }
 
 /// What the margins of a scene are measured with.
@@ -811,10 +789,6 @@ impl<'a> Margins<'a> {
         let side = |q: u32| self.planes[q as usize].map_or(0.0, |(n, _)| n.dot(d).signum());
         let own = side(p);
         nb.map(|q| q != u32::MAX && own != 0.0 && side(q) == own)
-    }
-
-    fn shape_of(&self, prim: u32, _it: &Interaction) -> (f64, f64, f64) {
-        self.shape[prim as usize]
     }
 
     /// The margin of one camera sample's path tree, traced by `whitted` (which must trace this

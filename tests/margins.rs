@@ -156,6 +156,39 @@ fn coincident_faces_have_no_margin() {
     assert_eq!(m, 0.0, "two surfaces at one depth");
 }
 
+/// An observer that counts what it is told.
+#[derive(Default)]
+struct Tally {
+    rays: u64,
+    shadows: u64,
+    entered: u64,
+    depth: i64,
+}
+
+impl refray::integrator::Observer for Tally {
+    fn ray(&mut self, _: &Ray, _: f32, _: Option<&refray::accel::Hit>) {
+        self.rays += 1;
+    }
+    fn surface(
+        &mut self,
+        _: &Ray,
+        _: &refray::accel::Hit,
+        _: &refray::scene::Interaction,
+        _: &refray::bsdf::Scatter,
+    ) {
+    }
+    fn shadow(&mut self, _: &Ray, _: f32, _: bool) {
+        self.shadows += 1;
+    }
+    fn enter(&mut self, _: &refray::scene::Interaction, _: &refray::bsdf::SpecularLobe) {
+        self.entered += 1;
+        self.depth += 1;
+    }
+    fn leave(&mut self) {
+        self.depth -= 1;
+    }
+}
+
 #[test]
 fn watching_a_path_tree_changes_no_value() {
     let sc = refray::scene::xml::load_file(
@@ -179,18 +212,19 @@ fn watching_a_path_tree_changes_no_value() {
             let m = margins.sample(&whitted, &ray, t_max);
             assert!((0.0..=CAP).contains(&m));
             low += usize::from(m < 1e-5);
-            // The observer sees the integrator's own decisions; its radiance is unchanged.
+            // An observer with state of its own sees the integrator's decisions and changes
+            // no value; it sees every ray the integrator counts.
             let mut counts = RayCounts::default();
-            let watched = whitted.camera_radiance_observed(
-                &ray,
-                t_max,
-                &mut counts,
-                &mut refray::integrator::Unobserved,
-            );
+            let mut tally = Tally::default();
+            let watched = whitted.camera_radiance_observed(&ray, t_max, &mut counts, &mut tally);
             assert_eq!(
                 plain.to_array().map(f32::to_bits),
                 watched.to_array().map(f32::to_bits)
             );
+            assert_eq!(tally.rays, counts.camera + counts.specular);
+            assert_eq!(tally.shadows, counts.shadow);
+            assert_eq!(tally.entered, counts.specular);
+            assert_eq!(tally.depth, 0, "every lobe entered is left");
         }
     }
     // Edges, shadow boundaries and the glass sphere are near decisions; most of the room is not.
@@ -310,6 +344,21 @@ fn compare_leaves_out_what_the_map_flags_and_says_how_much() {
         &["--trust-margin", "1e-5"],
     );
     assert!(r.status.success());
+    // A map of refray's own decisions only: with a classic method it is refused, before any
+    // render.
+    let r = refray(&[
+        "render",
+        scene,
+        "-o",
+        &out("mixed.exr"),
+        "-q",
+        "--margins",
+        "--offset",
+        "fixed",
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("classic methods"));
+    assert!(!dir.join("mixed.exr").exists());
     // A reference without a map: a clear error.
     let r = compare(
         &out("ref.exr"),
