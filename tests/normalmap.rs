@@ -16,23 +16,9 @@ use refray::scene::Scene;
 use refray::scene::xml::{SceneErrorKind, load_str};
 use refray::texture::TexPoint;
 
-fn scene(body: &str) -> String {
-    format!(
-        r#"<scene version="3.0.0">
-    <integrator type="whitted"/>
-    <sensor type="perspective">
-        <transform name="to_world"><lookat origin="0.3, 0.4, 3" target="0, 0, 0" up="0, 1, 0"/></transform>
-        <film type="hdrfilm"><integer name="width" value="48"/><integer name="height" value="32"/><rfilter type="box"/></film>
-    </sensor>
-    <emitter type="point"><point name="position" x="1" y="2" z="2"/><rgb name="intensity" value="5, 5, 5"/></emitter>
-    {body}
-</scene>"#
-    )
-}
-
 fn load(body: &str) -> Result<Scene, refray::scene::xml::SceneError> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
-    load_str(&scene(body), &dir, "test.xml", &[])
+    load_str(&common::lit_scene(body), &dir, "test.xml", &[])
 }
 
 /// A rectangle (Mitsuba's frame there: s = +x, t = +y, n = +z) with `bsdf`.

@@ -62,3 +62,19 @@ pub fn image_bits(scene: &refray::scene::Scene, samples_per_axis: u32) -> Vec<u3
         .flat_map(|p| p.to_array().map(f32::to_bits))
         .collect()
 }
+
+/// A small scene around `body`: a camera looking at the origin from (0.3, 0.4, 3) on a 48×32
+/// box-filtered film and a point light at (1, 2, 2) (the normal- and bump-map tests' stage).
+pub fn lit_scene(body: &str) -> String {
+    format!(
+        r#"<scene version="3.0.0">
+    <integrator type="whitted"/>
+    <sensor type="perspective">
+        <transform name="to_world"><lookat origin="0.3, 0.4, 3" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <film type="hdrfilm"><integer name="width" value="48"/><integer name="height" value="32"/><rfilter type="box"/></film>
+    </sensor>
+    <emitter type="point"><point name="position" x="1" y="2" z="2"/><rgb name="intensity" value="5, 5, 5"/></emitter>
+    {body}
+</scene>"#
+    )
+}
